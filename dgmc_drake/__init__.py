@@ -1,0 +1,3 @@
+"""dgmc_drake: discrete geometric motion control of autonomous vehicles, on Drake."""
+
+__version__ = "0.1.0"

@@ -1,0 +1,68 @@
+"""Argument checks shared by the Lie-group maps.
+
+Every public map checks its arguments here, so a caller gets one `ValueError` that names the
+argument, its shape and what was expected, never a broadcasting error from deep inside numpy.
+Object arrays (pydrake `AutoDiffXd` or `symbolic.Expression` entries) are checked for shape only.
+"""
+
+import numpy as np
+from pydrake.symbolic import Expression, Variable
+
+_SYMBOLIC_TYPES = (Expression, Variable)
+
+
+def as_array(value, name):
+    """Returns `value` as a float array, or as an object array if it holds Drake scalars."""
+    try:
+        array = np.asarray(value)
+    except Exception as error:  # ragged lists and the like
+        raise ValueError(f"{name}: cannot be read as an array ({error})") from None
+    if array.dtype == object:
+        return array
+    if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+        raise ValueError(f"{name}: expected real numbers, got dtype {array.dtype}")
+    array = array.astype(float, copy=False)
+    if not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} with shape {array.shape} holds NaN or infinite entries")
+    return array
+
+
+def vector(value, name, dim):
+    """An array of shape (..., dim)."""
+    array = as_array(value, name)
+    if array.ndim < 1 or array.shape[-1] != dim:
+        raise ValueError(f"{name} must have shape (..., {dim}), got shape {array.shape}")
+    return array
+
+
+def square(value, name, dim):
+    """An array of shape (..., dim, dim)."""
+    array = as_array(value, name)
+    if array.ndim < 2 or array.shape[-2:] != (dim, dim):
+        raise ValueError(f"{name} must have shape (..., {dim}, {dim}), got shape {array.shape}")
+    return array
+
+
+def is_symbolic(array):
+    """True if an object array holds any `symbolic.Expression` or `Variable` entry."""
+    return array.dtype == object and any(isinstance(e, _SYMBOLIC_TYPES) for e in array.flat)
+
+
+def numeric_only(array, name, function):
+    """Refuses symbolic entries for maps whose closed forms branch on the angle."""
+    if is_symbolic(array):
+        raise TypeError(
+            f"{function}: {name} holds symbolic.Expression entries, but {function} branches on the "
+            "rotation angle (small-angle series) and cannot be evaluated symbolically; use the Cayley "
+            "map (cay, dcay, dcay_inv, D_dcay_inv) or the truncated series (dexp_series, "
+            "dexp_inv_series, D_dexp_inv_series) in symbolic programs"
+        )
+
+
+def float_only(array, name, function):
+    """Refuses any object array, for generic maps built on scipy/numpy linear algebra."""
+    if array.dtype == object:
+        raise TypeError(
+            f"{function}: {name} holds Drake scalar objects, but this map is computed with "
+            "numpy/scipy linear algebra on floats only"
+        )

@@ -1,0 +1,100 @@
+"""Initial trajectories between two states (thesis Sec. 2.9.1): geodesic and Lie-algebra quadratic.
+
+Both produce a discrete trajectory g_{0:N}, ξ_{0:N−1} with time step h whose first and last segments
+carry the boundary velocities, ξ_0 = ξ_i and ξ_{N−1} = ξ_f, and whose reconstruction
+g_{k+1} = g_k τ(h ξ_k) starts at g_i and ends at g_f. The N − 2 middle segments join
+g_1 = g_i τ(h ξ_i) to g_{N−1} = g_f τ(−h ξ_f).
+
+Exactness: the quadratic interpolant is exact for both maps (its middle velocities are τ⁻¹ of
+consecutive points of a continuous curve). For the geodesic, (2.60)'s τ⁻¹(Δ)/(h(N−2)) is exact only
+for τ = exp; for τ = cay we take the root of the group instead, h ξ = cay⁻¹(exp(log(Δ)/(N−2))), so
+that cay(hξ)^(N−2) = Δ holds exactly too. Exact here means to rounding (the tests ask 1e-9).
+"""
+
+import numpy as np
+
+from dgmc_drake.lie import _checks
+
+
+def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 3:
+        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between), got {N!r}")
+    h = float(h) if np.isscalar(h) else h
+    if not isinstance(h, float) or not np.isfinite(h) or h <= 0:
+        raise ValueError(f"h must be a positive finite number, got {h!r}")
+    tau_map = group.tau(tau)
+    g_initial, g_final = group._element(g_initial, "g_initial"), group._element(g_final, "g_final")
+    xi_initial, xi_final = group._algebra(xi_initial, "xi_initial"), group._algebra(xi_final, "xi_final")
+    for name, value, rank in (("g_initial", g_initial, 2), ("g_final", g_final, 2),
+                              ("xi_initial", xi_initial, 1), ("xi_final", xi_final, 1)):
+        if value.ndim != rank:
+            raise ValueError(f"{name} must be a single state (no batch axes), got shape {value.shape}")
+        _checks.float_only(value, name, "interpolation")
+    return g_initial, xi_initial, g_final, xi_final, int(N), h, tau_map
+
+
+def _reconstruct(g_initial, xi, h, tau_map):
+    g = [g_initial]
+    for step in tau_map(h * xi):
+        g.append(g[-1] @ step)
+    return np.array(g)
+
+
+def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
+    """Constant velocity between the boundary segments (Sec. 2.9.1.1).
+
+    Returns (g, xi) with g of shape (N+1, n, n) and xi of shape (N, k).
+    """
+    g_i, xi_i, g_f, xi_f, N, h, tau_map = _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau)
+    g_1 = g_i @ tau_map(h * xi_i)
+    g_last = g_f @ tau_map(-h * xi_f)
+    step = group.exp(group.log(group.inverse(g_1) @ g_last) / (N - 2))
+    middle = tau_map.inv(step) / h
+    xi = np.concatenate([xi_i[None], np.repeat(middle[None], N - 2, axis=0), xi_f[None]])
+    return _reconstruct(g_i, xi, h, tau_map), xi
+
+
+def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp"):
+    """The continuous interpolant of Prop. 5: t ↦ (g(t), ξ(t)) on [0, T].
+
+    g(t) = g_i τ(r(t)), r(t) = ξ_i t + c₁t²/2 + c₂t³/3 and ξ(t) = dτ_{−r(t)} ṙ(t). With
+    R = τ⁻¹(g_i⁻¹ g_f) and W = dτ⁻¹_{−R} ξ_f the boundary conditions r(T) = R, ṙ(T) = W give
+    c₁ = 6R/T² − 2W/T − 4ξ_i/T and c₂ = 3(R − ξ_i T)/T³ − 3c₁/(2T). (The thesis prints
+    c₁ = 6(R − W)/T² − 4ξ_i/T, which is not dimensionally consistent; this is the solution of its
+    own two conditions.) Returns a function of an array of times giving (g (…, n, n), ξ (…, k)).
+    """
+    tau_map = group.tau(tau)
+    g_i, g_f = group._element(g_initial, "g_initial"), group._element(g_final, "g_final")
+    xi_i, xi_f = group._algebra(xi_initial, "xi_initial"), group._algebra(xi_final, "xi_final")
+    T = float(T)
+    if not np.isfinite(T) or T <= 0:
+        raise ValueError(f"T must be a positive finite number, got {T!r}")
+    R = tau_map.inv(group.inverse(g_i) @ g_f)
+    W = tau_map.d_inv(-R) @ xi_f
+    c1 = 6 * R / T**2 - 2 * W / T - 4 * xi_i / T
+    c2 = 3 * (R - xi_i * T) / T**3 - 3 * c1 / (2 * T)
+
+    def curve(t):
+        t = np.asarray(t, dtype=float)[..., None]
+        r = xi_i * t + c1 * t**2 / 2 + c2 * t**3 / 3
+        r_dot = xi_i + c1 * t + c2 * t**2
+        return g_i @ tau_map(r), (tau_map.d(-r) @ r_dot[..., None])[..., 0]
+
+    return curve
+
+
+def quadratic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
+    """Lie-algebra quadratic interpolation (Sec. 2.9.1.2), discretised.
+
+    The middle segments follow `quadratic_curve` from (g_1, ξ_i) to (g_{N−1}, ξ_f) over (N − 2)h:
+    ξ_k = τ⁻¹(g(t_k)⁻¹ g(t_{k+1}))/h. Returns (g (N+1, n, n), xi (N, k)).
+    """
+    g_i, xi_i, g_f, xi_f, N, h, tau_map = _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau)
+    g_1 = g_i @ tau_map(h * xi_i)
+    g_last = g_f @ tau_map(-h * xi_f)
+    curve = quadratic_curve(group, g_1, xi_i, g_last, xi_f, (N - 2) * h, tau)
+    points, _ = curve(h * np.arange(N - 1))
+    points[-1] = g_last
+    middle = tau_map.inv(group.inverse(points[:-1]) @ points[1:]) / h
+    xi = np.concatenate([xi_i[None], middle, xi_f[None]])
+    return _reconstruct(g_i, xi, h, tau_map), xi

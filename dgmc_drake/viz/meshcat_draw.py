@@ -1,0 +1,55 @@
+"""Drawing trajectories of group elements in Drake's Meshcat, and writing static HTML replays."""
+
+import sys
+
+import numpy as np
+from pydrake.geometry import Rgba, StartMeshcat
+
+from dgmc_drake.lie import to_rigid_transform
+from dgmc_drake.results import write_text_atomic
+
+_AXIS_COLOURS = (Rgba(0.85, 0.1, 0.1, 1), Rgba(0.1, 0.7, 0.1, 1), Rgba(0.1, 0.2, 0.85, 1))
+
+
+def start_meshcat():
+    """Drake's Meshcat server on localhost (prints its URL)."""
+    return StartMeshcat()
+
+
+def poses(configurations):
+    """(positions (N, 3), rotations (N, 3, 3)) of SO(3), SE(2) or SE(3) configurations.
+
+    SO(3) trajectories are laid out along x (one unit per knot) so the frames can be told apart.
+    """
+    g = np.asarray(configurations, dtype=float)
+    if g.shape[-2:] == (3, 3) and np.allclose(g[:, 2, :], [0, 0, 1]):
+        transforms = to_rigid_transform(g)
+        return (np.array([X.translation() for X in transforms]),
+                np.array([X.rotation().matrix() for X in transforms]))
+    if g.shape[-2:] == (4, 4):
+        return g[:, :3, 3].copy(), g[:, :3, :3].copy()
+    if g.shape[-2:] == (3, 3):
+        return np.stack([np.arange(len(g)), np.zeros(len(g)), np.zeros(len(g))], -1) * 1.0, g.copy()
+    raise ValueError(f"configurations must have shape (N, 3, 3) or (N, 4, 4), got shape {g.shape}")
+
+
+def draw_trajectory(meshcat, path, configurations, frame_length=None, rgba=Rgba(0.2, 0.2, 0.2, 1)):
+    """The path as a polyline and a body frame (red x, green y, blue z) at every knot."""
+    positions, rotations = poses(configurations)
+    extent = np.ptp(positions, axis=0).max() if len(positions) > 1 else 1.0
+    length = frame_length if frame_length is not None else max(0.05 * extent, 1e-3)
+    meshcat.SetLine(f"{path}/line", positions.T.copy(), 2.0, rgba)
+    for axis, colour in enumerate(_AXIS_COLOURS):
+        ends = positions + length * rotations[:, :, axis]
+        meshcat.SetLineSegments(f"{path}/axis_{axis}", positions.T.copy(), ends.T.copy(), 2.0, colour)
+
+
+def hold(meshcat):
+    """Keeps a live Meshcat open until the user presses Enter (returns at once without a terminal)."""
+    if sys.stdin is not None and sys.stdin.isatty():
+        input(f"Meshcat is at {meshcat.web_url()}; press Enter to exit. ")
+
+
+def write_html(meshcat, path):
+    """Meshcat's self-contained `StaticHtml` replay, written atomically."""
+    write_text_atomic(path, meshcat.StaticHtml())

@@ -1,0 +1,1 @@
+"""Ready-posed problems, one module each; the `dgmc` command lists and runs them (see dgmc_drake.cli)."""

@@ -1,0 +1,72 @@
+"""The `dgmc` command: list, run, bench, unknown names, exit codes, and the result file it writes."""
+
+import base64
+import importlib.metadata
+import json
+import re
+import subprocess
+import sys
+
+import numpy as np
+
+from dgmc_drake import results
+from dgmc_drake.cli import main
+
+
+def dgmc(*arguments):
+    return subprocess.run([sys.executable, "-m", "dgmc_drake.cli", *arguments], capture_output=True, text=True, timeout=300)
+
+
+def test_console_script_is_installed():
+    scripts = {entry.name: entry.value for entry in importlib.metadata.entry_points(group="console_scripts")}
+    assert scripts.get("dgmc") == "dgmc_drake.cli:main"
+
+
+def test_list_shows_programs_with_descriptions():
+    done = dgmc("list")
+    assert done.returncode == 0
+    assert re.search(r"interpolate +\[run\] +geodesic", done.stdout) and "Sec. 2.9.1" in done.stdout
+    assert "lie-maps" in done.stdout and "[bench]" in done.stdout
+
+
+def test_unknown_names_exit_2_with_the_known_names():
+    done = dgmc("run", "nonexistent")
+    assert done.returncode == 2
+    assert "unknown program 'nonexistent'; known programs: interpolate, lie-maps" in done.stderr
+    done = dgmc("tutorial", "nonexistent")
+    assert done.returncode == 2 and "unknown tutorial 'nonexistent'" in done.stderr
+    done = dgmc("run", "lie-maps")
+    assert done.returncode == 2 and "has no run; programs with one: interpolate" in done.stderr
+
+
+def test_options_a_program_does_not_take_are_refused(capsys):
+    done = dgmc("run", "interpolate", "--solver", "snopt")
+    assert done.returncode == 2 and "unrecognized arguments: --solver snopt" in done.stderr
+    done = dgmc("run", "interpolate", "--N", "0")
+    assert done.returncode == 2 and "expected a positive integer, got 0" in done.stderr
+
+
+def test_run_writes_a_contract_result(tmp_path):
+    out, html = tmp_path / "result.json", tmp_path / "replay.html"
+    code = main(["run", "interpolate", "--group", "se3", "--N", "12", "--map", "cay", "--out", str(out), "--html", str(html)])
+    assert code == 0
+    record = results.read_result(out)
+    assert record["program"] == "interpolate" and record["success"] is True
+    assert record["group"] == "SE3" and record["map"] == "cay" and record["N"] == 12
+    assert np.array(record["configurations"]).shape == (13, 4, 4)
+    assert np.array(record["velocities"]).shape == (12, 6)
+    assert record["max_constraint_violation"] < 1e-9
+    page = html.read_text()
+    # StaticHtml embeds each Meshcat command as base64 msgpack; the trajectory's paths are inside.
+    commands = b"".join(base64.b64decode(chunk) for chunk in re.findall(r"octet-binary;base64,([A-Za-z0-9+/=]+)", page))
+    assert page.startswith("<!DOCTYPE html>")
+    assert b"/interpolation/line" in commands and b"/interpolation/axis_2" in commands
+
+
+def test_bench_quick_writes_json(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "lie-maps", "--quick", "--out", str(out)]) == 0
+    table = json.loads(out.read_text())
+    assert table["quick"] is True
+    assert {row["group"] for row in table["rows"]} == {"SO3", "SE2", "SE3"}
+    assert all(row["closed_form_s"] > 0 and row["generic_s"] > 0 for row in table["rows"])

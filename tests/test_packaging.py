@@ -1,0 +1,13 @@
+"""pyproject.toml lists every package, so a regular (non-editable) install carries all of them."""
+
+import tomllib
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def test_every_package_is_listed():
+    config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
+    on_disk = {".".join(init.parent.relative_to(ROOT).parts) for init in (ROOT / "dgmc_drake").rglob("__init__.py")}
+    assert set(config["packages"]) == on_disk | {"dgmc_drake.programs"}
+    assert config["package-dir"]["dgmc_drake.programs"] == "programs"
