@@ -10,7 +10,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.symbolic import Evaluate, Expression, Variable
 
-from lie_strategies import SPECIALISED
+from lie_strategies import GENERIC, SPECIALISED
 
 RNG = np.random.default_rng(7)
 
@@ -89,3 +89,22 @@ def test_log_takes_floats_only(group):
     g = np.vectorize(lambda v: AutoDiffXd(v, [0.0]), otypes=[object])(group.identity())
     with pytest.raises(TypeError, match=f"{group.name}.log: g holds Drake scalar objects"):
         group.log(g)
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+@pytest.mark.parametrize("group", list(GENERIC.values()), ids=lambda g: g.name)
+def test_generic_group_polynomial_maps_are_symbolic(group):
+    variables = [Variable(f"x{i}") for i in range(group.dim)]
+    x_sym, x = np.array(variables, dtype=object), RNG.normal(size=group.dim)
+    d = RNG.normal(size=group.dim)
+    env = dict(zip(variables, x))
+    as_expression = np.vectorize(lambda e: e if isinstance(e, Expression) else Expression(e), otypes=[object])
+    for name in ("hat", "ad", "ad_star", "dcay_inv"):
+        value = Evaluate(as_expression(getattr(group, name)(x_sym)), env)
+        np.testing.assert_allclose(value, getattr(group, name)(x), atol=1e-12, err_msg=name)
+    value = Evaluate(as_expression(group.D_dcay_inv(x_sym, d)), env)
+    np.testing.assert_allclose(value, group.D_dcay_inv(x, d), atol=1e-12)
+    value = Evaluate(as_expression(group.dexp_inv_series(x_sym, 3)), env)
+    np.testing.assert_allclose(value, group.dexp_inv_series(x, 3), atol=1e-12)
+    with pytest.raises(TypeError, match=rf"{group.name}.cay: x holds Drake scalar objects"):
+        group.cay(x_sym)

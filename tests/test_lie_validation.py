@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from dgmc_drake.lie import SE2, SE3, SO3, geodesic, quadratic
-from lie_strategies import SPECIALISED
+from lie_strategies import GENERIC, SPECIALISED
 
 ALGEBRA_MAPS = ("hat", "exp", "cay", "dexp", "dexp_inv", "dcay", "dcay_inv", "ad", "ad_star")
 GROUP_MAPS = ("log", "cay_inv", "Ad", "inverse")
@@ -76,3 +76,17 @@ def test_interpolation_arguments():
         quadratic(SE3, eye, rest, eye, np.zeros(3), 10, 0.1)
     with pytest.raises(ValueError, match=r"g_initial must be a single state \(no batch axes\), got shape \(2, 4, 4\)"):
         quadratic(SE3, SE3.identity((2,)), rest, eye, rest, 10, 0.1)
+
+
+@pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
+def test_singular_points_are_refused(group):
+    x = np.zeros(group.dim)
+    x[0] = np.pi
+    with pytest.raises(ValueError, match="cay⁻¹ is undefined at rotations by π"):
+        group.cay_inv(group.exp(x))
+    with pytest.raises(ValueError, match="cay⁻¹ is undefined at rotations by π"):
+        GENERIC[group.name].cay_inv(group.exp(x))
+    flip = group.identity()
+    flip[1, 1] = flip[0, 0] = -1.0  # a rotation by exactly π about z, as a user would type it
+    with pytest.raises(ValueError, match=rf"g with shape \({group.n}, {group.n}\) is where this map is singular"):
+        group.cay_inv(flip)

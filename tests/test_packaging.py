@@ -1,7 +1,10 @@
 """pyproject.toml lists every package, so a regular (non-editable) install carries all of them."""
 
-import tomllib
 from pathlib import Path
+
+import pytest
+
+tomllib = pytest.importorskip("tomllib")  # Python 3.11+; CI runs 3.11
 
 ROOT = Path(__file__).resolve().parent.parent
 

@@ -13,7 +13,7 @@ from dgmc_drake.lie.so3 import SO3
 
 def to_rotation_matrix(R):
     """A 3×3 rotation (numpy) as a Drake `RotationMatrix`; a batch gives a list."""
-    R = SO3._element(R, "R")
+    R = SO3.checked_element(R, "R")
     if R.ndim > 2:
         return [to_rotation_matrix(m) for m in R.reshape(-1, 3, 3)]
     return RotationMatrix(np.array(R, dtype=float))
@@ -30,12 +30,12 @@ def to_rigid_transform(g):
     """An SE(3) element (4×4) or SE(2) element (3×3) as a Drake `RigidTransform`; a batch gives a list."""
     g = np.asarray(g)
     if g.ndim >= 2 and g.shape[-2:] == (4, 4):
-        g = SE3._element(g, "g")
+        g = SE3.checked_element(g, "g")
         if g.ndim > 2:
             return [to_rigid_transform(m) for m in g.reshape(-1, 4, 4)]
         return RigidTransform(RotationMatrix(np.array(g[:3, :3], dtype=float)), np.array(g[:3, 3], dtype=float))
     if g.ndim >= 2 and g.shape[-2:] == (3, 3):
-        g = SE2._element(g, "g")
+        g = SE2.checked_element(g, "g")
         if g.ndim > 2:
             return [to_rigid_transform(m) for m in g.reshape(-1, 3, 3)]
         theta = np.arctan2(g[1, 0], g[0, 0])

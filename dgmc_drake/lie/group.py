@@ -110,11 +110,12 @@ class LieGroup:
         return f"{self.name} (dim {self.dim}, {self.n}x{self.n} matrices)"
 
     # ------------------------------------------------------------------ argument checks
-    def _algebra(self, x, name):
+    def checked_algebra(self, x, name="x"):
+        """`x` as an array of algebra coordinates (..., k); a `ValueError` naming `name` otherwise."""
         return _checks.vector(x, name, self.dim)
 
     def _pair(self, x, d, names=("x", "d")):
-        x, d = self._algebra(x, names[0]), self._algebra(d, names[1])
+        x, d = self.checked_algebra(x, names[0]), self.checked_algebra(d, names[1])
         try:
             np.broadcast_shapes(x.shape, d.shape)
         except ValueError:
@@ -124,7 +125,8 @@ class LieGroup:
             ) from None
         return x, d
 
-    def _element(self, g, name):
+    def checked_element(self, g, name="g"):
+        """`g` as an array of group elements (..., n, n); a `ValueError` naming `name` if it is not one."""
         g = _checks.square(g, name, self.n)
         if g.dtype != object:
             residual = self._membership_residual(g)
@@ -145,10 +147,22 @@ class LieGroup:
     def _numeric(self, x, name, function):
         _checks.numeric_only(x, name, f"{self.name}.{function}")
 
+    @staticmethod
+    def _defined(compute, argument, name, where):
+        """compute(), refusing a non-finite float result: the map is singular at `argument`."""
+        try:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                value = compute()
+        except np.linalg.LinAlgError:
+            value = None
+        if value is None or (value.dtype != object and not np.all(np.isfinite(value))):
+            raise ValueError(f"{name} with shape {argument.shape} is where this map is singular ({where})")
+        return value
+
     # ------------------------------------------------------------------ public maps
     def hat(self, x):
         """The algebra element ξ^α E_α as an n×n matrix ((2.31) for SO(3))."""
-        return self._hat(self._algebra(x, "x"))
+        return self._hat(self.checked_algebra(x, "x"))
 
     def vee(self, X):
         """Coordinates of an algebra matrix in the basis (inverse of `hat`)."""
@@ -167,51 +181,52 @@ class LieGroup:
 
     def inverse(self, g):
         """g⁻¹."""
-        return self._inverse(self._element(g, "g"))
+        return self._inverse(self.checked_element(g, "g"))
 
     def compose(self, g, h):
         """g·h."""
-        return self._element(g, "g") @ self._element(h, "h")
+        return self.checked_element(g, "g") @ self.checked_element(h, "h")
 
     def exp(self, x):
         """exp(ξ) = expm(hat ξ) (Sec. 2.2.2)."""
-        x = self._algebra(x, "x")
+        x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "exp")
         return self._exp(x)
 
     def log(self, g):
         """exp⁻¹(g): the coordinates ξ with exp(ξ) = g and rotation angle in [0, π] (floats only)."""
-        g = self._element(g, "g")
+        g = self.checked_element(g, "g")
         _checks.float_only(g, "g", f"{self.name}.log")
         return self._log(g)
 
     def cay(self, x):
         """cay(ξ) = (I − ξ/2)⁻¹(I + ξ/2) (Sec. 2.2.2)."""
-        return self._cay(self._algebra(x, "x"))
+        return self._cay(self.checked_algebra(x, "x"))
 
     def cay_inv(self, g):
         """cay⁻¹(g) = −2(I + g)⁻¹(I − g) (2.60); undefined at rotations by π."""
-        return self._cay_inv(self._element(g, "g"))
+        g = self.checked_element(g, "g")
+        return self._defined(lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π")
 
     def dexp(self, x):
         """[dexp_ξ] = Σ adʲ/(j+1)! (2.13), summed in closed form."""
-        x = self._algebra(x, "x")
+        x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp")
         return self._dexp(x)
 
     def dexp_inv(self, x):
         """[dexp⁻¹_ξ] = Σ Bⱼ adʲ/j! (2.13), summed in closed form."""
-        x = self._algebra(x, "x")
+        x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp_inv")
         return self._dexp_inv(x)
 
     def dcay(self, x):
         """[dcay_ξ]: y ↦ (I − ξ/2)⁻¹ y (I + ξ/2)⁻¹ (2.14)."""
-        return self._dcay(self._algebra(x, "x"))
+        return self._dcay(self.checked_algebra(x, "x"))
 
     def dcay_inv(self, x):
         """[dcay⁻¹_ξ]: y ↦ (I − ξ/2) y (I + ξ/2) = y − [ξ, y]/2 − ξyξ/4 (2.14)."""
-        return self._dcay_inv(self._algebra(x, "x"))
+        return self._dcay_inv(self.checked_algebra(x, "x"))
 
     def D_dexp_inv(self, x, d):
         """[D dexp⁻¹_ξ · δ]: the derivative of ξ ↦ dexp⁻¹_ξ along δ, as a matrix acting on y (Sec. 2.5)."""
@@ -227,11 +242,11 @@ class LieGroup:
 
     def Ad(self, g):
         """[Ad_g]: ξ ↦ vee(g hat(ξ) g⁻¹)."""
-        return self._Ad(self._element(g, "g"))
+        return self._Ad(self.checked_element(g, "g"))
 
     def ad(self, x):
         """[ad_ξ]: η ↦ [ξ, η] = vee(hat ξ hat η − hat η hat ξ)."""
-        return self._ad(self._algebra(x, "x"))
+        return self._ad(self.checked_algebra(x, "x"))
 
     def ad_star(self, x):
         """[ad*_ξ] = [ad_ξ]ᵀ: ⟨ad*_ξ μ, η⟩ = ⟨μ, ad_ξ η⟩ (footnote 2, Sec. 2.3)."""
@@ -239,7 +254,7 @@ class LieGroup:
 
     def dexp_series(self, x, order):
         """(2.13) truncated after ad^order: error O(|ad_ξ|^(order+1)/(order+2)!)."""
-        x = self._algebra(x, "x")
+        x = self.checked_algebra(x, "x")
         ad = self._ad(x)
         return self._ad_series(ad, [Fraction(1, factorial(j + 1)) for j in range(self._order(order) + 1)])
 
@@ -249,7 +264,7 @@ class LieGroup:
         The series converges for angles below 2π; its truncation error is of the size of the first
         omitted term, B_{order+1} |ad_ξ|^(order+1)/(order+1)! (odd Bernoulli numbers past B₁ vanish).
         """
-        x = self._algebra(x, "x")
+        x = self.checked_algebra(x, "x")
         ad = self._ad(x)
         return self._ad_series(ad, [_BERNOULLI[j] / factorial(j) for j in range(self._order(order) + 1)])
 
@@ -328,6 +343,8 @@ class LieGroup:
     def _cay_inv(self, g):
         _checks.float_only(g, "g", f"{self.name}.cay_inv")
         eye = np.eye(self.n)
+        if np.any(np.linalg.cond(eye + g) > 1e14):  # numerically singular: solve would not say so
+            raise np.linalg.LinAlgError("I + g is singular")
         return self._vee(-2 * np.linalg.solve(eye + g, eye - g))
 
     def _ad(self, x):

@@ -23,8 +23,8 @@ def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
     if not isinstance(h, float) or not np.isfinite(h) or h <= 0:
         raise ValueError(f"h must be a positive finite number, got {h!r}")
     tau_map = group.tau(tau)
-    g_initial, g_final = group._element(g_initial, "g_initial"), group._element(g_final, "g_final")
-    xi_initial, xi_final = group._algebra(xi_initial, "xi_initial"), group._algebra(xi_final, "xi_final")
+    g_initial, g_final = group.checked_element(g_initial, "g_initial"), group.checked_element(g_final, "g_final")
+    xi_initial, xi_final = group.checked_algebra(xi_initial, "xi_initial"), group.checked_algebra(xi_final, "xi_final")
     for name, value, rank in (("g_initial", g_initial, 2), ("g_final", g_final, 2),
                               ("xi_initial", xi_initial, 1), ("xi_final", xi_final, 1)):
         if value.ndim != rank:
@@ -64,8 +64,8 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     own two conditions.) Returns a function of an array of times giving (g (…, n, n), ξ (…, k)).
     """
     tau_map = group.tau(tau)
-    g_i, g_f = group._element(g_initial, "g_initial"), group._element(g_final, "g_final")
-    xi_i, xi_f = group._algebra(xi_initial, "xi_initial"), group._algebra(xi_final, "xi_final")
+    g_i, g_f = group.checked_element(g_initial, "g_initial"), group.checked_element(g_final, "g_final")
+    xi_i, xi_f = group.checked_algebra(xi_initial, "xi_initial"), group.checked_algebra(xi_final, "xi_final")
     T = float(T)
     if not np.isfinite(T) or T <= 0:
         raise ValueError(f"T must be a positive finite number, got {T!r}")

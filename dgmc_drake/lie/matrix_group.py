@@ -67,7 +67,7 @@ class MatrixGroup(LieGroup):
 
     def covector_matrix(self, mu):
         """μ_α E_αᵀ, the matrix form of a covector (Sec. 2.6.4)."""
-        mu = self._algebra(mu, "mu")
+        mu = self.checked_algebra(mu, "mu")
         return np.einsum("...a,aji->...ij", mu, self.basis)
 
     def pairing(self, mu, x):
