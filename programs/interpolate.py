@@ -67,6 +67,7 @@ def run(options):
         draw_trajectory(meshcat, "/interpolation", g)
         if options.html:
             write_html(meshcat, options.html)
+            print(f"wrote {options.html}")
         if options.meshcat:
             hold(meshcat)
     return {

@@ -88,3 +88,31 @@ def test_corollary_1_rest_to_rest(group, tau):
     delta = tau_map.inv(group.inverse(g0) @ gT)
     expected = g0 @ tau_map((3 * t**2 / T**2 - 2 * t**3 / T**3)[:, None] * delta)
     np.testing.assert_allclose(curve(t)[0], expected, atol=1e-12)
+
+
+@pytest.mark.parametrize("method", [geodesic, quadratic], ids=["geodesic", "quadratic"])
+@pytest.mark.parametrize("tau", ["cay", "exp"])
+@pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
+def test_boundary_conditions_across_a_half_turn(group, tau, method):
+    # Ends a rotation by (almost) π apart about a generic axis, with the fewest segments that keep
+    # every cay step below a half turn (N = 4 for cay; N = 3 for exp, whose single step may be π).
+    angular = {"SO3": slice(0, 3), "SE2": slice(0, 1), "SE3": slice(0, 3)}[group.name]
+    axis = np.array([0.48, 0.6, 0.64])[angular]
+    for angle in (np.pi, np.pi - 1e-6):
+        x = np.zeros(group.dim)
+        x[angular] = angle * axis / np.linalg.norm(axis)
+        x[angular.stop:] = 2.0
+        goal = group.exp(x)
+        rest = np.zeros(group.dim)
+        for N in (3 if tau == "exp" else 4, 10):
+            g, xi = method(group, group.identity(), rest, goal, rest, N, 0.1, tau)
+            np.testing.assert_allclose(reconstruct(group, group.identity(), xi, 0.1, tau)[-1], goal, atol=EXACT)
+
+
+@pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
+def test_thesis_cayley_curve_is_available_and_exact(group):
+    rng = np.random.default_rng(11)
+    goal = group.exp(rng.normal(size=group.dim))
+    rest = np.zeros(group.dim)
+    g, xi = quadratic(group, group.identity(), rest, goal, rest, 12, 0.1, tau="cay", curve_map="cay")
+    np.testing.assert_allclose(reconstruct(group, group.identity(), xi, 0.1, "cay")[-1], goal, atol=EXACT)

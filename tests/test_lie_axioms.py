@@ -54,8 +54,9 @@ def test_cayley_identities(group, data):
     close(group.cay(x) @ group.cay(-x), group.identity())
     assert group.is_element(group.cay(x), tolerance=1e-9)
     close(group.cay_inv(group.cay(x)), x, atol=1e-9 * max(1.0, np.abs(x).max() ** 2))
-    eye = np.eye(group.n)
-    close(group.cay(x), np.linalg.solve(eye - group.hat(x) / 2, eye + group.hat(x) / 2))
+    if group in SPECIALISED:  # the generic groups compute cay by this very formula
+        eye = np.eye(group.n)
+        close(group.cay(x), np.linalg.solve(eye - group.hat(x) / 2, eye + group.hat(x) / 2))
 
 
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)

@@ -10,7 +10,7 @@ import pytest
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.symbolic import Evaluate, Expression, Variable
 
-from lie_strategies import GENERIC, SPECIALISED
+from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 
 RNG = np.random.default_rng(7)
 
@@ -25,11 +25,14 @@ def value_and_derivative(array):
 
 
 @pytest.mark.parametrize("map_name", ["cay", "exp"])
-@pytest.mark.parametrize("scale", [1e-6, 0.5, 2.5])
+@pytest.mark.parametrize("angle", [0.0, 1e-6, 0.5, 1 - 1e-9, 1.0, 1 + 1e-9, 2.5])
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
-def test_autodiff_through_every_map(group, map_name, scale):
+def test_autodiff_through_every_map(group, map_name, angle):
+    # Angles at the identity, near it, at the series/closed-form switch (θ = 1) and large.
     tau = group.tau(map_name)
-    x = RNG.normal(size=group.dim) * scale
+    x = RNG.normal(size=group.dim)
+    angular = ANGULAR[group.name]
+    x[angular] *= angle / np.linalg.norm(x[angular])
     d = RNG.normal(size=group.dim)
     ax = seeded(x, d)
     value, derivative = value_and_derivative(tau(ax))

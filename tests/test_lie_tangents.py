@@ -114,7 +114,9 @@ def test_series_converge_to_closed_forms(group, data):
 
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
 def test_closed_form_branches_agree_at_the_switch(group):
-    # The coefficient functions switch from series to closed form at θ² = 1: both sides must agree.
+    # The coefficient functions switch from series to closed form at θ² = 1: the assembled maps on
+    # either side (θ = 1 ± 1e-9) must agree to their own variation over 2e-9 (|f'| ≲ 1, so ≲ 1e-8).
+    # Each branch's accuracy against 100-digit references is test_coefficients.py's job.
     rng = np.random.default_rng(1)
     for _ in range(20):
         x = rng.normal(size=group.dim)

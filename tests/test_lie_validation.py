@@ -2,9 +2,10 @@
 
 import numpy as np
 import pytest
+from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.lie import SE2, SE3, SO3, geodesic, quadratic
-from lie_strategies import GENERIC, SPECIALISED
+from dgmc_drake.lie import SE2, SE3, SO3, geodesic, quadratic, quadratic_curve
+from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 
 ALGEBRA_MAPS = ("hat", "exp", "cay", "dexp", "dexp_inv", "dcay", "dcay_inv", "ad", "ad_star")
 GROUP_MAPS = ("log", "cay_inv", "Ad", "inverse")
@@ -76,17 +77,61 @@ def test_interpolation_arguments():
         quadratic(SE3, eye, rest, eye, np.zeros(3), 10, 0.1)
     with pytest.raises(ValueError, match=r"g_initial must be a single state \(no batch axes\), got shape \(2, 4, 4\)"):
         quadratic(SE3, SE3.identity((2,)), rest, eye, rest, 10, 0.1)
+    for h in ("abc", True, None, float("nan"), 0.0):
+        with pytest.raises(ValueError, match=r"h must be a positive finite number"):
+            geodesic(SE3, eye, rest, eye, rest, 10, h)
+    for T in ("abc", [1, 2], None, -1.0):
+        with pytest.raises(ValueError, match=r"T must be a positive finite number"):
+            quadratic_curve(SE3, eye, rest, eye, rest, T)
+    with pytest.raises(ValueError, match=r"xi_initial must be a single state"):
+        quadratic_curve(SE3, eye, np.zeros((2, 6)), eye, rest, 1.0)
+    flip = np.diag([-1.0, -1.0, 1.0, 1.0])
+    with pytest.raises(ValueError, match=r"the displacement g_initial⁻¹ g_final cannot be expressed with cay⁻¹"):
+        quadratic_curve(SE3, eye, rest, flip, rest, 1.0, tau="cay")
+
+
+@pytest.mark.parametrize("group", list(SPECIALISED) + list(GENERIC.values()), ids=lambda g: g.name)
+def test_cay_inv_refuses_an_exact_half_turn(group):
+    # Exactly singular (1 + cos θ = 0, as for a half turn typed by hand).
+    flip = np.eye(group.n)
+    flip[1, 1] = flip[0, 0] = -1.0
+    with pytest.raises(ValueError, match=rf"g with shape \({group.n}, {group.n}\): cay⁻¹ is undefined at rotations by π"):
+        group.cay_inv(flip)
 
 
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
-def test_singular_points_are_refused(group):
+def test_cay_inv_is_accurate_near_half_turns(group):
+    # A half turn about a generic axis (not exactly singular in floating point), and angles just
+    # short of π: cay⁻¹ is huge but accurate, cay(cay⁻¹(g)) = g. Checked against 2 tan(θ/2).
     x = np.zeros(group.dim)
-    x[0] = np.pi
-    with pytest.raises(ValueError, match="cay⁻¹ is undefined at rotations by π"):
-        group.cay_inv(group.exp(x))
-    with pytest.raises(ValueError, match="cay⁻¹ is undefined at rotations by π"):
-        GENERIC[group.name].cay_inv(group.exp(x))
-    flip = group.identity()
-    flip[1, 1] = flip[0, 0] = -1.0  # a rotation by exactly π about z, as a user would type it
-    with pytest.raises(ValueError, match=rf"g with shape \({group.n}, {group.n}\) is where this map is singular"):
-        group.cay_inv(flip)
+    angular = ANGULAR[group.name]
+    axis = np.array([0.48, 0.6, 0.64])[angular]
+    axis /= np.linalg.norm(axis)
+    for angle in (np.pi, np.pi - 1e-4, np.pi - 1e-6):
+        x[angular] = angle * axis
+        g = group.exp(x)
+        y = group.cay_inv(g)
+        np.testing.assert_allclose(group.cay(y), g, atol=1e-9)
+        if angle < np.pi:
+            assert abs(np.linalg.norm(y[angular]) / (2 * np.tan(angle / 2)) - 1) < 1e-6
+
+
+def test_exp_family_singularities_are_refused():
+    with pytest.raises(ValueError, match=r"x with shape \(6,\): dexp⁻¹ is singular here"):
+        SE3.dexp_inv([2 * np.pi, 0, 0, 1, 0, 0])
+    with pytest.raises(ValueError, match="dexp⁻¹ is singular here"):
+        SE3.D_dexp_inv([2 * np.pi, 0, 0, 1, 0, 0], np.ones(6))
+    with pytest.raises(ValueError, match=r"x with shape \(3,\): the angle is too large to evaluate"):
+        SO3.exp([1e200, 0.0, 0.0])
+    with pytest.raises(ValueError, match="has no real logarithm in the algebra"):
+        GENERIC["SE3"].log(np.diag([1.0, -1.0, -1.0, 1.0]))
+    with pytest.raises(ValueError, match="has no real logarithm in the algebra"):
+        GENERIC["SO3"].log(np.diag([2.0, 1.0, 1.0]))
+
+
+def test_object_arrays_are_checked():
+    with pytest.raises(ValueError, match=r"x with shape \(3,\) holds an entry of type NoneType"):
+        SO3.exp([1.0, None, 2.0])
+    autodiff = np.vectorize(lambda v: AutoDiffXd(v, [1.0]), otypes=[object])(2 * np.eye(3))
+    with pytest.raises(ValueError, match="is not an element of SO3"):
+        SO3.Ad(autodiff)

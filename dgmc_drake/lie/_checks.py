@@ -5,10 +5,14 @@ argument, its shape and what was expected, never a broadcasting error from deep 
 Object arrays (pydrake `AutoDiffXd` or `symbolic.Expression` entries) are checked for shape only.
 """
 
+import numbers
+
 import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
 
 _SYMBOLIC_TYPES = (Expression, Variable)
+_SCALAR_TYPES = (AutoDiffXd, Expression, Variable, numbers.Real)
 
 
 def as_array(value, name):
@@ -18,8 +22,14 @@ def as_array(value, name):
     except Exception as error:  # ragged lists and the like
         raise ValueError(f"{name}: cannot be read as an array ({error})") from None
     if array.dtype == object:
+        for entry in array.flat:
+            if not isinstance(entry, _SCALAR_TYPES) or isinstance(entry, bool):
+                raise ValueError(
+                    f"{name} with shape {array.shape} holds an entry of type {type(entry).__name__}; "
+                    "expected real numbers, AutoDiffXd or symbolic.Expression"
+                )
         return array
-    if not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+    if np.issubdtype(array.dtype, np.bool_) or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
         raise ValueError(f"{name}: expected real numbers, got dtype {array.dtype}")
     array = array.astype(float, copy=False)
     if not np.all(np.isfinite(array)):
@@ -66,3 +76,12 @@ def float_only(array, name, function):
             f"{function}: {name} holds Drake scalar objects, but this map is computed with "
             "numpy/scipy linear algebra on floats only"
         )
+
+
+def numeric_values(array):
+    """Float values of an object array of floats and AutoDiffXd, or None if it holds symbolic entries."""
+    if array.dtype != object:
+        return array
+    if is_symbolic(array):
+        return None
+    return np.vectorize(lambda e: e.value() if isinstance(e, AutoDiffXd) else float(e), otypes=[float])(array)

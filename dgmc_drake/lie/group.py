@@ -34,6 +34,8 @@ MEMBERSHIP_TOLERANCE = 1e-6
 
 TAU_MAPS = ("cay", "exp")
 
+_DEXP_INV_POLES = "dexp⁻¹ is singular here: it has poles at angles 2πk, k ≠ 0 (and grows like 1/|θ − 2πk| near them)"
+
 
 def _bernoulli(count):
     """B₀..B_{count−1} with B₁ = −1/2 (the convention of (2.13)): Σ_{j≤m} C(m+1, j) Bⱼ = 0."""
@@ -128,8 +130,9 @@ class LieGroup:
     def checked_element(self, g, name="g"):
         """`g` as an array of group elements (..., n, n); a `ValueError` naming `name` if it is not one."""
         g = _checks.square(g, name, self.n)
-        if g.dtype != object:
-            residual = self._membership_residual(g)
+        values = _checks.numeric_values(g)  # AutoDiffXd entries are checked by their values
+        if values is not None:
+            residual = self._membership_residual(values)
             if residual > MEMBERSHIP_TOLERANCE:
                 raise ValueError(
                     f"{name} with shape {g.shape} is not an element of {self.name}: "
@@ -148,15 +151,15 @@ class LieGroup:
         _checks.numeric_only(x, name, f"{self.name}.{function}")
 
     @staticmethod
-    def _defined(compute, argument, name, where):
-        """compute(), refusing a non-finite float result: the map is singular at `argument`."""
+    def _defined(compute, argument, name, reason):
+        """compute(), refusing a non-finite float result (or a singular solve) with `reason`."""
         try:
-            with np.errstate(divide="ignore", invalid="ignore"):
+            with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
                 value = compute()
         except np.linalg.LinAlgError:
             value = None
         if value is None or (value.dtype != object and not np.all(np.isfinite(value))):
-            raise ValueError(f"{name} with shape {argument.shape} is where this map is singular ({where})")
+            raise ValueError(f"{name} with shape {argument.shape}: {reason}")
         return value
 
     # ------------------------------------------------------------------ public maps
@@ -191,7 +194,7 @@ class LieGroup:
         """exp(ξ) = expm(hat ξ) (Sec. 2.2.2)."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "exp")
-        return self._exp(x)
+        return self._defined(lambda: self._exp(x), x, "x", "the angle is too large to evaluate (|ξ|² overflows)")
 
     def log(self, g):
         """exp⁻¹(g): the coordinates ξ with exp(ξ) = g and rotation angle in [0, π] (floats only)."""
@@ -206,19 +209,19 @@ class LieGroup:
     def cay_inv(self, g):
         """cay⁻¹(g) = −2(I + g)⁻¹(I − g) (2.60); undefined at rotations by π."""
         g = self.checked_element(g, "g")
-        return self._defined(lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π")
+        return self._defined(lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π (it grows like 1/(π − θ) near them)")
 
     def dexp(self, x):
         """[dexp_ξ] = Σ adʲ/(j+1)! (2.13), summed in closed form."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp")
-        return self._dexp(x)
+        return self._defined(lambda: self._dexp(x), x, "x", "the angle is too large to evaluate (|ξ|² overflows)")
 
     def dexp_inv(self, x):
         """[dexp⁻¹_ξ] = Σ Bⱼ adʲ/j! (2.13), summed in closed form."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp_inv")
-        return self._dexp_inv(x)
+        return self._defined(lambda: self._dexp_inv(x), x, "x", _DEXP_INV_POLES)
 
     def dcay(self, x):
         """[dcay_ξ]: y ↦ (I − ξ/2)⁻¹ y (I + ξ/2)⁻¹ (2.14)."""
@@ -233,7 +236,7 @@ class LieGroup:
         x, d = self._pair(x, d)
         self._numeric(x, "x", "D_dexp_inv")
         self._numeric(d, "d", "D_dexp_inv")
-        return self._D_dexp_inv(x, d)
+        return self._defined(lambda: self._D_dexp_inv(x, d), x, "x", _DEXP_INV_POLES)
 
     def D_dcay_inv(self, x, d):
         """[D dcay⁻¹_ξ · δ]: y ↦ −[δ, y]/2 − (ξyδ + δyξ)/4 (Sec. 2.5, (2.34) for SO(3))."""
@@ -331,8 +334,17 @@ class LieGroup:
     def _log(self, g):
         flat = g.reshape((-1, self.n, self.n))
         with np.errstate(all="ignore"):  # scipy's norm estimator overflows harmlessly near I
-            logs = np.array([np.real(scipy.linalg.logm(m)) for m in flat])
-        return self._vee(logs).reshape(g.shape[:-2] + (self.dim,))
+            logs = [scipy.linalg.logm(m) for m in flat]
+        x = self._vee(np.real(np.array(logs)))
+        # logm's principal logarithm must be real and lie in the algebra: it is not at rotations by
+        # π (negative eigenvalues) nor for matrices outside the group, which a basis cannot detect.
+        error = np.max(np.abs(np.array(logs) - self._hat(x)), initial=0.0)
+        if error > 1e-8 * max(1.0, np.max(np.abs(x), initial=0.0)):
+            raise ValueError(
+                f"g with shape {g.shape} has no real logarithm in the algebra of {self.name} "
+                f"(off by {error:.3g}): it is on the cut locus (e.g. a rotation by π) or not in the group"
+            )
+        return x.reshape(g.shape[:-2] + (self.dim,))
 
     def _cay(self, x):
         _checks.float_only(x, "x", f"{self.name}.cay")

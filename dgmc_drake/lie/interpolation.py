@@ -9,28 +9,48 @@ Exactness: the quadratic interpolant is exact for both maps (its middle velociti
 consecutive points of a continuous curve). For the geodesic, (2.60)'s τ⁻¹(Δ)/(h(N−2)) is exact only
 for τ = exp; for τ = cay we take the root of the group instead, h ξ = cay⁻¹(exp(log(Δ)/(N−2))), so
 that cay(hξ)^(N−2) = Δ holds exactly too. Exact here means to rounding (the tests ask 1e-9).
+
+With τ = cay every step must turn by less than π (cay⁻¹ grows like 1/(π − θ)): for ends a half
+turn apart use N ≥ 4, so that no single middle step is itself a half turn.
 """
+
+import math
+import numbers
 
 import numpy as np
 
 from dgmc_drake.lie import _checks
 
 
-def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 3:
-        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between), got {N!r}")
-    h = float(h) if np.isscalar(h) else h
-    if not isinstance(h, float) or not np.isfinite(h) or h <= 0:
-        raise ValueError(f"h must be a positive finite number, got {h!r}")
-    tau_map = group.tau(tau)
-    g_initial, g_final = group.checked_element(g_initial, "g_initial"), group.checked_element(g_final, "g_final")
-    xi_initial, xi_final = group.checked_algebra(xi_initial, "xi_initial"), group.checked_algebra(xi_final, "xi_final")
-    for name, value, rank in (("g_initial", g_initial, 2), ("g_final", g_final, 2),
-                              ("xi_initial", xi_initial, 1), ("xi_final", xi_final, 1)):
+def _positive(value, name):
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def _states(group, g_initial, xi_initial, g_final, xi_final):
+    """The two boundary states, each a single (g, ξ) of floats."""
+    checked = (group.checked_element(g_initial, "g_initial"), group.checked_algebra(xi_initial, "xi_initial"),
+               group.checked_element(g_final, "g_final"), group.checked_algebra(xi_final, "xi_final"))
+    for name, value, rank in zip(("g_initial", "xi_initial", "g_final", "xi_final"), checked, (2, 1, 2, 1)):
         if value.ndim != rank:
             raise ValueError(f"{name} must be a single state (no batch axes), got shape {value.shape}")
         _checks.float_only(value, name, "interpolation")
-    return g_initial, xi_initial, g_final, xi_final, int(N), h, tau_map
+    return checked
+
+
+def _displacement(group, tau_map, g_from, g_to, what):
+    """τ⁻¹(g_from⁻¹ g_to), with an error that says which displacement was singular."""
+    try:
+        return tau_map.inv(group.inverse(g_from) @ g_to)
+    except ValueError as error:
+        raise ValueError(f"{what} cannot be expressed with {tau_map.name}⁻¹: {error}") from None
+
+
+def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 3:
+        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between), got {N!r}")
+    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _positive(h, "h"), group.tau(tau))
 
 
 def _reconstruct(g_initial, xi, h, tau_map):
@@ -48,8 +68,8 @@ def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
     g_i, xi_i, g_f, xi_f, N, h, tau_map = _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau)
     g_1 = g_i @ tau_map(h * xi_i)
     g_last = g_f @ tau_map(-h * xi_f)
-    step = group.exp(group.log(group.inverse(g_1) @ g_last) / (N - 2))
-    middle = tau_map.inv(step) / h
+    step = group.exp(_displacement(group, group.tau("exp"), g_1, g_last, "the displacement between the boundary segments") / (N - 2))
+    middle = _displacement(group, tau_map, group.identity(), step, "one geodesic step") / h
     xi = np.concatenate([xi_i[None], np.repeat(middle[None], N - 2, axis=0), xi_f[None]])
     return _reconstruct(g_i, xi, h, tau_map), xi
 
@@ -64,12 +84,9 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     own two conditions.) Returns a function of an array of times giving (g (…, n, n), ξ (…, k)).
     """
     tau_map = group.tau(tau)
-    g_i, g_f = group.checked_element(g_initial, "g_initial"), group.checked_element(g_final, "g_final")
-    xi_i, xi_f = group.checked_algebra(xi_initial, "xi_initial"), group.checked_algebra(xi_final, "xi_final")
-    T = float(T)
-    if not np.isfinite(T) or T <= 0:
-        raise ValueError(f"T must be a positive finite number, got {T!r}")
-    R = tau_map.inv(group.inverse(g_i) @ g_f)
+    g_i, xi_i, g_f, xi_f = _states(group, g_initial, xi_initial, g_final, xi_final)
+    T = _positive(T, "T")
+    R = _displacement(group, tau_map, g_i, g_f, "the displacement g_initial⁻¹ g_final")
     W = tau_map.d_inv(-R) @ xi_f
     c1 = 6 * R / T**2 - 2 * W / T - 4 * xi_i / T
     c2 = 3 * (R - xi_i * T) / T**3 - 3 * c1 / (2 * T)
@@ -83,18 +100,23 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     return curve
 
 
-def quadratic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
-    """Lie-algebra quadratic interpolation (Sec. 2.9.1.2), discretised.
+def quadratic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp", curve_map="exp"):
+    """Lie-algebra quadratic interpolation (Sec. 2.9.1.2), discretised for the map `tau`.
 
-    The middle segments follow `quadratic_curve` from (g_1, ξ_i) to (g_{N−1}, ξ_f) over (N − 2)h:
-    ξ_k = τ⁻¹(g(t_k)⁻¹ g(t_{k+1}))/h. Returns (g (N+1, n, n), xi (N, k)).
+    The middle segments follow `quadratic_curve` (built with `curve_map`) from (g_1, ξ_i) to
+    (g_{N−1}, ξ_f) over (N − 2)h, and ξ_k = τ⁻¹(g(t_k)⁻¹ g(t_{k+1}))/h. The curve defaults to the
+    exponential map whatever τ is: the thesis builds it with τ itself, but a Cayley curve
+    cay(α(t) R) spends almost all its turning near the start when the ends are far apart
+    (|R| = 2 tan(θ/2) is large), which makes a poor initial guess; pass ``curve_map=tau`` for the
+    thesis' construction. Returns (g (N+1, n, n), xi (N, k)).
     """
     g_i, xi_i, g_f, xi_f, N, h, tau_map = _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau)
     g_1 = g_i @ tau_map(h * xi_i)
     g_last = g_f @ tau_map(-h * xi_f)
-    curve = quadratic_curve(group, g_1, xi_i, g_last, xi_f, (N - 2) * h, tau)
+    curve = quadratic_curve(group, g_1, xi_i, g_last, xi_f, (N - 2) * h, curve_map)
     points, _ = curve(h * np.arange(N - 1))
     points[-1] = g_last
-    middle = tau_map.inv(group.inverse(points[:-1]) @ points[1:]) / h
+    steps = group.inverse(points[:-1]) @ points[1:]
+    middle = _displacement(group, tau_map, group.identity(), steps, "a step of the interpolating curve") / h
     xi = np.concatenate([xi_i[None], middle, xi_f[None]])
     return _reconstruct(g_i, xi, h, tau_map), xi

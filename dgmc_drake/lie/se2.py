@@ -84,8 +84,16 @@ class SpecialEuclidean2(LieGroup):
         )
 
     def _cay_inv(self, g):
-        # ω = 2 sin θ/(1 + cos θ); v = ½ [[2, ω], [−ω, 2]] p inverts the translation of `_cay`.
-        w = 2 * g[..., 1, 0] / (1 + g[..., 0, 0])
+        # ω = 2 tan(θ/2) = 2 sin θ/(1 + cos θ) = 2(1 − cos θ)/sin θ. On floats the second form is
+        # used where cos θ < 0, so neither cancels (it is exactly singular only at an exact half
+        # turn); Drake scalars take the first, rational form.
+        c, sn = g[..., 0, 0], g[..., 1, 0]
+        if g.dtype != object:
+            near_pi = c < 0
+            w = np.where(near_pi, 2 * (1 - c) / np.where(near_pi, sn, 1.0), 2 * sn / np.where(near_pi, 1.0, 1 + c))
+        else:
+            w = 2 * sn / (1 + c)
+        # v = ½ [[2, ω], [−ω, 2]] p inverts the translation of `_cay`.
         px, py = g[..., 0, 2], g[..., 1, 2]
         return np.stack([w, px + w * py / 2, -w * px / 2 + py], -1)
 

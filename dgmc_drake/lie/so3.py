@@ -78,9 +78,9 @@ class SpecialOrthogonal3(LieGroup):
         q = rotation_to_quaternion(g)
         w, v = q[..., 0], q[..., 1:]
         n = np.linalg.norm(v, axis=-1)
-        small = n < 1e-6
-        safe_n = np.where(small, 1.0, n)
-        factor = np.where(small, 2 / w * (1 - (n / w) ** 2 / 3), 2 * np.arctan2(n, w) / safe_n)
+        small = n < 1e-6  # then w ≈ 1: the series of 2 atan(n/w)/n
+        safe_n, safe_w = np.where(small, 1.0, n), np.where(small, w, 1.0)
+        factor = np.where(small, 2 / safe_w * (1 - (n / safe_w) ** 2 / 3), 2 * np.arctan2(n, w) / safe_n)
         return factor[..., None] * v
 
     def _cay(self, x):
@@ -89,7 +89,12 @@ class SpecialOrthogonal3(LieGroup):
         return np.eye(3) + _scale(4 / (4 + _squared_norm(x))) * (W + W @ W / 2)
 
     def _cay_inv(self, g):
-        # cay⁻¹(R) = 2 vee(R − Rᵀ)/(1 + tr R): twice the Gibbs vector tan(θ/2)·n; vee(R − Rᵀ) = 2 unskew(R).
+        # cay⁻¹(R) is twice the Gibbs vector tan(θ/2)·n = q_v/q_w. On floats it is taken from the
+        # quaternion, accurate up to π; on Drake scalars from the rational form
+        # 2 vee(R − Rᵀ)/(1 + tr R) (vee(R − Rᵀ) = 2 unskew(R)), which cancels badly near π.
+        if g.dtype != object:
+            q = rotation_to_quaternion(g)
+            return 2 * q[..., 1:] / q[..., :1]
         trace = np.trace(g, axis1=-2, axis2=-1)
         return 4 * unskew(g) / np.asarray(1 + trace)[..., None]
 
