@@ -6,21 +6,20 @@ from dgmc_drake.lie import _coefficients as co
 from dgmc_drake.lie.group import LieGroup
 
 
+# Entry (i, j) of ω̂ is _SKEW_SIGN[i, j] · ω[_SKEW_INDEX[i, j]]: one gather instead of nine stacks.
+_SKEW_INDEX = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])
+_SKEW_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
+
+
 def skew(w):
     """(2.31) with its typo fixed: [[0, −w₃, w₂], [w₃, 0, −w₁], [−w₂, w₁, 0]], batched."""
-    z = np.zeros_like(w[..., 0])
-    w1, w2, w3 = w[..., 0], w[..., 1], w[..., 2]
-    return np.stack(
-        [np.stack([z, -w3, w2], -1), np.stack([w3, z, -w1], -1), np.stack([-w2, w1, z], -1)], -2
-    )
+    return (w[..., _SKEW_INDEX] * _SKEW_SIGN).reshape(w.shape[:-1] + (3, 3))
 
 
 def unskew(W):
     """Coordinates of the skew part of W (the orthogonal projection onto so(3))."""
-    return np.stack(
-        [(W[..., 2, 1] - W[..., 1, 2]) / 2, (W[..., 0, 2] - W[..., 2, 0]) / 2, (W[..., 1, 0] - W[..., 0, 1]) / 2],
-        -1,
-    )
+    flat = W.reshape(W.shape[:-2] + (9,))
+    return (flat[..., [7, 2, 3]] - flat[..., [5, 6, 1]]) / 2
 
 
 def rotation_residual(R):

@@ -1,0 +1,145 @@
+"""The forced discrete Euler–Poincaré (LDAP) integrator on a Lie group (thesis Sec. 2.3, 2.7).
+
+Reduced Lagrangian ℓ(ξ) = ½⟨𝕀ξ, ξ⟩ with 𝕀 symmetric positive definite. Over segment k (from g_k to
+g_{k+1} = g_k τ(hξ_k), (2.9)) the discrete Legendre transforms are
+
+    μ⁻(ξ_k) = (dτ⁻¹_{hξ_k})ᵀ 𝕀ξ_k − f_k⁻        (momentum at g_k, leaving)
+    μ⁺(ξ_k) = (dτ⁻¹_{−hξ_k})ᵀ 𝕀ξ_k + f_k⁺       (momentum at g_{k+1}, arriving)
+
+and the discrete Euler–Poincaré equations (2.7) say that they agree at every node: μ⁻(ξ_k) = μ⁺(ξ_{k−1}),
+with f̃_k = f⁺_{k−1} + f⁻_k (2.6). The boundary conditions (2.11)–(2.12) are the same statement at the ends
+with the continuous momenta 𝕀ξ(0), 𝕀ξ(T). So the state at node k is (g_k, ν_k) with 𝕀ν_k the node
+momentum: ν_k is the body velocity at t_k (ν_0 = ξ(0)), and one step solves the implicit momentum
+equation μ⁻(ξ_k) = 𝕀ν_k for ξ_k by Newton's method, then sets 𝕀ν_{k+1} = μ⁺(ξ_k).
+
+Forces follow the midpoint rule of Sec. 2.4.2: the segment force F_k is evaluated at the segment's
+midpoint g_{k+½} = g_k τ(hξ_k/2) with the segment velocity ξ_k, and split equally, f⁻_k = f⁺_k = (h/2)F_k.
+F_k is a body covector in 𝔤*: controls along control covectors, gravity and other position-dependent
+forces, velocity-dependent dissipation (Sec. 2.7, 2.10.3). A force model is a callable
+``force(g, xi) -> (F, dF_dg, dF_dxi)`` with dF_dg the derivative along left perturbations g·exp(δ).
+"""
+
+import numpy as np
+
+from dgmc_drake.lie import _checks
+
+
+class ConvergenceError(RuntimeError):
+    """Newton's method did not solve the implicit momentum equation: no state is returned."""
+
+
+def check_inertia(inertia, dim, name="inertia"):
+    """A symmetric positive definite (dim, dim) float matrix, or a `ValueError` naming it."""
+    matrix = _checks.as_array(inertia, name)
+    if matrix.dtype == object or matrix.shape != (dim, dim):
+        raise ValueError(f"{name} must be a ({dim}, {dim}) float matrix, got shape {matrix.shape}")
+    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
+        raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
+    smallest = np.linalg.eigvalsh(matrix).min()
+    if smallest <= 0:
+        raise ValueError(f"{name} must be positive definite, but has eigenvalue {smallest:.6g}: {matrix.tolist()}")
+    return matrix
+
+
+def check_positive(value, name):
+    """A positive finite float, or a `ValueError` naming it."""
+    if isinstance(value, bool) or not np.isscalar(value) or not np.isreal(value) or not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def no_force(dim):
+    """The zero force model."""
+    zero, zeros = np.zeros(dim), np.zeros((dim, dim))
+    return lambda g, xi: (zero, zeros, zeros)
+
+
+class LieGroupIntegrator:
+    """One-step map (g_k, ν_k) ↦ (g_{k+1}, ν_{k+1}) of the forced discrete Euler–Poincaré equations.
+
+    Args:
+        group: a `dgmc_drake.lie` group (SO3, SE2, SE3 or a MatrixGroup).
+        inertia: 𝕀 as a (k, k) symmetric positive definite matrix.
+        h: the time step (> 0).
+        tau: "cay" or "exp".
+        tolerance: Newton stops when |residual|∞ ≤ tolerance · (momentum scale).
+        max_iterations: Newton iteration cap; beyond it a `ConvergenceError` is raised.
+    """
+
+    def __init__(self, group, inertia, h, tau="cay", tolerance=1e-14, max_iterations=30):
+        self.group = group
+        self.tau = group.tau(tau)
+        self.inertia = check_inertia(inertia, group.dim)
+        self.inertia_inv = np.linalg.inv(self.inertia)
+        self.h = check_positive(h, "h")
+        self.tolerance = check_positive(tolerance, "tolerance")
+        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
+            raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
+        self.max_iterations = int(max_iterations)
+        name = self.tau.name
+        self._tau = getattr(group, f"_{name}")
+        self._d = getattr(group, f"_d{name}")
+        self._d_inv = getattr(group, f"_d{name}_inv")
+        self._D_d_inv = getattr(group, f"_D_d{name}_inv")
+        self._basis = np.eye(group.dim)
+
+    def __repr__(self):
+        return f"LieGroupIntegrator({self.group.name}, tau={self.tau.name!r}, h={self.h})"
+
+    # The two discrete Legendre transforms without forces, and their Jacobians in ξ.
+    def momentum_leaving(self, xi):
+        """(dτ⁻¹_{hξ})ᵀ 𝕀ξ."""
+        return self._d_inv(self.h * xi).T @ (self.inertia @ xi)
+
+    def momentum_arriving(self, xi):
+        """(dτ⁻¹_{−hξ})ᵀ 𝕀ξ."""
+        return self._d_inv(-self.h * xi).T @ (self.inertia @ xi)
+
+    def _leaving_jacobian(self, xi, A):
+        # ∂/∂ξ_j [A(hξ)ᵀ 𝕀ξ] = A(hξ)ᵀ 𝕀 e_j + h (D dτ⁻¹_{hξ}·e_j)ᵀ 𝕀ξ.
+        derivatives = self._D_d_inv(np.broadcast_to(self.h * xi, self._basis.shape), self._basis)
+        momentum = self.inertia @ xi
+        columns = np.swapaxes(derivatives, -1, -2) @ momentum
+        return A.T @ self.inertia + self.h * columns.T
+
+    def step(self, g, nu, force=None):
+        """Returns (g_{k+1}, ν_{k+1}, ξ_k) from (g_k, ν_k) under the segment force model `force`."""
+        g = self.group.checked_element(g, "g")
+        nu = self.group.checked_algebra(nu, "nu")
+        if g.ndim != 2 or nu.ndim != 1:
+            raise ValueError(f"step takes one state: g of shape (n, n) and nu of shape (k,), got {g.shape} and {nu.shape}")
+        force = force or no_force(self.group.dim)
+        h, half = self.h, self.h / 2
+        momentum = self.inertia @ nu
+        # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
+        # error saves Newton one or two iterations over starting from ν.
+        xi = nu + half * (self.inertia_inv @ (self.group._ad(nu).T @ momentum + force(g, nu)[0]))
+        for iteration in range(self.max_iterations):
+            A = self._d_inv(h * xi)
+            g_mid = g @ self._tau(half * xi)
+            F, dF_dg, dF_dxi = force(g_mid, xi)
+            leaving = A.T @ (self.inertia @ xi)
+            residual = leaving - half * F - momentum
+            scale = max(1.0, np.abs(momentum).max(), np.abs(leaving).max(), half * np.abs(F).max())
+            if np.abs(residual).max() <= self.tolerance * scale:
+                break
+            # d g_mid = g_mid·exp((h/2) dτ_{−hξ/2} dξ): the left-trivialised tangent of τ.
+            jacobian = self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
+            xi = xi - np.linalg.solve(jacobian, residual)
+        else:
+            raise ConvergenceError(
+                f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
+                f"(residual {np.abs(residual).max():.3g}, tolerance {self.tolerance * scale:.3g}) from nu={nu.tolist()}; "
+                "reduce h or check the forces"
+            )
+        g_next = g @ self._tau(h * xi)
+        arriving = self._d_inv(-h * xi).T @ (self.inertia @ xi) + half * F
+        return g_next, self.inertia_inv @ arriving, xi
+
+    def energy(self, nu):
+        """½ νᵀ𝕀ν, the kinetic energy at a node."""
+        return 0.5 * nu @ self.inertia @ nu
+
+    def spatial_momentum(self, g, nu):
+        """Ad*_{g⁻¹} 𝕀ν = Ad_{g⁻¹}ᵀ 𝕀ν: conserved without forces (discrete Noether)."""
+        return self.group.Ad(self.group.inverse(g)).T @ (self.inertia @ nu)

@@ -1,0 +1,50 @@
+"""A fully actuated rigid body on SO(3) (thesis Sec. 2.10.1): body torques about its principal axes.
+
+Continuous model (2.3): 𝕀ω̇ = (𝕀ω) × ω + u, Ṙ = R ω̂, with u ∈ R³ the body torque.
+"""
+
+import numpy as np
+from pydrake.geometry import Ellipsoid
+
+from dgmc_drake.lie import SO3
+from dgmc_drake.vehicles._lie_group_vehicle import LieGroupVehicle
+
+_ZERO = np.zeros((3, 3))
+
+
+class RigidBody(LieGroupVehicle):
+    """Rigid body on SO(3) driven by body torques.
+
+    Args:
+        inertia: principal (or full) inertia 𝕀, symmetric positive definite, kg·m² (default diag(1, 2, 3),
+            an asymmetric body as in Sec. 2.10.1).
+        h: time step, s (default 0.01).
+        map: "cay" or "exp".
+
+    State: R (3×3, row-major, 9 entries) then the body angular velocity ω (3). Control: torque (3), N·m.
+    """
+
+    group = SO3
+    control_names = ("torque_x", "torque_y", "torque_z")
+
+    def __init__(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay"):
+        super().__init__(inertia, h, map, "rigid_body")
+
+    def body_force(self, g, xi, control):
+        return np.asarray(control, dtype=float), _ZERO, _ZERO
+
+    def continuous_dynamics(self, g, xi, control):
+        """(ġ, ξ̇) of (2.3), for reference integrators."""
+        I = self.integrator.inertia
+        return g @ SO3.hat(xi), self.integrator.inertia_inv @ (np.cross(I @ xi, xi) + control)
+
+    def parameters(self):
+        return {"inertia": self.integrator.inertia, "h": self.h, "map": self.map}
+
+    def default_shape(self):
+        # The uniform ellipsoid with these principal moments, I₁ ∝ b² + c², …: semi-axes ∝
+        # √(I₂ + I₃ − I₁), …, scaled so the longest is 0.5 m and none thinner than 2 cm (the default
+        # diag(1, 2, 3) is a lamina, I₃ = I₁ + I₂), drawn in the body axes.
+        moments = np.diag(self.integrator.inertia)
+        axes = np.sqrt(np.maximum(moments.sum() - 2 * moments, 0.0))
+        return Ellipsoid(*np.maximum(0.5 * axes / axes.max(), 0.02))

@@ -1,0 +1,167 @@
+"""Vehicles on Lie groups: convergence to their continuous equations, and the Drake systems.
+
+Reference: the continuous Euler–Poincaré equations of each vehicle (its `continuous_dynamics`,
+written from the thesis' ODEs independently of the discrete update) integrated by solve_ivp
+(DOP853, rtol 1e-10, atol 1e-12). The discrete controls are sampled at segment midpoints, the
+quadrature point of the midpoint rule, so the expected order is 2 for both maps.
+"""
+
+import numpy as np
+import pytest
+from pydrake.geometry import MeshcatVisualizer, SceneGraph, StartMeshcat
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
+from scipy.integrate import solve_ivp
+
+from dgmc_drake.lie import SE3, SO3
+from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
+
+T = 2.0
+
+
+def rigid_body_case(h, tau):
+    return RigidBody(inertia=np.diag([1.0, 2.0, 3.5]), h=h, map=tau), lambda t: np.array([np.sin(t), np.cos(2 * t), 0.5])
+
+
+def boat_case(h, tau):
+    return Boat(wind=(0.4, -0.3), h=h, map=tau), lambda t: np.array([1.0 + np.sin(t), 0.5 + 0.3 * np.cos(3 * t)])
+
+
+def helicopter_case(h, tau):
+    # Near hover with the blades moving: collective ≈ g, small yaw and blade angles.
+    return Helicopter(h=h, map=tau), lambda t: np.array([9.81 + np.sin(t), 0.2 * np.cos(t), 0.05 * np.sin(2 * t), -0.04 * np.cos(t)])
+
+
+CASES = {"rigid_body": rigid_body_case, "boat": boat_case, "helicopter": helicopter_case}
+START = {"rigid_body": ([0.3, -0.2, 0.9], [1.0, 0.3, -2.0]),
+         "boat": ([0.4, 1.0, -2.0], [0.2, 1.0, 0.1]),
+         "helicopter": ([0.1, 0.2, -0.3, 1.0, 2.0, 3.0], [0.2, -0.1, 0.3, 2.0, 0.5, -0.2])}
+
+
+def reference(vehicle, g0, nu0, control):
+    n = vehicle.group.n
+
+    def rhs(t, y):
+        g_dot, xi_dot = vehicle.continuous_dynamics(y[: n * n].reshape(n, n), y[n * n:], control(t))
+        return np.concatenate([g_dot.ravel(), xi_dot])
+
+    solution = solve_ivp(rhs, (0, T), np.concatenate([g0.ravel(), nu0]), method="DOP853", rtol=1e-10, atol=1e-12)
+    return solution.y[: n * n, -1].reshape(n, n), solution.y[n * n:, -1]
+
+
+def discrete(vehicle, g0, nu0, control):
+    state = vehicle.initial_state(g0, nu0)
+    h = vehicle.h
+    for k in range(int(round(T / h))):
+        state = vehicle.step(state, control((k + 0.5) * h))
+    return vehicle.configuration(state), vehicle.velocity(state)
+
+
+@pytest.mark.parametrize("tau", ["cay", "exp"])
+@pytest.mark.parametrize("name", sorted(CASES))
+def test_second_order_convergence_to_the_continuous_equations(name, tau):
+    errors = []
+    for h in (0.02, 0.01, 0.005):
+        vehicle, control = CASES[name](h, tau)
+        x0, nu0 = START[name]
+        g0 = vehicle.group.exp(np.array(x0))
+        g_ref, nu_ref = reference(vehicle, g0, np.array(nu0), control)
+        g, nu = discrete(vehicle, g0, np.array(nu0), control)
+        scale = 1 + max(np.abs(g_ref).max(), np.abs(nu_ref).max())
+        errors.append(max(np.abs(g - g_ref).max(), np.abs(nu - nu_ref).max()) / scale)
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders > 1.85) & (orders < 2.15)), (errors, orders)
+    # Relative errors at h = 0.005 measured: boat 3e-7, rigid body 2e-4, helicopter 3e-3 (its small
+    # inertia and the rotor lever make it fast).
+    assert errors[-1] < 5e-3
+
+
+def test_leaf_system_matches_the_bare_integrator_step_for_step():
+    # A rigid body under a damping controller (an ordinary Drake MatrixGain on the velocity port).
+    body = RigidBody(h=0.01)
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(body)
+    gain = builder.AddSystem(MatrixGain(-0.5 * np.eye(3)))
+    builder.Connect(plant.GetOutputPort("velocity"), gain.get_input_port())
+    builder.Connect(gain.get_output_port(), plant.GetInputPort("control"))
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    context = plant.GetMyContextFromRoot(simulator.get_mutable_context())
+    x0 = body.initial_state(SO3.exp(np.array([0.3, -0.2, 0.9])), [1.0, 0.3, -2.0])
+    context.SetDiscreteState(x0)
+    bare = [x0]
+    for _ in range(50):
+        bare.append(body.step(bare[-1], -0.5 * body.velocity(bare[-1])))
+    for k in (1, 10, 50):
+        simulator.AdvanceTo(k * body.h)
+        # Periodic updates at t = 0, h, …, (k−1)h have happened by t = kh.
+        np.testing.assert_array_equal(context.get_discrete_state_vector().CopyToVector(), bare[k])
+    pose = plant.GetOutputPort("pose").Eval(context)
+    np.testing.assert_allclose(pose.rotation().matrix(), body.configuration(bare[50]), atol=0)
+
+
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter])
+def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, meshcat):
+    vehicle = vehicle_type()
+    builder = DiagramBuilder()
+    scene_graph = builder.AddSystem(SceneGraph())
+    plant = builder.AddSystem(vehicle)
+    control = {RigidBody: [0.1, 0.0, -0.1], Boat: [1.0, 0.8], Helicopter: [9.81, 0.0, 0.02, 0.0]}[vehicle_type]
+    source = builder.AddSystem(ConstantVectorSource(np.array(control)))
+    builder.Connect(source.get_output_port(), plant.GetInputPort("control"))
+    vehicle.connect_geometry(builder, scene_graph)
+    MeshcatVisualizer.AddToBuilder(builder, scene_graph, meshcat)
+    diagram = builder.Build()
+    simulator = Simulator(diagram)
+    simulator.AdvanceTo(20 * vehicle.h)
+    context = plant.GetMyContextFromRoot(simulator.get_context())
+    expected = vehicle.simulate(vehicle.initial_state(), np.tile(control, (20, 1)))[-1]
+    np.testing.assert_array_equal(plant.GetOutputPort("state").Eval(context), expected)
+    assert meshcat.HasPath(f"/drake/visualizer/{vehicle.get_name()}_body/{vehicle.get_name()}_shape")
+
+
+@pytest.fixture(scope="module")
+def meshcat():
+    return StartMeshcat()
+
+
+def test_parameters_are_validated():
+    with pytest.raises(ValueError, match="mass must be a positive finite number, got -1"):
+        Helicopter(mass=-1)
+    with pytest.raises(ValueError, match="inertia must be symmetric"):
+        Helicopter(inertia=[[1, 0.2, 0], [0, 1, 0], [0, 0, 1]])
+    with pytest.raises(ValueError, match="damping must be positive definite"):
+        Boat(damping=np.diag([1.0, 0.0, 1.0]))
+    with pytest.raises(ValueError, match="h must be a positive finite number, got -0.1"):
+        RigidBody(h=-0.1)
+    with pytest.raises(ValueError, match="tau: map name must be one of"):
+        Boat(map="rk4")
+    with pytest.raises(ValueError, match=r"control must have shape \(\.\.\., 2\)"):
+        Boat().step(Boat().initial_state(), [1.0])
+    with pytest.raises(ValueError, match=r"state must have shape \(\.\.\., 22\)"):
+        Helicopter().step(np.zeros(5))
+    with pytest.raises(ValueError, match="wind must be a finite"):
+        Boat(wind=(np.nan, 0.0))
+
+
+def test_helicopter_covectors_follow_the_rotor_geometry():
+    # Thrust of m·u_c along n(φ) = R_y(φ_p) R_x(φ_r) e_z applied at the hub r_t = (0, 0, d_t):
+    # the wrench (r_t × F, F), computed here from the geometry with Drake's rotations.
+    from pydrake.math import RotationMatrix
+
+    helicopter = Helicopter(mass=2.0)
+    pitch, roll = 0.3, -0.2
+    n = (RotationMatrix.MakeYRotation(pitch) @ RotationMatrix.MakeXRotation(roll)).matrix() @ [0, 0, 1]
+    force = 2.0 * n
+    torque = np.cross([0, 0, helicopter.rotor_height], force)
+    np.testing.assert_allclose(helicopter.control_covectors(pitch, roll)[:, 0], np.concatenate([torque, force]), atol=1e-15)
+    tail = 2.0 * np.array([0, -1, 0])
+    np.testing.assert_allclose(helicopter.control_covectors(pitch, roll)[:, 1],
+                               np.concatenate([np.cross([-helicopter.tail_arm, 0, 0], tail), tail]), atol=1e-15)
+    # Hover: collective g with level blades balances gravity exactly.
+    state = helicopter.initial_state()
+    for _ in range(10):
+        state = helicopter.step(state, [helicopter.gravity, 0, 0, 0])
+    np.testing.assert_allclose(state, helicopter.initial_state(), atol=1e-14)
+    assert SE3.is_element(helicopter.configuration(state))
