@@ -84,3 +84,23 @@ def test_bad_bases_are_refused():
         MatrixGroup(SO3.basis, trace_pairing=np.eye(3))
     with pytest.raises(ValueError, match="no diagonal trace_pairing"):
         MatrixGroup(np.array([[[1.0, 1.0], [0.0, 0.0]], [[0.0, 1.0], [0.0, 0.0]]]))
+
+
+@pytest.mark.parametrize("d", [1, 2, 3])
+def test_translations_match_the_generic_group(d):
+    from dgmc_drake.lie import Translations
+
+    group, rng = Translations(d), np.random.default_rng(d)
+    generic = MatrixGroup(group.basis)
+    x, y = rng.normal(size=(2, 4, d))
+    for name in MAPS_OF_X:
+        np.testing.assert_allclose(getattr(group, name)(x), getattr(generic, name)(x), atol=1e-12, err_msg=name)
+    for name in ("D_dexp_inv", "D_dcay_inv"):
+        np.testing.assert_allclose(getattr(group, name)(x, y), getattr(generic, name)(x, y), atol=1e-12)
+    g = group.exp(x)
+    for name in ("log", "cay_inv", "Ad", "inverse"):
+        np.testing.assert_allclose(getattr(group, name)(g), getattr(generic, name)(g), atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(group.exp(x) @ group.exp(y), group.exp(x + y), atol=1e-12)
+    np.testing.assert_allclose(generic.trace_pairing, group.trace_pairing)
+    with pytest.raises(ValueError, match=f"is not an element of R{d}"):
+        group.log(2 * np.eye(d + 1))

@@ -15,7 +15,7 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 from scipy.integrate import solve_ivp
 
 from dgmc_drake.lie import SE3, SO3
-from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
+from dgmc_drake.vehicles import Boat, Helicopter, PointMass, RigidBody
 
 T = 2.0
 
@@ -33,10 +33,16 @@ def helicopter_case(h, tau):
     return Helicopter(h=h, map=tau), lambda t: np.array([9.81 + np.sin(t), 0.2 * np.cos(t), 0.05 * np.sin(2 * t), -0.04 * np.cos(t)])
 
 
-CASES = {"rigid_body": rigid_body_case, "boat": boat_case, "helicopter": helicopter_case}
+def point_mass_case(h, tau):
+    # Below the speed limit (10 m/s), so the update is the plain variational one.
+    return PointMass(dimension=3, max_speed=10.0, h=h), lambda t: np.array([np.sin(t), np.cos(2 * t), -0.5])
+
+
+CASES = {"rigid_body": rigid_body_case, "boat": boat_case, "helicopter": helicopter_case, "point_mass": point_mass_case}
 START = {"rigid_body": ([0.3, -0.2, 0.9], [1.0, 0.3, -2.0]),
          "boat": ([0.4, 1.0, -2.0], [0.2, 1.0, 0.1]),
-         "helicopter": ([0.1, 0.2, -0.3, 1.0, 2.0, 3.0], [0.2, -0.1, 0.3, 2.0, 0.5, -0.2])}
+         "helicopter": ([0.1, 0.2, -0.3, 1.0, 2.0, 3.0], [0.2, -0.1, 0.3, 2.0, 0.5, -0.2]),
+         "point_mass": ([1.0, -2.0, 0.5], [0.5, 0.2, -0.1])}
 
 
 def reference(vehicle, g0, nu0, control):
@@ -101,13 +107,14 @@ def test_leaf_system_matches_the_bare_integrator_step_for_step():
     np.testing.assert_allclose(pose.rotation().matrix(), body.configuration(bare[50]), atol=0)
 
 
-@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter])
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass])
 def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, meshcat):
     vehicle = vehicle_type()
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())
     plant = builder.AddSystem(vehicle)
-    control = {RigidBody: [0.1, 0.0, -0.1], Boat: [1.0, 0.8], Helicopter: [9.81, 0.0, 0.02, 0.0]}[vehicle_type]
+    control = {RigidBody: [0.1, 0.0, -0.1], Boat: [1.0, 0.8], Helicopter: [9.81, 0.0, 0.02, 0.0],
+               PointMass: [1.0, -0.5]}[vehicle_type]
     source = builder.AddSystem(ConstantVectorSource(np.array(control)))
     builder.Connect(source.get_output_port(), plant.GetInputPort("control"))
     vehicle.connect_geometry(builder, scene_graph)
@@ -165,3 +172,21 @@ def test_helicopter_covectors_follow_the_rotor_geometry():
         state = helicopter.step(state, [helicopter.gravity, 0, 0, 0])
     np.testing.assert_allclose(state, helicopter.initial_state(), atol=1e-14)
     assert SE3.is_element(helicopter.configuration(state))
+
+
+def test_point_mass_is_exact_for_constant_force_and_respects_its_speed_limit():
+    mass = PointMass(dimension=2, mass=2.0, max_speed=3.0, h=0.1)
+    state = mass.initial_state(mass.group.exp(np.array([1.0, -1.0])), [0.5, 0.0])
+    force = np.array([0.4, 0.2])
+    states = mass.simulate(state, np.tile(force, (20, 1)))
+    t = 2.0  # still below the limit: |v| = |(0.5, 0) + F t/m| < 3
+    np.testing.assert_allclose(mass.position(states[-1]), [1.0, -1.0] + np.array([0.5, 0.0]) * t + force * t**2 / 4, atol=1e-13)
+    states = mass.simulate(states[-1], np.tile([5.0, -5.0], (200, 1)))
+    speeds = np.linalg.norm([mass.velocity(x) for x in states], axis=1)
+    assert speeds.max() <= 3.0 + 1e-12 and abs(speeds[-1] - 3.0) < 1e-12
+    steps = np.linalg.norm(np.diff([mass.position(x) for x in states], axis=0), axis=1)
+    assert steps.max() <= 3.0 * mass.h + 1e-12
+    with pytest.raises(ValueError, match="dimension must be 2 or 3, got 4"):
+        PointMass(dimension=4)
+    with pytest.raises(ValueError, match="max_speed must be a positive finite number"):
+        PointMass(max_speed=0.0)

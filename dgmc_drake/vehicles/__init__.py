@@ -1,11 +1,13 @@
 """Vehicles, each a Drake LeafSystem whose discrete update is its structure-preserving integrator.
 
-`RigidBody` (SO(3)), `Boat` (SE(2)), `Helicopter` (SE(3)); see each class for its state layout and ports.
+`RigidBody` (SO(3)), `Boat` (SE(2)), `Helicopter` (SE(3)), `PointMass` (Rᵈ); see each class for its
+state layout and ports.
 """
 
 from dgmc_drake.vehicles._lie_group_vehicle import LieGroupVehicle
 from dgmc_drake.vehicles.boat import Boat
 from dgmc_drake.vehicles.helicopter import Helicopter
+from dgmc_drake.vehicles.point_mass import PointMass
 from dgmc_drake.vehicles.rigid_body import RigidBody
 
-__all__ = ["LieGroupVehicle", "RigidBody", "Boat", "Helicopter"]
+__all__ = ["LieGroupVehicle", "RigidBody", "Boat", "Helicopter", "PointMass"]
