@@ -32,11 +32,13 @@ def test_list_shows_programs_with_descriptions():
 def test_unknown_names_exit_2_with_the_known_names():
     done = dgmc("run", "nonexistent")
     assert done.returncode == 2
-    assert "unknown program 'nonexistent'; known programs: interpolate, lie-maps" in done.stderr
+    assert "unknown program 'nonexistent'; known programs: integrators, interpolate, lie-maps" in done.stderr
     done = dgmc("tutorial", "nonexistent")
     assert done.returncode == 2 and "unknown tutorial 'nonexistent'" in done.stderr
     done = dgmc("run", "lie-maps")
     assert done.returncode == 2 and "has no run; programs with one: interpolate" in done.stderr
+    done = dgmc("run", "integrators")
+    assert done.returncode == 2 and "program 'integrators' has no run" in done.stderr
 
 
 def test_options_a_program_does_not_take_are_refused(capsys):
@@ -70,3 +72,15 @@ def test_bench_quick_writes_json(tmp_path):
     assert table["quick"] is True
     assert {row["group"] for row in table["rows"]} == {"SO3", "SE2", "SE3"}
     assert all(row["closed_form_s"] > 0 and row["generic_s"] > 0 for row in table["rows"])
+
+
+def test_integrators_bench_quick(tmp_path):
+    out = tmp_path / "integrators.json"
+    assert main(["bench", "integrators", "--quick", "--out", str(out)]) == 0
+    table = json.loads(out.read_text())
+    rows = {row["method"]: row for row in table["rows"]}
+    assert set(rows) == {"variational-cay", "variational-exp", "rk2", "rk4"}
+    # Structure, even over 20 s: the variational integrators keep R orthogonal and the momentum exact.
+    for method in ("variational-cay", "variational-exp"):
+        assert rows[method]["orthogonality_error"] < 1e-13 and rows[method]["momentum_error"] < 1e-11
+    assert rows["rk4"]["orthogonality_error"] > 1e-9
