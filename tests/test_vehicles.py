@@ -15,7 +15,7 @@ from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
 from scipy.integrate import solve_ivp
 
 from dgmc_drake.lie import SE3, SO3
-from dgmc_drake.vehicles import Boat, Helicopter, PointMass, RigidBody
+from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody, Snakeboard
 
 T = 2.0
 
@@ -107,14 +107,14 @@ def test_leaf_system_matches_the_bare_integrator_step_for_step():
     np.testing.assert_allclose(pose.rotation().matrix(), body.configuration(bare[50]), atol=0)
 
 
-@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass])
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass, Car, Snakeboard])
 def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, meshcat):
     vehicle = vehicle_type()
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())
     plant = builder.AddSystem(vehicle)
     control = {RigidBody: [0.1, 0.0, -0.1], Boat: [1.0, 0.8], Helicopter: [9.81, 0.0, 0.02, 0.0],
-               PointMass: [1.0, -0.5]}[vehicle_type]
+               PointMass: [1.0, -0.5], Car: [0.1, 0.3], Snakeboard: [0.05, 0.02]}[vehicle_type]
     source = builder.AddSystem(ConstantVectorSource(np.array(control)))
     builder.Connect(source.get_output_port(), plant.GetInputPort("control"))
     vehicle.connect_geometry(builder, scene_graph)

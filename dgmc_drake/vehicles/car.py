@@ -1,0 +1,105 @@
+"""A car with simple dynamics on S¹ × S¹ × SE(2) (thesis Sec. 3.4.1), and its explicit integrator.
+
+Shape r = (ψ, σ): the rear-wheel rolling angle and σ = tan(steering angle). Mass m, rear-wheel inertia
+I, rotational inertia K, wheel radius ρ, axle distance l; steering inertia negligible, so the steering
+rate u^σ is a kinematic control and the wheel torque f^ψ the dynamic one. The constraints (no side
+slip, rolling, steering) make the body velocity ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0), (3.41).
+
+Continuous equations (Sec. 3.4.1):
+    ẋ = ρ cos θ ψ̇,  ẏ = ρ sin θ ψ̇,  θ̇ = (ρ/l) σ ψ̇,  σ̇ = u^σ,
+    (I + mρ² + Kρ²σ²/l²) ψ̈ = −(Kρ²/l²) σ ψ̇ σ̇ + f^ψ.
+
+Discrete equations (3.39 with τ = exp, in the form the thesis derives): with σ_{k+α} = (1−α)σ_k + ασ_{k+1},
+    g_{k+1} = g_k exp(h ξ_k),  ξ_k = ((ρ/l)σ_{k+α}u_k, ρu_k, 0),  r_{k+1} = r_k + h u_k,
+    (I + ρ²m)(u_k − u_{k−1}) + (ρ²K/l²) σ_k (σ_{k+α}u_k − σ_{k−1+α}u_{k−1}) = h(α f_{k−1} + (1−α) f_k),
+which is explicit in u_k = u^ψ_k. Written as momentum matching at node k, the left side's u_k terms are
+the momentum leaving node k and the u_{k−1} terms the momentum arriving; the node velocity ψ̇_k in the
+state is the continuous Legendre image of that node momentum, P_k = (I + mρ² + Kρ²σ_k²/l²) ψ̇_k, exactly
+as the boundary conditions (2.11) treat the first node. The constraints hold exactly along every
+segment (each is an exponential arc with no side velocity).
+"""
+
+import numpy as np
+from pydrake.geometry import Box
+
+from dgmc_drake.lie import SE2
+from dgmc_drake.mechanics import check_positive
+from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
+
+
+class Car(NonholonomicVehicle):
+    """Car with simple dynamics (Sec. 3.4.1).
+
+    Args:
+        mass: m, kg (default 1). wheel_inertia: I (default 0.05). rotational_inertia: K (default 0.3).
+        wheel_radius: ρ, m (default 0.1). axle_distance: l, m (default 0.5) — the thesis gives no numbers.
+        h: time step, s (default 0.05). alpha: quadrature point α ∈ [0, 1] (default ½, second order).
+
+    State (16): g (3×3 row-major), ξ = (ω, v, v⊥), r = (ψ, σ), u = (ψ̇, σ̇).
+    Control: (f^ψ rear-wheel torque N·m, u^σ rate of σ = tan(steering) in 1/s).
+    """
+
+    control_names = ("wheel_torque", "steering_rate")
+    shape_names = ("wheel_angle", "steering")
+
+    def __init__(self, mass=1.0, wheel_inertia=0.05, rotational_inertia=0.3, wheel_radius=0.1, axle_distance=0.5,
+                 h=0.05, alpha=0.5):
+        self.mass = check_positive(mass, "mass")
+        self.wheel_inertia = check_positive(wheel_inertia, "wheel_inertia")
+        self.rotational_inertia = check_positive(rotational_inertia, "rotational_inertia")
+        self.wheel_radius = check_positive(wheel_radius, "wheel_radius")
+        self.axle_distance = check_positive(axle_distance, "axle_distance")
+        rho, l = self.wheel_radius, self.axle_distance
+        self._base = self.wheel_inertia + rho**2 * self.mass
+        self._coupling = rho**2 * self.rotational_inertia / l**2
+        super().__init__(h, alpha, "car")
+
+    def body_velocity(self, shape, shape_velocity):
+        """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
+        rho, l = self.wheel_radius, self.axle_distance
+        return np.array([rho / l * shape[1] * shape_velocity[0], rho * shape_velocity[0], 0.0])
+
+    def initial_state(self, configuration=None, shape=None, shape_velocity=None):
+        """The state for pose g (default identity), shape (ψ, σ) and shape velocity (ψ̇, σ̇) (default 0)."""
+        g = self._configuration_argument(configuration)
+        r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
+        return self._pack(g, self.body_velocity(r, u), r, u)
+
+    def effective_inertia(self, steering):
+        """I + mρ² + Kρ²σ²/l²: the node momentum is this times ψ̇."""
+        return self._base + self._coupling * steering**2
+
+    def step(self, state, control=None):
+        """One explicit step of the car integrator (module docstring)."""
+        state = self._state_argument(state)
+        torque, steering_rate = self._control(control)
+        h, a = self.h, self.alpha
+        g, r, u = self.configuration(state), self.shape(state), self.shape_velocity(state)
+        sigma = r[1]
+        sigma_next = sigma + h * steering_rate
+        sigma_mid = sigma + a * h * steering_rate
+        arriving = self.effective_inertia(sigma) * u[0]
+        wheel_rate = (arriving + h * (1 - a) * torque) / (self._base + self._coupling * sigma * sigma_mid)
+        xi = self.body_velocity([0.0, sigma_mid], [wheel_rate, 0.0])
+        g_next = g @ SE2._exp(h * xi)
+        momentum_next = (self._base + self._coupling * sigma_next * sigma_mid) * wheel_rate + h * a * torque
+        node_rate = momentum_next / self.effective_inertia(sigma_next)
+        r_next = np.array([r[0] + h * wheel_rate, sigma_next])
+        u_next = np.array([node_rate, steering_rate])
+        return self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next)
+
+    def continuous_dynamics(self, y, control):
+        """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above."""
+        theta, _, _, _, sigma, psi_dot = y
+        torque, steering_rate = control
+        rho, l = self.wheel_radius, self.axle_distance
+        psi_ddot = (-self._coupling * sigma * psi_dot * steering_rate + torque) / self.effective_inertia(sigma)
+        return np.array([rho / l * sigma * psi_dot, rho * np.cos(theta) * psi_dot, rho * np.sin(theta) * psi_dot,
+                         psi_dot, steering_rate, psi_ddot])
+
+    def parameters(self):
+        return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,
+                "wheel_radius": self.wheel_radius, "axle_distance": self.axle_distance, "h": self.h, "alpha": self.alpha}
+
+    def default_shape(self):
+        return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)

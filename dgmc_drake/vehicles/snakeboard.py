@@ -1,0 +1,158 @@
+"""The snakeboard on S¹ × S¹ × SE(2) (thesis Sec. 3.4.2), and its nonholonomic integrator.
+
+Shape r = (ψ, φ): rotor angle and steering angle (both wheel pairs steer by ±φ). Mass m, half length l,
+rotor inertia I, steering inertia J (each wheel pair). Lagrangian ½ q̇ᵀ𝕄q̇ in q = (ψ, φ, θ, x, y) with
+𝕄 = [[I, 0, I, 0, 0], [0, 2J, 0, 0, 0], [I, 0, ml², 0, 0], [0, 0, 0, m, 0], [0, 0, 0, 0, m]], so the
+reduced Lagrangian is ℓ = ½(I u_ψ² + 2I u_ψ ξ¹ + 2J u_φ² + ml²(ξ¹)² + m((ξ²)² + (ξ³)²)) with ξ = (ω, v_x, v_y).
+
+The constraints (wheels roll along their heading) leave one symmetry direction,
+e₁(r) = 2l cos²φ (tan φ/l, −1, 0) (3.42), and the body velocity is ξ = c·(tan φ/l, −1, 0) for a scalar c
+(the board moves on a circle about its instantaneous rotation centre). The momentum along it is
+μ₁ = ⟨∂ℓ/∂ξ, e₁(r)⟩ = I sin 2φ ψ̇ + 2ml c, with ∂ℓ/∂ξ = (Iψ̇ + ml²ξ¹, mξ², mξ³). (The thesis prints
+(3.43) with μ₁ − sin 2φ ψ̇ and ∂ℓ/∂ξ with I u^φ: the rotor inertia I and u^ψ belong there, as this
+derivation and the unreduced reference in the tests show.)
+
+Discrete equations (3.40, τ = exp, as the thesis simplifies them: the bracket terms of dexp⁻¹ vanish to
+first order because both velocities lie along e₁ and μ has no v⊥ component), with r_{k+α} the quadrature
+point and ξ_k = c_k (tan φ_{k+α}/l, −1, 0):
+    g_{k+1} = g_k exp(hξ_k),  r_{k+1} = r_k + h u_k,
+    ⟨μ_k − μ_{k−1}, e₁(r_k)⟩ = 0                                    (momentum equation)
+    ∂ℓ_{k+α}/∂u − ∂ℓ_{k−1+α}/∂u = h(α f_{k−1} + (1−α) f_k)          (shape equations)
+with ∂ℓ/∂u = (I(u_ψ + ξ¹), 2J u_φ). Each step is explicit: u_φ first, then a 2×2 linear solve for
+(u_ψ, c). Node velocities in the state are the continuous Legendre images of the node momenta
+(μ₁ along e₁(r_k), and ∂ℓ/∂u), as for the first node. With the steering locked (φ constant) μ₁ is
+conserved exactly, as it is in the continuous system (3.44).
+"""
+
+import numpy as np
+from pydrake.geometry import Box
+
+from dgmc_drake.lie import SE2
+from dgmc_drake.mechanics import check_positive
+from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
+
+
+class Snakeboard(NonholonomicVehicle):
+    """Snakeboard (Sec. 3.4.2).
+
+    Args:
+        mass: m, kg (default 1). half_length: l, m (default 0.5). rotor_inertia: I (default 0.1, must be
+        below ml² for the rotor dynamics to be regular). steering_inertia: J (default 0.05) — the thesis
+        gives no numbers. h: time step, s (default 0.05). alpha: quadrature point (default ½).
+
+    State (16): g (3×3 row-major), ξ = (ω, v_x, v_y), r = (ψ, φ), u = (ψ̇, φ̇). The steering must stay
+    away from ±π/2, where the constraints degenerate.
+    Control: (f_ψ rotor torque, f_φ steering torque), N·m.
+    """
+
+    control_names = ("rotor_torque", "steering_torque")
+    shape_names = ("rotor_angle", "steering_angle")
+
+    def __init__(self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5):
+        self.mass = check_positive(mass, "mass")
+        self.half_length = check_positive(half_length, "half_length")
+        self.rotor_inertia = check_positive(rotor_inertia, "rotor_inertia")
+        self.steering_inertia = check_positive(steering_inertia, "steering_inertia")
+        if self.rotor_inertia >= self.mass * self.half_length**2:
+            raise ValueError(f"rotor_inertia must be below mass·half_length² = {self.mass * self.half_length**2:g}, "
+                             f"got {self.rotor_inertia:g}")
+        super().__init__(h, alpha, "snakeboard")
+
+    # ------------------------------------------------------------------ model pieces
+    def direction(self, steering):
+        """(tan φ/l, −1, 0): the body velocity per unit c."""
+        return np.array([np.tan(steering) / self.half_length, -1.0, 0.0])
+
+    def symmetry_direction(self, steering):
+        """e₁(r) = 2l cos²φ (tan φ/l, −1, 0) (3.42)."""
+        return 2 * self.half_length * np.cos(steering) ** 2 * self.direction(steering)
+
+    def group_momentum(self, rotor_rate, c, steering):
+        """∂ℓ/∂ξ = (I u_ψ + ml²ξ¹, mξ², mξ³) at ξ = c (tan φ/l, −1, 0)."""
+        m, l, I = self.mass, self.half_length, self.rotor_inertia
+        return np.array([I * rotor_rate + m * l * c * np.tan(steering), -m * c, 0.0])
+
+    def _solve(self, momentum, rotor_momentum, velocity_steering, projection_steering):
+        """(u_ψ, c) from ⟨∂ℓ/∂ξ, e₁(φ_p)⟩ = momentum and I(u_ψ + c tan φ_v/l) = rotor_momentum, with the
+        velocity along φ_v and the projection onto e₁(φ_p)."""
+        m, l, I = self.mass, self.half_length, self.rotor_inertia
+        t = np.tan(velocity_steering)
+        e = self.symmetry_direction(projection_steering)
+        matrix = np.array([[I * e[0], m * l * t * e[0] - m * e[1]], [I, I * t / l]])
+        return np.linalg.solve(matrix, [momentum, rotor_momentum])
+
+    def node_velocities(self, steering, momentum, rotor_momentum):
+        """(u_ψ, c) at a node from its momentum μ₁ and rotor momentum ∂ℓ/∂u_ψ (Legendre transform)."""
+        return self._solve(momentum, rotor_momentum, steering, steering)
+
+    def momentum(self, state):
+        """μ₁ = ⟨∂ℓ/∂ξ, e₁(r)⟩ at the node of `state`."""
+        state = self._state_argument(state)
+        steering, c = self.shape(state)[1], -self.velocity(state)[1]
+        rotor_rate = self.shape_velocity(state)[0]
+        return self.group_momentum(rotor_rate, c, steering) @ self.symmetry_direction(steering)
+
+    def initial_state(self, configuration=None, shape=None, shape_velocity=None, momentum=0.0):
+        """The state for pose g, shape (ψ, φ), shape velocity (ψ̇, φ̇) and momentum μ₁ (defaults 0)."""
+        g = self._configuration_argument(configuration)
+        r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
+        if abs(np.cos(r[1])) < 1e-6:
+            raise ValueError(f"shape: the steering angle must stay away from ±π/2, got {r[1]!r}")
+        # c from μ₁ = I sin 2φ ψ̇ + 2ml c.
+        c = (float(momentum) - self.rotor_inertia * np.sin(2 * r[1]) * u[0]) / (2 * self.mass * self.half_length)
+        return self._pack(g, c * self.direction(r[1]), r, u)
+
+    def step(self, state, control=None):
+        """One step of the snakeboard integrator (module docstring)."""
+        state = self._state_argument(state)
+        f_psi, f_phi = self._control(control)
+        h, a = self.h, self.alpha
+        I, J, l = self.rotor_inertia, self.steering_inertia, self.half_length
+        g, r, u = self.configuration(state), self.shape(state), self.shape_velocity(state)
+        phi = r[1]
+        c_node = -self.velocity(state)[1]
+        # Arriving node momenta.
+        momentum = self.group_momentum(u[0], c_node, phi) @ self.symmetry_direction(phi)
+        rotor_momentum = I * (u[0] + c_node * np.tan(phi) / l)
+        steering_rate = (2 * J * u[1] + h * (1 - a) * f_phi) / (2 * J)
+        phi_next = phi + h * steering_rate
+        phi_mid = phi + a * h * steering_rate
+        rotor_rate, c = self._solve(momentum, rotor_momentum + h * (1 - a) * f_psi, phi_mid, phi)
+        xi = c * self.direction(phi_mid)
+        g_next = g @ SE2._exp(h * xi)
+        mu = self.group_momentum(rotor_rate, c, phi_mid)
+        # Momenta arriving at the next node, and the node velocities they mean there.
+        momentum_next = mu @ self.symmetry_direction(phi_next)
+        rotor_momentum_next = I * (rotor_rate + xi[0]) + h * a * f_psi
+        steering_rate_next = steering_rate + h * a * f_phi / (2 * J)
+        rotor_rate_next, c_next = self.node_velocities(phi_next, momentum_next, rotor_momentum_next)
+        r_next = r + h * np.array([rotor_rate, steering_rate])
+        return self._pack(g_next, c_next * self.direction(phi_next), r_next, np.array([rotor_rate_next, steering_rate_next]))
+
+    def continuous_dynamics(self, y, control):
+        """ẏ for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
+
+            (ẋ, ẏ, θ̇) = (R(θ) (v_x, 0), ω) with (v_x, ω) = c (−1, tan φ/l), c = (μ₁ − I sin 2φ ψ̇)/(2ml),
+            μ̇₁ = 2I cos²φ ψ̇ φ̇ − μ₁ tan φ φ̇,
+            (1 − (I/ml²) sin²φ) ψ̈ = (I/2ml²) sin 2φ ψ̇ φ̇ − (1/2ml²) φ̇ μ₁ + f_ψ/I,
+            φ̈ = f_φ/(2J).
+
+        ((3.43) is printed without I and (3.45) with p for μ₁; the tests check this form against the
+        unreduced Lagrange–d'Alembert equations of the constrained Lagrangian.)
+        """
+        _, _, theta, _, phi, mu, psi_dot, phi_dot = y
+        f_psi, f_phi = control
+        m, l, I, J = self.mass, self.half_length, self.rotor_inertia, self.steering_inertia
+        c = (mu - I * np.sin(2 * phi) * psi_dot) / (2 * m * l)
+        mu_dot = 2 * I * np.cos(phi) ** 2 * psi_dot * phi_dot - mu * np.tan(phi) * phi_dot
+        psi_ddot = ((I / (2 * m * l**2)) * np.sin(2 * phi) * psi_dot * phi_dot - phi_dot * mu / (2 * m * l**2)
+                    + f_psi / I) / (1 - I / (m * l**2) * np.sin(phi) ** 2)
+        return np.array([-c * np.cos(theta), -c * np.sin(theta), c * np.tan(phi) / l, psi_dot, phi_dot, mu_dot,
+                         psi_ddot, f_phi / (2 * J)])
+
+    def parameters(self):
+        return {"mass": self.mass, "half_length": self.half_length, "rotor_inertia": self.rotor_inertia,
+                "steering_inertia": self.steering_inertia, "h": self.h, "alpha": self.alpha}
+
+    def default_shape(self):
+        return Box(2 * self.half_length, 0.3 * self.half_length, 0.05)
