@@ -43,21 +43,26 @@ def to_jsonable(value):
     raise TypeError(f"cannot write a value of type {type(value).__name__} to JSON: {value!r}")
 
 
-def write_text_atomic(path, text):
-    """Writes `text` to `path` through a temporary file in the same folder and a rename."""
+def write_bytes_atomic(path, data):
+    """Writes `data` (bytes) to `path` through a temporary file in the same folder and a rename."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
         os.chmod(temporary, 0o666 & ~_UMASK)  # mkstemp's 0600 would make results private
-        with os.fdopen(handle, "w") as stream:
-            stream.write(text)
+        with os.fdopen(handle, "wb") as stream:
+            stream.write(data)
             stream.flush()
             os.fsync(stream.fileno())
         os.replace(temporary, path)
     except BaseException:
         os.unlink(temporary)
         raise
+
+
+def write_text_atomic(path, text):
+    """Writes `text` (UTF-8) to `path` atomically."""
+    write_bytes_atomic(path, text.encode("utf-8"))
 
 
 def write_json_atomic(path, data):

@@ -78,9 +78,14 @@ def test_integrators_bench_quick(tmp_path):
     out = tmp_path / "integrators.json"
     assert main(["bench", "integrators", "--quick", "--out", str(out)]) == 0
     table = json.loads(out.read_text())
-    rows = {row["method"]: row for row in table["rows"]}
-    assert set(rows) == {"variational-cay", "variational-exp", "rk2", "rk4"}
+    rigid = {row["method"]: row for row in table["rigid_body"]["rows"]}
+    assert set(rigid) == {"variational-cay", "variational-exp", "rk2", "rk4"}
     # Structure, even over 20 s: the variational integrators keep R orthogonal and the momentum exact.
     for method in ("variational-cay", "variational-exp"):
-        assert rows[method]["orthogonality_error"] < 1e-13 and rows[method]["momentum_error"] < 1e-11
-    assert rows["rk4"]["orthogonality_error"] > 1e-9
+        assert rigid[method]["orthogonality_error"] < 1e-13 and rigid[method]["momentum_error"] < 1e-11
+    assert rigid["rk4"]["orthogonality_error"] > 1e-9
+    for vehicle in ("car", "snakeboard"):
+        rows = table["work_precision"][vehicle]
+        assert {row["method"] for row in rows} == {"variational", "rk2", "rk4"}
+        assert all(np.isfinite(row["mean_position_error"]) and row["mean_wall_time_s"] > 0 for row in rows)
+    assert (tmp_path / "integrators.png").read_bytes().startswith(b"\x89PNG")

@@ -75,7 +75,7 @@ def test_car_equations_match_the_unreduced_system():
         y = np.array([0.3, theta, 1.0, -2.0, psi_dot, rho * sigma * psi_dot / l,
                       rho * np.cos(theta) * psi_dot, rho * np.sin(theta) * psi_dot, sigma])
         reference = car_unreduced(car, 0.0, y, lambda t: control)
-        ours = car.continuous_dynamics([theta, 1.0, -2.0, 0.3, sigma, psi_dot], control)
+        ours = np.array(car.continuous_dynamics([theta, 1.0, -2.0, 0.3, sigma, psi_dot], control))
         np.testing.assert_allclose(ours[5], reference[4], rtol=1e-12)  # ψ̈
         np.testing.assert_allclose(ours[:3], [reference[1], reference[2], reference[3]], rtol=1e-12)
 
@@ -92,7 +92,7 @@ def test_snakeboard_equations_3_43_to_3_46_match_the_unreduced_system():
         world = pose(theta, x, y)[:2, :2] @ xi[1:]
         q, q_dot = np.array([psi, phi, theta, x, y]), np.array([psi_dot, phi_dot, xi[0], *world])
         reference = snakeboard_unreduced(board, 0.0, np.concatenate([q, q_dot]), lambda t: control)
-        ours = board.continuous_dynamics([x, y, theta, psi, phi, mu, psi_dot, phi_dot], control)
+        ours = np.array(board.continuous_dynamics([x, y, theta, psi, phi, mu, psi_dot, phi_dot], control))
         np.testing.assert_allclose(ours[[2, 0, 1]], q_dot[2:], rtol=1e-12)       # (3.43)
         np.testing.assert_allclose(ours[6:], reference[5:7], rtol=1e-10)          # (3.45), (3.46)
         # (3.44): μ̇₁ against d/dt⟨∂ℓ/∂ξ, e₁(r)⟩ along the unreduced solution (central difference).

@@ -19,10 +19,11 @@ as the boundary conditions (2.11) treat the first node. The constraints hold exa
 segment (each is an exponential arc with no side velocity).
 """
 
+import math
+
 import numpy as np
 from pydrake.geometry import Box
 
-from dgmc_drake.lie import SE2
 from dgmc_drake.mechanics import check_positive
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
 
@@ -73,29 +74,42 @@ class Car(NonholonomicVehicle):
         """One explicit step of the car integrator (module docstring)."""
         state = self._state_argument(state)
         torque, steering_rate = self._control(control)
-        h, a = self.h, self.alpha
         g, r, u = self.configuration(state), self.shape(state), self.shape_velocity(state)
-        sigma = r[1]
-        sigma_next = sigma + h * steering_rate
-        sigma_mid = sigma + a * h * steering_rate
-        arriving = self.effective_inertia(sigma) * u[0]
-        wheel_rate = (arriving + h * (1 - a) * torque) / (self._base + self._coupling * sigma * sigma_mid)
-        xi = self.body_velocity([0.0, sigma_mid], [wheel_rate, 0.0])
-        g_next = g @ SE2._exp(h * xi)
-        momentum_next = (self._base + self._coupling * sigma_next * sigma_mid) * wheel_rate + h * a * torque
-        node_rate = momentum_next / self.effective_inertia(sigma_next)
-        r_next = np.array([r[0] + h * wheel_rate, sigma_next])
-        u_next = np.array([node_rate, steering_rate])
+        c, s, x, y, psi, sigma, psi_dot = self.advance(g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0],
+                                                      float(torque), float(steering_rate))
+        g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+        r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
         return self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next)
 
+    def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
+        """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node
+        k+1 under (f^ψ, u^σ). This is the integrator itself; `step` wraps it for state vectors."""
+        h, a, rho, l = self.h, self.alpha, self.wheel_radius, self.axle_distance
+        base, coupling = self._base, self._coupling
+        sigma_next = sigma + h * steering_rate
+        sigma_mid = sigma + a * h * steering_rate
+        wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h * (1 - a) * torque) / (base + coupling * sigma * sigma_mid)
+        speed = rho * wheel_rate
+        turn = h * rho / l * sigma_mid * wheel_rate  # h ω_k
+        # The exponential arc of SE(2) (Sec. 2.6.2) in the body frame: h v (sin(hω)/hω, (1 − cos hω)/hω).
+        if abs(turn) > 1e-4:
+            forward, side = h * speed * math.sin(turn) / turn, h * speed * (1 - math.cos(turn)) / turn
+        else:
+            forward, side = h * speed * (1 - turn * turn / 6), h * speed * turn / 2 * (1 - turn * turn / 12)
+        x, y = x + c * forward - s * side, y + s * forward + c * side
+        ct, st = math.cos(turn), math.sin(turn)
+        c, s = c * ct - s * st, s * ct + c * st
+        momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h * a * torque
+        return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
+
     def continuous_dynamics(self, y, control):
-        """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above."""
+        """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
         theta, _, _, _, sigma, psi_dot = y
         torque, steering_rate = control
         rho, l = self.wheel_radius, self.axle_distance
-        psi_ddot = (-self._coupling * sigma * psi_dot * steering_rate + torque) / self.effective_inertia(sigma)
-        return np.array([rho / l * sigma * psi_dot, rho * np.cos(theta) * psi_dot, rho * np.sin(theta) * psi_dot,
-                         psi_dot, steering_rate, psi_ddot])
+        psi_ddot = (-self._coupling * sigma * psi_dot * steering_rate + torque) / (self._base + self._coupling * sigma * sigma)
+        return (rho / l * sigma * psi_dot, rho * math.cos(theta) * psi_dot, rho * math.sin(theta) * psi_dot,
+                psi_dot, steering_rate, psi_ddot)
 
     def parameters(self):
         return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,

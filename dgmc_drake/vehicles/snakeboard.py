@@ -24,10 +24,11 @@ with ∂ℓ/∂u = (I(u_ψ + ξ¹), 2J u_φ). Each step is explicit: u_φ first,
 conserved exactly, as it is in the continuous system (3.44).
 """
 
+import math
+
 import numpy as np
 from pydrake.geometry import Box
 
-from dgmc_drake.lie import SE2
 from dgmc_drake.mechanics import check_positive
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
 
@@ -64,8 +65,8 @@ class Snakeboard(NonholonomicVehicle):
         return np.array([np.tan(steering) / self.half_length, -1.0, 0.0])
 
     def symmetry_direction(self, steering):
-        """e₁(r) = 2l cos²φ (tan φ/l, −1, 0) (3.42)."""
-        return 2 * self.half_length * np.cos(steering) ** 2 * self.direction(steering)
+        """e₁(r) = 2l cos²φ (tan φ/l, −1, 0) = (sin 2φ, −2l cos²φ, 0) (3.42)."""
+        return np.array([np.sin(2 * steering), -2 * self.half_length * np.cos(steering) ** 2, 0.0])
 
     def group_momentum(self, rotor_rate, c, steering):
         """∂ℓ/∂ξ = (I u_ψ + ml²ξ¹, mξ², mξ³) at ξ = c (tan φ/l, −1, 0)."""
@@ -73,17 +74,15 @@ class Snakeboard(NonholonomicVehicle):
         return np.array([I * rotor_rate + m * l * c * np.tan(steering), -m * c, 0.0])
 
     def _solve(self, momentum, rotor_momentum, velocity_steering, projection_steering):
-        """(u_ψ, c) from ⟨∂ℓ/∂ξ, e₁(φ_p)⟩ = momentum and I(u_ψ + c tan φ_v/l) = rotor_momentum, with the
-        velocity along φ_v and the projection onto e₁(φ_p)."""
+        """(u_ψ, c) with ⟨∂ℓ/∂ξ, e₁(φ_p)⟩ = momentum and I(u_ψ + c tan φ_v/l) = rotor_momentum, for the
+        velocity along φ_v: a 2×2 linear system, solved by Cramer's rule."""
         m, l, I = self.mass, self.half_length, self.rotor_inertia
-        t = np.tan(velocity_steering)
-        e = self.symmetry_direction(projection_steering)
-        matrix = np.array([[I * e[0], m * l * t * e[0] - m * e[1]], [I, I * t / l]])
-        return np.linalg.solve(matrix, [momentum, rotor_momentum])
-
-    def node_velocities(self, steering, momentum, rotor_momentum):
-        """(u_ψ, c) at a node from its momentum μ₁ and rotor momentum ∂ℓ/∂u_ψ (Legendre transform)."""
-        return self._solve(momentum, rotor_momentum, steering, steering)
+        t = math.tan(velocity_steering)
+        e0, e1 = math.sin(2 * projection_steering), -2 * l * math.cos(projection_steering) ** 2
+        a11, a12, a21, a22 = I * e0, m * l * t * e0 - m * e1, I, I * t / l
+        determinant = a11 * a22 - a12 * a21
+        return ((momentum * a22 - a12 * rotor_momentum) / determinant,
+                (a11 * rotor_momentum - a21 * momentum) / determinant)
 
     def momentum(self, state):
         """μ₁ = ⟨∂ℓ/∂ξ, e₁(r)⟩ at the node of `state`."""
@@ -106,31 +105,43 @@ class Snakeboard(NonholonomicVehicle):
         """One step of the snakeboard integrator (module docstring)."""
         state = self._state_argument(state)
         f_psi, f_phi = self._control(control)
-        h, a = self.h, self.alpha
-        I, J, l = self.rotor_inertia, self.steering_inertia, self.half_length
         g, r, u = self.configuration(state), self.shape(state), self.shape_velocity(state)
-        phi = r[1]
-        c_node = -self.velocity(state)[1]
-        # Arriving node momenta.
-        momentum = self.group_momentum(u[0], c_node, phi) @ self.symmetry_direction(phi)
-        rotor_momentum = I * (u[0] + c_node * np.tan(phi) / l)
-        steering_rate = (2 * J * u[1] + h * (1 - a) * f_phi) / (2 * J)
+        c_, s_, x, y, psi, phi, psi_dot, phi_dot, c = self.advance(
+            g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1], float(f_psi), float(f_phi))
+        g_next = np.array([[c_, -s_, x], [s_, c_, y], [0.0, 0.0, 1.0]])
+        return self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot]))
+
+    def advance(self, cos_theta, sin_theta, x, y, psi, phi, psi_dot, phi_dot, c, f_psi, f_phi):
+        """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, φ), node velocities (ψ̇, φ̇, c) at node k
+        to node k+1 under (f_ψ, f_φ). This is the integrator itself; `step` wraps it for state vectors."""
+        h, a = self.h, self.alpha
+        m, l, I, J = self.mass, self.half_length, self.rotor_inertia, self.steering_inertia
+        # Momenta arriving at node k: μ₁ along e₁(φ_k) and the rotor momentum ∂ℓ/∂u_ψ.
+        t = math.tan(phi)
+        momentum = (I * psi_dot + m * l * c * t) * math.sin(2 * phi) + m * c * 2 * l * math.cos(phi) ** 2
+        rotor_momentum = I * (psi_dot + c * t / l)
+        steering_rate = phi_dot + h * (1 - a) * f_phi / (2 * J)
         phi_next = phi + h * steering_rate
         phi_mid = phi + a * h * steering_rate
         rotor_rate, c = self._solve(momentum, rotor_momentum + h * (1 - a) * f_psi, phi_mid, phi)
-        xi = c * self.direction(phi_mid)
-        g_next = g @ SE2._exp(h * xi)
-        mu = self.group_momentum(rotor_rate, c, phi_mid)
-        # Momenta arriving at the next node, and the node velocities they mean there.
-        momentum_next = mu @ self.symmetry_direction(phi_next)
-        rotor_momentum_next = I * (rotor_rate + xi[0]) + h * a * f_psi
-        steering_rate_next = steering_rate + h * a * f_phi / (2 * J)
-        rotor_rate_next, c_next = self.node_velocities(phi_next, momentum_next, rotor_momentum_next)
-        r_next = r + h * np.array([rotor_rate, steering_rate])
-        return self._pack(g_next, c_next * self.direction(phi_next), r_next, np.array([rotor_rate_next, steering_rate_next]))
+        t_mid = math.tan(phi_mid)
+        turn, forward = h * c * t_mid / l, -h * c  # h ξ_k = h c (tan φ_{k+α}/l, −1, 0)
+        if abs(turn) > 1e-4:
+            dx, dy = forward * math.sin(turn) / turn, forward * (1 - math.cos(turn)) / turn
+        else:
+            dx, dy = forward * (1 - turn * turn / 6), forward * turn / 2 * (1 - turn * turn / 12)
+        x, y = x + cos_theta * dx - sin_theta * dy, y + sin_theta * dx + cos_theta * dy
+        ct, st = math.cos(turn), math.sin(turn)
+        cos_theta, sin_theta = cos_theta * ct - sin_theta * st, sin_theta * ct + cos_theta * st
+        # Momenta arriving at node k+1, and the node velocities they mean there.
+        momentum = (I * rotor_rate + m * l * c * t_mid) * math.sin(2 * phi_next) + m * c * 2 * l * math.cos(phi_next) ** 2
+        rotor_momentum = I * (rotor_rate + c * t_mid / l) + h * a * f_psi
+        rotor_rate_next, c_next = self._solve(momentum, rotor_momentum, phi_next, phi_next)
+        return (cos_theta, sin_theta, x, y, psi + h * rotor_rate, phi_next, rotor_rate_next,
+                steering_rate + h * a * f_phi / (2 * J), c_next)
 
     def continuous_dynamics(self, y, control):
-        """ẏ for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
+        """ẏ (a tuple) for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
 
             (ẋ, ẏ, θ̇) = (R(θ) (v_x, 0), ω) with (v_x, ω) = c (−1, tan φ/l), c = (μ₁ − I sin 2φ ψ̇)/(2ml),
             μ̇₁ = 2I cos²φ ψ̇ φ̇ − μ₁ tan φ φ̇,
@@ -143,12 +154,12 @@ class Snakeboard(NonholonomicVehicle):
         _, _, theta, _, phi, mu, psi_dot, phi_dot = y
         f_psi, f_phi = control
         m, l, I, J = self.mass, self.half_length, self.rotor_inertia, self.steering_inertia
-        c = (mu - I * np.sin(2 * phi) * psi_dot) / (2 * m * l)
-        mu_dot = 2 * I * np.cos(phi) ** 2 * psi_dot * phi_dot - mu * np.tan(phi) * phi_dot
-        psi_ddot = ((I / (2 * m * l**2)) * np.sin(2 * phi) * psi_dot * phi_dot - phi_dot * mu / (2 * m * l**2)
-                    + f_psi / I) / (1 - I / (m * l**2) * np.sin(phi) ** 2)
-        return np.array([-c * np.cos(theta), -c * np.sin(theta), c * np.tan(phi) / l, psi_dot, phi_dot, mu_dot,
-                         psi_ddot, f_phi / (2 * J)])
+        sin2, tan = math.sin(2 * phi), math.tan(phi)
+        c = (mu - I * sin2 * psi_dot) / (2 * m * l)
+        mu_dot = 2 * I * math.cos(phi) ** 2 * psi_dot * phi_dot - mu * tan * phi_dot
+        psi_ddot = ((I / (2 * m * l**2)) * sin2 * psi_dot * phi_dot - phi_dot * mu / (2 * m * l**2)
+                    + f_psi / I) / (1 - I / (m * l**2) * math.sin(phi) ** 2)
+        return (-c * math.cos(theta), -c * math.sin(theta), c * tan / l, psi_dot, phi_dot, mu_dot, psi_ddot, f_phi / (2 * J))
 
     def parameters(self):
         return {"mass": self.mass, "half_length": self.half_length, "rotor_inertia": self.rotor_inertia,
