@@ -71,10 +71,20 @@ def car_case(rng):
 
 
 def snakeboard_case(rng):
-    """(y0 = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇), control(t))."""
-    y0 = [*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi), 0.0, rng.uniform(-0.4, 0.4), rng.uniform(-0.5, 0.5),
-          rng.uniform(-2, 2), 0.0]
-    return [float(v) for v in y0], _sinusoid(rng, np.array([0.05, 0.02]))
+    """(y0 = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇), control(t)). The steering torque is the open-loop one that makes
+    φ(t) = A sin(wt + p) exactly (φ̈ = f_φ/2J), A ≤ 0.7 rad: steering that spun freely would cross the
+    constraint singularity at φ = ±π/2, where no method (nor the reference) is meaningful."""
+    J = Snakeboard().steering_inertia
+    amplitude, frequency, phase = rng.uniform(0.2, 0.7), rng.uniform(0.2, 1.5), rng.uniform(0, 2 * np.pi)
+    rotor, rotor_frequency, rotor_phase = rng.uniform(0.015, 0.05), rng.uniform(0.2, 1.5), rng.uniform(0, 2 * np.pi)
+    y0 = [*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi), 0.0, amplitude * math.sin(phase), rng.uniform(-0.5, 0.5),
+          rng.uniform(-2, 2), amplitude * frequency * math.cos(phase)]
+
+    def control(t):
+        return (rotor * math.sin(rotor_frequency * t + rotor_phase),
+                -2 * J * amplitude * frequency**2 * math.sin(frequency * t + phase))
+
+    return [float(v) for v in y0], control
 
 
 def _car_run(car, y0, control, count):
