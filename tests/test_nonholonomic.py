@@ -186,3 +186,79 @@ def test_parameters_are_validated():
         Snakeboard().initial_state(shape=[0.0, np.pi / 2])
     with pytest.raises(ValueError, match="shape_velocity must be two finite numbers"):
         Car().initial_state(shape_velocity=[1.0])
+
+
+# ---------------------------------------------------------------------- the generic integrator (3.36)/(3.40)
+from dgmc_drake.mechanics import ConvergenceError, NonholonomicIntegrator  # noqa: E402
+
+
+def generic_snakeboard_run(h, T=3.0):
+    board = Snakeboard(h=h)
+    model = board.model()
+    integrator = NonholonomicIntegrator(model, h, "exp", 0.5)
+    r0, u0 = np.array([0.0, 0.4]), np.array([2.0, 0.1])
+    state = board.initial_state(pose(0.2, 1.0, -1.0), r0, u0, momentum=0.3)
+    w0 = np.linalg.lstsq(model.symmetry_basis(r0), board.velocity(state) + model.connection(r0) @ u0, rcond=None)[0]
+    node = integrator.node_state(pose(0.2, 1.0, -1.0), r0, u0, w0)
+    history = [node]
+    segments = []
+    for k in range(int(round(T / h))):
+        node, segment = integrator.step(*node, BOARD_CONTROL((k + 0.5) * h))
+        history.append(node)
+        segments.append(segment)
+    return board, integrator, history, segments
+
+
+def test_generic_integrator_converges_for_the_snakeboard_and_the_car():
+    errors = []
+    for h in (0.04, 0.02, 0.01):
+        board, _, history, _ = generic_snakeboard_run(h)
+        g, r = history[-1][0], history[-1][1]
+        state = board.initial_state(pose(0.2, 1.0, -1.0), [0.0, 0.4], [2.0, 0.1], momentum=0.3)
+        xi = board.velocity(state)
+        y0 = np.concatenate([[0.0, 0.4, 0.2, 1.0, -1.0], [2.0, 0.1, xi[0], *(pose(0.2, 0, 0)[:2, :2] @ xi[1:])]])
+        y = integrate(lambda t, y_: snakeboard_unreduced(board, t, y_, BOARD_CONTROL), y0, 3.0)
+        errors.append(max(np.abs(g - pose(y[2], y[3], y[4])).max(), np.abs(r - y[:2]).max()))
+    orders = np.log2(np.array(errors[:-1]) / np.array(errors[1:]))
+    assert np.all((orders > 1.8) & (orders < 2.2)), (errors, orders)
+    # The car: the steering is kinematic; the generic step and the explicit one differ at O(h²).
+    differences = []
+    for h in (0.04, 0.02):
+        car = Car(h=h)
+        integrator = NonholonomicIntegrator(car.model(), h, "exp", 0.5)
+        node = integrator.node_state(pose(0.2, 1.0, -1.0), [0.0, 0.3], [8.0, 0.0], np.zeros(0))
+        state = car.initial_state(pose(0.2, 1.0, -1.0), [0.0, 0.3], [8.0, 0.0])
+        for k in range(int(round(2.0 / h))):
+            torque, rate = CAR_CONTROL((k + 0.5) * h)
+            node, _ = integrator.step(*node, [torque, 0.0], [rate])
+            state = car.step(state, [torque, rate])
+        differences.append(np.abs(node[0] - car.configuration(state)).max())
+    assert 3.0 < differences[0] / differences[1] < 5.0, differences
+
+
+def test_discrete_momentum_map_changes_as_proposition_6_says():
+    # J_b(k) − J_b(k−1) = ⟨J(k−1), e_b(r_k, g_k) − e_b(r_{k−1}, g_{k−1})⟩ with the spatial map
+    # J(k) = Ad*_{g_k⁻¹} J^loc_k, J^loc_k = (dexp⁻¹_{hξ_k})ᵀ μ_k, and e_b(r, g) = Ad_g e_b(r).
+    board, integrator, history, segments = generic_snakeboard_run(0.02, T=1.0)
+    model, h = board.model(), 0.02
+    local, spatial = [], []
+    for (g, r, _, _), (u, w, xi) in zip(history[:-1], segments):
+        mu = model.mass_matrix(r + 0.5 * h * u)[2:] @ np.concatenate([u, xi])
+        J_loc = SE2.dexp_inv(h * xi).T @ mu
+        local.append(J_loc @ model.symmetry_basis(r)[:, 0])
+        spatial.append((SE2.Ad(SE2.inverse(g)).T @ J_loc, SE2.Ad(g) @ model.symmetry_basis(r)[:, 0]))
+        assert abs(integrator.momentum_map(r, xi, mu)[0] - local[-1]) < 1e-14
+    for k in range(1, len(local)):
+        predicted = spatial[k - 1][0] @ (spatial[k][1] - spatial[k - 1][1])
+        assert abs((local[k] - local[k - 1]) - predicted) < 1e-10 * max(1.0, abs(local[k]))
+    assert np.ptp(local) > 1e-3  # it does change: not a conservation law while the steering moves
+
+
+def test_generic_integrator_refuses_to_return_an_unconverged_step():
+    board = Snakeboard(h=0.05)
+    integrator = NonholonomicIntegrator(board.model(), 0.05, "exp", 0.5, max_iterations=1)
+    node = integrator.node_state(SE2.identity(), [0.0, 0.4], [2.0, 0.1], [0.3])
+    with pytest.raises(ConvergenceError, match="did not solve"):
+        integrator.step(*node, [0.1, 0.1])
+    with pytest.raises(ValueError, match="alpha must be a number in"):
+        NonholonomicIntegrator(board.model(), 0.05, "exp", 1.5)

@@ -24,7 +24,8 @@ import math
 import numpy as np
 from pydrake.geometry import Box
 
-from dgmc_drake.mechanics import check_positive
+from dgmc_drake.lie import SE2
+from dgmc_drake.mechanics import NonholonomicModel, check_positive
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
 
 
@@ -111,9 +112,35 @@ class Car(NonholonomicVehicle):
         return (rho / l * sigma * psi_dot, rho * math.cos(theta) * psi_dot, rho * math.sin(theta) * psi_dot,
                 psi_dot, steering_rate, psi_ddot)
 
+    def model(self):
+        """The car as a `NonholonomicModel` (z = (u_ψ, u_σ, ξ), 𝕄 = diag(I, 0, K, m, m), σ kinematic), for
+        the generic integrator of `dgmc_drake.mechanics` (3.36)/(3.40)."""
+        return _CarModel(self)
+
     def parameters(self):
         return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,
                 "wheel_radius": self.wheel_radius, "axle_distance": self.axle_distance, "h": self.h, "alpha": self.alpha}
 
     def default_shape(self):
         return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)
+
+
+class _CarModel(NonholonomicModel):
+    group = SE2
+    shape_dim = 2
+    symmetry_dim = 0
+    kinematic = (1,)
+
+    def __init__(self, car):
+        self.car = car
+
+    def mass_matrix(self, r):
+        car = self.car
+        return np.diag([car.wheel_inertia, 0.0, car.rotational_inertia, car.mass, car.mass])
+
+    def connection(self, r):
+        rho, l = self.car.wheel_radius, self.car.axle_distance
+        return np.array([[-rho / l * r[1], 0.0], [-rho, 0.0], [0.0, 0.0]], dtype=np.asarray(r).dtype)
+
+    def symmetry_basis(self, r):
+        return np.zeros((3, 0))

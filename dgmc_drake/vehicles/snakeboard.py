@@ -29,7 +29,8 @@ import math
 import numpy as np
 from pydrake.geometry import Box
 
-from dgmc_drake.mechanics import check_positive
+from dgmc_drake.lie import SE2
+from dgmc_drake.mechanics import NonholonomicModel, check_positive
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
 
 
@@ -161,9 +162,39 @@ class Snakeboard(NonholonomicVehicle):
                     + f_psi / I) / (1 - I / (m * l**2) * math.sin(phi) ** 2)
         return (-c * math.cos(theta), -c * math.sin(theta), c * tan / l, psi_dot, phi_dot, mu_dot, psi_ddot, f_phi / (2 * J))
 
+    def model(self):
+        """The snakeboard as a `NonholonomicModel` (z = (u_ψ, u_φ, ξ), 𝕄 as above, 𝔰 = span e₁(r),
+        𝒜(r) = [[(I/ml²) sin²φ, 0], [−(I/2ml) sin 2φ, 0], [0, 0]]), for the generic integrator."""
+        return _SnakeboardModel(self)
+
     def parameters(self):
         return {"mass": self.mass, "half_length": self.half_length, "rotor_inertia": self.rotor_inertia,
                 "steering_inertia": self.steering_inertia, "h": self.h, "alpha": self.alpha}
 
     def default_shape(self):
         return Box(2 * self.half_length, 0.3 * self.half_length, 0.05)
+
+
+class _SnakeboardModel(NonholonomicModel):
+    group = SE2
+    shape_dim = 2
+    symmetry_dim = 1
+    kinematic = ()
+
+    def __init__(self, board):
+        self.board = board
+        m, l, I, J = board.mass, board.half_length, board.rotor_inertia, board.steering_inertia
+        self._M = np.array([[I, 0, I, 0, 0], [0, 2 * J, 0, 0, 0], [I, 0, m * l**2, 0, 0], [0, 0, 0, m, 0], [0, 0, 0, 0, m]])
+
+    def mass_matrix(self, r):
+        return self._M
+
+    def connection(self, r):
+        m, l, I = self.board.mass, self.board.half_length, self.board.rotor_inertia
+        phi = r[1]
+        zero = 0.0 * phi
+        return np.array([[I / (m * l**2) * np.sin(phi) ** 2, zero], [-I / (2 * m * l) * np.sin(2 * phi), zero], [zero, zero]])
+
+    def symmetry_basis(self, r):
+        phi, l = r[1], self.board.half_length
+        return np.array([[np.sin(2 * phi)], [-2 * l * np.cos(phi) ** 2], [0.0 * phi]])
