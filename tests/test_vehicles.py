@@ -190,3 +190,53 @@ def test_point_mass_is_exact_for_constant_force_and_respects_its_speed_limit():
         PointMass(dimension=4)
     with pytest.raises(ValueError, match="max_speed must be a positive finite number"):
         PointMass(max_speed=0.0)
+
+
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass])
+def test_autodiff_versions_give_the_derivatives_of_the_step(vehicle_type):
+    # ToAutoDiffXd (TemplateSystem): the periodic update on AutoDiffXd equals the float step in value,
+    # and its derivatives (implicit function theorem through Newton) equal central differences of it
+    # (step 1e-7 keeps perturbed rotations within the membership tolerance; FD error ≈ 1e-9).
+    from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+    vehicle = vehicle_type()
+    controls = {RigidBody: [0.1, 0.2, 0.3], Boat: [1.0, 0.5], Helicopter: [9.0, 0.3, 0.05, -0.02], PointMass: [0.3, -0.1]}
+    x0 = vehicle.initial_state(velocity=0.3 * np.arange(1, vehicle.group.dim + 1) / vehicle.group.dim)
+    u0 = np.array(controls[vehicle_type])
+    autodiff = vehicle.ToAutoDiffXd()
+    context = autodiff.CreateDefaultContext()
+    z = InitializeAutoDiff(np.concatenate([x0, u0])).ravel()
+    context.SetDiscreteState(z[: len(x0)])
+    autodiff.get_input_port(0).FixValue(context, z[len(x0):])
+    updated = autodiff.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector()
+    np.testing.assert_allclose(ExtractValue(updated).ravel(), vehicle.step(x0, u0), atol=1e-15)
+    eps, n = 1e-7, len(x0)
+    numeric = np.zeros((n, n + len(u0)))
+    for i in range(n + len(u0)):
+        e = np.zeros(n + len(u0))
+        e[i] = eps
+        plus, minus = np.concatenate([x0, u0]) + e, np.concatenate([x0, u0]) - e
+        numeric[:, i] = (vehicle.step(plus[:n], plus[n:]) - vehicle.step(minus[:n], minus[n:])) / (2 * eps)
+    np.testing.assert_allclose(ExtractGradient(updated), numeric, atol=2e-8)
+
+
+def test_drake_linearizes_the_helicopter_at_hover():
+    # Drake's Linearize (which converts the system to AutoDiffXd) at the hover equilibrium gives the
+    # discrete (A, B) of the step, checked against central differences of `step`.
+    from pydrake.systems.primitives import Linearize
+
+    helicopter = Helicopter()
+    hover = np.array([helicopter.gravity, 0.0, 0.0, 0.0])
+    context = helicopter.CreateDefaultContext()
+    helicopter.get_input_port(0).FixValue(context, hover)
+    linear = Linearize(helicopter, context, input_port_index=helicopter.GetInputPort("control").get_index(),
+                       output_port_index=helicopter.GetOutputPort("state").get_index())
+    assert linear.time_period() == helicopter.h
+    x0, eps = helicopter.initial_state(), 1e-7
+    A = np.column_stack([(helicopter.step(x0 + eps * e, hover) - helicopter.step(x0 - eps * e, hover)) / (2 * eps)
+                         for e in np.eye(len(x0))])
+    B = np.column_stack([(helicopter.step(x0, hover + eps * e) - helicopter.step(x0, hover - eps * e)) / (2 * eps)
+                         for e in np.eye(4)])
+    np.testing.assert_allclose(linear.A(), A, atol=2e-8)
+    np.testing.assert_allclose(linear.B(), B, atol=2e-8)
+    assert np.abs(linear.B()[16 + 3, 2]) > 0.1  # blade pitch accelerates forward flight

@@ -48,6 +48,12 @@ def check_positive(value, name):
     return float(value)
 
 
+def _values(array):
+    """Float values of an array that may hold AutoDiffXd entries."""
+    array = np.asarray(array)
+    return _checks.numeric_values(array) if array.dtype == object else array
+
+
 def no_force(dim):
     """The zero force model."""
     zero, zeros = np.zeros(dim), np.zeros((dim, dim))
@@ -103,38 +109,61 @@ class LieGroupIntegrator:
         return A.T @ self.inertia + self.h * columns.T
 
     def step(self, g, nu, force=None):
-        """Returns (g_{k+1}, ν_{k+1}, ξ_k) from (g_k, ν_k) under the segment force model `force`."""
+        """Returns (g_{k+1}, ν_{k+1}, ξ_k) from (g_k, ν_k) under the segment force model `force`.
+
+        On AutoDiffXd object arrays (g, ν, and whatever the force model closes over) Newton runs on the
+        values and the derivatives come from the implicit function theorem: one Newton correction
+        evaluated on AutoDiffXd at the converged ξ gives dξ = −J⁻¹ ∂r, exactly.
+        """
         g = self.group.checked_element(g, "g")
         nu = self.group.checked_algebra(nu, "nu")
         if g.ndim != 2 or nu.ndim != 1:
             raise ValueError(f"step takes one state: g of shape (n, n) and nu of shape (k,), got {g.shape} and {nu.shape}")
         force = force or no_force(self.group.dim)
-        h, half = self.h, self.h / 2
+        autodiff = g.dtype == object or nu.dtype == object
+        g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
+        float_force = (lambda g_, xi_: tuple(_values(v) for v in force(g_, xi_))) if autodiff else force
+        xi = self._solve(g_value, nu_value, float_force)
+        if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
+            jacobian = self._jacobian(xi, *self._residual(g_value, nu_value, xi, float_force)[1:])
+            xi = xi - np.linalg.inv(jacobian) @ self._residual(g, nu, xi, force)[0]
+        half = self.h / 2
+        g_next = g @ self._tau(self.h * xi)
+        F = force(g @ self._tau(half * xi), xi)[0]
+        arriving = self._d_inv(-self.h * xi).T @ (self.inertia @ xi) + half * F
+        return g_next, self.inertia_inv @ arriving, xi
+
+    def _residual(self, g, nu, xi, force):
+        """(μ⁻(ξ) − (h/2)F − 𝕀ν, A, F and its Jacobians) for the segment velocity ξ."""
+        half = self.h / 2
+        A = self._d_inv(self.h * xi)
+        F, dF_dg, dF_dxi = force(g @ self._tau(half * xi), xi)
+        return A.T @ (self.inertia @ xi) - half * F - self.inertia @ nu, A, F, dF_dg, dF_dxi
+
+    def _jacobian(self, xi, A, F, dF_dg, dF_dxi):
+        """∂(residual)/∂ξ; along ξ, g_mid moves as g_mid·exp((h/2) dτ_{−hξ/2} dξ) (the left-trivialised
+        tangent of τ)."""
+        half = self.h / 2
+        return self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
+
+    def _solve(self, g, nu, force):
+        """Newton's method on floats: the converged ξ."""
+        half = self.h / 2
         momentum = self.inertia @ nu
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
         # error saves Newton one or two iterations over starting from ν.
         xi = nu + half * (self.inertia_inv @ (self.group._ad(nu).T @ momentum + force(g, nu)[0]))
-        for iteration in range(self.max_iterations):
-            A = self._d_inv(h * xi)
-            g_mid = g @ self._tau(half * xi)
-            F, dF_dg, dF_dxi = force(g_mid, xi)
-            leaving = A.T @ (self.inertia @ xi)
-            residual = leaving - half * F - momentum
-            scale = max(1.0, np.abs(momentum).max(), np.abs(leaving).max(), half * np.abs(F).max())
+        for _ in range(self.max_iterations):
+            residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
+            scale = max(1.0, np.abs(momentum).max(), np.abs(A.T @ (self.inertia @ xi)).max(), half * np.abs(F).max())
             if np.abs(residual).max() <= self.tolerance * scale:
-                break
-            # d g_mid = g_mid·exp((h/2) dτ_{−hξ/2} dξ): the left-trivialised tangent of τ.
-            jacobian = self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
-            xi = xi - np.linalg.solve(jacobian, residual)
-        else:
-            raise ConvergenceError(
-                f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
-                f"(residual {np.abs(residual).max():.3g}, tolerance {self.tolerance * scale:.3g}) from nu={nu.tolist()}; "
-                "reduce h or check the forces"
-            )
-        g_next = g @ self._tau(h * xi)
-        arriving = self._d_inv(-h * xi).T @ (self.inertia @ xi) + half * F
-        return g_next, self.inertia_inv @ arriving, xi
+                return xi
+            xi = xi - np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
+        raise ConvergenceError(
+            f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
+            f"(residual {np.abs(residual).max():.3g}, tolerance {self.tolerance * scale:.3g}) from nu={nu.tolist()}; "
+            "reduce h or check the forces"
+        )
 
     def energy(self, nu):
         """½ νᵀ𝕀ν, the kinetic energy at a node."""

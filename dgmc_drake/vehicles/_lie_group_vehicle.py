@@ -6,42 +6,60 @@ and the Drake system come from here and `VehicleSystem`, so the LeafSystem, DMOC
 planners all use that one force model.
 """
 
+from functools import cache
+
 import numpy as np
 
+from pydrake.autodiffutils import AutoDiffXd
+
 from dgmc_drake.mechanics import LieGroupIntegrator
-from dgmc_drake.vehicles._vehicle_system import VehicleSystem
+from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
 
 
-class LieGroupVehicle(VehicleSystem):
-    """A vehicle on a Lie group G whose discrete update is `LieGroupIntegrator.step`.
+SCALARS = (float, AutoDiffXd)
+"""Scalar types of the Lie-group vehicles: the Newton solve is numeric (no symbolic), and AutoDiffXd
+derivatives come from the implicit function theorem (`LieGroupIntegrator.step`)."""
 
-    Discrete state: the configuration g (n×n) flattened row-major, followed by the body velocity ν (k)
-    at the current node — the velocity whose momentum 𝕀ν the discrete Euler–Poincaré equations carry
-    from node to node. Ports: see `VehicleSystem`.
-    """
 
-    def __init__(self, inertia, h, map, name):
-        self.integrator = LieGroupIntegrator(self.group, inertia, h, map)
-        self.map = map
-        super().__init__(h, name)
+@cache
+def LieGroupVehicle_(T):
+    """The Lie-group vehicle base class for the scalar type T (float or AutoDiffXd)."""
 
-    def body_force(self, g, xi, control):
-        """(F, dF/dδ, dF/dξ): the body force at configuration g, velocity ξ, control (subclasses)."""
-        raise NotImplementedError
+    class LieGroupVehicle(VehicleSystem_(T)):
+        """A vehicle on a Lie group G whose discrete update is `LieGroupIntegrator.step`.
 
-    def initial_state(self, configuration=None, velocity=None):
-        """The state vector for configuration g (default identity) and body velocity ν (default 0)."""
-        g = self.group.identity() if configuration is None else self.group.checked_element(configuration, "configuration")
-        nu = np.zeros(self.group.dim) if velocity is None else self.group.checked_algebra(velocity, "velocity")
-        if g.ndim != 2 or nu.ndim != 1:
-            raise ValueError(f"one state at a time: configuration {g.shape}, velocity {nu.shape}")
-        return np.concatenate([np.asarray(g, dtype=float).ravel(), np.asarray(nu, dtype=float)])
+        Discrete state: the configuration g (n×n) flattened row-major, followed by the body velocity ν (k)
+        at the current node — the velocity whose momentum 𝕀ν the discrete Euler–Poincaré equations carry
+        from node to node. Ports: see `VehicleSystem`.
+        """
 
-    def step(self, state, control=None):
-        """One step of the discrete dynamics outside a Diagram: the next state vector."""
-        state = self._state_argument(state)
-        u = self._control(control)
-        g_next, nu_next, _ = self.integrator.step(
-            self.configuration(state), self.velocity(state), lambda g, xi: self.body_force(g, xi, u)
-        )
-        return np.concatenate([g_next.ravel(), nu_next])
+        def __init__(self, inertia, h, map, name, converter=None):
+            self.integrator = LieGroupIntegrator(self.group, inertia, h, map)
+            self.map = map
+            VehicleSystem_(T).__init__(self, h, name, converter)
+
+        def body_force(self, g, xi, control):
+            """(F, dF/dδ, dF/dξ): the body force at configuration g, velocity ξ, control (subclasses)."""
+            raise NotImplementedError
+
+        def initial_state(self, configuration=None, velocity=None):
+            """The state vector for configuration g (default identity) and body velocity ν (default 0)."""
+            g = self.group.identity() if configuration is None else self.group.checked_element(configuration, "configuration")
+            nu = np.zeros(self.group.dim) if velocity is None else self.group.checked_algebra(velocity, "velocity")
+            if g.ndim != 2 or nu.ndim != 1:
+                raise ValueError(f"one state at a time: configuration {g.shape}, velocity {nu.shape}")
+            return np.concatenate([_entries(np.asarray(g).ravel()), _entries(nu)])
+
+        def step(self, state, control=None):
+            """One step of the discrete dynamics outside a Diagram: the next state vector."""
+            state = self._state_argument(state)
+            u = self._control(control)
+            g_next, nu_next, _ = self.integrator.step(
+                self.configuration(state), self.velocity(state), lambda g, xi: self.body_force(g, xi, u)
+            )
+            return np.concatenate([g_next.ravel(), nu_next])
+
+    return LieGroupVehicle
+
+
+LieGroupVehicle = LieGroupVehicle_(float)

@@ -19,72 +19,83 @@ Controls are per unit mass (accelerations, m/s²), as in the trim numbers of Sec
 """
 
 import numpy as np
+from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Box
 
 from dgmc_drake.lie import SE3
 from dgmc_drake.lie.so3 import skew
 from dgmc_drake.mechanics import check_inertia, check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import LieGroupVehicle
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
 
 GRAVITY = 9.81
 
 
-class Helicopter(LieGroupVehicle):
-    """Helicopter on SE(3) with control parameters (blade angles).
+@TemplateSystem.define("Helicopter_", T_list=SCALARS)
+def Helicopter_(T):
+    class Impl(LieGroupVehicle_(T)):
+        """Helicopter on SE(3) with control parameters (blade angles).
 
-    Args:
-        mass: m, kg (default 1; the thesis gives no numbers).
-        inertia: J, principal rotational inertia (default diag(0.1, 0.15, 0.08) kg·m²).
-        rotor_height: d_t, m (default 0.2). tail_arm: d_r, m (default 0.6).
-        gravity: g, m/s² (default 9.81).
-        h: time step, s (default 0.02). map: "cay" or "exp".
+        Args:
+            mass: m, kg (default 1; the thesis gives no numbers).
+            inertia: J, principal rotational inertia (default diag(0.1, 0.15, 0.08) kg·m²).
+            rotor_height: d_t, m (default 0.2). tail_arm: d_r, m (default 0.6).
+            gravity: g, m/s² (default 9.81).
+            h: time step, s (default 0.02). map: "cay" or "exp".
 
-    State: g (4×4 row-major, 16 entries) then ξ = (ω, v) (6). Control: (u_c, u_ψ, φ_p, φ_r):
-    collective and yaw per unit mass (m/s²), blade pitch and roll (rad).
-    """
+        State: g (4×4 row-major, 16 entries) then ξ = (ω, v) (6). Control: (u_c, u_ψ, φ_p, φ_r):
+        collective and yaw per unit mass (m/s²), blade pitch and roll (rad).
+        """
 
-    group = SE3
-    control_names = ("collective", "yaw", "blade_pitch", "blade_roll")
+        group = SE3
+        control_names = ("collective", "yaw", "blade_pitch", "blade_roll")
 
-    def __init__(self, mass=1.0, inertia=np.diag([0.1, 0.15, 0.08]), rotor_height=0.2, tail_arm=0.6,
-                 gravity=GRAVITY, h=0.02, map="cay"):
-        self.mass = check_positive(mass, "mass")
-        self.rotational_inertia = check_inertia(inertia, 3, "inertia")
-        self.rotor_height = check_positive(rotor_height, "rotor_height")
-        self.tail_arm = check_positive(tail_arm, "tail_arm")
-        self.gravity = check_positive(gravity, "gravity")
-        full = np.zeros((6, 6))
-        full[:3, :3] = self.rotational_inertia
-        full[3:, 3:] = self.mass * np.eye(3)
-        super().__init__(full, h, map, "helicopter")
+        def _construct(self, mass=1.0, inertia=np.diag([0.1, 0.15, 0.08]), rotor_height=0.2, tail_arm=0.6,
+                       gravity=GRAVITY, h=0.02, map="cay", converter=None):
+            self.mass = check_positive(mass, "mass")
+            self.rotational_inertia = check_inertia(inertia, 3, "inertia")
+            self.rotor_height = check_positive(rotor_height, "rotor_height")
+            self.tail_arm = check_positive(tail_arm, "tail_arm")
+            self.gravity = check_positive(gravity, "gravity")
+            full = np.zeros((6, 6))
+            full[:3, :3] = self.rotational_inertia
+            full[3:, 3:] = self.mass * np.eye(3)
+            LieGroupVehicle_(T).__init__(self, full, h, map, "helicopter", converter)
 
-    def control_covectors(self, blade_pitch, blade_roll):
-        """(f¹(φ), f²) as the columns of a (6, 2) matrix."""
-        sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
-        d_t, d_r = self.rotor_height, self.tail_arm
-        main = np.array([d_t * sr, d_t * sp * cr, 0.0, sp * cr, -sr, cp * cr])
-        tail = np.array([0.0, 0.0, d_r, 0.0, -1.0, 0.0])
-        return self.mass * np.stack([main, tail], -1)
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.mass, other.rotational_inertia, other.rotor_height, other.tail_arm, other.gravity, other.h, other.map, converter=converter)
 
-    def body_force(self, g, xi, control):
-        u_c, u_psi, blade_pitch, blade_roll = control
-        weight = g[:3, :3].T @ np.array([0.0, 0.0, -self.mass * self.gravity])
-        force = self.control_covectors(blade_pitch, blade_roll) @ np.array([u_c, u_psi])
-        force[3:] += weight
-        # Along g·exp(δ), Rᵀa turns to exp(−δ̂_ω)Rᵀa: d(Rᵀa)/dδ_ω = skew(Rᵀa).
-        d_force_d_g = np.zeros((6, 6))
-        d_force_d_g[3:, :3] = skew(weight)
-        return force, d_force_d_g, np.zeros((6, 6))
+        def control_covectors(self, blade_pitch, blade_roll):
+            """(f¹(φ), f²) as the columns of a (6, 2) matrix."""
+            sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
+            d_t, d_r = self.rotor_height, self.tail_arm
+            main = np.array([d_t * sr, d_t * sp * cr, 0.0, sp * cr, -sr, cp * cr])
+            tail = np.array([0.0, 0.0, d_r, 0.0, -1.0, 0.0])
+            return self.mass * np.stack([main, tail], -1)
 
-    def continuous_dynamics(self, g, xi, control):
-        """(ġ, ξ̇) of the Euler–Poincaré equations above, for reference integrators."""
-        I = self.integrator.inertia
-        force, _, _ = self.body_force(g, xi, control)
-        return g @ SE3.hat(xi), self.integrator.inertia_inv @ (SE3.ad(xi).T @ (I @ xi) + force)
+        def body_force(self, g, xi, control):
+            u_c, u_psi, blade_pitch, blade_roll = control
+            weight = g[:3, :3].T @ np.array([0.0, 0.0, -self.mass * self.gravity])
+            force = self.control_covectors(blade_pitch, blade_roll) @ np.array([u_c, u_psi])
+            force[3:] += weight
+            # Along g·exp(δ), Rᵀa turns to exp(−δ̂_ω)Rᵀa: d(Rᵀa)/dδ_ω = skew(Rᵀa).
+            d_force_d_g = np.zeros((6, 6), dtype=weight.dtype)
+            d_force_d_g[3:, :3] = skew(weight)
+            return force, d_force_d_g, np.zeros((6, 6))
 
-    def parameters(self):
-        return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
-                "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map}
+        def continuous_dynamics(self, g, xi, control):
+            """(ġ, ξ̇) of the Euler–Poincaré equations above, for reference integrators."""
+            I = self.integrator.inertia
+            force, _, _ = self.body_force(g, xi, control)
+            return g @ SE3.hat(xi), self.integrator.inertia_inv @ (SE3.ad(xi).T @ (I @ xi) + force)
 
-    def default_shape(self):
-        return Box(0.8, 0.25, 0.3)
+        def parameters(self):
+            return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
+                    "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map}
+
+        def default_shape(self):
+            return Box(0.8, 0.25, 0.3)
+
+    return Impl
+
+
+Helicopter = Helicopter_[None]

@@ -8,72 +8,77 @@ departure from the variational update.
 """
 
 import numpy as np
+from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Sphere
-from pydrake.math import RigidTransform
 
 from dgmc_drake.lie import Translations
 from dgmc_drake.mechanics import check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import LieGroupVehicle
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
 
 
-class PointMass(LieGroupVehicle):
-    """Point mass on Rᵈ (d = 2 or 3) driven by a force, with a speed limit.
+@TemplateSystem.define("PointMass_", T_list=SCALARS)
+def PointMass_(T):
+    class Impl(LieGroupVehicle_(T)):
+        """Point mass on Rᵈ (d = 2 or 3) driven by a force, with a speed limit.
 
-    Args:
-        dimension: 2 (the plane z = 0) or 3.
-        mass: m, kg (default 1). max_speed: the speed limit, m/s (default 2).
-        h: time step, s (default 0.05).
+        Args:
+            dimension: 2 (the plane z = 0) or 3.
+            mass: m, kg (default 1). max_speed: the speed limit, m/s (default 2).
+            h: time step, s (default 0.05).
 
-    State: the (d+1)×(d+1) homogeneous translation [[I, x], [0, 1]] row-major, then the velocity (d).
-    Control: the force (d), N.
-    """
+        State: the (d+1)×(d+1) homogeneous translation [[I, x], [0, 1]] row-major, then the velocity (d).
+        Control: the force (d), N.
+        """
 
-    def __init__(self, dimension=2, mass=1.0, max_speed=2.0, h=0.05):
-        if dimension not in (2, 3):
-            raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
-        self.group = Translations(dimension)
-        self.control_names = tuple(f"force_{axis}" for axis in "xyz"[:dimension])
-        self.mass = check_positive(mass, "mass")
-        self.max_speed = check_positive(max_speed, "max_speed")
-        super().__init__(self.mass * np.eye(dimension), h, "exp", "point_mass")
+        def _construct(self, dimension=2, mass=1.0, max_speed=2.0, h=0.05, converter=None):
+            if dimension not in (2, 3):
+                raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
+            self.group = Translations(dimension)
+            self.control_names = tuple(f"force_{axis}" for axis in "xyz"[:dimension])
+            self.mass = check_positive(mass, "mass")
+            self.max_speed = check_positive(max_speed, "max_speed")
+            LieGroupVehicle_(T).__init__(self, self.mass * np.eye(dimension), h, "exp", "point_mass", converter)
 
-    def body_force(self, g, xi, control):
-        zero = np.zeros((self.group.dim, self.group.dim))
-        return np.asarray(control, dtype=float), zero, zero
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.group.dim, other.mass, other.max_speed, other.h, converter=converter)
 
-    def _limit(self, velocity):
-        speed = np.linalg.norm(velocity)
-        return velocity if speed <= self.max_speed else velocity * (self.max_speed / speed)
+        def body_force(self, g, xi, control):
+            zero = np.zeros((self.group.dim, self.group.dim))
+            return np.asarray(control), zero, zero
 
-    def step(self, state, control=None):
-        """One step: velocity Verlet with the speed governor (see the module docstring)."""
-        next_state = super().step(state, control)
-        nu = self.velocity(state)
-        g = self.configuration(state)
-        nu_next = self.velocity(next_state)
-        # The segment velocity is the mean of the node velocities: m ξ = m ν_k + (h/2) F = m ν_{k+1} − (h/2) F.
-        xi = (nu + nu_next) / 2
-        if np.linalg.norm(xi) <= self.max_speed and np.linalg.norm(nu_next) <= self.max_speed:
-            return next_state
-        xi = self._limit(xi)
-        g_next = g @ self.group.exp(self.h * xi)
-        return np.concatenate([g_next.ravel(), self._limit(nu_next)])
+        def _limit(self, velocity):
+            speed = np.linalg.norm(velocity)
+            return velocity if speed <= self.max_speed else velocity * (self.max_speed / speed)
 
-    def position(self, state):
-        """x from a state vector."""
-        return self.configuration(state)[: self.group.dim, self.group.dim].copy()
+        def step(self, state, control=None):
+            """One step: velocity Verlet with the speed governor (see the module docstring)."""
+            next_state = super().step(state, control)
+            nu = self.velocity(state)
+            g = self.configuration(state)
+            nu_next = self.velocity(next_state)
+            # The segment velocity is the mean of the node velocities: m ξ = m ν_k + (h/2) F = m ν_{k+1} − (h/2) F.
+            xi = (nu + nu_next) / 2
+            if np.linalg.norm(xi) <= self.max_speed and np.linalg.norm(nu_next) <= self.max_speed:
+                return next_state
+            xi = self._limit(xi)
+            g_next = g @ self.group.exp(self.h * xi)
+            return np.concatenate([g_next.ravel(), self._limit(nu_next)])
 
-    def pose(self, configuration):
-        p = np.zeros(3)
-        p[: self.group.dim] = np.asarray(configuration)[: self.group.dim, self.group.dim]
-        return RigidTransform(p)
+        def position(self, state):
+            """x from a state vector."""
+            return self.configuration(state)[: self.group.dim, self.group.dim].copy()
 
-    def continuous_dynamics(self, g, xi, control):
-        """(ġ, ξ̇) below the speed limit: ẋ = v, m v̇ = F."""
-        return g @ self.group.hat(xi), np.asarray(control, dtype=float) / self.mass
+        def continuous_dynamics(self, g, xi, control):
+            """(ġ, ξ̇) below the speed limit: ẋ = v, m v̇ = F."""
+            return g @ self.group.hat(xi), np.asarray(control, dtype=float) / self.mass
 
-    def parameters(self):
-        return {"dimension": self.group.dim, "mass": self.mass, "max_speed": self.max_speed, "h": self.h}
+        def parameters(self):
+            return {"dimension": self.group.dim, "mass": self.mass, "max_speed": self.max_speed, "h": self.h}
 
-    def default_shape(self):
-        return Sphere(0.2)
+        def default_shape(self):
+            return Sphere(0.2)
+
+    return Impl
+
+
+PointMass = PointMass_[None]

@@ -4,47 +4,58 @@ Continuous model (2.3): 𝕀ω̇ = (𝕀ω) × ω + u, Ṙ = R ω̂, with u ∈ 
 """
 
 import numpy as np
+from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Ellipsoid
 
 from dgmc_drake.lie import SO3
-from dgmc_drake.vehicles._lie_group_vehicle import LieGroupVehicle
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
 
 _ZERO = np.zeros((3, 3))
 
 
-class RigidBody(LieGroupVehicle):
-    """Rigid body on SO(3) driven by body torques.
+@TemplateSystem.define("RigidBody_", T_list=SCALARS)
+def RigidBody_(T):
+    class Impl(LieGroupVehicle_(T)):
+        """Rigid body on SO(3) driven by body torques.
 
-    Args:
-        inertia: principal (or full) inertia 𝕀, symmetric positive definite, kg·m² (default diag(1, 2, 3),
-            an asymmetric body as in Sec. 2.10.1).
-        h: time step, s (default 0.01).
-        map: "cay" or "exp".
+        Args:
+            inertia: principal (or full) inertia 𝕀, symmetric positive definite, kg·m² (default diag(1, 2, 3),
+                an asymmetric body as in Sec. 2.10.1).
+            h: time step, s (default 0.01).
+            map: "cay" or "exp".
 
-    State: R (3×3, row-major, 9 entries) then the body angular velocity ω (3). Control: torque (3), N·m.
-    """
+        State: R (3×3, row-major, 9 entries) then the body angular velocity ω (3). Control: torque (3), N·m.
+        """
 
-    group = SO3
-    control_names = ("torque_x", "torque_y", "torque_z")
+        group = SO3
+        control_names = ("torque_x", "torque_y", "torque_z")
 
-    def __init__(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay"):
-        super().__init__(inertia, h, map, "rigid_body")
+        def _construct(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay", converter=None):
+            LieGroupVehicle_(T).__init__(self, inertia, h, map, "rigid_body", converter)
 
-    def body_force(self, g, xi, control):
-        return np.asarray(control, dtype=float), _ZERO, _ZERO
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.integrator.inertia, other.h, other.map, converter=converter)
 
-    def continuous_dynamics(self, g, xi, control):
-        """(ġ, ξ̇) of (2.3), for reference integrators."""
-        I = self.integrator.inertia
-        return g @ SO3.hat(xi), self.integrator.inertia_inv @ (np.cross(I @ xi, xi) + control)
+        def body_force(self, g, xi, control):
+            return np.asarray(control), _ZERO, _ZERO
 
-    def parameters(self):
-        return {"inertia": self.integrator.inertia, "h": self.h, "map": self.map}
+        def continuous_dynamics(self, g, xi, control):
+            """(ġ, ξ̇) of (2.3), for reference integrators."""
+            I = self.integrator.inertia
+            return g @ SO3.hat(xi), self.integrator.inertia_inv @ (np.cross(I @ xi, xi) + control)
 
-    def default_shape(self):
-        # The uniform ellipsoid with these principal moments, I₁ ∝ b² + c², …: semi-axes ∝
-        # √(I₂ + I₃ − I₁), …, scaled so the longest is 0.5 m and none thinner than 2 cm (the default
-        # diag(1, 2, 3) is a lamina, I₃ = I₁ + I₂), drawn in the body axes.
-        moments = np.diag(self.integrator.inertia)
-        axes = np.sqrt(np.maximum(moments.sum() - 2 * moments, 0.0))
-        return Ellipsoid(*np.maximum(0.5 * axes / axes.max(), 0.02))
+        def parameters(self):
+            return {"inertia": self.integrator.inertia, "h": self.h, "map": self.map}
+
+        def default_shape(self):
+            # The uniform ellipsoid with these principal moments, I₁ ∝ b² + c², …: semi-axes ∝
+            # √(I₂ + I₃ − I₁), …, scaled so the longest is 0.5 m and none thinner than 2 cm (the default
+            # diag(1, 2, 3) is a lamina, I₃ = I₁ + I₂), drawn in the body axes.
+            moments = np.diag(self.integrator.inertia)
+            axes = np.sqrt(np.maximum(moments.sum() - 2 * moments, 0.0))
+            return Ellipsoid(*np.maximum(0.5 * axes / axes.max(), 0.02))
+
+    return Impl
+
+
+RigidBody = RigidBody_[None]
