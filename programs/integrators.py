@@ -22,6 +22,7 @@ from scipy.integrate import solve_ivp
 
 from dgmc_drake.lie import SO3
 from dgmc_drake.mechanics import LieGroupIntegrator
+from dgmc_drake.results import write_bytes_atomic
 from dgmc_drake.vehicles import Car, Snakeboard
 
 SUMMARY = "structure-preserving integrators vs RK2/RK4: car/snakeboard work-precision, rigid-body drift (bench only)"
@@ -225,8 +226,6 @@ def _plot(path, tables, duration):
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from dgmc_drake.results import write_bytes_atomic
 
     figure, axes = plt.subplots(1, len(tables), figsize=(6 * len(tables), 4.5))
     for axis, (name, rows) in zip(np.atleast_1d(axes), tables.items()):

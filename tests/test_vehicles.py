@@ -240,3 +240,13 @@ def test_drake_linearizes_the_helicopter_at_hover():
     np.testing.assert_allclose(linear.A(), A, atol=2e-8)
     np.testing.assert_allclose(linear.B(), B, atol=2e-8)
     assert np.abs(linear.B()[16 + 3, 2]) > 0.1  # blade pitch accelerates forward flight
+
+
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass, Car, Snakeboard])
+def test_parameters_are_json_ready_for_result_files(vehicle_type):
+    import json
+
+    from dgmc_drake.results import to_jsonable
+
+    parameters = json.loads(json.dumps(to_jsonable(vehicle_type(h=0.02).parameters())))
+    assert parameters["h"] == 0.02

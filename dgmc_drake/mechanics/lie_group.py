@@ -92,15 +92,6 @@ class LieGroupIntegrator:
     def __repr__(self):
         return f"LieGroupIntegrator({self.group.name}, tau={self.tau.name!r}, h={self.h})"
 
-    # The two discrete Legendre transforms without forces, and their Jacobians in ξ.
-    def momentum_leaving(self, xi):
-        """(dτ⁻¹_{hξ})ᵀ 𝕀ξ."""
-        return self._d_inv(self.h * xi).T @ (self.inertia @ xi)
-
-    def momentum_arriving(self, xi):
-        """(dτ⁻¹_{−hξ})ᵀ 𝕀ξ."""
-        return self._d_inv(-self.h * xi).T @ (self.inertia @ xi)
-
     def _leaving_jacobian(self, xi, A):
         # ∂/∂ξ_j [A(hξ)ᵀ 𝕀ξ] = A(hξ)ᵀ 𝕀 e_j + h (D dτ⁻¹_{hξ}·e_j)ᵀ 𝕀ξ.
         derivatives = self._D_d_inv(np.broadcast_to(self.h * xi, self._basis.shape), self._basis)
