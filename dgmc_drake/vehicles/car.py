@@ -55,6 +55,9 @@ class Car(NonholonomicVehicle):
         self._base = self.wheel_inertia + rho**2 * self.mass
         self._coupling = rho**2 * self.rotational_inertia / l**2
         super().__init__(h, alpha, "car")
+        h, a = self.h, self.alpha
+        self._constants = (h, a, h * rho, h * rho / l, h * (1 - a), h * a, self._base, self._coupling)
+        self._rhs_constants = (rho, rho / l, self._base, self._coupling)
 
     def body_velocity(self, shape, shape_velocity):
         """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
@@ -85,32 +88,32 @@ class Car(NonholonomicVehicle):
     def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
         """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node
         k+1 under (f^ψ, u^σ). This is the integrator itself; `step` wraps it for state vectors."""
-        h, a, rho, l = self.h, self.alpha, self.wheel_radius, self.axle_distance
-        base, coupling = self._base, self._coupling
+        h, a, h_rho, h_rho_l, h_leave, h_arrive, base, coupling = self._constants
         sigma_next = sigma + h * steering_rate
         sigma_mid = sigma + a * h * steering_rate
-        wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h * (1 - a) * torque) / (base + coupling * sigma * sigma_mid)
-        speed = rho * wheel_rate
-        turn = h * rho / l * sigma_mid * wheel_rate  # h ω_k
-        # The exponential arc of SE(2) (Sec. 2.6.2) in the body frame: h v (sin(hω)/hω, (1 − cos hω)/hω).
-        if abs(turn) > 1e-4:
-            forward, side = h * speed * math.sin(turn) / turn, h * speed * (1 - math.cos(turn)) / turn
+        wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h_leave * torque) / (base + coupling * sigma * sigma_mid)
+        turn = h_rho_l * sigma_mid * wheel_rate  # h ω_k
+        st, ct = math.sin(turn), math.cos(turn)
+        # The exponential arc of SE(2) (Sec. 2.6.2) in the body frame, h v (sin(hω), 1 − cos(hω))/(hω), with
+        # 1 − cos t = sin²t/(1 + cos t) so that nothing cancels as hω → 0.
+        step = h_rho * wheel_rate
+        if turn != 0.0:
+            forward, side = step * st / turn, step * st * st / ((1 + ct) * turn)
         else:
-            forward, side = h * speed * (1 - turn * turn / 6), h * speed * turn / 2 * (1 - turn * turn / 12)
+            forward, side = step, 0.0
         x, y = x + c * forward - s * side, y + s * forward + c * side
-        ct, st = math.cos(turn), math.sin(turn)
         c, s = c * ct - s * st, s * ct + c * st
-        momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h * a * torque
+        momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
         return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
 
     def continuous_dynamics(self, y, control):
         """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
         theta, _, _, _, sigma, psi_dot = y
         torque, steering_rate = control
-        rho, l = self.wheel_radius, self.axle_distance
-        psi_ddot = (-self._coupling * sigma * psi_dot * steering_rate + torque) / (self._base + self._coupling * sigma * sigma)
-        return (rho / l * sigma * psi_dot, rho * math.cos(theta) * psi_dot, rho * math.sin(theta) * psi_dot,
-                psi_dot, steering_rate, psi_ddot)
+        rho, rho_l, base, coupling = self._rhs_constants
+        psi_ddot = (torque - coupling * sigma * psi_dot * steering_rate) / (base + coupling * sigma * sigma)
+        v = rho * psi_dot
+        return (rho_l * sigma * psi_dot, v * math.cos(theta), v * math.sin(theta), psi_dot, steering_rate, psi_ddot)
 
     def model(self):
         """The car as a `NonholonomicModel` (z = (u_ψ, u_σ, ξ), 𝕄 = diag(I, 0, K, m, m), σ kinematic), for
