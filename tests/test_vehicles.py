@@ -192,7 +192,7 @@ def test_point_mass_is_exact_for_constant_force_and_respects_its_speed_limit():
         PointMass(max_speed=0.0)
 
 
-@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass])
+@pytest.mark.parametrize("vehicle_type", [RigidBody, Boat, Helicopter, PointMass, Car, Snakeboard])
 def test_autodiff_versions_give_the_derivatives_of_the_step(vehicle_type):
     # ToAutoDiffXd (TemplateSystem): the periodic update on AutoDiffXd equals the float step in value,
     # and its derivatives (implicit function theorem through Newton) equal central differences of it
@@ -200,8 +200,14 @@ def test_autodiff_versions_give_the_derivatives_of_the_step(vehicle_type):
     from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
     vehicle = vehicle_type()
-    controls = {RigidBody: [0.1, 0.2, 0.3], Boat: [1.0, 0.5], Helicopter: [9.0, 0.3, 0.05, -0.02], PointMass: [0.3, -0.1]}
-    x0 = vehicle.initial_state(velocity=0.3 * np.arange(1, vehicle.group.dim + 1) / vehicle.group.dim)
+    controls = {RigidBody: [0.1, 0.2, 0.3], Boat: [1.0, 0.5], Helicopter: [9.0, 0.3, 0.05, -0.02], PointMass: [0.3, -0.1],
+                Car: [0.05, 0.3], Snakeboard: [0.04, 0.02]}
+    if vehicle_type is Car:
+        x0 = vehicle.initial_state(shape=[0.1, 0.2], shape_velocity=[3.0, 0.5])
+    elif vehicle_type is Snakeboard:
+        x0 = vehicle.initial_state(shape=[0.1, 0.3], shape_velocity=[2.0, 0.2], momentum=0.4)
+    else:
+        x0 = vehicle.initial_state(velocity=0.3 * np.arange(1, vehicle.group.dim + 1) / vehicle.group.dim)
     u0 = np.array(controls[vehicle_type])
     autodiff = vehicle.ToAutoDiffXd()
     context = autodiff.CreateDefaultContext()

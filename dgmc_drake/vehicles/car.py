@@ -19,113 +19,114 @@ as the boundary conditions (2.11) treat the first node. The constraints hold exa
 segment (each is an exponential arc with no side velocity).
 """
 
-import math
-
 import numpy as np
 from pydrake.geometry import Box
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from dgmc_drake.lie import SE2
 from dgmc_drake.mechanics import NonholonomicModel, check_positive
-from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS
+from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle_, advance_pose, scalar_math
 
 
-class Car(NonholonomicVehicle):
-    """Car with simple dynamics (Sec. 3.4.1).
+@TemplateSystem.define("Car_", T_list=SCALARS)
+def Car_(T):
+    class Impl(NonholonomicVehicle_(T)):
+        """Car with simple dynamics (Sec. 3.4.1).
 
-    Args:
-        mass: m, kg (default 1). wheel_inertia: I (default 0.05). rotational_inertia: K (default 0.3).
-        wheel_radius: ρ, m (default 0.1). axle_distance: l, m (default 0.5) — the thesis gives no numbers.
-        h: time step, s (default 0.05). alpha: quadrature point α ∈ [0, 1] (default ½, second order).
+        Args:
+            mass: m, kg (default 1). wheel_inertia: I (default 0.05). rotational_inertia: K (default 0.3).
+            wheel_radius: ρ, m (default 0.1). axle_distance: l, m (default 0.5) — the thesis gives no numbers.
+            h: time step, s (default 0.05). alpha: quadrature point α ∈ [0, 1] (default ½, second order).
 
-    State (16): g (3×3 row-major), ξ = (ω, v, v⊥), r = (ψ, σ), u = (ψ̇, σ̇).
-    Control: (f^ψ rear-wheel torque N·m, u^σ rate of σ = tan(steering) in 1/s).
-    """
+        State (16): g (3×3 row-major), ξ = (ω, v, v⊥), r = (ψ, σ), u = (ψ̇, σ̇).
+        Control: (f^ψ rear-wheel torque N·m, u^σ rate of σ = tan(steering) in 1/s).
+        """
 
-    control_names = ("wheel_torque", "steering_rate")
-    shape_names = ("wheel_angle", "steering")
+        control_names = ("wheel_torque", "steering_rate")
+        shape_names = ("wheel_angle", "steering")
 
-    def __init__(self, mass=1.0, wheel_inertia=0.05, rotational_inertia=0.3, wheel_radius=0.1, axle_distance=0.5,
-                 h=0.05, alpha=0.5):
-        self.mass = check_positive(mass, "mass")
-        self.wheel_inertia = check_positive(wheel_inertia, "wheel_inertia")
-        self.rotational_inertia = check_positive(rotational_inertia, "rotational_inertia")
-        self.wheel_radius = check_positive(wheel_radius, "wheel_radius")
-        self.axle_distance = check_positive(axle_distance, "axle_distance")
-        rho, l = self.wheel_radius, self.axle_distance
-        self._base = self.wheel_inertia + rho**2 * self.mass
-        self._coupling = rho**2 * self.rotational_inertia / l**2
-        super().__init__(h, alpha, "car")
-        h, a = self.h, self.alpha
-        self._constants = (h, a, h * rho, h * rho / l, h * (1 - a), h * a, self._base, self._coupling)
-        self._rhs_constants = (rho, rho / l, self._base, self._coupling)
+        def _construct(self, mass=1.0, wheel_inertia=0.05, rotational_inertia=0.3, wheel_radius=0.1, axle_distance=0.5,
+                       h=0.05, alpha=0.5, converter=None):
+            self.mass = check_positive(mass, "mass")
+            self.wheel_inertia = check_positive(wheel_inertia, "wheel_inertia")
+            self.rotational_inertia = check_positive(rotational_inertia, "rotational_inertia")
+            self.wheel_radius = check_positive(wheel_radius, "wheel_radius")
+            self.axle_distance = check_positive(axle_distance, "axle_distance")
+            rho, l = self.wheel_radius, self.axle_distance
+            self._base = self.wheel_inertia + rho**2 * self.mass
+            self._coupling = rho**2 * self.rotational_inertia / l**2
+            NonholonomicVehicle_(T).__init__(self, h, alpha, "car", converter)
+            h, a = self.h, self.alpha
+            self._constants = (h, a, h * rho, h * rho / l, h * (1 - a), h * a, self._base, self._coupling)
+            self._rhs_constants = (rho, rho / l, self._base, self._coupling)
 
-    def body_velocity(self, shape, shape_velocity):
-        """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
-        rho, l = self.wheel_radius, self.axle_distance
-        return np.array([rho / l * shape[1] * shape_velocity[0], rho * shape_velocity[0], 0.0])
+        def _construct_copy(self, other, converter=None):
+            Impl._construct(self, other.mass, other.wheel_inertia, other.rotational_inertia, other.wheel_radius,
+                            other.axle_distance, other.h, other.alpha, converter=converter)
 
-    def initial_state(self, configuration=None, shape=None, shape_velocity=None):
-        """The state for pose g (default identity), shape (ψ, σ) and shape velocity (ψ̇, σ̇) (default 0)."""
-        g = self._configuration_argument(configuration)
-        r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
-        return self._pack(g, self.body_velocity(r, u), r, u)
+        def body_velocity(self, shape, shape_velocity):
+            """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
+            rho, l = self.wheel_radius, self.axle_distance
+            return np.array([rho / l * shape[1] * shape_velocity[0], rho * shape_velocity[0], 0.0])
 
-    def effective_inertia(self, steering):
-        """I + mρ² + Kρ²σ²/l²: the node momentum is this times ψ̇."""
-        return self._base + self._coupling * steering**2
+        def initial_state(self, configuration=None, shape=None, shape_velocity=None):
+            """The state for pose g (default identity), shape (ψ, σ) and shape velocity (ψ̇, σ̇) (default 0)."""
+            g = self._configuration_argument(configuration)
+            r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
+            return self._pack(g, self.body_velocity(r, u), r, u)
 
-    def step(self, state, control=None):
-        """One explicit step of the car integrator (module docstring)."""
-        state = self._state_argument(state)
-        torque, steering_rate = self._control(control)
-        g, r, u = self.configuration(state), self.shape(state), self.shape_velocity(state)
-        c, s, x, y, psi, sigma, psi_dot = self.advance(g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0],
-                                                      float(torque), float(steering_rate))
-        g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
-        r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
-        return self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next)
+        def effective_inertia(self, steering):
+            """I + mρ² + Kρ²σ²/l²: the node momentum is this times ψ̇."""
+            return self._base + self._coupling * steering**2
 
-    def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
-        """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node
-        k+1 under (f^ψ, u^σ). This is the integrator itself; `step` wraps it for state vectors."""
-        h, a, h_rho, h_rho_l, h_leave, h_arrive, base, coupling = self._constants
-        sigma_next = sigma + h * steering_rate
-        sigma_mid = sigma + a * h * steering_rate
-        wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h_leave * torque) / (base + coupling * sigma * sigma_mid)
-        turn = h_rho_l * sigma_mid * wheel_rate  # h ω_k
-        st, ct = math.sin(turn), math.cos(turn)
-        # The exponential arc of SE(2) (Sec. 2.6.2) in the body frame, h v (sin(hω), 1 − cos(hω))/(hω), with
-        # 1 − cos t = sin²t/(1 + cos t) so that nothing cancels as hω → 0.
-        step = h_rho * wheel_rate
-        if turn != 0.0:
-            forward, side = step * st / turn, step * st * st / ((1 + ct) * turn)
-        else:
-            forward, side = step, 0.0
-        x, y = x + c * forward - s * side, y + s * forward + c * side
-        c, s = c * ct - s * st, s * ct + c * st
-        momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
-        return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
+        def step(self, state, control=None):
+            """One explicit step of the car integrator (module docstring)."""
+            state = self._state_argument(state)
+            torque, steering_rate = self._control(control)
+            g, r, u = SE2.checked_element(self.configuration(state), "configuration"), self.shape(state), self.shape_velocity(state)
+            c, s, x, y, psi, sigma, psi_dot = self.advance(g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0],
+                                                          torque, steering_rate)
+            g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
+            r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
+            return self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next)
 
-    def continuous_dynamics(self, y, control):
-        """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
-        theta, _, _, _, sigma, psi_dot = y
-        torque, steering_rate = control
-        rho, rho_l, base, coupling = self._rhs_constants
-        psi_ddot = (torque - coupling * sigma * psi_dot * steering_rate) / (base + coupling * sigma * sigma)
-        v = rho * psi_dot
-        return (rho_l * sigma * psi_dot, v * math.cos(theta), v * math.sin(theta), psi_dot, steering_rate, psi_ddot)
+        def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
+            """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node
+            k+1 under (f^ψ, u^σ). This is the integrator itself; `step` wraps it for state vectors."""
+            h, a, h_rho, h_rho_l, h_leave, h_arrive, base, coupling = self._constants
+            sigma_next = sigma + h * steering_rate
+            sigma_mid = sigma + a * h * steering_rate
+            wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h_leave * torque) / (base + coupling * sigma * sigma_mid)
+            c, s, x, y = advance_pose(c, s, x, y, h_rho_l * sigma_mid * wheel_rate, h_rho * wheel_rate, scalar_math(wheel_rate))
+            momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
+            return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
 
-    def model(self):
-        """The car as a `NonholonomicModel` (z = (u_ψ, u_σ, ξ), 𝕄 = diag(I, 0, K, m, m), σ kinematic), for
-        the generic integrator of `dgmc_drake.mechanics` (3.36)/(3.40)."""
-        return _CarModel(self)
+        def continuous_dynamics(self, y, control):
+            """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
+            theta, _, _, _, sigma, psi_dot = y
+            torque, steering_rate = control
+            rho, rho_l, base, coupling = self._rhs_constants
+            psi_ddot = (torque - coupling * sigma * psi_dot * steering_rate) / (base + coupling * sigma * sigma)
+            v, trig = rho * psi_dot, scalar_math(theta)
+            return (rho_l * sigma * psi_dot, v * trig.cos(theta), v * trig.sin(theta), psi_dot, steering_rate, psi_ddot)
 
-    def parameters(self):
-        return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,
-                "wheel_radius": self.wheel_radius, "axle_distance": self.axle_distance, "h": self.h, "alpha": self.alpha}
+        def model(self):
+            """The car as a `NonholonomicModel` (z = (u_ψ, u_σ, ξ), 𝕄 = diag(I, 0, K, m, m), σ kinematic), for
+            the generic integrator of `dgmc_drake.mechanics` (3.36)/(3.40)."""
+            return _CarModel(self)
 
-    def default_shape(self):
-        return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)
+        def parameters(self):
+            return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,
+                    "wheel_radius": self.wheel_radius, "axle_distance": self.axle_distance, "h": self.h, "alpha": self.alpha}
+
+        def default_shape(self):
+            return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)
+
+    return Impl
+
+
+Car = Car_[None]
 
 
 class _CarModel(NonholonomicModel):
