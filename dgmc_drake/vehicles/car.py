@@ -76,10 +76,6 @@ def Car_(T):
             r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
             return self._pack(g, self.body_velocity(r, u), r, u)
 
-        def effective_inertia(self, steering):
-            """I + mρ² + Kρ²σ²/l²: the node momentum is this times ψ̇."""
-            return self._base + self._coupling * steering**2
-
         def step(self, state, control=None):
             """One explicit step of the car integrator (module docstring)."""
             state = self._state_argument(state)
