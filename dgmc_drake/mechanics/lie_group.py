@@ -114,14 +114,13 @@ class LieGroupIntegrator:
         autodiff = g.dtype == object or nu.dtype == object
         g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
         float_force = (lambda g_, xi_: tuple(_values(v) for v in force(g_, xi_))) if autodiff else force
-        xi = self._solve(g_value, nu_value, float_force)
+        xi, F = self._solve(g_value, nu_value, float_force)
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
             jacobian = self._jacobian(xi, *self._residual(g_value, nu_value, xi, float_force)[1:])
             xi = xi - np.linalg.inv(jacobian) @ self._residual(g, nu, xi, force)[0]
-        half = self.h / 2
+            F = force(g @ self._tau(self.h / 2 * xi), xi)[0]
         g_next = g @ self._tau(self.h * xi)
-        F = force(g @ self._tau(half * xi), xi)[0]
-        arriving = self._d_inv(-self.h * xi).T @ (self.inertia @ xi) + half * F
+        arriving = self._d_inv(-self.h * xi).T @ (self.inertia @ xi) + self.h / 2 * F
         return g_next, self.inertia_inv @ arriving, xi
 
     def _residual(self, g, nu, xi, force):
@@ -138,7 +137,7 @@ class LieGroupIntegrator:
         return self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
 
     def _solve(self, g, nu, force):
-        """Newton's method on floats: the converged ξ."""
+        """Newton's method on floats: the converged ξ and the segment force F there."""
         half = self.h / 2
         momentum = self.inertia @ nu
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
@@ -148,7 +147,7 @@ class LieGroupIntegrator:
             residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
             scale = max(1.0, np.abs(momentum).max(), np.abs(A.T @ (self.inertia @ xi)).max(), half * np.abs(F).max())
             if np.abs(residual).max() <= self.tolerance * scale:
-                return xi
+                return xi, F
             xi = xi - np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
         raise ConvergenceError(
             f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
