@@ -5,6 +5,7 @@ argument, its shape and what was expected, never a broadcasting error from deep 
 Object arrays (pydrake `AutoDiffXd` or `symbolic.Expression` entries) are checked for shape only.
 """
 
+import math
 import numbers
 
 import numpy as np
@@ -78,8 +79,30 @@ def float_only(array, name, function):
         )
 
 
+def positive(value, name):
+    """A positive finite real number as a float, or a `ValueError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    return float(value)
+
+
+def positive_integer(value, name):
+    """A positive int, or a `ValueError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def fraction(value, name):
+    """A real number in [0, 1] as a float, or a `ValueError` naming it."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not 0.0 <= value <= 1.0:
+        raise ValueError(f"{name} must be a number in [0, 1], got {value!r}")
+    return float(value)
+
+
 def numeric_values(array):
-    """Float values of an object array of floats and AutoDiffXd, or None if it holds symbolic entries."""
+    """Float values of an array of floats and AutoDiffXd entries, or None if it holds symbolic entries."""
+    array = np.asarray(array)
     if array.dtype != object:
         return array
     if is_symbolic(array):

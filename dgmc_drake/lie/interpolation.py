@@ -14,18 +14,9 @@ With τ = cay every step must turn by less than π (cay⁻¹ grows like 1/(π �
 turn apart use N ≥ 4, so that no single middle step is itself a half turn.
 """
 
-import math
-import numbers
-
 import numpy as np
 
 from dgmc_drake.lie import _checks
-
-
-def _positive(value, name):
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
 
 
 def _states(group, g_initial, xi_initial, g_final, xi_final):
@@ -50,7 +41,7 @@ def _displacement(group, tau_map, g_from, g_to, what):
 def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 3:
         raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between), got {N!r}")
-    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _positive(h, "h"), group.tau(tau))
+    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _checks.positive(h, "h"), group.tau(tau))
 
 
 def _reconstruct(g_initial, xi, h, tau_map):
@@ -85,7 +76,7 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     """
     tau_map = group.tau(tau)
     g_i, xi_i, g_f, xi_f = _states(group, g_initial, xi_initial, g_final, xi_final)
-    T = _positive(T, "T")
+    T = _checks.positive(T, "T")
     R = _displacement(group, tau_map, g_i, g_f, "the displacement g_initial⁻¹ g_final")
     W = tau_map.d_inv(-R) @ xi_f
     c1 = 6 * R / T**2 - 2 * W / T - 4 * xi_i / T

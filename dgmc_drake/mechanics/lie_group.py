@@ -41,17 +41,9 @@ def check_inertia(inertia, dim, name="inertia"):
     return matrix
 
 
-def check_positive(value, name):
-    """A positive finite float, or a `ValueError` naming it."""
-    if isinstance(value, bool) or not np.isscalar(value) or not np.isreal(value) or not np.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return float(value)
-
-
-def _values(array):
-    """Float values of an array that may hold AutoDiffXd entries."""
-    array = np.asarray(array)
-    return _checks.numeric_values(array) if array.dtype == object else array
+check_positive = _checks.positive
+check_positive_integer = _checks.positive_integer
+check_fraction = _checks.fraction
 
 
 def no_force(dim):
@@ -79,9 +71,7 @@ class LieGroupIntegrator:
         self.inertia_inv = np.linalg.inv(self.inertia)
         self.h = check_positive(h, "h")
         self.tolerance = check_positive(tolerance, "tolerance")
-        if isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer)) or max_iterations < 1:
-            raise ValueError(f"max_iterations must be a positive integer, got {max_iterations!r}")
-        self.max_iterations = int(max_iterations)
+        self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
         name = self.tau.name
         self._tau = getattr(group, f"_{name}")
         self._d = getattr(group, f"_d{name}")
@@ -113,10 +103,10 @@ class LieGroupIntegrator:
         force = force or no_force(self.group.dim)
         autodiff = g.dtype == object or nu.dtype == object
         g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
-        float_force = (lambda g_, xi_: tuple(_values(v) for v in force(g_, xi_))) if autodiff else force
-        xi, F = self._solve(g_value, nu_value, float_force)
+        float_force = (lambda g_, xi_: tuple(_checks.numeric_values(v) for v in force(g_, xi_))) if autodiff else force
+        xi, A, F, dF_dg, dF_dxi = self._solve(g_value, nu_value, float_force)
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
-            jacobian = self._jacobian(xi, *self._residual(g_value, nu_value, xi, float_force)[1:])
+            jacobian = self._jacobian(xi, A, F, dF_dg, dF_dxi)
             xi = xi - np.linalg.inv(jacobian) @ self._residual(g, nu, xi, force)[0]
             F = force(g @ self._tau(self.h / 2 * xi), xi)[0]
         g_next = g @ self._tau(self.h * xi)
@@ -137,7 +127,7 @@ class LieGroupIntegrator:
         return self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
 
     def _solve(self, g, nu, force):
-        """Newton's method on floats: the converged ξ and the segment force F there."""
+        """Newton's method on floats: the converged ξ, with (A, F, dF/dδ, dF/dξ) there."""
         half = self.h / 2
         momentum = self.inertia @ nu
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
@@ -147,7 +137,7 @@ class LieGroupIntegrator:
             residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
             scale = max(1.0, np.abs(momentum).max(), np.abs(A.T @ (self.inertia @ xi)).max(), half * np.abs(F).max())
             if np.abs(residual).max() <= self.tolerance * scale:
-                return xi, F
+                return xi, A, F, dF_dg, dF_dxi
             xi = xi - np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
         raise ConvergenceError(
             f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "

@@ -28,7 +28,7 @@ The discrete momentum map (Dfn. 8) is J^loc_k = (dτ⁻¹_{hξ_k})ᵀμ_k with c
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.mechanics.lie_group import ConvergenceError, check_positive
+from dgmc_drake.mechanics.lie_group import ConvergenceError, check_fraction, check_positive, check_positive_integer
 
 
 class NonholonomicModel:
@@ -94,11 +94,9 @@ class NonholonomicIntegrator:
         self.group = model.group
         self.tau = self.group.tau(tau)
         self.h = check_positive(h, "h")
-        if isinstance(alpha, bool) or not np.isscalar(alpha) or not 0.0 <= float(alpha) <= 1.0:
-            raise ValueError(f"alpha must be a number in [0, 1], got {alpha!r}")
-        self.alpha = float(alpha)
+        self.alpha = check_fraction(alpha, "alpha")
         self.tolerance = check_positive(tolerance, "tolerance")
-        self.max_iterations = int(max_iterations)
+        self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
         m = model.shape_dim
         self.dynamic = [i for i in range(m) if i not in set(model.kinematic)]
         name = self.tau.name

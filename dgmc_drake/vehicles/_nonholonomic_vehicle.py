@@ -11,7 +11,7 @@ from functools import cache
 import numpy as np
 
 from dgmc_drake.lie import SE2
-from dgmc_drake.mechanics import check_positive
+from dgmc_drake.mechanics import check_fraction
 from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
 
 
@@ -32,8 +32,6 @@ def advance_pose(c, s, x, y, turn, length, trig):
     return c * ct - s * st, s * ct + c * st, x + c * forward - s * side, y + s * forward + c * side
 
 
-
-
 @cache
 def NonholonomicVehicle_(T):
     """The nonholonomic vehicle base class for the scalar type T (float or AutoDiffXd)."""
@@ -45,10 +43,8 @@ def NonholonomicVehicle_(T):
         shape_names = ()
 
         def __init__(self, h, alpha, name, converter=None):
-            if isinstance(alpha, bool) or not np.isscalar(alpha) or not 0.0 <= float(alpha) <= 1.0:
-                raise ValueError(f"alpha must be a number in [0, 1], got {alpha!r}")
-            self.alpha = float(alpha)
-            VehicleSystem_(T).__init__(self, check_positive(h, "h"), name, converter)
+            self.alpha = check_fraction(alpha, "alpha")
+            VehicleSystem_(T).__init__(self, h, name, converter)
 
         def shape(self, state):
             """r from a state vector."""

@@ -20,7 +20,7 @@ from dgmc_drake.mechanics import check_positive
 
 @cache
 def VehicleSystem_(T):
-    """The vehicle base class for the scalar type T (float; AutoDiffXd for the Lie-group vehicles)."""
+    """The vehicle base class for the scalar type T (float or AutoDiffXd)."""
 
     class VehicleSystem(LeafSystem_[T]):
         """Base of the vehicles (see the subclasses for each model and its state layout).
@@ -76,10 +76,6 @@ def VehicleSystem_(T):
             """The model parameters as a JSON-ready dict."""
             raise NotImplementedError
 
-        def default_shape(self):
-            """The shape drawn for the body."""
-            raise NotImplementedError
-
         # ------------------------------------------------------------------ state vectors
         @property
         def state_size(self):
@@ -120,8 +116,7 @@ def VehicleSystem_(T):
             return port.Eval(context) if port.HasValue(context) else np.zeros(len(self.control_names))
 
         def _update(self, context, discrete_state):
-            state = context.get_discrete_state_vector().CopyToVector()
-            discrete_state.set_value(self.step(state, self._input(context)))
+            discrete_state.set_value(self.step(self._state(context), self._input(context)))
 
         def _state(self, context):
             return context.get_discrete_state_vector().CopyToVector()
