@@ -21,9 +21,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from dgmc_drake.lie import SO3
-from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.results import write_bytes_atomic
-from dgmc_drake.vehicles import Car, Snakeboard
+from dgmc_drake.vehicles import Car, RigidBody, Snakeboard
 
 SUMMARY = "structure-preserving integrators vs RK2/RK4: car/snakeboard work-precision, rigid-body drift (bench only)"
 
@@ -99,8 +98,7 @@ def _car_run(car, y0, control, count):
 
 def _board_run(board, y0, control, count):
     x, y, theta, psi, phi, mu, psi_dot, phi_dot = y0
-    c = (mu - board.rotor_inertia * math.sin(2 * phi) * psi_dot) / (2 * board.mass * board.half_length)
-    state = (math.cos(theta), math.sin(theta), x, y, psi, phi, psi_dot, phi_dot, c)
+    state = (math.cos(theta), math.sin(theta), x, y, psi, phi, psi_dot, phi_dot, board.speed(mu, phi, psi_dot))
     h, a = board.h, board.alpha
     for k in range(count):
         state = board.advance(*state, *control((k + a) * h))
@@ -177,25 +175,24 @@ def error_at_equal_time(rows, method, baseline):
 
 
 # ---------------------------------------------------------------------- free rigid body
-def _rigid_body_rhs(t, y):
-    R, w = y[:9].reshape(3, 3), y[9:]
-    return np.concatenate([(R @ SO3._hat(w)).ravel(), np.linalg.solve(INERTIA, np.cross(INERTIA @ w, w))])
-
-
 def rigid_body_drift(method, horizon, h, samples=2000):
     steps = int(round(horizon / h))
     every = max(1, steps // samples)
     R, w = SO3.exp(RIGID_START[0]), RIGID_START[1].copy()
     energy0, momentum0 = 0.5 * w @ INERTIA @ w, R @ INERTIA @ w
     times, energy_errors, diverged_at = [], [], None
+    body = RigidBody(inertia=INERTIA, h=h, map=method.split("-")[1] if method.startswith("variational") else "cay")
     if method.startswith("variational"):
-        integrator = LieGroupIntegrator(SO3, INERTIA, h, method.split("-")[1])
-        advance = lambda k, R, w: integrator.step(R, w)[:2]  # noqa: E731
+        advance = lambda k, R, w: body.integrator.step(R, w)[:2]  # noqa: E731
     else:
-        order = int(method[2])
+        order, torque = int(method[2]), np.zeros(3)
+
+        def rhs(t, y):  # the body's own continuous equations (2.3), on the flattened state
+            R_dot, w_dot = body.continuous_dynamics(y[:9].reshape(3, 3), y[9:], torque)
+            return np.concatenate([R_dot.ravel(), w_dot])
 
         def advance(k, R, w):
-            y = rk_step(order, _rigid_body_rhs, k * h, np.concatenate([R.ravel(), w]), h)
+            y = rk_step(order, rhs, k * h, np.concatenate([R.ravel(), w]), h)
             return y[:9].reshape(3, 3), y[9:]
     began = time.perf_counter()
     with np.errstate(all="ignore"):

@@ -106,9 +106,12 @@ def Snakeboard_(T):
             r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
             if abs(np.cos(r[1])) < 1e-6:
                 raise ValueError(f"shape: the steering angle must stay away from ±π/2, got {r[1]!r}")
-            # c from μ₁ = I sin 2φ ψ̇ + 2ml c.
-            c = (float(momentum) - self.rotor_inertia * np.sin(2 * r[1]) * u[0]) / (2 * self.mass * self.half_length)
-            return self._pack(g, c * self.direction(r[1]), r, u)
+            return self._pack(g, self.speed(float(momentum), r[1], u[0]) * self.direction(r[1]), r, u)
+
+        def speed(self, momentum, steering, rotor_rate):
+            """c (ξ = c (tan φ/l, −1, 0)) from μ₁ = I sin 2φ ψ̇ + 2ml c."""
+            return (momentum - self.rotor_inertia * scalar_math(steering).sin(2 * steering) * rotor_rate) / (
+                2 * self.mass * self.half_length)
 
         def step(self, state, control=None):
             """One step of the snakeboard integrator (module docstring)."""
