@@ -42,6 +42,13 @@ def LieGroupVehicle_(T):
             """(F, dF/dδ, dF/dξ): the body force at configuration g, velocity ξ, control (subclasses)."""
             raise NotImplementedError
 
+        def continuous_dynamics(self, g, xi, control):
+            """(ġ, ξ̇) of the forced Euler–Poincaré equations (2.3), ġ = g ξ̂ and 𝕀ξ̇ = ad_ξᵀ 𝕀ξ + F(g, ξ, u),
+            with this vehicle's force model: the continuous reference for its discrete update."""
+            force, _, _ = self.body_force(g, xi, control)
+            I = self.integrator.inertia
+            return g @ self.group.hat(xi), self.integrator.inertia_inv @ (self.group.ad(xi).T @ (I @ xi) + force)
+
         def initial_state(self, configuration=None, velocity=None):
             """The state vector for configuration g (default identity) and body velocity ν (default 0)."""
             g = self.group.identity() if configuration is None else self.group.checked_element(configuration, "configuration")

@@ -58,12 +58,6 @@ def Boat_(T):
             d_force_d_g[1:, 0] = -_J @ wind_body
             return force, d_force_d_g, -self.damping
 
-        def continuous_dynamics(self, g, xi, control):
-            """(ġ, ξ̇) of the Euler–Poincaré equations above, for reference integrators."""
-            M = self.integrator.inertia
-            force, _, _ = self.body_force(g, xi, control)
-            return g @ SE2.hat(xi), self.integrator.inertia_inv @ (SE2.ad(xi).T @ (M @ xi) + force)
-
         def parameters(self):
             return {"mass_matrix": self.integrator.inertia, "damping": self.damping, "thruster_offset": self.thruster_offset,
                     "wind": self.wind, "h": self.h, "map": self.map}

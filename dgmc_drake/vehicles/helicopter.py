@@ -82,12 +82,6 @@ def Helicopter_(T):
             d_force_d_g[3:, :3] = skew(weight)
             return force, d_force_d_g, np.zeros((6, 6))
 
-        def continuous_dynamics(self, g, xi, control):
-            """(ġ, ξ̇) of the Euler–Poincaré equations above, for reference integrators."""
-            I = self.integrator.inertia
-            force, _, _ = self.body_force(g, xi, control)
-            return g @ SE3.hat(xi), self.integrator.inertia_inv @ (SE3.ad(xi).T @ (I @ xi) + force)
-
         def parameters(self):
             return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
                     "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map}
