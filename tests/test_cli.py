@@ -32,11 +32,13 @@ def test_list_shows_programs_with_descriptions():
 def test_unknown_names_exit_2_with_the_known_names():
     done = dgmc("run", "nonexistent")
     assert done.returncode == 2
-    assert "unknown program 'nonexistent'; known programs: integrators, interpolate, lie-maps" in done.stderr
+    listing = done.stderr.split("unknown program 'nonexistent'; known programs: ")[1].strip().split(", ")
+    assert {"interpolate", "so3-reorientation", "boat-wind"} <= set(listing) and listing == sorted(listing)
     done = dgmc("tutorial", "nonexistent")
     assert done.returncode == 2 and "unknown tutorial 'nonexistent'" in done.stderr
     done = dgmc("run", "lie-maps")
-    assert done.returncode == 2 and "has no run; programs with one: interpolate" in done.stderr
+    assert done.returncode == 2 and "has no run; programs with one: " in done.stderr
+    assert "interpolate" in done.stderr.split("programs with one: ")[1]
     done = dgmc("run", "integrators")
     assert done.returncode == 2 and "program 'integrators' has no run" in done.stderr
 

@@ -38,6 +38,9 @@ def VehicleSystem_(T):
 
         group = None
         control_names = ()
+        control_parameter_names = ()
+        """The entries of the control vector that are control parameters φ (Sec. 2.7: they set the control
+        directions and carry no effort cost), e.g. the helicopter's blade angles; the rest are inputs u."""
 
         def __init__(self, h, name, converter=None):
             if converter is None:

@@ -48,6 +48,7 @@ def Helicopter_(T):
 
         group = SE3
         control_names = ("collective", "yaw", "blade_pitch", "blade_roll")
+        control_parameter_names = ("blade_pitch", "blade_roll")
 
         def _construct(self, mass=1.0, inertia=np.diag([0.1, 0.15, 0.08]), rotor_height=0.2, tail_arm=0.6,
                        gravity=GRAVITY, h=0.02, map="cay", converter=None):

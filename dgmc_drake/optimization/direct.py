@@ -1,0 +1,501 @@
+"""DMOC: the direct discrete optimal control problem (2.16) as a Drake `MathematicalProgram`.
+
+    problem = DmocProblem(vehicle, N, start=(g0, xi0), goal=(gT, xiT))
+    problem.prog                        # add your own costs and constraints here
+    solution = problem.solve("snopt")   # or "ipopt"
+
+Formulation (lifted: the configurations stay variables, as in (2.16)):
+
+- Variables: segment velocities ξ_0..ξ_{N−1}; per segment the vehicle's control vector c_k = (u_k, φ_k)
+  (inputs u and control parameters φ, Sec. 2.7); the non-constant entries of g_1..g_N (g_0 is the
+  start); and the time step h when the final time is free (``duration=(T_min, T_max)``).
+- Reconstruction: g_{k+1} = g_k τ(h ξ_k), entrywise.
+- Discrete Euler–Poincaré at every node k = 0..N (2.7, with the boundary momenta (2.11)–(2.12)):
+  μ⁻_k = μ⁺_{k−1}, where μ⁻_k = (dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (h/2)F_k, μ⁺_k = (dτ⁻¹_{−hξ_k})ᵀ𝕀ξ_k + (h/2)F_k,
+  μ⁺_{−1} = 𝕀ξ(0) and μ⁻_N = 𝕀ξ(T). The node-N equation is dropped when the goal velocity is free.
+- Goal configuration: the n equations vee((E − E⁻¹)/2) = 0 for E = g_goal⁻¹ g_N (zero exactly at
+  E = I near the guess; (2.16)'s τ⁻¹(E) = 0 says the same to first order), dropped when free.
+- Bounds on ξ, c and h; costs: control effort Σ (h/2) u_kᵀ W u_k over the inputs (not the
+  control parameters), time N h with a weight, and `add_running_cost` for your own.
+
+Force rule ("force_rule": "midpoint"). The thesis' midpoint rule writes the segment force as the mean of
+nodal forces, ½(f_k + f_{k+1}); that map from N+1 nodal forces to N segment forces has a kernel (the
+alternating mode f_k = (−1)^k c), so nodal forces are not unique. We therefore parametrise by the
+segment forces themselves: F_k = F(g_k τ(hξ_k/2), ξ_k, c_k), the vehicle's own `body_force` at the
+segment midpoint, split f⁻_k = f⁺_k = (h/2)F_k. This is exactly `LieGroupIntegrator`'s rule, so the
+vehicle's integrator re-simulates a solution from its controls (held per segment) to rounding — the
+independent check the tests make. With N+1 node equations and N segment forces the problem is
+well-posed and LICQ holds.
+
+Evaluation: with τ = cay every map is rational, so the constraints are symbolic expressions evaluated
+by Drake in C++ (the fastest pattern we measured); with τ = exp (transcendental with small-angle
+branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
+small.
+"""
+
+import os
+import tempfile
+import time as _time
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.math import eq
+from pydrake.solvers import CommonSolverOption, IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
+
+from dgmc_drake.lie import _checks
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+
+FORCE_RULES = ("midpoint",)
+SOLVERS = ("snopt", "ipopt")
+
+
+def _free_entries(group):
+    """Mask of the entries of a group element that vary (not the constant last row of SE(n))."""
+    samples = group.exp(np.random.default_rng(7).normal(size=(4, group.dim)))
+    return np.any(np.abs(samples - group.identity()) > 1e-9, axis=0)
+
+
+def _bounds(value, size, name, default):
+    """(lower, upper) arrays of length `size` from None, a pair of scalars or a pair of arrays."""
+    if value is None:
+        return np.full(size, -default), np.full(size, default)
+    try:
+        lower, upper = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (lower, upper) pair, got {value!r}") from None
+    lower = np.broadcast_to(np.asarray(lower, dtype=float), (size,)).copy()
+    upper = np.broadcast_to(np.asarray(upper, dtype=float), (size,)).copy()
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
+        raise ValueError(f"{name} must not contain NaN, got {value!r}")
+    return lower, upper
+
+
+@dataclass
+class DmocSolution:
+    """What `DmocProblem.solve` returns.
+
+    ``success`` is the solver's own verdict (SNOPT info 1; IPOPT success or stop at an acceptable point)
+    *and* our re-check:
+    the largest violation of any constraint of the program, evaluated on the returned point, is within
+    ``tolerance``. ``iterations`` are major iterations (SNOPT) or iterations (IPOPT), parsed from the
+    solver's log.
+    """
+
+    success: bool
+    status: str
+    solver: str
+    iterations: int
+    solve_time_s: float
+    cost: float
+    max_constraint_violation: float
+    trajectory: DiscreteTrajectory
+    result: object = field(repr=False)
+
+
+class DmocProblem:
+    """The direct DMOC problem for a Lie-group vehicle (`RigidBody`, `Boat`, `Helicopter`, `PointMass`).
+
+    Args:
+        vehicle: the vehicle; its group, inertia, map (τ) and `body_force` define the discrete dynamics.
+        N: number of segments (≥ 2).
+        start: (g(0), ξ(0)), fixed. A configuration is an (n, n) group element.
+        goal: (g(T), ξ(T)); either entry may be None (free), or goal=None for both free.
+        h: fixed time step (default ``vehicle.h``); or give ``duration``.
+        duration: a fixed final time T (h = T/N), or a pair (T_min, T_max) for a free final time.
+        effort_weight: W, a scalar or a vector over the inputs (default 1); 0 drops the effort cost.
+        time_weight: weight on the final time N h (default 0).
+        velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
+        force_rule: "midpoint" (see the module docstring).
+    """
+
+    def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
+                 velocity_bounds=None, control_bounds=None, force_rule="midpoint"):
+        self.vehicle = vehicle
+        integrator = getattr(vehicle, "integrator", None)
+        if integrator is None or not hasattr(vehicle, "body_force"):
+            raise TypeError(f"DmocProblem needs a Lie-group vehicle (with an integrator and body_force), got {type(vehicle).__name__}")
+        self.group = group = vehicle.group
+        self.N = N = _checks.positive_integer(N, "N")
+        if N < 2:
+            raise ValueError(f"N must be at least 2, got {N}")
+        if force_rule not in FORCE_RULES:
+            raise ValueError(f"force_rule must be one of {FORCE_RULES}, got {force_rule!r}")
+        self.force_rule = force_rule
+        self.map = integrator.tau.name
+        self.inertia = integrator.inertia
+        self.start = self._state(start, "start", allow_free=False)
+        self.goal = self._state((None, None) if goal is None else goal, "goal", allow_free=True)
+        self.symbolic = self.map == "cay"
+        self.prog = prog = MathematicalProgram()
+
+        names = list(vehicle.control_names)
+        self.control_size = len(names)
+        self.parameter_indices = np.array([names.index(p) for p in vehicle.control_parameter_names], dtype=int)
+        self.input_indices = np.array([i for i in range(len(names)) if i not in set(self.parameter_indices)], dtype=int)
+
+        # time step
+        self.free_time = duration is not None and np.ndim(duration) == 1
+        if self.free_time:
+            if h is not None:
+                raise ValueError("give either h or a free duration (T_min, T_max), not both")
+            try:
+                t_min, t_max = (float(v) for v in duration)
+            except (TypeError, ValueError):
+                raise ValueError(f"duration must be a number or a (T_min, T_max) pair, got {duration!r}") from None
+            if not (0 < t_min <= t_max < np.inf):
+                raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max < inf, got {duration!r}")
+            self.h = prog.NewContinuousVariables(1, "h")[0]
+            self.h_bounds = (t_min / N, t_max / N)
+            prog.AddBoundingBoxConstraint(*self.h_bounds, self.h)
+        else:
+            if duration is not None and h is not None:
+                raise ValueError("give either h or duration, not both")
+            if duration is not None:
+                h = _checks.positive(duration, "duration") / N
+            self.h = _checks.positive(vehicle.h if h is None else h, "h")
+            self.h_bounds = (self.h, self.h)
+
+        # variables
+        self.xi = prog.NewContinuousVariables(N, group.dim, "xi")
+        self.controls = prog.NewContinuousVariables(N, self.control_size, "c")
+        self.mask = _free_entries(group)
+        self.g_variables = prog.NewContinuousVariables(N, int(self.mask.sum()), "g")
+        self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
+
+        self.velocity_bounds = _bounds(velocity_bounds, group.dim, "velocity_bounds", np.inf)
+        self.control_bounds = _bounds(control_bounds, self.control_size, "control_bounds", np.inf)
+        for name, (lower, upper) in (("velocity_bounds", self.velocity_bounds), ("control_bounds", self.control_bounds)):
+            if np.any(lower > upper):
+                raise ValueError(f"{name}: lower bound exceeds upper bound: {lower.tolist()} > {upper.tolist()}")
+        for k in range(N):
+            if np.isfinite(self.velocity_bounds).any():
+                prog.AddBoundingBoxConstraint(*self.velocity_bounds, self.xi[k])
+            if np.isfinite(self.control_bounds).any():
+                prog.AddBoundingBoxConstraint(*self.control_bounds, self.controls[k])
+
+        self._maps(group)
+        self._add_dynamics()
+        self._add_costs(effort_weight, time_weight)
+
+    # ------------------------------------------------------------------ construction helpers
+    def _state(self, state, name, allow_free):
+        try:
+            g, xi = state
+        except (TypeError, ValueError):
+            raise ValueError(f"{name} must be a (configuration, velocity) pair, got {state!r}") from None
+        if g is None and not allow_free or xi is None and not allow_free:
+            raise ValueError(f"{name} must fix both the configuration and the velocity")
+        if g is not None:
+            g = self.group.checked_element(g, f"{name} configuration")
+            _checks.float_only(g, f"{name} configuration", "DmocProblem")
+            if g.ndim != 2:
+                raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
+        if xi is not None:
+            xi = self.group.checked_algebra(xi, f"{name} velocity")
+            _checks.float_only(xi, f"{name} velocity", "DmocProblem")
+            if xi.ndim != 1:
+                raise ValueError(f"{name} velocity must be one vector of shape ({self.group.dim},), got shape {xi.shape}")
+        return g, xi
+
+    def _element(self, entries):
+        E = np.array(self.group.identity(), dtype=object if np.asarray(entries).dtype == object else float)
+        E[self.mask] = entries
+        return E
+
+    def _maps(self, group):
+        name = self.map
+        self._tau = getattr(group, f"_{name}")
+        self._d_inv = getattr(group, f"_d{name}_inv")
+
+    def _segment_force(self, g, xi, control, h):
+        return self.vehicle.body_force(g @ self._tau(h / 2 * xi), xi, control)[0]
+
+    def leaving(self, g, xi, control, h):
+        """μ⁻ = (dτ⁻¹_{hξ})ᵀ𝕀ξ − (h/2)F: the momentum a segment takes from its first node."""
+        return self._d_inv(h * xi).T @ (self.inertia @ xi) - h / 2 * self._segment_force(g, xi, control, h)
+
+    def arriving(self, g, xi, control, h):
+        """μ⁺ = (dτ⁻¹_{−hξ})ᵀ𝕀ξ + (h/2)F: the momentum a segment brings to its last node."""
+        return self._d_inv(-h * xi).T @ (self.inertia @ xi) + h / 2 * self._segment_force(g, xi, control, h)
+
+    def terminal_error(self, g_N):
+        """vee((E − E⁻¹)/2) with E = g_goal⁻¹ g_N: zero at the goal configuration."""
+        E = self.group._inverse(self.goal[0]) @ g_N
+        return self.group._vee((E - self.group._inverse(E)) / 2)
+
+    def _add(self, function, groups, name):
+        """Adds function(*groups) == 0: symbolic when τ = cay, otherwise a Python AutoDiffXd constraint."""
+        if self.symbolic:
+            values = np.asarray(function(*[self._rebuild(kind, v) for kind, v in groups]))
+            binding = self.prog.AddConstraint(eq(values, np.zeros(len(values))))
+        else:
+            sizes = [len(v) for _, v in groups]
+            kinds = [kind for kind, _ in groups]
+            flat = np.concatenate([np.atleast_1d(v) for _, v in groups])
+
+            def evaluate(z):
+                parts, at = [], 0
+                for kind, size in zip(kinds, sizes):
+                    parts.append(self._rebuild(kind, z[at: at + size]))
+                    at += size
+                return np.asarray(function(*parts))
+
+            binding = self.prog.AddConstraint(_autodiff_wrapper(evaluate), np.zeros(self._size(function, groups)),
+                                              np.zeros(self._size(function, groups)), flat)
+        binding.evaluator().set_description(name)
+        return binding
+
+    def _size(self, function, groups):
+        probe = [self._rebuild(kind, self._probe_value(kind, v)) for kind, v in groups]
+        return len(np.asarray(function(*probe)))
+
+    def _probe_value(self, kind, variables):
+        if kind == "g":
+            return self.group.identity()[self.mask]
+        return np.full(len(variables), 0.1) if kind != "h" else np.array([self.h_bounds[0]])
+
+    def _rebuild(self, kind, values):
+        if kind == "g":
+            return self._element(values)
+        if kind == "h":
+            return values[0]
+        return values
+
+    def _segment_groups(self, k):
+        """Variables of segment k as (kind, array) pairs: g_k (unless it is the start), ξ_k, c_k and h."""
+        groups = [] if k == 0 else [("g", self.g_variables[k - 1])]
+        groups += [("v", self.xi[k]), ("v", self.controls[k])]
+        if self.free_time:
+            groups.append(("h", np.array([self.h])))
+        return groups
+
+    def _segment_arguments(self, k, parts):
+        """(g_k, ξ_k, c_k, h) from the values of `_segment_groups(k)`."""
+        parts = list(parts)
+        g = self.g[0] if k == 0 else parts.pop(0)
+        xi, control = parts.pop(0), parts.pop(0)
+        h = parts.pop(0) if self.free_time else self.h
+        return g, xi, control, h
+
+    def _add_dynamics(self):
+        N, I = self.N, self.inertia
+        self.reconstruction_bindings, self.dynamics_bindings = [], []
+        for k in range(N):
+            groups = self._segment_groups(k) + [("g", self.g_variables[k])]
+
+            def reconstruction(*parts, k=k):
+                g, xi, _, h = self._segment_arguments(k, parts[:-1])
+                return (parts[-1] - g @ self._tau(h * xi))[self.mask]
+
+            self.reconstruction_bindings.append(self._add(reconstruction, groups, f"reconstruction {k}"))
+
+        start_momentum = I @ self.start[1]
+        for k in range(N + 1):
+            if k == N and self.goal[1] is None:
+                break
+            before = self._segment_groups(k - 1) if k > 0 else []
+            after = self._segment_groups(k) if k < N else []
+
+            def node(*parts, k=k, split=len(before)):
+                incoming = self.arriving(*self._segment_arguments(k - 1, parts[:split])) if k > 0 else start_momentum
+                outgoing = self.leaving(*self._segment_arguments(k, parts[split:])) if k < N else I @ self.goal[1]
+                return outgoing - incoming
+
+            self.dynamics_bindings.append(self._add(node, before + after, f"discrete Euler-Poincare node {k}"))
+
+        self.goal_binding = None
+        if self.goal[0] is not None:
+            self.goal_binding = self._add(lambda g_N: self.terminal_error(g_N), [("g", self.g_variables[N - 1])], "goal configuration")
+
+    def _add_costs(self, effort_weight, time_weight):
+        weight = np.broadcast_to(np.asarray(effort_weight, dtype=float), (len(self.input_indices),))
+        if np.any(weight < 0) or not np.all(np.isfinite(weight)):
+            raise ValueError(f"effort_weight must be finite and non-negative, got {effort_weight!r}")
+        self.time_weight = float(time_weight)
+        if not np.isfinite(self.time_weight) or self.time_weight < 0:
+            raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
+        self.effort_weight = weight
+        if np.any(weight > 0) and len(self.input_indices):
+            for k in range(self.N):
+                u = self.controls[k, self.input_indices]
+                if self.free_time:
+                    self.prog.AddCost(self.h / 2 * (u * weight) @ u)
+                else:
+                    self.prog.AddQuadraticCost(self.h * np.diag(weight), np.zeros(len(u)), u, is_convex=True)
+        if self.time_weight > 0 and self.free_time:  # with a fixed h the time is a constant
+            self.prog.AddLinearCost(self.time_weight * self.N * self.h)
+
+    # ------------------------------------------------------------------ the user's hooks
+    def add_running_cost(self, cost):
+        """Adds Σ_k h · cost(g_mid, ξ_k, c_k) over the segments; ``cost`` maps (g (n, n), ξ (k,), c (m,))
+        to a scalar and must accept the program's scalar types (symbolic for τ = cay, AutoDiffXd for exp)."""
+        bindings = []
+        for k in range(self.N):
+            groups = self._segment_groups(k)
+
+            def running(*parts, k=k):
+                g, xi, control, h = self._segment_arguments(k, parts)
+                return h * cost(g @ self._tau(h / 2 * xi), xi, control)
+
+            if self.symbolic:
+                bindings.append(self.prog.AddCost(running(*[self._rebuild(kind, v) for kind, v in groups])))
+            else:
+                flat = np.concatenate([np.atleast_1d(v) for _, v in groups])
+                sizes = [len(v) for _, v in groups]
+                kinds = [kind for kind, _ in groups]
+
+                def evaluate(z, running=running):
+                    parts, at = [], 0
+                    for kind, size in zip(kinds, sizes):
+                        parts.append(self._rebuild(kind, z[at: at + size]))
+                        at += size
+                    return running(*parts)
+
+                bindings.append(self.prog.AddCost(evaluate, flat))
+        return bindings
+
+    # ------------------------------------------------------------------ guesses, evaluation, solving
+    def set_initial_guess(self, trajectory):
+        """Writes a `DiscreteTrajectory` (N segments) into the program's initial guess."""
+        if trajectory.N != self.N:
+            raise ValueError(f"initial guess has N = {trajectory.N} segments, the problem has N = {self.N}")
+        self.prog.SetInitialGuess(self.xi, trajectory.xi)
+        self.prog.SetInitialGuess(self.controls, trajectory.controls)
+        self.prog.SetInitialGuess(self.g_variables, np.array([g[self.mask] for g in trajectory.g[1:]]))
+        if self.free_time:
+            self.prog.SetInitialGuess(self.h, float(np.clip(trajectory.h, *self.h_bounds)))
+
+    def initial_guess(self, method="quadratic"):
+        """A dynamically consistent guess (Sec. 2.9.1); see `dgmc_drake.optimization.initial_guess`."""
+        from dgmc_drake.optimization.initialization import initial_guess
+
+        return initial_guess(self, method)
+
+    def trajectory_from(self, result):
+        """The `DiscreteTrajectory` at a `MathematicalProgramResult`. Its configurations are rebuilt from
+        the returned velocities by the reconstruction equation, so they are group elements to rounding
+        (the lifted configuration variables satisfy it only to the solver's feasibility tolerance)."""
+        h = float(result.GetSolution(self.h)) if self.free_time else self.h
+        xi = result.GetSolution(self.xi)
+        g = [self.start[0]]
+        for step in self.group.tau(self.map)(h * xi):
+            g.append(g[-1] @ step)
+        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h)
+
+    def max_constraint_violation(self, x):
+        """max over every constraint of the program of its bound violation at the decision-variable
+        values x (e.g. ``result.get_x_val()``), evaluated here rather than taken from the solver."""
+        worst = 0.0
+        for binding in self.prog.GetAllConstraints():
+            value = np.atleast_1d(self.prog.EvalBinding(binding, x))
+            lower, upper = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
+            worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+        return worst
+
+    def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
+        """Solves the program and returns a `DmocSolution`.
+
+        Args:
+            solver: "snopt" or "ipopt".
+            initial_guess: a `DiscreteTrajectory`, "quadratic" or "geodesic" (the default is "quadratic";
+                None keeps a guess already set with `set_initial_guess`, or the quadratic one if none).
+            solver_options: {name: value} passed to the solver unchanged.
+            tolerance: largest constraint violation accepted by the success re-check.
+        """
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if isinstance(initial_guess, str) or (initial_guess is None and np.all(np.isnan(self.prog.initial_guess()))):
+            initial_guess = self.initial_guess(initial_guess or "quadratic")
+        if initial_guess is not None:
+            self.set_initial_guess(initial_guess)
+        engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
+        if not engine.available() or not engine.enabled():
+            raise RuntimeError(f"{solver} is not available in this Drake build")
+        options = SolverOptions()
+        handle, log = tempfile.mkstemp(prefix=f"dgmc-{solver}-", suffix=".log")
+        os.close(handle)
+        if solver == "snopt":
+            options.SetOption(CommonSolverOption.kPrintFileName, log)
+            # Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten.
+            options.SetOption(engine.solver_id(), "Major feasibility tolerance", 1e-9)
+        else:
+            options.SetOption(engine.solver_id(), "output_file", log)
+            options.SetOption(engine.solver_id(), "file_print_level", 4)
+            options.SetOption(engine.solver_id(), "print_level", 0)
+        for key, value in (solver_options or {}).items():
+            options.SetOption(engine.solver_id(), key, value)
+        began = _time.perf_counter()
+        result = engine.Solve(self.prog, None, options)
+        elapsed = _time.perf_counter() - began
+        try:
+            with open(log, errors="replace") as stream:
+                iterations = _iterations(solver, stream.read())
+        finally:
+            os.unlink(log)
+        violation = self.max_constraint_violation(result.get_x_val())
+        solver_ok, status = _status(solver, result)
+        success = bool(solver_ok and violation <= tolerance)
+        if solver_ok and not success:
+            status += f"; rejected: constraint violation {violation:.3g} > {tolerance:g}"
+        return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
+                            self.trajectory_from(result), result)
+
+    def record(self, solution, program):
+        """The result-file record (DESIGN.md contract) of a solution of this problem."""
+        trajectory = solution.trajectory
+        controls = trajectory.controls
+        record = {
+            "program": program, "vehicle": self.vehicle.get_name(), "group": self.group.name, "map": self.map,
+            "force_rule": self.force_rule, "solver": solution.solver, "success": solution.success,
+            "status": solution.status, "iterations": solution.iterations, "solve_time_s": solution.solve_time_s,
+            "N": self.N, "time": trajectory.time, "configurations": trajectory.g.reshape(self.N + 1, -1),
+            "velocities": trajectory.xi, "controls": controls[:, self.input_indices], "cost": solution.cost,
+            "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
+            "parameters": self.vehicle.parameters(), "scene": None,
+        }
+        if len(self.parameter_indices):
+            record["control_parameters"] = controls[:, self.parameter_indices]
+        return record
+
+
+def _autodiff_wrapper(evaluate):
+    """A Drake constraint function that takes floats or AutoDiffXd."""
+    def wrapped(z):
+        if z.dtype == object:
+            return evaluate(z)
+        return np.asarray([float(v) if not isinstance(v, AutoDiffXd) else v.value() for v in evaluate(z)])
+    return wrapped
+
+
+_SNOPT_INFO = {
+    1: "optimality conditions satisfied", 2: "feasible point found", 3: "requested accuracy could not be achieved",
+    11: "infeasible linear constraints", 12: "infeasible linear equalities", 13: "nonlinear infeasibilities minimized",
+    14: "infeasibilities minimized", 21: "unbounded objective", 31: "iteration limit reached",
+    32: "major iteration limit reached", 33: "the superbasics limit is too small", 41: "current point cannot be improved",
+    42: "singular basis", 43: "cannot satisfy the general constraints", 44: "ill-conditioned null-space basis",
+}
+
+
+def _status(solver, result):
+    """(the solver itself reports an optimum, a status string)."""
+    details = result.get_solver_details()
+    if solver == "snopt":
+        info = int(details.info)
+        return info == 1, f"SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')}"
+    status = int(details.status)
+    text = details.ConvertStatusToString()
+    # IPOPT's "acceptable point" meets its looser acceptable tolerances (optimality 1e-6); feasibility is
+    # re-checked by `solve` at our own tolerance either way.
+    return text in ("Success", "Stop at acceptable point"), f"IPOPT status {status}: {text}"
+
+
+def _iterations(solver, log):
+    """Iterations from a solver log (SNOPT major iterations; IPOPT iterations), -1 when absent."""
+    import re
+
+    if solver == "snopt":
+        found = re.findall(r"No\. of major iterations\s+(\d+)", log)
+    else:
+        found = re.findall(r"Number of Iterations\.*:\s*(\d+)", log)
+    return int(found[-1]) if found else -1

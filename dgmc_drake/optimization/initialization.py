@@ -1,0 +1,132 @@
+"""Initial guesses (Sec. 2.9.1) and trajectory refinement (Sec. 2.9.2) for `DmocProblem`.
+
+A guess is kinematic first: geodesic or Lie-algebra quadratic interpolation (`dgmc_drake.lie`)
+gives ξ_{0:N−1} whose reconstruction meets both boundary configurations exactly and whose first and
+last segments carry the boundary velocities. Then the forces are made to match: the node equations
+(h/2)(F_{k−1} + F_k) = (dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} (k = 0..N, with the boundary
+momenta at the ends) are N+1 equations for N segment forces, solved in least squares — exactly when
+the goal velocity is free, otherwise up to the one compatibility condition of the midpoint rule. Last,
+the controls that produce each segment force through the vehicle's `body_force` (inputs and control
+parameters) are fitted by damped Gauss–Newton, and clipped to the control bounds.
+
+Guard for the Cayley map: the interpolating curve is built with exp whatever τ is, and only the small
+per-segment steps go through cay⁻¹, so goals near a half turn (where cay⁻¹(g_0⁻¹g_T) is singular) get
+a regular guess (`dgmc_drake.lie.quadratic`).
+"""
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+
+from dgmc_drake.lie import geodesic, quadratic
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
+
+METHODS = ("quadratic", "geodesic")
+
+
+def _guess_h(problem):
+    if problem.free_time:
+        return float(np.sqrt(problem.h_bounds[0] * problem.h_bounds[1]))
+    return problem.h
+
+
+def kinematic_guess(problem, method="quadratic", h=None):
+    """(g (N+1, n, n), ξ (N, k), h): the interpolated configurations and velocities."""
+    if method not in METHODS:
+        raise ValueError(f"initial-guess method must be one of {METHODS}, got {method!r}")
+    group, N, tau = problem.group, problem.N, problem.map
+    h = _guess_h(problem) if h is None else h
+    g0, nu0 = problem.start
+    gT, nuT = problem.goal
+    if gT is None:  # free goal configuration: coast from the start
+        integrator = _integrator(problem.vehicle, h)
+        g, nu, xi = [g0], nu0, []
+        for _ in range(N):
+            g_next, nu, x = integrator.step(g[-1], nu)
+            g.append(g_next)
+            xi.append(x)
+        return np.array(g), np.array(xi), h
+    nuT = np.zeros(group.dim) if nuT is None else nuT
+    if N == 2:  # no middle segment: two equal steps, the group's square root of the displacement
+        step = group.exp(group.log(group.inverse(g0) @ gT) / 2)
+        x = group.tau(tau).inv(step) / h
+        xi = np.array([x, x])
+        return np.array([g0, g0 @ step, g0 @ step @ step]), xi, h
+    interpolate = quadratic if method == "quadratic" else geodesic
+    g, xi = interpolate(group, g0, nu0, gT, nuT, N, h, tau)
+    return g, xi, h
+
+
+def matching_forces(problem, g, xi, h):
+    """Segment forces F_{0:N−1} (N, k) that best satisfy the node equations for the given ξ, and the
+    residual of those equations (zero when they are exactly satisfiable)."""
+    N, I = problem.N, problem.inertia
+    d_inv = problem.group.tau(problem.map).d_inv
+    leaving = np.einsum("kji,jl,kl->ki", d_inv(h * xi), I, xi)
+    arriving = np.einsum("kji,jl,kl->ki", d_inv(-h * xi), I, xi)
+    start = I @ problem.start[1]
+    rows = [leaving[0] - start] + [leaving[k] - arriving[k - 1] for k in range(1, N)]
+    if problem.goal[1] is not None:
+        rows.append(I @ problem.goal[1] - arriving[N - 1])
+    D = np.array(rows)
+    B = np.zeros((len(D), N))
+    for k in range(len(D)):
+        if k < N:
+            B[k, k] = h / 2
+        if k > 0:
+            B[k, k - 1] = h / 2
+    F, *_ = np.linalg.lstsq(B, D, rcond=None)
+    return F, float(np.abs(B @ F - D).max())
+
+
+def fit_controls(problem, g_mid, xi, F, start=None, iterations=20):
+    """The control vector c with body_force(g_mid, ξ, c) ≈ F in least squares (damped Gauss–Newton on
+    the AutoDiffXd Jacobian of the vehicle's own force model)."""
+    vehicle = problem.vehicle
+    c = np.zeros(problem.control_size) if start is None else np.array(start, dtype=float)
+    damping = 1e-6 * max(1.0, float(np.abs(F).max()))
+    for _ in range(iterations):
+        value = vehicle.body_force(g_mid, xi, InitializeAutoDiff(c).ravel())[0]
+        value = np.array([v for v in value], dtype=object)
+        r = ExtractValue(value).ravel() - F
+        J = ExtractGradient(value)
+        if J.shape[1] != len(c):  # a constant force model (no dependence on c)
+            break
+        step = np.linalg.solve(J.T @ J + damping * np.eye(len(c)), J.T @ r)
+        c -= step
+        if np.abs(step).max() < 1e-12 * max(1.0, np.abs(c).max()):
+            break
+    return np.clip(c, *problem.control_bounds)
+
+
+def with_matching_controls(problem, g, xi, h, start=None):
+    """A `DiscreteTrajectory` with the kinematics (g, ξ, h) and the controls that match them best
+    (`matching_forces`, then `fit_controls` per segment, each from ``start[k]`` or the previous fit)."""
+    F, _ = matching_forces(problem, g, xi, h)
+    tau = problem.group.tau(problem.map)
+    controls, previous = [], None
+    for k in range(problem.N):
+        previous = fit_controls(problem, g[k] @ tau(h / 2 * xi[k]), xi[k], F[k], previous if start is None else start[k])
+        controls.append(previous)
+    return DiscreteTrajectory(g, xi, np.array(controls), h)
+
+
+def initial_guess(problem, method="quadratic"):
+    """A `DiscreteTrajectory` for ``problem``: interpolated kinematics, matching forces and controls."""
+    return with_matching_controls(problem, *kinematic_guess(problem, method))
+
+
+def resample(trajectory, group, tau, N):
+    """The trajectory resampled to N segments over the same duration (Sec. 2.9.2): configurations at the
+    new nodes along each old segment's flow g_k τ(s h ξ_k), velocities ξ'_j = τ⁻¹(g'_j⁻¹ g'_{j+1})/h',
+    controls from the old hold at each new segment's midpoint. Doubling N reproduces every old node."""
+    tau_map = group.tau(tau)
+    old_h, old_N = trajectory.h, trajectory.N
+    h = trajectory.duration / N
+    times = h * np.arange(N + 1)
+    segment = np.minimum((times / old_h + 1e-9).astype(int), old_N - 1)
+    s = times / old_h - segment
+    g = np.array([trajectory.g[k] @ tau_map(fraction * old_h * trajectory.xi[k]) for k, fraction in zip(segment, s)])
+    g[-1] = trajectory.g[-1]
+    xi = tau_map.inv(group.inverse(g[:-1]) @ g[1:]) / h
+    middle = np.minimum(((times[:-1] + h / 2) / old_h).astype(int), old_N - 1)
+    return DiscreteTrajectory(g, xi, trajectory.controls[middle], h)

@@ -1,0 +1,34 @@
+"""Coarse-to-fine refinement (Sec. 2.9.2): solve at a coarse N, resample on the group, re-solve at
+twice the resolution, up to the requested N."""
+
+from dgmc_drake.optimization.initialization import resample, with_matching_controls
+
+
+def resolutions(N, coarsest=8):
+    """The resolutions of a refinement to N: N, ⌈N/2⌉, ⌈N/4⌉, … down to the first one ≤ 2·coarsest,
+    coarsest first (e.g. 100 → [13, 25, 50, 100] for coarsest 8)."""
+    levels = [int(N)]
+    while levels[-1] > 2 * coarsest:
+        levels.append(-(-levels[-1] // 2))
+    return levels[::-1]
+
+
+def solve_with_refinement(make_problem, N, coarsest=8, solver="snopt", initial_guess="quadratic", **solve_options):
+    """Solves ``make_problem(n)`` at each of `resolutions(N, coarsest)`, each from the previous solution
+    resampled on the group (the first from ``initial_guess``). Returns (final solution, list of stage
+    solutions). A failed stage stops the refinement and its solution is returned as final."""
+    stages, guess = [], initial_guess
+    levels = resolutions(N, coarsest)
+    for index, n in enumerate(levels):
+        problem = make_problem(n)
+        if isinstance(guess, tuple):  # the resampled kinematics, with controls matched on the new grid
+            coarse, _ = guess
+            guess = with_matching_controls(problem, coarse.g, coarse.xi, coarse.h, coarse.controls)
+        solution = problem.solve(solver, initial_guess=guess, **solve_options)
+        solution.problem = problem
+        stages.append(solution)
+        if not solution.success or index + 1 == len(levels):
+            break
+        coarse = resample(solution.trajectory, problem.group, problem.map, levels[index + 1])
+        guess = (coarse, problem)
+    return stages[-1], stages

@@ -1,0 +1,74 @@
+"""What the DMOC programs share: solving (directly or by refinement), the independent re-check of a
+solution by the vehicle's integrator, the result record, and the Meshcat view."""
+
+import numpy as np
+
+from dgmc_drake.optimization import solve_with_refinement
+
+GOAL_TOLERANCE = 1e-6
+"""Largest re-simulated endpoint error (|g_N − g_goal|∞ and |ν_N − ξ(T)|∞) a successful run may have."""
+
+
+def add_dmoc_arguments(parser, N, refine=True):
+    parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
+    parser.add_argument("--guess", choices=("quadratic", "geodesic"), default="quadratic",
+                        help="initial guess (Sec. 2.9.1, default quadratic)")
+    if refine:
+        parser.add_argument("--refine", action="store_true", help=f"coarse-to-fine refinement up to N (Sec. 2.9.2)")
+    parser.set_defaults(default_N=N)
+
+
+def solve(make_problem, options):
+    """(problem, solution, stages) at N = options.N (or the program's default)."""
+    N = options.N or options.default_N
+    if getattr(options, "refine", False):
+        solution, stages = solve_with_refinement(make_problem, N, solver=options.solver, initial_guess=options.guess)
+        return solution.problem, solution, stages
+    problem = make_problem(N)
+    return problem, problem.solve(options.solver, initial_guess=options.guess), []
+
+
+def resimulation_error(problem, solution):
+    """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after stepping the vehicle's integrator from the start with the
+    returned controls held per segment: a check independent of the optimiser's constraints."""
+    g, nu = solution.trajectory.resimulate(problem.vehicle, problem.start[1])
+    errors = [0.0]
+    if problem.goal[0] is not None:
+        errors.append(float(np.abs(g[-1] - problem.goal[0]).max()))
+    if problem.goal[1] is not None:
+        errors.append(float(np.abs(nu[-1] - problem.goal[1]).max()))
+    return max(errors)
+
+
+def record(program, problem, solution, stages=()):
+    """The result record, with the re-check folded into success and status."""
+    result = problem.record(solution, program)
+    error = resimulation_error(problem, solution)
+    result["resimulation_error"] = error
+    result["duration_s"] = solution.trajectory.duration
+    if stages:
+        result["refinement"] = [{"N": s.problem.N, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
+                                 "cost": s.cost, "success": s.success} for s in stages]
+        result["solve_time_s"] = float(sum(s.solve_time_s for s in stages))
+    if solution.success and not error <= GOAL_TOLERANCE:
+        result["success"] = False
+        result["status"] += f"; re-simulation misses the goal by {error:.3g} (> {GOAL_TOLERANCE:g})"
+    print(f"{program}: N={problem.N} {solution.solver}: {result['status']}; iterations {solution.iterations}, "
+          f"solve {result['solve_time_s']:.3f} s for a {solution.trajectory.duration:.3g} s trajectory, cost {solution.cost:.6g}, "
+          f"re-simulated goal error {error:.2e}")
+    return result
+
+
+def show(options, trajectory, vehicle, path):
+    """Draws the trajectory in Meshcat when --meshcat or --html asks for it."""
+    if not (options.meshcat or options.html):
+        return
+    from dgmc_drake.viz.meshcat_draw import draw_trajectory, hold, start_meshcat, write_html
+
+    meshcat = start_meshcat()
+    draw_trajectory(meshcat, path, trajectory.g)
+    if options.html:
+        write_html(meshcat, options.html)
+        print(f"wrote {options.html}")
+    if options.meshcat:
+        hold(meshcat)

@@ -1,0 +1,288 @@
+"""DMOC direct method: every solution is re-checked independently of the optimiser.
+
+The re-check is the vehicle's own integrator (`LieGroupIntegrator.step`, Newton on the momentum equation)
+stepped from the start with the returned controls, and the LeafSystem in a Drake simulation with the
+controls as a zero-order hold; the optimiser only ever sees its constraints.
+"""
+
+import numpy as np
+import pytest
+from pydrake.systems.analysis import Simulator
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import TrajectorySource
+
+from dgmc_drake.lie import SE2, SO3
+from dgmc_drake.optimization import DmocProblem, initial_guess, resample, resolutions, solve_with_refinement
+from dgmc_drake.optimization.initialization import fit_controls, kinematic_guess, matching_forces
+from dgmc_drake.results import RESULT_KEYS
+from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
+
+# Building symbolic constraints runs numpy object loops over Drake expressions, which leave the FPU's
+# invalid flag set (no value is NaN); numpy reports the flag as a RuntimeWarning.
+pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+
+GOAL = SO3.exp(np.array([1.0, -0.5, 2.0]))
+
+
+def so3_problem(N=16, map="cay", **kwargs):
+    body = RigidBody(h=1.0 / N, map=map)
+    return DmocProblem(body, N, start=(np.eye(3), np.zeros(3)), goal=(GOAL, np.zeros(3)), **kwargs)
+
+
+def boat_goal():
+    return np.array([[0.0, -1.0, 6.0], [1.0, 0.0, 8.0], [0.0, 0.0, 1.0]])
+
+
+def boat_problem(N=16, map="cay", **kwargs):
+    boat = Boat(wind=(0.5, -0.3), h=10.0 / N, map=map)
+    kwargs.setdefault("control_bounds", (-10.0, 10.0))
+    return DmocProblem(boat, N, start=(np.eye(3), np.zeros(3)), goal=(boat_goal(), np.zeros(3)), **kwargs)
+
+
+def check_solution(problem, solution, tolerance=1e-6):
+    """Success, re-simulated endpoint at the goal, cost equal to the recomputed cost."""
+    assert solution.success, solution.status
+    trajectory = solution.trajectory
+    g, nu = trajectory.resimulate(problem.vehicle, problem.start[1])
+    assert np.abs(g[-1] - problem.goal[0]).max() < tolerance
+    assert np.abs(nu[-1] - problem.goal[1]).max() < tolerance
+    # Re-simulated configurations along the way agree with the returned ones.
+    assert np.abs(g - trajectory.g).max() < 10 * tolerance
+    u = trajectory.controls[:, problem.input_indices]
+    recomputed = trajectory.h / 2 * float(np.sum(problem.effort_weight * u**2))
+    if problem.free_time:
+        recomputed += problem.time_weight * trajectory.duration
+    assert solution.cost == pytest.approx(recomputed, rel=1e-9, abs=1e-12)
+    assert solution.max_constraint_violation <= 1e-6
+    assert solution.iterations > 0 and solution.solve_time_s > 0
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_so3_reorientation_both_solvers_and_maps(solver, map):
+    problem = so3_problem(map=map)
+    check_solution(problem, problem.solve(solver))
+
+
+def test_so3_optimum_is_the_same_for_both_solvers():
+    costs = [so3_problem().solve(solver).cost for solver in ("snopt", "ipopt")]
+    assert costs[0] == pytest.approx(costs[1], rel=1e-6)
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_boat_with_wind(solver):
+    problem = boat_problem()
+    solution = problem.solve(solver)
+    check_solution(problem, solution)
+    assert np.all(np.abs(solution.trajectory.controls) <= 10.0 + 1e-6)
+
+
+def test_exp_and_cay_optima_converge_to_each_other():
+    # Both maps discretise the same continuous problem: their optima differ by O(h²).
+    costs = {N: [so3_problem(N, map=m).solve("snopt").cost for m in ("cay", "exp")] for N in (8, 16)}
+    gaps = [abs(a - b) for a, b in costs.values()]
+    assert gaps[1] < gaps[0] / 3
+
+
+def test_free_final_time_respects_its_bounds_and_trades_effort_for_time():
+    body = RigidBody(h=0.05)
+    make = lambda weight: DmocProblem(body, 16, start=(np.eye(3), np.zeros(3)), goal=(GOAL, np.zeros(3)),
+                                      duration=(0.5, 4.0), time_weight=weight, control_bounds=(-40, 40))
+    slow, fast = make(0.0), make(50.0)
+    slow_solution, fast_solution = slow.solve("snopt"), fast.solve("snopt")
+    check_solution(slow, slow_solution)
+    check_solution(fast, fast_solution)
+    assert slow_solution.trajectory.duration == pytest.approx(4.0, rel=1e-6)  # effort alone: take all the time
+    assert 0.5 - 1e-9 <= fast_solution.trajectory.duration < 4.0
+
+
+def test_free_goal_velocity_and_configuration():
+    body = RigidBody(h=1 / 16)
+    free_velocity = DmocProblem(body, 16, start=(np.eye(3), np.zeros(3)), goal=(GOAL, None))
+    solution = free_velocity.solve("snopt")
+    assert solution.success, solution.status
+    g, _ = solution.trajectory.resimulate(body, np.zeros(3))
+    assert np.abs(g[-1] - GOAL).max() < 1e-6
+    # Arriving with any velocity is cheaper than arriving at rest.
+    assert solution.cost < so3_problem().solve("snopt").cost
+    # Nothing required at the end: zero effort is optimal.
+    free = DmocProblem(body, 16, start=(np.eye(3), np.array([0.1, 0.0, 0.0])), goal=None)
+    assert free.solve("snopt").cost == pytest.approx(0.0, abs=1e-10)
+
+
+def test_underactuated_helicopter_hovers_to_a_nearby_point():
+    heli = Helicopter(h=0.2)
+    goal = np.eye(4)
+    goal[:3, 3] = [1.0, 0.0, 0.5]
+    problem = DmocProblem(heli, 12, start=(np.eye(4), np.zeros(6)), goal=(goal, np.zeros(6)),
+                          control_bounds=([0, -5, -0.5, -0.5], [20, 5, 0.5, 0.5]))
+    solution = problem.solve("snopt")
+    check_solution(problem, solution)
+    record = problem.record(solution, "test")
+    assert np.shape(record["controls"]) == (12, 2) and np.shape(record["control_parameters"]) == (12, 2)
+
+
+def test_infeasible_requests_fail_cleanly():
+    # Contradictory: zero torque allowed but the body must turn.
+    stuck = so3_problem(control_bounds=(0.0, 0.0))
+    for solver in ("snopt", "ipopt"):
+        solution = stuck.solve(solver)
+        assert not solution.success
+        assert solution.status
+        assert solution.max_constraint_violation > 1e-3
+    # An unreachable free-time window: too little time with bounded torque.
+    body = RigidBody(h=0.01)
+    hurried = DmocProblem(body, 12, start=(np.eye(3), np.zeros(3)), goal=(GOAL, np.zeros(3)), duration=(0.01, 0.02),
+                          control_bounds=(-1.0, 1.0))
+    solution = hurried.solve("snopt")
+    assert not solution.success and "SNOPT" in solution.status
+
+
+def test_bad_requests_raise_clear_errors():
+    body = RigidBody()
+    start, goal = (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3))
+    with pytest.raises(ValueError, match="N must be at least 2"):
+        DmocProblem(body, 1, start, goal)
+    with pytest.raises(ValueError, match="N"):
+        DmocProblem(body, 2.5, start, goal)
+    with pytest.raises(ValueError, match="h"):
+        DmocProblem(body, 8, start, goal, h=0.0)
+    with pytest.raises(ValueError, match="h"):
+        DmocProblem(body, 8, start, goal, h=-1.0)
+    with pytest.raises(ValueError, match="goal configuration"):
+        DmocProblem(body, 8, start, (2 * np.eye(3), np.zeros(3)))
+    with pytest.raises(ValueError, match="start"):
+        DmocProblem(body, 8, (None, np.zeros(3)), goal)
+    with pytest.raises(ValueError, match="control_bounds"):
+        DmocProblem(body, 8, start, goal, control_bounds=(1.0, -1.0))
+    with pytest.raises(ValueError, match="duration"):
+        DmocProblem(body, 8, start, goal, duration=(2.0, 1.0))
+    with pytest.raises(ValueError, match="force_rule"):
+        DmocProblem(body, 8, start, goal, force_rule="trapezoid")
+    with pytest.raises(ValueError, match="solver"):
+        DmocProblem(body, 8, start, goal).solve("cplex")
+    with pytest.raises(TypeError, match="Lie-group vehicle"):
+        DmocProblem(object(), 8, start, goal)
+
+
+@pytest.mark.parametrize("method", ["quadratic", "geodesic"])
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_initial_guess_meets_the_boundary_conditions_and_the_dynamics(method, map):
+    problem = so3_problem(N=12, map=map)
+    guess = initial_guess(problem, method)
+    g, nu = guess.resimulate(problem.vehicle, np.zeros(3))
+    # The guess's kinematics hit the goal exactly; its controls re-simulate them up to the one
+    # compatibility condition of the midpoint rule (small, not zero).
+    assert np.abs(guess.g[-1] - GOAL).max() < 1e-9
+    assert np.abs(g - guess.g).max() < 0.2
+    # Without a goal velocity the node equations are square: the matching forces are exact.
+    free = DmocProblem(problem.vehicle, 12, start=problem.start, goal=(GOAL, None))
+    g_free, xi, h = kinematic_guess(free, method)
+    F, residual = matching_forces(free, g_free, xi, h)
+    assert residual < 1e-10
+    exact = initial_guess(free, method)
+    g_sim, _ = exact.resimulate(problem.vehicle, np.zeros(3))
+    assert np.abs(g_sim - exact.g).max() < 1e-9
+
+
+def test_guess_near_a_half_turn_is_regular():
+    # cay⁻¹ of a half turn is singular; the guess goes through exp and small steps only.
+    half_turn = SO3.exp(np.array([0.0, np.pi - 1e-6, 0.0]))
+    body = RigidBody(h=1 / 16)
+    problem = DmocProblem(body, 16, start=(np.eye(3), np.zeros(3)), goal=(half_turn, np.zeros(3)))
+    guess = initial_guess(problem)
+    assert np.all(np.isfinite(guess.xi)) and np.abs(guess.g[-1] - half_turn).max() < 1e-9
+    check_solution(problem, problem.solve("snopt", initial_guess=guess))
+
+
+def test_fit_controls_recovers_the_boat_thrusters():
+    problem = boat_problem(N=4)
+    boat = problem.vehicle
+    g, xi, control = SE2.exp(np.array([0.3, 1.0, -2.0])), np.array([0.2, 1.0, 0.1]), np.array([1.5, -0.7])
+    F = boat.body_force(g, xi, control)[0]
+    assert np.abs(fit_controls(problem, g, xi, F) - control).max() < 1e-9
+
+
+def test_resample_doubles_on_the_group():
+    problem = so3_problem(N=8)
+    solution = problem.solve("snopt")
+    fine = resample(solution.trajectory, problem.group, problem.map, 16)
+    assert fine.h == pytest.approx(solution.trajectory.h / 2)
+    assert np.abs(fine.g[::2] - solution.trajectory.g).max() < 1e-12
+    rebuilt = [fine.g[0]]
+    for x in fine.xi:
+        rebuilt.append(rebuilt[-1] @ SO3.cay(fine.h * x))
+    # The solver's configurations are group elements to its feasibility tolerance only.
+    assert np.abs(np.array(rebuilt) - fine.g).max() < 1e-8
+    assert np.array_equal(fine.controls[::2], solution.trajectory.controls)
+
+
+def test_refinement_reaches_the_same_optimum():
+    assert resolutions(100, 8) == [13, 25, 50, 100]
+    assert resolutions(16, 8) == [16]
+    make = lambda n: so3_problem(N=n, duration=1.0)
+    final, stages = solve_with_refinement(make, 40, coarsest=8, solver="snopt")
+    assert [s.problem.N for s in stages] == [10, 20, 40]
+    check_solution(final.problem, final)
+    assert final.cost == pytest.approx(make(40).solve("snopt").cost, rel=1e-6)
+
+
+def test_drake_trajectories_and_the_zero_order_hold_in_a_simulation():
+    problem = so3_problem(N=16)
+    solution = problem.solve("snopt")
+    trajectory = solution.trajectory
+    pose = trajectory.to_piecewise_pose(problem.vehicle)
+    for k in (0, 7, 16):
+        assert np.abs(pose.GetPose(trajectory.time[k]).rotation().matrix() - trajectory.g[k]).max() < 1e-9
+    controls = trajectory.controls_piecewise()
+    for k in range(16):
+        assert np.abs(controls.value(trajectory.time[k] + 0.3 * trajectory.h).ravel() - trajectory.controls[k]).max() < 1e-12
+    # The LeafSystem samples its control port at t_k and holds it: with the zero-order hold it lands on the goal.
+    builder = DiagramBuilder()
+    body = builder.AddSystem(RigidBody(h=trajectory.h))
+    source = builder.AddSystem(TrajectorySource(controls))
+    builder.Connect(source.get_output_port(), body.get_input_port(0))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(trajectory.duration)  # updates at t_0..t_{N−1}: the one at t_N is not yet taken
+    state = body.GetMyContextFromRoot(simulator.get_context()).get_discrete_state_vector().CopyToVector()
+    assert np.abs(body.configuration(state) - GOAL).max() < 1e-6
+    assert np.abs(body.velocity(state)).max() < 1e-6
+
+
+def test_user_costs_and_constraints_on_the_returned_program():
+    problem = so3_problem(N=12)
+    baseline = problem.solve("snopt")
+    # A Drake user adds a bound on one velocity component and a running cost on ξ.
+    tight = so3_problem(N=12)
+    peak = np.abs(baseline.trajectory.xi[:, 2]).max()
+    for k in range(12):
+        tight.prog.AddBoundingBoxConstraint(-0.8 * peak, 0.8 * peak, tight.xi[k, 2])
+    tight.add_running_cost(lambda g, xi, c: 0.01 * xi @ xi)
+    solution = tight.solve("snopt")
+    check_solution_cost_free(tight, solution)
+    assert np.abs(solution.trajectory.xi[:, 2]).max() <= 0.8 * peak + 1e-6
+    assert solution.cost > baseline.cost
+
+
+def check_solution_cost_free(problem, solution):
+    assert solution.success, solution.status
+    g, nu = solution.trajectory.resimulate(problem.vehicle, problem.start[1])
+    assert np.abs(g[-1] - problem.goal[0]).max() < 1e-6 and np.abs(nu[-1]).max() < 1e-6
+
+
+def test_constraint_violation_is_evaluated_on_the_program():
+    problem = so3_problem(N=8)
+    guess = initial_guess(problem)
+    guess.controls[3] += 1.0
+    problem.set_initial_guess(guess)
+    # A unit torque added on one segment breaks its two nodes' momentum balance by (h/2)·1.
+    assert problem.max_constraint_violation(problem.prog.initial_guess()) == pytest.approx(problem.h / 2, rel=1e-6)
+
+
+def test_record_follows_the_result_contract():
+    problem = boat_problem(N=8)
+    record = problem.record(problem.solve("snopt"), "boat-test")
+    assert set(RESULT_KEYS) <= set(record)
+    assert record["force_rule"] == "midpoint" and record["map"] == "cay" and record["group"] == "SE2"
+    assert len(record["time"]) == 9 and np.shape(record["configurations"]) == (9, 9)
+    assert np.shape(record["controls"]) == (8, 2)

@@ -1,0 +1,76 @@
+"""The DMOC programs end to end through the `dgmc` command: both solvers from the default guess, the
+result file re-checked here by re-simulating its controls with the vehicle's integrator."""
+
+import numpy as np
+import pytest
+
+from dgmc_drake.cli import main
+from dgmc_drake.lie import SO3
+from dgmc_drake.mechanics import LieGroupIntegrator
+from dgmc_drake.programs import boat_wind, so3_reorientation
+from dgmc_drake.results import read_result
+from dgmc_drake.vehicles import Boat
+
+pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+
+
+def run(tmp_path, *arguments):
+    out = tmp_path / "result.json"
+    code = main(["run", *arguments, "--out", str(out)])
+    return code, read_result(out)
+
+
+def replay(record, integrator, force):
+    """Endpoint of the file's controls held per segment, from the file's first configuration at rest."""
+    n = int(np.sqrt(len(record["configurations"][0])))
+    g, nu = np.array(record["configurations"][0]).reshape(n, n), np.zeros(integrator.group.dim)
+    for control in np.array(record["controls"]):
+        g, nu, _ = integrator.step(g, nu, lambda g_, xi_, c=control: force(g_, xi_, c))
+    return g, nu
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_so3_reorientation(tmp_path, solver):
+    code, record = run(tmp_path, "so3-reorientation", "--solver", solver, "--N", "24", "--seed", "5")
+    assert code == 0 and record["success"], record["status"]
+    assert record["program"] == "so3-reorientation" and record["force_rule"] == "midpoint"
+    h = record["time"][1]
+    integrator = LieGroupIntegrator(SO3, np.diag([1.0, 2.0, 3.0]), h, "cay")
+    g, nu = replay(record, integrator, lambda g, xi, c: (c, np.zeros((3, 3)), np.zeros((3, 3))))
+    goal = so3_reorientation.goal_rotation(5)
+    assert np.abs(g - goal).max() < 1e-6 and np.abs(nu).max() < 1e-6
+    u = np.array(record["controls"])
+    assert record["cost"] == pytest.approx(h / 2 * np.sum(u**2), rel=1e-9)
+
+
+def test_so3_refinement_and_exp(tmp_path):
+    code, record = run(tmp_path, "so3-reorientation", "--N", "40", "--refine", "--map", "exp")
+    assert code == 0, record["status"]
+    assert [stage["N"] for stage in record["refinement"]] == [10, 20, 40]
+    assert record["map"] == "exp" and record["resimulation_error"] < 1e-6
+
+
+def test_infeasible_request_exits_non_zero_with_a_result(tmp_path, capsys):
+    code, record = run(tmp_path, "so3-reorientation", "--N", "12", "--max-torque", "0")
+    assert code == 1 and record["success"] is False
+    assert "SNOPT" in record["status"]
+    assert "success=False" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+@pytest.mark.parametrize("scenario", ["1", "2"])
+def test_boat_wind_scenarios(tmp_path, solver, scenario):
+    code, record = run(tmp_path, "boat-wind", "--scenario", scenario, "--solver", solver)
+    assert code == 0 and record["success"], record["status"]
+    settings = boat_wind.SCENARIOS[scenario]
+    boat = Boat(wind=settings["wind"], h=record["time"][1])
+    g, nu = replay(record, boat.integrator, boat.body_force)
+    assert np.abs(g - boat_wind.pose(*settings["goal"])).max() < 1e-6 and np.abs(nu).max() < 1e-6
+    assert record["N"] == 32 and record["realtime_factor"] > 1.0
+    assert np.abs(record["controls"]).max() <= boat_wind.THRUST_LIMIT + 1e-6
+
+
+def test_boat_station_keeping_replans(tmp_path):
+    code, record = run(tmp_path, "boat-wind", "--scenario", "station")
+    assert code == 0, record["status"]
+    assert record["station_error_with_replan"] < 1e-6 < 0.1 < record["station_error_without_replan"]
