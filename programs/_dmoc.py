@@ -14,7 +14,7 @@ def add_dmoc_arguments(parser, N, refine=True):
     parser.add_argument("--guess", choices=("quadratic", "geodesic"), default="quadratic",
                         help="initial guess (Sec. 2.9.1, default quadratic)")
     if refine:
-        parser.add_argument("--refine", action="store_true", help=f"coarse-to-fine refinement up to N (Sec. 2.9.2)")
+        parser.add_argument("--refine", action="store_true", help="coarse-to-fine refinement up to N (Sec. 2.9.2)")
     parser.set_defaults(default_N=N)
 
 

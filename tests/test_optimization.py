@@ -17,10 +17,6 @@ from dgmc_drake.optimization.initialization import fit_controls, kinematic_guess
 from dgmc_drake.results import RESULT_KEYS
 from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
 
-# Building symbolic constraints runs numpy object loops over Drake expressions, which leave the FPU's
-# invalid flag set (no value is NaN); numpy reports the flag as a RuntimeWarning.
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 GOAL = SO3.exp(np.array([1.0, -0.5, 2.0]))
 
 
@@ -286,3 +282,96 @@ def test_record_follows_the_result_contract():
     assert record["force_rule"] == "midpoint" and record["map"] == "cay" and record["group"] == "SE2"
     assert len(record["time"]) == 9 and np.shape(record["configurations"]) == (9, 9)
     assert np.shape(record["controls"]) == (8, 2)
+
+
+# ---------------------------------------------------------------------- the nodal rule and Prop. 2
+def nodal_problem(N=16, map="cay", goal=GOAL):
+    body = RigidBody(h=1.0 / N, map=map)
+    return DmocProblem(body, N, start=(np.eye(3), np.zeros(3)), goal=(goal, np.zeros(3)), force_rule="nodal")
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_nodal_rule_solutions_resimulate(map):
+    problem = nodal_problem(map=map)
+    guess = problem.initial_guess()
+    assert guess.controls.shape == (17, 3)
+    # Under the nodal rule the matching forces are exact: the guess re-simulates onto its own kinematics.
+    g, nu = guess.resimulate(problem.vehicle, np.zeros(3))
+    assert np.abs(g - guess.g).max() < 1e-10 and np.abs(nu[-1]).max() < 1e-10
+    solution = problem.solve("snopt")
+    assert solution.success, solution.status
+    g, nu = solution.trajectory.resimulate(problem.vehicle, np.zeros(3))
+    assert np.abs(g[-1] - GOAL).max() < 1e-6 and np.abs(nu[-1]).max() < 1e-6
+    u = solution.trajectory.controls
+    assert solution.cost == pytest.approx(problem.h / 2 * np.sum(u**2), rel=1e-9)
+
+
+def _hold_endpoint_error(signal, duration, h):
+    """|g(T) − goal|∞ of the LeafSystem driven by ``signal``, stepping at h (fine: ≈ continuous time)."""
+    builder = DiagramBuilder()
+    body = builder.AddSystem(RigidBody(h=h))
+    source = builder.AddSystem(TrajectorySource(signal))
+    builder.Connect(source.get_output_port(), body.get_input_port(0))
+    simulator = Simulator(builder.Build())
+    simulator.AdvanceTo(duration)
+    state = body.GetMyContextFromRoot(simulator.get_context()).get_discrete_state_vector().CopyToVector()
+    return np.abs(body.configuration(state) - GOAL).max()
+
+
+def test_nodal_impulse_preserving_hold_is_second_order_and_linear_interpolation_is_not():
+    from pydrake.trajectories import PiecewisePolynomial
+
+    held, linear = [], []
+    for N in (16, 32):
+        trajectory = nodal_problem(N=N).solve("snopt").trajectory
+        fine = trajectory.h / 8  # the vehicle stepped 8x finer than the plan: close to continuous time
+        held.append(_hold_endpoint_error(trajectory.controls_piecewise(), trajectory.duration, fine))
+        first_order_hold = PiecewisePolynomial.FirstOrderHold(trajectory.time, trajectory.controls.T)
+        linear.append(_hold_endpoint_error(first_order_hold, trajectory.duration, fine))
+    assert held[0] / held[1] > 3.2  # O(h²): measured 3.7
+    assert linear[0] / linear[1] < 2.5 and linear[1] > 10 * held[1]  # O(h): measured 1.8 (0.27 → 0.15)
+
+
+def test_nodal_rule_refuses_velocity_dependent_forces():
+    with pytest.raises(ValueError, match="independent of the velocity"):
+        DmocProblem(Boat(), 8, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)), force_rule="nodal")
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_prop2_jacobian_is_the_derivative_of_its_residual(map):
+    from dgmc_drake.optimization import FullyActuatedIndirect
+
+    indirect = FullyActuatedIndirect(RigidBody(h=1 / 8, map=map), 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)))
+    xi = indirect.direct.initial_guess().xi + 0.1 * np.random.default_rng(0).normal(size=(8, 3))
+    J = indirect.jacobian(xi)
+    step = 1e-6
+    numeric = np.array([(indirect.residual(xi.ravel() + step * e) - indirect.residual(xi.ravel() - step * e)) / (2 * step)
+                        for e in np.eye(xi.size)]).T
+    assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_direct_and_indirect_give_the_same_optimum(map):
+    from dgmc_drake.optimization import FullyActuatedIndirect
+
+    goal = SO3.exp(np.array([0.6, 0.9, -0.7]))
+    direct = nodal_problem(N=24, map=map, goal=goal).solve("ipopt")
+    indirect = FullyActuatedIndirect(RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))).solve()
+    assert direct.success and indirect.success, (direct.status, indirect.status)
+    assert indirect.cost == pytest.approx(direct.cost, rel=1e-8)
+    assert np.abs(indirect.trajectory.xi - direct.trajectory.xi).max() < 1e-5
+    assert np.abs(indirect.trajectory.controls - direct.trajectory.controls).max() < 1e-4
+    # The direct optimum is a root of Prop. 2's conditions, and the indirect one re-simulates to the goal.
+    residual = FullyActuatedIndirect(RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))).residual(direct.trajectory.xi)
+    assert np.abs(residual).max() < 1e-6
+    g, nu = indirect.trajectory.resimulate(RigidBody(h=1 / 24, map=map), np.zeros(3))
+    assert np.abs(g[-1] - goal).max() < 1e-9 and np.abs(nu[-1]).max() < 1e-9
+
+
+def test_indirect_refuses_what_prop2_does_not_cover():
+    from dgmc_drake.optimization import FullyActuatedIndirect
+
+    with pytest.raises(ValueError, match="fully actuated"):
+        FullyActuatedIndirect(Boat(), 8, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
+    with pytest.raises(ValueError, match="fixed goal"):
+        FullyActuatedIndirect(RigidBody(), 8, (np.eye(3), np.zeros(3)), (GOAL, None))

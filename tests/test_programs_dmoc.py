@@ -11,8 +11,6 @@ from dgmc_drake.programs import boat_wind, so3_reorientation
 from dgmc_drake.results import read_result
 from dgmc_drake.vehicles import Boat
 
-pytestmark = pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
-
 
 def run(tmp_path, *arguments):
     out = tmp_path / "result.json"

@@ -27,6 +27,12 @@ vehicle's integrator re-simulates a solution from its controls (held per segment
 independent check the tests make. With N+1 node equations and N segment forces the problem is
 well-posed and LICQ holds.
 
+Force rule "nodal" (the thesis' (2.39), the rule of the indirect method's Prop. 2–3): controls c_0..c_N
+at the nodes, node k receiving the impulse h F(g_k, c_k):
+(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k), with the boundary momenta at the ends,
+and effort Σ_{k=0}^{N} (h/2) u_kᵀWu_k. A node has no one velocity, so this rule refuses vehicles whose
+forces depend on it (the boat's damping). `DiscreteTrajectory.resimulate` replays both rules.
+
 Evaluation: with τ = cay every map is rational, so the constraints are symbolic expressions evaluated
 by Drake in C++ (the fastest pattern we measured); with τ = exp (transcendental with small-angle
 branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
@@ -39,14 +45,14 @@ import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import AutoDiffXd
 from pydrake.math import eq
 from pydrake.solvers import CommonSolverOption, IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
-FORCE_RULES = ("midpoint",)
+FORCE_RULES = ("midpoint", "nodal")
 SOLVERS = ("snopt", "ipopt")
 
 
@@ -106,7 +112,7 @@ class DmocProblem:
         effort_weight: W, a scalar or a vector over the inputs (default 1); 0 drops the effort cost.
         time_weight: weight on the final time N h (default 0).
         velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
-        force_rule: "midpoint" (see the module docstring).
+        force_rule: "midpoint" or "nodal" (see the module docstring).
     """
 
     def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
@@ -158,7 +164,10 @@ class DmocProblem:
 
         # variables
         self.xi = prog.NewContinuousVariables(N, group.dim, "xi")
-        self.controls = prog.NewContinuousVariables(N, self.control_size, "c")
+        self.nodal = force_rule == "nodal"
+        if self.nodal:
+            _check_velocity_independent(vehicle)
+        self.controls = prog.NewContinuousVariables(N + 1 if self.nodal else N, self.control_size, "c")
         self.mask = _free_entries(group)
         self.g_variables = prog.NewContinuousVariables(N, int(self.mask.sum()), "g")
         self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
@@ -171,12 +180,16 @@ class DmocProblem:
         for k in range(N):
             if np.isfinite(self.velocity_bounds).any():
                 prog.AddBoundingBoxConstraint(*self.velocity_bounds, self.xi[k])
+        for row in self.controls:
             if np.isfinite(self.control_bounds).any():
-                prog.AddBoundingBoxConstraint(*self.control_bounds, self.controls[k])
+                prog.AddBoundingBoxConstraint(*self.control_bounds, row)
 
         self._maps(group)
-        self._add_dynamics()
-        self._add_costs(effort_weight, time_weight)
+        # numpy's object loops over Drake expressions leave the FPU's invalid flag set (no value is NaN)
+        # and numpy would report it as a RuntimeWarning per operation; building is exact either way.
+        with np.errstate(invalid="ignore"):
+            self._add_dynamics()
+            self._add_costs(effort_weight, time_weight)
 
     # ------------------------------------------------------------------ construction helpers
     def _state(self, state, name, allow_free):
@@ -263,9 +276,12 @@ class DmocProblem:
         return values
 
     def _segment_groups(self, k):
-        """Variables of segment k as (kind, array) pairs: g_k (unless it is the start), ξ_k, c_k and h."""
+        """Variables of segment k as (kind, array) pairs: g_k (unless it is the start), ξ_k, the segment's
+        control c_k (midpoint rule; the mean of its two node controls under the nodal rule) and h."""
         groups = [] if k == 0 else [("g", self.g_variables[k - 1])]
         groups += [("v", self.xi[k]), ("v", self.controls[k])]
+        if self.nodal:
+            groups.append(("v", self.controls[k + 1]))
         if self.free_time:
             groups.append(("h", np.array([self.h])))
         return groups
@@ -275,6 +291,8 @@ class DmocProblem:
         parts = list(parts)
         g = self.g[0] if k == 0 else parts.pop(0)
         xi, control = parts.pop(0), parts.pop(0)
+        if self.nodal:
+            control = (control + parts.pop(0)) / 2
         h = parts.pop(0) if self.free_time else self.h
         return g, xi, control, h
 
@@ -291,6 +309,18 @@ class DmocProblem:
             self.reconstruction_bindings.append(self._add(reconstruction, groups, f"reconstruction {k}"))
 
         start_momentum = I @ self.start[1]
+        if self.nodal:
+            self._add_nodal_dynamics(start_momentum)
+        else:
+            self._add_midpoint_dynamics(start_momentum)
+
+        self.goal_binding = None
+        if self.goal[0] is not None:
+            self.goal_binding = self._add(lambda g_N: self.terminal_error(g_N), [("g", self.g_variables[N - 1])], "goal configuration")
+
+    def _add_midpoint_dynamics(self, start_momentum):
+        """μ⁻_k = μ⁺_{k−1} at every node, with the segment forces at the segment midpoints."""
+        N, I = self.N, self.inertia
         for k in range(N + 1):
             if k == N and self.goal[1] is None:
                 break
@@ -304,9 +334,32 @@ class DmocProblem:
 
             self.dynamics_bindings.append(self._add(node, before + after, f"discrete Euler-Poincare node {k}"))
 
-        self.goal_binding = None
-        if self.goal[0] is not None:
-            self.goal_binding = self._add(lambda g_N: self.terminal_error(g_N), [("g", self.g_variables[N - 1])], "goal configuration")
+    def _add_nodal_dynamics(self, start_momentum):
+        """(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k) at every node (2.39)."""
+        N, I = self.N, self.inertia
+        for k in range(N + 1):
+            if k == N and self.goal[1] is None:
+                break
+            groups = [("v", self.xi[k - 1])] if k > 0 else []
+            groups += [("v", self.xi[k])] if k < N else []
+            groups += [("g", self.g_variables[k - 1])] if k > 0 else []
+            groups.append(("v", self.controls[k]))
+            if self.free_time:
+                groups.append(("h", np.array([self.h])))
+
+            def node(*parts, k=k):
+                parts = list(parts)
+                before = parts.pop(0) if k > 0 else None
+                after = parts.pop(0) if k < N else None
+                g = parts.pop(0) if k > 0 else self.g[0]
+                control = parts.pop(0)
+                h = parts.pop(0) if self.free_time else self.h
+                incoming = self._d_inv(-h * before).T @ (I @ before) if k > 0 else start_momentum
+                outgoing = self._d_inv(h * after).T @ (I @ after) if k < N else I @ self.goal[1]
+                force = self.vehicle.body_force(g, np.zeros(self.group.dim), control)[0]
+                return outgoing - incoming - h * force
+
+            self.dynamics_bindings.append(self._add(node, groups, f"discrete Euler-Poincare node {k} (nodal forces)"))
 
     def _add_costs(self, effort_weight, time_weight):
         weight = np.broadcast_to(np.asarray(effort_weight, dtype=float), (len(self.input_indices),))
@@ -317,8 +370,8 @@ class DmocProblem:
             raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
         self.effort_weight = weight
         if np.any(weight > 0) and len(self.input_indices):
-            for k in range(self.N):
-                u = self.controls[k, self.input_indices]
+            for row in self.controls:
+                u = row[self.input_indices]
                 if self.free_time:
                     self.prog.AddCost(self.h / 2 * (u * weight) @ u)
                 else:
@@ -330,6 +383,10 @@ class DmocProblem:
     def add_running_cost(self, cost):
         """Adds Σ_k h · cost(g_mid, ξ_k, c_k) over the segments; ``cost`` maps (g (n, n), ξ (k,), c (m,))
         to a scalar and must accept the program's scalar types (symbolic for τ = cay, AutoDiffXd for exp)."""
+        with np.errstate(invalid="ignore"):
+            return self._add_running_cost(cost)
+
+    def _add_running_cost(self, cost):
         bindings = []
         for k in range(self.N):
             groups = self._segment_groups(k)
@@ -360,6 +417,8 @@ class DmocProblem:
         """Writes a `DiscreteTrajectory` (N segments) into the program's initial guess."""
         if trajectory.N != self.N:
             raise ValueError(f"initial guess has N = {trajectory.N} segments, the problem has N = {self.N}")
+        if trajectory.force_rule != self.force_rule:
+            raise ValueError(f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}")
         self.prog.SetInitialGuess(self.xi, trajectory.xi)
         self.prog.SetInitialGuess(self.controls, trajectory.controls)
         self.prog.SetInitialGuess(self.g_variables, np.array([g[self.mask] for g in trajectory.g[1:]]))
@@ -381,7 +440,7 @@ class DmocProblem:
         g = [self.start[0]]
         for step in self.group.tau(self.map)(h * xi):
             g.append(g[-1] @ step)
-        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h)
+        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h, self.force_rule)
 
     def max_constraint_violation(self, x):
         """max over every constraint of the program of its bound violation at the decision-variable
@@ -457,6 +516,17 @@ class DmocProblem:
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
         return record
+
+
+def _check_velocity_independent(vehicle):
+    """The nodal rule evaluates forces at nodes, where there is no one velocity: refuse forces that use it."""
+    rng = np.random.default_rng(3)
+    for _ in range(3):
+        g = vehicle.group.exp(rng.normal(size=vehicle.group.dim))
+        _, _, dF_dxi = vehicle.body_force(g, rng.normal(size=vehicle.group.dim), rng.normal(size=len(vehicle.control_names)))
+        if np.any(np.asarray(dF_dxi, dtype=float) != 0):
+            raise ValueError(f"force_rule 'nodal' needs forces independent of the velocity; {vehicle.get_name()}'s "
+                             "depend on it (e.g. damping): use force_rule='midpoint'")
 
 
 def _autodiff_wrapper(evaluate):

@@ -57,8 +57,10 @@ def kinematic_guess(problem, method="quadratic", h=None):
 
 
 def matching_forces(problem, g, xi, h):
-    """Segment forces F_{0:N−1} (N, k) that best satisfy the node equations for the given ξ, and the
-    residual of those equations (zero when they are exactly satisfiable)."""
+    """Forces that best satisfy the node equations for the given ξ, and the residual of those equations
+    (zero when they are exactly satisfiable): segment forces F_{0:N−1} (N, k) under the midpoint rule;
+    node forces F_{0:N} (N+1, k), always exact, under the nodal rule (F_N = 0 when the goal velocity is
+    free)."""
     N, I = problem.N, problem.inertia
     d_inv = problem.group.tau(problem.map).d_inv
     leaving = np.einsum("kji,jl,kl->ki", d_inv(h * xi), I, xi)
@@ -68,6 +70,10 @@ def matching_forces(problem, g, xi, h):
     if problem.goal[1] is not None:
         rows.append(I @ problem.goal[1] - arriving[N - 1])
     D = np.array(rows)
+    if problem.nodal:
+        F = np.zeros((N + 1, problem.group.dim))
+        F[: len(D)] = D / h
+        return F, 0.0
     B = np.zeros((len(D), N))
     for k in range(len(D)):
         if k < N:
@@ -104,10 +110,14 @@ def with_matching_controls(problem, g, xi, h, start=None):
     F, _ = matching_forces(problem, g, xi, h)
     tau = problem.group.tau(problem.map)
     controls, previous = [], None
-    for k in range(problem.N):
-        previous = fit_controls(problem, g[k] @ tau(h / 2 * xi[k]), xi[k], F[k], previous if start is None else start[k])
+    for k in range(len(F)):
+        if problem.nodal:  # forces at the nodes, independent of the velocity
+            where, velocity = g[k], np.zeros(problem.group.dim)
+        else:
+            where, velocity = g[k] @ tau(h / 2 * xi[k]), xi[k]
+        previous = fit_controls(problem, where, velocity, F[k], previous if start is None else start[k])
         controls.append(previous)
-    return DiscreteTrajectory(g, xi, np.array(controls), h)
+    return DiscreteTrajectory(g, xi, np.array(controls), h, problem.force_rule)
 
 
 def initial_guess(problem, method="quadratic"):
@@ -118,7 +128,8 @@ def initial_guess(problem, method="quadratic"):
 def resample(trajectory, group, tau, N):
     """The trajectory resampled to N segments over the same duration (Sec. 2.9.2): configurations at the
     new nodes along each old segment's flow g_k τ(s h ξ_k), velocities ξ'_j = τ⁻¹(g'_j⁻¹ g'_{j+1})/h',
-    controls from the old hold at each new segment's midpoint. Doubling N reproduces every old node."""
+    controls from the old hold at each new segment's midpoint (interpolated between nodes under the
+    nodal rule). Doubling N reproduces every old node."""
     tau_map = group.tau(tau)
     old_h, old_N = trajectory.h, trajectory.N
     h = trajectory.duration / N
@@ -128,5 +139,9 @@ def resample(trajectory, group, tau, N):
     g = np.array([trajectory.g[k] @ tau_map(fraction * old_h * trajectory.xi[k]) for k, fraction in zip(segment, s)])
     g[-1] = trajectory.g[-1]
     xi = tau_map.inv(group.inverse(g[:-1]) @ g[1:]) / h
-    middle = np.minimum(((times[:-1] + h / 2) / old_h).astype(int), old_N - 1)
-    return DiscreteTrajectory(g, xi, trajectory.controls[middle], h)
+    if trajectory.force_rule == "nodal":  # node controls, linearly interpolated in time
+        old_times = old_h * np.arange(old_N + 1)
+        controls = np.stack([np.interp(times, old_times, column) for column in trajectory.controls.T], -1)
+    else:
+        controls = trajectory.controls[np.minimum(((times[:-1] + h / 2) / old_h).astype(int), old_N - 1)]
+    return DiscreteTrajectory(g, xi, controls, h, trajectory.force_rule)

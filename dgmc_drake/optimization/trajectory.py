@@ -1,6 +1,6 @@
 """A discrete DMOC trajectory and its conversions: arrays, Drake trajectories, re-simulation.
 
-Layout (force rule "midpoint", Sec. 2.4.2, the rule of `LieGroupIntegrator`): N segments of length h,
+Layout, force rule "midpoint" (Sec. 2.4.2, the rule of `LieGroupIntegrator`): N segments of length h,
 configurations g_0..g_N at the nodes t_k = k h, and per segment k (the interval [t_k, t_{k+1})) the
 segment velocity ξ_k (g_{k+1} = g_k τ(h ξ_k)) and the control vector c_k, whose force acts at the
 segment's midpoint g_k τ(h ξ_k / 2) and is split equally onto its two nodes.
@@ -10,6 +10,11 @@ A continuous control signal: hold c_k constant on [t_k, t_{k+1}) (a zero-order h
 over the step, so simulating the vehicle with it reproduces the trajectory to the integrator's
 tolerance. The hold preserves each segment's impulse h c_k; a linear interpolation between segment
 values does not, and re-simulates only to first order.
+
+Force rule "nodal" ((2.39), the rule of the indirect method, Prop. 2–3): controls c_0..c_N at the
+nodes, each an impulse h F(g_k, c_k) applied at t_k. Its continuous signal is the impulse-preserving
+hold: c_k on [t_k − h/2, t_k + h/2], with the end values doubled on their half intervals ([0, h/2] and
+[T − h/2, T]) so that every node's impulse h c_k is kept.
 """
 
 from dataclasses import dataclass
@@ -22,13 +27,15 @@ from dgmc_drake.mechanics import LieGroupIntegrator
 
 @dataclass
 class DiscreteTrajectory:
-    """g (N+1, n, n), xi (N, k), controls (N, m) — the vehicle's full control vector per segment —
-    and the time step h. ``controls[:, j]`` follows ``vehicle.control_names[j]``."""
+    """g (N+1, n, n), xi (N, k), controls — the vehicle's full control vector per segment, (N, m), or
+    per node under the nodal rule, (N+1, m) — the time step h and the force rule. ``controls[:, j]``
+    follows ``vehicle.control_names[j]``."""
 
     g: np.ndarray
     xi: np.ndarray
     controls: np.ndarray
     h: float
+    force_rule: str = "midpoint"
 
     @property
     def N(self):
@@ -43,31 +50,29 @@ class DiscreteTrajectory:
     def duration(self):
         return self.h * self.N
 
-    def node_velocities(self, vehicle):
-        """ν_0..ν_N: the node velocities whose momenta 𝕀ν_k the segments exchange (ν_0 = ξ(0), ν_N = ξ(T)),
-        by the midpoint-rule Legendre transforms of ``vehicle`` (its map and force model)."""
-        integrator = _integrator(vehicle, self.h)
-        tau = integrator.tau
-        nu = []
-        for k in range(self.N):
-            g_mid = self.g[k] @ tau(self.h / 2 * self.xi[k])
-            F = vehicle.body_force(g_mid, self.xi[k], self.controls[k])[0]
-            leaving = tau.d_inv(self.h * self.xi[k]).T @ (integrator.inertia @ self.xi[k]) - self.h / 2 * F
-            nu.append(integrator.inertia_inv @ leaving)
-            if k == self.N - 1:
-                arriving = tau.d_inv(-self.h * self.xi[k]).T @ (integrator.inertia @ self.xi[k]) + self.h / 2 * F
-                nu.append(integrator.inertia_inv @ arriving)
-        return np.array(nu)
-
     def resimulate(self, vehicle, initial_velocity):
         """(g, ν) at the nodes from stepping ``vehicle``'s integrator from (g_0, ν_0) with the controls
-        held per segment: an independent check of a solution (the optimiser never calls it)."""
+        (held per segment, or as node impulses under the nodal rule): an independent check of a
+        solution, the optimiser never calls it. ν_k is the node velocity (momentum 𝕀ν_k arriving at
+        node k, after its impulse under the nodal rule), so ν_N is to be compared with ξ(T)."""
         integrator = _integrator(vehicle, self.h)
         g, nu = [self.g[0]], [np.asarray(initial_velocity, dtype=float)]
-        for control in self.controls:
-            g_next, nu_next, _ = integrator.step(g[-1], nu[-1], lambda g_, xi_, c=control: vehicle.body_force(g_, xi_, c))
+        if self.force_rule == "midpoint":
+            for control in self.controls:
+                g_next, nu_next, _ = integrator.step(g[-1], nu[-1], lambda g_, xi_, c=control: vehicle.body_force(g_, xi_, c))
+                g.append(g_next)
+                nu.append(nu_next)
+            return np.array(g), np.array(nu)
+        # Nodal rule: at node k the impulse h F(g_k, c_k) joins the arriving momentum; the integrator's
+        # Newton solve without force then gives the leaving segment velocity ξ_k.
+        rest = np.zeros(integrator.group.dim)
+        momentum = integrator.inertia @ nu[0]
+        for k in range(self.N):
+            momentum = momentum + self.h * vehicle.body_force(g[-1], rest, self.controls[k])[0]
+            g_next, nu_next, _ = integrator.step(g[-1], integrator.inertia_inv @ momentum)
             g.append(g_next)
-            nu.append(nu_next)
+            momentum = integrator.inertia @ nu_next
+            nu.append(integrator.inertia_inv @ (momentum + self.h * vehicle.body_force(g_next, rest, self.controls[k + 1])[0]))
         return np.array(g), np.array(nu)
 
     def poses(self, vehicle):
@@ -79,10 +84,15 @@ class DiscreteTrajectory:
         return PiecewisePose.MakeLinear(list(self.time), self.poses(vehicle))
 
     def controls_piecewise(self):
-        """The zero-order hold of the segment controls as a Drake `PiecewisePolynomial` (see module
-        docstring): value c_k on [t_k, t_{k+1})."""
-        samples = np.vstack([self.controls, self.controls[-1:]]).T
-        return PiecewisePolynomial.ZeroOrderHold(self.time, samples)
+        """The impulse-preserving hold of the controls as a Drake `PiecewisePolynomial` (see the module
+        docstring): c_k on [t_k, t_{k+1}) (midpoint rule), or the half-shifted hold (nodal rule)."""
+        if self.force_rule == "midpoint":
+            samples = np.vstack([self.controls, self.controls[-1:]]).T
+            return PiecewisePolynomial.ZeroOrderHold(self.time, samples)
+        breaks = np.concatenate([[0.0], self.time[:-1] + self.h / 2, [self.duration]])
+        values = self.controls.copy()
+        values[[0, -1]] *= 2
+        return PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([values, values[-1:]]).T)
 
 
 def _integrator(vehicle, h):

@@ -1,0 +1,260 @@
+"""The indirect method (thesis Sec. 2.5, Prop. 2): the necessary conditions of the fully actuated
+minimum-effort problem, solved by Newton's method with the analytic Jacobian.
+
+The problem. A vehicle whose control is the body force itself (F = u, e.g. `RigidBody`), nodal forces
+f̃_k = h u_k (the rule of (2.19), ``force_rule="nodal"`` in `DmocProblem`), fixed time step, fixed end
+states. With L(ξ) = (dτ⁻¹_{hξ})ᵀ𝕀ξ and P(ξ) = (dτ⁻¹_{−hξ})ᵀ𝕀ξ the node forces are functions of the
+velocities alone (2.26)–(2.28): f̃_0 = L(ξ_0) − 𝕀ξ(0), f̃_k = L(ξ_k) − P(ξ_{k−1}), f̃_N = 𝕀ξ(T) − P(ξ_{N−1}),
+and the problem is min ½Σ|f̃_k|² over ξ_{0:N−1} subject to REC(ξ) = τ⁻¹(τ(hξ_0)⋯τ(hξ_{N−1}) Δ⁻¹) = 0,
+Δ = g(0)⁻¹g(T). With f̃_k = h u_k, ½Σ|f̃_k|² = h · Σ (h/2)|u_k|²: the direct nodal problem's effort times
+the constant h, so both have the same minimiser.
+
+The conditions (our derivation, which agrees with (2.22)–(2.23)). Stationarity of ½Σ|f̃|² + ⟨λ, REC⟩ in
+ξ_k reads η_k = −h dτ_{hξ_k}ᵀ Ad_{G_k}ᵀ Λ with the "reconstruction force"
+
+    η_k = L'(ξ_k)ᵀ f̃_k − P'(ξ_k)ᵀ f̃_{k+1},        G_k = τ(hξ_0)⋯τ(hξ_{k−1}),  Λ = (dτ⁻¹_REC)ᵀλ,
+
+(L', P' the Jacobians of L, P; (2.24) writes the same η_k out in ad/Ad form). Eliminating the one
+covector Λ between consecutive k with Ad_{τ(x)}ᵀ(dτ⁻¹_x)ᵀ = (dτ⁻¹_{−x})ᵀ gives Prop. 2:
+
+    (dτ⁻¹_{hξ_k})ᵀ η_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ η_{k−1} = 0,   k = 1..N−1,        REC(ξ) = 0,
+
+N·n equations in the N·n unknowns ξ_{0:N−1}. The thesis' η_k is the negative of ours; the equations are
+homogeneous in η so the sign does not matter.
+
+The Jacobian is analytic: block-banded (condition k involves ξ_{k−2}..ξ_{k+1}) from L', P', D dτ⁻¹ and the
+Hessians of ⟨v, L(ξ)⟩, ⟨w, P(ξ)⟩ (exact, by AutoDiffXd through the closed-form maps — no finite
+differences), plus the dense REC rows D_{ξ_k}REC = dτ⁻¹_REC h Ad_{G_k} dτ_{hξ_k} (Lemma 2). Newton's
+method solves it, globalised Levenberg–Marquardt style: the full Newton step whenever it reduces |R|
+(so convergence is quadratic near a root), a damped step (JᵀJ + μI)⁻¹JᵀR when it does not. We use our
+own iteration rather than `scipy.optimize.root` because we have the exact Jacobian and want its
+iteration count and step control (MINPACK's hybrid method failed from the default SO(3) guess at
+N = 64 where this converges; scipy's "lm" converges but takes several times more evaluations).
+"""
+
+import time as _time
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+
+
+@dataclass
+class IndirectSolution:
+    """success: the residual reached ``tolerance``; ``trajectory`` is a nodal-rule `DiscreteTrajectory`
+    with controls u_k = f̃_k / h; ``cost`` is Σ_{k=0}^{N} (h/2)|u_k|² (the direct nodal problem's)."""
+
+    success: bool
+    status: str
+    iterations: int
+    solve_time_s: float
+    cost: float
+    residual: float
+    trajectory: DiscreteTrajectory
+
+
+class FullyActuatedIndirect:
+    """Prop. 2 for a fully actuated Lie-group vehicle (its control is the body force: F(g, ξ, u) = u).
+
+    Args mirror `DmocProblem`: vehicle, N, start=(g(0), ξ(0)), goal=(g(T), ξ(T)) (both fixed), and h or a
+    fixed duration (default ``vehicle.h``).
+    """
+
+    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
+        from dgmc_drake.optimization.direct import DmocProblem
+
+        _check_fully_actuated(vehicle)
+        # The direct problem validates the arguments and supplies the guess; we use its checked fields.
+        self.direct = DmocProblem(vehicle, N, start, goal, h=h, duration=duration, force_rule="nodal")
+        if self.direct.goal[0] is None or self.direct.goal[1] is None:
+            raise ValueError("Prop. 2 needs a fixed goal configuration and velocity")
+        self.vehicle, self.group, self.N, self.h = vehicle, vehicle.group, self.direct.N, self.direct.h
+        self.inertia = self.direct.inertia
+        self.map = self.direct.map
+        name = self.map
+        self._tau = getattr(self.group, f"_{name}")
+        self._d = getattr(self.group, f"_d{name}")
+        self._d_inv = getattr(self.group, f"_d{name}_inv")
+        self._D_d_inv = getattr(self.group, f"_D_d{name}_inv")
+        self._tau_inv = getattr(self.group, f"_{name}_inv" if name == "cay" else "_log")
+        self.g0, self.xi0 = self.direct.start
+        self.gT, self.xiT = self.direct.goal
+        self.delta_inv = self.group.inverse(self.group.inverse(self.g0) @ self.gT)
+        self._basis = np.eye(self.group.dim)
+
+    # ------------------------------------------------------------------ pieces
+    def _dS_T(self, x, m):
+        """Matrices whose column j is (D dτ⁻¹_x · e_j)ᵀ m, for batches x (K, n), m (K, n)."""
+        n = self.group.dim
+        K = len(x)
+        D = self._D_d_inv(np.broadcast_to(x[:, None, :], (K, n, n)), np.broadcast_to(self._basis, (K, n, n)))
+        return np.einsum("kjab,ka->kbj", D, m)
+
+    def _derivative(self, xi, sign):
+        """L'(ξ) (sign +1) or P'(ξ) (sign −1) for a batch ξ (K, n)."""
+        x = sign * self.h * xi
+        S = self._d_inv(x)
+        return np.swapaxes(S, -1, -2) @ self.inertia + sign * self.h * self._dS_T(x, xi @ self.inertia)
+
+    def _hessian(self, xi, v, sign):
+        """∂/∂ξ [L'(ξ)ᵀ v] (sign +1) or ∂/∂ξ [P'(ξ)ᵀ v] (sign −1), batch (K, n, n), by AutoDiffXd."""
+        K, n = xi.shape
+        seeded = np.empty((K, n), dtype=object)
+        for i in range(n):
+            unit = np.zeros(n)
+            unit[i] = 1.0
+            for k in range(K):
+                seeded[k, i] = AutoDiffXd(float(xi[k, i]), unit)
+        x = sign * self.h * seeded
+        S = self._d_inv(x)
+        first = np.swapaxes(S, -1, -2) @ self.inertia
+        D = self._D_d_inv(np.broadcast_to(x[:, None, :], (K, n, n)), np.broadcast_to(self._basis, (K, n, n)))
+        momentum = seeded @ self.inertia
+        derivative = first + sign * self.h * np.einsum("kjab,ka->kbj", D, momentum)
+        value = np.einsum("kab,ka->kb", derivative, v)  # (L'ᵀ v)_b = Σ_a L'_{ab} v_a
+        return np.array([[entry.derivatives() for entry in row] for row in value]).reshape(K, n, n)
+
+    def forces(self, xi):
+        """f̃_0..f̃_N (N+1, n) of (2.26)–(2.28)."""
+        I = self.inertia
+        L = np.einsum("kji,jl,kl->ki", self._d_inv(self.h * xi), I, xi)
+        P = np.einsum("kji,jl,kl->ki", self._d_inv(-self.h * xi), I, xi)
+        return np.vstack([L[:1] - I @ self.xi0, L[1:] - P[:-1], I @ self.xiT - P[-1:]])
+
+    def reconstruction(self, xi):
+        """(REC, the products G_0..G_N) with G_k = τ(hξ_0)⋯τ(hξ_{k−1})."""
+        steps = self._tau(self.h * xi)
+        G = [self.group.identity()]
+        for step in steps:
+            G.append(G[-1] @ step)
+        return self._tau_inv(G[-1] @ self.delta_inv), np.array(G)
+
+    def residual(self, xi):
+        """R(ξ): the (N−1)·n conditions (2.22), then the n conditions (2.23)."""
+        return self._evaluate(xi, jacobian=False)[0]
+
+    def jacobian(self, xi):
+        """dR/dξ, (N·n, N·n)."""
+        return self._evaluate(xi, jacobian=True)[1]
+
+    def _evaluate(self, xi, jacobian):
+        N, n, h = self.N, self.group.dim, self.h
+        xi = np.asarray(xi, dtype=float).reshape(N, n)
+        f = self.forces(xi)
+        Lp, Pp = self._derivative(xi, +1), self._derivative(xi, -1)
+        eta = np.einsum("kab,ka->kb", Lp, f[:-1]) - np.einsum("kab,ka->kb", Pp, f[1:])
+        S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
+        C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
+        rec, G = self.reconstruction(xi)
+        R = np.concatenate([C.ravel(), rec])
+        if not jacobian:
+            return R, None, eta, f
+        T = lambda M: np.swapaxes(M, -1, -2)
+        # ∂η_k/∂ξ_k, ∂η_k/∂ξ_{k−1}, ∂η_k/∂ξ_{k+1}
+        E_same = (self._hessian(xi, f[:-1], +1) + T(Lp) @ Lp - self._hessian(xi, f[1:], -1) + T(Pp) @ Pp)
+        E_before = -T(Lp[1:]) @ Pp[:-1]   # k = 1..N−1
+        E_after = -T(Pp[:-1]) @ Lp[1:]    # k = 0..N−2
+        dS_eta = h * self._dS_T(h * xi, eta)      # ∂(S(hξ)ᵀη)/∂ξ at fixed η
+        dSm_eta = -h * self._dS_T(-h * xi, eta)   # ∂(S(−hξ)ᵀη)/∂ξ at fixed η
+        J = np.zeros((N * n, N * n))
+
+        def add(row, column, block):
+            if 0 <= column < N:
+                J[(row - 1) * n: row * n, column * n: (column + 1) * n] += block
+
+        for k in range(1, N):
+            # + S_kᵀ η_k
+            add(k, k, dS_eta[k] + T(S[k]) @ E_same[k])
+            add(k, k - 1, T(S[k]) @ E_before[k - 1])
+            if k + 1 < N:
+                add(k, k + 1, T(S[k]) @ E_after[k])
+            # − Sm_{k−1}ᵀ η_{k−1}
+            add(k, k - 1, -(dSm_eta[k - 1] + T(Sm[k - 1]) @ E_same[k - 1]))
+            if k - 2 >= 0:
+                add(k, k - 2, -T(Sm[k - 1]) @ E_before[k - 2])
+            add(k, k, -T(Sm[k - 1]) @ E_after[k - 1])
+        # REC rows (Lemma 2): dτ⁻¹_REC · h · Ad_{G_k} · dτ_{hξ_k}
+        outer = self._d_inv(rec)
+        Ad = self.group._Ad(G[:-1])
+        blocks = h * outer @ Ad @ self._d(h * xi)
+        J[(N - 1) * n:, :] = np.concatenate(list(blocks), axis=1)
+        return R, J, eta, f
+
+    # ------------------------------------------------------------------ solving
+    def solve(self, initial_guess="quadratic", tolerance=1e-10, max_iterations=50):
+        """Newton's method from ``initial_guess`` ("quadratic", "geodesic", a `DiscreteTrajectory` or ξ
+        (N, n)). Converged when |R|∞ ≤ tolerance · max(1, |η|∞, |f̃|∞) for the dynamics rows and
+        |REC|∞ ≤ tolerance."""
+        if isinstance(initial_guess, str):
+            initial_guess = self.direct.initial_guess(initial_guess)
+        xi = np.array(initial_guess.xi if isinstance(initial_guess, DiscreteTrajectory) else initial_guess, dtype=float)
+        if xi.shape != (self.N, self.group.dim) or not np.all(np.isfinite(xi)):
+            raise ValueError(f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}")
+        began = _time.perf_counter()
+        status, iterations, success = "", 0, False
+        damping = 0.0
+        with np.errstate(over="ignore", invalid="ignore"):
+            R, J, eta, f = self._evaluate(xi, jacobian=True)
+            for iterations in range(max_iterations + 1):
+                measure = self._measure(R, eta, f)
+                if measure <= tolerance:
+                    success, status = True, f"converged: scaled residual {measure:.2e} in {iterations} Newton iterations"
+                    break
+                if iterations == max_iterations:
+                    status = f"no convergence in {max_iterations} Newton iterations (scaled residual {measure:.2e})"
+                    break
+                norm = np.linalg.norm(R)
+                normal = J.T @ J
+                gradient = J.T @ R
+                while True:  # Levenberg–Marquardt: the Newton step when it reduces |R|, damped when not
+                    try:
+                        step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient) if damping else np.linalg.solve(J, R)
+                    except np.linalg.LinAlgError:
+                        step = None
+                    trial = xi - step.reshape(xi.shape) if step is not None else xi
+                    R_trial = self._evaluate(trial, jacobian=False)[0] if step is not None else R
+                    if step is not None and np.all(np.isfinite(R_trial)) and np.linalg.norm(R_trial) < norm:
+                        damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
+                        break
+                    damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
+                    if damping > 1e12 * np.trace(normal) / len(R):
+                        step = None
+                        break
+                if step is None:
+                    status = f"stalled after {iterations} iterations at scaled residual {measure:.2e} (a local minimum of |R|)"
+                    break
+                xi = trial
+                R, J, eta, f = self._evaluate(xi, jacobian=True)
+        elapsed = _time.perf_counter() - began
+        f = self.forces(xi)
+        u = f / self.h
+        g = [self.g0]
+        for step in self._tau(self.h * xi):
+            g.append(g[-1] @ step)
+        trajectory = DiscreteTrajectory(np.array(g), xi, u, self.h, "nodal")
+        residual = float(np.abs(self.residual(xi)).max()) if np.all(np.isfinite(xi)) else float("inf")
+        return IndirectSolution(success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory)
+
+    def _measure(self, R, eta, f):
+        n = self.group.dim
+        scale = max(1.0, float(np.abs(eta).max()), float(np.abs(f).max()))
+        return max(float(np.abs(R[:-n]).max(initial=0.0)) / scale, float(np.abs(R[-n:]).max()))
+
+
+def _check_fully_actuated(vehicle):
+    """Prop. 2 assumes F(g, ξ, u) = u: as many controls as dimensions, no other forces."""
+    dim = vehicle.group.dim
+    if len(vehicle.control_names) != dim:
+        raise ValueError(f"Prop. 2 needs a fully actuated vehicle (a control per dimension of {vehicle.group.name}); "
+                         f"{vehicle.get_name()} has {len(vehicle.control_names)} controls for {dim} dimensions")
+    rng = np.random.default_rng(11)
+    for _ in range(3):
+        g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=dim)
+        F, dF_dg, dF_dxi = vehicle.body_force(g, xi, u)
+        if not (np.allclose(F, u, rtol=0, atol=1e-12) and not np.any(dF_dg) and not np.any(dF_dxi)):
+            raise ValueError(f"Prop. 2 needs the control to be the body force (F = u, no external forces); "
+                             f"{vehicle.get_name()}'s force model differs")
+
+
