@@ -342,7 +342,7 @@ def test_prop2_jacobian_is_the_derivative_of_its_residual(map):
     from dgmc_drake.optimization import FullyActuatedIndirect
 
     indirect = FullyActuatedIndirect(RigidBody(h=1 / 8, map=map), 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)))
-    xi = indirect.direct.initial_guess().xi + 0.1 * np.random.default_rng(0).normal(size=(8, 3))
+    xi = kinematic_guess(indirect, "quadratic")[1] + 0.1 * np.random.default_rng(0).normal(size=(8, 3))
     J = indirect.jacobian(xi)
     step = 1e-6
     numeric = np.array([(indirect.residual(xi.ravel() + step * e) - indirect.residual(xi.ravel() - step * e)) / (2 * step)

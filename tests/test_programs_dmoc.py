@@ -72,3 +72,18 @@ def test_boat_station_keeping_replans(tmp_path):
     code, record = run(tmp_path, "boat-wind", "--scenario", "station")
     assert code == 0, record["status"]
     assert record["station_error_with_replan"] < 1e-6 < 0.1 < record["station_error_without_replan"]
+
+
+def test_so3_monte_carlo_quick_benchmark(tmp_path):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "so3-monte-carlo", "--quick", "--plots", str(tmp_path), "--out", str(out)]) == 0
+    import json
+
+    record = json.loads(out.read_text())
+    for method in ("direct", "indirect", "casadi"):
+        assert record["monte_carlo"][method]["success_rate"] == 1.0, record["monte_carlo"][method]["failures"]
+    sweep = record["sweep"]
+    assert [row["N"] for row in sweep] == [8, 16, 32]
+    errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]
+    assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3  # DMOC's controls: second order
+    assert (tmp_path / "so3_monte_carlo.png").stat().st_size > 10_000

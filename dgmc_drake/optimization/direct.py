@@ -77,6 +77,28 @@ def _bounds(value, size, name, default):
     return lower, upper
 
 
+def checked_state(group, state, name, allow_free):
+    """(g, ξ) of floats from a (configuration, velocity) pair, either None where ``allow_free``; a
+    `ValueError` naming ``name`` otherwise."""
+    try:
+        g, xi = state
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (configuration, velocity) pair, got {state!r}") from None
+    if (g is None or xi is None) and not allow_free:
+        raise ValueError(f"{name} must fix both the configuration and the velocity")
+    if g is not None:
+        g = group.checked_element(g, f"{name} configuration")
+        _checks.float_only(g, f"{name} configuration", "DMOC")
+        if g.ndim != 2:
+            raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
+    if xi is not None:
+        xi = group.checked_algebra(xi, f"{name} velocity")
+        _checks.float_only(xi, f"{name} velocity", "DMOC")
+        if xi.ndim != 1:
+            raise ValueError(f"{name} velocity must be one vector of shape ({group.dim},), got shape {xi.shape}")
+    return g, xi
+
+
 @dataclass
 class DmocSolution:
     """What `DmocProblem.solve` returns.
@@ -193,23 +215,7 @@ class DmocProblem:
 
     # ------------------------------------------------------------------ construction helpers
     def _state(self, state, name, allow_free):
-        try:
-            g, xi = state
-        except (TypeError, ValueError):
-            raise ValueError(f"{name} must be a (configuration, velocity) pair, got {state!r}") from None
-        if g is None and not allow_free or xi is None and not allow_free:
-            raise ValueError(f"{name} must fix both the configuration and the velocity")
-        if g is not None:
-            g = self.group.checked_element(g, f"{name} configuration")
-            _checks.float_only(g, f"{name} configuration", "DmocProblem")
-            if g.ndim != 2:
-                raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
-        if xi is not None:
-            xi = self.group.checked_algebra(xi, f"{name} velocity")
-            _checks.float_only(xi, f"{name} velocity", "DmocProblem")
-            if xi.ndim != 1:
-                raise ValueError(f"{name} velocity must be one vector of shape ({self.group.dim},), got shape {xi.shape}")
-        return g, xi
+        return checked_state(self.group, state, name, allow_free)
 
     def _element(self, entries):
         E = np.array(self.group.identity(), dtype=object if np.asarray(entries).dtype == object else float)

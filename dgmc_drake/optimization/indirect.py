@@ -26,7 +26,8 @@ The Jacobian is analytic: block-banded (condition k involves ξ_{k−2}..ξ_{k+1
 Hessians of ⟨v, L(ξ)⟩, ⟨w, P(ξ)⟩ (exact, by AutoDiffXd through the closed-form maps — no finite
 differences), plus the dense REC rows D_{ξ_k}REC = dτ⁻¹_REC h Ad_{G_k} dτ_{hξ_k} (Lemma 2). Newton's
 method solves it, globalised Levenberg–Marquardt style: the full Newton step whenever it reduces |R|
-(so convergence is quadratic near a root), a damped step (JᵀJ + μI)⁻¹JᵀR when it does not. We use our
+(or, at most three times in a row, at most doubles it), a damped step (JᵀJ + μI)⁻¹JᵀR otherwise, so
+convergence is quadratic near a root. We use our
 own iteration rather than `scipy.optimize.root` because we have the exact Jacobian and want its
 iteration count and step control (MINPACK's hybrid method failed from the default SO(3) guess at
 N = 64 where this converges; scipy's "lm" converges but takes several times more evaluations).
@@ -38,6 +39,10 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
+from dgmc_drake.lie import _checks
+from dgmc_drake.optimization.direct import checked_state
+from dgmc_drake.optimization.initialization import kinematic_guess, resample
+from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
 
@@ -63,26 +68,51 @@ class FullyActuatedIndirect:
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
-        from dgmc_drake.optimization.direct import DmocProblem
-
         _check_fully_actuated(vehicle)
-        # The direct problem validates the arguments and supplies the guess; we use its checked fields.
-        self.direct = DmocProblem(vehicle, N, start, goal, h=h, duration=duration, force_rule="nodal")
-        if self.direct.goal[0] is None or self.direct.goal[1] is None:
+        self.vehicle, self.group = vehicle, vehicle.group
+        self.N = _checks.positive_integer(N, "N")
+        if self.N < 2:
+            raise ValueError(f"N must be at least 2, got {self.N}")
+        if duration is not None and h is not None:
+            raise ValueError("give either h or duration, not both")
+        if np.ndim(duration) != 0:
+            raise ValueError(f"Prop. 2 is posed at a fixed time step: duration must be a number, got {duration!r}")
+        self.h = _checks.positive(duration, "duration") / self.N if duration is not None else _checks.positive(vehicle.h if h is None else h, "h")
+        self.start = checked_state(self.group, start, "start", allow_free=False)
+        self.goal = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
+        if self.goal[0] is None or self.goal[1] is None:
             raise ValueError("Prop. 2 needs a fixed goal configuration and velocity")
-        self.vehicle, self.group, self.N, self.h = vehicle, vehicle.group, self.direct.N, self.direct.h
-        self.inertia = self.direct.inertia
-        self.map = self.direct.map
-        name = self.map
+        # What the initial guesses of `dgmc_drake.optimization.initialization` read from a problem.
+        self.free_time, self.nodal, self.force_rule = False, True, "nodal"
+        self.h_bounds = (self.h, self.h)
+        self.inertia = vehicle.integrator.inertia
+        self.map = name = vehicle.integrator.tau.name
+        self.control_size = self.group.dim
+        self.control_bounds = (np.full(self.group.dim, -np.inf), np.full(self.group.dim, np.inf))
         self._tau = getattr(self.group, f"_{name}")
         self._d = getattr(self.group, f"_d{name}")
         self._d_inv = getattr(self.group, f"_d{name}_inv")
         self._D_d_inv = getattr(self.group, f"_D_d{name}_inv")
         self._tau_inv = getattr(self.group, f"_{name}_inv" if name == "cay" else "_log")
-        self.g0, self.xi0 = self.direct.start
-        self.gT, self.xiT = self.direct.goal
+        self.g0, self.xi0 = self.start
+        self.gT, self.xiT = self.goal
         self.delta_inv = self.group.inverse(self.group.inverse(self.g0) @ self.gT)
         self._basis = np.eye(self.group.dim)
+        self._second = self._constant_second_derivative()
+
+    def _constant_second_derivative(self):
+        """Q[j, i] = D²dτ⁻¹(e_j, e_i) when dτ⁻¹_x is a quadratic polynomial in x (the Cayley map on SO(3),
+        SE(2), SE(3)): then D dτ⁻¹_x·d is affine in x and its second derivative is the constant
+        D dτ⁻¹_{e_i}·e_j − D dτ⁻¹_0·e_j. Checked numerically; None (use AutoDiffXd) otherwise."""
+        n = self.group.dim
+        rng = np.random.default_rng(5)
+        x, d = rng.normal(size=n), rng.normal(size=n)
+        DS = lambda at, direction: self._D_d_inv(np.asarray(at, dtype=float), np.asarray(direction, dtype=float))
+        curvature = DS(2 * x, d) - 2 * DS(x, d) + DS(np.zeros(n), d)
+        if np.abs(curvature).max() > 1e-12 * max(1.0, np.abs(DS(x, d)).max()):
+            return None
+        zero = np.zeros(n)
+        return np.array([[DS(self._basis[i], self._basis[j]) - DS(zero, self._basis[j]) for i in range(n)] for j in range(n)])
 
     # ------------------------------------------------------------------ pieces
     def _dS_T(self, x, m):
@@ -99,8 +129,17 @@ class FullyActuatedIndirect:
         return np.swapaxes(S, -1, -2) @ self.inertia + sign * self.h * self._dS_T(x, xi @ self.inertia)
 
     def _hessian(self, xi, v, sign):
-        """∂/∂ξ [L'(ξ)ᵀ v] (sign +1) or ∂/∂ξ [P'(ξ)ᵀ v] (sign −1), batch (K, n, n), by AutoDiffXd."""
+        """∂/∂ξ [L'(ξ)ᵀ v] (sign +1) or ∂/∂ξ [P'(ξ)ᵀ v] (sign −1), batch (K, n, n): rows the entries of
+        L'ᵀv, columns ξ. With x = s h ξ, (L'ᵀv)_j = (𝕀e_j)ᵀ dτ⁻¹_x v + s h (𝕀ξ)ᵀ (D dτ⁻¹_x·e_j) v, so
+        ∂_i(L'ᵀv)_j = s h [(𝕀e_j)ᵀ(D dτ⁻¹_x·e_i)v + (𝕀e_i)ᵀ(D dτ⁻¹_x·e_j)v] + h² (𝕀ξ)ᵀ D²dτ⁻¹(e_j, e_i) v:
+        closed form when D²dτ⁻¹ is constant (cay), AutoDiffXd through the maps otherwise (exp)."""
         K, n = xi.shape
+        if self._second is not None:
+            x = sign * self.h * xi
+            D = self._D_d_inv(np.broadcast_to(x[:, None, :], (K, n, n)), np.broadcast_to(self._basis, (K, n, n)))
+            A = np.einsum("aj,kiab,kb->kji", self.inertia, D, v)
+            B = np.einsum("ka,jiab,kb->kji", xi @ self.inertia, self._second, v)
+            return sign * self.h * (A + np.swapaxes(A, 1, 2)) + self.h**2 * B
         seeded = np.empty((K, n), dtype=object)
         for i in range(n):
             unit = np.zeros(n)
@@ -188,13 +227,13 @@ class FullyActuatedIndirect:
         (N, n)). Converged when |R|∞ ≤ tolerance · max(1, |η|∞, |f̃|∞) for the dynamics rows and
         |REC|∞ ≤ tolerance."""
         if isinstance(initial_guess, str):
-            initial_guess = self.direct.initial_guess(initial_guess)
+            initial_guess = kinematic_guess(self, initial_guess)[1]
         xi = np.array(initial_guess.xi if isinstance(initial_guess, DiscreteTrajectory) else initial_guess, dtype=float)
         if xi.shape != (self.N, self.group.dim) or not np.all(np.isfinite(xi)):
             raise ValueError(f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}")
         began = _time.perf_counter()
         status, iterations, success = "", 0, False
-        damping = 0.0
+        damping, uphill = 0.0, 0
         with np.errstate(over="ignore", invalid="ignore"):
             R, J, eta, f = self._evaluate(xi, jacobian=True)
             for iterations in range(max_iterations + 1):
@@ -215,7 +254,13 @@ class FullyActuatedIndirect:
                         step = None
                     trial = xi - step.reshape(xi.shape) if step is not None else xi
                     R_trial = self._evaluate(trial, jacobian=False)[0] if step is not None else R
-                    if step is not None and np.all(np.isfinite(R_trial)) and np.linalg.norm(R_trial) < norm:
+                    # Accept a step that reduces |R|, or (a watchdog, at most 3 times in a row) an undamped
+                    # Newton step that at most doubles it: on its way into a root Newton may trade a little
+                    # reconstruction error for a lot of dynamics error.
+                    trial_norm = np.linalg.norm(R_trial) if step is not None else np.inf
+                    watchdog = not damping and trial_norm < 2 * norm and uphill < 3
+                    if step is not None and np.all(np.isfinite(R_trial)) and (trial_norm < norm or watchdog):
+                        uphill = 0 if trial_norm < norm else uphill + 1
                         damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
                         break
                     damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
@@ -241,6 +286,23 @@ class FullyActuatedIndirect:
         n = self.group.dim
         scale = max(1.0, float(np.abs(eta).max()), float(np.abs(f).max()))
         return max(float(np.abs(R[:-n]).max(initial=0.0)) / scale, float(np.abs(R[-n:]).max()))
+
+
+def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, **solve_options):
+    """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
+    the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
+    inside. Returns (final solution, stage solutions); a failed stage stops the refinement."""
+    stages, guess = [], solve_options.pop("initial_guess", "quadratic")
+    levels = resolutions(N, coarsest)
+    for index, n in enumerate(levels):
+        problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
+        solution = problem.solve(initial_guess=guess, **solve_options)
+        solution.N = n
+        stages.append(solution)
+        if not solution.success or index + 1 == len(levels):
+            break
+        guess = resample(solution.trajectory, problem.group, problem.map, levels[index + 1]).xi
+    return stages[-1], stages
 
 
 def _check_fully_actuated(vehicle):

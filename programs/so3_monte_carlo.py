@@ -1,0 +1,213 @@
+"""Benchmark: rest-to-rest SO(3) reorientation over random goals (thesis Sec. 2.10.1, Fig. 2.2–2.3).
+
+    dgmc bench so3-monte-carlo [--runs 500] [--N 100] [--sweep 8,16,32,64,128,256] [--sweep-runs 10]
+                               [--plots DIR] [--out FILE.json] [--quick]
+
+The body has 𝕀 = diag(1, 2, 3) and T = 1 s. The goals are uniformly random rotations (seeded); every
+method solves the same goals, side by side in one run:
+
+- ``direct``: our `DmocProblem` (τ = cay, midpoint rule) with SNOPT, from the quadratic guess. It
+  succeeds when SNOPT reports an optimum, every constraint holds to 1e-6, and the vehicle's
+  integrator, re-simulating the returned controls, lands on the goal to 1e-6.
+- ``indirect``: Prop. 2 by Newton (`solve_indirect_with_refinement`, coarse-to-fine from N/4). This
+  is the nodal-rule discretisation, whose optimum differs from the midpoint rule's by O(h²).
+- ``casadi``: the same discrete problem as ``direct``, in CasADi with IPOPT and an exact Hessian
+  (`programs/_so3_peers.py`), from the same guess. The solver is built once per N; its build time is
+  reported separately.
+- ``dircol`` (sweep only): Drake's `DirectCollocation` on a quaternion rigid body, with SNOPT.
+
+What is reported:
+
+- The Monte Carlo at one N (default 100): success rate and median solve time per method, and the
+  time ratios against CasADi.
+- The sweep over N:
+  - the objective convergence ratio J_N / J_{N_max} − 1 (Fig. 2.2);
+  - the median solve time per method (Fig. 2.3);
+  - the terminal orientation error of each method's controls, re-simulated on the continuous body by
+    `solve_ivp` with tolerance 1e-12. DMOC's are held per segment, DirectCollocation's are its
+    first-order hold.
+
+Times are for the solver call only; problem construction is timed separately (``build_s``).
+"""
+
+import time
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from dgmc_drake.optimization import solve_indirect_with_refinement
+from dgmc_drake.programs import _so3_peers as peers
+from dgmc_drake.vehicles import RigidBody
+
+SUMMARY = "SO(3) reorientation Monte Carlo and N sweep: ours (direct, indirect) vs CasADi+IPOPT and DirectCollocation"
+INERTIA = np.diag([1.0, 2.0, 3.0])
+DURATION = 1.0
+GOAL_TOLERANCE = 1e-6
+
+
+def add_arguments(parser):
+    parser.add_argument("--runs", type=int, default=500, help="Monte Carlo goals (default 500)")
+    parser.add_argument("--N", type=int, default=100, help="Monte Carlo resolution (default 100)")
+    parser.add_argument("--sweep", default="8,16,32,64,128,256", help="resolutions of the sweep")
+    parser.add_argument("--sweep-runs", type=int, default=10, help="goals per resolution in the sweep (default 10)")
+    parser.add_argument("--seed", type=int, default=1, help="seed of the random goals (default 1)")
+    parser.add_argument("--plots", metavar="DIR", default=None, help="write Fig. 2.2/2.3-style PNGs here")
+
+
+def goals(count, seed):
+    return Rotation.random(count, random_state=np.random.default_rng(seed)).as_matrix().reshape(count, 3, 3)
+
+
+def _direct(goal, N):
+    began = time.perf_counter()
+    problem = peers.dmoc_problem(INERTIA, goal, N, DURATION)
+    build = time.perf_counter() - began
+    solution = problem.solve("snopt")
+    g, nu = solution.trajectory.resimulate(problem.vehicle, np.zeros(3))
+    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max()))
+    return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
+            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
+            "controls": solution.trajectory.controls}
+
+
+def _indirect(goal, N):
+    body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
+    final, stages = solve_indirect_with_refinement(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), DURATION,
+                                                   coarsest=max(8, N // 8))
+    g, nu = final.trajectory.resimulate(body, np.zeros(3)) if final.success else (None, None)
+    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max())) if final.success else np.inf
+    return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": float(sum(s.solve_time_s for s in stages)),
+            "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
+            "goal_error": miss, "stages": [s.N for s in stages]}
+
+
+def _casadi(goal, N):
+    guess = peers.dmoc_guess(INERTIA, goal, N, DURATION)
+    solution = peers.casadi_dmoc(INERTIA, goal, N, DURATION, guess)
+    return {"success": solution.success, "time_s": solution.solve_time_s, "build_s": solution.build_time_s,
+            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status}
+
+
+def _dircol(goal, N):
+    solution = peers.direct_collocation_quaternion(INERTIA, goal, N, DURATION)
+    return {"success": solution.success, "time_s": solution.solve_time_s, "build_s": solution.build_time_s,
+            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status,
+            "control": solution.details["control"]}
+
+
+METHODS = {"direct": _direct, "indirect": _indirect, "casadi": _casadi, "dircol": _dircol}
+
+
+def _attempt(method, goal, N):
+    try:
+        return METHODS[method](goal, N)
+    except Exception as error:  # a crash is a failed run, recorded with its message
+        return {"success": False, "time_s": float("nan"), "status": f"{type(error).__name__}: {error}"}
+
+
+def _summary(runs):
+    ok = [r for r in runs if r["success"]]
+    times = np.array([r["time_s"] for r in ok]) if ok else np.array([np.nan])
+    return {"runs": len(runs), "successes": len(ok), "success_rate": len(ok) / max(len(runs), 1),
+            "median_time_s": float(np.median(times)), "mean_time_s": float(np.mean(times)),
+            "p90_time_s": float(np.percentile(times, 90)),
+            "failures": [r["status"] for r in runs if not r["success"]][:10]}
+
+
+def _monte_carlo(options, count, N):
+    table = {method: [] for method in ("direct", "indirect", "casadi")}
+    began = time.perf_counter()
+    for index, goal in enumerate(goals(count, options.seed)):
+        for method in table:
+            result = _attempt(method, goal, N)
+            result.pop("controls", None)
+            table[method].append(result)
+        if (index + 1) % max(1, count // 10) == 0 or index + 1 == count:
+            rates = ", ".join(f"{m} {sum(r['success'] for r in runs)}/{len(runs)}" for m, runs in table.items())
+            print(f"  Monte Carlo N={N}: {index + 1}/{count} goals ({time.perf_counter() - began:.0f} s): {rates}", flush=True)
+    summary = {method: _summary(runs) for method, runs in table.items()}
+    for method in ("direct", "indirect"):
+        summary[method]["time_ratio_vs_casadi"] = summary[method]["median_time_s"] / summary["casadi"]["median_time_s"]
+    return summary
+
+
+def _sweep(options, resolutions, count):
+    rows, costs = [], {}
+    sweep_goals = goals(count, options.seed + 1000)
+    for N in resolutions:
+        row = {"N": N}
+        for method in ("direct", "indirect", "casadi", "dircol"):
+            results = [_attempt(method, goal, N) for goal in sweep_goals]
+            ok = [r for r in results if r["success"]]
+            row[method] = {"success_rate": len(ok) / count,
+                           "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
+                           "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan")}
+            if method == "direct":
+                costs[N] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
+                errors = [peers.terminal_orientation_error(INERTIA, goal, peers.zero_order_hold(r["controls"], DURATION), DURATION)[0]
+                          for goal, r in zip(sweep_goals, results) if r["success"]]
+                row["direct"]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
+            if method == "dircol":
+                errors = [peers.terminal_orientation_error(INERTIA, goal, r["control"], DURATION)[0]
+                          for goal, r in zip(sweep_goals, results) if r["success"]]
+                row["dircol"]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
+        rows.append(row)
+        print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {1e3 * row[m]['median_time_s']:.1f} ms"
+                                            for m in ("direct", "indirect", "casadi", "dircol"))
+              + f"; terminal error direct {row['direct']['median_terminal_error_rad']:.2e}, dircol "
+                f"{row['dircol']['median_terminal_error_rad']:.2e} rad", flush=True)
+    finest = np.array(costs[resolutions[-1]])
+    for row in rows:
+        ratio = np.array(costs[row["N"]]) / finest - 1
+        row["direct"]["objective_convergence_ratio"] = float(np.nanmean(ratio))
+    return rows
+
+
+def _plot(rows, directory):
+    from pathlib import Path
+
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    N = [row["N"] for row in rows]
+    figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
+    axes[0].loglog(N[:-1], [row["direct"]["objective_convergence_ratio"] for row in rows[:-1]], "o-")
+    axes[0].set(xlabel="N", ylabel="J_N / J_Nmax − 1", title="objective convergence (Fig. 2.2)")
+    for method in ("direct", "indirect", "casadi", "dircol"):
+        axes[1].loglog(N, [1e3 * row[method]["median_time_s"] for row in rows], "o-", label=method)
+    axes[1].set(xlabel="N", ylabel="median solve time, ms", title="runtime (Fig. 2.3)")
+    axes[1].legend()
+    for method in ("direct", "dircol"):
+        axes[2].loglog(N, [row[method]["median_terminal_error_rad"] for row in rows], "o-", label=method)
+    axes[2].set(xlabel="N", ylabel="terminal orientation error, rad", title="re-simulated on the continuous body")
+    axes[2].legend()
+    figure.tight_layout()
+    path = Path(directory) / "so3_monte_carlo.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    print(f"wrote {path}")
+    return str(path)
+
+
+def bench(options):
+    runs, N, sweep_runs = options.runs, options.N, options.sweep_runs
+    resolutions = sorted({int(v) for v in options.sweep.split(",") if v.strip()})
+    if options.quick:
+        runs, N, sweep_runs, resolutions = 4, 16, 2, [8, 16, 32]
+    if runs < 1 or sweep_runs < 1 or N < 4 or not resolutions or min(resolutions) < 4:
+        raise SystemExit("dgmc bench so3-monte-carlo: --runs and --sweep-runs must be ≥ 1, N and the sweep ≥ 4")
+    print(f"so3-monte-carlo: {runs} random goals at N = {N}, then {sweep_runs} goals at N = {resolutions}")
+    monte_carlo = _monte_carlo(options, runs, N)
+    for method, row in monte_carlo.items():
+        ratio = f", {row['time_ratio_vs_casadi']:.2f}x CasADi's median" if "time_ratio_vs_casadi" in row else ""
+        print(f"  {method:>8}: success {row['successes']}/{row['runs']} ({100 * row['success_rate']:.1f} %), "
+              f"median {1e3 * row['median_time_s']:.1f} ms{ratio}")
+    rows = _sweep(options, resolutions, sweep_runs)
+    record = {"benchmark": "so3-monte-carlo", "inertia": INERTIA, "duration_s": DURATION, "seed": options.seed,
+              "monte_carlo": {"N": N, **monte_carlo}, "sweep": rows}
+    if options.plots:
+        record["plot"] = _plot(rows, options.plots)
+    return record
