@@ -89,7 +89,6 @@ DMOC torques under a zero-order hold, DirCol under its first-order hold):
 """
 
 import os
-import re
 import tempfile
 import time
 from dataclasses import dataclass, field
@@ -330,11 +329,6 @@ def slerp_guess(J, R_goal, N, T=1.0):
     return t, np.vstack([q, omega]), u
 
 
-_SNOPT_INFO = {1: "optimality conditions satisfied", 2: "feasible point found", 3: "requested accuracy could not be achieved",
-               13: "nonlinear infeasibilities minimized", 32: "major iteration limit reached",
-               41: "current point cannot be improved"}
-
-
 DIRCOL_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-7}
 """SNOPT's default is 1e-6, but SNOPT measures violations relative to the size of the solution, and Drake's
 Hermite–Simpson defects are rates (state per h): at N = 128 SNOPT then stops with info 1 and defects
@@ -358,6 +352,7 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
     from pydrake.trajectories import PiecewisePolynomial
 
     from dgmc_drake.lie.so3 import rotation_to_quaternion
+    from dgmc_drake.optimization.direct import max_violation, snopt_iterations, snopt_status
 
     J, R_goal, N, T = _check(J, R_goal, N, T)
     began = time.perf_counter()
@@ -395,19 +390,15 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
     elapsed = time.perf_counter() - began
     try:
         with open(log, errors="replace") as stream:
-            found = re.findall(r"No\. of major iterations\s+(\d+)", stream.read())
+            iterations = snopt_iterations(stream.read())
     finally:
         os.unlink(log)
 
-    violation = 0.0
-    for binding in prog.GetAllConstraints():
-        value = np.atleast_1d(result.EvalBinding(binding))
-        lower, upper = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
-        violation = max(violation, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+    violation = max_violation(prog, result.get_x_val())
     moved = bool(np.abs(result.get_x_val() - prog.initial_guess()).max() > 1e-9)
     info = int(result.get_solver_details().info)
-    success = bool(result.is_success() and info == 1 and violation <= tolerance and moved)
-    status = f"SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')}"
+    optimal, status = snopt_status(result)
+    success = bool(result.is_success() and optimal and violation <= tolerance and moved)
     if not moved:
         status += "; returned the initial guess unchanged"
     knot_times = dircol.GetSampleTimes(result)
@@ -419,7 +410,7 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
         "control": from_drake_trajectory(input_trajectory),
         "quaternion_norm_error": float(np.abs(np.linalg.norm(knot_states[:, :4], axis=1) - 1).max()),
     }
-    return PeerSolution(success, status, float(result.get_optimal_cost()), int(found[-1]) if found else -1, elapsed,
+    return PeerSolution(success, status, float(result.get_optimal_cost()), iterations, elapsed,
                         build_time, violation, details)
 
 

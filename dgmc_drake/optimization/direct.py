@@ -451,12 +451,7 @@ class DmocProblem:
     def max_constraint_violation(self, x):
         """max over every constraint of the program of its bound violation at the decision-variable
         values x (e.g. ``result.get_x_val()``), evaluated here rather than taken from the solver."""
-        worst = 0.0
-        for binding in self.prog.GetAllConstraints():
-            value = np.atleast_1d(self.prog.EvalBinding(binding, x))
-            lower, upper = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
-            worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
-        return worst
+        return max_violation(self.prog, x)
 
     def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
         """Solves the program and returns a `DmocSolution`.
@@ -522,6 +517,26 @@ class DmocProblem:
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
         return record
+
+
+def max_violation(prog, x):
+    """The largest bound violation of any constraint of ``prog`` at the decision-variable values x."""
+    worst = 0.0
+    for binding in prog.GetAllConstraints():
+        value = np.atleast_1d(prog.EvalBinding(binding, x))
+        lower, upper = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
+        worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+    return worst
+
+
+def snopt_status(result):
+    """(SNOPT reported an optimum, "SNOPT info N: meaning") for a `MathematicalProgramResult`."""
+    return _status("snopt", result)
+
+
+def snopt_iterations(log):
+    """Major iterations from a SNOPT print file's text (-1 when absent)."""
+    return _iterations("snopt", log)
 
 
 def _check_velocity_independent(vehicle):
