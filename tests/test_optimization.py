@@ -375,3 +375,23 @@ def test_indirect_refuses_what_prop2_does_not_cover():
         FullyActuatedIndirect(Boat(), 8, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
     with pytest.raises(ValueError, match="fixed goal"):
         FullyActuatedIndirect(RigidBody(), 8, (np.eye(3), np.zeros(3)), (GOAL, None))
+
+
+def test_discrete_update_problem_checks_its_arguments():
+    from dgmc_drake.optimization import DiscreteUpdateProblem
+    from dgmc_drake.vehicles import Snakeboard
+
+    board = Snakeboard()
+    start = board.initial_state()
+    with pytest.raises(ValueError, match="N must be at least 2"):
+        DiscreteUpdateProblem(board, 1, start)
+    with pytest.raises(ValueError, match="start"):
+        DiscreteUpdateProblem(board, 4, start[:5])
+    with pytest.raises(ValueError, match="configuration entry"):
+        DiscreteUpdateProblem(board, 4, start, goal_entries={2: 1.0})
+    with pytest.raises(ValueError, match="goal_entries"):
+        DiscreteUpdateProblem(board, 4, start, goal_entries={99: 0.0})
+    with pytest.raises(ValueError, match="state_bounds"):
+        DiscreteUpdateProblem(board, 4, start, state_bounds={13: (1.0, -1.0)})
+    with pytest.raises(ValueError, match="goal_configuration"):
+        DiscreteUpdateProblem(board, 4, start, goal_configuration=2 * np.eye(3))

@@ -87,3 +87,26 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]
     assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3  # DMOC's controls: second order
     assert (tmp_path / "so3_monte_carlo.png").stat().st_size > 10_000
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_snakeboard_gait(tmp_path, solver):
+    from scipy.integrate import solve_ivp
+
+    from dgmc_drake.vehicles import Snakeboard
+
+    code, record = run(tmp_path, "snakeboard-gait", "--solver", solver)
+    assert code == 0 and record["success"], record["status"]
+    board = Snakeboard(h=record["time"][1])
+    controls = np.array(record["controls"])
+    # The board's own update, stepped from rest with the file's torques, ends on the goal at rest.
+    end = board.simulate(board.initial_state(), controls)[-1]
+    assert np.abs(board.configuration(end)[:2, 2] - [0.5, 0.0]).max() < 1e-6
+    assert abs(end[10]) < 1e-6 and np.abs(end[14:16]).max() < 1e-6
+    # The continuous reduced equations (3.43)-(3.46) under the same held torques land close by: the
+    # discrete optimum is a real maneuver, not an artefact of the discretisation (h = 0.2 s).
+    y = np.zeros(8)
+    for k, u in enumerate(controls):
+        y = solve_ivp(lambda t, s: board.continuous_dynamics(s, u), (0, board.h), y, rtol=1e-10, atol=1e-12).y[:, -1]
+    assert np.hypot(y[0] - 0.5, y[1]) < 0.01 and abs(y[2]) < 0.01  # measured 2.2 mm and 1.2 mrad
+    assert np.abs(np.array(record["shape"])[:, 1]).max() <= 1.2 + 1e-6  # the steering bound holds

@@ -6,7 +6,8 @@ from dgmc_drake.optimization.direct import FORCE_RULES, SOLVERS, DmocProblem, Dm
 from dgmc_drake.optimization.indirect import FullyActuatedIndirect, IndirectSolution, solve_indirect_with_refinement
 from dgmc_drake.optimization.initialization import initial_guess, resample
 from dgmc_drake.optimization.refinement import resolutions, solve_with_refinement
+from dgmc_drake.optimization.shooting import DiscreteUpdateProblem
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
-__all__ = ["DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "SOLVERS", "initial_guess", "resample",
+__all__ = ["DiscreteUpdateProblem", "DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "SOLVERS", "initial_guess", "resample",
            "resolutions", "solve_with_refinement"]

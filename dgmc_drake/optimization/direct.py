@@ -469,35 +469,7 @@ class DmocProblem:
             initial_guess = self.initial_guess(initial_guess or "quadratic")
         if initial_guess is not None:
             self.set_initial_guess(initial_guess)
-        engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
-        if not engine.available() or not engine.enabled():
-            raise RuntimeError(f"{solver} is not available in this Drake build")
-        options = SolverOptions()
-        handle, log = tempfile.mkstemp(prefix=f"dgmc-{solver}-", suffix=".log")
-        os.close(handle)
-        if solver == "snopt":
-            options.SetOption(CommonSolverOption.kPrintFileName, log)
-            # Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten.
-            options.SetOption(engine.solver_id(), "Major feasibility tolerance", 1e-9)
-        else:
-            options.SetOption(engine.solver_id(), "output_file", log)
-            options.SetOption(engine.solver_id(), "file_print_level", 4)
-            options.SetOption(engine.solver_id(), "print_level", 0)
-        for key, value in (solver_options or {}).items():
-            options.SetOption(engine.solver_id(), key, value)
-        began = _time.perf_counter()
-        result = engine.Solve(self.prog, None, options)
-        elapsed = _time.perf_counter() - began
-        try:
-            with open(log, errors="replace") as stream:
-                iterations = _iterations(solver, stream.read())
-        finally:
-            os.unlink(log)
-        violation = self.max_constraint_violation(result.get_x_val())
-        solver_ok, status = _status(solver, result)
-        success = bool(solver_ok and violation <= tolerance)
-        if solver_ok and not success:
-            status += f"; rejected: constraint violation {violation:.3g} > {tolerance:g}"
+        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
         return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
                             self.trajectory_from(result), result)
 
@@ -517,6 +489,60 @@ class DmocProblem:
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
         return record
+
+
+SNOPT_DEFAULTS = {"Major feasibility tolerance": 1e-9}
+"""Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten."""
+
+IPOPT_DEFAULTS = {"spral_scaling": "none"}
+"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we
+measured (the snakeboard gait: 6.6 s of 8.3 s in factorisation over 40 iterations; without scaling
+0.25 s of 1.0 s, and the same iterates)."""
+
+
+def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
+    """Solves ``prog`` with "snopt" or "ipopt" (our defaults, then ``solver_options``), reading the
+    iteration count from the solver's log and re-checking every constraint ourselves. Returns (result,
+    solve time, iterations, max violation, success, status), success meaning the solver's optimum
+    *and* a violation within ``tolerance``. A solver that aborts on an exception from a cost or
+    constraint raises `SolverAborted` with that message."""
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
+    if not engine.available() or not engine.enabled():
+        raise RuntimeError(f"{solver} is not available in this Drake build")
+    options = SolverOptions()
+    handle, log = tempfile.mkstemp(prefix=f"dgmc-{solver}-", suffix=".log")
+    os.close(handle)
+    if solver == "snopt":
+        options.SetOption(CommonSolverOption.kPrintFileName, log)
+        defaults = SNOPT_DEFAULTS
+    else:
+        defaults = {"output_file": log, "file_print_level": 4, "print_level": 0, **IPOPT_DEFAULTS}
+    for key, value in {**defaults, **(solver_options or {})}.items():
+        options.SetOption(engine.solver_id(), key, value)
+    began = _time.perf_counter()
+    try:
+        result = engine.Solve(prog, None, options)
+    except RuntimeError as error:
+        os.unlink(log)
+        raise SolverAborted(f"{solver} aborted: {error}") from error
+    elapsed = _time.perf_counter() - began
+    try:
+        with open(log, errors="replace") as stream:
+            iterations = _iterations(solver, stream.read())
+    finally:
+        os.unlink(log)
+    violation = max_violation(prog, result.get_x_val())
+    solver_ok, status = _status(solver, result)
+    success = bool(solver_ok and violation <= tolerance)
+    if solver_ok and not success:
+        status += f"; rejected: constraint violation {violation:.3g} > {tolerance:g}"
+    return result, elapsed, iterations, violation, success, status
+
+
+class SolverAborted(RuntimeError):
+    """The solver stopped with an exception from a cost or constraint (its message says which)."""
 
 
 def max_violation(prog, x):
