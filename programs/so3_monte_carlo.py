@@ -14,6 +14,8 @@ method solves the same goals, side by side in one run:
 - ``casadi``: the same discrete problem as ``direct``, in CasADi with IPOPT and an exact Hessian
   (`programs/_so3_peers.py`), from the same guess. The solver is built once per N; its build time is
   reported separately.
+- ``refined`` (sweep only): ``direct`` coarse-to-fine from N = 8 (`solve_with_refinement`): does
+  refinement save time against solving at N directly?
 - ``dircol`` (sweep only): Drake's `DirectCollocation` on a quaternion rigid body, with SNOPT.
 
 What is reported:
@@ -35,7 +37,7 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from dgmc_drake.optimization import solve_indirect_with_refinement
+from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
 from dgmc_drake.programs import _so3_peers as peers
 from dgmc_drake.vehicles import RigidBody
 
@@ -70,6 +72,20 @@ def _direct(goal, N):
             "controls": solution.trajectory.controls}
 
 
+def _refined(goal, N):
+    """The direct method coarse-to-fine (Sec. 2.9.2): time is the sum of the stages' solves."""
+    began = time.perf_counter()
+    final, stages = solve_with_refinement(lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8,
+                                          solver="snopt")
+    total = time.perf_counter() - began
+    g, nu = final.trajectory.resimulate(final.problem.vehicle, np.zeros(3))
+    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max()))
+    solve = float(sum(s.solve_time_s for s in stages))
+    return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": solve, "build_s": total - solve,
+            "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
+            "goal_error": miss, "stages": [s.problem.N for s in stages]}
+
+
 def _indirect(goal, N):
     body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
     final, stages = solve_indirect_with_refinement(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), DURATION,
@@ -95,7 +111,8 @@ def _dircol(goal, N):
             "control": solution.details["control"]}
 
 
-METHODS = {"direct": _direct, "indirect": _indirect, "casadi": _casadi, "dircol": _dircol}
+METHODS = {"direct": _direct, "refined": _refined, "indirect": _indirect, "casadi": _casadi, "dircol": _dircol}
+SWEEP_METHODS = ("direct", "refined", "indirect", "casadi", "dircol")
 
 
 def _attempt(method, goal, N):
@@ -136,11 +153,12 @@ def _sweep(options, resolutions, count):
     sweep_goals = goals(count, options.seed + 1000)
     for N in resolutions:
         row = {"N": N}
-        for method in ("direct", "indirect", "casadi", "dircol"):
+        for method in SWEEP_METHODS:
             results = [_attempt(method, goal, N) for goal in sweep_goals]
             ok = [r for r in results if r["success"]]
             row[method] = {"success_rate": len(ok) / count,
                            "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
+                           "median_build_s": float(np.median([r.get("build_s", 0.0) for r in ok])) if ok else float("nan"),
                            "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan")}
             if method == "direct":
                 costs[N] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
@@ -153,7 +171,7 @@ def _sweep(options, resolutions, count):
                 row["dircol"]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
         rows.append(row)
         print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {1e3 * row[m]['median_time_s']:.1f} ms"
-                                            for m in ("direct", "indirect", "casadi", "dircol"))
+                                            for m in SWEEP_METHODS)
               + f"; terminal error direct {row['direct']['median_terminal_error_rad']:.2e}, dircol "
                 f"{row['dircol']['median_terminal_error_rad']:.2e} rad", flush=True)
     finest = np.array(costs[resolutions[-1]])
@@ -176,7 +194,7 @@ def _plot(rows, directory):
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     axes[0].loglog(N[:-1], [row["direct"]["objective_convergence_ratio"] for row in rows[:-1]], "o-")
     axes[0].set(xlabel="N", ylabel="J_N / J_Nmax − 1", title="objective convergence (Fig. 2.2)")
-    for method in ("direct", "indirect", "casadi", "dircol"):
+    for method in SWEEP_METHODS:
         axes[1].loglog(N, [1e3 * row[method]["median_time_s"] for row in rows], "o-", label=method)
     axes[1].set(xlabel="N", ylabel="median solve time, ms", title="runtime (Fig. 2.3)")
     axes[1].legend()

@@ -395,3 +395,40 @@ def test_discrete_update_problem_checks_its_arguments():
         DiscreteUpdateProblem(board, 4, start, state_bounds={13: (1.0, -1.0)})
     with pytest.raises(ValueError, match="goal_configuration"):
         DiscreteUpdateProblem(board, 4, start, goal_configuration=2 * np.eye(3))
+
+
+# ---------------------------------------------------------------------- sub-Riemannian (Sec. 2.8)
+NO_SWAY = np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]])  # 𝔥 = span(yaw, surge): a boat with a keel
+
+
+def test_replay_agrees_with_the_vehicle_integrator():
+    problem = boat_problem(N=12)
+    trajectory = problem.solve("snopt").trajectory
+    g_replay, _ = problem.replay(trajectory)
+    g_integrator, _ = trajectory.resimulate(problem.vehicle, np.zeros(3))
+    assert np.abs(g_replay - g_integrator).max() < 1e-10
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_sub_riemannian_boat_moves_without_sway(solver):
+    problem = boat_problem(N=16, velocity_subspace=NO_SWAY)
+    solution = problem.solve(solver)
+    assert solution.success, solution.status
+    xi = solution.trajectory.xi
+    assert np.abs(xi[:, 2]).max() < 1e-9  # ξ ∈ 𝔥
+    g, covectors = problem.replay(solution.trajectory)
+    assert np.abs(g[-1] - boat_goal()).max() < 1e-6
+    assert np.abs(NO_SWAY.T @ covectors[-1]).max() < 1e-6  # at rest along 𝔥
+    # The unconstrained optimum does sway: the constraint is active.
+    assert np.abs(boat_problem(N=16).solve(solver).trajectory.xi[:, 2]).max() > 1e-3
+    assert problem.record(solution, "test")["velocity_subspace"] is not None
+
+
+def test_sub_riemannian_arguments():
+    with pytest.raises(ValueError, match="velocity_subspace must be"):
+        boat_problem(N=4, velocity_subspace=np.eye(3))
+    with pytest.raises(ValueError, match="linearly independent"):
+        boat_problem(N=4, velocity_subspace=np.array([[1.0, 2.0], [0.0, 0.0], [0.0, 0.0]]))
+    boat = Boat()
+    with pytest.raises(ValueError, match="not in the velocity_subspace"):
+        DmocProblem(boat, 4, (np.eye(3), np.array([0.0, 0.0, 1.0])), (boat_goal(), np.zeros(3)), velocity_subspace=NO_SWAY)

@@ -56,6 +56,20 @@ FORCE_RULES = ("midpoint", "nodal")
 SOLVERS = ("snopt", "ipopt")
 
 
+def _subspace(basis, dim):
+    """(orthonormal basis of 𝔥 (k, m), of 𝔥⊥ (k, k−m)) from the columns of ``basis``, or (None, None)."""
+    if basis is None:
+        return None, None
+    basis = np.asarray(basis, dtype=float)
+    if basis.ndim != 2 or basis.shape[0] != dim or not 0 < basis.shape[1] < dim or not np.all(np.isfinite(basis)):
+        raise ValueError(f"velocity_subspace must be a finite ({dim}, m) matrix with 0 < m < {dim}, got shape {basis.shape}")
+    Q, R = np.linalg.qr(basis, mode="complete")
+    m = basis.shape[1]
+    if np.abs(np.diag(R)[:m]).min() < 1e-9 * max(1.0, np.abs(basis).max()):
+        raise ValueError(f"velocity_subspace: the columns must be linearly independent, got {basis.tolist()}")
+    return Q[:, :m], Q[:, m:]
+
+
 def _free_entries(group):
     """Mask of the entries of a group element that vary (not the constant last row of SE(n))."""
     samples = group.exp(np.random.default_rng(7).normal(size=(4, group.dim)))
@@ -135,10 +149,14 @@ class DmocProblem:
         time_weight: weight on the final time N h (default 0).
         velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
         force_rule: "midpoint" or "nodal" (see the module docstring).
+        velocity_subspace: a (k, m) matrix whose columns span 𝔥 ⊂ 𝔤 (m < k): the sub-Riemannian problem
+            of Sec. 2.8, ξ_k ∈ 𝔥. Its momenta are μ = P𝕀ξ with P the orthogonal projection onto 𝔥
+            (2.50), the node equations hold along 𝔥 only (2.48), and force components along 𝔥⊥ are
+            taken up by the constraint reactions. `replay` re-simulates such a solution.
     """
 
     def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
-                 velocity_bounds=None, control_bounds=None, force_rule="midpoint"):
+                 velocity_bounds=None, control_bounds=None, force_rule="midpoint", velocity_subspace=None):
         self.vehicle = vehicle
         integrator = getattr(vehicle, "integrator", None)
         if integrator is None or not hasattr(vehicle, "body_force"):
@@ -194,6 +212,13 @@ class DmocProblem:
         self.g_variables = prog.NewContinuousVariables(N, int(self.mask.sum()), "g")
         self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
 
+        self.subspace, self.complement = _subspace(velocity_subspace, group.dim)
+        for name, velocity in (("start", self.start[1]), ("goal", self.goal[1])):
+            if velocity is not None and self.complement is not None and np.abs(self.complement.T @ velocity).max() > 1e-9:
+                raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
+        if self.complement is not None:
+            for k in range(N):
+                prog.AddLinearEqualityConstraint(self.complement.T, np.zeros(self.complement.shape[1]), self.xi[k])
         self.velocity_bounds = _bounds(velocity_bounds, group.dim, "velocity_bounds", np.inf)
         self.control_bounds = _bounds(control_bounds, self.control_size, "control_bounds", np.inf)
         for name, (lower, upper) in (("velocity_bounds", self.velocity_bounds), ("control_bounds", self.control_bounds)):
@@ -230,13 +255,22 @@ class DmocProblem:
     def _segment_force(self, g, xi, control, h):
         return self.vehicle.body_force(g @ self._tau(h / 2 * xi), xi, control)[0]
 
+    def momentum(self, xi):
+        """𝕀ξ, or P𝕀ξ in the sub-Riemannian case (2.50)."""
+        momentum = self.inertia @ xi
+        return momentum if self.subspace is None else self._projector @ momentum
+
     def leaving(self, g, xi, control, h):
         """μ⁻ = (dτ⁻¹_{hξ})ᵀ𝕀ξ − (h/2)F: the momentum a segment takes from its first node."""
-        return self._d_inv(h * xi).T @ (self.inertia @ xi) - h / 2 * self._segment_force(g, xi, control, h)
+        return self._d_inv(h * xi).T @ self.momentum(xi) - h / 2 * self._segment_force(g, xi, control, h)
 
     def arriving(self, g, xi, control, h):
         """μ⁺ = (dτ⁻¹_{−hξ})ᵀ𝕀ξ + (h/2)F: the momentum a segment brings to its last node."""
-        return self._d_inv(-h * xi).T @ (self.inertia @ xi) + h / 2 * self._segment_force(g, xi, control, h)
+        return self._d_inv(-h * xi).T @ self.momentum(xi) + h / 2 * self._segment_force(g, xi, control, h)
+
+    def _along(self, covector):
+        """The node equations' components: all of them, or those along 𝔥 (2.48)."""
+        return covector if self.subspace is None else self.subspace.T @ covector
 
     def terminal_error(self, g_N):
         """vee((E − E⁻¹)/2) with E = g_goal⁻¹ g_N: zero at the goal configuration."""
@@ -314,7 +348,8 @@ class DmocProblem:
 
             self.reconstruction_bindings.append(self._add(reconstruction, groups, f"reconstruction {k}"))
 
-        start_momentum = I @ self.start[1]
+        self._projector = None if self.subspace is None else self.subspace @ self.subspace.T
+        start_momentum = self.momentum(self.start[1])
         if self.nodal:
             self._add_nodal_dynamics(start_momentum)
         else:
@@ -335,8 +370,8 @@ class DmocProblem:
 
             def node(*parts, k=k, split=len(before)):
                 incoming = self.arriving(*self._segment_arguments(k - 1, parts[:split])) if k > 0 else start_momentum
-                outgoing = self.leaving(*self._segment_arguments(k, parts[split:])) if k < N else I @ self.goal[1]
-                return outgoing - incoming
+                outgoing = self.leaving(*self._segment_arguments(k, parts[split:])) if k < N else self.momentum(self.goal[1])
+                return self._along(outgoing - incoming)
 
             self.dynamics_bindings.append(self._add(node, before + after, f"discrete Euler-Poincare node {k}"))
 
@@ -360,10 +395,10 @@ class DmocProblem:
                 g = parts.pop(0) if k > 0 else self.g[0]
                 control = parts.pop(0)
                 h = parts.pop(0) if self.free_time else self.h
-                incoming = self._d_inv(-h * before).T @ (I @ before) if k > 0 else start_momentum
-                outgoing = self._d_inv(h * after).T @ (I @ after) if k < N else I @ self.goal[1]
+                incoming = self._d_inv(-h * before).T @ self.momentum(before) if k > 0 else start_momentum
+                outgoing = self._d_inv(h * after).T @ self.momentum(after) if k < N else self.momentum(self.goal[1])
                 force = self.vehicle.body_force(g, np.zeros(self.group.dim), control)[0]
-                return outgoing - incoming - h * force
+                return self._along(outgoing - incoming - h * force)
 
             self.dynamics_bindings.append(self._add(node, groups, f"discrete Euler-Poincare node {k} (nodal forces)"))
 
@@ -473,6 +508,32 @@ class DmocProblem:
         return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
                             self.trajectory_from(result), result)
 
+    def replay(self, trajectory):
+        """(g, node covectors) from stepping the discrete dynamics forward from the start with the
+        trajectory's controls (midpoint rule): each step solves its node equation for ξ_k by Newton's
+        method (an AutoDiffXd Jacobian), in 𝔥 for the sub-Riemannian problem. The re-check for problems
+        the vehicle's own integrator does not cover; the last covector is to be compared with the goal
+        momentum P𝕀ξ(T)."""
+        if self.nodal:
+            raise ValueError("replay covers the midpoint rule; use trajectory.resimulate for the nodal rule")
+        basis = np.eye(self.group.dim) if self.subspace is None else self.subspace
+        h, g, incoming = trajectory.h, [self.start[0]], self.momentum(self.start[1])
+        covectors = [incoming]
+        for k, control in enumerate(trajectory.controls):
+            s = basis.T @ trajectory.xi[k]
+            for _ in range(50):
+                seeded = np.array([AutoDiffXd(v, row) for v, row in zip(s, np.eye(len(s)))])
+                residual = basis.T @ (self.leaving(g[-1], basis @ seeded, control, h) - incoming)
+                value = np.array([r.value() for r in residual])
+                if np.abs(value).max() < 1e-13 * max(1.0, np.abs(incoming).max()):
+                    break
+                s = s - np.linalg.solve(np.array([r.derivatives() for r in residual]), value)
+            xi = basis @ s
+            g.append(g[-1] @ self._tau(h * xi))
+            incoming = self.arriving(g[-2], xi, control, h)
+            covectors.append(incoming)
+        return np.array(g), np.array(covectors)
+
     def record(self, solution, program):
         """The result-file record (DESIGN.md contract) of a solution of this problem."""
         trajectory = solution.trajectory
@@ -486,6 +547,8 @@ class DmocProblem:
             "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
             "parameters": self.vehicle.parameters(), "scene": None,
         }
+        if self.subspace is not None:
+            record["velocity_subspace"] = self.subspace
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
         return record
