@@ -11,6 +11,8 @@ method solves the same goals, side by side in one run:
   integrator, re-simulating the returned controls, lands on the goal to 1e-6.
 - ``indirect``: Prop. 2 by Newton (`solve_indirect_with_refinement`, coarse-to-fine from N/4). This
   is the nodal-rule discretisation, whose optimum differs from the midpoint rule's by O(h²).
+- ``hybrid``: ``indirect``, but a coarsest stage that fails is retried from the direct method's
+  solution of that coarse problem (`seed_with_direct`; its time counts).
 - ``casadi``: the same discrete problem as ``direct``, in CasADi with IPOPT and an exact Hessian
   (`programs/_so3_peers.py`), from the same guess. The solver is built once per N; its build time is
   reported separately.
@@ -86,15 +88,19 @@ def _refined(goal, N):
             "goal_error": miss, "stages": [s.problem.N for s in stages]}
 
 
-def _indirect(goal, N):
+def _indirect(goal, N, seed_with_direct=False):
     body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
     final, stages = solve_indirect_with_refinement(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), DURATION,
-                                                   coarsest=max(8, N // 8))
+                                                   coarsest=max(8, N // 8), seed_with_direct=seed_with_direct)
     g, nu = final.trajectory.resimulate(body, np.zeros(3)) if final.success else (None, None)
     miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max())) if final.success else np.inf
     return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": float(sum(s.solve_time_s for s in stages)),
             "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
-            "goal_error": miss, "stages": [s.N for s in stages]}
+            "goal_error": miss, "stages": [s.N for s in stages], "seeded": bool(stages[0].seeded_by_direct)}
+
+
+def _hybrid(goal, N):
+    return _indirect(goal, N, seed_with_direct=True)
 
 
 def _casadi(goal, N):
@@ -111,8 +117,10 @@ def _dircol(goal, N):
             "control": solution.details["control"]}
 
 
-METHODS = {"direct": _direct, "refined": _refined, "indirect": _indirect, "casadi": _casadi, "dircol": _dircol}
-SWEEP_METHODS = ("direct", "refined", "indirect", "casadi", "dircol")
+METHODS = {"direct": _direct, "refined": _refined, "indirect": _indirect, "hybrid": _hybrid, "casadi": _casadi,
+           "dircol": _dircol}
+MONTE_CARLO_METHODS = ("direct", "indirect", "hybrid", "casadi")
+SWEEP_METHODS = ("direct", "refined", "indirect", "hybrid", "casadi", "dircol")
 
 
 def _attempt(method, goal, N):
@@ -132,7 +140,7 @@ def _summary(runs):
 
 
 def _monte_carlo(options, count, N):
-    table = {method: [] for method in ("direct", "indirect", "casadi")}
+    table = {method: [] for method in MONTE_CARLO_METHODS}
     began = time.perf_counter()
     for index, goal in enumerate(goals(count, options.seed)):
         for method in table:
@@ -143,7 +151,7 @@ def _monte_carlo(options, count, N):
             rates = ", ".join(f"{m} {sum(r['success'] for r in runs)}/{len(runs)}" for m, runs in table.items())
             print(f"  Monte Carlo N={N}: {index + 1}/{count} goals ({time.perf_counter() - began:.0f} s): {rates}", flush=True)
     summary = {method: _summary(runs) for method, runs in table.items()}
-    for method in ("direct", "indirect"):
+    for method in ("direct", "indirect", "hybrid"):
         summary[method]["time_ratio_vs_casadi"] = summary[method]["median_time_s"] / summary["casadi"]["median_time_s"]
     return summary
 

@@ -80,8 +80,9 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     import json
 
     record = json.loads(out.read_text())
-    for method in ("direct", "indirect", "casadi"):
+    for method in ("direct", "indirect", "hybrid", "casadi"):
         assert record["monte_carlo"][method]["success_rate"] == 1.0, record["monte_carlo"][method]["failures"]
+    assert {"refined", "dircol"} <= set(record["sweep"][0])
     sweep = record["sweep"]
     assert [row["N"] for row in sweep] == [8, 16, 32]
     errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]

@@ -26,8 +26,8 @@ The Jacobian is analytic: block-banded (condition k involves ξ_{k−2}..ξ_{k+1
 Hessians of ⟨v, L(ξ)⟩, ⟨w, P(ξ)⟩ (exact, by AutoDiffXd through the closed-form maps — no finite
 differences), plus the dense REC rows D_{ξ_k}REC = dτ⁻¹_REC h Ad_{G_k} dτ_{hξ_k} (Lemma 2). Newton's
 method solves it, globalised Levenberg–Marquardt style: the full Newton step whenever it reduces |R|
-(or, at most three times in a row, at most doubles it), a damped step (JᵀJ + μI)⁻¹JᵀR otherwise, so
-convergence is quadratic near a root. We use our
+(or, as a watchdog, keeps it within 10x of the best so far, four times at most before returning to the
+best point), a damped step (JᵀJ + μI)⁻¹JᵀR otherwise, so convergence is quadratic near a root. We use our
 own iteration rather than `scipy.optimize.root` because we have the exact Jacobian and want its
 iteration count and step control (MINPACK's hybrid method failed from the default SO(3) guess at
 N = 64 where this converges; scipy's "lm" converges but takes several times more evaluations).
@@ -222,10 +222,12 @@ class FullyActuatedIndirect:
         return R, J, eta, f
 
     # ------------------------------------------------------------------ solving
-    def solve(self, initial_guess="quadratic", tolerance=1e-10, max_iterations=50):
+    def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50):
         """Newton's method from ``initial_guess`` ("quadratic", "geodesic", a `DiscreteTrajectory` or ξ
         (N, n)). Converged when |R|∞ ≤ tolerance · max(1, |η|∞, |f̃|∞) for the dynamics rows and
-        |REC|∞ ≤ tolerance."""
+        |REC|∞ ≤ tolerance. (The Jacobian's condition number grows to ~1e6 at N = 100, so the attainable
+        residual is ~1e-10 and some goals stall just above 1e-9: hence the default 1e-8. One more Newton
+        step then polishes the converged point, kept if it lowers the residual.)"""
         if isinstance(initial_guess, str):
             initial_guess = kinematic_guess(self, initial_guess)[1]
         xi = np.array(initial_guess.xi if isinstance(initial_guess, DiscreteTrajectory) else initial_guess, dtype=float)
@@ -233,34 +235,45 @@ class FullyActuatedIndirect:
             raise ValueError(f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}")
         began = _time.perf_counter()
         status, iterations, success = "", 0, False
-        damping, uphill = 0.0, 0
+        damping, uphill, best_norm, best = 0.0, 0, np.inf, None
         with np.errstate(over="ignore", invalid="ignore"):
             R, J, eta, f = self._evaluate(xi, jacobian=True)
             for iterations in range(max_iterations + 1):
                 measure = self._measure(R, eta, f)
                 if measure <= tolerance:
                     success, status = True, f"converged: scaled residual {measure:.2e} in {iterations} Newton iterations"
+                    try:  # polish: one more Newton step, kept if it helps (down to the rounding floor)
+                        polished = xi - np.linalg.solve(J, R).reshape(xi.shape)
+                        if np.linalg.norm(self._evaluate(polished, jacobian=False)[0]) < np.linalg.norm(R):
+                            xi = polished
+                    except np.linalg.LinAlgError:
+                        pass
                     break
                 if iterations == max_iterations:
                     status = f"no convergence in {max_iterations} Newton iterations (scaled residual {measure:.2e})"
                     break
                 norm = np.linalg.norm(R)
+                if norm < best_norm:
+                    best_norm, best, uphill = norm, (xi, R, J, eta, f), 0
+                elif uphill >= 4:  # the watchdog ran out: back to the best point, damped from there
+                    (xi, R, J, eta, f), norm, uphill = best, best_norm, 0
+                    damping = max(damping, 1e-6 * np.trace(J.T @ J) / len(R))
                 normal = J.T @ J
                 gradient = J.T @ R
-                while True:  # Levenberg–Marquardt: the Newton step when it reduces |R|, damped when not
+                while True:  # Levenberg–Marquardt
                     try:
                         step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient) if damping else np.linalg.solve(J, R)
                     except np.linalg.LinAlgError:
                         step = None
                     trial = xi - step.reshape(xi.shape) if step is not None else xi
                     R_trial = self._evaluate(trial, jacobian=False)[0] if step is not None else R
-                    # Accept a step that reduces |R|, or (a watchdog, at most 3 times in a row) an undamped
-                    # Newton step that at most doubles it: on its way into a root Newton may trade a little
-                    # reconstruction error for a lot of dynamics error.
+                    # Accept a step that reduces |R|; or, as a watchdog, a Newton step that keeps |R| within 10x
+                    # of the best so far, at most 4 times before returning there: on its way into a root Newton
+                    # may trade a little reconstruction error for a lot of dynamics error.
                     trial_norm = np.linalg.norm(R_trial) if step is not None else np.inf
-                    watchdog = not damping and trial_norm < 2 * norm and uphill < 3
+                    watchdog = not damping and trial_norm < 10 * best_norm
                     if step is not None and np.all(np.isfinite(R_trial)) and (trial_norm < norm or watchdog):
-                        uphill = 0 if trial_norm < norm else uphill + 1
+                        uphill += bool(trial_norm >= best_norm)
                         damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
                         break
                     damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
@@ -288,15 +301,29 @@ class FullyActuatedIndirect:
         return max(float(np.abs(R[:-n]).max(initial=0.0)) / scale, float(np.abs(R[-n:]).max()))
 
 
-def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, **solve_options):
+def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, seed_with_direct=False,
+                                   **solve_options):
     """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
-    inside. Returns (final solution, stage solutions); a failed stage stops the refinement."""
+    inside. With ``seed_with_direct``, a coarsest stage that fails is retried from the direct method's
+    solution of the same (nodal-rule) problem at that N (SNOPT), its time included; the stage's
+    ``seeded_by_direct`` says so. Returns (final solution, stage solutions); a failed stage stops the
+    refinement."""
     stages, guess = [], solve_options.pop("initial_guess", "quadratic")
     levels = resolutions(N, coarsest)
     for index, n in enumerate(levels):
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
         solution = problem.solve(initial_guess=guess, **solve_options)
+        solution.seeded_by_direct = False
+        if not solution.success and index == 0 and seed_with_direct:
+            from dgmc_drake.optimization.direct import DmocProblem
+
+            direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
+            retry = problem.solve(initial_guess=direct.trajectory.xi, **solve_options)
+            retry.solve_time_s += solution.solve_time_s + direct.solve_time_s
+            retry.iterations += solution.iterations
+            retry.status += f" (from the direct solution: {direct.status})"
+            solution, solution.seeded_by_direct = retry, True
         solution.N = n
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):
