@@ -16,7 +16,8 @@ A program is a module of ``programs/`` (installed as `dgmc_drake.programs`) defi
   ``bench(options) -> dict``: a benchmark table.
 
 Exit codes: 0 on success, 1 when a run reports ``success: false`` (its file is still written), 2 for
-usage errors such as an unknown program name (the message lists the known names).
+usage errors such as an unknown program name (the message lists the known names) or a bad value that
+the library rejects (a `ValueError`, e.g. ``--N 1``: the message names the field and the value).
 """
 
 import argparse
@@ -122,7 +123,10 @@ def _execute(command, arguments):
         able = [name for name, m in known.items() if hasattr(m, command)]
         raise UsageError(f"program {arguments.name!r} has no {command}; programs with one: {', '.join(able) or 'none'}")
     options = _program_parser(command, arguments.name, module).parse_args(arguments.rest)
-    record = getattr(module, command)(options)
+    try:
+        record = getattr(module, command)(options)
+    except ValueError as error:  # the library's bad-input errors name the field and the value
+        raise UsageError(f"{command} {arguments.name}: {error}") from None
     if command == "run":
         record = {"program": arguments.name, **record}
     if options.out:

@@ -111,3 +111,8 @@ def test_snakeboard_gait(tmp_path, solver):
         y = solve_ivp(lambda t, s: board.continuous_dynamics(s, u), (0, board.h), y, rtol=1e-10, atol=1e-12).y[:, -1]
     assert np.hypot(y[0] - 0.5, y[1]) < 0.01 and abs(y[2]) < 0.01  # measured 2.2 mm and 1.2 mrad
     assert np.abs(np.array(record["shape"])[:, 1]).max() <= 1.2 + 1e-6  # the steering bound holds
+
+
+def test_bad_values_exit_2_with_the_library_message(capsys):
+    assert main(["run", "so3-reorientation", "--N", "1"]) == 2
+    assert "run so3-reorientation: N must be at least 2, got 1" in capsys.readouterr().err
