@@ -34,7 +34,7 @@ and effort Σ_{k=0}^{N} (h/2) u_kᵀWu_k. A node has no one velocity, so this ru
 forces depend on it (the boat's damping). `DiscreteTrajectory.resimulate` replays both rules.
 
 Evaluation: with τ = cay every map is rational, so the constraints are symbolic expressions evaluated
-by Drake in C++ (the fastest pattern we measured); with τ = exp (transcendental with small-angle
+by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp (transcendental with small-angle
 branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
 small.
 """

@@ -28,7 +28,8 @@ from dgmc_drake.mechanics import LieGroupIntegrator
 @dataclass
 class DiscreteTrajectory:
     """g (N+1, n, n), xi (N, k), controls — the vehicle's full control vector per segment, (N, m), or
-    per node under the nodal rule, (N+1, m) — the time step h and the force rule. ``controls[:, j]``
+    per node under the nodal rule, (N+1, m) — the time step h and the force rule ("midpoint", "nodal",
+    or "held": controls held over each step of a `DiscreteUpdateProblem`). ``controls[:, j]``
     follows ``vehicle.control_names[j]``."""
 
     g: np.ndarray
@@ -63,6 +64,9 @@ class DiscreteTrajectory:
                 g.append(g_next)
                 nu.append(nu_next)
             return np.array(g), np.array(nu)
+        if self.force_rule != "nodal":
+            raise ValueError(f"resimulate covers the midpoint and nodal rules, not {self.force_rule!r} "
+                             "(a DiscreteUpdateProblem trajectory: step the vehicle itself, vehicle.simulate)")
         # Nodal rule: at node k the impulse h F(g_k, c_k) joins the arriving momentum; the integrator's
         # Newton solve without force then gives the leaving segment velocity ξ_k.
         rest = np.zeros(integrator.group.dim)
@@ -86,7 +90,7 @@ class DiscreteTrajectory:
     def controls_piecewise(self):
         """The impulse-preserving hold of the controls as a Drake `PiecewisePolynomial` (see the module
         docstring): c_k on [t_k, t_{k+1}) (midpoint rule), or the half-shifted hold (nodal rule)."""
-        if self.force_rule == "midpoint":
+        if self.force_rule in ("midpoint", "held"):
             samples = np.vstack([self.controls, self.controls[-1:]]).T
             return PiecewisePolynomial.ZeroOrderHold(self.time, samples)
         breaks = np.concatenate([[0.0], self.time[:-1] + self.h / 2, [self.duration]])
