@@ -234,57 +234,13 @@ class FullyActuatedIndirect:
         if xi.shape != (self.N, self.group.dim) or not np.all(np.isfinite(xi)):
             raise ValueError(f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}")
         began = _time.perf_counter()
-        status, iterations, success = "", 0, False
-        damping, uphill, best_norm, best = 0.0, 0, np.inf, None
-        with np.errstate(over="ignore", invalid="ignore"):
-            R, J, eta, f = self._evaluate(xi, jacobian=True)
-            for iterations in range(max_iterations + 1):
-                measure = self._measure(R, eta, f)
-                if measure <= tolerance:
-                    success, status = True, f"converged: scaled residual {measure:.2e} in {iterations} Newton iterations"
-                    try:  # polish: one more Newton step, kept if it helps (down to the rounding floor)
-                        polished = xi - np.linalg.solve(J, R).reshape(xi.shape)
-                        if np.linalg.norm(self._evaluate(polished, jacobian=False)[0]) < np.linalg.norm(R):
-                            xi = polished
-                    except np.linalg.LinAlgError:
-                        pass
-                    break
-                if iterations == max_iterations:
-                    status = f"no convergence in {max_iterations} Newton iterations (scaled residual {measure:.2e})"
-                    break
-                norm = np.linalg.norm(R)
-                if norm < best_norm:
-                    best_norm, best, uphill = norm, (xi, R, J, eta, f), 0
-                elif uphill >= 4:  # the watchdog ran out: back to the best point, damped from there
-                    (xi, R, J, eta, f), norm, uphill = best, best_norm, 0
-                    damping = max(damping, 1e-6 * np.trace(J.T @ J) / len(R))
-                normal = J.T @ J
-                gradient = J.T @ R
-                while True:  # Levenberg–Marquardt
-                    try:
-                        step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient) if damping else np.linalg.solve(J, R)
-                    except np.linalg.LinAlgError:
-                        step = None
-                    trial = xi - step.reshape(xi.shape) if step is not None else xi
-                    R_trial = self._evaluate(trial, jacobian=False)[0] if step is not None else R
-                    # Accept a step that reduces |R|; or, as a watchdog, a Newton step that keeps |R| within 10x
-                    # of the best so far, at most 4 times before returning there: on its way into a root Newton
-                    # may trade a little reconstruction error for a lot of dynamics error.
-                    trial_norm = np.linalg.norm(R_trial) if step is not None else np.inf
-                    watchdog = not damping and trial_norm < 10 * best_norm
-                    if step is not None and np.all(np.isfinite(R_trial)) and (trial_norm < norm or watchdog):
-                        uphill += bool(trial_norm >= best_norm)
-                        damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
-                        break
-                    damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
-                    if damping > 1e12 * np.trace(normal) / len(R):
-                        step = None
-                        break
-                if step is None:
-                    status = f"stalled after {iterations} iterations at scaled residual {measure:.2e} (a local minimum of |R|)"
-                    break
-                xi = trial
-                R, J, eta, f = self._evaluate(xi, jacobian=True)
+
+        def evaluate(x, jacobian):
+            R, J, eta, f = self._evaluate(x.reshape(xi.shape), jacobian)
+            return R, J, self._measure(R, eta, f)
+
+        x, success, status, iterations = newton(evaluate, xi.ravel(), tolerance, max_iterations)
+        xi = x.reshape(xi.shape)
         elapsed = _time.perf_counter() - began
         f = self.forces(xi)
         u = f / self.h
@@ -299,6 +255,65 @@ class FullyActuatedIndirect:
         n = self.group.dim
         scale = max(1.0, float(np.abs(eta).max()), float(np.abs(f).max()))
         return max(float(np.abs(R[:-n]).max(initial=0.0)) / scale, float(np.abs(R[-n:]).max()))
+
+
+def newton(evaluate, x, tolerance, max_iterations):
+    """Newton's method on R(x) = 0, globalised Levenberg–Marquardt style (module docstring).
+
+    ``evaluate(x, jacobian)`` returns (R, dR/dx or None, the scaled residual the tolerance applies to).
+    Returns (x, converged, status, iterations).
+    """
+    status, iterations, success = "", 0, False
+    damping, uphill, best_norm, best = 0.0, 0, np.inf, None
+    with np.errstate(over="ignore", invalid="ignore"):
+        R, J, measure = evaluate(x, True)
+        for iterations in range(max_iterations + 1):
+            if measure <= tolerance:
+                success, status = True, f"converged: scaled residual {measure:.2e} in {iterations} Newton iterations"
+                try:  # polish: one more Newton step, kept if it helps (down to the rounding floor)
+                    polished = x - np.linalg.solve(J, R)
+                    if np.linalg.norm(evaluate(polished, False)[0]) < np.linalg.norm(R):
+                        x = polished
+                except np.linalg.LinAlgError:
+                    pass
+                break
+            if iterations == max_iterations:
+                status = f"no convergence in {max_iterations} Newton iterations (scaled residual {measure:.2e})"
+                break
+            norm = np.linalg.norm(R)
+            if norm < best_norm:
+                best_norm, best, uphill = norm, (x, R, J, measure), 0
+            elif uphill >= 4:  # the watchdog ran out: back to the best point, damped from there
+                (x, R, J, measure), norm, uphill = best, best_norm, 0
+                damping = max(damping, 1e-6 * np.trace(J.T @ J) / len(R))
+            normal = J.T @ J
+            gradient = J.T @ R
+            while True:  # Levenberg–Marquardt
+                try:
+                    step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient) if damping else np.linalg.solve(J, R)
+                except np.linalg.LinAlgError:
+                    step = None
+                trial = x - step if step is not None else x
+                R_trial = evaluate(trial, False)[0] if step is not None else R
+                # Accept a step that reduces |R|; or, as a watchdog, a Newton step that keeps |R| within 10x
+                # of the best so far, at most 4 times before returning there: on its way into a root Newton
+                # may trade a little reconstruction error for a lot of dynamics error.
+                trial_norm = np.linalg.norm(R_trial) if step is not None else np.inf
+                watchdog = not damping and trial_norm < 10 * best_norm
+                if step is not None and np.all(np.isfinite(R_trial)) and (trial_norm < norm or watchdog):
+                    uphill += bool(trial_norm >= best_norm)
+                    damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
+                    break
+                damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
+                if damping > 1e12 * np.trace(normal) / len(R):
+                    step = None
+                    break
+            if step is None:
+                status = f"stalled after {iterations} iterations at scaled residual {measure:.2e} (a local minimum of |R|)"
+                break
+            x = trial
+            R, J, measure = evaluate(x, True)
+    return x, success, status, iterations
 
 
 def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, seed_with_direct=False,
