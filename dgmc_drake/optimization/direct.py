@@ -504,7 +504,14 @@ class DmocProblem:
             initial_guess = self.initial_guess(initial_guess or "quadratic")
         if initial_guess is not None:
             self.set_initial_guess(initial_guess)
-        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
+        options = dict(solver_options or {})
+        if solver == "snopt" and len(self.parameter_indices):
+            # With control parameters (the helicopter) the optimum has ~90 free directions; SNOPT's default
+            # 10 limited-memory Hessian updates cannot resolve them and it crawls: measured 488 → 194
+            # major iterations (29.9 → 14.3 s) for a 20 m flight at N = 40, 720 → 244 with free time,
+            # same optimum. For the rigid body no change, for the boat ~50 % more iterations: hence only here.
+            options = {"Hessian updates": 100, **options}
+        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, options, tolerance)
         return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
                             self.trajectory_from(result), result)
 
