@@ -432,3 +432,74 @@ def test_sub_riemannian_arguments():
     boat = Boat()
     with pytest.raises(ValueError, match="not in the velocity_subspace"):
         DmocProblem(boat, 4, (np.eye(3), np.array([0.0, 0.0, 1.0])), (boat_goal(), np.zeros(3)), velocity_subspace=NO_SWAY)
+
+
+# ---------------------------------------------------------------------- Prop. 3
+def calm_boat_problem(N=16, map="cay", wind=(0.5, -0.3)):
+    from dgmc_drake.optimization import UnderactuatedIndirect
+
+    boat = Boat(damping=np.zeros((3, 3)), wind=wind, h=10.0 / N, map=map)
+    start, goal = (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3))
+    return boat, UnderactuatedIndirect(boat, N, start, goal), DmocProblem(boat, N, start, goal, force_rule="nodal")
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_prop3_jacobian_is_the_derivative_of_its_residual(map):
+    _, indirect, _ = calm_boat_problem(N=8, map=map)
+    z = indirect.initial_unknowns() + 0.01 * np.random.default_rng(1).normal(size=17 * 3)
+    J = indirect.jacobian(z)
+    step = 1e-6
+    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_prop3_and_the_direct_method_give_the_same_boat_optimum(map):
+    boat, indirect, direct_problem = calm_boat_problem(map=map)
+    direct = direct_problem.solve("ipopt", solver_options={"tol": 1e-12})
+    assert direct.success, direct.status
+    # The direct optimum with ζ = −(Drake's duals of the node constraints) is a root of Prop. 3's conditions.
+    duals = np.array([direct.result.GetDualSolution(b) for b in direct_problem.dynamics_bindings])
+    z = np.concatenate([direct.trajectory.xi.ravel(), -duals.ravel()])
+    assert np.abs(indirect.residual(z)).max() < 1e-6
+    # Newton started nearby (ζ from the controls only: its null-space part unknown) returns to it.
+    nearby = np.concatenate([direct.trajectory.xi.ravel(), (direct.trajectory.controls @ np.linalg.pinv(indirect.B)).ravel()])
+    solution = indirect.solve(initial_guess=nearby)
+    assert solution.success, solution.status
+    assert solution.cost == pytest.approx(direct.cost, rel=1e-8)
+    assert np.abs(solution.trajectory.xi - direct.trajectory.xi).max() < 1e-5
+    g, nu = solution.trajectory.resimulate(boat, np.zeros(3))
+    assert np.abs(g[-1] - boat_goal()).max() < 1e-9 and np.abs(nu[-1]).max() < 1e-9
+
+
+def test_prop3_with_full_actuation_is_prop2():
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
+
+    goal = SO3.exp(np.array([0.6, 0.9, -0.7]))
+    body, ends = RigidBody(h=1 / 16), ((np.eye(3), np.zeros(3)), (goal, np.zeros(3)))
+    three, two = UnderactuatedIndirect(body, 16, *ends).solve(), FullyActuatedIndirect(body, 16, *ends).solve()
+    assert three.success and two.success
+    assert three.cost == pytest.approx(two.cost, rel=1e-10)
+    assert np.abs(three.trajectory.xi - two.trajectory.xi).max() < 1e-9
+
+
+def test_prop3_refuses_what_it_does_not_cover():
+    from dgmc_drake.optimization import UnderactuatedIndirect
+
+    ends = ((np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
+    with pytest.raises(ValueError, match="damping"):
+        UnderactuatedIndirect(Boat(), 8, *ends)
+    goal = np.eye(4)
+    with pytest.raises(ValueError, match="control parameters"):
+        UnderactuatedIndirect(Helicopter(), 8, (np.eye(4), np.zeros(6)), (goal, np.zeros(6)))
+
+
+def test_prop3_seeded_by_the_direct_method_from_the_default_guess():
+    # Newton alone does not converge from the interpolated guess for the underactuated boat (its radius
+    # of convergence is small); seeded by the direct solution it converges to the same optimum.
+    boat, indirect, direct_problem = calm_boat_problem()
+    alone = indirect.solve()
+    seeded = indirect.solve(seed_with_direct=True)
+    assert not alone.success and not alone.seeded_by_direct
+    assert seeded.success and seeded.seeded_by_direct, seeded.status
+    assert seeded.cost == pytest.approx(direct_problem.solve("snopt").cost, rel=1e-7)

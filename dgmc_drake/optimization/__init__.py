@@ -3,11 +3,11 @@
 (Sec. 2.9.2). Solutions are `DiscreteTrajectory` objects with Drake conversions."""
 
 from dgmc_drake.optimization.direct import FORCE_RULES, SOLVERS, DmocProblem, DmocSolution
-from dgmc_drake.optimization.indirect import FullyActuatedIndirect, IndirectSolution, solve_indirect_with_refinement
+from dgmc_drake.optimization.indirect import FullyActuatedIndirect, IndirectSolution, UnderactuatedIndirect, solve_indirect_with_refinement
 from dgmc_drake.optimization.initialization import initial_guess, resample
 from dgmc_drake.optimization.refinement import resolutions, solve_with_refinement
 from dgmc_drake.optimization.shooting import DiscreteUpdateProblem
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
-__all__ = ["DiscreteUpdateProblem", "DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "SOLVERS", "initial_guess", "resample",
+__all__ = ["DiscreteUpdateProblem", "DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "UnderactuatedIndirect", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "SOLVERS", "initial_guess", "resample",
            "resolutions", "solve_with_refinement"]

@@ -68,7 +68,8 @@ class FullyActuatedIndirect:
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
-        _check_fully_actuated(vehicle)
+        if type(self) is FullyActuatedIndirect:
+            _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
         self.N = _checks.positive_integer(N, "N")
         if self.N < 2:
@@ -87,8 +88,8 @@ class FullyActuatedIndirect:
         self.h_bounds = (self.h, self.h)
         self.inertia = vehicle.integrator.inertia
         self.map = name = vehicle.integrator.tau.name
-        self.control_size = self.group.dim
-        self.control_bounds = (np.full(self.group.dim, -np.inf), np.full(self.group.dim, np.inf))
+        self.control_size = len(vehicle.control_names)
+        self.control_bounds = (np.full(self.control_size, -np.inf), np.full(self.control_size, np.inf))
         self._tau = getattr(self.group, f"_{name}")
         self._d = getattr(self.group, f"_d{name}")
         self._d_inv = getattr(self.group, f"_d{name}_inv")
@@ -362,3 +363,171 @@ def _check_fully_actuated(vehicle):
                              f"{vehicle.get_name()}'s force model differs")
 
 
+
+
+class UnderactuatedIndirect(FullyActuatedIndirect):
+    """Prop. 3 for an underactuated vehicle with constant control covectors and a position-dependent
+    external force: F(g, ξ, u) = B u + f_ext(g) (e.g. the `Boat` with ``damping=0`` under wind; the
+    helicopter's blade angles — control parameters, (2.43) — and velocity-dependent forces are not
+    covered). Nodal rule, effort Σ_{k=0}^{N} (h/2)|u_k|², fixed end states and time step.
+
+    Unknowns: ξ_{0:N−1} and the multipliers ζ_{0:N} of the node equations; u_k = Bᵀζ_k. Equations,
+    from the stationarity of Σ (h/2)|u_k|² + ⟨DEP_k − hBu_k − h f_ext(g_k), ζ_k⟩ + ⟨λ, REC⟩ (our
+    derivation, as for Prop. 2):
+
+        DEP_k − h B Bᵀ ζ_k − h f_ext(g_k) = 0,  k = 0..N                                  (2.42)
+        (dτ⁻¹_{hξ_k})ᵀ η_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ η_{k−1} = 0,  k = 1..N−1,  REC = 0          (2.40), (2.41)
+        η_k = L'(ξ_k)ᵀ ζ_k − P'(ξ_k)ᵀ ζ_{k+1} − h² dτ_{hξ_k}ᵀ Σ_{j>k} Ad_{(τ_k⋯τ_{j−1})⁻¹}ᵀ (D_g f_ext(g_j))ᵀ ζ_j
+
+    with D_g f_ext the derivative along left perturbations g·exp(δ) (the vehicle's ``dF_dg``): one h from
+    the impulse h f_ext, one from g_j's change h Ad dτ δ under ξ_k → ξ_k + δ. The sum is the third line of
+    (2.44), computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal
+    problem's node constraints (tested). (2N+1)·n equations in as many
+    unknowns. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
+    """
+
+    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
+        self._check_underactuated(vehicle)
+        FullyActuatedIndirect.__init__(self, vehicle, N, start, goal, h=h, duration=duration)
+
+    def _check_underactuated(self, vehicle):
+        if vehicle.control_parameter_names:
+            raise ValueError(f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names}: "
+                             "(2.43) is not implemented; use the direct method")
+        dim, m = vehicle.group.dim, len(vehicle.control_names)
+        zero_v, zero_u = np.zeros(dim), np.zeros(m)
+        identity = vehicle.group.identity()
+        self.B = np.stack([vehicle.body_force(identity, zero_v, e)[0] - vehicle.body_force(identity, zero_v, zero_u)[0]
+                           for e in np.eye(m)], -1)
+        rng = np.random.default_rng(13)
+        for _ in range(3):
+            g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=m)
+            F, _, dF_dxi = vehicle.body_force(g, xi, u)
+            if np.any(dF_dxi) or not np.allclose(F - vehicle.body_force(g, xi, zero_u)[0], self.B @ u, atol=1e-12):
+                raise ValueError(f"Prop. 3 needs forces B u + f_ext(g) with a constant B and no velocity dependence; "
+                                 f"{vehicle.get_name()}'s differ (damping? set it to zero)")
+        if np.linalg.matrix_rank(self.B) < m:
+            raise ValueError(f"{vehicle.get_name()}'s control covectors are linearly dependent: {self.B.tolist()}")
+
+    # ------------------------------------------------------------------ residual
+    def _split(self, z):
+        N, n = self.N, self.group.dim
+        return z[: N * n].reshape(N, n), z[N * n:].reshape(N + 1, n)
+
+    def _residual_parts(self, xi, zeta):
+        """(E1 (N+1, n), C (N−1, n)) for any scalar type: (2.42) and (2.40)."""
+        N, n, h, I = self.N, self.group.dim, self.h, self.inertia
+        S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
+        T = lambda M: np.swapaxes(M, -1, -2)
+        L = np.einsum("kij,jl,kl->ki", T(S), I, xi)
+        P = np.einsum("kij,jl,kl->ki", T(Sm), I, xi)
+        dep = np.concatenate([L[:1] - I @ self.xi0, L[1:] - P[:-1], I @ self.xiT - P[-1:]])
+        steps = self._tau(h * xi)
+        g = [self.g0]
+        for step in steps:
+            g.append(g[-1] @ step)
+        zero_v, zero_u = np.zeros(n), np.zeros(self.B.shape[1])
+        external, derivative = [], []
+        for g_k in g:
+            F, dF_dg, _ = self.vehicle.body_force(g_k, zero_v, zero_u)
+            external.append(F)
+            derivative.append(dF_dg)
+        E1 = dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)
+        inverse_Ad = T(self.group._Ad(self.group._inverse(steps)))  # Ad_{τ_k⁻¹}ᵀ
+        tail = [None] * N
+        carry = np.zeros(n, dtype=zeta.dtype)
+        for k in range(N - 1, -1, -1):
+            carry = inverse_Ad[k] @ (derivative[k + 1].T @ zeta[k + 1] + carry)
+            tail[k] = carry
+        Lp, Pp = self._derivative(xi, +1), self._derivative(xi, -1)
+        eta = (np.einsum("kab,ka->kb", Lp, zeta[:-1]) - np.einsum("kab,ka->kb", Pp, zeta[1:])
+               - h**2 * np.einsum("kab,ka->kb", self._d(h * xi), np.array(list(tail))))
+        C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
+        return E1, C, dep, eta
+
+    def _evaluate_z(self, z, jacobian):
+        N, n, h = self.N, self.group.dim, self.h
+        xi, zeta = self._split(np.asarray(z, dtype=float))
+        rec, G = self.reconstruction(xi)
+        if not jacobian:
+            E1, C, dep, eta = self._residual_parts(xi, zeta)
+            return np.concatenate([E1.ravel(), C.ravel(), rec]), None, (dep, eta)
+        seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
+        xi_ad, zeta_ad = self._split(seeded)
+        E1, C, dep, eta = self._residual_parts(xi_ad, zeta_ad)
+        rows = np.concatenate([E1.ravel(), C.ravel()])
+        values = np.array([r.value() for r in rows])
+        J = np.zeros((len(z), len(z)))
+        J[: len(rows)] = np.array([r.derivatives() if len(r.derivatives()) else np.zeros(len(z)) for r in rows])
+        outer = self._d_inv(rec)
+        blocks = h * outer @ self.group._Ad(G[:-1]) @ self._d(h * xi)
+        J[len(rows):, : N * n] = np.concatenate(list(blocks), axis=1)
+        scalar = lambda a: np.vectorize(lambda v: v.value() if isinstance(v, AutoDiffXd) else float(v))(a)
+        return np.concatenate([values, rec]), J, (scalar(dep), scalar(eta))
+
+    def residual(self, z):
+        return self._evaluate_z(z, False)[0]
+
+    def jacobian(self, z):
+        return self._evaluate_z(z, True)[1]
+
+    def initial_unknowns(self, method="quadratic"):
+        """(ξ, ζ) from the direct nodal guess: its ξ, and ζ_k = B(BᵀB)⁻¹u_k for its matched controls."""
+        from dgmc_drake.optimization.initialization import with_matching_controls
+
+        g, xi, h = kinematic_guess(self, method)
+        guess = with_matching_controls(self, g, xi, h)
+        zeta = guess.controls @ np.linalg.pinv(self.B)
+        return np.concatenate([xi.ravel(), zeta.ravel()])
+
+    def unknowns_from_direct(self, solver="snopt"):
+        """(ξ, ζ) from the direct nodal problem's solution: its ξ, and ζ = ∓ the duals of its node
+        constraints (the sign that makes the residual smaller: solvers differ in their convention)."""
+        from dgmc_drake.optimization.direct import DmocProblem
+
+        problem = DmocProblem(self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal")
+        solution = problem.solve(solver)
+        duals = np.array([solution.result.GetDualSolution(b) for b in problem.dynamics_bindings])
+        candidates = [np.concatenate([solution.trajectory.xi.ravel(), sign * duals.ravel()]) for sign in (-1, 1)]
+        return min(candidates, key=lambda z: np.abs(self.residual(z)).max()), solution
+
+    def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50, seed_with_direct=False):
+        """Newton (`newton`) from ``initial_guess``: "quadratic", "geodesic" or the unknowns z = (ξ, ζ).
+        With ``seed_with_direct``, a failed Newton solve is retried from `unknowns_from_direct` (its time
+        counts, and ``seeded_by_direct`` says so)."""
+        solution = self._solve(initial_guess, tolerance, max_iterations)
+        solution.seeded_by_direct = False
+        if not solution.success and seed_with_direct:
+            began = _time.perf_counter()
+            z, direct = self.unknowns_from_direct()
+            retry = self._solve(z, tolerance, max_iterations)
+            retry.solve_time_s += solution.solve_time_s + (_time.perf_counter() - began - retry.solve_time_s)
+            retry.iterations += solution.iterations
+            retry.status += f" (from the direct solution: {direct.status})"
+            solution, solution.seeded_by_direct = retry, True
+        return solution
+
+    def _solve(self, initial_guess, tolerance, max_iterations):
+        z = self.initial_unknowns(initial_guess) if isinstance(initial_guess, str) else np.asarray(initial_guess, dtype=float)
+        if z.shape != ((2 * self.N + 1) * self.group.dim,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"initial guess must be the finite unknowns (ξ, ζ) of length {(2 * self.N + 1) * self.group.dim}")
+        n = self.group.dim
+        began = _time.perf_counter()
+
+        def evaluate(x, jacobian):
+            R, J, (dep, eta) = self._evaluate_z(x, jacobian)
+            scale = max(1.0, float(np.abs(dep).max()), float(np.abs(eta).max()))
+            return R, J, max(float(np.abs(R[:-n]).max()) / scale, float(np.abs(R[-n:]).max()))
+
+        z, success, status, iterations = newton(evaluate, z, tolerance, max_iterations)
+        elapsed = _time.perf_counter() - began
+        xi, zeta = self._split(z)
+        u = zeta @ self.B
+        g = [self.g0]
+        for step in self._tau(self.h * xi):
+            g.append(g[-1] @ step)
+        trajectory = DiscreteTrajectory(np.array(g), xi, u, self.h, "nodal")
+        residual = float(np.abs(self.residual(z)).max()) if np.all(np.isfinite(z)) else float("inf")
+        solution = IndirectSolution(success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory)
+        solution.multipliers = zeta
+        return solution

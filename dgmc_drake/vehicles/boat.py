@@ -23,7 +23,7 @@ def Boat_(T):
 
         Args:
             mass_matrix: M, the combined inertia and added mass (default diag(3, 1, 5), Sec. 2.10.3).
-            damping: R, symmetric positive definite (default diag(1, 0.5, 10)).
+            damping: R, symmetric positive definite (default diag(1, 0.5, 10)), or all zeros for none.
             thruster_offset: c, m (default 0.5; the thesis leaves it symbolic).
             wind: constant world-frame wind force (F_x, F_y), N (default none).
             h: time step, s (default 0.05). map: "cay" or "exp".
@@ -36,7 +36,9 @@ def Boat_(T):
 
         def _construct(self, mass_matrix=np.diag([3.0, 1.0, 5.0]), damping=np.diag([1.0, 0.5, 10.0]),
                        thruster_offset=0.5, wind=(0.0, 0.0), h=0.05, map="cay", converter=None):
-            self.damping = check_inertia(damping, 3, "damping")
+            zero = np.asarray(damping, dtype=float)
+            # All zeros means no damping (the setting of Prop. 3, whose forces may not depend on ξ).
+            self.damping = zero.copy() if zero.shape == (3, 3) and not zero.any() else check_inertia(damping, 3, "damping")
             self.thruster_offset = check_positive(thruster_offset, "thruster_offset")
             wind = np.asarray(wind, dtype=float)
             if wind.shape != (2,) or not np.all(np.isfinite(wind)):
