@@ -503,3 +503,22 @@ def test_prop3_seeded_by_the_direct_method_from_the_default_guess():
     assert not alone.success and not alone.seeded_by_direct
     assert seeded.success and seeded.seeded_by_direct, seeded.status
     assert seeded.cost == pytest.approx(direct_problem.solve("snopt").cost, rel=1e-7)
+
+
+@pytest.mark.parametrize("map", ["cay", "exp"])
+def test_prop4_sub_riemannian_indirect_matches_the_direct_method(map):
+    from dgmc_drake.optimization import UnderactuatedIndirect
+
+    boat = Boat(damping=np.zeros((3, 3)), wind=(0.5, -0.3), h=10 / 16, map=map)
+    ends = ((np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
+    indirect = UnderactuatedIndirect(boat, 16, *ends, velocity_subspace=NO_SWAY)
+    z = indirect.initial_unknowns() + 0.01 * np.random.default_rng(2).normal(size=16 * 3 + 17 * 2)
+    J, step = indirect.jacobian(z), 1e-6
+    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
+    direct = DmocProblem(boat, 16, *ends, force_rule="nodal", velocity_subspace=NO_SWAY).solve("ipopt", solver_options={"tol": 1e-12})
+    solution = indirect.solve()
+    assert direct.success and solution.success, (direct.status, solution.status)
+    assert solution.cost == pytest.approx(direct.cost, rel=1e-8)
+    assert np.abs(solution.trajectory.xi - direct.trajectory.xi).max() < 1e-7
+    assert np.abs(solution.trajectory.xi[:, 2]).max() < 1e-12  # no sway

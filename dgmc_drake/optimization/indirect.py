@@ -127,7 +127,8 @@ class FullyActuatedIndirect:
         """L'(ξ) (sign +1) or P'(ξ) (sign −1) for a batch ξ (K, n)."""
         x = sign * self.h * xi
         S = self._d_inv(x)
-        return np.swapaxes(S, -1, -2) @ self.inertia + sign * self.h * self._dS_T(x, xi @ self.inertia)
+        M = getattr(self, "momentum_matrix", self.inertia)  # 𝕀, or P𝕀 in the sub-Riemannian case
+        return np.swapaxes(S, -1, -2) @ M + sign * self.h * self._dS_T(x, xi @ M.T)
 
     def _hessian(self, xi, v, sign):
         """∂/∂ξ [L'(ξ)ᵀ v] (sign +1) or ∂/∂ξ [P'(ξ)ᵀ v] (sign −1), batch (K, n, n): rows the entries of
@@ -384,11 +385,28 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     (2.44), computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal
     problem's node constraints (tested). (2N+1)·n equations in as many
     unknowns. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
+
+    Prop. 4, the sub-Riemannian case (``velocity_subspace=X``, orthonormal columns spanning 𝔥, m of
+    them): ξ_k = X s_k, momenta P𝕀ξ (P = XXᵀ, (2.50)), the node equations along 𝔥 (Xᵀ·(2.42), m
+    each, multipliers ζ_k ∈ Rᵐ acting as Xζ_k), and η_k gains X⊥ρ_k with the multipliers ρ_k of ξ_k ∈ 𝔥
+    (2.55), so the per-segment unknowns are (s_k, ρ_k) ∈ Rⁿ: N·n + (N+1)·m equations and unknowns.
     """
 
-    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
+    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None, velocity_subspace=None):
+        from dgmc_drake.optimization.direct import _subspace
+
         self._check_underactuated(vehicle)
         FullyActuatedIndirect.__init__(self, vehicle, N, start, goal, h=h, duration=duration)
+        n = self.group.dim
+        self.subspace, self.complement = _subspace(velocity_subspace, n)
+        if self.subspace is None:
+            self.subspace, self.complement = np.eye(n), np.zeros((n, 0))
+        else:
+            for name, velocity in (("start", self.xi0), ("goal", self.xiT)):
+                if np.abs(self.complement.T @ velocity).max() > 1e-9:
+                    raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
+        self.m = self.subspace.shape[1]
+        self.momentum_matrix = self.subspace @ self.subspace.T @ self.inertia
 
     def _check_underactuated(self, vehicle):
         if vehicle.control_parameter_names:
@@ -411,12 +429,19 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
     # ------------------------------------------------------------------ residual
     def _split(self, z):
+        """(w (N, n) = (s_k, ρ_k) per segment, ζ (N+1, m)); ξ_k = X s_k."""
         N, n = self.N, self.group.dim
-        return z[: N * n].reshape(N, n), z[N * n:].reshape(N + 1, n)
+        return z[: N * n].reshape(N, n), z[N * n:].reshape(N + 1, self.m)
 
-    def _residual_parts(self, xi, zeta):
-        """(E1 (N+1, n), C (N−1, n)) for any scalar type: (2.42) and (2.40)."""
-        N, n, h, I = self.N, self.group.dim, self.h, self.inertia
+    def _velocities(self, w):
+        return w[:, : self.m] @ self.subspace.T
+
+    def _residual_parts(self, w, multipliers):
+        """(E1 (N+1, m), C (N−1, n), DEP, η) for any scalar type: (2.42) and (2.40) ((2.53) and (2.55)
+        with ρ in the sub-Riemannian case)."""
+        N, n, h, I = self.N, self.group.dim, self.h, self.momentum_matrix
+        xi = self._velocities(w)
+        zeta = multipliers @ self.subspace.T  # ζ̃_k = X ζ_k
         S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
         T = lambda M: np.swapaxes(M, -1, -2)
         L = np.einsum("kij,jl,kl->ki", T(S), I, xi)
@@ -432,7 +457,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             F, dF_dg, _ = self.vehicle.body_force(g_k, zero_v, zero_u)
             external.append(F)
             derivative.append(dF_dg)
-        E1 = dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)
+        E1 = (dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)) @ self.subspace
         inverse_Ad = T(self.group._Ad(self.group._inverse(steps)))  # Ad_{τ_k⁻¹}ᵀ
         tail = [None] * N
         carry = np.zeros(n, dtype=zeta.dtype)
@@ -442,25 +467,29 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         Lp, Pp = self._derivative(xi, +1), self._derivative(xi, -1)
         eta = (np.einsum("kab,ka->kb", Lp, zeta[:-1]) - np.einsum("kab,ka->kb", Pp, zeta[1:])
                - h**2 * np.einsum("kab,ka->kb", self._d(h * xi), np.array(list(tail))))
+        if self.m < n:  # the constraint multipliers ρ_k along 𝔥⊥ (2.55)
+            eta = eta + w[:, self.m:] @ self.complement.T
         C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
         return E1, C, dep, eta
 
     def _evaluate_z(self, z, jacobian):
         N, n, h = self.N, self.group.dim, self.h
-        xi, zeta = self._split(np.asarray(z, dtype=float))
+        w, zeta = self._split(np.asarray(z, dtype=float))
+        xi = self._velocities(w)
         rec, G = self.reconstruction(xi)
         if not jacobian:
-            E1, C, dep, eta = self._residual_parts(xi, zeta)
+            E1, C, dep, eta = self._residual_parts(w, zeta)
             return np.concatenate([E1.ravel(), C.ravel(), rec]), None, (dep, eta)
         seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
-        xi_ad, zeta_ad = self._split(seeded)
-        E1, C, dep, eta = self._residual_parts(xi_ad, zeta_ad)
+        w_ad, zeta_ad = self._split(seeded)
+        E1, C, dep, eta = self._residual_parts(w_ad, zeta_ad)
         rows = np.concatenate([E1.ravel(), C.ravel()])
         values = np.array([r.value() for r in rows])
         J = np.zeros((len(z), len(z)))
         J[: len(rows)] = np.array([r.derivatives() if len(r.derivatives()) else np.zeros(len(z)) for r in rows])
         outer = self._d_inv(rec)
-        blocks = h * outer @ self.group._Ad(G[:-1]) @ self._d(h * xi)
+        blocks = h * outer @ self.group._Ad(G[:-1]) @ self._d(h * xi) @ self.subspace  # d/ds_k; 0 along ρ_k
+        blocks = np.concatenate([blocks, np.zeros((N, n, n - self.m))], axis=2)
         J[len(rows):, : N * n] = np.concatenate(list(blocks), axis=1)
         scalar = lambda a: np.vectorize(lambda v: v.value() if isinstance(v, AutoDiffXd) else float(v))(a)
         return np.concatenate([values, rec]), J, (scalar(dep), scalar(eta))
@@ -477,18 +506,23 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
         g, xi, h = kinematic_guess(self, method)
         guess = with_matching_controls(self, g, xi, h)
-        zeta = guess.controls @ np.linalg.pinv(self.B)
-        return np.concatenate([xi.ravel(), zeta.ravel()])
+        zeta = guess.controls @ np.linalg.pinv(self.B) @ self.subspace
+        w = np.concatenate([xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
+        return np.concatenate([w.ravel(), zeta.ravel()])
 
     def unknowns_from_direct(self, solver="snopt"):
         """(ξ, ζ) from the direct nodal problem's solution: its ξ, and ζ = ∓ the duals of its node
         constraints (the sign that makes the residual smaller: solvers differ in their convention)."""
         from dgmc_drake.optimization.direct import DmocProblem
 
-        problem = DmocProblem(self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal")
+        subspace = None if self.m == self.group.dim else self.subspace
+        problem = DmocProblem(self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal",
+                              velocity_subspace=subspace)
         solution = problem.solve(solver)
         duals = np.array([solution.result.GetDualSolution(b) for b in problem.dynamics_bindings])
-        candidates = [np.concatenate([solution.trajectory.xi.ravel(), sign * duals.ravel()]) for sign in (-1, 1)]
+        w = np.concatenate([solution.trajectory.xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
+        candidates = [np.concatenate([w.ravel(), sign * duals.ravel()]) for sign in (-1, 1)]
+        # ρ (sub-Riemannian) is not among Drake's duals: it starts at 0 and Newton finds it.
         return min(candidates, key=lambda z: np.abs(self.residual(z)).max()), solution
 
     def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50, seed_with_direct=False):
@@ -509,8 +543,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
     def _solve(self, initial_guess, tolerance, max_iterations):
         z = self.initial_unknowns(initial_guess) if isinstance(initial_guess, str) else np.asarray(initial_guess, dtype=float)
-        if z.shape != ((2 * self.N + 1) * self.group.dim,) or not np.all(np.isfinite(z)):
-            raise ValueError(f"initial guess must be the finite unknowns (ξ, ζ) of length {(2 * self.N + 1) * self.group.dim}")
+        size = self.N * self.group.dim + (self.N + 1) * self.m
+        if z.shape != (size,) or not np.all(np.isfinite(z)):
+            raise ValueError(f"initial guess must be the finite unknowns ((s, ρ), ζ) of length {size}")
         n = self.group.dim
         began = _time.perf_counter()
 
@@ -521,8 +556,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
         z, success, status, iterations = newton(evaluate, z, tolerance, max_iterations)
         elapsed = _time.perf_counter() - began
-        xi, zeta = self._split(z)
-        u = zeta @ self.B
+        w, zeta = self._split(z)
+        xi = self._velocities(w)
+        u = zeta @ self.subspace.T @ self.B
         g = [self.g0]
         for step in self._tau(self.h * xi):
             g.append(g[-1] @ step)
