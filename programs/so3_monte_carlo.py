@@ -9,7 +9,8 @@ method solves the same goals, side by side in one run:
 - ``direct``: our `DmocProblem` (τ = cay, midpoint rule) with SNOPT, from the quadratic guess. It
   succeeds when SNOPT reports an optimum, every constraint holds to 1e-6, and the vehicle's
   integrator, re-simulating the returned controls, lands on the goal to 1e-6.
-- ``indirect``: Prop. 2 by Newton (`solve_indirect_with_refinement`, coarse-to-fine from N/4). This
+- ``indirect``: Prop. 2 by Newton (`solve_indirect_with_refinement`: at N first, for up to 12
+  Newton steps, then coarse-to-fine from N/8 if that fails; every attempt's time counts). This
   is the nodal-rule discretisation, whose optimum differs from the midpoint rule's by O(h²).
 - ``hybrid``: ``indirect``, but a coarsest stage that fails is retried from the direct method's
   solution of that coarse problem (`seed_with_direct`; its time counts).
@@ -96,7 +97,7 @@ def _indirect(goal, N, seed_with_direct=False):
     miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max())) if final.success else np.inf
     return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": float(sum(s.solve_time_s for s in stages)),
             "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
-            "goal_error": miss, "stages": [s.N for s in stages], "seeded": bool(stages[0].seeded_by_direct)}
+            "goal_error": miss, "stages": [s.N for s in stages], "seeded": any(s.seeded_by_direct for s in stages)}
 
 
 def _hybrid(goal, N):

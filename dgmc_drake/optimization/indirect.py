@@ -200,22 +200,20 @@ class FullyActuatedIndirect:
         dS_eta = h * self._dS_T(h * xi, eta)      # ∂(S(hξ)ᵀη)/∂ξ at fixed η
         dSm_eta = -h * self._dS_T(-h * xi, eta)   # ∂(S(−hξ)ᵀη)/∂ξ at fixed η
         J = np.zeros((N * n, N * n))
-
-        def add(row, column, block):
-            if 0 <= column < N:
-                J[(row - 1) * n: row * n, column * n: (column + 1) * n] += block
-
-        for k in range(1, N):
-            # + S_kᵀ η_k
-            add(k, k, dS_eta[k] + T(S[k]) @ E_same[k])
-            add(k, k - 1, T(S[k]) @ E_before[k - 1])
-            if k + 1 < N:
-                add(k, k + 1, T(S[k]) @ E_after[k])
-            # − Sm_{k−1}ᵀ η_{k−1}
-            add(k, k - 1, -(dSm_eta[k - 1] + T(Sm[k - 1]) @ E_same[k - 1]))
-            if k - 2 >= 0:
-                add(k, k - 2, -T(Sm[k - 1]) @ E_before[k - 2])
-            add(k, k, -T(Sm[k - 1]) @ E_after[k - 1])
+        # Row block k = 1..N−1 (condition C_k) has column blocks k−2..k+1:
+        # C_k = S_kᵀη_k − Sm_{k−1}ᵀη_{k−1}, with η_k depending on ξ_{k−1}, ξ_k, ξ_{k+1}.
+        St, Smt = T(S), T(Sm)
+        k = np.arange(1, N)
+        bands = {
+            0: dS_eta[k] + St[k] @ E_same[k] - Smt[k - 1] @ E_after[k - 1],
+            -1: St[k] @ E_before[k - 1] - (dSm_eta[k - 1] + Smt[k - 1] @ E_same[k - 1]),
+            1: St[k[:-1]] @ E_after[k[:-1]],
+            -2: -Smt[k[1:] - 1] @ E_before[k[1:] - 2],
+        }
+        rows = J[: (N - 1) * n].reshape(N - 1, n, N, n)
+        for offset, rows_k in ((0, k), (-1, k), (1, k[:-1]), (-2, k[1:])):
+            if len(rows_k):
+                rows[rows_k - 1, :, rows_k + offset, :] = bands[offset]
         # REC rows (Lemma 2): dτ⁻¹_REC · h · Ad_{G_k} · dτ_{hξ_k}
         outer = self._d_inv(rec)
         Ad = self.group._Ad(G[:-1])
@@ -287,12 +285,17 @@ def newton(evaluate, x, tolerance, max_iterations):
                 best_norm, best, uphill = norm, (x, R, J, measure), 0
             elif uphill >= 4:  # the watchdog ran out: back to the best point, damped from there
                 (x, R, J, measure), norm, uphill = best, best_norm, 0
-                damping = max(damping, 1e-6 * np.trace(J.T @ J) / len(R))
-            normal = J.T @ J
-            gradient = J.T @ R
+                damping = max(damping, 1e-6 * np.sum(J * J) / len(R))
+            scale = np.sum(J * J) / len(R)  # trace(JᵀJ)/n: the damping's unit; JᵀJ is formed only when damping
+            normal = gradient = None
             while True:  # Levenberg–Marquardt
                 try:
-                    step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient) if damping else np.linalg.solve(J, R)
+                    if damping:
+                        if normal is None:
+                            normal, gradient = J.T @ J, J.T @ R
+                        step = np.linalg.solve(normal + damping * np.eye(len(R)), gradient)
+                    else:
+                        step = np.linalg.solve(J, R)
                 except np.linalg.LinAlgError:
                     step = None
                 trial = x - step if step is not None else x
@@ -304,10 +307,10 @@ def newton(evaluate, x, tolerance, max_iterations):
                 watchdog = not damping and trial_norm < 10 * best_norm
                 if step is not None and np.all(np.isfinite(R_trial)) and (trial_norm < norm or watchdog):
                     uphill += bool(trial_norm >= best_norm)
-                    damping = damping / 4 if damping > 1e-12 * np.trace(normal) / len(R) else 0.0
+                    damping = damping / 4 if damping > 1e-12 * scale else 0.0
                     break
-                damping = max(4 * damping, 1e-6 * np.trace(normal) / len(R))
-                if damping > 1e12 * np.trace(normal) / len(R):
+                damping = max(4 * damping, 1e-6 * scale)
+                if damping > 1e12 * scale:
                     step = None
                     break
             if step is None:
@@ -319,14 +322,24 @@ def newton(evaluate, x, tolerance, max_iterations):
 
 
 def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, seed_with_direct=False,
-                                   **solve_options):
+                                   full_resolution_first=True, first_iterations=12, **solve_options):
     """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
-    inside. With ``seed_with_direct``, a coarsest stage that fails is retried from the direct method's
+    inside. With ``full_resolution_first`` (default) Newton first tries N itself from the guess, for at
+    most ``first_iterations`` steps, and the refinement runs only if that fails (the failed attempt is
+    the first entry of the stages). With ``seed_with_direct``, a coarsest stage that fails is retried
+    from the direct method's
     solution of the same (nodal-rule) problem at that N (SNOPT), its time included; the stage's
     ``seeded_by_direct`` says so. Returns (final solution, stage solutions); a failed stage stops the
     refinement."""
     stages, guess = [], solve_options.pop("initial_guess", "quadratic")
+    if full_resolution_first:  # most goals converge at N directly, in a few Newton steps
+        attempt = FullyActuatedIndirect(vehicle, N, start, goal, duration=duration).solve(
+            initial_guess=guess, max_iterations=first_iterations, **solve_options)
+        attempt.N, attempt.seeded_by_direct = N, False
+        stages.append(attempt)
+        if attempt.success:
+            return attempt, stages
     levels = resolutions(N, coarsest)
     for index, n in enumerate(levels):
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
