@@ -522,3 +522,12 @@ def test_prop4_sub_riemannian_indirect_matches_the_direct_method(map):
     assert solution.cost == pytest.approx(direct.cost, rel=1e-8)
     assert np.abs(solution.trajectory.xi - direct.trajectory.xi).max() < 1e-7
     assert np.abs(solution.trajectory.xi[:, 2]).max() < 1e-12  # no sway
+
+
+def test_indirect_refuses_a_vehicle_without_a_lie_group_model():
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
+    from dgmc_drake.vehicles import Car
+
+    for cls in (FullyActuatedIndirect, UnderactuatedIndirect):
+        with pytest.raises(TypeError, match="Lie-group vehicle"):
+            cls(Car(), 8, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))

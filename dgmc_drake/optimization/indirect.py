@@ -68,6 +68,9 @@ class FullyActuatedIndirect:
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
+        if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
+            raise TypeError(f"the indirect method needs a Lie-group vehicle (with an integrator and body_force), "
+                            f"got {type(vehicle).__name__}")
         if type(self) is FullyActuatedIndirect:
             _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
@@ -408,6 +411,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None, velocity_subspace=None):
         from dgmc_drake.optimization.direct import _subspace
 
+        if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
+            raise TypeError(f"the indirect method needs a Lie-group vehicle, got {type(vehicle).__name__}")
         self._check_underactuated(vehicle)
         FullyActuatedIndirect.__init__(self, vehicle, N, start, goal, h=h, duration=duration)
         n = self.group.dim
