@@ -12,8 +12,8 @@ method solves the same goals, side by side in one run:
 - ``indirect``: Prop. 2 by Newton (`solve_indirect_with_refinement`: at N first, for up to 12
   Newton steps, then coarse-to-fine from N/8 if that fails; every attempt's time counts). This
   is the nodal-rule discretisation, whose optimum differs from the midpoint rule's by O(h²).
-- ``hybrid``: ``indirect``, but a coarsest stage that fails is retried from the direct method's
-  solution of that coarse problem (`seed_with_direct`; its time counts).
+- ``hybrid``: ``indirect``, but a stage that fails is retried from the direct method's
+  solution of that problem (`seed_with_direct`; its time counts).
 - ``casadi``: the same discrete problem as ``direct``, in CasADi with IPOPT and an exact Hessian
   (`programs/_so3_peers.py`), from the same guess. The solver is built once per N; its build time is
   reported separately.

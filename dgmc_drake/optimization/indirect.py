@@ -330,10 +330,9 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
     inside. With ``full_resolution_first`` (default) Newton first tries N itself from the guess, for at
     most ``first_iterations`` steps, and the refinement runs only if that fails (the failed attempt is
-    the first entry of the stages). With ``seed_with_direct``, a coarsest stage that fails is retried
-    from the direct method's
-    solution of the same (nodal-rule) problem at that N (SNOPT), its time included; the stage's
-    ``seeded_by_direct`` says so. Returns (final solution, stage solutions); a failed stage stops the
+    the first entry of the stages). With ``seed_with_direct``, a stage that fails is retried from the
+    direct method's solution of the same (nodal-rule) problem at that N (SNOPT), its time included; the
+    stage's ``seeded_by_direct`` says so. Returns (final solution, stage solutions); a failed stage stops the
     refinement."""
     stages, guess = [], solve_options.pop("initial_guess", "quadratic")
     if full_resolution_first:  # most goals converge at N directly, in a few Newton steps
@@ -348,7 +347,7 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
         solution = problem.solve(initial_guess=guess, **solve_options)
         solution.seeded_by_direct = False
-        if not solution.success and index == 0 and seed_with_direct:
+        if not solution.success and seed_with_direct:
             from dgmc_drake.optimization.direct import DmocProblem
 
             direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
