@@ -32,7 +32,8 @@ What is reported:
     `solve_ivp` with tolerance 1e-12. DMOC's are held per segment, DirectCollocation's are its
     first-order hold.
 
-Times are for the solver call only; problem construction is timed separately (``build_s``).
+Times are for the solver call only; problem construction is timed separately (``build_s``). The
+measured tables (500 goals at N = 100, and the sweep) are in the README, section "The `dgmc` command".
 """
 
 import time
