@@ -28,16 +28,22 @@ def solve(make_problem, options):
     return problem, problem.solve(options.solver, initial_guess=options.guess), []
 
 
-def resimulation_error(problem, solution):
+def endpoint_error(trajectory, vehicle, start_velocity, goal):
     """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after stepping the vehicle's integrator from the start with the
-    returned controls held per segment: a check independent of the optimiser's constraints."""
-    g, nu = solution.trajectory.resimulate(problem.vehicle, problem.start[1])
+    trajectory's controls (`DiscreteTrajectory.resimulate`): a check independent of the optimiser's
+    constraints. Either goal entry may be None (free)."""
+    g, nu = trajectory.resimulate(vehicle, start_velocity)
     errors = [0.0]
-    if problem.goal[0] is not None:
-        errors.append(float(np.abs(g[-1] - problem.goal[0]).max()))
-    if problem.goal[1] is not None:
-        errors.append(float(np.abs(nu[-1] - problem.goal[1]).max()))
+    if goal[0] is not None:
+        errors.append(float(np.abs(g[-1] - goal[0]).max()))
+    if goal[1] is not None:
+        errors.append(float(np.abs(nu[-1] - goal[1]).max()))
     return max(errors)
+
+
+def resimulation_error(problem, solution):
+    """`endpoint_error` of a solution of ``problem``."""
+    return endpoint_error(solution.trajectory, problem.vehicle, problem.start[1], problem.goal)
 
 
 def record(program, problem, solution, stages=()):

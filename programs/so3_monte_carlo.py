@@ -42,6 +42,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
+from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
 from dgmc_drake.vehicles import RigidBody
 
@@ -69,8 +70,7 @@ def _direct(goal, N):
     problem = peers.dmoc_problem(INERTIA, goal, N, DURATION)
     build = time.perf_counter() - began
     solution = problem.solve("snopt")
-    g, nu = solution.trajectory.resimulate(problem.vehicle, np.zeros(3))
-    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max()))
+    miss = _dmoc.resimulation_error(problem, solution)
     return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
             "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
             "controls": solution.trajectory.controls}
@@ -82,8 +82,7 @@ def _refined(goal, N):
     final, stages = solve_with_refinement(lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8,
                                           solver="snopt")
     total = time.perf_counter() - began
-    g, nu = final.trajectory.resimulate(final.problem.vehicle, np.zeros(3))
-    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max()))
+    miss = _dmoc.resimulation_error(final.problem, final)
     solve = float(sum(s.solve_time_s for s in stages))
     return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": solve, "build_s": total - solve,
             "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
@@ -94,8 +93,7 @@ def _indirect(goal, N, seed_with_direct=False):
     body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
     final, stages = solve_indirect_with_refinement(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), DURATION,
                                                    coarsest=max(8, N // 8), seed_with_direct=seed_with_direct)
-    g, nu = final.trajectory.resimulate(body, np.zeros(3)) if final.success else (None, None)
-    miss = max(float(np.abs(g[-1] - goal).max()), float(np.abs(nu[-1]).max())) if final.success else np.inf
+    miss = _dmoc.endpoint_error(final.trajectory, body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
     return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": float(sum(s.solve_time_s for s in stages)),
             "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
             "goal_error": miss, "stages": [s.N for s in stages], "seeded": any(s.seeded_by_direct for s in stages)}

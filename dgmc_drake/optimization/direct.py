@@ -91,6 +91,13 @@ def _bounds(value, size, name, default):
     return lower, upper
 
 
+def goal_error(group, goal, g):
+    """vee((E − E⁻¹)/2) with E = goal⁻¹ g: n equations, zero at g = goal (and only at rotations by π
+    otherwise, far from any guess); any scalar type."""
+    E = group._inverse(goal) @ g
+    return group._vee((E - group._inverse(E)) / 2)
+
+
 def checked_state(group, state, name, allow_free):
     """(g, ξ) of floats from a (configuration, velocity) pair, either None where ``allow_free``; a
     `ValueError` naming ``name`` otherwise."""
@@ -273,9 +280,8 @@ class DmocProblem:
         return covector if self.subspace is None else self.subspace.T @ covector
 
     def terminal_error(self, g_N):
-        """vee((E − E⁻¹)/2) with E = g_goal⁻¹ g_N: zero at the goal configuration."""
-        E = self.group._inverse(self.goal[0]) @ g_N
-        return self.group._vee((E - self.group._inverse(E)) / 2)
+        """`goal_error` of g_N against the goal configuration."""
+        return goal_error(self.group, self.goal[0], g_N)
 
     def _add(self, function, groups, name):
         """Adds function(*groups) == 0: symbolic when τ = cay, otherwise a Python AutoDiffXd constraint."""
@@ -337,7 +343,7 @@ class DmocProblem:
         return g, xi, control, h
 
     def _add_dynamics(self):
-        N, I = self.N, self.inertia
+        N = self.N
         self.reconstruction_bindings, self.dynamics_bindings = [], []
         for k in range(N):
             groups = self._segment_groups(k) + [("g", self.g_variables[k])]
@@ -361,7 +367,7 @@ class DmocProblem:
 
     def _add_midpoint_dynamics(self, start_momentum):
         """μ⁻_k = μ⁺_{k−1} at every node, with the segment forces at the segment midpoints."""
-        N, I = self.N, self.inertia
+        N = self.N
         for k in range(N + 1):
             if k == N and self.goal[1] is None:
                 break
@@ -377,7 +383,7 @@ class DmocProblem:
 
     def _add_nodal_dynamics(self, start_momentum):
         """(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k) at every node (2.39)."""
-        N, I = self.N, self.inertia
+        N = self.N
         for k in range(N + 1):
             if k == N and self.goal[1] is None:
                 break

@@ -41,7 +41,7 @@ from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.direct import checked_state
-from dgmc_drake.optimization.initialization import kinematic_guess, resample
+from dgmc_drake.optimization.initialization import kinematic_guess, node_imbalances, resample
 from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
@@ -163,9 +163,7 @@ class FullyActuatedIndirect:
     def forces(self, xi):
         """f̃_0..f̃_N (N+1, n) of (2.26)–(2.28)."""
         I = self.inertia
-        L = np.einsum("kji,jl,kl->ki", self._d_inv(self.h * xi), I, xi)
-        P = np.einsum("kji,jl,kl->ki", self._d_inv(-self.h * xi), I, xi)
-        return np.vstack([L[:1] - I @ self.xi0, L[1:] - P[:-1], I @ self.xiT - P[-1:]])
+        return node_imbalances(self._d_inv(self.h * xi), self._d_inv(-self.h * xi), I, xi, I @ self.xi0, I @ self.xiT)
 
     def reconstruction(self, xi):
         """(REC, the products G_0..G_N) with G_k = τ(hξ_0)⋯τ(hξ_{k−1})."""
@@ -461,9 +459,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         zeta = multipliers @ self.subspace.T  # ζ̃_k = X ζ_k
         S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
         T = lambda M: np.swapaxes(M, -1, -2)
-        L = np.einsum("kij,jl,kl->ki", T(S), I, xi)
-        P = np.einsum("kij,jl,kl->ki", T(Sm), I, xi)
-        dep = np.concatenate([L[:1] - I @ self.xi0, L[1:] - P[:-1], I @ self.xiT - P[-1:]])
+        dep = node_imbalances(S, Sm, I, xi, I @ self.xi0, I @ self.xiT)
         steps = self._tau(h * xi)
         g = [self.g0]
         for step in steps:

@@ -56,6 +56,18 @@ def kinematic_guess(problem, method="quadratic", h=None):
     return g, xi, h
 
 
+def node_imbalances(S, Sm, M, xi, start_momentum, goal_momentum=None):
+    """DEP_0..DEP_N of (2.26)–(2.28): L(ξ_0) − μ(0), L(ξ_k) − P(ξ_{k−1}), μ(T) − P(ξ_{N−1}), with
+    L(ξ) = Sᵀ M ξ, P(ξ) = Smᵀ M ξ for S = dτ⁻¹_{hξ}, Sm = dτ⁻¹_{−hξ} (batches) and the momentum matrix M
+    (𝕀, or P𝕀 sub-Riemannian). Without ``goal_momentum`` the last row is left out. Any scalar type."""
+    leaving = np.einsum("kji,jl,kl->ki", S, M, xi)
+    arriving = np.einsum("kji,jl,kl->ki", Sm, M, xi)
+    rows = [leaving[:1] - start_momentum, leaving[1:] - arriving[:-1]]
+    if goal_momentum is not None:
+        rows.append(goal_momentum - arriving[-1:])
+    return np.concatenate(rows)
+
+
 def matching_forces(problem, g, xi, h):
     """Forces that best satisfy the node equations for the given ξ, and the residual of those equations
     (zero when they are exactly satisfiable): segment forces F_{0:N−1} (N, k) under the midpoint rule;
@@ -63,13 +75,8 @@ def matching_forces(problem, g, xi, h):
     free)."""
     N, I = problem.N, problem.inertia
     d_inv = problem.group.tau(problem.map).d_inv
-    leaving = np.einsum("kji,jl,kl->ki", d_inv(h * xi), I, xi)
-    arriving = np.einsum("kji,jl,kl->ki", d_inv(-h * xi), I, xi)
-    start = I @ problem.start[1]
-    rows = [leaving[0] - start] + [leaving[k] - arriving[k - 1] for k in range(1, N)]
-    if problem.goal[1] is not None:
-        rows.append(I @ problem.goal[1] - arriving[N - 1])
-    D = np.array(rows)
+    goal = None if problem.goal[1] is None else I @ problem.goal[1]
+    D = node_imbalances(d_inv(h * xi), d_inv(-h * xi), I, xi, I @ problem.start[1], goal)
     if problem.nodal:
         F = np.zeros((N + 1, problem.group.dim))
         F[: len(D)] = D / h

@@ -23,7 +23,7 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import MathematicalProgram
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.optimization.direct import DmocSolution, run_solver
+from dgmc_drake.optimization.direct import DmocSolution, goal_error, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
 
@@ -145,9 +145,7 @@ class DiscreteUpdateProblem:
 
     def _goal_constraint(self, entries):
         n = self.group.n
-        g = entries.reshape(n, n)
-        E = self.group._inverse(self.goal_configuration) @ g
-        return self.group._vee((E - self.group._inverse(E)) / 2)
+        return goal_error(self.group, self.goal_configuration, entries.reshape(n, n))
 
     def rollout(self, controls):
         """The states x_0..x_N from the start under ``controls`` (N, m): the vehicle's `simulate`."""
