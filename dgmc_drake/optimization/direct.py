@@ -289,21 +289,26 @@ class DmocProblem:
             values = np.asarray(function(*[self._rebuild(kind, v) for kind, v in groups]))
             binding = self.prog.AddConstraint(eq(values, np.zeros(len(values))))
         else:
-            sizes = [len(v) for _, v in groups]
-            kinds = [kind for kind, _ in groups]
-            flat = np.concatenate([np.atleast_1d(v) for _, v in groups])
-
-            def evaluate(z):
-                parts, at = [], 0
-                for kind, size in zip(kinds, sizes):
-                    parts.append(self._rebuild(kind, z[at: at + size]))
-                    at += size
-                return np.asarray(function(*parts))
-
-            binding = self.prog.AddConstraint(_autodiff_wrapper(evaluate), np.zeros(self._size(function, groups)),
-                                              np.zeros(self._size(function, groups)), flat)
+            evaluate, flat = self._on_flat(lambda *parts: np.asarray(function(*parts)), groups)
+            size = self._size(function, groups)
+            binding = self.prog.AddConstraint(_autodiff_wrapper(evaluate), np.zeros(size), np.zeros(size), flat)
         binding.evaluator().set_description(name)
         return binding
+
+    def _on_flat(self, function, groups):
+        """(z ↦ function(*parts of z), the concatenated variables): ``groups`` as one Drake Python
+        evaluator's variable vector, split back into g matrices, vectors and h."""
+        sizes = [len(v) for _, v in groups]
+        kinds = [kind for kind, _ in groups]
+
+        def evaluate(z):
+            parts, at = [], 0
+            for kind, size in zip(kinds, sizes):
+                parts.append(self._rebuild(kind, z[at: at + size]))
+                at += size
+            return function(*parts)
+
+        return evaluate, np.concatenate([np.atleast_1d(v) for _, v in groups])
 
     def _size(self, function, groups):
         probe = [self._rebuild(kind, self._probe_value(kind, v)) for kind, v in groups]
@@ -445,17 +450,7 @@ class DmocProblem:
             if self.symbolic:
                 bindings.append(self.prog.AddCost(running(*[self._rebuild(kind, v) for kind, v in groups])))
             else:
-                flat = np.concatenate([np.atleast_1d(v) for _, v in groups])
-                sizes = [len(v) for _, v in groups]
-                kinds = [kind for kind, _ in groups]
-
-                def evaluate(z, running=running):
-                    parts, at = [], 0
-                    for kind, size in zip(kinds, sizes):
-                        parts.append(self._rebuild(kind, z[at: at + size]))
-                        at += size
-                    return running(*parts)
-
+                evaluate, flat = self._on_flat(running, groups)
                 bindings.append(self.prog.AddCost(evaluate, flat))
         return bindings
 
