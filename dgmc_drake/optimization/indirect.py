@@ -349,17 +349,23 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
             from dgmc_drake.optimization.direct import DmocProblem
 
             direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
-            retry = problem.solve(initial_guess=direct.trajectory.xi, **solve_options)
-            retry.solve_time_s += solution.solve_time_s + direct.solve_time_s
-            retry.iterations += solution.iterations
-            retry.status += f" (from the direct solution: {direct.status})"
-            solution, solution.seeded_by_direct = retry, True
+            solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **solve_options))
         solution.N = n
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):
             break
         guess = resample(solution.trajectory, problem.group, problem.map, levels[index + 1]).xi
     return stages[-1], stages
+
+
+def _seeded(failed, direct, retry):
+    """The retry of a failed Newton solve from the direct solution ``direct``: its time and iterations
+    include the failed attempt's and the direct solver call's, its status says where it started."""
+    retry.solve_time_s += failed.solve_time_s + direct.solve_time_s
+    retry.iterations += failed.iterations
+    retry.status += f" (from the direct solution: {direct.status})"
+    retry.seeded_by_direct = True
+    return retry
 
 
 def _check_fully_actuated(vehicle):
@@ -540,18 +546,13 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
     def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50, seed_with_direct=False):
         """Newton (`newton`) from ``initial_guess``: "quadratic", "geodesic" or the unknowns z = (ξ, ζ).
-        With ``seed_with_direct``, a failed Newton solve is retried from `unknowns_from_direct` (its time
-        counts, and ``seeded_by_direct`` says so)."""
+        With ``seed_with_direct``, a failed Newton solve is retried from `unknowns_from_direct` (the
+        direct solver call's time counts, and ``seeded_by_direct`` says so)."""
         solution = self._solve(initial_guess, tolerance, max_iterations)
         solution.seeded_by_direct = False
         if not solution.success and seed_with_direct:
-            began = _time.perf_counter()
             z, direct = self.unknowns_from_direct()
-            retry = self._solve(z, tolerance, max_iterations)
-            retry.solve_time_s += solution.solve_time_s + (_time.perf_counter() - began - retry.solve_time_s)
-            retry.iterations += solution.iterations
-            retry.status += f" (from the direct solution: {direct.status})"
-            solution, solution.seeded_by_direct = retry, True
+            solution = _seeded(solution, direct, self._solve(z, tolerance, max_iterations))
         return solution
 
     def _solve(self, initial_guess, tolerance, max_iterations):
