@@ -531,3 +531,13 @@ def test_indirect_refuses_a_vehicle_without_a_lie_group_model():
     for cls in (FullyActuatedIndirect, UnderactuatedIndirect):
         with pytest.raises(TypeError, match="Lie-group vehicle"):
             cls(Car(), 8, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
+
+
+def test_refinement_helpers_check_their_arguments():
+    with pytest.raises(ValueError, match="N"):
+        resolutions(0)
+    with pytest.raises(ValueError, match="coarsest"):
+        resolutions(16, coarsest=0)
+    trajectory = initial_guess(so3_problem(N=8))
+    with pytest.raises(ValueError, match="N"):
+        resample(trajectory, SO3, "cay", 0)
