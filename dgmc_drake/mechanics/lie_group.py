@@ -133,12 +133,23 @@ class LieGroupIntegrator:
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
         # error saves Newton one or two iterations over starting from ν.
         xi = nu + half * (self.inertia_inv @ (self.group._ad(nu).T @ momentum + force(g, nu)[0]))
+        residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
         for _ in range(self.max_iterations):
-            residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
             scale = max(1.0, np.abs(momentum).max(), np.abs(A.T @ (self.inertia @ xi)).max(), half * np.abs(F).max())
             if np.abs(residual).max() <= self.tolerance * scale:
                 return xi, A, F, dF_dg, dF_dxi
-            xi = xi - np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
+            step = np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
+            # Backtracking on |r|: the full Newton step is taken whenever it reduces the residual (always
+            # near the solution); far from it (large h, strongly configuration-dependent forces) halving
+            # keeps the iteration from running off.
+            size = np.linalg.norm(residual)
+            for _ in range(30):
+                trial = self._residual(g, nu, xi - step, force)
+                if np.linalg.norm(trial[0]) < size:
+                    break
+                step = step / 2
+            xi = xi - step
+            residual, A, F, dF_dg, dF_dxi = trial
         raise ConvergenceError(
             f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
             f"(residual {np.abs(residual).max():.3g}, tolerance {self.tolerance * scale:.3g}) from nu={nu.tolist()}; "

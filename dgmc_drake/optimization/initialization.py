@@ -153,3 +153,49 @@ def resample(trajectory, group, tau, N):
     else:
         controls = trajectory.controls[np.minimum(((times[:-1] + h / 2) / old_h).astype(int), old_N - 1)]
     return DiscreteTrajectory(g, xi, controls, h, trajectory.force_rule)
+
+
+def through_points(problem, points, h=None):
+    """A `DiscreteTrajectory` guess for an SE(2) or SE(3) problem at rest at both ends whose positions
+    pass through ``points`` (via points (P, 2) or (P, 3), e.g. a scene's ``guide``) on the way from the
+    start to the goal: a cubic spline through start, points and goal in chord length, traversed with
+    the rest-to-rest quintic time scaling s(t) = 10t³ − 15t⁴ + 6t⁵; orientation along the geodesic from
+    the start's to the goal's with the same scaling; then the matching forces and controls, as for
+    `initial_guess`. Smart initialisation for scenes where the straight guess crosses an obstacle."""
+    from scipy.interpolate import CubicSpline
+
+    group = problem.group
+    if group.name not in ("SE2", "SE3"):
+        raise ValueError(f"through_points needs an SE(2) or SE(3) problem, got {group.name}")
+    g0, gT = problem.start[0], problem.goal[0]
+    if gT is None:
+        raise ValueError("through_points needs a fixed goal configuration")
+    d = group.n - 1
+    points = np.asarray(points, dtype=float).reshape(-1, d)
+    if not np.all(np.isfinite(points)):
+        raise ValueError(f"points must be finite, got {points.tolist()}")
+    h = _guess_h(problem) if h is None else h
+    P = np.concatenate([g0[:d, d][None], points, gT[:d, d][None]])
+    chord = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(P, axis=0), axis=1))])
+    keep = np.concatenate([[True], np.diff(chord) > 1e-9])
+    P, chord = P[keep], chord[keep]
+    tau = np.linspace(0.0, 1.0, problem.N + 1)
+    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    if len(P) == 1:
+        positions = np.repeat(P, len(s), axis=0)
+    else:
+        spline = CubicSpline(chord, P, bc_type="natural" if len(P) > 2 else "not-a-knot")
+        positions = spline(s * chord[-1])
+    turn = group.log(group.inverse(g0) @ gT)
+    k = 1 if group.name == "SE2" else 3
+    g = []
+    for s_k, p_k in zip(s, positions):
+        rotation_only = np.zeros(group.dim)
+        rotation_only[:k] = s_k * turn[:k]
+        g_k = g0 @ group.exp(rotation_only)
+        g_k[:d, d] = p_k
+        g.append(g_k)
+    g[0], g[-1] = g0, gT
+    g = np.array(g)
+    xi = group.tau(problem.map).inv(group.inverse(g[:-1]) @ g[1:]) / h
+    return with_matching_controls(problem, g, xi, h)

@@ -1,0 +1,219 @@
+"""A scene in Drake's `SceneGraph`, and signed distances between the vehicle and each obstacle.
+
+`SceneWorld(scene)` registers every colliding obstacle with proximity properties:
+
+- box, sphere, cylinder, capsule: Drake's primitive of that shape;
+- a convex polygon: the convex prism of its extrusion (a `Convex`);
+- a heightmap: one `Convex` prism per surface triangle (two per grid cell) down to the solid's base.
+  SceneGraph takes a mesh as its convex hull, so the terrain must be split: the union of the prisms is
+  exactly the solid under the piecewise-linear surface, and the distance to the terrain is the
+  minimum over its prisms;
+- a mesh: itself when declared convex, otherwise the hulls of its V-HACD decomposition.
+
+The vehicle's geometry hangs on one frame whose pose is set per query; moving obstacles hang on frames
+of their own. Obstacle–obstacle pairs are filtered out, so a query costs only vehicle–obstacle pairs,
+and ``max_distance`` (the influence distance) lets SceneGraph's broad phase skip far pieces: pieces
+beyond it are never given to GJK.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+from pydrake.common import MemoryFile
+from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, Cylinder, FramePoseVector,
+                              GeometryFrame, GeometryInstance, GeometrySet, InMemoryMesh, ProximityProperties,
+                              SceneGraph, Sphere)
+from pydrake.math import RigidTransform, RotationMatrix
+from pydrake.systems.framework import DiagramBuilder
+
+from dgmc_drake.geometry.meshes import convex_pieces, obj_text
+
+
+@dataclass(frozen=True)
+class Proximity:
+    """The closest approach of the vehicle to one obstacle.
+
+    distance: signed distance (negative in penetration).
+    normal: unit vector in the world frame along which moving the vehicle increases the distance.
+    body_point: the vehicle's witness point in its body frame.
+    obstacle_point: the obstacle's witness point in the world frame.
+    """
+    distance: float
+    normal: np.ndarray
+    body_point: np.ndarray
+    obstacle_point: np.ndarray
+
+
+def drake_shape(shape):
+    """The Drake primitive of a box/sphere/cylinder/capsule `Shape`."""
+    p = shape.params
+    if shape.type == "box":
+        return Box(*p["size"])
+    if shape.type == "sphere":
+        return Sphere(p["radius"])
+    if shape.type == "cylinder":
+        return Cylinder(p["radius"], p["length"])
+    if shape.type == "capsule":
+        return Capsule(p["radius"], p["length"])
+    raise ValueError(f"{shape.type} is not a Drake primitive")
+
+
+def _convex(vertices, faces, name):
+    return Convex(InMemoryMesh(mesh_file=MemoryFile(obj_text(vertices, faces), ".obj", name)))
+
+
+def shape_instances(shape, name):
+    """[(X_FG, Drake shape, name)] for a `Shape`: one primitive, or its convex pieces."""
+    if shape.type in ("box", "sphere", "cylinder", "capsule"):
+        return [(RigidTransform(RotationMatrix(shape.rotation), shape.position), drake_shape(shape), name)]
+    return [(RigidTransform(), _convex(v, f, f"{name}_{i}"), f"{name}/{i}") for i, (v, f) in enumerate(convex_pieces(shape))]
+
+
+def polar(R):
+    """The rotation nearest to a 3×3 matrix (polar factor, by SVD)."""
+    U, _, Vt = np.linalg.svd(R)
+    D = np.diag([1.0, 1.0, np.sign(np.linalg.det(U @ Vt))])
+    return U @ D @ Vt
+
+
+class SceneWorld:
+    """A `Scene` loaded into a `SceneGraph` for signed-distance queries against the vehicle.
+
+    Args:
+        scene: a `dgmc_drake.geometry.Scene`.
+        vehicle_geometry: `Shape`s in the body frame (default: the scene's vehicle geometry).
+
+    Attributes: ``obstacles`` (the colliding obstacles, in query order), ``pieces`` (SceneGraph geometries
+    per obstacle), ``scene_graph``, ``diagram``.
+    """
+
+    def __init__(self, scene, vehicle_geometry=None):
+        self.scene = scene
+        geometry = tuple(scene.vehicle_geometry if vehicle_geometry is None else vehicle_geometry)
+        if not geometry:
+            raise ValueError(f"scene {scene.name!r} gives no vehicle geometry (vehicle.geometry) and none was passed")
+        self.vehicle_geometry = geometry
+        self.obstacles = scene.colliding
+        builder = DiagramBuilder()
+        self.scene_graph = sg = builder.AddSystem(SceneGraph())
+        properties = ProximityProperties()
+        self._source = sg.RegisterSource("scene")
+        self._owner = {}
+        self.pieces = []
+        self._moving = []
+        for index, obstacle in enumerate(self.obstacles):
+            frame = None
+            if obstacle.moving:
+                frame = sg.RegisterFrame(self._source, GeometryFrame(obstacle.name))
+                self._moving.append((obstacle, frame))
+            instances = shape_instances(obstacle.shape, obstacle.name)
+            for X, shape, name in instances:
+                instance = GeometryInstance(X, shape, name)
+                instance.set_proximity_properties(properties)
+                if frame is None:
+                    gid = sg.RegisterAnchoredGeometry(self._source, instance)
+                else:
+                    gid = sg.RegisterGeometry(self._source, frame, instance)
+                self._owner[gid] = index
+            self.pieces.append(len(instances))
+        self._vehicle_source = sg.RegisterSource("vehicle")
+        self._frame = sg.RegisterFrame(self._vehicle_source, GeometryFrame("vehicle"))
+        self._vehicle = {}
+        for i, shape in enumerate(geometry):
+            for X, drake, name in shape_instances(shape, f"vehicle_{i}"):
+                instance = GeometryInstance(X, drake, name)
+                instance.set_proximity_properties(properties)
+                gid = sg.RegisterGeometry(self._vehicle_source, self._frame, instance)
+                self._vehicle[gid] = X
+        self.diagram = builder.Build()
+        self._context = self.diagram.CreateDefaultContext()
+        self._sg_context = sg.GetMyContextFromRoot(self._context)
+        if self._owner:
+            everything = GeometrySet(list(self._owner))
+            sg.collision_filter_manager(self._sg_context).Apply(CollisionFilterDeclaration().ExcludeWithin(everything))
+        self._vehicle_port = sg.get_source_pose_port(self._vehicle_source)
+        self._scene_port = sg.get_source_pose_port(self._source)
+        self._query_port = sg.get_query_output_port()
+        self._time = None
+        self.queries = 0
+
+    @property
+    def names(self):
+        """Names of the colliding obstacles, in the order `proximities` returns them."""
+        return [o.name for o in self.obstacles]
+
+    def pose(self, configuration):
+        """(R, p) of the vehicle's body frame in the world for a group element: 4×4 for 3-D scenes; 3×3
+        planar (x, y, heading) at the scene's plane height. R is projected onto SO(3) if it is off it."""
+        g = np.asarray(configuration, dtype=float)
+        R, p = embed(g, self.scene.planar, self.scene.plane_height)
+        return R, p
+
+    def _set_time(self, t):
+        if not self._moving or t == self._time:
+            return
+        poses = FramePoseVector()
+        for obstacle, frame in self._moving:
+            poses.set_value(frame, RigidTransform(obstacle.offset(t)))
+        self._scene_port.FixValue(self._sg_context, poses)
+        self._time = t
+
+    def proximities(self, R, p, t=0.0, max_distance=np.inf):
+        """The `Proximity` of the vehicle at pose (R, p) (R a rotation) to each colliding obstacle at time t,
+        or None for obstacles farther than ``max_distance``."""
+        self._set_time(float(t))
+        poses = FramePoseVector()
+        poses.set_value(self._frame, RigidTransform(RotationMatrix(np.asarray(R, float)), np.asarray(p, float)))
+        self._vehicle_port.FixValue(self._sg_context, poses)
+        query = self._query_port.Eval(self._sg_context)
+        self.queries += 1
+        limit = float(max_distance) if np.isfinite(max_distance) else np.finfo(float).max
+        best = [None] * len(self.obstacles)
+        for pair in query.ComputeSignedDistancePairwiseClosestPoints(limit):
+            if pair.id_A in self._vehicle:
+                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = pair.id_A, pair.p_ACa, pair.id_B, pair.p_BCb, 1.0
+            elif pair.id_B in self._vehicle:
+                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = pair.id_B, pair.p_BCb, pair.id_A, pair.p_ACa, -1.0
+            else:
+                continue
+            index = self._owner[obstacle_id]
+            if best[index] is not None and best[index].distance <= pair.distance:
+                continue
+            # nhat_BA_W points from B toward A: moving A along it increases the distance.
+            normal = sign * np.asarray(pair.nhat_BA_W)
+            body_point = self._vehicle[vehicle_id].multiply(np.asarray(point_vehicle))
+            X_WO = query.GetPoseInWorld(obstacle_id)
+            best[index] = Proximity(float(pair.distance), normal, body_point, X_WO.multiply(np.asarray(point_obstacle)))
+        return best
+
+    def clearance(self, configuration, t=0.0):
+        """The smallest signed distance from the vehicle at a configuration to any colliding obstacle."""
+        R, p = self.pose(configuration)
+        found = [c.distance for c in self.proximities(R, p, t) if c is not None]
+        return min(found) if found else np.inf
+
+    def min_clearance(self, configurations, times=None):
+        """min over knots of `clearance` (times default to 0 — give them when obstacles move)."""
+        times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
+        return float(min(self.clearance(g, t) for g, t in zip(configurations, times)))
+
+
+def embed(g, planar, plane_height=0.0):
+    """(R, p): the body frame in the world of an SE(3) (4×4) or planar SE(2) (3×3) element; R projected
+    onto SO(3) when the element is off the group."""
+    R, p = embed_affine(g, planar, plane_height)
+    return polar(R), p
+
+
+def embed_affine(g, planar, plane_height=0.0):
+    """(R, p) linearly from the entries of g (no projection): the map the distance gradient differentiates."""
+    g = np.asarray(g)
+    if planar:
+        if g.shape != (3, 3):
+            raise ValueError(f"a planar scene takes 3×3 SE(2) configurations, got shape {g.shape}")
+        R = np.eye(3, dtype=g.dtype)
+        R[:2, :2] = g[:2, :2]
+        return R, np.array([g[0, 2], g[1, 2], plane_height], dtype=g.dtype)
+    if g.shape != (4, 4):
+        raise ValueError(f"a 3-D scene takes 4×4 SE(3) configurations, got shape {g.shape}")
+    return g[:3, :3].copy(), g[:3, 3].copy()

@@ -1,0 +1,83 @@
+"""Scenes, vehicles and animated replays in Drake's Meshcat.
+
+    meshcat = start_meshcat()
+    draw_scene(meshcat, scene)                          # obstacles (terrain, buildings, disks...)
+    draw_vehicle(meshcat, "/vehicle", scene.vehicle_geometry, scene.vehicle_color)
+    animate(meshcat, "/vehicle", configurations, times, planar=scene.planar, plane_height=...)
+
+Obstacles are drawn from the same trimesh meshes the independent clearance check uses (a heightmap
+as its closed solid); moving obstacles are animated along their waypoints with the vehicle.
+"""
+
+import numpy as np
+from pydrake.geometry import MeshcatAnimation, Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+
+from dgmc_drake.geometry.meshes import shape_mesh
+from dgmc_drake.geometry.world import embed
+
+
+def _rgba(color):
+    return Rgba(*color)
+
+
+def _mesh(meshcat, path, mesh, color):
+    vertices = np.asfortranarray(np.asarray(mesh.vertices, dtype=float).T)
+    faces = np.asfortranarray(np.asarray(mesh.faces, dtype=np.int32).T)
+    meshcat.SetTriangleMesh(path, vertices, faces, _rgba(color))
+
+
+def draw_scene(meshcat, scene, path="/scene"):
+    """Every obstacle of a `Scene` (colliding or not) at its pose at t = 0, under ``path``/name; the
+    camera looks at the scene's bounds when it has them."""
+    for obstacle in scene.obstacles:
+        _mesh(meshcat, f"{path}/{obstacle.name}/shape", shape_mesh(obstacle.shape), obstacle.color)
+    if scene.lower is not None:
+        lower, upper = scene.lower, scene.upper
+        if scene.planar:
+            centre = np.array([*(lower + upper) / 2, scene.plane_height])
+            extent = float(np.max(upper - lower))
+            meshcat.SetCameraPose(centre + np.array([0.0, -0.2, 1.1]) * extent, centre)
+        else:
+            centre = (lower + upper) / 2
+            centre[2] = lower[2]
+            extent = float(np.max(upper - lower))
+            meshcat.SetCameraPose(centre + np.array([-0.25, -0.55, 1.0]) * extent, centre)
+
+
+def draw_vehicle(meshcat, path, shapes, color):
+    """The vehicle's geometry (`Shape`s in its body frame) under ``path``/body."""
+    for i, shape in enumerate(shapes):
+        _mesh(meshcat, f"{path}/body/{i}", shape_mesh(shape), color)
+
+
+def draw_path(meshcat, path, configurations, planar=False, plane_height=0.0, color=(0.1, 0.3, 0.9, 1.0), width=3.0):
+    """The positions of a trajectory as a polyline at ``path``."""
+    positions = np.array([embed(g, planar, plane_height)[1] for g in configurations])
+    meshcat.SetLine(path, np.asfortranarray(positions.T), width, _rgba(color))
+
+
+def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0, scene=None, fps=30):
+    """An animation of the vehicle (drawn at ``path``/body) through the configurations at the given
+    times (linearly interpolated between knots for the frames), and of the scene's moving obstacles
+    (drawn by `draw_scene` under /scene); also poses the vehicle at its start. Returns the
+    `MeshcatAnimation` (it plays in the live page and in a `StaticHtml` replay)."""
+    times = np.asarray(times, dtype=float)
+    poses = [embed(g, planar, plane_height) for g in configurations]
+    meshcat.SetTransform(f"{path}/body", RigidTransform(RotationMatrix(poses[0][0]), poses[0][1]))
+    animation = MeshcatAnimation(fps)
+    frames = max(1, int(np.ceil((times[-1] - times[0]) * fps)))
+    for frame in range(frames + 1):
+        t = times[0] + frame / fps
+        k = int(np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2))
+        s = float(np.clip((t - times[k]) / (times[k + 1] - times[k]), 0.0, 1.0))
+        R0, p0 = poses[k]
+        R1, p1 = poses[k + 1]
+        R = RotationMatrix(R0).ToQuaternion().slerp(s, RotationMatrix(R1).ToQuaternion())
+        animation.SetTransform(frame, f"{path}/body", RigidTransform(R, (1 - s) * p0 + s * p1))
+        if scene is not None:
+            for obstacle in scene.obstacles:
+                if obstacle.moving:
+                    animation.SetTransform(frame, f"/scene/{obstacle.name}", RigidTransform(obstacle.offset(t)))
+    meshcat.SetAnimation(animation)
+    return animation

@@ -1,0 +1,106 @@
+"""What the scene programs share: loading a scene into SceneGraph with a log line, a throttled progress
+log during the solve, the clearance re-check folded into the result, the per-evaluation cost of the
+distance constraints, and the Meshcat view of scene, path and vehicle."""
+
+import time
+
+import numpy as np
+from pydrake.autodiffutils import InitializeAutoDiff
+
+from dgmc_drake.geometry import SceneWorld, load_scene
+
+CLEARANCE_TOLERANCE = 1e-6
+"""How far below d_s a successful run's knot clearance may be (the solver's feasibility tolerance)."""
+
+
+def add_scene_arguments(parser, scene, safety_distance):
+    parser.add_argument("--scene", default=scene, help=f"built-in scene name or a scene YAML path (default {scene})")
+    parser.add_argument("--safety-distance", type=float, default=safety_distance,
+                        help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})")
+    parser.add_argument("--influence-distance", type=float, default=None,
+                        help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))")
+
+
+def load_world(program, source):
+    """(scene, world), printing what SceneGraph holds and how long it took to build."""
+    began = time.perf_counter()
+    scene = load_scene(source)
+    world = SceneWorld(scene)
+    parts = ", ".join(f"{o.name}: {n} {'piece' if n == 1 else 'pieces'}" for o, n in zip(world.obstacles, world.pieces))
+    print(f"{program}: scene {scene.name!r} in SceneGraph ({parts}), built in {time.perf_counter() - began:.1f} s")
+    return scene, world
+
+
+def progress_log(program, problem, world, effort, every_s=2.0):
+    """Adds a visualization callback to the program that prints, at most every ``every_s`` seconds, the
+    elapsed time, the current effort ``effort(x)`` and the knots' smallest clearance."""
+    began = [time.perf_counter(), time.perf_counter()]
+    variables = problem.prog.decision_variables()
+
+    def callback(x):
+        now = time.perf_counter()
+        if now - began[1] < every_s:
+            return
+        began[1] = now
+        print(f"  {now - began[0]:5.1f} s: cost {effort(x):.5g}", flush=True)
+
+    problem.prog.AddVisualizationCallback(callback, variables)
+
+
+def clearance_check(result, world, trajectory, constraints, times=None):
+    """Adds min_clearance (SceneGraph, at the knots of the returned trajectory) and the distance-query
+    counts to a result; a clearance below d_s turns success off."""
+    clearance = world.min_clearance(trajectory.g, trajectory.time if times is None else times)
+    result["min_clearance"] = clearance
+    result["safety_distance"] = constraints.safety_distance
+    result["influence_distance"] = constraints.influence_distance
+    result["scene"] = world.scene.name
+    result["scene_pieces"] = {o.name: n for o, n in zip(world.obstacles, world.pieces)}
+    result["distance_queries"] = world.queries
+    if result["success"] and clearance < constraints.safety_distance - CLEARANCE_TOLERANCE:
+        result["success"] = False
+        result["status"] += f"; clearance {clearance:.4g} m below d_s = {constraints.safety_distance:g} m"
+    print(f"  min clearance at the knots {clearance:.4f} m (d_s = {constraints.safety_distance:g} m), "
+          f"{world.queries} SceneGraph distance queries")
+    return result
+
+
+def evaluation_costs(prog, x, repeats=5):
+    """Milliseconds per evaluation (values and gradients, as the solver asks for them) of the clearance
+    constraints (described "clearance ...") and of every other constraint and cost, at x."""
+    x = np.asarray(x, float)
+    buckets = {"clearance_ms": 0.0, "rest_ms": 0.0}
+    bindings = list(prog.GetAllConstraints()) + list(prog.GetAllCosts())
+    prepared = []
+    for b in bindings:
+        values = x[prog.FindDecisionVariableIndices(b.variables())]
+        prepared.append((b, InitializeAutoDiff(values)))
+    for _ in range(repeats):
+        for b, z in prepared:
+            began = time.perf_counter()
+            b.evaluator().Eval(z)
+            elapsed = (time.perf_counter() - began) * 1e3 / repeats
+            clearance = b.evaluator().get_description().startswith("clearance")
+            buckets["clearance_ms" if clearance else "rest_ms"] += elapsed
+    return buckets
+
+
+def show(options, scene, world, trajectory, path, times=None):
+    """Draws the scene, the path and an animated vehicle when --meshcat or --html asks for it."""
+    if not (options.meshcat or options.html):
+        return
+    from dgmc_drake.viz.meshcat_draw import hold, start_meshcat, write_html
+    from dgmc_drake.viz.scene_draw import animate, draw_path, draw_scene, draw_vehicle
+
+    meshcat = start_meshcat()
+    draw_scene(meshcat, scene)
+    draw_path(meshcat, f"{path}/path", trajectory.g, scene.planar, scene.plane_height)
+    draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
+    animate(meshcat, f"{path}/vehicle", trajectory.g, trajectory.time if times is None else times,
+            scene.planar, scene.plane_height, scene=scene)
+    print(f"  Meshcat: {meshcat.web_url()}")
+    if options.html:
+        write_html(meshcat, options.html)
+        print(f"wrote {options.html}")
+    if options.meshcat:
+        hold(meshcat)

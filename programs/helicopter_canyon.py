@@ -1,0 +1,91 @@
+"""The helicopter through the canyon (thesis Sec. 2.10.2, Fig. 2.5–2.8): the main job.
+
+    dgmc run helicopter-canyon [--N 30] [--solver snopt|ipopt] [--scene canyon]
+                               [--duration-bounds 4 20] [--safety-distance 0.5] [--max-rate 1]
+                               [--out canyon.json] [--html canyon.html] [--meshcat]
+
+The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll)
+flies between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|²,
+a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain at
+every knot: SceneGraph signed distances between the helicopter's fuselage box and rotor disk and the
+terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide
+point (the northern passage round the mountain) with matching forces; the solver then shapes it.
+
+Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the body with the tail
+rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
+
+Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator
+reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph clearance at every knot
+is ≥ d_s. The result file adds
+min_clearance, the distance-query count, and the per-evaluation cost (ms) of the clearance constraints
+against the rest of the program.
+"""
+
+import numpy as np
+
+from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.optimization import DmocProblem
+from dgmc_drake.optimization.initialization import through_points
+from dgmc_drake.vehicles import Helicopter
+from dgmc_drake.programs import _dmoc, _scenes
+
+SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
+COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
+CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
+GOAL_TOLERANCE = 1e-5
+"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open-loop flight amplifies the solution's
+defects by about 2× per step here: with SNOPT's feasibility tolerance at our default 1e-9 the first step
+is 1.3e-10 off and the goal 4e-5, hence `SNOPT_OPTIONS`, with which it is 1.1e-7 (IPOPT: 1e-9)."""
+SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
+"""Measured on the default run: 172 major iterations instead of 160, the same optimum (cost 392.7956)."""
+
+
+def add_arguments(parser):
+    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5)
+    parser.add_argument("--duration-bounds", type=float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
+                        help="bounds of the free final time, s (default 4 20)")
+    parser.add_argument("--max-rate", type=float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
+    parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
+
+
+def make_problem(scene, N, duration_bounds, max_rate, map="cay"):
+    """The DMOC problem (without obstacles) between the scene's start and goal."""
+    for name in ("start", "goal"):
+        state = getattr(scene, name)
+        if state is None:
+            raise ValueError(f"scene {scene.name!r} has no {name} state")
+        if state.configuration.shape != (4, 4):
+            raise ValueError(f"scene {scene.name!r} is planar; the helicopter needs a 3-D scene")
+    rate = np.array([max_rate] * 3 + [np.inf] * 3)
+    helicopter = Helicopter(map=map)
+    zero = np.zeros(6)
+    start = (scene.start.configuration, zero if scene.start.velocity is None else scene.start.velocity)
+    goal = (scene.goal.configuration, zero if scene.goal.velocity is None else scene.goal.velocity)
+    return DmocProblem(helicopter, N, start, goal, duration=tuple(duration_bounds), velocity_bounds=(-rate, rate),
+                       control_bounds=CONTROL_BOUNDS)
+
+
+def run(options):
+    program = "helicopter-canyon"
+    if not (np.isfinite(options.max_rate) and options.max_rate > 0):
+        raise ValueError(f"--max-rate must be positive, got {options.max_rate}")
+    N = options.N or 30
+    scene, world = _scenes.load_world(program, options.scene)
+    problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
+    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
+    guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess()
+    print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
+          f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
+          f"guess through {0 if scene.guide is None else len(scene.guide)} guide point(s), "
+          f"its knots' clearance {world.min_clearance(guess.g):.2f} m")
+    print(f"{program}: solving with {options.solver} ...", flush=True)
+    _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    solution = problem.solve(options.solver, initial_guess=guess,
+                             solver_options=SNOPT_OPTIONS if options.solver == "snopt" else None)
+    result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)
+    result = _scenes.clearance_check(result, world, solution.trajectory, constraints)
+    result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
+    result["duration_bounds"] = list(options.duration_bounds)
+    result["max_rate"] = options.max_rate
+    _scenes.show(options, scene, world, solution.trajectory, "/helicopter")
+    return result

@@ -1,0 +1,94 @@
+"""An independent clearance check: trimesh proximity between sampled vehicle surfaces and obstacle meshes.
+
+Nothing here goes through SceneGraph, Drake shapes or the library's convex pieces: the vehicle's
+meshes are built with trimesh's own primitives, a heightmap's surface straight from its grid (the
+documented diagonal (i, j)–(i+1, j+1)), other obstacles with trimesh primitives. The sampled distance
+is an upper bound on the true one that converges as the spacing shrinks (vertices and edges included).
+"""
+
+import numpy as np
+import trimesh
+
+
+def vehicle_meshes(shapes):
+    meshes = []
+    for shape in shapes:
+        p = shape.params
+        if shape.type == "box":
+            mesh = trimesh.creation.box(extents=p["size"])
+        elif shape.type == "cylinder":
+            mesh = trimesh.creation.cylinder(radius=p["radius"], height=p["length"], sections=96)
+        elif shape.type == "sphere":
+            mesh = trimesh.creation.icosphere(subdivisions=4, radius=p["radius"])
+        elif shape.type == "capsule":
+            mesh = trimesh.creation.capsule(radius=p["radius"], height=p["length"], count=[64, 64])
+        elif shape.type == "polygon":
+            mesh = trimesh.convex.convex_hull(np.array([[x, y, z] for x, y in p["vertices"] for z in p["z"]]))
+        else:
+            raise NotImplementedError(shape.type)
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = shape.rotation, shape.position
+        meshes.append(mesh.apply_transform(T))
+    return meshes
+
+
+def surface_points(mesh, spacing):
+    """Vertices, points along every edge and evenly spread face samples of a mesh."""
+    points = [mesh.vertices]
+    for a, b in mesh.vertices[mesh.edges_unique]:
+        count = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
+        points.append(a + np.linspace(0, 1, count)[:, None] * (b - a))
+    count = max(10, int(mesh.area / spacing ** 2))
+    points.append(trimesh.sample.sample_surface_even(mesh, count, seed=0)[0])
+    return np.concatenate(points)
+
+
+def terrain_surface(params):
+    """The heightmap's top surface as a trimesh, triangulated from the raw grid."""
+    Z = np.asarray(params["heights"], float)
+    x0, y0 = params["origin"]
+    r = params["resolution"]
+    nx, ny = Z.shape
+    V = np.array([[x0 + r * i, y0 + r * j, Z[i, j]] for i in range(nx) for j in range(ny)])
+    index = lambda i, j: i * ny + j  # noqa: E731
+    F = []
+    for i in range(nx - 1):
+        for j in range(ny - 1):
+            F += [[index(i, j), index(i + 1, j), index(i + 1, j + 1)], [index(i, j), index(i + 1, j + 1), index(i, j + 1)]]
+    return trimesh.Trimesh(V, np.array(F), process=False)
+
+
+def obstacle_mesh(obstacle):
+    shape, p = obstacle.shape, obstacle.shape.params
+    if shape.type == "heightmap":
+        return terrain_surface(p)
+    return vehicle_meshes([shape])[0]
+
+
+def clearance(scene, vehicle_shapes, configurations, spacing=0.02, near=3.0):
+    """min over configurations of the sampled distance between the vehicle and any colliding obstacle
+    (positive clearances only: a sample inside an obstacle is not detected). Planar configurations are
+    placed at the scene's plane height."""
+    vehicle = [surface_points(m, spacing) for m in vehicle_meshes(vehicle_shapes)]
+    vehicle_mesh = trimesh.util.concatenate(vehicle_meshes(vehicle_shapes))
+    obstacles = [obstacle_mesh(o) for o in scene.colliding]
+    best = np.inf
+    for g in configurations:
+        g = np.asarray(g, float)
+        if scene.planar:
+            R = np.eye(3)
+            R[:2, :2] = g[:2, :2]
+            p = np.array([g[0, 2], g[1, 2], scene.plane_height])
+        else:
+            R, p = g[:3, :3], g[:3, 3]
+        points = np.concatenate([pts @ R.T + p for pts in vehicle])
+        for mesh in obstacles:
+            _, distance, _ = trimesh.proximity.closest_point(mesh, points)
+            best = min(best, float(distance.min()))
+            # obstacle vertices near the vehicle against the vehicle's surface (vertex–face contacts)
+            local = (mesh.vertices - p) @ R
+            close = local[np.linalg.norm(local, axis=1) < near + np.abs(vehicle_mesh.vertices).max()]
+            if len(close):
+                _, distance, _ = trimesh.proximity.closest_point(vehicle_mesh, close)
+                best = min(best, float(distance.min()))
+    return best

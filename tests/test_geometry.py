@@ -1,0 +1,318 @@
+"""Scenes, SceneGraph distances and clearance constraints (dgmc_drake.geometry), each checked against an
+independent computation: trimesh proximity (tests/clearance_check.py), the raw height grid, and
+central differences of the constraint values."""
+
+import textwrap
+
+import numpy as np
+import pytest
+import trimesh
+
+from dgmc_drake.geometry import (SceneError, SceneWorld, add_clearance_constraints, builtin_scenes, heightmap_height,
+                                 load_scene)
+from dgmc_drake.geometry.constraints import ClearanceEvaluator
+from dgmc_drake.geometry.scene import Shape, scenes_folder
+from dgmc_drake.geometry.terrain import canyon_heights, rough_terrain_heights
+from dgmc_drake.lie import SE2, SE3
+from dgmc_drake.optimization.initialization import through_points
+
+from clearance_check import clearance as trimesh_clearance
+from clearance_check import terrain_surface
+
+SPHERE = (Shape("sphere", {"radius": 0.3}),)
+
+
+@pytest.fixture(scope="module")
+def canyon():
+    return load_scene("canyon")
+
+
+@pytest.fixture(scope="module")
+def canyon_world(canyon):
+    return SceneWorld(canyon)
+
+
+def test_builtin_scenes_load_and_their_ends_are_clear():
+    names = builtin_scenes()
+    assert set(names) >= {"canyon", "urban", "parking", "tunnel", "bugtrap", "rough-terrain"}
+    for name in names:
+        scene = load_scene(name)
+        assert scene.name == name and scene.obstacles and scene.start is not None and scene.goal is not None
+        if scene.vehicle_geometry and len(scene.colliding) < 50:
+            world = SceneWorld(scene)
+            assert world.clearance(scene.start.configuration) > 0.3, name
+            assert world.clearance(scene.goal.configuration) > 0.3, name
+
+
+def test_shipped_height_grids_are_the_generators_output(canyon):
+    assert np.array_equal(canyon.obstacle("terrain").shape.params["heights"], canyon_heights())
+    rough = load_scene("rough-terrain").obstacle("terrain").shape.params
+    assert np.array_equal(rough["heights"], rough_terrain_heights())
+    assert rough["heights"].shape == (76, 31)
+
+
+def _write(tmp_path, text, name="scene.yaml"):
+    path = tmp_path / name
+    path.write_text(textwrap.dedent(text))
+    return path
+
+
+@pytest.mark.parametrize("text, key", [
+    ("obstacles: [{type: box, size: [1, 1]}]", "obstacles[0].size"),
+    ("obstacles: [{type: box, size: [1, -1, 1]}]", "obstacles[0].size[1]"),
+    ("obstacles: [{type: cone, radius: 1}]", "obstacles[0].type"),
+    ("obstacles: [{type: sphere}]", "missing required key 'radius'"),
+    ("obstacles: [{type: sphere, radius: 1, colour: [1, 0, 0]}]", "obstacles[0].colour"),
+    ("obstacles: [{type: sphere, radius: 1, color: [2, 0, 0]}]", "obstacles[0].color"),
+    ("obstacles: [{type: polygon, vertices: [[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]], z: [0, 1]}]", "strictly convex"),
+    ("obstacles: [{type: polygon, vertices: [[0, 0], [1, 0], [0, 1]], z: [1, 0]}]", "obstacles[0].z"),
+    ("obstacles: [{type: mesh, file: missing.obj}]", "obstacles[0].file"),
+    ("obstacles: [{type: heightmap, heights: [[0, 1], [0]], resolution: 1}]", "obstacles[0].heights"),
+    ("obstacles: [{type: heightmap, heights: [[0, 1], [0, 1]], resolution: 1, base: 0.5}]", "obstacles[0].base"),
+    ("obstacles: [{name: a, type: sphere, radius: 1}, {name: a, type: sphere, radius: 2}]", "obstacles[1].name"),
+    ("obstacles: []\nstart: {position: [0, 0]}", "start.position"),
+    ("obstacles: []\nplanar: yes please", "planar"),
+    ("obstacles: {}", "obstacles"),
+    ("obstacle: []", "obstacle"),
+    ("obstacles: [{type: box, size: [1, 1, 1], waypoints: {time: [1, 0], position: [[0, 0, 0], [1, 1, 1]]}}]", "waypoints.time"),
+    ("obstacles: [\n", "not valid YAML"),
+    ("!!python/object/apply:os.system ['echo hacked']", "not valid YAML"),
+])
+def test_malformed_scenes_name_the_file_and_the_key(tmp_path, text, key):
+    path = _write(tmp_path, text, "bad_scene.yaml")
+    with pytest.raises(SceneError) as error:
+        load_scene(path)
+    assert "bad_scene.yaml" in str(error.value) and key in str(error.value)
+
+
+def test_unknown_scene_names_the_builtin_ones():
+    with pytest.raises(SceneError, match="canyon"):
+        load_scene("atlantis")
+
+
+def test_heightmap_height_is_the_triangulated_grid(canyon):
+    params = canyon.obstacle("terrain").shape.params
+    surface = terrain_surface(params)
+    rng = np.random.default_rng(0)
+    x, y = rng.uniform(0.1, 59.9, 200), rng.uniform(-23.9, 23.9, 200)
+    z = heightmap_height(params, x, y)
+    # the vertical ray through (x, y) meets the independent surface mesh at z
+    hits, rays, _ = surface.ray.intersects_location(np.column_stack([x, y, np.full(200, 100.0)]), np.tile([0, 0, -1.0], (200, 1)))
+    top = np.full(200, -np.inf)
+    for point, ray in zip(hits, rays):
+        top[ray] = max(top[ray], point[2])
+    assert np.abs(top - z).max() < 1e-9
+    assert np.isnan(heightmap_height(params, -1.0, 0.0))
+
+
+def test_terrain_distance_is_exact_for_non_convex_terrain(canyon):
+    """A sphere above the canyon: SceneGraph's distance to the union of 1440 prisms equals trimesh's
+    distance from its centre to the terrain surface, minus the radius (GJK tolerance ~1e-6)."""
+    world = SceneWorld(canyon, vehicle_geometry=SPHERE)
+    params = canyon.obstacle("terrain").shape.params
+    surface = terrain_surface(params)
+    rng = np.random.default_rng(1)
+    centres = []
+    while len(centres) < 60:
+        x, y = rng.uniform(8, 52), rng.uniform(-16, 16)
+        z = heightmap_height(params, x, y) + rng.uniform(0.5, 4.0)
+        centres.append([x, y, z])
+    centres = np.array(centres)
+    _, expected, _ = trimesh.proximity.closest_point(surface, centres)
+    got = [world.clearance(np.block([[np.eye(3), c[:, None]], [np.zeros((1, 3)), 1.0]])) for c in centres]
+    assert np.abs(np.array(got) - (expected - 0.3)).max() < 1e-5
+    # the convex hull of the terrain (what SceneGraph would make of one mesh) swallows nearly all of them
+    hull = trimesh.convex.convex_hull(surface.vertices)
+    assert hull.contains(centres).mean() > 0.9
+
+
+def test_concave_mesh_is_split_into_convex_pieces(tmp_path):
+    """A U-shaped block: a sphere in its notch is clear of it, which its convex hull would deny."""
+    u = trimesh.util.concatenate([trimesh.creation.box([1, 3, 1]).apply_translation([-1.5, 0, 0]),
+                                  trimesh.creation.box([1, 3, 1]).apply_translation([1.5, 0, 0]),
+                                  trimesh.creation.box([4, 1, 1]).apply_translation([0, -1.0, 0])])
+    u.export(tmp_path / "u.obj")
+    scene_text = """
+        obstacles:
+          - {name: u, type: mesh, file: u.obj, convex: %s}
+        vehicle: {geometry: [{type: sphere, radius: 0.2}]}
+    """
+    pose = np.eye(4)
+    pose[:3, 3] = [0.0, 0.9, 0.0]  # in the notch: 0.8 m from each arm, above the base
+    split = SceneWorld(load_scene(_write(tmp_path, scene_text % "false")))
+    hull = SceneWorld(load_scene(_write(tmp_path, scene_text % "true", "hull.yaml")))
+    assert split.pieces[0] > 1 and hull.pieces[0] == 1
+    assert hull.clearance(pose) < 0
+    assert 0.2 < split.clearance(pose) < 0.85
+
+
+def _fd_jacobian(evaluator, z, step=1e-6):
+    columns = []
+    for i in range(len(z)):
+        e = np.zeros(len(z))
+        e[i] = step
+        columns.append((evaluator.evaluate(z + e)[0] - evaluator.evaluate(z - e)[0]) / (2 * step))
+    return np.array(columns).T
+
+
+def _se3_evaluator(world, influence=3.0):
+    mask = np.ones(16, bool)
+    mask[12:] = False
+    return ClearanceEvaluator(world, np.eye(16)[:, mask], np.where(mask, 0.0, np.eye(4).ravel()), influence), mask
+
+
+@pytest.mark.parametrize("off_group", [0.0, 1e-3])
+def test_clearance_gradient_matches_central_differences_in_3d(canyon, canyon_world, off_group):
+    """Box fuselage and 16-gon rotor against terrain prisms (polytope pairs: SceneGraph's distances are
+    exact to rounding, so a 1e-6 step works), on the group and off it, as lifted iterates are. Off the
+    group the value's first-order correction nᵀ(R − R̂)c is differentiated with n held: exact to
+    O(|R − R̂| · curvature) (0.014 at 0.02 off, measured), hence the looser tolerance there."""
+    evaluator, mask = _se3_evaluator(canyon_world)
+    params = canyon.obstacle("terrain").shape.params
+    rng = np.random.default_rng(2)
+    checked = 0
+    while checked < 8:
+        g = SE3.exp(rng.normal(size=6))
+        x, y = rng.uniform(10, 50), rng.uniform(-14, 14)
+        g[:3, 3] = [x, y, heightmap_height(params, x, y) + rng.uniform(0.9, 2.0)]
+        g[:3, :3] += off_group * rng.normal(size=(3, 3))
+        z = g.ravel()[mask]
+        values, J = evaluator.evaluate(z)
+        if not 0.1 < values[0] < 2.5:
+            continue
+        assert np.abs(J - _fd_jacobian(evaluator, z)).max() < (2e-3 if off_group else 1e-5)
+        checked += 1
+
+
+def test_clearance_gradient_matches_central_differences_in_the_plane():
+    """The car's box against walls (box), disks (24-gon prisms) and polygons (convex prisms), SE(2)."""
+    scene = load_scene("tunnel")
+    world = SceneWorld(scene)
+    evaluator = ClearanceEvaluator(world, np.eye(9), np.zeros(9), 3.0)
+    rng = np.random.default_rng(3)
+    active = set()
+    for _ in range(25):
+        g = SE2.exp([rng.uniform(-np.pi, np.pi), 0, 0])
+        g[:2, 2] = [rng.uniform(1, 11), rng.uniform(-1.2, 1.2)]
+        values, J = evaluator.evaluate(g.ravel())
+        if values.min() < 0.05:
+            continue
+        active |= {world.names[i] for i in np.flatnonzero(values < 3.0)}
+        assert np.abs(J - _fd_jacobian(evaluator, g.ravel())).max() < 1e-5
+    assert {"wall_south", "disk_2", "triangle", "quad"} <= active
+
+
+def test_curved_shapes_get_approximate_distances_and_polytopes_exact_ones(tmp_path):
+    """Why the built-in scenes draw disks and rotors as polygons: against the analytic distances, the
+    48-gon's is exact to rounding, while the cylinder's and the capsule's are GJK approximations
+    (here 2.8e-7 and 1.9e-6 off; elsewhere the cylinder's also wobbles at ~1e-6 from one pose to the next,
+    which stalled SNOPT on the tunnel)."""
+    text = """
+        planar: true
+        obstacles: [%s]
+        vehicle: {geometry: [{type: box, size: [0.7, 0.3, 0.15]}]}
+    """
+    r = 0.4
+    angles = np.linspace(0, 2 * np.pi, 49)[:-1]
+    gon = ", ".join(f"[{r * np.cos(a):.17g}, {r * np.sin(a):.17g}]" for a in angles)
+    shapes = {"cylinder": "{type: cylinder, radius: 0.4, length: 2.0}", "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
+              "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % gon}
+    R = SE2.exp([0.4, 0, 0])
+    errors, wobble = {}, {}
+    for kind, entry in shapes.items():
+        world = SceneWorld(load_scene(_write(tmp_path, text % entry, f"{kind}.yaml")))
+        d = []
+        for s in np.linspace(-1e-5, 1e-5, 21):
+            g = R.copy()
+            g[:2, 2] = [0.2, 0.95 + s]
+            d.append(world.clearance(g))
+        trend = np.polyval(np.polyfit(np.arange(21), d, 2), np.arange(21))
+        wobble[kind] = np.abs(np.array(d) - trend).max()
+        # exact answers in the box's frame: the disk's centre to the rectangle, minus r; the 48-gon's
+        # vertices and edges against the rectangle's (2-D polygon distance, vertex–edge both ways)
+        box = np.array([[-0.35, -0.15], [0.35, -0.15], [0.35, 0.15], [-0.35, 0.15]])
+        centre = R[:2, :2].T @ (-np.array([0.2, 0.95]))
+        if kind == "polygon":
+            gon_points = (np.column_stack([r * np.cos(angles), r * np.sin(angles)]) - [0.2, 0.95]) @ R[:2, :2]
+            exact = min(_point_polygon_distance(gon_points, box), _point_polygon_distance(box, gon_points))
+        else:
+            exact = np.linalg.norm(centre - np.clip(centre, [-0.35, -0.15], [0.35, 0.15])) - r
+        errors[kind] = abs(d[10] - exact)
+    assert wobble["polygon"] < 1e-12 and errors["polygon"] < 1e-12
+    assert errors["cylinder"] < 1e-5 and errors["capsule"] < 1e-5
+
+
+def _point_polygon_distance(points, polygon):
+    """min distance from points to the edges of a polygon (2-D)."""
+    a, b = polygon, np.roll(polygon, -1, axis=0)
+    best = np.inf
+    for p in points:
+        t = np.clip(np.einsum("ij,ij->i", p - a, b - a) / np.einsum("ij,ij->i", b - a, b - a), 0, 1)
+        best = min(best, float(np.linalg.norm(a + t[:, None] * (b - a) - p, axis=1).min()))
+    return best
+
+
+def test_moving_obstacle_time_derivative(tmp_path):
+    scene = load_scene(_write(tmp_path, """
+        obstacles:
+          - {name: other, type: box, size: [1, 1, 1], waypoints: {time: [0, 10], position: [[5, 0, 0], [-5, 0, 0]]}}
+        vehicle: {geometry: [{type: sphere, radius: 0.5}]}
+    """))
+    world = SceneWorld(scene)
+    mask = np.ones(16, bool)
+    mask[12:] = False
+    k = 4
+    evaluator = ClearanceEvaluator(world, np.eye(16)[:, mask], np.where(mask, 0.0, np.eye(4).ravel()), 10.0, time_index=k)
+    z = np.concatenate([np.eye(4)[:3].ravel(), [0.5]])  # vehicle at the origin, t = 4 · 0.5 = 2 s: box centre at x = 3
+    values, J = evaluator.evaluate(z)
+    assert abs(values[0] - 2.0) < 1e-6  # 3 − 0.5 (half box) − 0.5 (sphere)
+    assert abs(J[0, -1] - k * (-1.0)) < 1e-6  # the box approaches at 1 m/s
+    assert np.abs(J - _fd_jacobian(evaluator, z)).max() < 1e-5
+
+
+def test_add_clearance_constraints_rejects_bad_requests(canyon_world):
+    from dgmc_drake.optimization import DmocProblem
+    from dgmc_drake.vehicles import Boat, Helicopter
+
+    problem = DmocProblem(Helicopter(), 4, (np.eye(4), np.zeros(6)), (np.eye(4), np.zeros(6)), duration=1.0)
+    with pytest.raises(ValueError, match="safety_distance"):
+        add_clearance_constraints(problem, canyon_world, -1.0)
+    with pytest.raises(ValueError, match="influence_distance"):
+        add_clearance_constraints(problem, canyon_world, 1.0, 0.5)
+    with pytest.raises(ValueError, match="knots"):
+        add_clearance_constraints(problem, canyon_world, 0.5, knots=[0])
+    boat = DmocProblem(Boat(), 4, (np.eye(3), np.zeros(3)), (np.eye(3), np.zeros(3)), duration=1.0)
+    with pytest.raises(ValueError, match="3-D"):
+        add_clearance_constraints(boat, canyon_world, 0.5)
+
+
+def test_dmoc_with_clearance_goes_round_a_disk(tmp_path):
+    """A boat (SE(2)) from rest to rest past a disk on the straight line; the solution's clearance,
+    checked by trimesh, respects d_s, and the constraint is active."""
+    from dgmc_drake.optimization import DmocProblem
+    from dgmc_drake.vehicles import Boat
+
+    scene = load_scene(_write(tmp_path, """
+        planar: true
+        obstacles: [{name: rock, type: cylinder, radius: 0.5, length: 1.0, position: [3.0, 0.05, 0.0]}]
+        vehicle: {geometry: [{type: box, size: [1.2, 0.5, 0.2]}]}
+    """))
+    world = SceneWorld(scene)
+    goal = np.eye(3)
+    goal[0, 2] = 6.0
+    problem = DmocProblem(Boat(), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), duration=8.0)
+    constraints = add_clearance_constraints(problem, world, 0.3)
+    guess = through_points(problem, [[3.0, 1.5]])  # passes the rock on its north side
+    assert world.min_clearance(guess.g) > 0.3
+    solution = problem.solve("snopt", initial_guess=guess)
+    assert solution.success, solution.status
+    knots = world.min_clearance(solution.trajectory.g)
+    assert abs(knots - 0.3) < 1e-6  # active
+    independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.01)
+    assert knots - 1e-6 <= independent < knots + 5e-3
+    assert len(constraints.bindings) == 24
+
+
+def test_scenes_folder_is_installed_with_data():
+    folder = scenes_folder()
+    assert (folder / "canyon.yaml").is_file() and (folder / "canyon_heights.csv").is_file()
