@@ -14,7 +14,8 @@ CLEARANCE_TOLERANCE = 1e-6
 
 
 def add_scene_arguments(parser, scene, safety_distance):
-    parser.add_argument("--scene", default=scene, help=f"built-in scene name or a scene YAML path (default {scene})")
+    parser.add_argument("--scene", default=scene, help="built-in scene name or a scene YAML path (default "
+                        + (scene if scene is not None else "none: no obstacles") + ")")
     parser.add_argument("--safety-distance", type=float, default=safety_distance,
                         help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})")
     parser.add_argument("--influence-distance", type=float, default=None,

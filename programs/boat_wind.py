@@ -1,6 +1,7 @@
 """A boat with two thrusters under wind and current, by DMOC (thesis Sec. 2.10.3, Fig. 2.11; Sec. 1.2).
 
     dgmc run boat-wind [--scenario 1|2|station] [--N 32] [--solver snopt|ipopt] [--map cay|exp]
+                       [--scene buoys|PATH] [--safety-distance 0.3]
 
 The boat (M = diag(3, 1, 5), R = diag(1, 0.5, 10), thrusters ±0.5 m off the long axis, |u| ≤ 10 N)
 starts at the origin at rest and arrives at rest. The thesis draws its two scenarios without numbers;
@@ -15,15 +16,22 @@ ours are:
   5 s. The record compares the station error of the first plan executed to the end in the stronger
   current with that of the re-planned one.
 
+Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
+lies across scenario 1's way), kept at least ``--safety-distance`` from the hull at every knot through
+SceneGraph clearance constraints (`dgmc_drake.geometry`); the guess goes through the scene's guide
+points when it has them, and the result adds min_clearance.
+
 The thesis calls N = 32 "real-time": the status line reports solve time against the trajectory's
 duration (``realtime_factor`` = duration / solve time).
 """
 
 import numpy as np
 
+from dgmc_drake.geometry import add_clearance_constraints
 from dgmc_drake.optimization import DmocProblem
+from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.vehicles import Boat
-from dgmc_drake.programs import _dmoc
+from dgmc_drake.programs import _dmoc, _scenes
 
 SUMMARY = "boat with thrusters under wind: Fig. 2.11's two scenarios and station keeping (Sec. 2.10.3)"
 COMMON_OPTIONS = ("solver", "N", "seed", "out", "html", "meshcat")
@@ -39,6 +47,7 @@ STATION = {"start": (0.3, -1.5, 1.0), "velocity": (0.1, 0.2, -0.1), "current": (
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=32)
     parser.add_argument("--scenario", choices=("1", "2", "station"), default="1", help="which problem (default 1)")
+    _scenes.add_scene_arguments(parser, None, safety_distance=0.3)
 
 
 def pose(theta, x, y):
@@ -62,6 +71,8 @@ def _station_error(vehicle, trajectory, start_velocity, goal):
 
 def run(options):
     rest = np.zeros(3)
+    if options.scene is not None:
+        return _with_obstacles(options)
     if options.scenario != "station":
         scenario = SCENARIOS[options.scenario]
         make = make_problem((np.eye(3), rest), (pose(*scenario["goal"]), rest), scenario["wind"], scenario["duration"], options.map)
@@ -108,3 +119,30 @@ def _station(options):
           f"{unplanned:.3g} off the station; re-planned at t = {half * problem.h:.3g} s ({replan.solve_time_s:.3f} s) "
           f"it ends {replanned:.2e} off")
     return result, solution, problem
+
+
+def _with_obstacles(options):
+    """Scenario 1 or 2 through a planar scene's obstacles."""
+    if options.scenario == "station":
+        raise ValueError("--scene applies to --scenario 1 or 2, not station")
+    if getattr(options, "refine", False):
+        raise ValueError("--scene and --refine together are not supported: the clearance constraints are posed at one N")
+    scenario = SCENARIOS[options.scenario]
+    scene, world = _scenes.load_world("boat-wind", options.scene)
+    if not scene.planar:
+        raise ValueError(f"scene {scene.name!r} is not planar; the boat needs a planar scene")
+    rest = np.zeros(3)
+    problem = make_problem((np.eye(3), rest), (pose(*scenario["goal"]), rest), scenario["wind"], scenario["duration"],
+                           options.map)(options.N or options.default_N)
+    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
+    guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess(options.guess)
+    print(f"boat-wind: scenario {options.scenario} through {len(scene.colliding)} obstacles of {scene.name!r}, "
+          f"d_s = {constraints.safety_distance:g} m; the guess's knots' clearance {world.min_clearance(guess.g):.2f} m")
+    solution = problem.solve(options.solver, initial_guess=guess)
+    result = _dmoc.record("boat-wind", problem, solution)
+    result = _scenes.clearance_check(result, world, solution.trajectory, constraints)
+    result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
+    result.update(scenario=options.scenario, wind=scenario["wind"], goal=scenario["goal"])
+    result["realtime_factor"] = solution.trajectory.duration / max(result["solve_time_s"], 1e-12)
+    _scenes.show(options, scene, world, solution.trajectory, "/boat_wind")
+    return result

@@ -32,10 +32,12 @@ from dgmc_drake.programs import _dmoc, _scenes
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
-GOAL_TOLERANCE = 1e-5
-"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open-loop flight amplifies the solution's
-defects by about 2× per step here: with SNOPT's feasibility tolerance at our default 1e-9 the first step
-is 1.3e-10 off and the goal 4e-5, hence `SNOPT_OPTIONS`, with which it is 1.1e-7 (IPOPT: 1e-9)."""
+GOAL_TOLERANCE = 1e-4
+"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open loop this flight amplifies the
+solution's defects about 2× per step (10⁵ over the 30 steps): with SNOPT's feasibility tolerance at our
+default 1e-9 the first step is 1.3e-10 off and the goal 4e-5; with `SNOPT_OPTIONS` (violation 4e-11)
+it is 1e-7 to 6e-6 depending on the run (IPOPT: 1e-9). The 1e-6 of the stable programs would reject
+correct solutions."""
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
 """Measured on the default run: 172 major iterations instead of 160, the same optimum (cost 392.7956)."""
 

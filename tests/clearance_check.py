@@ -65,15 +65,32 @@ def obstacle_mesh(obstacle):
     return vehicle_meshes([shape])[0]
 
 
-def clearance(scene, vehicle_shapes, configurations, spacing=0.02, near=3.0):
+def displacement(obstacle, t):
+    """Where a moving obstacle's waypoints put it at time t, relative to its first waypoint (linear
+    between the waypoints, held outside them), computed here from the raw waypoints."""
+    if obstacle.times is None:
+        return np.zeros(3)
+    times, positions = np.asarray(obstacle.times), np.asarray(obstacle.positions)
+    if t <= times[0]:
+        return np.zeros(3)
+    if t >= times[-1]:
+        return positions[-1] - positions[0]
+    i = np.searchsorted(times, t) - 1
+    s = (t - times[i]) / (times[i + 1] - times[i])
+    return positions[i] + s * (positions[i + 1] - positions[i]) - positions[0]
+
+
+def clearance(scene, vehicle_shapes, configurations, spacing=0.02, near=3.0, times=None):
     """min over configurations of the sampled distance between the vehicle and any colliding obstacle
-    (positive clearances only: a sample inside an obstacle is not detected). Planar configurations are
-    placed at the scene's plane height."""
+    (positive clearances only: a sample inside an obstacle is not detected), moving obstacles placed at
+    the given times. Planar configurations are placed at the scene's plane height."""
     vehicle = [surface_points(m, spacing) for m in vehicle_meshes(vehicle_shapes)]
     vehicle_mesh = trimesh.util.concatenate(vehicle_meshes(vehicle_shapes))
-    obstacles = [obstacle_mesh(o) for o in scene.colliding]
+    base = [(o, obstacle_mesh(o)) for o in scene.colliding]
+    times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
     best = np.inf
-    for g in configurations:
+    for g, t in zip(configurations, times):
+        obstacles = [mesh.copy().apply_translation(displacement(o, t)) if o.times is not None else mesh for o, mesh in base]
         g = np.asarray(g, float)
         if scene.planar:
             R = np.eye(3)

@@ -59,3 +59,41 @@ def test_helicopter_canyon_rejects_bad_options(tmp_path, capsys):
     bad.write_text("obstacles: [{type: box}]\n")
     assert main(["run", "helicopter-canyon", "--scene", str(bad)]) == 2
     assert "bad.yaml: obstacles[0]" in capsys.readouterr().err
+
+
+def _car_replay(record):
+    """The car's states from stepping its own update with the file's controls from the file's start."""
+    from dgmc_drake.vehicles import Car
+
+    car = Car(h=record["time"][1], **{k: v for k, v in record["parameters"].items() if k not in ("h",)})
+    start = car.initial_state(np.array(record["configurations"][0]).reshape(3, 3))
+    return car.simulate(start, np.array(record["controls"]))
+
+
+@pytest.mark.parametrize("program, scene_name, N", [("car-tunnel", "tunnel", 40), ("car-traffic", "traffic", 48)])
+def test_car_programs(tmp_path, program, scene_name, N):
+    code, record = run(tmp_path, program)
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene(scene_name)
+    states = _car_replay(record)
+    assert np.abs(states[:, :9] - np.array(record["configurations"])).max() < 1e-9
+    assert np.abs(states[-1, :9].reshape(3, 3) - scene.goal.configuration).max() < 1e-6 and abs(states[-1, 14]) < 1e-6
+    # the straight line is blocked; the path bends round the obstacles and keeps d_s = 0.1 m from all
+    # of them (the moving cars where they are at each knot's time), by trimesh
+    g = states[:, :9].reshape(-1, 3, 3)
+    assert np.abs(g[:, 1, 2] - scene.start.configuration[1, 2]).max() > 0.2
+    assert record["min_clearance"] == pytest.approx(0.1, abs=1e-6)
+    independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05, times=record["time"])
+    assert record["min_clearance"] - 1e-6 <= independent < record["min_clearance"] + 5e-3
+    assert len(record["time"]) == N + 1
+
+
+def test_boat_wind_through_buoys(tmp_path):
+    code, record = run(tmp_path, "boat-wind", "--scene", "buoys", "--solver", "ipopt")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("buoys")
+    g = np.array(record["configurations"]).reshape(-1, 3, 3)
+    assert record["resimulation_error"] < 1e-6 and record["scene"] == "buoys"
+    independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05)
+    assert record["min_clearance"] >= 0.3 - 1e-6 and record["min_clearance"] - 1e-6 <= independent < record["min_clearance"] + 5e-3
+    assert main(["run", "boat-wind", "--scene", "buoys", "--scenario", "station"]) == 2

@@ -1,0 +1,102 @@
+"""The car through the tunnel (thesis Fig. 5.1): disk and polygon obstacles, DMOC on the nonholonomic
+integrator.
+
+    dgmc run car-tunnel [--N 40] [--duration 12] [--safety-distance 0.1] [--solver snopt|ipopt]
+                        [--scene tunnel] [--out FILE] [--html FILE] [--meshcat]
+
+The car with simple dynamics of Sec. 3.4.1 (`Car`: rear-wheel torque and steering rate) drives from
+rest at the tunnel's entrance to rest at its exit with minimum effort Σ (h/2)|u_k|², its discrete
+update (the nonholonomic integrator, 3.39) as the constraint between consecutive states
+(`DiscreteUpdateProblem`), and its body box at least d_s from the walls, the disks and the polygons at
+every knot (SceneGraph signed distances, `dgmc_drake.geometry`). The straight initial guess (full torque,
+then full braking) runs through three obstacles; the solver weaves the path round them.
+
+Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
+the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
+every re-simulated knot.
+"""
+
+import numpy as np
+
+from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.optimization import DiscreteUpdateProblem
+from dgmc_drake.vehicles import Car
+from dgmc_drake.programs import _dmoc, _scenes
+
+SUMMARY = "the car through the tunnel of disks and polygons, on its nonholonomic integrator (Fig. 5.1)"
+COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
+REST = {14: 0.0}  # state entry 14: the wheel rate ψ̇ (ξ = 0 with it)
+STEERING = 1.0  # |σ| = |tan(steering angle)| ≤ this
+CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
+
+
+def add_arguments(parser):
+    _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1)
+    parser.add_argument("--duration", type=float, default=12.0, help="final time T, s (default 12)")
+
+
+class Solved:
+    """A DiscreteUpdateProblem solution as the scene helpers see it: configurations and knot times."""
+
+    def __init__(self, states, h):
+        self.g = states[:, :9].reshape(-1, 3, 3)
+        self.time = h * np.arange(len(states))
+
+
+def straight_guess(car, N, start, goal):
+    """Torques that drive straight from rest to rest over the start–goal distance: bang–bang."""
+    distance = float(np.linalg.norm(goal[:2, 2] - start[:2, 2]))
+    T = car.h * N
+    inertia = car.wheel_inertia + car.wheel_radius ** 2 * car.mass
+    torque = min(4 * distance / (car.wheel_radius * T ** 2) * inertia, CONTROL_BOUNDS[1][0])
+    u = np.zeros((N, 2))
+    u[: N // 2, 0], u[N // 2:, 0] = torque, -torque
+    return u
+
+
+def run(options):
+    return solve(options, "car-tunnel", "/car")
+
+
+def solve(options, program, path):
+    """The car's minimum-effort drive through ``options.scene`` (car-tunnel and car-traffic)."""
+    if not (np.isfinite(options.duration) and options.duration > 0):
+        raise ValueError(f"--duration must be positive, got {options.duration}")
+    N = options.N or 40
+    scene, world = _scenes.load_world(program, options.scene)
+    if not scene.planar or scene.start is None or scene.goal is None:
+        raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
+    car = Car(h=options.duration / N)
+    start = car.initial_state(scene.start.configuration)
+    problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, REST, control_bounds=CONTROL_BOUNDS,
+                                    state_bounds={13: (-STEERING, STEERING)})
+    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
+    guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
+    guess_states = car.simulate(start, guess)
+    print(f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
+          f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3)):.2f} m")
+    print(f"{program}: solving with {options.solver} ...", flush=True)
+    _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    solution = problem.solve(options.solver, initial_guess=guess)
+    states = car.simulate(start, solution.trajectory.controls)  # the independent re-check
+    end = states[-1]
+    miss = max(float(np.abs(car.configuration(end) - scene.goal.configuration).max()), *(abs(end[i] - v) for i, v in REST.items()))
+    success = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE)
+    status = solution.status + ("" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}")
+    print(f"{program}: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
+          f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}")
+    solved = Solved(states, car.h)
+    result = {
+        "vehicle": "car", "group": "SE2", "map": "exp", "force_rule": "alpha-quadrature",
+        "solver": options.solver, "success": success, "status": status, "iterations": solution.iterations,
+        "solve_time_s": solution.solve_time_s, "N": N, "time": solved.time,
+        "configurations": states[:, :9], "velocities": states[:, 9:12], "shape": states[:, 12:14],
+        "shape_velocities": states[:, 14:16], "controls": solution.trajectory.controls, "cost": solution.cost,
+        "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
+        "parameters": car.parameters(), "scene": scene.name, "resimulation_error": miss,
+        "goal_tolerance": _dmoc.GOAL_TOLERANCE,
+    }
+    result = _scenes.clearance_check(result, world, solved, constraints)
+    result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
+    _scenes.show(options, scene, world, solved, path)
+    return result
