@@ -34,7 +34,8 @@ def load_world(program, source):
 
 def progress_log(program, problem, world, effort, every_s=2.0):
     """Adds a visualization callback to the program that prints, at most every ``every_s`` seconds, the
-    elapsed time, the current effort ``effort(x)`` and the knots' smallest clearance."""
+    elapsed time and the current cost ``effort(x)`` (``program`` and ``world`` are for callers that want
+    more; the clearance of an iterate would cost a query per knot)."""
     began = [time.perf_counter(), time.perf_counter()]
     variables = problem.prog.decision_variables()
 

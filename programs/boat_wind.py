@@ -19,7 +19,8 @@ ours are:
 Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
 lies across scenario 1's way), kept at least ``--safety-distance`` from the hull at every knot through
 SceneGraph clearance constraints (`dgmc_drake.geometry`); the guess goes through the scene's guide
-points when it has them, and the result adds min_clearance.
+points when it has them, and the result adds min_clearance. The start, goal, wind and duration stay the
+scenario's: a scene's own start and goal states are not used here.
 
 The thesis calls N = 32 "real-time": the status line reports solve time against the trajectory's
 duration (``realtime_factor`` = duration / solve time).
@@ -137,7 +138,7 @@ def _with_obstacles(options):
     constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
     guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess(options.guess)
     print(f"boat-wind: scenario {options.scenario} through {len(scene.colliding)} obstacles of {scene.name!r}, "
-          f"d_s = {constraints.safety_distance:g} m; the guess's knots' clearance {world.min_clearance(guess.g):.2f} m")
+          f"d_s = {constraints.safety_distance:g} m; the guess's knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
     solution = problem.solve(options.solver, initial_guess=guess)
     result = _dmoc.record("boat-wind", problem, solution)
     result = _scenes.clearance_check(result, world, solution.trajectory, constraints)

@@ -74,7 +74,7 @@ def solve(options, program, path):
     guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
     guess_states = car.simulate(start, guess)
     print(f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
-          f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3)):.2f} m")
+          f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m")
     print(f"{program}: solving with {options.solver} ...", flush=True)
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     solution = problem.solve(options.solver, initial_guess=guess)

@@ -39,7 +39,8 @@ default 1e-9 the first step is 1.3e-10 off and the goal 4e-5; with `SNOPT_OPTION
 it is 1e-7 to 6e-6 depending on the run (IPOPT: 1e-9). The 1e-6 of the stable programs would reject
 correct solutions."""
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
-"""Measured on the default run: 172 major iterations instead of 160, the same optimum (cost 392.7956)."""
+"""Costs a few more major iterations than 1e-9 for the same optimum (measured 160 → 172 while the rotor was
+a cylinder)."""
 
 
 def add_arguments(parser):
@@ -79,7 +80,7 @@ def run(options):
     print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
           f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
           f"guess through {0 if scene.guide is None else len(scene.guide)} guide point(s), "
-          f"its knots' clearance {world.min_clearance(guess.g):.2f} m")
+          f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
     print(f"{program}: solving with {options.solver} ...", flush=True)
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     solution = problem.solve(options.solver, initial_guess=guess,

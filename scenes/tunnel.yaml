@@ -1,8 +1,9 @@
 # A car travelling in a tunnel (thesis Fig. 5.1): a corridor between two walls with disk and polygon
 # obstacles inside; planar (x, y, heading), the car's body at 0.1 m above the floor. The disks are
 # 24-gons (within 0.9 % of their radius): SceneGraph's distances between polytopes are exact to
-# rounding, while for a cylinder's curved side GJK leaves ~1e-6 noise (which stalls SNOPT) and for a
-# capsule errors of ~3e-7 in the distance and ~1e-3 in its direction (measured, tests/test_geometry.py).
+# rounding, while for a cylinder's curved side GJK leaves ~1e-6 noise (which stalls SNOPT) and for
+# cylinders and capsules errors of up to ~2e-6 in the distance and ~1e-3 in its direction (measured,
+# tests/test_geometry.py).
 name: tunnel
 description: a car drives through a tunnel past disk and polygon obstacles (thesis Fig. 5.1)
 planar: true

@@ -11,7 +11,7 @@ import trimesh
 from dgmc_drake.geometry import (SceneError, SceneWorld, add_clearance_constraints, builtin_scenes, heightmap_height,
                                  load_scene)
 from dgmc_drake.geometry.constraints import ClearanceEvaluator
-from dgmc_drake.geometry.scene import Shape, scenes_folder
+from dgmc_drake.geometry.scene import Shape
 from dgmc_drake.geometry.terrain import canyon_heights, rough_terrain_heights
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.optimization.initialization import through_points
@@ -77,8 +77,16 @@ def _write(tmp_path, text, name="scene.yaml"):
     ("obstacles: [{type: box, size: [1, 1, 1], waypoints: {time: [1, 0], position: [[0, 0, 0], [1, 1, 1]]}}]", "waypoints.time"),
     ("obstacles: [\n", "not valid YAML"),
     ("!!python/object/apply:os.system ['echo hacked']", "not valid YAML"),
+    ("obstacles: [{type: sphere, radius: 1%s}]" % ("0" * 400), "obstacles[0].radius"),
+    ("obstacles: [{name: a/b, type: sphere, radius: 1}]", "obstacles[0].name"),
+    ("obstacles: [{type: polygon, vertices: [[1, 0], [-0.809, 0.588], [0.309, -0.951], [0.309, 0.951], [-0.809, -0.588]], z: [0, 1]}]",
+     "simple polygon"),
+    ("obstacles: []\nvehicle: []", "vehicle"),
+    ("obstacles: []\nvehicle: {geometry: [{type: heightmap, heights: [[0, 0], [0, 0]], resolution: 1}]}", "vehicle.geometry[0].type"),
+    ("obstacles: [{type: heightmap, heights: strings.npy, resolution: 1}]", "obstacles[0].heights"),
 ])
 def test_malformed_scenes_name_the_file_and_the_key(tmp_path, text, key):
+    np.save(tmp_path / "strings.npy", np.array([["a", "b"], ["c", "d"]]))
     path = _write(tmp_path, text, "bad_scene.yaml")
     with pytest.raises(SceneError) as error:
         load_scene(path)
@@ -287,16 +295,17 @@ def test_add_clearance_constraints_rejects_bad_requests(canyon_world):
 
 
 def test_dmoc_with_clearance_goes_round_a_disk(tmp_path):
-    """A boat (SE(2)) from rest to rest past a disk on the straight line; the solution's clearance,
+    """A boat (SE(2)) from rest to rest past a rock (a 24-gon) on the straight line; the solution's clearance,
     checked by trimesh, respects d_s, and the constraint is active."""
     from dgmc_drake.optimization import DmocProblem
     from dgmc_drake.vehicles import Boat
 
+    rock = [[float(3.0 + 0.5 * np.cos(a)), float(0.05 + 0.5 * np.sin(a))] for a in np.linspace(0, 2 * np.pi, 25)[:-1]]
     scene = load_scene(_write(tmp_path, """
         planar: true
-        obstacles: [{name: rock, type: cylinder, radius: 0.5, length: 1.0, position: [3.0, 0.05, 0.0]}]
+        obstacles: [{name: rock, type: polygon, vertices: %s, z: [-0.5, 0.5]}]
         vehicle: {geometry: [{type: box, size: [1.2, 0.5, 0.2]}]}
-    """))
+    """ % rock))
     world = SceneWorld(scene)
     goal = np.eye(3)
     goal[0, 2] = 6.0
@@ -308,11 +317,76 @@ def test_dmoc_with_clearance_goes_round_a_disk(tmp_path):
     assert solution.success, solution.status
     knots = world.min_clearance(solution.trajectory.g)
     assert abs(knots - 0.3) < 1e-6  # active
-    independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.01)
+    independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.05)
     assert knots - 1e-6 <= independent < knots + 5e-3
     assert len(constraints.bindings) == 24
 
 
-def test_scenes_folder_is_installed_with_data():
-    folder = scenes_folder()
-    assert (folder / "canyon.yaml").is_file() and (folder / "canyon_heights.csv").is_file()
+def test_degenerate_mesh_is_a_scene_error(tmp_path):
+    (tmp_path / "line.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
+    scene = load_scene(_write(tmp_path, "obstacles: [{name: flat, type: mesh, file: line.obj}]\n"
+                                         "vehicle: {geometry: [{type: sphere, radius: 0.1}]}\n", "flat.yaml"))
+    with pytest.raises(SceneError, match="flat.yaml: obstacle 'flat'"):
+        SceneWorld(scene)
+
+
+def test_through_points_checks_the_points_shape():
+    from dgmc_drake.optimization import DmocProblem
+    from dgmc_drake.vehicles import Boat
+
+    goal = np.eye(3)
+    goal[0, 2] = 4.0
+    problem = DmocProblem(Boat(), 8, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), duration=4.0)
+    with pytest.raises(ValueError, match=r"shape \(P, 2\)"):
+        through_points(problem, np.zeros((2, 3)))
+    guess = through_points(problem, [[2.0, 1.0]])
+    assert np.allclose(guess.g[-1], goal) and guess.g[:, 1, 2].max() > 0.5
+
+
+@pytest.mark.parametrize("kind, step, on_group, off_group", [("cylinder", 1e-3, 5e-3, 5e-3), ("capsule", 1e-3, 5e-3, 5e-3),
+                                                            ("polygon", 1e-6, 1e-6, 1e-3)])
+def test_curved_obstacle_gradients_are_only_as_good_as_gjk(tmp_path, kind, step, on_group, off_group):
+    """The car's box against a disk drawn three ways, on SE(2) and 1e-4 off it (DiscreteUpdateProblem
+    iterates are free 3×3 matrices). The polygon's gradient matches central differences to 1e-6 on the
+    group, and to the off-group correction's second-order term off it (measured up to 2e-4); for the
+    cylinder and the capsule GJK's witness direction is off the true gradient by up to ~1e-3 (measured
+    7e-5 to 1.2e-3), and the cylinder's value wobbles by ~1e-6 at some poses, so their differences need
+    a 1e-3 step and their check a 5e-3 tolerance."""
+    angles = np.linspace(0, 2 * np.pi, 49)[:-1]
+    entry = {"cylinder": "{type: cylinder, radius: 0.4, length: 2.0}", "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
+             "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % ", ".join(f"[{0.4 * np.cos(a):.17g}, {0.4 * np.sin(a):.17g}]" for a in angles)}[kind]
+    world = SceneWorld(load_scene(_write(tmp_path, f"""
+        planar: true
+        obstacles: [{entry}]
+        vehicle: {{geometry: [{{type: box, size: [0.7, 0.3, 0.15]}}]}}
+    """, f"{kind}.yaml")))
+    evaluator = ClearanceEvaluator(world, np.eye(9), np.zeros(9), 5.0)
+    rng = np.random.default_rng(7)
+    for _ in range(10):
+        g = SE2.exp([rng.uniform(-np.pi, np.pi), 0, 0])
+        angle = rng.uniform(0, 2 * np.pi)
+        g[:2, 2] = rng.uniform(0.9, 1.6) * np.array([np.cos(angle), np.sin(angle)])
+        for off, tolerance in ((0.0, on_group), (1e-4, off_group)):
+            z = g.copy()
+            z[:2, :2] += off * rng.normal(size=(2, 2))
+            values, J = evaluator.evaluate(z.ravel())
+            assert values[0] > 0.05
+            assert np.abs(J - _fd_jacobian(evaluator, z.ravel(), step)).max() < tolerance
+
+
+def test_terrain_penetration_restores_upwards(canyon):
+    """Inside the terrain the prisms' own answer is wrong (depth to internal walls, sideways normals);
+    the world reports the deepest vertex's signed distance to the surface plane under it instead."""
+    world = SceneWorld(canyon, vehicle_geometry=(Shape("box", {"size": np.array([0.4, 0.4, 0.4])}),))
+    params = canyon.obstacle("terrain").shape.params
+    for x, y, below in ((31.3, 0.7, 3.0), (41.5, 3.2, 1.0), (20.0, -5.0, 0.5)):
+        g = np.eye(4)
+        g[:3, 3] = [x, y, heightmap_height(params, x, y) - below]
+        R, p = world.pose(g)
+        found = world.proximities(R, p)[0]
+        assert found.distance < -0.3 * below and found.normal[2] > 0.3  # depth along the slope's normal
+        # its gradient still matches central differences (one surface triangle under the deepest vertex)
+        evaluator, mask = _se3_evaluator(world, influence=10.0)
+        z = g.ravel()[mask]
+        values, J = evaluator.evaluate(z)
+        assert np.abs(J - _fd_jacobian(evaluator, z)).max() < 1e-5

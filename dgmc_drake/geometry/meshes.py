@@ -1,10 +1,12 @@
 """Triangle meshes of scene shapes (trimesh) and their convex pieces.
 
 One triangulation serves everyone: a heightmap cell (i, j) is split along its diagonal
-(i, j)–(i+1, j+1) into two triangles; the terrain's surface mesh (drawn in Meshcat, queried by the
-independent trimesh clearance check) and its convex pieces (per-triangle prisms down to ``base``, given
-to SceneGraph) describe the same piecewise-linear surface, so SceneGraph's distance to the union of
-prisms is the exact distance to the terrain solid.
+(i, j)–(i+1, j+1) into two triangles; the terrain's closed solid (drawn in Meshcat) and its convex
+pieces (per-triangle prisms down to ``base``, given to SceneGraph) describe the same piecewise-linear
+surface, so for a vehicle clear of the terrain SceneGraph's distance to the union of prisms is the
+exact distance to the solid. (Inside the solid it is not: each prism measures depth to its internal
+walls; `SceneWorld` replaces such values, see there. The tests' independent check triangulates the
+raw grid itself.)
 """
 
 import numpy as np
@@ -42,6 +44,23 @@ def heightmap_height(params, x, y):
     za, zb, zc, zd = Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1]
     z = np.where(lower, za + s * (zb - za) + t * (zc - zb), za + t * (zd - za) + s * (zc - zd))
     return np.where(inside, z, np.nan)
+
+
+def heightmap_normal(params, x, y):
+    """(N, 3) upward unit normals of the surface triangles under the points (x, y) (NaN outside)."""
+    X, Y, Z = heightmap_grid(params)
+    r, (x0, y0) = params["resolution"], params["origin"]
+    u, v = (np.asarray(x, float) - x0) / r, (np.asarray(y, float) - y0) / r
+    inside = (u >= 0) & (v >= 0) & (u <= Z.shape[0] - 1) & (v <= Z.shape[1] - 1)
+    i = np.clip(np.floor(u).astype(int), 0, Z.shape[0] - 2)
+    j = np.clip(np.floor(v).astype(int), 0, Z.shape[1] - 2)
+    lower = (u - i) >= (v - j)
+    za, zb, zc, zd = Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1]
+    dz_dx = np.where(lower, zb - za, zc - zd) / r
+    dz_dy = np.where(lower, zc - zb, zd - za) / r
+    n = np.stack([-dz_dx, -dz_dy, np.ones_like(dz_dx)], -1)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    return np.where(inside[..., None], n, np.nan)
 
 
 def prism(triangle, base):

@@ -198,8 +198,12 @@ class _Parser:
         return value
 
     def number(self, value, key, positive=False):
-        if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value):
-            self.fail(key, f"must be a finite number, got {value!r}")
+        try:
+            finite = not isinstance(value, bool) and isinstance(value, (int, float)) and bool(np.isfinite(float(value)))
+        except (TypeError, OverflowError):
+            finite = False
+        if not finite:
+            self.fail(key, f"must be a finite number, got {str(value)[:40]}")
         if positive and not value > 0:
             self.fail(key, f"must be positive, got {value!r}")
         return float(value)
@@ -235,7 +239,7 @@ class _Parser:
         for i, name in enumerate(names):
             if name in names[:i]:
                 self.fail(f"obstacles[{i}].name", f"duplicate name {name!r}")
-        vehicle = self.mapping(data.get("vehicle", {}) or {}, "vehicle", {"geometry", "color"})
+        vehicle = self.mapping(data["vehicle"], "vehicle", {"geometry", "color"}) if "vehicle" in data else {}
         geometry = vehicle_geometry if vehicle_geometry is not None else vehicle.get("geometry", [])
         if not isinstance(geometry, list):
             self.fail("vehicle.geometry", f"must be a list, got {type(geometry).__name__}")
@@ -320,8 +324,8 @@ class _Parser:
     def obstacle(self, entry, key, index):
         shape = self.shape(entry, key)
         name = entry.get("name", f"{shape.type}{index}")
-        if not isinstance(name, str) or not name:
-            self.fail(f"{key}.name", f"must be a non-empty string, got {name!r}")
+        if not isinstance(name, str) or not name or "/" in name:
+            self.fail(f"{key}.name", f"must be a non-empty string without '/', got {name!r}")
         collide = entry.get("collide", True)
         if not isinstance(collide, bool):
             self.fail(f"{key}.collide", f"must be true or false, got {collide!r}")
@@ -347,8 +351,10 @@ class _Parser:
         edges = np.roll(P, -1, axis=0) - P
         cross = edges[:, 0] * np.roll(edges, -1, axis=0)[:, 1] - edges[:, 1] * np.roll(edges, -1, axis=0)[:, 0]
         scale = max(1.0, float(np.abs(P).max())) ** 2
-        if not (np.all(cross > 1e-12 * scale) or np.all(cross < -1e-12 * scale)):
-            self.fail(key, "must be a strictly convex polygon (split a concave one into several obstacles)")
+        following = np.roll(edges, -1, axis=0)
+        turning = np.arctan2(cross, np.einsum("ij,ij->i", edges, following)).sum()
+        if not (np.all(cross > 1e-12 * scale) or np.all(cross < -1e-12 * scale)) or abs(abs(turning) - 2 * np.pi) > 1e-6:
+            self.fail(key, "must be a strictly convex, simple polygon (split a concave one into several obstacles)")
         return P if np.all(cross > 0) else P[::-1].copy()
 
     def resolve(self, value, key):
@@ -383,9 +389,11 @@ class _Parser:
             try:
                 if path.suffix == ".npy":
                     Z = np.load(path, allow_pickle=False)
+                    if Z.dtype.kind not in "biuf":
+                        raise ValueError(f"its dtype is {Z.dtype}, not a real number type")
                 else:
                     Z = np.loadtxt(path, delimiter=",", ndmin=2)
-            except (ValueError, OSError) as error:
+            except (ValueError, OSError, TypeError) as error:
                 self.fail(f"{key}.heights", f"cannot read {path.name} as a grid of numbers: {error}")
         elif isinstance(raw, list) and all(isinstance(r, list) for r in raw):
             rows = [self.vector(r, f"{key}.heights[{i}]") for i, r in enumerate(raw)]

@@ -6,8 +6,13 @@
 - a convex polygon: the convex prism of its extrusion (a `Convex`);
 - a heightmap: one `Convex` prism per surface triangle (two per grid cell) down to the solid's base.
   SceneGraph takes a mesh as its convex hull, so the terrain must be split: the union of the prisms is
-  exactly the solid under the piecewise-linear surface, and the distance to the terrain is the
-  minimum over its prisms;
+  exactly the solid under the piecewise-linear surface, and for a vehicle clear of the terrain the
+  distance to it is the minimum over its prisms. In penetration that minimum is wrong (each prism
+  reports the depth to its internal walls, saturating near the cell size, with a sideways normal), so
+  there the distance is the deeper of that and the deepest vehicle vertex's signed distance to the
+  plane of the surface triangle under it, n·(v − q) with the upward normal n: a restoring direction
+  for infeasible guesses (shallow penetrations keep SceneGraph's answer, exact while one prism's top
+  face is the nearest way out);
 - a mesh: itself when declared convex, otherwise the hulls of its V-HACD decomposition.
 
 The vehicle's geometry hangs on one frame whose pose is set per query; moving obstacles hang on frames
@@ -26,7 +31,8 @@ from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, 
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
-from dgmc_drake.geometry.meshes import convex_pieces, obj_text
+from dgmc_drake.geometry.scene import SceneError
+from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
 
 
 @dataclass(frozen=True)
@@ -106,19 +112,23 @@ class SceneWorld:
             if obstacle.moving:
                 frame = sg.RegisterFrame(self._source, GeometryFrame(obstacle.name))
                 self._moving.append((obstacle, frame))
-            instances = shape_instances(obstacle.shape, obstacle.name)
-            for X, shape, name in instances:
-                instance = GeometryInstance(X, shape, name)
-                instance.set_proximity_properties(properties)
-                if frame is None:
-                    gid = sg.RegisterAnchoredGeometry(self._source, instance)
-                else:
-                    gid = sg.RegisterGeometry(self._source, frame, instance)
-                self._owner[gid] = index
+            try:
+                instances = shape_instances(obstacle.shape, obstacle.name)
+                for X, shape, name in instances:
+                    instance = GeometryInstance(X, shape, name)
+                    instance.set_proximity_properties(properties)
+                    if frame is None:
+                        gid = sg.RegisterAnchoredGeometry(self._source, instance)
+                    else:
+                        gid = sg.RegisterGeometry(self._source, frame, instance)
+                    self._owner[gid] = index
+            except RuntimeError as error:  # e.g. a degenerate (flat or co-linear) mesh
+                raise SceneError(f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}") from None
             self.pieces.append(len(instances))
         self._vehicle_source = sg.RegisterSource("vehicle")
         self._frame = sg.RegisterFrame(self._vehicle_source, GeometryFrame("vehicle"))
         self._vehicle = {}
+        self._vertices = np.concatenate([np.asarray(shape_mesh(shape).vertices, float) for shape in geometry])
         for i, shape in enumerate(geometry):
             for X, drake, name in shape_instances(shape, f"vehicle_{i}"):
                 instance = GeometryInstance(X, drake, name)
@@ -184,7 +194,24 @@ class SceneWorld:
             body_point = self._vehicle[vehicle_id].multiply(np.asarray(point_vehicle))
             X_WO = query.GetPoseInWorld(obstacle_id)
             best[index] = Proximity(float(pair.distance), normal, body_point, X_WO.multiply(np.asarray(point_obstacle)))
+        for index, found in enumerate(best):
+            if found is not None and found.distance < 0 and self.obstacles[index].shape.type == "heightmap":
+                depth = self._terrain_depth(self.obstacles[index].shape.params, R, p)
+                if depth is not None and depth.distance < found.distance:
+                    best[index] = depth
         return best
+
+    def _terrain_depth(self, params, R, p):
+        """The deepest vehicle vertex's signed distance to the surface plane under it (None when every
+        vertex is above the surface or off the grid: then SceneGraph's answer stands)."""
+        V = self._vertices @ np.asarray(R, float).T + np.asarray(p, float)
+        z = heightmap_height(params, V[:, 0], V[:, 1])
+        n = heightmap_normal(params, V[:, 0], V[:, 1])
+        depth = n[:, 2] * (V[:, 2] - z)
+        if not np.any(depth < 0):
+            return None
+        k = int(np.nanargmin(depth))
+        return Proximity(float(depth[k]), n[k], self._vertices[k].copy(), V[k] - depth[k] * n[k])
 
     def clearance(self, configuration, t=0.0):
         """The smallest signed distance from the vehicle at a configuration to any colliding obstacle."""

@@ -148,6 +148,8 @@ class LieGroupIntegrator:
                 if np.linalg.norm(trial[0]) < size:
                     break
                 step = step / 2
+            else:  # no decrease: take the smallest step, with its own residual
+                trial = self._residual(g, nu, xi - step, force)
             xi = xi - step
             residual, A, F, dF_dg, dF_dxi = trial
         raise ConvergenceError(

@@ -171,7 +171,10 @@ def through_points(problem, points, h=None):
     if gT is None:
         raise ValueError("through_points needs a fixed goal configuration")
     d = group.n - 1
-    points = np.asarray(points, dtype=float).reshape(-1, d)
+    points = np.asarray(points, dtype=float)
+    points = points.reshape(0, d) if points.size == 0 else points
+    if points.ndim != 2 or points.shape[1] != d:
+        raise ValueError(f"points must have shape (P, {d}) for {group.name}, got {points.shape}")
     if not np.all(np.isfinite(points)):
         raise ValueError(f"points must be finite, got {points.tolist()}")
     h = _guess_h(problem) if h is None else h
