@@ -106,3 +106,31 @@ def show(options, scene, world, trajectory, path, times=None):
         print(f"wrote {options.html}")
     if options.meshcat:
         hold(meshcat)
+
+
+def continuation(program, problem, deform, solver, guess, solver_options=None, **embed_options):
+    """(the λ = 0 solution, result fields) of `solve_by_continuation`, logging every stage. A chain that
+    breaks returns the last accepted stage's solution marked failed, with the breaking status."""
+    from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
+
+    def log(stage):
+        print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
+              f"{stage.solve_time_s:.2f} s", flush=True)
+
+    try:
+        chain = solve_by_continuation(problem, deform, solver, initial_guess=guess, solver_options=solver_options,
+                                      progress=log, **embed_options)
+        stages, solution, failure = chain.stages, chain.solution, None
+    except HomotopyFailure as error:
+        stages, failure = error.stages, str(error)
+        accepted = [s for s in stages if s.success]
+        solution = (accepted or stages)[-1].solution
+        solution.success = False
+        solution.status = f"homotopy failed: {failure}"
+    fields = {
+        "homotopy": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
+                      "status": s.status} for s in stages],
+        "solve_time_s": float(sum(s.solve_time_s for s in stages)),
+        "iterations": int(sum(max(s.iterations, 0) for s in stages)),
+    }
+    return solution, fields

@@ -2,7 +2,7 @@
 integrator.
 
     dgmc run car-tunnel [--N 40] [--duration 12] [--safety-distance 0.1] [--solver snopt|ipopt]
-                        [--scene tunnel] [--out FILE] [--html FILE] [--meshcat]
+                        [--scene tunnel] [--homotopy] [--out FILE] [--html FILE] [--meshcat]
 
 The car with simple dynamics of Sec. 3.4.1 (`Car`: rear-wheel torque and steering rate) drives from
 rest at the tunnel's entrance to rest at its exit with minimum effort Σ (h/2)|u_k|², its discrete
@@ -11,6 +11,10 @@ update (the nonholonomic integrator, 3.39) as the constraint between consecutive
 every knot (SceneGraph signed distances, `dgmc_drake.geometry`). The straight initial guess (full torque,
 then full braking) runs through three obstacles; the solver weaves the path round them.
 
+``--homotopy`` (thesis Fig. 5.1): the disks and polygons start as points (1 % of their size) and grow
+back as λ goes from 1 to 0 (`dgmc_drake.homotopy.shrunk`), each stage warm-started from the last, with
+an adaptive step in λ (`solve_by_continuation`); the walls stay. The result adds the stages.
+
 Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
 the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
 every re-simulated knot.
@@ -18,7 +22,8 @@ every re-simulated knot.
 
 import numpy as np
 
-from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.geometry import SceneWorld, add_clearance_constraints
+from dgmc_drake.homotopy import shrunk
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.vehicles import Car
 from dgmc_drake.programs import _dmoc, _scenes
@@ -33,6 +38,8 @@ CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1)
     parser.add_argument("--duration", type=float, default=12.0, help="final time T, s (default 12)")
+    parser.add_argument("--homotopy", action="store_true",
+                        help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once")
 
 
 class Solved:
@@ -77,7 +84,14 @@ def solve(options, program, path):
           f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m")
     print(f"{program}: solving with {options.solver} ...", flush=True)
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
-    solution = problem.solve(options.solver, initial_guess=guess)
+    stages = None
+    if getattr(options, "homotopy", False):
+        names = [o.name for o in scene.colliding if o.shape.type in ("polygon", "sphere", "cylinder", "capsule")]
+        solution, stages = _scenes.continuation(
+            program, problem, lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names))), options.solver, guess)
+        constraints.set_world(world)
+    else:
+        solution = problem.solve(options.solver, initial_guess=guess)
     states = car.simulate(start, solution.trajectory.controls)  # the independent re-check
     end = states[-1]
     miss = max(float(np.abs(car.configuration(end) - scene.goal.configuration).max()), *(abs(end[i] - v) for i, v in REST.items()))
@@ -96,6 +110,8 @@ def solve(options, program, path):
         "parameters": car.parameters(), "scene": scene.name, "resimulation_error": miss,
         "goal_tolerance": _dmoc.GOAL_TOLERANCE,
     }
+    if stages is not None:
+        result.update(stages)
     result = _scenes.clearance_check(result, world, solved, constraints)
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     _scenes.show(options, scene, world, solved, path)

@@ -2,7 +2,7 @@
 
     dgmc run helicopter-canyon [--N 30] [--solver snopt|ipopt] [--scene canyon]
                                [--duration-bounds 4 20] [--safety-distance 0.5] [--max-rate 1]
-                               [--out canyon.json] [--html canyon.html] [--meshcat]
+                               [--homotopy] [--out canyon.json] [--html canyon.html] [--meshcat]
 
 The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll)
 flies between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|²,
@@ -10,6 +10,11 @@ a free final time T within the bounds (h is a variable), and stays at least d_s 
 every knot: SceneGraph signed distances between the helicopter's fuselage box and rotor disk and the
 terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide
 point (the northern passage round the mountain) with matching forces; the solver then shapes it.
+
+``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
+through the mountain, with every clearance constraint blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ for q₁
+at the mountain's centre (`mountain_centre`), λ from 1 (stay d_s from q₁) to 0 (the terrain itself),
+each stage warm-started from the last (`solve_by_continuation`).
 
 Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the body with the tail
 rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
@@ -24,6 +29,7 @@ against the rest of the program.
 import numpy as np
 
 from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.homotopy import mountain_centre
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.vehicles import Helicopter
@@ -39,6 +45,9 @@ default 1e-9 the first step is 1.3e-10 off and the goal 4e-5; with `SNOPT_OPTION
 it is 1e-7 to 6e-6 depending on the run (IPOPT: 1e-9). The 1e-6 of the stable programs would reject
 correct solutions."""
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
+HOMOTOPY_OPTIONS = {"snopt": {"Major feasibility tolerance": 1e-9}}
+"""The homotopy's stages run at our default SNOPT tolerance: at 1e-12 the stages near λ = 0 ended in
+SNOPT info 3 ("requested accuracy could not be achieved") and the step in λ collapsed (measured)."""
 """Costs a few more major iterations than 1e-9 for the same optimum (measured 160 → 172 while the rotor was
 a cylinder)."""
 
@@ -49,6 +58,9 @@ def add_arguments(parser):
                         help="bounds of the free final time, s (default 4 20)")
     parser.add_argument("--max-rate", type=float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
+    parser.add_argument("--homotopy", action="store_true",
+                        help="start from the straight guess with the terrain convexified round the mountain "
+                             "(ρ^λ = λ|q − q₁| + (1 − λ)ρ, Sec. 5.3.1.1) and restore it")
 
 
 def make_problem(scene, N, duration_bounds, max_rate, map="cay"):
@@ -76,16 +88,28 @@ def run(options):
     scene, world = _scenes.load_world(program, options.scene)
     problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
     constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
-    guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess()
+    homotopy = getattr(options, "homotopy", False)
+    guess = through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
     print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
           f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
           f"guess through {0 if scene.guide is None else len(scene.guide)} guide point(s), "
           f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
     print(f"{program}: solving with {options.solver} ...", flush=True)
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
-    solution = problem.solve(options.solver, initial_guess=guess,
-                             solver_options=SNOPT_OPTIONS if options.solver == "snopt" else None)
+    solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
+    stages = None
+    if homotopy:
+        centre = mountain_centre(scene)
+        terrain = [o.name for o in world.obstacles if o.shape.type == "heightmap"]
+        print(f"{program}: homotopy: the straight guess, terrain convexified round q₁ = {np.round(centre, 2).tolist()}")
+        solution, stages = _scenes.continuation(program, problem, lambda lam: constraints.set_blend(lam, {n: centre for n in terrain}),
+                                                options.solver, guess, HOMOTOPY_OPTIONS.get(options.solver))
+        constraints.set_blend(0.0, {})
+    else:
+        solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)
     result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)
+    if stages is not None:
+        result.update(stages)
     result = _scenes.clearance_check(result, world, solution.trajectory, constraints)
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     result["duration_bounds"] = list(options.duration_bounds)

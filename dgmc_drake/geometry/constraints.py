@@ -55,6 +55,7 @@ class ClearanceEvaluator:
         self.time, self.time_index = float(time), time_index
         self._E = _affine_jacobian(self.n, world.scene.planar, world.scene.plane_height)
         self.size = len(world.obstacles)
+        self.blend = None  # (λ, centres (M, 3) with NaN rows for obstacles left alone): see `blended`
 
     def configuration(self, z):
         m = self.selection.shape[1]
@@ -82,6 +83,24 @@ class ClearanceEvaluator:
             if self.time_index is not None:
                 obstacle = self.world.obstacles[i]
                 J[i, m] = -self.time_index * (n @ obstacle.velocity(t))
+        if self.blend is not None:
+            values, J = self._blended(values, J, p, m)
+        return values, J
+
+    def _blended(self, values, J, p, m):
+        """ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the obstacles with a centre q₁."""
+        lam, centres = self.blend
+        for i, q in enumerate(centres):
+            if np.any(np.isnan(q)):
+                continue
+            offset = p - q
+            distance = float(np.linalg.norm(offset))
+            direction = offset / distance if distance > 0 else np.zeros(3)
+            gradient = np.concatenate([np.zeros(9), direction]) @ self._E @ self.selection
+            values[i] = lam * distance + (1 - lam) * values[i]
+            J[i, :m] = lam * gradient + (1 - lam) * J[i, :m]
+            if self.time_index is not None:
+                J[i, m] *= 1 - lam
         return values, J
 
     def __call__(self, z):
@@ -100,6 +119,32 @@ class ClearanceConstraints:
         self.safety_distance = safety_distance
         self.influence_distance = influence_distance
         self.bindings, self.evaluators, self.knots = [], [], []
+
+    def set_world(self, world):
+        """Points every knot's constraint at another `SceneWorld` of the same obstacles (e.g. a deformed
+        scene, `dgmc_drake.homotopy.shrunk`)."""
+        if len(world.obstacles) != len(self.world.obstacles):
+            raise ValueError(f"the new world has {len(world.obstacles)} colliding obstacles, the constraints {len(self.world.obstacles)}")
+        self.world = world
+        for evaluator in self.evaluators:
+            evaluator.world = world
+
+    def set_blend(self, lam, centres):
+        """Deforms the constraints to ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the obstacles
+        named in ``centres`` ({name: q₁ (3,)}; p is the body frame's origin); λ = 0 (or ``centres`` empty)
+        is the original constraint."""
+        lam = float(lam)
+        if not 0 <= lam <= 1:
+            raise ValueError(f"lambda must lie in [0, 1], got {lam!r}")
+        table = np.full((len(self.world.obstacles), 3), np.nan)
+        names = self.world.names
+        for name, q in centres.items():
+            if name not in names:
+                raise ValueError(f"no colliding obstacle named {name!r}; there are {names}")
+            table[names.index(name)] = np.asarray(q, float).reshape(3)
+        blend = None if lam == 0 or not centres else (lam, table)
+        for evaluator in self.evaluators:
+            evaluator.blend = blend
 
     def add(self, prog, evaluator, variables, knot):
         binding = prog.AddConstraint(evaluator, np.full(evaluator.size, self.safety_distance),

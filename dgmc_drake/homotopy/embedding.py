@@ -1,0 +1,117 @@
+"""The embedding method (thesis (5.1)) with an adaptive step in λ.
+
+    chain = embed(solve, start=1.0, end=0.0)
+
+``solve(λ, warm)`` solves the deformed problem at λ from ``warm`` (the solution of the last accepted
+stage, or None at the first) and returns a `StageOutcome`. λ runs from ``start`` to ``end``; after a
+failed stage the step is halved and the stage retried from the last accepted solution; after a quick
+success (no more than ``quick_iterations``) the step grows by ``grow``. A step below ``min_step`` ends the
+chain with `HomotopyFailure`, which carries every stage so far. Every attempt, failed or not, is
+recorded as a `Stage` (λ, success, iterations, solve time, status, the solution) so a test can inspect
+the chain and a tutorial can replay the deformation.
+"""
+
+import time
+from dataclasses import dataclass, field
+
+
+@dataclass
+class StageOutcome:
+    """What a stage solve returns: success, the solution (anything), iterations and a status line."""
+    success: bool
+    solution: object
+    iterations: int = -1
+    status: str = ""
+
+
+@dataclass
+class Stage:
+    """One attempted stage of a chain."""
+    lam: float
+    success: bool
+    iterations: int
+    solve_time_s: float
+    status: str
+    solution: object = field(repr=False, default=None)
+
+
+@dataclass
+class Chain:
+    """A finished continuation: the stages in order (failed attempts included) and the final solution."""
+    stages: list
+    solution: object
+
+    @property
+    def accepted(self):
+        """The successful stages, λ decreasing."""
+        return [s for s in self.stages if s.success]
+
+    @property
+    def solve_time_s(self):
+        return sum(s.solve_time_s for s in self.stages)
+
+    @property
+    def iterations(self):
+        return sum(max(s.iterations, 0) for s in self.stages)
+
+
+class HomotopyFailure(RuntimeError):
+    """The step in λ fell below its floor; ``stages`` holds the chain so far."""
+
+    def __init__(self, message, stages):
+        super().__init__(message)
+        self.stages = stages
+
+
+def embed(solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_iterations=None, max_stages=200,
+          progress=None):
+    """Runs the embedding from λ = start to λ = end (either direction) and returns a `Chain`.
+
+    Args:
+        solve: (λ, warm) ↦ `StageOutcome`; warm is the last accepted solution (None at the first stage).
+        step: the first step |Δλ| (> 0). min_step: the floor below which the chain fails.
+        grow: step factor after a quick success (≥ 1). quick_iterations: a success with no more
+            iterations than this is quick (default: every success is).
+        max_stages: a cap on attempted stages (the chain fails beyond it).
+        progress: optional callable(stage) after every attempt (for logs).
+    """
+    for name, value in (("step", step), ("min_step", min_step)):
+        if not (value > 0):
+            raise ValueError(f"{name} must be positive, got {value!r}")
+    if not grow >= 1:
+        raise ValueError(f"grow must be at least 1, got {grow!r}")
+    direction = -1.0 if end < start else 1.0
+    stages, warm, lam = [], None, float(start)
+    outcome = _attempt(solve, lam, warm, stages, progress)
+    if not outcome.success:
+        raise HomotopyFailure(f"the first stage (λ = {lam:g}) failed: {outcome.status}", stages)
+    warm = outcome.solution
+    while lam != end:
+        if len(stages) >= max_stages:
+            raise HomotopyFailure(f"gave up after {max_stages} stages at λ = {lam:g}", stages)
+        step = min(step, abs(end - lam))  # the last step lands on the end; a failure halves from there
+        target = float(end) if step == abs(end - lam) else lam + direction * step
+        outcome = _attempt(solve, target, warm, stages, progress)
+        if outcome.success:
+            lam, warm = target, outcome.solution
+            if quick_iterations is None or 0 <= outcome.iterations <= quick_iterations:
+                step *= grow
+            continue
+        step /= 2
+        if step < min_step:
+            raise HomotopyFailure(f"step in λ fell below {min_step:g} at λ = {lam:g} (stage λ = {target:g}: {outcome.status})",
+                                  stages)
+    return Chain(stages, warm)
+
+
+def _attempt(solve, lam, warm, stages, progress):
+    began = time.perf_counter()
+    outcome = solve(lam, warm)
+    if not isinstance(outcome, StageOutcome):
+        raise TypeError(f"solve must return a StageOutcome, got {type(outcome).__name__}")
+    stage = Stage(lam, bool(outcome.success), int(outcome.iterations), time.perf_counter() - began, outcome.status,
+                  outcome.solution)
+    stages.append(stage)
+    if progress is not None:
+        progress(stage)
+    return outcome

@@ -1,0 +1,179 @@
+"""Homotopy continuation (dgmc_drake.homotopy): the embedding method with its adaptive step, the
+predictor–corrector trace through turning points and past bifurcations, the scene deformations
+(checked against scipy and closed forms) and a program whose final stage meets the undeformed
+constraints (checked by trimesh)."""
+
+import numpy as np
+import pytest
+import scipy.ndimage
+
+from dgmc_drake.cli import main
+from dgmc_drake.geometry import SceneWorld, load_scene
+from dgmc_drake.geometry.constraints import ClearanceEvaluator
+from dgmc_drake.homotopy import (HomotopyFailure, StageOutcome, TraceFailure, embed, mountain_centre, shrunk,
+                                 smooth_heights, smoothed, tangent, trace)
+from dgmc_drake.results import read_result
+
+from clearance_check import clearance as trimesh_clearance
+
+
+def _reach(limit):
+    """A stage solver that only converges within ``limit`` of its warm start's λ."""
+    def solve(lam, warm):
+        previous = 1.0 if warm is None else warm
+        ok = abs(lam - previous) <= limit + 1e-12
+        return StageOutcome(ok, lam if ok else None, iterations=3, status="ok" if ok else "too far")
+    return solve
+
+
+def test_embedding_adapts_its_step():
+    chain = embed(_reach(0.1), step=0.25, grow=1.5)
+    assert chain.solution == 0.0 and chain.accepted[-1].lam == 0.0
+    lams = [s.lam for s in chain.accepted]
+    assert np.all(np.diff(lams) < 0) and np.max(-np.diff(lams)) <= 0.1 + 1e-12
+    assert any(not s.success for s in chain.stages)  # the first 0.25 step failed and was halved
+    easy = embed(_reach(1.0), step=0.25, grow=2.0)
+    assert [s.lam for s in easy.stages] == [1.0, 0.75, 0.25, 0.0]  # 0.25, then 0.5, then the rest
+
+
+def test_embedding_fails_clearly_with_its_stages():
+    with pytest.raises(HomotopyFailure, match="below 0.01") as error:
+        embed(_reach(0.001), step=0.25, min_step=0.01)
+    assert error.value.stages[0].success and not error.value.stages[-1].success
+    with pytest.raises(HomotopyFailure, match="first stage"):
+        embed(lambda lam, warm: StageOutcome(False, None, status="no"))
+    with pytest.raises(ValueError, match="step"):
+        embed(_reach(1.0), step=0.0)
+
+
+def _fold(x, lam):
+    """x³ − 3x = 8(λ − ½): λ(x) has a minimum 0.25 at x = 1 and a maximum 0.75 at x = −1."""
+    return np.array([x[0] ** 3 - 3 * x[0] - 8 * (lam - 0.5)])
+
+
+def _fold_jacobian(x, lam):
+    return np.array([[3 * x[0] ** 2 - 3, -8.0]])
+
+
+def test_predictor_corrector_passes_turning_points_the_embedding_cannot():
+    start = np.roots([1, 0, -3, -4])
+    start = start[np.abs(start.imag) < 1e-12].real
+    result = trace(_fold, start, jacobian=_fold_jacobian, step=0.05)
+    root = np.roots([1, 0, -3, 4])
+    root = root[np.abs(root.imag) < 1e-12].real
+    assert np.allclose(result.x, root, atol=1e-10)
+    turning = sorted((float(p.x[0]), p.lam) for p in result.turning_points)
+    assert len(turning) == 2  # located to within the step's linearisation
+    assert abs(turning[0][0] + 1) < 0.1 and abs(turning[0][1] - 0.75) < 0.03
+    assert abs(turning[1][0] - 1) < 0.1 and abs(turning[1][1] - 0.25) < 0.03
+    assert not result.bifurcations
+    # the embedding method stalls at the first fold (λ = 0.25)
+    def newton(lam, warm):
+        x = start.copy() if warm is None else warm.copy()
+        for _ in range(30):
+            x = x - _fold(x, lam) / _fold_jacobian(x, lam)[0, 0]
+        ok = abs(_fold(x, lam)[0]) < 1e-10 and abs(x[0] - (start if warm is None else warm)[0]) < 0.5
+        return StageOutcome(bool(ok), x, 30)
+    with pytest.raises(HomotopyFailure) as error:
+        embed(newton, step=0.05, min_step=1e-4)
+    assert 0.24 < min(s.lam for s in error.value.stages if s.success) < 0.3
+
+
+def test_predictor_corrector_reports_a_bifurcation():
+    """x² = (λ − ½)²: two lines crossing at (0, ½), where DH vanishes."""
+    result = trace(lambda x, lam: np.array([x[0] ** 2 - (lam - 0.5) ** 2]), [0.5], step=0.1)
+    assert np.allclose(result.x, [-0.5]) and len(result.bifurcations) == 1
+    assert abs(result.bifurcations[0].lam - 0.5) < 0.1 and abs(result.bifurcations[0].x[0]) < 0.1
+
+
+def test_tangent_spans_the_null_space():
+    rng = np.random.default_rng(0)
+    DH = rng.normal(size=(4, 5))
+    t = tangent(DH)
+    assert abs(np.linalg.norm(t) - 1) < 1e-12 and np.abs(DH @ t).max() < 1e-12
+    null = np.linalg.svd(DH)[2][-1]
+    assert abs(abs(null @ t) - 1) < 1e-12
+
+
+def test_trace_refuses_a_start_off_the_curve():
+    with pytest.raises(TraceFailure, match="does not solve"):
+        trace(lambda x, lam: np.array([x[0] ** 2 + 1.0]), [0.0])
+
+
+def test_smoothing_is_the_gaussian_filter_of_5_3():
+    rng = np.random.default_rng(1)
+    Z = rng.normal(size=(30, 20))
+    for width in (0.5, 1.3, 3.0):
+        ours = smooth_heights(Z, 0.5, width)
+        # scipy's separable filter with radius round(2σ/Δ) (truncate = 2) and replicated edges
+        theirs = scipy.ndimage.gaussian_filter(Z, width / 0.5, mode="nearest", truncate=2.0)
+        assert np.abs(ours - theirs).max() < 1e-12
+    assert np.array_equal(smooth_heights(Z, 0.5, 0.0), Z)
+    canyon = load_scene("canyon")
+    for lam in (0.0, 0.5, 1.0):
+        heights = smoothed(canyon, lam, sigma=6.0).obstacle("terrain").shape.params["heights"]
+        assert (heights.max() < canyon.obstacle("terrain").shape.params["heights"].max()) == (lam > 0)
+    with pytest.raises(ValueError, match="lambda"):
+        smoothed(canyon, 1.5, 6.0)
+
+
+def test_shrinking_scales_obstacles_about_their_centroids():
+    tunnel = load_scene("tunnel")
+    small = shrunk(tunnel, 0.75, names=["triangle", "disk_2"])
+    triangle, before = small.obstacle("triangle").shape.params["vertices"], tunnel.obstacle("triangle").shape.params["vertices"]
+    centre = before.mean(axis=0)  # a triangle's area centroid is its vertex mean
+    assert np.allclose(triangle, centre + 0.25 * (before - centre))
+    disk = small.obstacle("disk_2").shape.params["vertices"]
+    assert np.allclose(np.linalg.norm(disk - disk.mean(axis=0), axis=1), 0.25 * 0.4, rtol=2e-4)  # 4-decimal vertices
+    assert small.obstacle("wall_south") == tunnel.obstacle("wall_south")
+    assert np.ptp(shrunk(tunnel, 1.0).obstacle("quad").shape.params["vertices"], axis=0).max() < 0.02
+    with pytest.raises(ValueError, match="no obstacle named"):
+        shrunk(tunnel, 0.5, names=["tree"])
+    centre = mountain_centre(load_scene("canyon"))
+    assert np.allclose(centre[:2], [30.0, 0.0]) and 10 < centre[2] < 12
+
+
+def test_distance_blend_and_its_gradient():
+    """ρ^λ = λ|p − q₁| + (1 − λ)ρ: at λ = 1 the distance to q₁, and its gradient by differences."""
+    tunnel = load_scene("tunnel")
+    world = SceneWorld(tunnel)
+    from dgmc_drake.optimization import DiscreteUpdateProblem
+    from dgmc_drake.geometry import add_clearance_constraints
+    from dgmc_drake.vehicles import Car
+
+    car = Car(h=0.25)
+    problem = DiscreteUpdateProblem(car, 4, car.initial_state(), np.eye(3))
+    constraints = add_clearance_constraints(problem, world, 0.1, 3.0)
+    q = np.array([2.8, 0.25, 0.1])
+    g = np.eye(3)
+    g[:2, 2] = [2.0, -0.5]
+    evaluator = constraints.evaluators[0]
+    plain = evaluator.evaluate(g.ravel())[0]
+    constraints.set_blend(1.0, {"disk_1": q})
+    values, _ = evaluator.evaluate(g.ravel())
+    assert values[2] == pytest.approx(np.linalg.norm([2.0 - 2.8, -0.5 - 0.25]), abs=1e-12)
+    assert np.allclose(np.delete(values, 2), np.delete(plain, 2))
+    constraints.set_blend(0.4, {"disk_1": q})
+    z = g.ravel() + 1e-3 * np.random.default_rng(2).normal(size=9) * np.array([1, 1, 0, 1, 1, 0, 0, 0, 0])
+    values, J = evaluator.evaluate(z)
+    fd = np.array([(evaluator.evaluate(z + 1e-6 * e)[0] - evaluator.evaluate(z - 1e-6 * e)[0]) / 2e-6 for e in np.eye(9)]).T
+    assert np.abs(J - fd).max() < 1e-4
+    constraints.set_blend(0.0, {})
+    assert np.allclose(evaluator.evaluate(g.ravel())[0], plain)
+    with pytest.raises(ValueError, match="no colliding obstacle"):
+        constraints.set_blend(0.5, {"tree": q})
+    assert isinstance(evaluator, ClearanceEvaluator)
+
+
+def test_car_tunnel_homotopy_ends_on_the_undeformed_tunnel(tmp_path):
+    out = tmp_path / "tunnel.json"
+    assert main(["run", "car-tunnel", "--homotopy", "--out", str(out)]) == 0
+    record = read_result(out)
+    assert record["success"], record["status"]
+    stages = record["homotopy"]
+    assert stages[0]["lambda"] == 1.0 and stages[-1]["lambda"] == 0.0 and stages[-1]["success"]
+    assert all(np.diff([s["lambda"] for s in stages if s["success"]]) < 0)
+    scene = load_scene("tunnel")
+    g = np.array(record["configurations"]).reshape(-1, 3, 3)
+    independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05)
+    assert record["min_clearance"] >= 0.1 - 1e-6 and independent >= 0.1 - 1e-6
