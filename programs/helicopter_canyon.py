@@ -92,8 +92,8 @@ def run(options):
     guess = through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
     print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
           f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
-          f"guess through {0 if scene.guide is None else len(scene.guide)} guide point(s), "
-          f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
+          + ("the straight guess, " if homotopy or scene.guide is None else f"guess through {len(scene.guide)} guide point(s), ")
+          + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
     print(f"{program}: solving with {options.solver} ...", flush=True)
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None

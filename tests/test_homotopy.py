@@ -177,3 +177,20 @@ def test_car_tunnel_homotopy_ends_on_the_undeformed_tunnel(tmp_path):
     g = np.array(record["configurations"]).reshape(-1, 3, 3)
     independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05)
     assert record["min_clearance"] >= 0.1 - 1e-6 and independent >= 0.1 - 1e-6
+
+
+def test_unicycle_homotopy_reaches_the_sidestep(tmp_path):
+    """IPOPT follows the chain from the holonomic vehicle to the unicycle; the unicycle's own replay of
+    the returned velocities reaches the goal, turning on the way (a sidestep cannot be made straight)."""
+    out = tmp_path / "unicycle.json"
+    assert main(["run", "unicycle-homotopy", "--solver", "ipopt", "--out", str(out)]) == 0
+    record = read_result(out)
+    assert record["success"] and record["resimulation_error"] < 1e-6
+    g = np.array(record["configurations"]).reshape(-1, 3, 3)
+    assert np.abs(g[-1] - np.array([[1, 0, 0], [0, 1, 1], [0, 0, 1.0]])).max() < 1e-6
+    headings = np.arctan2(g[:, 1, 0], g[:, 0, 0])
+    assert np.abs(headings).max() > 0.3
+    lams = [s["lambda"] for s in record["homotopy"] if s["success"]]
+    assert lams[0] == 1.0 and lams[-1] == 0.0
+    holonomic = np.array(record["holonomic_configurations"]).reshape(-1, 3, 3)
+    assert np.abs(np.arctan2(holonomic[:, 1, 0], holonomic[:, 0, 0])).max() < np.abs(headings).max()
