@@ -194,3 +194,59 @@ def test_unicycle_homotopy_reaches_the_sidestep(tmp_path):
     assert lams[0] == 1.0 and lams[-1] == 0.0
     holonomic = np.array(record["holonomic_configurations"]).reshape(-1, 3, 3)
     assert np.abs(np.arctan2(holonomic[:, 1, 0], holonomic[:, 0, 0])).max() < np.abs(headings).max()
+
+
+def test_quadruped_inverse_kinematics_round_trip():
+    from dgmc_drake.vehicles.quadruped import Quadruped
+
+    robot = Quadruped()
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        body = np.array([*rng.uniform(-1, 1, 2), rng.uniform(0.1, 0.2), rng.uniform(-np.pi, np.pi)])
+        leg = int(rng.integers(4))
+        angles = (rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6), rng.uniform(0.3, 2.0))
+        foot = robot.forward(body, leg, angles)
+        if np.linalg.norm(foot - robot.hips(body)[leg]) > robot.r_max or foot[2] > robot.hips(body)[leg][2] - robot.r_min:
+            continue
+        assert np.allclose(robot.leg_angles(body, foot, leg), angles, atol=1e-9)
+    with pytest.raises(ValueError, match="reach"):
+        robot.leg_angles(np.zeros(4), [1.0, 0.0, -0.1], 0)
+
+
+def _triangle_margin(point, a, b, c):
+    """Inradius-style margin from the point to the triangle's edges (positive inside), orientation-free."""
+    area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+    margins = []
+    for p, q in ((a, b), (b, c), (c, a)):
+        cross = (q[0] - p[0]) * (point[1] - p[1]) - (q[1] - p[1]) * (point[0] - p[0])
+        margins.append(np.sign(area) * cross / np.hypot(q[0] - p[0], q[1] - p[1]))
+    return min(margins)
+
+
+def test_quadruped_crosses_the_rough_terrain_by_homotopy(tmp_path):
+    """Every pose statically stable with the margin, feet on the original heightmap, three feet fixed
+    per step, reachable; the body ends at the goal. Checked here from the poses alone."""
+    from dgmc_drake.geometry import heightmap_height
+    from dgmc_drake.vehicles.quadruped import CRAWL, Quadruped
+
+    out = tmp_path / "quadruped.json"
+    assert main(["run", "quadruped-terrain", "--out", str(out)]) == 0
+    record = read_result(out)
+    assert record["success"], record["status"]
+    params = load_scene("rough-terrain").obstacle("terrain").shape.params
+    bodies, feet = np.array(record["configurations"]), np.array(record["feet"])
+    robot = Quadruped()
+    for k in range(len(bodies)):
+        for f in feet[k]:
+            assert abs(heightmap_height(params, f[0], f[1]) - f[2]) < 1e-6
+        swing = CRAWL[k % 4]
+        stance = [feet[k][i][:2] for i in range(4) if i != swing]
+        assert _triangle_margin(bodies[k][:2], *stance) >= 0.01 - 1e-6
+        for i in range(4):
+            robot.leg_angles(bodies[k], feet[k][i], i)
+        if k + 1 < len(bodies):
+            moved = [i for i in range(4) if not np.allclose(feet[k + 1][i], feet[k][i])]
+            assert set(moved) <= {swing}
+    assert np.linalg.norm(bodies[-1][:2] - np.array([1.9, 0.0])) < 0.01
+    assert record["homotopy"][0]["lambda"] == 1.0 and record["homotopy"][-1]["lambda"] == 0.0
+    assert record["direct"]["iterations"] > 0 and "SNOPT" in record["direct"]["status"]
