@@ -250,3 +250,16 @@ def test_quadruped_crosses_the_rough_terrain_by_homotopy(tmp_path):
     assert np.linalg.norm(bodies[-1][:2] - np.array([1.9, 0.0])) < 0.01
     assert record["homotopy"][0]["lambda"] == 1.0 and record["homotopy"][-1]["lambda"] == 0.0
     assert record["direct"]["iterations"] > 0 and "SNOPT" in record["direct"]["status"]
+
+
+def test_homotopy_benchmark_quick(tmp_path, capsys):
+    out = tmp_path / "bench.json"
+    assert main(["bench", "homotopy", "--quick", "--out", str(out)]) == 0
+    import json
+
+    table = json.loads(out.read_text())
+    assert set(table["families"]) == {"tunnel", "terrain"}
+    for family in table["families"].values():
+        assert len(family["instances"]["direct"]) == len(family["instances"]["continuation"]) == 1
+        assert 0 <= family["direct"]["success_rate"] <= 1
+    assert "| terrain | continuation |" in capsys.readouterr().out

@@ -35,11 +35,12 @@ def canyon_heights():
     return np.round(walls + mountain + noise, 3)
 
 
-def rough_terrain_heights():
-    """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm."""
+def rough_terrain_heights(seed=5):
+    """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm. Seed 5 is
+    the shipped `rough-terrain`; other seeds give other patches of the same kind (benchmarks)."""
     r, (x0, y0), shape = ROUGH["resolution"], ROUGH["origin"], ROUGH["shape"]
     X, Y = np.meshgrid(x0 + r * np.arange(shape[0]), y0 + r * np.arange(shape[1]), indexing="ij")
-    rng = np.random.default_rng(5)
+    rng = np.random.default_rng(seed)
     z = np.zeros(shape)
     for _ in range(40):
         cx, cy = rng.uniform(0.2, 2.8), rng.uniform(-0.55, 0.55)
