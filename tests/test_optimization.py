@@ -490,8 +490,56 @@ def test_prop3_refuses_what_it_does_not_cover():
     with pytest.raises(ValueError, match="damping"):
         UnderactuatedIndirect(Boat(), 8, *ends)
     goal = np.eye(4)
-    with pytest.raises(ValueError, match="control parameters"):
-        UnderactuatedIndirect(Helicopter(), 8, (np.eye(4), np.zeros(6)), (goal, np.zeros(6)))
+    broken = Helicopter()  # covector derivatives that are not the covectors' derivatives
+    broken.control_covector_derivatives = lambda p, r: np.zeros((6, 2, 2))
+    with pytest.raises(ValueError, match="disagrees"):
+        UnderactuatedIndirect(broken, 8, (np.eye(4), np.zeros(6)), (goal, np.zeros(6)), duration=1.0)
+
+
+def _helicopter_problems(N=12, T=3.0):
+    from dgmc_drake.optimization import UnderactuatedIndirect
+
+    helicopter = Helicopter()
+    goal = np.eye(4)
+    goal[:3, 3] = [3.0, 1.0, 0.5]
+    ends = ((np.eye(4), np.zeros(6)), (goal, np.zeros(6)))
+    return helicopter, goal, UnderactuatedIndirect(helicopter, N, *ends, duration=T), DmocProblem(
+        helicopter, N, *ends, duration=T, force_rule="nodal")
+
+
+def test_helicopter_covector_derivatives_are_the_derivatives_of_the_covectors():
+    helicopter = Helicopter()
+    rng = np.random.default_rng(5)
+    for _ in range(5):
+        phi = rng.uniform(-0.6, 0.6, 2)
+        D = helicopter.control_covector_derivatives(*phi)
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = 1e-6
+            numeric = (helicopter.control_covectors(*(phi + e)) - helicopter.control_covectors(*(phi - e))) / 2e-6
+            assert np.abs(D[:, :, j] - numeric).max() < 1e-8
+
+
+def test_prop3_with_control_parameters_is_the_direct_helicopter_optimum():
+    """(2.43) on the helicopter's blade angles: the direct nodal optimum (SNOPT), with ζ from Drake's
+    duals and φ from its controls, satisfies Prop. 3's conditions to the direct solver's accuracy, and
+    Newton polishes it in a step or two to the same cost; the polished controls re-simulate to the goal."""
+    helicopter, goal, indirect, direct_problem = _helicopter_problems()
+    direct = direct_problem.solve("snopt")
+    assert direct.success, direct.status
+    z, _ = indirect.unknowns_from_direct()
+    scale = max(1.0, np.abs(z).max())
+    assert np.abs(indirect.residual(z)).max() < 1e-3 * scale
+    J = indirect.jacobian(z)
+    step = 1e-6
+    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))[:40]]).T
+    assert np.abs(J[:, :40] - numeric).max() < 1e-5 * np.abs(J).max()
+    polished = indirect.solve(initial_guess=z)
+    assert polished.success and polished.iterations <= 3, polished.status
+    assert polished.cost == pytest.approx(direct.cost, rel=1e-6)
+    assert np.abs(polished.trajectory.xi - direct.trajectory.xi).max() < 1e-3
+    g, nu = polished.trajectory.resimulate(helicopter, np.zeros(6))
+    assert np.abs(g[-1] - goal).max() < 1e-9 and np.abs(nu[-1]).max() < 1e-9
 
 
 def test_prop3_seeded_by_the_direct_method_from_the_default_guess():

@@ -386,10 +386,20 @@ def _check_fully_actuated(vehicle):
 
 
 class UnderactuatedIndirect(FullyActuatedIndirect):
-    """Prop. 3 for an underactuated vehicle with constant control covectors and a position-dependent
-    external force: F(g, ξ, u) = B u + f_ext(g) (e.g. the `Boat` with ``damping=0`` under wind; the
-    helicopter's blade angles — control parameters, (2.43) — and velocity-dependent forces are not
-    covered). Nodal rule, effort Σ_{k=0}^{N} (h/2)|u_k|², fixed end states and time step.
+    """Prop. 3 for an underactuated vehicle with a position-dependent external force:
+    F(g, ξ, c) = B(φ) u + f_ext(g), c = (u, φ). Two cases:
+    - constant control covectors B (e.g. the `Boat` with ``damping=0`` under wind);
+    - control parameters φ (the `Helicopter`'s blade angles), when the vehicle gives its covectors
+      (`control_covectors(*φ)`) and their derivatives (`control_covector_derivatives(*φ)`).
+    Velocity-dependent forces are not covered. Nodal rule, effort Σ_{k=0}^{N} (h/2)|u_k|², fixed end
+    states and time step.
+
+    With control parameters, the unknowns gain φ_{0:N}; the inputs are u_k = B(φ_k)ᵀζ_k. The equations
+    gain (2.43), the stationarity in φ: Σ_i ⟨f^i(φ_k), ζ_k⟩ Df^i(φ_k)ᵀζ_k = 0, one per parameter per
+    node. Tested: the direct nodal helicopter optimum (ζ from Drake's duals) satisfies these to the
+    direct solver's accuracy, and Newton polishes it to the same cost. From the interpolated guess,
+    Newton converged on one flight to a different stationary point, 21 % costlier: these are necessary
+    conditions only.
 
     Unknowns: ξ_{0:N−1} and the multipliers ζ_{0:N} of the node equations; u_k = Bᵀζ_k. Equations,
     from the stationarity of Σ (h/2)|u_k|² + ⟨DEP_k − hBu_k − h f_ext(g_k), ζ_k⟩ + ⟨λ, REC⟩ (our
@@ -430,9 +440,13 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         self.momentum_matrix = self.subspace @ self.subspace.T @ self.inertia
 
     def _check_underactuated(self, vehicle):
-        if vehicle.control_parameter_names:
-            raise ValueError(f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names}: "
-                             "(2.43) is not implemented; use the direct method")
+        names = list(vehicle.control_names)
+        self.parameter_indices = np.array([names.index(p) for p in vehicle.control_parameter_names], dtype=int)
+        self.input_indices = np.array([i for i in range(len(names)) if i not in set(self.parameter_indices)], dtype=int)
+        self.p = len(self.parameter_indices)
+        if self.p:
+            self._check_parametrised(vehicle)
+            return
         dim, m = vehicle.group.dim, len(vehicle.control_names)
         zero_v, zero_u = np.zeros(dim), np.zeros(m)
         identity = vehicle.group.identity()
@@ -448,18 +462,60 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         if np.linalg.matrix_rank(self.B) < m:
             raise ValueError(f"{vehicle.get_name()}'s control covectors are linearly dependent: {self.B.tolist()}")
 
+    def _check_parametrised(self, vehicle):
+        """Control parameters φ (2.43): the vehicle must give its control covectors f^i(φ) as columns of
+        `control_covectors(*φ)` and their φ-derivatives as `control_covector_derivatives(*φ)` (n, c, p),
+        and its force must be Σ u_i f^i(φ) + f_ext(g) (checked at random points)."""
+        for method in ("control_covectors", "control_covector_derivatives"):
+            if not hasattr(vehicle, method):
+                raise ValueError(f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names} but no "
+                                 f"{method}(): (2.43) needs the covectors and their derivatives")
+        dim, size = vehicle.group.dim, len(vehicle.control_names)
+        rng = np.random.default_rng(13)
+        for _ in range(3):
+            g, xi, c = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=size)
+            F, _, dF_dxi = vehicle.body_force(g, xi, c)
+            external = c.copy()
+            external[self.input_indices] = 0.0
+            B = np.asarray(vehicle.control_covectors(*c[self.parameter_indices]), float)
+            if np.any(dF_dxi) or not np.allclose(F - vehicle.body_force(g, xi, external)[0], B @ c[self.input_indices], atol=1e-12):
+                raise ValueError(f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g) without velocity dependence; {vehicle.get_name()}'s differ")
+            phi = c[self.parameter_indices]
+            D = np.asarray(vehicle.control_covector_derivatives(*phi), float)
+            step = 1e-6
+            for j in range(self.p):
+                e = np.zeros(self.p)
+                e[j] = step
+                fd = (np.asarray(vehicle.control_covectors(*(phi + e)), float) - np.asarray(vehicle.control_covectors(*(phi - e)), float)) / (2 * step)
+                if not np.allclose(D[:, :, j], fd, atol=1e-6):
+                    raise ValueError(f"{vehicle.get_name()}.control_covector_derivatives disagrees with differences of its covectors")
+        self.B = None
+
+    def _covectors(self, phi):
+        """B(φ) (n, c) for one node's parameters (any scalar type)."""
+        return np.asarray(self.vehicle.control_covectors(*phi))
+
     # ------------------------------------------------------------------ residual
     def _split(self, z):
-        """(w (N, n) = (s_k, ρ_k) per segment, ζ (N+1, m)); ξ_k = X s_k."""
-        N, n = self.N, self.group.dim
-        return z[: N * n].reshape(N, n), z[N * n:].reshape(N + 1, self.m)
+        """(w (N, n) = (s_k, ρ_k) per segment, ζ (N+1, m), φ (N+1, p)); ξ_k = X s_k."""
+        N, n, m = self.N, self.group.dim, self.m
+        w = z[: N * n].reshape(N, n)
+        zeta = z[N * n: N * n + (N + 1) * m].reshape(N + 1, m)
+        phi = z[N * n + (N + 1) * m:].reshape(N + 1, self.p)
+        return w, zeta, phi
 
     def _velocities(self, w):
         return w[:, : self.m] @ self.subspace.T
 
-    def _residual_parts(self, w, multipliers):
-        """(E1 (N+1, m), C (N−1, n), DEP, η) for any scalar type: (2.42) and (2.40) ((2.53) and (2.55)
-        with ρ in the sub-Riemannian case)."""
+    def _inputs(self, zeta_tilde, phi):
+        """u_k = B(φ_k)ᵀ ζ̃_k at every node (the effort-optimal inputs, ∂H/∂u = 0)."""
+        if not self.p:
+            return zeta_tilde @ self.B
+        return np.array([self._covectors(phi[k]).T @ zeta_tilde[k] for k in range(len(zeta_tilde))])
+
+    def _residual_parts(self, w, multipliers, phi=None):
+        """(E1 (N+1, m), E2 (N+1, p), C (N−1, n), DEP, η) for any scalar type: (2.42), (2.43) and (2.40)
+        ((2.53) and (2.55) with ρ in the sub-Riemannian case)."""
         N, n, h, I = self.N, self.group.dim, self.h, self.momentum_matrix
         xi = self._velocities(w)
         zeta = multipliers @ self.subspace.T  # ζ̃_k = X ζ_k
@@ -470,13 +526,25 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         g = [self.g0]
         for step in steps:
             g.append(g[-1] @ step)
-        zero_v, zero_u = np.zeros(n), np.zeros(self.B.shape[1])
+        zero_v, zero_c = np.zeros(n), np.zeros(len(self.vehicle.control_names))
         external, derivative = [], []
         for g_k in g:
-            F, dF_dg, _ = self.vehicle.body_force(g_k, zero_v, zero_u)
+            F, dF_dg, _ = self.vehicle.body_force(g_k, zero_v, zero_c)  # f_ext: every input zero (φ acts only through u)
             external.append(F)
             derivative.append(dF_dg)
-        E1 = (dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)) @ self.subspace
+        if self.p:
+            pushed, E2 = [], []
+            for k in range(N + 1):
+                B = self._covectors(phi[k])
+                u = B.T @ zeta[k]
+                pushed.append(B @ u)
+                D = np.asarray(self.vehicle.control_covector_derivatives(*phi[k]))  # (n, c, p)
+                E2.append(np.array([u @ (D[:, :, j].T @ zeta[k]) for j in range(self.p)]))  # (2.43)
+            E1 = (dep - h * np.array(pushed) - h * np.array(external)) @ self.subspace
+            E2 = np.array(E2)
+        else:
+            E1 = (dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)) @ self.subspace
+            E2 = np.zeros((N + 1, 0), dtype=E1.dtype)
         inverse_Ad = T(self.group._Ad(self.group._inverse(steps)))  # Ad_{τ_k⁻¹}ᵀ
         tail = [None] * N
         carry = np.zeros(n, dtype=zeta.dtype)
@@ -489,20 +557,20 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         if self.m < n:  # the constraint multipliers ρ_k along 𝔥⊥ (2.55)
             eta = eta + w[:, self.m:] @ self.complement.T
         C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
-        return E1, C, dep, eta
+        return E1, E2, C, dep, eta
 
     def _evaluate_z(self, z, jacobian):
         N, n, h = self.N, self.group.dim, self.h
-        w, zeta = self._split(np.asarray(z, dtype=float))
+        w, zeta, phi = self._split(np.asarray(z, dtype=float))
         xi = self._velocities(w)
         rec, G = self.reconstruction(xi)
         if not jacobian:
-            E1, C, dep, eta = self._residual_parts(w, zeta)
-            return np.concatenate([E1.ravel(), C.ravel(), rec]), None, (dep, eta)
+            E1, E2, C, dep, eta = self._residual_parts(w, zeta, phi)
+            return np.concatenate([E1.ravel(), E2.ravel(), C.ravel(), rec]), None, (dep, eta)
         seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
-        w_ad, zeta_ad = self._split(seeded)
-        E1, C, dep, eta = self._residual_parts(w_ad, zeta_ad)
-        rows = np.concatenate([E1.ravel(), C.ravel()])
+        w_ad, zeta_ad, phi_ad = self._split(seeded)
+        E1, E2, C, dep, eta = self._residual_parts(w_ad, zeta_ad, phi_ad)
+        rows = np.concatenate([E1.ravel(), E2.ravel(), C.ravel()])
         values = np.array([r.value() for r in rows])
         J = np.zeros((len(z), len(z)))
         J[: len(rows)] = np.array([r.derivatives() if len(r.derivatives()) else np.zeros(len(z)) for r in rows])
@@ -525,9 +593,21 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
         g, xi, h = kinematic_guess(self, method)
         guess = with_matching_controls(self, g, xi, h)
-        zeta = guess.controls @ np.linalg.pinv(self.B) @ self.subspace
         w = np.concatenate([xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
-        return np.concatenate([w.ravel(), zeta.ravel()])
+        return self._pack(w, guess.controls)
+
+    def _pack(self, w, controls, zeta_tilde=None):
+        """z from per-segment w, node controls (u, φ) in the vehicle's order, and ζ̃ (default: the least-
+        squares multipliers with u_k = B(φ_k)ᵀζ̃_k)."""
+        if self.p:
+            phi = controls[:, self.parameter_indices]
+            if zeta_tilde is None:
+                zeta_tilde = np.array([np.linalg.pinv(self._covectors(f).T) @ u for f, u in zip(phi, controls[:, self.input_indices])])
+        else:
+            phi = np.zeros((self.N + 1, 0))
+            if zeta_tilde is None:
+                zeta_tilde = controls @ np.linalg.pinv(self.B)
+        return np.concatenate([w.ravel(), (zeta_tilde @ self.subspace).ravel(), phi.ravel()])
 
     def unknowns_from_direct(self, solver="snopt"):
         """(ξ, ζ) from the direct nodal problem's solution: its ξ, and ζ = ∓ the duals of its node
@@ -540,7 +620,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         solution = problem.solve(solver)
         duals = np.array([solution.result.GetDualSolution(b) for b in problem.dynamics_bindings])
         w = np.concatenate([solution.trajectory.xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
-        candidates = [np.concatenate([w.ravel(), sign * duals.ravel()]) for sign in (-1, 1)]
+        phi = solution.trajectory.controls[:, self.parameter_indices] if self.p else np.zeros((self.N + 1, 0))
+        candidates = [np.concatenate([w.ravel(), sign * duals.ravel(), phi.ravel()]) for sign in (-1, 1)]
         # ρ (sub-Riemannian) is not among Drake's duals: it starts at 0 and Newton finds it.
         return min(candidates, key=lambda z: np.abs(self.residual(z)).max()), solution
 
@@ -557,9 +638,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
     def _solve(self, initial_guess, tolerance, max_iterations):
         z = self.initial_unknowns(initial_guess) if isinstance(initial_guess, str) else np.asarray(initial_guess, dtype=float)
-        size = self.N * self.group.dim + (self.N + 1) * self.m
+        size = self.N * self.group.dim + (self.N + 1) * (self.m + self.p)
         if z.shape != (size,) or not np.all(np.isfinite(z)):
-            raise ValueError(f"initial guess must be the finite unknowns ((s, ρ), ζ) of length {size}")
+            raise ValueError(f"initial guess must be the finite unknowns ((s, ρ), ζ, φ) of length {size}")
         n = self.group.dim
         began = _time.perf_counter()
 
@@ -570,14 +651,18 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
 
         z, success, status, iterations = newton(evaluate, z, tolerance, max_iterations)
         elapsed = _time.perf_counter() - began
-        w, zeta = self._split(z)
+        w, zeta, phi = self._split(z)
         xi = self._velocities(w)
-        u = zeta @ self.subspace.T @ self.B
+        u = self._inputs(zeta @ self.subspace.T, phi)
+        controls = np.zeros((self.N + 1, len(self.vehicle.control_names)))
+        controls[:, self.input_indices] = u
+        controls[:, self.parameter_indices] = phi
         g = [self.g0]
         for step in self._tau(self.h * xi):
             g.append(g[-1] @ step)
-        trajectory = DiscreteTrajectory(np.array(g), xi, u, self.h, "nodal")
+        trajectory = DiscreteTrajectory(np.array(g), xi, controls, self.h, "nodal")
         residual = float(np.abs(self.residual(z)).max()) if np.all(np.isfinite(z)) else float("inf")
         solution = IndirectSolution(success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory)
         solution.multipliers = zeta
+        solution.control_parameters = phi
         return solution

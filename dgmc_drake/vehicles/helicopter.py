@@ -73,11 +73,23 @@ def Helicopter_(T):
             tail = np.array([0.0, 0.0, d_r, 0.0, -1.0, 0.0])
             return self.mass * np.stack([main, tail], -1)
 
+        def control_covector_derivatives(self, blade_pitch, blade_roll):
+            """∂f^i/∂φ_j as a (6, 2, 2) array [entry, covector i, parameter j] (the tail rotor's is zero);
+            for the indirect method's (2.43)."""
+            sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
+            d_t = self.rotor_height
+            zero = 0.0 * sp
+            d_pitch = np.array([zero, d_t * cp * cr, zero, cp * cr, zero, -sp * cr])
+            d_roll = np.array([d_t * cr, -d_t * sp * sr, zero, -sp * sr, -cr, -cp * sr])
+            out = np.zeros((6, 2, 2), dtype=d_pitch.dtype)
+            out[:, 0, 0], out[:, 0, 1] = d_pitch, d_roll
+            return self.mass * out
+
         def body_force(self, g, xi, control):
             u_c, u_psi, blade_pitch, blade_roll = control
             weight = g[:3, :3].T @ np.array([0.0, 0.0, -self.mass * self.gravity])
             force = self.control_covectors(blade_pitch, blade_roll) @ np.array([u_c, u_psi])
-            force[3:] += weight
+            force = force + np.concatenate([np.zeros(3), weight])  # a new array: weight may be AutoDiffXd with float controls
             # Along g·exp(δ), Rᵀa turns to exp(−δ̂_ω)Rᵀa: d(Rᵀa)/dδ_ω = skew(Rᵀa).
             d_force_d_g = np.zeros((6, 6), dtype=weight.dtype)
             d_force_d_g[3:, :3] = skew(weight)
