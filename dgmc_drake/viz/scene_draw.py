@@ -32,6 +32,9 @@ def draw_scene(meshcat, scene, path="/scene"):
     camera looks at the scene's bounds when it has them."""
     for obstacle in scene.obstacles:
         _mesh(meshcat, f"{path}/{obstacle.name}/shape", shape_mesh(obstacle.shape), obstacle.color)
+    if any(o.shape.type == "heightmap" for o in scene.obstacles):
+        meshcat.SetProperty("/Grid", "visible", False)  # the terrain is the ground
+    meshcat.SetProperty("/Lights/AmbientLight/<object>", "intensity", 0.9)
     if scene.lower is not None:
         lower, upper = scene.lower, scene.upper
         if scene.planar:

@@ -1,0 +1,90 @@
+"""Meshcat in a real browser: headless Chromium renders a program's `--html` replay from a file and a
+live Meshcat page, and the screenshots must show the scene (not a blank canvas): pixels of the
+obstacle and path colours are counted.
+
+Chromium is Debian's ``chromium``. `.ci/run` installs it when missing and sets DGMC_REQUIRE_BROWSER=1,
+so in CI a missing browser fails these tests. Elsewhere, without a browser, they are skipped with that
+reason. Screenshots are kept in ``test-artifacts/`` (or $DGMC_ARTIFACTS).
+"""
+
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from dgmc_drake.cli import main
+
+pytestmark = pytest.mark.browser
+
+ROOT = Path(__file__).resolve().parent.parent
+FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
+         "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader", "--window-size=1200,800",
+         "--hide-scrollbars"]
+
+
+def chromium():
+    path = shutil.which("chromium") or shutil.which("chromium-browser")
+    if path is None:
+        message = "headless Chromium (Debian's chromium) is not installed"
+        if os.environ.get("DGMC_REQUIRE_BROWSER"):
+            pytest.fail(message + ", and DGMC_REQUIRE_BROWSER is set (CI installs it)")
+        pytest.skip(message)
+    return path
+
+
+def artifacts():
+    folder = Path(os.environ.get("DGMC_ARTIFACTS", ROOT / "test-artifacts"))
+    folder.mkdir(parents=True, exist_ok=True)
+    return folder
+
+
+def screenshot(url, out, tmp_path, budget_ms=10000):
+    """Loads ``url`` in headless Chromium and writes a PNG screenshot to ``out``; returns its pixels (RGB floats)."""
+    import matplotlib.image
+
+    profile = tmp_path / f"profile-{out.stem}"
+    command = [chromium(), *FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
+               f"--screenshot={out}", url]
+    log = tmp_path / f"chromium-{out.stem}.log"
+    with open(log, "w") as stream:  # not pipes: Chromium's helper processes can hold them open after it exits
+        completed = subprocess.run(command, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, timeout=180)
+    assert out.is_file(), f"Chromium wrote no screenshot (exit {completed.returncode}): {log.read_text()[-2000:]}"
+    return matplotlib.image.imread(out)[..., :3]
+
+
+def near(pixels, colour, tolerance):
+    return int((np.abs(pixels - np.asarray(colour)).max(axis=-1) < tolerance).sum())
+
+
+def test_canyon_replay_renders_from_a_file(tmp_path):
+    """The main job's `--html` replay, opened from disk: terrain and flight path on screen."""
+    html = tmp_path / "canyon.html"
+    assert main(["run", "helicopter-canyon", "--html", str(html), "--out", str(tmp_path / "canyon.json")]) == 0
+    out = artifacts() / "canyon.png"
+    pixels = screenshot(html.as_uri(), out, tmp_path)
+    assert pixels.std() > 0.05  # not a blank canvas
+    terrain = near(pixels, (0.55, 0.47, 0.36), 0.2)
+    assert terrain > 0.05 * pixels.shape[0] * pixels.shape[1], f"terrain colour on {terrain} pixels only"
+    assert near(pixels, (0.1, 0.3, 0.9), 0.15) > 30  # the path's blue line
+
+
+def test_live_meshcat_page_renders(tmp_path):
+    """A live Meshcat server (Drake's, on localhost): the tunnel scene and a path drawn into it, then
+    the page loaded in the browser."""
+    from dgmc_drake.geometry import load_scene
+    from dgmc_drake.viz.meshcat_draw import start_meshcat
+    from dgmc_drake.viz.scene_draw import draw_path, draw_scene
+
+    scene = load_scene("tunnel")
+    meshcat = start_meshcat()
+    draw_scene(meshcat, scene)
+    g = np.array([[[1, 0, x], [0, 1, 0.9 * np.sin(x)], [0, 0, 1.0]] for x in np.linspace(0.5, 11.5, 60)])
+    draw_path(meshcat, "/test/path", g, planar=True, plane_height=0.1, color=(1.0, 0.0, 1.0, 1.0), width=4.0)
+    out = artifacts() / "tunnel_live.png"
+    pixels = screenshot(meshcat.web_url(), out, tmp_path)
+    assert pixels.std() > 0.05
+    assert near(pixels, (0.75, 0.3, 0.25), 0.2) > 200  # the red-brown disks
+    assert near(pixels, (1.0, 0.0, 1.0), 0.25) > 20  # the magenta path
