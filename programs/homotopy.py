@@ -1,6 +1,6 @@
 """Benchmark: DMOC with and without homotopy continuation, side by side (thesis Ch. 5).
 
-    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--out FILE.json] [--quick]
+    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain] [--out FILE.json] [--quick]
 
 Two families of randomised instances, each solved twice from the same guess: directly on the
 undeformed problem, and by continuation from λ = 1 to 0 (`solve_by_continuation`).
@@ -12,7 +12,7 @@ undeformed problem, and by continuation from λ = 1 to 0 (`solve_by_continuation
 - terrain: the `quadruped-terrain` problem on a random rough patch (`rough_terrain_heights(seed)`).
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
-  stability margin, reach).
+  stability margin, reach, the goal within 2 cm).
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
 continuation), and median iterations, with the ratio continuation/direct. Instances where exactly one
@@ -39,6 +39,8 @@ SUMMARY = "DMOC with and without homotopy continuation over random tunnels and r
 def add_arguments(parser):
     parser.add_argument("--runs", type=int, default=50, help="instances per family (default 50)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default snopt)")
+    parser.add_argument("--families", nargs="+", choices=("tunnel", "terrain"), default=("tunnel", "terrain"),
+                        help="which families to run (default both)")
 
 
 def random_tunnel(seed):
@@ -125,8 +127,9 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
     height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet, margin)
-    ok = bool(solution.success and height_error <= quadruped_terrain.FOOT_TOLERANCE and worst_margin >= margin - 1e-6
-              and reach == 0)
+    summary = {"foot_height_error": height_error, "stability_margin": worst_margin, "unreachable_feet": reach,
+               "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal))}
+    ok = bool(solution.success and quadruped_terrain.passes(summary, margin))
     return ok, elapsed, iterations, solution.cost
 
 
@@ -138,7 +141,8 @@ def bench(options):
     if not (isinstance(runs, int) and runs >= 1):
         raise ValueError(f"--runs must be a positive integer, got {runs!r}")
     table = {"solver": options.solver, "runs": runs, "families": {}}
-    for family, (make, solve) in FAMILIES.items():
+    for family in options.families:
+        make, solve = FAMILIES[family]
         rows = {"direct": [], "continuation": []}
         for seed in range(1, runs + 1):
             scene = make(seed)

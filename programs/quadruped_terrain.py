@@ -12,8 +12,9 @@ s_k = CRAWL[k mod 4] moves, and the other three feet stay put. Constraints at ea
   stability margin ≥ ``--margin`` (signed distance to each edge, `support_margin`). The body stays
   at B_k while s_k swings, so this also makes its touchdown stable. The body then shifts to B_{k+1}
   with all four feet down, inside their support polygon (both ends are inside, and it is convex);
-- reach: every foot within [r_min, r_max] of its hip, below it, at B_k; the swing foot's new place is
-  reachable from B_k too (it lands before the body moves on);
+- reach: every foot within [r_min, r_max] of its hip, at least r_min below it, at B_k; the swing foot's
+  new place is reachable from B_k too (it lands before the body moves on);
+- every foot and the body over the map (the body r_max inside its edges);
 - feet on the terrain surface: z = z(x, y) for every new foot, the scene's piecewise-linear heightmap
   (its gradient from the triangle under the foot);
 - the body between 0.07 and 0.15 m above the terrain under it; steps of at most 0.12 m.
@@ -27,8 +28,9 @@ terrain from the same flat guess. The result reports both: the thesis' claim is 
 fails "because of the high irregularity of the terrain" where the homotopy succeeds.
 
 Re-check, independent of the program: every foot's height against the original heightmap
-(`heightmap_height`); margins, reach and the inverse kinematics (`Quadruped.leg_angles`) recomputed
-from the returned poses.
+(`heightmap_height`; a foot off the map fails); margins, reach and the inverse kinematics
+(`Quadruped.leg_angles`, touchdowns included) recomputed from the returned poses; the body within
+`GOAL_TOLERANCE` of the goal.
 """
 
 import numpy as np
@@ -81,17 +83,27 @@ class Terrain:
         return z, np.array([-n[0] / n[2], -n[1] / n[2]])
 
 
+def map_extent(params, inset=0.0):
+    """(lower, upper) x–y corners of a heightmap, moved ``inset`` inwards."""
+    origin = np.asarray(params["origin"], float)
+    upper = origin + params["resolution"] * (np.array(params["heights"].shape) - 1)
+    return origin + inset, upper - inset
+
+
 class QuadrupedProgram:
     """The pose-sequence program (module docstring); ``terrain.params`` is swapped per homotopy stage."""
 
     def __init__(self, robot, K, start_body, start_feet, goal, margin, terrain):
         self.robot, self.K, self.goal, self.margin, self.terrain = robot, K, np.asarray(goal, float), margin, terrain
+        self.lower, self.upper = map_extent(terrain.params, inset=0.01)
         self.prog = prog = MathematicalProgram()
         self.body = prog.NewContinuousVariables(K + 1, 4, "B")
         self.moves = prog.NewContinuousVariables(K, 3, "f")  # the landing place of the swing foot of step k
         # B_0 is free: from the symmetric start stance the body must first shift over a support triangle
         # (its centre lies on every diagonal edge, margin 0), as a real crawl does.
         prog.AddBoundingBoxConstraint(start_body[:2] - 0.05, start_body[:2] + 0.05, self.body[0, :2])
+        for row in self.body:  # the body (and so every foot, within reach) stays over the map
+            prog.AddBoundingBoxConstraint(self.lower + robot.r_max, self.upper - robot.r_max, row[:2])
         self.start_feet = np.asarray(start_feet, float)
         feet = self.feet_expressions()
         self.terrain_bindings = []
@@ -110,6 +122,8 @@ class QuadrupedProgram:
                     swing = CRAWL[k % 4]
                     d = self.moves[k] - hips[swing]
                     prog.AddConstraint(d @ d, robot.r_min ** 2, robot.r_max ** 2)
+                    prog.AddConstraint(d[2], -np.inf, -robot.r_min)  # it lands below its hip, from B_k
+                    prog.AddBoundingBoxConstraint(self.lower, self.upper, self.moves[k][:2])
                     step = self.moves[k][:2] - feet[k][swing][:2]
                     prog.AddQuadraticConstraint(step @ step, 0.0, STEP ** 2, QuadraticConstraint.HessianType.kPositiveSemidefinite)
                     self.terrain_bindings.append(prog.AddConstraint(terrain, [0.0], [0.0], self.moves[k]))
@@ -183,13 +197,17 @@ def straight_guess(robot, K, start, goal, height):
 def check(robot, params, bodies, feet, margin):
     """(largest foot height error against the heightmap, smallest stability margin, reach violations):
     recomputed from the poses alone."""
-    height_error = max(abs(float(heightmap_height(params, f[0], f[1])) - f[2]) for F in feet for f in F)
+    errors = np.array([abs(float(heightmap_height(params, f[0], f[1])) - f[2]) for F in feet for f in F])
+    height_error = float(np.max(np.where(np.isfinite(errors), errors, np.inf)))  # a foot off the map: inf
     margins, reach = [], 0
     for k, (B, F) in enumerate(zip(bodies, feet)):
         margins.append(min(support_margin(B[:2], [F[i][:2] for i in CYCLIC if i != CRAWL[k % 4]])))
-        for i in range(4):
+        placed = [(i, F[i]) for i in range(4)]
+        if k + 1 < len(feet):  # the swing foot's landing, made from this pose
+            placed.append((CRAWL[k % 4], feet[k + 1][CRAWL[k % 4]]))
+        for i, f in placed:
             try:
-                robot.leg_angles(B, F[i], i)
+                robot.leg_angles(B, f, i)
             except ValueError:
                 reach += 1
     return height_error, float(min(margins)), reach
@@ -211,8 +229,13 @@ def run(options):
     start, goal = np.array(options.start, float), np.array(options.goal, float)
     height = 0.11
     start_z = float(heightmap_height(original, *start))
-    if not np.isfinite(start_z):
-        raise ValueError(f"--start {start.tolist()} is off the terrain")
+    lower, upper = map_extent(original)
+    for name, point in (("--start", start), ("--goal", goal)):
+        if not (np.all(np.isfinite(point)) and np.all(point >= lower + 2 * robot.r_max) and np.all(point <= upper - 2 * robot.r_max)):
+            raise ValueError(f"{name} {point.tolist()} must lie on the map, at least {2 * robot.r_max:g} m inside its edges "
+                             f"{lower.tolist()}–{upper.tolist()}")
+    if not options.sigma > 0:
+        raise ValueError(f"--sigma must be positive, got {options.sigma}")
     start_body = np.array([*start, start_z + height, 0.0])
     start_feet = robot.nominal_feet(start_body, height)
     start_feet[:, 2] = [float(heightmap_height(original, f[0], f[1])) for f in start_feet]
@@ -253,12 +276,12 @@ def run(options):
         chosen_program = quadruped
         terrain.params = original
     summary = _summary(robot, original, chosen_program, chosen, goal)
-    success = bool(chosen.success and failure is None and summary["foot_height_error"] <= FOOT_TOLERANCE
-                   and summary["stability_margin"] >= options.margin - 1e-6 and summary["unreachable_feet"] == 0)
+    success = bool(chosen.success and failure is None and passes(summary, options.margin))
     status = chosen.status if failure is None else f"homotopy failed: {failure}"
     if chosen.success and failure is None and not success:
         status += (f"; re-check: foot height error {summary['foot_height_error']:.3g}, margin "
-                   f"{summary['stability_margin']:.4g}, {summary['unreachable_feet']} unreachable feet")
+                   f"{summary['stability_margin']:.4g}, {summary['unreachable_feet']} unreachable feet, "
+                   f"{summary['goal_distance']:.3g} m from the goal")
     print(f"{program}: {'homotopy' if homotopy else 'direct'}: {status}; ends {summary['goal_distance']:.3f} m from the goal; "
           f"foot height error {summary['foot_height_error']:.2e}, smallest margin {summary['stability_margin']:.4f} m")
     bodies, feet = summary.pop("bodies"), summary.pop("feet")
@@ -272,13 +295,23 @@ def run(options):
         "controls": feet.reshape(K + 1, 12), "cost": chosen.cost, "max_constraint_violation": chosen.max_constraint_violation,
         "min_clearance": None, "parameters": robot.parameters(), "scene": scene.name, "goal": goal, "feet": feet,
         "legs": list(LEGS), **summary,
-        "direct": {"success": bool(direct.success), "status": direct.status, "iterations": direct.iterations,
+        "direct": {"success": bool(direct.success and passes(direct_check, options.margin)), "status": direct.status, "iterations": direct.iterations,
                    "solve_time_s": direct.solve_time_s, "cost": direct.cost, **direct_check},
         "homotopy": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
                       "status": s.status} for s in stages],
     }
     _show(options, scene, robot, bodies, feet)
     return result
+
+
+GOAL_TOLERANCE = 0.02
+"""How far from the goal (m) a successful crossing may end (the goal is a cost, not a constraint)."""
+
+
+def passes(summary, margin):
+    """The independent re-check: feet on the map's surface, the stability margin, reach, the goal."""
+    return (summary["foot_height_error"] <= FOOT_TOLERANCE and summary["stability_margin"] >= margin - 1e-6
+            and summary["unreachable_feet"] == 0 and summary["goal_distance"] <= GOAL_TOLERANCE)
 
 
 def _summary(robot, params, program, solution, goal):

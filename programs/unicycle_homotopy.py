@@ -60,8 +60,9 @@ def add_arguments(parser):
 
 
 class UnicycleProgram:
-    """Minimum-effort control of the relaxed unicycle ξ^λ = (v_turn, v_forward, λ v_side) as a
-    MathematicalProgram (module docstring); λ is set per stage with `set_lambda` (default 0: the unicycle)."""
+    """Minimum-effort control of the relaxed unicycle as a MathematicalProgram: ξ = (v_turn, v_forward,
+    v_side) with the sideways velocity penalised by (1 − λ)/λ, pinned to 0 at λ = 0 (module docstring);
+    λ is set per stage with `set_lambda`."""
 
     def __init__(self, N, h, goal):
         self.N, self.h = N, h
@@ -166,6 +167,8 @@ def run(options):
     N = options.N or 30
     h = options.duration / N
     goal = tuple(options.goal)
+    if not np.all(np.isfinite(goal)):
+        raise ValueError(f"--goal must be finite, got {list(goal)}")
     unicycle = UnicycleProgram(N, h, goal)
 
     def log(stage):
@@ -179,8 +182,8 @@ def run(options):
     except HomotopyFailure as error:
         stages, failure = error.stages, str(error)
         accepted = [s for s in stages if s.success]
-        if not accepted:
-            raise RuntimeError(f"the holonomic problem (λ = 1) failed: {stages[0].status}") from None
+        if not accepted:  # a request the relaxed vehicle cannot meet either (e.g. out of its speed limits)
+            raise ValueError(f"the holonomic problem (λ = 1) has no solution from the geodesic guess: {stages[0].status}") from None
         solution = accepted[-1].solution
     stages_g = [(s.lam, unicycle.configurations(s.solution.result)) for s in stages if s.success]
     g_bar = stages_g[0][1]

@@ -66,8 +66,9 @@ def test_canyon_replay_renders_from_a_file(tmp_path):
     out = artifacts() / "canyon.png"
     pixels = screenshot(html.as_uri(), out, tmp_path)
     assert pixels.std() > 0.05  # not a blank canvas
-    terrain = near(pixels, (0.55, 0.47, 0.36), 0.2)
-    assert terrain > 0.05 * pixels.shape[0] * pixels.shape[1], f"terrain colour on {terrain} pixels only"
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    terrain = int(((r - b > 0.08) & (g - b > 0.03)).sum())  # brown: Meshcat's grey background has r ≈ g ≈ b
+    assert terrain > 0.15 * r.size, f"terrain colour on {terrain} pixels only"
     assert near(pixels, (0.1, 0.3, 0.9), 0.15) > 30  # the path's blue line
 
 

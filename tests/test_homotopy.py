@@ -47,7 +47,10 @@ def test_embedding_fails_clearly_with_its_stages():
 
 
 def _fold(x, lam):
-    """x³ − 3x = 8(λ − ½): λ(x) has a minimum 0.25 at x = 1 and a maximum 0.75 at x = −1."""
+    """x³ − 3x = 8(λ − ½): λ(x) has a minimum 0.25 at x = 1 and a maximum 0.75 at x = −1. Refuses λ
+    outside [0, 1], as the scene deformations do."""
+    if not 0 <= lam <= 1:
+        raise ValueError(f"lambda {lam} outside [0, 1]")
     return np.array([x[0] ** 3 - 3 * x[0] - 8 * (lam - 0.5)])
 
 
@@ -95,15 +98,30 @@ def test_tangent_spans_the_null_space():
     assert abs(abs(null @ t) - 1) < 1e-12
 
 
-def test_trace_refuses_a_start_off_the_curve():
+def test_trace_refuses_a_start_off_the_curve_and_bad_arguments():
     with pytest.raises(TraceFailure, match="does not solve"):
         trace(lambda x, lam: np.array([x[0] ** 2 + 1.0]), [0.0])
+    with pytest.raises(ValueError, match="step"):
+        trace(_fold, [2.2], step=0.0)
+    with pytest.raises(ValueError, match="different"):
+        trace(_fold, [2.2], start=1.0, end=1.0)
+    with pytest.raises(ValueError, match="1 values"):
+        trace(lambda x, lam: np.zeros(2), [2.2])
+    with pytest.raises(ValueError, match="end"):
+        embed(_reach(1.0), end=float("nan"))
+
+
+def test_trace_with_differences_stays_inside_lambda_range():
+    start = np.roots([1, 0, -3, -4])
+    start = start[np.abs(start.imag) < 1e-12].real
+    result = trace(_fold, start, step=0.05)  # no Jacobian: central differences, one-sided at the ends
+    assert abs(_fold(result.x, 0.0)[0]) < 1e-9 and len(result.turning_points) == 2
 
 
 def test_smoothing_is_the_gaussian_filter_of_5_3():
     rng = np.random.default_rng(1)
     Z = rng.normal(size=(30, 20))
-    for width in (0.5, 1.3, 3.0):
+    for width in (0.5, 0.625, 1.3, 3.0):  # 0.625 m: 2σ/Δ = 2.5, a tie
         ours = smooth_heights(Z, 0.5, width)
         # scipy's separable filter with radius round(2σ/Δ) (truncate = 2) and replicated edges
         theirs = scipy.ndimage.gaussian_filter(Z, width / 0.5, mode="nearest", truncate=2.0)

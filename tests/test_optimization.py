@@ -532,8 +532,8 @@ def test_prop3_with_control_parameters_is_the_direct_helicopter_optimum():
     assert np.abs(indirect.residual(z)).max() < 1e-3 * scale
     J = indirect.jacobian(z)
     step = 1e-6
-    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))[:40]]).T
-    assert np.abs(J[:, :40] - numeric).max() < 1e-5 * np.abs(J).max()
+    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    assert np.abs(J - numeric).max() < 1e-5 * np.abs(J).max()  # every block: ξ, ζ and φ
     polished = indirect.solve(initial_guess=z)
     assert polished.success and polished.iterations <= 3, polished.status
     assert polished.cost == pytest.approx(direct.cost, rel=1e-6)

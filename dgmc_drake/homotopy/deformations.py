@@ -79,7 +79,7 @@ def shrunk(scene, lam, names=None, floor=0.01):
 def smooth_heights(heights, resolution, width):
     """(5.3) on a grid: the Gaussian of standard deviation ``width`` (m) over m = round(2·width/Δ) cells."""
     Z = np.asarray(heights, float)
-    m = int(round(2 * width / resolution))
+    m = int(np.floor(2 * width / resolution + 0.5))  # halves round up, as scipy's truncate does
     if width <= 0 or m == 0:
         return Z.copy()
     offsets = resolution * np.arange(-m, m + 1)

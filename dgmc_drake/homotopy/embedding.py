@@ -14,6 +14,8 @@ the chain and a tutorial can replay the deformation.
 import time
 from dataclasses import dataclass, field
 
+import numpy as np
+
 
 @dataclass
 class StageOutcome:
@@ -76,8 +78,11 @@ def embed(solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_i
         progress: optional callable(stage) after every attempt (for logs).
     """
     for name, value in (("step", step), ("min_step", min_step)):
-        if not (value > 0):
-            raise ValueError(f"{name} must be positive, got {value!r}")
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    for name, value in (("start", start), ("end", end)):
+        if not np.isfinite(value):
+            raise ValueError(f"{name} must be finite, got {value!r}")
     if not grow >= 1:
         raise ValueError(f"grow must be at least 1, got {grow!r}")
     direction = -1.0 if end < start else 1.0

@@ -15,8 +15,8 @@ The solution curve c(s) = (x(s), λ(s)) is traced by arc length from (x₁, 1) t
 - Turning points: λ's tangent component changing sign (located where it interpolates to zero between
   the two points). They are recorded, and the trace continues through them, which the embedding
   method cannot do.
-- End: once λ crosses 0, the root of H(x, 0) = 0 is polished by Newton on x from the
-  interpolated crossing point.
+- End: a step that would cross λ = 0 is shortened to land on it and corrected with λ held at 0, so H
+  is never evaluated outside [end, start] (differences are one-sided there too).
 
 The Jacobian is the caller's (``jacobian(x, λ)`` → N×(N+1)), or central differences when none is given.
 """
@@ -59,12 +59,19 @@ def tangent(DH):
     return Q[:, -1]
 
 
-def _numeric_jacobian(H, u, step=1e-7):
+def _numeric_jacobian(H, u, bounds, step=1e-7):
+    """Central differences, one-sided in λ (the last entry) at the ends of ``bounds`` so H is never
+    asked for λ outside them."""
     columns = []
     for i in range(len(u)):
         e = np.zeros(len(u))
         e[i] = step * max(1.0, abs(u[i]))
-        columns.append((H(u + e) - H(u - e)) / (2 * e[i]))
+        if i == len(u) - 1 and u[i] + e[i] > bounds[1]:
+            columns.append((H(u) - H(u - e)) / e[i])
+        elif i == len(u) - 1 and u[i] - e[i] < bounds[0]:
+            columns.append((H(u + e) - H(u)) / e[i])
+        else:
+            columns.append((H(u + e) - H(u - e)) / (2 * e[i]))
     return np.array(columns).T
 
 
@@ -78,16 +85,27 @@ def trace(H, x1, jacobian=None, step=0.05, min_step=1e-8, max_step=0.5, toleranc
         step, min_step, max_step: arc-length steps. tolerance: the corrector's |H|∞ target.
     """
     x1 = np.atleast_1d(np.asarray(x1, float))
+    if x1.ndim != 1 or not np.all(np.isfinite(x1)):
+        raise ValueError(f"x1 must be a finite vector, got {x1!r}")
+    for name, value in (("step", step), ("min_step", min_step), ("max_step", max_step), ("tolerance", tolerance)):
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"{name} must be positive and finite, got {value!r}")
+    if not (np.isfinite(start) and np.isfinite(end) and start != end):
+        raise ValueError(f"start and end must be finite and different, got {start!r} and {end!r}")
+    bounds = (min(start, end), max(start, end))
     n = len(x1)
     count = [0]
 
     def h_of(u):
         count[0] += 1
-        return np.atleast_1d(np.asarray(H(u[:n], u[n]), float))
+        value = np.atleast_1d(np.asarray(H(u[:n], u[n]), float))
+        if value.shape != (n,):
+            raise ValueError(f"H must return {n} values (one per unknown in x), got shape {value.shape}")
+        return value
 
     def dh_of(u):
         if jacobian is None:
-            return _numeric_jacobian(h_of, u)
+            return _numeric_jacobian(h_of, u, bounds)
         return np.asarray(jacobian(u[:n], u[n]), float).reshape(n, n + 1)
 
     def correct(u, fixed_lambda=False, iterations=12):
@@ -119,10 +137,15 @@ def trace(H, x1, jacobian=None, step=0.05, min_step=1e-8, max_step=0.5, toleranc
     while (u[n] - end) * direction < 0:
         if steps + rejected >= max_steps:
             raise TraceFailure(f"gave up after {max_steps} steps at λ = {u[n]:g}", path)
+        landing = t[n] * direction > 0 and (u[n] + h * t[n] - end) * direction >= 0
+        if landing:  # the step would cross λ = end: shorten it to land there, and correct with λ fixed
+            h = (end - u[n]) / t[n]
         predicted = u + h * t
-        v, iterations, ok = correct(predicted)
+        if landing:
+            predicted[n] = end
+        v, iterations, ok = correct(predicted, fixed_lambda=landing)
         moved = np.linalg.norm(v - predicted) if ok else np.inf
-        if not ok or moved > h / 2:
+        if not ok or (moved > h / 2 and not landing):
             rejected += 1
             h /= 2
             if h < min_step:
@@ -140,18 +163,15 @@ def trace(H, x1, jacobian=None, step=0.05, min_step=1e-8, max_step=0.5, toleranc
             w = u + t[n] / (t[n] - t_new[n]) * (v - u)
             turning.append(TracePoint(w[:n].copy(), float(w[n])))
         steps += 1
-        previous, u, t = u, v, t_new
+        u, t = v, t_new
         path.append(TracePoint(u[:n].copy(), float(u[n])))
         if iterations <= 2 and moved < h / 4:
             h = min(1.5 * h, max_step)
         elif iterations > 4:
             h *= 0.7
-    # λ crossed the end: interpolate between the last two points and polish at λ = end exactly
-    fraction = (end - previous[n]) / (u[n] - previous[n]) if u[n] != previous[n] else 1.0
-    guess = previous + fraction * (u - previous)
-    guess[n] = end
-    final, _, ok = correct(guess, fixed_lambda=True, iterations=30)
+    # the last step landed on λ = end (corrected there with λ fixed); polish the root once more
+    final, _, ok = correct(u, fixed_lambda=True, iterations=30)
     if not ok:
-        raise TraceFailure(f"Newton at λ = {end:g} did not converge from the crossing point", path)
+        raise TraceFailure(f"Newton at λ = {end:g} did not converge", path)
     path[-1] = TracePoint(final[:n].copy(), float(end))
     return TraceResult(final[:n], path, turning, bifurcations, steps, rejected, count[0])

@@ -413,7 +413,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     the impulse h f_ext, one from g_j's change h Ad dτ δ under ξ_k → ξ_k + δ. The sum is the third line of
     (2.44), computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal
     problem's node constraints (tested). (2N+1)·n equations in as many
-    unknowns. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
+    unknowns, plus (N+1)·p with p control parameters; u_k = B(φ_k)ᵀζ_k then. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
 
     Prop. 4, the sub-Riemannian case (``velocity_subspace=X``, orthonormal columns spanning 𝔥, m of
     them): ξ_k = X s_k, momenta P𝕀ξ (P = XXᵀ, (2.50)), the node equations along 𝔥 (Xᵀ·(2.42), m
@@ -478,8 +478,11 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             external = c.copy()
             external[self.input_indices] = 0.0
             B = np.asarray(vehicle.control_covectors(*c[self.parameter_indices]), float)
-            if np.any(dF_dxi) or not np.allclose(F - vehicle.body_force(g, xi, external)[0], B @ c[self.input_indices], atol=1e-12):
-                raise ValueError(f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g) without velocity dependence; {vehicle.get_name()}'s differ")
+            unforced = vehicle.body_force(g, xi, external)[0]
+            if (np.any(dF_dxi) or not np.allclose(F - unforced, B @ c[self.input_indices], atol=1e-12)
+                    or not np.allclose(unforced, vehicle.body_force(g, xi, np.zeros(size))[0], atol=1e-12)):
+                raise ValueError(f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g), f_ext independent of φ and of the "
+                                 f"velocity; {vehicle.get_name()}'s differ")
             phi = c[self.parameter_indices]
             D = np.asarray(vehicle.control_covector_derivatives(*phi), float)
             step = 1e-6

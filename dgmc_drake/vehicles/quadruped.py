@@ -61,8 +61,8 @@ class Quadruped:
         return np.array([[x + c * o[i, 0] - s * o[i, 1], y + s * o[i, 0] + c * o[i, 1], z + o[i, 2]] for i in range(4)])
 
     def nominal_feet(self, body, height=None):
-        """(4, 3) feet straight below the hips, spread outwards by a quarter of the reach (z at the body's
-        height minus ``height``, default 0.8 r_max)."""
+        """(4, 3) feet below the hips, spread outwards by a quarter of hip_y (z at the body's height minus
+        ``height``, default 0.8 r_max)."""
         x, y, z, psi = body
         spread = np.array([[0.0, 0.25 * self.hip_y, 0], [0.0, -0.25 * self.hip_y, 0], [0.0, 0.25 * self.hip_y, 0], [0.0, -0.25 * self.hip_y, 0]])
         c, s = np.cos(psi), np.sin(psi)
