@@ -9,6 +9,7 @@ reason. Screenshots are kept in ``test-artifacts/`` (or $DGMC_ARTIFACTS).
 
 import os
 import shutil
+import signal
 import subprocess
 from pathlib import Path
 
@@ -41,17 +42,34 @@ def artifacts():
     return folder
 
 
-def screenshot(url, out, tmp_path, budget_ms=10000):
+def screenshot(url, out, tmp_path, budget_ms=12000):
     """Loads ``url`` in headless Chromium and writes a PNG screenshot to ``out``; returns its pixels (RGB floats)."""
     import matplotlib.image
 
-    profile = tmp_path / f"profile-{out.stem}"
-    command = [chromium(), *FLAGS, f"--user-data-dir={profile}", f"--virtual-time-budget={budget_ms}",
-               f"--screenshot={out}", url]
+    browser = chromium()
+    if out.exists():
+        out.unlink()
     log = tmp_path / f"chromium-{out.stem}.log"
-    with open(log, "w") as stream:  # not pipes: Chromium's helper processes can hold them open after it exits
-        completed = subprocess.run(command, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, timeout=180)
-    assert out.is_file(), f"Chromium wrote no screenshot (exit {completed.returncode}): {log.read_text()[-2000:]}"
+    outcomes = []
+    for attempt in range(3):
+        # The screenshot is taken after a real-time budget (--timeout). With --virtual-time-budget
+        # instead, Chromium rendered and then hung without writing it in 2 of 8 runs (0 of 8 this
+        # way, measured); each attempt still gets a fresh profile and a hard limit, and a hung one is
+        # killed with its helper processes (its own session) before the next.
+        profile = tmp_path / f"profile-{out.stem}-{attempt}"
+        command = [browser, *FLAGS, f"--user-data-dir={profile}", f"--timeout={budget_ms}", f"--screenshot={out}", url]
+        with open(log, "a") as stream:  # not pipes: Chromium's helper processes can hold them open
+            process = subprocess.Popen(command, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
+                                       start_new_session=True)
+            try:
+                outcomes.append(f"exit {process.wait(timeout=90)}")
+            except subprocess.TimeoutExpired:
+                os.killpg(process.pid, signal.SIGKILL)
+                process.wait()
+                outcomes.append("hung, killed after 90 s")
+        if out.is_file():
+            break
+    assert out.is_file(), f"Chromium wrote no screenshot ({'; '.join(outcomes)}): {log.read_text()[-2000:]}"
     return matplotlib.image.imread(out)[..., :3]
 
 
