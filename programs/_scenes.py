@@ -91,7 +91,7 @@ def show(options, scene, world, trajectory, path, times=None):
     """Draws the scene, the path and an animated vehicle when --meshcat or --html asks for it."""
     if not (options.meshcat or options.html):
         return
-    from dgmc_drake.viz.meshcat_draw import hold, start_meshcat, write_html
+    from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
     from dgmc_drake.viz.scene_draw import animate, draw_path, draw_scene, draw_vehicle
 
     meshcat = start_meshcat()
@@ -100,12 +100,13 @@ def show(options, scene, world, trajectory, path, times=None):
     draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
     animate(meshcat, f"{path}/vehicle", trajectory.g, trajectory.time if times is None else times,
             scene.planar, scene.plane_height, scene=scene)
-    print(f"  Meshcat: {meshcat.web_url()}")
-    if options.html:
-        write_html(meshcat, options.html)
-        print(f"wrote {options.html}")
-    if options.meshcat:
-        hold(meshcat)
+    publish(meshcat, options.html, options.meshcat)
+
+
+def log_stage(stage):
+    """One line per homotopy stage (a `progress` callback of `solve_by_continuation`)."""
+    print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
+          f"{stage.solve_time_s:.2f} s", flush=True)
 
 
 def continuation(program, problem, deform, solver, guess, solver_options=None, **embed_options):
@@ -113,13 +114,9 @@ def continuation(program, problem, deform, solver, guess, solver_options=None, *
     breaks returns the last accepted stage's solution marked failed, with the breaking status."""
     from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
 
-    def log(stage):
-        print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
-              f"{stage.solve_time_s:.2f} s", flush=True)
-
     try:
         chain = solve_by_continuation(problem, deform, solver, initial_guess=guess, solver_options=solver_options,
-                                      progress=log, **embed_options)
+                                      progress=log_stage, **embed_options)
         stages, solution, failure = chain.stages, chain.solution, None
     except HomotopyFailure as error:
         stages, failure = error.stages, str(error)

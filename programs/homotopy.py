@@ -43,6 +43,20 @@ def add_arguments(parser):
                         help="which families to run (default both)")
 
 
+def _timed_solve(problem, solver, guess, deform=None, **embed_options):
+    """(solution, seconds, iterations): the direct solve, or with ``deform`` the continuation (all its
+    stages counted); the solution is None when the chain breaks."""
+    began = time.perf_counter()
+    if deform is None:
+        solution = problem.solve(solver, initial_guess=guess)
+        return solution, time.perf_counter() - began, solution.iterations
+    try:
+        chain = solve_by_continuation(problem, deform, solver, initial_guess=guess, **embed_options)
+    except HomotopyFailure as error:
+        return None, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages)
+    return chain.solution, time.perf_counter() - began, chain.iterations
+
+
 def random_tunnel(seed):
     """The tunnel with its disks and polygons moved (±0.3 m along, ±0.45 m across) and resized (×0.7–1.3)."""
     scene = load_scene("tunnel")
@@ -71,19 +85,11 @@ def solve_tunnel(scene, solver, homotopy, N=40, duration=12.0, d_s=0.1):
                                     state_bounds={13: (-car_tunnel.STEERING, car_tunnel.STEERING)})
     constraints = add_clearance_constraints(problem, world, d_s)
     guess = car_tunnel.straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
-    began = time.perf_counter()
-    if homotopy:
-        names = [o.name for o in scene.colliding if o.shape.type == "polygon"]
-        try:
-            chain = solve_by_continuation(problem, lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names))),
-                                          solver, initial_guess=guess)
-        except HomotopyFailure as error:
-            return False, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages), np.nan
-        solution, iterations = chain.solution, chain.iterations
-    else:
-        solution = problem.solve(solver, initial_guess=guess)
-        iterations = solution.iterations
-    elapsed = time.perf_counter() - began
+    names = [o.name for o in scene.colliding if o.shape.type == "polygon"]
+    deform = (lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names)))) if homotopy else None
+    solution, elapsed, iterations = _timed_solve(problem, solver, guess, deform)
+    if solution is None:
+        return False, elapsed, iterations, np.nan
     states = car.simulate(start, solution.trajectory.controls)
     miss = float(np.abs(car.configuration(states[-1]) - scene.goal.configuration).max())
     clearance = world.min_clearance(states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1))
@@ -111,22 +117,15 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
     terrain = quadruped_terrain.Terrain(original)
     program = quadruped_terrain.QuadrupedProgram(robot, K, start_body, start_feet, goal, margin, terrain)
     guess = quadruped_terrain.straight_guess(robot, K, start, goal, height)
-    began = time.perf_counter()
-    if homotopy:
-        def deform(lam):
-            terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
-        try:
-            chain = solve_by_continuation(program, deform, solver, initial_guess=guess, step=0.25)
-        except HomotopyFailure as error:
-            return False, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages), np.nan
-        solution, iterations = chain.solution, chain.iterations
-    else:
-        solution = program.solve(solver, initial_guess=guess)
-        iterations = solution.iterations
-    elapsed = time.perf_counter() - began
+    def deform(lam):
+        terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
+
+    solution, elapsed, iterations = _timed_solve(program, solver, guess, deform if homotopy else None, step=0.25)
+    if solution is None:
+        return False, elapsed, iterations, np.nan
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
-    height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet, margin)
+    height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet)
     summary = {"foot_height_error": height_error, "stability_margin": worst_margin, "unreachable_feet": reach,
                "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal))}
     ok = bool(solution.success and quadruped_terrain.passes(summary, margin))

@@ -41,6 +41,7 @@ from dgmc_drake.geometry import heightmap_height, load_scene
 from dgmc_drake.geometry.meshes import heightmap_normal
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.optimization.direct import run_solver
+from dgmc_drake.programs import _scenes
 from dgmc_drake.vehicles.quadruped import CRAWL, CYCLIC, LEGS, Quadruped, support_margin
 
 SUMMARY = "a quadruped's statically stable crossing of rough terrain by the terrain homotopy (Sec. 5.3.1.3)"
@@ -194,7 +195,7 @@ def straight_guess(robot, K, start, goal, height):
     return bodies, np.array(moves)
 
 
-def check(robot, params, bodies, feet, margin):
+def check(robot, params, bodies, feet):
     """(largest foot height error against the heightmap, smallest stability margin, reach violations):
     recomputed from the poses alone."""
     errors = np.array([abs(float(heightmap_height(params, f[0], f[1])) - f[2]) for F in feet for f in F])
@@ -262,12 +263,8 @@ def run(options):
         def deform(lam):
             terrain.params = smoothed(scene, lam, options.sigma).obstacle(maps[0].name).shape.params
 
-        def log(stage):
-            print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
-                  f"{stage.solve_time_s:.2f} s", flush=True)
-
         try:
-            chain = solve_by_continuation(quadruped, deform, options.solver, initial_guess=guess, progress=log, step=0.25)
+            chain = solve_by_continuation(quadruped, deform, options.solver, initial_guess=guess, progress=_scenes.log_stage, step=0.25)
             stages, chosen = chain.stages, chain.solution
         except HomotopyFailure as error:
             stages, failure = error.stages, str(error)
@@ -318,7 +315,7 @@ def _summary(robot, params, program, solution, goal):
     """The poses of a solution and their independent re-check."""
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
-    height_error, margin, reach = check(robot, params, bodies, feet, None)
+    height_error, margin, reach = check(robot, params, bodies, feet)
     return {"bodies": bodies, "feet": feet, "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
             "foot_height_error": height_error, "stability_margin": margin, "unreachable_feet": reach}
 
@@ -329,7 +326,7 @@ def _show(options, scene, robot, bodies, feet):
     from pydrake.geometry import Rgba, Sphere
     from pydrake.math import RigidTransform
 
-    from dgmc_drake.viz.meshcat_draw import hold, start_meshcat, write_html
+    from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
     from dgmc_drake.viz.scene_draw import draw_scene
 
     meshcat = start_meshcat()
@@ -341,9 +338,4 @@ def _show(options, scene, robot, bodies, feet):
             meshcat.SetLine(f"/quadruped/pose_{k}/leg_{i}", np.asfortranarray(np.array([hips[i], feet[k][i]]).T), 2.0, Rgba(0.2, 0.2, 0.2, 1))
             meshcat.SetObject(f"/quadruped/pose_{k}/foot_{i}", Sphere(0.008), Rgba(0.1, 0.3, 0.9, 1))
             meshcat.SetTransform(f"/quadruped/pose_{k}/foot_{i}", RigidTransform(feet[k][i]))
-    print(f"  Meshcat: {meshcat.web_url()}")
-    if options.html:
-        write_html(meshcat, options.html)
-        print(f"wrote {options.html}")
-    if options.meshcat:
-        hold(meshcat)
+    publish(meshcat, options.html, options.meshcat)

@@ -46,7 +46,7 @@ from pydrake.solvers import MathematicalProgram
 from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
 from dgmc_drake.lie import SE2, geodesic
 from dgmc_drake.optimization.direct import run_solver
-from dgmc_drake.programs import _dmoc
+from dgmc_drake.programs import _dmoc, _scenes
 
 SUMMARY = "a unicycle's optimal sidestep by relaxing its nonholonomic constraint (Sec. 5.3.2, Fig. 5.5)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -171,13 +171,9 @@ def run(options):
         raise ValueError(f"--goal must be finite, got {list(goal)}")
     unicycle = UnicycleProgram(N, h, goal)
 
-    def log(stage):
-        print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
-              f"{stage.solve_time_s:.2f} s", flush=True)
-
     try:
         chain = solve_by_continuation(unicycle, unicycle.set_lambda, options.solver, initial_guess=geodesic_guess(N, h, goal),
-                                      progress=log, step=0.2)
+                                      progress=_scenes.log_stage, step=0.2)
         solution, stages, failure = chain.solution, chain.stages, None
     except HomotopyFailure as error:
         stages, failure = error.stages, str(error)
@@ -227,7 +223,7 @@ def run(options):
 def _show(options, stages, g):
     if not (options.meshcat or options.html):
         return
-    from dgmc_drake.viz.meshcat_draw import hold, start_meshcat, write_html
+    from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
     from dgmc_drake.viz.scene_draw import draw_path
 
     meshcat = start_meshcat()
@@ -235,9 +231,4 @@ def _show(options, stages, g):
         shade = 0.2 + 0.6 * lam
         draw_path(meshcat, f"/unicycle/stage_{i}", configurations, planar=True, color=(shade, shade, 1.0 - 0.5 * lam, 1.0), width=2.0)
     draw_path(meshcat, "/unicycle/solution", g, planar=True, color=(0.9, 0.2, 0.1, 1.0), width=4.0)
-    print(f"  Meshcat: {meshcat.web_url()}")
-    if options.html:
-        write_html(meshcat, options.html)
-        print(f"wrote {options.html}")
-    if options.meshcat:
-        hold(meshcat)
+    publish(meshcat, options.html, options.meshcat)

@@ -31,31 +31,30 @@ def heightmap_triangles(params):
     return np.concatenate([first, second])
 
 
-def heightmap_height(params, x, y):
-    """The terrain height z(x, y) of the piecewise-linear surface (NaN outside the grid)."""
-    X, Y, Z = heightmap_grid(params)
+def _surface_cell(params, x, y):
+    """Where points (x, y) fall on the heightmap's triangulation: (inside the grid, cell fractions s
+    and t, in the lower triangle (a, b, c) where s ≥ t, else (a, c, d), the corner heights a, b, c, d)."""
+    Z = params["heights"]
     r, (x0, y0) = params["resolution"], params["origin"]
     u, v = (np.asarray(x, float) - x0) / r, (np.asarray(y, float) - y0) / r
     inside = (u >= 0) & (v >= 0) & (u <= Z.shape[0] - 1) & (v <= Z.shape[1] - 1)
     i = np.clip(np.floor(u).astype(int), 0, Z.shape[0] - 2)
     j = np.clip(np.floor(v).astype(int), 0, Z.shape[1] - 2)
     s, t = u - i, v - j
-    lower = s >= t  # triangle (a, b, c) where s ≥ t, else (a, c, d)
-    za, zb, zc, zd = Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1]
+    return inside, s, t, s >= t, (Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1])
+
+
+def heightmap_height(params, x, y):
+    """The terrain height z(x, y) of the piecewise-linear surface (NaN outside the grid)."""
+    inside, s, t, lower, (za, zb, zc, zd) = _surface_cell(params, x, y)
     z = np.where(lower, za + s * (zb - za) + t * (zc - zb), za + t * (zd - za) + s * (zc - zd))
     return np.where(inside, z, np.nan)
 
 
 def heightmap_normal(params, x, y):
     """(N, 3) upward unit normals of the surface triangles under the points (x, y) (NaN outside)."""
-    X, Y, Z = heightmap_grid(params)
-    r, (x0, y0) = params["resolution"], params["origin"]
-    u, v = (np.asarray(x, float) - x0) / r, (np.asarray(y, float) - y0) / r
-    inside = (u >= 0) & (v >= 0) & (u <= Z.shape[0] - 1) & (v <= Z.shape[1] - 1)
-    i = np.clip(np.floor(u).astype(int), 0, Z.shape[0] - 2)
-    j = np.clip(np.floor(v).astype(int), 0, Z.shape[1] - 2)
-    lower = (u - i) >= (v - j)
-    za, zb, zc, zd = Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1]
+    inside, _, _, lower, (za, zb, zc, zd) = _surface_cell(params, x, y)
+    r = params["resolution"]
     dz_dx = np.where(lower, zb - za, zc - zd) / r
     dz_dy = np.where(lower, zc - zb, zd - za) / r
     n = np.stack([-dz_dx, -dz_dy, np.ones_like(dz_dx)], -1)

@@ -56,3 +56,14 @@ def hold(meshcat):
 def write_html(meshcat, path):
     """Meshcat's self-contained `StaticHtml` replay, written atomically."""
     write_text_atomic(path, meshcat.StaticHtml())
+
+
+def publish(meshcat, html=None, wait=False):
+    """Prints the live page's URL, writes the `StaticHtml` replay to ``html`` (if given), and with
+    ``wait`` keeps the server up until Enter (`hold`): the end of every program's Meshcat view."""
+    print(f"  Meshcat: {meshcat.web_url()}")
+    if html:
+        write_html(meshcat, html)
+        print(f"wrote {html}")
+    if wait:
+        hold(meshcat)
