@@ -219,6 +219,31 @@ class SceneWorld:
         found = [c.distance for c in self.proximities(R, p, t) if c is not None]
         return min(found) if found else np.inf
 
+    def first_collision(self, configurations, margin=0.0, times=None):
+        """The index of the first configuration whose clearance is below ``margin`` (m), or None when all
+        keep it. Queries stop at the first hit and only look ``margin`` ahead (SceneGraph's broadphase
+        skips far pairs): the fast test a planner runs on every primitive it places."""
+        margin = float(margin)
+        times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
+        heightmaps = any(o.shape.type == "heightmap" for o in self.obstacles)
+        poses = FramePoseVector()
+        for k, (g, t) in enumerate(zip(configurations, times)):
+            R, p = embed_affine(g, self.scene.planar, self.scene.plane_height)
+            if np.abs(R.T @ R - np.eye(3)).max() > 1e-9:  # off the group: project (rare)
+                R = polar(R)
+            if heightmaps:  # the terrain's deepest-vertex rule lives in proximities
+                if any(c is not None and c.distance < margin for c in self.proximities(R, p, t, max_distance=margin + 1e-9)):
+                    return k
+                continue
+            self._set_time(float(t))
+            poses.set_value(self._frame, RigidTransform(RotationMatrix(np.asarray(R, float)), np.asarray(p, float)))
+            self._vehicle_port.FixValue(self._sg_context, poses)
+            self.queries += 1
+            for pair in self._query_port.Eval(self._sg_context).ComputeSignedDistancePairwiseClosestPoints(margin + 1e-9):
+                if pair.distance < margin and (pair.id_A in self._vehicle) != (pair.id_B in self._vehicle):
+                    return k
+        return None
+
     def min_clearance(self, configurations, times=None):
         """min over knots of `clearance` (times default to 0 — give them when obstacles move)."""
         times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)

@@ -18,6 +18,8 @@ Controls are per unit mass (accelerations, m/s²), as in the trim numbers of Sec
 (u_c = 5.89 for v = 15 m/s, ω_z = 30°/s).
 """
 
+from dataclasses import dataclass
+
 import numpy as np
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Box
@@ -102,7 +104,171 @@ def Helicopter_(T):
         def default_shape(self):
             return Box(0.8, 0.25, 0.3)
 
+        def trim(self, v, omega_z, model="thesis"):
+            """The trim (steady motion) with body linear velocity ``v`` (m/s, a 3-vector) turning at ``omega_z``
+            (rad/s), as a `HelicopterTrim`.
+
+            ``model`` picks the invariance conditions:
+
+            - ``"thesis"``: the closed form of Sec. 4.4.3, ξ = (0, 0, ω_z, v): pitch θ = −asin(v_y ω_z / g),
+              roll φ = −asin(v_x ω_z / (g cos θ)), collective u_c = g cos θ cos φ, yaw input and blade
+              angles 0. Requests with |v_y ω_z| ≥ g or |v_x ω_z| ≥ g cos θ are refused. It balances the
+              forces at the initial attitude only: turning about the tilted body z-axis rotates gravity in
+              the body frame, so unless ω_z = 0 (or the attitude is level) the body velocity drifts.
+            - ``"continuous"``: the exact relative equilibrium of the continuous model (2.3) under the
+              symmetry G' = SO(2) × R³ (yaw about the world vertical, translations): ω_z is the yaw rate
+              about the world z-axis, so the body angular velocity is ω_z Rᵀe_z, and the six conditions
+              ad_ξᵀ𝕀ξ + F(R, u) = 0 are solved for pitch, roll, collective, yaw input and blade angles.
+            - ``"discrete"``: the same for this vehicle's integrator (map τ, step h): constant segment
+              velocity ξ and controls with equal leaving and arriving momenta at every node,
+              (dτ⁻¹_{hξ} − dτ⁻¹_{−hξ})ᵀ𝕀ξ = h F. Stepping the vehicle from `HelicopterTrim.state` with
+              `HelicopterTrim.controls` keeps the node velocity constant to round-off: the trims a
+              planner can concatenate exactly.
+            """
+            return helicopter_trim(self, v, omega_z, model)
+
     return Impl
 
 
 Helicopter = Helicopter_[None]
+
+
+TRIM_MODELS = ("thesis", "continuous", "discrete")
+
+
+@dataclass(frozen=True)
+class HelicopterTrim:
+    """A helicopter trim (`Helicopter.trim`): attitude, constant controls and body velocity.
+
+    Attributes:
+        v, omega_z, model: the request.
+        pitch, roll: θ, φ (rad) of the attitude R = R_z(ψ) R_y(θ) R_x(φ) (any heading ψ).
+        collective, yaw_input: u_c, u_ψ per unit mass (m/s²). blade_pitch, blade_roll: φ_p, φ_r (rad).
+        xi: the constant body velocity (ω, v): the segment velocity of the discrete trim.
+        node_velocity: the vehicle state's velocity ν at every node (= xi except for ``"discrete"``).
+    """
+
+    v: np.ndarray
+    omega_z: float
+    model: str
+    pitch: float
+    roll: float
+    collective: float
+    yaw_input: float
+    blade_pitch: float
+    blade_roll: float
+    xi: np.ndarray
+    node_velocity: np.ndarray
+
+    @property
+    def controls(self):
+        """The control vector (u_c, u_ψ, φ_p, φ_r), held constant along the trim."""
+        return np.array([self.collective, self.yaw_input, self.blade_pitch, self.blade_roll])
+
+    def rotation(self, heading=0.0):
+        """R_z(heading) R_y(pitch) R_x(roll)."""
+        return _rz(heading) @ _ry(self.pitch) @ _rx(self.roll)
+
+    def configuration(self, heading=0.0, position=(0.0, 0.0, 0.0)):
+        """The 4×4 configuration of the trim's attitude at a heading (rad) and position (m)."""
+        g = np.eye(4)
+        g[:3, :3], g[:3, 3] = self.rotation(heading), np.asarray(position, float)
+        return g
+
+    def state(self, heading=0.0, position=(0.0, 0.0, 0.0)):
+        """The vehicle state vector (g, ν) at the trim."""
+        return np.concatenate([self.configuration(heading, position).ravel(), self.node_velocity])
+
+
+def _rx(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, -s], [0.0, s, c]])
+
+
+def _ry(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+
+
+def _rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def helicopter_trim(helicopter, v, omega_z, model="thesis"):
+    """`Helicopter.trim` (see there)."""
+    v = np.asarray(v, dtype=float)
+    if v.shape != (3,) or not np.all(np.isfinite(v)):
+        raise ValueError(f"v must be a finite 3-vector (m/s), got {np.asarray(v).tolist()!r}")
+    try:
+        omega_z = float(omega_z)
+    except (TypeError, ValueError):
+        raise ValueError(f"omega_z must be a number (rad/s), got {omega_z!r}") from None
+    if not np.isfinite(omega_z):
+        raise ValueError(f"omega_z must be finite, got {omega_z}")
+    if model not in TRIM_MODELS:
+        raise ValueError(f"model must be one of {TRIM_MODELS}, got {model!r}")
+    g = helicopter.gravity
+    if model == "thesis":
+        if abs(v[1] * omega_z) >= g:
+            raise ValueError(f"infeasible trim: |v_y omega_z| = {abs(v[1] * omega_z):.6g} >= g = {g} (v={v.tolist()}, omega_z={omega_z})")
+        pitch = -np.arcsin(v[1] * omega_z / g)
+        if abs(v[0] * omega_z) >= g * np.cos(pitch):
+            raise ValueError(f"infeasible trim: |v_x omega_z| = {abs(v[0] * omega_z):.6g} >= g cos(pitch) = "
+                             f"{g * np.cos(pitch):.6g} (v={v.tolist()}, omega_z={omega_z})")
+        roll = -np.arcsin(v[0] * omega_z / (g * np.cos(pitch)))
+        xi = np.array([0.0, 0.0, omega_z, *v])
+        return HelicopterTrim(v, omega_z, model, float(pitch), float(roll), float(g * np.cos(pitch) * np.cos(roll)),
+                              0.0, 0.0, 0.0, xi, xi.copy())
+    return _exact_trim(helicopter, v, omega_z, model)
+
+
+def _exact_trim(helicopter, v, omega_z, model):
+    from scipy.optimize import fsolve
+
+    group, I, h = helicopter.group, helicopter.integrator.inertia, helicopter.h
+    tau = helicopter.integrator.tau
+
+    def velocity(pitch, roll):
+        up = (_ry(pitch) @ _rx(roll)).T @ np.array([0.0, 0.0, 1.0])  # the world vertical in the body frame
+        return np.concatenate([omega_z * up, v])
+
+    def configuration(pitch, roll):
+        return _trim_configuration(pitch, roll)
+
+    def residual(x):
+        pitch, roll, u_c, u_psi, b_p, b_r = x
+        xi = velocity(pitch, roll)
+        g0 = configuration(pitch, roll)
+        if model == "continuous":
+            force = helicopter.body_force(g0, xi, (u_c, u_psi, b_p, b_r))[0]
+            return group.ad(xi).T @ (I @ xi) + force
+        force = helicopter.body_force(g0 @ tau(h / 2 * xi), xi, (u_c, u_psi, b_p, b_r))[0]
+        return (tau.d_inv(h * xi) - tau.d_inv(-h * xi)).T @ (I @ xi) - h * force
+
+    g = helicopter.gravity
+    lateral = omega_z * v[0]
+    guess = np.array([0.0, -np.arctan2(lateral, g), np.hypot(g, lateral), 0.0, 0.0, 0.0])
+    scale = helicopter.mass * max(g, np.abs(v).max() * max(abs(omega_z), 1e-3))
+    x, info, flag, message = fsolve(residual, guess, xtol=1e-14, full_output=True)
+    error = np.abs(residual(x)).max()
+    if flag != 1 and error > 1e-10 * scale or error > 1e-8 * scale or abs(x[4]) >= np.pi / 2 or abs(x[5]) >= np.pi / 2:
+        raise ValueError(f"no {model} trim for v={v.tolist()}, omega_z={omega_z}: the invariance conditions have no "
+                         f"solution near the coordinated turn (residual {error:.3g}; {message.strip()})")
+    pitch, roll = (float(np.arctan2(np.sin(a), np.cos(a))) for a in x[:2])
+    xi = velocity(pitch, roll)
+    controls = x[2:]
+    if model == "continuous":
+        node = xi.copy()
+    else:
+        g0 = configuration(pitch, roll)
+        force = helicopter.body_force(g0 @ tau(h / 2 * xi), xi, controls)[0]
+        node = np.linalg.solve(I, tau.d_inv(h * xi).T @ (I @ xi) - h / 2 * force)
+    return HelicopterTrim(v, omega_z, model, pitch, roll, float(controls[0]), float(controls[1]), float(controls[2]),
+                          float(controls[3]), xi, node)
+
+
+def _trim_configuration(pitch, roll):
+    g = np.eye(4)
+    g[:3, :3] = _ry(pitch) @ _rx(roll)
+    return g

@@ -84,3 +84,32 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
                     animation.SetTransform(frame, f"/scene/{obstacle.name}", RigidTransform(obstacle.offset(t)))
     meshcat.SetAnimation(animation)
     return animation
+
+
+def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
+    """(starts, ends) (3, M) of the roadmap's edges as line segments: every node's edge from its parent,
+    the placed primitives' positions every ``stride`` knots."""
+    model, library = planner.model, planner.library
+    starts, ends = [], []
+    for node in planner.nodes:
+        if node.parent is None:
+            continue
+        pose = planner.nodes[node.parent].pose
+        for i in node.edge:
+            primitive = library.primitives[i]
+            g = model.configuration(model.place(pose, primitive.states[::stride] if len(primitive.states) > stride else primitive.states))
+            g = np.concatenate([g, model.configuration(model.place(pose, primitive.states[-1:]))])
+            points = np.array([embed(c, planar, plane_height)[1] for c in g])
+            starts.append(points[:-1])
+            ends.append(points[1:])
+            pose = pose @ primitive.displacement
+    if not starts:
+        return np.zeros((3, 0)), np.zeros((3, 0))
+    return np.concatenate(starts).T, np.concatenate(ends).T
+
+
+def draw_roadmap(meshcat, path, planner, planar=False, plane_height=0.0, color=(0.45, 0.45, 0.45, 0.8), width=1.0):
+    """The planner's tree as grey line segments at ``path``/edges and its nodes' positions as points."""
+    starts, ends = roadmap_segments(planner, planar, plane_height)
+    if starts.shape[1]:
+        meshcat.SetLineSegments(f"{path}/edges", np.asfortranarray(starts), np.asfortranarray(ends), width, _rgba(color))

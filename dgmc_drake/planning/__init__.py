@@ -1,0 +1,16 @@
+"""Global planning with DMOC motion primitives and sampling-based roadmaps (thesis Ch. 4).
+
+- `models`: what a planner needs from a vehicle (symmetry G', trims, maneuvers): `PointMassModel`,
+  `CarModel`, `HelicopterModel`.
+- `primitives`: `Primitive`, `PrimitiveLibrary`, `build_library` (trim primitives with coasting times
+  τ_min·2^i, maneuvers as the best of seeded DMOC solves, saved as JSON keyed by a hash).
+- `roadmap`: `Planner` — RRT exploration (Fig. 4.2) and the incremental roadmap (Fig. 4.3) with greedy
+  sequencing of primitives as `Extend` (Sec. 4.4.2), SceneGraph collision checks, cost bounds, goal
+  connection and pruning, an anytime interface; `Plan`, the best path found.
+"""
+
+from dgmc_drake.planning.models import CarModel, HelicopterModel, Maneuver, PlanningModel, PointMassModel, Trim
+from dgmc_drake.planning.primitives import Primitive, PrimitiveLibrary, build_library, library_key
+
+__all__ = ["PlanningModel", "PointMassModel", "CarModel", "HelicopterModel", "Trim", "Maneuver", "Primitive",
+           "PrimitiveLibrary", "build_library", "library_key"]

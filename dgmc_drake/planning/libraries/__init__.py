@@ -1,0 +1,59 @@
+"""Primitive libraries shipped with the package, one JSON file per default planning model.
+
+`standard_library(model)` returns the library of a planning model from, in order: the shipped file
+``<model.name>.json`` here when its key matches the model (the default models of the programs), the
+user cache (``$DGMC_CACHE_DIR`` or ``~/.cache/dgmc_drake``, ``libraries/<name>-<key>.json``) when its
+key matches, or a fresh build that is then written to the cache. A model whose parameters differ from
+the shipped one's gets its own file, never a stale one.
+
+    python -m dgmc_drake.planning.libraries          # rebuild the shipped files (minutes)
+
+Settings of the shipped libraries: `SETTINGS` (coasting τ_min = 2h, 5 levels; 3 seeds per maneuver).
+"""
+
+import os
+import sys
+from pathlib import Path
+
+from dgmc_drake.planning.primitives import build_library, library_key
+
+SETTINGS = {"coasting_steps": 2, "coasting_levels": 5, "seeds": 3, "solver": "snopt"}
+FOLDER = Path(__file__).resolve().parent
+
+
+def cache_folder():
+    """Where built libraries are kept: $DGMC_CACHE_DIR or ~/.cache/dgmc_drake, then libraries/."""
+    root = os.environ.get("DGMC_CACHE_DIR") or (Path.home() / ".cache" / "dgmc_drake")
+    return Path(root) / "libraries"
+
+
+def standard_library(model, progress=True, rebuild=False, **settings):
+    """The model's library: shipped, cached or built (module docstring)."""
+    options = {**SETTINGS, **settings}
+    key = library_key(model, options["coasting_steps"], options["coasting_levels"], options["seeds"], options["solver"])
+    shipped = FOLDER / f"{model.name}.json"
+    if not rebuild and shipped.exists():
+        try:
+            import json
+
+            if json.loads(shipped.read_text()).get("key") == key:
+                return build_library(model, shipped, progress=progress, **options)
+        except (OSError, ValueError):
+            pass
+    path = cache_folder() / f"{model.name}-{key[:16]}.json"
+    return build_library(model, path, progress=progress, rebuild=rebuild, **options)
+
+
+def main():
+    from dgmc_drake.planning.models import CarModel, HelicopterModel, PointMassModel
+
+    names = sys.argv[1:] or ["point_mass", "car", "helicopter"]
+    models = {"point_mass": PointMassModel, "car": CarModel, "helicopter": HelicopterModel}
+    for name in names:
+        model = models[name]()
+        library = build_library(model, FOLDER / f"{model.name}.json", rebuild=True, **SETTINGS)
+        print(f"{FOLDER / (model.name + '.json')}: {library}, built in {library.build_time_s:.0f} s; failed: {library.failed}")
+
+
+if __name__ == "__main__":
+    main()

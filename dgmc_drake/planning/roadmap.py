@@ -1,0 +1,472 @@
+"""Sampling-based roadmaps over motion primitives: RRT exploration and the incremental roadmap (thesis
+Sec. 4.2, Fig. 4.2–4.3, with the naive sequencing of Sec. 4.4.2).
+
+The tree's nodes are states of the vehicle reached by primitives: a node is (a, trim), the element
+a ∈ G' that places the trim's reference state, with its cost-to-come and the primitives of the edge
+from its parent. Every edge is a sequence of library primitives placed end to end, so every path in the
+tree is a trajectory of the vehicle's discrete dynamics (to the library's compatibility tolerance).
+
+One iteration (`Planner.step`):
+
+1. Sample a workspace point: the goal with probability ``goal_bias``, else uniform in the bounds.
+2. Order the live nodes. Exploring (RRT, and the hybrid mode until a first solution) takes the nearest
+   node in the workspace; the roadmap (after a first solution, or ``mode="prm"``) sorts the nodes by
+   cost-to-come plus the heuristic cost to the sample, and tries the first ``extend_tries``.
+3. `Extend`: greedy sequencing from the node towards the sample: among the primitives that can follow
+   the current one, take the one whose end lies closest to the sample, if it brings the vehicle closer
+   and is collision-free (SceneGraph, `SceneWorld.first_collision` with the safety ``margin``, and inside
+   the bounds); repeat until within ``d_min`` or no primitive makes progress (at most ``max_sequence``).
+4. ImproveCost: the new node is kept only if its cost-to-come plus the heuristic to the goal is below the
+   best cost so far.
+5. Goal connection: greedy again from the new node, scoring each candidate by where the vehicle would
+   stop if it stopped after it (the least-cost stopping maneuvers into the goal's trims); when the goal
+   region is reached at rest, the path is a solution; a better one lowers the bound and prunes every node
+   whose cost-to-come plus heuristic cannot beat it.
+
+The heuristic underestimates the cost of any primitive sequence: (smallest cost per second of any
+primitive) × (distance to the goal region) / (largest speed of any primitive).
+
+Anytime: `Planner.best` is the best `Plan` so far (None before the first), `Planner.history` records
+(seconds, best cost, nodes) at every improvement, and `Planner.run` stops on a time budget, a cost
+target, a node limit or an iteration limit. With a node or iteration limit the run is a function of the
+seed alone (a time budget cuts it wherever the clock says).
+"""
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from dgmc_drake.lie import _checks
+
+MODES = ("rrt", "prm", "hybrid")
+
+
+@dataclass(frozen=True)
+class GoalRegion:
+    """Where a plan must end: within ``radius`` of ``position`` in the horizontal plane (the plane for
+    planar scenes), with height in ``height`` (a (low, high) pair, 3-D only, default any), heading within
+    ``heading_tolerance`` of ``heading`` (None: any), and in one of ``trims`` (default: the rest trims)."""
+
+    position: np.ndarray
+    radius: float
+    trims: tuple
+    height: tuple = None
+    heading: float = None
+    heading_tolerance: float = np.pi
+    heading_weight: float = 1.0
+    """m per rad in the greedy score towards a goal with a heading."""
+
+    def __post_init__(self):
+        object.__setattr__(self, "position", np.asarray(self.position, dtype=float))
+        _checks.positive(self.radius, "goal radius")
+        if not self.trims:
+            raise ValueError("the goal region needs at least one trim to end in")
+
+    def distance(self, positions, headings=None):
+        """The workspace distance (m) from positions (..., d) to the region (0 inside), plus the heading
+        error beyond the tolerance times ``heading_weight`` when the goal has a heading."""
+        positions = np.asarray(positions, dtype=float)
+        planar = positions[..., :2] - self.position[:2]
+        out = np.maximum(np.linalg.norm(planar, axis=-1) - self.radius, 0.0)
+        if positions.shape[-1] == 3:
+            low, high = self.height if self.height is not None else (-np.inf, np.inf)
+            z = positions[..., 2]
+            out = np.hypot(out, np.maximum(low - z, 0.0) + np.maximum(z - high, 0.0))
+        if self.heading is not None and headings is not None:
+            error = np.abs(np.angle(np.exp(1j * (np.asarray(headings) - self.heading))))
+            out = out + self.heading_weight * np.maximum(error - self.heading_tolerance, 0.0)
+        return out
+
+    def contains(self, positions, headings=None):
+        return self.distance(positions, headings) <= 0.0
+
+
+@dataclass
+class Node:
+    """A roadmap node: ``pose`` ∈ G' placing ``trim``'s reference state, reached from ``parent`` by the
+    library primitives ``edge`` (indices) at cost-to-come ``cost`` and time ``time``."""
+
+    pose: np.ndarray
+    trim: str
+    cost: float
+    time: float
+    parent: int = None
+    edge: tuple = ()
+    goal: bool = False
+    alive: bool = True
+
+
+@dataclass
+class Plan:
+    """A path of the roadmap: ``segments`` [(pose, primitive index)], placed primitives end to end."""
+
+    library: object = field(repr=False)
+    segments: list
+    cost: float
+    nodes: int = 0
+    found_s: float = 0.0
+
+    @property
+    def model(self):
+        return self.library.model
+
+    @property
+    def primitives(self):
+        return [self.library.primitives[i] for _, i in self.segments]
+
+    def segment_states(self):
+        """The world states of each segment: [(K_i+1, n)]."""
+        return [self.model.place(pose, self.library.primitives[i].states) for pose, i in self.segments]
+
+    @property
+    def states(self):
+        """All world states, junctions once (x_0..x_K)."""
+        parts = self.segment_states()
+        return np.vstack([parts[0]] + [p[1:] for p in parts[1:]]) if parts else np.zeros((0, 0))
+
+    @property
+    def controls(self):
+        return np.vstack([self.library.primitives[i].controls for _, i in self.segments])
+
+    @property
+    def configurations(self):
+        return self.model.configuration(self.states)
+
+    @property
+    def times(self):
+        return self.model.h * np.arange(len(self.states))
+
+    @property
+    def duration(self):
+        return self.model.h * len(self.controls)
+
+    def names(self):
+        return [self.library.primitives[i].name for _, i in self.segments]
+
+    def resimulation_error(self):
+        """The largest miss when each segment is re-simulated by the vehicle's integrator from its own
+        first world state with its controls, against the plan's states (wheel angle excluded); and the
+        largest jump between one segment's end and the next one's start."""
+        model, worst, jump = self.model, 0.0, 0.0
+        parts = self.segment_states()
+        mask = np.ones(parts[0].shape[1], bool)
+        mask[list(model.cyclic_indices)] = False
+        for (pose, i), states in zip(self.segments, parts):
+            again = model.simulate(states[0], self.library.primitives[i].controls)
+            worst = max(worst, float(np.abs(again - states)[:, mask].max()))
+        for a, b in zip(parts, parts[1:]):
+            jump = max(jump, float(np.abs(a[-1] - b[0])[mask].max()))
+        return worst, jump
+
+
+class Planner:
+    """RRT / incremental roadmap over a `PrimitiveLibrary` in a `SceneWorld` (module docstring).
+
+    Args:
+        library: the `PrimitiveLibrary`.
+        world: a `dgmc_drake.geometry.SceneWorld` (its vehicle geometry is the collision body).
+        start: the start pose, an element of G' (`model.element(position, heading)`).
+        goal: a `GoalRegion`.
+        start_trim: the trim at the start (default the goal's first trim, e.g. rest or hover).
+        mode: "hybrid" (RRT until the first solution, then the roadmap; Fig. 4.1), "rrt" or "prm".
+        seed: the sampler's seed.
+        margin: safety distance to obstacles (m).
+        bounds: (lower, upper) workspace box (default the scene's bounds).
+        goal_bias: probability of sampling the goal.
+        d_min: the greedy sequencing's tolerance (m; default one shortest trim primitive's length).
+        max_sequence: most primitives per `Extend`.
+        extend_tries: nodes tried per sample by the roadmap.
+    """
+
+    def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
+                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5):
+        self.library, self.world, self.goal = library, world, goal
+        self.model = model = library.model
+        if mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+        self.mode = mode
+        self.margin = float(margin)
+        if not (np.isfinite(self.margin) and self.margin >= 0):
+            raise ValueError(f"margin must be finite and non-negative, got {margin!r}")
+        for t in goal.trims:
+            if t not in library.trims:
+                raise ValueError(f"goal trim {t!r} is not a trim of the library; it has {sorted(library.trims)}")
+        start_trim = goal.trims[0] if start_trim is None else start_trim
+        if start_trim not in library.trims:
+            raise ValueError(f"start_trim {start_trim!r} is not a trim of the library; it has {sorted(library.trims)}")
+        self.goal_bias = _checks.fraction(goal_bias, "goal_bias")
+        self.max_sequence = _checks.positive_integer(max_sequence, "max_sequence")
+        self.extend_tries = _checks.positive_integer(extend_tries, "extend_tries")
+        scene = world.scene
+        if bounds is None:
+            if scene.lower is None:
+                raise ValueError(f"scene {scene.name!r} has no bounds; pass bounds=(lower, upper)")
+            bounds = (scene.lower, scene.upper)
+        self.lower, self.upper = (np.asarray(b, dtype=float)[: model.dimension] for b in bounds)
+        if self.lower.shape != (model.dimension,) or np.any(self.lower >= self.upper):
+            raise ValueError(f"bounds must be (lower, upper) {model.dimension}-vectors with lower < upper, got {bounds!r}")
+        self.rng = np.random.default_rng(seed)
+        self._displacements = np.array([p.displacement for p in library.primitives])
+        # primitives that leave the pose where it was (hovering in place) cannot help a static plan
+        self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
+                        for trim, indices in library.starting.items()}
+        shortest = min((p for p in library.primitives if p.kind == "trim" and np.linalg.norm(model.position(p.displacement)) > 0),
+                       key=lambda p: p.steps, default=None)
+        self.d_min = float(d_min) if d_min is not None else (
+            float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
+        self._rate = library.min_cost_rate()
+        self._speed = library.max_speed()
+        self._stops = library.stopping(goal.trims)
+        self.collision_checks = 0
+        start_pose = np.asarray(start, dtype=float)
+        self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
+        if self._collides(start_pose, library.trims[start_trim].state[None]):
+            raise ValueError(f"the start state collides (clearance below the margin {self.margin} m) or is outside the bounds")
+        self._positions = [model.position(start_pose)]
+        self._cells = {self._cell(start_pose, start_trim): 0.0}
+        self.best = None
+        self.best_node = None
+        self.history = []
+        self.iterations = 0
+        self._started = None
+        self._elapsed = 0.0
+
+    # ---------------------------------------------------------------- pieces
+    def heuristic(self, positions):
+        """A lower bound on the cost from positions to the goal region."""
+        return self._rate * self.goal.distance(positions) / max(self._speed, 1e-12)
+
+    def _bearing_error(self, poses, target):
+        """The angle between each pose's heading and the bearing of a workspace point (0 once within
+        d_min horizontally; the smaller of forward and backward for vehicles that reverse)."""
+        offset = target - self.model.position(poses)
+        bearing = np.arctan2(offset[..., 1], offset[..., 0])
+        error = np.abs(np.angle(np.exp(1j * (self.model.heading(poses) - bearing))))
+        if self.model.reverses:
+            error = np.minimum(error, np.pi - error)
+        return np.where(np.linalg.norm(offset[..., :2], axis=-1) > self.d_min, error, 0.0)
+
+    def score(self, poses, target):
+        """The greedy sequencing's distance from poses to a workspace point: the distance plus
+        ``model.heading_weight`` (m/rad) times the angle between the heading and the bearing of the
+        point (vehicles that move along their heading must face where they go)."""
+        distance = np.linalg.norm(target - self.model.position(poses), axis=-1)
+        weight = self.model.heading_weight
+        return distance + weight * self._bearing_error(poses, target) if weight else distance
+
+    def goal_score(self, poses, trims):
+        """The goal connection's greedy distance: how far from the goal region the vehicle would stop
+        after each (pose, trim), plus the heading term of `score` towards the goal while outside it."""
+        positions, headings, _ = self._stopped(poses, trims)
+        distance = self.goal.distance(positions, headings)
+        weight = self.model.heading_weight
+        if weight:
+            far = distance > 0
+            distance = distance + weight * far * self._bearing_error(np.asarray(poses), self.goal.position[: self.model.dimension])
+        return distance
+
+    def _collides(self, pose, states):
+        states = self.model.place(pose, states)
+        g = self.model.configuration(states)
+        positions = self.model.position(g)
+        if np.any(positions < self.lower) or np.any(positions > self.upper):
+            return True
+        self.collision_checks += 1
+        return self.world.first_collision(g, self.margin) is not None
+
+    def _candidates(self, pose, trim):
+        indices = np.array(self._useful[trim], dtype=int)
+        if not len(indices):
+            return indices, np.zeros((0,) + pose.shape)
+        return indices, pose @ self._displacements[indices]
+
+    def _greedy(self, node, score, arrived):
+        """Greedy sequencing (Sec. 4.4.2) from a node: repeatedly the collision-free primitive that
+        lowers ``score(poses, trims)`` most (the first one need not lower it: a vehicle facing away must
+        first turn), until ``arrived(score)`` or no progress. Returns (indices, pose, trim, cost)."""
+        library = self.library
+        pose, trim, sequence, cost = node.pose, node.trim, [], 0.0
+        current = float(score(pose[None], [trim])[0])
+        for _ in range(self.max_sequence):
+            if arrived(current):
+                break
+            indices, ends = self._candidates(pose, trim)
+            if not len(indices):
+                break
+            scores = score(ends, [library.primitives[i].end for i in indices])
+            chosen = None
+            for j in np.argsort(scores, kind="stable")[: self.extend_tries]:
+                if not np.isfinite(scores[j]) or (sequence and scores[j] >= current - 1e-9):
+                    break
+                if not self._collides(pose, library.primitives[indices[j]].states):
+                    chosen = j
+                    break
+            if chosen is None:
+                break
+            p = library.primitives[indices[chosen]]
+            sequence.append(int(indices[chosen]))
+            pose, trim, cost, current = ends[chosen], p.end, cost + p.cost, float(scores[chosen])
+        return sequence, pose, trim, cost
+
+    def extend(self, node, target):
+        """`Extend` towards a workspace point: (primitive indices, end pose, end trim, cost), possibly
+        empty; stops within d_min of the point."""
+        return self._greedy(node, lambda poses, trims: self.score(poses, target), lambda d: d <= self.d_min)
+
+    def _stopped(self, poses, trims):
+        """Where the vehicle ends if it stops after each (pose, trim): (positions, headings, stop cost)."""
+        out_p, out_h, out_c = [], [], []
+        for pose, trim in zip(poses, trims):
+            stop = self._stops.get(trim)
+            if stop is None:
+                out_p.append(np.full(self.model.dimension, np.inf))
+                out_h.append(0.0)
+                out_c.append(np.inf)
+                continue
+            end = pose @ stop[1]
+            out_p.append(self.model.position(end))
+            out_h.append(float(self.model.heading(end)))
+            out_c.append(stop[2])
+        return np.array(out_p), np.array(out_h), np.array(out_c)
+
+    def connect_goal(self, node):
+        """Greedy sequencing from a node into the goal region, ending with the stopping maneuvers into
+        the goal's trims: (primitive indices, cost) or None."""
+        library = self.library
+        inside = lambda pose, trim: float(self.goal.distance(*[v[0] for v in self._stopped([pose], [trim])[:2]])) <= 0.0
+        if not inside(node.pose, node.trim):
+            sequence, pose, trim, cost = self._greedy(node, self.goal_score, lambda d: d <= 0.0)
+            if not sequence or not inside(pose, trim):
+                return None
+        else:
+            sequence, pose, trim, cost = [], node.pose, node.trim, 0.0
+        stop = self._stops[trim][0]
+        placed = pose
+        for i in stop:
+            if self._collides(placed, library.primitives[i].states):
+                return None
+            placed = placed @ library.primitives[i].displacement
+        return sequence + list(stop), cost + sum(library.primitives[i].cost for i in stop)
+
+    def _add(self, parent, sequence, pose, trim, cost, goal=False):
+        library = self.library
+        duration = sum(library.primitives[i].duration for i in sequence)
+        p = self.nodes[parent]
+        self.nodes.append(Node(np.asarray(pose), trim, p.cost + cost, p.time + duration, parent, tuple(sequence), goal))
+        self._positions.append(self.model.position(pose))
+        return len(self.nodes) - 1
+
+    def _plan(self, index):
+        segments, node = [], self.nodes[index]
+        while node.parent is not None:
+            parent = self.nodes[node.parent]
+            pose, part = parent.pose, []
+            for i in node.edge:
+                part.append((pose, i))
+                pose = pose @ self.library.primitives[i].displacement
+            segments = part + segments
+            node = parent
+        return Plan(self.library, segments, self.nodes[index].cost, len(self.nodes), self._elapsed)
+
+    def _prune(self):
+        bound = self.best.cost
+        positions = np.array(self._positions)
+        estimates = np.array([n.cost for n in self.nodes]) + self.heuristic(positions)
+        for node, estimate in zip(self.nodes, estimates):
+            if not node.goal and estimate >= bound:
+                node.alive = False
+
+    def _cell(self, pose, trim):
+        """The node's cell: its trim, its position on a grid of d_min/2 and its heading in 1/32 turns.
+        A new node is kept only if it is cheaper than every earlier node of its cell (without this,
+        turning on the spot piles up copies of one node)."""
+        position = np.floor(self.model.position(pose) / (self.d_min / 2)).astype(int)
+        heading = int(np.floor(float(self.model.heading(pose)) / (2 * np.pi / 32)))
+        return (trim, *position.tolist(), heading)
+
+    def _sample(self):
+        if self.rng.random() < self.goal_bias:
+            return self.goal.position[: self.model.dimension].copy()
+        return self.rng.uniform(self.lower, self.upper)
+
+    # ---------------------------------------------------------------- the loop
+    def step(self):
+        """One iteration (module docstring); returns True when it improved the best cost."""
+        self.iterations += 1
+        target = self._sample()
+        alive = np.array([n.alive and not n.goal for n in self.nodes])
+        if not alive.any():
+            return False
+        positions = np.array(self._positions)
+        exploring = self.mode == "rrt" or (self.mode == "hybrid" and self.best is None)
+        if exploring:  # the nearest node by the greedy's own distance (heading included)
+            poses = np.array([n.pose for n in self.nodes])
+            distance = np.where(alive, self.score(poses, target), np.inf)
+            order = [int(np.argmin(distance))]
+        else:
+            costs = np.array([n.cost for n in self.nodes])
+            estimate = costs + self._rate * np.linalg.norm(positions - target, axis=1) / max(self._speed, 1e-12)
+            estimate[~alive] = np.inf
+            order = [int(i) for i in np.argsort(estimate, kind="stable")[: self.extend_tries] if np.isfinite(estimate[i])]
+        bound = np.inf if self.best is None else self.best.cost
+        for index in order:
+            sequence, pose, trim, cost = self.extend(self.nodes[index], target)
+            if not sequence:
+                continue
+            total = self.nodes[index].cost + cost
+            if total + float(self.heuristic(self.model.position(pose))) >= bound:
+                continue
+            cell = self._cell(pose, trim)
+            if self._cells.get(cell, np.inf) <= total:  # a node as good is already there
+                continue
+            self._cells[cell] = total
+            new = self._add(index, sequence, pose, trim, cost)
+            connection = self.connect_goal(self.nodes[new])
+            if connection is not None:
+                goal_sequence, goal_cost = connection
+                if total + goal_cost < bound:
+                    end = self.nodes[new].pose
+                    for i in goal_sequence:
+                        end = end @ self.library.primitives[i].displacement
+                    final = self._add(new, goal_sequence, end, self.library.primitives[goal_sequence[-1]].end if goal_sequence else trim,
+                                      goal_cost, goal=True)
+                    self._elapsed = time.perf_counter() - self._started if self._started else 0.0
+                    self.best_node = final
+                    self.best = self._plan(final)
+                    self.history.append((self._elapsed, self.best.cost, len(self.nodes)))
+                    self._prune()
+                    return True
+            return False
+        return False
+
+    def run(self, time_budget=None, cost_target=None, max_nodes=None, max_iterations=None, callback=None):
+        """Iterates until a stop: ``time_budget`` seconds (of this call), best cost ≤ ``cost_target``,
+        ``max_nodes`` nodes or ``max_iterations`` iterations (at least one must be given). ``callback``
+        (planner) runs after every improvement. Returns the best `Plan` (None if none yet)."""
+        if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
+            raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
+        if time_budget is not None and not time_budget > 0:
+            raise ValueError(f"time_budget must be positive, got {time_budget!r}")
+        started = time.perf_counter()
+        offset = self._elapsed
+        self._started = started - offset
+        iterations = 0
+        while True:
+            if time_budget is not None and time.perf_counter() - started >= time_budget:
+                break
+            if cost_target is not None and self.best is not None and self.best.cost <= cost_target:
+                break
+            if max_nodes is not None and len(self.nodes) >= max_nodes:
+                break
+            if max_iterations is not None and iterations >= max_iterations:
+                break
+            iterations += 1
+            if self.step() and callback is not None:
+                callback(self)
+        self._elapsed = time.perf_counter() - self._started
+        return self.best
+
+    @property
+    def elapsed_s(self):
+        return self._elapsed

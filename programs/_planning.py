@@ -1,0 +1,128 @@
+"""What the planning programs share: options, the library, the anytime run with its progress log, the
+independent re-checks folded into the result, and the Meshcat view of the roadmap and the best path."""
+
+import time
+
+import numpy as np
+
+from dgmc_drake import results
+from dgmc_drake.planning.libraries import standard_library
+from dgmc_drake.planning.roadmap import MODES, Planner
+
+CHECKPOINTS = (1.0, 5.0, 20.0)
+
+
+def add_planning_arguments(parser, time_budget, margin):
+    parser.add_argument("--time-budget", type=float, default=time_budget, help=f"planning time, s (default {time_budget:g})")
+    parser.add_argument("--max-nodes", type=int, default=None, help="stop at this many roadmap nodes")
+    parser.add_argument("--max-iterations", type=int, default=None,
+                        help="stop after this many iterations (with a node or iteration limit, a run depends on --seed only)")
+    parser.add_argument("--cost-target", type=float, default=None, help="stop once the best cost is at most this")
+    parser.add_argument("--mode", choices=MODES, default="hybrid",
+                        help="rrt, prm (incremental roadmap) or hybrid: RRT until a first path, then the roadmap (default)")
+    parser.add_argument("--margin", type=float, default=margin, help=f"safety distance to obstacles, m (default {margin:g})")
+    parser.add_argument("--rebuild-library", action="store_true", help="rebuild the primitive library")
+
+
+def check_options(options):
+    if options.time_budget is not None and not (np.isfinite(options.time_budget) and options.time_budget > 0):
+        raise ValueError(f"--time-budget must be positive, got {options.time_budget}")
+    if not (np.isfinite(options.margin) and options.margin >= 0):
+        raise ValueError(f"--margin must be non-negative, got {options.margin}")
+    for name in ("max_nodes", "max_iterations"):
+        value = getattr(options, name)
+        if value is not None and value < 1:
+            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
+
+
+def library(program, model, options):
+    began = time.perf_counter()
+    lib = standard_library(model, rebuild=options.rebuild_library)
+    print(f"{program}: {lib} ready in {time.perf_counter() - began:.1f} s"
+          + (f"; maneuvers no seed solved: {[f[:2] for f in lib.failed]}" if lib.failed else ""))
+    return lib
+
+
+def plan(program, library, world, start, goal, options, **planner_options):
+    """Runs the planner with a progress line per improvement; returns (planner, costs at CHECKPOINTS)."""
+    planner = Planner(library, world, start, goal, mode=options.mode, seed=options.seed, margin=options.margin, **planner_options)
+
+    def improved(p):
+        print(f"  {p.elapsed_s:6.2f} s: cost {p.best.cost:.5g} ({len(p.nodes)} nodes, {p.iterations} iterations)", flush=True)
+
+    planner.run(time_budget=options.time_budget, cost_target=options.cost_target, max_nodes=options.max_nodes,
+                max_iterations=options.max_iterations, callback=improved)
+    at = {}
+    for t in CHECKPOINTS:
+        if options.time_budget is not None and t > options.time_budget + 1e-9:
+            continue
+        found = [c for s, c, _ in planner.history if s <= t]
+        at[f"{t:g}"] = found[-1] if found else None
+    return planner, at
+
+
+def record(program, scene, world, planner, cost_at, margin, extra=None):
+    """The result record (DESIGN.md contract plus the planning figures), with the re-checks: every
+    segment re-simulated by the vehicle's integrator, clearance re-queried at every knot, the end in the
+    goal region at one of its trims. Success needs a plan that passes all three."""
+    library, model = planner.library, planner.library.model
+    vehicle = model.vehicle
+    best = planner.best
+    out = {"vehicle": vehicle.get_name(), "group": vehicle.group.name, "map": getattr(vehicle, "map", "exp"),
+           "force_rule": "held", "solver": f"roadmap-{planner.mode}", "iterations": planner.iterations,
+           "solve_time_s": planner.elapsed_s, "parameters": {**model.parameters(), "library_key": library.key},
+           "scene": scene.name, "nodes": len(planner.nodes), "collision_checks": planner.collision_checks,
+           "history": [{"time_s": s, "cost": c, "nodes": n} for s, c, n in planner.history], "cost_at_s": cost_at,
+           "library": {"trims": len(library.trims), "primitives": len(library),
+                       "maneuvers_failed": [list(f[:2]) for f in library.failed]},
+           "margin": margin}
+    if best is None:
+        out.update(success=False, status="no path found within the limits", N=0, time=[], configurations=[],
+                   velocities=[], controls=[], cost=None, max_constraint_violation=None, min_clearance=None)
+        return {**out, **(extra or {})}
+    states = best.states
+    worst, jump = best.resimulation_error()
+    clearance = world.min_clearance(best.configurations)
+    end = best.configurations[-1]
+    in_goal = bool(planner.goal.contains(model.position(end), model.heading(end))) and library.primitives[best.segments[-1][1]].end in planner.goal.trims
+    n = vehicle.group.n
+    out.update(N=len(states) - 1, time=best.times, configurations=states[:, : n * n].reshape(-1, n, n),
+               velocities=states[:, n * n: n * n + vehicle.group.dim], controls=best.controls, cost=best.cost,
+               max_constraint_violation=max(worst, jump), min_clearance=clearance,
+               primitives=best.names(), duration_s=best.duration, resimulation_error=worst, junction_error=jump,
+               first_solution_s=planner.history[0][0])
+    if states.shape[1] > n * n + vehicle.group.dim:
+        out["shape"] = states[:, n * n + vehicle.group.dim:]
+    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9, "goal": in_goal}
+    failed = [name for name, ok in checks.items() if not ok]
+    out["success"] = not failed
+    out["status"] = "path found" if not failed else f"path fails its re-check: {', '.join(failed)}"
+    return {**out, **(extra or {})}
+
+
+def show(options, scene, world, planner, path):
+    """The scene, the roadmap's edges (grey), the best path (highlighted) and the animated vehicle."""
+    if not (options.meshcat or options.html):
+        return
+    from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
+    from dgmc_drake.viz.scene_draw import animate, draw_path, draw_roadmap, draw_scene, draw_vehicle
+
+    meshcat = start_meshcat()
+    draw_scene(meshcat, scene)
+    draw_roadmap(meshcat, f"{path}/roadmap", planner, scene.planar, scene.plane_height)
+    if planner.best is not None:
+        best = planner.best
+        draw_path(meshcat, f"{path}/path", best.configurations, scene.planar, scene.plane_height)
+        draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
+        animate(meshcat, f"{path}/vehicle", best.configurations, best.times, scene.planar, scene.plane_height, scene=scene)
+    publish(meshcat, options.html, options.meshcat)
+
+
+def summary(program, result):
+    if result["cost"] is None:
+        print(f"{program}: no path ({result['nodes']} nodes, {result['iterations']} iterations, {result['solve_time_s']:.1f} s)")
+        return
+    at = ", ".join(f"{k} s: {'-' if v is None else f'{v:.5g}'}" for k, v in result["cost_at_s"].items())
+    print(f"{program}: cost {result['cost']:.5g}, {result['duration_s']:.1f} s of motion in {len(result['primitives'])} primitives; "
+          f"first path after {result['first_solution_s']:.2f} s; best cost at {at}; {result['nodes']} nodes; "
+          f"min clearance {result['min_clearance']:.3f} m; re-simulation {result['resimulation_error']:.1e}")

@@ -1,0 +1,247 @@
+"""Trims, primitives, the library on disk and the roadmap planners (thesis Ch. 4).
+
+Independent checks: the thesis' own trim numbers (Sec. 4.4.3); the continuous equations of motion
+evaluated along the trim's G'-orbit; the vehicle's integrator stepping each trim and re-simulating every
+primitive and every plan segment; plan clearance re-checked with trimesh (tests/clearance_check.py),
+not with the planner's SceneGraph queries.
+"""
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from clearance_check import clearance as trimesh_clearance
+from clearance_check import obstacle_mesh
+from dgmc_drake.geometry import load_scene
+from dgmc_drake.geometry.world import SceneWorld
+from dgmc_drake.planning import CarModel, PointMassModel, PrimitiveLibrary, build_library, library_key
+from dgmc_drake.planning.roadmap import GoalRegion, Planner
+from dgmc_drake.vehicles import Helicopter
+
+
+def _rz(a):
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, -s, 0], [s, c, 0], [0, 0, 1.0]])
+
+
+# ---------------------------------------------------------------------------------------------- trims
+@pytest.mark.parametrize("v, omega_deg, roll_deg, collective", [((15, 0, 0), 30, -53.19, 5.89), ((10, 0, 0), 15, -15.48, 9.45)])
+def test_helicopter_trim_reproduces_the_thesis_numbers(v, omega_deg, roll_deg, collective):
+    trim = Helicopter().trim(v, np.radians(omega_deg))
+    assert np.degrees(trim.roll) == pytest.approx(roll_deg, abs=0.01)
+    assert trim.pitch == pytest.approx(0.0, abs=1e-15)
+    # The thesis prints 5.89 for the first; g cos θ cos φ at its own roll of −53.19° is 5.879.
+    assert trim.collective == pytest.approx(collective, abs=0.015)
+    assert np.allclose(trim.xi, [0, 0, np.radians(omega_deg), *v])
+    assert np.allclose(trim.controls, [trim.collective, 0, 0, 0])
+
+
+def test_helicopter_trim_with_sideways_velocity_pitches():
+    trim = Helicopter().trim((5, 2, 0), 0.5)
+    assert trim.pitch == pytest.approx(-np.arcsin(2 * 0.5 / 9.81), rel=1e-12)
+    assert trim.roll == pytest.approx(-np.arcsin(5 * 0.5 / (9.81 * np.cos(trim.pitch))), rel=1e-12)
+
+
+@pytest.mark.parametrize("v, omega, message", [((0, 20, 0), 0.5, "v_y omega_z"), ((20, 0, 0), 0.5, "v_x omega_z"),
+                                               ((1, 2), 0.1, "3-vector"), ((1, 0, np.nan), 0.1, "3-vector"),
+                                               ((1, 0, 0), "fast", "omega_z")])
+def test_helicopter_trim_refuses_infeasible_and_bad_requests(v, omega, message):
+    with pytest.raises(ValueError, match=message):
+        Helicopter().trim(v, omega)
+
+
+def test_helicopter_trim_refuses_an_unknown_model():
+    with pytest.raises(ValueError, match="model"):
+        Helicopter().trim((1, 0, 0), 0.0, model="magic")
+
+
+@pytest.mark.parametrize("v, omega", [((15, 0, 0), np.radians(30)), ((3, 1, 0.5), -0.4), ((0, 0, 0), 0.5)])
+def test_continuous_trim_is_a_relative_equilibrium_of_the_continuous_model(v, omega):
+    """ξ̇ = 0 from (2.3) at every attitude of the orbit R_z(ψ) R₀, and ġ = g ξ̂ stays in the orbit."""
+    helicopter = Helicopter()
+    trim = helicopter.trim(v, omega, model="continuous")
+    for heading in (0.0, 1.0, -2.5):
+        g = trim.configuration(heading, (1.0, 2.0, 3.0))
+        g_dot, xi_dot = helicopter.continuous_dynamics(g, trim.xi, trim.controls)
+        assert np.abs(xi_dot).max() < 1e-10
+        # the rotation moves along the orbit: Ṙ = ω_z ẑ × R
+        assert np.allclose(g_dot[:3, :3], omega * np.cross(np.eye(3)[2], g[:3, :3], axisa=0, axisb=0, axisc=0), atol=1e-12)
+
+
+@pytest.mark.parametrize("v, omega", [((15, 0, 0), np.radians(30)), ((3, 0, 1.5), 0.5), ((0, 0, 0), -0.5), ((6, 0, 0), 0.0)])
+def test_discrete_trim_is_steady_under_the_vehicle_integrator(v, omega):
+    helicopter = Helicopter(h=0.1)
+    trim = helicopter.trim(v, omega, model="discrete")
+    state = trim.state(0.7, (1.0, -2.0, 5.0))
+    states = helicopter.simulate(state, np.tile(trim.controls, (200, 1)))
+    assert np.abs(states[:, 16:] - trim.node_velocity).max() < 1e-9
+    R = states[:, :16].reshape(-1, 4, 4)[:, :3, :3]
+    # roll and pitch stay: the body's image of the world vertical is constant
+    assert np.abs(R[:, 2, :] - R[0, 2, :]).max() < 1e-9
+    # yaw advances at ω_z (to the map's O(h²))
+    heading = np.unwrap(np.arctan2(R[:, 1, 0], R[:, 0, 0]))
+    assert heading[-1] - heading[0] == pytest.approx(200 * 0.1 * omega, rel=1e-3, abs=1e-12)
+
+
+def test_thesis_trim_drifts_when_turning_banked_and_holds_straight():
+    """The closed form balances forces at the first attitude only: a banked turn about the body z-axis
+    rotates gravity in the body frame (measured: the body velocity is off by metres per second within
+    2 s); straight flight (ω_z = 0) is exact."""
+    helicopter = Helicopter(h=0.01)
+    banked = helicopter.trim((15, 0, 0), np.radians(30))
+    states = helicopter.simulate(banked.state(), np.tile(banked.controls, (200, 1)))
+    assert np.abs(states[-1, 16:] - banked.xi).max() > 1.0
+    straight = helicopter.trim((6, 0, 1), 0.0)
+    states = helicopter.simulate(straight.state(), np.tile(straight.controls, (200, 1)))
+    assert np.abs(states[:, 16:] - straight.xi).max() < 1e-10
+
+
+def test_car_trims_are_steady_forward_and_reverse():
+    model = CarModel()
+    for trim in model.trims():
+        states = model.simulate(trim.state, np.tile(trim.controls, (40, 1)))
+        assert np.abs(states[:, 9:] - trim.state[9:])[:, [0, 1, 2, 4, 5, 6]].max() < 1e-12, trim.name
+    names = {t.name for t in model.trims()}
+    assert {"forward_left", "forward_right", "reverse_left", "reverse_right", "forward_straight", "reverse_straight", "rest"} <= names
+
+
+# ---------------------------------------------------------------------------------------------- library
+@pytest.fixture(scope="module")
+def point_mass_library(tmp_path_factory):
+    path = tmp_path_factory.mktemp("library") / "point_mass.json"
+    model = PointMassModel()
+    return build_library(model, path, seeds=2, progress=False), path
+
+
+def test_library_primitives_are_steps_of_the_integrator_and_compatible(point_mass_library):
+    library, _ = point_mass_library
+    model = library.model
+    assert not library.failed
+    kinds = [p.kind for p in library.primitives]
+    assert kinds.count("trim") == 9 * 5 and kinds.count("maneuver") == 8 * 4
+    for p in library.primitives:
+        again = model.simulate(library.trims[p.start].state, p.controls)
+        assert np.abs(again - p.states).max() < 1e-12
+        # the end is the end trim's reference placed by the displacement
+        assert np.abs(model.place(p.displacement, library.trims[p.end].state) - p.states[-1]).max() < 1e-9
+        assert p.cost == pytest.approx(model.h * (np.sum(p.controls ** 2) + model.time_weight * p.steps))
+    # coasting times τ_min 2^i
+    coasts = sorted(p.steps for p in library.primitives if p.kind == "trim" and p.start == "v0_3")
+    assert coasts == [2, 4, 8, 16, 32]
+    first = next(i for i, p in enumerate(library.primitives) if p.name == "rest->v0_2")
+    follow = [i for i, p in enumerate(library.primitives) if library.compatible(first, i)]
+    assert follow and all(library.primitives[i].start == "v0_2" for i in follow)
+
+
+def test_maneuvers_are_the_best_of_their_seeds(point_mass_library):
+    library, _ = point_mass_library
+    for p in library.primitives:
+        if p.kind == "maneuver":
+            assert len(p.info["seeds"]) == 2 and p.info["seed"] in (0, 1)
+
+
+def test_library_round_trips_through_json_and_refuses_a_stale_file(point_mass_library, tmp_path):
+    library, path = point_mass_library
+    data = json.loads(path.read_text())  # plain JSON, nothing executed
+    assert data["key"] == library.key == library_key(PointMassModel(), 2, 5, 2, "snopt")
+    loaded = PrimitiveLibrary.load(PointMassModel(), path)
+    assert len(loaded) == len(library)
+    for a, b in zip(loaded.primitives, library.primitives):
+        assert a.name == b.name and np.array_equal(a.states, b.states) and np.array_equal(a.controls, b.controls)
+    # another model (a different speed) must not take this file
+    with pytest.raises(ValueError, match="stale"):
+        PrimitiveLibrary.load(PointMassModel(speeds=(1.5,)), path)
+    with pytest.raises(ValueError, match="not a"):
+        bad = tmp_path / "bad.json"
+        bad.write_text('{"format": 99}')
+        PrimitiveLibrary.load(PointMassModel(), bad)
+    # build_library on a stale file rebuilds and rewrites it
+    copy = tmp_path / "copy.json"
+    copy.write_text(path.read_text())
+    rebuilt = build_library(PointMassModel(speeds=(1.5,)), copy, seeds=1, coasting_levels=2, progress=False)
+    assert json.loads(copy.read_text())["key"] == rebuilt.key != library.key
+
+
+def test_stopping_table_reaches_rest_from_every_trim(point_mass_library):
+    library, _ = point_mass_library
+    table = library.stopping(("rest",))
+    assert set(table) == set(library.trims)
+    sequence, displacement, cost = table["v0_0"]
+    assert [library.primitives[i].name for i in sequence] == ["v0_0->rest"]
+    assert np.allclose(displacement, library.primitives[sequence[0]].displacement)
+
+
+# ---------------------------------------------------------------------------------------------- planner
+@pytest.fixture(scope="module")
+def bugtrap():
+    scene = load_scene("bugtrap")
+    return scene, SceneWorld(scene)
+
+
+def _bugtrap_planner(library, world, scene, seed, **options):
+    model = library.model
+    goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
+    return Planner(library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=seed, margin=0.05, **options)
+
+
+def _independent_check(plan, scene, margin):
+    """Clearance by trimesh at every knot (and no knot's centre inside an obstacle), each segment
+    re-simulated by the integrator, the end at rest in the goal region."""
+    configurations = plan.configurations
+    assert trimesh_clearance(scene, scene.vehicle_geometry, configurations[::2], spacing=0.05) >= margin - 1e-3
+    centres = np.column_stack([configurations[:, 0, -1], configurations[:, 1, -1], np.full(len(configurations), scene.plane_height)])
+    for obstacle in scene.colliding:
+        mesh = obstacle_mesh(obstacle)
+        assert not np.any(trimesh.proximity.signed_distance(mesh, centres) > 0), obstacle.name
+    worst, jump = plan.resimulation_error()
+    assert worst < 1e-9 and jump < 1e-6
+
+
+def test_bugtrap_plan_is_feasible_reaches_the_goal_and_improves(point_mass_library, bugtrap):
+    library, _ = point_mass_library
+    scene, world = bugtrap
+    planner = _bugtrap_planner(library, world, scene, seed=1)
+    plan = planner.run(max_iterations=400)
+    assert plan is not None, "no path into the bug trap in 400 iterations"
+    _independent_check(plan, scene, margin=0.05)
+    end = plan.states[-1]
+    assert np.linalg.norm(end[[2, 5]] - scene.goal.configuration[:2, 2]) <= 0.6 + 1e-9  # position entries of the 3x3
+    assert np.abs(end[9:]).max() < 1e-9  # at rest
+    costs = [c for _, c, _ in planner.history]
+    assert costs == sorted(costs, reverse=True) and plan.cost == pytest.approx(costs[-1])
+    # the plan's cost is the sum of its primitives' costs
+    assert plan.cost == pytest.approx(sum(p.cost for p in plan.primitives))
+
+
+def test_planner_is_deterministic_for_a_seed(point_mass_library, bugtrap):
+    library, _ = point_mass_library
+    scene, world = bugtrap
+    runs = []
+    for _ in range(2):
+        planner = _bugtrap_planner(library, world, scene, seed=4)
+        planner.run(max_iterations=150)
+        runs.append(([n.edge for n in planner.nodes], None if planner.best is None else planner.best.cost))
+    assert runs[0] == runs[1]
+    other = _bugtrap_planner(library, world, scene, seed=5)
+    other.run(max_iterations=150)
+    assert [n.edge for n in other.nodes] != runs[0][0]
+
+
+def test_planner_refuses_bad_input(point_mass_library, bugtrap):
+    library, _ = point_mass_library
+    scene, world = bugtrap
+    model = library.model
+    goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
+    start = model.element(scene.start.configuration[:2, 2])
+    with pytest.raises(ValueError, match="mode"):
+        Planner(library, world, start, goal, mode="astar")
+    with pytest.raises(ValueError, match="goal trim"):
+        Planner(library, world, start, GoalRegion(goal.position, 0.6, ("hover",)))
+    with pytest.raises(ValueError, match="start state collides"):
+        Planner(library, world, model.element((8.25, 12.0)), goal)
+    with pytest.raises(ValueError, match="radius"):
+        GoalRegion((1, 1), 0.0, ("rest",))
+    with pytest.raises(ValueError, match="stop"):
+        Planner(library, world, start, goal).run()
