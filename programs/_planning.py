@@ -24,6 +24,12 @@ def add_planning_arguments(parser, time_budget, margin):
     parser.add_argument("--rebuild-library", action="store_true", help="rebuild the primitive library")
 
 
+def add_refine_argument(parser):
+    parser.add_argument("--refine", type=int, default=0, metavar="N",
+                        help="refine the best path with DMOC at N segments, the path as its guess (Sec. 2.10.2; default 0: off)")
+    parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver of --refine (default snopt)")
+
+
 def check_options(options):
     if options.time_budget is not None and not (np.isfinite(options.time_budget) and options.time_budget > 0):
         raise ValueError(f"--time-budget must be positive, got {options.time_budget}")
@@ -100,19 +106,62 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
     return {**out, **(extra or {})}
 
 
+def refine(program, options, planner, world, result):
+    """With ``--refine N``: the best path refined by DMOC (`dgmc_drake.planning.refine.refine_plan`) with
+    the same clearance margin at its knots, recorded under "refined" (cost in the library's units,
+    solver figures, clearance at the knots and between them along the τ-curves — the constraints hold
+    at the knots only, so "clear_between_knots" says whether the curve keeps the margin — and the
+    trajectory).
+    A failed refinement is reported there; the roadmap's path stands either way."""
+    if not options.refine or planner.best is None:
+        return None
+    from dgmc_drake.planning.refine import refine_plan
+
+    if options.refine < 2:
+        raise ValueError(f"--refine must be at least 2 segments, got {options.refine}")
+    print(f"{program}: refining the path with DMOC at N = {options.refine} ({options.solver}) ...", flush=True)
+    refined = refine_plan(planner.best, world, N=options.refine, margin=options.margin, solver=options.solver)
+    solution, trajectory = refined.solution, refined.solution.trajectory
+    between = _between_knots(refined.problem, trajectory, world)
+    result["refined"] = {"success": solution.success, "status": solution.status, "iterations": solution.iterations,
+                         "solve_time_s": solution.solve_time_s, "N": options.refine, "cost": refined.cost,
+                         "cost_ratio": refined.cost / planner.best.cost, "duration_s": trajectory.duration,
+                         "min_clearance": refined.min_clearance, "min_clearance_between_knots": between,
+                         "clear_between_knots": between >= options.margin - 1e-6,
+                         "max_constraint_violation": solution.max_constraint_violation,
+                         "time": trajectory.time, "configurations": trajectory.g, "velocities": trajectory.xi,
+                         "controls": trajectory.controls}
+    print(f"{program}: refined: {'ok' if solution.success else 'FAILED'} ({solution.status}), cost {refined.cost:.5g} "
+          f"= {refined.cost / planner.best.cost:.2f} × the path's, {trajectory.duration:.1f} s of motion, {solution.iterations} "
+          f"iterations in {solution.solve_time_s:.1f} s; clearance {refined.min_clearance:.3f} m at the knots, {between:.3f} m between")
+    if between < options.margin - 1e-6:
+        print(f"{program}: the refined curve comes within {between:.3f} m of an obstacle between its knots "
+              f"(the constraints hold at the knots only): use a larger --refine N", flush=True)
+    return refined
+
+
+def _between_knots(problem, trajectory, world, samples=8):
+    """The SceneGraph clearance along each segment's curve g_k τ(s h ξ_k), s ∈ (0, 1)."""
+    tau = problem.group.tau(problem.map)
+    points = [g @ tau(s * trajectory.h * xi) for g, xi in zip(trajectory.g[:-1], trajectory.xi)
+              for s in np.linspace(0, 1, samples + 2)[1:-1]]
+    return world.min_clearance(points)
+
+
 def show(options, scene, world, planner, path):
-    """The scene, the roadmap's edges (grey), the best path (highlighted) and the animated vehicle."""
+    """The scene, the roadmap's edges (orange), the best path (blue) and the animated vehicle."""
     if not (options.meshcat or options.html):
         return
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-    from dgmc_drake.viz.scene_draw import animate, draw_path, draw_roadmap, draw_scene, draw_vehicle
+    from dgmc_drake.viz.scene_draw import animate, draw_roadmap, draw_scene, draw_tube, draw_vehicle
 
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)
     draw_roadmap(meshcat, f"{path}/roadmap", planner, scene.planar, scene.plane_height)
     if planner.best is not None:
         best = planner.best
-        draw_path(meshcat, f"{path}/path", best.configurations, scene.planar, scene.plane_height)
+        size = float(np.max(scene.upper - scene.lower)) if scene.lower is not None else 10.0
+        draw_tube(meshcat, f"{path}/path", best.configurations, scene.planar, scene.plane_height, radius=0.004 * size)
         draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
         animate(meshcat, f"{path}/vehicle", best.configurations, best.times, scene.planar, scene.plane_height, scene=scene)
     publish(meshcat, options.html, options.meshcat)

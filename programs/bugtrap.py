@@ -1,7 +1,7 @@
 """Into the bug trap (thesis Fig. 4.1): RRT finds a path, then the incremental roadmap improves it.
 
     dgmc run bugtrap [--vehicle point-mass|car] [--time-budget 10] [--mode hybrid|rrt|prm]
-                     [--seed S] [--margin 0.05] [--out F.json] [--html F.html] [--meshcat]
+                     [--seed S] [--margin 0.05] [--refine N] [--out F.json] [--html F.html] [--meshcat]
 
 The vehicle (a planar point mass by default, or the car) starts at rest in the lower-left corner and
 must come to rest inside the trap's goal disk (radius 0.6 m), whose only opening faces away. The planner
@@ -10,6 +10,7 @@ with coasting times τ_min·2^i and DMOC maneuvers between them (`PointMassModel
 1 m/s; `CarModel`). Cost: control effort plus 1 per second (Σ h(|u|² + 1)). The result adds the cost
 history and the best cost after 1, 5 and 20 s; success needs the path to pass the re-checks of
 `_planning.record` (segments re-simulated, clearance re-queried, the end at rest in the goal).
+``--refine N`` (point mass) refines the path with DMOC (`_planning.refine`).
 """
 
 import numpy as np
@@ -27,10 +28,13 @@ def add_arguments(parser):
     parser.add_argument("--scene", default="bugtrap", help="built-in scene name or a scene YAML path (default bugtrap)")
     parser.add_argument("--vehicle", choices=("point-mass", "car"), default="point-mass", help="the vehicle (default point-mass)")
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
+    _planning.add_refine_argument(parser)
 
 
 def run(options):
     _planning.check_options(options)
+    if options.refine and options.vehicle != "point-mass":
+        raise ValueError("--refine takes the point mass (DMOC on a Lie group); the car's path stands as planned")
     scene, world = _scenes.load_world("bugtrap", options.scene)
     if not scene.planar or scene.start is None or scene.goal is None:
         raise ValueError(f"scene {scene.name!r} must be planar with start and goal states")
@@ -42,5 +46,6 @@ def run(options):
     planner, at = _planning.plan("bugtrap", library, world, start_pose, goal, options)
     result = _planning.record("bugtrap", scene, world, planner, at, options.margin, {"goal_radius": GOAL_RADIUS})
     _planning.summary("bugtrap", result)
+    _planning.refine("bugtrap", options, planner, world, result)
     _planning.show(options, scene, world, planner, "/bugtrap")
     return result

@@ -1,7 +1,7 @@
 """The helicopter through the city into the goal cylinder with minimum fuel (thesis Fig. 4.5).
 
     dgmc run helicopter-urban [--time-budget 20] [--mode hybrid|rrt|prm] [--seed S] [--margin 0.3]
-                              [--out F.json] [--html F.html] [--meshcat]
+                              [--refine N [--solver snopt|ipopt]] [--out F.json] [--html F.html] [--meshcat]
 
 The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 and 6 m/s, turns at
 ±0.5 rad/s, climb and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC
@@ -9,7 +9,8 @@ maneuvers between them, each the best of 3 seeds) starts hovering at the scene's
 a hover inside the goal cylinder (radius 3 m, height 1–7 m above the ground), keeping ``--margin`` from
 the buildings and the ground. Cost: the fuel Σ h|u|² over collective and yaw inputs. The result reports
 the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks
-of `_planning.record`.
+of `_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and
+records the refined trajectory under "refined" (`_planning.refine`).
 """
 
 import numpy as np
@@ -27,6 +28,7 @@ GOAL_HEIGHT = (1.0, 7.0)
 def add_arguments(parser):
     parser.add_argument("--scene", default="urban", help="built-in scene name or a scene YAML path (default urban)")
     _planning.add_planning_arguments(parser, time_budget=20.0, margin=0.3)
+    _planning.add_refine_argument(parser)
 
 
 def run(options):
@@ -43,5 +45,6 @@ def run(options):
     result = _planning.record("helicopter-urban", scene, world, planner, at, options.margin,
                               {"goal_radius": GOAL_RADIUS, "goal_height": list(GOAL_HEIGHT)})
     _planning.summary("helicopter-urban", result)
+    _planning.refine("helicopter-urban", options, planner, world, result)
     _planning.show(options, scene, world, planner, "/helicopter")
     return result

@@ -90,6 +90,20 @@ def test_canyon_replay_renders_from_a_file(tmp_path):
     assert near(pixels, (0.1, 0.3, 0.9), 0.15) > 30  # the path's blue line
 
 
+def test_roadmap_replay_renders_from_a_file(tmp_path):
+    """`helicopter-urban --html`: the city, the roadmap's orange tree and the best path in blue."""
+    html = tmp_path / "urban.html"
+    assert main(["run", "helicopter-urban", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "2",
+                 "--html", str(html), "--out", str(tmp_path / "urban.json")]) == 0
+    out = artifacts() / "roadmap.png"
+    pixels = screenshot(html.as_uri(), out, tmp_path)
+    assert pixels.std() > 0.05
+    assert near(pixels, (1.0, 0.55, 0.0), 0.2) > 200, "the roadmap's orange edges are missing"
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    blue = int(((b - r > 0.25) & (b - g > 0.2)).sum())  # the shaded tube of the best path
+    assert blue > 300, f"the best path's blue tube covers {blue} pixels only"
+
+
 def test_live_meshcat_page_renders(tmp_path):
     """A live Meshcat server (Drake's, on localhost): the tunnel scene and a path drawn into it, then
     the page loaded in the browser."""

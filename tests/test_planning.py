@@ -245,3 +245,75 @@ def test_planner_refuses_bad_input(point_mass_library, bugtrap):
         GoalRegion((1, 1), 0.0, ("rest",))
     with pytest.raises(ValueError, match="stop"):
         Planner(library, world, start, goal).run()
+
+
+# ---------------------------------------------------------------------------------------------- pieces
+def test_arc_to_point_matches_a_brute_force_search():
+    from dgmc_drake.planning.roadmap import _arc_to_point
+
+    rng = np.random.default_rng(3)
+    angles = np.linspace(0, 2 * np.pi, 100001)
+    for _ in range(60):
+        x, y = rng.uniform(-6, 6, 2)
+        r = rng.uniform(0.3, 3.0)
+        P = np.stack([r * np.sin(angles), r - r * np.cos(angles)], 1)  # on the left circle, heading = angle
+        d = np.array([x, y]) - P
+        length = np.linalg.norm(d, axis=1)
+        ahead = d[:, 0] * np.cos(angles) + d[:, 1] * np.sin(angles) >= length * (1 - 1e-7)
+        brute = np.where(ahead, r * angles + length, np.inf).min()
+        got = float(_arc_to_point(x, y, r))
+        if np.isfinite(brute):
+            assert got == pytest.approx(brute, rel=1e-4, abs=1e-4)
+        else:
+            assert not np.isfinite(got)
+    # straight ahead: the distance; at (0, 2r): half a circle
+    assert float(_arc_to_point(5.0, 0.0, 1.0)) == pytest.approx(5.0)
+    assert float(_arc_to_point(0.0, 2.0, 1.0)) == pytest.approx(np.pi)
+
+
+@pytest.mark.parametrize("name", ["urban", "bugtrap", "parking", "canyon"])
+def test_first_collision_agrees_with_the_clearance(name):
+    """The broadphase (boxes round obstacles, a ball round the vehicle) never hides a knot closer than
+    the margin: first_collision is None exactly when every knot's SceneGraph clearance keeps it."""
+    scene = load_scene(name)
+    world = SceneWorld(scene)
+    rng = np.random.default_rng(11)
+    lower, upper = (scene.lower, scene.upper) if scene.lower is not None else (np.zeros(3), np.ones(3))
+    margin = 0.3
+    for _ in range(150):
+        p = rng.uniform(lower, upper)
+        if scene.planar:
+            c, s = np.cos(p[0]), np.sin(p[0])
+            g = np.array([[c, -s, p[0]], [s, c, p[1]], [0, 0, 1.0]])
+        else:
+            from scipy.spatial.transform import Rotation
+
+            g = np.eye(4)
+            g[:3, :3] = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+            g[:3, 3] = p
+        hit = world.first_collision([g], margin)
+        assert (hit is None) == (world.clearance(g) >= margin), (p, world.clearance(g))
+
+
+def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mass_library, bugtrap):
+    from dgmc_drake.planning.refine import refine_plan
+
+    library, _ = point_mass_library
+    scene, world = bugtrap
+    planner = _bugtrap_planner(library, world, scene, seed=1)
+    plan = planner.run(max_iterations=200)
+    assert plan is not None
+    refined = refine_plan(plan, world, N=40, margin=0.05)
+    assert refined.success, refined.solution.status
+    assert refined.cost < plan.cost and refined.plan_cost == plan.cost
+    assert refined.min_clearance >= 0.05 - 1e-6
+    trajectory = refined.solution.trajectory
+    # the ends are the plan's: at rest at the start and in the goal
+    assert np.allclose(trajectory.g[0], plan.configurations[0]) and np.allclose(trajectory.g[-1], plan.configurations[-1], atol=1e-6)
+    # re-simulated by the vehicle's integrator, the controls land on the plan's end at rest
+    vehicle = library.model.vehicle
+    from dgmc_drake.vehicles import PointMass
+
+    twin = PointMass(dimension=2, h=trajectory.h)
+    states = twin.simulate(plan.states[0], trajectory.controls)
+    assert np.abs(states[-1] - plan.states[-1]).max() < 1e-6 and vehicle.h != trajectory.h

@@ -135,6 +135,18 @@ class SceneWorld:
                 instance.set_proximity_properties(properties)
                 gid = sg.RegisterGeometry(self._vehicle_source, self._frame, instance)
                 self._vehicle[gid] = X
+        # A broadphase for `first_collision`: axis-aligned boxes round the static obstacles (a little
+        # inflated: the meshes are tessellations) and the radius of a ball round the vehicle.
+        self._vehicle_radius = 1.02 * float(np.linalg.norm(self._vertices, axis=1).max()) + 1e-3
+        self._broadphase = None
+        if not self._moving and not any(o.shape.type == "heightmap" for o in self.obstacles):
+            boxes = []
+            for obstacle in self.obstacles:
+                V = np.asarray(shape_mesh(obstacle.shape).vertices, float)
+                lower, upper = V.min(0), V.max(0)
+                pad = 0.02 * np.linalg.norm(upper - lower) + 1e-3
+                boxes.append((lower - pad, upper + pad))
+            self._broadphase = (np.array([b[0] for b in boxes]).reshape(-1, 3), np.array([b[1] for b in boxes]).reshape(-1, 3))
         self.diagram = builder.Build()
         self._context = self.diagram.CreateDefaultContext()
         self._sg_context = sg.GetMyContextFromRoot(self._context)
@@ -227,7 +239,20 @@ class SceneWorld:
         times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
         heightmaps = any(o.shape.type == "heightmap" for o in self.obstacles)
         poses = FramePoseVector()
+        near = np.ones(len(configurations), bool)
+        if self._broadphase is not None and len(configurations):
+            # knots whose ball round the vehicle stays clear of every obstacle box by the margin are free
+            G = np.asarray(configurations, dtype=float)
+            if self.scene.planar:
+                points = np.column_stack([G[:, 0, 2], G[:, 1, 2], np.full(len(G), self.scene.plane_height)])
+            else:
+                points = G[:, :3, 3]
+            lower, upper = self._broadphase
+            gap = np.maximum(np.maximum(lower[None] - points[:, None], points[:, None] - upper[None]), 0.0)
+            near = np.any(np.linalg.norm(gap, axis=2) <= self._vehicle_radius + margin, axis=1)
         for k, (g, t) in enumerate(zip(configurations, times)):
+            if not near[k]:
+                continue
             R, p = embed_affine(g, self.scene.planar, self.scene.plane_height)
             if np.abs(R.T @ R - np.eye(3)).max() > 1e-9:  # off the group: project (rare)
                 R = polar(R)

@@ -56,8 +56,6 @@ class PlanningModel:
     name = "model"
     cyclic_indices = ()
     """State entries no force depends on and no primitive matches (the car's wheel angle)."""
-    heading_weight = 0.0
-    """m per rad: how much the planner's greedy sequencing values facing its target (0: any heading)."""
     reverses = False
     """Whether the vehicle drives backwards as readily as forwards (the car)."""
 
@@ -101,6 +99,18 @@ class PlanningModel:
     def project(self, g):
         """The element of G' nearest a configuration g whose attitude is a trim's (for displacements)."""
         raise NotImplementedError
+
+    def turning(self):
+        """{trim: (kind, value)}: how the planner's greedy sequencing prices facing away from where it goes.
+        ("arc", r): the vehicle turns on arcs of radius r (m), so the distance to a point is the shortest
+        path of curvature ≤ 1/r (Dubins) to it; ("spin", w): it turns on the spot, at w metres of flight
+        per radian of turn. Default: ("spin", 0) for every trim, the straight-line distance."""
+        return {t.name: ("spin", 0.0) for t in self.trims()}
+
+    def bounds(self):
+        """(velocity_bounds, control_bounds) for a DMOC problem of this vehicle (`refine.refine_plan`):
+        the limits its primitives respect."""
+        return None, None
 
     def effort(self, controls):
         """The primitive cost Σ_k h (|u_k|² + w_t) over the inputs, w_t = ``time_weight``."""
@@ -166,6 +176,11 @@ class PointMassModel(PlanningModel):
     def project(self, g):
         return self.element(self.position(g))
 
+    def bounds(self):
+        # |v_i| ≤ max_speed/√2 keeps the speed under the vehicle's governor, which DMOC does not model
+        speed = 0.99 * self.vehicle.max_speed / np.sqrt(2)
+        return (-speed, speed), (-self.max_force, self.max_force)
+
     def _velocity(self, speed, i):
         angle = 2 * np.pi * i / self.directions
         return speed * np.array([np.cos(angle), np.sin(angle)])
@@ -215,7 +230,6 @@ class CarModel(PlanningModel):
     dimension = 2
     name = "car"
     cyclic_indices = (12,)
-    heading_weight = 0.5
     reverses = True
 
     def __init__(self, vehicle=None, speed=1.0, steering=1.0, max_torque=2.0, max_steering_rate=4.0, time_weight=1.0):
@@ -235,6 +249,10 @@ class CarModel(PlanningModel):
     def element(self, position, heading=0.0):
         c, s = np.cos(heading), np.sin(heading)
         return np.array([[c, -s, position[0]], [s, c, position[1]], [0.0, 0.0, 1.0]])
+
+    def turning(self):
+        """Arcs of the tightest turn, radius l/σ_max, in every trim (forwards or backwards)."""
+        return {t.name: ("arc", self.vehicle.axle_distance / self.steering) for t in self.trims()}
 
     def project(self, g):
         return self.element(self.position(g), self.heading(g))
@@ -295,9 +313,9 @@ class HelicopterModel(PlanningModel):
 
     dimension = 3
     name = "helicopter"
-    heading_weight = 3.0
 
-    def __init__(self, vehicle=None, speeds=(3.0, 6.0), yaw_rate=0.5, climb=1.5, vertical=2.0, max_rate=1.0, time_weight=0.0):
+    def __init__(self, vehicle=None, speeds=(3.0, 6.0), yaw_rate=0.5, climb=1.5, vertical=2.0, max_rate=1.0, rate_weight=10.0,
+                 time_weight=0.0):
         from dgmc_drake.vehicles import Helicopter
 
         vehicle = Helicopter(h=0.1) if vehicle is None else vehicle
@@ -307,11 +325,14 @@ class HelicopterModel(PlanningModel):
         self.climb = _checks.positive(climb, "climb")
         self.vertical = _checks.positive(vertical, "vertical")
         self.max_rate = _checks.positive(max_rate, "max_rate")
+        self.rate_weight = float(rate_weight)
+        if not (np.isfinite(self.rate_weight) and self.rate_weight >= 0):
+            raise ValueError(f"rate_weight must be finite and non-negative, got {rate_weight!r}")
         self._trims = None
 
     def settings(self):
         return {"speeds": list(self.speeds), "yaw_rate": self.yaw_rate, "climb": self.climb, "vertical": self.vertical,
-                "max_rate": self.max_rate}
+                "max_rate": self.max_rate, "rate_weight": self.rate_weight}
 
     def element(self, position, heading=0.0):
         c, s = np.cos(heading), np.sin(heading)
@@ -328,6 +349,10 @@ class HelicopterModel(PlanningModel):
         a = np.asarray(a)
         return np.arctan2(a[..., 1, 0], a[..., 0, 0])
 
+    def bounds(self):
+        rate = np.array([self.max_rate] * 3 + [np.inf] * 3)
+        return (-rate, rate), HELICOPTER_CONTROL_BOUNDS
+
     def trim_requests(self):
         v0 = self.speeds[0]
         out = {"hover": ((0.0, 0.0, 0.0), 0.0)}
@@ -341,6 +366,16 @@ class HelicopterModel(PlanningModel):
         out["hover_right"] = ((0.0, 0.0, 0.0), -self.yaw_rate)
         out["ascend"] = ((0.0, 0.0, self.vertical), 0.0)
         out["sink"] = ((0.0, 0.0, -self.vertical), 0.0)
+        return out
+
+    def turning(self):
+        """Arcs of radius v/ω in forward flight (twice that at the higher speeds, which must slow down to
+        turn); hovering turns on the spot, at the time a turn in flight at the first speed takes
+        (v₀/ω metres per radian)."""
+        out, v0 = {}, self.speeds[0]
+        for name, (v, _) in self.trim_requests().items():
+            speed = float(np.hypot(v[0], v[1]))
+            out[name] = ("spin", v0 / self.yaw_rate) if speed == 0 else ("arc", speed / self.yaw_rate * (1.0 if speed <= v0 else 2.0))
         return out
 
     @property
@@ -383,6 +418,11 @@ class HelicopterModel(PlanningModel):
             # effort optimum yaws by up to 0.8 rad while stopping (measured), which makes the primitive
             # hard to sequence; held, it costs < 1 % more effort.
             problem.prog.AddLinearEqualityConstraint(np.ones((1, 1)), np.zeros(1), np.array([last[1, 0]]))
+        # The effort is ~g² per second whatever the attitude does, so on its own it leaves the body rates
+        # nearly free and the optima swing the yaw back and forth (measured: −1 rad/s on the way into a
+        # left turn). A small rate penalty Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
+        for k in range(N):
+            problem.prog.AddQuadraticCost(2 * self.h * self.rate_weight * np.eye(3), np.zeros(3), problem.xi[k, :3], is_convex=True)
         guess = problem.initial_guess()
         guess.controls[:, :2] += _guess_noise(seed, (N, 2), 0.5)
         solution = problem.solve(solver, initial_guess=guess, solver_options={"Major feasibility tolerance": 1e-10} if solver == "snopt" else None)

@@ -177,10 +177,12 @@ class Planner:
         d_min: the greedy sequencing's tolerance (m; default one shortest trim primitive's length).
         max_sequence: most primitives per `Extend`.
         extend_tries: nodes tried per sample by the roadmap.
+        explore_fraction: in the hybrid mode after the first path, the share of samples that extend the
+            nearest node (exploration) rather than the cost-sorted ones.
     """
 
     def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
-                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5):
+                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach"):
         self.library, self.world, self.goal = library, world, goal
         self.model = model = library.model
         if mode not in MODES:
@@ -196,6 +198,8 @@ class Planner:
         if start_trim not in library.trims:
             raise ValueError(f"start_trim {start_trim!r} is not a trim of the library; it has {sorted(library.trims)}")
         self.goal_bias = _checks.fraction(goal_bias, "goal_bias")
+        self.explore_fraction = _checks.fraction(explore_fraction, "explore_fraction")
+        self.nearest = nearest
         self.max_sequence = _checks.positive_integer(max_sequence, "max_sequence")
         self.extend_tries = _checks.positive_integer(extend_tries, "extend_tries")
         scene = world.scene
@@ -208,6 +212,7 @@ class Planner:
             raise ValueError(f"bounds must be (lower, upper) {model.dimension}-vectors with lower < upper, got {bounds!r}")
         self.rng = np.random.default_rng(seed)
         self._displacements = np.array([p.displacement for p in library.primitives])
+        self._costs = np.array([p.cost for p in library.primitives])
         # primitives that leave the pose where it was (hovering in place) cannot help a static plan
         self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
                         for trim, indices in library.starting.items()}
@@ -218,6 +223,7 @@ class Planner:
         self._rate = library.min_cost_rate()
         self._speed = library.max_speed()
         self._stops = library.stopping(goal.trims)
+        self._turning = model.turning()
         self.collision_checks = 0
         start_pose = np.asarray(start, dtype=float)
         self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
@@ -237,34 +243,47 @@ class Planner:
         """A lower bound on the cost from positions to the goal region."""
         return self._rate * self.goal.distance(positions) / max(self._speed, 1e-12)
 
-    def _bearing_error(self, poses, target):
-        """The angle between each pose's heading and the bearing of a workspace point (0 once within
-        d_min horizontally; the smaller of forward and backward for vehicles that reverse)."""
+    def reach(self, poses, trims, target):
+        """The greedy sequencing's distance from (pose, trim)s to a workspace point (`PlanningModel.turning`):
+        in the horizontal plane the shortest path of curvature ≤ 1/r to the point for trims that turn on
+        arcs (forwards or, for vehicles that reverse, backwards), or the distance plus w times the bearing
+        error for trims that turn on the spot; combined with the height difference as a hypotenuse."""
         offset = target - self.model.position(poses)
-        bearing = np.arctan2(offset[..., 1], offset[..., 0])
-        error = np.abs(np.angle(np.exp(1j * (self.model.heading(poses) - bearing))))
+        heading = self.model.heading(poses)
+        c, s = np.cos(heading), np.sin(heading)
+        x, y = c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
+        kinds = [self._turning[t] for t in trims]
+        radius = np.array([value if kind == "arc" else 0.0 for kind, value in kinds])
+        spin = np.array([value if kind == "spin" else 0.0 for kind, value in kinds])
+        planar = np.hypot(x, y)
+        bearing = np.abs(np.arctan2(y, x))
         if self.model.reverses:
-            error = np.minimum(error, np.pi - error)
-        return np.where(np.linalg.norm(offset[..., :2], axis=-1) > self.d_min, error, 0.0)
+            bearing = np.minimum(bearing, np.pi - bearing)
+        horizontal = planar + spin * bearing
+        arcs = radius > 0
+        if arcs.any():
+            length = np.minimum(_arc_to_point(x, y, radius), _arc_to_point(x, -y, radius))
+            if self.model.reverses:
+                length = np.minimum(length, np.minimum(_arc_to_point(-x, y, radius), _arc_to_point(-x, -y, radius)))
+            horizontal = np.where(arcs, length, horizontal)
+        if offset.shape[-1] == 3:
+            return np.hypot(horizontal, offset[..., 2])
+        return horizontal
 
-    def score(self, poses, target):
-        """The greedy sequencing's distance from poses to a workspace point: the distance plus
-        ``model.heading_weight`` (m/rad) times the angle between the heading and the bearing of the
-        point (vehicles that move along their heading must face where they go)."""
-        distance = np.linalg.norm(target - self.model.position(poses), axis=-1)
-        weight = self.model.heading_weight
-        return distance + weight * self._bearing_error(poses, target) if weight else distance
+    def score(self, poses, trims, target):
+        """`reach` (kept under this name for the nearest-node query and `extend`)."""
+        return self.reach(poses, trims, target)
 
     def goal_score(self, poses, trims):
         """The goal connection's greedy distance: how far from the goal region the vehicle would stop
-        after each (pose, trim), plus the heading term of `score` towards the goal while outside it."""
+        after each (pose, trim), plus, outside it, what turning towards the goal adds to the straight
+        distance (`reach` minus the distance)."""
         positions, headings, _ = self._stopped(poses, trims)
         distance = self.goal.distance(positions, headings)
-        weight = self.model.heading_weight
-        if weight:
-            far = distance > 0
-            distance = distance + weight * far * self._bearing_error(np.asarray(poses), self.goal.position[: self.model.dimension])
-        return distance
+        centre = self.goal.position[: self.model.dimension]
+        poses = np.asarray(poses)
+        extra = self.reach(poses, trims, centre) - np.linalg.norm(centre - self.model.position(poses), axis=-1)
+        return distance + np.where(distance > 0, np.maximum(extra, 0.0), 0.0)
 
     def _collides(self, pose, states):
         states = self.model.place(pose, states)
@@ -282,9 +301,10 @@ class Planner:
         return indices, pose @ self._displacements[indices]
 
     def _greedy(self, node, score, arrived):
-        """Greedy sequencing (Sec. 4.4.2) from a node: repeatedly the collision-free primitive that
-        lowers ``score(poses, trims)`` most (the first one need not lower it: a vehicle facing away must
-        first turn), until ``arrived(score)`` or no progress. Returns (indices, pose, trim, cost)."""
+        """Greedy sequencing (Sec. 4.4.2) from a node: repeatedly the collision-free primitive that takes
+        the vehicle closest by ``score(poses, trims)``, until ``arrived(score)`` or no primitive brings it
+        closer. The first primitive need not (a vehicle facing away must first turn): then the one that
+        loses least. Returns (indices, pose, trim, cost)."""
         library = self.library
         pose, trim, sequence, cost = node.pose, node.trim, [], 0.0
         current = float(score(pose[None], [trim])[0])
@@ -295,9 +315,17 @@ class Planner:
             if not len(indices):
                 break
             scores = score(ends, [library.primitives[i].end for i in indices])
+            progress = current - scores
+            helps = np.isfinite(scores) & (progress > 1e-9)
+            if helps.any():
+                order = np.argsort(scores, kind="stable")[: helps.sum()]
+            elif not sequence:
+                order = np.argsort(scores, kind="stable")
+            else:
+                break
             chosen = None
-            for j in np.argsort(scores, kind="stable")[: self.extend_tries]:
-                if not np.isfinite(scores[j]) or (sequence and scores[j] >= current - 1e-9):
+            for j in order[: self.extend_tries]:
+                if not np.isfinite(scores[j]):
                     break
                 if not self._collides(pose, library.primitives[indices[j]].states):
                     chosen = j
@@ -312,7 +340,7 @@ class Planner:
     def extend(self, node, target):
         """`Extend` towards a workspace point: (primitive indices, end pose, end trim, cost), possibly
         empty; stops within d_min of the point."""
-        return self._greedy(node, lambda poses, trims: self.score(poses, target), lambda d: d <= self.d_min)
+        return self._greedy(node, lambda poses, trims: self.score(poses, trims, target), lambda d: d <= self.d_min)
 
     def _stopped(self, poses, trims):
         """Where the vehicle ends if it stops after each (pose, trim): (positions, headings, stop cost)."""
@@ -399,10 +427,15 @@ class Planner:
         if not alive.any():
             return False
         positions = np.array(self._positions)
-        exploring = self.mode == "rrt" or (self.mode == "hybrid" and self.best is None)
+        # hybrid: RRT until the first path; then the roadmap, interleaved with exploration (one sample
+        # in ``explore_fraction`` still extends the nearest node, under the cost bound)
+        exploring = self.mode == "rrt" or (self.mode == "hybrid" and (self.best is None or self.rng.random() < self.explore_fraction))
         if exploring:  # the nearest node by the greedy's own distance (heading included)
-            poses = np.array([n.pose for n in self.nodes])
-            distance = np.where(alive, self.score(poses, target), np.inf)
+            if self.nearest == "reach":
+                poses = np.array([n.pose for n in self.nodes])
+                distance = np.where(alive, self.score(poses, [n.trim for n in self.nodes], target), np.inf)
+            else:
+                distance = np.where(alive, np.linalg.norm(positions - target, axis=1), np.inf)
             order = [int(np.argmin(distance))]
         else:
             costs = np.array([n.cost for n in self.nodes])
@@ -470,3 +503,17 @@ class Planner:
     @property
     def elapsed_s(self):
         return self._elapsed
+
+
+def _arc_to_point(x, y, r):
+    """Length of the shortest path from the origin heading along +x that turns left on a circle of radius
+    r > 0 and then goes straight to (x, y); inf where the point lies inside that circle (then the right
+    turn, `_arc_to_point(x, -y, r)`, reaches it)."""
+    with np.errstate(invalid="ignore", divide="ignore"):
+        r = np.asarray(r, dtype=float)
+        dc = np.hypot(x, y - r)
+        tangent = np.sqrt(np.maximum(dc ** 2 - r ** 2, 0.0))
+        gamma = np.arccos(np.clip(r / np.where(dc > 0, dc, 1.0), -1.0, 1.0))
+        alpha = np.mod(np.arctan2(y - r, x) - gamma + np.pi / 2, 2 * np.pi)
+        alpha = np.where(alpha > 2 * np.pi - 1e-12, 0.0, alpha)
+        return np.where(dc >= r, r * alpha + tangent, np.inf)

@@ -108,8 +108,23 @@ def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
     return np.concatenate(starts).T, np.concatenate(ends).T
 
 
-def draw_roadmap(meshcat, path, planner, planar=False, plane_height=0.0, color=(0.45, 0.45, 0.45, 0.8), width=1.0):
-    """The planner's tree as grey line segments at ``path``/edges and its nodes' positions as points."""
+def draw_roadmap(meshcat, path, planner, planar=False, plane_height=0.0, color=(1.0, 0.55, 0.0, 1.0), width=1.5):
+    """The planner's tree as (orange) line segments at ``path``/edges."""
     starts, ends = roadmap_segments(planner, planar, plane_height)
     if starts.shape[1]:
         meshcat.SetLineSegments(f"{path}/edges", np.asfortranarray(starts), np.asfortranarray(ends), width, _rgba(color))
+
+
+def draw_tube(meshcat, path, configurations, planar=False, plane_height=0.0, radius=0.15, color=(0.1, 0.3, 0.9, 1.0),
+              segments=300):
+    """The positions of a trajectory as a tube of ``radius`` (one mesh of cylinders, at most ``segments``
+    of them): visible at any zoom, where browsers draw `draw_path`'s lines one pixel wide."""
+    import trimesh
+
+    points = np.array([embed(g, planar, plane_height)[1] for g in configurations])
+    if len(points) > segments + 1:
+        points = points[np.unique(np.round(np.linspace(0, len(points) - 1, segments + 1)).astype(int))]
+    pieces = [trimesh.creation.cylinder(radius=radius, segment=[a, b], sections=8)
+              for a, b in zip(points[:-1], points[1:]) if np.linalg.norm(b - a) > 1e-9]
+    if pieces:
+        _mesh(meshcat, path, trimesh.util.concatenate(pieces), color)

@@ -1,0 +1,97 @@
+"""The planning programs end to end through the `dgmc` command; each result file re-checked here:
+the stored states re-simulated segment by segment with the vehicle's integrator (controls per step),
+clearance recomputed by trimesh (not SceneGraph), the end at rest in the goal region."""
+
+import numpy as np
+import pytest
+
+from clearance_check import clearance as trimesh_clearance
+from dgmc_drake.cli import main
+from dgmc_drake.geometry import load_scene
+from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
+from dgmc_drake.results import read_result
+
+
+def run(tmp_path, *arguments):
+    out = tmp_path / "result.json"
+    code = main(["run", *arguments, "--out", str(out)])
+    return code, read_result(out)
+
+
+def _states(record, model):
+    n = model.vehicle.group.n
+    g = np.array(record["configurations"]).reshape(len(record["configurations"]), -1)
+    parts = [g, np.array(record["velocities"])]
+    if "shape" in record:
+        parts.append(np.array(record["shape"]))
+    return np.hstack(parts), n
+
+
+def _recheck(record, model, scene, margin, spacing=0.05):
+    states, n = _states(record, model)
+    controls = np.array(record["controls"])
+    assert len(controls) == len(states) - 1 == record["N"]
+    # step by step with the vehicle's own integrator from each stored state (the junctions between
+    # primitives match to the library's compatibility tolerance)
+    mask = np.ones(states.shape[1], bool)
+    mask[list(model.cyclic_indices)] = False
+    worst = max(float(np.abs(model.vehicle.step(x, u) - y)[mask].max()) for x, u, y in zip(states[:-1], controls, states[1:]))
+    assert worst < 1e-5
+    g = states[:, : n * n].reshape(-1, n, n)
+    # every knot by SceneGraph in the program; here ~60 of them (and the last) by trimesh
+    sample = np.concatenate([g[:: max(1, len(g) // 60)], g[-1:]])
+    assert trimesh_clearance(scene, scene.vehicle_geometry, sample, spacing=spacing) >= margin - 2e-3
+    # the cost is the effort of the controls (plus the time weight)
+    u = controls[:, model.input_indices]
+    assert record["cost"] == pytest.approx(model.h * (np.sum(u ** 2) + model.time_weight * len(u)), rel=1e-9)
+    return g, states
+
+
+def test_bugtrap_point_mass(tmp_path, capsys):
+    code, record = run(tmp_path, "bugtrap", "--max-iterations", "300", "--seed", "1", "--html", str(tmp_path / "bug.html"))
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("bugtrap")
+    g, states = _recheck(record, PointMassModel(), scene, 0.05)
+    assert np.linalg.norm(g[-1][:2, 2] - scene.goal.configuration[:2, 2]) <= 0.6 + 1e-9 and np.abs(states[-1, 9:]).max() < 1e-9
+    assert np.allclose(g[0][:2, 2], scene.start.configuration[:2, 2])
+    costs = [h["cost"] for h in record["history"]]
+    assert costs == sorted(costs, reverse=True) and record["cost"] == pytest.approx(costs[-1])
+    assert record["solver"] == "roadmap-hybrid" and record["nodes"] > 10
+    log = capsys.readouterr().out
+    assert "first path after" in log
+    assert len((tmp_path / "bug.html").read_text()) > 50_000
+
+
+def test_car_parking(tmp_path):
+    code, record = run(tmp_path, "car-parking", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("parking")
+    g, states = _recheck(record, CarModel(), scene, 0.05, spacing=0.05)
+    goal = scene.goal.configuration
+    assert np.linalg.norm(g[-1][:2, 2] - goal[:2, 2]) <= 0.3 + 1e-9
+    heading_error = np.angle(np.exp(1j * (np.arctan2(g[-1][1, 0], g[-1][0, 0]) - np.pi / 2)))
+    assert abs(heading_error) <= 0.3 + 1e-9
+    assert abs(states[-1, 14]) < 1e-9  # the wheels at rest
+
+
+def test_helicopter_urban(tmp_path):
+    code, record = run(tmp_path, "helicopter-urban", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("urban")
+    g, states = _recheck(record, HelicopterModel(), scene, 0.3, spacing=0.1)
+    end = g[-1][:3, 3]
+    assert np.hypot(*(end[:2] - [49, 49])) <= 3.0 + 1e-9 and 1.0 <= end[2] <= 7.0
+    assert np.abs(states[-1, 16:]).max() < 1e-6  # hovering
+
+
+def test_planning_program_without_a_path_writes_a_failed_result(tmp_path):
+    code, record = run(tmp_path, "bugtrap", "--max-iterations", "1")
+    assert code == 1 and record["success"] is False and record["cost"] is None
+    assert "no path" in record["status"]
+
+
+@pytest.mark.parametrize("arguments, message", [(["--time-budget", "0"], "--time-budget"), (["--margin", "-1"], "--margin"),
+                                                (["--max-nodes", "0"], "--max-nodes"), (["--scene", "canyon"], "planar")])
+def test_planning_programs_reject_bad_options(arguments, message, capsys):
+    assert main(["run", "bugtrap", *arguments]) == 2
+    assert message in capsys.readouterr().err
