@@ -18,3 +18,21 @@ def test_every_package_is_listed():
     data = config["package-data"]["dgmc_drake.scenes"]
     shipped = {path.suffix for path in (ROOT / "scenes").iterdir() if path.is_file() and path.suffix != ".py"}
     assert shipped <= {pattern.lstrip("*") for pattern in data}
+    libraries = ROOT / "dgmc_drake" / "planning" / "libraries"
+    shipped = {path.suffix for path in libraries.iterdir() if path.is_file() and path.suffix != ".py"}
+    assert shipped == {".json"} and shipped <= {p.lstrip("*") for p in config["package-data"]["dgmc_drake.planning.libraries"]}
+
+
+def test_shipped_primitive_libraries_match_the_default_models():
+    """A change to a default planning model (or its library settings) must come with rebuilt shipped
+    libraries (`python -m dgmc_drake.planning.libraries`): otherwise a fresh machine rebuilds them."""
+    import json
+
+    from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel, library_key
+    from dgmc_drake.planning.libraries import FOLDER, SETTINGS
+
+    for model in (PointMassModel(), CarModel(), HelicopterModel()):
+        stored = json.loads((FOLDER / f"{model.name}.json").read_text())
+        expected = library_key(model, SETTINGS["coasting_steps"], SETTINGS["coasting_levels"], SETTINGS["seeds"], SETTINGS["solver"])
+        assert stored["key"] == expected, f"{model.name}.json is stale: rebuild with python -m dgmc_drake.planning.libraries {model.name}"
+        assert not stored["failed"]

@@ -16,7 +16,7 @@ from clearance_check import clearance as trimesh_clearance
 from clearance_check import obstacle_mesh
 from dgmc_drake.geometry import load_scene
 from dgmc_drake.geometry.world import SceneWorld
-from dgmc_drake.planning import CarModel, PointMassModel, PrimitiveLibrary, build_library, library_key
+from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel, PrimitiveLibrary, build_library, library_key
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.vehicles import Helicopter
 
@@ -317,3 +317,22 @@ def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mas
     twin = PointMass(dimension=2, h=trajectory.h)
     states = twin.simulate(plan.states[0], trajectory.controls)
     assert np.abs(states[-1] - plan.states[-1]).max() < 1e-6 and vehicle.h != trajectory.h
+
+
+@pytest.mark.parametrize("model_class", [PointMassModel, CarModel, HelicopterModel])
+def test_shipped_libraries_re_simulate_and_respect_the_bounds(model_class):
+    from dgmc_drake.planning.libraries import standard_library
+
+    model = model_class()
+    library = standard_library(model, progress=False)
+    assert library.settings["seeds"] == 3 and not library.failed
+    mask = np.ones(len(next(iter(library.trims.values())).state), bool)
+    mask[list(model.cyclic_indices)] = False
+    _, control_bounds = model.bounds()
+    for p in library.primitives:
+        again = model.simulate(library.trims[p.start].state, p.controls)
+        assert np.abs(again - p.states)[:, mask].max() < 1e-9, p.name
+        assert np.abs(model.place(p.displacement, library.trims[p.end].state) - p.states[-1])[mask].max() < 1e-5, p.name
+        if control_bounds is not None:
+            lower, upper = (np.broadcast_to(b, p.controls.shape[1:]) for b in control_bounds)
+            assert np.all(p.controls >= lower - 1e-6) and np.all(p.controls <= upper + 1e-6), p.name

@@ -250,6 +250,9 @@ class CarModel(PlanningModel):
         c, s = np.cos(heading), np.sin(heading)
         return np.array([[c, -s, position[0]], [s, c, position[1]], [0.0, 0.0, 1.0]])
 
+    def bounds(self):
+        return None, (np.array([-self.max_torque, -self.max_steering_rate]), np.array([self.max_torque, self.max_steering_rate]))
+
     def turning(self):
         """Arcs of the tightest turn, radius l/σ_max, in every trim (forwards or backwards)."""
         return {t.name: ("arc", self.vehicle.axle_distance / self.steering) for t in self.trims()}
