@@ -62,6 +62,14 @@ def test_bugtrap_point_mass(tmp_path, capsys):
     assert len((tmp_path / "bug.html").read_text()) > 50_000
 
 
+def test_bugtrap_car(tmp_path):
+    code, record = run(tmp_path, "bugtrap", "--vehicle", "car", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("bugtrap")
+    g, states = _recheck(record, CarModel(), scene, 0.05)
+    assert np.linalg.norm(g[-1][:2, 2] - scene.goal.configuration[:2, 2]) <= 0.6 + 1e-9 and abs(states[-1, 14]) < 1e-9
+
+
 def test_car_parking(tmp_path):
     code, record = run(tmp_path, "car-parking", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0")
     assert code == 0 and record["success"], record["status"]
