@@ -336,3 +336,17 @@ def test_shipped_libraries_re_simulate_and_respect_the_bounds(model_class):
         if control_bounds is not None:
             lower, upper = (np.broadcast_to(b, p.controls.shape[1:]) for b in control_bounds)
             assert np.all(p.controls >= lower - 1e-6) and np.all(p.controls <= upper + 1e-6), p.name
+
+
+def test_intercept_planner_refuses_a_horizon_shorter_than_a_primitive(point_mass_library, bugtrap):
+    from dgmc_drake.planning.tasks import InterceptPlanner, MovingGoal
+
+    library, _ = point_mass_library
+    scene, world = bugtrap
+    goal = MovingGoal([0.0, 10.0], [[5.0, 5.0], [6.0, 5.0]], 0.5)
+    with pytest.raises(ValueError, match="horizon"):
+        InterceptPlanner(library, world, library.model.element((1.5, 1.5)), goal, horizon=0.01)
+    with pytest.raises(ValueError, match="times"):
+        MovingGoal([1.0, 0.0], [[0, 0], [1, 1]], 0.5)
+    with pytest.raises(ValueError, match="radius"):
+        MovingGoal([0.0], [[0, 0]], -1)

@@ -5,7 +5,10 @@ clearance recomputed by trimesh (not SceneGraph), the end at rest in the goal re
 import numpy as np
 import pytest
 
+import trimesh
+
 from clearance_check import clearance as trimesh_clearance
+from clearance_check import obstacle_mesh
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import load_scene
 from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
@@ -27,7 +30,7 @@ def _states(record, model):
     return np.hstack(parts), n
 
 
-def _recheck(record, model, scene, margin, spacing=0.05):
+def _recheck(record, model, scene, margin, spacing=0.05, objective="library"):
     states, n = _states(record, model)
     controls = np.array(record["controls"])
     assert len(controls) == len(states) - 1 == record["N"]
@@ -38,12 +41,23 @@ def _recheck(record, model, scene, margin, spacing=0.05):
     worst = max(float(np.abs(model.vehicle.step(x, u) - y)[mask].max()) for x, u, y in zip(states[:-1], controls, states[1:]))
     assert worst < 1e-5
     g = states[:, : n * n].reshape(-1, n, n)
-    # every knot by SceneGraph in the program; here ~60 of them (and the last) by trimesh
-    sample = np.concatenate([g[:: max(1, len(g) // 60)], g[-1:]])
-    assert trimesh_clearance(scene, scene.vehicle_geometry, sample, spacing=spacing) >= margin - 2e-3
-    # the cost is the effort of the controls (plus the time weight)
+    shapes = scene.vehicle_geometry
+    if len(shapes) == 1 and shapes[0].type == "sphere" and not np.any(shapes[0].position):
+        # a ball: its clearance is the centre's distance to each obstacle (trimesh) less the radius, at every knot
+        centres = np.column_stack([g[:, 0, -1], g[:, 1, -1], np.full(len(g), scene.plane_height)]) if scene.planar else g[:, :3, 3]
+        for obstacle in scene.colliding:
+            mesh = obstacle_mesh(obstacle)
+            _, distance, _ = trimesh.proximity.closest_point(mesh, centres)
+            assert not mesh.contains(centres).any(), obstacle.name
+            assert distance.min() - shapes[0].params["radius"] >= margin - 1e-6, obstacle.name
+    else:
+        # every knot by SceneGraph in the program; here ~60 of them (and the last) by trimesh
+        sample = np.concatenate([g[:: max(1, len(g) // 60)], g[-1:]])
+        assert trimesh_clearance(scene, shapes, sample, spacing=spacing) >= margin - 2e-3
+    # the cost is the effort of the controls (plus the time weight), or the duration
     u = controls[:, model.input_indices]
-    assert record["cost"] == pytest.approx(model.h * (np.sum(u ** 2) + model.time_weight * len(u)), rel=1e-9)
+    expected = model.h * len(u) if objective == "time" else model.h * (np.sum(u ** 2) + model.time_weight * len(u))
+    assert record["cost"] == pytest.approx(expected, rel=1e-9)
     return g, states
 
 
@@ -102,4 +116,26 @@ def test_planning_program_without_a_path_writes_a_failed_result(tmp_path):
                                                 (["--max-nodes", "0"], "--max-nodes"), (["--scene", "canyon"], "planar")])
 def test_planning_programs_reject_bad_options(arguments, message, capsys):
     assert main(["run", "bugtrap", *arguments]) == 2
+    assert message in capsys.readouterr().err
+
+
+def test_moving_goal_is_intercepted(tmp_path):
+    code, record = run(tmp_path, "moving-goal", "--max-iterations", "300", "--seed", "0")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("moving-goal")
+    g, states = _recheck(record, PointMassModel(), scene, 0.05, objective="time")
+    # the goal's position at t_f straight from the scene's waypoints
+    target = scene.obstacle("target")
+    t_f = record["time"][-1]
+    y = [np.interp(t_f, target.times, target.positions[:, i]) for i in range(2)]
+    assert np.linalg.norm(g[-1][:2, 2] - y) <= 0.5 + 1e-9
+    assert record["cost"] == pytest.approx(t_f) and t_f <= target.times[-1]
+    costs = [h["cost"] for h in record["history"]]
+    assert costs == sorted(costs, reverse=True)
+
+
+@pytest.mark.parametrize("arguments, message", [(["--radius", "0"], "--radius"), (["--target", "nothing"], "nothing"),
+                                                (["--target", "block_s"], "waypoints")])
+def test_moving_goal_rejects_bad_input(arguments, message, capsys):
+    assert main(["run", "moving-goal", *arguments]) == 2
     assert message in capsys.readouterr().err

@@ -40,6 +40,7 @@ import numpy as np
 from dgmc_drake.lie import _checks
 
 MODES = ("rrt", "prm", "hybrid")
+OBJECTIVES = ("library", "time")
 
 
 @dataclass(frozen=True)
@@ -95,11 +96,14 @@ class Node:
     edge: tuple = ()
     goal: bool = False
     alive: bool = True
+    last_steps: int = None
+    """For a goal node reached part-way through its last primitive (an intercept): the steps taken."""
 
 
 @dataclass
 class Plan:
-    """A path of the roadmap: ``segments`` [(pose, primitive index)], placed primitives end to end."""
+    """A path of the roadmap: ``segments`` [(pose, primitive index, steps)], placed primitives end to end
+    (``steps`` None for the whole primitive, else its first steps only: an intercept ends mid-primitive)."""
 
     library: object = field(repr=False)
     segments: list
@@ -113,11 +117,19 @@ class Plan:
 
     @property
     def primitives(self):
-        return [self.library.primitives[i] for _, i in self.segments]
+        return [self.library.primitives[i] for _, i, _ in self.segments]
+
+    def _controls(self, i, steps):
+        controls = self.library.primitives[i].controls
+        return controls if steps is None else controls[:steps]
 
     def segment_states(self):
         """The world states of each segment: [(K_i+1, n)]."""
-        return [self.model.place(pose, self.library.primitives[i].states) for pose, i in self.segments]
+        out = []
+        for pose, i, steps in self.segments:
+            states = self.library.primitives[i].states
+            out.append(self.model.place(pose, states if steps is None else states[: steps + 1]))
+        return out
 
     @property
     def states(self):
@@ -127,7 +139,7 @@ class Plan:
 
     @property
     def controls(self):
-        return np.vstack([self.library.primitives[i].controls for _, i in self.segments])
+        return np.vstack([self._controls(i, steps) for _, i, steps in self.segments])
 
     @property
     def configurations(self):
@@ -142,7 +154,7 @@ class Plan:
         return self.model.h * len(self.controls)
 
     def names(self):
-        return [self.library.primitives[i].name for _, i in self.segments]
+        return [self.library.primitives[i].name + ("" if steps is None else f"[:{steps}]") for _, i, steps in self.segments]
 
     def resimulation_error(self):
         """The largest miss when each segment is re-simulated by the vehicle's integrator from its own
@@ -152,8 +164,8 @@ class Plan:
         parts = self.segment_states()
         mask = np.ones(parts[0].shape[1], bool)
         mask[list(model.cyclic_indices)] = False
-        for (pose, i), states in zip(self.segments, parts):
-            again = model.simulate(states[0], self.library.primitives[i].controls)
+        for (pose, i, steps), states in zip(self.segments, parts):
+            again = model.simulate(states[0], self._controls(i, steps))
             worst = max(worst, float(np.abs(again - states)[:, mask].max()))
         for a, b in zip(parts, parts[1:]):
             jump = max(jump, float(np.abs(a[-1] - b[0])[mask].max()))
@@ -179,10 +191,13 @@ class Planner:
         extend_tries: nodes tried per sample by the roadmap.
         explore_fraction: in the hybrid mode after the first path, the share of samples that extend the
             nearest node (exploration) rather than the cost-sorted ones.
+        nearest: "reach" (the greedy's distance, heading included) or "euclid" for the RRT's nearest node.
+        objective: "library" (the primitives' costs, Σ h(|u|² + w_t)) or "time" (their durations).
     """
 
     def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
-                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach"):
+                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach",
+                 objective="library"):
         self.library, self.world, self.goal = library, world, goal
         self.model = model = library.model
         if mode not in MODES:
@@ -212,7 +227,10 @@ class Planner:
             raise ValueError(f"bounds must be (lower, upper) {model.dimension}-vectors with lower < upper, got {bounds!r}")
         self.rng = np.random.default_rng(seed)
         self._displacements = np.array([p.displacement for p in library.primitives])
-        self._costs = np.array([p.cost for p in library.primitives])
+        if objective not in OBJECTIVES:
+            raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
+        self.objective = objective
+        self._costs = np.array([p.duration if objective == "time" else p.cost for p in library.primitives])
         # primitives that leave the pose where it was (hovering in place) cannot help a static plan
         self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
                         for trim, indices in library.starting.items()}
@@ -220,7 +238,7 @@ class Planner:
                        key=lambda p: p.steps, default=None)
         self.d_min = float(d_min) if d_min is not None else (
             float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
-        self._rate = library.min_cost_rate()
+        self._rate = 1.0 if objective == "time" else library.min_cost_rate()
         self._speed = library.max_speed()
         self._stops = library.stopping(goal.trims)
         self._turning = model.turning()
@@ -239,8 +257,8 @@ class Planner:
         self._elapsed = 0.0
 
     # ---------------------------------------------------------------- pieces
-    def heuristic(self, positions):
-        """A lower bound on the cost from positions to the goal region."""
+    def heuristic(self, positions, times=None):
+        """A lower bound on the cost from positions (reached at ``times``) to the goal region."""
         return self._rate * self.goal.distance(positions) / max(self._speed, 1e-12)
 
     def reach(self, poses, trims, target):
@@ -334,7 +352,7 @@ class Planner:
                 break
             p = library.primitives[indices[chosen]]
             sequence.append(int(indices[chosen]))
-            pose, trim, cost, current = ends[chosen], p.end, cost + p.cost, float(scores[chosen])
+            pose, trim, cost, current = ends[chosen], p.end, cost + self._costs[indices[chosen]], float(scores[chosen])
         return sequence, pose, trim, cost
 
     def extend(self, node, target):
@@ -360,7 +378,8 @@ class Planner:
 
     def connect_goal(self, node):
         """Greedy sequencing from a node into the goal region, ending with the stopping maneuvers into
-        the goal's trims: (primitive indices, cost) or None."""
+        the goal's trims: (primitive indices, cost, None) or None (the last entry: steps of the last
+        primitive when a subclass ends part-way, as an intercept does)."""
         library = self.library
         inside = lambda pose, trim: float(self.goal.distance(*[v[0] for v in self._stopped([pose], [trim])[:2]])) <= 0.0
         if not inside(node.pose, node.trim):
@@ -375,13 +394,16 @@ class Planner:
             if self._collides(placed, library.primitives[i].states):
                 return None
             placed = placed @ library.primitives[i].displacement
-        return sequence + list(stop), cost + sum(library.primitives[i].cost for i in stop)
+        return sequence + list(stop), cost + sum(self._costs[i] for i in stop), None
 
-    def _add(self, parent, sequence, pose, trim, cost, goal=False):
+    def _add(self, parent, sequence, pose, trim, cost, goal=False, last_steps=None):
         library = self.library
         duration = sum(library.primitives[i].duration for i in sequence)
+        if last_steps is not None:
+            duration -= library.primitives[sequence[-1]].duration - last_steps * self.model.h
         p = self.nodes[parent]
-        self.nodes.append(Node(np.asarray(pose), trim, p.cost + cost, p.time + duration, parent, tuple(sequence), goal))
+        self.nodes.append(Node(np.asarray(pose), trim, p.cost + cost, p.time + duration, parent, tuple(sequence), goal,
+                               last_steps=last_steps))
         self._positions.append(self.model.position(pose))
         return len(self.nodes) - 1
 
@@ -390,8 +412,8 @@ class Planner:
         while node.parent is not None:
             parent = self.nodes[node.parent]
             pose, part = parent.pose, []
-            for i in node.edge:
-                part.append((pose, i))
+            for j, i in enumerate(node.edge):
+                part.append((pose, i, node.last_steps if j == len(node.edge) - 1 else None))
                 pose = pose @ self.library.primitives[i].displacement
             segments = part + segments
             node = parent
@@ -400,7 +422,7 @@ class Planner:
     def _prune(self):
         bound = self.best.cost
         positions = np.array(self._positions)
-        estimates = np.array([n.cost for n in self.nodes]) + self.heuristic(positions)
+        estimates = np.array([n.cost for n in self.nodes]) + self.heuristic(positions, np.array([n.time for n in self.nodes]))
         for node, estimate in zip(self.nodes, estimates):
             if not node.goal and estimate >= bound:
                 node.alive = False
@@ -448,7 +470,8 @@ class Planner:
             if not sequence:
                 continue
             total = self.nodes[index].cost + cost
-            if total + float(self.heuristic(self.model.position(pose))) >= bound:
+            arrival = self.nodes[index].time + sum(self.library.primitives[i].duration for i in sequence)
+            if total + float(self.heuristic(self.model.position(pose), arrival)) >= bound:
                 continue
             cell = self._cell(pose, trim)
             if self._cells.get(cell, np.inf) <= total:  # a node as good is already there
@@ -457,13 +480,13 @@ class Planner:
             new = self._add(index, sequence, pose, trim, cost)
             connection = self.connect_goal(self.nodes[new])
             if connection is not None:
-                goal_sequence, goal_cost = connection
+                goal_sequence, goal_cost, last_steps = connection
                 if total + goal_cost < bound:
                     end = self.nodes[new].pose
                     for i in goal_sequence:
                         end = end @ self.library.primitives[i].displacement
                     final = self._add(new, goal_sequence, end, self.library.primitives[goal_sequence[-1]].end if goal_sequence else trim,
-                                      goal_cost, goal=True)
+                                      goal_cost, goal=True, last_steps=last_steps)
                     self._elapsed = time.perf_counter() - self._started if self._started else 0.0
                     self.best_node = final
                     self.best = self._plan(final)
