@@ -350,3 +350,26 @@ def test_intercept_planner_refuses_a_horizon_shorter_than_a_primitive(point_mass
         MovingGoal([1.0, 0.0], [[0, 0], [1, 1]], 0.5)
     with pytest.raises(ValueError, match="radius"):
         MovingGoal([0.0], [[0, 0]], -1)
+
+
+def test_visible_region_is_a_disk_in_the_open_and_shadowed_behind_a_box():
+    from shapely.geometry import Point, box
+
+    from dgmc_drake.planning.coverage import visible_region
+
+    open_field = visible_region((0, 0), 2.0, [], arc_steps=256)
+    assert open_field.area == pytest.approx(np.pi * 4, rel=1e-3)
+    wall = box(1.0, -0.5, 1.2, 0.5)
+    seen = visible_region((0, 0), 3.0, [wall], arc_steps=256)
+    # a point behind the wall is hidden, one beside it is seen, the wall itself is not part of it
+    assert not seen.contains(Point(2.0, 0.0)) and seen.contains(Point(2.0, 1.5)) and seen.intersection(wall).area < 1e-9
+    # the shadow: the wedge from the origin through the wall's near corners, beyond it, within the radius
+    t = np.linspace(np.arctan2(-0.5, 1.0), np.arctan2(0.5, 1.0), 2001)
+    far = np.stack([3 * np.cos(t), 3 * np.sin(t)], 1)
+    from shapely.geometry import Polygon
+
+    shadow = Polygon([(1.0, 0.5), *far[::-1].tolist(), (1.0, -0.5)]).difference(wall)
+    disk = Point(0, 0).buffer(3.0, 256)
+    assert seen.area == pytest.approx(disk.area - shadow.area - wall.area, rel=2e-3)
+    with pytest.raises(ValueError, match="sensor radius"):
+        visible_region((0, 0), 0.0, [])

@@ -56,8 +56,9 @@ def _recheck(record, model, scene, margin, spacing=0.05, objective="library"):
         assert trimesh_clearance(scene, shapes, sample, spacing=spacing) >= margin - 2e-3
     # the cost is the effort of the controls (plus the time weight), or the duration
     u = controls[:, model.input_indices]
-    expected = model.h * len(u) if objective == "time" else model.h * (np.sum(u ** 2) + model.time_weight * len(u))
-    assert record["cost"] == pytest.approx(expected, rel=1e-9)
+    if objective != "skip":
+        expected = model.h * len(u) if objective == "time" else model.h * (np.sum(u ** 2) + model.time_weight * len(u))
+        assert record["cost"] == pytest.approx(expected, rel=1e-9)
     return g, states
 
 
@@ -138,4 +139,53 @@ def test_moving_goal_is_intercepted(tmp_path):
                                                 (["--target", "block_s"], "waypoints")])
 def test_moving_goal_rejects_bad_input(arguments, message, capsys):
     assert main(["run", "moving-goal", *arguments]) == 2
+    assert message in capsys.readouterr().err
+
+
+def _raster_coverage(scene, sensors, radius, spacing=0.2):
+    """The area of grid cells whose centre some sensor sees: within the radius, and the segment from
+    the sensor not crossing an obstacle's interior (shapely predicates, not the planner's rays)."""
+    from shapely.geometry import LineString, Point
+    from shapely.prepared import prep
+
+    from dgmc_drake.planning.coverage import footprints
+
+    obstacles = [prep(p) for p in footprints(scene)]
+    interiors = [p.buffer(-1e-6) for p in footprints(scene)]
+    xs = np.arange(scene.lower[0] + spacing / 2, scene.upper[0], spacing)
+    ys = np.arange(scene.lower[1] + spacing / 2, scene.upper[1], spacing)
+    X, Y = np.meshgrid(xs, ys)
+    cells = np.column_stack([X.ravel(), Y.ravel()])
+    seen = np.zeros(len(cells), bool)
+    for s in sensors:
+        near = np.nonzero(~seen & (np.linalg.norm(cells - s, axis=1) <= radius))[0]
+        for k in near:
+            q = cells[k]
+            if any(o.contains(Point(*q)) for o in obstacles):
+                continue
+            line = LineString([tuple(s), tuple(q)])
+            if not any(line.intersects(i) for i in interiors):
+                seen[k] = True
+    return float(seen.sum() * spacing ** 2)
+
+
+def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
+    code, record = run(tmp_path, "coverage", "--max-iterations", "60", "--seed", "0", "--horizon", "40")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("coverage")
+    _recheck(record, PointMassModel(), scene, 0.05, objective="skip")
+    sensors = np.array(record["sensor_positions"])
+    raster = _raster_coverage(scene, sensors, 3.0)
+    # the planner's polygons replace the sensor circle's arcs by chords (48 sides: ≤ 0.3 % of a disk) and
+    # the raster has its own cell error
+    assert abs(raster - record["covered_area"]) <= 0.03 * raster, (raster, record["covered_area"])
+    assert record["duration_s"] <= 40 + 1e-9 and record["cost"] == pytest.approx(-record["covered_area"])
+    areas = [h["area"] for h in record["history"]]
+    assert areas == sorted(areas)
+
+
+@pytest.mark.parametrize("arguments, message", [(["--sensor-radius", "0"], "--sensor-radius"), (["--horizon", "-5"], "--horizon"),
+                                                (["--horizon", "0.05"], "shorter than the shortest primitive")])
+def test_coverage_rejects_bad_input(arguments, message, capsys):
+    assert main(["run", "coverage", *arguments]) == 2
     assert message in capsys.readouterr().err

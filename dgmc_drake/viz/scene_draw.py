@@ -128,3 +128,19 @@ def draw_tube(meshcat, path, configurations, planar=False, plane_height=0.0, rad
               for a, b in zip(points[:-1], points[1:]) if np.linalg.norm(b - a) > 1e-9]
     if pieces:
         _mesh(meshcat, path, trimesh.util.concatenate(pieces), color)
+
+
+def draw_region(meshcat, path, region, height=0.02, color=(0.2, 0.7, 1.0, 0.45)):
+    """A planar shapely (Multi)Polygon as a thin translucent sheet at ``path`` and ``height`` (the
+    covered area), triangulated by shapely's constrained Delaunay."""
+    import shapely
+
+    if region.is_empty:
+        return
+    triangles = [np.asarray(t.exterior.coords, float)[:3] for t in shapely.constrained_delaunay_triangles(region).geoms]
+    if not triangles:
+        return
+    vertices = np.concatenate(triangles)
+    vertices = np.column_stack([vertices, np.full(len(vertices), height)])
+    faces = np.arange(len(vertices)).reshape(-1, 3)
+    meshcat.SetTriangleMesh(path, np.asfortranarray(vertices.T), np.asfortranarray(faces.T.astype(np.int32)), _rgba(color))
