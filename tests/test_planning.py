@@ -373,3 +373,33 @@ def test_visible_region_is_a_disk_in_the_open_and_shadowed_behind_a_box():
     assert seen.area == pytest.approx(disk.area - shadow.area - wall.area, rel=2e-3)
     with pytest.raises(ValueError, match="sensor radius"):
         visible_region((0, 0), 0.0, [])
+
+
+def test_search_filters_match_a_textbook_kalman_filter():
+    """The planner's vectorised covariance recursion against a plain loop for one particle: predict with
+    the constant-velocity model, update with the relative-position measurement when it is in view."""
+    from dgmc_drake.planning.search import _cv_matrices
+
+    dt, q, sigma = 0.5, 0.05, 0.3
+    F, Q = _cv_matrices(dt, q)
+    # an independent derivation of Q for white-noise acceleration (per axis [[dt⁴/4, dt³/2], [dt³/2, dt²]] q)
+    axis = q * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
+    assert np.allclose(Q[np.ix_([0, 2], [0, 2])], axis) and np.allclose(Q[np.ix_([1, 3], [1, 3])], axis)
+    H, R = np.eye(2, 4), sigma ** 2 * np.eye(2)
+    P = np.diag([9.0, 9.0, 0.25, 0.25])
+    schedule = [False] * 5 + [True] * 4 + [False] * 6
+    reference = P.copy()
+    for seen in schedule:
+        reference = F @ reference @ F.T + Q
+        if seen:
+            K = reference @ H.T @ np.linalg.inv(H @ reference @ H.T + R)
+            reference = (np.eye(4) - K @ H) @ reference @ (np.eye(4) - K @ H).T + K @ R @ K.T  # Joseph form
+    # the planner's recursion, as in TargetSearchPlanner._advance/_measure
+    ours = P[None].copy()
+    for seen in schedule:
+        ours = F @ ours @ F.T + Q
+        if seen:
+            S = ours[:, :2, :2] + R
+            K = ours[:, :, :2] @ np.linalg.inv(S)
+            ours = ours - K @ ours[:, :2, :]
+    assert np.allclose(ours[0], reference, rtol=1e-9, atol=1e-12)

@@ -189,3 +189,40 @@ def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
 def test_coverage_rejects_bad_input(arguments, message, capsys):
     assert main(["run", "coverage", *arguments]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
+    code, record = run(tmp_path, "target-search", "--max-iterations", "150", "--seed", "0")
+    assert code == 0 and record["success"], record["status"]
+    scene = load_scene("coverage")
+    model = PointMassModel()
+    times, particles = np.array(record["particles"]["times"]), np.array(record["particles"]["positions"])
+    t_end = record["detection_time_s"]
+    # positions of every vehicle at the measurement times 0, 0.5, ... ≤ t_end, from its own knots
+    grid = np.arange(0.0, t_end + 1e-9, 0.5)
+    seen = np.zeros(len(particles), bool)
+    for v in record["vehicles"]:
+        g = np.array(v["configurations"])
+        t = np.array(v["time"])
+        assert t[-1] >= t_end - 1e-9
+        xy = np.column_stack([np.interp(grid, t, g[:, 0, 2]), np.interp(grid, t, g[:, 1, 2])])
+        for j, p in enumerate(particles):
+            target = np.column_stack([np.interp(grid, times, p[:, 0]), np.interp(grid, times, p[:, 1])])
+            seen[j] |= np.any(np.linalg.norm(target - xy, axis=1) <= 4.0)
+        # each vehicle's path: the integrator, and clear of the obstacles
+        states = np.hstack([g.reshape(len(g), -1), np.array(v["velocities"])])
+        for x, u, y in zip(states[:-1], np.array(v["controls"]), states[1:]):
+            assert np.abs(model.vehicle.step(x, u) - y).max() < 1e-6
+        for obstacle in scene.colliding:
+            mesh = obstacle_mesh(obstacle)
+            centres = np.column_stack([g[:, 0, 2], g[:, 1, 2], np.full(len(g), scene.plane_height)])
+            assert trimesh.proximity.closest_point(mesh, centres)[1].min() - 0.3 >= 0.05 - 1e-6
+    assert np.array_equal(seen, np.array(record["detected"]))
+    assert record["detection_probability"] == pytest.approx(seen.mean())
+
+
+@pytest.mark.parametrize("arguments, message", [(["--particles", "0"], "empty particle set"), (["--sensor-radius", "0"], "--sensor-radius"),
+                                                (["--horizon", "0.05"], "shorter than the shortest primitive"), (["--vehicles", "0"], "--vehicles")])
+def test_target_search_rejects_bad_input(arguments, message, capsys):
+    assert main(["run", "target-search", *arguments]) == 2
+    assert message in capsys.readouterr().err
