@@ -242,6 +242,10 @@ class Planner:
         self._speed = library.max_speed()
         self._stops = library.stopping(goal.trims)
         self._turning = model.turning()
+        names = sorted(library.trims)
+        self._trim_id = {name: k for k, name in enumerate(names)}
+        self._radius = np.array([self._turning[n][1] if self._turning[n][0] == "arc" else 0.0 for n in names])
+        self._spin = np.array([self._turning[n][1] if self._turning[n][0] == "spin" else 0.0 for n in names])
         self.collision_checks = 0
         start_pose = np.asarray(start, dtype=float)
         self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
@@ -270,9 +274,11 @@ class Planner:
         heading = self.model.heading(poses)
         c, s = np.cos(heading), np.sin(heading)
         x, y = c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
-        kinds = [self._turning[t] for t in trims]
-        radius = np.array([value if kind == "arc" else 0.0 for kind, value in kinds])
-        spin = np.array([value if kind == "spin" else 0.0 for kind, value in kinds])
+        if isinstance(trims, np.ndarray):  # trim ids (the nodes' cached array)
+            ids = trims
+        else:
+            ids = np.fromiter((self._trim_id[t] for t in trims), dtype=int, count=len(trims))
+        radius, spin = self._radius[ids], self._spin[ids]
         planar = np.hypot(x, y)
         bearing = np.abs(np.arctan2(y, x))
         if self.model.reverses:
@@ -280,10 +286,14 @@ class Planner:
         horizontal = planar + spin * bearing
         arcs = radius > 0
         if arcs.any():
-            length = np.minimum(_arc_to_point(x, y, radius), _arc_to_point(x, -y, radius))
-            if self.model.reverses:
-                length = np.minimum(length, np.minimum(_arc_to_point(-x, y, radius), _arc_to_point(-x, -y, radius)))
-            horizontal = np.where(arcs, length, horizontal)
+            # both turning directions (and, reversing, both ways of travel) in one vectorised call
+            sx = (1, 1, -1, -1) if self.model.reverses else (1, 1)
+            sy = (1, -1, 1, -1) if self.model.reverses else (1, -1)
+            X = np.concatenate([a * x[arcs] for a in sx])
+            Y = np.concatenate([b * y[arcs] for b in sy])
+            lengths = _arc_to_point(X, Y, np.tile(radius[arcs], len(sx))).reshape(len(sx), -1).min(axis=0)
+            horizontal = horizontal.copy()
+            horizontal[arcs] = lengths
         if offset.shape[-1] == 3:
             return np.hypot(horizontal, offset[..., 2])
         return horizontal
@@ -455,7 +465,8 @@ class Planner:
         if exploring:  # the nearest node by the greedy's own distance (heading included)
             if self.nearest == "reach":
                 poses = np.array([n.pose for n in self.nodes])
-                distance = np.where(alive, self.score(poses, [n.trim for n in self.nodes], target), np.inf)
+                ids = np.fromiter((self._trim_id[n.trim] for n in self.nodes), dtype=int, count=len(self.nodes))
+                distance = np.where(alive, self.score(poses, ids, target), np.inf)
             else:
                 distance = np.where(alive, np.linalg.norm(positions - target, axis=1), np.inf)
             order = [int(np.argmin(distance))]
