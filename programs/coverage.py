@@ -102,9 +102,10 @@ def bench(options):
     budgets = [0.5, 1.0] if options.quick else [float(b) for b in options.budgets.split(",")]
     seeds = 3 if options.quick else options.seeds
     scene, world, library, start = _setup(options)
-    rows = []
+    rows, free_area = [], None
     for seed in range(seeds):
         planner = _planner(library, world, start, options, seed)
+        free_area = planner.free_area
         began = time.perf_counter()
         planner.run(time_budget=max(budgets))
         at = {f"{b:g}": max(a for s, a, _ in planner.history if s <= b) for b in budgets}
@@ -115,4 +116,4 @@ def bench(options):
               "p75_area": float(np.percentile([r["area"][f"{b:g}"] for r in rows], 75))} for b in budgets]
     for t in table:
         print(f"budget {t['budget_s']:g} s: median {t['median_area']:.1f} m² ({t['p25_area']:.1f}, {t['p75_area']:.1f})")
-    return {"benchmark": "coverage", "budgets_s": budgets, "table": table, "runs": rows, "free_area": rows and None}
+    return {"benchmark": "coverage", "budgets_s": budgets, "table": table, "runs": rows, "free_area": free_area}

@@ -226,3 +226,14 @@ def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
 def test_target_search_rejects_bad_input(arguments, message, capsys):
     assert main(["run", "target-search", *arguments]) == 2
     assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name, key", [("moving-goal", "median_t_f"), ("coverage", "median_area"), ("target-search", "median_probability")])
+def test_task_benches_run_quickly(tmp_path, name, key):
+    import json
+
+    out = tmp_path / "bench.json"
+    assert main(["bench", name, "--quick", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert [row["budget_s"] for row in data["table"]] == [0.5, 1.0] and len(data["runs"]) == 3
+    assert all(key in row for row in data["table"])
