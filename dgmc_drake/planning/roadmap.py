@@ -193,11 +193,13 @@ class Planner:
             nearest node (exploration) rather than the cost-sorted ones.
         nearest: "reach" (the greedy's distance, heading included) or "euclid" for the RRT's nearest node.
         objective: "library" (the primitives' costs, Σ h(|u|² + w_t)) or "time" (their durations).
+        connect_radius: try the goal connection only from nodes this close to the goal region (m;
+            default: from every new node).
     """
 
     def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
                  goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach",
-                 objective="library"):
+                 objective="library", connect_radius=None):
         self.library, self.world, self.goal = library, world, goal
         self.model = model = library.model
         if mode not in MODES:
@@ -215,6 +217,7 @@ class Planner:
         self.goal_bias = _checks.fraction(goal_bias, "goal_bias")
         self.explore_fraction = _checks.fraction(explore_fraction, "explore_fraction")
         self.nearest = nearest
+        self.connect_radius = None if connect_radius is None else _checks.positive(connect_radius, "connect_radius")
         self.max_sequence = _checks.positive_integer(max_sequence, "max_sequence")
         self.extend_tries = _checks.positive_integer(extend_tries, "extend_tries")
         scene = world.scene
@@ -489,7 +492,8 @@ class Planner:
                 continue
             self._cells[cell] = total
             new = self._add(index, sequence, pose, trim, cost)
-            connection = self.connect_goal(self.nodes[new])
+            far = self.connect_radius is not None and float(self.goal.distance(self.model.position(pose))) > self.connect_radius
+            connection = None if far else self.connect_goal(self.nodes[new])
             if connection is not None:
                 goal_sequence, goal_cost, last_steps = connection
                 if total + goal_cost < bound:
