@@ -9,19 +9,25 @@ tree is a trajectory of the vehicle's discrete dynamics (to the library's compat
 One iteration (`Planner.step`):
 
 1. Sample a workspace point: the goal with probability ``goal_bias``, else uniform in the bounds.
-2. Order the live nodes. Exploring (RRT, and the hybrid mode until a first solution) takes the nearest
-   node in the workspace; the roadmap (after a first solution, or ``mode="prm"``) sorts the nodes by
-   cost-to-come plus the heuristic cost to the sample, and tries the first ``extend_tries``.
+2. Order the live nodes. Exploring (RRT, and the hybrid mode until a first solution, then one sample in
+   ``explore_fraction``) takes the nearest node by the greedy's own distance (`Planner.reach`: heading
+   included); the roadmap (otherwise, or ``mode="prm"``) sorts the nodes by cost-to-come plus the
+   heuristic cost to the sample, and tries the first ``extend_tries``.
 3. `Extend`: greedy sequencing from the node towards the sample: among the primitives that can follow
-   the current one, take the one whose end lies closest to the sample, if it brings the vehicle closer
-   and is collision-free (SceneGraph, `SceneWorld.first_collision` with the safety ``margin``, and inside
-   the bounds); repeat until within ``d_min`` or no primitive makes progress (at most ``max_sequence``).
+   the current one, take the one whose end lies closest to the sample by `Planner.reach` (the shortest
+   path of bounded curvature for trims that turn on arcs, the distance plus a turning price for trims
+   that turn on the spot), if it brings the vehicle closer (the first primitive need not: a vehicle
+   facing away must first turn) and is collision-free (SceneGraph, `SceneWorld.first_collision` with
+   the safety ``margin``, and inside the bounds); repeat until within ``d_min`` or no primitive makes
+   progress (at most ``max_sequence``).
 4. ImproveCost: the new node is kept only if its cost-to-come plus the heuristic to the goal is below the
-   best cost so far.
-5. Goal connection: greedy again from the new node, scoring each candidate by where the vehicle would
-   stop if it stopped after it (the least-cost stopping maneuvers into the goal's trims); when the goal
-   region is reached at rest, the path is a solution; a better one lowers the bound and prunes every node
-   whose cost-to-come plus heuristic cannot beat it.
+   best cost so far, and below every earlier node's in its cell (trim, position on a d_min/2 grid,
+   heading in 1/32 turns).
+5. Goal connection (from nodes within ``connect_radius`` of the goal, default all): greedy again,
+   scoring each candidate by where the vehicle would stop if it stopped after it (the least-cost
+   stopping maneuvers into the goal's trims); when the goal region is reached at rest, the path is a
+   solution; a better one lowers the bound and prunes every node whose cost-to-come plus heuristic
+   cannot beat it.
 
 The heuristic underestimates the cost of any primitive sequence: (smallest cost per second of any
 primitive) × (distance to the goal region) / (largest speed of any primitive).
