@@ -33,15 +33,17 @@ def poses(configurations):
     raise ValueError(f"configurations must have shape (N, 3, 3) or (N, 4, 4), got shape {g.shape}")
 
 
-def draw_trajectory(meshcat, path, configurations, frame_length=None, rgba=Rgba(0.2, 0.2, 0.2, 1)):
-    """The path as a polyline and a body frame (red x, green y, blue z) at every knot; the camera
-    looks at the middle of the path from far enough to see all of it."""
+def draw_trajectory(meshcat, path, configurations, frame_length=None, rgba=Rgba(0.2, 0.2, 0.2, 1), camera=True):
+    """The path as a polyline and a body frame (red x, green y, blue z) at every knot; with ``camera``
+    the camera looks at the middle of the path from far enough to see all of it (interactive redraws
+    pass False, so the user's view stays put)."""
     positions, rotations = poses(configurations)
     extent = np.ptp(positions, axis=0).max() if len(positions) > 1 else 1.0
     length = frame_length if frame_length is not None else max(0.05 * extent, 1e-3)
     meshcat.SetLine(f"{path}/line", positions.T.copy(), 2.0, rgba)
     centre = (positions.min(axis=0) + positions.max(axis=0)) / 2
-    meshcat.SetCameraPose(centre + max(extent, 1.0) * np.array([0.9, -1.4, 0.8]), centre)
+    if camera:
+        meshcat.SetCameraPose(centre + max(extent, 1.0) * np.array([0.9, -1.4, 0.8]), centre)
     for axis, colour in enumerate(_AXIS_COLOURS):
         ends = positions + length * rotations[:, :, axis]
         meshcat.SetLineSegments(f"{path}/axis_{axis}", positions.T.copy(), ends.T.copy(), 2.0, colour)
