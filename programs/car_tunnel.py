@@ -65,20 +65,29 @@ def run(options):
     return solve(options, "car-tunnel", "/car")
 
 
+def pose_problem(scene, world, N, duration, safety_distance, influence_distance=None):
+    """(car, start state, problem, clearance constraints, straight-guess controls): the minimum-effort drive
+    from the scene's start to its goal at rest in ``duration`` s over N steps, clear of ``world`` by
+    ``safety_distance`` at every knot. car-tunnel, car-traffic and the homotopy tutorial all pose it here."""
+    if not scene.planar or scene.start is None or scene.goal is None:
+        raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
+    car = Car(h=duration / N)
+    start = car.initial_state(scene.start.configuration)
+    problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, REST, control_bounds=CONTROL_BOUNDS,
+                                    state_bounds={13: (-STEERING, STEERING)})
+    constraints = add_clearance_constraints(problem, world, safety_distance, influence_distance)
+    guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
+    return car, start, problem, constraints, guess
+
+
 def solve(options, program, path):
     """The car's minimum-effort drive through ``options.scene`` (car-tunnel and car-traffic)."""
     if not (np.isfinite(options.duration) and options.duration > 0):
         raise ValueError(f"--duration must be positive, got {options.duration}")
     N = options.N or 40
     scene, world = _scenes.load_world(program, options.scene)
-    if not scene.planar or scene.start is None or scene.goal is None:
-        raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
-    car = Car(h=options.duration / N)
-    start = car.initial_state(scene.start.configuration)
-    problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, REST, control_bounds=CONTROL_BOUNDS,
-                                    state_bounds={13: (-STEERING, STEERING)})
-    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
-    guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
+    car, start, problem, constraints, guess = pose_problem(scene, world, N, options.duration, options.safety_distance,
+                                                           options.influence_distance)
     guess_states = car.simulate(start, guess)
     print(f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
           f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m")
