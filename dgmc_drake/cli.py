@@ -22,6 +22,7 @@ the library rejects (a `ValueError`, e.g. ``--N 1``: the message names the field
 
 import argparse
 import importlib
+import importlib.util
 import pkgutil
 import runpy
 import sys
@@ -31,7 +32,18 @@ from dgmc_drake import results
 
 COMMON_OPTIONS = ("solver", "N", "seed", "out", "html", "meshcat")
 SOLVERS = ("snopt", "ipopt")
-TUTORIALS_DIR = Path(__file__).resolve().parent.parent / "tutorials"
+
+
+def _tutorials_dir():
+    """The installed `dgmc_drake.tutorials` package's folder (the repository's ``tutorials/`` in an
+    editable install); the checkout's ``tutorials/`` when the install predates that package."""
+    spec = importlib.util.find_spec("dgmc_drake.tutorials")
+    if spec is not None and spec.submodule_search_locations:
+        return Path(list(spec.submodule_search_locations)[0])
+    return Path(__file__).resolve().parent.parent / "tutorials"
+
+
+TUTORIALS_DIR = _tutorials_dir()
 
 
 class UsageError(Exception):

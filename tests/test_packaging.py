@@ -12,9 +12,12 @@ ROOT = Path(__file__).resolve().parent.parent
 def test_every_package_is_listed():
     config = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]
     on_disk = {".".join(init.parent.relative_to(ROOT).parts) for init in (ROOT / "dgmc_drake").rglob("__init__.py")}
-    assert set(config["packages"]) == on_disk | {"dgmc_drake.programs", "dgmc_drake.scenes"}
+    assert set(config["packages"]) == on_disk | {"dgmc_drake.programs", "dgmc_drake.scenes", "dgmc_drake.tutorials"}
     assert config["package-dir"]["dgmc_drake.programs"] == "programs"
     assert config["package-dir"]["dgmc_drake.scenes"] == "scenes"
+    assert config["package-dir"]["dgmc_drake.tutorials"] == "tutorials"
+    stored = {path.suffix for path in (ROOT / "tutorials" / "data").iterdir() if path.is_file()}
+    assert stored == {".json"} and "data/*.json" in config["package-data"]["dgmc_drake.tutorials"]
     data = config["package-data"]["dgmc_drake.scenes"]
     shipped = {path.suffix for path in (ROOT / "scenes").iterdir() if path.is_file() and path.suffix != ".py"}
     assert shipped <= {pattern.lstrip("*") for pattern in data}
