@@ -50,6 +50,18 @@ class Solved:
         self.time = h * np.arange(len(states))
 
 
+def growing_names(scene):
+    """The obstacles --homotopy grows from points: the disks and polygons (the walls stay)."""
+    return [o.name for o in scene.colliding if o.shape.type in ("polygon", "sphere", "cylinder", "capsule")]
+
+
+def growing_obstacles(scene, constraints):
+    """``deform(λ)`` of --homotopy: points the clearance constraints at the scene with its `growing_names`
+    obstacles shrunk to max(1 − λ, 1 %) of their size about their centroids."""
+    names = growing_names(scene)
+    return lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names)))
+
+
 def straight_guess(car, N, start, goal):
     """Torques that drive straight from rest to rest over the start–goal distance: bang–bang."""
     distance = float(np.linalg.norm(goal[:2, 2] - start[:2, 2]))
@@ -95,9 +107,7 @@ def solve(options, program, path):
     _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     stages = None
     if getattr(options, "homotopy", False):
-        names = [o.name for o in scene.colliding if o.shape.type in ("polygon", "sphere", "cylinder", "capsule")]
-        solution, stages = _scenes.continuation(
-            program, problem, lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names))), options.solver, guess)
+        solution, stages = _scenes.continuation(program, problem, growing_obstacles(scene, constraints), options.solver, guess)
         constraints.set_world(world)
     else:
         solution = problem.solve(options.solver, initial_guess=guess)
