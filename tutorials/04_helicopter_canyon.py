@@ -1,0 +1,297 @@
+# ---
+# jupyter:
+#   jupytext:
+#     text_representation:
+#       extension: .py
+#       format_name: percent
+#   kernelspec:
+#     display_name: Python 3
+#     language: python
+#     name: python3
+# ---
+
+# %% [markdown]
+# # 4. The helicopter in the canyon; obstacles and homotopy
+#
+# **Part 1** flies the simple helicopter of Sec. 2.10.2 through a canyon (Fig. 2.5–2.8). The helicopter
+# lives on SE(3). It is underactuated: collective thrust along its rotor axis and a yaw torque are its
+# inputs, and the main rotor's blade pitch and roll angles are *control parameters* (Sec. 2.7). They tilt
+# the thrust and cost nothing in the effort Σ (h/2)|u|². The DMOC problem (2.16) gets a free final time
+# and one obstacle constraint per knot: the signed distance from the fuselage box and the rotor disk to
+# the terrain is at least d_s. Drake's SceneGraph computes these distances against the terrain split into
+# 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide point,
+# the northern passage round the mountain.
+#
+# **Part 2** is homotopy continuation (Ch. 5). When a good guess is hard to find, solve an easy problem
+# first and deform it into the real one: the embedding method (5.1) solves H(x, λ) = 0 at λ = 1 (easy),
+# then at smaller λ, each stage from the last solution, until λ = 0 (the real problem). The step in λ
+# adapts: a failed stage halves it. Sec. 5.3.1 grows obstacles from points (Fig. 5.1) or smooths rough
+# terrain.
+#
+# *An honest note.* `dgmc run helicopter-canyon --homotopy` deforms the canyon's terrain. It does not
+# reach λ = 0 yet (SNOPT follows it to λ ≈ 0.02, then fails; the README says so). So Part 2 replays
+# the homotopy that does work: `car-tunnel --homotopy`, the car of Sec. 3.4.1 through a tunnel whose
+# disks and polygons grow from points.
+#
+# Both full solves take tens of seconds. The short run (`DGMC_TUTORIAL_SHORT=1`) starts from the stored
+# solutions in `tutorials/data/` instead (`python -m dgmc_drake.tutorials.make_data` writes them). It
+# re-solves the canyon from the stored optimum, which must still be an optimum of today's problem, and
+# re-solves the tunnel chain's last stage from its stored previous stage. Then it re-checks both.
+
+# %%
+import json
+
+import numpy as np
+from pydrake.geometry import Rgba
+from pydrake.math import RigidTransform, RotationMatrix
+
+from dgmc_drake.cli import TUTORIALS_DIR
+from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
+from dgmc_drake.geometry.world import embed
+from dgmc_drake.homotopy import shrunk
+from dgmc_drake.optimization import DiscreteTrajectory
+from dgmc_drake.optimization.initialization import through_points
+from dgmc_drake.programs import _dmoc, _scenes, car_tunnel, helicopter_canyon
+from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
+from dgmc_drake.viz.meshcat_draw import start_meshcat
+from dgmc_drake.viz.plots import plot_trajectory
+from dgmc_drake.viz.scene_draw import animate, draw_scene, draw_tube, draw_vehicle
+
+SHORT = short_run()
+DATA = TUTORIALS_DIR / "data"
+
+# %% [markdown]
+# ## Part 1: the canyon
+#
+# `helicopter_canyon.make_problem` poses the flight between the scene's two hover states (free final
+# time in 4–20 s, body rates ≤ 1 rad/s). `add_clearance_constraints` adds the terrain.
+
+# %%
+scene, world = _scenes.load_world("tutorial", "canyon")
+SAFETY, MAX_RATE, N = 0.5, 1.0, 30
+
+
+def canyon_problem(safety, max_rate, n):
+    problem = helicopter_canyon.make_problem(scene, n, (4.0, 20.0), max_rate)
+    add_clearance_constraints(problem, world, safety)
+    return problem
+
+
+def from_record(record, problem):
+    """The `DiscreteTrajectory` of a result file (inputs and control parameters back in one array)."""
+    controls = np.zeros((record["N"], problem.control_size))
+    controls[:, problem.input_indices] = record["controls"]
+    controls[:, problem.parameter_indices] = record["control_parameters"]
+    g = np.array(record["configurations"], dtype=float).reshape(-1, 4, 4)
+    return DiscreteTrajectory(g, np.array(record["velocities"], dtype=float), controls, record["time"][1] - record["time"][0])
+
+
+def check_flight(problem, solution, safety):
+    """(re-simulated goal error, clearance at the knots): the two independent re-checks."""
+    miss = _dmoc.resimulation_error(problem, solution)
+    clearance = world.min_clearance(solution.trajectory.g)
+    print(f"  {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.1f} s; cost {solution.cost:.3f}, "
+          f"T = {solution.trajectory.duration:.2f} s; re-simulated goal error {miss:.1e} (≤ {helicopter_canyon.GOAL_TOLERANCE:g}), "
+          f"clearance {clearance:.4f} m (≥ d_s = {safety:g} m)")
+    return miss, clearance
+
+
+problem = canyon_problem(SAFETY, MAX_RATE, N)
+stored = json.loads((DATA / "canyon.json").read_text())
+if SHORT:
+    print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
+    flight = problem.solve("snopt", initial_guess=from_record(stored, problem))
+else:
+    print("canyon: solving from the guess through the guide point (about 15 s on 2 cores) ...")
+    _scenes.progress_log("canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    flight = problem.solve("snopt", initial_guess=through_points(problem, scene.guide),
+                           solver_options=helicopter_canyon.SNOPT_OPTIONS)
+miss, clearance = check_flight(problem, flight, SAFETY)
+print(f"canyon: cost {flight.cost:.3f} (stored {stored['cost']:.3f}), goal error {miss:.1e}, clearance {clearance:.4f} m")
+assert flight.success and miss <= helicopter_canyon.GOAL_TOLERANCE and clearance >= SAFETY - 1e-6
+assert abs(flight.cost - stored["cost"]) < 1e-3 * stored["cost"], "the optimum moved: re-run make_data if that is intended"
+
+# %% [markdown]
+# The plot has the panels of Fig. 2.7–2.8: position, attitude, body velocities, the two inputs and the
+# two blade angles over time. The clearance constraint is active: the flight touches d_s at some knots.
+
+# %%
+png = plots_dir() / "04_canyon.png"
+plot_trajectory(flight.trajectory, png, vehicle=problem.vehicle, title="the helicopter through the canyon (Fig. 2.7, 2.8)")
+print(f"wrote {png}")
+
+# %% [markdown]
+# **In Meshcat**: the canyon, the flight (blue tube) and the animated helicopter. "knot" poses a second
+# helicopter at knot k and prints its clearance there. Change d_s, the body-rate bound or N and click
+# "Solve". With the same N it re-solves from the current flight (a warm start: seconds); a new N starts
+# from the guide-point guess again (tens of seconds). Watch the path move away from or toward the
+# terrain.
+
+# %%
+meshcat = start_meshcat()
+draw_scene(meshcat, scene)
+
+
+def show_flight(trajectory):
+    draw_tube(meshcat, "/heli/path", trajectory.g, radius=0.15)
+    draw_vehicle(meshcat, "/heli/vehicle", world.vehicle_geometry, scene.vehicle_color)
+    animate(meshcat, "/heli/vehicle", trajectory.g, trajectory.time, scene=scene)
+
+
+show_flight(flight.trajectory)
+draw_vehicle(meshcat, "/heli/knot", world.vehicle_geometry, (0.6, 0.6, 0.6, 0.6))
+controls = Controls(meshcat, stop="Next: homotopy")
+controls.slider("d_s [m]", 0.2, 1.2, 0.05, SAFETY)
+controls.slider("max body rate [rad/s]", 0.4, 2.0, 0.1, MAX_RATE)
+controls.slider("N", 16, 40, 2, N)
+controls.slider("knot", 0, 40, 1, N // 2)
+controls.button("Solve")
+state = {"problem": problem, "solution": flight, "safety": SAFETY}
+flights = []
+
+
+def update_canyon(values, events):
+    if "Solve" in events:
+        safety, rate, n = values["d_s [m]"], values["max body rate [rad/s]"], int(values["N"])
+        current = canyon_problem(safety, rate, n)
+        if n == state["problem"].N:
+            guess, options = state["solution"].trajectory, None
+        else:
+            guess, options = through_points(current, scene.guide), helicopter_canyon.SNOPT_OPTIONS
+        print(f"  solving with d_s = {safety:g} m, |ω| ≤ {rate:g} rad/s, N = {n} ...", flush=True)
+        result = current.solve("snopt", initial_guess=guess, solver_options=options)
+        error, gap = check_flight(current, result, safety)
+        ok = result.success and error <= helicopter_canyon.GOAL_TOLERANCE and gap >= safety - 1e-6
+        flights.append(ok)
+        if ok:
+            state.update(problem=current, solution=result, safety=safety)
+            show_flight(result.trajectory)
+    trajectory = state["solution"].trajectory
+    k = min(int(values["knot"]), trajectory.N)
+    R, p = embed(trajectory.g[k], False)
+    meshcat.SetTransform("/heli/knot/body", RigidTransform(RotationMatrix(R), p))
+    if events & {"knot", "start"}:
+        print(f"  knot {k} at t = {trajectory.time[k]:.2f} s: clearance {world.min_clearance(trajectory.g[k:k + 1]):.3f} m")
+
+
+controls.loop(update_canyon, script=[{"knot": 5}, {"Solve": None}])
+assert all(flights), "a canyon re-solve failed its re-checks"
+
+# %% [markdown]
+# ## Part 2: homotopy, obstacles growing from points (Fig. 5.1)
+#
+# The car drives from rest at the tunnel's entrance to rest at its exit with minimum effort, on its
+# nonholonomic integrator (tutorial 5). Its straight initial guess runs through three obstacles. The
+# deformation shrinks the disks and polygons to max(1 − λ, 1 %) of their size about their centroids:
+# at λ = 1 they are points, so the straight drive is nearly feasible; at λ = 0 they are the real
+# obstacles. Every stage re-points the clearance constraints at the deformed scene and starts SNOPT
+# from the last stage's solution (`solve_by_continuation`).
+
+# %%
+from dgmc_drake.tutorials.make_data import TUNNEL_SETTINGS, chain_record, tunnel_chain  # noqa: E402
+
+tunnel = load_scene(TUNNEL_SETTINGS["scene"])
+names = car_tunnel.growing_names(tunnel)
+if SHORT:
+    record = json.loads((DATA / "tunnel_homotopy.json").read_text())
+    accepted = [s for s in record["stages"] if s["success"]]
+    tunnel_world = SceneWorld(tunnel)
+    car, start, tunnel_problem, constraints, _ = car_tunnel.pose_problem(tunnel, tunnel_world, record["N"], record["duration"],
+                                                                         record["safety_distance"])
+    previous = accepted[-2]
+    print(f"homotopy: re-solving the last stage (λ = 0) from the stored stage at λ = {previous['lambda']:g} ...", flush=True)
+    last = tunnel_problem.solve("snopt", initial_guess=np.array(previous["controls"]))
+    print(f"  {last.status}; {last.iterations} iterations (stored: {accepted[-1]['iterations']}), {last.solve_time_s:.1f} s, "
+          f"cost {last.cost:.6f} (stored {accepted[-1]['cost']:.6f})")
+    assert last.success and abs(last.cost - accepted[-1]["cost"]) < 1e-4 * accepted[-1]["cost"]
+    accepted[-1] = {**accepted[-1], "controls": last.trajectory.controls, "cost": last.cost, "iterations": last.iterations}
+else:
+    print("homotopy: running the chain (about 20 s on 2 cores) ...", flush=True)
+    tunnel, tunnel_world, car, start, tunnel_problem, constraints, chain = tunnel_chain(
+        progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations, "
+                                 f"{s.solve_time_s:.1f} s", flush=True))
+    record = chain_record(chain)
+    accepted = [s for s in record["stages"] if s["success"]]
+
+# %% [markdown]
+# **The re-checks.** Every accepted stage's controls are re-simulated by the car's integrator. The
+# path must keep d_s from the obstacles *as deformed at that stage's λ* (a second SceneWorld built from
+# the shrunk scene). The last stage must also come to rest on the goal, clear of the real obstacles.
+
+# %%
+safety = record["safety_distance"]
+
+
+def recheck(accepted, iterations):
+    """The accepted stages with their re-simulated states, deformed scenes and clearances, re-checked."""
+    replay = []
+    for stage in accepted:
+        states = car.simulate(start, np.asarray(stage["controls"]))
+        g = states[:, :9].reshape(-1, 3, 3)
+        deformed = shrunk(tunnel, stage["lambda"], names)
+        gap = SceneWorld(deformed).min_clearance(g)
+        replay.append({**stage, "states": states, "scene": deformed, "clearance": gap})
+        print(f"  λ = {stage['lambda']:.4g}: {stage['iterations']} iterations, cost {stage['cost']:.5f}, "
+              f"clearance to the deformed obstacles {gap:.4f} m")
+        assert gap >= safety - 1e-6
+    end = replay[-1]["states"][-1]
+    miss = max(float(np.abs(car.configuration(end) - tunnel.goal.configuration).max()), abs(end[14]))
+    lams = [s["lambda"] for s in accepted]
+    print(f"homotopy: {len(accepted)} stages λ = " + " → ".join(f"{lam:g}" for lam in lams) + f", {iterations} iterations "
+          f"in all; the last stage ends {miss:.1e} from the goal at rest, {replay[-1]['clearance']:.4f} m from the real obstacles")
+    assert lams[0] == 1.0 and lams[-1] == 0.0 and all(a > b for a, b in zip(lams, lams[1:]))
+    assert miss <= _dmoc.GOAL_TOLERANCE
+    return replay
+
+
+replay = recheck(accepted, sum(max(s["iterations"], 0) for s in record["stages"]))
+
+# %% [markdown]
+# **Replay λ.** The "stage" slider shows the obstacles as they were at that stage and the path solved
+# against them; the car replays it. Watch the path bend as the obstacles grow. "Run the chain" runs
+# the whole continuation live and draws each stage as it is accepted.
+
+# %%
+meshcat.Delete()
+meshcat.SetProperty("/Grid", "visible", True)
+plane = tunnel.plane_height
+
+
+def show_stage(index):
+    stage = replay[index]
+    meshcat.Delete("/tunnel/scene")
+    draw_scene(meshcat, stage["scene"], path="/tunnel/scene")
+    g = stage["states"][:, :9].reshape(-1, 3, 3)
+    draw_tube(meshcat, "/tunnel/path", g, planar=True, plane_height=plane, radius=0.04)
+    draw_vehicle(meshcat, "/tunnel/car", tunnel_world.vehicle_geometry, tunnel.vehicle_color)
+    animate(meshcat, "/tunnel/car", g, car.h * np.arange(len(g)), planar=True, plane_height=plane)
+    print(f"  stage {index}: λ = {stage['lambda']:.4g}, obstacles at {100 * max(1 - stage['lambda'], 0.01):.0f} % size, "
+          f"cost {stage['cost']:.5f}, clearance {stage['clearance']:.4f} m")
+
+
+controls = Controls(meshcat)
+controls.slider("stage", 0, len(replay) - 1, 1, len(replay) - 1)
+controls.button("Run the chain")
+shown = []
+
+
+def update_tunnel(values, events):
+    if "Run the chain" in events:
+        def drawn(stage):
+            print(f"  λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations", flush=True)
+            if stage.success:
+                g = car.simulate(start, stage.solution.trajectory.controls)[:, :9].reshape(-1, 3, 3)
+                meshcat.Delete("/tunnel/scene")
+                draw_scene(meshcat, shrunk(tunnel, stage.lam, names), path="/tunnel/scene")
+                draw_tube(meshcat, "/tunnel/path", g, planar=True, plane_height=plane, radius=0.04)
+        chain = tunnel_chain(progress=drawn)[-1]
+        stages = chain_record(chain)["stages"]
+        replay[:] = recheck([s for s in stages if s["success"]], sum(max(s["iterations"], 0) for s in stages))
+    index = min(int(values["stage"]), len(replay) - 1)
+    show_stage(index)
+    shown.append(index)
+
+
+controls.loop(update_tunnel, script=[{"stage": 0}, {"stage": len(replay) - 1}])
+print(f"helicopter canyon: flight re-checked ({miss:.1e} goal error, {clearance:.4f} m clearance); homotopy replayed over "
+      f"{len(replay)} stages, stages shown {shown}")
