@@ -50,16 +50,24 @@ def goal_pose(x, y, theta):
     return np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
 
 
+def pose_problem(N, duration, goal, max_torque=None):
+    """(board, problem, the sinusoidal-gait guess): from rest at the origin to rest at ``goal`` (an SE(2)
+    element) in ``duration`` s over N steps, |φ| ≤ `STEERING_LIMIT`, torques bounded by ``max_torque``
+    if given. This program and the nonholonomic tutorial pose it here."""
+    board = Snakeboard(h=duration / N)
+    bounds = None if max_torque is None else (-max_torque, max_torque)
+    problem = DiscreteUpdateProblem(board, N, board.initial_state(), goal, REST, control_bounds=bounds,
+                                    state_bounds={13: (-STEERING_LIMIT, STEERING_LIMIT)})
+    return board, problem, gait(N, board.h)
+
+
 def run(options):
     if not (np.isfinite(options.duration) and options.duration > 0):
         raise SystemExit(f"dgmc run snakeboard-gait: --duration must be positive, got {options.duration}")
     N = options.N or 30
-    board = Snakeboard(h=options.duration / N)
     goal = goal_pose(options.distance, options.lateral, options.heading)
-    bounds = None if options.max_torque is None else (-options.max_torque, options.max_torque)
-    problem = DiscreteUpdateProblem(board, N, board.initial_state(), goal, REST, control_bounds=bounds,
-                                    state_bounds={13: (-STEERING_LIMIT, STEERING_LIMIT)})
-    solution = problem.solve(options.solver, initial_guess=gait(N, board.h))
+    board, problem, guess = pose_problem(N, options.duration, goal, options.max_torque)
+    solution = problem.solve(options.solver, initial_guess=guess)
     states = board.simulate(board.initial_state(), solution.trajectory.controls)  # the independent re-check
     end = states[-1]
     miss = max(float(np.abs(board.configuration(end) - goal).max()), *(abs(end[i] - v) for i, v in REST.items()))
