@@ -118,19 +118,21 @@ assert abs(rk4["drift_per_1000s"]) > 100 * abs(variational["drift_per_1000s"])
 # ellipsoid Πᵀ𝕀⁻¹Π = 2E: along their intersection, a closed curve (a polhode). The Meshcat page draws
 # the sphere and the two traces: the variational one (blue) stays on its closed curve; RK4's (orange)
 # leaves the sphere and spirals away as energy and momentum drift. Change the step h, the horizon or
-# the starting spin and click "Run". Bigger steps make RK4's drift plain; the variational trace stays
-# closed. A spin close to the middle axis (the unstable one) sends Π round the separatrix.
+# the starting angular velocity ω₀ and click "Run". Bigger steps make RK4's drift plain; the variational
+# trace stays closed. A spin mostly about the middle (y) axis, the unstable one, sends Π round the
+# separatrix: try ω₀ = (0.1, 1.5, 0.1).
 
 # %%
 meshcat = start_meshcat()
 meshcat.SetProperty("/Grid", "visible", False)
-meshcat.SetCameraPose([6.0, -6.0, 4.0], [0.0, 0.0, 0.0])
 controls = Controls(meshcat)
 controls.slider("h [s]", 0.02, 0.5, 0.01, h)
 controls.slider("horizon [s]", 20.0, 5000.0, 10.0, horizon)
-controls.slider("spin about the middle axis", -3.0, 3.0, 0.05, RIGID_START[1][1])
+spin_names = ["ω₀ x [rad/s]", "ω₀ y [rad/s]", "ω₀ z [rad/s]"]
+for name, value in zip(spin_names, RIGID_START[1]):
+    controls.slider(name, -3.0, 3.0, 0.05, value)
 controls.button("Run")
-drifts = []
+drifts, view = [], {}
 
 
 def draw(record, path, colour):
@@ -143,11 +145,14 @@ def draw(record, path, colour):
 def update(values, events):
     if not events & {"start", "Run"}:
         return
-    spin = np.array([RIGID_START[1][0], values["spin about the middle axis"], RIGID_START[1][2]])
+    spin = np.array([values[name] for name in spin_names])
     step, span = values["h [s]"], values["horizon [s]"]
     runs = results if "start" in events else {m: run(m, step, span, spin) for m in ("variational", "rk4")}
     radius = np.linalg.norm(INERTIA @ spin)
-    meshcat.SetObject("/tutorial/sphere", Sphere(radius), Rgba(0.6, 0.6, 0.6, 0.15))
+    if not drifts or not 0.7 < radius / view["radius"] < 1.4:  # frame the sphere when its size changes much
+        meshcat.SetCameraPose(radius * np.array([1.6, -1.6, 1.1]), [0.0, 0.0, 0.0])
+        view["radius"] = radius
+    meshcat.SetObject("/tutorial/sphere", Sphere(radius), Rgba(0.6, 0.6, 0.6, 0.1))
     draw(runs["variational"][0], "/tutorial/variational", Rgba(0.1, 0.3, 0.9, 1))
     draw(runs["rk4"][0], "/tutorial/rk4", Rgba(0.95, 0.5, 0.0, 1))
     ours, theirs = runs["variational"][1], runs["rk4"][1]
@@ -158,5 +163,5 @@ def update(values, events):
     drifts.append((ours["drift_per_1000s"], theirs["drift_per_1000s"]))
 
 
-controls.loop(update, script=[{"h [s]": 0.3, "horizon [s]": 100.0, "Run": None}])
+controls.loop(update, script=[{"ω₀ x [rad/s]": 0.1, "ω₀ y [rad/s]": 1.5, "ω₀ z [rad/s]": 0.1, "h [s]": 0.25, "Run": None}])
 print(f"integrators: {len(drifts)} runs drawn; the variational integrator conserved momentum to < 1e-9 in each")

@@ -197,7 +197,7 @@ print(f"wrote {png}")
 # (a warm start) and the boat replays the new plan. The grey line is the wind's direction and strength.
 
 # %%
-meshcat.Delete()
+meshcat.Delete("/so3")
 meshcat.SetCameraPose([6.0, -14.0, 16.0], [6.0, 4.0, 0.0])
 controls = Controls(meshcat)
 for name, lower, upper, value in (("goal x [m]", -5.0, 20.0, scenario["goal"][1]), ("goal y [m]", -5.0, 15.0, scenario["goal"][2]),

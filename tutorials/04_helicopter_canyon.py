@@ -252,7 +252,8 @@ replay = recheck(accepted, sum(max(s["iterations"], 0) for s in record["stages"]
 # the whole continuation live and draws each stage as it is accepted.
 
 # %%
-meshcat.Delete()
+meshcat.Delete("/scene")
+meshcat.Delete("/heli")
 meshcat.SetProperty("/Grid", "visible", True)
 plane = tunnel.plane_height
 

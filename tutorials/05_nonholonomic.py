@@ -190,7 +190,7 @@ def show_board(board, states):
     meshcat.SetAnimation(animation)
 
 
-meshcat.Delete()
+meshcat.Delete("/car")
 meshcat.SetCameraPose([0.3, -2.5, 2.5], [0.3, 0.0, 0.0])
 show_board(board, states)
 controls = Controls(meshcat)
