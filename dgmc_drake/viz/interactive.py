@@ -107,9 +107,10 @@ class Controls:
             if self.short:
                 for step in script:
                     events = self._play(step)
-                    update(self.values(), events)
-                    calls += 1
-                print(f"  short run: the interactive loop ran {calls} times (the start and {len(script)} scripted "
+                    if events:  # as in a person's session: no change, no call
+                        update(self.values(), events)
+                        calls += 1
+                print(f"  short run: the interactive loop ran {calls} times (the start, then {len(script)} scripted "
                       f"{'step' if len(script) == 1 else 'steps'})")
                 return calls
             print(f"  Meshcat: {self.meshcat.web_url()}: move the sliders, click the buttons; "
