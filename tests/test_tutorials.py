@@ -30,9 +30,9 @@ EXPECTED = {
                               r"homotopy: 4 stages λ = 1 → 0\.75 → 0\.375 → 0, 419 iterations in all",
                               r"stages shown \[3, 0, 3\]"], ["04_canyon.png"]),
     "05_nonholonomic": ([r"car: halving h divides our error by [34]\.\d\d", r"snakeboard: halving h divides our error by [34]\.\d\d",
-                         r"nonholonomic: .* 2 gaits solved and re-simulated onto their goals"], []),
+                         r"nonholonomic: .* gaits solved and re-simulated onto their goals: 2"], []),
     "06_roadmaps": ([r"roadmap: best cost [\d.]+ at the first path, [\d.]+ after 300 iterations",
-                     r"roadmaps: .* 2 grown trees re-checked"], ["06_roadmap_cost.png"]),
+                     r"roadmaps: .* best paths re-checked after growing: 2"], ["06_roadmap_cost.png"]),
 }
 
 
@@ -88,8 +88,9 @@ def test_the_loop_reacts_to_browser_events_and_stops():
     controls = Controls(meshcat, short=False)
     controls.slider("a", 0.0, 1.0, 0.1, 0.5)
     controls.button("Go")
-    following = {"start": {"type": "slider", "name": "a", "value": 0.8}, "a": {"type": "button", "name": "Go"},
-                 "Go": {"type": "button", "name": "Stop"}}
+    # the first click comes while the first call runs (a person clicking during a slow first solve)
+    following = {"start": {"type": "button", "name": "Go"}, "Go": {"type": "slider", "name": "a", "value": 0.8},
+                 "a": {"type": "button", "name": "Stop"}}
     seen = []
 
     def update(values, events):
@@ -98,7 +99,7 @@ def test_the_loop_reacts_to_browser_events_and_stops():
             meshcat._InjectWebsocketMessage(_msgpack(following[event]))
 
     assert controls.loop(update, poll_s=0.01) == 3
-    assert seen == [({"a": 0.5}, {"start"}), ({"a": 0.8}, {"a"}), ({"a": 0.8}, {"Go"})]
+    assert seen == [({"a": 0.5}, {"start"}), ({"a": 0.5}, {"Go"}), ({"a": 0.8}, {"a"})]
     assert meshcat.GetSliderNames() == [] and meshcat.GetButtonNames() == []  # the loop removed its controls
 
 

@@ -101,7 +101,11 @@ class Controls:
         self.meshcat.AddButton(self.stop)
         calls = 0
         try:
-            values = self.values()
+            values = self.values()  # before the first call: what changes during it is an event afterwards
+            clicks = {name: self.meshcat.GetButtonClicks(name) for name in self.buttons}
+            if not self.short:
+                print(f"  Meshcat: {self.meshcat.web_url()}: move the sliders, click the buttons; "
+                      f"click '{self.stop}' (or press Ctrl-C) to go on.", flush=True)
             update(values, {START})
             calls += 1
             if self.short:
@@ -113,9 +117,6 @@ class Controls:
                 print(f"  short run: the interactive loop ran {calls} times (the start, then {len(script)} scripted "
                       f"{'step' if len(script) == 1 else 'steps'})")
                 return calls
-            print(f"  Meshcat: {self.meshcat.web_url()}: move the sliders, click the buttons; "
-                  f"click '{self.stop}' (or press Ctrl-C) to go on.", flush=True)
-            clicks = {name: self.meshcat.GetButtonClicks(name) for name in self.buttons}
             while self.meshcat.GetButtonClicks(self.stop) == 0:
                 time.sleep(poll_s)
                 now = self.values()
