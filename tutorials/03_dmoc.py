@@ -173,13 +173,13 @@ scenario = boat_wind.SCENARIOS["1"]
 rest = np.zeros(3)
 
 
-def boat_problem(x, y, theta, wind, n):
-    make = boat_wind.make_problem((np.eye(3), rest), (boat_wind.pose(theta, x, y), rest), wind, scenario["duration"])
-    return make(n)
+def boat_maker(x, y, theta, wind):
+    """The boat's problem to (x, y, θ) under ``wind``, as a function of N."""
+    return boat_wind.make_problem((np.eye(3), rest), (boat_wind.pose(theta, x, y), rest), wind, scenario["duration"])
 
 
 N_boat = 16 if SHORT else 32
-boat = boat_problem(*scenario["goal"][1:], scenario["goal"][0], scenario["wind"], N_boat)
+boat = boat_maker(*scenario["goal"][1:], scenario["goal"][0], scenario["wind"])(N_boat)
 boat_solution = boat.solve("snopt")
 miss = _dmoc.resimulation_error(boat, boat_solution)
 thrust = np.abs(boat_solution.trajectory.controls).max()
@@ -193,8 +193,11 @@ print(f"wrote {png}")
 
 # %% [markdown]
 # The plot has Fig. 2.11's panels: the configuration (θ, x, y), the body velocity and the two thrusts
-# over time. In Meshcat: drag the goal and the wind; the problem is re-solved from the last solution
-# (a warm start) and the boat replays the new plan. The grey line is the wind's direction and strength.
+# over time. In Meshcat: drag the goal and the wind; the problem is re-solved coarse to fine from N = 8
+# and the boat replays the new plan; the grey line is the wind's direction and strength. The boat's
+# solves are sensitive to the guess. For the goal (10, 4, 0) at N = 32, SNOPT failed from the quadratic
+# guess (1056 iterations) and took 987 iterations from the last solution; refinement took 99 + 263 +
+# 274 iterations, about 4 s (measured on 2 busy cores).
 
 # %%
 meshcat.Delete("/so3")
@@ -223,14 +226,14 @@ def show_boat(problem, trajectory, values):
 def update_boat(values, events):
     n = int(values["N"])
     wind = (values["wind x [N]"], values["wind y [N]"])
-    current = boat_problem(values["goal x [m]"], values["goal y [m]"], values["goal θ [rad]"], wind, n)
+    make = boat_maker(values["goal x [m]"], values["goal y [m]"], values["goal θ [rad]"], wind)
+    current = make(n)
     if "start" in events:
         result = last["solution"]
     else:
-        warm = last["solution"].trajectory if last["solution"].trajectory.N == n else "quadratic"
-        result = current.solve("snopt", initial_guess=warm)
-        if not result.success and not isinstance(warm, str):  # a far jump of the goal: start afresh
-            result = current.solve("snopt", initial_guess="quadratic")
+        result, stages = solve_with_refinement(make, n, coarsest=4)
+        current = result.problem
+        print("  coarse to fine: " + ", ".join(f"N = {s.problem.N}: {s.iterations} it" for s in stages))
     error = _dmoc.resimulation_error(current, result)
     print(f"  boat to ({values['goal x [m]']:g}, {values['goal y [m]']:g}, {values['goal θ [rad]']:g}), wind {wind}, N = {n}: "
           f"{result.status}; {result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.3f}, "
