@@ -138,4 +138,4 @@ controls.loop(update, script=[{"ω_z": 2.5}, {"v_x": 0.0, "v_y": 0.0, "v_z": 0.0
 if SHORT:  # the script's last step is ξ = 0, where both maps give the identity
     assert checked[-1] == 0.0
 print(f"lie groups: exp and cay agree to third order (ratio {ratios[-1]:.2f}), both land on SE(3); "
-      f"the loop drew {len(checked)} problems")
+      f"problems drawn: {len(checked)}")

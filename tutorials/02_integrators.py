@@ -164,4 +164,4 @@ def update(values, events):
 
 
 controls.loop(update, script=[{"ω₀ x [rad/s]": 0.1, "ω₀ y [rad/s]": 1.5, "ω₀ z [rad/s]": 0.1, "h [s]": 0.25, "Run": None}])
-print(f"integrators: {len(drifts)} runs drawn; the variational integrator conserved momentum to < 1e-9 in each")
+print(f"integrators: runs drawn: {len(drifts)}; the variational integrator conserved momentum to < 1e-9 in each")

@@ -215,4 +215,4 @@ def update_board(values, events):
 controls.loop(update_board, script=[{"goal y [m]": 0.2, "Solve": None}])
 assert all(gaits), "a snakeboard gait failed its re-check"
 print(f"nonholonomic: second order on the car ({orders['car']:.2f}) and the snakeboard ({orders['snakeboard']:.2f}); "
-      f"{len(drives)} car drives, {1 + len(gaits)} gaits solved and re-simulated onto their goals")
+      f"car drives: {len(drives)}; gaits solved and re-simulated onto their goals: {1 + len(gaits)}")

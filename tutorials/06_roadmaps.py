@@ -169,4 +169,4 @@ axis.grid(True, alpha=0.3)
 png = plots_dir() / "06_roadmap_cost.png"
 figure.savefig(png, dpi=100)
 print(f"wrote {png}")
-print(f"roadmaps: first path at cost {costs[0]:.4f}; best {min(c for _, c in found):.4f}; {len(checked)} grown trees re-checked")
+print(f"roadmaps: first path at cost {costs[0]:.4f}; best {min(c for _, c in found):.4f}; best paths re-checked after growing: {len(checked)}")
