@@ -50,7 +50,13 @@ def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE)
     """The result record, with the re-check folded into success and status: the re-simulated endpoint
     must lie within ``goal_tolerance`` of the goal (recorded as "goal_tolerance")."""
     result = problem.record(solution, program)
-    error = resimulation_error(problem, solution)
+    from dgmc_drake.mechanics import ConvergenceError
+
+    try:
+        error = resimulation_error(problem, solution)
+    except ConvergenceError as failure:  # the controls drive the integrator where Newton cannot follow
+        error = float("inf")
+        result["status"] += f"; re-simulation failed: {failure}"
     result["resimulation_error"] = error
     result["goal_tolerance"] = goal_tolerance
     result["duration_s"] = solution.trajectory.duration
@@ -58,9 +64,10 @@ def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE)
         result["refinement"] = [{"N": s.problem.N, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
                                  "cost": s.cost, "success": s.success} for s in stages]
         result["solve_time_s"] = float(sum(s.solve_time_s for s in stages))
-    if solution.success and not error <= goal_tolerance:
+    if not error <= goal_tolerance:
         result["success"] = False
-        result["status"] += f"; re-simulation misses the goal by {error:.3g} (> {goal_tolerance:g})"
+        if np.isfinite(error):
+            result["status"] += f"; re-simulation misses the goal by {error:.3g} (> {goal_tolerance:g})"
     print(f"{program}: N={problem.N} {solution.solver}: {result['status']}; iterations {solution.iterations}, "
           f"solve {result['solve_time_s']:.3f} s for a {solution.trajectory.duration:.3g} s trajectory, cost {solution.cost:.6g}, "
           f"re-simulated goal error {error:.2e}")
