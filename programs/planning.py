@@ -1,0 +1,397 @@
+"""Benchmark: our roadmap planner against OMPL's control-based planners, cost versus time, side by side.
+
+    dgmc bench planning [--scenes bugtrap,car-parking,helicopter-urban] [--seeds 20] [--budgets 1,5,20]
+                        [--planners ours,rrt,kpiece,est] [--no-restarts] [--plots DIR] [--out FILE.json] [--quick]
+
+The scenes are posed exactly as their programs pose them (`bugtrap`, `car_parking`, `helicopter_urban`:
+the same scene, start, goal region and safety margin; their option defaults are read from the programs'
+own parsers): the point mass into the bug trap, the car into the parking bay, the helicopter through
+the city. Cost: Σ h(|u|² + time_weight) over the inputs (`PlanningModel.effort`).
+
+Per seed, every planner runs on the same problem in this process, one after another, the order rotated
+from seed to seed, so machine load affects all alike:
+
+- ``ours``: `Planner` in hybrid mode (RRT until a first path, then the incremental roadmap), run for the
+  largest budget; its time includes constructing the planner. The best cost at budget b is the best
+  path found within b (its history). The primitive library is built offline (cached on disk): its
+  build time is reported separately and not counted.
+- ``rrt``, ``kpiece``, ``est``: OMPL's control::RRT, KPIECE1 and EST (`programs/_ompl_peer.py`: state
+  and control spaces, propagation by our vehicle's integrator, the validity check by our SceneWorld, the
+  goal with a rest tolerance). They do not optimise cost and stop at their first exact solution; with
+  restarts (default) the planner is cleared and solved again in the time left, so OMPL's cost at budget
+  b is the best of the solutions found within b of solve time, and its first-solution cost is what a
+  single solve returns. Both are reported.
+
+Every path reported at a budget, and the first path, is re-checked independently (`_ompl_peer.recheck_*`:
+re-simulated with the vehicle's integrator, clearance ≥ margin − 1e-9 at every knot by
+`SceneWorld.clearance`, the end in the goal); a path that fails is a failure and is reported, and the
+next best passing path (if any) stands in. The cost-versus-time curves (`--plots`) show the costs as the
+planners reported them (median and quartiles over seeds; an unsolved seed counts as infinite cost).
+
+What is reported per scene and planner: the success rate at each budget, the median time to the first
+solution (unsolved seeds count as slower than the largest budget), the median cost at each budget over
+the seeds solved by then, and the ratios ours/OMPL: the median over seeds that both solved of the
+per-seed cost ratio (< 1: ours is cheaper) and of the first-solution time ratio (< 1: ours is faster).
+The measured tables are in the README, section "The `dgmc` command", "Planning benchmark".
+"""
+
+import argparse
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
+from dgmc_drake.planning.libraries import standard_library
+from dgmc_drake.planning.roadmap import GoalRegion, Planner
+from dgmc_drake.programs import _ompl_peer as peer
+from dgmc_drake.programs import _scenes
+
+SUMMARY = "our roadmap planner vs OMPL's control planners (RRT, KPIECE1, EST): cost vs time on three scenes"
+SCENES = ("bugtrap", "car-parking", "helicopter-urban")
+QUICK_SCENES = ("bugtrap", "car-parking")
+PLANNERS = ("ours", "rrt", "kpiece", "est")
+QUICK_BUDGETS = (0.25, 1.0)
+QUICK_SEEDS = 2
+LABELS = {"ours": "ours (roadmap)", "rrt": "OMPL RRT", "kpiece": "OMPL KPIECE1", "est": "OMPL EST"}
+
+
+def add_arguments(parser):
+    parser.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated scenes (default {','.join(SCENES)})")
+    parser.add_argument("--seeds", type=int, default=20, help="seeds per scene (default 20)")
+    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
+    parser.add_argument("--budgets", default="1,5,20", help="time budgets, s (default 1,5,20)")
+    parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})")
+    parser.add_argument("--restarts", action=argparse.BooleanOptionalAction, default=True,
+                        help="OMPL: solve again after each solution in the time left, keeping the best (default on)")
+    parser.add_argument("--plots", metavar="DIR", default=None, help="write cost-vs-time PNGs here")
+
+
+# ------------------------------------------------------------------------------------------- problems
+def _program_defaults(module):
+    parser = argparse.ArgumentParser()
+    module.add_arguments(parser)
+    return parser.parse_args([])
+
+
+def _heading(g):
+    return float(np.arctan2(g[1, 0], g[0, 0]))
+
+
+def problem(name):
+    """The `_ompl_peer.Problem` of a scene, posed as its program poses it; and the library load time."""
+    if name not in SCENES:
+        raise ValueError(f"--scenes: unknown scene {name!r}; known: {', '.join(SCENES)}")
+    if name == "bugtrap":
+        from dgmc_drake.programs import bugtrap as program
+
+        model = PointMassModel()
+    elif name == "car-parking":
+        from dgmc_drake.programs import car_parking as program
+
+        model = CarModel()
+    else:
+        from dgmc_drake.programs import helicopter_urban as program
+
+        model = HelicopterModel()
+    defaults = _program_defaults(program)
+    scene, world = _scenes.load_world(name, defaults.scene)
+    began = time.perf_counter()
+    library = standard_library(model, progress=True)
+    load_s = time.perf_counter() - began
+    start, goal_g = scene.start.configuration, scene.goal.configuration
+    d = model.dimension
+    start_pose = model.element(start[:d, -1], _heading(start))
+    if name == "bugtrap":
+        goal = GoalRegion(goal_g[:2, 2], program.GOAL_RADIUS, ("rest",))
+    elif name == "car-parking":
+        goal = GoalRegion(goal_g[:2, 2], program.GOAL_RADIUS, ("rest",), heading=_heading(goal_g),
+                          heading_tolerance=program.HEADING_TOLERANCE)
+    else:
+        goal = GoalRegion(goal_g[:3, 3], program.GOAL_RADIUS, ("hover",), height=program.GOAL_HEIGHT)
+    return peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin), load_s
+
+
+# ------------------------------------------------------------------------------------------- one run
+def _ours(problem, seed, budget):
+    began = time.perf_counter()
+    planner = Planner(problem.library, problem.world, problem.start_pose, problem.goal, mode="hybrid", seed=seed,
+                      margin=problem.margin)
+    setup = time.perf_counter() - began
+    found = []
+    planner.run(time_budget=max(budget - setup, 1e-3),
+                callback=lambda p: found.append({"time_s": setup + p.elapsed_s, "cost": p.best.cost, "plan": p.best}))
+    info = {"setup_s": setup, "nodes": len(planner.nodes), "iterations": planner.iterations,
+            "collision_checks": planner.collision_checks}
+    return found, info, lambda c: peer.recheck_plan(problem, c["plan"])
+
+
+def _ompl(problem, name, seed, budget, restarts):
+    ompl_peer = peer.OmplPeer(problem, name, seed=seed)
+    solutions, attempts, spent = ompl_peer.solve(budget, restarts=restarts)
+    for s in solutions:
+        s["cost"] = problem.model.effort(s["controls"])
+    info = {"attempts": attempts, "solve_s": spent, "propagations": ompl_peer.propagations,
+            "validity_checks": ompl_peer.validity_checks}
+    return solutions, info, lambda c: peer.recheck_controls(problem, c["controls"], c["states"], c["steps"])
+
+
+def evaluate(candidates, check, budgets):
+    """The re-checked outcome of one run: candidates [{time_s, cost, ...}] in the order found; ``check``
+    re-checks one. The first solution is the first that passes; the cost at budget b is that of the
+    cheapest passing candidate found within b. Only candidates needed for these are checked."""
+    verdicts = {}
+
+    def passes(i):
+        if i not in verdicts:
+            verdicts[i] = check(candidates[i])
+        return verdicts[i]["ok"]
+
+    first = next((i for i in range(len(candidates)) if passes(i)), None)
+    out = {"solutions": len(candidates), "first_solution_s": None if first is None else candidates[first]["time_s"],
+           "first_cost": None if first is None else candidates[first]["cost"], "cost_at_s": {}, "first_cost_at_s": {}}
+    for b in budgets:
+        order = sorted((i for i, c in enumerate(candidates) if c["time_s"] <= b), key=lambda i: candidates[i]["cost"])
+        best = next((i for i in order if passes(i)), None)
+        out["cost_at_s"][f"{b:g}"] = None if best is None else candidates[best]["cost"]
+        # a single solve stops at its first solution: that one, if it passes, by b
+        single = candidates[0]["cost"] if candidates and candidates[0]["time_s"] <= b and passes(0) else None
+        out["first_cost_at_s"][f"{b:g}"] = single
+    out["rechecked"] = len(verdicts)
+    out["recheck_failures"] = [{"time_s": candidates[i]["time_s"], "cost": candidates[i]["cost"], "failed": v["failed"]}
+                               for i, v in sorted(verdicts.items()) if not v["ok"]]
+    checked = [verdicts[i] for i in sorted(verdicts) if verdicts[i]["ok"]]
+    if checked:
+        out["min_clearance"] = min(v["min_clearance"] for v in checked)
+        out["max_resimulation_error"] = max(v["resimulation_error"] for v in checked)
+    out["history"] = [[c["time_s"], c["cost"]] for c in candidates]
+    return out
+
+
+# ------------------------------------------------------------------------------------------- statistics
+def _median(values):
+    values = [v for v in values if v is not None]
+    return float(np.median(values)) if values else None
+
+
+def _median_with_failures(values):
+    """The median with None as +inf: None when half or more of the runs failed."""
+    values = np.array([np.inf if v is None else v for v in values], float)
+    if not len(values):
+        return None
+    value = float(np.median(values))
+    return value if np.isfinite(value) else None
+
+
+def summarize(runs, budgets):
+    keys = [f"{b:g}" for b in budgets]
+    out = {"runs": len(runs),
+           "success_rate_at_s": {k: sum(r["cost_at_s"][k] is not None for r in runs) / max(len(runs), 1) for k in keys},
+           "median_first_solution_s": _median_with_failures([r["first_solution_s"] for r in runs]),
+           "median_first_solution_s_solved": _median([r["first_solution_s"] for r in runs]),
+           "median_cost_at_s": {k: _median([r["cost_at_s"][k] for r in runs]) for k in keys},
+           "median_first_cost_at_s": {k: _median([r["first_cost_at_s"][k] for r in runs]) for k in keys},
+           "recheck_failures": sum(len(r["recheck_failures"]) for r in runs),
+           "rechecked": sum(r["rechecked"] for r in runs)}
+    return out
+
+
+def ratios(ours, theirs, budgets):
+    """ours/theirs per seed over the seeds both solved: median cost ratio at each budget (< 1: ours is
+    cheaper; against OMPL's best of restarts and against its single-solve first solution) and the
+    median first-solution time ratio (< 1: ours is faster)."""
+    out = {"cost_at_s": {}, "cost_vs_first_solution_at_s": {}}
+    for b in budgets:
+        k = f"{b:g}"
+        for key, field in (("cost_at_s", "cost_at_s"), ("cost_vs_first_solution_at_s", "first_cost_at_s")):
+            pairs = [a["cost_at_s"][k] / t[field][k] for a, t in zip(ours, theirs)
+                     if a["cost_at_s"][k] is not None and t[field][k] is not None]
+            out[key][k] = {"median": _median(pairs), "pairs": len(pairs)}
+    pairs = [a["first_solution_s"] / t["first_solution_s"] for a, t in zip(ours, theirs)
+             if a["first_solution_s"] is not None and t["first_solution_s"] is not None]
+    out["first_solution_time"] = {"median": _median(pairs), "pairs": len(pairs)}
+    return out
+
+
+# ------------------------------------------------------------------------------------------- output
+def _fmt(value, digits=4, unit=""):
+    return "-" if value is None else f"{value:.{digits}g}{unit}"
+
+
+def _print_scene(name, record, budgets, planners):
+    keys = [f"{b:g}" for b in budgets]
+    print(f"\n{name} ({record['vehicle']}), {record['seeds']} seeds; costs are medians over solved seeds; "
+          "OMPL cost: best of restarts / single solve")
+    head = (["planner"] + [f"solved {k} s" for k in keys] + ["median first"] + [f"cost {k} s" for k in keys]
+            + ["re-check failures"])
+    rows = []
+    for planner in planners:
+        s = record["planners"][planner]["summary"]
+        first = s["median_first_solution_s"]
+        first_text = _fmt(first, 3, " s") if first is not None else f"> {budgets[-1]:g} s"
+        costs = []
+        for k in keys:
+            text = _fmt(s["median_cost_at_s"][k])
+            if planner != "ours":
+                text += f" / {_fmt(s['median_first_cost_at_s'][k])}"
+            costs.append(text)
+        rows.append([LABELS[planner]] + [f"{100 * s['success_rate_at_s'][k]:.0f} %" for k in keys] + [first_text] + costs
+                    + [f"{s['recheck_failures']}/{s['rechecked']}"])
+    _table(head, rows)
+    if "ours" in planners and len(planners) > 1:
+        head = (["ours vs"] + [f"cost ratio {k} s" for k in keys] + ["first-solution time ratio"])
+        rows = []
+        for planner in planners:
+            if planner == "ours":
+                continue
+            r = record["ratios"][planner]
+            cells = []
+            for k in keys:
+                c, f = r["cost_at_s"][k], r["cost_vs_first_solution_at_s"][k]
+                cells.append(f"{_fmt(c['median'], 3)} / {_fmt(f['median'], 3)} (n={c['pairs']})")
+            t = r["first_solution_time"]
+            rows.append([LABELS[planner]] + cells + [f"{_fmt(t['median'], 3)} (n={t['pairs']})"])
+        _table(head, rows)
+
+
+def _table(head, rows):
+    widths = [max(len(str(x)) for x in column) for column in zip(head, *rows)]
+    for row in [head] + rows:
+        print("  " + "  ".join(str(x).ljust(w) for x, w in zip(row, widths)))
+
+
+def _curves(runs, grid):
+    """Best cost so far per seed on a time grid (+inf before the first solution)."""
+    out = np.full((len(runs), len(grid)), np.inf)
+    for i, run in enumerate(runs):
+        best = np.inf
+        history = sorted(run["history"])
+        j = 0
+        for k, t in enumerate(grid):
+            while j < len(history) and history[j][0] <= t:
+                best = min(best, history[j][1])
+                j += 1
+            out[i, k] = best
+    return out
+
+
+def plot(record, directory):
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    scenes = list(record["scenes"])
+    figure, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.2), squeeze=False)
+    budgets = record["budgets_s"]
+    grid = np.geomspace(min(0.01, budgets[0] / 10), budgets[-1], 200)
+    for ax, name in zip(axes[0], scenes):
+        scene = record["scenes"][name]
+        for planner, data in scene["planners"].items():
+            curves = _curves(data["runs"], grid)
+            quantiles = [np.quantile(curves, q, axis=0, method="inverted_cdf") for q in (0.25, 0.5, 0.75)]
+            low, mid, high = [np.where(np.isfinite(q), q, np.nan) for q in quantiles]
+            line, = ax.plot(grid, mid, label=LABELS[planner])
+            ax.fill_between(grid, low, np.where(np.isnan(high), np.nanmax(np.concatenate([mid, low, [0]])), high),
+                            where=np.isfinite(quantiles[0]), color=line.get_color(), alpha=0.2, linewidth=0)
+        for b in budgets:
+            ax.axvline(b, color="0.8", linewidth=0.8, zorder=0)
+        ax.set_xscale("log")
+        ax.set(xlabel="time, s", ylabel="cost Σ h(|u|² + w_t)", title=f"{name} ({scene['seeds']} seeds)")
+        ax.legend(fontsize=8)
+    figure.suptitle("best cost so far: median and quartiles over seeds (unsolved = ∞, not drawn)")
+    figure.tight_layout()
+    path = Path(directory) / "planning_cost_vs_time.png"
+    figure.savefig(path, dpi=110)
+    plt.close(figure)
+    print(f"wrote {path}")
+    return str(path)
+
+
+# ------------------------------------------------------------------------------------------- bench
+def _parse_list(text, option):
+    items = [x.strip() for x in text.split(",") if x.strip()]
+    if not items:
+        raise ValueError(f"{option} needs at least one entry, got {text!r}")
+    return items
+
+
+def bench(options):
+    scenes = _parse_list(options.scenes, "--scenes")
+    planners = _parse_list(options.planners, "--planners")
+    for p in planners:
+        if p not in PLANNERS:
+            raise ValueError(f"--planners: unknown planner {p!r}; known: {', '.join(PLANNERS)}")
+    planners = [p for p in PLANNERS if p in planners]
+    try:
+        budgets = sorted({float(b) for b in _parse_list(options.budgets, "--budgets")})
+    except ValueError:
+        raise ValueError(f"--budgets must be comma-separated seconds, got {options.budgets!r}") from None
+    if budgets[0] <= 0 or not np.all(np.isfinite(budgets)):
+        raise ValueError(f"--budgets must be positive, got {options.budgets!r}")
+    seeds = options.seeds
+    if options.quick:
+        budgets, seeds = list(QUICK_BUDGETS), QUICK_SEEDS
+        scenes = [s for s in scenes if s in QUICK_SCENES] or list(QUICK_SCENES)
+    if seeds < 1:
+        raise ValueError(f"--seeds must be positive, got {seeds}")
+    for s in scenes:
+        if s not in SCENES:
+            raise ValueError(f"--scenes: unknown scene {s!r}; known: {', '.join(SCENES)}")
+    if any(p != "ours" for p in planners):
+        peer.load_ompl()
+    seed_list = list(range(options.first_seed, options.first_seed + seeds))
+    budget = budgets[-1]
+    print(f"planning: {', '.join(scenes)}; planners {', '.join(planners)}; {seeds} seeds; budgets {budgets} s; "
+          f"OMPL restarts {'on' if options.restarts else 'off'}; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
+    record = {"benchmark": "planning", "date": time.strftime("%Y-%m-%d"), "budgets_s": budgets, "seeds": seed_list,
+              "planners": planners, "restarts": bool(options.restarts), "ompl_version": peer.ompl_version(),
+              "cpu_count": os.cpu_count(), "load_average_start": os.getloadavg()[0],
+              "goal_rest_tolerance": {"speed_m_s": peer.REST_SPEED, "helicopter_body_rate_rad_s": peer.REST_RATE,
+                                      "helicopter_tilt_rad": peer.REST_TILT},
+              "scenes": {}}
+    began = time.perf_counter()
+    for name in scenes:
+        prob, load_s = problem(name)
+        library = prob.library
+        scene_record = {"vehicle": prob.model.vehicle.get_name(), "model": prob.model.name, "seeds": seeds,
+                        "margin": prob.margin, "goal": {"position": prob.goal.position, "radius": prob.goal.radius,
+                                                        "height": prob.goal.height, "heading": prob.goal.heading,
+                                                        "heading_tolerance": prob.goal.heading_tolerance,
+                                                        "trims": list(prob.goal.trims)},
+                        "library": {"primitives": len(library), "trims": len(library.trims),
+                                    "build_time_s": library.build_time_s, "load_time_s": load_s,
+                                    "maneuvers_failed": [list(f[:2]) for f in library.failed]},
+                        "planners": {p: {"runs": []} for p in planners}}
+        if any(p != "ours" for p in planners):
+            scene_record["ompl_setup"] = peer.OmplPeer(prob, next(p for p in planners if p != "ours")).settings()
+        print(f"{name}: {library}; built offline in {library.build_time_s:.1f} s (not counted), loaded in {load_s:.1f} s")
+        for index, seed in enumerate(seed_list):
+            order = planners[index % len(planners):] + planners[: index % len(planners)]
+            line = []
+            for planner in order:
+                if planner == "ours":
+                    candidates, info, check = _ours(prob, seed, budget)
+                else:
+                    candidates, info, check = _ompl(prob, planner, seed, budget, options.restarts)
+                run = {"seed": seed, **evaluate(candidates, check, budgets), **info}
+                scene_record["planners"][planner]["runs"].append(run)
+                failures = f", {len(run['recheck_failures'])} failed re-check" if run["recheck_failures"] else ""
+                line.append(f"{planner} first {_fmt(run['first_solution_s'], 3, ' s')} cost {_fmt(run['cost_at_s'][f'{budget:g}'])}"
+                            f" ({run['solutions']} found{failures})")
+            print(f"  {name} seed {seed} ({time.perf_counter() - began:.0f} s): " + "; ".join(line), flush=True)
+        for planner in planners:
+            data = scene_record["planners"][planner]
+            data["summary"] = summarize(data["runs"], budgets)
+        if "ours" in planners:
+            scene_record["ratios"] = {p: ratios(scene_record["planners"]["ours"]["runs"], scene_record["planners"][p]["runs"], budgets)
+                                      for p in planners if p != "ours"}
+        record["scenes"][name] = scene_record
+        _print_scene(name, scene_record, budgets, planners)
+    record["wall_time_s"] = time.perf_counter() - began
+    record["load_average_end"] = os.getloadavg()[0]
+    if options.plots:
+        record["plot"] = plot(record, options.plots)
+    return record
