@@ -96,6 +96,9 @@ class Problem:
     start_trim: str = None
     lower: np.ndarray = field(default=None)
     upper: np.ndarray = field(default=None)
+    rest_speed: float = REST_SPEED
+    """m/s: OMPL's goal counts speeds up to this as at rest (the helicopter's rate and tilt tolerances
+    are `REST_RATE` and `REST_TILT`)."""
 
     def __post_init__(self):
         d = self.model.dimension
@@ -113,17 +116,18 @@ class Problem:
         return self.model.place(self.start_pose, self.library.trims[self.start_trim].state[None])[0]
 
 
-def rest_excess(model, state):
+def rest_excess(problem, state):
     """How far a state is from rest beyond OMPL's tolerances (0 when at rest within them)."""
+    model, speed = problem.model, problem.rest_speed
     state = np.asarray(state, float)
     if model.name == "point_mass":
-        return max(float(np.linalg.norm(state[9:11])) - REST_SPEED, 0.0)
+        return max(float(np.linalg.norm(state[9:11])) - speed, 0.0)
     if model.name == "car":
-        return max(model.vehicle.wheel_radius * abs(float(state[14])) - REST_SPEED, 0.0)
+        return max(model.vehicle.wheel_radius * abs(float(state[14])) - speed, 0.0)
     if model.name == "helicopter":
         omega, v = state[16:19], state[19:22]
         tilt = float(np.arccos(np.clip(state[10], -1.0, 1.0)))  # R[2, 2]: the body z-axis against the vertical
-        return (max(float(np.linalg.norm(v)) - REST_SPEED, 0.0) + max(float(np.linalg.norm(omega)) - REST_RATE, 0.0)
+        return (max(float(np.linalg.norm(v)) - speed, 0.0) + max(float(np.linalg.norm(omega)) - REST_RATE, 0.0)
                 + max(tilt - REST_TILT, 0.0))
     raise ValueError(f"no rest test for planning model {model.name!r}")
 
@@ -132,7 +136,7 @@ def goal_excess(problem, state):
     """OMPL's distance to the goal: the `GoalRegion`'s distance plus `rest_excess` (0 inside)."""
     model = problem.model
     g = model.configuration(np.asarray(state, float))
-    return float(problem.goal.distance(model.position(g), model.heading(g))) + rest_excess(model, state)
+    return float(problem.goal.distance(model.position(g), model.heading(g))) + rest_excess(problem, state)
 
 
 # ------------------------------------------------------------------------------------------- re-checks
@@ -146,7 +150,7 @@ def _path_checks(problem, states, controls):
     end = configurations[-1]
     region = float(problem.goal.distance(model.position(end), model.heading(end)))
     return {"min_clearance": clearance, "inside_bounds": inside, "goal_distance": region,
-            "end_rest_excess": rest_excess(model, states[-1]), "cost": model.effort(controls),
+            "end_rest_excess": rest_excess(problem, states[-1]), "cost": model.effort(controls),
             "duration_s": model.h * len(controls), "knots": len(states)}
 
 
@@ -420,7 +424,7 @@ class OmplPeer:
         return {"state_space": self.encoding.description, "velocity_bounds": self.limits,
                 "control_bounds": [low.tolist(), high.tolist()], "propagation_step_s": self.h,
                 "control_duration_steps": [MIN_STEPS, self.max_steps],
-                "goal_rest_tolerance": _rest_description(self.model)}
+                "goal_rest_tolerance": _rest_description(self.problem)}
 
     def solve(self, budget, restarts=True):
         """Solves within ``budget`` seconds of solve time; with ``restarts``, after each exact solution
@@ -458,10 +462,11 @@ class OmplPeer:
         return {"controls": np.array(controls, float).reshape(-1, self.m), "states": np.array(states), "steps": steps}
 
 
-def _rest_description(model):
-    text = f"speed <= {REST_SPEED} m/s"
+def _rest_description(problem):
+    model = problem.model
+    text = f"speed <= {problem.rest_speed:g} m/s"
     if model.name == "car":
-        text = f"rear-wheel speed rho*|psi_dot| <= {REST_SPEED} m/s"
+        text = f"rear-wheel speed rho*|psi_dot| <= {problem.rest_speed:g} m/s"
     if model.name == "helicopter":
         text += f", body rate <= {REST_RATE} rad/s, tilt <= {REST_TILT} rad"
     return text

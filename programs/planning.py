@@ -1,7 +1,8 @@
 """Benchmark: our roadmap planner against OMPL's control-based planners, cost versus time, side by side.
 
     dgmc bench planning [--scenes bugtrap,car-parking,helicopter-urban] [--seeds 20] [--budgets 1,5,20]
-                        [--planners ours,rrt,kpiece,est] [--no-restarts] [--plots DIR] [--out FILE.json] [--quick]
+                        [--planners ours,rrt,kpiece,est] [--no-restarts] [--rest-speed 0.1] [--plots DIR]
+                        [--out FILE.json] [--quick]
 
 The scenes are posed exactly as their programs pose them (`bugtrap`, `car_parking`, `helicopter_urban`:
 the same scene, start, goal region and safety margin; their option defaults are read from the programs'
@@ -65,6 +66,8 @@ def add_arguments(parser):
     parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})")
     parser.add_argument("--restarts", action=argparse.BooleanOptionalAction, default=True,
                         help="OMPL: solve again after each solution in the time left, keeping the best (default on)")
+    parser.add_argument("--rest-speed", type=float, default=peer.REST_SPEED,
+                        help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})")
     parser.add_argument("--plots", metavar="DIR", default=None, help="write cost-vs-time PNGs here")
 
 
@@ -79,7 +82,7 @@ def _heading(g):
     return float(np.arctan2(g[1, 0], g[0, 0]))
 
 
-def problem(name):
+def problem(name, rest_speed=peer.REST_SPEED):
     """The `_ompl_peer.Problem` of a scene, posed as its program poses it; and the library load time."""
     if name not in SCENES:
         raise ValueError(f"--scenes: unknown scene {name!r}; known: {', '.join(SCENES)}")
@@ -110,7 +113,7 @@ def problem(name):
                           heading_tolerance=program.HEADING_TOLERANCE)
     else:
         goal = GoalRegion(goal_g[:3, 3], program.GOAL_RADIUS, ("hover",), height=program.GOAL_HEIGHT)
-    return peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin), load_s
+    return peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin, rest_speed=rest_speed), load_s
 
 
 # ------------------------------------------------------------------------------------------- one run
@@ -277,6 +280,8 @@ def _curves(runs, grid):
 
 
 def plot(record, directory):
+    """One column per scene: the best cost so far (median and quartiles over seeds, an unsolved seed
+    counting as infinite: a curve starts once half the seeds are solved) and the fraction solved."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -284,24 +289,28 @@ def plot(record, directory):
 
     Path(directory).mkdir(parents=True, exist_ok=True)
     scenes = list(record["scenes"])
-    figure, axes = plt.subplots(1, len(scenes), figsize=(5.2 * len(scenes), 4.2), squeeze=False)
+    figure, axes = plt.subplots(2, len(scenes), figsize=(5.2 * len(scenes), 6.4), squeeze=False, sharex=True,
+                                gridspec_kw={"height_ratios": [3, 1]})
     budgets = record["budgets_s"]
-    grid = np.geomspace(min(0.01, budgets[0] / 10), budgets[-1], 200)
-    for ax, name in zip(axes[0], scenes):
-        scene = record["scenes"][name]
+    grid = np.geomspace(min(0.01, budgets[0] / 10), budgets[-1], 300)
+    for column, name in enumerate(scenes):
+        scene, top, bottom = record["scenes"][name], axes[0, column], axes[1, column]
         for planner, data in scene["planners"].items():
             curves = _curves(data["runs"], grid)
-            quantiles = [np.quantile(curves, q, axis=0, method="inverted_cdf") for q in (0.25, 0.5, 0.75)]
-            low, mid, high = [np.where(np.isfinite(q), q, np.nan) for q in quantiles]
-            line, = ax.plot(grid, mid, label=LABELS[planner])
-            ax.fill_between(grid, low, np.where(np.isnan(high), np.nanmax(np.concatenate([mid, low, [0]])), high),
-                            where=np.isfinite(quantiles[0]), color=line.get_color(), alpha=0.2, linewidth=0)
-        for b in budgets:
-            ax.axvline(b, color="0.8", linewidth=0.8, zorder=0)
-        ax.set_xscale("log")
-        ax.set(xlabel="time, s", ylabel="cost Σ h(|u|² + w_t)", title=f"{name} ({scene['seeds']} seeds)")
-        ax.legend(fontsize=8)
-    figure.suptitle("best cost so far: median and quartiles over seeds (unsolved = ∞, not drawn)")
+            low, mid, high = (np.quantile(curves, q, axis=0, method="inverted_cdf") for q in (0.25, 0.5, 0.75))
+            line, = top.plot(grid, np.where(np.isfinite(mid), mid, np.nan), label=LABELS[planner])
+            both = np.isfinite(low) & np.isfinite(high)
+            top.fill_between(grid, np.where(both, low, np.nan), np.where(both, high, np.nan), color=line.get_color(),
+                             alpha=0.2, linewidth=0)
+            bottom.plot(grid, np.isfinite(curves).mean(axis=0), color=line.get_color())
+        for ax in (top, bottom):
+            for b in budgets:
+                ax.axvline(b, color="0.8", linewidth=0.8, zorder=0)
+            ax.set_xscale("log")
+        top.set(ylabel="cost Σ h(|u|² + w_t)", title=f"{name} ({scene['seeds']} seeds)")
+        top.legend(fontsize=8)
+        bottom.set(xlabel="time, s", ylabel="fraction solved", ylim=(-0.05, 1.05))
+    figure.suptitle("best cost so far: median and quartiles over seeds (as the planners report it)")
     figure.tight_layout()
     path = Path(directory) / "planning_cost_vs_time.png"
     figure.savefig(path, dpi=110)
@@ -337,6 +346,8 @@ def bench(options):
         scenes = [s for s in scenes if s in QUICK_SCENES] or list(QUICK_SCENES)
     if seeds < 1:
         raise ValueError(f"--seeds must be positive, got {seeds}")
+    if not (np.isfinite(options.rest_speed) and options.rest_speed >= 0):
+        raise ValueError(f"--rest-speed must be non-negative, got {options.rest_speed}")
     for s in scenes:
         if s not in SCENES:
             raise ValueError(f"--scenes: unknown scene {s!r}; known: {', '.join(SCENES)}")
@@ -349,12 +360,12 @@ def bench(options):
     record = {"benchmark": "planning", "date": time.strftime("%Y-%m-%d"), "budgets_s": budgets, "seeds": seed_list,
               "planners": planners, "restarts": bool(options.restarts), "ompl_version": peer.ompl_version(),
               "cpu_count": os.cpu_count(), "load_average_start": os.getloadavg()[0],
-              "goal_rest_tolerance": {"speed_m_s": peer.REST_SPEED, "helicopter_body_rate_rad_s": peer.REST_RATE,
+              "goal_rest_tolerance": {"speed_m_s": options.rest_speed, "helicopter_body_rate_rad_s": peer.REST_RATE,
                                       "helicopter_tilt_rad": peer.REST_TILT},
               "scenes": {}}
     began = time.perf_counter()
     for name in scenes:
-        prob, load_s = problem(name)
+        prob, load_s = problem(name, options.rest_speed)
         library = prob.library
         scene_record = {"vehicle": prob.model.vehicle.get_name(), "model": prob.model.name, "seeds": seeds,
                         "margin": prob.margin, "goal": {"position": prob.goal.position, "radius": prob.goal.radius,
