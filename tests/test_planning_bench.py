@@ -97,7 +97,7 @@ def test_our_plan_passes_its_recheck_and_a_moved_one_does_not(bugtrap):
     assert peer.recheck_plan(bugtrap, plan)["ok"]
     # the same primitives placed 3 m to the right: into the trap's walls and off the goal
     shift = bugtrap.model.element((3.0, 0.0))
-    moved = dataclasses.replace(plan, segments=[(shift @ pose, i) for pose, i in plan.segments])
+    moved = dataclasses.replace(plan, segments=[(shift @ pose, i, steps) for pose, i, steps in plan.segments])
     failed = peer.recheck_plan(bugtrap, moved)["failed"]
     assert "goal" in failed
 
