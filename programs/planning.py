@@ -113,14 +113,18 @@ def problem(name, rest_speed=peer.REST_SPEED):
                           heading_tolerance=program.HEADING_TOLERANCE)
     else:
         goal = GoalRegion(goal_g[:3, 3], program.GOAL_RADIUS, ("hover",), height=program.GOAL_HEIGHT)
-    return peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin, rest_speed=rest_speed), load_s
+    posed = peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin, rest_speed=rest_speed)
+    posed.connect_radius = getattr(program, "CONNECT_RADIUS", None)
+    return posed, load_s
 
 
 # ------------------------------------------------------------------------------------------- one run
 def _ours(problem, seed, budget):
     began = time.perf_counter()
+    # the program's own planner options (helicopter-urban: its goal-connection radius)
+    options = {"connect_radius": getattr(problem, "connect_radius", None)}
     planner = Planner(problem.library, problem.world, problem.start_pose, problem.goal, mode="hybrid", seed=seed,
-                      margin=problem.margin)
+                      margin=problem.margin, **{k: v for k, v in options.items() if v is not None})
     setup = time.perf_counter() - began
     found = []
     planner.run(time_budget=max(budget - setup, 1e-3),
