@@ -1,0 +1,716 @@
+"""Batch runs: one function mapped over many inputs, on all local cores or on a Dask cluster, with every
+finished run streamed to disk, so an interrupted batch can be resumed.
+
+    records = run_batch(function, inputs, *, keys=None, name=None, parameters=None,
+                        executor=None, scheduler=None, workers=None,
+                        out=None, resume=False, rerun_failed=False,
+                        timeout=None, retries=1, progress=True, on_record=None)
+
+``function(input)`` is called once per input, in worker processes. It must be importable by name (a
+module-level function, not a lambda or a closure): the workers import its module. Its return value must be JSON-able
+through `dgmc_drake.results.to_jsonable` (dicts, lists, numbers, strings, numpy arrays). Inputs are
+pickled to reach the workers; they are never written to disk.
+
+Returns one record (a plain dict, exactly as written to the stream) per input, in input order:
+
+    {"key": "goal=3/direct", "index": 3, "status": "ok", "result": {...}, "error": null,
+     "attempts": 1, "elapsed_s": 0.41, "worker": "host:pid"}
+
+``status`` is one of:
+
+- ``"ok"``: the function returned; ``result`` holds its value as JSON.
+- ``"error"``: it raised. ``error`` is {"type", "message", "traceback"}; the batch goes on.
+- ``"timeout"``: it ran longer than ``timeout`` seconds. ``error`` says what was done about it (below).
+- ``"crash"``: the run never returned, twice (``retries + 1`` times): its worker process died
+  (``os._exit``, a segfault, the out-of-memory killer), or the executor could not run it. ``error``
+  holds the last exception's type and message.
+
+``elapsed_s`` is the call's wall time, measured in the worker; ``worker`` is the host and process id
+that ran it; ``attempts`` counts the runs that died with their worker, plus the one recorded.
+
+Arguments:
+
+- ``keys``: one string per input that identifies the run in the stream (resume skips the keys that
+  are already there), or a callable input → string. The default is the input's JSON (sorted keys), so
+  inputs must then be JSON-able. Keys must be unique.
+- ``name``, ``parameters``: the batch's name (default: the function's qualified name) and a JSON-able
+  dict of what all its runs share (e.g. N, the seed, the inertia). Both go into the stream's header,
+  with the function's name; resuming a stream whose header differs is refused.
+- ``executor``: any `concurrent.futures.Executor` (a `ThreadPoolExecutor`, a
+  ``dask.distributed.Client(...).get_executor(pure=False)``), or a ``dask.distributed.Client``. It is
+  used as is and not shut down. The default (None) is this module's own process pool (below).
+- ``scheduler``: instead of ``executor``, ``"local"`` starts a Dask `LocalCluster` of ``workers``
+  processes with one thread each, for this call; an address such as ``"tcp://host:8786"`` connects
+  to a running Dask scheduler and uses its workers (``workers`` must then be None). To keep one
+  cluster across several batches, use ``with dask_executor(scheduler, workers) as executor:``.
+- ``workers``: processes of the local pool or of the `LocalCluster` (default: the cores available).
+- ``out``: the stream file (JSON Lines), or None for no file. Without ``resume`` the file must not
+  exist yet.
+- ``resume``: continue ``out``. Runs recorded there are not run again; their records are returned
+  as read. A missing ``out`` starts a new batch, so ``resume=True`` can always be passed.
+- ``rerun_failed``: with ``resume``, also run again the keys whose record is not ``"ok"``; the new
+  record is appended and the last record of a key is the one that counts.
+- ``timeout``: seconds one call may take (None: no limit).
+- ``retries``: how often a run whose worker died is started again before it is recorded as a crash.
+- ``progress``: a progress bar (tqdm: runs done, rate, time left) on stderr when it is a terminal.
+- ``on_record(record)``: called in this process for each record, resumed ones first, then each new
+  one as it finishes.
+
+Bad arguments raise a `ValueError` that names the field and the value (``timeout=-1``, an unknown
+scheduler string, duplicate keys, ``out`` that exists without ``resume``, a stream whose header does
+not match).
+
+The stream file. Line 1 is a header:
+
+    {"format": "dgmc-batch/1", "name": ..., "function": "module:qualname", "parameters": {...},
+     "hash": "<sha256 of name, function and parameters>"}
+
+Then one record per line, in the order the runs finished. The header is written atomically. Each
+record is appended with one write, then flushed and fsync'ed, so a batch that is killed loses at most
+the runs that were still going. A last line without its newline (a write cut short) is ignored on
+resume and cut from the file before new records are appended; any other line that is not JSON is an
+error. `read_stream` loads a stream with `json` only (no pickle, no code runs).
+
+The local process pool (``executor=None``). A `concurrent.futures.ProcessPoolExecutor` of
+``workers`` processes, started by forkserver (spawn where there is none). There are never more
+runs in flight than workers, so a submitted run starts at once. Each run tells the parent its process
+id when it starts. So:
+
+- a timeout stops the run: its worker process is killed (SIGKILL) at the deadline, counted from the
+  run's start. The pool then breaks; the runs in flight with it are started again in a new pool, not
+  counted as attempts.
+- a worker that dies breaks the pool, and every run in flight raises `BrokenProcessPool`. The
+  culprit is found by starting each of them again alone in a new pool: one that succeeds alone is
+  recorded normally; one that dies alone is retried alone up to ``retries`` times, then recorded as a
+  crash. A worker's death is never blamed on a run that did not die alone.
+- new pools pay the start of their worker processes (about 1 s to import Drake); that is not counted
+  in any run's time or timeout.
+
+Another executor, and Dask. Runs are submitted ``2 × slots`` at a time (slots: the executor's
+workers, or the Dask workers' threads, re-read every 2 s, so workers that join are used), or ``slots`` at a time
+when there is a timeout, so that a run starts when it is submitted and its deadline can be counted
+from the submission. Then:
+
+- a timeout is recorded at the deadline and the future is cancelled: a run that had not started
+  never starts. A running call is **not** interrupted: neither Dask nor a thread pool can stop
+  a Python thread. It keeps its worker thread busy until it returns, and its result is dropped. To
+  bound a run on a cluster, give the function its own limit (the solvers' iteration and time
+  limits).
+- an exception raised by the executor instead of a result (Dask's `KilledWorker` when a worker
+  process died, a lost connection, `BrokenProcessPool` from a user's pool) is retried up to
+  ``retries`` times, then recorded as a crash. The `LocalCluster` that ``scheduler="local"`` starts
+  sets Dask's own ``distributed.scheduler.allowed-failures`` to 0, so a run that kills its worker is
+  started exactly twice. A scheduler of your own retries a run whose worker died ``allowed-failures``
+  times (Dask's default: 3) before it reports `KilledWorker`; set
+  ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0`` when starting it for the same count. Dask
+  blames a worker's death on every run that worker held.
+- an executor that is shut down or broken for good (submit raises) ends the batch with that
+  exception; the records already streamed are kept, and ``resume`` continues from them.
+
+For the command line, `add_arguments(parser)` adds ``--scheduler ADDRESS|local``, ``--workers N``,
+``--stream FILE.jsonl``, ``--resume`` and ``--timeout S``, and `options_of(options)` turns them
+into the keyword arguments of `run_batch`.
+"""
+
+import collections
+import concurrent.futures as cf
+import contextlib
+import hashlib
+import itertools
+import json
+import logging
+import math
+import multiprocessing
+import os
+import pickle
+import re
+import signal
+import socket
+import sys
+import threading
+import time
+import traceback
+import uuid
+from pathlib import Path
+
+from dgmc_drake.results import to_jsonable, write_text_atomic
+
+FORMAT = "dgmc-batch/1"
+STATUSES = ("ok", "error", "timeout", "crash")
+_SCHEDULER = re.compile(r"^(local|[a-z][a-z0-9+.-]*://\S+|[A-Za-z0-9_.-]+:\d+)$")
+_POLL_S = 0.05  # how often the local pool looks for runs that started, while a timeout is set
+_SLOTS_EVERY_S = 2.0
+
+
+# --- the part that runs in the workers ---------------------------------------------------------------
+
+_started = None  # the local pool's queue of (token, pid, start time), set in each worker
+
+
+def _init_worker(started):
+    global _started
+    _started = started
+
+
+def call(function, item):
+    """Runs ``function(item)`` and returns the outcome as plain JSON types (never raises for the function's errors)."""
+    began = time.perf_counter()
+    try:
+        result, error, status = to_jsonable(function(item)), None, "ok"
+    except (Exception, SystemExit) as failure:
+        result, status = None, "error"
+        error = {"type": type(failure).__name__, "message": str(failure), "traceback": traceback.format_exc()}
+    return {"status": status, "result": result, "error": error, "elapsed_s": time.perf_counter() - began,
+            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+
+
+def _pool_task(function, item, token):
+    _started.put((token, os.getpid(), time.monotonic()))
+    return call(function, item)
+
+
+def _executor_task(function, item, key, attempt, topic, token):
+    # key and attempt make each submission distinct, so an executor that deduplicates equal calls
+    # (Dask's pure=True) still runs a retry. With a topic (Dask, with a timeout), the run says where
+    # it started, so its deadline counts from then and its worker can be restarted to stop it.
+    if topic is not None:
+        from distributed import get_worker
+
+        worker = get_worker()
+        worker.log_event(topic, {"token": token, "worker": worker.address})
+    return call(function, item)
+
+
+# --- arguments -----------------------------------------------------------------------------------------
+
+
+def available_cores():
+    """Cores this process may run on."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def _check_timeout(timeout):
+    if timeout is None:
+        return None
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or timeout <= 0:
+        raise ValueError(f"timeout={timeout!r}: expected a positive number of seconds, or None for no limit")
+    return float(timeout)
+
+
+def _check_count(field, value, smallest):
+    if value is None:
+        return None
+    if isinstance(value, bool) or not isinstance(value, int) or value < smallest:
+        raise ValueError(f"{field}={value!r}: expected an integer ≥ {smallest}")
+    return value
+
+
+def check_scheduler(scheduler):
+    """None, ``"local"`` or a scheduler address (``tcp://host:8786``, ``host:8786``); else a ValueError."""
+    if scheduler is not None and not (isinstance(scheduler, str) and _SCHEDULER.match(scheduler)):
+        raise ValueError(f"scheduler={scheduler!r}: expected 'local' (a LocalCluster here) or the address of a "
+                         "Dask scheduler, such as tcp://host:8786")
+    return scheduler
+
+
+def _canonical(value):
+    return json.dumps(to_jsonable(value), sort_keys=True, separators=(",", ":"), allow_nan=False)
+
+
+def _keys(inputs, keys):
+    if keys is None:
+        try:
+            made = [_canonical(item) for item in inputs]
+        except (TypeError, ValueError) as error:
+            raise ValueError(f"keys=None: the inputs must then be JSON-able to serve as keys ({error}); pass keys") from None
+    elif callable(keys):
+        made = [keys(item) for item in inputs]
+    else:
+        made = list(keys)
+        if len(made) != len(inputs):
+            raise ValueError(f"keys: {len(made)} keys for {len(inputs)} inputs")
+    for key in made:
+        if not isinstance(key, str):
+            raise ValueError(f"keys: every key must be a string, got {key!r}")
+    duplicates = [key for key, count in collections.Counter(made).items() if count > 1]
+    if duplicates:
+        raise ValueError(f"keys: duplicate keys {duplicates[:5]}")
+    return made
+
+
+def _function_name(function):
+    return f"{getattr(function, '__module__', '?')}:{getattr(function, '__qualname__', repr(function))}"
+
+
+def make_header(name, function, parameters):
+    """The stream's first line: the batch's identity (see the module docstring)."""
+    try:
+        parameters = to_jsonable(parameters or {})
+    except TypeError as error:
+        raise ValueError(f"parameters: {error}") from None
+    identity = {"name": name, "function": _function_name(function), "parameters": parameters}
+    digest = hashlib.sha256(_canonical(identity).encode()).hexdigest()
+    return {"format": FORMAT, **identity, "hash": digest}
+
+
+# --- the stream file -----------------------------------------------------------------------------------
+
+
+def read_stream(path):
+    """(header, records) of a stream file, records in file order; a cut-short last line is left out."""
+    header, records, _ = _read(Path(path))
+    return header, records
+
+
+def _read(path):
+    data = path.read_bytes()
+    end = data.rfind(b"\n") + 1  # bytes past the last newline are a write cut short
+    lines = data[:end].decode("utf-8").splitlines()
+    if not lines:
+        raise ValueError(f"out={str(path)!r}: not a batch stream (no header line)")
+    try:
+        header = json.loads(lines[0])
+    except json.JSONDecodeError:
+        header = None
+    if not isinstance(header, dict) or header.get("format") != FORMAT:
+        raise ValueError(f"out={str(path)!r}: not a batch stream (its first line is not a {FORMAT} header)")
+    records = []
+    for number, line in enumerate(lines[1:], start=2):
+        try:
+            record = json.loads(line)
+        except json.JSONDecodeError as error:
+            raise ValueError(f"out={str(path)!r}: line {number} is not JSON ({error})") from None
+        if not isinstance(record, dict) or "key" not in record or record.get("status") not in STATUSES:
+            raise ValueError(f"out={str(path)!r}: line {number} is not a batch record")
+        records.append(record)
+    return header, records, end
+
+
+class _Stream:
+    """The JSON Lines file: header on creation, one appended, flushed and fsync'ed line per record."""
+
+    def __init__(self, path, header, resume):
+        self.path, self.file, self.finished = Path(path), None, {}
+        if self.path.exists():
+            if not resume:
+                raise ValueError(f"out={str(self.path)!r}: the file exists; pass resume=True (--resume) to continue "
+                                 "that batch, or remove the file")
+            found, records, end = _read(self.path)
+            if found.get("hash") != header["hash"]:
+                raise ValueError(
+                    f"out={str(self.path)!r}: written by another batch (name {found.get('name')!r}, function "
+                    f"{found.get('function')!r}, parameters hash {str(found.get('hash'))[:12]}); this batch is "
+                    f"{header['name']!r}, {header['function']!r}, hash {header['hash'][:12]}")
+            if end < self.path.stat().st_size:
+                os.truncate(self.path, end)  # drop the cut-short line before appending
+            self.finished = {record["key"]: record for record in records}
+        else:
+            write_text_atomic(self.path, json.dumps(header, allow_nan=False) + "\n")
+        self.file = open(self.path, "a", encoding="utf-8")
+
+    def append(self, line):
+        self.file.write(line + "\n")
+        self.file.flush()
+        os.fsync(self.file.fileno())
+
+    def close(self):
+        if self.file is not None:
+            self.file.close()
+
+
+# --- executors -----------------------------------------------------------------------------------------
+
+
+@contextlib.contextmanager
+def dask_executor(scheduler, workers=None):
+    """A `concurrent.futures.Executor` on Dask: ``"local"`` starts a `LocalCluster` of ``workers``
+    processes (one thread each; default: the cores available) and closes it on exit; an address
+    connects to that scheduler. Yields ``client.get_executor(pure=False)``; its client is
+    ``executor._client``."""
+    check_scheduler(scheduler)
+    if scheduler is None:
+        raise ValueError("scheduler=None: expected 'local' or a Dask scheduler address")
+    workers = _check_count("workers", workers, 1)
+    import dask
+    from dask.distributed import Client, LocalCluster
+
+    cluster = None
+    if scheduler == "local":
+        # A run whose worker dies is not retried by Dask (we retry it), and a worker holds only the
+        # runs it is executing, so a worker's death is blamed on the run that caused it alone.
+        with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}):
+            cluster = LocalCluster(n_workers=workers or available_cores(), threads_per_worker=1, processes=True,
+                                   dashboard_address=None, silence_logs=logging.ERROR)
+        client = Client(cluster)
+    else:
+        if workers is not None:
+            raise ValueError(f"workers={workers}: the scheduler {scheduler} has its own workers (start them with "
+                             "`dask worker ADDRESS`); pass workers only with scheduler='local'")
+        try:
+            client = Client(scheduler, timeout="20s")
+        except OSError as error:
+            raise ConnectionError(f"scheduler={scheduler!r}: cannot connect to that Dask scheduler ({error})") from None
+    try:
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def _slots(executor):
+    client = getattr(executor, "_client", None)
+    if client is not None and hasattr(client, "nthreads"):
+        return max(1, sum(client.nthreads().values()))
+    return max(1, getattr(executor, "_max_workers", None) or available_cores())
+
+
+def _start_method():
+    methods = multiprocessing.get_all_start_methods()
+    return "forkserver" if "forkserver" in methods else "spawn"
+
+
+class _Run:
+    __slots__ = ("index", "token", "pid", "deadline")
+
+    def __init__(self, index, token):
+        self.index, self.token, self.pid, self.deadline = index, token, None, None
+
+
+class _LocalPool:
+    """The default executor: a process pool that kills a run at its timeout and finds which run killed its worker."""
+
+    def __init__(self, function, inputs, workers, timeout, retries, emit):
+        self.function, self.inputs, self.workers, self.timeout, self.retries = function, inputs, workers, timeout, retries
+        self.emit, self.context = emit, multiprocessing.get_context(_start_method())
+        self.tokens, self.pool, self.started = itertools.count(), None, None
+        self.pids = set()
+
+    def _open(self):
+        self.started = self.context.SimpleQueue()  # a new queue per pool: a killed writer may leave its lock taken
+        self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=self.context, initializer=_init_worker,
+                                           initargs=(self.started,))
+        self.pids = set()
+
+    def _close(self, kill):
+        if self.pool is None:
+            return
+        if kill:
+            for process in list((getattr(self.pool, "_processes", None) or {}).values()):
+                process.kill()
+            for pid in self.pids:
+                with contextlib.suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+        self.pool.shutdown(wait=True, cancel_futures=True)
+        self.started.close()
+        self.pool = self.started = None
+
+    def run(self, todo):
+        queue, suspects, crashes = collections.deque(todo), collections.deque(), collections.Counter()
+        inflight = {}  # future → _Run
+        by_token = {}
+        try:
+            while queue or suspects or inflight:
+                if self.pool is None:
+                    self._open()
+                if suspects:  # after a worker died: one run at a time, until every suspect is cleared
+                    batch = [suspects.popleft()] if not inflight else []
+                else:
+                    batch = [queue.popleft() for _ in range(min(len(queue), self.workers - len(inflight)))]
+                for index in batch:
+                    run = _Run(index, next(self.tokens))
+                    future = self.pool.submit(_pool_task, self.function, self.inputs[index], run.token)
+                    inflight[future], by_token[run.token] = run, run
+                alone = len(inflight) == 1
+                self._note_starts(by_token)
+                done, _ = cf.wait(list(inflight), timeout=self._wait_time(inflight), return_when=cf.FIRST_COMPLETED)
+                broken = killed = False
+                for future in done:
+                    run = inflight.pop(future)
+                    by_token.pop(run.token, None)
+                    broken |= self._settle(future, run, crashes, queue, suspects, alone, by_us=False)
+                now = time.monotonic()
+                for future, run in list(inflight.items()):
+                    if run.deadline is not None and now >= run.deadline and not future.done():
+                        with contextlib.suppress(ProcessLookupError):
+                            os.kill(run.pid, signal.SIGKILL)
+                        del inflight[future]
+                        by_token.pop(run.token, None)
+                        killed = True
+                        self.emit(run.index, _failure("timeout", "Timeout", f"ran longer than timeout={self.timeout:g} s; "
+                                                      "its worker process was killed"), crashes[run.index] + 1)
+                if broken or killed:
+                    # The pool is broken: the runs still in flight end at once (BrokenProcessPool) or have
+                    # just finished. Those we broke by a timeout's kill go again, uncounted.
+                    cf.wait(list(inflight), timeout=60)
+                    for future, run in list(inflight.items()):
+                        by_token.pop(run.token, None)
+                        self._settle(future, run, crashes, queue, suspects, alone, by_us=killed and not broken)
+                    inflight.clear()
+                    self._close(kill=True)
+        except BaseException:
+            self._close(kill=True)
+            raise
+        self._close(kill=False)
+
+    def _note_starts(self, by_token):
+        while not self.started.empty():
+            token, pid, began = self.started.get()
+            self.pids.add(pid)
+            run = by_token.get(token)
+            if run is not None:
+                run.pid = pid
+                run.deadline = began + self.timeout if self.timeout is not None else None
+
+    def _wait_time(self, inflight):
+        if self.timeout is None:
+            return None
+        deadlines = [run.deadline for run in inflight.values() if run.deadline is not None]
+        wait = max(0.0, min(deadlines) - time.monotonic()) if deadlines else None
+        if any(run.deadline is None for run in inflight.values()):
+            wait = _POLL_S if wait is None else min(wait, _POLL_S)
+        return wait
+
+    def _settle(self, future, run, crashes, queue, suspects, alone, by_us):
+        """Records a finished future, or queues its run again; True when the pool broke under it."""
+        index = run.index
+        if not future.done():  # did not end within a minute of its pool breaking
+            future.cancel()
+            error = cf.BrokenExecutor("the run did not end after its process pool broke")
+        else:
+            error = future.exception()
+        if error is None:
+            self.emit(index, future.result(), crashes[index] + 1)
+            return False
+        pool_broke = isinstance(error, cf.BrokenExecutor)
+        if pool_broke and by_us:
+            queue.appendleft(index)  # collateral of a timeout's kill: not this run's fault
+            return True
+        crashes[index] += 1
+        if crashes[index] > self.retries and (alone or not pool_broke):
+            self.emit(index, _failure("crash", type(error).__name__, str(error)), crashes[index])
+        elif pool_broke:
+            suspects.append(index)
+        else:
+            queue.appendleft(index)
+        return pool_broke
+
+
+class _DaskStarts:
+    """Start notices of Dask runs: each run logs an event on a topic of its own batch when it starts."""
+
+    def __init__(self, client):
+        self.client, self.topic, self.events = client, f"dgmc-batch-{uuid.uuid4().hex}", collections.deque()
+        client.subscribe_topic(self.topic, self._handle)
+        self.restarts = []
+
+    def _handle(self, event):
+        self.events.append((event[1], time.monotonic()))
+
+    def stop_worker(self, address):
+        """Restarts the Dask worker at ``address`` through its nanny (in the background); what was done, in words."""
+        try:
+            workers = self.client.scheduler_info(n_workers=-1)["workers"]
+        except TypeError:  # distributed before n_workers: all workers always
+            workers = self.client.scheduler_info()["workers"]
+        info = workers.get(address, {})
+        if not info.get("nanny"):
+            return f"its Dask worker {address} has no nanny to restart it, so the call goes on until it returns"
+        restart = threading.Thread(target=self.client.restart_workers, args=([address],),
+                                   kwargs={"raise_for_error": False}, daemon=True)
+        restart.start()
+        self.restarts.append(restart)
+        return f"its Dask worker {address} was restarted to stop it"
+
+    def close(self):
+        for restart in self.restarts:
+            restart.join(timeout=60)
+        with contextlib.suppress(Exception):
+            self.client.unsubscribe_topic(self.topic)
+
+
+def _dask_client(executor):
+    client = getattr(executor, "_client", None)
+    return client if client is not None and hasattr(client, "subscribe_topic") else None
+
+
+def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, emit):
+    client = _dask_client(executor)
+    starts = _DaskStarts(client) if client is not None and timeout is not None else None
+    queue, crashes, inflight, by_token = collections.deque(todo), collections.Counter(), {}, {}
+    exposed = set()  # runs in flight when we restarted a worker: their failure is not theirs
+    tokens = itertools.count()
+    slots, slots_read = _slots(executor), time.monotonic()
+    try:
+        while queue or inflight:
+            if time.monotonic() - slots_read > _SLOTS_EVERY_S:
+                slots, slots_read = _slots(executor), time.monotonic()
+            # Without start notices a deadline is counted from the submission, so no run may wait for a slot.
+            window = slots if timeout is not None and starts is None else 2 * slots
+            while queue and len(inflight) < window:
+                run = _Run(queue.popleft(), next(tokens))
+                if timeout is not None and starts is None:
+                    run.deadline = time.monotonic() + timeout
+                future = executor.submit(_executor_task, function, inputs[run.index], keys[run.index], crashes[run.index],
+                                         starts.topic if starts else None, run.token)
+                inflight[future], by_token[run.token] = run, run
+            if starts is not None:
+                while starts.events:
+                    notice, received = starts.events.popleft()
+                    run = by_token.get(notice["token"])
+                    if run is not None:
+                        run.pid, run.deadline = notice["worker"], received + timeout  # pid holds the worker's address
+            deadlines = [run.deadline for run in inflight.values() if run.deadline is not None]
+            wait = max(0.0, min(deadlines) - time.monotonic()) if deadlines else _SLOTS_EVERY_S
+            if starts is not None and any(run.deadline is None for run in inflight.values()):
+                wait = min(wait, _POLL_S)
+            done, _ = cf.wait(list(inflight), timeout=min(wait, _SLOTS_EVERY_S), return_when=cf.FIRST_COMPLETED)
+            for future in done:
+                run = inflight.pop(future)
+                by_token.pop(run.token, None)
+                error = cf.CancelledError("the executor cancelled the run") if future.cancelled() else future.exception()
+                if error is None:
+                    emit(run.index, future.result(), crashes[run.index] + 1)
+                elif run.token in exposed:
+                    queue.appendleft(run.index)  # lost with a worker we restarted: not counted
+                else:
+                    crashes[run.index] += 1
+                    if crashes[run.index] > retries:
+                        emit(run.index, _failure("crash", type(error).__name__, str(error)), crashes[run.index])
+                    else:
+                        queue.appendleft(run.index)
+                exposed.discard(run.token)
+            now = time.monotonic()
+            for future, run in list(inflight.items()):
+                if run.deadline is None or now < run.deadline or future.done():
+                    continue
+                future.cancel()
+                del inflight[future]
+                by_token.pop(run.token, None)
+                if starts is not None:
+                    done_about_it = starts.stop_worker(run.pid)
+                    exposed.update(other.token for other in inflight.values() if other.pid in (None, run.pid))
+                else:
+                    done_about_it = "the task was cancelled, but a call already running is not interrupted"
+                emit(run.index, _failure("timeout", "Timeout", f"ran longer than timeout={timeout:g} s; {done_about_it}"),
+                     crashes[run.index] + 1)
+    finally:
+        for future in inflight:
+            future.cancel()
+        if starts is not None:
+            starts.close()
+
+
+def _failure(status, kind, message):
+    return {"status": status, "result": None, "error": {"type": kind, "message": message, "traceback": None},
+            "elapsed_s": None, "worker": None}
+
+
+# --- the batch -----------------------------------------------------------------------------------------
+
+
+def run_batch(function, inputs, *, keys=None, name=None, parameters=None, executor=None, scheduler=None, workers=None,
+              out=None, resume=False, rerun_failed=False, timeout=None, retries=1, progress=True, on_record=None):
+    """Maps ``function`` over ``inputs`` and returns one record per input, in input order (module docstring)."""
+    inputs = list(inputs)
+    keys = _keys(inputs, keys)
+    timeout = _check_timeout(timeout)
+    workers = _check_count("workers", workers, 1)
+    retries = _check_count("retries", retries, 0)
+    check_scheduler(scheduler)
+    if executor is not None and scheduler is not None:
+        raise ValueError(f"scheduler={scheduler!r}: pass either an executor or a scheduler, not both")
+    if resume and out is None:
+        raise ValueError("resume=True: there is nothing to resume without out (a stream file, --stream FILE.jsonl)")
+    if executor is None and scheduler is None:
+        try:
+            pickle.dumps(function)
+        except Exception as error:
+            raise ValueError(f"function={function!r}: worker processes cannot import it; define it at module "
+                             f"level ({type(error).__name__}: {error})") from None
+    header = make_header(name or _function_name(function), function, parameters)
+    stream = _Stream(out, header, resume) if out is not None else None
+    records = {}
+    try:
+        finished = stream.finished if stream is not None else {}
+        todo = []
+        for index, key in enumerate(keys):
+            record = finished.get(key)
+            if record is None or (rerun_failed and record["status"] != "ok"):
+                todo.append(index)
+            else:
+                records[key] = record
+        bar = _progress_bar(progress, len(keys), len(records), header["name"])
+        failed = sum(record["status"] != "ok" for record in records.values())
+        if on_record is not None:
+            for key in keys:
+                if key in records:
+                    on_record(records[key])
+
+        def emit(index, outcome, attempts):
+            nonlocal failed
+            record = {"key": keys[index], "index": index, "status": outcome["status"], "result": outcome["result"],
+                      "error": outcome["error"], "attempts": attempts, "elapsed_s": outcome["elapsed_s"],
+                      "worker": outcome["worker"]}
+            line = json.dumps(to_jsonable(record), allow_nan=False)
+            if stream is not None:
+                stream.append(line)
+            record = records[keys[index]] = json.loads(line)
+            failed += record["status"] != "ok"
+            if bar is not None:
+                bar.update(1)
+                if failed:
+                    bar.set_postfix(failed=failed, refresh=False)
+            if on_record is not None:
+                on_record(record)
+
+        try:
+            if not todo:
+                pass
+            elif executor is None and scheduler is None:
+                _LocalPool(function, inputs, workers or available_cores(), timeout, retries, emit).run(todo)
+            elif scheduler is not None:
+                with dask_executor(scheduler, workers) as dask:
+                    _run_on_executor(dask, function, inputs, keys, todo, timeout, retries, emit)
+            else:
+                if hasattr(executor, "get_executor") and not isinstance(executor, cf.Executor):  # a dask Client
+                    executor = executor.get_executor(pure=False)
+                _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, emit)
+        finally:
+            if bar is not None:
+                bar.close()
+    finally:
+        if stream is not None:
+            stream.close()
+    return [records[key] for key in keys]
+
+
+def _progress_bar(progress, total, initial, name):
+    if not progress:
+        return None
+    from tqdm import tqdm
+
+    return tqdm(total=total, initial=initial, desc=name, unit="run", file=sys.stderr, disable=None, dynamic_ncols=True)
+
+
+# --- command-line options ------------------------------------------------------------------------------
+
+
+def add_arguments(parser):
+    """Adds --scheduler, --workers, --stream, --resume and --timeout to an argparse parser."""
+    group = parser.add_argument_group("batch runs (dgmc_drake.batch)")
+    group.add_argument("--scheduler", metavar="ADDRESS|local", default=None,
+                       help="run on Dask: 'local' starts a LocalCluster here; tcp://host:8786 uses a running "
+                            "scheduler (default: a local process pool)")
+    group.add_argument("--workers", type=int, default=None,
+                       help="processes of the local pool or the LocalCluster (default: the cores available)")
+    group.add_argument("--stream", metavar="FILE.jsonl", default=None,
+                       help="write each run's record to this file as it finishes")
+    group.add_argument("--resume", action="store_true", help="continue --stream FILE, skipping the runs it holds")
+    group.add_argument("--timeout", type=float, default=None, metavar="S", help="seconds one run may take")
+
+
+def options_of(options):
+    """The `run_batch` keyword arguments of the options that `add_arguments` added."""
+    return {"scheduler": options.scheduler, "workers": options.workers, "out": options.stream,
+            "resume": options.resume, "timeout": options.timeout}
