@@ -2,6 +2,8 @@
 
     dgmc bench so3-monte-carlo [--runs 500] [--N 100] [--sweep 8,16,32,64,128,256] [--sweep-runs 10]
                                [--plots DIR] [--out FILE.json] [--quick]
+                               [--scheduler ADDRESS|local] [--workers N] [--stream FILE.jsonl] [--resume]
+                               [--timeout S]
 
 The body has 𝕀 = diag(1, 2, 3) and T = 1 s. The goals are uniformly random rotations (seeded); every
 method solves the same goals, side by side in one run:
@@ -34,6 +36,15 @@ What is reported:
 
 Times are for the solver call only; problem construction is timed separately (``build_s``). The
 measured tables (500 goals at N = 100, and the sweep) are in the README, section "The `dgmc` command".
+
+Every (goal, method) pair of the Monte Carlo and of the sweep is one run of a `dgmc_drake.batch`
+batch (`run_task`): on the local cores by default (``--workers N``), or on Dask (``--scheduler local``
+for a `LocalCluster`, ``--scheduler tcp://host:8786`` for a cluster). ``--stream FILE.jsonl`` records each
+run as it finishes and ``--resume`` continues such a file, skipping the runs it holds; the tables are
+computed from the records, so a resumed batch reports what one uninterrupted batch would. Each worker
+process builds its own CasADi solvers (one per N, cached in the process). A run that fails in the
+batch (it raises past `_attempt`, times out with ``--timeout S``, or kills its worker) counts as a
+failed run of its method, with the batch's error as its status.
 """
 
 import time
@@ -41,6 +52,7 @@ import time
 import numpy as np
 from scipy.spatial.transform import Rotation
 
+from dgmc_drake import batch
 from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
 from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
@@ -59,6 +71,7 @@ def add_arguments(parser):
     parser.add_argument("--sweep-runs", type=int, default=10, help="goals per resolution in the sweep (default 10)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the random goals (default 1)")
     parser.add_argument("--plots", metavar="DIR", default=None, help="write Fig. 2.2/2.3-style PNGs here")
+    batch.add_arguments(parser)
 
 
 def goals(count, seed):
@@ -139,30 +152,78 @@ def _summary(runs):
             "failures": [r["status"] for r in runs if not r["success"]][:10]}
 
 
-def _monte_carlo(options, count, N):
-    table = {method: [] for method in MONTE_CARLO_METHODS}
-    began = time.perf_counter()
-    for index, goal in enumerate(goals(count, options.seed)):
-        for method in table:
-            result = _attempt(method, goal, N)
-            result.pop("controls", None)
-            table[method].append(result)
-        if (index + 1) % max(1, count // 10) == 0 or index + 1 == count:
-            rates = ", ".join(f"{m} {sum(r['success'] for r in runs)}/{len(runs)}" for m, runs in table.items())
-            print(f"  Monte Carlo N={N}: {index + 1}/{count} goals ({time.perf_counter() - began:.0f} s): {rates}", flush=True)
+def run_task(task):
+    """One batch run: ``task["method"]`` on one goal at ``task["N"]`` (`_attempt`), without the controls.
+    Sweep runs of ``direct`` and ``dircol`` carry their controls' terminal orientation error instead."""
+    goal = np.asarray(task["goal"], dtype=float).reshape(3, 3)
+    result = _attempt(task["method"], goal, task["N"])
+    controls, control = result.pop("controls", None), result.pop("control", None)
+    if task["phase"] == "sweep" and result["success"] and task["method"] in ("direct", "dircol"):
+        hold = peers.zero_order_hold(controls, DURATION) if task["method"] == "direct" else control
+        result["terminal_error_rad"] = peers.terminal_orientation_error(INERTIA, goal, hold, DURATION)[0]
+    return result
+
+
+def _key(task):
+    return f"{task['phase']}/N={task['N']}/goal={task['goal_index']}/{task['method']}"
+
+
+def _tasks(options, count, N, resolutions, sweep_count):
+    tasks = [{"phase": "monte_carlo", "N": N, "goal_index": index, "method": method, "goal": goal.tolist()}
+             for index, goal in enumerate(goals(count, options.seed)) for method in MONTE_CARLO_METHODS]
+    sweep_goals = goals(sweep_count, options.seed + 1000)
+    tasks += [{"phase": "sweep", "N": n, "goal_index": index, "method": method, "goal": goal.tolist()}
+              for n in resolutions for method in SWEEP_METHODS for index, goal in enumerate(sweep_goals)]
+    return tasks
+
+
+def _outcome(record):
+    """The run's result, or a failed run carrying the batch's error (raised, timed out or crashed)."""
+    if record["status"] == "ok":
+        return record["result"]  # JSON: a non-finite float is null; the tables read only successful runs' numbers
+    error = record["error"]
+    return {"success": False, "time_s": float("nan"), "status": f"{error['type']}: {error['message']}"}
+
+
+class _Progress:
+    """The Monte Carlo's progress lines (every tenth of the goals done), fed with the batch's records."""
+
+    def __init__(self, count, N):
+        self.count, self.N, self.step, self.began = count, N, max(1, count // 10), time.perf_counter()
+        self.methods_done, self.goals_done = {}, 0
+        self.tally = {method: [0, 0] for method in MONTE_CARLO_METHODS}
+
+    def __call__(self, record):
+        phase, _, goal, method = record["key"].split("/")
+        if phase != "monte_carlo":
+            return
+        self.tally[method][0] += bool(record["status"] == "ok" and record["result"]["success"])
+        self.tally[method][1] += 1
+        self.methods_done[goal] = self.methods_done.get(goal, 0) + 1
+        if self.methods_done[goal] < len(MONTE_CARLO_METHODS):
+            return
+        self.goals_done += 1
+        if self.goals_done % self.step == 0 or self.goals_done == self.count:
+            rates = ", ".join(f"{m} {ok}/{runs}" for m, (ok, runs) in self.tally.items())
+            print(f"  Monte Carlo N={self.N}: {self.goals_done}/{self.count} goals "
+                  f"({time.perf_counter() - self.began:.0f} s): {rates}", flush=True)
+
+
+def _monte_carlo(outcomes, count, N):
+    table = {method: [outcomes[f"monte_carlo/N={N}/goal={index}/{method}"] for index in range(count)]
+             for method in MONTE_CARLO_METHODS}
     summary = {method: _summary(runs) for method, runs in table.items()}
     for method in ("direct", "indirect", "hybrid"):
         summary[method]["time_ratio_vs_casadi"] = summary[method]["median_time_s"] / summary["casadi"]["median_time_s"]
     return summary
 
 
-def _sweep(options, resolutions, count):
+def _sweep(outcomes, resolutions, count):
     rows, costs = [], {}
-    sweep_goals = goals(count, options.seed + 1000)
     for N in resolutions:
         row = {"N": N}
         for method in SWEEP_METHODS:
-            results = [_attempt(method, goal, N) for goal in sweep_goals]
+            results = [outcomes[f"sweep/N={N}/goal={index}/{method}"] for index in range(count)]
             ok = [r for r in results if r["success"]]
             row[method] = {"success_rate": len(ok) / count,
                            "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
@@ -170,13 +231,9 @@ def _sweep(options, resolutions, count):
                            "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan")}
             if method == "direct":
                 costs[N] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
-                errors = [peers.terminal_orientation_error(INERTIA, goal, peers.zero_order_hold(r["controls"], DURATION), DURATION)[0]
-                          for goal, r in zip(sweep_goals, results) if r["success"]]
-                row["direct"]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
-            if method == "dircol":
-                errors = [peers.terminal_orientation_error(INERTIA, goal, r["control"], DURATION)[0]
-                          for goal, r in zip(sweep_goals, results) if r["success"]]
-                row["dircol"]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
+            if method in ("direct", "dircol"):
+                errors = [r["terminal_error_rad"] for r in ok]
+                row[method]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
         rows.append(row)
         print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {1e3 * row[m]['median_time_s']:.1f} ms"
                                             for m in SWEEP_METHODS)
@@ -226,12 +283,18 @@ def bench(options):
     if runs < 1 or sweep_runs < 1 or N < 4 or not resolutions or min(resolutions) < 4:
         raise SystemExit("dgmc bench so3-monte-carlo: --runs and --sweep-runs must be ≥ 1, N and the sweep ≥ 4")
     print(f"so3-monte-carlo: {runs} random goals at N = {N}, then {sweep_runs} goals at N = {resolutions}")
-    monte_carlo = _monte_carlo(options, runs, N)
+    tasks = _tasks(options, runs, N, resolutions, sweep_runs)
+    parameters = {"runs": runs, "N": N, "sweep": resolutions, "sweep_runs": sweep_runs, "seed": options.seed,
+                  "inertia": INERTIA, "duration_s": DURATION, "goal_tolerance": GOAL_TOLERANCE}
+    records = batch.run_batch(run_task, tasks, keys=[_key(task) for task in tasks], name="so3-monte-carlo",
+                              parameters=parameters, on_record=_Progress(runs, N), **batch.options_of(options))
+    outcomes = {record["key"]: _outcome(record) for record in records}
+    monte_carlo = _monte_carlo(outcomes, runs, N)
     for method, row in monte_carlo.items():
         ratio = f", {row['time_ratio_vs_casadi']:.2f}x CasADi's median" if "time_ratio_vs_casadi" in row else ""
         print(f"  {method:>8}: success {row['successes']}/{row['runs']} ({100 * row['success_rate']:.1f} %), "
               f"median {1e3 * row['median_time_s']:.1f} ms{ratio}")
-    rows = _sweep(options, resolutions, sweep_runs)
+    rows = _sweep(outcomes, resolutions, sweep_runs)
     record = {"benchmark": "so3-monte-carlo", "inertia": INERTIA, "duration_s": DURATION, "seed": options.seed,
               "monte_carlo": {"N": N, **monte_carlo}, "sweep": rows}
     if options.plots:

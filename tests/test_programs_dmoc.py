@@ -90,6 +90,39 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     assert (tmp_path / "so3_monte_carlo.png").stat().st_size > 10_000
 
 
+def test_so3_monte_carlo_on_dask_streams_and_resumes(tmp_path, capsys):
+    import json
+
+    stream, first, second, third = (tmp_path / name for name in ("runs.jsonl", "1.json", "2.json", "3.json"))
+    common = ["bench", "so3-monte-carlo", "--quick", "--stream", str(stream)]
+    assert main([*common, "--scheduler", "local", "--workers", "2", "--out", str(first)]) == 0
+    lines = stream.read_text().splitlines()
+    assert len(lines) == 1 + 4 * 4 + 3 * 2 * 6  # the header, then one record per (goal, method) pair
+    assert json.loads(lines[0])["name"] == "so3-monte-carlo"
+    # Resuming a finished stream runs nothing and reports the same tables, to the last digit.
+    assert main([*common, "--resume", "--out", str(second)]) == 0
+    assert json.loads(second.read_text()) == json.loads(first.read_text())
+    assert stream.read_text().splitlines() == lines
+    # Cut to half its records and a record cut short, it resumes the rest on the local pool.
+    stream.write_text("\n".join(lines[:27]) + "\n" + lines[27][:40])
+    assert main([*common, "--resume", "--out", str(third)]) == 0
+    resumed = stream.read_text().splitlines()
+    assert resumed[:27] == lines[:27] and len(resumed) == len(lines)
+    assert {json.loads(line)["key"] for line in resumed[1:]} == {json.loads(line)["key"] for line in lines[1:]}
+    a, b = json.loads(first.read_text()), json.loads(third.read_text())
+    for method in ("direct", "indirect", "hybrid", "casadi"):
+        assert b["monte_carlo"][method]["success_rate"] == a["monte_carlo"][method]["success_rate"] == 1.0
+    for row_a, row_b in zip(a["sweep"], b["sweep"]):  # the solves are deterministic; only the times differ
+        for method in ("direct", "dircol"):
+            assert row_b[method]["median_terminal_error_rad"] == row_a[method]["median_terminal_error_rad"]
+        assert row_b["direct"]["objective_convergence_ratio"] == row_a["direct"]["objective_convergence_ratio"]
+    capsys.readouterr()
+    assert main([*common, "--out", str(third)]) == 2  # the stream exists: --resume or a new file
+    assert "the file exists; pass resume=True (--resume)" in capsys.readouterr().err
+    assert main(["bench", "so3-monte-carlo", "--quick", "--scheduler", "nowhere"]) == 2
+    assert "scheduler='nowhere': expected 'local'" in capsys.readouterr().err
+
+
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
 def test_snakeboard_gait(tmp_path, solver):
     from scipy.integrate import solve_ivp
