@@ -72,38 +72,45 @@ resume and cut from the file before new records are appended; any other line tha
 error. `read_stream` loads a stream with `json` only (no pickle, no code runs).
 
 The local process pool (``executor=None``). A `concurrent.futures.ProcessPoolExecutor` of
-``workers`` processes, started by forkserver (spawn where there is none). There are never more
-runs in flight than workers, so a submitted run starts at once. Each run tells the parent its process
-id when it starts. So:
+``workers`` processes, started by forkserver (spawn where there is none), with up to two runs per
+worker in flight. Each run tells the parent its process id and the time when it starts. So:
 
 - a timeout stops the run: its worker process is killed (SIGKILL) at the deadline, counted from the
-  run's start. The pool then breaks; the runs in flight with it are started again in a new pool, not
+  run's start. The pool then breaks; the other runs in flight are started again in a new pool, not
   counted as attempts.
-- a worker that dies breaks the pool, and every run in flight raises `BrokenProcessPool`. The
-  culprit is found by starting each of them again alone in a new pool: one that succeeds alone is
-  recorded normally; one that dies alone is retried alone up to ``retries`` times, then recorded as a
-  crash. A worker's death is never blamed on a run that did not die alone.
-- new pools pay the start of their worker processes (about 1 s to import Drake); that is not counted
+- a worker that dies breaks the pool, and every run in flight raises `BrokenProcessPool`. Runs that
+  had not started go again, uncounted. The culprit among those that had started is found by
+  starting each again alone in a new pool: one that succeeds alone is recorded normally; one that
+  dies alone is retried alone up to ``retries`` times, then recorded as a crash. A worker's death
+  is never recorded against a run that did not die alone.
+- a new pool pays the start of its processes (about 1 s each to import Drake); that is not counted
   in any run's time or timeout.
 
-Another executor, and Dask. Runs are submitted ``2 × slots`` at a time (slots: the executor's
-workers, or the Dask workers' threads, re-read every 2 s, so workers that join are used), or ``slots`` at a time
-when there is a timeout, so that a run starts when it is submitted and its deadline can be counted
-from the submission. Then:
+Another executor, and Dask. Runs are submitted ``4 × slots`` at a time (slots: the executor's
+workers, or the Dask workers' threads, read again every 2 s, so workers that join are used). Then:
 
-- a timeout is recorded at the deadline and the future is cancelled: a run that had not started
-  never starts. A running call is **not** interrupted: neither Dask nor a thread pool can stop
-  a Python thread. It keeps its worker thread busy until it returns, and its result is dropped. To
-  bound a run on a cluster, give the function its own limit (the solvers' iteration and time
-  limits).
+- a timeout on Dask counts from the run's start (each run logs a start event on a Dask topic of its
+  batch). At the deadline the timeout is recorded, the task is cancelled and its worker is restarted
+  by its nanny, which stops the call (a `LocalCluster` with processes, and ``dask worker``, have
+  nannies). A worker without a nanny (``processes=False``) cannot be restarted: the call goes on until it
+  returns and its result is dropped (the record says which happened). Other runs lost with a
+  restarted worker go again, uncounted.
+- with another executor (a thread pool, a user's process pool) a deadline counts from the
+  submission, so only ``slots`` runs are in flight; at the deadline the timeout is recorded and the
+  future cancelled, but a call already running is not interrupted: nothing can stop a Python thread.
 - an exception raised by the executor instead of a result (Dask's `KilledWorker` when a worker
   process died, a lost connection, `BrokenProcessPool` from a user's pool) is retried up to
   ``retries`` times, then recorded as a crash. The `LocalCluster` that ``scheduler="local"`` starts
-  sets Dask's own ``distributed.scheduler.allowed-failures`` to 0, so a run that kills its worker is
-  started exactly twice. A scheduler of your own retries a run whose worker died ``allowed-failures``
-  times (Dask's default: 3) before it reports `KilledWorker`; set
-  ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0`` when starting it for the same count. Dask
-  blames a worker's death on every run that worker held.
+  sets ``distributed.scheduler.allowed-failures`` to 0 (Dask does not retry on its own) and
+  ``distributed.scheduler.worker-saturation`` to 1.0 (a worker holds only the run it executes), so a
+  run that kills its worker is started exactly twice and no other run is blamed. A scheduler of your
+  own retries a run whose worker died ``allowed-failures`` times (default 3) before it reports
+  `KilledWorker`, and blames every run the worker held; start it with
+  ``DASK_DISTRIBUTED__SCHEDULER__ALLOWED_FAILURES=0 DASK_DISTRIBUTED__SCHEDULER__WORKER_SATURATION=1.0``
+  for the same behaviour.
+- Dask keeps a result on its worker until this process fetches it; a worker that dies in between
+  loses it, and Dask computes it again. So on Dask a run can be executed more than once (it is
+  recorded once): runs should not have side effects that must happen exactly once.
 - an executor that is shut down or broken for good (submit raises) ends the batch with that
   exception; the records already streamed are kept, and ``resume`` continues from them.
 
@@ -415,15 +422,16 @@ class _LocalPool:
                     self._open()
                 if suspects:  # after a worker died: one run at a time, until every suspect is cleared
                     batch = [suspects.popleft()] if not inflight else []
-                else:
-                    batch = [queue.popleft() for _ in range(min(len(queue), self.workers - len(inflight)))]
+                else:  # two per worker, so a worker that finishes has its next run at hand
+                    batch = [queue.popleft() for _ in range(min(len(queue), 2 * self.workers - len(inflight)))]
                 for index in batch:
                     run = _Run(index, next(self.tokens))
                     future = self.pool.submit(_pool_task, self.function, self.inputs[index], run.token)
                     inflight[future], by_token[run.token] = run, run
-                alone = len(inflight) == 1
                 self._note_starts(by_token)
                 done, _ = cf.wait(list(inflight), timeout=self._wait_time(inflight), return_when=cf.FIRST_COMPLETED)
+                self._note_starts(by_token)
+                alone = sum(run.pid is not None for run in inflight.values()) <= 1  # one run had started
                 broken = killed = False
                 for future in done:
                     run = inflight.pop(future)
@@ -483,8 +491,8 @@ class _LocalPool:
             self.emit(index, future.result(), crashes[index] + 1)
             return False
         pool_broke = isinstance(error, cf.BrokenExecutor)
-        if pool_broke and by_us:
-            queue.appendleft(index)  # collateral of a timeout's kill: not this run's fault
+        if pool_broke and (by_us or run.pid is None):
+            queue.appendleft(index)  # collateral of a timeout's kill, or never started: not this run's fault
             return True
         crashes[index] += 1
         if crashes[index] > self.retries and (alone or not pool_broke):
@@ -546,7 +554,7 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
             if time.monotonic() - slots_read > _SLOTS_EVERY_S:
                 slots, slots_read = _slots(executor), time.monotonic()
             # Without start notices a deadline is counted from the submission, so no run may wait for a slot.
-            window = slots if timeout is not None and starts is None else 2 * slots
+            window = slots if timeout is not None and starts is None else 4 * slots
             while queue and len(inflight) < window:
                 run = _Run(queue.popleft(), next(tokens))
                 if timeout is not None and starts is None:

@@ -178,6 +178,15 @@ def test_a_crash_is_retried_once_then_recorded(tmp_path, backend):
     assert records[2]["error"]["type"] in ("BrokenProcessPool", "KilledWorker")
 
 
+def test_a_crash_is_not_blamed_on_runs_that_had_not_started(tmp_path):
+    log = tmp_path / "log.txt"
+    items = make_items(4, log, sleep=0.05)
+    items[0]["exit"] = True  # one worker: the other three wait in the pool's queue when it dies
+    records = run_batch(batch_tasks.work, items, keys=key_of, workers=1, progress=False)
+    assert [(r["status"], r["attempts"]) for r in records] == [("crash", 2), ("ok", 1), ("ok", 1), ("ok", 1)]
+    assert {key: len(pids) for key, pids in runs_of(log).items()} == {"run-0": 2, "run-1": 1, "run-2": 1, "run-3": 1}
+
+
 def test_resume_skips_failed_runs_unless_asked_to_rerun_them(tmp_path):
     fixed = tmp_path / "fixed"
     items = [{"key": "a", "seed": 1}, {"key": "b", "seed": 2, "raise_unless": str(fixed)}]
