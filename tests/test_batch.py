@@ -229,3 +229,15 @@ def test_bad_arguments_name_the_field_and_the_value(tmp_path):
     (tmp_path / "other.jsonl").write_text('{"not": "a header"}\n')
     with pytest.raises(ValueError, match=r"other\.jsonl': not a batch stream"):
         run_batch(batch_tasks.work, items, keys=key_of, out=tmp_path / "other.jsonl", resume=True)
+
+
+def test_batch_overhead_benchmark_quick(tmp_path):
+    from dgmc_drake.cli import main
+
+    out = tmp_path / "overhead.json"
+    assert main(["bench", "batch-overhead", "--quick", "--out", str(out)]) == 0
+    table = json.loads(out.read_text())
+    assert table["same_results"] is True  # serial, pool and cluster solved to the same costs
+    assert set(table["speedup_vs_serial"]) == {"serial", "pool", "dask_cold", "dask_warm"}
+    assert table["speedup_vs_serial"]["serial"] == 1.0 and min(table["wall_s"].values()) > 0
+    assert table["per_task_overhead_s"]["dask_client_map"] > 0 and table["cluster_start_s"] > 0
