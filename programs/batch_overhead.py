@@ -115,7 +115,8 @@ def bench(options):
             dask_stream_s = dask_batch(executor, items, next(streams))
             client = executor._client
             raw_s = _timed(lambda: client.gather(client.map(trivial, items, pure=False)))[0]
-        cluster_close_s = time.perf_counter() - began - cluster_start_s - cold_s - warm_s
+            closing = time.perf_counter()
+        cluster_close_s = time.perf_counter() - closing
 
     same = all(values == costs["serial"] for values in costs.values()) and None not in costs["serial"]
     per_task = {
