@@ -347,7 +347,7 @@ def dask_executor(scheduler, workers=None):
         # runs it is executing, so a worker's death is blamed on the run that caused it alone.
         with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}):
             cluster = LocalCluster(n_workers=workers or available_cores(), threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.ERROR)
+                                   dashboard_address=":0", silence_logs=logging.ERROR)  # any free port
         client = Client(cluster)
     else:
         if workers is not None:

@@ -66,7 +66,7 @@ def bench(options):
 
     solves, N, count, workers = options.solves, options.N, options.trivial, options.workers
     if options.quick:
-        solves, N, count = 6, 16, 100
+        solves, N, count = 4, 8, 40
     if solves < 1 or count < 4 * workers or N < 4 or workers < 1:
         raise ValueError(f"--solves {solves}, --trivial {count}, --N {N}, --workers {workers}: expected solves ≥ 1, "
                          "trivial ≥ 4 × workers, N ≥ 4, workers ≥ 1")
@@ -74,6 +74,7 @@ def bench(options):
              for i, goal in enumerate(monte_carlo.goals(solves, 1))]
     keys = [f"solve-{i}" for i in range(solves)]
     small = list(range(2 * workers))
+    repeats = 1 if options.quick else 3
     print(f"batch-overhead: {solves} SO(3) direct solves at N = {N}, {count} trivial tasks, {workers} workers, "
           f"{batch.available_cores()} cores")
 
@@ -97,7 +98,7 @@ def bench(options):
     with tempfile.TemporaryDirectory() as folder:
         streams = iter(Path(folder) / f"{i}.jsonl" for i in range(10))
         serial_trivial_s = _timed(lambda: [batch.call(trivial, item) for item in items])[0]
-        pool_small_s = float(np.median([pool_batch(small) for _ in range(3)]))
+        pool_small_s = float(np.median([pool_batch(small) for _ in range(repeats)]))
         pool_trivial_s = pool_batch(items)
         pool_stream_s = pool_batch(items, next(streams))
 
@@ -110,7 +111,7 @@ def bench(options):
             warm_s, records = _timed(lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, executor=executor,
                                                              progress=False))
             costs["dask_warm"], elapsed["dask_warm"] = _costs(records), _median_elapsed(records)
-            dask_small_s = float(np.median([dask_batch(executor, small) for _ in range(3)]))
+            dask_small_s = float(np.median([dask_batch(executor, small) for _ in range(repeats)]))
             dask_trivial_s = dask_batch(executor, items)
             dask_stream_s = dask_batch(executor, items, next(streams))
             client = executor._client
