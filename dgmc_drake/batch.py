@@ -710,7 +710,7 @@ def add_arguments(parser):
     group.add_argument("--scheduler", metavar="ADDRESS|local", default=None,
                        help="run on Dask: 'local' starts a LocalCluster here; tcp://host:8786 uses a running "
                             "scheduler (default: a local process pool)")
-    group.add_argument("--workers", type=int, default=None,
+    group.add_argument("--workers", type=int, default=None, metavar="N",
                        help="processes of the local pool or the LocalCluster (default: the cores available)")
     group.add_argument("--stream", metavar="FILE.jsonl", default=None,
                        help="write each run's record to this file as it finishes")
