@@ -37,11 +37,15 @@ def test_builtin_scenes_load_and_their_ends_are_clear():
     assert set(names) >= {"canyon", "urban", "parking", "tunnel", "bugtrap", "rough-terrain"}
     for name in names:
         scene = load_scene(name)
-        assert scene.name == name and scene.obstacles and scene.start is not None and scene.goal is not None
+        # every scene has a start; the task scenes without a fixed goal (coverage; moving-goal, whose goal
+        # is its target's track) have none
+        assert scene.name == name and scene.obstacles and scene.start is not None
+        assert scene.goal is not None or name in ("coverage", "moving-goal"), name
         if scene.vehicle_geometry and len(scene.colliding) < 50:
             world = SceneWorld(scene)
             assert world.clearance(scene.start.configuration) > 0.3, name
-            assert world.clearance(scene.goal.configuration) > 0.3, name
+            if scene.goal is not None:
+                assert world.clearance(scene.goal.configuration) > 0.3, name
 
 
 def test_shipped_height_grids_are_the_generators_output(canyon):
