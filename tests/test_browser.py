@@ -117,7 +117,13 @@ def test_live_meshcat_page_renders(tmp_path):
     g = np.array([[[1, 0, x], [0, 1, 0.9 * np.sin(x)], [0, 0, 1.0]] for x in np.linspace(0.5, 11.5, 60)])
     draw_path(meshcat, "/test/path", g, planar=True, plane_height=0.1, color=(1.0, 0.0, 1.0, 1.0), width=4.0)
     out = artifacts() / "tunnel_live.png"
-    pixels = screenshot(meshcat.web_url(), out, tmp_path)
+    # A live page receives the scene over its websocket after loading; on a loaded machine that can take
+    # longer than the first budget (measured once in CI: the grid drawn, the disks not yet). A page that
+    # never shows the scene fails all three.
+    for budget_ms in (12000, 20000, 30000):
+        pixels = screenshot(meshcat.web_url(), out, tmp_path, budget_ms=budget_ms)
+        if near(pixels, (0.75, 0.3, 0.25), 0.2) > 200:
+            break
     assert pixels.std() > 0.05
     assert near(pixels, (0.75, 0.3, 0.25), 0.2) > 200  # the red-brown disks
     assert near(pixels, (1.0, 0.0, 1.0), 0.25) > 20  # the magenta path
