@@ -58,13 +58,51 @@ def plan(program, library, world, start, goal, options, **planner_options):
 
     planner.run(time_budget=options.time_budget, cost_target=options.cost_target, max_nodes=options.max_nodes,
                 max_iterations=options.max_iterations, callback=improved)
-    at = {}
-    for t in CHECKPOINTS:
-        if options.time_budget is not None and t > options.time_budget + 1e-9:
-            continue
-        found = [c for s, c, _ in planner.history if s <= t]
-        at[f"{t:g}"] = found[-1] if found else None
-    return planner, at
+    return planner, checkpoint_costs(planner.history, options.time_budget)
+
+
+def best_by(history, seconds, value=lambda entry: entry[1]):
+    """``value`` of the last history entry (seconds, ...) at or before ``seconds``, or None."""
+    found = [entry for entry in history if entry[0] <= seconds]
+    return value(found[-1]) if found else None
+
+
+def checkpoint_costs(history, time_budget):
+    """{"1": cost, "5": ..., "20": ...}: the best cost by each of CHECKPOINTS within the budget."""
+    return {f"{t:g}": best_by(history, t) for t in CHECKPOINTS if time_budget is None or t <= time_budget + 1e-9}
+
+
+def add_bench_arguments(parser):
+    """--seeds and --budgets of the task benchmarks."""
+    parser.add_argument("--seeds", type=int, default=20, help="bench: seeds (default 20)")
+    parser.add_argument("--budgets", default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
+
+
+QUICK_BUDGETS = (0.5, 1.0)
+QUICK_SEEDS = 3
+
+
+def bench_settings(options):
+    """(budgets, seeds) of a task benchmark: --budgets and --seeds, or the quick run's."""
+    if options.quick:
+        return list(QUICK_BUDGETS), QUICK_SEEDS
+    try:
+        budgets = [float(b) for b in options.budgets.split(",")]
+    except ValueError:
+        budgets = []
+    if not budgets or not all(np.isfinite(b) and b > 0 for b in budgets):
+        raise ValueError(f"--budgets must be positive seconds separated by commas, got {options.budgets!r}")
+    if options.seeds < 1:
+        raise ValueError(f"--seeds must be at least 1, got {options.seeds}")
+    return budgets, options.seeds
+
+
+def check_positive(options, *names):
+    """A `ValueError` naming the option unless each of ``names`` is finite and positive."""
+    for name in names:
+        value = getattr(options, name)
+        if not (np.isfinite(value) and value > 0):
+            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
 
 
 def record(program, scene, world, planner, cost_at, margin, extra=None):

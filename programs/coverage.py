@@ -29,16 +29,12 @@ def add_arguments(parser):
     parser.add_argument("--scene", default="coverage", help="built-in scene name or a scene YAML path (default coverage)")
     parser.add_argument("--sensor-radius", type=float, default=3.0, help="sensor radius R, m (default 3)")
     parser.add_argument("--horizon", type=float, default=100.0, help="time horizon, s (default 100)")
-    parser.add_argument("--seeds", type=int, default=20, help="bench: seeds (default 20)")
-    parser.add_argument("--budgets", default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
+    _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    for name in ("sensor_radius", "horizon"):
-        value = getattr(options, name)
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
+    _planning.check_positive(options, "sensor_radius", "horizon")
     scene, world = _scenes.load_world("coverage", options.scene)
     if not scene.planar or scene.start is None:
         raise ValueError(f"scene {scene.name!r} must be planar with a start state")
@@ -99,8 +95,7 @@ def run(options):
 
 def bench(options):
     """Covered area at each budget over seeds (median, quartiles)."""
-    budgets = [0.5, 1.0] if options.quick else [float(b) for b in options.budgets.split(",")]
-    seeds = 3 if options.quick else options.seeds
+    budgets, seeds = _planning.bench_settings(options)
     scene, world, library, start = _setup(options)
     rows, free_area = [], None
     for seed in range(seeds):
@@ -108,7 +103,7 @@ def bench(options):
         free_area = planner.free_area
         began = time.perf_counter()
         planner.run(time_budget=max(budgets))
-        at = {f"{b:g}": max(a for s, a, _ in planner.history if s <= b) for b in budgets}
+        at = {f"{b:g}": _planning.best_by(planner.history, b) for b in budgets}
         rows.append({"seed": seed, "area": at, "nodes": len(planner.nodes), "wall_s": time.perf_counter() - began})
         print(f"seed {seed}: {at}", flush=True)
     table = [{"budget_s": b, "median_area": float(np.median([r["area"][f"{b:g}"] for r in rows])),

@@ -29,14 +29,12 @@ def add_arguments(parser):
     parser.add_argument("--scene", default="moving-goal", help="built-in scene name or a scene YAML path (default moving-goal)")
     parser.add_argument("--target", default="target", help="the scene obstacle whose waypoints the goal follows (default target)")
     parser.add_argument("--radius", type=float, default=0.5, help="how near the goal counts as reaching it, m (default 0.5)")
-    parser.add_argument("--seeds", type=int, default=20, help="bench: seeds (default 20)")
-    parser.add_argument("--budgets", default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
+    _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    if not (np.isfinite(options.radius) and options.radius > 0):
-        raise ValueError(f"--radius must be positive, got {options.radius}")
+    _planning.check_positive(options, "radius")
     scene, world = _scenes.load_world("moving-goal", options.scene)
     if not scene.planar or scene.start is None:
         raise ValueError(f"scene {scene.name!r} must be planar with a start state")
@@ -65,8 +63,7 @@ def run(options):
 
     planner.run(time_budget=options.time_budget, cost_target=options.cost_target, max_nodes=options.max_nodes,
                 max_iterations=options.max_iterations, callback=improved)
-    at = {f"{t:g}": next((c for s, c, _ in reversed(planner.history) if s <= t), None)
-          for t in _planning.CHECKPOINTS if options.time_budget is None or t <= options.time_budget + 1e-9}
+    at = _planning.checkpoint_costs(planner.history, options.time_budget)
     result = _planning.record("moving-goal", scene, world, planner, at, options.margin, {"goal_radius": options.radius})
     if planner.best is not None:
         t_f, miss = planner.arrival(planner.best)
@@ -86,10 +83,7 @@ def run(options):
 
 def bench(options):
     """Best t_f at each budget over seeds, side by side (median, quartiles, success)."""
-    budgets = [float(b) for b in options.budgets.split(",")]
-    seeds = 3 if options.quick else options.seeds
-    if options.quick:
-        budgets = [0.5, 1.0]
+    budgets, seeds = _planning.bench_settings(options)
     scene, world, goal, library, start = _setup(options)
     rows = []
     for seed in range(seeds):
@@ -97,7 +91,7 @@ def bench(options):
         began = time.perf_counter()
         planner.run(time_budget=max(budgets))
         row = {"seed": seed, "first_s": planner.history[0][0] if planner.history else None,
-               "t_f": {f"{b:g}": next((c for s, c, _ in reversed(planner.history) if s <= b), None) for b in budgets},
+               "t_f": {f"{b:g}": _planning.best_by(planner.history, b) for b in budgets},
                "wall_s": time.perf_counter() - began}
         rows.append(row)
         print(f"seed {seed}: first {row['first_s']}, t_f {row['t_f']}", flush=True)

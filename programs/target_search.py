@@ -38,16 +38,12 @@ def add_arguments(parser):
                         help="where the target starts, m (default 17 1)")
     parser.add_argument("--sensor-radius", type=float, default=4.0, help="field-of-view radius, m (default 4)")
     parser.add_argument("--horizon", type=float, default=80.0, help="time horizon, s (default 80)")
-    parser.add_argument("--seeds", type=int, default=20, help="bench: seeds (default 20)")
-    parser.add_argument("--budgets", default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
+    _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    for name in ("sensor_radius", "horizon"):
-        value = getattr(options, name)
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
+    _planning.check_positive(options, "sensor_radius", "horizon")
     if options.vehicles < 1:
         raise ValueError(f"--vehicles must be at least 1, got {options.vehicles}")
     if options.particles < 1:
@@ -127,18 +123,14 @@ def run(options):
 
 def bench(options):
     """Probability of detection and its time at each budget over seeds (medians)."""
-    budgets = [0.5, 1.0] if options.quick else [float(b) for b in options.budgets.split(",")]
-    seeds = 3 if options.quick else options.seeds
+    budgets, seeds = _planning.bench_settings(options)
     scene, world, library, starts, particles = _setup(options)
     rows = []
     for seed in range(seeds):
         planner = _planner(library, world, starts, particles, options, seed)
         began = time.perf_counter()
         planner.run(time_budget=max(budgets))
-        at = {}
-        for b in budgets:
-            entry = [h for h in planner.history if h[0] <= b][-1]
-            at[f"{b:g}"] = {"probability": entry[1], "time_s": entry[2]}
+        at = {f"{b:g}": _planning.best_by(planner.history, b, lambda h: {"probability": h[1], "time_s": h[2]}) for b in budgets}
         rows.append({"seed": seed, "at": at, "nodes": len(planner.nodes), "wall_s": time.perf_counter() - began})
         print(f"seed {seed}: {at}", flush=True)
     table = [{"budget_s": b, "median_probability": float(np.median([r["at"][f"{b:g}"]["probability"] for r in rows])),

@@ -113,13 +113,6 @@ def test_planning_program_without_a_path_writes_a_failed_result(tmp_path):
     assert "no path" in record["status"]
 
 
-@pytest.mark.parametrize("arguments, message", [(["--time-budget", "0"], "--time-budget"), (["--margin", "-1"], "--margin"),
-                                                (["--max-nodes", "0"], "--max-nodes"), (["--scene", "canyon"], "planar")])
-def test_planning_programs_reject_bad_options(arguments, message, capsys):
-    assert main(["run", "bugtrap", *arguments]) == 2
-    assert message in capsys.readouterr().err
-
-
 def test_moving_goal_is_intercepted(tmp_path):
     code, record = run(tmp_path, "moving-goal", "--max-iterations", "300", "--seed", "0")
     assert code == 0 and record["success"], record["status"]
@@ -135,11 +128,6 @@ def test_moving_goal_is_intercepted(tmp_path):
     assert costs == sorted(costs, reverse=True)
 
 
-@pytest.mark.parametrize("arguments, message", [(["--radius", "0"], "--radius"), (["--target", "nothing"], "nothing"),
-                                                (["--target", "block_s"], "waypoints")])
-def test_moving_goal_rejects_bad_input(arguments, message, capsys):
-    assert main(["run", "moving-goal", *arguments]) == 2
-    assert message in capsys.readouterr().err
 
 
 def _raster_coverage(scene, sensors, radius, spacing=0.2):
@@ -184,11 +172,6 @@ def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
     assert areas == sorted(areas)
 
 
-@pytest.mark.parametrize("arguments, message", [(["--sensor-radius", "0"], "--sensor-radius"), (["--horizon", "-5"], "--horizon"),
-                                                (["--horizon", "0.05"], "shorter than the shortest primitive")])
-def test_coverage_rejects_bad_input(arguments, message, capsys):
-    assert main(["run", "coverage", *arguments]) == 2
-    assert message in capsys.readouterr().err
 
 
 def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
@@ -221,11 +204,6 @@ def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
     assert record["detection_probability"] == pytest.approx(seen.mean())
 
 
-@pytest.mark.parametrize("arguments, message", [(["--particles", "0"], "empty particle set"), (["--sensor-radius", "0"], "--sensor-radius"),
-                                                (["--horizon", "0.05"], "shorter than the shortest primitive"), (["--vehicles", "0"], "--vehicles")])
-def test_target_search_rejects_bad_input(arguments, message, capsys):
-    assert main(["run", "target-search", *arguments]) == 2
-    assert message in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("name, key", [("moving-goal", "median_t_f"), ("coverage", "median_area"), ("target-search", "median_probability")])
@@ -237,3 +215,21 @@ def test_task_benches_run_quickly(tmp_path, name, key):
     data = json.loads(out.read_text())
     assert [row["budget_s"] for row in data["table"]] == [0.5, 1.0] and len(data["runs"]) == 3
     assert all(key in row for row in data["table"])
+
+
+@pytest.mark.parametrize("command, program, arguments, message", [
+    ("run", "bugtrap", ["--time-budget", "0"], "--time-budget"), ("run", "bugtrap", ["--margin", "-1"], "--margin"),
+    ("run", "bugtrap", ["--max-nodes", "0"], "--max-nodes"), ("run", "bugtrap", ["--scene", "canyon"], "planar"),
+    ("run", "moving-goal", ["--radius", "0"], "--radius"), ("run", "moving-goal", ["--target", "nothing"], "nothing"),
+    ("run", "moving-goal", ["--target", "block_s"], "waypoints"),
+    ("run", "coverage", ["--sensor-radius", "0"], "--sensor-radius"), ("run", "coverage", ["--horizon", "-5"], "--horizon"),
+    ("run", "coverage", ["--horizon", "0.05"], "shorter than the shortest primitive"),
+    ("run", "target-search", ["--particles", "0"], "empty particle set"),
+    ("run", "target-search", ["--sensor-radius", "0"], "--sensor-radius"),
+    ("run", "target-search", ["--horizon", "0.05"], "shorter than the shortest primitive"),
+    ("run", "target-search", ["--vehicles", "0"], "--vehicles"),
+    ("bench", "coverage", ["--budgets", "1,x"], "--budgets"), ("bench", "moving-goal", ["--seeds", "0"], "--seeds"),
+])
+def test_planning_programs_reject_bad_input(command, program, arguments, message, capsys):
+    assert main([command, program, *arguments]) == 2
+    assert message in capsys.readouterr().err

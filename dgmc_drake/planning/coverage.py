@@ -247,19 +247,12 @@ class CoveragePlanner:
     def run(self, time_budget=None, max_nodes=None, max_iterations=None):
         """Iterates until ``time_budget`` s, ``max_nodes`` or ``max_iterations`` (one must be given);
         returns the best `Plan` (the path to the node with the largest covered area)."""
+        from dgmc_drake.planning.roadmap import iterate
+
         if time_budget is None and max_nodes is None and max_iterations is None:
             raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
         self._started = time.perf_counter() - self._elapsed
-        began, count = time.perf_counter(), 0
-        while True:
-            if time_budget is not None and time.perf_counter() - began >= time_budget:
-                break
-            if max_nodes is not None and len(self.nodes) >= max_nodes:
-                break
-            if max_iterations is not None and count >= max_iterations:
-                break
-            count += 1
-            self.step()
+        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations)
         self._elapsed = self._clock()
         return self.plan()
 
@@ -269,18 +262,10 @@ class CoveragePlanner:
 
     def plan(self, index=None):
         """The `Plan` to a node (default the best); its ``cost`` is minus the covered area."""
-        from dgmc_drake.planning.roadmap import Plan
+        from dgmc_drake.planning.roadmap import Plan, path_segments
 
         index = self.best if index is None else index
-        segments, node = [], self.nodes[index]
-        while node.parent is not None:
-            parent = self.nodes[node.parent]
-            pose, part = parent.pose, []
-            for i in node.edge:
-                part.append((pose, i, None))
-                pose = pose @ self.library.primitives[i].displacement
-            segments = part + segments
-            node = parent
+        segments = path_segments(self.library, self.nodes, index)
         return Plan(self.library, segments, -self.nodes[index].area, len(self.nodes), self._elapsed)
 
     @property

@@ -427,16 +427,8 @@ class Planner:
         return len(self.nodes) - 1
 
     def _plan(self, index):
-        segments, node = [], self.nodes[index]
-        while node.parent is not None:
-            parent = self.nodes[node.parent]
-            pose, part = parent.pose, []
-            for j, i in enumerate(node.edge):
-                part.append((pose, i, node.last_steps if j == len(node.edge) - 1 else None))
-                pose = pose @ self.library.primitives[i].displacement
-            segments = part + segments
-            node = parent
-        return Plan(self.library, segments, self.nodes[index].cost, len(self.nodes), self._elapsed)
+        return Plan(self.library, path_segments(self.library, self.nodes, index),
+                    self.nodes[index].cost, len(self.nodes), self._elapsed)
 
     def _prune(self):
         bound = self.best.cost
@@ -523,30 +515,52 @@ class Planner:
         (planner) runs after every improvement. Returns the best `Plan` (None if none yet)."""
         if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
             raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
-        if time_budget is not None and not time_budget > 0:
-            raise ValueError(f"time_budget must be positive, got {time_budget!r}")
-        started = time.perf_counter()
-        offset = self._elapsed
-        self._started = started - offset
-        iterations = 0
-        while True:
-            if time_budget is not None and time.perf_counter() - started >= time_budget:
-                break
-            if cost_target is not None and self.best is not None and self.best.cost <= cost_target:
-                break
-            if max_nodes is not None and len(self.nodes) >= max_nodes:
-                break
-            if max_iterations is not None and iterations >= max_iterations:
-                break
-            iterations += 1
-            if self.step() and callback is not None:
-                callback(self)
+        reached = (lambda: False) if cost_target is None else (lambda: self.best is not None and self.best.cost <= cost_target)
+        self._started = time.perf_counter() - self._elapsed
+        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations, reached,
+                None if callback is None else (lambda: callback(self)))
         self._elapsed = time.perf_counter() - self._started
         return self.best
 
     @property
     def elapsed_s(self):
         return self._elapsed
+
+
+def iterate(step, count_nodes, time_budget=None, max_nodes=None, max_iterations=None, finished=None, improved=None):
+    """The planners' loop: calls ``step()`` (True when it improved the best) until ``time_budget``
+    seconds have passed, ``count_nodes()`` reaches ``max_nodes``, ``max_iterations`` steps are done or
+    ``finished()``; ``improved()`` runs after every improving step."""
+    if time_budget is not None and not time_budget > 0:
+        raise ValueError(f"time_budget must be positive, got {time_budget!r}")
+    began, count = time.perf_counter(), 0
+    while not (time_budget is not None and time.perf_counter() - began >= time_budget
+               or max_nodes is not None and count_nodes() >= max_nodes
+               or max_iterations is not None and count >= max_iterations
+               or finished is not None and finished()):
+        count += 1
+        if step() and improved is not None:
+            improved()
+
+
+def edge_segments(library, pose, edge, last_steps=None):
+    """An edge's primitives placed one after another from ``pose``, as `Plan` segments
+    [(pose, primitive, steps)] (the last one cut to ``last_steps`` if given)."""
+    part = []
+    for j, i in enumerate(edge):
+        part.append((pose, i, last_steps if j == len(edge) - 1 else None))
+        pose = pose @ library.primitives[i].displacement
+    return part
+
+
+def path_segments(library, nodes, index):
+    """The `Plan` segments from the root to node ``index`` (each node's edge from its parent's pose)."""
+    segments, node = [], nodes[index]
+    while node.parent is not None:
+        parent = nodes[node.parent]
+        segments = edge_segments(library, parent.pose, node.edge, getattr(node, "last_steps", None)) + segments
+        node = parent
+    return segments
 
 
 def _arc_to_point(x, y, r):

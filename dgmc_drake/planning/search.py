@@ -262,26 +262,26 @@ class TargetSearchPlanner:
         return time.perf_counter() - self._started
 
     def run(self, time_budget=None, max_iterations=None, max_nodes=None):
+        """Iterates until ``time_budget`` s, ``max_iterations``, ``max_nodes`` (one must be given) or a
+        node that sees every particle; returns the best node."""
         import time
+
+        from dgmc_drake.planning.roadmap import iterate
 
         if time_budget is None and max_iterations is None and max_nodes is None:
             raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
         self._started = time.perf_counter() - self.elapsed_s
-        began, count = time.perf_counter(), 0
-        while not (time_budget is not None and time.perf_counter() - began >= time_budget or
-                   max_iterations is not None and count >= max_iterations or
-                   max_nodes is not None and len(self.nodes) >= max_nodes or
-                   self.nodes[self.best].probability >= 1.0):
-            count += 1
-            self.step()
+        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations,
+                finished=lambda: self.nodes[self.best].probability >= 1.0)
         self.elapsed_s = self._clock()
         return self.nodes[self.best]
 
     def plans(self, index=None):
         """One `Plan` per vehicle to a node (default the best)."""
-        from dgmc_drake.planning.roadmap import Plan
+        from dgmc_drake.planning.roadmap import Plan, edge_segments
 
         index = self.best if index is None else index
+        # every joint node moved one vehicle: walk the chain once, keeping each vehicle's edges
         chain = []
         node = self.nodes[index]
         while node.parent is not None:
@@ -289,8 +289,5 @@ class TargetSearchPlanner:
             node = self.nodes[node.parent]
         segments = [[] for _ in self.bases]
         for node in reversed(chain):
-            pose = self.nodes[node.parent].poses[node.vehicle]
-            for i in node.edge:
-                segments[node.vehicle].append((pose, i, None))
-                pose = pose @ self.library.primitives[i].displacement
+            segments[node.vehicle] += edge_segments(self.library, self.nodes[node.parent].poses[node.vehicle], node.edge)
         return [Plan(self.library, s, 0.0, len(self.nodes), self.elapsed_s) for s in segments]

@@ -89,20 +89,20 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
 def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
     """(starts, ends) (3, M) of the roadmap's edges as line segments: every node's edge from its parent,
     the placed primitives' positions every ``stride`` knots."""
+    from dgmc_drake.planning.roadmap import edge_segments
+
     model, library = planner.model, planner.library
     starts, ends = [], []
     for node in planner.nodes:
         if node.parent is None:
             continue
-        pose = planner.nodes[node.parent].pose
-        for i in node.edge:
+        for pose, i, _ in edge_segments(library, planner.nodes[node.parent].pose, node.edge):
             primitive = library.primitives[i]
             g = model.configuration(model.place(pose, primitive.states[::stride] if len(primitive.states) > stride else primitive.states))
             g = np.concatenate([g, model.configuration(model.place(pose, primitive.states[-1:]))])
             points = np.array([embed(c, planar, plane_height)[1] for c in g])
             starts.append(points[:-1])
             ends.append(points[1:])
-            pose = pose @ primitive.displacement
     if not starts:
         return np.zeros((3, 0)), np.zeros((3, 0))
     return np.concatenate(starts).T, np.concatenate(ends).T
