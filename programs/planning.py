@@ -3,14 +3,19 @@
     dgmc bench planning [--scenes bugtrap,car-parking,helicopter-urban] [--seeds 20] [--budgets 1,5,20]
                         [--planners ours,rrt,kpiece,est] [--no-restarts] [--rest-speed 0.1] [--plots DIR]
                         [--out FILE.json] [--quick]
+                        [--workers N] [--scheduler ADDRESS|local] [--stream FILE.jsonl] [--resume] [--timeout S]
 
 The scenes are posed exactly as their programs pose them (`bugtrap`, `car_parking`, `helicopter_urban`:
 the same scene, start, goal region and safety margin; their option defaults are read from the programs'
 own parsers): the point mass into the bug trap, the car into the parking bay, the helicopter through
 the city. Cost: Σ h(|u|² + time_weight) over the inputs (`PlanningModel.effort`).
 
-Per seed, every planner runs on the same problem in this process, one after another, the order rotated
-from seed to seed, so machine load affects all alike:
+Every (scene, seed, planner) is one run of the batch layer (`dgmc_drake.batch`: a local process pool of
+``--workers`` processes, default one per core, or Dask with ``--scheduler``; ``--stream``/``--resume``
+keep finished runs across an interruption). Each run is single-threaded, so with at most one worker
+per core the runs do not compete; ``--workers 1`` runs them strictly one after another. Each worker
+poses a scene once (world and library loading are not timed). The planners' order rotates from seed to
+seed, so a change of machine load affects all alike:
 
 - ``ours``: `Planner` in hybrid mode (RRT until a first path, then the incremental roadmap), run for the
   largest budget; its time includes constructing the planner. The best cost at budget b is the best
@@ -37,12 +42,14 @@ The measured tables are in the README, section "The `dgmc` command", "Planning b
 """
 
 import argparse
+import functools
 import os
 import time
 from pathlib import Path
 
 import numpy as np
 
+from dgmc_drake import batch
 from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
@@ -69,6 +76,7 @@ def add_arguments(parser):
     parser.add_argument("--rest-speed", type=float, default=peer.REST_SPEED,
                         help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})")
     parser.add_argument("--plots", metavar="DIR", default=None, help="write cost-vs-time PNGs here")
+    batch.add_arguments(parser)
 
 
 # ------------------------------------------------------------------------------------------- problems
@@ -119,6 +127,34 @@ def problem(name, rest_speed=peer.REST_SPEED):
 
 
 # ------------------------------------------------------------------------------------------- one run
+@functools.lru_cache(maxsize=None)
+def _cached_problem(name, rest_speed):
+    """One posed problem per scene and worker process (loading the world and library is not timed)."""
+    return problem(name, rest_speed)[0]
+
+
+def run_one(task):
+    """One planner on one scene and seed, re-checked (the batch layer's unit of work): ``task`` is
+    {"scene", "seed", "planner", "budgets", "restarts", "rest_speed"}; returns the run's record as in
+    the JSON (`evaluate` plus the planner's counters). The problem is posed once per worker process."""
+    prob = _cached_problem(task["scene"], task["rest_speed"])
+    budgets = task["budgets"]
+    if task["planner"] == "ours":
+        candidates, info, check = _ours(prob, task["seed"], budgets[-1])
+    else:
+        peer.load_ompl()
+        candidates, info, check = _ompl(prob, task["planner"], task["seed"], budgets[-1], task["restarts"])
+    return {"seed": task["seed"], **evaluate(candidates, check, budgets), **info}
+
+
+def _failed_run(record, seed, budgets):
+    """The run of a batch record that did not return (an error, a timeout, a crash): unsolved."""
+    keys = [f"{b:g}" for b in budgets]
+    return {"seed": seed, "solutions": 0, "first_solution_s": None, "first_cost": None,
+            "cost_at_s": {k: None for k in keys}, "first_cost_at_s": {k: None for k in keys}, "rechecked": 0,
+            "recheck_failures": [], "history": [], "batch_status": record["status"], "batch_error": record["error"]}
+
+
 def _ours(problem, seed, budget):
     began = time.perf_counter()
     # the program's own planner options (helicopter-urban: its goal-connection radius)
@@ -368,6 +404,7 @@ def bench(options):
                                       "helicopter_tilt_rad": peer.REST_TILT},
               "scenes": {}}
     began = time.perf_counter()
+    scene_records, tasks = {}, []
     for name in scenes:
         prob, load_s = problem(name, options.rest_speed)
         library = prob.library
@@ -376,29 +413,45 @@ def bench(options):
                                                         "height": prob.goal.height, "heading": prob.goal.heading,
                                                         "heading_tolerance": prob.goal.heading_tolerance,
                                                         "trims": list(prob.goal.trims)},
-                        "library": {"primitives": len(library), "trims": len(library.trims),
+                        "library": {"primitives": len(library), "trims": len(library.trims), "key": library.key,
                                     "build_time_s": library.build_time_s, "load_time_s": load_s,
                                     "maneuvers_failed": [list(f[:2]) for f in library.failed]},
                         "planners": {p: {"runs": []} for p in planners}}
         if any(p != "ours" for p in planners):
             scene_record["ompl_setup"] = peer.OmplPeer(prob, next(p for p in planners if p != "ours")).settings()
         print(f"{name}: {library}; built offline in {library.build_time_s:.1f} s (not counted), loaded in {load_s:.1f} s")
+        scene_records[name] = scene_record
         for index, seed in enumerate(seed_list):
+            # the planners' order rotates from seed to seed, so a change of load affects all alike
             order = planners[index % len(planners):] + planners[: index % len(planners)]
-            line = []
-            for planner in order:
-                if planner == "ours":
-                    candidates, info, check = _ours(prob, seed, budget)
-                else:
-                    candidates, info, check = _ompl(prob, planner, seed, budget, options.restarts)
-                run = {"seed": seed, **evaluate(candidates, check, budgets), **info}
-                scene_record["planners"][planner]["runs"].append(run)
-                failures = f", {len(run['recheck_failures'])} failed re-check" if run["recheck_failures"] else ""
-                line.append(f"{planner} first {_fmt(run['first_solution_s'], 3, ' s')} cost {_fmt(run['cost_at_s'][f'{budget:g}'])}"
-                            f" ({run['solutions']} found{failures})")
-            print(f"  {name} seed {seed} ({time.perf_counter() - began:.0f} s): " + "; ".join(line), flush=True)
+            tasks += [{"scene": name, "seed": seed, "planner": planner, "budgets": budgets,
+                       "restarts": bool(options.restarts), "rest_speed": options.rest_speed} for planner in order]
+
+    def report(entry):
+        task = tasks[entry["index"]]
+        if entry["status"] == "ok":
+            run = entry["result"]
+            failures = f", {len(run['recheck_failures'])} failed re-check" if run["recheck_failures"] else ""
+            text = (f"first {_fmt(run['first_solution_s'], 3, ' s')} cost {_fmt(run['cost_at_s'][f'{budget:g}'])}"
+                    f" ({run['solutions']} found{failures})")
+        else:
+            text = f"{entry['status'].upper()}: {(entry['error'] or {}).get('message', '')}"
+        print(f"  {task['scene']} seed {task['seed']} {task['planner']} ({time.perf_counter() - began:.0f} s): {text}",
+              flush=True)
+
+    parameters = {"budgets_s": budgets, "restarts": bool(options.restarts), "rest_speed": options.rest_speed,
+                  "ompl_version": peer.ompl_version(), "libraries": {n: r["library"]["key"] for n, r in scene_records.items()}}
+    entries = batch.run_batch(run_one, tasks, keys=[f"{t['scene']}/seed={t['seed']}/{t['planner']}" for t in tasks],
+                              name="planning", parameters=parameters, on_record=report, **batch.options_of(options))
+    record["batch"] = {"workers": options.workers or (None if options.scheduler else batch.available_cores()),
+                       "scheduler": options.scheduler, "failed_runs": sum(e["status"] != "ok" for e in entries)}
+    for task, entry in zip(tasks, entries):
+        run = entry["result"] if entry["status"] == "ok" else _failed_run(entry, task["seed"], budgets)
+        scene_records[task["scene"]]["planners"][task["planner"]]["runs"].append(run)
+    for name, scene_record in scene_records.items():
         for planner in planners:
             data = scene_record["planners"][planner]
+            data["runs"].sort(key=lambda run: run["seed"])
             data["summary"] = summarize(data["runs"], budgets)
         if "ours" in planners:
             scene_record["ratios"] = {p: ratios(scene_record["planners"]["ours"]["runs"], scene_record["planners"][p]["runs"], budgets)

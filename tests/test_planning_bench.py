@@ -31,9 +31,20 @@ def _through_the_back_wall():
 
 
 def test_quick_bench_runs_and_writes_the_tables(tmp_path):
-    out = tmp_path / "planning.json"
-    assert main(["bench", "planning", "--quick", "--out", str(out)]) == 0
+    out, stream = tmp_path / "planning.json", tmp_path / "runs.jsonl"
+    assert main(["bench", "planning", "--quick", "--out", str(out), "--stream", str(stream), "--workers", "2"]) == 0
     record = json.loads(out.read_text())
+    # every (scene, seed, planner) is one batch run, streamed as it finished
+    lines = stream.read_text().splitlines()
+    runs = len(planning.QUICK_SCENES) * planning.QUICK_SEEDS * len(planning.PLANNERS)
+    assert len(lines) == 1 + runs and record["batch"] == {"workers": 2, "scheduler": None, "failed_runs": 0}
+    # resuming the finished stream runs nothing again and reports the same runs
+    again = tmp_path / "again.json"
+    assert main(["bench", "planning", "--quick", "--out", str(again), "--stream", str(stream), "--resume"]) == 0
+    assert stream.read_text().splitlines() == lines
+    resumed = json.loads(again.read_text())["scenes"]
+    for name, scene in record["scenes"].items():
+        assert resumed[name]["planners"] == scene["planners"] and resumed[name]["ratios"] == scene["ratios"]
     assert record["benchmark"] == "planning" and record["budgets_s"] == list(planning.QUICK_BUDGETS)
     assert record["planners"] == ["ours", "rrt", "kpiece", "est"] and len(record["seeds"]) == planning.QUICK_SEEDS
     assert record["goal_rest_tolerance"]["speed_m_s"] == peer.REST_SPEED
