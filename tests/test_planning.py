@@ -403,3 +403,19 @@ def test_search_filters_match_a_textbook_kalman_filter():
             K = ours[:, :, :2] @ np.linalg.inv(S)
             ours = ours - K @ ours[:, :2, :]
     assert np.allclose(ours[0], reference, rtol=1e-9, atol=1e-12)
+
+
+def test_a_parallel_library_build_equals_the_serial_one():
+    """The maneuver solves spread over two worker processes (the model pickled to them) give the very
+    same library as one after another in this process."""
+    model = PointMassModel()
+    serial = build_library(model, seeds=2, coasting_levels=1, progress=False)
+    parallel = build_library(model, seeds=2, coasting_levels=1, progress=False, workers=2)
+    assert serial.key == parallel.key and serial.failed == parallel.failed == []
+    assert [p.name for p in serial.primitives] == [p.name for p in parallel.primitives]
+    for a, b in zip(serial.primitives, parallel.primitives):
+        np.testing.assert_array_equal(a.controls, b.controls)
+        np.testing.assert_array_equal(a.states, b.states)
+        assert a.info == b.info
+    with pytest.raises(ValueError, match="workers"):
+        build_library(model, seeds=1, coasting_levels=1, progress=False, workers=0)

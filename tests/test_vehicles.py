@@ -128,6 +128,36 @@ def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, 
     assert meshcat.HasPath(f"/drake/visualizer/{vehicle.get_name()}_body/{vehicle.get_name()}_shape")
 
 
+@pytest.mark.parametrize("vehicle", [RigidBody(h=0.02, map="exp"), Boat(wind=(0.3, -0.1)), Helicopter(mass=1.3),
+                                     PointMass(dimension=3), Car(axle_distance=0.6), Snakeboard(rotor_inertia=0.2)],
+                         ids=lambda v: v.get_name())
+def test_a_pickled_vehicle_is_rebuilt_from_its_parameters_and_steps_identically(vehicle):
+    import pickle
+
+    vehicle.set_name(f"my_{vehicle.get_name()}")
+    copy = pickle.loads(pickle.dumps(vehicle))
+    assert type(copy) is type(vehicle) and copy is not vehicle and copy.get_name() == vehicle.get_name()
+    assert repr(copy.parameters()) == repr(vehicle.parameters())
+    rng = np.random.default_rng(3)
+    controls = 0.1 * rng.normal(size=(10, len(vehicle.control_names)))
+    if isinstance(vehicle, Helicopter):
+        controls[:, 0] += vehicle.mass * vehicle.gravity
+    np.testing.assert_array_equal(copy.simulate(copy.initial_state(), controls),
+                                  vehicle.simulate(vehicle.initial_state(), controls))
+
+
+def test_a_pickled_autodiff_vehicle_keeps_its_scalar_type():
+    import pickle
+
+    from pydrake.autodiffutils import AutoDiffXd
+
+    from dgmc_drake.vehicles import Boat_
+
+    boat = Boat_[AutoDiffXd](wind=(0.2, 0.0))
+    copy = pickle.loads(pickle.dumps(boat))
+    assert type(copy) is Boat_[AutoDiffXd] and repr(copy.parameters()) == repr(boat.parameters())
+
+
 @pytest.fixture(scope="module")
 def meshcat():
     return StartMeshcat()

@@ -221,8 +221,21 @@ def maneuver_primitive(model, trims, maneuver, controls, info):
                      np.asarray(controls, float), model.h, model.effort(controls), d, miss, info)
 
 
+def solve_maneuver_seed(task):
+    """One seeded maneuver solve, the unit of a parallel library build (`dgmc_drake.batch`): ``task`` is
+    (model, start Trim, end Trim, duration, seed, solver); returns {"controls", "success", "status"},
+    a solver error being that seed's failure."""
+    model, start, end, duration, seed, solver = task
+    try:
+        controls, success, status = model.solve_maneuver(start, end, duration, seed, solver)
+    except Exception as error:  # a solver error in one seed is that seed's failure
+        return {"controls": None, "success": False, "status": f"{type(error).__name__}: {error}"}
+    return {"controls": None if controls is None else np.asarray(controls, float), "success": bool(success),
+            "status": str(status)}
+
+
 def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seeds=3, solver="snopt",
-                  compatibility_tolerance=1e-5, progress=True, rebuild=False):
+                  compatibility_tolerance=1e-5, progress=True, rebuild=False, workers=1, scheduler=None):
     """The `PrimitiveLibrary` of a planning model (module docstring).
 
     Args:
@@ -233,12 +246,19 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
         seeds: seeded DMOC solves per maneuver (seed 0 is the unperturbed guess); the least-effort
             success whose re-simulated end meets the target trim within ``compatibility_tolerance`` is kept.
         solver: "snopt" or "ipopt".
-        progress: print one line per maneuver (to stderr).
+        progress: print one line per maneuver (to stderr); in parallel, the batch layer's progress bar.
         rebuild: ignore an existing file.
+        workers, scheduler: where the (maneuver, seed) solves run. ``workers=1`` and no scheduler: one
+            after another in this process. Otherwise each is one run of `dgmc_drake.batch.run_batch`: a
+            local pool of ``workers`` processes (None: one per core), or Dask (``scheduler="local"`` or
+            an address). The model is pickled to the workers (a vehicle is rebuilt there from its
+            parameters). The library is the same either way: each solve is deterministic.
     """
     coasting_steps = _checks.positive_integer(coasting_steps, "coasting_steps")
     coasting_levels = _checks.positive_integer(coasting_levels, "coasting_levels")
     seeds = _checks.positive_integer(seeds, "seeds")
+    if workers is not None:
+        workers = _checks.positive_integer(workers, "workers")
     key = library_key(model, coasting_steps, coasting_levels, seeds, solver)
     if path is not None and not rebuild and Path(path).exists():
         try:
@@ -260,22 +280,20 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
                 raise RuntimeError(f"trim {trim.name!r} is not steady under the vehicle's integrator: after {steps} steps "
                                    f"its state is {p.compatibility:.3g} off its G'-orbit")
             primitives.append(p)
-    failed = []
     maneuvers = model.maneuvers()
-    for count, maneuver in enumerate(maneuvers, 1):
-        t0 = time.perf_counter()
+    tasks = [(model, trims[m.start], trims[m.end], m.duration, seed, solver) for m in maneuvers for seed in range(seeds)]
+    failed = []
+
+    def choose(count, maneuver, outcomes, seconds):
+        """Keeps the least-effort seed whose re-simulated end meets the target trim."""
         best, statuses = None, []
-        for seed in range(seeds):
-            try:
-                controls, success, status = model.solve_maneuver(trims[maneuver.start], trims[maneuver.end], maneuver.duration, seed, solver)
-            except Exception as error:  # a solver error in one seed is that seed's failure
-                controls, success, status = None, False, f"{type(error).__name__}: {error}"
-            statuses.append(status)
-            if not success:
+        for seed, outcome in enumerate(outcomes):
+            statuses.append(outcome["status"])
+            if not outcome["success"]:
                 continue
-            p = maneuver_primitive(model, trims, maneuver, controls, {"seed": seed, "status": status})
+            p = maneuver_primitive(model, trims, maneuver, outcome["controls"], {"seed": seed, "status": outcome["status"]})
             if p.compatibility > compatibility_tolerance:
-                statuses[-1] = f"{status}; re-simulated end {p.compatibility:.3g} off the target trim"
+                statuses[-1] = f"{outcome['status']}; re-simulated end {p.compatibility:.3g} off the target trim"
                 continue
             if best is None or p.cost < best.cost:
                 best = p
@@ -286,8 +304,32 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
             primitives.append(best)
         if progress:
             verdict = f"cost {best.cost:.4g} (seed {best.info['seed']})" if best else "FAILED"
-            print(f"primitive library: [{count}/{len(maneuvers)}] {maneuver.start} -> {maneuver.end}: {verdict}, "
-                  f"{time.perf_counter() - t0:.1f} s", file=sys.stderr)
+            took = "" if seconds is None else f", {seconds:.1f} s"
+            print(f"primitive library: [{count}/{len(maneuvers)}] {maneuver.start} -> {maneuver.end}: {verdict}{took}",
+                  file=sys.stderr)
+
+    if workers == 1 and scheduler is None:
+        for count, maneuver in enumerate(maneuvers, 1):
+            t0 = time.perf_counter()
+            outcomes = [solve_maneuver_seed(task) for task in tasks[(count - 1) * seeds: count * seeds]]
+            choose(count, maneuver, outcomes, time.perf_counter() - t0)
+    else:
+        from dgmc_drake import batch
+
+        records = batch.run_batch(solve_maneuver_seed, tasks, keys=[f"{t[1].name}->{t[2].name}/seed={t[4]}" for t in tasks],
+                                  name=f"primitive-library/{model.name}", workers=workers, scheduler=scheduler,
+                                  progress=progress)
+        outcomes = []
+        for record in records:
+            if record["status"] == "ok":
+                result = record["result"]
+                controls = result["controls"]
+                outcomes.append({**result, "controls": None if controls is None else np.asarray(controls, float)})
+            else:
+                outcomes.append({"controls": None, "success": False,
+                                 "status": f"{record['status']}: {(record['error'] or {}).get('message', '')}"})
+        for count, maneuver in enumerate(maneuvers, 1):
+            choose(count, maneuver, outcomes[(count - 1) * seeds: count * seeds], None)
     settings = {"coasting_steps": coasting_steps, "coasting_levels": coasting_levels, "seeds": seeds, "solver": solver}
     library = PrimitiveLibrary(model, primitives, key, failed, time.perf_counter() - started, settings)
     if path is not None:

@@ -6,6 +6,7 @@ A vehicle's discrete state starts with its configuration g (n×n, row-major) and
 (period h, at t = 0, h, 2h, …) is exactly `step`, so a Diagram and a bare loop agree step for step.
 """
 
+import sys
 from functools import cache
 
 import numpy as np
@@ -76,8 +77,20 @@ def VehicleSystem_(T):
             raise NotImplementedError
 
         def parameters(self):
-            """The model parameters as a JSON-ready dict."""
+            """The model parameters as a JSON-ready dict: the keyword arguments of the constructor."""
             raise NotImplementedError
+
+        def __reduce__(self):
+            """Pickling (to reach worker processes, `dgmc_drake.batch`): the vehicle is rebuilt from its
+            class (the same scalar type) and `parameters()`, as a fresh system with the same model and
+            name (no context, no registered geometry)."""
+            cls = type(self)
+            module = sys.modules.get(cls.__module__)
+            attribute = next((name for name, value in vars(module).items() if value is cls), None) if module else None
+            if attribute is None:
+                raise TypeError(f"{cls.__name__}: only a vehicle class defined at module level can be pickled "
+                                "(it is rebuilt from its parameters in the receiving process)")
+            return (_rebuild_vehicle, (cls.__module__, attribute, self.parameters(), self.get_name()))
 
         # ------------------------------------------------------------------ state vectors
         @property
@@ -188,3 +201,12 @@ def _entries(values):
     """A vector of floats, or of Drake scalars (AutoDiffXd) kept as objects."""
     array = np.asarray(values)
     return array if array.dtype == object else array.astype(float)
+
+
+def _rebuild_vehicle(module, attribute, parameters, name):
+    """The inverse of `VehicleSystem.__reduce__`."""
+    import importlib
+
+    vehicle = getattr(importlib.import_module(module), attribute)(**parameters)
+    vehicle.set_name(name)
+    return vehicle

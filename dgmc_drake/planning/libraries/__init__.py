@@ -6,7 +6,12 @@ user cache (``$DGMC_CACHE_DIR`` or ``~/.cache/dgmc_drake``, ``libraries/<name>-<
 key matches, or a fresh build that is then written to the cache. A model whose parameters differ from
 the shipped one's gets its own file, never a stale one.
 
-    python -m dgmc_drake.planning.libraries          # rebuild the shipped files (minutes)
+    python -m dgmc_drake.planning.libraries [NAME ...] [--workers N] [--scheduler local|ADDRESS]
+                                                     # rebuild the shipped files (minutes)
+
+The maneuver solves of a build run one after another by default; ``--workers N`` (N > 1) or
+``--scheduler`` spread them over a local process pool or Dask (`build_library`'s ``workers`` and
+``scheduler``; the same library either way).
 
 Settings of the shipped libraries: `SETTINGS` (coasting τ_min = 2h, 5 levels; 3 seeds per maneuver).
 """
@@ -27,8 +32,9 @@ def cache_folder():
     return Path(root) / "libraries"
 
 
-def standard_library(model, progress=True, rebuild=False, **settings):
-    """The model's library: shipped, cached or built (module docstring)."""
+def standard_library(model, progress=True, rebuild=False, workers=1, scheduler=None, **settings):
+    """The model's library: shipped, cached or built (module docstring); a build runs its solves on
+    ``workers``/``scheduler`` (`build_library`)."""
     options = {**SETTINGS, **settings}
     key = library_key(model, options["coasting_steps"], options["coasting_levels"], options["seeds"], options["solver"])
     shipped = FOLDER / f"{model.name}.json"
@@ -41,17 +47,29 @@ def standard_library(model, progress=True, rebuild=False, **settings):
         except (OSError, ValueError):
             pass
     path = cache_folder() / f"{model.name}-{key[:16]}.json"
-    return build_library(model, path, progress=progress, rebuild=rebuild, **options)
+    return build_library(model, path, progress=progress, rebuild=rebuild, workers=workers, scheduler=scheduler, **options)
 
 
-def main():
+def main(argv=None):
+    import argparse
+
     from dgmc_drake.planning.models import CarModel, HelicopterModel, PointMassModel
 
-    names = sys.argv[1:] or ["point_mass", "car", "helicopter"]
     models = {"point_mass": PointMassModel, "car": CarModel, "helicopter": HelicopterModel}
-    for name in names:
+    parser = argparse.ArgumentParser(prog="python -m dgmc_drake.planning.libraries",
+                                     description="rebuild the shipped primitive libraries")
+    parser.add_argument("names", nargs="*", metavar="NAME",
+                        help=f"libraries to rebuild (default all: {', '.join(models)})")
+    parser.add_argument("--workers", type=int, default=1, help="processes for the maneuver solves (default 1: serial)")
+    parser.add_argument("--scheduler", default=None, metavar="local|ADDRESS", help="run the solves on Dask")
+    options = parser.parse_args(argv)
+    for name in options.names:
+        if name not in models:
+            parser.error(f"unknown library {name!r}; known: {', '.join(models)}")
+    for name in options.names or list(models):
         model = models[name]()
-        library = build_library(model, FOLDER / f"{model.name}.json", rebuild=True, **SETTINGS)
+        library = build_library(model, FOLDER / f"{model.name}.json", rebuild=True, workers=options.workers,
+                                scheduler=options.scheduler, **SETTINGS)
         print(f"{FOLDER / (model.name + '.json')}: {library}, built in {library.build_time_s:.0f} s; failed: {library.failed}")
 
 
