@@ -2,11 +2,15 @@
 
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)                          # obstacles (terrain, buildings, disks...)
-    draw_vehicle(meshcat, "/vehicle", scene.vehicle_geometry, scene.vehicle_color)
-    animate(meshcat, "/vehicle", configurations, times, planar=scene.planar, plane_height=...)
+    visual = vehicle_visual(vehicle)                    # dgmc_drake.viz.vehicle_geometry
+    draw_vehicle(meshcat, "/vehicle", scene.vehicle_geometry, scene.vehicle_color, visual=visual)
+    animate(meshcat, "/vehicle", configurations, times, planar=scene.planar, plane_height=...,
+            visual=visual, shape=knot_shapes(vehicle, states, controls))
 
 Obstacles are drawn from the same trimesh meshes the independent clearance check uses (a heightmap
-as its closed solid); moving obstacles are animated along their waypoints with the vehicle.
+as its closed solid); moving obstacles are animated along their waypoints with the vehicle. A vehicle
+is drawn from its visual model (`dgmc_drake.viz.vehicle_geometry`: body, wheels, rotors, legs, the
+moving parts posed per frame from its shape variables) or, without one, from its collision shapes.
 """
 
 import numpy as np
@@ -48,10 +52,21 @@ def draw_scene(meshcat, scene, path="/scene"):
             meshcat.SetCameraPose(centre + np.array([-0.25, -0.55, 1.0]) * extent, centre)
 
 
-def draw_vehicle(meshcat, path, shapes, color):
-    """The vehicle's geometry (`Shape`s in its body frame) under ``path``/body."""
-    for i, shape in enumerate(shapes):
-        _mesh(meshcat, f"{path}/body/{i}", shape_mesh(shape), color)
+def draw_vehicle(meshcat, path, shapes, color, visual=None, shape=None):
+    """The vehicle under ``path``/body: with a ``visual`` (a `VehicleVisual`) its parts at
+    ``path``/body/<part name>, posed by ``shape`` (its `shape_names` entries; None: the neutral pose),
+    the parts without a colour of their own in ``color``; without one, its collision geometry
+    (``shapes``, `Shape`s in its body frame) in ``color``."""
+    if visual is None:
+        for i, s in enumerate(shapes):
+            _mesh(meshcat, f"{path}/body/{i}", shape_mesh(s), color)
+        return
+    from dgmc_drake.viz.vehicle_geometry import part_poses
+
+    poses = part_poses(visual, None, shape)
+    for part in visual.parts:
+        _mesh(meshcat, f"{path}/body/{part.name}", part.mesh, color if part.color is None else part.color)
+        meshcat.SetTransform(f"{path}/body/{part.name}", poses[part.name])
 
 
 def draw_path(meshcat, path, configurations, planar=False, plane_height=0.0, color=(0.1, 0.3, 0.9, 1.0), width=3.0):
@@ -60,15 +75,31 @@ def draw_path(meshcat, path, configurations, planar=False, plane_height=0.0, col
     meshcat.SetLine(path, np.asfortranarray(positions.T), width, _rgba(color))
 
 
-def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0, scene=None, fps=30):
+def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0, scene=None, fps=30, visual=None,
+            shape=None, animation=None):
     """An animation of the vehicle (drawn at ``path``/body) through the configurations at the given
     times (linearly interpolated between knots for the frames), and of the scene's moving obstacles
-    (drawn by `draw_scene` under /scene); also poses the vehicle at its start. Returns the
-    `MeshcatAnimation` (it plays in the live page and in a `StaticHtml` replay)."""
+    (drawn by `draw_scene` under /scene); also poses the vehicle at its start. With a ``visual`` and
+    ``shape`` (its `shape_names` entries at each knot, (K+1, m), interpolated linearly) its moving parts
+    are posed per frame too. ``configurations`` are SE(2)/SE(3) elements (`embed`) or `RigidTransform`s.
+    ``animation`` (a `MeshcatAnimation`) adds the frames to one already made (several vehicles in one
+    replay). Returns the `MeshcatAnimation` (it plays in the live page and in a `StaticHtml` replay)."""
     times = np.asarray(times, dtype=float)
-    poses = [embed(g, planar, plane_height) for g in configurations]
+    poses = [(X.rotation().matrix(), X.translation()) if isinstance(X, RigidTransform) else embed(X, planar, plane_height)
+             for X in configurations]
+    moving = ()
+    if visual is not None and shape is not None:
+        from dgmc_drake.viz.vehicle_geometry import part_poses
+
+        shape = np.asarray(shape, dtype=float).reshape(len(shape), -1)
+        if len(shape) != len(poses):
+            raise ValueError(f"shape has {len(shape)} knots, the configurations {len(poses)}")
+        moving = visual.moving
+        start = part_poses(visual, None, shape[0])
+        for name in moving:
+            meshcat.SetTransform(f"{path}/body/{name}", start[name])
     meshcat.SetTransform(f"{path}/body", RigidTransform(RotationMatrix(poses[0][0]), poses[0][1]))
-    animation = MeshcatAnimation(fps)
+    animation = MeshcatAnimation(fps) if animation is None else animation
     frames = max(1, int(np.ceil((times[-1] - times[0]) * fps)))
     for frame in range(frames + 1):
         t = times[0] + frame / fps
@@ -78,6 +109,10 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
         R1, p1 = poses[k + 1]
         R = RotationMatrix(R0).ToQuaternion().slerp(s, RotationMatrix(R1).ToQuaternion())
         animation.SetTransform(frame, f"{path}/body", RigidTransform(R, (1 - s) * p0 + s * p1))
+        if moving:
+            parts = part_poses(visual, None, (1 - s) * shape[k] + s * shape[k + 1])
+            for name in moving:
+                animation.SetTransform(frame, f"{path}/body/{name}", parts[name])
         if scene is not None:
             for obstacle in scene.obstacles:
                 if obstacle.moving:
