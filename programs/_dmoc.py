@@ -74,16 +74,20 @@ def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE)
     return result
 
 
-def show(options, trajectory, vehicle, path):
-    """Draws the trajectory in Meshcat when --meshcat or --html asks for it."""
+def show(options, trajectory, vehicle, path, states=None):
+    """Draws the trajectory (path and body frames, `draw_trajectory`) and the vehicle's visual model
+    animated along it when --meshcat or --html asks for it; the moving parts follow ``states`` (the
+    snakeboard's trucks and rotor) or the controls (the helicopter's blade angles)."""
     if not (options.meshcat or options.html):
         return
-    from dgmc_drake.viz.meshcat_draw import draw_trajectory, hold, start_meshcat, write_html
+    from pydrake.math import RigidTransform, RotationMatrix
+
+    from dgmc_drake.viz.meshcat_draw import draw_trajectory, poses, publish, start_meshcat
+    from dgmc_drake.viz.scene_draw import replay_vehicle
 
     meshcat = start_meshcat()
     draw_trajectory(meshcat, path, trajectory.g)
-    if options.html:
-        write_html(meshcat, options.html)
-        print(f"wrote {options.html}")
-    if options.meshcat:
-        hold(meshcat)
+    positions, rotations = poses(trajectory.g)  # the frames' layout (an SO(3) path along x)
+    frames = [RigidTransform(RotationMatrix(R), p) for R, p in zip(rotations, positions)]
+    replay_vehicle(meshcat, f"{path}/vehicle", vehicle, frames, trajectory.time, states=states, controls=trajectory.controls)
+    publish(meshcat, options.html, options.meshcat)

@@ -187,11 +187,11 @@ def _between_knots(problem, trajectory, world, samples=8):
 
 
 def show(options, scene, world, planner, path):
-    """The scene, the roadmap's edges (orange), the best path (blue) and the animated vehicle."""
+    """The scene, the roadmap's edges (orange), the best path (blue) and the vehicle's animated visual model."""
     if not (options.meshcat or options.html):
         return
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-    from dgmc_drake.viz.scene_draw import animate, draw_roadmap, draw_scene, draw_tube, draw_vehicle
+    from dgmc_drake.viz.scene_draw import draw_roadmap, draw_scene, draw_tube, replay_vehicle
 
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)
@@ -200,8 +200,9 @@ def show(options, scene, world, planner, path):
         best = planner.best
         size = float(np.max(scene.upper - scene.lower)) if scene.lower is not None else 10.0
         draw_tube(meshcat, f"{path}/path", best.configurations, scene.planar, scene.plane_height, radius=0.004 * size)
-        draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
-        animate(meshcat, f"{path}/vehicle", best.configurations, best.times, scene.planar, scene.plane_height, scene=scene)
+        replay_vehicle(meshcat, f"{path}/vehicle", planner.library.model.vehicle, best.configurations, best.times,
+                       world.vehicle_geometry, scene.vehicle_color, scene.planar, scene.plane_height, scene=scene,
+                       states=best.states, controls=best.controls)
     publish(meshcat, options.html, options.meshcat)
 
 

@@ -87,19 +87,21 @@ def evaluation_costs(prog, x, repeats=5):
     return buckets
 
 
-def show(options, scene, world, trajectory, path, times=None):
-    """Draws the scene, the path and an animated vehicle when --meshcat or --html asks for it."""
+def show(options, scene, world, trajectory, path, vehicle, times=None, states=None):
+    """Draws the scene, the path and the vehicle's animated visual model when --meshcat or --html asks for
+    it; its moving parts follow ``states`` (the car's steering) or the trajectory's controls (the
+    helicopter's blade angles)."""
     if not (options.meshcat or options.html):
         return
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-    from dgmc_drake.viz.scene_draw import animate, draw_path, draw_scene, draw_vehicle
+    from dgmc_drake.viz.scene_draw import draw_path, draw_scene, replay_vehicle
 
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)
     draw_path(meshcat, f"{path}/path", trajectory.g, scene.planar, scene.plane_height)
-    draw_vehicle(meshcat, f"{path}/vehicle", world.vehicle_geometry, scene.vehicle_color)
-    animate(meshcat, f"{path}/vehicle", trajectory.g, trajectory.time if times is None else times,
-            scene.planar, scene.plane_height, scene=scene)
+    replay_vehicle(meshcat, f"{path}/vehicle", vehicle, trajectory.g, trajectory.time if times is None else times,
+                   world.vehicle_geometry, scene.vehicle_color, scene.planar, scene.plane_height, scene=scene, states=states,
+                   controls=getattr(trajectory, "controls", None))
     publish(meshcat, options.html, options.meshcat)
 
 

@@ -145,5 +145,5 @@ def _with_obstacles(options):
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     result.update(scenario=options.scenario, wind=scenario["wind"], goal=scenario["goal"])
     result["realtime_factor"] = solution.trajectory.duration / max(result["solve_time_s"], 1e-12)
-    _scenes.show(options, scene, world, solution.trajectory, "/boat_wind")
+    _scenes.show(options, scene, world, solution.trajectory, "/boat_wind", problem.vehicle)
     return result

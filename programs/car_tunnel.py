@@ -133,5 +133,5 @@ def solve(options, program, path):
         result.update(stages)
     result = _scenes.clearance_check(result, world, solved, constraints)
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
-    _scenes.show(options, scene, world, solved, path)
+    _scenes.show(options, scene, world, solved, path, car, states=states)
     return result

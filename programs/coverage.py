@@ -80,15 +80,15 @@ def run(options):
           f"{len(planner.nodes)} nodes in {planner.elapsed_s:.1f} s; min clearance {clearance:.3f} m")
     if options.meshcat or options.html:
         from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-        from dgmc_drake.viz.scene_draw import animate, draw_region, draw_scene, draw_tube, draw_vehicle
+        from dgmc_drake.viz.scene_draw import draw_region, draw_scene, draw_tube, replay_vehicle
 
         meshcat = start_meshcat()
         draw_scene(meshcat, scene)
         draw_region(meshcat, "/coverage/covered", planner.best_covered)
         if plan.segments:
             draw_tube(meshcat, "/coverage/path", plan.configurations, True, scene.plane_height, radius=0.12)
-            draw_vehicle(meshcat, "/coverage/vehicle", world.vehicle_geometry, scene.vehicle_color)
-            animate(meshcat, "/coverage/vehicle", plan.configurations, plan.times, True, scene.plane_height, scene=scene)
+            replay_vehicle(meshcat, "/coverage/vehicle", vehicle, plan.configurations, plan.times, world.vehicle_geometry,
+                           scene.vehicle_color, True, scene.plane_height, scene=scene)
         publish(meshcat, options.html, options.meshcat)
     return result
 

@@ -114,5 +114,5 @@ def run(options):
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     result["duration_bounds"] = list(options.duration_bounds)
     result["max_rate"] = options.max_rate
-    _scenes.show(options, scene, world, solution.trajectory, "/helicopter")
+    _scenes.show(options, scene, world, solution.trajectory, "/helicopter", problem.vehicle)
     return result

@@ -321,21 +321,26 @@ def _summary(robot, params, program, solution, goal):
 
 
 def _show(options, scene, robot, bodies, feet):
+    """The terrain, the body's path (red), the footholds (blue) and the quadruped's visual model stepping
+    through the poses, one per second, its legs posed by their joint angles (`quadruped_shapes`)."""
     if not (options.meshcat or options.html):
         return
     from pydrake.geometry import Rgba, Sphere
     from pydrake.math import RigidTransform
 
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-    from dgmc_drake.viz.scene_draw import draw_scene
+    from dgmc_drake.viz.scene_draw import animate, draw_scene, draw_vehicle
+    from dgmc_drake.viz.vehicle_geometry import body_pose, quadruped_shapes, vehicle_visual
 
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)
     meshcat.SetLine("/quadruped/body_path", np.asfortranarray(bodies[:, :3].T), 3.0, Rgba(0.9, 0.2, 0.1, 1))
-    for k in range(0, len(bodies), 4):
-        hips = robot.hips(bodies[k])
-        for i in range(4):
-            meshcat.SetLine(f"/quadruped/pose_{k}/leg_{i}", np.asfortranarray(np.array([hips[i], feet[k][i]]).T), 2.0, Rgba(0.2, 0.2, 0.2, 1))
-            meshcat.SetObject(f"/quadruped/pose_{k}/foot_{i}", Sphere(0.008), Rgba(0.1, 0.3, 0.9, 1))
-            meshcat.SetTransform(f"/quadruped/pose_{k}/foot_{i}", RigidTransform(feet[k][i]))
+    for i, foot in enumerate(np.unique(np.round(np.reshape(feet, (-1, 3)), 6), axis=0)):  # each foothold once
+        meshcat.SetObject(f"/quadruped/footholds/{i}", Sphere(0.008), Rgba(0.1, 0.3, 0.9, 1))
+        meshcat.SetTransform(f"/quadruped/footholds/{i}", RigidTransform(foot))
+    visual = vehicle_visual(robot)
+    angles = quadruped_shapes(robot, bodies, feet)
+    draw_vehicle(meshcat, "/quadruped/robot", (), (0.9, 0.2, 0.1, 1.0), visual=visual, shape=angles[0])
+    animate(meshcat, "/quadruped/robot", [body_pose(visual, b) for b in bodies], np.arange(len(bodies), dtype=float),
+            visual=visual, shape=angles)
     publish(meshcat, options.html, options.meshcat)

@@ -75,7 +75,7 @@ def run(options):
     status = solution.status + ("" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}")
     print(f"snakeboard-gait: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
           f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}")
-    _dmoc.show(options, solution.trajectory, board, "/snakeboard_gait")
+    _dmoc.show(options, solution.trajectory, board, "/snakeboard_gait", states=states)
     return {
         "vehicle": "snakeboard", "group": "SE2", "map": "exp", "force_rule": "alpha-quadrature",
         "solver": options.solver, "success": success, "status": status, "iterations": solution.iterations,

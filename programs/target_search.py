@@ -103,7 +103,7 @@ def run(options):
           f"(expected spread {spread:.2f} m), {len(planner.nodes)} joint nodes in {planner.elapsed_s:.1f} s")
     if options.meshcat or options.html:
         from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-        from dgmc_drake.viz.scene_draw import draw_scene, draw_tube
+        from dgmc_drake.viz.scene_draw import draw_scene, draw_tube, replay_vehicle
 
         meshcat = start_meshcat()
         draw_scene(meshcat, scene)
@@ -113,10 +113,14 @@ def run(options):
             points = np.column_stack([p, np.full(len(p), scene.plane_height)])
             meshcat.SetLine(f"/target/particle_{j}", np.asfortranarray(points.T), 1.0, Rgba(0.2, 0.75, 0.2, 0.7))
         colours = [(0.1, 0.3, 0.9, 1.0), (0.9, 0.2, 0.1, 1.0), (0.6, 0.1, 0.7, 1.0), (0.9, 0.6, 0.0, 1.0)]
+        animation = None
         for k, v in enumerate(vehicles):
             if len(v["configurations"]) > 1:
+                colour = colours[k % len(colours)]
                 draw_tube(meshcat, f"/vehicles/{k}/path", v["configurations"], True, scene.plane_height, radius=0.15,
-                          color=colours[k % len(colours)])
+                          color=colour)
+                animation = replay_vehicle(meshcat, f"/vehicles/{k}/vehicle", vehicle, v["configurations"], v["time"],
+                                           world.vehicle_geometry, colour, True, scene.plane_height, animation=animation)
         publish(meshcat, options.html, options.meshcat)
     return result
 

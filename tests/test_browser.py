@@ -127,3 +127,18 @@ def test_live_meshcat_page_renders(tmp_path):
     assert pixels.std() > 0.05
     assert near(pixels, (0.75, 0.3, 0.25), 0.2) > 200  # the red-brown disks
     assert near(pixels, (1.0, 0.0, 1.0), 0.25) > 20  # the magenta path
+
+
+def test_car_replay_shows_the_car_model(tmp_path):
+    """`car-tunnel --html`: the car drawn from its visual model (`dgmc_drake.viz.vehicle_geometry`), its
+    yellow body and, round it, its black wheels (the collision box alone has no black)."""
+    html = tmp_path / "tunnel.html"
+    assert main(["run", "car-tunnel", "--html", str(html), "--out", str(tmp_path / "tunnel.json")]) == 0
+    out = artifacts() / "car_tunnel.png"
+    pixels = screenshot(html.as_uri(), out, tmp_path)
+    r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
+    rows, columns = np.nonzero((r > 0.6) & (g > 0.5) & (b < 0.35))
+    assert len(rows) > 20, f"the car's yellow body covers {len(rows)} pixels only"
+    box = pixels[rows.min() - 15: rows.max() + 16, columns.min() - 15: columns.max() + 16]
+    wheels = int((box.max(axis=-1) < 0.15).sum())
+    assert wheels > 20, f"{wheels} black wheel pixels round the car's body"

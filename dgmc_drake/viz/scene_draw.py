@@ -6,6 +6,7 @@
     draw_vehicle(meshcat, "/vehicle", scene.vehicle_geometry, scene.vehicle_color, visual=visual)
     animate(meshcat, "/vehicle", configurations, times, planar=scene.planar, plane_height=...,
             visual=visual, shape=knot_shapes(vehicle, states, controls))
+    replay_vehicle(meshcat, "/vehicle", vehicle, configurations, times, ...)   # the two lines above in one
 
 Obstacles are drawn from the same trimesh meshes the independent clearance check uses (a heightmap
 as its closed solid); moving obstacles are animated along their waypoints with the vehicle. A vehicle
@@ -119,6 +120,20 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
                     animation.SetTransform(frame, f"/scene/{obstacle.name}", RigidTransform(obstacle.offset(t)))
     meshcat.SetAnimation(animation)
     return animation
+
+
+def replay_vehicle(meshcat, path, vehicle, configurations, times, shapes=(), color=(0.9, 0.75, 0.1, 1.0), planar=False,
+                   plane_height=0.0, scene=None, states=None, controls=None, animation=None):
+    """`draw_vehicle` with the vehicle's visual model (`vehicle_visual`, the point mass sized by the
+    collision ``shapes``) and `animate` through the configurations, the moving parts posed from the
+    states' shape or the controls' blade angles (`knot_shapes`). Returns the `MeshcatAnimation`."""
+    from dgmc_drake.viz.vehicle_geometry import knot_shapes, vehicle_visual
+
+    visual = vehicle_visual(vehicle, collision=shapes)
+    shape = knot_shapes(vehicle, states, controls, knots=len(configurations))
+    draw_vehicle(meshcat, path, shapes, color, visual=visual, shape=None if shape is None else shape[0])
+    return animate(meshcat, path, configurations, times, planar, plane_height, scene=scene, visual=visual, shape=shape,
+                   animation=animation)
 
 
 def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
