@@ -51,7 +51,7 @@ from dgmc_drake.programs import _dmoc, boat_wind, so3_reorientation
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import plot_trajectory
-from dgmc_drake.viz.scene_draw import animate, draw_path
+from dgmc_drake.viz.scene_draw import draw_path, replay_vehicle
 
 SHORT = short_run()
 BLUE, ORANGE, GREY = Rgba(0.1, 0.3, 0.9, 1), Rgba(0.95, 0.5, 0.0, 1), Rgba(0.5, 0.5, 0.5, 0.35)
@@ -113,8 +113,7 @@ def draw_axes(path, g, width=3.0, alpha=1.0):
 def show_rotation(trajectory, vehicle):
     meshcat.Delete("/so3/stages")
     draw_axes("/so3/axes", trajectory.g)
-    meshcat.SetObject("/so3/body/body", vehicle.default_shape(), Rgba(0.9, 0.75, 0.1, 1))
-    animate(meshcat, "/so3/body", [as_pose(R) for R in trajectory.g], trajectory.time)
+    replay_vehicle(meshcat, "/so3/body", vehicle, [as_pose(R) for R in trajectory.g], trajectory.time)
 
 
 meshcat.SetCameraPose([1.6, -2.2, 1.2], [0.0, 0.0, 0.0])
@@ -214,13 +213,13 @@ boats = []
 
 def show_boat(problem, trajectory, values):
     draw_path(meshcat, "/boat/path", trajectory.g, planar=True, plane_height=0.1)
-    meshcat.SetObject("/boat/hull/body", problem.vehicle.default_shape(), Rgba(0.9, 0.3, 0.2, 1))
     meshcat.SetObject("/boat/goal", problem.vehicle.default_shape(), GREY)
     R, p = embed(boat_wind.pose(values["goal θ [rad]"], values["goal x [m]"], values["goal y [m]"]), True, 0.1)
     meshcat.SetTransform("/boat/goal", RigidTransform(RotationMatrix(R), p))
     wind = 3 * np.array([values["wind x [N]"], values["wind y [N]"]])
     meshcat.SetLine("/boat/wind", np.array([[0.0, wind[0]], [-2.0, -2.0 + wind[1]], [0.1, 0.1]]), 3.0, Rgba(0.4, 0.4, 0.4, 1))
-    animate(meshcat, "/boat/hull", trajectory.g, trajectory.time, planar=True, plane_height=0.1)
+    replay_vehicle(meshcat, "/boat/hull", problem.vehicle, trajectory.g, trajectory.time, color=(0.9, 0.3, 0.2, 1),
+                   planar=True, plane_height=0.1)
 
 
 def update_boat(values, events):

@@ -55,7 +55,8 @@ from dgmc_drake.programs import _dmoc, _scenes, car_tunnel, helicopter_canyon
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import plot_trajectory
-from dgmc_drake.viz.scene_draw import animate, draw_scene, draw_tube, draw_vehicle
+from dgmc_drake.viz.scene_draw import draw_scene, draw_tube, draw_vehicle, replay_vehicle
+from dgmc_drake.viz.vehicle_geometry import vehicle_visual
 
 SHORT = short_run()
 DATA = TUTORIALS_DIR / "data"
@@ -134,12 +135,12 @@ draw_scene(meshcat, scene)
 
 def show_flight(trajectory):
     draw_tube(meshcat, "/heli/path", trajectory.g, radius=0.15)
-    draw_vehicle(meshcat, "/heli/vehicle", world.vehicle_geometry, scene.vehicle_color)
-    animate(meshcat, "/heli/vehicle", trajectory.g, trajectory.time, scene=scene)
+    replay_vehicle(meshcat, "/heli/vehicle", problem.vehicle, trajectory.g, trajectory.time, world.vehicle_geometry,
+                   scene.vehicle_color, scene=scene, controls=trajectory.controls)
 
 
 show_flight(flight.trajectory)
-draw_vehicle(meshcat, "/heli/knot", world.vehicle_geometry, (0.6, 0.6, 0.6, 0.6))
+draw_vehicle(meshcat, "/heli/knot", world.vehicle_geometry, (0.6, 0.6, 0.6, 0.6), visual=vehicle_visual(problem.vehicle))
 controls = Controls(meshcat, stop="Next: homotopy")
 controls.slider("d_s [m]", 0.2, 1.2, 0.05, SAFETY)
 controls.slider("max body rate [rad/s]", 0.4, 2.0, 0.1, MAX_RATE)
@@ -264,8 +265,8 @@ def show_stage(index):
     draw_scene(meshcat, stage["scene"], path="/tunnel/scene")
     g = stage["states"][:, :9].reshape(-1, 3, 3)
     draw_tube(meshcat, "/tunnel/path", g, planar=True, plane_height=plane, radius=0.04)
-    draw_vehicle(meshcat, "/tunnel/car", tunnel_world.vehicle_geometry, tunnel.vehicle_color)
-    animate(meshcat, "/tunnel/car", g, car.h * np.arange(len(g)), planar=True, plane_height=plane)
+    replay_vehicle(meshcat, "/tunnel/car", car, g, car.h * np.arange(len(g)), tunnel_world.vehicle_geometry, tunnel.vehicle_color,
+                   planar=True, plane_height=plane, states=stage["states"])
     print(f"  stage {index}: λ = {stage['lambda']:.4g}, obstacles at {100 * max(1 - stage['lambda'], 0.01):.0f} % size, "
           f"cost {stage['cost']:.5f}, clearance {stage['clearance']:.4f} m")
 

@@ -38,14 +38,15 @@
 import math
 
 import numpy as np
-from pydrake.geometry import Box, MeshcatAnimation, Rgba
-from pydrake.math import RigidTransform, RollPitchYaw
+from pydrake.geometry import Rgba
 from scipy.integrate import solve_ivp
 
 from dgmc_drake.programs import _dmoc, integrators, snakeboard_gait
 from dgmc_drake.vehicles import Car
 from dgmc_drake.viz.interactive import Controls, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
+from dgmc_drake.viz.scene_draw import animate, draw_vehicle
+from dgmc_drake.viz.vehicle_geometry import vehicle_visual
 
 SHORT = short_run()
 BLUE, ORANGE, GREEN = Rgba(0.1, 0.3, 0.9, 1), Rgba(0.95, 0.5, 0.0, 1), Rgba(0.1, 0.6, 0.2, 1)
@@ -163,31 +164,22 @@ board, gait, states, miss = solve_gait(0.5, 0.0, 0.0, 6.0, 30)
 assert gait.success and miss <= _dmoc.GOAL_TOLERANCE
 
 # %% [markdown]
-# **In Meshcat**: the board (yellow), its two wheel sets steered by ±φ (black) and the rotor turning by
-# ψ (red) replay the maneuver; the blue line is the board's path. Set the goal and the time, and click
-# "Solve". Sideways goals need more twisting: watch the gait change.
+# **In Meshcat**: the board (yellow), its two wheel trucks steered by ∓φ (black: the truck at the
+# board's +x end along −φ, the other along +φ, as the constraints of Sec. 3.4.2 say) and the rotor
+# turning by ψ (red) replay the maneuver; the blue line is the board's path. Set the goal and the
+# time, and click "Solve". Sideways goals need more twisting: watch the gait change.
 
 # %%
 def show_board(board, states):
     meshcat.Delete("/board")
-    l = board.half_length
-    meshcat.SetObject("/board/body/deck", board.default_shape(), Rgba(0.9, 0.75, 0.1, 1))
-    for name, offset in (("front", l), ("rear", -l)):
-        meshcat.SetObject(f"/board/body/{name}/wheels", Box(0.06, 0.3 * l, 0.04), Rgba(0.1, 0.1, 0.1, 1))
-        meshcat.SetTransform(f"/board/body/{name}", RigidTransform([offset, 0.0, -0.02]))
-    meshcat.SetObject("/board/body/rotor/bar", Box(0.6 * l, 0.05, 0.03), Rgba(0.85, 0.1, 0.1, 1))
-    meshcat.SetTransform("/board/body/rotor", RigidTransform([0.0, 0.0, 0.05]))
-    xy = states[:, [2, 5]]
+    g = states[:, :9].reshape(-1, 3, 3)
+    visual = vehicle_visual(board)
+    plane = visual.dimensions["wheel_radius"]  # the wheels on the ground
+    draw_vehicle(meshcat, "/board", (), (0.9, 0.75, 0.1, 1), visual=visual, shape=states[0, 12:14])
+    xy = g[:, :2, 2]
     meshcat.SetLine("/board/path", np.asfortranarray(np.column_stack([xy, np.full(len(xy), 0.02)]).T), 3.0, BLUE)
-    animation = MeshcatAnimation(1.0 / board.h)
-    for k, x in enumerate(states):
-        heading = math.atan2(x[3], x[0])
-        animation.SetTransform(k, "/board/body", RigidTransform(RollPitchYaw(0, 0, heading), [x[2], x[5], 0.05]))
-        psi, phi = x[12], x[13]
-        animation.SetTransform(k, "/board/body/front", RigidTransform(RollPitchYaw(0, 0, phi), [l, 0.0, -0.02]))
-        animation.SetTransform(k, "/board/body/rear", RigidTransform(RollPitchYaw(0, 0, -phi), [-l, 0.0, -0.02]))
-        animation.SetTransform(k, "/board/body/rotor", RigidTransform(RollPitchYaw(0, 0, psi), [0.0, 0.0, 0.05]))
-    meshcat.SetAnimation(animation)
+    animate(meshcat, "/board", g, board.h * np.arange(len(g)), planar=True, plane_height=plane, visual=visual,
+            shape=states[:, 12:14])
 
 
 meshcat.Delete("/car")

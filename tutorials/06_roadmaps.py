@@ -45,7 +45,7 @@ from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _planning, _scenes, bugtrap
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
-from dgmc_drake.viz.scene_draw import animate, draw_roadmap, draw_scene, draw_tube, draw_vehicle
+from dgmc_drake.viz.scene_draw import draw_roadmap, draw_scene, draw_tube, replay_vehicle
 
 SHORT = short_run()
 MARGIN = 0.05
@@ -119,8 +119,8 @@ def show(planner):
     if planner.best is not None:
         best = planner.best
         draw_tube(meshcat, "/roadmap/path", best.configurations, True, scene.plane_height, radius=0.004 * size)
-        draw_vehicle(meshcat, "/roadmap/vehicle", world.vehicle_geometry, scene.vehicle_color)
-        animate(meshcat, "/roadmap/vehicle", best.configurations, best.times, True, scene.plane_height)
+        replay_vehicle(meshcat, "/roadmap/vehicle", planner.library.model.vehicle, best.configurations, best.times,
+                       world.vehicle_geometry, scene.vehicle_color, True, scene.plane_height, states=best.states)
 
 
 controls = Controls(meshcat)

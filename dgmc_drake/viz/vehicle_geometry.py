@@ -34,7 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import trimesh
-from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
+from pydrake.math import RigidTransform, RotationMatrix
 
 from dgmc_drake.vehicles.quadruped import LEGS, Quadruped
 
