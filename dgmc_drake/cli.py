@@ -2,8 +2,8 @@
 
     dgmc list
     dgmc run NAME [--solver {snopt,ipopt}] [--N N] [--seed S] [--out FILE.json] [--html FILE.html]
-                  [--meshcat | --no-meshcat] [program options]
-    dgmc bench NAME [--out FILE.json] [--quick] [program options]
+                  [--meshcat | --no-meshcat] [--plots DIR] [program options]
+    dgmc bench NAME [--out FILE.json] [--quick] [--plots DIR] [program options]
     dgmc tutorial NAME
 
 A program is a module of ``programs/`` (installed as `dgmc_drake.programs`) defining
@@ -13,7 +13,15 @@ A program is a module of ``programs/`` (installed as `dgmc_drake.programs`) defi
   (``--out`` is always honoured; options a program does not take are refused by the parser);
 - ``add_arguments(parser)``: its own options (optional);
 - ``run(options) -> dict``: a result record (`dgmc_drake.results.RESULT_KEYS`), and/or
-  ``bench(options) -> dict``: a benchmark table.
+  ``bench(options) -> dict``: a benchmark table;
+- ``plot(record, directory) -> [paths]``: the benchmark's figures as PNG (optional; a bench takes
+  ``--plots DIR`` only when its program has one).
+
+``--plots DIR`` (created if missing; a path that is a file is refused) writes PNGs there after the run:
+for ``run``, `dgmc_drake.viz.plots.plot_result` of the result record (``NAME_trajectory.png``: states,
+controls and control parameters over time; ``NAME_task.png`` for the planning programs: the best cost,
+covered area or probability of detection over time); for ``bench``, the program's ``plot``. The paths
+written are added to the record under "plots".
 
 Exit codes: 0 on success, 1 when a run reports ``success: false`` (its file is still written), 2 for
 usage errors such as an unknown program name (the message lists the known names) or a bad value that
@@ -110,6 +118,9 @@ def _program_parser(command, name, module):
     else:
         _add_common(parser, set())
         parser.add_argument("--quick", action="store_true", help="a short run (for tests), not a measurement")
+    if command == "run" or hasattr(module, "plot"):
+        what = "the trajectory and task figures" if command == "run" else "the benchmark's figures"
+        parser.add_argument("--plots", metavar="DIR", default=None, help=f"write {what} as PNG here (created if missing)")
     if hasattr(module, "add_arguments"):
         module.add_arguments(parser)
     return parser
@@ -135,12 +146,15 @@ def _execute(command, arguments):
         able = [name for name, m in known.items() if hasattr(m, command)]
         raise UsageError(f"program {arguments.name!r} has no {command}; programs with one: {', '.join(able) or 'none'}")
     options = _program_parser(command, arguments.name, module).parse_args(arguments.rest)
+    plots = _plots_directory(options.plots) if getattr(options, "plots", None) else None
     try:
         record = getattr(module, command)(options)
     except ValueError as error:  # the library's bad-input errors name the field and the value
         raise UsageError(f"{command} {arguments.name}: {error}") from None
     if command == "run":
         record = {"program": arguments.name, **record}
+    if plots is not None:
+        record["plots"] = _plot(command, arguments.name, module, record, plots)
     if options.out:
         (results.write_result if command == "run" else results.write_json_atomic)(options.out, record)
         print(f"wrote {options.out}")
@@ -148,6 +162,33 @@ def _execute(command, arguments):
         print(f"{arguments.name}: success={record['success']} status={record['status']}")
         return 0 if record["success"] else 1
     return 0
+
+
+def _plots_directory(text):
+    """The ``--plots`` directory, created if missing; a clear `UsageError` if it cannot be."""
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise UsageError(f"--plots {text!r}: that path is a file, not a directory")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise UsageError(f"--plots {text!r}: cannot create that directory ({error.strerror or error})") from None
+    return path
+
+
+def _plot(command, name, module, record, directory):
+    from dgmc_drake.viz.plots import plot_result
+
+    if command == "run":
+        written = plot_result(record, directory, name.replace("-", "_"))
+    else:
+        written = module.plot(record, directory)
+        written = [written] if isinstance(written, str) else list(written)
+    for path in written:
+        print(f"wrote {path}")
+    if not written:
+        print(f"{name}: nothing to plot (no trajectory of two or more knots on SO(3), SE(2), SE(3), R² or R³, no history)")
+    return [str(path) for path in written]
 
 
 def _tutorial(arguments):

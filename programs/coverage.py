@@ -112,3 +112,15 @@ def bench(options):
     for t in table:
         print(f"budget {t['budget_s']:g} s: median {t['median_area']:.1f} m² ({t['p25_area']:.1f}, {t['p75_area']:.1f})")
     return {"benchmark": "coverage", "budgets_s": budgets, "table": table, "runs": rows, "free_area": free_area}
+
+
+def plot(record, directory):
+    """The covered area (median and quartiles over seeds) against the time budget."""
+    from pathlib import Path
+
+    from dgmc_drake.viz.plots import plot_table
+
+    path = Path(directory) / "coverage_bench.png"
+    plot_table(record["table"], "budget_s", [("covered area [m²]", [("median_area", "p25_area", "p75_area", "median (quartiles)")])],
+               path, title=f"coverage: {len(record['runs'])} seeds, {record['free_area']:.0f} m² free", xlabel="time budget [s]")
+    return [str(path)]

@@ -189,3 +189,33 @@ def _print(table):
         print(f"  {family}: only continuation succeeded on {summary['only_continuation']}, only direct on "
               f"{summary['only_direct']}; median time ratio continuation/direct where both did: "
               f"{summary['median_time_ratio_on_both']}; continuation found a lower cost on {summary['better_cost_by_continuation']}")
+
+
+def plot(record, directory):
+    """Per family: the success rate of each method, and each instance's solve time direct against
+    continuation (filled: the method succeeded)."""
+    from pathlib import Path
+
+    from matplotlib.figure import Figure
+
+    from dgmc_drake.viz.plots import save_png
+
+    families = record["families"]
+    figure = Figure(figsize=(5.5 * len(families), 7.0), layout="constrained")
+    axes = figure.subplots(2, len(families), squeeze=False)
+    for column, (family, summary) in enumerate(families.items()):
+        rates, times = axes[0, column], axes[1, column]
+        methods = ("direct", "continuation")
+        rates.bar(methods, [summary[m]["success_rate"] for m in methods], color=("tab:blue", "tab:orange"))
+        instances = f"{record['runs']} instance{'s' if record['runs'] != 1 else ''}"
+        rates.set(ylim=(0, 1.05), ylabel="success rate", title=f"{family} ({instances}, {record['solver']})")
+        for method, colour in zip(methods, ("tab:blue", "tab:orange")):
+            entries = summary["instances"][method]
+            seeds = [e["seed"] for e in entries]
+            seconds = [e["solve_time_s"] for e in entries]
+            times.plot(seeds, seconds, color=colour, linewidth=0.8, label=method)
+            times.scatter(seeds, seconds, color=[colour if e["success"] else "white" for e in entries], edgecolors=colour, zorder=3)
+        times.set(xlabel="instance (seed)", ylabel="solve time [s]")
+        times.grid(True, alpha=0.3)
+        times.legend(fontsize="small")
+    return [save_png(figure, Path(directory) / "homotopy_bench.png")]

@@ -273,3 +273,10 @@ def bench(options):
     return {"benchmark": "integrators", "quick": bool(options.quick), "runs": runs, "duration_s": duration,
             "work_precision": tables, "equal_time_ratios": summary, "rigid_body": {"horizon_s": horizon, "rows": rigid},
             "plot": plot}
+
+
+def plot(record, directory):
+    """The work–precision panels (``--plot``'s figure) as ``integrators.png`` in ``directory``."""
+    path = Path(directory) / "integrators.png"
+    _plot(path, record["work_precision"], record["duration_s"])
+    return str(path)

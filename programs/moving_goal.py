@@ -110,3 +110,18 @@ def bench(options):
     print(f"median time to the first intercept: {np.median(firsts) if firsts else float('nan'):.2f} s")
     return {"benchmark": "moving-goal", "budgets_s": budgets, "table": table, "runs": rows,
             "median_first_s": float(np.median(firsts)) if firsts else None}
+
+
+def plot(record, directory):
+    """The best arrival time t_f (median and quartiles over seeds) and the fraction of seeds with an
+    intercept against the time budget."""
+    from pathlib import Path
+
+    from dgmc_drake.viz.plots import plot_table
+
+    rows = [{**row, "solved_fraction": row["solved"] / row["runs"]} for row in record["table"]]
+    path = Path(directory) / "moving_goal_bench.png"
+    plot_table(rows, "budget_s", [("arrival time t_f [s]", [("median_t_f", "p25_t_f", "p75_t_f", "median (quartiles)")]),
+                                  ("fraction of seeds", [("solved_fraction", "intercept found")])],
+               path, title=f"moving goal: {record['table'][0]['runs']} seeds", xlabel="time budget [s]")
+    return [str(path)]

@@ -68,7 +68,6 @@ def add_arguments(parser):
                         help="OMPL: solve again after each solution in the time left, keeping the best (default on)")
     parser.add_argument("--rest-speed", type=float, default=peer.REST_SPEED,
                         help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})")
-    parser.add_argument("--plots", metavar="DIR", default=None, help="write cost-vs-time PNGs here")
 
 
 # ------------------------------------------------------------------------------------------- problems
@@ -291,7 +290,8 @@ def plot(record, directory):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    Path(directory).mkdir(parents=True, exist_ok=True)
+    from dgmc_drake.viz.plots import save_png
+
     scenes = list(record["scenes"])
     figure, axes = plt.subplots(2, len(scenes), figsize=(5.2 * len(scenes), 6.4), squeeze=False, sharex=True,
                                 gridspec_kw={"height_ratios": [3, 1]})
@@ -316,11 +316,9 @@ def plot(record, directory):
         bottom.set(xlabel="time, s", ylabel="fraction solved", ylim=(-0.05, 1.05))
     figure.suptitle("best cost so far: median and quartiles over seeds (as the planners report it)")
     figure.tight_layout()
-    path = Path(directory) / "planning_cost_vs_time.png"
-    figure.savefig(path, dpi=110)
+    path = save_png(figure, Path(directory) / "planning_cost_vs_time.png", dpi=110)
     plt.close(figure)
-    print(f"wrote {path}")
-    return str(path)
+    return path
 
 
 # ------------------------------------------------------------------------------------------- bench
@@ -407,6 +405,4 @@ def bench(options):
         _print_scene(name, scene_record, budgets, planners)
     record["wall_time_s"] = time.perf_counter() - began
     record["load_average_end"] = os.getloadavg()[0]
-    if options.plots:
-        record["plot"] = plot(record, options.plots)
     return record

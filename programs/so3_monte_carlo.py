@@ -70,7 +70,6 @@ def add_arguments(parser):
     parser.add_argument("--sweep", default="8,16,32,64,128,256", help="resolutions of the sweep")
     parser.add_argument("--sweep-runs", type=int, default=10, help="goals per resolution in the sweep (default 10)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the random goals (default 1)")
-    parser.add_argument("--plots", metavar="DIR", default=None, help="write Fig. 2.2/2.3-style PNGs here")
     batch.add_arguments(parser)
 
 
@@ -246,7 +245,8 @@ def _sweep(outcomes, resolutions, count):
     return rows
 
 
-def _plot(rows, directory):
+def plot(record, directory):
+    """Fig. 2.2/2.3-style panels of the N sweep: objective convergence, runtime, terminal error."""
     from pathlib import Path
 
     import matplotlib
@@ -254,7 +254,9 @@ def _plot(rows, directory):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    Path(directory).mkdir(parents=True, exist_ok=True)
+    from dgmc_drake.viz.plots import save_png
+
+    rows = record["sweep"]
     N = [row["N"] for row in rows]
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     axes[0].loglog(N[:-1], [row["direct"]["objective_convergence_ratio"] for row in rows[:-1]], "o-")
@@ -268,11 +270,9 @@ def _plot(rows, directory):
     axes[2].set(xlabel="N", ylabel="terminal orientation error, rad", title="re-simulated on the continuous body")
     axes[2].legend()
     figure.tight_layout()
-    path = Path(directory) / "so3_monte_carlo.png"
-    figure.savefig(path, dpi=110)
+    path = save_png(figure, Path(directory) / "so3_monte_carlo.png", dpi=110)
     plt.close(figure)
-    print(f"wrote {path}")
-    return str(path)
+    return path
 
 
 def bench(options):
@@ -297,6 +297,4 @@ def bench(options):
     rows = _sweep(outcomes, resolutions, sweep_runs)
     record = {"benchmark": "so3-monte-carlo", "inertia": INERTIA, "duration_s": DURATION, "seed": options.seed,
               "monte_carlo": {"N": N, **monte_carlo}, "sweep": rows}
-    if options.plots:
-        record["plot"] = _plot(rows, options.plots)
     return record

@@ -138,3 +138,16 @@ def bench(options):
     for t in table:
         print(f"budget {t['budget_s']:g} s: median probability {t['median_probability']:.3f}, median time {t['median_time_s']:.1f} s")
     return {"benchmark": "target-search", "budgets_s": budgets, "table": table, "runs": rows}
+
+
+def plot(record, directory):
+    """The median probability of detection and its median time against the time budget."""
+    from pathlib import Path
+
+    from dgmc_drake.viz.plots import plot_table
+
+    path = Path(directory) / "target_search_bench.png"
+    plot_table(record["table"], "budget_s", [("probability of detection", [("median_probability", "median")]),
+                                             ("time of the best detection [s]", [("median_time_s", "median")])],
+               path, title=f"target search: {len(record['runs'])} seeds", xlabel="time budget [s]")
+    return [str(path)]

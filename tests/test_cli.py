@@ -78,7 +78,7 @@ def test_bench_quick_writes_json(tmp_path):
 
 def test_integrators_bench_quick(tmp_path):
     out = tmp_path / "integrators.json"
-    assert main(["bench", "integrators", "--quick", "--out", str(out)]) == 0
+    assert main(["bench", "integrators", "--quick", "--out", str(out), "--plots", str(tmp_path / "plots")]) == 0
     table = json.loads(out.read_text())
     rigid = {row["method"]: row for row in table["rigid_body"]["rows"]}
     assert set(rigid) == {"variational-cay", "variational-exp", "rk2", "rk4"}
@@ -91,3 +91,7 @@ def test_integrators_bench_quick(tmp_path):
         assert {row["method"] for row in rows} == {"variational", "rk2", "rk4"}
         assert all(np.isfinite(row["mean_position_error"]) and row["mean_wall_time_s"] > 0 for row in rows)
     assert (tmp_path / "integrators.png").read_bytes().startswith(b"\x89PNG")
+    from png_check import assert_plot_png
+
+    assert_plot_png(tmp_path / "plots" / "integrators.png")
+    assert table["plots"] == [str(tmp_path / "plots" / "integrators.png")]

@@ -272,8 +272,12 @@ def test_quadruped_crosses_the_rough_terrain_by_homotopy(tmp_path):
 
 def test_homotopy_benchmark_quick(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["bench", "homotopy", "--quick", "--out", str(out)]) == 0
+    assert main(["bench", "homotopy", "--quick", "--out", str(out), "--plots", str(tmp_path)]) == 0
     import json
+
+    from png_check import assert_plot_png
+
+    assert_plot_png(tmp_path / "homotopy_bench.png")
 
     table = json.loads(out.read_text())
     assert set(table["families"]) == {"tunnel", "terrain"}

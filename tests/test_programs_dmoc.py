@@ -87,7 +87,10 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     assert [row["N"] for row in sweep] == [8, 16, 32]
     errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]
     assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3  # DMOC's controls: second order
-    assert (tmp_path / "so3_monte_carlo.png").stat().st_size > 10_000
+    from png_check import assert_plot_png
+
+    assert_plot_png(tmp_path / "so3_monte_carlo.png")
+    assert record["plots"] == [str(tmp_path / "so3_monte_carlo.png")]
 
 
 def test_so3_monte_carlo_on_dask_streams_and_resumes(tmp_path, capsys):

@@ -210,11 +210,16 @@ def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
 def test_task_benches_run_quickly(tmp_path, name, key):
     import json
 
+    from png_check import assert_plot_png
+
     out = tmp_path / "bench.json"
-    assert main(["bench", name, "--quick", "--out", str(out)]) == 0
+    assert main(["bench", name, "--quick", "--out", str(out), "--plots", str(tmp_path / "plots")]) == 0
     data = json.loads(out.read_text())
     assert [row["budget_s"] for row in data["table"]] == [0.5, 1.0] and len(data["runs"]) == 3
     assert all(key in row for row in data["table"])
+    png = tmp_path / "plots" / f"{name.replace('-', '_')}_bench.png"
+    assert data["plots"] == [str(png)]
+    assert_plot_png(png)
 
 
 @pytest.mark.parametrize("command, program, arguments, message", [
