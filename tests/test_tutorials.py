@@ -33,6 +33,11 @@ EXPECTED = {
                          r"nonholonomic: .* gaits solved and re-simulated onto their goals: 2"], []),
     "06_roadmaps": ([r"roadmap: best cost [\d.]+ at the first path, [\d.]+ after 300 iterations",
                      r"roadmaps: .* best paths re-checked after growing: 2"], ["06_roadmap_cost.png"]),
+    "07_coverage_search": ([r"visibility from \[5\.0, 10\.0\]: 21\.\d\d m² of the disk's 28\.27 m² \(raster 21\.\d\d m²\)",
+                            r"coverage: [\d.]+ m² in [\d.]+ s \(horizon 40 s\)",
+                            r"search: probability of detection 0\.\d+ by t = [\d.]+ s, re-checked from the paths",
+                            r"coverage and search: trees regrown 3 times for coverage, 2 searches re-checked"],
+                           ["07_coverage_search.png"]),
 }
 
 
@@ -42,7 +47,8 @@ def short_env(tmp_path):
 
 def test_every_tutorial_is_listed_and_has_expectations():
     assert [path.stem for path in TUTORIALS] == sorted(EXPECTED)
-    assert set(tutorials()) == {"lie-groups", "integrators", "dmoc", "helicopter-canyon", "nonholonomic", "roadmaps"}
+    assert set(tutorials()) == {"lie-groups", "integrators", "dmoc", "helicopter-canyon", "nonholonomic", "roadmaps",
+                                "coverage-search"}
 
 
 @pytest.mark.parametrize("path", TUTORIALS, ids=[path.stem for path in TUTORIALS])
