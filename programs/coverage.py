@@ -9,7 +9,8 @@ its sensor sees everything within ``--sensor-radius`` that the obstacles do not 
 for polygonal obstacles, `dgmc_drake.planning.coverage.visible_region`). `CoveragePlanner` grows a tree
 whose nodes store the region covered so far and keeps the node with the largest area reached within
 ``--horizon`` seconds. The result adds the covered area (m²), the coverage rate (area / time), the free
-area of the scene, the area history and the sensor positions; the benchmark reports the median covered
+area of the scene, the area history (against planning time), the area along the path (against
+mission time, "area_along_path") and the sensor positions; the benchmark reports the median covered
 area at each budget over seeds.
 """
 
@@ -72,6 +73,7 @@ def run(options):
               "duration_s": duration, "sensor_radius": options.sensor_radius, "horizon_s": options.horizon,
               "sensor_positions": planner.plan_views(plan), "nodes": len(planner.nodes),
               "history": [{"time_s": s, "area": a, "nodes": k} for s, a, k in planner.history],
+              "area_along_path": dict(zip(("time_s", "area"), planner.area_along(plan))),
               "primitives": plan.names(), "resimulation_error": worst, "margin": options.margin}
     ok = worst < 1e-6 and jump < 1e-4 and clearance >= options.margin - 1e-9 and duration <= options.horizon + 1e-9
     result["success"] = bool(ok and area > 0)

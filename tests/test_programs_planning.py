@@ -170,6 +170,12 @@ def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
     assert record["duration_s"] <= 40 + 1e-9 and record["cost"] == pytest.approx(-record["covered_area"])
     areas = [h["area"] for h in record["history"]]
     assert areas == sorted(areas)
+    # along the path: from the start's view alone (on the raster: the first sensor position) up to the
+    # covered area, never shrinking
+    along = record["area_along_path"]
+    assert along["time_s"][0] == 0.0 and along["time_s"][-1] == pytest.approx(record["duration_s"])
+    assert np.all(np.diff(along["area"]) >= -1e-9) and along["area"][-1] == pytest.approx(record["covered_area"], rel=1e-9)
+    assert along["area"][0] == pytest.approx(_raster_coverage(scene, sensors[:1], 3.0), rel=0.03)
 
 
 

@@ -83,22 +83,12 @@ assert not any(region.contains(Point(*q)) for q in grid[~seen][::25]), "a hidden
 # `CoveragePlanner` adds the sensor's view every few knots of each new primitive; the best node is the
 # one with the largest area reached within the horizon, and a node is pruned when even an optimistic
 # bound (its area plus 2 R v_max per second left) cannot beat it. The best area can only grow.
+# `area_along()` gives the covered area along the best path over mission time.
 
 
 # %%
 def coverage_planner(radius, horizon, seed=0):
     return CoveragePlanner(library, world, start, sensor_radius=radius, horizon=horizon, seed=seed, margin=MARGIN)
-
-
-def along(planner):
-    """(mission times, covered area) along the best path, primitive by primitive, re-unioned from the start."""
-    plan, covered = planner.plan(), planner.nodes[0].covered
-    times, areas = [0.0], [covered.area]
-    for pose, i, _ in plan.segments:
-        covered = planner.covered_along(pose, [i], covered)
-        times.append(times[-1] + library.primitives[i].duration)
-        areas.append(covered.area)
-    return np.array(times), np.array(areas)
 
 
 cover = coverage_planner(3.0, 40.0)
@@ -109,7 +99,7 @@ for _ in range(2 if SHORT else 8):
     print(f"  {cover.iterations:4d} iterations, {len(cover.nodes):4d} nodes: covered {cover.best_area:.1f} m² "
           f"of {cover.free_area:.0f} m² free")
 assert all(a <= b for a, b in zip(areas, areas[1:])), "the best covered area must never shrink"
-mission, covered_areas = along(cover)
+mission, covered_areas = cover.area_along()  # re-unioned primitive by primitive
 print(f"coverage: {covered_areas[-1]:.1f} m² in {mission[-1]:.1f} s (horizon 40 s); along the path it grows "
       f"{' → '.join(f'{a:.0f}' for a in covered_areas[np.linspace(0, len(covered_areas) - 1, 5).astype(int)])} m²")
 assert np.all(np.diff(covered_areas) >= -1e-9) and abs(covered_areas[-1] - cover.best_area) < 1e-6 * cover.best_area

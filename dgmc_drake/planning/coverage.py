@@ -198,6 +198,20 @@ class CoveragePlanner:
 
         return unary_union([covered, self._view(self.view_positions(pose, sequence))])
 
+    def area_along(self, plan=None):
+        """(mission times, covered area) along a plan from this planner (default the best): the start's
+        view at t = 0, then the area after each primitive's views are added, at the primitive's end. The
+        regions are re-unioned primitive by primitive, so the last area equals the node's (up to
+        round-off) however the tree grouped the primitives into extensions."""
+        plan = self.plan() if plan is None else plan
+        covered = self.nodes[0].covered
+        times, areas = [0.0], [float(covered.area)]
+        for pose, i, _ in plan.segments:
+            covered = self.covered_along(pose, [i], covered)
+            times.append(times[-1] + self.library.primitives[i].duration)
+            areas.append(float(covered.area))
+        return np.array(times), np.array(areas)
+
     # ---------------------------------------------------------------- the loop
     def step(self):
         self.iterations += 1

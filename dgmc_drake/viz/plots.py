@@ -180,6 +180,9 @@ def _history_panels(record):
         grid, probability, _ = detection_over_time(tracks, particles["times"], particles["positions"],
                                                    record["sensor_radius"], record["detection_time_s"])
         panels.append(("probability of detection", "mission time [s]", grid, probability))
+    if "area_along_path" in record:
+        along = record["area_along_path"]
+        panels.append(("covered area [m²]", "mission time [s]", along["time_s"], along["area"]))
     for key, label in (("cost", "best cost"), ("area", "best covered area [m²]"), ("probability", "best probability of detection")):
         if history and key in history[0]:
             panels.append((label, "planning time [s]", [h["time_s"] for h in history], [h[key] for h in history]))
@@ -188,8 +191,9 @@ def _history_panels(record):
 
 def plot_task(record, path=None, title=None):
     """The task figure of a planning result record over time: the best cost (or covered area, or
-    probability of detection) against planning time from its "history", and for a target search the
-    probability of detection over mission time (`detection_over_time`). Returns the `Figure`, or None
+    probability of detection) against planning time from its "history"; for a coverage the covered
+    area along the path over mission time ("area_along_path"), for a target search the probability of
+    detection over mission time (`detection_over_time`). Returns the `Figure`, or None
     for a record without either."""
     from matplotlib.figure import Figure
 
