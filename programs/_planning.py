@@ -119,7 +119,7 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
            "history": [{"time_s": s, "cost": c, "nodes": n} for s, c, n in planner.history], "cost_at_s": cost_at,
            "library": {"trims": len(library.trims), "primitives": len(library),
                        "maneuvers_failed": [list(f[:2]) for f in library.failed]},
-           "margin": margin}
+           "margin": margin, "control_names": list(vehicle.control_names)}
     if best is None:
         out.update(success=False, status="no path found within the limits", N=0, time=[], configurations=[],
                    velocities=[], controls=[], cost=None, max_constraint_violation=None, min_clearance=None)

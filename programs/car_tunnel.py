@@ -127,6 +127,7 @@ def solve(options, program, path):
         "shape_velocities": states[:, 14:16], "controls": solution.trajectory.controls, "cost": solution.cost,
         "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
         "parameters": car.parameters(), "scene": scene.name, "resimulation_error": miss,
+        "control_names": list(car.control_names),
         "goal_tolerance": _dmoc.GOAL_TOLERANCE,
     }
     if stages is not None:

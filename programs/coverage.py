@@ -67,6 +67,7 @@ def run(options):
               "N": len(states) - 1, "time": library.model.h * np.arange(len(states)),
               "configurations": states[:, : n * n].reshape(-1, n, n), "velocities": states[:, n * n:],
               "controls": plan.controls if plan.segments else np.zeros((0, 2)), "cost": -area,
+              "control_names": list(vehicle.control_names),
               "max_constraint_violation": max(worst, jump), "min_clearance": clearance,
               "parameters": {**library.model.parameters(), "library_key": library.key}, "scene": scene.name,
               "covered_area": area, "free_area": planner.free_area, "coverage_rate": area / duration if duration else 0.0,

@@ -84,5 +84,6 @@ def run(options):
         "shape_velocities": states[:, 14:16], "controls": solution.trajectory.controls, "cost": solution.cost,
         "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
         "parameters": board.parameters(), "scene": None, "resimulation_error": miss,
+        "control_names": list(board.control_names),
         "goal": [options.distance, options.lateral, options.heading],
     }

@@ -89,6 +89,7 @@ def run(options):
               "solver": "joint-rrt", "iterations": planner.iterations, "solve_time_s": planner.elapsed_s,
               "N": len(first["time"]) - 1, "time": first["time"], "configurations": first["configurations"],
               "velocities": first["velocities"], "controls": first["controls"], "cost": planner.cost(best),
+              "control_names": list(vehicle.control_names),
               "max_constraint_violation": max(v["resimulation_error"] for v in vehicles),
               "min_clearance": min(v["min_clearance"] for v in vehicles),
               "parameters": {**model.parameters(), "library_key": library.key}, "scene": scene.name,

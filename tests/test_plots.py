@@ -37,6 +37,9 @@ def test_a_trajectory_and_its_record_give_the_same_panels(boat_solution, tmp_pat
     record = problem.record(solution, "test")
     again = plot_trajectory(record, vehicle=problem.vehicle)
     assert labels(again) == labels(figure)
+    # the record names its control columns itself, so the file alone gives the same legends
+    assert labels(plot_trajectory(record)) == labels(figure)
+    assert labels(plot_trajectory({**record, "control_names": None}))[2] == ["u_1", "u_2"]
     # the configuration panel's curves are the trajectory's own (θ, x, y) at the nodes
     theta = figure.axes[0].lines[0].get_ydata()
     assert np.allclose(theta, np.arctan2(solution.trajectory.g[:, 1, 0], solution.trajectory.g[:, 0, 0]))

@@ -554,11 +554,13 @@ class DmocProblem:
             "velocities": trajectory.xi, "controls": controls[:, self.input_indices], "cost": solution.cost,
             "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
             "parameters": self.vehicle.parameters(), "scene": None,
+            "control_names": [self.vehicle.control_names[i] for i in self.input_indices],
         }
         if self.subspace is not None:
             record["velocity_subspace"] = self.subspace
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
+            record["control_parameter_names"] = [self.vehicle.control_names[i] for i in self.parameter_indices]
         return record
 
 

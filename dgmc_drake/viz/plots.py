@@ -40,7 +40,7 @@ def _series(source, vehicle):
         inputs = None if inputs.size == 0 else inputs
         parameters = source.get("control_parameters")
         parameters = None if parameters is None else np.asarray(parameters, dtype=float)
-        names = parameter_names = None
+        names, parameter_names = source.get("control_names"), source.get("control_parameter_names")
         if vehicle is not None:
             split = set(vehicle.control_parameter_names)
             names = [n for n in vehicle.control_names if n not in split]
@@ -95,7 +95,8 @@ def _held(axis, time, values, names):
 
 def plot_trajectory(trajectory_or_result, path=None, vehicle=None, title=None):
     """Plots a `DiscreteTrajectory` (with its ``vehicle``) or a result record (a dict as written by
-    ``--out``; ``vehicle`` optional, for the control names) and writes a PNG to ``path`` (atomically) if
+    ``--out``; the control names from ``vehicle`` if given, else the record's "control_names" and
+    "control_parameter_names", else u_i and φ_i) and writes a PNG to ``path`` (atomically) if
     given. Returns the matplotlib `Figure`."""
     from matplotlib.figure import Figure
 
