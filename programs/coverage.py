@@ -9,7 +9,8 @@ its sensor sees everything within ``--sensor-radius`` that the obstacles do not 
 for polygonal obstacles, `dgmc_drake.planning.coverage.visible_region`). `CoveragePlanner` grows a tree
 whose nodes store the region covered so far and keeps the node with the largest area reached within
 ``--horizon`` seconds. The result adds the covered area (m²), the coverage rate (area / time), the free
-area of the scene, the area history and the sensor positions; the benchmark reports the median covered
+area of the scene, the area history (against planning time), the area along the path (against
+mission time, "area_along_path") and the sensor positions; the benchmark reports the median covered
 area at each budget over seeds.
 """
 
@@ -66,12 +67,14 @@ def run(options):
               "N": len(states) - 1, "time": library.model.h * np.arange(len(states)),
               "configurations": states[:, : n * n].reshape(-1, n, n), "velocities": states[:, n * n:],
               "controls": plan.controls if plan.segments else np.zeros((0, 2)), "cost": -area,
+              "control_names": list(vehicle.control_names),
               "max_constraint_violation": max(worst, jump), "min_clearance": clearance,
               "parameters": {**library.model.parameters(), "library_key": library.key}, "scene": scene.name,
               "covered_area": area, "free_area": planner.free_area, "coverage_rate": area / duration if duration else 0.0,
               "duration_s": duration, "sensor_radius": options.sensor_radius, "horizon_s": options.horizon,
               "sensor_positions": planner.plan_views(plan), "nodes": len(planner.nodes),
               "history": [{"time_s": s, "area": a, "nodes": k} for s, a, k in planner.history],
+              "area_along_path": dict(zip(("time_s", "area"), planner.area_along(plan))),
               "primitives": plan.names(), "resimulation_error": worst, "margin": options.margin}
     ok = worst < 1e-6 and jump < 1e-4 and clearance >= options.margin - 1e-9 and duration <= options.horizon + 1e-9
     result["success"] = bool(ok and area > 0)
@@ -112,3 +115,15 @@ def bench(options):
     for t in table:
         print(f"budget {t['budget_s']:g} s: median {t['median_area']:.1f} m² ({t['p25_area']:.1f}, {t['p75_area']:.1f})")
     return {"benchmark": "coverage", "budgets_s": budgets, "table": table, "runs": rows, "free_area": free_area}
+
+
+def plot(record, directory):
+    """The covered area (median and quartiles over seeds) against the time budget."""
+    from pathlib import Path
+
+    from dgmc_drake.viz.plots import plot_table
+
+    path = Path(directory) / "coverage_bench.png"
+    plot_table(record["table"], "budget_s", [("covered area [m²]", [("median_area", "p25_area", "p75_area", "median (quartiles)")])],
+               path, title=f"coverage: {len(record['runs'])} seeds, {record['free_area']:.0f} m² free", xlabel="time budget [s]")
+    return [str(path)]

@@ -89,6 +89,7 @@ def run(options):
               "solver": "joint-rrt", "iterations": planner.iterations, "solve_time_s": planner.elapsed_s,
               "N": len(first["time"]) - 1, "time": first["time"], "configurations": first["configurations"],
               "velocities": first["velocities"], "controls": first["controls"], "cost": planner.cost(best),
+              "control_names": list(vehicle.control_names),
               "max_constraint_violation": max(v["resimulation_error"] for v in vehicles),
               "min_clearance": min(v["min_clearance"] for v in vehicles),
               "parameters": {**model.parameters(), "library_key": library.key}, "scene": scene.name,
@@ -142,3 +143,16 @@ def bench(options):
     for t in table:
         print(f"budget {t['budget_s']:g} s: median probability {t['median_probability']:.3f}, median time {t['median_time_s']:.1f} s")
     return {"benchmark": "target-search", "budgets_s": budgets, "table": table, "runs": rows}
+
+
+def plot(record, directory):
+    """The median probability of detection and its median time against the time budget."""
+    from pathlib import Path
+
+    from dgmc_drake.viz.plots import plot_table
+
+    path = Path(directory) / "target_search_bench.png"
+    plot_table(record["table"], "budget_s", [("probability of detection", [("median_probability", "median")]),
+                                             ("time of the best detection [s]", [("median_time_s", "median")])],
+               path, title=f"target search: {len(record['runs'])} seeds", xlabel="time budget [s]")
+    return [str(path)]

@@ -170,6 +170,12 @@ def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
     assert record["duration_s"] <= 40 + 1e-9 and record["cost"] == pytest.approx(-record["covered_area"])
     areas = [h["area"] for h in record["history"]]
     assert areas == sorted(areas)
+    # along the path: from the start's view alone (on the raster: the first sensor position) up to the
+    # covered area, never shrinking
+    along = record["area_along_path"]
+    assert along["time_s"][0] == 0.0 and along["time_s"][-1] == pytest.approx(record["duration_s"])
+    assert np.all(np.diff(along["area"]) >= -1e-9) and along["area"][-1] == pytest.approx(record["covered_area"], rel=1e-9)
+    assert along["area"][0] == pytest.approx(_raster_coverage(scene, sensors[:1], 3.0), rel=0.03)
 
 
 
@@ -210,11 +216,16 @@ def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
 def test_task_benches_run_quickly(tmp_path, name, key):
     import json
 
+    from png_check import assert_plot_png
+
     out = tmp_path / "bench.json"
-    assert main(["bench", name, "--quick", "--out", str(out)]) == 0
+    assert main(["bench", name, "--quick", "--out", str(out), "--plots", str(tmp_path / "plots")]) == 0
     data = json.loads(out.read_text())
     assert [row["budget_s"] for row in data["table"]] == [0.5, 1.0] and len(data["runs"]) == 3
     assert all(key in row for row in data["table"])
+    png = tmp_path / "plots" / f"{name.replace('-', '_')}_bench.png"
+    assert data["plots"] == [str(png)]
+    assert_plot_png(png)
 
 
 @pytest.mark.parametrize("command, program, arguments, message", [
