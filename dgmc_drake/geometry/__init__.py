@@ -4,8 +4,8 @@ for DMOC programs (`add_clearance_constraints`)."""
 
 from dgmc_drake.geometry.constraints import ClearanceConstraints, ClearanceEvaluator, add_clearance_constraints
 from dgmc_drake.geometry.meshes import heightmap_height, shape_mesh
-from dgmc_drake.geometry.scene import Obstacle, Scene, SceneError, Shape, State, builtin_scenes, load_scene
+from dgmc_drake.geometry.scene import Beacon, Obstacle, Scene, SceneError, Shape, State, builtin_scenes, load_scene
 from dgmc_drake.geometry.world import Proximity, SceneWorld
 
-__all__ = ["ClearanceConstraints", "ClearanceEvaluator", "Obstacle", "Proximity", "Scene", "SceneError", "SceneWorld",
+__all__ = ["Beacon", "ClearanceConstraints", "ClearanceEvaluator", "Obstacle", "Proximity", "Scene", "SceneError", "SceneWorld",
            "Shape", "State", "add_clearance_constraints", "builtin_scenes", "heightmap_height", "load_scene", "shape_mesh"]

@@ -40,6 +40,11 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
     start: {position: [x, y, z], rpy: [r, p, y], velocity: [ω, v]}          # planar: position [x, y],
     goal:  {position: [x, y, z], rpy: [r, p, y], velocity: [ω, v]}          #   heading θ, velocity [ω, vx, vy]
     guide: [[x, y, z], ...]           # via points for initial guesses (optional)
+    beacons:                          # static beacons a vehicle without GPS measures its position from:
+      - position: [x, y, z]           #   where it stands (planar: [x, y]),
+        range: 15.0                   #   how far it is heard (m, positive),
+        noise: 0.1                    #   the measurement's standard deviation next to it (m, ≥ 0) and
+        noise_slope: 0.02             #   its growth per metre of distance (≥ 0): σ(d) = noise + noise_slope·d
 
 Built-in scenes live in the package's ``scenes`` folder: `load_scene("canyon")` finds them by name.
 """
@@ -127,6 +132,20 @@ class State:
 
 
 @dataclass(frozen=True)
+class Beacon:
+    """A static beacon: heard within ``range`` of ``position``, measuring the vehicle's position with
+    standard deviation σ(d) = ``noise`` + ``noise_slope``·d at distance d."""
+    position: np.ndarray
+    range: float
+    noise: float
+    noise_slope: float = 0.0
+
+    def sigma(self, distance):
+        """σ(d) (m) at distance(s) d."""
+        return self.noise + self.noise_slope * np.asarray(distance, dtype=float)
+
+
+@dataclass(frozen=True)
 class Scene:
     """A loaded scene (see the module docstring for the file format)."""
     name: str
@@ -142,6 +161,7 @@ class Scene:
     guide: np.ndarray = None
     lower: np.ndarray = None
     upper: np.ndarray = None
+    beacons: tuple = ()
 
     @property
     def colliding(self):
@@ -225,7 +245,7 @@ class _Parser:
         return tuple(c) + ((1.0,) if len(c) == 3 else ())
 
     def scene(self, data, vehicle_geometry):
-        allowed = {"name", "description", "planar", "plane_height", "bounds", "obstacles", "vehicle", "start", "goal", "guide"}
+        allowed = {"name", "description", "planar", "plane_height", "bounds", "obstacles", "vehicle", "start", "goal", "guide", "beacons"}
         data = self.mapping(data, "", allowed, required=("obstacles",))
         planar = data.get("planar", False)
         if not isinstance(planar, bool):
@@ -266,7 +286,27 @@ class _Parser:
                      plane_height=plane_height, obstacles=obstacles, vehicle_geometry=shapes,
                      vehicle_color=self.color(vehicle.get("color"), "vehicle.color", DEFAULT_VEHICLE_COLOR),
                      start=self.state(data.get("start"), "start", planar),
-                     goal=self.state(data.get("goal"), "goal", planar), guide=guide, lower=lower, upper=upper)
+                     goal=self.state(data.get("goal"), "goal", planar), guide=guide, lower=lower, upper=upper,
+                     beacons=self.beacons(data.get("beacons", []), planar))
+
+    def beacons(self, value, planar):
+        if not isinstance(value, list):
+            self.fail("beacons", f"must be a list, got {type(value).__name__}")
+        out = []
+        for i, entry in enumerate(value):
+            key = f"beacons[{i}]"
+            entry = self.mapping(entry, key, {"position", "range", "noise", "noise_slope"}, required=("position", "range", "noise"))
+            position = self.vector(entry["position"], f"{key}.position", 2 if planar else 3)
+            reach = self.number(entry["range"], f"{key}.range", positive=True)
+            noise = self.number(entry["noise"], f"{key}.noise")
+            slope = self.number(entry.get("noise_slope", 0.0), f"{key}.noise_slope")
+            for name, v in (("noise", noise), ("noise_slope", slope)):
+                if v < 0:
+                    self.fail(f"{key}.{name}", f"must be non-negative, got {v:g}")
+            if noise == 0 and slope == 0:
+                self.fail(f"{key}.noise", "noise and noise_slope cannot both be 0 (a perfect measurement)")
+            out.append(Beacon(position, reach, noise, slope))
+        return tuple(out)
 
     def state(self, value, key, planar):
         if value is None:

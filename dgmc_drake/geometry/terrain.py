@@ -3,6 +3,8 @@
 - `canyon_heights`: a meandering canyon 60 m long with steep walls and a tall mountain in its middle
   (thesis Fig. 2.5: "a helicopter path through an outdoor canyon"), 2 m resolution.
 - `rough_terrain_heights`: a rough 3 m × 1.2 m patch for a small quadruped (Sec. 5.3.1.3), 4 cm resolution.
+- `beacon_heights`: a valley cut across by a ridge with two gaps (the `beacons` scene, thesis Fig. 4.12),
+  2 m resolution.
 
 Both are sums of fixed smooth bumps plus seeded noise, so the shipped data can be regenerated bit for
 bit (``python -m dgmc_drake.geometry.terrain`` rewrites the CSV files; a test checks they match).
@@ -35,6 +37,26 @@ def canyon_heights():
     return np.round(walls + mountain + noise, 3)
 
 
+BEACONS = {"resolution": 2.0, "origin": (0.0, -20.0), "shape": (31, 21)}
+"""Grid of the beacons valley: x ∈ [0, 60] m, y ∈ [−20, 20] m."""
+
+
+def beacon_heights():
+    """(31, 21) heights z[i][j] at x = 2i, y = −20 + 2j: a floor with gentle seeded bumps (< 0.5 m), a
+    ridge 20 m high across the valley at x = 28–32 m, cut by a narrow gap on the straight line from
+    start to goal (floor at |y| ≤ 2 m, about 4.8 m wide at 4 m height) and a wide one at y = 8–16 m
+    (about 9.6 m wide)."""
+    r, (x0, y0), shape = BEACONS["resolution"], BEACONS["origin"], BEACONS["shape"]
+    X, Y = np.meshgrid(x0 + r * np.arange(shape[0]), y0 + r * np.arange(shape[1]), indexing="ij")
+    rng = np.random.default_rng(412)
+    z = np.abs(0.25 * rng.standard_normal(shape))
+    ridge = (X >= 28.0) & (X <= 32.0)
+    narrow = np.abs(Y) <= 2.0
+    wide = (Y >= 8.0) & (Y <= 16.0)
+    z[ridge & ~narrow & ~wide] = 20.0
+    return np.round(z, 3)
+
+
 def rough_terrain_heights(seed=5):
     """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm. Seed 5 is
     the shipped `rough-terrain`; other seeds give other patches of the same kind (benchmarks)."""
@@ -52,14 +74,16 @@ def rough_terrain_heights(seed=5):
 
 
 def write_builtin(folder=None):
-    """Rewrites the shipped height grids (``canyon_heights.csv``, ``rough_terrain_heights.csv``)."""
+    """Rewrites the shipped height grids (``canyon_heights.csv``, ``rough_terrain_heights.csv``,
+    ``beacon_heights.csv``)."""
     from pathlib import Path
 
     from dgmc_drake.geometry.scene import scenes_folder
     from dgmc_drake.results import write_text_atomic
 
     folder = Path(folder) if folder is not None else scenes_folder()
-    for name, heights in (("canyon_heights.csv", canyon_heights()), ("rough_terrain_heights.csv", rough_terrain_heights())):
+    for name, heights in (("canyon_heights.csv", canyon_heights()), ("rough_terrain_heights.csv", rough_terrain_heights()),
+                          ("beacon_heights.csv", beacon_heights())):
         text = "\n".join(",".join(f"{v:g}" for v in row) for row in heights) + "\n"
         write_text_atomic(folder / name, text)
 

@@ -46,7 +46,7 @@ import numpy as np
 from dgmc_drake.lie import _checks
 
 MODES = ("rrt", "prm", "hybrid")
-OBJECTIVES = ("library", "time")
+OBJECTIVES = ("library", "time", "length")
 
 
 @dataclass(frozen=True)
@@ -104,6 +104,8 @@ class Node:
     alive: bool = True
     last_steps: int = None
     """For a goal node reached part-way through its last primitive (an intercept): the steps taken."""
+    belief: object = None
+    """What a subclass carries along the path to the node (`Planner.edge_cost`), e.g. a covariance."""
 
 
 @dataclass
@@ -198,7 +200,8 @@ class Planner:
         explore_fraction: in the hybrid mode after the first path, the share of samples that extend the
             nearest node (exploration) rather than the cost-sorted ones.
         nearest: "reach" (the greedy's distance, heading included) or "euclid" for the RRT's nearest node.
-        objective: "library" (the primitives' costs, Σ h(|u|² + w_t)) or "time" (their durations).
+        objective: "library" (the primitives' costs, Σ h(|u|² + w_t)), "time" (their durations) or
+            "length" (their path lengths, m).
         connect_radius: try the goal connection only from nodes this close to the goal region (m;
             default: from every new node).
     """
@@ -239,7 +242,11 @@ class Planner:
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.objective = objective
-        self._costs = np.array([p.duration if objective == "time" else p.cost for p in library.primitives])
+        if objective == "length":
+            self._costs = np.array([float(np.linalg.norm(np.diff(model.position(model.configuration(p.states)), axis=0), axis=1).sum())
+                                    for p in library.primitives])
+        else:
+            self._costs = np.array([p.duration if objective == "time" else p.cost for p in library.primitives])
         # primitives that leave the pose where it was (hovering in place) cannot help a static plan
         self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
                         for trim, indices in library.starting.items()}
@@ -247,8 +254,9 @@ class Planner:
                        key=lambda p: p.steps, default=None)
         self.d_min = float(d_min) if d_min is not None else (
             float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
-        self._rate = 1.0 if objective == "time" else library.min_cost_rate()
         self._speed = library.max_speed()
+        # the heuristic is rate × distance / top speed: for "length" the distance itself
+        self._rate = {"time": 1.0, "length": self._speed}.get(objective) or library.min_cost_rate()
         self._stops = library.stopping(goal.trims)
         self._turning = model.turning()
         names = sorted(library.trims)
@@ -270,6 +278,18 @@ class Planner:
         self._elapsed = 0.0
 
     # ---------------------------------------------------------------- pieces
+    def edge_cost(self, node, sequence, cost, last_steps=None):
+        """(cost, belief) of appending the primitives ``sequence`` (the last one cut to ``last_steps``)
+        to ``node``: here the primitives' summed ``cost`` and no belief. A subclass whose cost depends on
+        the path so far (a covariance carried along it) overrides this and `belief_key`; the cost it
+        returns must be non-negative, so that the heuristic stays a lower bound."""
+        return cost, None
+
+    def belief_key(self, belief):
+        """Extra entries of a node's ImproveCost cell for its belief (none here): nodes whose beliefs
+        differ this much are not compared by cost."""
+        return ()
+
     def heuristic(self, positions, times=None):
         """A lower bound on the cost from positions (reached at ``times``) to the goal region."""
         return self._rate * self.goal.distance(positions) / max(self._speed, 1e-12)
@@ -415,14 +435,14 @@ class Planner:
             placed = placed @ library.primitives[i].displacement
         return sequence + list(stop), cost + sum(self._costs[i] for i in stop), None
 
-    def _add(self, parent, sequence, pose, trim, cost, goal=False, last_steps=None):
+    def _add(self, parent, sequence, pose, trim, cost, goal=False, last_steps=None, belief=None):
         library = self.library
         duration = sum(library.primitives[i].duration for i in sequence)
         if last_steps is not None:
             duration -= library.primitives[sequence[-1]].duration - last_steps * self.model.h
         p = self.nodes[parent]
         self.nodes.append(Node(np.asarray(pose), trim, p.cost + cost, p.time + duration, parent, tuple(sequence), goal,
-                               last_steps=last_steps))
+                               last_steps=last_steps, belief=belief))
         self._positions.append(self.model.position(pose))
         return len(self.nodes) - 1
 
@@ -438,13 +458,14 @@ class Planner:
             if not node.goal and estimate >= bound:
                 node.alive = False
 
-    def _cell(self, pose, trim):
-        """The node's cell: its trim, its position on a grid of d_min/2 and its heading in 1/32 turns.
+    def _cell(self, pose, trim, belief=None):
+        """The node's cell: its trim, its position on a grid of d_min/2, its heading in 1/32 turns (and
+        `belief_key`).
         A new node is kept only if it is cheaper than every earlier node of its cell (without this,
         turning on the spot piles up copies of one node)."""
         position = np.floor(self.model.position(pose) / (self.d_min / 2)).astype(int)
         heading = int(np.floor(float(self.model.heading(pose)) / (2 * np.pi / 32)))
-        return (trim, *position.tolist(), heading)
+        return (trim, *position.tolist(), heading, *self.belief_key(belief))
 
     def _sample(self):
         if self.rng.random() < self.goal_bias:
@@ -481,25 +502,27 @@ class Planner:
             sequence, pose, trim, cost = self.extend(self.nodes[index], target)
             if not sequence:
                 continue
+            cost, belief = self.edge_cost(self.nodes[index], sequence, cost)
             total = self.nodes[index].cost + cost
             arrival = self.nodes[index].time + sum(self.library.primitives[i].duration for i in sequence)
             if total + float(self.heuristic(self.model.position(pose), arrival)) >= bound:
                 continue
-            cell = self._cell(pose, trim)
+            cell = self._cell(pose, trim, belief)
             if self._cells.get(cell, np.inf) <= total:  # a node as good is already there
                 continue
             self._cells[cell] = total
-            new = self._add(index, sequence, pose, trim, cost)
+            new = self._add(index, sequence, pose, trim, cost, belief=belief)
             far = self.connect_radius is not None and float(self.goal.distance(self.model.position(pose))) > self.connect_radius
             connection = None if far else self.connect_goal(self.nodes[new])
             if connection is not None:
                 goal_sequence, goal_cost, last_steps = connection
+                goal_cost, goal_belief = self.edge_cost(self.nodes[new], goal_sequence, goal_cost, last_steps)
                 if total + goal_cost < bound:
                     end = self.nodes[new].pose
                     for i in goal_sequence:
                         end = end @ self.library.primitives[i].displacement
                     final = self._add(new, goal_sequence, end, self.library.primitives[goal_sequence[-1]].end if goal_sequence else trim,
-                                      goal_cost, goal=True, last_steps=last_steps)
+                                      goal_cost, goal=True, last_steps=last_steps, belief=goal_belief)
                     self._elapsed = time.perf_counter() - self._started if self._started else 0.0
                     self.best_node = final
                     self.best = self._plan(final)
