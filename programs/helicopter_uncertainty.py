@@ -49,7 +49,8 @@ GOAL_RADIUS = 3.0
 GOAL_HEIGHT = (1.0, 7.0)
 CONNECT_RADIUS = 25.0
 """As in helicopter-urban: goal connections only from nodes near the goal."""
-QUICK = {"time_budget": 3.0, "mc_runs": 200, "seeds": 2}
+QUICK = {"max_iterations": 60, "mc_runs": 100, "seeds": 2}
+"""The quick benchmark (for tests): two seeds, 60 iterations per planner, 100 Monte-Carlo runs."""
 
 
 def add_arguments(parser):
@@ -267,7 +268,7 @@ def draw_covariance_tube(meshcat, path, positions, radii, color, segments=200):
 def bench(options):
     """Both paths over seeds: median lengths and Monte-Carlo collision probabilities, and their ratios."""
     if options.quick:
-        options.time_budget, options.mc_runs, options.seeds = QUICK["time_budget"], QUICK["mc_runs"], QUICK["seeds"]
+        options.max_iterations, options.mc_runs, options.seeds = QUICK["max_iterations"], QUICK["mc_runs"], QUICK["seeds"]
     if options.seeds < 1:
         raise ValueError(f"--seeds must be at least 1, got {options.seeds}")
     context = setup(options)
@@ -299,6 +300,7 @@ def bench(options):
                   f"{t['median_predicted_union_bound']:.3f}, Monte Carlo {t['median_mc_probability']:.3f}")
         print(f"median length ratio {table['median_length_ratio']:.2f}; the risk-aware planner's own path in "
               f"{table['risk_aware_from_own_search']} of {len(found)} seeds")
-    return {"benchmark": "helicopter-uncertainty", "seeds": options.seeds, "time_budget_s": options.time_budget,
+    return {"benchmark": "helicopter-uncertainty", "quick": bool(options.quick), "seeds": options.seeds,
+            "time_budget_s": options.time_budget, "max_iterations": options.max_iterations,
             "mc_runs": options.mc_runs, "risk_weight": options.risk_weight, "force_sigma": list(options.force_sigma),
             "found": len(found), "table": table, "runs": rows}

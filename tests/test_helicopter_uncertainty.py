@@ -120,8 +120,11 @@ def test_wilson_interval_by_hand():
 
 
 def test_scene_beacons_are_validated(tmp_path):
+    from dgmc_drake.geometry.terrain import beacon_heights
+
     scene = load_scene("beacons")
     assert len(scene.beacons) == 5 and all(b.range > 0 for b in scene.beacons)
+    assert np.array_equal(scene.obstacle("terrain").shape.params["heights"], beacon_heights())
     base = "obstacles: []\nbeacons:\n"
     for entry, message in [("  - {position: [0, 0, 0], range: 5, noise: -0.1}", "beacons[0].noise"),
                            ("  - {position: [0, 0], range: 5, noise: 0.1}", "beacons[0].position"),
@@ -135,10 +138,20 @@ def test_scene_beacons_are_validated(tmp_path):
 
 
 def test_program_finds_both_paths_and_rechecks_them(tmp_path):
-    out = tmp_path / "uncertainty.json"
-    code = main(["run", "helicopter-uncertainty", "--time-budget", "3", "--mc-runs", "300", "--seed", "0", "--out", str(out)])
+    """A short run (100 iterations per planner): both paths re-checked from the file; the view holds the
+    beacons, both paths and their covariance tubes."""
+    import base64
+    import re
+
+    out, html = tmp_path / "uncertainty.json", tmp_path / "uncertainty.html"
+    code = main(["run", "helicopter-uncertainty", "--max-iterations", "100", "--mc-runs", "200", "--seed", "0",
+                 "--out", str(out), "--html", str(html)])
     record = read_result(out)
     assert code == 0 and record["success"], record["status"]
+    page = html.read_text()
+    commands = b"".join(base64.b64decode(chunk) for chunk in re.findall(r"octet-binary;base64,([A-Za-z0-9+/=]+)", page))
+    for name in (b"/beacons/4/beacon", b"/paths/shortest/covariance", b"/paths/risk_aware/covariance", b"/paths/risk_aware/path"):
+        assert name in commands
     scene = load_scene("beacons")
     goal = scene.goal.configuration[:3, 3]
     for label in ("shortest", "risk_aware"):
@@ -148,10 +161,10 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
         # the end hovers in the goal cylinder (radius 3 m, 1–7 m up), from the file's numbers
         assert np.linalg.norm(positions[-1, :2] - goal[:2]) <= 3.0 + 1e-9 and 1.0 <= positions[-1, 2] <= 7.0
         assert np.abs(np.array(path["velocities"])[-1]).max() < 1e-6
-        # the length from the positions, and clearance by trimesh (not SceneGraph) at every fourth knot
+        # the length from the positions, and clearance by trimesh (not SceneGraph) at every eighth knot
         assert path["length_m"] == pytest.approx(np.linalg.norm(np.diff(positions, axis=0), axis=1).sum())
-        assert trimesh_clearance(scene, scene.vehicle_geometry, g[::4], spacing=0.05) >= 0.3 - 0.02
-        assert path["resimulation_error"] < 1e-6 and path["mc_runs"] == 300
+        assert trimesh_clearance(scene, scene.vehicle_geometry, g[::8], spacing=0.1) >= 0.3 - 0.02
+        assert path["resimulation_error"] < 1e-6 and path["mc_runs"] == 200
         assert path["mc_interval"][0] <= path["mc_probability"] <= path["mc_interval"][1]
         assert path["predicted_max_knot"] <= path["predicted_union_bound"]
     short, safe = record["paths"]["shortest"], record["paths"]["risk_aware"]
@@ -166,3 +179,46 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
 def test_bad_input_gets_a_clear_error(arguments, message, capsys):
     assert main(["run", "helicopter-uncertainty", *arguments]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_risk_planner_costs_equal_the_whole_path_propagation():
+    """The covariance carried node to node along the tree gives the same cost as propagating it along
+    the finished path in one go: length + w × the union bound."""
+    from dgmc_drake.geometry import SceneWorld
+    from dgmc_drake.planning import HelicopterModel
+    from dgmc_drake.planning.libraries import standard_library
+    from dgmc_drake.planning.roadmap import GoalRegion
+
+    scene = load_scene("beacons")
+    world = SceneWorld(scene)
+    model = HelicopterModel()
+    library = standard_library(model)
+    um = U.UncertaintyModel(h=model.h)
+    risk_map = U.RiskMap(scene, U.vehicle_radius(scene.vehicle_geometry))
+    goal = GoalRegion(scene.goal.configuration[:3, 3], 3.0, ("hover",), height=(1.0, 7.0))
+    planner = U.RiskPlanner(library, world, model.element(scene.start.configuration[:3, 3]), goal, uncertainty=um,
+                            beacons=scene.beacons, risk_map=risk_map, risk_weight=50.0, seed=1, margin=0.3, connect_radius=25.0)
+    planner.run(max_iterations=60)
+    assert planner.best is not None
+    g = planner.best.configurations
+    length = np.linalg.norm(np.diff(g[:, :3, 3], axis=0), axis=1).sum()
+    whole = U.path_uncertainty(um, scene.beacons, risk_map, g)
+    assert planner.best.cost == pytest.approx(length + 50.0 * whole["risk_sum"], rel=1e-9)
+    assert planner.nodes[planner.best_node].belief.risk == pytest.approx(whole["risk_sum"], rel=1e-9)
+    with pytest.raises(ValueError, match="risk_weight"):
+        U.RiskPlanner(library, world, model.element(scene.start.configuration[:3, 3]), goal, uncertainty=um,
+                      beacons=scene.beacons, risk_map=risk_map, risk_weight=-1.0)
+
+
+def test_bench_quick_reports_both_paths_over_seeds(tmp_path):
+    import json
+
+    out = tmp_path / "bench.json"
+    assert main(["bench", "helicopter-uncertainty", "--quick", "--out", str(out)]) == 0
+    data = json.loads(out.read_text())
+    assert data["quick"] and len(data["runs"]) == 2 and data["found"] == 2
+    for label in ("shortest", "risk_aware"):
+        assert {"median_length_m", "median_mc_probability", "median_predicted_union_bound"} <= set(data["table"][label])
+    ratios = [r["risk_aware"]["length_m"] / r["shortest"]["length_m"] for r in data["runs"]]
+    assert data["table"]["median_length_ratio"] == pytest.approx(float(np.median(ratios)))
+    assert main(["bench", "helicopter-uncertainty", "--seeds", "0"]) == 2

@@ -7,6 +7,8 @@
 - `roadmap`: `Planner` — RRT exploration (Fig. 4.2) and the incremental roadmap (Fig. 4.3) with greedy
   sequencing of primitives as `Extend` (Sec. 4.4.2), SceneGraph collision checks, cost bounds, goal
   connection and pruning, an anytime interface; `Plan`, the best path found.
+- `uncertainty`: the helicopter under external-force disturbances localising from beacons (Sec. 4.6):
+  LQG covariance along paths, terrain collision risk, `RiskPlanner`, the Monte-Carlo check.
 """
 
 from dgmc_drake.planning.models import CarModel, HelicopterModel, Maneuver, PlanningModel, PointMassModel, Trim

@@ -239,12 +239,11 @@ class Belief:
 
     sigma: np.ndarray = field(repr=False)
     risk: float = 0.0
-    peak: float = 0.0
 
 
 def path_uncertainty(model, beacons, risk_map, configurations):
-    """Along a path's configurations: {"sigma": Σ_k, "position_std": √λ_max(Σ_pos), "knot_risk": ..., 
-    "risk_sum": the union bound, "risk_max": the largest knot's}."""
+    """Along a path's configurations: {"sigma": Σ_k, "position_std": √λ_max(Σ_pos), "knot_risk": the
+    per-knot contact probabilities, "risk_sum": the union bound, "risk_max": the largest knot's}."""
     positions = np.asarray(configurations)[:, :3, 3]
     sigma = propagate(model, beacons, positions)
     pos = position_covariance(sigma)
@@ -270,7 +269,7 @@ class RiskPlanner(Planner):
         here = self.model.position(root.pose)[None]
         sigma = propagate(uncertainty, self.beacons, here)
         risk = float(risk_map.knot_risk(here, position_covariance(sigma))[0])
-        root.belief = Belief(sigma[-1], risk, risk)
+        root.belief = Belief(sigma[-1], risk)
         root.cost = risk_weight * risk
 
     def edge_cost(self, node, sequence, cost, last_steps=None):
@@ -282,7 +281,7 @@ class RiskPlanner(Planner):
         sigma = propagate(self.uncertainty, self.beacons, positions, sigma=node.belief.sigma)
         risk = self.risk_map.knot_risk(positions[1:], position_covariance(sigma[1:]))
         added = float(risk.sum())
-        belief = Belief(sigma[-1], node.belief.risk + added, max(node.belief.peak, float(risk.max(initial=0.0))))
+        belief = Belief(sigma[-1], node.belief.risk + added)
         return cost + self.risk_weight * added, belief
 
     def belief_key(self, belief):
