@@ -25,7 +25,7 @@ contact when a vertex of the vehicle lies below the heightmap). This simulates t
 loop, not the full helicopter integrator: closing the loop round the rotor dynamics would need an
 attitude controller that is not part of this model. The result (DESIGN.md contract, the risk-aware
 path's trajectory) adds, for both paths: length (m), duration, the predicted collision probability (the
-largest knot's, a lower bound, and the union bound, an upper bound), the largest position standard
+largest knot's and the union bound, both on the cautious bounding-ball clearance), the largest position standard
 deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs,
 and the re-checks (re-simulation by the helicopter's integrator, SceneGraph clearance ≥ --margin at every
 knot, the end hovering in the goal region). Success needs both paths to pass the re-checks.

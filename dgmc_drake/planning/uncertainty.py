@@ -24,9 +24,11 @@ the nominal path, so Σ is deterministic and can be carried in roadmap nodes.
 
 Risk (`RiskMap`). At a knot with clearance d to the terrain (a Euclidean distance field of the terrain
 solid on a grid, minus the vehicle's bounding radius: a conservative clearance) along the field's
-normal n, the probability of terrain contact is 1 − Φ(d/σ_n), σ_n² = nᵀΣ_pos n. A path's predicted
-collision probability lies between the largest knot's (a lower bound) and their sum (the union bound,
-an upper bound; neighbouring knots' errors are strongly correlated, so the sum overestimates).
+normal n, the probability of terrain contact is 1 − Φ(d/σ_n), σ_n² = nᵀΣ_pos n. With the exact
+clearance a path's collision probability would lie between the largest knot's and their sum (the union
+bound; neighbouring knots' errors are strongly correlated, so the sum overestimates). The bounding-ball
+clearance is smaller than the vehicle's real one (most of all below its flat rotor), so both figures
+lean to the cautious side: near the ground even the largest knot's may exceed the true probability.
 
 Planning (`RiskPlanner`). The cost is length + w·(union bound); it depends on the path so far through
 Σ, so every node carries its Σ (like the per-node filters of `search.TargetSearchPlanner`) and the
