@@ -256,7 +256,7 @@ class Planner:
             float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
         self._speed = library.max_speed()
         # the heuristic is rate × distance / top speed: for "length" the distance itself
-        self._rate = {"time": 1.0, "length": self._speed}.get(objective) or library.min_cost_rate()
+        self._rate = 1.0 if objective == "time" else self._speed if objective == "length" else library.min_cost_rate()
         self._stops = library.stopping(goal.trims)
         self._turning = model.turning()
         names = sorted(library.trims)
