@@ -111,6 +111,19 @@ def log_stage(stage):
           f"{stage.solve_time_s:.2f} s", flush=True)
 
 
+def stage_record(stage):
+    """A homotopy stage in a result file: λ, verdict, iterations, time, status; for an accepted stage also
+    its cost and trajectory (configurations, velocities, the full control vectors, h), so the chain can be
+    replayed or a stage re-solved from the file."""
+    out = {"lambda": stage.lam, "success": stage.success, "iterations": stage.iterations, "solve_time_s": stage.solve_time_s,
+           "status": stage.status}
+    trajectory = getattr(stage.solution, "trajectory", None)
+    if stage.success and trajectory is not None:
+        out.update(cost=stage.solution.cost, configurations=trajectory.g, velocities=trajectory.xi,
+                   controls=trajectory.controls, h=trajectory.h)
+    return out
+
+
 def continuation(program, problem, deform, solver, guess, solver_options=None, **embed_options):
     """(the λ = 0 solution, result fields) of `solve_by_continuation`, logging every stage. A chain that
     breaks returns the last accepted stage's solution marked failed, with the breaking status."""
@@ -127,8 +140,7 @@ def continuation(program, problem, deform, solver, guess, solver_options=None, *
         solution.success = False
         solution.status = f"homotopy failed: {failure}"
     fields = {
-        "homotopy": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
-                      "status": s.status} for s in stages],
+        "homotopy": [stage_record(s) for s in stages],
         "solve_time_s": float(sum(s.solve_time_s for s in stages)),
         "iterations": int(sum(max(s.iterations, 0) for s in stages)),
     }

@@ -50,6 +50,13 @@ HOMOTOPY_OPTIONS = {"snopt": {"Major feasibility tolerance": 1e-9}}
 SNOPT info 3 ("requested accuracy could not be achieved") and the step in λ collapsed (measured)."""
 """Costs a few more major iterations than 1e-9 for the same optimum (measured 160 → 172 while the rotor was
 a cylinder)."""
+HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
+"""A stage that SNOPT ends with info 3 at a feasible point is solved once more from there at an optimality
+tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end: from
+λ = 0.047 the last stage (λ = 0) stalls with info 3 after 373 iterations at 1e-6, at the point that 1e-5
+accepts — the same cost, 389.83, and 0.500 m clearance where the path passes over a ridge between the
+terrain's prisms (measured; IPOPT ran 3000 iterations there at the same cost). Every stage at 1e-5
+instead changes the chain's path and breaks it at λ = 0.375 (measured)."""
 
 
 def add_arguments(parser):
@@ -103,7 +110,8 @@ def run(options):
         terrain = [o.name for o in world.obstacles if o.shape.type == "heightmap"]
         print(f"{program}: homotopy: the straight guess, terrain convexified round q₁ = {np.round(centre, 2).tolist()}")
         solution, stages = _scenes.continuation(program, problem, lambda lam: constraints.set_blend(lam, {n: centre for n in terrain}),
-                                                options.solver, guess, HOMOTOPY_OPTIONS.get(options.solver))
+                                                options.solver, guess, HOMOTOPY_OPTIONS.get(options.solver),
+                                                polish_options=HOMOTOPY_POLISH.get(options.solver))
         constraints.set_blend(0.0, {})
     else:
         solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)

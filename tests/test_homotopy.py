@@ -58,6 +58,64 @@ def _fold_jacobian(x, lam):
     return np.array([[3 * x[0] ** 2 - 3, -8.0]])
 
 
+class _StallingProblem:
+    """A stand-in for a DMOC problem: at λ < 0.5 the solver stalls with SNOPT info 3 (feasible, short of
+    its optimality tolerance) unless the optimality tolerance is looser; ``violation`` sets the stalled
+    point's constraint violation. It records every solve's options and start."""
+
+    def __init__(self, violation=0.0):
+        from types import SimpleNamespace
+
+        self.violation, self.lam, self.calls, self.start = violation, 1.0, [], None
+        self.prog = SimpleNamespace(SetInitialGuessForAllVariables=lambda x: setattr(self, "start", np.array(x)))
+
+    def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+        from types import SimpleNamespace
+
+        from dgmc_drake.optimization.direct import DmocSolution
+
+        options = dict(solver_options or {})
+        self.calls.append((self.lam, options, None if self.start is None else self.start.copy()))
+        loose = options.get("Major optimality tolerance", 1e-6) >= 1e-5
+        success = self.lam >= 0.5 or loose
+        status = "SNOPT info 1: optimality conditions satisfied" if success else "SNOPT info 3: requested accuracy could not be achieved"
+        x = np.array([self.lam, len(self.calls)], float)
+        violation = 0.0 if success else self.violation
+        return DmocSolution(success, status, solver, 10, 1.0, 0.0, violation, None, SimpleNamespace(get_x_val=lambda: x))
+
+
+def test_continuation_polishes_a_stage_that_stalls_short_of_its_optimality_tolerance():
+    from dgmc_drake.homotopy import solve_by_continuation
+
+    problem = _StallingProblem()
+
+    def deform(lam):
+        problem.lam = lam
+
+    # without polish_options the stalled stages fail and the chain cannot pass λ = 0.5
+    with pytest.raises(HomotopyFailure):
+        solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2)
+    problem = _StallingProblem()
+    chain = solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2,
+                                  solver_options={"Major feasibility tolerance": 1e-9},
+                                  polish_options={"Major optimality tolerance": 1e-5})
+    assert [s.lam for s in chain.accepted] == [1.0, 0.5, 0.0]
+    last = chain.stages[-1]
+    assert last.success and last.iterations == 20 and "polished" in last.status and "SNOPT info 3" in last.status
+    # the polish starts from the stalled point, with the stage's options updated by the polish options
+    (lam_a, options_a, _), (lam_b, options_b, start_b) = problem.calls[-2:]
+    assert lam_a == lam_b == 0.0 and options_a == {"Major feasibility tolerance": 1e-9}
+    assert options_b == {"Major feasibility tolerance": 1e-9, "Major optimality tolerance": 1e-5}
+    np.testing.assert_array_equal(start_b, [0.0, len(problem.calls) - 1])
+    # a stalled point that fails the feasibility re-check is not polished
+    problem = _StallingProblem(violation=1e-3)
+    with pytest.raises(HomotopyFailure) as failure:
+        solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2,
+                              polish_options={"Major optimality tolerance": 1e-5})
+    assert [s.lam for s in failure.value.stages if s.success] == [1.0, 0.5]
+    assert all(options == {} for _, options, _ in problem.calls)
+
+
 def test_predictor_corrector_passes_turning_points_the_embedding_cannot():
     start = np.roots([1, 0, -3, -4])
     start = start[np.abs(start.imag) < 1e-12].real
@@ -195,6 +253,42 @@ def test_car_tunnel_homotopy_ends_on_the_undeformed_tunnel(tmp_path):
     g = np.array(record["configurations"]).reshape(-1, 3, 3)
     independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05)
     assert record["min_clearance"] >= 0.1 - 1e-6 and independent >= 0.1 - 1e-6
+
+
+def test_canyon_homotopy_last_stage_restores_the_terrain():
+    """`helicopter-canyon --homotopy`'s stored chain (tutorials/data/canyon_homotopy.json, written by
+    `python -m dgmc_drake.tutorials.make_data canyon_homotopy`) ends on the undeformed terrain. Its last
+    step is re-solved here from the stage before it: λ = 0, the program's stage options and polish, from
+    that stage's trajectory. It must succeed at the stored optimum; the flight re-simulated by the
+    helicopter's integrator reaches the goal hover, and trimesh (no SceneGraph) confirms the clearance."""
+    from dgmc_drake.geometry import add_clearance_constraints
+    from dgmc_drake.homotopy import solve_by_continuation
+    from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+    from dgmc_drake.programs import _dmoc, helicopter_canyon
+    from dgmc_drake.tutorials.make_data import CANYON_HOMOTOPY
+
+    record = read_result(CANYON_HOMOTOPY)
+    assert record["success"] and record["homotopy"][0]["lambda"] == 1.0
+    accepted = [s for s in record["homotopy"] if s["success"]]
+    assert accepted[-1]["lambda"] == 0.0 and all(np.diff([s["lambda"] for s in accepted]) < 0)
+    before = accepted[-2]
+    scene = load_scene("canyon")
+    world = SceneWorld(scene)
+    problem = helicopter_canyon.make_problem(scene, record["N"], record["duration_bounds"], record["max_rate"])
+    constraints = add_clearance_constraints(problem, world, record["safety_distance"], record["influence_distance"])
+    guess = DiscreteTrajectory(np.array(before["configurations"]), np.array(before["velocities"]),
+                               np.array(before["controls"]), before["h"])
+    assert world.min_clearance(guess.g) < record["safety_distance"]  # the stage before is not yet feasible
+    chain = solve_by_continuation(problem, lambda lam: constraints.set_blend(lam, {}), "snopt", initial_guess=guess,
+                                  solver_options=helicopter_canyon.HOMOTOPY_OPTIONS["snopt"],
+                                  polish_options=helicopter_canyon.HOMOTOPY_POLISH["snopt"], start=0.0, end=0.0)
+    solution = chain.solution
+    assert solution.success, solution.status
+    assert abs(solution.cost - record["cost"]) < 1e-3 * record["cost"]
+    assert _dmoc.resimulation_error(problem, solution) <= helicopter_canyon.GOAL_TOLERANCE
+    independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.05)
+    assert world.min_clearance(solution.trajectory.g) >= record["safety_distance"] - 1e-6
+    assert independent >= record["safety_distance"] - 1e-6  # sampled surfaces: an upper bound on the distance
 
 
 def test_unicycle_homotopy_reaches_the_sidestep(tmp_path):

@@ -28,10 +28,13 @@
 # adapts: a failed stage halves it. Sec. 5.3.1 grows obstacles from points (Fig. 5.1) or smooths rough
 # terrain.
 #
-# *An honest note.* `dgmc run helicopter-canyon --homotopy` deforms the canyon's terrain. It does not
-# reach λ = 0 yet (SNOPT follows it to λ ≈ 0.02, then fails; the README says so). So Part 2 replays
-# the homotopy that does work: `car-tunnel --homotopy`, the car of Sec. 3.4.1 through a tunnel whose
-# disks and polygons grow from points.
+# Part 2 runs `car-tunnel --homotopy` live: the car of Sec. 3.4.1 through a tunnel whose disks and
+# polygons grow from points (seconds per chain).
+#
+# **Part 3** replays the canyon's own homotopy (`dgmc run helicopter-canyon --homotopy`, Sec. 5.3.1.1,
+# how the thesis computed Fig. 2.5): no guide point, the straight guess through the mountain, and the
+# terrain's distance blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ with q₁ at the mountain's centre. That chain
+# takes about 100 s, so the tutorial replays a stored one (`tutorials/data/canyon_homotopy.json`).
 #
 # Both full solves take tens of seconds. The short run (`DGMC_TUTORIAL_SHORT=1`) starts from the stored
 # solutions in `tutorials/data/` instead (`python -m dgmc_drake.tutorials.make_data` writes them). It
@@ -297,3 +300,61 @@ def update_tunnel(values, events):
 controls.loop(update_tunnel, script=[{"stage": 0}, {"stage": len(replay) - 1}])
 print(f"helicopter canyon: flight re-checked ({miss:.1e} goal error, {clearance:.4f} m clearance); homotopy replayed over "
       f"{len(replay)} stages, stages shown {shown}")
+
+# %% [markdown]
+# ## Part 3: the canyon's own homotopy (Sec. 5.3.1.1)
+#
+# At λ = 1 the constraint is only |q − q₁| ≥ d_s: the straight flight through the mountain is nearly
+# feasible. As λ falls the terrain's own distance takes over, and each stage's path is pushed out of the
+# mountain, here into the southern passage. Below, each stored stage's path is re-checked against the
+# *real* terrain: deep inside the mountain at λ = 1, out of it by λ = 0, where it keeps d_s. The
+# result file holds every accepted stage's trajectory (`homotopy[i]`).
+
+# %%
+chain_record = json.loads((DATA / "canyon_homotopy.json").read_text())
+canyon_stages = [s for s in chain_record["homotopy"] if s["success"]]
+for stage in canyon_stages:
+    g = np.array(stage["configurations"], dtype=float)
+    stage["g"], stage["clearance"] = g, world.min_clearance(g)
+    print(f"  λ = {stage['lambda']:.4g}: cost {stage['cost']:.2f}, clearance to the real terrain {stage['clearance']:+.2f} m, "
+          f"y at mid-flight {g[len(g) // 2][1, 3]:+.2f} m")
+assert canyon_stages[0]["lambda"] == 1.0 and canyon_stages[-1]["lambda"] == 0.0
+assert canyon_stages[0]["clearance"] < 0 <= SAFETY - 1e-6 <= canyon_stages[-1]["clearance"]
+
+# %% [markdown]
+# **Replay λ.** The "canyon stage" slider draws the path of that stage (red at λ = 1 turning blue at
+# λ = 0) and flies the helicopter along it; the earlier stages stay as thin lines.
+
+# %%
+meshcat.Delete("/tunnel")
+meshcat.SetProperty("/Grid", "visible", False)
+draw_scene(meshcat, scene, path="/canyon/scene")
+
+
+def show_canyon_stage(index):
+    for j, stage in enumerate(canyon_stages[: index + 1]):
+        lam = stage["lambda"]
+        draw_tube(meshcat, f"/canyon/stages/{j}", stage["g"], radius=0.15 if j == index else 0.05,
+                  color=(0.2 + 0.7 * lam, 0.3, 0.9 - 0.7 * lam, 1.0))
+    for j in range(index + 1, len(canyon_stages)):
+        meshcat.Delete(f"/canyon/stages/{j}")
+    stage = canyon_stages[index]
+    trajectory = DiscreteTrajectory(stage["g"], np.array(stage["velocities"]), np.array(stage["controls"]), stage["h"])
+    replay_vehicle(meshcat, "/canyon/heli", problem.vehicle, trajectory.g, trajectory.time, world.vehicle_geometry,
+                   scene.vehicle_color, scene=scene, controls=trajectory.controls)
+    print(f"  canyon stage {index}: λ = {stage['lambda']:.4g}, clearance {stage['clearance']:+.3f} m")
+
+
+controls = Controls(meshcat, stop="Done")
+controls.slider("canyon stage", 0, len(canyon_stages) - 1, 1, 0)
+canyon_shown = []
+
+
+def update_canyon_stage(values, events):
+    index = min(int(values["canyon stage"]), len(canyon_stages) - 1)
+    show_canyon_stage(index)
+    canyon_shown.append(index)
+
+
+controls.loop(update_canyon_stage, script=[{"canyon stage": len(canyon_stages) - 1}])
+print(f"canyon homotopy: {len(canyon_stages)} stages replayed, shown {canyon_shown}")

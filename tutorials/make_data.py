@@ -1,8 +1,11 @@
 """Regenerates the stored solutions in ``tutorials/data/`` that tutorial 4's short run starts from:
 
-    python -m dgmc_drake.tutorials.make_data        (or: python tutorials/make_data.py)
+    python -m dgmc_drake.tutorials.make_data [canyon] [tunnel] [canyon_homotopy]     (default: all)
 
 - ``canyon.json``: the result file of ``dgmc run helicopter-canyon`` (N = 30, SNOPT; about 15 s);
+- ``canyon_homotopy.json``: the result file of ``dgmc run helicopter-canyon --homotopy`` (about 100 s),
+  every accepted stage with its trajectory (`programs._scenes.stage_record`): tutorial 4 replays it,
+  and a test re-solves its last stage from the one before;
 - ``tunnel_homotopy.json``: the stages of ``car-tunnel --homotopy`` (N = 40, SNOPT; about 20 s): for
   each stage its λ, the solver's verdict and figures, and the controls, from which the car's integrator
   rebuilds the states.
@@ -17,6 +20,7 @@ from pathlib import Path
 
 DATA = Path(__file__).resolve().parent / "data"
 CANYON = DATA / "canyon.json"
+CANYON_HOMOTOPY = DATA / "canyon_homotopy.json"
 TUNNEL = DATA / "tunnel_homotopy.json"
 TUNNEL_SETTINGS = {"scene": "tunnel", "N": 40, "duration": 12.0, "safety_distance": 0.1}
 
@@ -48,16 +52,23 @@ def chain_record(chain):
                        for s in chain.stages]}
 
 
-def main():
+def main(argv=None):
     from dgmc_drake import results
     from dgmc_drake.cli import main as dgmc
 
+    names = list(sys.argv[1:] if argv is None else argv) or ["canyon", "tunnel", "canyon_homotopy"]
+    for name in names:
+        if name not in ("canyon", "tunnel", "canyon_homotopy"):
+            sys.exit(f"make_data: unknown data file {name!r}; known: canyon, tunnel, canyon_homotopy")
     DATA.mkdir(exist_ok=True)
-    if dgmc(["run", "helicopter-canyon", "--out", str(CANYON)]) != 0:
+    if "canyon" in names and dgmc(["run", "helicopter-canyon", "--out", str(CANYON)]) != 0:
         sys.exit("make_data: helicopter-canyon did not succeed; not storing it")
-    *_, chain = tunnel_chain(progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations"))
-    results.write_json_atomic(TUNNEL, chain_record(chain))
-    print(f"wrote {TUNNEL}")
+    if "tunnel" in names:
+        *_, chain = tunnel_chain(progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations"))
+        results.write_json_atomic(TUNNEL, chain_record(chain))
+        print(f"wrote {TUNNEL}")
+    if "canyon_homotopy" in names and dgmc(["run", "helicopter-canyon", "--homotopy", "--out", str(CANYON_HOMOTOPY)]) != 0:
+        sys.exit("make_data: helicopter-canyon --homotopy did not succeed")
 
 
 if __name__ == "__main__":
