@@ -26,12 +26,14 @@ has no sideways direction, so SNOPT reported infeasibility (info 13) at every λ
 tried the sideways velocity scaled by λ (ξ = (v_turn, v_forward, λ v_side)). It stalled at λ ≈ 0.06
 with v_side at its bound: that branch never trades the sidestep for a manoeuvre. The penalty does.
 
-Measured (N = 30, default sidestep):
-- IPOPT follows the chain in 5 stages (1.0 s in all) to cost 1.31. The direct IPOPT solve from the
-  same guess reaches the same optimum in 0.3 s.
-- SNOPT solves directly (670 iterations, cost 1.48, a worse local optimum). Its chain stalls at
-  λ ≈ 0.78 (info 3, "requested accuracy could not be achieved"). This is an open problem.
-- So on this vehicle the homotopy does not pay; the thesis calls the idea preliminary too.
+Measured (N = 30, default sidestep; `dgmc run unicycle-homotopy [--solver ipopt]`):
+- SNOPT follows the chain in 5 stages (λ = 1, 0.8, 0.5, 0.05, 0; 76 iterations, 0.6 s in all) to cost
+  1.373. Its direct solve from the same guess takes 47 iterations (0.3 s) to a worse local optimum,
+  1.508. So with SNOPT the homotopy finds the better manoeuvre, at twice the time.
+- IPOPT follows the chain in 5 stages (1.0 s) to cost 1.31; its direct solve reaches the same optimum.
+- The reconstruction states four independent equations per step (module code): with all six entries
+  of the 2×3 block, two of them repeated, SNOPT's chain stalled at λ ≈ 0.78 (info 3) and its direct
+  solve took 670 iterations.
 
 For comparison, the unicycle problem (λ = 0) is solved directly from the same geodesic guess. The
 result (the λ = 0 solution) is re-checked by replaying the unicycle's own velocities independently of
@@ -85,7 +87,11 @@ class UnicycleProgram:
                 c, s, x, y = self.g[i]
                 current = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]], dtype=object)
                 step = SE2._cay(h * self.body_velocity(i))
-                prog.AddConstraint(eq((current - previous @ step)[:2].ravel(), np.zeros(6)))
+                # (cos θ, sin θ, x, y) of g_{i+1} = g_i cay(h ξ_i): the rotation's first column and the
+                # translation. Its second column (−sin θ, cos θ) repeats the first; stated too, the rows
+                # are linearly dependent and SNOPT's chain stalled (info 3 at λ ≈ 0.78, measured).
+                residual = current - previous @ step
+                prog.AddConstraint(eq(np.array([residual[0, 0], residual[1, 0], residual[0, 2], residual[1, 2]]), np.zeros(4)))
                 prog.AddConstraint(eq(self.v[i + 1] - self.v[i] - h * self.u[i], np.zeros(3)))
                 prog.AddQuadraticCost(h * np.eye(3), np.zeros(3), self.u[i], is_convex=True)
                 previous = current

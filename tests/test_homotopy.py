@@ -291,11 +291,12 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     assert independent >= record["safety_distance"] - 1e-6  # sampled surfaces: an upper bound on the distance
 
 
-def test_unicycle_homotopy_reaches_the_sidestep(tmp_path):
-    """IPOPT follows the chain from the holonomic vehicle to the unicycle; the unicycle's own replay of
-    the returned velocities reaches the goal, turning on the way (a sidestep cannot be made straight)."""
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_unicycle_homotopy_reaches_the_sidestep(tmp_path, solver):
+    """Both solvers follow the chain from the holonomic vehicle to the unicycle; the unicycle's own replay
+    of the returned velocities reaches the goal, turning on the way (a sidestep cannot be made straight)."""
     out = tmp_path / "unicycle.json"
-    assert main(["run", "unicycle-homotopy", "--solver", "ipopt", "--out", str(out)]) == 0
+    assert main(["run", "unicycle-homotopy", "--solver", solver, "--out", str(out)]) == 0
     record = read_result(out)
     assert record["success"] and record["resimulation_error"] < 1e-6
     g = np.array(record["configurations"]).reshape(-1, 3, 3)
