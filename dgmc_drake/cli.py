@@ -21,7 +21,9 @@ A program is a module of ``programs/`` (installed as `dgmc_drake.programs`) defi
 for ``run``, `dgmc_drake.viz.plots.plot_result` of the result record (``NAME_trajectory.png``: states,
 controls and control parameters over time; ``NAME_task.png`` for the planning programs: the best cost,
 covered area or probability of detection over time); for ``bench``, the program's ``plot``. The paths
-written are added to the record under "plots".
+written are added to the record under "plots". ``--out`` is written before the figures are drawn (and
+again with "plots"), so a figure that fails costs no result: the command then says what failed and
+exits with 2.
 
 Exit codes: 0 on success, 1 when a run reports ``success: false`` (its file is still written), 2 for
 usage errors such as an unknown program name (the message lists the known names) or a bad value that
@@ -153,11 +155,21 @@ def _execute(command, arguments):
         raise UsageError(f"{command} {arguments.name}: {error}") from None
     if command == "run":
         record = {"program": arguments.name, **record}
-    if plots is not None:
-        record["plots"] = _plot(command, arguments.name, module, record, plots)
-    if options.out:
-        (results.write_result if command == "run" else results.write_json_atomic)(options.out, record)
+    write = results.write_result if command == "run" else results.write_json_atomic
+    if options.out:  # first, so a figure that cannot be drawn loses no result
+        write(options.out, record)
         print(f"wrote {options.out}")
+    if plots is not None:
+        try:
+            record["plots"] = _plot(command, arguments.name, module, record, plots)
+        except Exception as error:  # a figure is a by-product: say what failed, keep the result
+            print(f"{command} {arguments.name}: --plots {str(plots)!r}: could not draw the figures "
+                  f"({type(error).__name__}: {error})", file=sys.stderr)
+            if options.out:
+                print(f"the result is in {options.out}", file=sys.stderr)
+            return 2
+        if options.out:
+            write(options.out, record)
     if command == "run":
         print(f"{arguments.name}: success={record['success']} status={record['status']}")
         return 0 if record["success"] else 1

@@ -52,11 +52,12 @@ SNOPT info 3 ("requested accuracy could not be achieved") and the step in λ col
 a cylinder)."""
 HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
 """A stage that SNOPT ends with info 3 at a feasible point is solved once more from there at an optimality
-tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end: from
-λ = 0.047 the last stage (λ = 0) stalls with info 3 after 373 iterations at 1e-6, at the point that 1e-5
-accepts — the same cost, 389.83, and 0.500 m clearance where the path passes over a ridge between the
-terrain's prisms (measured; IPOPT ran 3000 iterations there at the same cost). Every stage at 1e-5
-instead changes the chain's path and breaks it at λ = 0.375 (measured)."""
+tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end: the
+last stage (λ = 0) stalls with info 3 at 1e-6 at a feasible point that 1e-5 accepts, where the path
+passes over a ridge between the terrain's prisms at 0.500 m clearance. Measured: in the default chain
+λ = 0.1875 → 0 takes 272 iterations in all to cost 389.854; from a λ = 0.047 stage, 373 iterations at
+1e-6 stalled at cost 389.83, which 1e-5 accepts, and IPOPT ran 3000 iterations there at the same cost.
+Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375."""
 
 
 def add_arguments(parser):

@@ -3,6 +3,8 @@ bad input refused by name; `--plots DIR` on the programs: PNGs that decode and a
 figure's detection curve recomputed from the file, the detection curve against a hand-computed pass,
 and a bad directory refused before anything runs."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -159,6 +161,21 @@ def test_a_bad_plots_directory_is_refused_before_the_run(tmp_path, capsys):
     with pytest.raises(SystemExit):
         main(["bench", "lie-maps", "--quick", "--plots", str(tmp_path)])
     assert "unrecognized arguments: --plots" in capsys.readouterr().err
+
+
+def test_a_figure_that_fails_keeps_the_result_file(tmp_path, capsys, monkeypatch):
+    import dgmc_drake.viz.plots as plots
+
+    def broken(record, directory, stem):
+        raise ValueError("no axes today")
+
+    monkeypatch.setattr(plots, "plot_result", broken)
+    out = tmp_path / "r.json"
+    assert main(["run", "so3-reorientation", "--N", "10", "--out", str(out), "--plots", str(tmp_path / "figs")]) == 2
+    err = capsys.readouterr().err
+    assert "could not draw the figures (ValueError: no axes today)" in err and f"the result is in {out}" in err
+    record = json.loads(out.read_text())
+    assert record["success"] and "plots" not in record
 
 
 def test_a_static_pose_sequence_gets_no_trajectory_plot(tmp_path):

@@ -146,16 +146,24 @@ def test_a_pickled_vehicle_is_rebuilt_from_its_parameters_and_steps_identically(
                                   vehicle.simulate(vehicle.initial_state(), controls))
 
 
-def test_a_pickled_autodiff_vehicle_keeps_its_scalar_type():
+def test_a_pickled_autodiff_vehicle_is_rebuilt_in_a_fresh_process():
+    """A worker process has never instantiated the AutoDiff template: the pickle must name the template
+    and the scalar type, not the lazily made instantiation class."""
     import pickle
+    import subprocess
+    import sys
 
     from pydrake.autodiffutils import AutoDiffXd
 
     from dgmc_drake.vehicles import Boat_
 
     boat = Boat_[AutoDiffXd](wind=(0.2, 0.0))
-    copy = pickle.loads(pickle.dumps(boat))
-    assert type(copy) is Boat_[AutoDiffXd] and repr(copy.parameters()) == repr(boat.parameters())
+    data = pickle.dumps(boat)
+    assert repr(pickle.loads(data).parameters()) == repr(boat.parameters())
+    check = ("import pickle, sys; v = pickle.loads(sys.stdin.buffer.read()); "
+             "print(type(v).__name__, v.get_name(), [float(w) for w in v.parameters()['wind']])")
+    out = subprocess.run([sys.executable, "-c", check], input=data, capture_output=True, check=True).stdout.decode()
+    assert out.split() == ["Boat_𝓣AutoDiffXd𝓤", "boat", "[0.2,", "0.0]"]
 
 
 @pytest.fixture(scope="module")

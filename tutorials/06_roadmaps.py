@@ -44,6 +44,7 @@ from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _planning, _scenes, bugtrap
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
+from dgmc_drake.viz.plots import save_png
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.scene_draw import draw_roadmap, draw_scene, draw_tube, replay_vehicle
 
@@ -167,6 +168,6 @@ axis.set_ylabel("best cost Σ h(|u|² + 1)")
 axis.set_title("the bug trap: the roadmap's best cost (seed 0)")
 axis.grid(True, alpha=0.3)
 png = plots_dir() / "06_roadmap_cost.png"
-figure.savefig(png, dpi=100)
+save_png(figure, png)
 print(f"wrote {png}")
 print(f"roadmaps: first path at cost {costs[0]:.4f}; best {min(c for _, c in found):.4f}; best paths re-checked after growing: {len(checked)}")

@@ -42,7 +42,7 @@ from dgmc_drake.planning.search import TargetSearchPlanner, northward_particles
 from dgmc_drake.programs import _scenes
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
-from dgmc_drake.viz.plots import detection_over_time
+from dgmc_drake.viz.plots import detection_over_time, save_png
 from dgmc_drake.viz.scene_draw import draw_region, draw_roadmap, draw_scene, draw_tube
 
 SHORT = short_run()
@@ -264,6 +264,6 @@ right.set_title("target search (2 vehicles, R = 4 m)")
 for axis in (left, right):
     axis.grid(True, alpha=0.3)
 png = plots_dir() / "07_coverage_search.png"
-figure.savefig(png, dpi=100)
+save_png(figure, png)
 print(f"wrote {png}")
 print(f"coverage and search: trees regrown {len(grown)} times for coverage, {len(rechecked)} searches re-checked")

@@ -15,6 +15,7 @@ helicopter, the car, the scenes or the problems that moves the optima makes tuto
 is re-run.
 """
 
+import os
 import sys
 from pathlib import Path
 
@@ -61,14 +62,26 @@ def main(argv=None):
         if name not in ("canyon", "tunnel", "canyon_homotopy"):
             sys.exit(f"make_data: unknown data file {name!r}; known: canyon, tunnel, canyon_homotopy")
     DATA.mkdir(exist_ok=True)
-    if "canyon" in names and dgmc(["run", "helicopter-canyon", "--out", str(CANYON)]) != 0:
-        sys.exit("make_data: helicopter-canyon did not succeed; not storing it")
+
+    def store(path, *arguments):
+        """Runs a program into a scratch file and moves it over ``path`` only when the run succeeded."""
+        scratch = path.with_name(f".{path.name}.new")
+        try:
+            if dgmc(["run", *arguments, "--out", str(scratch)]) != 0:
+                sys.exit(f"make_data: {' '.join(arguments)} did not succeed; {path.name} is left as it was")
+            os.replace(scratch, path)
+            print(f"wrote {path}")
+        finally:
+            scratch.unlink(missing_ok=True)
+
+    if "canyon" in names:
+        store(CANYON, "helicopter-canyon")
     if "tunnel" in names:
         *_, chain = tunnel_chain(progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations"))
         results.write_json_atomic(TUNNEL, chain_record(chain))
         print(f"wrote {TUNNEL}")
-    if "canyon_homotopy" in names and dgmc(["run", "helicopter-canyon", "--homotopy", "--out", str(CANYON_HOMOTOPY)]) != 0:
-        sys.exit("make_data: helicopter-canyon --homotopy did not succeed")
+    if "canyon_homotopy" in names:
+        store(CANYON_HOMOTOPY, "helicopter-canyon", "--homotopy")
 
 
 if __name__ == "__main__":

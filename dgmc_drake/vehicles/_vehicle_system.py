@@ -82,15 +82,18 @@ def VehicleSystem_(T):
 
         def __reduce__(self):
             """Pickling (to reach worker processes, `dgmc_drake.batch`): the vehicle is rebuilt from its
-            class (the same scalar type) and `parameters()`, as a fresh system with the same model and
-            name (no context, no registered geometry)."""
+            template (e.g. `Boat_`), its scalar type and `parameters()`, as a fresh system with the same
+            model and name (no context, no registered geometry)."""
+            from pydrake.common.cpp_template import TemplateBase
+
             cls = type(self)
             module = sys.modules.get(cls.__module__)
-            attribute = next((name for name, value in vars(module).items() if value is cls), None) if module else None
-            if attribute is None:
-                raise TypeError(f"{cls.__name__}: only a vehicle class defined at module level can be pickled "
-                                "(it is rebuilt from its parameters in the receiving process)")
-            return (_rebuild_vehicle, (cls.__module__, attribute, self.parameters(), self.get_name()))
+            for attribute, value in (vars(module).items() if module is not None else ()):
+                params = value.get_param_set(cls) if isinstance(value, TemplateBase) else ()
+                if params:
+                    return (_rebuild_vehicle, (cls.__module__, attribute, min(params), self.parameters(), self.get_name()))
+            raise TypeError(f"{cls.__name__}: only a vehicle made from a module-level system template can be pickled "
+                            "(it is rebuilt from its parameters in the receiving process)")
 
         # ------------------------------------------------------------------ state vectors
         @property
@@ -203,10 +206,10 @@ def _entries(values):
     return array if array.dtype == object else array.astype(float)
 
 
-def _rebuild_vehicle(module, attribute, parameters, name):
+def _rebuild_vehicle(module, template, param, parameters, name):
     """The inverse of `VehicleSystem.__reduce__`."""
     import importlib
 
-    vehicle = getattr(importlib.import_module(module), attribute)(**parameters)
+    vehicle = getattr(importlib.import_module(module), template)[param](**parameters)
     vehicle.set_name(name)
     return vehicle
