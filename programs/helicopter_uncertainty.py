@@ -133,15 +133,21 @@ def _evaluate(context, plan):
 def fly(context, plan, options, seed, label):
     """The path's figures (`_evaluate`) and its Monte-Carlo check."""
     figures = _evaluate(context, plan)
+    common = (context["model"], context["scene"].beacons, plan.configurations, context["terrain"], context["vertices"], options.mc_runs)
+    n = context["library"].model.vehicle.group.n
     began = time.perf_counter()
-    mc = uncertainty.monte_carlo(context["model"], context["scene"].beacons, plan.configurations, context["terrain"],
-                                 context["vertices"], options.mc_runs, seed=seed)
+    mc = uncertainty.monte_carlo(*common, seed=seed, dynamics="helicopter", vehicle=context["library"].model.vehicle,
+                                 velocities=plan.states[:, n * n: n * n + 6], controls=plan.controls)
+    middle = time.perf_counter()
+    linear = uncertainty.monte_carlo(*common, seed=seed, dynamics="translational")
     figures.update(mc_runs=mc.runs, mc_collisions=mc.collisions, mc_probability=mc.probability, mc_interval=list(mc.interval),
-                   mc_time_s=time.perf_counter() - began)
+                   mc_time_s=middle - began, mc_collisions_translational=linear.collisions,
+                   mc_probability_translational=linear.probability, mc_interval_translational=list(linear.interval),
+                   mc_time_translational_s=time.perf_counter() - middle)
     print(f"  {label}: {figures['length_m']:.1f} m, {figures['duration_s']:.1f} s; position std up to {figures['max_position_std_m']:.2f} m; "
           f"predicted collision probability {figures['predicted_max_knot']:.3f} … {figures['predicted_union_bound']:.3f} "
-          f"(largest knot … union bound); Monte Carlo {mc.probability:.3f} [{mc.interval[0]:.3f}, {mc.interval[1]:.3f}] "
-          f"({mc.collisions}/{mc.runs} runs)", flush=True)
+          f"(largest knot … union bound); Monte Carlo (helicopter) {mc.probability:.3f} [{mc.interval[0]:.3f}, {mc.interval[1]:.3f}] "
+          f"({mc.collisions}/{mc.runs} runs, {figures['mc_time_s']:.1f} s), translational model {linear.probability:.3f}", flush=True)
     return figures
 
 

@@ -166,6 +166,10 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
         assert trimesh_clearance(scene, scene.vehicle_geometry, g[::8], spacing=0.1) >= 0.3 - 0.02
         assert path["resimulation_error"] < 1e-6 and path["mc_runs"] == 200
         assert path["mc_interval"][0] <= path["mc_probability"] <= path["mc_interval"][1]
+        # both Monte Carlos: the helicopter's and the translational model's beside it, same runs
+        low, high = path["mc_interval_translational"]
+        assert low <= path["mc_probability_translational"] <= high
+        assert path["mc_probability_translational"] == path["mc_collisions_translational"] / 200
         assert path["predicted_max_knot"] <= path["predicted_union_bound"]
     short, safe = record["paths"]["shortest"], record["paths"]["risk_aware"]
     assert safe["predicted_union_bound"] <= short["predicted_union_bound"]

@@ -165,3 +165,43 @@ class LieGroupIntegrator:
     def spatial_momentum(self, g, nu):
         """Ad*_{g⁻¹} 𝕀ν = Ad_{g⁻¹}ᵀ 𝕀ν: conserved without forces (discrete Noether)."""
         return self.group.Ad(self.group.inverse(g)).T @ (self.inertia @ nu)
+
+
+def step_batch(integrator, g, nu, force):
+    """`LieGroupIntegrator.step` for a batch of independent states, vectorised over the batch (floats).
+
+    ``g`` (m, n, n) and ``nu`` (m, k) are m states; ``force(g, xi)`` is a batched force model returning
+    (F (m, k), dF/dδ (m, k, k), dF/dξ (m, k, k)) for configurations (m, n, n) and velocities (m, k). Each
+    state's Newton iteration is the one of `LieGroupIntegrator.step` (same predictor, residual, Jacobian
+    and tolerance; without backtracking, as every full step of a well-posed step reduces the residual
+    near the solution); a state whose iteration has not converged after ``max_iterations`` raises
+    `ConvergenceError`. Returns (g_{k+1} (m, n, n), ν_{k+1} (m, k), ξ_k (m, k))."""
+    it = integrator
+    g, nu = np.asarray(g, float), np.asarray(nu, float)
+    if g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
+        raise ValueError(f"step_batch takes g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}")
+    h, half, I = it.h, it.h / 2, it.inertia
+    momentum = nu @ I.T
+    ad_nu = it.group._ad(nu)
+    xi = nu + half * ((np.einsum("mji,mj->mi", ad_nu, momentum) + force(g, nu)[0]) @ it.inertia_inv.T)
+    basis = it._basis
+    for _ in range(it.max_iterations + 1):
+        A = it._d_inv(h * xi)
+        F, dF_dg, dF_dxi = force(g @ it._tau(half * xi), xi)
+        leaving = np.einsum("mji,mj->mi", A, xi @ I.T)
+        residual = leaving - half * F - momentum
+        scale = np.maximum(np.maximum(1.0, np.abs(momentum).max(-1)), np.maximum(np.abs(leaving).max(-1), half * np.abs(F).max(-1)))
+        converged = np.abs(residual).max(-1) <= it.tolerance * scale
+        if converged.all():
+            g_next = g @ it._tau(h * xi)
+            arriving = np.einsum("mji,mj->mi", it._d_inv(-h * xi), xi @ I.T) + half * F
+            return g_next, arriving @ it.inertia_inv.T, xi
+        derivatives = it._D_d_inv(np.broadcast_to((h * xi)[:, None, :], xi.shape[:1] + basis.shape), basis)
+        columns = np.swapaxes(derivatives, -1, -2) @ (xi @ I.T)[:, None, :, None]
+        jacobian = np.swapaxes(A, -1, -2) @ I + h * np.swapaxes(columns[..., 0], -1, -2)
+        jacobian = jacobian - half * (dF_dxi + dF_dg @ (half * it._d(-half * xi)))
+        step = np.linalg.solve(jacobian, residual[..., None])[..., 0]
+        xi = xi - np.where(converged[:, None], 0.0, step)
+    raise ConvergenceError(f"{it}: Newton's method did not solve the momentum equation for {int((~converged).sum())} of "
+                           f"{len(g)} states in {it.max_iterations} iterations (largest residual {np.abs(residual).max():.3g}); "
+                           "reduce h or check the forces")

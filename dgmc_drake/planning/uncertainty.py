@@ -313,17 +313,44 @@ def wilson_interval(successes, n, z=1.959964):
     return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
-def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0, keep_errors=False, batch=500):
+DYNAMICS = ("helicopter", "translational")
+"""`monte_carlo`'s truth models: the full helicopter integrator or the linearised translational model."""
+
+
+def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0, keep_errors=False, batch=500,
+                dynamics="translational", vehicle=None, velocities=None, controls=None, tracker=None):
     """Closed-loop runs of the disturbed vehicle along a nominal path (module docstring): sampled forces,
     sampled beacon measurements, each run's own Kalman filter and the tracking law; a run collides when a
     vehicle ``vertices`` (V, 3, body frame) point lies below the ``terrain`` heightmap (its params).
-    Returns a `MonteCarlo`."""
+
+    ``dynamics`` picks the truth: ``"translational"`` (the linear model the covariance is propagated
+    with; the vehicle at the nominal attitude) or ``"helicopter"``: the `Helicopter` ``vehicle``
+    (`Helicopter.step_batch`) from the nominal ``configurations`` (K+1, 4, 4), node ``velocities``
+    (K+1, 6) and ``controls`` (K, 4) of a path of its own integrator, closed round ``tracker`` (default
+    `HelicopterTracker(vehicle)`) with the tracking law's acceleration as its correction; the vehicle at
+    the run's own attitude. Both draw the same random numbers in the same order, so with one seed they
+    see the same forces and measurement noises (common random numbers). Returns a `MonteCarlo`."""
     from dgmc_drake.geometry.meshes import heightmap_height
 
     runs = _checks.positive_integer(runs, "runs")
+    if dynamics not in DYNAMICS:
+        raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
     G = np.asarray(configurations, float)
     nominal = G[:, :3, 3]
     rotations = G[:, :3, :3]
+    helicopter = dynamics == "helicopter"
+    if helicopter:
+        if vehicle is None or velocities is None or controls is None:
+            raise ValueError("dynamics='helicopter' needs the vehicle and the path's node velocities and controls")
+        from dgmc_drake.vehicles.helicopter_control import HelicopterTracker
+
+        tracker = HelicopterTracker(vehicle) if tracker is None else tracker
+        nominal_nu = np.asarray(velocities, float)
+        nominal_u = np.asarray(controls, float)
+        if nominal_nu.shape != (len(G), 6) or nominal_u.shape != (len(G) - 1, 4):
+            raise ValueError(f"velocities must be ({len(G)}, 6) and controls ({len(G) - 1}, 4) for {len(G)} configurations, "
+                             f"got {nominal_nu.shape} and {nominal_u.shape}")
+        nominal_v = np.einsum("kij,kj->ki", rotations, nominal_nu[:, 3:])  # world velocities
     rng = np.random.default_rng(seed)
     A, B, L = model.A, model.B, model.L
     sp, sv = model.initial_sigma
@@ -334,6 +361,11 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
     for start in range(0, runs, batch):
         m = min(batch, runs - start)
         e = rng.standard_normal((m, 6)) * np.sqrt(np.diag(P0))
+        if helicopter:  # the run's state: the nominal one displaced by e (world position and velocity)
+            g = np.tile(G[0], (m, 1, 1))
+            g[:, :3, 3] += e[:, :3]
+            nu = np.tile(nominal_nu[0], (m, 1))
+            nu[:, 3:] += e[:, 3:] @ rotations[0]  # Rᵀ δv, the body velocity's change
         estimate = np.zeros((m, 6))  # x̂ − x^nom
         P = np.tile(P0, (m, 1, 1))
         hit = np.zeros(m, bool)
@@ -341,7 +373,12 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
             if k > 0:
                 u = -estimate @ L.T
                 w = rng.standard_normal((m, 3)) * force
-                e = e @ A.T + (u + w) @ B.T
+                if helicopter:
+                    commands = tracker.controls(g, nu, G[k - 1], nominal_nu[k - 1], nominal_u[k - 1], u)
+                    g, nu = vehicle.step_batch(g, nu, commands, w)
+                    e = np.concatenate([g[:, :3, 3] - nominal[k], np.einsum("mij,mj->mi", g[:, :3, :3], nu[:, 3:]) - nominal_v[k]], -1)
+                else:
+                    e = e @ A.T + (u + w) @ B.T
                 estimate = estimate @ A.T + u @ B.T
                 P = A @ P @ A.T + B @ model.W @ B.T
             true = nominal[k] + e[:, :3]
@@ -363,7 +400,8 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
                 innovation = weighted[seen] / information[seen][:, None] - estimate[seen, :3]
                 estimate[seen] += np.einsum("mij,mj->mi", K, innovation)
                 P[seen] = Ps - K @ Ps[:, :3, :]
-            world = np.einsum("ij,vj->vi", rotations[k], vertices)[None] + true[:, None, :]
+            attitude = g[:, :3, :3] if helicopter else rotations[k][None]
+            world = np.einsum("mij,vj->mvi", attitude, vertices) + true[:, None, :]
             ground = heightmap_height(terrain, world[..., 0].ravel(), world[..., 1].ravel()).reshape(world.shape[:2])
             hit |= np.any(world[..., 2] < np.nan_to_num(ground, nan=-np.inf), axis=1)
             if keep_errors:

@@ -57,13 +57,21 @@ def LieGroupVehicle_(T):
                 raise ValueError(f"one state at a time: configuration {g.shape}, velocity {nu.shape}")
             return np.concatenate([_entries(np.asarray(g).ravel()), _entries(nu)])
 
-        def step(self, state, control=None):
-            """One step of the discrete dynamics outside a Diagram: the next state vector."""
+        def step(self, state, control=None, external=None):
+            """One step of the discrete dynamics outside a Diagram: the next state vector.
+
+            ``external`` (default none) is an additional force model ``(g, xi) -> (F, dF/dδ, dF/dξ)``
+            (body covectors, as `body_force` returns) summed with the vehicle's own over the step, e.g. a
+            disturbance (`Helicopter.world_force_model`)."""
             state = self._state_argument(state)
             u = self._control(control)
-            g_next, nu_next, _ = self.integrator.step(
-                self.configuration(state), self.velocity(state), lambda g, xi: self.body_force(g, xi, u)
-            )
+            if external is None:
+                force = lambda g, xi: self.body_force(g, xi, u)  # noqa: E731
+            else:
+                def force(g, xi):
+                    own, other = self.body_force(g, xi, u), external(g, xi)
+                    return tuple(a + b for a, b in zip(own, other))
+            g_next, nu_next, _ = self.integrator.step(self.configuration(state), self.velocity(state), force)
             return np.concatenate([g_next.ravel(), nu_next])
 
     return LieGroupVehicle

@@ -97,6 +97,44 @@ def Helicopter_(T):
             d_force_d_g[3:, :3] = skew(weight)
             return force, d_force_d_g, np.zeros((6, 6))
 
+        def world_force_model(self, world_force):
+            """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a constant world-frame force per unit mass
+            ``world_force`` (m/s², a 3-vector, e.g. wind), for `step`'s ``external``: F = (0, Rᵀ m w)
+            at the segment midpoint, like gravity."""
+            w = self.mass * np.asarray(world_force, dtype=float)
+
+            def force(g, xi):
+                body = g[:3, :3].T @ w
+                d_force_d_g = np.zeros((6, 6), dtype=body.dtype)
+                d_force_d_g[3:, :3] = skew(body)
+                return np.concatenate([np.zeros(3), body]), d_force_d_g, np.zeros((6, 6))
+
+            return force
+
+        def step_batch(self, configurations, velocities, controls, world_force=None):
+            """`step` for m states at once, vectorised (floats): configurations (m, 4, 4), node velocities
+            (m, 6), controls (m, 4) and optional world forces per unit mass (m, 3) held over the step (as
+            `world_force_model`). Returns the next (configurations, velocities)."""
+            from dgmc_drake.mechanics.lie_group import step_batch
+
+            controls = np.asarray(controls, dtype=float)
+            m, d_t, d_r = self.mass, self.rotor_height, self.tail_arm
+            u_c, u_psi, sp, cp, sr, cr = (controls[:, 0], controls[:, 1], np.sin(controls[:, 2]), np.cos(controls[:, 2]),
+                                          np.sin(controls[:, 3]), np.cos(controls[:, 3]))
+            rotor = m * np.stack([d_t * sr * u_c, d_t * sp * cr * u_c, d_r * u_psi, sp * cr * u_c, -sr * u_c - u_psi,
+                                  cp * cr * u_c], -1)
+            world = np.array([0.0, 0.0, -m * self.gravity]) + (0.0 if world_force is None else m * np.asarray(world_force, float))
+            world = np.broadcast_to(world, (len(controls), 3))
+
+            def force(g, xi):
+                body = np.einsum("mji,mj->mi", g[:, :3, :3], world)
+                d_force_d_g = np.zeros((len(g), 6, 6))
+                d_force_d_g[:, 3:, :3] = skew(body)
+                return rotor + np.concatenate([np.zeros_like(body), body], -1), d_force_d_g, np.zeros_like(d_force_d_g)
+
+            g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
+            return g_next, nu_next
+
         def parameters(self):
             return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
                     "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map}
