@@ -289,7 +289,8 @@ def bench(options):
         print(f"seed {seed}:", flush=True)
         s = fly(context, shortest.best, options, 2 * seed + 1, "shortest")
         r = fly(context, chosen, options, 2 * seed + 2, "risk_aware")
-        keys = ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability", "mc_interval", "max_position_std_m")
+        keys = ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability", "mc_interval", "max_position_std_m",
+                "mc_probability_translational", "mc_time_s", "mc_time_translational_s")
         rows.append({"seed": seed, "found": True, "from": origin, "wall_s": time.perf_counter() - began,
                      "shortest": {k: s[k] for k in keys}, "risk_aware": {k: r[k] for k in keys}})
     found = [r for r in rows if r["found"]]
@@ -297,13 +298,15 @@ def bench(options):
     if found:
         for label in ("shortest", "risk_aware"):
             table[label] = {f"median_{k}": float(np.median([r[label][k] for r in found]))
-                            for k in ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability")}
+                            for k in ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability",
+                                      "mc_probability_translational")}
         table["median_length_ratio"] = float(np.median([r["risk_aware"]["length_m"] / r["shortest"]["length_m"] for r in found]))
         table["risk_aware_from_own_search"] = sum(r["from"] == "risk-aware" for r in found)
         for label in ("shortest", "risk_aware"):
             t = table[label]
             print(f"{label}: median {t['median_length_m']:.1f} m, predicted {t['median_predicted_max_knot']:.3f} … "
-                  f"{t['median_predicted_union_bound']:.3f}, Monte Carlo {t['median_mc_probability']:.3f}")
+                  f"{t['median_predicted_union_bound']:.3f}, Monte Carlo {t['median_mc_probability']:.3f} "
+                  f"(translational model {t['median_mc_probability_translational']:.3f})")
         print(f"median length ratio {table['median_length_ratio']:.2f}; the risk-aware planner's own path in "
               f"{table['risk_aware_from_own_search']} of {len(found)} seeds")
     return {"benchmark": "helicopter-uncertainty", "quick": bool(options.quick), "seeds": options.seeds,

@@ -222,7 +222,8 @@ def test_bench_quick_reports_both_paths_over_seeds(tmp_path):
     data = json.loads(out.read_text())
     assert data["quick"] and len(data["runs"]) == 2 and data["found"] == 2
     for label in ("shortest", "risk_aware"):
-        assert {"median_length_m", "median_mc_probability", "median_predicted_union_bound"} <= set(data["table"][label])
+        assert {"median_length_m", "median_mc_probability", "median_mc_probability_translational",
+                "median_predicted_union_bound"} <= set(data["table"][label])
     ratios = [r["risk_aware"]["length_m"] / r["shortest"]["length_m"] for r in data["runs"]]
     assert data["table"]["median_length_ratio"] == pytest.approx(float(np.median(ratios)))
     assert main(["bench", "helicopter-uncertainty", "--seeds", "0"]) == 2
