@@ -21,17 +21,24 @@ coincide, and "risk_aware.from" says "shortest").
 
 Each path is then flown --mc-runs times by the Monte-Carlo simulation of the disturbed closed loop
 (`monte_carlo`: sampled forces and beacon measurements, each run's own filter, the same tracking law;
-contact when a vertex of the vehicle lies below the heightmap). This simulates the translational closed
-loop, not the full helicopter integrator: closing the loop round the rotor dynamics would need an
-attitude controller that is not part of this model. The result (DESIGN.md contract, the risk-aware
+contact when a vertex of the vehicle lies below the heightmap). The truth is the full helicopter
+integrator, disturbed by the sampled forces and closed round a tracking controller (the tracking law's
+commanded acceleration, a geometric attitude loop, the exact inverse of the rotor's control map, the
+path's controls fed forward: `dgmc_drake.vehicles.helicopter_control`); the same runs with the same
+random numbers are repeated on the linear translational model the covariance is propagated with, so the
+linear model's fidelity is visible beside it. The result (DESIGN.md contract, the risk-aware
 path's trajectory) adds, for both paths: length (m), duration, the predicted collision probability (the
 largest knot's and the union bound, both on the cautious bounding-ball clearance), the largest position standard
-deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs,
+deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs
+(``mc_probability``, ``mc_interval``, ``mc_collisions``, ``mc_runs``, ``mc_time_s``: the helicopter's;
+``mc_probability_translational``, ``mc_interval_translational``, ``mc_collisions_translational``,
+``mc_time_translational_s``: the translational model's),
 and the re-checks (re-simulation by the helicopter's integrator, SceneGraph clearance ≥ --margin at every
 knot, the end hovering in the goal region). Success needs both paths to pass the re-checks.
 
 The benchmark runs both planners and the Monte Carlo over seeds and reports the median lengths, the
-median Monte-Carlo collision probabilities and the median length ratio and probability ratio.
+median Monte-Carlo collision probabilities (the helicopter's and the translational model's) and the
+median length ratio.
 """
 
 import time

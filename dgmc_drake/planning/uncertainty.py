@@ -35,13 +35,29 @@ Planning (`RiskPlanner`). The cost is length + w·(union bound); it depends on t
 ImproveCost cells also separate nodes by their position spread (half-octave classes of the largest
 position standard deviation): a costlier node with a much smaller covariance is not discarded.
 
-Monte Carlo (`monte_carlo`, the independent check). Many runs of the closed-loop translational model
-with sampled forces and sampled beacon measurements (heard by the *true* position, with the noise of the
-true distance; each run's filter uses its own estimate's distances), the same filter equations and the
-same tracking law; a run collides when any vertex of the vehicle geometry, at the nominal attitude and
-the run's position, lies below the terrain surface (the heightmap itself, not the distance field).
-The full helicopter integrator is not closed round this loop: it would need an attitude controller
-that realises the commanded accelerations; the check is of the translational closed loop.
+Monte Carlo (`monte_carlo`, the independent check). Many runs of the disturbed closed loop with sampled
+forces and sampled beacon measurements (heard by the *true* position, with the noise of the true
+distance; each run's filter uses its own estimate's distances), the same filter equations and the same
+tracking law; a run collides when any vertex of the vehicle geometry, at the run's attitude and
+position, lies below the terrain surface (the heightmap itself, not the distance field). The truth
+(``dynamics``) is either
+
+- ``"helicopter"``: the full `Helicopter` integrator (`Helicopter.step_batch`, all runs at once), the
+  sampled force per unit mass acting as a world force over each step (`Helicopter.world_force_model`),
+  closed round `dgmc_drake.vehicles.helicopter_control.HelicopterTracker`: the tracking law's
+  a_k − a_k^nom = −L(x̂_k − x_k^nom) is the commanded acceleration correction, a geometric attitude loop
+  turns it into rotor thrust and body moment, the exact rotor control-map inverse into the four
+  controls, fed forward with the path's nominal controls (with no disturbance the closed loop flies the
+  nominal path exactly). The attitude is taken as measured; the filter is the translational one above
+  (the estimator design), the truth is the helicopter; or
+- ``"translational"``: the linear model the covariance is propagated with (the vehicle at the nominal
+  attitude): the check of the propagation itself.
+
+Both draw the same random numbers in the same order, so runs with one seed differ only by the truth
+model. Along a straight path at the default disturbance the helicopter's position variances exceed the
+linear model's by up to ≈ 17 % horizontally (the attitude loop's lag and the rotor's tilt force) and
+agree within 1 % vertically, with a mean height offset of ≈ +0.1 m (a second-order effect the linear
+model lacks); the tests bound these.
 """
 
 from dataclasses import dataclass, field
