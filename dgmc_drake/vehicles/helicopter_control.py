@@ -85,7 +85,6 @@ class HelicopterTracker:
 
     def nominal_force(self, configurations, controls):
         """The rotor force per unit mass in the world frame (m, 3) of controls (m, 4) at configurations (m, 4, 4)."""
-        heli = self.helicopter
         u = np.atleast_2d(np.asarray(controls, float))
         sp, cp, sr, cr = np.sin(u[:, 2]), np.cos(u[:, 2]), np.sin(u[:, 3]), np.cos(u[:, 3])
         body = np.stack([u[:, 0] * sp * cr, -u[:, 0] * sr - u[:, 1], u[:, 0] * cp * cr], -1)
