@@ -21,17 +21,24 @@ coincide, and "risk_aware.from" says "shortest").
 
 Each path is then flown --mc-runs times by the Monte-Carlo simulation of the disturbed closed loop
 (`monte_carlo`: sampled forces and beacon measurements, each run's own filter, the same tracking law;
-contact when a vertex of the vehicle lies below the heightmap). This simulates the translational closed
-loop, not the full helicopter integrator: closing the loop round the rotor dynamics would need an
-attitude controller that is not part of this model. The result (DESIGN.md contract, the risk-aware
+contact when a vertex of the vehicle lies below the heightmap). The truth is the full helicopter
+integrator, disturbed by the sampled forces and closed round a tracking controller (the tracking law's
+commanded acceleration, a geometric attitude loop, the exact inverse of the rotor's control map, the
+path's controls fed forward: `dgmc_drake.vehicles.helicopter_control`); the same runs with the same
+random numbers are repeated on the linear translational model the covariance is propagated with, so the
+linear model's fidelity is visible beside it. The result (DESIGN.md contract, the risk-aware
 path's trajectory) adds, for both paths: length (m), duration, the predicted collision probability (the
 largest knot's and the union bound, both on the cautious bounding-ball clearance), the largest position standard
-deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs,
+deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs
+(``mc_probability``, ``mc_interval``, ``mc_collisions``, ``mc_runs``, ``mc_time_s``: the helicopter's;
+``mc_probability_translational``, ``mc_interval_translational``, ``mc_collisions_translational``,
+``mc_time_translational_s``: the translational model's),
 and the re-checks (re-simulation by the helicopter's integrator, SceneGraph clearance ≥ --margin at every
 knot, the end hovering in the goal region). Success needs both paths to pass the re-checks.
 
 The benchmark runs both planners and the Monte Carlo over seeds and reports the median lengths, the
-median Monte-Carlo collision probabilities and the median length ratio and probability ratio.
+median Monte-Carlo collision probabilities (the helicopter's and the translational model's) and the
+median length ratio.
 """
 
 import time
@@ -133,15 +140,21 @@ def _evaluate(context, plan):
 def fly(context, plan, options, seed, label):
     """The path's figures (`_evaluate`) and its Monte-Carlo check."""
     figures = _evaluate(context, plan)
+    common = (context["model"], context["scene"].beacons, plan.configurations, context["terrain"], context["vertices"], options.mc_runs)
+    n = context["library"].model.vehicle.group.n
     began = time.perf_counter()
-    mc = uncertainty.monte_carlo(context["model"], context["scene"].beacons, plan.configurations, context["terrain"],
-                                 context["vertices"], options.mc_runs, seed=seed)
+    mc = uncertainty.monte_carlo(*common, seed=seed, dynamics="helicopter", vehicle=context["library"].model.vehicle,
+                                 velocities=plan.states[:, n * n: n * n + 6], controls=plan.controls)
+    middle = time.perf_counter()
+    linear = uncertainty.monte_carlo(*common, seed=seed, dynamics="translational")
     figures.update(mc_runs=mc.runs, mc_collisions=mc.collisions, mc_probability=mc.probability, mc_interval=list(mc.interval),
-                   mc_time_s=time.perf_counter() - began)
+                   mc_time_s=middle - began, mc_collisions_translational=linear.collisions,
+                   mc_probability_translational=linear.probability, mc_interval_translational=list(linear.interval),
+                   mc_time_translational_s=time.perf_counter() - middle)
     print(f"  {label}: {figures['length_m']:.1f} m, {figures['duration_s']:.1f} s; position std up to {figures['max_position_std_m']:.2f} m; "
           f"predicted collision probability {figures['predicted_max_knot']:.3f} … {figures['predicted_union_bound']:.3f} "
-          f"(largest knot … union bound); Monte Carlo {mc.probability:.3f} [{mc.interval[0]:.3f}, {mc.interval[1]:.3f}] "
-          f"({mc.collisions}/{mc.runs} runs)", flush=True)
+          f"(largest knot … union bound); Monte Carlo (helicopter) {mc.probability:.3f} [{mc.interval[0]:.3f}, {mc.interval[1]:.3f}] "
+          f"({mc.collisions}/{mc.runs} runs, {figures['mc_time_s']:.1f} s), translational model {linear.probability:.3f}", flush=True)
     return figures
 
 
@@ -283,7 +296,8 @@ def bench(options):
         print(f"seed {seed}:", flush=True)
         s = fly(context, shortest.best, options, 2 * seed + 1, "shortest")
         r = fly(context, chosen, options, 2 * seed + 2, "risk_aware")
-        keys = ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability", "mc_interval", "max_position_std_m")
+        keys = ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability", "mc_interval", "max_position_std_m",
+                "mc_probability_translational", "mc_time_s", "mc_time_translational_s")
         rows.append({"seed": seed, "found": True, "from": origin, "wall_s": time.perf_counter() - began,
                      "shortest": {k: s[k] for k in keys}, "risk_aware": {k: r[k] for k in keys}})
     found = [r for r in rows if r["found"]]
@@ -291,13 +305,15 @@ def bench(options):
     if found:
         for label in ("shortest", "risk_aware"):
             table[label] = {f"median_{k}": float(np.median([r[label][k] for r in found]))
-                            for k in ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability")}
+                            for k in ("length_m", "predicted_max_knot", "predicted_union_bound", "mc_probability",
+                                      "mc_probability_translational")}
         table["median_length_ratio"] = float(np.median([r["risk_aware"]["length_m"] / r["shortest"]["length_m"] for r in found]))
         table["risk_aware_from_own_search"] = sum(r["from"] == "risk-aware" for r in found)
         for label in ("shortest", "risk_aware"):
             t = table[label]
             print(f"{label}: median {t['median_length_m']:.1f} m, predicted {t['median_predicted_max_knot']:.3f} … "
-                  f"{t['median_predicted_union_bound']:.3f}, Monte Carlo {t['median_mc_probability']:.3f}")
+                  f"{t['median_predicted_union_bound']:.3f}, Monte Carlo {t['median_mc_probability']:.3f} "
+                  f"(translational model {t['median_mc_probability_translational']:.3f})")
         print(f"median length ratio {table['median_length_ratio']:.2f}; the risk-aware planner's own path in "
               f"{table['risk_aware_from_own_search']} of {len(found)} seeds")
     return {"benchmark": "helicopter-uncertainty", "quick": bool(options.quick), "seeds": options.seeds,
