@@ -65,7 +65,7 @@ def add_arguments(parser):
     parser.add_argument("--risk-weight", type=float, default=50.0,
                         help="w: metres of path the risk-aware planner pays per unit of collision probability (default 50)")
     parser.add_argument("--mc-runs", type=int, default=1000, help="Monte-Carlo runs per path (default 1000)")
-    parser.add_argument("--force-sigma", type=float, nargs=3, default=(0.7, 0.7, 0.35), metavar=("SX", "SY", "SZ"),
+    parser.add_argument("--force-sigma", type=float, nargs=3, default=uncertainty.UncertaintyModel.force_sigma, metavar=("SX", "SY", "SZ"),
                         help="standard deviations of the external force per unit mass, m/s² (default 0.7 0.7 0.35)")
     parser.add_argument("--kp", type=float, default=1.0, help="tracking law's position gain, 1/s² (default 1)")
     parser.add_argument("--kd", type=float, default=1.6, help="tracking law's velocity gain, 1/s (default 1.6)")
@@ -96,6 +96,12 @@ def setup(options):
     terrains = [o for o in scene.colliding if o.shape.type == "heightmap"]
     if not terrains:
         raise ValueError(f"scene {scene.name!r} has no heightmap terrain for the collision risk")
+    # the risk map and the Monte Carlo know one terrain surface: other colliding obstacles would be
+    # avoided by the planner but missing from every risk figure
+    others = [o.name for o in scene.colliding if o is not terrains[0]]
+    if others:
+        raise ValueError(f"scene {scene.name!r}: the collision risk covers one heightmap terrain only; "
+                         f"its colliding obstacles {others} would be left out (mark them collide: false)")
     model = HelicopterModel()
     library = _planning.library("helicopter-uncertainty", model, options)
     start = scene.start.configuration
@@ -184,7 +190,8 @@ def run(options):
                            "initial_sigma": list(context["model"].initial_sigma), "risk_weight": options.risk_weight,
                            "beacons": [{"position": b.position, "range": b.range, "noise": b.noise, "noise_slope": b.noise_slope}
                                        for b in scene.beacons]},
-           "nodes": {"shortest": len(shortest.nodes), "risk_aware": len(risky.nodes)}}
+           "nodes": {"shortest": len(shortest.nodes), "risk_aware": len(risky.nodes)},
+           "control_names": list(vehicle.control_names)}
     if shortest.best is None or chosen is None:
         out.update(success=False, status="no path found within the limits", N=0, time=[], configurations=[], velocities=[],
                    controls=[], cost=None, max_constraint_violation=None, min_clearance=None)

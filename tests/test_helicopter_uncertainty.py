@@ -2,6 +2,8 @@
 against sampled disturbance trajectories, the filter against hand computations, the risk map against a
 flat terrain, the beacons in the scene format, and the program end to end with its re-checks."""
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from scipy.stats import norm
@@ -102,8 +104,9 @@ vehicle: {geometry: [{type: sphere, radius: 0.5}]}
 
 
 def test_monte_carlo_counts_terrain_contacts():
-    """A path 0.3 m (vehicle point) above a flat floor with 1 m of vertical spread and no beacons after a
-    start measured perfectly: about half the runs end below it; at 20 m none do."""
+    """A path 0.3 m (vehicle point) above a flat floor, a vertical force of 2 m/s² standard deviation, no
+    beacons and a start measured perfectly: the spread grows to metres over the 60 steps, and between
+    three and nine in ten runs touch the floor at some knot; 20 m up none do."""
     model = U.UncertaintyModel(h=0.1, force_sigma=(0.0, 0.0, 2.0), initial_sigma=(0.0, 0.0))
     positions, g = _line(K=60, length=10.0, height=0.3)
     flat = {"heights": np.zeros((2, 2)), "resolution": 100.0, "origin": np.array([-50.0, -50.0]), "base": -1.0}
@@ -183,6 +186,20 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
 def test_bad_input_gets_a_clear_error(arguments, message, capsys):
     assert main(["run", "helicopter-uncertainty", *arguments]) == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_scene_with_obstacles_the_risk_leaves_out_is_refused(tmp_path, capsys):
+    import shutil
+
+    from dgmc_drake.scenes import __file__ as scenes_init
+
+    folder = Path(scenes_init).parent
+    shutil.copy(folder / "beacon_heights.csv", tmp_path)
+    text = (folder / "beacons.yaml").read_text().replace(
+        "obstacles:\n", "obstacles:\n  - {name: mast, type: box, size: [1, 1, 8], position: [20, -10, 4]}\n", 1)
+    (tmp_path / "mast.yaml").write_text(text)
+    assert main(["run", "helicopter-uncertainty", "--scene", str(tmp_path / "mast.yaml")]) == 2
+    assert "obstacles ['mast'] would be left out" in capsys.readouterr().err
 
 
 def test_risk_planner_costs_equal_the_whole_path_propagation():

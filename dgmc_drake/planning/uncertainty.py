@@ -23,7 +23,7 @@ carried along every path; the vehicle's position covariance is Σ_ee[:3, :3]. Th
 the nominal path, so Σ is deterministic and can be carried in roadmap nodes.
 
 Risk (`RiskMap`). At a knot with clearance d to the terrain (a Euclidean distance field of the terrain
-solid on a grid, minus the vehicle's bounding radius: a conservative clearance) along the field's
+solid on a grid, accurate to about a voxel, minus the vehicle's bounding radius) along the field's
 normal n, the probability of terrain contact is 1 − Φ(d/σ_n), σ_n² = nᵀΣ_pos n. With the exact
 clearance a path's collision probability would lie between the largest knot's and their sum (the union
 bound; neighbouring knots' errors are strongly correlated, so the sum overestimates). The bounding-ball
@@ -82,7 +82,7 @@ class UncertaintyModel:
     """
 
     h: float
-    force_sigma: tuple = (0.6, 0.6, 0.3)
+    force_sigma: tuple = (0.7, 0.7, 0.35)
     kp: float = 1.0
     kd: float = 1.6
     initial_sigma: tuple = (0.1, 0.05)
@@ -189,8 +189,10 @@ class RiskMap:
     """The terrain's clearance and normal on a grid, and the contact probability of a Gaussian position.
 
     The Euclidean distance transform of the scene's heightmap solids on a grid of ``voxel`` (m) over the
-    scene's bounds gives the distance from a point to the terrain (less half a voxel, and less the
-    vehicle's bounding radius ``vehicle_radius``: conservative) and its gradient the normal.
+    scene's bounds gives the distance from a point to the terrain, less half a voxel, and its gradient
+    the normal. It is an approximation to within about a voxel, not a bound: the surface lies anywhere
+    between a free and a solid grid point, and queries between grid points are interpolated. Less the
+    vehicle's bounding radius ``vehicle_radius`` (conservative for the vehicle's shape).
     """
 
     def __init__(self, scene, vehicle_radius, voxel=0.25):
@@ -205,6 +207,8 @@ class RiskMap:
             raise ValueError(f"scene {scene.name!r} must be 3-D with bounds")
         self.voxel = _checks.positive(voxel, "voxel")
         self.vehicle_radius = float(vehicle_radius)
+        if not (np.isfinite(self.vehicle_radius) and self.vehicle_radius >= 0):
+            raise ValueError(f"vehicle_radius must be finite and non-negative, got {vehicle_radius!r}")
         self.lower = np.asarray(scene.lower, float) - 2 * voxel
         upper = np.asarray(scene.upper, float) + 2 * voxel
         shape = np.ceil((upper - self.lower) / voxel).astype(int) + 1
