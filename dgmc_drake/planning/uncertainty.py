@@ -29,6 +29,9 @@ clearance a path's collision probability would lie between the largest knot's an
 bound; neighbouring knots' errors are strongly correlated, so the sum overestimates). The bounding-ball
 clearance is smaller than the vehicle's real one (most of all below its flat rotor), so both figures
 lean to the cautious side: near the ground even the largest knot's may exceed the true probability.
+The risk looks one way, along the normal to the nearest terrain: between two walls (a narrow gap) the
+far wall's share is left out, up to half the probability when both are equally near, and on the gap's
+centre plane the field's normal is ill-defined.
 
 Planning (`RiskPlanner`). The cost is length + w·(union bound); it depends on the path so far through
 Σ, so every node carries its Σ (like the per-node filters of `search.TargetSearchPlanner`) and the
@@ -39,7 +42,9 @@ Monte Carlo (`monte_carlo`, the independent check). Many runs of the disturbed c
 forces and sampled beacon measurements (heard by the *true* position, with the noise of the true
 distance; each run's filter uses its own estimate's distances), the same filter equations and the same
 tracking law; a run collides when any vertex of the vehicle geometry, at the run's attitude and
-position, lies below the terrain surface (the heightmap itself, not the distance field). The truth
+position, lies below the terrain surface (the heightmap itself, not the distance field): a ridge that
+pokes up between the vertices (under the fuselage's bottom face, inside the rotor's 16-gon) is missed,
+so the count leans low by contacts of that kind. The truth
 (``dynamics``) is either
 
 - ``"helicopter"``: the full `Helicopter` integrator (`Helicopter.step_batch`, all runs at once), the
@@ -89,7 +94,10 @@ class UncertaintyModel:
 
     def __post_init__(self):
         _checks.positive(self.h, "h")
-        sigma = np.broadcast_to(np.asarray(self.force_sigma, dtype=float), (3,)).copy()
+        sigma = np.asarray(self.force_sigma, dtype=float)
+        if sigma.shape not in ((), (1,), (3,)):
+            raise ValueError(f"force_sigma must be one standard deviation or three (x, y, z), got {self.force_sigma!r}")
+        sigma = np.broadcast_to(sigma, (3,)).copy()
         if not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
             raise ValueError(f"force_sigma must be non-negative (m/s²), got {self.force_sigma!r}")
         object.__setattr__(self, "force_sigma", tuple(sigma.tolist()))
@@ -327,6 +335,8 @@ class MonteCarlo:
 
 def wilson_interval(successes, n, z=1.959964):
     """The Wilson score interval of a binomial proportion (95 % by default)."""
+    if not (int(n) == n and n >= 1 and 0 <= successes <= n):
+        raise ValueError(f"wilson_interval needs n ≥ 1 trials and 0 ≤ successes ≤ n, got {successes!r} of {n!r}")
     p = successes / n
     centre = (p + z ** 2 / (2 * n)) / (1 + z ** 2 / n)
     half = z * np.sqrt(p * (1 - p) / n + z ** 2 / (4 * n ** 2)) / (1 + z ** 2 / n)
@@ -353,6 +363,7 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
     from dgmc_drake.geometry.meshes import heightmap_height
 
     runs = _checks.positive_integer(runs, "runs")
+    batch = _checks.positive_integer(batch, "batch")
     if dynamics not in DYNAMICS:
         raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
     G = np.asarray(configurations, float)
