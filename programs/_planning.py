@@ -105,6 +105,20 @@ def check_positive(options, *names):
             raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
 
 
+def recheck(plan, world, goal, library, margin):
+    """A plan's three re-checks: every segment re-simulated by the vehicle's integrator (error < 1e-6,
+    junctions < 1e-4), clearance re-queried at every knot (≥ margin), the end in the goal region at one
+    of its trims. Returns the figures and ``failed_checks`` (the names of those that fail)."""
+    model = library.model
+    worst, jump = plan.resimulation_error()
+    clearance = world.min_clearance(plan.configurations)
+    end = plan.configurations[-1]
+    in_goal = bool(goal.contains(model.position(end), model.heading(end))) and library.primitives[plan.segments[-1][1]].end in goal.trims
+    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9, "goal": in_goal}
+    return {"resimulation_error": worst, "junction_error": jump, "min_clearance": clearance, "in_goal": in_goal,
+            "failed_checks": [name for name, ok in checks.items() if not ok]}
+
+
 def record(program, scene, world, planner, cost_at, margin, extra=None):
     """The result record (DESIGN.md contract plus the planning figures), with the re-checks: every
     segment re-simulated by the vehicle's integrator, clearance re-queried at every knot, the end in the
@@ -125,10 +139,8 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
                    velocities=[], controls=[], cost=None, max_constraint_violation=None, min_clearance=None)
         return {**out, **(extra or {})}
     states = best.states
-    worst, jump = best.resimulation_error()
-    clearance = world.min_clearance(best.configurations)
-    end = best.configurations[-1]
-    in_goal = bool(planner.goal.contains(model.position(end), model.heading(end))) and library.primitives[best.segments[-1][1]].end in planner.goal.trims
+    checked = recheck(best, world, planner.goal, library, margin)
+    worst, jump, clearance = checked["resimulation_error"], checked["junction_error"], checked["min_clearance"]
     n = vehicle.group.n
     out.update(N=len(states) - 1, time=best.times, configurations=states[:, : n * n].reshape(-1, n, n),
                velocities=states[:, n * n: n * n + vehicle.group.dim], controls=best.controls, cost=best.cost,
@@ -137,8 +149,7 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
                first_solution_s=planner.history[0][0])
     if states.shape[1] > n * n + vehicle.group.dim:
         out["shape"] = states[:, n * n + vehicle.group.dim:]
-    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9, "goal": in_goal}
-    failed = [name for name, ok in checks.items() if not ok]
+    failed = checked["failed_checks"]
     out["success"] = not failed
     out["status"] = "path found" if not failed else f"path fails its re-check: {', '.join(failed)}"
     return {**out, **(extra or {})}

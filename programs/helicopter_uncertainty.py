@@ -164,18 +164,6 @@ def fly(context, plan, options, seed, label):
     return figures
 
 
-def _rechecks(context, plan, margin):
-    world, goal, library = context["world"], context["goal"], context["library"]
-    model = library.model
-    worst, jump = plan.resimulation_error()
-    clearance = world.min_clearance(plan.configurations)
-    end = plan.configurations[-1]
-    in_goal = bool(goal.contains(model.position(end), model.heading(end))) and library.primitives[plan.segments[-1][1]].end in goal.trims
-    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9, "goal": in_goal}
-    return {"resimulation_error": worst, "junction_error": jump, "min_clearance": clearance, "in_goal": in_goal,
-            "failed_checks": [name for name, ok in checks.items() if not ok]}
-
-
 def run(options):
     context = setup(options)
     print(f"helicopter-uncertainty: planning the shortest and the risk-aware path, {options.time_budget:g} s each ...", flush=True)
@@ -200,7 +188,7 @@ def run(options):
     paths = {}
     for label, plan, seed in (("shortest", shortest.best, 2 * options.seed + 1), ("risk_aware", chosen, 2 * options.seed + 2)):
         figures = fly(context, plan, options, seed, label)
-        figures.update(_rechecks(context, plan, options.margin))
+        figures.update(_planning.recheck(plan, context["world"], context["goal"], context["library"], options.margin))
         n = vehicle.group.n
         states = plan.states
         figures.update(primitives=plan.names(), time=plan.times, configurations=states[:, : n * n].reshape(-1, n, n),
@@ -230,7 +218,7 @@ def _show(options, context, paths):
     from pydrake.math import RigidTransform
 
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
-    from dgmc_drake.viz.scene_draw import draw_scene, draw_tube, replay_vehicle
+    from dgmc_drake.viz.scene_draw import draw_scene, draw_tube, draw_varying_tube, replay_vehicle
 
     scene, world = context["scene"], context["world"]
     meshcat = start_meshcat()
@@ -244,45 +232,11 @@ def _show(options, context, paths):
     for label, p in paths.items():
         g = np.asarray(p["configurations"])
         draw_tube(meshcat, f"/paths/{label}/path", g, radius=0.08, color=(*colours[label], 1.0))
-        draw_covariance_tube(meshcat, f"/paths/{label}/covariance", g[:, :3, 3], p["position_std_m"], (*colours[label], 0.25))
+        draw_varying_tube(meshcat, f"/paths/{label}/covariance", g[:, :3, 3], p["position_std_m"], (*colours[label], 0.25))
     best = paths["risk_aware"]
     replay_vehicle(meshcat, "/helicopter/vehicle", context["library"].model.vehicle, best["configurations"], best["time"],
                    world.vehicle_geometry, scene.vehicle_color, scene=scene)
     publish(meshcat, options.html, options.meshcat)
-
-
-def draw_covariance_tube(meshcat, path, positions, radii, color, segments=200):
-    """A translucent tube through ``positions`` whose radius at each knot is ``radii`` (one mesh of
-    truncated cones)."""
-    import trimesh
-    from pydrake.geometry import Rgba
-
-    positions, radii = np.asarray(positions, float), np.asarray(radii, float)
-    keep = np.unique(np.round(np.linspace(0, len(positions) - 1, min(len(positions), segments + 1))).astype(int))
-    pieces = []
-    for a, b in zip(keep[:-1], keep[1:]):
-        axis = positions[b] - positions[a]
-        length = np.linalg.norm(axis)
-        if length < 1e-9:
-            continue
-        cone = trimesh.creation.cylinder(radius=1.0, height=length, sections=12)
-        v = cone.vertices.copy()
-        top = v[:, 2] > 0
-        v[:, :2] *= np.where(top, radii[b], radii[a])[:, None]
-        v[:, 2] += length / 2
-        cone.vertices = v
-        z = axis / length
-        x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
-        x /= np.linalg.norm(x)
-        T = np.eye(4)
-        T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
-        T[:3, 3] = positions[a]
-        cone.apply_transform(T)
-        pieces.append(cone)
-    if pieces:
-        mesh = trimesh.util.concatenate(pieces)
-        meshcat.SetTriangleMesh(path, np.asfortranarray(np.asarray(mesh.vertices, float).T),
-                                np.asfortranarray(np.asarray(mesh.faces, np.int32).T), Rgba(*color))
 
 
 def bench(options):

@@ -180,6 +180,38 @@ def draw_tube(meshcat, path, configurations, planar=False, plane_height=0.0, rad
         _mesh(meshcat, path, trimesh.util.concatenate(pieces), color)
 
 
+def draw_varying_tube(meshcat, path, positions, radii, color, segments=200):
+    """A tube through ``positions`` whose radius at each knot is ``radii`` (one mesh of
+    truncated cones, at most ``segments`` of them): e.g. a path's position uncertainty, the radius its
+    standard deviation."""
+    import trimesh
+
+    positions, radii = np.asarray(positions, float), np.asarray(radii, float)
+    keep = np.unique(np.round(np.linspace(0, len(positions) - 1, min(len(positions), segments + 1))).astype(int))
+    pieces = []
+    for a, b in zip(keep[:-1], keep[1:]):
+        axis = positions[b] - positions[a]
+        length = np.linalg.norm(axis)
+        if length < 1e-9:
+            continue
+        cone = trimesh.creation.cylinder(radius=1.0, height=length, sections=12)
+        v = cone.vertices.copy()
+        top = v[:, 2] > 0
+        v[:, :2] *= np.where(top, radii[b], radii[a])[:, None]
+        v[:, 2] += length / 2
+        cone.vertices = v
+        z = axis / length
+        x = np.cross(z, [0.0, 0.0, 1.0]) if abs(z[2]) < 0.9 else np.cross(z, [1.0, 0.0, 0.0])
+        x /= np.linalg.norm(x)
+        T = np.eye(4)
+        T[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+        T[:3, 3] = positions[a]
+        cone.apply_transform(T)
+        pieces.append(cone)
+    if pieces:
+        _mesh(meshcat, path, trimesh.util.concatenate(pieces), color)
+
+
 def draw_region(meshcat, path, region, height=0.02, color=(0.2, 0.7, 1.0, 0.45)):
     """A planar shapely (Multi)Polygon as a thin translucent sheet at ``path`` and ``height`` (the
     covered area), triangulated by shapely's constrained Delaunay."""
