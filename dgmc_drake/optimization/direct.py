@@ -33,6 +33,16 @@ at the nodes, node k receiving the impulse h F(g_k, c_k):
 and effort Σ_{k=0}^{N} (h/2) u_kᵀWu_k. A node has no one velocity, so this rule refuses vehicles whose
 forces depend on it (the boat's damping). `DiscreteTrajectory.resimulate` replays both rules.
 
+Force rule "galerkin" (`dgmc_drake.mechanics.galerkin`): the s-stage Galerkin discrete Lagrangian
+(``stages=s``, default 3), of order 2s where the two rules above are of order 2. Controls c_0..c_N at
+the nodes with a first-order hold between them (the continuous signal is their linear interpolation,
+`DiscreteTrajectory.controls_piecewise`); per segment the s − 1 internal node vectors β_j (variables
+``problem.internal``) with their s − 1 internal equations, and the node equations μ⁻_k = μ⁺_{k−1} of
+that module. Effort is the exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} +
+u_{k+1}ᵀWu_{k+1}). Re-simulated on the continuous vehicle, the controls of a solution reach the goal to
+O(h^{2s}) (the so3-monte-carlo bench measures it against DirectCollocation). Not with a
+velocity_subspace.
+
 Evaluation: with τ = cay every map is rational, so the constraints are symbolic expressions evaluated
 by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp (transcendental with small-angle
 branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
@@ -50,9 +60,10 @@ from pydrake.math import eq
 from pydrake.solvers import CommonSolverOption, IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.mechanics.galerkin import GalerkinScheme, hold_force, segment_terms
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory, straight_internal
 
-FORCE_RULES = ("midpoint", "nodal")
+FORCE_RULES = ("midpoint", "nodal", "galerkin")
 SOLVERS = ("snopt", "ipopt")
 
 
@@ -155,7 +166,8 @@ class DmocProblem:
         effort_weight: W, a scalar or a vector over the inputs (default 1); 0 drops the effort cost.
         time_weight: weight on the final time N h (default 0).
         velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
-        force_rule: "midpoint" or "nodal" (see the module docstring).
+        force_rule: "midpoint", "nodal" or "galerkin" (see the module docstring).
+        stages: the Galerkin rule's s (order 2s; default 3); only with force_rule="galerkin".
         velocity_subspace: a (k, m) matrix whose columns span 𝔥 ⊂ 𝔤 (m < k): the sub-Riemannian problem
             of Sec. 2.8, ξ_k ∈ 𝔥. Its momenta are μ = P𝕀ξ with P the orthogonal projection onto 𝔥
             (2.50), the node equations hold along 𝔥 only (2.48), and force components along 𝔥⊥ are
@@ -163,7 +175,7 @@ class DmocProblem:
     """
 
     def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
-                 velocity_bounds=None, control_bounds=None, force_rule="midpoint", velocity_subspace=None):
+                 velocity_bounds=None, control_bounds=None, force_rule="midpoint", velocity_subspace=None, stages=None):
         self.vehicle = vehicle
         integrator = getattr(vehicle, "integrator", None)
         if integrator is None or not hasattr(vehicle, "body_force"):
@@ -175,11 +187,17 @@ class DmocProblem:
         if force_rule not in FORCE_RULES:
             raise ValueError(f"force_rule must be one of {FORCE_RULES}, got {force_rule!r}")
         self.force_rule = force_rule
+        self.galerkin = force_rule == "galerkin"
+        if stages is not None and not self.galerkin:
+            raise ValueError(f"stages applies to force_rule='galerkin' only, got force_rule={force_rule!r}")
+        if self.galerkin and velocity_subspace is not None:
+            raise ValueError("force_rule='galerkin' does not take a velocity_subspace; use 'midpoint'")
+        self.scheme = GalerkinScheme(3 if stages is None else stages) if self.galerkin else None
         self.map = integrator.tau.name
         self.inertia = integrator.inertia
         self.start = self._state(start, "start", allow_free=False)
         self.goal = self._state((None, None) if goal is None else goal, "goal", allow_free=True)
-        self.symbolic = self.map == "cay"
+        self.symbolic = self.map == "cay" and not self.galerkin
         self.prog = prog = MathematicalProgram()
 
         names = list(vehicle.control_names)
@@ -214,7 +232,10 @@ class DmocProblem:
         self.nodal = force_rule == "nodal"
         if self.nodal:
             _check_velocity_independent(vehicle)
-        self.controls = prog.NewContinuousVariables(N + 1 if self.nodal else N, self.control_size, "c")
+        self.controls = prog.NewContinuousVariables(N + 1 if self.nodal or self.galerkin else N, self.control_size, "c")
+        self.internal = None
+        if self.galerkin:
+            self.internal = prog.NewContinuousVariables(N, self.scheme.internal_count * group.dim, "beta")
         self.mask = _free_entries(group)
         self.g_variables = prog.NewContinuousVariables(N, int(self.mask.sum()), "g")
         self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
@@ -331,8 +352,10 @@ class DmocProblem:
         control c_k (midpoint rule; the mean of its two node controls under the nodal rule) and h."""
         groups = [] if k == 0 else [("g", self.g_variables[k - 1])]
         groups += [("v", self.xi[k]), ("v", self.controls[k])]
-        if self.nodal:
+        if self.nodal or self.galerkin:
             groups.append(("v", self.controls[k + 1]))
+        if self.galerkin and self.scheme.internal_count:
+            groups.append(("v", self.internal[k]))
         if self.free_time:
             groups.append(("h", np.array([self.h])))
         return groups
@@ -342,10 +365,33 @@ class DmocProblem:
         parts = list(parts)
         g = self.g[0] if k == 0 else parts.pop(0)
         xi, control = parts.pop(0), parts.pop(0)
-        if self.nodal:
+        if self.nodal or self.galerkin:
             control = (control + parts.pop(0)) / 2
+        if self.galerkin and self.scheme.internal_count:
+            parts.pop(0)
         h = parts.pop(0) if self.free_time else self.h
         return g, xi, control, h
+
+    def _segment_controls(self, k, parts):
+        """(c_k, c_{k+1}) from the values of `_segment_groups(k)` (nodal and Galerkin rules)."""
+        offset = 0 if k == 0 else 1
+        return parts[offset + 1], parts[offset + 2]
+
+    def _galerkin_segment(self, k, parts):
+        """`segment_terms` of segment k (internal residuals, μ⁻, μ⁺, stage g, stage ξ) from the values of
+        `_segment_groups(k)`; built once per segment when symbolic (the values are the variables)."""
+        if self.symbolic and k in self._galerkin_cache:
+            return self._galerkin_cache[k]
+        parts = list(parts)
+        g = self.g[0] if k == 0 else parts.pop(0)
+        xi, c0, c1 = parts.pop(0), parts.pop(0), parts.pop(0)
+        internal = parts.pop(0) if self.scheme.internal_count else np.zeros(0)
+        h = parts.pop(0) if self.free_time else self.h
+        force = hold_force(self.vehicle.body_force, self.scheme, c0, c1)
+        terms = segment_terms(self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme)
+        if self.symbolic:
+            self._galerkin_cache[k] = terms
+        return terms
 
     def _add_dynamics(self):
         N = self.N
@@ -363,6 +409,8 @@ class DmocProblem:
         start_momentum = self.momentum(self.start[1])
         if self.nodal:
             self._add_nodal_dynamics(start_momentum)
+        elif self.galerkin:
+            self._add_galerkin_dynamics(start_momentum)
         else:
             self._add_midpoint_dynamics(start_momentum)
 
@@ -385,6 +433,26 @@ class DmocProblem:
                 return self._along(outgoing - incoming)
 
             self.dynamics_bindings.append(self._add(node, before + after, f"discrete Euler-Poincare node {k}"))
+
+    def _add_galerkin_dynamics(self, start_momentum):
+        """Node momenta m_0..m_N are variables (``problem.node_momenta``; m_0 = 𝕀ξ(0) and, when fixed,
+        m_N = 𝕀ξ(T) by bounds), so each segment is one constraint, its terms evaluated once: the s − 1
+        internal equations, μ⁻_k = m_k and μ⁺_k = m_{k+1} (together the node equations μ⁻_k = μ⁺_{k−1})."""
+        N = self.N
+        self._galerkin_cache = {}
+        self.node_momenta = self.prog.NewContinuousVariables(N + 1, self.group.dim, "m")
+        self.prog.AddBoundingBoxConstraint(start_momentum, start_momentum, self.node_momenta[0])
+        if self.goal[1] is not None:
+            goal_momentum = self.momentum(self.goal[1])
+            self.prog.AddBoundingBoxConstraint(goal_momentum, goal_momentum, self.node_momenta[N])
+        for k in range(N):
+            groups = self._segment_groups(k) + [("v", self.node_momenta[k]), ("v", self.node_momenta[k + 1])]
+
+            def segment(*parts, k=k):
+                internal, leaving, arriving, _, _ = self._galerkin_segment(k, parts[:-2])
+                return np.concatenate([np.asarray(internal).ravel(), leaving - parts[-2], arriving - parts[-1]])
+
+            self.dynamics_bindings.append(self._add(segment, groups, f"Galerkin segment {k}"))
 
     def _add_nodal_dynamics(self, start_momentum):
         """(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k) at every node (2.39)."""
@@ -421,7 +489,18 @@ class DmocProblem:
         if not np.isfinite(self.time_weight) or self.time_weight < 0:
             raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
         self.effort_weight = weight
-        if np.any(weight > 0) and len(self.input_indices):
+        if np.any(weight > 0) and len(self.input_indices) and self.galerkin:
+            # ½∫uᵀWu dt of the first-order hold, segment by segment: (h/6)(aᵀWa + aᵀWb + bᵀWb).
+            W = np.diag(weight)
+            for k in range(self.N):
+                u = np.concatenate([self.controls[k][self.input_indices], self.controls[k + 1][self.input_indices]])
+                if self.free_time:
+                    a, b = u[: len(weight)], u[len(weight):]
+                    self.prog.AddCost(self.h / 6 * ((a * weight) @ a + (a * weight) @ b + (b * weight) @ b))
+                else:
+                    Q = self.h / 3 * np.block([[W, W / 2], [W / 2, W]])
+                    self.prog.AddQuadraticCost(Q, np.zeros(len(u)), u, is_convex=True)
+        elif np.any(weight > 0) and len(self.input_indices):
             for row in self.controls:
                 u = row[self.input_indices]
                 if self.free_time:
@@ -434,7 +513,9 @@ class DmocProblem:
     # ------------------------------------------------------------------ the user's hooks
     def add_running_cost(self, cost):
         """Adds Σ_k h · cost(g_mid, ξ_k, c_k) over the segments; ``cost`` maps (g (n, n), ξ (k,), c (m,))
-        to a scalar and must accept the program's scalar types (symbolic for τ = cay, AutoDiffXd for exp)."""
+        to a scalar and must accept the program's scalar types (symbolic for τ = cay, AutoDiffXd for exp).
+        Under the Galerkin rule the segment's term is its Gauss rule h Σ_i w_i cost(g_i, ξ_i, c_i) over the
+        stages (c_i the held control at the stage's time)."""
         with np.errstate(invalid="ignore"):
             return self._add_running_cost(cost)
 
@@ -445,6 +526,11 @@ class DmocProblem:
 
             def running(*parts, k=k):
                 g, xi, control, h = self._segment_arguments(k, parts)
+                if self.galerkin:
+                    _, _, _, stage_g, stage_xi = self._galerkin_segment(k, parts)
+                    c0, c1 = self._segment_controls(k, parts)
+                    return h * sum(w * cost(gi, xii, (1 - c) * c0 + c * c1) for w, c, gi, xii
+                                   in zip(self.scheme.weights, self.scheme.times, stage_g, stage_xi))
                 return h * cost(g @ self._tau(h / 2 * xi), xi, control)
 
             if self.symbolic:
@@ -463,9 +549,29 @@ class DmocProblem:
             raise ValueError(f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}")
         self.prog.SetInitialGuess(self.xi, trajectory.xi)
         self.prog.SetInitialGuess(self.controls, trajectory.controls)
+        if self.galerkin and self.scheme.internal_count:
+            internal = trajectory.internal
+            if internal is None or internal.shape[1] != self.scheme.internal_count:
+                internal = straight_internal(self.scheme, trajectory.xi)
+            self.prog.SetInitialGuess(self.internal, internal.reshape(self.N, -1))
+        if self.galerkin:
+            self.prog.SetInitialGuess(self.node_momenta, self.galerkin_node_momenta(trajectory, internal))
         self.prog.SetInitialGuess(self.g_variables, np.array([g[self.mask] for g in trajectory.g[1:]]))
         if self.free_time:
             self.prog.SetInitialGuess(self.h, float(np.clip(trajectory.h, *self.h_bounds)))
+
+    def galerkin_node_momenta(self, trajectory, internal=None):
+        """m_0..m_N of a Galerkin-rule trajectory: each segment's μ⁻ at its first node, the last μ⁺ at node N."""
+        from dgmc_drake.optimization.trajectory import straight_internal
+
+        internal = straight_internal(self.scheme, trajectory.xi) if internal is None else internal
+        momenta = []
+        for k in range(self.N):
+            force = hold_force(self.vehicle.body_force, self.scheme, trajectory.controls[k], trajectory.controls[k + 1])
+            _, leaving, arriving, _, _ = segment_terms(self.group, self.map, self.inertia, force, trajectory.g[k],
+                                                       trajectory.xi[k], internal[k], trajectory.h, self.scheme)
+            momenta.append(leaving)
+        return np.array(momenta + [arriving], dtype=float)
 
     def initial_guess(self, method="quadratic"):
         """A dynamically consistent guess (Sec. 2.9.1); see `dgmc_drake.optimization.initial_guess`."""
@@ -482,7 +588,11 @@ class DmocProblem:
         g = [self.start[0]]
         for step in self.group.tau(self.map)(h * xi):
             g.append(g[-1] @ step)
-        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h, self.force_rule)
+        internal = None
+        if self.galerkin:
+            internal = (result.GetSolution(self.internal).reshape(self.N, self.scheme.internal_count, self.group.dim)
+                        if self.scheme.internal_count else np.zeros((self.N, 0, self.group.dim)))
+        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h, self.force_rule, internal)
 
     def max_constraint_violation(self, x):
         """max over every constraint of the program of its bound violation at the decision-variable
@@ -522,8 +632,8 @@ class DmocProblem:
         method (an AutoDiffXd Jacobian), in 𝔥 for the sub-Riemannian problem. The re-check for problems
         the vehicle's own integrator does not cover; the last covector is to be compared with the goal
         momentum P𝕀ξ(T)."""
-        if self.nodal:
-            raise ValueError("replay covers the midpoint rule; use trajectory.resimulate for the nodal rule")
+        if self.force_rule != "midpoint":
+            raise ValueError(f"replay covers the midpoint rule; use trajectory.resimulate for the {self.force_rule} rule")
         basis = np.eye(self.group.dim) if self.subspace is None else self.subspace
         h, g, incoming = trajectory.h, [self.start[0]], self.momentum(self.start[1])
         covectors = [incoming]
@@ -558,6 +668,8 @@ class DmocProblem:
         }
         if self.subspace is not None:
             record["velocity_subspace"] = self.subspace
+        if self.galerkin:
+            record["galerkin_stages"] = self.scheme.stages
         if len(self.parameter_indices):
             record["control_parameters"] = controls[:, self.parameter_indices]
             record["control_parameter_names"] = [self.vehicle.control_names[i] for i in self.parameter_indices]

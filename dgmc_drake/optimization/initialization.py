@@ -114,6 +114,8 @@ def fit_controls(problem, g_mid, xi, F, start=None, iterations=20):
 def with_matching_controls(problem, g, xi, h, start=None):
     """A `DiscreteTrajectory` with the kinematics (g, ξ, h) and the controls that match them best
     (`matching_forces`, then `fit_controls` per segment, each from ``start[k]`` or the previous fit)."""
+    if getattr(problem, "galerkin", False):
+        return _galerkin_matching_controls(problem, g, xi, h, start)
     F, _ = matching_forces(problem, g, xi, h)
     tau = problem.group.tau(problem.map)
     controls, previous = [], None
@@ -125,6 +127,89 @@ def with_matching_controls(problem, g, xi, h, start=None):
         previous = fit_controls(problem, where, velocity, F[k], previous if start is None else start[k])
         controls.append(previous)
     return DiscreteTrajectory(g, xi, np.array(controls), h, problem.force_rule)
+
+
+def galerkin_matching_forces(problem, g, xi, h, internal):
+    """Node forces F_{0:N} (N+1, k) that best satisfy, in least squares, the Galerkin rule's internal and
+    node equations for the given kinematics when the stage forces are the first-order hold of the node
+    forces (exact for a vehicle whose control is the body force), and the largest residual left."""
+    from dgmc_drake.mechanics.galerkin import segment_terms
+
+    N, dim, scheme = problem.N, problem.group.dim, problem.scheme
+    rows, columns, values, rhs = [], [], [], []
+    row = 0
+
+    def add(entries, constant):
+        nonlocal row
+        for block, column in entries:
+            r, c = np.nonzero(np.ones_like(block, dtype=bool))
+            rows.extend(row + r)
+            columns.extend(column + c)
+            values.extend(block[r, c])
+        rhs.extend(-constant)
+        row += len(constant)
+
+    segments = []
+    for k in range(N):
+        local = InitializeAutoDiff(np.zeros(2 * dim)).ravel()
+        force = lambda i, g_i, xi_i, local=local: (1 - scheme.times[i]) * local[:dim] + scheme.times[i] * local[dim:]
+        terms = segment_terms(problem.group, problem.map, problem.inertia, force, g[k], xi[k], internal[k], h, scheme)
+        parts = []
+        for part in terms[:3]:
+            part = np.array(np.asarray(part, dtype=object).reshape(-1), dtype=object)
+            if len(part) == 0:
+                parts.append((np.zeros(0), np.zeros((0, 2 * dim))))
+                continue
+            value = np.array([v.value() if hasattr(v, "value") else float(v) for v in part])
+            grad = np.array([v.derivatives() if hasattr(v, "derivatives") and len(v.derivatives()) else np.zeros(2 * dim)
+                             for v in part])
+            parts.append((value, grad))
+        segments.append(parts)
+        internal_value, internal_grad = parts[0]
+        if len(internal_value):
+            add([(internal_grad[:, :dim], k * dim), (internal_grad[:, dim:], (k + 1) * dim)], internal_value)
+    start = problem.inertia @ problem.start[1]
+    for k in range(N + 1):
+        if k == N and problem.goal[1] is None:
+            break
+        entries, constant = [], np.zeros(dim)
+        if k < N:
+            value, grad = segments[k][1]
+            entries += [(grad[:, :dim], k * dim), (grad[:, dim:], (k + 1) * dim)]
+            constant = constant + value
+        else:
+            constant = constant + problem.inertia @ problem.goal[1]
+        if k > 0:
+            value, grad = segments[k - 1][2]
+            entries += [(-grad[:, :dim], (k - 1) * dim), (-grad[:, dim:], k * dim)]
+            constant = constant - value
+        else:
+            constant = constant - start
+        add(entries, constant)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.linalg import lsqr
+
+    A = csr_matrix((values, (rows, columns)), shape=(row, (N + 1) * dim)).toarray()
+    b = np.array(rhs)
+    F, *_ = np.linalg.lstsq(A, b, rcond=None)
+    return F.reshape(N + 1, dim), float(np.abs(A @ F - b).max())
+
+
+def _galerkin_matching_controls(problem, g, xi, h, start=None):
+    """The Galerkin rule's guess: the straight chart curve inside each segment (`straight_internal`), the
+    matching node forces (`galerkin_matching_forces`) and node controls fitted to them at each node
+    (with the mean velocity of the adjacent segments)."""
+    from dgmc_drake.optimization.trajectory import straight_internal
+
+    internal = straight_internal(problem.scheme, xi)
+    F, _ = galerkin_matching_forces(problem, g, xi, h, internal)
+    controls, previous = [], None
+    for k in range(problem.N + 1):
+        velocity = xi[min(k, problem.N - 1)] if k in (0, problem.N) else (xi[k - 1] + xi[k]) / 2
+        guess = previous if start is None else start[min(k, len(start) - 1)]
+        previous = fit_controls(problem, g[k], velocity, F[k], guess)
+        controls.append(previous)
+    return DiscreteTrajectory(g, xi, np.array(controls), h, "galerkin", internal)
 
 
 def initial_guess(problem, method="quadratic"):
@@ -147,7 +232,7 @@ def resample(trajectory, group, tau, N):
     g = np.array([trajectory.g[k] @ tau_map(fraction * old_h * trajectory.xi[k]) for k, fraction in zip(segment, s)])
     g[-1] = trajectory.g[-1]
     xi = tau_map.inv(group.inverse(g[:-1]) @ g[1:]) / h
-    if trajectory.force_rule == "nodal":  # node controls, linearly interpolated in time
+    if trajectory.force_rule in ("nodal", "galerkin"):  # node controls, linearly interpolated in time
         old_times = old_h * np.arange(old_N + 1)
         controls = np.stack([np.interp(times, old_times, column) for column in trajectory.controls.T], -1)
     else:

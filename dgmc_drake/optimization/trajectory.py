@@ -11,6 +11,11 @@ over the step, so simulating the vehicle with it reproduces the trajectory to th
 tolerance. The hold preserves each segment's impulse h c_k; a linear interpolation between segment
 values does not, and re-simulates only to first order.
 
+Force rule "galerkin" (`dgmc_drake.mechanics.galerkin`, order 2s): controls c_0..c_N at the nodes and
+their first-order hold, the linear interpolation between node values, as the continuous signal (the
+Galerkin forces are evaluated on exactly that signal at the Gauss stages). ``internal`` holds each
+segment's internal node vectors β (N, s − 1, k).
+
 Force rule "nodal" ((2.39), the rule of the indirect method, Prop. 2–3): controls c_0..c_N at the
 nodes, each an impulse h F(g_k, c_k) applied at t_k. Its continuous signal is the impulse-preserving
 hold: c_k on [t_k − h/2, t_k + h/2], with the end values doubled on their half intervals ([0, h/2] and
@@ -23,6 +28,7 @@ import numpy as np
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 
 from dgmc_drake.mechanics import LieGroupIntegrator
+from dgmc_drake.mechanics.galerkin import GalerkinIntegrator, hold_force
 
 
 @dataclass
@@ -37,6 +43,12 @@ class DiscreteTrajectory:
     controls: np.ndarray
     h: float
     force_rule: str = "midpoint"
+    internal: np.ndarray = None
+
+    @property
+    def stages(self):
+        """The Galerkin rule's s (from ``internal``), None under the other rules."""
+        return None if self.internal is None else self.internal.shape[1] + 1
 
     @property
     def N(self):
@@ -64,8 +76,17 @@ class DiscreteTrajectory:
                 g.append(g_next)
                 nu.append(nu_next)
             return np.array(g), np.array(nu)
+        if self.force_rule == "galerkin":
+            own = vehicle.integrator
+            integrator = GalerkinIntegrator(own.group, own.inertia, self.h, self.stages, own.tau.name)
+            for k in range(self.N):
+                force = hold_force(vehicle.body_force, integrator.scheme, self.controls[k], self.controls[k + 1])
+                g_next, nu_next, _, _ = integrator.step(g[-1], nu[-1], force)
+                g.append(g_next)
+                nu.append(nu_next)
+            return np.array(g), np.array(nu)
         if self.force_rule != "nodal":
-            raise ValueError(f"resimulate covers the midpoint and nodal rules, not {self.force_rule!r} "
+            raise ValueError(f"resimulate covers the midpoint, galerkin and nodal rules, not {self.force_rule!r} "
                              "(a DiscreteUpdateProblem trajectory: step the vehicle itself, vehicle.simulate)")
         # Nodal rule: at node k the impulse h F(g_k, c_k) joins the arriving momentum; the integrator's
         # Newton solve without force then gives the leaving segment velocity ξ_k.
@@ -89,7 +110,10 @@ class DiscreteTrajectory:
 
     def controls_piecewise(self):
         """The impulse-preserving hold of the controls as a Drake `PiecewisePolynomial` (see the module
-        docstring): c_k on [t_k, t_{k+1}) (midpoint rule), or the half-shifted hold (nodal rule)."""
+        docstring): c_k on [t_k, t_{k+1}) (midpoint rule), the half-shifted hold (nodal rule), or the
+        first-order hold through the node controls (Galerkin rule)."""
+        if self.force_rule == "galerkin":
+            return PiecewisePolynomial.FirstOrderHold(self.time, self.controls.T)
         if self.force_rule in ("midpoint", "held"):
             samples = np.vstack([self.controls, self.controls[-1:]]).T
             return PiecewisePolynomial.ZeroOrderHold(self.time, samples)
@@ -97,6 +121,12 @@ class DiscreteTrajectory:
         values = self.controls.copy()
         values[[0, -1]] *= 2
         return PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([values, values[-1:]]).T)
+
+
+def straight_internal(scheme, xi):
+    """Internal node vectors β (N, s − 1, k) of the straight chart curve θ(t) = t ξ_k: β_j = (j/s) ξ_k."""
+    xi = np.asarray(xi, dtype=float)
+    return scheme.nodes[1:-1][None, :, None] * xi[:, None, :]
 
 
 def _integrator(vehicle, h):

@@ -1,0 +1,198 @@
+"""Galerkin variational integrators of order 2s on a Lie group: the high-order discretisation of DMOC.
+
+The discrete Euler–Poincaré integrator of `dgmc_drake.mechanics.lie_group` takes the discrete Lagrangian
+L_d = h ℓ(τ⁻¹(g_k⁻¹g_{k+1})/h) and the midpoint force rule: second order. A Galerkin discrete Lagrangian
+(Marsden & West 2001, Sec. 2.2.6; on Lie groups in the τ-chart at g_k) is of order 2s instead:
+
+- Over segment k the curve is g(t) = g_k τ(θ(t)), θ a polynomial of degree s in t ∈ [t_k, t_k + h]
+  through the s + 1 equally spaced nodes θ(0) = 0, θ(h/s)·… = h β_1, …, h β_{s−1} and θ(h) = Θ_k = h ξ_k
+  (so g_{k+1} = g_k τ(h ξ_k), the reconstruction (2.9) as before). The s − 1 vectors β_j (velocity-like,
+  θ/h) are the segment's internal unknowns.
+- Its body velocity ξ(t) = g⁻¹ġ = dτ_{−θ(t)} θ̇(t), and the action S_k = h Σ_i w_i ℓ(ξ(c_i h)) by the s-point
+  Gauss–Legendre rule (nodes c_i, weights w_i on [0, 1]).
+- Forces by the same rule: the virtual work of a body force F(t) over the segment,
+  ∫⟨F, g⁻¹δg⟩ dt ≈ h Σ_i w_i ⟨F_i, g_i⁻¹δg_i⟩, with F_i = F(g(c_i h), ξ(c_i h), c(t_k + c_i h)) and the
+  controls c(t) linear between the node controls c_k and c_{k+1} (a first-order hold).
+
+The Lagrange–d'Alembert principle for variations δg_k = g_k η_k and δθ then gives, per segment, the s − 1
+internal equations ∂S_k/∂θ_j + Q_j = 0 (Q_j = h Σ_i w_i ℓ_j(c_i) dτ_{−θ_i}ᵀ F_i, ℓ_j the Lagrange basis of
+the nodes), and at every node the momentum match μ⁻_k = μ⁺_{k−1} of
+
+    μ⁻_k = (dτ⁻¹_{Θ_k})ᵀ P_k − W_k,    μ⁺_k = (dτ⁻¹_{−Θ_k})ᵀ P_k,    P_k = ∂S_k/∂Θ_k + Q_s,
+    W_k = h Σ_i w_i Ad_{τ(θ_i)⁻¹}ᵀ F_i    (the work of moving the whole segment with g_k),
+
+the same structure as (2.7) with 𝕀ξ_k replaced by P_k. For s = 1 (θ linear) this is a second-order
+scheme close to, but not the same as, the midpoint one. Measured on the rigid body J = diag(1, 2, 3)
+under a smooth torque (terminal orientation error against a tight continuous reference under the same
+first-order-hold torque; tests/test_galerkin.py): s = 2 falls 16x and s = 3 64x per halving of h.
+
+Scalar types: every function here takes floats, AutoDiffXd or (for τ = cay, where all maps are
+rational) Drake symbolic expressions, which is how `DmocProblem(force_rule="galerkin")` poses them.
+"""
+
+import numpy as np
+from pydrake.autodiffutils import AutoDiffXd
+
+from dgmc_drake.lie import _checks
+from dgmc_drake.mechanics.lie_group import ConvergenceError, check_inertia
+
+
+class GalerkinScheme:
+    """The tableau of an s-stage Galerkin discrete Lagrangian: θ nodes, Gauss–Legendre nodes and weights
+    on [0, 1], and the Lagrange basis of the θ nodes (values and derivatives) at the Gauss nodes."""
+
+    def __init__(self, stages=3):
+        self.stages = s = _checks.positive_integer(stages, "stages")
+        self.nodes = np.linspace(0.0, 1.0, s + 1)
+        c, w = np.polynomial.legendre.leggauss(s)
+        self.times, self.weights = (c + 1) / 2, w / 2
+        self.basis = np.zeros((s, s + 1))
+        self.basis_rate = np.zeros((s, s + 1))
+        for j in range(s + 1):
+            others = np.delete(self.nodes, j)
+            poly = np.poly1d(others, r=True) / np.prod(self.nodes[j] - others)
+            self.basis[:, j] = poly(self.times)
+            self.basis_rate[:, j] = poly.deriv()(self.times)
+
+    @property
+    def order(self):
+        """2s, the order of accuracy."""
+        return 2 * self.stages
+
+    @property
+    def internal_count(self):
+        """s − 1, the internal node vectors β_j per segment."""
+        return self.stages - 1
+
+    def __repr__(self):
+        return f"GalerkinScheme(stages={self.stages})"
+
+
+def _array(values):
+    values = list(values)
+    return np.array(values, dtype=object) if any(np.asarray(v).dtype == object for v in values) else np.array(values, dtype=float)
+
+
+def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
+    """(internal residuals (s−1, k), μ⁻, μ⁺, stage configurations, stage velocities) of one segment.
+
+    Args:
+        group: the `dgmc_drake.lie` group; tau: "cay" or "exp".
+        inertia: 𝕀 (k, k).
+        force: ``force(i, g_i, ξ_i) -> F_i`` (k,), the body force at Gauss stage i (its control already
+            interpolated to the stage's time), or None for no force.
+        g: g_k (n, n); xi: ξ_k (k,), so Θ_k = h ξ_k; internal: β (s−1, k); h: the time step.
+        scheme: a `GalerkinScheme`.
+    """
+    s, dim = scheme.stages, group.dim
+    d_map, d_inv, D_d_inv, tau_map = (getattr(group, f"_d{tau}"), getattr(group, f"_d{tau}_inv"),
+                                     getattr(group, f"_D_d{tau}_inv"), getattr(group, f"_{tau}"))
+    internal = np.asarray(internal).reshape(s - 1, dim)
+    # The nodes are θ_j = h v_j with v = (0, β_1, …, β_{s−1}, ξ): θ(c_i h) = h Σ_j ℓ_j(c_i) v_j and
+    # θ̇(c_i h) = Σ_j ℓ_j'(c_i) v_j (no division by h, so a symbolic free h stays polynomial here).
+    v = _array([np.zeros(dim)] + [internal[j] for j in range(s - 1)] + [np.asarray(xi)])
+    theta = h * (scheme.basis @ v)
+    rate = scheme.basis_rate @ v
+    basis = np.eye(dim)
+    grad = [0.0] * (s + 1)  # ∂S/∂θ_j + Q_j, j = 0..s (j = 0 is the fixed θ(0) = 0: unused)
+    work = 0.0
+    stage_g, stage_xi = [], []
+    for i in range(s):
+        D = d_map(-theta[i])
+        velocity = D @ rate[i]
+        momentum = inertia @ velocity
+        Dt_p = D.T @ momentum
+        derivatives = D_d_inv(_rows(-theta[i], dim), basis)
+        # p·∂ξ/∂θ along e_m: (Dᵀp)·(D_d_inv(−θ)[e_m] ξ).
+        along_theta = _array([(derivatives[m] @ velocity) @ Dt_p for m in range(dim)])
+        g_i = g @ tau_map(theta[i])
+        stage_g.append(g_i)
+        stage_xi.append(velocity)
+        F = None if force is None else force(i, g_i, velocity)
+        weight = h * scheme.weights[i]
+        for j in range(1, s + 1):
+            term = weight * (scheme.basis[i, j] * along_theta + scheme.basis_rate[i, j] / h * Dt_p)
+            if F is not None:
+                term = term + weight * scheme.basis[i, j] * (D.T @ F)
+            grad[j] = grad[j] + term
+        if F is not None:
+            work = work + weight * (group._Ad(group._inverse(tau_map(theta[i]))).T @ F)
+    Theta = h * v[-1]
+    P = grad[s]
+    leaving = d_inv(Theta).T @ P - work
+    arriving = d_inv(-Theta).T @ P
+    residuals = _array(grad[1:s]) if s > 1 else np.zeros((0, dim))
+    return residuals, leaving, arriving, stage_g, stage_xi
+
+
+def _rows(x, dim):
+    """dim copies of the vector x as a (dim, k) array (for the batched directional derivatives)."""
+    return np.array([x] * dim, dtype=x.dtype)
+
+
+def hold_force(body_force, scheme, c0, c1):
+    """The stage force model of a vehicle force ``body_force(g, ξ, c)`` under the first-order hold
+    between the node controls c0 and c1: stage i sees c = (1 − c_i) c0 + c_i c1."""
+    def force(i, g, xi):
+        fraction = scheme.times[i]
+        return body_force(g, xi, (1 - fraction) * c0 + fraction * c1)[0]
+    return force
+
+
+class GalerkinIntegrator:
+    """One-step map (g_k, ν_k) ↦ (g_{k+1}, ν_{k+1}) of the s-stage Galerkin variational integrator
+    (module docstring): 𝕀ν_k is the node momentum (ν_0 = ξ(0)); each step solves the s − 1 internal
+    equations and μ⁻_k = 𝕀ν_k for (β, ξ_k) by Newton's method with an AutoDiffXd Jacobian, then sets
+    𝕀ν_{k+1} = μ⁺_k.
+
+    Args:
+        group, inertia, h, tau: as `LieGroupIntegrator`.
+        stages: s (order 2s).
+        tolerance, max_iterations: Newton's stopping rule (relative to the momentum scale) and cap.
+    """
+
+    def __init__(self, group, inertia, h, stages=3, tau="cay", tolerance=1e-13, max_iterations=30):
+        self.group = group
+        self.tau = group.tau(tau)
+        self.inertia = check_inertia(inertia, group.dim)
+        self.inertia_inv = np.linalg.inv(self.inertia)
+        self.h = _checks.positive(h, "h")
+        self.scheme = GalerkinScheme(stages)
+        self.tolerance = _checks.positive(tolerance, "tolerance")
+        self.max_iterations = _checks.positive_integer(max_iterations, "max_iterations")
+
+    def __repr__(self):
+        return f"GalerkinIntegrator({self.group.name}, stages={self.scheme.stages}, tau={self.tau.name!r}, h={self.h})"
+
+    def _terms(self, g, z, force):
+        s, dim = self.scheme.stages, self.group.dim
+        internal, xi = z[: (s - 1) * dim], z[(s - 1) * dim:]
+        return segment_terms(self.group, self.tau.name, self.inertia, force, g, xi, internal, self.h, self.scheme)
+
+    def step(self, g, nu, force=None):
+        """(g_{k+1}, ν_{k+1}, ξ_k, β (s−1, k)) from (g_k, ν_k) under the stage force model ``force(i, g_i,
+        ξ_i) -> F_i`` (see `hold_force`; None: no force). Floats only."""
+        g = self.group.checked_element(g, "g")
+        nu = self.group.checked_algebra(nu, "nu")
+        _checks.float_only(g, "g", "GalerkinIntegrator")
+        _checks.float_only(nu, "nu", "GalerkinIntegrator")
+        s, dim = self.scheme.stages, self.group.dim
+        momentum = self.inertia @ nu
+        z = np.concatenate([np.tile(nu, s - 1) * np.repeat(self.scheme.nodes[1:s], dim), nu])
+        scale = max(1.0, np.abs(momentum).max())
+        for _ in range(self.max_iterations):
+            seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
+            residuals, leaving, _, _, _ = self._terms(g, seeded, force)
+            r = np.concatenate([np.asarray(residuals, dtype=object).ravel(), leaving - momentum])
+            value = np.array([v.value() if isinstance(v, AutoDiffXd) else float(v) for v in r])
+            if np.abs(value).max() <= self.tolerance * scale:
+                break
+            jacobian = np.array([v.derivatives() if isinstance(v, AutoDiffXd) else np.zeros(len(z)) for v in r])
+            z = z - np.linalg.solve(jacobian, value)
+        else:
+            raise ConvergenceError(f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
+                                   f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h")
+        _, _, arriving, _, _ = self._terms(g, z, force)
+        xi = z[(s - 1) * dim:]
+        g_next = g @ getattr(self.group, f"_{self.tau.name}")(self.h * xi)
+        return g_next, self.inertia_inv @ arriving, xi, z[: (s - 1) * dim].reshape(s - 1, dim)
