@@ -21,6 +21,9 @@ method solves the same goals, side by side in one run:
   reported separately.
 - ``refined`` (sweep only): ``direct`` coarse-to-fine from N = 8 (`solve_with_refinement`): does
   refinement save time against solving at N directly?
+- ``galerkin`` (sweep only): our `DmocProblem` with ``force_rule="galerkin"`` (the 3-stage Galerkin
+  variational discretisation, order 6; node torques under a first-order hold) with SNOPT, from the
+  quadratic guess; it succeeds like ``direct`` (its re-simulation is `GalerkinIntegrator`'s).
 - ``dircol`` (sweep only): Drake's `DirectCollocation` on a quaternion rigid body, with SNOPT.
 
 What is reported:
@@ -28,11 +31,12 @@ What is reported:
 - The Monte Carlo at one N (default 100): success rate and median solve time per method, and the
   time ratios against CasADi.
 - The sweep over N:
-  - the objective convergence ratio J_N / J_{N_max} − 1 (Fig. 2.2);
+  - the objective convergence ratio J_N / J_{N_max} − 1 (Fig. 2.2), for ``direct`` and ``galerkin``;
   - the median solve time per method (Fig. 2.3);
   - the terminal orientation error of each method's controls, re-simulated on the continuous body by
-    `solve_ivp` with tolerance 1e-12. DMOC's are held per segment, DirectCollocation's are its
-    first-order hold.
+    `solve_ivp` with tolerance 1e-12. The midpoint rule's are held per segment; the Galerkin rule's
+    and DirectCollocation's are their first-order holds. The row's ``error_ratio_galerkin_vs_dircol``
+    is the ratio of the two medians.
 
 Times are for the solver call only; problem construction is timed separately (``build_s``). The
 measured tables (500 goals at N = 100, and the sweep) are in the README, section "The `dgmc` command".
@@ -88,6 +92,22 @@ def _direct(goal, N):
             "controls": solution.trajectory.controls}
 
 
+def _galerkin(goal, N, stages=3):
+    """The direct method under the Galerkin rule (order 2·stages), re-checked by its own integrator."""
+    from dgmc_drake.optimization import DmocProblem
+
+    began = time.perf_counter()
+    body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
+    problem = DmocProblem(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), duration=DURATION,
+                          force_rule="galerkin", stages=stages)
+    build = time.perf_counter() - began
+    solution = problem.solve("snopt")
+    miss = _dmoc.resimulation_error(problem, solution)
+    return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
+            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
+            "controls": solution.trajectory.controls}
+
+
 def _refined(goal, N):
     """The direct method coarse-to-fine (Sec. 2.9.2): time is the sum of the stages' solves."""
     began = time.perf_counter()
@@ -130,9 +150,10 @@ def _dircol(goal, N):
 
 
 METHODS = {"direct": _direct, "refined": _refined, "indirect": _indirect, "hybrid": _hybrid, "casadi": _casadi,
-           "dircol": _dircol}
+           "galerkin": _galerkin, "dircol": _dircol}
 MONTE_CARLO_METHODS = ("direct", "indirect", "hybrid", "casadi")
-SWEEP_METHODS = ("direct", "refined", "indirect", "hybrid", "casadi", "dircol")
+SWEEP_METHODS = ("direct", "refined", "indirect", "hybrid", "casadi", "galerkin", "dircol")
+ACCURACY_METHODS = ("direct", "galerkin", "dircol")
 
 
 def _attempt(method, goal, N):
@@ -153,12 +174,18 @@ def _summary(runs):
 
 def run_task(task):
     """One batch run: ``task["method"]`` on one goal at ``task["N"]`` (`_attempt`), without the controls.
-    Sweep runs of ``direct`` and ``dircol`` carry their controls' terminal orientation error instead."""
+    Sweep runs of ``direct``, ``galerkin`` and ``dircol`` carry their controls' terminal orientation error
+    instead."""
     goal = np.asarray(task["goal"], dtype=float).reshape(3, 3)
     result = _attempt(task["method"], goal, task["N"])
     controls, control = result.pop("controls", None), result.pop("control", None)
-    if task["phase"] == "sweep" and result["success"] and task["method"] in ("direct", "dircol"):
-        hold = peers.zero_order_hold(controls, DURATION) if task["method"] == "direct" else control
+    if task["phase"] == "sweep" and result["success"] and task["method"] in ACCURACY_METHODS:
+        if task["method"] == "direct":
+            hold = peers.zero_order_hold(controls, DURATION)
+        elif task["method"] == "galerkin":
+            hold = peers.first_order_hold(np.linspace(0.0, DURATION, len(controls)), controls)
+        else:
+            hold = control
         result["terminal_error_rad"] = peers.terminal_orientation_error(INERTIA, goal, hold, DURATION)[0]
     return result
 
@@ -228,20 +255,23 @@ def _sweep(outcomes, resolutions, count):
                            "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
                            "median_build_s": float(np.median([r.get("build_s", 0.0) for r in ok])) if ok else float("nan"),
                            "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan")}
-            if method == "direct":
-                costs[N] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
-            if method in ("direct", "dircol"):
+            if method in ("direct", "galerkin"):
+                costs[N, method] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
+            if method in ACCURACY_METHODS:
                 errors = [r["terminal_error_rad"] for r in ok]
                 row[method]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
+        row["error_ratio_galerkin_vs_dircol"] = (row["galerkin"]["median_terminal_error_rad"]
+                                                 / row["dircol"]["median_terminal_error_rad"])
         rows.append(row)
         print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {1e3 * row[m]['median_time_s']:.1f} ms"
                                             for m in SWEEP_METHODS)
-              + f"; terminal error direct {row['direct']['median_terminal_error_rad']:.2e}, dircol "
-                f"{row['dircol']['median_terminal_error_rad']:.2e} rad", flush=True)
-    finest = np.array(costs[resolutions[-1]])
-    for row in rows:
-        ratio = np.array(costs[row["N"]]) / finest - 1
-        row["direct"]["objective_convergence_ratio"] = float(np.nanmean(ratio))
+              + "; terminal error " + ", ".join(f"{m} {row[m]['median_terminal_error_rad']:.2e}" for m in ACCURACY_METHODS)
+              + f" rad (galerkin/dircol {row['error_ratio_galerkin_vs_dircol']:.2g})", flush=True)
+    for method in ("direct", "galerkin"):
+        finest = np.array(costs[resolutions[-1], method])
+        for row in rows:
+            ratio = np.array(costs[row["N"], method]) / finest - 1
+            row[method]["objective_convergence_ratio"] = float(np.nanmean(ratio))
     return rows
 
 
@@ -259,13 +289,15 @@ def plot(record, directory):
     rows = record["sweep"]
     N = [row["N"] for row in rows]
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
-    axes[0].loglog(N[:-1], [row["direct"]["objective_convergence_ratio"] for row in rows[:-1]], "o-")
-    axes[0].set(xlabel="N", ylabel="J_N / J_Nmax − 1", title="objective convergence (Fig. 2.2)")
+    for method in ("direct", "galerkin"):
+        axes[0].loglog(N[:-1], [abs(row[method]["objective_convergence_ratio"]) for row in rows[:-1]], "o-", label=method)
+    axes[0].legend()
+    axes[0].set(xlabel="N", ylabel="|J_N / J_Nmax − 1|", title="objective convergence (Fig. 2.2)")
     for method in SWEEP_METHODS:
         axes[1].loglog(N, [1e3 * row[method]["median_time_s"] for row in rows], "o-", label=method)
     axes[1].set(xlabel="N", ylabel="median solve time, ms", title="runtime (Fig. 2.3)")
     axes[1].legend()
-    for method in ("direct", "dircol"):
+    for method in ACCURACY_METHODS:
         axes[2].loglog(N, [row[method]["median_terminal_error_rad"] for row in rows], "o-", label=method)
     axes[2].set(xlabel="N", ylabel="terminal orientation error, rad", title="re-simulated on the continuous body")
     axes[2].legend()

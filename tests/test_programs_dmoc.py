@@ -74,6 +74,22 @@ def test_boat_station_keeping_replans(tmp_path):
     assert record["station_error_with_replan"] < 1e-6 < 0.1 < record["station_error_without_replan"]
 
 
+def test_so3_reorientation_galerkin_rule_from_the_file(tmp_path):
+    from dgmc_drake.mechanics.galerkin import GalerkinIntegrator, hold_force
+
+    code, record = run(tmp_path, "so3-reorientation", "--force-rule", "galerkin", "--N", "8", "--seed", "5")
+    assert code == 0 and record["success"], record["status"]
+    assert record["force_rule"] == "galerkin" and record["galerkin_stages"] == 3
+    controls = np.array(record["controls"])
+    assert controls.shape == (9, 3)  # node torques
+    integrator = GalerkinIntegrator(SO3, np.diag([1.0, 2.0, 3.0]), record["time"][1], stages=3)
+    g, nu = np.eye(3), np.zeros(3)
+    for k in range(8):
+        g, nu, _, _ = integrator.step(g, nu, hold_force(lambda g_, x_, c: (c,), integrator.scheme, controls[k], controls[k + 1]))
+    assert np.abs(g - so3_reorientation.goal_rotation(5)).max() < 1e-6 and np.abs(nu).max() < 1e-6
+    assert main(["run", "so3-reorientation", "--stages", "2"]) == 2  # --stages without the Galerkin rule
+
+
 def test_so3_monte_carlo_quick_benchmark(tmp_path):
     out = tmp_path / "bench.json"
     assert main(["bench", "so3-monte-carlo", "--quick", "--plots", str(tmp_path), "--out", str(out)]) == 0
@@ -87,6 +103,9 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     assert [row["N"] for row in sweep] == [8, 16, 32]
     errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]
     assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3  # DMOC's controls: second order
+    galerkin, dircol = ([row[m]["median_terminal_error_rad"] for row in sweep] for m in ("galerkin", "dircol"))
+    assert galerkin[0] / galerkin[1] > 30  # the Galerkin rule's: sixth order (8 → 16; 32 sits near the solver's tolerance)
+    assert all(a < 0.1 * b for a, b in zip(galerkin, dircol))  # more accurate per knot than DirectCollocation
     from png_check import assert_plot_png
 
     assert_plot_png(tmp_path / "so3_monte_carlo.png")
@@ -100,7 +119,7 @@ def test_so3_monte_carlo_on_dask_streams_and_resumes(tmp_path, capsys):
     common = ["bench", "so3-monte-carlo", "--quick", "--stream", str(stream)]
     assert main([*common, "--scheduler", "local", "--workers", "2", "--out", str(first)]) == 0
     lines = stream.read_text().splitlines()
-    assert len(lines) == 1 + 4 * 4 + 3 * 2 * 6  # the header, then one record per (goal, method) pair
+    assert len(lines) == 1 + 4 * 4 + 3 * 2 * 7  # the header, then one record per (goal, method) pair
     assert json.loads(lines[0])["name"] == "so3-monte-carlo"
     # Resuming a finished stream runs nothing and reports the same tables, to the last digit.
     assert main([*common, "--resume", "--out", str(second)]) == 0
