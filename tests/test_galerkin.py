@@ -219,3 +219,40 @@ def test_galerkin_bad_requests():
     with pytest.raises(ValueError, match="replay covers the midpoint rule"):
         problem = DmocProblem(body, 8, *ends, force_rule="galerkin")
         problem.replay(problem.initial_guess())
+
+
+@pytest.mark.parametrize("free_time", [False, True])
+def test_galerkin_constraint_jacobians_match_finite_differences(free_time):
+    """The τ = cay constraints take their Jacobians by complex steps: check them against central
+    differences of the constraint's own float values, boat (forces through AutoDiffXd) and free time."""
+    from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+
+    boat = Boat(wind=(0.5, -0.3), h=0.5)
+    goal = np.array([[0.0, -1.0, 6.0], [1.0, 0.0, 8.0], [0.0, 0.0, 1.0]])
+    timing = {"duration": (4.0, 12.0)} if free_time else {}
+    problem = DmocProblem(boat, 6, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), force_rule="galerkin", **timing)
+    rng = np.random.default_rng(2)
+    for binding in problem.dynamics_bindings[:2]:
+        x = rng.uniform(-1, 1, len(binding.variables()))
+        if free_time:
+            x[-(2 * 3 + 1)] = 1.3  # h, the last of the segment's own variables
+        evaluator = binding.evaluator()
+        jacobian = ExtractGradient(evaluator.Eval(InitializeAutoDiff(x)))
+        step = 1e-6
+        columns = [(evaluator.Eval(x + step * e) - evaluator.Eval(x - step * e)) / (2 * step) for e in np.eye(len(x))]
+        assert np.abs(jacobian - np.array(columns).T).max() < 1e-6 * max(1.0, np.abs(jacobian).max())
+    solution = problem.solve("snopt")
+    assert solution.success, solution.status
+    g, nu = solution.trajectory.resimulate(boat, np.zeros(3))
+    assert np.abs(g[-1] - goal).max() < 1e-6 and np.abs(nu[-1]).max() < 1e-6
+
+
+def test_galerkin_controls_are_drawn_as_their_first_order_hold():
+    from dgmc_drake.viz.plots import plot_trajectory
+
+    problem = so3_galerkin(8)
+    solution = problem.solve("snopt")
+    figure = plot_trajectory(problem.record(solution, "test"))
+    line = figure.axes[-1].lines[0]  # the controls panel: torque_x through the node values
+    assert np.allclose(line.get_xdata(), solution.trajectory.time)
+    assert np.allclose(line.get_ydata(), solution.trajectory.controls[:, 0])

@@ -125,6 +125,46 @@ def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
     return residuals, leaving, arriving, stage_g, stage_xi
 
 
+def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
+    """`segment_terms` for a batch of B segments on numeric arrays (floats or complex, for complex-step
+    derivatives): g (B, n, n), xi (B, k), internal (B, s−1, k), h a scalar or (B,); ``force(i, g_i, ξ_i)``
+    takes and returns batches, (B, n, n), (B, k) → (B, k), or is None. Returns (internal residuals
+    (B, s−1, k), μ⁻ (B, k), μ⁺ (B, k))."""
+    s, dim = scheme.stages, group.dim
+    d_map, d_inv, D_d_inv, tau_map = (getattr(group, f"_d{tau}"), getattr(group, f"_d{tau}_inv"),
+                                     getattr(group, f"_D_d{tau}_inv"), getattr(group, f"_{tau}"))
+    batch = len(xi)
+    h = np.broadcast_to(np.asarray(h), (batch,))[:, None]
+    v = np.concatenate([np.zeros((batch, 1, dim), dtype=xi.dtype), np.asarray(internal).reshape(batch, s - 1, dim),
+                        xi[:, None, :]], axis=1)
+    theta = h[:, :, None] * np.einsum("ij,bjk->bik", scheme.basis, v)
+    rate = np.einsum("ij,bjk->bik", scheme.basis_rate, v)
+    basis = np.broadcast_to(np.eye(dim), (batch, dim, dim))
+    grad = np.zeros((batch, s + 1, dim), dtype=np.result_type(v, theta, g))
+    work = np.zeros((batch, dim), dtype=grad.dtype)
+    for i in range(s):
+        D = d_map(-theta[:, i])
+        velocity = np.einsum("bkl,bl->bk", D, rate[:, i])
+        Dt_p = np.einsum("blk,bl->bk", D, velocity @ inertia.T)
+        derivatives = D_d_inv(np.broadcast_to(-theta[:, i][:, None, :], (batch, dim, dim)), basis)  # (B, m, k, k)
+        along_theta = np.einsum("bmkl,bl,bk->bm", derivatives, velocity, Dt_p)
+        step = tau_map(theta[:, i])
+        F = None if force is None else force(i, g @ step, velocity)
+        weight = h * scheme.weights[i]
+        for j in range(1, s + 1):
+            term = scheme.basis[i, j] * along_theta + scheme.basis_rate[i, j] / h * Dt_p  # ∂/∂θ_j, θ_j = h v_j
+            if F is not None:
+                term = term + scheme.basis[i, j] * np.einsum("blk,bl->bk", D, F)
+            grad[:, j] += weight * term
+        if F is not None:
+            work = work + weight * np.einsum("blk,bl->bk", group._Ad(group._inverse(step)), F)
+    Theta = h * v[:, -1]
+    P = grad[:, s]
+    leaving = np.einsum("blk,bl->bk", d_inv(Theta), P) - work
+    arriving = np.einsum("blk,bl->bk", d_inv(-Theta), P)
+    return grad[:, 1:s], leaving, arriving
+
+
 def _rows(x, dim):
     """dim copies of the vector x as a (dim, k) array (for the batched directional derivatives)."""
     return np.array([x] * dim, dtype=x.dtype)

@@ -38,7 +38,9 @@ Force rule "galerkin" (`dgmc_drake.mechanics.galerkin`): the s-stage Galerkin di
 the nodes with a first-order hold between them (the continuous signal is their linear interpolation,
 `DiscreteTrajectory.controls_piecewise`); per segment the s − 1 internal node vectors β_j (variables
 ``problem.internal``) with their s − 1 internal equations, and the node equations μ⁻_k = μ⁺_{k−1} of
-that module. Effort is the exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} +
+that module, with the node momenta m_0..m_N as variables (``problem.node_momenta``) so that each
+segment is one constraint. Its Jacobian is taken by complex steps for τ = cay (all maps rational) and on
+AutoDiffXd for exp; symbolic expressions of these terms grow too large to be fast. Effort is the exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} +
 u_{k+1}ᵀWu_{k+1}). Re-simulated on the continuous vehicle, the controls of a solution reach the goal to
 O(h^{2s}) (the so3-monte-carlo bench measures it against DirectCollocation). Not with a
 velocity_subspace.
@@ -55,12 +57,12 @@ import time as _time
 from dataclasses import dataclass, field
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 from pydrake.math import eq
 from pydrake.solvers import CommonSolverOption, IpoptSolver, MathematicalProgram, SnoptSolver, SolverOptions
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.mechanics.galerkin import GalerkinScheme, hold_force, segment_terms
+from dgmc_drake.mechanics.galerkin import GalerkinScheme, hold_force, segment_terms, segment_terms_batch
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, straight_internal
 
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
@@ -447,12 +449,68 @@ class DmocProblem:
             self.prog.AddBoundingBoxConstraint(goal_momentum, goal_momentum, self.node_momenta[N])
         for k in range(N):
             groups = self._segment_groups(k) + [("v", self.node_momenta[k]), ("v", self.node_momenta[k + 1])]
+            if self.map == "cay":  # rational maps: complex-step Jacobians, batched over the directions
+                evaluate, flat = self._galerkin_complex_step(k, groups[:-2])
+                size = (self.scheme.internal_count + 2) * self.group.dim
+                binding = self.prog.AddConstraint(evaluate, np.zeros(size), np.zeros(size), flat)
+                binding.evaluator().set_description(f"Galerkin segment {k}")
+                self.dynamics_bindings.append(binding)
+                continue
 
             def segment(*parts, k=k):
                 internal, leaving, arriving, _, _ = self._galerkin_segment(k, parts[:-2])
                 return np.concatenate([np.asarray(internal).ravel(), leaving - parts[-2], arriving - parts[-1]])
 
             self.dynamics_bindings.append(self._add(segment, groups, f"Galerkin segment {k}"))
+
+    def _galerkin_complex_step(self, k, groups):
+        """(Drake constraint function, variables) of segment k's Galerkin equations for τ = cay, whose maps
+        are rational: values from `segment_terms_batch` on floats, and on AutoDiffXd the Jacobian with
+        respect to the segment's own variables by complex steps, all directions in one batch (exact to
+        rounding, no subtraction), chained with the input's gradient. The vehicle's force model is
+        evaluated once per stage on AutoDiffXd carrying those directions. Measured on the rigid body:
+        the same iterates as the AutoDiffXd evaluation of `segment_terms`, several times faster
+        (README)."""
+        kinds, sizes = [kind for kind, _ in groups], [len(v) for _, v in groups]
+        n, dim, internal_count = sum(sizes), self.group.dim, self.scheme.internal_count
+        rows = (internal_count + 2) * dim
+        momentum_jacobian = np.zeros((rows, 2 * dim))
+        momentum_jacobian[internal_count * dim:] = -np.eye(2 * dim)
+        flat = np.concatenate([np.atleast_1d(v) for _, v in groups]
+                              + [self.node_momenta[k], self.node_momenta[k + 1]])
+
+        def terms(X):
+            batch, parts, at = len(X), [], 0
+            for kind, size in zip(kinds, sizes):
+                block = X[:, at: at + size]
+                at += size
+                if kind == "g":
+                    E = np.array(np.broadcast_to(self.group.identity(), (batch,) + self.mask.shape), dtype=X.dtype)
+                    E[:, self.mask] = block
+                    parts.append(E)
+                else:
+                    parts.append(block[:, 0] if kind == "h" else block)
+            g = np.broadcast_to(self.g[0], (batch,) + self.g[0].shape) if k == 0 else parts.pop(0)
+            xi, c0, c1 = parts.pop(0), parts.pop(0), parts.pop(0)
+            internal = parts.pop(0) if internal_count else np.zeros((batch, 0), dtype=X.dtype)
+            h = parts.pop(0) if self.free_time else self.h
+            force = _complex_step_force(self.vehicle.body_force, self.scheme, c0, c1)
+            r, leaving, arriving = segment_terms_batch(self.group, "cay", self.inertia, force, g, xi,
+                                                       internal.reshape(batch, internal_count, dim), h, self.scheme)
+            return np.concatenate([r.reshape(batch, -1), leaving, arriving], axis=1)
+
+        def evaluate(z):
+            autodiff = z.dtype == object
+            x = ExtractValue(z).ravel() if autodiff else np.asarray(z, dtype=float)
+            local, momenta = x[:n], x[n:]
+            offset = np.concatenate([np.zeros(internal_count * dim), momenta])
+            if not autodiff:
+                return terms(local[None])[0] - offset
+            out = terms(local[None, :] + 1j * _COMPLEX_STEP * np.eye(n))
+            jacobian = np.hstack([out.imag.T / _COMPLEX_STEP, momentum_jacobian])
+            return InitializeAutoDiff(out[0].real - offset, jacobian @ ExtractGradient(z)).ravel()
+
+        return evaluate, flat
 
     def _add_nodal_dynamics(self, start_momentum):
         """(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k) at every node (2.39)."""
@@ -759,6 +817,35 @@ def _check_velocity_independent(vehicle):
         if np.any(np.asarray(dF_dxi, dtype=float) != 0):
             raise ValueError(f"force_rule 'nodal' needs forces independent of the velocity; {vehicle.get_name()}'s "
                              "depend on it (e.g. damping): use force_rule='midpoint'")
+
+
+_COMPLEX_STEP = 1e-30
+"""The imaginary step of complex-step derivatives: f'(x) = Im f(x + iε)/ε to rounding for any tiny ε."""
+
+
+def _complex_step_force(body_force, scheme, c0, c1):
+    """A batched stage force model for `segment_terms_batch` on complex-step batches (B directions):
+    the vehicle's ``body_force`` runs once per stage on AutoDiffXd whose B derivatives are the batch's
+    imaginary parts, and its result goes back to the complex batch. On a real batch of one it runs on
+    floats."""
+    def force(i, g, xi):
+        fraction = scheme.times[i]
+        control = (1 - fraction) * c0 + fraction * c1
+        if not np.iscomplexobj(g) and not np.iscomplexobj(xi) and not np.iscomplexobj(control):
+            return np.asarray(body_force(g[0], xi[0], control[0])[0], dtype=float)[None]
+        batch = len(xi)
+
+        def autodiff(values):
+            values = np.asarray(values)
+            real, derivatives = values[0].real, (values.imag / _COMPLEX_STEP).reshape(batch, -1)
+            return np.array([AutoDiffXd(v, d) for v, d in zip(real.ravel(), derivatives.T)], dtype=object).reshape(real.shape)
+
+        F = np.asarray(body_force(autodiff(g), autodiff(xi), autodiff(control))[0], dtype=object)
+        value = np.array([f.value() if isinstance(f, AutoDiffXd) else float(f) for f in F])
+        gradient = np.array([f.derivatives() if isinstance(f, AutoDiffXd) and len(f.derivatives()) else np.zeros(batch)
+                             for f in F])
+        return value[None] + 1j * _COMPLEX_STEP * gradient.T
+    return force
 
 
 def _autodiff_wrapper(evaluate):

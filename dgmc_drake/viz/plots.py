@@ -9,7 +9,9 @@ tables, as PNG.
                [("covered area [m²]", [("median_area", "p25_area", "p75_area", "median")])], "coverage_bench.png")
 
 Configurations are drawn at the nodes t_k; velocities ξ_k and controls c_k belong to the segments
-[t_k, t_{k+1}) and are drawn as steps held over them (the zero-order hold the vehicles apply). For
+[t_k, t_{k+1}) and are drawn as steps held over them (the zero-order hold the vehicles apply); under
+the Galerkin rule ("force_rule": "galerkin") the controls are node values under a first-order hold and
+are drawn as lines through them. For
 SE(2) the configuration is (θ, x, y); for SE(3) the position and the roll–pitch–yaw angles; for SO(3)
 roll–pitch–yaw; for the point mass's R² and R³ (homogeneous matrices) the position. A record without
 controls (an interpolation) has no controls panel. Uses matplotlib's object API (no pyplot state, no
@@ -93,6 +95,13 @@ def _held(axis, time, values, names):
         axis.step(time, np.append(rows[:, column], rows[-1, column]), where="post", label=name)
 
 
+def _interpolated(axis, time, values, names):
+    """Node values joined by straight lines (the first-order hold of the Galerkin rule)."""
+    names = list(names)[: values.shape[1]] + [f"#{i + 1}" for i in range(len(names), values.shape[1])]
+    for column, name in enumerate(names):
+        axis.plot(time, values[:, column], marker="o" if len(time) < 40 else None, markersize=3, label=name)
+
+
 def plot_trajectory(trajectory_or_result, path=None, vehicle=None, title=None):
     """Plots a `DiscreteTrajectory` (with its ``vehicle``) or a result record (a dict as written by
     ``--out``; the control names from ``vehicle`` if given, else the record's "control_names" and
@@ -101,6 +110,9 @@ def plot_trajectory(trajectory_or_result, path=None, vehicle=None, title=None):
     from matplotlib.figure import Figure
 
     group, time, g, xi, inputs, names, parameters, parameter_names = _series(trajectory_or_result, vehicle)
+    source = trajectory_or_result
+    rule = source.get("force_rule") if isinstance(source, dict) else getattr(source, "force_rule", None)
+    node_hold = rule == "galerkin" and inputs is not None and len(inputs) == len(time)
     panels = ["configuration"] + (["attitude"] if group == "SE3" else []) + ["velocity"]
     panels += ["controls"] if inputs is not None else []
     if parameters is not None:
@@ -129,10 +141,10 @@ def plot_trajectory(trajectory_or_result, path=None, vehicle=None, title=None):
             _held(axis, time, xi, _VELOCITY_NAMES[group])
             axis.set_ylabel("body velocity ξ")
         elif kind == "controls":
-            _held(axis, time, inputs, names)
+            (_interpolated if node_hold else _held)(axis, time, inputs, names)
             axis.set_ylabel("controls")
         else:
-            _held(axis, time, parameters, parameter_names)
+            (_interpolated if node_hold else _held)(axis, time, parameters, parameter_names)
             axis.set_ylabel("control\nparameters [rad]")
         axis.grid(True, alpha=0.3)
         axis.legend(loc="upper right", fontsize="small", ncols=3)
