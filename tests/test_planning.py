@@ -336,6 +336,10 @@ def test_shipped_libraries_re_simulate_and_respect_the_bounds(model_class):
         if control_bounds is not None:
             lower, upper = (np.broadcast_to(b, p.controls.shape[1:]) for b in control_bounds)
             assert np.all(p.controls >= lower - 1e-6) and np.all(p.controls <= upper + 1e-6), p.name
+        if model_class is HelicopterModel:
+            # DMOC bounds the segment velocities ξ_k; the node velocities (momentum/𝕀, the states') stay
+            # within the body-rate limit too (measured ≤ 0.64 rad/s against max_rate = 1).
+            assert np.abs(p.states[:, 16:19]).max() <= model.max_rate, p.name
 
 
 def test_intercept_planner_refuses_a_horizon_shorter_than_a_primitive(point_mass_library, bugtrap):
