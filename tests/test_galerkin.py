@@ -188,9 +188,11 @@ def test_galerkin_optimum_converges_faster_than_the_midpoint_rule():
 
 
 def test_galerkin_boat_with_damping_and_wind():
-    boat = Boat(wind=(0.5, -0.3), h=10.0 / 12)
+    # At N = 12 (h = 0.83 s) SNOPT once ended on a spurious root of the Galerkin equations, turning the
+    # boat ~5 rad within a step; re-simulation rejects such a point (README). N = 24 is well resolved.
+    boat = Boat(wind=(0.5, -0.3), h=10.0 / 24)
     goal = np.array([[0.0, -1.0, 6.0], [1.0, 0.0, 8.0], [0.0, 0.0, 1.0]])
-    problem = DmocProblem(boat, 12, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), control_bounds=(-10.0, 10.0),
+    problem = DmocProblem(boat, 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), control_bounds=(-10.0, 10.0),
                           force_rule="galerkin", stages=2)
     solution = problem.solve("snopt")
     assert solution.success, solution.status
@@ -256,3 +258,16 @@ def test_galerkin_controls_are_drawn_as_their_first_order_hold():
     line = figure.axes[-1].lines[0]  # the controls panel: torque_x through the node values
     assert np.allclose(line.get_xdata(), solution.trajectory.time)
     assert np.allclose(line.get_ydata(), solution.trajectory.controls[:, 0])
+
+
+@pytest.mark.parametrize("method", ["quadratic", "geodesic"])
+def test_galerkin_guess_satisfies_the_dynamics(method):
+    """The guess's internal nodes and node torques solve every Galerkin equation for the interpolated
+    kinematics (the rigid body's control is its body torque, so the fitted controls are exact)."""
+    problem = so3_galerkin(8)
+    guess = problem.initial_guess(method)
+    assert guess.force_rule == "galerkin" and guess.internal.shape == (8, 2, 3)
+    problem.set_initial_guess(guess)
+    assert problem.max_constraint_violation(problem.prog.initial_guess()) < 1e-10
+    g, _ = guess.resimulate(problem.vehicle, np.zeros(3))  # so its controls re-simulate to its kinematics
+    assert np.abs(g - guess.g).max() < 1e-9

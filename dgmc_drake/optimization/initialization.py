@@ -15,7 +15,7 @@ a regular guess (`dgmc_drake.lie.quadratic`).
 """
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from dgmc_drake.lie import _checks, geodesic, quadratic
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
@@ -129,80 +129,73 @@ def with_matching_controls(problem, g, xi, h, start=None):
     return DiscreteTrajectory(g, xi, np.array(controls), h, problem.force_rule)
 
 
-def galerkin_matching_forces(problem, g, xi, h, internal):
-    """Node forces F_{0:N} (N+1, k) that best satisfy, in least squares, the Galerkin rule's internal and
-    node equations for the given kinematics when the stage forces are the first-order hold of the node
-    forces (exact for a vehicle whose control is the body force), and the largest residual left."""
+def galerkin_matching(problem, g, xi, h, iterations=12):
+    """(internal nodes β (N, s−1, k), node forces F_{0:N} (N+1, k), largest residual) that satisfy the
+    Galerkin rule's internal and node equations for the kinematics (g, ξ), the stage forces being the
+    first-order hold of the node forces (exact for a vehicle whose control is the body force). With
+    both end velocities fixed these are as many equations as unknowns; Gauss–Newton (least squares, so
+    a free goal velocity takes the smallest forces) from the straight chart curve and zero forces, with
+    each segment's Jacobian from one AutoDiffXd evaluation over its own unknowns."""
     from dgmc_drake.mechanics.galerkin import segment_terms
+    from dgmc_drake.optimization.trajectory import straight_internal
 
     N, dim, scheme = problem.N, problem.group.dim, problem.scheme
-    rows, columns, values, rhs = [], [], [], []
-    row = 0
+    inner = scheme.internal_count * dim
+    internal = straight_internal(scheme, xi).reshape(N, inner)
+    F = np.zeros((N + 1, dim))
+    node_rows = N + (problem.goal[1] is not None)
+    rows, unknowns = N * inner + node_rows * dim, N * inner + (N + 1) * dim
+    residual = np.inf
 
-    def add(entries, constant):
-        nonlocal row
-        for block, column in entries:
-            r, c = np.nonzero(np.ones_like(block, dtype=bool))
-            rows.extend(row + r)
-            columns.extend(column + c)
-            values.extend(block[r, c])
-        rhs.extend(-constant)
-        row += len(constant)
+    def split(part, size):
+        part = np.asarray(part, dtype=object).reshape(-1)
+        value = np.array([v.value() if isinstance(v, AutoDiffXd) else float(v) for v in part])
+        jacobian = np.array([v.derivatives() if isinstance(v, AutoDiffXd) and len(v.derivatives()) else np.zeros(size)
+                             for v in part]).reshape(len(part), size)
+        return value, jacobian
 
-    segments = []
-    for k in range(N):
-        local = InitializeAutoDiff(np.zeros(2 * dim)).ravel()
-        force = lambda i, g_i, xi_i, local=local: (1 - scheme.times[i]) * local[:dim] + scheme.times[i] * local[dim:]
-        terms = segment_terms(problem.group, problem.map, problem.inertia, force, g[k], xi[k], internal[k], h, scheme)
-        parts = []
-        for part in terms[:3]:
-            part = np.array(np.asarray(part, dtype=object).reshape(-1), dtype=object)
-            if len(part) == 0:
-                parts.append((np.zeros(0), np.zeros((0, 2 * dim))))
-                continue
-            value = np.array([v.value() if hasattr(v, "value") else float(v) for v in part])
-            grad = np.array([v.derivatives() if hasattr(v, "derivatives") and len(v.derivatives()) else np.zeros(2 * dim)
-                             for v in part])
-            parts.append((value, grad))
-        segments.append(parts)
-        internal_value, internal_grad = parts[0]
-        if len(internal_value):
-            add([(internal_grad[:, :dim], k * dim), (internal_grad[:, dim:], (k + 1) * dim)], internal_value)
-    start = problem.inertia @ problem.start[1]
-    for k in range(N + 1):
-        if k == N and problem.goal[1] is None:
+    for _ in range(iterations):
+        A, r = np.zeros((rows, unknowns)), np.zeros(rows)
+        arriving = []
+        for k in range(N):
+            local = InitializeAutoDiff(np.concatenate([internal[k], F[k], F[k + 1]])).ravel()
+            size = len(local)
+            forces = local[inner:]
+            force = lambda i, g_i, xi_i, f=forces: (1 - scheme.times[i]) * f[:dim] + scheme.times[i] * f[dim:]
+            terms = segment_terms(problem.group, problem.map, problem.inertia, force, g[k], xi[k], local[:inner], h, scheme)
+            (value, jacobian), leaving, arrived = (split(part, size) for part in terms[:3])
+            columns = np.r_[k * inner: (k + 1) * inner, N * inner + k * dim: N * inner + (k + 2) * dim]
+            A[np.ix_(np.arange(k * inner, (k + 1) * inner), columns)] = jacobian
+            r[k * inner: (k + 1) * inner] = value
+            node = N * inner + k * dim + np.arange(dim)  # node k: μ⁻_k − (what arrives at node k)
+            A[np.ix_(node, columns)] += leaving[1]
+            r[node] += leaving[0]
+            if k == 0:
+                r[node] -= problem.inertia @ problem.start[1]
+            else:
+                previous_columns, (arrived_value, arrived_jacobian) = arriving[-1]
+                A[np.ix_(node, previous_columns)] -= arrived_jacobian
+                r[node] -= arrived_value
+            arriving.append((columns, arrived))
+        if problem.goal[1] is not None:  # node N: 𝕀ξ(T) − μ⁺_{N−1}
+            node = N * inner + N * dim + np.arange(dim)
+            previous_columns, (arrived_value, arrived_jacobian) = arriving[-1]
+            A[np.ix_(node, previous_columns)] -= arrived_jacobian
+            r[node] += problem.inertia @ problem.goal[1] - arrived_value
+        residual = float(np.abs(r).max())
+        if residual < 1e-10 * max(1.0, float(np.abs(F).max())):
             break
-        entries, constant = [], np.zeros(dim)
-        if k < N:
-            value, grad = segments[k][1]
-            entries += [(grad[:, :dim], k * dim), (grad[:, dim:], (k + 1) * dim)]
-            constant = constant + value
-        else:
-            constant = constant + problem.inertia @ problem.goal[1]
-        if k > 0:
-            value, grad = segments[k - 1][2]
-            entries += [(-grad[:, :dim], (k - 1) * dim), (-grad[:, dim:], k * dim)]
-            constant = constant - value
-        else:
-            constant = constant - start
-        add(entries, constant)
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.linalg import lsqr
-
-    A = csr_matrix((values, (rows, columns)), shape=(row, (N + 1) * dim)).toarray()
-    b = np.array(rhs)
-    F, *_ = np.linalg.lstsq(A, b, rcond=None)
-    return F.reshape(N + 1, dim), float(np.abs(A @ F - b).max())
+        step, *_ = np.linalg.lstsq(A, r, rcond=None)
+        internal = internal - step[: N * inner].reshape(N, inner)
+        F = F - step[N * inner:].reshape(N + 1, dim)
+    return internal.reshape(N, scheme.internal_count, dim), F, residual
 
 
 def _galerkin_matching_controls(problem, g, xi, h, start=None):
-    """The Galerkin rule's guess: the straight chart curve inside each segment (`straight_internal`), the
-    matching node forces (`galerkin_matching_forces`) and node controls fitted to them at each node
-    (with the mean velocity of the adjacent segments)."""
-    from dgmc_drake.optimization.trajectory import straight_internal
-
-    internal = straight_internal(problem.scheme, xi)
-    F, _ = galerkin_matching_forces(problem, g, xi, h, internal)
+    """The Galerkin rule's guess: the internal nodes and node forces that satisfy its equations for the
+    kinematics (`galerkin_matching`), then node controls fitted to those forces at each node (with the
+    mean velocity of the adjacent segments)."""
+    internal, F, _ = galerkin_matching(problem, g, xi, h)
     controls, previous = [], None
     for k in range(problem.N + 1):
         velocity = xi[min(k, problem.N - 1)] if k in (0, problem.N) else (xi[k - 1] + xi[k]) / 2
