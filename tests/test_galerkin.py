@@ -202,6 +202,19 @@ def test_galerkin_boat_with_damping_and_wind():
     assert record["force_rule"] == "galerkin" and record["galerkin_stages"] == 2
 
 
+def test_one_stage_galerkin_rule_is_second_order_and_solves():
+    """s = 1: θ linear in t, one Gauss point, no internal nodes; second order like the midpoint rule."""
+    errors = []
+    for N in (8, 16):
+        problem = so3_galerkin(N, stages=1)
+        solution = problem.solve("snopt")
+        assert solution.success, solution.status
+        assert solution.trajectory.internal.shape == (N, 0, 3)
+        R, _ = continuous_body(solution.trajectory.controls, 1.0)
+        errors.append(angle(GOAL.T @ R))
+    assert 3 < errors[0] / errors[1] < 5
+
+
 def test_galerkin_refinement_reaches_the_same_optimum():
     final, stages = solve_with_refinement(lambda n: so3_galerkin(n), 16, coarsest=4)
     assert [s.problem.N for s in stages] == [8, 16] and final.success

@@ -39,14 +39,14 @@ the nodes with a first-order hold between them (the continuous signal is their l
 `DiscreteTrajectory.controls_piecewise`); per segment the s − 1 internal node vectors β_j (variables
 ``problem.internal``) with their s − 1 internal equations, and the node equations μ⁻_k = μ⁺_{k−1} of
 that module, with the node momenta m_0..m_N as variables (``problem.node_momenta``) so that each
-segment is one constraint. Its Jacobian is taken by complex steps for τ = cay (all maps rational) and on
-AutoDiffXd for exp; symbolic expressions of these terms grow too large to be fast. Effort is the exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} +
-u_{k+1}ᵀWu_{k+1}). Re-simulated on the continuous vehicle, the controls of a solution reach the goal to
+segment is one constraint. Its Jacobian is taken by complex steps for τ = cay (all maps rational) and
+on AutoDiffXd for exp; symbolic expressions of these terms grow too large to be fast. Effort is the
+exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} + u_{k+1}ᵀWu_{k+1}). Re-simulated on the continuous vehicle, the controls of a solution reach the goal to
 O(h^{2s}) (the so3-monte-carlo bench measures it against DirectCollocation). Not with a
 velocity_subspace.
 
-Evaluation: with τ = cay every map is rational, so the constraints are symbolic expressions evaluated
-by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp (transcendental with small-angle
+Evaluation (midpoint and nodal rules): with τ = cay every map is rational, so the constraints are
+symbolic expressions evaluated by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp (transcendental with small-angle
 branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
 small.
 """
@@ -381,19 +381,14 @@ class DmocProblem:
 
     def _galerkin_segment(self, k, parts):
         """`segment_terms` of segment k (internal residuals, μ⁻, μ⁺, stage g, stage ξ) from the values of
-        `_segment_groups(k)`; built once per segment when symbolic (the values are the variables)."""
-        if self.symbolic and k in self._galerkin_cache:
-            return self._galerkin_cache[k]
+        `_segment_groups(k)` (floats or AutoDiffXd)."""
         parts = list(parts)
         g = self.g[0] if k == 0 else parts.pop(0)
         xi, c0, c1 = parts.pop(0), parts.pop(0), parts.pop(0)
         internal = parts.pop(0) if self.scheme.internal_count else np.zeros(0)
         h = parts.pop(0) if self.free_time else self.h
         force = hold_force(self.vehicle.body_force, self.scheme, c0, c1)
-        terms = segment_terms(self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme)
-        if self.symbolic:
-            self._galerkin_cache[k] = terms
-        return terms
+        return segment_terms(self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme)
 
     def _add_dynamics(self):
         N = self.N
@@ -441,7 +436,6 @@ class DmocProblem:
         m_N = 𝕀ξ(T) by bounds), so each segment is one constraint, its terms evaluated once: the s − 1
         internal equations, μ⁻_k = m_k and μ⁺_k = m_{k+1} (together the node equations μ⁻_k = μ⁺_{k−1})."""
         N = self.N
-        self._galerkin_cache = {}
         self.node_momenta = self.prog.NewContinuousVariables(N + 1, self.group.dim, "m")
         self.prog.AddBoundingBoxConstraint(start_momentum, start_momentum, self.node_momenta[0])
         if self.goal[1] is not None:
@@ -469,8 +463,7 @@ class DmocProblem:
         respect to the segment's own variables by complex steps, all directions in one batch (exact to
         rounding, no subtraction), chained with the input's gradient. The vehicle's force model is
         evaluated once per stage on AutoDiffXd carrying those directions. Measured on the rigid body:
-        the same iterates as the AutoDiffXd evaluation of `segment_terms`, several times faster
-        (README)."""
+        the same iterates as the AutoDiffXd evaluation of `segment_terms`, in half the time (README)."""
         kinds, sizes = [kind for kind, _ in groups], [len(v) for _, v in groups]
         n, dim, internal_count = sum(sizes), self.group.dim, self.scheme.internal_count
         rows = (internal_count + 2) * dim
@@ -607,12 +600,12 @@ class DmocProblem:
             raise ValueError(f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}")
         self.prog.SetInitialGuess(self.xi, trajectory.xi)
         self.prog.SetInitialGuess(self.controls, trajectory.controls)
-        if self.galerkin and self.scheme.internal_count:
+        if self.galerkin:
             internal = trajectory.internal
             if internal is None or internal.shape[1] != self.scheme.internal_count:
                 internal = straight_internal(self.scheme, trajectory.xi)
-            self.prog.SetInitialGuess(self.internal, internal.reshape(self.N, -1))
-        if self.galerkin:
+            if self.scheme.internal_count:
+                self.prog.SetInitialGuess(self.internal, internal.reshape(self.N, -1))
             self.prog.SetInitialGuess(self.node_momenta, self.galerkin_node_momenta(trajectory, internal))
         self.prog.SetInitialGuess(self.g_variables, np.array([g[self.mask] for g in trajectory.g[1:]]))
         if self.free_time:
@@ -620,8 +613,6 @@ class DmocProblem:
 
     def galerkin_node_momenta(self, trajectory, internal=None):
         """m_0..m_N of a Galerkin-rule trajectory: each segment's μ⁻ at its first node, the last μ⁺ at node N."""
-        from dgmc_drake.optimization.trajectory import straight_internal
-
         internal = straight_internal(self.scheme, trajectory.xi) if internal is None else internal
         momenta = []
         for k in range(self.N):
