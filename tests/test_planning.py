@@ -295,6 +295,41 @@ def test_first_collision_agrees_with_the_clearance(name):
         assert (hit is None) == (world.clearance(g) >= margin), (p, world.clearance(g))
 
 
+@pytest.mark.parametrize("name", ["urban", "bugtrap", "parking"])
+def test_first_collision_agrees_with_the_clearance_next_to_every_obstacle(name):
+    """The broadphase's boxes are tight round box obstacles (1 mm): knots sampled right next to each
+    obstacle, where the ball round the vehicle just touches or just misses its box, still get the
+    answer of SceneGraph's clearance."""
+    from dgmc_drake.geometry.meshes import shape_mesh
+    from scipy.spatial.transform import Rotation
+
+    scene = load_scene(name)
+    world = SceneWorld(scene)
+    assert world._broadphase is not None
+    rng = np.random.default_rng(5)
+    margin = 0.3
+    reach = world._vehicle_radius + margin + 0.2
+    near = far = 0
+    for obstacle in world.obstacles:
+        V = np.asarray(shape_mesh(obstacle.shape).vertices, float)
+        lower, upper = V.min(0) - reach, V.max(0) + reach
+        for _ in range(150):
+            p = rng.uniform(lower, upper)
+            if scene.planar:
+                c, s = np.cos(p[0] * 7), np.sin(p[0] * 7)
+                g = np.array([[c, -s, p[0]], [s, c, p[1]], [0, 0, 1.0]])
+            else:
+                g = np.eye(4)
+                g[:3, :3] = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+                g[:3, 3] = p
+            clearance = world.clearance(g)
+            hit = world.first_collision([g], margin)
+            assert (hit is None) == (clearance >= margin), (obstacle.name, p, clearance)
+            near += clearance < margin
+            far += clearance >= margin
+    assert near > 20 and far > 20
+
+
 def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mass_library, bugtrap):
     from dgmc_drake.planning.refine import refine_plan
 

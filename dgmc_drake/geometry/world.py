@@ -135,16 +135,21 @@ class SceneWorld:
                 instance.set_proximity_properties(properties)
                 gid = sg.RegisterGeometry(self._vehicle_source, self._frame, instance)
                 self._vehicle[gid] = X
-        # A broadphase for `first_collision`: axis-aligned boxes round the static obstacles (a little
-        # inflated: the meshes are tessellations) and the radius of a ball round the vehicle.
+        # A broadphase for `first_collision`: axis-aligned boxes round the static obstacles and the radius
+        # of a ball round the vehicle. Boxes and polygon prisms are exact in their vertices (SceneGraph
+        # takes a prism as the hull of the same vertices), so their boxes get only 1 mm for rounding,
+        # far above SceneGraph's distance error (~1e-6 m); the other meshes are tessellations (spheres,
+        # cylinders, capsules) or stand in for V-HACD hulls, and their boxes are inflated by 2 %.
         self._vehicle_radius = 1.02 * float(np.linalg.norm(self._vertices, axis=1).max()) + 1e-3
+        self._heightmaps = any(o.shape.type == "heightmap" for o in self.obstacles)
         self._broadphase = None
-        if not self._moving and not any(o.shape.type == "heightmap" for o in self.obstacles):
+        if not self._moving and not self._heightmaps:
             boxes = []
             for obstacle in self.obstacles:
                 V = np.asarray(shape_mesh(obstacle.shape).vertices, float)
                 lower, upper = V.min(0), V.max(0)
-                pad = 0.02 * np.linalg.norm(upper - lower) + 1e-3
+                exact = obstacle.shape.type in ("box", "polygon")
+                pad = (1e-9 if exact else 0.02) * np.linalg.norm(upper - lower) + 1e-3
                 boxes.append((lower - pad, upper + pad))
             self._broadphase = (np.array([b[0] for b in boxes]).reshape(-1, 3), np.array([b[1] for b in boxes]).reshape(-1, 3))
         self.diagram = builder.Build()
@@ -236,36 +241,48 @@ class SceneWorld:
         keep it. Queries stop at the first hit and only look ``margin`` ahead (SceneGraph's broadphase
         skips far pairs): the fast test a planner runs on every primitive it places."""
         margin = float(margin)
-        times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
-        heightmaps = any(o.shape.type == "heightmap" for o in self.obstacles)
-        poses = FramePoseVector()
-        near = np.ones(len(configurations), bool)
-        if self._broadphase is not None and len(configurations):
+        G = np.asarray(configurations, dtype=float)
+        count = len(G)
+        if not count:
+            return None
+        times = None if times is None else np.asarray(times, float)
+        planar, height = self.scene.planar, self.scene.plane_height
+        if G.shape[1:] != ((3, 3) if planar else (4, 4)):
+            embed_affine(G[0], planar, height)  # its error names the expected shape
+        if self._broadphase is not None:
             # knots whose ball round the vehicle stays clear of every obstacle box by the margin are free
-            G = np.asarray(configurations, dtype=float)
-            if self.scene.planar:
-                points = np.column_stack([G[:, 0, 2], G[:, 1, 2], np.full(len(G), self.scene.plane_height)])
+            if planar:
+                points = np.column_stack([G[:, 0, 2], G[:, 1, 2], np.full(count, height)])
             else:
                 points = G[:, :3, 3]
             lower, upper = self._broadphase
             gap = np.maximum(np.maximum(lower[None] - points[:, None], points[:, None] - upper[None]), 0.0)
-            near = np.any(np.linalg.norm(gap, axis=2) <= self._vehicle_radius + margin, axis=1)
-        for k, (g, t) in enumerate(zip(configurations, times)):
-            if not near[k]:
-                continue
-            R, p = embed_affine(g, self.scene.planar, self.scene.plane_height)
+            candidates = np.flatnonzero(np.any(np.einsum("kbi,kbi->kb", gap, gap) <= (self._vehicle_radius + margin) ** 2, axis=1))
+        else:
+            candidates = range(count)
+        poses = FramePoseVector()
+        limit = margin + 1e-9
+        vehicle = self._vehicle
+        for k in candidates:
+            k = int(k)
+            g = G[k]
+            t = 0.0 if times is None else float(times[k])
+            if planar:
+                R, p = embed_affine(g, True, height)
+            else:
+                R, p = g[:3, :3], g[:3, 3]
             if np.abs(R.T @ R - np.eye(3)).max() > 1e-9:  # off the group: project (rare)
                 R = polar(R)
-            if heightmaps:  # the terrain's deepest-vertex rule lives in proximities
-                if any(c is not None and c.distance < margin for c in self.proximities(R, p, t, max_distance=margin + 1e-9)):
+            if self._heightmaps:  # the terrain's deepest-vertex rule lives in proximities
+                if any(c is not None and c.distance < margin for c in self.proximities(R, p, t, max_distance=limit)):
                     return k
                 continue
-            self._set_time(float(t))
-            poses.set_value(self._frame, RigidTransform(RotationMatrix(np.asarray(R, float)), np.asarray(p, float)))
+            self._set_time(t)
+            poses.set_value(self._frame, RigidTransform(RotationMatrix(R), p))
             self._vehicle_port.FixValue(self._sg_context, poses)
             self.queries += 1
-            for pair in self._query_port.Eval(self._sg_context).ComputeSignedDistancePairwiseClosestPoints(margin + 1e-9):
-                if pair.distance < margin and (pair.id_A in self._vehicle) != (pair.id_B in self._vehicle):
+            for pair in self._query_port.Eval(self._sg_context).ComputeSignedDistancePairwiseClosestPoints(limit):
+                if pair.distance < margin and (pair.id_A in vehicle) != (pair.id_B in vehicle):
                     return k
         return None
 
