@@ -165,7 +165,7 @@ def _ours(problem, seed, budget):
     planner.run(time_budget=max(budget - setup, 1e-3),
                 callback=lambda p: found.append({"time_s": setup + p.elapsed_s, "cost": p.best.cost, "plan": p.best}))
     info = {"setup_s": setup, "nodes": len(planner.nodes), "iterations": planner.iterations,
-            "collision_checks": planner.collision_checks}
+            "collision_checks": planner.collision_checks, "collision_cache_hits": planner.collision_cache_hits}
     return found, info, lambda c: peer.recheck_plan(problem, c["plan"])
 
 

@@ -229,6 +229,29 @@ def test_planner_is_deterministic_for_a_seed(point_mass_library, bugtrap):
     assert [n.edge for n in other.nodes] != runs[0][0]
 
 
+def test_remembered_collision_answers_change_nothing(point_mass_library, bugtrap):
+    """The planner remembers whether a primitive placed at a pose collides; a planner that asks
+    SceneGraph every time builds the same roadmap (hybrid mode, on past its first path)."""
+    library, _ = point_mass_library
+    scene, world = bugtrap
+
+    class Forgetful(Planner):
+        def _collides_primitive(self, pose, index):
+            return self._collides(pose, self.library.primitives[index].states)
+
+    runs = []
+    for kind in (Planner, Forgetful):
+        model = library.model
+        goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
+        planner = kind(library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=3, margin=0.05)
+        planner.run(max_iterations=300)
+        runs.append(([(n.edge, n.cost, n.alive, n.pose.tobytes()) for n in planner.nodes], planner.history and [c for _, c, _ in planner.history],
+                     planner.collision_checks, planner.collision_cache_hits))
+    assert runs[0][:2] == runs[1][:2] and runs[0][1]
+    assert runs[0][3] > 0 and runs[1][3] == 0
+    assert runs[0][2] < runs[1][2]  # fewer SceneGraph checks
+
+
 def test_planner_refuses_bad_input(point_mass_library, bugtrap):
     library, _ = point_mass_library
     scene, world = bugtrap

@@ -19,7 +19,9 @@ One iteration (`Planner.step`):
    that turn on the spot), if it brings the vehicle closer (the first primitive need not: a vehicle
    facing away must first turn) and is collision-free (SceneGraph, `SceneWorld.first_collision` with
    the safety ``margin``, and inside the bounds); repeat until within ``d_min`` or no primitive makes
-   progress (at most ``max_sequence``).
+   progress (at most ``max_sequence``). The answer for a primitive placed at a pose is remembered
+   (the greedy tries the same primitives from the same nodes towards other samples):
+   ``collision_checks`` counts the checks made, ``collision_cache_hits`` the ones answered from memory.
 4. ImproveCost: the new node is kept only if its cost-to-come plus the heuristic to the goal is below the
    best cost so far, and below every earlier node's in its cell (trim, position on a d_min/2 grid,
    heading in 1/32 turns).
@@ -264,6 +266,10 @@ class Planner:
         self._radius = np.array([self._turning[n][1] if self._turning[n][0] == "arc" else 0.0 for n in names])
         self._spin = np.array([self._turning[n][1] if self._turning[n][0] == "spin" else 0.0 for n in names])
         self.collision_checks = 0
+        self.collision_cache_hits = 0
+        # whether primitive i placed at a pose collides, keyed by (the pose's bytes, i): the greedy tries
+        # the same primitives from the same nodes again and again (towards other samples)
+        self._collision_cache = {}
         start_pose = np.asarray(start, dtype=float)
         self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
         if self._collides(start_pose, library.trims[start_trim].state[None]):
@@ -351,6 +357,16 @@ class Planner:
         self.collision_checks += 1
         return self.world.first_collision(g, self.margin) is not None
 
+    def _collides_primitive(self, pose, index):
+        """`_collides` of library primitive ``index`` placed at ``pose``, remembered per (pose, index)."""
+        key = (np.asarray(pose, dtype=float).tobytes(), index)
+        hit = self._collision_cache.get(key)
+        if hit is None:
+            hit = self._collision_cache[key] = self._collides(pose, self.library.primitives[index].states)
+        else:
+            self.collision_cache_hits += 1
+        return hit
+
     def _candidates(self, pose, trim):
         indices = np.array(self._useful[trim], dtype=int)
         if not len(indices):
@@ -384,7 +400,7 @@ class Planner:
             for j in order[: self.extend_tries]:
                 if not np.isfinite(scores[j]):
                     break
-                if not self._collides(pose, library.primitives[indices[j]].states):
+                if not self._collides_primitive(pose, int(indices[j])):
                     chosen = j
                     break
             if chosen is None:
@@ -430,7 +446,7 @@ class Planner:
         stop = self._stops[trim][0]
         placed = pose
         for i in stop:
-            if self._collides(placed, library.primitives[i].states):
+            if self._collides_primitive(placed, i):
                 return None
             placed = placed @ library.primitives[i].displacement
         return sequence + list(stop), cost + sum(self._costs[i] for i in stop), None
