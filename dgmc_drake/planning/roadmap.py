@@ -252,6 +252,10 @@ class Planner:
         # primitives that leave the pose where it was (hovering in place) cannot help a static plan
         self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
                         for trim, indices in library.starting.items()}
+        # per trim, the useful primitives' indices, displacements and end trims (the greedy's candidates)
+        self._candidate_table = {trim: (np.array(indices, dtype=int), self._displacements[np.array(indices, dtype=int)],
+                                        [library.primitives[i].end for i in indices])
+                                 for trim, indices in self._useful.items()}
         shortest = min((p for p in library.primitives if p.kind == "trim" and np.linalg.norm(model.position(p.displacement)) > 0),
                        key=lambda p: p.steps, default=None)
         self.d_min = float(d_min) if d_min is not None else (
@@ -275,6 +279,9 @@ class Planner:
         if self._collides(start_pose, library.trims[start_trim].state[None]):
             raise ValueError(f"the start state collides (clearance below the margin {self.margin} m) or is outside the bounds")
         self._positions = [model.position(start_pose)]
+        # the nodes' poses, positions, trim ids and costs as arrays (`_node_arrays`), grown as nodes are added
+        self._arrays = None
+        self._arrays_count = 0
         self._cells = {self._cell(start_pose, start_trim): 0.0}
         self.best = None
         self.best_node = None
@@ -308,30 +315,34 @@ class Planner:
         offset = target - self.model.position(poses)
         heading = self.model.heading(poses)
         c, s = np.cos(heading), np.sin(heading)
-        x, y = c * offset[..., 0] + s * offset[..., 1], -s * offset[..., 0] + c * offset[..., 1]
+        ox, oy = offset[..., 0], offset[..., 1]
+        x, y = c * ox + s * oy, -s * ox + c * oy
         if isinstance(trims, np.ndarray):  # trim ids (the nodes' cached array)
             ids = trims
         else:
             ids = np.fromiter((self._trim_id[t] for t in trims), dtype=int, count=len(trims))
-        radius, spin = self._radius[ids], self._spin[ids]
-        planar = np.hypot(x, y)
-        bearing = np.abs(np.arctan2(y, x))
-        if self.model.reverses:
-            bearing = np.minimum(bearing, np.pi - bearing)
-        horizontal = planar + spin * bearing
+        radius = self._radius[ids]
         arcs = radius > 0
-        if arcs.any():
-            # both turning directions (and, reversing, both ways of travel) in one vectorised call
-            sx = (1, 1, -1, -1) if self.model.reverses else (1, 1)
-            sy = (1, -1, 1, -1) if self.model.reverses else (1, -1)
-            X = np.concatenate([a * x[arcs] for a in sx])
-            Y = np.concatenate([b * y[arcs] for b in sy])
-            lengths = _arc_to_point(X, Y, np.tile(radius[arcs], len(sx))).reshape(len(sx), -1).min(axis=0)
-            horizontal = horizontal.copy()
-            horizontal[arcs] = lengths
+        if arcs.all():  # every trim turns on arcs (the common case): no bearings needed
+            horizontal = self._arc_lengths(x, y, radius)
+        else:
+            planar = np.hypot(x, y)
+            bearing = np.abs(np.arctan2(y, x))
+            if self.model.reverses:
+                bearing = np.minimum(bearing, np.pi - bearing)
+            horizontal = planar + self._spin[ids] * bearing
+            if arcs.any():
+                horizontal[arcs] = self._arc_lengths(x[arcs], y[arcs], radius[arcs])
         if offset.shape[-1] == 3:
             return np.hypot(horizontal, offset[..., 2])
         return horizontal
+
+    def _arc_lengths(self, x, y, radius):
+        """The shortest path of curvature ≤ 1/r to body-frame points (x, y): the better turning direction
+        (and, for vehicles that reverse, way of travel), in one vectorised `_arc_to_point` call."""
+        if self.model.reverses:  # rows (x, y), (x, -y), (-x, y), (-x, -y)
+            return _arc_to_point(x * _SIGNS_X, y * _SIGNS_Y, radius).min(axis=0)
+        return _arc_to_point(x, y * _SIGNS_Y[:2], radius).min(axis=0)  # rows (x, y), (x, -y)
 
     def score(self, poses, trims, target):
         """`reach` (kept under this name for the nearest-node query and `extend`)."""
@@ -368,10 +379,12 @@ class Planner:
         return hit
 
     def _candidates(self, pose, trim):
-        indices = np.array(self._useful[trim], dtype=int)
+        """The primitives that can follow ``trim`` (hovering in place left out): (indices, end poses,
+        end trims)."""
+        indices, displacements, ends = self._candidate_table[trim]
         if not len(indices):
-            return indices, np.zeros((0,) + pose.shape)
-        return indices, pose @ self._displacements[indices]
+            return indices, np.zeros((0,) + pose.shape), ends
+        return indices, pose @ displacements, ends
 
     def _greedy(self, node, score, arrived):
         """Greedy sequencing (Sec. 4.4.2) from a node: repeatedly the collision-free primitive that takes
@@ -384,10 +397,10 @@ class Planner:
         for _ in range(self.max_sequence):
             if arrived(current):
                 break
-            indices, ends = self._candidates(pose, trim)
+            indices, ends, end_trims = self._candidates(pose, trim)
             if not len(indices):
                 break
-            scores = score(ends, [library.primitives[i].end for i in indices])
+            scores = score(ends, end_trims)
             progress = current - scores
             helps = np.isfinite(scores) & (progress > 1e-9)
             if helps.any():
@@ -474,6 +487,26 @@ class Planner:
             if not node.goal and estimate >= bound:
                 node.alive = False
 
+    def _node_arrays(self):
+        """(poses, positions, trim ids, costs-to-come) of the nodes as arrays, appended to as nodes come
+        (a node's pose, trim and cost do not change once it is added)."""
+        count = len(self.nodes)
+        if self._arrays is None or len(self._arrays[0]) < count:
+            capacity = max(64, 2 * count)
+            pose = self.nodes[0].pose
+            grown = (np.zeros((capacity,) + pose.shape), np.zeros((capacity, len(self._positions[0]))),
+                     np.zeros(capacity, dtype=int), np.zeros(capacity))
+            if self._arrays is not None:
+                for new, old in zip(grown, self._arrays):
+                    new[: self._arrays_count] = old[: self._arrays_count]
+            self._arrays = grown
+        poses, positions, ids, costs = self._arrays
+        for k in range(self._arrays_count, count):
+            node = self.nodes[k]
+            poses[k], positions[k], ids[k], costs[k] = node.pose, self._positions[k], self._trim_id[node.trim], node.cost
+        self._arrays_count = count
+        return poses[:count], positions[:count], ids[:count], costs[:count]
+
     def _cell(self, pose, trim, belief=None):
         """The node's cell: its trim, its position on a grid of d_min/2, its heading in 1/32 turns (and
         `belief_key`).
@@ -496,20 +529,17 @@ class Planner:
         alive = np.array([n.alive and not n.goal for n in self.nodes])
         if not alive.any():
             return False
-        positions = np.array(self._positions)
+        poses, positions, ids, costs = self._node_arrays()
         # hybrid: RRT until the first path; then the roadmap, interleaved with exploration (one sample
         # in ``explore_fraction`` still extends the nearest node, under the cost bound)
         exploring = self.mode == "rrt" or (self.mode == "hybrid" and (self.best is None or self.rng.random() < self.explore_fraction))
         if exploring:  # the nearest node by the greedy's own distance (heading included)
             if self.nearest == "reach":
-                poses = np.array([n.pose for n in self.nodes])
-                ids = np.fromiter((self._trim_id[n.trim] for n in self.nodes), dtype=int, count=len(self.nodes))
                 distance = np.where(alive, self.score(poses, ids, target), np.inf)
             else:
                 distance = np.where(alive, np.linalg.norm(positions - target, axis=1), np.inf)
             order = [int(np.argmin(distance))]
         else:
-            costs = np.array([n.cost for n in self.nodes])
             estimate = costs + self._rate * np.linalg.norm(positions - target, axis=1) / max(self._speed, 1e-12)
             estimate[~alive] = np.inf
             order = [int(i) for i in np.argsort(estimate, kind="stable")[: self.extend_tries] if np.isfinite(estimate[i])]
@@ -602,15 +632,21 @@ def path_segments(library, nodes, index):
     return segments
 
 
+_SIGNS_X = np.array([[1.0], [1.0], [-1.0], [-1.0]])
+_SIGNS_Y = np.array([[1.0], [-1.0], [1.0], [-1.0]])
+
+
 def _arc_to_point(x, y, r):
     """Length of the shortest path from the origin heading along +x that turns left on a circle of radius
     r > 0 and then goes straight to (x, y); inf where the point lies inside that circle (then the right
     turn, `_arc_to_point(x, -y, r)`, reaches it)."""
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.asarray(r, dtype=float)
-        dc = np.hypot(x, y - r)
+        below = y - r
+        dc = np.hypot(x, below)
         tangent = np.sqrt(np.maximum(dc ** 2 - r ** 2, 0.0))
-        gamma = np.arccos(np.clip(r / np.where(dc > 0, dc, 1.0), -1.0, 1.0))
-        alpha = np.mod(np.arctan2(y - r, x) - gamma + np.pi / 2, 2 * np.pi)
+        # np.clip(·, -1, 1) as two ufuncs (the same values, without np.clip's Python overhead)
+        gamma = np.arccos(np.minimum(np.maximum(r / np.where(dc > 0, dc, 1.0), -1.0), 1.0))
+        alpha = np.mod(np.arctan2(below, x) - gamma + np.pi / 2, 2 * np.pi)
         alpha = np.where(alpha > 2 * np.pi - 1e-12, 0.0, alpha)
         return np.where(dc >= r, r * alpha + tangent, np.inf)
