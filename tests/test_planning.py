@@ -229,6 +229,29 @@ def test_planner_is_deterministic_for_a_seed(point_mass_library, bugtrap):
     assert [n.edge for n in other.nodes] != runs[0][0]
 
 
+def test_remembered_collision_answers_change_nothing(point_mass_library, bugtrap):
+    """The planner remembers whether a primitive placed at a pose collides; a planner that asks
+    SceneGraph every time builds the same roadmap (hybrid mode, on past its first path)."""
+    library, _ = point_mass_library
+    scene, world = bugtrap
+
+    class Forgetful(Planner):
+        def _collides_primitive(self, pose, index):
+            return self._collides(pose, self.library.primitives[index].states)
+
+    runs = []
+    for kind in (Planner, Forgetful):
+        model = library.model
+        goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
+        planner = kind(library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=3, margin=0.05)
+        planner.run(max_iterations=300)
+        runs.append(([(n.edge, n.cost, n.alive, n.pose.tobytes()) for n in planner.nodes], planner.history and [c for _, c, _ in planner.history],
+                     planner.collision_checks, planner.collision_cache_hits))
+    assert runs[0][:2] == runs[1][:2] and runs[0][1]
+    assert runs[0][3] > 0 and runs[1][3] == 0
+    assert runs[0][2] < runs[1][2]  # fewer SceneGraph checks
+
+
 def test_planner_refuses_bad_input(point_mass_library, bugtrap):
     library, _ = point_mass_library
     scene, world = bugtrap
@@ -293,6 +316,41 @@ def test_first_collision_agrees_with_the_clearance(name):
             g[:3, 3] = p
         hit = world.first_collision([g], margin)
         assert (hit is None) == (world.clearance(g) >= margin), (p, world.clearance(g))
+
+
+@pytest.mark.parametrize("name", ["urban", "bugtrap", "parking"])
+def test_first_collision_agrees_with_the_clearance_next_to_every_obstacle(name):
+    """The broadphase's boxes are tight round box obstacles (1 mm): knots sampled right next to each
+    obstacle, where the ball round the vehicle just touches or just misses its box, still get the
+    answer of SceneGraph's clearance."""
+    from dgmc_drake.geometry.meshes import shape_mesh
+    from scipy.spatial.transform import Rotation
+
+    scene = load_scene(name)
+    world = SceneWorld(scene)
+    assert world._broadphase is not None
+    rng = np.random.default_rng(5)
+    margin = 0.3
+    reach = world._vehicle_radius + margin + 0.2
+    near = far = 0
+    for obstacle in world.obstacles:
+        V = np.asarray(shape_mesh(obstacle.shape).vertices, float)
+        lower, upper = V.min(0) - reach, V.max(0) + reach
+        for _ in range(150):
+            p = rng.uniform(lower, upper)
+            if scene.planar:
+                c, s = np.cos(p[0] * 7), np.sin(p[0] * 7)
+                g = np.array([[c, -s, p[0]], [s, c, p[1]], [0, 0, 1.0]])
+            else:
+                g = np.eye(4)
+                g[:3, :3] = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+                g[:3, 3] = p
+            clearance = world.clearance(g)
+            hit = world.first_collision([g], margin)
+            assert (hit is None) == (clearance >= margin), (obstacle.name, p, clearance)
+            near += clearance < margin
+            far += clearance >= margin
+    assert near > 20 and far > 20
 
 
 def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mass_library, bugtrap):
