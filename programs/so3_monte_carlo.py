@@ -25,6 +25,8 @@ method solves the same goals, side by side in one run:
   variational discretisation, order 6; node torques under a first-order hold) with SNOPT, from the
   quadratic guess; it succeeds like ``direct`` (its re-simulation is `GalerkinIntegrator`'s).
 - ``dircol`` (sweep only): Drake's `DirectCollocation` on a quaternion rigid body, with SNOPT.
+- ``galerkin`` and ``dircol`` are solved to SNOPT feasibility 1e-11 (`ACCURACY_SNOPT_OPTIONS`), so the
+  sweep's accuracy column measures the discretisations rather than the solvers' stopping points.
 
 What is reported:
 
@@ -92,6 +94,15 @@ def _direct(goal, N):
             "controls": solution.trajectory.controls}
 
 
+ACCURACY_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-11}
+"""The sweep solves the Galerkin rule and DirectCollocation to this feasibility, so that their re-simulated
+errors are closer to the discretisations' than to the solvers' stopping points: at SNOPT's 1e-9 (ours)
+and 1e-7 (DirCol's `DIRCOL_SNOPT_OPTIONS`) both stopped 1e-8 to 1e-7 off at N = 256. At 1e-11
+DirectCollocation reaches its discretisation error (5e-11 at N = 256, no lower at 1e-13), and the
+Galerkin rule 1e-10 to 1e-9 for N ≥ 32: its own error is far below (1e-13 at N = 256 when solved to
+1e-13, where SNOPT may end with info 41). Solve times were the same within noise (README)."""
+
+
 def _galerkin(goal, N, stages=3):
     """The direct method under the Galerkin rule (order 2·stages), re-checked by its own integrator."""
     from dgmc_drake.optimization import DmocProblem
@@ -101,7 +112,7 @@ def _galerkin(goal, N, stages=3):
     problem = DmocProblem(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), duration=DURATION,
                           force_rule="galerkin", stages=stages)
     build = time.perf_counter() - began
-    solution = problem.solve("snopt")
+    solution = problem.solve("snopt", solver_options=ACCURACY_SNOPT_OPTIONS)
     miss = _dmoc.resimulation_error(problem, solution)
     return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
             "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
@@ -143,7 +154,7 @@ def _casadi(goal, N):
 
 
 def _dircol(goal, N):
-    solution = peers.direct_collocation_quaternion(INERTIA, goal, N, DURATION)
+    solution = peers.direct_collocation_quaternion(INERTIA, goal, N, DURATION, solver_options=ACCURACY_SNOPT_OPTIONS)
     return {"success": solution.success, "time_s": solution.solve_time_s, "build_s": solution.build_time_s,
             "iterations": solution.iterations, "cost": solution.cost, "status": solution.status,
             "control": solution.details["control"]}
