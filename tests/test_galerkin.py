@@ -231,6 +231,12 @@ def test_galerkin_bad_requests():
         DmocProblem(body, 8, *ends, force_rule="galerkin", velocity_subspace=np.eye(3)[:, :2])
     with pytest.raises(ValueError, match="stages"):
         DmocProblem(body, 8, *ends, force_rule="galerkin", stages=0)
+    from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+
+    guess = DmocProblem(body, 8, *ends, force_rule="galerkin").initial_guess()
+    bare = DiscreteTrajectory(guess.g, guess.xi, guess.controls, guess.h, "galerkin")
+    with pytest.raises(ValueError, match="needs its internal nodes"):
+        bare.resimulate(body, np.zeros(3))
     with pytest.raises(ValueError, match="replay covers the midpoint rule"):
         problem = DmocProblem(body, 8, *ends, force_rule="galerkin")
         problem.replay(problem.initial_guess())
@@ -284,3 +290,18 @@ def test_galerkin_guess_satisfies_the_dynamics(method):
     assert problem.max_constraint_violation(problem.prog.initial_guess()) < 1e-10
     g, _ = guess.resimulate(problem.vehicle, np.zeros(3))  # so its controls re-simulate to its kinematics
     assert np.abs(g - guess.g).max() < 1e-9
+
+
+def test_galerkin_running_cost_is_the_gauss_rule_over_the_hold():
+    """add_running_cost under the Galerkin rule integrates over the stages with the held controls: for
+    cost = u_x² (quadratic in t on each segment, which the 3-point Gauss rule integrates exactly) it is
+    ∫ u_x(t)² dt of the first-order hold, here by a dense Simpson rule."""
+    problem = so3_galerkin(8)
+    bindings = problem.add_running_cost(lambda g, xi, c: c[0] * c[0] + 0 * xi[0])
+    solution = problem.solve("snopt")
+    assert solution.success, solution.status
+    x = solution.result.get_x_val()
+    running = sum(float(problem.prog.EvalBinding(b, x)[0]) for b in bindings)
+    u = solution.trajectory.controls
+    simpson = 2 * effort_of_the_hold(np.column_stack([u[:, 0], 0 * u[:, 0], 0 * u[:, 0]]), 1.0)
+    assert running == pytest.approx(simpson, rel=1e-9)

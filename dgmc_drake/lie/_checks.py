@@ -100,6 +100,18 @@ def fraction(value, name):
     return float(value)
 
 
+def values_and_jacobian(array, size):
+    """(float values (n,), Jacobian (n, size)) of a flat array of floats and AutoDiffXd entries carrying
+    ``size`` derivatives; floats and AutoDiffXd without derivatives get zero rows."""
+    entries = np.asarray(array, dtype=object).reshape(-1)
+    values = np.array([e.value() if isinstance(e, AutoDiffXd) else float(e) for e in entries])
+    jacobian = np.zeros((len(entries), size))
+    for row, e in enumerate(entries):
+        if isinstance(e, AutoDiffXd) and len(e.derivatives()):
+            jacobian[row] = e.derivatives()
+    return values, jacobian
+
+
 def numeric_values(array):
     """Float values of an array of floats and AutoDiffXd entries, or None if it holds symbolic entries."""
     array = np.asarray(array)

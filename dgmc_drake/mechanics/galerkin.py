@@ -26,8 +26,9 @@ scheme close to, but not the same as, the midpoint one. Measured on the rigid bo
 under a smooth torque (terminal orientation error against a tight continuous reference under the same
 first-order-hold torque; tests/test_galerkin.py): s = 2 falls 16x and s = 3 64x per halving of h.
 
-Scalar types: every function here takes floats, AutoDiffXd or (for τ = cay, where all maps are
-rational) Drake symbolic expressions, which is how `DmocProblem(force_rule="galerkin")` poses them.
+Scalar types: the terms take floats, AutoDiffXd, Drake symbolic expressions and, for τ = cay (all
+maps rational), complex numbers, which is how `DmocProblem(force_rule="galerkin")` takes their
+Jacobian by complex steps.
 """
 
 import numpy as np
@@ -68,13 +69,9 @@ class GalerkinScheme:
         return f"GalerkinScheme(stages={self.stages})"
 
 
-def _array(values):
-    values = list(values)
-    return np.array(values, dtype=object) if any(np.asarray(v).dtype == object for v in values) else np.array(values, dtype=float)
-
-
 def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
-    """(internal residuals (s−1, k), μ⁻, μ⁺, stage configurations, stage velocities) of one segment.
+    """(internal residuals (s−1, k), μ⁻, μ⁺, stage configurations, stage velocities) of one segment:
+    `segment_terms_batch` on a batch of one.
 
     Args:
         group: the `dgmc_drake.lie` group; tau: "cay" or "exp".
@@ -84,90 +81,59 @@ def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
         g: g_k (n, n); xi: ξ_k (k,), so Θ_k = h ξ_k; internal: β (s−1, k); h: the time step.
         scheme: a `GalerkinScheme`.
     """
-    s, dim = scheme.stages, group.dim
-    d_map, d_inv, D_d_inv, tau_map = (getattr(group, f"_d{tau}"), getattr(group, f"_d{tau}_inv"),
-                                     getattr(group, f"_D_d{tau}_inv"), getattr(group, f"_{tau}"))
-    internal = np.asarray(internal).reshape(s - 1, dim)
-    # The nodes are θ_j = h v_j with v = (0, β_1, …, β_{s−1}, ξ): θ(c_i h) = h Σ_j ℓ_j(c_i) v_j and
-    # θ̇(c_i h) = Σ_j ℓ_j'(c_i) v_j (no division by h, so a symbolic free h stays polynomial here).
-    v = _array([np.zeros(dim)] + [internal[j] for j in range(s - 1)] + [np.asarray(xi)])
-    theta = h * (scheme.basis @ v)
-    rate = scheme.basis_rate @ v
-    basis = np.eye(dim)
-    grad = [0.0] * (s + 1)  # ∂S/∂θ_j + Q_j, j = 0..s (j = 0 is the fixed θ(0) = 0: unused)
-    work = 0.0
-    stage_g, stage_xi = [], []
-    for i in range(s):
-        D = d_map(-theta[i])
-        velocity = D @ rate[i]
-        momentum = inertia @ velocity
-        Dt_p = D.T @ momentum
-        derivatives = D_d_inv(_rows(-theta[i], dim), basis)
-        # p·∂ξ/∂θ along e_m: (Dᵀp)·(D_d_inv(−θ)[e_m] ξ).
-        along_theta = _array([(derivatives[m] @ velocity) @ Dt_p for m in range(dim)])
-        g_i = g @ tau_map(theta[i])
-        stage_g.append(g_i)
-        stage_xi.append(velocity)
-        F = None if force is None else force(i, g_i, velocity)
-        weight = h * scheme.weights[i]
-        for j in range(1, s + 1):
-            term = weight * (scheme.basis[i, j] * along_theta + scheme.basis_rate[i, j] / h * Dt_p)
-            if F is not None:
-                term = term + weight * scheme.basis[i, j] * (D.T @ F)
-            grad[j] = grad[j] + term
-        if F is not None:
-            work = work + weight * (group._Ad(group._inverse(tau_map(theta[i]))).T @ F)
-    Theta = h * v[-1]
-    P = grad[s]
-    leaving = d_inv(Theta).T @ P - work
-    arriving = d_inv(-Theta).T @ P
-    residuals = _array(grad[1:s]) if s > 1 else np.zeros((0, dim))
-    return residuals, leaving, arriving, stage_g, stage_xi
+    one = None if force is None else (lambda i, g_i, xi_i: np.asarray(force(i, g_i[0], xi_i[0]))[None])
+    residuals, leaving, arriving, stage_g, stage_xi = segment_terms_batch(
+        group, tau, inertia, one, np.asarray(g)[None], np.asarray(xi)[None], np.asarray(internal)[None], h, scheme)
+    return residuals[0], leaving[0], arriving[0], [x[0] for x in stage_g], [x[0] for x in stage_xi]
 
 
 def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
-    """`segment_terms` for a batch of B segments on numeric arrays (floats or complex, for complex-step
-    derivatives): g (B, n, n), xi (B, k), internal (B, s−1, k), h a scalar or (B,); ``force(i, g_i, ξ_i)``
-    takes and returns batches, (B, n, n), (B, k) → (B, k), or is None. Returns (internal residuals
-    (B, s−1, k), μ⁻ (B, k), μ⁺ (B, k))."""
+    """The Galerkin terms of a batch of B segments (module docstring), on floats, complex numbers (for
+    complex-step derivatives) or Drake scalars (object arrays): g (B, n, n), xi (B, k), internal
+    (B, s−1, k), h a scalar or (B,); ``force(i, g_i, ξ_i)`` takes and returns batches, (B, n, n), (B, k)
+    → (B, k), or is None. Returns (internal residuals (B, s−1, k), μ⁻ (B, k), μ⁺ (B, k), stage
+    configurations [s × (B, n, n)], stage velocities [s × (B, k)])."""
     s, dim = scheme.stages, group.dim
     d_map, d_inv, D_d_inv, tau_map = (getattr(group, f"_d{tau}"), getattr(group, f"_d{tau}_inv"),
                                      getattr(group, f"_D_d{tau}_inv"), getattr(group, f"_{tau}"))
     batch = len(xi)
     h = np.broadcast_to(np.asarray(h), (batch,))[:, None]
+    # The nodes are θ_j = h v_j with v = (0, β_1, …, β_{s−1}, ξ): θ(c_i h) = h Σ_j ℓ_j(c_i) v_j and
+    # θ̇(c_i h) = Σ_j ℓ_j'(c_i) v_j.
     v = np.concatenate([np.zeros((batch, 1, dim), dtype=xi.dtype), np.asarray(internal).reshape(batch, s - 1, dim),
                         xi[:, None, :]], axis=1)
     theta = h[:, :, None] * np.einsum("ij,bjk->bik", scheme.basis, v)
     rate = np.einsum("ij,bjk->bik", scheme.basis_rate, v)
     basis = np.broadcast_to(np.eye(dim), (batch, dim, dim))
-    grad = np.zeros((batch, s + 1, dim), dtype=np.result_type(v, theta, g))
-    work = np.zeros((batch, dim), dtype=grad.dtype)
+    # ∂S/∂θ_j + Q_j for j = 1..s, summed over the stages (lists, so that the scalar type follows the
+    # terms: float kinematics with AutoDiffXd forces give AutoDiffXd sums)
+    grad, work = [0.0] * (s + 1), 0.0
+    stage_g, stage_xi = [], []
     for i in range(s):
         D = d_map(-theta[:, i])
         velocity = np.einsum("bkl,bl->bk", D, rate[:, i])
         Dt_p = np.einsum("blk,bl->bk", D, velocity @ inertia.T)
         derivatives = D_d_inv(np.broadcast_to(-theta[:, i][:, None, :], (batch, dim, dim)), basis)  # (B, m, k, k)
+        # p·∂ξ/∂θ along e_m: (Dᵀp)·(D_d_inv(−θ)[e_m] ξ)
         along_theta = np.einsum("bmkl,bl,bk->bm", derivatives, velocity, Dt_p)
         step = tau_map(theta[:, i])
-        F = None if force is None else force(i, g @ step, velocity)
+        stage_g.append(g @ step)
+        stage_xi.append(velocity)
+        F = None if force is None else force(i, stage_g[-1], velocity)
         weight = h * scheme.weights[i]
         for j in range(1, s + 1):
             term = scheme.basis[i, j] * along_theta + scheme.basis_rate[i, j] / h * Dt_p  # ∂/∂θ_j, θ_j = h v_j
             if F is not None:
                 term = term + scheme.basis[i, j] * np.einsum("blk,bl->bk", D, F)
-            grad[:, j] += weight * term
+            grad[j] = grad[j] + weight * term
         if F is not None:
             work = work + weight * np.einsum("blk,bl->bk", group._Ad(group._inverse(step)), F)
     Theta = h * v[:, -1]
-    P = grad[:, s]
+    P = grad[s]
     leaving = np.einsum("blk,bl->bk", d_inv(Theta), P) - work
     arriving = np.einsum("blk,bl->bk", d_inv(-Theta), P)
-    return grad[:, 1:s], leaving, arriving
-
-
-def _rows(x, dim):
-    """dim copies of the vector x as a (dim, k) array (for the batched directional derivatives)."""
-    return np.array([x] * dim, dtype=x.dtype)
+    residuals = np.stack(grad[1:s], axis=1) if s > 1 else np.zeros((batch, 0, dim))
+    return residuals, leaving, arriving, stage_g, stage_xi
 
 
 def hold_force(body_force, scheme, c0, c1):
@@ -222,17 +188,16 @@ class GalerkinIntegrator:
         scale = max(1.0, np.abs(momentum).max())
         for _ in range(self.max_iterations):
             seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
-            residuals, leaving, _, _, _ = self._terms(g, seeded, force)
+            residuals, leaving, arriving, _, _ = self._terms(g, seeded, force)
             r = np.concatenate([np.asarray(residuals, dtype=object).ravel(), leaving - momentum])
-            value = np.array([v.value() if isinstance(v, AutoDiffXd) else float(v) for v in r])
+            value, jacobian = _checks.values_and_jacobian(r, len(z))
             if np.abs(value).max() <= self.tolerance * scale:
                 break
-            jacobian = np.array([v.derivatives() if isinstance(v, AutoDiffXd) else np.zeros(len(z)) for v in r])
             z = z - np.linalg.solve(jacobian, value)
         else:
             raise ConvergenceError(f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
                                    f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h")
-        _, _, arriving, _, _ = self._terms(g, z, force)
+        arriving = _checks.numeric_values(arriving)  # at the converged z, from the last evaluation
         xi = z[(s - 1) * dim:]
         g_next = g @ getattr(self.group, f"_{self.tau.name}")(self.h * xi)
         return g_next, self.inertia_inv @ arriving, xi, z[: (s - 1) * dim].reshape(s - 1, dim)

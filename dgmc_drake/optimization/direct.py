@@ -41,13 +41,13 @@ the nodes with a first-order hold between them (the continuous signal is their l
 that module, with the node momenta m_0..m_N as variables (``problem.node_momenta``) so that each
 segment is one constraint. Its Jacobian is taken by complex steps for τ = cay (all maps rational) and
 on AutoDiffXd for exp; symbolic expressions of these terms grow too large to be fast. Effort is the
-exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} + u_{k+1}ᵀWu_{k+1}). Re-simulated on the continuous vehicle, the controls of a solution reach the goal to
-O(h^{2s}) (the so3-monte-carlo bench measures it against DirectCollocation). Not with a
-velocity_subspace.
+exact integral ½∫uᵀWu dt of the hold, Σ (h/6)(u_kᵀWu_k + u_kᵀWu_{k+1} + u_{k+1}ᵀWu_{k+1}).
+Re-simulated on the continuous vehicle, the controls of a solution reach the goal to O(h^{2s}) (the
+so3-monte-carlo bench measures it against DirectCollocation). Not with a velocity_subspace.
 
 Evaluation (midpoint and nodal rules): with τ = cay every map is rational, so the constraints are
-symbolic expressions evaluated by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp (transcendental with small-angle
-branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
+symbolic expressions evaluated by Drake in C++ (the fastest pattern measured, DESIGN.md); with τ = exp
+(transcendental with small-angle branches) they are Python constraints on AutoDiffXd, one per node or segment so the sparsity stays
 small.
 """
 
@@ -374,19 +374,19 @@ class DmocProblem:
         h = parts.pop(0) if self.free_time else self.h
         return g, xi, control, h
 
-    def _segment_controls(self, k, parts):
-        """(c_k, c_{k+1}) from the values of `_segment_groups(k)` (nodal and Galerkin rules)."""
-        offset = 0 if k == 0 else 1
-        return parts[offset + 1], parts[offset + 2]
-
-    def _galerkin_segment(self, k, parts):
-        """`segment_terms` of segment k (internal residuals, μ⁻, μ⁺, stage g, stage ξ) from the values of
-        `_segment_groups(k)` (floats or AutoDiffXd)."""
+    def _galerkin_arguments(self, k, parts):
+        """(g_k, ξ_k, c_k, c_{k+1}, β_k, h) from the values of `_segment_groups(k)` (Galerkin rule)."""
         parts = list(parts)
         g = self.g[0] if k == 0 else parts.pop(0)
         xi, c0, c1 = parts.pop(0), parts.pop(0), parts.pop(0)
         internal = parts.pop(0) if self.scheme.internal_count else np.zeros(0)
         h = parts.pop(0) if self.free_time else self.h
+        return g, xi, c0, c1, internal, h
+
+    def _galerkin_segment(self, k, parts):
+        """`segment_terms` of segment k (internal residuals, μ⁻, μ⁺, stage g, stage ξ) from the values of
+        `_segment_groups(k)` (floats or AutoDiffXd)."""
+        g, xi, c0, c1, internal, h = self._galerkin_arguments(k, parts)
         force = hold_force(self.vehicle.body_force, self.scheme, c0, c1)
         return segment_terms(self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme)
 
@@ -483,13 +483,10 @@ class DmocProblem:
                     parts.append(E)
                 else:
                     parts.append(block[:, 0] if kind == "h" else block)
-            g = np.broadcast_to(self.g[0], (batch,) + self.g[0].shape) if k == 0 else parts.pop(0)
-            xi, c0, c1 = parts.pop(0), parts.pop(0), parts.pop(0)
-            internal = parts.pop(0) if internal_count else np.zeros((batch, 0), dtype=X.dtype)
-            h = parts.pop(0) if self.free_time else self.h
+            g, xi, c0, c1, internal, h = self._galerkin_arguments(k, parts)  # g_0: one matrix, broadcast
             force = _complex_step_force(self.vehicle.body_force, self.scheme, c0, c1)
-            r, leaving, arriving = segment_terms_batch(self.group, "cay", self.inertia, force, g, xi,
-                                                       internal.reshape(batch, internal_count, dim), h, self.scheme)
+            r, leaving, arriving, _, _ = segment_terms_batch(self.group, "cay", self.inertia, force, g, xi,
+                                                             internal.reshape(batch, internal_count, dim), h, self.scheme)
             return np.concatenate([r.reshape(batch, -1), leaving, arriving], axis=1)
 
         def evaluate(z):
@@ -564,8 +561,8 @@ class DmocProblem:
     # ------------------------------------------------------------------ the user's hooks
     def add_running_cost(self, cost):
         """Adds Σ_k h · cost(g_mid, ξ_k, c_k) over the segments; ``cost`` maps (g (n, n), ξ (k,), c (m,))
-        to a scalar and must accept the program's scalar types (symbolic for τ = cay, AutoDiffXd for exp).
-        Under the Galerkin rule the segment's term is its Gauss rule h Σ_i w_i cost(g_i, ξ_i, c_i) over the
+        to a scalar and must accept the program's scalar types (symbolic for τ = cay under the midpoint and
+        nodal rules, AutoDiffXd otherwise). Under the Galerkin rule the segment's term is its Gauss rule h Σ_i w_i cost(g_i, ξ_i, c_i) over the
         stages (c_i the held control at the stage's time)."""
         with np.errstate(invalid="ignore"):
             return self._add_running_cost(cost)
@@ -576,12 +573,12 @@ class DmocProblem:
             groups = self._segment_groups(k)
 
             def running(*parts, k=k):
-                g, xi, control, h = self._segment_arguments(k, parts)
                 if self.galerkin:
+                    _, _, c0, c1, _, h = self._galerkin_arguments(k, parts)
                     _, _, _, stage_g, stage_xi = self._galerkin_segment(k, parts)
-                    c0, c1 = self._segment_controls(k, parts)
                     return h * sum(w * cost(gi, xii, (1 - c) * c0 + c * c1) for w, c, gi, xii
                                    in zip(self.scheme.weights, self.scheme.times, stage_g, stage_xi))
+                g, xi, control, h = self._segment_arguments(k, parts)
                 return h * cost(g @ self._tau(h / 2 * xi), xi, control)
 
             if self.symbolic:
@@ -831,11 +828,8 @@ def _complex_step_force(body_force, scheme, c0, c1):
             real, derivatives = values[0].real, (values.imag / _COMPLEX_STEP).reshape(batch, -1)
             return np.array([AutoDiffXd(v, d) for v, d in zip(real.ravel(), derivatives.T)], dtype=object).reshape(real.shape)
 
-        F = np.asarray(body_force(autodiff(g), autodiff(xi), autodiff(control))[0], dtype=object)
-        value = np.array([f.value() if isinstance(f, AutoDiffXd) else float(f) for f in F])
-        gradient = np.array([f.derivatives() if isinstance(f, AutoDiffXd) and len(f.derivatives()) else np.zeros(batch)
-                             for f in F])
-        return value[None] + 1j * _COMPLEX_STEP * gradient.T
+        value, jacobian = _checks.values_and_jacobian(body_force(autodiff(g), autodiff(xi), autodiff(control))[0], batch)
+        return value[None] + 1j * _COMPLEX_STEP * jacobian.T
     return force
 
 

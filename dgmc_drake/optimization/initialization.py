@@ -15,7 +15,7 @@ a regular guess (`dgmc_drake.lie.quadratic`).
 """
 
 import numpy as np
-from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from dgmc_drake.lie import _checks, geodesic, quadratic
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
@@ -147,13 +147,6 @@ def galerkin_matching(problem, g, xi, h, iterations=12):
     rows, unknowns = N * inner + node_rows * dim, N * inner + (N + 1) * dim
     residual = np.inf
 
-    def split(part, size):
-        part = np.asarray(part, dtype=object).reshape(-1)
-        value = np.array([v.value() if isinstance(v, AutoDiffXd) else float(v) for v in part])
-        jacobian = np.array([v.derivatives() if isinstance(v, AutoDiffXd) and len(v.derivatives()) else np.zeros(size)
-                             for v in part]).reshape(len(part), size)
-        return value, jacobian
-
     for _ in range(iterations):
         A, r = np.zeros((rows, unknowns)), np.zeros(rows)
         arriving = []
@@ -163,7 +156,7 @@ def galerkin_matching(problem, g, xi, h, iterations=12):
             forces = local[inner:]
             force = lambda i, g_i, xi_i, f=forces: (1 - scheme.times[i]) * f[:dim] + scheme.times[i] * f[dim:]
             terms = segment_terms(problem.group, problem.map, problem.inertia, force, g[k], xi[k], local[:inner], h, scheme)
-            (value, jacobian), leaving, arrived = (split(part, size) for part in terms[:3])
+            (value, jacobian), leaving, arrived = (_checks.values_and_jacobian(part, size) for part in terms[:3])
             columns = np.r_[k * inner: (k + 1) * inner, N * inner + k * dim: N * inner + (k + 2) * dim]
             A[np.ix_(np.arange(k * inner, (k + 1) * inner), columns)] = jacobian
             r[k * inner: (k + 1) * inner] = value

@@ -77,6 +77,9 @@ class DiscreteTrajectory:
                 nu.append(nu_next)
             return np.array(g), np.array(nu)
         if self.force_rule == "galerkin":
+            if self.internal is None:
+                raise ValueError("resimulate: a 'galerkin' trajectory needs its internal nodes (N, s − 1, k), "
+                                 "which give the rule's s; got internal=None")
             own = vehicle.integrator
             integrator = GalerkinIntegrator(own.group, own.inertia, self.h, self.stages, own.tau.name)
             for k in range(self.N):
