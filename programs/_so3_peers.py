@@ -131,14 +131,15 @@ def _check(J, R_goal, N, T):
     return J, R_goal, int(N), float(T)
 
 
-def dmoc_problem(J, R_goal, N, T=1.0):
-    """Our `DmocProblem` for the benchmark problem (τ = cay, rest to rest, fixed duration T)."""
+def dmoc_problem(J, R_goal, N, T=1.0, **options):
+    """Our `DmocProblem` for the benchmark problem (τ = cay, rest to rest, fixed duration T); ``options``
+    go to `DmocProblem` (e.g. ``force_rule="galerkin"``)."""
     from dgmc_drake.optimization import DmocProblem
     from dgmc_drake.vehicles import RigidBody
 
     J, R_goal, N, T = _check(J, R_goal, N, T)
     body = RigidBody(inertia=J, h=T / N, map="cay")
-    return DmocProblem(body, N, start=(np.eye(3), np.zeros(3)), goal=(R_goal, np.zeros(3)), duration=T)
+    return DmocProblem(body, N, start=(np.eye(3), np.zeros(3)), goal=(R_goal, np.zeros(3)), duration=T, **options)
 
 
 def dmoc_guess(J, R_goal, N, T=1.0, method="quadratic"):

@@ -83,11 +83,12 @@ def goals(count, seed):
     return Rotation.random(count, random_state=np.random.default_rng(seed)).as_matrix().reshape(count, 3, 3)
 
 
-def _direct(goal, N):
+def _direct(goal, N, solver_options=None, **options):
+    """Our direct method (``options`` to `DmocProblem`), re-checked by re-simulating its controls."""
     began = time.perf_counter()
-    problem = peers.dmoc_problem(INERTIA, goal, N, DURATION)
+    problem = peers.dmoc_problem(INERTIA, goal, N, DURATION, **options)
     build = time.perf_counter() - began
-    solution = problem.solve("snopt")
+    solution = problem.solve("snopt", solver_options=solver_options)
     miss = _dmoc.resimulation_error(problem, solution)
     return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
             "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
@@ -103,20 +104,9 @@ Galerkin rule 1e-10 to 1e-9 for N ≥ 32: its own error is far below (1e-13 at N
 1e-13, where SNOPT may end with info 41). Solve times were the same within noise (README)."""
 
 
-def _galerkin(goal, N, stages=3):
-    """The direct method under the Galerkin rule (order 2·stages), re-checked by its own integrator."""
-    from dgmc_drake.optimization import DmocProblem
-
-    began = time.perf_counter()
-    body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
-    problem = DmocProblem(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), duration=DURATION,
-                          force_rule="galerkin", stages=stages)
-    build = time.perf_counter() - began
-    solution = problem.solve("snopt", solver_options=ACCURACY_SNOPT_OPTIONS)
-    miss = _dmoc.resimulation_error(problem, solution)
-    return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
-            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
-            "controls": solution.trajectory.controls}
+def _galerkin(goal, N):
+    """The direct method under the 3-stage Galerkin rule (order 6), re-checked by `GalerkinIntegrator`."""
+    return _direct(goal, N, ACCURACY_SNOPT_OPTIONS, force_rule="galerkin", stages=3)
 
 
 def _refined(goal, N):

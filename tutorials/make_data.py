@@ -23,6 +23,7 @@ DATA = Path(__file__).resolve().parent / "data"
 CANYON = DATA / "canyon.json"
 CANYON_HOMOTOPY = DATA / "canyon_homotopy.json"
 TUNNEL = DATA / "tunnel_homotopy.json"
+NAMES = ("canyon", "tunnel", "canyon_homotopy")
 TUNNEL_SETTINGS = {"scene": "tunnel", "N": 40, "duration": 12.0, "safety_distance": 0.1}
 
 
@@ -57,10 +58,10 @@ def main(argv=None):
     from dgmc_drake import results
     from dgmc_drake.cli import main as dgmc
 
-    names = list(sys.argv[1:] if argv is None else argv) or ["canyon", "tunnel", "canyon_homotopy"]
+    names = list(sys.argv[1:] if argv is None else argv) or list(NAMES)
     for name in names:
-        if name not in ("canyon", "tunnel", "canyon_homotopy"):
-            sys.exit(f"make_data: unknown data file {name!r}; known: canyon, tunnel, canyon_homotopy")
+        if name not in NAMES:
+            sys.exit(f"make_data: unknown data file {name!r}; known: {', '.join(NAMES)}")
     DATA.mkdir(exist_ok=True)
 
     def store(path, *arguments):
