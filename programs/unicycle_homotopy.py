@@ -86,7 +86,7 @@ class UnicycleProgram:
             for i in range(N):
                 c, s, x, y = self.g[i]
                 current = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]], dtype=object)
-                step = SE2._cay(h * self.body_velocity(i))
+                step = SE2.unchecked.tau("cay").tau(h * self.body_velocity(i))
                 # (cos θ, sin θ, x, y) of g_{i+1} = g_i cay(h ξ_i): the rotation's first column and the
                 # translation. Its second column (−sin θ, cos θ) repeats the first; stated too, the rows
                 # are linearly dependent and SNOPT's chain stalled (info 3 at λ ≈ 0.78, measured).

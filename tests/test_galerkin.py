@@ -254,9 +254,10 @@ def test_galerkin_constraint_jacobians_match_finite_differences(free_time):
     problem = DmocProblem(boat, 6, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), force_rule="galerkin", **timing)
     rng = np.random.default_rng(2)
     for binding in problem.dynamics_bindings[:2]:
-        x = rng.uniform(-1, 1, len(binding.variables()))
+        variables = list(binding.variables())
+        x = rng.uniform(-1, 1, len(variables))
         if free_time:
-            x[-(2 * 3 + 1)] = 1.3  # h, the last of the segment's own variables
+            x[[v.get_id() for v in variables].index(problem.h.get_id())] = 1.3  # h, within its bounds
         evaluator = binding.evaluator()
         jacobian = ExtractGradient(evaluator.Eval(InitializeAutoDiff(x)))
         step = 1e-6

@@ -41,7 +41,7 @@ def test_control_map_inverse_against_body_force():
 def test_batched_disturbed_step_matches_the_vehicle_step():
     rng = np.random.default_rng(1)
     m = 6
-    g = np.array([SE3._cay(rng.normal(size=6) * 0.5) for _ in range(m)])
+    g = SE3.cay(rng.normal(size=(m, 6)) * 0.5)
     nu = rng.normal(size=(m, 6))
     u = np.column_stack([9.81 + rng.normal(size=m), 0.3 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)])
     w = rng.normal(size=(m, 3))

@@ -459,7 +459,7 @@ def test_prop3_and_the_direct_method_give_the_same_boat_optimum(map):
     direct = direct_problem.solve("ipopt", solver_options={"tol": 1e-12})
     assert direct.success, direct.status
     # The direct optimum with ζ = −(Drake's duals of the node constraints) is a root of Prop. 3's conditions.
-    duals = np.array([direct.result.GetDualSolution(b) for b in direct_problem.dynamics_bindings])
+    duals = direct_problem.node_duals(direct.result)
     z = np.concatenate([direct.trajectory.xi.ravel(), -duals.ravel()])
     assert np.abs(indirect.residual(z)).max() < 1e-6
     # Newton started nearby (ζ from the controls only: its null-space part unknown) returns to it.

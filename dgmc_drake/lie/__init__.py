@@ -12,7 +12,7 @@ from dgmc_drake.lie.drake_conversions import (
     to_rigid_transform,
     to_rotation_matrix,
 )
-from dgmc_drake.lie.group import MEMBERSHIP_TOLERANCE, TAU_MAPS, LieGroup, TauMap
+from dgmc_drake.lie.group import MEMBERSHIP_TOLERANCE, TAU_MAPS, LieGroup, TauMap, UncheckedMaps, UncheckedTau
 from dgmc_drake.lie.interpolation import geodesic, quadratic, quadratic_curve
 from dgmc_drake.lie.matrix_group import MatrixGroup
 from dgmc_drake.lie.se2 import SE2, SpecialEuclidean2
@@ -21,7 +21,7 @@ from dgmc_drake.lie.so3 import SO3, SpecialOrthogonal3
 from dgmc_drake.lie.translations import Translations
 
 __all__ = [
-    "SO3", "SE2", "SE3", "MatrixGroup", "LieGroup", "TauMap", "TAU_MAPS", "MEMBERSHIP_TOLERANCE",
+    "SO3", "SE2", "SE3", "MatrixGroup", "LieGroup", "TauMap", "UncheckedMaps", "UncheckedTau", "TAU_MAPS", "MEMBERSHIP_TOLERANCE",
     "SpecialOrthogonal3", "SpecialEuclidean2", "SpecialEuclidean3", "Translations",
     "geodesic", "quadratic", "quadratic_curve",
     "to_rotation_matrix", "from_rotation_matrix", "to_rigid_transform", "from_rigid_transform",

@@ -21,6 +21,7 @@ The generic `MatrixGroup` evaluates with numpy/scipy linear algebra and takes fl
 for its polynomial maps (hat, vee, ad, ad_star, dcay_inv, D_dcay_inv and the series).
 """
 
+import functools
 from fractions import Fraction
 from math import comb, factorial
 
@@ -48,11 +49,42 @@ def _bernoulli(count):
 _BERNOULLI = _bernoulli(40)
 
 
+_TAU_NAMES = {
+    "cay": ("cay", "cay_inv", "dcay", "dcay_inv", "D_dcay_inv"),
+    "exp": ("exp", "log", "dexp", "dexp_inv", "D_dexp_inv"),
+}
+
+
+class UncheckedTau:
+    """τ, τ⁻¹, dτ, dτ⁻¹ and D dτ⁻¹ of one map without argument checks (``group.tau(name).unchecked``):
+    the same formulas, scalar types and batching as the checked maps, for inner loops whose arguments
+    are known to be well formed."""
+
+    def __init__(self, group, name):
+        self.name = name
+        self.tau, self.inv, self.d, self.d_inv, self.D_d_inv = (getattr(group, f"_{n}") for n in _TAU_NAMES[name])
+
+
+class UncheckedMaps:
+    """A group's algebra and group maps without argument checks (``group.unchecked``): hat, vee,
+    inverse, ad, Ad and ``tau(name)`` (an `UncheckedTau`); same formulas as the checked maps."""
+
+    def __init__(self, group):
+        self.hat, self.vee, self.inverse, self.ad, self.Ad = group._hat, group._vee, group._inverse, group._ad, group._Ad
+        self.left_derivative = group._left_derivative
+        self._taus = {name: UncheckedTau(group, name) for name in TAU_MAPS}
+
+    def tau(self, name):
+        """The `UncheckedTau` of "cay" or "exp"."""
+        return self._taus[name]
+
+
 class TauMap:
     """One choice of τ ∈ {cay, exp} on one group: τ, τ⁻¹, dτ, dτ⁻¹ and D dτ⁻¹ as callables.
 
     Obtained with ``group.tau("cay")`` or ``group.tau("exp")``; the mechanics and DMOC layers take
-    one of these so the caller chooses the map once.
+    one of these so the caller chooses the map once. ``unchecked`` holds the same maps without
+    argument checks (`UncheckedTau`).
     """
 
     def __init__(self, group, name):
@@ -60,10 +92,8 @@ class TauMap:
             raise ValueError(f"tau: map name must be one of {TAU_MAPS}, got {name!r}")
         self.group = group
         self.name = name
-        self._names = {
-            "cay": ("cay", "cay_inv", "dcay", "dcay_inv", "D_dcay_inv"),
-            "exp": ("exp", "log", "dexp", "dexp_inv", "D_dexp_inv"),
-        }[name]
+        self._names = _TAU_NAMES[name]
+        self.unchecked = group.unchecked.tau(name)
 
     def __repr__(self):
         return f"{self.group.name}.tau({self.name!r})"
@@ -110,6 +140,11 @@ class LieGroup:
 
     def __repr__(self):
         return f"{self.name} (dim {self.dim}, {self.n}x{self.n} matrices)"
+
+    @functools.cached_property
+    def unchecked(self):
+        """The maps without argument checks, for inner loops (`UncheckedMaps`)."""
+        return UncheckedMaps(self)
 
     # ------------------------------------------------------------------ argument checks
     def checked_algebra(self, x, name="x"):
@@ -317,6 +352,11 @@ class LieGroup:
         return self._columns(A @ self.basis @ B)
 
     # ------------------------------------------------------------------ generic implementations
+    def _left_derivative(self, g, gradient):
+        """[∂f/∂δ] of a function of g's entries along g·exp(δ), from its gradient ∂f/∂g (..., m, n, n):
+        column j is ⟨∂f/∂g, g E_j⟩ (the derivative of g·exp(tE_j) at t = 0 is g E_j)."""
+        return np.einsum("...kab,...jab->...kj", gradient, g[..., None, :, :] @ self.basis)
+
     def _hat(self, x):
         return np.einsum("...a,aij->...ij", x, self.basis)
 

@@ -99,6 +99,15 @@ class SpecialEuclidean3(LieGroup):
         B = np.eye(3) - skew(w) / 2
         return _blocks(SO3._dcay_inv(w), np.zeros_like(B), -B @ skew(x[..., 3:]) / 2, B)
 
+    def _D_dcay_inv(self, x, d):
+        # The derivative of (2.38) along d = (δω, δv): [[D(I − ω̂/2 + ωωᵀ/4)·δω, 0], [δω̂ v̂/4 − (I − ω̂/2) δv̂/2, −δω̂/2]].
+        x, d = np.broadcast_arrays(x, d)
+        w, dw = x[..., :3], d[..., :3]
+        W_d = skew(dw)
+        top = SO3._D_dcay_inv(w, dw)
+        bottom = W_d @ skew(x[..., 3:]) / 4 - (np.eye(3) - skew(w) / 2) @ skew(d[..., 3:]) / 2
+        return _blocks(top, np.zeros_like(top), bottom, -W_d / 2)
+
     def _dcay(self, x):
         # Block inverse of (2.38): [[dcay_ω, 0], [½ v̂ dcay_ω, (I − ω̂/2)⁻¹]].
         w = x[..., :3]

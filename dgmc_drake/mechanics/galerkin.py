@@ -94,8 +94,8 @@ def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
     → (B, k), or is None. Returns (internal residuals (B, s−1, k), μ⁻ (B, k), μ⁺ (B, k), stage
     configurations [s × (B, n, n)], stage velocities [s × (B, k)])."""
     s, dim = scheme.stages, group.dim
-    d_map, d_inv, D_d_inv, tau_map = (getattr(group, f"_d{tau}"), getattr(group, f"_d{tau}_inv"),
-                                     getattr(group, f"_D_d{tau}_inv"), getattr(group, f"_{tau}"))
+    maps = group.unchecked.tau(tau)
+    d_map, d_inv, D_d_inv, tau_map = maps.d, maps.d_inv, maps.D_d_inv, maps.tau
     batch = len(xi)
     h = np.broadcast_to(np.asarray(h), (batch,))[:, None]
     # The nodes are θ_j = h v_j with v = (0, β_1, …, β_{s−1}, ξ): θ(c_i h) = h Σ_j ℓ_j(c_i) v_j and
@@ -127,7 +127,7 @@ def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
                 term = term + scheme.basis[i, j] * np.einsum("blk,bl->bk", D, F)
             grad[j] = grad[j] + weight * term
         if F is not None:
-            work = work + weight * np.einsum("blk,bl->bk", group._Ad(group._inverse(step)), F)
+            work = work + weight * np.einsum("blk,bl->bk", group.unchecked.Ad(group.unchecked.inverse(step)), F)
     Theta = h * v[:, -1]
     P = grad[s]
     leaving = np.einsum("blk,bl->bk", d_inv(Theta), P) - work
@@ -199,5 +199,5 @@ class GalerkinIntegrator:
                                    f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h")
         arriving = _checks.numeric_values(arriving)  # at the converged z, from the last evaluation
         xi = z[(s - 1) * dim:]
-        g_next = g @ getattr(self.group, f"_{self.tau.name}")(self.h * xi)
+        g_next = g @ self.tau.unchecked.tau(self.h * xi)
         return g_next, self.inertia_inv @ arriving, xi, z[: (s - 1) * dim].reshape(s - 1, dim)

@@ -22,6 +22,7 @@ forces, velocity-dependent dissipation (Sec. 2.7, 2.10.3). A force model is a ca
 import numpy as np
 
 from dgmc_drake.lie import _checks
+from dgmc_drake.mechanics.euler_poincare import force_along_segment, midpoint, midpoint_momenta
 
 
 class ConvergenceError(RuntimeError):
@@ -72,22 +73,10 @@ class LieGroupIntegrator:
         self.h = check_positive(h, "h")
         self.tolerance = check_positive(tolerance, "tolerance")
         self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
-        name = self.tau.name
-        self._tau = getattr(group, f"_{name}")
-        self._d = getattr(group, f"_d{name}")
-        self._d_inv = getattr(group, f"_d{name}_inv")
-        self._D_d_inv = getattr(group, f"_D_d{name}_inv")
-        self._basis = np.eye(group.dim)
+        self._maps = self.tau.unchecked
 
     def __repr__(self):
         return f"LieGroupIntegrator({self.group.name}, tau={self.tau.name!r}, h={self.h})"
-
-    def _leaving_jacobian(self, xi, A):
-        # ∂/∂ξ_j [A(hξ)ᵀ 𝕀ξ] = A(hξ)ᵀ 𝕀 e_j + h (D dτ⁻¹_{hξ}·e_j)ᵀ 𝕀ξ.
-        derivatives = self._D_d_inv(np.broadcast_to(self.h * xi, self._basis.shape), self._basis)
-        momentum = self.inertia @ xi
-        columns = np.swapaxes(derivatives, -1, -2) @ momentum
-        return A.T @ self.inertia + self.h * columns.T
 
     def step(self, g, nu, force=None):
         """Returns (g_{k+1}, ν_{k+1}, ξ_k) from (g_k, ν_k) under the segment force model `force`.
@@ -104,41 +93,40 @@ class LieGroupIntegrator:
         autodiff = g.dtype == object or nu.dtype == object
         g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
         float_force = (lambda g_, xi_: tuple(_checks.numeric_values(v) for v in force(g_, xi_))) if autodiff else force
-        xi, A, F, dF_dg, dF_dxi = self._solve(g_value, nu_value, float_force)
+        xi, parts = self._solve(g_value, nu_value, float_force)
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
-            jacobian = self._jacobian(xi, A, F, dF_dg, dF_dxi)
-            xi = xi - np.linalg.inv(jacobian) @ self._residual(g, nu, xi, force)[0]
-            F = force(g @ self._tau(self.h / 2 * xi), xi)[0]
-        g_next = g @ self._tau(self.h * xi)
-        arriving = self._d_inv(-self.h * xi).T @ (self.inertia @ xi) + self.h / 2 * F
+            xi = xi - np.linalg.inv(self._jacobian(xi, parts)) @ self._residual(g, nu, xi, force)[0]
+            parts = self._residual(g, nu, xi, force)[1]
+        g_next = g @ self._maps.tau(self.h * xi)
+        arriving = midpoint_momenta(self._maps, self.inertia, self.h, xi, parts[1]).arriving
         return g_next, self.inertia_inv @ arriving, xi
 
     def _residual(self, g, nu, xi, force):
-        """(μ⁻(ξ) − (h/2)F − 𝕀ν, A, F and its Jacobians) for the segment velocity ξ."""
-        half = self.h / 2
-        A = self._d_inv(self.h * xi)
-        F, dF_dg, dF_dxi = force(g @ self._tau(half * xi), xi)
-        return A.T @ (self.inertia @ xi) - half * F - self.inertia @ nu, A, F, dF_dg, dF_dxi
+        """(μ⁻(ξ) − 𝕀ν, (midpoint geometry, F, dF/dδ, dF/dξ)) for the segment velocity ξ."""
+        mid = midpoint(self._maps, g, self.h, xi)
+        F, dF_dmid, dF_dxi = force(mid.configuration, xi)
+        leaving = midpoint_momenta(self._maps, self.inertia, self.h, xi, F).leaving
+        return leaving - self.inertia @ nu, (mid, F, dF_dmid, dF_dxi)
 
-    def _jacobian(self, xi, A, F, dF_dg, dF_dxi):
-        """∂(residual)/∂ξ; along ξ, g_mid moves as g_mid·exp((h/2) dτ_{−hξ/2} dξ) (the left-trivialised
-        tangent of τ)."""
-        half = self.h / 2
-        return self._leaving_jacobian(xi, A) - half * (dF_dxi + dF_dg @ (half * self._d(-half * xi)))
+    def _jacobian(self, xi, parts):
+        """∂(residual)/∂ξ (`midpoint_momenta`, the force's dependence through the midpoint included)."""
+        mid, F, dF_dmid, dF_dxi = parts
+        force_xi, _ = force_along_segment(mid.tangent, self.h, xi, dF_dmid, dF_dxi)
+        return midpoint_momenta(self._maps, self.inertia, self.h, xi, F, force_xi).leaving_xi
 
     def _solve(self, g, nu, force):
-        """Newton's method on floats: the converged ξ, with (A, F, dF/dδ, dF/dξ) there."""
+        """Newton's method on floats: the converged ξ, with the residual's parts there."""
         half = self.h / 2
         momentum = self.inertia @ nu
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
         # error saves Newton one or two iterations over starting from ν.
-        xi = nu + half * (self.inertia_inv @ (self.group._ad(nu).T @ momentum + force(g, nu)[0]))
-        residual, A, F, dF_dg, dF_dxi = self._residual(g, nu, xi, force)
+        xi = nu + half * (self.inertia_inv @ (self.group.unchecked.ad(nu).T @ momentum + force(g, nu)[0]))
+        residual, parts = self._residual(g, nu, xi, force)
         for _ in range(self.max_iterations):
-            scale = max(1.0, np.abs(momentum).max(), np.abs(A.T @ (self.inertia @ xi)).max(), half * np.abs(F).max())
+            scale = max(1.0, np.abs(momentum).max(), np.abs(residual + momentum + half * parts[1]).max(), half * np.abs(parts[1]).max())
             if np.abs(residual).max() <= self.tolerance * scale:
-                return xi, A, F, dF_dg, dF_dxi
-            step = np.linalg.solve(self._jacobian(xi, A, F, dF_dg, dF_dxi), residual)
+                return xi, parts
+            step = np.linalg.solve(self._jacobian(xi, parts), residual)
             # Backtracking on |r|: the full Newton step is taken whenever it reduces the residual (always
             # near the solution); far from it (large h, strongly configuration-dependent forces) halving
             # keeps the iteration from running off.
@@ -151,7 +139,7 @@ class LieGroupIntegrator:
             else:  # no decrease: take the smallest step, with its own residual
                 trial = self._residual(g, nu, xi - step, force)
             xi = xi - step
-            residual, A, F, dF_dg, dF_dxi = trial
+            residual, parts = trial
         raise ConvergenceError(
             f"{self}: Newton's method did not solve the momentum equation in {self.max_iterations} iterations "
             f"(residual {np.abs(residual).max():.3g}, tolerance {self.tolerance * scale:.3g}) from nu={nu.tolist()}; "
@@ -180,27 +168,22 @@ def step_batch(integrator, g, nu, force):
     g, nu = np.asarray(g, float), np.asarray(nu, float)
     if g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
         raise ValueError(f"step_batch takes g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}")
-    h, half, I = it.h, it.h / 2, it.inertia
+    h, I, maps = it.h, it.inertia, it._maps
     momentum = nu @ I.T
-    ad_nu = it.group._ad(nu)
-    xi = nu + half * ((np.einsum("mji,mj->mi", ad_nu, momentum) + force(g, nu)[0]) @ it.inertia_inv.T)
-    basis = it._basis
+    ad_nu = it.group.unchecked.ad(nu)
+    xi = nu + h / 2 * ((np.einsum("mji,mj->mi", ad_nu, momentum) + force(g, nu)[0]) @ it.inertia_inv.T)
     for _ in range(it.max_iterations + 1):
-        A = it._d_inv(h * xi)
-        F, dF_dg, dF_dxi = force(g @ it._tau(half * xi), xi)
-        leaving = np.einsum("mji,mj->mi", A, xi @ I.T)
-        residual = leaving - half * F - momentum
-        scale = np.maximum(np.maximum(1.0, np.abs(momentum).max(-1)), np.maximum(np.abs(leaving).max(-1), half * np.abs(F).max(-1)))
+        mid = midpoint(maps, g, h, xi)
+        F, dF_dmid, dF_dxi = force(mid.configuration, xi)
+        force_xi, _ = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
+        terms = midpoint_momenta(maps, I, h, xi, F, force_xi)
+        residual = terms.leaving - momentum
+        scale = np.maximum(np.maximum(1.0, np.abs(momentum).max(-1)),
+                           np.maximum(np.abs(terms.leaving + h / 2 * F).max(-1), h / 2 * np.abs(F).max(-1)))
         converged = np.abs(residual).max(-1) <= it.tolerance * scale
         if converged.all():
-            g_next = g @ it._tau(h * xi)
-            arriving = np.einsum("mji,mj->mi", it._d_inv(-h * xi), xi @ I.T) + half * F
-            return g_next, arriving @ it.inertia_inv.T, xi
-        derivatives = it._D_d_inv(np.broadcast_to((h * xi)[:, None, :], xi.shape[:1] + basis.shape), basis)
-        columns = np.swapaxes(derivatives, -1, -2) @ (xi @ I.T)[:, None, :, None]
-        jacobian = np.swapaxes(A, -1, -2) @ I + h * np.swapaxes(columns[..., 0], -1, -2)
-        jacobian = jacobian - half * (dF_dxi + dF_dg @ (half * it._d(-half * xi)))
-        step = np.linalg.solve(jacobian, residual[..., None])[..., 0]
+            return g @ maps.tau(h * xi), terms.arriving @ it.inertia_inv.T, xi
+        step = np.linalg.solve(terms.leaving_xi, residual[..., None])[..., 0]
         xi = xi - np.where(converged[:, None], 0.0, step)
     raise ConvergenceError(f"{it}: Newton's method did not solve the momentum equation for {int((~converged).sum())} of "
                            f"{len(g)} states in {it.max_iterations} iterations (largest residual {np.abs(residual).max():.3g}); "

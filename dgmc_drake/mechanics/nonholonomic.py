@@ -100,8 +100,8 @@ class NonholonomicIntegrator:
         m = model.shape_dim
         self.dynamic = [i for i in range(m) if i not in set(model.kinematic)]
         name = self.tau.name
-        self._tau = getattr(self.group, f"_{name}")
-        self._d_inv = getattr(self.group, f"_d{name}_inv")
+        maps = self.group.unchecked.tau(name)
+        self._tau, self._d_inv = maps.tau, maps.d_inv
 
     def __repr__(self):
         return f"NonholonomicIntegrator({type(self.model).__name__}, tau={self.tau.name!r}, h={self.h}, alpha={self.alpha})"

@@ -40,7 +40,8 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.optimization.direct import checked_state
+from dgmc_drake.mechanics.euler_poincare import legendre
+from dgmc_drake.optimization.transcription import checked_state, velocity_subspace_basis
 from dgmc_drake.optimization.initialization import kinematic_guess, node_imbalances, resample
 from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
@@ -93,11 +94,8 @@ class FullyActuatedIndirect:
         self.map = name = vehicle.integrator.tau.name
         self.control_size = len(vehicle.control_names)
         self.control_bounds = (np.full(self.control_size, -np.inf), np.full(self.control_size, np.inf))
-        self._tau = getattr(self.group, f"_{name}")
-        self._d = getattr(self.group, f"_d{name}")
-        self._d_inv = getattr(self.group, f"_d{name}_inv")
-        self._D_d_inv = getattr(self.group, f"_D_d{name}_inv")
-        self._tau_inv = getattr(self.group, f"_{name}_inv" if name == "cay" else "_log")
+        self.maps = maps = self.group.unchecked.tau(name)
+        self._tau, self._d, self._d_inv, self._D_d_inv, self._tau_inv = maps.tau, maps.d, maps.d_inv, maps.D_d_inv, maps.inv
         self.g0, self.xi0 = self.start
         self.gT, self.xiT = self.goal
         self.delta_inv = self.group.inverse(self.group.inverse(self.g0) @ self.gT)
@@ -127,11 +125,10 @@ class FullyActuatedIndirect:
         return np.einsum("kjab,ka->kbj", D, m)
 
     def _derivative(self, xi, sign):
-        """L'(ξ) (sign +1) or P'(ξ) (sign −1) for a batch ξ (K, n)."""
-        x = sign * self.h * xi
-        S = self._d_inv(x)
+        """L'(ξ) (sign +1) or P'(ξ) (sign −1) for a batch ξ (K, n) (`legendre`)."""
         M = getattr(self, "momentum_matrix", self.inertia)  # 𝕀, or P𝕀 in the sub-Riemannian case
-        return np.swapaxes(S, -1, -2) @ M + sign * self.h * self._dS_T(x, xi @ M.T)
+        terms = legendre(self.maps, M, self.h, xi, derivatives=True)
+        return terms.leaving_xi if sign > 0 else terms.arriving_xi
 
     def _hessian(self, xi, v, sign):
         """∂/∂ξ [L'(ξ)ᵀ v] (sign +1) or ∂/∂ξ [P'(ξ)ᵀ v] (sign −1), batch (K, n, n): rows the entries of
@@ -163,7 +160,8 @@ class FullyActuatedIndirect:
     def forces(self, xi):
         """f̃_0..f̃_N (N+1, n) of (2.26)–(2.28)."""
         I = self.inertia
-        return node_imbalances(self._d_inv(self.h * xi), self._d_inv(-self.h * xi), I, xi, I @ self.xi0, I @ self.xiT)
+        terms = legendre(self.maps, I, self.h, xi)
+        return node_imbalances(terms.leaving, terms.arriving, I @ self.xi0, I @ self.xiT)
 
     def reconstruction(self, xi):
         """(REC, the products G_0..G_N) with G_k = τ(hξ_0)⋯τ(hξ_{k−1})."""
@@ -217,7 +215,7 @@ class FullyActuatedIndirect:
                 rows[rows_k - 1, :, rows_k + offset, :] = bands[offset]
         # REC rows (Lemma 2): dτ⁻¹_REC · h · Ad_{G_k} · dτ_{hξ_k}
         outer = self._d_inv(rec)
-        Ad = self.group._Ad(G[:-1])
+        Ad = self.group.unchecked.Ad(G[:-1])
         blocks = h * outer @ Ad @ self._d(h * xi)
         J[(N - 1) * n:, :] = np.concatenate(list(blocks), axis=1)
         return R, J, eta, f
@@ -422,14 +420,12 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None, velocity_subspace=None):
-        from dgmc_drake.optimization.direct import _subspace
-
         if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
             raise TypeError(f"the indirect method needs a Lie-group vehicle, got {type(vehicle).__name__}")
         self._check_underactuated(vehicle)
         FullyActuatedIndirect.__init__(self, vehicle, N, start, goal, h=h, duration=duration)
         n = self.group.dim
-        self.subspace, self.complement = _subspace(velocity_subspace, n)
+        self.subspace, self.complement = velocity_subspace_basis(velocity_subspace, n)
         if self.subspace is None:
             self.subspace, self.complement = np.eye(n), np.zeros((n, 0))
         else:
@@ -524,7 +520,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         zeta = multipliers @ self.subspace.T  # ζ̃_k = X ζ_k
         S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
         T = lambda M: np.swapaxes(M, -1, -2)
-        dep = node_imbalances(S, Sm, I, xi, I @ self.xi0, I @ self.xiT)
+        terms = legendre(self.maps, I, h, xi)
+        dep = node_imbalances(terms.leaving, terms.arriving, I @ self.xi0, I @ self.xiT)
         steps = self._tau(h * xi)
         g = [self.g0]
         for step in steps:
@@ -548,7 +545,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         else:
             E1 = (dep - h * zeta @ (self.B @ self.B.T).T - h * np.array(external)) @ self.subspace
             E2 = np.zeros((N + 1, 0), dtype=E1.dtype)
-        inverse_Ad = T(self.group._Ad(self.group._inverse(steps)))  # Ad_{τ_k⁻¹}ᵀ
+        inverse_Ad = T(self.group.unchecked.Ad(self.group.unchecked.inverse(steps)))  # Ad_{τ_k⁻¹}ᵀ
         tail = [None] * N
         carry = np.zeros(n, dtype=zeta.dtype)
         for k in range(N - 1, -1, -1):
@@ -578,7 +575,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         J = np.zeros((len(z), len(z)))
         J[: len(rows)] = np.array([r.derivatives() if len(r.derivatives()) else np.zeros(len(z)) for r in rows])
         outer = self._d_inv(rec)
-        blocks = h * outer @ self.group._Ad(G[:-1]) @ self._d(h * xi) @ self.subspace  # d/ds_k; 0 along ρ_k
+        blocks = h * outer @ self.group.unchecked.Ad(G[:-1]) @ self._d(h * xi) @ self.subspace  # d/ds_k; 0 along ρ_k
         blocks = np.concatenate([blocks, np.zeros((N, n, n - self.m))], axis=2)
         J[len(rows):, : N * n] = np.concatenate(list(blocks), axis=1)
         scalar = lambda a: np.vectorize(lambda v: v.value() if isinstance(v, AutoDiffXd) else float(v))(a)
@@ -621,7 +618,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         problem = DmocProblem(self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal",
                               velocity_subspace=subspace)
         solution = problem.solve(solver)
-        duals = np.array([solution.result.GetDualSolution(b) for b in problem.dynamics_bindings])
+        duals = problem.node_duals(solution.result)
         w = np.concatenate([solution.trajectory.xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
         phi = solution.trajectory.controls[:, self.parameter_indices] if self.p else np.zeros((self.N + 1, 0))
         candidates = [np.concatenate([w.ravel(), sign * duals.ravel(), phi.ravel()]) for sign in (-1, 1)]

@@ -18,6 +18,7 @@ import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from dgmc_drake.lie import _checks, geodesic, quadratic
+from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
 
 METHODS = ("quadratic", "geodesic")
@@ -56,12 +57,10 @@ def kinematic_guess(problem, method="quadratic", h=None):
     return g, xi, h
 
 
-def node_imbalances(S, Sm, M, xi, start_momentum, goal_momentum=None):
-    """DEP_0..DEP_N of (2.26)–(2.28): L(ξ_0) − μ(0), L(ξ_k) − P(ξ_{k−1}), μ(T) − P(ξ_{N−1}), with
-    L(ξ) = Sᵀ M ξ, P(ξ) = Smᵀ M ξ for S = dτ⁻¹_{hξ}, Sm = dτ⁻¹_{−hξ} (batches) and the momentum matrix M
-    (𝕀, or P𝕀 sub-Riemannian). Without ``goal_momentum`` the last row is left out. Any scalar type."""
-    leaving = np.einsum("kji,jl,kl->ki", S, M, xi)
-    arriving = np.einsum("kji,jl,kl->ki", Sm, M, xi)
+def node_imbalances(leaving, arriving, start_momentum, goal_momentum=None):
+    """DEP_0..DEP_N of (2.26)–(2.28): L(ξ_0) − μ(0), L(ξ_k) − P(ξ_{k−1}), μ(T) − P(ξ_{N−1}), from the
+    segments' unforced momenta L and P (`dgmc_drake.mechanics.euler_poincare.legendre`, batches (N, k)).
+    Without ``goal_momentum`` the last row is left out. Any scalar type."""
     rows = [leaving[:1] - start_momentum, leaving[1:] - arriving[:-1]]
     if goal_momentum is not None:
         rows.append(goal_momentum - arriving[-1:])
@@ -74,9 +73,9 @@ def matching_forces(problem, g, xi, h):
     node forces F_{0:N} (N+1, k), always exact, under the nodal rule (F_N = 0 when the goal velocity is
     free)."""
     N, I = problem.N, problem.inertia
-    d_inv = problem.group.tau(problem.map).d_inv
     goal = None if problem.goal[1] is None else I @ problem.goal[1]
-    D = node_imbalances(d_inv(h * xi), d_inv(-h * xi), I, xi, I @ problem.start[1], goal)
+    terms = legendre(problem.group.unchecked.tau(problem.map), I, h, xi)
+    D = node_imbalances(terms.leaving, terms.arriving, I @ problem.start[1], goal)
     if problem.nodal:
         F = np.zeros((N + 1, problem.group.dim))
         F[: len(D)] = D / h

@@ -1,9 +1,9 @@
 """The vehicles on a Lie group: their discrete update is `LieGroupIntegrator` (Sec. 2.3, 2.7).
 
-A vehicle subclass supplies its group, inertia, control names and one method, ``body_force(g, xi,
-control)``, returning the segment force F ∈ 𝔤* with its Jacobians; the integrator, the state layout
-and the Drake system come from here and `VehicleSystem`, so the LeafSystem, DMOC constraints and
-planners all use that one force model.
+A vehicle subclass supplies its group, inertia, control names and one method, ``force_terms(g, xi,
+control)``: the body force F ∈ 𝔤* with its derivatives, batched. The integrator, the state layout and
+the Drake system come from here and `VehicleSystem`, so the LeafSystem, DMOC constraints and planners
+all use that one force model.
 """
 
 from functools import cache
@@ -38,9 +38,23 @@ def LieGroupVehicle_(T):
             self.map = map
             VehicleSystem_(T).__init__(self, h, name, converter)
 
-        def body_force(self, g, xi, control):
-            """(F, dF/dδ, dF/dξ): the body force at configuration g, velocity ξ, control (subclasses)."""
+        force_depends_on_velocity = False
+        """Whether F depends on ξ (damping): the nodal force rule refuses such vehicles."""
+        force_depends_on_configuration = True
+        """Whether F depends on g (gravity, wind): when not, DMOC's node equations do not read g."""
+
+        def force_terms(self, g, xi, control):
+            """(F (..., k), ∂F/∂g (..., k, n, n), ∂F/∂ξ (..., k, k), ∂F/∂c (..., k, m)): the body force
+            (Sec. 2.7) at configurations g, velocities ξ and control vectors c, and its derivatives with
+            respect to the entries of g, to ξ and to c. Leading batch axes broadcast; floats, complex
+            numbers (complex-step derivatives) and AutoDiffXd entries (subclasses)."""
             raise NotImplementedError
+
+        def body_force(self, g, xi, control):
+            """(F, dF/dδ, dF/dξ): the body force and its derivatives along g·exp(δ) and in ξ, from
+            `force_terms` (the force model of the integrator, `LieGroupIntegrator.step`)."""
+            F, dF_dg, dF_dxi, _ = self.force_terms(np.asarray(g), np.asarray(xi), np.asarray(control))
+            return F, self.group.unchecked.left_derivative(np.asarray(g), dF_dg), dF_dxi
 
         def continuous_dynamics(self, g, xi, control):
             """(ġ, ξ̇) of the forced Euler–Poincaré equations (2.3), ġ = g ξ̂ and 𝕀ξ̇ = ad_ξᵀ 𝕀ξ + F(g, ξ, u),
@@ -78,3 +92,12 @@ def LieGroupVehicle_(T):
 
 
 LieGroupVehicle = LieGroupVehicle_(float)
+
+
+def force_arrays(g, xi, control, k, n, m):
+    """(batch shape, scalar type, zero ∂F/∂g, zero ∂F/∂ξ, zero ∂F/∂c) for `force_terms` of a vehicle on a
+    k-dimensional group of n×n matrices with m controls, at the broadcast of the arguments."""
+    batch = np.broadcast_shapes(np.shape(g)[:-2], np.shape(xi)[:-1], np.shape(control)[:-1])
+    dtype = np.result_type(np.asarray(g), np.asarray(xi), np.asarray(control), np.float64)
+    return (batch, dtype, np.zeros(batch + (k, n, n), dtype), np.zeros(batch + (k, k), dtype),
+            np.zeros(batch + (k, m), dtype))

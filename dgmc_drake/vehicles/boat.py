@@ -11,9 +11,7 @@ from pydrake.geometry import Box
 
 from dgmc_drake.lie import SE2
 from dgmc_drake.mechanics import check_inertia, check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
-
-_J = np.array([[0.0, -1.0], [1.0, 0.0]])
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 
 @TemplateSystem.define("Boat_", T_list=SCALARS)
@@ -40,10 +38,7 @@ def Boat_(T):
             # All zeros means no damping (the setting of Prop. 3, whose forces may not depend on ξ).
             self.damping = zero.copy() if zero.shape == (3, 3) and not zero.any() else check_inertia(damping, 3, "damping")
             self.thruster_offset = check_positive(thruster_offset, "thruster_offset")
-            wind = np.asarray(wind, dtype=float)
-            if wind.shape != (2,) or not np.all(np.isfinite(wind)):
-                raise ValueError(f"wind must be a finite (F_x, F_y) pair, got {wind.tolist()}")
-            self.wind = wind
+            self.set_wind(wind)
             c = self.thruster_offset
             self.thrust_matrix = np.array([[-c, c], [1.0, 1.0], [0.0, 0.0]])
             LieGroupVehicle_(T).__init__(self, mass_matrix, h, map, "boat", converter)
@@ -51,14 +46,31 @@ def Boat_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.integrator.inertia, other.damping, other.thruster_offset, other.wind, other.h, other.map, converter=converter)
 
-        def body_force(self, g, xi, control):
-            rotation_t = g[:2, :2].T
-            wind_body = rotation_t @ self.wind
-            force = self.thrust_matrix @ control - self.damping @ xi + np.concatenate([[0.0], wind_body])
-            # Along g·exp(δ), the body image of the wind turns by −δ_θ: d(Rᵀw)/dδ_θ = −J Rᵀw.
-            d_force_d_g = np.zeros((3, 3), dtype=wind_body.dtype)
-            d_force_d_g[1:, 0] = -_J @ wind_body
-            return force, d_force_d_g, -self.damping
+        @property
+        def force_depends_on_velocity(self):
+            return bool(np.any(self.damping))
+
+        def force_terms(self, g, xi, control):
+            """F = B u − R ξ + (0, Rᵀw): thrust, damping and the body image of the wind."""
+            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 3, 3, 2)
+            g, xi, control = np.asarray(g), np.asarray(xi), np.asarray(control)
+            wind_body = np.einsum("...ai,a->...i", g[..., :2, :2], self.wind)
+            F = np.zeros(batch + (3,), dtype)
+            F[...] = control @ self.thrust_matrix.T - xi @ self.damping.T
+            F[..., 1:] += wind_body
+            for i in range(2):  # ∂(Rᵀw)_i/∂R_ai = w_a
+                dF_dg[..., 1 + i, :2, i] = self.wind
+            dF_dxi[...] = -self.damping
+            dF_dc[...] = self.thrust_matrix
+            return F, dF_dg, dF_dxi, dF_dc
+
+        def set_wind(self, wind):
+            """Changes the constant world-frame wind force (F_x, F_y), N: for this system and for every
+            program built on it, which read the force model at each evaluation."""
+            wind = np.asarray(wind, dtype=float)
+            if wind.shape != (2,) or not np.all(np.isfinite(wind)):
+                raise ValueError(f"wind must be a finite (F_x, F_y) pair, got {np.asarray(wind).tolist()}")
+            self.wind = wind
 
         def parameters(self):
             return {"mass_matrix": self.integrator.inertia, "damping": self.damping, "thruster_offset": self.thruster_offset,

@@ -27,7 +27,7 @@ from pydrake.geometry import Box
 from dgmc_drake.lie import SE3
 from dgmc_drake.lie.so3 import skew
 from dgmc_drake.mechanics import check_inertia, check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 GRAVITY = 9.81
 
@@ -68,34 +68,40 @@ def Helicopter_(T):
             Impl._construct(self, other.mass, other.rotational_inertia, other.rotor_height, other.tail_arm, other.gravity, other.h, other.map, converter=converter)
 
         def control_covectors(self, blade_pitch, blade_roll):
-            """(f¹(φ), f²) as the columns of a (6, 2) matrix."""
+            """(f¹(φ), f²) as the columns of a (..., 6, 2) matrix (leading axes: those of the blade angles)."""
             sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
             d_t, d_r = self.rotor_height, self.tail_arm
-            main = np.array([d_t * sr, d_t * sp * cr, 0.0, sp * cr, -sr, cp * cr])
-            tail = np.array([0.0, 0.0, d_r, 0.0, -1.0, 0.0])
+            zero, one = 0.0 * sp, 0.0 * sp + 1.0
+            main = np.stack([d_t * sr, d_t * sp * cr, zero, sp * cr, -sr, cp * cr], -1)
+            tail = np.stack([zero, zero, d_r * one, zero, -one, zero], -1)
             return self.mass * np.stack([main, tail], -1)
 
         def control_covector_derivatives(self, blade_pitch, blade_roll):
-            """∂f^i/∂φ_j as a (6, 2, 2) array [entry, covector i, parameter j] (the tail rotor's is zero);
-            for the indirect method's (2.43)."""
+            """∂f^i/∂φ_j as a (..., 6, 2, 2) array [entry, covector i, parameter j] (the tail rotor's is zero)."""
             sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
             d_t = self.rotor_height
             zero = 0.0 * sp
-            d_pitch = np.array([zero, d_t * cp * cr, zero, cp * cr, zero, -sp * cr])
-            d_roll = np.array([d_t * cr, -d_t * sp * sr, zero, -sp * sr, -cr, -cp * sr])
-            out = np.zeros((6, 2, 2), dtype=d_pitch.dtype)
-            out[:, 0, 0], out[:, 0, 1] = d_pitch, d_roll
-            return self.mass * out
+            d_pitch = np.stack([zero, d_t * cp * cr, zero, cp * cr, zero, -sp * cr], -1)
+            d_roll = np.stack([d_t * cr, -d_t * sp * sr, zero, -sp * sr, -cr, -cp * sr], -1)
+            main = np.stack([d_pitch, d_roll], -1)  # (..., 6, 2): ∂f¹/∂φ_j
+            return self.mass * np.stack([main, np.zeros_like(main)], -2)
 
-        def body_force(self, g, xi, control):
-            u_c, u_psi, blade_pitch, blade_roll = control
-            weight = g[:3, :3].T @ np.array([0.0, 0.0, -self.mass * self.gravity])
-            force = self.control_covectors(blade_pitch, blade_roll) @ np.array([u_c, u_psi])
-            force = force + np.concatenate([np.zeros(3), weight])  # a new array: weight may be AutoDiffXd with float controls
-            # Along g·exp(δ), Rᵀa turns to exp(−δ̂_ω)Rᵀa: d(Rᵀa)/dδ_ω = skew(Rᵀa).
-            d_force_d_g = np.zeros((6, 6), dtype=weight.dtype)
-            d_force_d_g[3:, :3] = skew(weight)
-            return force, d_force_d_g, np.zeros((6, 6))
+        def force_terms(self, g, xi, control):
+            """F = u_c f¹(φ) + u_ψ f² + (0, Rᵀ(0, 0, −m g)): the rotors and gravity."""
+            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 6, 4, 4)
+            g, control = np.asarray(g), np.asarray(control)
+            u, phi = control[..., :2], control[..., 2:]
+            B = self.control_covectors(phi[..., 0], phi[..., 1])
+            D = self.control_covector_derivatives(phi[..., 0], phi[..., 1])
+            weight = -self.mass * self.gravity
+            F = np.zeros(batch + (6,), dtype)
+            F[...] = np.einsum("...ij,...j->...i", B, u)
+            F[..., 3:] += weight * g[..., 2, :3]  # (Rᵀa)_i = Σ_a R_ai a_a with a = (0, 0, −m g)
+            for i in range(3):
+                dF_dg[..., 3 + i, 2, i] = weight
+            dF_dc[..., :2] = B
+            dF_dc[..., 2:] = np.einsum("...icj,...c->...ij", D, u)
+            return F, dF_dg, dF_dxi, dF_dc
 
         def world_force_model(self, world_force):
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a constant world-frame force per unit mass
@@ -104,10 +110,11 @@ def Helicopter_(T):
             w = self.mass * np.asarray(world_force, dtype=float)
 
             def force(g, xi):
-                body = g[:3, :3].T @ w
-                d_force_d_g = np.zeros((6, 6), dtype=body.dtype)
-                d_force_d_g[3:, :3] = skew(body)
-                return np.concatenate([np.zeros(3), body]), d_force_d_g, np.zeros((6, 6))
+                body = np.einsum("...ai,a->...i", g[..., :3, :3], w)
+                F = np.concatenate([np.zeros_like(body), body], -1)
+                d_force_d_g = np.zeros(body.shape[:-1] + (6, 6), dtype=body.dtype)
+                d_force_d_g[..., 3:, :3] = skew(body)
+                return F, d_force_d_g, np.zeros(body.shape[:-1] + (6, 6))
 
             return force
 
@@ -118,19 +125,17 @@ def Helicopter_(T):
             from dgmc_drake.mechanics.lie_group import step_batch
 
             controls = np.asarray(controls, dtype=float)
-            m, d_t, d_r = self.mass, self.rotor_height, self.tail_arm
-            u_c, u_psi, sp, cp, sr, cr = (controls[:, 0], controls[:, 1], np.sin(controls[:, 2]), np.cos(controls[:, 2]),
-                                          np.sin(controls[:, 3]), np.cos(controls[:, 3]))
-            rotor = m * np.stack([d_t * sr * u_c, d_t * sp * cr * u_c, d_r * u_psi, sp * cr * u_c, -sr * u_c - u_psi,
-                                  cp * cr * u_c], -1)
-            world = np.array([0.0, 0.0, -m * self.gravity]) + (0.0 if world_force is None else m * np.asarray(world_force, float))
-            world = np.broadcast_to(world, (len(controls), 3))
+            wind = None if world_force is None else self.mass * np.asarray(world_force, float)
 
             def force(g, xi):
-                body = np.einsum("mji,mj->mi", g[:, :3, :3], world)
-                d_force_d_g = np.zeros((len(g), 6, 6))
-                d_force_d_g[:, 3:, :3] = skew(body)
-                return rotor + np.concatenate([np.zeros_like(body), body], -1), d_force_d_g, np.zeros_like(d_force_d_g)
+                F, dF_dg, dF_dxi, _ = self.force_terms(g, xi, controls)
+                if wind is not None:
+                    F = F.copy()
+                    F[:, 3:] += np.einsum("mai,ma->mi", g[:, :3, :3], np.broadcast_to(wind, (len(g), 3)))
+                    dF_dg = dF_dg.copy()
+                    for i in range(3):
+                        dF_dg[:, 3 + i, :3, i] += np.broadcast_to(wind, (len(g), 3))
+                return F, self.group.unchecked.left_derivative(g, dF_dg), dF_dxi
 
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next

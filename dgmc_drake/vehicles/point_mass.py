@@ -13,7 +13,7 @@ from pydrake.geometry import Sphere
 
 from dgmc_drake.lie import Translations
 from dgmc_drake.mechanics import check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 
 @TemplateSystem.define("PointMass_", T_list=SCALARS)
@@ -42,9 +42,14 @@ def PointMass_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.group.dim, other.mass, other.max_speed, other.h, converter=converter)
 
-        def body_force(self, g, xi, control):
-            zero = np.zeros((self.group.dim, self.group.dim))
-            return np.asarray(control), zero, zero
+        force_depends_on_configuration = False
+
+        def force_terms(self, g, xi, control):
+            """F = the force."""
+            d = self.group.dim
+            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, d, d + 1, d)
+            dF_dc[...] = np.eye(d)
+            return np.broadcast_to(control, batch + (d,)).astype(dtype), dF_dg, dF_dxi, dF_dc
 
         def _limit(self, velocity):
             speed = np.linalg.norm(velocity)

@@ -8,9 +8,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Ellipsoid
 
 from dgmc_drake.lie import SO3
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_
-
-_ZERO = np.zeros((3, 3))
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 
 @TemplateSystem.define("RigidBody_", T_list=SCALARS)
@@ -29,6 +27,7 @@ def RigidBody_(T):
 
         group = SO3
         control_names = ("torque_x", "torque_y", "torque_z")
+        force_depends_on_configuration = False
 
         def _construct(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay", converter=None):
             LieGroupVehicle_(T).__init__(self, inertia, h, map, "rigid_body", converter)
@@ -36,8 +35,11 @@ def RigidBody_(T):
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.integrator.inertia, other.h, other.map, converter=converter)
 
-        def body_force(self, g, xi, control):
-            return np.asarray(control), _ZERO, _ZERO
+        def force_terms(self, g, xi, control):
+            """F = u, the body torque."""
+            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 3, 3, 3)
+            dF_dc[...] = np.eye(3)
+            return np.broadcast_to(control, batch + (3,)).astype(dtype), dF_dg, dF_dxi, dF_dc
 
         def continuous_dynamics(self, g, xi, control):
             """(ġ, ξ̇) of (2.3), for reference integrators."""

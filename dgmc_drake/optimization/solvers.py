@@ -1,0 +1,116 @@
+"""The solver harness of every program in the toolkit: SNOPT or IPOPT with our defaults, the iteration
+count read from the solver's log, and an independent re-check of every constraint at the returned point."""
+
+import os
+import re
+import tempfile
+import time as _time
+
+import numpy as np
+from pydrake.solvers import CommonSolverOption, IpoptSolver, SnoptSolver, SolverOptions
+
+SOLVERS = ("snopt", "ipopt")
+
+SNOPT_DEFAULTS = {"Major feasibility tolerance": 1e-9}
+"""Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten."""
+
+IPOPT_DEFAULTS = {"spral_scaling": "none"}
+"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we
+measured (the snakeboard gait: 6.6 s of 8.3 s in factorisation over 40 iterations; without scaling
+0.25 s of 1.0 s, and the same iterates)."""
+
+
+def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
+    """Solves ``prog`` with "snopt" or "ipopt" (our defaults, then ``solver_options``), reading the
+    iteration count from the solver's log and re-checking every constraint ourselves. Returns (result,
+    solve time, iterations, max violation, success, status), success meaning the solver's optimum
+    *and* a violation within ``tolerance``. A solver that aborts on an exception from a cost or
+    constraint raises `SolverAborted` with that message."""
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
+    if not engine.available() or not engine.enabled():
+        raise RuntimeError(f"{solver} is not available in this Drake build")
+    options = SolverOptions()
+    handle, log = tempfile.mkstemp(prefix=f"dgmc-{solver}-", suffix=".log")
+    os.close(handle)
+    if solver == "snopt":
+        options.SetOption(CommonSolverOption.kPrintFileName, log)
+        defaults = SNOPT_DEFAULTS
+    else:
+        defaults = {"output_file": log, "file_print_level": 4, "print_level": 0, **IPOPT_DEFAULTS}
+    for key, value in {**defaults, **(solver_options or {})}.items():
+        options.SetOption(engine.solver_id(), key, value)
+    began = _time.perf_counter()
+    try:
+        result = engine.Solve(prog, None, options)
+    except RuntimeError as error:
+        os.unlink(log)
+        raise SolverAborted(f"{solver} aborted: {error}") from error
+    elapsed = _time.perf_counter() - began
+    try:
+        with open(log, errors="replace") as stream:
+            iterations = _iterations(solver, stream.read())
+    finally:
+        os.unlink(log)
+    violation = max_violation(prog, result.get_x_val())
+    solver_ok, status = _status(solver, result)
+    success = bool(solver_ok and violation <= tolerance)
+    if solver_ok and not success:
+        status += f"; rejected: constraint violation {violation:.3g} > {tolerance:g}"
+    return result, elapsed, iterations, violation, success, status
+
+
+class SolverAborted(RuntimeError):
+    """The solver stopped with an exception from a cost or constraint (its message says which)."""
+
+
+def max_violation(prog, x):
+    """The largest bound violation of any constraint of ``prog`` at the decision-variable values x."""
+    worst = 0.0
+    for binding in prog.GetAllConstraints():
+        value = np.atleast_1d(prog.EvalBinding(binding, x))
+        lower, upper = binding.evaluator().lower_bound(), binding.evaluator().upper_bound()
+        worst = max(worst, float(np.max(np.maximum(lower - value, value - upper), initial=0.0)))
+    return worst
+
+
+def snopt_status(result):
+    """(SNOPT reported an optimum, "SNOPT info N: meaning") for a `MathematicalProgramResult`."""
+    return _status("snopt", result)
+
+
+def snopt_iterations(log):
+    """Major iterations from a SNOPT print file's text (-1 when absent)."""
+    return _iterations("snopt", log)
+
+
+_SNOPT_INFO = {
+    1: "optimality conditions satisfied", 2: "feasible point found", 3: "requested accuracy could not be achieved",
+    11: "infeasible linear constraints", 12: "infeasible linear equalities", 13: "nonlinear infeasibilities minimized",
+    14: "infeasibilities minimized", 21: "unbounded objective", 31: "iteration limit reached",
+    32: "major iteration limit reached", 33: "the superbasics limit is too small", 41: "current point cannot be improved",
+    42: "singular basis", 43: "cannot satisfy the general constraints", 44: "ill-conditioned null-space basis",
+}
+
+
+def _status(solver, result):
+    """(the solver itself reports an optimum, a status string)."""
+    details = result.get_solver_details()
+    if solver == "snopt":
+        info = int(details.info)
+        return info == 1, f"SNOPT info {info}: {_SNOPT_INFO.get(info, 'see the SNOPT manual')}"
+    status = int(details.status)
+    text = details.ConvertStatusToString()
+    # IPOPT's "acceptable point" meets its looser acceptable tolerances (optimality 1e-6); feasibility is
+    # re-checked by `solve` at our own tolerance either way.
+    return text in ("Success", "Stop at acceptable point"), f"IPOPT status {status}: {text}"
+
+
+def _iterations(solver, log):
+    """Iterations from a solver log (SNOPT major iterations; IPOPT iterations), -1 when absent."""
+    if solver == "snopt":
+        found = re.findall(r"No\. of major iterations\s+(\d+)", log)
+    else:
+        found = re.findall(r"Number of Iterations\.*:\s*(\d+)", log)
+    return int(found[-1]) if found else -1

@@ -1,0 +1,681 @@
+"""The transcription core of DMOC (2.16): variables, bounds, costs, the lifted reconstruction, the goal,
+the solver call, the solution and its record. The force rules build on it (`DmocProblem` dispatches on
+``force_rule``): `dgmc_drake.optimization.midpoint` (the midpoint and nodal rules) and
+`dgmc_drake.optimization.galerkin`.
+
+Constraints are Drake constraints evaluated in numpy, each over a block of consecutive knots, with
+analytic Jacobians and their sparsity declared to the solver (`add_numpy_constraint`): one Python call
+per block and solver evaluation, every knot of the block in one batched numpy pass.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
+from pydrake.solvers import MathematicalProgram
+
+from dgmc_drake.lie import _checks
+from dgmc_drake.optimization.solvers import run_solver
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+
+FORCE_RULES = ("midpoint", "nodal", "galerkin")
+KNOTS_PER_CONSTRAINT = 8
+"""Knots per numpy constraint: one Python call per block amortises numpy's per-call cost over its knots,
+while the solver's AutoDiffXd input grows with the block (the choice is measured by `dgmc bench dmoc-speed`)."""
+
+_RULES = {}
+"""force rule name → its problem class, filled by the rule modules."""
+
+
+def register(name):
+    """Class decorator: the `DmocProblem` subclass for ``force_rule=name``."""
+    def decorate(cls):
+        _RULES[name] = cls
+        cls.force_rule = name
+        return cls
+    return decorate
+
+
+# ---------------------------------------------------------------------- numpy constraints in Drake
+class NumpyConstraint:
+    """A Drake constraint function from ``evaluate(x, jacobian)``, which returns the value (rows,) for
+    ``jacobian=False`` and (value, ∂value/∂x (rows, len(x))) otherwise. On AutoDiffXd input the Jacobian
+    is chained with the input's gradient (skipped when that is the identity, as solvers pass it)."""
+
+    def __init__(self, evaluate):
+        self.evaluate = evaluate
+        self._eye = None
+
+    def __call__(self, z):
+        if z.dtype != object:
+            return self.evaluate(np.asarray(z, dtype=float), False)
+        value, jacobian = self.evaluate(ExtractValue(z).reshape(-1), True)
+        gradient = ExtractGradient(z)
+        if self._eye is None or self._eye.shape != gradient.shape:
+            self._eye = np.eye(*gradient.shape)
+        if not np.array_equal(gradient, self._eye):
+            jacobian = jacobian @ gradient
+        return InitializeAutoDiff(value, jacobian).reshape(-1)
+
+
+def add_numpy_constraint(prog, evaluate, variables, lower, upper, sparsity=None, description=None):
+    """Adds lower ≤ evaluate(x) ≤ upper over ``variables`` (`NumpyConstraint`), with the nonzeros of its
+    Jacobian declared as ``sparsity`` (a boolean (rows, len(variables)) array; None: dense)."""
+    binding = prog.AddConstraint(NumpyConstraint(evaluate), np.asarray(lower, float), np.asarray(upper, float), variables)
+    if sparsity is not None:
+        rows, columns = np.nonzero(sparsity)
+        binding.evaluator().SetGradientSparsityPattern(list(zip(rows.tolist(), columns.tolist())))
+    if description:
+        binding.evaluator().set_description(description)
+    return binding
+
+
+def blocks(count, size=KNOTS_PER_CONSTRAINT):
+    """[range] of consecutive indices 0..count−1 in blocks of at most ``size``."""
+    return [range(start, min(start + size, count)) for start in range(0, count, size)]
+
+
+# ---------------------------------------------------------------------- checks shared by the rules
+def velocity_subspace_basis(basis, dim):
+    """(orthonormal basis of 𝔥 (k, m), of 𝔥⊥ (k, k−m)) from the columns of ``basis``, or (None, None)."""
+    if basis is None:
+        return None, None
+    basis = np.asarray(basis, dtype=float)
+    if basis.ndim != 2 or basis.shape[0] != dim or not 0 < basis.shape[1] < dim or not np.all(np.isfinite(basis)):
+        raise ValueError(f"velocity_subspace must be a finite ({dim}, m) matrix with 0 < m < {dim}, got shape {basis.shape}")
+    Q, R = np.linalg.qr(basis, mode="complete")
+    m = basis.shape[1]
+    if np.abs(np.diag(R)[:m]).min() < 1e-9 * max(1.0, np.abs(basis).max()):
+        raise ValueError(f"velocity_subspace: the columns must be linearly independent, got {basis.tolist()}")
+    return Q[:, :m], Q[:, m:]
+
+
+def free_entries(group):
+    """Mask of the entries of a group element that vary: the nonzero pattern of the algebra's basis closed
+    under products (exp is a power series), e.g. all but the constant last row of SE(n)."""
+    pattern = np.any(group.basis != 0, axis=0)
+    while True:
+        grown = pattern | ((pattern.astype(int) @ pattern.astype(int)) > 0)
+        if np.array_equal(grown, pattern):
+            return pattern
+        pattern = grown
+
+
+def bounds_pair(value, size, name, default):
+    """(lower, upper) arrays of length `size` from None, a pair of scalars or a pair of arrays."""
+    if value is None:
+        return np.full(size, -default), np.full(size, default)
+    try:
+        lower, upper = value
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (lower, upper) pair, got {value!r}") from None
+    try:
+        lower = np.broadcast_to(np.asarray(lower, dtype=float), (size,)).copy()
+        upper = np.broadcast_to(np.asarray(upper, dtype=float), (size,)).copy()
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be scalars or vectors of length {size}, got {value!r}") from None
+    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)):
+        raise ValueError(f"{name} must not contain NaN, got {value!r}")
+    if np.any(lower > upper):
+        raise ValueError(f"{name}: lower bound exceeds upper bound: {lower.tolist()} > {upper.tolist()}")
+    return lower, upper
+
+
+def goal_error(group, goal, g):
+    """vee((E − E⁻¹)/2) with E = goal⁻¹ g: n equations, zero at g = goal (and only at rotations by π
+    otherwise, far from any guess); any scalar type, complex included."""
+    maps = group.unchecked
+    E = maps.inverse(goal) @ g
+    return maps.vee((E - maps.inverse(E)) / 2)
+
+
+def checked_state(group, state, name, allow_free):
+    """(g, ξ) of floats from a (configuration, velocity) pair, either None where ``allow_free``; a
+    `ValueError` naming ``name`` otherwise."""
+    try:
+        g, xi = state
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a (configuration, velocity) pair, got {state!r}") from None
+    if (g is None or xi is None) and not allow_free:
+        raise ValueError(f"{name} must fix both the configuration and the velocity")
+    if g is not None:
+        g = group.checked_element(g, f"{name} configuration")
+        _checks.float_only(g, f"{name} configuration", "DMOC")
+        if g.ndim != 2:
+            raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
+    if xi is not None:
+        xi = group.checked_algebra(xi, f"{name} velocity")
+        _checks.float_only(xi, f"{name} velocity", "DMOC")
+        if xi.ndim != 1:
+            raise ValueError(f"{name} velocity must be one vector of shape ({group.dim},), got shape {xi.shape}")
+    return g, xi
+
+
+_COMPLEX_STEP = 1e-30
+"""The imaginary step of complex-step derivatives: f'(x) = Im f(x + iε)/ε to rounding for any tiny ε."""
+
+
+def complex_step(function, x):
+    """(f(x), ∂f/∂x) of a function that takes complex arrays, every direction in one batch: ``function``
+    maps a batch (B, len(x)) to (B, rows)."""
+    directions = x[None, :] + 1j * _COMPLEX_STEP * np.eye(len(x))
+    out = function(np.concatenate([x[None, :].astype(complex), directions]))
+    return out[0].real, out[1:].imag.T / _COMPLEX_STEP
+
+
+@dataclass
+class DmocSolution:
+    """What `DmocProblem.solve` returns.
+
+    ``success`` is the solver's own verdict (SNOPT info 1; IPOPT success or stop at an acceptable point)
+    *and* our re-check: the largest violation of any constraint of the program, evaluated on the returned
+    point, is within ``tolerance``. ``iterations`` are major iterations (SNOPT) or iterations (IPOPT),
+    parsed from the solver's log.
+    """
+
+    success: bool
+    status: str
+    solver: str
+    iterations: int
+    solve_time_s: float
+    cost: float
+    max_constraint_violation: float
+    trajectory: DiscreteTrajectory
+    result: object = field(repr=False)
+
+
+class DmocProblem:
+    """The direct DMOC problem for a Lie-group vehicle (`RigidBody`, `Boat`, `Helicopter`, `PointMass`).
+
+    Args:
+        vehicle: the vehicle; its group, inertia, map (τ) and `force_terms` define the discrete dynamics.
+        N: number of segments (≥ 2).
+        start: (g(0), ξ(0)), fixed. A configuration is an (n, n) group element.
+        goal: (g(T), ξ(T)); either entry may be None (free), or goal=None for both free.
+        h: fixed time step (default ``vehicle.h``); or give ``duration``.
+        duration: a fixed final time T (h = T/N), or a pair (T_min, T_max) for a free final time.
+        effort_weight: W, a scalar or a vector over the inputs (default 1); 0 drops the effort cost.
+        time_weight: weight on the final time N h (default 0).
+        velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
+        force_rule: "midpoint", "nodal" or "galerkin"; ``DmocProblem(...)`` returns the rule's class
+            (`MidpointProblem`, `NodalProblem`, `GalerkinProblem`).
+        stages: the Galerkin rule's s (order 2s; default 3); only with force_rule="galerkin".
+        velocity_subspace: a (k, m) matrix whose columns span 𝔥 ⊂ 𝔤 (m < k): the sub-Riemannian problem
+            of Sec. 2.8, ξ_k ∈ 𝔥. Its momenta are μ = P𝕀ξ with P the orthogonal projection onto 𝔥
+            (2.50), the node equations hold along 𝔥 only (2.48), and force components along 𝔥⊥ are
+            taken up by the constraint reactions. `replay` re-simulates such a solution.
+
+    Built once, a problem is solved again for new boundary states (`set_start`, `set_goal`) and bounds
+    (`set_velocity_bounds`, `set_control_bounds`) without rebuilding its program; the vehicle's force
+    model is read at every evaluation, so e.g. `Boat.set_wind` changes the program too.
+    """
+
+    force_rule = None
+
+    def __new__(cls, *args, force_rule="midpoint", **kwargs):
+        if cls is DmocProblem:
+            if not _RULES:
+                import dgmc_drake.optimization.direct  # noqa: F401  (registers the rules)
+            if force_rule not in FORCE_RULES:
+                raise ValueError(f"force_rule must be one of {FORCE_RULES}, got {force_rule!r}")
+            cls = _RULES[force_rule]
+        return object.__new__(cls)
+
+    def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
+                 velocity_bounds=None, control_bounds=None, force_rule=None, velocity_subspace=None, stages=None):
+        if force_rule not in (None, self.force_rule):
+            raise ValueError(f"{type(self).__name__} poses force_rule={self.force_rule!r}, got force_rule={force_rule!r}")
+        integrator = getattr(vehicle, "integrator", None)
+        if integrator is None or not hasattr(vehicle, "force_terms"):
+            raise TypeError(f"DmocProblem needs a Lie-group vehicle (with an integrator and force_terms), got {type(vehicle).__name__}")
+        self.vehicle = vehicle
+        self.group = group = vehicle.group
+        self.N = N = _checks.positive_integer(N, "N")
+        if N < 2:
+            raise ValueError(f"N must be at least 2, got {N}")
+        self.nodal, self.galerkin = self.force_rule == "nodal", self.force_rule == "galerkin"
+        self.map = integrator.tau.name
+        self.maps = group.unchecked.tau(self.map)
+        self.inertia = integrator.inertia
+        self.start = checked_state(group, start, "start", allow_free=False)
+        self.goal = checked_state(group, (None, None) if goal is None else goal, "goal", allow_free=True)
+        self.prog = prog = MathematicalProgram()
+
+        names = list(vehicle.control_names)
+        self.control_size = len(names)
+        self.parameter_indices = np.array([names.index(p) for p in vehicle.control_parameter_names], dtype=int)
+        self.input_indices = np.array([i for i in range(len(names)) if i not in set(self.parameter_indices)], dtype=int)
+
+        self.free_time = duration is not None and np.ndim(duration) == 1
+        if self.free_time:
+            if h is not None:
+                raise ValueError("give either h or a free duration (T_min, T_max), not both")
+            try:
+                t_min, t_max = (float(v) for v in duration)
+            except (TypeError, ValueError):
+                raise ValueError(f"duration must be a number or a (T_min, T_max) pair, got {duration!r}") from None
+            if not (0 < t_min <= t_max < np.inf):
+                raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max < inf, got {duration!r}")
+            self.h = prog.NewContinuousVariables(1, "h")[0]
+            self.h_bounds = (t_min / N, t_max / N)
+            prog.AddBoundingBoxConstraint(*self.h_bounds, self.h)
+        else:
+            if duration is not None and h is not None:
+                raise ValueError("give either h or duration, not both")
+            if duration is not None:
+                h = _checks.positive(duration, "duration") / N
+            self.h = _checks.positive(vehicle.h if h is None else h, "h")
+            self.h_bounds = (self.h, self.h)
+
+        self.subspace, self.complement = velocity_subspace_basis(velocity_subspace, group.dim)
+        for name, velocity in (("start", self.start[1]), ("goal", self.goal[1])):
+            if velocity is not None and self.complement is not None and np.abs(self.complement.T @ velocity).max() > 1e-9:
+                raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
+        self._projector = None if self.subspace is None else self.subspace @ self.subspace.T
+        self.momentum_matrix = self.inertia if self.subspace is None else self._projector @ self.inertia
+        self._check_rule(stages)
+
+        self.xi = prog.NewContinuousVariables(N, group.dim, "xi")
+        self.controls = prog.NewContinuousVariables(self.control_knots, self.control_size, "c")
+        self.mask = free_entries(group)
+        self._mask_index = np.flatnonzero(self.mask.ravel())
+        self.g_variables = prog.NewContinuousVariables(N, len(self._mask_index), "g")
+        self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
+        if self.complement is not None:
+            for k in range(N):
+                prog.AddLinearEqualityConstraint(self.complement.T, np.zeros(self.complement.shape[1]), self.xi[k])
+
+        self.velocity_bounds = bounds_pair(velocity_bounds, group.dim, "velocity_bounds", np.inf)
+        self.control_bounds = bounds_pair(control_bounds, self.control_size, "control_bounds", np.inf)
+        self._velocity_box = prog.AddBoundingBoxConstraint(np.tile(self.velocity_bounds[0], N), np.tile(self.velocity_bounds[1], N),
+                                                           self.xi.ravel())
+        knots = self.control_knots
+        self._control_box = prog.AddBoundingBoxConstraint(np.tile(self.control_bounds[0], knots),
+                                                          np.tile(self.control_bounds[1], knots), self.controls.ravel())
+        self._add_variables()
+        self.reconstruction_bindings, self.dynamics_bindings = [], []
+        self._add_dynamics()
+        self.goal_binding = None
+        if self.goal[0] is not None:
+            self._goal = self.goal[0]
+            self.goal_binding = add_numpy_constraint(prog, self._goal_constraint, self.g_variables[N - 1], np.zeros(group.dim),
+                                                     np.zeros(group.dim), description="goal configuration")
+        self._add_costs(effort_weight, time_weight)
+
+    # ------------------------------------------------------------------ the rules' parts
+    @property
+    def control_knots(self):
+        """Number of control vectors: N (per segment) or N + 1 (per node, the nodal and Galerkin rules)."""
+        return self.N
+
+    def variables(self, kind, j=0):
+        """The decision variables of one kind at knot or segment j: "g" (g_j's free entries, j ≥ 1), "xi",
+        "c" (controls), "h" (free time); the rules add their own."""
+        if kind == "g":
+            return self.g_variables[j - 1]
+        if kind == "xi":
+            return self.xi[j]
+        if kind == "c":
+            return self.controls[j]
+        if kind == "h":
+            return np.array([self.h])
+        raise KeyError(kind)
+
+    def _check_rule(self, stages):
+        """Rule-specific checks of the arguments."""
+        if stages is not None:
+            raise ValueError(f"stages applies to force_rule='galerkin' only, got force_rule={self.force_rule!r}")
+
+    def _add_variables(self):
+        """The rule's own variables (none by default)."""
+
+    def _add_dynamics(self):
+        raise NotImplementedError
+
+    def _effort_terms(self, weight):
+        """[(Q, variables)]: the effort ½∫uᵀWu dt in the rule's quadrature as Σ h · ½ xᵀQx (rules)."""
+        raise NotImplementedError
+
+    def _running_variables(self, k):
+        """The variables segment k's running cost reads (rules)."""
+        raise NotImplementedError
+
+    def _running_cost(self, k, z, cost):
+        """h · Σ_stages w cost(g, ξ, c) of segment k at the values z of `_running_variables` (rules)."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ configurations and the goal
+    def _element(self, entries):
+        E = np.array(self.group.identity(), dtype=object if np.asarray(entries).dtype == object else float)
+        E[self.mask] = entries
+        return E
+
+    def configurations(self, entries):
+        """Group elements (..., n, n) from the free entries (..., p) of `g_variables` (any scalar type)."""
+        entries = np.asarray(entries)
+        n = self.group.n
+        G = np.empty(entries.shape[:-1] + (n * n,), dtype=np.result_type(entries, np.float64))
+        G[...] = np.eye(n).ravel()
+        G[..., self._mask_index] = entries
+        return G.reshape(entries.shape[:-1] + (n, n))
+
+    def _goal_constraint(self, x, jacobian):
+        """goal_error(g_N) with g_N from its free entries; Jacobian by complex steps (it is rational)."""
+        function = lambda X: goal_error(self.group, self._goal, self.configurations(X))  # noqa: E731
+        if not jacobian:
+            return goal_error(self.group, self._goal, self.configurations(x))
+        return complex_step(function, x)
+
+    def terminal_error(self, g_N):
+        """`goal_error` of g_N against the goal configuration."""
+        return goal_error(self.group, self.goal[0], g_N)
+
+    def momentum(self, xi):
+        """𝕀ξ, or P𝕀ξ in the sub-Riemannian case (2.50)."""
+        return self.momentum_matrix @ xi
+
+    def _along(self, covector):
+        """The node equations' components: all of them, or those along 𝔥 (2.48)."""
+        return covector if self.subspace is None else covector @ self.subspace
+
+    def _reconstruction_scatters(self, layout, rebuilt, offset):
+        """The scatters of the reconstruction rows of the segments ``rebuilt``, from row ``offset``."""
+        p, n = len(self._mask_index), self.group.n
+        rows = [np.arange(offset + i * p, offset + (i + 1) * p) for i in range(len(rebuilt))]
+        # ∂(g τ)_{ac}/∂g_{eb} vanishes off a = e
+        structure = np.einsum("ae,bc->aceb", np.eye(n), np.ones((n, n))).reshape(n * n, n * n)[self._mask_index][:, self._mask_index] != 0
+        scatters = [("rec_next", Scatter(layout, rows, [("g", j + 1) for j in rebuilt])),
+                    ("rec_g", Scatter(layout, rows, [("g", j) for j in rebuilt], structure)),
+                    ("rec_xi", Scatter(layout, rows, [("xi", j) for j in rebuilt]))]
+        if self.free_time:
+            scatters.append(("rec_h", Scatter(layout, rows, [("h", 0)] * len(rebuilt))))
+        return scatters
+
+    def _reconstruction(self, layout, x, rebuilt, jacobian):
+        """(values, Jacobian parts) of the reconstruction of the segments ``rebuilt``."""
+        if not rebuilt:
+            return np.zeros(0), []
+        h = layout.step(self, x)
+        g = layout.configurations(self, x, rebuilt)
+        g_next = layout.configurations(self, x, [j + 1 for j in rebuilt])
+        value, d_g, d_xi, d_h = reconstruction_terms(self, g, layout.values(x, "xi", rebuilt), h, g_next)
+        if not jacobian:
+            return value.ravel(), []
+        p = len(self._mask_index)
+        parts = [("rec_next", np.broadcast_to(np.eye(p), (len(rebuilt), p, p))), ("rec_g", d_g), ("rec_xi", d_xi)]
+        if self.free_time:
+            parts.append(("rec_h", d_h[:, :, None]))
+        return value.ravel(), parts
+
+    # ------------------------------------------------------------------ building once, solving many
+    def set_start(self, start):
+        """A new start (g(0), ξ(0)) for the program as built."""
+        self.start = checked_state(self.group, start, "start", allow_free=False)
+        self._check_in_subspace("start", self.start[1])
+        self.g[0] = self.start[0]
+        self._boundary_changed()
+
+    def set_goal(self, goal):
+        """A new goal (g(T), ξ(T)): each entry fixed or free as when the problem was built."""
+        new = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
+        for index, name in ((0, "configuration"), (1, "velocity")):
+            if (new[index] is None) != (self.goal[index] is None):
+                raise ValueError(f"the problem was built with a {'free' if self.goal[index] is None else 'fixed'} goal {name}; "
+                                 "build a new problem to change that")
+        self._check_in_subspace("goal", new[1])
+        self.goal = new
+        if new[0] is not None:
+            self._goal = new[0]
+        self._boundary_changed()
+
+    def _check_in_subspace(self, name, velocity):
+        if velocity is not None and self.complement is not None and np.abs(self.complement.T @ velocity).max() > 1e-9:
+            raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
+
+    def _boundary_changed(self):
+        """Rules that keep boundary data outside their constraint functions update it here."""
+
+    def set_velocity_bounds(self, bounds):
+        """New bounds (lower, upper) on every ξ_k."""
+        self.velocity_bounds = bounds_pair(bounds, self.group.dim, "velocity_bounds", np.inf)
+        self._velocity_box.evaluator().set_bounds(np.tile(self.velocity_bounds[0], self.N), np.tile(self.velocity_bounds[1], self.N))
+
+    def set_control_bounds(self, bounds):
+        """New bounds (lower, upper) on every control vector."""
+        self.control_bounds = bounds_pair(bounds, self.control_size, "control_bounds", np.inf)
+        knots = self.control_knots
+        self._control_box.evaluator().set_bounds(np.tile(self.control_bounds[0], knots), np.tile(self.control_bounds[1], knots))
+
+    # ------------------------------------------------------------------ costs
+    def _add_costs(self, effort_weight, time_weight):
+        weight = np.broadcast_to(np.asarray(effort_weight, dtype=float), (len(self.input_indices),))
+        if np.any(weight < 0) or not np.all(np.isfinite(weight)):
+            raise ValueError(f"effort_weight must be finite and non-negative, got {effort_weight!r}")
+        self.time_weight = float(time_weight)
+        if not np.isfinite(self.time_weight) or self.time_weight < 0:
+            raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
+        self.effort_weight = weight
+        if np.any(weight > 0) and len(self.input_indices):
+            # numpy's object loops over Drake expressions leave the FPU's invalid flag set (no value is NaN)
+            with np.errstate(invalid="ignore"):
+                self._add_effort(weight)
+        if self.time_weight > 0 and self.free_time:  # with a fixed h the time is a constant
+            self.prog.AddLinearCost(self.time_weight * self.N * self.h)
+
+    def _add_effort(self, weight):
+        for Q, variables in self._effort_terms(weight):
+            if self.free_time:  # h · (½ uᵀQu): the step is a variable
+                self.prog.AddCost(self.h * (0.5 * variables @ Q @ variables))
+            else:
+                self.prog.AddQuadraticCost(self.h * Q, np.zeros(len(variables)), variables, is_convex=True)
+
+    def add_running_cost(self, cost):
+        """Adds Σ_k h · cost(g, ξ, c) over the segments, at the rule's quadrature points (the segment
+        midpoint; the Galerkin rule's Gauss stages). ``cost`` maps (g (n, n), ξ (k,), c (m,)) to a scalar
+        and must accept AutoDiffXd entries (numpy arithmetic does)."""
+        with np.errstate(invalid="ignore"):
+            return [self.prog.AddCost(lambda z, k=k: self._running_cost(k, z, cost), self._running_variables(k))
+                    for k in range(self.N)]
+
+    # ------------------------------------------------------------------ guesses, evaluation, solving
+    def initial_guess(self, method="quadratic"):
+        """A dynamically consistent guess (Sec. 2.9.1); see `dgmc_drake.optimization.initial_guess`."""
+        from dgmc_drake.optimization.initialization import initial_guess
+
+        return initial_guess(self, method)
+
+    def set_initial_guess(self, trajectory):
+        """Writes a `DiscreteTrajectory` (N segments) into the program's initial guess."""
+        if trajectory.N != self.N:
+            raise ValueError(f"initial guess has N = {trajectory.N} segments, the problem has N = {self.N}")
+        if trajectory.force_rule != self.force_rule:
+            raise ValueError(f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}")
+        self.prog.SetInitialGuess(self.xi, trajectory.xi)
+        self.prog.SetInitialGuess(self.controls, trajectory.controls)
+        self.prog.SetInitialGuess(self.g_variables, trajectory.g[1:].reshape(self.N, -1)[:, self._mask_index])
+        if self.free_time:
+            self.prog.SetInitialGuess(self.h, float(np.clip(trajectory.h, *self.h_bounds)))
+
+    def trajectory_from(self, result):
+        """The `DiscreteTrajectory` at a `MathematicalProgramResult`. Its configurations are rebuilt from
+        the returned velocities by the reconstruction equation, so they are group elements to rounding
+        (the lifted configuration variables satisfy it only to the solver's feasibility tolerance)."""
+        h = float(result.GetSolution(self.h)) if self.free_time else self.h
+        xi = result.GetSolution(self.xi)
+        g = [self.start[0]]
+        for step in self.maps.tau(h * xi):
+            g.append(g[-1] @ step)
+        return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h, self.force_rule)
+
+    def max_constraint_violation(self, x):
+        """max over every constraint of the program of its bound violation at the decision-variable
+        values x (e.g. ``result.get_x_val()``), evaluated here rather than taken from the solver."""
+        from dgmc_drake.optimization.solvers import max_violation
+
+        return max_violation(self.prog, x)
+
+    def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
+        """Solves the program and returns a `DmocSolution`.
+
+        Args:
+            solver: "snopt" or "ipopt".
+            initial_guess: a `DiscreteTrajectory`, "quadratic" or "geodesic" (the default is "quadratic";
+                None keeps a guess already set with `set_initial_guess`, or the quadratic one if none).
+            solver_options: {name: value} passed to the solver unchanged.
+            tolerance: largest constraint violation accepted by the success re-check.
+        """
+        from dgmc_drake.optimization.solvers import SOLVERS
+
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        if isinstance(initial_guess, str) or (initial_guess is None and np.all(np.isnan(self.prog.initial_guess()))):
+            initial_guess = self.initial_guess(initial_guess or "quadratic")
+        if initial_guess is not None:
+            self.set_initial_guess(initial_guess)
+        options = dict(solver_options or {})
+        if solver == "snopt" and len(self.parameter_indices):
+            # Control parameters (the helicopter's) leave many free directions at the optimum, which
+            # SNOPT's default 10 limited-memory Hessian updates resolve slowly (README, DMOC).
+            options = {"Hessian updates": 100, **options}
+        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, options, tolerance)
+        return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
+                            self.trajectory_from(result), result)
+
+    def record(self, solution, program):
+        """The result-file record (DESIGN.md contract) of a solution of this problem."""
+        trajectory = solution.trajectory
+        controls = trajectory.controls
+        record = {
+            "program": program, "vehicle": self.vehicle.get_name(), "group": self.group.name, "map": self.map,
+            "force_rule": self.force_rule, "solver": solution.solver, "success": solution.success,
+            "status": solution.status, "iterations": solution.iterations, "solve_time_s": solution.solve_time_s,
+            "N": self.N, "time": trajectory.time, "configurations": trajectory.g.reshape(self.N + 1, -1),
+            "velocities": trajectory.xi, "controls": controls[:, self.input_indices], "cost": solution.cost,
+            "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
+            "parameters": self.vehicle.parameters(), "scene": None,
+            "control_names": [self.vehicle.control_names[i] for i in self.input_indices],
+        }
+        if self.subspace is not None:
+            record["velocity_subspace"] = self.subspace
+        if len(self.parameter_indices):
+            record["control_parameters"] = controls[:, self.parameter_indices]
+            record["control_parameter_names"] = [self.vehicle.control_names[i] for i in self.parameter_indices]
+        return record
+
+
+# ---------------------------------------------------------------------- blocks of knots
+class Layout:
+    """The variables of one block constraint as a vector: ``keys`` are (kind, j) pairs in order, kind one
+    of `DmocProblem.variables`' kinds ("g" for g_j, none for the start g_0; "xi", "c", "h" and the rule's
+    own), each taken once; ``columns[(kind, j)]`` are its positions."""
+
+    def __init__(self, problem, keys):
+        self.columns, parts, at = {}, [], 0
+        for key in keys:
+            if key in self.columns or key == ("g", 0):
+                continue
+            variables = np.atleast_1d(problem.variables(*key))
+            self.columns[key] = np.arange(at, at + len(variables))
+            parts.append(variables)
+            at += len(variables)
+        self.variables = np.concatenate(parts)
+        self.size = at
+
+    def configurations(self, problem, x, knots):
+        """g_j (B, n, n) at the values x for the knots j (g_0 is the start)."""
+        n = problem.group.n
+        entries = np.zeros((len(knots), len(problem._mask_index)))
+        for row, j in enumerate(knots):
+            if j >= 1:
+                entries[row] = x[self.columns[("g", j)]]
+        g = problem.configurations(entries)
+        for row, j in enumerate(knots):
+            if j == 0:
+                g[row] = problem.start[0]
+        return g.reshape(len(knots), n, n)
+
+    def values(self, x, kind, knots):
+        """The values (B, size) of one kind of variable at the knots j."""
+        return np.array([x[self.columns[(kind, j)]] for j in knots])
+
+    def step(self, problem, x):
+        """h: its value in x, or the fixed step."""
+        return float(x[self.columns[("h", 0)][0]]) if problem.free_time else problem.h
+
+
+class Scatter:
+    """Where a batch of Jacobian blocks goes: block i (r, c) to the rows ``rows[i]`` and the columns of
+    variable ``keys[i]`` of a `Layout`; blocks whose key is not a variable (the start g_0) are dropped.
+    ``structure`` (r, c), when given, marks the blocks' structural nonzeros (default: all)."""
+
+    def __init__(self, layout, rows, keys, structure=None):
+        present = [i for i, key in enumerate(keys) if key in layout.columns]
+        self.selection = np.array(present, dtype=int)
+        self.structure = structure
+        if present:
+            self.rows = np.array([rows[i] for i in present], dtype=int)[:, :, None]
+            self.columns = np.array([layout.columns[keys[i]] for i in present], dtype=int)[:, None, :]
+
+    def add(self, matrix, blocks):
+        """matrix[rows, columns] += blocks (B, r, c) (the selected ones)."""
+        if len(self.selection):
+            matrix[self.rows, self.columns] += blocks[self.selection]
+
+    def mark(self, touched):
+        if len(self.selection):
+            touched[self.rows, self.columns] |= True if self.structure is None else self.structure
+
+
+class BlockConstraint:
+    """One constraint over a block of knots: ``evaluate(x, jacobian)`` returns the value (rows,) and,
+    with ``jacobian``, a list of (name, blocks (B, r, c)) matched by name to the ``scatters`` [(name,
+    `Scatter`)] that place them. The solver sees `__call__`; `sparsity` is the union of the scatters'
+    structure."""
+
+    def __init__(self, layout, rows, evaluate, scatters):
+        self.layout, self.rows, self._evaluate = layout, rows, evaluate
+        self.scatters = {}
+        for name, scatter in scatters:
+            self.scatters.setdefault(name, []).append(scatter)
+
+    def __call__(self, x, jacobian):
+        if not jacobian:
+            return self._evaluate(x, False)
+        value, parts = self._evaluate(x, True)
+        matrix = np.zeros((self.rows, self.layout.size))
+        for name, blocks in parts:
+            for scatter in self.scatters[name]:
+                scatter.add(matrix, blocks)
+        return value, matrix
+
+    @property
+    def sparsity(self):
+        touched = np.zeros((self.rows, self.layout.size), dtype=bool)
+        for scatters in self.scatters.values():
+            for scatter in scatters:
+                scatter.mark(touched)
+        return touched
+
+    def add_to(self, prog, description):
+        """Adds the constraint value = 0 to ``prog`` with its sparsity; returns the binding."""
+        zeros = np.zeros(self.rows)
+        return add_numpy_constraint(prog, self, self.layout.variables, zeros, zeros, sparsity=self.sparsity, description=description)
+
+
+# ---------------------------------------------------------------------- the lifted reconstruction (2.9)
+def reconstruction_terms(problem, g, xi, h, g_next):
+    """(g_{j+1} − g_j τ(hξ_j))[free entries] for a batch of segments, with its derivatives in g_j's free
+    entries, in ξ_j and in h (the reconstruction (2.9), lifted; in g_{j+1} it is the identity): along ξ,
+    τ(hξ) moves as (h dτ_{hξ} δ)^ τ(hξ) (right-trivialised)."""
+    maps, mask, n = problem.maps, problem._mask_index, problem.group.n
+    B = len(xi)
+    T = maps.tau(h * xi)
+    value = (g_next - g @ T).reshape(B, n * n)[:, mask]
+    # ∂(g T)_{ac}/∂g_{eb} = δ_ae T_bc
+    d_g = -np.einsum("ae,sbc->saceb", np.eye(n), T).reshape(B, n * n, n * n)[:, mask][:, :, mask]
+    D = maps.d(h * xi)
+    hat = problem.group.unchecked.hat
+    moved = g[:, None] @ hat(np.swapaxes(D, -1, -2)) @ T[:, None]  # g (dτ e_j)^ τ, (B, j, n, n)
+    d_xi = -h * np.swapaxes(moved.reshape(B, -1, n * n)[:, :, mask], 1, 2)
+    d_h = -(g @ hat(np.einsum("sab,sb->sa", D, xi)) @ T).reshape(B, n * n)[:, mask]
+    return value, d_g, d_xi, d_h
