@@ -79,13 +79,18 @@ def make_problem(scene, N, duration_bounds, max_rate, map="cay"):
             raise ValueError(f"scene {scene.name!r} has no {name} state")
         if state.configuration.shape != (4, 4):
             raise ValueError(f"scene {scene.name!r} is planar; the helicopter needs a 3-D scene")
-    rate = np.array([max_rate] * 3 + [np.inf] * 3)
     helicopter = Helicopter(map=map)
     zero = np.zeros(6)
     start = (scene.start.configuration, zero if scene.start.velocity is None else scene.start.velocity)
     goal = (scene.goal.configuration, zero if scene.goal.velocity is None else scene.goal.velocity)
-    return DmocProblem(helicopter, N, start, goal, duration=tuple(duration_bounds), velocity_bounds=(-rate, rate),
+    return DmocProblem(helicopter, N, start, goal, duration=tuple(duration_bounds), velocity_bounds=rate_bounds(max_rate),
                        control_bounds=CONTROL_BOUNDS)
+
+
+def rate_bounds(max_rate):
+    """The velocity bounds of |ω_i| ≤ max_rate (the linear velocities free)."""
+    rate = np.array([max_rate] * 3 + [np.inf] * 3)
+    return -rate, rate
 
 
 def run(options):

@@ -40,8 +40,9 @@ What is reported:
     and DirectCollocation's are their first-order holds. The row's ``error_ratio_galerkin_vs_dircol``
     is the ratio of the two medians.
 
-Times are for the solver call only; problem construction is timed separately (``build_s``). The
-measured tables (500 goals at N = 100, and the sweep) are in the README, section "The `dgmc` command".
+Times are for the solver call only; problem construction (once per N and process, then `set_goal`)
+is timed separately (``build_s``). The measured tables (500 goals at N = 100, and the sweep) are in
+the README, section "The `dgmc` command".
 
 Every (goal, method) pair of the Monte Carlo and of the sweep is one run of a `dgmc_drake.batch`
 batch (`run_task`): on the local cores by default (``--workers N``), or on Dask (``--scheduler local``
@@ -83,10 +84,21 @@ def goals(count, seed):
     return Rotation.random(count, random_state=np.random.default_rng(seed)).as_matrix().reshape(count, 3, 3)
 
 
+_PROBLEMS = {}
+"""(N, `DmocProblem` options) → the program, built once per worker process and re-posed for each goal."""
+
+
 def _direct(goal, N, solver_options=None, **options):
-    """Our direct method (``options`` to `DmocProblem`), re-checked by re-simulating its controls."""
+    """Our direct method (``options`` to `DmocProblem`), re-checked by re-simulating its controls. The
+    program of each N is built once per process and re-posed for each goal (`DmocProblem.set_goal`);
+    ``build_s`` is the time of that build or re-posing."""
     began = time.perf_counter()
-    problem = peers.dmoc_problem(INERTIA, goal, N, DURATION, **options)
+    key = (N, tuple(sorted(options.items())))
+    problem = _PROBLEMS.get(key)
+    if problem is None:
+        problem = _PROBLEMS[key] = peers.dmoc_problem(INERTIA, goal, N, DURATION, **options)
+    else:
+        problem.set_goal((goal, np.zeros(3)))
     build = time.perf_counter() - began
     solution = problem.solve("snopt", solver_options=solver_options)
     miss = _dmoc.resimulation_error(problem, solution)

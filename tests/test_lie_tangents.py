@@ -129,3 +129,18 @@ def test_closed_form_branches_agree_at_the_switch(group):
         for name in ("exp", "dexp", "dexp_inv"):
             np.testing.assert_allclose(getattr(group, name)(below), getattr(group, name)(above), atol=1e-8)
         np.testing.assert_allclose(group.D_dexp_inv(below, d), group.D_dexp_inv(above, d), atol=1e-8)
+
+
+@pytest.mark.parametrize("group", GROUPS, ids=lambda g: g.name)
+@pytest.mark.parametrize("name", ["cay", "exp"])
+def test_the_paired_maps_at_minus_xi(group, name):
+    """`UncheckedTau.d_inv_both` and `D_d_inv_both` (the Cayley identities of (2.14)) against the maps at −ξ."""
+    rng = np.random.default_rng(8)
+    tau = group.unchecked.tau(name)
+    x, d = 0.7 * rng.normal(size=(5, group.dim)), rng.normal(size=(5, group.dim))
+    A, Am = tau.d_inv_both(x)
+    np.testing.assert_allclose(A, tau.d_inv(x), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Am, tau.d_inv(-x), rtol=0, atol=1e-13)
+    D, Dm = tau.D_d_inv_both(x, d)
+    np.testing.assert_allclose(D, tau.D_d_inv(x, d), rtol=0, atol=1e-13)
+    np.testing.assert_allclose(Dm, tau.D_d_inv(-x, d), rtol=0, atol=1e-13)

@@ -91,8 +91,9 @@ assert final.success and all(3.0 < r < 5.0 for r in ratios)
 # **Drag the goal, change N.** The Meshcat page shows the body (an ellipsoid with its inertia's
 # proportions) flying the optimal reorientation, a grey ghost at the goal, and the paths traced by the
 # tips of its body axes (red x, green y, blue z). The goal is a rotation vector (axis × angle): move its
-# sliders and the problem is re-solved at once. "Refine" solves the same problem coarse to fine,
-# drawing each stage (light = coarse) so you can watch the paths converge.
+# sliders and the problem is re-solved at once: the program of each N is built once, and a new goal
+# only changes its goal constraint and momentum (`set_goal`). "Refine" solves the same problem coarse
+# to fine, drawing each stage (light = coarse) so you can watch the paths converge.
 
 # %%
 meshcat = start_meshcat()
@@ -128,6 +129,7 @@ for name, value in zip(axis_names, so3_reorientation.DEFAULT_GOAL):
 controls.slider("N", 8, 128, 8, N)
 controls.button("Refine")
 solved = []
+programs = {}  # N → the program of that N, built once and re-posed for each new goal (`set_goal`)
 
 
 def update(values, events):
@@ -143,7 +145,11 @@ def update(values, events):
         current = result.problem
         print("  refinement: " + ", ".join(f"N = {s.problem.N}: {s.iterations} it, cost {s.cost:.4f}" for s in levels))
     else:
-        current = maker(n)
+        current = programs.get(n)
+        if current is None:
+            current = programs[n] = maker(n)
+        else:
+            current.set_goal((target, np.zeros(3)))
         result = current.solve("snopt")
     miss = _dmoc.resimulation_error(current, result)
     print(f"  goal {np.round([values[name] for name in axis_names], 2).tolist()}, N = {n}: {result.status}; "

@@ -76,9 +76,9 @@ SAFETY, MAX_RATE, N = 0.5, 1.0, 30
 
 
 def canyon_problem(safety, max_rate, n):
+    """(problem, its clearance constraints)."""
     problem = helicopter_canyon.make_problem(scene, n, (4.0, 20.0), max_rate)
-    add_clearance_constraints(problem, world, safety)
-    return problem
+    return problem, add_clearance_constraints(problem, world, safety)
 
 
 def from_record(record, problem):
@@ -100,7 +100,7 @@ def check_flight(problem, solution, safety):
     return miss, clearance
 
 
-problem = canyon_problem(SAFETY, MAX_RATE, N)
+problem, clearance_constraints = canyon_problem(SAFETY, MAX_RATE, N)
 stored = json.loads((DATA / "canyon.json").read_text())
 if SHORT:
     print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
@@ -127,9 +127,10 @@ print(f"wrote {png}")
 # %% [markdown]
 # **In Meshcat**: the canyon, the flight (blue tube) and the animated helicopter. "knot" poses a second
 # helicopter at knot k and prints its clearance there. Change d_s, the body-rate bound or N and click
-# "Solve". With the same N it re-solves from the current flight (a warm start: seconds); a new N starts
-# from the guide-point guess again (tens of seconds). Watch the path move away from or toward the
-# terrain.
+# "Solve". With the same N the program is not rebuilt: the new d_s and rate bound go into its
+# constraints' bounds (`set_safety_distance`, `set_velocity_bounds`), and it re-solves from the current
+# flight (a warm start: seconds). A new N builds a new program and starts from the guide-point guess
+# again (about ten seconds). Watch the path move away from or toward the terrain.
 
 # %%
 meshcat = start_meshcat()
@@ -150,17 +151,20 @@ controls.slider("max body rate [rad/s]", 0.4, 2.0, 0.1, MAX_RATE)
 controls.slider("N", 16, 40, 2, N)
 controls.slider("knot", 0, 40, 1, N // 2)
 controls.button("Solve")
-state = {"problem": problem, "solution": flight, "safety": SAFETY}
+state = {"problem": problem, "constraints": clearance_constraints, "solution": flight, "safety": SAFETY}
 flights = []
 
 
 def update_canyon(values, events):
     if "Solve" in events:
         safety, rate, n = values["d_s [m]"], values["max body rate [rad/s]"], int(values["N"])
-        current = canyon_problem(safety, rate, n)
-        if n == state["problem"].N:
+        if n == state["problem"].N:  # the same program, re-posed
+            current, constraints = state["problem"], state["constraints"]
+            constraints.set_safety_distance(safety)
+            current.set_velocity_bounds(helicopter_canyon.rate_bounds(rate))
             guess, options = state["solution"].trajectory, None
         else:
+            current, constraints = canyon_problem(safety, rate, n)
             guess, options = through_points(current, scene.guide), helicopter_canyon.SNOPT_OPTIONS
         print(f"  solving with d_s = {safety:g} m, |ω| ≤ {rate:g} rad/s, N = {n} ...", flush=True)
         result = current.solve("snopt", initial_guess=guess, solver_options=options)
@@ -168,7 +172,7 @@ def update_canyon(values, events):
         ok = result.success and error <= helicopter_canyon.GOAL_TOLERANCE and gap >= safety - 1e-6
         flights.append(ok)
         if ok:
-            state.update(problem=current, solution=result, safety=safety)
+            state.update(problem=current, constraints=constraints, solution=result, safety=safety)
             show_flight(result.trajectory)
     trajectory = state["solution"].trajectory
     k = min(int(values["knot"]), trajectory.N)

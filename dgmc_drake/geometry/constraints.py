@@ -120,6 +120,15 @@ class ClearanceConstraints:
         self.influence_distance = influence_distance
         self.bindings, self.evaluators, self.knots = [], [], []
 
+    def set_safety_distance(self, safety_distance, influence_distance=None):
+        """New d_s (and d_I, default d_s + max(d_s, 1 m)) for every knot's constraint, in place: the
+        program re-solves without a rebuild."""
+        d_s, d_i = _distances(safety_distance, influence_distance)
+        self.safety_distance, self.influence_distance = d_s, d_i
+        for binding, evaluator in zip(self.bindings, self.evaluators):
+            evaluator.influence = d_i
+            binding.evaluator().UpdateLowerBound(np.full(evaluator.size, d_s))
+
     def set_world(self, world):
         """Points every knot's constraint at another `SceneWorld` of the same obstacles (e.g. a deformed
         scene, `dgmc_drake.homotopy.shrunk`)."""
@@ -155,6 +164,23 @@ class ClearanceConstraints:
         self.knots.append(knot)
 
 
+def _distances(safety_distance, influence_distance):
+    """(d_s, d_I) checked: d_s finite and ≥ 0, d_I finite and > d_s (default d_s + max(d_s, 1 m))."""
+    try:
+        d_s = float(safety_distance)
+    except (TypeError, ValueError):
+        raise ValueError(f"safety_distance must be a number, got {safety_distance!r}") from None
+    if not (np.isfinite(d_s) and d_s >= 0):
+        raise ValueError(f"safety_distance must be finite and non-negative, got {safety_distance!r}")
+    try:
+        d_i = d_s + max(d_s, 1.0) if influence_distance is None else float(influence_distance)
+    except (TypeError, ValueError):
+        raise ValueError(f"influence_distance must be a number, got {influence_distance!r}") from None
+    if not (np.isfinite(d_i) and d_i > d_s):
+        raise ValueError(f"influence_distance must be finite and larger than safety_distance {d_s:g}, got {influence_distance!r}")
+    return d_s, d_i
+
+
 def add_clearance_constraints(problem, world, safety_distance, influence_distance=None, knots=None):
     """Adds φ_i(g_k) ≥ d_s at the knots of a `DmocProblem` (its configuration variables g_1..g_N) or a
     `DiscreteUpdateProblem` (the configuration entries of its states x_1..x_N).
@@ -167,12 +193,7 @@ def add_clearance_constraints(problem, world, safety_distance, influence_distanc
         knots: which knots 1..N to constrain (default all; the start is fixed and not constrained).
     Returns: a `ClearanceConstraints`.
     """
-    d_s = float(safety_distance)
-    if not (np.isfinite(d_s) and d_s >= 0):
-        raise ValueError(f"safety_distance must be finite and non-negative, got {safety_distance!r}")
-    d_i = d_s + max(d_s, 1.0) if influence_distance is None else float(influence_distance)
-    if not (np.isfinite(d_i) and d_i > d_s):
-        raise ValueError(f"influence_distance must be finite and larger than safety_distance {d_s:g}, got {influence_distance!r}")
+    d_s, d_i = _distances(safety_distance, influence_distance)
     n = problem.group.n
     expected = 3 if world.scene.planar else 4
     if n != expected:

@@ -63,6 +63,18 @@ class UncheckedTau:
     def __init__(self, group, name):
         self.name = name
         self.tau, self.inv, self.d, self.d_inv, self.D_d_inv = (getattr(group, f"_{n}") for n in _TAU_NAMES[name])
+        self._ad = group._ad
+
+    def d_inv_both(self, x):
+        """(dτ⁻¹_x, dτ⁻¹_{−x}). For cay, y ↦ y − [x, y]/2 − xyx/4 (2.14) gives dcay⁻¹_{−x} = dcay⁻¹_x + ad_x."""
+        A = self.d_inv(x)
+        return (A, A + self._ad(x)) if self.name == "cay" else (A, self.d_inv(-x))
+
+    def D_d_inv_both(self, x, d):
+        """(D dτ⁻¹_x·d, D dτ⁻¹_{−x}·d). For cay, differentiating dcay⁻¹_{−x} = dcay⁻¹_x + ad_x along −d
+        gives D dcay⁻¹_{−x}·d = −D dcay⁻¹_x·d − ad_d."""
+        D = self.D_d_inv(x, d)
+        return (D, -D - self._ad(d)) if self.name == "cay" else (D, self.D_d_inv(-x, d))
 
 
 class UncheckedMaps:

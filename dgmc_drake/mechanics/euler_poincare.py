@@ -37,7 +37,7 @@ def legendre(tau, momentum_matrix, h, xi, derivatives=False):
     h (D dτ⁻¹_{hξ}·e_j)ᵀMξ and ∂L/∂h = (D dτ⁻¹_{hξ}·ξ)ᵀMξ; for P the same at −hξ, with the chain rule's signs."""
     xi = np.asarray(xi)
     x = h * xi
-    A, Am = tau.d_inv(x), tau.d_inv(-x)
+    A, Am = tau.d_inv_both(x)
     momentum = xi @ momentum_matrix.T
     leaving = np.einsum("...ab,...a->...b", A, momentum)
     arriving = np.einsum("...ab,...a->...b", Am, momentum)
@@ -46,8 +46,7 @@ def legendre(tau, momentum_matrix, h, xi, derivatives=False):
     k = xi.shape[-1]
     basis = np.broadcast_to(np.eye(k), x.shape[:-1] + (k, k))
     # the derivative matrices D dτ⁻¹_{±x}·e_j (..., j, a, b), their transposes applied to Mξ as columns j
-    D = tau.D_d_inv(np.broadcast_to(x[..., None, :], basis.shape), basis)
-    Dm = tau.D_d_inv(np.broadcast_to(-x[..., None, :], basis.shape), basis)
+    D, Dm = tau.D_d_inv_both(np.broadcast_to(x[..., None, :], basis.shape), basis)
     columns = np.einsum("...jab,...a->...bj", D, momentum)
     columns_m = np.einsum("...jab,...a->...bj", Dm, momentum)
     # D dτ⁻¹ is linear in its direction: along ξ it is Σ_j ξ_j D dτ⁻¹·e_j

@@ -58,6 +58,7 @@ class GalerkinProblem(DmocProblem):
             self._goal_box = self.prog.AddBoundingBoxConstraint(goal, goal, self.node_momenta[N])
 
     def _boundary_changed(self):
+        super()._boundary_changed()
         start = self.momentum(self.start[1])
         self._start_box.evaluator().set_bounds(start, start)
         if self._goal_box is not None:
@@ -114,9 +115,8 @@ class GalerkinProblem(DmocProblem):
         """The evaluation of a block's Galerkin equations and reconstructions (`BlockConstraint`)."""
         dim = self.group.dim
         def evaluate(x, jacobian):
-            start = self.start[0].ravel()[self._mask_index]
-            parts = [np.array([x[layout.columns[("g", j)]] if j else start for j in segments])]
-            parts += [layout.values(x, "xi", segments), layout.values(x, "c", segments), layout.values(x, "c", [j + 1 for j in segments])]
+            parts = [layout.entries(self, x, segments), layout.values(x, "xi", segments), layout.values(x, "c", segments),
+                     layout.values(x, "c", [j + 1 for j in segments])]
             if inner:
                 parts.append(layout.values(x, "beta", segments))
             if self.free_time:

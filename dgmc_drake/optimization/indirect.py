@@ -321,15 +321,17 @@ def newton(evaluate, x, tolerance, max_iterations):
 
 
 def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, seed_with_direct=False,
-                                   full_resolution_first=True, first_iterations=12, **solve_options):
+                                   full_resolution_first=True, first_iterations=12, stage_iterations=None, **solve_options):
     """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
     inside. With ``full_resolution_first`` (default) Newton first tries N itself from the guess, for at
     most ``first_iterations`` steps, and the refinement runs only if that fails (the failed attempt is
     the first entry of the stages). With ``seed_with_direct``, a stage that fails is retried from the
     direct method's solution of the same (nodal-rule) problem at that N (SNOPT), its time included; the
-    stage's ``seeded_by_direct`` says so. Returns (final solution, stage solutions); a failed stage stops the
-    refinement."""
+    stage's ``seeded_by_direct`` says so; its own Newton solve then gets ``stage_iterations`` steps (default
+    ``first_iterations``: a stage that has not converged by then rarely does, and the direct solution is
+    the surer start), otherwise the solve's default. Returns (final solution, stage solutions); a failed
+    stage stops the refinement."""
     stages, guess = [], solve_options.pop("initial_guess", "quadratic")
     if full_resolution_first:  # most goals converge at N directly, in a few Newton steps
         attempt = FullyActuatedIndirect(vehicle, N, start, goal, duration=duration).solve(
@@ -339,15 +341,20 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
         if attempt.success:
             return attempt, stages
     levels = resolutions(N, coarsest)
+    if seed_with_direct:
+        solve_options.setdefault("max_iterations", first_iterations if stage_iterations is None else stage_iterations)
+    elif stage_iterations is not None:
+        solve_options.setdefault("max_iterations", stage_iterations)
     for index, n in enumerate(levels):
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
-        solution = problem.solve(initial_guess=guess, **solve_options)
+        solution = problem.solve(initial_guess=guess, **{**solve_options, "max_iterations": solve_options.get("max_iterations", 50)})
         solution.seeded_by_direct = False
         if not solution.success and seed_with_direct:
             from dgmc_drake.optimization.direct import DmocProblem
 
             direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
-            solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **solve_options))
+            retry = {**solve_options, "max_iterations": 50}
+            solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **retry))
         solution.N = n
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):

@@ -128,14 +128,46 @@ def with_matching_controls(problem, g, xi, h, start=None):
     return DiscreteTrajectory(g, xi, np.array(controls), h, problem.force_rule)
 
 
+def _matching_terms(problem, g, xi, h, internal, F):
+    """The Galerkin terms (internal residuals, μ⁻, μ⁺) of every segment, (N, (s+1)k), and their Jacobians
+    in each segment's own unknowns (β_k, F_k, F_{k+1}), (N, (s+1)k, q): by complex steps in one batch
+    for τ = cay (rational maps), on AutoDiffXd segment by segment for exp."""
+    from dgmc_drake.mechanics.galerkin import segment_terms_batch
+    from dgmc_drake.optimization.transcription import _COMPLEX_STEP
+
+    N, dim, scheme = problem.N, problem.group.dim, problem.scheme
+    inner = scheme.internal_count * dim
+    V = np.concatenate([internal, F[:-1], F[1:]], axis=1)
+    q = V.shape[1]
+
+    def terms(V, g, xi):
+        B = len(V)
+        f0, f1 = V[:, inner: inner + dim], V[:, inner + dim:]
+        force = lambda i, g_i, xi_i: (1 - scheme.times[i]) * f0 + scheme.times[i] * f1  # noqa: E731
+        r, leaving, arriving, _, _ = segment_terms_batch(problem.group, problem.map, problem.inertia, force, g, xi,
+                                                         V[:, :inner].reshape(B, scheme.internal_count, dim), h, scheme)
+        return np.concatenate([r.reshape(B, -1), leaving, arriving], axis=1)
+
+    if problem.map == "cay":
+        batch = np.concatenate([V[:, None, :].astype(complex), V[:, None, :] + 1j * _COMPLEX_STEP * np.eye(q)], axis=1)
+        out = terms(batch.reshape(N * (q + 1), q), np.repeat(g[:-1], q + 1, axis=0), np.repeat(xi, q + 1, axis=0)).reshape(N, q + 1, -1)
+        return out[:, 0].real, np.swapaxes(out[:, 1:].imag, 1, 2) / _COMPLEX_STEP
+    values, jacobians = [], []
+    for k in range(N):
+        local = InitializeAutoDiff(V[k]).reshape(1, q)
+        value, jacobian = _checks.values_and_jacobian(terms(local, g[k][None], xi[k][None])[0], q)
+        values.append(value)
+        jacobians.append(jacobian)
+    return np.array(values), np.array(jacobians)
+
+
 def galerkin_matching(problem, g, xi, h, iterations=12):
     """(internal nodes β (N, s−1, k), node forces F_{0:N} (N+1, k), largest residual) that satisfy the
     Galerkin rule's internal and node equations for the kinematics (g, ξ), the stage forces being the
     first-order hold of the node forces (exact for a vehicle whose control is the body force). With
     both end velocities fixed these are as many equations as unknowns; Gauss–Newton (least squares, so
-    a free goal velocity takes the smallest forces) from the straight chart curve and zero forces, with
-    each segment's Jacobian from one AutoDiffXd evaluation over its own unknowns."""
-    from dgmc_drake.mechanics.galerkin import segment_terms
+    a free goal velocity takes the smallest forces) from the straight chart curve and zero forces, the
+    segments' Jacobians from `_matching_terms`."""
     from dgmc_drake.optimization.trajectory import straight_internal
 
     N, dim, scheme = problem.N, problem.group.dim, problem.scheme
@@ -147,33 +179,26 @@ def galerkin_matching(problem, g, xi, h, iterations=12):
     residual = np.inf
 
     for _ in range(iterations):
+        values, jacobians = _matching_terms(problem, g, xi, h, internal, F)
         A, r = np.zeros((rows, unknowns)), np.zeros(rows)
-        arriving = []
         for k in range(N):
-            local = InitializeAutoDiff(np.concatenate([internal[k], F[k], F[k + 1]])).ravel()
-            size = len(local)
-            forces = local[inner:]
-            force = lambda i, g_i, xi_i, f=forces: (1 - scheme.times[i]) * f[:dim] + scheme.times[i] * f[dim:]
-            terms = segment_terms(problem.group, problem.map, problem.inertia, force, g[k], xi[k], local[:inner], h, scheme)
-            (value, jacobian), leaving, arrived = (_checks.values_and_jacobian(part, size) for part in terms[:3])
             columns = np.r_[k * inner: (k + 1) * inner, N * inner + k * dim: N * inner + (k + 2) * dim]
-            A[np.ix_(np.arange(k * inner, (k + 1) * inner), columns)] = jacobian
-            r[k * inner: (k + 1) * inner] = value
+            A[np.ix_(np.arange(k * inner, (k + 1) * inner), columns)] = jacobians[k, :inner]
+            r[k * inner: (k + 1) * inner] = values[k, :inner]
             node = N * inner + k * dim + np.arange(dim)  # node k: μ⁻_k − (what arrives at node k)
-            A[np.ix_(node, columns)] += leaving[1]
-            r[node] += leaving[0]
+            A[np.ix_(node, columns)] += jacobians[k, inner: inner + dim]
+            r[node] += values[k, inner: inner + dim]
             if k == 0:
                 r[node] -= problem.inertia @ problem.start[1]
-            else:
-                previous_columns, (arrived_value, arrived_jacobian) = arriving[-1]
-                A[np.ix_(node, previous_columns)] -= arrived_jacobian
-                r[node] -= arrived_value
-            arriving.append((columns, arrived))
+            else:  # what arrives: μ⁺_{k−1}
+                previous = np.r_[(k - 1) * inner: k * inner, N * inner + (k - 1) * dim: N * inner + (k + 1) * dim]
+                A[np.ix_(node, previous)] -= jacobians[k - 1, inner + dim:]
+                r[node] -= values[k - 1, inner + dim:]
         if problem.goal[1] is not None:  # node N: 𝕀ξ(T) − μ⁺_{N−1}
             node = N * inner + N * dim + np.arange(dim)
-            previous_columns, (arrived_value, arrived_jacobian) = arriving[-1]
-            A[np.ix_(node, previous_columns)] -= arrived_jacobian
-            r[node] += problem.inertia @ problem.goal[1] - arrived_value
+            previous = np.r_[(N - 1) * inner: N * inner, N * inner + (N - 1) * dim: N * inner + (N + 1) * dim]
+            A[np.ix_(node, previous)] -= jacobians[N - 1, inner + dim:]
+            r[node] += problem.inertia @ problem.goal[1] - values[N - 1, inner + dim:]
         residual = float(np.abs(r).max())
         if residual < 1e-10 * max(1.0, float(np.abs(F).max())):
             break

@@ -48,6 +48,7 @@ class LiftedKnots(DmocProblem):
         self.reconstruction_bindings = self.dynamics_bindings
 
     def _boundary_changed(self):
+        super()._boundary_changed()
         self._start_momentum = self.momentum(self.start[1])
         self._goal_momentum = None if self.goal[1] is None else self.momentum(self.goal[1])
 
@@ -65,12 +66,18 @@ class LiftedKnots(DmocProblem):
         return np.concatenate([np.asarray(result.GetDualSolution(binding))[: rows * len(nodes)].reshape(-1, rows)
                                for nodes, binding in self._blocks])
 
-    def _node_values(self, nodes, leaving, arriving, where, forces=None):
-        """Xᵀ(outgoing − incoming [− forces]) of the nodes, the boundary momenta at the ends."""
-        N = self.N
-        outgoing = np.array([leaving[where[k]] if k < N else self._goal_momentum for k in nodes])
-        incoming = np.array([arriving[where[k - 1]] if k > 0 else self._start_momentum for k in nodes])
-        difference = outgoing - incoming if forces is None else outgoing - incoming - forces
+    def _node_values(self, nodes, leaving, arriving, sides, forces=None):
+        """Xᵀ(outgoing − incoming [− forces]) of the nodes, the boundary momenta at the ends (`_sides`)."""
+        (out, _, out_seg), (into, _, into_seg) = sides
+        difference = np.zeros((len(nodes), leaving.shape[-1]))
+        difference[np.searchsorted(nodes, out)] = leaving[out_seg]
+        difference[np.searchsorted(nodes, into)] -= arriving[into_seg]
+        if nodes[-1] == self.N:
+            difference[-1] += self._goal_momentum
+        if nodes[0] == 0:
+            difference[0] -= self._start_momentum
+        if forces is not None:
+            difference -= forces
         return self._along(difference).ravel()
 
     def replay(self, trajectory):
@@ -126,7 +133,8 @@ class MidpointProblem(LiftedKnots):
         layout = Layout(self, keys)
         where = {j: i for i, j in enumerate(segments)}
         node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
-        (out, out_rows, out_seg), (into, into_rows, into_seg) = self._sides(nodes, where, node_rows)
+        sides = self._sides(nodes, where, node_rows)
+        (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         configuration = self.vehicle.force_depends_on_configuration
         scatters = [("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
                     ("P_xi", Scatter(layout, into_rows, [("xi", k - 1) for k in into])),
@@ -141,18 +149,23 @@ class MidpointProblem(LiftedKnots):
         scatters += self._reconstruction_scatters(layout, rebuilt, len(nodes) * r)
         mask = self._mask_index
 
+        rebuilt_at = [where[j] for j in rebuilt]
+
         def evaluate(x, jacobian):
             h = layout.step(self, x)
             g = layout.configurations(self, x, segments)
             xi, c = layout.values(x, "xi", segments), layout.values(x, "c", segments)
             mid = midpoint(self.maps, g, h, xi)
             F, dF_dmid_entries, dF_dxi, dF_dc = self.vehicle.force_terms(mid.configuration, xi, c)
+            rec, rec_parts = self._reconstruction(layout, x, rebuilt, jacobian, g[rebuilt_at], xi[rebuilt_at])
             if not jacobian:
                 terms = midpoint_momenta(self.maps, self.momentum_matrix, h, xi, F)
-                rec, _ = self._reconstruction(layout, x, rebuilt, False)
-                return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, where), rec])
-            dF_dmid = self.group.unchecked.left_derivative(mid.configuration, dF_dmid_entries)
-            force_xi, force_h = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
+                return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, sides), rec])
+            if configuration:
+                dF_dmid = self.group.unchecked.left_derivative(mid.configuration, dF_dmid_entries)
+                force_xi, force_h = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
+            else:
+                force_xi, force_h = dF_dxi, np.zeros_like(F)
             terms = midpoint_momenta(self.maps, self.momentum_matrix, h, xi, F, force_xi, force_h)
             along = self._along_blocks
             half_c = -h / 2 * dF_dc  # ∂(μ⁻ − μ⁺)/∂c from either side: ∓(h/2)F in μ∓, subtracted on the arriving side
@@ -164,8 +177,7 @@ class MidpointProblem(LiftedKnots):
                 parts += [("L_g", along(-h / 2 * dF_dg[out_seg])), ("P_g", along(-h / 2 * dF_dg[into_seg]))]
             if self.free_time:
                 parts += [("L_h", along(terms.leaving_h[out_seg][:, :, None])), ("P_h", along(-terms.arriving_h[into_seg][:, :, None]))]
-            rec, rec_parts = self._reconstruction(layout, x, rebuilt, True)
-            return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, where), rec]), parts + rec_parts
+            return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, sides), rec]), parts + rec_parts
 
         return BlockConstraint(layout, len(nodes) * r + len(rebuilt) * len(mask), evaluate, scatters)
 
@@ -208,7 +220,8 @@ class NodalProblem(LiftedKnots):
         layout = Layout(self, keys)
         where = {j: i for i, j in enumerate(segments)}
         node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
-        (out, out_rows, out_seg), (into, into_rows, into_seg) = self._sides(nodes, where, node_rows)
+        sides = self._sides(nodes, where, node_rows)
+        (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         all_rows = [node_rows[k] for k in nodes]
         configuration = self.vehicle.force_depends_on_configuration
         scatters = [("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
@@ -228,7 +241,7 @@ class NodalProblem(LiftedKnots):
             terms = legendre(self.maps, self.momentum_matrix, h, xi, derivatives=jacobian)
             g = layout.configurations(self, x, nodes)
             F, dF_dg, _, dF_dc = self.vehicle.force_terms(g, rest, layout.values(x, "c", nodes))
-            value = self._node_values(nodes, terms.leaving, terms.arriving, where, h * F)
+            value = self._node_values(nodes, terms.leaving, terms.arriving, sides, h * F)
             rec, rec_parts = self._reconstruction(layout, x, rebuilt, jacobian)
             if not jacobian:
                 return np.concatenate([value, rec])

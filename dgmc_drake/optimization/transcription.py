@@ -391,14 +391,16 @@ class DmocProblem:
             scatters.append(("rec_h", Scatter(layout, rows, [("h", 0)] * len(rebuilt))))
         return scatters
 
-    def _reconstruction(self, layout, x, rebuilt, jacobian):
-        """(values, Jacobian parts) of the reconstruction of the segments ``rebuilt``."""
+    def _reconstruction(self, layout, x, rebuilt, jacobian, g=None, xi=None):
+        """(values, Jacobian parts) of the reconstruction of the segments ``rebuilt``; their g_j and ξ_j
+        are gathered from x unless given."""
         if not rebuilt:
             return np.zeros(0), []
         h = layout.step(self, x)
-        g = layout.configurations(self, x, rebuilt)
+        g = layout.configurations(self, x, rebuilt) if g is None else g
+        xi = layout.values(x, "xi", rebuilt) if xi is None else xi
         g_next = layout.configurations(self, x, [j + 1 for j in rebuilt])
-        value, d_g, d_xi, d_h = reconstruction_terms(self, g, layout.values(x, "xi", rebuilt), h, g_next)
+        value, d_g, d_xi, d_h = reconstruction_terms(self, g, xi, h, g_next)
         if not jacobian:
             return value.ravel(), []
         p = len(self._mask_index)
@@ -409,14 +411,16 @@ class DmocProblem:
 
     # ------------------------------------------------------------------ building once, solving many
     def set_start(self, start):
-        """A new start (g(0), ξ(0)) for the program as built."""
+        """A new start (g(0), ξ(0)) for the program as built. The initial guess is cleared, so that `solve`
+        interpolates a new one unless given one."""
         self.start = checked_state(self.group, start, "start", allow_free=False)
         self._check_in_subspace("start", self.start[1])
         self.g[0] = self.start[0]
         self._boundary_changed()
 
     def set_goal(self, goal):
-        """A new goal (g(T), ξ(T)): each entry fixed or free as when the problem was built."""
+        """A new goal (g(T), ξ(T)): each entry fixed or free as when the problem was built. The initial
+        guess is cleared, as by `set_start`."""
         new = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
         for index, name in ((0, "configuration"), (1, "velocity")):
             if (new[index] is None) != (self.goal[index] is None):
@@ -433,7 +437,9 @@ class DmocProblem:
             raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
 
     def _boundary_changed(self):
-        """Rules that keep boundary data outside their constraint functions update it here."""
+        """Clears the initial guess; rules that keep boundary data outside their constraint functions
+        update it here too."""
+        self.prog.SetInitialGuessForAllVariables(np.full(self.prog.num_vars(), np.nan))
 
     def set_velocity_bounds(self, bounds):
         """New bounds (lower, upper) on every ξ_k."""
@@ -580,23 +586,31 @@ class Layout:
             at += len(variables)
         self.variables = np.concatenate(parts)
         self.size = at
+        self._indices, self._start_size = {}, len(problem._mask_index)
+
+    def _index(self, kind, knots):
+        """The positions (B, size) of one kind of variable at the knots, cached; g_0 (the start) points
+        past the end of x, where `configurations` appends the start's entries."""
+        key = (kind, tuple(knots))
+        index = self._indices.get(key)
+        if index is None:
+            rows = [self.columns[(kind, j)] if (kind, j) != ("g", 0) else self.size + np.arange(self._start_size) for j in knots]
+            index = self._indices[key] = np.array(rows, dtype=int).reshape(len(knots), -1)
+        return index
+
+    def entries(self, problem, x, knots):
+        """The free entries (B, p) of g_j at the values x for the knots j (g_0: the start's)."""
+        if 0 in knots:
+            x = np.concatenate([x, problem.start[0].ravel()[problem._mask_index]])
+        return x[self._index("g", knots)]
 
     def configurations(self, problem, x, knots):
         """g_j (B, n, n) at the values x for the knots j (g_0 is the start)."""
-        n = problem.group.n
-        entries = np.zeros((len(knots), len(problem._mask_index)))
-        for row, j in enumerate(knots):
-            if j >= 1:
-                entries[row] = x[self.columns[("g", j)]]
-        g = problem.configurations(entries)
-        for row, j in enumerate(knots):
-            if j == 0:
-                g[row] = problem.start[0]
-        return g.reshape(len(knots), n, n)
+        return problem.configurations(self.entries(problem, x, knots))
 
     def values(self, x, kind, knots):
         """The values (B, size) of one kind of variable at the knots j."""
-        return np.array([x[self.columns[(kind, j)]] for j in knots])
+        return x[self._index(kind, knots)]
 
     def step(self, problem, x):
         """h: its value in x, or the fixed step."""
