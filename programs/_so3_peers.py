@@ -415,6 +415,65 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
                         build_time, violation, details)
 
 
+# ---------------------------------------------------------------------- peer 3: Crocoddyl FDDP (optional)
+def crocoddyl_available():
+    """Whether Crocoddyl and Pinocchio import (``pip install crocoddyl``; not a dependency of the package)."""
+    try:
+        import crocoddyl  # noqa: F401
+        import pinocchio  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def crocoddyl_fddp(J, R_goal, N, T=1.0, *, terminal_weight=1e8, max_iterations=200, tolerance=1e-5):
+    """The reorientation in Crocoddyl, natively (no Python callbacks): the rigid body as a Pinocchio model
+    with one spherical joint (inertia J, no gravity), fully actuated; N RK4 intervals of h = T/N with the
+    torque held on each; running cost ½|u|² (Crocoddyl integrates it over the interval); the goal as a
+    soft terminal cost, ``terminal_weight``·½|x_N ⊖ (q_goal, 0)|² (Crocoddyl's state difference on the
+    quaternion manifold); FDDP from rest with zero torques. ``success``: FDDP converged and the terminal
+    state is within ``tolerance`` of the goal. ``details`` holds the torques u (N, 3)."""
+    import crocoddyl
+    import pinocchio
+    from scipy.spatial.transform import Rotation
+
+    J, R_goal, N, T = _check(J, R_goal, N, T)
+    began = time.perf_counter()
+    model = pinocchio.Model()
+    joint = model.addJoint(0, pinocchio.JointModelSpherical(), pinocchio.SE3.Identity(), "body")
+    model.appendBodyToJoint(joint, pinocchio.Inertia(1.0, np.zeros(3), J), pinocchio.SE3.Identity())
+    model.gravity = pinocchio.Motion.Zero()
+    state = crocoddyl.StateMultibody(model)
+    actuation = crocoddyl.ActuationModelFull(state)
+    goal = np.concatenate([Rotation.from_matrix(R_goal).as_quat(), np.zeros(3)])  # (x, y, z, w): Pinocchio's order
+
+    def node(terminal):
+        costs = crocoddyl.CostModelSum(state, actuation.nu)
+        if terminal:
+            residual = crocoddyl.ResidualModelState(state, goal, actuation.nu)
+            costs.addCost("goal", crocoddyl.CostModelResidual(state, residual), terminal_weight)
+        else:
+            costs.addCost("effort", crocoddyl.CostModelResidual(state, crocoddyl.ResidualModelControl(state, actuation.nu)), 1.0)
+        dynamics = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, costs)
+        if terminal:
+            return crocoddyl.IntegratedActionModelEuler(dynamics, 0.0)
+        return crocoddyl.IntegratedActionModelRK(dynamics, crocoddyl.RKType.four, T / N)
+
+    problem = crocoddyl.ShootingProblem(state.zero(), [node(False)] * N, node(True))
+    solver = crocoddyl.SolverFDDP(problem)
+    build = time.perf_counter() - began
+    began = time.perf_counter()
+    converged = solver.solve([state.zero()] * (N + 1), [np.zeros(3)] * N, max_iterations)
+    elapsed = time.perf_counter() - began
+    end = np.asarray(solver.xs[-1])
+    miss = float(np.abs(state.diff(end, goal)).max())
+    u = np.array(solver.us)
+    effort = float(T / N / 2 * np.sum(u ** 2))
+    success = bool(converged and miss <= tolerance)
+    return PeerSolution(success, f"FDDP {'converged' if converged else 'stopped'} in {solver.iter} iterations, terminal miss {miss:.2g}",
+                        effort, int(solver.iter), elapsed, build, miss, {"u": u})
+
+
 # ---------------------------------------------------------------------- the accuracy metric
 class PiecewiseControl:
     """A piecewise-polynomial torque u(t) (3,) on [breaks[0], breaks[-1]]: order 0 holds values[k] on

@@ -112,6 +112,31 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     assert record["plots"] == [str(tmp_path / "so3_monte_carlo.png")]
 
 
+def test_dmoc_speed_quick_benchmark_runs_every_section_against_the_reference(tmp_path):
+    """The benchmark's quick run: ours, the reference revision in its own process (whose package is that
+    tree's), CasADi and, when it imports, Crocoddyl, on the same goals; the same optima as the reference
+    and CasADi (to SNOPT's optimality tolerance); the sweep, its work-precision table and the figure."""
+    import json
+
+    from dgmc_drake.programs import dmoc_speed
+
+    out = tmp_path / "bench.json"
+    assert main(["bench", "dmoc-speed", "--quick", "--plots", str(tmp_path), "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    methods = record["so3"]["methods"]
+    for method in ("ours", "casadi") + (("crocoddyl",) if record["crocoddyl"] else ()):
+        assert methods[method]["successes"] == methods[method]["runs"] == 2, method
+    assert record["reference"] == dmoc_speed.REFERENCE and methods["reference"]["successes"] == 2
+    assert methods["ours"]["max_relative_cost_difference_vs_reference"] < 1e-6
+    assert methods["ours"]["max_relative_cost_difference_vs_casadi"] < 1e-6
+    assert [row["N"] for row in record["sweep"]["rows"]] == [8, 16]
+    assert len(record["sweep"]["work_precision"]) == len(dmoc_speed.ACCURACY_LEVELS)
+    assert {"so3 build / solve", "monte carlo hybrid success"} <= set(record["targets"])
+    from png_check import assert_plot_png
+
+    assert_plot_png(tmp_path / "dmoc_speed.png")
+
+
 def test_so3_monte_carlo_on_dask_streams_and_resumes(tmp_path, capsys):
     import json
 
