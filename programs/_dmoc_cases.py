@@ -19,7 +19,41 @@ DURATION = 1.0
 CANYON = {"duration_bounds": (4.0, 20.0), "max_rate": 1.0, "safety_distance": 0.5}
 
 
-def so3(goal, N):
+def snopt_split(prog, options):
+    """Where SNOPT's time goes: the program solved once more from its initial guess with SNOPT's timers
+    on (``Timing level 3``): its own time against that of the function evaluations (Drake's evaluation of
+    every cost and constraint, with gradients), the evaluation count and the minor iterations."""
+    import os
+    import re
+    import tempfile
+
+    from pydrake.solvers import CommonSolverOption, SnoptSolver, SolverOptions
+
+    solver = SnoptSolver()
+    settings = SolverOptions()
+    handle, log = tempfile.mkstemp(suffix=".log")
+    os.close(handle)
+    settings.SetOption(CommonSolverOption.kPrintFileName, log)
+    for key, value in {"Major feasibility tolerance": 1e-9, **options, "Timing level": 3}.items():
+        settings.SetOption(solver.solver_id(), key, value)
+    try:
+        solver.Solve(prog, None, settings)
+        with open(log, errors="replace") as stream:
+            text = stream.read()
+    finally:
+        os.unlink(log)
+
+    def number(pattern):
+        found = re.findall(pattern, text)
+        return float(found[-1]) if found else None
+
+    total, functions = number(r"Time for solving problem\s+([\d.]+)"), number(r"Time for constraint functions\s+([\d.]+)")
+    return {"solving_s": total, "functions_s": functions, "snopt_own_s": None if total is None else total - functions,
+            "function_calls": number(r"User function calls \(total\)\s+(\d+)"), "minor_iterations": number(r"No\. of iterations\s+(\d+)"),
+            "major_iterations": number(r"No\. of major iterations\s+(\d+)")}
+
+
+def so3(goal, N, split=False):
     """Our DMOC of the SO(3) reorientation to ``goal`` at N, built and solved with its default settings
     (SNOPT): build (the constructor), solve (`solve`: the guess and the solver call) and solver times in
     ms, its result, and the endpoint error of its controls re-simulated by the vehicle's integrator."""
@@ -32,9 +66,12 @@ def so3(goal, N):
     solution = problem.solve("snopt")
     solved = time.perf_counter()
     error = _dmoc.resimulation_error(problem, solution)
-    return {"build_ms": 1e3 * (built - began), "solve_ms": 1e3 * (solved - built), "solver_ms": 1e3 * solution.solve_time_s,
-            "iterations": solution.iterations, "cost": solution.cost, "success": bool(solution.success and error <= 1e-6),
-            "status": solution.status, "goal_error": error}
+    result = {"build_ms": 1e3 * (built - began), "solve_ms": 1e3 * (solved - built), "solver_ms": 1e3 * solution.solve_time_s,
+              "iterations": solution.iterations, "cost": solution.cost, "success": bool(solution.success and error <= 1e-6),
+              "status": solution.status, "goal_error": error}
+    if split:
+        result["snopt"] = snopt_split(problem.prog, {})
+    return result
 
 
 def evaluation_split(prog, x, repeats=7):
@@ -71,7 +108,7 @@ def evaluation_split(prog, x, repeats=7):
 _WORLDS = {}
 
 
-def canyon(N=30):
+def canyon(N=30, split=False):
     """The main job (`helicopter-canyon` at its defaults, SNOPT): build (problem and clearance constraints)
     and solve times in ms, the result, the knots' SceneGraph clearance, the re-simulated goal error, and
     the per-evaluation cost of the dynamics against the clearance constraints at the solution."""
@@ -96,7 +133,8 @@ def canyon(N=30):
             "min_clearance": clearance, "duration_s": solution.trajectory.duration,
             "success": bool(solution.success and error <= helicopter_canyon.GOAL_TOLERANCE
                             and clearance >= CANYON["safety_distance"] - 1e-6),
-            "evaluation": evaluation_split(problem.prog, solution.result.get_x_val())}
+            "evaluation": evaluation_split(problem.prog, solution.result.get_x_val()),
+            **({"snopt": snopt_split(problem.prog, {"Hessian updates": 100, **helicopter_canyon.SNOPT_OPTIONS})} if split else {})}
 
 
 CASES = {"so3": so3, "canyon": canyon}

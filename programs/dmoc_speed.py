@@ -23,6 +23,9 @@ of them alike; ratios are what to read, absolute times on a shared 2-core machin
 - ``canyon``: the main job (`helicopter-canyon` at its defaults), ours and the reference in turn,
   ``--canyon-runs`` times each: solve time, cost, clearance, re-simulated goal error, and the cost of one
   evaluation (with gradients) of the dynamics constraints against the clearance constraints.
+- Where SNOPT's time goes (``snopt_split``: the first SO(3) goal and the first canyon run solved once
+  more with SNOPT's timers): its own time (the active-set QP subproblems, factorisations, quasi-Newton
+  updates) against the function evaluations, and how many of each.
 - ``monte_carlo``: the Monte Carlo of `so3-monte-carlo` at N = 100 over ``--monte-carlo`` goals (seed 1),
   serially in this process: our direct method, the hybrid (indirect, failures seeded by the direct
   method) and CasADi; solver-call times, as that benchmark reports them.
@@ -156,12 +159,17 @@ def so3_section(goals, N, reference, crocoddyl):
             runs["crocoddyl"].append(run)
         line = ", ".join(f"{name} {run[-1].get('build_ms', 0) + run[-1]['solve_ms']:.0f} ms" for name, run in runs.items() if run)
         print(f"  so3 goal {index}: {line}", flush=True)
+    splits = {"ours": cases.so3(goals[0], N, split=True)["snopt"]}  # where SNOPT's time goes, on the first goal
+    if reference is not None:
+        splits["reference"] = reference("so3", goal=goals[0].tolist(), N=N, split=True)["snopt"]
     summary = {}
     for name, rows in runs.items():
         if not rows:
             continue
         row = {"runs": len(rows), "successes": sum(bool(r.get("success")) for r in rows),
                "median_solve_ms": _median([r["solve_ms"] for r in rows])}
+        if name in splits:
+            row["snopt_split_first_goal"] = splits[name]
         if "build_ms" in rows[0]:
             row["median_build_ms"] = _median([r["build_ms"] for r in rows])
             row["median_total_ms"] = _median([r["build_ms"] + r["solve_ms"] for r in rows])
@@ -186,9 +194,9 @@ def so3_section(goals, N, reference, crocoddyl):
 def canyon_section(runs, reference):
     rows = {"ours": [], "reference": []}
     for index in range(runs):
-        rows["ours"].append(cases.canyon())
+        rows["ours"].append(cases.canyon(split=index == 0))
         if reference is not None:
-            rows["reference"].append(reference("canyon"))
+            rows["reference"].append(reference("canyon", split=index == 0))
         print("  canyon run {}: {}".format(index, ", ".join(
             f"{name} {r[-1]['solve_ms'] / 1e3:.1f} s (cost {r[-1].get('cost', float('nan')):.4f})" for name, r in rows.items() if r)), flush=True)
     summary = {}
@@ -206,6 +214,7 @@ def canyon_section(runs, reference):
             "clearance_ms": _median([e["clearance_ms"] for e in evaluation]),
         }
         summary[name]["dynamics_over_clearance"] = _ratio(summary[name]["dynamics_ms"], summary[name]["clearance_ms"])
+        summary[name]["snopt_split_first_run"] = items[0].get("snopt")
     if rows["reference"]:
         summary["ours"]["speedup_vs_reference"] = _ratio(summary["reference"]["median_solve_s"], summary["ours"]["median_solve_s"])
         summary["ours"]["relative_cost_difference_vs_reference"] = abs(summary["ours"]["cost"] - summary["reference"]["cost"]) / abs(summary["reference"]["cost"])

@@ -20,8 +20,9 @@ from typing import NamedTuple
 import numpy as np
 
 
-class Legendre(NamedTuple):
-    """L and P of a batch of segments, and (when asked for) their derivatives in ξ (..., k, k) and h (..., k)."""
+class Momenta(NamedTuple):
+    """The leaving and arriving momenta of a batch of segments (L and P, or μ⁻ and μ⁺), and, when asked
+    for, their derivatives in ξ (..., k, k) and h (..., k)."""
 
     leaving: np.ndarray
     arriving: np.ndarray
@@ -32,8 +33,8 @@ class Legendre(NamedTuple):
 
 
 def legendre(tau, momentum_matrix, h, xi, derivatives=False):
-    """(L, P) = ((dτ⁻¹_{hξ})ᵀMξ, (dτ⁻¹_{−hξ})ᵀMξ) for segment velocities ξ (..., k) and a step h, as a
-    `Legendre`; ``tau`` is an `UncheckedTau`. With ``derivatives``: ∂L/∂ξ_j = (dτ⁻¹_{hξ})ᵀMe_j +
+    """(L, P) = ((dτ⁻¹_{hξ})ᵀMξ, (dτ⁻¹_{−hξ})ᵀMξ) for segment velocities ξ (..., k) and a step h, as
+    `Momenta`; ``tau`` is an `UncheckedTau`. With ``derivatives``: ∂L/∂ξ_j = (dτ⁻¹_{hξ})ᵀMe_j +
     h (D dτ⁻¹_{hξ}·e_j)ᵀMξ and ∂L/∂h = (D dτ⁻¹_{hξ}·ξ)ᵀMξ; for P the same at −hξ, with the chain rule's signs."""
     xi = np.asarray(xi)
     x = h * xi
@@ -42,7 +43,7 @@ def legendre(tau, momentum_matrix, h, xi, derivatives=False):
     leaving = np.einsum("...ab,...a->...b", A, momentum)
     arriving = np.einsum("...ab,...a->...b", Am, momentum)
     if not derivatives:
-        return Legendre(leaving, arriving)
+        return Momenta(leaving, arriving)
     k = xi.shape[-1]
     basis = np.broadcast_to(np.eye(k), x.shape[:-1] + (k, k))
     # the derivative matrices D dτ⁻¹_{±x}·e_j (..., j, a, b), their transposes applied to Mξ as columns j
@@ -54,7 +55,7 @@ def legendre(tau, momentum_matrix, h, xi, derivatives=False):
     arriving_h = -np.einsum("...bj,...j->...b", columns_m, xi)
     leaving_xi = np.swapaxes(A, -1, -2) @ momentum_matrix + h * columns
     arriving_xi = np.swapaxes(Am, -1, -2) @ momentum_matrix - h * columns_m
-    return Legendre(leaving, arriving, leaving_xi, arriving_xi, leaving_h, arriving_h)
+    return Momenta(leaving, arriving, leaving_xi, arriving_xi, leaving_h, arriving_h)
 
 
 class MidpointGeometry(NamedTuple):
@@ -78,17 +79,6 @@ def force_along_segment(tangent, h, xi, dF_dmid, dF_dxi):
     moves by (h/2) dτ_{−hξ/2} dξ and by (1/2) dτ_{−hξ/2} ξ dh."""
     moved = dF_dmid @ tangent
     return dF_dxi + h / 2 * moved, np.einsum("...ab,...b->...a", moved, np.asarray(xi)) / 2
-
-
-class Momenta(NamedTuple):
-    """μ⁻ and μ⁺ of a batch of segments, and (when asked for) their derivatives in ξ and h."""
-
-    leaving: np.ndarray
-    arriving: np.ndarray
-    leaving_xi: np.ndarray = None
-    arriving_xi: np.ndarray = None
-    leaving_h: np.ndarray = None
-    arriving_h: np.ndarray = None
 
 
 def midpoint_momenta(tau, momentum_matrix, h, xi, force, force_xi=None, force_h=None):

@@ -24,9 +24,7 @@ transcription core (`dgmc_drake.optimization.transcription`); the solver harness
 `dgmc_drake.optimization.solvers`. Both are re-exported here under their old names.
 """
 
-from dgmc_drake.optimization import galerkin as _galerkin  # noqa: F401  (registers the Galerkin rule)
-from dgmc_drake.optimization import midpoint as _midpoint  # noqa: F401  (registers the midpoint and nodal rules)
-from dgmc_drake.optimization.galerkin import GalerkinProblem
+from dgmc_drake.optimization.galerkin import GalerkinProblem  # importing a rule's module registers it
 from dgmc_drake.optimization.midpoint import MidpointProblem, NodalProblem
 from dgmc_drake.optimization.solvers import (IPOPT_DEFAULTS, SNOPT_DEFAULTS, SOLVERS, SolverAborted, max_violation,
                                              run_solver, snopt_iterations, snopt_status)

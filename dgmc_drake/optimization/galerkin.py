@@ -23,16 +23,14 @@ from pydrake.autodiffutils import InitializeAutoDiff
 from dgmc_drake.lie import _checks
 from dgmc_drake.mechanics.galerkin import GalerkinScheme, segment_terms, segment_terms_batch
 from dgmc_drake.optimization.transcription import _COMPLEX_STEP, BlockConstraint, DmocProblem, Layout, Scatter, blocks, register
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory, straight_internal
+from dgmc_drake.optimization.trajectory import straight_internal
 
 
 @register("galerkin")
 class GalerkinProblem(DmocProblem):
     """DMOC (2.16) under the Galerkin rule (module docstring); see `DmocProblem` for the arguments."""
 
-    @property
-    def control_knots(self):
-        return self.N + 1
+    controls_at_nodes = True
 
     def _check_rule(self, stages):
         if self.subspace is not None:
@@ -221,4 +219,4 @@ class GalerkinProblem(DmocProblem):
         return record
 
 
-__all__ = ["GalerkinProblem", "DiscreteTrajectory"]
+__all__ = ["GalerkinProblem"]

@@ -23,8 +23,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.mechanics.euler_poincare import force_along_segment, legendre, midpoint, midpoint_momenta
-from dgmc_drake.optimization.transcription import BlockConstraint, DmocProblem, Layout, Scatter, blocks, reconstruction_terms, register
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.optimization.transcription import BlockConstraint, DmocProblem, Layout, Scatter, blocks, register
 
 
 class LiftedKnots(DmocProblem):
@@ -112,6 +111,27 @@ class LiftedKnots(DmocProblem):
             covectors.append(incoming)
         return np.array(g), np.array(covectors)
 
+    def _effort_terms(self, weight):
+        """Σ (h/2) uᵀWu over the control vectors (per segment, or per node under the nodal rule)."""
+        W = np.diag(weight)
+        return [(W, row[self.input_indices]) for row in self.controls]
+
+    def _running_variables(self, k):
+        controls = [self.controls[k], self.controls[k + 1]] if self.controls_at_nodes else [self.controls[k]]
+        return np.concatenate([self.g_variables[k - 1] if k else [], self.xi[k], *controls] + ([[self.h]] if self.free_time else []))
+
+    def _running_cost(self, k, z, cost):
+        """h cost(g_k τ(hξ_k/2), ξ_k, c) with c the segment's control (the mean of its node controls under
+        the nodal rule)."""
+        p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
+        g = self._element(z[:p]) if k else self.start[0]
+        xi = z[p: p + dim]
+        c = z[p + dim: p + dim + m]
+        if self.controls_at_nodes:
+            c = (c + z[p + dim + m: p + dim + 2 * m]) / 2
+        h = z[-1] if self.free_time else self.h
+        return h * cost(g @ self.maps.tau(h / 2 * xi), xi, c)
+
     def _sides(self, nodes, where, node_rows):
         """The nodes with a leaving segment (k < N) and an arriving one (k > 0): their node rows and the
         batch positions of those segments."""
@@ -148,7 +168,6 @@ class MidpointProblem(LiftedKnots):
                          ("P_h", Scatter(layout, into_rows, [("h", 0)] * len(into)))]
         scatters += self._reconstruction_scatters(layout, rebuilt, len(nodes) * r)
         mask = self._mask_index
-
         rebuilt_at = [where[j] for j in rebuilt]
 
         def evaluate(x, jacobian):
@@ -181,29 +200,11 @@ class MidpointProblem(LiftedKnots):
 
         return BlockConstraint(layout, len(nodes) * r + len(rebuilt) * len(mask), evaluate, scatters)
 
-    def _effort_terms(self, weight):
-        W = np.diag(weight)
-        return [(W, row[self.input_indices]) for row in self.controls]
-
-    def _running_variables(self, k):
-        return np.concatenate([self.g_variables[k - 1] if k else [], self.xi[k], self.controls[k]]
-                              + ([[self.h]] if self.free_time else []))
-
-    def _running_cost(self, k, z, cost):
-        p, dim = (len(self._mask_index) if k else 0), self.group.dim
-        g = self._element(z[:p]) if k else self.start[0]
-        xi, c = z[p: p + dim], z[p + dim: p + dim + self.control_size]
-        h = z[-1] if self.free_time else self.h
-        return h * cost(g @ self.maps.tau(h / 2 * xi), xi, c)
-
-
 @register("nodal")
 class NodalProblem(LiftedKnots):
     """DMOC (2.16) under the nodal force rule (2.39) (module docstring); see `DmocProblem` for the arguments."""
 
-    @property
-    def control_knots(self):
-        return self.N + 1
+    controls_at_nodes = True
 
     def _check_rule(self, stages):
         super()._check_rule(stages)
@@ -262,21 +263,5 @@ class NodalProblem(LiftedKnots):
 
         return BlockConstraint(layout, len(nodes) * r + len(rebuilt) * len(mask), evaluate, scatters)
 
-    def _effort_terms(self, weight):
-        W = np.diag(weight)
-        return [(W, row[self.input_indices]) for row in self.controls]
 
-    def _running_variables(self, k):
-        return np.concatenate([self.g_variables[k - 1] if k else [], self.xi[k], self.controls[k], self.controls[k + 1]]
-                              + ([[self.h]] if self.free_time else []))
-
-    def _running_cost(self, k, z, cost):
-        p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
-        g = self._element(z[:p]) if k else self.start[0]
-        xi = z[p: p + dim]
-        c = (z[p + dim: p + dim + m] + z[p + dim + m: p + dim + 2 * m]) / 2
-        h = z[-1] if self.free_time else self.h
-        return h * cost(g @ self.maps.tau(h / 2 * xi), xi, c)
-
-
-__all__ = ["MidpointProblem", "NodalProblem", "DiscreteTrajectory"]
+__all__ = ["MidpointProblem", "NodalProblem"]

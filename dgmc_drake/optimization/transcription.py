@@ -303,10 +303,13 @@ class DmocProblem:
         self._add_costs(effort_weight, time_weight)
 
     # ------------------------------------------------------------------ the rules' parts
+    controls_at_nodes = False
+    """Whether the rule's controls sit at the N + 1 nodes (nodal, Galerkin) rather than on the N segments."""
+
     @property
     def control_knots(self):
-        """Number of control vectors: N (per segment) or N + 1 (per node, the nodal and Galerkin rules)."""
-        return self.N
+        """Number of control vectors: N, or N + 1 for controls at the nodes."""
+        return self.N + self.controls_at_nodes
 
     def variables(self, kind, j=0):
         """The decision variables of one kind at knot or segment j: "g" (g_j's free entries, j ≥ 1), "xi",
