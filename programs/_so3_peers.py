@@ -432,7 +432,9 @@ def crocoddyl_fddp(J, R_goal, N, T=1.0, *, terminal_weight=1e8, max_iterations=2
     torque held on each; running cost ½|u|² (Crocoddyl integrates it over the interval); the goal as a
     soft terminal cost, ``terminal_weight``·½|x_N ⊖ (q_goal, 0)|² (Crocoddyl's state difference on the
     quaternion manifold); FDDP from rest with zero torques. ``success``: FDDP converged and the terminal
-    state is within ``tolerance`` of the goal. ``details`` holds the torques u (N, 3)."""
+    state is within ``tolerance`` of the goal. ``details`` holds the torques u (N, 3). Re-simulated on the
+    continuous body its torques' terminal error falls 4x per doubling of N (measured, tests/test_so3_peers.py):
+    second order, like the midpoint rule's, with a constant about 10x smaller."""
     import crocoddyl
     import pinocchio
     from scipy.spatial.transform import Rotation

@@ -237,9 +237,9 @@ def monte_carlo_section(goals):
     summary = {}
     for name, rows in runs.items():
         ok = [r["time_s"] for r in rows if r["success"]]
+        failures = [{"goal": index, "status": r["status"], "goal_error": r.get("goal_error")} for index, r in enumerate(rows) if not r["success"]]
         summary[name] = {"runs": len(rows), "successes": len(ok), "median_ms": 1e3 * float(np.median(ok)) if ok else None,
-                         "p90_ms": 1e3 * float(np.percentile(ok, 90)) if ok else None,
-                         "failures": [r["status"] for r in rows if not r["success"]][:5]}
+                         "p90_ms": 1e3 * float(np.percentile(ok, 90)) if ok else None, "failures": failures[:10]}
     for row in summary.values():
         row["median_vs_casadi"] = _ratio(row["median_ms"], summary["casadi"]["median_ms"])
         row["p90_vs_casadi"] = _ratio(row["p90_ms"], summary["casadi"]["p90_ms"])

@@ -34,9 +34,9 @@
 # **Part 3** replays the canyon's own homotopy (`dgmc run helicopter-canyon --homotopy`, Sec. 5.3.1.1,
 # how the thesis computed Fig. 2.5): no guide point, the straight guess through the mountain, and the
 # terrain's distance blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ with q₁ at the mountain's centre. That chain
-# takes about 100 s, so the tutorial replays a stored one (`tutorials/data/canyon_homotopy.json`).
+# takes about 25 s, so the tutorial replays a stored one (`tutorials/data/canyon_homotopy.json`).
 #
-# Both full solves take tens of seconds. The short run (`DGMC_TUTORIAL_SHORT=1`) starts from the stored
+# The full solves take seconds to tens of seconds. The short run (`DGMC_TUTORIAL_SHORT=1`) starts from the stored
 # solutions in `tutorials/data/` instead (`python -m dgmc_drake.tutorials.make_data` writes them). It
 # re-solves the canyon from the stored optimum, which must still be an optimum of today's problem, and
 # re-solves the tunnel chain's last stage from its stored previous stage. Then it re-checks both.
@@ -106,7 +106,7 @@ if SHORT:
     print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
     flight = problem.solve("snopt", initial_guess=from_record(stored, problem))
 else:
-    print("canyon: solving from the guess through the guide point (about 15 s on 2 cores) ...")
+    print("canyon: solving from the guess through the guide point (about 7 s on 2 cores) ...")
     _scenes.progress_log("canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     flight = problem.solve("snopt", initial_guess=through_points(problem, scene.guide),
                            solver_options=helicopter_canyon.SNOPT_OPTIONS)
