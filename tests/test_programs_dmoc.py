@@ -126,8 +126,17 @@ def test_dmoc_speed_quick_benchmark_runs_every_section_against_the_reference(tmp
     methods = record["so3"]["methods"]
     for method in ("ours", "casadi") + (("crocoddyl",) if record["crocoddyl"] else ()):
         assert methods[method]["successes"] == methods[method]["runs"] == 2, method
-    assert record["reference"] == dmoc_speed.REFERENCE and methods["reference"]["successes"] == 2
-    assert methods["ours"]["max_relative_cost_difference_vs_reference"] < 1e-6
+    import subprocess
+    from pathlib import Path
+
+    root = Path(dmoc_speed.__file__).resolve().parent.parent
+    available = subprocess.run(["git", "-C", str(root), "cat-file", "-e", f"{dmoc_speed.REFERENCE}^{{commit}}"],
+                               capture_output=True).returncode == 0
+    if available:  # a checkout with the history: the reference ran, in its own process
+        assert record["reference"] == dmoc_speed.REFERENCE and methods["reference"]["successes"] == 2
+        assert methods["ours"]["max_relative_cost_difference_vs_reference"] < 1e-6
+    else:  # a shallow clone or an install: the benchmark says so and runs the rest
+        assert record["reference"] is None and "reference" not in methods
     assert methods["ours"]["max_relative_cost_difference_vs_casadi"] < 1e-6
     assert [row["N"] for row in record["sweep"]["rows"]] == [8, 16]
     assert len(record["sweep"]["work_precision"]) == len(dmoc_speed.ACCURACY_LEVELS)
