@@ -170,7 +170,7 @@ class GalerkinProblem(DmocProblem):
 
     def _running_cost(self, k, z, cost):
         p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
-        g = self._element(z[:p]) if k else self.start[0]
+        g = self.configurations(z[:p]) if k else self.start[0]
         xi, c0, c1 = z[p: p + dim], z[p + dim: p + dim + m], z[p + dim + m: p + dim + 2 * m]
         internal = z[p + dim + 2 * m: p + dim + 2 * m + self.scheme.internal_count * dim]
         h = z[-1] if self.free_time else self.h

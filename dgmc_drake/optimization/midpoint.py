@@ -124,7 +124,7 @@ class LiftedKnots(DmocProblem):
         """h cost(g_k τ(hξ_k/2), ξ_k, c) with c the segment's control (the mean of its node controls under
         the nodal rule)."""
         p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
-        g = self._element(z[:p]) if k else self.start[0]
+        g = self.configurations(z[:p]) if k else self.start[0]
         xi = z[p: p + dim]
         c = z[p + dim: p + dim + m]
         if self.controls_at_nodes:

@@ -21,7 +21,7 @@ from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
 KNOTS_PER_CONSTRAINT = 8
 """Knots per numpy constraint: one Python call per block amortises numpy's per-call cost over its knots,
-while the solver's AutoDiffXd input grows with the block (the choice is measured by `dgmc bench dmoc-speed`)."""
+while the solver's AutoDiffXd input grows with the block (the sizes measured: README, DMOC)."""
 
 _RULES = {}
 """force rule name → its problem class, filled by the rule modules."""
@@ -280,7 +280,7 @@ class DmocProblem:
         self.mask = free_entries(group)
         self._mask_index = np.flatnonzero(self.mask.ravel())
         self.g_variables = prog.NewContinuousVariables(N, len(self._mask_index), "g")
-        self.g = [self.start[0]] + [self._element(v) for v in self.g_variables]
+        self.g = [self.start[0]] + list(self.configurations(self.g_variables))
         if self.complement is not None:
             for k in range(N):
                 prog.AddLinearEqualityConstraint(self.complement.T, np.zeros(self.complement.shape[1]), self.xi[k])
@@ -348,13 +348,9 @@ class DmocProblem:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ configurations and the goal
-    def _element(self, entries):
-        E = np.array(self.group.identity(), dtype=object if np.asarray(entries).dtype == object else float)
-        E[self.mask] = entries
-        return E
-
     def configurations(self, entries):
-        """Group elements (..., n, n) from the free entries (..., p) of `g_variables` (any scalar type)."""
+        """Group elements (..., n, n) from the free entries (..., p) of `g_variables` (any scalar type,
+        decision variables included)."""
         entries = np.asarray(entries)
         n = self.group.n
         G = np.empty(entries.shape[:-1] + (n * n,), dtype=np.result_type(entries, np.float64))
