@@ -433,8 +433,8 @@ def crocoddyl_fddp(J, R_goal, N, T=1.0, *, terminal_weight=1e8, max_iterations=2
     soft terminal cost, ``terminal_weight``·½|x_N ⊖ (q_goal, 0)|² (Crocoddyl's state difference on the
     quaternion manifold); FDDP from rest with zero torques. ``success``: FDDP converged and the terminal
     state is within ``tolerance`` of the goal. ``details`` holds the torques u (N, 3). Re-simulated on the
-    continuous body its torques' terminal error falls 4x per doubling of N (measured, tests/test_so3_peers.py):
-    second order, like the midpoint rule's, with a constant about 10x smaller."""
+    continuous body, its torques' terminal error is second order in h, like the midpoint rule's
+    (tests/test_so3_peers.py)."""
     import crocoddyl
     import pinocchio
     from scipy.spatial.transform import Rotation

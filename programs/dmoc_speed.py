@@ -71,7 +71,8 @@ def add_arguments(parser):
     parser.add_argument("--monte-carlo", type=int, default=500, help="Monte Carlo goals at N = 100 (default 500; 0 skips)")
     parser.add_argument("--sweep", default="8,16,32,64,128", help="resolutions of the sweep (default 8,16,32,64,128)")
     parser.add_argument("--sweep-goals", type=int, default=5, help="goals per resolution in the sweep (default 5; 0 skips)")
-    parser.add_argument("--reference", default=REFERENCE, help=f"git revision of the reference implementation (default {REFERENCE})")
+    parser.add_argument("--reference", default=None, help=f"git revision of the reference implementation (default {REFERENCE}; "
+                        "without a git checkout the default is skipped, an explicit one is an error)")
     parser.add_argument("--no-reference", action="store_true", help="skip the reference implementation")
 
 
@@ -340,17 +341,19 @@ def bench(options):
     if goal_count < 1 or N < 4 or canyon_runs < 0 or monte_carlo_goals < 0 or sweep_goals < 0 or (resolutions and min(resolutions) < 4):
         raise ValueError("dmoc-speed: --goals must be ≥ 1, --N and the sweep ≥ 4, the counts ≥ 0")
     crocoddyl = peers.crocoddyl_available()
-    reference = None
+    reference, revision = None, options.reference or REFERENCE
     if not options.no_reference:
         try:
-            reference = Reference(options.reference)
+            reference = Reference(revision)
         except RuntimeError as error:
+            if options.reference is not None:
+                raise ValueError(f"--reference {options.reference!r}: {error}") from None
             print(f"dmoc-speed: no reference implementation: {error}")
-    record = {"benchmark": "dmoc-speed", "reference": None if reference is None else options.reference,
+    record = {"benchmark": "dmoc-speed", "reference": None if reference is None else revision,
               "crocoddyl": crocoddyl, "date": time.strftime("%Y-%m-%d"), "cpus": os.cpu_count()}
     try:
         goals = so3_monte_carlo.goals(goal_count, 1)
-        print(f"dmoc-speed: SO(3) at N = {N}, {goal_count} goals" + ("" if reference is None else f", against {options.reference}"))
+        print(f"dmoc-speed: SO(3) at N = {N}, {goal_count} goals" + ("" if reference is None else f", against {revision}"))
         record["so3"] = so3_section(goals, N, reference, crocoddyl)
         if canyon_runs:
             print(f"dmoc-speed: the canyon, {canyon_runs} run(s) each")

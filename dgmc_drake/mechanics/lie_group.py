@@ -94,11 +94,12 @@ class LieGroupIntegrator:
         g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
         float_force = (lambda g_, xi_: tuple(_checks.numeric_values(v) for v in force(g_, xi_))) if autodiff else force
         xi, parts = self._solve(g_value, nu_value, float_force)
+        F = parts[1]
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
             xi = xi - np.linalg.inv(self._jacobian(xi, parts)) @ self._residual(g, nu, xi, force)[0]
-            parts = self._residual(g, nu, xi, force)[1]
+            F = force(midpoint(self._maps, g, self.h, xi).configuration, xi)[0]
         g_next = g @ self._maps.tau(self.h * xi)
-        arriving = midpoint_momenta(self._maps, self.inertia, self.h, xi, parts[1]).arriving
+        arriving = midpoint_momenta(self._maps, self.inertia, self.h, xi, F).arriving
         return g_next, self.inertia_inv @ arriving, xi
 
     def _residual(self, g, nu, xi, force):

@@ -18,11 +18,9 @@ for τ = exp on AutoDiffXd), the reconstruction's analytically.
 """
 
 import numpy as np
-from pydrake.autodiffutils import InitializeAutoDiff
 
-from dgmc_drake.lie import _checks
 from dgmc_drake.mechanics.galerkin import GalerkinScheme, segment_terms, segment_terms_batch
-from dgmc_drake.optimization.transcription import _COMPLEX_STEP, BlockConstraint, DmocProblem, Layout, Scatter, blocks, register
+from dgmc_drake.optimization.transcription import BlockConstraint, DmocProblem, Layout, Scatter, blocks, register, row_jacobians
 from dgmc_drake.optimization.trajectory import straight_internal
 
 
@@ -107,11 +105,11 @@ class GalerkinProblem(DmocProblem):
             evaluate = self._block_evaluation(segments, layout, local, inner)
             constraint = BlockConstraint(layout, len(segments) * rows_segment, evaluate, scatters)
             self.dynamics_bindings.append(constraint.add_to(self.prog, f"Galerkin segments {segments[0]}..{segments[-1]}"))
-        self.reconstruction_bindings = self.dynamics_bindings
 
     def _block_evaluation(self, segments, layout, local, inner):
         """The evaluation of a block's Galerkin equations and reconstructions (`BlockConstraint`)."""
         dim = self.group.dim
+
         def evaluate(x, jacobian):
             parts = [layout.entries(self, x, segments), layout.values(x, "xi", segments), layout.values(x, "c", segments),
                      layout.values(x, "c", [j + 1 for j in segments])]
@@ -120,15 +118,11 @@ class GalerkinProblem(DmocProblem):
             if self.free_time:
                 parts.append(np.full((len(segments), 1), layout.step(self, x)))
             V = np.concatenate(parts, axis=1)
-            B, q = V.shape
-            if not jacobian:
-                terms = self._local_terms(V)
-            elif self.map == "cay":
-                batch = np.concatenate([V[:, None, :].astype(complex), V[:, None, :] + 1j * _COMPLEX_STEP * np.eye(q)], axis=1)
-                out = self._local_terms(batch.reshape(B * (q + 1), q)).reshape(B, q + 1, -1)
-                terms, local_jacobian = out[:, 0].real, np.swapaxes(out[:, 1:].imag, 1, 2) / _COMPLEX_STEP
+            B = len(V)
+            if jacobian:  # complex steps for τ = cay (rational); AutoDiffXd for exp, whose maps branch on the angle
+                terms, local_jacobian = row_jacobians(lambda X, rows: self._local_terms(X), V, complex_step=self.map == "cay")
             else:
-                terms, local_jacobian = self._autodiff_terms(V)
+                terms = self._local_terms(V)
             m_here, m_next = layout.values(x, "m", segments), layout.values(x, "m", [j + 1 for j in segments])
             galerkin = terms - np.concatenate([np.zeros((B, inner)), m_here, m_next], axis=1)
             rec, rec_parts = self._reconstruction(layout, x, segments, jacobian)
@@ -144,18 +138,6 @@ class GalerkinProblem(DmocProblem):
             return value, blocks_out + rec_parts
 
         return evaluate
-
-    def _autodiff_terms(self, V):
-        """(terms, their Jacobian in the segment vector) on AutoDiffXd (τ = exp: its maps branch on the angle)."""
-        B, q = V.shape
-        seeded = np.array([InitializeAutoDiff(v).reshape(-1) for v in V], dtype=object)
-        out = self._local_terms(seeded)
-        values, jacobians = [], []
-        for row in out:
-            value, jacobian = _checks.values_and_jacobian(row, q)
-            values.append(value)
-            jacobians.append(jacobian)
-        return np.array(values), np.array(jacobians)
 
     def _effort_terms(self, weight):
         # ½∫uᵀWu dt of the first-order hold over a segment: h · ½ [a; b]ᵀ Q [a; b], Q = [[W, W/2], [W/2, W]]/3.

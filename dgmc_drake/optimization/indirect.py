@@ -185,7 +185,7 @@ class FullyActuatedIndirect:
         f = self.forces(xi)
         Lp, Pp = self._derivative(xi, +1), self._derivative(xi, -1)
         eta = np.einsum("kab,ka->kb", Lp, f[:-1]) - np.einsum("kab,ka->kb", Pp, f[1:])
-        S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
+        S, Sm = self.maps.d_inv_both(h * xi)
         C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
         rec, G = self.reconstruction(xi)
         R = np.concatenate([C.ravel(), rec])
@@ -341,20 +341,18 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
         if attempt.success:
             return attempt, stages
     levels = resolutions(N, coarsest)
-    if seed_with_direct:
-        solve_options.setdefault("max_iterations", first_iterations if stage_iterations is None else stage_iterations)
-    elif stage_iterations is not None:
-        solve_options.setdefault("max_iterations", stage_iterations)
+    stage_options = dict(solve_options)
+    if seed_with_direct or stage_iterations is not None:
+        stage_options.setdefault("max_iterations", first_iterations if stage_iterations is None else stage_iterations)
     for index, n in enumerate(levels):
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
-        solution = problem.solve(initial_guess=guess, **{**solve_options, "max_iterations": solve_options.get("max_iterations", 50)})
+        solution = problem.solve(initial_guess=guess, **stage_options)
         solution.seeded_by_direct = False
         if not solution.success and seed_with_direct:
             from dgmc_drake.optimization.direct import DmocProblem
 
             direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
-            retry = {**solve_options, "max_iterations": 50}
-            solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **retry))
+            solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **solve_options))
         solution.N = n
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):
@@ -525,7 +523,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         N, n, h, I = self.N, self.group.dim, self.h, self.momentum_matrix
         xi = self._velocities(w)
         zeta = multipliers @ self.subspace.T  # ζ̃_k = X ζ_k
-        S, Sm = self._d_inv(h * xi), self._d_inv(-h * xi)
+        S, Sm = self.maps.d_inv_both(h * xi)
         T = lambda M: np.swapaxes(M, -1, -2)
         terms = legendre(self.maps, I, h, xi)
         dep = node_imbalances(terms.leaving, terms.arriving, I @ self.xi0, I @ self.xiT)

@@ -130,35 +130,22 @@ def with_matching_controls(problem, g, xi, h, start=None):
 
 def _matching_terms(problem, g, xi, h, internal, F):
     """The Galerkin terms (internal residuals, μ⁻, μ⁺) of every segment, (N, (s+1)k), and their Jacobians
-    in each segment's own unknowns (β_k, F_k, F_{k+1}), (N, (s+1)k, q): by complex steps in one batch
-    for τ = cay (rational maps), on AutoDiffXd segment by segment for exp."""
+    in each segment's own unknowns (β_k, F_k, F_{k+1}), (N, (s+1)k, q) (`row_jacobians`: complex steps for
+    τ = cay, AutoDiffXd for exp)."""
     from dgmc_drake.mechanics.galerkin import segment_terms_batch
-    from dgmc_drake.optimization.transcription import _COMPLEX_STEP
+    from dgmc_drake.optimization.transcription import row_jacobians
 
-    N, dim, scheme = problem.N, problem.group.dim, problem.scheme
+    dim, scheme = problem.group.dim, problem.scheme
     inner = scheme.internal_count * dim
-    V = np.concatenate([internal, F[:-1], F[1:]], axis=1)
-    q = V.shape[1]
 
-    def terms(V, g, xi):
-        B = len(V)
+    def terms(V, rows):
         f0, f1 = V[:, inner: inner + dim], V[:, inner + dim:]
         force = lambda i, g_i, xi_i: (1 - scheme.times[i]) * f0 + scheme.times[i] * f1  # noqa: E731
-        r, leaving, arriving, _, _ = segment_terms_batch(problem.group, problem.map, problem.inertia, force, g, xi,
-                                                         V[:, :inner].reshape(B, scheme.internal_count, dim), h, scheme)
-        return np.concatenate([r.reshape(B, -1), leaving, arriving], axis=1)
+        r, leaving, arriving, _, _ = segment_terms_batch(problem.group, problem.map, problem.inertia, force, g[rows], xi[rows],
+                                                         V[:, :inner].reshape(len(V), scheme.internal_count, dim), h, scheme)
+        return np.concatenate([r.reshape(len(V), -1), leaving, arriving], axis=1)
 
-    if problem.map == "cay":
-        batch = np.concatenate([V[:, None, :].astype(complex), V[:, None, :] + 1j * _COMPLEX_STEP * np.eye(q)], axis=1)
-        out = terms(batch.reshape(N * (q + 1), q), np.repeat(g[:-1], q + 1, axis=0), np.repeat(xi, q + 1, axis=0)).reshape(N, q + 1, -1)
-        return out[:, 0].real, np.swapaxes(out[:, 1:].imag, 1, 2) / _COMPLEX_STEP
-    values, jacobians = [], []
-    for k in range(N):
-        local = InitializeAutoDiff(V[k]).reshape(1, q)
-        value, jacobian = _checks.values_and_jacobian(terms(local, g[k][None], xi[k][None])[0], q)
-        values.append(value)
-        jacobians.append(jacobian)
-    return np.array(values), np.array(jacobians)
+    return row_jacobians(terms, np.concatenate([internal, F[:-1], F[1:]], axis=1), complex_step=problem.map == "cay")
 
 
 def galerkin_matching(problem, g, xi, h, iterations=12):

@@ -34,9 +34,15 @@ class LiftedKnots(DmocProblem):
         """The node equations: at 0..N, or 0..N−1 when the goal velocity is free."""
         return self.N + 1 if self.goal[1] is not None else self.N
 
+    @property
+    def _start_momentum(self):
+        return self.momentum(self.start[1])
+
+    @property
+    def _goal_momentum(self):
+        return None if self.goal[1] is None else self.momentum(self.goal[1])
+
     def _add_dynamics(self):
-        self._start_momentum = self.momentum(self.start[1])
-        self._goal_momentum = None if self.goal[1] is None else self.momentum(self.goal[1])
         self._blocks = []
         for nodes in blocks(self._node_count()):
             nodes = list(nodes)
@@ -44,12 +50,6 @@ class LiftedKnots(DmocProblem):
             binding = constraint.add_to(self.prog, f"{self.force_rule} rule, knots {nodes[0]}..{nodes[-1]}")
             self._blocks.append((nodes, binding))
             self.dynamics_bindings.append(binding)
-        self.reconstruction_bindings = self.dynamics_bindings
-
-    def _boundary_changed(self):
-        super()._boundary_changed()
-        self._start_momentum = self.momentum(self.start[1])
-        self._goal_momentum = None if self.goal[1] is None else self.momentum(self.goal[1])
 
     @property
     def _node_rows(self):
@@ -65,12 +65,18 @@ class LiftedKnots(DmocProblem):
         return np.concatenate([np.asarray(result.GetDualSolution(binding))[: rows * len(nodes)].reshape(-1, rows)
                                for nodes, binding in self._blocks])
 
-    def _node_values(self, nodes, leaving, arriving, sides, forces=None):
-        """Xᵀ(outgoing − incoming [− forces]) of the nodes, the boundary momenta at the ends (`_sides`)."""
+    def _node_differences(self, nodes, leaving, arriving, sides):
+        """outgoing − incoming at the nodes (B, k), from the segments' leaving and arriving covectors (or
+        their derivatives), without the boundary momenta (`_sides`)."""
         (out, _, out_seg), (into, _, into_seg) = sides
-        difference = np.zeros((len(nodes), leaving.shape[-1]))
+        difference = np.zeros((len(nodes),) + leaving.shape[1:])
         difference[np.searchsorted(nodes, out)] = leaving[out_seg]
         difference[np.searchsorted(nodes, into)] -= arriving[into_seg]
+        return difference
+
+    def _node_values(self, nodes, leaving, arriving, sides, forces=None):
+        """Xᵀ(outgoing − incoming [− forces]) of the nodes, the boundary momenta at the ends."""
+        difference = self._node_differences(nodes, leaving, arriving, sides)
         if nodes[-1] == self.N:
             difference[-1] += self._goal_momentum
         if nodes[0] == 0:
@@ -132,13 +138,21 @@ class LiftedKnots(DmocProblem):
         h = z[-1] if self.free_time else self.h
         return h * cost(g @ self.maps.tau(h / 2 * xi), xi, c)
 
-    def _sides(self, nodes, where, node_rows):
-        """The nodes with a leaving segment (k < N) and an arriving one (k > 0): their node rows and the
-        batch positions of those segments."""
-        N = self.N
+    def _frame(self, nodes):
+        """The bookkeeping of a block of nodes: the segments it reads (those on either side of its nodes),
+        the segments it rebuilds (k < N), each segment's batch position, each node's rows, and its sides:
+        for the nodes with a leaving segment (k < N) and those with an arriving one (k > 0), the nodes,
+        their rows and the batch positions of those segments."""
+        N, r = self.N, self._node_rows
+        segments = [j for j in sorted({k - 1 for k in nodes} | set(nodes)) if 0 <= j < N]
+        rebuilt = [j for j in nodes if j < N]
+        where = {j: i for i, j in enumerate(segments)}
+        node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
         out = [k for k in nodes if k < N]
         into = [k for k in nodes if k > 0]
-        return (out, [node_rows[k] for k in out], [where[k] for k in out]), (into, [node_rows[k] for k in into], [where[k - 1] for k in into])
+        sides = ((out, [node_rows[k] for k in out], [where[k] for k in out]),
+                 (into, [node_rows[k] for k in into], [where[k - 1] for k in into]))
+        return segments, rebuilt, where, node_rows, sides
 
 
 @register("midpoint")
@@ -146,14 +160,10 @@ class MidpointProblem(LiftedKnots):
     """DMOC (2.16) under the midpoint force rule (module docstring); see `DmocProblem` for the arguments."""
 
     def _block(self, nodes):
-        N, r = self.N, self._node_rows
-        segments = [j for j in sorted({k - 1 for k in nodes} | set(nodes)) if 0 <= j < N]
-        rebuilt = [j for j in nodes if j < N]
+        r = self._node_rows
+        segments, rebuilt, where, node_rows, sides = self._frame(nodes)
         keys = [(kind, j) for j in segments for kind in ("g", "xi", "c")] + [("g", j + 1) for j in rebuilt] + [("h", 0)] * self.free_time
         layout = Layout(self, keys)
-        where = {j: i for i, j in enumerate(segments)}
-        node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
-        sides = self._sides(nodes, where, node_rows)
         (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         configuration = self.vehicle.force_depends_on_configuration
         scatters = [("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
@@ -164,8 +174,7 @@ class MidpointProblem(LiftedKnots):
             scatters += [("L_g", Scatter(layout, out_rows, [("g", k) for k in out])),
                          ("P_g", Scatter(layout, into_rows, [("g", k - 1) for k in into]))]
         if self.free_time:
-            scatters += [("L_h", Scatter(layout, out_rows, [("h", 0)] * len(out))),
-                         ("P_h", Scatter(layout, into_rows, [("h", 0)] * len(into)))]
+            scatters.append(("node_h", Scatter(layout, [node_rows[k] for k in nodes], [("h", 0)] * len(nodes))))
         scatters += self._reconstruction_scatters(layout, rebuilt, len(nodes) * r)
         mask = self._mask_index
         rebuilt_at = [where[j] for j in rebuilt]
@@ -195,10 +204,11 @@ class MidpointProblem(LiftedKnots):
                 dF_dg = np.einsum("skac,sbc->skab", dF_dmid_entries, mid.half_step).reshape(len(segments), F.shape[1], -1)[:, :, mask]
                 parts += [("L_g", along(-h / 2 * dF_dg[out_seg])), ("P_g", along(-h / 2 * dF_dg[into_seg]))]
             if self.free_time:
-                parts += [("L_h", along(terms.leaving_h[out_seg][:, :, None])), ("P_h", along(-terms.arriving_h[into_seg][:, :, None]))]
+                parts.append(("node_h", along(self._node_differences(nodes, terms.leaving_h, terms.arriving_h, sides)[:, :, None])))
             return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, sides), rec]), parts + rec_parts
 
         return BlockConstraint(layout, len(nodes) * r + len(rebuilt) * len(mask), evaluate, scatters)
+
 
 @register("nodal")
 class NodalProblem(LiftedKnots):
@@ -213,15 +223,11 @@ class NodalProblem(LiftedKnots):
                              "depend on it (e.g. damping): use force_rule='midpoint'")
 
     def _block(self, nodes):
-        N, r = self.N, self._node_rows
-        segments = [j for j in sorted({k - 1 for k in nodes} | set(nodes)) if 0 <= j < N]
-        rebuilt = [j for j in nodes if j < N]
+        r = self._node_rows
+        segments, rebuilt, _, node_rows, sides = self._frame(nodes)
         keys = ([(kind, k) for k in nodes for kind in ("g", "c")] + [("xi", j) for j in segments]
                 + [("g", j + 1) for j in rebuilt] + [("h", 0)] * self.free_time)
         layout = Layout(self, keys)
-        where = {j: i for i, j in enumerate(segments)}
-        node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
-        sides = self._sides(nodes, where, node_rows)
         (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         all_rows = [node_rows[k] for k in nodes]
         configuration = self.vehicle.force_depends_on_configuration
@@ -252,12 +258,7 @@ class NodalProblem(LiftedKnots):
             if configuration:
                 parts.append(("F_g", along(-h * dF_dg.reshape(len(nodes), F.shape[1], -1)[:, :, mask])))
             if self.free_time:
-                d_h = -F.copy()
-                for i, k in enumerate(nodes):
-                    if k < N:
-                        d_h[i] += terms.leaving_h[where[k]]
-                    if k > 0:
-                        d_h[i] -= terms.arriving_h[where[k - 1]]
+                d_h = self._node_differences(nodes, terms.leaving_h, terms.arriving_h, sides) - F
                 parts.append(("node_h", along(d_h[:, :, None])))
             return np.concatenate([value, rec]), parts + rec_parts
 

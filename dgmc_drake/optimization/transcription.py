@@ -155,12 +155,20 @@ _COMPLEX_STEP = 1e-30
 """The imaginary step of complex-step derivatives: f'(x) = Im f(x + iε)/ε to rounding for any tiny ε."""
 
 
-def complex_step(function, x):
-    """(f(x), ∂f/∂x) of a function that takes complex arrays, every direction in one batch: ``function``
-    maps a batch (B, len(x)) to (B, rows)."""
-    directions = x[None, :] + 1j * _COMPLEX_STEP * np.eye(len(x))
-    out = function(np.concatenate([x[None, :].astype(complex), directions]))
-    return out[0].real, out[1:].imag.T / _COMPLEX_STEP
+def row_jacobians(function, V, complex_step=True):
+    """(f (B, r), ∂f_b/∂V_b (B, r, q)) of a function applied row by row to a batch V (B, q).
+    ``function(X, rows)`` maps samples X (S, q) to (S, r), sample s belonging to row ``rows[s]`` (so the
+    function can pick that row's own data). By complex steps, every direction of every row in one batch
+    (the function must take complex numbers: rational maps), or on AutoDiffXd, each row seeded with its
+    own q directions, also in one batch."""
+    B, q = V.shape
+    if complex_step:
+        X = np.concatenate([V[:, None, :].astype(complex), V[:, None, :] + 1j * _COMPLEX_STEP * np.eye(q)], axis=1)
+        out = function(X.reshape(B * (q + 1), q), np.repeat(np.arange(B), q + 1)).reshape(B, q + 1, -1)
+        return out[:, 0].real, np.swapaxes(out[:, 1:].imag, 1, 2) / _COMPLEX_STEP
+    out = function(np.array([InitializeAutoDiff(v).reshape(-1) for v in V], dtype=object), np.arange(B))
+    values, jacobians = zip(*(_checks.values_and_jacobian(row, q) for row in out))
+    return np.array(values), np.array(jacobians)
 
 
 @dataclass
@@ -268,9 +276,8 @@ class DmocProblem:
             self.h_bounds = (self.h, self.h)
 
         self.subspace, self.complement = velocity_subspace_basis(velocity_subspace, group.dim)
-        for name, velocity in (("start", self.start[1]), ("goal", self.goal[1])):
-            if velocity is not None and self.complement is not None and np.abs(self.complement.T @ velocity).max() > 1e-9:
-                raise ValueError(f"{name} velocity {velocity.tolist()} is not in the velocity_subspace")
+        self._check_in_subspace("start", self.start[1])
+        self._check_in_subspace("goal", self.goal[1])
         self._projector = None if self.subspace is None else self.subspace @ self.subspace.T
         self.momentum_matrix = self.inertia if self.subspace is None else self._projector @ self.inertia
         self._check_rule(stages)
@@ -293,11 +300,10 @@ class DmocProblem:
         self._control_box = prog.AddBoundingBoxConstraint(np.tile(self.control_bounds[0], knots),
                                                           np.tile(self.control_bounds[1], knots), self.controls.ravel())
         self._add_variables()
-        self.reconstruction_bindings, self.dynamics_bindings = [], []
+        self.dynamics_bindings = []  # the rules' block constraints: node equations and reconstructions
         self._add_dynamics()
         self.goal_binding = None
         if self.goal[0] is not None:
-            self._goal = self.goal[0]
             self.goal_binding = add_numpy_constraint(prog, self._goal_constraint, self.g_variables[N - 1], np.zeros(group.dim),
                                                      np.zeros(group.dim), description="goal configuration")
         self._add_costs(effort_weight, time_weight)
@@ -360,10 +366,11 @@ class DmocProblem:
 
     def _goal_constraint(self, x, jacobian):
         """goal_error(g_N) with g_N from its free entries; Jacobian by complex steps (it is rational)."""
-        function = lambda X: goal_error(self.group, self._goal, self.configurations(X))  # noqa: E731
+        function = lambda X, rows=None: self.terminal_error(self.configurations(X))  # noqa: E731
         if not jacobian:
-            return goal_error(self.group, self._goal, self.configurations(x))
-        return complex_step(function, x)
+            return function(x)
+        value, derivative = row_jacobians(function, x[None])
+        return value[0], derivative[0]
 
     def terminal_error(self, g_N):
         """`goal_error` of g_N against the goal configuration."""
@@ -427,8 +434,6 @@ class DmocProblem:
                                  "build a new problem to change that")
         self._check_in_subspace("goal", new[1])
         self.goal = new
-        if new[0] is not None:
-            self._goal = new[0]
         self._boundary_changed()
 
     def _check_in_subspace(self, name, velocity):

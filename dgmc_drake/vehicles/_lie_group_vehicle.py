@@ -78,20 +78,34 @@ def LieGroupVehicle_(T):
             (body covectors, as `body_force` returns) summed with the vehicle's own over the step, e.g. a
             disturbance (`Helicopter.world_force_model`)."""
             state = self._state_argument(state)
-            u = self._control(control)
-            if external is None:
-                force = lambda g, xi: self.body_force(g, xi, u)  # noqa: E731
-            else:
-                def force(g, xi):
-                    own, other = self.body_force(g, xi, u), external(g, xi)
-                    return tuple(a + b for a, b in zip(own, other))
+            force = self.force_model(self._control(control), external)
             g_next, nu_next, _ = self.integrator.step(self.configuration(state), self.velocity(state), force)
             return np.concatenate([g_next.ravel(), nu_next])
+
+        def force_model(self, control, external=None):
+            """The integrator's force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` under the held ``control`` (one
+            vector, or one per state of a batch): `body_force`, plus ``external`` (a force model of the same
+            kind) when given."""
+            if external is None:
+                return lambda g, xi: self.body_force(g, xi, control)
+
+            def force(g, xi):
+                return tuple(a + b for a, b in zip(self.body_force(g, xi, control), external(g, xi)))
+            return force
 
     return LieGroupVehicle
 
 
 LieGroupVehicle = LieGroupVehicle_(float)
+
+
+def applied_force_terms(g, xi, control, n):
+    """`force_terms` of a vehicle whose control is its body force, F = c (every direction actuated, no other
+    force), on a group of n×n matrices."""
+    k = np.shape(control)[-1]
+    batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, k, n, k)
+    dF_dc[...] = np.eye(k)
+    return np.broadcast_to(control, batch + (k,)).astype(dtype), dF_dg, dF_dxi, dF_dc
 
 
 def force_arrays(g, xi, control, k, n, m):

@@ -67,10 +67,13 @@ def Boat_(T):
         def set_wind(self, wind):
             """Changes the constant world-frame wind force (F_x, F_y), N: for this system and for every
             program built on it, which read the force model at each evaluation."""
-            wind = np.asarray(wind, dtype=float)
-            if wind.shape != (2,) or not np.all(np.isfinite(wind)):
-                raise ValueError(f"wind must be a finite (F_x, F_y) pair, got {np.asarray(wind).tolist()}")
-            self.wind = wind
+            try:
+                value = np.asarray(wind, dtype=float)
+            except (TypeError, ValueError):
+                value = None
+            if value is None or value.shape != (2,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"wind must be a finite (F_x, F_y) pair, got {wind!r}")
+            self.wind = value
 
         def parameters(self):
             return {"mass_matrix": self.integrator.inertia, "damping": self.damping, "thruster_offset": self.thruster_offset,

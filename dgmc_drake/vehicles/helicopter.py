@@ -105,12 +105,12 @@ def Helicopter_(T):
 
         def world_force_model(self, world_force):
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a constant world-frame force per unit mass
-            ``world_force`` (m/s², a 3-vector, e.g. wind), for `step`'s ``external``: F = (0, Rᵀ m w)
-            at the segment midpoint, like gravity."""
+            ``world_force`` (m/s², a 3-vector, e.g. wind, or one per state of a batch), for `step`'s
+            ``external``: F = (0, Rᵀ m w) at the segment midpoint, like gravity."""
             w = self.mass * np.asarray(world_force, dtype=float)
 
             def force(g, xi):
-                body = np.einsum("...ai,a->...i", g[..., :3, :3], w)
+                body = np.einsum("...ai,...a->...i", g[..., :3, :3], w)
                 F = np.concatenate([np.zeros_like(body), body], -1)
                 d_force_d_g = np.zeros(body.shape[:-1] + (6, 6), dtype=body.dtype)
                 d_force_d_g[..., 3:, :3] = skew(body)
@@ -124,19 +124,8 @@ def Helicopter_(T):
             `world_force_model`). Returns the next (configurations, velocities)."""
             from dgmc_drake.mechanics.lie_group import step_batch
 
-            controls = np.asarray(controls, dtype=float)
-            wind = None if world_force is None else self.mass * np.asarray(world_force, float)
-
-            def force(g, xi):
-                F, dF_dg, dF_dxi, _ = self.force_terms(g, xi, controls)
-                if wind is not None:
-                    F = F.copy()
-                    F[:, 3:] += np.einsum("mai,ma->mi", g[:, :3, :3], np.broadcast_to(wind, (len(g), 3)))
-                    dF_dg = dF_dg.copy()
-                    for i in range(3):
-                        dF_dg[:, 3 + i, :3, i] += np.broadcast_to(wind, (len(g), 3))
-                return F, self.group.unchecked.left_derivative(g, dF_dg), dF_dxi
-
+            wind = None if world_force is None else self.world_force_model(world_force)
+            force = self.force_model(np.asarray(controls, dtype=float), wind)
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
 

@@ -13,7 +13,7 @@ from pydrake.geometry import Sphere
 
 from dgmc_drake.lie import Translations
 from dgmc_drake.mechanics import check_positive
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms
 
 
 @TemplateSystem.define("PointMass_", T_list=SCALARS)
@@ -46,10 +46,7 @@ def PointMass_(T):
 
         def force_terms(self, g, xi, control):
             """F = the force."""
-            d = self.group.dim
-            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, d, d + 1, d)
-            dF_dc[...] = np.eye(d)
-            return np.broadcast_to(control, batch + (d,)).astype(dtype), dF_dg, dF_dxi, dF_dc
+            return applied_force_terms(g, xi, control, self.group.n)
 
         def _limit(self, velocity):
             speed = np.linalg.norm(velocity)

@@ -8,7 +8,7 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Ellipsoid
 
 from dgmc_drake.lie import SO3
-from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
+from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms
 
 
 @TemplateSystem.define("RigidBody_", T_list=SCALARS)
@@ -37,9 +37,7 @@ def RigidBody_(T):
 
         def force_terms(self, g, xi, control):
             """F = u, the body torque."""
-            batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 3, 3, 3)
-            dF_dc[...] = np.eye(3)
-            return np.broadcast_to(control, batch + (3,)).astype(dtype), dF_dg, dF_dxi, dF_dc
+            return applied_force_terms(g, xi, control, 3)
 
         def continuous_dynamics(self, g, xi, control):
             """(ġ, ξ̇) of (2.3), for reference integrators."""
