@@ -12,6 +12,8 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
 
+from dgmc_drake.limits import MAX_MAGNITUDE, MAX_SEGMENTS
+
 _SYMBOLIC_TYPES = (Expression, Variable)
 _SCALAR_TYPES = (AutoDiffXd, Expression, Variable, numbers.Real)
 
@@ -54,6 +56,28 @@ def square(value, name, dim):
     return array
 
 
+ALGEBRA_TOLERANCE = 1e-9
+"""Largest entry of X − hat(vee(X)) accepted for an algebra matrix X, relative to max(1, max |X|)."""
+
+
+def in_algebra(X, name, hat, vee, group_name):
+    """Refuses a matrix (batch) X that is not in the Lie algebra: its part off the span of the basis,
+    X − hat(vee(X)), exceeds `ALGEBRA_TOLERANCE` · max(1, max |X|) (a `ValueError` naming it). Object
+    arrays are checked by their values; symbolic entries are not checked."""
+    values = numeric_values(X)
+    if values is None or values.size == 0:
+        return X
+    scale = max(1.0, float(np.max(np.abs(values))))
+    off = float(np.max(np.abs(values - hat(vee(values)))))
+    if off > ALGEBRA_TOLERANCE * scale:
+        raise ValueError(
+            f"{name} with shape {X.shape} is not in the Lie algebra of {group_name}: its part off the algebra "
+            f"(e.g. a non-skew rotation block or a nonzero bottom row) is {off:.3g} "
+            f"(tolerance {ALGEBRA_TOLERANCE:g} x max(1, max |{name}|))"
+        )
+    return X
+
+
 def is_symbolic(array):
     """True if an object array holds any `symbolic.Expression` or `Variable` entry."""
     return array.dtype == object and any(isinstance(e, _SYMBOLIC_TYPES) for e in array.flat)
@@ -79,10 +103,26 @@ def float_only(array, name, function):
         )
 
 
+def moderate(array, name):
+    """A float array whose entries are finite and at most `limits.MAX_MAGNITUDE` in magnitude (a state,
+    a pose or a velocity given as input), or a `ValueError` naming it; other arrays pass unchanged."""
+    values = np.asarray(array)
+    if values.dtype.kind in "fiu" and values.size:
+        if not np.all(np.isfinite(values)):
+            raise ValueError(f"{name} must be finite, got an array of shape {values.shape} holding NaN or inf")
+        largest = float(np.max(np.abs(values)))
+        if largest > MAX_MAGNITUDE:
+            raise ValueError(f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {largest:g}")
+    return array
+
+
 def positive(value, name):
-    """A positive finite real number as a float, or a `ValueError` naming it."""
+    """A positive finite real number of at most `limits.MAX_MAGNITUDE` as a float, or a `ValueError`
+    naming it."""
     if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
         raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    if value > MAX_MAGNITUDE:
+        raise ValueError(f"{name} must be at most {MAX_MAGNITUDE:g}, got {value!r}")
     return float(value)
 
 
@@ -90,6 +130,18 @@ def positive_integer(value, name):
     """A positive int, or a `ValueError` naming it."""
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
+
+
+def segments(value, name="N", minimum=2):
+    """A number of trajectory segments or steps: an int in [minimum, `limits.MAX_SEGMENTS`], or a
+    `ValueError` naming it (before anything of that size is allocated)."""
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise ValueError(f"{name} must be an integer, got {value!r}")
+    if value < minimum:
+        raise ValueError(f"{name} must be at least {minimum}, got {value}")
+    if value > MAX_SEGMENTS:
+        raise ValueError(f"{name} must be at most {MAX_SEGMENTS} (the limit on trajectory segments), got {value}")
     return int(value)
 
 

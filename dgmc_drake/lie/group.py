@@ -215,8 +215,10 @@ class LieGroup:
         return self._hat(self.checked_algebra(x, "x"))
 
     def vee(self, X):
-        """Coordinates of an algebra matrix in the basis (inverse of `hat`)."""
-        return self._vee(_checks.square(X, "X", self.n))
+        """Coordinates of an algebra matrix in the basis (inverse of `hat`); a `ValueError` if X is not in
+        the algebra (`_checks.in_algebra`; ``unchecked.vee`` projects without checking)."""
+        X = _checks.square(X, "X", self.n)
+        return self._vee(_checks.in_algebra(X, "X", self._hat, self._vee, self.name))
 
     def identity(self, shape=()):
         """The identity element, broadcast to batch `shape`."""

@@ -17,6 +17,7 @@ turn apart use N ≥ 4, so that no single middle step is itself a half turn.
 import numpy as np
 
 from dgmc_drake.lie import _checks
+from dgmc_drake.limits import MAX_SEGMENTS
 
 
 def _states(group, g_initial, xi_initial, g_final, xi_final):
@@ -39,9 +40,18 @@ def _displacement(group, tau_map, g_from, g_to, what):
 
 
 def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
-    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or N < 3:
-        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between), got {N!r}")
+    if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 3 <= N <= MAX_SEGMENTS:
+        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between) and "
+                         f"<= {MAX_SEGMENTS}, got {N!r}")
     return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _checks.positive(h, "h"), group.tau(tau))
+
+
+def _finite_velocities(xi, what):
+    """``xi``, or a `ValueError` when the velocities overflow: the time step (or the duration) is too
+    short for the displacement."""
+    if not np.all(np.isfinite(xi)):
+        raise ValueError(f"{what} overflow: the duration is too short for the displacement")
+    return xi
 
 
 def _reconstruct(g_initial, xi, h, tau_map):
@@ -60,7 +70,9 @@ def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
     g_1 = g_i @ tau_map(h * xi_i)
     g_last = g_f @ tau_map(-h * xi_f)
     step = group.exp(_displacement(group, group.tau("exp"), g_1, g_last, "the displacement between the boundary segments") / (N - 2))
-    middle = _displacement(group, tau_map, group.identity(), step, "one geodesic step") / h
+    with np.errstate(over="ignore", invalid="ignore"):
+        middle = _finite_velocities(_displacement(group, tau_map, group.identity(), step, "one geodesic step") / h,
+                                    f"the geodesic's velocities (h={h:g})")
     xi = np.concatenate([xi_i[None], np.repeat(middle[None], N - 2, axis=0), xi_f[None]])
     return _reconstruct(g_i, xi, h, tau_map), xi
 
@@ -79,8 +91,10 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     T = _checks.positive(T, "T")
     R = _displacement(group, tau_map, g_i, g_f, "the displacement g_initial⁻¹ g_final")
     W = tau_map.d_inv(-R) @ xi_f
-    c1 = 6 * R / T**2 - 2 * W / T - 4 * xi_i / T
-    c2 = 3 * (R - xi_i * T) / T**3 - 3 * c1 / (2 * T)
+    with np.errstate(over="ignore", invalid="ignore"):
+        c1 = 6 * R / T**2 - 2 * W / T - 4 * xi_i / T
+        c2 = 3 * (R - xi_i * T) / T**3 - 3 * c1 / (2 * T)
+    _finite_velocities(np.concatenate([c1, c2]), f"the quadratic curve's coefficients (T={T:g})")
 
     def curve(t):
         t = np.asarray(t, dtype=float)[..., None]

@@ -35,7 +35,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.mechanics.lie_group import ConvergenceError, check_inertia
+from dgmc_drake.mechanics.lie_group import ConvergenceError, _newton_step, check_inertia, require_finite
 
 
 class GalerkinScheme:
@@ -191,13 +191,15 @@ class GalerkinIntegrator:
             residuals, leaving, arriving, _, _ = self._terms(g, seeded, force)
             r = np.concatenate([np.asarray(residuals, dtype=object).ravel(), leaving - momentum])
             value, jacobian = _checks.values_and_jacobian(r, len(z))
+            require_finite(value, "the segment residual", self)
             if np.abs(value).max() <= self.tolerance * scale:
                 break
-            z = z - np.linalg.solve(jacobian, value)
+            z = require_finite(z - _newton_step(jacobian, value, self), "the segment unknowns", self)
         else:
             raise ConvergenceError(f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
                                    f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h")
         arriving = _checks.numeric_values(arriving)  # at the converged z, from the last evaluation
         xi = z[(s - 1) * dim:]
-        g_next = g @ self.tau.unchecked.tau(self.h * xi)
-        return g_next, self.inertia_inv @ arriving, xi, z[: (s - 1) * dim].reshape(s - 1, dim)
+        g_next = require_finite(g @ self.tau.unchecked.tau(self.h * xi), "the next configuration", self)
+        nu_next = require_finite(self.inertia_inv @ arriving, "the next velocity", self)
+        return g_next, nu_next, xi, z[: (s - 1) * dim].reshape(s - 1, dim)

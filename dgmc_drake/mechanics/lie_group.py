@@ -22,6 +22,7 @@ forces, velocity-dependent dissipation (Sec. 2.7, 2.10.3). A force model is a ca
 import numpy as np
 
 from dgmc_drake.lie import _checks
+from dgmc_drake.limits import MAX_MAGNITUDE
 from dgmc_drake.mechanics.euler_poincare import force_along_segment, midpoint, midpoint_momenta
 
 
@@ -29,11 +30,35 @@ class ConvergenceError(RuntimeError):
     """Newton's method did not solve the implicit momentum equation: no state is returned."""
 
 
+def require_finite(values, what, source):
+    """Raises `ConvergenceError` if the floats (or AutoDiffXd values) ``values`` hold NaN or ±inf: an
+    integrator never returns, nor iterates on, a non-finite state. ``what`` names the quantity and
+    ``source`` the integrator or vehicle in the message."""
+    numeric = _checks.numeric_values(values)
+    if numeric is not None and not np.all(np.isfinite(numeric)):
+        raise ConvergenceError(f"{source}: the step diverged ({what} is not finite); reduce h or check the forces and controls")
+    return values
+
+
+def _newton_step(jacobian, residual, source):
+    """The Newton correction J⁻¹r (r of floats, or of AutoDiffXd for the implicit-function-theorem
+    correction), or `ConvergenceError` if the Jacobian is singular or not finite."""
+    require_finite(jacobian, "the Newton Jacobian", source)
+    try:
+        if np.asarray(residual).dtype == object:
+            return np.linalg.inv(jacobian) @ residual
+        return np.linalg.solve(jacobian, residual)
+    except np.linalg.LinAlgError:
+        raise ConvergenceError(f"{source}: Newton's method hit a singular Jacobian; reduce h or check the forces") from None
+
+
 def check_inertia(inertia, dim, name="inertia"):
     """A symmetric positive definite (dim, dim) float matrix, or a `ValueError` naming it."""
     matrix = _checks.as_array(inertia, name)
     if matrix.dtype == object or matrix.shape != (dim, dim):
         raise ValueError(f"{name} must be a ({dim}, {dim}) float matrix, got shape {matrix.shape}")
+    if np.abs(matrix).max() > MAX_MAGNITUDE:
+        raise ValueError(f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {np.abs(matrix).max():g}")
     if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
         raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
     smallest = np.linalg.eigvalsh(matrix).min()
@@ -96,11 +121,11 @@ class LieGroupIntegrator:
         xi, parts = self._solve(g_value, nu_value, float_force)
         F = parts[1]
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
-            xi = xi - np.linalg.inv(self._jacobian(xi, parts)) @ self._residual(g, nu, xi, force)[0]
+            xi = xi - _newton_step(self._jacobian(xi, parts), self._residual(g, nu, xi, force)[0], self)
             F = force(midpoint(self._maps, g, self.h, xi).configuration, xi)[0]
-        g_next = g @ self._maps.tau(self.h * xi)
+        g_next = require_finite(g @ self._maps.tau(self.h * xi), "the next configuration", self)
         arriving = midpoint_momenta(self._maps, self.inertia, self.h, xi, F).arriving
-        return g_next, self.inertia_inv @ arriving, xi
+        return g_next, require_finite(self.inertia_inv @ arriving, "the next velocity", self), xi
 
     def _residual(self, g, nu, xi, force):
         """(μ⁻(ξ) − 𝕀ν, (midpoint geometry, F, dF/dδ, dF/dξ)) for the segment velocity ξ."""
@@ -121,13 +146,22 @@ class LieGroupIntegrator:
         momentum = self.inertia @ nu
         # Predictor: ξ_k ≈ ν(t_k + h/2), half an Euler step of 𝕀ν̇ = ad*_ν 𝕀ν + F (2.3); its O(h²)
         # error saves Newton one or two iterations over starting from ν.
-        xi = nu + half * (self.inertia_inv @ (self.group.unchecked.ad(nu).T @ momentum + force(g, nu)[0]))
-        residual, parts = self._residual(g, nu, xi, force)
+        with np.errstate(over="ignore", invalid="ignore"):
+            xi = nu + half * (self.inertia_inv @ (self.group.unchecked.ad(nu).T @ momentum + force(g, nu)[0]))
+            residual, parts = self._residual(g, nu, xi, force)
+            return self._iterate(g, nu, xi, residual, parts, momentum, force)
+
+    def _iterate(self, g, nu, xi, residual, parts, momentum, force):
+        """The Newton iteration of `_solve` from its predictor ξ; a non-finite iterate is a `ConvergenceError`."""
+        half = self.h / 2
         for _ in range(self.max_iterations):
+            require_finite(xi, "the segment velocity", self)
+            require_finite(residual, "the momentum residual", self)
+            require_finite(parts[1], "the segment force", self)
             scale = max(1.0, np.abs(momentum).max(), np.abs(residual + momentum + half * parts[1]).max(), half * np.abs(parts[1]).max())
             if np.abs(residual).max() <= self.tolerance * scale:
                 return xi, parts
-            step = np.linalg.solve(self._jacobian(xi, parts), residual)
+            step = _newton_step(self._jacobian(xi, parts), residual, self)
             # Backtracking on |r|: the full Newton step is taken whenever it reduces the residual (always
             # near the solution); far from it (large h, strongly configuration-dependent forces) halving
             # keeps the iteration from running off.
@@ -166,25 +200,33 @@ def step_batch(integrator, g, nu, force):
     near the solution); a state whose iteration has not converged after ``max_iterations`` raises
     `ConvergenceError`. Returns (g_{k+1} (m, n, n), ν_{k+1} (m, k), ξ_k (m, k))."""
     it = integrator
-    g, nu = np.asarray(g, float), np.asarray(nu, float)
-    if g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
-        raise ValueError(f"step_batch takes g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}")
+    g, nu = _checks.as_array(g, "g"), _checks.as_array(nu, "nu")
+    if g.dtype == object or nu.dtype == object or g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
+        raise ValueError(f"step_batch takes float g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        return _step_batch(it, g, nu, force)
+
+
+def _step_batch(it, g, nu, force):
+    """The Newton iteration of `step_batch` on checked arrays."""
     h, I, maps = it.h, it.inertia, it._maps
     momentum = nu @ I.T
     ad_nu = it.group.unchecked.ad(nu)
     xi = nu + h / 2 * ((np.einsum("mji,mj->mi", ad_nu, momentum) + force(g, nu)[0]) @ it.inertia_inv.T)
     for _ in range(it.max_iterations + 1):
+        require_finite(xi, "the segment velocity", it)
         mid = midpoint(maps, g, h, xi)
         F, dF_dmid, dF_dxi = force(mid.configuration, xi)
         force_xi, _ = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
         terms = midpoint_momenta(maps, I, h, xi, F, force_xi)
-        residual = terms.leaving - momentum
+        residual = require_finite(terms.leaving - momentum, "the momentum residual", it)
         scale = np.maximum(np.maximum(1.0, np.abs(momentum).max(-1)),
                            np.maximum(np.abs(terms.leaving + h / 2 * F).max(-1), h / 2 * np.abs(F).max(-1)))
         converged = np.abs(residual).max(-1) <= it.tolerance * scale
         if converged.all():
-            return g @ maps.tau(h * xi), terms.arriving @ it.inertia_inv.T, xi
-        step = np.linalg.solve(terms.leaving_xi, residual[..., None])[..., 0]
+            return (require_finite(g @ maps.tau(h * xi), "the next configuration", it),
+                    require_finite(terms.arriving @ it.inertia_inv.T, "the next velocity", it), xi)
+        step = _newton_step(terms.leaving_xi, residual[..., None], it)[..., 0]
         xi = xi - np.where(converged[:, None], 0.0, step)
     raise ConvergenceError(f"{it}: Newton's method did not solve the momentum equation for {int((~converged).sum())} of "
                            f"{len(g)} states in {it.max_iterations} iterations (largest residual {np.abs(residual).max():.3g}); "

@@ -28,7 +28,8 @@ The discrete momentum map (Dfn. 8) is J^loc_k = (dτ⁻¹_{hξ_k})ᵀμ_k with c
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.mechanics.lie_group import ConvergenceError, check_fraction, check_positive, check_positive_integer
+from dgmc_drake.mechanics.lie_group import (ConvergenceError, _newton_step, check_fraction, check_positive, check_positive_integer,
+                                            require_finite)
 
 
 class NonholonomicModel:
@@ -178,6 +179,9 @@ class NonholonomicIntegrator:
         g_next = g @ self._tau(h * xi)
         pi_next = self._d_inv(-h * xi).T @ mu
         rho_next = dl_du + h * a * dl_dr + h * a * force
+        for value, what in ((g_next, "the next configuration"), (r + h * u, "the next shape"), (pi_next, "the next momentum"),
+                            (rho_next, "the next shape momentum")):
+            require_finite(value, what, self)
         return (g_next, r + h * u, pi_next, rho_next), (u, w, xi)
 
     def _guess(self, r, pi, rho, kinematic_rate):
@@ -187,10 +191,13 @@ class NonholonomicIntegrator:
     def _newton(self, residual, guess, what, scale=1.0):
         x = np.asarray(guess, dtype=float)
         for _ in range(self.max_iterations):
-            r, jacobian = _value_and_jacobian(residual(_seed(x)), len(x))
+            require_finite(x, f"an iterate of {what}", self)
+            with np.errstate(over="ignore", invalid="ignore"):
+                r, jacobian = _value_and_jacobian(residual(_seed(x)), len(x))
+            require_finite(r, f"the residual of {what}", self)
             if np.abs(r).max(initial=0.0) <= self.tolerance * max(1.0, scale):
                 return x
-            x = x - np.linalg.solve(jacobian, r)
+            x = x - _newton_step(jacobian, r, self)
         raise ConvergenceError(f"{self}: Newton's method did not solve {what} in {self.max_iterations} iterations "
                                f"(residual {np.abs(r).max():.3g}); reduce h or keep the shape away from singular points")
 

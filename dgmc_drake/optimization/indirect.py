@@ -75,9 +75,7 @@ class FullyActuatedIndirect:
         if type(self) is FullyActuatedIndirect:
             _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
-        self.N = _checks.positive_integer(N, "N")
-        if self.N < 2:
-            raise ValueError(f"N must be at least 2, got {self.N}")
+        self.N = _checks.segments(N, "N")
         if duration is not None and h is not None:
             raise ValueError("give either h or duration, not both")
         if np.ndim(duration) != 0:

@@ -220,7 +220,7 @@ def resample(trajectory, group, tau, N):
     controls from the old hold at each new segment's midpoint (interpolated between nodes under the
     nodal rule). Doubling N reproduces every old node."""
     tau_map = group.tau(tau)
-    N = _checks.positive_integer(N, "N")
+    N = _checks.segments(N, "N", minimum=1)
     old_h, old_N = trajectory.h, trajectory.N
     h = trajectory.duration / N
     times = h * np.arange(N + 1)

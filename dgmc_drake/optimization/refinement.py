@@ -8,7 +8,7 @@ from dgmc_drake.optimization.initialization import resample, with_matching_contr
 def resolutions(N, coarsest=8):
     """The resolutions of a refinement to N: N, ⌈N/2⌉, ⌈N/4⌉, … down to the first one ≤ 2·coarsest,
     coarsest first (e.g. 100 → [13, 25, 50, 100] for coarsest 8)."""
-    levels = [_checks.positive_integer(N, "N")]
+    levels = [_checks.segments(N, "N", minimum=1)]
     coarsest = _checks.positive_integer(coarsest, "coarsest")
     while levels[-1] > 2 * coarsest:
         levels.append(-(-levels[-1] // 2))

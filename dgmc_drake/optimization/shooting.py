@@ -43,17 +43,16 @@ class DiscreteUpdateProblem:
 
     def __init__(self, vehicle, N, start, goal_configuration=None, goal_entries=None, *, effort_weight=1.0,
                  control_bounds=None, state_bounds=None):
+        self.N = N = _checks.segments(N, "N")
         self.vehicle = vehicle
         self.autodiff = vehicle.ToAutoDiffXd()
-        self.N = N = _checks.positive_integer(N, "N")
-        if N < 2:
-            raise ValueError(f"N must be at least 2, got {N}")
-        self.start = _checks.vector(start, "start", vehicle.state_size).astype(float)
+        self.start = _checks.moderate(_checks.vector(start, "start", vehicle.state_size).astype(float), "start")
         self.group = vehicle.group
         n = self.group.n
         self.goal_configuration = None
         if goal_configuration is not None:
-            self.goal_configuration = self.group.checked_element(goal_configuration, "goal_configuration")
+            self.goal_configuration = self.group.checked_element(_checks.moderate(goal_configuration, "goal_configuration"),
+                                                                 "goal_configuration")
         self.goal_entries = {}
         for index, value in (goal_entries or {}).items():
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size):
@@ -61,8 +60,7 @@ class DiscreteUpdateProblem:
             if index < n * n:
                 raise ValueError(f"goal_entries: index {index} is a configuration entry; use goal_configuration")
             value = float(value)
-            if not np.isfinite(value):
-                raise ValueError(f"goal_entries: the value of entry {index} must be finite, got {value}")
+            _checks.moderate(value, f"goal_entries[{index}]")
             self.goal_entries[int(index)] = value
         self.h = vehicle.h
         m = len(vehicle.control_names)

@@ -139,12 +139,12 @@ def checked_state(group, state, name, allow_free):
     if (g is None or xi is None) and not allow_free:
         raise ValueError(f"{name} must fix both the configuration and the velocity")
     if g is not None:
-        g = group.checked_element(g, f"{name} configuration")
+        g = group.checked_element(_checks.moderate(g, f"{name} configuration"), f"{name} configuration")
         _checks.float_only(g, f"{name} configuration", "DMOC")
         if g.ndim != 2:
             raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
     if xi is not None:
-        xi = group.checked_algebra(xi, f"{name} velocity")
+        xi = group.checked_algebra(_checks.moderate(xi, f"{name} velocity"), f"{name} velocity")
         _checks.float_only(xi, f"{name} velocity", "DMOC")
         if xi.ndim != 1:
             raise ValueError(f"{name} velocity must be one vector of shape ({group.dim},), got shape {xi.shape}")
@@ -238,9 +238,7 @@ class DmocProblem:
             raise TypeError(f"DmocProblem needs a Lie-group vehicle (with an integrator and force_terms), got {type(vehicle).__name__}")
         self.vehicle = vehicle
         self.group = group = vehicle.group
-        self.N = N = _checks.positive_integer(N, "N")
-        if N < 2:
-            raise ValueError(f"N must be at least 2, got {N}")
+        self.N = N = _checks.segments(N, "N")
         self.nodal, self.galerkin = self.force_rule == "nodal", self.force_rule == "galerkin"
         self.map = integrator.tau.name
         self.maps = group.unchecked.tau(self.map)

@@ -17,6 +17,7 @@ from pydrake.systems.framework import LeafSystem_
 
 from dgmc_drake.lie import _checks, to_rigid_transform
 from dgmc_drake.mechanics import check_positive
+from dgmc_drake.mechanics.lie_group import require_finite
 
 
 @cache
@@ -121,6 +122,10 @@ def VehicleSystem_(T):
 
         def _state_argument(self, state):
             return _checks.vector(state, "state", self.state_size)
+
+        def _next_state(self, state):
+            """The state a step returns, or `ConvergenceError` if it is not finite (a diverged step)."""
+            return require_finite(state, "the next state", self.get_name())
 
         def simulate(self, state, controls):
             """States x_0..x_K for the controls u_0..u_{K−1} (array (K, m)): repeated `step`."""

@@ -85,7 +85,7 @@ def Car_(T):
                                                           torque, steering_rate)
             g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
             r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
-            return self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next)
+            return self._next_state(self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next))
 
         def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
             """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node

@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Box
 
-from dgmc_drake.lie import SE3
+from dgmc_drake.lie import SE3, _checks
 from dgmc_drake.lie.so3 import skew
 from dgmc_drake.mechanics import check_inertia, check_positive
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
@@ -124,8 +124,9 @@ def Helicopter_(T):
             `world_force_model`). Returns the next (configurations, velocities)."""
             from dgmc_drake.mechanics.lie_group import step_batch
 
-            wind = None if world_force is None else self.world_force_model(world_force)
-            force = self.force_model(np.asarray(controls, dtype=float), wind)
+            controls = _checks.vector(controls, "controls", len(self.control_names))
+            wind = None if world_force is None else self.world_force_model(_checks.vector(world_force, "world_force", 3))
+            force = self.force_model(controls, wind)
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
 

@@ -121,7 +121,7 @@ def Snakeboard_(T):
             c_, s_, x, y, psi, phi, psi_dot, phi_dot, c = self.advance(
                 g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1], f_psi, f_phi)
             g_next = np.array([[c_, -s_, x], [s_, c_, y], [0.0, 0.0, 1.0]])
-            return self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot]))
+            return self._next_state(self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot])))
 
         def advance(self, cos_theta, sin_theta, x, y, psi, phi, psi_dot, phi_dot, c, f_psi, f_phi):
             """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, φ), node velocities (ψ̇, φ̇, c) at node k
