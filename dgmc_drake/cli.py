@@ -1,8 +1,8 @@
 """The ``dgmc`` command: list, run and benchmark the ready-posed programs, launch tutorials.
 
     dgmc list
-    dgmc run NAME [--solver {snopt,ipopt}] [--N N] [--seed S] [--out FILE.json] [--html FILE.html]
-                  [--meshcat | --no-meshcat] [--plots DIR] [program options]
+    dgmc run NAME [--solver {snopt,ipopt}] [--N N] [--seed S] [--out FILE.json] [--overwrite-failed]
+                  [--html FILE.html] [--meshcat | --no-meshcat] [--plots DIR] [program options]
     dgmc bench NAME [--out FILE.json] [--quick] [--plots DIR] [program options]
     dgmc tutorial NAME
 
@@ -25,23 +25,46 @@ written are added to the record under "plots". ``--out`` is written before the f
 again with "plots"), so a figure that fails costs no result: the command then says what failed and
 exits with 2.
 
+Output files. Every option naming a file the command writes (`OUTPUT_OPTIONS`: ``--out``,
+``--html``, a bench's ``--plot``, a batch program's ``--stream``) is checked before any work starts
+(`dgmc_drake.results.check_output_path`): the name is not empty, its folder exists (it is not
+created, unlike ``--plots DIR``) and is writable, and the path is absent or a regular file the user
+may write (a symbolic link, FIFO, device, directory or read-only file is refused); two options may
+not name the same file. A refusal is one line and exit code 2, before anything is solved. Files are
+written atomically and keep an existing file's permissions. Should writing ``--out`` still fail at
+the end (a full disk, the folder removed meanwhile), the command says so in one line, prints the run's
+summary line (success, status) so the outcome is not lost silently, and exits with 2; the old file,
+if any, is left as it was.
+
+A failed re-run keeps a good result: when ``--out FILE.json`` holds a result with ``success: true``
+and the new run reports ``success: false``, FILE.json is kept and the failed result is written beside
+it as ``FILE.failed.json`` (the suffix ``.json`` replaced, or ``.failed.json`` appended), which
+stderr says; the exit code is 1. ``--overwrite-failed`` replaces FILE.json anyway. A failed run over
+a missing, failed or unreadable file writes FILE.json as before.
+
 Exit codes: 0 on success, 1 when a run reports ``success: false`` (its file is still written), 2 for
-usage errors such as an unknown program name (the message lists the known names) or a bad value that
-the library rejects (a `ValueError`, e.g. ``--N 1``: the message names the field and the value).
+usage errors such as an unknown program name (the message lists the known names), a bad value that
+the library rejects (a `ValueError`, e.g. ``--N 1``: the message names the field and the value; ``--N``
+above `dgmc_drake.limits.MAX_SEGMENTS` is refused by the parser), a refused output path, or a
+tutorial's stored data file that fails its checks (`dgmc_drake.results.FileError`); 130 when
+interrupted with Ctrl-C.
 """
 
 import argparse
 import importlib
 import importlib.util
+import os
 import pkgutil
 import runpy
 import sys
 from pathlib import Path
 
-from dgmc_drake import results
+from dgmc_drake import limits, results
 
 COMMON_OPTIONS = ("solver", "N", "seed", "out", "html", "meshcat")
 SOLVERS = ("snopt", "ipopt")
+OUTPUT_OPTIONS = ("out", "html", "plot", "stream")
+"""Destinations of the options that name a file the command writes, checked before any work starts."""
 
 
 def _tutorials_dir():
@@ -88,13 +111,36 @@ def _lookup(kind, name, known):
     return known[name]
 
 
-def _positive_int(text):
+def _shown(text, width=40):
+    """A typed value for an error message, cut to ``width`` characters."""
+    return repr(text) if len(text) <= width else repr(text[:width]) + "..."
+
+
+def _positive_int(text, maximum=None):
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+        raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}") from None
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    if maximum is not None and value > maximum:
+        raise argparse.ArgumentTypeError(f"expected at most {maximum}, got {value}")
+    return value
+
+
+def _segments(text):
+    """``--N``: a positive integer of at most `limits.MAX_SEGMENTS`."""
+    return _positive_int(text, limits.MAX_SEGMENTS)
+
+
+def _seed(text):
+    """``--seed``: a non-negative integer below 2³² (numpy's seeds)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}") from None
+    if not 0 <= value < 2 ** 32:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to {2 ** 32 - 1}, got {_shown(text)}")
     return value
 
 
@@ -102,9 +148,10 @@ def _add_common(parser, names):
     if "solver" in names:
         parser.add_argument("--solver", choices=SOLVERS, default="snopt", help="NLP solver (default snopt)")
     if "N" in names:
-        parser.add_argument("--N", type=_positive_int, default=None, help="number of trajectory segments")
+        parser.add_argument("--N", type=_segments, default=None,
+                            help=f"number of trajectory segments (at most {limits.MAX_SEGMENTS})")
     if "seed" in names:
-        parser.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+        parser.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     parser.add_argument("--out", metavar="FILE.json", default=None, help="write the result file here")
     if "html" in names:
         parser.add_argument("--html", metavar="FILE.html", default=None, help="write a self-contained Meshcat replay")
@@ -117,6 +164,8 @@ def _program_parser(command, name, module):
     parser = argparse.ArgumentParser(prog=f"dgmc {command} {name}", description=module.SUMMARY)
     if command == "run":
         _add_common(parser, set(getattr(module, "COMMON_OPTIONS", ())))
+        parser.add_argument("--overwrite-failed", action="store_true",
+                            help="let a failed run replace a successful --out file (default: write FILE.failed.json beside it)")
     else:
         _add_common(parser, set())
         parser.add_argument("--quick", action="store_true", help="a short run (for tests), not a measurement")
@@ -147,37 +196,101 @@ def _execute(command, arguments):
     if not hasattr(module, command):
         able = [name for name, m in known.items() if hasattr(m, command)]
         raise UsageError(f"program {arguments.name!r} has no {command}; programs with one: {', '.join(able) or 'none'}")
-    options = _program_parser(command, arguments.name, module).parse_args(arguments.rest)
-    plots = _plots_directory(options.plots) if getattr(options, "plots", None) else None
+    try:
+        options = _program_parser(command, arguments.name, module).parse_args(arguments.rest)
+    except SystemExit as stop:  # argparse has printed its usage and one "error:" line (2), or --help (0)
+        return stop.code
+    try:
+        _check_outputs(options)
+        if getattr(options, "meshcat", False) or getattr(options, "html", None):
+            from dgmc_drake.viz.meshcat_draw import meshcat_host
+
+            meshcat_host()  # a bad DGMC_MESHCAT_HOST is refused now, not after the solve
+    except ValueError as error:
+        raise UsageError(f"{command} {arguments.name}: {error}") from None
+    plots = _plots_directory(options.plots) if getattr(options, "plots", None) is not None else None
     try:
         record = getattr(module, command)(options)
     except ValueError as error:  # the library's bad-input errors name the field and the value
         raise UsageError(f"{command} {arguments.name}: {error}") from None
     if command == "run":
         record = {"program": arguments.name, **record}
-    write = results.write_result if command == "run" else results.write_json_atomic
-    if options.out:  # first, so a figure that cannot be drawn loses no result
-        write(options.out, record)
-        print(f"wrote {options.out}")
+    summary = f"{arguments.name}: success={record['success']} status={record['status']}" if command == "run" else None
+    target = options.out
+    if target is not None and command == "run" and not record["success"] and not options.overwrite_failed \
+            and _holds_success(target):
+        target = str(failed_path(target))
+        print(f"{command} {arguments.name}: the run failed; keeping the successful result in {options.out} and writing "
+              f"this one to {target} (--overwrite-failed replaces it)", file=sys.stderr)
+    # --out first, so a figure that cannot be drawn loses no result
+    if target is not None and not _write(command, arguments.name, record, target, summary):
+        return 2
     if plots is not None:
         try:
             record["plots"] = _plot(command, arguments.name, module, record, plots)
         except Exception as error:  # a figure is a by-product: say what failed, keep the result
             print(f"{command} {arguments.name}: --plots {str(plots)!r}: could not draw the figures "
                   f"({type(error).__name__}: {error})", file=sys.stderr)
-            if options.out:
-                print(f"the result is in {options.out}", file=sys.stderr)
+            if target is not None:
+                print(f"the result is in {target}", file=sys.stderr)
             return 2
-        if options.out:
-            write(options.out, record)
+        if target is not None and not _write(command, arguments.name, record, target, summary, quiet=True):
+            return 2
     if command == "run":
-        print(f"{arguments.name}: success={record['success']} status={record['status']}")
+        print(summary)
         return 0 if record["success"] else 1
     return 0
 
 
+def _check_outputs(options):
+    """Every output file option (`OUTPUT_OPTIONS`) names a writable file (`results.check_output_path`),
+    and no two name the same one; a `ValueError` otherwise."""
+    named = {}
+    for dest in OUTPUT_OPTIONS:
+        value = getattr(options, dest, None)
+        if value is None:
+            continue
+        path = results.check_output_path(value, f"--{dest}")
+        same = next((other for other, known in named.items() if known == path.resolve()), None)
+        if same is not None:
+            raise ValueError(f"--{dest} {value!r}: the same file as {same}")
+        named[f"--{dest}"] = path.resolve()
+
+
+def failed_path(path):
+    """Where a failed run's result goes when ``path`` holds a successful one: FILE.failed.json."""
+    path = Path(path)
+    return path.with_name(path.stem + ".failed.json") if path.suffix == ".json" else path.with_name(path.name + ".failed.json")
+
+
+def _holds_success(path):
+    """Whether ``path`` is a readable result file with ``success: true``."""
+    try:
+        return results.read_result(path)["success"] is True
+    except ValueError:
+        return False
+
+
+def _write(command, name, record, path, summary, quiet=False):
+    """Writes the record to ``path`` (a result for run, a table for bench); on failure says so in one
+    line, prints the run's summary so the outcome is not lost, and returns False."""
+    write = results.write_result if command == "run" else results.write_json_atomic
+    try:
+        write(path, record, field="--out", parents=False)
+    except ValueError as error:
+        print(f"dgmc: {command} {name}: {error}; the result was not written", file=sys.stderr)
+        if summary:
+            print(summary)
+        return False
+    if not quiet:
+        print(f"wrote {path}")
+    return True
+
+
 def _plots_directory(text):
     """The ``--plots`` directory, created if missing; a clear `UsageError` if it cannot be."""
+    if not text.strip():
+        raise UsageError("--plots '': the directory name is empty")
     path = Path(text)
     if path.exists() and not path.is_dir():
         raise UsageError(f"--plots {text!r}: that path is a file, not a directory")
@@ -185,6 +298,8 @@ def _plots_directory(text):
         path.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise UsageError(f"--plots {text!r}: cannot create that directory ({error.strerror or error})") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise UsageError(f"--plots {text!r}: that directory is not writable")
     return path
 
 
@@ -206,7 +321,10 @@ def _plot(command, name, module, record, directory):
 def _tutorial(arguments):
     path = _lookup("tutorial", arguments.name, tutorials())
     sys.argv = [str(path)]
-    runpy.run_path(str(path), run_name="__main__")
+    try:
+        runpy.run_path(str(path), run_name="__main__")
+    except results.FileError as error:  # a stored data file that fails its checks: one line, not a traceback
+        raise UsageError(f"tutorial {arguments.name}: {error}") from None
     return 0
 
 
@@ -232,6 +350,9 @@ def main(argv=None):
     except UsageError as error:
         print(f"dgmc: {error}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:  # Ctrl-C: files written so far are whole (atomic), nothing else is
+        print("dgmc: interrupted", file=sys.stderr)
+        return 130
 
 
 if __name__ == "__main__":

@@ -158,8 +158,7 @@ def test_a_bad_plots_directory_is_refused_before_the_run(tmp_path, capsys):
     assert main(["run", "so3-reorientation", "--N", "10", "--plots", str(afile / "below")]) == 2
     assert f"--plots '{afile / 'below'}': cannot create that directory" in capsys.readouterr().err
     # a benchmark without figures does not take the option
-    with pytest.raises(SystemExit):
-        main(["bench", "lie-maps", "--quick", "--plots", str(tmp_path)])
+    assert main(["bench", "lie-maps", "--quick", "--plots", str(tmp_path)]) == 2
     assert "unrecognized arguments: --plots" in capsys.readouterr().err
 
 

@@ -42,12 +42,12 @@
 # re-solves the tunnel chain's last stage from its stored previous stage. Then it re-checks both.
 
 # %%
-import json
 
 import numpy as np
 from pydrake.geometry import Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
+from dgmc_drake import results
 from dgmc_drake.cli import TUTORIALS_DIR
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
 from dgmc_drake.geometry.world import embed
@@ -101,7 +101,7 @@ def check_flight(problem, solution, safety):
 
 
 problem, clearance_constraints = canyon_problem(SAFETY, MAX_RATE, N)
-stored = json.loads((DATA / "canyon.json").read_text())
+stored = results.read_result(DATA / "canyon.json")
 if SHORT:
     print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
     flight = problem.solve("snopt", initial_guess=from_record(stored, problem))
@@ -201,7 +201,7 @@ from dgmc_drake.tutorials.make_data import TUNNEL_SETTINGS, chain_record, tunnel
 tunnel = load_scene(TUNNEL_SETTINGS["scene"])
 names = car_tunnel.growing_names(tunnel)
 if SHORT:
-    record = json.loads((DATA / "tunnel_homotopy.json").read_text())
+    record = results.read_json(DATA / "tunnel_homotopy.json", "stored tutorial data")
     accepted = [s for s in record["stages"] if s["success"]]
     tunnel_world = SceneWorld(tunnel)
     car, start, tunnel_problem, constraints, _ = car_tunnel.pose_problem(tunnel, tunnel_world, record["N"], record["duration"],
@@ -315,7 +315,7 @@ print(f"helicopter canyon: flight re-checked ({miss:.1e} goal error, {clearance:
 # result file holds every accepted stage's trajectory (`homotopy[i]`).
 
 # %%
-chain_record = json.loads((DATA / "canyon_homotopy.json").read_text())
+chain_record = results.read_result(DATA / "canyon_homotopy.json")
 canyon_stages = [s for s in chain_record["homotopy"] if s["success"]]
 for stage in canyon_stages:
     g = np.array(stage["configurations"], dtype=float)

@@ -19,10 +19,23 @@ On disk (`save`/`load`): one JSON object (no pickle), written atomically, carryi
 the model's parameters (vehicle parameters, trims, maneuvers, coasting times, seeds, solver) and the
 format version. `build_library(model, path=...)` loads the file when its key matches and rebuilds it
 otherwise (a stale library is never used).
+
+A loaded file is not trusted: `PrimitiveLibrary.load` reads it with `dgmc_drake.results.read_json`
+(size, depth and JSON checks), checks every field's type, shape, finiteness and sign
+(`Primitive.from_json` with the model), that the primitives are exactly the library the settings
+describe (each trim's coasting primitives, each maneuver once unless listed as failed), and
+re-verifies each primitive: its controls are re-simulated from its start trim's reference state
+with the model's integrator (`model.simulate`), its cost recomputed (`model.effort`), its
+displacement and compatibility recomputed, and the stored values must agree to `VERIFY_TOLERANCE`
+(relative; the file stores doubles to full precision, so on the building machine they agree to
+rounding). The library then holds the recomputed values. Any mismatch is a `ValueError` naming the
+file, the primitive and the field. The verification of one file's contents is remembered for the
+rest of the process, so loading it again costs only the reading.
 """
 
 import hashlib
 import json
+import math
 import sys
 import time
 from dataclasses import dataclass, field
@@ -30,10 +43,18 @@ from pathlib import Path
 
 import numpy as np
 
-from dgmc_drake import results
+from dgmc_drake import limits, results
 from dgmc_drake.lie import _checks
 
 FORMAT = 1
+KINDS = ("trim", "maneuver")
+COMPATIBILITY_TOLERANCE = 1e-5
+"""The largest miss (`Primitive.compatibility`) of a primitive's end from its end trim's orbit that a
+build keeps (`build_library`'s default) and a load accepts."""
+VERIFY_TOLERANCE = 1e-8
+"""How far (relative, |stored − recomputed| ≤ tol · (1 + |recomputed|)) a loaded primitive's states,
+cost and displacement may be from their re-simulation: far above rounding (the file holds full
+doubles), far below any change that matters to a plan."""
 
 
 @dataclass
@@ -67,11 +88,42 @@ class Primitive:
                 "displacement": self.displacement.tolist(), "compatibility": self.compatibility, "info": self.info}
 
     @classmethod
-    def from_json(cls, data):
-        return cls(str(data["name"]), str(data["kind"]), str(data["start"]), str(data["end"]),
-                   np.array(data["states"], dtype=float), np.array(data["controls"], dtype=float).reshape(-1, len(data["controls"][0]) if data["controls"] else 0),
-                   float(data["h"]), float(data["cost"]), np.array(data["displacement"], dtype=float),
-                   float(data.get("compatibility", 0.0)), dict(data.get("info", {})))
+    def from_json(cls, data, model=None, where="primitive"):
+        """The primitive of a JSON object (`to_json`), every field checked: a `ValueError` naming
+        ``where`` and the field when one is missing or of the wrong type, shape or sign. With a
+        ``model``, the trims must be the model's, the states (K+1)×n and the controls K×m of its
+        vehicle, the displacement its group's element and h its time step. Nothing is re-simulated
+        here (`PrimitiveLibrary.load` does that)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"{where}: expected an object, found {results.json_type(data)}")
+        name, kind, start, end = (_text(data, key, where) for key in ("name", "kind", "start", "end"))
+        if kind not in KINDS:
+            raise ValueError(f"{where}.kind: expected one of {list(KINDS)}")
+        trims = {t.name: t for t in model.trims()} if model is not None else None
+        if trims is not None:
+            for key, trim in (("start", start), ("end", end)):
+                if trim not in trims:
+                    raise ValueError(f"{where}.{key}: not a trim of the {model.name} model")
+        n = m = None
+        if trims is not None:
+            n, m = len(trims[start].state), len(trims[start].controls)
+        controls = _matrix(data, "controls", where, columns=m)
+        if len(controls) == 0:
+            raise ValueError(f"{where}.controls: expected at least one step, found none")
+        states = _matrix(data, "states", where, rows=len(controls) + 1, columns=n)
+        h = _scalar(data, "h", where, positive=True)
+        if model is not None and abs(h - model.h) > 1e-12 * model.h:
+            raise ValueError(f"{where}.h: expected the model's time step {model.h:g}")
+        cost = _scalar(data, "cost", where)
+        size = model.element(np.zeros(model.dimension)).shape[0] if model is not None else None
+        displacement = _matrix(data, "displacement", where, rows=size, columns=size)
+        if displacement.shape[0] != displacement.shape[1]:
+            raise ValueError(f"{where}.displacement: expected a square matrix, found shape {displacement.shape}")
+        compatibility = _scalar(data, "compatibility", where, default=0.0)
+        info = data.get("info", {})
+        if not isinstance(info, dict):
+            raise ValueError(f"{where}.info: expected an object, found {results.json_type(info)}")
+        return cls(name, kind, start, end, states, controls, h, cost, displacement, compatibility, dict(info))
 
 
 class PrimitiveLibrary:
@@ -164,25 +216,173 @@ class PrimitiveLibrary:
 
     @classmethod
     def load(cls, model, path):
-        """Reads a library saved for ``model``; a `ValueError` when the file's key is not the model's (a
-        stale or foreign library) or the file is not a library."""
+        """Reads a library saved for ``model``, checked and re-verified (module docstring); a
+        `ValueError` (`dgmc_drake.results.FileError`) naming the file and the field when the file is
+        not a library, its key is not the model's (a stale or foreign library) or its contents do not
+        hold."""
         path = Path(path)
+        data = results.read_json(path, "primitive library")
         try:
-            data = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as error:
-            raise ValueError(f"{path}: not a readable primitive library: {error}") from None
-        if not isinstance(data, dict) or data.get("format") != FORMAT or "primitives" not in data:
-            raise ValueError(f"{path}: not a primitive library of format {FORMAT}")
-        expected = library_key(model, *_stored_settings(data))
+            return cls._from_data(model, data)
+        except ValueError as error:
+            raise results.FileError(f"{path}: {error}") from None
+
+    @classmethod
+    def _from_data(cls, model, data):
+        if not isinstance(data, dict) or data.get("format") != FORMAT or not isinstance(data.get("primitives"), list):
+            raise ValueError(f"not a primitive library of format {FORMAT}")
+        settings = _stored_settings(data)
+        expected = library_key(model, *settings)
         if data.get("key") != expected:
-            raise ValueError(f"{path}: library key {data.get('key')!r} does not match the model's {expected!r} (stale library)")
-        return cls(model, [Primitive.from_json(p) for p in data["primitives"]], data["key"],
-                   [tuple(f) for f in data.get("failed", [])], data.get("build_time_s", 0.0), data["model"].get("library"))
+            raise ValueError(f"the library key does not match the model's {expected!r} (stale library)")
+        failed = data.get("failed", [])
+        if not isinstance(failed, list) or not all(isinstance(f, list) and len(f) == 3 and all(isinstance(x, str) for x in f)
+                                                   for f in failed):
+            raise ValueError("failed: expected a list of [start, end, statuses] strings")
+        build_time_s = _scalar(data, "build_time_s", "library", default=0.0)
+        primitives = [Primitive.from_json(p, model, f"primitives[{i}]") for i, p in enumerate(data["primitives"])]
+        _check_composition(model, primitives, [tuple(f) for f in failed], settings)
+        digest = hashlib.sha256(json.dumps([expected, data["primitives"]], sort_keys=True).encode()).hexdigest()
+        if digest not in _VERIFIED:
+            trims = {t.name: t for t in model.trims()}
+            _VERIFIED[digest] = [_verified(model, trims, p, f"primitives[{i}]") for i, p in enumerate(primitives)]
+            while len(_VERIFIED) > 16:
+                _VERIFIED.pop(next(iter(_VERIFIED)))
+        primitives = [_copy(p, info) for p, info in zip(_VERIFIED[digest], (p.info for p in primitives))]
+        library = data["model"].get("library")
+        return cls(model, primitives, data["key"], [tuple(f) for f in failed], build_time_s, library)
+
+
+_VERIFIED = {}
+"""{SHA-256 of a library's key and primitives: its re-verified primitives}, for repeated loads."""
+
+
+def _text(data, key, where):
+    if key not in data:
+        raise ValueError(f"{where}.{key}: missing")
+    value = data[key]
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"{where}.{key}: expected a non-empty string, found {results.json_type(value)}")
+    return value
+
+
+def _scalar(data, key, where, positive=False, default=None):
+    """A finite, non-negative (``positive``: positive) number field of ``data``."""
+    if key not in data:
+        if default is not None:
+            return default
+        raise ValueError(f"{where}.{key}: missing")
+    value = data[key]
+    if not results.is_number(value) or not math.isfinite(value):
+        raise ValueError(f"{where}.{key}: expected a finite number, found {results.json_type(value)}")
+    if value < 0 or (positive and value == 0):
+        raise ValueError(f"{where}.{key}: must be {'positive' if positive else 'non-negative'}")
+    return float(value)
+
+
+def _matrix(data, key, where, rows=None, columns=None):
+    """A 2-D array field of finite numbers of magnitude at most `limits.MAX_MAGNITUDE`, of the given
+    rows and columns (when not None)."""
+    if key not in data:
+        raise ValueError(f"{where}.{key}: missing")
+    shape = results.array_shape(data[key], 2)
+    if isinstance(shape, str) or len(shape) != 2:
+        found = shape if isinstance(shape, str) else f"{len(shape)} dimensions"
+        raise ValueError(f"{where}.{key}: expected a matrix of finite numbers, found {found}")
+    if (rows is not None and shape[0] != rows) or (columns is not None and shape[1] != columns):
+        raise ValueError(f"{where}.{key}: expected shape ({rows if rows is not None else 'any'}, "
+                         f"{columns if columns is not None else 'any'}), found {shape}")
+    array = np.array(data[key], dtype=float).reshape(shape)
+    if array.size and np.abs(array).max() > limits.MAX_MAGNITUDE:
+        raise ValueError(f"{where}.{key}: an entry exceeds the limit of {limits.MAX_MAGNITUDE:g} in magnitude")
+    return array
 
 
 def _stored_settings(data):
-    settings = data["model"].get("library", {})
-    return settings.get("coasting_steps", 1), settings.get("coasting_levels", 1), settings.get("seeds", 1), settings.get("solver", "snopt")
+    """(coasting_steps, coasting_levels, seeds, solver) of a library file, checked."""
+    model = data.get("model")
+    settings = model.get("library", {}) if isinstance(model, dict) else None
+    if not isinstance(settings, dict):
+        raise ValueError("model.library: expected an object of build settings")
+    values = []
+    for key, default in (("coasting_steps", 1), ("coasting_levels", 1), ("seeds", 1)):
+        value = settings.get(key, default)
+        if not isinstance(value, int) or isinstance(value, bool) or not 1 <= value <= 64:
+            raise ValueError(f"model.library.{key}: expected an integer from 1 to 64")
+        values.append(value)
+    solver = settings.get("solver", "snopt")
+    if not isinstance(solver, str):
+        raise ValueError("model.library.solver: expected a string")
+    return (*values, solver)
+
+
+def _check_composition(model, primitives, failed, settings):
+    """The primitives are those ``settings`` build: every trim's coasting primitives of n_min 2^i
+    steps, and each maneuver of the model once unless listed in ``failed``."""
+    coasting_steps, coasting_levels = settings[0], settings[1]
+    expected = {f"{t.name}*{coasting_steps * 2 ** i}": ("trim", t.name, t.name, coasting_steps * 2 ** i)
+                for t in model.trims() for i in range(coasting_levels)}
+    maneuvers = {f"{m.start}->{m.end}": ("maneuver", m.start, m.end) for m in model.maneuvers()}
+    seen = set()
+    for index, p in enumerate(primitives):
+        where = f"primitives[{index}]"
+        if p.name in seen:
+            raise ValueError(f"{where}.name: a second primitive of that name")
+        seen.add(p.name)
+        if p.kind == "trim":
+            if expected.get(p.name) != (p.kind, p.start, p.end, p.steps):
+                raise ValueError(f"{where}: not one of the coasting primitives the library's settings build "
+                                 f"(name, trims and steps must match)")
+        elif maneuvers.get(p.name) != (p.kind, p.start, p.end):
+            raise ValueError(f"{where}: not one of the model's maneuvers (name and trims must match)")
+    lacking = [name for name in expected if name not in seen]
+    given_up = {f"{start}->{end}" for start, end, _ in failed}
+    lacking += [name for name in maneuvers if name not in seen and name not in given_up]
+    if lacking:
+        raise ValueError(f"primitives: lacks {len(lacking)} of the library's primitives, e.g. {lacking[0]!r}")
+    if not given_up <= set(maneuvers) or given_up & seen:
+        raise ValueError("failed: lists a maneuver the model does not have or the library holds")
+
+
+def _close(stored, recomputed, tolerance=VERIFY_TOLERANCE):
+    stored, recomputed = np.asarray(stored, float), np.asarray(recomputed, float)
+    return stored.shape == recomputed.shape and bool(np.all(np.abs(stored - recomputed) <= tolerance * (1 + np.abs(recomputed))))
+
+
+def _verified(model, trims, p, where):
+    """The primitive ``p`` recomputed from its controls (module docstring); a `ValueError` naming
+    ``where`` and the field when the stored values do not match."""
+    start, end = trims[p.start], trims[p.end]
+    if p.kind == "trim" and not _close(p.controls, np.tile(start.controls, (p.steps, 1))):
+        raise ValueError(f"{where}.controls: a trim primitive's controls must be its trim's")
+    if not _close(p.states[0], start.state):
+        raise ValueError(f"{where}.states: the first state is not the start trim's reference state")
+    try:
+        with np.errstate(all="ignore"):
+            states = np.asarray(model.simulate(start.state, p.controls), dtype=float)
+    except Exception as error:  # an integrator that cannot take these controls: the file is wrong
+        raise ValueError(f"{where}.controls: the re-simulation failed ({type(error).__name__})") from None
+    if states.shape != p.states.shape or not np.all(np.isfinite(states)):
+        raise ValueError(f"{where}.controls: the re-simulation does not give finite states")
+    if not _close(p.states, states):
+        raise ValueError(f"{where}.states: not the re-simulation of its controls (beyond {VERIFY_TOLERANCE:g})")
+    cost = model.effort(p.controls)
+    if not _close(p.cost, cost):
+        raise ValueError(f"{where}.cost: not the effort of its controls (beyond {VERIFY_TOLERANCE:g})")
+    d, miss = _displacement(model, end, states[-1])
+    if not _close(p.displacement, d):
+        raise ValueError(f"{where}.displacement: not where its re-simulated end lies (beyond {VERIFY_TOLERANCE:g})")
+    if miss > COMPATIBILITY_TOLERANCE:
+        raise ValueError(f"{where}: its re-simulated end is off the end trim's orbit by more than {COMPATIBILITY_TOLERANCE:g}")
+    if abs(p.compatibility - miss) > VERIFY_TOLERANCE:
+        raise ValueError(f"{where}.compatibility: not the miss of its re-simulated end")
+    return Primitive(p.name, p.kind, p.start, p.end, states, np.array(p.controls), model.h, cost, d, miss, {})
+
+
+def _copy(p, info):
+    """A fresh copy of a verified primitive with the file's ``info``."""
+    return Primitive(p.name, p.kind, p.start, p.end, p.states.copy(), p.controls.copy(), p.h, p.cost,
+                     p.displacement.copy(), p.compatibility, dict(info))
 
 
 def library_key(model, coasting_steps, coasting_levels, seeds, solver):
@@ -235,7 +435,7 @@ def solve_maneuver_seed(task):
 
 
 def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seeds=3, solver="snopt",
-                  compatibility_tolerance=1e-5, progress=True, rebuild=False, workers=1, scheduler=None):
+                  compatibility_tolerance=COMPATIBILITY_TOLERANCE, progress=True, rebuild=False, workers=1, scheduler=None):
     """The `PrimitiveLibrary` of a planning model (module docstring).
 
     Args:

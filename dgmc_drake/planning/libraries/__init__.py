@@ -20,7 +20,7 @@ import os
 import sys
 from pathlib import Path
 
-from dgmc_drake.planning.primitives import build_library, library_key
+from dgmc_drake.planning.primitives import PrimitiveLibrary, build_library, library_key
 
 SETTINGS = {"coasting_steps": 2, "coasting_levels": 5, "seeds": 3, "solver": "snopt"}
 FOLDER = Path(__file__).resolve().parent
@@ -39,12 +39,13 @@ def standard_library(model, progress=True, rebuild=False, workers=1, scheduler=N
     key = library_key(model, options["coasting_steps"], options["coasting_levels"], options["seeds"], options["solver"])
     shipped = FOLDER / f"{model.name}.json"
     if not rebuild and shipped.exists():
-        try:
-            import json
-
-            if json.loads(shipped.read_text()).get("key") == key:
-                return build_library(model, shipped, progress=progress, **options)
-        except (OSError, ValueError):
+        try:  # checked and re-verified; a shipped file that fails is passed over, never rewritten
+            library = PrimitiveLibrary.load(model, shipped)
+            if library.key == key:
+                if progress:
+                    print(f"primitive library: loaded {shipped} ({library})", file=sys.stderr)
+                return library
+        except ValueError:
             pass
     path = cache_folder() / f"{model.name}-{key[:16]}.json"
     return build_library(model, path, progress=progress, rebuild=rebuild, workers=workers, scheduler=scheduler, **options)
