@@ -43,14 +43,15 @@ Arguments:
   processes with one thread each, for this call; an address such as ``"tcp://host:8786"`` connects
   to a running Dask scheduler and uses its workers (``workers`` must then be None). To keep one
   cluster across several batches, use ``with dask_executor(scheduler, workers) as executor:``.
-- ``workers``: processes of the local pool or of the `LocalCluster` (default: the cores available).
+- ``workers``: processes of the local pool or of the `LocalCluster` (default: the cores available;
+  at most `WORKERS_PER_CORE` per core).
 - ``out``: the stream file (JSON Lines), or None for no file. Without ``resume`` the file must not
-  exist yet.
+  exist yet. It must be a regular file (not a symbolic link, a FIFO or a device) that may be written.
 - ``resume``: continue ``out``. Runs recorded there are not run again; their records are returned
   as read. A missing ``out`` starts a new batch, so ``resume=True`` can always be passed.
 - ``rerun_failed``: with ``resume``, also run again the keys whose record is not ``"ok"``; the new
   record is appended and the last record of a key is the one that counts.
-- ``timeout``: seconds one call may take (None: no limit).
+- ``timeout``: seconds one call may take, at most `dgmc_drake.limits.MAX_MAGNITUDE` (None: no limit).
 - ``retries``: how often a run whose worker died is started again before it is recorded as a crash.
 - ``progress``: a progress bar (tqdm: runs done, rate, time left) on stderr when it is a terminal.
 - ``on_record(record)``: called in this process for each record, resumed ones first, then each new
@@ -58,18 +59,33 @@ Arguments:
 
 Bad arguments raise a `ValueError` that names the field and the value (``timeout=-1``, an unknown
 scheduler string, duplicate keys, ``out`` that exists without ``resume``, a stream whose header does
-not match).
+not match, a stream that another batch is using), before any run starts.
 
 The stream file. Line 1 is a header:
 
     {"format": "dgmc-batch/1", "name": ..., "function": "module:qualname", "parameters": {...},
      "hash": "<sha256 of name, function and parameters>"}
 
-Then one record per line, in the order the runs finished. The header is written atomically. Each
-record is appended with one write, then flushed and fsync'ed, so a batch that is killed loses at most
-the runs that were still going. A last line without its newline (a write cut short) is ignored on
-resume and cut from the file before new records are appended; any other line that is not JSON is an
-error. `read_stream` loads a stream with `json` only (no pickle, no code runs).
+Then one record per line, in the order the runs finished. The file is created exclusively and locked
+(``flock``, for the whole batch, released when the batch ends or its process dies), then its header
+is written with one write; a second batch on the same stream, even with ``resume``, is refused at once
+(``the stream is in use by another batch (pid N)``), before it reads the stream. An empty file (a
+batch killed before its header was written) is resumed as a new stream. Each record is appended with
+one write, then fsync'ed, so a batch that is killed loses at most the runs that were still going. A
+last line without its newline (a write cut short) is ignored on resume and cut from the file before
+new records are appended.
+
+Every other line is checked before it is trusted, by `read_stream` and by ``resume``: UTF-8 JSON
+without NaN or Infinity, at most `MAX_LINE_BYTES` long (a record whose line would be longer is
+recorded as an ``"error"`` of type ``ResultTooLarge``, without its result); the header has exactly
+`HEADER_FIELDS` and its hash is that of its own name, function and parameters (an edited header is
+refused); a record has exactly `RECORD_FIELDS`, of their types (``key`` a string, ``index`` an
+integer ≥ 0, ``status`` one of `STATUSES`, ``attempts`` an integer ≥ 1, ``elapsed_s`` a number ≥ 0
+or null, ``worker`` a string or null), with ``error`` null when ``status`` is ``"ok"``, else
+``result`` null and ``error`` {"type", "message", "traceback"}. A line that fails is a `ValueError`
+naming the file, the line number and the field, never the line's content. The file as a whole has no
+size limit (a stream holds as many records as the batch has runs). `read_stream` loads a stream with
+`json` only (no pickle, no code runs).
 
 The local process pool (``executor=None``). A `concurrent.futures.ProcessPoolExecutor` of
 ``workers`` processes, started by forkserver (spawn where there is none), with up to two runs per
@@ -85,6 +101,11 @@ worker in flight. Each run tells the parent its process id and the time when it 
   is never recorded against a run that did not die alone.
 - a new pool pays the start of its processes (about 1 s each to import Drake); that is not counted
   in any run's time or timeout.
+- the pool's processes die with the batch's process, even when it is killed by SIGKILL: each worker
+  watches a pipe from the batch's process and exits when it closes; on Linux the kernel also kills a
+  worker whose forkserver died (``PR_SET_PDEATHSIG``, which works while the worker's Python is busy
+  in C++), and the forkserver and multiprocessing's resource tracker exit when the batch's process
+  and its workers are gone. Ctrl-C (SIGINT) kills the pool's workers before it propagates.
 
 Another executor, and Dask. Runs are submitted ``4 × slots`` at a time (slots: the executor's
 workers, or the Dask workers' threads, read again every 2 s, so workers that join are used). Then:
@@ -116,9 +137,11 @@ workers, or the Dask workers' threads, read again every 2 s, so workers that joi
 
 For the command line, `add_arguments(parser)` adds ``--scheduler ADDRESS|local``, ``--workers N``,
 ``--stream FILE.jsonl``, ``--resume`` and ``--timeout S``, and `options_of(options)` turns them
-into the keyword arguments of `run_batch`.
+into the keyword arguments of `run_batch`. The parser refuses a bad value (``--timeout nan``,
+``--workers 0``, a ``--stream`` whose folder is missing) with one line naming the option, exit code 2.
 """
 
+import argparse
 import collections
 import concurrent.futures as cf
 import contextlib
@@ -126,13 +149,14 @@ import hashlib
 import itertools
 import json
 import logging
-import math
 import multiprocessing
+import multiprocessing.forkserver
 import os
 import pickle
 import re
 import signal
 import socket
+import stat
 import sys
 import threading
 import time
@@ -140,13 +164,15 @@ import traceback
 import uuid
 from pathlib import Path
 
-from dgmc_drake.results import to_jsonable, write_text_atomic
+from dgmc_drake.limits import MAX_FILE_BYTES, MAX_MAGNITUDE, WORKERS_PER_CORE
+from dgmc_drake.results import check_output_path, json_type, open_untrusted, parse_json, to_jsonable
 
 FORMAT = "dgmc-batch/1"
 STATUSES = ("ok", "error", "timeout", "crash")
 _SCHEDULER = re.compile(r"^(local|[a-z][a-z0-9+.-]*://\S+|[A-Za-z0-9_.-]+:\d+)$")
 _POLL_S = 0.05  # how often the local pool looks for runs that started, while a timeout is set
 _SLOTS_EVERY_S = 2.0
+_PR_SET_PDEATHSIG = 1  # prctl(2)
 
 
 # --- the part that runs in the workers ---------------------------------------------------------------
@@ -154,9 +180,45 @@ _SLOTS_EVERY_S = 2.0
 _started = None  # the local pool's queue of (token, pid, start time), set in each worker
 
 
-def _init_worker(started):
+def _init_worker(started, lifeline=None):
     global _started
     _started = started
+    if lifeline is not None:
+        _die_with_the_batch(lifeline)
+
+
+def _die_with_the_batch(lifeline):
+    """Makes this pool worker exit as soon as the batch's process is gone, even killed by SIGKILL.
+
+    ``lifeline`` is the read end of a pipe whose only write end the batch's process holds: it reads
+    end-of-file when that process dies, and a thread here then ends this process. That thread needs
+    the GIL, which a long call into C++ may hold, so on Linux the kernel also kills this process when
+    its parent dies (``PR_SET_PDEATHSIG``). With forkserver that parent is the forkserver, which exits
+    when the last copy of its "alive" pipe's write end is closed; multiprocessing gives one to every
+    process it starts, so this worker closes its copy (a pool started here then starts a forkserver of
+    its own). The resource tracker exits when the last of them is gone."""
+    server = getattr(multiprocessing.forkserver, "_forkserver", None)
+    alive = getattr(server, "_forkserver_alive_fd", None)
+    if alive is not None:
+        with contextlib.suppress(OSError):
+            os.close(alive)
+        server._forkserver_alive_fd = server._forkserver_address = None
+    if sys.platform.startswith("linux"):
+        parent = os.getppid()
+        with contextlib.suppress(Exception):
+            import ctypes
+
+            ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGKILL)
+        if os.getppid() != parent:  # the parent died before the request
+            os._exit(1)
+    threading.Thread(target=_exit_at_end_of_file, args=(lifeline,), name="dgmc-batch-lifeline", daemon=True).start()
+
+
+def _exit_at_end_of_file(lifeline):
+    with contextlib.suppress(EOFError, OSError):
+        while True:
+            lifeline.recv_bytes()
+    os._exit(1)
 
 
 def call(function, item):
@@ -196,27 +258,51 @@ def available_cores():
     return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
 
 
+def _timeout_problem(timeout):
+    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not 0 < timeout <= MAX_MAGNITUDE:
+        return f"expected a positive number of seconds, at most {MAX_MAGNITUDE:g}"
+    return None
+
+
 def _check_timeout(timeout):
     if timeout is None:
         return None
-    if isinstance(timeout, bool) or not isinstance(timeout, (int, float)) or not math.isfinite(timeout) or timeout <= 0:
-        raise ValueError(f"timeout={timeout!r}: expected a positive number of seconds, or None for no limit")
+    problem = _timeout_problem(timeout)
+    if problem:
+        raise ValueError(f"timeout={timeout!r}: {problem}, or None for no limit")
     return float(timeout)
+
+
+def _count_problem(value, smallest, largest=None, why=""):
+    if isinstance(value, bool) or not isinstance(value, int) or value < smallest or (largest is not None and value > largest):
+        return f"expected an integer ≥ {smallest}" + (f" and ≤ {largest}{why}" if largest is not None else "")
+    return None
+
+
+def _workers_problem(workers):
+    cores = available_cores()
+    return _count_problem(workers, 1, WORKERS_PER_CORE * cores, f" ({WORKERS_PER_CORE} per core; {cores} available)")
 
 
 def _check_count(field, value, smallest):
     if value is None:
         return None
-    if isinstance(value, bool) or not isinstance(value, int) or value < smallest:
-        raise ValueError(f"{field}={value!r}: expected an integer ≥ {smallest}")
+    problem = _workers_problem(value) if field == "workers" else _count_problem(value, smallest)
+    if problem:
+        raise ValueError(f"{field}={value!r}: {problem}")
     return value
+
+
+def _scheduler_problem(scheduler):
+    if not (isinstance(scheduler, str) and _SCHEDULER.match(scheduler)):
+        return "expected 'local' (a LocalCluster here) or the address of a Dask scheduler, such as tcp://host:8786"
+    return None
 
 
 def check_scheduler(scheduler):
     """None, ``"local"`` or a scheduler address (``tcp://host:8786``, ``host:8786``); else a ValueError."""
-    if scheduler is not None and not (isinstance(scheduler, str) and _SCHEDULER.match(scheduler)):
-        raise ValueError(f"scheduler={scheduler!r}: expected 'local' (a LocalCluster here) or the address of a "
-                         "Dask scheduler, such as tcp://host:8786")
+    if scheduler is not None and _scheduler_problem(scheduler):
+        raise ValueError(f"scheduler={scheduler!r}: {_scheduler_problem(scheduler)}")
     return scheduler
 
 
@@ -249,6 +335,10 @@ def _function_name(function):
     return f"{getattr(function, '__module__', '?')}:{getattr(function, '__qualname__', repr(function))}"
 
 
+def _digest(identity):
+    return hashlib.sha256(_canonical(identity).encode()).hexdigest()
+
+
 def make_header(name, function, parameters):
     """The stream's first line: the batch's identity (see the module docstring)."""
     try:
@@ -256,73 +346,225 @@ def make_header(name, function, parameters):
     except TypeError as error:
         raise ValueError(f"parameters: {error}") from None
     identity = {"name": name, "function": _function_name(function), "parameters": parameters}
-    digest = hashlib.sha256(_canonical(identity).encode()).hexdigest()
-    return {"format": FORMAT, **identity, "hash": digest}
+    return {"format": FORMAT, **identity, "hash": _digest(identity)}
 
 
 # --- the stream file -----------------------------------------------------------------------------------
 
+HEADER_FIELDS = ("format", "name", "function", "parameters", "hash")
+RECORD_FIELDS = ("key", "index", "status", "result", "error", "attempts", "elapsed_s", "worker")
+MAX_LINE_BYTES = MAX_FILE_BYTES
+"""Longest line of a stream: one record is held to the size of one result file."""
+
 
 def read_stream(path):
-    """(header, records) of a stream file, records in file order; a cut-short last line is left out."""
-    header, records, _ = _read(Path(path))
+    """(header, records) of a stream file, records in file order; a cut-short last line is left out.
+
+    Every line is checked (module docstring, "The stream file"); a `ValueError` names the file, the
+    line and the field, never the data read."""
+    path = Path(path)
+    handle = open_untrusted(path, f"out={str(path)!r}")
+    try:
+        header, records, _ = _read(handle, path)
+    finally:
+        os.close(handle)
     return header, records
 
 
-def _read(path):
-    data = path.read_bytes()
-    end = data.rfind(b"\n") + 1  # bytes past the last newline are a write cut short
-    lines = data[:end].decode("utf-8").splitlines()
-    if not lines:
-        raise ValueError(f"out={str(path)!r}: not a batch stream (no header line)")
-    try:
-        header = json.loads(lines[0])
-    except json.JSONDecodeError:
-        header = None
+def _fields(value, fields, where, what):
+    if not isinstance(value, dict):
+        raise ValueError(f"{where}: not a {what} (expected a JSON object, got {json_type(value)})")
+    for field in fields:
+        if field not in value:
+            raise ValueError(f"{where}: {field}: missing")
+    if len(value) != len(fields):
+        raise ValueError(f"{where}: has {len(value) - len(fields)} fields besides {', '.join(fields)}")
+
+
+def _expect(valid, where, field, expected, value):
+    if not valid:
+        raise ValueError(f"{where}: {field}: expected {expected}, got {json_type(value)}")
+
+
+def _is_int(value):
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _check_header(header, name):
+    """Checks the header line (read from the file ``name``): its fields, their types, and its hash,
+    recomputed from its name, function and parameters."""
+    where = f"{name}: line 1"
     if not isinstance(header, dict) or header.get("format") != FORMAT:
-        raise ValueError(f"out={str(path)!r}: not a batch stream (its first line is not a {FORMAT} header)")
-    records = []
-    for number, line in enumerate(lines[1:], start=2):
-        try:
-            record = json.loads(line)
-        except json.JSONDecodeError as error:
-            raise ValueError(f"out={str(path)!r}: line {number} is not JSON ({error})") from None
-        if not isinstance(record, dict) or "key" not in record or record.get("status") not in STATUSES:
-            raise ValueError(f"out={str(path)!r}: line {number} is not a batch record")
-        records.append(record)
+        raise ValueError(f"{name}: not a batch stream (its first line is not a {FORMAT} header)")
+    _fields(header, HEADER_FIELDS, where, f"{FORMAT} header")
+    for field in ("name", "function", "hash"):
+        _expect(isinstance(header[field], str), where, field, "a string", header[field])
+    _expect(isinstance(header["parameters"], dict), where, "parameters", "an object", header["parameters"])
+    try:
+        digest = _digest({field: header[field] for field in ("name", "function", "parameters")})
+    except RecursionError:
+        raise ValueError(f"{where}: parameters: nested too deeply") from None
+    if header["hash"] != digest:
+        raise ValueError(f"{where}: hash: not the hash of the header's name, function and parameters "
+                         "(the header was edited)")
+
+
+def _check_record(record, where):
+    """Checks one record line: every field present, of its type, consistent with its status."""
+    _fields(record, RECORD_FIELDS, where, "batch record")
+    status, error = record["status"], record["error"]
+    _expect(isinstance(record["key"], str), where, "key", "a string", record["key"])
+    _expect(_is_int(record["index"]) and record["index"] >= 0, where, "index", "an integer ≥ 0", record["index"])
+    _expect(status in STATUSES, where, "status", f"one of {', '.join(STATUSES)}", status)
+    _expect(_is_int(record["attempts"]) and record["attempts"] >= 1, where, "attempts", "an integer ≥ 1",
+            record["attempts"])
+    elapsed = record["elapsed_s"]
+    _expect(elapsed is None or (isinstance(elapsed, (int, float)) and not isinstance(elapsed, bool) and elapsed >= 0),
+            where, "elapsed_s", "a number ≥ 0 or null", elapsed)
+    _expect(record["worker"] is None or isinstance(record["worker"], str), where, "worker", "a string or null",
+            record["worker"])
+    if status == "ok":
+        _expect(error is None, where, "error", "null when the status is ok", error)
+        return
+    _expect(record["result"] is None, where, "result", "null when the status is not ok", record["result"])
+    _expect(isinstance(error, dict), where, "error", "an object", error)
+    _fields(error, ("type", "message", "traceback"), f"{where}: error", "batch error")
+    for field in ("type", "message"):
+        _expect(isinstance(error[field], str), where, f"error.{field}", "a string", error[field])
+    _expect(error["traceback"] is None or isinstance(error["traceback"], str), where, "error.traceback",
+            "a string or null", error["traceback"])
+
+
+def _read(handle, path):
+    """(header, records, end) of the stream open at ``handle`` (read from its start): ``end`` is the
+    offset past the last whole line, since a last line without its newline is a write cut short."""
+    name = f"out={str(path)!r}"
+    status = os.fstat(handle)
+    if not stat.S_ISREG(status.st_mode):
+        raise ValueError(f"{name}: not a regular file")
+    os.lseek(handle, 0, os.SEEK_SET)
+    header, records, end = None, [], 0
+    with open(handle, "rb", closefd=False) as stream:
+        for number in itertools.count(1):
+            line = stream.readline(MAX_LINE_BYTES + 1)
+            if len(line) > MAX_LINE_BYTES and not line.endswith(b"\n"):
+                while line and not line.endswith(b"\n"):  # find where this long line ends
+                    line = stream.readline(1 << 20)
+                if line:
+                    raise ValueError(f"{name}: line {number} is longer than {MAX_LINE_BYTES} bytes")
+            if not line.endswith(b"\n"):
+                break  # the end of the file, maybe after a write cut short
+            end += len(line)
+            where = f"{name}: line {number}"
+            if number == 1:
+                header = parse_json(line, where) if line.strip() else None
+                _check_header(header, name)
+            else:
+                record = parse_json(line, where)
+                _check_record(record, where)
+                records.append(record)
+    if header is None:
+        raise ValueError(f"{name}: not a batch stream (no header line)")
     return header, records, end
 
 
+def _lock(handle, path):
+    """Locks the open stream for this batch (released when ``handle`` is closed), or a ValueError."""
+    try:
+        import fcntl
+    except ImportError:  # no advisory locks here
+        return
+    try:
+        fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = _lock_holder(handle)
+        raise ValueError(f"out={str(path)!r}: the stream is in use by another batch"
+                         f"{f' (pid {holder})' if holder else ''}; wait for it to end, or use another file") from None
+    except OSError:  # a file system without locks
+        pass
+
+
+def _lock_holder(handle):
+    """The process id holding a lock on the open file (from Linux's /proc/locks), or None."""
+    status = os.fstat(handle)
+    inode = f"{os.major(status.st_dev):02x}:{os.minor(status.st_dev):02x}:{status.st_ino}"
+    try:
+        with open("/proc/locks") as table:
+            for line in table:
+                fields = line.split()
+                if "FLOCK" in fields and inode in fields and "->" not in fields:
+                    return int(fields[fields.index(inode) - 1])
+    except (OSError, ValueError):
+        pass
+    return None
+
+
 class _Stream:
-    """The JSON Lines file: header on creation, one appended, flushed and fsync'ed line per record."""
+    """The JSON Lines file, locked for the batch: header on creation, one appended, flushed and
+    fsync'ed line per record."""
 
     def __init__(self, path, header, resume):
-        self.path, self.file, self.finished = Path(path), None, {}
-        if self.path.exists():
-            if not resume:
-                raise ValueError(f"out={str(self.path)!r}: the file exists; pass resume=True (--resume) to continue "
-                                 "that batch, or remove the file")
-            found, records, end = _read(self.path)
-            if found.get("hash") != header["hash"]:
-                raise ValueError(
-                    f"out={str(self.path)!r}: written by another batch (name {found.get('name')!r}, function "
-                    f"{found.get('function')!r}, parameters hash {str(found.get('hash'))[:12]}); this batch is "
-                    f"{header['name']!r}, {header['function']!r}, hash {header['hash'][:12]}")
-            if end < self.path.stat().st_size:
-                os.truncate(self.path, end)  # drop the cut-short line before appending
-            self.finished = {record["key"]: record for record in records}
-        else:
-            write_text_atomic(self.path, json.dumps(header, allow_nan=False) + "\n")
-        self.file = open(self.path, "a", encoding="utf-8")
+        self.handle, self.finished = None, {}
+        text = os.fspath(path) if isinstance(path, (str, os.PathLike)) else None
+        if isinstance(text, str) and text.strip() and not os.path.lexists(Path(text).parent):
+            try:  # as the atomic writes do
+                Path(text).parent.mkdir(parents=True, exist_ok=True)
+            except OSError as error:
+                raise ValueError(f"out={text!r}: cannot create its folder ({error.strerror or type(error).__name__})") from None
+        self.path = check_output_path(path, "out")
+        name = f"out={str(self.path)!r}"
+        flags = os.O_RDWR | os.O_APPEND | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
+        try:
+            try:
+                self.handle = os.open(self.path, flags | os.O_CREAT | os.O_EXCL, 0o666)
+                created = True
+            except FileExistsError:
+                if not resume:
+                    raise ValueError(f"{name}: the file exists; pass resume=True (--resume) to continue that "
+                                     "batch, or remove the file") from None
+                self.handle, created = os.open(self.path, flags | getattr(os, "O_NONBLOCK", 0)), False
+            _lock(self.handle, self.path)  # before reading: a second batch must not read a stale set of runs
+            if not created and os.fstat(self.handle).st_size == 0:
+                created = True  # created by a batch killed before it wrote the header
+            if created:
+                self._write(json.dumps(header, allow_nan=False) + "\n")
+            else:
+                self._resume(header)
+        except OSError as error:
+            self.close()
+            raise ValueError(f"{name}: cannot use it as the stream ({error.strerror or type(error).__name__})") from None
+        except BaseException:
+            self.close()
+            raise
+
+    def _resume(self, header):
+        found, records, end = _read(self.handle, self.path)
+        if found["hash"] != header["hash"]:
+            differ = [field for field in ("name", "function", "parameters") if found[field] != header[field]]
+            raise ValueError(
+                f"out={str(self.path)!r}: written by another batch (its {' and '.join(differ)} differ: hash "
+                f"{found['hash'][:12]}); this batch is {header['name']!r}, {header['function']!r}, hash {header['hash'][:12]}")
+        if end < os.fstat(self.handle).st_size:
+            os.ftruncate(self.handle, end)  # drop the cut-short line before appending
+        self.finished = {record["key"]: record for record in records}
+
+    def _write(self, text):
+        data = memoryview(text.encode("utf-8"))
+        while data:
+            data = data[os.write(self.handle, data):]
+        os.fsync(self.handle)
 
     def append(self, line):
-        self.file.write(line + "\n")
-        self.file.flush()
-        os.fsync(self.file.fileno())
+        try:
+            self._write(line + "\n")
+        except OSError as error:  # a full disk, a file system gone: the batch stops, the stream is resumable
+            raise ValueError(f"out={str(self.path)!r}: could not append a record ({error.strerror or type(error).__name__}); "
+                             "the records before it are kept, and resume=True (--resume) continues from them") from None
 
     def close(self):
-        if self.file is not None:
-            self.file.close()
+        if self.handle is not None:
+            os.close(self.handle)
+            self.handle = None
 
 
 # --- executors -----------------------------------------------------------------------------------------
@@ -390,13 +632,15 @@ class _LocalPool:
     def __init__(self, function, inputs, workers, timeout, retries, emit):
         self.function, self.inputs, self.workers, self.timeout, self.retries = function, inputs, workers, timeout, retries
         self.emit, self.context = emit, multiprocessing.get_context(_start_method())
-        self.tokens, self.pool, self.started = itertools.count(), None, None
+        self.tokens, self.pool, self.started, self.lifeline = itertools.count(), None, None, None
         self.pids = set()
 
     def _open(self):
         self.started = self.context.SimpleQueue()  # a new queue per pool: a killed writer may leave its lock taken
+        # The workers get the read end; this process alone holds the write end (_die_with_the_batch).
+        self.lifeline = self.context.Pipe(duplex=False)
         self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=self.context, initializer=_init_worker,
-                                           initargs=(self.started,))
+                                           initargs=(self.started, self.lifeline[0]))
         self.pids = set()
 
     def _close(self, kill):
@@ -410,7 +654,9 @@ class _LocalPool:
                     os.kill(pid, signal.SIGKILL)
         self.pool.shutdown(wait=True, cancel_futures=True)
         self.started.close()
-        self.pool = self.started = None
+        for end in self.lifeline:
+            end.close()
+        self.pool = self.started = self.lifeline = None
 
     def run(self, todo):
         queue, suspects, crashes = collections.deque(todo), collections.deque(), collections.Counter()
@@ -433,7 +679,7 @@ class _LocalPool:
                 self._note_starts(by_token)
                 alone = sum(run.pid is not None for run in inflight.values()) <= 1  # one run had started
                 broken = killed = False
-                for future in done:
+                for future in sorted(done, key=lambda future: inflight[future].token):  # in submission order
                     run = inflight.pop(future)
                     by_token.pop(run.token, None)
                     broken |= self._settle(future, run, crashes, queue, suspects, alone, by_us=False)
@@ -573,7 +819,7 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
             if starts is not None and any(run.deadline is None for run in inflight.values()):
                 wait = min(wait, _POLL_S)
             done, _ = cf.wait(list(inflight), timeout=min(wait, _SLOTS_EVERY_S), return_when=cf.FIRST_COMPLETED)
-            for future in done:
+            for future in sorted(done, key=lambda future: inflight[future].token):  # in submission order
                 run = inflight.pop(future)
                 by_token.pop(run.token, None)
                 error = cf.CancelledError("the executor cancelled the run") if future.cancelled() else future.exception()
@@ -661,6 +907,11 @@ def run_batch(function, inputs, *, keys=None, name=None, parameters=None, execut
                       "error": outcome["error"], "attempts": attempts, "elapsed_s": outcome["elapsed_s"],
                       "worker": outcome["worker"]}
             line = json.dumps(to_jsonable(record), allow_nan=False)
+            if stream is not None and len(line.encode("utf-8")) > MAX_LINE_BYTES:
+                record.update(_failure("error", "ResultTooLarge", f"the record is longer than a stream line may be "
+                                       f"({MAX_LINE_BYTES} bytes); its result was dropped"), attempts=attempts)
+                record["elapsed_s"], record["worker"] = outcome["elapsed_s"], outcome["worker"]
+                line = json.dumps(to_jsonable(record), allow_nan=False)
             if stream is not None:
                 stream.append(line)
             record = records[keys[index]] = json.loads(line)
@@ -704,18 +955,60 @@ def _progress_bar(progress, total, initial, name):
 # --- command-line options ------------------------------------------------------------------------------
 
 
+_SHOWN = 40  # longest piece of a refused option value echoed
+
+
+def _typed(text):
+    text = str(text)
+    return repr(text) if len(text) <= _SHOWN else repr(text[:_SHOWN]) + f"... ({len(text)} characters)"
+
+
+def _option_type(name, parse, problem):
+    """An argparse type: ``parse(text)``, then refused with one line (argparse's ``error:``, exit 2) when
+    ``problem(value)`` says what is wrong; `run_batch` applies the same checks to its arguments."""
+    def option(text):
+        try:
+            value = parse(text)
+        except (TypeError, ValueError, OverflowError):
+            value = None
+        reason = problem(value) if value is not None else None
+        if value is None or reason:
+            raise argparse.ArgumentTypeError(f"{reason or 'expected ' + name}, got {_typed(text)}")
+        return value
+
+    option.__name__ = name
+    return option
+
+
+def _stream_file(text):
+    try:
+        check_output_path(text)
+    except ValueError as error:
+        raise argparse.ArgumentTypeError(str(error)) from None
+    return text
+
+
+def workers_option(text):
+    """An argparse type: a number of worker processes, 1 to `WORKERS_PER_CORE` × `available_cores`."""
+    return _option_type("an integer", lambda text: int(str(text).strip()), _workers_problem)(text)
+
+
 def add_arguments(parser):
-    """Adds --scheduler, --workers, --stream, --resume and --timeout to an argparse parser."""
+    """Adds --scheduler, --workers, --stream, --resume and --timeout to an argparse parser; a bad value
+    is refused by the parser with one line naming the option."""
     group = parser.add_argument_group("batch runs (dgmc_drake.batch)")
     group.add_argument("--scheduler", metavar="ADDRESS|local", default=None,
+                       type=_option_type("a scheduler", str, _scheduler_problem),
                        help="run on Dask: 'local' starts a LocalCluster here; tcp://host:8786 uses a running "
                             "scheduler (default: a local process pool)")
-    group.add_argument("--workers", type=int, default=None, metavar="N",
-                       help="processes of the local pool or the LocalCluster (default: the cores available)")
-    group.add_argument("--stream", metavar="FILE.jsonl", default=None,
+    group.add_argument("--workers", default=None, metavar="N", type=workers_option,
+                       help="processes of the local pool or the LocalCluster (default: the cores available; at "
+                            f"most {WORKERS_PER_CORE} per core)")
+    group.add_argument("--stream", metavar="FILE.jsonl", default=None, type=_stream_file,
                        help="write each run's record to this file as it finishes")
     group.add_argument("--resume", action="store_true", help="continue --stream FILE, skipping the runs it holds")
-    group.add_argument("--timeout", type=float, default=None, metavar="S", help="seconds one run may take")
+    group.add_argument("--timeout", default=None, metavar="S", type=_option_type("a number", float, _timeout_problem),
+                       help=f"seconds one run may take (at most {MAX_MAGNITUDE:g})")
 
 
 def options_of(options):

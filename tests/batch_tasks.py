@@ -20,8 +20,11 @@ def _log(item):
 
 def work(item):
     """A small deterministic computation (an array result), after an optional sleep; ``raise``, ``exit``
-    and ``hang`` make it fail in those ways."""
+    and ``hang`` make it fail in those ways; ``hold_gil`` keeps the GIL for minutes in one C call (as a
+    long call into C++ may), so no other thread of its process runs meanwhile."""
     _log(item)
+    if item.get("hold_gil"):
+        sum(range(10**13))
     if item.get("hang"):
         time.sleep(item["hang"])
     if item.get("raise"):
@@ -39,6 +42,11 @@ def flaky(item):
     if item.get("raise_unless") and not os.path.exists(item["raise_unless"]):
         raise RuntimeError(f"{item['raise_unless']} is missing")
     return item["seed"]
+
+
+def padded(item):
+    """``seed``, with 10 kB of padding when ``pad`` is set (a result too long for a short stream line)."""
+    return {"seed": item["seed"], "padding": "x" * 10_000 if item.get("pad") else ""}
 
 
 def logged_keys(path):

@@ -202,7 +202,9 @@ def test_resume_skips_failed_runs_unless_asked_to_rerun_them(tmp_path):
                           progress=False)
     assert [r["status"] for r in rerun] == ["ok", "ok"] and rerun[0] == first[0]
     _, streamed = read_stream(out)
-    assert [r["status"] for r in streamed] == ["ok", "error", "ok"]  # the last record of a key counts
+    # the two first runs may finish in either order; the failed key's records are error, then ok
+    assert sorted(r["status"] for r in streamed) == ["error", "ok", "ok"]
+    assert [r["status"] for r in streamed if r["key"] == first[1]["key"]] == ["error", "ok"]
 
 
 def test_bad_arguments_name_the_field_and_the_value(tmp_path):

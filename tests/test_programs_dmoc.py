@@ -176,7 +176,7 @@ def test_so3_monte_carlo_on_dask_streams_and_resumes(tmp_path, capsys):
     assert main([*common, "--out", str(third)]) == 2  # the stream exists: --resume or a new file
     assert "the file exists; pass resume=True (--resume)" in capsys.readouterr().err
     assert main(["bench", "so3-monte-carlo", "--quick", "--scheduler", "nowhere"]) == 2
-    assert "scheduler='nowhere': expected 'local'" in capsys.readouterr().err
+    assert "argument --scheduler: expected 'local'" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
