@@ -5,7 +5,8 @@ import time
 
 import numpy as np
 
-from dgmc_drake import results
+from dgmc_drake.limits import MAX_SEGMENTS
+from dgmc_drake.programs._options import bounded_int, count, finite_cost, nonnegative_float, number_list, positive_float, positive_int
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import MODES, Planner
 
@@ -13,32 +14,28 @@ CHECKPOINTS = (1.0, 5.0, 20.0)
 
 
 def add_planning_arguments(parser, time_budget, margin):
-    parser.add_argument("--time-budget", type=float, default=time_budget, help=f"planning time, s (default {time_budget:g})")
-    parser.add_argument("--max-nodes", type=int, default=None, help="stop at this many roadmap nodes")
-    parser.add_argument("--max-iterations", type=int, default=None,
+    parser.add_argument("--time-budget", type=positive_float, default=time_budget, help=f"planning time, s (default {time_budget:g})")
+    parser.add_argument("--max-nodes", type=positive_int, default=None, help="stop at this many roadmap nodes")
+    parser.add_argument("--max-iterations", type=positive_int, default=None,
                         help="stop after this many iterations (with a node or iteration limit, a run depends on --seed only)")
-    parser.add_argument("--cost-target", type=float, default=None, help="stop once the best cost is at most this")
+    parser.add_argument("--cost-target", type=finite_cost, default=None, help="stop once the best cost is at most this")
     parser.add_argument("--mode", choices=MODES, default="hybrid",
                         help="rrt, prm (incremental roadmap) or hybrid: RRT until a first path, then the roadmap (default)")
-    parser.add_argument("--margin", type=float, default=margin, help=f"safety distance to obstacles, m (default {margin:g})")
+    parser.add_argument("--margin", type=nonnegative_float, default=margin, help=f"safety distance to obstacles, m (default {margin:g})")
     parser.add_argument("--rebuild-library", action="store_true", help="rebuild the primitive library")
 
 
 def add_refine_argument(parser):
-    parser.add_argument("--refine", type=int, default=0, metavar="N",
+    parser.add_argument("--refine", type=bounded_int(0, MAX_SEGMENTS), default=0, metavar="N",
                         help="refine the best path with DMOC at N segments, the path as its guess (Sec. 2.10.2; default 0: off)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver of --refine (default snopt)")
 
 
 def check_options(options):
-    if options.time_budget is not None and not (np.isfinite(options.time_budget) and options.time_budget > 0):
-        raise ValueError(f"--time-budget must be positive, got {options.time_budget}")
-    if not (np.isfinite(options.margin) and options.margin >= 0):
-        raise ValueError(f"--margin must be non-negative, got {options.margin}")
-    for name in ("max_nodes", "max_iterations"):
-        value = getattr(options, name)
-        if value is not None and value < 1:
-            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
+    """The checks across options of `add_planning_arguments` and `add_refine_argument` (each value is
+    checked by its argparse type, `dgmc_drake.programs._options`)."""
+    if getattr(options, "refine", 0) == 1:
+        raise ValueError(f"--refine must be 0 (off) or at least 2 segments, got {options.refine}")
 
 
 def library(program, model, options):
@@ -74,8 +71,8 @@ def checkpoint_costs(history, time_budget):
 
 def add_bench_arguments(parser):
     """--seeds and --budgets of the task benchmarks."""
-    parser.add_argument("--seeds", type=int, default=20, help="bench: seeds (default 20)")
-    parser.add_argument("--budgets", default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
+    parser.add_argument("--seeds", type=count, default=20, help="bench: seeds (default 20)")
+    parser.add_argument("--budgets", type=number_list(positive_float), default="1,5,10", help="bench: time budgets, s (default 1,5,10)")
 
 
 QUICK_BUDGETS = (0.5, 1.0)
@@ -86,23 +83,7 @@ def bench_settings(options):
     """(budgets, seeds) of a task benchmark: --budgets and --seeds, or the quick run's."""
     if options.quick:
         return list(QUICK_BUDGETS), QUICK_SEEDS
-    try:
-        budgets = [float(b) for b in options.budgets.split(",")]
-    except ValueError:
-        budgets = []
-    if not budgets or not all(np.isfinite(b) and b > 0 for b in budgets):
-        raise ValueError(f"--budgets must be positive seconds separated by commas, got {options.budgets!r}")
-    if options.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {options.seeds}")
-    return budgets, options.seeds
-
-
-def check_positive(options, *names):
-    """A `ValueError` naming the option unless each of ``names`` is finite and positive."""
-    for name in names:
-        value = getattr(options, name)
-        if not (np.isfinite(value) and value > 0):
-            raise ValueError(f"--{name.replace('_', '-')} must be positive, got {value}")
+    return list(options.budgets), options.seeds
 
 
 def recheck(plan, world, goal, library, margin):
@@ -166,8 +147,7 @@ def refine(program, options, planner, world, result):
         return None
     from dgmc_drake.planning.refine import refine_plan
 
-    if options.refine < 2:
-        raise ValueError(f"--refine must be at least 2 segments, got {options.refine}")
+    check_options(options)
     print(f"{program}: refining the path with DMOC at N = {options.refine} ({options.solver}) ...", flush=True)
     refined = refine_plan(planner.best, world, N=options.refine, margin=options.margin, solver=options.solver)
     solution, trajectory = refined.solution, refined.solution.trajectory

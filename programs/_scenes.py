@@ -8,6 +8,7 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 
 from dgmc_drake.geometry import SceneWorld, load_scene
+from dgmc_drake.programs._options import nonnegative_float, positive_float
 
 CLEARANCE_TOLERANCE = 1e-6
 """How far below d_s a successful run's knot clearance may be (the solver's feasibility tolerance)."""
@@ -16,9 +17,9 @@ CLEARANCE_TOLERANCE = 1e-6
 def add_scene_arguments(parser, scene, safety_distance):
     parser.add_argument("--scene", default=scene, help="built-in scene name or a scene YAML path (default "
                         + (scene if scene is not None else "none: no obstacles") + ")")
-    parser.add_argument("--safety-distance", type=float, default=safety_distance,
+    parser.add_argument("--safety-distance", type=nonnegative_float, default=safety_distance,
                         help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})")
-    parser.add_argument("--influence-distance", type=float, default=None,
+    parser.add_argument("--influence-distance", type=positive_float, default=None,
                         help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))")
 
 

@@ -29,15 +29,17 @@ from pathlib import Path
 import numpy as np
 
 from dgmc_drake import batch
+from dgmc_drake.limits import MAX_SEGMENTS
+from dgmc_drake.programs._options import bounded_int, count, workers
 
 SUMMARY = "dgmc_drake.batch: speed-up of the local pool and a Dask LocalCluster over serial, per-task overhead"
 
 
 def add_arguments(parser):
-    parser.add_argument("--solves", type=int, default=40, help="SO(3) direct solves (default 40)")
-    parser.add_argument("--N", type=int, default=32, help="their resolution (default 32)")
-    parser.add_argument("--trivial", type=int, default=1000, help="trivial tasks for the overhead (default 1000)")
-    parser.add_argument("--workers", type=int, default=2, help="processes of the pool and the cluster (default 2)")
+    parser.add_argument("--solves", type=count, default=40, help="SO(3) direct solves (default 40)")
+    parser.add_argument("--N", type=bounded_int(4, MAX_SEGMENTS), default=32, help="their resolution (default 32)")
+    parser.add_argument("--trivial", type=count, default=1000, help="trivial tasks for the overhead (default 1000)")
+    parser.add_argument("--workers", type=workers, default=2, help="processes of the pool and the cluster (default 2)")
 
 
 def trivial(item):
@@ -67,9 +69,8 @@ def bench(options):
     solves, N, count, workers = options.solves, options.N, options.trivial, options.workers
     if options.quick:
         solves, N, count = 4, 8, 40
-    if solves < 1 or count < 4 * workers or N < 4 or workers < 1:
-        raise ValueError(f"--solves {solves}, --trivial {count}, --N {N}, --workers {workers}: expected solves ≥ 1, "
-                         "trivial ≥ 4 × workers, N ≥ 4, workers ≥ 1")
+    if count < 4 * workers:
+        raise ValueError(f"--trivial {count}, --workers {workers}: expected trivial ≥ 4 × workers")
     tasks = [{"phase": "bench", "N": N, "goal_index": i, "method": "direct", "goal": goal.tolist()}
              for i, goal in enumerate(monte_carlo.goals(solves, 1))]
     keys = [f"solve-{i}" for i in range(solves)]

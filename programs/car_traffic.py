@@ -12,6 +12,7 @@ its way: when to overtake, when to let the crossing car pass. The replay animate
 """
 
 from dgmc_drake.programs import _scenes, car_tunnel
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "the car among cars on known trajectories: time-indexed clearance constraints (Sec. 1.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -19,7 +20,7 @@ COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "traffic", safety_distance=0.1)
-    parser.add_argument("--duration", type=float, default=12.0, help="final time T, s (default 12)")
+    parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
 
 
 def run(options):

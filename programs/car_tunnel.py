@@ -27,6 +27,7 @@ from dgmc_drake.homotopy import shrunk
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.vehicles import Car
 from dgmc_drake.programs import _dmoc, _scenes
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "the car through the tunnel of disks and polygons, on its nonholonomic integrator (Fig. 5.1)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -37,7 +38,7 @@ CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1)
-    parser.add_argument("--duration", type=float, default=12.0, help="final time T, s (default 12)")
+    parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
     parser.add_argument("--homotopy", action="store_true",
                         help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once")
 
@@ -94,8 +95,6 @@ def pose_problem(scene, world, N, duration, safety_distance, influence_distance=
 
 def solve(options, program, path):
     """The car's minimum-effort drive through ``options.scene`` (car-tunnel and car-traffic)."""
-    if not (np.isfinite(options.duration) and options.duration > 0):
-        raise ValueError(f"--duration must be positive, got {options.duration}")
     N = options.N or 40
     scene, world = _scenes.load_world(program, options.scene)
     car, start, problem, constraints, guess = pose_problem(scene, world, N, options.duration, options.safety_distance,

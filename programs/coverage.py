@@ -21,6 +21,7 @@ import numpy as np
 from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.coverage import CoveragePlanner
 from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "cover the most area with a circular, occluded sensor within a time horizon: roadmap (Fig. 4.8)"
 COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
@@ -28,14 +29,14 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="coverage", help="built-in scene name or a scene YAML path (default coverage)")
-    parser.add_argument("--sensor-radius", type=float, default=3.0, help="sensor radius R, m (default 3)")
-    parser.add_argument("--horizon", type=float, default=100.0, help="time horizon, s (default 100)")
+    parser.add_argument("--sensor-radius", type=positive_float, default=3.0, help="sensor radius R, m (default 3)")
+    parser.add_argument("--horizon", type=positive_float, default=100.0, help="time horizon, s (default 100)")
     _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    _planning.check_positive(options, "sensor_radius", "horizon")
+    _planning.check_options(options)
     scene, world = _scenes.load_world("coverage", options.scene)
     if not scene.planar or scene.start is None:
         raise ValueError(f"scene {scene.name!r} must be planar with a start state")

@@ -52,8 +52,10 @@ from pathlib import Path
 
 import numpy as np
 
+from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.programs import _dmoc_cases as cases
 from dgmc_drake.programs import _so3_peers as peers
+from dgmc_drake.programs._options import bounded_int, count, number_list, optional_count
 from dgmc_drake.programs import so3_monte_carlo
 
 SUMMARY = "DMOC speed: ours vs CasADi, Crocoddyl and an earlier revision; the canyon; Galerkin vs DirectCollocation"
@@ -65,12 +67,13 @@ OURS = ("midpoint", "galerkin2", "galerkin3")
 
 
 def add_arguments(parser):
-    parser.add_argument("--goals", type=int, default=10, help="SO(3) goals at --N (default 10)")
-    parser.add_argument("--N", type=int, default=64, help="resolution of the SO(3) section (default 64)")
-    parser.add_argument("--canyon-runs", type=int, default=2, help="canyon solves per implementation (default 2; 0 skips)")
-    parser.add_argument("--monte-carlo", type=int, default=500, help="Monte Carlo goals at N = 100 (default 500; 0 skips)")
-    parser.add_argument("--sweep", default="8,16,32,64,128", help="resolutions of the sweep (default 8,16,32,64,128)")
-    parser.add_argument("--sweep-goals", type=int, default=5, help="goals per resolution in the sweep (default 5; 0 skips)")
+    parser.add_argument("--goals", type=count, default=10, help="SO(3) goals at --N (default 10)")
+    parser.add_argument("--N", type=bounded_int(4, MAX_SEGMENTS), default=64, help="resolution of the SO(3) section (default 64)")
+    parser.add_argument("--canyon-runs", type=optional_count, default=2, help="canyon solves per implementation (default 2; 0 skips)")
+    parser.add_argument("--monte-carlo", type=optional_count, default=500, help="Monte Carlo goals at N = 100 (default 500; 0 skips)")
+    parser.add_argument("--sweep", type=number_list(bounded_int(4, MAX_SEGMENTS)), default="8,16,32,64,128",
+                        help="resolutions of the sweep (default 8,16,32,64,128)")
+    parser.add_argument("--sweep-goals", type=optional_count, default=5, help="goals per resolution in the sweep (default 5; 0 skips)")
     parser.add_argument("--reference", default=None, help=f"git revision of the reference implementation (default {REFERENCE}; "
                         "without a git checkout the default is skipped, an explicit one is an error)")
     parser.add_argument("--no-reference", action="store_true", help="skip the reference implementation")
@@ -334,12 +337,10 @@ def targets(record):
 
 def bench(options):
     N, goal_count, canyon_runs, monte_carlo_goals = options.N, options.goals, options.canyon_runs, options.monte_carlo
-    resolutions = sorted({int(v) for v in options.sweep.split(",") if v.strip()})
+    resolutions = sorted(set(options.sweep))
     sweep_goals = options.sweep_goals
     if options.quick:
         N, goal_count, canyon_runs, monte_carlo_goals, resolutions, sweep_goals = 16, 2, 0, 2, [8, 16], 1
-    if goal_count < 1 or N < 4 or canyon_runs < 0 or monte_carlo_goals < 0 or sweep_goals < 0 or (resolutions and min(resolutions) < 4):
-        raise ValueError("dmoc-speed: --goals must be ≥ 1, --N and the sweep ≥ 4, the counts ≥ 0")
     crocoddyl = peers.crocoddyl_available()
     reference, revision = None, options.reference or REFERENCE
     if not options.no_reference:

@@ -34,6 +34,7 @@ from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.vehicles import Helicopter
 from dgmc_drake.programs import _dmoc, _scenes
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -62,9 +63,9 @@ Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375
 
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5)
-    parser.add_argument("--duration-bounds", type=float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
+    parser.add_argument("--duration-bounds", type=positive_float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
                         help="bounds of the free final time, s (default 4 20)")
-    parser.add_argument("--max-rate", type=float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
+    parser.add_argument("--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
     parser.add_argument("--homotopy", action="store_true",
                         help="start from the straight guess with the terrain convexified round the mountain "
@@ -95,8 +96,8 @@ def rate_bounds(max_rate):
 
 def run(options):
     program = "helicopter-canyon"
-    if not (np.isfinite(options.max_rate) and options.max_rate > 0):
-        raise ValueError(f"--max-rate must be positive, got {options.max_rate}")
+    if options.duration_bounds[0] > options.duration_bounds[1]:
+        raise ValueError(f"--duration-bounds: T_MIN must be at most T_MAX, got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}")
     N = options.N or 30
     scene, world = _scenes.load_world(program, options.scene)
     problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)

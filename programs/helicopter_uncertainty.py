@@ -49,6 +49,7 @@ from dgmc_drake.planning import HelicopterModel
 from dgmc_drake.planning import uncertainty
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs._options import count, nonnegative_float, positive_float
 
 SUMMARY = "the helicopter localising from beacons: covariance along paths, risk-aware vs shortest path, Monte-Carlo check (Fig. 4.11–4.12)"
 COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
@@ -62,26 +63,19 @@ QUICK = {"max_iterations": 60, "mc_runs": 100, "seeds": 2}
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="beacons", help="built-in scene name or a scene YAML path with beacons (default beacons)")
-    parser.add_argument("--risk-weight", type=float, default=50.0,
+    parser.add_argument("--risk-weight", type=nonnegative_float, default=50.0,
                         help="w: metres of path the risk-aware planner pays per unit of collision probability (default 50)")
-    parser.add_argument("--mc-runs", type=int, default=1000, help="Monte-Carlo runs per path (default 1000)")
-    parser.add_argument("--force-sigma", type=float, nargs=3, default=uncertainty.UncertaintyModel.force_sigma, metavar=("SX", "SY", "SZ"),
+    parser.add_argument("--mc-runs", type=count, default=1000, help="Monte-Carlo runs per path (default 1000)")
+    parser.add_argument("--force-sigma", type=nonnegative_float, nargs=3, default=uncertainty.UncertaintyModel.force_sigma, metavar=("SX", "SY", "SZ"),
                         help="standard deviations of the external force per unit mass, m/s² (default 0.7 0.7 0.35)")
-    parser.add_argument("--kp", type=float, default=1.0, help="tracking law's position gain, 1/s² (default 1)")
-    parser.add_argument("--kd", type=float, default=1.6, help="tracking law's velocity gain, 1/s (default 1.6)")
-    parser.add_argument("--seeds", type=int, default=10, help="bench: seeds (default 10)")
+    parser.add_argument("--kp", type=positive_float, default=1.0, help="tracking law's position gain, 1/s² (default 1)")
+    parser.add_argument("--kd", type=positive_float, default=1.6, help="tracking law's velocity gain, 1/s (default 1.6)")
+    parser.add_argument("--seeds", type=count, default=10, help="bench: seeds (default 10)")
     _planning.add_planning_arguments(parser, time_budget=20.0, margin=0.3)
 
 
 def _check(options):
     _planning.check_options(options)
-    if options.mc_runs < 1:
-        raise ValueError(f"--mc-runs must be at least 1, got {options.mc_runs}")
-    if not all(np.isfinite(s) and s >= 0 for s in options.force_sigma):
-        raise ValueError(f"--force-sigma must be non-negative standard deviations (m/s²), got {list(options.force_sigma)}")
-    if not (np.isfinite(options.risk_weight) and options.risk_weight >= 0):
-        raise ValueError(f"--risk-weight must be non-negative, got {options.risk_weight}")
-    _planning.check_positive(options, "kp", "kd")
 
 
 def setup(options):
@@ -243,8 +237,6 @@ def bench(options):
     """Both paths over seeds: median lengths and Monte-Carlo collision probabilities, and their ratios."""
     if options.quick:
         options.max_iterations, options.mc_runs, options.seeds = QUICK["max_iterations"], QUICK["mc_runs"], QUICK["seeds"]
-    if options.seeds < 1:
-        raise ValueError(f"--seeds must be at least 1, got {options.seeds}")
     context = setup(options)
     rows = []
     for seed in range(options.seeds):

@@ -30,6 +30,7 @@ from dgmc_drake.geometry.terrain import rough_terrain_heights
 from dgmc_drake.homotopy import HomotopyFailure, shrunk, smoothed, solve_by_continuation
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.programs import _dmoc, car_tunnel, quadruped_terrain
+from dgmc_drake.programs._options import count
 from dgmc_drake.vehicles import Car
 from dgmc_drake.vehicles.quadruped import Quadruped
 
@@ -37,7 +38,7 @@ SUMMARY = "DMOC with and without homotopy continuation over random tunnels and r
 
 
 def add_arguments(parser):
-    parser.add_argument("--runs", type=int, default=50, help="instances per family (default 50)")
+    parser.add_argument("--runs", type=count, default=50, help="instances per family (default 50)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default snopt)")
     parser.add_argument("--families", nargs="+", choices=("tunnel", "terrain"), default=("tunnel", "terrain"),
                         help="which families to run (default both)")
@@ -137,8 +138,6 @@ FAMILIES = {"tunnel": (random_tunnel, solve_tunnel), "terrain": (random_terrain,
 
 def bench(options):
     runs = 1 if options.quick else options.runs
-    if not (isinstance(runs, int) and runs >= 1):
-        raise ValueError(f"--runs must be a positive integer, got {runs!r}")
     table = {"solver": options.solver, "runs": runs, "families": {}}
     for family in options.families:
         make, solve = FAMILIES[family]

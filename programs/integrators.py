@@ -21,6 +21,8 @@ import numpy as np
 from scipy.integrate import solve_ivp
 
 from dgmc_drake.lie import SO3
+from dgmc_drake.programs._options import count, positive_float
+from dgmc_drake import results
 from dgmc_drake.results import write_bytes_atomic
 from dgmc_drake.vehicles import Car, RigidBody, Snakeboard
 
@@ -32,9 +34,9 @@ STEPS = (0.2, 0.1, 0.05, 0.025, 0.0125)
 
 
 def add_arguments(parser):
-    parser.add_argument("--runs", type=int, default=50, help="trajectories per vehicle (default 50)")
-    parser.add_argument("--duration", type=float, default=60.0, help="car/snakeboard trajectory length, s (default 60)")
-    parser.add_argument("--horizon", type=float, default=1e4, help="rigid-body horizon, s (default 1e4)")
+    parser.add_argument("--runs", type=count, default=50, help="trajectories per vehicle (default 50)")
+    parser.add_argument("--duration", type=positive_float, default=60.0, help="car/snakeboard trajectory length, s (default 60)")
+    parser.add_argument("--horizon", type=positive_float, default=1e4, help="rigid-body horizon, s (default 1e4)")
     parser.add_argument("--plot", metavar="FILE.png", default=None,
                         help="work-precision plot (default: next to --out, or none)")
 
@@ -242,6 +244,9 @@ def _plot(path, tables, duration):
 
 
 def bench(options):
+    plot = options.plot or (str(Path(options.out).with_suffix(".png")) if options.out else None)
+    if plot and not options.plot:  # --plot itself is checked by the CLI; its default beside --out here, before the work
+        results.check_output_path(plot, "--plot (beside --out)")
     runs, duration, horizon = (3, 10.0, 20.0) if options.quick else (options.runs, options.duration, options.horizon)
     steps = STEPS[1:3] if options.quick else STEPS
     tables, summary = {}, {}
@@ -266,7 +271,6 @@ def bench(options):
         print(f"  {row['method']:<16} {row['time_per_step_us']:>7.1f} us/step  max |dE/E| {row['max_abs_energy_error']:.2e}  "
               f"drift/1000 s {row['energy_drift_per_1000s']:+.2e}  momentum {row['momentum_error']:.1e}  "
               f"|RᵀR−I| {row['orthogonality_error']:.1e}")
-    plot = options.plot or (str(Path(options.out).with_suffix(".png")) if options.out else None)
     if plot:
         _plot(plot, tables, duration)
         print(f"wrote {plot}")

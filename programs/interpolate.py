@@ -7,6 +7,7 @@ import numpy as np
 import scipy.linalg
 
 from dgmc_drake.lie import SE2, SE3, SO3, MatrixGroup, geodesic, quadratic
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "geodesic / Lie-algebra quadratic initial trajectories on SO(3), SE(2), SE(3) (Sec. 2.9.1)"
 COMMON_OPTIONS = ("N", "seed", "out", "html", "meshcat")
@@ -24,7 +25,7 @@ def add_arguments(parser):
     parser.add_argument("--group", choices=sorted(GROUPS), default="se3", help="configuration group (default se3)")
     parser.add_argument("--method", choices=("geodesic", "quadratic"), default="quadratic")
     parser.add_argument("--map", choices=("cay", "exp"), default="exp", dest="tau", help="τ (default exp)")
-    parser.add_argument("--duration", type=float, default=10.0, help="final time T in seconds (default 10)")
+    parser.add_argument("--duration", type=positive_float, default=10.0, help="final time T in seconds (default 10)")
 
 
 def _goal(group_name, seed):
@@ -46,8 +47,6 @@ def _independent_endpoint(group, g0, xi, h, tau):
 
 
 def run(options):
-    if not np.isfinite(options.duration) or options.duration <= 0:
-        raise SystemExit(f"dgmc run interpolate: --duration must be positive, got {options.duration}")
     group = GROUPS[options.group]
     N = options.N or 40
     h = options.duration / N

@@ -6,6 +6,7 @@ import time
 import numpy as np
 
 from dgmc_drake.lie import SE2, SE3, SO3, MatrixGroup
+from dgmc_drake.programs._options import count
 
 SUMMARY = "closed-form vs generic Lie-group maps, cay vs exp: time per call, ratios (bench only)"
 
@@ -13,8 +14,8 @@ MAPS = ("exp", "cay", "dexp_inv", "dcay_inv", "log", "cay_inv")
 
 
 def add_arguments(parser):
-    parser.add_argument("--batch", type=int, default=256, help="elements per call (default 256)")
-    parser.add_argument("--repeats", type=int, default=7, help="timed repeats, the median is kept (default 7)")
+    parser.add_argument("--batch", type=count, default=256, help="elements per call (default 256)")
+    parser.add_argument("--repeats", type=count, default=7, help="timed repeats, the median is kept (default 7)")
 
 
 def _median_time(function, argument, repeats):

@@ -20,6 +20,7 @@ import numpy as np
 from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.tasks import InterceptPlanner, MovingGoal
 from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "reach a goal moving on a known trajectory in minimum time: roadmap with intercepts (Fig. 4.7)"
 COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
@@ -28,13 +29,13 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 def add_arguments(parser):
     parser.add_argument("--scene", default="moving-goal", help="built-in scene name or a scene YAML path (default moving-goal)")
     parser.add_argument("--target", default="target", help="the scene obstacle whose waypoints the goal follows (default target)")
-    parser.add_argument("--radius", type=float, default=0.5, help="how near the goal counts as reaching it, m (default 0.5)")
+    parser.add_argument("--radius", type=positive_float, default=0.5, help="how near the goal counts as reaching it, m (default 0.5)")
     _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    _planning.check_positive(options, "radius")
+    _planning.check_options(options)
     scene, world = _scenes.load_world("moving-goal", options.scene)
     if not scene.planar or scene.start is None:
         raise ValueError(f"scene {scene.name!r} must be planar with a start state")

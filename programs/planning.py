@@ -39,6 +39,10 @@ solution (unsolved seeds count as slower than the largest budget), the median co
 the seeds solved by then, and the ratios ours/OMPL: the median over seeds that both solved of the
 per-seed cost ratio (< 1: ours is cheaper) and of the first-solution time ratio (< 1: ours is faster).
 The measured tables are in the README, section "The `dgmc` command", "Planning benchmark".
+
+A run without a result (it timed out with ``--timeout S``, raised or crashed) counts as unsolved, and a
+median over no solved seed is null, never a NaN. When no run returned at all, nothing was measured: the
+benchmark says so and exits with code 1 (`dgmc_drake.programs._options.require_measured`).
 """
 
 import argparse
@@ -55,6 +59,7 @@ from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _ompl_peer as peer
 from dgmc_drake.programs import _scenes
+from dgmc_drake.programs._options import count, nonnegative_float, nonnegative_int, number_list, positive_float, require_measured
 
 SUMMARY = "our roadmap planner vs OMPL's control planners (RRT, KPIECE1, EST): cost vs time on three scenes"
 SCENES = ("bugtrap", "car-parking", "helicopter-urban")
@@ -67,13 +72,13 @@ LABELS = {"ours": "ours (roadmap)", "rrt": "OMPL RRT", "kpiece": "OMPL KPIECE1",
 
 def add_arguments(parser):
     parser.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated scenes (default {','.join(SCENES)})")
-    parser.add_argument("--seeds", type=int, default=20, help="seeds per scene (default 20)")
-    parser.add_argument("--first-seed", type=int, default=0, help="the first seed (default 0)")
-    parser.add_argument("--budgets", default="1,5,20", help="time budgets, s (default 1,5,20)")
+    parser.add_argument("--seeds", type=count, default=20, help="seeds per scene (default 20)")
+    parser.add_argument("--first-seed", type=nonnegative_int, default=0, help="the first seed (default 0)")
+    parser.add_argument("--budgets", type=number_list(positive_float), default="1,5,20", help="time budgets, s (default 1,5,20)")
     parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})")
     parser.add_argument("--restarts", action=argparse.BooleanOptionalAction, default=True,
                         help="OMPL: solve again after each solution in the time left, keeping the best (default on)")
-    parser.add_argument("--rest-speed", type=float, default=peer.REST_SPEED,
+    parser.add_argument("--rest-speed", type=nonnegative_float, default=peer.REST_SPEED,
                         help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})")
     batch.add_arguments(parser)
 
@@ -372,20 +377,11 @@ def bench(options):
         if p not in PLANNERS:
             raise ValueError(f"--planners: unknown planner {p!r}; known: {', '.join(PLANNERS)}")
     planners = [p for p in PLANNERS if p in planners]
-    try:
-        budgets = sorted({float(b) for b in _parse_list(options.budgets, "--budgets")})
-    except ValueError:
-        raise ValueError(f"--budgets must be comma-separated seconds, got {options.budgets!r}") from None
-    if budgets[0] <= 0 or not np.all(np.isfinite(budgets)):
-        raise ValueError(f"--budgets must be positive, got {options.budgets!r}")
+    budgets = sorted(set(options.budgets))
     seeds = options.seeds
     if options.quick:
         budgets, seeds = list(QUICK_BUDGETS), QUICK_SEEDS
         scenes = [s for s in scenes if s in QUICK_SCENES] or list(QUICK_SCENES)
-    if seeds < 1:
-        raise ValueError(f"--seeds must be positive, got {seeds}")
-    if not (np.isfinite(options.rest_speed) and options.rest_speed >= 0):
-        raise ValueError(f"--rest-speed must be non-negative, got {options.rest_speed}")
     for s in scenes:
         if s not in SCENES:
             raise ValueError(f"--scenes: unknown scene {s!r}; known: {', '.join(SCENES)}")
@@ -441,6 +437,7 @@ def bench(options):
                   "ompl_version": peer.ompl_version(), "libraries": {n: r["library"]["key"] for n, r in scene_records.items()}}
     entries = batch.run_batch(run_one, tasks, keys=[f"{t['scene']}/seed={t['seed']}/{t['planner']}" for t in tasks],
                               name="planning", parameters=parameters, on_record=report, **batch.options_of(options))
+    require_measured("planning", entries)
     record["batch"] = {"workers": options.workers or (None if options.scheduler else batch.available_cores()),
                        "scheduler": options.scheduler, "failed_runs": sum(e["status"] != "ok" for e in entries)}
     for task, entry in zip(tasks, entries):

@@ -41,7 +41,9 @@ from dgmc_drake.geometry import heightmap_height, load_scene
 from dgmc_drake.geometry.meshes import heightmap_normal
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.optimization.direct import run_solver
+from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.programs import _scenes
+from dgmc_drake.programs._options import bounded_int, finite_float, nonnegative_float, positive_float
 from dgmc_drake.vehicles.quadruped import CRAWL, CYCLIC, LEGS, Quadruped, support_margin
 
 SUMMARY = "a quadruped's statically stable crossing of rough terrain by the terrain homotopy (Sec. 5.3.1.3)"
@@ -53,11 +55,11 @@ FOOT_TOLERANCE = 1e-6
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="rough-terrain", help="a scene with a heightmap (default rough-terrain)")
-    parser.add_argument("--poses", type=int, default=36, help="number of pose transitions K (default 36)")
-    parser.add_argument("--start", type=float, nargs=2, default=(0.9, 0.0), metavar=("X", "Y"), help="start (default 0.9 0)")
-    parser.add_argument("--goal", type=float, nargs=2, default=(1.9, 0.0), metavar=("X", "Y"), help="goal (default 1.9 0)")
-    parser.add_argument("--margin", type=float, default=0.01, help="static stability margin, m (default 0.01)")
-    parser.add_argument("--sigma", type=float, default=0.3, help="σ of the terrain homotopy, m (default 0.3)")
+    parser.add_argument("--poses", type=bounded_int(4, MAX_SEGMENTS), default=36, help="number of pose transitions K (default 36)")
+    parser.add_argument("--start", type=finite_float, nargs=2, default=(0.9, 0.0), metavar=("X", "Y"), help="start (default 0.9 0)")
+    parser.add_argument("--goal", type=finite_float, nargs=2, default=(1.9, 0.0), metavar=("X", "Y"), help="goal (default 1.9 0)")
+    parser.add_argument("--margin", type=nonnegative_float, default=0.01, help="static stability margin, m (default 0.01)")
+    parser.add_argument("--sigma", type=positive_float, default=0.3, help="σ of the terrain homotopy, m (default 0.3)")
     parser.add_argument("--no-homotopy", action="store_true", help="solve on the original terrain only")
 
 
@@ -217,10 +219,6 @@ def check(robot, params, bodies, feet):
 def run(options):
     program = "quadruped-terrain"
     K = options.poses
-    if not (isinstance(K, int) and K >= 4):
-        raise ValueError(f"--poses must be an integer ≥ 4, got {K!r}")
-    if not options.margin >= 0:
-        raise ValueError(f"--margin must be non-negative, got {options.margin}")
     scene = load_scene(options.scene)
     maps = [o for o in scene.colliding if o.shape.type == "heightmap"]
     if not maps:
@@ -235,8 +233,6 @@ def run(options):
         if not (np.all(np.isfinite(point)) and np.all(point >= lower + 2 * robot.r_max) and np.all(point <= upper - 2 * robot.r_max)):
             raise ValueError(f"{name} {point.tolist()} must lie on the map, at least {2 * robot.r_max:g} m inside its edges "
                              f"{lower.tolist()}–{upper.tolist()}")
-    if not options.sigma > 0:
-        raise ValueError(f"--sigma must be positive, got {options.sigma}")
     start_body = np.array([*start, start_z + height, 0.0])
     start_feet = robot.nominal_feet(start_body, height)
     start_feet[:, 2] = [float(heightmap_height(original, f[0], f[1])) for f in start_feet]

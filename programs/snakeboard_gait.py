@@ -24,6 +24,7 @@ import numpy as np
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.vehicles import Snakeboard
 from dgmc_drake.programs import _dmoc
+from dgmc_drake.programs._options import finite_float, positive_float
 
 SUMMARY = "an optimal snakeboard gait to a goal at rest, with the nonholonomic integrator as the constraint (Sec. 3.4.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -32,11 +33,11 @@ STEERING_LIMIT = 1.2  # |φ| ≤ this (rad): the constraints degenerate at ±π/
 
 
 def add_arguments(parser):
-    parser.add_argument("--duration", type=float, default=6.0, help="final time T, s (default 6)")
-    parser.add_argument("--distance", type=float, default=0.5, help="goal x, m (default 0.5)")
-    parser.add_argument("--lateral", type=float, default=0.0, help="goal y, m (default 0)")
-    parser.add_argument("--heading", type=float, default=0.0, help="goal heading θ, rad (default 0)")
-    parser.add_argument("--max-torque", type=float, default=None, help="bound on |f_ψ|, |f_φ|, N·m (default none)")
+    parser.add_argument("--duration", type=positive_float, default=6.0, help="final time T, s (default 6)")
+    parser.add_argument("--distance", type=finite_float, default=0.5, help="goal x, m (default 0.5)")
+    parser.add_argument("--lateral", type=finite_float, default=0.0, help="goal y, m (default 0)")
+    parser.add_argument("--heading", type=finite_float, default=0.0, help="goal heading θ, rad (default 0)")
+    parser.add_argument("--max-torque", type=positive_float, default=None, help="bound on |f_ψ|, |f_φ|, N·m (default none)")
 
 
 def gait(N, h, period=2.0):
@@ -62,8 +63,6 @@ def pose_problem(N, duration, goal, max_torque=None):
 
 
 def run(options):
-    if not (np.isfinite(options.duration) and options.duration > 0):
-        raise SystemExit(f"dgmc run snakeboard-gait: --duration must be positive, got {options.duration}")
     N = options.N or 30
     goal = goal_pose(options.distance, options.lateral, options.heading)
     board, problem, guess = pose_problem(N, options.duration, goal, options.max_torque)

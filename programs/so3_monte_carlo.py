@@ -51,7 +51,11 @@ run as it finishes and ``--resume`` continues such a file, skipping the runs it 
 computed from the records, so a resumed batch reports what one uninterrupted batch would. Each worker
 process builds its own CasADi solvers (one per N, cached in the process). A run that fails in the
 batch (it raises past `_attempt`, times out with ``--timeout S``, or kills its worker) counts as a
-failed run of its method, with the batch's error as its status.
+failed run of its method, with the batch's error as its status, and is counted under "unmeasured".
+A method with no successful run has no median time (null in the file, "n/a" in the log), never a NaN
+shown as a time. When no run returned at all (e.g. every run timed out because ``--timeout S`` is
+shorter than a solve), nothing was measured: the benchmark says so and exits with code 1, writing no
+table (`dgmc_drake.programs._options.require_measured`).
 """
 
 import time
@@ -61,8 +65,10 @@ from scipy.spatial.transform import Rotation
 
 from dgmc_drake import batch
 from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
+from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
+from dgmc_drake.programs._options import bounded_int, count, nonnegative_int, number_list, require_measured
 from dgmc_drake.vehicles import RigidBody
 
 SUMMARY = "SO(3) reorientation Monte Carlo and N sweep: ours (direct, indirect) vs CasADi+IPOPT and DirectCollocation"
@@ -72,11 +78,12 @@ GOAL_TOLERANCE = 1e-6
 
 
 def add_arguments(parser):
-    parser.add_argument("--runs", type=int, default=500, help="Monte Carlo goals (default 500)")
-    parser.add_argument("--N", type=int, default=100, help="Monte Carlo resolution (default 100)")
-    parser.add_argument("--sweep", default="8,16,32,64,128,256", help="resolutions of the sweep")
-    parser.add_argument("--sweep-runs", type=int, default=10, help="goals per resolution in the sweep (default 10)")
-    parser.add_argument("--seed", type=int, default=1, help="seed of the random goals (default 1)")
+    parser.add_argument("--runs", type=count, default=500, help="Monte Carlo goals (default 500)")
+    parser.add_argument("--N", type=bounded_int(4, MAX_SEGMENTS), default=100, help="Monte Carlo resolution (default 100)")
+    parser.add_argument("--sweep", type=number_list(bounded_int(4, MAX_SEGMENTS)), default="8,16,32,64,128,256",
+                        help="resolutions of the sweep")
+    parser.add_argument("--sweep-runs", type=count, default=10, help="goals per resolution in the sweep (default 10)")
+    parser.add_argument("--seed", type=nonnegative_int, default=1, help="seed of the random goals (default 1)")
     batch.add_arguments(parser)
 
 
@@ -182,7 +189,8 @@ def _summary(runs):
     return {"runs": len(runs), "successes": len(ok), "success_rate": len(ok) / max(len(runs), 1),
             "median_time_s": float(np.median(times)), "mean_time_s": float(np.mean(times)),
             "p90_time_s": float(np.percentile(times, 90)),
-            "failures": [r["status"] for r in runs if not r["success"]][:10]}
+            "failures": [r["status"] for r in runs if not r["success"]][:10],
+            "unmeasured": sum(bool(r.get("unmeasured")) for r in runs)}
 
 
 def run_task(task):
@@ -221,7 +229,17 @@ def _outcome(record):
     if record["status"] == "ok":
         return record["result"]  # JSON: a non-finite float is null; the tables read only successful runs' numbers
     error = record["error"]
-    return {"success": False, "time_s": float("nan"), "status": f"{error['type']}: {error['message']}"}
+    return {"success": False, "time_s": float("nan"), "status": f"{error['type']}: {error['message']}", "unmeasured": True}
+
+
+def _milliseconds(seconds):
+    """A median time for the progress lines: "no successful run" instead of NaN."""
+    return f"{1e3 * seconds:.1f} ms" if np.isfinite(seconds) else "n/a (no successful run)"
+
+
+def _figure(value, spec):
+    """A figure for the progress lines, "n/a" where there was nothing to measure (NaN)."""
+    return format(value, spec) if np.isfinite(value) else "n/a"
 
 
 class _Progress:
@@ -276,15 +294,16 @@ def _sweep(outcomes, resolutions, count):
         row["error_ratio_galerkin_vs_dircol"] = (row["galerkin"]["median_terminal_error_rad"]
                                                  / row["dircol"]["median_terminal_error_rad"])
         rows.append(row)
-        print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {1e3 * row[m]['median_time_s']:.1f} ms"
+        print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {_milliseconds(row[m]['median_time_s'])}"
                                             for m in SWEEP_METHODS)
-              + "; terminal error " + ", ".join(f"{m} {row[m]['median_terminal_error_rad']:.2e}" for m in ACCURACY_METHODS)
-              + f" rad (galerkin/dircol {row['error_ratio_galerkin_vs_dircol']:.2g})", flush=True)
+              + "; terminal error " + ", ".join(f"{m} {_figure(row[m]['median_terminal_error_rad'], '.2e')}" for m in ACCURACY_METHODS)
+              + f" rad (galerkin/dircol {_figure(row['error_ratio_galerkin_vs_dircol'], '.2g')})", flush=True)
     for method in ("direct", "galerkin"):
         finest = np.array(costs[resolutions[-1], method])
         for row in rows:
             ratio = np.array(costs[row["N"], method]) / finest - 1
-            row[method]["objective_convergence_ratio"] = float(np.nanmean(ratio))
+            measured = ratio[np.isfinite(ratio)]  # goals solved at both N; none: no ratio (NaN, null in the file)
+            row[method]["objective_convergence_ratio"] = float(np.mean(measured)) if len(measured) else float("nan")
     return rows
 
 
@@ -322,23 +341,24 @@ def plot(record, directory):
 
 def bench(options):
     runs, N, sweep_runs = options.runs, options.N, options.sweep_runs
-    resolutions = sorted({int(v) for v in options.sweep.split(",") if v.strip()})
+    resolutions = sorted(set(options.sweep))
     if options.quick:
         runs, N, sweep_runs, resolutions = 4, 16, 2, [8, 16, 32]
-    if runs < 1 or sweep_runs < 1 or N < 4 or not resolutions or min(resolutions) < 4:
-        raise SystemExit("dgmc bench so3-monte-carlo: --runs and --sweep-runs must be ≥ 1, N and the sweep ≥ 4")
     print(f"so3-monte-carlo: {runs} random goals at N = {N}, then {sweep_runs} goals at N = {resolutions}")
     tasks = _tasks(options, runs, N, resolutions, sweep_runs)
     parameters = {"runs": runs, "N": N, "sweep": resolutions, "sweep_runs": sweep_runs, "seed": options.seed,
                   "inertia": INERTIA, "duration_s": DURATION, "goal_tolerance": GOAL_TOLERANCE}
     records = batch.run_batch(run_task, tasks, keys=[_key(task) for task in tasks], name="so3-monte-carlo",
                               parameters=parameters, on_record=_Progress(runs, N), **batch.options_of(options))
+    require_measured("so3-monte-carlo", records)
     outcomes = {record["key"]: _outcome(record) for record in records}
     monte_carlo = _monte_carlo(outcomes, runs, N)
     for method, row in monte_carlo.items():
-        ratio = f", {row['time_ratio_vs_casadi']:.2f}x CasADi's median" if "time_ratio_vs_casadi" in row else ""
+        ratio = row.get("time_ratio_vs_casadi")
+        ratio = f", {ratio:.2f}x CasADi's median" if ratio is not None and np.isfinite(ratio) else ""
+        unmeasured = f", {row['unmeasured']} without a result (timeout, error or crash)" if row["unmeasured"] else ""
         print(f"  {method:>8}: success {row['successes']}/{row['runs']} ({100 * row['success_rate']:.1f} %), "
-              f"median {1e3 * row['median_time_s']:.1f} ms{ratio}")
+              f"median {_milliseconds(row['median_time_s'])}{ratio}{unmeasured}")
     rows = _sweep(outcomes, resolutions, sweep_runs)
     record = {"benchmark": "so3-monte-carlo", "inertia": INERTIA, "duration_s": DURATION, "seed": options.seed,
               "monte_carlo": {"N": N, **monte_carlo}, "sweep": rows}

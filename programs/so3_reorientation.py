@@ -17,19 +17,23 @@ from dgmc_drake.lie import SO3
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.vehicles import RigidBody
 from dgmc_drake.programs import _dmoc
+from dgmc_drake.programs._options import bounded_int, nonnegative_float, positive_float
 
 SUMMARY = "rest-to-rest reorientation of an asymmetric rigid body on SO(3) (Sec. 2.10.1)"
 COMMON_OPTIONS = ("solver", "N", "seed", "out", "html", "meshcat")
+MAX_STAGES = 10
+"""Most Galerkin stages of ``--stages`` (order 2s = 20; the Gauss rule and the Jacobian grow with s)."""
 DEFAULT_GOAL = np.array([1.2, -0.8, 1.5])  # rotation vector: 2.06 rad about a tilted axis
 
 
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=64)
-    parser.add_argument("--duration", type=float, default=1.0, help="final time T, s (default 1)")
-    parser.add_argument("--max-torque", type=float, default=None, help="bound |u_i| ≤ this, N·m (default none)")
+    parser.add_argument("--duration", type=positive_float, default=1.0, help="final time T, s (default 1)")
+    parser.add_argument("--max-torque", type=nonnegative_float, default=None, help="bound |u_i| ≤ this, N·m (default none)")
     parser.add_argument("--force-rule", choices=("midpoint", "galerkin"), default="midpoint",
                         help="discretisation: the midpoint rule (order 2) or the Galerkin rule (order 2·stages)")
-    parser.add_argument("--stages", type=int, default=None, help="Galerkin stages s (default 3; --force-rule galerkin)")
+    parser.add_argument("--stages", type=bounded_int(1, MAX_STAGES), default=None,
+                        help=f"Galerkin stages s, at most {MAX_STAGES} (default 3; --force-rule galerkin)")
 
 
 def goal_rotation(seed):
@@ -51,13 +55,8 @@ def make_problem(goal, duration, map="cay", max_torque=None, force_rule="midpoin
 
 
 def run(options):
-    if not (np.isfinite(options.duration) and options.duration > 0):
-        raise SystemExit(f"dgmc run so3-reorientation: --duration must be positive, got {options.duration}")
-    if options.max_torque is not None and not (options.max_torque >= 0):
-        raise SystemExit(f"dgmc run so3-reorientation: --max-torque must be non-negative, got {options.max_torque}")
-    if options.stages is not None and (options.force_rule != "galerkin" or options.stages < 1):
-        raise ValueError(f"--stages must be a positive integer with --force-rule galerkin, "
-                         f"got --stages {options.stages} with --force-rule {options.force_rule}")
+    if options.stages is not None and options.force_rule != "galerkin":
+        raise ValueError(f"--stages takes --force-rule galerkin, got --stages {options.stages} with --force-rule {options.force_rule}")
     goal = goal_rotation(options.seed)
     make = make_problem(goal, options.duration, options.map, options.max_torque, options.force_rule, options.stages)
     problem, solution, stages = _dmoc.solve(make, options)

@@ -24,6 +24,7 @@ from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.coverage import footprints
 from dgmc_drake.planning.search import TargetSearchPlanner, northward_particles
 from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs._options import MAX_COUNT, bounded_int, count, finite_float, nonnegative_int, positive_float
 
 SUMMARY = "several vehicles search for a target with uncertain motion: particles, Kalman filters, joint RRT (Fig. 4.9–4.10)"
 COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
@@ -31,23 +32,19 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="coverage", help="built-in scene name or a scene YAML path (default coverage)")
-    parser.add_argument("--vehicles", type=int, default=2, help="number of vehicles (default 2)")
-    parser.add_argument("--particles", type=int, default=30, help="particle trajectories of the target (default 30)")
-    parser.add_argument("--particle-seed", type=int, default=0, help="seed of the particle trajectories (default 0)")
-    parser.add_argument("--target-start", type=float, nargs=2, default=(17.0, 1.0), metavar=("X", "Y"),
+    parser.add_argument("--vehicles", type=count, default=2, help="number of vehicles (default 2)")
+    parser.add_argument("--particles", type=bounded_int(1, MAX_COUNT, "an empty particle set has nothing to find"), default=30, help="particle trajectories of the target (default 30)")
+    parser.add_argument("--particle-seed", type=nonnegative_int, default=0, help="seed of the particle trajectories (default 0)")
+    parser.add_argument("--target-start", type=finite_float, nargs=2, default=(17.0, 1.0), metavar=("X", "Y"),
                         help="where the target starts, m (default 17 1)")
-    parser.add_argument("--sensor-radius", type=float, default=4.0, help="field-of-view radius, m (default 4)")
-    parser.add_argument("--horizon", type=float, default=80.0, help="time horizon, s (default 80)")
+    parser.add_argument("--sensor-radius", type=positive_float, default=4.0, help="field-of-view radius, m (default 4)")
+    parser.add_argument("--horizon", type=positive_float, default=80.0, help="time horizon, s (default 80)")
     _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
 
 def _setup(options):
-    _planning.check_positive(options, "sensor_radius", "horizon")
-    if options.vehicles < 1:
-        raise ValueError(f"--vehicles must be at least 1, got {options.vehicles}")
-    if options.particles < 1:
-        raise ValueError(f"--particles must be at least 1 (an empty particle set has nothing to find), got {options.particles}")
+    _planning.check_options(options)
     scene, world = _scenes.load_world("target-search", options.scene)
     if not scene.planar or scene.start is None:
         raise ValueError(f"scene {scene.name!r} must be planar with a start state")

@@ -49,6 +49,7 @@ from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
 from dgmc_drake.lie import SE2, geodesic
 from dgmc_drake.optimization.direct import run_solver
 from dgmc_drake.programs import _dmoc, _scenes
+from dgmc_drake.programs._options import finite_float, positive_float
 
 SUMMARY = "a unicycle's optimal sidestep by relaxing its nonholonomic constraint (Sec. 5.3.2, Fig. 5.5)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -56,8 +57,8 @@ SPEED_LIMIT = 3.0
 
 
 def add_arguments(parser):
-    parser.add_argument("--duration", type=float, default=6.0, help="final time T, s (default 6)")
-    parser.add_argument("--goal", type=float, nargs=3, default=(0.0, 1.0, 0.0), metavar=("X", "Y", "THETA"),
+    parser.add_argument("--duration", type=positive_float, default=6.0, help="final time T, s (default 6)")
+    parser.add_argument("--goal", type=finite_float, nargs=3, default=(0.0, 1.0, 0.0), metavar=("X", "Y", "THETA"),
                         help="goal pose, m and rad (default 0 1 0: a sidestep)")
 
 
@@ -168,13 +169,9 @@ def replay(v, h):
 
 def run(options):
     program = "unicycle-homotopy"
-    if not (np.isfinite(options.duration) and options.duration > 0):
-        raise ValueError(f"--duration must be positive, got {options.duration}")
     N = options.N or 30
     h = options.duration / N
     goal = tuple(options.goal)
-    if not np.all(np.isfinite(goal)):
-        raise ValueError(f"--goal must be finite, got {list(goal)}")
     unicycle = UnicycleProgram(N, h, goal)
 
     try:
