@@ -12,7 +12,7 @@ import subprocess
 import sys
 
 import pytest
-from pydrake.geometry import Meshcat
+from pydrake.geometry import Meshcat, MeshcatParams
 
 from dgmc_drake.cli import TUTORIALS_DIR, tutorials
 from dgmc_drake.viz.interactive import Controls
@@ -91,7 +91,7 @@ def test_the_loop_reacts_to_browser_events_and_stops():
     """A person's session, simulated with Meshcat's private `_InjectWebsocketMessage` hook (the one Drake's
     own tests use): a slider move, a button click, then Stop. Meshcat must be used from its own thread, so
     each event is injected from the callback that handles the previous one."""
-    meshcat = Meshcat()
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
     controls = Controls(meshcat, short=False)
     controls.slider("a", 0.0, 1.0, 0.1, 0.5)
     controls.button("Go")
@@ -111,7 +111,7 @@ def test_the_loop_reacts_to_browser_events_and_stops():
 
 
 def test_the_short_loop_plays_its_script_through_meshcat():
-    meshcat = Meshcat()
+    meshcat = Meshcat(MeshcatParams(host="localhost"))
     controls = Controls(meshcat, short=True)
     controls.slider("a", 0.0, 1.0, 0.1, 0.5)
     controls.button("Go")
@@ -122,7 +122,7 @@ def test_the_short_loop_plays_its_script_through_meshcat():
 
 
 def test_bad_controls_are_refused_by_name():
-    controls = Controls(Meshcat(), short=True)
+    controls = Controls(Meshcat(MeshcatParams(host="localhost")), short=True)
     with pytest.raises(ValueError, match=r"slider 'b': needs lower < upper and step > 0, got \(1.0, 0.0, step 0.1\)"):
         controls.slider("b", 1.0, 0.0, 0.1, 0.5)
     controls.slider("a", 0.0, 1.0, 0.1, 0.5)

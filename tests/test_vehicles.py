@@ -8,7 +8,7 @@ quadrature point of the midpoint rule, so the expected order is 2 for both maps.
 
 import numpy as np
 import pytest
-from pydrake.geometry import MeshcatVisualizer, SceneGraph, StartMeshcat
+from pydrake.geometry import Meshcat, MeshcatParams, MeshcatVisualizer, SceneGraph
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, MatrixGain
@@ -168,7 +168,7 @@ def test_a_pickled_autodiff_vehicle_is_rebuilt_in_a_fresh_process():
 
 @pytest.fixture(scope="module")
 def meshcat():
-    return StartMeshcat()
+    return Meshcat(MeshcatParams(host="localhost"))
 
 
 def test_parameters_are_validated():

@@ -1,8 +1,14 @@
 """Scene files: a small YAML format for worlds, vehicle geometry and boundary states.
 
-A scene file is read with ``yaml.safe_load`` only (no tags, no code). Every key is checked; a malformed
-scene raises one `SceneError` naming the file and the key, e.g. ``canyon.yaml: obstacles[2].size: ...``.
-Relative file paths (meshes, height grids) resolve against the scene file's folder.
+A scene file is read with PyYAML's safe loader only (no tags, no code; at most
+`limits.MAX_YAML_DEPTH` levels of nesting, `limits.MAX_YAML_ALIASES` aliases and `limits.MAX_YAML_NODES`
+nodes once the aliases are expanded). Every key is checked; a malformed scene raises one `SceneError`
+naming the file and the key, e.g. ``canyon.yaml: obstacles[2].size: ...``; messages never quote data read
+from a file (they give its type or shape, or a short number). File references (meshes, height grids) are
+relative to the scene file's folder and must stay inside it (or inside a folder ``load_scene`` is
+given in ``allowed_folders``), and every file read, the scene included, is a regular file of at most
+`limits.MAX_FILE_BYTES`. A scene holds at most `limits.MAX_OBSTACLES` obstacles, a heightmap at most
+`limits.MAX_HEIGHTMAP_CELLS` heights, and no number beyond `limits.MAX_MAGNITUDE` in magnitude.
 
 Format (SI units, z up; every key but ``obstacles`` is optional)::
 
@@ -19,7 +25,7 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
         length: 2.0                   #   cylinder, capsule: along the local z axis
         vertices: [[x, y], ...]       #   polygon: a convex polygon (counter-clockwise or not) ...
         z: [z_min, z_max]             #   ... extruded between these heights
-        file: rock.obj                #   mesh: an OBJ (or anything trimesh reads), with
+        file: rock.obj                #   mesh: an OBJ, STL, PLY or OFF file, with
         scale: 1.0                    #     a uniform scale and
         convex: true                  #     convex: true (Drake uses its hull) or false (split by V-HACD)
         heights: canyon_heights.csv   #   heightmap: a grid z[i][j] at (x0 + i·resolution, y0 + j·resolution),
@@ -49,11 +55,17 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
 Built-in scenes live in the package's ``scenes`` folder: `load_scene("canyon")` finds them by name.
 """
 
+import io
 import os
+import re
+import stat
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import yaml
+
+from dgmc_drake import limits
 
 OBSTACLE_TYPES = ("box", "sphere", "cylinder", "capsule", "polygon", "mesh", "heightmap")
 SHAPE_KEYS = {
@@ -68,6 +80,7 @@ POSED = ("box", "sphere", "cylinder", "capsule", "mesh")
 COMMON_KEYS = {"name", "type", "color", "collide", "waypoints"}
 DEFAULT_OBSTACLE_COLOR = (0.6, 0.55, 0.5, 1.0)
 DEFAULT_VEHICLE_COLOR = (0.9, 0.45, 0.1, 1.0)
+MESH_SUFFIXES = (".obj", ".stl", ".ply", ".off")
 
 
 def scenes_folder():
@@ -175,33 +188,177 @@ class Scene:
         raise KeyError(f"scene {self.name!r} has no obstacle named {name!r}; it has {[o.name for o in self.obstacles]}")
 
 
-def load_scene(source, vehicle_geometry=None):
+def load_scene(source, vehicle_geometry=None, *, allowed_folders=()):
     """Loads a scene from a built-in name (``builtin_scenes()``) or a path to a YAML file.
 
     ``vehicle_geometry`` (a list of geometry entries in the file's format) overrides the scene's.
-    Raises `SceneError` naming the file and the key when the scene is malformed.
+    Files the scene references must lie in the scene file's folder (after resolving symbolic links)
+    or in one of ``allowed_folders``. Raises `SceneError` naming the file and the key when the scene
+    is malformed, refers outside those folders, or exceeds a limit of `dgmc_drake.limits`.
     """
+    if not isinstance(source, (str, os.PathLike)):
+        raise SceneError(f"a scene is a built-in name or a .yaml path, got a {type(source).__name__}")
     path = Path(source)
     if path.suffix not in (".yaml", ".yml"):
-        candidate = scenes_folder() / f"{source}.yaml"
-        if not candidate.exists():
-            raise SceneError(f"unknown scene {str(source)!r}: not a .yaml path, and the built-in scenes are {builtin_scenes()}")
-        path = candidate
-    if not path.is_file():
-        raise SceneError(f"{path}: scene file not found")
-    import yaml
-
+        if str(source) not in builtin_scenes():
+            raise SceneError(f"unknown scene {str(source)[:80]!r}: not a .yaml path, and the built-in scenes are {builtin_scenes()}")
+        path = scenes_folder() / f"{source}.yaml"
+    problem = _unreadable(path)
+    if problem:
+        raise SceneError(f"{path}: {problem}")
     try:
-        with open(path) as stream:
-            data = yaml.safe_load(stream)
-    except yaml.YAMLError as error:
-        raise SceneError(f"{path}: not valid YAML: {error}") from None
-    return _Parser(path).scene(data, vehicle_geometry)
+        return _Parser(path, allowed_folders).scene(_read_yaml(path), vehicle_geometry)
+    except RecursionError:
+        raise SceneError(f"{path}: nested too deeply") from None
+    except MemoryError:
+        raise SceneError(f"{path}: too large to load") from None
+
+
+def _unreadable(path):
+    """Why ``path`` cannot be read as an input file (not found, not a regular file, too large), or None."""
+    try:
+        info = os.stat(path)
+    except (OSError, ValueError):
+        return "file not found"
+    if not stat.S_ISREG(info.st_mode):
+        return "not a regular file"
+    if info.st_size > limits.MAX_FILE_BYTES:
+        return f"larger than the limit of {limits.MAX_FILE_BYTES} bytes (limits.MAX_FILE_BYTES)"
+    return None
+
+
+def _read_bytes(path):
+    """The bytes of a checked input file, refusing one that grew past the size limit meanwhile."""
+    with open(path, "rb") as stream:
+        data = stream.read(limits.MAX_FILE_BYTES + 1)
+    if len(data) > limits.MAX_FILE_BYTES:
+        raise OSError("file too large")
+    return data
+
+
+def _read_yaml(path):
+    """The data of a scene file, parsed by `_SafeLoader` within the YAML limits (`_check_limits`); errors
+    give the line and column, never the text."""
+    try:
+        text = _read_bytes(path).decode("utf-8")
+    except OSError:
+        raise SceneError(f"{path}: cannot be read") from None
+    except UnicodeDecodeError as error:
+        raise SceneError(f"{path}: not UTF-8 text (byte {error.start})") from None
+    try:
+        _check_limits(yaml.parse(text, Loader=_SafeLoader))
+        return yaml.load(text, Loader=_SafeLoader)
+    except _YamlLimit as error:
+        raise SceneError(f"{path}: {error}") from None
+    except yaml.reader.ReaderError as error:
+        raise SceneError(f"{path}: not valid YAML: a character that is not allowed at offset {error.position}") from None
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+        problem = _QUOTED.sub("", error.problem or error.context or "syntax error").strip()
+        raise SceneError(f"{path}: not valid YAML: {problem}{where}") from None
+    except yaml.YAMLError:
+        raise SceneError(f"{path}: not valid YAML") from None
+    except (RecursionError, MemoryError):
+        raise
+    except Exception:  # PyYAML's constructors raise ValueError, KeyError, ... quoting the value
+        raise SceneError(f"{path}: not valid YAML: a value does not fit its type (a malformed date, number or "
+                         "explicit !!tag)") from None
+
+
+_QUOTED = re.compile(r"""\s*('[^']*'|"[^"]*")""")
+
+
+class _YamlLimit(Exception):
+    """A scene file exceeds a YAML limit of `dgmc_drake.limits` (the message says which)."""
+
+
+class _SafeLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """PyYAML's safe loader (libyaml's when PyYAML has it): plain data only, no tags, no code."""
+
+
+def _check_limits(events):
+    """Refuses (`_YamlLimit`) a YAML event stream nested deeper than `limits.MAX_YAML_DEPTH`, with more
+    than `limits.MAX_YAML_ALIASES` aliases, more than `limits.MAX_YAML_NODES` nodes once every alias is
+    expanded, or a recursive alias. The expanded size is counted from the sizes of the anchored nodes, so
+    an alias bomb is refused without building its expansion (and before the rest of the file is parsed)."""
+    nodes = aliases = 0
+    open_collections = []  # (anchor, nodes before it)
+    sizes = {}  # anchor -> expanded size of the node it names
+    for event in events:
+        mark = event.start_mark
+        if isinstance(event, (yaml.CollectionEndEvent, yaml.StreamStartEvent, yaml.StreamEndEvent,
+                              yaml.DocumentStartEvent, yaml.DocumentEndEvent)):
+            if isinstance(event, yaml.CollectionEndEvent):
+                anchor, before = open_collections.pop()
+                nodes += 1
+                if anchor is not None:
+                    sizes[anchor] = nodes - before
+            continue
+        if isinstance(event, yaml.AliasEvent):
+            aliases += 1
+            if aliases > limits.MAX_YAML_ALIASES:
+                raise _YamlLimit(f"more than {limits.MAX_YAML_ALIASES} YAML aliases (limits.MAX_YAML_ALIASES), "
+                                 f"at line {mark.line + 1}")
+            if any(anchor == event.anchor for anchor, _ in open_collections):
+                raise _YamlLimit(f"a YAML alias inside its own anchor (a recursive structure), at line {mark.line + 1}")
+            nodes += sizes.get(event.anchor, 1)  # an undefined alias is the composer's error
+        elif len(open_collections) >= limits.MAX_YAML_DEPTH:
+            raise _YamlLimit(f"nested deeper than {limits.MAX_YAML_DEPTH} levels (limits.MAX_YAML_DEPTH), "
+                             f"at line {mark.line + 1}")
+        elif isinstance(event, yaml.CollectionStartEvent):
+            sizes.pop(event.anchor, None)
+            open_collections.append((event.anchor, nodes))
+        else:  # a scalar
+            nodes += 1
+            if event.anchor is not None:
+                sizes[event.anchor] = 1
+        if nodes > limits.MAX_YAML_NODES:
+            raise _YamlLimit(f"more than {limits.MAX_YAML_NODES} YAML nodes with aliases expanded "
+                             f"(limits.MAX_YAML_NODES), at line {mark.line + 1}")
+
+
+def _found(value):
+    """What a scene value is, for an error message, without repeating the file's text: a short number,
+    true/false/null, or the type (and length) of anything else."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if value is None:
+        return "null"
+    if isinstance(value, (int, float)):
+        try:
+            return f"{float(value):.6g}"
+        except OverflowError:
+            return "an integer too large for a float"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, (list, tuple)):
+        if 0 < len(value) <= 4 and all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
+            return "[" + ", ".join(_found(v) for v in value) + "]"
+        return f"a list of {len(value)} {'entry' if len(value) == 1 else 'entries'}"
+    if isinstance(value, dict):
+        return "a mapping"
+    return f"a {type(value).__name__}"
+
+
+_SHORT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,39}")
+
+
+def _label(name):
+    """A key or obstacle name from a scene, for an error message: itself if it is a short plain name,
+    else its type."""
+    if isinstance(name, str) and _SHORT_NAME.fullmatch(name):
+        return name
+    return f"<{_found(name)}>"
 
 
 class _Parser:
-    def __init__(self, path):
+    def __init__(self, path, allowed_folders=()):
         self.path = Path(path)
+        if isinstance(allowed_folders, (str, os.PathLike)):
+            allowed_folders = (allowed_folders,)
+        allowed_folders = allowed_folders or ()
+        self.folders = [self.path.parent.resolve()] + [Path(f).resolve() for f in allowed_folders]
 
     def fail(self, key, message):
         raise SceneError(f"{self.path.name}: {key}: {message}")
@@ -211,7 +368,7 @@ class _Parser:
             self.fail(key, f"must be a mapping, got {type(value).__name__}")
         for name in value:
             if name not in allowed:
-                self.fail(f"{key}.{name}" if key else name, f"unknown key; allowed: {sorted(allowed)}")
+                self.fail(f"{key}.{_label(name)}" if key else _label(name), f"unknown key; allowed: {sorted(allowed)}")
         for name in required:
             if name not in value:
                 self.fail(key or "scene", f"missing required key {name!r}")
@@ -223,14 +380,16 @@ class _Parser:
         except (TypeError, OverflowError):
             finite = False
         if not finite:
-            self.fail(key, f"must be a finite number, got {str(value)[:40]}")
+            self.fail(key, f"must be a finite number, got {_found(value)}")
+        if abs(float(value)) > limits.MAX_MAGNITUDE:
+            self.fail(key, f"must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE), got {_found(value)}")
         if positive and not value > 0:
-            self.fail(key, f"must be positive, got {value!r}")
+            self.fail(key, f"must be positive, got {_found(value)}")
         return float(value)
 
     def vector(self, value, key, size=None, positive=False):
         if not isinstance(value, (list, tuple)):
-            self.fail(key, f"must be a list of numbers, got {value!r}")
+            self.fail(key, f"must be a list of numbers, got {_found(value)}")
         out = np.array([self.number(v, f"{key}[{i}]", positive) for i, v in enumerate(value)])
         if size is not None and len(out) != size:
             self.fail(key, f"must have {size} entries, got {len(out)}")
@@ -241,7 +400,7 @@ class _Parser:
             return tuple(default)
         c = self.vector(value, key)
         if len(c) not in (3, 4) or np.any(c < 0) or np.any(c > 1):
-            self.fail(key, f"must be [r, g, b] or [r, g, b, a] with entries in [0, 1], got {value!r}")
+            self.fail(key, f"must be [r, g, b] or [r, g, b, a] with entries in [0, 1], got {_found(value)}")
         return tuple(c) + ((1.0,) if len(c) == 3 else ())
 
     def scene(self, data, vehicle_geometry):
@@ -249,16 +408,18 @@ class _Parser:
         data = self.mapping(data, "", allowed, required=("obstacles",))
         planar = data.get("planar", False)
         if not isinstance(planar, bool):
-            self.fail("planar", f"must be true or false, got {planar!r}")
+            self.fail("planar", f"must be true or false, got {_found(planar)}")
         plane_height = self.number(data.get("plane_height", 0.0), "plane_height")
         obstacles_data = data["obstacles"]
         if not isinstance(obstacles_data, list):
             self.fail("obstacles", f"must be a list, got {type(obstacles_data).__name__}")
+        if len(obstacles_data) > limits.MAX_OBSTACLES:
+            self.fail("obstacles", f"more than {limits.MAX_OBSTACLES} obstacles (limits.MAX_OBSTACLES): {len(obstacles_data)}")
         obstacles = tuple(self.obstacle(entry, f"obstacles[{i}]", i) for i, entry in enumerate(obstacles_data))
         names = [o.name for o in obstacles]
         for i, name in enumerate(names):
             if name in names[:i]:
-                self.fail(f"obstacles[{i}].name", f"duplicate name {name!r}")
+                self.fail(f"obstacles[{i}].name", f"duplicate name {_label(name)}")
         vehicle = self.mapping(data["vehicle"], "vehicle", {"geometry", "color"}) if "vehicle" in data else {}
         geometry = vehicle_geometry if vehicle_geometry is not None else vehicle.get("geometry", [])
         if not isinstance(geometry, list):
@@ -281,7 +442,7 @@ class _Parser:
             self.fail("description", "must be a string")
         name = data.get("name", self.path.stem)
         if not isinstance(name, str) or not name:
-            self.fail("name", f"must be a non-empty string, got {name!r}")
+            self.fail("name", f"must be a non-empty string, got {_found(name)}")
         return Scene(name=name, path=self.path, description=description, planar=planar,
                      plane_height=plane_height, obstacles=obstacles, vehicle_geometry=shapes,
                      vehicle_color=self.color(vehicle.get("color"), "vehicle.color", DEFAULT_VEHICLE_COLOR),
@@ -337,7 +498,7 @@ class _Parser:
         kind = entry.get("type")
         types = tuple(t for t in OBSTACLE_TYPES if not vehicle_shape or t != "heightmap")
         if kind not in types:
-            self.fail(f"{key}.type", f"must be one of {list(types)}, got {kind!r}")
+            self.fail(f"{key}.type", f"must be one of {list(types)}, got {_found(kind)}")
         extra = COMMON_KEYS if not vehicle_shape else set()
         allowed = SHAPE_KEYS[kind] | OPTIONAL_KEYS[kind] | extra | {"type"} | ({"position", "rpy"} if kind in POSED else set())
         self.mapping(entry, key, allowed, required=sorted(SHAPE_KEYS[kind]))
@@ -365,16 +526,16 @@ class _Parser:
         shape = self.shape(entry, key)
         name = entry.get("name", f"{shape.type}{index}")
         if not isinstance(name, str) or not name or "/" in name:
-            self.fail(f"{key}.name", f"must be a non-empty string without '/', got {name!r}")
+            self.fail(f"{key}.name", f"must be a non-empty string without '/', got {_found(name)}")
         collide = entry.get("collide", True)
         if not isinstance(collide, bool):
-            self.fail(f"{key}.collide", f"must be true or false, got {collide!r}")
+            self.fail(f"{key}.collide", f"must be true or false, got {_found(collide)}")
         times = positions = None
         if "waypoints" in entry:
             w = self.mapping(entry["waypoints"], f"{key}.waypoints", {"time", "position"}, required=("time", "position"))
             times = self.vector(w["time"], f"{key}.waypoints.time")
             if len(times) < 1 or np.any(np.diff(times) <= 0):
-                self.fail(f"{key}.waypoints.time", f"must be a non-empty increasing list, got {w['time']!r}")
+                self.fail(f"{key}.waypoints.time", f"must be a non-empty increasing list, got {_found(w['time'])}")
             if not isinstance(w["position"], list) or len(w["position"]) != len(times):
                 self.fail(f"{key}.waypoints.position", f"must list one [x, y, z] per time ({len(times)})")
             positions = np.array([self.vector(p, f"{key}.waypoints.position[{i}]", 3) for i, p in enumerate(w["position"])])
@@ -397,45 +558,59 @@ class _Parser:
             self.fail(key, "must be a strictly convex, simple polygon (split a concave one into several obstacles)")
         return P if np.all(cross > 0) else P[::-1].copy()
 
-    def resolve(self, value, key):
-        if not isinstance(value, str) or not value:
-            self.fail(key, f"must be a file name, got {value!r}")
-        path = Path(value) if os.path.isabs(value) else self.path.parent / value
-        if not path.is_file():
-            self.fail(key, f"file not found: {path}")
+    def resolve(self, value, key, suffixes):
+        """The checked path of a referenced file: inside the scene's folder (or an allowed one) once
+        symbolic links are resolved, with one of ``suffixes``, a regular file within the size limit."""
+        if not isinstance(value, str) or not value or "\0" in value:
+            self.fail(key, f"must be a file name, got {_found(value)}")
+        shown = Path(value).name[:60]
+        try:
+            path = (self.path.parent / value).resolve()
+        except (OSError, RuntimeError, ValueError):
+            self.fail(key, f"cannot resolve the file name {shown!r}")
+        if not any(path.is_relative_to(folder) for folder in self.folders):
+            self.fail(key, f"{shown!r} lies outside the scene's folder (copy it beside the scene file)")
+        if path.suffix.lower() not in suffixes:
+            self.fail(key, f"{shown!r} must end in one of {list(suffixes)}")
+        problem = _unreadable(path)
+        if problem:
+            self.fail(key, f"{shown}: {problem}")
         return path
 
     def mesh(self, entry, key):
-        path = self.resolve(entry["file"], f"{key}.file")
+        path = self.resolve(entry["file"], f"{key}.file", MESH_SUFFIXES)
         scale = self.number(entry.get("scale", 1.0), f"{key}.scale", positive=True)
         convex = entry.get("convex", True)
         if not isinstance(convex, bool):
-            self.fail(f"{key}.convex", f"must be true or false, got {convex!r}")
+            self.fail(f"{key}.convex", f"must be true or false, got {_found(convex)}")
         import trimesh
 
-        try:
-            mesh = trimesh.load(path, force="mesh")
-        except Exception as error:  # trimesh raises many types for unreadable files
-            self.fail(f"{key}.file", f"cannot read {path.name} as a mesh: {error}")
-        if len(mesh.faces) == 0:
+        try:  # from memory, so that the mesh cannot pull in other files (materials, textures)
+            mesh = trimesh.load(io.BytesIO(_read_bytes(path)), file_type=path.suffix.lower()[1:], force="mesh")
+            vertices = np.asarray(mesh.vertices, dtype=float) * scale
+            faces = np.asarray(mesh.faces, dtype=np.int64)
+        except Exception:  # trimesh raises many types for unreadable files; their text may quote the file
+            self.fail(f"{key}.file", f"cannot read {path.name} as a {path.suffix.lower()[1:].upper()} mesh")
+        if len(faces) == 0:
             self.fail(f"{key}.file", f"{path.name} has no faces")
-        return {"file": path, "scale": scale, "convex": convex,
-                "vertices": np.asarray(mesh.vertices, dtype=float) * scale, "faces": np.asarray(mesh.faces, dtype=np.int64)}
+        if len(faces) > limits.MAX_MESH_FACES:
+            self.fail(f"{key}.file", f"{path.name} has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)")
+        if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
+            self.fail(f"{key}.file", f"{path.name}: its faces must be triangles of the file's vertices")
+        if not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > limits.MAX_MAGNITUDE:
+            self.fail(f"{key}.file", f"{path.name}: vertex coordinates (times scale) must be finite and at most "
+                                     f"{limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)")
+        return {"file": path, "scale": scale, "convex": convex, "vertices": vertices, "faces": faces}
 
     def heightmap(self, entry, key):
         raw = entry["heights"]
         if isinstance(raw, str):
-            path = self.resolve(raw, f"{key}.heights")
-            try:
-                if path.suffix == ".npy":
-                    Z = np.load(path, allow_pickle=False)
-                    if Z.dtype.kind not in "biuf":
-                        raise ValueError(f"its dtype is {Z.dtype}, not a real number type")
-                else:
-                    Z = np.loadtxt(path, delimiter=",", ndmin=2)
-            except (ValueError, OSError, TypeError) as error:
-                self.fail(f"{key}.heights", f"cannot read {path.name} as a grid of numbers: {error}")
+            Z = self.height_file(self.resolve(raw, f"{key}.heights", (".csv", ".npy")), f"{key}.heights")
         elif isinstance(raw, list) and all(isinstance(r, list) for r in raw):
+            cells = len(raw) * max((len(r) for r in raw), default=0)
+            if cells > limits.MAX_HEIGHTMAP_CELLS:
+                self.fail(f"{key}.heights", f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                                            f"{len(raw)} rows of up to {cells // max(len(raw), 1)}")
             rows = [self.vector(r, f"{key}.heights[{i}]") for i, r in enumerate(raw)]
             if len({len(r) for r in rows}) != 1:
                 self.fail(f"{key}.heights", "rows must all have the same length")
@@ -445,12 +620,48 @@ class _Parser:
         Z = np.asarray(Z, dtype=float)
         if Z.ndim != 2 or min(Z.shape) < 2 or not np.all(np.isfinite(Z)):
             self.fail(f"{key}.heights", f"must be a finite grid of at least 2×2 heights, got shape {Z.shape}")
+        if Z.size > limits.MAX_HEIGHTMAP_CELLS:
+            self.fail(f"{key}.heights", f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                                        f"shape {Z.shape}")
+        if np.abs(Z).max() > limits.MAX_MAGNITUDE:
+            self.fail(f"{key}.heights", f"heights must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)")
         resolution = self.number(entry["resolution"], f"{key}.resolution", positive=True)
         origin = self.vector(entry.get("origin", [0, 0]), f"{key}.origin", 2)
         base = self.number(entry.get("base", float(Z.min()) - 1.0), f"{key}.base")
         if not base < Z.min():
             self.fail(f"{key}.base", f"must lie below the lowest height {Z.min():g}, got {base:g}")
         return {"heights": Z, "resolution": resolution, "origin": origin, "base": base}
+
+    def height_file(self, path, key):
+        """The grid of a .npy file (real numbers) or a .csv file (comma-separated rows), refused unread when
+        its shape exceeds the heightmap limit; errors never quote the file."""
+        what = "a NumPy array of real numbers" if path.suffix.lower() == ".npy" else "a comma-separated grid of finite numbers"
+        try:
+            data = _read_bytes(path)
+            if path.suffix.lower() == ".npy":
+                stream = io.BytesIO(data)
+                version = np.lib.format.read_magic(stream)
+                header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                shape, _, dtype = header(stream)
+                if dtype.kind not in "biuf" or len(shape) != 2:
+                    raise ValueError
+                if int(np.prod(shape)) > limits.MAX_HEIGHTMAP_CELLS:
+                    self.fail(key, f"{path.name}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                                   f"shape {tuple(shape)}")
+                Z = np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
+            else:
+                lines = [line for line in data.decode("utf-8").splitlines() if line.strip()]
+                cells = len(lines) * (lines[0].count(",") + 1 if lines else 0)
+                if cells > limits.MAX_HEIGHTMAP_CELLS:
+                    self.fail(key, f"{path.name}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                                   f"{len(lines)} rows of {cells // len(lines)}")
+                Z = np.loadtxt(io.StringIO("\n".join(lines)), delimiter=",", ndmin=2)
+            Z = np.asarray(Z, dtype=float)
+        except SceneError:
+            raise
+        except Exception:  # numpy's messages quote the offending text
+            self.fail(key, f"cannot read {path.name} as {what}")
+        return Z
 
 
 def rotation(rpy):

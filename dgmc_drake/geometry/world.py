@@ -31,6 +31,7 @@ from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, 
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
+from dgmc_drake import limits
 from dgmc_drake.geometry.scene import SceneError
 from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
 
@@ -107,13 +108,21 @@ class SceneWorld:
         self._owner = {}
         self.pieces = []
         self._moving = []
-        for index, obstacle in enumerate(self.obstacles):
+        pieces = []
+        for obstacle in self.obstacles:
+            try:
+                pieces.append(shape_instances(obstacle.shape, obstacle.name))
+            except RuntimeError as error:  # e.g. a degenerate (flat or co-linear) mesh
+                raise SceneError(f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}") from None
+        if sum(map(len, pieces)) > limits.MAX_SCENE_PIECES:  # before any is registered
+            raise SceneError(f"{scene.path.name}: its obstacles make {sum(map(len, pieces))} convex pieces, more than "
+                             f"{limits.MAX_SCENE_PIECES} (limits.MAX_SCENE_PIECES)")
+        for index, (obstacle, instances) in enumerate(zip(self.obstacles, pieces)):
             frame = None
             if obstacle.moving:
                 frame = sg.RegisterFrame(self._source, GeometryFrame(obstacle.name))
                 self._moving.append((obstacle, frame))
             try:
-                instances = shape_instances(obstacle.shape, obstacle.name)
                 for X, shape, name in instances:
                     instance = GeometryInstance(X, shape, name)
                     instance.set_proximity_properties(properties)

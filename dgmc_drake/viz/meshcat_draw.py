@@ -1,9 +1,18 @@
-"""Drawing trajectories of group elements in Drake's Meshcat, and writing static HTML replays."""
+"""Drawing trajectories of group elements in Drake's Meshcat, and writing static HTML replays.
 
+Every Meshcat server the project starts comes from `start_meshcat` and listens on loopback only
+(``localhost``). To open the page from another machine, set ``DGMC_MESHCAT_HOST`` to the interface to
+listen on, e.g. ``DGMC_MESHCAT_HOST=0.0.0.0 dgmc run helicopter-canyon --meshcat`` (all interfaces:
+anyone who can reach the port sees and can drive the page).
+"""
+
+import ipaddress
+import os
+import re
 import sys
 
 import numpy as np
-from pydrake.geometry import Rgba, StartMeshcat
+from pydrake.geometry import Meshcat, MeshcatParams, Rgba
 
 from dgmc_drake.lie import to_rigid_transform
 from dgmc_drake.results import write_text_atomic
@@ -11,9 +20,56 @@ from dgmc_drake.results import write_text_atomic
 _AXIS_COLOURS = (Rgba(0.85, 0.1, 0.1, 1), Rgba(0.1, 0.7, 0.1, 1), Rgba(0.1, 0.2, 0.85, 1))
 
 
+HOST_VARIABLE = "DGMC_MESHCAT_HOST"
+"""The environment variable that widens Meshcat's bind (default: loopback only, see `meshcat_host`)."""
+
+_WILDCARDS = ("*", "0.0.0.0", "::")
+_HOSTNAME = re.compile(r"(?!-)[A-Za-z0-9-]{1,63}(?<!-)(\.(?!-)[A-Za-z0-9-]{1,63}(?<!-))*\.?")
+
+
+def meshcat_host():
+    """The interface Meshcat listens on: ``localhost`` (loopback only) unless ``DGMC_MESHCAT_HOST`` names
+    another, e.g. ``0.0.0.0`` or ``*`` (all interfaces: other machines can open the page), an IP address
+    or a host name. Unset or empty means ``localhost``; anything else raises ValueError."""
+    value = os.environ.get(HOST_VARIABLE, "").strip()
+    if not value:
+        return "localhost"
+    if value in _WILDCARDS:
+        return value
+    try:
+        ipaddress.ip_address(value)
+        return value
+    except ValueError:
+        pass
+    if len(value) <= 253 and _HOSTNAME.fullmatch(value):
+        return value
+    raise ValueError(f"{HOST_VARIABLE}: must be localhost, an IP address, a host name or * (all interfaces), "
+                     f"got {value[:80]!r}")
+
+
 def start_meshcat():
-    """Drake's Meshcat server on localhost (prints its URL)."""
-    return StartMeshcat()
+    """Drake's Meshcat server, listening on `meshcat_host()` (loopback unless ``DGMC_MESHCAT_HOST`` says
+    otherwise); Drake logs its URL. A wider bind is announced on stderr."""
+    host = meshcat_host()
+    shown = "localhost" if host in _WILDCARDS else f"[{host}]" if ":" in host else host
+    try:
+        meshcat = Meshcat(MeshcatParams(host=host, web_url_pattern=f"http://{shown}:{{port}}"))
+    except RuntimeError as error:
+        if host == "localhost":
+            raise
+        raise ValueError(f"{HOST_VARIABLE}: Meshcat cannot listen on {host!r} ({error})") from None
+    if not _loopback(host):
+        where = "all interfaces" if host in _WILDCARDS else host
+        print(f"Meshcat listens on {where} ({HOST_VARIABLE}={host}): other machines can open port {meshcat.port()}",
+              file=sys.stderr)
+    return meshcat
+
+
+def _loopback(host):
+    try:
+        return host == "localhost" or ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return False
 
 
 def poses(configurations):
