@@ -33,3 +33,20 @@ def test_ci_runs_the_readme_test_command():
     ci = (ROOT / ".ci" / "run").read_text()
     assert re.search(r"^\s*pip install -e '\.\[test\]'\s*$", ci, flags=re.M)
     assert re.search(r"^\s*pytest\s*$", ci, flags=re.M)
+
+
+def test_the_limits_table_is_the_limits_module():
+    """The README's "Limits" table lists every limit of `dgmc_drake.limits` with its value."""
+    from dgmc_drake import limits
+
+    rows = dict(re.findall(r"^\| `(MAX_\w+|\w+_PER_\w+)` \| ([^|]+?) \|", README, flags=re.M))
+    units = {"MiB": 1024 * 1024}
+
+    def value(text):
+        number, _, unit = text.replace(",", "").partition(" ")
+        return float(number) * units.get(unit, 1)
+
+    names = [name for name in vars(limits) if name.isupper()]
+    assert names and sorted(rows) == sorted(names)
+    for name in names:
+        assert value(rows[name]) == getattr(limits, name), name
