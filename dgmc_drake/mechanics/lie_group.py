@@ -42,8 +42,8 @@ def require_finite(values, what, source):
 
 def _newton_step(jacobian, residual, source):
     """The Newton correction J⁻¹r (r of floats, or of AutoDiffXd for the implicit-function-theorem
-    correction), or `ConvergenceError` if the Jacobian is singular or not finite."""
-    require_finite(jacobian, "the Newton Jacobian", source)
+    correction), or `ConvergenceError` if the Jacobian is singular (a non-finite one makes the next
+    residual non-finite, which the iterations refuse)."""
     try:
         if np.asarray(residual).dtype == object:
             return np.linalg.inv(jacobian) @ residual
@@ -155,9 +155,7 @@ class LieGroupIntegrator:
         """The Newton iteration of `_solve` from its predictor ξ; a non-finite iterate is a `ConvergenceError`."""
         half = self.h / 2
         for _ in range(self.max_iterations):
-            require_finite(xi, "the segment velocity", self)
-            require_finite(residual, "the momentum residual", self)
-            require_finite(parts[1], "the segment force", self)
+            require_finite(residual, "the momentum residual", self)  # a non-finite ξ or force shows here
             scale = max(1.0, np.abs(momentum).max(), np.abs(residual + momentum + half * parts[1]).max(), half * np.abs(parts[1]).max())
             if np.abs(residual).max() <= self.tolerance * scale:
                 return xi, parts
@@ -214,7 +212,6 @@ def _step_batch(it, g, nu, force):
     ad_nu = it.group.unchecked.ad(nu)
     xi = nu + h / 2 * ((np.einsum("mji,mj->mi", ad_nu, momentum) + force(g, nu)[0]) @ it.inertia_inv.T)
     for _ in range(it.max_iterations + 1):
-        require_finite(xi, "the segment velocity", it)
         mid = midpoint(maps, g, h, xi)
         F, dF_dmid, dF_dxi = force(mid.configuration, xi)
         force_xi, _ = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
