@@ -47,7 +47,7 @@ usage errors such as an unknown program name (the message lists the known names)
 the library rejects (a `ValueError`, e.g. ``--N 1``: the message names the field and the value; ``--N``
 above `dgmc_drake.limits.MAX_SEGMENTS` is refused by the parser), a refused output path, or a
 tutorial's stored data file that fails its checks (`dgmc_drake.results.FileError`); 130 when
-interrupted with Ctrl-C.
+interrupted with Ctrl-C. A program that cannot do its work raises `Failure` (exit code 1, one line).
 """
 
 import argparse
@@ -81,6 +81,11 @@ TUTORIALS_DIR = _tutorials_dir()
 
 class UsageError(Exception):
     """Bad command-line use: reported on stderr with exit code 2."""
+
+
+class Failure(Exception):
+    """A run or benchmark that could not do its work (e.g. a benchmark whose runs all timed out, a peer
+    that is not installed): reported in one line on stderr with exit code 1."""
 
 
 def programs():
@@ -350,6 +355,9 @@ def main(argv=None):
     except UsageError as error:
         print(f"dgmc: {error}", file=sys.stderr)
         return 2
+    except Failure as error:
+        print(f"dgmc: {error}", file=sys.stderr)
+        return 1
     except KeyboardInterrupt:  # Ctrl-C: files written so far are whole (atomic), nothing else is
         print("dgmc: interrupted", file=sys.stderr)
         return 130

@@ -67,7 +67,9 @@ def load_ompl():
     try:
         from ompl import base, control, util
     except ImportError as error:
-        raise SystemExit(f"dgmc bench planning: OMPL's Python bindings are missing ({error}); install them with "
+        from dgmc_drake.cli import Failure
+
+        raise Failure(f"bench planning: OMPL's Python bindings are missing ({error}); install them with "
                          "`pip install ompl` (or run only our planner with --planners ours)") from None
     return base, control, util
 

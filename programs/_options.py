@@ -133,12 +133,14 @@ def number_list(item):
 
 
 def require_measured(program, records):
-    """Ends a benchmark with exit code 1 (`SystemExit` with a message naming the cause) when none of its
+    """Ends a benchmark with exit code 1 (`dgmc_drake.cli.Failure`, naming the cause) when none of its
     `dgmc_drake.batch` runs returned: every run timed out (``--timeout S`` too short), raised or crashed,
     so there is no measurement to report. A benchmark with some runs measured reports those, and counts
     the others as failed runs."""
     failed = [record for record in records if record["status"] != "ok"]
     if records and len(failed) == len(records):
         statuses = sorted({record["status"] for record in failed})
-        raise SystemExit(f"dgmc bench {program}: nothing was measured: all {len(records)} runs ended without a result "
+        from dgmc_drake.cli import Failure
+
+        raise Failure(f"bench {program}: nothing was measured: all {len(records)} runs ended without a result "
                          f"({', '.join(statuses)}); with --timeout, give each run more time")

@@ -234,9 +234,10 @@ def test_a_benchmark_with_nothing_measured_exits_1():
     from dgmc_drake.programs._options import require_measured
 
     timed_out = [{"status": "timeout"}, {"status": "crash"}]
-    with pytest.raises(SystemExit) as stop:
+    from dgmc_drake.cli import Failure
+
+    with pytest.raises(Failure, match=r"nothing was measured: all 2 runs ended without a result \(crash, timeout\)"):
         require_measured("so3-monte-carlo", timed_out)
-    assert stop.value.code != 0 and "nothing was measured" in str(stop.value.code) and "timeout" in str(stop.value.code)
     require_measured("so3-monte-carlo", timed_out + [{"status": "ok"}])  # something measured: reported
 
 
@@ -251,10 +252,9 @@ def test_so3_monte_carlo_with_every_run_timed_out_exits_1(monkeypatch, capsys):
                  "error": {"type": "Timeout", "message": "ran longer than timeout=0.05 s"}} for i, key in enumerate(keys)]
 
     monkeypatch.setattr(batch, "run_batch", timed_out)
-    options = cli._program_parser("bench", "so3-monte-carlo", so3_monte_carlo).parse_args(["--quick", "--timeout", "0.05"])
-    with pytest.raises(SystemExit) as stop:
-        so3_monte_carlo.bench(options)
-    assert "nothing was measured" in str(stop.value.code) and "--timeout" in str(stop.value.code)
+    assert cli.main(["bench", "so3-monte-carlo", "--quick", "--timeout", "0.05"]) == 1
+    error = capsys.readouterr().err
+    assert error.count("\n") == 1 and "nothing was measured" in error and "--timeout" in error
 
 
 def test_interpolation_with_a_vanishing_duration_says_so():

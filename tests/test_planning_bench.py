@@ -163,5 +163,7 @@ def test_car_and_helicopter_states_round_trip_through_ompl_state_spaces():
 
 def test_a_missing_ompl_names_the_wheel(monkeypatch):
     monkeypatch.setitem(sys.modules, "ompl", None)
-    with pytest.raises(SystemExit, match="pip install ompl"):
+    from dgmc_drake.cli import Failure
+
+    with pytest.raises(Failure, match="pip install ompl"):
         peer.load_ompl()
