@@ -11,7 +11,8 @@ module-level function, not a lambda or a closure): the workers import its module
 through `dgmc_drake.results.to_jsonable` (dicts, lists, numbers, strings, numpy arrays). Inputs are
 pickled to reach the workers; they are never written to disk.
 
-Returns one record (a plain dict, exactly as written to the stream) per input, in input order:
+Returns one record (a plain dict, as written to the stream but without its ``digest``) per input, in
+input order:
 
     {"key": "goal=3/direct", "index": 3, "status": "ok", "result": {...}, "error": null,
      "attempts": 1, "elapsed_s": 0.41, "worker": "host:pid"}
@@ -41,7 +42,10 @@ Arguments:
   used as is and not shut down. The default (None) is this module's own process pool (below).
 - ``scheduler``: instead of ``executor``, ``"local"`` starts a Dask `LocalCluster` of ``workers``
   processes with one thread each, for this call; an address such as ``"tcp://host:8786"`` connects
-  to a running Dask scheduler and uses its workers (``workers`` must then be None). To keep one
+  to a running Dask scheduler and uses its workers (``workers`` must then be None). Connecting may take
+  at most `CONNECT_TIMEOUT_S` seconds: a scheduler that does not answer, or a server at that address
+  that is not a Dask scheduler, is a `ValueError` (``scheduler='tcp://…': cannot connect to a Dask
+  scheduler there (the reason)``), raised before the stream is created. To keep one
   cluster across several batches, use ``with dask_executor(scheduler, workers) as executor:``.
 - ``workers``: processes of the local pool or of the `LocalCluster` (default: the cores available;
   at most `WORKERS_PER_CORE` per core).
@@ -59,14 +63,19 @@ Arguments:
 
 Bad arguments raise a `ValueError` that names the field and the value (``timeout=-1``, an unknown
 scheduler string, duplicate keys, ``out`` that exists without ``resume``, a stream whose header does
-not match, a stream that another batch is using), before any run starts.
+not match, a stream that another batch is using, a scheduler that cannot be reached), before any run
+starts.
 
 The stream file. Line 1 is a header:
 
     {"format": "dgmc-batch/1", "name": ..., "function": "module:qualname", "parameters": {...},
      "hash": "<sha256 of name, function and parameters>"}
 
-Then one record per line, in the order the runs finished. The file is created exclusively and locked
+Then one record per line, in the order the runs finished: the fields of the returned record and
+``digest``, the SHA-256 of the canonical JSON (sorted keys, compact) of its other fields with the
+header's ``hash`` (`record_digest`). The digest lives on disk only: `run_batch` and `read_stream`
+return records without it. It is no secret key: it catches a record edited by hand or moved between
+streams, not one forged by someone who recomputes it. The file is created exclusively and locked
 (``flock``, for the whole batch, released when the batch ends or its process dies), then its header
 is written with one write; a second batch on the same stream, even with ``resume``, is refused at once
 (``the stream is in use by another batch (pid N)``), before it reads the stream. An empty file (a
@@ -82,7 +91,12 @@ recorded as an ``"error"`` of type ``ResultTooLarge``, without its result); the 
 refused); a record has exactly `RECORD_FIELDS`, of their types (``key`` a string, ``index`` an
 integer ≥ 0, ``status`` one of `STATUSES`, ``attempts`` an integer ≥ 1, ``elapsed_s`` a number ≥ 0
 or null, ``worker`` a string or null), with ``error`` null when ``status`` is ``"ok"``, else
-``result`` null and ``error`` {"type", "message", "traceback"}. A line that fails is a `ValueError`
+``result`` null and ``error`` {"type", "message", "traceback"}, and ``digest`` that of its other fields
+in this stream: a record edited after it was written (its result, status, key, anything) or moved
+from another stream is refused (``the record was changed after it was written, or comes from another
+stream``), so ``resume`` never uses a result the batch did not produce. A stream written by an
+earlier version of dgmc_drake, whose records have no digest, is refused with that reason: start a
+new stream. A line that fails is a `ValueError`
 naming the file, the line number and the field, never the line's content. The file as a whole has no
 size limit (a stream holds as many records as the batch has runs). `read_stream` loads a stream with
 `json` only (no pickle, no code runs).
@@ -172,6 +186,8 @@ STATUSES = ("ok", "error", "timeout", "crash")
 _SCHEDULER = re.compile(r"^(local|[a-z][a-z0-9+.-]*://\S+|[A-Za-z0-9_.-]+:\d+)$")
 _POLL_S = 0.05  # how often the local pool looks for runs that started, while a timeout is set
 _SLOTS_EVERY_S = 2.0
+CONNECT_TIMEOUT_S = 10.0
+"""Seconds that connecting to a Dask scheduler (``scheduler="tcp://host:port"``) may take before it is refused."""
 _PR_SET_PDEATHSIG = 1  # prctl(2)
 
 
@@ -352,7 +368,9 @@ def make_header(name, function, parameters):
 # --- the stream file -----------------------------------------------------------------------------------
 
 HEADER_FIELDS = ("format", "name", "function", "parameters", "hash")
-RECORD_FIELDS = ("key", "index", "status", "result", "error", "attempts", "elapsed_s", "worker")
+RECORD_FIELDS = ("key", "index", "status", "result", "error", "attempts", "elapsed_s", "worker", "digest")
+"""Fields of a record line. ``digest`` is on disk only: the records that `run_batch` and `read_stream`
+return have the others."""
 MAX_LINE_BYTES = MAX_FILE_BYTES
 """Longest line of a stream: one record is held to the size of one result file."""
 
@@ -360,8 +378,9 @@ MAX_LINE_BYTES = MAX_FILE_BYTES
 def read_stream(path):
     """(header, records) of a stream file, records in file order; a cut-short last line is left out.
 
-    Every line is checked (module docstring, "The stream file"); a `ValueError` names the file, the
-    line and the field, never the data read."""
+    Every line is checked (module docstring, "The stream file"), each record's digest too; a
+    `ValueError` names the file, the line and the field, never the data read. The records returned
+    have every field of `RECORD_FIELDS` but ``digest``."""
     path = Path(path)
     handle = open_untrusted(path, f"out={str(path)!r}")
     try:
@@ -409,9 +428,34 @@ def _check_header(header, name):
                          "(the header was edited)")
 
 
-def _check_record(record, where):
-    """Checks one record line: every field present, of its type, consistent with its status."""
+def record_digest(record, stream_hash):
+    """The digest of a record line: the SHA-256 of the canonical JSON of the record's fields but
+    ``digest``, with ``stream_hash``, the hash of its stream's header (so a record cannot be moved to
+    another stream)."""
+    return _digest({"record": {field: record[field] for field in RECORD_FIELDS if field != "digest"},
+                    "stream": stream_hash})
+
+
+def _check_record(record, where, stream_hash):
+    """Checks one record line: every field present, of its type, consistent with its status, and its
+    digest that of its other fields in the stream whose header hash is ``stream_hash``."""
+    if isinstance(record, dict) and "digest" not in record and set(record) == set(RECORD_FIELDS) - {"digest"}:
+        raise ValueError(f"{where}: digest: missing: the stream was written by an earlier version of dgmc_drake, "
+                         "without record digests; start a new stream (another file)")
     _fields(record, RECORD_FIELDS, where, "batch record")
+    _check_record_fields(record, where)
+    _expect(isinstance(record["digest"], str), where, "digest", "a string", record["digest"])
+    try:
+        digest = record_digest(record, stream_hash)
+    except RecursionError:
+        raise ValueError(f"{where}: result: nested too deeply") from None
+    if record["digest"] != digest:
+        raise ValueError(f"{where}: digest: does not match the record: the record was changed after it was "
+                         "written, or comes from another stream; it is not trusted")
+
+
+def _check_record_fields(record, where):
+    """Checks the fields of a record but its digest: of their types, consistent with its status."""
     status, error = record["status"], record["error"]
     _expect(isinstance(record["key"], str), where, "key", "a string", record["key"])
     _expect(_is_int(record["index"]) and record["index"] >= 0, where, "index", "an integer ≥ 0", record["index"])
@@ -461,7 +505,8 @@ def _read(handle, path):
                 _check_header(header, name)
             else:
                 record = parse_json(line, where)
-                _check_record(record, where)
+                _check_record(record, where, header["hash"])
+                del record["digest"]
                 records.append(record)
     if header is None:
         raise ValueError(f"{name}: not a batch stream (no header line)")
@@ -592,19 +637,73 @@ def dask_executor(scheduler, workers=None):
                                    dashboard_address=":0", silence_logs=logging.ERROR)  # any free port
         client = Client(cluster)
     else:
-        if workers is not None:
-            raise ValueError(f"workers={workers}: the scheduler {scheduler} has its own workers (start them with "
-                             "`dask worker ADDRESS`); pass workers only with scheduler='local'")
+        _check_remote(scheduler, workers)
         try:
-            client = Client(scheduler, timeout="20s")
-        except OSError as error:
-            raise ConnectionError(f"scheduler={scheduler!r}: cannot connect to that Dask scheduler ({error})") from None
+            client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
+        except Exception as error:
+            raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there "
+                             f"({_connect_problem(error)})") from None
     try:
         yield client.get_executor(pure=False)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+
+
+def _connect_problem(error):
+    """The reason, in a few words, of a failure to connect to a scheduler."""
+    text = " ".join(str(error).split())[:160]
+    if isinstance(error, TimeoutError) and not text:
+        return f"no answer within {CONNECT_TIMEOUT_S:g} s: nothing is listening, or it is not a Dask scheduler"
+    if not isinstance(error, OSError):  # e.g. a MemoryError from reading another protocol's bytes as a frame size
+        return f"it does not speak Dask's protocol ({type(error).__name__})"
+    return f"{type(error).__name__}: {text}" if text else type(error).__name__
+
+
+def _check_remote(scheduler, workers):
+    """A ValueError unless ``scheduler`` (an address) answers as a Dask scheduler and ``workers`` is None."""
+    if workers is not None:
+        raise ValueError(f"workers={workers}: the scheduler {scheduler} has its own workers (start them with "
+                         "`dask worker ADDRESS`); pass workers only with scheduler='local'")
+    _probe_scheduler(scheduler)
+
+
+def _probe_scheduler(scheduler):
+    """Asks ``scheduler`` who it is, within `CONNECT_TIMEOUT_S` seconds all told; a ValueError naming
+    it and the reason when nothing answers or the answer is not a Dask scheduler's. (A `Client` given a
+    timeout can still hang long after it on a server that accepts the connection but does not speak
+    Dask's protocol.)"""
+    from distributed.comm import connect
+    from distributed.security import Security
+
+    security = Security().get_connection_args("client")  # from Dask's configuration, as a Client's (tls://)
+
+    async def identity():
+        comm = await connect(scheduler, timeout=CONNECT_TIMEOUT_S, **security)
+        try:
+            await comm.write({"op": "identity"})
+            return await comm.read()
+        finally:
+            comm.abort()
+
+    def ask():  # in a thread of its own, which has no event loop running
+        import asyncio
+
+        return asyncio.run(asyncio.wait_for(identity(), CONNECT_TIMEOUT_S))
+
+    with cf.ThreadPoolExecutor(1, thread_name_prefix="dgmc-batch-probe") as pool:
+        try:
+            answer = pool.submit(ask).result()
+        except Exception as error:
+            raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there "
+                             f"({_connect_problem(error)})") from None
+    if not (isinstance(answer, dict) and answer.get("type") == "Scheduler"):
+        kind = answer.get("type") if isinstance(answer, dict) and isinstance(answer.get("type"), str) else None
+        raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (it answered as "
+                         f"{kind[:40]!r}, not as a scheduler)" if kind else
+                         f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (its answer is not a "
+                         "Dask scheduler's)")
 
 
 def _slots(executor):
@@ -882,6 +981,8 @@ def run_batch(function, inputs, *, keys=None, name=None, parameters=None, execut
         except Exception as error:
             raise ValueError(f"function={function!r}: worker processes cannot import it; define it at module "
                              f"level ({type(error).__name__}: {error})") from None
+    if scheduler not in (None, "local"):
+        _check_remote(scheduler, workers)  # before the stream is created: a scheduler that is not there is a bad argument
     header = make_header(name or _function_name(function), function, parameters)
     stream = _Stream(out, header, resume) if out is not None else None
     records = {}
@@ -901,20 +1002,25 @@ def run_batch(function, inputs, *, keys=None, name=None, parameters=None, execut
                 if key in records:
                     on_record(records[key])
 
+        def line_of(record):
+            """(the record as it will be read back, its stream line with its digest)."""
+            record = json.loads(json.dumps(to_jsonable(record), allow_nan=False))
+            return record, json.dumps({**record, "digest": record_digest(record, header["hash"])}, allow_nan=False)
+
         def emit(index, outcome, attempts):
             nonlocal failed
             record = {"key": keys[index], "index": index, "status": outcome["status"], "result": outcome["result"],
                       "error": outcome["error"], "attempts": attempts, "elapsed_s": outcome["elapsed_s"],
                       "worker": outcome["worker"]}
-            line = json.dumps(to_jsonable(record), allow_nan=False)
+            record, line = line_of(record)
             if stream is not None and len(line.encode("utf-8")) > MAX_LINE_BYTES:
                 record.update(_failure("error", "ResultTooLarge", f"the record is longer than a stream line may be "
                                        f"({MAX_LINE_BYTES} bytes); its result was dropped"), attempts=attempts)
                 record["elapsed_s"], record["worker"] = outcome["elapsed_s"], outcome["worker"]
-                line = json.dumps(to_jsonable(record), allow_nan=False)
+                record, line = line_of(record)
             if stream is not None:
                 stream.append(line)
-            record = records[keys[index]] = json.loads(line)
+            records[keys[index]] = record
             failed += record["status"] != "ok"
             if bar is not None:
                 bar.update(1)

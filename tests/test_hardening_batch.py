@@ -14,6 +14,9 @@ import textwrap
 import time
 from pathlib import Path
 
+import socket
+import threading
+
 import psutil
 import pytest
 from hypothesis import given, settings
@@ -192,8 +195,18 @@ FAILED = {**GOOD, "key": "b", "index": 1, "status": "error", "result": None,
           "error": {"type": "RuntimeError", "message": "no", "traceback": "..."}}
 
 
-def write_stream(path, header=HEADER, records=(GOOD, FAILED), tail=""):
+def signed(record, header=HEADER):
+    """``record`` with the digest the batch writes (when it has every field the digest covers)."""
+    if not isinstance(record, dict) or "digest" in record or not set(batch.RECORD_FIELDS[:-1]) <= set(record):
+        return record
+    return {**record, "digest": batch.record_digest(record, header["hash"])}
+
+
+def write_stream(path, header=HEADER, records=(GOOD, FAILED), tail="", sign=True):
+    """A stream file of ``header`` and ``records`` (dicts, signed unless ``sign`` is false, or lines)."""
     lines = [header if isinstance(header, str) else json.dumps(header)]
+    if sign and isinstance(header, dict) and isinstance(header.get("hash"), str):
+        records = [signed(record, header) for record in records]
     lines += [record if isinstance(record, str) else json.dumps(record) for record in records]
     Path(path).write_bytes(("\n".join(lines) + "\n" + tail).encode("utf-8", "surrogateescape"))
     return path
@@ -225,7 +238,7 @@ BAD_RECORDS = {  # case: (line 2's content, the field the message names)
     "not JSON": ('{"key": "' + SECRET, "is not valid JSON"),
     "NaN": (json.dumps(GOOD).replace("0.25", "NaN"), "holds NaN or Infinity"),
     "deeply nested": ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
-    "huge integer": (json.dumps(GOOD).replace("0.25", "9" * 5000), "holds a number that cannot be read"),
+    "huge integer": (json.dumps(GOOD).replace("0.25", "9" * 5000), "holds an integer of more than 30 digits"),
     "not UTF-8": ('{"key": "\udcff' + SECRET + '"}', "not UTF-8 text"),
 }
 
@@ -346,14 +359,184 @@ JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_
 
 @settings(max_examples=80, deadline=None)
 @given(field=st.sampled_from(batch.RECORD_FIELDS + ("extra",)), value=JSON)
-def test_any_edit_of_a_record_is_read_or_refused_with_one_line(tmp_path_factory, field, value):
-    path = write_stream(tmp_path_factory.mktemp("fuzz") / "s.jsonl", records=(edited(FAILED, **{field: value}),))
+def test_any_edit_of_a_record_is_refused_with_one_line(tmp_path_factory, field, value):
+    original = signed(FAILED)
+    changed = edited(original, **{field: value})
+    path = write_stream(tmp_path_factory.mktemp("fuzz") / "s.jsonl", records=(changed,), sign=False)
     try:
         _, records = read_stream(path)
     except ValueError as error:
         assert "s.jsonl': line 2" in str(error) and "\n" not in str(error)
-    else:
-        assert records[0][field] == value
+    else:  # only an edit that changes nothing is read
+        assert json.dumps(changed, sort_keys=True) == json.dumps(original, sort_keys=True) and records == [FAILED]
+
+
+# --- each record carries a digest ----------------------------------------------------------------------
+
+FAILURE = {"status": "crash", "result": None, "error": {"type": "E", "message": "m", "traceback": None}}
+EDITS = {  # case: changes of a record that keep it well-typed, so only the digest can tell
+    "result": {"result": "garbage"}, "status": FAILURE, "key": {"key": "other"}, "index": {"index": 7},
+    "attempts": {"attempts": 2}, "elapsed_s": {"elapsed_s": 0.5}, "worker": {"worker": "elsewhere:2"},
+    "digest": {"digest": "0" * 64}, "digest recomputed without the stream": None,
+}
+
+
+def _a_stream_of_the_batch(tmp_path, name="s.jsonl"):
+    out = tmp_path / name
+    items = [{"key": "a", "seed": 1}, {"key": "b", "seed": 2}]
+    with cf.ThreadPoolExecutor(1) as executor:
+        records = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, progress=False)
+    return out, items, records
+
+
+def _rewrite_line(path, number, change):
+    lines = Path(path).read_text().splitlines(keepends=True)
+    lines[number - 1] = json.dumps(change(json.loads(lines[number - 1]))) + "\n"
+    Path(path).write_text("".join(lines))
+
+
+def test_records_are_written_with_a_digest_and_returned_without(tmp_path):
+    out, items, records = _a_stream_of_the_batch(tmp_path)
+    lines = [json.loads(line) for line in out.read_text().splitlines()]
+    header = lines[0]
+    assert [list(line) for line in lines[1:]] == [list(batch.RECORD_FIELDS)] * 2
+    assert all(line["digest"] == batch.record_digest(line, header["hash"]) for line in lines[1:])
+    assert all("digest" not in record for record in records) and [r["result"] for r in records] == [1, 2]
+    assert sorted(read_stream(out)[1], key=lambda record: record["index"]) == records
+    with cf.ThreadPoolExecutor(1) as executor:  # an untouched stream resumes as before: nothing runs again
+        again = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+    assert again == records and out.read_text().count("\n") == 3
+
+
+def _edit(record, case):
+    if EDITS[case] is not None:
+        return {**record, **EDITS[case]}
+    record = {**record, "result": 5}  # with a digest of its fields alone, as an editor might recompute it
+    return {**record, "digest": batch._digest({field: record[field] for field in batch.RECORD_FIELDS[:-1]})}
+
+
+@pytest.mark.parametrize("case", list(EDITS))
+def test_an_edited_record_is_refused_on_read_and_on_resume(tmp_path, case):
+    out, items, _ = _a_stream_of_the_batch(tmp_path)
+    _rewrite_line(out, 3, lambda record: _edit(record, case))
+    expected = (r"s\.jsonl': line 3: digest: does not match the record: the record was changed after it was written")
+    with pytest.raises(ValueError, match=expected) as refused:
+        read_stream(out)
+    assert "\n" not in str(refused.value) and "garbage" not in str(refused.value) and "elsewhere" not in str(refused.value)
+    before = out.read_bytes()
+    with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=expected):
+        run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+    assert out.read_bytes() == before  # nothing appended, nothing cut
+
+
+def test_a_record_moved_to_another_stream_is_refused(tmp_path):
+    one, items, _ = _a_stream_of_the_batch(tmp_path, "one.jsonl")
+    other = tmp_path / "other.jsonl"
+    with cf.ThreadPoolExecutor(1) as executor:
+        run_batch(batch_tasks.flaky, items[:1], keys=key_of, executor=executor, out=other, parameters={"N": 9},
+                  progress=False)
+    moved = one.read_text().splitlines(keepends=True)[2]  # b's record, in a stream of another batch
+    with open(other, "a") as stream:
+        stream.write(moved)
+    with pytest.raises(ValueError, match=r"other\.jsonl': line 3: digest: does not match the record.*another stream"):
+        read_stream(other)
+    with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=r"line 3: digest: does not match"):
+        run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=other, parameters={"N": 9},
+                  resume=True, progress=False)
+
+
+def test_a_stream_without_record_digests_is_refused_saying_why(tmp_path):
+    path = write_stream(tmp_path / "old.jsonl", sign=False)  # as the previous version wrote it
+    expected = (r"old\.jsonl': line 2: digest: missing: the stream was written by an earlier version of dgmc_drake, "
+                r"without record digests; start a new stream")
+    with pytest.raises(ValueError, match=expected):
+        read_stream(path)
+    with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=expected):
+        run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=executor, name="checked",
+                  parameters={"N": 8}, out=path, resume=True, progress=False)
+    header_only = write_stream(tmp_path / "header.jsonl", records=())  # no record to trust: resumes
+    with cf.ThreadPoolExecutor(1) as executor:
+        records = run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=executor,
+                            name="checked", parameters={"N": 8}, out=header_only, resume=True, progress=False)
+    assert [r["result"] for r in records] == [1]
+
+
+def test_a_cut_short_last_record_of_a_batch_is_still_tolerated(tmp_path):
+    out, items, records = _a_stream_of_the_batch(tmp_path)
+    whole = out.read_bytes()
+    out.write_bytes(whole[:-20])  # the last record's write cut short
+    assert len(read_stream(out)[1]) == 1
+    with cf.ThreadPoolExecutor(1) as executor:
+        again = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+    assert [r["result"] for r in again] == [1, 2] and len(read_stream(out)[1]) == 2
+
+
+# --- a scheduler that is not there ---------------------------------------------------------------------
+
+
+def free_port():
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return probe.getsockname()[1]
+
+
+@contextlib.contextmanager
+def a_server(answer):
+    """A TCP server on a free local port that is not Dask: it accepts and never answers (None), or sends ``answer``."""
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(8)
+    held = []
+
+    def serve():
+        with contextlib.suppress(OSError):
+            while True:
+                connection, _ = server.accept()
+                held.append(connection)
+                if answer is not None:
+                    connection.sendall(answer)
+
+    threading.Thread(target=serve, daemon=True).start()
+    try:
+        yield f"tcp://127.0.0.1:{server.getsockname()[1]}"
+    finally:
+        server.close()
+        for connection in held:
+            connection.close()
+
+
+def test_a_scheduler_that_cannot_be_reached_is_one_value_error(tmp_path, monkeypatch):
+    monkeypatch.setattr(batch, "CONNECT_TIMEOUT_S", 1.0)
+    out = tmp_path / "s.jsonl"
+    nobody = f"tcp://127.0.0.1:{free_port()}"
+    began = time.monotonic()
+    with pytest.raises(ValueError) as refused:
+        run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, scheduler=nobody, out=out, progress=False)
+    assert time.monotonic() - began < 5
+    message = str(refused.value)
+    assert message.startswith(f"scheduler={nobody!r}: cannot connect to a Dask scheduler there (") and "\n" not in message
+    assert not out.exists()  # refused before the stream was created
+    with pytest.raises(ValueError, match=r"cannot connect to a Dask scheduler there"):
+        with batch.dask_executor(nobody):
+            pass
+    for answer in (None, b"HTTP/1.0 400 Bad Request\r\n\r\n" * 4):  # a server that is not Dask
+        with a_server(answer) as address:
+            began = time.monotonic()
+            with pytest.raises(ValueError, match=rf"^scheduler={address!r}: cannot connect to a Dask scheduler there \("):
+                with batch.dask_executor(address):
+                    pass
+            assert time.monotonic() - began < 5
+
+
+def test_the_dgmc_command_exits_2_when_the_scheduler_is_not_there():
+    began = time.monotonic()
+    address = f"tcp://127.0.0.1:{free_port()}"
+    done = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", "bench", "so3-monte-carlo", "--quick",
+                           "--scheduler", address], capture_output=True, text=True, timeout=120, env=ENVIRONMENT)
+    assert done.returncode == 2, done.stderr
+    assert f"scheduler={address!r}: cannot connect to a Dask scheduler there" in done.stderr
+    assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
+    assert time.monotonic() - began < batch.CONNECT_TIMEOUT_S + 5
 
 
 # --- batch options -------------------------------------------------------------------------------------
