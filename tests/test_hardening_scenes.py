@@ -96,11 +96,11 @@ def test_a_reference_larger_than_the_limit_is_refused_unread(tmp_path, monkeypat
 
 def test_a_height_file_that_is_not_a_grid_is_not_quoted(tmp_path):
     (tmp_path / "bad.csv").write_text(f"1,2\n{MARKER},3\n")
-    _refused(_write(tmp_path, HEIGHTMAP % "bad.csv"), "cannot read bad.csv as a comma-separated grid of finite numbers")
+    _refused(_write(tmp_path, HEIGHTMAP % "bad.csv"), "cannot read 'bad.csv' as a comma-separated grid of finite numbers")
     (tmp_path / "bad.npy").write_text(f"{MARKER}\n")
-    _refused(_write(tmp_path, HEIGHTMAP % "bad.npy"), "cannot read bad.npy as a NumPy array")
+    _refused(_write(tmp_path, HEIGHTMAP % "bad.npy"), "cannot read 'bad.npy' as a NumPy array")
     np.save(tmp_path / "objects.npy", np.array([[MARKER, 1], [2, 3]], dtype=object), allow_pickle=True)
-    _refused(_write(tmp_path, HEIGHTMAP % "objects.npy"), "cannot read objects.npy")
+    _refused(_write(tmp_path, HEIGHTMAP % "objects.npy"), "cannot read 'objects.npy'")
 
 
 def test_a_mesh_file_that_is_not_a_mesh_is_not_quoted(tmp_path):
@@ -322,6 +322,10 @@ def test_the_meshcat_host_variable_is_honoured(monkeypatch):
     meshcat = start_meshcat()
     assert _listening(meshcat.port()) == {"127.0.0.1"}
     assert meshcat.web_url() == f"http://127.0.0.1:{meshcat.port()}"
+    import socket
+
+    resolve = socket.getaddrinfo  # a host name of this machine, without asking a name server
+    monkeypatch.setattr(socket, "getaddrinfo", lambda host, *a, **k: resolve("127.0.0.1" if host == "my-host.example.org" else host, *a, **k))
     for value in ("0.0.0.0", "*", "::", "::1", "my-host.example.org", "localhost"):
         monkeypatch.setenv("DGMC_MESHCAT_HOST", value)
         assert meshcat_host() == value
@@ -365,3 +369,104 @@ def test_a_bad_meshcat_host_is_refused_before_the_run(monkeypatch, capsys):
     assert cli.main(["run", "so3-reorientation", "--meshcat"]) == 2
     error = capsys.readouterr().err
     assert error.count("\n") == 1 and "DGMC_MESHCAT_HOST" in error
+
+
+# ---------------------------------------------------------------- names and file names from the scene
+
+UNSAFE_FILE = '"SECRET\\nTOKEN\\e[31m.csv"'  # YAML escapes: a newline and an ANSI escape
+
+
+@pytest.mark.parametrize("reference, shown", [
+    (UNSAFE_FILE, "a file name of 21 characters"),
+    ('"' + "x" * 200 + '.csv"', "a file name of 204 characters"),
+    ("missing.csv", "'missing.csv': file not found"),
+    ('"sub dir/../missing.npy"', "'sub dir/../missing.npy': file not found"),
+])
+def test_a_referenced_file_name_is_shown_only_in_a_safe_form(tmp_path, reference, shown):
+    message = _refused(_write(tmp_path, HEIGHTMAP % reference), "obstacles[0].heights", shown)
+    assert "SECRET" not in message and "\x1b" not in message and "xxxxxxxxxx" not in message, message
+    assert message.isprintable(), message
+
+
+def test_a_file_name_outside_the_folder_or_with_a_bad_suffix_is_not_echoed(tmp_path):
+    message = _refused(_write(tmp_path, HEIGHTMAP % '"/tmp/SECRET\\e[2J.csv"'), "outside the scene's folder",
+                       "a file name of 19 characters")
+    assert "SECRET" not in message and "\x1b" not in message, message
+    message = _refused(_write(tmp_path, "obstacles: [{type: mesh, file: \"SECRET\\tTOKEN.dae\"}]\n"), "must end in one of")
+    assert "SECRET" not in message and "\t" not in message, message
+
+
+def test_a_symlinked_file_name_is_shown_safely_after_resolving(tmp_path):
+    (tmp_path / "SECRET\nTOKEN.csv").write_text(f"{MARKER},1\n2,3\n")
+    (tmp_path / "grid.csv").symlink_to(tmp_path / "SECRET\nTOKEN.csv")
+    message = _refused(_write(tmp_path, HEIGHTMAP % "grid.csv"), "cannot read a file name of 16 characters")
+    assert "SECRET" not in message, message
+
+
+NASTY_NAME = "SECRET-API-KEY=abc123\\nsecond line\\e[2J" + "x" * 100_000
+
+
+@pytest.mark.parametrize("text, key", [
+    (f'name: "{NASTY_NAME}"\nobstacles: []\n', "name"),
+    ('name: "a\\tb"\nobstacles: []\n', "name"),
+    ('name: "a\\u202eb"\nobstacles: []\n', "name"),
+    ('name: ""\nobstacles: []\n', "name"),
+    ("name: " + "n" * 65 + "\nobstacles: []\n", "name"),
+    (f'obstacles: [{{name: "{NASTY_NAME}", type: sphere, radius: 1}}]\n', "obstacles[0].name"),
+    ('obstacles: [{name: "peak\\r", type: sphere, radius: 1}]\n', "obstacles[0].name"),
+    ("obstacles: [{name: " + "n" * 65 + ", type: sphere, radius: 1}]\n", "obstacles[0].name"),
+])
+def test_names_are_short_printable_strings(tmp_path, text, key):
+    message = _refused(_write(tmp_path, text), key, "at most 64 printable characters")
+    assert len(message) < 300 and "SECRET" not in message and message.isprintable(), message
+
+
+def test_acceptable_names_still_load(tmp_path):
+    scene = load_scene(_write(tmp_path, "name: Canyon – ä 2\nobstacles: [{name: " + "n" * 64 + ", type: sphere, radius: 1}]\n"))
+    assert scene.name == "Canyon – ä 2" and scene.obstacles[0].name == "n" * 64
+    assert load_scene(_write(tmp_path, "obstacles: []\n", name="x" * 80 + ".yaml")).name == "x" * 80  # the stem
+
+
+def test_a_nasty_scene_name_never_reaches_a_program_message(tmp_path, capsys):
+    from dgmc_drake import cli
+
+    path = _write(tmp_path, f'name: "{NASTY_NAME}"\nplanar: false\nobstacles: []\n')
+    assert cli.main(["run", "car-parking", "--scene", str(path)]) == 2
+    out, error = capsys.readouterr()
+    assert error.count("\n") == 1 and "SECRET" not in error + out and len(error) < 400, error[:500]
+
+
+# ---------------------------------------------------------------- duplicate keys
+
+
+def _loaders():
+    import yaml
+
+    python = type("_PythonLoader", (scene_module._NoDuplicateKeys, yaml.SafeLoader), {})
+    return {"SafeLoader": python, "CSafeLoader": scene_module._SafeLoader if hasattr(yaml, "CSafeLoader") else None}
+
+
+@pytest.mark.parametrize("loader", ["SafeLoader", "CSafeLoader"])
+def test_duplicate_keys_are_refused_with_either_parser(tmp_path, monkeypatch, loader):
+    chosen = _loaders()[loader]
+    if chosen is None:
+        pytest.skip("PyYAML without libyaml")
+    monkeypatch.setattr(scene_module, "_SafeLoader", chosen)
+    _refused(_write(tmp_path, "planar: true\nobstacles: []\nplanar: false\n"),
+             "scene: duplicate key planar at line 3, column 1")
+    _refused(_write(tmp_path, "obstacles:\n  - {type: sphere, radius: 1}\n  - type: box\n    size: [1, 1, 1]\n"
+                              "    waypoints: {time: [0], time: [1], position: [[0, 0, 0]]}\n"),
+             "obstacles[1].waypoints: duplicate key time at line 5, column 28")
+    _refused(_write(tmp_path, f"obstacles: []\nbounds: {{'{MARKER}\\n': 1, '{MARKER}\\n': 2}}\n"),
+             "bounds: duplicate key <a string> at line 2")
+    _refused(_write(tmp_path, "obstacles: []\nguide: {1: a, 0x1: b}\n"), "guide: duplicate key <1>")
+    # a merge key is not a duplicate, and overriding a merged key is allowed
+    text = ("base: &base {type: sphere, radius: 1}\nobstacles: [{<<: *base, radius: 2}, {radius: 3, <<: *base}]\n")
+    with pytest.raises(SceneError, match="unknown key"):  # base is not a scene key: the duplicates check passed
+        load_scene(_write(tmp_path, text))
+    import yaml
+
+    data = yaml.load(text, Loader=chosen)
+    assert [o["radius"] for o in data["obstacles"]] == [2, 3] and data["obstacles"][0]["type"] == "sphere"
+    assert yaml.load("a: &a {x: 1}\nb: [*a, *a]\nc: {<<: [*a], x: 2}\n", Loader=chosen)["c"] == {"x": 2}
+

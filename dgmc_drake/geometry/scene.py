@@ -2,7 +2,7 @@
 
 A scene file is read with PyYAML's safe loader only (no tags, no code; at most
 `limits.MAX_YAML_DEPTH` levels of nesting, `limits.MAX_YAML_ALIASES` aliases and `limits.MAX_YAML_NODES`
-nodes once the aliases are expanded). Every key is checked; a malformed scene raises one `SceneError`
+nodes once the aliases are expanded; no mapping may repeat a key). Every key is checked; a malformed scene raises one `SceneError`
 naming the file and the key, e.g. ``canyon.yaml: obstacles[2].size: ...``; messages never quote data read
 from a file (they give its type or shape, or a short number). File references (meshes, height grids) are
 relative to the scene file's folder and must stay inside it (or inside a folder ``load_scene`` is
@@ -18,7 +18,7 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
     plane_height: 0.0                 # z of a planar vehicle's body frame (default 0)
     bounds: {lower: [x, y, z], upper: [x, y, z]}      # the workspace (for planners and views)
     obstacles:                        # a list; each entry has a type and that type's keys
-      - name: peak                    # unique; default "<type><index>"
+      - name: peak                    # unique, like the scene's name at most 64 printable characters; default "<type><index>"
         type: box                     # box | sphere | cylinder | capsule | polygon | mesh | heightmap
         size: [sx, sy, sz]            #   box: full side lengths
         radius: 1.0                   #   sphere, cylinder, capsule
@@ -248,7 +248,7 @@ def _read_yaml(path):
     try:
         _check_limits(yaml.parse(text, Loader=_SafeLoader))
         return yaml.load(text, Loader=_SafeLoader)
-    except _YamlLimit as error:
+    except (_YamlLimit, _DuplicateKey) as error:
         raise SceneError(f"{path}: {error}") from None
     except yaml.reader.ReaderError as error:
         raise SceneError(f"{path}: not valid YAML: a character that is not allowed at offset {error.position}") from None
@@ -273,8 +273,58 @@ class _YamlLimit(Exception):
     """A scene file exceeds a YAML limit of `dgmc_drake.limits` (the message says which)."""
 
 
-class _SafeLoader(getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
-    """PyYAML's safe loader (libyaml's when PyYAML has it): plain data only, no tags, no code."""
+class _DuplicateKey(Exception):
+    """A mapping of a scene file holds a key twice (the message says where)."""
+
+
+class _NoDuplicateKeys:
+    """A mixin for a PyYAML loader (Python's or libyaml's parser alike: the check runs on the composed
+    nodes): refuses (`_DuplicateKey`) a mapping that holds a key twice, which PyYAML would otherwise
+    accept silently, the last value winning. Keys are compared as constructed (``1`` and ``0x1`` are the
+    same key); a merge key (``<<: *base``) is not a key, so overriding a merged key is allowed."""
+
+    def construct_document(self, node):
+        self._check_duplicate_keys(node)
+        return super().construct_document(node)
+
+    def _check_duplicate_keys(self, root):
+        seen_nodes = set()
+        pending = [(root, "")]
+        while pending:
+            node, where = pending.pop()
+            if id(node) in seen_nodes:
+                continue
+            seen_nodes.add(id(node))
+            if isinstance(node, yaml.SequenceNode):
+                pending.extend((item, f"{where}[{i}]") for i, item in reversed(list(enumerate(node.value))))
+            elif isinstance(node, yaml.MappingNode):
+                keys = set()
+                children = []
+                for key_node, value_node in node.value:
+                    if key_node.tag == "tag:yaml.org,2002:merge":
+                        children.append((value_node, where))
+                        continue
+                    if not isinstance(key_node, yaml.ScalarNode):  # the constructor refuses it (unhashable)
+                        children.append((value_node, where))
+                        continue
+                    key = self.construct_object(key_node, deep=True)
+                    label = _label(key)
+                    children.append((value_node, f"{where}.{label}" if where else label))
+                    try:
+                        duplicate = key in keys
+                        keys.add(key)
+                    except TypeError:
+                        continue
+                    if duplicate:
+                        mark = key_node.start_mark
+                        raise _DuplicateKey(f"{where or 'scene'}: duplicate key {label} at line {mark.line + 1}, "
+                                            f"column {mark.column + 1}")
+                pending.extend(reversed(children))
+
+
+class _SafeLoader(_NoDuplicateKeys, getattr(yaml, "CSafeLoader", yaml.SafeLoader)):
+    """PyYAML's safe loader (libyaml's when PyYAML has it): plain data only, no tags, no code, no
+    duplicate keys."""
 
 
 def _check_limits(events):
@@ -344,12 +394,39 @@ def _found(value):
 _SHORT_NAME = re.compile(r"[A-Za-z0-9_][A-Za-z0-9_.+-]{0,39}")
 
 
-def _label(name):
-    """A key or obstacle name from a scene, for an error message: itself if it is a short plain name,
-    else its type."""
+def _length(value):
+    """ ", N characters" for a string (to explain a refused name without showing it), else ""."""
+    return f" of {len(value)} characters" if isinstance(value, str) else ""
+
+
+_PLAIN_FILE = re.compile(r"[ -~]{1,40}")  # printable ASCII, no control characters
+
+
+def _label(name, file=False):
+    """Text read from a scene (a key, a name, a referenced file's name, before or after resolving), for
+    an error message, never echoing more than is safe: a key or name is itself if it is a short plain
+    name, else its type; a file name (``file=True``) is quoted if it is a plain relative name of at most
+    40 printable ASCII characters, else only its length is told."""
+    if file:
+        text = str(name) if isinstance(name, (str, os.PathLike)) else None
+        if text is None:
+            return _found(name)
+        if _PLAIN_FILE.fullmatch(text) and not os.path.isabs(text) and not text.startswith("~"):
+            return repr(text)
+        return f"a file name of {len(text)} character{'' if len(text) == 1 else 's'}"
     if isinstance(name, str) and _SHORT_NAME.fullmatch(name):
         return name
     return f"<{_found(name)}>"
+
+
+MAX_NAME_CHARS = 64
+
+
+def _is_name(value):
+    """Whether a name the scene gives (the scene's, an obstacle's) is acceptable: a non-empty string of at
+    most `MAX_NAME_CHARS` printable characters (no control, format or line-separator characters), so that
+    every message that later prints it stays one short line."""
+    return isinstance(value, str) and 0 < len(value) <= MAX_NAME_CHARS and value.isprintable()
 
 
 class _Parser:
@@ -441,8 +518,9 @@ class _Parser:
         if not isinstance(description, str):
             self.fail("description", "must be a string")
         name = data.get("name", self.path.stem)
-        if not isinstance(name, str) or not name:
-            self.fail("name", f"must be a non-empty string, got {_found(name)}")
+        if "name" in data and not _is_name(name):
+            self.fail("name", f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters, "
+                              f"got {_found(name)}{_length(name)}")
         return Scene(name=name, path=self.path, description=description, planar=planar,
                      plane_height=plane_height, obstacles=obstacles, vehicle_geometry=shapes,
                      vehicle_color=self.color(vehicle.get("color"), "vehicle.color", DEFAULT_VEHICLE_COLOR),
@@ -525,8 +603,9 @@ class _Parser:
     def obstacle(self, entry, key, index):
         shape = self.shape(entry, key)
         name = entry.get("name", f"{shape.type}{index}")
-        if not isinstance(name, str) or not name or "/" in name:
-            self.fail(f"{key}.name", f"must be a non-empty string without '/', got {_found(name)}")
+        if not _is_name(name) or "/" in name:
+            self.fail(f"{key}.name", f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters "
+                                     f"without '/', got {_found(name)}{_length(name)}")
         collide = entry.get("collide", True)
         if not isinstance(collide, bool):
             self.fail(f"{key}.collide", f"must be true or false, got {_found(collide)}")
@@ -563,15 +642,15 @@ class _Parser:
         symbolic links are resolved, with one of ``suffixes``, a regular file within the size limit."""
         if not isinstance(value, str) or not value or "\0" in value:
             self.fail(key, f"must be a file name, got {_found(value)}")
-        shown = Path(value).name[:60]
+        shown = _label(value, file=True)
         try:
             path = (self.path.parent / value).resolve()
         except (OSError, RuntimeError, ValueError):
-            self.fail(key, f"cannot resolve the file name {shown!r}")
+            self.fail(key, f"cannot resolve {shown}")
         if not any(path.is_relative_to(folder) for folder in self.folders):
-            self.fail(key, f"{shown!r} lies outside the scene's folder (copy it beside the scene file)")
+            self.fail(key, f"{shown} lies outside the scene's folder (copy it beside the scene file)")
         if path.suffix.lower() not in suffixes:
-            self.fail(key, f"{shown!r} must end in one of {list(suffixes)}")
+            self.fail(key, f"{shown} must end in one of {list(suffixes)}")
         problem = _unreadable(path)
         if problem:
             self.fail(key, f"{shown}: {problem}")
@@ -590,15 +669,15 @@ class _Parser:
             vertices = np.asarray(mesh.vertices, dtype=float) * scale
             faces = np.asarray(mesh.faces, dtype=np.int64)
         except Exception:  # trimesh raises many types for unreadable files; their text may quote the file
-            self.fail(f"{key}.file", f"cannot read {path.name} as a {path.suffix.lower()[1:].upper()} mesh")
+            self.fail(f"{key}.file", f"cannot read {_label(path.name, file=True)} as a {path.suffix.lower()[1:].upper()} mesh")
         if len(faces) == 0:
-            self.fail(f"{key}.file", f"{path.name} has no faces")
+            self.fail(f"{key}.file", f"{_label(path.name, file=True)} has no faces")
         if len(faces) > limits.MAX_MESH_FACES:
-            self.fail(f"{key}.file", f"{path.name} has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)")
+            self.fail(f"{key}.file", f"{_label(path.name, file=True)} has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)")
         if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
-            self.fail(f"{key}.file", f"{path.name}: its faces must be triangles of the file's vertices")
+            self.fail(f"{key}.file", f"{_label(path.name, file=True)}: its faces must be triangles of the file's vertices")
         if not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > limits.MAX_MAGNITUDE:
-            self.fail(f"{key}.file", f"{path.name}: vertex coordinates (times scale) must be finite and at most "
+            self.fail(f"{key}.file", f"{_label(path.name, file=True)}: vertex coordinates (times scale) must be finite and at most "
                                      f"{limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)")
         return {"file": path, "scale": scale, "convex": convex, "vertices": vertices, "faces": faces}
 
@@ -646,21 +725,21 @@ class _Parser:
                 if dtype.kind not in "biuf" or len(shape) != 2:
                     raise ValueError
                 if int(np.prod(shape)) > limits.MAX_HEIGHTMAP_CELLS:
-                    self.fail(key, f"{path.name}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                    self.fail(key, f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
                                    f"shape {tuple(shape)}")
                 Z = np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
             else:
                 lines = [line for line in data.decode("utf-8").splitlines() if line.strip()]
                 cells = len(lines) * (lines[0].count(",") + 1 if lines else 0)
                 if cells > limits.MAX_HEIGHTMAP_CELLS:
-                    self.fail(key, f"{path.name}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                    self.fail(key, f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
                                    f"{len(lines)} rows of {cells // len(lines)}")
                 Z = np.loadtxt(io.StringIO("\n".join(lines)), delimiter=",", ndmin=2)
             Z = np.asarray(Z, dtype=float)
         except SceneError:
             raise
         except Exception:  # numpy's messages quote the offending text
-            self.fail(key, f"cannot read {path.name} as {what}")
+            self.fail(key, f"cannot read {_label(path.name, file=True)} as {what}")
         return Z
 
 
