@@ -206,7 +206,7 @@ def _execute(command, arguments):
     except SystemExit as stop:  # argparse has printed its usage and one "error:" line (2), or --help (0)
         return stop.code
     try:
-        _check_outputs(options)
+        _check_outputs(command, arguments.name, options)
         if getattr(options, "meshcat", False) or getattr(options, "html", None):
             from dgmc_drake.viz.meshcat_draw import meshcat_host
 
@@ -247,19 +247,37 @@ def _execute(command, arguments):
     return 0
 
 
-def _check_outputs(options):
-    """Every output file option (`OUTPUT_OPTIONS`) names a writable file (`results.check_output_path`),
-    and no two name the same one; a `ValueError` otherwise."""
+def _check_outputs(command, name, options):
+    """Every output file option (`OUTPUT_OPTIONS`) names a writable file (`results.check_output_path`);
+    no two outputs, and no output and an input file (any other option naming an existing file, e.g.
+    ``--scene``), are the same file; the failed-run file beside ``--out`` and the ``--plots`` figures
+    do not clash with them either. A `ValueError` otherwise."""
     named = {}
-    for dest in OUTPUT_OPTIONS:
-        value = getattr(options, dest, None)
-        if value is None:
-            continue
-        path = results.check_output_path(value, f"--{dest}")
+
+    def claim(label, path):
         same = next((other for other, known in named.items() if known == path.resolve()), None)
         if same is not None:
-            raise ValueError(f"--{dest} {value!r}: the same file as {same}")
-        named[f"--{dest}"] = path.resolve()
+            raise ValueError(f"{label}: the same file as {same}")
+        named[label] = path.resolve()
+
+    for dest, value in vars(options).items():  # inputs first: an output must not replace one
+        if dest not in (*OUTPUT_OPTIONS, "plots") and isinstance(value, str) and value and os.path.isfile(value):
+            named[f"--{dest.replace('_', '-')} (an input)"] = Path(value).resolve()
+    for dest in OUTPUT_OPTIONS:
+        value = getattr(options, dest, None)
+        if value is not None:
+            claim(f"--{dest} {_shown(value)}", results.check_output_path(value, f"--{dest}"))
+    out = getattr(options, "out", None)
+    if command == "run" and out is not None and not getattr(options, "overwrite_failed", False) and os.path.isfile(out):
+        beside = failed_path(out)  # written there if this run fails while --out holds a success
+        claim(f"the failed-run file {str(beside)!r} beside --out", results.check_output_path(beside, "the failed-run file"))
+    plots = getattr(options, "plots", None)
+    if plots:
+        stem = name.replace("-", "_")
+        for label, path in list(named.items()):
+            inside = path.parent == Path(plots).resolve() and path.name in (f"{stem}_trajectory.png", f"{stem}_task.png")
+            if path == Path(plots).resolve() or inside:
+                raise ValueError(f"{label}: {'is the --plots folder' if not inside else 'is a figure --plots writes'}")
 
 
 def failed_path(path):
@@ -327,8 +345,12 @@ def _tutorial(arguments):
     path = _lookup("tutorial", arguments.name, tutorials())
     sys.argv = [str(path)]
     try:
+        from dgmc_drake.viz.interactive import plots_dir
+        from dgmc_drake.viz.meshcat_draw import meshcat_host
+
+        meshcat_host(), plots_dir(create=False)  # the environment's settings, before any work
         runpy.run_path(str(path), run_name="__main__")
-    except results.FileError as error:  # a stored data file that fails its checks: one line, not a traceback
+    except ValueError as error:  # a setting or a stored data file that fails its checks: one line
         raise UsageError(f"tutorial {arguments.name}: {error}") from None
     return 0
 

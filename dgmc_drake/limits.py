@@ -13,6 +13,10 @@ MAX_MAGNITUDE = 1e6
 """Largest absolute value of a coordinate, angle, velocity, control or bound given as input (m, rad,
 m/s, N, ...). Angles beyond it are not meaningful and make the solvers' wrap-around searches hang."""
 
+MIN_TIME_STEP = 1e-6
+"""Shortest time step h (s) of an integrator, a vehicle or a DMOC program (h = duration / N); shorter
+ones only lose the dynamics to rounding."""
+
 MAX_FILE_BYTES = 16 * 1024 * 1024
 """Largest scene, height grid, mesh, primitive library, result or stored tutorial file read."""
 

@@ -16,6 +16,7 @@ one line naming the file and the field and what was expected, never the data rea
 
 import json
 import math
+import re
 import os
 import stat
 import tempfile
@@ -79,6 +80,8 @@ def check_output_path(path, field=None):
     where = _named(text, field)
     if not text.strip():
         raise FileError(f"{where}: the file name is empty")
+    if "\0" in text:
+        raise FileError(f"{where}: the file name holds a NUL character")
     if text.endswith(("/", os.sep)) or Path(text).name in ("", ".", ".."):
         raise FileError(f"{where}: names a folder, not a file")
     path = Path(text)
@@ -173,6 +176,44 @@ def _refuse_constant(_name):
     raise _NonFinite
 
 
+def _finite_float(text):
+    """A JSON float that must stay finite: ``1e400`` would read as inf."""
+    value = float(text)
+    if not math.isfinite(value):
+        raise _NonFinite
+    return value
+
+
+_INTEGER_DIGITS = 30
+"""Longest integer a file read here may hold (no field needs more; longer ones overflow a float)."""
+
+
+class _HugeInteger(Exception):
+    pass
+
+
+def _moderate_int(text):
+    if len(text.lstrip("-")) > _INTEGER_DIGITS:
+        raise _HugeInteger
+    return int(text)
+
+
+class _DuplicateKey(Exception):
+    pass
+
+
+def _unique_keys(pairs):
+    """A JSON object as a dict, refusing a key given twice (json keeps the last one silently)."""
+    result = dict(pairs)
+    if len(result) != len(pairs):
+        seen = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKey(key)
+            seen.add(key)
+    return result
+
+
 def open_untrusted(path, where, what="file"):
     """A read-only descriptor of ``path`` that cannot block (a FIFO opens without a writer) nor leak into
     child processes; a `FileError` beginning with ``where`` if it cannot be opened."""
@@ -221,7 +262,14 @@ def parse_json(data, where):
     a number Python cannot convert; the message gives positions, never the data."""
     try:
         text = data.decode("utf-8") if isinstance(data, bytes) else data
-        return json.loads(text, parse_constant=_refuse_constant)
+        return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float, parse_int=_moderate_int,
+                          object_pairs_hook=_unique_keys)
+    except _DuplicateKey as error:
+        key = str(error)
+        shown = repr(key) if re.fullmatch(r"[A-Za-z0-9_.-]{1,40}", key) else "a key"
+        raise FileError(f"{where} has an object with {shown} twice") from None
+    except _HugeInteger:
+        raise FileError(f"{where} holds an integer of more than {_INTEGER_DIGITS} digits") from None
     except UnicodeDecodeError as error:
         raise FileError(f"{where} is not UTF-8 text (byte {error.start})") from None
     except json.JSONDecodeError as error:  # its message holds positions only

@@ -148,7 +148,6 @@ BAD_FIELDS = [
     ({"configurations": [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0]]]}, "configurations: .* found rows of different shapes"),
     ({"configurations": [[[1.0, SECRET]]]}, "configurations: .* found a string among the numbers"),
     ({"configurations": [[[1.0, None]]]}, "configurations: .* found null among the numbers"),
-    ({"controls": [[1e999]]}, "controls: .* found a non-finite number"),
     ({"velocities": {"a": 1}}, "velocities: expected a list or null, found an object"),
     ({"shape": [[True]]}, "shape: .* found a boolean among the numbers"),
 ]
@@ -175,7 +174,10 @@ def test_broken_files_are_refused_in_one_line(tmp_path, monkeypatch):
         "deep": ("[" * 100_000 + "]" * 100_000, "nested too deeply"),
         "a list": ("[1, 2]", "expected a JSON object, found a list"),
         "not UTF-8": (b"\xff\xfe" + text.encode(), "not UTF-8 text"),
-        "huge integer": ('{"N": ' + "9" * 5000 + "}", "a number that cannot be read"),
+        "huge integer": ('{"N": ' + "9" * 5000 + "}", "an integer of more than 30 digits"),
+        "huge float": ('{"cost": 1' + "0" * 400 + ".0}", "holds NaN or Infinity"),
+        "integer beyond a float": ('{"cost": 1' + "0" * 400 + "}", "an integer of more than 30 digits"),
+        "duplicate key": ('{"success": false, "success": true}', "has an object with 'success' twice"),
         "foreign": (json.dumps({"a": SECRET}), "not a dgmc result file, it lacks the keys"),
     }
     for name, (content, message) in cases.items():

@@ -32,11 +32,24 @@ pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
     (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
     (lambda: RigidBody(h=0.1, map="exp"), [0.0, 1e200, 0.0]),
     (lambda: Boat(), [1e200, -1e200]),
+])
+def test_a_diverging_integrator_step_raises_convergence_error(make, control):
+    """Forces so large that the Newton iterates overflow (past `step`'s own magnitude check, through the
+    integrator with the vehicle's force model): a `ConvergenceError`, never a NaN state."""
+    vehicle = make()
+    state = vehicle.initial_state()
+    with pytest.raises(ConvergenceError, match="not finite"):
+        vehicle.integrator.step(vehicle.configuration(state), vehicle.velocity(state), vehicle.force_model(np.array(control)))
+
+
+@pytest.mark.parametrize("make, control", [
+    (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
+    (lambda: Boat(), [1e200, -1e200]),
     (lambda: Car(), [0.0, 1e300]),
 ])
-def test_diverging_step_raises_convergence_error(make, control):
+def test_a_step_refuses_controls_beyond_the_magnitude_limit(make, control):
     vehicle = make()
-    with pytest.raises(ConvergenceError, match="not finite"):
+    with pytest.raises(ValueError, match=r"control must have entries of magnitude at most 1e\+06"):
         vehicle.step(vehicle.initial_state(), control)
 
 
@@ -70,8 +83,8 @@ def test_leaf_system_update_raises_convergence_error():
     from pydrake.systems.primitives import ConstantVectorSource
 
     builder = DiagramBuilder()
-    body = builder.AddSystem(RigidBody(h=0.1))
-    source = builder.AddSystem(ConstantVectorSource([1e150, 0.0, 0.0]))
+    body = builder.AddSystem(RigidBody(h=10.0))
+    source = builder.AddSystem(ConstantVectorSource([1e6, 0.0, 0.0]))  # within the limit, but h = 10 s: Newton fails
     builder.Connect(source.get_output_port(0), body.get_input_port(0))
     simulator = Simulator(builder.Build())
     with pytest.raises(ConvergenceError):
@@ -245,7 +258,6 @@ def test_so3_monte_carlo_with_every_run_timed_out_exits_1(monkeypatch, capsys):
     """`dgmc bench so3-monte-carlo --timeout 0.05`: no run returns, so no NaN table is reported as a
     measurement; the benchmark ends with exit code 1 and says why."""
     from dgmc_drake import batch, cli
-    from dgmc_drake.programs import so3_monte_carlo
 
     def timed_out(function, tasks, keys, **_):
         return [{"key": key, "index": i, "status": "timeout", "result": None,
@@ -258,9 +270,9 @@ def test_so3_monte_carlo_with_every_run_timed_out_exits_1(monkeypatch, capsys):
 
 
 def test_interpolation_with_a_vanishing_duration_says_so():
-    """A duration of 1e-300 s: the guess's velocities overflow, said in one line (not a NaN in a map)."""
+    """A time step of 1e-300 s (the guess's velocities would overflow): refused in one line naming h."""
     rest = np.zeros(3)
-    with pytest.raises(ValueError, match="duration is too short"):
+    with pytest.raises(ValueError, match=r"h must be at least 1e-06 s, got 1e-300"):
         quadratic(SO3, np.eye(3), rest, SO3.exp([0.1, 0.2, 0.3]), rest, 40, 1e-300)
 
 
@@ -286,3 +298,32 @@ def test_dmoc_start_and_goal_beyond_the_magnitude_limit_are_refused_before_build
     huge[13] = 1e300
     with pytest.raises(ValueError, match=r"start must have entries of magnitude at most"):
         DiscreteUpdateProblem(board, 8, huge, SE2.identity())
+
+
+@pytest.mark.parametrize("solver", ["snopt", "ipopt"])
+def test_ctrl_c_inside_a_solve_is_a_keyboard_interrupt_not_a_solver_failure(solver):
+    """Drake reports an exception raised in a Python cost as a RuntimeError of the solver; Ctrl-C is the
+    user's, so `run_solver` gives it back as `KeyboardInterrupt` (the CLI's exit 130), and removes its log."""
+    import glob
+    import tempfile
+
+    from pydrake.solvers import MathematicalProgram
+
+    from dgmc_drake.optimization.solvers import run_solver
+
+    prog = MathematicalProgram()
+    x = prog.NewContinuousVariables(2)
+    calls = []
+
+    def cost(values):
+        calls.append(1)
+        if len(calls) > 1:
+            raise KeyboardInterrupt
+        return (values[0] - 3) ** 2 + (values[1] + 1) ** 2
+
+    prog.AddCost(cost, x)
+    prog.SetInitialGuess(x, [10.0, 10.0])
+    before = set(glob.glob(f"{tempfile.gettempdir()}/dgmc-{solver}-*.log"))
+    with pytest.raises(KeyboardInterrupt):
+        run_solver(prog, solver)
+    assert set(glob.glob(f"{tempfile.gettempdir()}/dgmc-{solver}-*.log")) == before

@@ -39,7 +39,7 @@ def test_the_limits_table_is_the_limits_module():
     """The README's "Limits" table lists every limit of `dgmc_drake.limits` with its value."""
     from dgmc_drake import limits
 
-    rows = dict(re.findall(r"^\| `(MAX_\w+|\w+_PER_\w+)` \| ([^|]+?) \|", README, flags=re.M))
+    rows = dict(re.findall(r"^\| `([A-Z][A-Z_]+)` \| ([^|]+?) \|", README, flags=re.M))
     units = {"MiB": 1024 * 1024}
 
     def value(text):

@@ -12,7 +12,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.symbolic import Expression, Variable
 
-from dgmc_drake.limits import MAX_MAGNITUDE, MAX_SEGMENTS
+from dgmc_drake.limits import MAX_MAGNITUDE, MAX_SEGMENTS, MIN_TIME_STEP
 
 _SYMBOLIC_TYPES = (Expression, Variable)
 _SCALAR_TYPES = (AutoDiffXd, Expression, Variable, numbers.Real)
@@ -119,11 +119,23 @@ def moderate(array, name):
 def positive(value, name):
     """A positive finite real number of at most `limits.MAX_MAGNITUDE` as a float, or a `ValueError`
     naming it."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Real) or not math.isfinite(value) or value <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
+    try:
+        finite = not isinstance(value, bool) and isinstance(value, numbers.Real) and math.isfinite(value)
+    except OverflowError:  # an int too large for a float
+        finite = False
+    if not finite or value <= 0:
+        raise ValueError(f"{name} must be a positive finite number, got {str(value)[:40]}")
     if value > MAX_MAGNITUDE:
         raise ValueError(f"{name} must be at most {MAX_MAGNITUDE:g}, got {value!r}")
     return float(value)
+
+
+def time_step(value, name="h"):
+    """A time step: a `positive` number of at least `limits.MIN_TIME_STEP`, or a `ValueError` naming it."""
+    value = positive(value, name)
+    if value < MIN_TIME_STEP:
+        raise ValueError(f"{name} must be at least {MIN_TIME_STEP:g} s, got {value:g}")
+    return value
 
 
 def positive_integer(value, name):

@@ -43,7 +43,7 @@ def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 3 <= N <= MAX_SEGMENTS:
         raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between) and "
                          f"<= {MAX_SEGMENTS}, got {N!r}")
-    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _checks.positive(h, "h"), group.tau(tau))
+    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _checks.time_step(h, "h"), group.tau(tau))
 
 
 def _finite_velocities(xi, what):

@@ -162,7 +162,7 @@ class GalerkinIntegrator:
         self.tau = group.tau(tau)
         self.inertia = check_inertia(inertia, group.dim)
         self.inertia_inv = np.linalg.inv(self.inertia)
-        self.h = _checks.positive(h, "h")
+        self.h = _checks.time_step(h, "h")
         self.scheme = GalerkinScheme(stages)
         self.tolerance = _checks.positive(tolerance, "tolerance")
         self.max_iterations = _checks.positive_integer(max_iterations, "max_iterations")

@@ -95,7 +95,7 @@ class LieGroupIntegrator:
         self.tau = group.tau(tau)
         self.inertia = check_inertia(inertia, group.dim)
         self.inertia_inv = np.linalg.inv(self.inertia)
-        self.h = check_positive(h, "h")
+        self.h = _checks.time_step(h, "h")
         self.tolerance = check_positive(tolerance, "tolerance")
         self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
         self._maps = self.tau.unchecked

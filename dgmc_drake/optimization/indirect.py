@@ -80,7 +80,7 @@ class FullyActuatedIndirect:
             raise ValueError("give either h or duration, not both")
         if np.ndim(duration) != 0:
             raise ValueError(f"Prop. 2 is posed at a fixed time step: duration must be a number, got {duration!r}")
-        self.h = _checks.positive(duration, "duration") / self.N if duration is not None else _checks.positive(vehicle.h if h is None else h, "h")
+        self.h = _checks.time_step(_checks.positive(duration, "duration") / self.N, "h (duration / N)") if duration is not None else _checks.time_step(vehicle.h if h is None else h, "h")
         self.start = checked_state(self.group, start, "start", allow_free=False)
         self.goal = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
         if self.goal[0] is None or self.goal[1] is None:

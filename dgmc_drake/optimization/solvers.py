@@ -25,7 +25,7 @@ def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
     iteration count from the solver's log and re-checking every constraint ourselves. Returns (result,
     solve time, iterations, max violation, success, status), success meaning the solver's optimum
     *and* a violation within ``tolerance``. A solver that aborts on an exception from a cost or
-    constraint raises `SolverAborted` with that message."""
+    constraint raises `SolverAborted` with that message; Ctrl-C during a solve raises `KeyboardInterrupt`."""
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
@@ -43,12 +43,13 @@ def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
         options.SetOption(engine.solver_id(), key, value)
     began = _time.perf_counter()
     try:
-        result = engine.Solve(prog, None, options)
-    except RuntimeError as error:
-        os.unlink(log)
-        raise SolverAborted(f"{solver} aborted: {error}") from error
-    elapsed = _time.perf_counter() - began
-    try:
+        try:
+            result = engine.Solve(prog, None, options)
+        except RuntimeError as error:
+            if "KeyboardInterrupt" in str(error):  # Ctrl-C inside a cost or constraint: the user's, not the solver's
+                raise KeyboardInterrupt from None
+            raise SolverAborted(f"{solver} aborted: {error}") from error
+        elapsed = _time.perf_counter() - began
         with open(log, errors="replace") as stream:
             iterations = _iterations(solver, stream.read())
     finally:

@@ -260,8 +260,9 @@ class DmocProblem:
                 t_min, t_max = (float(v) for v in duration)
             except (TypeError, ValueError):
                 raise ValueError(f"duration must be a number or a (T_min, T_max) pair, got {duration!r}") from None
-            if not (0 < t_min <= t_max < np.inf):
-                raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max < inf, got {duration!r}")
+            t_min, t_max = _checks.positive(t_min, "duration T_min"), _checks.positive(t_max, "duration T_max")
+            if not t_min <= t_max:
+                raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max, got {duration!r}")
             self.h = prog.NewContinuousVariables(1, "h")[0]
             self.h_bounds = (t_min / N, t_max / N)
             prog.AddBoundingBoxConstraint(*self.h_bounds, self.h)
@@ -270,7 +271,7 @@ class DmocProblem:
                 raise ValueError("give either h or duration, not both")
             if duration is not None:
                 h = _checks.positive(duration, "duration") / N
-            self.h = _checks.positive(vehicle.h if h is None else h, "h")
+            self.h = _checks.time_step(vehicle.h if h is None else h, "h (duration / N)" if duration is not None else "h")
             self.h_bounds = (self.h, self.h)
 
         self.subspace, self.complement = velocity_subspace_basis(velocity_subspace, group.dim)

@@ -278,6 +278,10 @@ class Planner:
         self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
         if self._collides(start_pose, library.trims[start_trim].state[None]):
             raise ValueError(f"the start state collides (clearance below the margin {self.margin} m) or is outside the bounds")
+        centre = np.asarray(goal.position, dtype=float)[: model.dimension] if isinstance(goal, GoalRegion) else None
+        if centre is not None and (np.any(centre < self.lower) or np.any(centre > self.upper)):  # no path ends there
+            raise ValueError(f"the goal's position {np.round(centre, 6).tolist()} is outside the bounds "
+                             f"{self.lower.tolist()} to {self.upper.tolist()}")
         self._positions = [model.position(start_pose)]
         # the nodes' poses, positions, trim ids and costs as arrays (`_node_arrays`), grown as nodes are added
         self._arrays = None

@@ -93,7 +93,7 @@ class UncertaintyModel:
     initial_sigma: tuple = (0.1, 0.05)
 
     def __post_init__(self):
-        _checks.positive(self.h, "h")
+        _checks.time_step(self.h, "h")
         sigma = np.asarray(self.force_sigma, dtype=float)
         if sigma.shape not in ((), (1,), (3,)):
             raise ValueError(f"force_sigma must be one standard deviation or three (x, y, z), got {self.force_sigma!r}")

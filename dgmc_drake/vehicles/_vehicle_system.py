@@ -16,7 +16,6 @@ from pydrake.math import RigidTransform_, RotationMatrix_
 from pydrake.systems.framework import LeafSystem_
 
 from dgmc_drake.lie import _checks, to_rigid_transform
-from dgmc_drake.mechanics import check_positive
 from dgmc_drake.mechanics.lie_group import require_finite
 
 
@@ -49,7 +48,7 @@ def VehicleSystem_(T):
                 LeafSystem_[T].__init__(self)
             else:
                 LeafSystem_[T].__init__(self, converter=converter)
-            self.h = check_positive(h, "h")
+            self.h = _checks.time_step(h, "h")
             self.set_name(name)
             k = self.group.dim
             initial = self.initial_state()
@@ -118,10 +117,10 @@ def VehicleSystem_(T):
             u = _checks.vector(control, "control", len(self.control_names))
             if u.ndim != 1:
                 raise ValueError(f"control must be a vector of shape ({len(self.control_names)},), got shape {u.shape}")
-            return u
+            return _checks.moderate(u, "control")
 
         def _state_argument(self, state):
-            return _checks.vector(state, "state", self.state_size)
+            return _checks.moderate(_checks.vector(state, "state", self.state_size), "state")
 
         def _next_state(self, state):
             """The state a step returns, or `ConvergenceError` if it is not finite (a diverged step)."""

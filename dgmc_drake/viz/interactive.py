@@ -41,11 +41,19 @@ def short_run():
     return os.environ.get(SHORT_ENV, "") not in ("", "0")
 
 
-def plots_dir():
+def plots_dir(create=True):
     """Where tutorials write their PNG plots: ``$DGMC_TUTORIAL_PLOTS``, else ``dgmc_tutorials`` in the
-    system's temporary folder (created if missing)."""
+    system's temporary folder (created if missing, unless ``create`` is false); a `ValueError` naming
+    the variable when that path is not a folder or cannot be created."""
     folder = Path(os.environ.get(PLOTS_ENV) or Path(tempfile.gettempdir()) / "dgmc_tutorials")
-    folder.mkdir(parents=True, exist_ok=True)
+    if folder.exists() and not folder.is_dir():
+        raise ValueError(f"{PLOTS_ENV}={str(folder)[:80]!r}: that path is not a folder")
+    if create:
+        try:
+            folder.mkdir(parents=True, exist_ok=True)
+        except OSError as error:
+            raise ValueError(f"{PLOTS_ENV}={str(folder)[:80]!r}: cannot create that folder "
+                             f"({error.strerror or type(error).__name__})") from None
     return folder
 
 

@@ -9,6 +9,7 @@ anyone who can reach the port sees and can drive the page).
 import ipaddress
 import os
 import re
+import socket
 import sys
 
 import numpy as np
@@ -38,13 +39,35 @@ def meshcat_host():
         return value
     try:
         ipaddress.ip_address(value)
-        return value
-    except ValueError:
-        pass
-    if len(value) <= 253 and _HOSTNAME.fullmatch(value):
-        return value
-    raise ValueError(f"{HOST_VARIABLE}: must be localhost, an IP address, a host name or * (all interfaces), "
-                     f"got {value[:80]!r}")
+        return _bindable(value)
+    except ValueError as error:
+        if str(error).startswith(HOST_VARIABLE):
+            raise
+    if not (len(value) <= 253 and _HOSTNAME.fullmatch(value)):
+        raise ValueError(f"{HOST_VARIABLE}: must be localhost, an IP address, a host name or * (all interfaces), "
+                         f"got {value[:80]!r}")
+    return _bindable(value)
+
+
+def _bindable(host):
+    """``host`` if this machine can listen on it (resolved now, bound on a spare port and released), so
+    that a name that does not resolve or an address of another machine is refused before any work,
+    not by Meshcat after it (where a name that does not resolve can also stall for minutes)."""
+    try:
+        addresses = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM, flags=socket.AI_NUMERICHOST)
+    except socket.gaierror:  # a name: resolve it, but only if it names this machine's own interfaces
+        try:
+            addresses = socket.getaddrinfo(host, None, type=socket.SOCK_STREAM)
+        except (socket.gaierror, UnicodeError) as error:
+            raise ValueError(f"{HOST_VARIABLE}: {host!r} does not resolve ({error})") from None
+    family, _, _, _, address = addresses[0]
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as probe:
+            probe.bind((address[0], 0))
+    except OSError as error:
+        raise ValueError(f"{HOST_VARIABLE}: this machine cannot listen on {host!r} "
+                         f"({error.strerror or type(error).__name__})") from None
+    return host
 
 
 def start_meshcat():

@@ -20,6 +20,7 @@ import os
 import sys
 from pathlib import Path
 
+from dgmc_drake import results
 from dgmc_drake.planning.primitives import PrimitiveLibrary, build_library, library_key
 
 SETTINGS = {"coasting_steps": 2, "coasting_levels": 5, "seeds": 3, "solver": "snopt"}
@@ -47,7 +48,13 @@ def standard_library(model, progress=True, rebuild=False, workers=1, scheduler=N
                 return library
         except ValueError:
             pass
-    path = cache_folder() / f"{model.name}-{key[:16]}.json"
+    folder = cache_folder()
+    try:  # before a build of minutes, not after it
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(f"DGMC_CACHE_DIR: cannot keep primitive libraries in {str(folder)[:80]!r} "
+                         f"({error.strerror or type(error).__name__})") from None
+    path = results.check_output_path(folder / f"{model.name}-{key[:16]}.json", "the library cache")
     return build_library(model, path, progress=progress, rebuild=rebuild, workers=workers, scheduler=scheduler, **options)
 
 
