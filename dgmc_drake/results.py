@@ -1,5 +1,5 @@
-"""The result file every program writes with ``--out FILE.json`` (the contract in DESIGN.md), and the
-checked file access the package's readers and writers share.
+"""The result file every program writes with ``--out FILE.json`` (the contract in the README's "The
+result file" section), and the checked file access the package's readers and writers share.
 
 One JSON object per run with the keys in `RESULT_KEYS` and ``"format_version": FORMAT_VERSION``
 (`write_result` adds it; a file without it is an older one of version 1, read as such). Files are

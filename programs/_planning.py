@@ -101,9 +101,10 @@ def recheck(plan, world, goal, library, margin):
 
 
 def record(program, scene, world, planner, cost_at, margin, extra=None):
-    """The result record (DESIGN.md contract plus the planning figures), with the re-checks: every
-    segment re-simulated by the vehicle's integrator, clearance re-queried at every knot, the end in the
-    goal region at one of its trims. Success needs a plan that passes all three."""
+    """The result record (the result-file contract of the README's "The result file" section, plus the
+    planning figures), with the re-checks: every segment re-simulated by the vehicle's integrator,
+    clearance re-queried at every knot, the end in the goal region at one of its trims. Success needs a
+    plan that passes all three."""
     library, model = planner.library, planner.library.model
     vehicle = model.vehicle
     best = planner.best

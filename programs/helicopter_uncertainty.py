@@ -26,9 +26,9 @@ integrator, disturbed by the sampled forces and closed round a tracking controll
 commanded acceleration, a geometric attitude loop, the exact inverse of the rotor's control map, the
 path's controls fed forward: `dgmc_drake.vehicles.helicopter_control`); the same runs with the same
 random numbers are repeated on the linear translational model the covariance is propagated with, so the
-linear model's fidelity is visible beside it. The result (DESIGN.md contract, the risk-aware
-path's trajectory) adds, for both paths: length (m), duration, the predicted collision probability (the
-largest knot's and the union bound, both on the cautious bounding-ball clearance), the largest position standard
+linear model's fidelity is visible beside it. The result (the result-file contract of the README's "The
+result file" section, the risk-aware path's trajectory) adds, for both paths: length (m), duration, the
+predicted collision probability (the largest knot's and the union bound, both on the cautious bounding-ball clearance), the largest position standard
 deviation, the Monte-Carlo collision probability with its 95 % Wilson interval and the number of runs
 (``mc_probability``, ``mc_interval``, ``mc_collisions``, ``mc_runs``, ``mc_time_s``: the helicopter's;
 ``mc_probability_translational``, ``mc_interval_translational``, ``mc_collisions_translational``,

@@ -41,11 +41,12 @@ seed alone (a time budget cuts it wherever the clock says).
 """
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from dgmc_drake.lie import _checks
+from dgmc_drake.planning.models import Trim
 
 MODES = ("rrt", "prm", "hybrid")
 OBJECTIVES = ("library", "time", "length")
@@ -55,11 +56,15 @@ OBJECTIVES = ("library", "time", "length")
 class GoalRegion:
     """Where a plan must end: within ``radius`` of ``position`` in the horizontal plane (the plane for
     planar scenes), with height in ``height`` (a (low, high) pair, 3-D only, default any), heading within
-    ``heading_tolerance`` of ``heading`` (None: any), and in one of ``trims`` (default: the rest trims)."""
+    ``heading_tolerance`` of ``heading`` (None: any), and in one of ``trims``.
+
+    ``trims``: trim names (str) or `Trim` objects (``model.trims()`` entries), one or a sequence, kept as a
+    tuple of names; default None, the library's rest trims (every trim whose reference state has zero
+    velocity, e.g. "rest" or "hover"), which `Planner` fills in (its ``planner.goal`` holds the names)."""
 
     position: np.ndarray
     radius: float
-    trims: tuple
+    trims: tuple = None
     height: tuple = None
     heading: float = None
     heading_tolerance: float = np.pi
@@ -69,8 +74,13 @@ class GoalRegion:
     def __post_init__(self):
         object.__setattr__(self, "position", np.asarray(self.position, dtype=float))
         _checks.positive(self.radius, "goal radius")
-        if not self.trims:
-            raise ValueError("the goal region needs at least one trim to end in")
+        if self.trims is not None:
+            object.__setattr__(self, "trims", trim_names(self.trims, "GoalRegion trims"))
+
+    def with_trims(self, library):
+        """This region with ``trims`` resolved against a `PrimitiveLibrary`: unchanged when given, else
+        the library's rest trims (`rest_trims`)."""
+        return self if self.trims is not None else replace(self, trims=rest_trims(library))
 
     def distance(self, positions, headings=None):
         """The workspace distance (m) from positions (..., d) to the region (0 inside), plus the heading
@@ -89,6 +99,43 @@ class GoalRegion:
 
     def contains(self, positions, headings=None):
         return self.distance(positions, headings) <= 0.0
+
+
+def trim_names(trims, name="trims"):
+    """A non-empty tuple of trim names from one name or `Trim`, or a sequence of them; a `TypeError` for
+    any other entry (an index, say: trims are known by name), a `ValueError` for none."""
+    items = (trims,) if isinstance(trims, (str, Trim)) else trims
+    try:
+        items = tuple(items)
+    except TypeError:
+        raise TypeError(f"{name} must be trim names (str) or Trim objects, got {type(trims).__name__} {trims!r}") from None
+    names = []
+    for item in items:
+        if isinstance(item, Trim):
+            names.append(item.name)
+        elif isinstance(item, str):
+            names.append(item)
+        else:
+            raise TypeError(f"{name} must be trim names (str) or Trim objects (e.g. model.trims()[i]), got "
+                            f"{type(item).__name__} {item!r}")
+    if not names:
+        raise ValueError(f"{name}: the goal region needs at least one trim to end in, got {trims!r}")
+    return tuple(names)
+
+
+def rest_trims(library, tolerance=1e-9):
+    """The names of a library's rest trims: those whose reference state's velocities (ξ, and the shape
+    velocity of a nonholonomic vehicle) are all within ``tolerance`` of zero; a `ValueError` if none is."""
+    vehicle = library.model.vehicle
+    names = []
+    for name, trim in library.trims.items():
+        velocity = [vehicle.velocity(trim.state)] + ([vehicle.shape_velocity(trim.state)] if hasattr(vehicle, "shape_velocity") else [])
+        if np.abs(np.concatenate(velocity)).max() <= tolerance:
+            names.append(name)
+    if not names:
+        raise ValueError(f"the library has no rest trim (zero velocity) for the goal region's default; give GoalRegion(trims=...) "
+                         f"from {sorted(library.trims)}")
+    return tuple(names)
 
 
 @dataclass
@@ -163,6 +210,27 @@ class Plan:
     def duration(self):
         return self.model.h * len(self.controls)
 
+    def controls_piecewise(self, vehicle=None):
+        """The controls as a Drake `PiecewisePolynomial` zero-order hold at the plan's step times: u_k on
+        [t_k, t_{k+1}), t_k = k h (as `DiscreteTrajectory.controls_piecewise` under the midpoint rule). A
+        `TrajectorySource` of it drives the vehicle's control port exactly as the plan's steps do, for a
+        vehicle that steps at the plan's h with its controls: given ``vehicle``, that is checked first."""
+        from pydrake.trajectories import PiecewisePolynomial
+
+        if not self.segments:
+            raise ValueError("the plan has no segments, so no controls to hold")
+        if vehicle is not None:
+            h, own = self.model.h, self.model.vehicle
+            if abs(float(vehicle.h) - h) > 1e-12 * h:
+                raise ValueError(f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the plan's primitives at "
+                                 f"h = {h!r} s: drive the library's vehicle (plan.model.vehicle)")
+            if tuple(vehicle.control_names) != tuple(own.control_names):
+                raise ValueError(f"vehicle {vehicle.get_name()!r} takes controls {list(vehicle.control_names)}, the plan's "
+                                 f"are {list(own.control_names)}")
+        controls = self.controls
+        times = self.model.h * np.arange(len(controls) + 1)
+        return PiecewisePolynomial.ZeroOrderHold(times, np.vstack([controls, controls[-1:]]).T)
+
     def names(self):
         return [self.library.primitives[i].name + ("" if steps is None else f"[:{steps}]") for _, i, steps in self.segments]
 
@@ -211,6 +279,8 @@ class Planner:
     def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
                  goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach",
                  objective="library", connect_radius=None):
+        if isinstance(goal, GoalRegion):
+            goal = goal.with_trims(library)
         self.library, self.world, self.goal = library, world, goal
         self.model = model = library.model
         if mode not in MODES:

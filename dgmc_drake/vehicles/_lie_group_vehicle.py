@@ -31,12 +31,19 @@ def LieGroupVehicle_(T):
         Discrete state: the configuration g (n×n) flattened row-major, followed by the body velocity ν (k)
         at the current node — the velocity whose momentum 𝕀ν the discrete Euler–Poincaré equations carry
         from node to node. Ports: see `VehicleSystem`.
+
+        Local coordinates δ = (δ_g, δ_ν) ∈ R^{2k} (`retract`, `local`): the configuration moves by
+        g·τ(δ_g) with the vehicle's own map τ (``map``; the integrator's g_{k+1} = g_k τ(hξ_k), (2.7)), the
+        velocity by ν + δ_ν. `step` refuses a configuration off the group by more than
+        `lie.MEMBERSHIP_TOLERANCE` = 1e-6 (e.g. max |RᵀR − I|), so perturb states with `retract`.
         """
 
         def __init__(self, inertia, h, map, name, converter=None):
             self.integrator = LieGroupIntegrator(self.group, inertia, h, map)
             self.map = map
             VehicleSystem_(T).__init__(self, h, name, converter)
+
+        symbolic_reason = "the discrete update is implicit (Newton iterations) and has no symbolic form"
 
         force_depends_on_velocity = False
         """Whether F depends on ξ (damping): the nodal force rule refuses such vehicles."""
@@ -71,8 +78,33 @@ def LieGroupVehicle_(T):
                 raise ValueError(f"one state at a time: configuration {g.shape}, velocity {nu.shape}")
             return np.concatenate([_entries(np.asarray(g).ravel()), _entries(nu)])
 
+        # ------------------------------------------------------------------ local coordinates
+        @property
+        def tangent_size(self):
+            """2k: the length of δ = (δ_g, δ_ν) in `retract` and `local` (k = group.dim)."""
+            return 2 * self.group.dim
+
+        def retract(self, state, delta, map=None):
+            """state ⊕ δ = (g·τ(δ_g), ν + δ_ν), δ = (δ_g, δ_ν) ∈ R^{2k}, with τ the vehicle's map (or ``map``,
+            "cay" or "exp"; Sec. 2.2.2): a state on the group for any δ (floats or AutoDiffXd)."""
+            state, g = self._element_of(state, "state")
+            delta, k = self._delta_argument(delta), self.group.dim
+            moved = g @ self._chart(map, self.map)(delta[:k])
+            return np.concatenate([_entries(moved.ravel()), _entries(self.velocity(state) + delta[k:])])
+
+        def local(self, state, reference, map=None):
+            """state ⊖ reference = (τ⁻¹(g_ref⁻¹ g), ν − ν_ref): the δ with ``retract(reference, δ) == state``,
+            the inverse of `retract` while the relative rotation stays below a half turn (τ⁻¹ = cay⁻¹ takes
+            floats and AutoDiffXd; exp⁻¹ = log floats only)."""
+            state, g = self._element_of(state, "state")
+            reference, g_ref = self._element_of(reference, "reference")
+            relative = self.group.inverse(g_ref) @ g
+            return np.concatenate([_entries(self._chart(map, self.map).inv(relative)),
+                                   _entries(self.velocity(state) - self.velocity(reference))])
+
         def step(self, state, control=None, external=None):
-            """One step of the discrete dynamics outside a Diagram: the next state vector.
+            """One step of the discrete dynamics outside a Diagram: the next state vector. The state's
+            configuration must be a group element to `lie.MEMBERSHIP_TOLERANCE` (perturb it with `retract`).
 
             ``external`` (default none) is an additional force model ``(g, xi) -> (F, dF/dδ, dF/dξ)``
             (body covectors, as `body_force` returns) summed with the vehicle's own over the step, e.g. a

@@ -3,6 +3,12 @@
 State: g (3×3, row-major), the body velocity ξ (3), the shape r (2) and the shape velocity u (2), all at
 the current node. ξ is fixed by the constraints given (r, u) (and, for the snakeboard, the momentum
 along the allowed symmetry direction), so it is an output of the model, not a free input.
+
+Local coordinates (`retract`, `local`) follow the state layout without the dependent velocity: δ =
+(δ_g (3), the free velocity coordinates (`free_velocity_names`: none for the car, the snakeboard's speed
+c), δ_r (2), δ_u (2)); g moves by g·τ(δ_g) (default τ = exp, the integrators' map (3.39)), the rest is
+added, and ξ is recomputed from the constraints. `step` refuses a configuration off SE(2) by more than
+`lie.MEMBERSHIP_TOLERANCE` = 1e-6.
 """
 
 import math
@@ -41,6 +47,10 @@ def NonholonomicVehicle_(T):
 
         group = SE2
         shape_names = ()
+        free_velocity_names = ()
+        """The body-velocity coordinates the constraints leave free (in `retract`'s δ after δ_g)."""
+        symbolic_reason = ("the explicit update branches on values (the exponential arc's small-turn case, float fast "
+                           "paths), so it has no symbolic form")
 
         def __init__(self, h, alpha, name, converter=None):
             self.alpha = check_fraction(alpha, "alpha")
@@ -53,6 +63,42 @@ def NonholonomicVehicle_(T):
         def shape_velocity(self, state):
             """u from a state vector."""
             return _entries(state[14:16])
+
+        # ------------------------------------------------------------------ local coordinates
+        @property
+        def tangent_size(self):
+            """Length of δ in `retract` and `local`: 3 + the free velocity coordinates + 4 (module docstring)."""
+            return 7 + len(self.free_velocity_names)
+
+        def free_velocity(self, state):
+            """The free body-velocity coordinates of a state (`free_velocity_names`; subclasses)."""
+            return _entries(np.zeros(0))
+
+        def constrained_velocity(self, shape, shape_velocity, free):
+            """ξ from the shape r, the shape velocity u and the free coordinates (subclasses)."""
+            raise NotImplementedError
+
+        def retract(self, state, delta, map=None):
+            """state ⊕ δ: g·τ(δ_g) (τ = exp, or ``map``), the free velocity, r and u moved by their parts of
+            δ (module docstring), and ξ recomputed from the constraints: a consistent state for any δ."""
+            state, g = self._element_of(state, "state")
+            delta, f = self._delta_argument(delta), len(self.free_velocity_names)
+            moved = g @ self._chart(map, "exp")(delta[:3])
+            free = self.free_velocity(state) + delta[3: 3 + f]
+            r, u = self.shape(state) + delta[3 + f: 5 + f], self.shape_velocity(state) + delta[5 + f:]
+            return self._pack(moved, _entries(self.constrained_velocity(r, u, free)), _entries(r), _entries(u))
+
+        def local(self, state, reference, map=None):
+            """state ⊖ reference = (τ⁻¹(g_ref⁻¹ g), the differences of the free velocity, r and u): the δ
+            with ``retract(reference, δ) == state`` for states whose ξ satisfies the constraints (as every
+            state `initial_state` and `step` make does), while the relative turn stays below a half turn."""
+            state, g = self._element_of(state, "state")
+            reference, g_ref = self._element_of(reference, "reference")
+            relative = self.group.inverse(g_ref) @ g
+            return np.concatenate([_entries(self._chart(map, "exp").inv(relative)),
+                                   self.free_velocity(state) - self.free_velocity(reference),
+                                   self.shape(state) - self.shape(reference),
+                                   self.shape_velocity(state) - self.shape_velocity(reference)])
 
         def _pack(self, g, xi, r, u):
             return np.concatenate([_entries(np.asarray(g).ravel()), xi, r, u])

@@ -4,6 +4,15 @@ A vehicle's discrete state starts with its configuration g (n×n, row-major) and
 (k); nonholonomic vehicles append their shape r and shape velocity u. Subclasses define `group`,
 `control_names`, `initial_state` and `step(state, control) -> state`; the system's periodic update
 (period h, at t = 0, h, 2h, …) is exactly `step`, so a Diagram and a bare loop agree step for step.
+
+Scalar types: float and AutoDiffXd only (`ToAutoDiffXd`, `Linearize`). There is no symbolic form: the
+Lie-group steps solve an implicit equation by Newton iterations and the nonholonomic steps branch on
+values, so `ToSymbolic` raises `SymbolicNotSupported`, `ToSymbolicMaybe` returns None, and `step` refuses
+symbolic entries with the same error, before any arithmetic.
+
+States a step accepts: the configuration must be a group element to `lie.MEMBERSHIP_TOLERANCE` (1e-6 in
+the residual, e.g. max |RᵀR − I|), so adding 1e-6 to a rotation entry makes a state `step` refuses.
+Perturb states on the group with `retract` (and measure differences with `local`, its inverse) instead.
 """
 
 import sys
@@ -11,12 +20,18 @@ from functools import cache
 
 import numpy as np
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import FramePoseVector_, GeometryFrame, GeometryInstance, MakePhongIllustrationProperties, Rgba
-from pydrake.math import RigidTransform_, RotationMatrix_
+from pydrake.geometry import (FramePoseVector_, GeometryFrame, GeometryInstance, MakePhongIllustrationProperties,
+                              ProximityProperties, Rgba, Shape)
+from pydrake.math import RigidTransform, RigidTransform_, RotationMatrix_
 from pydrake.systems.framework import LeafSystem_
 
 from dgmc_drake.lie import _checks, to_rigid_transform
 from dgmc_drake.mechanics.lie_group import require_finite
+
+
+class SymbolicNotSupported(TypeError, RuntimeError):
+    """A vehicle was asked for a symbolic form (symbolic entries in `step`, or `ToSymbolic`): a `TypeError`,
+    and a `RuntimeError` as Drake's own refusal of an unsupported scalar conversion is."""
 
 
 @cache
@@ -28,13 +43,20 @@ def VehicleSystem_(T):
 
         Ports:
             control (input, vector): the vehicle's controls, sampled at the start of each step and held
-                over it; unconnected means zero.
+                over it. Required, as Drake's required inputs are: if it is neither connected nor fixed, the
+                first update raises a `RuntimeError` naming the vehicle and the port. For zero control
+                connect a `ConstantVectorSource` of zeros or ``FixValue`` the port with zeros.
             state (output, vector): the discrete state.
             pose (output, abstract `RigidTransform`): the configuration (SE(2) embedded in the plane z = 0,
                 SO(3) at the origin).
             velocity (output, vector): the body velocity ξ.
             geometry_pose (output, abstract `FramePoseVector`): the body frame's pose for `SceneGraph`,
                 once `register_geometry` has been called (empty before).
+
+        Local coordinates: `retract(state, delta)` moves a state on its manifold (the configuration
+        by g·τ(δ_g), the rest added) and `local(state, reference)` is its inverse; `tangent_size` is the
+        length of δ. Finite differences, linearisations and LQR in these coordinates never leave the
+        group (see the module docstring for the membership tolerance `step` applies).
         """
 
         group = None
@@ -66,6 +88,9 @@ def VehicleSystem_(T):
                                            self._calc_geometry_pose, prerequisites_of_calc=state_only)
             self._source_id = None
             self._frame_id = None
+            # TemplateSystem gives each class a ToSymbolic that fails with Drake's generic message; this
+            # one says why (the conversions declared are to float and AutoDiffXd only).
+            self.ToSymbolic = self._refuse_to_symbolic
 
         # ------------------------------------------------------------------ the model (subclasses)
         def initial_state(self, *args, **kwargs):
@@ -114,13 +139,67 @@ def VehicleSystem_(T):
         def _control(self, control):
             if control is None:
                 return np.zeros(len(self.control_names))
+            self._refuse_symbolic(control, "control")
             u = _checks.vector(control, "control", len(self.control_names))
             if u.ndim != 1:
                 raise ValueError(f"control must be a vector of shape ({len(self.control_names)},), got shape {u.shape}")
             return _checks.moderate(u, "control")
 
         def _state_argument(self, state):
+            self._refuse_symbolic(state, "state")
             return _checks.moderate(_checks.vector(state, "state", self.state_size), "state")
+
+        symbolic_reason = "its discrete update has no symbolic form"
+        """Why `step` has no symbolic form (subclasses say), for `SymbolicNotSupported`'s message."""
+
+        def _refuse_symbolic(self, value, name):
+            """`SymbolicNotSupported` if ``value`` holds `symbolic.Expression`/`Variable` entries."""
+            array = np.asarray(value) if not isinstance(value, np.ndarray) else value
+            if array.dtype == object and _checks.is_symbolic(array):
+                kind = next(type(e).__name__ for e in array.flat if isinstance(e, _checks._SYMBOLIC_TYPES))
+                raise SymbolicNotSupported(f"{_class_name(type(self))}.step takes float or AutoDiffXd values, got symbolic "
+                                           f"{kind} entries in {name}; {self.symbolic_reason}")
+
+        def _refuse_to_symbolic(self):
+            """`ToSymbolic`, refused: the vehicles convert to float and AutoDiffXd only (`SymbolicNotSupported`)."""
+            raise SymbolicNotSupported(f"{_class_name(type(self))} ({self.get_name()!r}) converts to float and AutoDiffXd only "
+                                       f"(ToAutoDiffXd, Linearize), not to symbolic.Expression: {self.symbolic_reason}; "
+                                       "ToSymbolicMaybe() returns None")
+
+        # ------------------------------------------------------------------ local coordinates
+        @property
+        def tangent_size(self):
+            """Length of the local coordinates δ of `retract` and `local` (subclasses)."""
+            raise NotImplementedError
+
+        def retract(self, state, delta, map=None):
+            """state ⊕ δ: the state moved in local coordinates δ (subclasses document the layout)."""
+            raise NotImplementedError
+
+        def local(self, state, reference, map=None):
+            """state ⊖ reference: the δ with ``retract(reference, δ) == state`` (subclasses)."""
+            raise NotImplementedError
+
+        def _chart(self, map, default):
+            """The group's τ map ``map`` ("cay" or "exp"; None: ``default``) for `retract` and `local`."""
+            name = default if map is None else map
+            if name not in ("cay", "exp"):
+                raise ValueError(f"map must be 'cay' or 'exp' (None: {default!r}), got {map!r}")
+            return self.group.tau(name)
+
+        def _delta_argument(self, delta):
+            self._refuse_symbolic(delta, "delta")
+            d = _checks.vector(delta, "delta", self.tangent_size)
+            if d.ndim != 1:
+                raise ValueError(f"delta must be a vector of shape ({self.tangent_size},), got shape {d.shape}")
+            return d
+
+        def _element_of(self, state, name):
+            """(state vector, its configuration checked as a group element) for `retract` and `local`."""
+            state = self._state_argument(state)
+            if state.ndim != 1:
+                raise ValueError(f"{name} must be one state vector of shape ({self.state_size},), got shape {state.shape}")
+            return state, self.group.checked_element(self.configuration(state), f"{name} configuration")
 
         def _next_state(self, state):
             """The state a step returns, or `ConvergenceError` if it is not finite (a diverged step)."""
@@ -136,7 +215,12 @@ def VehicleSystem_(T):
         # ------------------------------------------------------------------ Drake callbacks
         def _input(self, context):
             port = self.get_input_port(0)
-            return port.Eval(context) if port.HasValue(context) else np.zeros(len(self.control_names))
+            if not port.HasValue(context):
+                m = len(self.control_names)
+                raise RuntimeError(f"{self.get_name()}: input port 'control' ({m} entries: {', '.join(self.control_names)}) is "
+                                   "not connected; connect it (for zero control, a ConstantVectorSource of np.zeros("
+                                   f"{m})) or FixValue it: vehicle.GetInputPort('control').FixValue(context, np.zeros({m}))")
+            return port.Eval(context)
 
         def _update(self, context, discrete_state):
             discrete_state.set_value(self.step(self._state(context), self._input(context)))
@@ -177,24 +261,56 @@ def VehicleSystem_(T):
             """The shape drawn for the body (subclasses override)."""
             raise NotImplementedError
 
-        def register_geometry(self, scene_graph, shape=None, rgba=(0.8, 0.5, 0.2, 1.0)):
-            """Registers the body with `scene_graph` (a frame and one illustration shape).
+        def register_geometry(self, scene_graph, shape=None, rgba=(0.8, 0.5, 0.2, 1.0), proximity=True):
+            """Registers the body with `scene_graph`: a frame and its shapes, with the illustration role
+            and (``proximity``, default True) the proximity role, so the user's own SceneGraph queries
+            (distances, contacts against obstacles registered in the same SceneGraph) see the vehicle.
 
+            ``shape``: a Drake `Shape` (default `default_shape()`), or a sequence of shapes and
+            ``(pose, shape)`` pairs, the pose a `RigidTransform` or a 4×4 matrix in the body frame.
+            ``proximity``: True (empty `ProximityProperties`, enough for distance queries), False (no
+            proximity role), or the `ProximityProperties` to give every shape.
             Connect ``get_output_port("geometry_pose")`` to ``scene_graph.get_source_pose_port(source_id)``
-            (`connect_geometry` does both in a builder). Returns the source id.
+            (`connect_geometry` does both in a builder). Returns the source id; `geometry_ids` lists the
+            registered geometries.
             """
             if self._source_id is not None:
                 raise ValueError(f"{self.get_name()}: geometry is already registered")
+            pieces = _geometry_pieces(self.default_shape() if shape is None else shape)
+            if proximity is True:
+                properties = ProximityProperties()
+            elif proximity is False or proximity is None:
+                properties = None
+            elif isinstance(proximity, ProximityProperties):
+                properties = proximity
+            else:
+                raise TypeError(f"proximity must be True, False or ProximityProperties, got {type(proximity).__name__}")
+            illustration = MakePhongIllustrationProperties(np.asarray(Rgba(*rgba).rgba))
             self._source_id = scene_graph.RegisterSource(self.get_name())
             self._frame_id = scene_graph.RegisterFrame(self._source_id, GeometryFrame(f"{self.get_name()}_body"))
-            instance = GeometryInstance(RigidTransform_[float](), shape or self.default_shape(), f"{self.get_name()}_shape")
-            instance.set_illustration_properties(MakePhongIllustrationProperties(np.asarray(Rgba(*rgba).rgba)))
-            scene_graph.RegisterGeometry(self._source_id, self._frame_id, instance)
+            self._geometry_ids = []
+            for i, (pose, piece) in enumerate(pieces):
+                name = f"{self.get_name()}_shape" + ("" if len(pieces) == 1 else f"_{i}")
+                instance = GeometryInstance(pose, piece, name)
+                instance.set_illustration_properties(illustration)
+                if properties is not None:
+                    instance.set_proximity_properties(properties)
+                self._geometry_ids.append(scene_graph.RegisterGeometry(self._source_id, self._frame_id, instance))
             return self._source_id
 
-        def connect_geometry(self, builder, scene_graph, shape=None):
+        @property
+        def geometry_ids(self):
+            """The `GeometryId`s `register_geometry` registered, in the order of its shapes (empty before)."""
+            return list(getattr(self, "_geometry_ids", ()))
+
+        @property
+        def frame_id(self):
+            """The body's `FrameId` in the SceneGraph (None before `register_geometry`)."""
+            return self._frame_id
+
+        def connect_geometry(self, builder, scene_graph, shape=None, rgba=(0.8, 0.5, 0.2, 1.0), proximity=True):
             """`register_geometry` and the connection of geometry_pose to the scene graph, in `builder`."""
-            source_id = self.register_geometry(scene_graph, shape)
+            source_id = self.register_geometry(scene_graph, shape, rgba, proximity)
             builder.Connect(self.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source_id))
             return source_id
 
@@ -208,6 +324,51 @@ def _entries(values):
     """A vector of floats, or of Drake scalars (AutoDiffXd) kept as objects."""
     array = np.asarray(values)
     return array if array.dtype == object else array.astype(float)
+
+
+def _class_name(cls):
+    """The vehicle's public name (its template's, e.g. "Helicopter" for `Helicopter_[float]`)."""
+    from pydrake.common.cpp_template import TemplateBase
+
+    module = sys.modules.get(cls.__module__)
+    for attribute, value in (vars(module).items() if module is not None else ()):
+        if isinstance(value, TemplateBase) and value.get_param_set(cls):
+            return attribute.rstrip("_")
+    return cls.__name__
+
+
+def _geometry_pieces(shape):
+    """[(RigidTransform, Shape)] from one Shape, one (pose, Shape) pair, or a sequence of Shapes and pairs;
+    a pose is a `RigidTransform` or a 4×4 SE(3) matrix."""
+    from dgmc_drake.lie import SE3
+
+    def is_pose(value):
+        if isinstance(value, RigidTransform):
+            return True
+        try:
+            return np.shape(value) == (4, 4)
+        except ValueError:  # ragged
+            return False
+
+    def is_pair(item):
+        return isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], Shape) and is_pose(item[0])
+
+    items = [shape] if isinstance(shape, Shape) or is_pair(shape) else list(shape) if isinstance(shape, (list, tuple)) else []
+    if not items:
+        raise TypeError(f"shape must be a Drake Shape, a (pose, Shape) pair or a non-empty sequence of them, got {shape!r}")
+    pieces = []
+    for i, item in enumerate(items):
+        if isinstance(item, Shape):
+            pieces.append((RigidTransform(), item))
+            continue
+        if not is_pair(item):
+            raise TypeError(f"shape[{i}] must be a Drake Shape or a (pose, Shape) pair, got {item!r}")
+        pose, piece = item
+        if not isinstance(pose, RigidTransform):
+            name = f"shape[{i}] pose"
+            pose = RigidTransform(np.asarray(SE3.checked_element(_checks.moderate(_checks.as_array(pose, name), name), name), float))
+        pieces.append((pose, piece))
+    return pieces
 
 
 def _rebuild_vehicle(module, template, param, parameters, name):

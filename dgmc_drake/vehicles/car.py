@@ -41,6 +41,7 @@ def Car_(T):
 
         State (16): g (3×3 row-major), ξ = (ω, v, v⊥), r = (ψ, σ), u = (ψ̇, σ̇).
         Control: (f^ψ rear-wheel torque N·m, u^σ rate of σ = tan(steering) in 1/s).
+        Local coordinates (`retract`, `local`): δ = (δ_g, δ_r, δ_u) ∈ R⁷; ξ follows from (r, u) by (3.41).
         """
 
         control_names = ("wheel_torque", "steering_rate")
@@ -69,6 +70,10 @@ def Car_(T):
             """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
             rho, l = self.wheel_radius, self.axle_distance
             return np.array([rho / l * shape[1] * shape_velocity[0], rho * shape_velocity[0], 0.0])
+
+        def constrained_velocity(self, shape, shape_velocity, free):
+            """ξ = −𝒜(r)u (3.41): the car's constraints leave no velocity free."""
+            return self.body_velocity(shape, shape_velocity)
 
         def initial_state(self, configuration=None, shape=None, shape_velocity=None):
             """The state for pose g (default identity), shape (ψ, σ) and shape velocity (ψ̇, σ̇) (default 0)."""

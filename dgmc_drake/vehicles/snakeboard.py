@@ -47,10 +47,13 @@ def Snakeboard_(T):
         State (16): g (3×3 row-major), ξ = (ω, v_x, v_y), r = (ψ, φ), u = (ψ̇, φ̇). The steering must stay
         away from ±π/2, where the constraints degenerate.
         Control: (f_ψ rotor torque, f_φ steering torque), N·m.
+        Local coordinates (`retract`, `local`): δ = (δ_g, δ_c, δ_r, δ_u) ∈ R⁸, c the speed along the
+        allowed direction, ξ = c (tan φ/l, −1, 0) (3.42).
         """
 
         control_names = ("rotor_torque", "steering_torque")
         shape_names = ("rotor_angle", "steering_angle")
+        free_velocity_names = ("speed",)
 
         def _construct(self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5,
                        converter=None):
@@ -92,6 +95,15 @@ def Snakeboard_(T):
             determinant = a11 * a22 - a12 * a21
             return ((momentum * a22 - a12 * rotor_momentum) / determinant,
                     (a11 * rotor_momentum - a21 * momentum) / determinant)
+
+        def free_velocity(self, state):
+            """(c,): the speed along the allowed direction, ξ = c (tan φ/l, −1, 0), so c = −v_x."""
+            return -self.velocity(state)[1:2]
+
+        def constrained_velocity(self, shape, shape_velocity, free):
+            """ξ = c (tan φ/l, −1, 0) for the steering φ = r[1] and the free speed c = free[0] (3.42)."""
+            phi, c = shape[1], free[0]
+            return np.array([c * scalar_math(phi).tan(phi) / self.half_length, -c, 0.0 * c])
 
         def momentum(self, state):
             """μ₁ = ⟨∂ℓ/∂ξ, e₁(r)⟩ at the node of `state`."""
