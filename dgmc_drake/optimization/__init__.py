@@ -7,7 +7,8 @@ from dgmc_drake.optimization.indirect import FullyActuatedIndirect, IndirectSolu
 from dgmc_drake.optimization.initialization import initial_guess, resample
 from dgmc_drake.optimization.refinement import resolutions, solve_with_refinement
 from dgmc_drake.optimization.shooting import DiscreteUpdateProblem
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory, StepMismatchError
+from dgmc_drake.optimization.transcription import GuessPenetrationWarning
 
-__all__ = ["DiscreteUpdateProblem", "DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "UnderactuatedIndirect", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "SOLVERS", "initial_guess", "resample",
+__all__ = ["DiscreteUpdateProblem", "DmocProblem", "DmocSolution", "FullyActuatedIndirect", "IndirectSolution", "UnderactuatedIndirect", "solve_indirect_with_refinement", "DiscreteTrajectory", "FORCE_RULES", "GuessPenetrationWarning", "StepMismatchError", "SOLVERS", "initial_guess", "resample",
            "resolutions", "solve_with_refinement"]

@@ -19,6 +19,11 @@ Formulation (lifted: the configurations stay variables, as in (2.16)):
 - Bounds on ξ, c and h; costs: control effort ½∫uᵀWu dt over the inputs (not the control parameters)
   in the rule's quadrature, time N h with a weight, and `add_running_cost` for your own.
 
+Named access for your own costs and constraints: `problem.configuration(k)`, `position(k)`, `rotation(k)`,
+`velocity(k)`, `control(k)`, `time_step()`; the variables' names say what they are ('g3_p(1)', 'xi2(0)',
+'c5(thrust_left)', 'h'; `DmocProblem`'s docstring). The solution steps at its own h (T/N), which need not
+be ``vehicle.h``: `DmocSolution.vehicle()` is the vehicle at that step.
+
 `DmocProblem(..., force_rule=...)` returns the rule's class, all of them subclasses of the one
 transcription core (`dgmc_drake.optimization.transcription`); the solver harness is
 `dgmc_drake.optimization.solvers`. Both are re-exported here under their old names.
@@ -27,10 +32,12 @@ transcription core (`dgmc_drake.optimization.transcription`); the solver harness
 from dgmc_drake.optimization.galerkin import GalerkinProblem  # importing a rule's module registers it
 from dgmc_drake.optimization.midpoint import MidpointProblem, NodalProblem
 from dgmc_drake.optimization.solvers import (IPOPT_DEFAULTS, SNOPT_DEFAULTS, SOLVERS, SolverAborted, max_violation,
-                                             run_solver, snopt_iterations, snopt_status)
-from dgmc_drake.optimization.transcription import (FORCE_RULES, DmocProblem, DmocSolution, checked_state, goal_error,
-                                                   velocity_subspace_basis)
+                                             options_for, run_solver, snopt_iterations, snopt_status)
+from dgmc_drake.optimization.trajectory import StepMismatchError
+from dgmc_drake.optimization.transcription import (FORCE_RULES, DmocProblem, DmocSolution, GuessPenetration,
+                                                   GuessPenetrationWarning, checked_state, goal_error, velocity_subspace_basis)
 
 __all__ = ["DmocProblem", "DmocSolution", "MidpointProblem", "NodalProblem", "GalerkinProblem", "FORCE_RULES", "SOLVERS",
            "SNOPT_DEFAULTS", "IPOPT_DEFAULTS", "SolverAborted", "checked_state", "goal_error", "max_violation", "run_solver",
-           "snopt_iterations", "snopt_status", "velocity_subspace_basis"]
+           "snopt_iterations", "snopt_status", "velocity_subspace_basis", "GuessPenetration", "GuessPenetrationWarning",
+           "StepMismatchError", "options_for"]

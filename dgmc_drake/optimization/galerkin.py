@@ -20,7 +20,8 @@ for τ = exp on AutoDiffXd), the reconstruction's analytically.
 import numpy as np
 
 from dgmc_drake.mechanics.galerkin import GalerkinScheme, segment_terms, segment_terms_batch
-from dgmc_drake.optimization.transcription import BlockConstraint, DmocProblem, Layout, Scatter, blocks, register, row_jacobians
+from dgmc_drake.optimization.transcription import (BlockConstraint, DmocProblem, Layout, Scatter, blocks, named_variables, register,
+                                                   row_jacobians)
 from dgmc_drake.optimization.trajectory import straight_internal
 
 
@@ -44,8 +45,9 @@ class GalerkinProblem(DmocProblem):
 
     def _add_variables(self):
         N, dim = self.N, self.group.dim
-        self.internal = self.prog.NewContinuousVariables(N, self.scheme.internal_count * dim, "beta")
-        self.node_momenta = self.prog.NewContinuousVariables(N + 1, dim, "m")
+        self.internal = named_variables(self.prog, [[f"beta{k}_{i + 1}({j})" for i in range(self.scheme.internal_count) for j in range(dim)]
+                                                    for k in range(N)])
+        self.node_momenta = named_variables(self.prog, [[f"m{k}({j})" for j in range(dim)] for k in range(N + 1)])
         start = self.momentum(self.start[1])
         self._start_box = self.prog.AddBoundingBoxConstraint(start, start, self.node_momenta[0])
         self._goal_box = None

@@ -18,6 +18,8 @@ vee((E − E⁻¹)/2) = 0, E = g_goal⁻¹ g_N (n equations), and chosen final s
 since ξ = c (tan φ/l, −1, 0) has one free entry). Cost: Σ (h/2) u_kᵀWu_k.
 """
 
+import warnings
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import MathematicalProgram
@@ -25,6 +27,7 @@ from pydrake.solvers import MathematicalProgram
 from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.direct import DmocSolution, goal_error, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.optimization.transcription import GuessPenetrationWarning, guess_penetration
 
 
 class DiscreteUpdateProblem:
@@ -159,16 +162,22 @@ class DiscreteUpdateProblem:
     def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
         """Solves from ``initial_guess`` (controls (N, m), rolled out for the states; default zero).
         Returns a `DmocSolution` whose trajectory's g are the node configurations, xi the node body
-        velocities, controls the per-step controls; ``states`` (N+1, size) is set on it too."""
+        velocities, controls the per-step controls; ``states`` (N+1, size) is set on it too. A guess
+        through obstacles of clearance constraints is reported as by `DmocProblem.solve`."""
         if initial_guess is not None or np.all(np.isnan(self.prog.initial_guess())):
             self.set_initial_guess(np.zeros(self.controls.shape) if initial_guess is None else initial_guess)
+        penetration = guess_penetration(self.prog, self.prog.initial_guess())
+        if penetration is not None:
+            warnings.warn(penetration.message, GuessPenetrationWarning, stacklevel=2)
         result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
+        if penetration is not None and not success and violation > tolerance:  # an infeasible end, not a stall
+            status += f"; {penetration.failure_note}"
         states = np.vstack([self.start, result.GetSolution(self.states)])
         n = self.group.n
         g = states[:, : n * n].reshape(-1, n, n)
         xi = states[:-1, n * n: n * n + self.group.dim]
         trajectory = DiscreteTrajectory(g, xi, result.GetSolution(self.controls), self.h, "held")
         solution = DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
-                                trajectory, result)
+                                trajectory, result, guess_penetration=penetration, source_vehicle=self.vehicle)
         solution.states = states
         return solution

@@ -1,6 +1,7 @@
 """The solver harness of every program in the toolkit: SNOPT or IPOPT with our defaults, the iteration
 count read from the solver's log, and an independent re-check of every constraint at the returned point."""
 
+import copy
 import os
 import re
 import tempfile
@@ -20,27 +21,47 @@ measured (the snakeboard gait: 6.6 s of 8.3 s in factorisation over 40 iteration
 0.25 s of 1.0 s, and the same iterates)."""
 
 
+def options_for(solver, options=None):
+    """A pydrake `SolverOptions` for "snopt" or "ipopt": our defaults (`SNOPT_DEFAULTS`,
+    `IPOPT_DEFAULTS`), then ``options`` ({name: value}, overriding them)."""
+    if solver not in SOLVERS:
+        raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+    engine = SnoptSolver if solver == "snopt" else IpoptSolver
+    defaults = SNOPT_DEFAULTS if solver == "snopt" else IPOPT_DEFAULTS
+    result = SolverOptions()
+    for key, value in {**defaults, **(options or {})}.items():
+        result.SetOption(engine.id(), key, value)
+    return result
+
+
 def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
-    """Solves ``prog`` with "snopt" or "ipopt" (our defaults, then ``solver_options``), reading the
-    iteration count from the solver's log and re-checking every constraint ourselves. Returns (result,
-    solve time, iterations, max violation, success, status), success meaning the solver's optimum
-    *and* a violation within ``tolerance``. A solver that aborts on an exception from a cost or
-    constraint raises `SolverAborted` with that message; Ctrl-C during a solve raises `KeyboardInterrupt`."""
+    """Solves ``prog`` with "snopt" or "ipopt", reading the iteration count from the solver's log and
+    re-checking every constraint ourselves. ``solver_options`` is a {name: value} dict (our defaults,
+    then it: `options_for`) or a pydrake `SolverOptions`, used as given. Either way only output options
+    are added, where absent: the log file (and IPOPT's print levels), which do not change the iterates.
+    Returns (result, solve time, iterations, max violation, success, status), success meaning the
+    solver's optimum *and* a violation within ``tolerance``. A solver that aborts on an exception from a
+    cost or constraint raises `SolverAborted` with that message; Ctrl-C during a solve raises `KeyboardInterrupt`."""
     if solver not in SOLVERS:
         raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
     engine = SnoptSolver() if solver == "snopt" else IpoptSolver()
     if not engine.available() or not engine.enabled():
         raise RuntimeError(f"{solver} is not available in this Drake build")
-    options = SolverOptions()
+    if isinstance(solver_options, SolverOptions):
+        options = copy.deepcopy(solver_options)
+    else:
+        options = options_for(solver, solver_options)
     handle, log = tempfile.mkstemp(prefix=f"dgmc-{solver}-", suffix=".log")
     os.close(handle)
+    given = options.options
     if solver == "snopt":
-        options.SetOption(CommonSolverOption.kPrintFileName, log)
-        defaults = SNOPT_DEFAULTS
+        if "kPrintFileName" not in given.get("Drake", {}):
+            options.SetOption(CommonSolverOption.kPrintFileName, log)
     else:
-        defaults = {"output_file": log, "file_print_level": 4, "print_level": 0, **IPOPT_DEFAULTS}
-    for key, value in {**defaults, **(solver_options or {})}.items():
-        options.SetOption(engine.solver_id(), key, value)
+        own = given.get(engine.solver_id().name(), {})
+        for key, value in {"output_file": log, "file_print_level": 4, "print_level": 0}.items():
+            if key not in own:
+                options.SetOption(engine.solver_id(), key, value)
     began = _time.perf_counter()
     try:
         try:

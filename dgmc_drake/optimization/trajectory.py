@@ -20,6 +20,12 @@ Force rule "nodal" ((2.39), the rule of the indirect method, Prop. 2–3): contr
 nodes, each an impulse h F(g_k, c_k) applied at t_k. Its continuous signal is the impulse-preserving
 hold: c_k on [t_k − h/2, t_k + h/2], with the end values doubled on their half intervals ([0, h/2] and
 [T − h/2, T]) so that every node's impulse h c_k is kept.
+
+The time step. A trajectory's ``h`` is the step it was solved at: T/N for ``DmocProblem(...,
+duration=T)`` and the solved value for a free final time, not necessarily the vehicle's own ``h``. A
+vehicle stepping at another h (its `simulate`, its LeafSystem's periodic update) does not reproduce the
+trajectory from its controls. `resimulate` always steps at the trajectory's h; for the rest, build the
+vehicle at that step (`vehicle_at_step`, or `DmocSolution.vehicle`), or check it (`check_vehicle`).
 """
 
 from dataclasses import dataclass
@@ -36,7 +42,8 @@ class DiscreteTrajectory:
     """g (N+1, n, n), xi (N, k), controls — the vehicle's full control vector per segment, (N, m), or
     per node under the nodal rule, (N+1, m) — the time step h and the force rule ("midpoint", "nodal",
     or "held": controls held over each step of a `DiscreteUpdateProblem`). ``controls[:, j]``
-    follows ``vehicle.control_names[j]``."""
+    follows ``vehicle.control_names[j]``. ``h`` is the step the trajectory was solved at, which may
+    differ from ``vehicle.h`` (module docstring: `vehicle_at_step`, `check_vehicle`)."""
 
     g: np.ndarray
     xi: np.ndarray
@@ -63,11 +70,26 @@ class DiscreteTrajectory:
     def duration(self):
         return self.h * self.N
 
+    def vehicle_at_step(self, vehicle):
+        """``vehicle`` itself if it steps at this trajectory's h, else a new vehicle of the same model
+        (`parameters()`) and name stepping at h, whose `simulate` and LeafSystem reproduce a midpoint-rule
+        trajectory from its controls (`resimulate` covers the other rules)."""
+        return vehicle if steps_at(vehicle, self.h) else rebuilt_vehicle(vehicle, self.h)
+
+    def check_vehicle(self, vehicle):
+        """Raises `StepMismatchError` if ``vehicle.h`` is not this trajectory's h (the controls would be
+        held over steps of another length); returns ``vehicle`` otherwise."""
+        if not steps_at(vehicle, self.h):
+            raise StepMismatchError(f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the trajectory was solved at "
+                                    f"h = {self.h!r} s: use solution.vehicle() or trajectory.vehicle_at_step(vehicle)")
+        return vehicle
+
     def resimulate(self, vehicle, initial_velocity):
         """(g, ν) at the nodes from stepping ``vehicle``'s integrator from (g_0, ν_0) with the controls
         (held per segment, or as node impulses under the nodal rule): an independent check of a
-        solution, the optimiser never calls it. ν_k is the node velocity (momentum 𝕀ν_k arriving at
-        node k, after its impulse under the nodal rule), so ν_N is to be compared with ξ(T)."""
+        solution, the optimiser never calls it. It steps at the trajectory's h, whatever ``vehicle.h``.
+        ν_k is the node velocity (momentum 𝕀ν_k arriving at node k, after its impulse under the nodal
+        rule), so ν_N is to be compared with ξ(T)."""
         integrator = _integrator(vehicle, self.h)
         g, nu = [self.g[0]], [np.asarray(initial_velocity, dtype=float)]
         if self.force_rule == "midpoint":
@@ -111,10 +133,14 @@ class DiscreteTrajectory:
         """A Drake `PiecewisePose` through the node poses (linear in position, geodesic in rotation)."""
         return PiecewisePose.MakeLinear(list(self.time), self.poses(vehicle))
 
-    def controls_piecewise(self):
+    def controls_piecewise(self, vehicle=None):
         """The impulse-preserving hold of the controls as a Drake `PiecewisePolynomial` (see the module
         docstring): c_k on [t_k, t_{k+1}) (midpoint rule), the half-shifted hold (nodal rule), or the
-        first-order hold through the node controls (Galerkin rule)."""
+        first-order hold through the node controls (Galerkin rule). A vehicle's LeafSystem reproduces the
+        trajectory from it only if it steps at the trajectory's h: given ``vehicle``, that is checked
+        first (`check_vehicle`)."""
+        if vehicle is not None:
+            self.check_vehicle(vehicle)
         if self.force_rule == "galerkin":
             return PiecewisePolynomial.FirstOrderHold(self.time, self.controls.T)
         if self.force_rule in ("midpoint", "held"):
@@ -124,6 +150,26 @@ class DiscreteTrajectory:
         values = self.controls.copy()
         values[[0, -1]] *= 2
         return PiecewisePolynomial.ZeroOrderHold(breaks, np.vstack([values, values[-1:]]).T)
+
+
+class StepMismatchError(ValueError):
+    """A vehicle stepping at another h than the trajectory it is to reproduce."""
+
+
+def steps_at(vehicle, h):
+    """Whether ``vehicle.h`` is the step h (to rounding: T/N computed twice)."""
+    return abs(float(vehicle.h) - float(h)) <= 1e-12 * max(abs(float(h)), 1e-300)
+
+
+def rebuilt_vehicle(vehicle, h, parameters=None):
+    """A new vehicle of ``vehicle``'s class and name from ``parameters`` (default its `parameters()`, the
+    constructor's keywords) with the time step h."""
+    parameters = vehicle.parameters() if parameters is None else parameters
+    if "h" not in parameters:
+        raise ValueError(f"vehicle {vehicle.get_name()!r}: its parameters() have no 'h', so it cannot be rebuilt at h = {h!r}")
+    fresh = type(vehicle)(**{**parameters, "h": float(h)})
+    fresh.set_name(vehicle.get_name())
+    return fresh
 
 
 def straight_internal(scheme, xi):

@@ -8,15 +8,20 @@ analytic Jacobians and their sparsity declared to the solver (`add_numpy_constra
 per block and solver evaluation, every knot of the block in one batched numpy pass.
 """
 
+import copy
+import re
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
-from pydrake.solvers import MathematicalProgram
+from pydrake.solvers import MathematicalProgram, SolverOptions
+from pydrake.symbolic import Variable
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.optimization.solvers import run_solver
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.lie.translations import Translations
+from dgmc_drake.optimization.solvers import SOLVERS, options_for, run_solver
+from dgmc_drake.optimization.trajectory import DiscreteTrajectory, rebuilt_vehicle, steps_at
 
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
 KNOTS_PER_CONSTRAINT = 8
@@ -73,6 +78,48 @@ def add_numpy_constraint(prog, evaluate, variables, lower, upper, sparsity=None,
 def blocks(count, size=KNOTS_PER_CONSTRAINT):
     """[range] of consecutive indices 0..count−1 in blocks of at most ``size``."""
     return [range(start, min(start + size, count)) for start in range(0, count, size)]
+
+
+# ---------------------------------------------------------------------- named decision variables
+_new_variable = np.frompyfunc(Variable, 1, 1)
+"""Variable(name) over an array of names (continuous, Variable's default type)."""
+
+
+def named_variables(prog, names):
+    """Continuous decision variables named ``names`` (an array of str; the result has its shape), added
+    to ``prog`` in column-major order, the order of ``NewContinuousVariables``: the solvers see the same
+    program as with Drake's own names."""
+    names = np.asarray(names, dtype=object)
+    variables = np.asarray(_new_variable(names), dtype=object).reshape(names.shape)
+    if variables.size:
+        prog.AddDecisionVariables(variables.ravel(order="F"))
+    return variables
+
+
+def configuration_blocks(group):
+    """(r, d): g's rotation block is g[:r, :r] and its position g[:d, n−1]; either None when the group
+    has none (SE(2): (2, 2), SE(3): (3, 3), SO(3): (3, None), Rᵈ: (None, d), other groups (None, None))."""
+    n = group.n
+    if group.name in ("SE2", "SE3"):
+        return n - 1, n - 1
+    if group.name == "SO3":
+        return 3, None
+    if isinstance(group, Translations):
+        return None, n - 1
+    return None, None
+
+
+def configuration_entry_name(group, k, entry):
+    """The name of g_k's flat entry ``entry`` (row-major): 'g{k}_R(a,b)' in the rotation block,
+    'g{k}_p(a)' in the position column, 'g{k}(a,b)' otherwise."""
+    n = group.n
+    a, b = divmod(int(entry), n)
+    r, d = configuration_blocks(group)
+    if r is not None and a < r and b < r:
+        return f"g{k}_R({a},{b})"
+    if d is not None and b == n - 1 and a < d:
+        return f"g{k}_p({a})"
+    return f"g{k}({a},{b})"
 
 
 # ---------------------------------------------------------------------- checks shared by the rules
@@ -171,6 +218,87 @@ def row_jacobians(function, V, complex_step=True):
     return np.array(values), np.array(jacobians)
 
 
+class GuessPenetrationWarning(UserWarning):
+    """`DmocProblem.solve`: the initial guess penetrates obstacles of the program's clearance constraints."""
+
+
+@dataclass
+class GuessPenetration:
+    """Where an initial guess penetrates obstacles: ``where`` the clearance bindings' places (their
+    descriptions without "clearance ", e.g. "knot 5"), ``deepest`` the most negative signed distance (m)
+    and ``deepest_at`` its place, ``constrained`` how many clearance bindings the program has."""
+
+    where: list
+    deepest: float
+    deepest_at: str
+    constrained: int
+
+    @property
+    def message(self):
+        """The warning's text: where, how deep, and the remedies."""
+        return (f"the initial guess penetrates obstacles at {_places(self.where)} ({len(self.where)} of {self.constrained} "
+                f"clearance constraints), deepest {self.deepest:.3g} m at {self.deepest_at}: {self.hint}")
+
+    @property
+    def failure_note(self):
+        """What the status of a solve that failed at an infeasible point adds."""
+        return f"the initial guess penetrated obstacles (deepest {self.deepest:.3g} m at {self.deepest_at}): {self.hint}"
+
+    @property
+    def hint(self):
+        """The remedies, for a failed solve's status."""
+        return ("a guess through an obstacle often ends infeasible (SNOPT) or in long IPOPT runs; start around the "
+                "obstacles with dgmc_drake.optimization.initialization.through_points(problem, points) or deform them "
+                "by continuation (dgmc_drake.homotopy.solve_by_continuation)")
+
+
+def _places(where):
+    """'knots 3..5, 9' from ['knot 3', 'knot 4', 'knot 5', 'knot 9'] (other places listed as they are)."""
+    kinds, other = {}, []
+    for place in where:
+        match = re.fullmatch(r"(\w+) (\d+)", place)
+        if match:
+            kinds.setdefault(match.group(1), []).append(int(match.group(2)))
+        else:
+            other.append(place)
+    parts = []
+    for kind, numbers in kinds.items():
+        runs, numbers = [], sorted(set(numbers))
+        for number in numbers:
+            if runs and number == runs[-1][1] + 1:
+                runs[-1][1] = number
+            else:
+                runs.append([number, number])
+        text = ", ".join(f"{a}" if a == b else f"{a}..{b}" for a, b in runs)
+        parts.append(f"{kind}{'s' if len(numbers) > 1 else ''} {text}")
+    return "; ".join(parts + other)
+
+
+def guess_penetration(prog, x):
+    """A `GuessPenetration` if the program's clearance constraints (bindings whose description starts
+    with "clearance") are negative at the values x somewhere, else None (also without such
+    constraints; bindings whose variables have no finite values in x are skipped)."""
+    where, deepest, deepest_at, constrained = [], np.inf, None, 0
+    for binding in prog.GetAllConstraints():
+        description = binding.evaluator().get_description()
+        if not description.startswith("clearance"):
+            continue
+        constrained += 1
+        if not np.all(np.isfinite(x[prog.FindDecisionVariableIndices(binding.variables())])):
+            continue
+        try:
+            values = np.atleast_1d(prog.EvalBinding(binding, x))
+        except (RuntimeError, ValueError):  # a guess the constraint cannot evaluate: the solver will say so
+            continue
+        if not np.all(np.isfinite(values)) or values.min() >= 0:
+            continue
+        place = description[len("clearance"):].strip() or description
+        where.append(place)
+        if values.min() < deepest:
+            deepest, deepest_at = float(values.min()), place
+    return GuessPenetration(where, deepest, deepest_at, constrained) if where else None
+
+
 @dataclass
 class DmocSolution:
     """What `DmocProblem.solve` returns.
@@ -178,7 +306,10 @@ class DmocSolution:
     ``success`` is the solver's own verdict (SNOPT info 1; IPOPT success or stop at an acceptable point)
     *and* our re-check: the largest violation of any constraint of the program, evaluated on the returned
     point, is within ``tolerance``. ``iterations`` are major iterations (SNOPT) or iterations (IPOPT),
-    parsed from the solver's log.
+    parsed from the solver's log. ``h`` is the time step the program was solved at (T/N for a given
+    duration, the solved step for a free one), which need not be the vehicle's own ``h``: `vehicle()` is
+    the vehicle stepping at it. ``guess_penetration`` is the `GuessPenetration` of the initial guess, or
+    None (see `DmocProblem.solve`).
     """
 
     success: bool
@@ -190,6 +321,30 @@ class DmocSolution:
     max_constraint_violation: float
     trajectory: DiscreteTrajectory
     result: object = field(repr=False)
+    h: float = None
+    guess_penetration: GuessPenetration = None
+    source_vehicle: object = field(default=None, repr=False)
+    vehicle_parameters: dict = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if self.h is None and self.trajectory is not None:
+            self.h = self.trajectory.h
+
+    def vehicle(self):
+        """A new vehicle of the solved model (the parameters at solve time) stepping at the solution's
+        ``h``: its `simulate` and its LeafSystem reproduce a midpoint-rule trajectory from the controls,
+        where the problem's vehicle, stepping at its own h, may not (`trajectory.resimulate` covers every
+        rule at the solution's h)."""
+        if self.source_vehicle is None:
+            raise ValueError("this DmocSolution has no vehicle to rebuild (source_vehicle is None)")
+        if self.vehicle_parameters is None and steps_at(self.source_vehicle, self.h):
+            return self.source_vehicle
+        return rebuilt_vehicle(self.source_vehicle, self.h, self.vehicle_parameters)
+
+    def check_vehicle(self, vehicle):
+        """Raises `StepMismatchError` if ``vehicle`` steps at another h than the solution (see
+        `DiscreteTrajectory.check_vehicle`); returns ``vehicle`` otherwise."""
+        return self.trajectory.check_vehicle(vehicle)
 
 
 class DmocProblem:
@@ -201,7 +356,10 @@ class DmocProblem:
         start: (g(0), ξ(0)), fixed. A configuration is an (n, n) group element.
         goal: (g(T), ξ(T)); either entry may be None (free), or goal=None for both free.
         h: fixed time step (default ``vehicle.h``); or give ``duration``.
-        duration: a fixed final time T (h = T/N), or a pair (T_min, T_max) for a free final time.
+        duration: a fixed final time T (h = T/N), or a pair (T_min, T_max) for a free final time (h is
+            then a variable). Either way the program steps at its own h, not ``vehicle.h``: re-simulate
+            a solution with `DmocSolution.vehicle()` (the vehicle at the solved h) or
+            `DiscreteTrajectory.resimulate`, which steps at the trajectory's h.
         effort_weight: W, a scalar or a vector over the inputs (default 1); 0 drops the effort cost.
         time_weight: weight on the final time N h (default 0).
         velocity_bounds, control_bounds: (lower, upper), scalars or vectors (±inf allowed).
@@ -216,6 +374,14 @@ class DmocProblem:
     Built once, a problem is solved again for new boundary states (`set_start`, `set_goal`) and bounds
     (`set_velocity_bounds`, `set_control_bounds`) without rebuilding its program; the vehicle's force
     model is read at every evaluation, so e.g. `Boat.set_wind` changes the program too.
+
+    Your own costs and constraints go on ``prog`` through the accessors `configuration(k)`,
+    `position(k)`, `rotation(k)` (knots k = 0..N; k = 0 is the fixed start, floats), `velocity(k)`
+    (segments 0..N−1), `control(k)` (segments, or nodes 0..N under the nodal and Galerkin rules) and
+    `time_step()`; negative k count from the end. The decision variables are named for what they are:
+    'g{k}_R(a,b)' and 'g{k}_p(a)' the rotation and position entries of g_k (k = 1..N; 'g{k}(a,b)' for
+    other groups), 'xi{k}(j)' ξ_k's component j, 'c{k}(name)' control ``name`` of c_k, 'h' the free step,
+    and under the Galerkin rule 'beta{k}_{i}(j)' β_i of segment k and 'm{k}(j)' node k's momentum.
     """
 
     force_rule = None
@@ -263,7 +429,7 @@ class DmocProblem:
             t_min, t_max = _checks.positive(t_min, "duration T_min"), _checks.positive(t_max, "duration T_max")
             if not t_min <= t_max:
                 raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max, got {duration!r}")
-            self.h = prog.NewContinuousVariables(1, "h")[0]
+            self.h = named_variables(prog, ["h"])[0]
             self.h_bounds = (t_min / N, t_max / N)
             prog.AddBoundingBoxConstraint(*self.h_bounds, self.h)
         else:
@@ -281,11 +447,12 @@ class DmocProblem:
         self.momentum_matrix = self.inertia if self.subspace is None else self._projector @ self.inertia
         self._check_rule(stages)
 
-        self.xi = prog.NewContinuousVariables(N, group.dim, "xi")
-        self.controls = prog.NewContinuousVariables(self.control_knots, self.control_size, "c")
+        self.xi = named_variables(prog, [[f"xi{k}({j})" for j in range(group.dim)] for k in range(N)])
+        self.controls = named_variables(prog, [[f"c{k}({name})" for name in names] for k in range(self.control_knots)])
         self.mask = free_entries(group)
         self._mask_index = np.flatnonzero(self.mask.ravel())
-        self.g_variables = prog.NewContinuousVariables(N, len(self._mask_index), "g")
+        self.g_variables = named_variables(prog, [[configuration_entry_name(group, k, e) for e in self._mask_index]
+                                                  for k in range(1, N + 1)])
         self.g = [self.start[0]] + list(self.configurations(self.g_variables))
         if self.complement is not None:
             for k in range(N):
@@ -306,6 +473,50 @@ class DmocProblem:
             self.goal_binding = add_numpy_constraint(prog, self._goal_constraint, self.g_variables[N - 1], np.zeros(group.dim),
                                                      np.zeros(group.dim), description="goal configuration")
         self._add_costs(effort_weight, time_weight)
+
+    # ------------------------------------------------------------------ named access to the variables
+    def _checked_index(self, k, count, what, kind):
+        """k as 0..count−1 (negative k counted from the end), or an error naming ``what`` and the range."""
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)):
+            raise TypeError(f"{what}: k must be an integer {kind} index, got {k!r}")
+        if not -count <= k < count:
+            raise IndexError(f"{what}: k must be a {kind} 0..{count - 1} (or -{count}..-1), got {k}")
+        return int(k) % count
+
+    def configuration(self, k, what="configuration"):
+        """g_k (n, n) at knot k = 0..N: entries are decision variables where the group varies, floats
+        where it is constant; at k = 0 the fixed start (floats). ``what`` names the caller in errors."""
+        return np.array(self.g[self._checked_index(k, self.N + 1, what, "knot")], copy=True)
+
+    def position(self, k):
+        """The position of g_k (knot k = 0..N): g[:d, n−1], d = 2 (SE(2), R²) or 3 (SE(3), R³)."""
+        _, d = configuration_blocks(self.group)
+        if d is None:
+            raise ValueError(f"position: {self.group.name} configurations have no position (use configuration(k))")
+        return self.configuration(k, "position")[:d, self.group.n - 1]
+
+    def rotation(self, k):
+        """The rotation of g_k (knot k = 0..N): the (2, 2) heading rotation of SE(2), the (3, 3) of SE(3)
+        and SO(3)."""
+        r, _ = configuration_blocks(self.group)
+        if r is None:
+            raise ValueError(f"rotation: {self.group.name} configurations have no rotation (use configuration(k))")
+        return self.configuration(k, "rotation")[:r, :r]
+
+    def velocity(self, k):
+        """ξ_k (dim,), the body velocity of segment k = 0..N−1 (g_{k+1} = g_k τ(hξ_k))."""
+        return self.xi[self._checked_index(k, self.N, "velocity", "segment")]
+
+    def control(self, k):
+        """c_k (m,), the full control vector (``vehicle.control_names``) of segment k = 0..N−1, or of node
+        k = 0..N under the nodal and Galerkin rules."""
+        kind = "node" if self.controls_at_nodes else "segment"
+        return self.controls[self._checked_index(k, self.control_knots, "control", kind)]
+
+    def time_step(self):
+        """h: the decision variable for a free final time, else the fixed step (a float, T/N for a given
+        duration, which need not be ``vehicle.h``)."""
+        return self.h
 
     # ------------------------------------------------------------------ the rules' parts
     controls_at_nodes = False
@@ -523,6 +734,26 @@ class DmocProblem:
 
         return max_violation(self.prog, x)
 
+    def solver_options(self, solver="snopt", options=None):
+        """The pydrake `SolverOptions` that `solve` runs ``solver`` ("snopt" or "ipopt") with: our defaults
+        (`SNOPT_DEFAULTS`, `IPOPT_DEFAULTS`), this problem's own (SNOPT "Hessian updates": 100 for a
+        vehicle with control parameters), then ``options`` ({name: value}). `solve` adds only output
+        options (its log file), so ``SnoptSolver().Solve(problem.prog, guess, problem.solver_options())``
+        takes the same iterates."""
+        if solver not in SOLVERS:
+            raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
+        own = {}
+        if solver == "snopt" and len(self.parameter_indices):
+            # Control parameters (the helicopter's) leave many free directions at the optimum, which
+            # SNOPT's default 10 limited-memory Hessian updates resolve slowly (README, DMOC).
+            own["Hessian updates"] = 100
+        return options_for(solver, {**own, **(options or {})})
+
+    def guess_penetration(self):
+        """The `GuessPenetration` of the program's current initial guess (its clearance constraints,
+        bindings described "clearance …", negative somewhere), or None."""
+        return guess_penetration(self.prog, self.prog.initial_guess())
+
     def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
         """Solves the program and returns a `DmocSolution`.
 
@@ -530,28 +761,39 @@ class DmocProblem:
             solver: "snopt" or "ipopt".
             initial_guess: a `DiscreteTrajectory`, "quadratic" or "geodesic" (the default is "quadratic";
                 None keeps a guess already set with `set_initial_guess`, or the quadratic one if none).
-            solver_options: {name: value} passed to the solver unchanged.
+            solver_options: {name: value} on top of `solver_options(solver)`, or a pydrake `SolverOptions`
+                used as given; either way `solve` adds only its log file.
             tolerance: largest constraint violation accepted by the success re-check.
-        """
-        from dgmc_drake.optimization.solvers import SOLVERS
 
+        The solution's ``h`` is the step solved at (`DmocSolution.vehicle` steps at it). If the program has
+        clearance constraints and the initial guess penetrates an obstacle, `solve` warns
+        (`GuessPenetrationWarning`: where, how deep, the remedies), records it as
+        ``solution.guess_penetration``, and a solve that fails at an infeasible point carries the hint in its
+        status; it still solves from that guess.
+        """
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         if isinstance(initial_guess, str) or (initial_guess is None and np.all(np.isnan(self.prog.initial_guess()))):
             initial_guess = self.initial_guess(initial_guess or "quadratic")
         if initial_guess is not None:
             self.set_initial_guess(initial_guess)
-        options = dict(solver_options or {})
-        if solver == "snopt" and len(self.parameter_indices):
-            # Control parameters (the helicopter's) leave many free directions at the optimum, which
-            # SNOPT's default 10 limited-memory Hessian updates resolve slowly (README, DMOC).
-            options = {"Hessian updates": 100, **options}
+        options = solver_options if isinstance(solver_options, SolverOptions) else self.solver_options(solver, solver_options)
+        penetration = self.guess_penetration()
+        if penetration is not None:
+            warnings.warn(penetration.message, GuessPenetrationWarning, stacklevel=2)
         result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, options, tolerance)
+        if penetration is not None and not success and violation > tolerance:  # an infeasible end, not a stall
+            status += f"; {penetration.failure_note}"
+        trajectory = self.trajectory_from(result)
+        try:
+            parameters = copy.deepcopy(self.vehicle.parameters())
+        except (NotImplementedError, TypeError, AttributeError):
+            parameters = None
         return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
-                            self.trajectory_from(result), result)
+                            trajectory, result, trajectory.h, penetration, self.vehicle, parameters)
 
     def record(self, solution, program):
-        """The result-file record (DESIGN.md contract) of a solution of this problem."""
+        """The result-file record of a solution of this problem (README, "The result file")."""
         trajectory = solution.trajectory
         controls = trajectory.controls
         record = {
