@@ -8,19 +8,38 @@ import numpy as np
 from pydrake.autodiffutils import InitializeAutoDiff
 
 from dgmc_drake.geometry import SceneWorld, load_scene
-from dgmc_drake.programs._options import nonnegative_float, positive_float
+from dgmc_drake.geometry.constraints import segment_configurations
+from dgmc_drake.programs._options import bounded_int, nonnegative_float, positive_float
 
 CLEARANCE_TOLERANCE = 1e-6
 """How far below d_s a successful run's knot clearance may be (the solver's feasibility tolerance)."""
 
 
-def add_scene_arguments(parser, scene, safety_distance):
+BETWEEN_KNOTS = 4
+"""The scene programs' default samples per segment of the clearance guarantee along the path
+(`add_clearance_constraints`' ``between_knots``)."""
+PATH_SAMPLES = 20
+"""Samples per segment of the path g_k τ(s h ξ_k) in a result's min_clearance_path."""
+
+
+def add_scene_arguments(parser, scene, safety_distance, between_knots=None):
+    """--scene, --safety-distance, --influence-distance and, for programs whose path between the knots is
+    guaranteed (``between_knots`` its default samples per segment), --between-knots."""
     parser.add_argument("--scene", default=scene, help="built-in scene name or a scene YAML path (default "
                         + (scene if scene is not None else "none: no obstacles") + ")")
     parser.add_argument("--safety-distance", type=nonnegative_float, default=safety_distance,
                         help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})")
     parser.add_argument("--influence-distance", type=positive_float, default=None,
                         help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))")
+    if between_knots is not None:
+        add_between_knots_argument(parser, between_knots)
+
+
+def add_between_knots_argument(parser, default):
+    """--between-knots M: the clearance guarantee along the path (`add_clearance_constraints`)."""
+    parser.add_argument("--between-knots", type=bounded_int(0, 1000), default=default, metavar="M",
+                        help="keep d_s along the whole path, from M samples per segment and a bound on the motion "
+                             f"between them; 0: at the knots only (default {default})")
 
 
 def load_world(program, source):
@@ -50,11 +69,26 @@ def progress_log(program, problem, world, effort, every_s=2.0):
     problem.prog.AddVisualizationCallback(callback, variables)
 
 
-def clearance_check(result, world, trajectory, constraints, times=None):
-    """Adds min_clearance (SceneGraph, at the knots of the returned trajectory) and the distance-query
-    counts to a result; a clearance below d_s turns success off."""
+def clearance_check(result, world, trajectory, constraints, times=None, maps=None):
+    """Adds min_clearance (SceneGraph, at the knots of the returned trajectory), min_clearance_path (along
+    g_k τ(s h ξ_k) at `PATH_SAMPLES` per segment, when ``maps`` gives τ) and the distance-query counts to a
+    result; a knot clearance below d_s, or a path clearance below it where the constraints guarantee the
+    path, turns success off."""
     clearance = world.min_clearance(trajectory.g, trajectory.time if times is None else times)
     result["min_clearance"] = clearance
+    result["between_knots"] = constraints.between_knots or 0
+    if maps is not None:
+        path = segment_configurations(maps, trajectory.g, trajectory.xi, trajectory.h, PATH_SAMPLES)
+        steps = np.arange(PATH_SAMPLES + 1) / PATH_SAMPLES
+        path_times = (np.arange(len(trajectory.xi))[:, None] + steps[None]) * trajectory.h
+        queries = world.queries
+        path_clearance = world.min_clearance(path.reshape(-1, *path.shape[2:]), path_times.ravel())
+        world.queries = queries  # the re-check's queries are not the solve's
+        result["min_clearance_path"] = path_clearance
+        print(f"  min clearance along the path {path_clearance:.4f} m ({PATH_SAMPLES} samples per segment)")
+        if constraints.between_knots and result["success"] and path_clearance < constraints.safety_distance - CLEARANCE_TOLERANCE:
+            result["success"] = False
+            result["status"] += f"; clearance between the knots {path_clearance:.4g} m below d_s = {constraints.safety_distance:g} m"
     result["safety_distance"] = constraints.safety_distance
     result["influence_distance"] = constraints.influence_distance
     result["scene"] = world.scene.name

@@ -1,7 +1,7 @@
 """A boat with two thrusters under wind and current, by DMOC (thesis Sec. 2.10.3, Fig. 2.11; Sec. 1.2).
 
     dgmc run boat-wind [--scenario 1|2|station] [--N 32] [--solver snopt|ipopt] [--map cay|exp]
-                       [--scene buoys|PATH] [--safety-distance 0.3]
+                       [--scene buoys|PATH] [--safety-distance 0.3] [--between-knots 0]
 
 The boat (M = diag(3, 1, 5), R = diag(1, 0.5, 10), thrusters ±0.5 m off the long axis, |u| ≤ 10 N)
 starts at the origin at rest and arrives at rest. The thesis draws its two scenarios without numbers;
@@ -18,8 +18,12 @@ ours are:
 
 Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
 lies across scenario 1's way), kept at least ``--safety-distance`` from the hull at every knot through
-SceneGraph clearance constraints (`dgmc_drake.geometry`); the guess goes through the scene's guide
-points when it has them, and the result adds min_clearance. The start, goal, wind and duration stay the
+SceneGraph clearance constraints (`dgmc_drake.geometry`); ``--between-knots M`` keeps it along the whole
+path instead, from M samples per segment. That is not the default here: SceneGraph's distance between the
+hull's box and a buoy's prism jumps by up to 0.13 m under rotations of 1e-6 rad (FCL's GJK at near-parallel
+faces; exact at other poses), which the sampled constraints meet often enough that SNOPT stalls (info 3
+or 31 for M = 1, 2, 4, 8 on scenario 1). The guess goes through the scene's guide points when it has them,
+and the result adds min_clearance (knots) and min_clearance_path. The start, goal, wind and duration stay the
 scenario's: a scene's own start and goal states are not used here.
 
 The thesis calls N = 32 "real-time": the status line reports solve time against the trajectory's
@@ -48,7 +52,7 @@ STATION = {"start": (0.3, -1.5, 1.0), "velocity": (0.1, 0.2, -0.1), "current": (
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=32)
     parser.add_argument("--scenario", choices=("1", "2", "station"), default="1", help="which problem (default 1)")
-    _scenes.add_scene_arguments(parser, None, safety_distance=0.3)
+    _scenes.add_scene_arguments(parser, None, safety_distance=0.3, between_knots=0)
 
 
 def pose(theta, x, y):
@@ -135,13 +139,14 @@ def _with_obstacles(options):
     rest = np.zeros(3)
     problem = make_problem((np.eye(3), rest), (pose(*scenario["goal"]), rest), scenario["wind"], scenario["duration"],
                            options.map)(options.N or options.default_N)
-    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
+    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance,
+                                            between_knots=options.between_knots or None)
     guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess(options.guess)
     print(f"boat-wind: scenario {options.scenario} through {len(scene.colliding)} obstacles of {scene.name!r}, "
           f"d_s = {constraints.safety_distance:g} m; the guess's knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
     solution = problem.solve(options.solver, initial_guess=guess)
     result = _dmoc.record("boat-wind", problem, solution)
-    result = _scenes.clearance_check(result, world, solution.trajectory, constraints)
+    result = _scenes.clearance_check(result, world, solution.trajectory, constraints, maps=problem.maps)
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     result.update(scenario=options.scenario, wind=scenario["wind"], goal=scenario["goal"])
     result["realtime_factor"] = solution.trajectory.duration / max(result["solve_time_s"], 1e-12)

@@ -1,14 +1,15 @@
 """The helicopter through the canyon (thesis Sec. 2.10.2, Fig. 2.5–2.8): the main job.
 
     dgmc run helicopter-canyon [--N 30] [--solver snopt|ipopt] [--scene canyon]
-                               [--duration-bounds 4 20] [--safety-distance 0.5] [--max-rate 1]
+                               [--duration-bounds 4 20] [--safety-distance 0.5] [--between-knots 4] [--max-rate 1]
                                [--homotopy] [--out canyon.json] [--html canyon.html] [--meshcat]
 
 The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll)
 flies between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|²,
-a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain at
-every knot: SceneGraph signed distances between the helicopter's fuselage box and rotor disk and the
-terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide
+a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain along
+its whole path g_k τ(s h ξ_k), s ∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` =
+``--between-knots`` samples per segment; 0: at the knots only): SceneGraph signed distances between the
+helicopter's fuselage box and rotor disk and the terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide
 point (the northern passage round the mountain) with matching forces; the solver then shapes it.
 
 ``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
@@ -21,9 +22,9 @@ rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit
 
 Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator
 reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph clearance at every knot
-is ≥ d_s. The result file adds
-min_clearance, the distance-query count, and the per-evaluation cost (ms) of the clearance constraints
-against the rest of the program.
+(and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
+min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and
+the per-evaluation cost (ms) of the clearance constraints against the rest of the program.
 """
 
 import numpy as np
@@ -62,7 +63,7 @@ Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5)
+    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=_scenes.BETWEEN_KNOTS)
     parser.add_argument("--duration-bounds", type=positive_float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
                         help="bounds of the free final time, s (default 4 20)")
     parser.add_argument("--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
@@ -101,7 +102,8 @@ def run(options):
     N = options.N or 30
     scene, world = _scenes.load_world(program, options.scene)
     problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
-    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance)
+    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance,
+                                            between_knots=options.between_knots or None)
     homotopy = getattr(options, "homotopy", False)
     guess = through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
     print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
@@ -125,7 +127,7 @@ def run(options):
     result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)
     if stages is not None:
         result.update(stages)
-    result = _scenes.clearance_check(result, world, solution.trajectory, constraints)
+    result = _scenes.clearance_check(result, world, solution.trajectory, constraints, maps=problem.maps)
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     result["duration_bounds"] = list(options.duration_bounds)
     result["max_rate"] = options.max_rate

@@ -262,6 +262,7 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     that stage's trajectory. It must succeed at the stored optimum; the flight re-simulated by the
     helicopter's integrator reaches the goal hover, and trimesh (no SceneGraph) confirms the clearance."""
     from dgmc_drake.geometry import add_clearance_constraints
+    from dgmc_drake.geometry.constraints import segment_configurations
     from dgmc_drake.homotopy import solve_by_continuation
     from dgmc_drake.optimization.trajectory import DiscreteTrajectory
     from dgmc_drake.programs import _dmoc, helicopter_canyon
@@ -275,7 +276,8 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     scene = load_scene("canyon")
     world = SceneWorld(scene)
     problem = helicopter_canyon.make_problem(scene, record["N"], record["duration_bounds"], record["max_rate"])
-    constraints = add_clearance_constraints(problem, world, record["safety_distance"], record["influence_distance"])
+    constraints = add_clearance_constraints(problem, world, record["safety_distance"], record["influence_distance"],
+                                            between_knots=record["between_knots"] or None)
     guess = DiscreteTrajectory(np.array(before["configurations"]), np.array(before["velocities"]),
                                np.array(before["controls"]), before["h"])
     assert world.min_clearance(guess.g) < record["safety_distance"]  # the stage before is not yet feasible
@@ -288,6 +290,9 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     assert _dmoc.resimulation_error(problem, solution) <= helicopter_canyon.GOAL_TOLERANCE
     independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.05)
     assert world.min_clearance(solution.trajectory.g) >= record["safety_distance"] - 1e-6
+    trajectory = solution.trajectory
+    path = segment_configurations(problem.maps, trajectory.g, trajectory.xi, trajectory.h, 20).reshape(-1, 4, 4)
+    assert world.min_clearance(path) >= record["safety_distance"] - 1e-6  # between the knots too
     assert independent >= record["safety_distance"] - 1e-6  # sampled surfaces: an upper bound on the distance
 
 

@@ -21,7 +21,9 @@ def run(tmp_path, *arguments):
 
 
 def test_helicopter_canyon(tmp_path, capsys):
-    code, record = run(tmp_path, "helicopter-canyon", "--html", str(tmp_path / "canyon.html"))
+    # at the knots only (the default's path guarantee is checked in tests/test_clearance_between_knots.py and
+    # by tutorial 4's stored solve): its exact figures below
+    code, record = run(tmp_path, "helicopter-canyon", "--between-knots", "0", "--html", str(tmp_path / "canyon.html"))
     assert code == 0 and record["success"], record["status"]
     log = capsys.readouterr().out
     assert "1440 pieces" in log and "min clearance" in log and "Meshcat: http" in log
@@ -44,6 +46,8 @@ def test_helicopter_canyon(tmp_path, capsys):
     assert record["min_clearance"] == pytest.approx(0.5, abs=1e-6)
     independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.04)
     assert record["min_clearance"] - 1e-6 <= independent < record["min_clearance"] + 0.02
+    # between the knots the knot-only path comes closer than d_s: what --between-knots (the default) prevents
+    assert record["between_knots"] == 0 and record["min_clearance_path"] < 0.5 - 0.1
     assert record["scene"] == "canyon" and record["scene_pieces"] == {"terrain": 1440}
     assert record["evaluation_ms"]["clearance_ms"] > 0 and record["evaluation_ms"]["rest_ms"] > 0
     html = (tmp_path / "canyon.html").read_text()

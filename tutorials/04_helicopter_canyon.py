@@ -50,6 +50,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from dgmc_drake import results
 from dgmc_drake.cli import TUTORIALS_DIR
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
+from dgmc_drake.geometry.constraints import segment_configurations
 from dgmc_drake.geometry.world import embed
 from dgmc_drake.homotopy import shrunk
 from dgmc_drake.optimization import DiscreteTrajectory
@@ -68,17 +69,23 @@ DATA = TUTORIALS_DIR / "data"
 # ## Part 1: the canyon
 #
 # `helicopter_canyon.make_problem` poses the flight between the scene's two hover states (free final
-# time in 4–20 s, body rates ≤ 1 rad/s). `add_clearance_constraints` adds the terrain.
+# time in 4–20 s, body rates ≤ 1 rad/s). `add_clearance_constraints` adds the terrain, along the whole
+# path: with `between_knots=M` every segment g_k τ(s h ξ_k) is sampled at M + 1 points, each kept d_s plus
+# a bound on how far the helicopter can move to the next half-way point, so no point of the path comes
+# closer than d_s (knots alone let the path between them dip to half of d_s here).
 
 # %%
 scene, world = _scenes.load_world("tutorial", "canyon")
 SAFETY, MAX_RATE, N = 0.5, 1.0, 30
+# A warm start at (or next to) an optimum gives SNOPT no Hessian estimate; it certifies the optimum of the
+# sampled path constraints at an optimality tolerance of 1e-5, not 1e-6.
+WARM = {**helicopter_canyon.SNOPT_OPTIONS, **helicopter_canyon.HOMOTOPY_POLISH["snopt"]}
 
 
 def canyon_problem(safety, max_rate, n):
     """(problem, its clearance constraints)."""
     problem = helicopter_canyon.make_problem(scene, n, (4.0, 20.0), max_rate)
-    return problem, add_clearance_constraints(problem, world, safety)
+    return problem, add_clearance_constraints(problem, world, safety, between_knots=_scenes.BETWEEN_KNOTS)
 
 
 def from_record(record, problem):
@@ -91,12 +98,15 @@ def from_record(record, problem):
 
 
 def check_flight(problem, solution, safety):
-    """(re-simulated goal error, clearance at the knots): the two independent re-checks."""
+    """(re-simulated goal error, clearance along the path sampled 20 times per segment): the two
+    independent re-checks."""
+    trajectory = solution.trajectory
     miss = _dmoc.resimulation_error(problem, solution)
-    clearance = world.min_clearance(solution.trajectory.g)
+    path = segment_configurations(problem.maps, trajectory.g, trajectory.xi, trajectory.h, 20)
+    clearance = world.min_clearance(path.reshape(-1, 4, 4))
     print(f"  {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.1f} s; cost {solution.cost:.3f}, "
-          f"T = {solution.trajectory.duration:.2f} s; re-simulated goal error {miss:.1e} (≤ {helicopter_canyon.GOAL_TOLERANCE:g}), "
-          f"clearance {clearance:.4f} m (≥ d_s = {safety:g} m)")
+          f"T = {trajectory.duration:.2f} s; re-simulated goal error {miss:.1e} (≤ {helicopter_canyon.GOAL_TOLERANCE:g}), "
+          f"clearance along the path {clearance:.4f} m (≥ d_s = {safety:g} m; at the knots {world.min_clearance(trajectory.g):.4f} m)")
     return miss, clearance
 
 
@@ -104,7 +114,7 @@ problem, clearance_constraints = canyon_problem(SAFETY, MAX_RATE, N)
 stored = results.read_result(DATA / "canyon.json")
 if SHORT:
     print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
-    flight = problem.solve("snopt", initial_guess=from_record(stored, problem))
+    flight = problem.solve("snopt", initial_guess=from_record(stored, problem), solver_options=WARM)
 else:
     print("canyon: solving from the guess through the guide point (about 7 s on 2 cores) ...")
     _scenes.progress_log("canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
@@ -117,7 +127,7 @@ assert abs(flight.cost - stored["cost"]) < 1e-3 * stored["cost"], "the optimum m
 
 # %% [markdown]
 # The plot has the panels of Fig. 2.7–2.8: position, attitude, body velocities, the two inputs and the
-# two blade angles over time. The clearance constraint is active: the flight touches d_s at some knots.
+# two blade angles over time.
 
 # %%
 png = plots_dir() / "04_canyon.png"
@@ -162,7 +172,7 @@ def update_canyon(values, events):
             current, constraints = state["problem"], state["constraints"]
             constraints.set_safety_distance(safety)
             current.set_velocity_bounds(helicopter_canyon.rate_bounds(rate))
-            guess, options = state["solution"].trajectory, None
+            guess, options = state["solution"].trajectory, WARM
         else:
             current, constraints = canyon_problem(safety, rate, n)
             guess, options = through_points(current, scene.guide), helicopter_canyon.SNOPT_OPTIONS

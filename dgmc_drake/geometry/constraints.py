@@ -16,9 +16,23 @@ frame) and unit normal n (world frame, the direction that increases the distance
     ∂φ/∂p = n,   ∂φ/∂R = n cᵀ,
 
 the envelope theorem for the closest-point problem; on the group this is ∂φ/∂δ = nᵀR[−ĉ, I] for
-g·exp(δ) (DESIGN.md). The value is taken at the nearest rotation R̂ (polar factor) and corrected to
+g·exp(δ). The value is taken at the nearest rotation R̂ (polar factor) and corrected to
 first order, φ(R̂, p) + nᵀ(R − R̂)c, so value and gradient agree off the group too. A moving obstacle
 adds ∂φ/∂t = −n·v_obstacle, used when the time step is a variable.
+
+Between the knots (``between_knots=M``). The vehicle moves along g_k τ(s h ξ_k), s ∈ [0, 1], from g_k
+to g_{k+1} (the reconstruction (2.9)). Each segment is sampled at s_j = j/M, j = 0..M, and every sample
+keeps
+
+    φ_i(g_k τ(s_j h ξ_k)) − β_k ≥ d_s,   β_k = h (r |ω_k| + |v_k| + v_o) / (2M),
+
+which guarantees φ_i ≥ d_s on the whole segment: every point of s ↦ g_k τ(s h ξ_k) lies within 1/(2M) of
+a sample, the signed distance is 1-Lipschitz in the displacement of the vehicle's points, and a body
+point c (|c| ≤ r, the radius of the vehicle's geometry about its body origin) moves at most
+h (r|ω| + |v|) per unit s. For τ = exp the body velocity along the segment is hξ itself; for τ = cay
+(the matrix Cayley map (I − A/2)⁻¹(I + A/2), A = h ŝξ) it is (I − s²A²/4)⁻¹A, whose angular and linear
+parts are no longer than hω and hv. v_o is the fastest moving obstacle's speed (0 without one). The
+norms are smoothed, |x| ≈ √(|x|² + ε²) ≥ |x|, so that the bound stays differentiable at rest.
 """
 
 import numpy as np
@@ -110,15 +124,178 @@ class ClearanceEvaluator:
         return self.evaluate(z)[0]
 
 
-class ClearanceConstraints:
-    """The clearance constraints added to one program: ``bindings`` and ``evaluators`` (one per knot,
-    ``knots`` their indices), the safety and influence distances."""
+SMOOTHING = 1e-2
+"""ε of the smoothed norms √(|x|² + ε²) in the between-knot margin β_k (rad/s and m/s): the margin grows by at most
+h ε (r + 1) / (2M), and its curvature at rest stays 1/ε, which quasi-Newton solvers can follow."""
 
-    def __init__(self, world, safety_distance, influence_distance):
+
+def _speed_maps(group, planar):
+    """(W, V) (3, k): the body angular velocity ω = Wξ and linear velocity v = Vξ of an algebra vector."""
+    k = group.dim
+    W, V = np.zeros((3, k)), np.zeros((3, k))
+    for j in range(k):
+        X = np.asarray(group.hat(np.eye(k)[j]), float)
+        if planar:
+            W[:, j] = [0.0, 0.0, X[1, 0]]
+            V[:, j] = [X[0, 2], X[1, 2], 0.0]
+        else:
+            W[:, j] = [X[2, 1], X[0, 2], X[1, 0]]
+            V[:, j] = X[:3, 3]
+    return W, V
+
+
+def obstacle_speed(world):
+    """The largest speed of any colliding obstacle (m/s): the steepest leg of its waypoints."""
+    fastest = 0.0
+    for obstacle in world.obstacles:
+        if obstacle.moving:
+            legs = np.diff(obstacle.positions, axis=0) / np.diff(obstacle.times)[:, None]
+            fastest = max(fastest, float(np.linalg.norm(legs, axis=1).max()))
+    return fastest
+
+
+def segment_configurations(maps, g, xi, h, samples):
+    """g_k τ(s_j h ξ_k) for s_j = j/M, j = 0..M, on every segment k ((N, M+1, n, n)): the path between the
+    knots (the reconstruction (2.9) at fractions of the step). ``maps`` is a group's `UncheckedTau`."""
+    g, xi = np.asarray(g, float), np.asarray(xi, float)
+    s = np.arange(samples + 1) / samples
+    T = maps.tau(h * s[None, :, None] * xi[:, None, :])
+    return g[:len(xi), None] @ T
+
+
+class SegmentClearanceEvaluator:
+    """z ↦ (φ_i(g_k τ(s_j h ξ_k)) − β_k) for the samples s_j of segment k and every colliding obstacle i
+    (rows sample-major), with z = (free entries of g_k (absent for the fixed start), ξ_k, h when it is a
+    variable); see the module docstring for β_k and the guarantee."""
+
+    def __init__(self, world, maps, group, segment, samples, influence_distance, *, start=None, selection=None,
+                 constant=None, h=None, first_sample=0):
+        self.world, self.maps, self.hat = world, maps, group.unchecked.hat
+        self.segment, self.samples, self.influence = int(segment), int(samples), float(influence_distance)
+        self.start = None if start is None else np.asarray(start, float)
+        self.selection = None if selection is None else np.asarray(selection, float)
+        self.constant = None if constant is None else np.asarray(constant, float)
+        self.n, self.k = group.n, group.dim
+        self.h = None if h is None else float(h)  # None: h is z's last entry
+        self.s = np.arange(first_sample, self.samples + 1) / self.samples
+        planar = world.scene.planar
+        self._E = _affine_jacobian(self.n, planar, world.scene.plane_height)
+        self.W, self.V = _speed_maps(group, planar)
+        self.radius = world.vehicle_radius
+        self.obstacle_speed = obstacle_speed(world)
+        self.count = len(world.obstacles)
+        self.size = self.count * len(self.s)
+        self.blend = None
+
+    def _unpack(self, z):
+        m = 0 if self.start is not None else self.selection.shape[1]
+        if self.start is not None:
+            g = self.start
+        else:
+            g = (self.selection @ z[:m] + self.constant).reshape(self.n, self.n)
+        xi = z[m:m + self.k]
+        h = self.h if self.h is not None else z[m + self.k]
+        return g, xi, h, m
+
+    def margin(self, xi, h):
+        """(β, ∂β/∂ξ, ∂β/∂h): the distance the vehicle may lose between a sample and the next half-way point."""
+        w, v = self.W @ xi, self.V @ xi
+        nw, nv = np.sqrt(w @ w + SMOOTHING ** 2), np.sqrt(v @ v + SMOOTHING ** 2)
+        speed = self.radius * nw + nv + self.obstacle_speed
+        scale = 1.0 / (2 * self.samples)
+        d_speed = self.radius * (self.W.T @ w) / nw + (self.V.T @ v) / nv
+        return h * speed * scale, h * scale * d_speed, speed * scale
+
+    def evaluate(self, z):
+        """(values (size,), Jacobian (size, len(z)))."""
+        z = np.asarray(z, float)
+        g, xi, h, m = self._unpack(z)
+        n, k, s = self.n, self.k, self.s
+        J_count = len(s)
+        T = self.maps.tau(h * s[:, None] * xi[None, :])
+        D = self.maps.d(h * s[:, None] * xi[None, :])
+        G = g @ T
+        # ∂(g T_j)/∂ξ_l = s_j h g (dτ e_l)^ T_j and ∂/∂h = s_j g (dτ ξ)^ T_j (right-trivialised dτ).
+        d_xi = (s[:, None, None, None] * h) * (g @ self.hat(np.swapaxes(D, -1, -2)) @ T[:, None])
+        d_h = s[:, None, None] * (g @ self.hat(np.einsum("sab,b->sa", D, xi)) @ T)
+        beta, d_beta_xi, d_beta_h = self.margin(xi, h)
+        planar, height = self.world.scene.planar, self.world.scene.plane_height
+        limit = self.influence + beta
+        values = np.full(self.size, self.influence)
+        J = np.zeros((self.size, len(z)))
+        clipped = np.zeros(len(z))
+        clipped[m:m + k] = d_beta_xi
+        if self.h is None:
+            clipped[m + k] = d_beta_h
+        if self.blend is None and self._all_far(G[0], (self.segment + s[0]) * h, limit + 2 * self.samples * beta):
+            return values, J  # every sample beyond d_I + β: the constant rows d_I
+        for j in range(J_count):
+            t = (self.segment + s[j]) * h
+            R_affine, p = embed_affine(G[j], planar, height)
+            R = polar(R_affine)
+            # columns of ∂ vec(G_j)/∂z
+            columns = np.zeros((n * n, len(z)))
+            if self.start is None:
+                columns[:, :m] = np.kron(np.eye(n), T[j].T) @ self.selection
+            columns[:, m:m + k] = d_xi[j].reshape(k, n * n).T
+            if self.h is None:
+                columns[:, m + k] = d_h[j].ravel()
+            for i, found in enumerate(self.world.proximities(R, p, t, limit)):
+                value, gradient = limit, clipped  # beyond the influence distance (plus β): d_I + β
+                if found is not None:
+                    normal, c = found.normal, found.body_point
+                    raw = found.distance + normal @ (R_affine - R) @ c
+                    if raw < limit:
+                        value = raw
+                        gradient = np.concatenate([np.outer(normal, c).ravel(), normal]) @ self._E @ columns
+                        if self.h is None and self.world.obstacles[i].moving:
+                            gradient[m + k] -= (self.segment + s[j]) * (normal @ self.world.obstacles[i].velocity(t))
+                if self.blend is not None and not np.any(np.isnan(self.blend[1][i])):
+                    lam, q = self.blend[0], self.blend[1][i]
+                    offset = p - q
+                    distance = float(np.linalg.norm(offset))
+                    direction = offset / distance if distance > 0 else np.zeros(3)
+                    value = lam * distance + (1 - lam) * value
+                    gradient = lam * (np.concatenate([np.zeros(9), direction]) @ self._E @ columns) + (1 - lam) * gradient
+                elif found is None or value >= limit:
+                    continue  # the constant d_I row, zero gradient
+                row = j * self.count + i
+                values[row] = value - beta
+                J[row] = gradient
+                J[row, m:m + k] -= d_beta_xi
+                if self.h is None:
+                    J[row, m + k] -= d_beta_h
+        return values, J
+
+    def _all_far(self, g, t, reach):
+        """True when no obstacle lies within ``reach`` of the vehicle at the segment's first sample: then none
+        comes within d_I + β of any sample, which lie within the segment's travel h(r|ω| + |v| + v_o) = 2Mβ
+        of it (one query instead of M + 1 for a segment far from everything)."""
+        R_affine, p = embed_affine(g, self.world.scene.planar, self.world.scene.plane_height)
+        R = polar(R_affine)
+        # off the group every sample's value carries the same first-order term nᵀ(R_affine − R)c (g_k T_j with T_j's
+        # rotation orthogonal): at most ‖R_affine − R‖₂ r
+        reach += np.linalg.norm(R_affine - R, 2) * self.radius
+        return all(found is None for found in self.world.proximities(R, p, t, reach))
+
+    def __call__(self, z):
+        if z.dtype == object:
+            values, J = self.evaluate(np.array([v.value() for v in z]))
+            return InitializeAutoDiff(values, J @ ExtractGradient(z))
+        return self.evaluate(z)[0]
+
+
+class ClearanceConstraints:
+    """The clearance constraints added to one program: ``bindings`` and ``evaluators`` (one per knot, or
+    one per segment when ``between_knots`` = M samples them), ``knots`` and ``segments`` their indices, the
+    safety and influence distances."""
+
+    def __init__(self, world, safety_distance, influence_distance, between_knots=None):
         self.world = world
         self.safety_distance = safety_distance
         self.influence_distance = influence_distance
-        self.bindings, self.evaluators, self.knots = [], [], []
+        self.between_knots = between_knots
+        self.bindings, self.evaluators, self.knots, self.segments = [], [], [], []
 
     def set_safety_distance(self, safety_distance, influence_distance=None):
         """New d_s (and d_I, default d_s + max(d_s, 1 m)) for every knot's constraint, in place: the
@@ -155,13 +332,13 @@ class ClearanceConstraints:
         for evaluator in self.evaluators:
             evaluator.blend = blend
 
-    def add(self, prog, evaluator, variables, knot):
+    def add(self, prog, evaluator, variables, knot=None, segment=None):
         binding = prog.AddConstraint(evaluator, np.full(evaluator.size, self.safety_distance),
                                      np.full(evaluator.size, np.inf), variables)
-        binding.evaluator().set_description(f"clearance knot {knot}")
+        binding.evaluator().set_description(f"clearance knot {knot}" if segment is None else f"clearance segment {segment}")
         self.bindings.append(binding)
         self.evaluators.append(evaluator)
-        self.knots.append(knot)
+        (self.knots if segment is None else self.segments).append(knot if segment is None else segment)
 
 
 def _distances(safety_distance, influence_distance):
@@ -181,19 +358,27 @@ def _distances(safety_distance, influence_distance):
     return d_s, d_i
 
 
-def add_clearance_constraints(problem, world, safety_distance, influence_distance=None, knots=None):
+def add_clearance_constraints(problem, world, safety_distance, influence_distance=None, knots=None, *, between_knots=None):
     """Adds φ_i(g_k) ≥ d_s at the knots of a `DmocProblem` (its configuration variables g_1..g_N) or a
-    `DiscreteUpdateProblem` (the configuration entries of its states x_1..x_N).
+    `DiscreteUpdateProblem` (the configuration entries of its states x_1..x_N); with ``between_knots``,
+    φ_i ≥ d_s along the whole path of a `DmocProblem` (module docstring).
 
     Args:
-        problem: the program's owner; its ``prog`` receives one constraint per knot.
+        problem: the program's owner; its ``prog`` receives one constraint per knot (or per segment).
         world: a `SceneWorld` of the scene (its planar flag must match the vehicle's group).
         safety_distance: d_s, m (≥ 0).
         influence_distance: d_I ≥ d_s (default d_s + max(d_s, 1 m)).
         knots: which knots 1..N to constrain (default all; the start is fixed and not constrained).
+        between_knots: M ≥ 1 samples per segment: the guarantee between the knots, in place of the knot
+            constraints (the start's own clearance is taken as given: when it is below d_s the first
+            segment's first sample is left out). None: at the knots only.
     Returns: a `ClearanceConstraints`.
     """
     d_s, d_i = _distances(safety_distance, influence_distance)
+    if between_knots is not None:
+        if knots is not None:
+            raise ValueError("between_knots constrains every segment; it does not take knots")
+        return _add_segment_constraints(problem, world, d_s, d_i, between_knots)
     n = problem.group.n
     expected = 3 if world.scene.planar else 4
     if n != expected:
@@ -225,4 +410,44 @@ def add_clearance_constraints(problem, world, safety_distance, influence_distanc
             constraints.add(problem.prog, evaluator, problem.states[k - 1][: n * n], k)
     else:
         raise TypeError(f"add_clearance_constraints takes a DmocProblem or a DiscreteUpdateProblem, got {type(problem).__name__}")
+    return constraints
+
+
+def _check_group(problem, world):
+    n = problem.group.n
+    expected = 3 if world.scene.planar else 4
+    if n != expected:
+        raise ValueError(f"scene {world.scene.name!r} is {'planar' if world.scene.planar else '3-D'} (needs {expected}×{expected} "
+                         f"configurations); the vehicle's group {problem.group.name} has {n}×{n}")
+
+
+def _add_segment_constraints(problem, world, d_s, d_i, samples):
+    """The between-knots constraints of a `DmocProblem`: one per segment, M + 1 samples each."""
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 1 <= samples <= 1000:
+        raise ValueError(f"between_knots must be an integer number of samples per segment in 1..1000, got {samples!r}")
+    if not hasattr(problem, "g_variables"):
+        raise TypeError(f"between_knots takes a DmocProblem (its path g_k τ(s h ξ_k) between knots), got {type(problem).__name__}")
+    if problem.galerkin:
+        raise ValueError("between_knots covers the midpoint and nodal rules, whose segments are g_k τ(s h ξ_k); "
+                         "the Galerkin rule's path runs through its internal nodes")
+    _check_group(problem, world)
+    group, n = problem.group, problem.group.n
+    mask = problem.mask.ravel()
+    selection = np.eye(n * n)[:, mask]
+    constant = np.where(mask, 0.0, np.eye(n).ravel())
+    constraints = ClearanceConstraints(world, d_s, d_i, between_knots=int(samples))
+    free_time = problem.free_time
+    h = None if free_time else problem.h
+    start = problem.start[0]
+    first = 0 if world.clearance(start) >= d_s else 1
+    for k in range(problem.N):
+        tail = [problem.h] if free_time else []
+        if k == 0:
+            evaluator = SegmentClearanceEvaluator(world, problem.maps, group, 0, samples, d_i, start=start, h=h, first_sample=first)
+            variables = np.concatenate([problem.xi[0], tail])
+        else:
+            evaluator = SegmentClearanceEvaluator(world, problem.maps, group, k, samples, d_i, selection=selection,
+                                                  constant=constant, h=h)
+            variables = np.concatenate([problem.g_variables[k - 1], problem.xi[k], tail])
+        constraints.add(problem.prog, evaluator, variables, segment=k)
     return constraints

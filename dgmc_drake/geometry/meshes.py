@@ -114,7 +114,7 @@ def polygon_prism(vertices, z):
 
 def shape_mesh(shape, sections=32):
     """A trimesh.Trimesh of a `Shape` in the frame its pose is given in (cylinders and spheres tessellated
-    with ``sections`` segments; the mesh of a heightmap is its closed solid)."""
+    with ``sections`` segments, an ellipsoid as a scaled icosphere; the mesh of a heightmap is its closed solid)."""
     import trimesh
 
     params = shape.params
@@ -130,6 +130,9 @@ def shape_mesh(shape, sections=32):
         mesh = trimesh.creation.cylinder(radius=params["radius"], height=params["length"], sections=sections)
     elif shape.type == "capsule":
         mesh = trimesh.creation.capsule(radius=params["radius"], height=params["length"], count=[sections, sections])
+    elif shape.type == "ellipsoid":
+        mesh = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+        mesh.apply_scale(np.asarray(params["radii"], float))
     elif shape.type == "mesh":
         mesh = trimesh.Trimesh(params["vertices"], params["faces"], process=False)
     else:

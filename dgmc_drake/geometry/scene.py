@@ -19,9 +19,10 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
     bounds: {lower: [x, y, z], upper: [x, y, z]}      # the workspace (for planners and views)
     obstacles:                        # a list; each entry has a type and that type's keys
       - name: peak                    # unique, like the scene's name at most 64 printable characters; default "<type><index>"
-        type: box                     # box | sphere | cylinder | capsule | polygon | mesh | heightmap
+        type: box                     # box | sphere | cylinder | capsule | ellipsoid | polygon | mesh | heightmap
         size: [sx, sy, sz]            #   box: full side lengths
         radius: 1.0                   #   sphere, cylinder, capsule
+        radii: [a, b, c]              #   ellipsoid: semi-axes along the local x, y, z axes
         length: 2.0                   #   cylinder, capsule: along the local z axis
         vertices: [[x, y], ...]       #   polygon: a convex polygon (counter-clockwise or not) ...
         z: [z_min, z_max]             #   ... extruded between these heights
@@ -32,7 +33,7 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
         resolution: 2.0               #     inline as a list of rows or a .csv / .npy file,
         origin: [x0, y0]              #     with its corner and
         base: -2.0                    #     the floor of the solid (below every height)
-        position: [x, y, z]           # pose of box/sphere/cylinder/capsule/mesh (default origin)
+        position: [x, y, z]           # pose of box/sphere/cylinder/capsule/ellipsoid/mesh (default origin)
         rpy: [roll, pitch, yaw]       # radians (default 0)
         color: [r, g, b, a]           # display colour, each in [0, 1]
         collide: true                 # false: drawn only (a goal region, a landmark)
@@ -67,16 +68,16 @@ import yaml
 
 from dgmc_drake import limits
 
-OBSTACLE_TYPES = ("box", "sphere", "cylinder", "capsule", "polygon", "mesh", "heightmap")
+OBSTACLE_TYPES = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "polygon", "mesh", "heightmap")
 SHAPE_KEYS = {
     "box": {"size"}, "sphere": {"radius"}, "cylinder": {"radius", "length"}, "capsule": {"radius", "length"},
-    "polygon": {"vertices", "z"}, "mesh": {"file"}, "heightmap": {"heights", "resolution"},
+    "ellipsoid": {"radii"}, "polygon": {"vertices", "z"}, "mesh": {"file"}, "heightmap": {"heights", "resolution"},
 }
 OPTIONAL_KEYS = {
-    "box": set(), "sphere": set(), "cylinder": set(), "capsule": set(), "polygon": set(), "mesh": {"scale", "convex"},
-    "heightmap": {"origin", "base"},
+    "box": set(), "sphere": set(), "cylinder": set(), "capsule": set(), "ellipsoid": set(), "polygon": set(),
+    "mesh": {"scale", "convex"}, "heightmap": {"origin", "base"},
 }
-POSED = ("box", "sphere", "cylinder", "capsule", "mesh")
+POSED = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "mesh")
 COMMON_KEYS = {"name", "type", "color", "collide", "waypoints"}
 DEFAULT_OBSTACLE_COLOR = (0.6, 0.55, 0.5, 1.0)
 DEFAULT_VEHICLE_COLOR = (0.9, 0.45, 0.1, 1.0)
@@ -587,6 +588,8 @@ class _Parser:
             params["radius"] = self.number(entry["radius"], f"{key}.radius", positive=True)
         if kind in ("cylinder", "capsule"):
             params["length"] = self.number(entry["length"], f"{key}.length", positive=True)
+        if kind == "ellipsoid":
+            params["radii"] = self.vector(entry["radii"], f"{key}.radii", 3, positive=True)
         if kind == "polygon":
             params["vertices"] = self.polygon(entry["vertices"], f"{key}.vertices")
             z = self.vector(entry["z"], f"{key}.z", 2)

@@ -2,7 +2,7 @@
 
 `SceneWorld(scene)` registers every colliding obstacle with proximity properties:
 
-- box, sphere, cylinder, capsule: Drake's primitive of that shape;
+- box, sphere, cylinder, capsule, ellipsoid: Drake's primitive of that shape;
 - a convex polygon: the convex prism of its extrusion (a `Convex`);
 - a heightmap: one `Convex` prism per surface triangle (two per grid cell) down to the solid's base.
   SceneGraph takes a mesh as its convex hull, so the terrain must be split: the union of the prisms is
@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common import MemoryFile
-from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, Cylinder, FramePoseVector,
+from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, Cylinder, Ellipsoid, FramePoseVector,
                               GeometryFrame, GeometryInstance, GeometrySet, InMemoryMesh, ProximityProperties,
                               SceneGraph, Sphere)
 from pydrake.math import RigidTransform, RotationMatrix
@@ -51,8 +51,12 @@ class Proximity:
     obstacle_point: np.ndarray
 
 
+PRIMITIVES = ("box", "sphere", "cylinder", "capsule", "ellipsoid")
+"""The `Shape` types registered as Drake primitives; the others as `Convex` pieces (`shape_instances`)."""
+
+
 def drake_shape(shape):
-    """The Drake primitive of a box/sphere/cylinder/capsule `Shape`."""
+    """The Drake primitive of a box/sphere/cylinder/capsule/ellipsoid `Shape`."""
     p = shape.params
     if shape.type == "box":
         return Box(*p["size"])
@@ -62,6 +66,8 @@ def drake_shape(shape):
         return Cylinder(p["radius"], p["length"])
     if shape.type == "capsule":
         return Capsule(p["radius"], p["length"])
+    if shape.type == "ellipsoid":
+        return Ellipsoid(*p["radii"])
     raise ValueError(f"{shape.type} is not a Drake primitive")
 
 
@@ -71,7 +77,7 @@ def _convex(vertices, faces, name):
 
 def shape_instances(shape, name):
     """[(X_FG, Drake shape, name)] for a `Shape`: one primitive, or its convex pieces."""
-    if shape.type in ("box", "sphere", "cylinder", "capsule"):
+    if shape.type in PRIMITIVES:
         return [(RigidTransform(RotationMatrix(shape.rotation), shape.position), drake_shape(shape), name)]
     return [(RigidTransform(), _convex(v, f, f"{name}_{i}"), f"{name}/{i}") for i, (v, f) in enumerate(convex_pieces(shape))]
 
@@ -172,6 +178,11 @@ class SceneWorld:
         self._query_port = sg.get_query_output_port()
         self._time = None
         self.queries = 0
+
+    @property
+    def vehicle_radius(self):
+        """An upper bound on the distance of any point of the vehicle's geometry from its body origin (m)."""
+        return self._vehicle_radius
 
     @property
     def names(self):
