@@ -116,7 +116,7 @@ if SHORT:
     print("canyon: re-solving from the stored optimum (tutorials/data/canyon.json) ...")
     flight = problem.solve("snopt", initial_guess=from_record(stored, problem), solver_options=WARM)
 else:
-    print("canyon: solving from the guess through the guide point (about 7 s on 2 cores) ...")
+    print("canyon: solving from the guess through the guide point (about 40 s on 2 cores) ...")
     _scenes.progress_log("canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
     flight = problem.solve("snopt", initial_guess=through_points(problem, scene.guide),
                            solver_options=helicopter_canyon.SNOPT_OPTIONS)

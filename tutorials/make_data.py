@@ -2,8 +2,8 @@
 
     python -m dgmc_drake.tutorials.make_data [canyon] [tunnel] [canyon_homotopy]     (default: all)
 
-- ``canyon.json``: the result file of ``dgmc run helicopter-canyon`` (N = 30, SNOPT; about 7 s);
-- ``canyon_homotopy.json``: the result file of ``dgmc run helicopter-canyon --homotopy`` (about 25 s),
+- ``canyon.json``: the result file of ``dgmc run helicopter-canyon`` (N = 30, SNOPT; about 40 s);
+- ``canyon_homotopy.json``: the result file of ``dgmc run helicopter-canyon --homotopy`` (about 80 s),
   every accepted stage with its trajectory (`programs._scenes.stage_record`): tutorial 4 replays it,
   and a test re-solves its last stage from the one before;
 - ``tunnel_homotopy.json``: the stages of ``car-tunnel --homotopy`` (N = 40, SNOPT; about 20 s): for
