@@ -435,25 +435,30 @@ def test_ellipsoid_is_drawn():
 
 # --------------------------------------------------------------------------------------- DMOC in it
 
-def test_dmoc_through_the_forest_keeps_clear_in_the_users_scene_graph():
-    """A short flight past a trunk through forest.sdf (loaded by Drake's Parser), solved with clearance
-    constraints; every knot's clearance is re-measured in a separate Parser-built SceneGraph."""
+def _forest_flight(d_s, between_knots=None):
+    """(problem, solution): a short helicopter flight past a trunk through forest.sdf (loaded by Drake's
+    Parser) with clearance d_s, at the knots or between them, the canyon program's bounds; solved."""
     from dgmc_drake.optimization import DmocProblem
     from dgmc_drake.optimization.initialization import through_points
+    from dgmc_drake.programs.helicopter_canyon import CONTROL_BOUNDS, rate_bounds
     from dgmc_drake.vehicles import Helicopter
 
     start, goal = np.eye(4), np.eye(4)
     start[:3, 3], goal[:3, 3] = [5.0, 0.5, 3.0], [25.0, 1.0, 3.0]  # the straight line runs through the trunk at x = 15.1
     scene = scene_from_model_file(FOREST, vehicle_geometry=VEHICLE, start=start, goal=goal)
-    world = SceneWorld(scene)
-    d_s = 0.5
     problem = DmocProblem(Helicopter(), 12, (start, np.zeros(6)), (goal, np.zeros(6)), duration=(2.0, 12.0),
-                          velocity_bounds=(-np.array([1.0] * 3 + [np.inf] * 3), np.array([1.0] * 3 + [np.inf] * 3)),
-                          control_bounds=(np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5])))
-    add_clearance_constraints(problem, world, d_s)
-    guess = through_points(problem, np.array([[15.0, -1.8, 3.3]]))
-    solution = problem.solve("snopt", initial_guess=guess)
+                          velocity_bounds=rate_bounds(1.0), control_bounds=CONTROL_BOUNDS)
+    add_clearance_constraints(problem, SceneWorld(scene), d_s, between_knots=between_knots)
+    solution = problem.solve("snopt", initial_guess=through_points(problem, np.array([[15.0, -1.8, 3.3]])))
     assert solution.success, solution.status
+    return problem, solution
+
+
+def test_dmoc_through_the_forest_keeps_clear_in_the_users_scene_graph():
+    """A short flight past a trunk through forest.sdf (loaded by Drake's Parser), solved with clearance
+    constraints; every knot's clearance is re-measured in a separate Parser-built SceneGraph."""
+    d_s = 0.5
+    _, solution = _forest_flight(d_s)
     user = UserGraph(model=FOREST)
     clearances = [min(user.distances(g[:3, :3], g[:3, 3]).values()) for g in solution.trajectory.g]
     assert min(clearances) >= d_s - TOLERANCE, min(clearances)
@@ -485,21 +490,9 @@ def test_dmoc_through_the_forest_keeps_clear_between_the_knots_in_the_users_scen
     along the path (`between_knots`), and the user's own Parser-built SceneGraph measuring the path
     g_k τ(s h ξ_k) at 10 samples per segment, not only the knots: all ≥ d_s."""
     from dgmc_drake.geometry.constraints import segment_configurations
-    from dgmc_drake.optimization import DmocProblem
-    from dgmc_drake.optimization.initialization import through_points
-    from dgmc_drake.vehicles import Helicopter
 
-    start, goal = np.eye(4), np.eye(4)
-    start[:3, 3], goal[:3, 3] = [5.0, 0.5, 3.0], [25.0, 1.0, 3.0]
-    scene = scene_from_model_file(FOREST, vehicle_geometry=VEHICLE, start=start, goal=goal)
-    world = SceneWorld(scene)
     d_s = 0.5
-    problem = DmocProblem(Helicopter(), 12, (start, np.zeros(6)), (goal, np.zeros(6)), duration=(2.0, 12.0),
-                          velocity_bounds=(-np.array([1.0] * 3 + [np.inf] * 3), np.array([1.0] * 3 + [np.inf] * 3)),
-                          control_bounds=(np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5])))
-    add_clearance_constraints(problem, world, d_s, between_knots=4)
-    solution = problem.solve("snopt", initial_guess=through_points(problem, np.array([[15.0, -1.8, 3.3]])))
-    assert solution.success, solution.status
+    problem, solution = _forest_flight(d_s, between_knots=4)
     trajectory = solution.trajectory
     path = segment_configurations(problem.maps, trajectory.g, trajectory.xi, trajectory.h, 10).reshape(-1, 4, 4)
     user = UserGraph(model=FOREST)

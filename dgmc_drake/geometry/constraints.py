@@ -379,11 +379,8 @@ def add_clearance_constraints(problem, world, safety_distance, influence_distanc
         if knots is not None:
             raise ValueError("between_knots constrains every segment; it does not take knots")
         return _add_segment_constraints(problem, world, d_s, d_i, between_knots)
+    _check_group(problem, world)
     n = problem.group.n
-    expected = 3 if world.scene.planar else 4
-    if n != expected:
-        raise ValueError(f"scene {world.scene.name!r} is {'planar' if world.scene.planar else '3-D'} (needs {expected}×{expected} "
-                         f"configurations); the vehicle's group {problem.group.name} has {n}×{n}")
     N = problem.N
     knots = list(range(1, N + 1)) if knots is None else [int(k) for k in knots]
     for k in knots:
@@ -414,6 +411,7 @@ def add_clearance_constraints(problem, world, safety_distance, influence_distanc
 
 
 def _check_group(problem, world):
+    """Refuses a vehicle whose group does not match the scene (3×3 planar, 4×4 3-D configurations)."""
     n = problem.group.n
     expected = 3 if world.scene.planar else 4
     if n != expected:
