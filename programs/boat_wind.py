@@ -19,10 +19,9 @@ ours are:
 Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
 lies across scenario 1's way), kept at least ``--safety-distance`` from the hull at every knot through
 SceneGraph clearance constraints (`dgmc_drake.geometry`); ``--between-knots M`` keeps it along the whole
-path instead, from M samples per segment. That is not the default here: SceneGraph's distance between the
-hull's box and a buoy's prism jumps by up to 0.13 m under rotations of 1e-6 rad (FCL's GJK at near-parallel
-faces; exact at other poses), which the sampled constraints meet often enough that SNOPT stalls (info 3
-or 31 for M = 1, 2, 4, 8 on scenario 1). The guess goes through the scene's guide points when it has them,
+path instead, from M samples per segment. That is not the default here: SceneGraph's box–prism distance
+jumps at near-parallel faces (FCL's GJK), which the sampled rest-like poses meet often enough to stall SNOPT
+(the README's "Shapes" paragraph has the measurement). The guess goes through the scene's guide points when it has them,
 and the result adds min_clearance (knots) and min_clearance_path. The start, goal, wind and duration stay the
 scenario's: a scene's own start and goal states are not used here.
 

@@ -39,10 +39,8 @@ FOREST_GUIDE = ((15.0, -1.8, 3.5), (27.0, 1.8, 3.5), (39.0, -1.5, 3.5))
 """Via points between the trunks that block the straight line (at x = 15, 27 and 39 m)."""
 BOUNDS = ((-3.0, -13.0, -1.0), (53.0, 13.0, 14.0))
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-9}
-"""Our default SNOPT tolerance, not the canyon's 1e-12: the trunks are curved, and their GJK distances wobble
-by ~1e-6 from pose to pose, below which SNOPT cannot make progress (measured at 1e-12: N = 20 ended in
-info 3; at 1e-9 N = 16, 20, 24, 30, 36 all solved, re-simulated goal errors 3e-8 to 1.3e-5, inside
-`GOAL_TOLERANCE`)."""
+"""Our default SNOPT tolerance, not the canyon's 1e-12: the trunks are curved and their GJK distances wobble
+from pose to pose, below which SNOPT cannot make progress (the README's forest entry has the measurement)."""
 
 
 def forest_file():
