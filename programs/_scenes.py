@@ -69,6 +69,16 @@ def progress_log(program, problem, world, effort, every_s=2.0):
     problem.prog.AddVisualizationCallback(callback, variables)
 
 
+def path_min_clearance(world, maps, g, twists, h, samples=PATH_SAMPLES):
+    """The smallest clearance along the segments g_k τ(s ζ_k), s = j/``samples`` (ζ_k = hξ_k, ``maps`` a group's
+    `UncheckedTau`), at each sample's time (k + s) h."""
+    twists = np.asarray(twists, float)
+    path = segment_configurations(maps, g, twists, 1.0, samples)
+    steps = np.arange(samples + 1) / samples
+    times = (np.arange(len(twists))[:, None] + steps[None]) * h
+    return world.min_clearance(path.reshape(-1, *path.shape[2:]), times.ravel())
+
+
 def clearance_check(result, world, trajectory, constraints, times=None, maps=None):
     """Adds min_clearance (SceneGraph, at the knots of the returned trajectory), min_clearance_path (along
     g_k τ(s h ξ_k) at `PATH_SAMPLES` per segment, when ``maps`` gives τ) and the distance-query counts to a
@@ -78,11 +88,8 @@ def clearance_check(result, world, trajectory, constraints, times=None, maps=Non
     result["min_clearance"] = clearance
     result["between_knots"] = constraints.between_knots or 0
     if maps is not None:
-        path = segment_configurations(maps, trajectory.g, trajectory.xi, trajectory.h, PATH_SAMPLES)
-        steps = np.arange(PATH_SAMPLES + 1) / PATH_SAMPLES
-        path_times = (np.arange(len(trajectory.xi))[:, None] + steps[None]) * trajectory.h
         queries = world.queries
-        path_clearance = world.min_clearance(path.reshape(-1, *path.shape[2:]), path_times.ravel())
+        path_clearance = path_min_clearance(world, maps, trajectory.g, trajectory.h * np.asarray(trajectory.xi), trajectory.h)
         world.queries = queries  # the re-check's queries are not the solve's
         result["min_clearance_path"] = path_clearance
         print(f"  min clearance along the path {path_clearance:.4f} m ({PATH_SAMPLES} samples per segment)")

@@ -19,7 +19,7 @@ COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "traffic", safety_distance=0.1)
+    _scenes.add_scene_arguments(parser, "traffic", safety_distance=0.1, between_knots=_scenes.BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
 
 

@@ -1,14 +1,16 @@
 """The car through the tunnel (thesis Fig. 5.1): disk and polygon obstacles, DMOC on the nonholonomic
 integrator.
 
-    dgmc run car-tunnel [--N 40] [--duration 12] [--safety-distance 0.1] [--solver snopt|ipopt]
-                        [--scene tunnel] [--homotopy] [--out FILE] [--html FILE] [--meshcat]
+    dgmc run car-tunnel [--N 40] [--duration 12] [--safety-distance 0.1] [--between-knots 4]
+                        [--solver snopt|ipopt] [--scene tunnel] [--homotopy] [--out FILE] [--html FILE] [--meshcat]
 
 The car with simple dynamics of Sec. 3.4.1 (`Car`: rear-wheel torque and steering rate) drives from
 rest at the tunnel's entrance to rest at its exit with minimum effort Σ (h/2)|u_k|², its discrete
 update (the nonholonomic integrator, 3.39) as the constraint between consecutive states
-(`DiscreteUpdateProblem`), and its body box at least d_s from the walls, the disks and the polygons at
-every knot (SceneGraph signed distances, `dgmc_drake.geometry`). The straight initial guess (full torque,
+(`DiscreteUpdateProblem`), and its body box at least d_s from the walls, the disks and the polygons along
+its whole path: the exponential arcs g_k exp(s hξ_k), s ∈ [0, 1], of its update (`add_clearance_constraints`
+with ``between_knots`` = ``--between-knots`` samples per segment; 0: at the knots only), by SceneGraph
+signed distances (`dgmc_drake.geometry`). The straight initial guess (full torque,
 then full braking) runs through three obstacles; the solver weaves the path round them.
 
 ``--homotopy`` (thesis Fig. 5.1): the disks and polygons start as points (1 % of their size) and grow
@@ -17,13 +19,14 @@ an adaptive step in λ (`solve_by_continuation`); the walls stay. The result add
 
 Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
 the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
-every re-simulated knot.
+every re-simulated knot and at 20 samples along every arc (min_clearance, min_clearance_path).
 """
 
 import numpy as np
 
-from dgmc_drake.geometry import SceneWorld, add_clearance_constraints
+from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, segment_twists
 from dgmc_drake.homotopy import shrunk
+from dgmc_drake.lie import SE2
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.vehicles import Car
 from dgmc_drake.programs import _dmoc, _scenes
@@ -37,18 +40,21 @@ CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1)
+    _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1, between_knots=_scenes.BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
     parser.add_argument("--homotopy", action="store_true",
                         help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once")
 
 
 class Solved:
-    """A DiscreteUpdateProblem solution as the scene helpers see it: configurations and knot times."""
+    """A DiscreteUpdateProblem solution as the scene helpers see it: configurations, knot times and the arcs'
+    body velocities ξ_k = exp⁻¹(g_k⁻¹ g_{k+1})/h."""
 
     def __init__(self, states, h):
         self.g = states[:, :9].reshape(-1, 3, 3)
         self.time = h * np.arange(len(states))
+        self.h = h
+        self.xi = segment_twists(SE2, "exp", self.g) / h
 
 
 def growing_names(scene):
@@ -78,17 +84,18 @@ def run(options):
     return solve(options, "car-tunnel", "/car")
 
 
-def pose_problem(scene, world, N, duration, safety_distance, influence_distance=None):
+def pose_problem(scene, world, N, duration, safety_distance, influence_distance=None, between_knots=None):
     """(car, start state, problem, clearance constraints, straight-guess controls): the minimum-effort drive
     from the scene's start to its goal at rest in ``duration`` s over N steps, clear of ``world`` by
-    ``safety_distance`` at every knot. car-tunnel, car-traffic and the homotopy tutorial all pose it here."""
+    ``safety_distance`` at every knot, or along every arc with ``between_knots`` samples per segment.
+    car-tunnel, car-traffic and the homotopy tutorial all pose it here."""
     if not scene.planar or scene.start is None or scene.goal is None:
         raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
     car = Car(h=duration / N)
     start = car.initial_state(scene.start.configuration)
     problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, REST, control_bounds=CONTROL_BOUNDS,
                                     state_bounds={13: (-STEERING, STEERING)})
-    constraints = add_clearance_constraints(problem, world, safety_distance, influence_distance)
+    constraints = add_clearance_constraints(problem, world, safety_distance, influence_distance, between_knots=between_knots)
     guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
     return car, start, problem, constraints, guess
 
@@ -98,7 +105,7 @@ def solve(options, program, path):
     N = options.N or 40
     scene, world = _scenes.load_world(program, options.scene)
     car, start, problem, constraints, guess = pose_problem(scene, world, N, options.duration, options.safety_distance,
-                                                           options.influence_distance)
+                                                           options.influence_distance, options.between_knots or None)
     guess_states = car.simulate(start, guess)
     print(f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
           f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m")
@@ -131,7 +138,7 @@ def solve(options, program, path):
     }
     if stages is not None:
         result.update(stages)
-    result = _scenes.clearance_check(result, world, solved, constraints)
+    result = _scenes.clearance_check(result, world, solved, constraints, maps=SE2.unchecked.tau("exp"))
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     _scenes.show(options, scene, world, solved, path, car, states=states)
     return result

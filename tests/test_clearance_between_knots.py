@@ -10,11 +10,12 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
-from dgmc_drake.geometry.constraints import SMOOTHING, SegmentClearanceEvaluator, segment_configurations
+from dgmc_drake.geometry.constraints import (SMOOTHING, SegmentClearanceEvaluator, StepSegmentClearanceEvaluator, segment_configurations,
+                                             segment_twists)
 from dgmc_drake.lie import SE2, SE3
-from dgmc_drake.optimization import DmocProblem
+from dgmc_drake.optimization import DiscreteUpdateProblem, DmocProblem
 from dgmc_drake.optimization.initialization import through_points
-from dgmc_drake.vehicles import Helicopter
+from dgmc_drake.vehicles import Boat, Car, Helicopter
 
 from clearance_check import clearance as trimesh_clearance
 
@@ -40,6 +41,16 @@ goal: {position: [10, 0, 0]}
 """
 
 D_S = 0.3
+
+
+def _central_differences(evaluator, z, step=1e-6):
+    """The evaluator's Jacobian by central differences of its values."""
+    columns = []
+    for i in range(len(z)):
+        e = np.zeros(len(z))
+        e[i] = step
+        columns.append((evaluator.evaluate(z + e)[0] - evaluator.evaluate(z - e)[0]) / (2 * step))
+    return np.column_stack(columns)
 
 
 def _scene(tmp_path, text, name="scene.yaml"):
@@ -103,29 +114,26 @@ def test_segment_gradients_match_finite_differences(tmp_path, free_time, tau):
     for evaluator, binding in zip(constraints.evaluators, constraints.bindings):
         z = x[prog.FindDecisionVariableIndices(binding.variables())]
         values, J = evaluator.evaluate(z)
-        numeric = np.zeros_like(J)
-        for i in range(len(z)):
-            step = np.zeros(len(z))
-            step[i] = 1e-6
-            numeric[:, i] = (evaluator.evaluate(z + step)[0] - evaluator.evaluate(z - step)[0]) / 2e-6
-        np.testing.assert_allclose(J, numeric, atol=2e-6)
+        np.testing.assert_allclose(J, _central_differences(evaluator, z), atol=2e-6)
         active += int(np.sum(values < 3.0 - 1e-9))
     assert active >= 10  # the rows checked are not all clipped at the influence distance
 
 
 def test_margin_is_the_documented_bound(tmp_path):
-    """β = h (r|ω| + |v| + v_o)/(2M) with r the vehicle's radius and v_o the mover's speed (0.6 m/s), the norms
-    smoothed from above by ε = SMOOTHING."""
+    """β_i = h (r|ω| + |v| + v_i)/(2M) with r the vehicle's radius and v_i obstacle i's speed (0 for the ball,
+    0.6 m/s for the mover), the norms smoothed from above by ε = SMOOTHING."""
     scene, world = _scene(tmp_path, MOVING)
+    assert world.names == ["ball", "mover"]
     evaluator = SegmentClearanceEvaluator(world, SE3.unchecked.tau("cay"), SE3, 2, 5, 3.0, start=np.eye(4), h=0.4)
     xi = np.array([0.3, -0.4, 0.0, 1.0, 2.0, 2.0])
     beta, _, d_h = evaluator.margin(xi, 0.4)
     radius = world.vehicle_radius
     assert radius >= np.linalg.norm([0.6, 0.0, 0.15])  # the box's far corner
     eps = SMOOTHING
-    assert beta == pytest.approx(0.4 * (radius * np.hypot(0.5, eps) + np.hypot(3.0, eps) + 0.6) / 10, rel=1e-12)
-    assert 0.4 * (radius * 0.5 + 3.0 + 0.6) / 10 < beta < 0.4 * (radius * (0.5 + eps) + 3.0 + eps + 0.6) / 10
-    assert d_h == pytest.approx(beta / 0.4, rel=1e-12)
+    for b, speed in zip(beta, (0.0, 0.6)):
+        assert b == pytest.approx(0.4 * (radius * np.hypot(0.5, eps) + np.hypot(3.0, eps) + speed) / 10, rel=1e-12)
+        assert 0.4 * (radius * 0.5 + 3.0 + speed) / 10 < b < 0.4 * (radius * (0.5 + eps) + 3.0 + eps + speed) / 10
+    np.testing.assert_allclose(d_h, beta / 0.4, rtol=1e-12)
 
 
 def _sg_clearance(scene, shapes, configurations):
@@ -247,3 +255,65 @@ def test_the_benchmark_runs_and_reports_the_guarantee(tmp_path):
     assert set(rows) == {0, 2} and record["all_solved"]
     assert rows[2]["keeps_d_s_on_the_path"] and rows[2]["min_clearance_path"] >= record["safety_distance"] - 1e-6
     assert rows[0]["time_ratio"] == 1.0 and rows[2]["time_ratio"] > 0 and rows[2]["cost_ratio"] > 0
+
+
+PLANAR = """name: planar
+planar: true
+obstacles:
+  - {name: disk, type: sphere, radius: 1.0, position: [2.0, 0.8, 0.0]}
+  - {name: crate, type: box, size: [1.0, 1.0, 1.0], position: [1.0, -1.2, 0.0]}
+vehicle:
+  geometry: [{type: box, size: [0.7, 0.3, 0.15]}]
+start: {position: [0, 0]}
+goal: {position: [4, 0]}
+"""
+
+
+@pytest.mark.parametrize("vehicle", [Car(h=0.1), Boat(h=0.1)], ids=["car-exp", "boat-cay"])
+def test_step_segments_follow_the_vehicles_own_update(tmp_path, vehicle):
+    """A `DiscreteUpdateProblem`'s segment is g_k τ(s hξ_k) with hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) and the vehicle's own τ:
+    for the car the arc of its rolling and steering ((ρ/l)σ_{k+½}Δψ, ρΔψ, 0) (3.39), for the boat (cay) the ξ_k its
+    integrator solved for; the evaluator's derivatives match central differences on the group."""
+    scene, world = _scene(tmp_path, PLANAR)
+    N = 12
+    start = vehicle.initial_state(np.eye(3)) if isinstance(vehicle, Car) else np.concatenate([np.eye(3).ravel(), np.zeros(3)])
+    problem = DiscreteUpdateProblem(vehicle, N, start, scene.goal.configuration)
+    constraints = add_clearance_constraints(problem, world, 0.05, between_knots=3)
+    assert len(constraints.evaluators) == N and all(isinstance(e, StepSegmentClearanceEvaluator) for e in constraints.evaluators)
+    controls = np.tile([0.6, 0.8], (N, 1))
+    states = vehicle.simulate(start, controls)
+    g = states[:, :9].reshape(-1, 3, 3)
+    twists = segment_twists(SE2, vehicle.map, g)
+    if isinstance(vehicle, Car):
+        rho, l = vehicle.wheel_radius, vehicle.axle_distance
+        d_psi = np.diff(states[:, 12])
+        expected = np.column_stack([rho / l * (states[:-1, 13] + states[1:, 13]) / 2 * d_psi, rho * d_psi, np.zeros(N)])
+    else:
+        expected = []
+        for k in range(N):
+            _, _, xi = vehicle.integrator.step(g[k], states[k, 9:12], vehicle.force_model(controls[k]))
+            expected.append(vehicle.h * xi)
+    np.testing.assert_allclose(twists, np.array(expected), atol=1e-10)
+    active = 0
+    for k in range(N):
+        evaluator = constraints.evaluators[k]
+        z = states[1, :9] if k == 0 else np.concatenate([states[k, :9], states[k + 1, :9]])
+        values, J = evaluator.evaluate(z)
+        G = segment_configurations(SE2.unchecked.tau(vehicle.map), g[k][None], twists[k][None] / vehicle.h, vehicle.h, 3)[0]
+        expected_values = np.minimum([[p.distance for p in world.proximities(*world.pose(c))] for c in G], evaluator.influence)
+        beta = evaluator.margin(twists[k] / vehicle.h, vehicle.h)[0]
+        first = evaluator.s[0] * 3
+        np.testing.assert_allclose(values, np.where(expected_values < evaluator.influence, expected_values - beta,
+                                                    evaluator.influence)[int(round(first)):].ravel(), atol=1e-9)
+        np.testing.assert_allclose(J, _central_differences(evaluator, z), atol=2e-6)
+        active += int(np.sum(values < evaluator.influence - 1e-9))
+    assert active >= 6
+
+
+def test_step_segments_refuse_a_map_autodiff_cannot_invert(tmp_path):
+    """SE(3)'s exp⁻¹ has no AutoDiffXd form: between_knots says so and points to DmocProblem."""
+    scene, world = _scene(tmp_path, BALL)
+    helicopter = Helicopter(map="exp")
+    problem = DiscreteUpdateProblem(helicopter, 4, np.concatenate([np.eye(4).ravel(), np.zeros(6)]), None)
+    with pytest.raises(TypeError, match="DmocProblem"):
+        add_clearance_constraints(problem, world, D_S, between_knots=2)

@@ -242,8 +242,10 @@ def test_distance_blend_and_its_gradient():
 
 
 def test_car_tunnel_homotopy_ends_on_the_undeformed_tunnel(tmp_path):
+    """The chain at the knots (--between-knots 0, a third of the default's time; the car's path guarantee is
+    tested in tests/test_programs_scenes.py) ends on the undeformed tunnel, its knots clear by trimesh."""
     out = tmp_path / "tunnel.json"
-    assert main(["run", "car-tunnel", "--homotopy", "--out", str(out)]) == 0
+    assert main(["run", "car-tunnel", "--homotopy", "--between-knots", "0", "--out", str(out)]) == 0
     record = read_result(out)
     assert record["success"], record["status"]
     stages = record["homotopy"]

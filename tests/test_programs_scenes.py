@@ -3,6 +3,7 @@ controls re-simulated by the vehicle's integrator, clearance recomputed by trime
 
 import numpy as np
 import pytest
+from scipy.linalg import expm
 
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import load_scene
@@ -82,13 +83,24 @@ def test_car_programs(tmp_path, program, scene_name, N):
     states = _car_replay(record)
     assert np.abs(states[:, :9] - np.array(record["configurations"])).max() < 1e-9
     assert np.abs(states[-1, :9].reshape(3, 3) - scene.goal.configuration).max() < 1e-6 and abs(states[-1, 14]) < 1e-6
-    # the straight line is blocked; the path bends round the obstacles and keeps d_s = 0.1 m from all
-    # of them (the moving cars where they are at each knot's time), by trimesh
+    # the straight line is blocked; the path bends round the obstacles and keeps d_s = 0.1 m from all of them
+    # (the moving cars where they are at each time) along its whole path, by trimesh: the car's exponential arcs
+    # g_k exp(s hξ_k), hξ_k = ((ρ/l)σ_{k+½}Δψ_k, ρΔψ_k, 0) from its rolling and steering (3.39), by scipy's expm
     g = states[:, :9].reshape(-1, 3, 3)
     assert np.abs(g[:, 1, 2] - scene.start.configuration[1, 2]).max() > 0.2
-    assert record["min_clearance"] == pytest.approx(0.1, abs=1e-6)
+    assert record["between_knots"] == 4 and record["min_clearance"] >= 0.1 - 1e-6
     independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05, times=record["time"])
     assert record["min_clearance"] - 1e-6 <= independent < record["min_clearance"] + 5e-3
+    rho, l = record["parameters"]["wheel_radius"], record["parameters"]["axle_distance"]
+    turn = np.diff(states[:, 12]) * rho / l * (states[:-1, 13] + states[1:, 13]) / 2
+    arcs = np.zeros((len(turn), 3, 3))
+    arcs[:, 1, 0], arcs[:, 0, 1], arcs[:, 0, 2] = turn, -turn, rho * np.diff(states[:, 12])
+    assert np.abs(np.array([g[k] @ expm(arcs[k]) for k in range(len(arcs))]) - g[1:]).max() < 1e-9  # arcs end at knots
+    s = (2 * np.arange(4) + 1) / 8  # half-way between the constraint's samples s = j/4, where a path dips most
+    path = np.array([g[k] @ expm(f * arcs[k]) for k in range(len(arcs)) for f in s])
+    times = np.array([(k + f) * record["time"][1] for k in range(len(arcs)) for f in s])
+    along = trimesh_clearance(scene, scene.vehicle_geometry, path, spacing=0.05, times=times)
+    assert along >= 0.1 - 1e-3 and record["min_clearance_path"] >= 0.1 - 1e-6
     assert len(record["time"]) == N + 1
 
 
@@ -98,6 +110,22 @@ def test_boat_wind_through_buoys(tmp_path):
     scene = load_scene("buoys")
     g = np.array(record["configurations"]).reshape(-1, 3, 3)
     assert record["resimulation_error"] < 1e-6 and record["scene"] == "buoys"
-    independent = trimesh_clearance(scene, scene.vehicle_geometry, g, spacing=0.05)
-    assert record["min_clearance"] >= 0.3 - 1e-6 and record["min_clearance"] - 1e-6 <= independent < record["min_clearance"] + 5e-3
+    # the buoys are spheres centred on the water line: the hull's clearance is the exact distance from its
+    # rectangle to each buoy's disk in the plane, at the knots and along the whole path (--between-knots 4, the
+    # default): the boat's Cayley segments g_k cay(s A_k), A_k = 2(Δ − I)(Δ + I)⁻¹ from Δ = g_k⁻¹ g_{k+1}, 16 points each
+    half = np.asarray(scene.vehicle_geometry[0].params["size"][:2]) / 2
+
+    def exact(poses):
+        return min(np.linalg.norm(np.maximum(np.abs(c[:2, :2].T @ (np.asarray(b.shape.position[:2]) - c[:2, 2])) - half, 0))
+                   - b.shape.params["radius"] for c in poses for b in scene.colliding)
+
+    assert record["min_clearance"] >= 0.3 - 1e-6 and abs(exact(g) - record["min_clearance"]) < 1e-9
+    assert record["between_knots"] == 4
+    eye = np.eye(3)
+    path = []
+    for a, b in zip(g[:-1], g[1:]):
+        relative = np.linalg.solve(a, b)
+        A = 2 * (relative - eye) @ np.linalg.inv(relative + eye)
+        path += [a @ np.linalg.solve(eye - s * A / 2, eye + s * A / 2) for s in np.linspace(0, 1, 17)]
+    assert exact(path) >= 0.3 - 1e-6 and record["min_clearance_path"] >= 0.3 - 1e-6
     assert main(["run", "boat-wind", "--scene", "buoys", "--scenario", "station"]) == 2

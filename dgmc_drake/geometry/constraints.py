@@ -24,19 +24,21 @@ Between the knots (``between_knots=M``). The vehicle moves along g_k τ(s h ξ_k
 to g_{k+1} (the reconstruction (2.9)). Each segment is sampled at s_j = j/M, j = 0..M, and every sample
 keeps
 
-    φ_i(g_k τ(s_j h ξ_k)) − β_k ≥ d_s,   β_k = h (r |ω_k| + |v_k| + v_o) / (2M),
+    φ_i(g_k τ(s_j h ξ_k)) − β_ik ≥ d_s,   β_ik = h (r |ω_k| + |v_k| + v_i) / (2M),
 
 which guarantees φ_i ≥ d_s on the whole segment: every point of s ↦ g_k τ(s h ξ_k) lies within 1/(2M) of
 a sample, the signed distance is 1-Lipschitz in the displacement of the vehicle's points, and a body
 point c (|c| ≤ r, the radius of the vehicle's geometry about its body origin) moves at most
 h (r|ω| + |v|) per unit s. For τ = exp the body velocity along the segment is hξ itself; for τ = cay
 (the matrix Cayley map (I − A/2)⁻¹(I + A/2), A = h ŝξ) it is (I − s²A²/4)⁻¹A, whose angular and linear
-parts are no longer than hω and hv. v_o is the fastest moving obstacle's speed (0 without one). The
-norms are smoothed, |x| ≈ √(|x|² + ε²) ≥ |x|, so that the bound stays differentiable at rest.
+parts are no longer than hω and hv. v_i is obstacle i's fastest speed (0 for a static one). The
+norms are smoothed, |x| ≈ √(|x|² + ε²) ≥ |x|, so that the bound stays differentiable at rest. A
+`DiscreteUpdateProblem` has no ξ_k among its variables; its vehicle's update moves along g_k τ(s hξ_k)
+with its own τ (exponential arcs for the nonholonomic vehicles, (3.39)), so hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}).
 """
 
 import numpy as np
-from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
+from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
 from dgmc_drake.geometry.world import embed_affine, polar
 
@@ -54,6 +56,15 @@ def _affine_jacobian(n, planar, plane_height):
         probe[j] = 1.0
         E[:, j] = flat(probe.reshape(n, n)) - zero
     return E
+
+
+def blended(lam, q, p, value, gradient, d_p):
+    """(ρ^λ, ∂ρ^λ/∂z): ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the body origin p with ∂p/∂z = d_p (3, len(z)),
+    from ρ = ``value`` with gradient ``gradient``."""
+    offset = p - q
+    distance = float(np.linalg.norm(offset))
+    direction = offset / distance if distance > 0 else np.zeros(3)
+    return lam * distance + (1 - lam) * value, lam * (direction @ d_p) + (1 - lam) * gradient
 
 
 class ClearanceEvaluator:
@@ -98,23 +109,12 @@ class ClearanceEvaluator:
                 obstacle = self.world.obstacles[i]
                 J[i, m] = -self.time_index * (n @ obstacle.velocity(t))
         if self.blend is not None:
-            values, J = self._blended(values, J, p, m)
-        return values, J
-
-    def _blended(self, values, J, p, m):
-        """ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the obstacles with a centre q₁."""
-        lam, centres = self.blend
-        for i, q in enumerate(centres):
-            if np.any(np.isnan(q)):
-                continue
-            offset = p - q
-            distance = float(np.linalg.norm(offset))
-            direction = offset / distance if distance > 0 else np.zeros(3)
-            gradient = np.concatenate([np.zeros(9), direction]) @ self._E @ self.selection
-            values[i] = lam * distance + (1 - lam) * values[i]
-            J[i, :m] = lam * gradient + (1 - lam) * J[i, :m]
-            if self.time_index is not None:
-                J[i, m] *= 1 - lam
+            lam, centres = self.blend
+            d_p = np.zeros((3, len(z)))
+            d_p[:, :m] = (self._E @ self.selection)[9:]
+            for i, q in enumerate(centres):
+                if not np.any(np.isnan(q)):
+                    values[i], J[i] = blended(lam, q, p, values[i], J[i], d_p)
         return values, J
 
     def __call__(self, z):
@@ -144,16 +144,6 @@ def _speed_maps(group, planar):
     return W, V
 
 
-def obstacle_speed(world):
-    """The largest speed of any colliding obstacle (m/s): the steepest leg of its waypoints."""
-    fastest = 0.0
-    for obstacle in world.obstacles:
-        if obstacle.moving:
-            legs = np.diff(obstacle.positions, axis=0) / np.diff(obstacle.times)[:, None]
-            fastest = max(fastest, float(np.linalg.norm(legs, axis=1).max()))
-    return fastest
-
-
 def segment_configurations(maps, g, xi, h, samples):
     """g_k τ(s_j h ξ_k) for s_j = j/M, j = 0..M, on every segment k ((N, M+1, n, n)): the path between the
     knots (the reconstruction (2.9) at fractions of the step). ``maps`` is a group's `UncheckedTau`."""
@@ -164,9 +154,9 @@ def segment_configurations(maps, g, xi, h, samples):
 
 
 class SegmentClearanceEvaluator:
-    """z ↦ (φ_i(g_k τ(s_j h ξ_k)) − β_k) for the samples s_j of segment k and every colliding obstacle i
+    """z ↦ (φ_i(g_k τ(s_j h ξ_k)) − β_ik) for the samples s_j of segment k and every colliding obstacle i
     (rows sample-major), with z = (free entries of g_k (absent for the fixed start), ξ_k, h when it is a
-    variable); see the module docstring for β_k and the guarantee."""
+    variable); see the module docstring for β_ik and the guarantee."""
 
     def __init__(self, world, maps, group, segment, samples, influence_distance, *, start=None, selection=None,
                  constant=None, h=None, first_sample=0):
@@ -182,7 +172,7 @@ class SegmentClearanceEvaluator:
         self._E = _affine_jacobian(self.n, planar, world.scene.plane_height)
         self.W, self.V = _speed_maps(group, planar)
         self.radius = world.vehicle_radius
-        self.obstacle_speed = obstacle_speed(world)
+        self.obstacle_speeds = world.obstacle_speeds
         self.count = len(world.obstacles)
         self.size = self.count * len(self.s)
         self.blend = None
@@ -198,10 +188,11 @@ class SegmentClearanceEvaluator:
         return g, xi, h, m
 
     def margin(self, xi, h):
-        """(β, ∂β/∂ξ, ∂β/∂h): the distance the vehicle may lose between a sample and the next half-way point."""
+        """(β_i (count,), ∂β_i/∂ξ (k,), the same for every i, ∂β_i/∂h (count,)): the distance the vehicle may
+        lose to obstacle i between a sample and the next half-way point."""
         w, v = self.W @ xi, self.V @ xi
         nw, nv = np.sqrt(w @ w + SMOOTHING ** 2), np.sqrt(v @ v + SMOOTHING ** 2)
-        speed = self.radius * nw + nv + self.obstacle_speed
+        speed = self.radius * nw + nv + self.obstacle_speeds
         scale = 1.0 / (2 * self.samples)
         d_speed = self.radius * (self.W.T @ w) / nw + (self.V.T @ v) / nv
         return h * speed * scale, h * scale * d_speed, speed * scale
@@ -223,12 +214,12 @@ class SegmentClearanceEvaluator:
         limit = self.influence + beta
         values = np.full(self.size, self.influence)
         J = np.zeros((self.size, len(z)))
-        clipped = np.zeros(len(z))
-        clipped[m:m + k] = d_beta_xi
+        clipped = np.zeros((self.count, len(z)))
+        clipped[:, m:m + k] = d_beta_xi
         if self.h is None:
-            clipped[m + k] = d_beta_h
-        if self.blend is None and self._all_far(G[0], (self.segment + s[0]) * h, limit + 2 * self.samples * beta):
-            return values, J  # every sample beyond d_I + β: the constant rows d_I
+            clipped[:, m + k] = d_beta_h
+        if self.blend is None and self._all_far(G[0], (self.segment + s[0]) * h, float(np.max(limit + 2 * self.samples * beta, initial=0.0))):
+            return values, J  # every sample beyond d_I + β_i: the constant rows d_I
         for j in range(J_count):
             t = (self.segment + s[j]) * h
             R_affine, p = embed_affine(G[j], planar, height)
@@ -240,36 +231,31 @@ class SegmentClearanceEvaluator:
             columns[:, m:m + k] = d_xi[j].reshape(k, n * n).T
             if self.h is None:
                 columns[:, m + k] = d_h[j].ravel()
-            for i, found in enumerate(self.world.proximities(R, p, t, limit)):
-                value, gradient = limit, clipped  # beyond the influence distance (plus β): d_I + β
+            for i, found in enumerate(self.world.proximities(R, p, t, limit.max(initial=self.influence))):
+                value, gradient = limit[i], clipped[i]  # beyond the influence distance (plus β_i): d_I + β_i
                 if found is not None:
                     normal, c = found.normal, found.body_point
                     raw = found.distance + normal @ (R_affine - R) @ c
-                    if raw < limit:
+                    if raw < limit[i]:
                         value = raw
                         gradient = np.concatenate([np.outer(normal, c).ravel(), normal]) @ self._E @ columns
                         if self.h is None and self.world.obstacles[i].moving:
                             gradient[m + k] -= (self.segment + s[j]) * (normal @ self.world.obstacles[i].velocity(t))
                 if self.blend is not None and not np.any(np.isnan(self.blend[1][i])):
-                    lam, q = self.blend[0], self.blend[1][i]
-                    offset = p - q
-                    distance = float(np.linalg.norm(offset))
-                    direction = offset / distance if distance > 0 else np.zeros(3)
-                    value = lam * distance + (1 - lam) * value
-                    gradient = lam * (np.concatenate([np.zeros(9), direction]) @ self._E @ columns) + (1 - lam) * gradient
-                elif found is None or value >= limit:
+                    value, gradient = blended(self.blend[0], self.blend[1][i], p, value, gradient, (self._E @ columns)[9:])
+                elif found is None or value >= limit[i]:
                     continue  # the constant d_I row, zero gradient
                 row = j * self.count + i
-                values[row] = value - beta
+                values[row] = value - beta[i]
                 J[row] = gradient
                 J[row, m:m + k] -= d_beta_xi
                 if self.h is None:
-                    J[row, m + k] -= d_beta_h
+                    J[row, m + k] -= d_beta_h[i]
         return values, J
 
     def _all_far(self, g, t, reach):
         """True when no obstacle lies within ``reach`` of the vehicle at the segment's first sample: then none
-        comes within d_I + β of any sample, which lie within the segment's travel h(r|ω| + |v| + v_o) = 2Mβ
+        comes within d_I + β_i of any sample, which lie within the segment's travel h(r|ω| + |v| + v_i) = 2Mβ_i
         of it (one query instead of M + 1 for a segment far from everything)."""
         R_affine, p = embed_affine(g, self.world.scene.planar, self.world.scene.plane_height)
         R = polar(R_affine)
@@ -283,6 +269,52 @@ class SegmentClearanceEvaluator:
             values, J = self.evaluate(np.array([v.value() for v in z]))
             return InitializeAutoDiff(values, J @ ExtractGradient(z))
         return self.evaluate(z)[0]
+
+
+def segment_twists(group, map_name, configurations):
+    """hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) for consecutive configurations g_0..g_N ((N, k)): the step of the segment
+    g_k τ(s hξ_k) that joins g_k to g_{k+1} with the map τ named ``map_name``."""
+    g = np.asarray(configurations, float)
+    return group.unchecked.tau(map_name).inv(group.unchecked.inverse(g[:-1]) @ g[1:])
+
+
+class StepSegmentClearanceEvaluator(SegmentClearanceEvaluator):
+    """The `SegmentClearanceEvaluator` of segment k of a `DiscreteUpdateProblem`, whose step is no variable:
+    z = (entries of g_k (absent for the fixed start), entries of g_{k+1}) and hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) with the
+    vehicle's own map τ (its update moves along g_k τ(s hξ_k)), differentiated through AutoDiffXd."""
+
+    def __init__(self, world, group, map_name, segment, samples, influence_distance, h, *, start=None, first_sample=0):
+        n = group.n
+        fixed = start is not None
+        super().__init__(world, group.unchecked.tau(map_name), group, segment, samples, influence_distance, start=start,
+                         selection=None if fixed else np.eye(n * n), constant=None if fixed else np.zeros(n * n), h=h,
+                         first_sample=first_sample)
+        self._inverse = group.unchecked.inverse
+        try:
+            self._twist(np.concatenate([[] if fixed else np.eye(n).ravel(), np.eye(n).ravel()]))
+        except TypeError:
+            raise TypeError(f"between_knots on a DiscreteUpdateProblem differentiates {group.name}'s {map_name}⁻¹ through "
+                            "AutoDiffXd, which it does not support; pose the problem as a DmocProblem") from None
+
+    def _twist(self, z):
+        """(hξ_k, ∂hξ_k/∂z)."""
+        n, count = self.n, self.n * self.n
+        Z = InitializeAutoDiff(np.asarray(z, float)).ravel()
+        g = self.start if self.start is not None else Z[:count].reshape(n, n)
+        zeta = self.maps.inv(self._inverse(g) @ Z[-count:].reshape(n, n))
+        return ExtractValue(zeta).ravel(), ExtractGradient(zeta)
+
+    def evaluate(self, z):
+        """(values (size,), Jacobian (size, len(z))): the rows of `SegmentClearanceEvaluator` at (g_k, ξ_k = hξ_k/h),
+        chained through ∂hξ_k/∂z."""
+        z = np.asarray(z, float)
+        zeta, d_zeta = self._twist(z)
+        head = z[: len(z) - self.n * self.n]
+        m = len(head)
+        values, inner = super().evaluate(np.concatenate([head, zeta / self.h]))
+        J = inner[:, m:m + self.k] @ d_zeta / self.h
+        J[:, :m] += inner[:, :m]
+        return values, J
 
 
 class ClearanceConstraints:
@@ -361,7 +393,8 @@ def _distances(safety_distance, influence_distance):
 def add_clearance_constraints(problem, world, safety_distance, influence_distance=None, knots=None, *, between_knots=None):
     """Adds φ_i(g_k) ≥ d_s at the knots of a `DmocProblem` (its configuration variables g_1..g_N) or a
     `DiscreteUpdateProblem` (the configuration entries of its states x_1..x_N); with ``between_knots``,
-    φ_i ≥ d_s along the whole path of a `DmocProblem` (module docstring).
+    φ_i ≥ d_s along the whole path (module docstring): g_k τ(s h ξ_k) of a `DmocProblem`, and of a
+    `DiscreteUpdateProblem` with hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) and the vehicle's own τ (``vehicle.map``).
 
     Args:
         problem: the program's owner; its ``prog`` receives one constraint per knot (or per segment).
@@ -424,7 +457,9 @@ def _add_segment_constraints(problem, world, d_s, d_i, samples):
     if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or not 1 <= samples <= 1000:
         raise ValueError(f"between_knots must be an integer number of samples per segment in 1..1000, got {samples!r}")
     if not hasattr(problem, "g_variables"):
-        raise TypeError(f"between_knots takes a DmocProblem (its path g_k τ(s h ξ_k) between knots), got {type(problem).__name__}")
+        if hasattr(problem, "states"):
+            return _add_step_segment_constraints(problem, world, d_s, d_i, int(samples))
+        raise TypeError(f"between_knots takes a DmocProblem or a DiscreteUpdateProblem, got {type(problem).__name__}")
     if problem.galerkin:
         raise ValueError("between_knots covers the midpoint and nodal rules, whose segments are g_k τ(s h ξ_k); "
                          "the Galerkin rule's path runs through its internal nodes")
@@ -447,5 +482,26 @@ def _add_segment_constraints(problem, world, d_s, d_i, samples):
             evaluator = SegmentClearanceEvaluator(world, problem.maps, group, k, samples, d_i, selection=selection,
                                                   constant=constant, h=h)
             variables = np.concatenate([problem.g_variables[k - 1], problem.xi[k], tail])
+        constraints.add(problem.prog, evaluator, variables, segment=k)
+    return constraints
+
+
+def _add_step_segment_constraints(problem, world, d_s, d_i, samples):
+    """The between-knots constraints of a `DiscreteUpdateProblem`: one per step, on g_k τ(s hξ_k) with the
+    vehicle's own map and hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) from consecutive states."""
+    _check_group(problem, world)
+    group, n = problem.group, problem.group.n
+    constraints = ClearanceConstraints(world, d_s, d_i, between_knots=samples)
+    start = problem.start[: n * n].reshape(n, n)
+    first = 0 if world.clearance(start) >= d_s else 1
+    for k in range(problem.N):
+        following = problem.states[k][: n * n]
+        if k == 0:
+            evaluator = StepSegmentClearanceEvaluator(world, group, problem.vehicle.map, 0, samples, d_i, problem.h, start=start,
+                                                      first_sample=first)
+            variables = following
+        else:
+            evaluator = StepSegmentClearanceEvaluator(world, group, problem.vehicle.map, k, samples, d_i, problem.h)
+            variables = np.concatenate([problem.states[k - 1][: n * n], following])
         constraints.add(problem.prog, evaluator, variables, segment=k)
     return constraints

@@ -33,6 +33,7 @@ from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake import limits
 from dgmc_drake.geometry.scene import SceneError
+from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
 
 
@@ -256,60 +257,148 @@ class SceneWorld:
         found = [c.distance for c in self.proximities(R, p, t) if c is not None]
         return min(found) if found else np.inf
 
-    def first_collision(self, configurations, margin=0.0, times=None):
+    @property
+    def obstacle_speeds(self):
+        """Each colliding obstacle's largest speed (m/s): the steepest leg of its waypoints (0 for a static one)."""
+        speeds = np.zeros(len(self.obstacles))
+        for i, obstacle in enumerate(self.obstacles):
+            if obstacle.moving:
+                legs = np.diff(obstacle.positions, axis=0) / np.diff(obstacle.times)[:, None]
+                speeds[i] = float(np.linalg.norm(legs, axis=1).max())
+        return speeds
+
+    def first_collision(self, configurations, margin=0.0, times=None, *, path=None):
         """The index of the first configuration whose clearance is below ``margin`` (m), or None when all
-        keep it. Queries stop at the first hit and only look ``margin`` ahead (SceneGraph's broadphase
-        skips far pairs): the fast test a planner runs on every primitive it places."""
+        keep it. Queries stop at the first hit and only look as far as they must (SceneGraph's broadphase
+        skips far pairs): the fast test a planner runs on every primitive it places.
+
+        ``path`` ("exp" or "cay"; None: the configurations alone) joins consecutive configurations by the
+        vehicle's own segment g_k τ(s ζ_k), ζ_k = τ⁻¹(g_k⁻¹ g_{k+1}), s ∈ [0, 1] (2.9), and None then means
+        the whole path keeps the margin: each segment is certified by `certify_segment`; the index of the first
+        segment it cannot certify is returned (k for the segment from k to k + 1)."""
         margin = float(margin)
         G = np.asarray(configurations, dtype=float)
         count = len(G)
         if not count:
             return None
-        times = None if times is None else np.asarray(times, float)
+        times = np.zeros(count) if times is None else np.asarray(times, float)
         planar, height = self.scene.planar, self.scene.plane_height
         if G.shape[1:] != ((3, 3) if planar else (4, 4)):
             embed_affine(G[0], planar, height)  # its error names the expected shape
-        if self._broadphase is not None:
-            # knots whose ball round the vehicle stays clear of every obstacle box by the margin are free
-            if planar:
-                points = np.column_stack([G[:, 0, 2], G[:, 1, 2], np.full(count, height)])
-            else:
-                points = G[:, :3, 3]
-            lower, upper = self._broadphase
-            gap = np.maximum(np.maximum(lower[None] - points[:, None], points[:, None] - upper[None]), 0.0)
-            candidates = np.flatnonzero(np.any(np.einsum("kbi,kbi->kb", gap, gap) <= (self._vehicle_radius + margin) ** 2, axis=1))
-        else:
-            candidates = range(count)
-        poses = FramePoseVector()
+        if path is not None and path not in ("exp", "cay"):
+            raise ValueError(f"path must be 'exp', 'cay' or None, got {path!r}")
+        reach = np.zeros(count)  # how far beyond the vehicle's ball knot k's check must look
+        if path is not None and count > 1:
+            group = SE2 if planar else SE3
+            tau = group.unchecked.tau(path)
+            zeta = tau.inv(group.unchecked.inverse(G[:-1]) @ G[1:])
+            travel = self._travel(zeta, np.diff(times))
+            reach[:-1] = travel
+        candidates = set(self._near(G, margin + reach))
         limit = margin + 1e-9
-        vehicle = self._vehicle
-        for k in candidates:
-            k = int(k)
-            g = G[k]
-            t = 0.0 if times is None else float(times[k])
-            if planar:
-                R, p = embed_affine(g, True, height)
-            else:
-                R, p = g[:3, :3], g[:3, 3]
-            if np.abs(R.T @ R - np.eye(3)).max() > 1e-9:  # off the group: project (rare)
-                R = polar(R)
-            if self._heightmaps:  # the terrain's deepest-vertex rule lives in proximities
-                if any(c is not None and c.distance < margin for c in self.proximities(R, p, t, max_distance=limit)):
-                    return k
-                continue
-            self._set_time(t)
-            poses.set_value(self._frame, RigidTransform(RotationMatrix(R), p))
-            self._vehicle_port.FixValue(self._sg_context, poses)
-            self.queries += 1
-            for pair in self._query_port.Eval(self._sg_context).ComputeSignedDistancePairwiseClosestPoints(limit):
-                if pair.distance < margin and (pair.id_A in vehicle) != (pair.id_B in vehicle):
-                    return k
+        clearances = {}
+
+        def clearance(k):
+            if k not in clearances:
+                clearances[k] = self._clearance_within(G[k], times[k], limit + reach[k] if path is not None else limit)
+            return clearances[k]
+
+        for k in range(count):
+            near = k in candidates
+            if near and clearance(k) < margin:
+                return k
+            if path is None or k == count - 1 or not near:
+                continue  # a segment whose start's ball, grown by its travel, clears every obstacle box is free
+            if clearance(k + 1) < margin:
+                return k + 1
+            if not self.certify_segment(G[k], zeta[k], tau, (times[k], times[k + 1]), travel[k], margin,
+                                        (clearances[k], clearances[k + 1])):
+                return k
         return None
 
+    MAX_BISECTIONS = 10
+    """Depth of `certify_segment`'s bisection: a segment not certified at 2⁻¹⁰ of its length counts as colliding."""
+
+    def certify_segment(self, g, zeta, tau, times, travel, margin, ends):
+        """True when the segment s ↦ g τ(s ζ), s ∈ [0, 1], keeps ``margin`` from every obstacle. No body point
+        moves farther than ``travel`` (m: h(r|ω| + |v|), plus the obstacles' own travel, see `_travel`) over it, and
+        the signed distance is 1-Lipschitz in that motion, so on [s₀, s₁] with clearances c₀, c₁ at its ends
+        the clearance is at least (c₀ + c₁ − (s₁ − s₀)·travel)/2; intervals where that bound is below the
+        margin are bisected (at most `MAX_BISECTIONS` deep, else False: never a false "free"). ``ends`` are
+        the clearances at s = 0 and 1 (capped values are lower bounds, which keeps the certificate sound)."""
+        stack = [(0.0, 1.0, ends[0], ends[1], 0)]
+        t0, t1 = times
+        limit = margin + travel + 1e-9
+        while stack:
+            s0, s1, c0, c1, depth = stack.pop()
+            if c0 + c1 - (s1 - s0) * travel >= 2 * margin:
+                continue
+            if depth >= self.MAX_BISECTIONS:
+                return False
+            s = 0.5 * (s0 + s1)
+            c = self._clearance_within(g @ tau.tau(s * zeta), t0 + s * (t1 - t0), limit)
+            if c < margin:
+                return False
+            stack.extend([(s0, s, c0, c, depth + 1), (s, s1, c, c1, depth + 1)])
+        return True
+
+    def _travel(self, zeta, durations):
+        """How far any body point moves along each segment g τ(s ζ) (r|ω| + |v|: for exp the body velocity is ζ;
+        for cay its angular and linear parts are no longer than ω and v), plus the fastest obstacle's travel."""
+        zeta = np.asarray(zeta, float)
+        if self.scene.planar:
+            w, v = np.abs(zeta[:, 0]), np.linalg.norm(zeta[:, 1:3], axis=1)
+        else:
+            w, v = np.linalg.norm(zeta[:, :3], axis=1), np.linalg.norm(zeta[:, 3:6], axis=1)
+        return self._vehicle_radius * w + v + self.obstacle_speeds.max(initial=0.0) * np.abs(durations)
+
+    def _near(self, G, reach):
+        """The indices of the configurations whose ball round the vehicle, grown by ``reach`` (per configuration),
+        comes near an obstacle's box (every one when the scene has no static broadphase)."""
+        count = len(G)
+        if self._broadphase is None:
+            return range(count)
+        if self.scene.planar:
+            points = np.column_stack([G[:, 0, 2], G[:, 1, 2], np.full(count, self.scene.plane_height)])
+        else:
+            points = G[:, :3, 3]
+        lower, upper = self._broadphase
+        gap = np.maximum(np.maximum(lower[None] - points[:, None], points[:, None] - upper[None]), 0.0)
+        return np.flatnonzero(np.any(np.einsum("kbi,kbi->kb", gap, gap) <= (self._vehicle_radius + reach[:, None]) ** 2, axis=1)).tolist()
+
+    def _clearance_within(self, g, t, limit):
+        """min(the clearance at configuration g and time t, ``limit``): pairs beyond the limit are never computed."""
+        planar, height = self.scene.planar, self.scene.plane_height
+        if planar:
+            R, p = embed_affine(g, True, height)
+        else:
+            R, p = g[:3, :3], g[:3, 3]
+        if np.abs(R.T @ R - np.eye(3)).max() > 1e-9:  # off the group: project (rare)
+            R = polar(R)
+        if self._heightmaps:  # the terrain's deepest-vertex rule lives in proximities
+            return min([c.distance for c in self.proximities(R, p, t, max_distance=limit) if c is not None] + [limit])
+        self._set_time(float(t))
+        poses = FramePoseVector()
+        poses.set_value(self._frame, RigidTransform(RotationMatrix(R), p))
+        self._vehicle_port.FixValue(self._sg_context, poses)
+        self.queries += 1
+        vehicle, best = self._vehicle, limit
+        for pair in self._query_port.Eval(self._sg_context).ComputeSignedDistancePairwiseClosestPoints(limit):
+            if (pair.id_A in vehicle) != (pair.id_B in vehicle):
+                best = min(best, pair.distance)
+        return best
+
     def min_clearance(self, configurations, times=None):
-        """min over knots of `clearance` (times default to 0 — give them when obstacles move)."""
+        """min over knots of `clearance` (times default to 0 — give them when obstacles move). Past the first
+        knot a query looks only as far as the smallest clearance so far: SceneGraph's broadphase skips the rest."""
         times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
-        return float(min(self.clearance(g, t) for g, t in zip(configurations, times)))
+        best = np.inf
+        for g, t in zip(configurations, times):
+            R, p = self.pose(g)
+            limit = max(best, 0.0) + 1e-9 if np.isfinite(best) else np.inf
+            found = [c.distance for c in self.proximities(R, p, t, limit) if c is not None]
+            best = min([best] + found)
+        return float(best)
 
 
 def embed(g, planar, plane_height=0.0):
