@@ -5,10 +5,13 @@ import time
 
 import numpy as np
 
+from dgmc_drake.geometry import segment_twists
+from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.programs._options import bounded_int, count, finite_cost, nonnegative_float, number_list, positive_float, positive_int
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import MODES, Planner
+from dgmc_drake.programs import _scenes
 
 CHECKPOINTS = (1.0, 5.0, 20.0)
 
@@ -23,6 +26,13 @@ def add_planning_arguments(parser, time_budget, margin):
                         help="rrt, prm (incremental roadmap) or hybrid: RRT until a first path, then the roadmap (default)")
     parser.add_argument("--margin", type=nonnegative_float, default=margin, help=f"safety distance to obstacles, m (default {margin:g})")
     parser.add_argument("--rebuild-library", action="store_true", help="rebuild the primitive library")
+
+
+def add_knots_only_argument(parser):
+    """--knots-only: the planner checks clearance at the primitives' states only (`Planner` ``between_knots``)."""
+    parser.add_argument("--knots-only", action="store_true",
+                        help="check the margin at the primitives' states only, not along the path between them (faster; "
+                             "the path may then come closer)")
 
 
 def add_refine_argument(parser):
@@ -48,7 +58,8 @@ def library(program, model, options):
 
 def plan(program, library, world, start, goal, options, **planner_options):
     """Runs the planner with a progress line per improvement; returns (planner, costs at CHECKPOINTS)."""
-    planner = Planner(library, world, start, goal, mode=options.mode, seed=options.seed, margin=options.margin, **planner_options)
+    planner = Planner(library, world, start, goal, mode=options.mode, seed=options.seed, margin=options.margin,
+                      between_knots=not options.knots_only, **planner_options)
 
     def improved(p):
         print(f"  {p.elapsed_s:6.2f} s: cost {p.best.cost:.5g} ({len(p.nodes)} nodes, {p.iterations} iterations)", flush=True)
@@ -86,18 +97,38 @@ def bench_settings(options):
     return list(options.budgets), options.seeds
 
 
-def recheck(plan, world, goal, library, margin):
-    """A plan's three re-checks: every segment re-simulated by the vehicle's integrator (error < 1e-6,
-    junctions < 1e-4), clearance re-queried at every knot (≥ margin), the end in the goal region at one
-    of its trims. Returns the figures and ``failed_checks`` (the names of those that fail)."""
+def recheck(plan, world, goal, library, margin, between_knots=True):
+    """A plan's re-checks: every segment re-simulated by the vehicle's integrator (error < 1e-6, junctions
+    < 1e-4), clearance re-queried at every knot (≥ margin) and, with ``between_knots`` (the planner's
+    guarantee), along the vehicle's path g_k τ(s hξ_k) between them at `_scenes.PATH_SAMPLES` per step, the end
+    in the goal region at one of its trims. Returns the figures and ``failed_checks`` (the names of those
+    that fail)."""
     model = library.model
     worst, jump = plan.resimulation_error()
-    clearance = world.min_clearance(plan.configurations)
-    end = plan.configurations[-1]
+    g = plan.configurations
+    clearance = world.min_clearance(g)
+    path = path_clearance(world, model, g)
+    end = g[-1]
     in_goal = bool(goal.contains(model.position(end), model.heading(end))) and library.primitives[plan.segments[-1][1]].end in goal.trims
-    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9, "goal": in_goal}
-    return {"resimulation_error": worst, "junction_error": jump, "min_clearance": clearance, "in_goal": in_goal,
+    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4, "clearance": clearance >= margin - 1e-9,
+              "clearance between the knots": path >= margin - 1e-9 or not between_knots, "goal": in_goal}
+    return {"resimulation_error": worst, "junction_error": jump, "min_clearance": clearance, "min_clearance_path": path,
+            "path_certified": bool(between_knots), "in_goal": in_goal,
             "failed_checks": [name for name, ok in checks.items() if not ok]}
+
+
+def path_clearance(world, model, configurations):
+    """The smallest clearance along the vehicle's own path between consecutive configurations, g_k τ(s ζ_k) with
+    ζ_k = τ⁻¹(g_k⁻¹ g_{k+1}) and its map τ, at `_scenes.PATH_SAMPLES` per step (the planners' certified path)."""
+    g = np.asarray(configurations, float)
+    if len(g) < 2:
+        return world.min_clearance(g)
+    group = SE2 if world.scene.planar else SE3
+    queries = world.queries
+    path = _scenes.path_min_clearance(world, group.unchecked.tau(model.vehicle.map), g,
+                                      segment_twists(group, model.vehicle.map, g), model.h)
+    world.queries = queries  # a re-check's queries are not the planner's
+    return path
 
 
 def record(program, scene, world, planner, cost_at, margin, extra=None):
@@ -121,12 +152,13 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
                    velocities=[], controls=[], cost=None, max_constraint_violation=None, min_clearance=None)
         return {**out, **(extra or {})}
     states = best.states
-    checked = recheck(best, world, planner.goal, library, margin)
+    checked = recheck(best, world, planner.goal, library, margin, planner.between_knots)
     worst, jump, clearance = checked["resimulation_error"], checked["junction_error"], checked["min_clearance"]
     n = vehicle.group.n
     out.update(N=len(states) - 1, time=best.times, configurations=states[:, : n * n].reshape(-1, n, n),
                velocities=states[:, n * n: n * n + vehicle.group.dim], controls=best.controls, cost=best.cost,
                max_constraint_violation=max(worst, jump), min_clearance=clearance,
+               min_clearance_path=checked["min_clearance_path"], path_certified=checked["path_certified"],
                primitives=best.names(), duration_s=best.duration, resimulation_error=worst, junction_error=jump,
                first_solution_s=planner.history[0][0])
     if states.shape[1] > n * n + vehicle.group.dim:
@@ -139,9 +171,9 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
 
 def refine(program, options, planner, world, result):
     """With ``--refine N``: the best path refined by DMOC (`dgmc_drake.planning.refine.refine_plan`) with
-    the same clearance margin at its knots, recorded under "refined" (cost in the library's units,
-    solver figures, clearance at the knots and between them along the τ-curves — the constraints hold
-    at the knots only, so "clear_between_knots" says whether the curve keeps the margin — and the
+    the same clearance margin along its whole path (`_scenes.BETWEEN_KNOTS` samples per segment), recorded
+    under "refined" (cost in the library's units, solver figures, clearance at the knots and between them
+    along the τ-curves, re-sampled: "clear_between_knots" says whether the curve keeps the margin, and the
     trajectory).
     A failed refinement is reported there; the roadmap's path stands either way."""
     if not options.refine or planner.best is None:
@@ -150,9 +182,10 @@ def refine(program, options, planner, world, result):
 
     check_options(options)
     print(f"{program}: refining the path with DMOC at N = {options.refine} ({options.solver}) ...", flush=True)
-    refined = refine_plan(planner.best, world, N=options.refine, margin=options.margin, solver=options.solver)
+    refined = refine_plan(planner.best, world, N=options.refine, margin=options.margin, solver=options.solver,
+                          between_knots=_scenes.BETWEEN_KNOTS)
     solution, trajectory = refined.solution, refined.solution.trajectory
-    between = _between_knots(refined.problem, trajectory, world)
+    between = _scenes.path_min_clearance(world, refined.problem.maps, trajectory.g, trajectory.h * trajectory.xi, trajectory.h)
     result["refined"] = {"success": solution.success, "status": solution.status, "iterations": solution.iterations,
                          "solve_time_s": solution.solve_time_s, "N": options.refine, "cost": refined.cost,
                          "cost_ratio": refined.cost / planner.best.cost, "duration_s": trajectory.duration,
@@ -165,17 +198,8 @@ def refine(program, options, planner, world, result):
           f"= {refined.cost / planner.best.cost:.2f} × the path's, {trajectory.duration:.1f} s of motion, {solution.iterations} "
           f"iterations in {solution.solve_time_s:.1f} s; clearance {refined.min_clearance:.3f} m at the knots, {between:.3f} m between")
     if between < options.margin - 1e-6:
-        print(f"{program}: the refined curve comes within {between:.3f} m of an obstacle between its knots "
-              f"(the constraints hold at the knots only): use a larger --refine N", flush=True)
+        print(f"{program}: the refined curve comes within {between:.3f} m of an obstacle between its knots", flush=True)
     return refined
-
-
-def _between_knots(problem, trajectory, world, samples=8):
-    """The SceneGraph clearance along each segment's curve g_k τ(s h ξ_k), s ∈ (0, 1)."""
-    tau = problem.group.tau(problem.map)
-    points = [g @ tau(s * trajectory.h * xi) for g, xi in zip(trajectory.g[:-1], trajectory.xi)
-              for s in np.linspace(0, 1, samples + 2)[1:-1]]
-    return world.min_clearance(points)
 
 
 def show(options, scene, world, planner, path):

@@ -1,7 +1,7 @@
 """Into the bug trap (thesis Fig. 4.1): RRT finds a path, then the incremental roadmap improves it.
 
     dgmc run bugtrap [--vehicle point-mass|car] [--time-budget 10] [--mode hybrid|rrt|prm]
-                     [--seed S] [--margin 0.05] [--refine N] [--out F.json] [--html F.html] [--meshcat]
+                     [--seed S] [--margin 0.05] [--knots-only] [--refine N] [--out F.json] [--html F.html] [--meshcat]
 
 The vehicle (a planar point mass by default, or the car) starts at rest in the lower-left corner and
 must come to rest inside the trap's goal disk (radius 0.6 m), whose only opening faces away. The planner
@@ -9,7 +9,10 @@ must come to rest inside the trap's goal disk (radius 0.6 m), whose only opening
 with coasting times τ_min·2^i and DMOC maneuvers between them (`PointMassModel`: rest and 8 headings at
 1 m/s; `CarModel`). Cost: control effort plus 1 per second (Σ h(|u|² + 1)). The result adds the cost
 history and the best cost after 1, 5 and 20 s; success needs the path to pass the re-checks of
-`_planning.record` (segments re-simulated, clearance re-queried, the end at rest in the goal).
+`_planning.record` (segments re-simulated, clearance re-queried at the knots and along the path between
+them, the end at rest in the goal). The margin holds along the whole path: the planner certifies the
+vehicle's segments between the primitives' states (`SceneWorld.first_collision` with ``path``);
+``--knots-only`` checks the states alone.
 ``--refine N`` (point mass) refines the path with DMOC (`_planning.refine`).
 """
 
@@ -28,6 +31,7 @@ def add_arguments(parser):
     parser.add_argument("--scene", default="bugtrap", help="built-in scene name or a scene YAML path (default bugtrap)")
     parser.add_argument("--vehicle", choices=("point-mass", "car"), default="point-mass", help="the vehicle (default point-mass)")
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
+    _planning.add_knots_only_argument(parser)
     _planning.add_refine_argument(parser)
 
 

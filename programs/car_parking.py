@@ -1,14 +1,14 @@
 """Park the car inside the Π-shaped structure (thesis Fig. 4.6) with the incremental roadmap.
 
-    dgmc run car-parking [--time-budget 20] [--mode hybrid|rrt|prm] [--seed S] [--margin 0.05]
+    dgmc run car-parking [--time-budget 20] [--mode hybrid|rrt|prm] [--seed S] [--margin 0.05] [--knots-only]
                          [--out F.json] [--html F.html] [--meshcat]
 
 The car (`CarModel`: rest; forward and reverse at 1 m/s, straight and turning with tan(steering) = ±1;
 DMOC maneuvers that start, stop and steer in and out of the turns) starts at rest at the scene's start
 and must come to rest in the bay: within 0.3 m of the goal point, heading within 0.3 rad of the goal
 heading (north, into the structure). The greedy sequencing weighs heading error at 0.5 m/rad and accepts
-reversing (the car drives backwards as readily). Cost: Σ h(|u|² + 1). Success needs the re-checks of
-`_planning.record`.
+reversing (the car drives backwards as readily). Cost: Σ h(|u|² + 1). The margin holds along the car's
+whole path (``--knots-only``: at the primitives' states). Success needs the re-checks of `_planning.record`.
 """
 
 import numpy as np
@@ -26,6 +26,7 @@ HEADING_TOLERANCE = 0.3
 def add_arguments(parser):
     parser.add_argument("--scene", default="parking", help="built-in scene name or a scene YAML path (default parking)")
     _planning.add_planning_arguments(parser, time_budget=20.0, margin=0.05)
+    _planning.add_knots_only_argument(parser)
 
 
 def run(options):

@@ -61,6 +61,7 @@ def run(options):
     states = plan.states if plan.segments else library.trims["rest"].state[None]
     worst, jump = plan.resimulation_error() if plan.segments else (0.0, 0.0)
     clearance = world.min_clearance(library.model.configuration(states))
+    path = _planning.path_clearance(world, library.model, library.model.configuration(states))
     area = planner.best_area
     duration = plan.duration if plan.segments else 0.0
     result = {"vehicle": vehicle.get_name(), "group": vehicle.group.name, "map": vehicle.map, "force_rule": "held",
@@ -69,7 +70,7 @@ def run(options):
               "configurations": states[:, : n * n].reshape(-1, n, n), "velocities": states[:, n * n:],
               "controls": plan.controls if plan.segments else np.zeros((0, 2)), "cost": -area,
               "control_names": list(vehicle.control_names),
-              "max_constraint_violation": max(worst, jump), "min_clearance": clearance,
+              "max_constraint_violation": max(worst, jump), "min_clearance": clearance, "min_clearance_path": path,
               "parameters": {**library.model.parameters(), "library_key": library.key}, "scene": scene.name,
               "covered_area": area, "free_area": planner.free_area, "coverage_rate": area / duration if duration else 0.0,
               "duration_s": duration, "sensor_radius": options.sensor_radius, "horizon_s": options.horizon,
@@ -77,7 +78,7 @@ def run(options):
               "history": [{"time_s": s, "area": a, "nodes": k} for s, a, k in planner.history],
               "area_along_path": dict(zip(("time_s", "area"), planner.area_along(plan))),
               "primitives": plan.names(), "resimulation_error": worst, "margin": options.margin}
-    ok = worst < 1e-6 and jump < 1e-4 and clearance >= options.margin - 1e-9 and duration <= options.horizon + 1e-9
+    ok = worst < 1e-6 and jump < 1e-4 and min(clearance, path) >= options.margin - 1e-9 and duration <= options.horizon + 1e-9
     result["success"] = bool(ok and area > 0)
     result["status"] = "covered" if result["success"] else "path fails its re-check"
     print(f"coverage: {area:.1f} m² of {planner.free_area:.0f} m² free in {duration:.1f} s (horizon {options.horizon:g} s), "

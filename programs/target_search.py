@@ -76,10 +76,11 @@ def run(options):
         worst, jump = plan.resimulation_error() if plan.segments else (0.0, 0.0)
         g = model.configuration(states)
         clearance = world.min_clearance(g)
+        path = _planning.path_clearance(world, model, g)
         vehicles.append({"time": model.h * np.arange(len(states)), "configurations": g, "velocities": states[:, n * n:],
                          "controls": plan.controls if plan.segments else np.zeros((0, 2)), "primitives": plan.names(),
-                         "resimulation_error": worst, "min_clearance": clearance})
-        checks.append(worst < 1e-6 and jump < 1e-4 and clearance >= options.margin - 1e-9)
+                         "resimulation_error": worst, "min_clearance": clearance, "min_clearance_path": path})
+        checks.append(worst < 1e-6 and jump < 1e-4 and min(clearance, path) >= options.margin - 1e-9)
     spread = float(np.mean(np.sqrt(np.trace(best.covariances, axis1=1, axis2=2))))
     first = vehicles[0]
     result = {"vehicle": vehicle.get_name(), "group": vehicle.group.name, "map": vehicle.map, "force_rule": "held",

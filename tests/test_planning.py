@@ -353,6 +353,112 @@ def test_first_collision_agrees_with_the_clearance_next_to_every_obstacle(name):
     assert near > 20 and far > 20
 
 
+def _random_segment(rng, scene, lower, upper, step):
+    """(g_k, ζ, g_{k+1} by an independent τ): a random pose and a random step ζ of size ~``step``."""
+    from scipy.linalg import expm
+    from scipy.spatial.transform import Rotation
+
+    p = rng.uniform(lower, upper)
+    if scene.planar:
+        g = np.array([[np.cos(7 * p[0]), -np.sin(7 * p[0]), p[0]], [np.sin(7 * p[0]), np.cos(7 * p[0]), p[1]], [0, 0, 1.0]])
+        zeta = rng.normal(size=3) * [0.5, step, step]
+        A = np.array([[0, -zeta[0], zeta[1]], [zeta[0], 0, zeta[2]], [0, 0, 0]])
+    else:
+        g = np.eye(4)
+        g[:3, :3] = Rotation.random(random_state=rng.integers(1 << 30)).as_matrix()
+        g[:3, 3] = p
+        zeta = np.concatenate([rng.normal(size=3) * 0.5, rng.normal(size=3) * step])
+        A = np.zeros((4, 4))
+        A[:3, :3] = [[0, -zeta[2], zeta[1]], [zeta[2], 0, -zeta[0]], [-zeta[1], zeta[0], 0]]
+        A[:3, 3] = zeta[3:]
+    return g, A, expm
+
+
+HILLS = """name: hills
+obstacles:
+  - {name: hill, type: heightmap, heights: [[0, 0.5, 0, 1], [0.5, 1.5, 0.5, 0], [0, 0.5, 0, 2], [1, 0, 1, 0]], resolution: 2,
+     origin: [0, 0], base: -1}
+  - {name: post, type: box, size: [0.5, 0.5, 3.0], position: [3.0, 3.0, 1.5]}
+vehicle:
+  geometry: [{type: box, size: [1.0, 0.4, 0.3]}]
+bounds: {lower: [-1, -1, 0], upper: [7, 7, 3]}
+"""
+
+
+@pytest.mark.parametrize("name, tau", [("bugtrap", "exp"), ("parking", "exp"), ("parking", "cay"), ("urban", "cay"), ("hills", "exp")])
+def test_first_collision_along_the_path_never_passes_a_segment_that_dips(name, tau, tmp_path):
+    """With ``path``, first_collision certifies the whole segment g_k τ(s ζ): never None where 100 samples of the
+    segment (scipy's expm, or the Cayley matrix (I − A/2)⁻¹(I + A/2), built here) come below the margin, and
+    (not overly cautious) None for most segments that keep 5 cm more than it."""
+    from scipy.linalg import expm
+
+    if name == "hills":  # a small terrain: the heightmap's own query (the deepest-vertex rule) is used
+        (tmp_path / "hills.yaml").write_text(HILLS)
+        name = tmp_path / "hills.yaml"
+    scene = load_scene(name)
+    world = SceneWorld(scene)
+    rng = np.random.default_rng(17)
+    lower, upper = (scene.lower, scene.upper)
+    margin = 0.2
+    missed = passes = clear = certified = 0
+    n = 3 if scene.planar else 4
+    for _ in range(100):
+        g, A, _ = _random_segment(rng, scene, lower, upper, 3.0)
+        curve = (lambda s: expm(s * A)) if tau == "exp" else (lambda s: np.linalg.solve(np.eye(n) - s * A / 2, np.eye(n) + s * A / 2))
+        path = np.array([g @ curve(s) for s in np.linspace(0, 1, 101)])
+        if world.first_collision(path[[0]], 0.0) is not None or world.first_collision(path[[-1]], margin) is not None:
+            continue  # ends below the margin: the knot check answers alone
+        lowest = min(world.clearance(c) for c in path)
+        hit = world.first_collision(path[[0, -1]], margin, path=tau)
+        if lowest < margin - 1e-9:
+            assert hit is not None, (g, A, lowest)
+        else:
+            passes += 1
+            if lowest > margin + 0.05:
+                clear += 1
+                certified += hit is None
+        missed += lowest < margin - 1e-9 and world.first_collision(path[[0, -1]], margin) is None
+    assert missed >= 1 and passes >= 10  # dips the knots alone let through
+    assert certified >= 0.9 * clear
+
+
+@pytest.mark.parametrize("name", ["beacons", "traffic", "urban", "parking"])
+def test_min_clearance_that_looks_only_as_far_as_it_must_is_the_plain_minimum(name):
+    """`min_clearance` bounds each query by the smallest clearance so far; it equals the minimum of the full
+    `clearance` over the knots, clear ones and penetrating ones alike (moving obstacles at their times)."""
+    scene = load_scene(name)
+    world = SceneWorld(scene)
+    rng = np.random.default_rng(23)
+    n = 3 if scene.planar else 4
+    for trial in range(6):
+        G = []
+        for _ in range(25):
+            p = rng.uniform(scene.lower, scene.upper)
+            g = np.eye(n)
+            g[:2, :2] = [[np.cos(3 * p[0]), -np.sin(3 * p[0])], [np.sin(3 * p[0]), np.cos(3 * p[0])]]
+            g[: n - 1, -1] = p[: n - 1] if scene.planar else p + [0, 0, 4.0 * trial]
+            G.append(g)
+        times = rng.uniform(0, 10, len(G))
+        assert world.min_clearance(G, times) == min(world.clearance(g, t) for g, t in zip(G, times))
+
+
+def test_first_collision_along_the_path_catches_a_corner_the_knots_miss():
+    """Two poses either side of the bug trap's wall, each clear of it: the knots alone pass, the path does not."""
+    scene = load_scene("bugtrap")
+    world = SceneWorld(scene)
+    wall = next(o for o in world.obstacles if o.shape.type == "box")
+    centre, size = wall.shape.position, np.asarray(wall.shape.params["size"])
+    thin = int(np.argmin(size[:2]))
+    offset = np.zeros(3)
+    offset[thin] = size[thin] / 2 + world.vehicle_radius + 0.5
+    a, b = np.eye(3), np.eye(3)
+    a[:2, 2], b[:2, 2] = (centre - offset)[:2], (centre + offset)[:2]
+    assert world.first_collision([a, b], 0.1) is None
+    assert world.first_collision([a, b], 0.1, path="exp") == 0
+    with pytest.raises(ValueError, match="path"):
+        world.first_collision([a, b], 0.1, path="geodesic")
+
+
 def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mass_library, bugtrap):
     from dgmc_drake.planning.refine import refine_plan
 
@@ -366,6 +472,11 @@ def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mas
     assert refined.cost < plan.cost and refined.plan_cost == plan.cost
     assert refined.min_clearance >= 0.05 - 1e-6
     trajectory = refined.solution.trajectory
+    # and between the knots (between_knots=4 by default): the point mass flies straight from knot to knot
+    p = trajectory.g[:, :2, 2]
+    s = np.linspace(0, 1, 21)[:, None, None]
+    between = (p[:-1][None] * (1 - s) + p[1:][None] * s).reshape(-1, 2)
+    assert min(world.clearance(np.array([[1, 0, x], [0, 1, y], [0, 0, 1.0]])) for x, y in between) >= 0.05 - 1e-6
     # the ends are the plan's: at rest at the start and in the goal
     assert np.allclose(trajectory.g[0], plan.configurations[0]) and np.allclose(trajectory.g[-1], plan.configurations[-1], atol=1e-6)
     # re-simulated by the vehicle's integrator, the controls land on the plan's end at rest

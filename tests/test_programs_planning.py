@@ -4,6 +4,7 @@ clearance recomputed by trimesh (not SceneGraph), the end at rest in the goal re
 
 import numpy as np
 import pytest
+from scipy.linalg import expm, logm
 
 import trimesh
 
@@ -50,10 +51,33 @@ def _recheck(record, model, scene, margin, spacing=0.05, objective="library"):
             _, distance, _ = trimesh.proximity.closest_point(mesh, centres)
             assert not mesh.contains(centres).any(), obstacle.name
             assert distance.min() - shapes[0].params["radius"] >= margin - 1e-6, obstacle.name
+        # between the knots the point mass flies straight: 10 points per step
+        s = np.linspace(0, 1, 11)[:, None, None]
+        along = (centres[:-1][None] * (1 - s) + centres[1:][None] * s).reshape(-1, 3)
+        for obstacle in scene.colliding:
+            _, distance, _ = trimesh.proximity.closest_point(obstacle_mesh(obstacle), along)
+            assert distance.min() - shapes[0].params["radius"] >= margin - 1e-6, obstacle.name
     else:
-        # every knot by SceneGraph in the program; here ~60 of them (and the last) by trimesh
+        # every knot by SceneGraph in the program; here ~60 of them (and the last) by trimesh, and half-way along
+        # the 30 steps nearest the obstacles: g_k τ(ζ_k/2) with ζ_k = τ⁻¹(g_k⁻¹ g_{k+1}) by scipy's logm (exp) or
+        # the Cayley inverse 2(Δ − I)(Δ + I)⁻¹ (cay)
         sample = np.concatenate([g[:: max(1, len(g) // 60)], g[-1:]])
         assert trimesh_clearance(scene, shapes, sample, spacing=spacing) >= margin - 2e-3
+        from dgmc_drake.geometry import SceneWorld
+
+        world = SceneWorld(scene)
+        nearest = np.argsort([world.clearance(c) for c in g[:-1]])[:30]
+        eye = np.eye(n)
+        halfway = []
+        for k in nearest:
+            relative = np.linalg.solve(g[k], g[k + 1])
+            if model.vehicle.map == "exp":
+                halfway.append(g[k] @ expm(logm(relative).real / 2))
+            else:
+                A = 2 * (relative - eye) @ np.linalg.inv(relative + eye)
+                halfway.append(g[k] @ np.linalg.solve(eye - A / 4, eye + A / 4))
+        assert trimesh_clearance(scene, shapes, np.array(halfway), spacing=spacing) >= margin - 2e-3
+    assert record.get("path_certified", True) and record["min_clearance_path"] >= margin - 1e-9
     # the cost is the effort of the controls (plus the time weight), or the duration
     u = controls[:, model.input_indices]
     if objective != "skip":

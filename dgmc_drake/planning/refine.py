@@ -3,8 +3,9 @@
 The best `Plan` of a roadmap is dynamically consistent but made of canned pieces (stops, turns on the
 spot, coasting). `refine_plan` poses the direct DMOC problem between the plan's first and last states
 (`DmocProblem`, τ = the vehicle's map, midpoint rule) at N segments with a free final time in
-``duration`` × the plan's, the vehicle's bounds, clearance constraints from the same SceneGraph world at
-every knot, and the library's cost Σ h(|u|² + w_t); its initial guess is the plan itself, sampled at N + 1 knots (the
+``duration`` × the plan's, the vehicle's bounds, clearance constraints from the same SceneGraph world along
+the whole path (``between_knots`` samples per segment, `add_clearance_constraints`; None: at the knots), and
+the library's cost Σ h(|u|² + w_t); its initial guess is the plan itself, sampled at N + 1 knots (the
 configurations and node velocities there, the controls averaged over each block). SNOPT or IPOPT then
 shapes it. Lie-group vehicles only (the helicopter, the point mass).
 """
@@ -49,7 +50,7 @@ def plan_guess(plan, problem):
 
 
 def refine_plan(plan, world=None, N=60, margin=0.0, duration=(0.5, 1.5), solver="snopt", velocity_bounds=None,
-                control_bounds=None, solver_options=None):
+                control_bounds=None, solver_options=None, between_knots=4):
     """Refines a roadmap `Plan` with DMOC (module docstring); the bounds default to the model's
     (`PlanningModel.bounds`). Returns a `Refinement`."""
     from dgmc_drake.geometry import add_clearance_constraints
@@ -74,7 +75,7 @@ def refine_plan(plan, world=None, N=60, margin=0.0, duration=(0.5, 1.5), solver=
                           effort_weight=2.0, time_weight=model.time_weight, velocity_bounds=velocity_bounds,
                           control_bounds=control_bounds)
     if world is not None:
-        add_clearance_constraints(problem, world, margin)
+        add_clearance_constraints(problem, world, margin, between_knots=between_knots)
     solution = problem.solve(solver, initial_guess=plan_guess(plan, problem), solver_options=solver_options)
     trajectory = solution.trajectory
     inputs = trajectory.controls[:, model.input_indices]

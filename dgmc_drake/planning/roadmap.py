@@ -18,7 +18,8 @@ One iteration (`Planner.step`):
    path of bounded curvature for trims that turn on arcs, the distance plus a turning price for trims
    that turn on the spot), if it brings the vehicle closer (the first primitive need not: a vehicle
    facing away must first turn) and is collision-free (SceneGraph, `SceneWorld.first_collision` with
-   the safety ``margin``, and inside the bounds); repeat until within ``d_min`` or no primitive makes
+   the safety ``margin`` along the vehicle's whole path g_k τ(s hξ_k) between the primitive's states, or at
+   the states alone with ``between_knots=False``, and inside the bounds); repeat until within ``d_min`` or no primitive makes
    progress (at most ``max_sequence``). The answer for a primitive placed at a pose is remembered
    (the greedy tries the same primitives from the same nodes towards other samples):
    ``collision_checks`` counts the checks made, ``collision_cache_hits`` the ones answered from memory.
@@ -274,11 +275,14 @@ class Planner:
             "length" (their path lengths, m).
         connect_radius: try the goal connection only from nodes this close to the goal region (m;
             default: from every new node).
+        between_knots: certify the margin along the vehicle's path between a primitive's states, each
+            segment g_k τ(s hξ_k) with its own map τ (`SceneWorld.first_collision` with ``path``); False: at
+            the states only.
     """
 
     def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
                  goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach",
-                 objective="library", connect_radius=None):
+                 objective="library", connect_radius=None, between_knots=True):
         if isinstance(goal, GoalRegion):
             goal = goal.with_trims(library)
         self.library, self.world, self.goal = library, world, goal
@@ -289,6 +293,10 @@ class Planner:
         self.margin = float(margin)
         if not (np.isfinite(self.margin) and self.margin >= 0):
             raise ValueError(f"margin must be finite and non-negative, got {margin!r}")
+        if not isinstance(between_knots, (bool, np.bool_)):
+            raise ValueError(f"between_knots must be True or False, got {between_knots!r}")
+        self.between_knots = bool(between_knots)
+        self._path = model.vehicle.map if self.between_knots else None
         for t in goal.trims:
             if t not in library.trims:
                 raise ValueError(f"goal trim {t!r} is not a trim of the library; it has {sorted(library.trims)}")
@@ -440,7 +448,7 @@ class Planner:
         if np.any(positions < self.lower) or np.any(positions > self.upper):
             return True
         self.collision_checks += 1
-        return self.world.first_collision(g, self.margin) is not None
+        return self.world.first_collision(g, self.margin, path=self._path) is not None
 
     def _collides_primitive(self, pose, index):
         """`_collides` of library primitive ``index`` placed at ``pose``, remembered per (pose, index)."""
