@@ -1,7 +1,7 @@
 """A boat with two thrusters under wind and current, by DMOC (thesis Sec. 2.10.3, Fig. 2.11; Sec. 1.2).
 
     dgmc run boat-wind [--scenario 1|2|station] [--N 32] [--solver snopt|ipopt] [--map cay|exp]
-                       [--scene buoys|PATH] [--safety-distance 0.3] [--between-knots 0]
+                       [--scene buoys|PATH] [--safety-distance 0.3] [--between-knots 4]
 
 The boat (M = diag(3, 1, 5), R = diag(1, 0.5, 10), thrusters ±0.5 m off the long axis, |u| ≤ 10 N)
 starts at the origin at rest and arrives at rest. The thesis draws its two scenarios without numbers;
@@ -17,11 +17,11 @@ ours are:
   current with that of the re-planned one.
 
 Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
-lies across scenario 1's way), kept at least ``--safety-distance`` from the hull at every knot through
-SceneGraph clearance constraints (`dgmc_drake.geometry`); ``--between-knots M`` keeps it along the whole
-path instead, from M samples per segment. That is not the default here: SceneGraph's box–prism distance
-jumps at near-parallel faces (FCL's GJK), which the sampled rest-like poses meet often enough to stall SNOPT
-(the README's "Shapes" paragraph has the measurement). The guess goes through the scene's guide points when it has them,
+lies across scenario 1's way), kept at least ``--safety-distance`` from the hull along its whole path
+through SceneGraph clearance constraints (`dgmc_drake.geometry`; ``--between-knots M`` samples per segment,
+0: at the knots only). The buoys are spheres, whose distance to the hull's box SceneGraph computes exactly;
+against polygon prisms FCL's GJK misjudges near-parallel faces, which the sampled rest-like poses meet often
+enough to stall SNOPT (the README's "Shapes" paragraph). The guess goes through the scene's guide points when it has them,
 and the result adds min_clearance (knots) and min_clearance_path. The start, goal, wind and duration stay the
 scenario's: a scene's own start and goal states are not used here.
 
@@ -51,7 +51,7 @@ STATION = {"start": (0.3, -1.5, 1.0), "velocity": (0.1, 0.2, -0.1), "current": (
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=32)
     parser.add_argument("--scenario", choices=("1", "2", "station"), default="1", help="which problem (default 1)")
-    _scenes.add_scene_arguments(parser, None, safety_distance=0.3, between_knots=0)
+    _scenes.add_scene_arguments(parser, None, safety_distance=0.3, between_knots=_scenes.BETWEEN_KNOTS)
 
 
 def pose(theta, x, y):
