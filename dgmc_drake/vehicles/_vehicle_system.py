@@ -19,6 +19,7 @@ import sys
 from functools import cache
 
 import numpy as np
+from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.common.value import AbstractValue
 from pydrake.geometry import (FramePoseVector_, GeometryFrame, GeometryInstance, MakePhongIllustrationProperties,
                               ProximityProperties, Rgba, Shape)
@@ -88,6 +89,7 @@ def VehicleSystem_(T):
                                            self._calc_geometry_pose, prerequisites_of_calc=state_only)
             self._source_id = None
             self._frame_id = None
+            self._twin = None  # the AutoDiffXd copy `linearize` steps
             # TemplateSystem gives each class a ToSymbolic that fails with Drake's generic message; this
             # one says why (the conversions declared are to float and AutoDiffXd only).
             self.ToSymbolic = self._refuse_to_symbolic
@@ -180,6 +182,24 @@ def VehicleSystem_(T):
             """state ⊖ reference: the δ with ``retract(reference, δ) == state`` (subclasses)."""
             raise NotImplementedError
 
+        def linearize(self, state, control):
+            """(A, B): the step in local coordinates about a state x̄ and control ū, δ⁺ = A δ + B δu to first
+            order, δ⁺ = local(step(retract(x̄, δ), ū + δu), step(x̄, ū)); A is tangent_size × tangent_size, B
+            tangent_size × len(control). Exact, through AutoDiffXd (the implicit Lie-group steps by the implicit
+            function theorem). At δ = 0 the charts of cay and exp agree to first order (dτ₀ = I), so (A, B) is
+            the same for either map."""
+            if T is not float:
+                raise TypeError(f"{self.get_name()}: linearize takes the float vehicle, not its AutoDiffXd twin")
+            state, _ = self._element_of(state, "state")
+            u = self._control(control)
+            if self._twin is None:
+                self._twin = self.ToAutoDiffXd()
+            d = self.tangent_size
+            z = InitializeAutoDiff(np.concatenate([np.zeros(d), u])).ravel()
+            following = self._twin.step(self._twin.retract(state, z[:d], "cay"), z[d:])
+            J = ExtractGradient(self._twin.local(following, self.step(state, u), "cay"))
+            return J[:, :d], J[:, d:]
+
         def _chart(self, map, default):
             """The group's τ map ``map`` ("cay" or "exp"; None: ``default``) for `retract` and `local`."""
             name = default if map is None else map
@@ -193,6 +213,15 @@ def VehicleSystem_(T):
             if d.ndim != 1:
                 raise ValueError(f"delta must be a vector of shape ({self.tangent_size},), got shape {d.shape}")
             return d
+
+        def checked_state(self, state, name="state"):
+            """One state vector, checked: its length, finite and moderate entries, its configuration on the group
+            (to `lie.MEMBERSHIP_TOLERANCE`); a `ValueError` naming ``name`` otherwise."""
+            return self._element_of(state, name)[0]
+
+        def checked_control(self, control):
+            """One control vector, checked: its length, finite and moderate entries (None: zeros)."""
+            return self._control(control)
 
         def _element_of(self, state, name):
             """(state vector, its configuration checked as a group element) for `retract` and `local`."""
