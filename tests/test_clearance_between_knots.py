@@ -317,3 +317,13 @@ def test_step_segments_refuse_a_map_autodiff_cannot_invert(tmp_path):
     problem = DiscreteUpdateProblem(helicopter, 4, np.concatenate([np.eye(4).ravel(), np.zeros(6)]), None)
     with pytest.raises(TypeError, match="DmocProblem"):
         add_clearance_constraints(problem, world, D_S, between_knots=2)
+
+
+def test_segment_configurations_refuses_bad_input():
+    maps = SE2.unchecked.tau("exp")
+    g, xi = np.tile(np.eye(3), (3, 1, 1)), np.zeros((2, 3))
+    assert segment_configurations(maps, g, xi, 0.1, 2).shape == (2, 3, 3, 3)
+    for bad in ((g, xi, 0.1, 0), (g, xi, 0.1, 1.5), (g, xi, -0.1, 2), (g, xi, np.nan, 2), (g[:1], xi, 0.1, 2),
+                (g, xi[:, :, None], 0.1, 2), (g, xi * np.nan, 0.1, 2)):
+        with pytest.raises(ValueError):
+            segment_configurations(maps, *bad)

@@ -387,3 +387,31 @@ def test_homotopy_benchmark_quick(tmp_path, capsys):
         assert len(family["instances"]["direct"]) == len(family["instances"]["continuation"]) == 1
         assert 0 <= family["direct"]["success_rate"] <= 1
     assert "| terrain | continuation |" in capsys.readouterr().out
+
+
+def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():
+    """Each later stage starts from the last optimum, which meets the grown obstacles by design: only the
+    user's own guess (the first stage) may raise `GuessPenetrationWarning`."""
+    import warnings
+    from types import SimpleNamespace
+
+    from dgmc_drake.homotopy import solve_by_continuation
+    from dgmc_drake.optimization import GuessPenetrationWarning
+
+    calls = []
+
+    class Stub:
+        prog = SimpleNamespace(SetInitialGuessForAllVariables=lambda x: None)
+
+        def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+            calls.append(initial_guess)
+            warnings.warn("the initial guess penetrates obstacles", GuessPenetrationWarning)
+            return SimpleNamespace(success=True, status="ok", iterations=1, max_constraint_violation=0.0,
+                                   solve_time_s=0.0, result=SimpleNamespace(get_x_val=lambda: np.zeros(1)))
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        chain = solve_by_continuation(Stub(), lambda lam: None, initial_guess="guess", step=0.5)
+    assert len(calls) >= 3 and calls[0] == "guess"
+    assert sum(issubclass(w.category, GuessPenetrationWarning) for w in caught) == 1
+    assert chain.stages[-1].lam == 0.0

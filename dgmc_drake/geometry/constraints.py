@@ -148,6 +148,14 @@ def segment_configurations(maps, g, xi, h, samples):
     """g_k τ(s_j h ξ_k) for s_j = j/M, j = 0..M, on every segment k ((N, M+1, n, n)): the path between the
     knots (the reconstruction (2.9) at fractions of the step). ``maps`` is a group's `UncheckedTau`."""
     g, xi = np.asarray(g, float), np.asarray(xi, float)
+    if isinstance(samples, bool) or not isinstance(samples, (int, np.integer)) or samples < 1:
+        raise ValueError(f"samples must be a positive integer, got {samples!r}")
+    if not (np.isfinite(h) and h > 0):
+        raise ValueError(f"h must be finite and positive, got {h!r}")
+    if g.ndim != 3 or g.shape[1] != g.shape[2] or xi.ndim != 2 or len(g) < len(xi) or not len(xi):
+        raise ValueError(f"g must be (N + 1, n, n) configurations and xi (N, k) body velocities, got shapes {g.shape} and {xi.shape}")
+    if not (np.all(np.isfinite(g)) and np.all(np.isfinite(xi))):
+        raise ValueError("g and xi must be finite")
     s = np.arange(samples + 1) / samples
     T = maps.tau(h * s[None, :, None] * xi[:, None, :])
     return g[:len(xi), None] @ T

@@ -9,7 +9,10 @@ distance to a centre (`ClearanceConstraints.set_blend(λ, centres)`). The first 
 `Stage.solution` is its `DmocSolution`; the chain's last stage is the undeformed problem (λ = 0).
 """
 
+import warnings
+
 from dgmc_drake.homotopy.embedding import StageOutcome, embed
+from dgmc_drake.optimization import GuessPenetrationWarning
 
 
 def solve_by_continuation(problem, deform, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6,
@@ -28,9 +31,11 @@ def solve_by_continuation(problem, deform, solver="snopt", initial_guess=None, s
         deform(lam)
         if warm is None:
             solution = problem.solve(solver, initial_guess=initial_guess, solver_options=solver_options, tolerance=tolerance)
-        else:
+        else:  # the last stage's optimum meets the grown obstacles by design: no GuessPenetrationWarning for it
             problem.prog.SetInitialGuessForAllVariables(warm.result.get_x_val())
-            solution = problem.solve(solver, initial_guess=None, solver_options=solver_options, tolerance=tolerance)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", GuessPenetrationWarning)
+                solution = problem.solve(solver, initial_guess=None, solver_options=solver_options, tolerance=tolerance)
         if (polish_options and not solution.success and solution.status.startswith("SNOPT info 3:")
                 and solution.max_constraint_violation <= tolerance):
             problem.prog.SetInitialGuessForAllVariables(solution.result.get_x_val())
