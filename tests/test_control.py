@@ -8,7 +8,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
 from pydrake.systems.framework import DiagramBuilder
 
-from dgmc_drake.control import TangentLqr, Tvlqr, check_stabilizable
+from dgmc_drake.control import OrnsteinUhlenbeckForce, TangentLqr, Tvlqr, check_stabilizable
 from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody, Snakeboard
 
 VEHICLES = [Helicopter(), Helicopter(map="exp"), Boat(), Car(), Snakeboard(), RigidBody(), PointMass(dimension=3)]
@@ -161,3 +161,87 @@ def test_riccati_preconditions_and_bad_weights_are_clear_errors():
     off[1] += 1e-3
     with pytest.raises(ValueError, match="configuration"):
         Tvlqr(heli, off, np.tile(u0, (5, 1)), Q, R)
+
+
+def test_ornstein_uhlenbeck_force_has_its_law_and_depends_on_seed_and_step_alone():
+    """Stationary standard deviation σ and lag-one correlation a = exp(−h/τ) over 100,000 steps (an exact
+    discretisation); the same seed gives the same sequence whatever order the steps are asked in."""
+    gust = OrnsteinUhlenbeckForce(3, [1.0, 2.0, 0.5], 0.1, 0.02, seed=7)
+    f = gust.sample(100_000)
+    np.testing.assert_allclose(f.std(axis=0), [1.0, 2.0, 0.5], rtol=0.05)
+    assert abs(np.corrcoef(f[:-1, 1], f[1:, 1])[0, 1] - np.exp(-0.2)) < 0.02
+    backwards = OrnsteinUhlenbeckForce(3, [1.0, 2.0, 0.5], 0.1, 0.02, seed=7)
+    assert np.array_equal(backwards.value(500), f[500]) and np.array_equal(backwards.value(3), f[3])
+    assert not np.allclose(OrnsteinUhlenbeckForce(3, 1.0, 0.1, 0.02, seed=8).sample(10), f[:10])
+    for bad in ({"size": 0}, {"sigma": -1.0}, {"correlation_time": 0.0}, {"seed": -1}, {"h": np.nan}):
+        arguments = {"size": 3, "sigma": 1.0, "correlation_time": 1.0, "h": 0.02, "seed": 0, **bad}
+        with pytest.raises(ValueError, match=next(iter(bad))):
+            OrnsteinUhlenbeckForce(**arguments)
+
+
+@pytest.mark.parametrize("make", [Helicopter, lambda: Boat(h=0.1)], ids=["helicopter", "boat"])
+def test_the_disturbance_port_steps_as_the_world_force_model(make):
+    """A vehicle whose ``disturbance`` port takes the gust steps in a Diagram exactly as `step` with
+    ``external=world_force_model(f_k)`` by hand; unconnected, the port means no disturbance. The boat's
+    model's derivative in δ matches central differences on the group."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    vehicle = make()
+    u = np.ones(len(vehicle.control_names))
+    x0 = vehicle.initial_state()
+    steps = 40
+    for connected in (True, False):
+        builder = DiagramBuilder()
+        plant = builder.AddSystem(make())
+        source = builder.AddSystem(ConstantVectorSource(u))
+        builder.Connect(source.get_output_port(0), plant.GetInputPort("control"))
+        if connected:
+            gust = builder.AddSystem(OrnsteinUhlenbeckForce(vehicle.disturbance_size, 1.0, 1.0, vehicle.h, seed=2))
+            builder.Connect(gust.GetOutputPort("force"), plant.GetInputPort("disturbance"))
+        simulator = Simulator(builder.Build())
+        simulator.AdvanceTo(steps * vehicle.h)
+        x = plant.GetMyContextFromRoot(simulator.get_context()).get_discrete_state_vector().CopyToVector()
+        by_hand = x0
+        forces = OrnsteinUhlenbeckForce(vehicle.disturbance_size, 1.0, 1.0, vehicle.h, seed=2)
+        for k in range(steps):
+            by_hand = vehicle.step(by_hand, u, vehicle.world_force_model(forces.value(k)) if connected else None)
+        np.testing.assert_allclose(x, by_hand, atol=1e-12)
+    if isinstance(vehicle, Boat):
+        from dgmc_drake.lie import SE2
+
+        g, w = SE2.exp(np.array([0.4, 1.0, -2.0])), np.array([0.7, -0.3])
+        _, d_g, _ = vehicle.world_force_model(w)(g, np.zeros(3))
+        numeric = np.column_stack([(vehicle.world_force_model(w)(g @ SE2.exp(1e-6 * e), np.zeros(3))[0]
+                                    - vehicle.world_force_model(w)(g @ SE2.exp(-1e-6 * e), np.zeros(3))[0]) / 2e-6 for e in np.eye(3)])
+        np.testing.assert_allclose(d_g, numeric, atol=1e-8)
+
+
+def test_hover_lqr_holds_the_helicopter_in_gusts():
+    """σ = 1 m/s² gusts correlated over 2 s for 10 s: LQR keeps the helicopter within 1 m of its hover; with
+    the hover controls held open loop it drifts more than 10 m."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    heli = Helicopter()
+    hover = heli.trim(np.zeros(3), 0.0, model="discrete")
+    Q, R = _hover_weights()
+    worst = {}
+    for closed in (True, False):
+        builder = DiagramBuilder()
+        plant = builder.AddSystem(Helicopter())
+        gust = builder.AddSystem(OrnsteinUhlenbeckForce(3, 1.0, 2.0, heli.h, seed=3))
+        builder.Connect(gust.GetOutputPort("force"), plant.GetInputPort("disturbance"))
+        if closed:
+            controller = builder.AddSystem(TangentLqr(heli, hover.state(), hover.controls, Q, R))
+            builder.Connect(plant.GetOutputPort("state"), controller.GetInputPort("state"))
+        else:
+            controller = builder.AddSystem(ConstantVectorSource(hover.controls))
+        builder.Connect(controller.get_output_port(0), plant.GetInputPort("control"))
+        simulator = Simulator(builder.Build())
+        context = plant.GetMyContextFromRoot(simulator.get_mutable_context())
+        plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()).SetDiscreteState(hover.state())
+        worst[closed] = 0.0
+        for t in np.arange(0.5, 10.01, 0.5):
+            simulator.AdvanceTo(t)
+            x = context.get_discrete_state_vector().CopyToVector()
+            worst[closed] = max(worst[closed], float(np.linalg.norm(x[:16].reshape(4, 4)[:3, 3])))
+    assert worst[True] < 1.0 and worst[False] > 10.0

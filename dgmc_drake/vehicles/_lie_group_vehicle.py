@@ -38,10 +38,31 @@ def LieGroupVehicle_(T):
         `lie.MEMBERSHIP_TOLERANCE` = 1e-6 (e.g. max |RᵀR − I|), so perturb states with `retract`.
         """
 
+        disturbance_size = 0
+        """Length of the optional ``disturbance`` input port: a world-frame force held over each step
+        (`world_force_model`); 0: the vehicle has none."""
+
         def __init__(self, inertia, h, map, name, converter=None):
             self.integrator = LieGroupIntegrator(self.group, inertia, h, map)
             self.map = map
             VehicleSystem_(T).__init__(self, h, name, converter)
+            if self.disturbance_size:
+                self.DeclareVectorInputPort("disturbance", self.disturbance_size)
+
+        def world_force_model(self, world_force):
+            """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a world-frame force held over a step, for
+            `step`'s ``external`` (subclasses with a ``disturbance`` port)."""
+            raise NotImplementedError(f"{self.get_name()} takes no world-frame disturbance")
+
+        def _update(self, context, discrete_state):
+            """The periodic update: `step` under the control and, when the optional ``disturbance`` port is
+            connected (or fixed), its world-frame force (unconnected: none)."""
+            state, control = self._state(context), self._input(context)
+            if self.disturbance_size and self.get_input_port(1).HasValue(context):
+                external = self.world_force_model(self.get_input_port(1).Eval(context))
+                discrete_state.set_value(self.step(state, control, external))
+            else:
+                discrete_state.set_value(self.step(state, control))
 
         symbolic_reason = "the discrete update is implicit (Newton iterations) and has no symbolic form"
 

@@ -64,6 +64,26 @@ def Boat_(T):
             dF_dc[...] = self.thrust_matrix
             return F, dF_dg, dF_dxi, dF_dc
 
+        disturbance_size = 2
+        """The ``disturbance`` input: a world-frame force (F_x, F_y), N, held over each step (e.g. a gusty
+        current), beside the constant ``wind``: `world_force_model`."""
+
+        def world_force_model(self, world_force):
+            """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a world-frame force w (N, (F_x, F_y)) for
+            `step`'s ``external``: F = (0, Rᵀw), as the wind; for g·exp(δ) its image turns by −δ_θ."""
+            w = np.asarray(world_force, dtype=float)
+            if w.shape[-1:] != (2,) or not np.all(np.isfinite(w)):
+                raise ValueError(f"world_force must be finite (F_x, F_y), got {world_force!r}")
+
+            def force(g, xi):
+                body = np.einsum("...ai,...a->...i", np.asarray(g)[..., :2, :2], w)
+                F = np.concatenate([np.zeros_like(body[..., :1]), body], -1)
+                d_force_d_g = np.zeros(body.shape[:-1] + (3, 3), dtype=body.dtype)
+                d_force_d_g[..., 1, 0], d_force_d_g[..., 2, 0] = body[..., 1], -body[..., 0]
+                return F, d_force_d_g, np.zeros(body.shape[:-1] + (3, 3))
+
+            return force
+
         def set_wind(self, wind):
             """Changes the constant world-frame wind force (F_x, F_y), N: for this system and for every
             program built on it, which read the force model at each evaluation."""

@@ -103,6 +103,9 @@ def Helicopter_(T):
             dF_dc[..., 2:] = np.einsum("...icj,...c->...ij", D, u)
             return F, dF_dg, dF_dxi, dF_dc
 
+        disturbance_size = 3
+        """The ``disturbance`` input: a world-frame force per unit mass (m/s², e.g. a gust), `world_force_model`."""
+
         def world_force_model(self, world_force):
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a constant world-frame force per unit mass
             ``world_force`` (m/s², a 3-vector, e.g. wind, or one per state of a batch), for `step`'s

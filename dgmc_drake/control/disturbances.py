@@ -1,0 +1,69 @@
+"""Seeded disturbances for the vehicles' ``disturbance`` input: a world-frame force that varies in time.
+
+`OrnsteinUhlenbeckForce(size, sigma, correlation_time, h, seed)`: the Ornstein–Uhlenbeck process
+df = −f/τ dt + σ√(2/τ) dW sampled exactly at the steps t_k = k h,
+
+    f_{k+1} = a f_k + σ √(1 − a²) w_k,   a = exp(−h/τ),   w_k ~ N(0, I),
+
+started in its stationary law (f_0 ~ N(0, σ²I)), so every f_k has standard deviation σ per axis and
+neighbours correlate by a. The draws w_k come from ``numpy.random.default_rng((seed, k))``: the sequence is
+a function of the seed and the step alone, whatever order a Simulator asks for it in. Its ``force`` output
+holds f_k over [t_k, t_{k+1}), the step the vehicle's periodic update at t_k takes.
+"""
+
+import numpy as np
+from pydrake.systems.framework import LeafSystem
+
+
+class OrnsteinUhlenbeckForce(LeafSystem):
+    """A seeded Ornstein–Uhlenbeck force held per step (module docstring).
+
+    Args:
+        size: its length (3 for the helicopter's m/s², 2 for the boat's N).
+        sigma: the stationary standard deviation per axis (≥ 0), or one per axis.
+        correlation_time: τ, s (> 0).
+        h: the step it is held over (the vehicle's h).
+        seed: the seed (an integer ≥ 0).
+        mean: a constant added to the process (default 0), e.g. a steady current.
+    """
+
+    def __init__(self, size, sigma, correlation_time, h, seed=0, mean=0.0):
+        LeafSystem.__init__(self)
+        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
+            raise ValueError(f"size must be a positive integer, got {size!r}")
+        self.size = int(size)
+        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=float), (self.size,)).copy()
+        self.mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.size,)).copy()
+        if not (np.all(np.isfinite(self.sigma)) and np.all(self.sigma >= 0)):
+            raise ValueError(f"sigma must be finite and non-negative, got {sigma!r}")
+        if not np.all(np.isfinite(self.mean)):
+            raise ValueError(f"mean must be finite, got {mean!r}")
+        self.correlation_time, self.h = float(correlation_time), float(h)
+        if not (np.isfinite(self.correlation_time) and self.correlation_time > 0):
+            raise ValueError(f"correlation_time must be finite and positive, got {correlation_time!r}")
+        if not (np.isfinite(self.h) and self.h > 0):
+            raise ValueError(f"h must be finite and positive, got {h!r}")
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+        self.seed = int(seed)
+        self.a = float(np.exp(-self.h / self.correlation_time))
+        self._values = [self.sigma * self._draw(0)]
+        self.DeclareVectorOutputPort("force", self.size, self._calc_force, prerequisites_of_calc={self.time_ticket()})
+
+    def _draw(self, k):
+        return np.random.default_rng((self.seed, k)).standard_normal(self.size)
+
+    def value(self, k):
+        """f_k + mean: the force over step k (k ≥ 0)."""
+        k = max(int(k), 0)
+        scale = self.sigma * np.sqrt(1 - self.a ** 2)
+        while len(self._values) <= k:
+            self._values.append(self.a * self._values[-1] + scale * self._draw(len(self._values)))
+        return self._values[k] + self.mean
+
+    def sample(self, steps):
+        """(steps, size): the forces over steps 0..steps − 1, for loops outside a Diagram."""
+        return np.array([self.value(k) for k in range(int(steps))]).reshape(-1, self.size)
+
+    def _calc_force(self, context, output):
+        output.SetFromVector(self.value(int(np.floor(context.get_time() / self.h + 1e-6))))
