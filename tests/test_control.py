@@ -245,3 +245,41 @@ def test_hover_lqr_holds_the_helicopter_in_gusts():
             x = context.get_discrete_state_vector().CopyToVector()
             worst[closed] = max(worst[closed], float(np.linalg.norm(x[:16].reshape(4, 4)[:3, 3])))
     assert worst[True] < 1.0 and worst[False] > 10.0
+
+
+def test_tvlqr_flies_the_stored_canyon_optimum_through_gusts():
+    """The canyon flight (tutorials/data/canyon.json, the DMOC optimum with its path guarantee) in σ = 1 m/s²
+    gusts correlated over 1 s, seeds 0–2: open loop, the helicopter hits the terrain and misses the goal by
+    more than 50 m; TVLQR along the same controls keeps clear of the terrain along the whole path (20 samples
+    per step) and ends within 1 m of the goal."""
+    import json
+    from pathlib import Path
+
+    from dgmc_drake.geometry import SceneWorld, load_scene, segment_twists
+    from dgmc_drake.lie import SE3
+    from dgmc_drake.programs._scenes import path_min_clearance
+
+    record = json.loads((Path(__file__).resolve().parent.parent / "tutorials" / "data" / "canyon.json").read_text())
+    h = record["time"][1] - record["time"][0]
+    heli = Helicopter(h=h)
+    g = np.array(record["configurations"]).reshape(-1, 4, 4)
+    controls = np.hstack([np.array(record["controls"]), np.array(record["control_parameters"])[: len(record["controls"])]])
+    start = np.concatenate([g[0].ravel(), np.zeros(6)])
+    Q = np.r_[np.full(6, 10.0), np.ones(6)]
+    tvlqr = Tvlqr(heli, start, controls, Q, np.ones(4), Qf=10 * np.diag(Q))
+    assert np.abs(tvlqr.states[:, :16].reshape(-1, 4, 4) - g).max() < 1e-4  # the nominal is the stored flight
+    world = SceneWorld(load_scene("canyon"))
+    for seed in range(3):
+        gust = OrnsteinUhlenbeckForce(3, 1.0, 1.0, h, seed=seed)
+        for closed in (False, True):
+            x, states = start, [start]
+            for k in range(len(controls)):
+                x = heli.step(x, tvlqr.control(x, k * h) if closed else controls[k], heli.world_force_model(gust.value(k)))
+                states.append(x)
+            G = np.array(states)[:, :16].reshape(-1, 4, 4)
+            clearance = path_min_clearance(world, SE3.unchecked.tau("cay"), G, segment_twists(SE3, "cay", G), h)
+            miss = float(np.linalg.norm(G[-1, :3, 3] - g[-1, :3, 3]))
+            if closed:
+                assert clearance > 0 and miss < 1.0, (seed, clearance, miss)
+            else:
+                assert clearance < 0 and miss > 50.0, (seed, clearance, miss)
