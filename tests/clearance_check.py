@@ -109,3 +109,13 @@ def clearance(scene, vehicle_shapes, configurations, spacing=0.02, near=3.0, tim
                 _, distance, _ = trimesh.proximity.closest_point(vehicle_mesh, close)
                 best = min(best, float(distance.min()))
     return best
+
+
+def central_differences(evaluator, z, step=1e-6):
+    """A constraint evaluator's Jacobian by central differences of its values (``evaluator.evaluate(z)[0]``)."""
+    columns = []
+    for i in range(len(z)):
+        e = np.zeros(len(z))
+        e[i] = step
+        columns.append((evaluator.evaluate(z + e)[0] - evaluator.evaluate(z - e)[0]) / (2 * step))
+    return np.column_stack(columns)

@@ -17,6 +17,7 @@ from dgmc_drake.optimization import DiscreteUpdateProblem, DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.vehicles import Boat, Car, Helicopter
 
+from clearance_check import central_differences
 from clearance_check import clearance as trimesh_clearance
 
 BALL = """name: ball
@@ -41,16 +42,6 @@ goal: {position: [10, 0, 0]}
 """
 
 D_S = 0.3
-
-
-def _central_differences(evaluator, z, step=1e-6):
-    """The evaluator's Jacobian by central differences of its values."""
-    columns = []
-    for i in range(len(z)):
-        e = np.zeros(len(z))
-        e[i] = step
-        columns.append((evaluator.evaluate(z + e)[0] - evaluator.evaluate(z - e)[0]) / (2 * step))
-    return np.column_stack(columns)
 
 
 def _scene(tmp_path, text, name="scene.yaml"):
@@ -114,7 +105,7 @@ def test_segment_gradients_match_finite_differences(tmp_path, free_time, tau):
     for evaluator, binding in zip(constraints.evaluators, constraints.bindings):
         z = x[prog.FindDecisionVariableIndices(binding.variables())]
         values, J = evaluator.evaluate(z)
-        np.testing.assert_allclose(J, _central_differences(evaluator, z), atol=2e-6)
+        np.testing.assert_allclose(J, central_differences(evaluator, z), atol=2e-6)
         active += int(np.sum(values < 3.0 - 1e-9))
     assert active >= 10  # the rows checked are not all clipped at the influence distance
 
@@ -305,7 +296,7 @@ def test_step_segments_follow_the_vehicles_own_update(tmp_path, vehicle):
         first = evaluator.s[0] * 3
         np.testing.assert_allclose(values, np.where(expected_values < evaluator.influence, expected_values - beta,
                                                     evaluator.influence)[int(round(first)):].ravel(), atol=1e-9)
-        np.testing.assert_allclose(J, _central_differences(evaluator, z), atol=2e-6)
+        np.testing.assert_allclose(J, central_differences(evaluator, z), atol=2e-6)
         active += int(np.sum(values < evaluator.influence - 1e-9))
     assert active >= 6
 

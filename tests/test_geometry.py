@@ -16,6 +16,7 @@ from dgmc_drake.geometry.terrain import canyon_heights, rough_terrain_heights
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.optimization.initialization import through_points
 
+from clearance_check import central_differences
 from clearance_check import clearance as trimesh_clearance
 from clearance_check import terrain_surface
 
@@ -158,15 +159,6 @@ def test_concave_mesh_is_split_into_convex_pieces(tmp_path):
     assert 0.2 < split.clearance(pose) < 0.85
 
 
-def _fd_jacobian(evaluator, z, step=1e-6):
-    columns = []
-    for i in range(len(z)):
-        e = np.zeros(len(z))
-        e[i] = step
-        columns.append((evaluator.evaluate(z + e)[0] - evaluator.evaluate(z - e)[0]) / (2 * step))
-    return np.array(columns).T
-
-
 def _se3_evaluator(world, influence=3.0):
     mask = np.ones(16, bool)
     mask[12:] = False
@@ -192,7 +184,7 @@ def test_clearance_gradient_matches_central_differences_in_3d(canyon, canyon_wor
         values, J = evaluator.evaluate(z)
         if not 0.1 < values[0] < 2.5:
             continue
-        assert np.abs(J - _fd_jacobian(evaluator, z)).max() < (2e-3 if off_group else 1e-5)
+        assert np.abs(J - central_differences(evaluator, z)).max() < (2e-3 if off_group else 1e-5)
         checked += 1
 
 
@@ -210,7 +202,7 @@ def test_clearance_gradient_matches_central_differences_in_the_plane():
         if values.min() < 0.05:
             continue
         active |= {world.names[i] for i in np.flatnonzero(values < 3.0)}
-        assert np.abs(J - _fd_jacobian(evaluator, g.ravel())).max() < 1e-5
+        assert np.abs(J - central_differences(evaluator, g.ravel())).max() < 1e-5
     assert {"wall_south", "disk_2", "triangle", "quad"} <= active
 
 
@@ -279,7 +271,7 @@ def test_moving_obstacle_time_derivative(tmp_path):
     values, J = evaluator.evaluate(z)
     assert abs(values[0] - 2.0) < 1e-6  # 3 − 0.5 (half box) − 0.5 (sphere)
     assert abs(J[0, -1] - k * (-1.0)) < 1e-6  # the box approaches at 1 m/s
-    assert np.abs(J - _fd_jacobian(evaluator, z)).max() < 1e-5
+    assert np.abs(J - central_differences(evaluator, z)).max() < 1e-5
 
 
 def test_add_clearance_constraints_rejects_bad_requests(canyon_world):
@@ -375,7 +367,7 @@ def test_curved_obstacle_gradients_are_only_as_good_as_gjk(tmp_path, kind, step,
             z[:2, :2] += off * rng.normal(size=(2, 2))
             values, J = evaluator.evaluate(z.ravel())
             assert values[0] > 0.05
-            assert np.abs(J - _fd_jacobian(evaluator, z.ravel(), step)).max() < tolerance
+            assert np.abs(J - central_differences(evaluator, z.ravel(), step)).max() < tolerance
 
 
 def test_terrain_penetration_restores_upwards(canyon):
@@ -393,4 +385,4 @@ def test_terrain_penetration_restores_upwards(canyon):
         evaluator, mask = _se3_evaluator(world, influence=10.0)
         z = g.ravel()[mask]
         values, J = evaluator.evaluate(z)
-        assert np.abs(J - _fd_jacobian(evaluator, z)).max() < 1e-5
+        assert np.abs(J - central_differences(evaluator, z)).max() < 1e-5
