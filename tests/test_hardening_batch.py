@@ -78,6 +78,8 @@ def kill_all(child, processes):
 # --- the pool's processes die with the batch's process -------------------------------------------------
 
 LONG_BATCH = """
+import signal
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal: a shell's background job inherits SIGINT ignored
 import batch_tasks
 from dgmc_drake.batch import run_batch
 items = [{{"key": "sleeps", "seed": 0, "log": {log!r}, "hang": 120}},
