@@ -9,9 +9,8 @@ from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInsta
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
-from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
-from dgmc_drake.geometry.constraints import (SMOOTHING, SegmentClearanceEvaluator, StepSegmentClearanceEvaluator, segment_configurations,
-                                             segment_twists)
+from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene, segment_twists
+from dgmc_drake.geometry.constraints import SMOOTHING, SegmentClearanceEvaluator, StepSegmentClearanceEvaluator, segment_configurations
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.optimization import DiscreteUpdateProblem, DmocProblem
 from dgmc_drake.optimization.initialization import through_points

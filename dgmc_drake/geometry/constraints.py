@@ -279,13 +279,6 @@ class SegmentClearanceEvaluator:
         return self.evaluate(z)[0]
 
 
-def segment_twists(group, map_name, configurations):
-    """hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) for consecutive configurations g_0..g_N ((N, k)): the step of the segment
-    g_k τ(s hξ_k) that joins g_k to g_{k+1} with the map τ named ``map_name``."""
-    g = np.asarray(configurations, float)
-    return group.unchecked.tau(map_name).inv(group.unchecked.inverse(g[:-1]) @ g[1:])
-
-
 class StepSegmentClearanceEvaluator(SegmentClearanceEvaluator):
     """The `SegmentClearanceEvaluator` of segment k of a `DiscreteUpdateProblem`, whose step is no variable:
     z = (entries of g_k (absent for the fixed start), entries of g_{k+1}) and hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) with the
@@ -298,11 +291,6 @@ class StepSegmentClearanceEvaluator(SegmentClearanceEvaluator):
                          selection=None if fixed else np.eye(n * n), constant=None if fixed else np.zeros(n * n), h=h,
                          first_sample=first_sample)
         self._inverse = group.unchecked.inverse
-        try:
-            self._twist(np.concatenate([[] if fixed else np.eye(n).ravel(), np.eye(n).ravel()]))
-        except TypeError:
-            raise TypeError(f"between_knots on a DiscreteUpdateProblem differentiates {group.name}'s {map_name}⁻¹ through "
-                            "AutoDiffXd, which it does not support; pose the problem as a DmocProblem") from None
 
     def _twist(self, z):
         """(hξ_k, ∂hξ_k/∂z)."""
@@ -502,14 +490,20 @@ def _add_step_segment_constraints(problem, world, d_s, d_i, samples):
     constraints = ClearanceConstraints(world, d_s, d_i, between_knots=samples)
     start = problem.start[: n * n].reshape(n, n)
     first = 0 if world.clearance(start) >= d_s else 1
+    map_name = problem.vehicle.map
+    try:  # hξ_k is differentiated through AutoDiffXd: the group's τ⁻¹ must take it
+        group.unchecked.tau(map_name).inv(InitializeAutoDiff(np.eye(n).ravel()).reshape(n, n))
+    except TypeError:
+        raise TypeError(f"between_knots on a DiscreteUpdateProblem differentiates {group.name}'s {map_name}⁻¹ through "
+                        "AutoDiffXd, which it does not support; pose the problem as a DmocProblem") from None
     for k in range(problem.N):
         following = problem.states[k][: n * n]
         if k == 0:
-            evaluator = StepSegmentClearanceEvaluator(world, group, problem.vehicle.map, 0, samples, d_i, problem.h, start=start,
+            evaluator = StepSegmentClearanceEvaluator(world, group, map_name, 0, samples, d_i, problem.h, start=start,
                                                       first_sample=first)
             variables = following
         else:
-            evaluator = StepSegmentClearanceEvaluator(world, group, problem.vehicle.map, k, samples, d_i, problem.h)
+            evaluator = StepSegmentClearanceEvaluator(world, group, map_name, k, samples, d_i, problem.h)
             variables = np.concatenate([problem.states[k - 1][: n * n], following])
         constraints.add(problem.prog, evaluator, variables, segment=k)
     return constraints

@@ -32,9 +32,9 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake import limits
+from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
 from dgmc_drake.geometry.scene import SceneError
 from dgmc_drake.lie import SE2, SE3
-from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
 
 
 @dataclass(frozen=True)
@@ -174,6 +174,11 @@ class SceneWorld:
         if self._owner:
             everything = GeometrySet(list(self._owner))
             sg.collision_filter_manager(self._sg_context).Apply(CollisionFilterDeclaration().ExcludeWithin(everything))
+        self._obstacle_speeds = np.zeros(len(self.obstacles))
+        for i, obstacle in enumerate(self.obstacles):
+            if obstacle.moving:
+                legs = np.diff(obstacle.positions, axis=0) / np.diff(obstacle.times)[:, None]
+                self._obstacle_speeds[i] = float(np.linalg.norm(legs, axis=1).max())
         self._vehicle_port = sg.get_source_pose_port(self._vehicle_source)
         self._scene_port = sg.get_source_pose_port(self._source)
         self._query_port = sg.get_query_output_port()
@@ -260,12 +265,7 @@ class SceneWorld:
     @property
     def obstacle_speeds(self):
         """Each colliding obstacle's largest speed (m/s): the steepest leg of its waypoints (0 for a static one)."""
-        speeds = np.zeros(len(self.obstacles))
-        for i, obstacle in enumerate(self.obstacles):
-            if obstacle.moving:
-                legs = np.diff(obstacle.positions, axis=0) / np.diff(obstacle.times)[:, None]
-                speeds[i] = float(np.linalg.norm(legs, axis=1).max())
-        return speeds
+        return self._obstacle_speeds.copy()
 
     def first_collision(self, configurations, margin=0.0, times=None, *, path=None):
         """The index of the first configuration whose clearance is below ``margin`` (m), or None when all
@@ -291,7 +291,7 @@ class SceneWorld:
         if path is not None and count > 1:
             group = SE2 if planar else SE3
             tau = group.unchecked.tau(path)
-            zeta = tau.inv(group.unchecked.inverse(G[:-1]) @ G[1:])
+            zeta = segment_twists(group, path, G)
             travel = self._travel(zeta, np.diff(times))
             reach[:-1] = travel
         candidates = set(self._near(G, margin + reach))
@@ -350,7 +350,7 @@ class SceneWorld:
             w, v = np.abs(zeta[:, 0]), np.linalg.norm(zeta[:, 1:3], axis=1)
         else:
             w, v = np.linalg.norm(zeta[:, :3], axis=1), np.linalg.norm(zeta[:, 3:6], axis=1)
-        return self._vehicle_radius * w + v + self.obstacle_speeds.max(initial=0.0) * np.abs(durations)
+        return self._vehicle_radius * w + v + self._obstacle_speeds.max(initial=0.0) * np.abs(durations)
 
     def _near(self, G, reach):
         """The indices of the configurations whose ball round the vehicle, grown by ``reach`` (per configuration),
@@ -399,6 +399,13 @@ class SceneWorld:
             found = [c.distance for c in self.proximities(R, p, t, limit) if c is not None]
             best = min([best] + found)
         return float(best)
+
+
+def segment_twists(group, map_name, configurations):
+    """hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) for consecutive configurations g_0..g_N ((N, k)): the step of the segment
+    g_k τ(s hξ_k) that joins g_k to g_{k+1} with the map τ named ``map_name``."""
+    g = np.asarray(configurations, float)
+    return group.unchecked.tau(map_name).inv(group.unchecked.inverse(g[:-1]) @ g[1:])
 
 
 def embed(g, planar, plane_height=0.0):
