@@ -124,11 +124,8 @@ def path_clearance(world, model, configurations):
     if len(g) < 2:
         return world.min_clearance(g)
     group = SE2 if world.scene.planar else SE3
-    queries = world.queries
-    path = _scenes.path_min_clearance(world, group.unchecked.tau(model.vehicle.map), g,
+    return _scenes.path_min_clearance(world, group.unchecked.tau(model.vehicle.map), g,
                                       segment_twists(group, model.vehicle.map, g), model.h)
-    world.queries = queries  # a re-check's queries are not the planner's
-    return path
 
 
 def record(program, scene, world, planner, cost_at, margin, extra=None):

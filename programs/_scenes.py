@@ -71,12 +71,16 @@ def progress_log(program, problem, world, effort, every_s=2.0):
 
 def path_min_clearance(world, maps, g, twists, h, samples=PATH_SAMPLES):
     """The smallest clearance along the segments g_k τ(s ζ_k), s = j/``samples`` (ζ_k = hξ_k, ``maps`` a group's
-    `UncheckedTau`), at each sample's time (k + s) h."""
+    `UncheckedTau`), at each sample's time (k + s) h. A re-check: its queries are not counted in
+    ``world.queries``."""
     twists = np.asarray(twists, float)
     path = segment_configurations(maps, g, twists, 1.0, samples)
     steps = np.arange(samples + 1) / samples
     times = (np.arange(len(twists))[:, None] + steps[None]) * h
-    return world.min_clearance(path.reshape(-1, *path.shape[2:]), times.ravel())
+    queries = world.queries
+    clearance = world.min_clearance(path.reshape(-1, *path.shape[2:]), times.ravel())
+    world.queries = queries
+    return clearance
 
 
 def clearance_check(result, world, trajectory, constraints, times=None, maps=None):
@@ -88,9 +92,7 @@ def clearance_check(result, world, trajectory, constraints, times=None, maps=Non
     result["min_clearance"] = clearance
     result["between_knots"] = constraints.between_knots or 0
     if maps is not None:
-        queries = world.queries
         path_clearance = path_min_clearance(world, maps, trajectory.g, trajectory.h * np.asarray(trajectory.xi), trajectory.h)
-        world.queries = queries  # the re-check's queries are not the solve's
         result["min_clearance_path"] = path_clearance
         print(f"  min clearance along the path {path_clearance:.4f} m ({PATH_SAMPLES} samples per segment)")
         if constraints.between_knots and result["success"] and path_clearance < constraints.safety_distance - CLEARANCE_TOLERANCE:

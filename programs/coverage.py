@@ -60,8 +60,9 @@ def run(options):
     n = vehicle.group.n
     states = plan.states if plan.segments else library.trims["rest"].state[None]
     worst, jump = plan.resimulation_error() if plan.segments else (0.0, 0.0)
-    clearance = world.min_clearance(library.model.configuration(states))
-    path = _planning.path_clearance(world, library.model, library.model.configuration(states))
+    configurations = library.model.configuration(states)
+    clearance = world.min_clearance(configurations)
+    path = _planning.path_clearance(world, library.model, configurations)
     area = planner.best_area
     duration = plan.duration if plan.segments else 0.0
     result = {"vehicle": vehicle.get_name(), "group": vehicle.group.name, "map": vehicle.map, "force_rule": "held",

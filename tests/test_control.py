@@ -43,6 +43,17 @@ def test_linearize_matches_central_differences_on_the_group(vehicle):
     assert np.abs(B - B_fd).max() <= 1e-6 * max(1.0, np.abs(B).max())
 
 
+def test_linearize_follows_a_changed_model():
+    """After `Boat.set_wind` the linearisation is that of a boat built with the new wind (no stale copy)."""
+    boat = Boat()
+    x, u = np.concatenate([np.eye(3).ravel(), [0.1, 0.5, 0.0]]), np.array([1.0, 2.0])
+    boat.linearize(x, u)
+    boat.set_wind((3.0, -2.0))
+    A, B = boat.linearize(x, u)
+    A_new, B_new = Boat(wind=(3.0, -2.0)).linearize(x, u)
+    assert np.array_equal(A, A_new) and np.array_equal(B, B_new)
+
+
 def test_linearize_refuses_states_off_the_group_and_non_finite_input():
     heli = Helicopter()
     x = heli.initial_state()
@@ -157,6 +168,10 @@ def test_riccati_preconditions_and_bad_weights_are_clear_errors():
         Tvlqr(heli, x0, np.zeros((5, 3)), Q, R)
     with pytest.raises(ValueError, match="control_bounds"):
         TangentLqr(heli, x0, u0, Q, R, control_bounds=(np.ones(4), np.zeros(4)))
+    with pytest.raises(ValueError, match="control_bounds"):
+        Tvlqr(heli, x0, np.tile(u0, (5, 1)), Q, R, control_bounds=(np.zeros(3), np.ones(3)))
+    with pytest.raises(ValueError, match="start_time"):
+        TangentLqr(heli, x0, u0, Q, R, start_time=np.inf)
     off = x0.copy()
     off[1] += 1e-3
     with pytest.raises(ValueError, match="configuration"):

@@ -15,6 +15,23 @@ import numpy as np
 from pydrake.systems.framework import LeafSystem
 
 
+def step_index(t, h):
+    """The step k ≥ 0 whose interval [k h, (k + 1) h) holds time t (to 1e-6 of a step, so t = k h itself is step
+    k): the step a vehicle's periodic update at t takes."""
+    return max(0, int(np.floor(t / h + 1e-6)))
+
+
+def checked_time(value, name):
+    """A finite time (s), or a `ValueError` naming ``name``."""
+    try:
+        t = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a number, got {value!r}") from None
+    if not np.isfinite(t):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return t
+
+
 class OrnsteinUhlenbeckForce(LeafSystem):
     """A seeded Ornstein–Uhlenbeck force held per step (module docstring).
 
@@ -66,4 +83,4 @@ class OrnsteinUhlenbeckForce(LeafSystem):
         return np.array([self.value(k) for k in range(int(steps))]).reshape(-1, self.size)
 
     def _calc_force(self, context, output):
-        output.SetFromVector(self.value(int(np.floor(context.get_time() / self.h + 1e-6))))
+        output.SetFromVector(self.value(step_index(context.get_time(), self.h)))

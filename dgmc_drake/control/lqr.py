@@ -27,27 +27,17 @@ import numpy as np
 from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
 from pydrake.systems.framework import LeafSystem
 
+from dgmc_drake.control.disturbances import checked_time, step_index
+from dgmc_drake.optimization.transcription import bounds_pair
 
 
 def _bounds(bounds, m):
-    """(lower, upper) as m-vectors with lower ≤ upper, or None."""
-    if bounds is None:
-        return None
-    lower, upper = (np.broadcast_to(np.asarray(b, dtype=float), (m,)).copy() for b in bounds)
-    if np.any(np.isnan(lower)) or np.any(np.isnan(upper)) or np.any(lower > upper):
-        raise ValueError(f"control_bounds must be (lower, upper) {m}-vectors with lower <= upper, got {bounds!r}")
-    return lower, upper
+    """(lower, upper) as m-vectors with lower ≤ upper (`bounds_pair`), or None."""
+    return None if bounds is None else bounds_pair(bounds, m, "control_bounds", np.inf)
 
 
 def _clip(u, bounds):
     return u if bounds is None else np.clip(u, *bounds)
-
-
-def _time(value):
-    t = float(value)
-    if not np.isfinite(t):
-        raise ValueError(f"start_time must be finite, got {value!r}")
-    return t
 
 
 def _weights(matrix, size, name, definite):
@@ -115,7 +105,7 @@ class TangentLqr(LeafSystem):
         self.A, self.B = vehicle.linearize(self.reference_state, self.reference_control)
         check_stabilizable(self.A, self.B, self.Q)
         self.K, self.S = DiscreteTimeLinearQuadraticRegulator(self.A, self.B, self.Q, self.R)
-        self.start_time = _time(start_time)
+        self.start_time = checked_time(start_time, "start_time")
         self.control_bounds = _bounds(control_bounds, m)
         following = vehicle.step(self.reference_state, self.reference_control)
         self.equilibrium = bool(np.abs(vehicle.local(following, self.reference_state)).max() < 1e-12)
@@ -142,7 +132,7 @@ class TangentLqr(LeafSystem):
 
     def control(self, state, t=0.0):
         """The control at time t for a measured state (the output port's value)."""
-        k = max(0, int(np.floor((t - self.start_time) / self.vehicle.h + 1e-6)))
+        k = step_index(t - self.start_time, self.vehicle.h)
         return _clip(self.reference_control - self.K @ self.vehicle.local(state, self.reference(k)), self.control_bounds)
 
     def _calc_control(self, context, output):
@@ -178,7 +168,7 @@ class Tvlqr(LeafSystem):
         d = vehicle.tangent_size
         self.Q, self.R = _weights(Q, d, "Q", False), _weights(R, m, "R", True)
         self.Qf = self.Q if Qf is None else _weights(Qf, d, "Qf", False)
-        self.start_time = _time(start_time)
+        self.start_time = checked_time(start_time, "start_time")
         self.control_bounds = _bounds(control_bounds, m)
         self.linearizations = [vehicle.linearize(x, u) for x, u in zip(self.states[:-1], self.controls)]
         S = self.Qf
@@ -200,9 +190,7 @@ class Tvlqr(LeafSystem):
 
     def control(self, state, t=0.0):
         """The control at time t for a measured state (the output port's value)."""
-        k = int(np.floor((t - self.start_time) / self.vehicle.h + 1e-6))
-        if k < 0:
-            k = 0
+        k = step_index(t - self.start_time, self.vehicle.h)
         reference = self.states[min(k, self.N)]
         k = min(k, self.N - 1)
         return _clip(self.controls[k] - self.gains[k] @ self.vehicle.local(state, reference), self.control_bounds)

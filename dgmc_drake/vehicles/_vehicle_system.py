@@ -89,7 +89,6 @@ def VehicleSystem_(T):
                                            self._calc_geometry_pose, prerequisites_of_calc=state_only)
             self._source_id = None
             self._frame_id = None
-            self._twin = None  # the AutoDiffXd copy `linearize` steps
             # TemplateSystem gives each class a ToSymbolic that fails with Drake's generic message; this
             # one says why (the conversions declared are to float and AutoDiffXd only).
             self.ToSymbolic = self._refuse_to_symbolic
@@ -192,12 +191,11 @@ def VehicleSystem_(T):
                 raise TypeError(f"{self.get_name()}: linearize takes the float vehicle, not its AutoDiffXd twin")
             state, _ = self._element_of(state, "state")
             u = self._control(control)
-            if self._twin is None:
-                self._twin = self.ToAutoDiffXd()
+            twin = self.ToAutoDiffXd()  # converted now: a copy kept would miss later changes (e.g. `Boat.set_wind`)
             d = self.tangent_size
             z = InitializeAutoDiff(np.concatenate([np.zeros(d), u])).ravel()
-            following = self._twin.step(self._twin.retract(state, z[:d], "cay"), z[d:])
-            J = ExtractGradient(self._twin.local(following, self.step(state, u), "cay"))
+            following = twin.step(twin.retract(state, z[:d], "cay"), z[d:])
+            J = ExtractGradient(twin.local(following, self.step(state, u), "cay"))
             return J[:, :d], J[:, d:]
 
         def _chart(self, map, default):
