@@ -317,3 +317,11 @@ def test_segment_configurations_refuses_bad_input():
                 (g, xi[:, :, None], 0.1, 2), (g, xi * np.nan, 0.1, 2)):
         with pytest.raises(ValueError):
             segment_configurations(maps, *bad)
+
+
+def test_segment_twists_refuses_bad_input():
+    g = np.tile(np.eye(3), (3, 1, 1))
+    assert segment_twists(SE2, "exp", g).shape == (2, 3)
+    for group, name, bad in ((SE2, "log", g), (SE2, "exp", g[:1]), (SE3, "exp", g), (SE2, "cay", g * np.nan)):
+        with pytest.raises(ValueError):
+            segment_twists(group, name, bad)

@@ -404,7 +404,11 @@ class SceneWorld:
 def segment_twists(group, map_name, configurations):
     """hξ_k = τ⁻¹(g_k⁻¹ g_{k+1}) for consecutive configurations g_0..g_N ((N, k)): the step of the segment
     g_k τ(s hξ_k) that joins g_k to g_{k+1} with the map τ named ``map_name``."""
+    if map_name not in ("cay", "exp"):
+        raise ValueError(f"map_name must be 'cay' or 'exp', got {map_name!r}")
     g = np.asarray(configurations, float)
+    if g.ndim != 3 or g.shape[1:] != (group.n, group.n) or len(g) < 2 or not np.all(np.isfinite(g)):
+        raise ValueError(f"configurations must be two or more finite {group.n}×{group.n} {group.name} elements, got shape {g.shape}")
     return group.unchecked.tau(map_name).inv(group.unchecked.inverse(g[:-1]) @ g[1:])
 
 
