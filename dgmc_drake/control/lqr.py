@@ -79,6 +79,20 @@ def check_stabilizable(A, B, Q, tolerance=1e-9):
             raise ValueError(f"(A, Q) is not detectable: Q does not weigh the mode λ = {value:.6g} (|λ| = {abs(value):.6g})")
 
 
+def riccati_recursion(linearizations, Q, R, Qf):
+    """(gains K_0..K_{N−1}, S_0..S_N): the discrete Riccati recursion S_N = Q_f, K_k = (R + B_kᵀS_{k+1}B_k)⁻¹
+    B_kᵀS_{k+1}A_k, S_k = Q + A_kᵀS_{k+1}(A_k − B_k K_k) on [(A_k, B_k)]."""
+    S = Qf
+    gains, costs = [], [S]
+    for A, B in reversed(linearizations):
+        K = np.linalg.solve(R + B.T @ S @ B, B.T @ S @ A)
+        S = Q + A.T @ S @ (A - B @ K)
+        S = (S + S.T) / 2
+        gains.append(K)
+        costs.append(S)
+    return np.array(gains[::-1]), np.array(costs[::-1])
+
+
 class TangentLqr(LeafSystem):
     """u = ū − K·local(x, x̄_k), the discrete LQR of the vehicle's tangent linearisation at (x̄, ū) (module
     docstring).
@@ -120,6 +134,14 @@ class TangentLqr(LeafSystem):
         while len(self._references) <= k:
             self._references.append(self.vehicle.step(self._references[-1], self.reference_control))
         return self._references[k]
+
+    def nominal(self, k):
+        """(x̄_k, ū): the reference state after k steps and the reference control (`DmocMpc`'s nominal)."""
+        return self.reference(k), self.reference_control
+
+    def cost_to_go(self, k):
+        """S, the Riccati solution: δᵀSδ is the LQR's cost-to-go at any step (`DmocMpc`'s terminal weight)."""
+        return self.S
 
     def invariance_error(self, steps=10):
         """max |A_k − A| + |B_k − B| over the linearisations at x̄_1..x̄_steps: 0 (to rounding) when one gain
@@ -171,22 +193,22 @@ class Tvlqr(LeafSystem):
         self.start_time = checked_time(start_time, "start_time")
         self.control_bounds = _bounds(control_bounds, m)
         self.linearizations = [vehicle.linearize(x, u) for x, u in zip(self.states[:-1], self.controls)]
-        S = self.Qf
-        gains, costs = [], [S]
-        for A, B in reversed(self.linearizations):
-            K = np.linalg.solve(self.R + B.T @ S @ B, B.T @ S @ A)
-            S = self.Q + A.T @ S @ (A - B @ K)
-            S = (S + S.T) / 2
-            gains.append(K)
-            costs.append(S)
-        self.gains = np.array(gains[::-1])
-        self.S = np.array(costs[::-1])
+        self.gains, self.S = riccati_recursion(self.linearizations, self.Q, self.R, self.Qf)
         self.DeclareVectorInputPort("state", vehicle.state_size)
         self.DeclareVectorOutputPort("control", m, self._calc_control)
 
     @property
     def N(self):
         return len(self.controls)
+
+    def nominal(self, k):
+        """(x̄_k, ū_k) for k ≥ 0: past the end, x̄_N with ū_{N−1} (`DmocMpc`'s nominal)."""
+        k = max(int(k), 0)
+        return self.states[min(k, self.N)], self.controls[min(k, self.N - 1)]
+
+    def cost_to_go(self, k):
+        """S_k (S_N = Q_f past the end): δᵀS_kδ is the cost-to-go from step k (`DmocMpc`'s terminal weight)."""
+        return self.S[min(max(int(k), 0), self.N)]
 
     def control(self, state, t=0.0):
         """The control at time t for a measured state (the output port's value)."""

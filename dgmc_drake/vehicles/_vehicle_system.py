@@ -146,9 +146,9 @@ def VehicleSystem_(T):
                 raise ValueError(f"control must be a vector of shape ({len(self.control_names)},), got shape {u.shape}")
             return _checks.moderate(u, "control")
 
-        def _state_argument(self, state):
-            self._refuse_symbolic(state, "state")
-            return _checks.moderate(_checks.vector(state, "state", self.state_size), "state")
+        def _state_argument(self, state, name="state"):
+            self._refuse_symbolic(state, name)
+            return _checks.moderate(_checks.vector(state, name, self.state_size), name)
 
         symbolic_reason = "its discrete update has no symbolic form"
         """Why `step` has no symbolic form (subclasses say), for `SymbolicNotSupported`'s message."""
@@ -223,7 +223,7 @@ def VehicleSystem_(T):
 
         def _element_of(self, state, name):
             """(state vector, its configuration checked as a group element) for `retract` and `local`."""
-            state = self._state_argument(state)
+            state = self._state_argument(state, name)
             if state.ndim != 1:
                 raise ValueError(f"{name} must be one state vector of shape ({self.state_size},), got shape {state.shape}")
             return state, self.group.checked_element(self.configuration(state), f"{name} configuration")
