@@ -9,6 +9,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, TangentLqr, Tvlqr
+from dgmc_drake.control.mpc import _Memory
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.vehicles import Boat, Helicopter
 
@@ -106,7 +107,7 @@ def test_near_the_nominal_the_plan_is_the_tvlqr_law():
 def test_without_a_good_plan_the_output_is_the_trackers_and_then_tvlqr_along_the_last_plan():
     """A deadline no solve meets: every plan is discarded as late and the closed loop is TVLQR's own, state for
     state. A solve that fails after a good one: the output is `Tvlqr` along the last good plan (built here
-    independently), and the log says why."""
+    independently) over the plan's horizon, the tracker's after it, and the log says why."""
     boat, tracker, problem, mpc = _boat_station(deadline=1e-9)
     start = boat.retract(boat.initial_state(), np.r_[0.2, 0.3, 0.1, np.zeros(3)])
     states, context = _fly(boat, mpc, start, 5)
@@ -121,10 +122,12 @@ def test_without_a_good_plan_the_output_is_the_trackers_and_then_tvlqr_along_the
     problem.set_velocity_bounds((np.array([-np.inf, 3.0, -np.inf]), np.array([np.inf, 4.0, np.inf])))  # surge 3–4 m/s: infeasible
     failed, none, _ = mpc.plan_from(moved, H_BOAT, trajectory)
     assert none is None and not failed.used and failed.reason.startswith("solve failed")
-    fallback = mpc._fallback(plan)
+    memory = _Memory(plan, False, trajectory, (good, failed), mpc._fallback(plan))
     independent = Tvlqr(boat, start, plan.controls, Q_BOAT, R_BOAT, Qf=tracker.cost_to_go(problem.N), start_time=0.0)
     for t, x in ((H_BOAT, moved), (3 * H_BOAT, boat.retract(moved, np.r_[0.05, 0, 0, 0.1, 0, 0]))):
-        assert np.abs(fallback.control(boat, x, t) - independent.control(x, t)).max() < 1e-9
+        assert np.abs(mpc.control(memory, x, t) - np.clip(independent.control(x, t), *BOUNDS)).max() < 1e-9
+    late = problem.N * H_BOAT  # past the plan's end: the tracker again
+    assert np.abs(mpc.control(memory, moved, late) - np.clip(tracker.control(moved, late), *BOUNDS)).max() < 1e-12
 
 
 def test_gusts_through_the_disturbance_port_and_the_log():
@@ -175,3 +178,93 @@ def test_bad_input_is_a_clear_error():
     off[0] += 1e-3
     with pytest.raises(ValueError, match="configuration"):
         mpc.plan_from(off, 0.0)
+
+
+def test_the_closed_loop_benchmark_flies_all_three_and_writes_its_figures(tmp_path):
+    """`dgmc bench closed-loop --quick`: one gust seed on the canyon's stored optimum and on the boat. Open loop hits
+    the terrain; the unclipped TVLQR and the MPC keep clear along the whole path (the re-check at 20 samples per
+    step), the MPC within its actuators' bounds and 0.2 m of the goal; the MPC's solves are logged with their
+    disturbance estimates; the figures and the replay are written."""
+    from dgmc_drake.cli import main
+    from dgmc_drake.results import read_json
+
+    out, plots, html = tmp_path / "closed.json", tmp_path / "plots", tmp_path / "replay.html"
+    assert main(["bench", "closed-loop", "--quick", "--out", str(out), "--plots", str(plots), "--html", str(html)]) == 0
+    record = read_json(out, "the benchmark's record")
+    canyon, boat = record["canyon"], record["boat"]
+    seed = canyon["seeds"][0]
+    assert seed["open loop"]["collision"] or seed["open loop"]["lost"]
+    for name in ("TVLQR unclipped", "MPC"):
+        assert not seed[name]["lost"] and seed[name]["min_clearance_path_m"] > 0 and seed[name]["miss_m"] < 1.0, (name, seed[name])
+    assert seed["MPC"]["miss_m"] < 0.2 and seed["MPC"]["min_clearance_path_m"] > 0.8 * canyon["safety_distance"]
+    assert seed["TVLQR unclipped"]["max_bound_excess"] > 0  # the linear law leaves the actuators' range
+    assert len(seed["MPC"]["solve_times_s"]) == canyon["N"] and seed["MPC"]["fallbacks"] <= 3
+    assert canyon["summary"]["MPC"]["solves"] == canyon["N"]
+    assert boat["summary"]["TVLQR"]["max_miss_m"] < boat["summary"]["open loop"]["max_miss_m"]
+    assert boat["summary"]["MPC"]["max_distance_m"] < boat["summary"]["open loop"]["max_distance_m"]
+    assert set(record["targets"]) >= {"MPC: largest goal miss, m", "boat MPC: median solve / period"}
+    assert sorted(p.name for p in plots.iterdir()) == ["closed_loop_boat.png", "closed_loop_clearance.png", "closed_loop_solve_times.png"]
+    assert html.stat().st_size > 10_000
+
+
+def test_a_new_controller_on_the_same_problem_takes_its_costs_over():
+    """One tracking cost per program: a second DmocMpc on the problem removes the first's costs (its plans are those
+    of a controller on a fresh problem), and the first refuses to solve with a clear error."""
+    boat, tracker, problem, first = _boat_station()
+    start = boat.retract(boat.initial_state(), np.r_[0.2, 0.3, 0.1, np.zeros(3)])
+    first.plan_from(boat.step(start, [1.0, -1.0]), 0.7)  # leaves its costs pointed elsewhere
+    second = DmocMpc(problem, tracker)
+    assert len(problem.prog.quadratic_costs()) == 2 * problem.N
+    _, plan, _ = second.plan_from(start, 0.0)
+    _, fresh, _ = _boat_station()[3].plan_from(start, 0.0)
+    assert np.abs(plan.controls - fresh.controls).max() < 1e-9
+    with pytest.raises(RuntimeError, match="taken over"):
+        first.plan_from(start, 0.0)
+
+
+def test_the_helicopters_wind_is_the_world_force_of_its_disturbance_input():
+    """`Helicopter(wind=w)` steps as the windless helicopter under `world_force_model(w)` (two formulations of the
+    same force), and `set_wind` changes the vehicle in place (and its parameters, so copies carry it)."""
+    wind = np.array([0.4, -0.7, 0.2])
+    still, windy = Helicopter(), Helicopter(wind=wind)
+    state = still.retract(still.trim(np.zeros(3), 0.0, model="discrete").state(), np.r_[0.1, -0.2, 0.3, 0.5, 0.1, -0.4, np.zeros(6)])
+    control = np.array([9.0, 0.3, 0.05, -0.02])
+    assert np.abs(windy.step(state, control) - still.step(state, control, still.world_force_model(wind))).max() < 1e-12
+    still.set_wind(wind)
+    assert np.abs(still.step(state, control) - windy.step(state, control)).max() == 0.0
+    assert np.array_equal(Helicopter(**still.parameters()).wind, wind)
+    with pytest.raises(ValueError, match="wind"):
+        still.set_wind([0.0, np.nan, 0.0])
+
+
+def test_the_disturbance_estimate_recovers_a_steady_gust_and_removes_the_offset():
+    """A steady 1 N current on the boat (the ``disturbance`` input held constant): the estimate from one step equals
+    it to 1e-3 N, and with it the MPC holds station to 2 cm where without it the proportional law leaves an offset
+    of over 5 cm; the estimate leaves the model when a new controller takes the problem over."""
+    from pydrake.systems.primitives import ConstantVectorSource
+
+    current = np.array([1.0, 0.0])  # along the surge axis, which the thrusters act on
+    finals = {}
+    for estimate in (False, True):
+        boat, tracker, problem, mpc = _boat_station(estimate_disturbance=estimate)
+        builder = DiagramBuilder()
+        plant = builder.AddSystem(Boat(h=H_BOAT))
+        builder.AddSystem(mpc)
+        builder.Connect(builder.AddSystem(ConstantVectorSource(current)).get_output_port(0), plant.GetInputPort("disturbance"))
+        builder.Connect(plant.GetOutputPort("state"), mpc.GetInputPort("state"))
+        builder.Connect(mpc.GetOutputPort("control"), plant.GetInputPort("control"))
+        simulator = Simulator(builder.Build())
+        plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()).SetDiscreteState(boat.initial_state())
+        simulator.AdvanceTo(6.0)
+        x = plant.GetMyContextFromRoot(simulator.get_context()).get_discrete_state_vector().CopyToVector()
+        finals[estimate] = float(np.linalg.norm(x[[2, 5]]))
+        solves = mpc.solves(mpc.GetMyContextFromRoot(simulator.get_context()))
+        if estimate:
+            assert solves[0].disturbance is None
+            assert all(np.abs(np.array(s.disturbance) - current).max() < 1e-3 for s in solves[1:]), solves[1].disturbance
+            assert np.array_equal(problem.vehicle.wind, solves[-1].disturbance)
+            DmocMpc(problem, tracker)
+            assert np.array_equal(problem.vehicle.wind, np.zeros(2))
+        else:
+            assert all(s.disturbance is None for s in solves)
+    assert finals[True] < 0.02 and finals[False] > 0.05, finals

@@ -38,6 +38,7 @@ VEHICLES = {
     "rigid_body": lambda: RigidBody(),
     "boat": lambda: Boat(wind=(0.5, -0.3)),
     "helicopter": lambda: Helicopter(),
+    "helicopter_wind": lambda: Helicopter(wind=(0.4, -0.7, 0.2)),
     "point_mass_2": lambda: PointMass(2),
     "point_mass_3": lambda: PointMass(3),
 }

@@ -143,6 +143,10 @@ class TangentLqr(LeafSystem):
         """S, the Riccati solution: δᵀSδ is the LQR's cost-to-go at any step (`DmocMpc`'s terminal weight)."""
         return self.S
 
+    def weight(self, k):
+        """Q: the weight on δ at every step (`DmocMpc`'s running weight)."""
+        return self.Q
+
     def invariance_error(self, steps=10):
         """max |A_k − A| + |B_k − B| over the linearisations at x̄_1..x̄_steps: 0 (to rounding) when one gain
         serves the whole trim."""
@@ -209,6 +213,11 @@ class Tvlqr(LeafSystem):
     def cost_to_go(self, k):
         """S_k (S_N = Q_f past the end): δᵀS_kδ is the cost-to-go from step k (`DmocMpc`'s terminal weight)."""
         return self.S[min(max(int(k), 0), self.N)]
+
+    def weight(self, k):
+        """The weight on δ at step k: Q before the end, Q_f from step N on, where the nominal holds x̄_N (`DmocMpc`'s
+        running weight)."""
+        return self.Q if k < self.N else self.Qf
 
     def control(self, state, t=0.0):
         """The control at time t for a measured state (the output port's value)."""

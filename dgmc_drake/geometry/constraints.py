@@ -184,6 +184,7 @@ class SegmentClearanceEvaluator:
         self.count = len(world.obstacles)
         self.size = self.count * len(self.s)
         self.blend = None
+        self._near = False  # whether the last evaluation found an obstacle within reach: then skip the broadphase
 
     def _unpack(self, z):
         m = 0 if self.start is not None else self.selection.shape[1]
@@ -226,8 +227,10 @@ class SegmentClearanceEvaluator:
         clipped[:, m:m + k] = d_beta_xi
         if self.h is None:
             clipped[:, m + k] = d_beta_h
-        if self.blend is None and self._all_far(G[0], (self.segment + s[0]) * h, float(np.max(limit + 2 * self.samples * beta, initial=0.0))):
+        if (self.blend is None and not self._near
+                and self._all_far(G[0], (self.segment + s[0]) * h, float(np.max(limit + 2 * self.samples * beta, initial=0.0)))):
             return values, J  # every sample beyond d_I + β_i: the constant rows d_I
+        near = False
         for j in range(J_count):
             t = (self.segment + s[j]) * h
             R_affine, p = embed_affine(G[j], planar, height)
@@ -242,6 +245,7 @@ class SegmentClearanceEvaluator:
             for i, found in enumerate(self.world.proximities(R, p, t, limit.max(initial=self.influence))):
                 value, gradient = limit[i], clipped[i]  # beyond the influence distance (plus β_i): d_I + β_i
                 if found is not None:
+                    near = True
                     normal, c = found.normal, found.body_point
                     raw = found.distance + normal @ (R_affine - R) @ c
                     if raw < limit[i]:
@@ -259,6 +263,7 @@ class SegmentClearanceEvaluator:
                 J[row, m:m + k] -= d_beta_xi
                 if self.h is None:
                     J[row, m + k] -= d_beta_h[i]
+        self._near = near  # the next evaluation (a nearby point) is likely near too: its broadphase would be wasted
         return values, J
 
     def _all_far(self, g, t, reach):

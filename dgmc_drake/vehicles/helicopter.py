@@ -42,6 +42,8 @@ def Helicopter_(T):
             inertia: J, principal rotational inertia (default diag(0.1, 0.15, 0.08) kg·m²).
             rotor_height: d_t, m (default 0.2). tail_arm: d_r, m (default 0.6).
             gravity: g, m/s² (default 9.81).
+            wind: a constant world-frame force per unit mass w, m/s² (default none): f_g(R) becomes
+                (0, Rᵀ m((0, 0, −g) + w)); `set_wind`.
             h: time step, s (default 0.02). map: "cay" or "exp".
 
         State: g (4×4 row-major, 16 entries) then ξ = (ω, v) (6). Control: (u_c, u_ψ, φ_p, φ_r):
@@ -53,19 +55,21 @@ def Helicopter_(T):
         control_parameter_names = ("blade_pitch", "blade_roll")
 
         def _construct(self, mass=1.0, inertia=np.diag([0.1, 0.15, 0.08]), rotor_height=0.2, tail_arm=0.6,
-                       gravity=GRAVITY, h=0.02, map="cay", converter=None):
+                       gravity=GRAVITY, h=0.02, map="cay", wind=(0.0, 0.0, 0.0), converter=None):
             self.mass = check_positive(mass, "mass")
             self.rotational_inertia = check_inertia(inertia, 3, "inertia")
             self.rotor_height = check_positive(rotor_height, "rotor_height")
             self.tail_arm = check_positive(tail_arm, "tail_arm")
             self.gravity = check_positive(gravity, "gravity")
+            self.set_wind(wind)
             full = np.zeros((6, 6))
             full[:3, :3] = self.rotational_inertia
             full[3:, 3:] = self.mass * np.eye(3)
             LieGroupVehicle_(T).__init__(self, full, h, map, "helicopter", converter)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.mass, other.rotational_inertia, other.rotor_height, other.tail_arm, other.gravity, other.h, other.map, converter=converter)
+            Impl._construct(self, other.mass, other.rotational_inertia, other.rotor_height, other.tail_arm, other.gravity, other.h, other.map,
+                            other.wind, converter=converter)
 
         def control_covectors(self, blade_pitch, blade_roll):
             """(f¹(φ), f²) as the columns of a (..., 6, 2) matrix (leading axes: those of the blade angles)."""
@@ -87,18 +91,18 @@ def Helicopter_(T):
             return self.mass * np.stack([main, np.zeros_like(main)], -2)
 
         def force_terms(self, g, xi, control):
-            """F = u_c f¹(φ) + u_ψ f² + (0, Rᵀ(0, 0, −m g)): the rotors and gravity."""
+            """F = u_c f¹(φ) + u_ψ f² + (0, Rᵀ m((0, 0, −g) + w)): the rotors, gravity and the wind w."""
             batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 6, 4, 4)
             g, control = np.asarray(g), np.asarray(control)
             u, phi = control[..., :2], control[..., 2:]
             B = self.control_covectors(phi[..., 0], phi[..., 1])
             D = self.control_covector_derivatives(phi[..., 0], phi[..., 1])
-            weight = -self.mass * self.gravity
+            weight = self.mass * (np.array([0.0, 0.0, -self.gravity]) + self.wind)
             F = np.zeros(batch + (6,), dtype)
             F[...] = np.einsum("...ij,...j->...i", B, u)
-            F[..., 3:] += weight * g[..., 2, :3]  # (Rᵀa)_i = Σ_a R_ai a_a with a = (0, 0, −m g)
+            F[..., 3:] += np.einsum("...ai,a->...i", g[..., :3, :3], weight)  # (Rᵀa)_i = Σ_a R_ai a_a, a = m((0, 0, −g) + w)
             for i in range(3):
-                dF_dg[..., 3 + i, 2, i] = weight
+                dF_dg[..., 3 + i, :3, i] = weight
             dF_dc[..., :2] = B
             dF_dc[..., 2:] = np.einsum("...icj,...c->...ij", D, u)
             return F, dF_dg, dF_dxi, dF_dc
@@ -133,9 +137,21 @@ def Helicopter_(T):
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
 
+        def set_wind(self, wind):
+            """Changes the constant world-frame force per unit mass w (m/s², a 3-vector): for this system and for
+            every program built on it, which read the force model at each evaluation (e.g. `DmocMpc`'s
+            disturbance estimate)."""
+            try:
+                value = np.asarray(wind, dtype=float)
+            except (TypeError, ValueError):
+                value = None
+            if value is None or value.shape != (3,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"wind must be a finite 3-vector (m/s²), got {wind!r}")
+            self.wind = value
+
         def parameters(self):
             return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
-                    "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map}
+                    "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map, "wind": self.wind}
 
         def default_shape(self):
             return Box(0.8, 0.25, 0.3)
