@@ -1,7 +1,7 @@
 """Benchmark: plans flown closed loop in gusts: open loop against TVLQR against DMOC model-predictive control.
 
     dgmc bench closed-loop [--seeds 50] [--gust 0.3] [--current 2.0] [--horizon 8] [--boat-horizon 20]
-                           [--deadline S] [--cases canyon boat] [--html FILE.html] [--meshcat]
+                           [--deadline S] [--cases canyon boat fhlqr] [--html FILE.html] [--meshcat]
                            [--out FILE.json] [--plots DIR] [--quick]
 
 (``--quick``: one seed; the canyon's stored optimum (tutorials/data/canyon.json); the boat for 3 s with a
@@ -24,6 +24,12 @@ path g_k τ(s ζ_k), ζ_k = τ⁻¹(g_k⁻¹ g_{k+1}), at 20 samples per step (t
 `_scenes.path_min_clearance`), and whether it is below 0 (a collision); the MPC's solve times, fallbacks
 and the solves longer than its period.
 
+Drake's own (``fhlqr``). The canyon's two linear trackers of the same nominal and weights, both unclipped, on
+the same seeds: our TVLQR (the Riccati recursion on the variational integrator's tangent linearisation) and
+Drake's `FiniteHorizonLinearQuadraticRegulator` on the continuous model (`ContinuousVehicle`: its raw state
+of g's entries and ξ, Q mapped onto them by `raw_weights`; x0 the nominal's first-order hold, u0 its
+controls' zero-order hold): the goal miss, the path clearance, and the time each takes to build.
+
 The boat. Station keeping at the origin for 10 s (`Boat` at h = 0.1 s, thrust within ±10 N) in a current of
 ``--current`` σ (N per axis, correlation time 2 s): open loop (no thrust), TVLQR along rest (Q = diag(10·1₃,
 1₃), R = 0.1 I), and the MPC with ``--boat-horizon`` steps (2 s at the default 20) every 0.1 s: the largest
@@ -39,7 +45,7 @@ import time
 
 import numpy as np
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.framework import DiagramBuilder, LeafSystem
 from pydrake.systems.primitives import TrajectorySource
 
 from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, Tvlqr
@@ -56,7 +62,7 @@ from dgmc_drake.vehicles import Boat
 SUMMARY = "closed loop in gusts: open loop, TVLQR and DMOC MPC on the canyon flight and the boat's station keeping"
 CANYON_CONTROLLERS = ("open loop", "TVLQR unclipped", "TVLQR", "MPC")
 BOAT_CONTROLLERS = ("open loop", "TVLQR", "MPC")
-CASES = ("canyon", "boat")
+CASES = ("canyon", "boat", "fhlqr")
 SAFETY_DISTANCE = 0.5
 CANYON_Q = np.r_[np.full(6, 10.0), np.ones(6)]
 GUST_CORRELATION_TIME = 1.0
@@ -84,7 +90,7 @@ def add_arguments(parser):
     parser.add_argument("--boat-horizon", type=bounded_int(2, 100), default=20, help="the boat MPC's horizon, steps (default 20: 2 s)")
     parser.add_argument("--deadline", type=positive_float, default=None,
                         help="discard MPC plans that take longer than this, s (default: none; the solve times are reported)")
-    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="canyon, boat or both (default both)")
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="any of canyon, boat, fhlqr (default all)")
     parser.add_argument("--html", metavar="FILE.html", default=None, help="write a Meshcat replay of the canyon's first seed")
     parser.add_argument("--meshcat", action="store_true", help="show that replay in a live Meshcat")
 
@@ -99,7 +105,7 @@ def fly(vehicle, controller, start, steps, gust):
     builder.AddSystem(controller)
     builder.Connect(builder.AddSystem(gust).get_output_port(0), plant.GetInputPort("disturbance"))
     if controller.num_input_ports():
-        builder.Connect(plant.GetOutputPort("state"), controller.GetInputPort("state"))
+        builder.Connect(plant.GetOutputPort("state"), controller.get_input_port(0))
     builder.Connect(controller.get_output_port(0), plant.GetInputPort("control"))
     simulator = Simulator(builder.Build())
     context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
@@ -238,6 +244,87 @@ def _timing(times, period):
             "real_time_factor": float(np.median(times) / period)}
 
 
+# ---------------------------------------------------------------------- Drake's finite-horizon LQR
+class AffineLaw(LeafSystem):
+    """u = u0(t) − K(t)(x − x0(t)) − k0(t) of a Drake `FiniteHorizonLinearQuadraticRegulatorResult` (the law of
+    `MakeFiniteHorizonLinearQuadraticRegulator`'s controller, rebuilt per flight from the one result)."""
+
+    def __init__(self, result, size, inputs):
+        LeafSystem.__init__(self)
+        self.result = result
+        self.DeclareVectorInputPort("state", size)
+        self.DeclareVectorOutputPort("control", inputs, self._calc)
+
+    def _calc(self, context, output):
+        t, x, r = context.get_time(), self.get_input_port(0).Eval(context), self.result
+        output.SetFromVector(r.u0.value(t).ravel() - r.K.value(t) @ (x - r.x0.value(t).ravel()) - r.k0.value(t).ravel())
+
+
+def raw_weights(vehicle, Q):
+    """The diagonal of Q on (δ_g, δν) as weights on the raw state (g's entries, ξ) of a vehicle on SE(3): for
+    x − x̄ ≈ (vec(ḡ δ̂_g), δν), ‖ḡ ω̂‖_F² = 2|ω|² and the positions move by Rv, so the rotation entries weigh half
+    the rotation's weight, the positions the translation's, g's constant row nothing."""
+    q = np.zeros(16 + 6)
+    weights = np.diag(Q)
+    for a in range(3):
+        q[4 * a: 4 * a + 3] = np.mean(weights[:3]) / 2
+        q[4 * a + 3] = weights[3 + a]
+    q[16:] = weights[6:]
+    return np.diag(q)
+
+
+def fhlqr(options, seeds, quick):
+    """The canyon flown by the two linear trackers of the same nominal and weights, unclipped: our discrete TVLQR
+    on the tangent linearisation of the variational integrator, and Drake's `FiniteHorizonLinearQuadraticRegulator`
+    on the continuous model (`ContinuousVehicle`, its raw state), x0 the nominal's first-order hold, u0 its
+    controls' zero-order hold."""
+    from pydrake.systems.controllers import FiniteHorizonLinearQuadraticRegulator, FiniteHorizonLinearQuadraticRegulatorOptions
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from dgmc_drake.control.continuous import ContinuousVehicle
+
+    scene, world, trajectory, vehicle, cost = canyon_nominal(quick)
+    h, N = trajectory.h, trajectory.N
+    start = np.concatenate([trajectory.g[0].ravel(), np.zeros(6)])
+    Qf = 10 * np.diag(CANYON_Q)
+    began = time.perf_counter()
+    tvlqr = Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=Qf)
+    tvlqr_build = time.perf_counter() - began
+    plant = ContinuousVehicle(vehicle)
+    t = h * np.arange(N + 1)
+    settings = FiniteHorizonLinearQuadraticRegulatorOptions()
+    settings.x0 = PiecewisePolynomial.FirstOrderHold(t, tvlqr.states.T)
+    settings.u0 = PiecewisePolynomial.ZeroOrderHold(t, np.vstack([trajectory.controls, trajectory.controls[-1:]]).T)
+    settings.Qf = raw_weights(vehicle, Qf)
+    began = time.perf_counter()
+    result = FiniteHorizonLinearQuadraticRegulator(plant, plant.CreateDefaultContext(), 0.0, t[-1], raw_weights(vehicle, np.diag(CANYON_Q)),
+                                                   np.eye(4), settings)
+    fhlqr_build = time.perf_counter() - began
+    print(f"  fhlqr: TVLQR built in {tvlqr_build:.2f} s, Drake's FHLQR in {fhlqr_build:.1f} s", flush=True)
+    maps, goal = SE3.unchecked.tau("cay"), trajectory.g[-1][:3, 3]
+    names = ("TVLQR unclipped", "Drake FHLQR")
+    rows = []
+    for seed in range(seeds):
+        row = {"seed": seed}
+        for name in names:
+            controller = (Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=Qf) if name.startswith("TVLQR")
+                          else AffineLaw(result, vehicle.state_size, 4))
+            states, _ = fly(vehicle, controller, start, N, OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed))
+            G = states[:, :16].reshape(-1, 4, 4)
+            lost = len(G) < N + 1
+            clearance = _scenes.path_min_clearance(world, maps, G, segment_twists(SE3, "cay", G), h)
+            row[name] = {"lost": lost, "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - goal)),
+                         "min_clearance_path_m": clearance, "collision": clearance < 0}
+        rows.append(row)
+        print(f"  fhlqr seed {seed}: " + "; ".join(
+            f"{name} " + ("lost" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
+            + f", clearance {row[name]['min_clearance_path_m']:.3f} m" for name in names), flush=True)
+    summary = _summary(rows, names, lambda name, r: r["collision"] or r["lost"], "min_clearance_path_m")
+    summary["TVLQR unclipped"]["build_s"], summary["Drake FHLQR"]["build_s"] = tvlqr_build, fhlqr_build
+    return {"controllers": list(names), "N": N, "h": h, "gust_sigma": options.gust, "gust_correlation_time": GUST_CORRELATION_TIME,
+            "safety_distance": SAFETY_DISTANCE, "summary": summary, "seeds": rows}
+
+
 # ---------------------------------------------------------------------- the boat
 def boat(options, seeds, steps, horizon):
     """The boat's station keeping per seed for the three controllers (module docstring)."""
@@ -311,6 +398,8 @@ def bench(options):
     flights = None
     if "canyon" in options.cases:
         record["canyon"], flights = canyon(options, seeds, options.quick)
+    if "fhlqr" in options.cases:
+        record["fhlqr"] = fhlqr(options, seeds, options.quick)
     if "boat" in options.cases:
         record["boat"] = boat(options, seeds, 30 if options.quick else 100, min(options.boat_horizon, 10) if options.quick else options.boat_horizon)
     record["targets"] = targets(record)

@@ -189,7 +189,8 @@ def test_the_closed_loop_benchmark_flies_all_three_and_writes_its_figures(tmp_pa
     from dgmc_drake.results import read_json
 
     out, plots, html = tmp_path / "closed.json", tmp_path / "plots", tmp_path / "replay.html"
-    assert main(["bench", "closed-loop", "--quick", "--out", str(out), "--plots", str(plots), "--html", str(html)]) == 0
+    assert main(["bench", "closed-loop", "--quick", "--cases", "canyon", "boat", "--out", str(out), "--plots", str(plots),
+                 "--html", str(html)]) == 0
     record = read_json(out, "the benchmark's record")
     canyon, boat = record["canyon"], record["boat"]
     seed = canyon["seeds"][0]
@@ -268,3 +269,47 @@ def test_the_disturbance_estimate_recovers_a_steady_gust_and_removes_the_offset(
         else:
             assert all(s.disturbance is None for s in solves)
     assert finals[True] < 0.02 and finals[False] > 0.05, finals
+
+
+def test_the_continuous_model_is_the_limit_of_the_integrator_and_drakes_fhlqr_runs_on_it():
+    """`ContinuousVehicle`: Drake's error-controlled integrator on it (1e-10) against the helicopter's variational
+    integrator at h = 2e-3 and 1e-3 over 0.4 s under a constant control: the gap is second order in h. It converts to
+    AutoDiffXd, so Drake's `FiniteHorizonLinearQuadraticRegulator` runs on it; along a 1 s hover its gain pulls a
+    position offset back (u_c rises for a helicopter below its hover)."""
+    from pydrake.systems.analysis import Simulator
+    from pydrake.systems.controllers import FiniteHorizonLinearQuadraticRegulator, FiniteHorizonLinearQuadraticRegulatorOptions
+    from pydrake.systems.framework import DiagramBuilder as Builder
+    from pydrake.systems.primitives import ConstantVectorSource
+    from pydrake.trajectories import PiecewisePolynomial
+
+    from dgmc_drake.control.continuous import ContinuousVehicle
+
+    heli = Helicopter()
+    start = heli.retract(heli.trim(np.zeros(3), 0.0, model="discrete").state(), np.r_[0.1, -0.2, 0.05, 0.0, 0.0, 0.0, 0.3, -0.2, 0.1, 0.5, 0.2, -0.1])
+    control = np.array([10.2, 0.4, 0.05, -0.03])
+    builder = Builder()
+    plant = builder.AddSystem(ContinuousVehicle(heli))
+    builder.Connect(builder.AddSystem(ConstantVectorSource(control)).get_output_port(0), plant.get_input_port(0))
+    simulator = Simulator(builder.Build())
+    simulator.get_mutable_integrator().set_target_accuracy(1e-10)
+    plant.GetMyMutableContextFromRoot(simulator.get_mutable_context()).SetContinuousState(start)
+    simulator.AdvanceTo(0.4)
+    reference = plant.GetMyContextFromRoot(simulator.get_context()).get_continuous_state_vector().CopyToVector()
+    gaps = []
+    for h in (2e-3, 1e-3):
+        stepped = Helicopter(h=h).simulate(start, np.tile(control, (int(round(0.4 / h)), 1)))[-1]
+        gaps.append(np.abs(stepped - reference).max())
+    assert gaps[0] < 1e-3 and 3.0 < gaps[0] / gaps[1] < 5.0, gaps
+
+    hover = heli.trim(np.zeros(3), 0.0, model="continuous")
+    x0, u0 = hover.state(), hover.controls
+    options = FiniteHorizonLinearQuadraticRegulatorOptions()
+    options.x0 = PiecewisePolynomial(x0.reshape(-1, 1))
+    options.u0 = PiecewisePolynomial(u0.reshape(-1, 1))
+    options.Qf = np.eye(22)
+    system = ContinuousVehicle(heli)
+    result = FiniteHorizonLinearQuadraticRegulator(system, system.CreateDefaultContext(), 0.0, 1.0, np.eye(22), np.eye(4), options)
+    below = x0.copy()
+    below[11] -= 0.5  # half a metre low
+    u = u0 - result.K.value(0.0) @ (below - x0)
+    assert u[0] > u0[0] + 0.1

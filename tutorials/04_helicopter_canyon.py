@@ -36,6 +36,9 @@
 # terrain's distance blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ with q₁ at the mountain's centre. That chain
 # takes about 25 s, so the tutorial replays a stored one (`tutorials/data/canyon_homotopy.json`).
 #
+# **Part 4** flies the canyon's optimum closed loop in gusts: open loop, TVLQR and DMOC model-predictive
+# control (`dgmc_drake.control`), with a slider for the gust's strength.
+#
 # The full solves take seconds to tens of seconds. The short run (`DGMC_TUTORIAL_SHORT=1`) starts from the stored
 # solutions in `tutorials/data/` instead (`python -m dgmc_drake.tutorials.make_data` writes them). It
 # re-solves the canyon from the stored optimum, which must still be an optimum of today's problem, and
@@ -372,3 +375,100 @@ def update_canyon_stage(values, events):
 
 controls.loop(update_canyon_stage, script=[{"canyon stage": len(canyon_stages) - 1}])
 print(f"canyon homotopy: {len(canyon_stages)} stages replayed, shown {canyon_shown}")
+
+# %% [markdown]
+# ## Part 4: flying the plan closed loop in gusts
+#
+# The optimum of Part 1 is an open-loop plan, and the helicopter amplifies any error about twofold per
+# step along it: in a gust it hits the terrain within seconds. `dgmc_drake.control` closes the loop, with
+# Drake systems wired into one Diagram: the plant (`Helicopter` at the plan's h, its ``disturbance`` input
+# fed by an `OrnsteinUhlenbeckForce` gust of σ m/s² per axis correlated over 1 s), and a controller on its
+# ``state`` output:
+#
+# - **open loop** (red): the plan's controls, held per step;
+# - **TVLQR** (blue): `Tvlqr` along the plan, on the integrator's exact tangent linearisation, its output
+#   clipped to the actuators' range (the minimum-effort plan rides the blade-angle bounds a fifth of the
+#   time, so clipping takes away the feedback it needs);
+# - **MPC** (green): `DmocMpc`, an 8-step DMOC re-solved every step from the measured state with the same
+#   bounds and the terrain's clearance between the knots, tracking the plan with the TVLQR's weights, and
+#   offset-free: it estimates the last step's gust and plans with it.
+#
+# Set the gust and the seed and click "Fly closed loop" (the MPC's 30 solves take about 15 s). Each path is
+# re-checked against the terrain at 20 points per step. `dgmc bench closed-loop` flies 50 seeds.
+
+# %%
+from pydrake.systems.primitives import TrajectorySource  # noqa: E402
+
+from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, Tvlqr  # noqa: E402
+from dgmc_drake.geometry import segment_twists  # noqa: E402
+from dgmc_drake.lie import SE3  # noqa: E402
+from dgmc_drake.optimization import DmocProblem  # noqa: E402
+from dgmc_drake.programs import closed_loop  # noqa: E402
+
+nominal, helicopter = flight.trajectory, flight.vehicle()
+hover_start = np.concatenate([nominal.g[0].ravel(), np.zeros(6)])
+Q = closed_loop.CANYON_Q
+mpc_problem = DmocProblem(type(helicopter)(**helicopter.parameters()), 8, (nominal.g[0], np.zeros(6)), None, h=nominal.h,
+                          effort_weight=0.0, velocity_bounds=helicopter_canyon.rate_bounds(MAX_RATE),
+                          control_bounds=helicopter_canyon.CONTROL_BOUNDS)
+add_clearance_constraints(mpc_problem, world, SAFETY, between_knots=_scenes.BETWEEN_KNOTS)
+FLIGHT_COLORS = {name: closed_loop.REPLAY_COLORS[name] for name in ("open loop", "TVLQR", "MPC")}
+
+
+def tracker():
+    return Tvlqr(helicopter, hover_start, nominal.controls, Q, np.ones(4), Qf=10 * np.diag(Q),
+                 control_bounds=helicopter_canyon.CONTROL_BOUNDS)
+
+
+def fly_closed_loop(sigma, seed):
+    """{controller: (configurations, goal miss or None when lost, path clearance)} for one gust."""
+    flown = {}
+    for name in FLIGHT_COLORS:
+        if name == "open loop":
+            controller = TrajectorySource(nominal.controls_piecewise(helicopter))
+        elif name == "TVLQR":
+            controller = tracker()
+        else:
+            controller = DmocMpc(mpc_problem, tracker(), solver_options=closed_loop.MPC_OPTIONS,
+                                 max_iterations=closed_loop.MPC_ITERATIONS, estimate_disturbance=True)
+        gust = OrnsteinUhlenbeckForce(3, sigma, closed_loop.GUST_CORRELATION_TIME, nominal.h, seed=seed)
+        states, _ = closed_loop.fly(helicopter, controller, hover_start, nominal.N, gust)
+        G = states[:, :16].reshape(-1, 4, 4)
+        miss = float(np.linalg.norm(G[-1, :3, 3] - nominal.g[-1][:3, 3])) if len(G) == nominal.N + 1 else None
+        clearance = _scenes.path_min_clearance(world, problem.maps, G, segment_twists(SE3, "cay", G), nominal.h)
+        flown[name] = (G, miss, clearance)
+        print(f"  {name}: " + ("lost (tumbling)" if miss is None else f"goal miss {miss:.3f} m")
+              + f", clearance along the path {clearance:+.3f} m" + (" (a collision)" if clearance < 0 else ""))
+    return flown
+
+
+meshcat.Delete("/canyon")
+draw_scene(meshcat, scene, path="/gusts/scene")
+controls = Controls(meshcat, stop="Done")
+controls.slider("gust σ [m/s²]", 0.0, 1.5, 0.1, 0.3)
+controls.slider("seed", 0, 49, 1, 0)
+controls.button("Fly closed loop")
+closed_flights = []
+
+
+def update_gusts(values, events):
+    if "Fly closed loop" not in events:
+        return
+    sigma, seed = float(values["gust σ [m/s²]"]), int(values["seed"])
+    print(f"  flying the plan in a gust of σ = {sigma:g} m/s², seed {seed} ...", flush=True)
+    flown = fly_closed_loop(sigma, seed)
+    animation = None
+    for name, (G, _, _) in flown.items():
+        key = name.replace(" ", "_")
+        draw_tube(meshcat, f"/gusts/{key}/path", G, radius=0.1, color=FLIGHT_COLORS[name])
+        animation = replay_vehicle(meshcat, f"/gusts/{key}/vehicle", helicopter, G, nominal.h * np.arange(len(G)),
+                                   world.vehicle_geometry, FLIGHT_COLORS[name], controls=nominal.controls, animation=animation)
+    closed_flights.append((sigma, flown))
+
+
+controls.loop(update_gusts, script=[{"Fly closed loop": None}])
+for sigma, flown in closed_flights:
+    _, miss, clearance = flown["MPC"]
+    assert miss is not None and clearance > 0, "the MPC lost the helicopter"
+    if sigma <= 0.3:
+        assert miss < 0.2 and clearance >= 0.8 * SAFETY, (miss, clearance)
