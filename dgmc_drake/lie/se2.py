@@ -12,7 +12,9 @@ from dgmc_drake.lie.so3 import rotation_residual
 
 
 def _matrix(rows):
-    return np.stack([np.stack(row, -1) for row in rows], -2)
+    """The (..., r, c) matrices whose entries are the equal-shaped arrays ``rows`` (r lists of c), in one stack."""
+    flat = np.stack([entry for row in rows for entry in row], -1)
+    return flat.reshape(flat.shape[:-1] + (len(rows), len(rows[0])))
 
 
 def _scale(c):
