@@ -211,6 +211,8 @@ class DmocMpc(LeafSystem):
         _OWNERS[problem] = self
         self._superseded = False
         self.base_wind = np.array(self.vehicle.wind, dtype=float) if self.estimate_disturbance else None
+        # one small cost per knot and per control: the solver's gradients come through AutoDiffXd over each binding's
+        # own variables, so one block-diagonal cost over all of them evaluates slower (measured)
         problem_vars = [(problem.variables("g", j), problem.velocity(j - 1)) for j in range(1, self.H + 1)]
         self._knot_costs = [problem.prog.AddQuadraticCost(np.eye(len(g) + k), np.zeros(len(g) + k), 0.0, np.concatenate([g, xi]),
                                                           is_convex=True) for g, xi in problem_vars]
