@@ -11,7 +11,7 @@ from pydrake.systems.framework import DiagramBuilder
 from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, TangentLqr, Tvlqr
 from dgmc_drake.control.mpc import _Memory
 from dgmc_drake.optimization import DmocProblem
-from dgmc_drake.vehicles import Boat, Helicopter
+from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
 
 H_BOAT = 0.1
 Q_BOAT = np.r_[np.full(3, 10.0), np.ones(3)]
@@ -172,6 +172,12 @@ def test_bad_input_is_a_clear_error():
         DmocMpc(DmocProblem(boat, 5, (np.eye(3), np.zeros(3)), None, duration=(0.2, 1.0)), tracker)
     with pytest.raises(ValueError, match="midpoint"):
         DmocMpc(DmocProblem(Boat(h=H_BOAT, damping=np.zeros((3, 3))), 5, (np.eye(3), np.zeros(3)), None, force_rule="nodal"), tracker)
+    with pytest.raises(ValueError, match="estimate_disturbance needs period"):
+        DmocMpc(problem, tracker, period=2 * H_BOAT, estimate_disturbance=True)
+    body = RigidBody(h=H_BOAT)
+    rest = TangentLqr(body, body.initial_state(), np.zeros(3), np.ones(6), np.ones(3))
+    with pytest.raises(ValueError, match="estimate_disturbance needs a vehicle with a wind"):
+        DmocMpc(DmocProblem(body, 5, (np.eye(3), np.zeros(3)), None), rest, estimate_disturbance=True)
     with pytest.raises(ValueError, match="measured state"):
         mpc.plan_from(np.full(12, np.nan), 0.0)
     off = boat.initial_state()

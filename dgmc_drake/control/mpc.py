@@ -186,7 +186,7 @@ class DmocMpc(LeafSystem):
         self.solver, self.solver_options = solver, {**limit, **(solver_options or {})}
         self.estimate_disturbance = bool(estimate_disturbance)
         if self.estimate_disturbance:
-            if not (getattr(self.vehicle, "disturbance_size", 0) and hasattr(self.vehicle, "set_wind")):
+            if getattr(self.vehicle, "wind_description", None) is None:
                 raise ValueError(f"estimate_disturbance needs a vehicle with a wind and a disturbance input (the helicopter, "
                                  f"the boat), got {self.vehicle.get_name()!r}")
             if p != 1:

@@ -49,6 +49,22 @@ def LieGroupVehicle_(T):
             if self.disturbance_size:
                 self.DeclareVectorInputPort("disturbance", self.disturbance_size)
 
+        wind_description = None
+        """What the constant ``wind`` is (subclasses with one: a world-frame force of ``disturbance_size``)."""
+
+        def set_wind(self, wind):
+            """Changes the constant world-frame wind (``wind_description``): for this system and for every program
+            built on it, which read the force model at each evaluation (e.g. `DmocMpc`'s disturbance estimate)."""
+            if self.wind_description is None:
+                raise NotImplementedError(f"{self.get_name()} has no wind")
+            try:
+                value = np.asarray(wind, dtype=float)
+            except (TypeError, ValueError):
+                value = None
+            if value is None or value.shape != (self.disturbance_size,) or not np.all(np.isfinite(value)):
+                raise ValueError(f"wind must be a finite {self.wind_description}, got {wind!r}")
+            self.wind = value
+
         def world_force_model(self, world_force):
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a world-frame force held over a step, for
             `step`'s ``external`` (subclasses with a ``disturbance`` port)."""

@@ -84,16 +84,7 @@ def Boat_(T):
 
             return force
 
-        def set_wind(self, wind):
-            """Changes the constant world-frame wind force (F_x, F_y), N: for this system and for every
-            program built on it, which read the force model at each evaluation."""
-            try:
-                value = np.asarray(wind, dtype=float)
-            except (TypeError, ValueError):
-                value = None
-            if value is None or value.shape != (2,) or not np.all(np.isfinite(value)):
-                raise ValueError(f"wind must be a finite (F_x, F_y) pair, got {wind!r}")
-            self.wind = value
+        wind_description = "a world-frame force (F_x, F_y), N"
 
         def parameters(self):
             return {"mass_matrix": self.integrator.inertia, "damping": self.damping, "thruster_offset": self.thruster_offset,

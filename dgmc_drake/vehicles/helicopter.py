@@ -137,17 +137,7 @@ def Helicopter_(T):
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
 
-        def set_wind(self, wind):
-            """Changes the constant world-frame force per unit mass w (m/s², a 3-vector): for this system and for
-            every program built on it, which read the force model at each evaluation (e.g. `DmocMpc`'s
-            disturbance estimate)."""
-            try:
-                value = np.asarray(wind, dtype=float)
-            except (TypeError, ValueError):
-                value = None
-            if value is None or value.shape != (3,) or not np.all(np.isfinite(value)):
-                raise ValueError(f"wind must be a finite 3-vector (m/s²), got {wind!r}")
-            self.wind = value
+        wind_description = "a world-frame force per unit mass (w_x, w_y, w_z), m/s²"
 
         def parameters(self):
             return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
