@@ -416,7 +416,7 @@ REPLAY_COLORS = {"open loop": (0.85, 0.2, 0.2, 1.0), "TVLQR unclipped": (0.6, 0.
 
 
 def replay(options, scene, world, vehicle, trajectory, flights, h):
-    """The three flights of the first seed in one Meshcat replay, with the nominal path."""
+    """The canyon's flights of the first seed in one Meshcat replay, with the nominal path."""
     from dgmc_drake.viz.meshcat_draw import publish, start_meshcat
     from dgmc_drake.viz.scene_draw import draw_path, draw_scene, replay_vehicle
 
@@ -463,7 +463,7 @@ def plot(record, directory):
         figure.tight_layout()
         paths.append(save_png(figure, Path(directory) / "closed_loop_clearance.png", dpi=110))
         plt.close(figure)
-    timed = [(case, record[case]) for case in CASES if case in record]
+    timed = [(case, record[case]) for case in ("canyon", "boat") if case in record]
     if timed:
         figure, axes = plt.subplots(1, len(timed), figsize=(6 * len(timed), 4))
         for axis, (case, data) in zip(np.atleast_1d(axes), timed):

@@ -109,6 +109,34 @@ def test_segment_gradients_match_finite_differences(tmp_path, free_time, tau):
     assert active >= 10  # the rows checked are not all clipped at the influence distance
 
 
+def test_an_evaluation_does_not_depend_on_the_ones_before(tmp_path):
+    """The broadphase skip after a near evaluation only saves work: every segment's values and Jacobian at a point far
+    from the obstacles are the same after evaluating a point near them as from a fresh program."""
+    scene, world = _scene(tmp_path, MOVING)
+    near_problem, near = _problem(scene, world, False)
+    fresh_problem, fresh = _problem(scene, world, False)
+    prog = near_problem.prog
+    near_problem.set_initial_guess(near_problem.initial_guess())
+    x_near = prog.GetInitialGuess(prog.decision_variables()).copy()
+    x_far = x_near.copy()
+    for k in range(near_problem.N):
+        index = prog.FindDecisionVariableIndices(near_problem.g_variables[k])
+        g = np.eye(4)
+        g.ravel()[near_problem._mask_index] = x_far[index]
+        g[2, 3] += 40.0  # far above everything
+        x_far[index] = g.ravel()[near_problem._mask_index]
+    skipped = 0
+    for first, second, binding in zip(near.evaluators, fresh.evaluators, near.bindings):
+        indices = prog.FindDecisionVariableIndices(binding.variables())
+        first.evaluate(x_near[indices])
+        skipped += first._near
+        after, J_after = first.evaluate(x_far[indices])
+        alone, J_alone = second.evaluate(x_far[indices])
+        np.testing.assert_array_equal(after, alone)
+        np.testing.assert_array_equal(J_after, J_alone)
+    assert skipped >= 1  # some segment was near at the first point, so its second evaluation skipped the broadphase
+
+
 def test_margin_is_the_documented_bound(tmp_path):
     """β_i = h (r|ω| + |v| + v_i)/(2M) with r the vehicle's radius and v_i obstacle i's speed (0 for the ball,
     0.6 m/s for the mover), the norms smoothed from above by ε = SMOOTHING."""

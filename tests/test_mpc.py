@@ -319,3 +319,74 @@ def test_the_continuous_model_is_the_limit_of_the_integrator_and_drakes_fhlqr_ru
     below[11] -= 0.5  # half a metre low
     u = u0 - result.K.value(0.0) @ (below - x0)
     assert u[0] > u0[0] + 0.1
+
+
+def test_the_programs_tracking_cost_is_the_lqr_cost_in_local_coordinates():
+    """The tracking costs the controller puts in the program, evaluated by Drake at a point near the nominal, against
+    Σ δ_jᵀ W_j δ_j + Σ (c_j − ū_j)ᵀ R (c_j − ū_j) with δ_j from the vehicle's own `local` (and the segment velocities
+    against the nominal's): equal to third order in the offset (halving it divides the gap by about 8)."""
+    boat, tracker, problem, mpc = _boat_station(horizon=4, steps=40)
+    rng = np.random.default_rng(2)
+    k = 3
+    mpc.update_costs(k)
+    directions = rng.normal(size=(problem.N, boat.tangent_size)), rng.normal(size=(problem.N, 2))
+    gaps = []
+    for scale in (1e-2, 5e-3):
+        x = np.zeros(problem.prog.num_vars())
+        expected = 0.0
+        for j in range(1, problem.N + 1):
+            reference = tracker.nominal(k + j)[0]
+            state = boat.retract(reference, scale * directions[0][j - 1])
+            velocity = mpc._segment_velocity(k + j - 1) + boat.velocity(state) - boat.velocity(reference)
+            x[problem.prog.FindDecisionVariableIndices(problem.variables("g", j))] = mpc._select.T @ boat.configuration(state).ravel()
+            x[problem.prog.FindDecisionVariableIndices(problem.velocity(j - 1))] = velocity
+            W = tracker.cost_to_go(k + problem.N) if j == problem.N else tracker.weight(k + j)
+            delta = np.concatenate([boat.local(state, reference)[:3], velocity - mpc._segment_velocity(k + j - 1)])
+            expected += delta @ W @ delta
+        for j in range(problem.N):
+            du = scale * directions[1][j]
+            x[problem.prog.FindDecisionVariableIndices(problem.control(j))] = tracker.nominal(k + j)[1] + du
+            expected += du @ tracker.R @ du
+        measured = float(np.sum(problem.prog.EvalBindings(mpc._knot_costs + mpc._control_costs, x)))
+        gaps.append(abs(measured - expected))
+        assert abs(measured - expected) < 1e-2 * expected, (measured, expected)
+    assert gaps[1] < gaps[0] / 5, gaps
+
+
+def test_a_failed_solve_in_the_loop_hands_over_to_tvlqr_along_the_last_plan():
+    """In a Simulator: three good steps, then a bound that makes every solve infeasible. The plant's next state is its
+    step under `Tvlqr` along the last good plan (built here from the plan the controller reports), and the log says
+    why; the solve times include building that fallback."""
+    boat, tracker, problem, mpc = _boat_station()
+    builder = DiagramBuilder()
+    plant = builder.AddSystem(Boat(h=H_BOAT))
+    builder.AddSystem(mpc)
+    builder.Connect(plant.GetOutputPort("state"), mpc.GetInputPort("state"))
+    builder.Connect(mpc.GetOutputPort("control"), plant.GetInputPort("control"))
+    simulator = Simulator(builder.Build())
+    plant_context = plant.GetMyMutableContextFromRoot(simulator.get_mutable_context())
+    plant_context.SetDiscreteState(boat.retract(boat.initial_state(), np.r_[0.2, 0.4, 0.1, np.zeros(3)]))
+    simulator.AdvanceTo(3 * H_BOAT)
+    mpc_context = mpc.GetMyContextFromRoot(simulator.get_context())
+    last, last_time = mpc.plan(mpc_context), mpc.solves(mpc_context)[-1].time
+    problem.set_velocity_bounds((np.array([-np.inf, 3.0, -np.inf]), np.array([np.inf, 4.0, np.inf])))  # surge 3–4 m/s
+    x = plant_context.get_discrete_state_vector().CopyToVector()
+    simulator.AdvanceTo(4 * H_BOAT)
+    failed = mpc.solves(mpc_context)[-1]
+    assert not failed.used and failed.reason.startswith("solve failed") and failed.time == pytest.approx(3 * H_BOAT)
+    memory = mpc_context.get_abstract_state(0).get_value()
+    plan = memory.plan
+    independent = Tvlqr(boat, plan.state, plan.controls, Q_BOAT, R_BOAT, Qf=tracker.cost_to_go(2 + problem.N), start_time=last_time)
+    expected = boat.step(x, np.clip(independent.control(x, 3 * H_BOAT), *BOUNDS))
+    assert np.abs(plant_context.get_discrete_state_vector().CopyToVector() - expected).max() < 1e-12
+    assert np.abs(independent.controls - last.controls).max() < 1e-12
+
+
+def test_max_iterations_caps_a_solve_and_an_infeasible_stop_is_refused():
+    """max_iterations=4 stops SNOPT at 4 major iterations; its point there violates the dynamics beyond the re-check's
+    1e-6 (SQP iterates are feasible only near convergence), so the plan is refused and logged as such."""
+    boat, tracker, problem, mpc = _boat_station(max_iterations=4)
+    start = boat.retract(boat.initial_state(), np.r_[0.3, 0.8, -0.5, np.zeros(3)])
+    entry, plan, _ = mpc.plan_from(start, 0.0)
+    assert entry.iterations == 4 and "major iteration limit" in entry.status and not entry.success
+    assert plan is None and not entry.used and entry.reason.startswith("solve failed: SNOPT info 32")

@@ -54,11 +54,11 @@ from dgmc_drake.optimization.trajectory import DiscreteTrajectory, steps_at
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, free_entries
 
 ITERATION_LIMIT_OPTION = {"snopt": "Major iterations limit", "ipopt": "max_iter"}
-ITERATION_LIMIT_STATUS = ("major iteration limit reached", "Maximum Iterations Exceeded")
+ITERATION_LIMIT_STATUS = ("major iteration limit reached", "Max iteration exceeded")
 """`DmocMpc(max_iterations=…)`: the solver option, and the statuses of a solve stopped by it."""
 
 _OWNERS = weakref.WeakKeyDictionary()
-"""problem → the `DmocMpc` whose tracking costs its program carries."""
+"""problem → a weak reference to the `DmocMpc` whose tracking costs its program carries."""
 
 RESIMULATION_TOLERANCE = 1e-6
 """Largest |local(step, plan knot)| of the plan check's re-simulation."""
@@ -67,7 +67,8 @@ RESIMULATION_TOLERANCE = 1e-6
 @dataclasses.dataclass(frozen=True)
 class MpcSolve:
     """One update of `DmocMpc`: ``time`` (s) and nominal ``step`` k, the solver's ``success`` and ``status``,
-    ``iterations``, ``solve_time_s`` (the whole update's wall time: costs, guess, solve and checks),
+    ``iterations``, ``solve_time_s`` (the whole update's wall time: the estimate, costs, guess, solve,
+    checks and a fallback's construction),
     ``cost``, ``deadline_missed``, ``used`` (the plan is applied), ``reason`` (why not, else "") and
     ``disturbance`` (the estimate planned with, or None)."""
 
@@ -86,12 +87,14 @@ class MpcSolve:
 
 @dataclasses.dataclass(frozen=True)
 class _Plan:
-    """A checked DMOC plan from the measured ``state`` at ``start_time``: its controls and trajectory."""
+    """A checked DMOC plan from the measured ``state`` at ``start_time``: its controls, trajectory and the
+    disturbance estimate it was planned with."""
 
     start_time: float
     state: np.ndarray
     controls: np.ndarray
     trajectory: DiscreteTrajectory
+    disturbance: np.ndarray = None
 
 
 @dataclasses.dataclass(frozen=True)
@@ -140,7 +143,8 @@ class DmocMpc(LeafSystem):
             deadline).
         solver, solver_options: as `DmocProblem.solve`; ``tolerance`` its constraint re-check (default 1e-6).
         max_iterations: the solver's iteration limit (default none); a plan stopped there is used when every
-            constraint holds within ``tolerance``.
+            constraint holds within ``tolerance`` (SNOPT's iterates rarely do before convergence: the limit
+            mostly caps a solve's time).
         start_time: t₀ of the first solve (default the tracker's).
         estimate_disturbance: offset-free MPC (default False). Each update estimates the world-frame force
             f̂ that took the vehicle from its last measured state under the applied control to the new one
@@ -165,6 +169,9 @@ class DmocMpc(LeafSystem):
         for name, vehicle in (("tracker's", tracker.vehicle), ("problem's", problem.vehicle)):
             if not steps_at(vehicle, self.h):
                 raise ValueError(f"the {name} vehicle steps at h = {vehicle.h!r} s, the problem at h = {self.h!r} s")
+        if tuple(tracker.vehicle.control_names) != tuple(problem.vehicle.control_names):
+            raise ValueError(f"the tracker's controls {tuple(tracker.vehicle.control_names)} are not the problem's "
+                             f"{tuple(problem.vehicle.control_names)}")
         if problem.group.name != tracker.vehicle.group.name or problem.map != tracker.vehicle.map:
             raise ValueError(f"the problem ({problem.group.name}, {problem.map}) and the tracker's vehicle "
                              f"({tracker.vehicle.group.name}, {tracker.vehicle.map}) differ")
@@ -181,7 +188,12 @@ class DmocMpc(LeafSystem):
         if max_iterations is not None and (isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer))
                                            or max_iterations < 1):
             raise ValueError(f"max_iterations must be a positive integer or None, got {max_iterations!r}")
-        self.max_iterations, self.tolerance = max_iterations, float(tolerance)
+        self.tolerance = checked_time(tolerance, "tolerance")
+        if self.tolerance <= 0:
+            raise ValueError(f"tolerance must be positive, got {tolerance!r}")
+        if solver_options is not None and not isinstance(solver_options, dict):
+            raise ValueError(f"solver_options must be a dict of solver options or None, got {type(solver_options).__name__}")
+        self.max_iterations = max_iterations
         limit = {} if max_iterations is None else {ITERATION_LIMIT_OPTION[solver]: int(max_iterations)}
         self.solver, self.solver_options = solver, {**limit, **(solver_options or {})}
         self.estimate_disturbance = bool(estimate_disturbance)
@@ -192,6 +204,10 @@ class DmocMpc(LeafSystem):
             if p != 1:
                 raise ValueError(f"estimate_disturbance needs period = h (one step between measurements), got {self.period:g} s")
         self.start_time = tracker.start_time if start_time is None else checked_time(start_time, "start_time")
+        offset = (self.start_time - tracker.start_time) / self.h
+        if abs(offset - round(offset)) > 1e-6:
+            raise ValueError(f"start_time must be the tracker's start plus a whole number of steps h = {self.h:g} s, "
+                             f"got {self.start_time!r} (the tracker starts at {tracker.start_time!r})")
         if self.start_time < 0:
             raise ValueError(f"start_time must be ≥ 0 (a Drake periodic event's offset), got {start_time!r}")
         k = self.vehicle.group.dim
@@ -202,13 +218,14 @@ class DmocMpc(LeafSystem):
         self._select = np.eye(n * n)[:, np.flatnonzero(mask)]
         self._fixed = np.where(mask, 0.0, np.eye(n).ravel())
         previous = _OWNERS.get(problem)
+        previous = None if previous is None else previous()
         if previous is not None:  # one tracking cost per program: the earlier controller's goes
             for binding in previous._knot_costs + previous._control_costs:
                 problem.prog.RemoveCost(binding)
             if previous.estimate_disturbance:  # its estimate leaves the model
                 problem.vehicle.set_wind(previous.base_wind)
             previous._superseded = True
-        _OWNERS[problem] = self
+        _OWNERS[problem] = weakref.ref(self)
         self._superseded = False
         self.base_wind = np.array(self.vehicle.wind, dtype=float) if self.estimate_disturbance else None
         # one small cost per knot and per control: the solver's gradients come through AutoDiffXd over each binding's
@@ -274,6 +291,8 @@ class DmocMpc(LeafSystem):
     def estimate(self, previous, control, state):
         """f̂: the world-frame force (the ``disturbance`` input's units) under which the vehicle's step from
         ``previous`` under ``control`` lands on ``state``, to first order, against the vehicle's own wind."""
+        if not self.estimate_disturbance:
+            raise ValueError("estimate: this controller was built with estimate_disturbance=False")
         self.vehicle.set_wind(self.base_wind)
         predicted = self.vehicle.step(previous, control)
         size, epsilon = self.vehicle.disturbance_size, 1e-3
@@ -290,6 +309,13 @@ class DmocMpc(LeafSystem):
                                "use the newer one, or give each controller its own DmocProblem")
         began = _time.perf_counter()
         state = self.vehicle.checked_state(state, "measured state")
+        t = checked_time(t, "t")
+        if disturbance is not None:
+            if not self.estimate_disturbance:
+                raise ValueError("disturbance: this controller was built with estimate_disturbance=False")
+            disturbance = np.asarray(disturbance, dtype=float)
+            if disturbance.shape != (self.vehicle.disturbance_size,) or not np.all(np.isfinite(disturbance)):
+                raise ValueError(f"disturbance must be a finite {self.vehicle.disturbance_size}-vector, got shape {disturbance.shape}")
         k = step_index(t - self.tracker.start_time, self.h)
         if self.estimate_disturbance:
             self.vehicle.set_wind(self.base_wind + (0.0 if disturbance is None else np.asarray(disturbance, float)))
@@ -301,21 +327,20 @@ class DmocMpc(LeafSystem):
             solution = self.problem.solve(self.solver, initial_guess=guess, solver_options=self.solver_options,
                                           tolerance=self.tolerance)
         trajectory = solution.trajectory if np.all(np.isfinite(solution.trajectory.controls)) else None
-        elapsed = _time.perf_counter() - began
-        late = self.deadline is not None and elapsed > self.deadline
         feasible = (self.max_iterations is not None and solution.max_constraint_violation <= self.tolerance
                     and any(text in solution.status for text in ITERATION_LIMIT_STATUS))
-        reason = "" if solution.success or feasible else f"solve failed: {solution.status}"
-        plan = None
-        if not reason and late:
-            reason = f"late: {elapsed:.3g} s > deadline {self.deadline:g} s"
+        plan, reason = None, "" if solution.success or feasible else f"solve failed: {solution.status}"
         if not reason:
-            plan, reason = self._checked_plan(state, t, solution.trajectory)
+            plan, reason = self._checked_plan(state, t, solution.trajectory, disturbance)
+        elapsed = _time.perf_counter() - began  # the plan is ready (or refused) now
+        late = self.deadline is not None and elapsed > self.deadline
+        if plan is not None and late:
+            plan, reason = None, f"late: {elapsed:.3g} s > deadline {self.deadline:g} s"
         entry = MpcSolve(float(t), k, solution.success, solution.status, solution.iterations, elapsed, solution.cost, late,
                          plan is not None, reason, None if disturbance is None else tuple(map(float, disturbance)))
         return entry, plan, trajectory
 
-    def _checked_plan(self, state, t, trajectory):
+    def _checked_plan(self, state, t, trajectory, disturbance=None):
         """(`_Plan`, "") if the plan's controls are finite and within bounds and the vehicle's own step lands on
         its knots over the period; (None, why) otherwise."""
         controls, (lower, upper) = trajectory.controls, self.problem.control_bounds
@@ -330,10 +355,12 @@ class DmocMpc(LeafSystem):
             error = np.abs(self.vehicle.local(planned, x)[:k]).max()
             if not error <= RESIMULATION_TOLERANCE:
                 return None, f"re-simulation: the vehicle's step is {error:.3g} from the plan's knot {j + 1}"
-        return _Plan(float(t), state, controls, trajectory), ""
+        return _Plan(float(t), state, controls, trajectory, disturbance), ""
 
     def _fallback(self, plan):
         """TVLQR along ``plan`` with the tracker's weights, ending on its cost-to-go at the plan's end."""
+        if self.estimate_disturbance:  # the model the plan was made with
+            self.vehicle.set_wind(self.base_wind + (0.0 if plan.disturbance is None else plan.disturbance))
         states = self.vehicle.simulate(plan.state, plan.controls)
         linearizations = [self.vehicle.linearize(x, u) for x, u in zip(states[:-1], plan.controls)]
         end = step_index(plan.start_time - self.tracker.start_time, self.h) + self.H
@@ -355,7 +382,9 @@ class DmocMpc(LeafSystem):
         else:
             fallback = memory.fallback
             if memory.plan is not None and fallback is None:
+                building = _time.perf_counter()
                 fallback = self._fallback(memory.plan)
+                entry = dataclasses.replace(entry, solve_time_s=entry.solve_time_s + _time.perf_counter() - building)
             memory = _Memory(memory.plan, False, None, memory.solves + (entry,), fallback)
         memory = dataclasses.replace(memory, measured=np.array(x, dtype=float), applied=self.control(memory, x, t))
         state.get_mutable_abstract_state(self._memory_index).set_value(memory)

@@ -150,7 +150,8 @@ def Helicopter_(T):
             """The trim (steady motion) with body linear velocity ``v`` (m/s, a 3-vector) turning at ``omega_z``
             (rad/s), as a `HelicopterTrim`.
 
-            ``model`` picks the invariance conditions:
+            ``model`` picks the invariance conditions (the exact ones with the vehicle's force model, its
+            ``wind`` included; the thesis' closed form without it):
 
             - ``"thesis"``: the closed form of Sec. 4.4.3, ξ = (0, 0, ω_z, v): pitch θ = −asin(v_y ω_z / g),
               roll φ = −asin(v_x ω_z / (g cos θ)), collective u_c = g cos θ cos φ, yaw input and blade
