@@ -28,7 +28,8 @@ Drake's own (``fhlqr``). The canyon's two linear trackers of the same nominal an
 the same seeds: our TVLQR (the Riccati recursion on the variational integrator's tangent linearisation) and
 Drake's `FiniteHorizonLinearQuadraticRegulator` on the continuous model (`ContinuousVehicle`: its raw state
 of g's entries and ξ, Q mapped onto them by `raw_weights`; x0 the nominal's first-order hold, u0 its
-controls' zero-order hold): the goal miss, the path clearance, and the time each takes to build.
+controls' zero-order hold): the goal miss, the path clearance, and the time each takes to build. Drake's law is
+flown both as its gain K alone about the nominal and with its affine term k0 (`AffineLaw`).
 
 The boat. Station keeping at the origin for 10 s (`Boat` at h = 0.1 s, thrust within ±10 N) in a current of
 ``--current`` σ (N per axis, correlation time 2 s): open loop (no thrust), TVLQR along rest (Q = diag(10·1₃,
@@ -246,18 +247,22 @@ def _timing(times, period):
 
 # ---------------------------------------------------------------------- Drake's finite-horizon LQR
 class AffineLaw(LeafSystem):
-    """u = u0(t) − K(t)(x − x0(t)) − k0(t) of a Drake `FiniteHorizonLinearQuadraticRegulatorResult` (the law of
-    `MakeFiniteHorizonLinearQuadraticRegulator`'s controller, rebuilt per flight from the one result)."""
+    """u = u0(t) − K(t)(x − x0(t)) − affine·k0(t) of a Drake `FiniteHorizonLinearQuadraticRegulatorResult`, rebuilt per
+    flight from the one result. ``affine=True`` is `MakeFiniteHorizonLinearQuadraticRegulator`'s controller; its k0
+    corrects for the nominal not being a solution of the continuous model, which it is not at the plan's step, so
+    the benchmark flies K alone about the nominal (``affine=False``), under which the plant without gusts flies the
+    nominal exactly."""
 
-    def __init__(self, result, size, inputs):
+    def __init__(self, result, size, inputs, affine=False):
         LeafSystem.__init__(self)
-        self.result = result
+        self.result, self.affine = result, bool(affine)
         self.DeclareVectorInputPort("state", size)
         self.DeclareVectorOutputPort("control", inputs, self._calc)
 
     def _calc(self, context, output):
         t, x, r = context.get_time(), self.get_input_port(0).Eval(context), self.result
-        output.SetFromVector(r.u0.value(t).ravel() - r.K.value(t) @ (x - r.x0.value(t).ravel()) - r.k0.value(t).ravel())
+        u = r.u0.value(t).ravel() - r.K.value(t) @ (x - r.x0.value(t).ravel())
+        output.SetFromVector(u - r.k0.value(t).ravel() if self.affine else u)
 
 
 def raw_weights(vehicle, Q):
@@ -302,13 +307,13 @@ def fhlqr(options, seeds, quick):
     fhlqr_build = time.perf_counter() - began
     print(f"  fhlqr: TVLQR built in {tvlqr_build:.2f} s, Drake's FHLQR in {fhlqr_build:.1f} s", flush=True)
     maps, goal = SE3.unchecked.tau("cay"), trajectory.g[-1][:3, 3]
-    names = ("TVLQR unclipped", "Drake FHLQR")
+    names = ("TVLQR unclipped", "Drake FHLQR", "Drake FHLQR with k0")
     rows = []
     for seed in range(seeds):
         row = {"seed": seed}
         for name in names:
             controller = (Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=Qf) if name.startswith("TVLQR")
-                          else AffineLaw(result, vehicle.state_size, 4))
+                          else AffineLaw(result, vehicle.state_size, 4, affine=name.endswith("k0")))
             states, _ = fly(vehicle, controller, start, N, OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed))
             G = states[:, :16].reshape(-1, 4, 4)
             lost = len(G) < N + 1
