@@ -390,3 +390,16 @@ def test_max_iterations_caps_a_solve_and_an_infeasible_stop_is_refused():
     entry, plan, _ = mpc.plan_from(start, 0.0)
     assert entry.iterations == 4 and "major iteration limit" in entry.status and not entry.success
     assert plan is None and not entry.used and entry.reason.startswith("solve failed: SNOPT info 32")
+
+
+def test_a_planners_primitives_are_tracked_as_they_are():
+    """A planner's path is the planning model's vehicle's own states and controls: `Tvlqr(model.vehicle, states[0],
+    controls, …)` of a shipped helicopter maneuver has that maneuver as its nominal, to the last bit, so a `Plan`
+    (primitives placed end to end) is a tracker, and a `DmocMpc` nominal, as it is."""
+    from dgmc_drake.planning import HelicopterModel
+    from dgmc_drake.planning.libraries import standard_library
+
+    model = HelicopterModel()
+    maneuver = next(p for p in standard_library(model, progress=False).primitives if p.kind != "trim")
+    tracker = Tvlqr(model.vehicle, maneuver.states[0], maneuver.controls, np.ones(12), np.ones(4))
+    assert np.abs(tracker.states - maneuver.states).max() < 1e-9
