@@ -14,22 +14,13 @@ holds f_k over [t_k, t_{k+1}), the step the vehicle's periodic update at t_k tak
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from dgmc_drake.lie import _checks
+
 
 def step_index(t, h):
     """The step k ≥ 0 whose interval [k h, (k + 1) h) holds time t (to 1e-6 of a step, so t = k h itself is step
     k): the step a vehicle's periodic update at t takes."""
     return max(0, int(np.floor(t / h + 1e-6)))
-
-
-def checked_time(value, name):
-    """A finite time (s), or a `ValueError` naming ``name``."""
-    try:
-        t = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a number, got {value!r}") from None
-    if not np.isfinite(t):
-        raise ValueError(f"{name} must be finite, got {value!r}")
-    return t
 
 
 class OrnsteinUhlenbeckForce(LeafSystem):
@@ -46,20 +37,14 @@ class OrnsteinUhlenbeckForce(LeafSystem):
 
     def __init__(self, size, sigma, correlation_time, h, seed=0, mean=0.0):
         LeafSystem.__init__(self)
-        if isinstance(size, bool) or not isinstance(size, (int, np.integer)) or size < 1:
-            raise ValueError(f"size must be a positive integer, got {size!r}")
-        self.size = int(size)
+        self.size = _checks.positive_integer(size, "size")
         self.sigma = np.broadcast_to(np.asarray(sigma, dtype=float), (self.size,)).copy()
         self.mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.size,)).copy()
         if not (np.all(np.isfinite(self.sigma)) and np.all(self.sigma >= 0)):
             raise ValueError(f"sigma must be finite and non-negative, got {sigma!r}")
         if not np.all(np.isfinite(self.mean)):
             raise ValueError(f"mean must be finite, got {mean!r}")
-        self.correlation_time, self.h = float(correlation_time), float(h)
-        if not (np.isfinite(self.correlation_time) and self.correlation_time > 0):
-            raise ValueError(f"correlation_time must be finite and positive, got {correlation_time!r}")
-        if not (np.isfinite(self.h) and self.h > 0):
-            raise ValueError(f"h must be finite and positive, got {h!r}")
+        self.correlation_time, self.h = _checks.positive(correlation_time, "correlation_time"), _checks.time_step(h)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)

@@ -47,8 +47,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from dgmc_drake.control.disturbances import checked_time, step_index
+from dgmc_drake.control.disturbances import step_index
 from dgmc_drake.control.lqr import riccati_recursion
+from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.solvers import SOLVERS
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, steps_at
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, free_entries
@@ -175,26 +176,21 @@ class DmocMpc(LeafSystem):
         if problem.group.name != tracker.vehicle.group.name or problem.map != tracker.vehicle.map:
             raise ValueError(f"the problem ({problem.group.name}, {problem.map}) and the tracker's vehicle "
                              f"({tracker.vehicle.group.name}, {tracker.vehicle.map}) differ")
-        period = self.h if period is None else checked_time(period, "period")
+        period = self.h if period is None else _checks.positive(period, "period")
         self.steps_per_period = p = int(round(period / self.h))
         if not (1 <= p <= self.H and abs(p * self.h - period) <= 1e-9 * max(period, 1.0)):
             raise ValueError(f"period must be a multiple p·h of the step h = {self.h:g} s with 1 ≤ p ≤ H = {self.H}, got {period!r}")
         self.period = p * self.h
-        self.deadline = None if deadline is None else checked_time(deadline, "deadline")
-        if self.deadline is not None and self.deadline <= 0:
-            raise ValueError(f"deadline must be positive (s), got {deadline!r}")
+        self.deadline = None if deadline is None else _checks.positive(deadline, "deadline")
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
-        if max_iterations is not None and (isinstance(max_iterations, bool) or not isinstance(max_iterations, (int, np.integer))
-                                           or max_iterations < 1):
-            raise ValueError(f"max_iterations must be a positive integer or None, got {max_iterations!r}")
-        self.tolerance = checked_time(tolerance, "tolerance")
-        if self.tolerance <= 0:
-            raise ValueError(f"tolerance must be positive, got {tolerance!r}")
+        if max_iterations is not None:
+            max_iterations = _checks.positive_integer(max_iterations, "max_iterations")
+        self.tolerance = _checks.positive(tolerance, "tolerance")
         if solver_options is not None and not isinstance(solver_options, dict):
             raise ValueError(f"solver_options must be a dict of solver options or None, got {type(solver_options).__name__}")
         self.max_iterations = max_iterations
-        limit = {} if max_iterations is None else {ITERATION_LIMIT_OPTION[solver]: int(max_iterations)}
+        limit = {} if max_iterations is None else {ITERATION_LIMIT_OPTION[solver]: max_iterations}
         self.solver, self.solver_options = solver, {**limit, **(solver_options or {})}
         self.estimate_disturbance = bool(estimate_disturbance)
         if self.estimate_disturbance:
@@ -203,7 +199,7 @@ class DmocMpc(LeafSystem):
                                  f"the boat), got {self.vehicle.get_name()!r}")
             if p != 1:
                 raise ValueError(f"estimate_disturbance needs period = h (one step between measurements), got {self.period:g} s")
-        self.start_time = tracker.start_time if start_time is None else checked_time(start_time, "start_time")
+        self.start_time = tracker.start_time if start_time is None else _checks.finite(start_time, "start_time")
         offset = (self.start_time - tracker.start_time) / self.h
         if abs(offset - round(offset)) > 1e-6:
             raise ValueError(f"start_time must be the tracker's start plus a whole number of steps h = {self.h:g} s, "
@@ -309,7 +305,7 @@ class DmocMpc(LeafSystem):
                                "use the newer one, or give each controller its own DmocProblem")
         began = _time.perf_counter()
         state = self.vehicle.checked_state(state, "measured state")
-        t = checked_time(t, "t")
+        t = _checks.finite(t, "t")
         if disturbance is not None:
             if not self.estimate_disturbance:
                 raise ValueError("disturbance: this controller was built with estimate_disturbance=False")

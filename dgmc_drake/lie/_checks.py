@@ -116,6 +116,17 @@ def moderate(array, name):
     return array
 
 
+def finite(value, name):
+    """A finite real number (anything ``float`` takes) as a float, or a `ValueError` naming it."""
+    try:
+        number = float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(f"{name} must be a number, got {str(value)[:40]}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{name} must be finite, got {number}")
+    return number
+
+
 def positive(value, name):
     """A positive finite real number of at most `limits.MAX_MAGNITUDE` as a float, or a `ValueError`
     naming it."""

@@ -243,12 +243,7 @@ def helicopter_trim(helicopter, v, omega_z, model="thesis"):
     v = np.asarray(v, dtype=float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"v must be a finite 3-vector (m/s), got {np.asarray(v).tolist()!r}")
-    try:
-        omega_z = float(omega_z)
-    except (TypeError, ValueError):
-        raise ValueError(f"omega_z must be a number (rad/s), got {omega_z!r}") from None
-    if not np.isfinite(omega_z):
-        raise ValueError(f"omega_z must be finite, got {omega_z}")
+    omega_z = _checks.finite(omega_z, "omega_z (rad/s)")
     if model not in TRIM_MODELS:
         raise ValueError(f"model must be one of {TRIM_MODELS}, got {model!r}")
     g = helicopter.gravity
