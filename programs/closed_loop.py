@@ -159,6 +159,40 @@ def canyon_nominal(quick):
     return scene, world, solution.trajectory, solution.vehicle(), solution.cost
 
 
+def canyon_tracker(vehicle, start, controls, clipped=True):
+    """The canyon's `Tvlqr` along the nominal's controls from ``start`` (module docstring), its output clipped to the
+    program's control bounds unless not ``clipped``."""
+    return Tvlqr(vehicle, start, controls, CANYON_Q, np.ones(4), Qf=10 * np.diag(CANYON_Q),
+                 control_bounds=helicopter_canyon.CONTROL_BOUNDS if clipped else None)
+
+
+def canyon_mpc_problem(vehicle, trajectory, world, horizon):
+    """The canyon MPC's `DmocProblem`: ``horizon`` steps at the nominal's h from its start hover, the program's rate
+    and control bounds, the terrain's clearance between the knots; on a vehicle object of its own, whose wind
+    carries the disturbance estimate."""
+    model = type(vehicle)(**vehicle.parameters())
+    problem = DmocProblem(model, horizon, (trajectory.g[0], np.zeros(6)), None, h=trajectory.h, effort_weight=0.0,
+                          velocity_bounds=helicopter_canyon.rate_bounds(1.0), control_bounds=helicopter_canyon.CONTROL_BOUNDS)
+    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
+    return problem
+
+
+def mpc(problem, tracker, deadline=None):
+    """The benchmark's `DmocMpc` on ``problem`` tracking ``tracker``: `MPC_OPTIONS`, `MPC_ITERATIONS`, offset-free."""
+    return DmocMpc(problem, tracker, deadline=deadline, solver_options=MPC_OPTIONS, max_iterations=MPC_ITERATIONS,
+                   estimate_disturbance=True)
+
+
+def flight_figures(world, states, trajectory):
+    """The canyon flight's configurations and its figures: "lost" (fewer states than the nominal's), "miss_m" (None
+    when lost), "min_clearance_path_m" along g_k τ(s ζ_k) (`_scenes.path_min_clearance`) and "collision"."""
+    G, h, N = states[:, :16].reshape(-1, 4, 4), trajectory.h, trajectory.N
+    lost = len(G) < N + 1
+    clearance = _scenes.path_min_clearance(world, SE3.unchecked.tau("cay"), G, segment_twists(SE3, "cay", G), h)
+    return G, {"lost": lost, "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - trajectory.g[-1][:3, 3])),
+               "min_clearance_path_m": clearance, "collision": clearance < 0}
+
+
 def canyon(options, seeds, quick):
     """The canyon's per-seed figures for the three controllers (module docstring), and the flights of seed 0."""
     began = time.perf_counter()
@@ -166,13 +200,9 @@ def canyon(options, seeds, quick):
     h, N = trajectory.h, trajectory.N
     start = np.concatenate([trajectory.g[0].ravel(), np.zeros(6)])  # the scene's start hover
     print(f"  canyon: nominal N = {N}, h = {h:.4f} s, cost {cost:.2f} ({time.perf_counter() - began:.0f} s)", flush=True)
-    tvlqr = Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=10 * np.diag(CANYON_Q))
+    tvlqr = canyon_tracker(vehicle, start, trajectory.controls, clipped=False)
     horizon = options.horizon
-    model = type(vehicle)(**vehicle.parameters())  # the MPC's own model: its wind carries the disturbance estimate
-    problem = DmocProblem(model, horizon, (trajectory.g[0], np.zeros(6)), None, h=h, effort_weight=0.0,
-                          velocity_bounds=helicopter_canyon.rate_bounds(1.0), control_bounds=helicopter_canyon.CONTROL_BOUNDS)
-    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
-    maps, goal = SE3.unchecked.tau("cay"), trajectory.g[-1][:3, 3]
+    problem = canyon_mpc_problem(vehicle, trajectory, world, horizon)
     rows, flights = [], {}
     for seed in range(seeds):
         row = {"seed": seed}
@@ -180,19 +210,13 @@ def canyon(options, seeds, quick):
             if name == "open loop":
                 controller = TrajectorySource(trajectory.controls_piecewise(vehicle))
             elif name.startswith("TVLQR"):
-                controller = Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=10 * np.diag(CANYON_Q),
-                                   control_bounds=None if name.endswith("unclipped") else helicopter_canyon.CONTROL_BOUNDS)
+                controller = canyon_tracker(vehicle, start, trajectory.controls, clipped=not name.endswith("unclipped"))
             else:
-                controller = DmocMpc(problem, tvlqr, deadline=options.deadline, solver_options=MPC_OPTIONS,
-                                     max_iterations=MPC_ITERATIONS, estimate_disturbance=True)
+                controller = mpc(problem, tvlqr, options.deadline)
             gust = OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed)
             states, context = fly(vehicle, controller, start, N, gust)
-            G = states[:, :16].reshape(-1, 4, 4)
-            lost = len(G) < N + 1
-            figures = {"lost": lost, "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - goal)),
-                       "min_clearance_path_m": _scenes.path_min_clearance(world, maps, G, segment_twists(SE3, "cay", G), h),
-                       "clearance_knots_m": [world.clearance(g, k * h) for k, g in enumerate(G)]}
-            figures["collision"] = figures["min_clearance_path_m"] < 0
+            G, figures = flight_figures(world, states, trajectory)
+            figures["clearance_knots_m"] = [world.clearance(g, k * h) for k, g in enumerate(G)]
             if name == "MPC":
                 figures.update(_mpc_figures(controller, context, h))
             if name == "TVLQR unclipped":  # how far its law leaves the actuators' range
@@ -293,7 +317,7 @@ def fhlqr(options, seeds, quick):
     start = np.concatenate([trajectory.g[0].ravel(), np.zeros(6)])
     Qf = 10 * np.diag(CANYON_Q)
     began = time.perf_counter()
-    tvlqr = Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=Qf)
+    tvlqr = canyon_tracker(vehicle, start, trajectory.controls, clipped=False)
     tvlqr_build = time.perf_counter() - began
     plant = ContinuousVehicle(vehicle)
     t = h * np.arange(N + 1)
@@ -306,20 +330,15 @@ def fhlqr(options, seeds, quick):
                                                    np.eye(4), settings)
     fhlqr_build = time.perf_counter() - began
     print(f"  fhlqr: TVLQR built in {tvlqr_build:.2f} s, Drake's FHLQR in {fhlqr_build:.1f} s", flush=True)
-    maps, goal = SE3.unchecked.tau("cay"), trajectory.g[-1][:3, 3]
     names = ("TVLQR unclipped", "Drake FHLQR", "Drake FHLQR with k0")
     rows = []
     for seed in range(seeds):
         row = {"seed": seed}
         for name in names:
-            controller = (Tvlqr(vehicle, start, trajectory.controls, CANYON_Q, np.ones(4), Qf=Qf) if name.startswith("TVLQR")
+            controller = (canyon_tracker(vehicle, start, trajectory.controls, clipped=False) if name.startswith("TVLQR")
                           else AffineLaw(result, vehicle.state_size, 4, affine=name.endswith("k0")))
             states, _ = fly(vehicle, controller, start, N, OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed))
-            G = states[:, :16].reshape(-1, 4, 4)
-            lost = len(G) < N + 1
-            clearance = _scenes.path_min_clearance(world, maps, G, segment_twists(SE3, "cay", G), h)
-            row[name] = {"lost": lost, "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - goal)),
-                         "min_clearance_path_m": clearance, "collision": clearance < 0}
+            row[name] = flight_figures(world, states, trajectory)[1]
         rows.append(row)
         print(f"  fhlqr seed {seed}: " + "; ".join(
             f"{name} " + ("lost" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
@@ -349,8 +368,7 @@ def boat(options, seeds, steps, horizon):
                 controller = Tvlqr(vehicle, rest, np.zeros((steps + horizon, 2)), BOAT_Q, BOAT_R, Qf=10 * np.diag(BOAT_Q),
                                    control_bounds=bounds)
             else:
-                controller = DmocMpc(problem, tracker, deadline=options.deadline, solver_options=MPC_OPTIONS,
-                                     max_iterations=MPC_ITERATIONS, estimate_disturbance=True)
+                controller = mpc(problem, tracker, options.deadline)
             current = OrnsteinUhlenbeckForce(2, options.current, CURRENT_CORRELATION_TIME, BOAT_H, seed=seed)
             states, context = fly(vehicle, controller, rest, steps, current)
             distance = np.linalg.norm(states[:, [2, 5]], axis=1)

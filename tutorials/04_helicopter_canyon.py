@@ -399,25 +399,13 @@ print(f"canyon homotopy: {len(canyon_stages)} stages replayed, shown {canyon_sho
 # %%
 from pydrake.systems.primitives import TrajectorySource  # noqa: E402
 
-from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, Tvlqr  # noqa: E402
-from dgmc_drake.geometry import segment_twists  # noqa: E402
-from dgmc_drake.lie import SE3  # noqa: E402
-from dgmc_drake.optimization import DmocProblem  # noqa: E402
+from dgmc_drake.control import OrnsteinUhlenbeckForce  # noqa: E402
 from dgmc_drake.programs import closed_loop  # noqa: E402
 
 nominal, helicopter = flight.trajectory, flight.vehicle()
 hover_start = np.concatenate([nominal.g[0].ravel(), np.zeros(6)])
-Q = closed_loop.CANYON_Q
-mpc_problem = DmocProblem(type(helicopter)(**helicopter.parameters()), 8, (nominal.g[0], np.zeros(6)), None, h=nominal.h,
-                          effort_weight=0.0, velocity_bounds=helicopter_canyon.rate_bounds(MAX_RATE),
-                          control_bounds=helicopter_canyon.CONTROL_BOUNDS)
-add_clearance_constraints(mpc_problem, world, SAFETY, between_knots=_scenes.BETWEEN_KNOTS)
+mpc_problem = closed_loop.canyon_mpc_problem(helicopter, nominal, world, horizon=8)  # the benchmark's, as `dgmc bench closed-loop`
 FLIGHT_COLORS = {name: closed_loop.REPLAY_COLORS[name] for name in ("open loop", "TVLQR", "MPC")}
-
-
-def tracker():
-    return Tvlqr(helicopter, hover_start, nominal.controls, Q, np.ones(4), Qf=10 * np.diag(Q),
-                 control_bounds=helicopter_canyon.CONTROL_BOUNDS)
 
 
 def fly_closed_loop(sigma, seed):
@@ -427,15 +415,13 @@ def fly_closed_loop(sigma, seed):
         if name == "open loop":
             controller = TrajectorySource(nominal.controls_piecewise(helicopter))
         elif name == "TVLQR":
-            controller = tracker()
+            controller = closed_loop.canyon_tracker(helicopter, hover_start, nominal.controls)
         else:
-            controller = DmocMpc(mpc_problem, tracker(), solver_options=closed_loop.MPC_OPTIONS,
-                                 max_iterations=closed_loop.MPC_ITERATIONS, estimate_disturbance=True)
+            controller = closed_loop.mpc(mpc_problem, closed_loop.canyon_tracker(helicopter, hover_start, nominal.controls))
         gust = OrnsteinUhlenbeckForce(3, sigma, closed_loop.GUST_CORRELATION_TIME, nominal.h, seed=seed)
         states, _ = closed_loop.fly(helicopter, controller, hover_start, nominal.N, gust)
-        G = states[:, :16].reshape(-1, 4, 4)
-        miss = float(np.linalg.norm(G[-1, :3, 3] - nominal.g[-1][:3, 3])) if len(G) == nominal.N + 1 else None
-        clearance = _scenes.path_min_clearance(world, problem.maps, G, segment_twists(SE3, "cay", G), nominal.h)
+        G, figures = closed_loop.flight_figures(world, states, nominal)
+        miss, clearance = figures["miss_m"], figures["min_clearance_path_m"]
         flown[name] = (G, miss, clearance)
         print(f"  {name}: " + ("lost (tumbling)" if miss is None else f"goal miss {miss:.3f} m")
               + f", clearance along the path {clearance:+.3f} m" + (" (a collision)" if clearance < 0 else ""))
