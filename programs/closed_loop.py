@@ -232,7 +232,7 @@ def canyon(options, seeds, quick):
             f"{name} " + ("lost (tumbling)" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
             + f", clearance {row[name]['min_clearance_path_m']:.3f} m" for name in CANYON_CONTROLLERS)
             + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s, {row['MPC']['fallbacks']} fallbacks", flush=True)
-    summary = _summary(rows, CANYON_CONTROLLERS, lambda name, r: r["collision"] or r["lost"], "min_clearance_path_m")
+    summary = _summary(rows, CANYON_CONTROLLERS)
     summary["TVLQR unclipped"]["max_bound_excess"] = max(row["TVLQR unclipped"]["max_bound_excess"] for row in rows)
     for name in CANYON_CONTROLLERS:
         summary[name]["collisions"] = sum(row[name]["collision"] for row in rows)
@@ -245,17 +245,16 @@ def canyon(options, seeds, quick):
     return record, (scene, world, vehicle, trajectory, flights, h)
 
 
-def _summary(rows, names, failed, clearance_key):
+def _summary(rows, names):
+    """Per controller over the canyon's seeds: failures (a collision or a lost flight), the median and largest goal
+    miss (None when a flight was lost) and the smallest path clearance."""
     out = {}
     for name in names:
         values = [row[name] for row in rows]
-        misses = [v.get("miss_m", v.get("final_distance_m")) for v in values]
-        misses = [np.inf if miss is None else miss for miss in misses]  # a lost flight misses by any distance
-        out[name] = {"failures": sum(bool(failed(name, v)) for v in values), "seeds": len(values),
+        misses = [np.inf if v["miss_m"] is None else v["miss_m"] for v in values]  # a lost flight misses by any distance
+        out[name] = {"failures": sum(bool(v["collision"] or v["lost"]) for v in values), "seeds": len(values),
                      "median_miss_m": _finite_or_none(np.median(misses)), "max_miss_m": _finite_or_none(np.max(misses)),
-                     "min_clearance_m" if clearance_key.startswith("min") else "max_distance_m":
-                         float(np.min([v[clearance_key] for v in values]) if clearance_key.startswith("min")
-                               else np.max([v[clearance_key] for v in values]))}
+                     "min_clearance_m": float(min(v["min_clearance_path_m"] for v in values))}
     return out
 
 
@@ -343,7 +342,7 @@ def fhlqr(options, seeds, quick):
         print(f"  fhlqr seed {seed}: " + "; ".join(
             f"{name} " + ("lost" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
             + f", clearance {row[name]['min_clearance_path_m']:.3f} m" for name in names), flush=True)
-    summary = _summary(rows, names, lambda name, r: r["collision"] or r["lost"], "min_clearance_path_m")
+    summary = _summary(rows, names)
     summary["TVLQR unclipped"]["build_s"], summary["Drake FHLQR"]["build_s"] = tvlqr_build, fhlqr_build
     return {"controllers": list(names), "N": N, "h": h, "gust_sigma": options.gust, "gust_correlation_time": GUST_CORRELATION_TIME,
             "safety_distance": SAFETY_DISTANCE, "summary": summary, "seeds": rows}
@@ -381,11 +380,12 @@ def boat(options, seeds, steps, horizon):
         print(f"  boat seed {seed}: " + "; ".join(f"{name} max {row[name]['max_distance_m']:.3f} m, final "
                                                   f"{row[name]['final_distance_m']:.3f} m" for name in BOAT_CONTROLLERS)
               + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s", flush=True)
-    summary = _summary(rows, BOAT_CONTROLLERS, lambda name, r: False, "max_distance_m")
+    summary = {}
     for name in BOAT_CONTROLLERS:
-        summary[name]["median_max_distance_m"] = float(np.median([row[name]["max_distance_m"] for row in rows]))
-        summary[name]["median_rms_distance_m"] = float(np.median([row[name]["rms_distance_m"] for row in rows]))
-        del summary[name]["failures"]
+        final, largest = ([row[name][key] for row in rows] for key in ("final_distance_m", "max_distance_m"))
+        summary[name] = {"seeds": len(rows), "median_miss_m": float(np.median(final)), "max_miss_m": float(np.max(final)),
+                         "max_distance_m": float(np.max(largest)), "median_max_distance_m": float(np.median(largest)),
+                         "median_rms_distance_m": float(np.median([row[name]["rms_distance_m"] for row in rows]))}
     summary["MPC"].update(_timing(np.concatenate([row["MPC"]["solve_times_s"] for row in rows]), BOAT_H))
     return {"controllers": list(BOAT_CONTROLLERS), "h": BOAT_H, "steps": steps, "duration": steps * BOAT_H, "current_sigma": options.current,
             "current_correlation_time": CURRENT_CORRELATION_TIME, "horizon": horizon, "horizon_s": horizon * BOAT_H,
