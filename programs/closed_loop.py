@@ -73,10 +73,8 @@ BOAT_R = 0.1
 BOAT_THRUST = 10.0
 CURRENT_CORRELATION_TIME = 2.0
 MPC_OPTIONS = {"Major optimality tolerance": 1e-4}
-"""SNOPT for the MPC's solves: each is warm-started and re-solved a step later, so an optimality of 1e-4
-(measured: a quarter fewer iterations than 1e-6 for the same closed loop to the millimetre). Feasibility
-stays at our 1e-9: SNOPT scales it by the variables, and with the canyon's positions of tens of metres
-1e-7 let plans through at 2e-6 that the 1e-6 re-check rejects."""
+"""SNOPT for the MPC's solves: each is warm-started and re-solved a step later, so optimality to 1e-4; feasibility
+stays at our 1e-9, since SNOPT scales it by the variables and the plans are re-checked at 1e-6 absolute."""
 MPC_ITERATIONS = 100
 """Major iterations an MPC solve may take; a feasible plan at the limit is used (`DmocMpc(max_iterations=…)`)."""
 MISS_TARGET = 0.2
