@@ -245,8 +245,13 @@ def call(function, item):
     except (Exception, SystemExit) as failure:
         result, status = None, "error"
         error = {"type": type(failure).__name__, "message": str(failure), "traceback": traceback.format_exc()}
-    return {"status": status, "result": result, "error": error, "elapsed_s": time.perf_counter() - began,
-            "worker": f"{socket.gethostname()}:{os.getpid()}"}
+    return {
+        "status": status,
+        "result": result,
+        "error": error,
+        "elapsed_s": time.perf_counter() - began,
+        "worker": f"{socket.gethostname()}:{os.getpid()}",
+    }
 
 
 def _pool_task(function, item, token):
@@ -290,7 +295,12 @@ def _check_timeout(timeout):
 
 
 def _count_problem(value, smallest, largest=None, why=""):
-    if isinstance(value, bool) or not isinstance(value, int) or value < smallest or (largest is not None and value > largest):
+    if (
+        isinstance(value, bool)
+        or not isinstance(value, int)
+        or value < smallest
+        or (largest is not None and value > largest)
+    ):
         return f"expected an integer ≥ {smallest}" + (f" and ≤ {largest}{why}" if largest is not None else "")
     return None
 
@@ -331,7 +341,9 @@ def _keys(inputs, keys):
         try:
             made = [_canonical(item) for item in inputs]
         except (TypeError, ValueError) as error:
-            raise ValueError(f"keys=None: the inputs must then be JSON-able to serve as keys ({error}); pass keys") from None
+            raise ValueError(
+                f"keys=None: the inputs must then be JSON-able to serve as keys ({error}); pass keys"
+            ) from None
     elif callable(keys):
         made = [keys(item) for item in inputs]
     else:
@@ -424,24 +436,28 @@ def _check_header(header, name):
     except RecursionError:
         raise ValueError(f"{where}: parameters: nested too deeply") from None
     if header["hash"] != digest:
-        raise ValueError(f"{where}: hash: not the hash of the header's name, function and parameters "
-                         "(the header was edited)")
+        raise ValueError(
+            f"{where}: hash: not the hash of the header's name, function and parameters (the header was edited)"
+        )
 
 
 def record_digest(record, stream_hash):
     """The digest of a record line: the SHA-256 of the canonical JSON of the record's fields but
     ``digest``, with ``stream_hash``, the hash of its stream's header (so a record cannot be moved to
     another stream)."""
-    return _digest({"record": {field: record[field] for field in RECORD_FIELDS if field != "digest"},
-                    "stream": stream_hash})
+    return _digest(
+        {"record": {field: record[field] for field in RECORD_FIELDS if field != "digest"}, "stream": stream_hash}
+    )
 
 
 def _check_record(record, where, stream_hash):
     """Checks one record line: every field present, of its type, consistent with its status, and its
     digest that of its other fields in the stream whose header hash is ``stream_hash``."""
     if isinstance(record, dict) and "digest" not in record and set(record) == set(RECORD_FIELDS) - {"digest"}:
-        raise ValueError(f"{where}: digest: missing: the stream was written by an earlier version of dgmc_drake, "
-                         "without record digests; start a new stream (another file)")
+        raise ValueError(
+            f"{where}: digest: missing: the stream was written by an earlier version of dgmc_drake, "
+            "without record digests; start a new stream (another file)"
+        )
     _fields(record, RECORD_FIELDS, where, "batch record")
     _check_record_fields(record, where)
     _expect(isinstance(record["digest"], str), where, "digest", "a string", record["digest"])
@@ -450,8 +466,10 @@ def _check_record(record, where, stream_hash):
     except RecursionError:
         raise ValueError(f"{where}: result: nested too deeply") from None
     if record["digest"] != digest:
-        raise ValueError(f"{where}: digest: does not match the record: the record was changed after it was "
-                         "written, or comes from another stream; it is not trusted")
+        raise ValueError(
+            f"{where}: digest: does not match the record: the record was changed after it was "
+            "written, or comes from another stream; it is not trusted"
+        )
 
 
 def _check_record_fields(record, where):
@@ -460,13 +478,24 @@ def _check_record_fields(record, where):
     _expect(isinstance(record["key"], str), where, "key", "a string", record["key"])
     _expect(_is_int(record["index"]) and record["index"] >= 0, where, "index", "an integer ≥ 0", record["index"])
     _expect(status in STATUSES, where, "status", f"one of {', '.join(STATUSES)}", status)
-    _expect(_is_int(record["attempts"]) and record["attempts"] >= 1, where, "attempts", "an integer ≥ 1",
-            record["attempts"])
+    _expect(
+        _is_int(record["attempts"]) and record["attempts"] >= 1, where, "attempts", "an integer ≥ 1", record["attempts"]
+    )
     elapsed = record["elapsed_s"]
-    _expect(elapsed is None or (isinstance(elapsed, (int, float)) and not isinstance(elapsed, bool) and elapsed >= 0),
-            where, "elapsed_s", "a number ≥ 0 or null", elapsed)
-    _expect(record["worker"] is None or isinstance(record["worker"], str), where, "worker", "a string or null",
-            record["worker"])
+    _expect(
+        elapsed is None or (isinstance(elapsed, (int, float)) and not isinstance(elapsed, bool) and elapsed >= 0),
+        where,
+        "elapsed_s",
+        "a number ≥ 0 or null",
+        elapsed,
+    )
+    _expect(
+        record["worker"] is None or isinstance(record["worker"], str),
+        where,
+        "worker",
+        "a string or null",
+        record["worker"],
+    )
     if status == "ok":
         _expect(error is None, where, "error", "null when the status is ok", error)
         return
@@ -475,8 +504,13 @@ def _check_record_fields(record, where):
     _fields(error, ("type", "message", "traceback"), f"{where}: error", "batch error")
     for field in ("type", "message"):
         _expect(isinstance(error[field], str), where, f"error.{field}", "a string", error[field])
-    _expect(error["traceback"] is None or isinstance(error["traceback"], str), where, "error.traceback",
-            "a string or null", error["traceback"])
+    _expect(
+        error["traceback"] is None or isinstance(error["traceback"], str),
+        where,
+        "error.traceback",
+        "a string or null",
+        error["traceback"],
+    )
 
 
 def _read(handle, path):
@@ -523,8 +557,10 @@ def _lock(handle, path):
         fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
     except BlockingIOError:
         holder = _lock_holder(handle)
-        raise ValueError(f"out={str(path)!r}: the stream is in use by another batch"
-                         f"{f' (pid {holder})' if holder else ''}; wait for it to end, or use another file") from None
+        raise ValueError(
+            f"out={str(path)!r}: the stream is in use by another batch"
+            f"{f' (pid {holder})' if holder else ''}; wait for it to end, or use another file"
+        ) from None
     except OSError:  # a file system without locks
         pass
 
@@ -555,7 +591,9 @@ class _Stream:
             try:  # as the atomic writes do
                 Path(text).parent.mkdir(parents=True, exist_ok=True)
             except OSError as error:
-                raise ValueError(f"out={text!r}: cannot create its folder ({error.strerror or type(error).__name__})") from None
+                raise ValueError(
+                    f"out={text!r}: cannot create its folder ({error.strerror or type(error).__name__})"
+                ) from None
         self.path = check_output_path(path, "out")
         name = f"out={str(self.path)!r}"
         flags = os.O_RDWR | os.O_APPEND | getattr(os, "O_CLOEXEC", 0) | getattr(os, "O_NOFOLLOW", 0)
@@ -565,8 +603,10 @@ class _Stream:
                 created = True
             except FileExistsError:
                 if not resume:
-                    raise ValueError(f"{name}: the file exists; pass resume=True (--resume) to continue that "
-                                     "batch, or remove the file") from None
+                    raise ValueError(
+                        f"{name}: the file exists; pass resume=True (--resume) to continue that "
+                        "batch, or remove the file"
+                    ) from None
                 self.handle, created = os.open(self.path, flags | getattr(os, "O_NONBLOCK", 0)), False
             _lock(self.handle, self.path)  # before reading: a second batch must not read a stale set of runs
             if not created and os.fstat(self.handle).st_size == 0:
@@ -577,7 +617,9 @@ class _Stream:
                 self._resume(header)
         except OSError as error:
             self.close()
-            raise ValueError(f"{name}: cannot use it as the stream ({error.strerror or type(error).__name__})") from None
+            raise ValueError(
+                f"{name}: cannot use it as the stream ({error.strerror or type(error).__name__})"
+            ) from None
         except BaseException:
             self.close()
             raise
@@ -588,7 +630,9 @@ class _Stream:
             differ = [field for field in ("name", "function", "parameters") if found[field] != header[field]]
             raise ValueError(
                 f"out={str(self.path)!r}: written by another batch (its {' and '.join(differ)} differ: hash "
-                f"{found['hash'][:12]}); this batch is {header['name']!r}, {header['function']!r}, hash {header['hash'][:12]}")
+                f"{found['hash'][:12]}); this batch is {header['name']!r}, {header['function']!r}, "
+                f"hash {header['hash'][:12]}"
+            )
         if end < os.fstat(self.handle).st_size:
             os.ftruncate(self.handle, end)  # drop the cut-short line before appending
         self.finished = {record["key"]: record for record in records}
@@ -596,15 +640,17 @@ class _Stream:
     def _write(self, text):
         data = memoryview(text.encode("utf-8"))
         while data:
-            data = data[os.write(self.handle, data):]
+            data = data[os.write(self.handle, data) :]
         os.fsync(self.handle)
 
     def append(self, line):
         try:
             self._write(line + "\n")
         except OSError as error:  # a full disk, a file system gone: the batch stops, the stream is resumable
-            raise ValueError(f"out={str(self.path)!r}: could not append a record ({error.strerror or type(error).__name__}); "
-                             "the records before it are kept, and resume=True (--resume) continues from them") from None
+            raise ValueError(
+                f"out={str(self.path)!r}: could not append a record ({error.strerror or type(error).__name__}); "
+                "the records before it are kept, and resume=True (--resume) continues from them"
+            ) from None
 
     def close(self):
         if self.handle is not None:
@@ -632,17 +678,25 @@ def dask_executor(scheduler, workers=None):
     if scheduler == "local":
         # A run whose worker dies is not retried by Dask (we retry it), and a worker holds only the
         # runs it is executing, so a worker's death is blamed on the run that caused it alone.
-        with dask.config.set({"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}):
-            cluster = LocalCluster(n_workers=workers or available_cores(), threads_per_worker=1, processes=True,
-                                   dashboard_address=":0", silence_logs=logging.ERROR)  # any free port
+        with dask.config.set(
+            {"distributed.scheduler.allowed-failures": 0, "distributed.scheduler.worker-saturation": 1.0}
+        ):
+            cluster = LocalCluster(
+                n_workers=workers or available_cores(),
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.ERROR,
+            )  # any free port
         client = Client(cluster)
     else:
         _check_remote(scheduler, workers)
         try:
             client = Client(scheduler, timeout=f"{CONNECT_TIMEOUT_S:g}s")
         except Exception as error:
-            raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there "
-                             f"({_connect_problem(error)})") from None
+            raise ValueError(
+                f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there ({_connect_problem(error)})"
+            ) from None
     try:
         yield client.get_executor(pure=False)
     finally:
@@ -664,8 +718,10 @@ def _connect_problem(error):
 def _check_remote(scheduler, workers):
     """A ValueError unless ``scheduler`` (an address) answers as a Dask scheduler and ``workers`` is None."""
     if workers is not None:
-        raise ValueError(f"workers={workers}: the scheduler {scheduler} has its own workers (start them with "
-                         "`dask worker ADDRESS`); pass workers only with scheduler='local'")
+        raise ValueError(
+            f"workers={workers}: the scheduler {scheduler} has its own workers (start them with "
+            "`dask worker ADDRESS`); pass workers only with scheduler='local'"
+        )
     _probe_scheduler(scheduler)
 
 
@@ -696,14 +752,18 @@ def _probe_scheduler(scheduler):
         try:
             answer = pool.submit(ask).result()
         except Exception as error:
-            raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there "
-                             f"({_connect_problem(error)})") from None
+            raise ValueError(
+                f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there ({_connect_problem(error)})"
+            ) from None
     if not (isinstance(answer, dict) and answer.get("type") == "Scheduler"):
         kind = answer.get("type") if isinstance(answer, dict) and isinstance(answer.get("type"), str) else None
-        raise ValueError(f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (it answered as "
-                         f"{kind[:40]!r}, not as a scheduler)" if kind else
-                         f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (its answer is not a "
-                         "Dask scheduler's)")
+        raise ValueError(
+            f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (it answered as "
+            f"{kind[:40]!r}, not as a scheduler)"
+            if kind
+            else f"scheduler={scheduler!r}: cannot connect to a Dask scheduler there (its answer is not a "
+            "Dask scheduler's)"
+        )
 
 
 def _slots(executor):
@@ -729,7 +789,13 @@ class _LocalPool:
     """The default executor: a process pool that kills a run at its timeout and finds which run killed its worker."""
 
     def __init__(self, function, inputs, workers, timeout, retries, emit):
-        self.function, self.inputs, self.workers, self.timeout, self.retries = function, inputs, workers, timeout, retries
+        self.function, self.inputs, self.workers, self.timeout, self.retries = (
+            function,
+            inputs,
+            workers,
+            timeout,
+            retries,
+        )
         self.emit, self.context = emit, multiprocessing.get_context(_start_method())
         self.tokens, self.pool, self.started, self.lifeline = itertools.count(), None, None, None
         self.pids = set()
@@ -738,8 +804,9 @@ class _LocalPool:
         self.started = self.context.SimpleQueue()  # a new queue per pool: a killed writer may leave its lock taken
         # The workers get the read end; this process alone holds the write end (_die_with_the_batch).
         self.lifeline = self.context.Pipe(duplex=False)
-        self.pool = cf.ProcessPoolExecutor(self.workers, mp_context=self.context, initializer=_init_worker,
-                                           initargs=(self.started, self.lifeline[0]))
+        self.pool = cf.ProcessPoolExecutor(
+            self.workers, mp_context=self.context, initializer=_init_worker, initargs=(self.started, self.lifeline[0])
+        )
         self.pids = set()
 
     def _close(self, kill):
@@ -790,8 +857,15 @@ class _LocalPool:
                         del inflight[future]
                         by_token.pop(run.token, None)
                         killed = True
-                        self.emit(run.index, _failure("timeout", "Timeout", f"ran longer than timeout={self.timeout:g} s; "
-                                                      "its worker process was killed"), crashes[run.index] + 1)
+                        self.emit(
+                            run.index,
+                            _failure(
+                                "timeout",
+                                "Timeout",
+                                f"ran longer than timeout={self.timeout:g} s; its worker process was killed",
+                            ),
+                            crashes[run.index] + 1,
+                        )
                 if broken or killed:
                     # The pool is broken: the runs still in flight end at once (BrokenProcessPool) or have
                     # just finished. Those we broke by a timeout's kill go again, uncounted.
@@ -869,8 +943,9 @@ class _DaskStarts:
         info = workers.get(address, {})
         if not info.get("nanny"):
             return f"its Dask worker {address} has no nanny to restart it, so the call goes on until it returns"
-        restart = threading.Thread(target=self.client.restart_workers, args=([address],),
-                                   kwargs={"raise_for_error": False}, daemon=True)
+        restart = threading.Thread(
+            target=self.client.restart_workers, args=([address],), kwargs={"raise_for_error": False}, daemon=True
+        )
         restart.start()
         self.restarts.append(restart)
         return f"its Dask worker {address} was restarted to stop it"
@@ -904,8 +979,15 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
                 run = _Run(queue.popleft(), next(tokens))
                 if timeout is not None and starts is None:
                     run.deadline = time.monotonic() + timeout
-                future = executor.submit(_executor_task, function, inputs[run.index], keys[run.index], crashes[run.index],
-                                         starts.topic if starts else None, run.token)
+                future = executor.submit(
+                    _executor_task,
+                    function,
+                    inputs[run.index],
+                    keys[run.index],
+                    crashes[run.index],
+                    starts.topic if starts else None,
+                    run.token,
+                )
                 inflight[future], by_token[run.token] = run, run
             if starts is not None:
                 while starts.events:
@@ -921,7 +1003,9 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
             for future in sorted(done, key=lambda future: inflight[future].token):  # in submission order
                 run = inflight.pop(future)
                 by_token.pop(run.token, None)
-                error = cf.CancelledError("the executor cancelled the run") if future.cancelled() else future.exception()
+                error = (
+                    cf.CancelledError("the executor cancelled the run") if future.cancelled() else future.exception()
+                )
                 if error is None:
                     emit(run.index, future.result(), crashes[run.index] + 1)
                 elif run.token in exposed:
@@ -945,8 +1029,11 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
                     exposed.update(other.token for other in inflight.values() if other.pid in (None, run.pid))
                 else:
                     done_about_it = "the task was cancelled, but a call already running is not interrupted"
-                emit(run.index, _failure("timeout", "Timeout", f"ran longer than timeout={timeout:g} s; {done_about_it}"),
-                     crashes[run.index] + 1)
+                emit(
+                    run.index,
+                    _failure("timeout", "Timeout", f"ran longer than timeout={timeout:g} s; {done_about_it}"),
+                    crashes[run.index] + 1,
+                )
     finally:
         for future in inflight:
             future.cancel()
@@ -955,15 +1042,36 @@ def _run_on_executor(executor, function, inputs, keys, todo, timeout, retries, e
 
 
 def _failure(status, kind, message):
-    return {"status": status, "result": None, "error": {"type": kind, "message": message, "traceback": None},
-            "elapsed_s": None, "worker": None}
+    return {
+        "status": status,
+        "result": None,
+        "error": {"type": kind, "message": message, "traceback": None},
+        "elapsed_s": None,
+        "worker": None,
+    }
 
 
 # --- the batch -----------------------------------------------------------------------------------------
 
 
-def run_batch(function, inputs, *, keys=None, name=None, parameters=None, executor=None, scheduler=None, workers=None,
-              out=None, resume=False, rerun_failed=False, timeout=None, retries=1, progress=True, on_record=None):
+def run_batch(
+    function,
+    inputs,
+    *,
+    keys=None,
+    name=None,
+    parameters=None,
+    executor=None,
+    scheduler=None,
+    workers=None,
+    out=None,
+    resume=False,
+    rerun_failed=False,
+    timeout=None,
+    retries=1,
+    progress=True,
+    on_record=None,
+):
     """Maps ``function`` over ``inputs`` and returns one record per input, in input order (module docstring)."""
     inputs = list(inputs)
     keys = _keys(inputs, keys)
@@ -979,10 +1087,14 @@ def run_batch(function, inputs, *, keys=None, name=None, parameters=None, execut
         try:
             pickle.dumps(function)
         except Exception as error:
-            raise ValueError(f"function={function!r}: worker processes cannot import it; define it at module "
-                             f"level ({type(error).__name__}: {error})") from None
+            raise ValueError(
+                f"function={function!r}: worker processes cannot import it; define it at module "
+                f"level ({type(error).__name__}: {error})"
+            ) from None
     if scheduler not in (None, "local"):
-        _check_remote(scheduler, workers)  # before the stream is created: a scheduler that is not there is a bad argument
+        _check_remote(
+            scheduler, workers
+        )  # before the stream is created: a scheduler that is not there is a bad argument
     header = make_header(name or _function_name(function), function, parameters)
     stream = _Stream(out, header, resume) if out is not None else None
     records = {}
@@ -1009,13 +1121,27 @@ def run_batch(function, inputs, *, keys=None, name=None, parameters=None, execut
 
         def emit(index, outcome, attempts):
             nonlocal failed
-            record = {"key": keys[index], "index": index, "status": outcome["status"], "result": outcome["result"],
-                      "error": outcome["error"], "attempts": attempts, "elapsed_s": outcome["elapsed_s"],
-                      "worker": outcome["worker"]}
+            record = {
+                "key": keys[index],
+                "index": index,
+                "status": outcome["status"],
+                "result": outcome["result"],
+                "error": outcome["error"],
+                "attempts": attempts,
+                "elapsed_s": outcome["elapsed_s"],
+                "worker": outcome["worker"],
+            }
             record, line = line_of(record)
             if stream is not None and len(line.encode("utf-8")) > MAX_LINE_BYTES:
-                record.update(_failure("error", "ResultTooLarge", f"the record is longer than a stream line may be "
-                                       f"({MAX_LINE_BYTES} bytes); its result was dropped"), attempts=attempts)
+                record.update(
+                    _failure(
+                        "error",
+                        "ResultTooLarge",
+                        f"the record is longer than a stream line may be "
+                        f"({MAX_LINE_BYTES} bytes); its result was dropped",
+                    ),
+                    attempts=attempts,
+                )
                 record["elapsed_s"], record["worker"] = outcome["elapsed_s"], outcome["worker"]
                 record, line = line_of(record)
             if stream is not None:
@@ -1072,6 +1198,7 @@ def _typed(text):
 def _option_type(name, parse, problem):
     """An argparse type: ``parse(text)``, then refused with one line (argparse's ``error:``, exit 2) when
     ``problem(value)`` says what is wrong; `run_batch` applies the same checks to its arguments."""
+
     def option(text):
         try:
             value = parse(text)
@@ -1103,21 +1230,45 @@ def add_arguments(parser):
     """Adds --scheduler, --workers, --stream, --resume and --timeout to an argparse parser; a bad value
     is refused by the parser with one line naming the option."""
     group = parser.add_argument_group("batch runs (dgmc_drake.batch)")
-    group.add_argument("--scheduler", metavar="ADDRESS|local", default=None,
-                       type=_option_type("a scheduler", str, _scheduler_problem),
-                       help="run on Dask: 'local' starts a LocalCluster here; tcp://host:8786 uses a running "
-                            "scheduler (default: a local process pool)")
-    group.add_argument("--workers", default=None, metavar="N", type=workers_option,
-                       help="processes of the local pool or the LocalCluster (default: the cores available; at "
-                            f"most {WORKERS_PER_CORE} per core)")
-    group.add_argument("--stream", metavar="FILE.jsonl", default=None, type=_stream_file,
-                       help="write each run's record to this file as it finishes")
+    group.add_argument(
+        "--scheduler",
+        metavar="ADDRESS|local",
+        default=None,
+        type=_option_type("a scheduler", str, _scheduler_problem),
+        help="run on Dask: 'local' starts a LocalCluster here; tcp://host:8786 uses a running "
+        "scheduler (default: a local process pool)",
+    )
+    group.add_argument(
+        "--workers",
+        default=None,
+        metavar="N",
+        type=workers_option,
+        help="processes of the local pool or the LocalCluster (default: the cores available; at "
+        f"most {WORKERS_PER_CORE} per core)",
+    )
+    group.add_argument(
+        "--stream",
+        metavar="FILE.jsonl",
+        default=None,
+        type=_stream_file,
+        help="write each run's record to this file as it finishes",
+    )
     group.add_argument("--resume", action="store_true", help="continue --stream FILE, skipping the runs it holds")
-    group.add_argument("--timeout", default=None, metavar="S", type=_option_type("a number", float, _timeout_problem),
-                       help=f"seconds one run may take (at most {MAX_MAGNITUDE:g})")
+    group.add_argument(
+        "--timeout",
+        default=None,
+        metavar="S",
+        type=_option_type("a number", float, _timeout_problem),
+        help=f"seconds one run may take (at most {MAX_MAGNITUDE:g})",
+    )
 
 
 def options_of(options):
     """The `run_batch` keyword arguments of the options that `add_arguments` added."""
-    return {"scheduler": options.scheduler, "workers": options.workers, "out": options.stream,
-            "resume": options.resume, "timeout": options.timeout}
+    return {
+        "scheduler": options.scheduler,
+        "workers": options.workers,
+        "out": options.stream,
+        "resume": options.resume,
+        "timeout": options.timeout,
+    }

@@ -144,8 +144,8 @@ def _seed(text):
         value = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}") from None
-    if not 0 <= value < 2 ** 32:
-        raise argparse.ArgumentTypeError(f"expected an integer from 0 to {2 ** 32 - 1}, got {_shown(text)}")
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to {2**32 - 1}, got {_shown(text)}")
     return value
 
 
@@ -153,30 +153,40 @@ def _add_common(parser, names):
     if "solver" in names:
         parser.add_argument("--solver", choices=SOLVERS, default="snopt", help="NLP solver (default snopt)")
     if "N" in names:
-        parser.add_argument("--N", type=_segments, default=None,
-                            help=f"number of trajectory segments (at most {limits.MAX_SEGMENTS})")
+        parser.add_argument(
+            "--N", type=_segments, default=None, help=f"number of trajectory segments (at most {limits.MAX_SEGMENTS})"
+        )
     if "seed" in names:
         parser.add_argument("--seed", type=_seed, default=0, help="random seed (default 0)")
     parser.add_argument("--out", metavar="FILE.json", default=None, help="write the result file here")
     if "html" in names:
         parser.add_argument("--html", metavar="FILE.html", default=None, help="write a self-contained Meshcat replay")
     if "meshcat" in names:
-        parser.add_argument("--meshcat", action=argparse.BooleanOptionalAction, default=False,
-                            help="open a live Meshcat view (default: off)")
+        parser.add_argument(
+            "--meshcat",
+            action=argparse.BooleanOptionalAction,
+            default=False,
+            help="open a live Meshcat view (default: off)",
+        )
 
 
 def _program_parser(command, name, module):
     parser = argparse.ArgumentParser(prog=f"dgmc {command} {name}", description=module.SUMMARY)
     if command == "run":
         _add_common(parser, set(getattr(module, "COMMON_OPTIONS", ())))
-        parser.add_argument("--overwrite-failed", action="store_true",
-                            help="let a failed run replace a successful --out file (default: write FILE.failed.json beside it)")
+        parser.add_argument(
+            "--overwrite-failed",
+            action="store_true",
+            help="let a failed run replace a successful --out file (default: write FILE.failed.json beside it)",
+        )
     else:
         _add_common(parser, set())
         parser.add_argument("--quick", action="store_true", help="a short run (for tests), not a measurement")
     if command == "run" or hasattr(module, "plot"):
         what = "the trajectory and task figures" if command == "run" else "the benchmark's figures"
-        parser.add_argument("--plots", metavar="DIR", default=None, help=f"write {what} as PNG here (created if missing)")
+        parser.add_argument(
+            "--plots", metavar="DIR", default=None, help=f"write {what} as PNG here (created if missing)"
+        )
     if hasattr(module, "add_arguments"):
         module.add_arguments(parser)
     return parser
@@ -222,11 +232,19 @@ def _execute(command, arguments):
         record = {"program": arguments.name, **record}
     summary = f"{arguments.name}: success={record['success']} status={record['status']}" if command == "run" else None
     target = options.out
-    if target is not None and command == "run" and not record["success"] and not options.overwrite_failed \
-            and _holds_success(target):
+    if (
+        target is not None
+        and command == "run"
+        and not record["success"]
+        and not options.overwrite_failed
+        and _holds_success(target)
+    ):
         target = str(failed_path(target))
-        print(f"{command} {arguments.name}: the run failed; keeping the successful result in {options.out} and writing "
-              f"this one to {target} (--overwrite-failed replaces it)", file=sys.stderr)
+        print(
+            f"{command} {arguments.name}: the run failed; keeping the successful result in {options.out} and writing "
+            f"this one to {target} (--overwrite-failed replaces it)",
+            file=sys.stderr,
+        )
     # --out first, so a figure that cannot be drawn loses no result
     if target is not None and not _write(command, arguments.name, record, target, summary):
         return 2
@@ -234,8 +252,11 @@ def _execute(command, arguments):
         try:
             record["plots"] = _plot(command, arguments.name, module, record, plots)
         except Exception as error:  # a figure is a by-product: say what failed, keep the result
-            print(f"{command} {arguments.name}: --plots {str(plots)!r}: could not draw the figures "
-                  f"({type(error).__name__}: {error})", file=sys.stderr)
+            print(
+                f"{command} {arguments.name}: --plots {str(plots)!r}: could not draw the figures "
+                f"({type(error).__name__}: {error})",
+                file=sys.stderr,
+            )
             if target is not None:
                 print(f"the result is in {target}", file=sys.stderr)
             return 2
@@ -270,12 +291,18 @@ def _check_outputs(command, name, options):
     out = getattr(options, "out", None)
     if command == "run" and out is not None and not getattr(options, "overwrite_failed", False) and os.path.isfile(out):
         beside = failed_path(out)  # written there if this run fails while --out holds a success
-        claim(f"the failed-run file {str(beside)!r} beside --out", results.check_output_path(beside, "the failed-run file"))
+        claim(
+            f"the failed-run file {str(beside)!r} beside --out",
+            results.check_output_path(beside, "the failed-run file"),
+        )
     plots = getattr(options, "plots", None)
     if plots:
         stem = name.replace("-", "_")
         for label, path in list(named.items()):
-            inside = path.parent == Path(plots).resolve() and path.name in (f"{stem}_trajectory.png", f"{stem}_task.png")
+            inside = path.parent == Path(plots).resolve() and path.name in (
+                f"{stem}_trajectory.png",
+                f"{stem}_task.png",
+            )
             if path == Path(plots).resolve() or inside:
                 raise ValueError(f"{label}: {'is the --plots folder' if not inside else 'is a figure --plots writes'}")
 
@@ -283,7 +310,11 @@ def _check_outputs(command, name, options):
 def failed_path(path):
     """Where a failed run's result goes when ``path`` holds a successful one: FILE.failed.json."""
     path = Path(path)
-    return path.with_name(path.stem + ".failed.json") if path.suffix == ".json" else path.with_name(path.name + ".failed.json")
+    return (
+        path.with_name(path.stem + ".failed.json")
+        if path.suffix == ".json"
+        else path.with_name(path.name + ".failed.json")
+    )
 
 
 def _holds_success(path):
@@ -337,7 +368,9 @@ def _plot(command, name, module, record, directory):
     for path in written:
         print(f"wrote {path}")
     if not written:
-        print(f"{name}: nothing to plot (no trajectory of two or more knots on SO(3), SE(2), SE(3), R² or R³, no history)")
+        print(
+            f"{name}: nothing to plot (no trajectory of two or more knots on SO(3), SE(2), SE(3), R² or R³, no history)"
+        )
     return [str(path) for path in written]
 
 

@@ -1,4 +1,4 @@
-"""The documented limits on input sizes and magnitudes (README, "Reliability").
+"""The documented limits on input sizes and magnitudes (docs/reliability.md).
 
 Every entry point checks its input against these before any work starts, and refuses what exceeds
 them with one line naming the field and the value (a `ValueError`; exit code 2 from ``dgmc``). They

@@ -1,5 +1,5 @@
-"""The result file every program writes with ``--out FILE.json`` (the contract in the README's "The
-result file" section), and the checked file access the package's readers and writers share.
+"""The result file every program writes with ``--out FILE.json`` (the contract in docs/results.md), and
+the checked file access the package's readers and writers share.
 
 One JSON object per run with the keys in `RESULT_KEYS` and ``"format_version": FORMAT_VERSION``
 (`write_result` adds it; a file without it is an older one of version 1, read as such). Files are
@@ -16,8 +16,8 @@ one line naming the file and the field and what was expected, never the data rea
 
 import json
 import math
-import re
 import os
+import re
 import stat
 import tempfile
 from pathlib import Path
@@ -30,9 +30,26 @@ _UMASK = os.umask(0o022)
 os.umask(_UMASK)
 
 RESULT_KEYS = (
-    "program", "vehicle", "group", "map", "force_rule", "solver", "success", "status", "iterations",
-    "solve_time_s", "N", "time", "configurations", "velocities", "controls", "cost",
-    "max_constraint_violation", "min_clearance", "parameters", "scene",
+    "program",
+    "vehicle",
+    "group",
+    "map",
+    "force_rule",
+    "solver",
+    "success",
+    "status",
+    "iterations",
+    "solve_time_s",
+    "N",
+    "time",
+    "configurations",
+    "velocities",
+    "controls",
+    "cost",
+    "max_constraint_violation",
+    "min_clearance",
+    "parameters",
+    "scene",
 )
 """Keys every result holds; ``shape`` (nonholonomic vehicles) and ``control_parameters`` are optional."""
 
@@ -103,8 +120,17 @@ def check_output_path(path, field=None):
     if stat.S_ISDIR(mode):
         raise FileError(f"{where}: is a directory, not a file")
     if not stat.S_ISREG(mode):
-        kind = ("a FIFO" if stat.S_ISFIFO(mode) else "a character device" if stat.S_ISCHR(mode) else
-                "a block device" if stat.S_ISBLK(mode) else "a socket" if stat.S_ISSOCK(mode) else "a special file")
+        kind = (
+            "a FIFO"
+            if stat.S_ISFIFO(mode)
+            else "a character device"
+            if stat.S_ISCHR(mode)
+            else "a block device"
+            if stat.S_ISBLK(mode)
+            else "a socket"
+            if stat.S_ISSOCK(mode)
+            else "a special file"
+        )
         raise FileError(f"{where}: is {kind}, not a regular file")
     if not (mode & 0o222) or not os.access(path, os.W_OK):
         raise FileError(f"{where}: is read-only")
@@ -123,7 +149,9 @@ def write_bytes_atomic(path, data, *, field=None, parents=True):
         try:
             Path(text).parent.mkdir(parents=True, exist_ok=True)
         except OSError as error:
-            raise FileError(f"{_named(text, field)}: cannot create its folder ({error.strerror or type(error).__name__})") from None
+            raise FileError(
+                f"{_named(text, field)}: cannot create its folder ({error.strerror or type(error).__name__})"
+            ) from None
     path = check_output_path(path, field)
     try:
         mode = stat.S_IMODE(os.lstat(path).st_mode)
@@ -132,7 +160,9 @@ def write_bytes_atomic(path, data, *, field=None, parents=True):
     try:
         handle, temporary = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     except OSError as error:
-        raise FileError(f"{_named(path, field)}: cannot write there ({error.strerror or type(error).__name__})") from None
+        raise FileError(
+            f"{_named(path, field)}: cannot write there ({error.strerror or type(error).__name__})"
+        ) from None
     try:
         os.chmod(temporary, mode)
         with os.fdopen(handle, "wb") as stream:
@@ -143,7 +173,9 @@ def write_bytes_atomic(path, data, *, field=None, parents=True):
     except BaseException as error:
         os.unlink(temporary)
         if isinstance(error, OSError):
-            raise FileError(f"{_named(path, field)}: could not write it ({error.strerror or type(error).__name__})") from None
+            raise FileError(
+                f"{_named(path, field)}: could not write it ({error.strerror or type(error).__name__})"
+            ) from None
         raise
 
 
@@ -154,7 +186,9 @@ def write_text_atomic(path, text, *, field=None, parents=True):
 
 def write_json_atomic(path, data, *, field=None, parents=True):
     """Writes `data` as JSON to `path` atomically (`write_bytes_atomic`)."""
-    write_text_atomic(path, json.dumps(to_jsonable(data), indent=1, allow_nan=False) + "\n", field=field, parents=parents)
+    write_text_atomic(
+        path, json.dumps(to_jsonable(data), indent=1, allow_nan=False) + "\n", field=field, parents=parents
+    )
 
 
 def write_result(path, record, *, field=None, parents=True):
@@ -262,8 +296,13 @@ def parse_json(data, where):
     a number Python cannot convert; the message gives positions, never the data."""
     try:
         text = data.decode("utf-8") if isinstance(data, bytes) else data
-        return json.loads(text, parse_constant=_refuse_constant, parse_float=_finite_float, parse_int=_moderate_int,
-                          object_pairs_hook=_unique_keys)
+        return json.loads(
+            text,
+            parse_constant=_refuse_constant,
+            parse_float=_finite_float,
+            parse_int=_moderate_int,
+            object_pairs_hook=_unique_keys,
+        )
     except _DuplicateKey as error:
         key = str(error)
         shown = repr(key) if re.fullmatch(r"[A-Za-z0-9_.-]{1,40}", key) else "a key"
@@ -273,7 +312,9 @@ def parse_json(data, where):
     except UnicodeDecodeError as error:
         raise FileError(f"{where} is not UTF-8 text (byte {error.start})") from None
     except json.JSONDecodeError as error:  # its message holds positions only
-        raise FileError(f"{where} is not valid JSON ({error.msg} at line {error.lineno} column {error.colno})") from None
+        raise FileError(
+            f"{where} is not valid JSON ({error.msg} at line {error.lineno} column {error.colno})"
+        ) from None
     except _NonFinite:
         raise FileError(f"{where} holds NaN or Infinity, which JSON does not allow") from None
     except RecursionError:
@@ -356,6 +397,7 @@ def _mapping(value):
 
 def _array(rank):
     """A list of equally shaped entries of finite numbers, each of ``rank`` dimensions at most."""
+
     def check(value):
         if not isinstance(value, list):
             return f"expected a list or null, found {json_type(value)}"
@@ -363,16 +405,33 @@ def _array(rank):
         if isinstance(shape, str):
             return f"expected a list of equally shaped entries of finite numbers, found {shape}"
         return None
+
     return check
 
 
 RESULT_FIELDS = {
-    "program": _string, "vehicle": _string, "group": _string, "map": _string, "force_rule": _string,
-    "solver": _string, "success": _boolean, "status": _string, "iterations": _count,
-    "solve_time_s": _duration, "N": _count, "time": _array(0), "configurations": _array(2),
-    "velocities": _array(2), "controls": _array(2), "cost": _finite, "max_constraint_violation": _finite,
-    "min_clearance": _finite, "parameters": _mapping, "scene": _string,
-    "shape": _array(2), "control_parameters": _array(2),
+    "program": _string,
+    "vehicle": _string,
+    "group": _string,
+    "map": _string,
+    "force_rule": _string,
+    "solver": _string,
+    "success": _boolean,
+    "status": _string,
+    "iterations": _count,
+    "solve_time_s": _duration,
+    "N": _count,
+    "time": _array(0),
+    "configurations": _array(2),
+    "velocities": _array(2),
+    "controls": _array(2),
+    "cost": _finite,
+    "max_constraint_violation": _finite,
+    "min_clearance": _finite,
+    "parameters": _mapping,
+    "scene": _string,
+    "shape": _array(2),
+    "control_parameters": _array(2),
 }
 """The check of each contract key (and of the optional ``shape`` and ``control_parameters``): a
 function of the value returning None when it is acceptable, else what was expected and what was

@@ -11,8 +11,12 @@ GOAL_TOLERANCE = 1e-6
 
 def add_dmoc_arguments(parser, N, refine=True):
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
-    parser.add_argument("--guess", choices=("quadratic", "geodesic"), default="quadratic",
-                        help="initial guess (Sec. 2.9.1, default quadratic)")
+    parser.add_argument(
+        "--guess",
+        choices=("quadratic", "geodesic"),
+        default="quadratic",
+        help="initial guess (Sec. 2.9.1, default quadratic)",
+    )
     if refine:
         parser.add_argument("--refine", action="store_true", help="coarse-to-fine refinement up to N (Sec. 2.9.2)")
     parser.set_defaults(default_N=N)
@@ -61,16 +65,27 @@ def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE)
     result["goal_tolerance"] = goal_tolerance
     result["duration_s"] = solution.trajectory.duration
     if stages:
-        result["refinement"] = [{"N": s.problem.N, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
-                                 "cost": s.cost, "success": s.success} for s in stages]
+        result["refinement"] = [
+            {
+                "N": s.problem.N,
+                "iterations": s.iterations,
+                "solve_time_s": s.solve_time_s,
+                "cost": s.cost,
+                "success": s.success,
+            }
+            for s in stages
+        ]
         result["solve_time_s"] = float(sum(s.solve_time_s for s in stages))
     if not error <= goal_tolerance:
         result["success"] = False
         if np.isfinite(error):
             result["status"] += f"; re-simulation misses the goal by {error:.3g} (> {goal_tolerance:g})"
-    print(f"{program}: N={problem.N} {solution.solver}: {result['status']}; iterations {solution.iterations}, "
-          f"solve {result['solve_time_s']:.3f} s for a {solution.trajectory.duration:.3g} s trajectory, cost {solution.cost:.6g}, "
-          f"re-simulated goal error {error:.2e}")
+    print(
+        f"{program}: N={problem.N} {solution.solver}: {result['status']}; iterations {solution.iterations}, "
+        f"solve {result['solve_time_s']:.3f} s for a {solution.trajectory.duration:.3g} s trajectory, "
+        f"cost {solution.cost:.6g}, "
+        f"re-simulated goal error {error:.2e}"
+    )
     return result
 
 
@@ -89,5 +104,7 @@ def show(options, trajectory, vehicle, path, states=None):
     draw_trajectory(meshcat, path, trajectory.g)
     positions, rotations = poses(trajectory.g)  # the frames' layout (an SO(3) path along x)
     frames = [RigidTransform(RotationMatrix(R), p) for R, p in zip(rotations, positions)]
-    replay_vehicle(meshcat, f"{path}/vehicle", vehicle, frames, trajectory.time, states=states, controls=trajectory.controls)
+    replay_vehicle(
+        meshcat, f"{path}/vehicle", vehicle, frames, trajectory.time, states=states, controls=trajectory.controls
+    )
     publish(meshcat, options.html, options.meshcat)

@@ -47,10 +47,18 @@ def snopt_split(prog, options):
         found = re.findall(pattern, text)
         return float(found[-1]) if found else None
 
-    total, functions = number(r"Time for solving problem\s+([\d.]+)"), number(r"Time for constraint functions\s+([\d.]+)")
-    return {"solving_s": total, "functions_s": functions, "snopt_own_s": None if total is None else total - functions,
-            "function_calls": number(r"User function calls \(total\)\s+(\d+)"), "minor_iterations": number(r"No\. of iterations\s+(\d+)"),
-            "major_iterations": number(r"No\. of major iterations\s+(\d+)")}
+    total, functions = (
+        number(r"Time for solving problem\s+([\d.]+)"),
+        number(r"Time for constraint functions\s+([\d.]+)"),
+    )
+    return {
+        "solving_s": total,
+        "functions_s": functions,
+        "snopt_own_s": None if total is None else total - functions,
+        "function_calls": number(r"User function calls \(total\)\s+(\d+)"),
+        "minor_iterations": number(r"No\. of iterations\s+(\d+)"),
+        "major_iterations": number(r"No\. of major iterations\s+(\d+)"),
+    }
 
 
 def so3(goal, N, split=False):
@@ -66,9 +74,16 @@ def so3(goal, N, split=False):
     solution = problem.solve("snopt")
     solved = time.perf_counter()
     error = _dmoc.resimulation_error(problem, solution)
-    result = {"build_ms": 1e3 * (built - began), "solve_ms": 1e3 * (solved - built), "solver_ms": 1e3 * solution.solve_time_s,
-              "iterations": solution.iterations, "cost": solution.cost, "success": bool(solution.success and error <= 1e-6),
-              "status": solution.status, "goal_error": error}
+    result = {
+        "build_ms": 1e3 * (built - began),
+        "solve_ms": 1e3 * (solved - built),
+        "solver_ms": 1e3 * solution.solve_time_s,
+        "iterations": solution.iterations,
+        "cost": solution.cost,
+        "success": bool(solution.success and error <= 1e-6),
+        "status": solution.status,
+        "goal_error": error,
+    }
     if split:
         result["snopt"] = snopt_split(problem.prog, {})
     return result
@@ -128,13 +143,28 @@ def canyon(N=30, split=False):
     solved = time.perf_counter()
     error = _dmoc.resimulation_error(problem, solution)
     clearance = world.min_clearance(solution.trajectory.g, solution.trajectory.time)
-    return {"build_ms": 1e3 * (built - began), "solve_ms": 1e3 * (solved - built), "solver_ms": 1e3 * solution.solve_time_s,
-            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": error,
-            "min_clearance": clearance, "duration_s": solution.trajectory.duration,
-            "success": bool(solution.success and error <= helicopter_canyon.GOAL_TOLERANCE
-                            and clearance >= CANYON["safety_distance"] - 1e-6),
-            "evaluation": evaluation_split(problem.prog, solution.result.get_x_val()),
-            **({"snopt": snopt_split(problem.prog, {"Hessian updates": 100, **helicopter_canyon.SNOPT_OPTIONS})} if split else {})}
+    return {
+        "build_ms": 1e3 * (built - began),
+        "solve_ms": 1e3 * (solved - built),
+        "solver_ms": 1e3 * solution.solve_time_s,
+        "iterations": solution.iterations,
+        "cost": solution.cost,
+        "status": solution.status,
+        "goal_error": error,
+        "min_clearance": clearance,
+        "duration_s": solution.trajectory.duration,
+        "success": bool(
+            solution.success
+            and error <= helicopter_canyon.GOAL_TOLERANCE
+            and clearance >= CANYON["safety_distance"] - 1e-6
+        ),
+        "evaluation": evaluation_split(problem.prog, solution.result.get_x_val()),
+        **(
+            {"snopt": snopt_split(problem.prog, {"Hessian updates": 100, **helicopter_canyon.SNOPT_OPTIONS})}
+            if split
+            else {}
+        ),
+    }
 
 
 CASES = {"so3": so3, "canyon": canyon}

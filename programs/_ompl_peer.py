@@ -69,8 +69,10 @@ def load_ompl():
     except ImportError as error:
         from dgmc_drake.cli import Failure
 
-        raise Failure(f"bench planning: OMPL's Python bindings are missing ({error}); install them with "
-                         "`pip install ompl` (or run only our planner with --planners ours)") from None
+        raise Failure(
+            f"bench planning: OMPL's Python bindings are missing ({error}); install them with "
+            "`pip install ompl` (or run only our planner with --planners ours)"
+        ) from None
     return base, control, util
 
 
@@ -129,8 +131,11 @@ def rest_excess(problem, state):
     if model.name == "helicopter":
         omega, v = state[16:19], state[19:22]
         tilt = float(np.arccos(np.clip(state[10], -1.0, 1.0)))  # R[2, 2]: the body z-axis against the vertical
-        return (max(float(np.linalg.norm(v)) - speed, 0.0) + max(float(np.linalg.norm(omega)) - REST_RATE, 0.0)
-                + max(tilt - REST_TILT, 0.0))
+        return (
+            max(float(np.linalg.norm(v)) - speed, 0.0)
+            + max(float(np.linalg.norm(omega)) - REST_RATE, 0.0)
+            + max(tilt - REST_TILT, 0.0)
+        )
     raise ValueError(f"no rest test for planning model {model.name!r}")
 
 
@@ -151,9 +156,15 @@ def _path_checks(problem, states, controls):
     clearance = float(min(world.clearance(g) for g in configurations))
     end = configurations[-1]
     region = float(problem.goal.distance(model.position(end), model.heading(end)))
-    return {"min_clearance": clearance, "inside_bounds": inside, "goal_distance": region,
-            "end_rest_excess": rest_excess(problem, states[-1]), "cost": model.effort(controls),
-            "duration_s": model.h * len(controls), "knots": len(states)}
+    return {
+        "min_clearance": clearance,
+        "inside_bounds": inside,
+        "goal_distance": region,
+        "end_rest_excess": rest_excess(problem, states[-1]),
+        "cost": model.effort(controls),
+        "duration_s": model.h * len(controls),
+        "knots": len(states),
+    }
 
 
 def _verdict(out, checks):
@@ -184,9 +195,13 @@ def recheck_controls(problem, controls, claimed_states=None, claimed_steps=None,
     out["resimulation_error"] = miss
     bad = [k for k in range(len(controls)) if not _controls_in_bounds(model, controls[k])]
     out["controls_out_of_bounds"] = len(bad)
-    checks = {"re-simulation": miss <= 1e-6, "clearance": out["min_clearance"] >= problem.margin - CLEARANCE_TOLERANCE,
-              "bounds": out["inside_bounds"], "control bounds": not bad,
-              "goal": out["goal_distance"] + out["end_rest_excess"] <= GOAL_TOLERANCE}
+    checks = {
+        "re-simulation": miss <= 1e-6,
+        "clearance": out["min_clearance"] >= problem.margin - CLEARANCE_TOLERANCE,
+        "bounds": out["inside_bounds"],
+        "control bounds": not bad,
+        "goal": out["goal_distance"] + out["end_rest_excess"] <= GOAL_TOLERANCE,
+    }
     return _verdict(out, checks)
 
 
@@ -200,11 +215,15 @@ def recheck_plan(problem, plan):
     worst, jump = plan.resimulation_error()
     out.update(resimulation_error=worst, junction_error=jump)
     last_trim = plan.library.primitives[plan.segments[-1][1]].end
-    checks = {"re-simulation": worst < 1e-6 and jump < 1e-4,
-              "clearance": out["min_clearance"] >= problem.margin - CLEARANCE_TOLERANCE, "bounds": out["inside_bounds"],
-              "goal": out["goal_distance"] <= GOAL_TOLERANCE and last_trim in problem.goal.trims
-              and out["end_rest_excess"] <= GOAL_TOLERANCE,
-              "cost": abs(plan.cost - model.effort(controls)) <= 1e-9 * max(1.0, abs(plan.cost))}
+    checks = {
+        "re-simulation": worst < 1e-6 and jump < 1e-4,
+        "clearance": out["min_clearance"] >= problem.margin - CLEARANCE_TOLERANCE,
+        "bounds": out["inside_bounds"],
+        "goal": out["goal_distance"] <= GOAL_TOLERANCE
+        and last_trim in problem.goal.trims
+        and out["end_rest_excess"] <= GOAL_TOLERANCE,
+        "cost": abs(plan.cost - model.effort(controls)) <= 1e-9 * max(1.0, abs(plan.cost)),
+    }
     return _verdict(out, checks)
 
 
@@ -239,8 +258,10 @@ def velocity_bounds(library):
     if model.name == "car":
         return {"steering": float(np.abs(states[:, 13]).max()), "wheel_rate": float(np.abs(states[:, 14]).max())}
     if model.name == "helicopter":
-        return {"body_rate": float(max(model.max_rate, np.abs(states[:, 16:19]).max())),
-                "linear_velocity": float(np.abs(states[:, 19:22]).max())}
+        return {
+            "body_rate": float(max(model.max_rate, np.abs(states[:, 16:19]).max())),
+            "linear_velocity": float(np.abs(states[:, 19:22]).max()),
+        }
     raise ValueError(f"no OMPL state space for planning model {model.name!r}")
 
 
@@ -264,9 +285,13 @@ def _quaternion(R):
 def _rotation(w, x, y, z):
     n = np.sqrt(w * w + x * x + y * y + z * z)
     w, x, y, z = w / n, x / n, y / n, z / n
-    return np.array([[1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-                     [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-                     [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def _bounds(ob, low, high):
@@ -300,7 +325,9 @@ class _Car:
         pose = ob.SE2StateSpace()
         pose.setBounds(_bounds(ob, problem.lower, problem.upper))
         shape = ob.RealVectorStateSpace(2)
-        shape.setBounds(_bounds(ob, [-limits["steering"], -limits["wheel_rate"]], [limits["steering"], limits["wheel_rate"]]))
+        shape.setBounds(
+            _bounds(ob, [-limits["steering"], -limits["wheel_rate"]], [limits["steering"], limits["wheel_rate"]])
+        )
         self.space = ob.CompoundStateSpace()
         self.space.addSubspace(pose, 1.0)
         self.space.addSubspace(shape, 0.1)
@@ -423,10 +450,14 @@ class OmplPeer:
 
     def settings(self):
         low, high = control_bounds(self.model)
-        return {"state_space": self.encoding.description, "velocity_bounds": self.limits,
-                "control_bounds": [low.tolist(), high.tolist()], "propagation_step_s": self.h,
-                "control_duration_steps": [MIN_STEPS, self.max_steps],
-                "goal_rest_tolerance": _rest_description(self.problem)}
+        return {
+            "state_space": self.encoding.description,
+            "velocity_bounds": self.limits,
+            "control_bounds": [low.tolist(), high.tolist()],
+            "propagation_step_s": self.h,
+            "control_duration_steps": [MIN_STEPS, self.max_steps],
+            "goal_rest_tolerance": _rest_description(self.problem),
+        }
 
     def solve(self, budget, restarts=True):
         """Solves within ``budget`` seconds of solve time; with ``restarts``, after each exact solution

@@ -30,11 +30,17 @@ def _shown(text):
 
 
 def _bounds_text(lo, hi, lo_open, hi_open):
-    lo_text, hi_text = (str(v) if isinstance(v, int) else f"{v:g}" for v in (lo if lo is not None else 0, hi if hi is not None else 0))
+    lo_text, hi_text = (
+        str(v) if isinstance(v, int) else f"{v:g}" for v in (lo if lo is not None else 0, hi if hi is not None else 0)
+    )
     if lo is not None and hi is not None:
         return f"in {'(' if lo_open else '['}{lo_text}, {hi_text}{')' if hi_open else ']'}"
     if lo is not None:
-        return ("positive" if lo == 0 else f"above {lo_text}") if lo_open else ("non-negative" if lo == 0 else f"at least {lo_text}")
+        return (
+            ("positive" if lo == 0 else f"above {lo_text}")
+            if lo_open
+            else ("non-negative" if lo == 0 else f"at least {lo_text}")
+        )
     return f"below {hi_text}" if hi_open else f"at most {hi_text}"
 
 
@@ -60,9 +66,12 @@ def finite_float(text):
 def bounded_float(lo=None, hi=None, lo_open=False, hi_open=False):
     """The argparse type of a `finite_float` in [lo, hi] (an end None: unbounded there; ``lo_open`` /
     ``hi_open``: that end excluded)."""
+
     def parse(text):
         value = finite_float(text)
-        if (lo is not None and (value <= lo if lo_open else value < lo)) or (hi is not None and (value >= hi if hi_open else value > hi)):
+        if (lo is not None and (value <= lo if lo_open else value < lo)) or (
+            hi is not None and (value >= hi if hi_open else value > hi)
+        ):
             raise argparse.ArgumentTypeError(f"must be {_bounds_text(lo, hi, lo_open, hi_open)}, got {_shown(text)}")
         return value
 
@@ -80,14 +89,17 @@ nonnegative_float = bounded_float(0.0)
 def bounded_int(lo=None, hi=None, why=""):
     """The argparse type of an integer in [lo, hi] (an end None: unbounded there); ``why`` is added to the
     message of a value out of range."""
+
     def parse(text):
         try:
             value = int(str(text).strip())
         except (TypeError, ValueError, OverflowError):
             raise argparse.ArgumentTypeError(f"expected an integer, got {_shown(text)}") from None
         if (lo is not None and value < lo) or (hi is not None and value > hi):
-            raise argparse.ArgumentTypeError(f"must be an integer {_bounds_text(lo, hi, False, False)}"
-                                             f"{f' ({why})' if why else ''}, got {_shown(text)}")
+            raise argparse.ArgumentTypeError(
+                f"must be an integer {_bounds_text(lo, hi, False, False)}"
+                f"{f' ({why})' if why else ''}, got {_shown(text)}"
+            )
         return value
 
     parse.__name__ = "integer"
@@ -116,6 +128,7 @@ segments = bounded_int(2, MAX_SEGMENTS)
 def number_list(item):
     """The argparse type of a non-empty comma-separated list of values parsed by ``item`` (one of the
     types above); an entry that ``item`` refuses is named by its position."""
+
     def parse(text):
         parts = str(text).split(",")
         if not str(text).strip() or len(parts) > MAX_SEGMENTS:
@@ -142,5 +155,7 @@ def require_measured(program, records):
         statuses = sorted({record["status"] for record in failed})
         from dgmc_drake.cli import Failure
 
-        raise Failure(f"bench {program}: nothing was measured: all {len(records)} runs ended without a result "
-                         f"({', '.join(statuses)}); with --timeout, give each run more time")
+        raise Failure(
+            f"bench {program}: nothing was measured: all {len(records)} runs ended without a result "
+            f"({', '.join(statuses)}); with --timeout, give each run more time"
+        )

@@ -25,21 +25,39 @@ PATH_SAMPLES = 20
 def add_scene_arguments(parser, scene, safety_distance, between_knots=None):
     """--scene, --safety-distance, --influence-distance and, for programs whose path between the knots is
     guaranteed (``between_knots`` its default samples per segment), --between-knots."""
-    parser.add_argument("--scene", default=scene, help="built-in scene name or a scene YAML path (default "
-                        + (scene if scene is not None else "none: no obstacles") + ")")
-    parser.add_argument("--safety-distance", type=nonnegative_float, default=safety_distance,
-                        help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})")
-    parser.add_argument("--influence-distance", type=positive_float, default=None,
-                        help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))")
+    parser.add_argument(
+        "--scene",
+        default=scene,
+        help="built-in scene name or a scene YAML path (default "
+        + (scene if scene is not None else "none: no obstacles")
+        + ")",
+    )
+    parser.add_argument(
+        "--safety-distance",
+        type=nonnegative_float,
+        default=safety_distance,
+        help=f"d_s: smallest allowed distance to any obstacle, m (default {safety_distance:g})",
+    )
+    parser.add_argument(
+        "--influence-distance",
+        type=positive_float,
+        default=None,
+        help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))",
+    )
     if between_knots is not None:
         add_between_knots_argument(parser, between_knots)
 
 
 def add_between_knots_argument(parser, default):
     """--between-knots M: the clearance guarantee along the path (`add_clearance_constraints`)."""
-    parser.add_argument("--between-knots", type=bounded_int(0, 1000), default=default, metavar="M",
-                        help="keep d_s along the whole path, from M samples per segment and a bound on the motion "
-                             f"between them; 0: at the knots only (default {default})")
+    parser.add_argument(
+        "--between-knots",
+        type=bounded_int(0, 1000),
+        default=default,
+        metavar="M",
+        help="keep d_s along the whole path, from M samples per segment and a bound on the motion "
+        f"between them; 0: at the knots only (default {default})",
+    )
 
 
 def load_world(program, source):
@@ -92,12 +110,20 @@ def clearance_check(result, world, trajectory, constraints, times=None, maps=Non
     result["min_clearance"] = clearance
     result["between_knots"] = constraints.between_knots or 0
     if maps is not None:
-        path_clearance = path_min_clearance(world, maps, trajectory.g, trajectory.h * np.asarray(trajectory.xi), trajectory.h)
+        path_clearance = path_min_clearance(
+            world, maps, trajectory.g, trajectory.h * np.asarray(trajectory.xi), trajectory.h
+        )
         result["min_clearance_path"] = path_clearance
         print(f"  min clearance along the path {path_clearance:.4f} m ({PATH_SAMPLES} samples per segment)")
-        if constraints.between_knots and result["success"] and path_clearance < constraints.safety_distance - CLEARANCE_TOLERANCE:
+        if (
+            constraints.between_knots
+            and result["success"]
+            and path_clearance < constraints.safety_distance - CLEARANCE_TOLERANCE
+        ):
             result["success"] = False
-            result["status"] += f"; clearance between the knots {path_clearance:.4g} m below d_s = {constraints.safety_distance:g} m"
+            result["status"] += (
+                f"; clearance between the knots {path_clearance:.4g} m below d_s = {constraints.safety_distance:g} m"
+            )
     result["safety_distance"] = constraints.safety_distance
     result["influence_distance"] = constraints.influence_distance
     result["scene"] = world.scene.name
@@ -106,8 +132,10 @@ def clearance_check(result, world, trajectory, constraints, times=None, maps=Non
     if result["success"] and clearance < constraints.safety_distance - CLEARANCE_TOLERANCE:
         result["success"] = False
         result["status"] += f"; clearance {clearance:.4g} m below d_s = {constraints.safety_distance:g} m"
-    print(f"  min clearance at the knots {clearance:.4f} m (d_s = {constraints.safety_distance:g} m), "
-          f"{world.queries} SceneGraph distance queries")
+    print(
+        f"  min clearance at the knots {clearance:.4f} m (d_s = {constraints.safety_distance:g} m), "
+        f"{world.queries} SceneGraph distance queries"
+    )
     return result
 
 
@@ -143,28 +171,52 @@ def show(options, scene, world, trajectory, path, vehicle, times=None, states=No
     meshcat = start_meshcat()
     draw_scene(meshcat, scene)
     draw_path(meshcat, f"{path}/path", trajectory.g, scene.planar, scene.plane_height)
-    replay_vehicle(meshcat, f"{path}/vehicle", vehicle, trajectory.g, trajectory.time if times is None else times,
-                   world.vehicle_geometry, scene.vehicle_color, scene.planar, scene.plane_height, scene=scene, states=states,
-                   controls=getattr(trajectory, "controls", None))
+    replay_vehicle(
+        meshcat,
+        f"{path}/vehicle",
+        vehicle,
+        trajectory.g,
+        trajectory.time if times is None else times,
+        world.vehicle_geometry,
+        scene.vehicle_color,
+        scene.planar,
+        scene.plane_height,
+        scene=scene,
+        states=states,
+        controls=getattr(trajectory, "controls", None),
+    )
     publish(meshcat, options.html, options.meshcat)
 
 
 def log_stage(stage):
     """One line per homotopy stage (a `progress` callback of `solve_by_continuation`)."""
-    print(f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
-          f"{stage.solve_time_s:.2f} s", flush=True)
+    print(
+        f"  homotopy λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations, "
+        f"{stage.solve_time_s:.2f} s",
+        flush=True,
+    )
 
 
 def stage_record(stage):
     """A homotopy stage in a result file: λ, verdict, iterations, time, status; for an accepted stage also
     its cost and trajectory (configurations, velocities, the full control vectors, h), so the chain can be
     replayed or a stage re-solved from the file."""
-    out = {"lambda": stage.lam, "success": stage.success, "iterations": stage.iterations, "solve_time_s": stage.solve_time_s,
-           "status": stage.status}
+    out = {
+        "lambda": stage.lam,
+        "success": stage.success,
+        "iterations": stage.iterations,
+        "solve_time_s": stage.solve_time_s,
+        "status": stage.status,
+    }
     trajectory = getattr(stage.solution, "trajectory", None)
     if stage.success and trajectory is not None:
-        out.update(cost=stage.solution.cost, configurations=trajectory.g, velocities=trajectory.xi,
-                   controls=trajectory.controls, h=trajectory.h)
+        out.update(
+            cost=stage.solution.cost,
+            configurations=trajectory.g,
+            velocities=trajectory.xi,
+            controls=trajectory.controls,
+            h=trajectory.h,
+        )
     return out
 
 
@@ -174,8 +226,15 @@ def continuation(program, problem, deform, solver, guess, solver_options=None, *
     from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
 
     try:
-        chain = solve_by_continuation(problem, deform, solver, initial_guess=guess, solver_options=solver_options,
-                                      progress=log_stage, **embed_options)
+        chain = solve_by_continuation(
+            problem,
+            deform,
+            solver,
+            initial_guess=guess,
+            solver_options=solver_options,
+            progress=log_stage,
+            **embed_options,
+        )
         stages, solution, failure = chain.stages, chain.solution, None
     except HomotopyFailure as error:
         stages, failure = error.stages, str(error)

@@ -220,9 +220,9 @@ def _casadi_solver(N, ipopt_options):
     p = SX.sym("p", 19)  # J (9, row-major), h, R_goal (9, row-major)
     J, h, R_goal = matrix(p[:9]), p[9], matrix(p[10:19])
     z = SX.sym("z", 15 * N)
-    xi = [z[15 * k: 15 * k + 3] for k in range(N)]
-    u = [z[15 * k + 3: 15 * k + 6] for k in range(N)]
-    R = [SX.eye(3)] + [matrix(z[15 * k + 6: 15 * k + 15]) for k in range(N)]
+    xi = [z[15 * k : 15 * k + 3] for k in range(N)]
+    u = [z[15 * k + 3 : 15 * k + 6] for k in range(N)]
+    R = [SX.eye(3)] + [matrix(z[15 * k + 6 : 15 * k + 15]) for k in range(N)]
 
     leaving = [casadi_dcay_inv(h * xi[k]).T @ (J @ xi[k]) - h / 2 * u[k] for k in range(N)]
     arriving = [casadi_dcay_inv(-h * xi[k]).T @ (J @ xi[k]) + h / 2 * u[k] for k in range(N)]
@@ -262,8 +262,10 @@ def casadi_dmoc(J, R_goal, N, T=1.0, guess=None, *, ipopt_options=None, toleranc
     guess = dmoc_guess(J, R_goal, N, T) if guess is None else guess
     xi0, u0, R0 = (np.asarray(guess[k], dtype=float) for k in ("xi", "u", "R"))
     if xi0.shape != (N, 3) or u0.shape != (N, 3) or R0.shape != (N + 1, 3, 3):
-        raise ValueError(f"guess shapes must be xi (N, 3), u (N, 3), R (N+1, 3, 3) for N = {N}, got "
-                         f"{xi0.shape}, {u0.shape}, {R0.shape}")
+        raise ValueError(
+            f"guess shapes must be xi (N, 3), u (N, 3), R (N+1, 3, 3) for N = {N}, got "
+            f"{xi0.shape}, {u0.shape}, {R0.shape}"
+        )
     z0 = np.hstack([xi0, u0, R0[1:].reshape(N, 9)]).ravel()
     parameters = np.concatenate([J.ravel(), [T / N], R_goal.ravel()])
 
@@ -278,8 +280,16 @@ def casadi_dmoc(J, R_goal, N, T=1.0, guess=None, *, ipopt_options=None, toleranc
     violation = max(dmoc_residuals(J, R_goal, T, xi, u, R))
     status = stats["return_status"]
     success = bool(status == "Solve_Succeeded" and violation <= tolerance)
-    return PeerSolution(success, f"IPOPT {status}", float(result["f"]), int(stats["iter_count"]), elapsed, build_time,
-                        violation, {"xi": xi, "u": u, "R": R, "return_status": status, "built": built})
+    return PeerSolution(
+        success,
+        f"IPOPT {status}",
+        float(result["f"]),
+        int(stats["iter_count"]),
+        elapsed,
+        build_time,
+        violation,
+        {"xi": xi, "u": u, "R": R, "return_status": status, "built": built},
+    )
 
 
 # ---------------------------------------------------------------------- peer 2: DirectCollocation
@@ -287,8 +297,14 @@ def quaternion_product(a, b):
     """a ⊗ b for quaternions (w, x, y, z); works on floats and Drake scalars."""
     w1, x1, y1, z1 = a
     w2, x2, y2, z2 = b
-    return np.array([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-                     w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+    return np.array(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ]
+    )
 
 
 def quaternion_rigid_body(J=DEFAULT_INERTIA):
@@ -358,8 +374,9 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
     J, R_goal, N, T = _check(J, R_goal, N, T)
     began = time.perf_counter()
     system = quaternion_rigid_body(J)
-    dircol = DirectCollocation(system, system.CreateDefaultContext(), num_time_samples=N + 1,
-                               minimum_time_step=T / N, maximum_time_step=T / N)
+    dircol = DirectCollocation(
+        system, system.CreateDefaultContext(), num_time_samples=N + 1, minimum_time_step=T / N, maximum_time_step=T / N
+    )
     prog = dircol.prog()
     u = dircol.input()
     dircol.AddRunningCost(0.5 * sum(v * v for v in u))
@@ -375,8 +392,9 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
     conjugate = q_goal * np.array([1.0, -1.0, -1.0, -1.0])
     M = np.column_stack([quaternion_product(conjugate, e)[1:] for e in np.eye(4)])
     prog.AddLinearEqualityConstraint(M, np.zeros(3), final[:4])
-    dircol.SetInitialTrajectory(PiecewisePolynomial.FirstOrderHold(times, inputs),
-                                PiecewisePolynomial.FirstOrderHold(times, states))
+    dircol.SetInitialTrajectory(
+        PiecewisePolynomial.FirstOrderHold(times, inputs), PiecewisePolynomial.FirstOrderHold(times, states)
+    )
     build_time = time.perf_counter() - began
 
     engine = SnoptSolver()
@@ -406,13 +424,19 @@ def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, t
     knot_states, knot_inputs = dircol.GetStateSamples(result).T, dircol.GetInputSamples(result).T
     input_trajectory = dircol.ReconstructInputTrajectory(result)
     details = {
-        "info": info, "moved": moved, "times": knot_times, "states": knot_states, "inputs": knot_inputs,
-        "input_trajectory": input_trajectory, "state_trajectory": dircol.ReconstructStateTrajectory(result),
+        "info": info,
+        "moved": moved,
+        "times": knot_times,
+        "states": knot_states,
+        "inputs": knot_inputs,
+        "input_trajectory": input_trajectory,
+        "state_trajectory": dircol.ReconstructStateTrajectory(result),
         "control": from_drake_trajectory(input_trajectory),
         "quaternion_norm_error": float(np.abs(np.linalg.norm(knot_states[:, :4], axis=1) - 1).max()),
     }
-    return PeerSolution(success, status, float(result.get_optimal_cost()), iterations, elapsed,
-                        build_time, violation, details)
+    return PeerSolution(
+        success, status, float(result.get_optimal_cost()), iterations, elapsed, build_time, violation, details
+    )
 
 
 # ---------------------------------------------------------------------- peer 3: Crocoddyl FDDP (optional)
@@ -455,7 +479,9 @@ def crocoddyl_fddp(J, R_goal, N, T=1.0, *, terminal_weight=1e8, max_iterations=2
             residual = crocoddyl.ResidualModelState(state, goal, actuation.nu)
             costs.addCost("goal", crocoddyl.CostModelResidual(state, residual), terminal_weight)
         else:
-            costs.addCost("effort", crocoddyl.CostModelResidual(state, crocoddyl.ResidualModelControl(state, actuation.nu)), 1.0)
+            costs.addCost(
+                "effort", crocoddyl.CostModelResidual(state, crocoddyl.ResidualModelControl(state, actuation.nu)), 1.0
+            )
         dynamics = crocoddyl.DifferentialActionModelFreeFwdDynamics(state, actuation, costs)
         if terminal:
             return crocoddyl.IntegratedActionModelEuler(dynamics, 0.0)
@@ -470,10 +496,18 @@ def crocoddyl_fddp(J, R_goal, N, T=1.0, *, terminal_weight=1e8, max_iterations=2
     end = np.asarray(solver.xs[-1])
     miss = float(np.abs(state.diff(end, goal)).max())
     u = np.array(solver.us)
-    effort = float(T / N / 2 * np.sum(u ** 2))
+    effort = float(T / N / 2 * np.sum(u**2))
     success = bool(converged and miss <= tolerance)
-    return PeerSolution(success, f"FDDP {'converged' if converged else 'stopped'} in {solver.iter} iterations, terminal miss {miss:.2g}",
-                        effort, int(solver.iter), elapsed, build, miss, {"u": u})
+    return PeerSolution(
+        success,
+        f"FDDP {'converged' if converged else 'stopped'} in {solver.iter} iterations, terminal miss {miss:.2g}",
+        effort,
+        int(solver.iter),
+        elapsed,
+        build,
+        miss,
+        {"u": u},
+    )
 
 
 # ---------------------------------------------------------------------- the accuracy metric
@@ -489,8 +523,9 @@ class PiecewiseControl:
         self.order = int(order)
         expected = len(self.breaks) - 1 + self.order
         if self.order not in (0, 1) or self.values.shape != (expected, 3) or np.any(np.diff(self.breaks) <= 0):
-            raise ValueError(f"order {order} needs increasing breaks and values ({expected}, 3), "
-                             f"got {self.values.shape}")
+            raise ValueError(
+                f"order {order} needs increasing breaks and values ({expected}, 3), got {self.values.shape}"
+            )
 
     def piece(self, k):
         a, b = self.breaks[k], self.breaks[k + 1]

@@ -54,8 +54,10 @@ def _timed(function):
 
 
 def _costs(records):
-    return [record["result"]["cost"] if record["status"] == "ok" and record["result"]["success"] else None
-            for record in records]
+    return [
+        record["result"]["cost"] if record["status"] == "ok" and record["result"]["success"] else None
+        for record in records
+    ]
 
 
 def _median_elapsed(records):
@@ -71,29 +73,40 @@ def bench(options):
         solves, N, count = 4, 8, 40
     if count < 4 * workers:
         raise ValueError(f"--trivial {count}, --workers {workers}: expected trivial ≥ 4 × workers")
-    tasks = [{"phase": "bench", "N": N, "goal_index": i, "method": "direct", "goal": goal.tolist()}
-             for i, goal in enumerate(monte_carlo.goals(solves, 1))]
+    tasks = [
+        {"phase": "bench", "N": N, "goal_index": i, "method": "direct", "goal": goal.tolist()}
+        for i, goal in enumerate(monte_carlo.goals(solves, 1))
+    ]
     keys = [f"solve-{i}" for i in range(solves)]
     small = list(range(2 * workers))
     repeats = 1 if options.quick else 3
-    print(f"batch-overhead: {solves} SO(3) direct solves at N = {N}, {count} trivial tasks, {workers} workers, "
-          f"{batch.available_cores()} cores")
+    print(
+        f"batch-overhead: {solves} SO(3) direct solves at N = {N}, {count} trivial tasks, {workers} workers, "
+        f"{batch.available_cores()} cores"
+    )
 
     monte_carlo.run_task(tasks[0])  # warm-up: this process's first solve pays one-time costs
     serial_s, serial = _timed(lambda: [batch.call(monte_carlo.run_task, task) for task in tasks])
     costs = {"serial": [r["result"]["cost"] if r["result"]["success"] else None for r in serial]}
     elapsed = {"serial": _median_elapsed(serial)}
-    pool_s, records = _timed(lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, workers=workers,
-                                                     progress=False))
+    pool_s, records = _timed(
+        lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, workers=workers, progress=False)
+    )
     costs["pool"], elapsed["pool"] = _costs(records), _median_elapsed(records)
 
     def pool_batch(items, out=None):
-        return _timed(lambda: batch.run_batch(trivial, items, keys=[str(i) for i in items], workers=workers, out=out,
-                                              progress=False))[0]
+        return _timed(
+            lambda: batch.run_batch(
+                trivial, items, keys=[str(i) for i in items], workers=workers, out=out, progress=False
+            )
+        )[0]
 
     def dask_batch(executor, items, out=None):
-        return _timed(lambda: batch.run_batch(trivial, items, keys=[str(i) for i in items], executor=executor, out=out,
-                                              progress=False))[0]
+        return _timed(
+            lambda: batch.run_batch(
+                trivial, items, keys=[str(i) for i in items], executor=executor, out=out, progress=False
+            )
+        )[0]
 
     items = list(range(count))
     with tempfile.TemporaryDirectory() as folder:
@@ -106,11 +119,13 @@ def bench(options):
         began = time.perf_counter()
         with batch.dask_executor("local", workers) as executor:
             cluster_start_s = time.perf_counter() - began
-            cold_s, records = _timed(lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, executor=executor,
-                                                             progress=False))
+            cold_s, records = _timed(
+                lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, executor=executor, progress=False)
+            )
             costs["dask_cold"], elapsed["dask_cold"] = _costs(records), _median_elapsed(records)
-            warm_s, records = _timed(lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, executor=executor,
-                                                             progress=False))
+            warm_s, records = _timed(
+                lambda: batch.run_batch(monte_carlo.run_task, tasks, keys=keys, executor=executor, progress=False)
+            )
             costs["dask_warm"], elapsed["dask_warm"] = _costs(records), _median_elapsed(records)
             dask_small_s = float(np.median([dask_batch(executor, small) for _ in range(repeats)]))
             dask_trivial_s = dask_batch(executor, items)
@@ -131,15 +146,35 @@ def bench(options):
     }
     modes = {"serial": serial_s, "pool": pool_s, "dask_cold": cold_s, "dask_warm": warm_s}
     speedups = {mode: serial_s / seconds for mode, seconds in modes.items()}
-    labels = {"serial": "serial, this process", "pool": f"local pool, {workers} processes (new pool)",
-              "dask_cold": f"LocalCluster, {workers} workers (new)", "dask_warm": f"LocalCluster, {workers} workers (warm)"}
+    labels = {
+        "serial": "serial, this process",
+        "pool": f"local pool, {workers} processes (new pool)",
+        "dask_cold": f"LocalCluster, {workers} workers (new)",
+        "dask_warm": f"LocalCluster, {workers} workers (warm)",
+    }
     print(f"  {'mode':<40} {'wall':>8} {'speed-up':>9} {'one solve, median':>18}")
     for mode, seconds in modes.items():
         print(f"  {labels[mode]:<40} {seconds:>7.2f}s {speedups[mode]:>8.2f}x {1e3 * elapsed[mode]:>16.1f}ms")
-    print(f"  same costs in every mode: {same}; LocalCluster start {cluster_start_s:.2f} s, close {cluster_close_s:.2f} s; "
-          f"local pool start-up (batch of {len(small)} trivial tasks) {pool_small_s:.2f} s")
+    print(
+        f"  same costs in every mode: {same}; LocalCluster start {cluster_start_s:.2f} s, "
+        f"close {cluster_close_s:.2f} s; "
+        f"local pool start-up (batch of {len(small)} trivial tasks) {pool_small_s:.2f} s"
+    )
     print("  per trivial task: " + ", ".join(f"{name} {1e3 * seconds:.2f} ms" for name, seconds in per_task.items()))
-    return {"benchmark": "batch-overhead", "quick": bool(options.quick), "cores": batch.available_cores(),
-            "workers": workers, "solves": solves, "N": N, "trivial_tasks": count, "wall_s": modes,
-            "speedup_vs_serial": speedups, "median_call_s": elapsed, "same_results": same, "cluster_start_s": cluster_start_s,
-            "cluster_close_s": cluster_close_s, "pool_startup_s": pool_small_s, "per_task_overhead_s": per_task}
+    return {
+        "benchmark": "batch-overhead",
+        "quick": bool(options.quick),
+        "cores": batch.available_cores(),
+        "workers": workers,
+        "solves": solves,
+        "N": N,
+        "trivial_tasks": count,
+        "wall_s": modes,
+        "speedup_vs_serial": speedups,
+        "median_call_s": elapsed,
+        "same_results": same,
+        "cluster_start_s": cluster_start_s,
+        "cluster_close_s": cluster_close_s,
+        "pool_startup_s": pool_small_s,
+        "per_task_overhead_s": per_task,
+    }

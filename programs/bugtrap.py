@@ -29,7 +29,9 @@ GOAL_RADIUS = 0.6
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="bugtrap", help="built-in scene name or a scene YAML path (default bugtrap)")
-    parser.add_argument("--vehicle", choices=("point-mass", "car"), default="point-mass", help="the vehicle (default point-mass)")
+    parser.add_argument(
+        "--vehicle", choices=("point-mass", "car"), default="point-mass", help="the vehicle (default point-mass)"
+    )
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
     _planning.add_knots_only_argument(parser)
     _planning.add_refine_argument(parser)

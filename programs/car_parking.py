@@ -38,11 +38,23 @@ def run(options):
     library = _planning.library("car-parking", model, options)
     start, goal_g = scene.start.configuration, scene.goal.configuration
     start_pose = model.element(start[:2, 2], float(np.arctan2(start[1, 0], start[0, 0])))
-    goal = GoalRegion(goal_g[:2, 2], GOAL_RADIUS, ("rest",), heading=float(np.arctan2(goal_g[1, 0], goal_g[0, 0])),
-                      heading_tolerance=HEADING_TOLERANCE)
+    goal = GoalRegion(
+        goal_g[:2, 2],
+        GOAL_RADIUS,
+        ("rest",),
+        heading=float(np.arctan2(goal_g[1, 0], goal_g[0, 0])),
+        heading_tolerance=HEADING_TOLERANCE,
+    )
     planner, at = _planning.plan("car-parking", library, world, start_pose, goal, options)
-    result = _planning.record("car-parking", scene, world, planner, at, options.margin,
-                              {"goal_radius": GOAL_RADIUS, "heading_tolerance": HEADING_TOLERANCE})
+    result = _planning.record(
+        "car-parking",
+        scene,
+        world,
+        planner,
+        at,
+        options.margin,
+        {"goal_radius": GOAL_RADIUS, "heading_tolerance": HEADING_TOLERANCE},
+    )
     _planning.summary("car-parking", result)
     _planning.show(options, scene, world, planner, "/car")
     return result

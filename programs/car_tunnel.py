@@ -28,9 +28,9 @@ from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, segment_t
 from dgmc_drake.homotopy import shrunk
 from dgmc_drake.lie import SE2
 from dgmc_drake.optimization import DiscreteUpdateProblem
-from dgmc_drake.vehicles import Car
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
+from dgmc_drake.vehicles import Car
 
 SUMMARY = "the car through the tunnel of disks and polygons, on its nonholonomic integrator (Fig. 5.1)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -42,8 +42,11 @@ CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1, between_knots=_scenes.BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
-    parser.add_argument("--homotopy", action="store_true",
-                        help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once")
+    parser.add_argument(
+        "--homotopy",
+        action="store_true",
+        help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once",
+    )
 
 
 class Solved:
@@ -73,10 +76,10 @@ def straight_guess(car, N, start, goal):
     """Torques that drive straight from rest to rest over the start–goal distance: bang–bang."""
     distance = float(np.linalg.norm(goal[:2, 2] - start[:2, 2]))
     T = car.h * N
-    inertia = car.wheel_inertia + car.wheel_radius ** 2 * car.mass
-    torque = min(4 * distance / (car.wheel_radius * T ** 2) * inertia, CONTROL_BOUNDS[1][0])
+    inertia = car.wheel_inertia + car.wheel_radius**2 * car.mass
+    torque = min(4 * distance / (car.wheel_radius * T**2) * inertia, CONTROL_BOUNDS[1][0])
     u = np.zeros((N, 2))
-    u[: N // 2, 0], u[N // 2:, 0] = torque, -torque
+    u[: N // 2, 0], u[N // 2 :, 0] = torque, -torque
     return u
 
 
@@ -93,9 +96,18 @@ def pose_problem(scene, world, N, duration, safety_distance, influence_distance=
         raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
     car = Car(h=duration / N)
     start = car.initial_state(scene.start.configuration)
-    problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, REST, control_bounds=CONTROL_BOUNDS,
-                                    state_bounds={13: (-STEERING, STEERING)})
-    constraints = add_clearance_constraints(problem, world, safety_distance, influence_distance, between_knots=between_knots)
+    problem = DiscreteUpdateProblem(
+        car,
+        N,
+        start,
+        scene.goal.configuration,
+        REST,
+        control_bounds=CONTROL_BOUNDS,
+        state_bounds={13: (-STEERING, STEERING)},
+    )
+    constraints = add_clearance_constraints(
+        problem, world, safety_distance, influence_distance, between_knots=between_knots
+    )
     guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
     return car, start, problem, constraints, guess
 
@@ -104,35 +116,71 @@ def solve(options, program, path):
     """The car's minimum-effort drive through ``options.scene`` (car-tunnel and car-traffic)."""
     N = options.N or 40
     scene, world = _scenes.load_world(program, options.scene)
-    car, start, problem, constraints, guess = pose_problem(scene, world, N, options.duration, options.safety_distance,
-                                                           options.influence_distance, options.between_knots or None)
+    car, start, problem, constraints, guess = pose_problem(
+        scene,
+        world,
+        N,
+        options.duration,
+        options.safety_distance,
+        options.influence_distance,
+        options.between_knots or None,
+    )
     guess_states = car.simulate(start, guess)
-    print(f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
-          f"its knots' clearance {world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m")
+    print(
+        f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
+        "its knots' clearance "
+        f"{world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m"
+    )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    _scenes.progress_log(
+        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
+    )
     stages = None
     if getattr(options, "homotopy", False):
-        solution, stages = _scenes.continuation(program, problem, growing_obstacles(scene, constraints), options.solver, guess)
+        solution, stages = _scenes.continuation(
+            program, problem, growing_obstacles(scene, constraints), options.solver, guess
+        )
         constraints.set_world(world)
     else:
         solution = problem.solve(options.solver, initial_guess=guess)
     states = car.simulate(start, solution.trajectory.controls)  # the independent re-check
     end = states[-1]
-    miss = max(float(np.abs(car.configuration(end) - scene.goal.configuration).max()), *(abs(end[i] - v) for i, v in REST.items()))
+    miss = max(
+        float(np.abs(car.configuration(end) - scene.goal.configuration).max()),
+        *(abs(end[i] - v) for i, v in REST.items()),
+    )
     success = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE)
-    status = solution.status + ("" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}")
-    print(f"{program}: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
-          f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}")
+    status = solution.status + (
+        "" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}"
+    )
+    print(
+        f"{program}: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
+        f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
+    )
     solved = Solved(states, car.h)
     result = {
-        "vehicle": "car", "group": "SE2", "map": "exp", "force_rule": "alpha-quadrature",
-        "solver": options.solver, "success": success, "status": status, "iterations": solution.iterations,
-        "solve_time_s": solution.solve_time_s, "N": N, "time": solved.time,
-        "configurations": states[:, :9], "velocities": states[:, 9:12], "shape": states[:, 12:14],
-        "shape_velocities": states[:, 14:16], "controls": solution.trajectory.controls, "cost": solution.cost,
-        "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
-        "parameters": car.parameters(), "scene": scene.name, "resimulation_error": miss,
+        "vehicle": "car",
+        "group": "SE2",
+        "map": "exp",
+        "force_rule": "alpha-quadrature",
+        "solver": options.solver,
+        "success": success,
+        "status": status,
+        "iterations": solution.iterations,
+        "solve_time_s": solution.solve_time_s,
+        "N": N,
+        "time": solved.time,
+        "configurations": states[:, :9],
+        "velocities": states[:, 9:12],
+        "shape": states[:, 12:14],
+        "shape_velocities": states[:, 14:16],
+        "controls": solution.trajectory.controls,
+        "cost": solution.cost,
+        "max_constraint_violation": solution.max_constraint_violation,
+        "min_clearance": None,
+        "parameters": car.parameters(),
+        "scene": scene.name,
+        "resimulation_error": miss,
         "control_names": list(car.control_names),
         "goal_tolerance": _dmoc.GOAL_TOLERANCE,
     }

@@ -83,14 +83,30 @@ CLEARANCE_TARGET = 0.8
 
 def add_arguments(parser):
     parser.add_argument("--seeds", type=bounded_int(1, 1000), default=50, help="gust seeds 0..S−1 (default 50)")
-    parser.add_argument("--gust", type=positive_float, default=0.3, help="the canyon's gust σ, m/s² per axis (default 0.3)")
-    parser.add_argument("--current", type=positive_float, default=2.0, help="the boat's current σ, N per axis (default 2)")
-    parser.add_argument("--horizon", type=bounded_int(2, 30), default=8, help="the canyon MPC's horizon, steps (default 8)")
-    parser.add_argument("--boat-horizon", type=bounded_int(2, 100), default=20, help="the boat MPC's horizon, steps (default 20: 2 s)")
-    parser.add_argument("--deadline", type=positive_float, default=None,
-                        help="discard MPC plans that take longer than this, s (default: none; the solve times are reported)")
-    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="any of canyon, boat, fhlqr (default all)")
-    parser.add_argument("--html", metavar="FILE.html", default=None, help="write a Meshcat replay of the canyon's first seed")
+    parser.add_argument(
+        "--gust", type=positive_float, default=0.3, help="the canyon's gust σ, m/s² per axis (default 0.3)"
+    )
+    parser.add_argument(
+        "--current", type=positive_float, default=2.0, help="the boat's current σ, N per axis (default 2)"
+    )
+    parser.add_argument(
+        "--horizon", type=bounded_int(2, 30), default=8, help="the canyon MPC's horizon, steps (default 8)"
+    )
+    parser.add_argument(
+        "--boat-horizon", type=bounded_int(2, 100), default=20, help="the boat MPC's horizon, steps (default 20: 2 s)"
+    )
+    parser.add_argument(
+        "--deadline",
+        type=positive_float,
+        default=None,
+        help="discard MPC plans that take longer than this, s (default: none; the solve times are reported)",
+    )
+    parser.add_argument(
+        "--cases", nargs="+", choices=CASES, default=list(CASES), help="any of canyon, boat, fhlqr (default all)"
+    )
+    parser.add_argument(
+        "--html", metavar="FILE.html", default=None, help="write a Meshcat replay of the canyon's first seed"
+    )
     parser.add_argument("--meshcat", action="store_true", help="show that replay in a live Meshcat")
 
 
@@ -122,10 +138,15 @@ def fly(vehicle, controller, start, steps, gust):
 def _mpc_figures(mpc, context, period):
     solves = mpc.solves(context)
     times = [s.solve_time_s for s in solves]
-    return {"solve_times_s": times, "iterations": [s.iterations for s in solves], "fallbacks": sum(not s.used for s in solves),
-            "failed": sum(not s.success for s in solves), "over_period": sum(t > period for t in times),
-            "deadline_missed": sum(s.deadline_missed for s in solves),
-            "reasons": sorted({s.reason.split(":")[0] for s in solves if not s.used})}
+    return {
+        "solve_times_s": times,
+        "iterations": [s.iterations for s in solves],
+        "fallbacks": sum(not s.used for s in solves),
+        "failed": sum(not s.success for s in solves),
+        "over_period": sum(t > period for t in times),
+        "deadline_missed": sum(s.deadline_missed for s in solves),
+        "reasons": sorted({s.reason.split(":")[0] for s in solves if not s.used}),
+    }
 
 
 # ---------------------------------------------------------------------- the canyon
@@ -148,8 +169,9 @@ def canyon_nominal(quick):
         return scene, world, DiscreteTrajectory(g, xi, controls, h), vehicle, float(stored["cost"])
     problem = helicopter_canyon.make_problem(scene, 30, (4.0, 20.0), 1.0)
     add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
-    solution = problem.solve("snopt", initial_guess=through_points(problem, scene.guide),
-                             solver_options=helicopter_canyon.SNOPT_OPTIONS)
+    solution = problem.solve(
+        "snopt", initial_guess=through_points(problem, scene.guide), solver_options=helicopter_canyon.SNOPT_OPTIONS
+    )
     if not solution.success:
         from dgmc_drake.cli import Failure
 
@@ -160,8 +182,15 @@ def canyon_nominal(quick):
 def canyon_tracker(vehicle, start, controls, clipped=True):
     """The canyon's `Tvlqr` along the nominal's controls from ``start`` (module docstring), its output clipped to the
     program's control bounds unless not ``clipped``."""
-    return Tvlqr(vehicle, start, controls, CANYON_Q, np.ones(4), Qf=10 * np.diag(CANYON_Q),
-                 control_bounds=helicopter_canyon.CONTROL_BOUNDS if clipped else None)
+    return Tvlqr(
+        vehicle,
+        start,
+        controls,
+        CANYON_Q,
+        np.ones(4),
+        Qf=10 * np.diag(CANYON_Q),
+        control_bounds=helicopter_canyon.CONTROL_BOUNDS if clipped else None,
+    )
 
 
 def canyon_mpc_problem(vehicle, trajectory, world, horizon):
@@ -169,16 +198,30 @@ def canyon_mpc_problem(vehicle, trajectory, world, horizon):
     and control bounds, the terrain's clearance between the knots; on a vehicle object of its own, whose wind
     carries the disturbance estimate."""
     model = type(vehicle)(**vehicle.parameters())
-    problem = DmocProblem(model, horizon, (trajectory.g[0], np.zeros(6)), None, h=trajectory.h, effort_weight=0.0,
-                          velocity_bounds=helicopter_canyon.rate_bounds(1.0), control_bounds=helicopter_canyon.CONTROL_BOUNDS)
+    problem = DmocProblem(
+        model,
+        horizon,
+        (trajectory.g[0], np.zeros(6)),
+        None,
+        h=trajectory.h,
+        effort_weight=0.0,
+        velocity_bounds=helicopter_canyon.rate_bounds(1.0),
+        control_bounds=helicopter_canyon.CONTROL_BOUNDS,
+    )
     add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
     return problem
 
 
 def mpc(problem, tracker, deadline=None):
     """The benchmark's `DmocMpc` on ``problem`` tracking ``tracker``: `MPC_OPTIONS`, `MPC_ITERATIONS`, offset-free."""
-    return DmocMpc(problem, tracker, deadline=deadline, solver_options=MPC_OPTIONS, max_iterations=MPC_ITERATIONS,
-                   estimate_disturbance=True)
+    return DmocMpc(
+        problem,
+        tracker,
+        deadline=deadline,
+        solver_options=MPC_OPTIONS,
+        max_iterations=MPC_ITERATIONS,
+        estimate_disturbance=True,
+    )
 
 
 def flight_figures(world, states, trajectory):
@@ -187,8 +230,12 @@ def flight_figures(world, states, trajectory):
     G, h, N = states[:, :16].reshape(-1, 4, 4), trajectory.h, trajectory.N
     lost = len(G) < N + 1
     clearance = _scenes.path_min_clearance(world, SE3.unchecked.tau("cay"), G, segment_twists(SE3, "cay", G), h)
-    return G, {"lost": lost, "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - trajectory.g[-1][:3, 3])),
-               "min_clearance_path_m": clearance, "collision": clearance < 0}
+    return G, {
+        "lost": lost,
+        "miss_m": None if lost else float(np.linalg.norm(G[-1, :3, 3] - trajectory.g[-1][:3, 3])),
+        "min_clearance_path_m": clearance,
+        "collision": clearance < 0,
+    }
 
 
 def canyon(options, seeds, quick):
@@ -197,7 +244,9 @@ def canyon(options, seeds, quick):
     scene, world, trajectory, vehicle, cost = canyon_nominal(quick)
     h, N = trajectory.h, trajectory.N
     start = np.concatenate([trajectory.g[0].ravel(), np.zeros(6)])  # the scene's start hover
-    print(f"  canyon: nominal N = {N}, h = {h:.4f} s, cost {cost:.2f} ({time.perf_counter() - began:.0f} s)", flush=True)
+    print(
+        f"  canyon: nominal N = {N}, h = {h:.4f} s, cost {cost:.2f} ({time.perf_counter() - began:.0f} s)", flush=True
+    )
     tvlqr = canyon_tracker(vehicle, start, trajectory.controls, clipped=False)
     horizon = options.horizon
     problem = canyon_mpc_problem(vehicle, trajectory, world, horizon)
@@ -226,10 +275,17 @@ def canyon(options, seeds, quick):
             if seed == 0:
                 flights[name] = G
         rows.append(row)
-        print(f"  canyon seed {seed}: " + "; ".join(
-            f"{name} " + ("lost (tumbling)" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
-            + f", clearance {row[name]['min_clearance_path_m']:.3f} m" for name in CANYON_CONTROLLERS)
-            + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s, {row['MPC']['fallbacks']} fallbacks", flush=True)
+        print(
+            f"  canyon seed {seed}: "
+            + "; ".join(
+                f"{name} "
+                + ("lost (tumbling)" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
+                + f", clearance {row[name]['min_clearance_path_m']:.3f} m"
+                for name in CANYON_CONTROLLERS
+            )
+            + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s, {row['MPC']['fallbacks']} fallbacks",
+            flush=True,
+        )
     summary = _summary(rows, CANYON_CONTROLLERS)
     summary["TVLQR unclipped"]["max_bound_excess"] = max(row["TVLQR unclipped"]["max_bound_excess"] for row in rows)
     for name in CANYON_CONTROLLERS:
@@ -237,9 +293,22 @@ def canyon(options, seeds, quick):
         summary[name]["lost"] = sum(row[name]["lost"] for row in rows)
     times = np.concatenate([row["MPC"]["solve_times_s"] for row in rows])
     summary["MPC"].update(_timing(times, h))
-    record = {"controllers": list(CANYON_CONTROLLERS), "N": N, "h": h, "duration": h * N, "nominal_cost": cost, "gust_sigma": options.gust,
-              "gust_correlation_time": GUST_CORRELATION_TIME, "safety_distance": SAFETY_DISTANCE, "horizon": horizon,
-              "horizon_s": horizon * h, "period_s": h, "deadline_s": options.deadline, "summary": summary, "seeds": rows}
+    record = {
+        "controllers": list(CANYON_CONTROLLERS),
+        "N": N,
+        "h": h,
+        "duration": h * N,
+        "nominal_cost": cost,
+        "gust_sigma": options.gust,
+        "gust_correlation_time": GUST_CORRELATION_TIME,
+        "safety_distance": SAFETY_DISTANCE,
+        "horizon": horizon,
+        "horizon_s": horizon * h,
+        "period_s": h,
+        "deadline_s": options.deadline,
+        "summary": summary,
+        "seeds": rows,
+    }
     return record, (scene, world, vehicle, trajectory, flights, h)
 
 
@@ -249,10 +318,16 @@ def _summary(rows, names):
     out = {}
     for name in names:
         values = [row[name] for row in rows]
-        misses = [np.inf if v["miss_m"] is None else v["miss_m"] for v in values]  # a lost flight misses by any distance
-        out[name] = {"failures": sum(bool(v["collision"] or v["lost"]) for v in values), "seeds": len(values),
-                     "median_miss_m": _finite_or_none(np.median(misses)), "max_miss_m": _finite_or_none(np.max(misses)),
-                     "min_clearance_m": float(min(v["min_clearance_path_m"] for v in values))}
+        misses = [
+            np.inf if v["miss_m"] is None else v["miss_m"] for v in values
+        ]  # a lost flight misses by any distance
+        out[name] = {
+            "failures": sum(bool(v["collision"] or v["lost"]) for v in values),
+            "seeds": len(values),
+            "median_miss_m": _finite_or_none(np.median(misses)),
+            "max_miss_m": _finite_or_none(np.max(misses)),
+            "min_clearance_m": float(min(v["min_clearance_path_m"] for v in values)),
+        }
     return out
 
 
@@ -261,9 +336,15 @@ def _finite_or_none(value):
 
 
 def _timing(times, period):
-    return {"solves": int(len(times)), "median_solve_s": float(np.median(times)), "p95_solve_s": float(np.percentile(times, 95)),
-            "max_solve_s": float(np.max(times)), "period_s": period, "within_period": float(np.mean(times <= period)),
-            "real_time_factor": float(np.median(times) / period)}
+    return {
+        "solves": int(len(times)),
+        "median_solve_s": float(np.median(times)),
+        "p95_solve_s": float(np.percentile(times, 95)),
+        "max_solve_s": float(np.max(times)),
+        "period_s": period,
+        "within_period": float(np.mean(times <= period)),
+        "real_time_factor": float(np.median(times) / period),
+    }
 
 
 # ---------------------------------------------------------------------- Drake's finite-horizon LQR
@@ -293,7 +374,7 @@ def raw_weights(vehicle, Q):
     q = np.zeros(16 + 6)
     weights = np.diag(Q)
     for a in range(3):
-        q[4 * a: 4 * a + 3] = np.mean(weights[:3]) / 2
+        q[4 * a : 4 * a + 3] = np.mean(weights[:3]) / 2
         q[4 * a + 3] = weights[3 + a]
     q[16:] = weights[6:]
     return np.diag(q)
@@ -304,7 +385,10 @@ def fhlqr(options, seeds, quick):
     on the tangent linearisation of the variational integrator, and Drake's `FiniteHorizonLinearQuadraticRegulator`
     on the continuous model (`ContinuousVehicle`, its raw state), x0 the nominal's first-order hold, u0 its
     controls' zero-order hold."""
-    from pydrake.systems.controllers import FiniteHorizonLinearQuadraticRegulator, FiniteHorizonLinearQuadraticRegulatorOptions
+    from pydrake.systems.controllers import (
+        FiniteHorizonLinearQuadraticRegulator,
+        FiniteHorizonLinearQuadraticRegulatorOptions,
+    )
     from pydrake.trajectories import PiecewisePolynomial
 
     from dgmc_drake.control.continuous import ContinuousVehicle
@@ -323,8 +407,9 @@ def fhlqr(options, seeds, quick):
     settings.u0 = PiecewisePolynomial.ZeroOrderHold(t, np.vstack([trajectory.controls, trajectory.controls[-1:]]).T)
     settings.Qf = raw_weights(vehicle, Qf)
     began = time.perf_counter()
-    result = FiniteHorizonLinearQuadraticRegulator(plant, plant.CreateDefaultContext(), 0.0, t[-1], raw_weights(vehicle, np.diag(CANYON_Q)),
-                                                   np.eye(4), settings)
+    result = FiniteHorizonLinearQuadraticRegulator(
+        plant, plant.CreateDefaultContext(), 0.0, t[-1], raw_weights(vehicle, np.diag(CANYON_Q)), np.eye(4), settings
+    )
     fhlqr_build = time.perf_counter() - began
     print(f"  fhlqr: TVLQR built in {tvlqr_build:.2f} s, Drake's FHLQR in {fhlqr_build:.1f} s", flush=True)
     names = ("TVLQR unclipped", "Drake FHLQR", "Drake FHLQR with k0")
@@ -332,18 +417,42 @@ def fhlqr(options, seeds, quick):
     for seed in range(seeds):
         row = {"seed": seed}
         for name in names:
-            controller = (canyon_tracker(vehicle, start, trajectory.controls, clipped=False) if name.startswith("TVLQR")
-                          else AffineLaw(result, vehicle.state_size, 4, affine=name.endswith("k0")))
-            states, _ = fly(vehicle, controller, start, N, OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed))
+            controller = (
+                canyon_tracker(vehicle, start, trajectory.controls, clipped=False)
+                if name.startswith("TVLQR")
+                else AffineLaw(result, vehicle.state_size, 4, affine=name.endswith("k0"))
+            )
+            states, _ = fly(
+                vehicle,
+                controller,
+                start,
+                N,
+                OrnsteinUhlenbeckForce(3, options.gust, GUST_CORRELATION_TIME, h, seed=seed),
+            )
             row[name] = flight_figures(world, states, trajectory)[1]
         rows.append(row)
-        print(f"  fhlqr seed {seed}: " + "; ".join(
-            f"{name} " + ("lost" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
-            + f", clearance {row[name]['min_clearance_path_m']:.3f} m" for name in names), flush=True)
+        print(
+            f"  fhlqr seed {seed}: "
+            + "; ".join(
+                f"{name} "
+                + ("lost" if row[name]["lost"] else f"miss {row[name]['miss_m']:.3f} m")
+                + f", clearance {row[name]['min_clearance_path_m']:.3f} m"
+                for name in names
+            ),
+            flush=True,
+        )
     summary = _summary(rows, names)
     summary["TVLQR unclipped"]["build_s"], summary["Drake FHLQR"]["build_s"] = tvlqr_build, fhlqr_build
-    return {"controllers": list(names), "N": N, "h": h, "gust_sigma": options.gust, "gust_correlation_time": GUST_CORRELATION_TIME,
-            "safety_distance": SAFETY_DISTANCE, "summary": summary, "seeds": rows}
+    return {
+        "controllers": list(names),
+        "N": N,
+        "h": h,
+        "gust_sigma": options.gust,
+        "gust_correlation_time": GUST_CORRELATION_TIME,
+        "safety_distance": SAFETY_DISTANCE,
+        "summary": summary,
+        "seeds": rows,
+    }
 
 
 # ---------------------------------------------------------------------- the boat
@@ -352,9 +461,15 @@ def boat(options, seeds, steps, horizon):
     vehicle = Boat(h=BOAT_H)
     rest = vehicle.initial_state()
     bounds = (np.full(2, -BOAT_THRUST), np.full(2, BOAT_THRUST))
-    tracker = Tvlqr(vehicle, rest, np.zeros((steps + horizon, 2)), BOAT_Q, BOAT_R, Qf=10 * np.diag(BOAT_Q), control_bounds=bounds)
-    problem = DmocProblem(Boat(h=BOAT_H), horizon, (np.eye(3), np.zeros(3)), None, h=BOAT_H, effort_weight=0.0, control_bounds=bounds)
-    hold = DiscreteTrajectory(np.repeat(np.eye(3)[None], steps + 1, axis=0), np.zeros((steps, 3)), np.zeros((steps, 2)), BOAT_H)
+    tracker = Tvlqr(
+        vehicle, rest, np.zeros((steps + horizon, 2)), BOAT_Q, BOAT_R, Qf=10 * np.diag(BOAT_Q), control_bounds=bounds
+    )
+    problem = DmocProblem(
+        Boat(h=BOAT_H), horizon, (np.eye(3), np.zeros(3)), None, h=BOAT_H, effort_weight=0.0, control_bounds=bounds
+    )
+    hold = DiscreteTrajectory(
+        np.repeat(np.eye(3)[None], steps + 1, axis=0), np.zeros((steps, 3)), np.zeros((steps, 2)), BOAT_H
+    )
     rows = []
     for seed in range(seeds):
         row = {"seed": seed}
@@ -362,32 +477,66 @@ def boat(options, seeds, steps, horizon):
             if name == "open loop":
                 controller = TrajectorySource(hold.controls_piecewise(vehicle))
             elif name == "TVLQR":
-                controller = Tvlqr(vehicle, rest, np.zeros((steps + horizon, 2)), BOAT_Q, BOAT_R, Qf=10 * np.diag(BOAT_Q),
-                                   control_bounds=bounds)
+                controller = Tvlqr(
+                    vehicle,
+                    rest,
+                    np.zeros((steps + horizon, 2)),
+                    BOAT_Q,
+                    BOAT_R,
+                    Qf=10 * np.diag(BOAT_Q),
+                    control_bounds=bounds,
+                )
             else:
                 controller = mpc(problem, tracker, options.deadline)
             current = OrnsteinUhlenbeckForce(2, options.current, CURRENT_CORRELATION_TIME, BOAT_H, seed=seed)
             states, context = fly(vehicle, controller, rest, steps, current)
             distance = np.linalg.norm(states[:, [2, 5]], axis=1)
-            figures = {"max_distance_m": float(distance.max()), "final_distance_m": float(distance[-1]),
-                       "rms_distance_m": float(np.sqrt(np.mean(distance ** 2))), "distance_m": distance.tolist()}
+            figures = {
+                "max_distance_m": float(distance.max()),
+                "final_distance_m": float(distance[-1]),
+                "rms_distance_m": float(np.sqrt(np.mean(distance**2))),
+                "distance_m": distance.tolist(),
+            }
             if name == "MPC":
                 figures.update(_mpc_figures(controller, context, BOAT_H))
             row[name] = figures
         rows.append(row)
-        print(f"  boat seed {seed}: " + "; ".join(f"{name} max {row[name]['max_distance_m']:.3f} m, final "
-                                                  f"{row[name]['final_distance_m']:.3f} m" for name in BOAT_CONTROLLERS)
-              + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s", flush=True)
+        print(
+            f"  boat seed {seed}: "
+            + "; ".join(
+                f"{name} max {row[name]['max_distance_m']:.3f} m, final {row[name]['final_distance_m']:.3f} m"
+                for name in BOAT_CONTROLLERS
+            )
+            + f"; MPC median solve {np.median(row['MPC']['solve_times_s']):.3f} s",
+            flush=True,
+        )
     summary = {}
     for name in BOAT_CONTROLLERS:
         final, largest = ([row[name][key] for row in rows] for key in ("final_distance_m", "max_distance_m"))
-        summary[name] = {"seeds": len(rows), "median_miss_m": float(np.median(final)), "max_miss_m": float(np.max(final)),
-                         "max_distance_m": float(np.max(largest)), "median_max_distance_m": float(np.median(largest)),
-                         "median_rms_distance_m": float(np.median([row[name]["rms_distance_m"] for row in rows]))}
+        summary[name] = {
+            "seeds": len(rows),
+            "median_miss_m": float(np.median(final)),
+            "max_miss_m": float(np.max(final)),
+            "max_distance_m": float(np.max(largest)),
+            "median_max_distance_m": float(np.median(largest)),
+            "median_rms_distance_m": float(np.median([row[name]["rms_distance_m"] for row in rows])),
+        }
     summary["MPC"].update(_timing(np.concatenate([row["MPC"]["solve_times_s"] for row in rows]), BOAT_H))
-    return {"controllers": list(BOAT_CONTROLLERS), "h": BOAT_H, "steps": steps, "duration": steps * BOAT_H, "current_sigma": options.current,
-            "current_correlation_time": CURRENT_CORRELATION_TIME, "horizon": horizon, "horizon_s": horizon * BOAT_H,
-            "period_s": BOAT_H, "thrust_limit": BOAT_THRUST, "deadline_s": options.deadline, "summary": summary, "seeds": rows}
+    return {
+        "controllers": list(BOAT_CONTROLLERS),
+        "h": BOAT_H,
+        "steps": steps,
+        "duration": steps * BOAT_H,
+        "current_sigma": options.current,
+        "current_correlation_time": CURRENT_CORRELATION_TIME,
+        "horizon": horizon,
+        "horizon_s": horizon * BOAT_H,
+        "period_s": BOAT_H,
+        "thrust_limit": BOAT_THRUST,
+        "deadline_s": options.deadline,
+        "summary": summary,
+        "seeds": rows,
+    }
 
 
 # ---------------------------------------------------------------------- the benchmark
@@ -398,18 +547,40 @@ def targets(record):
         s, d_s = record["canyon"]["summary"], record["canyon"]["safety_distance"]
         seeds = record["canyon"]["seeds"]
         for name in ("TVLQR unclipped", "TVLQR"):
-            out[f"{name}: seeds with a collision or lost"] = {"value": s[name]["failures"], "target": 0, "met": s[name]["failures"] == 0}
-        out["MPC: seeds with a collision or lost"] = {"value": s["MPC"]["failures"], "target": 0, "met": s["MPC"]["failures"] == 0}
+            out[f"{name}: seeds with a collision or lost"] = {
+                "value": s[name]["failures"],
+                "target": 0,
+                "met": s[name]["failures"] == 0,
+            }
+        out["MPC: seeds with a collision or lost"] = {
+            "value": s["MPC"]["failures"],
+            "target": 0,
+            "met": s["MPC"]["failures"] == 0,
+        }
         worst = s["MPC"]["max_miss_m"]
-        out["MPC: largest goal miss, m"] = {"value": worst, "target": MISS_TARGET,
-                                            "met": worst is not None and worst <= MISS_TARGET}
+        out["MPC: largest goal miss, m"] = {
+            "value": worst,
+            "target": MISS_TARGET,
+            "met": worst is not None and worst <= MISS_TARGET,
+        }
         low = min(row["MPC"]["min_clearance_path_m"] for row in seeds)
-        out["MPC: smallest path clearance / d_s"] = {"value": low / d_s, "target": CLEARANCE_TARGET, "met": low >= CLEARANCE_TARGET * d_s}
-        out["open loop: seeds with a collision or lost (more than half)"] = {"value": s["open loop"]["failures"], "target": len(seeds) / 2,
-                                                    "met": s["open loop"]["failures"] > len(seeds) / 2}
+        out["MPC: smallest path clearance / d_s"] = {
+            "value": low / d_s,
+            "target": CLEARANCE_TARGET,
+            "met": low >= CLEARANCE_TARGET * d_s,
+        }
+        out["open loop: seeds with a collision or lost (more than half)"] = {
+            "value": s["open loop"]["failures"],
+            "target": len(seeds) / 2,
+            "met": s["open loop"]["failures"] > len(seeds) / 2,
+        }
     if "boat" in record:
         timing = record["boat"]["summary"]["MPC"]
-        out["boat MPC: median solve / period"] = {"value": timing["real_time_factor"], "target": 1.0, "met": timing["real_time_factor"] <= 1.0}
+        out["boat MPC: median solve / period"] = {
+            "value": timing["real_time_factor"],
+            "target": 1.0,
+            "met": timing["real_time_factor"] <= 1.0,
+        }
     return out
 
 
@@ -422,7 +593,12 @@ def bench(options):
     if "fhlqr" in options.cases:
         record["fhlqr"] = fhlqr(options, seeds, options.quick)
     if "boat" in options.cases:
-        record["boat"] = boat(options, seeds, 30 if options.quick else 100, min(options.boat_horizon, 10) if options.quick else options.boat_horizon)
+        record["boat"] = boat(
+            options,
+            seeds,
+            30 if options.quick else 100,
+            min(options.boat_horizon, 10) if options.quick else options.boat_horizon,
+        )
     record["targets"] = targets(record)
     for name, target in record["targets"].items():
         value = "a flight lost" if target["value"] is None else f"{target['value']:.3g}"
@@ -432,8 +608,12 @@ def bench(options):
     return record
 
 
-REPLAY_COLORS = {"open loop": (0.85, 0.2, 0.2, 1.0), "TVLQR unclipped": (0.6, 0.3, 0.8, 1.0), "TVLQR": (0.2, 0.4, 0.9, 1.0),
-                 "MPC": (0.1, 0.7, 0.3, 1.0)}
+REPLAY_COLORS = {
+    "open loop": (0.85, 0.2, 0.2, 1.0),
+    "TVLQR unclipped": (0.6, 0.3, 0.8, 1.0),
+    "TVLQR": (0.2, 0.4, 0.9, 1.0),
+    "MPC": (0.1, 0.7, 0.3, 1.0),
+}
 
 
 def replay(options, scene, world, vehicle, trajectory, flights, h):
@@ -448,8 +628,17 @@ def replay(options, scene, world, vehicle, trajectory, flights, h):
     for name, G in flights.items():
         key = name.replace(" ", "_")
         draw_path(meshcat, f"/{key}/path", G, color=REPLAY_COLORS[name])
-        animation = replay_vehicle(meshcat, f"/{key}/vehicle", vehicle, G, h * np.arange(len(G)), world.vehicle_geometry,
-                                   REPLAY_COLORS[name], controls=trajectory.controls, animation=animation)
+        animation = replay_vehicle(
+            meshcat,
+            f"/{key}/vehicle",
+            vehicle,
+            G,
+            h * np.arange(len(G)),
+            world.vehicle_geometry,
+            REPLAY_COLORS[name],
+            controls=trajectory.controls,
+            animation=animation,
+        )
     publish(meshcat, options.html, options.meshcat)
 
 
@@ -470,14 +659,18 @@ def plot(record, directory):
     colors = {name: color[:3] for name, color in REPLAY_COLORS.items()}
     if "canyon" in record:
         canyon = record["canyon"]
-        figure, axes = plt.subplots(1, len(canyon["controllers"]), figsize=(4.6 * len(canyon["controllers"]), 4), sharey=True)
+        figure, axes = plt.subplots(
+            1, len(canyon["controllers"]), figsize=(4.6 * len(canyon["controllers"]), 4), sharey=True
+        )
         for axis, name in zip(axes, canyon["controllers"]):
             for row in canyon["seeds"]:
                 values = row[name]["clearance_knots_m"]
                 axis.plot(canyon["h"] * np.arange(len(values)), values, color=colors[name], alpha=0.3, lw=0.8)
             axis.axhline(canyon["safety_distance"], color="k", ls="--", lw=0.8, label="d_s")
             axis.axhline(0.0, color="k", lw=0.8)
-            axis.set(title=f"{name}: {canyon['summary'][name]['failures']}/{len(canyon['seeds'])} collisions", xlabel="t, s")
+            axis.set(
+                title=f"{name}: {canyon['summary'][name]['failures']}/{len(canyon['seeds'])} collisions", xlabel="t, s"
+            )
         axes[0].set(ylabel="clearance at the knots, m", ylim=(-2, 6))
         axes[0].legend(fontsize=8)
         figure.suptitle(f"canyon in gusts (σ = {canyon['gust_sigma']:g} m/s², {len(canyon['seeds'])} seeds)")
@@ -502,10 +695,20 @@ def plot(record, directory):
         for name in boat_record["controllers"]:
             for i, row in enumerate(boat_record["seeds"]):
                 values = row[name]["distance_m"]
-                axis.plot(boat_record["h"] * np.arange(len(values)), values, color=colors[name], alpha=0.3, lw=0.8,
-                          label=name if i == 0 else None)
-        axis.set(xlabel="t, s", ylabel="distance from the station, m", yscale="log",
-                 title=f"boat station keeping in a current (σ = {boat_record['current_sigma']:g} N)")
+                axis.plot(
+                    boat_record["h"] * np.arange(len(values)),
+                    values,
+                    color=colors[name],
+                    alpha=0.3,
+                    lw=0.8,
+                    label=name if i == 0 else None,
+                )
+        axis.set(
+            xlabel="t, s",
+            ylabel="distance from the station, m",
+            yscale="log",
+            title=f"boat station keeping in a current (σ = {boat_record['current_sigma']:g} N)",
+        )
         axis.legend(fontsize=8)
         figure.tight_layout()
         paths.append(save_png(figure, Path(directory) / "closed_loop_boat.png", dpi=110))

@@ -37,7 +37,7 @@ of them alike; ratios are what to read, absolute times on a shared 2-core machin
   work-precision table: at each accuracy 1e-2..1e-8 rad, the fastest method to reach it (the fastest of
   its resolutions whose median error is at most that).
 
-The record's ``targets`` compares the measurements with the targets of the speed work (README, DMOC).
+The record's ``targets`` compares the measurements with the targets of the speed work (docs/cli.md).
 ``--quick`` runs a small version of every section (for tests), not a measurement.
 """
 
@@ -55,8 +55,8 @@ import numpy as np
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.programs import _dmoc_cases as cases
 from dgmc_drake.programs import _so3_peers as peers
-from dgmc_drake.programs._options import bounded_int, count, number_list, optional_count
 from dgmc_drake.programs import so3_monte_carlo
+from dgmc_drake.programs._options import bounded_int, count, number_list, optional_count
 
 SUMMARY = "DMOC speed: ours vs CasADi, Crocoddyl and an earlier revision; the canyon; Galerkin vs DirectCollocation"
 REFERENCE = "2b1a10c"
@@ -68,14 +68,30 @@ OURS = ("midpoint", "galerkin2", "galerkin3")
 
 def add_arguments(parser):
     parser.add_argument("--goals", type=count, default=10, help="SO(3) goals at --N (default 10)")
-    parser.add_argument("--N", type=bounded_int(4, MAX_SEGMENTS), default=64, help="resolution of the SO(3) section (default 64)")
-    parser.add_argument("--canyon-runs", type=optional_count, default=2, help="canyon solves per implementation (default 2; 0 skips)")
-    parser.add_argument("--monte-carlo", type=optional_count, default=500, help="Monte Carlo goals at N = 100 (default 500; 0 skips)")
-    parser.add_argument("--sweep", type=number_list(bounded_int(4, MAX_SEGMENTS)), default="8,16,32,64,128",
-                        help="resolutions of the sweep (default 8,16,32,64,128)")
-    parser.add_argument("--sweep-goals", type=optional_count, default=5, help="goals per resolution in the sweep (default 5; 0 skips)")
-    parser.add_argument("--reference", default=None, help=f"git revision of the reference implementation (default {REFERENCE}; "
-                        "without a git checkout the default is skipped, an explicit one is an error)")
+    parser.add_argument(
+        "--N", type=bounded_int(4, MAX_SEGMENTS), default=64, help="resolution of the SO(3) section (default 64)"
+    )
+    parser.add_argument(
+        "--canyon-runs", type=optional_count, default=2, help="canyon solves per implementation (default 2; 0 skips)"
+    )
+    parser.add_argument(
+        "--monte-carlo", type=optional_count, default=500, help="Monte Carlo goals at N = 100 (default 500; 0 skips)"
+    )
+    parser.add_argument(
+        "--sweep",
+        type=number_list(bounded_int(4, MAX_SEGMENTS)),
+        default="8,16,32,64,128",
+        help="resolutions of the sweep (default 8,16,32,64,128)",
+    )
+    parser.add_argument(
+        "--sweep-goals", type=optional_count, default=5, help="goals per resolution in the sweep (default 5; 0 skips)"
+    )
+    parser.add_argument(
+        "--reference",
+        default=None,
+        help=f"git revision of the reference implementation (default {REFERENCE}; "
+        "without a git checkout the default is skipped, an explicit one is an error)",
+    )
     parser.add_argument("--no-reference", action="store_true", help="skip the reference implementation")
 
 
@@ -90,8 +106,11 @@ class Reference:
             raise RuntimeError(f"no git checkout at {root}: the reference needs the repository (or --no-reference)")
         self.folder = Path(tempfile.mkdtemp(prefix="dgmc-reference-"))
         try:
-            archive = subprocess.run(["git", "-C", str(root), "archive", revision, "dgmc_drake", "programs", "scenes"],
-                                     check=True, capture_output=True).stdout
+            archive = subprocess.run(
+                ["git", "-C", str(root), "archive", revision, "dgmc_drake", "programs", "scenes"],
+                check=True,
+                capture_output=True,
+            ).stdout
             subprocess.run(["tar", "-x", "-C", str(self.folder)], input=archive, check=True)
         except subprocess.CalledProcessError as error:
             shutil.rmtree(self.folder, ignore_errors=True)
@@ -101,9 +120,15 @@ class Reference:
             shutil.move(str(self.folder / name), str(package / name))
         self.revision = revision
         environment = {**os.environ, "PYTHONPATH": str(self.folder)}
-        self.process = subprocess.Popen([sys.executable, str(Path(cases.__file__))], stdin=subprocess.PIPE,
-                                        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, env=environment,
-                                        cwd=str(self.folder))
+        self.process = subprocess.Popen(
+            [sys.executable, str(Path(cases.__file__))],
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.DEVNULL,
+            text=True,
+            env=environment,
+            cwd=str(self.folder),
+        )
         ready = json.loads(self.process.stdout.readline() or "{}")
         if not str(ready.get("package", "")).startswith(str(package)):
             self.close()
@@ -136,14 +161,25 @@ def _ratio(a, b):
 
 def _casadi(goal, N):
     solution = peers.casadi_dmoc(cases.INERTIA, goal, N, cases.DURATION)
-    return {"solve_ms": 1e3 * solution.solve_time_s, "cost": solution.cost, "success": solution.success,
-            "iterations": solution.iterations, "status": solution.status}
+    return {
+        "solve_ms": 1e3 * solution.solve_time_s,
+        "cost": solution.cost,
+        "success": solution.success,
+        "iterations": solution.iterations,
+        "status": solution.status,
+    }
 
 
 def _crocoddyl(goal, N):
     solution = peers.crocoddyl_fddp(cases.INERTIA, goal, N, cases.DURATION)
-    return {"solve_ms": 1e3 * solution.solve_time_s, "cost": solution.cost, "success": solution.success,
-            "iterations": solution.iterations, "status": solution.status, "u": solution.details["u"]}
+    return {
+        "solve_ms": 1e3 * solution.solve_time_s,
+        "cost": solution.cost,
+        "success": solution.success,
+        "iterations": solution.iterations,
+        "status": solution.status,
+        "u": solution.details["u"],
+    }
 
 
 def so3_section(goals, N, reference, crocoddyl):
@@ -161,7 +197,9 @@ def so3_section(goals, N, reference, crocoddyl):
             run = _crocoddyl(goal, N)
             run.pop("u")
             runs["crocoddyl"].append(run)
-        line = ", ".join(f"{name} {run[-1].get('build_ms', 0) + run[-1]['solve_ms']:.0f} ms" for name, run in runs.items() if run)
+        line = ", ".join(
+            f"{name} {run[-1].get('build_ms', 0) + run[-1]['solve_ms']:.0f} ms" for name, run in runs.items() if run
+        )
         print(f"  so3 goal {index}: {line}", flush=True)
     splits = {"ours": cases.so3(goals[0], N, split=True)["snopt"]}  # where SNOPT's time goes, on the first goal
     if reference is not None:
@@ -170,8 +208,11 @@ def so3_section(goals, N, reference, crocoddyl):
     for name, rows in runs.items():
         if not rows:
             continue
-        row = {"runs": len(rows), "successes": sum(bool(r.get("success")) for r in rows),
-               "median_solve_ms": _median([r["solve_ms"] for r in rows])}
+        row = {
+            "runs": len(rows),
+            "successes": sum(bool(r.get("success")) for r in rows),
+            "median_solve_ms": _median([r["solve_ms"] for r in rows]),
+        }
         if name in splits:
             row["snopt_split_first_goal"] = splits[name]
         if "build_ms" in rows[0]:
@@ -187,11 +228,15 @@ def so3_section(goals, N, reference, crocoddyl):
     for row in summary.values():
         row["total_vs_casadi"] = _ratio(row["median_total_ms"], casadi)
     if runs["reference"]:
-        summary["ours"]["speedup_vs_reference"] = _median([r["build_ms"] + r["solve_ms"] for r in runs["reference"]]) / summary["ours"]["median_total_ms"]
+        summary["ours"]["speedup_vs_reference"] = (
+            _median([r["build_ms"] + r["solve_ms"] for r in runs["reference"]]) / summary["ours"]["median_total_ms"]
+        )
         summary["ours"]["max_relative_cost_difference_vs_reference"] = max(
-            abs(a["cost"] - b["cost"]) / abs(b["cost"]) for a, b in zip(runs["ours"], runs["reference"]))
+            abs(a["cost"] - b["cost"]) / abs(b["cost"]) for a, b in zip(runs["ours"], runs["reference"])
+        )
     summary["ours"]["max_relative_cost_difference_vs_casadi"] = max(
-        abs(a["cost"] - b["cost"]) / abs(b["cost"]) for a, b in zip(runs["ours"], runs["casadi"]))
+        abs(a["cost"] - b["cost"]) / abs(b["cost"]) for a, b in zip(runs["ours"], runs["casadi"])
+    )
     return {"N": N, "goals": len(goals), "methods": summary, "runs": runs}
 
 
@@ -201,18 +246,29 @@ def canyon_section(runs, reference):
         rows["ours"].append(cases.canyon(split=index == 0))
         if reference is not None:
             rows["reference"].append(reference("canyon", split=index == 0))
-        print("  canyon run {}: {}".format(index, ", ".join(
-            f"{name} {r[-1]['solve_ms'] / 1e3:.1f} s (cost {r[-1].get('cost', float('nan')):.4f})" for name, r in rows.items() if r)), flush=True)
+        print(
+            "  canyon run {}: {}".format(
+                index,
+                ", ".join(
+                    f"{name} {r[-1]['solve_ms'] / 1e3:.1f} s (cost {r[-1].get('cost', float('nan')):.4f})"
+                    for name, r in rows.items()
+                    if r
+                ),
+            ),
+            flush=True,
+        )
     summary = {}
     for name, items in rows.items():
         if not items:
             continue
         evaluation = [r["evaluation"] for r in items if "evaluation" in r]
         summary[name] = {
-            "runs": len(items), "successes": sum(bool(r.get("success")) for r in items),
+            "runs": len(items),
+            "successes": sum(bool(r.get("success")) for r in items),
             "median_solve_s": _median([r["solve_ms"] / 1e3 for r in items]),
             "median_iterations": _median([r["iterations"] for r in items]),
-            "cost": items[-1].get("cost"), "min_clearance": items[-1].get("min_clearance"),
+            "cost": items[-1].get("cost"),
+            "min_clearance": items[-1].get("min_clearance"),
             "goal_error": items[-1].get("goal_error"),
             "dynamics_ms": _median([e["dynamics_ms"] for e in evaluation]),
             "clearance_ms": _median([e["clearance_ms"] for e in evaluation]),
@@ -220,8 +276,12 @@ def canyon_section(runs, reference):
         summary[name]["dynamics_over_clearance"] = _ratio(summary[name]["dynamics_ms"], summary[name]["clearance_ms"])
         summary[name]["snopt_split_first_run"] = items[0].get("snopt")
     if rows["reference"]:
-        summary["ours"]["speedup_vs_reference"] = _ratio(summary["reference"]["median_solve_s"], summary["ours"]["median_solve_s"])
-        summary["ours"]["relative_cost_difference_vs_reference"] = abs(summary["ours"]["cost"] - summary["reference"]["cost"]) / abs(summary["reference"]["cost"])
+        summary["ours"]["speedup_vs_reference"] = _ratio(
+            summary["reference"]["median_solve_s"], summary["ours"]["median_solve_s"]
+        )
+        summary["ours"]["relative_cost_difference_vs_reference"] = abs(
+            summary["ours"]["cost"] - summary["reference"]["cost"]
+        ) / abs(summary["reference"]["cost"])
     return {"summary": summary, "runs": rows}
 
 
@@ -241,9 +301,18 @@ def monte_carlo_section(goals):
     summary = {}
     for name, rows in runs.items():
         ok = [r["time_s"] for r in rows if r["success"]]
-        failures = [{"goal": index, "status": r["status"], "goal_error": r.get("goal_error")} for index, r in enumerate(rows) if not r["success"]]
-        summary[name] = {"runs": len(rows), "successes": len(ok), "median_ms": 1e3 * float(np.median(ok)) if ok else None,
-                         "p90_ms": 1e3 * float(np.percentile(ok, 90)) if ok else None, "failures": failures[:10]}
+        failures = [
+            {"goal": index, "status": r["status"], "goal_error": r.get("goal_error")}
+            for index, r in enumerate(rows)
+            if not r["success"]
+        ]
+        summary[name] = {
+            "runs": len(rows),
+            "successes": len(ok),
+            "median_ms": 1e3 * float(np.median(ok)) if ok else None,
+            "p90_ms": 1e3 * float(np.percentile(ok, 90)) if ok else None,
+            "failures": failures[:10],
+        }
     for row in summary.values():
         row["median_vs_casadi"] = _ratio(row["median_ms"], summary["casadi"]["median_ms"])
         row["p90_vs_casadi"] = _ratio(row["p90_ms"], summary["casadi"]["p90_ms"])
@@ -257,7 +326,11 @@ def _sweep_run(method, goal, N):
         solver_options = None if method == "midpoint" else so3_monte_carlo.ACCURACY_SNOPT_OPTIONS
         result = so3_monte_carlo._direct(goal, N, solver_options, **options)
         controls = result["controls"]
-        hold = peers.zero_order_hold(controls) if method == "midpoint" else peers.first_order_hold(np.linspace(0, 1, len(controls)), controls)
+        hold = (
+            peers.zero_order_hold(controls)
+            if method == "midpoint"
+            else peers.first_order_hold(np.linspace(0, 1, len(controls)), controls)
+        )
         time_s, success = result["time_s"], result["success"]
     elif method == "casadi":
         solution = peers.casadi_dmoc(cases.INERTIA, goal, N, cases.DURATION)
@@ -282,18 +355,32 @@ def sweep_section(resolutions, goals, crocoddyl):
                 runs[method].append(_sweep_run(method, goal, N))
         row = {"N": N}
         for method, items in runs.items():
-            row[method] = {"median_ms": _median([t for t, _, ok in items if ok]), "median_error_rad": _median([e for _, e, ok in items if ok]),
-                           "successes": sum(ok for _, _, ok in items), "runs": len(items)}
+            row[method] = {
+                "median_ms": _median([t for t, _, ok in items if ok]),
+                "median_error_rad": _median([e for _, e, ok in items if ok]),
+                "successes": sum(ok for _, _, ok in items),
+                "runs": len(items),
+            }
         row["galerkin3_over_dircol_time"] = _ratio(row["galerkin3"]["median_ms"], row["dircol"]["median_ms"])
         table.append(row)
-        print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['median_ms']:.0f} ms / {row[m]['median_error_rad'] or float('nan'):.1e} rad"
-                                            for m in methods if row[m]["median_ms"] is not None), flush=True)
+        print(
+            f"  sweep N={N}: "
+            + ", ".join(
+                f"{m} {row[m]['median_ms']:.0f} ms / {row[m]['median_error_rad'] or float('nan'):.1e} rad"
+                for m in methods
+                if row[m]["median_ms"] is not None
+            ),
+            flush=True,
+        )
     fastest = []
     for level in ACCURACY_LEVELS:
         best = {}
         for method in methods:
-            times = [row[method]["median_ms"] for row in table
-                     if row[method]["median_error_rad"] is not None and row[method]["median_error_rad"] <= level]
+            times = [
+                row[method]["median_ms"]
+                for row in table
+                if row[method]["median_error_rad"] is not None and row[method]["median_error_rad"] <= level
+            ]
             if times:
                 best[method] = min(times)
         winner = min(best, key=best.get) if best else None
@@ -302,12 +389,16 @@ def sweep_section(resolutions, goals, crocoddyl):
 
 
 def targets(record):
-    """The measured values against the speed targets (README, DMOC); a target whose section did not run is absent."""
+    """The measured values against the speed targets (docs/cli.md); a target whose section did not run is absent."""
     found = {}
 
     def add(name, value, limit, better="below"):
         if value is not None:
-            found[name] = {"value": value, "target": limit, "met": bool(value <= limit if better == "below" else value >= limit)}
+            found[name] = {
+                "value": value,
+                "target": limit,
+                "met": bool(value <= limit if better == "below" else value >= limit),
+            }
 
     so3 = record.get("so3", {}).get("methods", {})
     if "ours" in so3:
@@ -317,7 +408,12 @@ def targets(record):
     monte_carlo = record.get("monte_carlo", {}).get("methods", {})
     if monte_carlo:
         add("monte carlo direct median / CasADi", monte_carlo["direct"]["median_vs_casadi"], 3.0)
-        add("monte carlo hybrid success", monte_carlo["hybrid"]["successes"] / max(monte_carlo["hybrid"]["runs"], 1), 1.0, "above")
+        add(
+            "monte carlo hybrid success",
+            monte_carlo["hybrid"]["successes"] / max(monte_carlo["hybrid"]["runs"], 1),
+            1.0,
+            "above",
+        )
         add("monte carlo hybrid median / CasADi", monte_carlo["hybrid"]["median_vs_casadi"], 0.5)
         add("monte carlo hybrid p90 / CasADi p90", monte_carlo["hybrid"]["p90_vs_casadi"], 1.0)
     canyon = record.get("canyon", {}).get("summary", {})
@@ -328,7 +424,9 @@ def targets(record):
         add("canyon re-simulated goal error", canyon["ours"]["goal_error"], 1e-4)
     sweep = record.get("sweep", {})
     if sweep:
-        ratios = [row["galerkin3_over_dircol_time"] for row in sweep["rows"] if row["galerkin3_over_dircol_time"] is not None]
+        ratios = [
+            row["galerkin3_over_dircol_time"] for row in sweep["rows"] if row["galerkin3_over_dircol_time"] is not None
+        ]
         add("Galerkin (s = 3) / DirectCollocation time per knot, worst N", max(ratios) if ratios else None, 2.0)
         wins = [level["ours_fastest"] for level in sweep["work_precision"] if level["fastest"] is not None]
         add("accuracies where one of ours is fastest (fraction)", sum(wins) / len(wins) if wins else None, 1.0, "above")
@@ -350,11 +448,18 @@ def bench(options):
             if options.reference is not None:
                 raise ValueError(f"--reference {options.reference!r}: {error}") from None
             print(f"dmoc-speed: no reference implementation: {error}")
-    record = {"benchmark": "dmoc-speed", "reference": None if reference is None else revision,
-              "crocoddyl": crocoddyl, "date": time.strftime("%Y-%m-%d"), "cpus": os.cpu_count()}
+    record = {
+        "benchmark": "dmoc-speed",
+        "reference": None if reference is None else revision,
+        "crocoddyl": crocoddyl,
+        "date": time.strftime("%Y-%m-%d"),
+        "cpus": os.cpu_count(),
+    }
     try:
         goals = so3_monte_carlo.goals(goal_count, 1)
-        print(f"dmoc-speed: SO(3) at N = {N}, {goal_count} goals" + ("" if reference is None else f", against {revision}"))
+        print(
+            f"dmoc-speed: SO(3) at N = {N}, {goal_count} goals" + ("" if reference is None else f", against {revision}")
+        )
         record["so3"] = so3_section(goals, N, reference, crocoddyl)
         if canyon_runs:
             print(f"dmoc-speed: the canyon, {canyon_runs} run(s) each")
@@ -394,13 +499,19 @@ def plot(record, directory):
         N = [row["N"] for row in rows if row[method]["median_ms"] is not None]
         times = [row[method]["median_ms"] for row in rows if row[method]["median_ms"] is not None]
         axes[0].loglog(N, times, "o-", label=method)
-        pairs = [(row[method]["median_error_rad"], row[method]["median_ms"]) for row in rows
-                 if row[method]["median_ms"] is not None and row[method]["median_error_rad"]]
+        pairs = [
+            (row[method]["median_error_rad"], row[method]["median_ms"])
+            for row in rows
+            if row[method]["median_ms"] is not None and row[method]["median_error_rad"]
+        ]
         if pairs:
             axes[1].loglog(*zip(*pairs), "o-", label=method)
     axes[0].set(xlabel="N", ylabel="median solve time, ms", title="SO(3) reorientation: time against N")
-    axes[1].set(xlabel="terminal orientation error, rad (re-simulated on the continuous body)", ylabel="median solve time, ms",
-                title="work-precision")
+    axes[1].set(
+        xlabel="terminal orientation error, rad (re-simulated on the continuous body)",
+        ylabel="median solve time, ms",
+        title="work-precision",
+    )
     axes[1].invert_xaxis()
     for axis in axes:
         axis.legend(fontsize=8)

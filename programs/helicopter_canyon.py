@@ -9,7 +9,8 @@ flies between two hover states of the scene (at rest) with minimum control effor
 a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain along
 its whole path g_k τ(s h ξ_k), s ∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` =
 ``--between-knots`` samples per segment; 0: at the knots only): SceneGraph signed distances between the
-helicopter's fuselage box and rotor disk and the terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide
+helicopter's fuselage box and rotor disk and the terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess
+flies through the scene's guide
 point (the northern passage round the mountain) with matching forces; the solver then shapes it.
 
 ``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
@@ -21,7 +22,8 @@ Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the b
 rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
 
 Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator
-reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph clearance at every knot
+reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph
+clearance at every knot
 (and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
 min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and
 the per-evaluation cost (ms) of the clearance constraints against the rest of the program.
@@ -33,9 +35,9 @@ from dgmc_drake.geometry import add_clearance_constraints
 from dgmc_drake.homotopy import mountain_centre
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
-from dgmc_drake.vehicles import Helicopter
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
+from dgmc_drake.vehicles import Helicopter
 
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -64,13 +66,24 @@ Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375
 
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=_scenes.BETWEEN_KNOTS)
-    parser.add_argument("--duration-bounds", type=positive_float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
-                        help="bounds of the free final time, s (default 4 20)")
-    parser.add_argument("--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
+    parser.add_argument(
+        "--duration-bounds",
+        type=positive_float,
+        nargs=2,
+        default=(4.0, 20.0),
+        metavar=("T_MIN", "T_MAX"),
+        help="bounds of the free final time, s (default 4 20)",
+    )
+    parser.add_argument(
+        "--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)"
+    )
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
-    parser.add_argument("--homotopy", action="store_true",
-                        help="start from the straight guess with the terrain convexified round the mountain "
-                             "(ρ^λ = λ|q − q₁| + (1 − λ)ρ, Sec. 5.3.1.1) and restore it")
+    parser.add_argument(
+        "--homotopy",
+        action="store_true",
+        help="start from the straight guess with the terrain convexified round the mountain "
+        "(ρ^λ = λ|q − q₁| + (1 − λ)ρ, Sec. 5.3.1.1) and restore it",
+    )
 
 
 def make_problem(scene, N, duration_bounds, max_rate, map="cay"):
@@ -85,8 +98,15 @@ def make_problem(scene, N, duration_bounds, max_rate, map="cay"):
     zero = np.zeros(6)
     start = (scene.start.configuration, zero if scene.start.velocity is None else scene.start.velocity)
     goal = (scene.goal.configuration, zero if scene.goal.velocity is None else scene.goal.velocity)
-    return DmocProblem(helicopter, N, start, goal, duration=tuple(duration_bounds), velocity_bounds=rate_bounds(max_rate),
-                       control_bounds=CONTROL_BOUNDS)
+    return DmocProblem(
+        helicopter,
+        N,
+        start,
+        goal,
+        duration=tuple(duration_bounds),
+        velocity_bounds=rate_bounds(max_rate),
+        control_bounds=CONTROL_BOUNDS,
+    )
 
 
 def rate_bounds(max_rate):
@@ -98,29 +118,50 @@ def rate_bounds(max_rate):
 def run(options):
     program = "helicopter-canyon"
     if options.duration_bounds[0] > options.duration_bounds[1]:
-        raise ValueError(f"--duration-bounds: T_MIN must be at most T_MAX, got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}")
+        raise ValueError(
+            "--duration-bounds: T_MIN must be at most T_MAX, "
+            f"got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}"
+        )
     N = options.N or 30
     scene, world = _scenes.load_world(program, options.scene)
     problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
-    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance,
-                                            between_knots=options.between_knots or None)
+    constraints = add_clearance_constraints(
+        problem, world, options.safety_distance, options.influence_distance, between_knots=options.between_knots or None
+    )
     homotopy = getattr(options, "homotopy", False)
-    guess = through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
-    print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
-          f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
-          + ("the straight guess, " if homotopy or scene.guide is None else f"guess through {len(scene.guide)} guide point(s), ")
-          + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
+    guess = (
+        through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
+    )
+    print(
+        f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
+        f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), "
+        f"|ω| ≤ {options.max_rate:g} rad/s; "
+        + (
+            "the straight guess, "
+            if homotopy or scene.guide is None
+            else f"guess through {len(scene.guide)} guide point(s), "
+        )
+        + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m"
+    )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    _scenes.progress_log(
+        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
+    )
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     stages = None
     if homotopy:
         centre = mountain_centre(scene)
         terrain = [o.name for o in world.obstacles if o.shape.type == "heightmap"]
         print(f"{program}: homotopy: the straight guess, terrain convexified round q₁ = {np.round(centre, 2).tolist()}")
-        solution, stages = _scenes.continuation(program, problem, lambda lam: constraints.set_blend(lam, {n: centre for n in terrain}),
-                                                options.solver, guess, HOMOTOPY_OPTIONS.get(options.solver),
-                                                polish_options=HOMOTOPY_POLISH.get(options.solver))
+        solution, stages = _scenes.continuation(
+            program,
+            problem,
+            lambda lam: constraints.set_blend(lam, {n: centre for n in terrain}),
+            options.solver,
+            guess,
+            HOMOTOPY_OPTIONS.get(options.solver),
+            polish_options=HOMOTOPY_POLISH.get(options.solver),
+        )
         constraints.set_blend(0.0, {})
     else:
         solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)

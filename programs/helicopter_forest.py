@@ -24,7 +24,7 @@ import time
 
 import numpy as np
 
-from dgmc_drake.geometry import Shape, SceneWorld, add_clearance_constraints, scene_from_model_file
+from dgmc_drake.geometry import SceneWorld, Shape, add_clearance_constraints, scene_from_model_file
 from dgmc_drake.geometry.scene import scenes_folder
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.programs import _dmoc, _scenes
@@ -40,7 +40,7 @@ FOREST_GUIDE = ((15.0, -1.8, 3.5), (27.0, 1.8, 3.5), (39.0, -1.5, 3.5))
 BOUNDS = ((-3.0, -13.0, -1.0), (53.0, 13.0, 14.0))
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-9}
 """Our default SNOPT tolerance, not the canyon's 1e-12: the trunks are curved and their GJK distances wobble
-from pose to pose, below which SNOPT cannot make progress (the README's forest entry has the measurement)."""
+from pose to pose, below which SNOPT cannot make progress (docs/geometry.md has the measurement)."""
 
 
 def forest_file():
@@ -53,25 +53,59 @@ def helicopter_geometry():
     as a 16-gon prism (rotor hub 0.2 m above the centre of mass), as in the canyon scene."""
     angles = 2 * np.pi * np.arange(16) / 16
     disk = np.column_stack([0.6 * np.cos(angles), 0.6 * np.sin(angles)])
-    return (Shape("box", {"size": np.array([0.8, 0.25, 0.3])}),
-            Shape("polygon", {"vertices": disk, "z": np.array([0.18, 0.22])}))
+    return (
+        Shape("box", {"size": np.array([0.8, 0.25, 0.3])}),
+        Shape("polygon", {"vertices": disk, "z": np.array([0.18, 0.22])}),
+    )
 
 
 def add_arguments(parser):
-    parser.add_argument("--model", default=None, help="an SDFormat, URDF or MJCF file of the world (default: the built-in forest.sdf)")
-    parser.add_argument("--start", type=finite_float, nargs=3, default=START, metavar=("X", "Y", "Z"),
-                        help="the start hover position, m (default 3 0 3)")
-    parser.add_argument("--goal", type=finite_float, nargs=3, default=GOAL, metavar=("X", "Y", "Z"),
-                        help="the goal hover position, m (default 47 0 3)")
-    parser.add_argument("--straight-guess", action="store_true", help="the straight initial guess instead of the guide points")
-    parser.add_argument("--safety-distance", type=nonnegative_float, default=0.5,
-                        help="d_s: smallest allowed distance to any obstacle, m (default 0.5)")
-    parser.add_argument("--influence-distance", type=positive_float, default=None,
-                        help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))")
+    parser.add_argument(
+        "--model", default=None, help="an SDFormat, URDF or MJCF file of the world (default: the built-in forest.sdf)"
+    )
+    parser.add_argument(
+        "--start",
+        type=finite_float,
+        nargs=3,
+        default=START,
+        metavar=("X", "Y", "Z"),
+        help="the start hover position, m (default 3 0 3)",
+    )
+    parser.add_argument(
+        "--goal",
+        type=finite_float,
+        nargs=3,
+        default=GOAL,
+        metavar=("X", "Y", "Z"),
+        help="the goal hover position, m (default 47 0 3)",
+    )
+    parser.add_argument(
+        "--straight-guess", action="store_true", help="the straight initial guess instead of the guide points"
+    )
+    parser.add_argument(
+        "--safety-distance",
+        type=nonnegative_float,
+        default=0.5,
+        help="d_s: smallest allowed distance to any obstacle, m (default 0.5)",
+    )
+    parser.add_argument(
+        "--influence-distance",
+        type=positive_float,
+        default=None,
+        help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))",
+    )
     _scenes.add_between_knots_argument(parser, _scenes.BETWEEN_KNOTS)
-    parser.add_argument("--duration-bounds", type=positive_float, nargs=2, default=(4.0, 20.0), metavar=("T_MIN", "T_MAX"),
-                        help="bounds of the free final time, s (default 4 20)")
-    parser.add_argument("--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)")
+    parser.add_argument(
+        "--duration-bounds",
+        type=positive_float,
+        nargs=2,
+        default=(4.0, 20.0),
+        metavar=("T_MIN", "T_MAX"),
+        help="bounds of the free final time, s (default 4 20)",
+    )
+    parser.add_argument(
+        "--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)"
+    )
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
 
 
@@ -87,35 +121,55 @@ def load_forest(program, model=None, start=START, goal=GOAL, straight=False):
         hover.append(g)
     builtin = model is None and tuple(start) == START and tuple(goal) == GOAL
     guide = FOREST_GUIDE if builtin and not straight else None
-    scene = scene_from_model_file(path, vehicle_geometry=helicopter_geometry(), vehicle_color=(0.85, 0.2, 0.1, 1.0),
-                                  bounds=BOUNDS if model is None else None, start=hover[0], goal=hover[1], guide=guide,
-                                  description="a helicopter flies through a forest (an SDFormat world)")
+    scene = scene_from_model_file(
+        path,
+        vehicle_geometry=helicopter_geometry(),
+        vehicle_color=(0.85, 0.2, 0.1, 1.0),
+        bounds=BOUNDS if model is None else None,
+        start=hover[0],
+        goal=hover[1],
+        guide=guide,
+        description="a helicopter flies through a forest (an SDFormat world)",
+    )
     world = SceneWorld(scene)
     kinds = {}
     for o in world.obstacles:
         kinds[o.shape.type] = kinds.get(o.shape.type, 0) + 1
     parts = ", ".join(f"{n} {kind}{'s' if n > 1 else ''}" for kind, n in sorted(kinds.items()))
-    print(f"{program}: {scene.path.name} through Drake's Parser: {len(world.obstacles)} collision geometries ({parts}), "
-          f"in SceneGraph in {time.perf_counter() - began:.1f} s")
+    print(
+        f"{program}: {scene.path.name} through Drake's Parser: {len(world.obstacles)} collision geometries ({parts}), "
+        f"in SceneGraph in {time.perf_counter() - began:.1f} s"
+    )
     return scene, world
 
 
 def run(options):
     program = "helicopter-forest"
     if options.duration_bounds[0] > options.duration_bounds[1]:
-        raise ValueError(f"--duration-bounds: T_MIN must be at most T_MAX, got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}")
+        raise ValueError(
+            "--duration-bounds: T_MIN must be at most T_MAX, "
+            f"got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}"
+        )
     N = options.N or 30
-    scene, world = load_forest(program, options.model, tuple(options.start), tuple(options.goal), options.straight_guess)
+    scene, world = load_forest(
+        program, options.model, tuple(options.start), tuple(options.goal), options.straight_guess
+    )
     problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
-    constraints = add_clearance_constraints(problem, world, options.safety_distance, options.influence_distance,
-                                            between_knots=options.between_knots or None)
+    constraints = add_clearance_constraints(
+        problem, world, options.safety_distance, options.influence_distance, between_knots=options.between_knots or None
+    )
     guess = through_points(problem, scene.guide) if scene.guide is not None else problem.initial_guess()
-    print(f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
-          f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), |ω| ≤ {options.max_rate:g} rad/s; "
-          + ("the straight guess, " if scene.guide is None else f"guess through {len(scene.guide)} guide point(s), ")
-          + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m")
+    print(
+        f"{program}: N={N}, T in [{options.duration_bounds[0]:g}, {options.duration_bounds[1]:g}] s, "
+        f"d_s = {constraints.safety_distance:g} m (influence {constraints.influence_distance:g} m), "
+        f"|ω| ≤ {options.max_rate:g} rad/s; "
+        + ("the straight guess, " if scene.guide is None else f"guess through {len(scene.guide)} guide point(s), ")
+        + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m"
+    )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
+    _scenes.progress_log(
+        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
+    )
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)
     result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)

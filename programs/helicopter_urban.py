@@ -7,7 +7,8 @@ The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 
 ±0.5 rad/s, climb and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC
 maneuvers between them, each the best of 3 seeds) starts hovering at the scene's start and must come to
 a hover inside the goal cylinder (radius 3 m, height 1–7 m above the ground), keeping ``--margin`` from
-the buildings and the ground along its whole path (``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|² over collective and yaw inputs. The result reports
+the buildings and the ground along its whole path (``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|²
+over collective and yaw inputs. The result reports
 the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks
 of `_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and
 records the refined trajectory under "refined" (`_planning.refine`).
@@ -46,9 +47,18 @@ def run(options):
     start = scene.start.configuration
     start_pose = model.element(start[:3, 3], float(np.arctan2(start[1, 0], start[0, 0])))
     goal = GoalRegion(scene.goal.configuration[:3, 3], GOAL_RADIUS, ("hover",), height=GOAL_HEIGHT)
-    planner, at = _planning.plan("helicopter-urban", library, world, start_pose, goal, options, connect_radius=CONNECT_RADIUS)
-    result = _planning.record("helicopter-urban", scene, world, planner, at, options.margin,
-                              {"goal_radius": GOAL_RADIUS, "goal_height": list(GOAL_HEIGHT)})
+    planner, at = _planning.plan(
+        "helicopter-urban", library, world, start_pose, goal, options, connect_radius=CONNECT_RADIUS
+    )
+    result = _planning.record(
+        "helicopter-urban",
+        scene,
+        world,
+        planner,
+        at,
+        options.margin,
+        {"goal_radius": GOAL_RADIUS, "goal_height": list(GOAL_HEIGHT)},
+    )
     _planning.summary("helicopter-urban", result)
     _planning.refine("helicopter-urban", options, planner, world, result)
     _planning.show(options, scene, world, planner, "/helicopter")

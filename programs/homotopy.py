@@ -40,8 +40,13 @@ SUMMARY = "DMOC with and without homotopy continuation over random tunnels and r
 def add_arguments(parser):
     parser.add_argument("--runs", type=count, default=50, help="instances per family (default 50)")
     parser.add_argument("--solver", choices=("snopt", "ipopt"), default="snopt", help="NLP solver (default snopt)")
-    parser.add_argument("--families", nargs="+", choices=("tunnel", "terrain"), default=("tunnel", "terrain"),
-                        help="which families to run (default both)")
+    parser.add_argument(
+        "--families",
+        nargs="+",
+        choices=("tunnel", "terrain"),
+        default=("tunnel", "terrain"),
+        help="which families to run (default both)",
+    )
 
 
 def _timed_solve(problem, solver, guess, deform=None, **embed_options):
@@ -81,9 +86,15 @@ def solve_tunnel(scene, solver, homotopy, N=40, duration=12.0, d_s=0.1):
     world = SceneWorld(scene)
     car = Car(h=duration / N)
     start = car.initial_state(scene.start.configuration)
-    problem = DiscreteUpdateProblem(car, N, start, scene.goal.configuration, car_tunnel.REST,
-                                    control_bounds=car_tunnel.CONTROL_BOUNDS,
-                                    state_bounds={13: (-car_tunnel.STEERING, car_tunnel.STEERING)})
+    problem = DiscreteUpdateProblem(
+        car,
+        N,
+        start,
+        scene.goal.configuration,
+        car_tunnel.REST,
+        control_bounds=car_tunnel.CONTROL_BOUNDS,
+        state_bounds={13: (-car_tunnel.STEERING, car_tunnel.STEERING)},
+    )
     constraints = add_clearance_constraints(problem, world, d_s)
     guess = car_tunnel.straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
     names = [o.name for o in scene.colliding if o.shape.type == "polygon"]
@@ -118,6 +129,7 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
     terrain = quadruped_terrain.Terrain(original)
     program = quadruped_terrain.QuadrupedProgram(robot, K, start_body, start_feet, goal, margin, terrain)
     guess = quadruped_terrain.straight_guess(robot, K, start, goal, height)
+
     def deform(lam):
         terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
 
@@ -127,8 +139,12 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
     height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet)
-    summary = {"foot_height_error": height_error, "stability_margin": worst_margin, "unreachable_feet": reach,
-               "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal))}
+    summary = {
+        "foot_height_error": height_error,
+        "stability_margin": worst_margin,
+        "unreachable_feet": reach,
+        "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
+    }
     ok = bool(solution.success and quadruped_terrain.passes(summary, margin))
     return ok, elapsed, iterations, solution.cost
 
@@ -146,11 +162,15 @@ def bench(options):
             scene = make(seed)
             for method in rows:
                 ok, seconds, iterations, cost = solve(scene, options.solver, method == "continuation")
-                rows[method].append({"seed": seed, "success": ok, "solve_time_s": seconds, "iterations": iterations,
-                                     "cost": cost})
+                rows[method].append(
+                    {"seed": seed, "success": ok, "solve_time_s": seconds, "iterations": iterations, "cost": cost}
+                )
             d, c = rows["direct"][-1], rows["continuation"][-1]
-            print(f"  {family} {seed:3d}: direct {'ok' if d['success'] else '--'} {d['solve_time_s']:6.2f} s | "
-                  f"continuation {'ok' if c['success'] else '--'} {c['solve_time_s']:6.2f} s", flush=True)
+            print(
+                f"  {family} {seed:3d}: direct {'ok' if d['success'] else '--'} {d['solve_time_s']:6.2f} s | "
+                f"continuation {'ok' if c['success'] else '--'} {c['solve_time_s']:6.2f} s",
+                flush=True,
+            )
         table["families"][family] = _summarise(rows)
     _print(table)
     return table
@@ -170,7 +190,9 @@ def _summarise(rows):
     out["only_continuation"] = sum(1 for a, b in zip(d, c) if b["success"] and not a["success"])
     out["only_direct"] = sum(1 for a, b in zip(d, c) if a["success"] and not b["success"])
     both = [(a, b) for a, b in zip(d, c) if a["success"] and b["success"]]
-    out["median_time_ratio_on_both"] = float(np.median([b["solve_time_s"] / a["solve_time_s"] for a, b in both])) if both else None
+    out["median_time_ratio_on_both"] = (
+        float(np.median([b["solve_time_s"] / a["solve_time_s"] for a, b in both])) if both else None
+    )
     out["better_cost_by_continuation"] = sum(1 for a, b in both if b["cost"] < a["cost"] - 1e-9)
     return out
 
@@ -182,12 +204,17 @@ def _print(table):
     for family, summary in table["families"].items():
         for method in ("direct", "continuation"):
             s = summary[method]
-            fmt = (lambda v, u="": "—" if v is None else f"{v:.3g}{u}")
-            print(f"| {family} | {method} | {s['success_rate']:.0%} | {fmt(s['median_time_s'], ' s')} | "
-                  f"{fmt(s['mean_time_s'], ' s')} | {fmt(s['median_iterations'])} |")
-        print(f"  {family}: only continuation succeeded on {summary['only_continuation']}, only direct on "
-              f"{summary['only_direct']}; median time ratio continuation/direct where both did: "
-              f"{summary['median_time_ratio_on_both']}; continuation found a lower cost on {summary['better_cost_by_continuation']}")
+            fmt = lambda v, u="": "—" if v is None else f"{v:.3g}{u}"
+            print(
+                f"| {family} | {method} | {s['success_rate']:.0%} | {fmt(s['median_time_s'], ' s')} | "
+                f"{fmt(s['mean_time_s'], ' s')} | {fmt(s['median_iterations'])} |"
+            )
+        print(
+            f"  {family}: only continuation succeeded on {summary['only_continuation']}, only direct on "
+            f"{summary['only_direct']}; median time ratio continuation/direct where both did: "
+            f"{summary['median_time_ratio_on_both']}; continuation found a lower cost on "
+            f"{summary['better_cost_by_continuation']}"
+        )
 
 
 def plot(record, directory):
@@ -213,7 +240,13 @@ def plot(record, directory):
             seeds = [e["seed"] for e in entries]
             seconds = [e["solve_time_s"] for e in entries]
             times.plot(seeds, seconds, color=colour, linewidth=0.8, label=method)
-            times.scatter(seeds, seconds, color=[colour if e["success"] else "white" for e in entries], edgecolors=colour, zorder=3)
+            times.scatter(
+                seeds,
+                seconds,
+                color=[colour if e["success"] else "white" for e in entries],
+                edgecolors=colour,
+                zorder=3,
+            )
         times.set(xlabel="instance (seed)", ylabel="solve time [s]")
         times.grid(True, alpha=0.3)
         times.legend(fontsize="small")

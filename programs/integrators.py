@@ -12,6 +12,7 @@
    Ṙ = Rω̂, 𝕀ω̇ = (𝕀ω) × ω at equal step; secular drift is the least-squares slope of the energy error.
 """
 
+import functools
 import io
 import math
 import time
@@ -20,9 +21,9 @@ from pathlib import Path
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from dgmc_drake import results
 from dgmc_drake.lie import SO3
 from dgmc_drake.programs._options import count, positive_float
-from dgmc_drake import results
 from dgmc_drake.results import write_bytes_atomic
 from dgmc_drake.vehicles import Car, RigidBody, Snakeboard
 
@@ -35,10 +36,13 @@ STEPS = (0.2, 0.1, 0.05, 0.025, 0.0125)
 
 def add_arguments(parser):
     parser.add_argument("--runs", type=count, default=50, help="trajectories per vehicle (default 50)")
-    parser.add_argument("--duration", type=positive_float, default=60.0, help="car/snakeboard trajectory length, s (default 60)")
+    parser.add_argument(
+        "--duration", type=positive_float, default=60.0, help="car/snakeboard trajectory length, s (default 60)"
+    )
     parser.add_argument("--horizon", type=positive_float, default=1e4, help="rigid-body horizon, s (default 1e4)")
-    parser.add_argument("--plot", metavar="FILE.png", default=None,
-                        help="work-precision plot (default: next to --out, or none)")
+    parser.add_argument(
+        "--plot", metavar="FILE.png", default=None, help="work-precision plot (default: next to --out, or none)"
+    )
 
 
 # ---------------------------------------------------------------------- explicit Runge–Kutta
@@ -62,7 +66,11 @@ def rk_step(order, rhs, t, y, h):
 
 # ---------------------------------------------------------------------- car and snakeboard cases
 def _sinusoid(rng, amplitudes):
-    (a0, a1), (w0, w1), (p0, p1) = rng.uniform(0.3, 1.0, 2) * amplitudes, rng.uniform(0.2, 1.5, 2), rng.uniform(0, 2 * np.pi, 2)
+    (a0, a1), (w0, w1), (p0, p1) = (
+        rng.uniform(0.3, 1.0, 2) * amplitudes,
+        rng.uniform(0.2, 1.5, 2),
+        rng.uniform(0, 2 * np.pi, 2),
+    )
     return lambda t: (a0 * math.sin(w0 * t + p0), a1 * math.sin(w1 * t + p1))
 
 
@@ -79,12 +87,21 @@ def snakeboard_case(rng):
     J = Snakeboard().steering_inertia
     amplitude, frequency, phase = rng.uniform(0.2, 0.7), rng.uniform(0.2, 1.5), rng.uniform(0, 2 * np.pi)
     rotor, rotor_frequency, rotor_phase = rng.uniform(0.015, 0.05), rng.uniform(0.2, 1.5), rng.uniform(0, 2 * np.pi)
-    y0 = [*rng.uniform(-5, 5, 2), rng.uniform(-np.pi, np.pi), 0.0, amplitude * math.sin(phase), rng.uniform(-0.5, 0.5),
-          rng.uniform(-2, 2), amplitude * frequency * math.cos(phase)]
+    y0 = [
+        *rng.uniform(-5, 5, 2),
+        rng.uniform(-np.pi, np.pi),
+        0.0,
+        amplitude * math.sin(phase),
+        rng.uniform(-0.5, 0.5),
+        rng.uniform(-2, 2),
+        amplitude * frequency * math.cos(phase),
+    ]
 
     def control(t):
-        return (rotor * math.sin(rotor_frequency * t + rotor_phase),
-                -2 * J * amplitude * frequency**2 * math.sin(frequency * t + phase))
+        return (
+            rotor * math.sin(rotor_frequency * t + rotor_phase),
+            -2 * J * amplitude * frequency**2 * math.sin(frequency * t + phase),
+        )
 
     return [float(v) for v in y0], control
 
@@ -119,6 +136,18 @@ def _rhs(vehicle, control):
     return lambda t, y: vehicle.continuous_dynamics(y, control(t))
 
 
+def _rk_run(order, rhs, h, y0, count, position):
+    """``count`` explicit Runge–Kutta steps of the given order; inf where the run blows up."""
+    y = list(y0)
+    with np.errstate(all="ignore"):
+        try:
+            for k in range(count):
+                y = rk_step(order, rhs, k * h, y, h)
+        except (OverflowError, ValueError):
+            return [math.inf, math.inf]
+    return y[position]
+
+
 def _timed(function):
     began = time.perf_counter()
     value = function()
@@ -142,25 +171,24 @@ def work_precision(name, runs, duration, steps, seed=0):
             errors, times = [], []
             for (y0, control), reference in zip(cases, references):
                 if method == "variational":
-                    run = lambda: ours(vehicle, y0, control, count)  # noqa: E731
+                    run = functools.partial(ours, vehicle, y0, control, count)
                 else:
-                    rhs, order = _rhs(vehicle, control), int(method[2])
+                    run = functools.partial(_rk_run, int(method[2]), _rhs(vehicle, control), h, y0, count, position)
 
-                    def run():
-                        y = list(y0)
-                        with np.errstate(all="ignore"):
-                            try:
-                                for k in range(count):
-                                    y = rk_step(order, rhs, k * h, y, h)
-                            except (OverflowError, ValueError):
-                                return [math.inf, math.inf]
-                        return y[position]
                 final, elapsed = _timed(run)
                 final = np.asarray(final, dtype=float)
                 errors.append(np.linalg.norm(final - reference) if np.all(np.isfinite(final)) else np.inf)
                 times.append(elapsed)
-            rows.append({"vehicle": name, "method": method, "h": h, "mean_position_error": float(np.mean(errors)),
-                         "median_position_error": float(np.median(errors)), "mean_wall_time_s": float(np.mean(times))})
+            rows.append(
+                {
+                    "vehicle": name,
+                    "method": method,
+                    "h": h,
+                    "mean_position_error": float(np.mean(errors)),
+                    "median_position_error": float(np.median(errors)),
+                    "mean_wall_time_s": float(np.mean(times)),
+                }
+            )
     return rows
 
 
@@ -196,6 +224,7 @@ def rigid_body_drift(method, horizon, h, samples=2000):
         def advance(k, R, w):
             y = rk_step(order, rhs, k * h, np.concatenate([R.ravel(), w]), h)
             return y[:9].reshape(3, 3), y[9:]
+
     began = time.perf_counter()
     with np.errstate(all="ignore"):
         for k in range(1, steps + 1):
@@ -210,12 +239,14 @@ def rigid_body_drift(method, horizon, h, samples=2000):
     row = {"method": method, "h": h, "steps": k, "time_per_step_us": 1e6 * elapsed / k, "diverged_at_s": diverged_at}
     if diverged_at is None:
         times, energy_errors = np.array(times), np.array(energy_errors)
-        row.update({
-            "max_abs_energy_error": float(np.abs(energy_errors).max()),
-            "energy_drift_per_1000s": float(np.polyfit(times, energy_errors, 1)[0] * 1000),
-            "momentum_error": float(np.abs(R @ INERTIA @ w - momentum0).max() / np.abs(momentum0).max()),
-            "orthogonality_error": float(np.abs(R.T @ R - np.eye(3)).max()),
-        })
+        row.update(
+            {
+                "max_abs_energy_error": float(np.abs(energy_errors).max()),
+                "energy_drift_per_1000s": float(np.polyfit(times, energy_errors, 1)[0] * 1000),
+                "momentum_error": float(np.abs(R @ INERTIA @ w - momentum0).max() / np.abs(momentum0).max()),
+                "orthogonality_error": float(np.abs(R.T @ R - np.eye(3)).max()),
+            }
+        )
     return row
 
 
@@ -253,30 +284,48 @@ def bench(options):
     for name in VEHICLES:
         rows = work_precision(name, runs, duration, steps)
         tables[name] = rows
-        summary[name] = {"rk2_error_over_ours_at_equal_time": error_at_equal_time(rows, "variational", "rk2"),
-                         "rk4_error_over_ours_at_equal_time": error_at_equal_time(rows, "variational", "rk4")}
+        summary[name] = {
+            "rk2_error_over_ours_at_equal_time": error_at_equal_time(rows, "variational", "rk2"),
+            "rk4_error_over_ours_at_equal_time": error_at_equal_time(rows, "variational", "rk4"),
+        }
         print(f"{name}: {runs} runs of {duration:g} s")
         print(f"  {'method':<12} {'h':>7} {'mean error [m]':>15} {'wall [ms]':>10}")
         for row in rows:
-            print(f"  {row['method']:<12} {row['h']:>7.4f} {row['mean_position_error']:>15.3e} {1e3 * row['mean_wall_time_s']:>10.2f}")
+            print(
+                f"  {row['method']:<12} {row['h']:>7.4f} {row['mean_position_error']:>15.3e} "
+                f"{1e3 * row['mean_wall_time_s']:>10.2f}"
+            )
         for baseline in ("rk2", "rk4"):
             ratios = summary[name][f"{baseline}_error_over_ours_at_equal_time"]
-            print(f"  {baseline} error / ours at equal wall time: " + ", ".join(f"{k}: {v:.2f}" for k, v in ratios.items()))
+            print(
+                f"  {baseline} error / ours at equal wall time: "
+                + ", ".join(f"{k}: {v:.2f}" for k, v in ratios.items())
+            )
     rigid = [rigid_body_drift(m, horizon, 0.05) for m in ("variational-cay", "variational-exp", "rk2", "rk4")]
     print(f"free rigid body, I = diag(1, 2, 3.5), h = 0.05 s, horizon {horizon:g} s")
     for row in rigid:
         if row["diverged_at_s"] is not None:
             print(f"  {row['method']:<16} diverged at t = {row['diverged_at_s']:.1f} s")
             continue
-        print(f"  {row['method']:<16} {row['time_per_step_us']:>7.1f} us/step  max |dE/E| {row['max_abs_energy_error']:.2e}  "
-              f"drift/1000 s {row['energy_drift_per_1000s']:+.2e}  momentum {row['momentum_error']:.1e}  "
-              f"|RᵀR−I| {row['orthogonality_error']:.1e}")
+        print(
+            f"  {row['method']:<16} {row['time_per_step_us']:>7.1f} us/step  "
+            f"max |dE/E| {row['max_abs_energy_error']:.2e}  "
+            f"drift/1000 s {row['energy_drift_per_1000s']:+.2e}  momentum {row['momentum_error']:.1e}  "
+            f"|RᵀR−I| {row['orthogonality_error']:.1e}"
+        )
     if plot:
         _plot(plot, tables, duration)
         print(f"wrote {plot}")
-    return {"benchmark": "integrators", "quick": bool(options.quick), "runs": runs, "duration_s": duration,
-            "work_precision": tables, "equal_time_ratios": summary, "rigid_body": {"horizon_s": horizon, "rows": rigid},
-            "plot": plot}
+    return {
+        "benchmark": "integrators",
+        "quick": bool(options.quick),
+        "runs": runs,
+        "duration_s": duration,
+        "work_precision": tables,
+        "equal_time_ratios": summary,
+        "rigid_body": {"horizon_s": horizon, "rows": rigid},
+        "plot": plot,
+    }
 
 
 def plot(record, directory):

@@ -88,7 +88,11 @@ def run(options):
         "cost": float(np.sum(np.diff(xi, axis=0) ** 2) / h),
         "max_constraint_violation": violation,
         "min_clearance": None,
-        "parameters": {"method": options.method, "duration": options.duration, "h": h,
-                       "goal": _goal(options.group, options.seed)},
+        "parameters": {
+            "method": options.method,
+            "duration": options.duration,
+            "h": h,
+            "goal": _goal(options.group, options.seed),
+        },
         "scene": None,
     }

@@ -27,9 +27,15 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 
 
 def add_arguments(parser):
-    parser.add_argument("--scene", default="moving-goal", help="built-in scene name or a scene YAML path (default moving-goal)")
-    parser.add_argument("--target", default="target", help="the scene obstacle whose waypoints the goal follows (default target)")
-    parser.add_argument("--radius", type=positive_float, default=0.5, help="how near the goal counts as reaching it, m (default 0.5)")
+    parser.add_argument(
+        "--scene", default="moving-goal", help="built-in scene name or a scene YAML path (default moving-goal)"
+    )
+    parser.add_argument(
+        "--target", default="target", help="the scene obstacle whose waypoints the goal follows (default target)"
+    )
+    parser.add_argument(
+        "--radius", type=positive_float, default=0.5, help="how near the goal counts as reaching it, m (default 0.5)"
+    )
     _planning.add_bench_arguments(parser)
     _planning.add_planning_arguments(parser, time_budget=10.0, margin=0.05)
 
@@ -62,20 +68,32 @@ def run(options):
     def improved(p):
         print(f"  {p.elapsed_s:6.2f} s: t_f = {p.best.cost:.2f} s ({len(p.nodes)} nodes)", flush=True)
 
-    planner.run(time_budget=options.time_budget, cost_target=options.cost_target, max_nodes=options.max_nodes,
-                max_iterations=options.max_iterations, callback=improved)
+    planner.run(
+        time_budget=options.time_budget,
+        cost_target=options.cost_target,
+        max_nodes=options.max_nodes,
+        max_iterations=options.max_iterations,
+        callback=improved,
+    )
     at = _planning.checkpoint_costs(planner.history, options.time_budget)
     result = _planning.record("moving-goal", scene, world, planner, at, options.margin, {"goal_radius": options.radius})
     if planner.best is not None:
         t_f, miss = planner.arrival(planner.best)
         result["arrival_time_s"], result["arrival_miss"] = t_f, miss
         # the goal check here is the meeting at t_f, not a static region
-        checks_ok = result["resimulation_error"] < 1e-6 and result["junction_error"] < 1e-4 and result["min_clearance"] >= options.margin - 1e-9
+        checks_ok = (
+            result["resimulation_error"] < 1e-6
+            and result["junction_error"] < 1e-4
+            and result["min_clearance"] >= options.margin - 1e-9
+        )
         met = miss <= options.radius + 1e-9 and t_f <= planner.horizon + 1e-9 and abs(t_f - planner.best.cost) < 1e-9
         result["success"] = bool(checks_ok and met)
         result["status"] = "intercepted" if result["success"] else "path fails its re-check"
-        print(f"moving-goal: t_f = {t_f:.2f} s (miss {miss:.3f} m ≤ {options.radius:g}); first after {result['first_solution_s']:.2f} s; "
-              f"{result['nodes']} nodes; min clearance {result['min_clearance']:.3f} m")
+        print(
+            f"moving-goal: t_f = {t_f:.2f} s (miss {miss:.3f} m ≤ {options.radius:g}); "
+            f"first after {result['first_solution_s']:.2f} s; "
+            f"{result['nodes']} nodes; min clearance {result['min_clearance']:.3f} m"
+        )
     else:
         print(f"moving-goal: no intercept ({result['nodes']} nodes, {result['iterations']} iterations)")
     _planning.show(options, scene, world, planner, "/vehicle")
@@ -91,26 +109,42 @@ def bench(options):
         planner = _planner(library, world, start, goal, options, seed)
         began = time.perf_counter()
         planner.run(time_budget=max(budgets))
-        row = {"seed": seed, "first_s": planner.history[0][0] if planner.history else None,
-               "t_f": {f"{b:g}": _planning.best_by(planner.history, b) for b in budgets},
-               "wall_s": time.perf_counter() - began}
+        row = {
+            "seed": seed,
+            "first_s": planner.history[0][0] if planner.history else None,
+            "t_f": {f"{b:g}": _planning.best_by(planner.history, b) for b in budgets},
+            "wall_s": time.perf_counter() - began,
+        }
         rows.append(row)
         print(f"seed {seed}: first {row['first_s']}, t_f {row['t_f']}", flush=True)
     table = []
     for b in budgets:
         values = [r["t_f"][f"{b:g}"] for r in rows if r["t_f"][f"{b:g}"] is not None]
-        table.append({"budget_s": b, "solved": len(values), "runs": seeds,
-                      "median_t_f": float(np.median(values)) if values else None,
-                      "p25_t_f": float(np.percentile(values, 25)) if values else None,
-                      "p75_t_f": float(np.percentile(values, 75)) if values else None})
+        table.append(
+            {
+                "budget_s": b,
+                "solved": len(values),
+                "runs": seeds,
+                "median_t_f": float(np.median(values)) if values else None,
+                "p25_t_f": float(np.percentile(values, 25)) if values else None,
+                "p75_t_f": float(np.percentile(values, 75)) if values else None,
+            }
+        )
     firsts = [r["first_s"] for r in rows if r["first_s"] is not None]
     print("budget  solved  median t_f  (p25, p75)")
     for t in table:
-        print(f"{t['budget_s']:6g}  {t['solved']:3d}/{t['runs']}  {t['median_t_f'] or float('nan'):9.2f}  "
-              f"({t['p25_t_f'] or float('nan'):.2f}, {t['p75_t_f'] or float('nan'):.2f})")
+        print(
+            f"{t['budget_s']:6g}  {t['solved']:3d}/{t['runs']}  {t['median_t_f'] or float('nan'):9.2f}  "
+            f"({t['p25_t_f'] or float('nan'):.2f}, {t['p75_t_f'] or float('nan'):.2f})"
+        )
     print(f"median time to the first intercept: {np.median(firsts) if firsts else float('nan'):.2f} s")
-    return {"benchmark": "moving-goal", "budgets_s": budgets, "table": table, "runs": rows,
-            "median_first_s": float(np.median(firsts)) if firsts else None}
+    return {
+        "benchmark": "moving-goal",
+        "budgets_s": budgets,
+        "table": table,
+        "runs": rows,
+        "median_first_s": float(np.median(firsts)) if firsts else None,
+    }
 
 
 def plot(record, directory):
@@ -122,7 +156,15 @@ def plot(record, directory):
 
     rows = [{**row, "solved_fraction": row["solved"] / row["runs"]} for row in record["table"]]
     path = Path(directory) / "moving_goal_bench.png"
-    plot_table(rows, "budget_s", [("arrival time t_f [s]", [("median_t_f", "p25_t_f", "p75_t_f", "median (quartiles)")]),
-                                  ("fraction of seeds", [("solved_fraction", "intercept found")])],
-               path, title=f"moving goal: {record['table'][0]['runs']} seeds", xlabel="time budget [s]")
+    plot_table(
+        rows,
+        "budget_s",
+        [
+            ("arrival time t_f [s]", [("median_t_f", "p25_t_f", "p75_t_f", "median (quartiles)")]),
+            ("fraction of seeds", [("solved_fraction", "intercept found")]),
+        ],
+        path,
+        title=f"moving goal: {record['table'][0]['runs']} seeds",
+        xlabel="time budget [s]",
+    )
     return [str(path)]

@@ -38,7 +38,7 @@ What is reported per scene and planner: the success rate at each budget, the med
 solution (unsolved seeds count as slower than the largest budget), the median cost at each budget over
 the seeds solved by then, and the ratios ours/OMPL: the median over seeds that both solved of the
 per-seed cost ratio (< 1: ours is cheaper) and of the first-solution time ratio (< 1: ours is faster).
-The measured tables are in the README, section "The `dgmc` command", "Planning benchmark".
+The measured tables are in docs/planning.md, "Planning benchmark".
 
 A run without a result (it timed out with ``--timeout S``, raised or crashed) counts as unsolved, and a
 median over no solved seed is null, never a NaN. When no run returned at all, nothing was measured: the
@@ -59,7 +59,14 @@ from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _ompl_peer as peer
 from dgmc_drake.programs import _scenes
-from dgmc_drake.programs._options import count, nonnegative_float, nonnegative_int, number_list, positive_float, require_measured
+from dgmc_drake.programs._options import (
+    count,
+    nonnegative_float,
+    nonnegative_int,
+    number_list,
+    positive_float,
+    require_measured,
+)
 
 SUMMARY = "our roadmap planner vs OMPL's control planners (RRT, KPIECE1, EST): cost vs time on three scenes"
 SCENES = ("bugtrap", "car-parking", "helicopter-urban")
@@ -71,15 +78,29 @@ LABELS = {"ours": "ours (roadmap)", "rrt": "OMPL RRT", "kpiece": "OMPL KPIECE1",
 
 
 def add_arguments(parser):
-    parser.add_argument("--scenes", default=",".join(SCENES), help=f"comma-separated scenes (default {','.join(SCENES)})")
+    parser.add_argument(
+        "--scenes", default=",".join(SCENES), help=f"comma-separated scenes (default {','.join(SCENES)})"
+    )
     parser.add_argument("--seeds", type=count, default=20, help="seeds per scene (default 20)")
     parser.add_argument("--first-seed", type=nonnegative_int, default=0, help="the first seed (default 0)")
-    parser.add_argument("--budgets", type=number_list(positive_float), default="1,5,20", help="time budgets, s (default 1,5,20)")
-    parser.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})")
-    parser.add_argument("--restarts", action=argparse.BooleanOptionalAction, default=True,
-                        help="OMPL: solve again after each solution in the time left, keeping the best (default on)")
-    parser.add_argument("--rest-speed", type=nonnegative_float, default=peer.REST_SPEED,
-                        help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})")
+    parser.add_argument(
+        "--budgets", type=number_list(positive_float), default="1,5,20", help="time budgets, s (default 1,5,20)"
+    )
+    parser.add_argument(
+        "--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})"
+    )
+    parser.add_argument(
+        "--restarts",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="OMPL: solve again after each solution in the time left, keeping the best (default on)",
+    )
+    parser.add_argument(
+        "--rest-speed",
+        type=nonnegative_float,
+        default=peer.REST_SPEED,
+        help=f"OMPL's goal: speeds up to this count as at rest, m/s (default {peer.REST_SPEED:g})",
+    )
     batch.add_arguments(parser)
 
 
@@ -121,8 +142,13 @@ def problem(name, rest_speed=peer.REST_SPEED):
     if name == "bugtrap":
         goal = GoalRegion(goal_g[:2, 2], program.GOAL_RADIUS, ("rest",))
     elif name == "car-parking":
-        goal = GoalRegion(goal_g[:2, 2], program.GOAL_RADIUS, ("rest",), heading=_heading(goal_g),
-                          heading_tolerance=program.HEADING_TOLERANCE)
+        goal = GoalRegion(
+            goal_g[:2, 2],
+            program.GOAL_RADIUS,
+            ("rest",),
+            heading=_heading(goal_g),
+            heading_tolerance=program.HEADING_TOLERANCE,
+        )
     else:
         goal = GoalRegion(goal_g[:3, 3], program.GOAL_RADIUS, ("hover",), height=program.GOAL_HEIGHT)
     posed = peer.Problem(name, scene, world, library, start_pose, goal, defaults.margin, rest_speed=rest_speed)
@@ -154,23 +180,48 @@ def run_one(task):
 def _failed_run(record, seed, budgets):
     """The run of a batch record that did not return (an error, a timeout, a crash): unsolved."""
     keys = [f"{b:g}" for b in budgets]
-    return {"seed": seed, "solutions": 0, "first_solution_s": None, "first_cost": None,
-            "cost_at_s": {k: None for k in keys}, "first_cost_at_s": {k: None for k in keys}, "rechecked": 0,
-            "recheck_failures": [], "history": [], "batch_status": record["status"], "batch_error": record["error"]}
+    return {
+        "seed": seed,
+        "solutions": 0,
+        "first_solution_s": None,
+        "first_cost": None,
+        "cost_at_s": {k: None for k in keys},
+        "first_cost_at_s": {k: None for k in keys},
+        "rechecked": 0,
+        "recheck_failures": [],
+        "history": [],
+        "batch_status": record["status"],
+        "batch_error": record["error"],
+    }
 
 
 def _ours(problem, seed, budget):
     began = time.perf_counter()
     # the program's own planner options (helicopter-urban: its goal-connection radius)
     options = {"connect_radius": getattr(problem, "connect_radius", None)}
-    planner = Planner(problem.library, problem.world, problem.start_pose, problem.goal, mode="hybrid", seed=seed,
-                      margin=problem.margin, **{k: v for k, v in options.items() if v is not None})
+    planner = Planner(
+        problem.library,
+        problem.world,
+        problem.start_pose,
+        problem.goal,
+        mode="hybrid",
+        seed=seed,
+        margin=problem.margin,
+        **{k: v for k, v in options.items() if v is not None},
+    )
     setup = time.perf_counter() - began
     found = []
-    planner.run(time_budget=max(budget - setup, 1e-3),
-                callback=lambda p: found.append({"time_s": setup + p.elapsed_s, "cost": p.best.cost, "plan": p.best}))
-    info = {"setup_s": setup, "nodes": len(planner.nodes), "iterations": planner.iterations,
-            "collision_checks": planner.collision_checks, "collision_cache_hits": planner.collision_cache_hits}
+    planner.run(
+        time_budget=max(budget - setup, 1e-3),
+        callback=lambda p: found.append({"time_s": setup + p.elapsed_s, "cost": p.best.cost, "plan": p.best}),
+    )
+    info = {
+        "setup_s": setup,
+        "nodes": len(planner.nodes),
+        "iterations": planner.iterations,
+        "collision_checks": planner.collision_checks,
+        "collision_cache_hits": planner.collision_cache_hits,
+    }
     return found, info, lambda c: peer.recheck_plan(problem, c["plan"])
 
 
@@ -179,8 +230,12 @@ def _ompl(problem, name, seed, budget, restarts):
     solutions, attempts, spent = ompl_peer.solve(budget, restarts=restarts)
     for s in solutions:
         s["cost"] = problem.model.effort(s["controls"])
-    info = {"attempts": attempts, "solve_s": spent, "propagations": ompl_peer.propagations,
-            "validity_checks": ompl_peer.validity_checks}
+    info = {
+        "attempts": attempts,
+        "solve_s": spent,
+        "propagations": ompl_peer.propagations,
+        "validity_checks": ompl_peer.validity_checks,
+    }
     return solutions, info, lambda c: peer.recheck_controls(problem, c["controls"], c["states"], c["steps"])
 
 
@@ -196,8 +251,13 @@ def evaluate(candidates, check, budgets):
         return verdicts[i]["ok"]
 
     first = next((i for i in range(len(candidates)) if passes(i)), None)
-    out = {"solutions": len(candidates), "first_solution_s": None if first is None else candidates[first]["time_s"],
-           "first_cost": None if first is None else candidates[first]["cost"], "cost_at_s": {}, "first_cost_at_s": {}}
+    out = {
+        "solutions": len(candidates),
+        "first_solution_s": None if first is None else candidates[first]["time_s"],
+        "first_cost": None if first is None else candidates[first]["cost"],
+        "cost_at_s": {},
+        "first_cost_at_s": {},
+    }
     for b in budgets:
         order = sorted((i for i, c in enumerate(candidates) if c["time_s"] <= b), key=lambda i: candidates[i]["cost"])
         best = next((i for i in order if passes(i)), None)
@@ -206,8 +266,11 @@ def evaluate(candidates, check, budgets):
         single = candidates[0]["cost"] if candidates and candidates[0]["time_s"] <= b and passes(0) else None
         out["first_cost_at_s"][f"{b:g}"] = single
     out["rechecked"] = len(verdicts)
-    out["recheck_failures"] = [{"time_s": candidates[i]["time_s"], "cost": candidates[i]["cost"], "failed": v["failed"]}
-                               for i, v in sorted(verdicts.items()) if not v["ok"]]
+    out["recheck_failures"] = [
+        {"time_s": candidates[i]["time_s"], "cost": candidates[i]["cost"], "failed": v["failed"]}
+        for i, v in sorted(verdicts.items())
+        if not v["ok"]
+    ]
     checked = [verdicts[i] for i in sorted(verdicts) if verdicts[i]["ok"]]
     if checked:
         out["min_clearance"] = min(v["min_clearance"] for v in checked)
@@ -233,14 +296,16 @@ def _median_with_failures(values):
 
 def summarize(runs, budgets):
     keys = [f"{b:g}" for b in budgets]
-    out = {"runs": len(runs),
-           "success_rate_at_s": {k: sum(r["cost_at_s"][k] is not None for r in runs) / max(len(runs), 1) for k in keys},
-           "median_first_solution_s": _median_with_failures([r["first_solution_s"] for r in runs]),
-           "median_first_solution_s_solved": _median([r["first_solution_s"] for r in runs]),
-           "median_cost_at_s": {k: _median([r["cost_at_s"][k] for r in runs]) for k in keys},
-           "median_first_cost_at_s": {k: _median([r["first_cost_at_s"][k] for r in runs]) for k in keys},
-           "recheck_failures": sum(len(r["recheck_failures"]) for r in runs),
-           "rechecked": sum(r["rechecked"] for r in runs)}
+    out = {
+        "runs": len(runs),
+        "success_rate_at_s": {k: sum(r["cost_at_s"][k] is not None for r in runs) / max(len(runs), 1) for k in keys},
+        "median_first_solution_s": _median_with_failures([r["first_solution_s"] for r in runs]),
+        "median_first_solution_s_solved": _median([r["first_solution_s"] for r in runs]),
+        "median_cost_at_s": {k: _median([r["cost_at_s"][k] for r in runs]) for k in keys},
+        "median_first_cost_at_s": {k: _median([r["first_cost_at_s"][k] for r in runs]) for k in keys},
+        "recheck_failures": sum(len(r["recheck_failures"]) for r in runs),
+        "rechecked": sum(r["rechecked"] for r in runs),
+    }
     return out
 
 
@@ -252,11 +317,17 @@ def ratios(ours, theirs, budgets):
     for b in budgets:
         k = f"{b:g}"
         for key, field in (("cost_at_s", "cost_at_s"), ("cost_vs_first_solution_at_s", "first_cost_at_s")):
-            pairs = [a["cost_at_s"][k] / t[field][k] for a, t in zip(ours, theirs)
-                     if a["cost_at_s"][k] is not None and t[field][k] is not None]
+            pairs = [
+                a["cost_at_s"][k] / t[field][k]
+                for a, t in zip(ours, theirs)
+                if a["cost_at_s"][k] is not None and t[field][k] is not None
+            ]
             out[key][k] = {"median": _median(pairs), "pairs": len(pairs)}
-    pairs = [a["first_solution_s"] / t["first_solution_s"] for a, t in zip(ours, theirs)
-             if a["first_solution_s"] is not None and t["first_solution_s"] is not None]
+    pairs = [
+        a["first_solution_s"] / t["first_solution_s"]
+        for a, t in zip(ours, theirs)
+        if a["first_solution_s"] is not None and t["first_solution_s"] is not None
+    ]
     out["first_solution_time"] = {"median": _median(pairs), "pairs": len(pairs)}
     return out
 
@@ -268,10 +339,17 @@ def _fmt(value, digits=4, unit=""):
 
 def _print_scene(name, record, budgets, planners):
     keys = [f"{b:g}" for b in budgets]
-    print(f"\n{name} ({record['vehicle']}), {record['seeds']} seeds; costs are medians over solved seeds; "
-          "OMPL cost: best of restarts / single solve")
-    head = (["planner"] + [f"solved {k} s" for k in keys] + ["median first"] + [f"cost {k} s" for k in keys]
-            + ["re-check failures"])
+    print(
+        f"\n{name} ({record['vehicle']}), {record['seeds']} seeds; costs are medians over solved seeds; "
+        "OMPL cost: best of restarts / single solve"
+    )
+    head = (
+        ["planner"]
+        + [f"solved {k} s" for k in keys]
+        + ["median first"]
+        + [f"cost {k} s" for k in keys]
+        + ["re-check failures"]
+    )
     rows = []
     for planner in planners:
         s = record["planners"][planner]["summary"]
@@ -283,11 +361,16 @@ def _print_scene(name, record, budgets, planners):
             if planner != "ours":
                 text += f" / {_fmt(s['median_first_cost_at_s'][k])}"
             costs.append(text)
-        rows.append([LABELS[planner]] + [f"{100 * s['success_rate_at_s'][k]:.0f} %" for k in keys] + [first_text] + costs
-                    + [f"{s['recheck_failures']}/{s['rechecked']}"])
+        rows.append(
+            [LABELS[planner]]
+            + [f"{100 * s['success_rate_at_s'][k]:.0f} %" for k in keys]
+            + [first_text]
+            + costs
+            + [f"{s['recheck_failures']}/{s['rechecked']}"]
+        )
     _table(head, rows)
     if "ours" in planners and len(planners) > 1:
-        head = (["ours vs"] + [f"cost ratio {k} s" for k in keys] + ["first-solution time ratio"])
+        head = ["ours vs"] + [f"cost ratio {k} s" for k in keys] + ["first-solution time ratio"]
         rows = []
         for planner in planners:
             if planner == "ours":
@@ -334,8 +417,14 @@ def plot(record, directory):
     from dgmc_drake.viz.plots import save_png
 
     scenes = list(record["scenes"])
-    figure, axes = plt.subplots(2, len(scenes), figsize=(5.2 * len(scenes), 6.4), squeeze=False, sharex=True,
-                                gridspec_kw={"height_ratios": [3, 1]})
+    figure, axes = plt.subplots(
+        2,
+        len(scenes),
+        figsize=(5.2 * len(scenes), 6.4),
+        squeeze=False,
+        sharex=True,
+        gridspec_kw={"height_ratios": [3, 1]},
+    )
     budgets = record["budgets_s"]
     grid = np.geomspace(min(0.01, budgets[0] / 10), budgets[-1], 300)
     for column, name in enumerate(scenes):
@@ -343,10 +432,16 @@ def plot(record, directory):
         for planner, data in scene["planners"].items():
             curves = _curves(data["runs"], grid)
             low, mid, high = (np.quantile(curves, q, axis=0, method="inverted_cdf") for q in (0.25, 0.5, 0.75))
-            line, = top.plot(grid, np.where(np.isfinite(mid), mid, np.nan), label=LABELS[planner])
+            (line,) = top.plot(grid, np.where(np.isfinite(mid), mid, np.nan), label=LABELS[planner])
             both = np.isfinite(low) & np.isfinite(high)
-            top.fill_between(grid, np.where(both, low, np.nan), np.where(both, high, np.nan), color=line.get_color(),
-                             alpha=0.2, linewidth=0)
+            top.fill_between(
+                grid,
+                np.where(both, low, np.nan),
+                np.where(both, high, np.nan),
+                color=line.get_color(),
+                alpha=0.2,
+                linewidth=0,
+            )
             bottom.plot(grid, np.isfinite(curves).mean(axis=0), color=line.get_color())
         for ax in (top, bottom):
             for b in budgets:
@@ -389,57 +484,114 @@ def bench(options):
         peer.load_ompl()
     seed_list = list(range(options.first_seed, options.first_seed + seeds))
     budget = budgets[-1]
-    print(f"planning: {', '.join(scenes)}; planners {', '.join(planners)}; {seeds} seeds; budgets {budgets} s; "
-          f"OMPL restarts {'on' if options.restarts else 'off'}; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}")
-    record = {"benchmark": "planning", "date": time.strftime("%Y-%m-%d"), "budgets_s": budgets, "seeds": seed_list,
-              "planners": planners, "restarts": bool(options.restarts), "ompl_version": peer.ompl_version(),
-              "cpu_count": os.cpu_count(), "load_average_start": os.getloadavg()[0],
-              "goal_rest_tolerance": {"speed_m_s": options.rest_speed, "helicopter_body_rate_rad_s": peer.REST_RATE,
-                                      "helicopter_tilt_rad": peer.REST_TILT},
-              "scenes": {}}
+    print(
+        f"planning: {', '.join(scenes)}; planners {', '.join(planners)}; {seeds} seeds; budgets {budgets} s; "
+        f"OMPL restarts {'on' if options.restarts else 'off'}; {os.cpu_count()} cores, load {os.getloadavg()[0]:.2f}"
+    )
+    record = {
+        "benchmark": "planning",
+        "date": time.strftime("%Y-%m-%d"),
+        "budgets_s": budgets,
+        "seeds": seed_list,
+        "planners": planners,
+        "restarts": bool(options.restarts),
+        "ompl_version": peer.ompl_version(),
+        "cpu_count": os.cpu_count(),
+        "load_average_start": os.getloadavg()[0],
+        "goal_rest_tolerance": {
+            "speed_m_s": options.rest_speed,
+            "helicopter_body_rate_rad_s": peer.REST_RATE,
+            "helicopter_tilt_rad": peer.REST_TILT,
+        },
+        "scenes": {},
+    }
     began = time.perf_counter()
     scene_records, tasks = {}, []
     for name in scenes:
         prob, load_s = problem(name, options.rest_speed)
         library = prob.library
-        scene_record = {"vehicle": prob.model.vehicle.get_name(), "model": prob.model.name, "seeds": seeds,
-                        "margin": prob.margin, "goal": {"position": prob.goal.position, "radius": prob.goal.radius,
-                                                        "height": prob.goal.height, "heading": prob.goal.heading,
-                                                        "heading_tolerance": prob.goal.heading_tolerance,
-                                                        "trims": list(prob.goal.trims)},
-                        "library": {"primitives": len(library), "trims": len(library.trims), "key": library.key,
-                                    "build_time_s": library.build_time_s, "load_time_s": load_s,
-                                    "maneuvers_failed": [list(f[:2]) for f in library.failed]},
-                        "planners": {p: {"runs": []} for p in planners}}
+        scene_record = {
+            "vehicle": prob.model.vehicle.get_name(),
+            "model": prob.model.name,
+            "seeds": seeds,
+            "margin": prob.margin,
+            "goal": {
+                "position": prob.goal.position,
+                "radius": prob.goal.radius,
+                "height": prob.goal.height,
+                "heading": prob.goal.heading,
+                "heading_tolerance": prob.goal.heading_tolerance,
+                "trims": list(prob.goal.trims),
+            },
+            "library": {
+                "primitives": len(library),
+                "trims": len(library.trims),
+                "key": library.key,
+                "build_time_s": library.build_time_s,
+                "load_time_s": load_s,
+                "maneuvers_failed": [list(f[:2]) for f in library.failed],
+            },
+            "planners": {p: {"runs": []} for p in planners},
+        }
         if any(p != "ours" for p in planners):
             scene_record["ompl_setup"] = peer.OmplPeer(prob, next(p for p in planners if p != "ours")).settings()
-        print(f"{name}: {library}; built offline in {library.build_time_s:.1f} s (not counted), loaded in {load_s:.1f} s")
+        print(
+            f"{name}: {library}; built offline in {library.build_time_s:.1f} s (not counted), loaded in {load_s:.1f} s"
+        )
         scene_records[name] = scene_record
         for index, seed in enumerate(seed_list):
             # the planners' order rotates from seed to seed, so a change of load affects all alike
-            order = planners[index % len(planners):] + planners[: index % len(planners)]
-            tasks += [{"scene": name, "seed": seed, "planner": planner, "budgets": budgets,
-                       "restarts": bool(options.restarts), "rest_speed": options.rest_speed} for planner in order]
+            order = planners[index % len(planners) :] + planners[: index % len(planners)]
+            tasks += [
+                {
+                    "scene": name,
+                    "seed": seed,
+                    "planner": planner,
+                    "budgets": budgets,
+                    "restarts": bool(options.restarts),
+                    "rest_speed": options.rest_speed,
+                }
+                for planner in order
+            ]
 
     def report(entry):
         task = tasks[entry["index"]]
         if entry["status"] == "ok":
             run = entry["result"]
             failures = f", {len(run['recheck_failures'])} failed re-check" if run["recheck_failures"] else ""
-            text = (f"first {_fmt(run['first_solution_s'], 3, ' s')} cost {_fmt(run['cost_at_s'][f'{budget:g}'])}"
-                    f" ({run['solutions']} found{failures})")
+            text = (
+                f"first {_fmt(run['first_solution_s'], 3, ' s')} cost {_fmt(run['cost_at_s'][f'{budget:g}'])}"
+                f" ({run['solutions']} found{failures})"
+            )
         else:
             text = f"{entry['status'].upper()}: {(entry['error'] or {}).get('message', '')}"
-        print(f"  {task['scene']} seed {task['seed']} {task['planner']} ({time.perf_counter() - began:.0f} s): {text}",
-              flush=True)
+        print(
+            f"  {task['scene']} seed {task['seed']} {task['planner']} ({time.perf_counter() - began:.0f} s): {text}",
+            flush=True,
+        )
 
-    parameters = {"budgets_s": budgets, "restarts": bool(options.restarts), "rest_speed": options.rest_speed,
-                  "ompl_version": peer.ompl_version(), "libraries": {n: r["library"]["key"] for n, r in scene_records.items()}}
-    entries = batch.run_batch(run_one, tasks, keys=[f"{t['scene']}/seed={t['seed']}/{t['planner']}" for t in tasks],
-                              name="planning", parameters=parameters, on_record=report, **batch.options_of(options))
+    parameters = {
+        "budgets_s": budgets,
+        "restarts": bool(options.restarts),
+        "rest_speed": options.rest_speed,
+        "ompl_version": peer.ompl_version(),
+        "libraries": {n: r["library"]["key"] for n, r in scene_records.items()},
+    }
+    entries = batch.run_batch(
+        run_one,
+        tasks,
+        keys=[f"{t['scene']}/seed={t['seed']}/{t['planner']}" for t in tasks],
+        name="planning",
+        parameters=parameters,
+        on_record=report,
+        **batch.options_of(options),
+    )
     require_measured("planning", entries)
-    record["batch"] = {"workers": options.workers or (None if options.scheduler else batch.available_cores()),
-                       "scheduler": options.scheduler, "failed_runs": sum(e["status"] != "ok" for e in entries)}
+    record["batch"] = {
+        "workers": options.workers or (None if options.scheduler else batch.available_cores()),
+        "scheduler": options.scheduler,
+        "failed_runs": sum(e["status"] != "ok" for e in entries),
+    }
     for task, entry in zip(tasks, entries):
         run = entry["result"] if entry["status"] == "ok" else _failed_run(entry, task["seed"], budgets)
         scene_records[task["scene"]]["planners"][task["planner"]]["runs"].append(run)
@@ -449,8 +601,11 @@ def bench(options):
             data["runs"].sort(key=lambda run: run["seed"])
             data["summary"] = summarize(data["runs"], budgets)
         if "ours" in planners:
-            scene_record["ratios"] = {p: ratios(scene_record["planners"]["ours"]["runs"], scene_record["planners"][p]["runs"], budgets)
-                                      for p in planners if p != "ours"}
+            scene_record["ratios"] = {
+                p: ratios(scene_record["planners"]["ours"]["runs"], scene_record["planners"][p]["runs"], budgets)
+                for p in planners
+                if p != "ours"
+            }
         record["scenes"][name] = scene_record
         _print_scene(name, scene_record, budgets, planners)
     record["wall_time_s"] = time.perf_counter() - began

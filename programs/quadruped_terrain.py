@@ -40,8 +40,8 @@ from pydrake.solvers import MathematicalProgram, QuadraticConstraint
 from dgmc_drake.geometry import heightmap_height, load_scene
 from dgmc_drake.geometry.meshes import heightmap_normal
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
-from dgmc_drake.optimization.direct import run_solver
 from dgmc_drake.limits import MAX_SEGMENTS
+from dgmc_drake.optimization.direct import run_solver
 from dgmc_drake.programs import _scenes
 from dgmc_drake.programs._options import bounded_int, finite_float, nonnegative_float, positive_float
 from dgmc_drake.vehicles.quadruped import CRAWL, CYCLIC, LEGS, Quadruped, support_margin
@@ -55,10 +55,18 @@ FOOT_TOLERANCE = 1e-6
 
 def add_arguments(parser):
     parser.add_argument("--scene", default="rough-terrain", help="a scene with a heightmap (default rough-terrain)")
-    parser.add_argument("--poses", type=bounded_int(4, MAX_SEGMENTS), default=36, help="number of pose transitions K (default 36)")
-    parser.add_argument("--start", type=finite_float, nargs=2, default=(0.9, 0.0), metavar=("X", "Y"), help="start (default 0.9 0)")
-    parser.add_argument("--goal", type=finite_float, nargs=2, default=(1.9, 0.0), metavar=("X", "Y"), help="goal (default 1.9 0)")
-    parser.add_argument("--margin", type=nonnegative_float, default=0.01, help="static stability margin, m (default 0.01)")
+    parser.add_argument(
+        "--poses", type=bounded_int(4, MAX_SEGMENTS), default=36, help="number of pose transitions K (default 36)"
+    )
+    parser.add_argument(
+        "--start", type=finite_float, nargs=2, default=(0.9, 0.0), metavar=("X", "Y"), help="start (default 0.9 0)"
+    )
+    parser.add_argument(
+        "--goal", type=finite_float, nargs=2, default=(1.9, 0.0), metavar=("X", "Y"), help="goal (default 1.9 0)"
+    )
+    parser.add_argument(
+        "--margin", type=nonnegative_float, default=0.01, help="static stability margin, m (default 0.01)"
+    )
     parser.add_argument("--sigma", type=positive_float, default=0.3, help="σ of the terrain homotopy, m (default 0.3)")
     parser.add_argument("--no-homotopy", action="store_true", help="solve on the original terrain only")
 
@@ -74,7 +82,9 @@ class Terrain:
         if x.dtype == object:
             values = np.array([v.value() for v in x])
             z, gradient = self._height(values)
-            return InitializeAutoDiff(np.array([z - values[2]]), np.array([[gradient[0], gradient[1], -1.0]]) @ ExtractGradient(x))
+            return InitializeAutoDiff(
+                np.array([z - values[2]]), np.array([[gradient[0], gradient[1], -1.0]]) @ ExtractGradient(x)
+            )
         z, _ = self._height(np.asarray(x, float))
         return np.array([z - x[2]])
 
@@ -116,7 +126,7 @@ class QuadrupedProgram:
                 hips = robot.hips(B)
                 for i in range(4):
                     d = feet[k][i] - hips[i]
-                    prog.AddConstraint(d @ d, robot.r_min ** 2, robot.r_max ** 2)
+                    prog.AddConstraint(d @ d, robot.r_min**2, robot.r_max**2)
                     prog.AddConstraint(d[2], -np.inf, -robot.r_min)
                 triangle = [feet[k][i][:2] for i in CYCLIC if i != CRAWL[k % 4]]
                 for m in support_margin(B[:2], triangle):
@@ -124,15 +134,19 @@ class QuadrupedProgram:
                 if k < K:
                     swing = CRAWL[k % 4]
                     d = self.moves[k] - hips[swing]
-                    prog.AddConstraint(d @ d, robot.r_min ** 2, robot.r_max ** 2)
+                    prog.AddConstraint(d @ d, robot.r_min**2, robot.r_max**2)
                     prog.AddConstraint(d[2], -np.inf, -robot.r_min)  # it lands below its hip, from B_k
                     prog.AddBoundingBoxConstraint(self.lower, self.upper, self.moves[k][:2])
                     step = self.moves[k][:2] - feet[k][swing][:2]
-                    prog.AddQuadraticConstraint(step @ step, 0.0, STEP ** 2, QuadraticConstraint.HessianType.kPositiveSemidefinite)
+                    prog.AddQuadraticConstraint(
+                        step @ step, 0.0, STEP**2, QuadraticConstraint.HessianType.kPositiveSemidefinite
+                    )
                     self.terrain_bindings.append(prog.AddConstraint(terrain, [0.0], [0.0], self.moves[k]))
                     prog.AddCost(1e-2 * (self.body[k + 1] - B) @ (self.body[k + 1] - B))
-        self.body_bindings = [prog.AddConstraint(_BodyHeight(terrain), [BODY_HEIGHT[0]], [BODY_HEIGHT[1]], self.body[k, :3])
-                              for k in range(1, K + 1)]
+        self.body_bindings = [
+            prog.AddConstraint(_BodyHeight(terrain), [BODY_HEIGHT[0]], [BODY_HEIGHT[1]], self.body[k, :3])
+            for k in range(1, K + 1)
+        ]
         with np.errstate(invalid="ignore"):  # numpy's object loops over Drake expressions (no value is NaN)
             end = self.body[K, :2] - self.goal
             prog.AddCost(end @ end)
@@ -161,7 +175,9 @@ class QuadrupedProgram:
             bodies, moves = initial_guess
             self.prog.SetInitialGuess(self.body, bodies)
             self.prog.SetInitialGuess(self.moves, moves)
-        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
+        result, elapsed, iterations, violation, success, status = run_solver(
+            self.prog, solver, solver_options, tolerance
+        )
         return _Solution(success, status, iterations, elapsed, float(result.get_optimal_cost()), violation, result)
 
 
@@ -175,7 +191,9 @@ class _BodyHeight:
         if x.dtype == object:
             values = np.array([v.value() for v in x])
             z, gradient = self.terrain._height(values)
-            return InitializeAutoDiff(np.array([values[2] - z]), np.array([[-gradient[0], -gradient[1], 1.0]]) @ ExtractGradient(x))
+            return InitializeAutoDiff(
+                np.array([values[2] - z]), np.array([[-gradient[0], -gradient[1], 1.0]]) @ ExtractGradient(x)
+            )
         z, _ = self.terrain._height(np.asarray(x, float))
         return np.array([x[2] - z])
 
@@ -230,15 +248,23 @@ def run(options):
     start_z = float(heightmap_height(original, *start))
     lower, upper = map_extent(original)
     for name, point in (("--start", start), ("--goal", goal)):
-        if not (np.all(np.isfinite(point)) and np.all(point >= lower + 2 * robot.r_max) and np.all(point <= upper - 2 * robot.r_max)):
-            raise ValueError(f"{name} {point.tolist()} must lie on the map, at least {2 * robot.r_max:g} m inside its edges "
-                             f"{lower.tolist()}–{upper.tolist()}")
+        if not (
+            np.all(np.isfinite(point))
+            and np.all(point >= lower + 2 * robot.r_max)
+            and np.all(point <= upper - 2 * robot.r_max)
+        ):
+            raise ValueError(
+                f"{name} {point.tolist()} must lie on the map, at least {2 * robot.r_max:g} m inside its edges "
+                f"{lower.tolist()}–{upper.tolist()}"
+            )
     start_body = np.array([*start, start_z + height, 0.0])
     start_feet = robot.nominal_feet(start_body, height)
     start_feet[:, 2] = [float(heightmap_height(original, f[0], f[1])) for f in start_feet]
     terrain = Terrain(original)
     guess = straight_guess(robot, K, start, goal, height)
-    print(f"{program}: {K} poses from {start.tolist()} to {goal.tolist()} on {scene.name!r}, margin {options.margin:g} m")
+    print(
+        f"{program}: {K} poses from {start.tolist()} to {goal.tolist()} on {scene.name!r}, margin {options.margin:g} m"
+    )
 
     def build():
         return QuadrupedProgram(robot, K, start_body, start_feet, goal, options.margin, terrain)
@@ -248,8 +274,10 @@ def run(options):
     direct_program = build()
     direct = direct_program.solve(options.solver, initial_guess=guess)
     direct_check = _summary(robot, original, direct_program, direct, goal)
-    print(f"{program}: direct on the original terrain: {direct.status}; {direct.iterations} iterations, "
-          f"{direct.solve_time_s:.2f} s, ends {direct_check['goal_distance']:.3f} m from the goal")
+    print(
+        f"{program}: direct on the original terrain: {direct.status}; {direct.iterations} iterations, "
+        f"{direct.solve_time_s:.2f} s, ends {direct_check['goal_distance']:.3f} m from the goal"
+    )
     stages, failure = [], None
     homotopy = not options.no_homotopy
     chosen, chosen_program = direct, direct_program
@@ -260,7 +288,9 @@ def run(options):
             terrain.params = smoothed(scene, lam, options.sigma).obstacle(maps[0].name).shape.params
 
         try:
-            chain = solve_by_continuation(quadruped, deform, options.solver, initial_guess=guess, progress=_scenes.log_stage, step=0.25)
+            chain = solve_by_continuation(
+                quadruped, deform, options.solver, initial_guess=guess, progress=_scenes.log_stage, step=0.25
+            )
             stages, chosen = chain.stages, chain.solution
         except HomotopyFailure as error:
             stages, failure = error.stages, str(error)
@@ -272,26 +302,60 @@ def run(options):
     success = bool(chosen.success and failure is None and passes(summary, options.margin))
     status = chosen.status if failure is None else f"homotopy failed: {failure}"
     if chosen.success and failure is None and not success:
-        status += (f"; re-check: foot height error {summary['foot_height_error']:.3g}, margin "
-                   f"{summary['stability_margin']:.4g}, {summary['unreachable_feet']} unreachable feet, "
-                   f"{summary['goal_distance']:.3g} m from the goal")
-    print(f"{program}: {'homotopy' if homotopy else 'direct'}: {status}; ends {summary['goal_distance']:.3f} m from the goal; "
-          f"foot height error {summary['foot_height_error']:.2e}, smallest margin {summary['stability_margin']:.4f} m")
+        status += (
+            f"; re-check: foot height error {summary['foot_height_error']:.3g}, margin "
+            f"{summary['stability_margin']:.4g}, {summary['unreachable_feet']} unreachable feet, "
+            f"{summary['goal_distance']:.3g} m from the goal"
+        )
+    print(
+        f"{program}: {'homotopy' if homotopy else 'direct'}: {status}; "
+        f"ends {summary['goal_distance']:.3f} m from the goal; "
+        f"foot height error {summary['foot_height_error']:.2e}, smallest margin {summary['stability_margin']:.4f} m"
+    )
     bodies, feet = summary.pop("bodies"), summary.pop("feet")
     direct_check.pop("bodies"), direct_check.pop("feet")
     result = {
-        "vehicle": "quadruped", "group": "R3xSO2", "map": "none", "force_rule": "static", "solver": options.solver,
-        "success": success, "status": status,
+        "vehicle": "quadruped",
+        "group": "R3xSO2",
+        "map": "none",
+        "force_rule": "static",
+        "solver": options.solver,
+        "success": success,
+        "status": status,
         "iterations": int(sum(max(s.iterations, 0) for s in stages)) if homotopy else direct.iterations,
         "solve_time_s": float(sum(s.solve_time_s for s in stages)) if homotopy else direct.solve_time_s,
-        "N": K, "time": np.arange(K + 1, dtype=float), "configurations": bodies, "velocities": np.zeros((K, 4)),
-        "controls": feet.reshape(K + 1, 12), "cost": chosen.cost, "max_constraint_violation": chosen.max_constraint_violation,
-        "min_clearance": None, "parameters": robot.parameters(), "scene": scene.name, "goal": goal, "feet": feet,
-        "legs": list(LEGS), **summary,
-        "direct": {"success": bool(direct.success and passes(direct_check, options.margin)), "status": direct.status, "iterations": direct.iterations,
-                   "solve_time_s": direct.solve_time_s, "cost": direct.cost, **direct_check},
-        "homotopy": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
-                      "status": s.status} for s in stages],
+        "N": K,
+        "time": np.arange(K + 1, dtype=float),
+        "configurations": bodies,
+        "velocities": np.zeros((K, 4)),
+        "controls": feet.reshape(K + 1, 12),
+        "cost": chosen.cost,
+        "max_constraint_violation": chosen.max_constraint_violation,
+        "min_clearance": None,
+        "parameters": robot.parameters(),
+        "scene": scene.name,
+        "goal": goal,
+        "feet": feet,
+        "legs": list(LEGS),
+        **summary,
+        "direct": {
+            "success": bool(direct.success and passes(direct_check, options.margin)),
+            "status": direct.status,
+            "iterations": direct.iterations,
+            "solve_time_s": direct.solve_time_s,
+            "cost": direct.cost,
+            **direct_check,
+        },
+        "homotopy": [
+            {
+                "lambda": s.lam,
+                "success": s.success,
+                "iterations": s.iterations,
+                "solve_time_s": s.solve_time_s,
+                "status": s.status,
+            }
+            for s in stages
+        ],
     }
     _show(options, scene, robot, bodies, feet)
     return result
@@ -303,8 +367,12 @@ GOAL_TOLERANCE = 0.02
 
 def passes(summary, margin):
     """The independent re-check: feet on the map's surface, the stability margin, reach, the goal."""
-    return (summary["foot_height_error"] <= FOOT_TOLERANCE and summary["stability_margin"] >= margin - 1e-6
-            and summary["unreachable_feet"] == 0 and summary["goal_distance"] <= GOAL_TOLERANCE)
+    return (
+        summary["foot_height_error"] <= FOOT_TOLERANCE
+        and summary["stability_margin"] >= margin - 1e-6
+        and summary["unreachable_feet"] == 0
+        and summary["goal_distance"] <= GOAL_TOLERANCE
+    )
 
 
 def _summary(robot, params, program, solution, goal):
@@ -312,8 +380,14 @@ def _summary(robot, params, program, solution, goal):
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
     height_error, margin, reach = check(robot, params, bodies, feet)
-    return {"bodies": bodies, "feet": feet, "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
-            "foot_height_error": height_error, "stability_margin": margin, "unreachable_feet": reach}
+    return {
+        "bodies": bodies,
+        "feet": feet,
+        "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
+        "foot_height_error": height_error,
+        "stability_margin": margin,
+        "unreachable_feet": reach,
+    }
 
 
 def _show(options, scene, robot, bodies, feet):
@@ -337,6 +411,12 @@ def _show(options, scene, robot, bodies, feet):
     visual = vehicle_visual(robot)
     angles = quadruped_shapes(robot, bodies, feet)
     draw_vehicle(meshcat, "/quadruped/robot", (), (0.9, 0.2, 0.1, 1.0), visual=visual, shape=angles[0])
-    animate(meshcat, "/quadruped/robot", [body_pose(visual, b) for b in bodies], np.arange(len(bodies), dtype=float),
-            visual=visual, shape=angles)
+    animate(
+        meshcat,
+        "/quadruped/robot",
+        [body_pose(visual, b) for b in bodies],
+        np.arange(len(bodies), dtype=float),
+        visual=visual,
+        shape=angles,
+    )
     publish(meshcat, options.html, options.meshcat)

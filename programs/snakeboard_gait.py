@@ -22,11 +22,13 @@ it SNOPT wandered to a worse local optimum (cost 0.0395, 356 iterations) and IPO
 import numpy as np
 
 from dgmc_drake.optimization import DiscreteUpdateProblem
-from dgmc_drake.vehicles import Snakeboard
 from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs._options import finite_float, positive_float
+from dgmc_drake.vehicles import Snakeboard
 
-SUMMARY = "an optimal snakeboard gait to a goal at rest, with the nonholonomic integrator as the constraint (Sec. 3.4.2)"
+SUMMARY = (
+    "an optimal snakeboard gait to a goal at rest, with the nonholonomic integrator as the constraint (Sec. 3.4.2)"
+)
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 REST = {10: 0.0, 14: 0.0, 15: 0.0}  # state entries: forward speed −c (ξ's v_x), rotor and steering rates
 STEERING_LIMIT = 1.2  # |φ| ≤ this (rad): the constraints degenerate at ±π/2
@@ -37,7 +39,9 @@ def add_arguments(parser):
     parser.add_argument("--distance", type=finite_float, default=0.5, help="goal x, m (default 0.5)")
     parser.add_argument("--lateral", type=finite_float, default=0.0, help="goal y, m (default 0)")
     parser.add_argument("--heading", type=finite_float, default=0.0, help="goal heading θ, rad (default 0)")
-    parser.add_argument("--max-torque", type=positive_float, default=None, help="bound on |f_ψ|, |f_φ|, N·m (default none)")
+    parser.add_argument(
+        "--max-torque", type=positive_float, default=None, help="bound on |f_ψ|, |f_φ|, N·m (default none)"
+    )
 
 
 def gait(N, h, period=2.0):
@@ -57,8 +61,15 @@ def pose_problem(N, duration, goal, max_torque=None):
     if given. This program and the nonholonomic tutorial pose it here."""
     board = Snakeboard(h=duration / N)
     bounds = None if max_torque is None else (-max_torque, max_torque)
-    problem = DiscreteUpdateProblem(board, N, board.initial_state(), goal, REST, control_bounds=bounds,
-                                    state_bounds={13: (-STEERING_LIMIT, STEERING_LIMIT)})
+    problem = DiscreteUpdateProblem(
+        board,
+        N,
+        board.initial_state(),
+        goal,
+        REST,
+        control_bounds=bounds,
+        state_bounds={13: (-STEERING_LIMIT, STEERING_LIMIT)},
+    )
     return board, problem, gait(N, board.h)
 
 
@@ -71,18 +82,37 @@ def run(options):
     end = states[-1]
     miss = max(float(np.abs(board.configuration(end) - goal).max()), *(abs(end[i] - v) for i, v in REST.items()))
     success = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE)
-    status = solution.status + ("" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}")
-    print(f"snakeboard-gait: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
-          f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}")
+    status = solution.status + (
+        "" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}"
+    )
+    print(
+        f"snakeboard-gait: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
+        f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
+    )
     _dmoc.show(options, solution.trajectory, board, "/snakeboard_gait", states=states)
     return {
-        "vehicle": "snakeboard", "group": "SE2", "map": "exp", "force_rule": "alpha-quadrature",
-        "solver": options.solver, "success": success, "status": status, "iterations": solution.iterations,
-        "solve_time_s": solution.solve_time_s, "N": N, "time": board.h * np.arange(N + 1),
-        "configurations": states[:, :9], "velocities": states[:, 9:12], "shape": states[:, 12:14],
-        "shape_velocities": states[:, 14:16], "controls": solution.trajectory.controls, "cost": solution.cost,
-        "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
-        "parameters": board.parameters(), "scene": None, "resimulation_error": miss,
+        "vehicle": "snakeboard",
+        "group": "SE2",
+        "map": "exp",
+        "force_rule": "alpha-quadrature",
+        "solver": options.solver,
+        "success": success,
+        "status": status,
+        "iterations": solution.iterations,
+        "solve_time_s": solution.solve_time_s,
+        "N": N,
+        "time": board.h * np.arange(N + 1),
+        "configurations": states[:, :9],
+        "velocities": states[:, 9:12],
+        "shape": states[:, 12:14],
+        "shape_velocities": states[:, 14:16],
+        "controls": solution.trajectory.controls,
+        "cost": solution.cost,
+        "max_constraint_violation": solution.max_constraint_violation,
+        "min_clearance": None,
+        "parameters": board.parameters(),
+        "scene": None,
+        "resimulation_error": miss,
         "control_names": list(board.control_names),
         "goal": [options.distance, options.lateral, options.heading],
     }

@@ -42,7 +42,7 @@ What is reported:
 
 Times are for the solver call only; problem construction (once per N and process, then `set_goal`)
 is timed separately (``build_s``). The measured tables (500 goals at N = 100, and the sweep) are in
-the README, section "The `dgmc` command".
+docs/cli.md.
 
 Every (goal, method) pair of the Monte Carlo and of the sweep is one run of a `dgmc_drake.batch`
 batch (`run_task`): on the local cores by default (``--workers N``), or on Dask (``--scheduler local``
@@ -64,8 +64,8 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from dgmc_drake import batch
-from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
 from dgmc_drake.limits import MAX_SEGMENTS
+from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
 from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
 from dgmc_drake.programs._options import bounded_int, count, nonnegative_int, number_list, require_measured
@@ -79,9 +79,15 @@ GOAL_TOLERANCE = 1e-6
 
 def add_arguments(parser):
     parser.add_argument("--runs", type=count, default=500, help="Monte Carlo goals (default 500)")
-    parser.add_argument("--N", type=bounded_int(4, MAX_SEGMENTS), default=100, help="Monte Carlo resolution (default 100)")
-    parser.add_argument("--sweep", type=number_list(bounded_int(4, MAX_SEGMENTS)), default="8,16,32,64,128,256",
-                        help="resolutions of the sweep")
+    parser.add_argument(
+        "--N", type=bounded_int(4, MAX_SEGMENTS), default=100, help="Monte Carlo resolution (default 100)"
+    )
+    parser.add_argument(
+        "--sweep",
+        type=number_list(bounded_int(4, MAX_SEGMENTS)),
+        default="8,16,32,64,128,256",
+        help="resolutions of the sweep",
+    )
     parser.add_argument("--sweep-runs", type=count, default=10, help="goals per resolution in the sweep (default 10)")
     parser.add_argument("--seed", type=nonnegative_int, default=1, help="seed of the random goals (default 1)")
     batch.add_arguments(parser)
@@ -109,9 +115,16 @@ def _direct(goal, N, solver_options=None, **options):
     build = time.perf_counter() - began
     solution = problem.solve("snopt", solver_options=solver_options)
     miss = _dmoc.resimulation_error(problem, solution)
-    return {"success": bool(solution.success and miss <= GOAL_TOLERANCE), "time_s": solution.solve_time_s, "build_s": build,
-            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status, "goal_error": miss,
-            "controls": solution.trajectory.controls}
+    return {
+        "success": bool(solution.success and miss <= GOAL_TOLERANCE),
+        "time_s": solution.solve_time_s,
+        "build_s": build,
+        "iterations": solution.iterations,
+        "cost": solution.cost,
+        "status": solution.status,
+        "goal_error": miss,
+        "controls": solution.trajectory.controls,
+    }
 
 
 ACCURACY_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-11}
@@ -120,7 +133,7 @@ errors are closer to the discretisations' than to the solvers' stopping points: 
 and 1e-7 (DirCol's `DIRCOL_SNOPT_OPTIONS`) both stopped 1e-8 to 1e-7 off at N = 256. At 1e-11
 DirectCollocation reaches its discretisation error (5e-11 at N = 256, no lower at 1e-13), and the
 Galerkin rule 1e-10 to 1e-9 for N ≥ 32: its own error is far below (1e-13 at N = 256 when solved to
-1e-13, where SNOPT may end with info 41). Solve times were the same within noise (README)."""
+1e-13, where SNOPT may end with info 41). Solve times were the same within noise (docs/cli.md)."""
 
 
 def _galerkin(goal, N):
@@ -131,24 +144,46 @@ def _galerkin(goal, N):
 def _refined(goal, N):
     """The direct method coarse-to-fine (Sec. 2.9.2): time is the sum of the stages' solves."""
     began = time.perf_counter()
-    final, stages = solve_with_refinement(lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8,
-                                          solver="snopt")
+    final, stages = solve_with_refinement(
+        lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8, solver="snopt"
+    )
     total = time.perf_counter() - began
     miss = _dmoc.resimulation_error(final.problem, final)
     solve = float(sum(s.solve_time_s for s in stages))
-    return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": solve, "build_s": total - solve,
-            "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
-            "goal_error": miss, "stages": [s.problem.N for s in stages]}
+    return {
+        "success": bool(final.success and miss <= GOAL_TOLERANCE),
+        "time_s": solve,
+        "build_s": total - solve,
+        "iterations": int(sum(s.iterations for s in stages)),
+        "cost": final.cost,
+        "status": final.status,
+        "goal_error": miss,
+        "stages": [s.problem.N for s in stages],
+    }
 
 
 def _indirect(goal, N, seed_with_direct=False):
     body = RigidBody(inertia=INERTIA, h=DURATION / N, map="cay")
-    final, stages = solve_indirect_with_refinement(body, N, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), DURATION,
-                                                   coarsest=max(8, N // 8), seed_with_direct=seed_with_direct)
+    final, stages = solve_indirect_with_refinement(
+        body,
+        N,
+        (np.eye(3), np.zeros(3)),
+        (goal, np.zeros(3)),
+        DURATION,
+        coarsest=max(8, N // 8),
+        seed_with_direct=seed_with_direct,
+    )
     miss = _dmoc.endpoint_error(final.trajectory, body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
-    return {"success": bool(final.success and miss <= GOAL_TOLERANCE), "time_s": float(sum(s.solve_time_s for s in stages)),
-            "iterations": int(sum(s.iterations for s in stages)), "cost": final.cost, "status": final.status,
-            "goal_error": miss, "stages": [s.N for s in stages], "seeded": any(s.seeded_by_direct for s in stages)}
+    return {
+        "success": bool(final.success and miss <= GOAL_TOLERANCE),
+        "time_s": float(sum(s.solve_time_s for s in stages)),
+        "iterations": int(sum(s.iterations for s in stages)),
+        "cost": final.cost,
+        "status": final.status,
+        "goal_error": miss,
+        "stages": [s.N for s in stages],
+        "seeded": any(s.seeded_by_direct for s in stages),
+    }
 
 
 def _hybrid(goal, N):
@@ -158,19 +193,38 @@ def _hybrid(goal, N):
 def _casadi(goal, N):
     guess = peers.dmoc_guess(INERTIA, goal, N, DURATION)
     solution = peers.casadi_dmoc(INERTIA, goal, N, DURATION, guess)
-    return {"success": solution.success, "time_s": solution.solve_time_s, "build_s": solution.build_time_s,
-            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status}
+    return {
+        "success": solution.success,
+        "time_s": solution.solve_time_s,
+        "build_s": solution.build_time_s,
+        "iterations": solution.iterations,
+        "cost": solution.cost,
+        "status": solution.status,
+    }
 
 
 def _dircol(goal, N):
     solution = peers.direct_collocation_quaternion(INERTIA, goal, N, DURATION, solver_options=ACCURACY_SNOPT_OPTIONS)
-    return {"success": solution.success, "time_s": solution.solve_time_s, "build_s": solution.build_time_s,
-            "iterations": solution.iterations, "cost": solution.cost, "status": solution.status,
-            "control": solution.details["control"]}
+    return {
+        "success": solution.success,
+        "time_s": solution.solve_time_s,
+        "build_s": solution.build_time_s,
+        "iterations": solution.iterations,
+        "cost": solution.cost,
+        "status": solution.status,
+        "control": solution.details["control"],
+    }
 
 
-METHODS = {"direct": _direct, "refined": _refined, "indirect": _indirect, "hybrid": _hybrid, "casadi": _casadi,
-           "galerkin": _galerkin, "dircol": _dircol}
+METHODS = {
+    "direct": _direct,
+    "refined": _refined,
+    "indirect": _indirect,
+    "hybrid": _hybrid,
+    "casadi": _casadi,
+    "galerkin": _galerkin,
+    "dircol": _dircol,
+}
 MONTE_CARLO_METHODS = ("direct", "indirect", "hybrid", "casadi")
 SWEEP_METHODS = ("direct", "refined", "indirect", "hybrid", "casadi", "galerkin", "dircol")
 ACCURACY_METHODS = ("direct", "galerkin", "dircol")
@@ -186,11 +240,16 @@ def _attempt(method, goal, N):
 def _summary(runs):
     ok = [r for r in runs if r["success"]]
     times = np.array([r["time_s"] for r in ok]) if ok else np.array([np.nan])
-    return {"runs": len(runs), "successes": len(ok), "success_rate": len(ok) / max(len(runs), 1),
-            "median_time_s": float(np.median(times)), "mean_time_s": float(np.mean(times)),
-            "p90_time_s": float(np.percentile(times, 90)),
-            "failures": [r["status"] for r in runs if not r["success"]][:10],
-            "unmeasured": sum(bool(r.get("unmeasured")) for r in runs)}
+    return {
+        "runs": len(runs),
+        "successes": len(ok),
+        "success_rate": len(ok) / max(len(runs), 1),
+        "median_time_s": float(np.median(times)),
+        "mean_time_s": float(np.mean(times)),
+        "p90_time_s": float(np.percentile(times, 90)),
+        "failures": [r["status"] for r in runs if not r["success"]][:10],
+        "unmeasured": sum(bool(r.get("unmeasured")) for r in runs),
+    }
 
 
 def run_task(task):
@@ -216,11 +275,18 @@ def _key(task):
 
 
 def _tasks(options, count, N, resolutions, sweep_count):
-    tasks = [{"phase": "monte_carlo", "N": N, "goal_index": index, "method": method, "goal": goal.tolist()}
-             for index, goal in enumerate(goals(count, options.seed)) for method in MONTE_CARLO_METHODS]
+    tasks = [
+        {"phase": "monte_carlo", "N": N, "goal_index": index, "method": method, "goal": goal.tolist()}
+        for index, goal in enumerate(goals(count, options.seed))
+        for method in MONTE_CARLO_METHODS
+    ]
     sweep_goals = goals(sweep_count, options.seed + 1000)
-    tasks += [{"phase": "sweep", "N": n, "goal_index": index, "method": method, "goal": goal.tolist()}
-              for n in resolutions for method in SWEEP_METHODS for index, goal in enumerate(sweep_goals)]
+    tasks += [
+        {"phase": "sweep", "N": n, "goal_index": index, "method": method, "goal": goal.tolist()}
+        for n in resolutions
+        for method in SWEEP_METHODS
+        for index, goal in enumerate(sweep_goals)
+    ]
     return tasks
 
 
@@ -229,7 +295,12 @@ def _outcome(record):
     if record["status"] == "ok":
         return record["result"]  # JSON: a non-finite float is null; the tables read only successful runs' numbers
     error = record["error"]
-    return {"success": False, "time_s": float("nan"), "status": f"{error['type']}: {error['message']}", "unmeasured": True}
+    return {
+        "success": False,
+        "time_s": float("nan"),
+        "status": f"{error['type']}: {error['message']}",
+        "unmeasured": True,
+    }
 
 
 def _milliseconds(seconds):
@@ -262,13 +333,18 @@ class _Progress:
         self.goals_done += 1
         if self.goals_done % self.step == 0 or self.goals_done == self.count:
             rates = ", ".join(f"{m} {ok}/{runs}" for m, (ok, runs) in self.tally.items())
-            print(f"  Monte Carlo N={self.N}: {self.goals_done}/{self.count} goals "
-                  f"({time.perf_counter() - self.began:.0f} s): {rates}", flush=True)
+            print(
+                f"  Monte Carlo N={self.N}: {self.goals_done}/{self.count} goals "
+                f"({time.perf_counter() - self.began:.0f} s): {rates}",
+                flush=True,
+            )
 
 
 def _monte_carlo(outcomes, count, N):
-    table = {method: [outcomes[f"monte_carlo/N={N}/goal={index}/{method}"] for index in range(count)]
-             for method in MONTE_CARLO_METHODS}
+    table = {
+        method: [outcomes[f"monte_carlo/N={N}/goal={index}/{method}"] for index in range(count)]
+        for method in MONTE_CARLO_METHODS
+    }
     summary = {method: _summary(runs) for method, runs in table.items()}
     for method in ("direct", "indirect", "hybrid"):
         summary[method]["time_ratio_vs_casadi"] = summary[method]["median_time_s"] / summary["casadi"]["median_time_s"]
@@ -282,22 +358,31 @@ def _sweep(outcomes, resolutions, count):
         for method in SWEEP_METHODS:
             results = [outcomes[f"sweep/N={N}/goal={index}/{method}"] for index in range(count)]
             ok = [r for r in results if r["success"]]
-            row[method] = {"success_rate": len(ok) / count,
-                           "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
-                           "median_build_s": float(np.median([r.get("build_s", 0.0) for r in ok])) if ok else float("nan"),
-                           "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan")}
+            row[method] = {
+                "success_rate": len(ok) / count,
+                "median_time_s": float(np.median([r["time_s"] for r in ok])) if ok else float("nan"),
+                "median_build_s": float(np.median([r.get("build_s", 0.0) for r in ok])) if ok else float("nan"),
+                "median_iterations": float(np.median([r["iterations"] for r in ok])) if ok else float("nan"),
+            }
             if method in ("direct", "galerkin"):
                 costs[N, method] = [r.get("cost", np.nan) if r["success"] else np.nan for r in results]
             if method in ACCURACY_METHODS:
                 errors = [r["terminal_error_rad"] for r in ok]
                 row[method]["median_terminal_error_rad"] = float(np.median(errors)) if errors else float("nan")
-        row["error_ratio_galerkin_vs_dircol"] = (row["galerkin"]["median_terminal_error_rad"]
-                                                 / row["dircol"]["median_terminal_error_rad"])
+        row["error_ratio_galerkin_vs_dircol"] = (
+            row["galerkin"]["median_terminal_error_rad"] / row["dircol"]["median_terminal_error_rad"]
+        )
         rows.append(row)
-        print(f"  sweep N={N}: " + ", ".join(f"{m} {row[m]['success_rate']:.0%} {_milliseconds(row[m]['median_time_s'])}"
-                                            for m in SWEEP_METHODS)
-              + "; terminal error " + ", ".join(f"{m} {_figure(row[m]['median_terminal_error_rad'], '.2e')}" for m in ACCURACY_METHODS)
-              + f" rad (galerkin/dircol {_figure(row['error_ratio_galerkin_vs_dircol'], '.2g')})", flush=True)
+        print(
+            f"  sweep N={N}: "
+            + ", ".join(
+                f"{m} {row[m]['success_rate']:.0%} {_milliseconds(row[m]['median_time_s'])}" for m in SWEEP_METHODS
+            )
+            + "; terminal error "
+            + ", ".join(f"{m} {_figure(row[m]['median_terminal_error_rad'], '.2e')}" for m in ACCURACY_METHODS)
+            + f" rad (galerkin/dircol {_figure(row['error_ratio_galerkin_vs_dircol'], '.2g')})",
+            flush=True,
+        )
     for method in ("direct", "galerkin"):
         finest = np.array(costs[resolutions[-1], method])
         for row in rows:
@@ -322,7 +407,9 @@ def plot(record, directory):
     N = [row["N"] for row in rows]
     figure, axes = plt.subplots(1, 3, figsize=(15, 4.2))
     for method in ("direct", "galerkin"):
-        axes[0].loglog(N[:-1], [abs(row[method]["objective_convergence_ratio"]) for row in rows[:-1]], "o-", label=method)
+        axes[0].loglog(
+            N[:-1], [abs(row[method]["objective_convergence_ratio"]) for row in rows[:-1]], "o-", label=method
+        )
     axes[0].legend()
     axes[0].set(xlabel="N", ylabel="|J_N / J_Nmax − 1|", title="objective convergence (Fig. 2.2)")
     for method in SWEEP_METHODS:
@@ -346,10 +433,25 @@ def bench(options):
         runs, N, sweep_runs, resolutions = 4, 16, 2, [8, 16, 32]
     print(f"so3-monte-carlo: {runs} random goals at N = {N}, then {sweep_runs} goals at N = {resolutions}")
     tasks = _tasks(options, runs, N, resolutions, sweep_runs)
-    parameters = {"runs": runs, "N": N, "sweep": resolutions, "sweep_runs": sweep_runs, "seed": options.seed,
-                  "inertia": INERTIA, "duration_s": DURATION, "goal_tolerance": GOAL_TOLERANCE}
-    records = batch.run_batch(run_task, tasks, keys=[_key(task) for task in tasks], name="so3-monte-carlo",
-                              parameters=parameters, on_record=_Progress(runs, N), **batch.options_of(options))
+    parameters = {
+        "runs": runs,
+        "N": N,
+        "sweep": resolutions,
+        "sweep_runs": sweep_runs,
+        "seed": options.seed,
+        "inertia": INERTIA,
+        "duration_s": DURATION,
+        "goal_tolerance": GOAL_TOLERANCE,
+    }
+    records = batch.run_batch(
+        run_task,
+        tasks,
+        keys=[_key(task) for task in tasks],
+        name="so3-monte-carlo",
+        parameters=parameters,
+        on_record=_Progress(runs, N),
+        **batch.options_of(options),
+    )
     require_measured("so3-monte-carlo", records)
     outcomes = {record["key"]: _outcome(record) for record in records}
     monte_carlo = _monte_carlo(outcomes, runs, N)
@@ -357,9 +459,17 @@ def bench(options):
         ratio = row.get("time_ratio_vs_casadi")
         ratio = f", {ratio:.2f}x CasADi's median" if ratio is not None and np.isfinite(ratio) else ""
         unmeasured = f", {row['unmeasured']} without a result (timeout, error or crash)" if row["unmeasured"] else ""
-        print(f"  {method:>8}: success {row['successes']}/{row['runs']} ({100 * row['success_rate']:.1f} %), "
-              f"median {_milliseconds(row['median_time_s'])}{ratio}{unmeasured}")
+        print(
+            f"  {method:>8}: success {row['successes']}/{row['runs']} ({100 * row['success_rate']:.1f} %), "
+            f"median {_milliseconds(row['median_time_s'])}{ratio}{unmeasured}"
+        )
     rows = _sweep(outcomes, resolutions, sweep_runs)
-    record = {"benchmark": "so3-monte-carlo", "inertia": INERTIA, "duration_s": DURATION, "seed": options.seed,
-              "monte_carlo": {"N": N, **monte_carlo}, "sweep": rows}
+    record = {
+        "benchmark": "so3-monte-carlo",
+        "inertia": INERTIA,
+        "duration_s": DURATION,
+        "seed": options.seed,
+        "monte_carlo": {"N": N, **monte_carlo},
+        "sweep": rows,
+    }
     return record

@@ -15,9 +15,9 @@ from scipy.spatial.transform import Rotation
 
 from dgmc_drake.lie import SO3
 from dgmc_drake.optimization import DmocProblem
-from dgmc_drake.vehicles import RigidBody
 from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs._options import bounded_int, nonnegative_float, positive_float
+from dgmc_drake.vehicles import RigidBody
 
 SUMMARY = "rest-to-rest reorientation of an asymmetric rigid body on SO(3) (Sec. 2.10.1)"
 COMMON_OPTIONS = ("solver", "N", "seed", "out", "html", "meshcat")
@@ -29,11 +29,21 @@ DEFAULT_GOAL = np.array([1.2, -0.8, 1.5])  # rotation vector: 2.06 rad about a t
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=64)
     parser.add_argument("--duration", type=positive_float, default=1.0, help="final time T, s (default 1)")
-    parser.add_argument("--max-torque", type=nonnegative_float, default=None, help="bound |u_i| ≤ this, N·m (default none)")
-    parser.add_argument("--force-rule", choices=("midpoint", "galerkin"), default="midpoint",
-                        help="discretisation: the midpoint rule (order 2) or the Galerkin rule (order 2·stages)")
-    parser.add_argument("--stages", type=bounded_int(1, MAX_STAGES), default=None,
-                        help=f"Galerkin stages s, at most {MAX_STAGES} (default 3; --force-rule galerkin)")
+    parser.add_argument(
+        "--max-torque", type=nonnegative_float, default=None, help="bound |u_i| ≤ this, N·m (default none)"
+    )
+    parser.add_argument(
+        "--force-rule",
+        choices=("midpoint", "galerkin"),
+        default="midpoint",
+        help="discretisation: the midpoint rule (order 2) or the Galerkin rule (order 2·stages)",
+    )
+    parser.add_argument(
+        "--stages",
+        type=bounded_int(1, MAX_STAGES),
+        default=None,
+        help=f"Galerkin stages s, at most {MAX_STAGES} (default 3; --force-rule galerkin)",
+    )
 
 
 def goal_rotation(seed):
@@ -49,14 +59,26 @@ def make_problem(goal, duration, map="cay", max_torque=None, force_rule="midpoin
 
     def problem(N):
         body = RigidBody(inertia=np.diag([1.0, 2.0, 3.0]), h=duration / N, map=map)
-        return DmocProblem(body, N, start=(np.eye(3), np.zeros(3)), goal=(goal, np.zeros(3)), duration=duration,
-                           control_bounds=bounds, force_rule=force_rule, stages=stages)
+        return DmocProblem(
+            body,
+            N,
+            start=(np.eye(3), np.zeros(3)),
+            goal=(goal, np.zeros(3)),
+            duration=duration,
+            control_bounds=bounds,
+            force_rule=force_rule,
+            stages=stages,
+        )
+
     return problem
 
 
 def run(options):
     if options.stages is not None and options.force_rule != "galerkin":
-        raise ValueError(f"--stages takes --force-rule galerkin, got --stages {options.stages} with --force-rule {options.force_rule}")
+        raise ValueError(
+            f"--stages takes --force-rule galerkin, got --stages {options.stages} "
+            f"with --force-rule {options.force_rule}"
+        )
     goal = goal_rotation(options.seed)
     make = make_problem(goal, options.duration, options.map, options.max_torque, options.force_rule, options.stages)
     problem, solution, stages = _dmoc.solve(make, options)

@@ -58,8 +58,14 @@ SPEED_LIMIT = 3.0
 
 def add_arguments(parser):
     parser.add_argument("--duration", type=positive_float, default=6.0, help="final time T, s (default 6)")
-    parser.add_argument("--goal", type=finite_float, nargs=3, default=(0.0, 1.0, 0.0), metavar=("X", "Y", "THETA"),
-                        help="goal pose, m and rad (default 0 1 0: a sidestep)")
+    parser.add_argument(
+        "--goal",
+        type=finite_float,
+        nargs=3,
+        default=(0.0, 1.0, 0.0),
+        metavar=("X", "Y", "THETA"),
+        help="goal pose, m and rad (default 0 1 0: a sidestep)",
+    )
 
 
 class UnicycleProgram:
@@ -80,7 +86,9 @@ class UnicycleProgram:
         for row in self.v:
             prog.AddBoundingBoxConstraint(-SPEED_LIMIT, SPEED_LIMIT, row)
         self.side_bounds = [prog.AddBoundingBoxConstraint(-SPEED_LIMIT, SPEED_LIMIT, row[2]) for row in self.v[1:N]]
-        self.side_costs = [prog.AddQuadraticCost(np.zeros((1, 1)), np.zeros(1), [v[2]], is_convex=True) for v in self.v[1:N]]
+        self.side_costs = [
+            prog.AddQuadraticCost(np.zeros((1, 1)), np.zeros(1), [v[2]], is_convex=True) for v in self.v[1:N]
+        ]
         previous = np.eye(3)
         # numpy's object loops over Drake expressions leave the FPU's invalid flag set (no value is NaN)
         with np.errstate(invalid="ignore"):
@@ -92,12 +100,16 @@ class UnicycleProgram:
                 # translation. Its second column (−sin θ, cos θ) repeats the first; stated too, the rows
                 # are linearly dependent and SNOPT's chain stalled (info 3 at λ ≈ 0.78, measured).
                 residual = current - previous @ step
-                prog.AddConstraint(eq(np.array([residual[0, 0], residual[1, 0], residual[0, 2], residual[1, 2]]), np.zeros(4)))
+                prog.AddConstraint(
+                    eq(np.array([residual[0, 0], residual[1, 0], residual[0, 2], residual[1, 2]]), np.zeros(4))
+                )
                 prog.AddConstraint(eq(self.v[i + 1] - self.v[i] - h * self.u[i], np.zeros(3)))
                 prog.AddQuadraticCost(h * np.eye(3), np.zeros(3), self.u[i], is_convex=True)
                 previous = current
         gx, gy, theta = goal
-        prog.AddBoundingBoxConstraint([np.cos(theta), np.sin(theta), gx, gy], [np.cos(theta), np.sin(theta), gx, gy], self.g[N - 1])
+        prog.AddBoundingBoxConstraint(
+            [np.cos(theta), np.sin(theta), gx, gy], [np.cos(theta), np.sin(theta), gx, gy], self.g[N - 1]
+        )
 
     def body_velocity(self, i):
         """ξ_i: the segment's mean node velocity (the trapezoid of the double integrator)."""
@@ -121,8 +133,12 @@ class UnicycleProgram:
     def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
         if initial_guess is not None:
             self.set_guess(*initial_guess)
-        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
-        return _Solution(success, status, iterations, elapsed, float(result.get_optimal_cost()), violation, result, self)
+        result, elapsed, iterations, violation, success, status = run_solver(
+            self.prog, solver, solver_options, tolerance
+        )
+        return _Solution(
+            success, status, iterations, elapsed, float(result.get_optimal_cost()), violation, result, self
+        )
 
     def configurations(self, result):
         g = [np.eye(3)]
@@ -175,14 +191,22 @@ def run(options):
     unicycle = UnicycleProgram(N, h, goal)
 
     try:
-        chain = solve_by_continuation(unicycle, unicycle.set_lambda, options.solver, initial_guess=geodesic_guess(N, h, goal),
-                                      progress=_scenes.log_stage, step=0.2)
+        chain = solve_by_continuation(
+            unicycle,
+            unicycle.set_lambda,
+            options.solver,
+            initial_guess=geodesic_guess(N, h, goal),
+            progress=_scenes.log_stage,
+            step=0.2,
+        )
         solution, stages, failure = chain.solution, chain.stages, None
     except HomotopyFailure as error:
         stages, failure = error.stages, str(error)
         accepted = [s for s in stages if s.success]
         if not accepted:  # a request the relaxed vehicle cannot meet either (e.g. out of its speed limits)
-            raise ValueError(f"the holonomic problem (λ = 1) has no solution from the geodesic guess: {stages[0].status}") from None
+            raise ValueError(
+                f"the holonomic problem (λ = 1) has no solution from the geodesic guess: {stages[0].status}"
+            ) from None
         solution = accepted[-1].solution
     stages_g = [(s.lam, unicycle.configurations(s.solution.result)) for s in stages if s.success]
     g_bar = stages_g[0][1]
@@ -198,26 +222,59 @@ def run(options):
     if failure is None and not miss <= _dmoc.GOAL_TOLERANCE:
         status += f"; the unicycle's replay misses the goal by {miss:.3g}"
     total = sum(s.solve_time_s for s in stages)
-    print(f"{program}: N={N} {options.solver}: {status}; {len(stages)} stages, {total:.2f} s in all, cost {solution.cost:.5g}, "
-          f"replay goal error {miss:.2e}")
+    print(
+        f"{program}: N={N} {options.solver}: {status}; {len(stages)} stages, {total:.2f} s in all, "
+        f"cost {solution.cost:.5g}, "
+        f"replay goal error {miss:.2e}"
+    )
     direct_replay = replay(direct.result.GetSolution(direct_program.v)[:, :2], h)
     direct_miss = float(np.abs(direct_replay[-1] - _pose(*goal)).max())
-    print(f"{program}: the direct solve from the geodesic guess: {direct.status}; {direct.iterations} iterations, "
-          f"{direct.solve_time_s:.2f} s, cost {direct.cost:.5g}, replay goal error {direct_miss:.2e}")
+    print(
+        f"{program}: the direct solve from the geodesic guess: {direct.status}; {direct.iterations} iterations, "
+        f"{direct.solve_time_s:.2f} s, cost {direct.cost:.5g}, replay goal error {direct_miss:.2e}"
+    )
     result = {
-        "vehicle": "unicycle", "group": "SE2", "map": "cay", "force_rule": "trapezoid", "solver": options.solver,
-        "success": success, "status": status, "iterations": int(sum(max(s.iterations, 0) for s in stages)),
-        "solve_time_s": total, "N": N, "time": h * np.arange(N + 1), "configurations": g.reshape(N + 1, 9),
-        "velocities": v[:, :2], "controls": solution.result.GetSolution(unicycle.u)[:, :2], "cost": solution.cost,
-        "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
-        "parameters": {"speed_limit": SPEED_LIMIT, "h": h}, "scene": None, "goal": list(goal),
-        "resimulation_error": miss, "goal_tolerance": _dmoc.GOAL_TOLERANCE,
+        "vehicle": "unicycle",
+        "group": "SE2",
+        "map": "cay",
+        "force_rule": "trapezoid",
+        "solver": options.solver,
+        "success": success,
+        "status": status,
+        "iterations": int(sum(max(s.iterations, 0) for s in stages)),
+        "solve_time_s": total,
+        "N": N,
+        "time": h * np.arange(N + 1),
+        "configurations": g.reshape(N + 1, 9),
+        "velocities": v[:, :2],
+        "controls": solution.result.GetSolution(unicycle.u)[:, :2],
+        "cost": solution.cost,
+        "max_constraint_violation": solution.max_constraint_violation,
+        "min_clearance": None,
+        "parameters": {"speed_limit": SPEED_LIMIT, "h": h},
+        "scene": None,
+        "goal": list(goal),
+        "resimulation_error": miss,
+        "goal_tolerance": _dmoc.GOAL_TOLERANCE,
         "holonomic_configurations": g_bar.reshape(N + 1, 9),
-        "homotopy": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
-                      "status": s.status} for s in stages],
-        "direct": {"success": bool(direct.success and direct_miss <= _dmoc.GOAL_TOLERANCE), "status": direct.status,
-                   "iterations": direct.iterations, "solve_time_s": direct.solve_time_s, "cost": direct.cost,
-                   "replay_goal_error": direct_miss},
+        "homotopy": [
+            {
+                "lambda": s.lam,
+                "success": s.success,
+                "iterations": s.iterations,
+                "solve_time_s": s.solve_time_s,
+                "status": s.status,
+            }
+            for s in stages
+        ],
+        "direct": {
+            "success": bool(direct.success and direct_miss <= _dmoc.GOAL_TOLERANCE),
+            "status": direct.status,
+            "iterations": direct.iterations,
+            "solve_time_s": direct.solve_time_s,
+            "cost": direct.cost,
+            "replay_goal_error": direct_miss,
+        },
     }
     _show(options, stages_g, g)
     return result
@@ -232,6 +289,13 @@ def _show(options, stages, g):
     meshcat = start_meshcat()
     for i, (lam, configurations) in enumerate(stages):
         shade = 0.2 + 0.6 * lam
-        draw_path(meshcat, f"/unicycle/stage_{i}", configurations, planar=True, color=(shade, shade, 1.0 - 0.5 * lam, 1.0), width=2.0)
+        draw_path(
+            meshcat,
+            f"/unicycle/stage_{i}",
+            configurations,
+            planar=True,
+            color=(shade, shade, 1.0 - 0.5 * lam, 1.0),
+            width=2.0,
+        )
     draw_path(meshcat, "/unicycle/solution", g, planar=True, color=(0.9, 0.2, 0.1, 1.0), width=4.0)
     publish(meshcat, options.html, options.meshcat)

@@ -38,7 +38,7 @@ def surface_points(mesh, spacing):
     for a, b in mesh.vertices[mesh.edges_unique]:
         count = max(2, int(np.ceil(np.linalg.norm(b - a) / spacing)) + 1)
         points.append(a + np.linspace(0, 1, count)[:, None] * (b - a))
-    count = max(10, int(mesh.area / spacing ** 2))
+    count = max(10, int(mesh.area / spacing**2))
     points.append(trimesh.sample.sample_surface_even(mesh, count, seed=0)[0])
     return np.concatenate(points)
 
@@ -54,7 +54,10 @@ def terrain_surface(params):
     F = []
     for i in range(nx - 1):
         for j in range(ny - 1):
-            F += [[index(i, j), index(i + 1, j), index(i + 1, j + 1)], [index(i, j), index(i + 1, j + 1), index(i, j + 1)]]
+            F += [
+                [index(i, j), index(i + 1, j), index(i + 1, j + 1)],
+                [index(i, j), index(i + 1, j + 1), index(i, j + 1)],
+            ]
     return trimesh.Trimesh(V, np.array(F), process=False)
 
 
@@ -90,7 +93,9 @@ def clearance(scene, vehicle_shapes, configurations, spacing=0.02, near=3.0, tim
     times = np.zeros(len(configurations)) if times is None else np.asarray(times, float)
     best = np.inf
     for g, t in zip(configurations, times):
-        obstacles = [mesh.copy().apply_translation(displacement(o, t)) if o.times is not None else mesh for o, mesh in base]
+        obstacles = [
+            mesh.copy().apply_translation(displacement(o, t)) if o.times is not None else mesh for o, mesh in base
+        ]
         g = np.asarray(g, float)
         if scene.planar:
             R = np.eye(3)

@@ -14,10 +14,10 @@ import textwrap
 import time
 from pathlib import Path
 
+import batch_tasks
 import psutil
 import pytest
 
-import batch_tasks
 from dgmc_drake.batch import dask_executor, read_stream, run_batch
 from dgmc_drake.results import to_jsonable
 
@@ -73,7 +73,9 @@ def test_local_pool_and_dask_cluster_give_the_serial_results(tmp_path, cluster):
     items = make_items(8, tmp_path / "log.txt", sleep=0.1)
     serial = [to_jsonable(batch_tasks.work(item)) for item in items]
     pool = run_batch(batch_tasks.work, items, keys=key_of, workers=2, out=tmp_path / "pool.jsonl", progress=False)
-    dask = run_batch(batch_tasks.work, items, keys=key_of, executor=cluster, out=tmp_path / "dask.jsonl", progress=False)
+    dask = run_batch(
+        batch_tasks.work, items, keys=key_of, executor=cluster, out=tmp_path / "dask.jsonl", progress=False
+    )
     for records in (pool, dask):
         assert [r["key"] for r in records] == [item["key"] for item in items]
         assert [r["status"] for r in records] == ["ok"] * 8
@@ -101,8 +103,11 @@ run_batch(batch_tasks.work, items, keys=lambda item: item["key"], workers=2, out
 def test_killed_batch_resumes_without_repeating_a_finished_run(tmp_path):
     log, out = tmp_path / "log.txt", tmp_path / "stream.jsonl"
     environment = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), *sys.path])}
-    child = subprocess.Popen([sys.executable, "-c", textwrap.dedent(KILLED_BATCH.format(log=str(log), out=str(out)))],
-                             env=environment, start_new_session=True)
+    child = subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(KILLED_BATCH.format(log=str(log), out=str(out)))],
+        env=environment,
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while (not out.exists() or len(out.read_text().splitlines()) < 1 + 6) and time.monotonic() < deadline:
@@ -119,8 +124,9 @@ def test_killed_batch_resumes_without_repeating_a_finished_run(tmp_path):
     started_before = len(batch_tasks.logged_keys(log))
 
     items = [{"key": f"run-{i}", "seed": i, "log": str(log), "sleep": 0.15} for i in range(30)]
-    records = run_batch(batch_tasks.work, items, keys=key_of, workers=2, out=out, resume=True, progress=False,
-                        parameters={"count": 30})
+    records = run_batch(
+        batch_tasks.work, items, keys=key_of, workers=2, out=out, resume=True, progress=False, parameters={"count": 30}
+    )
     rerun = [key for key, _ in batch_tasks.logged_keys(log)[started_before:]]
     assert not set(rerun) & finished  # no finished run ran again
     assert set(rerun) == {f"run-{i}" for i in range(30)} - finished  # and every other one did
@@ -198,8 +204,9 @@ def test_resume_skips_failed_runs_unless_asked_to_rerun_them(tmp_path):
         fixed.touch()
         again = run_batch(batch_tasks.flaky, items, executor=executor, out=out, resume=True, progress=False)
         assert again == first  # nothing ran: both runs are recorded
-        rerun = run_batch(batch_tasks.flaky, items, executor=executor, out=out, resume=True, rerun_failed=True,
-                          progress=False)
+        rerun = run_batch(
+            batch_tasks.flaky, items, executor=executor, out=out, resume=True, rerun_failed=True, progress=False
+        )
     assert [r["status"] for r in rerun] == ["ok", "ok"] and rerun[0] == first[0]
     _, streamed = read_stream(out)
     # the two first runs may finish in either order; the failed key's records are error, then ok
@@ -227,7 +234,9 @@ def test_bad_arguments_name_the_field_and_the_value(tmp_path):
         with pytest.raises(ValueError, match=r"s\.jsonl': the file exists; pass resume=True"):
             run_batch(batch_tasks.work, items, keys=key_of, executor=executor, out=out, parameters={"N": 8})
         with pytest.raises(ValueError, match=r"s\.jsonl': written by another batch .*hash"):
-            run_batch(batch_tasks.work, items, keys=key_of, executor=executor, out=out, parameters={"N": 16}, resume=True)
+            run_batch(
+                batch_tasks.work, items, keys=key_of, executor=executor, out=out, parameters={"N": 16}, resume=True
+            )
     (tmp_path / "other.jsonl").write_text('{"not": "a header"}\n')
     with pytest.raises(ValueError, match=r"other\.jsonl': not a batch stream"):
         run_batch(batch_tasks.work, items, keys=key_of, out=tmp_path / "other.jsonl", resume=True)

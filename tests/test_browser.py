@@ -21,9 +21,19 @@ from dgmc_drake.cli import main
 pytestmark = pytest.mark.browser
 
 ROOT = Path(__file__).resolve().parent.parent
-FLAGS = ["--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-background-networking",
-         "--disable-component-update", "--disable-sync", "--enable-unsafe-swiftshader", "--window-size=1200,800",
-         "--hide-scrollbars"]
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-quic",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--enable-unsafe-swiftshader",
+    "--window-size=1200,800",
+    "--hide-scrollbars",
+]
 
 
 def chromium():
@@ -59,8 +69,9 @@ def screenshot(url, out, tmp_path, budget_ms=12000):
         profile = tmp_path / f"profile-{out.stem}-{attempt}"
         command = [browser, *FLAGS, f"--user-data-dir={profile}", f"--timeout={budget_ms}", f"--screenshot={out}", url]
         with open(log, "a") as stream:  # not pipes: Chromium's helper processes can hold them open
-            process = subprocess.Popen(command, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL,
-                                       start_new_session=True)
+            process = subprocess.Popen(
+                command, stdout=stream, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, start_new_session=True
+            )
             try:
                 outcomes.append(f"exit {process.wait(timeout=90)}")
             except subprocess.TimeoutExpired:
@@ -93,8 +104,25 @@ def test_canyon_replay_renders_from_a_file(tmp_path):
 def test_roadmap_replay_renders_from_a_file(tmp_path):
     """`helicopter-urban --html`: the city, the roadmap's orange tree and the best path in blue."""
     html = tmp_path / "urban.html"
-    assert main(["run", "helicopter-urban", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "2",
-                 "--html", str(html), "--out", str(tmp_path / "urban.json")]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "helicopter-urban",
+                "--max-iterations",
+                "20000",
+                "--cost-target",
+                "1e9",
+                "--seed",
+                "2",
+                "--html",
+                str(html),
+                "--out",
+                str(tmp_path / "urban.json"),
+            ]
+        )
+        == 0
+    )
     out = artifacts() / "roadmap.png"
     pixels = screenshot(html.as_uri(), out, tmp_path)
     assert pixels.std() > 0.05
@@ -139,6 +167,6 @@ def test_car_replay_shows_the_car_model(tmp_path):
     r, g, b = pixels[..., 0], pixels[..., 1], pixels[..., 2]
     rows, columns = np.nonzero((r > 0.6) & (g > 0.5) & (b < 0.35))
     assert len(rows) > 20, f"the car's yellow body covers {len(rows)} pixels only"
-    box = pixels[rows.min() - 15: rows.max() + 16, columns.min() - 15: columns.max() + 16]
+    box = pixels[rows.min() - 15 : rows.max() + 16, columns.min() - 15 : columns.max() + 16]
     wheels = int((box.max(axis=-1) < 0.15).sum())
     assert wheels > 20, f"{wheels} black wheel pixels round the car's body"

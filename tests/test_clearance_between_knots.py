@@ -4,20 +4,31 @@ trimesh (tests/clearance_check.py) and with a separate SceneGraph of the user's 
 
 import numpy as np
 import pytest
-from pydrake.geometry import (Box, FramePoseVector, GeometryFrame, GeometryInstance, ProximityProperties, SceneGraph,
-                              Sphere)
+from clearance_check import central_differences
+from clearance_check import clearance as trimesh_clearance
+from pydrake.geometry import (
+    Box,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    ProximityProperties,
+    SceneGraph,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene, segment_twists
-from dgmc_drake.geometry.constraints import SMOOTHING, SegmentClearanceEvaluator, StepSegmentClearanceEvaluator, segment_configurations
+from dgmc_drake.geometry.constraints import (
+    SMOOTHING,
+    SegmentClearanceEvaluator,
+    StepSegmentClearanceEvaluator,
+    segment_configurations,
+)
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.optimization import DiscreteUpdateProblem, DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.vehicles import Boat, Car, Helicopter
-
-from clearance_check import central_differences
-from clearance_check import clearance as trimesh_clearance
 
 BALL = """name: ball
 obstacles:
@@ -35,7 +46,8 @@ obstacles:
   - {name: mover, type: sphere, radius: 0.5, position: [5, -3, 0.5],
      waypoints: {time: [0, 10], position: [[5, -3, 0.5], [5, 3, 0.5]]}}
 vehicle:
-  geometry: [{type: box, size: [1.0, 0.4, 0.3], position: [0.1, 0, 0]}, {type: sphere, radius: 0.3, position: [-0.4, 0, 0.2]}]
+  geometry: [{type: box, size: [1.0, 0.4, 0.3], position: [0.1, 0, 0]}, \
+{type: sphere, radius: 0.3, position: [-0.4, 0, 0.2]}]
 start: {position: [0, 0, 0]}
 goal: {position: [10, 0, 0]}
 """
@@ -77,8 +89,13 @@ def test_points_move_no_faster_than_the_bound(group, planar, tau):
 
 
 def _problem(scene, world, free_time, tau="cay", N=6, between=3):
-    problem = DmocProblem(Helicopter(map=tau), N, (scene.start.configuration, np.zeros(6)), (scene.goal.configuration, np.zeros(6)),
-                          duration=(2.0, 8.0) if free_time else 6.0)
+    problem = DmocProblem(
+        Helicopter(map=tau),
+        N,
+        (scene.start.configuration, np.zeros(6)),
+        (scene.goal.configuration, np.zeros(6)),
+        duration=(2.0, 8.0) if free_time else 6.0,
+    )
     constraints = add_clearance_constraints(problem, world, D_S, influence_distance=3.0, between_knots=between)
     return problem, constraints
 
@@ -161,12 +178,16 @@ def _sg_clearance(scene, shapes, configurations):
     sg = builder.AddSystem(SceneGraph())
     source = sg.RegisterSource("user")
     for obstacle in scene.colliding:
-        instance = GeometryInstance(RigidTransform(obstacle.shape.position), Sphere(obstacle.shape.params["radius"]), obstacle.name)
+        instance = GeometryInstance(
+            RigidTransform(obstacle.shape.position), Sphere(obstacle.shape.params["radius"]), obstacle.name
+        )
         instance.set_proximity_properties(ProximityProperties())
         sg.RegisterAnchoredGeometry(source, instance)
     frame = sg.RegisterFrame(source, GeometryFrame("body"))
     for i, shape in enumerate(shapes):
-        instance = GeometryInstance(RigidTransform(RotationMatrix(shape.rotation), shape.position), Box(*shape.params["size"]), f"v{i}")
+        instance = GeometryInstance(
+            RigidTransform(RotationMatrix(shape.rotation), shape.position), Box(*shape.params["size"]), f"v{i}"
+        )
         instance.set_proximity_properties(ProximityProperties())
         sg.RegisterGeometry(source, frame, instance)
     diagram = builder.Build()
@@ -192,8 +213,13 @@ def ball_solutions(tmp_path_factory):
     scene, world = _scene(tmp_path_factory.mktemp("ball"), BALL)
     out = {}
     for between in (None, 4):
-        problem = DmocProblem(Helicopter(), 8, (scene.start.configuration, np.zeros(6)), (scene.goal.configuration, np.zeros(6)),
-                              duration=8.0)
+        problem = DmocProblem(
+            Helicopter(),
+            8,
+            (scene.start.configuration, np.zeros(6)),
+            (scene.goal.configuration, np.zeros(6)),
+            duration=8.0,
+        )
         constraints = add_clearance_constraints(problem, world, D_S, between_knots=between)
         solution = problem.solve(initial_guess=through_points(problem, scene.guide))
         assert solution.result.is_success(), solution.status
@@ -224,14 +250,22 @@ def test_between_knots_keeps_the_whole_path_clear(ball_solutions):
 
 def test_between_knots_refuses_what_it_cannot_guarantee(tmp_path):
     scene, world = _scene(tmp_path, BALL)
-    problem = DmocProblem(Helicopter(), 4, (scene.start.configuration, np.zeros(6)), (scene.goal.configuration, np.zeros(6)), duration=4.0)
+    problem = DmocProblem(
+        Helicopter(), 4, (scene.start.configuration, np.zeros(6)), (scene.goal.configuration, np.zeros(6)), duration=4.0
+    )
     for bad in (0, -1, 2.5, True, "4", 10_000):
         with pytest.raises(ValueError, match="between_knots"):
             add_clearance_constraints(problem, world, D_S, between_knots=bad)
     with pytest.raises(ValueError, match="knots"):
         add_clearance_constraints(problem, world, D_S, knots=[1, 2], between_knots=2)
-    galerkin = DmocProblem(Helicopter(), 4, (scene.start.configuration, np.zeros(6)), (scene.goal.configuration, np.zeros(6)),
-                           duration=4.0, force_rule="galerkin")
+    galerkin = DmocProblem(
+        Helicopter(),
+        4,
+        (scene.start.configuration, np.zeros(6)),
+        (scene.goal.configuration, np.zeros(6)),
+        duration=4.0,
+        force_rule="galerkin",
+    )
     with pytest.raises(ValueError, match="Galerkin"):
         add_clearance_constraints(galerkin, world, D_S, between_knots=2)
 
@@ -294,10 +328,16 @@ def test_step_segments_follow_the_vehicles_own_update(tmp_path, vehicle):
     integrator solved for; the evaluator's derivatives match central differences on the group."""
     scene, world = _scene(tmp_path, PLANAR)
     N = 12
-    start = vehicle.initial_state(np.eye(3)) if isinstance(vehicle, Car) else np.concatenate([np.eye(3).ravel(), np.zeros(3)])
+    start = (
+        vehicle.initial_state(np.eye(3))
+        if isinstance(vehicle, Car)
+        else np.concatenate([np.eye(3).ravel(), np.zeros(3)])
+    )
     problem = DiscreteUpdateProblem(vehicle, N, start, scene.goal.configuration)
     constraints = add_clearance_constraints(problem, world, 0.05, between_knots=3)
-    assert len(constraints.evaluators) == N and all(isinstance(e, StepSegmentClearanceEvaluator) for e in constraints.evaluators)
+    assert len(constraints.evaluators) == N and all(
+        isinstance(e, StepSegmentClearanceEvaluator) for e in constraints.evaluators
+    )
     controls = np.tile([0.6, 0.8], (N, 1))
     states = vehicle.simulate(start, controls)
     g = states[:, :9].reshape(-1, 3, 3)
@@ -317,12 +357,21 @@ def test_step_segments_follow_the_vehicles_own_update(tmp_path, vehicle):
         evaluator = constraints.evaluators[k]
         z = states[1, :9] if k == 0 else np.concatenate([states[k, :9], states[k + 1, :9]])
         values, J = evaluator.evaluate(z)
-        G = segment_configurations(SE2.unchecked.tau(vehicle.map), g[k][None], twists[k][None] / vehicle.h, vehicle.h, 3)[0]
-        expected_values = np.minimum([[p.distance for p in world.proximities(*world.pose(c))] for c in G], evaluator.influence)
+        G = segment_configurations(
+            SE2.unchecked.tau(vehicle.map), g[k][None], twists[k][None] / vehicle.h, vehicle.h, 3
+        )[0]
+        expected_values = np.minimum(
+            [[p.distance for p in world.proximities(*world.pose(c))] for c in G], evaluator.influence
+        )
         beta = evaluator.margin(twists[k] / vehicle.h, vehicle.h)[0]
         first = evaluator.s[0] * 3
-        np.testing.assert_allclose(values, np.where(expected_values < evaluator.influence, expected_values - beta,
-                                                    evaluator.influence)[int(round(first)):].ravel(), atol=1e-9)
+        np.testing.assert_allclose(
+            values,
+            np.where(expected_values < evaluator.influence, expected_values - beta, evaluator.influence)[
+                int(round(first)) :
+            ].ravel(),
+            atol=1e-9,
+        )
         np.testing.assert_allclose(J, central_differences(evaluator, z), atol=2e-6)
         active += int(np.sum(values < evaluator.influence - 1e-9))
     assert active >= 6
@@ -341,8 +390,15 @@ def test_segment_configurations_refuses_bad_input():
     maps = SE2.unchecked.tau("exp")
     g, xi = np.tile(np.eye(3), (3, 1, 1)), np.zeros((2, 3))
     assert segment_configurations(maps, g, xi, 0.1, 2).shape == (2, 3, 3, 3)
-    for bad in ((g, xi, 0.1, 0), (g, xi, 0.1, 1.5), (g, xi, -0.1, 2), (g, xi, np.nan, 2), (g[:1], xi, 0.1, 2),
-                (g, xi[:, :, None], 0.1, 2), (g, xi * np.nan, 0.1, 2)):
+    for bad in (
+        (g, xi, 0.1, 0),
+        (g, xi, 0.1, 1.5),
+        (g, xi, -0.1, 2),
+        (g, xi, np.nan, 2),
+        (g[:1], xi, 0.1, 2),
+        (g, xi[:, :, None], 0.1, 2),
+        (g, xi * np.nan, 0.1, 2),
+    ):
         with pytest.raises(ValueError):
             segment_configurations(maps, *bad)
 

@@ -14,7 +14,9 @@ from dgmc_drake.cli import main
 
 
 def dgmc(*arguments):
-    return subprocess.run([sys.executable, "-m", "dgmc_drake.cli", *arguments], capture_output=True, text=True, timeout=300)
+    return subprocess.run(
+        [sys.executable, "-m", "dgmc_drake.cli", *arguments], capture_output=True, text=True, timeout=300
+    )
 
 
 def test_console_script_is_installed():
@@ -52,7 +54,9 @@ def test_options_a_program_does_not_take_are_refused(capsys):
 
 def test_run_writes_a_contract_result(tmp_path):
     out, html = tmp_path / "result.json", tmp_path / "replay.html"
-    code = main(["run", "interpolate", "--group", "se3", "--N", "12", "--map", "cay", "--out", str(out), "--html", str(html)])
+    code = main(
+        ["run", "interpolate", "--group", "se3", "--N", "12", "--map", "cay", "--out", str(out), "--html", str(html)]
+    )
     assert code == 0
     record = results.read_result(out)
     assert record["program"] == "interpolate" and record["success"] is True

@@ -34,10 +34,19 @@ REFERENCES = {
     "one_minus_cos": (co.one_minus_cos, lambda t: (1 - mpmath.cos(t)) / t**2),
     "theta_minus_sin": (co.theta_minus_sin, lambda t: (t - mpmath.sin(t)) / t**3),
     "D": (co.dexp_inv_coefficient, lambda t: (1 - t / 2 * _cot_half(t)) / t**2),
-    "a1": (lambda s: co.se3_dexp_coefficients(s)[0], lambda t: (4 - t * mpmath.sin(t) - 4 * mpmath.cos(t)) / (2 * t**2)),
-    "a2": (lambda s: co.se3_dexp_coefficients(s)[1], lambda t: (t * (mpmath.cos(t) + 4) - 5 * mpmath.sin(t)) / (2 * t**3)),
+    "a1": (
+        lambda s: co.se3_dexp_coefficients(s)[0],
+        lambda t: (4 - t * mpmath.sin(t) - 4 * mpmath.cos(t)) / (2 * t**2),
+    ),
+    "a2": (
+        lambda s: co.se3_dexp_coefficients(s)[1],
+        lambda t: (t * (mpmath.cos(t) + 4) - 5 * mpmath.sin(t)) / (2 * t**3),
+    ),
     "a3": (lambda s: co.se3_dexp_coefficients(s)[2], lambda t: (1 - t * mpmath.sin(t) / 2 - mpmath.cos(t)) / t**4),
-    "a4": (lambda s: co.se3_dexp_coefficients(s)[3], lambda t: (t * (mpmath.cos(t) + 2) - 3 * mpmath.sin(t)) / (2 * t**5)),
+    "a4": (
+        lambda s: co.se3_dexp_coefficients(s)[3],
+        lambda t: (t * (mpmath.cos(t) + 2) - 3 * mpmath.sin(t)) / (2 * t**5),
+    ),
     "c2": (lambda s: co.se3_dexp_inv_coefficients(s)[0], _c2),
     "c4": (lambda s: co.se3_dexp_inv_coefficients(s)[1], _c4),
 }
@@ -46,8 +55,16 @@ DERIVATIVES = {
     "c2": (lambda s: co.se3_dexp_inv_coefficients_ds(s)[0], _c2),
     "c4": (lambda s: co.se3_dexp_inv_coefficients_ds(s)[1], _c4),
 }
-ANGLES = np.unique(np.concatenate([np.linspace(1e-4, 6.0, 300), 1 + np.linspace(-0.05, 0.05, 201),
-                                   np.geomspace(1e-8, 1e-1, 60), [1.0, 1 - 1e-12, 1 + 1e-12]]))
+ANGLES = np.unique(
+    np.concatenate(
+        [
+            np.linspace(1e-4, 6.0, 300),
+            1 + np.linspace(-0.05, 0.05, 201),
+            np.geomspace(1e-8, 1e-1, 60),
+            [1.0, 1 - 1e-12, 1 + 1e-12],
+        ]
+    )
+)
 
 
 def _reference(function, theta):

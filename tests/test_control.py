@@ -22,9 +22,16 @@ def _local_difference(vehicle, state, control, step=1e-6):
     def out(x, u):
         return vehicle.local(vehicle.step(x, u), reference)
 
-    A = np.column_stack([(out(vehicle.retract(state, step * e), control) - out(vehicle.retract(state, -step * e), control)) / (2 * step)
-                         for e in np.eye(d)])
-    B = np.column_stack([(out(state, control + step * e) - out(state, control - step * e)) / (2 * step) for e in np.eye(m)])
+    A = np.column_stack(
+        [
+            (out(vehicle.retract(state, step * e), control) - out(vehicle.retract(state, -step * e), control))
+            / (2 * step)
+            for e in np.eye(d)
+        ]
+    )
+    B = np.column_stack(
+        [(out(state, control + step * e) - out(state, control - step * e)) / (2 * step) for e in np.eye(m)]
+    )
     return A, B
 
 
@@ -33,7 +40,11 @@ def test_linearize_matches_central_differences_on_the_group(vehicle):
     """Exact through AutoDiffXd: within 1e-6 relative of central differences taken by retract/local, at a
     random state and control."""
     rng = np.random.default_rng(4)
-    base = vehicle.initial_state() if not isinstance(vehicle, (Car, Snakeboard)) else vehicle.initial_state(shape=(0.2, 0.3), shape_velocity=(1.0, 0.2))
+    base = (
+        vehicle.initial_state()
+        if not isinstance(vehicle, (Car, Snakeboard))
+        else vehicle.initial_state(shape=(0.2, 0.3), shape_velocity=(1.0, 0.2))
+    )
     state = vehicle.retract(base, 0.3 * rng.normal(size=vehicle.tangent_size))
     control = rng.normal(size=len(vehicle.control_names))
     A, B = vehicle.linearize(state, control)
@@ -145,7 +156,11 @@ def test_control_bounds_clip_the_output():
     lqr = TangentLqr(heli, trim.state(), trim.controls, Q, R, control_bounds=(lower, upper))
     far = heli.retract(trim.state(), np.concatenate([np.zeros(3), [5.0, -5.0, 5.0], np.zeros(6)]))
     u = lqr.control(far)
-    assert np.all(u >= lower - 1e-15) and np.all(u <= upper + 1e-15) and np.any(np.isclose(u, lower) | np.isclose(u, upper))
+    assert (
+        np.all(u >= lower - 1e-15)
+        and np.all(u <= upper + 1e-15)
+        and np.any(np.isclose(u, lower) | np.isclose(u, upper))
+    )
 
 
 def test_riccati_preconditions_and_bad_weights_are_clear_errors():
@@ -226,8 +241,16 @@ def test_the_disturbance_port_steps_as_the_world_force_model(make):
 
         g, w = SE2.exp(np.array([0.4, 1.0, -2.0])), np.array([0.7, -0.3])
         _, d_g, _ = vehicle.world_force_model(w)(g, np.zeros(3))
-        numeric = np.column_stack([(vehicle.world_force_model(w)(g @ SE2.exp(1e-6 * e), np.zeros(3))[0]
-                                    - vehicle.world_force_model(w)(g @ SE2.exp(-1e-6 * e), np.zeros(3))[0]) / 2e-6 for e in np.eye(3)])
+        numeric = np.column_stack(
+            [
+                (
+                    vehicle.world_force_model(w)(g @ SE2.exp(1e-6 * e), np.zeros(3))[0]
+                    - vehicle.world_force_model(w)(g @ SE2.exp(-1e-6 * e), np.zeros(3))[0]
+                )
+                / 2e-6
+                for e in np.eye(3)
+            ]
+        )
         np.testing.assert_allclose(d_g, numeric, atol=1e-8)
 
 
@@ -278,7 +301,9 @@ def test_tvlqr_flies_the_stored_canyon_optimum_through_gusts():
     h = record["time"][1] - record["time"][0]
     heli = Helicopter(h=h)
     g = np.array(record["configurations"]).reshape(-1, 4, 4)
-    controls = np.hstack([np.array(record["controls"]), np.array(record["control_parameters"])[: len(record["controls"])]])
+    controls = np.hstack(
+        [np.array(record["controls"]), np.array(record["control_parameters"])[: len(record["controls"])]]
+    )
     start = np.concatenate([g[0].ravel(), np.zeros(6)])
     Q = np.r_[np.full(6, 10.0), np.ones(6)]
     tvlqr = Tvlqr(heli, start, controls, Q, np.ones(4), Qf=10 * np.diag(Q))
@@ -289,7 +314,9 @@ def test_tvlqr_flies_the_stored_canyon_optimum_through_gusts():
         for closed in (False, True):
             x, states = start, [start]
             for k in range(len(controls)):
-                x = heli.step(x, tvlqr.control(x, k * h) if closed else controls[k], heli.world_force_model(gust.value(k)))
+                x = heli.step(
+                    x, tvlqr.control(x, k * h) if closed else controls[k], heli.world_force_model(gust.value(k))
+                )
                 states.append(x)
             G = np.array(states)[:, :16].reshape(-1, 4, 4)
             clearance = path_min_clearance(world, SE3.unchecked.tau("cay"), G, segment_twists(SE3, "cay", G), h)

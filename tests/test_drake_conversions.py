@@ -4,7 +4,15 @@ import numpy as np
 import pytest
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 
-from dgmc_drake.lie import SE2, SE3, SO3, from_rigid_transform, from_rotation_matrix, to_rigid_transform, to_rotation_matrix
+from dgmc_drake.lie import (
+    SE2,
+    SE3,
+    SO3,
+    from_rigid_transform,
+    from_rotation_matrix,
+    to_rigid_transform,
+    to_rotation_matrix,
+)
 
 
 def test_rotation_round_trip_and_composition():
@@ -39,7 +47,9 @@ def test_se2_embeds_in_the_plane():
 def test_bad_input():
     with pytest.raises(ValueError, match=r"R with shape \(3, 3\) is not an element of SO3"):
         to_rotation_matrix(np.ones((3, 3)))
-    with pytest.raises(ValueError, match=r"g must have shape \(\.\.\., 4, 4\) for SE3 or \(\.\.\., 3, 3\) for SE2, got shape \(5, 5\)"):
+    with pytest.raises(
+        ValueError, match=r"g must have shape \(\.\.\., 4, 4\) for SE3 or \(\.\.\., 3, 3\) for SE2, got shape \(5, 5\)"
+    ):
         to_rigid_transform(np.eye(5))
     with pytest.raises(ValueError, match="transform must be a pydrake RigidTransform, got ndarray"):
         from_rigid_transform(np.eye(4))

@@ -14,17 +14,42 @@ import numpy as np
 import pytest
 from pydrake.common import MemoryFile
 from pydrake.common.eigen_geometry import Quaternion
-from pydrake.geometry import (Box, Capsule, Convex, Cylinder, Ellipsoid, FramePoseVector, GeometryFrame, GeometryInstance,
-                              HalfSpace, InMemoryMesh, Mesh, MeshcatCone,
-                              ProximityProperties, Role, SceneGraph, SourceId, Sphere)
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    Convex,
+    Cylinder,
+    Ellipsoid,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    HalfSpace,
+    InMemoryMesh,
+    Mesh,
+    MeshcatCone,
+    ProximityProperties,
+    Role,
+    SceneGraph,
+    SourceId,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RollPitchYaw, RotationMatrix
 from pydrake.multibody.parsing import Parser
 from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake import limits
-from dgmc_drake.geometry import (SceneError, SceneWorld, add_clearance_constraints, add_scene_to_diagram, load_scene,
-                                 scene_from_model_file, scene_from_scene_graph, scene_from_shapes, shape_mesh)
+from dgmc_drake.geometry import (
+    SceneError,
+    SceneWorld,
+    add_clearance_constraints,
+    add_scene_to_diagram,
+    load_scene,
+    scene_from_model_file,
+    scene_from_scene_graph,
+    scene_from_shapes,
+    shape_mesh,
+)
 from dgmc_drake.geometry.scene import scenes_folder
 
 FOREST = scenes_folder() / "forest.sdf"
@@ -33,7 +58,9 @@ DISK = np.column_stack([0.6 * np.cos(2 * np.pi * np.arange(16) / 16), 0.6 * np.s
 
 
 def _obj(vertices, faces):
-    return "".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in vertices) + "".join(f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces)
+    return "".join(f"v {float(x)!r} {float(y)!r} {float(z)!r}\n" for x, y, z in vertices) + "".join(
+        f"f {a + 1} {b + 1} {c + 1}\n" for a, b, c in faces
+    )
 
 
 def _rotor():
@@ -70,7 +97,9 @@ class UserGraph:
                 instance.set_proximity_properties(ProximityProperties())
                 self.obstacles[name] = [sg.RegisterAnchoredGeometry(source, instance)]
         self.registration = build(builder, sg) if build is not None else None
-        self.fixed = [self.registration] if isinstance(self.registration, SourceId) else []  # e.g. a vehicle's own source
+        self.fixed = (
+            [self.registration] if isinstance(self.registration, SourceId) else []
+        )  # e.g. a vehicle's own source
         self.vehicle_source = sg.RegisterSource("user_vehicle")
         self.frame = sg.RegisterFrame(self.vehicle_source, GeometryFrame("user_vehicle_body"))
         self.vehicle = []
@@ -104,8 +133,10 @@ class UserGraph:
         """{obstacle: min over its geometries and the vehicle's of the pair's signed distance}."""
         query = self.query(R, p, t)
         groups = self.obstacles if groups is None else groups
-        return {name: min(query.ComputeSignedDistancePairClosestPoints(v, g).distance for v in self.vehicle for g in ids)
-                for name, ids in groups.items()}
+        return {
+            name: min(query.ComputeSignedDistancePairClosestPoints(v, g).distance for v in self.vehicle for g in ids)
+            for name, ids in groups.items()
+        }
 
 
 def random_poses(rng, count, lower, upper):
@@ -135,24 +166,46 @@ def compare(world, user, names, rng, count, lower, upper, groups=None, t=None):
 
 # ---------------------------------------------------------------------------------------- conversions
 
+
 def _shapes(tmp_path):
-    rotor_like = np.array([[0, 0, 0], [1.2, 0, 0], [0, 0.8, 0], [0, 0, 1.0], [0.2, 0.2, 0.2]], float)  # one point inside
+    rotor_like = np.array(
+        [[0, 0, 0], [1.2, 0, 0], [0, 0.8, 0], [0, 0, 1.0], [0.2, 0.2, 0.2]], float
+    )  # one point inside
     tetra = [(0, 2, 1), (0, 1, 3), (1, 2, 3), (0, 3, 2)]
     obj = tmp_path / "rock.obj"
     obj.write_text(_obj(rotor_like[:4] * [1.0, 1.3, 0.7], tetra))
     memory = Convex(InMemoryMesh(mesh_file=MemoryFile(_obj(rotor_like, tetra + [(0, 1, 4)]), ".obj", "gem")), 1.5)
     rng = np.random.default_rng(3)
-    poses = [RigidTransform(RollPitchYaw(rng.uniform(-1, 1, 3)), p) for p in
-             ([0, 0, 0], [4, 0, 1], [0, 4, 0], [-4, 0, 0], [0, -4, 1], [4, 4, 0], [-4, -4, 2], [-4, 4, -1])]
-    shapes = [Box(1.0, 2.0, 0.5), Sphere(0.7), Cylinder(0.4, 2.0), Capsule(0.3, 1.5), Ellipsoid(0.6, 1.0, 0.4), memory,
-              Mesh(str(obj), 2.0), Convex(str(obj), 0.8)]
+    poses = [
+        RigidTransform(RollPitchYaw(rng.uniform(-1, 1, 3)), p)
+        for p in ([0, 0, 0], [4, 0, 1], [0, 4, 0], [-4, 0, 0], [0, -4, 1], [4, 4, 0], [-4, -4, 2], [-4, 4, -1])
+    ]
+    shapes = [
+        Box(1.0, 2.0, 0.5),
+        Sphere(0.7),
+        Cylinder(0.4, 2.0),
+        Capsule(0.3, 1.5),
+        Ellipsoid(0.6, 1.0, 0.4),
+        memory,
+        Mesh(str(obj), 2.0),
+        Convex(str(obj), 0.8),
+    ]
     return [(f"{type(s).__name__.lower()}_{i}", s, X) for i, (s, X) in enumerate(zip(shapes, poses))]
 
 
 def test_shapes_match_the_users_scene_graph(tmp_path):
     obstacles = _shapes(tmp_path)
     scene = scene_from_shapes(obstacles, name="shapes", vehicle_geometry=VEHICLE)
-    assert [o.shape.type for o in scene.obstacles] == ["box", "sphere", "cylinder", "capsule", "ellipsoid", "mesh", "mesh", "mesh"]
+    assert [o.shape.type for o in scene.obstacles] == [
+        "box",
+        "sphere",
+        "cylinder",
+        "capsule",
+        "ellipsoid",
+        "mesh",
+        "mesh",
+        "mesh",
+    ]
     assert scene.obstacles[4].shape.params["radii"].tolist() == [0.6, 1.0, 0.4]
     assert all(o.shape.params["convex"] for o in scene.obstacles[5:])
     assert len(scene.obstacles[5].shape.params["vertices"]) == 4  # the hull: the inner point is gone, scale 1.5 applied
@@ -168,7 +221,9 @@ def test_half_space_is_a_cube_under_the_plane():
     measure a box against a HalfSpace), and a sphere against the HalfSpace in the user's SceneGraph."""
     X = RigidTransform(RollPitchYaw(0.2, -0.1, 0.7), [1.0, -2.0, 0.5])
     n, q = X.rotation().matrix()[:, 2], X.translation()
-    scene = scene_from_shapes([("ground", HalfSpace(), X)], vehicle_geometry=VEHICLE, bounds=([-10, -10, 0], [10, 10, 10]))
+    scene = scene_from_shapes(
+        [("ground", HalfSpace(), X)], vehicle_geometry=VEHICLE, bounds=([-10, -10, 0], [10, 10, 10])
+    )
     cube = scene.obstacles[0].shape
     side = 2 * np.linalg.norm([20, 20, 10])
     assert cube.type == "box" and np.allclose(cube.params["size"], side)
@@ -188,7 +243,9 @@ def test_half_space_is_a_cube_under_the_plane():
     assert worst <= TOLERANCE, worst
     ball = [(Sphere(0.5), RigidTransform([0.1, 0.2, 0.3]))]
     user = UserGraph([("ground", HalfSpace(), X)], vehicle=ball)
-    world = SceneWorld(scene_from_shapes([("ground", HalfSpace(), X)], vehicle_geometry=ball, bounds=([-10, -10, 0], [10, 10, 10])))
+    world = SceneWorld(
+        scene_from_shapes([("ground", HalfSpace(), X)], vehicle_geometry=ball, bounds=([-10, -10, 0], [10, 10, 10]))
+    )
     worst = compare(world, user, {"ground": "ground"}, rng, 20, [-8, -8, 2], [8, 8, 9])
     assert worst <= TOLERANCE, worst
 
@@ -207,8 +264,13 @@ def test_model_file_matches_the_same_world_built_by_hand():
             xyz = [float(v) for v in collision.findtext("pose").split()[:3]]
             geometry = collision.find("geometry")[0]
             numbers = [float(v) for v in " ".join(e.text for e in geometry).split()]
-            shape = {"box": lambda v: Box(*v), "cylinder": lambda v: Cylinder(*v), "capsule": lambda v: Capsule(*v),
-                     "sphere": lambda v: Sphere(*v), "ellipsoid": lambda v: Ellipsoid(*v)}[geometry.tag](numbers)
+            shape = {
+                "box": lambda v: Box(*v),
+                "cylinder": lambda v: Cylinder(*v),
+                "capsule": lambda v: Capsule(*v),
+                "sphere": lambda v: Sphere(*v),
+                "ellipsoid": lambda v: Ellipsoid(*v),
+            }[geometry.tag](numbers)
             by_hand.append((f"{link.get('name')}/{collision.get('name')}", shape, X_WL.multiply(RigidTransform(xyz))))
     assert len(by_hand) == len(scene.obstacles)
     names = {}
@@ -227,21 +289,35 @@ def test_model_file_matches_the_same_world_built_by_hand():
 def test_a_users_scene_graph_is_read_without_the_vehicle():
     from dgmc_drake.vehicles import Helicopter
 
-    obstacles = [("pole", Cylinder(0.3, 4.0), RigidTransform([3.0, 0.0, 2.0])), ("rock", Sphere(1.0), RigidTransform([0.0, 4.0, 1.0]))]
+    obstacles = [
+        ("pole", Cylinder(0.3, 4.0), RigidTransform([3.0, 0.0, 2.0])),
+        ("rock", Sphere(1.0), RigidTransform([0.0, 4.0, 1.0])),
+    ]
     helicopter = Helicopter()
     user = UserGraph(obstacles, build=lambda builder, sg: helicopter.register_geometry(sg))
     full = scene_from_scene_graph(user.scene_graph, user.context, name="user")  # the root context works too
     inspector = user.scene_graph.model_inspector()
-    own = [inspector.GetName(g) for g in inspector.GetAllGeometryIds(Role.kProximity)
-           if inspector.BelongsToSource(g, user.registration)]  # the helicopter's own geometry, if it has the role
+    own = [
+        inspector.GetName(g)
+        for g in inspector.GetAllGeometryIds(Role.kProximity)
+        if inspector.BelongsToSource(g, user.registration)
+    ]  # the helicopter's own geometry, if it has the role
     assert sorted(o.name for o in full.obstacles) == sorted(["pole", "rock", "user_vehicle_0", "user_vehicle_1", *own])
     heli = helicopter.get_name()
-    for exclude in ([user.vehicle_source, user.registration], [user.frame, user.registration], [*user.vehicle, user.registration],
-                    ["user_vehicle_0", "user_vehicle_1", heli], ["user_vehicle", heli], ["user_vehicle_body", heli]):
+    for exclude in (
+        [user.vehicle_source, user.registration],
+        [user.frame, user.registration],
+        [*user.vehicle, user.registration],
+        ["user_vehicle_0", "user_vehicle_1", heli],
+        ["user_vehicle", heli],
+        ["user_vehicle_body", heli],
+    ):
         scene = scene_from_scene_graph(user.scene_graph, user.sg_context, exclude=exclude, vehicle_geometry=VEHICLE)
         assert [o.name for o in scene.obstacles] == ["pole", "rock"], exclude
     world = SceneWorld(scene)
-    worst = compare(world, user, {"pole": "pole", "rock": "rock"}, np.random.default_rng(4), 20, [-3, -3, -1], [6, 6, 4])
+    worst = compare(
+        world, user, {"pole": "pole", "rock": "rock"}, np.random.default_rng(4), 20, [-3, -3, -1], [6, 6, 4]
+    )
     assert worst <= TOLERANCE, worst
 
 
@@ -250,7 +326,8 @@ def test_a_plant_at_its_current_poses():
     query port, from the plant's context or the diagram's)."""
     model = """<?xml version="1.0"?><sdf version="1.9"><model name="yard">
       <link name="crate"><collision name="c"><geometry><box><size>1 2 3</size></box></geometry></collision></link>
-      <link name="post"><collision name="c"><geometry><cylinder><radius>0.2</radius><length>2</length></cylinder></geometry></collision></link>
+      <link name="post"><collision name="c"><geometry><cylinder><radius>0.2</radius><length>2</length></cylinder>\
+</geometry></collision></link>
       <joint name="fix" type="fixed"><parent>world</parent><child>post</child></joint></model></sdf>"""
     builder = DiagramBuilder()
     plant, scene_graph = AddMultibodyPlantSceneGraph(builder, 0.0)
@@ -267,18 +344,56 @@ def test_a_plant_at_its_current_poses():
         crate = scene.obstacles[0].shape
         assert np.allclose(crate.position, X.translation()) and np.allclose(crate.rotation, X.rotation().matrix())
         assert np.allclose(crate.params["size"], [1, 2, 3])
-    assert [o.name for o in scene_from_scene_graph(plant, context, exclude="yard::crate").obstacles] == ["yard::post::c"]
+    assert [o.name for o in scene_from_scene_graph(plant, context, exclude="yard::crate").obstacles] == [
+        "yard::post::c"
+    ]
     assert scene_from_scene_graph(plant, context, exclude="yard::").obstacles == ()
 
 
 # ------------------------------------------------------------------------------------- into a diagram
 
+
 def _scene_file(tmp_path):
-    (tmp_path / "ell.obj").write_text(_obj([[0, 0, 0], [3, 0, 0], [3, 1, 0], [1, 1, 0], [1, 3, 0], [0, 3, 0],
-                                            [0, 0, 1], [3, 0, 1], [3, 1, 1], [1, 1, 1], [1, 3, 1], [0, 3, 1]],
-                                           [(0, 2, 1), (0, 3, 2), (0, 5, 3), (3, 5, 4), (6, 7, 8), (6, 8, 9), (6, 9, 11), (9, 10, 11),
-                                            (0, 1, 7), (0, 7, 6), (1, 2, 8), (1, 8, 7), (2, 3, 9), (2, 9, 8), (3, 4, 10), (3, 10, 9),
-                                            (4, 5, 11), (4, 11, 10), (5, 0, 6), (5, 6, 11)]))
+    (tmp_path / "ell.obj").write_text(
+        _obj(
+            [
+                [0, 0, 0],
+                [3, 0, 0],
+                [3, 1, 0],
+                [1, 1, 0],
+                [1, 3, 0],
+                [0, 3, 0],
+                [0, 0, 1],
+                [3, 0, 1],
+                [3, 1, 1],
+                [1, 1, 1],
+                [1, 3, 1],
+                [0, 3, 1],
+            ],
+            [
+                (0, 2, 1),
+                (0, 3, 2),
+                (0, 5, 3),
+                (3, 5, 4),
+                (6, 7, 8),
+                (6, 8, 9),
+                (6, 9, 11),
+                (9, 10, 11),
+                (0, 1, 7),
+                (0, 7, 6),
+                (1, 2, 8),
+                (1, 8, 7),
+                (2, 3, 9),
+                (2, 9, 8),
+                (3, 4, 10),
+                (3, 10, 9),
+                (4, 5, 11),
+                (4, 11, 10),
+                (5, 0, 6),
+                (5, 6, 11),
+            ],
+        )
+    )
     path = tmp_path / "mixed.yaml"
     path.write_text("""
 name: mixed
@@ -288,7 +403,8 @@ obstacles:
   - {name: bush, type: ellipsoid, radii: [1.0, 0.6, 0.8], position: [0, -4, 1], rpy: [0.3, 0, 0]}
   - {name: wall, type: polygon, vertices: [[-1, 3], [1, 3], [1, 4], [-1, 4]], z: [0, 2]}
   - {name: ell, type: mesh, file: ell.obj, convex: false, position: [-6, -6, 0]}
-  - {name: hill, type: heightmap, heights: [[0, 0.5, 0], [0.5, 1.5, 0.5], [0, 0.5, 0]], resolution: 2, origin: [4, 4], base: -1}
+  - {name: hill, type: heightmap, heights: [[0, 0.5, 0], [0.5, 1.5, 0.5], [0, 0.5, 0]], resolution: 2, \
+origin: [4, 4], base: -1}
   - {name: goal, type: cylinder, radius: 1, length: 0.1, position: [0, 0, 0.05], collide: false}
   - name: car
     type: box
@@ -334,12 +450,15 @@ def test_add_scene_to_diagram_matches_scene_world(tmp_path):
 
 # ------------------------------------------------------------------------------------------- refusals
 
+
 def test_refusals_name_the_geometry_and_the_field(tmp_path):
     with pytest.raises(SceneError, match=r"obstacles\[1\] \(cone\): its shape MeshcatCone is not supported"):
         scene_from_shapes([("a", Sphere(1.0), RigidTransform()), ("cone", MeshcatCone(1.0), RigidTransform())])
     with pytest.raises(SceneError, match=r"obstacles\[0\] \(x\): its shape a str, not a Drake shape"):
         scene_from_shapes([("x", "box", RigidTransform())])
-    with pytest.raises(SceneError, match=r"obstacles\[0\] \(x\): a pose must be a RigidTransform or a 4×4 matrix, got shape \(3,\)"):
+    with pytest.raises(
+        SceneError, match=r"obstacles\[0\] \(x\): a pose must be a RigidTransform or a 4×4 matrix, got shape \(3,\)"
+    ):
         scene_from_shapes([("x", Sphere(1.0), [1, 2, 3])])
     with pytest.raises(SceneError, match=r"vehicle_geometry\[0\]: a HalfSpace cannot be vehicle geometry"):
         scene_from_shapes([], vehicle_geometry=[(HalfSpace(), RigidTransform())])
@@ -374,8 +493,10 @@ def test_too_many_geometries_in_a_scene_graph(monkeypatch):
 
 def test_model_file_refusals_do_not_quote_the_file(tmp_path):
     bad = tmp_path / "bad.sdf"
-    bad.write_text('<?xml version="1.0"?><sdf version="1.9"><model name="m"><link name="l">'
-                   '<collision name="c"><geometry><box><size>SECRET-TEXT</size></box></geometry></collision></link></model></sdf>')
+    bad.write_text(
+        '<?xml version="1.0"?><sdf version="1.9"><model name="m"><link name="l">'
+        '<collision name="c"><geometry><box><size>SECRET-TEXT</size></box></geometry></collision></link></model></sdf>'
+    )
     with pytest.raises(SceneError, match=r"^bad.sdf: Drake's Parser refused it") as refused:
         scene_from_model_file(bad)
     assert "SECRET" not in str(refused.value)
@@ -387,9 +508,15 @@ def test_model_file_refusals_do_not_quote_the_file(tmp_path):
 
 def test_names_are_unique_short_and_safe():
     long = "model::" + "a" * 100 + "::collision"
-    scene = scene_from_shapes([(long, Sphere(1.0), RigidTransform()), ("a/b", Sphere(1.0), RigidTransform([3, 0, 0])),
-                               ("a_b", Sphere(1.0), RigidTransform([6, 0, 0])), ("tab\there", Sphere(1.0), RigidTransform([9, 0, 0])),
-                               ("", Sphere(1.0), RigidTransform([12, 0, 0]))])
+    scene = scene_from_shapes(
+        [
+            (long, Sphere(1.0), RigidTransform()),
+            ("a/b", Sphere(1.0), RigidTransform([3, 0, 0])),
+            ("a_b", Sphere(1.0), RigidTransform([6, 0, 0])),
+            ("tab\there", Sphere(1.0), RigidTransform([9, 0, 0])),
+            ("", Sphere(1.0), RigidTransform([12, 0, 0])),
+        ]
+    )
     names = [o.name for o in scene.obstacles]
     assert len(set(names)) == len(names) and all(len(n) <= 64 and n.isprintable() and "/" not in n for n in names)
     assert names[0].startswith("model::aaa") and names[0].endswith("::collision")
@@ -435,6 +562,7 @@ def test_ellipsoid_is_drawn():
 
 # --------------------------------------------------------------------------------------- DMOC in it
 
+
 def _forest_flight(d_s, between_knots=None):
     """(problem, solution): a short helicopter flight past a trunk through forest.sdf (loaded by Drake's
     Parser) with clearance d_s, at the knots or between them, the canyon program's bounds; solved."""
@@ -444,10 +572,20 @@ def _forest_flight(d_s, between_knots=None):
     from dgmc_drake.vehicles import Helicopter
 
     start, goal = np.eye(4), np.eye(4)
-    start[:3, 3], goal[:3, 3] = [5.0, 0.5, 3.0], [25.0, 1.0, 3.0]  # the straight line runs through the trunk at x = 15.1
+    start[:3, 3], goal[:3, 3] = (
+        [5.0, 0.5, 3.0],
+        [25.0, 1.0, 3.0],
+    )  # the straight line runs through the trunk at x = 15.1
     scene = scene_from_model_file(FOREST, vehicle_geometry=VEHICLE, start=start, goal=goal)
-    problem = DmocProblem(Helicopter(), 12, (start, np.zeros(6)), (goal, np.zeros(6)), duration=(2.0, 12.0),
-                          velocity_bounds=rate_bounds(1.0), control_bounds=CONTROL_BOUNDS)
+    problem = DmocProblem(
+        Helicopter(),
+        12,
+        (start, np.zeros(6)),
+        (goal, np.zeros(6)),
+        duration=(2.0, 12.0),
+        velocity_bounds=rate_bounds(1.0),
+        control_bounds=CONTROL_BOUNDS,
+    )
     add_clearance_constraints(problem, SceneWorld(scene), d_s, between_knots=between_knots)
     solution = problem.solve("snopt", initial_guess=through_points(problem, np.array([[15.0, -1.8, 3.3]])))
     assert solution.success, solution.status

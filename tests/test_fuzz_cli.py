@@ -22,8 +22,26 @@ from hypothesis import strategies as st
 
 from dgmc_drake import cli
 
-BAD_VALUES = ("nan", "NaN", "inf", "-inf", "1e300", "-1e300", "1e400", "0", "-1", "-0.5", "", "abc", "1e9", "1.5",
-              "9" * 5000, "x" * 100_000, "1,nan", "1,,2")
+BAD_VALUES = (
+    "nan",
+    "NaN",
+    "inf",
+    "-inf",
+    "1e300",
+    "-1e300",
+    "1e400",
+    "0",
+    "-1",
+    "-0.5",
+    "",
+    "abc",
+    "1e9",
+    "1.5",
+    "9" * 5000,
+    "x" * 100_000,
+    "1,nan",
+    "1,,2",
+)
 """Candidates; each option is fuzzed with those its own type refuses."""
 
 TIMEOUT_S = 120
@@ -97,15 +115,20 @@ PROGRAM_CASES = [case for case in CASES if not (case[0] == "run" and case[2] in 
 """The programs' own options (``--seed`` and ``--N`` of ``run`` are `dgmc_drake.cli`'s common ones)."""
 
 
-@pytest.mark.parametrize("command, name, option, action", PROGRAM_CASES, ids=[f"{c}-{n}-{o}" for c, n, o, _ in PROGRAM_CASES])
+@pytest.mark.parametrize(
+    "command, name, option, action", PROGRAM_CASES, ids=[f"{c}-{n}-{o}" for c, n, o, _ in PROGRAM_CASES]
+)
 def test_numeric_options_use_the_shared_types(command, name, option, action):
     """No program option is parsed by a bare float or int (NaN, inf and 1e300 would pass)."""
     assert action.type not in (float, int), f"{command} {name} {option}: type={action.type.__name__}"
 
 
 @pytest.mark.parametrize("command, name, option, action", CASES, ids=[f"{c}-{n}-{o}" for c, n, o, _ in CASES])
-@settings(max_examples=4, deadline=None,
-          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much, HealthCheck.too_slow])
+@settings(
+    max_examples=4,
+    deadline=None,
+    suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.filter_too_much, HealthCheck.too_slow],
+)
 @given(data=st.data())
 def test_bad_values_are_refused_in_process(command, name, option, action, data, capsys):
     bad = [v for v in BAD_VALUES if _refused(action, v)]
@@ -119,7 +142,12 @@ def test_bad_values_are_refused_in_process(command, name, option, action, data, 
     code = cli.main(arguments)
     assert time.perf_counter() - began < 10, f"{arguments}: the refusal took {time.perf_counter() - began:.1f} s"
     err = capsys.readouterr().err
-    _check_refusal(code, err, f"dgmc {command} {name} {option} {value[:40]!r}", echo_limit=getattr(action.type, "__module__", None) == "dgmc_drake.programs._options")
+    _check_refusal(
+        code,
+        err,
+        f"dgmc {command} {name} {option} {value[:40]!r}",
+        echo_limit=getattr(action.type, "__module__", None) == "dgmc_drake.programs._options",
+    )
 
 
 SUBPROCESS_CASES = [
@@ -138,8 +166,9 @@ SUBPROCESS_CASES = [
 
 def _run(arguments):
     env = {**os.environ, "PYTHONWARNINGS": "ignore"}
-    completed = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", *arguments], capture_output=True, text=True,
-                               timeout=TIMEOUT_S, env=env)
+    completed = subprocess.run(
+        [sys.executable, "-m", "dgmc_drake.cli", *arguments], capture_output=True, text=True, timeout=TIMEOUT_S, env=env
+    )
     return completed.returncode, completed.stdout, completed.stderr
 
 

@@ -21,13 +21,24 @@ from dgmc_drake.planning import PointMassModel, PrimitiveLibrary
 from dgmc_drake.planning.libraries import FOLDER as LIBRARIES
 
 SECRET = "SECRET-91ab"
-FUZZ = settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+FUZZ = settings(
+    max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 
-json_scalars = st.one_of(st.none(), st.booleans(), st.integers(-10**6, 10**6), st.floats(allow_nan=False, allow_infinity=False),
-                         st.sampled_from([SECRET, "", "false", "1", 1e308, -0.0]))
-json_values = st.recursive(json_scalars, lambda inner: st.one_of(st.lists(inner, max_size=4),
-                                                                 st.dictionaries(st.sampled_from([SECRET, "a", "N"]), inner, max_size=3)),
-                           max_leaves=8)
+json_scalars = st.one_of(
+    st.none(),
+    st.booleans(),
+    st.integers(-(10**6), 10**6),
+    st.floats(allow_nan=False, allow_infinity=False),
+    st.sampled_from([SECRET, "", "false", "1", 1e308, -0.0]),
+)
+json_values = st.recursive(
+    json_scalars,
+    lambda inner: st.one_of(
+        st.lists(inner, max_size=4), st.dictionaries(st.sampled_from([SECRET, "a", "N"]), inner, max_size=3)
+    ),
+    max_leaves=8,
+)
 
 
 def mutate_tree(data, draw, max_depth=6):
@@ -65,7 +76,7 @@ def mutate_bytes(raw, draw):
         return raw[: draw(st.integers(0, len(raw) - 1))]
     if action == "byte":
         i = draw(st.integers(0, len(raw) - 1))
-        return raw[:i] + bytes([draw(st.integers(0, 255))]) + raw[i + 1:]
+        return raw[:i] + bytes([draw(st.integers(0, 255))]) + raw[i + 1 :]
     if action == "insert":
         i = draw(st.integers(0, len(raw)))
         return raw[:i] + draw(st.binary(min_size=1, max_size=8)) + raw[i:]
@@ -143,14 +154,21 @@ def assert_same_physics(library, original):
     assert len(library) == len(original)
     for p, q in zip(library.primitives, original.primitives):
         assert (p.name, p.kind, p.start, p.end, p.h) == (q.name, q.kind, q.start, q.end, q.h)
-        for a, b in ((p.states, q.states), (p.controls, q.controls), (p.displacement, q.displacement), (p.cost, q.cost)):
+        for a, b in (
+            (p.states, q.states),
+            (p.controls, q.controls),
+            (p.displacement, q.displacement),
+            (p.cost, q.cost),
+        ):
             assert np.allclose(a, b, rtol=1e-8, atol=1e-8)
 
 
 PHYSICS = ("cost", "states", "controls", "displacement")
 
 
-@settings(max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=30, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 @given(data=st.data())
 def test_a_library_whose_primitive_physics_changed_is_refused(shipped, tmp_path, data):
     _, tree, _ = shipped
@@ -194,7 +212,9 @@ def test_mutated_library_trees_load_unchanged_or_are_refused(shipped, tmp_path, 
         assert_same_physics(library, original)
 
 
-@settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 @given(data=st.data())
 def test_mutated_library_bytes_load_unchanged_or_are_refused(shipped, tmp_path, data):
     raw, _, original = shipped
@@ -223,8 +243,12 @@ def test_dgmc_refuses_unwritable_outputs_quickly_without_a_traceback(tmp_path):
     os.mkfifo(fifo)
     for target in (fifo, ""):
         started = time.perf_counter()
-        done = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", "run", "so3-reorientation", "--N", "4", "--out", str(target)],
-                              capture_output=True, text=True, timeout=120)
+        done = subprocess.run(
+            [sys.executable, "-m", "dgmc_drake.cli", "run", "so3-reorientation", "--N", "4", "--out", str(target)],
+            capture_output=True,
+            text=True,
+            timeout=120,
+        )
         elapsed = time.perf_counter() - started
         assert done.returncode == 2 and done.stdout == "", (target, done.stdout, done.stderr)
         assert done.stderr.count("\n") == 1 and "Traceback" not in done.stderr and "--out" in done.stderr

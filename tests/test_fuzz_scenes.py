@@ -25,13 +25,42 @@ MARKER = "FUZZ-SECRET-c41d"
 
 SHIPPED = {name: yaml.safe_load((scenes_folder() / f"{name}.yaml").read_text()) for name in builtin_scenes()}
 DATA_FILES = sorted(p.name for p in scenes_folder().iterdir() if p.suffix in (".csv", ".obj", ".npy"))
-FILE_REFERENCES = ("../secret.csv", "../../secret.csv", "{secret}", "inside_secret.csv", "inside_secret.npy",
-                   "inside_secret.obj", "link.csv", "missing.csv", "", ".", "..", "/dev/zero", "/proc/self/environ",
-                   "pipe.csv", "a\x00b.csv", "../" * 30 + "etc/passwd", "canyon_heights.csv", "sub/../canyon_heights.csv")
+FILE_REFERENCES = (
+    "../secret.csv",
+    "../../secret.csv",
+    "{secret}",
+    "inside_secret.csv",
+    "inside_secret.npy",
+    "inside_secret.obj",
+    "link.csv",
+    "missing.csv",
+    "",
+    ".",
+    "..",
+    "/dev/zero",
+    "/proc/self/environ",
+    "pipe.csv",
+    "a\x00b.csv",
+    "../" * 30 + "etc/passwd",
+    "canyon_heights.csv",
+    "sub/../canyon_heights.csv",
+)
 
 
-TAGGED = ("2026-13-45", "!!float abc", "!!int 0x", "!!bool maybe", "!!timestamp xyz", "!!binary '@@'", "!!set [1]",
-          "!!python/object/apply:os.system ['true']", "!!omap 3", f"!!str {MARKER}", "!!null x", "!custom 1")
+TAGGED = (
+    "2026-13-45",
+    "!!float abc",
+    "!!int 0x",
+    "!!bool maybe",
+    "!!timestamp xyz",
+    "!!binary '@@'",
+    "!!set [1]",
+    "!!python/object/apply:os.system ['true']",
+    "!!omap 3",
+    f"!!str {MARKER}",
+    "!!null x",
+    "!custom 1",
+)
 
 
 @pytest.fixture(scope="module")
@@ -65,6 +94,17 @@ def _paths(data, prefix=()):
     return out
 
 
+def _reaches(data, target, seen=None):
+    """True if ``target`` (by identity) is ``data`` or inside it."""
+    seen = set() if seen is None else seen
+    if data is target:
+        return True
+    if id(data) in seen or not isinstance(data, (dict, list)):
+        return False
+    seen.add(id(data))
+    return any(_reaches(value, target, seen) for value in (data.values() if isinstance(data, dict) else data))
+
+
 def _get(data, path):
     for step in path:
         data = data[step]
@@ -84,9 +124,14 @@ def _nested(depth, leaf):
     return leaf
 
 
-numbers = st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e7, -1.0, 0.0, -0.0, 10 ** 400, 2 ** 63, 1e-320])
-wrong = st.one_of(numbers, st.sampled_from([None, True, "text", MARKER, [], {}, [1], [[1, 2]], {"a": 1}, [None] * 3]),
-                  st.text(max_size=20), st.integers(), st.floats())
+numbers = st.sampled_from([math.nan, math.inf, -math.inf, 1e300, -1e300, 1e7, -1.0, 0.0, -0.0, 10**400, 2**63, 1e-320])
+wrong = st.one_of(
+    numbers,
+    st.sampled_from([None, True, "text", MARKER, [], {}, [1], [[1, 2]], {"a": 1}, [None] * 3]),
+    st.text(max_size=20),
+    st.integers(),
+    st.floats(),
+)
 
 
 @st.composite
@@ -107,21 +152,34 @@ def mutated_scene(draw):
         elif kind == "add":
             target = _get(data, path)
             if isinstance(target, dict):
-                target[draw(st.sampled_from(["extra", "type", "heights", "file", "waypoints", "radius", 7, None]))] = draw(wrong)
+                target[draw(st.sampled_from(["extra", "type", "heights", "file", "waypoints", "radius", 7, None]))] = (
+                    draw(wrong)
+                )
             elif isinstance(target, list):
                 target.append(draw(wrong))
         elif kind == "nest":
             data = _set(data, path, _nested(draw(st.integers(1, 120)), _get(data, path)))
         elif kind == "share":  # the same object twice: yaml.dump writes an anchor and an alias
-            sources = [p for p in paths if path[:len(p)] != p]  # never an ancestor: no recursive data
+            sources = [p for p in paths if path[: len(p)] != p]  # never an ancestor: no recursive data
             if path and sources:
-                data = _set(data, path, _get(data, draw(st.sampled_from(sources))))
+                source = _get(data, draw(st.sampled_from(sources)))
+                # an earlier share may make the target's container an alias inside the source
+                if not _reaches(source, _get(data, path[:-1])):
+                    data = _set(data, path, source)
         elif kind == "reference":
             obstacles = data.get("obstacles") if isinstance(data, dict) else None
             if isinstance(obstacles, list):
                 reference = draw(st.sampled_from(FILE_REFERENCES))
-                obstacles.append(draw(st.sampled_from([{"type": "heightmap", "heights": reference, "resolution": 1.0},
-                                                       {"type": "mesh", "file": reference}])))
+                obstacles.append(
+                    draw(
+                        st.sampled_from(
+                            [
+                                {"type": "heightmap", "heights": reference, "resolution": 1.0},
+                                {"type": "mesh", "file": reference},
+                            ]
+                        )
+                    )
+                )
         elif kind == "scale":
             value = _get(data, path)
             if isinstance(value, (int, float)) and not isinstance(value, bool):
@@ -133,10 +191,13 @@ def mutated_scene(draw):
     edit = draw(st.sampled_from(["none", "none", "truncate", "bytes", "bomb", "deep", "tab", "tag"]))
     done.append(edit)
     if edit == "truncate":
-        text = text[:draw(st.integers(0, len(text)))]
+        text = text[: draw(st.integers(0, len(text)))]
     elif edit == "bomb":
-        text = "a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
-            f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 8)) + text
+        text = (
+            "a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n"
+            + "".join(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 8))
+            + text
+        )
     elif edit == "deep":
         depth = draw(st.integers(50, 20_000))
         text += "\nguide: " + "[" * depth + "]" * depth + "\n"
@@ -165,7 +226,9 @@ def _check(path, secret):
     return scene
 
 
-@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@settings(
+    max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow]
+)
 @given(case=mutated_scene())
 def test_mutated_scenes_load_or_fail_in_one_clean_line(playground, case):
     raw, description = case
@@ -184,13 +247,19 @@ def test_mutated_scenes_load_or_fail_in_one_clean_line(playground, case):
 
 
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
-@given(reference=st.one_of(st.sampled_from(FILE_REFERENCES), st.text(max_size=40)),
-       kind=st.sampled_from(["heightmap", "mesh"]))
+@given(
+    reference=st.one_of(st.sampled_from(FILE_REFERENCES), st.text(max_size=40)),
+    kind=st.sampled_from(["heightmap", "mesh"]),
+)
 def test_file_references_stay_in_the_scene_folder(playground, reference, kind):
     secret = playground.parent / "secret.csv"
     reference = reference.replace("{secret}", str(secret))
     key = "heights" if kind == "heightmap" else "file"
-    data = {"obstacles": [{"type": kind, key: reference, "resolution": 1.0} if kind == "heightmap" else {"type": kind, key: reference}]}
+    data = {
+        "obstacles": [
+            {"type": kind, key: reference, "resolution": 1.0} if kind == "heightmap" else {"type": kind, key: reference}
+        ]
+    }
     path = playground / "reference.yaml"
     path.write_text(yaml.safe_dump(data))
     scene = _check(path, secret)
@@ -224,8 +293,9 @@ def test_some_mutated_scenes_build_in_scenegraph(playground, name, shift, grow):
 
 CLI_CASES = {
     "traversal": "obstacles: [{type: heightmap, heights: ../secret.csv, resolution: 1}]\n",
-    "bomb": "a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
-        f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 9)) + "obstacles: []\n",
+    "bomb": "a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n"
+    + "".join(f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 9))
+    + "obstacles: []\n",
     "deep": "obstacles: []\nguide: " + "[" * 100_000 + "]" * 100_000 + "\n",
     "inside secret": "obstacles: [{type: heightmap, heights: inside_secret.csv, resolution: 1}]\n",
 }
@@ -235,8 +305,13 @@ CLI_CASES = {
 def test_the_cli_refuses_bad_scenes_with_exit_2(playground, case):
     path = playground / f"cli_{case.replace(' ', '_')}.yaml"
     path.write_text(CLI_CASES[case])
-    run = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", "run", "car-tunnel", "--scene", str(path)],
-                         capture_output=True, text=True, timeout=120, cwd=playground)
+    run = subprocess.run(
+        [sys.executable, "-m", "dgmc_drake.cli", "run", "car-tunnel", "--scene", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=playground,
+    )
     assert run.returncode == 2, (run.returncode, run.stderr[-2000:])
     lines = run.stderr.strip().splitlines()
     assert len(lines) == 1 and path.name in lines[0], run.stderr[-2000:]

@@ -20,7 +20,7 @@ GOAL = SO3.exp(np.array([1.0, -0.5, 2.0]))
 
 def torque(t):
     """A smooth torque (N·m) with large excursions, so the discretisation error is well above rounding."""
-    return np.array([3.0 * (1 - 2 * t) + np.sin(np.pi * t), -2.0 * np.cos(3 * t) + t ** 2, 1.5 * np.sin(2 * t) - 2 * t])
+    return np.array([3.0 * (1 - 2 * t) + np.sin(np.pi * t), -2.0 * np.cos(3 * t) + t**2, 1.5 * np.sin(2 * t) - 2 * t])
 
 
 def continuous_body(controls, duration):
@@ -53,11 +53,13 @@ def test_scheme_tableau():
         assert scheme.order == 2 * s and scheme.internal_count == s - 1
         assert scheme.weights.sum() == pytest.approx(1.0, abs=1e-15)
         for p in range(2 * s):  # Gauss–Legendre integrates t^p exactly for p < 2s
-            assert scheme.weights @ scheme.times ** p == pytest.approx(1 / (p + 1), abs=1e-14)
+            assert scheme.weights @ scheme.times**p == pytest.approx(1 / (p + 1), abs=1e-14)
         # The Lagrange basis reproduces polynomials of degree ≤ s and their derivatives.
         for p in range(s + 1):
-            assert np.allclose(scheme.basis @ scheme.nodes ** p, scheme.times ** p, atol=1e-13)
-            assert np.allclose(scheme.basis_rate @ scheme.nodes ** p, p * scheme.times ** max(p - 1, 0) * (p > 0), atol=1e-12)
+            assert np.allclose(scheme.basis @ scheme.nodes**p, scheme.times**p, atol=1e-13)
+            assert np.allclose(
+                scheme.basis_rate @ scheme.nodes**p, p * scheme.times ** max(p - 1, 0) * (p > 0), atol=1e-12
+            )
     with pytest.raises(ValueError, match="stages"):
         GalerkinScheme(0)
 
@@ -84,7 +86,9 @@ def test_segment_terms_are_the_derivatives_of_the_action(group, tau):
     inertia = np.diag(rng.uniform(1, 3, group.dim))
     xi = rng.normal(size=group.dim)
     internal = np.array([xi / 3 + 0.1 * rng.normal(size=group.dim), 2 * xi / 3 + 0.1 * rng.normal(size=group.dim)])
-    residuals, leaving, arriving, _, _ = segment_terms(group, tau, inertia, None, group.identity(), xi, internal, h, scheme)
+    residuals, leaving, arriving, _, _ = segment_terms(
+        group, tau, inertia, None, group.identity(), xi, internal, h, scheme
+    )
     nodes = lambda Theta, b: np.vstack([np.zeros(group.dim), h * b, Theta])
     S = lambda Theta, b: _action(group, tau, inertia, nodes(Theta, b), h, scheme)
     Theta, eps = h * xi, 1e-4
@@ -109,7 +113,9 @@ def _galerkin_terminal(N, stages, duration=1.0):
     controls = np.array([torque(t) for t in np.linspace(0, duration, N + 1)])
     g, nu = np.eye(3), np.zeros(3)
     for k in range(N):
-        g, nu, _, _ = integrator.step(g, nu, hold_force(lambda g_, x_, c: (c,), integrator.scheme, controls[k], controls[k + 1]))
+        g, nu, _, _ = integrator.step(
+            g, nu, hold_force(lambda g_, x_, c: (c,), integrator.scheme, controls[k], controls[k + 1])
+        )
     R, w = continuous_body(controls, duration)
     return angle(R.T @ g), float(np.abs(nu - w).max())
 
@@ -145,14 +151,16 @@ def test_integrator_bad_input():
 
 def so3_galerkin(N=8, map="cay", **kwargs):
     body = RigidBody(inertia=J, h=1.0 / N, map=map)
-    return DmocProblem(body, N, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)), duration=1.0, force_rule="galerkin", **kwargs)
+    return DmocProblem(
+        body, N, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)), duration=1.0, force_rule="galerkin", **kwargs
+    )
 
 
 def effort_of_the_hold(controls, duration):
     """½∫|u|² dt of the linear interpolation of node controls, by a dense Simpson rule."""
     t = np.linspace(0, duration, 20 * (len(controls) - 1) + 1)
     u = np.stack([np.interp(t, np.linspace(0, duration, len(controls)), column) for column in controls.T], -1)
-    values = 0.5 * np.sum(u ** 2, axis=1)
+    values = 0.5 * np.sum(u**2, axis=1)
     dt = t[1] - t[0]
     return float(dt / 3 * (values[0] + values[-1] + 4 * values[1:-1:2].sum() + 2 * values[2:-1:2].sum()))
 
@@ -171,29 +179,47 @@ def test_galerkin_dmoc_solves_resimulates_and_is_sixth_order_on_the_continuous_b
     R, w = continuous_body(trajectory.controls, 1.0)
     assert angle(GOAL.T @ R) < 1e-5 and np.abs(w).max() < 1e-4  # measured 1.5e-7 rad at N = 8
     # The midpoint rule's held torques at the same N miss by 2.6e-2 rad (second order).
-    midpoint = DmocProblem(RigidBody(inertia=J, h=1 / 8), 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)), duration=1.0)
-    assert midpoint.solve("snopt").cost > solution.cost * (1 + 1e-3)  # and its optimum is further from the continuous one
+    midpoint = DmocProblem(
+        RigidBody(inertia=J, h=1 / 8), 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)), duration=1.0
+    )
+    assert midpoint.solve("snopt").cost > solution.cost * (
+        1 + 1e-3
+    )  # and its optimum is further from the continuous one
     signal = trajectory.controls_piecewise()
     for k in range(8):
-        assert np.allclose(signal.value(trajectory.time[k] + 0.25 * trajectory.h).ravel(),
-                           0.75 * trajectory.controls[k] + 0.25 * trajectory.controls[k + 1], atol=1e-12)
+        assert np.allclose(
+            signal.value(trajectory.time[k] + 0.25 * trajectory.h).ravel(),
+            0.75 * trajectory.controls[k] + 0.25 * trajectory.controls[k + 1],
+            atol=1e-12,
+        )
 
 
 def test_galerkin_optimum_converges_faster_than_the_midpoint_rule():
     galerkin = {n: so3_galerkin(n).solve("snopt").cost for n in (8, 16)}
-    midpoint = {n: DmocProblem(RigidBody(inertia=J, h=1 / n), n, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)),
-                               duration=1.0).solve("snopt").cost for n in (8, 16)}
+    midpoint = {
+        n: DmocProblem(RigidBody(inertia=J, h=1 / n), n, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)), duration=1.0)
+        .solve("snopt")
+        .cost
+        for n in (8, 16)
+    }
     # J_8 − J_16: the midpoint rule's changes at O(h²), the Galerkin rule's far less.
     assert abs(galerkin[8] - galerkin[16]) < 1e-2 * abs(midpoint[8] - midpoint[16])
 
 
 def test_galerkin_boat_with_damping_and_wind():
     # At N = 12 (h = 0.83 s) SNOPT once ended on a spurious root of the Galerkin equations, turning the
-    # boat ~5 rad within a step; re-simulation rejects such a point (README). N = 24 is well resolved.
+    # boat ~5 rad within a step; re-simulation rejects such a point (docs/optimization.md). N = 24 is well resolved.
     boat = Boat(wind=(0.5, -0.3), h=10.0 / 24)
     goal = np.array([[0.0, -1.0, 6.0], [1.0, 0.0, 8.0], [0.0, 0.0, 1.0]])
-    problem = DmocProblem(boat, 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3)), control_bounds=(-10.0, 10.0),
-                          force_rule="galerkin", stages=2)
+    problem = DmocProblem(
+        boat,
+        24,
+        (np.eye(3), np.zeros(3)),
+        (goal, np.zeros(3)),
+        control_bounds=(-10.0, 10.0),
+        force_rule="galerkin",
+        stages=2,
+    )
     solution = problem.solve("snopt")
     assert solution.success, solution.status
     g, nu = solution.trajectory.resimulate(boat, np.zeros(3))

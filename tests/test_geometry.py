@@ -7,18 +7,22 @@ import textwrap
 import numpy as np
 import pytest
 import trimesh
+from clearance_check import central_differences, terrain_surface
+from clearance_check import clearance as trimesh_clearance
 
-from dgmc_drake.geometry import (SceneError, SceneWorld, add_clearance_constraints, builtin_scenes, heightmap_height,
-                                 load_scene)
+from dgmc_drake.geometry import (
+    SceneError,
+    SceneWorld,
+    add_clearance_constraints,
+    builtin_scenes,
+    heightmap_height,
+    load_scene,
+)
 from dgmc_drake.geometry.constraints import ClearanceEvaluator
 from dgmc_drake.geometry.scene import Shape
 from dgmc_drake.geometry.terrain import canyon_heights, rough_terrain_heights
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.optimization.initialization import through_points
-
-from clearance_check import central_differences
-from clearance_check import clearance as trimesh_clearance
-from clearance_check import terrain_surface
 
 SPHERE = (Shape("sphere", {"radius": 0.3}),)
 
@@ -62,34 +66,49 @@ def _write(tmp_path, text, name="scene.yaml"):
     return path
 
 
-@pytest.mark.parametrize("text, key", [
-    ("obstacles: [{type: box, size: [1, 1]}]", "obstacles[0].size"),
-    ("obstacles: [{type: box, size: [1, -1, 1]}]", "obstacles[0].size[1]"),
-    ("obstacles: [{type: cone, radius: 1}]", "obstacles[0].type"),
-    ("obstacles: [{type: sphere}]", "missing required key 'radius'"),
-    ("obstacles: [{type: sphere, radius: 1, colour: [1, 0, 0]}]", "obstacles[0].colour"),
-    ("obstacles: [{type: sphere, radius: 1, color: [2, 0, 0]}]", "obstacles[0].color"),
-    ("obstacles: [{type: polygon, vertices: [[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]], z: [0, 1]}]", "strictly convex"),
-    ("obstacles: [{type: polygon, vertices: [[0, 0], [1, 0], [0, 1]], z: [1, 0]}]", "obstacles[0].z"),
-    ("obstacles: [{type: mesh, file: missing.obj}]", "obstacles[0].file"),
-    ("obstacles: [{type: heightmap, heights: [[0, 1], [0]], resolution: 1}]", "obstacles[0].heights"),
-    ("obstacles: [{type: heightmap, heights: [[0, 1], [0, 1]], resolution: 1, base: 0.5}]", "obstacles[0].base"),
-    ("obstacles: [{name: a, type: sphere, radius: 1}, {name: a, type: sphere, radius: 2}]", "obstacles[1].name"),
-    ("obstacles: []\nstart: {position: [0, 0]}", "start.position"),
-    ("obstacles: []\nplanar: yes please", "planar"),
-    ("obstacles: {}", "obstacles"),
-    ("obstacle: []", "obstacle"),
-    ("obstacles: [{type: box, size: [1, 1, 1], waypoints: {time: [1, 0], position: [[0, 0, 0], [1, 1, 1]]}}]", "waypoints.time"),
-    ("obstacles: [\n", "not valid YAML"),
-    ("!!python/object/apply:os.system ['echo hacked']", "not valid YAML"),
-    ("obstacles: [{type: sphere, radius: 1%s}]" % ("0" * 400), "obstacles[0].radius"),
-    ("obstacles: [{name: a/b, type: sphere, radius: 1}]", "obstacles[0].name"),
-    ("obstacles: [{type: polygon, vertices: [[1, 0], [-0.809, 0.588], [0.309, -0.951], [0.309, 0.951], [-0.809, -0.588]], z: [0, 1]}]",
-     "simple polygon"),
-    ("obstacles: []\nvehicle: []", "vehicle"),
-    ("obstacles: []\nvehicle: {geometry: [{type: heightmap, heights: [[0, 0], [0, 0]], resolution: 1}]}", "vehicle.geometry[0].type"),
-    ("obstacles: [{type: heightmap, heights: strings.npy, resolution: 1}]", "obstacles[0].heights"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("obstacles: [{type: box, size: [1, 1]}]", "obstacles[0].size"),
+        ("obstacles: [{type: box, size: [1, -1, 1]}]", "obstacles[0].size[1]"),
+        ("obstacles: [{type: cone, radius: 1}]", "obstacles[0].type"),
+        ("obstacles: [{type: sphere}]", "missing required key 'radius'"),
+        ("obstacles: [{type: sphere, radius: 1, colour: [1, 0, 0]}]", "obstacles[0].colour"),
+        ("obstacles: [{type: sphere, radius: 1, color: [2, 0, 0]}]", "obstacles[0].color"),
+        (
+            "obstacles: [{type: polygon, vertices: [[0, 0], [2, 0], [1, 0.2], [2, 2], [0, 2]], z: [0, 1]}]",
+            "strictly convex",
+        ),
+        ("obstacles: [{type: polygon, vertices: [[0, 0], [1, 0], [0, 1]], z: [1, 0]}]", "obstacles[0].z"),
+        ("obstacles: [{type: mesh, file: missing.obj}]", "obstacles[0].file"),
+        ("obstacles: [{type: heightmap, heights: [[0, 1], [0]], resolution: 1}]", "obstacles[0].heights"),
+        ("obstacles: [{type: heightmap, heights: [[0, 1], [0, 1]], resolution: 1, base: 0.5}]", "obstacles[0].base"),
+        ("obstacles: [{name: a, type: sphere, radius: 1}, {name: a, type: sphere, radius: 2}]", "obstacles[1].name"),
+        ("obstacles: []\nstart: {position: [0, 0]}", "start.position"),
+        ("obstacles: []\nplanar: yes please", "planar"),
+        ("obstacles: {}", "obstacles"),
+        ("obstacle: []", "obstacle"),
+        (
+            "obstacles: [{type: box, size: [1, 1, 1], waypoints: {time: [1, 0], position: [[0, 0, 0], [1, 1, 1]]}}]",
+            "waypoints.time",
+        ),
+        ("obstacles: [\n", "not valid YAML"),
+        ("!!python/object/apply:os.system ['echo hacked']", "not valid YAML"),
+        ("obstacles: [{type: sphere, radius: 1%s}]" % ("0" * 400), "obstacles[0].radius"),
+        ("obstacles: [{name: a/b, type: sphere, radius: 1}]", "obstacles[0].name"),
+        (
+            "obstacles: [{type: polygon, vertices: [[1, 0], [-0.809, 0.588], [0.309, -0.951], [0.309, 0.951], "
+            "[-0.809, -0.588]], z: [0, 1]}]",
+            "simple polygon",
+        ),
+        ("obstacles: []\nvehicle: []", "vehicle"),
+        (
+            "obstacles: []\nvehicle: {geometry: [{type: heightmap, heights: [[0, 0], [0, 0]], resolution: 1}]}",
+            "vehicle.geometry[0].type",
+        ),
+        ("obstacles: [{type: heightmap, heights: strings.npy, resolution: 1}]", "obstacles[0].heights"),
+    ],
+)
 def test_malformed_scenes_name_the_file_and_the_key(tmp_path, text, key):
     np.save(tmp_path / "strings.npy", np.array([["a", "b"], ["c", "d"]]))
     path = _write(tmp_path, text, "bad_scene.yaml")
@@ -110,7 +129,9 @@ def test_heightmap_height_is_the_triangulated_grid(canyon):
     x, y = rng.uniform(0.1, 59.9, 200), rng.uniform(-23.9, 23.9, 200)
     z = heightmap_height(params, x, y)
     # the vertical ray through (x, y) meets the independent surface mesh at z
-    hits, rays, _ = surface.ray.intersects_location(np.column_stack([x, y, np.full(200, 100.0)]), np.tile([0, 0, -1.0], (200, 1)))
+    hits, rays, _ = surface.ray.intersects_location(
+        np.column_stack([x, y, np.full(200, 100.0)]), np.tile([0, 0, -1.0], (200, 1))
+    )
     top = np.full(200, -np.inf)
     for point, ray in zip(hits, rays):
         top[ray] = max(top[ray], point[2])
@@ -141,9 +162,13 @@ def test_terrain_distance_is_exact_for_non_convex_terrain(canyon):
 
 def test_concave_mesh_is_split_into_convex_pieces(tmp_path):
     """A U-shaped block: a sphere in its notch is clear of it, which its convex hull would deny."""
-    u = trimesh.util.concatenate([trimesh.creation.box([1, 3, 1]).apply_translation([-1.5, 0, 0]),
-                                  trimesh.creation.box([1, 3, 1]).apply_translation([1.5, 0, 0]),
-                                  trimesh.creation.box([4, 1, 1]).apply_translation([0, -1.0, 0])])
+    u = trimesh.util.concatenate(
+        [
+            trimesh.creation.box([1, 3, 1]).apply_translation([-1.5, 0, 0]),
+            trimesh.creation.box([1, 3, 1]).apply_translation([1.5, 0, 0]),
+            trimesh.creation.box([4, 1, 1]).apply_translation([0, -1.0, 0]),
+        ]
+    )
     u.export(tmp_path / "u.obj")
     scene_text = """
         obstacles:
@@ -219,8 +244,11 @@ def test_curved_shapes_get_approximate_distances_and_polytopes_exact_ones(tmp_pa
     r = 0.4
     angles = np.linspace(0, 2 * np.pi, 49)[:-1]
     gon = ", ".join(f"[{r * np.cos(a):.17g}, {r * np.sin(a):.17g}]" for a in angles)
-    shapes = {"cylinder": "{type: cylinder, radius: 0.4, length: 2.0}", "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
-              "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % gon}
+    shapes = {
+        "cylinder": "{type: cylinder, radius: 0.4, length: 2.0}",
+        "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
+        "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % gon,
+    }
     R = SE2.exp([0.4, 0, 0])
     errors, wobble = {}, {}
     for kind, entry in shapes.items():
@@ -257,16 +285,23 @@ def _point_polygon_distance(points, polygon):
 
 
 def test_moving_obstacle_time_derivative(tmp_path):
-    scene = load_scene(_write(tmp_path, """
+    scene = load_scene(
+        _write(
+            tmp_path,
+            """
         obstacles:
           - {name: other, type: box, size: [1, 1, 1], waypoints: {time: [0, 10], position: [[5, 0, 0], [-5, 0, 0]]}}
         vehicle: {geometry: [{type: sphere, radius: 0.5}]}
-    """))
+    """,
+        )
+    )
     world = SceneWorld(scene)
     mask = np.ones(16, bool)
     mask[12:] = False
     k = 4
-    evaluator = ClearanceEvaluator(world, np.eye(16)[:, mask], np.where(mask, 0.0, np.eye(4).ravel()), 10.0, time_index=k)
+    evaluator = ClearanceEvaluator(
+        world, np.eye(16)[:, mask], np.where(mask, 0.0, np.eye(4).ravel()), 10.0, time_index=k
+    )
     z = np.concatenate([np.eye(4)[:3].ravel(), [0.5]])  # vehicle at the origin, t = 4 · 0.5 = 2 s: box centre at x = 3
     values, J = evaluator.evaluate(z)
     assert abs(values[0] - 2.0) < 1e-6  # 3 − 0.5 (half box) − 0.5 (sphere)
@@ -297,11 +332,17 @@ def test_dmoc_with_clearance_goes_round_a_disk(tmp_path):
     from dgmc_drake.vehicles import Boat
 
     rock = [[float(3.0 + 0.5 * np.cos(a)), float(0.05 + 0.5 * np.sin(a))] for a in np.linspace(0, 2 * np.pi, 25)[:-1]]
-    scene = load_scene(_write(tmp_path, """
+    scene = load_scene(
+        _write(
+            tmp_path,
+            """
         planar: true
         obstacles: [{name: rock, type: polygon, vertices: %s, z: [-0.5, 0.5]}]
         vehicle: {geometry: [{type: box, size: [1.2, 0.5, 0.2]}]}
-    """ % rock))
+    """
+            % rock,
+        )
+    )
     world = SceneWorld(scene)
     goal = np.eye(3)
     goal[0, 2] = 6.0
@@ -320,8 +361,14 @@ def test_dmoc_with_clearance_goes_round_a_disk(tmp_path):
 
 def test_degenerate_mesh_is_a_scene_error(tmp_path):
     (tmp_path / "line.obj").write_text("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n")
-    scene = load_scene(_write(tmp_path, "obstacles: [{name: flat, type: mesh, file: line.obj}]\n"
-                                         "vehicle: {geometry: [{type: sphere, radius: 0.1}]}\n", "flat.yaml"))
+    scene = load_scene(
+        _write(
+            tmp_path,
+            "obstacles: [{name: flat, type: mesh, file: line.obj}]\n"
+            "vehicle: {geometry: [{type: sphere, radius: 0.1}]}\n",
+            "flat.yaml",
+        )
+    )
     with pytest.raises(SceneError, match="flat.yaml: obstacle 'flat'"):
         SceneWorld(scene)
 
@@ -339,8 +386,10 @@ def test_through_points_checks_the_points_shape():
     assert np.allclose(guess.g[-1], goal) and guess.g[:, 1, 2].max() > 0.5
 
 
-@pytest.mark.parametrize("kind, step, on_group, off_group", [("cylinder", 1e-3, 5e-3, 5e-3), ("capsule", 1e-3, 5e-3, 5e-3),
-                                                            ("polygon", 1e-6, 1e-6, 1e-3)])
+@pytest.mark.parametrize(
+    "kind, step, on_group, off_group",
+    [("cylinder", 1e-3, 5e-3, 5e-3), ("capsule", 1e-3, 5e-3, 5e-3), ("polygon", 1e-6, 1e-6, 1e-3)],
+)
 def test_curved_obstacle_gradients_are_only_as_good_as_gjk(tmp_path, kind, step, on_group, off_group):
     """The car's box against a disk drawn three ways, on SE(2) and 1e-4 off it (DiscreteUpdateProblem
     iterates are free 3×3 matrices). The polygon's gradient matches central differences to 1e-6 on the
@@ -349,13 +398,25 @@ def test_curved_obstacle_gradients_are_only_as_good_as_gjk(tmp_path, kind, step,
     7e-5 to 1.2e-3), and the cylinder's value wobbles by ~1e-6 at some poses, so their differences need
     a 1e-3 step and their check a 5e-3 tolerance."""
     angles = np.linspace(0, 2 * np.pi, 49)[:-1]
-    entry = {"cylinder": "{type: cylinder, radius: 0.4, length: 2.0}", "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
-             "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % ", ".join(f"[{0.4 * np.cos(a):.17g}, {0.4 * np.sin(a):.17g}]" for a in angles)}[kind]
-    world = SceneWorld(load_scene(_write(tmp_path, f"""
+    entry = {
+        "cylinder": "{type: cylinder, radius: 0.4, length: 2.0}",
+        "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
+        "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}"
+        % ", ".join(f"[{0.4 * np.cos(a):.17g}, {0.4 * np.sin(a):.17g}]" for a in angles),
+    }[kind]
+    world = SceneWorld(
+        load_scene(
+            _write(
+                tmp_path,
+                f"""
         planar: true
         obstacles: [{entry}]
         vehicle: {{geometry: [{{type: box, size: [0.7, 0.3, 0.15]}}]}}
-    """, f"{kind}.yaml")))
+    """,
+                f"{kind}.yaml",
+            )
+        )
+    )
     evaluator = ClearanceEvaluator(world, np.eye(9), np.zeros(9), 5.0)
     rng = np.random.default_rng(7)
     for _ in range(10):

@@ -8,21 +8,20 @@ import contextlib
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import textwrap
+import threading
 import time
 from pathlib import Path
 
-import socket
-import threading
-
+import batch_tasks
 import psutil
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-import batch_tasks
 from dgmc_drake import batch
 from dgmc_drake.batch import add_arguments, make_header, options_of, read_stream, run_batch
 
@@ -37,8 +36,14 @@ def key_of(item):
 
 def start_batch(code, **values):
     """A Python process (a session of its own) running ``code``, formatted with ``values``."""
-    return subprocess.Popen([sys.executable, "-c", textwrap.dedent(code.format(**values))], env=ENVIRONMENT,
-                            start_new_session=True, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-c", textwrap.dedent(code.format(**values))],
+        env=ENVIRONMENT,
+        start_new_session=True,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def wait_for(condition, child, within=60.0):
@@ -79,7 +84,8 @@ def kill_all(child, processes):
 
 LONG_BATCH = """
 import signal
-signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal: a shell's background job inherits SIGINT ignored
+signal.signal(signal.SIGINT, signal.default_int_handler)  # as in a terminal: a shell's background job inherits \
+SIGINT ignored
 import batch_tasks
 from dgmc_drake.batch import run_batch
 items = [{{"key": "sleeps", "seed": 0, "log": {log!r}, "hang": 120}},
@@ -120,13 +126,23 @@ def test_ctrl_c_and_completion_end_every_process(tmp_path):
         assert all_gone(family, within=5.0) == []
     finally:
         kill_all(child, family)
-    done = subprocess.run([sys.executable, "-c", textwrap.dedent("""
+    done = subprocess.run(
+        [
+            sys.executable,
+            "-c",
+            textwrap.dedent("""
         import psutil, batch_tasks
         from dgmc_drake.batch import run_batch
         run_batch(batch_tasks.work, [{"key": str(i), "seed": i} for i in range(4)], keys=lambda item: item["key"],
                   workers=2, progress=False)
         print(len([p for p in psutil.Process().children(recursive=True) if p.ppid() != psutil.Process().pid]))
-        """)], env=ENVIRONMENT, capture_output=True, text=True, timeout=120)
+        """),
+        ],
+        env=ENVIRONMENT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["0"]  # no worker left once run_batch returned
 
@@ -153,14 +169,18 @@ def test_a_second_batch_on_a_stream_in_use_is_refused_and_nothing_runs_twice(tmp
         wait_for(lambda: len(batch_tasks.logged_keys(log)) == 3 and len(out.read_text().splitlines()) == 3, child)
         before = out.read_bytes()
         with cf.ThreadPoolExecutor(1) as executor:
-            with pytest.raises(ValueError, match=rf"s\.jsonl': the stream is in use by another batch \(pid {child.pid}\)"):
+            with pytest.raises(
+                ValueError, match=rf"s\.jsonl': the stream is in use by another batch \(pid {child.pid}\)"
+            ):
                 run_batch(batch_tasks.work, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
         assert out.read_bytes() == before and len(batch_tasks.logged_keys(log)) == 3
     finally:
         os.killpg(child.pid, signal.SIGKILL)
         child.communicate()
     with cf.ThreadPoolExecutor(1) as executor:  # the lock died with its holder
-        records = run_batch(batch_tasks.work, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+        records = run_batch(
+            batch_tasks.work, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert [r["status"] for r in records] == ["ok"] * 3
     assert sorted(key for key, _ in batch_tasks.logged_keys(log)) == ["run-0", "run-1", "run-2", "run-2"]
 
@@ -174,8 +194,12 @@ def test_the_lock_is_released_when_a_batch_fails(tmp_path):
 
     with cf.ThreadPoolExecutor(1) as executor:
         with pytest.raises(KeyError):
-            run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, on_record=refuse, progress=False)
-        records = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+            run_batch(
+                batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, on_record=refuse, progress=False
+            )
+        records = run_batch(
+            batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert [r["result"] for r in records] == [1, 2]
 
 
@@ -183,18 +207,39 @@ def test_an_empty_stream_left_by_a_kill_before_its_header_is_resumed_as_new(tmp_
     out = tmp_path / "s.jsonl"
     out.touch()
     with cf.ThreadPoolExecutor(1) as executor:
-        records = run_batch(batch_tasks.flaky, [{"key": "a", "seed": 3}], keys=key_of, executor=executor, out=out,
-                            resume=True, progress=False)
+        records = run_batch(
+            batch_tasks.flaky,
+            [{"key": "a", "seed": 3}],
+            keys=key_of,
+            executor=executor,
+            out=out,
+            resume=True,
+            progress=False,
+        )
     assert records[0]["result"] == 3 and read_stream(out)[0]["format"] == batch.FORMAT
 
 
 # --- every line of a stream is checked -----------------------------------------------------------------
 
 HEADER = make_header("checked", batch_tasks.flaky, {"N": 8})
-GOOD = {"key": "a", "index": 0, "status": "ok", "result": {"x": [1.5, 2]}, "error": None, "attempts": 1,
-        "elapsed_s": 0.25, "worker": "host:1"}
-FAILED = {**GOOD, "key": "b", "index": 1, "status": "error", "result": None,
-          "error": {"type": "RuntimeError", "message": "no", "traceback": "..."}}
+GOOD = {
+    "key": "a",
+    "index": 0,
+    "status": "ok",
+    "result": {"x": [1.5, 2]},
+    "error": None,
+    "attempts": 1,
+    "elapsed_s": 0.25,
+    "worker": "host:1",
+}
+FAILED = {
+    **GOOD,
+    "key": "b",
+    "index": 1,
+    "status": "error",
+    "result": None,
+    "error": {"type": "RuntimeError", "message": "no", "traceback": "..."},
+}
 
 
 def signed(record, header=HEADER):
@@ -215,8 +260,10 @@ def write_stream(path, header=HEADER, records=(GOOD, FAILED), tail="", sign=True
 
 
 def edited(record, **changes):
-    return {**{k: v for k, v in record.items() if k not in changes or changes[k] is not ...},
-            **{k: v for k, v in changes.items() if v is not ...}}
+    return {
+        **{k: v for k, v in record.items() if k not in changes or changes[k] is not ...},
+        **{k: v for k, v in changes.items() if v is not ...},
+    }
 
 
 BAD_RECORDS = {  # case: (line 2's content, the field the message names)
@@ -262,10 +309,20 @@ BAD_HEADERS = {
     "hash a number": ({**HEADER, "hash": 7}, "line 1: hash: expected a string, got a number"),
     "parameters a list": ({**HEADER, "parameters": [SECRET]}, "line 1: parameters: expected an object, got a list"),
     "extra field": ({**HEADER, SECRET: 1}, "line 1: has 1 fields besides format"),
-    "another format": ({**HEADER, "format": SECRET}, "not a batch stream (its first line is not a dgmc-batch/1 header)"),
+    "another format": (
+        {**HEADER, "format": SECRET},
+        "not a batch stream (its first line is not a dgmc-batch/1 header)",
+    ),
     "not JSON": (SECRET, "line 1 is not valid JSON"),
-    "parameters nested deeply": ('{"format": "dgmc-batch/1", "name": "n", "function": "f", "parameters": {"a": '
-                                 + "[" * 600 + "]" * 600 + '}, "hash": "' + SECRET + '"}', "line 1: parameters: nested too deeply"),
+    "parameters nested deeply": (
+        '{"format": "dgmc-batch/1", "name": "n", "function": "f", "parameters": {"a": '
+        + "[" * 600
+        + "]" * 600
+        + '}, "hash": "'
+        + SECRET
+        + '"}',
+        "line 1: parameters: nested too deeply",
+    ),
     "an empty file": ("", "not a batch stream"),
 }
 
@@ -286,14 +343,32 @@ def test_a_bad_or_edited_header_is_refused(tmp_path, case):
 def test_resume_refuses_an_edited_header_without_showing_it(tmp_path):
     path = write_stream(tmp_path / "s.jsonl", header={**HEADER, "parameters": {"N": 8, "note": SECRET}})
     with pytest.raises(ValueError, match="line 1: hash: not the hash") as refused:
-        run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=cf.ThreadPoolExecutor(1),
-                  name="checked", parameters={"N": 8}, out=path, resume=True, progress=False)
+        run_batch(
+            batch_tasks.flaky,
+            [{"key": "a", "seed": 1}],
+            keys=key_of,
+            executor=cf.ThreadPoolExecutor(1),
+            name="checked",
+            parameters={"N": 8},
+            out=path,
+            resume=True,
+            progress=False,
+        )
     assert SECRET not in str(refused.value)
     other = make_header("checked", batch_tasks.flaky, {"N": 8, "note": SECRET})
     write_stream(path, header=other)
     with pytest.raises(ValueError, match=r"written by another batch \(its parameters differ: hash") as refused:
-        run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=cf.ThreadPoolExecutor(1),
-                  name="checked", parameters={"N": 8}, out=path, resume=True, progress=False)
+        run_batch(
+            batch_tasks.flaky,
+            [{"key": "a", "seed": 1}],
+            keys=key_of,
+            executor=cf.ThreadPoolExecutor(1),
+            name="checked",
+            parameters={"N": 8},
+            out=path,
+            resume=True,
+            progress=False,
+        )
     assert SECRET not in str(refused.value)
 
 
@@ -319,7 +394,9 @@ def test_a_record_longer_than_a_line_may_be_is_recorded_as_an_error(tmp_path, mo
         records = run_batch(batch_tasks.padded, items, keys=key_of, executor=executor, out=out, progress=False)
         assert [r["status"] for r in records] == ["ok", "error"]
         assert records[1]["error"]["type"] == "ResultTooLarge" and records[1]["result"] is None
-        again = run_batch(batch_tasks.padded, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+        again = run_batch(
+            batch_tasks.padded, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert again == records
 
 
@@ -335,11 +412,16 @@ def test_a_full_disk_stops_the_batch_with_one_line_and_a_resumable_stream(tmp_pa
     monkeypatch.setattr(batch._Stream, "_write", full_after_the_first_record)
     items = [{"key": "a", "seed": 1}, {"key": "b", "seed": 2}]
     with cf.ThreadPoolExecutor(1) as executor:
-        with pytest.raises(ValueError, match=r"s\.jsonl': could not append a record \(No space left on device\); the "
-                                             r"records before it are kept"):
+        with pytest.raises(
+            ValueError,
+            match=r"s\.jsonl': could not append a record \(No space left on device\); the "
+            r"records before it are kept",
+        ):
             run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, progress=False)
         monkeypatch.undo()
-        records = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+        records = run_batch(
+            batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert [r["result"] for r in records] == [1, 2] and len(read_stream(out)[1]) == 2
 
 
@@ -354,9 +436,11 @@ def test_a_stream_that_is_not_a_regular_file_is_refused_without_hanging(tmp_path
         run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, out=tmp_path, resume=True, progress=False)
 
 
-JSON = st.recursive(st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False, allow_infinity=False)
-                    | st.text(max_size=5), lambda inner: st.lists(inner, max_size=3)
-                    | st.dictionaries(st.text(max_size=5), inner, max_size=3), max_leaves=8)
+JSON = st.recursive(
+    st.none() | st.booleans() | st.integers() | st.floats(allow_nan=False, allow_infinity=False) | st.text(max_size=5),
+    lambda inner: st.lists(inner, max_size=3) | st.dictionaries(st.text(max_size=5), inner, max_size=3),
+    max_leaves=8,
+)
 
 
 @settings(max_examples=80, deadline=None)
@@ -377,9 +461,15 @@ def test_any_edit_of_a_record_is_refused_with_one_line(tmp_path_factory, field, 
 
 FAILURE = {"status": "crash", "result": None, "error": {"type": "E", "message": "m", "traceback": None}}
 EDITS = {  # case: changes of a record that keep it well-typed, so only the digest can tell
-    "result": {"result": "garbage"}, "status": FAILURE, "key": {"key": "other"}, "index": {"index": 7},
-    "attempts": {"attempts": 2}, "elapsed_s": {"elapsed_s": 0.5}, "worker": {"worker": "elsewhere:2"},
-    "digest": {"digest": "0" * 64}, "digest recomputed without the stream": None,
+    "result": {"result": "garbage"},
+    "status": FAILURE,
+    "key": {"key": "other"},
+    "index": {"index": 7},
+    "attempts": {"attempts": 2},
+    "elapsed_s": {"elapsed_s": 0.5},
+    "worker": {"worker": "elsewhere:2"},
+    "digest": {"digest": "0" * 64},
+    "digest recomputed without the stream": None,
 }
 
 
@@ -406,7 +496,9 @@ def test_records_are_written_with_a_digest_and_returned_without(tmp_path):
     assert all("digest" not in record for record in records) and [r["result"] for r in records] == [1, 2]
     assert sorted(read_stream(out)[1], key=lambda record: record["index"]) == records
     with cf.ThreadPoolExecutor(1) as executor:  # an untouched stream resumes as before: nothing runs again
-        again = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+        again = run_batch(
+            batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert again == records and out.read_text().count("\n") == 3
 
 
@@ -421,10 +513,12 @@ def _edit(record, case):
 def test_an_edited_record_is_refused_on_read_and_on_resume(tmp_path, case):
     out, items, _ = _a_stream_of_the_batch(tmp_path)
     _rewrite_line(out, 3, lambda record: _edit(record, case))
-    expected = (r"s\.jsonl': line 3: digest: does not match the record: the record was changed after it was written")
+    expected = r"s\.jsonl': line 3: digest: does not match the record: the record was changed after it was written"
     with pytest.raises(ValueError, match=expected) as refused:
         read_stream(out)
-    assert "\n" not in str(refused.value) and "garbage" not in str(refused.value) and "elsewhere" not in str(refused.value)
+    assert (
+        "\n" not in str(refused.value) and "garbage" not in str(refused.value) and "elsewhere" not in str(refused.value)
+    )
     before = out.read_bytes()
     with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=expected):
         run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
@@ -435,31 +529,60 @@ def test_a_record_moved_to_another_stream_is_refused(tmp_path):
     one, items, _ = _a_stream_of_the_batch(tmp_path, "one.jsonl")
     other = tmp_path / "other.jsonl"
     with cf.ThreadPoolExecutor(1) as executor:
-        run_batch(batch_tasks.flaky, items[:1], keys=key_of, executor=executor, out=other, parameters={"N": 9},
-                  progress=False)
+        run_batch(
+            batch_tasks.flaky, items[:1], keys=key_of, executor=executor, out=other, parameters={"N": 9}, progress=False
+        )
     moved = one.read_text().splitlines(keepends=True)[2]  # b's record, in a stream of another batch
     with open(other, "a") as stream:
         stream.write(moved)
     with pytest.raises(ValueError, match=r"other\.jsonl': line 3: digest: does not match the record.*another stream"):
         read_stream(other)
     with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=r"line 3: digest: does not match"):
-        run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=other, parameters={"N": 9},
-                  resume=True, progress=False)
+        run_batch(
+            batch_tasks.flaky,
+            items,
+            keys=key_of,
+            executor=executor,
+            out=other,
+            parameters={"N": 9},
+            resume=True,
+            progress=False,
+        )
 
 
 def test_a_stream_without_record_digests_is_refused_saying_why(tmp_path):
     path = write_stream(tmp_path / "old.jsonl", sign=False)  # as the previous version wrote it
-    expected = (r"old\.jsonl': line 2: digest: missing: the stream was written by an earlier version of dgmc_drake, "
-                r"without record digests; start a new stream")
+    expected = (
+        r"old\.jsonl': line 2: digest: missing: the stream was written by an earlier version of dgmc_drake, "
+        r"without record digests; start a new stream"
+    )
     with pytest.raises(ValueError, match=expected):
         read_stream(path)
     with cf.ThreadPoolExecutor(1) as executor, pytest.raises(ValueError, match=expected):
-        run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=executor, name="checked",
-                  parameters={"N": 8}, out=path, resume=True, progress=False)
+        run_batch(
+            batch_tasks.flaky,
+            [{"key": "a", "seed": 1}],
+            keys=key_of,
+            executor=executor,
+            name="checked",
+            parameters={"N": 8},
+            out=path,
+            resume=True,
+            progress=False,
+        )
     header_only = write_stream(tmp_path / "header.jsonl", records=())  # no record to trust: resumes
     with cf.ThreadPoolExecutor(1) as executor:
-        records = run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, executor=executor,
-                            name="checked", parameters={"N": 8}, out=header_only, resume=True, progress=False)
+        records = run_batch(
+            batch_tasks.flaky,
+            [{"key": "a", "seed": 1}],
+            keys=key_of,
+            executor=executor,
+            name="checked",
+            parameters={"N": 8},
+            out=header_only,
+            resume=True,
+            progress=False,
+        )
     assert [r["result"] for r in records] == [1]
 
 
@@ -469,7 +592,9 @@ def test_a_cut_short_last_record_of_a_batch_is_still_tolerated(tmp_path):
     out.write_bytes(whole[:-20])  # the last record's write cut short
     assert len(read_stream(out)[1]) == 1
     with cf.ThreadPoolExecutor(1) as executor:
-        again = run_batch(batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False)
+        again = run_batch(
+            batch_tasks.flaky, items, keys=key_of, executor=executor, out=out, resume=True, progress=False
+        )
     assert [r["result"] for r in again] == [1, 2] and len(read_stream(out)[1]) == 2
 
 
@@ -516,7 +641,9 @@ def test_a_scheduler_that_cannot_be_reached_is_one_value_error(tmp_path, monkeyp
         run_batch(batch_tasks.flaky, [{"key": "a", "seed": 1}], keys=key_of, scheduler=nobody, out=out, progress=False)
     assert time.monotonic() - began < 5
     message = str(refused.value)
-    assert message.startswith(f"scheduler={nobody!r}: cannot connect to a Dask scheduler there (") and "\n" not in message
+    assert (
+        message.startswith(f"scheduler={nobody!r}: cannot connect to a Dask scheduler there (") and "\n" not in message
+    )
     assert not out.exists()  # refused before the stream was created
     with pytest.raises(ValueError, match=r"cannot connect to a Dask scheduler there"):
         with batch.dask_executor(nobody):
@@ -524,7 +651,9 @@ def test_a_scheduler_that_cannot_be_reached_is_one_value_error(tmp_path, monkeyp
     for answer in (None, b"HTTP/1.0 400 Bad Request\r\n\r\n" * 4):  # a server that is not Dask
         with a_server(answer) as address:
             began = time.monotonic()
-            with pytest.raises(ValueError, match=rf"^scheduler={address!r}: cannot connect to a Dask scheduler there \("):
+            with pytest.raises(
+                ValueError, match=rf"^scheduler={address!r}: cannot connect to a Dask scheduler there \("
+            ):
                 with batch.dask_executor(address):
                     pass
             assert time.monotonic() - began < 5
@@ -533,8 +662,13 @@ def test_a_scheduler_that_cannot_be_reached_is_one_value_error(tmp_path, monkeyp
 def test_the_dgmc_command_exits_2_when_the_scheduler_is_not_there():
     began = time.monotonic()
     address = f"tcp://127.0.0.1:{free_port()}"
-    done = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", "bench", "so3-monte-carlo", "--quick",
-                           "--scheduler", address], capture_output=True, text=True, timeout=120, env=ENVIRONMENT)
+    done = subprocess.run(
+        [sys.executable, "-m", "dgmc_drake.cli", "bench", "so3-monte-carlo", "--quick", "--scheduler", address],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=ENVIRONMENT,
+    )
     assert done.returncode == 2, done.stderr
     assert f"scheduler={address!r}: cannot connect to a Dask scheduler there" in done.stderr
     assert "Traceback" not in done.stderr and len(done.stderr.strip().splitlines()) == 1
@@ -543,27 +677,31 @@ def test_the_dgmc_command_exits_2_when_the_scheduler_is_not_there():
 
 # --- batch options -------------------------------------------------------------------------------------
 
+
 def parser():
     made = argparse.ArgumentParser(prog="dgmc test")
     add_arguments(made)
     return made
 
 
-@pytest.mark.parametrize("arguments, expected", [
-    (["--timeout", "nan"], "argument --timeout: expected a positive number of seconds, at most 1e+06, got 'nan'"),
-    (["--timeout", "1e400"], "argument --timeout: expected a positive number of seconds"),
-    (["--timeout", "1e300"], "argument --timeout: expected a positive number of seconds"),
-    (["--timeout", "0"], "argument --timeout: expected a positive number"),
-    (["--timeout", "-1"], "argument --timeout: expected a positive number"),
-    (["--timeout", "soon"], "argument --timeout: expected a number, got 'soon'"),
-    (["--workers", "0"], "argument --workers: expected an integer ≥ 1"),
-    (["--workers", "100000"], f"argument --workers: expected an integer ≥ 1 and ≤ {4 * batch.available_cores()}"),
-    (["--workers", "1.5"], "argument --workers: expected an integer, got '1.5'"),
-    (["--workers", "9" * 5000], "argument --workers: expected an integer, got '9999"),
-    (["--scheduler", "tcp:/nowhere"], "argument --scheduler: expected 'local'"),
-    (["--stream", ""], "argument --stream: : the file name is empty"),
-    (["--stream", "no/such/folder/s.jsonl"], "argument --stream: no/such/folder/s.jsonl: its folder"),
-])
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        (["--timeout", "nan"], "argument --timeout: expected a positive number of seconds, at most 1e+06, got 'nan'"),
+        (["--timeout", "1e400"], "argument --timeout: expected a positive number of seconds"),
+        (["--timeout", "1e300"], "argument --timeout: expected a positive number of seconds"),
+        (["--timeout", "0"], "argument --timeout: expected a positive number"),
+        (["--timeout", "-1"], "argument --timeout: expected a positive number"),
+        (["--timeout", "soon"], "argument --timeout: expected a number, got 'soon'"),
+        (["--workers", "0"], "argument --workers: expected an integer ≥ 1"),
+        (["--workers", "100000"], f"argument --workers: expected an integer ≥ 1 and ≤ {4 * batch.available_cores()}"),
+        (["--workers", "1.5"], "argument --workers: expected an integer, got '1.5'"),
+        (["--workers", "9" * 5000], "argument --workers: expected an integer, got '9999"),
+        (["--scheduler", "tcp:/nowhere"], "argument --scheduler: expected 'local'"),
+        (["--stream", ""], "argument --stream: : the file name is empty"),
+        (["--stream", "no/such/folder/s.jsonl"], "argument --stream: no/such/folder/s.jsonl: its folder"),
+    ],
+)
 def test_bad_batch_options_are_refused_with_one_line_naming_the_option(capsys, arguments, expected):
     with pytest.raises(SystemExit) as exit:
         parser().parse_args(arguments)
@@ -573,32 +711,58 @@ def test_bad_batch_options_are_refused_with_one_line_naming_the_option(capsys, a
 
 
 def test_good_batch_options_become_run_batch_arguments(tmp_path):
-    options = parser().parse_args(["--workers", "2", "--timeout", "1.5", "--stream", str(tmp_path / "s.jsonl"),
-                                   "--resume", "--scheduler", "local"])
-    assert options_of(options) == {"scheduler": "local", "workers": 2, "out": str(tmp_path / "s.jsonl"),
-                                   "resume": True, "timeout": 1.5}
+    options = parser().parse_args(
+        [
+            "--workers",
+            "2",
+            "--timeout",
+            "1.5",
+            "--stream",
+            str(tmp_path / "s.jsonl"),
+            "--resume",
+            "--scheduler",
+            "local",
+        ]
+    )
+    assert options_of(options) == {
+        "scheduler": "local",
+        "workers": 2,
+        "out": str(tmp_path / "s.jsonl"),
+        "resume": True,
+        "timeout": 1.5,
+    }
 
 
-@pytest.mark.parametrize("arguments, expected", [
-    ({"timeout": float("nan")}, "timeout=nan: expected a positive number of seconds"),
-    ({"timeout": float("inf")}, "timeout=inf: expected a positive number"),
-    ({"timeout": 10**400}, "timeout=1000"),
-    ({"timeout": 1e300}, "timeout=1e+300: expected a positive number of seconds, at most 1e+06"),
-    ({"workers": 100_000}, "workers=100000: expected an integer ≥ 1 and ≤"),
-    ({"workers": 0}, "workers=0: expected an integer ≥ 1"),
-    ({"retries": -1}, "retries=-1: expected an integer ≥ 0"),
-    ({"out": ""}, "out '': the file name is empty"),
-])
+@pytest.mark.parametrize(
+    "arguments, expected",
+    [
+        ({"timeout": float("nan")}, "timeout=nan: expected a positive number of seconds"),
+        ({"timeout": float("inf")}, "timeout=inf: expected a positive number"),
+        ({"timeout": 10**400}, "timeout=1000"),
+        ({"timeout": 1e300}, "timeout=1e+300: expected a positive number of seconds, at most 1e+06"),
+        ({"workers": 100_000}, "workers=100000: expected an integer ≥ 1 and ≤"),
+        ({"workers": 0}, "workers=0: expected an integer ≥ 1"),
+        ({"retries": -1}, "retries=-1: expected an integer ≥ 0"),
+        ({"out": ""}, "out '': the file name is empty"),
+    ],
+)
 def test_bad_run_batch_arguments_are_refused_before_any_run(tmp_path, arguments, expected):
     log = tmp_path / "log.txt"
     with pytest.raises(ValueError) as refused:
-        run_batch(batch_tasks.work, [{"key": "a", "seed": 1, "log": str(log)}], keys=key_of, progress=False, **arguments)
+        run_batch(
+            batch_tasks.work, [{"key": "a", "seed": 1, "log": str(log)}], keys=key_of, progress=False, **arguments
+        )
     assert expected in str(refused.value) and "\n" not in str(refused.value)
     assert not log.exists()
 
 
 def test_the_dgmc_command_exits_2_on_a_bad_batch_option():
-    done = subprocess.run([sys.executable, "-m", "dgmc_drake.cli", "bench", "so3-monte-carlo", "--timeout", "nan"],
-                          capture_output=True, text=True, timeout=120, env=ENVIRONMENT)
+    done = subprocess.run(
+        [sys.executable, "-m", "dgmc_drake.cli", "bench", "so3-monte-carlo", "--timeout", "nan"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=ENVIRONMENT,
+    )
     assert done.returncode == 2, done.stderr
     assert "--timeout" in done.stderr and "nan" in done.stderr and "Traceback" not in done.stderr

@@ -34,15 +34,21 @@ def test_an_output_may_not_replace_an_input_file(tmp_path, capsys, forbid_run):
     scene = tmp_path / "s.yaml"
     scene.write_text((scenes_folder() / "bugtrap.yaml").read_text())
     before = scene.read_bytes()
-    refused(capsys, ["run", "bugtrap", "--scene", str(scene), "--out", str(scene)], "the same file as --scene (an input)")
+    refused(
+        capsys, ["run", "bugtrap", "--scene", str(scene), "--out", str(scene)], "the same file as --scene (an input)"
+    )
     assert scene.read_bytes() == before
 
 
 def test_the_failed_run_file_may_not_be_another_output(tmp_path, capsys, forbid_run):
     out = tmp_path / "o.json"
     out.write_text("{}")
-    refused(capsys, ["run", "so3-reorientation", "--out", str(out), "--html", str(tmp_path / "o.failed.json")],
-            "the failed-run file", "the same file as --html")
+    refused(
+        capsys,
+        ["run", "so3-reorientation", "--out", str(out), "--html", str(tmp_path / "o.failed.json")],
+        "the failed-run file",
+        "the same file as --html",
+    )
     (tmp_path / "o.failed.json").mkdir()  # a folder where the failed result would go: refused up front
     refused(capsys, ["run", "so3-reorientation", "--out", str(out)], "the failed-run file", "is a directory")
     from dgmc_drake.programs import so3_reorientation
@@ -56,16 +62,24 @@ def test_outputs_may_not_be_the_plots_folder_or_its_figures(tmp_path, capsys, fo
     refused(capsys, ["run", "so3-reorientation", "--out", str(plots), "--plots", str(plots)], "is the --plots folder")
     assert not plots.exists()
     plots.mkdir()
-    refused(capsys, ["run", "so3-reorientation", "--out", str(plots / "so3_reorientation_trajectory.png"), "--plots", str(plots)],
-            "is a figure --plots writes")
+    refused(
+        capsys,
+        ["run", "so3-reorientation", "--out", str(plots / "so3_reorientation_trajectory.png"), "--plots", str(plots)],
+        "is a figure --plots writes",
+    )
 
 
-@pytest.mark.parametrize("host, message", [
-    ("999.1.1.1", "does not resolve"),
-    ("nonexistent.invalid", "does not resolve"),
-    ("192.0.2.1", "this machine cannot listen on '192.0.2.1'"),  # TEST-NET-1: never an address of this machine
-])
-def test_a_meshcat_host_this_machine_cannot_listen_on_is_refused_before_the_run(monkeypatch, capsys, forbid_run, host, message):
+@pytest.mark.parametrize(
+    "host, message",
+    [
+        ("999.1.1.1", "does not resolve"),
+        ("nonexistent.invalid", "does not resolve"),
+        ("192.0.2.1", "this machine cannot listen on '192.0.2.1'"),  # TEST-NET-1: never an address of this machine
+    ],
+)
+def test_a_meshcat_host_this_machine_cannot_listen_on_is_refused_before_the_run(
+    monkeypatch, capsys, forbid_run, host, message
+):
     monkeypatch.setenv("DGMC_MESHCAT_HOST", host)
     refused(capsys, ["run", "so3-reorientation", "--meshcat"], "DGMC_MESHCAT_HOST", message)
     refused(capsys, ["run", "so3-reorientation", "--html", "replay.html"], "DGMC_MESHCAT_HOST", message)
@@ -125,7 +139,7 @@ def test_huge_integers_and_free_durations_name_the_argument():
     from dgmc_drake.vehicles import RigidBody
 
     with pytest.raises(ValueError, match=r"h must be a positive finite number, got 1000000"):
-        RigidBody(h=10 ** 400)
+        RigidBody(h=10**400)
     rest = (SO3.identity(), np.zeros(3))
     with pytest.raises(ValueError, match=r"duration T_max must be at most 1e\+06"):
         DmocProblem(RigidBody(h=0.1), 8, rest, rest, duration=(1.0, 1e300))
@@ -139,7 +153,9 @@ def test_a_vanishing_time_step_is_refused_in_one_line(capsys):
 
     with pytest.raises(ValueError, match=r"h must be at least 1e-06 s, got 1e-07"):
         RigidBody(h=MIN_TIME_STEP / 10)
-    error = refused(capsys, ["run", "so3-reorientation", "--N", "8", "--duration", "1e-300"], "h must be at least 1e-06 s")
+    error = refused(
+        capsys, ["run", "so3-reorientation", "--N", "8", "--duration", "1e-300"], "h must be at least 1e-06 s"
+    )
     assert "RuntimeWarning" not in error
 
 
@@ -152,7 +168,10 @@ def test_a_goal_outside_the_scene_bounds_is_refused_before_planning(tmp_path, ca
     scene.write_text(yaml.safe_dump(data))
     assert cli.main(["run", "bugtrap", "--scene", str(scene), "--max-iterations", "50"]) == 2
     error = capsys.readouterr().err  # after the library's progress line, one line
-    assert error.splitlines()[-1] == "dgmc: run bugtrap: the goal's position [30.0, 30.0] is outside the bounds [0.0, 0.0] to [20.0, 20.0]"
+    assert (
+        error.splitlines()[-1]
+        == "dgmc: run bugtrap: the goal's position [30.0, 30.0] is outside the bounds [0.0, 0.0] to [20.0, 20.0]"
+    )
 
 
 def test_a_file_name_with_a_nul_character_is_refused(capsys, forbid_run):

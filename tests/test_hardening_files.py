@@ -25,10 +25,21 @@ SECRET = "SECRET-5f2c"  # put in files; no error message may show it
 
 def record(success=True, **changes):
     """A small but complete result record."""
-    return {key: None for key in results.RESULT_KEYS} | {
-        "program": "so3-reorientation", "success": success, "status": "ok" if success else "failed", "N": 2,
-        "time": [0.0, 0.5, 1.0], "configurations": np.tile(np.eye(3), (3, 1, 1)), "controls": np.zeros((2, 3)),
-        "cost": 1.5, "parameters": {"inertia": [1, 2, 3]}} | changes
+    return (
+        {key: None for key in results.RESULT_KEYS}
+        | {
+            "program": "so3-reorientation",
+            "success": success,
+            "status": "ok" if success else "failed",
+            "N": 2,
+            "time": [0.0, 0.5, 1.0],
+            "configurations": np.tile(np.eye(3), (3, 1, 1)),
+            "controls": np.zeros((2, 3)),
+            "cost": 1.5,
+            "parameters": {"inertia": [1, 2, 3]},
+        }
+        | changes
+    )
 
 
 def one_line_error(error):
@@ -52,8 +63,13 @@ def odd_paths(tmp_path):
     readonly.chmod(0o444)
     folder = tmp_path / "folder.json"
     folder.mkdir()
-    return {"symbolic link": link, "FIFO": fifo, "read-only": readonly, "directory": folder,
-            "does not exist": tmp_path / "missing" / "x.json"}
+    return {
+        "symbolic link": link,
+        "FIFO": fifo,
+        "read-only": readonly,
+        "directory": folder,
+        "does not exist": tmp_path / "missing" / "x.json",
+    }
 
 
 def test_atomic_writes_refuse_what_is_not_a_writable_regular_file(odd_paths, tmp_path):
@@ -67,7 +83,13 @@ def test_atomic_writes_refuse_what_is_not_a_writable_regular_file(odd_paths, tmp
         after = os.lstat(path)
         assert stat.S_IFMT(after.st_mode) == stat.S_IFMT(before.st_mode) and after.st_ino == before.st_ino
     assert (tmp_path / "target.json").read_text() == "precious\n" == (tmp_path / "readonly.json").read_text()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["fifo.json", "folder.json", "link.json", "readonly.json", "target.json"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "fifo.json",
+        "folder.json",
+        "link.json",
+        "readonly.json",
+        "target.json",
+    ]
     # a device is refused by the check (never written to here: as root it would be replaced)
     with pytest.raises(results.FileError, match="character device"):
         results.check_output_path(os.devnull, "--out")
@@ -144,7 +166,10 @@ BAD_FIELDS = [
     ({"program": 3}, "program: expected a string or null, found a number"),
     ({"parameters": [SECRET]}, "parameters: expected an object or null, found a list"),
     ({"time": 1.0}, "time: expected a list or null, found a number"),
-    ({"time": [[0.0], [1.0]]}, "time: expected a list of equally shaped entries of finite numbers, found lists nested too deeply"),
+    (
+        {"time": [[0.0], [1.0]]},
+        "time: expected a list of equally shaped entries of finite numbers, found lists nested too deeply",
+    ),
     ({"configurations": [[[1.0, 0.0], [0.0, 1.0]], [[1.0, 0.0]]]}, "configurations: .* found rows of different shapes"),
     ({"configurations": [[[1.0, SECRET]]]}, "configurations: .* found a string among the numbers"),
     ({"configurations": [[[1.0, None]]]}, "configurations: .* found null among the numbers"),
@@ -153,7 +178,9 @@ BAD_FIELDS = [
 ]
 
 
-@pytest.mark.parametrize("change, message", BAD_FIELDS, ids=[next(iter(c)) + "=" + repr(list(c.values())[0])[:12] for c, _ in BAD_FIELDS])
+@pytest.mark.parametrize(
+    "change, message", BAD_FIELDS, ids=[next(iter(c)) + "=" + repr(list(c.values())[0])[:12] for c, _ in BAD_FIELDS]
+)
 def test_mistyped_fields_and_unknown_versions_are_refused_by_name(tmp_path, change, message):
     path = tmp_path / "r.json"
     data = json.loads(json.dumps(results.to_jsonable(record()))) | {"format_version": 1} | change
@@ -199,7 +226,11 @@ def test_broken_files_are_refused_in_one_line(tmp_path, monkeypatch):
 def test_non_regular_files_are_refused_without_hanging(tmp_path):
     fifo = tmp_path / "fifo.json"
     os.mkfifo(fifo)  # open() would block until a writer came
-    for path, message in ((fifo, "not a regular file"), (tmp_path, "is a directory"), (tmp_path / "none.json", "no such result file")):
+    for path, message in (
+        (fifo, "not a regular file"),
+        (tmp_path, "is a directory"),
+        (tmp_path / "none.json", "no such result file"),
+    ):
         with pytest.raises(results.FileError, match=message) as caught:
             results.read_result(path)
         one_line_error(caught.value)
@@ -233,7 +264,9 @@ def test_bad_output_paths_exit_2_before_the_run(odd_paths, tmp_path, fake_run, c
             error = capsys.readouterr().err
             assert error.count("\n") == 1 and error.startswith(f"dgmc: run so3-reorientation: {option} "), error
     assert (tmp_path / "target.json").read_text() == "precious\n" and not (tmp_path / "missing").exists()
-    assert main(["run", "so3-reorientation", "--out", str(tmp_path / "a.json"), "--html", str(tmp_path / "a.json")]) == 2
+    assert (
+        main(["run", "so3-reorientation", "--out", str(tmp_path / "a.json"), "--html", str(tmp_path / "a.json")]) == 2
+    )
     assert "the same file as --out" in capsys.readouterr().err
     assert main(["run", "so3-reorientation", "--plots", ""]) == 2
     assert "--plots '': the directory name is empty" in capsys.readouterr().err
@@ -271,10 +304,13 @@ def test_a_failed_rerun_keeps_the_good_result(tmp_path, fake_run, capsys):
     assert out.read_bytes() == good and results.read_result(beside)["success"] is False
     assert f"keeping the successful result in {out} and writing this one to {beside}" in captured.err
     # a failed run over a failed (or missing) result writes the file itself; --overwrite-failed forces it
-    assert main(["run", "so3-reorientation", "--out", str(beside)]) == 1 and not (tmp_path / "canyon.failed.failed.json").exists()
+    assert (
+        main(["run", "so3-reorientation", "--out", str(beside)]) == 1
+        and not (tmp_path / "canyon.failed.failed.json").exists()
+    )
     assert main(["run", "so3-reorientation", "--out", str(out), "--overwrite-failed"]) == 1
     assert results.read_result(out)["success"] is False
-    assert cli.failed_path("x") .name == "x.failed.json" and cli.failed_path("a/b.c.json").name == "b.c.failed.json"
+    assert cli.failed_path("x").name == "x.failed.json" and cli.failed_path("a/b.c.json").name == "b.c.failed.json"
 
 
 def test_a_write_that_fails_at_the_end_says_so_and_prints_the_summary(tmp_path, fake_run, capsys):
@@ -283,14 +319,21 @@ def test_a_write_that_fails_at_the_end_says_so_and_prints_the_summary(tmp_path, 
     fake_run["during"] = lambda: shutil.rmtree(folder)  # the folder vanishes while solving
     assert main(["run", "so3-reorientation", "--out", str(folder / "r.json")]) == 2
     captured = capsys.readouterr()
-    assert captured.err.count("\n") == 1 and "the result was not written" in captured.err and "does not exist" in captured.err
+    assert (
+        captured.err.count("\n") == 1
+        and "the result was not written" in captured.err
+        and "does not exist" in captured.err
+    )
     assert "so3-reorientation: success=True status=ok" in captured.out
 
 
 def test_N_above_the_limit_is_refused_by_the_parser(capsys, fake_run):
     fake_run["forbid"] = True
-    for text, message in ((str(limits.MAX_SEGMENTS + 1), f"expected at most {limits.MAX_SEGMENTS}, got {limits.MAX_SEGMENTS + 1}"),
-                          ("1e9", "expected an integer, got '1e9'"), ("9" * 100, "expected at most")):
+    for text, message in (
+        (str(limits.MAX_SEGMENTS + 1), f"expected at most {limits.MAX_SEGMENTS}, got {limits.MAX_SEGMENTS + 1}"),
+        ("1e9", "expected an integer, got '1e9'"),
+        ("9" * 100, "expected at most"),
+    ):
         assert main(["run", "so3-reorientation", "--N", text]) == 2
         error = capsys.readouterr().err
         assert f"argument --N: {message}" in error and len(error.splitlines()[-1]) < 200
@@ -310,7 +353,9 @@ def test_a_tutorial_whose_stored_data_is_truncated_exits_2_in_one_line(tmp_path)
         sys.exit(cli.main(["tutorial", "helicopter-canyon"]))
     """)
     env = {**os.environ, "DGMC_TUTORIAL_SHORT": "1", "DGMC_TUTORIAL_PLOTS": str(tmp_path), "MPLBACKEND": "Agg"}
-    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env)
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120, cwd=tmp_path, env=env
+    )
     assert done.returncode == 2, done.stderr[-2000:]
     assert "Traceback" not in done.stderr and done.stderr.strip().count("\n") == 0
     assert "canyon.json: the result file is not valid JSON" in done.stderr
@@ -355,21 +400,47 @@ def _forged_controls(data):
     controls = 0.5 * np.array(p["controls"])
     states = model.simulate(trims[p["start"]].state, controls)
     d, miss = _displacement(model, trims[p["end"]], states[-1])
-    p.update(controls=controls.tolist(), states=states.tolist(), cost=model.effort(controls), displacement=d.tolist(),
-             compatibility=miss)
+    p.update(
+        controls=controls.tolist(),
+        states=states.tolist(),
+        cost=model.effort(controls),
+        displacement=d.tolist(),
+        compatibility=miss,
+    )
 
 
 LIBRARY_EDITS = {
     "negative cost": (lambda d: d["primitives"][9].update(cost=-1e9), r"primitives\[9\].cost: must be non-negative"),
-    "cheaper cost": (lambda d: d["primitives"][9].update(cost=d["primitives"][9]["cost"] * 0.5), r"primitives\[9\].cost: not the effort"),
-    "string cost": (lambda d: d["primitives"][3].update(cost=SECRET), r"primitives\[3\].cost: expected a finite number, found a string"),
+    "cheaper cost": (
+        lambda d: d["primitives"][9].update(cost=d["primitives"][9]["cost"] * 0.5),
+        r"primitives\[9\].cost: not the effort",
+    ),
+    "string cost": (
+        lambda d: d["primitives"][3].update(cost=SECRET),
+        r"primitives\[3\].cost: expected a finite number, found a string",
+    ),
     "missing states": (lambda d: d["primitives"][2].pop("states"), r"primitives\[2\].states: missing"),
     "missing name": (lambda d: d["primitives"][0].pop("name"), r"primitives\[0\].name: missing"),
-    "short states": (lambda d: d["primitives"][1]["states"].pop(), r"primitives\[1\].states: expected shape \((\d+), 11\), found \((\d+), 11\)"),
-    "ragged controls": (lambda d: d["primitives"][1]["controls"][0].pop(), r"primitives\[1\].controls: .*rows of different shapes"),
-    "moved state": (lambda d: d["primitives"][50]["states"][-1].__setitem__(2, 99.0), r"primitives\[50\].states: not the re-simulation"),
-    "moved displacement": (lambda d: d["primitives"][50]["displacement"][0].__setitem__(2, 5.0), r"primitives\[50\].displacement"),
-    "changed control": (lambda d: d["primitives"][50]["controls"][0].__setitem__(0, 3.0), r"primitives\[50\].states: not the re-simulation"),
+    "short states": (
+        lambda d: d["primitives"][1]["states"].pop(),
+        r"primitives\[1\].states: expected shape \((\d+), 11\), found \((\d+), 11\)",
+    ),
+    "ragged controls": (
+        lambda d: d["primitives"][1]["controls"][0].pop(),
+        r"primitives\[1\].controls: .*rows of different shapes",
+    ),
+    "moved state": (
+        lambda d: d["primitives"][50]["states"][-1].__setitem__(2, 99.0),
+        r"primitives\[50\].states: not the re-simulation",
+    ),
+    "moved displacement": (
+        lambda d: d["primitives"][50]["displacement"][0].__setitem__(2, 5.0),
+        r"primitives\[50\].displacement",
+    ),
+    "changed control": (
+        lambda d: d["primitives"][50]["controls"][0].__setitem__(0, 3.0),
+        r"primitives\[50\].states: not the re-simulation",
+    ),
     "forged motion": (_forged_controls, r"off the end trim's orbit"),
     "zero h": (lambda d: d["primitives"][4].update(h=0), r"primitives\[4\].h: must be positive"),
     "other h": (lambda d: d["primitives"][4].update(h=0.2), r"primitives\[4\].h: expected the model's time step"),
@@ -382,7 +453,10 @@ LIBRARY_EDITS = {
     "settings mistyped": (lambda d: d["model"]["library"].update(coasting_steps="2"), r"model.library.coasting_steps"),
     "failed mistyped": (lambda d: d.update(failed=[1]), r"failed: expected a list"),
     "primitives not a list": (lambda d: d.update(primitives={}), r"not a primitive library"),
-    "primitive not an object": (lambda d: d["primitives"].__setitem__(5, [SECRET]), r"primitives\[5\]: expected an object, found a list"),
+    "primitive not an object": (
+        lambda d: d["primitives"].__setitem__(5, [SECRET]),
+        r"primitives\[5\]: expected an object, found a list",
+    ),
 }
 
 
@@ -394,6 +468,10 @@ def test_edited_libraries_are_refused_by_field(tmp_path, point_mass_file, edit, 
 
 
 def test_harmless_edits_load_and_the_library_holds_recomputed_values(tmp_path, point_mass_file):
-    library = load_edited(tmp_path, point_mass_file, lambda d: d["primitives"][7].update(info={"note": "x"}, cost=d["primitives"][7]["cost"] * (1 + 1e-12)))
+    library = load_edited(
+        tmp_path,
+        point_mass_file,
+        lambda d: d["primitives"][7].update(info={"note": "x"}, cost=d["primitives"][7]["cost"] * (1 + 1e-12)),
+    )
     original = PrimitiveLibrary.load(PointMassModel(), LIBRARIES / "point_mass.json")
     assert library.primitives[7].info == {"note": "x"} and library.primitives[7].cost == original.primitives[7].cost

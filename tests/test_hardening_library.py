@@ -28,25 +28,33 @@ pytestmark = pytest.mark.filterwarnings("ignore::RuntimeWarning")
 
 
 # ---------------------------------------------------------------------- integrators: no NaN state
-@pytest.mark.parametrize("make, control", [
-    (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
-    (lambda: RigidBody(h=0.1, map="exp"), [0.0, 1e200, 0.0]),
-    (lambda: Boat(), [1e200, -1e200]),
-])
+@pytest.mark.parametrize(
+    "make, control",
+    [
+        (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
+        (lambda: RigidBody(h=0.1, map="exp"), [0.0, 1e200, 0.0]),
+        (lambda: Boat(), [1e200, -1e200]),
+    ],
+)
 def test_a_diverging_integrator_step_raises_convergence_error(make, control):
     """Forces so large that the Newton iterates overflow (past `step`'s own magnitude check, through the
     integrator with the vehicle's force model): a `ConvergenceError`, never a NaN state."""
     vehicle = make()
     state = vehicle.initial_state()
     with pytest.raises(ConvergenceError, match="not finite"):
-        vehicle.integrator.step(vehicle.configuration(state), vehicle.velocity(state), vehicle.force_model(np.array(control)))
+        vehicle.integrator.step(
+            vehicle.configuration(state), vehicle.velocity(state), vehicle.force_model(np.array(control))
+        )
 
 
-@pytest.mark.parametrize("make, control", [
-    (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
-    (lambda: Boat(), [1e200, -1e200]),
-    (lambda: Car(), [0.0, 1e300]),
-])
+@pytest.mark.parametrize(
+    "make, control",
+    [
+        (lambda: RigidBody(h=0.1), [1e150, 0.0, 0.0]),
+        (lambda: Boat(), [1e200, -1e200]),
+        (lambda: Car(), [0.0, 1e300]),
+    ],
+)
 def test_a_step_refuses_controls_beyond_the_magnitude_limit(make, control):
     vehicle = make()
     with pytest.raises(ValueError, match=r"control must have entries of magnitude at most 1e\+06"):
@@ -69,8 +77,13 @@ def test_non_finite_control_and_state_are_refused(make):
 
 def test_every_returned_state_is_finite():
     """Steps that do not diverge return finite states (the check does not refuse good steps)."""
-    for vehicle, control in ((RigidBody(h=0.1), [1.0, -2.0, 0.5]), (Boat(), [1.0, 2.0]), (Car(), [1.0, 0.5]),
-                             (Snakeboard(), [0.3, 0.2]), (PointMass(), [1.0, 1.0])):
+    for vehicle, control in (
+        (RigidBody(h=0.1), [1.0, -2.0, 0.5]),
+        (Boat(), [1.0, 2.0]),
+        (Car(), [1.0, 0.5]),
+        (Snakeboard(), [0.3, 0.2]),
+        (PointMass(), [1.0, 1.0]),
+    ):
         state = vehicle.initial_state()
         for _ in range(5):
             state = vehicle.step(state, control)
@@ -174,12 +187,20 @@ def test_vee_tolerance_scales_with_the_matrix(x, noise):
 
 
 # ---------------------------------------------------------------------- limits before work
-@pytest.mark.parametrize("make, field", [
-    (lambda: RigidBody(h=1e300), "h"), (lambda: RigidBody(h=float("nan")), "h"), (lambda: RigidBody(h=0.0), "h"),
-    (lambda: Car(mass=1e9), "mass"), (lambda: Snakeboard(half_length=float("inf")), "half_length"),
-    (lambda: PointMass(max_speed=-1.0), "max_speed"), (lambda: Helicopter(gravity=1e7), "gravity"),
-    (lambda: Boat(mass_matrix=np.eye(3) * 1e9), "inertia"), (lambda: RigidBody(inertia=np.eye(3) * np.nan), "inertia"),
-])
+@pytest.mark.parametrize(
+    "make, field",
+    [
+        (lambda: RigidBody(h=1e300), "h"),
+        (lambda: RigidBody(h=float("nan")), "h"),
+        (lambda: RigidBody(h=0.0), "h"),
+        (lambda: Car(mass=1e9), "mass"),
+        (lambda: Snakeboard(half_length=float("inf")), "half_length"),
+        (lambda: PointMass(max_speed=-1.0), "max_speed"),
+        (lambda: Helicopter(gravity=1e7), "gravity"),
+        (lambda: Boat(mass_matrix=np.eye(3) * 1e9), "inertia"),
+        (lambda: RigidBody(inertia=np.eye(3) * np.nan), "inertia"),
+    ],
+)
 def test_vehicle_constructors_refuse_bad_parameters(make, field):
     with pytest.raises(ValueError, match=field):
         make()
@@ -260,8 +281,16 @@ def test_so3_monte_carlo_with_every_run_timed_out_exits_1(monkeypatch, capsys):
     from dgmc_drake import batch, cli
 
     def timed_out(function, tasks, keys, **_):
-        return [{"key": key, "index": i, "status": "timeout", "result": None,
-                 "error": {"type": "Timeout", "message": "ran longer than timeout=0.05 s"}} for i, key in enumerate(keys)]
+        return [
+            {
+                "key": key,
+                "index": i,
+                "status": "timeout",
+                "result": None,
+                "error": {"type": "Timeout", "message": "ran longer than timeout=0.05 s"},
+            }
+            for i, key in enumerate(keys)
+        ]
 
     monkeypatch.setattr(batch, "run_batch", timed_out)
     assert cli.main(["bench", "so3-monte-carlo", "--quick", "--timeout", "0.05"]) == 1
@@ -277,7 +306,7 @@ def test_interpolation_with_a_vanishing_duration_says_so():
 
 
 def test_dmoc_start_and_goal_beyond_the_magnitude_limit_are_refused_before_building():
-    from dgmc_drake.lie import SO3, SE2
+    from dgmc_drake.lie import SE2, SO3
     from dgmc_drake.limits import MAX_MAGNITUDE
     from dgmc_drake.optimization import DmocProblem
     from dgmc_drake.optimization.shooting import DiscreteUpdateProblem

@@ -96,7 +96,9 @@ def test_a_reference_larger_than_the_limit_is_refused_unread(tmp_path, monkeypat
 
 def test_a_height_file_that_is_not_a_grid_is_not_quoted(tmp_path):
     (tmp_path / "bad.csv").write_text(f"1,2\n{MARKER},3\n")
-    _refused(_write(tmp_path, HEIGHTMAP % "bad.csv"), "cannot read 'bad.csv' as a comma-separated grid of finite numbers")
+    _refused(
+        _write(tmp_path, HEIGHTMAP % "bad.csv"), "cannot read 'bad.csv' as a comma-separated grid of finite numbers"
+    )
     (tmp_path / "bad.npy").write_text(f"{MARKER}\n")
     _refused(_write(tmp_path, HEIGHTMAP % "bad.npy"), "cannot read 'bad.npy' as a NumPy array")
     np.save(tmp_path / "objects.npy", np.array([[MARKER, 1], [2, 3]], dtype=object), allow_pickle=True)
@@ -144,20 +146,29 @@ def test_yaml_syntax_errors_give_the_line_not_the_text(tmp_path):
     _refused(path, "not valid YAML")
 
 
-@pytest.mark.parametrize("text, key", [
-    (f"obstacles: []\nplanar: {MARKER}", "planar"),
-    (f"obstacles: []\nname: [{MARKER}]", "name"),
-    (f"obstacles: [{{type: {MARKER}}}]", "obstacles[0].type"),
-    (f"obstacles: [{{type: sphere, radius: {MARKER}}}]", "obstacles[0].radius"),
-    (f"obstacles: [{{type: box, size: {MARKER}}}]", "obstacles[0].size"),
-    (f"obstacles: [{{type: box, size: [1, 1, 1], collide: {MARKER}}}]", "obstacles[0].collide"),
-    (f"obstacles: [{{type: box, size: [1, 1, 1], color: [{MARKER}]}}]", "obstacles[0].color[0]"),
-    (f"obstacles: [{{type: mesh, file: rock.obj, convex: {MARKER}}}]", "obstacles[0].file"),
-    (f"obstacles: [{{name: '{MARKER} x', type: sphere, radius: 1}}, {{name: '{MARKER} x', type: sphere, radius: 1}}]",
-     "obstacles[1].name"),
-    (f"obstacles: [{{type: sphere, radius: 1, waypoints: {{time: [1, 0, '{MARKER}'], position: []}}}}]", "waypoints.time"),
-    (f"obstacles: []\n'{MARKER} key': 1", "unknown key"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        (f"obstacles: []\nplanar: {MARKER}", "planar"),
+        (f"obstacles: []\nname: [{MARKER}]", "name"),
+        (f"obstacles: [{{type: {MARKER}}}]", "obstacles[0].type"),
+        (f"obstacles: [{{type: sphere, radius: {MARKER}}}]", "obstacles[0].radius"),
+        (f"obstacles: [{{type: box, size: {MARKER}}}]", "obstacles[0].size"),
+        (f"obstacles: [{{type: box, size: [1, 1, 1], collide: {MARKER}}}]", "obstacles[0].collide"),
+        (f"obstacles: [{{type: box, size: [1, 1, 1], color: [{MARKER}]}}]", "obstacles[0].color[0]"),
+        (f"obstacles: [{{type: mesh, file: rock.obj, convex: {MARKER}}}]", "obstacles[0].file"),
+        (
+            f"obstacles: [{{name: '{MARKER} x', type: sphere, radius: 1}}, "
+            f"{{name: '{MARKER} x', type: sphere, radius: 1}}]",
+            "obstacles[1].name",
+        ),
+        (
+            f"obstacles: [{{type: sphere, radius: 1, waypoints: {{time: [1, 0, '{MARKER}'], position: []}}}}]",
+            "waypoints.time",
+        ),
+        (f"obstacles: []\n'{MARKER} key': 1", "unknown key"),
+    ],
+)
 def test_values_read_from_the_scene_are_not_echoed(tmp_path, text, key):
     _refused(_write(tmp_path, text), key)
 
@@ -202,7 +213,13 @@ def test_a_large_heightmap_built_from_aliases_is_refused_before_it_is_built(tmp_
 def test_deep_nesting_is_refused_without_recursion_error(tmp_path, opening, closing):
     text = "obstacles: []\nguide: " + opening * 100_000 + closing * 100_000 + "\n"
     assert "nest" in _refused(_write(tmp_path, text))  # ours, or libyaml's own limit (1000) met first
-    text = "obstacles: []\nguide: " + opening * (limits.MAX_YAML_DEPTH + 1) + "0" + closing * (limits.MAX_YAML_DEPTH + 1) + "\n"
+    text = (
+        "obstacles: []\nguide: "
+        + opening * (limits.MAX_YAML_DEPTH + 1)
+        + "0"
+        + closing * (limits.MAX_YAML_DEPTH + 1)
+        + "\n"
+    )
     _refused(_write(tmp_path, text), "limits.MAX_YAML_DEPTH")
 
 
@@ -218,6 +235,7 @@ def test_a_recursive_alias_is_refused(tmp_path):
 def test_recursion_and_memory_errors_do_not_escape(tmp_path, monkeypatch):
     path = _write(tmp_path, "obstacles: []\n")
     for error in (RecursionError, MemoryError):
+
         def fail(_path, error=error):
             raise error()
 
@@ -246,26 +264,34 @@ def test_height_files_larger_than_the_limit_are_refused(tmp_path, shape):
 
 def test_a_heightmap_at_the_limit_loads(tmp_path):
     np.save(tmp_path / "grid.npy", np.zeros((SIDE, SIDE)))
-    assert load_scene(_write(tmp_path, HEIGHTMAP % "grid.npy")).obstacles[0].shape.params["heights"].shape == (SIDE, SIDE)
+    assert load_scene(_write(tmp_path, HEIGHTMAP % "grid.npy")).obstacles[0].shape.params["heights"].shape == (
+        SIDE,
+        SIDE,
+    )
 
 
-@pytest.mark.parametrize("text, key", [
-    ("planar: true\nobstacles: []\nstart: {position: [0, 0], heading: 1.0e+300}", "start.heading"),
-    ("obstacles: []\nstart: {position: [2.0e+6, 0, 0]}", "start.position[0]"),
-    ("obstacles: []\ngoal: {position: [0, 0, 0], rpy: [0, 0, -1.0e+7]}", "goal.rpy[2]"),
-    ("obstacles: []\ngoal: {position: [0, 0, 0], velocity: [0, 0, 0, 1.0e+9, 0, 0]}", "goal.velocity[3]"),
-    ("obstacles: [{type: box, size: [1, 1, 1.0e+7]}]", "obstacles[0].size[2]"),
-    ("obstacles: [{type: heightmap, heights: [[0, 0], [0, 0]], resolution: 1.0e+8}]", "obstacles[0].resolution"),
-    ("obstacles: [{type: heightmap, heights: [[0, 0], [0, 1.0e+8]], resolution: 1}]", "obstacles[0].heights[1][1]"),
-    ("obstacles: []\nplane_height: 100000000000000000000000000000", "plane_height"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        ("planar: true\nobstacles: []\nstart: {position: [0, 0], heading: 1.0e+300}", "start.heading"),
+        ("obstacles: []\nstart: {position: [2.0e+6, 0, 0]}", "start.position[0]"),
+        ("obstacles: []\ngoal: {position: [0, 0, 0], rpy: [0, 0, -1.0e+7]}", "goal.rpy[2]"),
+        ("obstacles: []\ngoal: {position: [0, 0, 0], velocity: [0, 0, 0, 1.0e+9, 0, 0]}", "goal.velocity[3]"),
+        ("obstacles: [{type: box, size: [1, 1, 1.0e+7]}]", "obstacles[0].size[2]"),
+        ("obstacles: [{type: heightmap, heights: [[0, 0], [0, 0]], resolution: 1.0e+8}]", "obstacles[0].resolution"),
+        ("obstacles: [{type: heightmap, heights: [[0, 0], [0, 1.0e+8]], resolution: 1}]", "obstacles[0].heights[1][1]"),
+        ("obstacles: []\nplane_height: 100000000000000000000000000000", "plane_height"),
+    ],
+)
 def test_magnitudes_beyond_the_limit_are_refused(tmp_path, text, key):
     _refused(_write(tmp_path, text), key, "limits.MAX_MAGNITUDE")
 
 
 def test_mesh_vertices_beyond_the_limit_are_refused(tmp_path):
     (tmp_path / "far.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1e9\nf 1 2 3\nf 1 2 4\nf 1 3 4\nf 2 3 4\n")
-    _refused(_write(tmp_path, "obstacles: [{type: mesh, file: far.obj}]\n"), "obstacles[0].file", "limits.MAX_MAGNITUDE")
+    _refused(
+        _write(tmp_path, "obstacles: [{type: mesh, file: far.obj}]\n"), "obstacles[0].file", "limits.MAX_MAGNITUDE"
+    )
 
 
 def test_a_mesh_in_the_scene_folder_still_loads(tmp_path):
@@ -277,7 +303,9 @@ def test_a_mesh_in_the_scene_folder_still_loads(tmp_path):
 def test_a_mesh_with_more_triangles_than_the_limit_is_refused(tmp_path, monkeypatch):
     monkeypatch.setattr(limits, "MAX_MESH_FACES", 3)
     (tmp_path / "tet.obj").write_text("v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n")
-    _refused(_write(tmp_path, "obstacles: [{type: mesh, file: tet.obj}]\n"), "obstacles[0].file", "limits.MAX_MESH_FACES")
+    _refused(
+        _write(tmp_path, "obstacles: [{type: mesh, file: tet.obj}]\n"), "obstacles[0].file", "limits.MAX_MESH_FACES"
+    )
 
 
 def test_a_scene_of_more_convex_pieces_than_the_limit_is_refused_before_registering(monkeypatch):
@@ -288,9 +316,14 @@ def test_a_scene_of_more_convex_pieces_than_the_limit_is_refused_before_register
     monkeypatch.setattr(limits, "MAX_SCENE_PIECES", 100)  # the canyon's terrain is 1,440 pieces
     registered = []
     original = SceneGraph.RegisterAnchoredGeometry
-    monkeypatch.setattr(SceneGraph, "RegisterAnchoredGeometry", lambda self, *a: registered.append(1) or original(self, *a))
-    with pytest.raises(SceneError, match=r"canyon.yaml: its obstacles make \d+ convex pieces, more than 100 "
-                                         r"\(limits.MAX_SCENE_PIECES\)"):
+    monkeypatch.setattr(
+        SceneGraph, "RegisterAnchoredGeometry", lambda self, *a: registered.append(1) or original(self, *a)
+    )
+    with pytest.raises(
+        SceneError,
+        match=r"canyon.yaml: its obstacles make \d+ convex pieces, more than 100 "
+        r"\(limits.MAX_SCENE_PIECES\)",
+    ):
         SceneWorld(load_scene("canyon"))
     assert registered == []
 
@@ -301,7 +334,11 @@ def test_a_scene_of_more_convex_pieces_than_the_limit_is_refused_before_register
 def _listening(port):
     """The addresses this process listens on at ``port``."""
     process = psutil.Process()
-    connections = process.net_connections(kind="inet") if hasattr(process, "net_connections") else process.connections(kind="inet")
+    connections = (
+        process.net_connections(kind="inet")
+        if hasattr(process, "net_connections")
+        else process.connections(kind="inet")
+    )
     return {c.laddr.ip for c in connections if c.status == psutil.CONN_LISTEN and c.laddr.port == port}
 
 
@@ -325,7 +362,11 @@ def test_the_meshcat_host_variable_is_honoured(monkeypatch):
     import socket
 
     resolve = socket.getaddrinfo  # a host name of this machine, without asking a name server
-    monkeypatch.setattr(socket, "getaddrinfo", lambda host, *a, **k: resolve("127.0.0.1" if host == "my-host.example.org" else host, *a, **k))
+    monkeypatch.setattr(
+        socket,
+        "getaddrinfo",
+        lambda host, *a, **k: resolve("127.0.0.1" if host == "my-host.example.org" else host, *a, **k),
+    )
     for value in ("0.0.0.0", "*", "::", "::1", "my-host.example.org", "localhost"):
         monkeypatch.setenv("DGMC_MESHCAT_HOST", value)
         assert meshcat_host() == value
@@ -351,9 +392,14 @@ def test_the_yaml_limits_hold_with_either_parser(loader):
     if not hasattr(yaml, loader):
         pytest.skip(f"PyYAML without {loader}")
     bomb = "a0: &a0 [0, 0, 0, 0, 0, 0, 0, 0, 0, 0]\n" + "".join(
-        f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 9))
-    cases = {bomb: "MAX_YAML_NODES", "g: &g [*g]": "recursive", "a: " + "[" * 70 + "]" * 70: "MAX_YAML_DEPTH",
-             "a: &a 1\nb: [" + ", ".join(["*a"] * (limits.MAX_YAML_ALIASES + 1)) + "]": "MAX_YAML_ALIASES"}
+        f"a{i}: &a{i} [{', '.join([f'*a{i - 1}'] * 10)}]\n" for i in range(1, 9)
+    )
+    cases = {
+        bomb: "MAX_YAML_NODES",
+        "g: &g [*g]": "recursive",
+        "a: " + "[" * 70 + "]" * 70: "MAX_YAML_DEPTH",
+        "a: &a 1\nb: [" + ", ".join(["*a"] * (limits.MAX_YAML_ALIASES + 1)) + "]": "MAX_YAML_ALIASES",
+    }
     for text, fragment in cases.items():
         with pytest.raises(scene_module._YamlLimit, match=fragment):
             scene_module._check_limits(yaml.parse(text, Loader=getattr(yaml, loader)))
@@ -376,12 +422,15 @@ def test_a_bad_meshcat_host_is_refused_before_the_run(monkeypatch, capsys):
 UNSAFE_FILE = '"SECRET\\nTOKEN\\e[31m.csv"'  # YAML escapes: a newline and an ANSI escape
 
 
-@pytest.mark.parametrize("reference, shown", [
-    (UNSAFE_FILE, "a file name of 21 characters"),
-    ('"' + "x" * 200 + '.csv"', "a file name of 204 characters"),
-    ("missing.csv", "'missing.csv': file not found"),
-    ('"sub dir/../missing.npy"', "'sub dir/../missing.npy': file not found"),
-])
+@pytest.mark.parametrize(
+    "reference, shown",
+    [
+        (UNSAFE_FILE, "a file name of 21 characters"),
+        ('"' + "x" * 200 + '.csv"', "a file name of 204 characters"),
+        ("missing.csv", "'missing.csv': file not found"),
+        ('"sub dir/../missing.npy"', "'sub dir/../missing.npy': file not found"),
+    ],
+)
 def test_a_referenced_file_name_is_shown_only_in_a_safe_form(tmp_path, reference, shown):
     message = _refused(_write(tmp_path, HEIGHTMAP % reference), "obstacles[0].heights", shown)
     assert "SECRET" not in message and "\x1b" not in message and "xxxxxxxxxx" not in message, message
@@ -389,10 +438,15 @@ def test_a_referenced_file_name_is_shown_only_in_a_safe_form(tmp_path, reference
 
 
 def test_a_file_name_outside_the_folder_or_with_a_bad_suffix_is_not_echoed(tmp_path):
-    message = _refused(_write(tmp_path, HEIGHTMAP % '"/tmp/SECRET\\e[2J.csv"'), "outside the scene's folder",
-                       "a file name of 19 characters")
+    message = _refused(
+        _write(tmp_path, HEIGHTMAP % '"/tmp/SECRET\\e[2J.csv"'),
+        "outside the scene's folder",
+        "a file name of 19 characters",
+    )
     assert "SECRET" not in message and "\x1b" not in message, message
-    message = _refused(_write(tmp_path, "obstacles: [{type: mesh, file: \"SECRET\\tTOKEN.dae\"}]\n"), "must end in one of")
+    message = _refused(
+        _write(tmp_path, 'obstacles: [{type: mesh, file: "SECRET\\tTOKEN.dae"}]\n'), "must end in one of"
+    )
     assert "SECRET" not in message and "\t" not in message, message
 
 
@@ -406,23 +460,28 @@ def test_a_symlinked_file_name_is_shown_safely_after_resolving(tmp_path):
 NASTY_NAME = "SECRET-API-KEY=abc123\\nsecond line\\e[2J" + "x" * 100_000
 
 
-@pytest.mark.parametrize("text, key", [
-    (f'name: "{NASTY_NAME}"\nobstacles: []\n', "name"),
-    ('name: "a\\tb"\nobstacles: []\n', "name"),
-    ('name: "a\\u202eb"\nobstacles: []\n', "name"),
-    ('name: ""\nobstacles: []\n', "name"),
-    ("name: " + "n" * 65 + "\nobstacles: []\n", "name"),
-    (f'obstacles: [{{name: "{NASTY_NAME}", type: sphere, radius: 1}}]\n', "obstacles[0].name"),
-    ('obstacles: [{name: "peak\\r", type: sphere, radius: 1}]\n', "obstacles[0].name"),
-    ("obstacles: [{name: " + "n" * 65 + ", type: sphere, radius: 1}]\n", "obstacles[0].name"),
-])
+@pytest.mark.parametrize(
+    "text, key",
+    [
+        (f'name: "{NASTY_NAME}"\nobstacles: []\n', "name"),
+        ('name: "a\\tb"\nobstacles: []\n', "name"),
+        ('name: "a\\u202eb"\nobstacles: []\n', "name"),
+        ('name: ""\nobstacles: []\n', "name"),
+        ("name: " + "n" * 65 + "\nobstacles: []\n", "name"),
+        (f'obstacles: [{{name: "{NASTY_NAME}", type: sphere, radius: 1}}]\n', "obstacles[0].name"),
+        ('obstacles: [{name: "peak\\r", type: sphere, radius: 1}]\n', "obstacles[0].name"),
+        ("obstacles: [{name: " + "n" * 65 + ", type: sphere, radius: 1}]\n", "obstacles[0].name"),
+    ],
+)
 def test_names_are_short_printable_strings(tmp_path, text, key):
     message = _refused(_write(tmp_path, text), key, "at most 64 printable characters")
     assert len(message) < 300 and "SECRET" not in message and message.isprintable(), message
 
 
 def test_acceptable_names_still_load(tmp_path):
-    scene = load_scene(_write(tmp_path, "name: Canyon – ä 2\nobstacles: [{name: " + "n" * 64 + ", type: sphere, radius: 1}]\n"))
+    scene = load_scene(
+        _write(tmp_path, "name: Canyon – ä 2\nobstacles: [{name: " + "n" * 64 + ", type: sphere, radius: 1}]\n")
+    )
     assert scene.name == "Canyon – ä 2" and scene.obstacles[0].name == "n" * 64
     assert load_scene(_write(tmp_path, "obstacles: []\n", name="x" * 80 + ".yaml")).name == "x" * 80  # the stem
 
@@ -452,16 +511,25 @@ def test_duplicate_keys_are_refused_with_either_parser(tmp_path, monkeypatch, lo
     if chosen is None:
         pytest.skip("PyYAML without libyaml")
     monkeypatch.setattr(scene_module, "_SafeLoader", chosen)
-    _refused(_write(tmp_path, "planar: true\nobstacles: []\nplanar: false\n"),
-             "scene: duplicate key planar at line 3, column 1")
-    _refused(_write(tmp_path, "obstacles:\n  - {type: sphere, radius: 1}\n  - type: box\n    size: [1, 1, 1]\n"
-                              "    waypoints: {time: [0], time: [1], position: [[0, 0, 0]]}\n"),
-             "obstacles[1].waypoints: duplicate key time at line 5, column 28")
-    _refused(_write(tmp_path, f"obstacles: []\nbounds: {{'{MARKER}\\n': 1, '{MARKER}\\n': 2}}\n"),
-             "bounds: duplicate key <a string> at line 2")
+    _refused(
+        _write(tmp_path, "planar: true\nobstacles: []\nplanar: false\n"),
+        "scene: duplicate key planar at line 3, column 1",
+    )
+    _refused(
+        _write(
+            tmp_path,
+            "obstacles:\n  - {type: sphere, radius: 1}\n  - type: box\n    size: [1, 1, 1]\n"
+            "    waypoints: {time: [0], time: [1], position: [[0, 0, 0]]}\n",
+        ),
+        "obstacles[1].waypoints: duplicate key time at line 5, column 28",
+    )
+    _refused(
+        _write(tmp_path, f"obstacles: []\nbounds: {{'{MARKER}\\n': 1, '{MARKER}\\n': 2}}\n"),
+        "bounds: duplicate key <a string> at line 2",
+    )
     _refused(_write(tmp_path, "obstacles: []\nguide: {1: a, 0x1: b}\n"), "guide: duplicate key <1>")
     # a merge key is not a duplicate, and overriding a merged key is allowed
-    text = ("base: &base {type: sphere, radius: 1}\nobstacles: [{<<: *base, radius: 2}, {radius: 3, <<: *base}]\n")
+    text = "base: &base {type: sphere, radius: 1}\nobstacles: [{<<: *base, radius: 2}, {radius: 3, <<: *base}]\n"
     with pytest.raises(SceneError, match="unknown key"):  # base is not a scene key: the duplicates check passed
         load_scene(_write(tmp_path, text))
     import yaml
@@ -469,4 +537,3 @@ def test_duplicate_keys_are_refused_with_either_parser(tmp_path, monkeypatch, lo
     data = yaml.load(text, Loader=chosen)
     assert [o["radius"] for o in data["obstacles"]] == [2, 3] and data["obstacles"][0]["type"] == "sphere"
     assert yaml.load("a: &a {x: 1}\nb: [*a, *a]\nc: {<<: [*a], x: 2}\n", Loader=chosen)["c"] == {"x": 2}
-

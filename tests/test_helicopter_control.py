@@ -25,7 +25,9 @@ def _rotor_part(controls):
 
 def test_control_map_inverse_against_body_force():
     rng = np.random.default_rng(0)
-    controls = np.column_stack([rng.uniform(2, 15, 50), rng.normal(0, 1, 50), rng.uniform(-1.2, 1.2, 50), rng.uniform(-1.2, 1.2, 50)])
+    controls = np.column_stack(
+        [rng.uniform(2, 15, 50), rng.normal(0, 1, 50), rng.uniform(-1.2, 1.2, 50), rng.uniform(-1.2, 1.2, 50)]
+    )
     T, M = rotor_wrench(HELI, controls)
     for k, u in enumerate(controls):
         t, m = _rotor_part(u)
@@ -43,7 +45,9 @@ def test_batched_disturbed_step_matches_the_vehicle_step():
     m = 6
     g = SE3.cay(rng.normal(size=(m, 6)) * 0.5)
     nu = rng.normal(size=(m, 6))
-    u = np.column_stack([9.81 + rng.normal(size=m), 0.3 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)])
+    u = np.column_stack(
+        [9.81 + rng.normal(size=m), 0.3 * rng.normal(size=m), 0.1 * rng.normal(size=m), 0.1 * rng.normal(size=m)]
+    )
     w = rng.normal(size=(m, 3))
     g_next, nu_next = HELI.step_batch(g, nu, u, w)
     for k in range(m):
@@ -54,7 +58,10 @@ def test_batched_disturbed_step_matches_the_vehicle_step():
     # a vertical world force is a change of gravity (an independent check of the hook)
     lighter = Helicopter(mass=1.3, rotor_height=0.25, tail_arm=0.7, h=0.1, gravity=9.81 - 1.5)
     state = np.concatenate([g[0].ravel(), nu[0]])
-    assert np.abs(HELI.step(state, u[0], external=HELI.world_force_model([0, 0, 1.5])) - lighter.step(state, u[0])).max() < 1e-12
+    assert (
+        np.abs(HELI.step(state, u[0], external=HELI.world_force_model([0, 0, 1.5])) - lighter.step(state, u[0])).max()
+        < 1e-12
+    )
 
 
 def _maneuver():
@@ -76,13 +83,35 @@ def test_undisturbed_closed_loop_reproduces_the_nominal_path():
     assert np.ptp(controls[:, 2]) > 0.1  # the feed-forward varies along the path
     quiet = U.UncertaintyModel(h=vehicle.h, force_sigma=0.0, initial_sigma=(0.0, 0.0))
     exact = [Beacon(np.array([5.0, 3.0, 1.0]), 1e6, 1e-12, 0.0)]
-    mc = U.monte_carlo(quiet, exact, G, DEEP, np.zeros((1, 3)), 4, keep_errors=True, dynamics="helicopter", vehicle=vehicle,
-                       velocities=V, controls=controls)
+    mc = U.monte_carlo(
+        quiet,
+        exact,
+        G,
+        DEEP,
+        np.zeros((1, 3)),
+        4,
+        keep_errors=True,
+        dynamics="helicopter",
+        vehicle=vehicle,
+        velocities=V,
+        controls=controls,
+    )
     assert np.abs(mc.errors).max() < 1e-6
     # with a small start error the loop pulls back to the path (the feedback acts)
     nudged = U.UncertaintyModel(h=vehicle.h, force_sigma=0.0, initial_sigma=(0.3, 0.0))
-    mc = U.monte_carlo(nudged, exact, G, DEEP, np.zeros((1, 3)), 4, keep_errors=True, dynamics="helicopter", vehicle=vehicle,
-                       velocities=V, controls=controls)
+    mc = U.monte_carlo(
+        nudged,
+        exact,
+        G,
+        DEEP,
+        np.zeros((1, 3)),
+        4,
+        keep_errors=True,
+        dynamics="helicopter",
+        vehicle=vehicle,
+        velocities=V,
+        controls=controls,
+    )
     start, end = np.linalg.norm(mc.errors[:, 0], axis=1), np.linalg.norm(mc.errors[:, -1], axis=1)
     assert np.all(start > 0.05) and np.all(end < 0.3 * start)
 
@@ -109,7 +138,9 @@ def test_helicopter_monte_carlo_covariance_matches_the_linear_prediction():
     beacons = [Beacon(np.array([20.0, 5.0, 1.0]), 1e6, 0.1, 0.02)]
     runs = 300
     common = (model, beacons, G, DEEP, np.zeros((1, 3)), runs)
-    heli = U.monte_carlo(*common, seed=3, keep_errors=True, dynamics="helicopter", vehicle=vehicle, velocities=V, controls=controls)
+    heli = U.monte_carlo(
+        *common, seed=3, keep_errors=True, dynamics="helicopter", vehicle=vehicle, velocities=V, controls=controls
+    )
     linear = U.monte_carlo(*common, seed=3, keep_errors=True)
     predicted = U.position_covariance(U.propagate(model, beacons, G[:, :3, 3]))
 
@@ -124,8 +155,16 @@ def test_helicopter_monte_carlo_covariance_matches_the_linear_prediction():
     sampling = 4 * np.sqrt(2 / runs)  # relative standard error of a sample variance √(2/n), four of them
     against = variances(heli)[knots] / np.diagonal(predicted[knots], axis1=1, axis2=2)
     assert np.all((against > 1 - sampling) & (against < 1.25 * (1 + sampling))), against
-    slow = U.monte_carlo(*common, seed=3, keep_errors=True, dynamics="helicopter", vehicle=vehicle, velocities=V, controls=controls,
-                         tracker=HelicopterTracker(vehicle, attitude_frequency=4.0, attitude_damping=0.9))
+    slow = U.monte_carlo(
+        *common,
+        seed=3,
+        keep_errors=True,
+        dynamics="helicopter",
+        vehicle=vehicle,
+        velocities=V,
+        controls=controls,
+        tracker=HelicopterTracker(vehicle, attitude_frequency=4.0, attitude_damping=0.9),
+    )
     assert (variances(slow) / variances(linear))[knots, :2].max() > 1.25
 
 
@@ -137,6 +176,17 @@ def test_monte_carlo_checks_its_dynamics_arguments():
     with pytest.raises(ValueError, match="needs the vehicle"):
         U.monte_carlo(model, [], G, DEEP, np.zeros((1, 3)), 2, dynamics="helicopter")
     with pytest.raises(ValueError, match="controls"):
-        U.monte_carlo(model, [], G, DEEP, np.zeros((1, 3)), 2, dynamics="helicopter", vehicle=vehicle, velocities=V, controls=controls[:-1])
+        U.monte_carlo(
+            model,
+            [],
+            G,
+            DEEP,
+            np.zeros((1, 3)),
+            2,
+            dynamics="helicopter",
+            vehicle=vehicle,
+            velocities=V,
+            controls=controls[:-1],
+        )
     with pytest.raises(ValueError, match="attitude_frequency"):
         HelicopterTracker(vehicle, attitude_frequency=0.0)

@@ -6,9 +6,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from clearance_check import clearance as trimesh_clearance
 from scipy.stats import norm
 
-from clearance_check import clearance as trimesh_clearance
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import Beacon, SceneError, load_scene
 from dgmc_drake.planning import uncertainty as U
@@ -26,11 +26,14 @@ DEEP = {"heights": np.full((2, 2), -100.0), "resolution": 200.0, "origin": np.ar
 """A terrain far below everything: the Monte Carlo only samples, nothing collides."""
 
 
-@pytest.mark.parametrize("beacons", [
-    [],  # no measurement after the start: the errors grow like an integrated random walk
-    [Beacon(np.array([0.0, 3.0, 1.0]), 12.0, 0.05, 0.02)],  # heard near the start, left behind with a small spread
-    [Beacon(np.array([20.0, 5.0, 1.0]), 1e6, 0.1, 0.02)],  # heard everywhere, noise growing with distance
-])
+@pytest.mark.parametrize(
+    "beacons",
+    [
+        [],  # no measurement after the start: the errors grow like an integrated random walk
+        [Beacon(np.array([0.0, 3.0, 1.0]), 12.0, 0.05, 0.02)],  # heard near the start, left behind with a small spread
+        [Beacon(np.array([20.0, 5.0, 1.0]), 1e6, 0.1, 0.02)],  # heard everywhere, noise growing with distance
+    ],
+)
 def test_covariance_matches_sampled_disturbance_trajectories(beacons):
     model = U.UncertaintyModel(h=0.1, force_sigma=(0.7, 0.5, 0.3))
     positions, g = _line()
@@ -52,11 +55,13 @@ def test_one_step_without_beacons_by_hand():
     h, sw, sp, sv = 0.1, 0.8, 0.2, 0.1
     model = U.UncertaintyModel(h=h, force_sigma=sw, initial_sigma=(sp, sv))
     sigma = U.propagate(model, [], np.zeros((2, 3)))
-    assert sigma[0][0, 0] == pytest.approx(sp ** 2)
-    assert sigma[1][0, 0] == pytest.approx(sp ** 2 + h ** 2 * sv ** 2 + (h ** 2 / 2) ** 2 * sw ** 2, rel=1e-12)
-    assert sigma[1][3, 3] == pytest.approx(sv ** 2 + h ** 2 * sw ** 2, rel=1e-12)
+    assert sigma[0][0, 0] == pytest.approx(sp**2)
+    assert sigma[1][0, 0] == pytest.approx(sp**2 + h**2 * sv**2 + (h**2 / 2) ** 2 * sw**2, rel=1e-12)
+    assert sigma[1][3, 3] == pytest.approx(sv**2 + h**2 * sw**2, rel=1e-12)
     # the estimation error has the same variance (the filter only predicts) and is fully correlated
-    assert sigma[1][6, 6] == pytest.approx(sigma[1][0, 0], rel=1e-12) and sigma[1][0, 6] == pytest.approx(sigma[1][0, 0], rel=1e-12)
+    assert sigma[1][6, 6] == pytest.approx(sigma[1][0, 0], rel=1e-12) and sigma[1][0, 6] == pytest.approx(
+        sigma[1][0, 0], rel=1e-12
+    )
 
 
 def test_kalman_update_by_hand():
@@ -69,7 +74,7 @@ def test_kalman_update_by_hand():
     assert K[0, 0] == pytest.approx(pp / s) and K[3, 0] == pytest.approx(pv / s) and K[1, 0] == 0.0
     assert updated[0, 0] == pytest.approx(pp * r / s)
     assert updated[0, 3] == pytest.approx(pv * r / s)
-    assert updated[3, 3] == pytest.approx(vv - pv ** 2 / s)
+    assert updated[3, 3] == pytest.approx(vv - pv**2 / s)
     same, K0 = U.kalman_update(P, np.inf)
     assert np.array_equal(same, P) and not K0.any()
 
@@ -80,8 +85,8 @@ def test_beacons_combine_by_information_and_range():
     points = np.array([[3.0, 0.0, 0.0], [-3.0, 0.0, 0.0], [30.0, 0.0, 0.0]])
     variance = U.measurement_variance([near, far], points)
     s_near = 0.1 + 0.05 * 3.0
-    assert variance[0] == pytest.approx(1 / (1 / s_near ** 2 + 1 / 0.2 ** 2))  # both heard
-    assert variance[1] == pytest.approx(s_near ** 2)  # the far one is out of range
+    assert variance[0] == pytest.approx(1 / (1 / s_near**2 + 1 / 0.2**2))  # both heard
+    assert variance[1] == pytest.approx(s_near**2)  # the far one is out of range
     assert variance[2] == np.inf
 
 
@@ -100,7 +105,8 @@ vehicle: {geometry: [{type: sphere, radius: 0.5}]}
     assert n == pytest.approx(np.array([[0, 0, 1.0], [0, 0, 1.0]]), abs=1e-6)
     covariance = np.array([np.diag([4.0, 4.0, 0.36]), np.diag([1.0, 1.0, 1.0])])
     assert risk.knot_risk(np.array([[10.0, 10.0, 3.0], [5.0, 12.0, 6.0]]), covariance) == pytest.approx(
-        [norm.sf(d[0] / 0.6), norm.sf(d[1] / 1.0)], rel=1e-6)
+        [norm.sf(d[0] / 0.6), norm.sf(d[1] / 1.0)], rel=1e-6
+    )
 
 
 def test_monte_carlo_counts_terrain_contacts():
@@ -129,11 +135,13 @@ def test_scene_beacons_are_validated(tmp_path):
     assert len(scene.beacons) == 5 and all(b.range > 0 for b in scene.beacons)
     assert np.array_equal(scene.obstacle("terrain").shape.params["heights"], beacon_heights())
     base = "obstacles: []\nbeacons:\n"
-    for entry, message in [("  - {position: [0, 0, 0], range: 5, noise: -0.1}", "beacons[0].noise"),
-                           ("  - {position: [0, 0], range: 5, noise: 0.1}", "beacons[0].position"),
-                           ("  - {position: [0, 0, 0], range: 0, noise: 0.1}", "beacons[0].range"),
-                           ("  - {position: [0, 0, 0], range: 5, noise: 0, noise_slope: 0}", "both be 0"),
-                           ("  - {position: [0, 0, 0], range: 5, noise: 0.1, colour: 1}", "unknown key")]:
+    for entry, message in [
+        ("  - {position: [0, 0, 0], range: 5, noise: -0.1}", "beacons[0].noise"),
+        ("  - {position: [0, 0], range: 5, noise: 0.1}", "beacons[0].position"),
+        ("  - {position: [0, 0, 0], range: 0, noise: 0.1}", "beacons[0].range"),
+        ("  - {position: [0, 0, 0], range: 5, noise: 0, noise_slope: 0}", "both be 0"),
+        ("  - {position: [0, 0, 0], range: 5, noise: 0.1, colour: 1}", "unknown key"),
+    ]:
         path = tmp_path / "bad.yaml"
         path.write_text(base + entry + "\n")
         with pytest.raises(SceneError, match=message.replace("[", r"\[").replace("]", r"\]")):
@@ -147,13 +155,32 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
     import re
 
     out, html = tmp_path / "uncertainty.json", tmp_path / "uncertainty.html"
-    code = main(["run", "helicopter-uncertainty", "--max-iterations", "100", "--mc-runs", "200", "--seed", "0",
-                 "--out", str(out), "--html", str(html)])
+    code = main(
+        [
+            "run",
+            "helicopter-uncertainty",
+            "--max-iterations",
+            "100",
+            "--mc-runs",
+            "200",
+            "--seed",
+            "0",
+            "--out",
+            str(out),
+            "--html",
+            str(html),
+        ]
+    )
     record = read_result(out)
     assert code == 0 and record["success"], record["status"]
     page = html.read_text()
     commands = b"".join(base64.b64decode(chunk) for chunk in re.findall(r"octet-binary;base64,([A-Za-z0-9+/=]+)", page))
-    for name in (b"/beacons/4/beacon", b"/paths/shortest/covariance", b"/paths/risk_aware/covariance", b"/paths/risk_aware/path"):
+    for name in (
+        b"/beacons/4/beacon",
+        b"/paths/shortest/covariance",
+        b"/paths/risk_aware/covariance",
+        b"/paths/risk_aware/path",
+    ):
         assert name in commands
     scene = load_scene("beacons")
     goal = scene.goal.configuration[:3, 3]
@@ -179,10 +206,16 @@ def test_program_finds_both_paths_and_rechecks_them(tmp_path):
     assert record["length_ratio"] == pytest.approx(safe["length_m"] / short["length_m"])
 
 
-@pytest.mark.parametrize("arguments, message", [
-    (["--mc-runs", "0"], "--mc-runs"), (["--force-sigma", "0.5", "-0.1", "0.2"], "--force-sigma"),
-    (["--risk-weight", "-1"], "--risk-weight"), (["--kp", "0"], "--kp"), (["--scene", "canyon"], "no beacons"),
-])
+@pytest.mark.parametrize(
+    "arguments, message",
+    [
+        (["--mc-runs", "0"], "--mc-runs"),
+        (["--force-sigma", "0.5", "-0.1", "0.2"], "--force-sigma"),
+        (["--risk-weight", "-1"], "--risk-weight"),
+        (["--kp", "0"], "--kp"),
+        (["--scene", "canyon"], "no beacons"),
+    ],
+)
 def test_bad_input_gets_a_clear_error(arguments, message, capsys):
     assert main(["run", "helicopter-uncertainty", *arguments]) == 2
     assert message in capsys.readouterr().err
@@ -195,8 +228,13 @@ def test_a_scene_with_obstacles_the_risk_leaves_out_is_refused(tmp_path, capsys)
 
     folder = Path(scenes_init).parent
     shutil.copy(folder / "beacon_heights.csv", tmp_path)
-    text = (folder / "beacons.yaml").read_text().replace(
-        "obstacles:\n", "obstacles:\n  - {name: mast, type: box, size: [1, 1, 8], position: [20, -10, 4]}\n", 1)
+    text = (
+        (folder / "beacons.yaml")
+        .read_text()
+        .replace(
+            "obstacles:\n", "obstacles:\n  - {name: mast, type: box, size: [1, 1, 8], position: [20, -10, 4]}\n", 1
+        )
+    )
     (tmp_path / "mast.yaml").write_text(text)
     assert main(["run", "helicopter-uncertainty", "--scene", str(tmp_path / "mast.yaml")]) == 2
     assert "obstacles ['mast'] would be left out" in capsys.readouterr().err
@@ -217,8 +255,19 @@ def test_risk_planner_costs_equal_the_whole_path_propagation():
     um = U.UncertaintyModel(h=model.h)
     risk_map = U.RiskMap(scene, U.vehicle_radius(scene.vehicle_geometry))
     goal = GoalRegion(scene.goal.configuration[:3, 3], 3.0, ("hover",), height=(1.0, 7.0))
-    planner = U.RiskPlanner(library, world, model.element(scene.start.configuration[:3, 3]), goal, uncertainty=um,
-                            beacons=scene.beacons, risk_map=risk_map, risk_weight=50.0, seed=1, margin=0.3, connect_radius=25.0)
+    planner = U.RiskPlanner(
+        library,
+        world,
+        model.element(scene.start.configuration[:3, 3]),
+        goal,
+        uncertainty=um,
+        beacons=scene.beacons,
+        risk_map=risk_map,
+        risk_weight=50.0,
+        seed=1,
+        margin=0.3,
+        connect_radius=25.0,
+    )
     planner.run(max_iterations=60)
     assert planner.best is not None
     g = planner.best.configurations
@@ -227,8 +276,16 @@ def test_risk_planner_costs_equal_the_whole_path_propagation():
     assert planner.best.cost == pytest.approx(length + 50.0 * whole["risk_sum"], rel=1e-9)
     assert planner.nodes[planner.best_node].belief.risk == pytest.approx(whole["risk_sum"], rel=1e-9)
     with pytest.raises(ValueError, match="risk_weight"):
-        U.RiskPlanner(library, world, model.element(scene.start.configuration[:3, 3]), goal, uncertainty=um,
-                      beacons=scene.beacons, risk_map=risk_map, risk_weight=-1.0)
+        U.RiskPlanner(
+            library,
+            world,
+            model.element(scene.start.configuration[:3, 3]),
+            goal,
+            uncertainty=um,
+            beacons=scene.beacons,
+            risk_map=risk_map,
+            risk_weight=-1.0,
+        )
 
 
 def test_bench_quick_reports_both_paths_over_seeds(tmp_path):
@@ -239,8 +296,12 @@ def test_bench_quick_reports_both_paths_over_seeds(tmp_path):
     data = json.loads(out.read_text())
     assert data["quick"] and len(data["runs"]) == 2 and data["found"] == 2
     for label in ("shortest", "risk_aware"):
-        assert {"median_length_m", "median_mc_probability", "median_mc_probability_translational",
-                "median_predicted_union_bound"} <= set(data["table"][label])
+        assert {
+            "median_length_m",
+            "median_mc_probability",
+            "median_mc_probability_translational",
+            "median_predicted_union_bound",
+        } <= set(data["table"][label])
     ratios = [r["risk_aware"]["length_m"] / r["shortest"]["length_m"] for r in data["runs"]]
     assert data["table"]["median_length_ratio"] == pytest.approx(float(np.median(ratios)))
     assert main(["bench", "helicopter-uncertainty", "--seeds", "0"]) == 2

@@ -6,23 +6,34 @@ constraints (checked by trimesh)."""
 import numpy as np
 import pytest
 import scipy.ndimage
+from clearance_check import clearance as trimesh_clearance
 
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import SceneWorld, load_scene
 from dgmc_drake.geometry.constraints import ClearanceEvaluator
-from dgmc_drake.homotopy import (HomotopyFailure, StageOutcome, TraceFailure, embed, mountain_centre, shrunk,
-                                 smooth_heights, smoothed, tangent, trace)
+from dgmc_drake.homotopy import (
+    HomotopyFailure,
+    StageOutcome,
+    TraceFailure,
+    embed,
+    mountain_centre,
+    shrunk,
+    smooth_heights,
+    smoothed,
+    tangent,
+    trace,
+)
 from dgmc_drake.results import read_result
-
-from clearance_check import clearance as trimesh_clearance
 
 
 def _reach(limit):
     """A stage solver that only converges within ``limit`` of its warm start's λ."""
+
     def solve(lam, warm):
         previous = 1.0 if warm is None else warm
         ok = abs(lam - previous) <= limit + 1e-12
         return StageOutcome(ok, lam if ok else None, iterations=3, status="ok" if ok else "too far")
+
     return solve
 
 
@@ -78,10 +89,16 @@ class _StallingProblem:
         self.calls.append((self.lam, options, None if self.start is None else self.start.copy()))
         loose = options.get("Major optimality tolerance", 1e-6) >= 1e-5
         success = self.lam >= 0.5 or loose
-        status = "SNOPT info 1: optimality conditions satisfied" if success else "SNOPT info 3: requested accuracy could not be achieved"
+        status = (
+            "SNOPT info 1: optimality conditions satisfied"
+            if success
+            else "SNOPT info 3: requested accuracy could not be achieved"
+        )
         x = np.array([self.lam, len(self.calls)], float)
         violation = 0.0 if success else self.violation
-        return DmocSolution(success, status, solver, 10, 1.0, 0.0, violation, None, SimpleNamespace(get_x_val=lambda: x))
+        return DmocSolution(
+            success, status, solver, 10, 1.0, 0.0, violation, None, SimpleNamespace(get_x_val=lambda: x)
+        )
 
 
 def test_continuation_polishes_a_stage_that_stalls_short_of_its_optimality_tolerance():
@@ -96,9 +113,15 @@ def test_continuation_polishes_a_stage_that_stalls_short_of_its_optimality_toler
     with pytest.raises(HomotopyFailure):
         solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2)
     problem = _StallingProblem()
-    chain = solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2,
-                                  solver_options={"Major feasibility tolerance": 1e-9},
-                                  polish_options={"Major optimality tolerance": 1e-5})
+    chain = solve_by_continuation(
+        problem,
+        deform,
+        initial_guess="guess",
+        step=0.5,
+        min_step=0.2,
+        solver_options={"Major feasibility tolerance": 1e-9},
+        polish_options={"Major optimality tolerance": 1e-5},
+    )
     assert [s.lam for s in chain.accepted] == [1.0, 0.5, 0.0]
     last = chain.stages[-1]
     assert last.success and last.iterations == 20 and "polished" in last.status and "SNOPT info 3" in last.status
@@ -110,8 +133,14 @@ def test_continuation_polishes_a_stage_that_stalls_short_of_its_optimality_toler
     # a stalled point that fails the feasibility re-check is not polished
     problem = _StallingProblem(violation=1e-3)
     with pytest.raises(HomotopyFailure) as failure:
-        solve_by_continuation(problem, deform, initial_guess="guess", step=0.5, min_step=0.2,
-                              polish_options={"Major optimality tolerance": 1e-5})
+        solve_by_continuation(
+            problem,
+            deform,
+            initial_guess="guess",
+            step=0.5,
+            min_step=0.2,
+            polish_options={"Major optimality tolerance": 1e-5},
+        )
     assert [s.lam for s in failure.value.stages if s.success] == [1.0, 0.5]
     assert all(options == {} for _, options, _ in problem.calls)
 
@@ -128,6 +157,7 @@ def test_predictor_corrector_passes_turning_points_the_embedding_cannot():
     assert abs(turning[0][0] + 1) < 0.1 and abs(turning[0][1] - 0.75) < 0.03
     assert abs(turning[1][0] - 1) < 0.1 and abs(turning[1][1] - 0.25) < 0.03
     assert not result.bifurcations
+
     # the embedding method stalls at the first fold (λ = 0.25)
     def newton(lam, warm):
         x = start.copy() if warm is None else warm.copy()
@@ -135,6 +165,7 @@ def test_predictor_corrector_passes_turning_points_the_embedding_cannot():
             x = x - _fold(x, lam) / _fold_jacobian(x, lam)[0, 0]
         ok = abs(_fold(x, lam)[0]) < 1e-10 and abs(x[0] - (start if warm is None else warm)[0]) < 0.5
         return StageOutcome(bool(ok), x, 30)
+
     with pytest.raises(HomotopyFailure) as error:
         embed(newton, step=0.05, min_step=1e-4)
     assert 0.24 < min(s.lam for s in error.value.stages if s.success) < 0.3
@@ -196,7 +227,10 @@ def test_smoothing_is_the_gaussian_filter_of_5_3():
 def test_shrinking_scales_obstacles_about_their_centroids():
     tunnel = load_scene("tunnel")
     small = shrunk(tunnel, 0.75, names=["triangle", "disk_2"])
-    triangle, before = small.obstacle("triangle").shape.params["vertices"], tunnel.obstacle("triangle").shape.params["vertices"]
+    triangle, before = (
+        small.obstacle("triangle").shape.params["vertices"],
+        tunnel.obstacle("triangle").shape.params["vertices"],
+    )
     centre = before.mean(axis=0)  # a triangle's area centroid is its vertex mean
     assert np.allclose(triangle, centre + 0.25 * (before - centre))
     disk = small.obstacle("disk_2").shape.params["vertices"]
@@ -213,8 +247,8 @@ def test_distance_blend_and_its_gradient():
     """ρ^λ = λ|p − q₁| + (1 − λ)ρ: at λ = 1 the distance to q₁, and its gradient by differences."""
     tunnel = load_scene("tunnel")
     world = SceneWorld(tunnel)
-    from dgmc_drake.optimization import DiscreteUpdateProblem
     from dgmc_drake.geometry import add_clearance_constraints
+    from dgmc_drake.optimization import DiscreteUpdateProblem
     from dgmc_drake.vehicles import Car
 
     car = Car(h=0.25)
@@ -232,7 +266,9 @@ def test_distance_blend_and_its_gradient():
     constraints.set_blend(0.4, {"disk_1": q})
     z = g.ravel() + 1e-3 * np.random.default_rng(2).normal(size=9) * np.array([1, 1, 0, 1, 1, 0, 0, 0, 0])
     values, J = evaluator.evaluate(z)
-    fd = np.array([(evaluator.evaluate(z + 1e-6 * e)[0] - evaluator.evaluate(z - 1e-6 * e)[0]) / 2e-6 for e in np.eye(9)]).T
+    fd = np.array(
+        [(evaluator.evaluate(z + 1e-6 * e)[0] - evaluator.evaluate(z - 1e-6 * e)[0]) / 2e-6 for e in np.eye(9)]
+    ).T
     assert np.abs(J - fd).max() < 1e-4
     constraints.set_blend(0.0, {})
     assert np.allclose(evaluator.evaluate(g.ravel())[0], plain)
@@ -278,14 +314,27 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     scene = load_scene("canyon")
     world = SceneWorld(scene)
     problem = helicopter_canyon.make_problem(scene, record["N"], record["duration_bounds"], record["max_rate"])
-    constraints = add_clearance_constraints(problem, world, record["safety_distance"], record["influence_distance"],
-                                            between_knots=record["between_knots"] or None)
-    guess = DiscreteTrajectory(np.array(before["configurations"]), np.array(before["velocities"]),
-                               np.array(before["controls"]), before["h"])
+    constraints = add_clearance_constraints(
+        problem,
+        world,
+        record["safety_distance"],
+        record["influence_distance"],
+        between_knots=record["between_knots"] or None,
+    )
+    guess = DiscreteTrajectory(
+        np.array(before["configurations"]), np.array(before["velocities"]), np.array(before["controls"]), before["h"]
+    )
     assert world.min_clearance(guess.g) < record["safety_distance"]  # the stage before is not yet feasible
-    chain = solve_by_continuation(problem, lambda lam: constraints.set_blend(lam, {}), "snopt", initial_guess=guess,
-                                  solver_options=helicopter_canyon.HOMOTOPY_OPTIONS["snopt"],
-                                  polish_options=helicopter_canyon.HOMOTOPY_POLISH["snopt"], start=0.0, end=0.0)
+    chain = solve_by_continuation(
+        problem,
+        lambda lam: constraints.set_blend(lam, {}),
+        "snopt",
+        initial_guess=guess,
+        solver_options=helicopter_canyon.HOMOTOPY_OPTIONS["snopt"],
+        polish_options=helicopter_canyon.HOMOTOPY_POLISH["snopt"],
+        start=0.0,
+        end=0.0,
+    )
     solution = chain.solution
     assert solution.success, solution.status
     assert abs(solution.cost - record["cost"]) < 1e-3 * record["cost"]
@@ -326,7 +375,10 @@ def test_quadruped_inverse_kinematics_round_trip():
         leg = int(rng.integers(4))
         angles = (rng.uniform(-0.4, 0.4), rng.uniform(-0.6, 0.6), rng.uniform(0.3, 2.0))
         foot = robot.forward(body, leg, angles)
-        if np.linalg.norm(foot - robot.hips(body)[leg]) > robot.r_max or foot[2] > robot.hips(body)[leg][2] - robot.r_min:
+        if (
+            np.linalg.norm(foot - robot.hips(body)[leg]) > robot.r_max
+            or foot[2] > robot.hips(body)[leg][2] - robot.r_min
+        ):
             continue
         assert np.allclose(robot.leg_angles(body, foot, leg), angles, atol=1e-9)
     with pytest.raises(ValueError, match="reach"):
@@ -405,9 +457,15 @@ def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():
 
         def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
             calls.append(initial_guess)
-            warnings.warn("the initial guess penetrates obstacles", GuessPenetrationWarning)
-            return SimpleNamespace(success=True, status="ok", iterations=1, max_constraint_violation=0.0,
-                                   solve_time_s=0.0, result=SimpleNamespace(get_x_val=lambda: np.zeros(1)))
+            warnings.warn("the initial guess penetrates obstacles", GuessPenetrationWarning, stacklevel=2)
+            return SimpleNamespace(
+                success=True,
+                status="ok",
+                iterations=1,
+                max_constraint_violation=0.0,
+                solve_time_s=0.0,
+                result=SimpleNamespace(get_x_val=lambda: np.zeros(1)),
+            )
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

@@ -9,9 +9,9 @@ import pytest
 import scipy.linalg
 from hypothesis import given
 from hypothesis import strategies as st
+from lie_strategies import GENERIC, SPECIALISED, algebra
 
 from dgmc_drake.lie import geodesic, quadratic, quadratic_curve
-from lie_strategies import GENERIC, SPECIALISED, algebra
 
 EXACT = 1e-9
 
@@ -50,8 +50,16 @@ def test_four_boundary_conditions(group, tau, method, data):
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)
 def test_geodesic_has_constant_middle_velocity(group, tau):
     rng = np.random.default_rng(3)
-    g, xi = geodesic(group, group.identity(), rng.normal(size=group.dim) * 0.1,
-                     group.exp(rng.normal(size=group.dim)), rng.normal(size=group.dim) * 0.1, 12, 0.2, tau)
+    g, xi = geodesic(
+        group,
+        group.identity(),
+        rng.normal(size=group.dim) * 0.1,
+        group.exp(rng.normal(size=group.dim)),
+        rng.normal(size=group.dim) * 0.1,
+        12,
+        0.2,
+        tau,
+    )
     np.testing.assert_allclose(xi[1:-1], np.repeat(xi[1:2], 10, axis=0), atol=1e-14)
 
 
@@ -101,7 +109,7 @@ def test_boundary_conditions_across_a_half_turn(group, tau, method):
     for angle in (np.pi, np.pi - 1e-6):
         x = np.zeros(group.dim)
         x[angular] = angle * axis / np.linalg.norm(axis)
-        x[angular.stop:] = 2.0
+        x[angular.stop :] = 2.0
         goal = group.exp(x)
         rest = np.zeros(group.dim)
         for N in (3 if tau == "exp" else 4, 10):

@@ -6,7 +6,6 @@ import pytest
 import scipy.linalg
 from hypothesis import given
 from hypothesis import strategies as st
-
 from lie_strategies import GENERIC, SPECIALISED, algebra, elements
 
 GROUPS = list(SPECIALISED) + list(GENERIC.values())

@@ -7,10 +7,9 @@ evaluate to the float results; the exponential family refuses symbolic input wit
 
 import numpy as np
 import pytest
+from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 from pydrake.autodiffutils import AutoDiffXd, ExtractGradient, ExtractValue
 from pydrake.symbolic import Evaluate, Expression, Variable
-
-from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 
 RNG = np.random.default_rng(7)
 
@@ -67,10 +66,14 @@ def test_cayley_family_is_symbolic(group):
         return Evaluate(as_expression(expressions), env).reshape(np.shape(expressions))
 
     for name in ("hat", "cay", "dcay", "dcay_inv", "ad", "ad_star"):
-        np.testing.assert_allclose(evaluate(getattr(group, name)(x_sym)), getattr(group, name)(x), atol=1e-12, err_msg=name)
+        np.testing.assert_allclose(
+            evaluate(getattr(group, name)(x_sym)), getattr(group, name)(x), atol=1e-12, err_msg=name
+        )
     np.testing.assert_allclose(evaluate(group.D_dcay_inv(x_sym, d_sym)), group.D_dcay_inv(x, d), atol=1e-12)
     np.testing.assert_allclose(evaluate(group.dexp_inv_series(x_sym, 4)), group.dexp_inv_series(x, 4), atol=1e-12)
-    np.testing.assert_allclose(evaluate(group.D_dexp_inv_series(x_sym, d_sym, 4)), group.D_dexp_inv_series(x, d, 4), atol=1e-12)
+    np.testing.assert_allclose(
+        evaluate(group.D_dexp_inv_series(x_sym, d_sym, 4)), group.D_dexp_inv_series(x, d, 4), atol=1e-12
+    )
     cay_sym = group.cay(x_sym)
     np.testing.assert_allclose(evaluate(group.cay_inv(cay_sym)), x, atol=1e-12)
     np.testing.assert_allclose(evaluate(group.Ad(cay_sym)), group.Ad(group.cay(x)), atol=1e-12)

@@ -10,7 +10,6 @@ import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
-
 from lie_strategies import GENERIC, SPECIALISED, algebra, elements
 
 EPS = 1e-6
@@ -92,7 +91,11 @@ def test_ad_is_the_derivative_of_Ad(group, data):
     bracket = group.hat(eta) @ group.hat(x) - group.hat(x) @ group.hat(eta)
     np.testing.assert_allclose(group.hat(group.ad(eta) @ x), bracket, atol=1e-12 * (1 + np.abs(bracket).max()))
     mu = data.draw(algebra(group))
-    assert np.isclose((group.ad_star(eta) @ mu) @ x, mu @ (group.ad(eta) @ x), atol=1e-12 * (1 + abs(mu @ x) + np.abs(x).max() * np.abs(mu).max()))
+    assert np.isclose(
+        (group.ad_star(eta) @ mu) @ x,
+        mu @ (group.ad(eta) @ x),
+        atol=1e-12 * (1 + abs(mu @ x) + np.abs(x).max() * np.abs(mu).max()),
+    )
 
 
 @pytest.mark.parametrize("group", SPECIALISED, ids=lambda g: g.name)

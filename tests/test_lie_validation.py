@@ -2,10 +2,10 @@
 
 import numpy as np
 import pytest
+from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import SE2, SE3, SO3, geodesic, quadratic, quadratic_curve
-from lie_strategies import ANGULAR, GENERIC, SPECIALISED
 
 ALGEBRA_MAPS = ("hat", "exp", "cay", "dexp", "dexp_inv", "dcay", "dcay_inv", "ad", "ad_star")
 GROUP_MAPS = ("log", "cay_inv", "Ad", "inverse")
@@ -15,10 +15,14 @@ GROUP_MAPS = ("log", "cay_inv", "Ad", "inverse")
 def test_wrong_shape(group):
     bad = np.zeros(group.dim + 1)
     for name in ALGEBRA_MAPS:
-        with pytest.raises(ValueError, match=rf"x must have shape \(\.\.\., {group.dim}\), got shape \({group.dim + 1},\)"):
+        with pytest.raises(
+            ValueError, match=rf"x must have shape \(\.\.\., {group.dim}\), got shape \({group.dim + 1},\)"
+        ):
             getattr(group, name)(bad)
     for name in GROUP_MAPS:
-        with pytest.raises(ValueError, match=rf"g must have shape \(\.\.\., {group.n}, {group.n}\), got shape \(2, 2\)"):
+        with pytest.raises(
+            ValueError, match=rf"g must have shape \(\.\.\., {group.n}, {group.n}\), got shape \(2, 2\)"
+        ):
             getattr(group, name)(np.eye(2))
     with pytest.raises(ValueError, match=r"d must have shape"):
         group.D_dcay_inv(np.zeros(group.dim), np.zeros(2))
@@ -95,7 +99,9 @@ def test_cay_inv_refuses_an_exact_half_turn(group):
     # Exactly singular (1 + cos θ = 0, as for a half turn typed by hand).
     flip = np.eye(group.n)
     flip[1, 1] = flip[0, 0] = -1.0
-    with pytest.raises(ValueError, match=rf"g with shape \({group.n}, {group.n}\): cay⁻¹ is undefined at rotations by π"):
+    with pytest.raises(
+        ValueError, match=rf"g with shape \({group.n}, {group.n}\): cay⁻¹ is undefined at rotations by π"
+    ):
         group.cay_inv(flip)
 
 

@@ -8,9 +8,9 @@ import scipy.linalg
 from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
+from lie_strategies import GENERIC, SPECIALISED, algebra
 
 from dgmc_drake.lie import SE3, SO3, MatrixGroup
-from lie_strategies import GENERIC, SPECIALISED, algebra
 
 MAPS_OF_X = ("hat", "exp", "cay", "dexp", "dexp_inv", "dcay", "dcay_inv", "ad", "ad_star")
 
@@ -50,13 +50,16 @@ def test_kinetic_metric_examples_of_section_2_6_4():
 
 AFFINE_LINE = MatrixGroup(np.array([[[1.0, 0.0], [0.0, 0.0]], [[0.0, 1.0], [0.0, 0.0]]]), name="Aff(1)")
 # sl(2) with basis H, √2·E, √2·F: K = I/2 makes it orthonormal under tr(K ξᵀη).
-SL2 = MatrixGroup(np.array([[[1.0, 0.0], [0.0, -1.0]], [[0.0, 2**0.5], [0.0, 0.0]], [[0.0, 0.0], [2**0.5, 0.0]]]),
-                  name="SL(2)")
+SL2 = MatrixGroup(
+    np.array([[[1.0, 0.0], [0.0, -1.0]], [[0.0, 2**0.5], [0.0, 0.0]], [[0.0, 0.0], [2**0.5, 0.0]]]), name="SL(2)"
+)
 
 
 @pytest.mark.parametrize("group", [AFFINE_LINE, SL2], ids=lambda g: g.name)
-@given(x=arrays(np.float64, (3,), elements=st.floats(-0.8, 0.8, allow_subnormal=False)),
-       d=arrays(np.float64, (3,), elements=st.floats(-1, 1, allow_subnormal=False)))
+@given(
+    x=arrays(np.float64, (3,), elements=st.floats(-0.8, 0.8, allow_subnormal=False)),
+    d=arrays(np.float64, (3,), elements=st.floats(-1, 1, allow_subnormal=False)),
+)
 def test_non_rigid_groups_satisfy_the_tangent_identities(group, x, d):
     x, d = x[: group.dim], d[: group.dim]
     eps = 1e-6

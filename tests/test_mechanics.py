@@ -51,7 +51,9 @@ def test_work_energy_balance_is_second_order():
         for k in range(int(round(4.0 / h))):
             u = np.array([1.0 + np.sin(k * h), 0.5])
             g = boat.configuration(state)
-            g_next, nu_next, xi = boat.integrator.step(g, boat.velocity(state), lambda g_, x_: boat.body_force(g_, x_, u))
+            g_next, nu_next, xi = boat.integrator.step(
+                g, boat.velocity(state), lambda g_, x_: boat.body_force(g_, x_, u)
+            )
             force, _, _ = boat.body_force(g @ tau(h * xi / 2), xi, u)
             work += h * force @ xi
             state = np.concatenate([g_next.ravel(), nu_next])
@@ -61,7 +63,9 @@ def test_work_energy_balance_is_second_order():
     assert 3.0 < residuals[0] / residuals[1] < 5.0, residuals
 
 
-@pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning", "ignore:invalid value encountered:RuntimeWarning")
+@pytest.mark.filterwarnings(
+    "ignore:overflow encountered:RuntimeWarning", "ignore:invalid value encountered:RuntimeWarning"
+)
 def test_newton_failure_raises_and_returns_nothing():
     integrator = LieGroupIntegrator(SO3, INERTIA, 0.05, "cay", max_iterations=1)
     with pytest.raises(ConvergenceError, match="did not solve the momentum equation in 1 iterations"):

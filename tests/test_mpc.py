@@ -23,7 +23,9 @@ def _boat_station(horizon=8, steps=80, **options):
     """(boat, tracker, problem, mpc): station keeping at the origin, TVLQR along rest as the tracker."""
     boat = Boat(h=H_BOAT)
     tracker = Tvlqr(boat, boat.initial_state(), np.zeros((steps, 2)), Q_BOAT, R_BOAT, Qf=10 * np.diag(Q_BOAT))
-    problem = DmocProblem(boat, horizon, (np.eye(3), np.zeros(3)), None, h=H_BOAT, effort_weight=0.0, control_bounds=BOUNDS)
+    problem = DmocProblem(
+        boat, horizon, (np.eye(3), np.zeros(3)), None, h=H_BOAT, effort_weight=0.0, control_bounds=BOUNDS
+    )
     return boat, tracker, problem, DmocMpc(problem, tracker, **options)
 
 
@@ -53,9 +55,13 @@ def test_the_tracking_cost_is_the_local_error_to_first_order():
     heli = Helicopter()
     hover = heli.trim(np.array([2.0, 0.0, 0.0]), 0.3, model="discrete")
     boat_tracker = _boat_station()[1]
-    for vehicle, tracker in ((heli, TangentLqr(heli, hover.state(), hover.controls, np.ones(12), np.ones(4))),
-                             (boat_tracker.vehicle, boat_tracker)):
-        problem = DmocProblem(vehicle, 3, (vehicle.configuration(tracker.nominal(0)[0]), np.zeros(vehicle.group.dim)), None)
+    for vehicle, tracker in (
+        (heli, TangentLqr(heli, hover.state(), hover.controls, np.ones(12), np.ones(4))),
+        (boat_tracker.vehicle, boat_tracker),
+    ):
+        problem = DmocProblem(
+            vehicle, 3, (vehicle.configuration(tracker.nominal(0)[0]), np.zeros(vehicle.group.dim)), None
+        )
         mpc = DmocMpc(problem, tracker)
         for _ in range(5):
             reference = vehicle.retract(tracker.nominal(0)[0], rng.normal(size=vehicle.tangent_size))
@@ -89,7 +95,9 @@ def test_the_first_control_is_applied_at_the_instant_measured_and_the_plan_recov
     tvlqr, _ = _fly(boat, tracker, start, 60)
     assert np.linalg.norm(tvlqr[-1][[2, 5]]) > 0.5  # sway is not controllable in the linearisation at rest
     plan = mpc.plan(context)
-    assert plan.N == problem.N and np.all(plan.controls >= BOUNDS[0] - 1e-9) and np.all(plan.controls <= BOUNDS[1] + 1e-9)
+    assert (
+        plan.N == problem.N and np.all(plan.controls >= BOUNDS[0] - 1e-9) and np.all(plan.controls <= BOUNDS[1] + 1e-9)
+    )
 
 
 def test_near_the_nominal_the_plan_is_the_tvlqr_law():
@@ -119,7 +127,9 @@ def test_without_a_good_plan_the_output_is_the_trackers_and_then_tvlqr_along_the
     good, plan, trajectory = mpc.plan_from(start, 0.0)
     assert good.used
     moved = boat.step(start, plan.controls[0])
-    problem.set_velocity_bounds((np.array([-np.inf, 3.0, -np.inf]), np.array([np.inf, 4.0, np.inf])))  # surge 3–4 m/s: infeasible
+    problem.set_velocity_bounds(
+        (np.array([-np.inf, 3.0, -np.inf]), np.array([np.inf, 4.0, np.inf]))
+    )  # surge 3–4 m/s: infeasible
     failed, none, _ = mpc.plan_from(moved, H_BOAT, trajectory)
     assert none is None and not failed.used and failed.reason.startswith("solve failed")
     memory = _Memory(plan, False, trajectory, (good, failed), mpc._fallback(plan))
@@ -171,7 +181,12 @@ def test_bad_input_is_a_clear_error():
     with pytest.raises(ValueError, match="midpoint"):
         DmocMpc(DmocProblem(boat, 5, (np.eye(3), np.zeros(3)), None, duration=(0.2, 1.0)), tracker)
     with pytest.raises(ValueError, match="midpoint"):
-        DmocMpc(DmocProblem(Boat(h=H_BOAT, damping=np.zeros((3, 3))), 5, (np.eye(3), np.zeros(3)), None, force_rule="nodal"), tracker)
+        DmocMpc(
+            DmocProblem(
+                Boat(h=H_BOAT, damping=np.zeros((3, 3))), 5, (np.eye(3), np.zeros(3)), None, force_rule="nodal"
+            ),
+            tracker,
+        )
     with pytest.raises(ValueError, match="estimate_disturbance needs period"):
         DmocMpc(problem, tracker, period=2 * H_BOAT, estimate_disturbance=True)
     body = RigidBody(h=H_BOAT)
@@ -195,14 +210,34 @@ def test_the_closed_loop_benchmark_flies_all_three_and_writes_its_figures(tmp_pa
     from dgmc_drake.results import read_json
 
     out, plots, html = tmp_path / "closed.json", tmp_path / "plots", tmp_path / "replay.html"
-    assert main(["bench", "closed-loop", "--quick", "--cases", "canyon", "boat", "--out", str(out), "--plots", str(plots),
-                 "--html", str(html)]) == 0
+    assert (
+        main(
+            [
+                "bench",
+                "closed-loop",
+                "--quick",
+                "--cases",
+                "canyon",
+                "boat",
+                "--out",
+                str(out),
+                "--plots",
+                str(plots),
+                "--html",
+                str(html),
+            ]
+        )
+        == 0
+    )
     record = read_json(out, "the benchmark's record")
     canyon, boat = record["canyon"], record["boat"]
     seed = canyon["seeds"][0]
     assert seed["open loop"]["collision"] or seed["open loop"]["lost"]
     for name in ("TVLQR unclipped", "MPC"):
-        assert not seed[name]["lost"] and seed[name]["min_clearance_path_m"] > 0 and seed[name]["miss_m"] < 1.0, (name, seed[name])
+        assert not seed[name]["lost"] and seed[name]["min_clearance_path_m"] > 0 and seed[name]["miss_m"] < 1.0, (
+            name,
+            seed[name],
+        )
     assert seed["MPC"]["miss_m"] < 0.2 and seed["MPC"]["min_clearance_path_m"] > 0.8 * canyon["safety_distance"]
     assert seed["TVLQR unclipped"]["max_bound_excess"] > 0  # the linear law leaves the actuators' range
     assert len(seed["MPC"]["solve_times_s"]) == canyon["N"] and seed["MPC"]["fallbacks"] <= 3
@@ -210,7 +245,11 @@ def test_the_closed_loop_benchmark_flies_all_three_and_writes_its_figures(tmp_pa
     assert boat["summary"]["TVLQR"]["max_miss_m"] < boat["summary"]["open loop"]["max_miss_m"]
     assert boat["summary"]["MPC"]["max_distance_m"] < boat["summary"]["open loop"]["max_distance_m"]
     assert set(record["targets"]) >= {"MPC: largest goal miss, m", "boat MPC: median solve / period"}
-    assert sorted(p.name for p in plots.iterdir()) == ["closed_loop_boat.png", "closed_loop_clearance.png", "closed_loop_solve_times.png"]
+    assert sorted(p.name for p in plots.iterdir()) == [
+        "closed_loop_boat.png",
+        "closed_loop_clearance.png",
+        "closed_loop_solve_times.png",
+    ]
     assert html.stat().st_size > 10_000
 
 
@@ -234,7 +273,9 @@ def test_the_helicopters_wind_is_the_world_force_of_its_disturbance_input():
     same force), and `set_wind` changes the vehicle in place (and its parameters, so copies carry it)."""
     wind = np.array([0.4, -0.7, 0.2])
     still, windy = Helicopter(), Helicopter(wind=wind)
-    state = still.retract(still.trim(np.zeros(3), 0.0, model="discrete").state(), np.r_[0.1, -0.2, 0.3, 0.5, 0.1, -0.4, np.zeros(6)])
+    state = still.retract(
+        still.trim(np.zeros(3), 0.0, model="discrete").state(), np.r_[0.1, -0.2, 0.3, 0.5, 0.1, -0.4, np.zeros(6)]
+    )
     control = np.array([9.0, 0.3, 0.05, -0.02])
     assert np.abs(windy.step(state, control) - still.step(state, control, still.world_force_model(wind))).max() < 1e-12
     still.set_wind(wind)
@@ -257,7 +298,9 @@ def test_the_disturbance_estimate_recovers_a_steady_gust_and_removes_the_offset(
         builder = DiagramBuilder()
         plant = builder.AddSystem(Boat(h=H_BOAT))
         builder.AddSystem(mpc)
-        builder.Connect(builder.AddSystem(ConstantVectorSource(current)).get_output_port(0), plant.GetInputPort("disturbance"))
+        builder.Connect(
+            builder.AddSystem(ConstantVectorSource(current)).get_output_port(0), plant.GetInputPort("disturbance")
+        )
         builder.Connect(plant.GetOutputPort("state"), mpc.GetInputPort("state"))
         builder.Connect(mpc.GetOutputPort("control"), plant.GetInputPort("control"))
         simulator = Simulator(builder.Build())
@@ -268,7 +311,9 @@ def test_the_disturbance_estimate_recovers_a_steady_gust_and_removes_the_offset(
         solves = mpc.solves(mpc.GetMyContextFromRoot(simulator.get_context()))
         if estimate:
             assert solves[0].disturbance is None
-            assert all(np.abs(np.array(s.disturbance) - current).max() < 1e-3 for s in solves[1:]), solves[1].disturbance
+            assert all(np.abs(np.array(s.disturbance) - current).max() < 1e-3 for s in solves[1:]), solves[
+                1
+            ].disturbance
             assert np.array_equal(problem.vehicle.wind, solves[-1].disturbance)
             DmocMpc(problem, tracker)
             assert np.array_equal(problem.vehicle.wind, np.zeros(2))
@@ -283,7 +328,10 @@ def test_the_continuous_model_is_the_limit_of_the_integrator_and_drakes_fhlqr_ru
     AutoDiffXd, so Drake's `FiniteHorizonLinearQuadraticRegulator` runs on it; along a 1 s hover its gain pulls a
     position offset back (u_c rises for a helicopter below its hover)."""
     from pydrake.systems.analysis import Simulator
-    from pydrake.systems.controllers import FiniteHorizonLinearQuadraticRegulator, FiniteHorizonLinearQuadraticRegulatorOptions
+    from pydrake.systems.controllers import (
+        FiniteHorizonLinearQuadraticRegulator,
+        FiniteHorizonLinearQuadraticRegulatorOptions,
+    )
     from pydrake.systems.framework import DiagramBuilder as Builder
     from pydrake.systems.primitives import ConstantVectorSource
     from pydrake.trajectories import PiecewisePolynomial
@@ -291,7 +339,10 @@ def test_the_continuous_model_is_the_limit_of_the_integrator_and_drakes_fhlqr_ru
     from dgmc_drake.control.continuous import ContinuousVehicle
 
     heli = Helicopter()
-    start = heli.retract(heli.trim(np.zeros(3), 0.0, model="discrete").state(), np.r_[0.1, -0.2, 0.05, 0.0, 0.0, 0.0, 0.3, -0.2, 0.1, 0.5, 0.2, -0.1])
+    start = heli.retract(
+        heli.trim(np.zeros(3), 0.0, model="discrete").state(),
+        np.r_[0.1, -0.2, 0.05, 0.0, 0.0, 0.0, 0.3, -0.2, 0.1, 0.5, 0.2, -0.1],
+    )
     control = np.array([10.2, 0.4, 0.05, -0.03])
     builder = Builder()
     plant = builder.AddSystem(ContinuousVehicle(heli))
@@ -314,7 +365,9 @@ def test_the_continuous_model_is_the_limit_of_the_integrator_and_drakes_fhlqr_ru
     options.u0 = PiecewisePolynomial(u0.reshape(-1, 1))
     options.Qf = np.eye(22)
     system = ContinuousVehicle(heli)
-    result = FiniteHorizonLinearQuadraticRegulator(system, system.CreateDefaultContext(), 0.0, 1.0, np.eye(22), np.eye(4), options)
+    result = FiniteHorizonLinearQuadraticRegulator(
+        system, system.CreateDefaultContext(), 0.0, 1.0, np.eye(22), np.eye(4), options
+    )
     below = x0.copy()
     below[11] -= 0.5  # half a metre low
     u = u0 - result.K.value(0.0) @ (below - x0)
@@ -338,7 +391,9 @@ def test_the_programs_tracking_cost_is_the_lqr_cost_in_local_coordinates():
             reference = tracker.nominal(k + j)[0]
             state = boat.retract(reference, scale * directions[0][j - 1])
             velocity = mpc._segment_velocity(k + j - 1) + boat.velocity(state) - boat.velocity(reference)
-            x[problem.prog.FindDecisionVariableIndices(problem.variables("g", j))] = mpc._select.T @ boat.configuration(state).ravel()
+            x[problem.prog.FindDecisionVariableIndices(problem.variables("g", j))] = (
+                mpc._select.T @ boat.configuration(state).ravel()
+            )
             x[problem.prog.FindDecisionVariableIndices(problem.velocity(j - 1))] = velocity
             W = tracker.cost_to_go(k + problem.N) if j == problem.N else tracker.weight(k + j)
             delta = np.concatenate([boat.local(state, reference)[:3], velocity - mpc._segment_velocity(k + j - 1)])
@@ -376,7 +431,9 @@ def test_a_failed_solve_in_the_loop_hands_over_to_tvlqr_along_the_last_plan():
     assert not failed.used and failed.reason.startswith("solve failed") and failed.time == pytest.approx(3 * H_BOAT)
     memory = mpc_context.get_abstract_state(0).get_value()
     plan = memory.plan
-    independent = Tvlqr(boat, plan.state, plan.controls, Q_BOAT, R_BOAT, Qf=tracker.cost_to_go(2 + problem.N), start_time=last_time)
+    independent = Tvlqr(
+        boat, plan.state, plan.controls, Q_BOAT, R_BOAT, Qf=tracker.cost_to_go(2 + problem.N), start_time=last_time
+    )
     expected = boat.step(x, np.clip(independent.control(x, 3 * H_BOAT), *BOUNDS))
     assert np.abs(plant_context.get_discrete_state_vector().CopyToVector() - expected).max() < 1e-12
     assert np.abs(independent.controls - last.controls).max() < 1e-12

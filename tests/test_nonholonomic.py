@@ -24,11 +24,16 @@ def car_unreduced(car, t, y, control):
     rho, l = car.wheel_radius, car.axle_distance
     theta, theta_dot = q[1], q_dot[1]
     M = np.diag([car.wheel_inertia, car.rotational_inertia, car.mass, car.mass])
-    C = np.array([[-rho, 0, np.cos(theta), np.sin(theta)], [0, 0, -np.sin(theta), np.cos(theta)],
-                  [-rho * sigma / l, 1, 0, 0]])
-    C_dot = np.array([[0, 0, -np.sin(theta) * theta_dot, np.cos(theta) * theta_dot],
-                      [0, 0, -np.cos(theta) * theta_dot, -np.sin(theta) * theta_dot],
-                      [-rho * steering_rate / l, 0, 0, 0]])
+    C = np.array(
+        [[-rho, 0, np.cos(theta), np.sin(theta)], [0, 0, -np.sin(theta), np.cos(theta)], [-rho * sigma / l, 1, 0, 0]]
+    )
+    C_dot = np.array(
+        [
+            [0, 0, -np.sin(theta) * theta_dot, np.cos(theta) * theta_dot],
+            [0, 0, -np.cos(theta) * theta_dot, -np.sin(theta) * theta_dot],
+            [-rho * steering_rate / l, 0, 0, 0],
+        ]
+    )
     kkt = np.block([[M, -C.T], [C, np.zeros((3, 3))]])
     q_ddot = np.linalg.solve(kkt, np.concatenate([[torque, 0, 0, 0], -C_dot @ q_dot]))[:4]
     return np.concatenate([q_dot, q_ddot, [steering_rate]])
@@ -40,12 +45,21 @@ def snakeboard_unreduced(board, t, y, control):
     m, l, I, J = board.mass, board.half_length, board.rotor_inertia, board.steering_inertia
     _, phi, theta, _, _ = q
     M = np.array([[I, 0, I, 0, 0], [0, 2 * J, 0, 0, 0], [I, 0, m * l**2, 0, 0], [0, 0, 0, m, 0], [0, 0, 0, 0, m]])
-    C = np.array([[0, 0, -l * np.cos(phi), -np.sin(theta + phi), np.cos(theta + phi)],
-                  [0, 0, l * np.cos(phi), -np.sin(theta - phi), np.cos(theta - phi)]])
-    dC_dphi = np.array([[0, 0, l * np.sin(phi), -np.cos(theta + phi), -np.sin(theta + phi)],
-                        [0, 0, -l * np.sin(phi), np.cos(theta - phi), np.sin(theta - phi)]])
-    dC_dtheta = np.array([[0, 0, 0, -np.cos(theta + phi), -np.sin(theta + phi)],
-                          [0, 0, 0, -np.cos(theta - phi), -np.sin(theta - phi)]])
+    C = np.array(
+        [
+            [0, 0, -l * np.cos(phi), -np.sin(theta + phi), np.cos(theta + phi)],
+            [0, 0, l * np.cos(phi), -np.sin(theta - phi), np.cos(theta - phi)],
+        ]
+    )
+    dC_dphi = np.array(
+        [
+            [0, 0, l * np.sin(phi), -np.cos(theta + phi), -np.sin(theta + phi)],
+            [0, 0, -l * np.sin(phi), np.cos(theta - phi), np.sin(theta - phi)],
+        ]
+    )
+    dC_dtheta = np.array(
+        [[0, 0, 0, -np.cos(theta + phi), -np.sin(theta + phi)], [0, 0, 0, -np.cos(theta - phi), -np.sin(theta - phi)]]
+    )
     C_dot = dC_dphi * q_dot[1] + dC_dtheta * q_dot[2]
     f_psi, f_phi = control(t)
     kkt = np.block([[M, -C.T], [C, np.zeros((2, 2))]])
@@ -72,8 +86,19 @@ def test_car_equations_match_the_unreduced_system():
         theta, sigma, psi_dot = RNG.normal(size=3)
         control = RNG.normal(size=2)
         rho, l = car.wheel_radius, car.axle_distance
-        y = np.array([0.3, theta, 1.0, -2.0, psi_dot, rho * sigma * psi_dot / l,
-                      rho * np.cos(theta) * psi_dot, rho * np.sin(theta) * psi_dot, sigma])
+        y = np.array(
+            [
+                0.3,
+                theta,
+                1.0,
+                -2.0,
+                psi_dot,
+                rho * sigma * psi_dot / l,
+                rho * np.cos(theta) * psi_dot,
+                rho * np.sin(theta) * psi_dot,
+                sigma,
+            ]
+        )
         reference = car_unreduced(car, 0.0, y, lambda t: control)
         ours = np.array(car.continuous_dynamics([theta, 1.0, -2.0, 0.3, sigma, psi_dot], control))
         np.testing.assert_allclose(ours[5], reference[4], rtol=1e-12)  # ψ̈
@@ -93,8 +118,8 @@ def test_snakeboard_equations_3_43_to_3_46_match_the_unreduced_system():
         q, q_dot = np.array([psi, phi, theta, x, y]), np.array([psi_dot, phi_dot, xi[0], *world])
         reference = snakeboard_unreduced(board, 0.0, np.concatenate([q, q_dot]), lambda t: control)
         ours = np.array(board.continuous_dynamics([x, y, theta, psi, phi, mu, psi_dot, phi_dot], control))
-        np.testing.assert_allclose(ours[[2, 0, 1]], q_dot[2:], rtol=1e-12)       # (3.43)
-        np.testing.assert_allclose(ours[6:], reference[5:7], rtol=1e-10)          # (3.45), (3.46)
+        np.testing.assert_allclose(ours[[2, 0, 1]], q_dot[2:], rtol=1e-12)  # (3.43)
+        np.testing.assert_allclose(ours[6:], reference[5:7], rtol=1e-10)  # (3.45), (3.46)
         # (3.44): μ̇₁ against d/dt⟨∂ℓ/∂ξ, e₁(r)⟩ along the unreduced solution (central difference).
         eps = 1e-6
 
@@ -118,9 +143,13 @@ def car_error(h, T=3.0, alpha=0.5):
     for k in range(int(round(T / h))):
         state = car.step(state, CAR_CONTROL((k + alpha) * h))
     rho, l = car.wheel_radius, car.axle_distance
-    y0 = np.array([0.0, 0.2, 1.0, -1.0, 8.0, rho * 0.3 * 8.0 / l, rho * np.cos(0.2) * 8.0, rho * np.sin(0.2) * 8.0, 0.3])
+    y0 = np.array(
+        [0.0, 0.2, 1.0, -1.0, 8.0, rho * 0.3 * 8.0 / l, rho * np.cos(0.2) * 8.0, rho * np.sin(0.2) * 8.0, 0.3]
+    )
     y = integrate(lambda t, y_: car_unreduced(car, t, y_, CAR_CONTROL), y0, T)
-    return max(np.abs(car.configuration(state) - pose(y[1], y[2], y[3])).max(), abs(car.shape_velocity(state)[0] - y[4]))
+    return max(
+        np.abs(car.configuration(state) - pose(y[1], y[2], y[3])).max(), abs(car.shape_velocity(state)[0] - y[4])
+    )
 
 
 def snakeboard_error(h, T=3.0):
@@ -132,8 +161,11 @@ def snakeboard_error(h, T=3.0):
     for k in range(int(round(T / h))):
         state = board.step(state, BOARD_CONTROL((k + 0.5) * h))
     y = integrate(lambda t, y_: snakeboard_unreduced(board, t, y_, BOARD_CONTROL), np.concatenate([q0, v0]), T)
-    return max(np.abs(board.configuration(state) - pose(y[2], y[3], y[4])).max(),
-               np.abs(board.shape_velocity(state) - y[5:7]).max(), np.abs(board.shape(state) - y[:2]).max())
+    return max(
+        np.abs(board.configuration(state) - pose(y[2], y[3], y[4])).max(),
+        np.abs(board.shape_velocity(state) - y[5:7]).max(),
+        np.abs(board.shape(state) - y[:2]).max(),
+    )
 
 
 @pytest.mark.parametrize("error", [car_error, snakeboard_error], ids=["car", "snakeboard"])
@@ -150,16 +182,15 @@ def test_car_alpha_zero_is_first_order():
 
 def test_car_constraints_hold_exactly_along_the_discrete_path():
     car = Car(h=0.05)
-    states = car.simulate(car.initial_state(shape_velocity=[6.0, 0.0]),
-                          [CAR_CONTROL(k * 0.05) for k in range(400)])
+    states = car.simulate(car.initial_state(shape_velocity=[6.0, 0.0]), [CAR_CONTROL(k * 0.05) for k in range(400)])
     rho, l = car.wheel_radius, car.axle_distance
     for a, b in zip(states[:-1], states[1:]):
         step = SE2.log(SE2.inverse(car.configuration(a)) @ car.configuration(b))  # h·(ω, v, v⊥)
         d_psi = car.shape(b)[0] - car.shape(a)[0]
         sigma_mid = (car.shape(a)[1] + car.shape(b)[1]) / 2
-        assert abs(step[2]) < 1e-12                                       # no side slip
-        assert abs(step[1] - rho * d_psi) < 1e-12                         # rolling
-        assert abs(step[0] - rho / l * sigma_mid * d_psi) < 1e-12        # steering
+        assert abs(step[2]) < 1e-12  # no side slip
+        assert abs(step[1] - rho * d_psi) < 1e-12  # rolling
+        assert abs(step[0] - rho / l * sigma_mid * d_psi) < 1e-12  # steering
 
 
 def test_snakeboard_momentum_is_conserved_with_steering_locked():
@@ -242,7 +273,7 @@ def test_discrete_momentum_map_changes_as_proposition_6_says():
     board, integrator, history, segments = generic_snakeboard_run(0.02, T=1.0)
     model, h = board.model(), 0.02
     local, spatial = [], []
-    for (g, r, _, _), (u, w, xi) in zip(history[:-1], segments):
+    for (g, r, _, _), (u, _w, xi) in zip(history[:-1], segments):
         mu = model.mass_matrix(r + 0.5 * h * u)[2:] @ np.concatenate([u, xi])
         J_loc = SE2.dexp_inv(h * xi).T @ mu
         local.append(J_loc @ model.symmetry_basis(r)[:, 0])

@@ -82,8 +82,15 @@ def test_exp_and_cay_optima_converge_to_each_other():
 
 def test_free_final_time_respects_its_bounds_and_trades_effort_for_time():
     body = RigidBody(h=0.05)
-    make = lambda weight: DmocProblem(body, 16, start=(np.eye(3), np.zeros(3)), goal=(GOAL, np.zeros(3)),
-                                      duration=(0.5, 4.0), time_weight=weight, control_bounds=(-40, 40))
+    make = lambda weight: DmocProblem(
+        body,
+        16,
+        start=(np.eye(3), np.zeros(3)),
+        goal=(GOAL, np.zeros(3)),
+        duration=(0.5, 4.0),
+        time_weight=weight,
+        control_bounds=(-40, 40),
+    )
     slow, fast = make(0.0), make(50.0)
     slow_solution, fast_solution = slow.solve("snopt"), fast.solve("snopt")
     check_solution(slow, slow_solution)
@@ -110,8 +117,13 @@ def test_underactuated_helicopter_hovers_to_a_nearby_point():
     heli = Helicopter(h=0.2)
     goal = np.eye(4)
     goal[:3, 3] = [1.0, 0.0, 0.5]
-    problem = DmocProblem(heli, 12, start=(np.eye(4), np.zeros(6)), goal=(goal, np.zeros(6)),
-                          control_bounds=([0, -5, -0.5, -0.5], [20, 5, 0.5, 0.5]))
+    problem = DmocProblem(
+        heli,
+        12,
+        start=(np.eye(4), np.zeros(6)),
+        goal=(goal, np.zeros(6)),
+        control_bounds=([0, -5, -0.5, -0.5], [20, 5, 0.5, 0.5]),
+    )
     solution = problem.solve("snopt")
     check_solution(problem, solution)
     record = problem.record(solution, "test")
@@ -128,8 +140,14 @@ def test_infeasible_requests_fail_cleanly():
         assert solution.max_constraint_violation > 1e-3
     # An unreachable free-time window: too little time with bounded torque.
     body = RigidBody(h=0.01)
-    hurried = DmocProblem(body, 12, start=(np.eye(3), np.zeros(3)), goal=(GOAL, np.zeros(3)), duration=(0.01, 0.02),
-                          control_bounds=(-1.0, 1.0))
+    hurried = DmocProblem(
+        body,
+        12,
+        start=(np.eye(3), np.zeros(3)),
+        goal=(GOAL, np.zeros(3)),
+        duration=(0.01, 0.02),
+        control_bounds=(-1.0, 1.0),
+    )
     solution = hurried.solve("snopt")
     assert not solution.success and "SNOPT" in solution.status
 
@@ -232,7 +250,10 @@ def test_drake_trajectories_and_the_zero_order_hold_in_a_simulation():
         assert np.abs(pose.GetPose(trajectory.time[k]).rotation().matrix() - trajectory.g[k]).max() < 1e-9
     controls = trajectory.controls_piecewise()
     for k in range(16):
-        assert np.abs(controls.value(trajectory.time[k] + 0.3 * trajectory.h).ravel() - trajectory.controls[k]).max() < 1e-12
+        assert (
+            np.abs(controls.value(trajectory.time[k] + 0.3 * trajectory.h).ravel() - trajectory.controls[k]).max()
+            < 1e-12
+        )
     # The LeafSystem samples its control port at t_k and holds it: with the zero-order hold it lands on the goal.
     builder = DiagramBuilder()
     body = builder.AddSystem(RigidBody(h=trajectory.h))
@@ -345,8 +366,12 @@ def test_prop2_jacobian_is_the_derivative_of_its_residual(map):
     xi = kinematic_guess(indirect, "quadratic")[1] + 0.1 * np.random.default_rng(0).normal(size=(8, 3))
     J = indirect.jacobian(xi)
     step = 1e-6
-    numeric = np.array([(indirect.residual(xi.ravel() + step * e) - indirect.residual(xi.ravel() - step * e)) / (2 * step)
-                        for e in np.eye(xi.size)]).T
+    numeric = np.array(
+        [
+            (indirect.residual(xi.ravel() + step * e) - indirect.residual(xi.ravel() - step * e)) / (2 * step)
+            for e in np.eye(xi.size)
+        ]
+    ).T
     assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
 
 
@@ -356,13 +381,17 @@ def test_direct_and_indirect_give_the_same_optimum(map):
 
     goal = SO3.exp(np.array([0.6, 0.9, -0.7]))
     direct = nodal_problem(N=24, map=map, goal=goal).solve("ipopt")
-    indirect = FullyActuatedIndirect(RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))).solve()
+    indirect = FullyActuatedIndirect(
+        RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))
+    ).solve()
     assert direct.success and indirect.success, (direct.status, indirect.status)
     assert indirect.cost == pytest.approx(direct.cost, rel=1e-8)
     assert np.abs(indirect.trajectory.xi - direct.trajectory.xi).max() < 1e-5
     assert np.abs(indirect.trajectory.controls - direct.trajectory.controls).max() < 1e-4
     # The direct optimum is a root of Prop. 2's conditions, and the indirect one re-simulates to the goal.
-    residual = FullyActuatedIndirect(RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))).residual(direct.trajectory.xi)
+    residual = FullyActuatedIndirect(
+        RigidBody(h=1 / 24, map=map), 24, (np.eye(3), np.zeros(3)), (goal, np.zeros(3))
+    ).residual(direct.trajectory.xi)
     assert np.abs(residual).max() < 1e-6
     g, nu = indirect.trajectory.resimulate(RigidBody(h=1 / 24, map=map), np.zeros(3))
     assert np.abs(g[-1] - goal).max() < 1e-9 and np.abs(nu[-1]).max() < 1e-9
@@ -431,7 +460,9 @@ def test_sub_riemannian_arguments():
         boat_problem(N=4, velocity_subspace=np.array([[1.0, 2.0], [0.0, 0.0], [0.0, 0.0]]))
     boat = Boat()
     with pytest.raises(ValueError, match="not in the velocity_subspace"):
-        DmocProblem(boat, 4, (np.eye(3), np.array([0.0, 0.0, 1.0])), (boat_goal(), np.zeros(3)), velocity_subspace=NO_SWAY)
+        DmocProblem(
+            boat, 4, (np.eye(3), np.array([0.0, 0.0, 1.0])), (boat_goal(), np.zeros(3)), velocity_subspace=NO_SWAY
+        )
 
 
 # ---------------------------------------------------------------------- Prop. 3
@@ -449,7 +480,9 @@ def test_prop3_jacobian_is_the_derivative_of_its_residual(map):
     z = indirect.initial_unknowns() + 0.01 * np.random.default_rng(1).normal(size=17 * 3)
     J = indirect.jacobian(z)
     step = 1e-6
-    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    numeric = np.array(
+        [(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]
+    ).T
     assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
 
 
@@ -463,7 +496,9 @@ def test_prop3_and_the_direct_method_give_the_same_boat_optimum(map):
     z = np.concatenate([direct.trajectory.xi.ravel(), -duals.ravel()])
     assert np.abs(indirect.residual(z)).max() < 1e-6
     # Newton started nearby (ζ from the controls only: its null-space part unknown) returns to it.
-    nearby = np.concatenate([direct.trajectory.xi.ravel(), (direct.trajectory.controls @ np.linalg.pinv(indirect.B)).ravel()])
+    nearby = np.concatenate(
+        [direct.trajectory.xi.ravel(), (direct.trajectory.controls @ np.linalg.pinv(indirect.B)).ravel()]
+    )
     solution = indirect.solve(initial_guess=nearby)
     assert solution.success, solution.status
     assert solution.cost == pytest.approx(direct.cost, rel=1e-8)
@@ -503,8 +538,12 @@ def _helicopter_problems(N=12, T=3.0):
     goal = np.eye(4)
     goal[:3, 3] = [3.0, 1.0, 0.5]
     ends = ((np.eye(4), np.zeros(6)), (goal, np.zeros(6)))
-    return helicopter, goal, UnderactuatedIndirect(helicopter, N, *ends, duration=T), DmocProblem(
-        helicopter, N, *ends, duration=T, force_rule="nodal")
+    return (
+        helicopter,
+        goal,
+        UnderactuatedIndirect(helicopter, N, *ends, duration=T),
+        DmocProblem(helicopter, N, *ends, duration=T, force_rule="nodal"),
+    )
 
 
 def test_helicopter_covector_derivatives_are_the_derivatives_of_the_covectors():
@@ -532,7 +571,9 @@ def test_prop3_with_control_parameters_is_the_direct_helicopter_optimum():
     assert np.abs(indirect.residual(z)).max() < 1e-3 * scale
     J = indirect.jacobian(z)
     step = 1e-6
-    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    numeric = np.array(
+        [(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]
+    ).T
     assert np.abs(J - numeric).max() < 1e-5 * np.abs(J).max()  # every block: ξ, ζ and φ
     polished = indirect.solve(initial_guess=z)
     assert polished.success and polished.iterations <= 3, polished.status
@@ -562,9 +603,13 @@ def test_prop4_sub_riemannian_indirect_matches_the_direct_method(map):
     indirect = UnderactuatedIndirect(boat, 16, *ends, velocity_subspace=NO_SWAY)
     z = indirect.initial_unknowns() + 0.01 * np.random.default_rng(2).normal(size=16 * 3 + 17 * 2)
     J, step = indirect.jacobian(z), 1e-6
-    numeric = np.array([(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]).T
+    numeric = np.array(
+        [(indirect.residual(z + step * e) - indirect.residual(z - step * e)) / (2 * step) for e in np.eye(len(z))]
+    ).T
     assert np.abs(J - numeric).max() < 1e-6 * np.abs(J).max()
-    direct = DmocProblem(boat, 16, *ends, force_rule="nodal", velocity_subspace=NO_SWAY).solve("ipopt", solver_options={"tol": 1e-12})
+    direct = DmocProblem(boat, 16, *ends, force_rule="nodal", velocity_subspace=NO_SWAY).solve(
+        "ipopt", solver_options={"tol": 1e-12}
+    )
     solution = indirect.solve()
     assert direct.success and solution.success, (direct.status, solution.status)
     assert solution.cost == pytest.approx(direct.cost, rel=1e-8)

@@ -23,7 +23,9 @@ def test_every_package_is_listed():
     assert shipped <= {pattern.lstrip("*") for pattern in data}
     libraries = ROOT / "dgmc_drake" / "planning" / "libraries"
     shipped = {path.suffix for path in libraries.iterdir() if path.is_file() and path.suffix != ".py"}
-    assert shipped == {".json"} and shipped <= {p.lstrip("*") for p in config["package-data"]["dgmc_drake.planning.libraries"]}
+    assert shipped == {".json"} and shipped <= {
+        p.lstrip("*") for p in config["package-data"]["dgmc_drake.planning.libraries"]
+    }
 
 
 def test_shipped_primitive_libraries_match_the_default_models():
@@ -36,6 +38,10 @@ def test_shipped_primitive_libraries_match_the_default_models():
 
     for model in (PointMassModel(), CarModel(), HelicopterModel()):
         stored = json.loads((FOLDER / f"{model.name}.json").read_text())
-        expected = library_key(model, SETTINGS["coasting_steps"], SETTINGS["coasting_levels"], SETTINGS["seeds"], SETTINGS["solver"])
-        assert stored["key"] == expected, f"{model.name}.json is stale: rebuild with python -m dgmc_drake.planning.libraries {model.name}"
+        expected = library_key(
+            model, SETTINGS["coasting_steps"], SETTINGS["coasting_levels"], SETTINGS["seeds"], SETTINGS["solver"]
+        )
+        assert stored["key"] == expected, (
+            f"{model.name}.json is stale: rebuild with python -m dgmc_drake.planning.libraries {model.name}"
+        )
         assert not stored["failed"]

@@ -11,9 +11,9 @@ import json
 import numpy as np
 import pytest
 import trimesh
-
 from clearance_check import clearance as trimesh_clearance
 from clearance_check import obstacle_mesh
+
 from dgmc_drake.geometry import load_scene
 from dgmc_drake.geometry.world import SceneWorld
 from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel, PrimitiveLibrary, build_library, library_key
@@ -27,7 +27,9 @@ def _rz(a):
 
 
 # ---------------------------------------------------------------------------------------------- trims
-@pytest.mark.parametrize("v, omega_deg, roll_deg, collective", [((15, 0, 0), 30, -53.19, 5.89), ((10, 0, 0), 15, -15.48, 9.45)])
+@pytest.mark.parametrize(
+    "v, omega_deg, roll_deg, collective", [((15, 0, 0), 30, -53.19, 5.89), ((10, 0, 0), 15, -15.48, 9.45)]
+)
 def test_helicopter_trim_reproduces_the_thesis_numbers(v, omega_deg, roll_deg, collective):
     trim = Helicopter().trim(v, np.radians(omega_deg))
     assert np.degrees(trim.roll) == pytest.approx(roll_deg, abs=0.01)
@@ -44,9 +46,16 @@ def test_helicopter_trim_with_sideways_velocity_pitches():
     assert trim.roll == pytest.approx(-np.arcsin(5 * 0.5 / (9.81 * np.cos(trim.pitch))), rel=1e-12)
 
 
-@pytest.mark.parametrize("v, omega, message", [((0, 20, 0), 0.5, "v_y omega_z"), ((20, 0, 0), 0.5, "v_x omega_z"),
-                                               ((1, 2), 0.1, "3-vector"), ((1, 0, np.nan), 0.1, "3-vector"),
-                                               ((1, 0, 0), "fast", "omega_z")])
+@pytest.mark.parametrize(
+    "v, omega, message",
+    [
+        ((0, 20, 0), 0.5, "v_y omega_z"),
+        ((20, 0, 0), 0.5, "v_x omega_z"),
+        ((1, 2), 0.1, "3-vector"),
+        ((1, 0, np.nan), 0.1, "3-vector"),
+        ((1, 0, 0), "fast", "omega_z"),
+    ],
+)
 def test_helicopter_trim_refuses_infeasible_and_bad_requests(v, omega, message):
     with pytest.raises(ValueError, match=message):
         Helicopter().trim(v, omega)
@@ -67,10 +76,14 @@ def test_continuous_trim_is_a_relative_equilibrium_of_the_continuous_model(v, om
         g_dot, xi_dot = helicopter.continuous_dynamics(g, trim.xi, trim.controls)
         assert np.abs(xi_dot).max() < 1e-10
         # the rotation moves along the orbit: Ṙ = ω_z ẑ × R
-        assert np.allclose(g_dot[:3, :3], omega * np.cross(np.eye(3)[2], g[:3, :3], axisa=0, axisb=0, axisc=0), atol=1e-12)
+        assert np.allclose(
+            g_dot[:3, :3], omega * np.cross(np.eye(3)[2], g[:3, :3], axisa=0, axisb=0, axisc=0), atol=1e-12
+        )
 
 
-@pytest.mark.parametrize("v, omega", [((15, 0, 0), np.radians(30)), ((3, 0, 1.5), 0.5), ((0, 0, 0), -0.5), ((6, 0, 0), 0.0)])
+@pytest.mark.parametrize(
+    "v, omega", [((15, 0, 0), np.radians(30)), ((3, 0, 1.5), 0.5), ((0, 0, 0), -0.5), ((6, 0, 0), 0.0)]
+)
 def test_discrete_trim_is_steady_under_the_vehicle_integrator(v, omega):
     helicopter = Helicopter(h=0.1)
     trim = helicopter.trim(v, omega, model="discrete")
@@ -104,7 +117,15 @@ def test_car_trims_are_steady_forward_and_reverse():
         states = model.simulate(trim.state, np.tile(trim.controls, (40, 1)))
         assert np.abs(states[:, 9:] - trim.state[9:])[:, [0, 1, 2, 4, 5, 6]].max() < 1e-12, trim.name
     names = {t.name for t in model.trims()}
-    assert {"forward_left", "forward_right", "reverse_left", "reverse_right", "forward_straight", "reverse_straight", "rest"} <= names
+    assert {
+        "forward_left",
+        "forward_right",
+        "reverse_left",
+        "reverse_right",
+        "forward_straight",
+        "reverse_straight",
+        "rest",
+    } <= names
 
 
 # ---------------------------------------------------------------------------------------------- library
@@ -126,7 +147,7 @@ def test_library_primitives_are_steps_of_the_integrator_and_compatible(point_mas
         assert np.abs(again - p.states).max() < 1e-12
         # the end is the end trim's reference placed by the displacement
         assert np.abs(model.place(p.displacement, library.trims[p.end].state) - p.states[-1]).max() < 1e-9
-        assert p.cost == pytest.approx(model.h * (np.sum(p.controls ** 2) + model.time_weight * p.steps))
+        assert p.cost == pytest.approx(model.h * (np.sum(p.controls**2) + model.time_weight * p.steps))
     # coasting times τ_min 2^i
     coasts = sorted(p.steps for p in library.primitives if p.kind == "trim" and p.start == "v0_3")
     assert coasts == [2, 4, 8, 16, 32]
@@ -183,7 +204,9 @@ def bugtrap():
 def _bugtrap_planner(library, world, scene, seed, **options):
     model = library.model
     goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
-    return Planner(library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=seed, margin=0.05, **options)
+    return Planner(
+        library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=seed, margin=0.05, **options
+    )
 
 
 def _independent_check(plan, scene, margin):
@@ -191,7 +214,9 @@ def _independent_check(plan, scene, margin):
     re-simulated by the integrator, the end at rest in the goal region."""
     configurations = plan.configurations
     assert trimesh_clearance(scene, scene.vehicle_geometry, configurations[::2], spacing=0.05) >= margin - 1e-3
-    centres = np.column_stack([configurations[:, 0, -1], configurations[:, 1, -1], np.full(len(configurations), scene.plane_height)])
+    centres = np.column_stack(
+        [configurations[:, 0, -1], configurations[:, 1, -1], np.full(len(configurations), scene.plane_height)]
+    )
     for obstacle in scene.colliding:
         mesh = obstacle_mesh(obstacle)
         assert not np.any(trimesh.proximity.signed_distance(mesh, centres) > 0), obstacle.name
@@ -245,8 +270,14 @@ def test_remembered_collision_answers_change_nothing(point_mass_library, bugtrap
         goal = GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",))
         planner = kind(library, world, model.element(scene.start.configuration[:2, 2]), goal, seed=3, margin=0.05)
         planner.run(max_iterations=300)
-        runs.append(([(n.edge, n.cost, n.alive, n.pose.tobytes()) for n in planner.nodes], planner.history and [c for _, c, _ in planner.history],
-                     planner.collision_checks, planner.collision_cache_hits))
+        runs.append(
+            (
+                [(n.edge, n.cost, n.alive, n.pose.tobytes()) for n in planner.nodes],
+                planner.history and [c for _, c, _ in planner.history],
+                planner.collision_checks,
+                planner.collision_cache_hits,
+            )
+        )
     assert runs[0][:2] == runs[1][:2] and runs[0][1]
     assert runs[0][3] > 0 and runs[1][3] == 0
     assert runs[0][2] < runs[1][2]  # fewer SceneGraph checks
@@ -323,8 +354,9 @@ def test_first_collision_agrees_with_the_clearance_next_to_every_obstacle(name):
     """The broadphase's boxes are tight round box obstacles (1 mm): knots sampled right next to each
     obstacle, where the ball round the vehicle just touches or just misses its box, still get the
     answer of SceneGraph's clearance."""
-    from dgmc_drake.geometry.meshes import shape_mesh
     from scipy.spatial.transform import Rotation
+
+    from dgmc_drake.geometry.meshes import shape_mesh
 
     scene = load_scene(name)
     world = SceneWorld(scene)
@@ -360,7 +392,9 @@ def _random_segment(rng, scene, lower, upper, step):
 
     p = rng.uniform(lower, upper)
     if scene.planar:
-        g = np.array([[np.cos(7 * p[0]), -np.sin(7 * p[0]), p[0]], [np.sin(7 * p[0]), np.cos(7 * p[0]), p[1]], [0, 0, 1.0]])
+        g = np.array(
+            [[np.cos(7 * p[0]), -np.sin(7 * p[0]), p[0]], [np.sin(7 * p[0]), np.cos(7 * p[0]), p[1]], [0, 0, 1.0]]
+        )
         zeta = rng.normal(size=3) * [0.5, step, step]
         A = np.array([[0, -zeta[0], zeta[1]], [zeta[0], 0, zeta[2]], [0, 0, 0]])
     else:
@@ -376,7 +410,8 @@ def _random_segment(rng, scene, lower, upper, step):
 
 HILLS = """name: hills
 obstacles:
-  - {name: hill, type: heightmap, heights: [[0, 0.5, 0, 1], [0.5, 1.5, 0.5, 0], [0, 0.5, 0, 2], [1, 0, 1, 0]], resolution: 2,
+  - {name: hill, type: heightmap, heights: [[0, 0.5, 0, 1], [0.5, 1.5, 0.5, 0], [0, 0.5, 0, 2], \
+[1, 0, 1, 0]], resolution: 2,
      origin: [0, 0], base: -1}
   - {name: post, type: box, size: [0.5, 0.5, 3.0], position: [3.0, 3.0, 1.5]}
 vehicle:
@@ -385,7 +420,9 @@ bounds: {lower: [-1, -1, 0], upper: [7, 7, 3]}
 """
 
 
-@pytest.mark.parametrize("name, tau", [("bugtrap", "exp"), ("parking", "exp"), ("parking", "cay"), ("urban", "cay"), ("hills", "exp")])
+@pytest.mark.parametrize(
+    "name, tau", [("bugtrap", "exp"), ("parking", "exp"), ("parking", "cay"), ("urban", "cay"), ("hills", "exp")]
+)
 def test_first_collision_along_the_path_never_passes_a_segment_that_dips(name, tau, tmp_path):
     """With ``path``, first_collision certifies the whole segment g_k τ(s ζ): never None where 100 samples of the
     segment (scipy's expm, or the Cayley matrix (I − A/2)⁻¹(I + A/2), built here) come below the margin, and
@@ -404,7 +441,11 @@ def test_first_collision_along_the_path_never_passes_a_segment_that_dips(name, t
     n = 3 if scene.planar else 4
     for _ in range(100):
         g, A, _ = _random_segment(rng, scene, lower, upper, 3.0)
-        curve = (lambda s: expm(s * A)) if tau == "exp" else (lambda s: np.linalg.solve(np.eye(n) - s * A / 2, np.eye(n) + s * A / 2))
+        curve = (
+            (lambda s: expm(s * A))
+            if tau == "exp"
+            else (lambda s: np.linalg.solve(np.eye(n) - s * A / 2, np.eye(n) + s * A / 2))
+        )
         path = np.array([g @ curve(s) for s in np.linspace(0, 1, 101)])
         if world.first_collision(path[[0]], 0.0) is not None or world.first_collision(path[[-1]], margin) is not None:
             continue  # ends below the margin: the knot check answers alone
@@ -478,7 +519,9 @@ def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mas
     between = (p[:-1][None] * (1 - s) + p[1:][None] * s).reshape(-1, 2)
     assert min(world.clearance(np.array([[1, 0, x], [0, 1, y], [0, 0, 1.0]])) for x, y in between) >= 0.05 - 1e-6
     # the ends are the plan's: at rest at the start and in the goal
-    assert np.allclose(trajectory.g[0], plan.configurations[0]) and np.allclose(trajectory.g[-1], plan.configurations[-1], atol=1e-6)
+    assert np.allclose(trajectory.g[0], plan.configurations[0]) and np.allclose(
+        trajectory.g[-1], plan.configurations[-1], atol=1e-6
+    )
     # re-simulated by the vehicle's integrator, the controls land on the plan's end at rest
     vehicle = library.model.vehicle
     from dgmc_drake.vehicles import PointMass
@@ -556,9 +599,9 @@ def test_search_filters_match_a_textbook_kalman_filter():
     dt, q, sigma = 0.5, 0.05, 0.3
     F, Q = _cv_matrices(dt, q)
     # an independent derivation of Q for white-noise acceleration (per axis [[dt⁴/4, dt³/2], [dt³/2, dt²]] q)
-    axis = q * np.array([[dt ** 4 / 4, dt ** 3 / 2], [dt ** 3 / 2, dt ** 2]])
+    axis = q * np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]])
     assert np.allclose(Q[np.ix_([0, 2], [0, 2])], axis) and np.allclose(Q[np.ix_([1, 3], [1, 3])], axis)
-    H, R = np.eye(2, 4), sigma ** 2 * np.eye(2)
+    H, R = np.eye(2, 4), sigma**2 * np.eye(2)
     P = np.diag([9.0, 9.0, 0.25, 0.25])
     schedule = [False] * 5 + [True] * 4 + [False] * 6
     reference = P.copy()

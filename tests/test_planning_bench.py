@@ -50,10 +50,12 @@ def test_quick_bench_runs_and_writes_the_tables(tmp_path):
     assert record["goal_rest_tolerance"]["speed_m_s"] == peer.REST_SPEED
     assert set(record["scenes"]) == set(planning.QUICK_SCENES)
     keys = [f"{b:g}" for b in planning.QUICK_BUDGETS]
-    for name, scene in record["scenes"].items():
+    for scene in record["scenes"].values():
         assert scene["library"]["primitives"] > 0 and "build_time_s" in scene["library"]
-        assert {"state_space", "control_bounds", "control_duration_steps", "goal_rest_tolerance"} <= set(scene["ompl_setup"])
-        for planner, data in scene["planners"].items():
+        assert {"state_space", "control_bounds", "control_duration_steps", "goal_rest_tolerance"} <= set(
+            scene["ompl_setup"]
+        )
+        for data in scene["planners"].values():
             assert len(data["runs"]) == planning.QUICK_SEEDS
             summary = data["summary"]
             assert set(summary["success_rate_at_s"]) == set(keys) == set(summary["median_cost_at_s"])
@@ -93,7 +95,9 @@ def test_recheck_catches_claimed_states_and_controls_the_vehicle_cannot_follow(b
     assert good["ok"], good["failed"]
     claimed = states[[0, 3, 6]].copy()
     claimed[1, 2] += 1e-3  # a planner's state 1 mm off the integrator's
-    assert peer.recheck_controls(bugtrap, controls, claimed, [0, 3, 6], start_state=start)["failed"] == ["re-simulation"]
+    assert peer.recheck_controls(bugtrap, controls, claimed, [0, 3, 6], start_state=start)["failed"] == [
+        "re-simulation"
+    ]
     assert "control bounds" in peer.recheck_controls(bugtrap, 2 * controls, start_state=start)["failed"]
 
 
@@ -118,8 +122,16 @@ def test_ompl_paths_on_our_vehicle_pass_the_recheck(bugtrap, planner):
     """OMPL with our integrator, validity check and goal on a short problem (1 m from the goal, inside the
     trap), with any speed counted as rest so that every planner solves it within a second: its path must
     re-simulate exactly and pass every check."""
-    near = peer.Problem("bugtrap-near", bugtrap.scene, bugtrap.world, bugtrap.library, bugtrap.model.element((10.0, 12.0)),
-                        bugtrap.goal, bugtrap.margin, rest_speed=3.0)
+    near = peer.Problem(
+        "bugtrap-near",
+        bugtrap.scene,
+        bugtrap.world,
+        bugtrap.library,
+        bugtrap.model.element((10.0, 12.0)),
+        bugtrap.goal,
+        bugtrap.margin,
+        rest_speed=3.0,
+    )
     ompl_peer = peer.OmplPeer(near, planner, seed=3)
     solutions, attempts, spent = ompl_peer.solve(10.0, restarts=False)
     assert solutions, f"OMPL {planner} found no path in {spent:.1f} s"
@@ -140,14 +152,21 @@ def test_car_and_helicopter_states_round_trip_through_ompl_state_spaces():
 
     box = type("Box", (), {"lower": np.array([-10.0, -10.0, 0.0]), "upper": np.array([10.0, 10.0, 10.0])})
     car = CarModel()
-    encoding = peer._Car(ob, type("P", (), {"model": car, "lower": box.lower[:2], "upper": box.upper[:2]}),
-                         {"steering": 1.0, "wheel_rate": 12.0})
-    x = car.vehicle.initial_state(configuration=car.element((1.0, 2.0), 2.5), shape=(0.0, 0.4), shape_velocity=(7.0, 0.0))
+    encoding = peer._Car(
+        ob,
+        type("P", (), {"model": car, "lower": box.lower[:2], "upper": box.upper[:2]}),
+        {"steering": 1.0, "wheel_rate": 12.0},
+    )
+    x = car.vehicle.initial_state(
+        configuration=car.element((1.0, 2.0), 2.5), shape=(0.0, 0.4), shape_velocity=(7.0, 0.0)
+    )
     s = encoding.space.allocState()
     encoding.write(x, s)
     assert np.abs(encoding.read(s) - x).max() < 1e-12
     helicopter = HelicopterModel()
-    encoding = peer._Helicopter(ob, type("P", (), {"model": helicopter, **vars(box)}), {"body_rate": 1.0, "linear_velocity": 6.0})
+    encoding = peer._Helicopter(
+        ob, type("P", (), {"model": helicopter, **vars(box)}), {"body_rate": 1.0, "linear_velocity": 6.0}
+    )
     rng = np.random.default_rng(0)
     for _ in range(20):
         from scipy.spatial.transform import Rotation

@@ -8,10 +8,10 @@ import json
 import numpy as np
 import pytest
 
+from dgmc_drake.cli import main
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.programs import boat_wind
 from dgmc_drake.vehicles import Boat, Helicopter
-from dgmc_drake.cli import main
 from dgmc_drake.viz.plots import plot_trajectory
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -20,8 +20,14 @@ PNG = b"\x89PNG\r\n\x1a\n"
 @pytest.fixture(scope="module")
 def boat_solution():
     boat = Boat(h=1.0)
-    problem = DmocProblem(boat, 8, start=(np.eye(3), np.zeros(3)), goal=(boat_wind.pose(0.3, 3.0, 1.0), np.zeros(3)),
-                          duration=8.0, control_bounds=(-10.0, 10.0))
+    problem = DmocProblem(
+        boat,
+        8,
+        start=(np.eye(3), np.zeros(3)),
+        goal=(boat_wind.pose(0.3, 3.0, 1.0), np.zeros(3)),
+        duration=8.0,
+        control_bounds=(-10.0, 10.0),
+    )
     solution = problem.solve("snopt")
     assert solution.success
     return problem, solution
@@ -55,11 +61,22 @@ def test_control_parameters_get_their_own_panel():
     N = 4
     g = np.repeat(np.eye(4)[None], N + 1, axis=0)
     g[:, 0, 3] = np.linspace(0.0, 2.0, N + 1)
-    record = {"group": "SE3", "time": np.linspace(0.0, 2.0, N + 1), "configurations": g.reshape(N + 1, -1),
-              "velocities": np.zeros((N, 6)), "controls": np.ones((N, 2)), "control_parameters": np.full((N, 2), 0.1)}
+    record = {
+        "group": "SE3",
+        "time": np.linspace(0.0, 2.0, N + 1),
+        "configurations": g.reshape(N + 1, -1),
+        "velocities": np.zeros((N, 6)),
+        "controls": np.ones((N, 2)),
+        "control_parameters": np.full((N, 2), 0.1),
+    }
     figure = plot_trajectory(record, vehicle=helicopter)
-    assert [axis.get_ylabel() for axis in figure.axes] == ["configuration", "attitude", "body velocity ξ", "controls",
-                                                          "control\nparameters [rad]"]
+    assert [axis.get_ylabel() for axis in figure.axes] == [
+        "configuration",
+        "attitude",
+        "body velocity ξ",
+        "controls",
+        "control\nparameters [rad]",
+    ]
     assert labels(figure)[3] == ["collective", "yaw"] and labels(figure)[4] == ["blade_pitch", "blade_roll"]
 
 
@@ -133,20 +150,30 @@ def test_detection_over_time_against_a_hand_computed_pass():
     assert np.array_equal(probability, np.where(grid >= 4.5, 0.5, 0.0)) and detected.tolist() == [True, False]
     # a second vehicle that reaches particle 1's spot at t = 6 (path held at its end) sees it from then
     late = (np.array([0.0, 6.0]), np.array([[0.0, 10.0], [10.0, 10.0]]))
-    _, probability, detected = detection_over_time([(np.array([0.0]), np.zeros((1, 2))), late], times, particles, 1.0, 8.0)
+    _, probability, detected = detection_over_time(
+        [(np.array([0.0]), np.zeros((1, 2))), late], times, particles, 1.0, 8.0
+    )
     assert probability[grid == 5.0] == 0.5 and probability[grid == 5.5] == 1.0 and detected.all()
 
 
 def test_plot_table_draws_the_median_and_its_band(tmp_path):
     from png_check import assert_plot_png
+
     from dgmc_drake.viz.plots import plot_table
 
-    rows = [{"budget_s": 0.5, "m": 1.0, "lo": 0.5, "hi": 2.0}, {"budget_s": 1.0, "m": None, "lo": None, "hi": None},
-            {"budget_s": 2.0, "m": 3.0, "lo": 2.0, "hi": 4.0}]
-    figure = plot_table(rows, "budget_s", [("value", [("m", "lo", "hi", "median")])], tmp_path / "t.png", xlabel="budget")
+    rows = [
+        {"budget_s": 0.5, "m": 1.0, "lo": 0.5, "hi": 2.0},
+        {"budget_s": 1.0, "m": None, "lo": None, "hi": None},
+        {"budget_s": 2.0, "m": 3.0, "lo": 2.0, "hi": 4.0},
+    ]
+    figure = plot_table(
+        rows, "budget_s", [("value", [("m", "lo", "hi", "median")])], tmp_path / "t.png", xlabel="budget"
+    )
     assert_plot_png(tmp_path / "t.png")
     line = figure.axes[0].lines[0]
-    assert np.allclose(line.get_xdata(), [0.5, 1.0, 2.0]) and np.isnan(line.get_ydata()[1]) and line.get_ydata()[2] == 3.0
+    assert (
+        np.allclose(line.get_xdata(), [0.5, 1.0, 2.0]) and np.isnan(line.get_ydata()[1]) and line.get_ydata()[2] == 3.0
+    )
     assert figure.axes[0].get_xlabel() == "budget" and len(figure.axes[0].collections) == 1  # the quartile band
 
 
@@ -180,5 +207,10 @@ def test_a_figure_that_fails_keeps_the_result_file(tmp_path, capsys, monkeypatch
 def test_a_static_pose_sequence_gets_no_trajectory_plot(tmp_path):
     from dgmc_drake.viz.plots import plot_result
 
-    record = {"program": "quadruped-terrain", "group": "R3xSO2", "time": [0.0, 1.0, 2.0], "configurations": np.zeros((3, 4))}
+    record = {
+        "program": "quadruped-terrain",
+        "group": "R3xSO2",
+        "time": [0.0, 1.0, 2.0],
+        "configurations": np.zeros((3, 4)),
+    }
     assert plot_result(record, tmp_path, "quadruped_terrain") == [] and not list(tmp_path.iterdir())

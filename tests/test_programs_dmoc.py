@@ -85,7 +85,9 @@ def test_so3_reorientation_galerkin_rule_from_the_file(tmp_path):
     integrator = GalerkinIntegrator(SO3, np.diag([1.0, 2.0, 3.0]), record["time"][1], stages=3)
     g, nu = np.eye(3), np.zeros(3)
     for k in range(8):
-        g, nu, _, _ = integrator.step(g, nu, hold_force(lambda g_, x_, c: (c,), integrator.scheme, controls[k], controls[k + 1]))
+        g, nu, _, _ = integrator.step(
+            g, nu, hold_force(lambda g_, x_, c: (c,), integrator.scheme, controls[k], controls[k + 1])
+        )
     assert np.abs(g - so3_reorientation.goal_rotation(5)).max() < 1e-6 and np.abs(nu).max() < 1e-6
     assert main(["run", "so3-reorientation", "--stages", "2"]) == 2  # --stages without the Galerkin rule
 
@@ -104,7 +106,9 @@ def test_so3_monte_carlo_quick_benchmark(tmp_path):
     errors = [row["direct"]["median_terminal_error_rad"] for row in sweep]
     assert errors[0] / errors[1] > 3 and errors[1] / errors[2] > 3  # DMOC's controls: second order
     galerkin, dircol = ([row[m]["median_terminal_error_rad"] for row in sweep] for m in ("galerkin", "dircol"))
-    assert galerkin[0] / galerkin[1] > 30  # the Galerkin rule's: sixth order (8 → 16; 32 sits near the solver's tolerance)
+    assert (
+        galerkin[0] / galerkin[1] > 30
+    )  # the Galerkin rule's: sixth order (8 → 16; 32 sits near the solver's tolerance)
     assert all(a < 0.1 * b for a, b in zip(galerkin, dircol))  # more accurate per knot than DirectCollocation
     from png_check import assert_plot_png
 
@@ -130,8 +134,12 @@ def test_dmoc_speed_quick_benchmark_runs_every_section_against_the_reference(tmp
     from pathlib import Path
 
     root = Path(dmoc_speed.__file__).resolve().parent.parent
-    available = subprocess.run(["git", "-C", str(root), "cat-file", "-e", f"{dmoc_speed.REFERENCE}^{{commit}}"],
-                               capture_output=True).returncode == 0
+    available = (
+        subprocess.run(
+            ["git", "-C", str(root), "cat-file", "-e", f"{dmoc_speed.REFERENCE}^{{commit}}"], capture_output=True
+        ).returncode
+        == 0
+    )
     if available:  # a checkout with the history: the reference ran, in its own process
         assert record["reference"] == dmoc_speed.REFERENCE and methods["reference"]["successes"] == 2
         assert methods["ours"]["max_relative_cost_difference_vs_reference"] < 1e-6
@@ -196,7 +204,7 @@ def test_snakeboard_gait(tmp_path, solver):
     # The continuous reduced equations (3.43)-(3.46) under the same held torques land close by: the
     # discrete optimum is a real maneuver, not an artefact of the discretisation (h = 0.2 s).
     y = np.zeros(8)
-    for k, u in enumerate(controls):
+    for u in controls:
         y = solve_ivp(lambda t, s: board.continuous_dynamics(s, u), (0, board.h), y, rtol=1e-10, atol=1e-12).y[:, -1]
     assert np.hypot(y[0] - 0.5, y[1]) < 0.01 and abs(y[2]) < 0.01  # measured 2.2 mm and 1.2 mrad
     assert np.abs(np.array(record["shape"])[:, 1]).max() <= 1.2 + 1e-6  # the steering bound holds

@@ -4,12 +4,11 @@ clearance recomputed by trimesh (not SceneGraph), the end at rest in the goal re
 
 import numpy as np
 import pytest
-from scipy.linalg import expm, logm
-
 import trimesh
-
 from clearance_check import clearance as trimesh_clearance
 from clearance_check import obstacle_mesh
+from scipy.linalg import expm, logm
+
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import load_scene
 from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
@@ -39,13 +38,19 @@ def _recheck(record, model, scene, margin, spacing=0.05, objective="library"):
     # primitives match to the library's compatibility tolerance)
     mask = np.ones(states.shape[1], bool)
     mask[list(model.cyclic_indices)] = False
-    worst = max(float(np.abs(model.vehicle.step(x, u) - y)[mask].max()) for x, u, y in zip(states[:-1], controls, states[1:]))
+    worst = max(
+        float(np.abs(model.vehicle.step(x, u) - y)[mask].max()) for x, u, y in zip(states[:-1], controls, states[1:])
+    )
     assert worst < 1e-5
     g = states[:, : n * n].reshape(-1, n, n)
     shapes = scene.vehicle_geometry
     if len(shapes) == 1 and shapes[0].type == "sphere" and not np.any(shapes[0].position):
         # a ball: its clearance is the centre's distance to each obstacle (trimesh) less the radius, at every knot
-        centres = np.column_stack([g[:, 0, -1], g[:, 1, -1], np.full(len(g), scene.plane_height)]) if scene.planar else g[:, :3, 3]
+        centres = (
+            np.column_stack([g[:, 0, -1], g[:, 1, -1], np.full(len(g), scene.plane_height)])
+            if scene.planar
+            else g[:, :3, 3]
+        )
         for obstacle in scene.colliding:
             mesh = obstacle_mesh(obstacle)
             _, distance, _ = trimesh.proximity.closest_point(mesh, centres)
@@ -81,17 +86,22 @@ def _recheck(record, model, scene, margin, spacing=0.05, objective="library"):
     # the cost is the effort of the controls (plus the time weight), or the duration
     u = controls[:, model.input_indices]
     if objective != "skip":
-        expected = model.h * len(u) if objective == "time" else model.h * (np.sum(u ** 2) + model.time_weight * len(u))
+        expected = model.h * len(u) if objective == "time" else model.h * (np.sum(u**2) + model.time_weight * len(u))
         assert record["cost"] == pytest.approx(expected, rel=1e-9)
     return g, states
 
 
 def test_bugtrap_point_mass(tmp_path, capsys):
-    code, record = run(tmp_path, "bugtrap", "--max-iterations", "300", "--seed", "1", "--html", str(tmp_path / "bug.html"))
+    code, record = run(
+        tmp_path, "bugtrap", "--max-iterations", "300", "--seed", "1", "--html", str(tmp_path / "bug.html")
+    )
     assert code == 0 and record["success"], record["status"]
     scene = load_scene("bugtrap")
     g, states = _recheck(record, PointMassModel(), scene, 0.05)
-    assert np.linalg.norm(g[-1][:2, 2] - scene.goal.configuration[:2, 2]) <= 0.6 + 1e-9 and np.abs(states[-1, 9:]).max() < 1e-9
+    assert (
+        np.linalg.norm(g[-1][:2, 2] - scene.goal.configuration[:2, 2]) <= 0.6 + 1e-9
+        and np.abs(states[-1, 9:]).max() < 1e-9
+    )
     assert np.allclose(g[0][:2, 2], scene.start.configuration[:2, 2])
     costs = [h["cost"] for h in record["history"]]
     assert costs == sorted(costs, reverse=True) and record["cost"] == pytest.approx(costs[-1])
@@ -102,7 +112,9 @@ def test_bugtrap_point_mass(tmp_path, capsys):
 
 
 def test_bugtrap_car(tmp_path):
-    code, record = run(tmp_path, "bugtrap", "--vehicle", "car", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0")
+    code, record = run(
+        tmp_path, "bugtrap", "--vehicle", "car", "--max-iterations", "20000", "--cost-target", "1e9", "--seed", "0"
+    )
     assert code == 0 and record["success"], record["status"]
     scene = load_scene("bugtrap")
     g, states = _recheck(record, CarModel(), scene, 0.05)
@@ -152,8 +164,6 @@ def test_moving_goal_is_intercepted(tmp_path):
     assert costs == sorted(costs, reverse=True)
 
 
-
-
 def _raster_coverage(scene, sensors, radius, spacing=0.2):
     """The area of grid cells whose centre some sensor sees: within the radius, and the segment from
     the sensor not crossing an obstacle's interior (shapely predicates, not the planner's rays)."""
@@ -178,7 +188,7 @@ def _raster_coverage(scene, sensors, radius, spacing=0.2):
             line = LineString([tuple(s), tuple(q)])
             if not any(line.intersects(i) for i in interiors):
                 seen[k] = True
-    return float(seen.sum() * spacing ** 2)
+    return float(seen.sum() * spacing**2)
 
 
 def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
@@ -198,10 +208,10 @@ def test_coverage_area_is_rechecked_on_a_raster(tmp_path):
     # covered area, never shrinking
     along = record["area_along_path"]
     assert along["time_s"][0] == 0.0 and along["time_s"][-1] == pytest.approx(record["duration_s"])
-    assert np.all(np.diff(along["area"]) >= -1e-9) and along["area"][-1] == pytest.approx(record["covered_area"], rel=1e-9)
+    assert np.all(np.diff(along["area"]) >= -1e-9) and along["area"][-1] == pytest.approx(
+        record["covered_area"], rel=1e-9
+    )
     assert along["area"][0] == pytest.approx(_raster_coverage(scene, sensors[:1], 3.0), rel=0.03)
-
-
 
 
 def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
@@ -234,9 +244,9 @@ def test_target_search_detection_is_rechecked_from_the_file(tmp_path):
     assert record["detection_probability"] == pytest.approx(seen.mean())
 
 
-
-
-@pytest.mark.parametrize("name, key", [("moving-goal", "median_t_f"), ("coverage", "median_area"), ("target-search", "median_probability")])
+@pytest.mark.parametrize(
+    "name, key", [("moving-goal", "median_t_f"), ("coverage", "median_area"), ("target-search", "median_probability")]
+)
 def test_task_benches_run_quickly(tmp_path, name, key):
     import json
 
@@ -252,19 +262,27 @@ def test_task_benches_run_quickly(tmp_path, name, key):
     assert_plot_png(png)
 
 
-@pytest.mark.parametrize("command, program, arguments, message", [
-    ("run", "bugtrap", ["--time-budget", "0"], "--time-budget"), ("run", "bugtrap", ["--margin", "-1"], "--margin"),
-    ("run", "bugtrap", ["--max-nodes", "0"], "--max-nodes"), ("run", "bugtrap", ["--scene", "canyon"], "planar"),
-    ("run", "moving-goal", ["--radius", "0"], "--radius"), ("run", "moving-goal", ["--target", "nothing"], "nothing"),
-    ("run", "moving-goal", ["--target", "block_s"], "waypoints"),
-    ("run", "coverage", ["--sensor-radius", "0"], "--sensor-radius"), ("run", "coverage", ["--horizon", "-5"], "--horizon"),
-    ("run", "coverage", ["--horizon", "0.05"], "shorter than the shortest primitive"),
-    ("run", "target-search", ["--particles", "0"], "empty particle set"),
-    ("run", "target-search", ["--sensor-radius", "0"], "--sensor-radius"),
-    ("run", "target-search", ["--horizon", "0.05"], "shorter than the shortest primitive"),
-    ("run", "target-search", ["--vehicles", "0"], "--vehicles"),
-    ("bench", "coverage", ["--budgets", "1,x"], "--budgets"), ("bench", "moving-goal", ["--seeds", "0"], "--seeds"),
-])
+@pytest.mark.parametrize(
+    "command, program, arguments, message",
+    [
+        ("run", "bugtrap", ["--time-budget", "0"], "--time-budget"),
+        ("run", "bugtrap", ["--margin", "-1"], "--margin"),
+        ("run", "bugtrap", ["--max-nodes", "0"], "--max-nodes"),
+        ("run", "bugtrap", ["--scene", "canyon"], "planar"),
+        ("run", "moving-goal", ["--radius", "0"], "--radius"),
+        ("run", "moving-goal", ["--target", "nothing"], "nothing"),
+        ("run", "moving-goal", ["--target", "block_s"], "waypoints"),
+        ("run", "coverage", ["--sensor-radius", "0"], "--sensor-radius"),
+        ("run", "coverage", ["--horizon", "-5"], "--horizon"),
+        ("run", "coverage", ["--horizon", "0.05"], "shorter than the shortest primitive"),
+        ("run", "target-search", ["--particles", "0"], "empty particle set"),
+        ("run", "target-search", ["--sensor-radius", "0"], "--sensor-radius"),
+        ("run", "target-search", ["--horizon", "0.05"], "shorter than the shortest primitive"),
+        ("run", "target-search", ["--vehicles", "0"], "--vehicles"),
+        ("bench", "coverage", ["--budgets", "1,x"], "--budgets"),
+        ("bench", "moving-goal", ["--seeds", "0"], "--seeds"),
+    ],
+)
 def test_planning_programs_reject_bad_input(command, program, arguments, message, capsys):
     assert main([command, program, *arguments]) == 2
     assert message in capsys.readouterr().err

@@ -3,16 +3,15 @@ controls re-simulated by the vehicle's integrator, clearance recomputed by trime
 
 import numpy as np
 import pytest
+from clearance_check import clearance as trimesh_clearance
 from scipy.linalg import expm
 
 from dgmc_drake.cli import main
 from dgmc_drake.geometry import load_scene
-from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.lie import SE3
+from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.results import read_result
 from dgmc_drake.vehicles import Helicopter
-
-from clearance_check import clearance as trimesh_clearance
 
 
 def run(tmp_path, *arguments):
@@ -112,12 +111,17 @@ def test_boat_wind_through_buoys(tmp_path):
     assert record["resimulation_error"] < 1e-6 and record["scene"] == "buoys"
     # the buoys are spheres centred on the water line: the hull's clearance is the exact distance from its
     # rectangle to each buoy's disk in the plane, at the knots and along the whole path (--between-knots 4, the
-    # default): the boat's Cayley segments g_k cay(s A_k), A_k = 2(Δ − I)(Δ + I)⁻¹ from Δ = g_k⁻¹ g_{k+1}, 16 points each
+    # default): the boat's Cayley segments g_k cay(s A_k), A_k = 2(Δ − I)(Δ + I)⁻¹ from Δ = g_k⁻¹ g_{k+1}, 16 points
+    # each
     half = np.asarray(scene.vehicle_geometry[0].params["size"][:2]) / 2
 
     def exact(poses):
-        return min(np.linalg.norm(np.maximum(np.abs(c[:2, :2].T @ (np.asarray(b.shape.position[:2]) - c[:2, 2])) - half, 0))
-                   - b.shape.params["radius"] for c in poses for b in scene.colliding)
+        return min(
+            np.linalg.norm(np.maximum(np.abs(c[:2, :2].T @ (np.asarray(b.shape.position[:2]) - c[:2, 2])) - half, 0))
+            - b.shape.params["radius"]
+            for c in poses
+            for b in scene.colliding
+        )
 
     assert record["min_clearance"] >= 0.3 - 1e-6 and abs(exact(g) - record["min_clearance"]) < 1e-9
     assert record["between_knots"] == 4

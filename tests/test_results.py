@@ -14,8 +14,13 @@ def minimal_record():
 
 
 def test_numpy_values_become_json(tmp_path):
-    record = minimal_record() | {"time": np.linspace(0, 1, 3), "N": np.int64(2), "cost": np.float64(np.nan),
-                                 "success": np.bool_(True), "configurations": np.eye(3)[None]}
+    record = minimal_record() | {
+        "time": np.linspace(0, 1, 3),
+        "N": np.int64(2),
+        "cost": np.float64(np.nan),
+        "success": np.bool_(True),
+        "configurations": np.eye(3)[None],
+    }
     path = tmp_path / "out" / "result.json"
     results.write_result(path, record)
     loaded = results.read_result(path)

@@ -56,9 +56,11 @@ def test_dcay_inv_and_cay_formulas_match_dgmc():
 def test_casadi_peer_solves_our_problem_to_our_cost(ours, casadi_solution):
     assert ours.success, ours.status
     assert casadi_solution.success, casadi_solution.status
-    print(f"\nN = {N}: CasADi cost {casadi_solution.cost:.12g} ({casadi_solution.iterations} it, "
-          f"{1e3 * casadi_solution.solve_time_s:.1f} ms), ours {ours.cost:.12g} ({ours.iterations} it, "
-          f"{1e3 * ours.solve_time_s:.1f} ms)")
+    print(
+        f"\nN = {N}: CasADi cost {casadi_solution.cost:.12g} ({casadi_solution.iterations} it, "
+        f"{1e3 * casadi_solution.solve_time_s:.1f} ms), ours {ours.cost:.12g} ({ours.iterations} it, "
+        f"{1e3 * ours.solve_time_s:.1f} ms)"
+    )
     assert casadi_solution.cost == pytest.approx(ours.cost, rel=1e-6)
     # Same problem, same local optimum: the trajectories agree too.
     trajectory = ours.trajectory
@@ -97,8 +99,10 @@ def test_direct_collocation_solves_and_resimulates_accurately(dircol, casadi_sol
     angle_dircol, rate_dircol = peers.terminal_orientation_error(J, GOAL, dircol.details["control"], T)
     dmoc_control = peers.zero_order_hold(casadi_solution.details["u"], T)
     angle_dmoc, rate_dmoc = peers.terminal_orientation_error(J, GOAL, dmoc_control, T)
-    print(f"\nN = {N} re-simulated terminal error: DirCol {angle_dircol:.3g} rad, |ω| {rate_dircol:.3g}; "
-          f"DMOC (zero-order hold) {angle_dmoc:.3g} rad, |ω| {rate_dmoc:.3g}")
+    print(
+        f"\nN = {N} re-simulated terminal error: DirCol {angle_dircol:.3g} rad, |ω| {rate_dircol:.3g}; "
+        f"DMOC (zero-order hold) {angle_dmoc:.3g} rad, |ω| {rate_dmoc:.3g}"
+    )
     assert np.isfinite(angle_dircol) and angle_dircol < 1e-4 and rate_dircol < 1e-4
     # Our midpoint rule is second order (Hermite–Simpson is fourth): a few 1e-2 rad at N = 16.
     assert 1e-3 < angle_dmoc < 0.1

@@ -46,7 +46,11 @@ VEHICLES = {
 
 def random_state(vehicle, rng):
     group = vehicle.group
-    return group.exp(rng.normal(size=group.dim)), rng.normal(size=group.dim), rng.normal(size=len(vehicle.control_names))
+    return (
+        group.exp(rng.normal(size=group.dim)),
+        rng.normal(size=group.dim),
+        rng.normal(size=len(vehicle.control_names)),
+    )
 
 
 @pytest.mark.parametrize("name", sorted(VEHICLES))
@@ -120,18 +124,48 @@ def boat_goal():
 
 
 PROBLEMS = {
-    "midpoint-boat": lambda t: DmocProblem(Boat(wind=(0.5, -0.3), h=0.5), 10, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)), **t),
-    "midpoint-helicopter": lambda t: DmocProblem(Helicopter(), 9, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.5, 3, 1, 2]), np.zeros(6)), **t),
-    "midpoint-boat-keel": lambda t: DmocProblem(Boat(h=0.5), 10, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)),
-                                                velocity_subspace=np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]), **t),
-    "nodal-calm-boat": lambda t: DmocProblem(Boat(damping=np.zeros((3, 3)), wind=(0.5, -0.3), h=0.5), 10, (np.eye(3), np.zeros(3)),
-                                             (boat_goal(), np.zeros(3)), force_rule="nodal", **t),
-    "nodal-helicopter": lambda t: DmocProblem(Helicopter(), 9, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.5, 3, 1, 2]), None),
-                                              force_rule="nodal", **t),
-    "galerkin-boat": lambda t: DmocProblem(Boat(wind=(0.5, -0.3), h=0.5), 10, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)),
-                                           force_rule="galerkin", **t),
-    "galerkin-rigid-body-exp": lambda t: DmocProblem(RigidBody(map="exp"), 10, (np.eye(3), np.zeros(3)),
-                                                     (SO3.exp([1.0, -0.5, 2.0]), np.zeros(3)), force_rule="galerkin", stages=2, **t),
+    "midpoint-boat": lambda t: DmocProblem(
+        Boat(wind=(0.5, -0.3), h=0.5), 10, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)), **t
+    ),
+    "midpoint-helicopter": lambda t: DmocProblem(
+        Helicopter(), 9, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.5, 3, 1, 2]), np.zeros(6)), **t
+    ),
+    "midpoint-boat-keel": lambda t: DmocProblem(
+        Boat(h=0.5),
+        10,
+        (np.eye(3), np.zeros(3)),
+        (boat_goal(), np.zeros(3)),
+        velocity_subspace=np.array([[1.0, 0.0], [0.0, 1.0], [0.0, 0.0]]),
+        **t,
+    ),
+    "nodal-calm-boat": lambda t: DmocProblem(
+        Boat(damping=np.zeros((3, 3)), wind=(0.5, -0.3), h=0.5),
+        10,
+        (np.eye(3), np.zeros(3)),
+        (boat_goal(), np.zeros(3)),
+        force_rule="nodal",
+        **t,
+    ),
+    "nodal-helicopter": lambda t: DmocProblem(
+        Helicopter(), 9, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.5, 3, 1, 2]), None), force_rule="nodal", **t
+    ),
+    "galerkin-boat": lambda t: DmocProblem(
+        Boat(wind=(0.5, -0.3), h=0.5),
+        10,
+        (np.eye(3), np.zeros(3)),
+        (boat_goal(), np.zeros(3)),
+        force_rule="galerkin",
+        **t,
+    ),
+    "galerkin-rigid-body-exp": lambda t: DmocProblem(
+        RigidBody(map="exp"),
+        10,
+        (np.eye(3), np.zeros(3)),
+        (SO3.exp([1.0, -0.5, 2.0]), np.zeros(3)),
+        force_rule="galerkin",
+        stages=2,
+        **t,
+    ),
 }
 
 

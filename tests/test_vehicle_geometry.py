@@ -12,19 +12,26 @@ from dgmc_drake.geometry.scene import Shape
 from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody, Snakeboard
 from dgmc_drake.vehicles.quadruped import LEGS, Quadruped
 from dgmc_drake.viz.scene_draw import animate, draw_vehicle
-from dgmc_drake.viz.vehicle_geometry import (KINDS, body_pose, knot_shapes, part_poses, quadruped_shapes,
-                                             vehicle_visual)
+from dgmc_drake.viz.vehicle_geometry import KINDS, body_pose, knot_shapes, part_poses, quadruped_shapes, vehicle_visual
 
-VEHICLES = {"car": lambda: Car(axle_distance=0.8, wheel_radius=0.15), "snakeboard": lambda: Snakeboard(half_length=0.4),
-            "helicopter": lambda: Helicopter(rotor_height=0.25, tail_arm=0.7), "boat": lambda: Boat(thruster_offset=0.3),
-            "quadruped": lambda: Quadruped(hip_x=0.12, thigh=0.08, shank=0.09), "rigid_body": lambda: RigidBody(),
-            "point_mass": lambda: PointMass()}
-PARTS = {"car": {"body", "rear_left_wheel", "rear_right_wheel", "front_left_wheel", "front_right_wheel"},
-         "snakeboard": {"deck", "front_truck", "rear_truck", "rotor"},
-         "helicopter": {"fuselage", "tail_boom", "main_rotor", "blades", "tail_rotor"},
-         "boat": {"hull", "thrusters"},
-         "quadruped": {"body"} | {f"{leg}_{link}" for leg in LEGS for link in ("thigh", "shank")},
-         "rigid_body": {"body", "x_axis", "y_axis", "z_axis"}, "point_mass": {"body"}}
+VEHICLES = {
+    "car": lambda: Car(axle_distance=0.8, wheel_radius=0.15),
+    "snakeboard": lambda: Snakeboard(half_length=0.4),
+    "helicopter": lambda: Helicopter(rotor_height=0.25, tail_arm=0.7),
+    "boat": lambda: Boat(thruster_offset=0.3),
+    "quadruped": lambda: Quadruped(hip_x=0.12, thigh=0.08, shank=0.09),
+    "rigid_body": lambda: RigidBody(),
+    "point_mass": lambda: PointMass(),
+}
+PARTS = {
+    "car": {"body", "rear_left_wheel", "rear_right_wheel", "front_left_wheel", "front_right_wheel"},
+    "snakeboard": {"deck", "front_truck", "rear_truck", "rotor"},
+    "helicopter": {"fuselage", "tail_boom", "main_rotor", "blades", "tail_rotor"},
+    "boat": {"hull", "thrusters"},
+    "quadruped": {"body"} | {f"{leg}_{link}" for leg in LEGS for link in ("thigh", "shank")},
+    "rigid_body": {"body", "x_axis", "y_axis", "z_axis"},
+    "point_mass": {"body"},
+}
 
 
 def se2(theta, x, y):
@@ -53,8 +60,12 @@ def test_car_wheels_sit_at_the_track_and_wheelbase_and_the_front_ones_steer():
     l, half, rho = 0.8, 0.25, 0.15
     sigma = 0.7
     poses = part_poses(visual, None, (3.0, sigma))
-    expected = {"rear_left_wheel": (0, half), "rear_right_wheel": (0, -half), "front_left_wheel": (l, half),
-                "front_right_wheel": (l, -half)}
+    expected = {
+        "rear_left_wheel": (0, half),
+        "rear_right_wheel": (0, -half),
+        "front_left_wheel": (l, half),
+        "front_right_wheel": (l, -half),
+    }
     for name, (x, y) in expected.items():
         np.testing.assert_allclose(poses[name].translation(), [x, y, 0.0], atol=1e-12)
         size = extents(visual.part(name).mesh)
@@ -100,7 +111,9 @@ def test_snakeboard_trucks_roll_along_the_board_velocity_and_the_rotor_turns_by_
             velocity = np.array([vx, vy + omega * x, 0.0])  # of the truck centre (x, 0)
             heading = poses[name].rotation().matrix()[:, 0]
             assert abs(np.cross(heading, velocity)[2]) < 1e-12 * max(1.0, np.linalg.norm(velocity))
-        np.testing.assert_allclose(poses["rotor"].rotation().matrix(), RotationMatrix.MakeZRotation(psi).matrix(), atol=1e-15)
+        np.testing.assert_allclose(
+            poses["rotor"].rotation().matrix(), RotationMatrix.MakeZRotation(psi).matrix(), atol=1e-15
+        )
     assert extents(visual.part("deck").mesh)[0] > 2 * l  # the deck spans both trucks
 
 
@@ -123,8 +136,9 @@ def test_helicopter_rotor_disc_is_normal_to_the_thrust_and_the_tail_rotor_at_the
     np.testing.assert_allclose(flat["main_rotor"].rotation().matrix(), np.eye(3), atol=1e-15)
     X = RigidTransform(RotationMatrix.MakeZRotation(0.4), [1.0, 2.0, 3.0])
     g = X.GetAsMatrix4()
-    np.testing.assert_allclose(part_poses(visual, g, (pitch, roll))["tail_rotor"].translation(),
-                               X.multiply(tail), atol=1e-12)
+    np.testing.assert_allclose(
+        part_poses(visual, g, (pitch, roll))["tail_rotor"].translation(), X.multiply(tail), atol=1e-12
+    )
 
 
 def test_boat_hull_tapers_to_a_bow_and_the_thrusters_sit_at_the_offset():
@@ -170,7 +184,9 @@ def test_rigid_body_and_point_mass_sizes():
     body = RigidBody(inertia=np.diag([2.0, 3.0, 4.0]))
     visual = vehicle_visual(body)
     shape = body.default_shape()
-    np.testing.assert_allclose(extents(visual.part("body").mesh), 2 * np.array([shape.a(), shape.b(), shape.c()]), rtol=1e-6)
+    np.testing.assert_allclose(
+        extents(visual.part("body").mesh), 2 * np.array([shape.a(), shape.b(), shape.c()]), rtol=1e-6
+    )
     R = RotationMatrix.MakeXRotation(0.5).matrix()
     np.testing.assert_allclose(part_poses(visual, R)["z_axis"].rotation().matrix(), R, atol=1e-12)
     sphere = (Shape("sphere", {"radius": 0.3}),)
@@ -220,8 +236,18 @@ def test_draw_and_animate_pose_the_steered_wheels_per_frame():
     g = [se2(0.0, x, 0.0) for x in (0.0, 1.0, 2.0)]
     shape = np.array([[0.0, 0.0], [1.0, 1.0], [2.0, -0.5]])
     frames = Recorder()
-    animate(meshcat, "/car", g, [0.0, 1.0, 2.0], planar=True, plane_height=0.1, fps=2, visual=visual, shape=shape,
-            animation=frames)
+    animate(
+        meshcat,
+        "/car",
+        g,
+        [0.0, 1.0, 2.0],
+        planar=True,
+        plane_height=0.1,
+        fps=2,
+        visual=visual,
+        shape=shape,
+        animation=frames,
+    )
     assert meshcat.animation is frames
     for frame, t in enumerate([0.0, 0.5, 1.0, 1.5, 2.0]):
         sigma = np.interp(t, [0.0, 1.0, 2.0], shape[:, 1])

@@ -21,7 +21,9 @@ T = 2.0
 
 
 def rigid_body_case(h, tau):
-    return RigidBody(inertia=np.diag([1.0, 2.0, 3.5]), h=h, map=tau), lambda t: np.array([np.sin(t), np.cos(2 * t), 0.5])
+    return RigidBody(inertia=np.diag([1.0, 2.0, 3.5]), h=h, map=tau), lambda t: np.array(
+        [np.sin(t), np.cos(2 * t), 0.5]
+    )
 
 
 def boat_case(h, tau):
@@ -30,7 +32,9 @@ def boat_case(h, tau):
 
 def helicopter_case(h, tau):
     # Near hover with the blades moving: collective ≈ g, small yaw and blade angles.
-    return Helicopter(h=h, map=tau), lambda t: np.array([9.81 + np.sin(t), 0.2 * np.cos(t), 0.05 * np.sin(2 * t), -0.04 * np.cos(t)])
+    return Helicopter(h=h, map=tau), lambda t: np.array(
+        [9.81 + np.sin(t), 0.2 * np.cos(t), 0.05 * np.sin(2 * t), -0.04 * np.cos(t)]
+    )
 
 
 def point_mass_case(h, tau):
@@ -39,21 +43,23 @@ def point_mass_case(h, tau):
 
 
 CASES = {"rigid_body": rigid_body_case, "boat": boat_case, "helicopter": helicopter_case, "point_mass": point_mass_case}
-START = {"rigid_body": ([0.3, -0.2, 0.9], [1.0, 0.3, -2.0]),
-         "boat": ([0.4, 1.0, -2.0], [0.2, 1.0, 0.1]),
-         "helicopter": ([0.1, 0.2, -0.3, 1.0, 2.0, 3.0], [0.2, -0.1, 0.3, 2.0, 0.5, -0.2]),
-         "point_mass": ([1.0, -2.0, 0.5], [0.5, 0.2, -0.1])}
+START = {
+    "rigid_body": ([0.3, -0.2, 0.9], [1.0, 0.3, -2.0]),
+    "boat": ([0.4, 1.0, -2.0], [0.2, 1.0, 0.1]),
+    "helicopter": ([0.1, 0.2, -0.3, 1.0, 2.0, 3.0], [0.2, -0.1, 0.3, 2.0, 0.5, -0.2]),
+    "point_mass": ([1.0, -2.0, 0.5], [0.5, 0.2, -0.1]),
+}
 
 
 def reference(vehicle, g0, nu0, control):
     n = vehicle.group.n
 
     def rhs(t, y):
-        g_dot, xi_dot = vehicle.continuous_dynamics(y[: n * n].reshape(n, n), y[n * n:], control(t))
+        g_dot, xi_dot = vehicle.continuous_dynamics(y[: n * n].reshape(n, n), y[n * n :], control(t))
         return np.concatenate([g_dot.ravel(), xi_dot])
 
     solution = solve_ivp(rhs, (0, T), np.concatenate([g0.ravel(), nu0]), method="DOP853", rtol=1e-10, atol=1e-12)
-    return solution.y[: n * n, -1].reshape(n, n), solution.y[n * n:, -1]
+    return solution.y[: n * n, -1].reshape(n, n), solution.y[n * n :, -1]
 
 
 def discrete(vehicle, g0, nu0, control):
@@ -113,8 +119,14 @@ def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, 
     builder = DiagramBuilder()
     scene_graph = builder.AddSystem(SceneGraph())
     plant = builder.AddSystem(vehicle)
-    control = {RigidBody: [0.1, 0.0, -0.1], Boat: [1.0, 0.8], Helicopter: [9.81, 0.0, 0.02, 0.0],
-               PointMass: [1.0, -0.5], Car: [0.1, 0.3], Snakeboard: [0.05, 0.02]}[vehicle_type]
+    control = {
+        RigidBody: [0.1, 0.0, -0.1],
+        Boat: [1.0, 0.8],
+        Helicopter: [9.81, 0.0, 0.02, 0.0],
+        PointMass: [1.0, -0.5],
+        Car: [0.1, 0.3],
+        Snakeboard: [0.05, 0.02],
+    }[vehicle_type]
     source = builder.AddSystem(ConstantVectorSource(np.array(control)))
     builder.Connect(source.get_output_port(), plant.GetInputPort("control"))
     vehicle.connect_geometry(builder, scene_graph)
@@ -128,9 +140,18 @@ def test_each_vehicle_simulates_in_a_diagram_and_draws_in_meshcat(vehicle_type, 
     assert meshcat.HasPath(f"/drake/visualizer/{vehicle.get_name()}_body/{vehicle.get_name()}_shape")
 
 
-@pytest.mark.parametrize("vehicle", [RigidBody(h=0.02, map="exp"), Boat(wind=(0.3, -0.1)), Helicopter(mass=1.3),
-                                     PointMass(dimension=3), Car(axle_distance=0.6), Snakeboard(rotor_inertia=0.2)],
-                         ids=lambda v: v.get_name())
+@pytest.mark.parametrize(
+    "vehicle",
+    [
+        RigidBody(h=0.02, map="exp"),
+        Boat(wind=(0.3, -0.1)),
+        Helicopter(mass=1.3),
+        PointMass(dimension=3),
+        Car(axle_distance=0.6),
+        Snakeboard(rotor_inertia=0.2),
+    ],
+    ids=lambda v: v.get_name(),
+)
 def test_a_pickled_vehicle_is_rebuilt_from_its_parameters_and_steps_identically(vehicle):
     import pickle
 
@@ -142,8 +163,9 @@ def test_a_pickled_vehicle_is_rebuilt_from_its_parameters_and_steps_identically(
     controls = 0.1 * rng.normal(size=(10, len(vehicle.control_names)))
     if isinstance(vehicle, Helicopter):
         controls[:, 0] += vehicle.mass * vehicle.gravity
-    np.testing.assert_array_equal(copy.simulate(copy.initial_state(), controls),
-                                  vehicle.simulate(vehicle.initial_state(), controls))
+    np.testing.assert_array_equal(
+        copy.simulate(copy.initial_state(), controls), vehicle.simulate(vehicle.initial_state(), controls)
+    )
 
 
 def test_a_pickled_autodiff_vehicle_is_rebuilt_in_a_fresh_process():
@@ -160,8 +182,10 @@ def test_a_pickled_autodiff_vehicle_is_rebuilt_in_a_fresh_process():
     boat = Boat_[AutoDiffXd](wind=(0.2, 0.0))
     data = pickle.dumps(boat)
     assert repr(pickle.loads(data).parameters()) == repr(boat.parameters())
-    check = ("import pickle, sys; v = pickle.loads(sys.stdin.buffer.read()); "
-             "print(type(v).__name__, v.get_name(), [float(w) for w in v.parameters()['wind']])")
+    check = (
+        "import pickle, sys; v = pickle.loads(sys.stdin.buffer.read()); "
+        "print(type(v).__name__, v.get_name(), [float(w) for w in v.parameters()['wind']])"
+    )
     out = subprocess.run([sys.executable, "-c", check], input=data, capture_output=True, check=True).stdout.decode()
     assert out.split() == ["Boat_𝓣AutoDiffXd𝓤", "boat", "[0.2,", "0.0]"]
 
@@ -200,10 +224,15 @@ def test_helicopter_covectors_follow_the_rotor_geometry():
     n = (RotationMatrix.MakeYRotation(pitch) @ RotationMatrix.MakeXRotation(roll)).matrix() @ [0, 0, 1]
     force = 2.0 * n
     torque = np.cross([0, 0, helicopter.rotor_height], force)
-    np.testing.assert_allclose(helicopter.control_covectors(pitch, roll)[:, 0], np.concatenate([torque, force]), atol=1e-15)
+    np.testing.assert_allclose(
+        helicopter.control_covectors(pitch, roll)[:, 0], np.concatenate([torque, force]), atol=1e-15
+    )
     tail = 2.0 * np.array([0, -1, 0])
-    np.testing.assert_allclose(helicopter.control_covectors(pitch, roll)[:, 1],
-                               np.concatenate([np.cross([-helicopter.tail_arm, 0, 0], tail), tail]), atol=1e-15)
+    np.testing.assert_allclose(
+        helicopter.control_covectors(pitch, roll)[:, 1],
+        np.concatenate([np.cross([-helicopter.tail_arm, 0, 0], tail), tail]),
+        atol=1e-15,
+    )
     # Hover: collective g with level blades balances gravity exactly.
     state = helicopter.initial_state()
     for _ in range(10):
@@ -218,7 +247,9 @@ def test_point_mass_is_exact_for_constant_force_and_respects_its_speed_limit():
     force = np.array([0.4, 0.2])
     states = mass.simulate(state, np.tile(force, (20, 1)))
     t = 2.0  # still below the limit: |v| = |(0.5, 0) + F t/m| < 3
-    np.testing.assert_allclose(mass.position(states[-1]), [1.0, -1.0] + np.array([0.5, 0.0]) * t + force * t**2 / 4, atol=1e-13)
+    np.testing.assert_allclose(
+        mass.position(states[-1]), [1.0, -1.0] + np.array([0.5, 0.0]) * t + force * t**2 / 4, atol=1e-13
+    )
     states = mass.simulate(states[-1], np.tile([5.0, -5.0], (200, 1)))
     speeds = np.linalg.norm([mass.velocity(x) for x in states], axis=1)
     assert speeds.max() <= 3.0 + 1e-12 and abs(speeds[-1] - 3.0) < 1e-12
@@ -238,8 +269,14 @@ def test_autodiff_versions_give_the_derivatives_of_the_step(vehicle_type):
     from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
     vehicle = vehicle_type()
-    controls = {RigidBody: [0.1, 0.2, 0.3], Boat: [1.0, 0.5], Helicopter: [9.0, 0.3, 0.05, -0.02], PointMass: [0.3, -0.1],
-                Car: [0.05, 0.3], Snakeboard: [0.04, 0.02]}
+    controls = {
+        RigidBody: [0.1, 0.2, 0.3],
+        Boat: [1.0, 0.5],
+        Helicopter: [9.0, 0.3, 0.05, -0.02],
+        PointMass: [0.3, -0.1],
+        Car: [0.05, 0.3],
+        Snakeboard: [0.04, 0.02],
+    }
     if vehicle_type is Car:
         x0 = vehicle.initial_state(shape=[0.1, 0.2], shape_velocity=[3.0, 0.5])
     elif vehicle_type is Snakeboard:
@@ -251,7 +288,7 @@ def test_autodiff_versions_give_the_derivatives_of_the_step(vehicle_type):
     context = autodiff.CreateDefaultContext()
     z = InitializeAutoDiff(np.concatenate([x0, u0])).ravel()
     context.SetDiscreteState(z[: len(x0)])
-    autodiff.get_input_port(0).FixValue(context, z[len(x0):])
+    autodiff.get_input_port(0).FixValue(context, z[len(x0) :])
     updated = autodiff.EvalUniquePeriodicDiscreteUpdate(context).get_vector().CopyToVector()
     np.testing.assert_allclose(ExtractValue(updated).ravel(), vehicle.step(x0, u0), atol=1e-15)
     eps, n = 1e-7, len(x0)
@@ -273,14 +310,23 @@ def test_drake_linearizes_the_helicopter_at_hover():
     hover = np.array([helicopter.gravity, 0.0, 0.0, 0.0])
     context = helicopter.CreateDefaultContext()
     helicopter.get_input_port(0).FixValue(context, hover)
-    linear = Linearize(helicopter, context, input_port_index=helicopter.GetInputPort("control").get_index(),
-                       output_port_index=helicopter.GetOutputPort("state").get_index())
+    linear = Linearize(
+        helicopter,
+        context,
+        input_port_index=helicopter.GetInputPort("control").get_index(),
+        output_port_index=helicopter.GetOutputPort("state").get_index(),
+    )
     assert linear.time_period() == helicopter.h
     x0, eps = helicopter.initial_state(), 1e-7
-    A = np.column_stack([(helicopter.step(x0 + eps * e, hover) - helicopter.step(x0 - eps * e, hover)) / (2 * eps)
-                         for e in np.eye(len(x0))])
-    B = np.column_stack([(helicopter.step(x0, hover + eps * e) - helicopter.step(x0, hover - eps * e)) / (2 * eps)
-                         for e in np.eye(4)])
+    A = np.column_stack(
+        [
+            (helicopter.step(x0 + eps * e, hover) - helicopter.step(x0 - eps * e, hover)) / (2 * eps)
+            for e in np.eye(len(x0))
+        ]
+    )
+    B = np.column_stack(
+        [(helicopter.step(x0, hover + eps * e) - helicopter.step(x0, hover - eps * e)) / (2 * eps) for e in np.eye(4)]
+    )
     np.testing.assert_allclose(linear.A(), A, atol=2e-8)
     np.testing.assert_allclose(linear.B(), B, atol=2e-8)
     assert np.abs(linear.B()[16 + 3, 2]) > 0.1  # blade pitch accelerates forward flight

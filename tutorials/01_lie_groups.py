@@ -60,7 +60,10 @@ xi = np.array([0.3, -0.2, 0.9, 1.0, 0.5, 0.0])
 g_exp, g_cay = SE3.exp(xi), SE3.cay(xi)
 print(f"exp(ξ) against scipy expm(ξ̂): {np.abs(g_exp - expm(SE3.hat(xi))).max():.1e}")
 print(f"exp(ξ) in SE(3): {SE3.is_element(g_exp, 1e-12)}; cay(ξ) in SE(3): {SE3.is_element(g_cay, 1e-12)}")
-print(f"log(exp(ξ)) − ξ: {np.abs(SE3.log(g_exp) - xi).max():.1e}; cay⁻¹(cay(ξ)) − ξ: {np.abs(SE3.cay_inv(g_cay) - xi).max():.1e}")
+print(
+    f"log(exp(ξ)) − ξ: {np.abs(SE3.log(g_exp) - xi).max():.1e}; "
+    f"cay⁻¹(cay(ξ)) − ξ: {np.abs(SE3.cay_inv(g_cay) - xi).max():.1e}"
+)
 assert np.abs(g_exp - expm(SE3.hat(xi))).max() < 1e-12
 assert SE3.is_element(g_exp, 1e-12) and SE3.is_element(g_cay, 1e-12)
 assert np.abs(SE3.cay_inv(g_cay) - xi).max() < 1e-12 and np.abs(SE3.log(g_exp) - xi).max() < 1e-12
@@ -95,8 +98,10 @@ assert abs(ratios[-1] - 8) < 0.2
 for theta in (0.1, 1.0, 2.0, np.pi, 10.0):
     omega = theta * np.array([0.0, 0.6, 0.8])
     turned = np.linalg.norm(SO3.log(SO3.cay(omega)))
-    print(f"  θ = {theta:6.3f}: exp turns {np.linalg.norm(SO3.log(SO3.exp(omega))):6.3f} rad (θ modulo a full turn), "
-          f"cay turns {turned:6.3f} rad = 2 atan(θ/2)")
+    print(
+        f"  θ = {theta:6.3f}: exp turns {np.linalg.norm(SO3.log(SO3.exp(omega))):6.3f} rad (θ modulo a full turn), "
+        f"cay turns {turned:6.3f} rad = 2 atan(θ/2)"
+    )
     assert abs(turned - 2 * np.arctan(theta / 2)) < 1e-9
 
 # %% [markdown]
@@ -128,8 +133,10 @@ def update(values, events):
     angle = np.linalg.norm(x[:3])
     gap = np.abs(curves["exp"][-1] - curves["cay"][-1]).max()
     on_group = bool(SE3.is_element(curves["cay"], 1e-9).all())
-    print(f"  ξ = {np.round(x, 2).tolist()}: |ω| = {angle:.2f} rad, cay turns {2 * np.arctan(angle / 2):.2f}; "
-          f"|exp(ξ) − cay(ξ)| = {gap:.3e}; cay(tξ) in SE(3) for all t: {on_group}")
+    print(
+        f"  ξ = {np.round(x, 2).tolist()}: |ω| = {angle:.2f} rad, cay turns {2 * np.arctan(angle / 2):.2f}; "
+        f"|exp(ξ) − cay(ξ)| = {gap:.3e}; cay(tξ) in SE(3) for all t: {on_group}"
+    )
     assert on_group
     checked.append(gap)
 
@@ -137,5 +144,7 @@ def update(values, events):
 controls.loop(update, script=[{"ω_z": 2.5}, {"v_x": 0.0, "v_y": 0.0, "v_z": 0.0, "ω_x": 0.0, "ω_y": 0.0, "ω_z": 0.0}])
 if SHORT:  # the script's last step is ξ = 0, where both maps give the identity
     assert checked[-1] == 0.0
-print(f"lie groups: exp and cay agree to third order (ratio {ratios[-1]:.2f}), both land on SE(3); "
-      f"problems drawn: {len(checked)}")
+print(
+    f"lie groups: exp and cay agree to third order (ratio {ratios[-1]:.2f}), both land on SE(3); "
+    f"problems drawn: {len(checked)}"
+)

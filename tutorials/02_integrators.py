@@ -56,6 +56,7 @@ SHORT = short_run()
 # the body momentum Π = 𝕀ω (for the picture below). The energy *drift* is the least-squares slope of
 # the relative energy error over time, per 1000 s, as in the benchmark.
 
+
 # %%
 def run(method, h, horizon, start_velocity=RIGID_START[1]):
     """(record of arrays, statistics) of the free body under ``method`` ("variational" or "rk4")."""
@@ -83,20 +84,29 @@ def run(method, h, horizon, start_velocity=RIGID_START[1]):
     elapsed = time.perf_counter() - began
     times = h * np.arange(steps + 1)
     energy = np.array(energy)
-    stats = {"drift_per_1000s": float(np.polyfit(times, energy, 1)[0] * 1000), "max_energy_error": float(np.abs(energy).max()),
-             "momentum_error": float(max(momentum)), "orthogonality_error": float(np.abs(R.T @ R - np.eye(3)).max()),
-             "us_per_step": 1e6 * elapsed / steps}
+    stats = {
+        "drift_per_1000s": float(np.polyfit(times, energy, 1)[0] * 1000),
+        "max_energy_error": float(np.abs(energy).max()),
+        "momentum_error": float(max(momentum)),
+        "orthogonality_error": float(np.abs(R.T @ R - np.eye(3)).max()),
+        "us_per_step": 1e6 * elapsed / steps,
+    }
     return {"time": times, "energy": energy, "body_momentum": np.array(body_momentum)}, stats
 
 
 h, horizon = (0.2, 200.0) if SHORT else (0.2, 1000.0)
 results = {method: run(method, h, horizon) for method in ("variational", "rk4")}
 for method, (_, stats) in results.items():
-    print(f"  {method:<12} h = {h:g} s over {horizon:g} s: energy drift per 1000 s {stats['drift_per_1000s']:+.2e}, "
-          f"max |ΔE/E| {stats['max_energy_error']:.1e}, momentum error {stats['momentum_error']:.1e}, "
-          f"|RᵀR − I| {stats['orthogonality_error']:.1e}, {stats['us_per_step']:.0f} µs/step")
+    print(
+        f"  {method:<12} h = {h:g} s over {horizon:g} s: energy drift per 1000 s {stats['drift_per_1000s']:+.2e}, "
+        f"max |ΔE/E| {stats['max_energy_error']:.1e}, momentum error {stats['momentum_error']:.1e}, "
+        f"|RᵀR − I| {stats['orthogonality_error']:.1e}, {stats['us_per_step']:.0f} µs/step"
+    )
 variational, rk4 = results["variational"][1], results["rk4"][1]
-print(f"energy drift: variational {variational['drift_per_1000s']:.1e}, RK4 {rk4['drift_per_1000s']:.1e} (per 1000 s, h = {h:g} s)")
+print(
+    f"energy drift: variational {variational['drift_per_1000s']:.1e}, RK4 {rk4['drift_per_1000s']:.1e} "
+    f"(per 1000 s, h = {h:g} s)"
+)
 
 # %% [markdown]
 # What to expect (and what is asserted): the variational integrator's momentum error is at rounding
@@ -156,12 +166,17 @@ def update(values, events):
     draw(runs["variational"][0], "/tutorial/variational", Rgba(0.1, 0.3, 0.9, 1))
     draw(runs["rk4"][0], "/tutorial/rk4", Rgba(0.95, 0.5, 0.0, 1))
     ours, theirs = runs["variational"][1], runs["rk4"][1]
-    print(f"  h = {step:g} s, {span:g} s, ω₀ = {np.round(spin, 2).tolist()}: energy drift per 1000 s variational "
-          f"{ours['drift_per_1000s']:+.1e}, RK4 {theirs['drift_per_1000s']:+.1e}; momentum error {ours['momentum_error']:.0e} "
-          f"against {theirs['momentum_error']:.0e}")
+    print(
+        f"  h = {step:g} s, {span:g} s, ω₀ = {np.round(spin, 2).tolist()}: energy drift per 1000 s variational "
+        f"{ours['drift_per_1000s']:+.1e}, RK4 {theirs['drift_per_1000s']:+.1e}; "
+        f"momentum error {ours['momentum_error']:.0e} "
+        f"against {theirs['momentum_error']:.0e}"
+    )
     assert ours["momentum_error"] < 1e-9
     drifts.append((ours["drift_per_1000s"], theirs["drift_per_1000s"]))
 
 
-controls.loop(update, script=[{"ω₀ x [rad/s]": 0.1, "ω₀ y [rad/s]": 1.5, "ω₀ z [rad/s]": 0.1, "h [s]": 0.25, "Run": None}])
+controls.loop(
+    update, script=[{"ω₀ x [rad/s]": 0.1, "ω₀ y [rad/s]": 1.5, "ω₀ z [rad/s]": 0.1, "h [s]": 0.25, "Run": None}]
+)
 print(f"integrators: runs drawn: {len(drifts)}; the variational integrator conserved momentum to < 1e-9 in each")

@@ -70,8 +70,10 @@ N = 32
 problem = make(N)
 solution = problem.solve("snopt")
 error = _dmoc.resimulation_error(problem, solution)
-print(f"SO(3), N = {N}: {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.2f} s, "
-      f"cost {solution.cost:.4f}; the body's integrator re-simulates the controls to the goal within {error:.1e}")
+print(
+    f"SO(3), N = {N}: {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.2f} s, "
+    f"cost {solution.cost:.4f}; the body's integrator re-simulates the controls to the goal within {error:.1e}"
+)
 assert solution.success and error < _dmoc.GOAL_TOLERANCE
 
 # %% [markdown]
@@ -81,10 +83,17 @@ assert solution.success and error < _dmoc.GOAL_TOLERANCE
 # %%
 final, stages = solve_with_refinement(make, 64 if SHORT else 128, coarsest=4)
 for stage in stages:
-    print(f"  N = {stage.problem.N:3d}: {stage.iterations:3d} iterations, {stage.solve_time_s:.2f} s, cost {stage.cost:.6f}")
+    print(
+        f"  N = {stage.problem.N:3d}: {stage.iterations:3d} iterations, {stage.solve_time_s:.2f} s, "
+        f"cost {stage.cost:.6f}"
+    )
 costs = [stage.cost for stage in stages]
 ratios = [(a - b) / (b - c) for a, b, c in zip(costs, costs[1:], costs[2:])]
-print("refinement: the cost changes shrink by " + ", ".join(f"{r:.2f}" for r in ratios) + " per doubling of N (second order: 4)")
+print(
+    "refinement: the cost changes shrink by "
+    + ", ".join(f"{r:.2f}" for r in ratios)
+    + " per doubling of N (second order: 4)"
+)
 assert final.success and all(3.0 < r < 5.0 for r in ratios)
 
 # %% [markdown]
@@ -152,8 +161,11 @@ def update(values, events):
             current.set_goal((target, np.zeros(3)))
         result = current.solve("snopt")
     miss = _dmoc.resimulation_error(current, result)
-    print(f"  goal {np.round([values[name] for name in axis_names], 2).tolist()}, N = {n}: {result.status}; "
-          f"{result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.4f}, re-simulated goal error {miss:.1e}")
+    print(
+        f"  goal {np.round([values[name] for name in axis_names], 2).tolist()}, N = {n}: {result.status}; "
+        f"{result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.4f}, "
+        f"re-simulated goal error {miss:.1e}"
+    )
     if result.success:
         show_rotation(result.trajectory, current.vehicle)
     for i, stage in enumerate(levels[:-1]):  # the coarser stages, light to dark
@@ -188,12 +200,18 @@ boat = boat_maker(*scenario["goal"][1:], scenario["goal"][0], scenario["wind"])(
 boat_solution = boat.solve("snopt")
 miss = _dmoc.resimulation_error(boat, boat_solution)
 thrust = np.abs(boat_solution.trajectory.controls).max()
-print(f"boat, N = {N_boat}: {boat_solution.status}; {boat_solution.iterations} iterations in {boat_solution.solve_time_s:.2f} s "
-      f"for a {boat_solution.trajectory.duration:g} s plan ({boat_solution.trajectory.duration / boat_solution.solve_time_s:.0f}x real time); "
-      f"cost {boat_solution.cost:.3f}, largest thrust {thrust:.2f} N, re-simulated goal error {miss:.1e}")
+print(
+    f"boat, N = {N_boat}: {boat_solution.status}; {boat_solution.iterations} iterations "
+    f"in {boat_solution.solve_time_s:.2f} s "
+    f"for a {boat_solution.trajectory.duration:g} s plan "
+    f"({boat_solution.trajectory.duration / boat_solution.solve_time_s:.0f}x real time); "
+    f"cost {boat_solution.cost:.3f}, largest thrust {thrust:.2f} N, re-simulated goal error {miss:.1e}"
+)
 assert boat_solution.success and miss < _dmoc.GOAL_TOLERANCE and thrust <= boat_wind.THRUST_LIMIT + 1e-6
 png = plots_dir() / "03_boat.png"
-plot_trajectory(boat_solution.trajectory, png, vehicle=boat.vehicle, title="boat under a crosswind (Fig. 2.11, scenario 1)")
+plot_trajectory(
+    boat_solution.trajectory, png, vehicle=boat.vehicle, title="boat under a crosswind (Fig. 2.11, scenario 1)"
+)
 print(f"wrote {png}")
 
 # %% [markdown]
@@ -208,9 +226,13 @@ print(f"wrote {png}")
 meshcat.Delete("/so3")
 meshcat.SetCameraPose([6.0, -14.0, 16.0], [6.0, 4.0, 0.0])
 controls = Controls(meshcat)
-for name, lower, upper, value in (("goal x [m]", -5.0, 20.0, scenario["goal"][1]), ("goal y [m]", -5.0, 15.0, scenario["goal"][2]),
-                                  ("goal θ [rad]", -3.0, 3.0, scenario["goal"][0]), ("wind x [N]", -2.0, 2.0, scenario["wind"][0]),
-                                  ("wind y [N]", -2.0, 2.0, scenario["wind"][1])):
+for name, lower, upper, value in (
+    ("goal x [m]", -5.0, 20.0, scenario["goal"][1]),
+    ("goal y [m]", -5.0, 15.0, scenario["goal"][2]),
+    ("goal θ [rad]", -3.0, 3.0, scenario["goal"][0]),
+    ("wind x [N]", -2.0, 2.0, scenario["wind"][0]),
+    ("wind y [N]", -2.0, 2.0, scenario["wind"][1]),
+):
     controls.slider(name, lower, upper, 0.1 if "wind" in name else 0.25, value)
 controls.slider("N", 8, 64, 4, N_boat)
 last = {"solution": boat_solution}
@@ -223,9 +245,19 @@ def show_boat(problem, trajectory, values):
     R, p = embed(boat_wind.pose(values["goal θ [rad]"], values["goal x [m]"], values["goal y [m]"]), True, 0.1)
     meshcat.SetTransform("/boat/goal", RigidTransform(RotationMatrix(R), p))
     wind = 3 * np.array([values["wind x [N]"], values["wind y [N]"]])
-    meshcat.SetLine("/boat/wind", np.array([[0.0, wind[0]], [-2.0, -2.0 + wind[1]], [0.1, 0.1]]), 3.0, Rgba(0.4, 0.4, 0.4, 1))
-    replay_vehicle(meshcat, "/boat/hull", problem.vehicle, trajectory.g, trajectory.time, color=(0.9, 0.3, 0.2, 1),
-                   planar=True, plane_height=0.1)
+    meshcat.SetLine(
+        "/boat/wind", np.array([[0.0, wind[0]], [-2.0, -2.0 + wind[1]], [0.1, 0.1]]), 3.0, Rgba(0.4, 0.4, 0.4, 1)
+    )
+    replay_vehicle(
+        meshcat,
+        "/boat/hull",
+        problem.vehicle,
+        trajectory.g,
+        trajectory.time,
+        color=(0.9, 0.3, 0.2, 1),
+        planar=True,
+        plane_height=0.1,
+    )
 
 
 def update_boat(values, events):
@@ -240,9 +272,12 @@ def update_boat(values, events):
         current = result.problem
         print("  coarse to fine: " + ", ".join(f"N = {s.problem.N}: {s.iterations} it" for s in stages))
     error = _dmoc.resimulation_error(current, result)
-    print(f"  boat to ({values['goal x [m]']:g}, {values['goal y [m]']:g}, {values['goal θ [rad]']:g}), wind {wind}, N = {n}: "
-          f"{result.status}; {result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.3f}, "
-          f"re-simulated goal error {error:.1e}")
+    print(
+        f"  boat to ({values['goal x [m]']:g}, {values['goal y [m]']:g}, {values['goal θ [rad]']:g}), "
+        f"wind {wind}, N = {n}: "
+        f"{result.status}; {result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.3f}, "
+        f"re-simulated goal error {error:.1e}"
+    )
     if result.success:
         last["solution"] = result
         show_boat(current, result.trajectory, values)
@@ -251,4 +286,7 @@ def update_boat(values, events):
 
 controls.loop(update_boat, script=[{"goal x [m]": 10.0, "goal y [m]": 4.0}])
 assert all(boats), "a re-solve of the boat failed its re-check"
-print(f"dmoc: reorientation re-solved {len(solved)} times, the boat {len(boats)} times; every solution re-simulated onto its goal")
+print(
+    f"dmoc: reorientation re-solved {len(solved)} times, the boat {len(boats)} times; "
+    "every solution re-simulated onto its goal"
+)

@@ -47,7 +47,6 @@
 # %%
 
 import numpy as np
-from pydrake.geometry import Rgba
 from pydrake.math import RigidTransform, RotationMatrix
 
 from dgmc_drake import results
@@ -97,7 +96,9 @@ def from_record(record, problem):
     controls[:, problem.input_indices] = record["controls"]
     controls[:, problem.parameter_indices] = record["control_parameters"]
     g = np.array(record["configurations"], dtype=float).reshape(-1, 4, 4)
-    return DiscreteTrajectory(g, np.array(record["velocities"], dtype=float), controls, record["time"][1] - record["time"][0])
+    return DiscreteTrajectory(
+        g, np.array(record["velocities"], dtype=float), controls, record["time"][1] - record["time"][0]
+    )
 
 
 def check_flight(problem, solution, safety):
@@ -107,9 +108,14 @@ def check_flight(problem, solution, safety):
     miss = _dmoc.resimulation_error(problem, solution)
     path = segment_configurations(problem.maps, trajectory.g, trajectory.xi, trajectory.h, 20)
     clearance = world.min_clearance(path.reshape(-1, 4, 4))
-    print(f"  {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.1f} s; cost {solution.cost:.3f}, "
-          f"T = {trajectory.duration:.2f} s; re-simulated goal error {miss:.1e} (≤ {helicopter_canyon.GOAL_TOLERANCE:g}), "
-          f"clearance along the path {clearance:.4f} m (≥ d_s = {safety:g} m; at the knots {world.min_clearance(trajectory.g):.4f} m)")
+    print(
+        f"  {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.1f} s; "
+        f"cost {solution.cost:.3f}, "
+        f"T = {trajectory.duration:.2f} s; re-simulated goal error {miss:.1e} "
+        f"(≤ {helicopter_canyon.GOAL_TOLERANCE:g}), "
+        f"clearance along the path {clearance:.4f} m (≥ d_s = {safety:g} m; "
+        f"at the knots {world.min_clearance(trajectory.g):.4f} m)"
+    )
     return miss, clearance
 
 
@@ -120,13 +126,20 @@ if SHORT:
     flight = problem.solve("snopt", initial_guess=from_record(stored, problem), solver_options=WARM)
 else:
     print("canyon: solving from the guess through the guide point (about 40 s on 2 cores) ...")
-    _scenes.progress_log("canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x))))
-    flight = problem.solve("snopt", initial_guess=through_points(problem, scene.guide),
-                           solver_options=helicopter_canyon.SNOPT_OPTIONS)
+    _scenes.progress_log(
+        "canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
+    )
+    flight = problem.solve(
+        "snopt", initial_guess=through_points(problem, scene.guide), solver_options=helicopter_canyon.SNOPT_OPTIONS
+    )
 miss, clearance = check_flight(problem, flight, SAFETY)
-print(f"canyon: cost {flight.cost:.3f} (stored {stored['cost']:.3f}), goal error {miss:.1e}, clearance {clearance:.4f} m")
+print(
+    f"canyon: cost {flight.cost:.3f} (stored {stored['cost']:.3f}), goal error {miss:.1e}, clearance {clearance:.4f} m"
+)
 assert flight.success and miss <= helicopter_canyon.GOAL_TOLERANCE and clearance >= SAFETY - 1e-6
-assert abs(flight.cost - stored["cost"]) < 1e-3 * stored["cost"], "the optimum moved: re-run make_data if that is intended"
+assert abs(flight.cost - stored["cost"]) < 1e-3 * stored["cost"], (
+    "the optimum moved: re-run make_data if that is intended"
+)
 
 # %% [markdown]
 # The plot has the panels of Fig. 2.7–2.8: position, attitude, body velocities, the two inputs and the
@@ -134,7 +147,9 @@ assert abs(flight.cost - stored["cost"]) < 1e-3 * stored["cost"], "the optimum m
 
 # %%
 png = plots_dir() / "04_canyon.png"
-plot_trajectory(flight.trajectory, png, vehicle=problem.vehicle, title="the helicopter through the canyon (Fig. 2.7, 2.8)")
+plot_trajectory(
+    flight.trajectory, png, vehicle=problem.vehicle, title="the helicopter through the canyon (Fig. 2.7, 2.8)"
+)
 print(f"wrote {png}")
 
 # %% [markdown]
@@ -152,12 +167,23 @@ draw_scene(meshcat, scene)
 
 def show_flight(trajectory):
     draw_tube(meshcat, "/heli/path", trajectory.g, radius=0.15)
-    replay_vehicle(meshcat, "/heli/vehicle", problem.vehicle, trajectory.g, trajectory.time, world.vehicle_geometry,
-                   scene.vehicle_color, scene=scene, controls=trajectory.controls)
+    replay_vehicle(
+        meshcat,
+        "/heli/vehicle",
+        problem.vehicle,
+        trajectory.g,
+        trajectory.time,
+        world.vehicle_geometry,
+        scene.vehicle_color,
+        scene=scene,
+        controls=trajectory.controls,
+    )
 
 
 show_flight(flight.trajectory)
-draw_vehicle(meshcat, "/heli/knot", world.vehicle_geometry, (0.6, 0.6, 0.6, 0.6), visual=vehicle_visual(problem.vehicle))
+draw_vehicle(
+    meshcat, "/heli/knot", world.vehicle_geometry, (0.6, 0.6, 0.6, 0.6), visual=vehicle_visual(problem.vehicle)
+)
 controls = Controls(meshcat, stop="Next: homotopy")
 controls.slider("d_s [m]", 0.2, 1.2, 0.05, SAFETY)
 controls.slider("max body rate [rad/s]", 0.4, 2.0, 0.1, MAX_RATE)
@@ -192,7 +218,10 @@ def update_canyon(values, events):
     R, p = embed(trajectory.g[k], False)
     meshcat.SetTransform("/heli/knot/body", RigidTransform(RotationMatrix(R), p))
     if events & {"knot", "start"}:
-        print(f"  knot {k} at t = {trajectory.time[k]:.2f} s: clearance {world.min_clearance(trajectory.g[k:k + 1]):.3f} m")
+        print(
+            f"  knot {k} at t = {trajectory.time[k]:.2f} s: "
+            f"clearance {world.min_clearance(trajectory.g[k : k + 1]):.3f} m"
+        )
 
 
 controls.loop(update_canyon, script=[{"knot": 5}, {"Solve": None}])
@@ -217,20 +246,35 @@ if SHORT:
     record = results.read_json(DATA / "tunnel_homotopy.json", "stored tutorial data")
     accepted = [s for s in record["stages"] if s["success"]]
     tunnel_world = SceneWorld(tunnel)
-    car, start, tunnel_problem, constraints, _ = car_tunnel.pose_problem(tunnel, tunnel_world, record["N"], record["duration"],
-                                                                         record["safety_distance"])
+    car, start, tunnel_problem, constraints, _ = car_tunnel.pose_problem(
+        tunnel, tunnel_world, record["N"], record["duration"], record["safety_distance"]
+    )
     previous = accepted[-2]
-    print(f"homotopy: re-solving the last stage (λ = 0) from the stored stage at λ = {previous['lambda']:g} ...", flush=True)
+    print(
+        f"homotopy: re-solving the last stage (λ = 0) from the stored stage at λ = {previous['lambda']:g} ...",
+        flush=True,
+    )
     last = tunnel_problem.solve("snopt", initial_guess=np.array(previous["controls"]))
-    print(f"  {last.status}; {last.iterations} iterations (stored: {accepted[-1]['iterations']}), {last.solve_time_s:.1f} s, "
-          f"cost {last.cost:.6f} (stored {accepted[-1]['cost']:.6f})")
+    print(
+        f"  {last.status}; {last.iterations} iterations (stored: {accepted[-1]['iterations']}), "
+        f"{last.solve_time_s:.1f} s, "
+        f"cost {last.cost:.6f} (stored {accepted[-1]['cost']:.6f})"
+    )
     assert last.success and abs(last.cost - accepted[-1]["cost"]) < 1e-4 * accepted[-1]["cost"]
-    accepted[-1] = {**accepted[-1], "controls": last.trajectory.controls, "cost": last.cost, "iterations": last.iterations}
+    accepted[-1] = {
+        **accepted[-1],
+        "controls": last.trajectory.controls,
+        "cost": last.cost,
+        "iterations": last.iterations,
+    }
 else:
     print("homotopy: running the chain (about 20 s on 2 cores) ...", flush=True)
     tunnel, tunnel_world, car, start, tunnel_problem, constraints, chain = tunnel_chain(
-        progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations, "
-                                 f"{s.solve_time_s:.1f} s", flush=True))
+        progress=lambda s: print(
+            f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations, {s.solve_time_s:.1f} s",
+            flush=True,
+        )
+    )
     record = chain_record(chain)
     accepted = [s for s in record["stages"] if s["success"]]
 
@@ -252,14 +296,21 @@ def recheck(accepted, iterations):
         deformed = shrunk(tunnel, stage["lambda"], names)
         gap = SceneWorld(deformed).min_clearance(g)
         replay.append({**stage, "states": states, "scene": deformed, "clearance": gap})
-        print(f"  λ = {stage['lambda']:.4g}: {stage['iterations']} iterations, cost {stage['cost']:.5f}, "
-              f"clearance to the deformed obstacles {gap:.4f} m")
+        print(
+            f"  λ = {stage['lambda']:.4g}: {stage['iterations']} iterations, cost {stage['cost']:.5f}, "
+            f"clearance to the deformed obstacles {gap:.4f} m"
+        )
         assert gap >= safety - 1e-6
     end = replay[-1]["states"][-1]
     miss = max(float(np.abs(car.configuration(end) - tunnel.goal.configuration).max()), abs(end[14]))
     lams = [s["lambda"] for s in accepted]
-    print(f"homotopy: {len(accepted)} stages λ = " + " → ".join(f"{lam:g}" for lam in lams) + f", {iterations} iterations "
-          f"in all; the last stage ends {miss:.1e} from the goal at rest, {replay[-1]['clearance']:.4f} m from the real obstacles")
+    print(
+        f"homotopy: {len(accepted)} stages λ = "
+        + " → ".join(f"{lam:g}" for lam in lams)
+        + f", {iterations} iterations "
+        f"in all; the last stage ends {miss:.1e} from the goal at rest, "
+        f"{replay[-1]['clearance']:.4f} m from the real obstacles"
+    )
     assert lams[0] == 1.0 and lams[-1] == 0.0 and all(a > b for a, b in zip(lams, lams[1:]))
     assert miss <= _dmoc.GOAL_TOLERANCE
     return replay
@@ -285,10 +336,22 @@ def show_stage(index):
     draw_scene(meshcat, stage["scene"], path="/tunnel/scene")
     g = stage["states"][:, :9].reshape(-1, 3, 3)
     draw_tube(meshcat, "/tunnel/path", g, planar=True, plane_height=plane, radius=0.04)
-    replay_vehicle(meshcat, "/tunnel/car", car, g, car.h * np.arange(len(g)), tunnel_world.vehicle_geometry, tunnel.vehicle_color,
-                   planar=True, plane_height=plane, states=stage["states"])
-    print(f"  stage {index}: λ = {stage['lambda']:.4g}, obstacles at {100 * max(1 - stage['lambda'], 0.01):.0f} % size, "
-          f"cost {stage['cost']:.5f}, clearance {stage['clearance']:.4f} m")
+    replay_vehicle(
+        meshcat,
+        "/tunnel/car",
+        car,
+        g,
+        car.h * np.arange(len(g)),
+        tunnel_world.vehicle_geometry,
+        tunnel.vehicle_color,
+        planar=True,
+        plane_height=plane,
+        states=stage["states"],
+    )
+    print(
+        f"  stage {index}: λ = {stage['lambda']:.4g}, obstacles at {100 * max(1 - stage['lambda'], 0.01):.0f} % size, "
+        f"cost {stage['cost']:.5f}, clearance {stage['clearance']:.4f} m"
+    )
 
 
 controls = Controls(meshcat)
@@ -299,13 +362,18 @@ shown = []
 
 def update_tunnel(values, events):
     if "Run the chain" in events:
+
         def drawn(stage):
-            print(f"  λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations", flush=True)
+            print(
+                f"  λ = {stage.lam:.4g}: {'ok' if stage.success else 'failed'}, {stage.iterations} iterations",
+                flush=True,
+            )
             if stage.success:
                 g = car.simulate(start, stage.solution.trajectory.controls)[:, :9].reshape(-1, 3, 3)
                 meshcat.Delete("/tunnel/scene")
                 draw_scene(meshcat, shrunk(tunnel, stage.lam, names), path="/tunnel/scene")
                 draw_tube(meshcat, "/tunnel/path", g, planar=True, plane_height=plane, radius=0.04)
+
         chain = tunnel_chain(progress=drawn)[-1]
         stages = chain_record(chain)["stages"]
         replay[:] = recheck([s for s in stages if s["success"]], sum(max(s["iterations"], 0) for s in stages))
@@ -315,8 +383,11 @@ def update_tunnel(values, events):
 
 
 controls.loop(update_tunnel, script=[{"stage": 0}, {"stage": len(replay) - 1}])
-print(f"helicopter canyon: flight re-checked ({miss:.1e} goal error, {clearance:.4f} m clearance); homotopy replayed over "
-      f"{len(replay)} stages, stages shown {shown}")
+print(
+    f"helicopter canyon: flight re-checked ({miss:.1e} goal error, {clearance:.4f} m clearance); "
+    "homotopy replayed over "
+    f"{len(replay)} stages, stages shown {shown}"
+)
 
 # %% [markdown]
 # ## Part 3: the canyon's own homotopy (Sec. 5.3.1.1)
@@ -333,8 +404,11 @@ canyon_stages = [s for s in chain_record["homotopy"] if s["success"]]
 for stage in canyon_stages:
     g = np.array(stage["configurations"], dtype=float)
     stage["g"], stage["clearance"] = g, world.min_clearance(g)
-    print(f"  λ = {stage['lambda']:.4g}: cost {stage['cost']:.2f}, clearance to the real terrain {stage['clearance']:+.2f} m, "
-          f"y at mid-flight {g[len(g) // 2][1, 3]:+.2f} m")
+    print(
+        f"  λ = {stage['lambda']:.4g}: cost {stage['cost']:.2f}, "
+        f"clearance to the real terrain {stage['clearance']:+.2f} m, "
+        f"y at mid-flight {g[len(g) // 2][1, 3]:+.2f} m"
+    )
 assert canyon_stages[0]["lambda"] == 1.0 and canyon_stages[-1]["lambda"] == 0.0
 assert canyon_stages[0]["clearance"] < 0 <= SAFETY - 1e-6 <= canyon_stages[-1]["clearance"]
 
@@ -351,14 +425,28 @@ draw_scene(meshcat, scene, path="/canyon/scene")
 def show_canyon_stage(index):
     for j, stage in enumerate(canyon_stages[: index + 1]):
         lam = stage["lambda"]
-        draw_tube(meshcat, f"/canyon/stages/{j}", stage["g"], radius=0.15 if j == index else 0.05,
-                  color=(0.2 + 0.7 * lam, 0.3, 0.9 - 0.7 * lam, 1.0))
+        draw_tube(
+            meshcat,
+            f"/canyon/stages/{j}",
+            stage["g"],
+            radius=0.15 if j == index else 0.05,
+            color=(0.2 + 0.7 * lam, 0.3, 0.9 - 0.7 * lam, 1.0),
+        )
     for j in range(index + 1, len(canyon_stages)):
         meshcat.Delete(f"/canyon/stages/{j}")
     stage = canyon_stages[index]
     trajectory = DiscreteTrajectory(stage["g"], np.array(stage["velocities"]), np.array(stage["controls"]), stage["h"])
-    replay_vehicle(meshcat, "/canyon/heli", problem.vehicle, trajectory.g, trajectory.time, world.vehicle_geometry,
-                   scene.vehicle_color, scene=scene, controls=trajectory.controls)
+    replay_vehicle(
+        meshcat,
+        "/canyon/heli",
+        problem.vehicle,
+        trajectory.g,
+        trajectory.time,
+        world.vehicle_geometry,
+        scene.vehicle_color,
+        scene=scene,
+        controls=trajectory.controls,
+    )
     print(f"  canyon stage {index}: λ = {stage['lambda']:.4g}, clearance {stage['clearance']:+.3f} m")
 
 
@@ -404,7 +492,9 @@ from dgmc_drake.programs import closed_loop  # noqa: E402
 
 nominal, helicopter = flight.trajectory, flight.vehicle()
 hover_start = np.concatenate([nominal.g[0].ravel(), np.zeros(6)])
-mpc_problem = closed_loop.canyon_mpc_problem(helicopter, nominal, world, horizon=8)  # the benchmark's, as `dgmc bench closed-loop`
+mpc_problem = closed_loop.canyon_mpc_problem(
+    helicopter, nominal, world, horizon=8
+)  # the benchmark's, as `dgmc bench closed-loop`
 FLIGHT_COLORS = {name: closed_loop.REPLAY_COLORS[name] for name in ("open loop", "TVLQR", "MPC")}
 
 
@@ -417,14 +507,20 @@ def fly_closed_loop(sigma, seed):
         elif name == "TVLQR":
             controller = closed_loop.canyon_tracker(helicopter, hover_start, nominal.controls)
         else:
-            controller = closed_loop.mpc(mpc_problem, closed_loop.canyon_tracker(helicopter, hover_start, nominal.controls))
+            controller = closed_loop.mpc(
+                mpc_problem, closed_loop.canyon_tracker(helicopter, hover_start, nominal.controls)
+            )
         gust = OrnsteinUhlenbeckForce(3, sigma, closed_loop.GUST_CORRELATION_TIME, nominal.h, seed=seed)
         states, _ = closed_loop.fly(helicopter, controller, hover_start, nominal.N, gust)
         G, figures = closed_loop.flight_figures(world, states, nominal)
         miss, clearance = figures["miss_m"], figures["min_clearance_path_m"]
         flown[name] = (G, miss, clearance)
-        print(f"  {name}: " + ("lost (tumbling)" if miss is None else f"goal miss {miss:.3f} m")
-              + f", clearance along the path {clearance:+.3f} m" + (" (a collision)" if clearance < 0 else ""))
+        print(
+            f"  {name}: "
+            + ("lost (tumbling)" if miss is None else f"goal miss {miss:.3f} m")
+            + f", clearance along the path {clearance:+.3f} m"
+            + (" (a collision)" if clearance < 0 else "")
+        )
     return flown
 
 
@@ -447,8 +543,17 @@ def update_gusts(values, events):
     for name, (G, _, _) in flown.items():
         key = name.replace(" ", "_")
         draw_tube(meshcat, f"/gusts/{key}/path", G, radius=0.1, color=FLIGHT_COLORS[name])
-        animation = replay_vehicle(meshcat, f"/gusts/{key}/vehicle", helicopter, G, nominal.h * np.arange(len(G)),
-                                   world.vehicle_geometry, FLIGHT_COLORS[name], controls=nominal.controls, animation=animation)
+        animation = replay_vehicle(
+            meshcat,
+            f"/gusts/{key}/vehicle",
+            helicopter,
+            G,
+            nominal.h * np.arange(len(G)),
+            world.vehicle_geometry,
+            FLIGHT_COLORS[name],
+            controls=nominal.controls,
+            animation=animation,
+        )
     closed_flights.append((sigma, flown))
 
 

@@ -66,13 +66,21 @@ for name in ("car", "snakeboard"):
     print(f"{name}: {runs} runs of {duration:g} s; mean final position error [m] (wall time per run [ms])")
     for h in steps:
         cells = {r["method"]: r for r in rows if r["h"] == h}
-        print(f"  h = {h:<6g}" + "".join(f"  {m}: {cells[m]['mean_position_error']:.2e} ({1e3 * cells[m]['mean_wall_time_s']:.2f})"
-                                        for m in ("variational", "rk2", "rk4")))
+        print(
+            f"  h = {h:<6g}"
+            + "".join(
+                f"  {m}: {cells[m]['mean_position_error']:.2e} ({1e3 * cells[m]['mean_wall_time_s']:.2f})"
+                for m in ("variational", "rk2", "rk4")
+            )
+        )
     ours = [r["mean_position_error"] for r in rows if r["method"] == "variational"]
     rk2 = [r["mean_position_error"] for r in rows if r["method"] == "rk2"]
     orders[name] = ours[0] / ours[1]
-    print(f"{name}: halving h divides our error by {orders[name]:.2f} (second order: 4); at h = {steps[0]:g} our error is "
-          f"{ours[0] / rk2[0]:.2f}x RK2's")
+    print(
+        f"{name}: halving h divides our error by {orders[name]:.2f} (second order: 4); "
+        f"at h = {steps[0]:g} our error is "
+        f"{ours[0] / rk2[0]:.2f}x RK2's"
+    )
     assert 3.0 < orders[name] < 5.0 and ours[0] < 2.0 * rk2[0]
 
 # %% [markdown]
@@ -92,9 +100,14 @@ for name in ("car", "snakeboard"):
 meshcat = start_meshcat()
 meshcat.SetCameraPose([0.0, -6.0, 9.0], [0.0, 1.0, 0.0])
 controls = Controls(meshcat, stop="Next: the snakeboard")
-for name, lower, upper, step, value in (("torque amplitude [N·m]", 0.0, 0.3, 0.01, 0.05), ("torque frequency [rad/s]", 0.1, 2.0, 0.05, 0.5),
-                                        ("steering amplitude [1/s]", 0.0, 1.5, 0.05, 0.5), ("steering frequency [rad/s]", 0.1, 2.0, 0.05, 0.7),
-                                        ("h [s]", 0.01, 0.5, 0.01, 0.1), ("duration [s]", 5.0, 60.0, 1.0, 20.0 if SHORT else 40.0)):
+for name, lower, upper, step, value in (
+    ("torque amplitude [N·m]", 0.0, 0.3, 0.01, 0.05),
+    ("torque frequency [rad/s]", 0.1, 2.0, 0.05, 0.5),
+    ("steering amplitude [1/s]", 0.0, 1.5, 0.05, 0.5),
+    ("steering frequency [rad/s]", 0.1, 2.0, 0.05, 0.7),
+    ("h [s]", 0.01, 0.5, 0.01, 0.1),
+    ("duration [s]", 5.0, 60.0, 1.0, 20.0 if SHORT else 40.0),
+):
     controls.slider(name, lower, upper, step, value)
 drives = []
 
@@ -131,8 +144,10 @@ def update_car(values, events):
         xyz = np.column_stack([points, np.full(len(points), 0.05)])
         meshcat.SetLine(f"/car/{path}", np.asfortranarray(xyz.T), 3.0, colour)
     errors = (np.linalg.norm(ours[-1] - reference[-1]), np.linalg.norm(rk4[-1] - reference[-1]))
-    print(f"  h = {values['h [s]']:g} s over {values['duration [s]']:g} s: final position error ours {errors[0]:.2e} m, "
-          f"RK4 {errors[1]:.2e} m")
+    print(
+        f"  h = {values['h [s]']:g} s over {values['duration [s]']:g} s: final position error ours {errors[0]:.2e} m, "
+        f"RK4 {errors[1]:.2e} m"
+    )
     drives.append(errors)
 
 
@@ -147,6 +162,7 @@ controls.loop(update_car, script=[{"steering amplitude [1/s]": 1.0, "h [s]": 0.2
 # sinusoidal rotor/steering gait; SNOPT shapes it into a maneuver that ends on the goal.
 # `snakeboard_gait.pose_problem` is the `snakeboard-gait` program's posing of it.
 
+
 # %%
 def solve_gait(x, y, theta, T, N):
     board, problem, guess = snakeboard_gait.pose_problem(N, T, snakeboard_gait.goal_pose(x, y, theta))
@@ -154,9 +170,15 @@ def solve_gait(x, y, theta, T, N):
     states = board.simulate(board.initial_state(), solution.trajectory.controls)  # the independent re-check
     end = states[-1]
     goal = snakeboard_gait.goal_pose(x, y, theta)
-    miss = max(float(np.abs(board.configuration(end) - goal).max()), *(abs(end[i] - v) for i, v in snakeboard_gait.REST.items()))
-    print(f"  snakeboard to ({x:g}, {y:g}, {theta:g}) in {T:g} s, N = {N}: {solution.status}; {solution.iterations} iterations, "
-          f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6f}, re-simulated goal error {miss:.1e}")
+    miss = max(
+        float(np.abs(board.configuration(end) - goal).max()),
+        *(abs(end[i] - v) for i, v in snakeboard_gait.REST.items()),
+    )
+    print(
+        f"  snakeboard to ({x:g}, {y:g}, {theta:g}) in {T:g} s, N = {N}: {solution.status}; "
+        f"{solution.iterations} iterations, "
+        f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6f}, re-simulated goal error {miss:.1e}"
+    )
     return board, solution, states, miss
 
 
@@ -169,6 +191,7 @@ assert gait.success and miss <= _dmoc.GOAL_TOLERANCE
 # turning by ψ (red) replay the maneuver; the blue line is the board's path. Set the goal and the
 # time, and click "Solve". Sideways goals need more twisting: watch the gait change.
 
+
 # %%
 def show_board(board, states):
     meshcat.Delete("/board")
@@ -178,16 +201,29 @@ def show_board(board, states):
     draw_vehicle(meshcat, "/board", (), (0.9, 0.75, 0.1, 1), visual=visual, shape=states[0, 12:14])
     xy = g[:, :2, 2]
     meshcat.SetLine("/board/path", np.asfortranarray(np.column_stack([xy, np.full(len(xy), 0.02)]).T), 3.0, BLUE)
-    animate(meshcat, "/board", g, board.h * np.arange(len(g)), planar=True, plane_height=plane, visual=visual,
-            shape=states[:, 12:14])
+    animate(
+        meshcat,
+        "/board",
+        g,
+        board.h * np.arange(len(g)),
+        planar=True,
+        plane_height=plane,
+        visual=visual,
+        shape=states[:, 12:14],
+    )
 
 
 meshcat.Delete("/car")
 meshcat.SetCameraPose([0.3, -2.5, 2.5], [0.3, 0.0, 0.0])
 show_board(board, states)
 controls = Controls(meshcat)
-for name, lower, upper, step, value in (("goal x [m]", -1.0, 1.5, 0.05, 0.5), ("goal y [m]", -1.0, 1.0, 0.05, 0.0),
-                                        ("goal θ [rad]", -1.5, 1.5, 0.05, 0.0), ("T [s]", 3.0, 12.0, 0.5, 6.0), ("N", 16, 60, 2, 30)):
+for name, lower, upper, step, value in (
+    ("goal x [m]", -1.0, 1.5, 0.05, 0.5),
+    ("goal y [m]", -1.0, 1.0, 0.05, 0.0),
+    ("goal θ [rad]", -1.5, 1.5, 0.05, 0.0),
+    ("T [s]", 3.0, 12.0, 0.5, 6.0),
+    ("N", 16, 60, 2, 30),
+):
     controls.slider(name, lower, upper, step, value)
 controls.button("Solve")
 gaits = []
@@ -196,8 +232,9 @@ gaits = []
 def update_board(values, events):
     if "Solve" not in events:
         return
-    board, solution, states, miss = solve_gait(values["goal x [m]"], values["goal y [m]"], values["goal θ [rad]"],
-                                               values["T [s]"], int(values["N"]))
+    board, solution, states, miss = solve_gait(
+        values["goal x [m]"], values["goal y [m]"], values["goal θ [rad]"], values["T [s]"], int(values["N"])
+    )
     ok = solution.success and miss <= _dmoc.GOAL_TOLERANCE
     if ok:
         show_board(board, states)
@@ -206,5 +243,7 @@ def update_board(values, events):
 
 controls.loop(update_board, script=[{"goal y [m]": 0.2, "Solve": None}])
 assert all(gaits), "a snakeboard gait failed its re-check"
-print(f"nonholonomic: second order on the car ({orders['car']:.2f}) and the snakeboard ({orders['snakeboard']:.2f}); "
-      f"car drives: {len(drives)}; gaits solved and re-simulated onto their goals: {1 + len(gaits)}")
+print(
+    f"nonholonomic: second order on the car ({orders['car']:.2f}) and the snakeboard ({orders['snakeboard']:.2f}); "
+    f"car drives: {len(drives)}; gaits solved and re-simulated onto their goals: {1 + len(gaits)}"
+)

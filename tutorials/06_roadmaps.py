@@ -44,8 +44,8 @@ from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
 from dgmc_drake.programs import _planning, _scenes, bugtrap
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
-from dgmc_drake.viz.plots import save_png
 from dgmc_drake.viz.meshcat_draw import start_meshcat
+from dgmc_drake.viz.plots import save_png
 from dgmc_drake.viz.scene_draw import draw_roadmap, draw_scene, draw_tube, replay_vehicle
 
 SHORT = short_run()
@@ -78,8 +78,10 @@ for _ in range(2 if SHORT else 8):
     planner.run(max_iterations=150)
     best = None if planner.best is None else planner.best.cost
     growth.append((planner.iterations, len(planner.nodes), best))
-    print(f"  {planner.iterations:4d} iterations, {len(planner.nodes):4d} nodes: best cost "
-          + ("none yet" if best is None else f"{best:.4f}"))
+    print(
+        f"  {planner.iterations:4d} iterations, {len(planner.nodes):4d} nodes: best cost "
+        + ("none yet" if best is None else f"{best:.4f}")
+    )
 costs = [c for _, _, c in growth if c is not None]
 assert costs and all(a >= b for a, b in zip(costs, costs[1:])), "the best cost must be found and never rise"
 
@@ -89,12 +91,15 @@ assert costs and all(a >= b for a, b in zip(costs, costs[1:])), "the best cost m
 # jump between segments < 1e-4); SceneGraph re-queries the clearance at every state (≥ the margin);
 # and the path ends at rest inside the goal disk.
 
+
 # %%
 def recheck(planner):
     result = _planning.record("tutorial", scene, world, planner, {}, MARGIN)
-    print(f"  best path: {result['status']}; cost {result['cost']:.4f}, {result['duration_s']:.1f} s of motion in "
-          f"{len(result['primitives'])} primitives, re-simulation {result['resimulation_error']:.1e}, "
-          f"clearance {result['min_clearance']:.3f} m")
+    print(
+        f"  best path: {result['status']}; cost {result['cost']:.4f}, {result['duration_s']:.1f} s of motion in "
+        f"{len(result['primitives'])} primitives, re-simulation {result['resimulation_error']:.1e}, "
+        f"clearance {result['min_clearance']:.3f} m"
+    )
     return result
 
 
@@ -120,8 +125,18 @@ def show(planner):
     if planner.best is not None:
         best = planner.best
         draw_tube(meshcat, "/roadmap/path", best.configurations, True, scene.plane_height, radius=0.004 * size)
-        replay_vehicle(meshcat, "/roadmap/vehicle", planner.library.model.vehicle, best.configurations, best.times,
-                       world.vehicle_geometry, scene.vehicle_color, True, scene.plane_height, states=best.states)
+        replay_vehicle(
+            meshcat,
+            "/roadmap/vehicle",
+            planner.library.model.vehicle,
+            best.configurations,
+            best.times,
+            world.vehicle_geometry,
+            scene.vehicle_color,
+            True,
+            scene.plane_height,
+            states=best.states,
+        )
 
 
 controls = Controls(meshcat)
@@ -142,8 +157,11 @@ def update(values, events):
         before = None if current.best is None else current.best.cost
         current.run(max_iterations=int(values["iterations per click"]))
         after = None if current.best is None else current.best.cost
-        print(f"  {current.iterations} iterations, {len(current.nodes)} nodes: best cost "
-              + ("none yet" if after is None else f"{after:.4f}") + ("" if before is None else f" (was {before:.4f})"))
+        print(
+            f"  {current.iterations} iterations, {len(current.nodes)} nodes: best cost "
+            + ("none yet" if after is None else f"{after:.4f}")
+            + ("" if before is None else f" (was {before:.4f})")
+        )
         assert before is None or after <= before
         if current is planner:
             growth.append((current.iterations, len(current.nodes), after))
@@ -170,4 +188,7 @@ axis.grid(True, alpha=0.3)
 png = plots_dir() / "06_roadmap_cost.png"
 save_png(figure, png)
 print(f"wrote {png}")
-print(f"roadmaps: first path at cost {costs[0]:.4f}; best {min(c for _, c in found):.4f}; best paths re-checked after growing: {len(checked)}")
+print(
+    f"roadmaps: first path at cost {costs[0]:.4f}; best {min(c for _, c in found):.4f}; "
+    f"best paths re-checked after growing: {len(checked)}"
+)

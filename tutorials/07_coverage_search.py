@@ -71,10 +71,13 @@ grid = np.mgrid[-R:R:spacing, -R:R:spacing].reshape(2, -1).T + spacing / 2
 grid = grid[np.linalg.norm(grid, axis=1) <= R] + here
 sight = np.array([LineString([here, q]) for q in grid])
 seen = ~intersects(sight, unary_union(blocks))
-raster = seen.sum() * spacing ** 2
-print(f"visibility from {here.tolist()}: {region.area:.2f} m² of the disk's {np.pi * R ** 2:.2f} m² (raster {raster:.2f} m²)")
+raster = seen.sum() * spacing**2
+print(
+    f"visibility from {here.tolist()}: {region.area:.2f} m² of the disk's {np.pi * R**2:.2f} m² "
+    f"(raster {raster:.2f} m²)"
+)
 assert abs(region.area - raster) < 0.01 * raster, "the visible region disagrees with the raster"
-assert region.area < 0.8 * np.pi * R ** 2, "the block 1 m away must hide part of the disk"
+assert region.area < 0.8 * np.pi * R**2, "the block 1 m away must hide part of the disk"
 assert not any(region.contains(Point(*q)) for q in grid[~seen][::25]), "a hidden point inside the region"
 
 # %% [markdown]
@@ -96,12 +99,16 @@ areas = []
 for _ in range(2 if SHORT else 8):
     cover.run(max_iterations=40)
     areas.append(cover.best_area)
-    print(f"  {cover.iterations:4d} iterations, {len(cover.nodes):4d} nodes: covered {cover.best_area:.1f} m² "
-          f"of {cover.free_area:.0f} m² free")
+    print(
+        f"  {cover.iterations:4d} iterations, {len(cover.nodes):4d} nodes: covered {cover.best_area:.1f} m² "
+        f"of {cover.free_area:.0f} m² free"
+    )
 assert all(a <= b for a, b in zip(areas, areas[1:])), "the best covered area must never shrink"
 mission, covered_areas = cover.area_along()  # re-unioned primitive by primitive
-print(f"coverage: {covered_areas[-1]:.1f} m² in {mission[-1]:.1f} s (horizon 40 s); along the path it grows "
-      f"{' → '.join(f'{a:.0f}' for a in covered_areas[np.linspace(0, len(covered_areas) - 1, 5).astype(int)])} m²")
+print(
+    f"coverage: {covered_areas[-1]:.1f} m² in {mission[-1]:.1f} s (horizon 40 s); along the path it grows "
+    f"{' → '.join(f'{a:.0f}' for a in covered_areas[np.linspace(0, len(covered_areas) - 1, 5).astype(int)])} m²"
+)
 assert np.all(np.diff(covered_areas) >= -1e-9) and abs(covered_areas[-1] - cover.best_area) < 1e-6 * cover.best_area
 assert mission[-1] <= 40.0 + 1e-9 and world.min_clearance(cover.plan().configurations) >= MARGIN - 1e-9
 
@@ -141,7 +148,10 @@ def update_coverage(values, events):
     if events - {"start"}:
         before = current.best_area
         current.run(max_iterations=int(values["iterations per click"]))
-        print(f"  {current.iterations} iterations, {len(current.nodes)} nodes: covered {current.best_area:.1f} m² (was {before:.1f})")
+        print(
+            f"  {current.iterations} iterations, {len(current.nodes)} nodes: "
+            f"covered {current.best_area:.1f} m² (was {before:.1f})"
+        )
         assert current.best_area >= before
         grown.append((current.sensor_radius, current.horizon, current.best_area))
     show_coverage(current)
@@ -161,13 +171,17 @@ controls.loop(update_coverage, script=[{"Grow": None}, {"sensor radius [m]": 4.5
 # of a vehicle at a measurement time 0, 0.5, … (`detection_over_time`); that must be exactly the set
 # the planner's filters saw, and it gives the probability of detection over mission time.
 
+
 # %%
 def search_planner(vehicles, radius, particle_count, seed=0):
-    particles = northward_particles(blocks, (17.0, 1.0), count=particle_count, duration=80.0,
-                                    bounds=(scene.lower, scene.upper), seed=0)
+    particles = northward_particles(
+        blocks, (17.0, 1.0), count=particle_count, duration=80.0, bounds=(scene.lower, scene.upper), seed=0
+    )
     first = scene.start.configuration[:2, 2]
     starts = [model.element(first + np.array([2.0 * k, 0.0])) for k in range(vehicles)]
-    return TargetSearchPlanner(library, world, starts, particles, sensor_radius=radius, horizon=80.0, seed=seed, margin=MARGIN)
+    return TargetSearchPlanner(
+        library, world, starts, particles, sensor_radius=radius, horizon=80.0, seed=seed, margin=MARGIN
+    )
 
 
 def recheck_search(planner):
@@ -178,8 +192,9 @@ def recheck_search(planner):
             tracks.append((plan.times, plan.configurations[:, :2, 2]))
         else:  # a vehicle that never moved stays at its start
             tracks.append((np.array([0.0]), np.array([model.position(planner.nodes[0].poses[len(tracks)])])))
-    grid, probability, detected = detection_over_time(tracks, planner.particles.times, planner.particles.positions,
-                                                     planner.sensor_radius, best.time, planner.dt)
+    grid, probability, detected = detection_over_time(
+        tracks, planner.particles.times, planner.particles.positions, planner.sensor_radius, best.time, planner.dt
+    )
     assert np.array_equal(detected, best.detected), "the filters' detections differ from the paths' re-check"
     for plan in planner.plans():
         if plan.segments:
@@ -191,10 +206,14 @@ def recheck_search(planner):
 search = search_planner(2, 4.0, 30)
 for _ in range(2 if SHORT else 6):
     best = search.run(max_iterations=50)
-    print(f"  {search.iterations:4d} iterations, {len(search.nodes):4d} joint nodes: detection probability "
-          f"{best.probability:.3f} by t = {best.time:.1f} s")
+    print(
+        f"  {search.iterations:4d} iterations, {len(search.nodes):4d} joint nodes: detection probability "
+        f"{best.probability:.3f} by t = {best.time:.1f} s"
+    )
 mission_times, detection = recheck_search(search)
-print(f"search: probability of detection {detection[-1]:.3f} by t = {mission_times[-1]:.1f} s, re-checked from the paths")
+print(
+    f"search: probability of detection {detection[-1]:.3f} by t = {mission_times[-1]:.1f} s, re-checked from the paths"
+)
 assert detection[-1] > 0 and np.all(np.diff(detection) >= 0)
 
 # %% [markdown]
@@ -215,8 +234,15 @@ def show_search(planner):
         meshcat.SetLine(f"/search/particles/{j}", np.asfortranarray(line.T), 1.0, Rgba(0.2, 0.75, 0.2, 0.7))
     for k, plan in enumerate(planner.plans()):
         if plan.segments:
-            draw_tube(meshcat, f"/search/vehicle_{k}", plan.configurations, True, scene.plane_height, radius=0.15,
-                      color=colours[k % len(colours)])
+            draw_tube(
+                meshcat,
+                f"/search/vehicle_{k}",
+                plan.configurations,
+                True,
+                scene.plane_height,
+                radius=0.15,
+                color=colours[k % len(colours)],
+            )
 
 
 controls = Controls(meshcat)
@@ -231,15 +257,21 @@ rechecked = []
 
 def update_search(values, events):
     if events & {"vehicles", "field of view [m]", "particles"}:
-        state["planner"] = search_planner(int(values["vehicles"]), values["field of view [m]"], int(values["particles"]))
+        state["planner"] = search_planner(
+            int(values["vehicles"]), values["field of view [m]"], int(values["particles"])
+        )
         count = int(values["vehicles"])
-        print(f"  new tree: {count} vehicle{'s' if count > 1 else ''}, R = {values['field of view [m]']:g} m, "
-              f"{int(values['particles'])} particles")
+        print(
+            f"  new tree: {count} vehicle{'s' if count > 1 else ''}, R = {values['field of view [m]']:g} m, "
+            f"{int(values['particles'])} particles"
+        )
     current = state["planner"]
     if events - {"start"}:
         best = current.run(max_iterations=int(values["iterations per click"]))
-        print(f"  {current.iterations} iterations, {len(current.nodes)} joint nodes: detection probability "
-              f"{best.probability:.3f} by t = {best.time:.1f} s")
+        print(
+            f"  {current.iterations} iterations, {len(current.nodes)} joint nodes: detection probability "
+            f"{best.probability:.3f} by t = {best.time:.1f} s"
+        )
         rechecked.append(recheck_search(current)[1][-1])
     show_search(current)
 

@@ -38,20 +38,34 @@ def tunnel_chain(progress=None):
     settings = TUNNEL_SETTINGS
     scene = load_scene(settings["scene"])
     world = SceneWorld(scene)
-    car, start, problem, constraints, guess = car_tunnel.pose_problem(scene, world, settings["N"], settings["duration"],
-                                                                      settings["safety_distance"])
-    chain = solve_by_continuation(problem, car_tunnel.growing_obstacles(scene, constraints), "snopt", initial_guess=guess,
-                                  progress=progress)
+    car, start, problem, constraints, guess = car_tunnel.pose_problem(
+        scene, world, settings["N"], settings["duration"], settings["safety_distance"]
+    )
+    chain = solve_by_continuation(
+        problem, car_tunnel.growing_obstacles(scene, constraints), "snopt", initial_guess=guess, progress=progress
+    )
     constraints.set_world(world)
     return scene, world, car, start, problem, constraints, chain
 
 
 def chain_record(chain):
     """The JSON record of a chain: the settings and, per stage, λ, verdict, figures and controls."""
-    return {**TUNNEL_SETTINGS, "program": "car-tunnel --homotopy",
-            "stages": [{"lambda": s.lam, "success": s.success, "iterations": s.iterations, "solve_time_s": s.solve_time_s,
-                        "status": s.status, "cost": s.solution.cost, "controls": s.solution.trajectory.controls}
-                       for s in chain.stages]}
+    return {
+        **TUNNEL_SETTINGS,
+        "program": "car-tunnel --homotopy",
+        "stages": [
+            {
+                "lambda": s.lam,
+                "success": s.success,
+                "iterations": s.iterations,
+                "solve_time_s": s.solve_time_s,
+                "status": s.status,
+                "cost": s.solution.cost,
+                "controls": s.solution.trajectory.controls,
+            }
+            for s in chain.stages
+        ],
+    }
 
 
 def main(argv=None):
@@ -78,7 +92,9 @@ def main(argv=None):
     if "canyon" in names:
         store(CANYON, "helicopter-canyon")
     if "tunnel" in names:
-        *_, chain = tunnel_chain(progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations"))
+        *_, chain = tunnel_chain(
+            progress=lambda s: print(f"  λ = {s.lam:.4g}: {'ok' if s.success else 'failed'}, {s.iterations} iterations")
+        )
         results.write_json_atomic(TUNNEL, chain_record(chain))
         print(f"wrote {TUNNEL}")
     if "canyon_homotopy" in names:

@@ -1,6 +1,7 @@
 """Closed loop on the group (thesis Ch. 2's discrete dynamics as the plant): `TangentLqr` about an
 equilibrium or a trim, `Tvlqr` along a trajectory and `DmocMpc` re-solving DMOC every period: Drake
-`LeafSystem`s in the vehicles' local coordinates (`linearize`, `retract`, `local`); `OrnsteinUhlenbeckForce`, a seeded gust or current for the
+`LeafSystem`s in the vehicles' local coordinates (`linearize`, `retract`, `local`); `OrnsteinUhlenbeckForce`, a seeded
+gust or current for the
 vehicles' ``disturbance`` input."""
 
 from dgmc_drake.control.disturbances import OrnsteinUhlenbeckForce

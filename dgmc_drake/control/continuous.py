@@ -41,8 +41,10 @@ def ContinuousVehicle_(T):
             x = context.get_continuous_state_vector().CopyToVector()
             u = self.get_input_port(0).Eval(context)
             n = self.n
-            g_dot, xi_dot = self.vehicle.continuous_dynamics(x[:n * n].reshape(n, n), x[n * n:], u)
-            derivatives.get_mutable_vector().SetFromVector(np.concatenate([np.asarray(g_dot).ravel(), np.asarray(xi_dot)]))
+            g_dot, xi_dot = self.vehicle.continuous_dynamics(x[: n * n].reshape(n, n), x[n * n :], u)
+            derivatives.get_mutable_vector().SetFromVector(
+                np.concatenate([np.asarray(g_dot).ravel(), np.asarray(xi_dot)])
+            )
 
     return Impl
 

@@ -58,7 +58,7 @@ class OrnsteinUhlenbeckForce(LeafSystem):
     def value(self, k):
         """f_k + mean: the force over step k (k ≥ 0)."""
         k = max(int(k), 0)
-        scale = self.sigma * np.sqrt(1 - self.a ** 2)
+        scale = self.sigma * np.sqrt(1 - self.a**2)
         while len(self._values) <= k:
             self._values.append(self.a * self._values[-1] + scale * self._draw(len(self._values)))
         return self._values[k] + self.mean

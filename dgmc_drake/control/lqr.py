@@ -59,7 +59,10 @@ def _weights(matrix, size, name, definite):
         raise ValueError(f"{name} must be symmetric")
     lowest = float(np.linalg.eigvalsh(W).min())
     if lowest < (1e-12 if definite else -1e-12) * max(1.0, np.abs(W).max()):
-        raise ValueError(f"{name} must be positive {'definite' if definite else 'semidefinite'}, its smallest eigenvalue is {lowest:.3g}")
+        raise ValueError(
+            f"{name} must be positive {'definite' if definite else 'semidefinite'}, "
+            f"its smallest eigenvalue is {lowest:.3g}"
+        )
     return (W + W.T) / 2
 
 
@@ -74,10 +77,14 @@ def check_stabilizable(A, B, Q, tolerance=1e-9):
         if abs(value) < 1 - tolerance:
             continue
         if np.linalg.matrix_rank(np.hstack([A - value * np.eye(n), B]), tol=1e-8 * scale) < n:
-            raise ValueError(f"(A, B) is not stabilisable: the mode λ = {value:.6g} (|λ| = {abs(value):.6g}) cannot be moved "
-                             "by the controls")
+            raise ValueError(
+                f"(A, B) is not stabilisable: the mode λ = {value:.6g} (|λ| = {abs(value):.6g}) cannot be moved "
+                "by the controls"
+            )
         if np.linalg.norm(Q @ vector) <= 1e-10 * max(1.0, np.abs(Q).max()):
-            raise ValueError(f"(A, Q) is not detectable: Q does not weigh the mode λ = {value:.6g} (|λ| = {abs(value):.6g})")
+            raise ValueError(
+                f"(A, Q) is not detectable: Q does not weigh the mode λ = {value:.6g} (|λ| = {abs(value):.6g})"
+            )
 
 
 def riccati_recursion(linearizations, Q, R, Qf):
@@ -160,7 +167,9 @@ class TangentLqr(LeafSystem):
     def control(self, state, t=0.0):
         """The control at time t for a measured state (the output port's value)."""
         k = step_index(t - self.start_time, self.vehicle.h)
-        return _clip(self.reference_control - self.K @ self.vehicle.local(state, self.reference(k)), self.control_bounds)
+        return _clip(
+            self.reference_control - self.K @ self.vehicle.local(state, self.reference(k)), self.control_bounds
+        )
 
     def _calc_control(self, context, output):
         output.SetFromVector(self.control(self.get_input_port(0).Eval(context), context.get_time()))

@@ -157,12 +157,25 @@ class DmocMpc(LeafSystem):
     Ports: ``state`` (input, the vehicle's state) and ``control`` (output), as `Tvlqr`'s.
     """
 
-    def __init__(self, problem, tracker, period=None, deadline=None, solver="snopt", solver_options=None, start_time=None,
-                 max_iterations=None, tolerance=1e-6, estimate_disturbance=False):
+    def __init__(
+        self,
+        problem,
+        tracker,
+        period=None,
+        deadline=None,
+        solver="snopt",
+        solver_options=None,
+        start_time=None,
+        max_iterations=None,
+        tolerance=1e-6,
+        estimate_disturbance=False,
+    ):
         LeafSystem.__init__(self)
         if problem.force_rule != "midpoint" or problem.free_time:
-            raise ValueError(f"DmocMpc takes a midpoint-rule problem at a fixed h, got force_rule={problem.force_rule!r}"
-                             f"{' with a free final time' if problem.free_time else ''}")
+            raise ValueError(
+                f"DmocMpc takes a midpoint-rule problem at a fixed h, got force_rule={problem.force_rule!r}"
+                f"{' with a free final time' if problem.free_time else ''}"
+            )
         if not all(hasattr(tracker, name) for name in ("nominal", "weight", "cost_to_go", "control")):
             raise TypeError(f"tracker must be a Tvlqr or a TangentLqr, got {type(tracker).__name__}")
         self.vehicle, self.problem, self.tracker = problem.vehicle, problem, tracker
@@ -171,15 +184,21 @@ class DmocMpc(LeafSystem):
             if not steps_at(vehicle, self.h):
                 raise ValueError(f"the {name} vehicle steps at h = {vehicle.h!r} s, the problem at h = {self.h!r} s")
         if tuple(tracker.vehicle.control_names) != tuple(problem.vehicle.control_names):
-            raise ValueError(f"the tracker's controls {tuple(tracker.vehicle.control_names)} are not the problem's "
-                             f"{tuple(problem.vehicle.control_names)}")
+            raise ValueError(
+                f"the tracker's controls {tuple(tracker.vehicle.control_names)} are not the problem's "
+                f"{tuple(problem.vehicle.control_names)}"
+            )
         if problem.group.name != tracker.vehicle.group.name or problem.map != tracker.vehicle.map:
-            raise ValueError(f"the problem ({problem.group.name}, {problem.map}) and the tracker's vehicle "
-                             f"({tracker.vehicle.group.name}, {tracker.vehicle.map}) differ")
+            raise ValueError(
+                f"the problem ({problem.group.name}, {problem.map}) and the tracker's vehicle "
+                f"({tracker.vehicle.group.name}, {tracker.vehicle.map}) differ"
+            )
         period = self.h if period is None else _checks.positive(period, "period")
         self.steps_per_period = p = int(round(period / self.h))
         if not (1 <= p <= self.H and abs(p * self.h - period) <= 1e-9 * max(period, 1.0)):
-            raise ValueError(f"period must be a multiple p·h of the step h = {self.h:g} s with 1 ≤ p ≤ H = {self.H}, got {period!r}")
+            raise ValueError(
+                f"period must be a multiple p·h of the step h = {self.h:g} s with 1 ≤ p ≤ H = {self.H}, got {period!r}"
+            )
         self.period = p * self.h
         self.deadline = None if deadline is None else _checks.positive(deadline, "deadline")
         if solver not in SOLVERS:
@@ -188,22 +207,30 @@ class DmocMpc(LeafSystem):
             max_iterations = _checks.positive_integer(max_iterations, "max_iterations")
         self.tolerance = _checks.positive(tolerance, "tolerance")
         if solver_options is not None and not isinstance(solver_options, dict):
-            raise ValueError(f"solver_options must be a dict of solver options or None, got {type(solver_options).__name__}")
+            raise ValueError(
+                f"solver_options must be a dict of solver options or None, got {type(solver_options).__name__}"
+            )
         self.max_iterations = max_iterations
         limit = {} if max_iterations is None else {ITERATION_LIMIT_OPTION[solver]: max_iterations}
         self.solver, self.solver_options = solver, {**limit, **(solver_options or {})}
         self.estimate_disturbance = bool(estimate_disturbance)
         if self.estimate_disturbance:
             if getattr(self.vehicle, "wind_description", None) is None:
-                raise ValueError(f"estimate_disturbance needs a vehicle with a wind and a disturbance input (the helicopter, "
-                                 f"the boat), got {self.vehicle.get_name()!r}")
+                raise ValueError(
+                    f"estimate_disturbance needs a vehicle with a wind and a disturbance input (the helicopter, "
+                    f"the boat), got {self.vehicle.get_name()!r}"
+                )
             if p != 1:
-                raise ValueError(f"estimate_disturbance needs period = h (one step between measurements), got {self.period:g} s")
+                raise ValueError(
+                    f"estimate_disturbance needs period = h (one step between measurements), got {self.period:g} s"
+                )
         self.start_time = tracker.start_time if start_time is None else _checks.finite(start_time, "start_time")
         offset = (self.start_time - tracker.start_time) / self.h
         if abs(offset - round(offset)) > 1e-6:
-            raise ValueError(f"start_time must be the tracker's start plus a whole number of steps h = {self.h:g} s, "
-                             f"got {self.start_time!r} (the tracker starts at {tracker.start_time!r})")
+            raise ValueError(
+                f"start_time must be the tracker's start plus a whole number of steps h = {self.h:g} s, "
+                f"got {self.start_time!r} (the tracker starts at {tracker.start_time!r})"
+            )
         if self.start_time < 0:
             raise ValueError(f"start_time must be ≥ 0 (a Drake periodic event's offset), got {start_time!r}")
         k = self.vehicle.group.dim
@@ -227,21 +254,29 @@ class DmocMpc(LeafSystem):
         # one small cost per knot and per control: the solver's gradients come through AutoDiffXd over each binding's
         # own variables, so one block-diagonal cost over all of them evaluates slower (measured)
         problem_vars = [(problem.variables("g", j), problem.velocity(j - 1)) for j in range(1, self.H + 1)]
-        self._knot_costs = [problem.prog.AddQuadraticCost(np.eye(len(g) + k), np.zeros(len(g) + k), 0.0, np.concatenate([g, xi]),
-                                                          is_convex=True) for g, xi in problem_vars]
+        self._knot_costs = [
+            problem.prog.AddQuadraticCost(
+                np.eye(len(g) + k), np.zeros(len(g) + k), 0.0, np.concatenate([g, xi]), is_convex=True
+            )
+            for g, xi in problem_vars
+        ]
         m = problem.control_size
-        self._control_costs = [problem.prog.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, problem.control(j), is_convex=True)
-                               for j in range(self.H)]
+        self._control_costs = [
+            problem.prog.AddQuadraticCost(np.eye(m), np.zeros(m), 0.0, problem.control(j), is_convex=True)
+            for j in range(self.H)
+        ]
         self._memory_index = self.DeclareAbstractState(AbstractValue.Make(_Memory()))
         self.DeclareVectorInputPort("state", self.vehicle.state_size)
-        self.DeclareVectorOutputPort("control", m, self._calc_control, prerequisites_of_calc={self.all_sources_ticket()})
+        self.DeclareVectorOutputPort(
+            "control", m, self._calc_control, prerequisites_of_calc={self.all_sources_ticket()}
+        )
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, self.start_time, self._update)
 
     # ------------------------------------------------------------------ the nominal and the costs
     def _segment_velocity(self, k):
         """ξ̄_k = τ⁻¹(ḡ_k⁻¹ ḡ_{k+1})/h of the nominal."""
         here, following = self.tracker.nominal(k)[0], self.tracker.nominal(k + 1)[0]
-        return self.vehicle.local(following, here)[:self.vehicle.group.dim] / self.h
+        return self.vehicle.local(following, here)[: self.vehicle.group.dim] / self.h
 
     def _knot_terms(self, reference, velocity):
         """(L, l): δ = L z − l for z = (g_j's free entries, ξ_{j−1}) against ḡ = reference's configuration."""
@@ -266,8 +301,9 @@ class DmocMpc(LeafSystem):
 
     # ------------------------------------------------------------------ guesses
     def _nominal_guess(self, state, k):
-        g = [self.vehicle.configuration(state)] + [self.vehicle.configuration(self.tracker.nominal(k + j)[0])
-                                                   for j in range(1, self.H + 1)]
+        g = [self.vehicle.configuration(state)] + [
+            self.vehicle.configuration(self.tracker.nominal(k + j)[0]) for j in range(1, self.H + 1)
+        ]
         xi = [self._segment_velocity(k + j) for j in range(self.H)]
         controls = [self.tracker.nominal(k + j)[1] for j in range(self.H)]
         return DiscreteTrajectory(np.array(g), np.array(xi), np.array(controls), self.h, "midpoint")
@@ -292,8 +328,17 @@ class DmocMpc(LeafSystem):
         self.vehicle.set_wind(self.base_wind)
         predicted = self.vehicle.step(previous, control)
         size, epsilon = self.vehicle.disturbance_size, 1e-3
-        J = np.array([self.vehicle.local(self.vehicle.step(previous, control, self.vehicle.world_force_model(epsilon * e)), predicted)
-                      for e in np.eye(size)]).T / epsilon
+        J = (
+            np.array(
+                [
+                    self.vehicle.local(
+                        self.vehicle.step(previous, control, self.vehicle.world_force_model(epsilon * e)), predicted
+                    )
+                    for e in np.eye(size)
+                ]
+            ).T
+            / epsilon
+        )
         return np.linalg.lstsq(J, self.vehicle.local(state, predicted), rcond=None)[0]
 
     def plan_from(self, state, t, guess=None, disturbance=None):
@@ -301,8 +346,10 @@ class DmocMpc(LeafSystem):
         nominal): (`MpcSolve`, the checked `_Plan` or None, the solution's trajectory or None). The update's
         work, callable outside a Simulator."""
         if self._superseded:
-            raise RuntimeError("this DmocMpc's problem has been taken over by a newer DmocMpc (one tracking cost per program): "
-                               "use the newer one, or give each controller its own DmocProblem")
+            raise RuntimeError(
+                "this DmocMpc's problem has been taken over by a newer DmocMpc (one tracking cost per program): "
+                "use the newer one, or give each controller its own DmocProblem"
+            )
         began = _time.perf_counter()
         state = self.vehicle.checked_state(state, "measured state")
         t = _checks.finite(t, "t")
@@ -311,7 +358,10 @@ class DmocMpc(LeafSystem):
                 raise ValueError("disturbance: this controller was built with estimate_disturbance=False")
             disturbance = np.asarray(disturbance, dtype=float)
             if disturbance.shape != (self.vehicle.disturbance_size,) or not np.all(np.isfinite(disturbance)):
-                raise ValueError(f"disturbance must be a finite {self.vehicle.disturbance_size}-vector, got shape {disturbance.shape}")
+                raise ValueError(
+                    f"disturbance must be a finite {self.vehicle.disturbance_size}-vector, "
+                    f"got shape {disturbance.shape}"
+                )
         k = step_index(t - self.tracker.start_time, self.h)
         if self.estimate_disturbance:
             self.vehicle.set_wind(self.base_wind + (0.0 if disturbance is None else np.asarray(disturbance, float)))
@@ -320,11 +370,15 @@ class DmocMpc(LeafSystem):
         guess = self._nominal_guess(state, k) if guess is None else self._shifted_guess(guess, state)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", GuessPenetrationWarning)  # the log carries the outcome
-            solution = self.problem.solve(self.solver, initial_guess=guess, solver_options=self.solver_options,
-                                          tolerance=self.tolerance)
+            solution = self.problem.solve(
+                self.solver, initial_guess=guess, solver_options=self.solver_options, tolerance=self.tolerance
+            )
         trajectory = solution.trajectory if np.all(np.isfinite(solution.trajectory.controls)) else None
-        feasible = (self.max_iterations is not None and solution.max_constraint_violation <= self.tolerance
-                    and any(text in solution.status for text in ITERATION_LIMIT_STATUS))
+        feasible = (
+            self.max_iterations is not None
+            and solution.max_constraint_violation <= self.tolerance
+            and any(text in solution.status for text in ITERATION_LIMIT_STATUS)
+        )
         plan, reason = None, "" if solution.success or feasible else f"solve failed: {solution.status}"
         if not reason:
             plan, reason = self._checked_plan(state, t, solution.trajectory, disturbance)
@@ -332,8 +386,19 @@ class DmocMpc(LeafSystem):
         late = self.deadline is not None and elapsed > self.deadline
         if plan is not None and late:
             plan, reason = None, f"late: {elapsed:.3g} s > deadline {self.deadline:g} s"
-        entry = MpcSolve(float(t), k, solution.success, solution.status, solution.iterations, elapsed, solution.cost, late,
-                         plan is not None, reason, None if disturbance is None else tuple(map(float, disturbance)))
+        entry = MpcSolve(
+            float(t),
+            k,
+            solution.success,
+            solution.status,
+            solution.iterations,
+            elapsed,
+            solution.cost,
+            late,
+            plan is not None,
+            reason,
+            None if disturbance is None else tuple(map(float, disturbance)),
+        )
         return entry, plan, trajectory
 
     def _checked_plan(self, state, t, trajectory, disturbance=None):
@@ -341,7 +406,11 @@ class DmocMpc(LeafSystem):
         its knots over the period; (None, why) otherwise."""
         controls, (lower, upper) = trajectory.controls, self.problem.control_bounds
         slack = [1e-6 * (1 + np.where(np.isfinite(b), np.abs(b), 0.0)) for b in (lower, upper)]
-        if not np.all(np.isfinite(controls)) or np.any(controls < lower - slack[0]) or np.any(controls > upper + slack[1]):
+        if (
+            not np.all(np.isfinite(controls))
+            or np.any(controls < lower - slack[0])
+            or np.any(controls > upper + slack[1])
+        ):
             return None, "the plan's controls are not finite or leave the bounds"
         controls = np.clip(controls, lower, upper)
         x, k = state, self.vehicle.group.dim
@@ -368,7 +437,9 @@ class DmocMpc(LeafSystem):
         x, t = self.get_input_port(0).Eval(context), context.get_time()
         disturbance, began = None, _time.perf_counter()
         if self.estimate_disturbance and memory.measured is not None:
-            disturbance = self.estimate(memory.measured, memory.applied, self.vehicle.checked_state(x, "measured state"))
+            disturbance = self.estimate(
+                memory.measured, memory.applied, self.vehicle.checked_state(x, "measured state")
+            )
         estimating = _time.perf_counter() - began
         entry, plan, trajectory = self.plan_from(x, t, memory.guess, disturbance)
         if estimating:  # the estimate is part of the update's work

@@ -45,6 +45,7 @@ from dgmc_drake.geometry.world import embed_affine, polar
 
 def _affine_jacobian(n, planar, plane_height):
     """E (12, n²): d(vec R row-major, p)/d(vec g row-major) of `embed_affine` (it is linear)."""
+
     def flat(g):
         R, p = embed_affine(g, planar, plane_height)
         return np.concatenate([np.asarray(R, float).ravel(), np.asarray(p, float)])
@@ -59,7 +60,8 @@ def _affine_jacobian(n, planar, plane_height):
 
 
 def blended(lam, q, p, value, gradient, d_p):
-    """(ρ^λ, ∂ρ^λ/∂z): ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the body origin p with ∂p/∂z = d_p (3, len(z)),
+    """(ρ^λ, ∂ρ^λ/∂z): ρ^λ = λ|p − q₁| + (1 − λ)ρ (thesis Sec. 5.3.1.1) for the body origin p with ∂p/∂z = d_p (3,
+    len(z)),
     from ρ = ``value`` with gradient ``gradient``."""
     offset = p - q
     distance = float(np.linalg.norm(offset))
@@ -153,12 +155,14 @@ def segment_configurations(maps, g, xi, h, samples):
     if not (np.isfinite(h) and h > 0):
         raise ValueError(f"h must be finite and positive, got {h!r}")
     if g.ndim != 3 or g.shape[1] != g.shape[2] or xi.ndim != 2 or len(g) < len(xi) or not len(xi):
-        raise ValueError(f"g must be (N + 1, n, n) configurations and xi (N, k) body velocities, got shapes {g.shape} and {xi.shape}")
+        raise ValueError(
+            f"g must be (N + 1, n, n) configurations and xi (N, k) body velocities, got shapes {g.shape} and {xi.shape}"
+        )
     if not (np.all(np.isfinite(g)) and np.all(np.isfinite(xi))):
         raise ValueError("g and xi must be finite")
     s = np.arange(samples + 1) / samples
     T = maps.tau(h * s[None, :, None] * xi[:, None, :])
-    return g[:len(xi), None] @ T
+    return g[: len(xi), None] @ T
 
 
 class SegmentClearanceEvaluator:
@@ -166,8 +170,21 @@ class SegmentClearanceEvaluator:
     (rows sample-major), with z = (free entries of g_k (absent for the fixed start), ξ_k, h when it is a
     variable); see the module docstring for β_ik and the guarantee."""
 
-    def __init__(self, world, maps, group, segment, samples, influence_distance, *, start=None, selection=None,
-                 constant=None, h=None, first_sample=0):
+    def __init__(
+        self,
+        world,
+        maps,
+        group,
+        segment,
+        samples,
+        influence_distance,
+        *,
+        start=None,
+        selection=None,
+        constant=None,
+        h=None,
+        first_sample=0,
+    ):
         self.world, self.maps, self.hat = world, maps, group.unchecked.hat
         self.segment, self.samples, self.influence = int(segment), int(samples), float(influence_distance)
         self.start = None if start is None else np.asarray(start, float)
@@ -192,7 +209,7 @@ class SegmentClearanceEvaluator:
             g = self.start
         else:
             g = (self.selection @ z[:m] + self.constant).reshape(self.n, self.n)
-        xi = z[m:m + self.k]
+        xi = z[m : m + self.k]
         h = self.h if self.h is not None else z[m + self.k]
         return g, xi, h, m
 
@@ -200,7 +217,7 @@ class SegmentClearanceEvaluator:
         """(β_i (count,), ∂β_i/∂ξ (k,), the same for every i, ∂β_i/∂h (count,)): the distance the vehicle may
         lose to obstacle i between a sample and the next half-way point."""
         w, v = self.W @ xi, self.V @ xi
-        nw, nv = np.sqrt(w @ w + SMOOTHING ** 2), np.sqrt(v @ v + SMOOTHING ** 2)
+        nw, nv = np.sqrt(w @ w + SMOOTHING**2), np.sqrt(v @ v + SMOOTHING**2)
         speed = self.radius * nw + nv + self.obstacle_speeds
         scale = 1.0 / (2 * self.samples)
         d_speed = self.radius * (self.W.T @ w) / nw + (self.V.T @ v) / nv
@@ -224,11 +241,16 @@ class SegmentClearanceEvaluator:
         values = np.full(self.size, self.influence)
         J = np.zeros((self.size, len(z)))
         clipped = np.zeros((self.count, len(z)))
-        clipped[:, m:m + k] = d_beta_xi
+        clipped[:, m : m + k] = d_beta_xi
         if self.h is None:
             clipped[:, m + k] = d_beta_h
-        if (self.blend is None and not self._near
-                and self._all_far(G[0], (self.segment + s[0]) * h, float(np.max(limit + 2 * self.samples * beta, initial=0.0)))):
+        if (
+            self.blend is None
+            and not self._near
+            and self._all_far(
+                G[0], (self.segment + s[0]) * h, float(np.max(limit + 2 * self.samples * beta, initial=0.0))
+            )
+        ):
             return values, J  # every sample beyond d_I + β_i: the constant rows d_I
         near = False
         for j in range(J_count):
@@ -239,7 +261,7 @@ class SegmentClearanceEvaluator:
             columns = np.zeros((n * n, len(z)))
             if self.start is None:
                 columns[:, :m] = np.kron(np.eye(n), T[j].T) @ self.selection
-            columns[:, m:m + k] = d_xi[j].reshape(k, n * n).T
+            columns[:, m : m + k] = d_xi[j].reshape(k, n * n).T
             if self.h is None:
                 columns[:, m + k] = d_h[j].ravel()
             for i, found in enumerate(self.world.proximities(R, p, t, limit.max(initial=self.influence))):
@@ -254,13 +276,15 @@ class SegmentClearanceEvaluator:
                         if self.h is None and self.world.obstacles[i].moving:
                             gradient[m + k] -= (self.segment + s[j]) * (normal @ self.world.obstacles[i].velocity(t))
                 if self.blend is not None and not np.any(np.isnan(self.blend[1][i])):
-                    value, gradient = blended(self.blend[0], self.blend[1][i], p, value, gradient, (self._E @ columns)[9:])
+                    value, gradient = blended(
+                        self.blend[0], self.blend[1][i], p, value, gradient, (self._E @ columns)[9:]
+                    )
                 elif found is None or value >= limit[i]:
                     continue  # the constant d_I row, zero gradient
                 row = j * self.count + i
                 values[row] = value - beta[i]
                 J[row] = gradient
-                J[row, m:m + k] -= d_beta_xi
+                J[row, m : m + k] -= d_beta_xi
                 if self.h is None:
                     J[row, m + k] -= d_beta_h[i]
         self._near = near  # the next evaluation (a nearby point) is likely near too: its broadphase would be wasted
@@ -292,9 +316,19 @@ class StepSegmentClearanceEvaluator(SegmentClearanceEvaluator):
     def __init__(self, world, group, map_name, segment, samples, influence_distance, h, *, start=None, first_sample=0):
         n = group.n
         fixed = start is not None
-        super().__init__(world, group.unchecked.tau(map_name), group, segment, samples, influence_distance, start=start,
-                         selection=None if fixed else np.eye(n * n), constant=None if fixed else np.zeros(n * n), h=h,
-                         first_sample=first_sample)
+        super().__init__(
+            world,
+            group.unchecked.tau(map_name),
+            group,
+            segment,
+            samples,
+            influence_distance,
+            start=start,
+            selection=None if fixed else np.eye(n * n),
+            constant=None if fixed else np.zeros(n * n),
+            h=h,
+            first_sample=first_sample,
+        )
         self._inverse = group.unchecked.inverse
 
     def _twist(self, z):
@@ -313,7 +347,7 @@ class StepSegmentClearanceEvaluator(SegmentClearanceEvaluator):
         head = z[: len(z) - self.n * self.n]
         m = len(head)
         values, inner = super().evaluate(np.concatenate([head, zeta / self.h]))
-        J = inner[:, m:m + self.k] @ d_zeta / self.h
+        J = inner[:, m : m + self.k] @ d_zeta / self.h
         J[:, :m] += inner[:, :m]
         return values, J
 
@@ -343,7 +377,10 @@ class ClearanceConstraints:
         """Points every knot's constraint at another `SceneWorld` of the same obstacles (e.g. a deformed
         scene, `dgmc_drake.homotopy.shrunk`)."""
         if len(world.obstacles) != len(self.world.obstacles):
-            raise ValueError(f"the new world has {len(world.obstacles)} colliding obstacles, the constraints {len(self.world.obstacles)}")
+            raise ValueError(
+                f"the new world has {len(world.obstacles)} colliding obstacles, "
+                f"the constraints {len(self.world.obstacles)}"
+            )
         self.world = world
         for evaluator in self.evaluators:
             evaluator.world = world
@@ -366,9 +403,12 @@ class ClearanceConstraints:
             evaluator.blend = blend
 
     def add(self, prog, evaluator, variables, knot=None, segment=None):
-        binding = prog.AddConstraint(evaluator, np.full(evaluator.size, self.safety_distance),
-                                     np.full(evaluator.size, np.inf), variables)
-        binding.evaluator().set_description(f"clearance knot {knot}" if segment is None else f"clearance segment {segment}")
+        binding = prog.AddConstraint(
+            evaluator, np.full(evaluator.size, self.safety_distance), np.full(evaluator.size, np.inf), variables
+        )
+        binding.evaluator().set_description(
+            f"clearance knot {knot}" if segment is None else f"clearance segment {segment}"
+        )
         self.bindings.append(binding)
         self.evaluators.append(evaluator)
         (self.knots if segment is None else self.segments).append(knot if segment is None else segment)
@@ -387,11 +427,15 @@ def _distances(safety_distance, influence_distance):
     except (TypeError, ValueError):
         raise ValueError(f"influence_distance must be a number, got {influence_distance!r}") from None
     if not (np.isfinite(d_i) and d_i > d_s):
-        raise ValueError(f"influence_distance must be finite and larger than safety_distance {d_s:g}, got {influence_distance!r}")
+        raise ValueError(
+            f"influence_distance must be finite and larger than safety_distance {d_s:g}, got {influence_distance!r}"
+        )
     return d_s, d_i
 
 
-def add_clearance_constraints(problem, world, safety_distance, influence_distance=None, knots=None, *, between_knots=None):
+def add_clearance_constraints(
+    problem, world, safety_distance, influence_distance=None, knots=None, *, between_knots=None
+):
     """Adds φ_i(g_k) ≥ d_s at the knots of a `DmocProblem` (its configuration variables g_1..g_N) or a
     `DiscreteUpdateProblem` (the configuration entries of its states x_1..x_N); with ``between_knots``,
     φ_i ≥ d_s along the whole path (module docstring): g_k τ(s h ξ_k) of a `DmocProblem`, and of a
@@ -440,7 +484,9 @@ def add_clearance_constraints(problem, world, safety_distance, influence_distanc
             evaluator = ClearanceEvaluator(world, np.eye(n * n), np.zeros(n * n), d_i, k * problem.h)
             constraints.add(problem.prog, evaluator, problem.states[k - 1][: n * n], k)
     else:
-        raise TypeError(f"add_clearance_constraints takes a DmocProblem or a DiscreteUpdateProblem, got {type(problem).__name__}")
+        raise TypeError(
+            f"add_clearance_constraints takes a DmocProblem or a DiscreteUpdateProblem, got {type(problem).__name__}"
+        )
     return constraints
 
 
@@ -449,8 +495,10 @@ def _check_group(problem, world):
     n = problem.group.n
     expected = 3 if world.scene.planar else 4
     if n != expected:
-        raise ValueError(f"scene {world.scene.name!r} is {'planar' if world.scene.planar else '3-D'} (needs {expected}×{expected} "
-                         f"configurations); the vehicle's group {problem.group.name} has {n}×{n}")
+        raise ValueError(
+            f"scene {world.scene.name!r} is {'planar' if world.scene.planar else '3-D'} (needs {expected}×{expected} "
+            f"configurations); the vehicle's group {problem.group.name} has {n}×{n}"
+        )
 
 
 def _add_segment_constraints(problem, world, d_s, d_i, samples):
@@ -462,8 +510,10 @@ def _add_segment_constraints(problem, world, d_s, d_i, samples):
             return _add_step_segment_constraints(problem, world, d_s, d_i, int(samples))
         raise TypeError(f"between_knots takes a DmocProblem or a DiscreteUpdateProblem, got {type(problem).__name__}")
     if problem.galerkin:
-        raise ValueError("between_knots covers the midpoint and nodal rules, whose segments are g_k τ(s h ξ_k); "
-                         "the Galerkin rule's path runs through its internal nodes")
+        raise ValueError(
+            "between_knots covers the midpoint and nodal rules, whose segments are g_k τ(s h ξ_k); "
+            "the Galerkin rule's path runs through its internal nodes"
+        )
     _check_group(problem, world)
     group, n = problem.group, problem.group.n
     mask = problem.mask.ravel()
@@ -477,11 +527,14 @@ def _add_segment_constraints(problem, world, d_s, d_i, samples):
     for k in range(problem.N):
         tail = [problem.h] if free_time else []
         if k == 0:
-            evaluator = SegmentClearanceEvaluator(world, problem.maps, group, 0, samples, d_i, start=start, h=h, first_sample=first)
+            evaluator = SegmentClearanceEvaluator(
+                world, problem.maps, group, 0, samples, d_i, start=start, h=h, first_sample=first
+            )
             variables = np.concatenate([problem.xi[0], tail])
         else:
-            evaluator = SegmentClearanceEvaluator(world, problem.maps, group, k, samples, d_i, selection=selection,
-                                                  constant=constant, h=h)
+            evaluator = SegmentClearanceEvaluator(
+                world, problem.maps, group, k, samples, d_i, selection=selection, constant=constant, h=h
+            )
             variables = np.concatenate([problem.g_variables[k - 1], problem.xi[k], tail])
         constraints.add(problem.prog, evaluator, variables, segment=k)
     return constraints
@@ -499,13 +552,16 @@ def _add_step_segment_constraints(problem, world, d_s, d_i, samples):
     try:  # hξ_k is differentiated through AutoDiffXd: the group's τ⁻¹ must take it
         group.unchecked.tau(map_name).inv(InitializeAutoDiff(np.eye(n).ravel()).reshape(n, n))
     except TypeError:
-        raise TypeError(f"between_knots on a DiscreteUpdateProblem differentiates {group.name}'s {map_name}⁻¹ through "
-                        "AutoDiffXd, which it does not support; pose the problem as a DmocProblem") from None
+        raise TypeError(
+            f"between_knots on a DiscreteUpdateProblem differentiates {group.name}'s {map_name}⁻¹ through "
+            "AutoDiffXd, which it does not support; pose the problem as a DmocProblem"
+        ) from None
     for k in range(problem.N):
         following = problem.states[k][: n * n]
         if k == 0:
-            evaluator = StepSegmentClearanceEvaluator(world, group, map_name, 0, samples, d_i, problem.h, start=start,
-                                                      first_sample=first)
+            evaluator = StepSegmentClearanceEvaluator(
+                world, group, map_name, 0, samples, d_i, problem.h, start=start, first_sample=first
+            )
             variables = following
         else:
             evaluator = StepSegmentClearanceEvaluator(world, group, map_name, k, samples, d_i, problem.h)

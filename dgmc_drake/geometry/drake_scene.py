@@ -34,17 +34,49 @@ from pathlib import Path
 import numpy as np
 from pydrake.common import MemoryFile
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, Cylinder, Ellipsoid, FrameId,
-                              FramePoseVector, GeometryFrame, GeometryId, GeometryInstance, GeometrySet, HalfSpace,
-                              InMemoryMesh, MakePhongIllustrationProperties, Mesh, ProximityProperties, Rgba, Role,
-                              SceneGraph, Shape as DrakeShape, SourceId, Sphere)
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    CollisionFilterDeclaration,
+    Convex,
+    Cylinder,
+    Ellipsoid,
+    FrameId,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryId,
+    GeometryInstance,
+    GeometrySet,
+    HalfSpace,
+    InMemoryMesh,
+    MakePhongIllustrationProperties,
+    Mesh,
+    ProximityProperties,
+    Rgba,
+    Role,
+    SceneGraph,
+    SourceId,
+    Sphere,
+)
+from pydrake.geometry import Shape as DrakeShape
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import LeafSystem
 
 from dgmc_drake import limits
 from dgmc_drake.geometry.meshes import obj_text, shape_mesh
-from dgmc_drake.geometry.scene import (DEFAULT_OBSTACLE_COLOR, DEFAULT_VEHICLE_COLOR, MAX_NAME_CHARS, OBSTACLE_TYPES,
-                                       Obstacle, Scene, SceneError, Shape, State, _is_name, _unreadable)
+from dgmc_drake.geometry.scene import (
+    DEFAULT_OBSTACLE_COLOR,
+    DEFAULT_VEHICLE_COLOR,
+    MAX_NAME_CHARS,
+    OBSTACLE_TYPES,
+    Obstacle,
+    Scene,
+    SceneError,
+    Shape,
+    State,
+    _is_name,
+    _unreadable,
+)
 from dgmc_drake.geometry.world import PRIMITIVES, drake_shape, shape_instances
 
 HALF_SPACE_SIZE = 200.0
@@ -56,6 +88,7 @@ MODEL_SUFFIXES = (".sdf", ".urdf", ".xml")
 
 # ---------------------------------------------------------------------------------------------- shapes
 
+
 def _pose(X, where):
     """(R, p) of a RigidTransform or a 4×4 homogeneous matrix (None: the identity), checked."""
     if X is None:
@@ -66,7 +99,9 @@ def _pose(X, where):
         try:
             M = np.asarray(X, dtype=float)
         except (TypeError, ValueError):
-            raise SceneError(f"{where}: a pose must be a RigidTransform or a 4×4 matrix, got a {type(X).__name__}") from None
+            raise SceneError(
+                f"{where}: a pose must be a RigidTransform or a 4×4 matrix, got a {type(X).__name__}"
+            ) from None
         if M.shape != (4, 4):
             raise SceneError(f"{where}: a pose must be a RigidTransform or a 4×4 matrix, got shape {M.shape}")
     if not np.all(np.isfinite(M)):
@@ -82,8 +117,10 @@ def _pose(X, where):
 def _sizes(values, where):
     values = np.array(values, dtype=float)
     if not np.all(np.isfinite(values)) or np.any(values <= 0) or values.max() > limits.MAX_MAGNITUDE:
-        raise SceneError(f"{where}: its dimensions must be positive and at most {limits.MAX_MAGNITUDE:g} "
-                         f"(limits.MAX_MAGNITUDE), got {np.round(values, 6).tolist()}")
+        raise SceneError(
+            f"{where}: its dimensions must be positive and at most {limits.MAX_MAGNITUDE:g} "
+            f"(limits.MAX_MAGNITUDE), got {np.round(values, 6).tolist()}"
+        )
     return values
 
 
@@ -96,13 +133,17 @@ def hull_mesh(shape, where="mesh"):
         if problem:
             raise SceneError(f"{where}: its {type(shape).__name__} file ({source.extension()}): {problem}")
     elif len(source.in_memory().mesh_file.contents()) > limits.MAX_FILE_BYTES:
-        raise SceneError(f"{where}: its in-memory {type(shape).__name__} is larger than {limits.MAX_FILE_BYTES} bytes "
-                         "(limits.MAX_FILE_BYTES)")
+        raise SceneError(
+            f"{where}: its in-memory {type(shape).__name__} is larger than {limits.MAX_FILE_BYTES} bytes "
+            "(limits.MAX_FILE_BYTES)"
+        )
     try:
         hull = shape.GetConvexHull()
     except RuntimeError:  # Drake's message may quote the file
-        raise SceneError(f"{where}: Drake cannot compute the convex hull of its {type(shape).__name__} "
-                         f"({source.extension()}: unreadable or degenerate)") from None
+        raise SceneError(
+            f"{where}: Drake cannot compute the convex hull of its {type(shape).__name__} "
+            f"({source.extension()}: unreadable or degenerate)"
+        ) from None
     vertices = np.array([hull.vertex(i) for i in range(hull.num_vertices())], dtype=float).reshape(-1, 3)
     faces = []
     for f in range(hull.num_faces()):
@@ -111,14 +152,20 @@ def hull_mesh(shape, where="mesh"):
         faces += [[corners[0], corners[j], corners[j + 1]] for j in range(1, len(corners) - 1)]
     faces = np.array(faces, dtype=np.int64).reshape(-1, 3)
     if len(faces) > limits.MAX_MESH_FACES:
-        raise SceneError(f"{where}: its convex hull has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)")
+        raise SceneError(
+            f"{where}: its convex hull has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)"
+        )
     if len(vertices) < 4 or not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > limits.MAX_MAGNITUDE:
-        raise SceneError(f"{where}: its convex hull must have finite vertices of at most {limits.MAX_MAGNITUDE:g} in "
-                         "magnitude (limits.MAX_MAGNITUDE)")
+        raise SceneError(
+            f"{where}: its convex hull must have finite vertices of at most {limits.MAX_MAGNITUDE:g} in "
+            "magnitude (limits.MAX_MAGNITUDE)"
+        )
     return vertices, faces
 
 
-def shape_from_drake(shape, X=None, *, where="shape", half_space_size=HALF_SPACE_SIZE, half_space_centre=(0.0, 0.0, 0.0)):
+def shape_from_drake(
+    shape, X=None, *, where="shape", half_space_size=HALF_SPACE_SIZE, half_space_centre=(0.0, 0.0, 0.0)
+):
     """Our `Shape` of a Drake shape posed by X (a RigidTransform or 4×4, None: identity) in some frame;
     a HalfSpace becomes the cube of side ``half_space_size`` whose top face is the plane, centred under
     the projection of ``half_space_centre`` (see the module docstring). ``where`` names it in errors."""
@@ -129,25 +176,43 @@ def shape_from_drake(shape, X=None, *, where="shape", half_space_size=HALF_SPACE
         return Shape("sphere", {"radius": float(_sizes([shape.radius()], where)[0])}, p, R)
     if isinstance(shape, (Cylinder, Capsule)):
         radius, length = _sizes([shape.radius(), shape.length()], where)
-        return Shape("cylinder" if isinstance(shape, Cylinder) else "capsule", {"radius": float(radius), "length": float(length)}, p, R)
+        return Shape(
+            "cylinder" if isinstance(shape, Cylinder) else "capsule",
+            {"radius": float(radius), "length": float(length)},
+            p,
+            R,
+        )
     if isinstance(shape, Ellipsoid):
         return Shape("ellipsoid", {"radii": _sizes([shape.a(), shape.b(), shape.c()], where)}, p, R)
     if isinstance(shape, (Convex, Mesh)):
         vertices, faces = hull_mesh(shape, where)
         source = shape.source()
-        return Shape("mesh", {"file": Path(source.path()) if source.is_path() else None, "scale": 1.0, "convex": True,
-                              "vertices": vertices, "faces": faces}, p, R)
+        return Shape(
+            "mesh",
+            {
+                "file": Path(source.path()) if source.is_path() else None,
+                "scale": 1.0,
+                "convex": True,
+                "vertices": vertices,
+                "faces": faces,
+            },
+            p,
+            R,
+        )
     if isinstance(shape, HalfSpace):
         side = float(_sizes([half_space_size], f"{where}: half_space_size")[0])
         centre = np.asarray(half_space_centre, dtype=float)
         u, v, _ = R.T @ (centre - p)  # the centre's projection, in the plane's frame
         return Shape("box", {"size": np.array([side, side, side])}, p + R @ np.array([u, v, -side / 2]), R)
     kind = type(shape).__name__ if isinstance(shape, DrakeShape) else f"a {type(shape).__name__}, not a Drake shape"
-    raise SceneError(f"{where}: its shape {kind} is not supported (Box, Sphere, Cylinder, Capsule, Ellipsoid, Convex, "
-                     "Mesh, HalfSpace are)")
+    raise SceneError(
+        f"{where}: its shape {kind} is not supported (Box, Sphere, Cylinder, Capsule, Ellipsoid, Convex, "
+        "Mesh, HalfSpace are)"
+    )
 
 
 # ----------------------------------------------------------------------------------------------- names
+
 
 def _safe_name(text, fallback):
     """A name for an obstacle: printable, without '/', at most `MAX_NAME_CHARS` (a long one keeps its
@@ -157,7 +222,7 @@ def _safe_name(text, fallback):
         return fallback
     if len(text) > MAX_NAME_CHARS:
         head = 20
-        text = text[:head] + "~" + text[-(MAX_NAME_CHARS - head - 1):]
+        text = text[:head] + "~" + text[-(MAX_NAME_CHARS - head - 1) :]
     return text
 
 
@@ -175,13 +240,14 @@ def _unique_names(raw, frames):
         while unique in taken:
             k += 1
             suffix = f"#{k}"
-            unique = name[:MAX_NAME_CHARS - len(suffix)] + suffix
+            unique = name[: MAX_NAME_CHARS - len(suffix)] + suffix
         taken.add(unique)
         out.append(unique)
     return out
 
 
 # ---------------------------------------------------------------------------------------------- scenes
+
 
 def _color(value, where, default):
     if value is None:
@@ -203,8 +269,10 @@ def _points(value, where, size):
     except (TypeError, ValueError):
         raise SceneError(f"{where}: must be numbers, got a {type(value).__name__}") from None
     if P.shape[-1:] != (size,) or not np.all(np.isfinite(P)) or (P.size and np.abs(P).max() > limits.MAX_MAGNITUDE):
-        raise SceneError(f"{where}: must be finite [{', '.join('xyz'[:size])}] entries of at most {limits.MAX_MAGNITUDE:g} "
-                         f"in magnitude, got shape {P.shape}")
+        raise SceneError(
+            f"{where}: must be finite [{', '.join('xyz'[:size])}] entries of at most {limits.MAX_MAGNITUDE:g} "
+            f"in magnitude, got shape {P.shape}"
+        )
     return P
 
 
@@ -257,13 +325,16 @@ def _vehicle_shapes(geometry, half_space_size):
 
 def _pair(entry, where):
     if not isinstance(entry, (tuple, list)) or len(entry) != 2:
-        raise SceneError(f"{where}: must be a dgmc Shape, a Drake shape or a (Drake shape, X_BG) pair, got a {type(entry).__name__}")
+        raise SceneError(
+            f"{where}: must be a dgmc Shape, a Drake shape or a (Drake shape, X_BG) pair, got a {type(entry).__name__}"
+        )
     return entry
 
 
 @dataclass(frozen=True)
 class _Item:
     """One Drake geometry on its way into a scene."""
+
     raw_name: str
     frame_name: str
     shape: object
@@ -273,8 +344,22 @@ class _Item:
     name: str = None  # its obstacle name when already chosen
 
 
-def _scene(items, *, name, path, description="", vehicle_geometry=None, vehicle_color=None, planar=False,
-           plane_height=0.0, bounds=None, start=None, goal=None, guide=None, half_space_size=None):
+def _scene(
+    items,
+    *,
+    name,
+    path,
+    description="",
+    vehicle_geometry=None,
+    vehicle_color=None,
+    planar=False,
+    plane_height=0.0,
+    bounds=None,
+    start=None,
+    goal=None,
+    guide=None,
+    half_space_size=None,
+):
     """The `Scene` of converted Drake geometries (the scene options checked first)."""
     if not _is_name(name):
         raise SceneError(f"name: must be a non-empty string of at most {MAX_NAME_CHARS} printable characters")
@@ -302,28 +387,60 @@ def _scene(items, *, name, path, description="", vehicle_geometry=None, vehicle_
         centre[:size] = (lower + upper) / 2
     items = list(items)
     if len(items) > limits.MAX_OBSTACLES:
-        raise SceneError(f"{Path(path).name}: {len(items)} obstacles, more than {limits.MAX_OBSTACLES} (limits.MAX_OBSTACLES)")
-    names = [i.name for i in items] if all(i.name for i in items) else _unique_names([i.raw_name for i in items], [i.frame_name for i in items])
+        raise SceneError(
+            f"{Path(path).name}: {len(items)} obstacles, more than {limits.MAX_OBSTACLES} (limits.MAX_OBSTACLES)"
+        )
+    names = (
+        [i.name for i in items]
+        if all(i.name for i in items)
+        else _unique_names([i.raw_name for i in items], [i.frame_name for i in items])
+    )
     obstacles = []
     for item, obstacle_name in zip(items, names):
-        shape = shape_from_drake(item.shape, item.pose, where=item.label, half_space_size=half_space_size, half_space_centre=centre)
+        shape = shape_from_drake(
+            item.shape, item.pose, where=item.label, half_space_size=half_space_size, half_space_centre=centre
+        )
         obstacles.append(Obstacle(obstacle_name, shape, item.color))
-    return Scene(name=name, path=Path(path), description=description, planar=planar, plane_height=float(height),
-                 obstacles=tuple(obstacles), vehicle_geometry=_vehicle_shapes(vehicle_geometry, half_space_size),
-                 vehicle_color=_color(vehicle_color, "vehicle_color", DEFAULT_VEHICLE_COLOR),
-                 start=_state(start, "start", planar), goal=_state(goal, "goal", planar), guide=guide, lower=lower,
-                 upper=upper)
+    return Scene(
+        name=name,
+        path=Path(path),
+        description=description,
+        planar=planar,
+        plane_height=float(height),
+        obstacles=tuple(obstacles),
+        vehicle_geometry=_vehicle_shapes(vehicle_geometry, half_space_size),
+        vehicle_color=_color(vehicle_color, "vehicle_color", DEFAULT_VEHICLE_COLOR),
+        start=_state(start, "start", planar),
+        goal=_state(goal, "goal", planar),
+        guide=guide,
+        lower=lower,
+        upper=upper,
+    )
 
 
-SCENE_OPTIONS = ("description", "vehicle_geometry", "vehicle_color", "planar", "plane_height", "bounds", "start", "goal",
-                 "guide", "half_space_size", "path")
+SCENE_OPTIONS = (
+    "description",
+    "vehicle_geometry",
+    "vehicle_color",
+    "planar",
+    "plane_height",
+    "bounds",
+    "start",
+    "goal",
+    "guide",
+    "half_space_size",
+    "path",
+)
 """The keyword options every scene_from_* function takes (see `scene_from_shapes`)."""
 
 
 def _check_options(function, options):
     unknown = sorted(set(options) - set(SCENE_OPTIONS))
     if unknown:
-        raise TypeError(f"{function}() got an unexpected keyword argument {unknown[0]!r}; its scene options are {list(SCENE_OPTIONS)}")
+        raise TypeError(
+            f"{function}() got an unexpected keyword argument {unknown[0]!r}; "
+            f"its scene options are {list(SCENE_OPTIONS)}"
+        )
 
 
 def _scene_path(name):
@@ -345,14 +462,18 @@ def scene_from_shapes(obstacles, *, name="drake-shapes", color=None, **options):
     _check_options("scene_from_shapes", options)
     items = []
     if isinstance(obstacles, (str, bytes)) or not hasattr(obstacles, "__iter__"):
-        raise SceneError(f"obstacles: must be an iterable of (name, shape, X_WG) entries, got a {type(obstacles).__name__}")
+        raise SceneError(
+            f"obstacles: must be an iterable of (name, shape, X_WG) entries, got a {type(obstacles).__name__}"
+        )
     default = _color(color, "color", DEFAULT_OBSTACLE_COLOR)
     for i, entry in enumerate(obstacles):
         where = f"obstacles[{i}]"
         if i >= limits.MAX_OBSTACLES:
             raise SceneError(f"obstacles: more than {limits.MAX_OBSTACLES} obstacles (limits.MAX_OBSTACLES)")
         if not isinstance(entry, (tuple, list)) or len(entry) not in (3, 4):
-            raise SceneError(f"{where}: must be (name, shape, X_WG) or (name, shape, X_WG, rgba), got a {type(entry).__name__}")
+            raise SceneError(
+                f"{where}: must be (name, shape, X_WG) or (name, shape, X_WG, rgba), got a {type(entry).__name__}"
+            )
         obstacle_name, shape, X = entry[:3]
         if not isinstance(obstacle_name, str):
             raise SceneError(f"{where}: its name must be a string, got a {type(obstacle_name).__name__}")
@@ -364,6 +485,7 @@ def scene_from_shapes(obstacles, *, name="drake-shapes", color=None, **options):
 
 
 # ------------------------------------------------------------------------------------------ SceneGraph
+
 
 def _query_and_context(system, context):
     """(QueryObject, the system's own context) of a SceneGraph or MultibodyPlant and its own or a root context."""
@@ -382,13 +504,17 @@ def _query_and_context(system, context):
         try:
             own = system.GetMyContextFromRoot(context)
         except (RuntimeError, TypeError):
-            raise SceneError(f"context: neither a context of this {type(system).__name__} nor the root context of a diagram "
-                             f"that contains it (got a {type(context).__name__})") from None
+            raise SceneError(
+                f"context: neither a context of this {type(system).__name__} nor the root context of a diagram "
+                f"that contains it (got a {type(context).__name__})"
+            ) from None
     try:
         return port.Eval(own), own
     except RuntimeError:
-        raise SceneError("scene_graph: its geometry query port cannot be evaluated (is the MultibodyPlant connected to "
-                         "a SceneGraph?)") from None
+        raise SceneError(
+            "scene_graph: its geometry query port cannot be evaluated (is the MultibodyPlant connected to "
+            "a SceneGraph?)"
+        ) from None
 
 
 def _excluded(inspector, geometry_ids, exclude):
@@ -398,7 +524,9 @@ def _excluded(inspector, geometry_ids, exclude):
     try:
         exclude = list(exclude)
     except TypeError:
-        raise SceneError(f"exclude: must be a list of SourceIds, FrameIds, GeometryIds or names, got a {type(exclude).__name__}") from None
+        raise SceneError(
+            f"exclude: must be a list of SourceIds, FrameIds, GeometryIds or names, got a {type(exclude).__name__}"
+        ) from None
     frames = list(inspector.GetAllFrameIds())
     sources = list(inspector.GetAllSourceIds())
     everything = list(inspector.GetAllGeometryIds())
@@ -419,27 +547,42 @@ def _excluded(inspector, geometry_ids, exclude):
             out.add(entry)
         elif isinstance(entry, str):
             if entry.endswith("::"):
-                matched = {g for g in geometry_ids if inspector.GetName(g).startswith(entry)
-                           or inspector.GetName(inspector.GetFrameId(g)).startswith(entry)}
+                matched = {
+                    g
+                    for g in geometry_ids
+                    if inspector.GetName(g).startswith(entry)
+                    or inspector.GetName(inspector.GetFrameId(g)).startswith(entry)
+                }
                 found = bool(matched) or any(inspector.GetName(f).startswith(entry) for f in frames)
             else:
                 named_sources = [s for s in sources if inspector.GetName(s) == entry]
                 named_frames = [f for f in frames if inspector.GetName(f) == entry]
-                matched = {g for g in geometry_ids if inspector.GetName(g) == entry
-                           or inspector.GetFrameId(g) in named_frames
-                           or any(inspector.BelongsToSource(g, s) for s in named_sources)}
-                found = bool(matched or named_sources or named_frames or any(inspector.GetName(g) == entry for g in everything))
+                matched = {
+                    g
+                    for g in geometry_ids
+                    if inspector.GetName(g) == entry
+                    or inspector.GetFrameId(g) in named_frames
+                    or any(inspector.BelongsToSource(g, s) for s in named_sources)
+                }
+                found = bool(
+                    matched or named_sources or named_frames or any(inspector.GetName(g) == entry for g in everything)
+                )
             if not found:
-                raise SceneError(f"{where}: no source, frame or geometry is named {_safe_name(entry, '')[:MAX_NAME_CHARS]!r}")
+                raise SceneError(
+                    f"{where}: no source, frame or geometry is named {_safe_name(entry, '')[:MAX_NAME_CHARS]!r}"
+                )
             out |= matched
         else:
-            raise SceneError(f"{where}: must be a SourceId, FrameId, GeometryId or a name, got a {type(entry).__name__}")
+            raise SceneError(
+                f"{where}: must be a SourceId, FrameId, GeometryId or a name, got a {type(entry).__name__}"
+            )
     return out
 
 
 def _illustration_color(inspector, geometry_id, default):
     """The diffuse colour of the geometry's illustration, or of an illustration geometry of the same shape
     type at the same pose on the same frame (a model file's visual beside its collision), else ``default``."""
+
     def diffuse(g):
         properties = inspector.GetIllustrationProperties(g)
         if properties is not None and properties.HasProperty("phong", "diffuse"):
@@ -453,7 +596,9 @@ def _illustration_color(inspector, geometry_id, default):
     X = inspector.GetPoseInFrame(geometry_id).GetAsMatrix4()
     kind = type(inspector.GetShape(geometry_id))
     for other in inspector.GetGeometries(frame, Role.kIllustration):
-        if type(inspector.GetShape(other)) is kind and np.allclose(inspector.GetPoseInFrame(other).GetAsMatrix4(), X, atol=1e-9):
+        if type(inspector.GetShape(other)) is kind and np.allclose(
+            inspector.GetPoseInFrame(other).GetAsMatrix4(), X, atol=1e-9
+        ):
             found = diffuse(other)
             if found is not None:
                 return found
@@ -479,12 +624,16 @@ def scene_from_scene_graph(scene_graph, context, *, exclude=(), name="scene-grap
     kept = [g for g in geometry_ids if g not in excluded]
     path = options.pop("path", None) or _scene_path(name)
     if len(kept) > limits.MAX_OBSTACLES:
-        raise SceneError(f"{Path(path).name}: {len(kept)} proximity geometries, more than {limits.MAX_OBSTACLES} "
-                         "(limits.MAX_OBSTACLES)")
+        raise SceneError(
+            f"{Path(path).name}: {len(kept)} proximity geometries, more than {limits.MAX_OBSTACLES} "
+            "(limits.MAX_OBSTACLES)"
+        )
     default = _color(color, "color", DEFAULT_OBSTACLE_COLOR)
     raw = {g: inspector.GetName(g) for g in geometry_ids}
     frames = {g: inspector.GetName(inspector.GetFrameId(g)) for g in geometry_ids}
-    labels = dict(zip(geometry_ids, _unique_names(list(raw.values()), list(frames.values()))))  # the same whatever is excluded
+    labels = dict(
+        zip(geometry_ids, _unique_names(list(raw.values()), list(frames.values())))
+    )  # the same whatever is excluded
     items = []
     for g in kept:
         raw_name, frame, label = raw[g], frames[g], labels[g]
@@ -494,9 +643,15 @@ def scene_from_scene_graph(scene_graph, context, *, exclude=(), name="scene-grap
         try:
             X_WG = query.GetPoseInWorld(g)
         except RuntimeError:
-            raise SceneError("context: the SceneGraph cannot compute world poses in it (connect or fix every geometry "
-                             "source's pose input port)") from None
-        items.append(_Item(raw_name, frame, inspector.GetShape(g), X_WG, _illustration_color(inspector, g, default), where, label))
+            raise SceneError(
+                "context: the SceneGraph cannot compute world poses in it (connect or fix every geometry "
+                "source's pose input port)"
+            ) from None
+        items.append(
+            _Item(
+                raw_name, frame, inspector.GetShape(g), X_WG, _illustration_color(inspector, g, default), where, label
+            )
+        )
     return _scene(items, name=name, path=path, **options)
 
 
@@ -532,11 +687,13 @@ def scene_from_model_file(path, *, exclude=(), name=None, **options):
         raise SceneError(f"{shown}: Drake's Parser refused it" + (f" (line {line.group(1)})" if line else "")) from None
     diagram = builder.Build()
     context = diagram.CreateDefaultContext()
-    return scene_from_scene_graph(scene_graph, context, exclude=exclude, name=name or _safe_name(path.stem, "model"),
-                                  path=path, **options)
+    return scene_from_scene_graph(
+        scene_graph, context, exclude=exclude, name=name or _safe_name(path.stem, "model"), path=path, **options
+    )
 
 
 # ------------------------------------------------------------------------------------ into a diagram
+
 
 class ObstaclePoses(LeafSystem):
     """The poses of a scene's moving obstacles' frames at the context's time (`Obstacle.offset`), for
@@ -559,6 +716,7 @@ class ObstaclePoses(LeafSystem):
 class SceneRegistration:
     """What `add_scene_to_diagram` registered: the source, each obstacle's proximity and illustration
     geometry ids, the moving obstacles' frames and the `ObstaclePoses` system driving them (None if none move)."""
+
     scene_graph: object
     source_id: object
     proximity_ids: dict
@@ -576,7 +734,9 @@ def _illustration_shape(shape, name):
     return RigidTransform(), Mesh(InMemoryMesh(mesh_file=MemoryFile(obj_text(mesh.vertices, mesh.faces), ".obj", name)))
 
 
-def add_scene_to_diagram(scene, builder, scene_graph=None, *, source_name=None, proximity_properties=None, illustration=True):
+def add_scene_to_diagram(
+    scene, builder, scene_graph=None, *, source_name=None, proximity_properties=None, illustration=True
+):
     """Registers a `Scene`'s obstacles in a user's `SceneGraph`, the way `SceneWorld` does (Sec. 2.10.2).
 
     Colliding obstacles get the proximity role (``proximity_properties``, default empty) on the same
@@ -604,7 +764,9 @@ def add_scene_to_diagram(scene, builder, scene_graph=None, *, source_name=None, 
         raise SceneError("scene_graph: is not a system of this builder")
     moving = [o for o in scene.obstacles if o.moving]
     if moving and builder is None:
-        raise SceneError(f"builder: the scene's moving obstacles ({moving[0].name!r}, ...) need a builder for their pose system")
+        raise SceneError(
+            f"builder: the scene's moving obstacles ({moving[0].name!r}, ...) need a builder for their pose system"
+        )
     properties = ProximityProperties() if proximity_properties is None else proximity_properties
     name = source_name or f"dgmc_drake scene {scene.name}"
     inspector = scene_graph.model_inspector()
@@ -613,8 +775,10 @@ def add_scene_to_diagram(scene, builder, scene_graph=None, *, source_name=None, 
     pieces = {o.name: shape_instances(o.shape, o.name) for o in scene.obstacles if o.collide}
     count = sum(map(len, pieces.values()))
     if count > limits.MAX_SCENE_PIECES:
-        raise SceneError(f"{scene.path.name}: its obstacles make {count} convex pieces, more than {limits.MAX_SCENE_PIECES} "
-                         "(limits.MAX_SCENE_PIECES)")
+        raise SceneError(
+            f"{scene.path.name}: its obstacles make {count} convex pieces, more than {limits.MAX_SCENE_PIECES} "
+            "(limits.MAX_SCENE_PIECES)"
+        )
     source = scene_graph.RegisterSource(name)
     proximity_ids, illustration_ids, frame_ids = {}, {}, {}
     for obstacle in scene.obstacles:
@@ -623,7 +787,7 @@ def add_scene_to_diagram(scene, builder, scene_graph=None, *, source_name=None, 
         if obstacle.moving:
             frame = frame_ids[obstacle.name] = scene_graph.RegisterFrame(source, GeometryFrame(prefix))
 
-        def register(instance):
+        def register(instance, frame=frame):
             if frame is None:
                 return scene_graph.RegisterAnchoredGeometry(source, instance)
             return scene_graph.RegisterGeometry(source, frame, instance)
@@ -644,12 +808,17 @@ def add_scene_to_diagram(scene, builder, scene_graph=None, *, source_name=None, 
                 illustration_ids[obstacle.name] = tuple(ids)
             elif illustration:
                 X, shape = _illustration_shape(obstacle.shape, prefix)
-                instance = GeometryInstance(X, shape, prefix if not obstacle.collide or obstacle.shape.type in PRIMITIVES
-                                            else f"{prefix}::visual")
+                instance = GeometryInstance(
+                    X,
+                    shape,
+                    prefix if not obstacle.collide or obstacle.shape.type in PRIMITIVES else f"{prefix}::visual",
+                )
                 instance.set_illustration_properties(drawn)
                 illustration_ids[obstacle.name] = (register(instance),)
         except RuntimeError as error:  # a degenerate mesh, a name the SceneGraph already holds
-            raise SceneError(f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}") from None
+            raise SceneError(
+                f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}"
+            ) from None
     every = [g for ids in proximity_ids.values() for g in ids]
     if len(every) > 1:
         scene_graph.collision_filter_manager().Apply(CollisionFilterDeclaration().ExcludeWithin(GeometrySet(every)))

@@ -2,7 +2,8 @@
 
 A scene file is read with PyYAML's safe loader only (no tags, no code; at most
 `limits.MAX_YAML_DEPTH` levels of nesting, `limits.MAX_YAML_ALIASES` aliases and `limits.MAX_YAML_NODES`
-nodes once the aliases are expanded; no mapping may repeat a key). Every key is checked; a malformed scene raises one `SceneError`
+nodes once the aliases are expanded; no mapping may repeat a key). Every key is checked; a malformed scene raises one
+`SceneError`
 naming the file and the key, e.g. ``canyon.yaml: obstacles[2].size: ...``; messages never quote data read
 from a file (they give its type or shape, or a short number). File references (meshes, height grids) are
 relative to the scene file's folder and must stay inside it (or inside a folder ``load_scene`` is
@@ -18,7 +19,8 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
     plane_height: 0.0                 # z of a planar vehicle's body frame (default 0)
     bounds: {lower: [x, y, z], upper: [x, y, z]}      # the workspace (for planners and views)
     obstacles:                        # a list; each entry has a type and that type's keys
-      - name: peak                    # unique, like the scene's name at most 64 printable characters; default "<type><index>"
+      - name: peak                    # unique, like the scene's name at most 64 printable characters; default
+                                      #   "<type><index>"
         type: box                     # box | sphere | cylinder | capsule | ellipsoid | polygon | mesh | heightmap
         size: [sx, sy, sz]            #   box: full side lengths
         radius: 1.0                   #   sphere, cylinder, capsule
@@ -70,12 +72,24 @@ from dgmc_drake import limits
 
 OBSTACLE_TYPES = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "polygon", "mesh", "heightmap")
 SHAPE_KEYS = {
-    "box": {"size"}, "sphere": {"radius"}, "cylinder": {"radius", "length"}, "capsule": {"radius", "length"},
-    "ellipsoid": {"radii"}, "polygon": {"vertices", "z"}, "mesh": {"file"}, "heightmap": {"heights", "resolution"},
+    "box": {"size"},
+    "sphere": {"radius"},
+    "cylinder": {"radius", "length"},
+    "capsule": {"radius", "length"},
+    "ellipsoid": {"radii"},
+    "polygon": {"vertices", "z"},
+    "mesh": {"file"},
+    "heightmap": {"heights", "resolution"},
 }
 OPTIONAL_KEYS = {
-    "box": set(), "sphere": set(), "cylinder": set(), "capsule": set(), "ellipsoid": set(), "polygon": set(),
-    "mesh": {"scale", "convex"}, "heightmap": {"origin", "base"},
+    "box": set(),
+    "sphere": set(),
+    "cylinder": set(),
+    "capsule": set(),
+    "ellipsoid": set(),
+    "polygon": set(),
+    "mesh": {"scale", "convex"},
+    "heightmap": {"origin", "base"},
 }
 POSED = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "mesh")
 COMMON_KEYS = {"name", "type", "color", "collide", "waypoints"}
@@ -103,6 +117,7 @@ class SceneError(ValueError):
 @dataclass(frozen=True)
 class Shape:
     """One convex-or-declared shape: ``type`` and its parameters, posed by (position, rotation)."""
+
     type: str
     params: dict
     position: np.ndarray = field(default_factory=lambda: np.zeros(3))
@@ -113,6 +128,7 @@ class Shape:
 class Obstacle:
     """A scene obstacle. ``shape`` holds its geometry (in the world frame, or relative to its moving frame
     for obstacles with waypoints); ``times``/``positions`` are its waypoints (None when static)."""
+
     name: str
     shape: Shape
     color: tuple
@@ -141,6 +157,7 @@ class Obstacle:
 @dataclass(frozen=True)
 class State:
     """A boundary state: a group element (4×4 for 3-D scenes, 3×3 planar) and a body velocity (or None)."""
+
     configuration: np.ndarray
     velocity: np.ndarray = None
 
@@ -149,6 +166,7 @@ class State:
 class Beacon:
     """A static beacon: heard within ``range`` of ``position``, measuring the vehicle's position with
     standard deviation σ(d) = ``noise`` + ``noise_slope``·d at distance d."""
+
     position: np.ndarray
     range: float
     noise: float
@@ -162,6 +180,7 @@ class Beacon:
 @dataclass(frozen=True)
 class Scene:
     """A loaded scene (see the module docstring for the file format)."""
+
     name: str
     path: Path
     description: str
@@ -202,7 +221,9 @@ def load_scene(source, vehicle_geometry=None, *, allowed_folders=()):
     path = Path(source)
     if path.suffix not in (".yaml", ".yml"):
         if str(source) not in builtin_scenes():
-            raise SceneError(f"unknown scene {str(source)[:80]!r}: not a .yaml path, and the built-in scenes are {builtin_scenes()}")
+            raise SceneError(
+                f"unknown scene {str(source)[:80]!r}: not a .yaml path, and the built-in scenes are {builtin_scenes()}"
+            )
         path = scenes_folder() / f"{source}.yaml"
     problem = _unreadable(path)
     if problem:
@@ -252,7 +273,9 @@ def _read_yaml(path):
     except (_YamlLimit, _DuplicateKey) as error:
         raise SceneError(f"{path}: {error}") from None
     except yaml.reader.ReaderError as error:
-        raise SceneError(f"{path}: not valid YAML: a character that is not allowed at offset {error.position}") from None
+        raise SceneError(
+            f"{path}: not valid YAML: a character that is not allowed at offset {error.position}"
+        ) from None
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -263,8 +286,9 @@ def _read_yaml(path):
     except (RecursionError, MemoryError):
         raise
     except Exception:  # PyYAML's constructors raise ValueError, KeyError, ... quoting the value
-        raise SceneError(f"{path}: not valid YAML: a value does not fit its type (a malformed date, number or "
-                         "explicit !!tag)") from None
+        raise SceneError(
+            f"{path}: not valid YAML: a value does not fit its type (a malformed date, number or explicit !!tag)"
+        ) from None
 
 
 _QUOTED = re.compile(r"""\s*('[^']*'|"[^"]*")""")
@@ -318,8 +342,10 @@ class _NoDuplicateKeys:
                         continue
                     if duplicate:
                         mark = key_node.start_mark
-                        raise _DuplicateKey(f"{where or 'scene'}: duplicate key {label} at line {mark.line + 1}, "
-                                            f"column {mark.column + 1}")
+                        raise _DuplicateKey(
+                            f"{where or 'scene'}: duplicate key {label} at line {mark.line + 1}, "
+                            f"column {mark.column + 1}"
+                        )
                 pending.extend(reversed(children))
 
 
@@ -338,8 +364,16 @@ def _check_limits(events):
     sizes = {}  # anchor -> expanded size of the node it names
     for event in events:
         mark = event.start_mark
-        if isinstance(event, (yaml.CollectionEndEvent, yaml.StreamStartEvent, yaml.StreamEndEvent,
-                              yaml.DocumentStartEvent, yaml.DocumentEndEvent)):
+        if isinstance(
+            event,
+            (
+                yaml.CollectionEndEvent,
+                yaml.StreamStartEvent,
+                yaml.StreamEndEvent,
+                yaml.DocumentStartEvent,
+                yaml.DocumentEndEvent,
+            ),
+        ):
             if isinstance(event, yaml.CollectionEndEvent):
                 anchor, before = open_collections.pop()
                 nodes += 1
@@ -349,14 +383,17 @@ def _check_limits(events):
         if isinstance(event, yaml.AliasEvent):
             aliases += 1
             if aliases > limits.MAX_YAML_ALIASES:
-                raise _YamlLimit(f"more than {limits.MAX_YAML_ALIASES} YAML aliases (limits.MAX_YAML_ALIASES), "
-                                 f"at line {mark.line + 1}")
+                raise _YamlLimit(
+                    f"more than {limits.MAX_YAML_ALIASES} YAML aliases (limits.MAX_YAML_ALIASES), "
+                    f"at line {mark.line + 1}"
+                )
             if any(anchor == event.anchor for anchor, _ in open_collections):
                 raise _YamlLimit(f"a YAML alias inside its own anchor (a recursive structure), at line {mark.line + 1}")
             nodes += sizes.get(event.anchor, 1)  # an undefined alias is the composer's error
         elif len(open_collections) >= limits.MAX_YAML_DEPTH:
-            raise _YamlLimit(f"nested deeper than {limits.MAX_YAML_DEPTH} levels (limits.MAX_YAML_DEPTH), "
-                             f"at line {mark.line + 1}")
+            raise _YamlLimit(
+                f"nested deeper than {limits.MAX_YAML_DEPTH} levels (limits.MAX_YAML_DEPTH), at line {mark.line + 1}"
+            )
         elif isinstance(event, yaml.CollectionStartEvent):
             sizes.pop(event.anchor, None)
             open_collections.append((event.anchor, nodes))
@@ -365,8 +402,10 @@ def _check_limits(events):
             if event.anchor is not None:
                 sizes[event.anchor] = 1
         if nodes > limits.MAX_YAML_NODES:
-            raise _YamlLimit(f"more than {limits.MAX_YAML_NODES} YAML nodes with aliases expanded "
-                             f"(limits.MAX_YAML_NODES), at line {mark.line + 1}")
+            raise _YamlLimit(
+                f"more than {limits.MAX_YAML_NODES} YAML nodes with aliases expanded "
+                f"(limits.MAX_YAML_NODES), at line {mark.line + 1}"
+            )
 
 
 def _found(value):
@@ -460,7 +499,10 @@ class _Parser:
         if not finite:
             self.fail(key, f"must be a finite number, got {_found(value)}")
         if abs(float(value)) > limits.MAX_MAGNITUDE:
-            self.fail(key, f"must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE), got {_found(value)}")
+            self.fail(
+                key,
+                f"must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE), got {_found(value)}",
+            )
         if positive and not value > 0:
             self.fail(key, f"must be positive, got {_found(value)}")
         return float(value)
@@ -482,7 +524,19 @@ class _Parser:
         return tuple(c) + ((1.0,) if len(c) == 3 else ())
 
     def scene(self, data, vehicle_geometry):
-        allowed = {"name", "description", "planar", "plane_height", "bounds", "obstacles", "vehicle", "start", "goal", "guide", "beacons"}
+        allowed = {
+            "name",
+            "description",
+            "planar",
+            "plane_height",
+            "bounds",
+            "obstacles",
+            "vehicle",
+            "start",
+            "goal",
+            "guide",
+            "beacons",
+        }
         data = self.mapping(data, "", allowed, required=("obstacles",))
         planar = data.get("planar", False)
         if not isinstance(planar, bool):
@@ -492,7 +546,9 @@ class _Parser:
         if not isinstance(obstacles_data, list):
             self.fail("obstacles", f"must be a list, got {type(obstacles_data).__name__}")
         if len(obstacles_data) > limits.MAX_OBSTACLES:
-            self.fail("obstacles", f"more than {limits.MAX_OBSTACLES} obstacles (limits.MAX_OBSTACLES): {len(obstacles_data)}")
+            self.fail(
+                "obstacles", f"more than {limits.MAX_OBSTACLES} obstacles (limits.MAX_OBSTACLES): {len(obstacles_data)}"
+            )
         obstacles = tuple(self.obstacle(entry, f"obstacles[{i}]", i) for i, entry in enumerate(obstacles_data))
         names = [o.name for o in obstacles]
         for i, name in enumerate(names):
@@ -507,27 +563,45 @@ class _Parser:
         if "bounds" in data:
             bounds = self.mapping(data["bounds"], "bounds", {"lower", "upper"}, required=("lower", "upper"))
             size = 2 if planar else 3
-            lower, upper = self.vector(bounds["lower"], "bounds.lower", size), self.vector(bounds["upper"], "bounds.upper", size)
+            lower, upper = (
+                self.vector(bounds["lower"], "bounds.lower", size),
+                self.vector(bounds["upper"], "bounds.upper", size),
+            )
             if np.any(lower >= upper):
                 self.fail("bounds", f"lower {lower.tolist()} must be below upper {upper.tolist()}")
         guide = None
         if "guide" in data:
             if not isinstance(data["guide"], list):
                 self.fail("guide", "must be a list of points")
-            guide = np.array([self.vector(p, f"guide[{i}]", 2 if planar else 3) for i, p in enumerate(data["guide"])]).reshape(-1, 2 if planar else 3)
+            guide = np.array(
+                [self.vector(p, f"guide[{i}]", 2 if planar else 3) for i, p in enumerate(data["guide"])]
+            ).reshape(-1, 2 if planar else 3)
         description = data.get("description", "")
         if not isinstance(description, str):
             self.fail("description", "must be a string")
         name = data.get("name", self.path.stem)
         if "name" in data and not _is_name(name):
-            self.fail("name", f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters, "
-                              f"got {_found(name)}{_length(name)}")
-        return Scene(name=name, path=self.path, description=description, planar=planar,
-                     plane_height=plane_height, obstacles=obstacles, vehicle_geometry=shapes,
-                     vehicle_color=self.color(vehicle.get("color"), "vehicle.color", DEFAULT_VEHICLE_COLOR),
-                     start=self.state(data.get("start"), "start", planar),
-                     goal=self.state(data.get("goal"), "goal", planar), guide=guide, lower=lower, upper=upper,
-                     beacons=self.beacons(data.get("beacons", []), planar))
+            self.fail(
+                "name",
+                f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters, "
+                f"got {_found(name)}{_length(name)}",
+            )
+        return Scene(
+            name=name,
+            path=self.path,
+            description=description,
+            planar=planar,
+            plane_height=plane_height,
+            obstacles=obstacles,
+            vehicle_geometry=shapes,
+            vehicle_color=self.color(vehicle.get("color"), "vehicle.color", DEFAULT_VEHICLE_COLOR),
+            start=self.state(data.get("start"), "start", planar),
+            goal=self.state(data.get("goal"), "goal", planar),
+            guide=guide,
+            lower=lower,
+            upper=upper,
+            beacons=self.beacons(data.get("beacons", []), planar),
+        )
 
     def beacons(self, value, planar):
         if not isinstance(value, list):
@@ -535,7 +609,9 @@ class _Parser:
         out = []
         for i, entry in enumerate(value):
             key = f"beacons[{i}]"
-            entry = self.mapping(entry, key, {"position", "range", "noise", "noise_slope"}, required=("position", "range", "noise"))
+            entry = self.mapping(
+                entry, key, {"position", "range", "noise", "noise_slope"}, required=("position", "range", "noise")
+            )
             position = self.vector(entry["position"], f"{key}.position", 2 if planar else 3)
             reach = self.number(entry["range"], f"{key}.range", positive=True)
             noise = self.number(entry["noise"], f"{key}.noise")
@@ -579,7 +655,13 @@ class _Parser:
         if kind not in types:
             self.fail(f"{key}.type", f"must be one of {list(types)}, got {_found(kind)}")
         extra = COMMON_KEYS if not vehicle_shape else set()
-        allowed = SHAPE_KEYS[kind] | OPTIONAL_KEYS[kind] | extra | {"type"} | ({"position", "rpy"} if kind in POSED else set())
+        allowed = (
+            SHAPE_KEYS[kind]
+            | OPTIONAL_KEYS[kind]
+            | extra
+            | {"type"}
+            | ({"position", "rpy"} if kind in POSED else set())
+        )
         self.mapping(entry, key, allowed, required=sorted(SHAPE_KEYS[kind]))
         params = {}
         if kind == "box":
@@ -607,25 +689,39 @@ class _Parser:
         shape = self.shape(entry, key)
         name = entry.get("name", f"{shape.type}{index}")
         if not _is_name(name) or "/" in name:
-            self.fail(f"{key}.name", f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters "
-                                     f"without '/', got {_found(name)}{_length(name)}")
+            self.fail(
+                f"{key}.name",
+                f"must be a non-empty string of at most {MAX_NAME_CHARS} printable characters "
+                f"without '/', got {_found(name)}{_length(name)}",
+            )
         collide = entry.get("collide", True)
         if not isinstance(collide, bool):
             self.fail(f"{key}.collide", f"must be true or false, got {_found(collide)}")
         times = positions = None
         if "waypoints" in entry:
-            w = self.mapping(entry["waypoints"], f"{key}.waypoints", {"time", "position"}, required=("time", "position"))
+            w = self.mapping(
+                entry["waypoints"], f"{key}.waypoints", {"time", "position"}, required=("time", "position")
+            )
             times = self.vector(w["time"], f"{key}.waypoints.time")
             if len(times) < 1 or np.any(np.diff(times) <= 0):
                 self.fail(f"{key}.waypoints.time", f"must be a non-empty increasing list, got {_found(w['time'])}")
             if not isinstance(w["position"], list) or len(w["position"]) != len(times):
                 self.fail(f"{key}.waypoints.position", f"must list one [x, y, z] per time ({len(times)})")
-            positions = np.array([self.vector(p, f"{key}.waypoints.position[{i}]", 3) for i, p in enumerate(w["position"])])
+            positions = np.array(
+                [self.vector(p, f"{key}.waypoints.position[{i}]", 3) for i, p in enumerate(w["position"])]
+            )
             if shape.type == "heightmap":
                 self.fail(f"{key}.waypoints", "a heightmap cannot move")
             if shape.type in POSED and "position" not in entry:
                 shape = Shape(shape.type, shape.params, positions[0].copy(), shape.rotation)
-        return Obstacle(name, shape, self.color(entry.get("color"), f"{key}.color", DEFAULT_OBSTACLE_COLOR), collide, times, positions)
+        return Obstacle(
+            name,
+            shape,
+            self.color(entry.get("color"), f"{key}.color", DEFAULT_OBSTACLE_COLOR),
+            collide,
+            times,
+            positions,
+        )
 
     def polygon(self, value, key):
         if not isinstance(value, list) or len(value) < 3:
@@ -636,7 +732,10 @@ class _Parser:
         scale = max(1.0, float(np.abs(P).max())) ** 2
         following = np.roll(edges, -1, axis=0)
         turning = np.arctan2(cross, np.einsum("ij,ij->i", edges, following)).sum()
-        if not (np.all(cross > 1e-12 * scale) or np.all(cross < -1e-12 * scale)) or abs(abs(turning) - 2 * np.pi) > 1e-6:
+        if (
+            not (np.all(cross > 1e-12 * scale) or np.all(cross < -1e-12 * scale))
+            or abs(abs(turning) - 2 * np.pi) > 1e-6
+        ):
             self.fail(key, "must be a strictly convex, simple polygon (split a concave one into several obstacles)")
         return P if np.all(cross > 0) else P[::-1].copy()
 
@@ -672,16 +771,27 @@ class _Parser:
             vertices = np.asarray(mesh.vertices, dtype=float) * scale
             faces = np.asarray(mesh.faces, dtype=np.int64)
         except Exception:  # trimesh raises many types for unreadable files; their text may quote the file
-            self.fail(f"{key}.file", f"cannot read {_label(path.name, file=True)} as a {path.suffix.lower()[1:].upper()} mesh")
+            self.fail(
+                f"{key}.file", f"cannot read {_label(path.name, file=True)} as a {path.suffix.lower()[1:].upper()} mesh"
+            )
         if len(faces) == 0:
             self.fail(f"{key}.file", f"{_label(path.name, file=True)} has no faces")
         if len(faces) > limits.MAX_MESH_FACES:
-            self.fail(f"{key}.file", f"{_label(path.name, file=True)} has more than {limits.MAX_MESH_FACES} triangles (limits.MAX_MESH_FACES)")
+            self.fail(
+                f"{key}.file",
+                f"{_label(path.name, file=True)} has more than {limits.MAX_MESH_FACES} triangles "
+                "(limits.MAX_MESH_FACES)",
+            )
         if faces.ndim != 2 or faces.shape[1] != 3 or faces.min() < 0 or faces.max() >= len(vertices):
-            self.fail(f"{key}.file", f"{_label(path.name, file=True)}: its faces must be triangles of the file's vertices")
+            self.fail(
+                f"{key}.file", f"{_label(path.name, file=True)}: its faces must be triangles of the file's vertices"
+            )
         if not np.all(np.isfinite(vertices)) or np.abs(vertices).max() > limits.MAX_MAGNITUDE:
-            self.fail(f"{key}.file", f"{_label(path.name, file=True)}: vertex coordinates (times scale) must be finite and at most "
-                                     f"{limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)")
+            self.fail(
+                f"{key}.file",
+                f"{_label(path.name, file=True)}: vertex coordinates (times scale) must be finite and at most "
+                f"{limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)",
+            )
         return {"file": path, "scale": scale, "convex": convex, "vertices": vertices, "faces": faces}
 
     def heightmap(self, entry, key):
@@ -691,8 +801,11 @@ class _Parser:
         elif isinstance(raw, list) and all(isinstance(r, list) for r in raw):
             cells = len(raw) * max((len(r) for r in raw), default=0)
             if cells > limits.MAX_HEIGHTMAP_CELLS:
-                self.fail(f"{key}.heights", f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
-                                            f"{len(raw)} rows of up to {cells // max(len(raw), 1)}")
+                self.fail(
+                    f"{key}.heights",
+                    f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
+                    f"{len(raw)} rows of up to {cells // max(len(raw), 1)}",
+                )
             rows = [self.vector(r, f"{key}.heights[{i}]") for i, r in enumerate(raw)]
             if len({len(r) for r in rows}) != 1:
                 self.fail(f"{key}.heights", "rows must all have the same length")
@@ -703,10 +816,15 @@ class _Parser:
         if Z.ndim != 2 or min(Z.shape) < 2 or not np.all(np.isfinite(Z)):
             self.fail(f"{key}.heights", f"must be a finite grid of at least 2×2 heights, got shape {Z.shape}")
         if Z.size > limits.MAX_HEIGHTMAP_CELLS:
-            self.fail(f"{key}.heights", f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
-                                        f"shape {Z.shape}")
+            self.fail(
+                f"{key}.heights",
+                f"more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): shape {Z.shape}",
+            )
         if np.abs(Z).max() > limits.MAX_MAGNITUDE:
-            self.fail(f"{key}.heights", f"heights must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)")
+            self.fail(
+                f"{key}.heights",
+                f"heights must not exceed {limits.MAX_MAGNITUDE:g} in magnitude (limits.MAX_MAGNITUDE)",
+            )
         resolution = self.number(entry["resolution"], f"{key}.resolution", positive=True)
         origin = self.vector(entry.get("origin", [0, 0]), f"{key}.origin", 2)
         base = self.number(entry.get("base", float(Z.min()) - 1.0), f"{key}.base")
@@ -717,26 +835,40 @@ class _Parser:
     def height_file(self, path, key):
         """The grid of a .npy file (real numbers) or a .csv file (comma-separated rows), refused unread when
         its shape exceeds the heightmap limit; errors never quote the file."""
-        what = "a NumPy array of real numbers" if path.suffix.lower() == ".npy" else "a comma-separated grid of finite numbers"
+        what = (
+            "a NumPy array of real numbers"
+            if path.suffix.lower() == ".npy"
+            else "a comma-separated grid of finite numbers"
+        )
         try:
             data = _read_bytes(path)
             if path.suffix.lower() == ".npy":
                 stream = io.BytesIO(data)
                 version = np.lib.format.read_magic(stream)
-                header = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                header = (
+                    np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+                )
                 shape, _, dtype = header(stream)
                 if dtype.kind not in "biuf" or len(shape) != 2:
                     raise ValueError
                 if int(np.prod(shape)) > limits.MAX_HEIGHTMAP_CELLS:
-                    self.fail(key, f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
-                                   f"shape {tuple(shape)}")
+                    self.fail(
+                        key,
+                        f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights "
+                        "(limits.MAX_HEIGHTMAP_CELLS): "
+                        f"shape {tuple(shape)}",
+                    )
                 Z = np.lib.format.read_array(io.BytesIO(data), allow_pickle=False)
             else:
                 lines = [line for line in data.decode("utf-8").splitlines() if line.strip()]
                 cells = len(lines) * (lines[0].count(",") + 1 if lines else 0)
                 if cells > limits.MAX_HEIGHTMAP_CELLS:
-                    self.fail(key, f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights (limits.MAX_HEIGHTMAP_CELLS): "
-                                   f"{len(lines)} rows of {cells // len(lines)}")
+                    self.fail(
+                        key,
+                        f"{_label(path.name, file=True)}: more than {limits.MAX_HEIGHTMAP_CELLS} heights "
+                        "(limits.MAX_HEIGHTMAP_CELLS): "
+                        f"{len(lines)} rows of {cells // len(lines)}",
+                    )
                 Z = np.loadtxt(io.StringIO("\n".join(lines)), delimiter=",", ndmin=2)
             Z = np.asarray(Z, dtype=float)
         except SceneError:

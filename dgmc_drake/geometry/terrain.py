@@ -30,7 +30,7 @@ def canyon_heights():
     X, Y = np.meshgrid(x0 + r * np.arange(shape[0]), y0 + r * np.arange(shape[1]), indexing="ij")
     across = Y - canyon_centre(X)
     walls = 16.0 / (1.0 + np.exp(-(np.abs(across) - 16.0) / 1.5))  # steep sides at |across| ≈ 16 m
-    mountain = 22.0 * np.exp(-((X - 30.0) ** 2 + (across - 0.5) ** 2) / (2 * 4.0 ** 2))
+    mountain = 22.0 * np.exp(-((X - 30.0) ** 2 + (across - 0.5) ** 2) / (2 * 4.0**2))
     rng = np.random.default_rng(2008)
     noise = 0.6 * rng.standard_normal(shape)
     noise = (noise + np.roll(noise, 1, 0) + np.roll(noise, 1, 1)) / 3  # gentle roughness of the floor
@@ -67,7 +67,7 @@ def rough_terrain_heights(seed=5):
     for _ in range(40):
         cx, cy = rng.uniform(0.2, 2.8), rng.uniform(-0.55, 0.55)
         height, width = rng.uniform(0.01, 0.05), rng.uniform(0.06, 0.15)
-        z += height * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * width ** 2))
+        z += height * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * width**2))
     z += 0.03 / (1 + np.exp(-(X - 1.5) / 0.04))  # a step up half way
     z += 0.004 * rng.standard_normal(shape)
     return np.round(z, 4)
@@ -82,8 +82,11 @@ def write_builtin(folder=None):
     from dgmc_drake.results import write_text_atomic
 
     folder = Path(folder) if folder is not None else scenes_folder()
-    for name, heights in (("canyon_heights.csv", canyon_heights()), ("rough_terrain_heights.csv", rough_terrain_heights()),
-                          ("beacon_heights.csv", beacon_heights())):
+    for name, heights in (
+        ("canyon_heights.csv", canyon_heights()),
+        ("rough_terrain_heights.csv", rough_terrain_heights()),
+        ("beacon_heights.csv", beacon_heights()),
+    ):
         text = "\n".join(",".join(f"{v:g}" for v in row) for row in heights) + "\n"
         write_text_atomic(folder / name, text)
 

@@ -25,9 +25,22 @@ from dataclasses import dataclass
 
 import numpy as np
 from pydrake.common import MemoryFile
-from pydrake.geometry import (Box, Capsule, CollisionFilterDeclaration, Convex, Cylinder, Ellipsoid, FramePoseVector,
-                              GeometryFrame, GeometryInstance, GeometrySet, InMemoryMesh, ProximityProperties,
-                              SceneGraph, Sphere)
+from pydrake.geometry import (
+    Box,
+    Capsule,
+    CollisionFilterDeclaration,
+    Convex,
+    Cylinder,
+    Ellipsoid,
+    FramePoseVector,
+    GeometryFrame,
+    GeometryInstance,
+    GeometrySet,
+    InMemoryMesh,
+    ProximityProperties,
+    SceneGraph,
+    Sphere,
+)
 from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
@@ -46,6 +59,7 @@ class Proximity:
     body_point: the vehicle's witness point in its body frame.
     obstacle_point: the obstacle's witness point in the world frame.
     """
+
     distance: float
     normal: np.ndarray
     body_point: np.ndarray
@@ -80,7 +94,9 @@ def shape_instances(shape, name):
     """[(X_FG, Drake shape, name)] for a `Shape`: one primitive, or its convex pieces."""
     if shape.type in PRIMITIVES:
         return [(RigidTransform(RotationMatrix(shape.rotation), shape.position), drake_shape(shape), name)]
-    return [(RigidTransform(), _convex(v, f, f"{name}_{i}"), f"{name}/{i}") for i, (v, f) in enumerate(convex_pieces(shape))]
+    return [
+        (RigidTransform(), _convex(v, f, f"{name}_{i}"), f"{name}/{i}") for i, (v, f) in enumerate(convex_pieces(shape))
+    ]
 
 
 def polar(R):
@@ -120,10 +136,14 @@ class SceneWorld:
             try:
                 pieces.append(shape_instances(obstacle.shape, obstacle.name))
             except RuntimeError as error:  # e.g. a degenerate (flat or co-linear) mesh
-                raise SceneError(f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}") from None
+                raise SceneError(
+                    f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}"
+                ) from None
         if sum(map(len, pieces)) > limits.MAX_SCENE_PIECES:  # before any is registered
-            raise SceneError(f"{scene.path.name}: its obstacles make {sum(map(len, pieces))} convex pieces, more than "
-                             f"{limits.MAX_SCENE_PIECES} (limits.MAX_SCENE_PIECES)")
+            raise SceneError(
+                f"{scene.path.name}: its obstacles make {sum(map(len, pieces))} convex pieces, more than "
+                f"{limits.MAX_SCENE_PIECES} (limits.MAX_SCENE_PIECES)"
+            )
         for index, (obstacle, instances) in enumerate(zip(self.obstacles, pieces)):
             frame = None
             if obstacle.moving:
@@ -139,7 +159,9 @@ class SceneWorld:
                         gid = sg.RegisterGeometry(self._source, frame, instance)
                     self._owner[gid] = index
             except RuntimeError as error:  # e.g. a degenerate (flat or co-linear) mesh
-                raise SceneError(f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}") from None
+                raise SceneError(
+                    f"{scene.path.name}: obstacle {obstacle.name!r}: SceneGraph refused its geometry: {error}"
+                ) from None
             self.pieces.append(len(instances))
         self._vehicle_source = sg.RegisterSource("vehicle")
         self._frame = sg.RegisterFrame(self._vehicle_source, GeometryFrame("vehicle"))
@@ -167,7 +189,10 @@ class SceneWorld:
                 exact = obstacle.shape.type in ("box", "polygon")
                 pad = (1e-9 if exact else 0.02) * np.linalg.norm(upper - lower) + 1e-3
                 boxes.append((lower - pad, upper + pad))
-            self._broadphase = (np.array([b[0] for b in boxes]).reshape(-1, 3), np.array([b[1] for b in boxes]).reshape(-1, 3))
+            self._broadphase = (
+                np.array([b[0] for b in boxes]).reshape(-1, 3),
+                np.array([b[1] for b in boxes]).reshape(-1, 3),
+            )
         self.diagram = builder.Build()
         self._context = self.diagram.CreateDefaultContext()
         self._sg_context = sg.GetMyContextFromRoot(self._context)
@@ -224,9 +249,21 @@ class SceneWorld:
         best = [None] * len(self.obstacles)
         for pair in query.ComputeSignedDistancePairwiseClosestPoints(limit):
             if pair.id_A in self._vehicle:
-                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = pair.id_A, pair.p_ACa, pair.id_B, pair.p_BCb, 1.0
+                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = (
+                    pair.id_A,
+                    pair.p_ACa,
+                    pair.id_B,
+                    pair.p_BCb,
+                    1.0,
+                )
             elif pair.id_B in self._vehicle:
-                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = pair.id_B, pair.p_BCb, pair.id_A, pair.p_ACa, -1.0
+                vehicle_id, point_vehicle, obstacle_id, point_obstacle, sign = (
+                    pair.id_B,
+                    pair.p_BCb,
+                    pair.id_A,
+                    pair.p_ACa,
+                    -1.0,
+                )
             else:
                 continue
             index = self._owner[obstacle_id]
@@ -311,8 +348,9 @@ class SceneWorld:
                 continue  # a segment whose start's ball, grown by its travel, clears every obstacle box is free
             if clearance(k + 1) < margin:
                 return k + 1
-            if not self.certify_segment(G[k], zeta[k], tau, (times[k], times[k + 1]), travel[k], margin,
-                                        (clearances[k], clearances[k + 1])):
+            if not self.certify_segment(
+                G[k], zeta[k], tau, (times[k], times[k + 1]), travel[k], margin, (clearances[k], clearances[k + 1])
+            ):
                 return k
         return None
 
@@ -364,7 +402,9 @@ class SceneWorld:
             points = G[:, :3, 3]
         lower, upper = self._broadphase
         gap = np.maximum(np.maximum(lower[None] - points[:, None], points[:, None] - upper[None]), 0.0)
-        return np.flatnonzero(np.any(np.einsum("kbi,kbi->kb", gap, gap) <= (self._vehicle_radius + reach[:, None]) ** 2, axis=1)).tolist()
+        return np.flatnonzero(
+            np.any(np.einsum("kbi,kbi->kb", gap, gap) <= (self._vehicle_radius + reach[:, None]) ** 2, axis=1)
+        ).tolist()
 
     def _clearance_within(self, g, t, limit):
         """min(the clearance at configuration g and time t, ``limit``): pairs beyond the limit are never computed."""
@@ -408,7 +448,9 @@ def segment_twists(group, map_name, configurations):
         raise ValueError(f"map_name must be 'cay' or 'exp', got {map_name!r}")
     g = np.asarray(configurations, float)
     if g.ndim != 3 or g.shape[1:] != (group.n, group.n) or len(g) < 2 or not np.all(np.isfinite(g)):
-        raise ValueError(f"configurations must be two or more finite {group.n}×{group.n} {group.name} elements, got shape {g.shape}")
+        raise ValueError(
+            f"configurations must be two or more finite {group.n}×{group.n} {group.name} elements, got shape {g.shape}"
+        )
     return group.unchecked.tau(map_name).inv(group.unchecked.inverse(g[:-1]) @ g[1:])
 
 

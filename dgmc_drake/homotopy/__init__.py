@@ -7,5 +7,20 @@ from dgmc_drake.homotopy.deformations import mountain_centre, shrunk, smooth_hei
 from dgmc_drake.homotopy.embedding import Chain, HomotopyFailure, Stage, StageOutcome, embed
 from dgmc_drake.homotopy.predictor_corrector import TraceFailure, TracePoint, TraceResult, tangent, trace
 
-__all__ = ["Chain", "HomotopyFailure", "Stage", "StageOutcome", "TraceFailure", "TracePoint", "TraceResult", "embed",
-           "mountain_centre", "shrunk", "smooth_heights", "smoothed", "solve_by_continuation", "tangent", "trace"]
+__all__ = [
+    "Chain",
+    "HomotopyFailure",
+    "Stage",
+    "StageOutcome",
+    "TraceFailure",
+    "TracePoint",
+    "TraceResult",
+    "embed",
+    "mountain_centre",
+    "shrunk",
+    "smooth_heights",
+    "smoothed",
+    "solve_by_continuation",
+    "tangent",
+    "trace",
+]

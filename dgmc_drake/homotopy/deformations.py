@@ -71,8 +71,10 @@ def shrunk(scene, lam, names=None, floor=0.01):
         if name not in known:
             raise ValueError(f"scene {scene.name!r} has no obstacle named {name!r}; it has {known}")
     factor = max(1.0 - lam, floor)
-    obstacles = tuple(dataclasses.replace(o, shape=_shrink_shape(o.shape, factor, scene.planar)) if o.name in names else o
-                      for o in scene.obstacles)
+    obstacles = tuple(
+        dataclasses.replace(o, shape=_shrink_shape(o.shape, factor, scene.planar)) if o.name in names else o
+        for o in scene.obstacles
+    )
     return dataclasses.replace(scene, obstacles=obstacles)
 
 
@@ -83,13 +85,13 @@ def smooth_heights(heights, resolution, width):
     if width <= 0 or m == 0:
         return Z.copy()
     offsets = resolution * np.arange(-m, m + 1)
-    kernel = np.exp(-(offsets[:, None] ** 2 + offsets[None, :] ** 2) / (2 * width ** 2))
+    kernel = np.exp(-(offsets[:, None] ** 2 + offsets[None, :] ** 2) / (2 * width**2))
     kernel /= kernel.sum()  # η
     padded = np.pad(Z, m, mode="edge")
     out = np.zeros_like(Z)
     for a in range(2 * m + 1):
         for b in range(2 * m + 1):
-            out += kernel[a, b] * padded[a: a + Z.shape[0], b: b + Z.shape[1]]
+            out += kernel[a, b] * padded[a : a + Z.shape[0], b : b + Z.shape[1]]
     return out
 
 

@@ -20,6 +20,7 @@ import numpy as np
 @dataclass
 class StageOutcome:
     """What a stage solve returns: success, the solution (anything), iterations and a status line."""
+
     success: bool
     solution: object
     iterations: int = -1
@@ -29,6 +30,7 @@ class StageOutcome:
 @dataclass
 class Stage:
     """One attempted stage of a chain."""
+
     lam: float
     success: bool
     iterations: int
@@ -40,6 +42,7 @@ class Stage:
 @dataclass
 class Chain:
     """A finished continuation: the stages in order (failed attempts included) and the final solution."""
+
     stages: list
     solution: object
 
@@ -65,8 +68,9 @@ class HomotopyFailure(RuntimeError):
         self.stages = stages
 
 
-def embed(solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_iterations=None, max_stages=200,
-          progress=None):
+def embed(
+    solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_iterations=None, max_stages=200, progress=None
+):
     """Runs the embedding from λ = start to λ = end (either direction) and returns a `Chain`.
 
     Args:
@@ -104,8 +108,9 @@ def embed(solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_i
             continue
         step /= 2
         if step < min_step:
-            raise HomotopyFailure(f"step in λ fell below {min_step:g} at λ = {lam:g} (stage λ = {target:g}: {outcome.status})",
-                                  stages)
+            raise HomotopyFailure(
+                f"step in λ fell below {min_step:g} at λ = {lam:g} (stage λ = {target:g}: {outcome.status})", stages
+            )
     return Chain(stages, warm)
 
 
@@ -114,8 +119,14 @@ def _attempt(solve, lam, warm, stages, progress):
     outcome = solve(lam, warm)
     if not isinstance(outcome, StageOutcome):
         raise TypeError(f"solve must return a StageOutcome, got {type(outcome).__name__}")
-    stage = Stage(lam, bool(outcome.success), int(outcome.iterations), time.perf_counter() - began, outcome.status,
-                  outcome.solution)
+    stage = Stage(
+        lam,
+        bool(outcome.success),
+        int(outcome.iterations),
+        time.perf_counter() - began,
+        outcome.status,
+        outcome.solution,
+    )
     stages.append(stage)
     if progress is not None:
         progress(stage)

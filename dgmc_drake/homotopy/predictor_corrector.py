@@ -36,6 +36,7 @@ class TracePoint:
 class TraceResult:
     """x at λ = 0 (``x``), the accepted points, turning points and bifurcation points (as (x, λ)), and
     counts of steps, rejected steps and H evaluations."""
+
     x: np.ndarray
     path: list = field(repr=False)
     turning_points: list
@@ -75,8 +76,9 @@ def _numeric_jacobian(H, u, bounds, step=1e-7):
     return np.array(columns).T
 
 
-def trace(H, x1, jacobian=None, step=0.05, min_step=1e-8, max_step=0.5, tolerance=1e-10, max_steps=10000,
-          start=1.0, end=0.0):
+def trace(
+    H, x1, jacobian=None, step=0.05, min_step=1e-8, max_step=0.5, tolerance=1e-10, max_steps=10000, start=1.0, end=0.0
+):
     """Traces H(x, λ) = 0 from (x₁, start) to λ = end and returns a `TraceResult`.
 
     Args:

@@ -32,7 +32,9 @@ def as_array(value, name):
                     "expected real numbers, AutoDiffXd or symbolic.Expression"
                 )
         return array
-    if np.issubdtype(array.dtype, np.bool_) or not (np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)):
+    if np.issubdtype(array.dtype, np.bool_) or not (
+        np.issubdtype(array.dtype, np.floating) or np.issubdtype(array.dtype, np.integer)
+    ):
         raise ValueError(f"{name}: expected real numbers, got dtype {array.dtype}")
     array = array.astype(float, copy=False)
     if not np.all(np.isfinite(array)):

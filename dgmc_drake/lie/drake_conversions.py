@@ -61,4 +61,6 @@ def from_rigid_transform(transform, group=SE3, tolerance=1e-9):
             f"transform is not planar (rotation about z and zero z translation): off-plane part {off_plane:.3g} "
             f"exceeds tolerance {tolerance:g}"
         )
-    return np.array([[matrix[0, 0], matrix[0, 1], matrix[0, 3]], [matrix[1, 0], matrix[1, 1], matrix[1, 3]], [0, 0, 1.0]])
+    return np.array(
+        [[matrix[0, 0], matrix[0, 1], matrix[0, 3]], [matrix[1, 0], matrix[1, 1], matrix[1, 3]], [0, 0, 1.0]]
+    )

@@ -82,7 +82,13 @@ class UncheckedMaps:
     inverse, ad, Ad and ``tau(name)`` (an `UncheckedTau`); same formulas as the checked maps."""
 
     def __init__(self, group):
-        self.hat, self.vee, self.inverse, self.ad, self.Ad = group._hat, group._vee, group._inverse, group._ad, group._Ad
+        self.hat, self.vee, self.inverse, self.ad, self.Ad = (
+            group._hat,
+            group._vee,
+            group._inverse,
+            group._ad,
+            group._Ad,
+        )
         self.left_derivative = group._left_derivative
         self._taus = {name: UncheckedTau(group, name) for name in TAU_MAPS}
 
@@ -169,8 +175,7 @@ class LieGroup:
             np.broadcast_shapes(x.shape, d.shape)
         except ValueError:
             raise ValueError(
-                f"{names[0]} with shape {x.shape} and {names[1]} with shape {d.shape} have "
-                "incompatible batch shapes"
+                f"{names[0]} with shape {x.shape} and {names[1]} with shape {d.shape} have incompatible batch shapes"
             ) from None
         return x, d
 
@@ -258,7 +263,9 @@ class LieGroup:
     def cay_inv(self, g):
         """cay⁻¹(g) = −2(I + g)⁻¹(I − g) (2.60); undefined at rotations by π."""
         g = self.checked_element(g, "g")
-        return self._defined(lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π (it grows like 1/(π − θ) near them)")
+        return self._defined(
+            lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π (it grows like 1/(π − θ) near them)"
+        )
 
     def dexp(self, x):
         """[dexp_ξ] = Σ adʲ/(j+1)! (2.13), summed in closed form."""
@@ -440,7 +447,7 @@ class LieGroup:
 
     def _dexp(self, x):
         _checks.float_only(x, "x", f"{self.name}.dexp")
-        return scipy.linalg.expm(self._van_loan(self._ad(x)))[..., : self.dim, self.dim:]
+        return scipy.linalg.expm(self._van_loan(self._ad(x)))[..., : self.dim, self.dim :]
 
     def _dexp_inv(self, x):
         return np.linalg.inv(self._dexp(x))

@@ -22,8 +22,12 @@ from dgmc_drake.limits import MAX_SEGMENTS
 
 def _states(group, g_initial, xi_initial, g_final, xi_final):
     """The two boundary states, each a single (g, ξ) of floats."""
-    checked = (group.checked_element(g_initial, "g_initial"), group.checked_algebra(xi_initial, "xi_initial"),
-               group.checked_element(g_final, "g_final"), group.checked_algebra(xi_final, "xi_final"))
+    checked = (
+        group.checked_element(g_initial, "g_initial"),
+        group.checked_algebra(xi_initial, "xi_initial"),
+        group.checked_element(g_final, "g_final"),
+        group.checked_algebra(xi_final, "xi_final"),
+    )
     for name, value, rank in zip(("g_initial", "xi_initial", "g_final", "xi_final"), checked, (2, 1, 2, 1)):
         if value.ndim != rank:
             raise ValueError(f"{name} must be a single state (no batch axes), got shape {value.shape}")
@@ -41,9 +45,16 @@ def _displacement(group, tau_map, g_from, g_to, what):
 
 def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
     if isinstance(N, bool) or not isinstance(N, (int, np.integer)) or not 3 <= N <= MAX_SEGMENTS:
-        raise ValueError(f"N must be an integer >= 3 (two boundary segments and at least one between) and "
-                         f"<= {MAX_SEGMENTS}, got {N!r}")
-    return (*_states(group, g_initial, xi_initial, g_final, xi_final), int(N), _checks.time_step(h, "h"), group.tau(tau))
+        raise ValueError(
+            f"N must be an integer >= 3 (two boundary segments and at least one between) and "
+            f"<= {MAX_SEGMENTS}, got {N!r}"
+        )
+    return (
+        *_states(group, g_initial, xi_initial, g_final, xi_final),
+        int(N),
+        _checks.time_step(h, "h"),
+        group.tau(tau),
+    )
 
 
 def _finite_velocities(xi, what):
@@ -69,10 +80,14 @@ def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
     g_i, xi_i, g_f, xi_f, N, h, tau_map = _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau)
     g_1 = g_i @ tau_map(h * xi_i)
     g_last = g_f @ tau_map(-h * xi_f)
-    step = group.exp(_displacement(group, group.tau("exp"), g_1, g_last, "the displacement between the boundary segments") / (N - 2))
+    step = group.exp(
+        _displacement(group, group.tau("exp"), g_1, g_last, "the displacement between the boundary segments") / (N - 2)
+    )
     with np.errstate(over="ignore", invalid="ignore"):
-        middle = _finite_velocities(_displacement(group, tau_map, group.identity(), step, "one geodesic step") / h,
-                                    f"the geodesic's velocities (h={h:g})")
+        middle = _finite_velocities(
+            _displacement(group, tau_map, group.identity(), step, "one geodesic step") / h,
+            f"the geodesic's velocities (h={h:g})",
+        )
     xi = np.concatenate([xi_i[None], np.repeat(middle[None], N - 2, axis=0), xi_f[None]])
     return _reconstruct(g_i, xi, h, tau_map), xi
 

@@ -25,7 +25,7 @@ class MatrixGroup(LieGroup):
         basis = _checks.as_array(basis, "basis")
         if basis.dtype == object or basis.ndim != 3 or basis.shape[1] != basis.shape[2] or basis.shape[0] < 1:
             raise ValueError(f"basis must be a float array of shape (k, n, n), got shape {basis.shape}")
-        k, n = basis.shape[0], basis.shape[1]
+        k = basis.shape[0]
         flat = basis.reshape(k, -1)
         if np.linalg.matrix_rank(flat) < k:
             raise ValueError(f"basis with shape {basis.shape} is not linearly independent")

@@ -59,7 +59,9 @@ class SpecialEuclidean2(LieGroup):
     def _assemble(R, p):
         """[[R, p], [0, 1]] from (..., 2, 2) and (..., 2)."""
         z = np.zeros_like(p[..., 0])
-        return _matrix([[R[..., 0, 0], R[..., 0, 1], p[..., 0]], [R[..., 1, 0], R[..., 1, 1], p[..., 1]], [z, z, z + 1]])
+        return _matrix(
+            [[R[..., 0, 0], R[..., 0, 1], p[..., 0]], [R[..., 1, 0], R[..., 1, 1], p[..., 1]], [z, z, z + 1]]
+        )
 
     def _exp(self, x):
         # Closed form of Sec. 2.6.2: p = (sin θ/θ) v + ((1 − cos θ)/θ) J v, J the rotation by π/2.

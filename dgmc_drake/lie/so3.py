@@ -5,7 +5,6 @@ import numpy as np
 from dgmc_drake.lie import _coefficients as co
 from dgmc_drake.lie.group import LieGroup
 
-
 # Entry (i, j) of ω̂ is _SKEW_SIGN[i, j] · ω[_SKEW_INDEX[i, j]]: one gather instead of nine stacks.
 _SKEW_INDEX = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])
 _SKEW_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])

@@ -61,7 +61,7 @@ class Translations(LieGroup):
     _ad = _zero_map
 
     def _Ad(self, g):
-        return self._identity_map(g[..., 0, :self.dim])
+        return self._identity_map(g[..., 0, : self.dim])
 
     def _D_dexp_inv(self, x, d):
         return self._zero_map(np.broadcast_arrays(x, d)[0])

@@ -12,5 +12,14 @@ from dgmc_drake.mechanics.lie_group import (
 )
 from dgmc_drake.mechanics.nonholonomic import NonholonomicIntegrator, NonholonomicModel
 
-__all__ = ["ConvergenceError", "LieGroupIntegrator", "NonholonomicIntegrator", "NonholonomicModel", "check_fraction",
-           "check_inertia", "check_positive", "check_positive_integer", "no_force"]
+__all__ = [
+    "ConvergenceError",
+    "LieGroupIntegrator",
+    "NonholonomicIntegrator",
+    "NonholonomicModel",
+    "check_fraction",
+    "check_inertia",
+    "check_positive",
+    "check_positive_integer",
+    "no_force",
+]

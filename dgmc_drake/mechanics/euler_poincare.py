@@ -92,5 +92,11 @@ def midpoint_momenta(tau, momentum_matrix, h, xi, force, force_xi=None, force_h=
     leaving_xi, arriving_xi = terms.leaving_xi - h / 2 * force_xi, terms.arriving_xi + h / 2 * force_xi
     if force_h is None:
         return Momenta(leaving, arriving, leaving_xi, arriving_xi)
-    return Momenta(leaving, arriving, leaving_xi, arriving_xi, terms.leaving_h - force / 2 - h / 2 * force_h,
-                   terms.arriving_h + force / 2 + h / 2 * force_h)
+    return Momenta(
+        leaving,
+        arriving,
+        leaving_xi,
+        arriving_xi,
+        terms.leaving_h - force / 2 - h / 2 * force_h,
+        terms.arriving_h + force / 2 + h / 2 * force_h,
+    )

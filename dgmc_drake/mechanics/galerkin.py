@@ -83,7 +83,8 @@ def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
     """
     one = None if force is None else (lambda i, g_i, xi_i: np.asarray(force(i, g_i[0], xi_i[0]))[None])
     residuals, leaving, arriving, stage_g, stage_xi = segment_terms_batch(
-        group, tau, inertia, one, np.asarray(g)[None], np.asarray(xi)[None], np.asarray(internal)[None], h, scheme)
+        group, tau, inertia, one, np.asarray(g)[None], np.asarray(xi)[None], np.asarray(internal)[None], h, scheme
+    )
     return residuals[0], leaving[0], arriving[0], [x[0] for x in stage_g], [x[0] for x in stage_xi]
 
 
@@ -100,8 +101,10 @@ def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
     h = np.broadcast_to(np.asarray(h), (batch,))[:, None]
     # The nodes are θ_j = h v_j with v = (0, β_1, …, β_{s−1}, ξ): θ(c_i h) = h Σ_j ℓ_j(c_i) v_j and
     # θ̇(c_i h) = Σ_j ℓ_j'(c_i) v_j.
-    v = np.concatenate([np.zeros((batch, 1, dim), dtype=xi.dtype), np.asarray(internal).reshape(batch, s - 1, dim),
-                        xi[:, None, :]], axis=1)
+    v = np.concatenate(
+        [np.zeros((batch, 1, dim), dtype=xi.dtype), np.asarray(internal).reshape(batch, s - 1, dim), xi[:, None, :]],
+        axis=1,
+    )
     theta = h[:, :, None] * np.einsum("ij,bjk->bik", scheme.basis, v)
     rate = np.einsum("ij,bjk->bik", scheme.basis_rate, v)
     basis = np.broadcast_to(np.eye(dim), (batch, dim, dim))
@@ -139,9 +142,11 @@ def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
 def hold_force(body_force, scheme, c0, c1):
     """The stage force model of a vehicle force ``body_force(g, ξ, c)`` under the first-order hold
     between the node controls c0 and c1: stage i sees c = (1 − c_i) c0 + c_i c1."""
+
     def force(i, g, xi):
         fraction = scheme.times[i]
         return body_force(g, xi, (1 - fraction) * c0 + fraction * c1)[0]
+
     return force
 
 
@@ -172,7 +177,7 @@ class GalerkinIntegrator:
 
     def _terms(self, g, z, force):
         s, dim = self.scheme.stages, self.group.dim
-        internal, xi = z[: (s - 1) * dim], z[(s - 1) * dim:]
+        internal, xi = z[: (s - 1) * dim], z[(s - 1) * dim :]
         return segment_terms(self.group, self.tau.name, self.inertia, force, g, xi, internal, self.h, self.scheme)
 
     def step(self, g, nu, force=None):
@@ -196,10 +201,12 @@ class GalerkinIntegrator:
                 break
             z = require_finite(z - _newton_step(jacobian, value, self), "the segment unknowns", self)
         else:
-            raise ConvergenceError(f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
-                                   f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h")
+            raise ConvergenceError(
+                f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
+                f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h"
+            )
         arriving = _checks.numeric_values(arriving)  # at the converged z, from the last evaluation
-        xi = z[(s - 1) * dim:]
+        xi = z[(s - 1) * dim :]
         g_next = require_finite(g @ self.tau.unchecked.tau(self.h * xi), "the next configuration", self)
         nu_next = require_finite(self.inertia_inv @ arriving, "the next velocity", self)
         return g_next, nu_next, xi, z[: (s - 1) * dim].reshape(s - 1, dim)

@@ -36,7 +36,9 @@ def require_finite(values, what, source):
     ``source`` the integrator or vehicle in the message."""
     numeric = _checks.numeric_values(values)
     if numeric is not None and not np.all(np.isfinite(numeric)):
-        raise ConvergenceError(f"{source}: the step diverged ({what} is not finite); reduce h or check the forces and controls")
+        raise ConvergenceError(
+            f"{source}: the step diverged ({what} is not finite); reduce h or check the forces and controls"
+        )
     return values
 
 
@@ -49,7 +51,9 @@ def _newton_step(jacobian, residual, source):
             return np.linalg.inv(jacobian) @ residual
         return np.linalg.solve(jacobian, residual)
     except np.linalg.LinAlgError:
-        raise ConvergenceError(f"{source}: Newton's method hit a singular Jacobian; reduce h or check the forces") from None
+        raise ConvergenceError(
+            f"{source}: Newton's method hit a singular Jacobian; reduce h or check the forces"
+        ) from None
 
 
 def check_inertia(inertia, dim, name="inertia"):
@@ -58,7 +62,9 @@ def check_inertia(inertia, dim, name="inertia"):
     if matrix.dtype == object or matrix.shape != (dim, dim):
         raise ValueError(f"{name} must be a ({dim}, {dim}) float matrix, got shape {matrix.shape}")
     if np.abs(matrix).max() > MAX_MAGNITUDE:
-        raise ValueError(f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {np.abs(matrix).max():g}")
+        raise ValueError(
+            f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {np.abs(matrix).max():g}"
+        )
     if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
         raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
     smallest = np.linalg.eigvalsh(matrix).min()
@@ -113,7 +119,9 @@ class LieGroupIntegrator:
         g = self.group.checked_element(g, "g")
         nu = self.group.checked_algebra(nu, "nu")
         if g.ndim != 2 or nu.ndim != 1:
-            raise ValueError(f"step takes one state: g of shape (n, n) and nu of shape (k,), got {g.shape} and {nu.shape}")
+            raise ValueError(
+                f"step takes one state: g of shape (n, n) and nu of shape (k,), got {g.shape} and {nu.shape}"
+            )
         force = force or no_force(self.group.dim)
         autodiff = g.dtype == object or nu.dtype == object
         g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
@@ -156,7 +164,12 @@ class LieGroupIntegrator:
         half = self.h / 2
         for _ in range(self.max_iterations):
             require_finite(residual, "the momentum residual", self)  # a non-finite ξ or force shows here
-            scale = max(1.0, np.abs(momentum).max(), np.abs(residual + momentum + half * parts[1]).max(), half * np.abs(parts[1]).max())
+            scale = max(
+                1.0,
+                np.abs(momentum).max(),
+                np.abs(residual + momentum + half * parts[1]).max(),
+                half * np.abs(parts[1]).max(),
+            )
             if np.abs(residual).max() <= self.tolerance * scale:
                 return xi, parts
             step = _newton_step(self._jacobian(xi, parts), residual, self)
@@ -200,7 +213,9 @@ def step_batch(integrator, g, nu, force):
     it = integrator
     g, nu = _checks.as_array(g, "g"), _checks.as_array(nu, "nu")
     if g.dtype == object or nu.dtype == object or g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
-        raise ValueError(f"step_batch takes float g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}")
+        raise ValueError(
+            f"step_batch takes float g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}"
+        )
     with np.errstate(over="ignore", invalid="ignore"):
         return _step_batch(it, g, nu, force)
 
@@ -217,14 +232,21 @@ def _step_batch(it, g, nu, force):
         force_xi, _ = force_along_segment(mid.tangent, h, xi, dF_dmid, dF_dxi)
         terms = midpoint_momenta(maps, I, h, xi, F, force_xi)
         residual = require_finite(terms.leaving - momentum, "the momentum residual", it)
-        scale = np.maximum(np.maximum(1.0, np.abs(momentum).max(-1)),
-                           np.maximum(np.abs(terms.leaving + h / 2 * F).max(-1), h / 2 * np.abs(F).max(-1)))
+        scale = np.maximum(
+            np.maximum(1.0, np.abs(momentum).max(-1)),
+            np.maximum(np.abs(terms.leaving + h / 2 * F).max(-1), h / 2 * np.abs(F).max(-1)),
+        )
         converged = np.abs(residual).max(-1) <= it.tolerance * scale
         if converged.all():
-            return (require_finite(g @ maps.tau(h * xi), "the next configuration", it),
-                    require_finite(terms.arriving @ it.inertia_inv.T, "the next velocity", it), xi)
+            return (
+                require_finite(g @ maps.tau(h * xi), "the next configuration", it),
+                require_finite(terms.arriving @ it.inertia_inv.T, "the next velocity", it),
+                xi,
+            )
         step = _newton_step(terms.leaving_xi, residual[..., None], it)[..., 0]
         xi = xi - np.where(converged[:, None], 0.0, step)
-    raise ConvergenceError(f"{it}: Newton's method did not solve the momentum equation for {int((~converged).sum())} of "
-                           f"{len(g)} states in {it.max_iterations} iterations (largest residual {np.abs(residual).max():.3g}); "
-                           "reduce h or check the forces")
+    raise ConvergenceError(
+        f"{it}: Newton's method did not solve the momentum equation for {int((~converged).sum())} of "
+        f"{len(g)} states in {it.max_iterations} iterations (largest residual {np.abs(residual).max():.3g}); "
+        "reduce h or check the forces"
+    )

@@ -29,8 +29,14 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import _checks
-from dgmc_drake.mechanics.lie_group import (ConvergenceError, _newton_step, check_fraction, check_positive, check_positive_integer,
-                                            require_finite)
+from dgmc_drake.mechanics.lie_group import (
+    ConvergenceError,
+    _newton_step,
+    check_fraction,
+    check_positive,
+    check_positive_integer,
+    require_finite,
+)
 
 
 class NonholonomicModel:
@@ -106,7 +112,10 @@ class NonholonomicIntegrator:
         self._tau, self._d_inv = maps.tau, maps.d_inv
 
     def __repr__(self):
-        return f"NonholonomicIntegrator({type(self.model).__name__}, tau={self.tau.name!r}, h={self.h}, alpha={self.alpha})"
+        return (
+            f"NonholonomicIntegrator({type(self.model).__name__}, tau={self.tau.name!r}, "
+            f"h={self.h}, alpha={self.alpha})"
+        )
 
     # ------------------------------------------------------------------ the Lagrangian's derivatives
     def _split(self, r, u, xi):
@@ -140,7 +149,9 @@ class NonholonomicIntegrator:
             return np.concatenate([E.T @ (dl_dxi - pi), ((dl_du - rho) - A.T @ (dl_dxi - pi))[self.dynamic]])
 
         scale = max(np.abs(pi).max(initial=0.0), np.abs(rho).max(initial=0.0))
-        unknowns = self._newton(residual, np.zeros(len(self.dynamic) + self.model.symmetry_dim), "the node velocities", scale)
+        unknowns = self._newton(
+            residual, np.zeros(len(self.dynamic) + self.model.symmetry_dim), "the node velocities", scale
+        )
         u, w = self._assemble(unknowns, kinematic_rate)
         return u, w, self.body_velocity(r, u, w)
 
@@ -149,7 +160,7 @@ class NonholonomicIntegrator:
         u = np.empty(m, dtype=unknowns.dtype)
         u[list(self.model.kinematic)] = np.asarray(kinematic_rate, dtype=float)
         u[self.dynamic] = unknowns[: len(self.dynamic)]
-        return u, unknowns[len(self.dynamic):]
+        return u, unknowns[len(self.dynamic) :]
 
     # ------------------------------------------------------------------ one step
     def step(self, g, r, pi, rho, shape_force, kinematic_rate=()):
@@ -180,8 +191,12 @@ class NonholonomicIntegrator:
         g_next = g @ self._tau(h * xi)
         pi_next = self._d_inv(-h * xi).T @ mu
         rho_next = dl_du + h * a * dl_dr + h * a * force
-        for value, what in ((g_next, "the next configuration"), (r + h * u, "the next shape"), (pi_next, "the next momentum"),
-                            (rho_next, "the next shape momentum")):
+        for value, what in (
+            (g_next, "the next configuration"),
+            (r + h * u, "the next shape"),
+            (pi_next, "the next momentum"),
+            (rho_next, "the next shape momentum"),
+        ):
             require_finite(value, what, self)
         return (g_next, r + h * u, pi_next, rho_next), (u, w, xi)
 
@@ -199,8 +214,10 @@ class NonholonomicIntegrator:
             if np.abs(r).max(initial=0.0) <= self.tolerance * max(1.0, scale):
                 return x
             x = x - _newton_step(jacobian, r, self)
-        raise ConvergenceError(f"{self}: Newton's method did not solve {what} in {self.max_iterations} iterations "
-                               f"(residual {np.abs(r).max():.3g}); reduce h or keep the shape away from singular points")
+        raise ConvergenceError(
+            f"{self}: Newton's method did not solve {what} in {self.max_iterations} iterations "
+            f"(residual {np.abs(r).max():.3g}); reduce h or keep the shape away from singular points"
+        )
 
     def momentum_map(self, r, xi, mu):
         """Components ⟨J^loc, e_b(r)⟩ of the discrete momentum map J^loc = (dτ⁻¹_{hξ})ᵀμ (Dfn. 8)."""

@@ -31,13 +31,49 @@ transcription core (`dgmc_drake.optimization.transcription`); the solver harness
 
 from dgmc_drake.optimization.galerkin import GalerkinProblem  # importing a rule's module registers it
 from dgmc_drake.optimization.midpoint import MidpointProblem, NodalProblem
-from dgmc_drake.optimization.solvers import (IPOPT_DEFAULTS, SNOPT_DEFAULTS, SOLVERS, SolverAborted, max_violation,
-                                             options_for, run_solver, snopt_iterations, snopt_status)
+from dgmc_drake.optimization.solvers import (
+    IPOPT_DEFAULTS,
+    SNOPT_DEFAULTS,
+    SOLVERS,
+    SolverAborted,
+    max_violation,
+    options_for,
+    run_solver,
+    snopt_iterations,
+    snopt_status,
+)
 from dgmc_drake.optimization.trajectory import StepMismatchError
-from dgmc_drake.optimization.transcription import (FORCE_RULES, DmocProblem, DmocSolution, GuessPenetration,
-                                                   GuessPenetrationWarning, checked_state, goal_error, velocity_subspace_basis)
+from dgmc_drake.optimization.transcription import (
+    FORCE_RULES,
+    DmocProblem,
+    DmocSolution,
+    GuessPenetration,
+    GuessPenetrationWarning,
+    checked_state,
+    goal_error,
+    velocity_subspace_basis,
+)
 
-__all__ = ["DmocProblem", "DmocSolution", "MidpointProblem", "NodalProblem", "GalerkinProblem", "FORCE_RULES", "SOLVERS",
-           "SNOPT_DEFAULTS", "IPOPT_DEFAULTS", "SolverAborted", "checked_state", "goal_error", "max_violation", "run_solver",
-           "snopt_iterations", "snopt_status", "velocity_subspace_basis", "GuessPenetration", "GuessPenetrationWarning",
-           "StepMismatchError", "options_for"]
+__all__ = [
+    "DmocProblem",
+    "DmocSolution",
+    "MidpointProblem",
+    "NodalProblem",
+    "GalerkinProblem",
+    "FORCE_RULES",
+    "SOLVERS",
+    "SNOPT_DEFAULTS",
+    "IPOPT_DEFAULTS",
+    "SolverAborted",
+    "checked_state",
+    "goal_error",
+    "max_violation",
+    "run_solver",
+    "snopt_iterations",
+    "snopt_status",
+    "velocity_subspace_basis",
+    "GuessPenetration",
+    "GuessPenetrationWarning",
+    "StepMismatchError",
+    "options_for",
+]

@@ -20,9 +20,17 @@ for τ = exp on AutoDiffXd), the reconstruction's analytically.
 import numpy as np
 
 from dgmc_drake.mechanics.galerkin import GalerkinScheme, segment_terms, segment_terms_batch
-from dgmc_drake.optimization.transcription import (BlockConstraint, DmocProblem, Layout, Scatter, blocks, named_variables, register,
-                                                   row_jacobians)
 from dgmc_drake.optimization.trajectory import straight_internal
+from dgmc_drake.optimization.transcription import (
+    BlockConstraint,
+    DmocProblem,
+    Layout,
+    Scatter,
+    blocks,
+    named_variables,
+    register,
+    row_jacobians,
+)
 
 
 @register("galerkin")
@@ -45,8 +53,13 @@ class GalerkinProblem(DmocProblem):
 
     def _add_variables(self):
         N, dim = self.N, self.group.dim
-        self.internal = named_variables(self.prog, [[f"beta{k}_{i + 1}({j})" for i in range(self.scheme.internal_count) for j in range(dim)]
-                                                    for k in range(N)])
+        self.internal = named_variables(
+            self.prog,
+            [
+                [f"beta{k}_{i + 1}({j})" for i in range(self.scheme.internal_count) for j in range(dim)]
+                for k in range(N)
+            ],
+        )
         self.node_momenta = named_variables(self.prog, [[f"m{k}({j})" for j in range(dim)] for k in range(N + 1)])
         start = self.momentum(self.start[1])
         self._start_box = self.prog.AddBoundingBoxConstraint(start, start, self.node_momenta[0])
@@ -67,11 +80,16 @@ class GalerkinProblem(DmocProblem):
         """The Galerkin terms of a batch of segment vectors V (B, q) = (g_j's free entries, ξ_j, c_j,
         c_{j+1}, β_j[, h]) (floats, complex or AutoDiffXd) at the step h (default the problem's; with a
         free time V's last column): (B, (s+1)k) rows (internal, μ⁻, μ⁺)."""
-        p, dim, m, inner = len(self._mask_index), self.group.dim, self.control_size, self.scheme.internal_count * self.group.dim
+        p, dim, m, inner = (
+            len(self._mask_index),
+            self.group.dim,
+            self.control_size,
+            self.scheme.internal_count * self.group.dim,
+        )
         batch = len(V)
         g = self.configurations(V[:, :p])
-        xi, c0, c1 = V[:, p: p + dim], V[:, p + dim: p + dim + m], V[:, p + dim + m: p + dim + 2 * m]
-        internal = V[:, p + dim + 2 * m: p + dim + 2 * m + inner].reshape(batch, self.scheme.internal_count, dim)
+        xi, c0, c1 = V[:, p : p + dim], V[:, p + dim : p + dim + m], V[:, p + dim + m : p + dim + 2 * m]
+        internal = V[:, p + dim + 2 * m : p + dim + 2 * m + inner].reshape(batch, self.scheme.internal_count, dim)
         h = V[:, -1] if self.free_time else (self.h if h is None else h)
         times = self.scheme.times
 
@@ -79,7 +97,9 @@ class GalerkinProblem(DmocProblem):
             control = (1 - times[i]) * c0 + times[i] * c1
             return self.vehicle.force_terms(g_i, xi_i, control)[0]
 
-        r, leaving, arriving, _, _ = segment_terms_batch(self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme)
+        r, leaving, arriving, _, _ = segment_terms_batch(
+            self.group, self.map, self.inertia, force, g, xi, internal, h, self.scheme
+        )
         return np.concatenate([r.reshape(batch, -1), leaving, arriving], axis=1)
 
     def _add_dynamics(self):
@@ -99,22 +119,30 @@ class GalerkinProblem(DmocProblem):
             for kind, d, _ in local:
                 key = [(kind, 0 if kind == "h" else j + d) for j in segments]
                 scatters.append((f"{kind}{d}", Scatter(layout, galerkin_rows, key)))
-            leaving = [np.arange(i * rows_galerkin + inner, i * rows_galerkin + inner + dim) for i in range(len(segments))]
+            leaving = [
+                np.arange(i * rows_galerkin + inner, i * rows_galerkin + inner + dim) for i in range(len(segments))
+            ]
             arriving = [rows + dim for rows in leaving]
             scatters.append(("m", Scatter(layout, leaving, [("m", j) for j in segments])))
             scatters.append(("m_next", Scatter(layout, arriving, [("m", j + 1) for j in segments])))
             scatters += self._reconstruction_scatters(layout, segments, len(segments) * rows_galerkin)
             evaluate = self._block_evaluation(segments, layout, local, inner)
             constraint = BlockConstraint(layout, len(segments) * rows_segment, evaluate, scatters)
-            self.dynamics_bindings.append(constraint.add_to(self.prog, f"Galerkin segments {segments[0]}..{segments[-1]}"))
+            self.dynamics_bindings.append(
+                constraint.add_to(self.prog, f"Galerkin segments {segments[0]}..{segments[-1]}")
+            )
 
     def _block_evaluation(self, segments, layout, local, inner):
         """The evaluation of a block's Galerkin equations and reconstructions (`BlockConstraint`)."""
         dim = self.group.dim
 
         def evaluate(x, jacobian):
-            parts = [layout.entries(self, x, segments), layout.values(x, "xi", segments), layout.values(x, "c", segments),
-                     layout.values(x, "c", [j + 1 for j in segments])]
+            parts = [
+                layout.entries(self, x, segments),
+                layout.values(x, "xi", segments),
+                layout.values(x, "c", segments),
+                layout.values(x, "c", [j + 1 for j in segments]),
+            ]
             if inner:
                 parts.append(layout.values(x, "beta", segments))
             if self.free_time:
@@ -122,7 +150,9 @@ class GalerkinProblem(DmocProblem):
             V = np.concatenate(parts, axis=1)
             B = len(V)
             if jacobian:  # complex steps for τ = cay (rational); AutoDiffXd for exp, whose maps branch on the angle
-                terms, local_jacobian = row_jacobians(lambda X, rows: self._local_terms(X), V, complex_step=self.map == "cay")
+                terms, local_jacobian = row_jacobians(
+                    lambda X, rows: self._local_terms(X), V, complex_step=self.map == "cay"
+                )
             else:
                 terms = self._local_terms(V)
             m_here, m_next = layout.values(x, "m", segments), layout.values(x, "m", [j + 1 for j in segments])
@@ -133,7 +163,7 @@ class GalerkinProblem(DmocProblem):
                 return value
             blocks_out, at = [], 0
             for kind, d, width in local:
-                blocks_out.append((f"{kind}{d}", local_jacobian[:, :, at: at + width]))
+                blocks_out.append((f"{kind}{d}", local_jacobian[:, :, at : at + width]))
                 at += width
             minus = np.broadcast_to(-np.eye(dim), (B, dim, dim))
             blocks_out += [("m", minus), ("m_next", minus)]
@@ -145,27 +175,43 @@ class GalerkinProblem(DmocProblem):
         # ½∫uᵀWu dt of the first-order hold over a segment: h · ½ [a; b]ᵀ Q [a; b], Q = [[W, W/2], [W/2, W]]/3.
         W = np.diag(weight)
         Q = np.block([[W, W / 2], [W / 2, W]]) / 3
-        return [(Q, np.concatenate([self.controls[k][self.input_indices], self.controls[k + 1][self.input_indices]]))
-                for k in range(self.N)]
+        return [
+            (Q, np.concatenate([self.controls[k][self.input_indices], self.controls[k + 1][self.input_indices]]))
+            for k in range(self.N)
+        ]
 
     def _running_variables(self, k):
-        return np.concatenate([self.g_variables[k - 1] if k else [], self.xi[k], self.controls[k], self.controls[k + 1],
-                               self.internal[k]] + ([[self.h]] if self.free_time else []))
+        return np.concatenate(
+            [self.g_variables[k - 1] if k else [], self.xi[k], self.controls[k], self.controls[k + 1], self.internal[k]]
+            + ([[self.h]] if self.free_time else [])
+        )
 
     def _running_cost(self, k, z, cost):
         p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
         g = self.configurations(z[:p]) if k else self.start[0]
-        xi, c0, c1 = z[p: p + dim], z[p + dim: p + dim + m], z[p + dim + m: p + dim + 2 * m]
-        internal = z[p + dim + 2 * m: p + dim + 2 * m + self.scheme.internal_count * dim]
+        xi, c0, c1 = z[p : p + dim], z[p + dim : p + dim + m], z[p + dim + m : p + dim + 2 * m]
+        internal = z[p + dim + 2 * m : p + dim + 2 * m + self.scheme.internal_count * dim]
         h = z[-1] if self.free_time else self.h
         times = self.scheme.times
 
         def force(i, g_i, xi_i):
             return self.vehicle.force_terms(g_i, xi_i, (1 - times[i]) * c0 + times[i] * c1)[0]
 
-        _, _, _, stage_g, stage_xi = segment_terms(self.group, self.map, self.inertia, force, g, xi,
-                                                   internal.reshape(self.scheme.internal_count, dim), h, self.scheme)
-        return h * sum(w * cost(gi, xii, (1 - t) * c0 + t * c1) for w, t, gi, xii in zip(self.scheme.weights, times, stage_g, stage_xi))
+        _, _, _, stage_g, stage_xi = segment_terms(
+            self.group,
+            self.map,
+            self.inertia,
+            force,
+            g,
+            xi,
+            internal.reshape(self.scheme.internal_count, dim),
+            h,
+            self.scheme,
+        )
+        return h * sum(
+            w * cost(gi, xii, (1 - t) * c0 + t * c1)
+            for w, t, gi, xii in zip(self.scheme.weights, times, stage_g, stage_xi)
+        )
 
     def set_initial_guess(self, trajectory):
         super().set_initial_guess(trajectory)
@@ -180,18 +226,30 @@ class GalerkinProblem(DmocProblem):
         """m_0..m_N of a Galerkin-rule trajectory: each segment's μ⁻ at its first node, the last μ⁺ at node N."""
         internal = straight_internal(self.scheme, trajectory.xi) if internal is None else internal
         h = trajectory.h
-        V = np.concatenate([trajectory.g[:-1].reshape(self.N, -1)[:, self._mask_index], trajectory.xi, trajectory.controls[:-1],
-                            trajectory.controls[1:], internal.reshape(self.N, -1)] + ([np.full((self.N, 1), h)] if self.free_time else []), axis=1)
+        V = np.concatenate(
+            [
+                trajectory.g[:-1].reshape(self.N, -1)[:, self._mask_index],
+                trajectory.xi,
+                trajectory.controls[:-1],
+                trajectory.controls[1:],
+                internal.reshape(self.N, -1),
+            ]
+            + ([np.full((self.N, 1), h)] if self.free_time else []),
+            axis=1,
+        )
         terms = self._local_terms(V, h)
         dim, inner = self.group.dim, self.scheme.internal_count * self.group.dim
-        leaving, arriving = terms[:, inner: inner + dim], terms[:, inner + dim:]
+        leaving, arriving = terms[:, inner : inner + dim], terms[:, inner + dim :]
         return np.concatenate([leaving, arriving[-1:]])
 
     def trajectory_from(self, result):
         trajectory = super().trajectory_from(result)
         s, dim = self.scheme, self.group.dim
-        trajectory.internal = (result.GetSolution(self.internal).reshape(self.N, s.internal_count, dim)
-                               if s.internal_count else np.zeros((self.N, 0, dim)))
+        trajectory.internal = (
+            result.GetSolution(self.internal).reshape(self.N, s.internal_count, dim)
+            if s.internal_count
+            else np.zeros((self.N, 0, dim))
+        )
         return trajectory
 
     def replay(self, trajectory):

@@ -41,10 +41,10 @@ from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.lie import _checks
 from dgmc_drake.mechanics.euler_poincare import legendre
-from dgmc_drake.optimization.transcription import checked_state, velocity_subspace_basis
 from dgmc_drake.optimization.initialization import kinematic_guess, node_imbalances, resample
 from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.optimization.transcription import checked_state, velocity_subspace_basis
 
 
 @dataclass
@@ -70,8 +70,10 @@ class FullyActuatedIndirect:
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
         if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
-            raise TypeError(f"the indirect method needs a Lie-group vehicle (with an integrator and body_force), "
-                            f"got {type(vehicle).__name__}")
+            raise TypeError(
+                f"the indirect method needs a Lie-group vehicle (with an integrator and body_force), "
+                f"got {type(vehicle).__name__}"
+            )
         if type(self) is FullyActuatedIndirect:
             _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
@@ -80,7 +82,11 @@ class FullyActuatedIndirect:
             raise ValueError("give either h or duration, not both")
         if np.ndim(duration) != 0:
             raise ValueError(f"Prop. 2 is posed at a fixed time step: duration must be a number, got {duration!r}")
-        self.h = _checks.time_step(_checks.positive(duration, "duration") / self.N, "h (duration / N)") if duration is not None else _checks.time_step(vehicle.h if h is None else h, "h")
+        self.h = (
+            _checks.time_step(_checks.positive(duration, "duration") / self.N, "h (duration / N)")
+            if duration is not None
+            else _checks.time_step(vehicle.h if h is None else h, "h")
+        )
         self.start = checked_state(self.group, start, "start", allow_free=False)
         self.goal = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
         if self.goal[0] is None or self.goal[1] is None:
@@ -93,7 +99,13 @@ class FullyActuatedIndirect:
         self.control_size = len(vehicle.control_names)
         self.control_bounds = (np.full(self.control_size, -np.inf), np.full(self.control_size, np.inf))
         self.maps = maps = self.group.unchecked.tau(name)
-        self._tau, self._d, self._d_inv, self._D_d_inv, self._tau_inv = maps.tau, maps.d, maps.d_inv, maps.D_d_inv, maps.inv
+        self._tau, self._d, self._d_inv, self._D_d_inv, self._tau_inv = (
+            maps.tau,
+            maps.d,
+            maps.d_inv,
+            maps.D_d_inv,
+            maps.inv,
+        )
         self.g0, self.xi0 = self.start
         self.gT, self.xiT = self.goal
         self.delta_inv = self.group.inverse(self.group.inverse(self.g0) @ self.gT)
@@ -112,7 +124,9 @@ class FullyActuatedIndirect:
         if np.abs(curvature).max() > 1e-12 * max(1.0, np.abs(DS(x, d)).max()):
             return None
         zero = np.zeros(n)
-        return np.array([[DS(self._basis[i], self._basis[j]) - DS(zero, self._basis[j]) for i in range(n)] for j in range(n)])
+        return np.array(
+            [[DS(self._basis[i], self._basis[j]) - DS(zero, self._basis[j]) for i in range(n)] for j in range(n)]
+        )
 
     # ------------------------------------------------------------------ pieces
     def _dS_T(self, x, m):
@@ -191,11 +205,11 @@ class FullyActuatedIndirect:
             return R, None, eta, f
         T = lambda M: np.swapaxes(M, -1, -2)
         # ∂η_k/∂ξ_k, ∂η_k/∂ξ_{k−1}, ∂η_k/∂ξ_{k+1}
-        E_same = (self._hessian(xi, f[:-1], +1) + T(Lp) @ Lp - self._hessian(xi, f[1:], -1) + T(Pp) @ Pp)
-        E_before = -T(Lp[1:]) @ Pp[:-1]   # k = 1..N−1
-        E_after = -T(Pp[:-1]) @ Lp[1:]    # k = 0..N−2
-        dS_eta = h * self._dS_T(h * xi, eta)      # ∂(S(hξ)ᵀη)/∂ξ at fixed η
-        dSm_eta = -h * self._dS_T(-h * xi, eta)   # ∂(S(−hξ)ᵀη)/∂ξ at fixed η
+        E_same = self._hessian(xi, f[:-1], +1) + T(Lp) @ Lp - self._hessian(xi, f[1:], -1) + T(Pp) @ Pp
+        E_before = -T(Lp[1:]) @ Pp[:-1]  # k = 1..N−1
+        E_after = -T(Pp[:-1]) @ Lp[1:]  # k = 0..N−2
+        dS_eta = h * self._dS_T(h * xi, eta)  # ∂(S(hξ)ᵀη)/∂ξ at fixed η
+        dSm_eta = -h * self._dS_T(-h * xi, eta)  # ∂(S(−hξ)ᵀη)/∂ξ at fixed η
         J = np.zeros((N * n, N * n))
         # Row block k = 1..N−1 (condition C_k) has column blocks k−2..k+1:
         # C_k = S_kᵀη_k − Sm_{k−1}ᵀη_{k−1}, with η_k depending on ξ_{k−1}, ξ_k, ξ_{k+1}.
@@ -215,7 +229,7 @@ class FullyActuatedIndirect:
         outer = self._d_inv(rec)
         Ad = self.group.unchecked.Ad(G[:-1])
         blocks = h * outer @ Ad @ self._d(h * xi)
-        J[(N - 1) * n:, :] = np.concatenate(list(blocks), axis=1)
+        J[(N - 1) * n :, :] = np.concatenate(list(blocks), axis=1)
         return R, J, eta, f
 
     # ------------------------------------------------------------------ solving
@@ -229,7 +243,9 @@ class FullyActuatedIndirect:
             initial_guess = kinematic_guess(self, initial_guess)[1]
         xi = np.array(initial_guess.xi if isinstance(initial_guess, DiscreteTrajectory) else initial_guess, dtype=float)
         if xi.shape != (self.N, self.group.dim) or not np.all(np.isfinite(xi)):
-            raise ValueError(f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}")
+            raise ValueError(
+                f"initial guess must be a finite ({self.N}, {self.group.dim}) array of velocities, got shape {xi.shape}"
+            )
         began = _time.perf_counter()
 
         def evaluate(x, jacobian):
@@ -246,7 +262,9 @@ class FullyActuatedIndirect:
             g.append(g[-1] @ step)
         trajectory = DiscreteTrajectory(np.array(g), xi, u, self.h, "nodal")
         residual = float(np.abs(self.residual(xi)).max()) if np.all(np.isfinite(xi)) else float("inf")
-        return IndirectSolution(success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory)
+        return IndirectSolution(
+            success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory
+        )
 
     def _measure(self, R, eta, f):
         n = self.group.dim
@@ -311,15 +329,28 @@ def newton(evaluate, x, tolerance, max_iterations):
                     step = None
                     break
             if step is None:
-                status = f"stalled after {iterations} iterations at scaled residual {measure:.2e} (a local minimum of |R|)"
+                status = (
+                    f"stalled after {iterations} iterations at scaled residual {measure:.2e} (a local minimum of |R|)"
+                )
                 break
             x = trial
             R, J, measure = evaluate(x, True)
     return x, success, status, iterations
 
 
-def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=16, seed_with_direct=False,
-                                   full_resolution_first=True, first_iterations=12, stage_iterations=None, **solve_options):
+def solve_indirect_with_refinement(
+    vehicle,
+    N,
+    start,
+    goal,
+    duration,
+    coarsest=16,
+    seed_with_direct=False,
+    full_resolution_first=True,
+    first_iterations=12,
+    stage_iterations=None,
+    **solve_options,
+):
     """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
     inside. With ``full_resolution_first`` (default) Newton first tries N itself from the guess, for at
@@ -333,7 +364,8 @@ def solve_indirect_with_refinement(vehicle, N, start, goal, duration, coarsest=1
     stages, guess = [], solve_options.pop("initial_guess", "quadratic")
     if full_resolution_first:  # most goals converge at N directly, in a few Newton steps
         attempt = FullyActuatedIndirect(vehicle, N, start, goal, duration=duration).solve(
-            initial_guess=guess, max_iterations=first_iterations, **solve_options)
+            initial_guess=guess, max_iterations=first_iterations, **solve_options
+        )
         attempt.N, attempt.seeded_by_direct = N, False
         stages.append(attempt)
         if attempt.success:
@@ -373,17 +405,19 @@ def _check_fully_actuated(vehicle):
     """Prop. 2 assumes F(g, ξ, u) = u: as many controls as dimensions, no other forces."""
     dim = vehicle.group.dim
     if len(vehicle.control_names) != dim:
-        raise ValueError(f"Prop. 2 needs a fully actuated vehicle (a control per dimension of {vehicle.group.name}); "
-                         f"{vehicle.get_name()} has {len(vehicle.control_names)} controls for {dim} dimensions")
+        raise ValueError(
+            f"Prop. 2 needs a fully actuated vehicle (a control per dimension of {vehicle.group.name}); "
+            f"{vehicle.get_name()} has {len(vehicle.control_names)} controls for {dim} dimensions"
+        )
     rng = np.random.default_rng(11)
     for _ in range(3):
         g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=dim)
         F, dF_dg, dF_dxi = vehicle.body_force(g, xi, u)
         if not (np.allclose(F, u, rtol=0, atol=1e-12) and not np.any(dF_dg) and not np.any(dF_dxi)):
-            raise ValueError(f"Prop. 2 needs the control to be the body force (F = u, no external forces); "
-                             f"{vehicle.get_name()}'s force model differs")
-
-
+            raise ValueError(
+                f"Prop. 2 needs the control to be the body force (F = u, no external forces); "
+                f"{vehicle.get_name()}'s force model differs"
+            )
 
 
 class UnderactuatedIndirect(FullyActuatedIndirect):
@@ -414,7 +448,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     the impulse h f_ext, one from g_j's change h Ad dτ δ under ξ_k → ξ_k + δ. The sum is the third line of
     (2.44), computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal
     problem's node constraints (tested). (2N+1)·n equations in as many
-    unknowns, plus (N+1)·p with p control parameters; u_k = B(φ_k)ᵀζ_k then. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
+    unknowns, plus (N+1)·p with p control parameters; u_k = B(φ_k)ᵀζ_k then. The Jacobian is exact: AutoDiffXd through
+    these formulas, with the REC rows of Lemma 2.
 
     Prop. 4, the sub-Riemannian case (``velocity_subspace=X``, orthonormal columns spanning 𝔥, m of
     them): ξ_k = X s_k, momenta P𝕀ξ (P = XXᵀ, (2.50)), the node equations along 𝔥 (Xᵀ·(2.42), m
@@ -449,15 +484,22 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         dim, m = vehicle.group.dim, len(vehicle.control_names)
         zero_v, zero_u = np.zeros(dim), np.zeros(m)
         identity = vehicle.group.identity()
-        self.B = np.stack([vehicle.body_force(identity, zero_v, e)[0] - vehicle.body_force(identity, zero_v, zero_u)[0]
-                           for e in np.eye(m)], -1)
+        self.B = np.stack(
+            [
+                vehicle.body_force(identity, zero_v, e)[0] - vehicle.body_force(identity, zero_v, zero_u)[0]
+                for e in np.eye(m)
+            ],
+            -1,
+        )
         rng = np.random.default_rng(13)
         for _ in range(3):
             g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=m)
             F, _, dF_dxi = vehicle.body_force(g, xi, u)
             if np.any(dF_dxi) or not np.allclose(F - vehicle.body_force(g, xi, zero_u)[0], self.B @ u, atol=1e-12):
-                raise ValueError(f"Prop. 3 needs forces B u + f_ext(g) with a constant B and no velocity dependence; "
-                                 f"{vehicle.get_name()}'s differ (damping? set it to zero)")
+                raise ValueError(
+                    f"Prop. 3 needs forces B u + f_ext(g) with a constant B and no velocity dependence; "
+                    f"{vehicle.get_name()}'s differ (damping? set it to zero)"
+                )
         if np.linalg.matrix_rank(self.B) < m:
             raise ValueError(f"{vehicle.get_name()}'s control covectors are linearly dependent: {self.B.tolist()}")
 
@@ -467,8 +509,10 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         and its force must be Σ u_i f^i(φ) + f_ext(g) (checked at random points)."""
         for method in ("control_covectors", "control_covector_derivatives"):
             if not hasattr(vehicle, method):
-                raise ValueError(f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names} but no "
-                                 f"{method}(): (2.43) needs the covectors and their derivatives")
+                raise ValueError(
+                    f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names} but no "
+                    f"{method}(): (2.43) needs the covectors and their derivatives"
+                )
         dim, size = vehicle.group.dim, len(vehicle.control_names)
         rng = np.random.default_rng(13)
         for _ in range(3):
@@ -478,19 +522,29 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             external[self.input_indices] = 0.0
             B = np.asarray(vehicle.control_covectors(*c[self.parameter_indices]), float)
             unforced = vehicle.body_force(g, xi, external)[0]
-            if (np.any(dF_dxi) or not np.allclose(F - unforced, B @ c[self.input_indices], atol=1e-12)
-                    or not np.allclose(unforced, vehicle.body_force(g, xi, np.zeros(size))[0], atol=1e-12)):
-                raise ValueError(f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g), f_ext independent of φ and of the "
-                                 f"velocity; {vehicle.get_name()}'s differ")
+            if (
+                np.any(dF_dxi)
+                or not np.allclose(F - unforced, B @ c[self.input_indices], atol=1e-12)
+                or not np.allclose(unforced, vehicle.body_force(g, xi, np.zeros(size))[0], atol=1e-12)
+            ):
+                raise ValueError(
+                    f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g), f_ext independent of φ and of the "
+                    f"velocity; {vehicle.get_name()}'s differ"
+                )
             phi = c[self.parameter_indices]
             D = np.asarray(vehicle.control_covector_derivatives(*phi), float)
             step = 1e-6
             for j in range(self.p):
                 e = np.zeros(self.p)
                 e[j] = step
-                fd = (np.asarray(vehicle.control_covectors(*(phi + e)), float) - np.asarray(vehicle.control_covectors(*(phi - e)), float)) / (2 * step)
+                fd = (
+                    np.asarray(vehicle.control_covectors(*(phi + e)), float)
+                    - np.asarray(vehicle.control_covectors(*(phi - e)), float)
+                ) / (2 * step)
                 if not np.allclose(D[:, :, j], fd, atol=1e-6):
-                    raise ValueError(f"{vehicle.get_name()}.control_covector_derivatives disagrees with differences of its covectors")
+                    raise ValueError(
+                        f"{vehicle.get_name()}.control_covector_derivatives disagrees with differences of its covectors"
+                    )
         self.B = None
 
     def _covectors(self, phi):
@@ -502,8 +556,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         """(w (N, n) = (s_k, ρ_k) per segment, ζ (N+1, m), φ (N+1, p)); ξ_k = X s_k."""
         N, n, m = self.N, self.group.dim, self.m
         w = z[: N * n].reshape(N, n)
-        zeta = z[N * n: N * n + (N + 1) * m].reshape(N + 1, m)
-        phi = z[N * n + (N + 1) * m:].reshape(N + 1, self.p)
+        zeta = z[N * n : N * n + (N + 1) * m].reshape(N + 1, m)
+        phi = z[N * n + (N + 1) * m :].reshape(N + 1, self.p)
         return w, zeta, phi
 
     def _velocities(self, w):
@@ -532,7 +586,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         zero_v, zero_c = np.zeros(n), np.zeros(len(self.vehicle.control_names))
         external, derivative = [], []
         for g_k in g:
-            F, dF_dg, _ = self.vehicle.body_force(g_k, zero_v, zero_c)  # f_ext: every input zero (φ acts only through u)
+            F, dF_dg, _ = self.vehicle.body_force(
+                g_k, zero_v, zero_c
+            )  # f_ext: every input zero (φ acts only through u)
             external.append(F)
             derivative.append(dF_dg)
         if self.p:
@@ -555,10 +611,13 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             carry = inverse_Ad[k] @ (derivative[k + 1].T @ zeta[k + 1] + carry)
             tail[k] = carry
         Lp, Pp = self._derivative(xi, +1), self._derivative(xi, -1)
-        eta = (np.einsum("kab,ka->kb", Lp, zeta[:-1]) - np.einsum("kab,ka->kb", Pp, zeta[1:])
-               - h**2 * np.einsum("kab,ka->kb", self._d(h * xi), np.array(list(tail))))
+        eta = (
+            np.einsum("kab,ka->kb", Lp, zeta[:-1])
+            - np.einsum("kab,ka->kb", Pp, zeta[1:])
+            - h**2 * np.einsum("kab,ka->kb", self._d(h * xi), np.array(list(tail)))
+        )
         if self.m < n:  # the constraint multipliers ρ_k along 𝔥⊥ (2.55)
-            eta = eta + w[:, self.m:] @ self.complement.T
+            eta = eta + w[:, self.m :] @ self.complement.T
         C = np.einsum("kab,ka->kb", S[1:], eta[1:]) - np.einsum("kab,ka->kb", Sm[:-1], eta[:-1])
         return E1, E2, C, dep, eta
 
@@ -580,7 +639,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         outer = self._d_inv(rec)
         blocks = h * outer @ self.group.unchecked.Ad(G[:-1]) @ self._d(h * xi) @ self.subspace  # d/ds_k; 0 along ρ_k
         blocks = np.concatenate([blocks, np.zeros((N, n, n - self.m))], axis=2)
-        J[len(rows):, : N * n] = np.concatenate(list(blocks), axis=1)
+        J[len(rows) :, : N * n] = np.concatenate(list(blocks), axis=1)
         scalar = lambda a: np.vectorize(lambda v: v.value() if isinstance(v, AutoDiffXd) else float(v))(a)
         return np.concatenate([values, rec]), J, (scalar(dep), scalar(eta))
 
@@ -605,7 +664,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         if self.p:
             phi = controls[:, self.parameter_indices]
             if zeta_tilde is None:
-                zeta_tilde = np.array([np.linalg.pinv(self._covectors(f).T) @ u for f, u in zip(phi, controls[:, self.input_indices])])
+                zeta_tilde = np.array(
+                    [np.linalg.pinv(self._covectors(f).T) @ u for f, u in zip(phi, controls[:, self.input_indices])]
+                )
         else:
             phi = np.zeros((self.N + 1, 0))
             if zeta_tilde is None:
@@ -618,11 +679,14 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         from dgmc_drake.optimization.direct import DmocProblem
 
         subspace = None if self.m == self.group.dim else self.subspace
-        problem = DmocProblem(self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal",
-                              velocity_subspace=subspace)
+        problem = DmocProblem(
+            self.vehicle, self.N, self.start, self.goal, h=self.h, force_rule="nodal", velocity_subspace=subspace
+        )
         solution = problem.solve(solver)
         duals = problem.node_duals(solution.result)
-        w = np.concatenate([solution.trajectory.xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1)
+        w = np.concatenate(
+            [solution.trajectory.xi @ self.subspace, np.zeros((self.N, self.group.dim - self.m))], axis=1
+        )
         phi = solution.trajectory.controls[:, self.parameter_indices] if self.p else np.zeros((self.N + 1, 0))
         candidates = [np.concatenate([w.ravel(), sign * duals.ravel(), phi.ravel()]) for sign in (-1, 1)]
         # ρ (sub-Riemannian) is not among Drake's duals: it starts at 0 and Newton finds it.
@@ -640,7 +704,11 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         return solution
 
     def _solve(self, initial_guess, tolerance, max_iterations):
-        z = self.initial_unknowns(initial_guess) if isinstance(initial_guess, str) else np.asarray(initial_guess, dtype=float)
+        z = (
+            self.initial_unknowns(initial_guess)
+            if isinstance(initial_guess, str)
+            else np.asarray(initial_guess, dtype=float)
+        )
         size = self.N * self.group.dim + (self.N + 1) * (self.m + self.p)
         if z.shape != (size,) or not np.all(np.isfinite(z)):
             raise ValueError(f"initial guess must be the finite unknowns ((s, ρ), ζ, φ) of length {size}")
@@ -665,7 +733,9 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             g.append(g[-1] @ step)
         trajectory = DiscreteTrajectory(np.array(g), xi, controls, self.h, "nodal")
         residual = float(np.abs(self.residual(z)).max()) if np.all(np.isfinite(z)) else float("inf")
-        solution = IndirectSolution(success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory)
+        solution = IndirectSolution(
+            success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory
+        )
         solution.multipliers = zeta
         solution.control_parameters = phi
         return solution

@@ -139,10 +139,19 @@ def _matching_terms(problem, g, xi, h, internal, F):
     inner = scheme.internal_count * dim
 
     def terms(V, rows):
-        f0, f1 = V[:, inner: inner + dim], V[:, inner + dim:]
+        f0, f1 = V[:, inner : inner + dim], V[:, inner + dim :]
         force = lambda i, g_i, xi_i: (1 - scheme.times[i]) * f0 + scheme.times[i] * f1  # noqa: E731
-        r, leaving, arriving, _, _ = segment_terms_batch(problem.group, problem.map, problem.inertia, force, g[rows], xi[rows],
-                                                         V[:, :inner].reshape(len(V), scheme.internal_count, dim), h, scheme)
+        r, leaving, arriving, _, _ = segment_terms_batch(
+            problem.group,
+            problem.map,
+            problem.inertia,
+            force,
+            g[rows],
+            xi[rows],
+            V[:, :inner].reshape(len(V), scheme.internal_count, dim),
+            h,
+            scheme,
+        )
         return np.concatenate([r.reshape(len(V), -1), leaving, arriving], axis=1)
 
     return row_jacobians(terms, np.concatenate([internal, F[:-1], F[1:]], axis=1), complex_step=problem.map == "cay")
@@ -169,29 +178,29 @@ def galerkin_matching(problem, g, xi, h, iterations=12):
         values, jacobians = _matching_terms(problem, g, xi, h, internal, F)
         A, r = np.zeros((rows, unknowns)), np.zeros(rows)
         for k in range(N):
-            columns = np.r_[k * inner: (k + 1) * inner, N * inner + k * dim: N * inner + (k + 2) * dim]
+            columns = np.r_[k * inner : (k + 1) * inner, N * inner + k * dim : N * inner + (k + 2) * dim]
             A[np.ix_(np.arange(k * inner, (k + 1) * inner), columns)] = jacobians[k, :inner]
-            r[k * inner: (k + 1) * inner] = values[k, :inner]
+            r[k * inner : (k + 1) * inner] = values[k, :inner]
             node = N * inner + k * dim + np.arange(dim)  # node k: μ⁻_k − (what arrives at node k)
-            A[np.ix_(node, columns)] += jacobians[k, inner: inner + dim]
-            r[node] += values[k, inner: inner + dim]
+            A[np.ix_(node, columns)] += jacobians[k, inner : inner + dim]
+            r[node] += values[k, inner : inner + dim]
             if k == 0:
                 r[node] -= problem.inertia @ problem.start[1]
             else:  # what arrives: μ⁺_{k−1}
-                previous = np.r_[(k - 1) * inner: k * inner, N * inner + (k - 1) * dim: N * inner + (k + 1) * dim]
-                A[np.ix_(node, previous)] -= jacobians[k - 1, inner + dim:]
-                r[node] -= values[k - 1, inner + dim:]
+                previous = np.r_[(k - 1) * inner : k * inner, N * inner + (k - 1) * dim : N * inner + (k + 1) * dim]
+                A[np.ix_(node, previous)] -= jacobians[k - 1, inner + dim :]
+                r[node] -= values[k - 1, inner + dim :]
         if problem.goal[1] is not None:  # node N: 𝕀ξ(T) − μ⁺_{N−1}
             node = N * inner + N * dim + np.arange(dim)
-            previous = np.r_[(N - 1) * inner: N * inner, N * inner + (N - 1) * dim: N * inner + (N + 1) * dim]
-            A[np.ix_(node, previous)] -= jacobians[N - 1, inner + dim:]
-            r[node] += problem.inertia @ problem.goal[1] - values[N - 1, inner + dim:]
+            previous = np.r_[(N - 1) * inner : N * inner, N * inner + (N - 1) * dim : N * inner + (N + 1) * dim]
+            A[np.ix_(node, previous)] -= jacobians[N - 1, inner + dim :]
+            r[node] += problem.inertia @ problem.goal[1] - values[N - 1, inner + dim :]
         residual = float(np.abs(r).max())
         if residual < 1e-10 * max(1.0, float(np.abs(F).max())):
             break
         step, *_ = np.linalg.lstsq(A, r, rcond=None)
         internal = internal - step[: N * inner].reshape(N, inner)
-        F = F - step[N * inner:].reshape(N + 1, dim)
+        F = F - step[N * inner :].reshape(N + 1, dim)
     return internal.reshape(N, scheme.internal_count, dim), F, residual
 
 
@@ -265,7 +274,7 @@ def through_points(problem, points, h=None):
     keep = np.concatenate([[True], np.diff(chord) > 1e-9])
     P, chord = P[keep], chord[keep]
     tau = np.linspace(0.0, 1.0, problem.N + 1)
-    s = 10 * tau ** 3 - 15 * tau ** 4 + 6 * tau ** 5
+    s = 10 * tau**3 - 15 * tau**4 + 6 * tau**5
     if len(P) == 1:
         positions = np.repeat(P, len(s), axis=0)
     else:

@@ -62,8 +62,12 @@ class LiftedKnots(DmocProblem):
     def node_duals(self, result):
         """The duals of the node equations at a `MathematicalProgramResult`: (nodes, rows), row k for node k."""
         rows = self._node_rows
-        return np.concatenate([np.asarray(result.GetDualSolution(binding))[: rows * len(nodes)].reshape(-1, rows)
-                               for nodes, binding in self._blocks])
+        return np.concatenate(
+            [
+                np.asarray(result.GetDualSolution(binding))[: rows * len(nodes)].reshape(-1, rows)
+                for nodes, binding in self._blocks
+            ]
+        )
 
     def _node_differences(self, nodes, leaving, arriving, sides):
         """outgoing − incoming at the nodes (B, k), from the segments' leaving and arriving covectors (or
@@ -92,7 +96,9 @@ class LiftedKnots(DmocProblem):
         the vehicle's own integrator does not cover; the last covector is to be compared with the goal
         momentum P𝕀ξ(T)."""
         if self.force_rule != "midpoint":
-            raise ValueError(f"replay covers the midpoint rule; use trajectory.resimulate for the {self.force_rule} rule")
+            raise ValueError(
+                f"replay covers the midpoint rule; use trajectory.resimulate for the {self.force_rule} rule"
+            )
         basis = np.eye(self.group.dim) if self.subspace is None else self.subspace
         h, g, incoming = trajectory.h, [self.start[0]], self.momentum(self.start[1])
         covectors = [incoming]
@@ -124,17 +130,19 @@ class LiftedKnots(DmocProblem):
 
     def _running_variables(self, k):
         controls = [self.controls[k], self.controls[k + 1]] if self.controls_at_nodes else [self.controls[k]]
-        return np.concatenate([self.g_variables[k - 1] if k else [], self.xi[k], *controls] + ([[self.h]] if self.free_time else []))
+        return np.concatenate(
+            [self.g_variables[k - 1] if k else [], self.xi[k], *controls] + ([[self.h]] if self.free_time else [])
+        )
 
     def _running_cost(self, k, z, cost):
         """h cost(g_k τ(hξ_k/2), ξ_k, c) with c the segment's control (the mean of its node controls under
         the nodal rule)."""
         p, dim, m = (len(self._mask_index) if k else 0), self.group.dim, self.control_size
         g = self.configurations(z[:p]) if k else self.start[0]
-        xi = z[p: p + dim]
-        c = z[p + dim: p + dim + m]
+        xi = z[p : p + dim]
+        c = z[p + dim : p + dim + m]
         if self.controls_at_nodes:
-            c = (c + z[p + dim + m: p + dim + 2 * m]) / 2
+            c = (c + z[p + dim + m : p + dim + 2 * m]) / 2
         h = z[-1] if self.free_time else self.h
         return h * cost(g @ self.maps.tau(h / 2 * xi), xi, c)
 
@@ -150,8 +158,10 @@ class LiftedKnots(DmocProblem):
         node_rows = {k: np.arange(i * r, (i + 1) * r) for i, k in enumerate(nodes)}
         out = [k for k in nodes if k < N]
         into = [k for k in nodes if k > 0]
-        sides = ((out, [node_rows[k] for k in out], [where[k] for k in out]),
-                 (into, [node_rows[k] for k in into], [where[k - 1] for k in into]))
+        sides = (
+            (out, [node_rows[k] for k in out], [where[k] for k in out]),
+            (into, [node_rows[k] for k in into], [where[k - 1] for k in into]),
+        )
         return segments, rebuilt, where, node_rows, sides
 
 
@@ -162,17 +172,25 @@ class MidpointProblem(LiftedKnots):
     def _block(self, nodes):
         r = self._node_rows
         segments, rebuilt, where, node_rows, sides = self._frame(nodes)
-        keys = [(kind, j) for j in segments for kind in ("g", "xi", "c")] + [("g", j + 1) for j in rebuilt] + [("h", 0)] * self.free_time
+        keys = (
+            [(kind, j) for j in segments for kind in ("g", "xi", "c")]
+            + [("g", j + 1) for j in rebuilt]
+            + [("h", 0)] * self.free_time
+        )
         layout = Layout(self, keys)
         (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         configuration = self.vehicle.force_depends_on_configuration
-        scatters = [("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
-                    ("P_xi", Scatter(layout, into_rows, [("xi", k - 1) for k in into])),
-                    ("L_c", Scatter(layout, out_rows, [("c", k) for k in out])),
-                    ("P_c", Scatter(layout, into_rows, [("c", k - 1) for k in into]))]
+        scatters = [
+            ("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
+            ("P_xi", Scatter(layout, into_rows, [("xi", k - 1) for k in into])),
+            ("L_c", Scatter(layout, out_rows, [("c", k) for k in out])),
+            ("P_c", Scatter(layout, into_rows, [("c", k - 1) for k in into])),
+        ]
         if configuration:
-            scatters += [("L_g", Scatter(layout, out_rows, [("g", k) for k in out])),
-                         ("P_g", Scatter(layout, into_rows, [("g", k - 1) for k in into]))]
+            scatters += [
+                ("L_g", Scatter(layout, out_rows, [("g", k) for k in out])),
+                ("P_g", Scatter(layout, into_rows, [("g", k - 1) for k in into])),
+            ]
         if self.free_time:
             scatters.append(("node_h", Scatter(layout, [node_rows[k] for k in nodes], [("h", 0)] * len(nodes))))
         scatters += self._reconstruction_scatters(layout, rebuilt, len(nodes) * r)
@@ -197,15 +215,28 @@ class MidpointProblem(LiftedKnots):
             terms = midpoint_momenta(self.maps, self.momentum_matrix, h, xi, F, force_xi, force_h)
             along = self._along_blocks
             half_c = -h / 2 * dF_dc  # ∂(μ⁻ − μ⁺)/∂c from either side: ∓(h/2)F in μ∓, subtracted on the arriving side
-            parts = [("L_xi", along(terms.leaving_xi[out_seg])), ("P_xi", along(-terms.arriving_xi[into_seg])),
-                     ("L_c", along(half_c[out_seg])), ("P_c", along(half_c[into_seg]))]
+            parts = [
+                ("L_xi", along(terms.leaving_xi[out_seg])),
+                ("P_xi", along(-terms.arriving_xi[into_seg])),
+                ("L_c", along(half_c[out_seg])),
+                ("P_c", along(half_c[into_seg])),
+            ]
             if configuration:
                 # g_mid = g τ(hξ/2): ∂g_mid[a, c]/∂g[a, b] = τ_bc
-                dF_dg = np.einsum("skac,sbc->skab", dF_dmid_entries, mid.half_step).reshape(len(segments), F.shape[1], -1)[:, :, mask]
+                dF_dg = np.einsum("skac,sbc->skab", dF_dmid_entries, mid.half_step).reshape(
+                    len(segments), F.shape[1], -1
+                )[:, :, mask]
                 parts += [("L_g", along(-h / 2 * dF_dg[out_seg])), ("P_g", along(-h / 2 * dF_dg[into_seg]))]
             if self.free_time:
-                parts.append(("node_h", along(self._node_differences(nodes, terms.leaving_h, terms.arriving_h, sides)[:, :, None])))
-            return np.concatenate([self._node_values(nodes, terms.leaving, terms.arriving, sides), rec]), parts + rec_parts
+                parts.append(
+                    (
+                        "node_h",
+                        along(self._node_differences(nodes, terms.leaving_h, terms.arriving_h, sides)[:, :, None]),
+                    )
+                )
+            return np.concatenate(
+                [self._node_values(nodes, terms.leaving, terms.arriving, sides), rec]
+            ), parts + rec_parts
 
         return BlockConstraint(layout, len(nodes) * r + len(rebuilt) * len(mask), evaluate, scatters)
 
@@ -219,21 +250,29 @@ class NodalProblem(LiftedKnots):
     def _check_rule(self, stages):
         super()._check_rule(stages)
         if self.vehicle.force_depends_on_velocity:
-            raise ValueError(f"force_rule 'nodal' needs forces independent of the velocity; {self.vehicle.get_name()}'s "
-                             "depend on it (e.g. damping): use force_rule='midpoint'")
+            raise ValueError(
+                f"force_rule 'nodal' needs forces independent of the velocity; {self.vehicle.get_name()}'s "
+                "depend on it (e.g. damping): use force_rule='midpoint'"
+            )
 
     def _block(self, nodes):
         r = self._node_rows
         segments, rebuilt, _, node_rows, sides = self._frame(nodes)
-        keys = ([(kind, k) for k in nodes for kind in ("g", "c")] + [("xi", j) for j in segments]
-                + [("g", j + 1) for j in rebuilt] + [("h", 0)] * self.free_time)
+        keys = (
+            [(kind, k) for k in nodes for kind in ("g", "c")]
+            + [("xi", j) for j in segments]
+            + [("g", j + 1) for j in rebuilt]
+            + [("h", 0)] * self.free_time
+        )
         layout = Layout(self, keys)
         (out, out_rows, out_seg), (into, into_rows, into_seg) = sides
         all_rows = [node_rows[k] for k in nodes]
         configuration = self.vehicle.force_depends_on_configuration
-        scatters = [("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
-                    ("P_xi", Scatter(layout, into_rows, [("xi", k - 1) for k in into])),
-                    ("F_c", Scatter(layout, all_rows, [("c", k) for k in nodes]))]
+        scatters = [
+            ("L_xi", Scatter(layout, out_rows, [("xi", k) for k in out])),
+            ("P_xi", Scatter(layout, into_rows, [("xi", k - 1) for k in into])),
+            ("F_c", Scatter(layout, all_rows, [("c", k) for k in nodes])),
+        ]
         if configuration:
             scatters.append(("F_g", Scatter(layout, all_rows, [("g", k) for k in nodes])))
         if self.free_time:
@@ -253,8 +292,11 @@ class NodalProblem(LiftedKnots):
             if not jacobian:
                 return np.concatenate([value, rec])
             along = self._along_blocks
-            parts = [("L_xi", along(terms.leaving_xi[out_seg])), ("P_xi", along(-terms.arriving_xi[into_seg])),
-                     ("F_c", along(-h * dF_dc))]
+            parts = [
+                ("L_xi", along(terms.leaving_xi[out_seg])),
+                ("P_xi", along(-terms.arriving_xi[into_seg])),
+                ("F_c", along(-h * dF_dc)),
+            ]
             if configuration:
                 parts.append(("F_g", along(-h * dF_dg.reshape(len(nodes), F.shape[1], -1)[:, :, mask])))
             if self.free_time:

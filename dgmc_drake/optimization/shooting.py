@@ -44,8 +44,18 @@ class DiscreteUpdateProblem:
             away from ±π/2, where its constraints degenerate (interior-point solvers need such bounds).
     """
 
-    def __init__(self, vehicle, N, start, goal_configuration=None, goal_entries=None, *, effort_weight=1.0,
-                 control_bounds=None, state_bounds=None):
+    def __init__(
+        self,
+        vehicle,
+        N,
+        start,
+        goal_configuration=None,
+        goal_entries=None,
+        *,
+        effort_weight=1.0,
+        control_bounds=None,
+        state_bounds=None,
+    ):
         self.N = N = _checks.segments(N, "N")
         self.vehicle = vehicle
         self.autodiff = vehicle.ToAutoDiffXd()
@@ -54,8 +64,9 @@ class DiscreteUpdateProblem:
         n = self.group.n
         self.goal_configuration = None
         if goal_configuration is not None:
-            self.goal_configuration = self.group.checked_element(_checks.moderate(goal_configuration, "goal_configuration"),
-                                                                 "goal_configuration")
+            self.goal_configuration = self.group.checked_element(
+                _checks.moderate(goal_configuration, "goal_configuration"), "goal_configuration"
+            )
         self.goal_entries = {}
         for index, value in (goal_entries or {}).items():
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size):
@@ -76,7 +87,9 @@ class DiscreteUpdateProblem:
         if control_bounds is not None:
             lower, upper = (np.broadcast_to(np.asarray(v, dtype=float), (m,)) for v in control_bounds)
             if np.any(lower > upper):
-                raise ValueError(f"control_bounds: lower bound exceeds upper bound: {lower.tolist()} > {upper.tolist()}")
+                raise ValueError(
+                    f"control_bounds: lower bound exceeds upper bound: {lower.tolist()} > {upper.tolist()}"
+                )
             for row in self.controls:
                 prog.AddBoundingBoxConstraint(lower, upper, row)
         for index, (lower, upper) in (state_bounds or {}).items():
@@ -86,10 +99,13 @@ class DiscreteUpdateProblem:
         size = vehicle.state_size
         for k in range(N):
             variables = np.concatenate(([self.states[k - 1]] if k else []) + [self.controls[k], self.states[k]])
-            prog.AddConstraint(self._step_constraint(k == 0), np.zeros(size), np.zeros(size), variables).evaluator().set_description(f"step {k}")
+            prog.AddConstraint(
+                self._step_constraint(k == 0), np.zeros(size), np.zeros(size), variables
+            ).evaluator().set_description(f"step {k}")
         if self.goal_configuration is not None:
-            prog.AddConstraint(self._goal_constraint, np.zeros(self.group.dim), np.zeros(self.group.dim),
-                               self.states[-1, : n * n]).evaluator().set_description("goal configuration")
+            prog.AddConstraint(
+                self._goal_constraint, np.zeros(self.group.dim), np.zeros(self.group.dim), self.states[-1, : n * n]
+            ).evaluator().set_description("goal configuration")
         for index, value in self.goal_entries.items():
             prog.AddBoundingBoxConstraint(value, value, self.states[-1, index])
         for row in self.controls:
@@ -100,7 +116,7 @@ class DiscreteUpdateProblem:
         size, m = self.vehicle.state_size, len(self.vehicle.control_names)
 
         def residual(z):
-            u, following = z[-size - m: -size], z[-size:]
+            u, following = z[-size - m : -size], z[-size:]
             if z.dtype != object:
                 return following - self.vehicle.step(self.start if first else self._on_group(z[:size]), u)
             if first:  # the start is a constant: zero derivatives of the right length
@@ -142,7 +158,7 @@ class DiscreteUpdateProblem:
         g[:size, :size] = np.stack(columns, -1)
         if self.group.name != "SO3":
             g[-1] = self.group.identity()[-1]
-        return np.concatenate([g.ravel(), state[n * n:]])
+        return np.concatenate([g.ravel(), state[n * n :]])
 
     def _goal_constraint(self, entries):
         n = self.group.n
@@ -169,15 +185,28 @@ class DiscreteUpdateProblem:
         penetration = guess_penetration(self.prog, self.prog.initial_guess())
         if penetration is not None:
             warnings.warn(penetration.message, GuessPenetrationWarning, stacklevel=2)
-        result, elapsed, iterations, violation, success, status = run_solver(self.prog, solver, solver_options, tolerance)
+        result, elapsed, iterations, violation, success, status = run_solver(
+            self.prog, solver, solver_options, tolerance
+        )
         if penetration is not None and not success and violation > tolerance:  # an infeasible end, not a stall
             status += f"; {penetration.failure_note}"
         states = np.vstack([self.start, result.GetSolution(self.states)])
         n = self.group.n
         g = states[:, : n * n].reshape(-1, n, n)
-        xi = states[:-1, n * n: n * n + self.group.dim]
+        xi = states[:-1, n * n : n * n + self.group.dim]
         trajectory = DiscreteTrajectory(g, xi, result.GetSolution(self.controls), self.h, "held")
-        solution = DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
-                                trajectory, result, guess_penetration=penetration, source_vehicle=self.vehicle)
+        solution = DmocSolution(
+            success,
+            status,
+            solver,
+            iterations,
+            elapsed,
+            float(result.get_optimal_cost()),
+            violation,
+            trajectory,
+            result,
+            guess_penetration=penetration,
+            source_vehicle=self.vehicle,
+        )
         solution.states = states
         return solution

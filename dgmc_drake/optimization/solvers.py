@@ -108,11 +108,21 @@ def snopt_iterations(log):
 
 
 _SNOPT_INFO = {
-    1: "optimality conditions satisfied", 2: "feasible point found", 3: "requested accuracy could not be achieved",
-    11: "infeasible linear constraints", 12: "infeasible linear equalities", 13: "nonlinear infeasibilities minimized",
-    14: "infeasibilities minimized", 21: "unbounded objective", 31: "iteration limit reached",
-    32: "major iteration limit reached", 33: "the superbasics limit is too small", 41: "current point cannot be improved",
-    42: "singular basis", 43: "cannot satisfy the general constraints", 44: "ill-conditioned null-space basis",
+    1: "optimality conditions satisfied",
+    2: "feasible point found",
+    3: "requested accuracy could not be achieved",
+    11: "infeasible linear constraints",
+    12: "infeasible linear equalities",
+    13: "nonlinear infeasibilities minimized",
+    14: "infeasibilities minimized",
+    21: "unbounded objective",
+    31: "iteration limit reached",
+    32: "major iteration limit reached",
+    33: "the superbasics limit is too small",
+    41: "current point cannot be improved",
+    42: "singular basis",
+    43: "cannot satisfy the general constraints",
+    44: "ill-conditioned null-space basis",
 }
 
 

@@ -80,8 +80,10 @@ class DiscreteTrajectory:
         """Raises `StepMismatchError` if ``vehicle.h`` is not this trajectory's h (the controls would be
         held over steps of another length); returns ``vehicle`` otherwise."""
         if not steps_at(vehicle, self.h):
-            raise StepMismatchError(f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the trajectory was solved at "
-                                    f"h = {self.h!r} s: use solution.vehicle() or trajectory.vehicle_at_step(vehicle)")
+            raise StepMismatchError(
+                f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the trajectory was solved at "
+                f"h = {self.h!r} s: use solution.vehicle() or trajectory.vehicle_at_step(vehicle)"
+            )
         return vehicle
 
     def resimulate(self, vehicle, initial_velocity):
@@ -94,14 +96,18 @@ class DiscreteTrajectory:
         g, nu = [self.g[0]], [np.asarray(initial_velocity, dtype=float)]
         if self.force_rule == "midpoint":
             for control in self.controls:
-                g_next, nu_next, _ = integrator.step(g[-1], nu[-1], lambda g_, xi_, c=control: vehicle.body_force(g_, xi_, c))
+                g_next, nu_next, _ = integrator.step(
+                    g[-1], nu[-1], lambda g_, xi_, c=control: vehicle.body_force(g_, xi_, c)
+                )
                 g.append(g_next)
                 nu.append(nu_next)
             return np.array(g), np.array(nu)
         if self.force_rule == "galerkin":
             if self.internal is None:
-                raise ValueError("resimulate: a 'galerkin' trajectory needs its internal nodes (N, s − 1, k), "
-                                 "which give the rule's s; got internal=None")
+                raise ValueError(
+                    "resimulate: a 'galerkin' trajectory needs its internal nodes (N, s − 1, k), "
+                    "which give the rule's s; got internal=None"
+                )
             own = vehicle.integrator
             integrator = GalerkinIntegrator(own.group, own.inertia, self.h, self.stages, own.tau.name)
             for k in range(self.N):
@@ -111,8 +117,10 @@ class DiscreteTrajectory:
                 nu.append(nu_next)
             return np.array(g), np.array(nu)
         if self.force_rule != "nodal":
-            raise ValueError(f"resimulate covers the midpoint, galerkin and nodal rules, not {self.force_rule!r} "
-                             "(a DiscreteUpdateProblem trajectory: step the vehicle itself, vehicle.simulate)")
+            raise ValueError(
+                f"resimulate covers the midpoint, galerkin and nodal rules, not {self.force_rule!r} "
+                "(a DiscreteUpdateProblem trajectory: step the vehicle itself, vehicle.simulate)"
+            )
         # Nodal rule: at node k the impulse h F(g_k, c_k) joins the arriving momentum; the integrator's
         # Newton solve without force then gives the leaving segment velocity ξ_k.
         rest = np.zeros(integrator.group.dim)
@@ -122,7 +130,9 @@ class DiscreteTrajectory:
             g_next, nu_next, _ = integrator.step(g[-1], integrator.inertia_inv @ momentum)
             g.append(g_next)
             momentum = integrator.inertia @ nu_next
-            nu.append(integrator.inertia_inv @ (momentum + self.h * vehicle.body_force(g_next, rest, self.controls[k + 1])[0]))
+            nu.append(
+                integrator.inertia_inv @ (momentum + self.h * vehicle.body_force(g_next, rest, self.controls[k + 1])[0])
+            )
         return np.array(g), np.array(nu)
 
     def poses(self, vehicle):
@@ -166,7 +176,9 @@ def rebuilt_vehicle(vehicle, h, parameters=None):
     constructor's keywords) with the time step h."""
     parameters = vehicle.parameters() if parameters is None else parameters
     if "h" not in parameters:
-        raise ValueError(f"vehicle {vehicle.get_name()!r}: its parameters() have no 'h', so it cannot be rebuilt at h = {h!r}")
+        raise ValueError(
+            f"vehicle {vehicle.get_name()!r}: its parameters() have no 'h', so it cannot be rebuilt at h = {h!r}"
+        )
     fresh = type(vehicle)(**{**parameters, "h": float(h)})
     fresh.set_name(vehicle.get_name())
     return fresh

@@ -26,7 +26,7 @@ from dgmc_drake.optimization.trajectory import DiscreteTrajectory, rebuilt_vehic
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
 KNOTS_PER_CONSTRAINT = 8
 """Knots per numpy constraint: one Python call per block amortises numpy's per-call cost over its knots,
-while the solver's AutoDiffXd input grows with the block (the sizes measured: README, DMOC)."""
+while the solver's AutoDiffXd input grows with the block (the sizes measured: docs/optimization.md)."""
 
 _RULES = {}
 """force rule name → its problem class, filled by the rule modules."""
@@ -34,10 +34,12 @@ _RULES = {}
 
 def register(name):
     """Class decorator: the `DmocProblem` subclass for ``force_rule=name``."""
+
     def decorate(cls):
         _RULES[name] = cls
         cls.force_rule = name
         return cls
+
     return decorate
 
 
@@ -66,7 +68,9 @@ class NumpyConstraint:
 def add_numpy_constraint(prog, evaluate, variables, lower, upper, sparsity=None, description=None):
     """Adds lower ≤ evaluate(x) ≤ upper over ``variables`` (`NumpyConstraint`), with the nonzeros of its
     Jacobian declared as ``sparsity`` (a boolean (rows, len(variables)) array; None: dense)."""
-    binding = prog.AddConstraint(NumpyConstraint(evaluate), np.asarray(lower, float), np.asarray(upper, float), variables)
+    binding = prog.AddConstraint(
+        NumpyConstraint(evaluate), np.asarray(lower, float), np.asarray(upper, float), variables
+    )
     if sparsity is not None:
         rows, columns = np.nonzero(sparsity)
         binding.evaluator().SetGradientSparsityPattern(list(zip(rows.tolist(), columns.tolist())))
@@ -129,7 +133,9 @@ def velocity_subspace_basis(basis, dim):
         return None, None
     basis = np.asarray(basis, dtype=float)
     if basis.ndim != 2 or basis.shape[0] != dim or not 0 < basis.shape[1] < dim or not np.all(np.isfinite(basis)):
-        raise ValueError(f"velocity_subspace must be a finite ({dim}, m) matrix with 0 < m < {dim}, got shape {basis.shape}")
+        raise ValueError(
+            f"velocity_subspace must be a finite ({dim}, m) matrix with 0 < m < {dim}, got shape {basis.shape}"
+        )
     Q, R = np.linalg.qr(basis, mode="complete")
     m = basis.shape[1]
     if np.abs(np.diag(R)[:m]).min() < 1e-9 * max(1.0, np.abs(basis).max()):
@@ -236,20 +242,26 @@ class GuessPenetration:
     @property
     def message(self):
         """The warning's text: where, how deep, and the remedies."""
-        return (f"the initial guess penetrates obstacles at {_places(self.where)} ({len(self.where)} of {self.constrained} "
-                f"clearance constraints), deepest {self.deepest:.3g} m at {self.deepest_at}: {self.hint}")
+        return (
+            f"the initial guess penetrates obstacles at {_places(self.where)} ({len(self.where)} of {self.constrained} "
+            f"clearance constraints), deepest {self.deepest:.3g} m at {self.deepest_at}: {self.hint}"
+        )
 
     @property
     def failure_note(self):
         """What the status of a solve that failed at an infeasible point adds."""
-        return f"the initial guess penetrated obstacles (deepest {self.deepest:.3g} m at {self.deepest_at}): {self.hint}"
+        return (
+            f"the initial guess penetrated obstacles (deepest {self.deepest:.3g} m at {self.deepest_at}): {self.hint}"
+        )
 
     @property
     def hint(self):
         """The remedies, for a failed solve's status."""
-        return ("a guess through an obstacle often ends infeasible (SNOPT) or in long IPOPT runs; start around the "
-                "obstacles with dgmc_drake.optimization.initialization.through_points(problem, points) or deform them "
-                "by continuation (dgmc_drake.homotopy.solve_by_continuation)")
+        return (
+            "a guess through an obstacle often ends infeasible (SNOPT) or in long IPOPT runs; start around the "
+            "obstacles with dgmc_drake.optimization.initialization.through_points(problem, points) or deform them "
+            "by continuation (dgmc_drake.homotopy.solve_by_continuation)"
+        )
 
 
 def _places(where):
@@ -292,7 +304,7 @@ def guess_penetration(prog, x):
             continue
         if not np.all(np.isfinite(values)) or values.min() >= 0:
             continue
-        place = description[len("clearance"):].strip() or description
+        place = description[len("clearance") :].strip() or description
         where.append(place)
         if values.min() < deepest:
             deepest, deepest_at = float(values.min()), place
@@ -395,13 +407,33 @@ class DmocProblem:
             cls = _RULES[force_rule]
         return object.__new__(cls)
 
-    def __init__(self, vehicle, N, start, goal=None, *, h=None, duration=None, effort_weight=1.0, time_weight=0.0,
-                 velocity_bounds=None, control_bounds=None, force_rule=None, velocity_subspace=None, stages=None):
+    def __init__(
+        self,
+        vehicle,
+        N,
+        start,
+        goal=None,
+        *,
+        h=None,
+        duration=None,
+        effort_weight=1.0,
+        time_weight=0.0,
+        velocity_bounds=None,
+        control_bounds=None,
+        force_rule=None,
+        velocity_subspace=None,
+        stages=None,
+    ):
         if force_rule not in (None, self.force_rule):
-            raise ValueError(f"{type(self).__name__} poses force_rule={self.force_rule!r}, got force_rule={force_rule!r}")
+            raise ValueError(
+                f"{type(self).__name__} poses force_rule={self.force_rule!r}, got force_rule={force_rule!r}"
+            )
         integrator = getattr(vehicle, "integrator", None)
         if integrator is None or not hasattr(vehicle, "force_terms"):
-            raise TypeError(f"DmocProblem needs a Lie-group vehicle (with an integrator and force_terms), got {type(vehicle).__name__}")
+            raise TypeError(
+                "DmocProblem needs a Lie-group vehicle (with an integrator and force_terms), "
+                f"got {type(vehicle).__name__}"
+            )
         self.vehicle = vehicle
         self.group = group = vehicle.group
         self.N = N = _checks.segments(N, "N")
@@ -437,7 +469,9 @@ class DmocProblem:
                 raise ValueError("give either h or duration, not both")
             if duration is not None:
                 h = _checks.positive(duration, "duration") / N
-            self.h = _checks.time_step(vehicle.h if h is None else h, "h (duration / N)" if duration is not None else "h")
+            self.h = _checks.time_step(
+                vehicle.h if h is None else h, "h (duration / N)" if duration is not None else "h"
+            )
             self.h_bounds = (self.h, self.h)
 
         self.subspace, self.complement = velocity_subspace_basis(velocity_subspace, group.dim)
@@ -451,8 +485,9 @@ class DmocProblem:
         self.controls = named_variables(prog, [[f"c{k}({name})" for name in names] for k in range(self.control_knots)])
         self.mask = free_entries(group)
         self._mask_index = np.flatnonzero(self.mask.ravel())
-        self.g_variables = named_variables(prog, [[configuration_entry_name(group, k, e) for e in self._mask_index]
-                                                  for k in range(1, N + 1)])
+        self.g_variables = named_variables(
+            prog, [[configuration_entry_name(group, k, e) for e in self._mask_index] for k in range(1, N + 1)]
+        )
         self.g = [self.start[0]] + list(self.configurations(self.g_variables))
         if self.complement is not None:
             for k in range(N):
@@ -460,18 +495,26 @@ class DmocProblem:
 
         self.velocity_bounds = bounds_pair(velocity_bounds, group.dim, "velocity_bounds", np.inf)
         self.control_bounds = bounds_pair(control_bounds, self.control_size, "control_bounds", np.inf)
-        self._velocity_box = prog.AddBoundingBoxConstraint(np.tile(self.velocity_bounds[0], N), np.tile(self.velocity_bounds[1], N),
-                                                           self.xi.ravel())
+        self._velocity_box = prog.AddBoundingBoxConstraint(
+            np.tile(self.velocity_bounds[0], N), np.tile(self.velocity_bounds[1], N), self.xi.ravel()
+        )
         knots = self.control_knots
-        self._control_box = prog.AddBoundingBoxConstraint(np.tile(self.control_bounds[0], knots),
-                                                          np.tile(self.control_bounds[1], knots), self.controls.ravel())
+        self._control_box = prog.AddBoundingBoxConstraint(
+            np.tile(self.control_bounds[0], knots), np.tile(self.control_bounds[1], knots), self.controls.ravel()
+        )
         self._add_variables()
         self.dynamics_bindings = []  # the rules' block constraints: node equations and reconstructions
         self._add_dynamics()
         self.goal_binding = None
         if self.goal[0] is not None:
-            self.goal_binding = add_numpy_constraint(prog, self._goal_constraint, self.g_variables[N - 1], np.zeros(group.dim),
-                                                     np.zeros(group.dim), description="goal configuration")
+            self.goal_binding = add_numpy_constraint(
+                prog,
+                self._goal_constraint,
+                self.g_variables[N - 1],
+                np.zeros(group.dim),
+                np.zeros(group.dim),
+                description="goal configuration",
+            )
         self._add_costs(effort_weight, time_weight)
 
     # ------------------------------------------------------------------ named access to the variables
@@ -599,10 +642,17 @@ class DmocProblem:
         p, n = len(self._mask_index), self.group.n
         rows = [np.arange(offset + i * p, offset + (i + 1) * p) for i in range(len(rebuilt))]
         # ∂(g τ)_{ac}/∂g_{eb} vanishes off a = e
-        structure = np.einsum("ae,bc->aceb", np.eye(n), np.ones((n, n))).reshape(n * n, n * n)[self._mask_index][:, self._mask_index] != 0
-        scatters = [("rec_next", Scatter(layout, rows, [("g", j + 1) for j in rebuilt])),
-                    ("rec_g", Scatter(layout, rows, [("g", j) for j in rebuilt], structure)),
-                    ("rec_xi", Scatter(layout, rows, [("xi", j) for j in rebuilt]))]
+        structure = (
+            np.einsum("ae,bc->aceb", np.eye(n), np.ones((n, n))).reshape(n * n, n * n)[self._mask_index][
+                :, self._mask_index
+            ]
+            != 0
+        )
+        scatters = [
+            ("rec_next", Scatter(layout, rows, [("g", j + 1) for j in rebuilt])),
+            ("rec_g", Scatter(layout, rows, [("g", j) for j in rebuilt], structure)),
+            ("rec_xi", Scatter(layout, rows, [("xi", j) for j in rebuilt])),
+        ]
         if self.free_time:
             scatters.append(("rec_h", Scatter(layout, rows, [("h", 0)] * len(rebuilt))))
         return scatters
@@ -640,8 +690,10 @@ class DmocProblem:
         new = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
         for index, name in ((0, "configuration"), (1, "velocity")):
             if (new[index] is None) != (self.goal[index] is None):
-                raise ValueError(f"the problem was built with a {'free' if self.goal[index] is None else 'fixed'} goal {name}; "
-                                 "build a new problem to change that")
+                raise ValueError(
+                    f"the problem was built with a {'free' if self.goal[index] is None else 'fixed'} goal {name}; "
+                    "build a new problem to change that"
+                )
         self._check_in_subspace("goal", new[1])
         self.goal = new
         self._boundary_changed()
@@ -658,13 +710,17 @@ class DmocProblem:
     def set_velocity_bounds(self, bounds):
         """New bounds (lower, upper) on every ξ_k."""
         self.velocity_bounds = bounds_pair(bounds, self.group.dim, "velocity_bounds", np.inf)
-        self._velocity_box.evaluator().set_bounds(np.tile(self.velocity_bounds[0], self.N), np.tile(self.velocity_bounds[1], self.N))
+        self._velocity_box.evaluator().set_bounds(
+            np.tile(self.velocity_bounds[0], self.N), np.tile(self.velocity_bounds[1], self.N)
+        )
 
     def set_control_bounds(self, bounds):
         """New bounds (lower, upper) on every control vector."""
         self.control_bounds = bounds_pair(bounds, self.control_size, "control_bounds", np.inf)
         knots = self.control_knots
-        self._control_box.evaluator().set_bounds(np.tile(self.control_bounds[0], knots), np.tile(self.control_bounds[1], knots))
+        self._control_box.evaluator().set_bounds(
+            np.tile(self.control_bounds[0], knots), np.tile(self.control_bounds[1], knots)
+        )
 
     # ------------------------------------------------------------------ costs
     def _add_costs(self, effort_weight, time_weight):
@@ -694,8 +750,10 @@ class DmocProblem:
         midpoint; the Galerkin rule's Gauss stages). ``cost`` maps (g (n, n), ξ (k,), c (m,)) to a scalar
         and must accept AutoDiffXd entries (numpy arithmetic does)."""
         with np.errstate(invalid="ignore"):
-            return [self.prog.AddCost(lambda z, k=k: self._running_cost(k, z, cost), self._running_variables(k))
-                    for k in range(self.N)]
+            return [
+                self.prog.AddCost(lambda z, k=k: self._running_cost(k, z, cost), self._running_variables(k))
+                for k in range(self.N)
+            ]
 
     # ------------------------------------------------------------------ guesses, evaluation, solving
     def initial_guess(self, method="quadratic"):
@@ -709,7 +767,9 @@ class DmocProblem:
         if trajectory.N != self.N:
             raise ValueError(f"initial guess has N = {trajectory.N} segments, the problem has N = {self.N}")
         if trajectory.force_rule != self.force_rule:
-            raise ValueError(f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}")
+            raise ValueError(
+                f"initial guess follows the {trajectory.force_rule!r} force rule, the problem {self.force_rule!r}"
+            )
         self.prog.SetInitialGuess(self.xi, trajectory.xi)
         self.prog.SetInitialGuess(self.controls, trajectory.controls)
         self.prog.SetInitialGuess(self.g_variables, trajectory.g[1:].reshape(self.N, -1)[:, self._mask_index])
@@ -745,7 +805,7 @@ class DmocProblem:
         own = {}
         if solver == "snopt" and len(self.parameter_indices):
             # Control parameters (the helicopter's) leave many free directions at the optimum, which
-            # SNOPT's default 10 limited-memory Hessian updates resolve slowly (README, DMOC).
+            # SNOPT's default 10 limited-memory Hessian updates resolve slowly (docs/optimization.md).
             own["Hessian updates"] = 100
         return options_for(solver, {**own, **(options or {})})
 
@@ -777,7 +837,9 @@ class DmocProblem:
             initial_guess = self.initial_guess(initial_guess or "quadratic")
         if initial_guess is not None:
             self.set_initial_guess(initial_guess)
-        options = solver_options if isinstance(solver_options, SolverOptions) else self.solver_options(solver, solver_options)
+        options = (
+            solver_options if isinstance(solver_options, SolverOptions) else self.solver_options(solver, solver_options)
+        )
         penetration = self.guess_penetration()
         if penetration is not None:
             warnings.warn(penetration.message, GuessPenetrationWarning, stacklevel=2)
@@ -789,21 +851,47 @@ class DmocProblem:
             parameters = copy.deepcopy(self.vehicle.parameters())
         except (NotImplementedError, TypeError, AttributeError):
             parameters = None
-        return DmocSolution(success, status, solver, iterations, elapsed, float(result.get_optimal_cost()), violation,
-                            trajectory, result, trajectory.h, penetration, self.vehicle, parameters)
+        return DmocSolution(
+            success,
+            status,
+            solver,
+            iterations,
+            elapsed,
+            float(result.get_optimal_cost()),
+            violation,
+            trajectory,
+            result,
+            trajectory.h,
+            penetration,
+            self.vehicle,
+            parameters,
+        )
 
     def record(self, solution, program):
-        """The result-file record of a solution of this problem (README, "The result file")."""
+        """The result-file record of a solution of this problem (docs/results.md)."""
         trajectory = solution.trajectory
         controls = trajectory.controls
         record = {
-            "program": program, "vehicle": self.vehicle.get_name(), "group": self.group.name, "map": self.map,
-            "force_rule": self.force_rule, "solver": solution.solver, "success": solution.success,
-            "status": solution.status, "iterations": solution.iterations, "solve_time_s": solution.solve_time_s,
-            "N": self.N, "time": trajectory.time, "configurations": trajectory.g.reshape(self.N + 1, -1),
-            "velocities": trajectory.xi, "controls": controls[:, self.input_indices], "cost": solution.cost,
-            "max_constraint_violation": solution.max_constraint_violation, "min_clearance": None,
-            "parameters": self.vehicle.parameters(), "scene": None,
+            "program": program,
+            "vehicle": self.vehicle.get_name(),
+            "group": self.group.name,
+            "map": self.map,
+            "force_rule": self.force_rule,
+            "solver": solution.solver,
+            "success": solution.success,
+            "status": solution.status,
+            "iterations": solution.iterations,
+            "solve_time_s": solution.solve_time_s,
+            "N": self.N,
+            "time": trajectory.time,
+            "configurations": trajectory.g.reshape(self.N + 1, -1),
+            "velocities": trajectory.xi,
+            "controls": controls[:, self.input_indices],
+            "cost": solution.cost,
+            "max_constraint_violation": solution.max_constraint_violation,
+            "min_clearance": None,
+            "parameters": self.vehicle.parameters(),
+            "scene": None,
             "control_names": [self.vehicle.control_names[i] for i in self.input_indices],
         }
         if self.subspace is not None:
@@ -839,7 +927,10 @@ class Layout:
         key = (kind, tuple(knots))
         index = self._indices.get(key)
         if index is None:
-            rows = [self.columns[(kind, j)] if (kind, j) != ("g", 0) else self.size + np.arange(self._start_size) for j in knots]
+            rows = [
+                self.columns[(kind, j)] if (kind, j) != ("g", 0) else self.size + np.arange(self._start_size)
+                for j in knots
+            ]
             index = self._indices[key] = np.array(rows, dtype=int).reshape(len(knots), -1)
         return index
 
@@ -918,7 +1009,9 @@ class BlockConstraint:
     def add_to(self, prog, description):
         """Adds the constraint value = 0 to ``prog`` with its sparsity; returns the binding."""
         zeros = np.zeros(self.rows)
-        return add_numpy_constraint(prog, self, self.layout.variables, zeros, zeros, sparsity=self.sparsity, description=description)
+        return add_numpy_constraint(
+            prog, self, self.layout.variables, zeros, zeros, sparsity=self.sparsity, description=description
+        )
 
 
 # ---------------------------------------------------------------------- the lifted reconstruction (2.9)

@@ -14,5 +14,15 @@
 from dgmc_drake.planning.models import CarModel, HelicopterModel, Maneuver, PlanningModel, PointMassModel, Trim
 from dgmc_drake.planning.primitives import Primitive, PrimitiveLibrary, build_library, library_key
 
-__all__ = ["PlanningModel", "PointMassModel", "CarModel", "HelicopterModel", "Trim", "Maneuver", "Primitive",
-           "PrimitiveLibrary", "build_library", "library_key"]
+__all__ = [
+    "PlanningModel",
+    "PointMassModel",
+    "CarModel",
+    "HelicopterModel",
+    "Trim",
+    "Maneuver",
+    "Primitive",
+    "PrimitiveLibrary",
+    "build_library",
+    "library_key",
+]

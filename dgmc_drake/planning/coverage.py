@@ -71,7 +71,7 @@ def visible_region(point, radius, polygons, arc_steps=64, edges=None):
                 angles += [theta - 1e-7, theta, theta + 1e-7]
         # where edges cross the sensor circle: |a + s(b − a)| = R
         d = b - a
-        A, B, C = (d * d).sum(1), 2 * (a * d).sum(1), (a * a).sum(1) - radius ** 2
+        A, B, C = (d * d).sum(1), 2 * (a * d).sum(1), (a * a).sum(1) - radius**2
         disc = B * B - 4 * A * C
         for k in np.nonzero((disc >= 0) & (A > 0))[0]:
             for s in ((-B[k] - np.sqrt(disc[k])) / (2 * A[k]), (-B[k] + np.sqrt(disc[k])) / (2 * A[k])):
@@ -123,8 +123,23 @@ class CoveragePlanner:
         promising node rather than the nearest. max_sequence: primitives per extension.
     """
 
-    def __init__(self, library, world, start, *, sensor_radius, horizon, start_trim="rest", seed=0, margin=0.1,
-                 bounds=None, sensor_stride=5, arc_steps=48, exploit=0.5, max_sequence=4):
+    def __init__(
+        self,
+        library,
+        world,
+        start,
+        *,
+        sensor_radius,
+        horizon,
+        start_trim="rest",
+        seed=0,
+        margin=0.1,
+        bounds=None,
+        sensor_stride=5,
+        arc_steps=48,
+        exploit=0.5,
+        max_sequence=4,
+    ):
         from dgmc_drake.planning.roadmap import GoalRegion, Planner
 
         if not world.scene.planar:
@@ -140,8 +155,18 @@ class CoveragePlanner:
         self.exploit = _checks.fraction(exploit, "exploit")
         # the base planner supplies sampling, greedy sequencing and collision checks
         dummy = GoalRegion(np.asarray(start)[:2, -1], 1.0, (start_trim,))
-        self.base = Planner(library, world, start, dummy, start_trim=start_trim, seed=seed, margin=margin, bounds=bounds,
-                            max_sequence=max_sequence, objective="time")
+        self.base = Planner(
+            library,
+            world,
+            start,
+            dummy,
+            start_trim=start_trim,
+            seed=seed,
+            margin=margin,
+            bounds=bounds,
+            max_sequence=max_sequence,
+            objective="time",
+        )
         self.library, self.world, self.model = library, world, library.model
         from shapely.geometry import box
         from shapely.ops import unary_union
@@ -149,8 +174,11 @@ class CoveragePlanner:
         self.obstacles = footprints(world.scene)
         self._edges = _edges(self.obstacles)
         lower, upper = self.base.lower, self.base.upper
-        self.workspace = box(lower[0], lower[1], upper[0], upper[1]).difference(unary_union(self.obstacles)) if self.obstacles else box(
-            lower[0], lower[1], upper[0], upper[1])
+        self.workspace = (
+            box(lower[0], lower[1], upper[0], upper[1]).difference(unary_union(self.obstacles))
+            if self.obstacles
+            else box(lower[0], lower[1], upper[0], upper[1])
+        )
         self.free_area = float(self.workspace.area)
         start = np.asarray(start, dtype=float)
         covered = self._view([self.model.position(start)])
@@ -180,7 +208,7 @@ class CoveragePlanner:
         for i in sequence:
             p = library.primitives[i]
             xy = model.position(model.configuration(model.place(pose, p.states)))
-            positions += list(xy[self.sensor_stride::self.sensor_stride]) + [xy[-1]]
+            positions += list(xy[self.sensor_stride :: self.sensor_stride]) + [xy[-1]]
             pose = pose @ p.displacement
         return positions
 

@@ -66,7 +66,9 @@ class PlanningModel:
         if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
             raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
         names = list(vehicle.control_names)
-        self.input_indices = np.array([i for i, n in enumerate(names) if n not in vehicle.control_parameter_names], dtype=int)
+        self.input_indices = np.array(
+            [i for i, n in enumerate(names) if n not in vehicle.control_parameter_names], dtype=int
+        )
         n = vehicle.group.n
         self._n = n
 
@@ -123,8 +125,13 @@ class PlanningModel:
 
     def parameters(self):
         """Everything that defines the library: the vehicle's parameters and the model's settings."""
-        return {"vehicle": self.vehicle.get_name(), "vehicle_parameters": self.vehicle.parameters(),
-                "model": self.name, "time_weight": self.time_weight, "settings": self.settings()}
+        return {
+            "vehicle": self.vehicle.get_name(),
+            "vehicle_parameters": self.vehicle.parameters(),
+            "model": self.name,
+            "time_weight": self.time_weight,
+            "settings": self.settings(),
+        }
 
     def settings(self):
         return {}
@@ -157,7 +164,9 @@ class PointMassModel(PlanningModel):
 
         vehicle = PointMass(dimension=2, h=0.1) if vehicle is None else vehicle
         if vehicle.group.dim != 2:
-            raise ValueError(f"PointMassModel plans in the plane: give a PointMass(dimension=2), got dimension {vehicle.group.dim}")
+            raise ValueError(
+                f"PointMassModel plans in the plane: give a PointMass(dimension=2), got dimension {vehicle.group.dim}"
+            )
         super().__init__(vehicle, time_weight)
         self.speeds = tuple(_checks.positive(s, "speeds") for s in speeds)
         if max(self.speeds) > vehicle.max_speed:
@@ -190,7 +199,9 @@ class PointMassModel(PlanningModel):
         out = [rest]
         for s, speed in enumerate(self.speeds):
             for i in range(self.directions):
-                out.append(Trim(f"v{s}_{i}", np.concatenate([np.eye(3).ravel(), self._velocity(speed, i)]), np.zeros(2)))
+                out.append(
+                    Trim(f"v{s}_{i}", np.concatenate([np.eye(3).ravel(), self._velocity(speed, i)]), np.zeros(2))
+                )
         return out
 
     def maneuvers(self):
@@ -201,8 +212,10 @@ class PointMassModel(PlanningModel):
                 name = f"v{s}_{i}"
                 out += [Maneuver("rest", name, ramp), Maneuver(name, "rest", ramp)]
                 turn = 2 * speed * np.sin(np.pi / self.directions) * 2 / self.max_force
-                out += [Maneuver(name, f"v{s}_{(i + 1) % self.directions}", max(turn, 2 * self.h)),
-                        Maneuver(name, f"v{s}_{(i - 1) % self.directions}", max(turn, 2 * self.h))]
+                out += [
+                    Maneuver(name, f"v{s}_{(i + 1) % self.directions}", max(turn, 2 * self.h)),
+                    Maneuver(name, f"v{s}_{(i - 1) % self.directions}", max(turn, 2 * self.h)),
+                ]
                 if s + 1 < len(self.speeds):
                     faster = f"v{s + 1}_{i}"
                     change = max(2 * (self.speeds[s + 1] - speed) / self.max_force, 2 * self.h)
@@ -214,8 +227,14 @@ class PointMassModel(PlanningModel):
 
         N = max(2, int(round(duration / self.h)))
         g0 = self.configuration(start.state)
-        problem = DmocProblem(self.vehicle, N, (g0, start.state[9:]), (None, end.state[9:]), h=self.h,
-                              control_bounds=(-self.max_force, self.max_force))
+        problem = DmocProblem(
+            self.vehicle,
+            N,
+            (g0, start.state[9:]),
+            (None, end.state[9:]),
+            h=self.h,
+            control_bounds=(-self.max_force, self.max_force),
+        )
         guess = problem.initial_guess()
         guess.controls[:] += _guess_noise(seed, guess.controls.shape, 0.2 * self.max_force)
         solution = problem.solve(solver, initial_guess=guess)
@@ -243,15 +262,22 @@ class CarModel(PlanningModel):
         self.max_steering_rate = _checks.positive(max_steering_rate, "max_steering_rate")
 
     def settings(self):
-        return {"speed": self.speed, "steering": self.steering, "max_torque": self.max_torque,
-                "max_steering_rate": self.max_steering_rate}
+        return {
+            "speed": self.speed,
+            "steering": self.steering,
+            "max_torque": self.max_torque,
+            "max_steering_rate": self.max_steering_rate,
+        }
 
     def element(self, position, heading=0.0):
         c, s = np.cos(heading), np.sin(heading)
         return np.array([[c, -s, position[0]], [s, c, position[1]], [0.0, 0.0, 1.0]])
 
     def bounds(self):
-        return None, (np.array([-self.max_torque, -self.max_steering_rate]), np.array([self.max_torque, self.max_steering_rate]))
+        return None, (
+            np.array([-self.max_torque, -self.max_steering_rate]),
+            np.array([self.max_torque, self.max_steering_rate]),
+        )
 
     def turning(self):
         """Arcs of the tightest turn, radius l/σ_max, in every trim (forwards or backwards)."""
@@ -272,7 +298,7 @@ class CarModel(PlanningModel):
 
     def maneuvers(self):
         vehicle = self.vehicle
-        inertia = vehicle.wheel_inertia + vehicle.wheel_radius ** 2 * vehicle.mass
+        inertia = vehicle.wheel_inertia + vehicle.wheel_radius**2 * vehicle.mass
         ramp = max(2.0 * inertia * self.speed / vehicle.wheel_radius / self.max_torque, 0.4)
         steer = max(2.0 * self.steering / self.max_steering_rate, 0.3)
         out = []
@@ -280,7 +306,10 @@ class CarModel(PlanningModel):
             straight = f"{direction}_straight"
             out += [Maneuver("rest", straight, ramp), Maneuver(straight, "rest", ramp)]
             for turn in ("left", "right"):
-                out += [Maneuver(straight, f"{direction}_{turn}", steer), Maneuver(f"{direction}_{turn}", straight, steer)]
+                out += [
+                    Maneuver(straight, f"{direction}_{turn}", steer),
+                    Maneuver(f"{direction}_{turn}", straight, steer),
+                ]
         return out
 
     def solve_maneuver(self, start, end, duration, seed, solver="snopt"):
@@ -288,17 +317,27 @@ class CarModel(PlanningModel):
 
         N = max(2, int(round(duration / self.h)))
         goal = {13: end.state[13], 14: end.state[14], 15: 0.0}
-        problem = DiscreteUpdateProblem(self.vehicle, N, start.state, goal_entries=goal,
-                                        control_bounds=((-self.max_torque, -self.max_steering_rate),
-                                                        (self.max_torque, self.max_steering_rate)))
+        problem = DiscreteUpdateProblem(
+            self.vehicle,
+            N,
+            start.state,
+            goal_entries=goal,
+            control_bounds=((-self.max_torque, -self.max_steering_rate), (self.max_torque, self.max_steering_rate)),
+        )
         # guess: the steering ramp and the torque ramp the ends ask for, spread evenly, plus seeded noise
         guess = np.zeros((N, 2))
         guess[:, 1] = (end.state[13] - start.state[13]) / (N * self.h)
-        inertia = self.vehicle.wheel_inertia + self.vehicle.wheel_radius ** 2 * self.vehicle.mass
+        inertia = self.vehicle.wheel_inertia + self.vehicle.wheel_radius**2 * self.vehicle.mass
         guess[:, 0] = inertia * (end.state[14] - start.state[14]) / (N * self.h)
         guess += _guess_noise(seed, guess.shape, 0.1) * np.array([self.max_torque, self.max_steering_rate])
-        solution = problem.solve(solver, initial_guess=np.clip(guess, -np.array([self.max_torque, self.max_steering_rate]),
-                                                               np.array([self.max_torque, self.max_steering_rate])))
+        solution = problem.solve(
+            solver,
+            initial_guess=np.clip(
+                guess,
+                -np.array([self.max_torque, self.max_steering_rate]),
+                np.array([self.max_torque, self.max_steering_rate]),
+            ),
+        )
         return solution.trajectory.controls, solution.success, solution.status
 
 
@@ -311,14 +350,24 @@ class HelicopterModel(PlanningModel):
     first speed with yaw rate ±``yaw_rate``; climb and descent at the first speed with vertical speed
     ±``climb``; turning on the spot at ±``yaw_rate``; vertical ascent and descent at ±``vertical``.
     Maneuvers: hover ↔ the first speed, between consecutive speeds, the first speed ↔ each turn and each
-    climb/descent, hover ↔ turning on the spot and vertical motion. Each ends at the target trim's velocity and attitude (roll and pitch),
+    climb/descent, hover ↔ turning on the spot and vertical motion. Each ends at the target trim's velocity and attitude
+    (roll and pitch),
     anywhere in yaw and position."""
 
     dimension = 3
     name = "helicopter"
 
-    def __init__(self, vehicle=None, speeds=(3.0, 6.0), yaw_rate=0.5, climb=1.5, vertical=2.0, max_rate=1.0, rate_weight=10.0,
-                 time_weight=0.0):
+    def __init__(
+        self,
+        vehicle=None,
+        speeds=(3.0, 6.0),
+        yaw_rate=0.5,
+        climb=1.5,
+        vertical=2.0,
+        max_rate=1.0,
+        rate_weight=10.0,
+        time_weight=0.0,
+    ):
         from dgmc_drake.vehicles import Helicopter
 
         vehicle = Helicopter(h=0.1) if vehicle is None else vehicle
@@ -334,8 +383,14 @@ class HelicopterModel(PlanningModel):
         self._trims = None
 
     def settings(self):
-        return {"speeds": list(self.speeds), "yaw_rate": self.yaw_rate, "climb": self.climb, "vertical": self.vertical,
-                "max_rate": self.max_rate, "rate_weight": self.rate_weight}
+        return {
+            "speeds": list(self.speeds),
+            "yaw_rate": self.yaw_rate,
+            "climb": self.climb,
+            "vertical": self.vertical,
+            "max_rate": self.max_rate,
+            "rate_weight": self.rate_weight,
+        }
 
     def element(self, position, heading=0.0):
         c, s = np.cos(heading), np.sin(heading)
@@ -378,7 +433,11 @@ class HelicopterModel(PlanningModel):
         out, v0 = {}, self.speeds[0]
         for name, (v, _) in self.trim_requests().items():
             speed = float(np.hypot(v[0], v[1]))
-            out[name] = ("spin", v0 / self.yaw_rate) if speed == 0 else ("arc", speed / self.yaw_rate * (1.0 if speed <= v0 else 2.0))
+            out[name] = (
+                ("spin", v0 / self.yaw_rate)
+                if speed == 0
+                else ("arc", speed / self.yaw_rate * (1.0 if speed <= v0 else 2.0))
+            )
         return out
 
     @property
@@ -411,8 +470,15 @@ class HelicopterModel(PlanningModel):
         N = max(2, int(round(duration / self.h)))
         g0, g1 = self.configuration(start.state), self.configuration(end.state)
         rate = np.array([self.max_rate] * 3 + [np.inf] * 3)
-        problem = DmocProblem(self.vehicle, N, (g0, start.state[16:]), (None, end.state[16:]), h=self.h,
-                              velocity_bounds=(-rate, rate), control_bounds=HELICOPTER_CONTROL_BOUNDS)
+        problem = DmocProblem(
+            self.vehicle,
+            N,
+            (g0, start.state[16:]),
+            (None, end.state[16:]),
+            h=self.h,
+            velocity_bounds=(-rate, rate),
+            control_bounds=HELICOPTER_CONTROL_BOUNDS,
+        )
         # the end attitude: the body's image of the world vertical, R_N[2, 0:2] (its third entry follows)
         last = problem.g[-1]
         problem.prog.AddLinearEqualityConstraint(np.eye(2), g1[2, :2], np.array([last[2, 0], last[2, 1]]))
@@ -425,8 +491,14 @@ class HelicopterModel(PlanningModel):
         # nearly free and the optima swing the yaw back and forth (measured: −1 rad/s on the way into a
         # left turn). A small rate penalty Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
         for k in range(N):
-            problem.prog.AddQuadraticCost(2 * self.h * self.rate_weight * np.eye(3), np.zeros(3), problem.xi[k, :3], is_convex=True)
+            problem.prog.AddQuadraticCost(
+                2 * self.h * self.rate_weight * np.eye(3), np.zeros(3), problem.xi[k, :3], is_convex=True
+            )
         guess = problem.initial_guess()
         guess.controls[:, :2] += _guess_noise(seed, (N, 2), 0.5)
-        solution = problem.solve(solver, initial_guess=guess, solver_options={"Major feasibility tolerance": 1e-10} if solver == "snopt" else None)
+        solution = problem.solve(
+            solver,
+            initial_guess=guess,
+            solver_options={"Major feasibility tolerance": 1e-10} if solver == "snopt" else None,
+        )
         return solution.trajectory.controls, solution.success, solution.status

@@ -83,9 +83,19 @@ class Primitive:
         return len(self.controls)
 
     def to_json(self):
-        return {"name": self.name, "kind": self.kind, "start": self.start, "end": self.end,
-                "states": self.states.tolist(), "controls": self.controls.tolist(), "h": self.h, "cost": self.cost,
-                "displacement": self.displacement.tolist(), "compatibility": self.compatibility, "info": self.info}
+        return {
+            "name": self.name,
+            "kind": self.kind,
+            "start": self.start,
+            "end": self.end,
+            "states": self.states.tolist(),
+            "controls": self.controls.tolist(),
+            "h": self.h,
+            "cost": self.cost,
+            "displacement": self.displacement.tolist(),
+            "compatibility": self.compatibility,
+            "info": self.info,
+        }
 
     @classmethod
     def from_json(cls, data, model=None, where="primitive"):
@@ -153,7 +163,10 @@ class PrimitiveLibrary:
 
     def __repr__(self):
         kinds = {k: sum(p.kind == k for p in self.primitives) for k in ("trim", "maneuver")}
-        return f"PrimitiveLibrary({self.model.name}: {len(self.trims)} trims, {kinds['trim']} trim primitives, {kinds['maneuver']} maneuvers)"
+        return (
+            f"PrimitiveLibrary({self.model.name}: {len(self.trims)} trims, {kinds['trim']} trim primitives, "
+            f"{kinds['maneuver']} maneuvers)"
+        )
 
     def compatible(self, first, second):
         """Whether primitive ``second`` can follow ``first`` (indices or primitives): first ends in the
@@ -206,13 +219,20 @@ class PrimitiveLibrary:
 
     # ------------------------------------------------------------------ disk
     def to_json(self):
-        return {"format": FORMAT, "key": self.key, "model": {**self.model.parameters(), "library": self.settings},
-                "build_time_s": self.build_time_s,
-                "failed": [list(f) for f in self.failed], "primitives": [p.to_json() for p in self.primitives]}
+        return {
+            "format": FORMAT,
+            "key": self.key,
+            "model": {**self.model.parameters(), "library": self.settings},
+            "build_time_s": self.build_time_s,
+            "failed": [list(f) for f in self.failed],
+            "primitives": [p.to_json() for p in self.primitives],
+        }
 
     def save(self, path):
         """Writes the library as compact JSON, atomically."""
-        results.write_text_atomic(path, json.dumps(results.to_jsonable(self.to_json()), separators=(",", ":"), allow_nan=False) + "\n")
+        results.write_text_atomic(
+            path, json.dumps(results.to_jsonable(self.to_json()), separators=(",", ":"), allow_nan=False) + "\n"
+        )
 
     @classmethod
     def load(cls, model, path):
@@ -236,8 +256,9 @@ class PrimitiveLibrary:
         if data.get("key") != expected:
             raise ValueError(f"the library key does not match the model's {expected!r} (stale library)")
         failed = data.get("failed", [])
-        if not isinstance(failed, list) or not all(isinstance(f, list) and len(f) == 3 and all(isinstance(x, str) for x in f)
-                                                   for f in failed):
+        if not isinstance(failed, list) or not all(
+            isinstance(f, list) and len(f) == 3 and all(isinstance(x, str) for x in f) for f in failed
+        ):
             raise ValueError("failed: expected a list of [start, end, statuses] strings")
         build_time_s = _scalar(data, "build_time_s", "library", default=0.0)
         primitives = [Primitive.from_json(p, model, f"primitives[{i}]") for i, p in enumerate(data["primitives"])]
@@ -290,8 +311,10 @@ def _matrix(data, key, where, rows=None, columns=None):
         found = shape if isinstance(shape, str) else f"{len(shape)} dimensions"
         raise ValueError(f"{where}.{key}: expected a matrix of finite numbers, found {found}")
     if (rows is not None and shape[0] != rows) or (columns is not None and shape[1] != columns):
-        raise ValueError(f"{where}.{key}: expected shape ({rows if rows is not None else 'any'}, "
-                         f"{columns if columns is not None else 'any'}), found {shape}")
+        raise ValueError(
+            f"{where}.{key}: expected shape ({rows if rows is not None else 'any'}, "
+            f"{columns if columns is not None else 'any'}), found {shape}"
+        )
     array = np.array(data[key], dtype=float).reshape(shape)
     if array.size and np.abs(array).max() > limits.MAX_MAGNITUDE:
         raise ValueError(f"{where}.{key}: an entry exceeds the limit of {limits.MAX_MAGNITUDE:g} in magnitude")
@@ -320,8 +343,11 @@ def _check_composition(model, primitives, failed, settings):
     """The primitives are those ``settings`` build: every trim's coasting primitives of n_min 2^i
     steps, and each maneuver of the model once unless listed in ``failed``."""
     coasting_steps, coasting_levels = settings[0], settings[1]
-    expected = {f"{t.name}*{coasting_steps * 2 ** i}": ("trim", t.name, t.name, coasting_steps * 2 ** i)
-                for t in model.trims() for i in range(coasting_levels)}
+    expected = {
+        f"{t.name}*{coasting_steps * 2**i}": ("trim", t.name, t.name, coasting_steps * 2**i)
+        for t in model.trims()
+        for i in range(coasting_levels)
+    }
     maneuvers = {f"{m.start}->{m.end}": ("maneuver", m.start, m.end) for m in model.maneuvers()}
     seen = set()
     for index, p in enumerate(primitives):
@@ -331,8 +357,10 @@ def _check_composition(model, primitives, failed, settings):
         seen.add(p.name)
         if p.kind == "trim":
             if expected.get(p.name) != (p.kind, p.start, p.end, p.steps):
-                raise ValueError(f"{where}: not one of the coasting primitives the library's settings build "
-                                 f"(name, trims and steps must match)")
+                raise ValueError(
+                    f"{where}: not one of the coasting primitives the library's settings build "
+                    f"(name, trims and steps must match)"
+                )
         elif maneuvers.get(p.name) != (p.kind, p.start, p.end):
             raise ValueError(f"{where}: not one of the model's maneuvers (name and trims must match)")
     lacking = [name for name in expected if name not in seen]
@@ -346,7 +374,9 @@ def _check_composition(model, primitives, failed, settings):
 
 def _close(stored, recomputed, tolerance=VERIFY_TOLERANCE):
     stored, recomputed = np.asarray(stored, float), np.asarray(recomputed, float)
-    return stored.shape == recomputed.shape and bool(np.all(np.abs(stored - recomputed) <= tolerance * (1 + np.abs(recomputed))))
+    return stored.shape == recomputed.shape and bool(
+        np.all(np.abs(stored - recomputed) <= tolerance * (1 + np.abs(recomputed)))
+    )
 
 
 def _verified(model, trims, p, where):
@@ -373,7 +403,9 @@ def _verified(model, trims, p, where):
     if not _close(p.displacement, d):
         raise ValueError(f"{where}.displacement: not where its re-simulated end lies (beyond {VERIFY_TOLERANCE:g})")
     if miss > COMPATIBILITY_TOLERANCE:
-        raise ValueError(f"{where}: its re-simulated end is off the end trim's orbit by more than {COMPATIBILITY_TOLERANCE:g}")
+        raise ValueError(
+            f"{where}: its re-simulated end is off the end trim's orbit by more than {COMPATIBILITY_TOLERANCE:g}"
+        )
     if abs(p.compatibility - miss) > VERIFY_TOLERANCE:
         raise ValueError(f"{where}.compatibility: not the miss of its re-simulated end")
     return Primitive(p.name, p.kind, p.start, p.end, states, np.array(p.controls), model.h, cost, d, miss, {})
@@ -381,16 +413,35 @@ def _verified(model, trims, p, where):
 
 def _copy(p, info):
     """A fresh copy of a verified primitive with the file's ``info``."""
-    return Primitive(p.name, p.kind, p.start, p.end, p.states.copy(), p.controls.copy(), p.h, p.cost,
-                     p.displacement.copy(), p.compatibility, dict(info))
+    return Primitive(
+        p.name,
+        p.kind,
+        p.start,
+        p.end,
+        p.states.copy(),
+        p.controls.copy(),
+        p.h,
+        p.cost,
+        p.displacement.copy(),
+        p.compatibility,
+        dict(info),
+    )
 
 
 def library_key(model, coasting_steps, coasting_levels, seeds, solver):
     """The SHA-256 that ties a library file to its model and build settings."""
-    description = {"format": FORMAT, "model": model.parameters(),
-                   "trims": [[t.name, np.round(t.state, 12).tolist(), np.round(t.controls, 12).tolist()] for t in model.trims()],
-                   "maneuvers": [[m.start, m.end, m.duration] for m in model.maneuvers()],
-                   "library": {"coasting_steps": coasting_steps, "coasting_levels": coasting_levels, "seeds": seeds, "solver": solver}}
+    description = {
+        "format": FORMAT,
+        "model": model.parameters(),
+        "trims": [[t.name, np.round(t.state, 12).tolist(), np.round(t.controls, 12).tolist()] for t in model.trims()],
+        "maneuvers": [[m.start, m.end, m.duration] for m in model.maneuvers()],
+        "library": {
+            "coasting_steps": coasting_steps,
+            "coasting_levels": coasting_levels,
+            "seeds": seeds,
+            "solver": solver,
+        },
+    }
     text = json.dumps(results.to_jsonable(description), sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -409,16 +460,37 @@ def trim_primitive(model, trim, steps, name=None):
     controls = np.tile(trim.controls, (steps, 1))
     states = model.simulate(trim.state, controls)
     d, miss = _displacement(model, trim, states[-1])
-    return Primitive(name or f"{trim.name}*{steps}", "trim", trim.name, trim.name, states, controls, model.h,
-                     model.effort(controls), d, miss)
+    return Primitive(
+        name or f"{trim.name}*{steps}",
+        "trim",
+        trim.name,
+        trim.name,
+        states,
+        controls,
+        model.h,
+        model.effort(controls),
+        d,
+        miss,
+    )
 
 
 def maneuver_primitive(model, trims, maneuver, controls, info):
     start, end = trims[maneuver.start], trims[maneuver.end]
     states = model.simulate(start.state, controls)
     d, miss = _displacement(model, end, states[-1])
-    return Primitive(f"{maneuver.start}->{maneuver.end}", "maneuver", maneuver.start, maneuver.end, states,
-                     np.asarray(controls, float), model.h, model.effort(controls), d, miss, info)
+    return Primitive(
+        f"{maneuver.start}->{maneuver.end}",
+        "maneuver",
+        maneuver.start,
+        maneuver.end,
+        states,
+        np.asarray(controls, float),
+        model.h,
+        model.effort(controls),
+        d,
+        miss,
+        info,
+    )
 
 
 def solve_maneuver_seed(task):
@@ -430,12 +502,27 @@ def solve_maneuver_seed(task):
         controls, success, status = model.solve_maneuver(start, end, duration, seed, solver)
     except Exception as error:  # a solver error in one seed is that seed's failure
         return {"controls": None, "success": False, "status": f"{type(error).__name__}: {error}"}
-    return {"controls": None if controls is None else np.asarray(controls, float), "success": bool(success),
-            "status": str(status)}
+    return {
+        "controls": None if controls is None else np.asarray(controls, float),
+        "success": bool(success),
+        "status": str(status),
+    }
 
 
-def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seeds=3, solver="snopt",
-                  compatibility_tolerance=COMPATIBILITY_TOLERANCE, progress=True, rebuild=False, workers=1, scheduler=None):
+def build_library(
+    model,
+    path=None,
+    *,
+    coasting_steps=2,
+    coasting_levels=5,
+    seeds=3,
+    solver="snopt",
+    compatibility_tolerance=COMPATIBILITY_TOLERANCE,
+    progress=True,
+    rebuild=False,
+    workers=1,
+    scheduler=None,
+):
     """The `PrimitiveLibrary` of a planning model (module docstring).
 
     Args:
@@ -474,14 +561,18 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
     primitives = []
     for trim in trims.values():
         for i in range(coasting_levels):
-            steps = coasting_steps * 2 ** i
+            steps = coasting_steps * 2**i
             p = trim_primitive(model, trim, steps)
             if p.compatibility > compatibility_tolerance:
-                raise RuntimeError(f"trim {trim.name!r} is not steady under the vehicle's integrator: after {steps} steps "
-                                   f"its state is {p.compatibility:.3g} off its G'-orbit")
+                raise RuntimeError(
+                    f"trim {trim.name!r} is not steady under the vehicle's integrator: after {steps} steps "
+                    f"its state is {p.compatibility:.3g} off its G'-orbit"
+                )
             primitives.append(p)
     maneuvers = model.maneuvers()
-    tasks = [(model, trims[m.start], trims[m.end], m.duration, seed, solver) for m in maneuvers for seed in range(seeds)]
+    tasks = [
+        (model, trims[m.start], trims[m.end], m.duration, seed, solver) for m in maneuvers for seed in range(seeds)
+    ]
     failed = []
 
     def choose(count, maneuver, outcomes, seconds):
@@ -491,7 +582,9 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
             statuses.append(outcome["status"])
             if not outcome["success"]:
                 continue
-            p = maneuver_primitive(model, trims, maneuver, outcome["controls"], {"seed": seed, "status": outcome["status"]})
+            p = maneuver_primitive(
+                model, trims, maneuver, outcome["controls"], {"seed": seed, "status": outcome["status"]}
+            )
             if p.compatibility > compatibility_tolerance:
                 statuses[-1] = f"{outcome['status']}; re-simulated end {p.compatibility:.3g} off the target trim"
                 continue
@@ -505,20 +598,28 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
         if progress:
             verdict = f"cost {best.cost:.4g} (seed {best.info['seed']})" if best else "FAILED"
             took = "" if seconds is None else f", {seconds:.1f} s"
-            print(f"primitive library: [{count}/{len(maneuvers)}] {maneuver.start} -> {maneuver.end}: {verdict}{took}",
-                  file=sys.stderr)
+            print(
+                f"primitive library: [{count}/{len(maneuvers)}] {maneuver.start} -> {maneuver.end}: {verdict}{took}",
+                file=sys.stderr,
+            )
 
     if workers == 1 and scheduler is None:
         for count, maneuver in enumerate(maneuvers, 1):
             t0 = time.perf_counter()
-            outcomes = [solve_maneuver_seed(task) for task in tasks[(count - 1) * seeds: count * seeds]]
+            outcomes = [solve_maneuver_seed(task) for task in tasks[(count - 1) * seeds : count * seeds]]
             choose(count, maneuver, outcomes, time.perf_counter() - t0)
     else:
         from dgmc_drake import batch
 
-        records = batch.run_batch(solve_maneuver_seed, tasks, keys=[f"{t[1].name}->{t[2].name}/seed={t[4]}" for t in tasks],
-                                  name=f"primitive-library/{model.name}", workers=workers, scheduler=scheduler,
-                                  progress=progress)
+        records = batch.run_batch(
+            solve_maneuver_seed,
+            tasks,
+            keys=[f"{t[1].name}->{t[2].name}/seed={t[4]}" for t in tasks],
+            name=f"primitive-library/{model.name}",
+            workers=workers,
+            scheduler=scheduler,
+            progress=progress,
+        )
         outcomes = []
         for record in records:
             if record["status"] == "ok":
@@ -526,10 +627,15 @@ def build_library(model, path=None, *, coasting_steps=2, coasting_levels=5, seed
                 controls = result["controls"]
                 outcomes.append({**result, "controls": None if controls is None else np.asarray(controls, float)})
             else:
-                outcomes.append({"controls": None, "success": False,
-                                 "status": f"{record['status']}: {(record['error'] or {}).get('message', '')}"})
+                outcomes.append(
+                    {
+                        "controls": None,
+                        "success": False,
+                        "status": f"{record['status']}: {(record['error'] or {}).get('message', '')}",
+                    }
+                )
         for count, maneuver in enumerate(maneuvers, 1):
-            choose(count, maneuver, outcomes[(count - 1) * seeds: count * seeds], None)
+            choose(count, maneuver, outcomes[(count - 1) * seeds : count * seeds], None)
     settings = {"coasting_steps": coasting_steps, "coasting_levels": coasting_levels, "seeds": seeds, "solver": solver}
     library = PrimitiveLibrary(model, primitives, key, failed, time.perf_counter() - started, settings)
     if path is not None:

@@ -42,15 +42,25 @@ def plan_guess(plan, problem):
     n, dim = model.vehicle.group.n, model.vehicle.group.dim
     index = np.round(np.linspace(0, K, N + 1)).astype(int)
     g = model.configuration(states[index])
-    nu = states[index, n * n: n * n + dim]
+    nu = states[index, n * n : n * n + dim]
     xi = (nu[:-1] + nu[1:]) / 2
-    blocks = [controls[a:max(b, a + 1)].mean(axis=0) for a, b in zip(index[:-1], index[1:])]
+    blocks = [controls[a : max(b, a + 1)].mean(axis=0) for a, b in zip(index[:-1], index[1:])]
     h = plan.duration / N
     return DiscreteTrajectory(g, xi, np.array(blocks), h, problem.force_rule)
 
 
-def refine_plan(plan, world=None, N=60, margin=0.0, duration=(0.5, 1.5), solver="snopt", velocity_bounds=None,
-                control_bounds=None, solver_options=None, between_knots=4):
+def refine_plan(
+    plan,
+    world=None,
+    N=60,
+    margin=0.0,
+    duration=(0.5, 1.5),
+    solver="snopt",
+    velocity_bounds=None,
+    control_bounds=None,
+    solver_options=None,
+    between_knots=4,
+):
     """Refines a roadmap `Plan` with DMOC (module docstring); the bounds default to the model's
     (`PlanningModel.bounds`). Returns a `Refinement`."""
     from dgmc_drake.geometry import add_clearance_constraints
@@ -68,17 +78,25 @@ def refine_plan(plan, world=None, N=60, margin=0.0, duration=(0.5, 1.5), solver=
     control_bounds = default_control if control_bounds is None else control_bounds
     states = plan.states
     n, dim = vehicle.group.n, vehicle.group.dim
-    start = (model.configuration(states[0]), states[0, n * n: n * n + dim])
-    goal = (model.configuration(states[-1]), states[-1, n * n: n * n + dim])
+    start = (model.configuration(states[0]), states[0, n * n : n * n + dim])
+    goal = (model.configuration(states[-1]), states[-1, n * n : n * n + dim])
     # the library's cost Σ h(|u|² + w_t): DmocProblem's effort is Σ (h/2) W|u|², so W = 2, and w_t T
-    problem = DmocProblem(vehicle, N, start, goal, duration=(low * plan.duration, high * plan.duration),
-                          effort_weight=2.0, time_weight=model.time_weight, velocity_bounds=velocity_bounds,
-                          control_bounds=control_bounds)
+    problem = DmocProblem(
+        vehicle,
+        N,
+        start,
+        goal,
+        duration=(low * plan.duration, high * plan.duration),
+        effort_weight=2.0,
+        time_weight=model.time_weight,
+        velocity_bounds=velocity_bounds,
+        control_bounds=control_bounds,
+    )
     if world is not None:
         add_clearance_constraints(problem, world, margin, between_knots=between_knots)
     solution = problem.solve(solver, initial_guess=plan_guess(plan, problem), solver_options=solver_options)
     trajectory = solution.trajectory
     inputs = trajectory.controls[:, model.input_indices]
-    cost = float(trajectory.h * (np.sum(inputs ** 2) + model.time_weight * len(inputs)))
+    cost = float(trajectory.h * (np.sum(inputs**2) + model.time_weight * len(inputs)))
     clearance = world.min_clearance(trajectory.g) if world is not None else np.inf
     return Refinement(problem, solution, cost, plan.cost, float(clearance))

@@ -19,7 +19,8 @@ One iteration (`Planner.step`):
    that turn on the spot), if it brings the vehicle closer (the first primitive need not: a vehicle
    facing away must first turn) and is collision-free (SceneGraph, `SceneWorld.first_collision` with
    the safety ``margin`` along the vehicle's whole path g_k τ(s hξ_k) between the primitive's states, or at
-   the states alone with ``between_knots=False``, and inside the bounds); repeat until within ``d_min`` or no primitive makes
+   the states alone with ``between_knots=False``, and inside the bounds); repeat until within ``d_min`` or no primitive
+   makes
    progress (at most ``max_sequence``). The answer for a primitive placed at a pose is remembered
    (the greedy tries the same primitives from the same nodes towards other samples):
    ``collision_checks`` counts the checks made, ``collision_cache_hits`` the ones answered from memory.
@@ -109,7 +110,9 @@ def trim_names(trims, name="trims"):
     try:
         items = tuple(items)
     except TypeError:
-        raise TypeError(f"{name} must be trim names (str) or Trim objects, got {type(trims).__name__} {trims!r}") from None
+        raise TypeError(
+            f"{name} must be trim names (str) or Trim objects, got {type(trims).__name__} {trims!r}"
+        ) from None
     names = []
     for item in items:
         if isinstance(item, Trim):
@@ -117,8 +120,10 @@ def trim_names(trims, name="trims"):
         elif isinstance(item, str):
             names.append(item)
         else:
-            raise TypeError(f"{name} must be trim names (str) or Trim objects (e.g. model.trims()[i]), got "
-                            f"{type(item).__name__} {item!r}")
+            raise TypeError(
+                f"{name} must be trim names (str) or Trim objects (e.g. model.trims()[i]), got "
+                f"{type(item).__name__} {item!r}"
+            )
     if not names:
         raise ValueError(f"{name}: the goal region needs at least one trim to end in, got {trims!r}")
     return tuple(names)
@@ -130,12 +135,16 @@ def rest_trims(library, tolerance=1e-9):
     vehicle = library.model.vehicle
     names = []
     for name, trim in library.trims.items():
-        velocity = [vehicle.velocity(trim.state)] + ([vehicle.shape_velocity(trim.state)] if hasattr(vehicle, "shape_velocity") else [])
+        velocity = [vehicle.velocity(trim.state)] + (
+            [vehicle.shape_velocity(trim.state)] if hasattr(vehicle, "shape_velocity") else []
+        )
         if np.abs(np.concatenate(velocity)).max() <= tolerance:
             names.append(name)
     if not names:
-        raise ValueError(f"the library has no rest trim (zero velocity) for the goal region's default; give GoalRegion(trims=...) "
-                         f"from {sorted(library.trims)}")
+        raise ValueError(
+            f"the library has no rest trim (zero velocity) for the goal region's default; give GoalRegion(trims=...) "
+            f"from {sorted(library.trims)}"
+        )
     return tuple(names)
 
 
@@ -223,17 +232,23 @@ class Plan:
         if vehicle is not None:
             h, own = self.model.h, self.model.vehicle
             if abs(float(vehicle.h) - h) > 1e-12 * h:
-                raise ValueError(f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the plan's primitives at "
-                                 f"h = {h!r} s: drive the library's vehicle (plan.model.vehicle)")
+                raise ValueError(
+                    f"vehicle {vehicle.get_name()!r} steps at h = {vehicle.h!r} s, the plan's primitives at "
+                    f"h = {h!r} s: drive the library's vehicle (plan.model.vehicle)"
+                )
             if tuple(vehicle.control_names) != tuple(own.control_names):
-                raise ValueError(f"vehicle {vehicle.get_name()!r} takes controls {list(vehicle.control_names)}, the plan's "
-                                 f"are {list(own.control_names)}")
+                raise ValueError(
+                    f"vehicle {vehicle.get_name()!r} takes controls {list(vehicle.control_names)}, the plan's "
+                    f"are {list(own.control_names)}"
+                )
         controls = self.controls
         times = self.model.h * np.arange(len(controls) + 1)
         return PiecewisePolynomial.ZeroOrderHold(times, np.vstack([controls, controls[-1:]]).T)
 
     def names(self):
-        return [self.library.primitives[i].name + ("" if steps is None else f"[:{steps}]") for _, i, steps in self.segments]
+        return [
+            self.library.primitives[i].name + ("" if steps is None else f"[:{steps}]") for _, i, steps in self.segments
+        ]
 
     def resimulation_error(self):
         """The largest miss when each segment is re-simulated by the vehicle's integrator from its own
@@ -243,7 +258,7 @@ class Plan:
         parts = self.segment_states()
         mask = np.ones(parts[0].shape[1], bool)
         mask[list(model.cyclic_indices)] = False
-        for (pose, i, steps), states in zip(self.segments, parts):
+        for (_pose, i, steps), states in zip(self.segments, parts):
             again = model.simulate(states[0], self._controls(i, steps))
             worst = max(worst, float(np.abs(again - states)[:, mask].max()))
         for a, b in zip(parts, parts[1:]):
@@ -280,9 +295,28 @@ class Planner:
             the states only.
     """
 
-    def __init__(self, library, world, start, goal, *, start_trim=None, mode="hybrid", seed=0, margin=0.1, bounds=None,
-                 goal_bias=0.1, d_min=None, max_sequence=8, extend_tries=5, explore_fraction=0.5, nearest="reach",
-                 objective="library", connect_radius=None, between_knots=True):
+    def __init__(
+        self,
+        library,
+        world,
+        start,
+        goal,
+        *,
+        start_trim=None,
+        mode="hybrid",
+        seed=0,
+        margin=0.1,
+        bounds=None,
+        goal_bias=0.1,
+        d_min=None,
+        max_sequence=8,
+        extend_tries=5,
+        explore_fraction=0.5,
+        nearest="reach",
+        objective="library",
+        connect_radius=None,
+        between_knots=True,
+    ):
         if isinstance(goal, GoalRegion):
             goal = goal.with_trims(library)
         self.library, self.world, self.goal = library, world, goal
@@ -316,28 +350,51 @@ class Planner:
             bounds = (scene.lower, scene.upper)
         self.lower, self.upper = (np.asarray(b, dtype=float)[: model.dimension] for b in bounds)
         if self.lower.shape != (model.dimension,) or np.any(self.lower >= self.upper):
-            raise ValueError(f"bounds must be (lower, upper) {model.dimension}-vectors with lower < upper, got {bounds!r}")
+            raise ValueError(
+                f"bounds must be (lower, upper) {model.dimension}-vectors with lower < upper, got {bounds!r}"
+            )
         self.rng = np.random.default_rng(seed)
         self._displacements = np.array([p.displacement for p in library.primitives])
         if objective not in OBJECTIVES:
             raise ValueError(f"objective must be one of {OBJECTIVES}, got {objective!r}")
         self.objective = objective
         if objective == "length":
-            self._costs = np.array([float(np.linalg.norm(np.diff(model.position(model.configuration(p.states)), axis=0), axis=1).sum())
-                                    for p in library.primitives])
+            self._costs = np.array(
+                [
+                    float(np.linalg.norm(np.diff(model.position(model.configuration(p.states)), axis=0), axis=1).sum())
+                    for p in library.primitives
+                ]
+            )
         else:
             self._costs = np.array([p.duration if objective == "time" else p.cost for p in library.primitives])
         # primitives that leave the pose where it was (hovering in place) cannot help a static plan
-        self._useful = {trim: [i for i in indices if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)]
-                        for trim, indices in library.starting.items()}
+        self._useful = {
+            trim: [
+                i
+                for i in indices
+                if not np.allclose(self._displacements[i], np.eye(len(self._displacements[i])), atol=1e-9)
+            ]
+            for trim, indices in library.starting.items()
+        }
         # per trim, the useful primitives' indices, displacements and end trims (the greedy's candidates)
-        self._candidate_table = {trim: (np.array(indices, dtype=int), self._displacements[np.array(indices, dtype=int)],
-                                        [library.primitives[i].end for i in indices])
-                                 for trim, indices in self._useful.items()}
-        shortest = min((p for p in library.primitives if p.kind == "trim" and np.linalg.norm(model.position(p.displacement)) > 0),
-                       key=lambda p: p.steps, default=None)
-        self.d_min = float(d_min) if d_min is not None else (
-            float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
+        self._candidate_table = {
+            trim: (
+                np.array(indices, dtype=int),
+                self._displacements[np.array(indices, dtype=int)],
+                [library.primitives[i].end for i in indices],
+            )
+            for trim, indices in self._useful.items()
+        }
+        shortest = min(
+            (p for p in library.primitives if p.kind == "trim" and np.linalg.norm(model.position(p.displacement)) > 0),
+            key=lambda p: p.steps,
+            default=None,
+        )
+        self.d_min = (
+            float(d_min)
+            if d_min is not None
+            else (float(np.linalg.norm(model.position(shortest.displacement))) if shortest is not None else 0.1)
+        )
         self._speed = library.max_speed()
         # the heuristic is rate × distance / top speed: for "length" the distance itself
         self._rate = 1.0 if objective == "time" else self._speed if objective == "length" else library.min_cost_rate()
@@ -355,11 +412,15 @@ class Planner:
         start_pose = np.asarray(start, dtype=float)
         self.nodes = [Node(start_pose, start_trim, 0.0, 0.0)]
         if self._collides(start_pose, library.trims[start_trim].state[None]):
-            raise ValueError(f"the start state collides (clearance below the margin {self.margin} m) or is outside the bounds")
+            raise ValueError(
+                f"the start state collides (clearance below the margin {self.margin} m) or is outside the bounds"
+            )
         centre = np.asarray(goal.position, dtype=float)[: model.dimension] if isinstance(goal, GoalRegion) else None
         if centre is not None and (np.any(centre < self.lower) or np.any(centre > self.upper)):  # no path ends there
-            raise ValueError(f"the goal's position {np.round(centre, 6).tolist()} is outside the bounds "
-                             f"{self.lower.tolist()} to {self.upper.tolist()}")
+            raise ValueError(
+                f"the goal's position {np.round(centre, 6).tolist()} is outside the bounds "
+                f"{self.lower.tolist()} to {self.upper.tolist()}"
+            )
         self._positions = [model.position(start_pose)]
         # the nodes' poses, positions, trim ids and costs as arrays (`_node_arrays`), grown as nodes are added
         self._arrays = None
@@ -552,19 +613,37 @@ class Planner:
         if last_steps is not None:
             duration -= library.primitives[sequence[-1]].duration - last_steps * self.model.h
         p = self.nodes[parent]
-        self.nodes.append(Node(np.asarray(pose), trim, p.cost + cost, p.time + duration, parent, tuple(sequence), goal,
-                               last_steps=last_steps, belief=belief))
+        self.nodes.append(
+            Node(
+                np.asarray(pose),
+                trim,
+                p.cost + cost,
+                p.time + duration,
+                parent,
+                tuple(sequence),
+                goal,
+                last_steps=last_steps,
+                belief=belief,
+            )
+        )
         self._positions.append(self.model.position(pose))
         return len(self.nodes) - 1
 
     def _plan(self, index):
-        return Plan(self.library, path_segments(self.library, self.nodes, index),
-                    self.nodes[index].cost, len(self.nodes), self._elapsed)
+        return Plan(
+            self.library,
+            path_segments(self.library, self.nodes, index),
+            self.nodes[index].cost,
+            len(self.nodes),
+            self._elapsed,
+        )
 
     def _prune(self):
         bound = self.best.cost
         positions = np.array(self._positions)
-        estimates = np.array([n.cost for n in self.nodes]) + self.heuristic(positions, np.array([n.time for n in self.nodes]))
+        estimates = np.array([n.cost for n in self.nodes]) + self.heuristic(
+            positions, np.array([n.time for n in self.nodes])
+        )
         for node, estimate in zip(self.nodes, estimates):
             if not node.goal and estimate >= bound:
                 node.alive = False
@@ -576,8 +655,12 @@ class Planner:
         if self._arrays is None or len(self._arrays[0]) < count:
             capacity = max(64, 2 * count)
             pose = self.nodes[0].pose
-            grown = (np.zeros((capacity,) + pose.shape), np.zeros((capacity, len(self._positions[0]))),
-                     np.zeros(capacity, dtype=int), np.zeros(capacity))
+            grown = (
+                np.zeros((capacity,) + pose.shape),
+                np.zeros((capacity, len(self._positions[0]))),
+                np.zeros(capacity, dtype=int),
+                np.zeros(capacity),
+            )
             if self._arrays is not None:
                 for new, old in zip(grown, self._arrays):
                     new[: self._arrays_count] = old[: self._arrays_count]
@@ -585,7 +668,12 @@ class Planner:
         poses, positions, ids, costs = self._arrays
         for k in range(self._arrays_count, count):
             node = self.nodes[k]
-            poses[k], positions[k], ids[k], costs[k] = node.pose, self._positions[k], self._trim_id[node.trim], node.cost
+            poses[k], positions[k], ids[k], costs[k] = (
+                node.pose,
+                self._positions[k],
+                self._trim_id[node.trim],
+                node.cost,
+            )
         self._arrays_count = count
         return poses[:count], positions[:count], ids[:count], costs[:count]
 
@@ -614,7 +702,9 @@ class Planner:
         poses, positions, ids, costs = self._node_arrays()
         # hybrid: RRT until the first path; then the roadmap, interleaved with exploration (one sample
         # in ``explore_fraction`` still extends the nearest node, under the cost bound)
-        exploring = self.mode == "rrt" or (self.mode == "hybrid" and (self.best is None or self.rng.random() < self.explore_fraction))
+        exploring = self.mode == "rrt" or (
+            self.mode == "hybrid" and (self.best is None or self.rng.random() < self.explore_fraction)
+        )
         if exploring:  # the nearest node by the greedy's own distance (heading included)
             if self.nearest == "reach":
                 distance = np.where(alive, self.score(poses, ids, target), np.inf)
@@ -624,7 +714,9 @@ class Planner:
         else:
             estimate = costs + self._rate * np.linalg.norm(positions - target, axis=1) / max(self._speed, 1e-12)
             estimate[~alive] = np.inf
-            order = [int(i) for i in np.argsort(estimate, kind="stable")[: self.extend_tries] if np.isfinite(estimate[i])]
+            order = [
+                int(i) for i in np.argsort(estimate, kind="stable")[: self.extend_tries] if np.isfinite(estimate[i])
+            ]
         bound = np.inf if self.best is None else self.best.cost
         for index in order:
             sequence, pose, trim, cost = self.extend(self.nodes[index], target)
@@ -640,7 +732,10 @@ class Planner:
                 continue
             self._cells[cell] = total
             new = self._add(index, sequence, pose, trim, cost, belief=belief)
-            far = self.connect_radius is not None and float(self.goal.distance(self.model.position(pose))) > self.connect_radius
+            far = (
+                self.connect_radius is not None
+                and float(self.goal.distance(self.model.position(pose))) > self.connect_radius
+            )
             connection = None if far else self.connect_goal(self.nodes[new])
             if connection is not None:
                 goal_sequence, goal_cost, last_steps = connection
@@ -649,8 +744,16 @@ class Planner:
                     end = self.nodes[new].pose
                     for i in goal_sequence:
                         end = end @ self.library.primitives[i].displacement
-                    final = self._add(new, goal_sequence, end, self.library.primitives[goal_sequence[-1]].end if goal_sequence else trim,
-                                      goal_cost, goal=True, last_steps=last_steps, belief=goal_belief)
+                    final = self._add(
+                        new,
+                        goal_sequence,
+                        end,
+                        self.library.primitives[goal_sequence[-1]].end if goal_sequence else trim,
+                        goal_cost,
+                        goal=True,
+                        last_steps=last_steps,
+                        belief=goal_belief,
+                    )
                     self._elapsed = time.perf_counter() - self._started if self._started else 0.0
                     self.best_node = final
                     self.best = self._plan(final)
@@ -666,10 +769,21 @@ class Planner:
         (planner) runs after every improvement. Returns the best `Plan` (None if none yet)."""
         if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
             raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
-        reached = (lambda: False) if cost_target is None else (lambda: self.best is not None and self.best.cost <= cost_target)
+        reached = (
+            (lambda: False)
+            if cost_target is None
+            else (lambda: self.best is not None and self.best.cost <= cost_target)
+        )
         self._started = time.perf_counter() - self._elapsed
-        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations, reached,
-                None if callback is None else (lambda: callback(self)))
+        iterate(
+            self.step,
+            lambda: len(self.nodes),
+            time_budget,
+            max_nodes,
+            max_iterations,
+            reached,
+            None if callback is None else (lambda: callback(self)),
+        )
         self._elapsed = time.perf_counter() - self._started
         return self.best
 
@@ -685,10 +799,16 @@ def iterate(step, count_nodes, time_budget=None, max_nodes=None, max_iterations=
     if time_budget is not None and not time_budget > 0:
         raise ValueError(f"time_budget must be positive, got {time_budget!r}")
     began, count = time.perf_counter(), 0
-    while not (time_budget is not None and time.perf_counter() - began >= time_budget
-               or max_nodes is not None and count_nodes() >= max_nodes
-               or max_iterations is not None and count >= max_iterations
-               or finished is not None and finished()):
+    while not (
+        time_budget is not None
+        and time.perf_counter() - began >= time_budget
+        or max_nodes is not None
+        and count_nodes() >= max_nodes
+        or max_iterations is not None
+        and count >= max_iterations
+        or finished is not None
+        and finished()
+    ):
         count += 1
         if step() and improved is not None:
             improved()
@@ -726,7 +846,7 @@ def _arc_to_point(x, y, r):
         r = np.asarray(r, dtype=float)
         below = y - r
         dc = np.hypot(x, below)
-        tangent = np.sqrt(np.maximum(dc ** 2 - r ** 2, 0.0))
+        tangent = np.sqrt(np.maximum(dc**2 - r**2, 0.0))
         # np.clip(·, -1, 1) as two ufuncs (the same values, without np.clip's Python overhead)
         gamma = np.arccos(np.minimum(np.maximum(r / np.where(dc > 0, dc, 1.0), -1.0), 1.0))
         alpha = np.mod(np.arctan2(below, x) - gamma + np.pi / 2, 2 * np.pi)

@@ -15,7 +15,8 @@ earliest of its vehicles' path ends: every extension moves the vehicle that lags
 towards a sample) and the filters advance to the new joint time at the measurement interval. A
 fraction ``particle_samples`` of the samples are drawn from the particle set itself: a particle j, the
 node whose lagging vehicle is nearest to where j is at that vehicle's time, and as the target where j
-will be when the vehicle could get there (its distance over the top speed later). Nodes are compared by the metric `cost` = time + w · mean_j √tr(P_j) (time and the
+will be when the vehicle could get there (its distance over the top speed later). Nodes are compared by the metric
+`cost` = time + w · mean_j √tr(P_j) (time and the
 expected estimate spread); the best node is the one with the highest probability of detection (the
 fraction of particles seen at least once), ties going to the earlier one.
 """
@@ -39,7 +40,10 @@ class TargetParticles:
         if positions.ndim != 3 or positions.shape[0] < 1 or positions.shape[2] != 2:
             raise ValueError(f"particle set: positions must be (M ≥ 1, K, 2), got shape {positions.shape}")
         if times.ndim != 1 or len(times) != positions.shape[1] or len(times) < 2 or np.any(np.diff(times) <= 0):
-            raise ValueError(f"particle set: times must be {positions.shape[1]} increasing values, got {np.asarray(self.times).tolist()!r}")
+            raise ValueError(
+                f"particle set: times must be {positions.shape[1]} increasing values, "
+                f"got {np.asarray(self.times).tolist()!r}"
+            )
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
 
@@ -52,7 +56,9 @@ class TargetParticles:
         return np.stack([[np.interp(t, self.times, p[:, i]) for i in range(2)] for p in self.positions])
 
 
-def northward_particles(obstacles, start, count=30, speed=(0.5, 0.1), wander=0.15, duration=80.0, dt=0.5, bounds=None, seed=0):
+def northward_particles(
+    obstacles, start, count=30, speed=(0.5, 0.1), wander=0.15, duration=80.0, dt=0.5, bounds=None, seed=0
+):
     """``count`` particle trajectories from ``start`` heading north at a speed drawn from
     N(speed[0], speed[1]²) (clipped ≥ 0.05 m/s), with a sideways velocity that random-walks (σ ``wander``
     m/s per √s), sliding along obstacles (shapely polygons) they would enter; held at the bounds."""
@@ -92,7 +98,7 @@ def northward_particles(obstacles, start, count=30, speed=(0.5, 0.1), wander=0.1
 def _cv_matrices(dt, q):
     F = np.eye(4)
     F[0, 2] = F[1, 3] = dt
-    G = np.array([[dt ** 2 / 2, 0], [0, dt ** 2 / 2], [dt, 0], [0, dt]])
+    G = np.array([[dt**2 / 2, 0], [0, dt**2 / 2], [dt, 0], [0, dt]])
     return F, q * G @ G.T
 
 
@@ -131,9 +137,27 @@ class TargetSearchPlanner:
         the particles. covariance_weight: w of the metric. seed, margin, bounds: as `Planner`.
     """
 
-    def __init__(self, library, world, starts, particles, *, sensor_radius, horizon=None, start_trim="rest", noise=0.3,
-                 acceleration_noise=0.05, initial_spread=(3.0, 0.5), measurement_interval=0.5, particle_samples=0.3,
-                 covariance_weight=5.0, seed=0, margin=0.1, bounds=None, max_sequence=4):
+    def __init__(
+        self,
+        library,
+        world,
+        starts,
+        particles,
+        *,
+        sensor_radius,
+        horizon=None,
+        start_trim="rest",
+        noise=0.3,
+        acceleration_noise=0.05,
+        initial_spread=(3.0, 0.5),
+        measurement_interval=0.5,
+        particle_samples=0.3,
+        covariance_weight=5.0,
+        seed=0,
+        margin=0.1,
+        bounds=None,
+        max_sequence=4,
+    ):
         from dgmc_drake.planning.roadmap import GoalRegion, Planner
 
         if not isinstance(particles, TargetParticles):
@@ -153,18 +177,38 @@ class TargetSearchPlanner:
         self.particles = particles
         self.library, self.world, self.model = library, world, library.model
         dummy = GoalRegion(starts[0][:2, -1], 1.0, (start_trim,))
-        self.bases = [Planner(library, world, s, dummy, start_trim=start_trim, seed=seed + 7919 * k, margin=margin, bounds=bounds,
-                              max_sequence=max_sequence, objective="time") for k, s in enumerate(starts)]
+        self.bases = [
+            Planner(
+                library,
+                world,
+                s,
+                dummy,
+                start_trim=start_trim,
+                seed=seed + 7919 * k,
+                margin=margin,
+                bounds=bounds,
+                max_sequence=max_sequence,
+                objective="time",
+            )
+            for k, s in enumerate(starts)
+        ]
         self.rng = np.random.default_rng(seed)
         self.F, self.Q = _cv_matrices(self.dt, _checks.positive(acceleration_noise, "acceleration_noise"))
-        self.R = self.noise ** 2 * np.eye(2)
+        self.R = self.noise**2 * np.eye(2)
         self.H = np.eye(2, 4)
         sp, sv = initial_spread
-        P0 = np.diag([sp ** 2, sp ** 2, sv ** 2, sv ** 2])
+        P0 = np.diag([sp**2, sp**2, sv**2, sv**2])
         M = particles.count
         here = [self.model.position(s) for s in starts]
-        root = SearchNode(list(starts), [start_trim] * len(starts), np.zeros(len(starts)), 0.0, np.tile(P0, (M, 1, 1)),
-                          np.zeros(M, bool), [(np.array([0.0]), np.array([p])) for p in here])
+        root = SearchNode(
+            list(starts),
+            [start_trim] * len(starts),
+            np.zeros(len(starts)),
+            0.0,
+            np.tile(P0, (M, 1, 1)),
+            np.zeros(M, bool),
+            [(np.array([0.0]), np.array([p])) for p in here],
+        )
         self._measure(root, 0.0, np.array(here))
         self.nodes = [root]
         self.best = 0
@@ -195,12 +239,18 @@ class TargetSearchPlanner:
             positions = np.array([[np.interp(t, times, pos[:, i]) for i in range(2)] for times, pos in node.tails])
             self._measure(node, t, positions)
         node.time = t
-        node.tails = [(times[times >= t - 1e-9], pos[times >= t - 1e-9]) if len(times[times >= t - 1e-9]) else (times[-1:], pos[-1:])
-                      for times, pos in node.tails]
+        node.tails = [
+            (times[times >= t - 1e-9], pos[times >= t - 1e-9])
+            if len(times[times >= t - 1e-9])
+            else (times[-1:], pos[-1:])
+            for times, pos in node.tails
+        ]
 
     def cost(self, node):
         """The metric: time + w · mean_j √tr(P_j)."""
-        return node.time + self.covariance_weight * float(np.mean(np.sqrt(np.trace(node.covariances, axis1=1, axis2=2))))
+        return node.time + self.covariance_weight * float(
+            np.mean(np.sqrt(np.trace(node.covariances, axis1=1, axis2=2)))
+        )
 
     # ---------------------------------------------------------------- the tree
     def step(self):
@@ -217,11 +267,18 @@ class TargetSearchPlanner:
             # vehicle's time, extended towards where the particle will be when the vehicle could get there
             j = self.rng.integers(self.particles.count)
             ends = np.array([self.nodes[k].ends[v] for k, v in zip(open_nodes, lag)])
-            where = np.array([[np.interp(t, self.particles.times, self.particles.positions[j][:, i]) for i in range(2)] for t in ends])
+            where = np.array(
+                [
+                    [np.interp(t, self.particles.times, self.particles.positions[j][:, i]) for i in range(2)]
+                    for t in ends
+                ]
+            )
             gap = np.linalg.norm(where - positions, axis=1)
             choice = int(np.argmin(gap))
             arrive = ends[choice] + gap[choice] / max(self.bases[0]._speed, 1e-9)
-            target = np.array([np.interp(arrive, self.particles.times, self.particles.positions[j][:, i]) for i in range(2)])
+            target = np.array(
+                [np.interp(arrive, self.particles.times, self.particles.positions[j][:, i]) for i in range(2)]
+            )
         else:
             target = self.rng.uniform(self.bases[0].lower, self.bases[0].upper)
             choice = int(np.argmin(np.linalg.norm(positions - target, axis=1)))
@@ -241,8 +298,18 @@ class TargetSearchPlanner:
             points.append(xy)
             placed, t = placed @ p.displacement, t + p.duration
         times, points = np.concatenate(times), np.concatenate(points)
-        child = SearchNode(list(node.poses), list(node.trims), node.ends.copy(), node.time, node.covariances.copy(),
-                           node.detected.copy(), list(node.tails), index, v, tuple(sequence))
+        child = SearchNode(
+            list(node.poses),
+            list(node.trims),
+            node.ends.copy(),
+            node.time,
+            node.covariances.copy(),
+            node.detected.copy(),
+            list(node.tails),
+            index,
+            v,
+            tuple(sequence),
+        )
         child.poses[v], child.trims[v], child.ends[v] = pose, trim, t
         old_t, old_p = node.tails[v]
         child.tails[v] = (np.concatenate([old_t, times[1:]]), np.concatenate([old_p, points[1:]]))
@@ -271,8 +338,14 @@ class TargetSearchPlanner:
         if time_budget is None and max_iterations is None and max_nodes is None:
             raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
         self._started = time.perf_counter() - self.elapsed_s
-        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations,
-                finished=lambda: self.nodes[self.best].probability >= 1.0)
+        iterate(
+            self.step,
+            lambda: len(self.nodes),
+            time_budget,
+            max_nodes,
+            max_iterations,
+            finished=lambda: self.nodes[self.best].probability >= 1.0,
+        )
         self.elapsed_s = self._clock()
         return self.nodes[self.best]
 
@@ -289,5 +362,7 @@ class TargetSearchPlanner:
             node = self.nodes[node.parent]
         segments = [[] for _ in self.bases]
         for node in reversed(chain):
-            segments[node.vehicle] += edge_segments(self.library, self.nodes[node.parent].poses[node.vehicle], node.edge)
+            segments[node.vehicle] += edge_segments(
+                self.library, self.nodes[node.parent].poses[node.vehicle], node.edge
+            )
         return [Plan(self.library, s, 0.0, len(self.nodes), self.elapsed_s) for s in segments]

@@ -32,9 +32,13 @@ class MovingGoal:
         times = np.asarray(self.times, dtype=float)
         positions = np.asarray(self.positions, dtype=float)
         if times.ndim != 1 or len(times) < 1 or np.any(np.diff(times) <= 0) or not np.all(np.isfinite(times)):
-            raise ValueError(f"moving goal: times must be a non-empty increasing list, got {np.asarray(self.times).tolist()!r}")
+            raise ValueError(
+                f"moving goal: times must be a non-empty increasing list, got {np.asarray(self.times).tolist()!r}"
+            )
         if positions.ndim != 2 or len(positions) != len(times) or not np.all(np.isfinite(positions)):
-            raise ValueError(f"moving goal: positions must be one finite point per time ({len(times)}), got shape {positions.shape}")
+            raise ValueError(
+                f"moving goal: positions must be one finite point per time ({len(times)}), got shape {positions.shape}"
+            )
         _checks.positive(self.radius, "goal radius")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
@@ -69,11 +73,15 @@ class InterceptPlanner(Planner):
         stage_tries: extensions per goal connection.
     """
 
-    def __init__(self, library, world, start, goal, *, start_trim="rest", horizon=None, stage_step=None, stage_tries=4, **options):
+    def __init__(
+        self, library, world, start, goal, *, start_trim="rest", horizon=None, stage_step=None, stage_tries=4, **options
+    ):
         if not isinstance(goal, MovingGoal):
             raise TypeError(f"InterceptPlanner takes a MovingGoal, got {type(goal).__name__}")
         if goal.positions.shape[1] != library.model.dimension:
-            raise ValueError(f"the goal moves in {goal.positions.shape[1]}-D, the vehicle's workspace is {library.model.dimension}-D")
+            raise ValueError(
+                f"the goal moves in {goal.positions.shape[1]}-D, the vehicle's workspace is {library.model.dimension}-D"
+            )
         self.moving_goal = goal
         self.horizon = float(goal.times[-1] if horizon is None else horizon)
         shortest = min(p.duration for p in library.primitives)
@@ -103,7 +111,11 @@ class InterceptPlanner(Planner):
 
     def heuristic(self, positions, times=None):
         positions = np.atleast_2d(np.asarray(positions, dtype=float))
-        times = np.zeros(len(positions)) if times is None else np.broadcast_to(np.asarray(times, dtype=float), (len(positions),))
+        times = (
+            np.zeros(len(positions))
+            if times is None
+            else np.broadcast_to(np.asarray(times, dtype=float), (len(positions),))
+        )
         out = []
         for p, t in zip(positions, times):
             t_l = self._earliest(p, t)

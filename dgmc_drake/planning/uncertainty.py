@@ -105,7 +105,9 @@ class UncertaintyModel:
         _checks.positive(self.kd, "kd")
         s0 = np.asarray(self.initial_sigma, dtype=float)
         if s0.shape != (2,) or not np.all(np.isfinite(s0)) or np.any(s0 < 0):
-            raise ValueError(f"initial_sigma must be (position, velocity) standard deviations ≥ 0, got {self.initial_sigma!r}")
+            raise ValueError(
+                f"initial_sigma must be (position, velocity) standard deviations ≥ 0, got {self.initial_sigma!r}"
+            )
 
     @property
     def A(self):
@@ -114,7 +116,7 @@ class UncertaintyModel:
 
     @property
     def B(self):
-        return np.vstack([self.h ** 2 / 2 * np.eye(3), self.h * np.eye(3)])
+        return np.vstack([self.h**2 / 2 * np.eye(3), self.h * np.eye(3)])
 
     @property
     def L(self):
@@ -128,7 +130,7 @@ class UncertaintyModel:
     def initial(self):
         """Σ_0 of (e, ε) before the first measurement: the estimate starts at the nominal state, so ε = e."""
         sp, sv = self.initial_sigma
-        P0 = np.diag([sp ** 2] * 3 + [sv ** 2] * 3)
+        P0 = np.diag([sp**2] * 3 + [sv**2] * 3)
         return np.block([[P0, P0], [P0, P0]])
 
 
@@ -278,8 +280,13 @@ def path_uncertainty(model, beacons, risk_map, configurations):
     sigma = propagate(model, beacons, positions)
     pos = position_covariance(sigma)
     risk = risk_map.knot_risk(positions, pos)
-    return {"sigma": sigma, "position_std": np.sqrt(np.linalg.eigvalsh(pos)[:, -1]), "knot_risk": risk,
-            "risk_sum": float(risk.sum()), "risk_max": float(risk.max())}
+    return {
+        "sigma": sigma,
+        "position_std": np.sqrt(np.linalg.eigvalsh(pos)[:, -1]),
+        "knot_risk": risk,
+        "risk_sum": float(risk.sum()),
+        "risk_max": float(risk.max()),
+    }
 
 
 class RiskPlanner(Planner):
@@ -304,9 +311,19 @@ class RiskPlanner(Planner):
 
     def edge_cost(self, node, sequence, cost, last_steps=None):
         model = self.model
-        positions = [model.position(model.configuration(model.place(pose, self.library.primitives[i].states
-                                                                      if steps is None else self.library.primitives[i].states[: steps + 1])))[1:]
-                     for pose, i, steps in edge_segments(self.library, node.pose, sequence, last_steps)]
+        positions = [
+            model.position(
+                model.configuration(
+                    model.place(
+                        pose,
+                        self.library.primitives[i].states
+                        if steps is None
+                        else self.library.primitives[i].states[: steps + 1],
+                    )
+                )
+            )[1:]
+            for pose, i, steps in edge_segments(self.library, node.pose, sequence, last_steps)
+        ]
         positions = np.concatenate([model.position(node.pose)[None]] + positions)
         sigma = propagate(self.uncertainty, self.beacons, positions, sigma=node.belief.sigma)
         risk = self.risk_map.knot_risk(positions[1:], position_covariance(sigma[1:]))
@@ -338,8 +355,8 @@ def wilson_interval(successes, n, z=1.959964):
     if not (int(n) == n and n >= 1 and 0 <= successes <= n):
         raise ValueError(f"wilson_interval needs n ≥ 1 trials and 0 ≤ successes ≤ n, got {successes!r} of {n!r}")
     p = successes / n
-    centre = (p + z ** 2 / (2 * n)) / (1 + z ** 2 / n)
-    half = z * np.sqrt(p * (1 - p) / n + z ** 2 / (4 * n ** 2)) / (1 + z ** 2 / n)
+    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
+    half = z * np.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
     return float(max(0.0, centre - half)), float(min(1.0, centre + half))
 
 
@@ -347,8 +364,22 @@ DYNAMICS = ("helicopter", "translational")
 """`monte_carlo`'s truth models: the full helicopter integrator or the linearised translational model."""
 
 
-def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0, keep_errors=False, batch=500,
-                dynamics="translational", vehicle=None, velocities=None, controls=None, tracker=None):
+def monte_carlo(
+    model,
+    beacons,
+    configurations,
+    terrain,
+    vertices,
+    runs,
+    seed=0,
+    keep_errors=False,
+    batch=500,
+    dynamics="translational",
+    vehicle=None,
+    velocities=None,
+    controls=None,
+    tracker=None,
+):
     """Closed-loop runs of the disturbed vehicle along a nominal path (module docstring): sampled forces,
     sampled beacon measurements, each run's own Kalman filter and the tracking law; a run collides when a
     vehicle ``vertices`` (V, 3, body frame) point lies below the ``terrain`` heightmap (its params).
@@ -379,13 +410,15 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
         nominal_nu = np.asarray(velocities, float)
         nominal_u = np.asarray(controls, float)
         if nominal_nu.shape != (len(G), 6) or nominal_u.shape != (len(G) - 1, 4):
-            raise ValueError(f"velocities must be ({len(G)}, 6) and controls ({len(G) - 1}, 4) for {len(G)} configurations, "
-                             f"got {nominal_nu.shape} and {nominal_u.shape}")
+            raise ValueError(
+                f"velocities must be ({len(G)}, 6) and controls ({len(G) - 1}, 4) for {len(G)} configurations, "
+                f"got {nominal_nu.shape} and {nominal_u.shape}"
+            )
         nominal_v = np.einsum("kij,kj->ki", rotations, nominal_nu[:, 3:])  # world velocities
     rng = np.random.default_rng(seed)
     A, B, L = model.A, model.B, model.L
     sp, sv = model.initial_sigma
-    P0 = np.diag([sp ** 2] * 3 + [sv ** 2] * 3)
+    P0 = np.diag([sp**2] * 3 + [sv**2] * 3)
     force = np.asarray(model.force_sigma)
     collided = np.zeros(runs, bool)
     kept = np.zeros((runs, len(G), 3)) if keep_errors else None
@@ -407,7 +440,9 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
                 if helicopter:
                     commands = tracker.controls(g, nu, G[k - 1], nominal_nu[k - 1], nominal_u[k - 1], u)
                     g, nu = vehicle.step_batch(g, nu, commands, w)
-                    e = np.concatenate([g[:, :3, 3] - nominal[k], np.einsum("mij,mj->mi", g[:, :3, :3], nu[:, 3:]) - nominal_v[k]], -1)
+                    e = np.concatenate(
+                        [g[:, :3, 3] - nominal[k], np.einsum("mij,mj->mi", g[:, :3, :3], nu[:, 3:]) - nominal_v[k]], -1
+                    )
                 else:
                     e = e @ A.T + (u + w) @ B.T
                 estimate = estimate @ A.T + u @ B.T
@@ -419,7 +454,9 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
                 d_true = np.linalg.norm(true - b.position, axis=1)
                 heard = d_true <= b.range
                 z = true + rng.standard_normal((m, 3)) * b.sigma(d_true)[:, None]
-                weight = np.where(heard, 1.0 / np.maximum(b.sigma(np.linalg.norm(believed - b.position, axis=1)), 1e-12) ** 2, 0.0)
+                weight = np.where(
+                    heard, 1.0 / np.maximum(b.sigma(np.linalg.norm(believed - b.position, axis=1)), 1e-12) ** 2, 0.0
+                )
                 information += weight
                 weighted += weight[:, None] * (z - nominal[k])
             seen = information > 0
@@ -436,7 +473,7 @@ def monte_carlo(model, beacons, configurations, terrain, vertices, runs, seed=0,
             ground = heightmap_height(terrain, world[..., 0].ravel(), world[..., 1].ravel()).reshape(world.shape[:2])
             hit |= np.any(world[..., 2] < np.nan_to_num(ground, nan=-np.inf), axis=1)
             if keep_errors:
-                kept[start:start + m, k] = e[:, :3]
-        collided[start:start + m] = hit
+                kept[start : start + m, k] = e[:, :3]
+        collided[start : start + m] = hit
     count = int(collided.sum())
     return MonteCarlo(runs, count, count / runs, wilson_interval(count, runs), kept)

@@ -18,6 +18,21 @@ from dgmc_drake.vehicles.point_mass import PointMass, PointMass_
 from dgmc_drake.vehicles.rigid_body import RigidBody, RigidBody_
 from dgmc_drake.vehicles.snakeboard import Snakeboard, Snakeboard_
 
-__all__ = ["VehicleSystem", "SymbolicNotSupported", "LieGroupVehicle", "NonholonomicVehicle", "RigidBody", "Boat", "Helicopter", "PointMass", "Car",
-           "Snakeboard", "RigidBody_", "Boat_", "Helicopter_", "PointMass_",
-           "Car_", "Snakeboard_"]
+__all__ = [
+    "VehicleSystem",
+    "SymbolicNotSupported",
+    "LieGroupVehicle",
+    "NonholonomicVehicle",
+    "RigidBody",
+    "Boat",
+    "Helicopter",
+    "PointMass",
+    "Car",
+    "Snakeboard",
+    "RigidBody_",
+    "Boat_",
+    "Helicopter_",
+    "PointMass_",
+    "Car_",
+    "Snakeboard_",
+]

@@ -9,12 +9,10 @@ all use that one force model.
 from functools import cache
 
 import numpy as np
-
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
-
 
 SCALARS = (float, AutoDiffXd)
 """Scalar types of the Lie-group vehicles: the Newton solve is numeric (no symbolic), and AutoDiffXd
@@ -109,7 +107,11 @@ def LieGroupVehicle_(T):
 
         def initial_state(self, configuration=None, velocity=None):
             """The state vector for configuration g (default identity) and body velocity ν (default 0)."""
-            g = self.group.identity() if configuration is None else self.group.checked_element(configuration, "configuration")
+            g = (
+                self.group.identity()
+                if configuration is None
+                else self.group.checked_element(configuration, "configuration")
+            )
             nu = np.zeros(self.group.dim) if velocity is None else self.group.checked_algebra(velocity, "velocity")
             if g.ndim != 2 or nu.ndim != 1:
                 raise ValueError(f"one state at a time: configuration {g.shape}, velocity {nu.shape}")
@@ -136,8 +138,12 @@ def LieGroupVehicle_(T):
             state, g = self._element_of(state, "state")
             reference, g_ref = self._element_of(reference, "reference")
             relative = self.group.inverse(g_ref) @ g
-            return np.concatenate([_entries(self._chart(map, self.map).inv(relative)),
-                                   _entries(self.velocity(state) - self.velocity(reference))])
+            return np.concatenate(
+                [
+                    _entries(self._chart(map, self.map).inv(relative)),
+                    _entries(self.velocity(state) - self.velocity(reference)),
+                ]
+            )
 
         def step(self, state, control=None, external=None):
             """One step of the discrete dynamics outside a Diagram: the next state vector. The state's
@@ -160,6 +166,7 @@ def LieGroupVehicle_(T):
 
             def force(g, xi):
                 return tuple(a + b for a, b in zip(self.body_force(g, xi, control), external(g, xi)))
+
             return force
 
     return LieGroupVehicle
@@ -182,5 +189,10 @@ def force_arrays(g, xi, control, k, n, m):
     k-dimensional group of n×n matrices with m controls, at the broadcast of the arguments."""
     batch = np.broadcast_shapes(np.shape(g)[:-2], np.shape(xi)[:-1], np.shape(control)[:-1])
     dtype = np.result_type(np.asarray(g), np.asarray(xi), np.asarray(control), np.float64)
-    return (batch, dtype, np.zeros(batch + (k, n, n), dtype), np.zeros(batch + (k, k), dtype),
-            np.zeros(batch + (k, m), dtype))
+    return (
+        batch,
+        dtype,
+        np.zeros(batch + (k, n, n), dtype),
+        np.zeros(batch + (k, k), dtype),
+        np.zeros(batch + (k, m), dtype),
+    )

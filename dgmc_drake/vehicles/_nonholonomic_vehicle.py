@@ -51,8 +51,10 @@ def NonholonomicVehicle_(T):
         """The body-velocity coordinates the constraints leave free (in `retract`'s δ after δ_g)."""
         map = "exp"
         """The τ of the update's segments g_{k+1} = g_k exp(hξ_k): exponential arcs (3.39)."""
-        symbolic_reason = ("the explicit update branches on values (the exponential arc's small-turn case, float fast "
-                           "paths), so it has no symbolic form")
+        symbolic_reason = (
+            "the explicit update branches on values (the exponential arc's small-turn case, float fast "
+            "paths), so it has no symbolic form"
+        )
 
         def __init__(self, h, alpha, name, converter=None):
             self.alpha = check_fraction(alpha, "alpha")
@@ -86,8 +88,8 @@ def NonholonomicVehicle_(T):
             state, g = self._element_of(state, "state")
             delta, f = self._delta_argument(delta), len(self.free_velocity_names)
             moved = g @ self._chart(map, "exp")(delta[:3])
-            free = self.free_velocity(state) + delta[3: 3 + f]
-            r, u = self.shape(state) + delta[3 + f: 5 + f], self.shape_velocity(state) + delta[5 + f:]
+            free = self.free_velocity(state) + delta[3 : 3 + f]
+            r, u = self.shape(state) + delta[3 + f : 5 + f], self.shape_velocity(state) + delta[5 + f :]
             return self._pack(moved, _entries(self.constrained_velocity(r, u, free)), _entries(r), _entries(u))
 
         def local(self, state, reference, map=None):
@@ -97,10 +99,14 @@ def NonholonomicVehicle_(T):
             state, g = self._element_of(state, "state")
             reference, g_ref = self._element_of(reference, "reference")
             relative = self.group.inverse(g_ref) @ g
-            return np.concatenate([_entries(self._chart(map, "exp").inv(relative)),
-                                   self.free_velocity(state) - self.free_velocity(reference),
-                                   self.shape(state) - self.shape(reference),
-                                   self.shape_velocity(state) - self.shape_velocity(reference)])
+            return np.concatenate(
+                [
+                    _entries(self._chart(map, "exp").inv(relative)),
+                    self.free_velocity(state) - self.free_velocity(reference),
+                    self.shape(state) - self.shape(reference),
+                    self.shape_velocity(state) - self.shape_velocity(reference),
+                ]
+            )
 
         def _pack(self, g, xi, r, u):
             return np.concatenate([_entries(np.asarray(g).ravel()), xi, r, u])

@@ -21,8 +21,15 @@ from functools import cache
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
 from pydrake.common.value import AbstractValue
-from pydrake.geometry import (FramePoseVector_, GeometryFrame, GeometryInstance, MakePhongIllustrationProperties,
-                              ProximityProperties, Rgba, Shape)
+from pydrake.geometry import (
+    FramePoseVector_,
+    GeometryFrame,
+    GeometryInstance,
+    MakePhongIllustrationProperties,
+    ProximityProperties,
+    Rgba,
+    Shape,
+)
 from pydrake.math import RigidTransform, RigidTransform_, RotationMatrix_
 from pydrake.systems.framework import LeafSystem_
 
@@ -82,11 +89,19 @@ def VehicleSystem_(T):
             self.DeclareStateOutputPort("state", state_index)
             # Outputs depend on the discrete state only (no feedthrough), so controllers can close loops.
             state_only = {self.xd_ticket()}
-            self.DeclareAbstractOutputPort("pose", lambda: AbstractValue.Make(RigidTransform_[T]()), self._calc_pose,
-                                           prerequisites_of_calc=state_only)
+            self.DeclareAbstractOutputPort(
+                "pose",
+                lambda: AbstractValue.Make(RigidTransform_[T]()),
+                self._calc_pose,
+                prerequisites_of_calc=state_only,
+            )
             self.DeclareVectorOutputPort("velocity", k, self._calc_velocity, prerequisites_of_calc=state_only)
-            self.DeclareAbstractOutputPort("geometry_pose", lambda: AbstractValue.Make(FramePoseVector_[T]()),
-                                           self._calc_geometry_pose, prerequisites_of_calc=state_only)
+            self.DeclareAbstractOutputPort(
+                "geometry_pose",
+                lambda: AbstractValue.Make(FramePoseVector_[T]()),
+                self._calc_geometry_pose,
+                prerequisites_of_calc=state_only,
+            )
             self._source_id = None
             self._frame_id = None
             # TemplateSystem gives each class a ToSymbolic that fails with Drake's generic message; this
@@ -114,12 +129,17 @@ def VehicleSystem_(T):
 
             cls = type(self)
             module = sys.modules.get(cls.__module__)
-            for attribute, value in (vars(module).items() if module is not None else ()):
+            for attribute, value in vars(module).items() if module is not None else ():
                 params = value.get_param_set(cls) if isinstance(value, TemplateBase) else ()
                 if params:
-                    return (_rebuild_vehicle, (cls.__module__, attribute, min(params), self.parameters(), self.get_name()))
-            raise TypeError(f"{cls.__name__}: only a vehicle made from a module-level system template can be pickled "
-                            "(it is rebuilt from its parameters in the receiving process)")
+                    return (
+                        _rebuild_vehicle,
+                        (cls.__module__, attribute, min(params), self.parameters(), self.get_name()),
+                    )
+            raise TypeError(
+                f"{cls.__name__}: only a vehicle made from a module-level system template can be pickled "
+                "(it is rebuilt from its parameters in the receiving process)"
+            )
 
         # ------------------------------------------------------------------ state vectors
         @property
@@ -134,8 +154,8 @@ def VehicleSystem_(T):
 
         def velocity(self, state):
             """ξ from a state vector."""
-            start = self.group.n ** 2
-            return _entries(state[start: start + self.group.dim])
+            start = self.group.n**2
+            return _entries(state[start : start + self.group.dim])
 
         def _control(self, control):
             if control is None:
@@ -158,14 +178,18 @@ def VehicleSystem_(T):
             array = np.asarray(value) if not isinstance(value, np.ndarray) else value
             if array.dtype == object and _checks.is_symbolic(array):
                 kind = next(type(e).__name__ for e in array.flat if isinstance(e, _checks._SYMBOLIC_TYPES))
-                raise SymbolicNotSupported(f"{_class_name(type(self))}.step takes float or AutoDiffXd values, got symbolic "
-                                           f"{kind} entries in {name}; {self.symbolic_reason}")
+                raise SymbolicNotSupported(
+                    f"{_class_name(type(self))}.step takes float or AutoDiffXd values, got symbolic "
+                    f"{kind} entries in {name}; {self.symbolic_reason}"
+                )
 
         def _refuse_to_symbolic(self):
             """`ToSymbolic`, refused: the vehicles convert to float and AutoDiffXd only (`SymbolicNotSupported`)."""
-            raise SymbolicNotSupported(f"{_class_name(type(self))} ({self.get_name()!r}) converts to float and AutoDiffXd only "
-                                       f"(ToAutoDiffXd, Linearize), not to symbolic.Expression: {self.symbolic_reason}; "
-                                       "ToSymbolicMaybe() returns None")
+            raise SymbolicNotSupported(
+                f"{_class_name(type(self))} ({self.get_name()!r}) converts to float and AutoDiffXd only "
+                f"(ToAutoDiffXd, Linearize), not to symbolic.Expression: {self.symbolic_reason}; "
+                "ToSymbolicMaybe() returns None"
+            )
 
         # ------------------------------------------------------------------ local coordinates
         @property
@@ -225,7 +249,9 @@ def VehicleSystem_(T):
             """(state vector, its configuration checked as a group element) for `retract` and `local`."""
             state = self._state_argument(state, name)
             if state.ndim != 1:
-                raise ValueError(f"{name} must be one state vector of shape ({self.state_size},), got shape {state.shape}")
+                raise ValueError(
+                    f"{name} must be one state vector of shape ({self.state_size},), got shape {state.shape}"
+                )
             return state, self.group.checked_element(self.configuration(state), f"{name} configuration")
 
         def _next_state(self, state):
@@ -244,9 +270,11 @@ def VehicleSystem_(T):
             port = self.get_input_port(0)
             if not port.HasValue(context):
                 m = len(self.control_names)
-                raise RuntimeError(f"{self.get_name()}: input port 'control' ({m} entries: {', '.join(self.control_names)}) is "
-                                   "not connected; connect it (for zero control, a ConstantVectorSource of np.zeros("
-                                   f"{m})) or FixValue it: vehicle.GetInputPort('control').FixValue(context, np.zeros({m}))")
+                raise RuntimeError(
+                    f"{self.get_name()}: input port 'control' ({m} entries: {', '.join(self.control_names)}) is "
+                    "not connected; connect it (for zero control, a ConstantVectorSource of np.zeros("
+                    f"{m})) or FixValue it: vehicle.GetInputPort('control').FixValue(context, np.zeros({m}))"
+                )
             return port.Eval(context)
 
         def _update(self, context, discrete_state):
@@ -358,7 +386,7 @@ def _class_name(cls):
     from pydrake.common.cpp_template import TemplateBase
 
     module = sys.modules.get(cls.__module__)
-    for attribute, value in (vars(module).items() if module is not None else ()):
+    for attribute, value in vars(module).items() if module is not None else ():
         if isinstance(value, TemplateBase) and value.get_param_set(cls):
             return attribute.rstrip("_")
     return cls.__name__
@@ -380,9 +408,17 @@ def _geometry_pieces(shape):
     def is_pair(item):
         return isinstance(item, (list, tuple)) and len(item) == 2 and isinstance(item[1], Shape) and is_pose(item[0])
 
-    items = [shape] if isinstance(shape, Shape) or is_pair(shape) else list(shape) if isinstance(shape, (list, tuple)) else []
+    items = (
+        [shape]
+        if isinstance(shape, Shape) or is_pair(shape)
+        else list(shape)
+        if isinstance(shape, (list, tuple))
+        else []
+    )
     if not items:
-        raise TypeError(f"shape must be a Drake Shape, a (pose, Shape) pair or a non-empty sequence of them, got {shape!r}")
+        raise TypeError(
+            f"shape must be a Drake Shape, a (pose, Shape) pair or a non-empty sequence of them, got {shape!r}"
+        )
     pieces = []
     for i, item in enumerate(items):
         if isinstance(item, Shape):
@@ -393,7 +429,9 @@ def _geometry_pieces(shape):
         pose, piece = item
         if not isinstance(pose, RigidTransform):
             name = f"shape[{i}] pose"
-            pose = RigidTransform(np.asarray(SE3.checked_element(_checks.moderate(_checks.as_array(pose, name), name), name), float))
+            pose = RigidTransform(
+                np.asarray(SE3.checked_element(_checks.moderate(_checks.as_array(pose, name), name), name), float)
+            )
         pieces.append((pose, piece))
     return pieces
 

@@ -6,8 +6,8 @@ axis), R the damping and f_wind the body-frame image of a constant world-frame w
 """
 
 import numpy as np
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Box
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from dgmc_drake.lie import SE2
 from dgmc_drake.mechanics import check_inertia, check_positive
@@ -32,11 +32,21 @@ def Boat_(T):
         group = SE2
         control_names = ("thrust_left", "thrust_right")
 
-        def _construct(self, mass_matrix=np.diag([3.0, 1.0, 5.0]), damping=np.diag([1.0, 0.5, 10.0]),
-                       thruster_offset=0.5, wind=(0.0, 0.0), h=0.05, map="cay", converter=None):
+        def _construct(
+            self,
+            mass_matrix=np.diag([3.0, 1.0, 5.0]),
+            damping=np.diag([1.0, 0.5, 10.0]),
+            thruster_offset=0.5,
+            wind=(0.0, 0.0),
+            h=0.05,
+            map="cay",
+            converter=None,
+        ):
             zero = np.asarray(damping, dtype=float)
             # All zeros means no damping (the setting of Prop. 3, whose forces may not depend on ξ).
-            self.damping = zero.copy() if zero.shape == (3, 3) and not zero.any() else check_inertia(damping, 3, "damping")
+            self.damping = (
+                zero.copy() if zero.shape == (3, 3) and not zero.any() else check_inertia(damping, 3, "damping")
+            )
             self.thruster_offset = check_positive(thruster_offset, "thruster_offset")
             self.set_wind(wind)
             c = self.thruster_offset
@@ -44,7 +54,16 @@ def Boat_(T):
             LieGroupVehicle_(T).__init__(self, mass_matrix, h, map, "boat", converter)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.integrator.inertia, other.damping, other.thruster_offset, other.wind, other.h, other.map, converter=converter)
+            Impl._construct(
+                self,
+                other.integrator.inertia,
+                other.damping,
+                other.thruster_offset,
+                other.wind,
+                other.h,
+                other.map,
+                converter=converter,
+            )
 
         @property
         def force_depends_on_velocity(self):
@@ -87,8 +106,14 @@ def Boat_(T):
         wind_description = "a world-frame force (F_x, F_y), N"
 
         def parameters(self):
-            return {"mass_matrix": self.integrator.inertia, "damping": self.damping, "thruster_offset": self.thruster_offset,
-                    "wind": self.wind, "h": self.h, "map": self.map}
+            return {
+                "mass_matrix": self.integrator.inertia,
+                "damping": self.damping,
+                "thruster_offset": self.thruster_offset,
+                "wind": self.wind,
+                "h": self.h,
+                "map": self.map,
+            }
 
         def default_shape(self):
             return Box(1.2, 0.5, 0.2)

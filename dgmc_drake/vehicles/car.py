@@ -47,8 +47,17 @@ def Car_(T):
         control_names = ("wheel_torque", "steering_rate")
         shape_names = ("wheel_angle", "steering")
 
-        def _construct(self, mass=1.0, wheel_inertia=0.05, rotational_inertia=0.3, wheel_radius=0.1, axle_distance=0.5,
-                       h=0.05, alpha=0.5, converter=None):
+        def _construct(
+            self,
+            mass=1.0,
+            wheel_inertia=0.05,
+            rotational_inertia=0.3,
+            wheel_radius=0.1,
+            axle_distance=0.5,
+            h=0.05,
+            alpha=0.5,
+            converter=None,
+        ):
             self.mass = check_positive(mass, "mass")
             self.wheel_inertia = check_positive(wheel_inertia, "wheel_inertia")
             self.rotational_inertia = check_positive(rotational_inertia, "rotational_inertia")
@@ -63,8 +72,17 @@ def Car_(T):
             self._rhs_constants = (rho, rho / l, self._base, self._coupling)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.mass, other.wheel_inertia, other.rotational_inertia, other.wheel_radius,
-                            other.axle_distance, other.h, other.alpha, converter=converter)
+            Impl._construct(
+                self,
+                other.mass,
+                other.wheel_inertia,
+                other.rotational_inertia,
+                other.wheel_radius,
+                other.axle_distance,
+                other.h,
+                other.alpha,
+                converter=converter,
+            )
 
         def body_velocity(self, shape, shape_velocity):
             """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
@@ -85,9 +103,14 @@ def Car_(T):
             """One explicit step of the car integrator (module docstring)."""
             state = self._state_argument(state)
             torque, steering_rate = self._control(control)
-            g, r, u = SE2.checked_element(self.configuration(state), "configuration"), self.shape(state), self.shape_velocity(state)
-            c, s, x, y, psi, sigma, psi_dot = self.advance(g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0],
-                                                          torque, steering_rate)
+            g, r, u = (
+                SE2.checked_element(self.configuration(state), "configuration"),
+                self.shape(state),
+                self.shape_velocity(state),
+            )
+            c, s, x, y, psi, sigma, psi_dot = self.advance(
+                g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], torque, steering_rate
+            )
             g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
             r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
             return self._next_state(self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next))
@@ -98,8 +121,12 @@ def Car_(T):
             h, a, h_rho, h_rho_l, h_leave, h_arrive, base, coupling = self._constants
             sigma_next = sigma + h * steering_rate
             sigma_mid = sigma + a * h * steering_rate
-            wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h_leave * torque) / (base + coupling * sigma * sigma_mid)
-            c, s, x, y = advance_pose(c, s, x, y, h_rho_l * sigma_mid * wheel_rate, h_rho * wheel_rate, scalar_math(wheel_rate))
+            wheel_rate = ((base + coupling * sigma * sigma) * psi_dot + h_leave * torque) / (
+                base + coupling * sigma * sigma_mid
+            )
+            c, s, x, y = advance_pose(
+                c, s, x, y, h_rho_l * sigma_mid * wheel_rate, h_rho * wheel_rate, scalar_math(wheel_rate)
+            )
             momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
             return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
 
@@ -118,8 +145,15 @@ def Car_(T):
             return _CarModel(self)
 
         def parameters(self):
-            return {"mass": self.mass, "wheel_inertia": self.wheel_inertia, "rotational_inertia": self.rotational_inertia,
-                    "wheel_radius": self.wheel_radius, "axle_distance": self.axle_distance, "h": self.h, "alpha": self.alpha}
+            return {
+                "mass": self.mass,
+                "wheel_inertia": self.wheel_inertia,
+                "rotational_inertia": self.rotational_inertia,
+                "wheel_radius": self.wheel_radius,
+                "axle_distance": self.axle_distance,
+                "h": self.h,
+                "alpha": self.alpha,
+            }
 
         def default_shape(self):
             return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)

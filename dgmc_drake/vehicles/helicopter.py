@@ -21,8 +21,8 @@ Controls are per unit mass (accelerations, m/s²), as in the trim numbers of Sec
 from dataclasses import dataclass
 
 import numpy as np
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Box
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from dgmc_drake.lie import SE3, _checks
 from dgmc_drake.lie.so3 import skew
@@ -54,8 +54,18 @@ def Helicopter_(T):
         control_names = ("collective", "yaw", "blade_pitch", "blade_roll")
         control_parameter_names = ("blade_pitch", "blade_roll")
 
-        def _construct(self, mass=1.0, inertia=np.diag([0.1, 0.15, 0.08]), rotor_height=0.2, tail_arm=0.6,
-                       gravity=GRAVITY, h=0.02, map="cay", wind=(0.0, 0.0, 0.0), converter=None):
+        def _construct(
+            self,
+            mass=1.0,
+            inertia=np.diag([0.1, 0.15, 0.08]),
+            rotor_height=0.2,
+            tail_arm=0.6,
+            gravity=GRAVITY,
+            h=0.02,
+            map="cay",
+            wind=(0.0, 0.0, 0.0),
+            converter=None,
+        ):
             self.mass = check_positive(mass, "mass")
             self.rotational_inertia = check_inertia(inertia, 3, "inertia")
             self.rotor_height = check_positive(rotor_height, "rotor_height")
@@ -68,8 +78,18 @@ def Helicopter_(T):
             LieGroupVehicle_(T).__init__(self, full, h, map, "helicopter", converter)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.mass, other.rotational_inertia, other.rotor_height, other.tail_arm, other.gravity, other.h, other.map,
-                            other.wind, converter=converter)
+            Impl._construct(
+                self,
+                other.mass,
+                other.rotational_inertia,
+                other.rotor_height,
+                other.tail_arm,
+                other.gravity,
+                other.h,
+                other.map,
+                other.wind,
+                converter=converter,
+            )
 
         def control_covectors(self, blade_pitch, blade_roll):
             """(f¹(φ), f²) as the columns of a (..., 6, 2) matrix (leading axes: those of the blade angles)."""
@@ -100,7 +120,9 @@ def Helicopter_(T):
             weight = self.mass * (np.array([0.0, 0.0, -self.gravity]) + self.wind)
             F = np.zeros(batch + (6,), dtype)
             F[...] = np.einsum("...ij,...j->...i", B, u)
-            F[..., 3:] += np.einsum("...ai,a->...i", g[..., :3, :3], weight)  # (Rᵀa)_i = Σ_a R_ai a_a, a = m((0, 0, −g) + w)
+            F[..., 3:] += np.einsum(
+                "...ai,a->...i", g[..., :3, :3], weight
+            )  # (Rᵀa)_i = Σ_a R_ai a_a, a = m((0, 0, −g) + w)
             for i in range(3):
                 dF_dg[..., 3 + i, :3, i] = weight
             dF_dc[..., :2] = B
@@ -132,7 +154,9 @@ def Helicopter_(T):
             from dgmc_drake.mechanics.lie_group import step_batch
 
             controls = _checks.vector(controls, "controls", len(self.control_names))
-            wind = None if world_force is None else self.world_force_model(_checks.vector(world_force, "world_force", 3))
+            wind = (
+                None if world_force is None else self.world_force_model(_checks.vector(world_force, "world_force", 3))
+            )
             force = self.force_model(controls, wind)
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
@@ -140,8 +164,16 @@ def Helicopter_(T):
         wind_description = "a world-frame force per unit mass (w_x, w_y, w_z), m/s²"
 
         def parameters(self):
-            return {"mass": self.mass, "inertia": self.rotational_inertia, "rotor_height": self.rotor_height,
-                    "tail_arm": self.tail_arm, "gravity": self.gravity, "h": self.h, "map": self.map, "wind": self.wind}
+            return {
+                "mass": self.mass,
+                "inertia": self.rotational_inertia,
+                "rotor_height": self.rotor_height,
+                "tail_arm": self.tail_arm,
+                "gravity": self.gravity,
+                "h": self.h,
+                "map": self.map,
+                "wind": self.wind,
+            }
 
         def default_shape(self):
             return Box(0.8, 0.25, 0.3)
@@ -249,15 +281,31 @@ def helicopter_trim(helicopter, v, omega_z, model="thesis"):
     g = helicopter.gravity
     if model == "thesis":
         if abs(v[1] * omega_z) >= g:
-            raise ValueError(f"infeasible trim: |v_y omega_z| = {abs(v[1] * omega_z):.6g} >= g = {g} (v={v.tolist()}, omega_z={omega_z})")
+            raise ValueError(
+                f"infeasible trim: |v_y omega_z| = {abs(v[1] * omega_z):.6g} >= g = {g} "
+                f"(v={v.tolist()}, omega_z={omega_z})"
+            )
         pitch = -np.arcsin(v[1] * omega_z / g)
         if abs(v[0] * omega_z) >= g * np.cos(pitch):
-            raise ValueError(f"infeasible trim: |v_x omega_z| = {abs(v[0] * omega_z):.6g} >= g cos(pitch) = "
-                             f"{g * np.cos(pitch):.6g} (v={v.tolist()}, omega_z={omega_z})")
+            raise ValueError(
+                f"infeasible trim: |v_x omega_z| = {abs(v[0] * omega_z):.6g} >= g cos(pitch) = "
+                f"{g * np.cos(pitch):.6g} (v={v.tolist()}, omega_z={omega_z})"
+            )
         roll = -np.arcsin(v[0] * omega_z / (g * np.cos(pitch)))
         xi = np.array([0.0, 0.0, omega_z, *v])
-        return HelicopterTrim(v, omega_z, model, float(pitch), float(roll), float(g * np.cos(pitch) * np.cos(roll)),
-                              0.0, 0.0, 0.0, xi, xi.copy())
+        return HelicopterTrim(
+            v,
+            omega_z,
+            model,
+            float(pitch),
+            float(roll),
+            float(g * np.cos(pitch) * np.cos(roll)),
+            0.0,
+            0.0,
+            0.0,
+            xi,
+            xi.copy(),
+        )
     return _exact_trim(helicopter, v, omega_z, model)
 
 
@@ -291,8 +339,10 @@ def _exact_trim(helicopter, v, omega_z, model):
     x, info, flag, message = fsolve(residual, guess, xtol=1e-14, full_output=True)
     error = np.abs(residual(x)).max()
     if flag != 1 and error > 1e-10 * scale or error > 1e-8 * scale or abs(x[4]) >= np.pi / 2 or abs(x[5]) >= np.pi / 2:
-        raise ValueError(f"no {model} trim for v={v.tolist()}, omega_z={omega_z}: the invariance conditions have no "
-                         f"solution near the coordinated turn (residual {error:.3g}; {message.strip()})")
+        raise ValueError(
+            f"no {model} trim for v={v.tolist()}, omega_z={omega_z}: the invariance conditions have no "
+            f"solution near the coordinated turn (residual {error:.3g}; {message.strip()})"
+        )
     pitch, roll = (float(np.arctan2(np.sin(a), np.cos(a))) for a in x[:2])
     xi = velocity(pitch, roll)
     controls = x[2:]
@@ -302,8 +352,19 @@ def _exact_trim(helicopter, v, omega_z, model):
         g0 = configuration(pitch, roll)
         force = helicopter.body_force(g0 @ tau(h / 2 * xi), xi, controls)[0]
         node = np.linalg.solve(I, tau.d_inv(h * xi).T @ (I @ xi) - h / 2 * force)
-    return HelicopterTrim(v, omega_z, model, pitch, roll, float(controls[0]), float(controls[1]), float(controls[2]),
-                          float(controls[3]), xi, node)
+    return HelicopterTrim(
+        v,
+        omega_z,
+        model,
+        pitch,
+        roll,
+        float(controls[0]),
+        float(controls[1]),
+        float(controls[2]),
+        float(controls[3]),
+        xi,
+        node,
+    )
 
 
 def _trim_configuration(pitch, roll):

@@ -90,7 +90,9 @@ class HelicopterTracker:
         body = np.stack([u[:, 0] * sp * cr, -u[:, 0] * sr - u[:, 1], u[:, 0] * cp * cr], -1)
         return np.einsum("mij,mj->mi", np.asarray(configurations, float)[:, :3, :3], body)
 
-    def controls(self, configurations, velocities, nominal_configurations, nominal_velocities, nominal_controls, correction):
+    def controls(
+        self, configurations, velocities, nominal_configurations, nominal_velocities, nominal_controls, correction
+    ):
         """The controls (m, 4) at states (configurations (m, 4, 4), node velocities (m, 6)) tracking the
         nominal ones (broadcast against m) with nominal controls and a world acceleration correction
         Δa (m, 3) (module docstring)."""
@@ -104,7 +106,10 @@ class HelicopterTracker:
         u_nom = np.broadcast_to(np.asarray(nominal_controls, float), (m, 4))
         f_nom = self.nominal_force(G_nom, u_nom)
         f = f_nom + np.asarray(correction, float)
-        R_d = _align(f_nom / np.linalg.norm(f_nom, axis=-1, keepdims=True), f / np.linalg.norm(f, axis=-1, keepdims=True)) @ R_nom
+        R_d = (
+            _align(f_nom / np.linalg.norm(f_nom, axis=-1, keepdims=True), f / np.linalg.norm(f, axis=-1, keepdims=True))
+            @ R_nom
+        )
         thrust = heli.mass * np.sum(f * R[:, :, 2], -1)
         RdT_R = np.swapaxes(R_d, -1, -2) @ R
         e_R = unskew(RdT_R)  # vee of the skew part, ½ vee(R_dᵀR − RᵀR_d)

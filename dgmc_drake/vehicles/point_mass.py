@@ -8,8 +8,8 @@ departure from the variational update.
 """
 
 import numpy as np
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Sphere
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from dgmc_drake.lie import Translations
 from dgmc_drake.mechanics import check_positive

@@ -47,11 +47,18 @@ class Quadruped:
             raise ValueError(f"reach_margin must lie in [0, {min(self.thigh, self.shank):g}), got {reach_margin!r}")
         self.r_min = abs(self.thigh - self.shank) + self.reach_margin
         self.r_max = self.thigh + self.shank - self.reach_margin
-        self.hip_offsets = np.array([[hip_x, hip_y, 0.0], [hip_x, -hip_y, 0.0], [-hip_x, hip_y, 0.0], [-hip_x, -hip_y, 0.0]])
+        self.hip_offsets = np.array(
+            [[hip_x, hip_y, 0.0], [hip_x, -hip_y, 0.0], [-hip_x, hip_y, 0.0], [-hip_x, -hip_y, 0.0]]
+        )
 
     def parameters(self):
-        return {"hip_x": self.hip_x, "hip_y": self.hip_y, "thigh": self.thigh, "shank": self.shank,
-                "reach_margin": self.reach_margin}
+        return {
+            "hip_x": self.hip_x,
+            "hip_y": self.hip_y,
+            "thigh": self.thigh,
+            "shank": self.shank,
+            "reach_margin": self.reach_margin,
+        }
 
     def hips(self, body):
         """(4, 3) hip positions in the world for a body pose (x, y, z, ψ); any scalar type."""
@@ -64,7 +71,14 @@ class Quadruped:
         """(4, 3) feet below the hips, spread outwards by a quarter of hip_y (z at the body's height minus
         ``height``, default 0.8 r_max)."""
         x, y, z, psi = body
-        spread = np.array([[0.0, 0.25 * self.hip_y, 0], [0.0, -0.25 * self.hip_y, 0], [0.0, 0.25 * self.hip_y, 0], [0.0, -0.25 * self.hip_y, 0]])
+        spread = np.array(
+            [
+                [0.0, 0.25 * self.hip_y, 0],
+                [0.0, -0.25 * self.hip_y, 0],
+                [0.0, 0.25 * self.hip_y, 0],
+                [0.0, -0.25 * self.hip_y, 0],
+            ]
+        )
         c, s = np.cos(psi), np.sin(psi)
         R = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
         feet = self.hips(body) + spread @ R.T
@@ -80,10 +94,13 @@ class Quadruped:
         d = np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]]) @ (np.asarray(foot, float) - hip)  # body frame
         r = float(np.linalg.norm(d))
         if not (self.r_min - tolerance <= r <= self.r_max + tolerance) or d[2] > -self.r_min + tolerance:
-            raise ValueError(f"{LEGS[leg]} foot at distance {r:.4g} m from its hip (reach [{self.r_min:.4g}, {self.r_max:.4g}] m, below the hip)")
+            raise ValueError(
+                f"{LEGS[leg]} foot at distance {r:.4g} m from its hip "
+                f"(reach [{self.r_min:.4g}, {self.r_max:.4g}] m, below the hip)"
+            )
         abduction = np.arctan2(d[1], -d[2])
         down = np.hypot(d[1], d[2])  # in the leg plane: forward d[0], downward `down`
-        cos_knee = (r ** 2 - self.thigh ** 2 - self.shank ** 2) / (2 * self.thigh * self.shank)
+        cos_knee = (r**2 - self.thigh**2 - self.shank**2) / (2 * self.thigh * self.shank)
         knee = np.arccos(np.clip(cos_knee, -1.0, 1.0))
         flexion = np.arctan2(d[0], down) + np.arctan2(self.shank * np.sin(knee), self.thigh + self.shank * np.cos(knee))
         return float(abduction), float(flexion), float(knee)

@@ -4,8 +4,8 @@ Continuous model (2.3): 𝕀ω̇ = (𝕀ω) × ω + u, Ṙ = R ω̂, with u ∈ 
 """
 
 import numpy as np
-from pydrake.systems.scalar_conversion import TemplateSystem
 from pydrake.geometry import Ellipsoid
+from pydrake.systems.scalar_conversion import TemplateSystem
 
 from dgmc_drake.lie import SO3
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms

@@ -55,20 +55,31 @@ def Snakeboard_(T):
         shape_names = ("rotor_angle", "steering_angle")
         free_velocity_names = ("speed",)
 
-        def _construct(self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5,
-                       converter=None):
+        def _construct(
+            self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5, converter=None
+        ):
             self.mass = check_positive(mass, "mass")
             self.half_length = check_positive(half_length, "half_length")
             self.rotor_inertia = check_positive(rotor_inertia, "rotor_inertia")
             self.steering_inertia = check_positive(steering_inertia, "steering_inertia")
             if self.rotor_inertia >= self.mass * self.half_length**2:
-                raise ValueError(f"rotor_inertia must be below mass·half_length² = {self.mass * self.half_length**2:g}, "
-                                 f"got {self.rotor_inertia:g}")
+                raise ValueError(
+                    f"rotor_inertia must be below mass·half_length² = {self.mass * self.half_length**2:g}, "
+                    f"got {self.rotor_inertia:g}"
+                )
             NonholonomicVehicle_(T).__init__(self, h, alpha, "snakeboard", converter)
 
         def _construct_copy(self, other, converter=None):
-            Impl._construct(self, other.mass, other.half_length, other.rotor_inertia, other.steering_inertia, other.h,
-                            other.alpha, converter=converter)
+            Impl._construct(
+                self,
+                other.mass,
+                other.half_length,
+                other.rotor_inertia,
+                other.steering_inertia,
+                other.h,
+                other.alpha,
+                converter=converter,
+            )
 
         # ------------------------------------------------------------------ model pieces
         def direction(self, steering):
@@ -93,8 +104,10 @@ def Snakeboard_(T):
             e0, e1 = trig.sin(2 * projection_steering), -2 * l * trig.cos(projection_steering) ** 2
             a11, a12, a21, a22 = I * e0, m * l * t * e0 - m * e1, I, I * t / l
             determinant = a11 * a22 - a12 * a21
-            return ((momentum * a22 - a12 * rotor_momentum) / determinant,
-                    (a11 * rotor_momentum - a21 * momentum) / determinant)
+            return (
+                (momentum * a22 - a12 * rotor_momentum) / determinant,
+                (a11 * rotor_momentum - a21 * momentum) / determinant,
+            )
 
         def free_velocity(self, state):
             """(c,): the speed along the allowed direction, ξ = c (tan φ/l, −1, 0), so c = −v_x."""
@@ -123,17 +136,25 @@ def Snakeboard_(T):
         def speed(self, momentum, steering, rotor_rate):
             """c (ξ = c (tan φ/l, −1, 0)) from μ₁ = I sin 2φ ψ̇ + 2ml c."""
             return (momentum - self.rotor_inertia * scalar_math(steering).sin(2 * steering) * rotor_rate) / (
-                2 * self.mass * self.half_length)
+                2 * self.mass * self.half_length
+            )
 
         def step(self, state, control=None):
             """One step of the snakeboard integrator (module docstring)."""
             state = self._state_argument(state)
             f_psi, f_phi = self._control(control)
-            g, r, u = SE2.checked_element(self.configuration(state), "configuration"), self.shape(state), self.shape_velocity(state)
+            g, r, u = (
+                SE2.checked_element(self.configuration(state), "configuration"),
+                self.shape(state),
+                self.shape_velocity(state),
+            )
             c_, s_, x, y, psi, phi, psi_dot, phi_dot, c = self.advance(
-                g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1], f_psi, f_phi)
+                g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1], f_psi, f_phi
+            )
             g_next = np.array([[c_, -s_, x], [s_, c_, y], [0.0, 0.0, 1.0]])
-            return self._next_state(self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot])))
+            return self._next_state(
+                self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot]))
+            )
 
         def advance(self, cos_theta, sin_theta, x, y, psi, phi, psi_dot, phi_dot, c, f_psi, f_phi):
             """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, φ), node velocities (ψ̇, φ̇, c) at node k
@@ -151,13 +172,26 @@ def Snakeboard_(T):
             rotor_rate, c = self._solve(momentum, rotor_momentum + h * (1 - a) * f_psi, phi_mid, phi)
             t_mid = trig.tan(phi_mid)
             # h ξ_k = h c (tan φ_{k+α}/l, −1, 0).
-            cos_theta, sin_theta, x, y = advance_pose(cos_theta, sin_theta, x, y, h * c * t_mid / l, -h * c, scalar_math(c))
+            cos_theta, sin_theta, x, y = advance_pose(
+                cos_theta, sin_theta, x, y, h * c * t_mid / l, -h * c, scalar_math(c)
+            )
             # Momenta arriving at node k+1, and the node velocities they mean there.
-            momentum = (I * rotor_rate + m * l * c * t_mid) * trig.sin(2 * phi_next) + m * c * 2 * l * trig.cos(phi_next) ** 2
+            momentum = (I * rotor_rate + m * l * c * t_mid) * trig.sin(2 * phi_next) + m * c * 2 * l * trig.cos(
+                phi_next
+            ) ** 2
             rotor_momentum = I * (rotor_rate + c * t_mid / l) + h * a * f_psi
             rotor_rate_next, c_next = self._solve(momentum, rotor_momentum, phi_next, phi_next)
-            return (cos_theta, sin_theta, x, y, psi + h * rotor_rate, phi_next, rotor_rate_next,
-                    steering_rate + h * a * f_phi / (2 * J), c_next)
+            return (
+                cos_theta,
+                sin_theta,
+                x,
+                y,
+                psi + h * rotor_rate,
+                phi_next,
+                rotor_rate_next,
+                steering_rate + h * a * f_phi / (2 * J),
+                c_next,
+            )
 
         def continuous_dynamics(self, y, control):
             """ẏ (a tuple) for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
@@ -177,9 +211,19 @@ def Snakeboard_(T):
             sin2, tan = trig.sin(2 * phi), trig.tan(phi)
             c = (mu - I * sin2 * psi_dot) / (2 * m * l)
             mu_dot = 2 * I * trig.cos(phi) ** 2 * psi_dot * phi_dot - mu * tan * phi_dot
-            psi_ddot = ((I / (2 * m * l**2)) * sin2 * psi_dot * phi_dot - phi_dot * mu / (2 * m * l**2)
-                        + f_psi / I) / (1 - I / (m * l**2) * trig.sin(phi) ** 2)
-            return (-c * trig.cos(theta), -c * trig.sin(theta), c * tan / l, psi_dot, phi_dot, mu_dot, psi_ddot, f_phi / (2 * J))
+            psi_ddot = ((I / (2 * m * l**2)) * sin2 * psi_dot * phi_dot - phi_dot * mu / (2 * m * l**2) + f_psi / I) / (
+                1 - I / (m * l**2) * trig.sin(phi) ** 2
+            )
+            return (
+                -c * trig.cos(theta),
+                -c * trig.sin(theta),
+                c * tan / l,
+                psi_dot,
+                phi_dot,
+                mu_dot,
+                psi_ddot,
+                f_phi / (2 * J),
+            )
 
         def model(self):
             """The snakeboard as a `NonholonomicModel` (z = (u_ψ, u_φ, ξ), 𝕄 as above, 𝔰 = span e₁(r),
@@ -187,8 +231,14 @@ def Snakeboard_(T):
             return _SnakeboardModel(self)
 
         def parameters(self):
-            return {"mass": self.mass, "half_length": self.half_length, "rotor_inertia": self.rotor_inertia,
-                    "steering_inertia": self.steering_inertia, "h": self.h, "alpha": self.alpha}
+            return {
+                "mass": self.mass,
+                "half_length": self.half_length,
+                "rotor_inertia": self.rotor_inertia,
+                "steering_inertia": self.steering_inertia,
+                "h": self.h,
+                "alpha": self.alpha,
+            }
 
         def default_shape(self):
             return Box(2 * self.half_length, 0.3 * self.half_length, 0.05)
@@ -208,7 +258,9 @@ class _SnakeboardModel(NonholonomicModel):
     def __init__(self, board):
         self.board = board
         m, l, I, J = board.mass, board.half_length, board.rotor_inertia, board.steering_inertia
-        self._M = np.array([[I, 0, I, 0, 0], [0, 2 * J, 0, 0, 0], [I, 0, m * l**2, 0, 0], [0, 0, 0, m, 0], [0, 0, 0, 0, m]])
+        self._M = np.array(
+            [[I, 0, I, 0, 0], [0, 2 * J, 0, 0, 0], [I, 0, m * l**2, 0, 0], [0, 0, 0, m, 0], [0, 0, 0, 0, m]]
+        )
 
     def mass_matrix(self, r):
         return self._M
@@ -217,7 +269,9 @@ class _SnakeboardModel(NonholonomicModel):
         m, l, I = self.board.mass, self.board.half_length, self.board.rotor_inertia
         phi = r[1]
         zero = 0.0 * phi
-        return np.array([[I / (m * l**2) * np.sin(phi) ** 2, zero], [-I / (2 * m * l) * np.sin(2 * phi), zero], [zero, zero]])
+        return np.array(
+            [[I / (m * l**2) * np.sin(phi) ** 2, zero], [-I / (2 * m * l) * np.sin(2 * phi), zero], [zero, zero]]
+        )
 
     def symmetry_basis(self, r):
         phi, l = r[1], self.board.half_length

@@ -52,8 +52,10 @@ def plots_dir(create=True):
         try:
             folder.mkdir(parents=True, exist_ok=True)
         except OSError as error:
-            raise ValueError(f"{PLOTS_ENV}={str(folder)[:80]!r}: cannot create that folder "
-                             f"({error.strerror or type(error).__name__})") from None
+            raise ValueError(
+                f"{PLOTS_ENV}={str(folder)[:80]!r}: cannot create that folder "
+                f"({error.strerror or type(error).__name__})"
+            ) from None
     return folder
 
 
@@ -112,8 +114,11 @@ class Controls:
             values = self.values()  # before the first call: what changes during it is an event afterwards
             clicks = {name: self.meshcat.GetButtonClicks(name) for name in self.buttons}
             if not self.short:
-                print(f"  Meshcat: {self.meshcat.web_url()}: move the sliders, click the buttons; "
-                      f"click '{self.stop}' (or press Ctrl-C) to go on.", flush=True)
+                print(
+                    f"  Meshcat: {self.meshcat.web_url()}: move the sliders, click the buttons; "
+                    f"click '{self.stop}' (or press Ctrl-C) to go on.",
+                    flush=True,
+                )
             update(values, {START})
             calls += 1
             if self.short:
@@ -122,8 +127,10 @@ class Controls:
                     if events:  # as in a person's session: no change, no call
                         update(self.values(), events)
                         calls += 1
-                print(f"  short run: the interactive loop ran {calls} times (the start, then {len(script)} scripted "
-                      f"{'step' if len(script) == 1 else 'steps'})")
+                print(
+                    f"  short run: the interactive loop ran {calls} times (the start, then {len(script)} scripted "
+                    f"{'step' if len(script) == 1 else 'steps'})"
+                )
                 return calls
             while self.meshcat.GetButtonClicks(self.stop) == 0:
                 time.sleep(poll_s)

@@ -44,8 +44,9 @@ def meshcat_host():
         if str(error).startswith(HOST_VARIABLE):
             raise
     if not (len(value) <= 253 and _HOSTNAME.fullmatch(value)):
-        raise ValueError(f"{HOST_VARIABLE}: must be localhost, an IP address, a host name or * (all interfaces), "
-                         f"got {value[:80]!r}")
+        raise ValueError(
+            f"{HOST_VARIABLE}: must be localhost, an IP address, a host name or * (all interfaces), got {value[:80]!r}"
+        )
     return _bindable(value)
 
 
@@ -65,8 +66,9 @@ def _bindable(host):
         with socket.socket(family, socket.SOCK_STREAM) as probe:
             probe.bind((address[0], 0))
     except OSError as error:
-        raise ValueError(f"{HOST_VARIABLE}: this machine cannot listen on {host!r} "
-                         f"({error.strerror or type(error).__name__})") from None
+        raise ValueError(
+            f"{HOST_VARIABLE}: this machine cannot listen on {host!r} ({error.strerror or type(error).__name__})"
+        ) from None
     return host
 
 
@@ -83,8 +85,10 @@ def start_meshcat():
         raise ValueError(f"{HOST_VARIABLE}: Meshcat cannot listen on {host!r} ({error})") from None
     if not _loopback(host):
         where = "all interfaces" if host in _WILDCARDS else host
-        print(f"Meshcat listens on {where} ({HOST_VARIABLE}={host}): other machines can open port {meshcat.port()}",
-              file=sys.stderr)
+        print(
+            f"Meshcat listens on {where} ({HOST_VARIABLE}={host}): other machines can open port {meshcat.port()}",
+            file=sys.stderr,
+        )
     return meshcat
 
 
@@ -103,8 +107,7 @@ def poses(configurations):
     g = np.asarray(configurations, dtype=float)
     if g.shape[-2:] == (3, 3) and np.allclose(g[:, 2, :], [0, 0, 1]):
         transforms = to_rigid_transform(g)
-        return (np.array([X.translation() for X in transforms]),
-                np.array([X.rotation().matrix() for X in transforms]))
+        return (np.array([X.translation() for X in transforms]), np.array([X.rotation().matrix() for X in transforms]))
     if g.shape[-2:] == (4, 4):
         return g[:, :3, 3].copy(), g[:, :3, :3].copy()
     if g.shape[-2:] == (3, 3):

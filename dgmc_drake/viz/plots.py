@@ -24,8 +24,13 @@ import numpy as np
 
 from dgmc_drake.results import write_bytes_atomic
 
-_VELOCITY_NAMES = {"SO3": ("ω_x", "ω_y", "ω_z"), "SE2": ("ω", "v_x", "v_y"),
-                   "SE3": ("ω_x", "ω_y", "ω_z", "v_x", "v_y", "v_z"), "R2": ("v_x", "v_y"), "R3": ("v_x", "v_y", "v_z")}
+_VELOCITY_NAMES = {
+    "SO3": ("ω_x", "ω_y", "ω_z"),
+    "SE2": ("ω", "v_x", "v_y"),
+    "SE3": ("ω_x", "ω_y", "ω_z", "v_x", "v_y", "v_z"),
+    "R2": ("v_x", "v_y"),
+    "R3": ("v_x", "v_y", "v_z"),
+}
 _SHAPES = {"SO3": (3, 3), "SE2": (3, 3), "SE3": (4, 4), "R2": (3, 3), "R3": (4, 4)}
 
 
@@ -49,7 +54,9 @@ def _series(source, vehicle):
             parameter_names = list(vehicle.control_parameter_names)
     else:
         if vehicle is None:
-            raise ValueError("plot_trajectory: a DiscreteTrajectory needs its vehicle (vehicle=...) for the control names")
+            raise ValueError(
+                "plot_trajectory: a DiscreteTrajectory needs its vehicle (vehicle=...) for the control names"
+            )
         group = vehicle.group.name
         if group not in _SHAPES:
             raise ValueError(f"plot_trajectory: the vehicle's group must be one of {sorted(_SHAPES)}, got {group!r}")
@@ -62,14 +69,18 @@ def _series(source, vehicle):
         inputs = controls[:, [columns.index(n) for n in names]]
         parameters = controls[:, [columns.index(n) for n in split]] if split else None
     if len(time) < 2 or g.shape[0] != len(time):
-        raise ValueError(f"plot_trajectory: needs configurations at every one of ≥ 2 times, got {g.shape[0]} "
-                         f"configurations for {len(time)} times")
+        raise ValueError(
+            f"plot_trajectory: needs configurations at every one of ≥ 2 times, got {g.shape[0]} "
+            f"configurations for {len(time)} times"
+        )
     segments = len(time) - 1
     for label, array in (("velocities", xi), ("controls", inputs)):
         if array is None:
             continue
         if array.ndim != 2 or array.shape[0] not in (segments, segments + 1):
-            raise ValueError(f"plot_trajectory: {label} must have one row per segment ({segments}), got shape {array.shape}")
+            raise ValueError(
+                f"plot_trajectory: {label} must have one row per segment ({segments}), got shape {array.shape}"
+            )
     if not np.all(np.isfinite(time)) or np.any(np.diff(time) <= 0):
         raise ValueError("plot_trajectory: time must be finite and increasing")
     if inputs is not None:
@@ -172,8 +183,12 @@ def detection_over_time(tracks, particle_times, particle_positions, sensor_radiu
     Returns (measurement times, fraction detected by each, (M,) detected at ``until``)."""
     grid = np.arange(0.0, float(until) + 1e-9, float(interval))
     particle_times, particle_positions = np.asarray(particle_times, float), np.asarray(particle_positions, float)
-    targets = np.stack([np.column_stack([np.interp(grid, particle_times, p[:, 0]), np.interp(grid, particle_times, p[:, 1])])
-                        for p in particle_positions])  # (M, T, 2)
+    targets = np.stack(
+        [
+            np.column_stack([np.interp(grid, particle_times, p[:, 0]), np.interp(grid, particle_times, p[:, 1])])
+            for p in particle_positions
+        ]
+    )  # (M, T, 2)
     seen = np.zeros(targets.shape[:2], bool)
     for times, positions in tracks:
         times, positions = np.asarray(times, float), np.asarray(positions, float)
@@ -190,13 +205,18 @@ def _history_panels(record):
     if "detection_probability" in record:
         particles = record["particles"]
         tracks = [(v["time"], np.asarray(v["configurations"], float)[:, :2, 2]) for v in record["vehicles"]]
-        grid, probability, _ = detection_over_time(tracks, particles["times"], particles["positions"],
-                                                   record["sensor_radius"], record["detection_time_s"])
+        grid, probability, _ = detection_over_time(
+            tracks, particles["times"], particles["positions"], record["sensor_radius"], record["detection_time_s"]
+        )
         panels.append(("probability of detection", "mission time [s]", grid, probability))
     if "area_along_path" in record:
         along = record["area_along_path"]
         panels.append(("covered area [m²]", "mission time [s]", along["time_s"], along["area"]))
-    for key, label in (("cost", "best cost"), ("area", "best covered area [m²]"), ("probability", "best probability of detection")):
+    for key, label in (
+        ("cost", "best cost"),
+        ("area", "best covered area [m²]"),
+        ("probability", "best probability of detection"),
+    ):
         if history and key in history[0]:
             panels.append((label, "planning time [s]", [h["time_s"] for h in history], [h[key] for h in history]))
     return panels
@@ -238,7 +258,9 @@ def plot_result(record, directory, stem):
     name = record.get("program", stem)
     if record.get("group") in _SHAPES and len(record.get("time", [])) >= 2:
         verdict = "succeeded" if record.get("success") else "failed"
-        written.append(save_png(plot_trajectory(record, title=f"{name} ({verdict})"), directory / f"{stem}_trajectory.png"))
+        written.append(
+            save_png(plot_trajectory(record, title=f"{name} ({verdict})"), directory / f"{stem}_trajectory.png")
+        )
     task = plot_task(record, title=name)
     if task is not None:
         written.append(save_png(task, directory / f"{stem}_task.png"))
@@ -260,9 +282,11 @@ def plot_table(rows, x, panels, path=None, title=None, xlabel=None, log_x=False)
     for axis, (ylabel, series) in zip(axes, panels):
         for entry in series:
             key, label = entry[0], entry[-1]
-            line, = axis.plot(xs, column(key), marker="o", label=label)
+            (line,) = axis.plot(xs, column(key), marker="o", label=label)
             if len(entry) == 4:
-                axis.fill_between(xs, column(entry[1]), column(entry[2]), color=line.get_color(), alpha=0.2, linewidth=0)
+                axis.fill_between(
+                    xs, column(entry[1]), column(entry[2]), color=line.get_color(), alpha=0.2, linewidth=0
+                )
         axis.set_xlabel(xlabel or x)
         axis.set_ylabel(ylabel)
         if log_x:

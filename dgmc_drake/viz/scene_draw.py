@@ -76,8 +76,19 @@ def draw_path(meshcat, path, configurations, planar=False, plane_height=0.0, col
     meshcat.SetLine(path, np.asfortranarray(positions.T), width, _rgba(color))
 
 
-def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0, scene=None, fps=30, visual=None,
-            shape=None, animation=None):
+def animate(
+    meshcat,
+    path,
+    configurations,
+    times,
+    planar=False,
+    plane_height=0.0,
+    scene=None,
+    fps=30,
+    visual=None,
+    shape=None,
+    animation=None,
+):
     """An animation of the vehicle (drawn at ``path``/body) through the configurations at the given
     times (linearly interpolated between knots for the frames), and of the scene's moving obstacles
     (drawn by `draw_scene` under /scene); also poses the vehicle at its start. With a ``visual`` and
@@ -86,8 +97,10 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
     ``animation`` (a `MeshcatAnimation`) adds the frames to one already made (several vehicles in one
     replay). Returns the `MeshcatAnimation` (it plays in the live page and in a `StaticHtml` replay)."""
     times = np.asarray(times, dtype=float)
-    poses = [(X.rotation().matrix(), X.translation()) if isinstance(X, RigidTransform) else embed(X, planar, plane_height)
-             for X in configurations]
+    poses = [
+        (X.rotation().matrix(), X.translation()) if isinstance(X, RigidTransform) else embed(X, planar, plane_height)
+        for X in configurations
+    ]
     moving = ()
     if visual is not None and shape is not None:
         from dgmc_drake.viz.vehicle_geometry import part_poses
@@ -122,8 +135,21 @@ def animate(meshcat, path, configurations, times, planar=False, plane_height=0.0
     return animation
 
 
-def replay_vehicle(meshcat, path, vehicle, configurations, times, shapes=(), color=(0.9, 0.75, 0.1, 1.0), planar=False,
-                   plane_height=0.0, scene=None, states=None, controls=None, animation=None):
+def replay_vehicle(
+    meshcat,
+    path,
+    vehicle,
+    configurations,
+    times,
+    shapes=(),
+    color=(0.9, 0.75, 0.1, 1.0),
+    planar=False,
+    plane_height=0.0,
+    scene=None,
+    states=None,
+    controls=None,
+    animation=None,
+):
     """`draw_vehicle` with the vehicle's visual model (`vehicle_visual`, the point mass sized by the
     collision ``shapes``) and `animate` through the configurations, the moving parts posed from the
     states' shape or the controls' blade angles (`knot_shapes`). Returns the `MeshcatAnimation`."""
@@ -132,8 +158,18 @@ def replay_vehicle(meshcat, path, vehicle, configurations, times, shapes=(), col
     visual = vehicle_visual(vehicle, collision=shapes)
     shape = knot_shapes(vehicle, states, controls, knots=len(configurations))
     draw_vehicle(meshcat, path, shapes, color, visual=visual, shape=None if shape is None else shape[0])
-    return animate(meshcat, path, configurations, times, planar, plane_height, scene=scene, visual=visual, shape=shape,
-                   animation=animation)
+    return animate(
+        meshcat,
+        path,
+        configurations,
+        times,
+        planar,
+        plane_height,
+        scene=scene,
+        visual=visual,
+        shape=shape,
+        animation=animation,
+    )
 
 
 def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
@@ -148,7 +184,9 @@ def roadmap_segments(planner, planar=False, plane_height=0.0, stride=2):
             continue
         for pose, i, _ in edge_segments(library, planner.nodes[node.parent].pose, node.edge):
             primitive = library.primitives[i]
-            g = model.configuration(model.place(pose, primitive.states[::stride] if len(primitive.states) > stride else primitive.states))
+            g = model.configuration(
+                model.place(pose, primitive.states[::stride] if len(primitive.states) > stride else primitive.states)
+            )
             g = np.concatenate([g, model.configuration(model.place(pose, primitive.states[-1:]))])
             points = np.array([embed(c, planar, plane_height)[1] for c in g])
             starts.append(points[:-1])
@@ -162,11 +200,14 @@ def draw_roadmap(meshcat, path, planner, planar=False, plane_height=0.0, color=(
     """The planner's tree as (orange) line segments at ``path``/edges."""
     starts, ends = roadmap_segments(planner, planar, plane_height)
     if starts.shape[1]:
-        meshcat.SetLineSegments(f"{path}/edges", np.asfortranarray(starts), np.asfortranarray(ends), width, _rgba(color))
+        meshcat.SetLineSegments(
+            f"{path}/edges", np.asfortranarray(starts), np.asfortranarray(ends), width, _rgba(color)
+        )
 
 
-def draw_tube(meshcat, path, configurations, planar=False, plane_height=0.0, radius=0.15, color=(0.1, 0.3, 0.9, 1.0),
-              segments=300):
+def draw_tube(
+    meshcat, path, configurations, planar=False, plane_height=0.0, radius=0.15, color=(0.1, 0.3, 0.9, 1.0), segments=300
+):
     """The positions of a trajectory as a tube of ``radius`` (one mesh of cylinders, at most ``segments``
     of them): visible at any zoom, where browsers draw `draw_path`'s lines one pixel wide."""
     import trimesh
@@ -174,8 +215,11 @@ def draw_tube(meshcat, path, configurations, planar=False, plane_height=0.0, rad
     points = np.array([embed(g, planar, plane_height)[1] for g in configurations])
     if len(points) > segments + 1:
         points = points[np.unique(np.round(np.linspace(0, len(points) - 1, segments + 1)).astype(int))]
-    pieces = [trimesh.creation.cylinder(radius=radius, segment=[a, b], sections=8)
-              for a, b in zip(points[:-1], points[1:]) if np.linalg.norm(b - a) > 1e-9]
+    pieces = [
+        trimesh.creation.cylinder(radius=radius, segment=[a, b], sections=8)
+        for a, b in zip(points[:-1], points[1:])
+        if np.linalg.norm(b - a) > 1e-9
+    ]
     if pieces:
         _mesh(meshcat, path, trimesh.util.concatenate(pieces), color)
 
@@ -225,4 +269,6 @@ def draw_region(meshcat, path, region, height=0.02, color=(0.2, 0.7, 1.0, 0.45))
     vertices = np.concatenate(triangles)
     vertices = np.column_stack([vertices, np.full(len(vertices), height)])
     faces = np.arange(len(vertices)).reshape(-1, 3)
-    meshcat.SetTriangleMesh(path, np.asfortranarray(vertices.T), np.asfortranarray(faces.T.astype(np.int32)), _rgba(color))
+    meshcat.SetTriangleMesh(
+        path, np.asfortranarray(vertices.T), np.asfortranarray(faces.T.astype(np.int32)), _rgba(color)
+    )

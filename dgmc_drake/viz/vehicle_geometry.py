@@ -87,8 +87,11 @@ def _box(size, centre=(0.0, 0.0, 0.0)):
 
 def _cylinder(radius, length, axis="z", centre=(0.0, 0.0, 0.0), sections=24):
     """A cylinder of ``length`` along a body axis, centred at ``centre``."""
-    turn = {"x": trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]),
-            "y": trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]), "z": np.eye(4)}[axis]
+    turn = {
+        "x": trimesh.transformations.rotation_matrix(np.pi / 2, [0, 1, 0]),
+        "y": trimesh.transformations.rotation_matrix(np.pi / 2, [1, 0, 0]),
+        "z": np.eye(4),
+    }[axis]
     mesh = trimesh.creation.cylinder(radius=radius, height=length, sections=sections, transform=turn)
     mesh.apply_translation(centre)
     return mesh
@@ -118,8 +121,15 @@ def hull_mesh(length, beam, depth):
     of the middle to a bow point at x = length/2) at z = depth/2 and a narrower keel outline at
     z = −depth/2."""
     L, B, D = length, beam, depth
-    deck = [(-L / 2, B / 2), (0.15 * L, B / 2), (0.35 * L, 0.3 * B), (L / 2, 0.0), (0.35 * L, -0.3 * B), (0.15 * L, -B / 2),
-            (-L / 2, -B / 2)]
+    deck = [
+        (-L / 2, B / 2),
+        (0.15 * L, B / 2),
+        (0.35 * L, 0.3 * B),
+        (L / 2, 0.0),
+        (0.35 * L, -0.3 * B),
+        (0.15 * L, -B / 2),
+        (-L / 2, -B / 2),
+    ]
     keel = [(-0.45 * L, 0.3 * B), (0.1 * L, 0.3 * B), (0.38 * L, 0.0), (0.1 * L, -0.3 * B), (-0.45 * L, -0.3 * B)]
     points = [(x, y, D / 2) for x, y in deck] + [(x, y, -D / 2) for x, y in keel]
     return trimesh.convex.convex_hull(np.array(points))
@@ -131,13 +141,21 @@ def car_visual(car, track=None):
     ``track`` (m, default 0.6 l: the width of `Car.default_shape`)."""
     l, rho = float(car.axle_distance), float(car.wheel_radius)
     track = 0.6 * l if track is None else _positive(track, "track")
-    body = _join(_box((1.4 * l, 0.48 * l, 0.16 * l), (0.5 * l, 0.0, 0.06 * l)),
-                 _box((0.6 * l, 0.42 * l, 0.14 * l), (0.35 * l, 0.0, 0.21 * l)))
+    body = _join(
+        _box((1.4 * l, 0.48 * l, 0.16 * l), (0.5 * l, 0.0, 0.06 * l)),
+        _box((0.6 * l, 0.42 * l, 0.14 * l), (0.35 * l, 0.0, 0.21 * l)),
+    )
     wheel = _cylinder(rho, 0.12 * l, axis="y")
-    parts = [VisualPart("body", body)] + [VisualPart(f"{axle}_{side}_wheel", wheel, WHEEL)
-                                         for axle in ("rear", "front") for side in ("left", "right")]
-    return VehicleVisual("car", tuple(parts), {"wheelbase": l, "track": track, "wheel_radius": rho},
-                         shape_names=("wheel_angle", "steering"), moving=("front_left_wheel", "front_right_wheel"))
+    parts = [VisualPart("body", body)] + [
+        VisualPart(f"{axle}_{side}_wheel", wheel, WHEEL) for axle in ("rear", "front") for side in ("left", "right")
+    ]
+    return VehicleVisual(
+        "car",
+        tuple(parts),
+        {"wheelbase": l, "track": track, "wheel_radius": rho},
+        shape_names=("wheel_angle", "steering"),
+        moving=("front_left_wheel", "front_right_wheel"),
+    )
 
 
 def snakeboard_visual(board):
@@ -145,14 +163,24 @@ def snakeboard_visual(board):
     l = float(board.half_length)
     wheel_radius = 0.08 * l
     deck = _box((2.3 * l, 0.3 * l, 0.04 * l), (0.0, 0.0, 1.6 * wheel_radius))
-    truck = _join(_box((0.05 * l, 0.34 * l, 0.03 * l)),
-                  *(_cylinder(wheel_radius, 0.06 * l, axis="y", centre=(0.0, s * 0.2 * l, 0.0)) for s in (1, -1)))
+    truck = _join(
+        _box((0.05 * l, 0.34 * l, 0.03 * l)),
+        *(_cylinder(wheel_radius, 0.06 * l, axis="y", centre=(0.0, s * 0.2 * l, 0.0)) for s in (1, -1)),
+    )
     rotor = _join(_box((0.6 * l, 0.06 * l, 0.04 * l)), _cylinder(0.05 * l, 0.08 * l, centre=(0.0, 0.0, -0.04 * l)))
-    parts = (VisualPart("deck", deck), VisualPart("front_truck", truck, WHEEL), VisualPart("rear_truck", truck, WHEEL),
-             VisualPart("rotor", rotor, (0.85, 0.1, 0.1, 1.0)))
-    return VehicleVisual("snakeboard", parts, {"half_length": l, "wheel_radius": wheel_radius,
-                                               "rotor_height": 1.6 * wheel_radius + 0.06 * l},
-                         shape_names=("rotor_angle", "steering_angle"), moving=("front_truck", "rear_truck", "rotor"))
+    parts = (
+        VisualPart("deck", deck),
+        VisualPart("front_truck", truck, WHEEL),
+        VisualPart("rear_truck", truck, WHEEL),
+        VisualPart("rotor", rotor, (0.85, 0.1, 0.1, 1.0)),
+    )
+    return VehicleVisual(
+        "snakeboard",
+        parts,
+        {"half_length": l, "wheel_radius": wheel_radius, "rotor_height": 1.6 * wheel_radius + 0.06 * l},
+        shape_names=("rotor_angle", "steering_angle"),
+        moving=("front_truck", "rear_truck", "rotor"),
+    )
 
 
 def helicopter_visual(helicopter, rotor_radius=0.6):
@@ -163,19 +191,38 @@ def helicopter_visual(helicopter, rotor_radius=0.6):
     radius = _positive(rotor_radius, "rotor_radius")
     size = np.array(helicopter.default_shape().size())
     top = size[2] / 2
-    fuselage = _join(_ellipsoid(size / 2), _cylinder(0.03, max(d_t - top, 0.02) + 0.02, centre=(0.0, 0.0, (top + d_t) / 2)))
+    fuselage = _join(
+        _ellipsoid(size / 2), _cylinder(0.03, max(d_t - top, 0.02) + 0.02, centre=(0.0, 0.0, (top + d_t) / 2))
+    )
     tail_radius = 0.25 * radius
-    boom = _join(_segment(0.035, (-0.3 * size[0], 0.0, 0.0), (-d_r, 0.0, 0.0)),
-                 _box((0.12, 0.02, 0.18), (-d_r + 0.02, 0.0, 0.09)))
+    boom = _join(
+        _segment(0.035, (-0.3 * size[0], 0.0, 0.0), (-d_r, 0.0, 0.0)),
+        _box((0.12, 0.02, 0.18), (-d_r + 0.02, 0.0, 0.09)),
+    )
     disc = _cylinder(radius, 0.01, sections=48)
     blades = _join(_box((2 * radius, 0.05, 0.012)), _box((0.05, 2 * radius, 0.012)))
     tail_rotor = _join(_cylinder(tail_radius, 0.008, axis="y", sections=32), _box((2 * tail_radius, 0.012, 0.03)))
-    parts = (VisualPart("fuselage", fuselage), VisualPart("tail_boom", boom),
-             VisualPart("main_rotor", disc, ROTOR_DISC), VisualPart("blades", blades, BLADES),
-             VisualPart("tail_rotor", tail_rotor, BLADES))
-    return VehicleVisual("helicopter", parts, {"rotor_radius": radius, "rotor_height": d_t, "tail_arm": d_r,
-                                               "tail_rotor_radius": tail_radius, "fuselage": tuple(size)},
-                         shape_names=("blade_pitch", "blade_roll"), moving=("main_rotor", "blades"), space="spatial")
+    parts = (
+        VisualPart("fuselage", fuselage),
+        VisualPart("tail_boom", boom),
+        VisualPart("main_rotor", disc, ROTOR_DISC),
+        VisualPart("blades", blades, BLADES),
+        VisualPart("tail_rotor", tail_rotor, BLADES),
+    )
+    return VehicleVisual(
+        "helicopter",
+        parts,
+        {
+            "rotor_radius": radius,
+            "rotor_height": d_t,
+            "tail_arm": d_r,
+            "tail_rotor_radius": tail_radius,
+            "fuselage": tuple(size),
+        },
+        shape_names=("blade_pitch", "blade_roll"),
+        moving=("main_rotor", "blades"),
+        space="spatial",
+    )
 
 
 def boat_visual(boat):
@@ -183,8 +230,10 @@ def boat_visual(boat):
     L, B, D = (float(v) for v in boat.default_shape().size())
     c = float(boat.thruster_offset)
     stern = -0.45 * L
-    thrusters = _join(_box((0.06, 2 * c, 0.04), (stern, 0.0, 0.25 * D)),
-                      *(_cylinder(0.05, 0.22, axis="x", centre=(stern, s * c, 0.0)) for s in (1, -1)))
+    thrusters = _join(
+        _box((0.06, 2 * c, 0.04), (stern, 0.0, 0.25 * D)),
+        *(_cylinder(0.05, 0.22, axis="x", centre=(stern, s * c, 0.0)) for s in (1, -1)),
+    )
     parts = (VisualPart("hull", hull_mesh(L, B, D)), VisualPart("thrusters", thrusters, WHEEL))
     return VehicleVisual("boat", parts, {"length": L, "beam": B, "depth": D, "thruster_offset": c})
 
@@ -200,8 +249,14 @@ def quadruped_visual(robot):
         parts += [VisualPart(f"{leg}_thigh", thigh, (0.25, 0.25, 0.25, 1.0)), VisualPart(f"{leg}_shank", shank, WHEEL)]
     moving = tuple(p.name for p in parts[1:])
     names = tuple(f"{leg}_{joint}" for leg in LEGS for joint in ("abduction", "flexion", "knee"))
-    return VehicleVisual("quadruped", tuple(parts), {"hip_x": hx, "hip_y": hy, "thigh": l1, "shank": l2},
-                         shape_names=names, moving=moving, space="body_pose")
+    return VehicleVisual(
+        "quadruped",
+        tuple(parts),
+        {"hip_x": hx, "hip_y": hy, "thigh": l1, "shank": l2},
+        shape_names=names,
+        moving=moving,
+        space="body_pose",
+    )
 
 
 def rigid_body_visual(body):
@@ -211,7 +266,8 @@ def rigid_body_visual(body):
     length = 1.3 * semi.max()
     axes = [_segment(0.02 * length, (0.0, 0.0, 0.0), length * np.eye(3)[i]) for i in range(3)]
     parts = (VisualPart("body", _ellipsoid(semi)),) + tuple(
-        VisualPart(f"{axis}_axis", mesh, colour) for axis, mesh, colour in zip("xyz", axes, AXIS_COLOURS))
+        VisualPart(f"{axis}_axis", mesh, colour) for axis, mesh, colour in zip("xyz", axes, AXIS_COLOURS)
+    )
     return VehicleVisual("rigid_body", parts, {"semi_axes": tuple(semi), "axis_length": length}, space="rotation")
 
 
@@ -219,7 +275,11 @@ def point_mass_visual(point_mass, collision=None):
     """A sphere: the collision sphere's radius when ``collision`` is one sphere `Shape`, else
     `PointMass.default_shape`'s."""
     spheres = [s for s in (collision or ()) if s.type == "sphere"]
-    radius = float(spheres[0].params["radius"]) if len(spheres) == 1 and len(collision) == 1 else point_mass.default_shape().radius()
+    radius = (
+        float(spheres[0].params["radius"])
+        if len(spheres) == 1 and len(collision) == 1
+        else point_mass.default_shape().radius()
+    )
     return VehicleVisual("point_mass", (VisualPart("body", _sphere(radius)),), {"radius": radius}, space="translation")
 
 
@@ -233,8 +293,13 @@ def vehicle_visual(vehicle, collision=None, **sizes):
         return quadruped_visual(vehicle, **sizes)
     if isinstance(vehicle, PointMass):
         return point_mass_visual(vehicle, collision, **sizes)
-    for cls, build in ((Car, car_visual), (Snakeboard, snakeboard_visual), (Helicopter, helicopter_visual),
-                       (Boat, boat_visual), (RigidBody, rigid_body_visual)):
+    for cls, build in (
+        (Car, car_visual),
+        (Snakeboard, snakeboard_visual),
+        (Helicopter, helicopter_visual),
+        (Boat, boat_visual),
+        (RigidBody, rigid_body_visual),
+    ):
         if isinstance(vehicle, cls):
             return build(vehicle, **sizes)
     raise TypeError(f"no visual model for {type(vehicle).__name__}; vehicles with one: {', '.join(KINDS)}")
@@ -248,18 +313,24 @@ def _rz(angle):
 def _car_poses(d, shape):
     l, half = d["wheelbase"], d["track"] / 2
     steer = float(np.arctan(shape[1])) if shape is not None else 0.0
-    return {"body": RigidTransform(),
-            "rear_left_wheel": RigidTransform([0.0, half, 0.0]), "rear_right_wheel": RigidTransform([0.0, -half, 0.0]),
-            "front_left_wheel": RigidTransform(_rz(steer), [l, half, 0.0]),
-            "front_right_wheel": RigidTransform(_rz(steer), [l, -half, 0.0])}
+    return {
+        "body": RigidTransform(),
+        "rear_left_wheel": RigidTransform([0.0, half, 0.0]),
+        "rear_right_wheel": RigidTransform([0.0, -half, 0.0]),
+        "front_left_wheel": RigidTransform(_rz(steer), [l, half, 0.0]),
+        "front_right_wheel": RigidTransform(_rz(steer), [l, -half, 0.0]),
+    }
 
 
 def _snakeboard_poses(d, shape):
     l = d["half_length"]
     psi, phi = (float(v) for v in shape) if shape is not None else (0.0, 0.0)
-    return {"deck": RigidTransform(), "front_truck": RigidTransform(_rz(-phi), [l, 0.0, 0.0]),
-            "rear_truck": RigidTransform(_rz(phi), [-l, 0.0, 0.0]),
-            "rotor": RigidTransform(_rz(psi), [0.0, 0.0, d["rotor_height"]])}
+    return {
+        "deck": RigidTransform(),
+        "front_truck": RigidTransform(_rz(-phi), [l, 0.0, 0.0]),
+        "rear_truck": RigidTransform(_rz(phi), [-l, 0.0, 0.0]),
+        "rotor": RigidTransform(_rz(psi), [0.0, 0.0, d["rotor_height"]]),
+    }
 
 
 def _helicopter_poses(d, shape):
@@ -267,14 +338,25 @@ def _helicopter_poses(d, shape):
     # n(φ) = R_y(φ_p) R_x(φ_r) e_z: the rotor disc is normal to the thrust.
     tilt = RotationMatrix.MakeYRotation(pitch) @ RotationMatrix.MakeXRotation(roll)
     hub = [0.0, 0.0, d["rotor_height"]]
-    return {"fuselage": RigidTransform(), "tail_boom": RigidTransform(), "main_rotor": RigidTransform(tilt, hub),
-            "blades": RigidTransform(tilt, hub), "tail_rotor": RigidTransform([-d["tail_arm"], 0.05, 0.0])}
+    return {
+        "fuselage": RigidTransform(),
+        "tail_boom": RigidTransform(),
+        "main_rotor": RigidTransform(tilt, hub),
+        "blades": RigidTransform(tilt, hub),
+        "tail_rotor": RigidTransform([-d["tail_arm"], 0.05, 0.0]),
+    }
 
 
 def _quadruped_poses(d, shape):
     angles = np.zeros((4, 3)) if shape is None else np.asarray(shape, dtype=float).reshape(4, 3)
-    hips = np.array([[d["hip_x"], d["hip_y"], 0.0], [d["hip_x"], -d["hip_y"], 0.0], [-d["hip_x"], d["hip_y"], 0.0],
-                     [-d["hip_x"], -d["hip_y"], 0.0]])
+    hips = np.array(
+        [
+            [d["hip_x"], d["hip_y"], 0.0],
+            [d["hip_x"], -d["hip_y"], 0.0],
+            [-d["hip_x"], d["hip_y"], 0.0],
+            [-d["hip_x"], -d["hip_y"], 0.0],
+        ]
+    )
     poses = {"body": RigidTransform()}
     for leg, hip, (abduction, flexion, knee) in zip(LEGS, hips, angles):
         # Quadruped.forward: the thigh along Rx(abduction) Ry(−flexion) (0, 0, −1), the shank along
@@ -290,8 +372,12 @@ def _static_poses(visual):
     return {name: RigidTransform() for name in visual.names}
 
 
-_POSERS = {"car": _car_poses, "snakeboard": _snakeboard_poses, "helicopter": _helicopter_poses,
-           "quadruped": _quadruped_poses}
+_POSERS = {
+    "car": _car_poses,
+    "snakeboard": _snakeboard_poses,
+    "helicopter": _helicopter_poses,
+    "quadruped": _quadruped_poses,
+}
 
 
 def body_pose(visual, configuration, plane_height=0.0):
@@ -324,8 +410,10 @@ def part_poses(visual, configuration=None, shape=None, plane_height=0.0):
     if shape is not None:
         shape = np.asarray(shape, dtype=float).ravel()
         if shape.shape != (len(visual.shape_names),):
-            raise ValueError(f"shape for a {visual.kind} has {len(visual.shape_names)} entries "
-                             f"{list(visual.shape_names)}, got {shape.size}")
+            raise ValueError(
+                f"shape for a {visual.kind} has {len(visual.shape_names)} entries "
+                f"{list(visual.shape_names)}, got {shape.size}"
+            )
     poser = _POSERS.get(visual.kind)
     poses = poser(visual.dimensions, shape) if poser is not None else _static_poses(visual)
     if configuration is None:
@@ -361,8 +449,12 @@ def knot_shapes(vehicle, states=None, controls=None, knots=None):
 def quadruped_shapes(robot, bodies, feet):
     """(K+1, 4, 3) joint angles of the quadruped at each pose (`Quadruped.leg_angles`, reach not enforced:
     a drawing of a pose a little out of reach shows it, it does not fail)."""
-    return np.array([[robot.leg_angles(body, foot, leg, tolerance=np.inf) for leg, foot in enumerate(pose_feet)]
-                     for body, pose_feet in zip(np.asarray(bodies, float), np.asarray(feet, float))])
+    return np.array(
+        [
+            [robot.leg_angles(body, foot, leg, tolerance=np.inf) for leg, foot in enumerate(pose_feet)]
+            for body, pose_feet in zip(np.asarray(bodies, float), np.asarray(feet, float))
+        ]
+    )
 
 
 def _positive(value, name):
@@ -372,6 +464,21 @@ def _positive(value, name):
     return value
 
 
-__all__ = ["KINDS", "VisualPart", "VehicleVisual", "vehicle_visual", "car_visual", "snakeboard_visual", "helicopter_visual",
-           "boat_visual", "quadruped_visual", "rigid_body_visual", "point_mass_visual", "hull_mesh", "part_poses",
-           "body_pose", "knot_shapes", "quadruped_shapes"]
+__all__ = [
+    "KINDS",
+    "VisualPart",
+    "VehicleVisual",
+    "vehicle_visual",
+    "car_visual",
+    "snakeboard_visual",
+    "helicopter_visual",
+    "boat_visual",
+    "quadruped_visual",
+    "rigid_body_visual",
+    "point_mass_visual",
+    "hull_mesh",
+    "part_poses",
+    "body_pose",
+    "knot_shapes",
+    "quadruped_shapes",
+]

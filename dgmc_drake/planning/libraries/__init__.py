@@ -52,10 +52,14 @@ def standard_library(model, progress=True, rebuild=False, workers=1, scheduler=N
     try:  # before a build of minutes, not after it
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as error:
-        raise ValueError(f"DGMC_CACHE_DIR: cannot keep primitive libraries in {str(folder)[:80]!r} "
-                         f"({error.strerror or type(error).__name__})") from None
+        raise ValueError(
+            f"DGMC_CACHE_DIR: cannot keep primitive libraries in {str(folder)[:80]!r} "
+            f"({error.strerror or type(error).__name__})"
+        ) from None
     path = results.check_output_path(folder / f"{model.name}-{key[:16]}.json", "the library cache")
-    return build_library(model, path, progress=progress, rebuild=rebuild, workers=workers, scheduler=scheduler, **options)
+    return build_library(
+        model, path, progress=progress, rebuild=rebuild, workers=workers, scheduler=scheduler, **options
+    )
 
 
 def main(argv=None):
@@ -64,10 +68,12 @@ def main(argv=None):
     from dgmc_drake.planning.models import CarModel, HelicopterModel, PointMassModel
 
     models = {"point_mass": PointMassModel, "car": CarModel, "helicopter": HelicopterModel}
-    parser = argparse.ArgumentParser(prog="python -m dgmc_drake.planning.libraries",
-                                     description="rebuild the shipped primitive libraries")
-    parser.add_argument("names", nargs="*", metavar="NAME",
-                        help=f"libraries to rebuild (default all: {', '.join(models)})")
+    parser = argparse.ArgumentParser(
+        prog="python -m dgmc_drake.planning.libraries", description="rebuild the shipped primitive libraries"
+    )
+    parser.add_argument(
+        "names", nargs="*", metavar="NAME", help=f"libraries to rebuild (default all: {', '.join(models)})"
+    )
     parser.add_argument("--workers", type=int, default=1, help="processes for the maneuver solves (default 1: serial)")
     parser.add_argument("--scheduler", default=None, metavar="local|ADDRESS", help="run the solves on Dask")
     options = parser.parse_args(argv)
@@ -76,9 +82,18 @@ def main(argv=None):
             parser.error(f"unknown library {name!r}; known: {', '.join(models)}")
     for name in options.names or list(models):
         model = models[name]()
-        library = build_library(model, FOLDER / f"{model.name}.json", rebuild=True, workers=options.workers,
-                                scheduler=options.scheduler, **SETTINGS)
-        print(f"{FOLDER / (model.name + '.json')}: {library}, built in {library.build_time_s:.0f} s; failed: {library.failed}")
+        library = build_library(
+            model,
+            FOLDER / f"{model.name}.json",
+            rebuild=True,
+            workers=options.workers,
+            scheduler=options.scheduler,
+            **SETTINGS,
+        )
+        print(
+            f"{FOLDER / (model.name + '.json')}: {library}, built in {library.build_time_s:.0f} s; "
+            f"failed: {library.failed}"
+        )
 
 
 if __name__ == "__main__":
