@@ -46,7 +46,9 @@ def test_the_solution_carries_its_step_and_the_vehicle_that_reproduces_it():
     assert solution.success and solution.h == pytest.approx(1 / 8) and solution.trajectory.h == solution.h
     at_step = solution.vehicle()
     assert at_step.h == pytest.approx(1 / 8) and at_step.get_name() == body.get_name()
-    assert np.allclose(at_step.integrator.inertia, body.integrator.inertia) and body.h == 0.01  # the problem's vehicle untouched
+    assert (
+        np.allclose(at_step.integrator.inertia, body.integrator.inertia) and body.h == 0.01
+    )  # the problem's vehicle untouched
     controls = solution.trajectory.controls
     assert np.abs(final_configuration(at_step, start, controls) - goal).max() < 1e-6
     assert np.abs(final_configuration(body, start, controls) - goal).max() > 1e-2  # the mismatch the check reports
@@ -86,10 +88,15 @@ def test_a_free_time_solution_rebuilds_the_vehicle_at_the_solved_step_and_model(
 
 # ---------------------------------------------------------------------- 2. the solver options
 def test_solver_options_are_exactly_what_solve_uses():
-    problem = DmocProblem(Helicopter(), 8, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.3, 2, 1, 1]), np.zeros(6)), duration=2.0)
+    problem = DmocProblem(
+        Helicopter(), 8, (np.eye(4), np.zeros(6)), (SE3.exp([0, 0, 0.3, 2, 1, 1]), np.zeros(6)), duration=2.0
+    )
     options = problem.solver_options("snopt")
     assert isinstance(options, SolverOptions)
-    assert options.options["SNOPT"] == {**SNOPT_DEFAULTS, "Hessian updates": 100}  # the helicopter has control parameters
+    assert options.options["SNOPT"] == {
+        **SNOPT_DEFAULTS,
+        "Hessian updates": 100,
+    }  # the helicopter has control parameters
     assert problem.solver_options("ipopt").options["Ipopt"] == IPOPT_DEFAULTS
     assert problem.solver_options("snopt", {"Hessian updates": 7}).options["SNOPT"]["Hessian updates"] == 7
     body = DmocProblem(RigidBody(h=0.1), 4, (np.eye(3), np.zeros(3)), (SO3.exp([0.2, 0, 0]), np.zeros(3)))
@@ -120,14 +127,18 @@ def test_variables_are_named_for_what_they_are_in_the_solvers_order():
     problem = DmocProblem(Boat(h=0.5), 4, (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)), duration=(2.0, 6.0))
     names = [v.get_name() for v in problem.prog.decision_variables()]
     assert names[0] == "h" and len(set(names)) == len(names)
-    assert {"xi0(0)", "xi3(2)", "c2(thrust_left)", "c3(thrust_right)", "g1_R(0,0)", "g4_R(1,0)", "g4_p(1)"} <= set(names)
+    assert {"xi0(0)", "xi3(2)", "c2(thrust_left)", "c3(thrust_right)", "g1_R(0,0)", "g4_R(1,0)", "g4_p(1)"} <= set(
+        names
+    )
     assert not [n for n in names if re.fullmatch(r"(g|xi|c)\(\d+,\d+\)", n)]  # no old-style names
     assert problem.position(4)[1].get_name() == "g4_p(1)" and problem.rotation(2)[0, 1].get_name() == "g2_R(0,1)"
     assert problem.g[4][1, 2].EqualTo(problem.position(4)[1])  # the old attributes still work
     index = problem.prog.FindDecisionVariableIndex
     # Drake's NewContinuousVariables order (column-major), as before the names: the solvers see the same program.
     assert [index(problem.xi[k, j]) for j in range(3) for k in range(4)] == list(range(1, 13))
-    galerkin = DmocProblem(RigidBody(h=0.1), 3, (np.eye(3), np.zeros(3)), (SO3.exp([0.2, 0, 0]), np.zeros(3)), force_rule="galerkin")
+    galerkin = DmocProblem(
+        RigidBody(h=0.1), 3, (np.eye(3), np.zeros(3)), (SO3.exp([0.2, 0, 0]), np.zeros(3)), force_rule="galerkin"
+    )
     names = {v.get_name() for v in galerkin.prog.decision_variables()}
     assert {"beta0_1(0)", "beta2_2(2)", "m3(1)", "c3(torque_z)", "g3_R(2,2)"} <= names
     points = DmocProblem(PointMass(dimension=2, h=0.1), 3, (np.eye(3), np.zeros(2)), (np.eye(3), np.zeros(2)))
@@ -157,7 +168,9 @@ def test_accessors_shapes_and_bounds_errors():
         body.control(-5)
     with pytest.raises(TypeError, match=r"position: k must be an integer knot index, got 1\.5"):
         heli.position(1.5)
-    nodal = DmocProblem(RigidBody(h=0.1), 4, (np.eye(3), np.zeros(3)), (SO3.exp([0.2, 0, 0]), np.zeros(3)), force_rule="nodal")
+    nodal = DmocProblem(
+        RigidBody(h=0.1), 4, (np.eye(3), np.zeros(3)), (SO3.exp([0.2, 0, 0]), np.zeros(3)), force_rule="nodal"
+    )
     assert nodal.control(4)[0].get_name() == "c4(torque_x)"
     with pytest.raises(IndexError, match=r"control: k must be a node 0\.\.4"):
         nodal.control(5)
@@ -246,4 +259,6 @@ def test_the_optimization_docs_point_to_the_readme_result_file_section():
     for path in (ROOT / "dgmc_drake" / "optimization").glob("*.py"):
         assert "DESIGN.md" not in path.read_text(), path.name
     assert "The result file" in DmocProblem.record.__doc__
-    assert "\n## The result file\n" in (ROOT / "README.md").read_text()
+    # The section moved from the README to its own page, which the README links.
+    assert (ROOT / "docs" / "results.md").read_text().startswith("# The result file\n")
+    assert "(docs/results.md)" in (ROOT / "README.md").read_text()

@@ -19,8 +19,7 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 
-from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody, Snakeboard
-from dgmc_drake.vehicles import SymbolicNotSupported
+from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody, Snakeboard, SymbolicNotSupported
 
 VEHICLES = [RigidBody, Boat, Helicopter, PointMass, Car, Snakeboard]
 LIE = [RigidBody, Boat, Helicopter, PointMass]
@@ -40,7 +39,9 @@ def _random_state(vehicle, rng):
     name = vehicle.group.name
     if isinstance(vehicle, (Car, Snakeboard)):
         theta = rng.uniform(-3, 3)
-        g = np.array([[np.cos(theta), -np.sin(theta), rng.normal()], [np.sin(theta), np.cos(theta), rng.normal()], [0, 0, 1.0]])
+        g = np.array(
+            [[np.cos(theta), -np.sin(theta), rng.normal()], [np.sin(theta), np.cos(theta), rng.normal()], [0, 0, 1.0]]
+        )
         r, u = rng.uniform(-0.6, 0.6, 2), rng.normal(size=2)
         if isinstance(vehicle, Car):
             return vehicle.initial_state(g, r, u)
@@ -53,7 +54,9 @@ def _random_state(vehicle, rng):
         g[:3, 3] = rng.normal(size=3)
     elif name == "SE2":
         theta = rng.uniform(-3, 3)
-        g = np.array([[np.cos(theta), -np.sin(theta), rng.normal()], [np.sin(theta), np.cos(theta), rng.normal()], [0, 0, 1.0]])
+        g = np.array(
+            [[np.cos(theta), -np.sin(theta), rng.normal()], [np.sin(theta), np.cos(theta), rng.normal()], [0, 0, 1.0]]
+        )
     else:  # translations
         g = np.eye(vehicle.group.n)
         g[:-1, -1] = rng.normal(size=vehicle.group.n - 1)
@@ -203,10 +206,18 @@ def test_symbolic_input_is_one_clear_type_error(vehicle_type):
     state, m = vehicle.initial_state(), len(vehicle.control_names)
     symbolic_control = np.array([Variable(f"u{i}") for i in range(m)])
     symbolic_state = np.array([Expression(v) for v in state])
-    name = {RigidBody: "RigidBody", Boat: "Boat", Helicopter: "Helicopter", PointMass: "PointMass", Car: "Car",
-            Snakeboard: "Snakeboard"}[vehicle_type]
+    name = {
+        RigidBody: "RigidBody",
+        Boat: "Boat",
+        Helicopter: "Helicopter",
+        PointMass: "PointMass",
+        Car: "Car",
+        Snakeboard: "Snakeboard",
+    }[vehicle_type]
     for args, where in (((state, symbolic_control), "control"), ((symbolic_state, np.zeros(m)), "state")):
-        with pytest.raises(TypeError, match=rf"^{name}\.step takes float or AutoDiffXd values, got symbolic \w+ entries in {where}"):
+        with pytest.raises(
+            TypeError, match=rf"^{name}\.step takes float or AutoDiffXd values, got symbolic \w+ entries in {where}"
+        ):
             vehicle.step(*args)
     reason = "implicit \\(Newton iterations\\)" if vehicle_type in LIE else "branches on values"
     with pytest.raises(TypeError, match=reason):
@@ -302,7 +313,10 @@ def test_retract_and_local_against_expm_logm_and_the_matrix_cayley_map(vehicle_t
     k = 3 if vehicle_type in (Car, Snakeboard) else vehicle.group.dim
     g, g_ref = vehicle.configuration(x), vehicle.configuration(y)
     relative = np.linalg.solve(g_ref, g)
-    for chart, tau, tau_inv in (("exp", scipy.linalg.expm, lambda m: np.real(scipy.linalg.logm(m))), ("cay", _cayley, _cayley_inv)):
+    for chart, tau, tau_inv in (
+        ("exp", scipy.linalg.expm, lambda m: np.real(scipy.linalg.logm(m))),
+        ("cay", _cayley, _cayley_inv),
+    ):
         moved = vehicle.retract(x, delta, map=chart)
         assert np.abs(vehicle.configuration(moved) - g @ tau(_hat(name, delta[:k]))).max() < 1e-12
         assert np.abs(vehicle.local(x, y, map=chart)[:k] - _vee(name, tau_inv(relative))).max() < 1e-9
@@ -313,15 +327,21 @@ def test_retract_and_local_against_expm_logm_and_the_matrix_cayley_map(vehicle_t
     else:  # default exp; r and u added, ξ recomputed from the constraints (3.41), (3.42)
         assert np.abs(moved - vehicle.retract(x, delta, map="exp")).max() == 0
         r, u, xi = vehicle.shape(moved), vehicle.shape_velocity(moved), vehicle.velocity(moved)
-        assert np.abs(r - vehicle.shape(x) - delta[-4:-2]).max() < 1e-15 and np.abs(u - vehicle.shape_velocity(x) - delta[-2:]).max() < 1e-15
+        assert (
+            np.abs(r - vehicle.shape(x) - delta[-4:-2]).max() < 1e-15
+            and np.abs(u - vehicle.shape_velocity(x) - delta[-2:]).max() < 1e-15
+        )
         if vehicle_type is Car:
             rho, l = vehicle.wheel_radius, vehicle.axle_distance
             np.testing.assert_allclose(xi, [rho / l * r[1] * u[0], rho * u[0], 0.0], atol=1e-15)
         else:
             c = -vehicle.velocity(x)[1] + delta[3]
             np.testing.assert_allclose(xi, [c * np.tan(r[1]) / vehicle.half_length, -c, 0.0], atol=1e-15)
-            np.testing.assert_allclose(vehicle.momentum(moved), 2 * vehicle.mass * vehicle.half_length * c
-                                       + vehicle.rotor_inertia * np.sin(2 * r[1]) * u[0], rtol=1e-13)
+            np.testing.assert_allclose(
+                vehicle.momentum(moved),
+                2 * vehicle.mass * vehicle.half_length * c + vehicle.rotor_inertia * np.sin(2 * r[1]) * u[0],
+                rtol=1e-13,
+            )
 
 
 def test_membership_tolerance_is_documented():
@@ -335,8 +355,9 @@ def test_membership_tolerance_is_documented():
     assert "retract" in VehicleSystem.__doc__
 
 
-@pytest.mark.parametrize("vehicle_type, control", [(Helicopter, [9.0, 0.3, 0.05, -0.02]), (Car, [0.4, 0.3]),
-                                                   (Snakeboard, [0.2, -0.1])])
+@pytest.mark.parametrize(
+    "vehicle_type, control", [(Helicopter, [9.0, 0.3, 0.05, -0.02]), (Car, [0.4, 0.3]), (Snakeboard, [0.2, -0.1])]
+)
 def test_finite_differences_through_retract_where_raw_entries_are_refused(vehicle_type, control):
     """∂ local(step(retract(x, δ)), x⁺)/∂δ at δ = 0: central differences through `retract` against
     AutoDiffXd through the same maps (Cayley chart, rational: it takes AutoDiffXd)."""
@@ -369,8 +390,14 @@ def test_plan_controls_piecewise_drives_the_vehicle_to_the_plans_end(point_mass_
 
     library, (scene, world) = point_mass_library, bugtrap
     model = library.model
-    planner = Planner(library, world, model.element(scene.start.configuration[:2, 2]),
-                      GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",)), seed=1, margin=0.05)
+    planner = Planner(
+        library,
+        world,
+        model.element(scene.start.configuration[:2, 2]),
+        GoalRegion(scene.goal.configuration[:2, 2], 0.6, ("rest",)),
+        seed=1,
+        margin=0.05,
+    )
     plan = planner.run(max_iterations=400)
     assert plan is not None and len(plan.segments) > 1
     signal = plan.controls_piecewise(model.vehicle)
@@ -401,11 +428,20 @@ def test_plan_controls_piecewise_drives_the_vehicle_to_the_plans_end(point_mass_
 
 # ------------------------------------------------------------------------------------ 7. no dangling references
 def test_docs_do_not_point_at_a_missing_design_document():
-    """No docstring or comment of the package, the programs or the tutorials (nor the README) names
+    """No docstring or comment of the package, the programs or the tutorials (nor the README or its docs/ pages) names
     DESIGN.md, which does not exist (tests that assert its absence may name it)."""
     others = ("dgmc_drake/optimization/", "dgmc_drake/geometry/constraints.py")  # fixed by their owners
-    files = [REPO / "README.md"] + [p for folder in ("dgmc_drake", "programs", "tutorials") for p in sorted((REPO / folder).glob("**/*.py"))]
-    offenders = [p.relative_to(REPO).as_posix() for p in files
-                 if not p.relative_to(REPO).as_posix().startswith(others) and "DESIGN.md" in p.read_text(encoding="utf-8")]
+    docs = sorted((REPO / "docs").glob("*.md"))  # the reference pages moved out of the README
+    assert docs
+    files = (
+        [REPO / "README.md"]
+        + docs
+        + [p for folder in ("dgmc_drake", "programs", "tutorials") for p in sorted((REPO / folder).glob("**/*.py"))]
+    )
+    offenders = [
+        p.relative_to(REPO).as_posix()
+        for p in files
+        if not p.relative_to(REPO).as_posix().startswith(others) and "DESIGN.md" in p.read_text(encoding="utf-8")
+    ]
     assert not (REPO / "DESIGN.md").exists()
     assert offenders == []
