@@ -255,10 +255,10 @@ def test_a_guess_through_an_obstacle_is_reported_with_its_remedies(tmp_path):
 
 
 # ---------------------------------------------------------------------- 5. the record's reference
-def test_the_optimization_docs_point_to_the_readme_result_file_section():
+def test_the_optimization_docs_point_to_the_result_file_page():
     for path in (ROOT / "dgmc_drake" / "optimization").glob("*.py"):
         assert "DESIGN.md" not in path.read_text(), path.name
-    assert "The result file" in DmocProblem.record.__doc__
+    assert "docs/results.md" in DmocProblem.record.__doc__
     # The section moved from the README to its own page, which the README links.
     assert (ROOT / "docs" / "results.md").read_text().startswith("# The result file\n")
     assert "(docs/results.md)" in (ROOT / "README.md").read_text()
