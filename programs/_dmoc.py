@@ -3,9 +3,9 @@ solution by the vehicle's integrator, the result record, and the Meshcat view.""
 
 import numpy as np
 
-from dgmc_drake.optimization import solve_with_refinement
+from dgmc_drake.optimization import RESIMULATION_TOLERANCE, solve_with_refinement
 
-GOAL_TOLERANCE = 1e-6
+GOAL_TOLERANCE = RESIMULATION_TOLERANCE
 """Largest re-simulated endpoint error (|g_N − g_goal|∞ and |ν_N − ξ(T)|∞) a successful run may have."""
 
 
@@ -32,24 +32,6 @@ def solve(make_problem, options):
     return problem, problem.solve(options.solver, initial_guess=options.guess), []
 
 
-def endpoint_error(trajectory, vehicle, start_velocity, goal):
-    """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after stepping the vehicle's integrator from the start with the
-    trajectory's controls (`DiscreteTrajectory.resimulate`): a check independent of the optimiser's
-    constraints. Either goal entry may be None (free)."""
-    g, nu = trajectory.resimulate(vehicle, start_velocity)
-    errors = [0.0]
-    if goal[0] is not None:
-        errors.append(float(np.abs(g[-1] - goal[0]).max()))
-    if goal[1] is not None:
-        errors.append(float(np.abs(nu[-1] - goal[1]).max()))
-    return max(errors)
-
-
-def resimulation_error(problem, solution):
-    """`endpoint_error` of a solution of ``problem``."""
-    return endpoint_error(solution.trajectory, problem.vehicle, problem.start[1], problem.goal)
-
-
 def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE):
     """The result record, with the re-check folded into success and status: the re-simulated endpoint
     must lie within ``goal_tolerance`` of the goal (recorded as "goal_tolerance")."""
@@ -57,7 +39,7 @@ def record(program, problem, solution, stages=(), goal_tolerance=GOAL_TOLERANCE)
     from dgmc_drake.mechanics import ConvergenceError
 
     try:
-        error = resimulation_error(problem, solution)
+        error = problem.resimulation_error(solution)
     except ConvergenceError as failure:  # the controls drive the integrator where Newton cannot follow
         error = float("inf")
         result["status"] += f"; re-simulation failed: {failure}"

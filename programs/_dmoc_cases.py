@@ -65,7 +65,7 @@ def so3(goal, N, split=False):
     """Our DMOC of the SO(3) reorientation to ``goal`` at N, built and solved with its default settings
     (SNOPT): build (the constructor), solve (`solve`: the guess and the solver call) and solver times in
     ms, its result, and the endpoint error of its controls re-simulated by the vehicle's integrator."""
-    from dgmc_drake.programs import _dmoc, _so3_peers
+    from dgmc_drake.programs import _so3_peers
 
     goal = np.asarray(goal, dtype=float).reshape(3, 3)
     began = time.perf_counter()
@@ -73,7 +73,7 @@ def so3(goal, N, split=False):
     built = time.perf_counter()
     solution = problem.solve("snopt")
     solved = time.perf_counter()
-    error = _dmoc.resimulation_error(problem, solution)
+    error = problem.resimulation_error(solution)
     result = {
         "build_ms": 1e3 * (built - began),
         "solve_ms": 1e3 * (solved - built),
@@ -129,7 +129,7 @@ def canyon(N=30, split=False):
     the per-evaluation cost of the dynamics against the clearance constraints at the solution."""
     from dgmc_drake.geometry import add_clearance_constraints
     from dgmc_drake.optimization.initialization import through_points
-    from dgmc_drake.programs import _dmoc, _scenes, helicopter_canyon
+    from dgmc_drake.programs import _scenes, helicopter_canyon
 
     if "canyon" not in _WORLDS:
         _WORLDS["canyon"] = _scenes.load_world("dmoc-speed", "canyon")
@@ -141,7 +141,7 @@ def canyon(N=30, split=False):
     guess = through_points(problem, scene.guide)
     solution = problem.solve("snopt", initial_guess=guess, solver_options=helicopter_canyon.SNOPT_OPTIONS)
     solved = time.perf_counter()
-    error = _dmoc.resimulation_error(problem, solution)
+    error = problem.resimulation_error(solution)
     clearance = world.min_clearance(solution.trajectory.g, solution.trajectory.time)
     return {
         "build_ms": 1e3 * (built - began),

@@ -1,6 +1,6 @@
-"""What the scene programs share: loading a scene into SceneGraph with a log line, a throttled progress
-log during the solve, the clearance re-check folded into the result, the per-evaluation cost of the
-distance constraints, and the Meshcat view of scene, path and vehicle."""
+"""What the scene programs share: loading a scene into SceneGraph with a log line, the clearance re-check
+folded into the result, the per-evaluation cost of the distance constraints, and the Meshcat view of
+scene, path and vehicle."""
 
 import time
 
@@ -15,9 +15,6 @@ CLEARANCE_TOLERANCE = 1e-6
 """How far below d_s a successful run's knot clearance may be (the solver's feasibility tolerance)."""
 
 
-BETWEEN_KNOTS = 4
-"""The scene programs' default samples per segment of the clearance guarantee along the path
-(`add_clearance_constraints`' ``between_knots``)."""
 PATH_SAMPLES = 20
 """Samples per segment of the path g_k τ(s h ξ_k) in a result's min_clearance_path."""
 
@@ -68,23 +65,6 @@ def load_world(program, source):
     parts = ", ".join(f"{o.name}: {n} {'piece' if n == 1 else 'pieces'}" for o, n in zip(world.obstacles, world.pieces))
     print(f"{program}: scene {scene.name!r} in SceneGraph ({parts}), built in {time.perf_counter() - began:.1f} s")
     return scene, world
-
-
-def progress_log(program, problem, world, effort, every_s=2.0):
-    """Adds a visualization callback to the program that prints, at most every ``every_s`` seconds, the
-    elapsed time and the current cost ``effort(x)`` (``program`` and ``world`` are for callers that want
-    more; the clearance of an iterate would cost a query per knot)."""
-    began = [time.perf_counter(), time.perf_counter()]
-    variables = problem.prog.decision_variables()
-
-    def callback(x):
-        now = time.perf_counter()
-        if now - began[1] < every_s:
-            return
-        began[1] = now
-        print(f"  {now - began[0]:5.1f} s: cost {effort(x):.5g}", flush=True)
-
-    problem.prog.AddVisualizationCallback(callback, variables)
 
 
 def path_min_clearance(world, maps, g, twists, h, samples=PATH_SAMPLES):

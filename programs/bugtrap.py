@@ -37,6 +37,13 @@ def add_arguments(parser):
     _planning.add_refine_argument(parser)
 
 
+def record(scene, world, planner, cost_at, margin):
+    """The program's result record of the planner's best path, re-checked (segments re-simulated, clearance
+    re-queried against ``margin``, the end at rest in the goal disk); ``cost_at``: the best cost at the
+    checkpoint budgets."""
+    return _planning.record("bugtrap", scene, world, planner, cost_at, margin, {"goal_radius": GOAL_RADIUS})
+
+
 def run(options):
     _planning.check_options(options)
     if options.refine and options.vehicle != "point-mass":
@@ -50,7 +57,7 @@ def run(options):
     start_pose = model.element(start[:2, 2], float(np.arctan2(start[1, 0], start[0, 0])))
     goal = GoalRegion(scene.goal.configuration[:2, 2], GOAL_RADIUS, ("rest",))
     planner, at = _planning.plan("bugtrap", library, world, start_pose, goal, options)
-    result = _planning.record("bugtrap", scene, world, planner, at, options.margin, {"goal_radius": GOAL_RADIUS})
+    result = record(scene, world, planner, at, options.margin)
     _planning.summary("bugtrap", result)
     _planning.refine("bugtrap", options, planner, world, result)
     _planning.show(options, scene, world, planner, "/bugtrap")

@@ -28,6 +28,7 @@ from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, segment_t
 from dgmc_drake.homotopy import shrunk
 from dgmc_drake.lie import SE2
 from dgmc_drake.optimization import DiscreteUpdateProblem
+from dgmc_drake.optimization.solvers import print_progress
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
 from dgmc_drake.vehicles import Car
@@ -132,9 +133,7 @@ def solve(options, program, path):
         f"{world.min_clearance(guess_states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1)):.2f} m"
     )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(
-        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
-    )
+    print_progress(problem.prog)
     stages = None
     if getattr(options, "homotopy", False):
         solution, stages = _scenes.continuation(

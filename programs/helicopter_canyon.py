@@ -35,13 +35,14 @@ from dgmc_drake.geometry import add_clearance_constraints
 from dgmc_drake.homotopy import mountain_centre
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
+from dgmc_drake.optimization.solvers import print_progress
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
 from dgmc_drake.vehicles import Helicopter
+from dgmc_drake.vehicles.helicopter import CONTROL_BOUNDS
 
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
-CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
 GOAL_TOLERANCE = 1e-4
 """The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open loop this flight amplifies the
 solution's defects about 2× per step (10⁵ over the 30 steps): with SNOPT's feasibility tolerance at our
@@ -144,9 +145,7 @@ def run(options):
         + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m"
     )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(
-        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
-    )
+    print_progress(problem.prog)
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     stages = None
     if homotopy:

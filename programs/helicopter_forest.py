@@ -27,6 +27,7 @@ import numpy as np
 from dgmc_drake.geometry import SceneWorld, Shape, add_clearance_constraints, scene_from_model_file
 from dgmc_drake.geometry.scene import scenes_folder
 from dgmc_drake.optimization.initialization import through_points
+from dgmc_drake.optimization.solvers import print_progress
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import finite_float, nonnegative_float, positive_float
 from dgmc_drake.programs.helicopter_canyon import GOAL_TOLERANCE, make_problem
@@ -167,9 +168,7 @@ def run(options):
         + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m"
     )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(
-        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
-    )
+    print_progress(problem.prog)
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)
     result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)

@@ -66,7 +66,6 @@ from scipy.spatial.transform import Rotation
 from dgmc_drake import batch
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
-from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
 from dgmc_drake.programs._options import bounded_int, count, nonnegative_int, number_list, require_measured
 from dgmc_drake.vehicles import RigidBody
@@ -114,7 +113,7 @@ def _direct(goal, N, solver_options=None, **options):
         problem.set_goal((goal, np.zeros(3)))
     build = time.perf_counter() - began
     solution = problem.solve("snopt", solver_options=solver_options)
-    miss = _dmoc.resimulation_error(problem, solution)
+    miss = problem.resimulation_error(solution)
     return {
         "success": bool(solution.success and miss <= GOAL_TOLERANCE),
         "time_s": solution.solve_time_s,
@@ -148,7 +147,7 @@ def _refined(goal, N):
         lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8, solver="snopt"
     )
     total = time.perf_counter() - began
-    miss = _dmoc.resimulation_error(final.problem, final)
+    miss = final.problem.resimulation_error(final)
     solve = float(sum(s.solve_time_s for s in stages))
     return {
         "success": bool(final.success and miss <= GOAL_TOLERANCE),
@@ -173,7 +172,7 @@ def _indirect(goal, N, seed_with_direct=False):
         coarsest=max(8, N // 8),
         seed_with_direct=seed_with_direct,
     )
-    miss = _dmoc.endpoint_error(final.trajectory, body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
+    miss = final.trajectory.endpoint_error(body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
     return {
         "success": bool(final.success and miss <= GOAL_TOLERANCE),
         "time_s": float(sum(s.solve_time_s for s in stages)),

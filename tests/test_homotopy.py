@@ -303,7 +303,7 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     from dgmc_drake.geometry.constraints import segment_configurations
     from dgmc_drake.homotopy import solve_by_continuation
     from dgmc_drake.optimization.trajectory import DiscreteTrajectory
-    from dgmc_drake.programs import _dmoc, helicopter_canyon
+    from dgmc_drake.programs import helicopter_canyon
     from dgmc_drake.tutorials.make_data import CANYON_HOMOTOPY
 
     record = read_result(CANYON_HOMOTOPY)
@@ -338,7 +338,7 @@ def test_canyon_homotopy_last_stage_restores_the_terrain():
     solution = chain.solution
     assert solution.success, solution.status
     assert abs(solution.cost - record["cost"]) < 1e-3 * record["cost"]
-    assert _dmoc.resimulation_error(problem, solution) <= helicopter_canyon.GOAL_TOLERANCE
+    assert problem.resimulation_error(solution) <= helicopter_canyon.GOAL_TOLERANCE
     independent = trimesh_clearance(scene, world.vehicle_geometry, solution.trajectory.g, spacing=0.05)
     assert world.min_clearance(solution.trajectory.g) >= record["safety_distance"] - 1e-6
     trajectory = solution.trajectory

@@ -5,6 +5,8 @@ stepped from the start with the returned controls, and the LeafSystem in a Drake
 controls as a zero-order hold; the optimiser only ever sees its constraints.
 """
 
+import re
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
@@ -12,7 +14,14 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
 
 from dgmc_drake.lie import SE2, SO3
-from dgmc_drake.optimization import DmocProblem, initial_guess, resample, resolutions, solve_with_refinement
+from dgmc_drake.optimization import (
+    RESIMULATION_TOLERANCE,
+    DmocProblem,
+    initial_guess,
+    resample,
+    resolutions,
+    solve_with_refinement,
+)
 from dgmc_drake.optimization.initialization import fit_controls, kinematic_guess, matching_forces
 from dgmc_drake.results import RESULT_KEYS
 from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
@@ -51,6 +60,22 @@ def check_solution(problem, solution, tolerance=1e-6):
     assert solution.cost == pytest.approx(recomputed, rel=1e-9, abs=1e-12)
     assert solution.max_constraint_violation <= 1e-6
     assert solution.iterations > 0 and solution.solve_time_s > 0
+
+
+def test_the_resimulation_error_is_the_replayed_goal_miss():
+    """`DmocProblem.resimulation_error` and `DiscreteTrajectory.endpoint_error` against the miss computed
+    from `resimulate` by hand; a free goal entry is not compared."""
+    problem = so3_problem()
+    solution = problem.solve("snopt")
+    g, nu = solution.trajectory.resimulate(problem.vehicle, problem.start[1])
+    by_hand = max(np.abs(g[-1] - GOAL).max(), np.abs(nu[-1]).max())
+    assert problem.resimulation_error(solution) == by_hand < RESIMULATION_TOLERANCE
+    shifted = np.full(3, 0.25)
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (GOAL, shifted)) == pytest.approx(
+        np.abs(nu[-1] - shifted).max(), abs=0
+    )
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, shifted)) > 0.24
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, None)) == 0.0
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
@@ -634,3 +659,13 @@ def test_refinement_helpers_check_their_arguments():
     trajectory = initial_guess(so3_problem(N=8))
     with pytest.raises(ValueError, match="N"):
         resample(trajectory, SO3, "cay", 0)
+
+
+def test_print_progress_prints_the_total_cost_during_a_solve(capsys):
+    from dgmc_drake.optimization.solvers import print_progress
+
+    problem = so3_problem()
+    print_progress(problem.prog, every_s=0.0)
+    solution = problem.solve("snopt")
+    costs = [float(c) for c in re.findall(r"^ +\d+\.\d s: cost (\S+)$", capsys.readouterr().out, flags=re.M)]
+    assert len(costs) >= 2 and costs[-1] == pytest.approx(solution.cost, rel=1e-4)

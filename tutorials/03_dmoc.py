@@ -46,8 +46,8 @@ from pydrake.math import RigidTransform, RotationMatrix
 
 from dgmc_drake.geometry.world import embed
 from dgmc_drake.lie import SO3
-from dgmc_drake.optimization import solve_with_refinement
-from dgmc_drake.programs import _dmoc, boat_wind, so3_reorientation
+from dgmc_drake.optimization import RESIMULATION_TOLERANCE, solve_with_refinement
+from dgmc_drake.programs import boat_wind, so3_reorientation
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import plot_trajectory
@@ -69,12 +69,12 @@ make = so3_reorientation.make_problem(goal, 1.0)
 N = 32
 problem = make(N)
 solution = problem.solve("snopt")
-error = _dmoc.resimulation_error(problem, solution)
+error = problem.resimulation_error(solution)
 print(
     f"SO(3), N = {N}: {solution.status}; {solution.iterations} iterations, {solution.solve_time_s:.2f} s, "
     f"cost {solution.cost:.4f}; the body's integrator re-simulates the controls to the goal within {error:.1e}"
 )
-assert solution.success and error < _dmoc.GOAL_TOLERANCE
+assert solution.success and error < RESIMULATION_TOLERANCE
 
 # %% [markdown]
 # **Refinement, and convergence in N.** The discrete optimum converges to the continuous one at second
@@ -160,7 +160,7 @@ def update(values, events):
         else:
             current.set_goal((target, np.zeros(3)))
         result = current.solve("snopt")
-    miss = _dmoc.resimulation_error(current, result)
+    miss = current.resimulation_error(result)
     print(
         f"  goal {np.round([values[name] for name in axis_names], 2).tolist()}, N = {n}: {result.status}; "
         f"{result.iterations} iterations, {result.solve_time_s:.2f} s, cost {result.cost:.4f}, "
@@ -170,7 +170,7 @@ def update(values, events):
         show_rotation(result.trajectory, current.vehicle)
     for i, stage in enumerate(levels[:-1]):  # the coarser stages, light to dark
         draw_axes(f"/so3/stages/{stage.problem.N}", stage.trajectory.g, 1.5, 0.25 + 0.5 * i / len(levels))
-    solved.append(result.success and miss < _dmoc.GOAL_TOLERANCE)
+    solved.append(result.success and miss < RESIMULATION_TOLERANCE)
 
 
 controls.loop(update, script=[{"goal ω_z [rad]": 0.5, "N": 16}, {"N": 64, "Refine": None}])
@@ -198,7 +198,7 @@ def boat_maker(x, y, theta, wind):
 N_boat = 16 if SHORT else 32
 boat = boat_maker(*scenario["goal"][1:], scenario["goal"][0], scenario["wind"])(N_boat)
 boat_solution = boat.solve("snopt")
-miss = _dmoc.resimulation_error(boat, boat_solution)
+miss = boat.resimulation_error(boat_solution)
 thrust = np.abs(boat_solution.trajectory.controls).max()
 print(
     f"boat, N = {N_boat}: {boat_solution.status}; {boat_solution.iterations} iterations "
@@ -207,7 +207,7 @@ print(
     f"({boat_solution.trajectory.duration / boat_solution.solve_time_s:.0f}x real time); "
     f"cost {boat_solution.cost:.3f}, largest thrust {thrust:.2f} N, re-simulated goal error {miss:.1e}"
 )
-assert boat_solution.success and miss < _dmoc.GOAL_TOLERANCE and thrust <= boat_wind.THRUST_LIMIT + 1e-6
+assert boat_solution.success and miss < RESIMULATION_TOLERANCE and thrust <= boat_wind.THRUST_LIMIT + 1e-6
 png = plots_dir() / "03_boat.png"
 plot_trajectory(
     boat_solution.trajectory, png, vehicle=boat.vehicle, title="boat under a crosswind (Fig. 2.11, scenario 1)"
@@ -271,7 +271,7 @@ def update_boat(values, events):
         result, stages = solve_with_refinement(make, n, coarsest=4)
         current = result.problem
         print("  coarse to fine: " + ", ".join(f"N = {s.problem.N}: {s.iterations} it" for s in stages))
-    error = _dmoc.resimulation_error(current, result)
+    error = current.resimulation_error(result)
     print(
         f"  boat to ({values['goal x [m]']:g}, {values['goal y [m]']:g}, {values['goal θ [rad]']:g}), "
         f"wind {wind}, N = {n}: "
@@ -281,7 +281,7 @@ def update_boat(values, events):
     if result.success:
         last["solution"] = result
         show_boat(current, result.trajectory, values)
-    boats.append(result.success and error < _dmoc.GOAL_TOLERANCE)
+    boats.append(result.success and error < RESIMULATION_TOLERANCE)
 
 
 controls.loop(update_boat, script=[{"goal x [m]": 10.0, "goal y [m]": 4.0}])

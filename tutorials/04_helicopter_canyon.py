@@ -52,12 +52,13 @@ from pydrake.math import RigidTransform, RotationMatrix
 from dgmc_drake import results
 from dgmc_drake.cli import TUTORIALS_DIR
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, load_scene
-from dgmc_drake.geometry.constraints import segment_configurations
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS, segment_configurations
 from dgmc_drake.geometry.world import embed
 from dgmc_drake.homotopy import shrunk
-from dgmc_drake.optimization import DiscreteTrajectory
+from dgmc_drake.optimization import RESIMULATION_TOLERANCE, DiscreteTrajectory
 from dgmc_drake.optimization.initialization import through_points
-from dgmc_drake.programs import _dmoc, _scenes, car_tunnel, helicopter_canyon
+from dgmc_drake.optimization.solvers import print_progress
+from dgmc_drake.programs import car_tunnel, helicopter_canyon
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import plot_trajectory
@@ -77,7 +78,8 @@ DATA = TUTORIALS_DIR / "data"
 # closer than d_s (knots alone let the path between them dip to half of d_s here).
 
 # %%
-scene, world = _scenes.load_world("tutorial", "canyon")
+scene = load_scene("canyon")
+world = SceneWorld(scene)
 SAFETY, MAX_RATE, N = 0.5, 1.0, 30
 # A warm start at (or next to) an optimum gives SNOPT no Hessian estimate; it certifies the optimum of the
 # sampled path constraints at an optimality tolerance of 1e-5, not 1e-6.
@@ -87,7 +89,7 @@ WARM = {**helicopter_canyon.SNOPT_OPTIONS, **helicopter_canyon.HOMOTOPY_POLISH["
 def canyon_problem(safety, max_rate, n):
     """(problem, its clearance constraints)."""
     problem = helicopter_canyon.make_problem(scene, n, (4.0, 20.0), max_rate)
-    return problem, add_clearance_constraints(problem, world, safety, between_knots=_scenes.BETWEEN_KNOTS)
+    return problem, add_clearance_constraints(problem, world, safety, between_knots=BETWEEN_KNOTS)
 
 
 def from_record(record, problem):
@@ -105,7 +107,7 @@ def check_flight(problem, solution, safety):
     """(re-simulated goal error, clearance along the path sampled 20 times per segment): the two
     independent re-checks."""
     trajectory = solution.trajectory
-    miss = _dmoc.resimulation_error(problem, solution)
+    miss = problem.resimulation_error(solution)
     path = segment_configurations(problem.maps, trajectory.g, trajectory.xi, trajectory.h, 20)
     clearance = world.min_clearance(path.reshape(-1, 4, 4))
     print(
@@ -126,9 +128,7 @@ if SHORT:
     flight = problem.solve("snopt", initial_guess=from_record(stored, problem), solver_options=WARM)
 else:
     print("canyon: solving from the guess through the guide point (about 40 s on 2 cores) ...")
-    _scenes.progress_log(
-        "canyon", problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
-    )
+    print_progress(problem.prog)
     flight = problem.solve(
         "snopt", initial_guess=through_points(problem, scene.guide), solver_options=helicopter_canyon.SNOPT_OPTIONS
     )
@@ -312,7 +312,7 @@ def recheck(accepted, iterations):
         f"{replay[-1]['clearance']:.4f} m from the real obstacles"
     )
     assert lams[0] == 1.0 and lams[-1] == 0.0 and all(a > b for a, b in zip(lams, lams[1:]))
-    assert miss <= _dmoc.GOAL_TOLERANCE
+    assert miss <= RESIMULATION_TOLERANCE
     return replay
 
 

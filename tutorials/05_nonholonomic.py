@@ -41,7 +41,8 @@ import numpy as np
 from pydrake.geometry import Rgba
 from scipy.integrate import solve_ivp
 
-from dgmc_drake.programs import _dmoc, integrators, snakeboard_gait
+from dgmc_drake.optimization import RESIMULATION_TOLERANCE
+from dgmc_drake.programs import integrators, snakeboard_gait
 from dgmc_drake.vehicles import Car
 from dgmc_drake.viz.interactive import Controls, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
@@ -183,7 +184,7 @@ def solve_gait(x, y, theta, T, N):
 
 
 board, gait, states, miss = solve_gait(0.5, 0.0, 0.0, 6.0, 30)
-assert gait.success and miss <= _dmoc.GOAL_TOLERANCE
+assert gait.success and miss <= RESIMULATION_TOLERANCE
 
 # %% [markdown]
 # **In Meshcat**: the board (yellow), its two wheel trucks steered by ∓φ (black: the truck at the
@@ -235,7 +236,7 @@ def update_board(values, events):
     board, solution, states, miss = solve_gait(
         values["goal x [m]"], values["goal y [m]"], values["goal θ [rad]"], values["T [s]"], int(values["N"])
     )
-    ok = solution.success and miss <= _dmoc.GOAL_TOLERANCE
+    ok = solution.success and miss <= RESIMULATION_TOLERANCE
     if ok:
         show_board(board, states)
     gaits.append(ok)

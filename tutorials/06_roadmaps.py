@@ -39,10 +39,11 @@
 import numpy as np
 from matplotlib.figure import Figure
 
+from dgmc_drake.geometry import SceneWorld, load_scene
 from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
-from dgmc_drake.programs import _planning, _scenes, bugtrap
+from dgmc_drake.programs import bugtrap
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import save_png
@@ -52,7 +53,8 @@ SHORT = short_run()
 MARGIN = 0.05
 
 # %%
-scene, world = _scenes.load_world("tutorial", "bugtrap")
+scene = load_scene("bugtrap")
+world = SceneWorld(scene)
 model = PointMassModel()
 library = standard_library(model)
 print(f"library: {library}")
@@ -86,7 +88,7 @@ costs = [c for _, _, c in growth if c is not None]
 assert costs and all(a >= b for a, b in zip(costs, costs[1:])), "the best cost must be found and never rise"
 
 # %% [markdown]
-# **The re-checks** (`_planning.record`, the `bugtrap` program's): every segment of the best path is
+# **The re-checks** (`bugtrap.record`, the `bugtrap` program's): every segment of the best path is
 # re-simulated by the point mass's integrator from its own first state (the miss must be < 1e-6, the
 # jump between segments < 1e-4); SceneGraph re-queries the clearance at every state (≥ the margin);
 # and the path ends at rest inside the goal disk.
@@ -94,7 +96,7 @@ assert costs and all(a >= b for a, b in zip(costs, costs[1:])), "the best cost m
 
 # %%
 def recheck(planner):
-    result = _planning.record("tutorial", scene, world, planner, {}, MARGIN)
+    result = bugtrap.record(scene, world, planner, {}, MARGIN)
     print(
         f"  best path: {result['status']}; cost {result['cost']:.4f}, {result['duration_s']:.1f} s of motion in "
         f"{len(result['primitives'])} primitives, re-simulation {result['resimulation_error']:.1e}, "

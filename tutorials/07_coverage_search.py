@@ -35,11 +35,11 @@ from matplotlib.figure import Figure
 from shapely import LineString, Point, intersects
 from shapely.ops import unary_union
 
+from dgmc_drake.geometry import SceneWorld, load_scene
 from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.coverage import CoveragePlanner, footprints, visible_region
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.search import TargetSearchPlanner, northward_particles
-from dgmc_drake.programs import _scenes
 from dgmc_drake.viz.interactive import Controls, plots_dir, short_run
 from dgmc_drake.viz.meshcat_draw import start_meshcat
 from dgmc_drake.viz.plots import detection_over_time, save_png
@@ -49,7 +49,8 @@ SHORT = short_run()
 MARGIN = 0.05
 
 # %%
-scene, world = _scenes.load_world("tutorial", "coverage")
+scene = load_scene("coverage")
+world = SceneWorld(scene)
 model = PointMassModel()
 library = standard_library(model)
 blocks = footprints(scene)

@@ -14,7 +14,7 @@ holds f_k over [t_k, t_{k+1}), the step the vehicle's periodic update at t_k tak
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 
 
 def step_index(t, h):
@@ -37,14 +37,12 @@ class OrnsteinUhlenbeckForce(LeafSystem):
 
     def __init__(self, size, sigma, correlation_time, h, seed=0, mean=0.0):
         LeafSystem.__init__(self)
-        self.size = _checks.positive_integer(size, "size")
-        self.sigma = np.broadcast_to(np.asarray(sigma, dtype=float), (self.size,)).copy()
+        self.size = checks.positive_integer(size, "size")
+        self.sigma = checks.nonnegative(sigma, "sigma", (self.size,))
         self.mean = np.broadcast_to(np.asarray(mean, dtype=float), (self.size,)).copy()
-        if not (np.all(np.isfinite(self.sigma)) and np.all(self.sigma >= 0)):
-            raise ValueError(f"sigma must be finite and non-negative, got {sigma!r}")
         if not np.all(np.isfinite(self.mean)):
             raise ValueError(f"mean must be finite, got {mean!r}")
-        self.correlation_time, self.h = _checks.positive(correlation_time, "correlation_time"), _checks.time_step(h)
+        self.correlation_time, self.h = checks.positive(correlation_time, "correlation_time"), checks.time_step(h)
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
         self.seed = int(seed)

@@ -27,8 +27,8 @@ import numpy as np
 from pydrake.systems.controllers import DiscreteTimeLinearQuadraticRegulator
 from pydrake.systems.framework import LeafSystem
 
+from dgmc_drake import checks
 from dgmc_drake.control.disturbances import step_index
-from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.transcription import bounds_pair
 
 
@@ -127,7 +127,7 @@ class TangentLqr(LeafSystem):
         self.A, self.B = vehicle.linearize(self.reference_state, self.reference_control)
         check_stabilizable(self.A, self.B, self.Q)
         self.K, self.S = DiscreteTimeLinearQuadraticRegulator(self.A, self.B, self.Q, self.R)
-        self.start_time = _checks.finite(start_time, "start_time")
+        self.start_time = checks.finite(start_time, "start_time")
         self.control_bounds = _bounds(control_bounds, m)
         following = vehicle.step(self.reference_state, self.reference_control)
         self.equilibrium = bool(np.abs(vehicle.local(following, self.reference_state)).max() < 1e-12)
@@ -204,7 +204,7 @@ class Tvlqr(LeafSystem):
         d = vehicle.tangent_size
         self.Q, self.R = _weights(Q, d, "Q", False), _weights(R, m, "R", True)
         self.Qf = self.Q if Qf is None else _weights(Qf, d, "Qf", False)
-        self.start_time = _checks.finite(start_time, "start_time")
+        self.start_time = checks.finite(start_time, "start_time")
         self.control_bounds = _bounds(control_bounds, m)
         self.linearizations = [vehicle.linearize(x, u) for x, u in zip(self.states[:-1], self.controls)]
         self.gains, self.S = riccati_recursion(self.linearizations, self.Q, self.R, self.Qf)

@@ -47,9 +47,9 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
+from dgmc_drake import checks
 from dgmc_drake.control.disturbances import step_index
 from dgmc_drake.control.lqr import riccati_recursion
-from dgmc_drake.lie import _checks
 from dgmc_drake.optimization.solvers import SOLVERS
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, steps_at
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, free_entries
@@ -193,19 +193,19 @@ class DmocMpc(LeafSystem):
                 f"the problem ({problem.group.name}, {problem.map}) and the tracker's vehicle "
                 f"({tracker.vehicle.group.name}, {tracker.vehicle.map}) differ"
             )
-        period = self.h if period is None else _checks.positive(period, "period")
+        period = self.h if period is None else checks.positive(period, "period")
         self.steps_per_period = p = int(round(period / self.h))
         if not (1 <= p <= self.H and abs(p * self.h - period) <= 1e-9 * max(period, 1.0)):
             raise ValueError(
                 f"period must be a multiple p·h of the step h = {self.h:g} s with 1 ≤ p ≤ H = {self.H}, got {period!r}"
             )
         self.period = p * self.h
-        self.deadline = None if deadline is None else _checks.positive(deadline, "deadline")
+        self.deadline = None if deadline is None else checks.positive(deadline, "deadline")
         if solver not in SOLVERS:
             raise ValueError(f"solver must be one of {SOLVERS}, got {solver!r}")
         if max_iterations is not None:
-            max_iterations = _checks.positive_integer(max_iterations, "max_iterations")
-        self.tolerance = _checks.positive(tolerance, "tolerance")
+            max_iterations = checks.positive_integer(max_iterations, "max_iterations")
+        self.tolerance = checks.positive(tolerance, "tolerance")
         if solver_options is not None and not isinstance(solver_options, dict):
             raise ValueError(
                 f"solver_options must be a dict of solver options or None, got {type(solver_options).__name__}"
@@ -224,7 +224,7 @@ class DmocMpc(LeafSystem):
                 raise ValueError(
                     f"estimate_disturbance needs period = h (one step between measurements), got {self.period:g} s"
                 )
-        self.start_time = tracker.start_time if start_time is None else _checks.finite(start_time, "start_time")
+        self.start_time = tracker.start_time if start_time is None else checks.finite(start_time, "start_time")
         offset = (self.start_time - tracker.start_time) / self.h
         if abs(offset - round(offset)) > 1e-6:
             raise ValueError(
@@ -352,7 +352,7 @@ class DmocMpc(LeafSystem):
             )
         began = _time.perf_counter()
         state = self.vehicle.checked_state(state, "measured state")
-        t = _checks.finite(t, "t")
+        t = checks.finite(t, "t")
         if disturbance is not None:
             if not self.estimate_disturbance:
                 raise ValueError("disturbance: this controller was built with estimate_disturbance=False")

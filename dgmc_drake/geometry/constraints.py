@@ -40,6 +40,7 @@ with its own τ (exponential arcs for the nonholonomic vehicles, (3.39)), so hξ
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
+from dgmc_drake import checks
 from dgmc_drake.geometry.world import embed_affine, polar
 
 
@@ -416,12 +417,7 @@ class ClearanceConstraints:
 
 def _distances(safety_distance, influence_distance):
     """(d_s, d_I) checked: d_s finite and ≥ 0, d_I finite and > d_s (default d_s + max(d_s, 1 m))."""
-    try:
-        d_s = float(safety_distance)
-    except (TypeError, ValueError):
-        raise ValueError(f"safety_distance must be a number, got {safety_distance!r}") from None
-    if not (np.isfinite(d_s) and d_s >= 0):
-        raise ValueError(f"safety_distance must be finite and non-negative, got {safety_distance!r}")
+    d_s = checks.nonnegative(safety_distance, "safety_distance")
     try:
         d_i = d_s + max(d_s, 1.0) if influence_distance is None else float(influence_distance)
     except (TypeError, ValueError):
@@ -431,6 +427,11 @@ def _distances(safety_distance, influence_distance):
             f"influence_distance must be finite and larger than safety_distance {d_s:g}, got {influence_distance!r}"
         )
     return d_s, d_i
+
+
+BETWEEN_KNOTS = 4
+"""Samples per segment of the clearance guarantee along the path that the scene programs use by default
+(``between_knots`` of `add_clearance_constraints`)."""
 
 
 def add_clearance_constraints(

@@ -28,7 +28,7 @@ from math import comb, factorial
 import numpy as np
 import scipy.linalg
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 
 MEMBERSHIP_TOLERANCE = 1e-6
 """Largest entry of the membership residual (e.g. |RᵀR − I|) accepted for a group element."""
@@ -167,7 +167,7 @@ class LieGroup:
     # ------------------------------------------------------------------ argument checks
     def checked_algebra(self, x, name="x"):
         """`x` as an array of algebra coordinates (..., k); a `ValueError` naming `name` otherwise."""
-        return _checks.vector(x, name, self.dim)
+        return checks.vector(x, name, self.dim)
 
     def _pair(self, x, d, names=("x", "d")):
         x, d = self.checked_algebra(x, names[0]), self.checked_algebra(d, names[1])
@@ -181,8 +181,8 @@ class LieGroup:
 
     def checked_element(self, g, name="g"):
         """`g` as an array of group elements (..., n, n); a `ValueError` naming `name` if it is not one."""
-        g = _checks.square(g, name, self.n)
-        values = _checks.numeric_values(g)  # AutoDiffXd entries are checked by their values
+        g = checks.square(g, name, self.n)
+        values = checks.numeric_values(g)  # AutoDiffXd entries are checked by their values
         if values is not None:
             residual = self._membership_residual(values)
             if residual > MEMBERSHIP_TOLERANCE:
@@ -200,7 +200,7 @@ class LieGroup:
         return 0.0
 
     def _numeric(self, x, name, function):
-        _checks.numeric_only(x, name, f"{self.name}.{function}")
+        checks.numeric_only(x, name, f"{self.name}.{function}")
 
     @staticmethod
     def _defined(compute, argument, name, reason):
@@ -221,9 +221,9 @@ class LieGroup:
 
     def vee(self, X):
         """Coordinates of an algebra matrix in the basis (inverse of `hat`); a `ValueError` if X is not in
-        the algebra (`_checks.in_algebra`; ``unchecked.vee`` projects without checking)."""
-        X = _checks.square(X, "X", self.n)
-        return self._vee(_checks.in_algebra(X, "X", self._hat, self._vee, self.name))
+        the algebra (`checks.in_algebra`; ``unchecked.vee`` projects without checking)."""
+        X = checks.square(X, "X", self.n)
+        return self._vee(checks.in_algebra(X, "X", self._hat, self._vee, self.name))
 
     def identity(self, shape=()):
         """The identity element, broadcast to batch `shape`."""
@@ -231,8 +231,8 @@ class LieGroup:
 
     def is_element(self, g, tolerance=MEMBERSHIP_TOLERANCE):
         """True where g (float array) satisfies the group's defining equations to `tolerance`."""
-        g = _checks.square(g, "g", self.n)
-        _checks.float_only(g, "g", f"{self.name}.is_element")
+        g = checks.square(g, "g", self.n)
+        checks.float_only(g, "g", f"{self.name}.is_element")
         flat = g.reshape((-1, self.n, self.n))
         return np.array([self._membership_residual(m) <= tolerance for m in flat]).reshape(g.shape[:-2])
 
@@ -253,7 +253,7 @@ class LieGroup:
     def log(self, g):
         """exp⁻¹(g): the coordinates ξ with exp(ξ) = g and rotation angle in [0, π] (floats only)."""
         g = self.checked_element(g, "g")
-        _checks.float_only(g, "g", f"{self.name}.log")
+        checks.float_only(g, "g", f"{self.name}.log")
         return self._log(g)
 
     def cay(self, x):
@@ -385,11 +385,11 @@ class LieGroup:
         return np.einsum("aij,...ij->...a", self._dual, X)
 
     def _inverse(self, g):
-        _checks.float_only(g, "g", f"{self.name}.inverse")
+        checks.float_only(g, "g", f"{self.name}.inverse")
         return np.linalg.inv(g)
 
     def _exp(self, x):
-        _checks.float_only(x, "x", f"{self.name}.exp")
+        checks.float_only(x, "x", f"{self.name}.exp")
         return scipy.linalg.expm(self._hat(x))
 
     def _log(self, g):
@@ -408,13 +408,13 @@ class LieGroup:
         return x.reshape(g.shape[:-2] + (self.dim,))
 
     def _cay(self, x):
-        _checks.float_only(x, "x", f"{self.name}.cay")
+        checks.float_only(x, "x", f"{self.name}.cay")
         X = self._hat(x) / 2
         eye = np.eye(self.n)
         return np.linalg.solve(eye - X, eye + X)
 
     def _cay_inv(self, g):
-        _checks.float_only(g, "g", f"{self.name}.cay_inv")
+        checks.float_only(g, "g", f"{self.name}.cay_inv")
         eye = np.eye(self.n)
         if np.any(np.linalg.cond(eye + g) > 1e14):  # numerically singular: solve would not say so
             raise np.linalg.LinAlgError("I + g is singular")
@@ -432,7 +432,7 @@ class LieGroup:
         return np.eye(self.dim) - self._ad(x) / 2 - self._sandwich(x, x) / 4
 
     def _dcay(self, x):
-        _checks.float_only(x, "x", f"{self.name}.dcay")
+        checks.float_only(x, "x", f"{self.name}.dcay")
         return np.linalg.inv(self._dcay_inv(x))
 
     def _D_dcay_inv(self, x, d):
@@ -446,14 +446,14 @@ class LieGroup:
         return block
 
     def _dexp(self, x):
-        _checks.float_only(x, "x", f"{self.name}.dexp")
+        checks.float_only(x, "x", f"{self.name}.dexp")
         return scipy.linalg.expm(self._van_loan(self._ad(x)))[..., : self.dim, self.dim :]
 
     def _dexp_inv(self, x):
         return np.linalg.inv(self._dexp(x))
 
     def _D_dexp_inv(self, x, d):
-        _checks.float_only(x, "x", f"{self.name}.D_dexp_inv")
+        checks.float_only(x, "x", f"{self.name}.D_dexp_inv")
         x, d = np.broadcast_arrays(x, d)
         k = self.dim
         out = np.empty(x.shape[:-1] + (k, k))

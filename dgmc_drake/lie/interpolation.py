@@ -16,7 +16,7 @@ turn apart use N ≥ 4, so that no single middle step is itself a half turn.
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.limits import MAX_SEGMENTS
 
 
@@ -31,7 +31,7 @@ def _states(group, g_initial, xi_initial, g_final, xi_final):
     for name, value, rank in zip(("g_initial", "xi_initial", "g_final", "xi_final"), checked, (2, 1, 2, 1)):
         if value.ndim != rank:
             raise ValueError(f"{name} must be a single state (no batch axes), got shape {value.shape}")
-        _checks.float_only(value, name, "interpolation")
+        checks.float_only(value, name, "interpolation")
     return checked
 
 
@@ -52,7 +52,7 @@ def _arguments(group, g_initial, xi_initial, g_final, xi_final, N, h, tau):
     return (
         *_states(group, g_initial, xi_initial, g_final, xi_final),
         int(N),
-        _checks.time_step(h, "h"),
+        checks.time_step(h, "h"),
         group.tau(tau),
     )
 
@@ -103,7 +103,7 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     """
     tau_map = group.tau(tau)
     g_i, xi_i, g_f, xi_f = _states(group, g_initial, xi_initial, g_final, xi_final)
-    T = _checks.positive(T, "T")
+    T = checks.positive(T, "T")
     R = _displacement(group, tau_map, g_i, g_f, "the displacement g_initial⁻¹ g_final")
     W = tau_map.d_inv(-R) @ xi_f
     with np.errstate(over="ignore", invalid="ignore"):

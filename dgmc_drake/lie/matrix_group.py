@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.lie.group import LieGroup
 
 
@@ -22,7 +22,7 @@ class MatrixGroup(LieGroup):
     """
 
     def __init__(self, basis, trace_pairing=None, name="G"):
-        basis = _checks.as_array(basis, "basis")
+        basis = checks.as_array(basis, "basis")
         if basis.dtype == object or basis.ndim != 3 or basis.shape[1] != basis.shape[2] or basis.shape[0] < 1:
             raise ValueError(f"basis must be a float array of shape (k, n, n), got shape {basis.shape}")
         k = basis.shape[0]
@@ -54,7 +54,7 @@ class MatrixGroup(LieGroup):
         return K
 
     def _check_pairing(self, K):
-        K = _checks.square(K, "trace_pairing", self.n)
+        K = checks.square(K, "trace_pairing", self.n)
         if K.ndim != 2:
             raise ValueError(f"trace_pairing must have shape ({self.n}, {self.n}), got shape {K.shape}")
         error = np.max(np.abs(self._gram(K) - np.eye(self.dim)))
@@ -77,7 +77,7 @@ class MatrixGroup(LieGroup):
 
     def inertia(self, kinetic_tensor):
         """The k×k matrix of 𝕀 with ⟨𝕀(ξ), η⟩ = tr(K I_d ξᵀ η) (Sec. 2.6.4), for I_d (n, n)."""
-        I_d = _checks.square(kinetic_tensor, "kinetic_tensor", self.n)
+        I_d = checks.square(kinetic_tensor, "kinetic_tensor", self.n)
         if I_d.ndim != 2 or not np.allclose(I_d, I_d.T):
             raise ValueError(f"kinetic_tensor must be a symmetric ({self.n}, {self.n}) matrix, got {I_d.tolist()}")
         return self._gram(self.trace_pairing @ I_d)

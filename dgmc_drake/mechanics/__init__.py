@@ -4,10 +4,6 @@ discrete reduced nonholonomic LDAP integrator (Sec. 3.3)."""
 from dgmc_drake.mechanics.lie_group import (
     ConvergenceError,
     LieGroupIntegrator,
-    check_fraction,
-    check_inertia,
-    check_positive,
-    check_positive_integer,
     no_force,
 )
 from dgmc_drake.mechanics.nonholonomic import NonholonomicIntegrator, NonholonomicModel
@@ -17,9 +13,5 @@ __all__ = [
     "LieGroupIntegrator",
     "NonholonomicIntegrator",
     "NonholonomicModel",
-    "check_fraction",
-    "check_inertia",
-    "check_positive",
-    "check_positive_integer",
     "no_force",
 ]

@@ -34,8 +34,8 @@ Jacobian by complex steps.
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.lie import _checks
-from dgmc_drake.mechanics.lie_group import ConvergenceError, _newton_step, check_inertia, require_finite
+from dgmc_drake import checks
+from dgmc_drake.mechanics.lie_group import ConvergenceError, _newton_step, require_finite
 
 
 class GalerkinScheme:
@@ -43,7 +43,7 @@ class GalerkinScheme:
     on [0, 1], and the Lagrange basis of the θ nodes (values and derivatives) at the Gauss nodes."""
 
     def __init__(self, stages=3):
-        self.stages = s = _checks.positive_integer(stages, "stages")
+        self.stages = s = checks.positive_integer(stages, "stages")
         self.nodes = np.linspace(0.0, 1.0, s + 1)
         c, w = np.polynomial.legendre.leggauss(s)
         self.times, self.weights = (c + 1) / 2, w / 2
@@ -165,12 +165,12 @@ class GalerkinIntegrator:
     def __init__(self, group, inertia, h, stages=3, tau="cay", tolerance=1e-13, max_iterations=30):
         self.group = group
         self.tau = group.tau(tau)
-        self.inertia = check_inertia(inertia, group.dim)
+        self.inertia = checks.inertia(inertia, group.dim)
         self.inertia_inv = np.linalg.inv(self.inertia)
-        self.h = _checks.time_step(h, "h")
+        self.h = checks.time_step(h, "h")
         self.scheme = GalerkinScheme(stages)
-        self.tolerance = _checks.positive(tolerance, "tolerance")
-        self.max_iterations = _checks.positive_integer(max_iterations, "max_iterations")
+        self.tolerance = checks.positive(tolerance, "tolerance")
+        self.max_iterations = checks.positive_integer(max_iterations, "max_iterations")
 
     def __repr__(self):
         return f"GalerkinIntegrator({self.group.name}, stages={self.scheme.stages}, tau={self.tau.name!r}, h={self.h})"
@@ -185,8 +185,8 @@ class GalerkinIntegrator:
         ξ_i) -> F_i`` (see `hold_force`; None: no force). Floats only."""
         g = self.group.checked_element(g, "g")
         nu = self.group.checked_algebra(nu, "nu")
-        _checks.float_only(g, "g", "GalerkinIntegrator")
-        _checks.float_only(nu, "nu", "GalerkinIntegrator")
+        checks.float_only(g, "g", "GalerkinIntegrator")
+        checks.float_only(nu, "nu", "GalerkinIntegrator")
         s, dim = self.scheme.stages, self.group.dim
         momentum = self.inertia @ nu
         z = np.concatenate([np.tile(nu, s - 1) * np.repeat(self.scheme.nodes[1:s], dim), nu])
@@ -195,7 +195,7 @@ class GalerkinIntegrator:
             seeded = np.array([AutoDiffXd(v, row) for v, row in zip(z, np.eye(len(z)))], dtype=object)
             residuals, leaving, arriving, _, _ = self._terms(g, seeded, force)
             r = np.concatenate([np.asarray(residuals, dtype=object).ravel(), leaving - momentum])
-            value, jacobian = _checks.values_and_jacobian(r, len(z))
+            value, jacobian = checks.values_and_jacobian(r, len(z))
             require_finite(value, "the segment residual", self)
             if np.abs(value).max() <= self.tolerance * scale:
                 break
@@ -205,7 +205,7 @@ class GalerkinIntegrator:
                 f"{self}: Newton's method did not solve the segment equations in {self.max_iterations} "
                 f"iterations (residual {np.abs(value).max():.3g}) from nu={nu.tolist()}; reduce h"
             )
-        arriving = _checks.numeric_values(arriving)  # at the converged z, from the last evaluation
+        arriving = checks.numeric_values(arriving)  # at the converged z, from the last evaluation
         xi = z[(s - 1) * dim :]
         g_next = require_finite(g @ self.tau.unchecked.tau(self.h * xi), "the next configuration", self)
         nu_next = require_finite(self.inertia_inv @ arriving, "the next velocity", self)

@@ -21,8 +21,7 @@ forces, velocity-dependent dissipation (Sec. 2.7, 2.10.3). A force model is a ca
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
-from dgmc_drake.limits import MAX_MAGNITUDE
+from dgmc_drake import checks
 from dgmc_drake.mechanics.euler_poincare import force_along_segment, midpoint, midpoint_momenta
 
 
@@ -34,7 +33,7 @@ def require_finite(values, what, source):
     """Raises `ConvergenceError` if the floats (or AutoDiffXd values) ``values`` hold NaN or ±inf: an
     integrator never returns, nor iterates on, a non-finite state. ``what`` names the quantity and
     ``source`` the integrator or vehicle in the message."""
-    numeric = _checks.numeric_values(values)
+    numeric = checks.numeric_values(values)
     if numeric is not None and not np.all(np.isfinite(numeric)):
         raise ConvergenceError(
             f"{source}: the step diverged ({what} is not finite); reduce h or check the forces and controls"
@@ -54,28 +53,6 @@ def _newton_step(jacobian, residual, source):
         raise ConvergenceError(
             f"{source}: Newton's method hit a singular Jacobian; reduce h or check the forces"
         ) from None
-
-
-def check_inertia(inertia, dim, name="inertia"):
-    """A symmetric positive definite (dim, dim) float matrix, or a `ValueError` naming it."""
-    matrix = _checks.as_array(inertia, name)
-    if matrix.dtype == object or matrix.shape != (dim, dim):
-        raise ValueError(f"{name} must be a ({dim}, {dim}) float matrix, got shape {matrix.shape}")
-    if np.abs(matrix).max() > MAX_MAGNITUDE:
-        raise ValueError(
-            f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {np.abs(matrix).max():g}"
-        )
-    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
-        raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
-    smallest = np.linalg.eigvalsh(matrix).min()
-    if smallest <= 0:
-        raise ValueError(f"{name} must be positive definite, but has eigenvalue {smallest:.6g}: {matrix.tolist()}")
-    return matrix
-
-
-check_positive = _checks.positive
-check_positive_integer = _checks.positive_integer
-check_fraction = _checks.fraction
 
 
 def no_force(dim):
@@ -99,11 +76,11 @@ class LieGroupIntegrator:
     def __init__(self, group, inertia, h, tau="cay", tolerance=1e-14, max_iterations=30):
         self.group = group
         self.tau = group.tau(tau)
-        self.inertia = check_inertia(inertia, group.dim)
+        self.inertia = checks.inertia(inertia, group.dim)
         self.inertia_inv = np.linalg.inv(self.inertia)
-        self.h = _checks.time_step(h, "h")
-        self.tolerance = check_positive(tolerance, "tolerance")
-        self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
+        self.h = checks.time_step(h, "h")
+        self.tolerance = checks.positive(tolerance, "tolerance")
+        self.max_iterations = checks.positive_integer(max_iterations, "max_iterations")
         self._maps = self.tau.unchecked
 
     def __repr__(self):
@@ -124,8 +101,8 @@ class LieGroupIntegrator:
             )
         force = force or no_force(self.group.dim)
         autodiff = g.dtype == object or nu.dtype == object
-        g_value, nu_value = (_checks.numeric_values(g), _checks.numeric_values(nu)) if autodiff else (g, nu)
-        float_force = (lambda g_, xi_: tuple(_checks.numeric_values(v) for v in force(g_, xi_))) if autodiff else force
+        g_value, nu_value = (checks.numeric_values(g), checks.numeric_values(nu)) if autodiff else (g, nu)
+        float_force = (lambda g_, xi_: tuple(checks.numeric_values(v) for v in force(g_, xi_))) if autodiff else force
         xi, parts = self._solve(g_value, nu_value, float_force)
         F = parts[1]
         if autodiff:  # the implicit-function-theorem correction, on AutoDiffXd
@@ -211,7 +188,7 @@ def step_batch(integrator, g, nu, force):
     near the solution); a state whose iteration has not converged after ``max_iterations`` raises
     `ConvergenceError`. Returns (g_{k+1} (m, n, n), ν_{k+1} (m, k), ξ_k (m, k))."""
     it = integrator
-    g, nu = _checks.as_array(g, "g"), _checks.as_array(nu, "nu")
+    g, nu = checks.as_array(g, "g"), checks.as_array(nu, "nu")
     if g.dtype == object or nu.dtype == object or g.ndim != 3 or nu.ndim != 2 or len(g) != len(nu):
         raise ValueError(
             f"step_batch takes float g of shape (m, n, n) and nu of shape (m, k), got {g.shape} and {nu.shape}"

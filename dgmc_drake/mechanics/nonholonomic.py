@@ -28,13 +28,10 @@ The discrete momentum map (Dfn. 8) is J^loc_k = (dτ⁻¹_{hξ_k})ᵀμ_k with c
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.mechanics.lie_group import (
     ConvergenceError,
     _newton_step,
-    check_fraction,
-    check_positive,
-    check_positive_integer,
     require_finite,
 )
 
@@ -101,10 +98,10 @@ class NonholonomicIntegrator:
         self.model = model
         self.group = model.group
         self.tau = self.group.tau(tau)
-        self.h = _checks.time_step(h, "h")
-        self.alpha = check_fraction(alpha, "alpha")
-        self.tolerance = check_positive(tolerance, "tolerance")
-        self.max_iterations = check_positive_integer(max_iterations, "max_iterations")
+        self.h = checks.time_step(h, "h")
+        self.alpha = checks.fraction(alpha, "alpha")
+        self.tolerance = checks.positive(tolerance, "tolerance")
+        self.max_iterations = checks.positive_integer(max_iterations, "max_iterations")
         m = model.shape_dim
         self.dynamic = [i for i in range(m) if i not in set(model.kinematic)]
         name = self.tau.name

@@ -12,7 +12,7 @@ from dgmc_drake.optimization.indirect import (
 from dgmc_drake.optimization.initialization import initial_guess, resample
 from dgmc_drake.optimization.refinement import resolutions, solve_with_refinement
 from dgmc_drake.optimization.shooting import DiscreteUpdateProblem
-from dgmc_drake.optimization.trajectory import DiscreteTrajectory, StepMismatchError
+from dgmc_drake.optimization.trajectory import RESIMULATION_TOLERANCE, DiscreteTrajectory, StepMismatchError
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning
 
 __all__ = [
@@ -25,6 +25,7 @@ __all__ = [
     "solve_indirect_with_refinement",
     "DiscreteTrajectory",
     "FORCE_RULES",
+    "RESIMULATION_TOLERANCE",
     "GuessPenetrationWarning",
     "StepMismatchError",
     "SOLVERS",

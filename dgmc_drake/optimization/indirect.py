@@ -39,7 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.initialization import kinematic_guess, node_imbalances, resample
 from dgmc_drake.optimization.refinement import resolutions
@@ -77,15 +77,15 @@ class FullyActuatedIndirect:
         if type(self) is FullyActuatedIndirect:
             _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
-        self.N = _checks.segments(N, "N")
+        self.N = checks.segments(N, "N")
         if duration is not None and h is not None:
             raise ValueError("give either h or duration, not both")
         if np.ndim(duration) != 0:
             raise ValueError(f"Prop. 2 is posed at a fixed time step: duration must be a number, got {duration!r}")
         self.h = (
-            _checks.time_step(_checks.positive(duration, "duration") / self.N, "h (duration / N)")
+            checks.time_step(checks.positive(duration, "duration") / self.N, "h (duration / N)")
             if duration is not None
-            else _checks.time_step(vehicle.h if h is None else h, "h")
+            else checks.time_step(vehicle.h if h is None else h, "h")
         )
         self.start = checked_state(self.group, start, "start", allow_free=False)
         self.goal = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)

@@ -17,7 +17,8 @@ a regular guess (`dgmc_drake.lie.quadratic`).
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from dgmc_drake.lie import _checks, geodesic, quadratic
+from dgmc_drake import checks
+from dgmc_drake.lie import geodesic, quadratic
 from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
 
@@ -229,7 +230,7 @@ def resample(trajectory, group, tau, N):
     controls from the old hold at each new segment's midpoint (interpolated between nodes under the
     nodal rule). Doubling N reproduces every old node."""
     tau_map = group.tau(tau)
-    N = _checks.segments(N, "N", minimum=1)
+    N = checks.segments(N, "N", minimum=1)
     old_h, old_N = trajectory.h, trajectory.N
     h = trajectory.duration / N
     times = h * np.arange(N + 1)

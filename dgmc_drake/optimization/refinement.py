@@ -1,15 +1,15 @@
 """Coarse-to-fine refinement (Sec. 2.9.2): solve at a coarse N, resample on the group, re-solve at
 twice the resolution, up to the requested N."""
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.optimization.initialization import resample, with_matching_controls
 
 
 def resolutions(N, coarsest=8):
     """The resolutions of a refinement to N: N, ⌈N/2⌉, ⌈N/4⌉, … down to the first one ≤ 2·coarsest,
     coarsest first (e.g. 100 → [13, 25, 50, 100] for coarsest 8)."""
-    levels = [_checks.segments(N, "N", minimum=1)]
-    coarsest = _checks.positive_integer(coarsest, "coarsest")
+    levels = [checks.segments(N, "N", minimum=1)]
+    coarsest = checks.positive_integer(coarsest, "coarsest")
     while levels[-1] > 2 * coarsest:
         levels.append(-(-levels[-1] // 2))
     return levels[::-1]

@@ -24,7 +24,7 @@ import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 from pydrake.solvers import MathematicalProgram
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.optimization.direct import DmocSolution, goal_error, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, guess_penetration
@@ -56,16 +56,16 @@ class DiscreteUpdateProblem:
         control_bounds=None,
         state_bounds=None,
     ):
-        self.N = N = _checks.segments(N, "N")
+        self.N = N = checks.segments(N, "N")
         self.vehicle = vehicle
         self.autodiff = vehicle.ToAutoDiffXd()
-        self.start = _checks.moderate(_checks.vector(start, "start", vehicle.state_size).astype(float), "start")
+        self.start = checks.moderate(checks.vector(start, "start", vehicle.state_size).astype(float), "start")
         self.group = vehicle.group
         n = self.group.n
         self.goal_configuration = None
         if goal_configuration is not None:
             self.goal_configuration = self.group.checked_element(
-                _checks.moderate(goal_configuration, "goal_configuration"), "goal_configuration"
+                checks.moderate(goal_configuration, "goal_configuration"), "goal_configuration"
             )
         self.goal_entries = {}
         for index, value in (goal_entries or {}).items():
@@ -74,13 +74,11 @@ class DiscreteUpdateProblem:
             if index < n * n:
                 raise ValueError(f"goal_entries: index {index} is a configuration entry; use goal_configuration")
             value = float(value)
-            _checks.moderate(value, f"goal_entries[{index}]")
+            checks.moderate(value, f"goal_entries[{index}]")
             self.goal_entries[int(index)] = value
         self.h = vehicle.h
         m = len(vehicle.control_names)
-        weight = np.broadcast_to(np.asarray(effort_weight, dtype=float), (m,))
-        if np.any(weight < 0) or not np.all(np.isfinite(weight)):
-            raise ValueError(f"effort_weight must be finite and non-negative, got {effort_weight!r}")
+        weight = checks.nonnegative(effort_weight, "effort_weight", (m,))
         self.prog = prog = MathematicalProgram()
         self.states = prog.NewContinuousVariables(N, vehicle.state_size, "x")
         self.controls = prog.NewContinuousVariables(N, m, "u")

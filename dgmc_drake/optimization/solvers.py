@@ -34,6 +34,22 @@ def options_for(solver, options=None):
     return result
 
 
+def print_progress(prog, every_s=2.0):
+    """Adds a visualization callback to ``prog`` that prints, at most every ``every_s`` seconds of a solve,
+    the elapsed time and the total cost at the current iterate."""
+    began = [_time.perf_counter(), _time.perf_counter()]
+
+    def callback(x):
+        now = _time.perf_counter()
+        if now - began[1] < every_s:
+            return
+        began[1] = now
+        cost = float(np.sum(prog.EvalBindings(prog.GetAllCosts(), x)))
+        print(f"  {now - began[0]:5.1f} s: cost {cost:.5g}", flush=True)
+
+    prog.AddVisualizationCallback(callback, prog.decision_variables())
+
+
 def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
     """Solves ``prog`` with "snopt" or "ipopt", reading the iteration count from the solver's log and
     re-checking every constraint ourselves. ``solver_options`` is a {name: value} dict (our defaults,

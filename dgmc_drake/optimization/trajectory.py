@@ -36,6 +36,9 @@ from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.mechanics.galerkin import GalerkinIntegrator, hold_force
 
+RESIMULATION_TOLERANCE = 1e-6
+"""Largest `DiscreteTrajectory.endpoint_error` a solution counts as reaching its goal with, by default."""
+
 
 @dataclass
 class DiscreteTrajectory:
@@ -134,6 +137,18 @@ class DiscreteTrajectory:
                 integrator.inertia_inv @ (momentum + self.h * vehicle.body_force(g_next, rest, self.controls[k + 1])[0])
             )
         return np.array(g), np.array(nu)
+
+    def endpoint_error(self, vehicle, initial_velocity, goal):
+        """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after `resimulate`: the goal missed when the vehicle's own
+        integrator replays the controls, a check independent of the optimiser's constraints. Either entry
+        of ``goal`` = (g(T), ξ(T)) may be None (free)."""
+        g, nu = self.resimulate(vehicle, initial_velocity)
+        errors = [0.0]
+        if goal[0] is not None:
+            errors.append(float(np.abs(g[-1] - goal[0]).max()))
+        if goal[1] is not None:
+            errors.append(float(np.abs(nu[-1] - goal[1]).max()))
+        return max(errors)
 
     def poses(self, vehicle):
         """The node configurations as Drake `RigidTransform`s (SE(2) in the plane z = 0)."""

@@ -18,7 +18,7 @@ from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoD
 from pydrake.solvers import MathematicalProgram, SolverOptions
 from pydrake.symbolic import Variable
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.lie.translations import Translations
 from dgmc_drake.optimization.solvers import SOLVERS, options_for, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, rebuilt_vehicle, steps_at
@@ -192,13 +192,13 @@ def checked_state(group, state, name, allow_free):
     if (g is None or xi is None) and not allow_free:
         raise ValueError(f"{name} must fix both the configuration and the velocity")
     if g is not None:
-        g = group.checked_element(_checks.moderate(g, f"{name} configuration"), f"{name} configuration")
-        _checks.float_only(g, f"{name} configuration", "DMOC")
+        g = group.checked_element(checks.moderate(g, f"{name} configuration"), f"{name} configuration")
+        checks.float_only(g, f"{name} configuration", "DMOC")
         if g.ndim != 2:
             raise ValueError(f"{name} configuration must be one group element, got shape {g.shape}")
     if xi is not None:
-        xi = group.checked_algebra(_checks.moderate(xi, f"{name} velocity"), f"{name} velocity")
-        _checks.float_only(xi, f"{name} velocity", "DMOC")
+        xi = group.checked_algebra(checks.moderate(xi, f"{name} velocity"), f"{name} velocity")
+        checks.float_only(xi, f"{name} velocity", "DMOC")
         if xi.ndim != 1:
             raise ValueError(f"{name} velocity must be one vector of shape ({group.dim},), got shape {xi.shape}")
     return g, xi
@@ -220,7 +220,7 @@ def row_jacobians(function, V, complex_step=True):
         out = function(X.reshape(B * (q + 1), q), np.repeat(np.arange(B), q + 1)).reshape(B, q + 1, -1)
         return out[:, 0].real, np.swapaxes(out[:, 1:].imag, 1, 2) / _COMPLEX_STEP
     out = function(np.array([InitializeAutoDiff(v).reshape(-1) for v in V], dtype=object), np.arange(B))
-    values, jacobians = zip(*(_checks.values_and_jacobian(row, q) for row in out))
+    values, jacobians = zip(*(checks.values_and_jacobian(row, q) for row in out))
     return np.array(values), np.array(jacobians)
 
 
@@ -436,7 +436,7 @@ class DmocProblem:
             )
         self.vehicle = vehicle
         self.group = group = vehicle.group
-        self.N = N = _checks.segments(N, "N")
+        self.N = N = checks.segments(N, "N")
         self.nodal, self.galerkin = self.force_rule == "nodal", self.force_rule == "galerkin"
         self.map = integrator.tau.name
         self.maps = group.unchecked.tau(self.map)
@@ -458,7 +458,7 @@ class DmocProblem:
                 t_min, t_max = (float(v) for v in duration)
             except (TypeError, ValueError):
                 raise ValueError(f"duration must be a number or a (T_min, T_max) pair, got {duration!r}") from None
-            t_min, t_max = _checks.positive(t_min, "duration T_min"), _checks.positive(t_max, "duration T_max")
+            t_min, t_max = checks.positive(t_min, "duration T_min"), checks.positive(t_max, "duration T_max")
             if not t_min <= t_max:
                 raise ValueError(f"duration bounds must satisfy 0 < T_min <= T_max, got {duration!r}")
             self.h = named_variables(prog, ["h"])[0]
@@ -468,8 +468,8 @@ class DmocProblem:
             if duration is not None and h is not None:
                 raise ValueError("give either h or duration, not both")
             if duration is not None:
-                h = _checks.positive(duration, "duration") / N
-            self.h = _checks.time_step(
+                h = checks.positive(duration, "duration") / N
+            self.h = checks.time_step(
                 vehicle.h if h is None else h, "h (duration / N)" if duration is not None else "h"
             )
             self.h_bounds = (self.h, self.h)
@@ -724,12 +724,8 @@ class DmocProblem:
 
     # ------------------------------------------------------------------ costs
     def _add_costs(self, effort_weight, time_weight):
-        weight = np.broadcast_to(np.asarray(effort_weight, dtype=float), (len(self.input_indices),))
-        if np.any(weight < 0) or not np.all(np.isfinite(weight)):
-            raise ValueError(f"effort_weight must be finite and non-negative, got {effort_weight!r}")
-        self.time_weight = float(time_weight)
-        if not np.isfinite(self.time_weight) or self.time_weight < 0:
-            raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
+        weight = checks.nonnegative(effort_weight, "effort_weight", (len(self.input_indices),))
+        self.time_weight = checks.nonnegative(time_weight, "time_weight")
         self.effort_weight = weight
         if np.any(weight > 0) and len(self.input_indices):
             # numpy's object loops over Drake expressions leave the FPU's invalid flag set (no value is NaN)
@@ -866,6 +862,11 @@ class DmocProblem:
             self.vehicle,
             parameters,
         )
+
+    def resimulation_error(self, solution):
+        """The `DiscreteTrajectory.endpoint_error` of a solution of this problem: its controls replayed by
+        the vehicle's integrator from the start, against the goal."""
+        return solution.trajectory.endpoint_error(self.vehicle, self.start[1], self.goal)
 
     def record(self, solution, program):
         """The result-file record of a solution of this problem (docs/results.md)."""

@@ -23,7 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 
 
 def footprints(scene):
@@ -58,7 +58,7 @@ def visible_region(point, radius, polygons, arc_steps=64, edges=None):
     from shapely.geometry import Point, Polygon
 
     p = np.asarray(point, dtype=float)[:2]
-    radius = _checks.positive(radius, "sensor radius")
+    radius = checks.positive(radius, "sensor radius")
     if any(poly.contains(Point(*p)) for poly in polygons):
         return Polygon()
     E = _edges(polygons) if edges is None else edges
@@ -144,15 +144,15 @@ class CoveragePlanner:
 
         if not world.scene.planar:
             raise ValueError(f"coverage is planar; scene {world.scene.name!r} is 3-D")
-        self.sensor_radius = _checks.positive(sensor_radius, "sensor_radius")
+        self.sensor_radius = checks.positive(sensor_radius, "sensor_radius")
         shortest = min(p.duration for p in library.primitives)
         horizon = float(horizon)
         if not horizon >= shortest:
             raise ValueError(f"horizon {horizon:g} s is shorter than the shortest primitive ({shortest:g} s)")
         self.horizon = horizon
-        self.sensor_stride = _checks.positive_integer(sensor_stride, "sensor_stride")
-        self.arc_steps = _checks.positive_integer(arc_steps, "arc_steps")
-        self.exploit = _checks.fraction(exploit, "exploit")
+        self.sensor_stride = checks.positive_integer(sensor_stride, "sensor_stride")
+        self.arc_steps = checks.positive_integer(arc_steps, "arc_steps")
+        self.exploit = checks.fraction(exploit, "exploit")
         # the base planner supplies sampling, greedy sequencing and collision checks
         dummy = GoalRegion(np.asarray(start)[:2, -1], 1.0, (start_trim,))
         self.base = Planner(

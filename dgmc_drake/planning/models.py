@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
+from dgmc_drake.vehicles.helicopter import CONTROL_BOUNDS as HELICOPTER_CONTROL_BOUNDS
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,7 @@ class PlanningModel:
     def __init__(self, vehicle, time_weight=0.0):
         self.vehicle = vehicle
         self.h = vehicle.h
-        self.time_weight = float(time_weight)
-        if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
-            raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
+        self.time_weight = checks.nonnegative(time_weight, "time_weight")
         names = list(vehicle.control_names)
         self.input_indices = np.array(
             [i for i, n in enumerate(names) if n not in vehicle.control_parameter_names], dtype=int
@@ -168,11 +167,11 @@ class PointMassModel(PlanningModel):
                 f"PointMassModel plans in the plane: give a PointMass(dimension=2), got dimension {vehicle.group.dim}"
             )
         super().__init__(vehicle, time_weight)
-        self.speeds = tuple(_checks.positive(s, "speeds") for s in speeds)
+        self.speeds = tuple(checks.positive(s, "speeds") for s in speeds)
         if max(self.speeds) > vehicle.max_speed:
             raise ValueError(f"speeds {self.speeds} exceed the vehicle's max_speed {vehicle.max_speed}")
-        self.directions = _checks.positive_integer(directions, "directions")
-        self.max_force = _checks.positive(max_force, "max_force")
+        self.directions = checks.positive_integer(directions, "directions")
+        self.max_force = checks.positive(max_force, "max_force")
 
     def settings(self):
         return {"speeds": list(self.speeds), "directions": self.directions, "max_force": self.max_force}
@@ -256,10 +255,10 @@ class CarModel(PlanningModel):
 
         vehicle = Car(h=0.05) if vehicle is None else vehicle
         super().__init__(vehicle, time_weight)
-        self.speed = _checks.positive(speed, "speed")
-        self.steering = _checks.positive(steering, "steering")
-        self.max_torque = _checks.positive(max_torque, "max_torque")
-        self.max_steering_rate = _checks.positive(max_steering_rate, "max_steering_rate")
+        self.speed = checks.positive(speed, "speed")
+        self.steering = checks.positive(steering, "steering")
+        self.max_torque = checks.positive(max_torque, "max_torque")
+        self.max_steering_rate = checks.positive(max_steering_rate, "max_steering_rate")
 
     def settings(self):
         return {
@@ -341,9 +340,6 @@ class CarModel(PlanningModel):
         return solution.trajectory.controls, solution.success, solution.status
 
 
-HELICOPTER_CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
-
-
 class HelicopterModel(PlanningModel):
     """The helicopter (`Helicopter`, h = 0.1 s by default) with discrete-exact trims
     (`Helicopter.trim(..., model="discrete")`): hover; forward flight at each of ``speeds``; turns at the
@@ -372,14 +368,12 @@ class HelicopterModel(PlanningModel):
 
         vehicle = Helicopter(h=0.1) if vehicle is None else vehicle
         super().__init__(vehicle, time_weight)
-        self.speeds = tuple(_checks.positive(s, "speeds") for s in speeds)
-        self.yaw_rate = _checks.positive(yaw_rate, "yaw_rate")
-        self.climb = _checks.positive(climb, "climb")
-        self.vertical = _checks.positive(vertical, "vertical")
-        self.max_rate = _checks.positive(max_rate, "max_rate")
-        self.rate_weight = float(rate_weight)
-        if not (np.isfinite(self.rate_weight) and self.rate_weight >= 0):
-            raise ValueError(f"rate_weight must be finite and non-negative, got {rate_weight!r}")
+        self.speeds = tuple(checks.positive(s, "speeds") for s in speeds)
+        self.yaw_rate = checks.positive(yaw_rate, "yaw_rate")
+        self.climb = checks.positive(climb, "climb")
+        self.vertical = checks.positive(vertical, "vertical")
+        self.max_rate = checks.positive(max_rate, "max_rate")
+        self.rate_weight = checks.nonnegative(rate_weight, "rate_weight")
         self._trims = None
 
     def settings(self):

@@ -43,8 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
-from dgmc_drake import limits, results
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks, limits, results
 
 FORMAT = 1
 KINDS = ("trim", "maneuver")
@@ -541,11 +540,11 @@ def build_library(
             an address). The model is pickled to the workers (a vehicle is rebuilt there from its
             parameters). The library is the same either way: each solve is deterministic.
     """
-    coasting_steps = _checks.positive_integer(coasting_steps, "coasting_steps")
-    coasting_levels = _checks.positive_integer(coasting_levels, "coasting_levels")
-    seeds = _checks.positive_integer(seeds, "seeds")
+    coasting_steps = checks.positive_integer(coasting_steps, "coasting_steps")
+    coasting_levels = checks.positive_integer(coasting_levels, "coasting_levels")
+    seeds = checks.positive_integer(seeds, "seeds")
     if workers is not None:
-        workers = _checks.positive_integer(workers, "workers")
+        workers = checks.positive_integer(workers, "workers")
     key = library_key(model, coasting_steps, coasting_levels, seeds, solver)
     if path is not None and not rebuild and Path(path).exists():
         try:

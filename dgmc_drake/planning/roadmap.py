@@ -47,7 +47,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.planning.models import Trim
 
 MODES = ("rrt", "prm", "hybrid")
@@ -75,7 +75,7 @@ class GoalRegion:
 
     def __post_init__(self):
         object.__setattr__(self, "position", np.asarray(self.position, dtype=float))
-        _checks.positive(self.radius, "goal radius")
+        checks.positive(self.radius, "goal radius")
         if self.trims is not None:
             object.__setattr__(self, "trims", trim_names(self.trims, "GoalRegion trims"))
 
@@ -324,9 +324,7 @@ class Planner:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.mode = mode
-        self.margin = float(margin)
-        if not (np.isfinite(self.margin) and self.margin >= 0):
-            raise ValueError(f"margin must be finite and non-negative, got {margin!r}")
+        self.margin = checks.nonnegative(margin, "margin")
         if not isinstance(between_knots, (bool, np.bool_)):
             raise ValueError(f"between_knots must be True or False, got {between_knots!r}")
         self.between_knots = bool(between_knots)
@@ -337,12 +335,12 @@ class Planner:
         start_trim = goal.trims[0] if start_trim is None else start_trim
         if start_trim not in library.trims:
             raise ValueError(f"start_trim {start_trim!r} is not a trim of the library; it has {sorted(library.trims)}")
-        self.goal_bias = _checks.fraction(goal_bias, "goal_bias")
-        self.explore_fraction = _checks.fraction(explore_fraction, "explore_fraction")
+        self.goal_bias = checks.fraction(goal_bias, "goal_bias")
+        self.explore_fraction = checks.fraction(explore_fraction, "explore_fraction")
         self.nearest = nearest
-        self.connect_radius = None if connect_radius is None else _checks.positive(connect_radius, "connect_radius")
-        self.max_sequence = _checks.positive_integer(max_sequence, "max_sequence")
-        self.extend_tries = _checks.positive_integer(extend_tries, "extend_tries")
+        self.connect_radius = None if connect_radius is None else checks.positive(connect_radius, "connect_radius")
+        self.max_sequence = checks.positive_integer(max_sequence, "max_sequence")
+        self.extend_tries = checks.positive_integer(extend_tries, "extend_tries")
         scene = world.scene
         if bounds is None:
             if scene.lower is None:

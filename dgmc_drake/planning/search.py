@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 
 
 @dataclass(frozen=True)
@@ -65,10 +65,10 @@ def northward_particles(
     from shapely.geometry import Point
     from shapely.prepared import prep
 
-    count = _checks.positive_integer(count, "particle count")
+    count = checks.positive_integer(count, "particle count")
     rng = np.random.default_rng(seed)
     blocked = [prep(o.buffer(0.3)) for o in obstacles]
-    duration = _checks.positive(duration, "duration")
+    duration = checks.positive(duration, "duration")
     times = np.arange(0.0, duration + dt / 2, dt)
     if len(times) < 2:
         times = np.array([0.0, duration])
@@ -165,14 +165,14 @@ class TargetSearchPlanner:
         starts = [np.asarray(s, float) for s in starts]
         if not starts:
             raise ValueError("give at least one vehicle start")
-        self.sensor_radius = _checks.positive(sensor_radius, "sensor_radius")
-        self.noise = _checks.positive(noise, "noise")
-        self.dt = _checks.positive(measurement_interval, "measurement_interval")
+        self.sensor_radius = checks.positive(sensor_radius, "sensor_radius")
+        self.noise = checks.positive(noise, "noise")
+        self.dt = checks.positive(measurement_interval, "measurement_interval")
         self.horizon = float(particles.times[-1] if horizon is None else horizon)
         shortest = min(p.duration for p in library.primitives)
         if not self.horizon >= shortest:
             raise ValueError(f"horizon {self.horizon:g} s is shorter than the shortest primitive ({shortest:g} s)")
-        self.particle_samples = _checks.fraction(particle_samples, "particle_samples")
+        self.particle_samples = checks.fraction(particle_samples, "particle_samples")
         self.covariance_weight = float(covariance_weight)
         self.particles = particles
         self.library, self.world, self.model = library, world, library.model
@@ -193,7 +193,7 @@ class TargetSearchPlanner:
             for k, s in enumerate(starts)
         ]
         self.rng = np.random.default_rng(seed)
-        self.F, self.Q = _cv_matrices(self.dt, _checks.positive(acceleration_noise, "acceleration_noise"))
+        self.F, self.Q = _cv_matrices(self.dt, checks.positive(acceleration_noise, "acceleration_noise"))
         self.R = self.noise**2 * np.eye(2)
         self.H = np.eye(2, 4)
         sp, sv = initial_spread

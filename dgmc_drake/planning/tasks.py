@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.planning.roadmap import Planner
 
 
@@ -39,7 +39,7 @@ class MovingGoal:
             raise ValueError(
                 f"moving goal: positions must be one finite point per time ({len(times)}), got shape {positions.shape}"
             )
-        _checks.positive(self.radius, "goal radius")
+        checks.positive(self.radius, "goal radius")
         object.__setattr__(self, "times", times)
         object.__setattr__(self, "positions", positions)
 
@@ -89,7 +89,7 @@ class InterceptPlanner(Planner):
             raise ValueError(f"horizon {self.horizon:g} s is shorter than the shortest primitive ({shortest:g} s)")
         longest = max(p.duration for p in library.primitives)
         self.stage_step = float(longest if stage_step is None else stage_step)
-        self.stage_tries = _checks.positive_integer(stage_tries, "stage_tries")
+        self.stage_tries = checks.positive_integer(stage_tries, "stage_tries")
         # the base class needs a static goal for its sampler and stop tables: the goal's start
         from dgmc_drake.planning.roadmap import GoalRegion
 

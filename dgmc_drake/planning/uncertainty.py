@@ -70,7 +70,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.special import ndtr
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.planning.roadmap import Planner, edge_segments
 
 
@@ -93,16 +93,14 @@ class UncertaintyModel:
     initial_sigma: tuple = (0.1, 0.05)
 
     def __post_init__(self):
-        _checks.time_step(self.h, "h")
+        checks.time_step(self.h, "h")
         sigma = np.asarray(self.force_sigma, dtype=float)
         if sigma.shape not in ((), (1,), (3,)):
             raise ValueError(f"force_sigma must be one standard deviation or three (x, y, z), got {self.force_sigma!r}")
-        sigma = np.broadcast_to(sigma, (3,)).copy()
-        if not np.all(np.isfinite(sigma)) or np.any(sigma < 0):
-            raise ValueError(f"force_sigma must be non-negative (m/s²), got {self.force_sigma!r}")
+        sigma = checks.nonnegative(sigma, "force_sigma", (3,))
         object.__setattr__(self, "force_sigma", tuple(sigma.tolist()))
-        _checks.positive(self.kp, "kp")
-        _checks.positive(self.kd, "kd")
+        checks.positive(self.kp, "kp")
+        checks.positive(self.kd, "kd")
         s0 = np.asarray(self.initial_sigma, dtype=float)
         if s0.shape != (2,) or not np.all(np.isfinite(s0)) or np.any(s0 < 0):
             raise ValueError(
@@ -215,10 +213,8 @@ class RiskMap:
             raise ValueError(f"scene {scene.name!r} has no heightmap terrain to take the collision risk from")
         if scene.lower is None or scene.planar:
             raise ValueError(f"scene {scene.name!r} must be 3-D with bounds")
-        self.voxel = _checks.positive(voxel, "voxel")
-        self.vehicle_radius = float(vehicle_radius)
-        if not (np.isfinite(self.vehicle_radius) and self.vehicle_radius >= 0):
-            raise ValueError(f"vehicle_radius must be finite and non-negative, got {vehicle_radius!r}")
+        self.voxel = checks.positive(voxel, "voxel")
+        self.vehicle_radius = checks.nonnegative(vehicle_radius, "vehicle_radius")
         self.lower = np.asarray(scene.lower, float) - 2 * voxel
         upper = np.asarray(scene.upper, float) + 2 * voxel
         shape = np.ceil((upper - self.lower) / voxel).astype(int) + 1
@@ -298,9 +294,7 @@ class RiskPlanner(Planner):
 
     def __init__(self, library, world, start, goal, *, uncertainty, beacons, risk_map, risk_weight, **options):
         self.uncertainty, self.beacons, self.risk_map = uncertainty, tuple(beacons), risk_map
-        self.risk_weight = float(risk_weight)
-        if not (np.isfinite(self.risk_weight) and self.risk_weight >= 0):
-            raise ValueError(f"risk_weight must be finite and non-negative, got {risk_weight!r}")
+        self.risk_weight = checks.nonnegative(risk_weight, "risk_weight")
         super().__init__(library, world, start, goal, objective="length", **options)
         root = self.nodes[0]
         here = self.model.position(root.pose)[None]
@@ -393,8 +387,8 @@ def monte_carlo(
     see the same forces and measurement noises (common random numbers). Returns a `MonteCarlo`."""
     from dgmc_drake.geometry.meshes import heightmap_height
 
-    runs = _checks.positive_integer(runs, "runs")
-    batch = _checks.positive_integer(batch, "batch")
+    runs = checks.positive_integer(runs, "runs")
+    batch = checks.positive_integer(batch, "batch")
     if dynamics not in DYNAMICS:
         raise ValueError(f"dynamics must be one of {DYNAMICS}, got {dynamics!r}")
     G = np.asarray(configurations, float)

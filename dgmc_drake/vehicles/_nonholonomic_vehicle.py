@@ -16,8 +16,8 @@ from functools import cache
 
 import numpy as np
 
+from dgmc_drake import checks
 from dgmc_drake.lie import SE2
-from dgmc_drake.mechanics import check_fraction
 from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
 
 
@@ -57,7 +57,7 @@ def NonholonomicVehicle_(T):
         )
 
         def __init__(self, h, alpha, name, converter=None):
-            self.alpha = check_fraction(alpha, "alpha")
+            self.alpha = checks.fraction(alpha, "alpha")
             VehicleSystem_(T).__init__(self, h, name, converter)
 
         def shape(self, state):

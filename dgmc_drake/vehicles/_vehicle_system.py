@@ -33,7 +33,8 @@ from pydrake.geometry import (
 from pydrake.math import RigidTransform, RigidTransform_, RotationMatrix_
 from pydrake.systems.framework import LeafSystem_
 
-from dgmc_drake.lie import _checks, to_rigid_transform
+from dgmc_drake import checks
+from dgmc_drake.lie import to_rigid_transform
 from dgmc_drake.mechanics.lie_group import require_finite
 
 
@@ -78,7 +79,7 @@ def VehicleSystem_(T):
                 LeafSystem_[T].__init__(self)
             else:
                 LeafSystem_[T].__init__(self, converter=converter)
-            self.h = _checks.time_step(h, "h")
+            self.h = checks.time_step(h, "h")
             self.set_name(name)
             k = self.group.dim
             initial = self.initial_state()
@@ -161,14 +162,14 @@ def VehicleSystem_(T):
             if control is None:
                 return np.zeros(len(self.control_names))
             self._refuse_symbolic(control, "control")
-            u = _checks.vector(control, "control", len(self.control_names))
+            u = checks.vector(control, "control", len(self.control_names))
             if u.ndim != 1:
                 raise ValueError(f"control must be a vector of shape ({len(self.control_names)},), got shape {u.shape}")
-            return _checks.moderate(u, "control")
+            return checks.moderate(u, "control")
 
         def _state_argument(self, state, name="state"):
             self._refuse_symbolic(state, name)
-            return _checks.moderate(_checks.vector(state, name, self.state_size), name)
+            return checks.moderate(checks.vector(state, name, self.state_size), name)
 
         symbolic_reason = "its discrete update has no symbolic form"
         """Why `step` has no symbolic form (subclasses say), for `SymbolicNotSupported`'s message."""
@@ -176,8 +177,8 @@ def VehicleSystem_(T):
         def _refuse_symbolic(self, value, name):
             """`SymbolicNotSupported` if ``value`` holds `symbolic.Expression`/`Variable` entries."""
             array = np.asarray(value) if not isinstance(value, np.ndarray) else value
-            if array.dtype == object and _checks.is_symbolic(array):
-                kind = next(type(e).__name__ for e in array.flat if isinstance(e, _checks._SYMBOLIC_TYPES))
+            if array.dtype == object and checks.is_symbolic(array):
+                kind = next(type(e).__name__ for e in array.flat if isinstance(e, checks.SYMBOLIC_TYPES))
                 raise SymbolicNotSupported(
                     f"{_class_name(type(self))}.step takes float or AutoDiffXd values, got symbolic "
                     f"{kind} entries in {name}; {self.symbolic_reason}"
@@ -231,7 +232,7 @@ def VehicleSystem_(T):
 
         def _delta_argument(self, delta):
             self._refuse_symbolic(delta, "delta")
-            d = _checks.vector(delta, "delta", self.tangent_size)
+            d = checks.vector(delta, "delta", self.tangent_size)
             if d.ndim != 1:
                 raise ValueError(f"delta must be a vector of shape ({self.tangent_size},), got shape {d.shape}")
             return d
@@ -430,7 +431,7 @@ def _geometry_pieces(shape):
         if not isinstance(pose, RigidTransform):
             name = f"shape[{i}] pose"
             pose = RigidTransform(
-                np.asarray(SE3.checked_element(_checks.moderate(_checks.as_array(pose, name), name), name), float)
+                np.asarray(SE3.checked_element(checks.moderate(checks.as_array(pose, name), name), name), float)
             )
         pieces.append((pose, piece))
     return pieces

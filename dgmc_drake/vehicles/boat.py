@@ -9,8 +9,8 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from dgmc_drake import checks
 from dgmc_drake.lie import SE2
-from dgmc_drake.mechanics import check_inertia, check_positive
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 
@@ -45,9 +45,9 @@ def Boat_(T):
             zero = np.asarray(damping, dtype=float)
             # All zeros means no damping (the setting of Prop. 3, whose forces may not depend on ξ).
             self.damping = (
-                zero.copy() if zero.shape == (3, 3) and not zero.any() else check_inertia(damping, 3, "damping")
+                zero.copy() if zero.shape == (3, 3) and not zero.any() else checks.inertia(damping, 3, "damping")
             )
-            self.thruster_offset = check_positive(thruster_offset, "thruster_offset")
+            self.thruster_offset = checks.positive(thruster_offset, "thruster_offset")
             self.set_wind(wind)
             c = self.thruster_offset
             self.thrust_matrix = np.array([[-c, c], [1.0, 1.0], [0.0, 0.0]])

@@ -23,8 +23,9 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from dgmc_drake import checks
 from dgmc_drake.lie import SE2
-from dgmc_drake.mechanics import NonholonomicModel, check_positive
+from dgmc_drake.mechanics import NonholonomicModel
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle_, advance_pose, scalar_math
 
@@ -58,11 +59,11 @@ def Car_(T):
             alpha=0.5,
             converter=None,
         ):
-            self.mass = check_positive(mass, "mass")
-            self.wheel_inertia = check_positive(wheel_inertia, "wheel_inertia")
-            self.rotational_inertia = check_positive(rotational_inertia, "rotational_inertia")
-            self.wheel_radius = check_positive(wheel_radius, "wheel_radius")
-            self.axle_distance = check_positive(axle_distance, "axle_distance")
+            self.mass = checks.positive(mass, "mass")
+            self.wheel_inertia = checks.positive(wheel_inertia, "wheel_inertia")
+            self.rotational_inertia = checks.positive(rotational_inertia, "rotational_inertia")
+            self.wheel_radius = checks.positive(wheel_radius, "wheel_radius")
+            self.axle_distance = checks.positive(axle_distance, "axle_distance")
             rho, l = self.wheel_radius, self.axle_distance
             self._base = self.wheel_inertia + rho**2 * self.mass
             self._coupling = rho**2 * self.rotational_inertia / l**2

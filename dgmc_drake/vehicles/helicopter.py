@@ -24,12 +24,15 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
 
-from dgmc_drake.lie import SE3, _checks
+from dgmc_drake import checks
+from dgmc_drake.lie import SE3
 from dgmc_drake.lie.so3 import skew
-from dgmc_drake.mechanics import check_inertia, check_positive
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
 GRAVITY = 9.81
+
+CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
+"""(lower, upper) of (collective N, yaw N·m, blade pitch rad, blade roll rad): the flights' control box."""
 
 
 @TemplateSystem.define("Helicopter_", T_list=SCALARS)
@@ -66,11 +69,11 @@ def Helicopter_(T):
             wind=(0.0, 0.0, 0.0),
             converter=None,
         ):
-            self.mass = check_positive(mass, "mass")
-            self.rotational_inertia = check_inertia(inertia, 3, "inertia")
-            self.rotor_height = check_positive(rotor_height, "rotor_height")
-            self.tail_arm = check_positive(tail_arm, "tail_arm")
-            self.gravity = check_positive(gravity, "gravity")
+            self.mass = checks.positive(mass, "mass")
+            self.rotational_inertia = checks.inertia(inertia, 3, "inertia")
+            self.rotor_height = checks.positive(rotor_height, "rotor_height")
+            self.tail_arm = checks.positive(tail_arm, "tail_arm")
+            self.gravity = checks.positive(gravity, "gravity")
             self.set_wind(wind)
             full = np.zeros((6, 6))
             full[:3, :3] = self.rotational_inertia
@@ -153,10 +156,8 @@ def Helicopter_(T):
             `world_force_model`). Returns the next (configurations, velocities)."""
             from dgmc_drake.mechanics.lie_group import step_batch
 
-            controls = _checks.vector(controls, "controls", len(self.control_names))
-            wind = (
-                None if world_force is None else self.world_force_model(_checks.vector(world_force, "world_force", 3))
-            )
+            controls = checks.vector(controls, "controls", len(self.control_names))
+            wind = None if world_force is None else self.world_force_model(checks.vector(world_force, "world_force", 3))
             force = self.force_model(controls, wind)
             g_next, nu_next, _ = step_batch(self.integrator, configurations, velocities, force)
             return g_next, nu_next
@@ -275,7 +276,7 @@ def helicopter_trim(helicopter, v, omega_z, model="thesis"):
     v = np.asarray(v, dtype=float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):
         raise ValueError(f"v must be a finite 3-vector (m/s), got {np.asarray(v).tolist()!r}")
-    omega_z = _checks.finite(omega_z, "omega_z (rad/s)")
+    omega_z = checks.finite(omega_z, "omega_z (rad/s)")
     if model not in TRIM_MODELS:
         raise ValueError(f"model must be one of {TRIM_MODELS}, got {model!r}")
     g = helicopter.gravity

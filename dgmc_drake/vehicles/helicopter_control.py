@@ -34,7 +34,7 @@ as measured (an attitude reference); the translational state enters only through
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
 from dgmc_drake.lie.so3 import skew, unskew
 
 
@@ -80,8 +80,8 @@ class HelicopterTracker:
 
     def __init__(self, helicopter, attitude_frequency=10.0, attitude_damping=0.7):
         self.helicopter = helicopter
-        self.attitude_frequency = _checks.positive(attitude_frequency, "attitude_frequency")
-        self.attitude_damping = _checks.positive(attitude_damping, "attitude_damping")
+        self.attitude_frequency = checks.positive(attitude_frequency, "attitude_frequency")
+        self.attitude_damping = checks.positive(attitude_damping, "attitude_damping")
 
     def nominal_force(self, configurations, controls):
         """The rotor force per unit mass in the world frame (m, 3) of controls (m, 4) at configurations (m, 4, 4)."""

@@ -11,8 +11,8 @@ import numpy as np
 from pydrake.geometry import Sphere
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from dgmc_drake import checks
 from dgmc_drake.lie import Translations
-from dgmc_drake.mechanics import check_positive
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms
 
 
@@ -35,8 +35,8 @@ def PointMass_(T):
                 raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
             self.group = Translations(dimension)
             self.control_names = tuple(f"force_{axis}" for axis in "xyz"[:dimension])
-            self.mass = check_positive(mass, "mass")
-            self.max_speed = check_positive(max_speed, "max_speed")
+            self.mass = checks.positive(mass, "mass")
+            self.max_speed = checks.positive(max_speed, "max_speed")
             LieGroupVehicle_(T).__init__(self, self.mass * np.eye(dimension), h, "exp", "point_mass", converter)
 
         def _construct_copy(self, other, converter=None):

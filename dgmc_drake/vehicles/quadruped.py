@@ -21,7 +21,7 @@ margin 0.01 m.
 
 import numpy as np
 
-from dgmc_drake.mechanics import check_positive
+from dgmc_drake import checks
 
 LEGS = ("left_front", "right_front", "left_hind", "right_hind")
 CRAWL = (2, 0, 3, 1)
@@ -38,10 +38,10 @@ class Quadruped:
     """
 
     def __init__(self, hip_x=0.10, hip_y=0.045, thigh=0.075, shank=0.085, reach_margin=0.01):
-        self.hip_x = check_positive(hip_x, "hip_x")
-        self.hip_y = check_positive(hip_y, "hip_y")
-        self.thigh = check_positive(thigh, "thigh")
-        self.shank = check_positive(shank, "shank")
+        self.hip_x = checks.positive(hip_x, "hip_x")
+        self.hip_y = checks.positive(hip_y, "hip_y")
+        self.thigh = checks.positive(thigh, "thigh")
+        self.shank = checks.positive(shank, "shank")
         self.reach_margin = float(reach_margin)
         if not 0 <= self.reach_margin < min(self.thigh, self.shank):
             raise ValueError(f"reach_margin must lie in [0, {min(self.thigh, self.shank):g}), got {reach_margin!r}")

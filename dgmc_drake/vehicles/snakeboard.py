@@ -28,8 +28,9 @@ import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from dgmc_drake import checks
 from dgmc_drake.lie import SE2
-from dgmc_drake.mechanics import NonholonomicModel, check_positive
+from dgmc_drake.mechanics import NonholonomicModel
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle_, advance_pose, scalar_math
 
@@ -58,10 +59,10 @@ def Snakeboard_(T):
         def _construct(
             self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5, converter=None
         ):
-            self.mass = check_positive(mass, "mass")
-            self.half_length = check_positive(half_length, "half_length")
-            self.rotor_inertia = check_positive(rotor_inertia, "rotor_inertia")
-            self.steering_inertia = check_positive(steering_inertia, "steering_inertia")
+            self.mass = checks.positive(mass, "mass")
+            self.half_length = checks.positive(half_length, "half_length")
+            self.rotor_inertia = checks.positive(rotor_inertia, "rotor_inertia")
+            self.steering_inertia = checks.positive(steering_inertia, "steering_inertia")
             if self.rotor_inertia >= self.mass * self.half_length**2:
                 raise ValueError(
                     f"rotor_inertia must be below mass·half_length² = {self.mass * self.half_length**2:g}, "

@@ -1,8 +1,9 @@
-"""Argument checks shared by the Lie-group maps.
+"""The argument checks every package uses: numbers, arrays, time steps, segment counts, inertias.
 
-Every public map checks its arguments here, so a caller gets one `ValueError` that names the
-argument, its shape and what was expected, never a broadcasting error from deep inside numpy.
-Object arrays (pydrake `AutoDiffXd` or `symbolic.Expression` entries) are checked for shape only.
+Each public function and constructor checks its arguments here, so a caller gets one `ValueError` that
+names the argument, its value or shape and what was expected, never a broadcasting error from deep
+inside numpy. Object arrays (pydrake `AutoDiffXd` or `symbolic.Expression` entries) are checked for
+shape only.
 """
 
 import math
@@ -14,7 +15,8 @@ from pydrake.symbolic import Expression, Variable
 
 from dgmc_drake.limits import MAX_MAGNITUDE, MAX_SEGMENTS, MIN_TIME_STEP
 
-_SYMBOLIC_TYPES = (Expression, Variable)
+SYMBOLIC_TYPES = (Expression, Variable)
+"""Drake's symbolic scalar types."""
 _SCALAR_TYPES = (AutoDiffXd, Expression, Variable, numbers.Real)
 
 
@@ -82,7 +84,7 @@ def in_algebra(X, name, hat, vee, group_name):
 
 def is_symbolic(array):
     """True if an object array holds any `symbolic.Expression` or `Variable` entry."""
-    return array.dtype == object and any(isinstance(e, _SYMBOLIC_TYPES) for e in array.flat)
+    return array.dtype == object and any(isinstance(e, SYMBOLIC_TYPES) for e in array.flat)
 
 
 def numeric_only(array, name, function):
@@ -149,6 +151,39 @@ def time_step(value, name="h"):
     if value < MIN_TIME_STEP:
         raise ValueError(f"{name} must be at least {MIN_TIME_STEP:g} s, got {value:g}")
     return value
+
+
+def nonnegative(value, name, shape=None):
+    """A finite number ≥ 0 as a float or, with ``shape``, an array broadcast to ``shape`` whose entries
+    are all finite and ≥ 0 (a copy); otherwise a `ValueError` naming it."""
+    try:
+        array = np.asarray(value, dtype=float)
+        array = array if shape is None else np.broadcast_to(array, shape).copy()
+    except (TypeError, ValueError, OverflowError):
+        raise ValueError(
+            f"{name} must be a number{'' if shape is None else f' or an array of shape {shape}'}, got {str(value)[:40]}"
+        ) from None
+    if (shape is None and array.ndim) or not np.all(np.isfinite(array)) or np.any(array < 0):
+        raise ValueError(f"{name} must be finite and non-negative, got {value!r}")
+    return float(array) if shape is None else array
+
+
+def inertia(value, dim, name="inertia"):
+    """A symmetric positive definite (dim, dim) float matrix with entries of magnitude at most
+    `limits.MAX_MAGNITUDE`, or a `ValueError` naming it."""
+    matrix = as_array(value, name)
+    if matrix.dtype == object or matrix.shape != (dim, dim):
+        raise ValueError(f"{name} must be a ({dim}, {dim}) float matrix, got shape {matrix.shape}")
+    if np.abs(matrix).max() > MAX_MAGNITUDE:
+        raise ValueError(
+            f"{name} must have entries of magnitude at most {MAX_MAGNITUDE:g}, got {np.abs(matrix).max():g}"
+        )
+    if not np.allclose(matrix, matrix.T, rtol=1e-12, atol=1e-12 * np.abs(matrix).max()):
+        raise ValueError(f"{name} must be symmetric, got {matrix.tolist()}")
+    smallest = np.linalg.eigvalsh(matrix).min()
+    if smallest <= 0:
+        raise ValueError(f"{name} must be positive definite, but has eigenvalue {smallest:.6g}: {matrix.tolist()}")
+    return matrix
 
 
 def positive_integer(value, name):
