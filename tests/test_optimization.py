@@ -12,6 +12,7 @@ import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
+from vehicle_contract import check_force_structure
 
 from dgmc_drake.lie import SE2, SO3
 from dgmc_drake.optimization import (
@@ -24,7 +25,7 @@ from dgmc_drake.optimization import (
 )
 from dgmc_drake.optimization.initialization import fit_controls, kinematic_guess, matching_forces
 from dgmc_drake.results import RESULT_KEYS
-from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
+from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody
 
 GOAL = SO3.exp(np.array([1.0, -0.5, 2.0]))
 
@@ -544,16 +545,34 @@ def test_prop3_with_full_actuation_is_prop2():
 
 
 def test_prop3_refuses_what_it_does_not_cover():
-    from dgmc_drake.optimization import UnderactuatedIndirect
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
 
     ends = ((np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
     with pytest.raises(ValueError, match="damping"):
         UnderactuatedIndirect(Boat(), 8, *ends)
-    goal = np.eye(4)
+    undeclared = RigidBody()  # the constructors read the declaration
+    undeclared.force_is_control = False
+    with pytest.raises(ValueError, match="Prop. 2 needs the control to be the body force"):
+        FullyActuatedIndirect(undeclared, 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)))
+    with pytest.raises(TypeError, match="needs a Lie-group vehicle"):
+        UnderactuatedIndirect(Car(), 8, *ends)
+
+
+def test_the_vehicles_force_structure_is_what_they_declare():
+    """The constructors trust the declared flags (no probing); the probes are here, for every Lie-group
+    vehicle, and they catch a vehicle that breaks its declaration."""
+    vehicles = [RigidBody(), PointMass(), PointMass(dimension=3), Boat(), Boat(damping=np.zeros((3, 3)))]
+    vehicles += [Helicopter(), Helicopter(wind=(0.3, -0.2, 0.1))]
+    for vehicle in vehicles:
+        check_force_structure(vehicle)
     broken = Helicopter()  # covector derivatives that are not the covectors' derivatives
     broken.control_covector_derivatives = lambda p, r: np.zeros((6, 2, 2))
-    with pytest.raises(ValueError, match="disagrees"):
-        UnderactuatedIndirect(broken, 8, (np.eye(4), np.zeros(6)), (goal, np.zeros(6)), duration=1.0)
+    with pytest.raises(AssertionError, match="disagrees"):
+        check_force_structure(broken)
+    lying = Helicopter()  # gravity, declared away
+    lying.force_depends_on_configuration = False
+    with pytest.raises(AssertionError, match="force_depends_on_configuration is False"):
+        check_force_structure(lying)
 
 
 def _helicopter_problems(N=12, T=3.0):
@@ -669,3 +688,22 @@ def test_print_progress_prints_the_total_cost_during_a_solve(capsys):
     solution = problem.solve("snopt")
     costs = [float(c) for c in re.findall(r"^ +\d+\.\d s: cost (\S+)$", capsys.readouterr().out, flags=re.M)]
     assert len(costs) >= 2 and costs[-1] == pytest.approx(solution.cost, rel=1e-4)
+
+
+def test_the_direct_and_indirect_problems_provide_what_the_guesses_read():
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
+    from dgmc_drake.optimization.initialization import GuessProblem
+
+    body = RigidBody(inertia=np.diag([1.0, 2.0, 3.0]), h=0.1)
+    ends = (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3))
+    boat = Boat(damping=np.zeros((3, 3)), h=0.5)
+    boat_ends = (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3))
+    for problem in (
+        so3_problem(N=8),
+        boat_problem(N=8),
+        FullyActuatedIndirect(body, 8, *ends),
+        UnderactuatedIndirect(boat, 8, *boat_ends),
+    ):
+        assert isinstance(problem, GuessProblem), type(problem).__name__
+        assert initial_guess(problem).N == 8
+    assert not isinstance(object(), GuessProblem)

@@ -45,12 +45,15 @@ from dgmc_drake.optimization.initialization import kinematic_guess, node_imbalan
 from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 from dgmc_drake.optimization.transcription import checked_state, velocity_subspace_basis
+from dgmc_drake.vehicles import LieGroupVehicle
 
 
 @dataclass
 class IndirectSolution:
     """success: the residual reached ``tolerance``; ``trajectory`` is a nodal-rule `DiscreteTrajectory`
-    with controls u_k = f̃_k / h; ``cost`` is Σ_{k=0}^{N} (h/2)|u_k|² (the direct nodal problem's)."""
+    with controls u_k = f̃_k / h; ``cost`` is Σ_{k=0}^{N} (h/2)|u_k|² (the direct nodal problem's).
+    ``seeded_by_direct``: the Newton solve started from the direct solution after failing from the guess;
+    ``multipliers`` ζ (N+1, m) and ``control_parameters`` φ (N+1, p): Props. 3–4's unknowns (else None)."""
 
     success: bool
     status: str
@@ -59,6 +62,14 @@ class IndirectSolution:
     cost: float
     residual: float
     trajectory: DiscreteTrajectory
+    seeded_by_direct: bool = False
+    multipliers: np.ndarray = None
+    control_parameters: np.ndarray = None
+
+    @property
+    def N(self):
+        """The number of segments solved."""
+        return self.trajectory.N
 
 
 class FullyActuatedIndirect:
@@ -69,11 +80,8 @@ class FullyActuatedIndirect:
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
-        if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
-            raise TypeError(
-                f"the indirect method needs a Lie-group vehicle (with an integrator and body_force), "
-                f"got {type(vehicle).__name__}"
-            )
+        if not isinstance(vehicle, LieGroupVehicle):
+            raise TypeError(f"the indirect method needs a Lie-group vehicle (float), got {type(vehicle).__name__}")
         if type(self) is FullyActuatedIndirect:
             _check_fully_actuated(vehicle)
         self.vehicle, self.group = vehicle, vehicle.group
@@ -91,7 +99,7 @@ class FullyActuatedIndirect:
         self.goal = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
         if self.goal[0] is None or self.goal[1] is None:
             raise ValueError("Prop. 2 needs a fixed goal configuration and velocity")
-        # What the initial guesses of `dgmc_drake.optimization.initialization` read from a problem.
+        # The rest of `initialization.GuessProblem`, which the initial guesses read: fixed h, nodal rule.
         self.free_time, self.nodal, self.force_rule = False, True, "nodal"
         self.h_bounds = (self.h, self.h)
         self.inertia = vehicle.integrator.inertia
@@ -366,7 +374,6 @@ def solve_indirect_with_refinement(
         attempt = FullyActuatedIndirect(vehicle, N, start, goal, duration=duration).solve(
             initial_guess=guess, max_iterations=first_iterations, **solve_options
         )
-        attempt.N, attempt.seeded_by_direct = N, False
         stages.append(attempt)
         if attempt.success:
             return attempt, stages
@@ -377,13 +384,11 @@ def solve_indirect_with_refinement(
     for index, n in enumerate(levels):
         problem = FullyActuatedIndirect(vehicle, n, start, goal, duration=duration)
         solution = problem.solve(initial_guess=guess, **stage_options)
-        solution.seeded_by_direct = False
         if not solution.success and seed_with_direct:
             from dgmc_drake.optimization.direct import DmocProblem
 
             direct = DmocProblem(vehicle, n, start, goal, duration=duration, force_rule="nodal").solve("snopt")
             solution = _seeded(solution, direct, problem.solve(initial_guess=direct.trajectory.xi, **solve_options))
-        solution.N = n
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):
             break
@@ -402,22 +407,18 @@ def _seeded(failed, direct, retry):
 
 
 def _check_fully_actuated(vehicle):
-    """Prop. 2 assumes F(g, ξ, u) = u: as many controls as dimensions, no other forces."""
+    """Prop. 2 assumes F(g, ξ, u) = u (the vehicle's ``force_is_control``)."""
     dim = vehicle.group.dim
     if len(vehicle.control_names) != dim:
         raise ValueError(
             f"Prop. 2 needs a fully actuated vehicle (a control per dimension of {vehicle.group.name}); "
             f"{vehicle.get_name()} has {len(vehicle.control_names)} controls for {dim} dimensions"
         )
-    rng = np.random.default_rng(11)
-    for _ in range(3):
-        g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=dim)
-        F, dF_dg, dF_dxi = vehicle.body_force(g, xi, u)
-        if not (np.allclose(F, u, rtol=0, atol=1e-12) and not np.any(dF_dg) and not np.any(dF_dxi)):
-            raise ValueError(
-                f"Prop. 2 needs the control to be the body force (F = u, no external forces); "
-                f"{vehicle.get_name()}'s force model differs"
-            )
+    if not vehicle.force_is_control:
+        raise ValueError(
+            f"Prop. 2 needs the control to be the body force (F = u, no external forces); "
+            f"{vehicle.get_name()}'s force model differs"
+        )
 
 
 class UnderactuatedIndirect(FullyActuatedIndirect):
@@ -458,8 +459,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     """
 
     def __init__(self, vehicle, N, start, goal, *, h=None, duration=None, velocity_subspace=None):
-        if not (hasattr(vehicle, "integrator") and hasattr(vehicle, "body_force")):
-            raise TypeError(f"the indirect method needs a Lie-group vehicle, got {type(vehicle).__name__}")
+        if not isinstance(vehicle, LieGroupVehicle):
+            raise TypeError(f"the indirect method needs a Lie-group vehicle (float), got {type(vehicle).__name__}")
         self._check_underactuated(vehicle)
         FullyActuatedIndirect.__init__(self, vehicle, N, start, goal, h=h, duration=duration)
         n = self.group.dim
@@ -474,78 +475,21 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         self.momentum_matrix = self.subspace @ self.subspace.T @ self.inertia
 
     def _check_underactuated(self, vehicle):
+        """Prop. 3 assumes F(g, ξ, c) = B(φ) u + f_ext(g): a ``control_affine`` vehicle whose force does not
+        depend on the velocity."""
+        if not vehicle.control_affine or vehicle.force_depends_on_velocity:
+            raise ValueError(
+                f"Prop. 3 needs forces B(φ) u + f_ext(g), control-affine and independent of the velocity; "
+                f"{vehicle.get_name()}'s differ (damping? set it to zero)"
+            )
         names = list(vehicle.control_names)
         self.parameter_indices = np.array([names.index(p) for p in vehicle.control_parameter_names], dtype=int)
         self.input_indices = np.array([i for i in range(len(names)) if i not in set(self.parameter_indices)], dtype=int)
         self.p = len(self.parameter_indices)
-        if self.p:
-            self._check_parametrised(vehicle)
-            return
-        dim, m = vehicle.group.dim, len(vehicle.control_names)
-        zero_v, zero_u = np.zeros(dim), np.zeros(m)
-        identity = vehicle.group.identity()
-        self.B = np.stack(
-            [
-                vehicle.body_force(identity, zero_v, e)[0] - vehicle.body_force(identity, zero_v, zero_u)[0]
-                for e in np.eye(m)
-            ],
-            -1,
-        )
-        rng = np.random.default_rng(13)
-        for _ in range(3):
-            g, xi, u = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=m)
-            F, _, dF_dxi = vehicle.body_force(g, xi, u)
-            if np.any(dF_dxi) or not np.allclose(F - vehicle.body_force(g, xi, zero_u)[0], self.B @ u, atol=1e-12):
-                raise ValueError(
-                    f"Prop. 3 needs forces B u + f_ext(g) with a constant B and no velocity dependence; "
-                    f"{vehicle.get_name()}'s differ (damping? set it to zero)"
-                )
-        if np.linalg.matrix_rank(self.B) < m:
+        # With control parameters φ (2.43) the directions are `control_covectors(*φ)`, evaluated per node.
+        self.B = None if self.p else np.asarray(vehicle.control_covectors(), float)
+        if self.B is not None and np.linalg.matrix_rank(self.B) < len(names):
             raise ValueError(f"{vehicle.get_name()}'s control covectors are linearly dependent: {self.B.tolist()}")
-
-    def _check_parametrised(self, vehicle):
-        """Control parameters φ (2.43): the vehicle must give its control covectors f^i(φ) as columns of
-        `control_covectors(*φ)` and their φ-derivatives as `control_covector_derivatives(*φ)` (n, c, p),
-        and its force must be Σ u_i f^i(φ) + f_ext(g) (checked at random points)."""
-        for method in ("control_covectors", "control_covector_derivatives"):
-            if not hasattr(vehicle, method):
-                raise ValueError(
-                    f"{vehicle.get_name()} has control parameters {vehicle.control_parameter_names} but no "
-                    f"{method}(): (2.43) needs the covectors and their derivatives"
-                )
-        dim, size = vehicle.group.dim, len(vehicle.control_names)
-        rng = np.random.default_rng(13)
-        for _ in range(3):
-            g, xi, c = vehicle.group.exp(rng.normal(size=dim)), rng.normal(size=dim), rng.normal(size=size)
-            F, _, dF_dxi = vehicle.body_force(g, xi, c)
-            external = c.copy()
-            external[self.input_indices] = 0.0
-            B = np.asarray(vehicle.control_covectors(*c[self.parameter_indices]), float)
-            unforced = vehicle.body_force(g, xi, external)[0]
-            if (
-                np.any(dF_dxi)
-                or not np.allclose(F - unforced, B @ c[self.input_indices], atol=1e-12)
-                or not np.allclose(unforced, vehicle.body_force(g, xi, np.zeros(size))[0], atol=1e-12)
-            ):
-                raise ValueError(
-                    f"Prop. 3 needs forces Σ u_i f^i(φ) + f_ext(g), f_ext independent of φ and of the "
-                    f"velocity; {vehicle.get_name()}'s differ"
-                )
-            phi = c[self.parameter_indices]
-            D = np.asarray(vehicle.control_covector_derivatives(*phi), float)
-            step = 1e-6
-            for j in range(self.p):
-                e = np.zeros(self.p)
-                e[j] = step
-                fd = (
-                    np.asarray(vehicle.control_covectors(*(phi + e)), float)
-                    - np.asarray(vehicle.control_covectors(*(phi - e)), float)
-                ) / (2 * step)
-                if not np.allclose(D[:, :, j], fd, atol=1e-6):
-                    raise ValueError(
-                        f"{vehicle.get_name()}.control_covector_derivatives disagrees with differences of its covectors"
-                    )
-        self.B = None
 
     def _covectors(self, phi):
         """B(φ) (n, c) for one node's parameters (any scalar type)."""
@@ -697,7 +641,6 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         With ``seed_with_direct``, a failed Newton solve is retried from `unknowns_from_direct` (the
         direct solver call's time counts, and ``seeded_by_direct`` says so)."""
         solution = self._solve(initial_guess, tolerance, max_iterations)
-        solution.seeded_by_direct = False
         if not solution.success and seed_with_direct:
             z, direct = self.unknowns_from_direct()
             solution = _seeded(solution, direct, self._solve(z, tolerance, max_iterations))
@@ -733,9 +676,14 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
             g.append(g[-1] @ step)
         trajectory = DiscreteTrajectory(np.array(g), xi, controls, self.h, "nodal")
         residual = float(np.abs(self.residual(z)).max()) if np.all(np.isfinite(z)) else float("inf")
-        solution = IndirectSolution(
-            success, status, iterations, elapsed, float(self.h / 2 * np.sum(u**2)), residual, trajectory
+        return IndirectSolution(
+            success,
+            status,
+            iterations,
+            elapsed,
+            float(self.h / 2 * np.sum(u**2)),
+            residual,
+            trajectory,
+            multipliers=zeta,
+            control_parameters=phi,
         )
-        solution.multipliers = zeta
-        solution.control_parameters = phi
-        return solution

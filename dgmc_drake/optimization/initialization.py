@@ -14,6 +14,8 @@ per-segment steps go through cay⁻¹, so goals near a half turn (where cay⁻¹
 a regular guess (`dgmc_drake.lie.quadratic`).
 """
 
+from typing import Protocol, runtime_checkable
+
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
@@ -23,6 +25,26 @@ from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
 
 METHODS = ("quadratic", "geodesic")
+
+
+@runtime_checkable
+class GuessProblem(Protocol):
+    """What the initial guesses read from a problem: `DmocProblem` and the indirect problems provide it."""
+
+    vehicle: object
+    group: object
+    map: str
+    N: int
+    start: tuple
+    goal: tuple
+    h: float
+    h_bounds: tuple
+    free_time: bool
+    nodal: bool
+    force_rule: str
+    inertia: np.ndarray
+    control_size: int
+    control_bounds: tuple
 
 
 def _guess_h(problem):

@@ -27,7 +27,6 @@ def solve_with_refinement(make_problem, N, coarsest=8, solver="snopt", initial_g
             coarse, _ = guess
             guess = with_matching_controls(problem, coarse.g, coarse.xi, coarse.h, coarse.controls)
         solution = problem.solve(solver, initial_guess=guess, **solve_options)
-        solution.problem = problem
         stages.append(solution)
         if not solution.success or index + 1 == len(levels):
             break

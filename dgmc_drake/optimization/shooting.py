@@ -193,7 +193,7 @@ class DiscreteUpdateProblem:
         g = states[:, : n * n].reshape(-1, n, n)
         xi = states[:-1, n * n : n * n + self.group.dim]
         trajectory = DiscreteTrajectory(g, xi, result.GetSolution(self.controls), self.h, "held")
-        solution = DmocSolution(
+        return DmocSolution(
             success,
             status,
             solver,
@@ -205,6 +205,6 @@ class DiscreteUpdateProblem:
             result,
             guess_penetration=penetration,
             source_vehicle=self.vehicle,
+            problem=self,
+            states=states,
         )
-        solution.states = states
-        return solution

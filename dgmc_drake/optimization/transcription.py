@@ -22,6 +22,7 @@ from dgmc_drake import checks
 from dgmc_drake.lie.translations import Translations
 from dgmc_drake.optimization.solvers import SOLVERS, options_for, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, rebuilt_vehicle, steps_at
+from dgmc_drake.vehicles import LieGroupVehicle
 
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
 KNOTS_PER_CONSTRAINT = 8
@@ -321,7 +322,8 @@ class DmocSolution:
     parsed from the solver's log. ``h`` is the time step the program was solved at (T/N for a given
     duration, the solved step for a free one), which need not be the vehicle's own ``h``: `vehicle()` is
     the vehicle stepping at it. ``guess_penetration`` is the `GuessPenetration` of the initial guess, or
-    None (see `DmocProblem.solve`).
+    None (see `DmocProblem.solve`). ``problem`` is the problem solved; ``states`` the full state per knot
+    of a `DiscreteUpdateProblem` solution (None for DMOC's).
     """
 
     success: bool
@@ -337,6 +339,8 @@ class DmocSolution:
     guess_penetration: GuessPenetration = None
     source_vehicle: object = field(default=None, repr=False)
     vehicle_parameters: dict = field(default=None, repr=False)
+    problem: object = field(default=None, repr=False)
+    states: np.ndarray = field(default=None, repr=False)
 
     def __post_init__(self):
         if self.h is None and self.trajectory is not None:
@@ -428,12 +432,9 @@ class DmocProblem:
             raise ValueError(
                 f"{type(self).__name__} poses force_rule={self.force_rule!r}, got force_rule={force_rule!r}"
             )
-        integrator = getattr(vehicle, "integrator", None)
-        if integrator is None or not hasattr(vehicle, "force_terms"):
-            raise TypeError(
-                "DmocProblem needs a Lie-group vehicle (with an integrator and force_terms), "
-                f"got {type(vehicle).__name__}"
-            )
+        if not isinstance(vehicle, LieGroupVehicle):
+            raise TypeError(f"DmocProblem needs a Lie-group vehicle (float), got {type(vehicle).__name__}")
+        integrator = vehicle.integrator
         self.vehicle = vehicle
         self.group = group = vehicle.group
         self.N = N = checks.segments(N, "N")
@@ -861,6 +862,7 @@ class DmocProblem:
             penetration,
             self.vehicle,
             parameters,
+            problem=self,
         )
 
     def resimulation_error(self, solution):

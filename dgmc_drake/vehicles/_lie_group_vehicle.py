@@ -84,6 +84,28 @@ def LieGroupVehicle_(T):
         """Whether F depends on ξ (damping): the nodal force rule refuses such vehicles."""
         force_depends_on_configuration = True
         """Whether F depends on g (gravity, wind): when not, DMOC's node equations do not read g."""
+        force_is_control = False
+        """Whether F(g, ξ, c) = c: a control per dimension and no other force (Prop. 2's fully actuated case)."""
+        control_affine = False
+        """Whether F(g, ξ, c) = Σ_i u_i f^i(φ) + f_ext(g, ξ) with control directions f^i that depend on the
+        control parameters φ only, and f_ext on neither u nor φ (Sec. 2.7; Props. 3–4): `control_covectors`."""
+
+        def control_covectors(self, *parameters):
+            """The control directions f^i(φ) as the columns of a (k, inputs) matrix (Sec. 2.7), for a
+            `control_affine` vehicle; without control parameters they are constant, F(e, 0, u) − F(e, 0, 0).
+            A vehicle with control parameters defines it, and ``control_covector_derivatives`` (2.43)."""
+            if not self.control_affine:
+                raise TypeError(f"{self.get_name()}'s force is not control-affine (control_affine is False)")
+            if self.control_parameter_names or parameters:
+                raise NotImplementedError(f"{self.get_name()} has control parameters but no control_covectors")
+            identity, rest = self.group.identity(), np.zeros(self.group.dim)
+            zero = np.zeros(len(self.control_names))
+            unforced = self.body_force(identity, rest, zero)[0]
+            return np.stack([self.body_force(identity, rest, e)[0] - unforced for e in np.eye(len(zero))], -1)
+
+        def control_covector_derivatives(self, *parameters):
+            """∂f^i/∂φ_j as a (k, inputs, parameters) array [entry, covector i, parameter j] (2.43)."""
+            raise NotImplementedError(f"{self.get_name()} has no control parameters")
 
         def force_terms(self, g, xi, control):
             """(F (..., k), ∂F/∂g (..., k, n, n), ∂F/∂ξ (..., k, k), ∂F/∂c (..., k, m)): the body force

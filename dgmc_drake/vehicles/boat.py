@@ -31,6 +31,7 @@ def Boat_(T):
 
         group = SE2
         control_names = ("thrust_left", "thrust_right")
+        control_affine = True
 
         def _construct(
             self,

@@ -56,6 +56,7 @@ def Helicopter_(T):
         group = SE3
         control_names = ("collective", "yaw", "blade_pitch", "blade_roll")
         control_parameter_names = ("blade_pitch", "blade_roll")
+        control_affine = True
 
         def _construct(
             self,

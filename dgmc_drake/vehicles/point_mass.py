@@ -43,6 +43,7 @@ def PointMass_(T):
             Impl._construct(self, other.group.dim, other.mass, other.max_speed, other.h, converter=converter)
 
         force_depends_on_configuration = False
+        force_is_control = control_affine = True
 
         def force_terms(self, g, xi, control):
             """F = the force."""

@@ -28,6 +28,7 @@ def RigidBody_(T):
         group = SO3
         control_names = ("torque_x", "torque_y", "torque_z")
         force_depends_on_configuration = False
+        force_is_control = control_affine = True
 
         def _construct(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay", converter=None):
             LieGroupVehicle_(T).__init__(self, inertia, h, map, "rigid_body", converter)
