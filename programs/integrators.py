@@ -111,7 +111,7 @@ def _car_run(car, y0, control, count):
     state = (math.cos(theta), math.sin(theta), x, y, psi, sigma, psi_dot)
     h, a = car.h, car.alpha
     for k in range(count):
-        state = car.advance(*state, *control((k + a) * h))
+        state = car.advance(state, control((k + a) * h))
     return state[2:4]
 
 
@@ -120,7 +120,7 @@ def _board_run(board, y0, control, count):
     state = (math.cos(theta), math.sin(theta), x, y, psi, phi, psi_dot, phi_dot, board.speed(mu, phi, psi_dot))
     h, a = board.h, board.alpha
     for k in range(count):
-        state = board.advance(*state, *control((k + a) * h))
+        state = board.advance(state, control((k + a) * h))
     return state[2:4]
 
 
@@ -133,7 +133,7 @@ VEHICLES = {  # name: (constructor, random case, position slice of the reduced s
 def _rhs(vehicle, control):
     """The reduced continuous equations under control(t); the car's steering rate is integrated as
     σ̇ = u^σ(t), the input the discrete car samples at t_k + αh."""
-    return lambda t, y: vehicle.continuous_dynamics(y, control(t))
+    return lambda t, y: vehicle.reduced_dynamics(y, control(t))
 
 
 def _rk_run(order, rhs, h, y0, count, position):

@@ -100,7 +100,7 @@ def test_car_equations_match_the_unreduced_system():
             ]
         )
         reference = car_unreduced(car, 0.0, y, lambda t: control)
-        ours = np.array(car.continuous_dynamics([theta, 1.0, -2.0, 0.3, sigma, psi_dot], control))
+        ours = np.array(car.reduced_dynamics([theta, 1.0, -2.0, 0.3, sigma, psi_dot], control))
         np.testing.assert_allclose(ours[5], reference[4], rtol=1e-12)  # ψ̈
         np.testing.assert_allclose(ours[:3], [reference[1], reference[2], reference[3]], rtol=1e-12)
 
@@ -117,7 +117,7 @@ def test_snakeboard_equations_3_43_to_3_46_match_the_unreduced_system():
         world = pose(theta, x, y)[:2, :2] @ xi[1:]
         q, q_dot = np.array([psi, phi, theta, x, y]), np.array([psi_dot, phi_dot, xi[0], *world])
         reference = snakeboard_unreduced(board, 0.0, np.concatenate([q, q_dot]), lambda t: control)
-        ours = np.array(board.continuous_dynamics([x, y, theta, psi, phi, mu, psi_dot, phi_dot], control))
+        ours = np.array(board.reduced_dynamics([x, y, theta, psi, phi, mu, psi_dot, phi_dot], control))
         np.testing.assert_allclose(ours[[2, 0, 1]], q_dot[2:], rtol=1e-12)  # (3.43)
         np.testing.assert_allclose(ours[6:], reference[5:7], rtol=1e-10)  # (3.45), (3.46)
         # (3.44): μ̇₁ against d/dt⟨∂ℓ/∂ξ, e₁(r)⟩ along the unreduced solution (central difference).
@@ -293,3 +293,10 @@ def test_generic_integrator_refuses_to_return_an_unconverged_step():
         integrator.step(*node, [0.1, 0.1])
     with pytest.raises(ValueError, match="alpha must be a number in"):
         NonholonomicIntegrator(board.model(), 0.05, "exp", 1.5)
+
+
+def test_the_former_name_of_reduced_dynamics_still_works_and_warns():
+    car, y, control = Car(), (0.3, 1.0, -2.0, 0.4, 0.2, 1.5), (0.5, -0.3)
+    with pytest.warns(DeprecationWarning, match="reduced_dynamics"):
+        former = car.continuous_dynamics(y, control)
+    assert former == car.reduced_dynamics(y, control)

@@ -17,6 +17,7 @@ from vehicle_contract import check_force_structure
 from dgmc_drake.lie import SE2, SO3
 from dgmc_drake.optimization import (
     RESIMULATION_TOLERANCE,
+    DiscreteUpdateProblem,
     DmocProblem,
     initial_guess,
     resample,
@@ -450,6 +451,32 @@ def test_discrete_update_problem_checks_its_arguments():
         DiscreteUpdateProblem(board, 4, start, state_bounds={13: (1.0, -1.0)})
     with pytest.raises(ValueError, match="goal_configuration"):
         DiscreteUpdateProblem(board, 4, start, goal_configuration=2 * np.eye(3))
+    with pytest.raises(ValueError, match="has no state entry 'steering'"):
+        DiscreteUpdateProblem(board, 4, start, goal_entries={"steering": 0.0})
+
+
+def test_discrete_update_problem_takes_state_entries_by_name():
+    """Named entries (`vehicle.state_index`) pose the same problem as their indices."""
+    car = Car(h=0.1)
+    start, goal = car.initial_state(), SE2.exp(np.array([0.0, 0.3, 0.0]))
+    by_name = DiscreteUpdateProblem(
+        car,
+        6,
+        start,
+        goal_configuration=goal,
+        goal_entries={"steering": 0.0, "wheel_rate": 0.0},
+        state_bounds={"steering": (-1.0, 1.0)},
+    )
+    by_index = DiscreteUpdateProblem(
+        car, 6, start, goal_configuration=goal, goal_entries={13: 0.0, 14: 0.0}, state_bounds={13: (-1.0, 1.0)}
+    )
+    assert by_name.goal_entries == by_index.goal_entries == {13: 0.0, 14: 0.0}
+    pairs = list(zip(by_name.prog.GetAllConstraints(), by_index.prog.GetAllConstraints()))
+    assert len(pairs) == len(by_index.prog.GetAllConstraints()) > 0
+    for a, b in pairs:
+        assert [v.get_name() for v in a.variables()] == [v.get_name() for v in b.variables()]
+        assert np.array_equal(a.evaluator().lower_bound(), b.evaluator().lower_bound())
+        assert np.array_equal(a.evaluator().upper_bound(), b.evaluator().upper_bound())
 
 
 # ---------------------------------------------------------------------- sub-Riemannian (Sec. 2.8)

@@ -205,7 +205,7 @@ def test_snakeboard_gait(tmp_path, solver):
     # discrete optimum is a real maneuver, not an artefact of the discretisation (h = 0.2 s).
     y = np.zeros(8)
     for u in controls:
-        y = solve_ivp(lambda t, s: board.continuous_dynamics(s, u), (0, board.h), y, rtol=1e-10, atol=1e-12).y[:, -1]
+        y = solve_ivp(lambda t, s: board.reduced_dynamics(s, u), (0, board.h), y, rtol=1e-10, atol=1e-12).y[:, -1]
     assert np.hypot(y[0] - 0.5, y[1]) < 0.01 and abs(y[2]) < 0.01  # measured 2.2 mm and 1.2 mrad
     assert np.abs(np.array(record["shape"])[:, 1]).max() <= 1.2 + 1e-6  # the steering bound holds
 

@@ -340,3 +340,29 @@ def test_parameters_are_json_ready_for_result_files(vehicle_type):
 
     parameters = json.loads(json.dumps(to_jsonable(vehicle_type(h=0.02).parameters())))
     assert parameters["h"] == 0.02
+
+
+def test_named_state_slices_match_the_accessors():
+    """`state_index(name)` against the vehicles' own accessors (configuration, velocity, shape, ...)."""
+    from dgmc_drake.vehicles import Boat, Car, Helicopter, Snakeboard
+
+    for vehicle in (Boat(), Helicopter(), Car(), Snakeboard()):
+        state = np.arange(vehicle.state_size, dtype=float)
+        n = vehicle.group.n
+        assert np.array_equal(state[vehicle.state_index("configuration")].reshape(n, n), vehicle.configuration(state))
+        assert np.array_equal(state[vehicle.state_index("velocity")], vehicle.velocity(state))
+        with pytest.raises(ValueError, match="has no state entry 'nope'; its names: configuration, velocity"):
+            vehicle.state_index("nope")
+    for vehicle in (Car(), Snakeboard()):
+        state = np.arange(vehicle.state_size, dtype=float)
+        assert np.array_equal(state[vehicle.state_index("shape")], vehicle.shape(state))
+        assert np.array_equal(state[vehicle.state_index("shape_velocity")], vehicle.shape_velocity(state))
+        for i, (r, u) in enumerate(zip(vehicle.shape_names, vehicle.shape_velocity_names)):
+            assert state[vehicle.state_index(r)] == vehicle.shape(state)[i]
+            assert state[vehicle.state_index(u)] == vehicle.shape_velocity(state)[i]
+    car = Car()
+    assert (car.state_index("steering"), car.state_index("wheel_rate"), car.state_index("steering_rate")) == (
+        13,
+        14,
+        15,
+    )

@@ -127,9 +127,9 @@ def drive(values):
     y0 = [0.0, 0.0, 0.0, 0.0, 0.0, 5.0]  # (θ, x, y, ψ, σ, ψ̇)
     state, ours = (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 5.0), [(0.0, 0.0)]
     for k in range(count):
-        state = car.advance(*state, *control((k + car.alpha) * h))
+        state = car.advance(state, control((k + car.alpha) * h))
         ours.append(state[2:4])
-    rhs = lambda t, y: car.continuous_dynamics(y, control(t))  # noqa: E731
+    rhs = lambda t, y: car.reduced_dynamics(y, control(t))  # noqa: E731
     y, rk4 = np.array(y0), [(0.0, 0.0)]
     for k in range(count):
         y = integrators.rk_step(4, lambda t, z: np.array(rhs(t, z)), k * h, y, h)

@@ -14,6 +14,8 @@ from pydrake.autodiffutils import AutoDiffXd
 from pydrake.systems.framework import LeafSystem_
 from pydrake.systems.scalar_conversion import TemplateSystem
 
+from dgmc_drake.vehicles import LieGroupVehicle
+
 
 @TemplateSystem.define("ContinuousVehicle_", T_list=(float, AutoDiffXd))
 def ContinuousVehicle_(T):
@@ -22,7 +24,7 @@ def ContinuousVehicle_(T):
 
         def _construct(self, vehicle=None, converter=None):
             LeafSystem_[T].__init__(self, converter)
-            if vehicle is None or not hasattr(vehicle, "continuous_dynamics") or not hasattr(vehicle, "integrator"):
+            if not isinstance(vehicle, LieGroupVehicle):
                 raise TypeError(f"ContinuousVehicle needs a Lie-group vehicle, got {type(vehicle).__name__}")
             self.vehicle = vehicle
             self.n, self.k = vehicle.group.n, vehicle.group.dim

@@ -1,13 +1,13 @@
 """DMOC on a vehicle's own discrete update: x_{k+1} = vehicle.step(x_k, u_k) as the constraints.
 
-For the nonholonomic vehicles (`Car`, `Snakeboard`), whose discrete update is the nonholonomic
-integrator of Sec. 3.3 (3.36/3.40), this is the optimal control problem of Sec. 3.5: the discrete
+For the nonholonomic vehicles (`Car`, `Snakeboard`), whose discrete update is their reduced LDAP
+integrator of Sec. 3.4 ((3.39) with τ = exp), this is the optimal control problem of Sec. 3.5: the discrete
 equations of motion enforced as equality constraints between consecutive states (multiple shooting
 on the integrator), with the same one definition of the vehicle the LeafSystem steps. Any vehicle
 whose `step` runs on AutoDiffXd (all of ours: they are TemplateSystems) can be posed this way.
 
-    problem = DiscreteUpdateProblem(Snakeboard(h=0.1), N=60, start=board.initial_state(),
-                                    goal_configuration=pose, goal_entries={10: 0.0, 14: 0.0, 15: 0.0})
+    problem = DiscreteUpdateProblem(Car(h=0.1), N=60, start=car.initial_state(), goal_configuration=pose,
+                                    goal_entries={"steering": 0.0, "wheel_rate": 0.0, "steering_rate": 0.0})
     solution = problem.solve("snopt", initial_guess=controls)
 
 Variables: the states x_1..x_N (x_0 is the start) and the controls u_0..u_{N−1} (held over each step,
@@ -38,9 +38,10 @@ class DiscreteUpdateProblem:
         N: number of steps (≥ 2).
         start: the start state vector.
         goal_configuration: g(T) (a group element), or None.
-        goal_entries: {state index: value} fixed at the last node.
+        goal_entries: {state index or name: value} fixed at the last node; a name is a scalar entry of
+            `vehicle.state_slices()`, e.g. the car's ``{"steering": 0.0, "wheel_rate": 0.0}``.
         effort_weight: W (scalar or per control), control_bounds: (lower, upper).
-        state_bounds: {state index: (lower, upper)} on x_1..x_N, e.g. keeping the snakeboard's steering
+        state_bounds: {state index or name: (lower, upper)} on x_1..x_N, e.g. keeping the snakeboard's steering
             away from ±π/2, where its constraints degenerate (interior-point solvers need such bounds).
     """
 
@@ -69,6 +70,8 @@ class DiscreteUpdateProblem:
             )
         self.goal_entries = {}
         for index, value in (goal_entries or {}).items():
+            if isinstance(index, str):  # a named scalar entry (`vehicle.state_index`)
+                index = vehicle.state_index(index)
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size):
                 raise ValueError(f"goal_entries: index must be an integer in [0, {vehicle.state_size}), got {index!r}")
             if index < n * n:
@@ -91,6 +94,8 @@ class DiscreteUpdateProblem:
             for row in self.controls:
                 prog.AddBoundingBoxConstraint(lower, upper, row)
         for index, (lower, upper) in (state_bounds or {}).items():
+            if isinstance(index, str):
+                index = vehicle.state_index(index)
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size) or not lower <= upper:
                 raise ValueError(f"state_bounds: {index!r}: ({lower!r}, {upper!r}) is not an index with lower <= upper")
             prog.AddBoundingBoxConstraint(float(lower), float(upper), self.states[:, index])

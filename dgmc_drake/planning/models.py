@@ -315,7 +315,9 @@ class CarModel(PlanningModel):
         from dgmc_drake.optimization import DiscreteUpdateProblem
 
         N = max(2, int(round(duration / self.h)))
-        goal = {13: end.state[13], 14: end.state[14], 15: 0.0}
+        vehicle = self.vehicle
+        steering, wheel_rate = vehicle.state_index("steering"), vehicle.state_index("wheel_rate")
+        goal = {"steering": end.state[steering], "wheel_rate": end.state[wheel_rate], "steering_rate": 0.0}
         problem = DiscreteUpdateProblem(
             self.vehicle,
             N,
@@ -325,9 +327,9 @@ class CarModel(PlanningModel):
         )
         # guess: the steering ramp and the torque ramp the ends ask for, spread evenly, plus seeded noise
         guess = np.zeros((N, 2))
-        guess[:, 1] = (end.state[13] - start.state[13]) / (N * self.h)
+        guess[:, 1] = (end.state[steering] - start.state[steering]) / (N * self.h)
         inertia = self.vehicle.wheel_inertia + self.vehicle.wheel_radius**2 * self.vehicle.mass
-        guess[:, 0] = inertia * (end.state[14] - start.state[14]) / (N * self.h)
+        guess[:, 0] = inertia * (end.state[wheel_rate] - start.state[wheel_rate]) / (N * self.h)
         guess += _guess_noise(seed, guess.shape, 0.1) * np.array([self.max_torque, self.max_steering_rate])
         solution = problem.solve(
             solver,

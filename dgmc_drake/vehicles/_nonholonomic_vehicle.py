@@ -12,6 +12,7 @@ added, and ξ is recomputed from the constraints. `step` refuses a configuration
 """
 
 import math
+import warnings
 from functools import cache
 
 import numpy as np
@@ -47,6 +48,8 @@ def NonholonomicVehicle_(T):
 
         group = SE2
         shape_names = ()
+        shape_velocity_names = ()
+        """The names of the shape rates u, in the order of ``shape_names``."""
         free_velocity_names = ()
         """The body-velocity coordinates the constraints leave free (in `retract`'s δ after δ_g)."""
         map = "exp"
@@ -59,6 +62,29 @@ def NonholonomicVehicle_(T):
         def __init__(self, h, alpha, name, converter=None):
             self.alpha = checks.fraction(alpha, "alpha")
             VehicleSystem_(T).__init__(self, h, name, converter)
+
+        def state_slices(self):
+            """`VehicleSystem.state_slices` with the shape r (entries 12–13), its rates u (14–15) and each of
+            ``shape_names`` and ``shape_velocity_names`` by name."""
+            slices = VehicleSystem_(T).state_slices(self)
+            slices.update(shape=slice(12, 14), shape_velocity=slice(14, 16))
+            slices.update({name: 12 + i for i, name in enumerate(self.shape_names)})
+            slices.update({name: 14 + i for i, name in enumerate(self.shape_velocity_names)})
+            return slices
+
+        def reduced_dynamics(self, y, control):
+            """ẏ of the reduced continuous equations in the vehicle's coordinates y (a tuple; see the vehicle)."""
+            raise NotImplementedError
+
+        def continuous_dynamics(self, y, control):
+            """Deprecated: the former name of `reduced_dynamics` (the Lie-group vehicles'
+            ``continuous_dynamics(g, xi, control)`` is another function)."""
+            warnings.warn(
+                "continuous_dynamics(y, control) of a nonholonomic vehicle is now reduced_dynamics(y, control)",
+                DeprecationWarning,
+                stacklevel=2,
+            )
+            return self.reduced_dynamics(y, control)
 
         def shape(self, state):
             """r from a state vector."""

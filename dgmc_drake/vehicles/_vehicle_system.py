@@ -148,6 +148,21 @@ def VehicleSystem_(T):
             """Length of the state vector."""
             return self._state_size
 
+        def state_slices(self):
+            """{name: slice or index} of the state vector's named parts: "configuration" (g row-major) and
+            "velocity" (ξ); nonholonomic vehicles add "shape", "shape_velocity" and each shape coordinate
+            and its rate by name (e.g. the car's "steering" and "steering_rate")."""
+            n2 = self.group.n**2
+            return {"configuration": slice(0, n2), "velocity": slice(n2, n2 + self.group.dim)}
+
+        def state_index(self, name):
+            """The slice or index of the named part of the state vector (`state_slices`), or a `ValueError`
+            listing the names."""
+            slices = self.state_slices()
+            if name not in slices:
+                raise ValueError(f"{self.get_name()} has no state entry {name!r}; its names: {', '.join(slices)}")
+            return slices[name]
+
         def configuration(self, state):
             """g from a state vector."""
             n = self.group.n

@@ -47,6 +47,7 @@ def Car_(T):
 
         control_names = ("wheel_torque", "steering_rate")
         shape_names = ("wheel_angle", "steering")
+        shape_velocity_names = ("wheel_rate", "steering_rate")
 
         def _construct(
             self,
@@ -110,15 +111,18 @@ def Car_(T):
                 self.shape_velocity(state),
             )
             c, s, x, y, psi, sigma, psi_dot = self.advance(
-                g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], torque, steering_rate
+                (g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0]), (torque, steering_rate)
             )
             g_next = np.array([[c, -s, x], [s, c, y], [0.0, 0.0, 1.0]])
             r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
             return self._next_state(self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next))
 
-        def advance(self, c, s, x, y, psi, sigma, psi_dot, torque, steering_rate):
-            """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, σ) and wheel rate ψ̇ at node k to node
-            k+1 under (f^ψ, u^σ). This is the integrator itself; `step` wraps it for state vectors."""
+        def advance(self, reduced, control):
+            """The step on scalars (3.39): ``reduced`` = (cos θ, sin θ, x, y, ψ, σ, ψ̇) at node k to node k+1
+            under ``control`` = (f^ψ, u^σ), as a tuple. This is the integrator itself; `step` wraps it for
+            state vectors."""
+            c, s, x, y, psi, sigma, psi_dot = reduced
+            torque, steering_rate = control
             h, a, h_rho, h_rho_l, h_leave, h_arrive, base, coupling = self._constants
             sigma_next = sigma + h * steering_rate
             sigma_mid = sigma + a * h * steering_rate
@@ -131,7 +135,7 @@ def Car_(T):
             momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
             return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
 
-        def continuous_dynamics(self, y, control):
+        def reduced_dynamics(self, y, control):
             """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
             theta, _, _, _, sigma, psi_dot = y
             torque, steering_rate = control

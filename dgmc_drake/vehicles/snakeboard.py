@@ -54,6 +54,7 @@ def Snakeboard_(T):
 
         control_names = ("rotor_torque", "steering_torque")
         shape_names = ("rotor_angle", "steering_angle")
+        shape_velocity_names = ("rotor_rate", "steering_rate")
         free_velocity_names = ("speed",)
 
         def _construct(
@@ -150,16 +151,19 @@ def Snakeboard_(T):
                 self.shape_velocity(state),
             )
             c_, s_, x, y, psi, phi, psi_dot, phi_dot, c = self.advance(
-                g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1], f_psi, f_phi
+                (g[0, 0], g[1, 0], g[0, 2], g[1, 2], r[0], r[1], u[0], u[1], -self.velocity(state)[1]), (f_psi, f_phi)
             )
             g_next = np.array([[c_, -s_, x], [s_, c_, y], [0.0, 0.0, 1.0]])
             return self._next_state(
                 self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot]))
             )
 
-        def advance(self, cos_theta, sin_theta, x, y, psi, phi, psi_dot, phi_dot, c, f_psi, f_phi):
-            """The step on scalars: pose (cos θ, sin θ, x, y), shape (ψ, φ), node velocities (ψ̇, φ̇, c) at node k
-            to node k+1 under (f_ψ, f_φ). This is the integrator itself; `step` wraps it for state vectors."""
+        def advance(self, reduced, control):
+            """The step on scalars: ``reduced`` = (cos θ, sin θ, x, y, ψ, φ, ψ̇, φ̇, c), the pose, the shape and
+            the node velocities at node k, to node k+1 under ``control`` = (f_ψ, f_φ), as a tuple. This is the
+            integrator itself; `step` wraps it for state vectors."""
+            cos_theta, sin_theta, x, y, psi, phi, psi_dot, phi_dot, c = reduced
+            f_psi, f_phi = control
             h, a = self.h, self.alpha
             m, l, I, J = self.mass, self.half_length, self.rotor_inertia, self.steering_inertia
             trig = scalar_math(phi)
@@ -194,7 +198,7 @@ def Snakeboard_(T):
                 c_next,
             )
 
-        def continuous_dynamics(self, y, control):
+        def reduced_dynamics(self, y, control):
             """ẏ (a tuple) for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
 
                 (ẋ, ẏ, θ̇) = (R(θ) (v_x, 0), ω) with (v_x, ω) = c (−1, tan φ/l), c = (μ₁ − I sin 2φ ψ̇)/(2ml),
