@@ -12,33 +12,26 @@ midpoint force rule), written in CasADi and solved by IPOPT with its exact Hessi
   μ⁺_k = A(−hξ_k)ᵀJξ_k + (h/2)u_k, node equations μ⁻_0 = 0, μ⁻_k = μ⁺_{k−1} (k = 1..N−1), μ⁺_{N−1} = 0;
 - terminal vee((E − Eᵀ)/2) = 0 with E = R_goalᵀR_N; cost Σ (h/2)|u_k|².
 
-Its costs agree with `DmocProblem` + IPOPT to ≤ 3e-12 relative (the tests ask 1e-6). By default it
-starts from our own quadratic-interpolation guess (`dmoc_guess`), so both start from the same point.
-How it was tuned (measured on this 2-core machine, CasADi 3.8.2): SX graphs with `nlpsol` are the
-fastest; MX is 1.5–2.7× slower per solve, MX with ``expand`` equals SX but builds slower, and the
-variable ordering (interleaved or blocked) makes no measurable difference. ``jit`` (gcc -O2)
-halves the N = 16 solve (7 → 4 ms) and saves 10 % at N = 128 but takes 10 s (N = 16) to 110 s
-(N = 128) to compile, so it is off. J, h and R_goal are NLP parameters, so one solver is built per
-N (cached in `_CASADI_SOLVERS`) and serves every goal, inertia and duration; its build time is
-reported apart from the solve time. IPOPT options are CasADi's defaults (tol 1e-8, exact Hessian, MUMPS), with
-output silenced.
+Its costs agree with `DmocProblem` + IPOPT (the tests ask 1e-6 relative). By default it starts from our
+own quadratic-interpolation guess (`dmoc_guess`), so both start from the same point. It is built as SX
+graphs with `nlpsol`, the fastest form measured, without ``jit``, whose compile time outweighs its gain
+(the tuning: docs/cli.md, "The SO(3) peers"). J, h and R_goal are NLP parameters, so one solver is built
+per N (cached in `_CASADI_SOLVERS`) and serves every goal, inertia and duration; its build time is
+reported apart from the solve time. IPOPT options are CasADi's defaults (tol 1e-8, exact Hessian, MUMPS),
+with output silenced.
 
 Peer 2, `direct_collocation_quaternion`: Drake's `DirectCollocation` (Hermite–Simpson, first-order
 hold input) on the continuous rigid body with a unit-quaternion state, solved by SNOPT:
 
 - state x = (q (w, x, y, z), ω), input u; q̇ = ½ q ⊗ (0, ω), Jω̇ = (Jω) × ω + u, as a
-  `SymbolicVectorSystem` (1.75× faster per solve than a Python `TemplateSystem` LeafSystem on
-  AutoDiffXd: 28 vs 72 ms at N = 16, 223 vs 391 ms at N = 64);
+  `SymbolicVectorSystem` (faster per solve than a Python `TemplateSystem` LeafSystem on AutoDiffXd);
 - N + 1 knots at fixed h = T/N, running cost ½uᵀu (½ so the objective, the trapezoidal ∫ of ½|u|²,
   is on the same scale as our Σ (h/2)|u_k|²; the optimum is that of uᵀu);
 - x(0) = (1, 0, 0, 0, 0, 0, 0), ω(N) = 0, and the 3 equations vec(q_goal* ⊗ q_N) = 0 (q_N parallel to
   the goal quaternion; either sign is the same rotation). Fixing all 4 entries q_N = q_goal instead
-  is over-determined (the collocation does not keep |q| = 1 exactly, so |q_N| = 1 is an extra
-  condition that changes the problem): measured, it failed at N = 16 on goal a below (SNOPT info 32
-  after 1000 major iterations), was up to 20× slower, and on goal a found worse local optima (cost
-  179.4 vs 176.5 at N = 32, 204.3 vs 176.1 at N = 64). No unit-norm constraints at the knots: the
-  quaternion dynamics keep |q| = 1 to the collocation accuracy (measured max ||q_k| − 1| ≈ 1e-6 at
-  N = 16, 1e-8 at N = 64; reported as `quaternion_norm_error`);
+  is over-determined: the collocation does not keep |q| = 1 exactly, so |q_N| = 1 is an extra
+  condition that changes the problem. No unit-norm constraints at the knots: the quaternion dynamics
+  keep |q| = 1 to the collocation accuracy (reported as `quaternion_norm_error`);
 - initial guess: slerp from identity to the goal (shortest arc, goal quaternion with w ≥ 0) with the
   smoothstep timing s(t) = 3(t/T)² − 2(t/T)³, so ω(0) = ω(T) = 0, and the inverse-dynamics torques
   u = Jω̇ − (Jω) × ω of that motion (dynamically consistent).
@@ -56,36 +49,8 @@ stepped over), and returns the angle of R_goalᵀR(T) and |ω(T)|. Controls: `ze
 segment torques (the midpoint rule's reconstruction) and `from_drake_trajectory` of DirectCollocation's
 first-order hold.
 
-Measured (2 cores; goals a = exp(1, −0.5, 2), b = exp(0.3, 1.2, −0.7); J = diag(1, 2, 3), T = 1;
-solver call only, median of 3, ms / iterations; every solve succeeded; every method started from its
-default guess, ours and CasADi from the same one; "angle" is `terminal_orientation_error`'s angle,
-DMOC torques under a zero-order hold, DirCol under its first-order hold):
-
-    N    goal  CasADi IPOPT  (L-BFGS)   ours IPOPT   ours SNOPT   DirCol SNOPT | angle DMOC  angle DirCol
-    16   a       5.3 / 6    12.9 / 12    186 / 12      55 / 9       27 / 12    |  5.6e-2      1.3e-5
-    16   b       3.8 / 4     9.1 / 8     141 / 8       43 / 6       16 / 6     |  8.3e-3      2.6e-6
-    32   a       8.2 / 6    25.1 / 13    424 / 13     176 / 11      75 / 11    |  1.4e-2      8.5e-7
-    32   b       6.8 / 4    26.9 / 7     281 / 7      102 / 6       49 / 7     |  2.1e-3      1.7e-7
-    64   a      17.5 / 6    47.4 / 13   1243 / 13     454 / 11     224 / 10    |  3.6e-3      8.1e-8
-    64   b      10.0 / 3    23.4 / 7     559 / 7      292 / 6      128 / 6     |  5.2e-4      2.2e-8
-    128  a      33.6 / 6     211 / 24   2263 / 13    1119 / 9      891 / 12    |  8.9e-4      4.5e-9
-    128  b      22.4 / 3    74.5 / 7    1449 / 8      802 / 6      526 / 7     |  1.3e-4      7.2e-8
-
-- Build: the CasADi solver 72 / 127 / 252 / 562 ms at N = 16 / 32 / 64 / 128, once per N; our
-  `DmocProblem` 55 / 110 / 280 / 460 ms per goal; DirectCollocation 2–12 ms per goal.
-- Costs: CasADi and our IPOPT agree to ≤ 3e-12 relative (N = 16..128), our SNOPT to ~2e-8 (its
-  optimality tolerance is 1e-6). Goal a: DMOC 182.629, 177.673, 176.435, 176.126 and DirCol 177.887,
-  176.495, 176.142, 176.053 for N = 16..128, both O(h²); Richardson extrapolation gives 176.023 for
-  both (goal b: 57.2165 and 57.2166), so the two discretisations approach the same optimum.
-- Time: CasADi's exact Hessian halves IPOPT's iterations; with the same L-BFGS Hessian that Drake
-  gives IPOPT, CasADi takes the same iterations as ours up to N = 64 (24 vs 13 at N = 128, goal a)
-  but is still 10–26× faster per iteration, so most of our IPOPT time is per-iteration evaluation overhead in Drake's
-  `MathematicalProgram`, not the algorithm.
-- Accuracy: the DMOC error is second order (×3.9–4.0 per doubling of N; |ω(T)| similar, e.g. 0.12
-  rad/s at N = 16, goal a), DirectCollocation's about fourth (×15, ×10, then SNOPT's tolerance), so
-  at equal N the collocated torques re-simulate 3–5 orders of magnitude closer to the goal. The DMOC
-  error is that of the discrete solution, not of its hold: a linear interpolation through the segment
-  midpoints is no better (0.75× at goal a, 1.9× at goal b). DirCol knots keep |q| = 1 to 1e-6..5e-10.
+The measured comparison of the peers with our DMOC (times, iterations, costs, accuracy per N) is in
+docs/cli.md, "The SO(3) peers".
 """
 
 import os
@@ -347,10 +312,9 @@ def slerp_guess(J, R_goal, N, T=1.0):
 
 
 DIRCOL_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-7}
-"""SNOPT's default is 1e-6, but SNOPT measures violations relative to the size of the solution, and Drake's
-Hermite–Simpson defects are rates (state per h): at N = 128 SNOPT then stops with info 1 and defects
-of 3e-6, which fail the 1e-6 re-check (that our DMOC solutions pass with SNOPT's defaults). 1e-7 costs
-no measurable time at N ≤ 128."""
+"""SNOPT scales its default 1e-6 by the size of the solution, and Drake's Hermite–Simpson defects are rates
+(state per h), so at large N it stops with defects that fail our 1e-6 re-check; 1e-7 passes it at no
+measurable cost (measured: docs/cli.md, "The SO(3) peers")."""
 
 
 def direct_collocation_quaternion(J, R_goal, N, T=1.0, *, solver_options=None, tolerance=1e-6):

@@ -44,25 +44,20 @@ from dgmc_drake.vehicles.helicopter import CONTROL_BOUNDS
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 GOAL_TOLERANCE = 1e-4
-"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open loop this flight amplifies the
-solution's defects about 2× per step (10⁵ over the 30 steps): with SNOPT's feasibility tolerance at our
-default 1e-9 the first step is 1.3e-10 off and the goal 4e-5; with `SNOPT_OPTIONS` (violation 4e-11)
-it is 1e-7 to 6e-6 depending on the run (IPOPT: 1e-9). The 1e-6 of the stable programs would reject
-correct solutions."""
+"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s): open loop this flight amplifies the solution's
+defects about 2× per step, so the 1e-6 of the stable programs would reject correct solutions (measured:
+docs/geometry.md, "Sensitivity")."""
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
+"""Tighter than our default 1e-9, so that the amplified defects stay well within `GOAL_TOLERANCE`; it costs a
+few more major iterations for the same optimum (measured: docs/geometry.md, "Sensitivity")."""
 HOMOTOPY_OPTIONS = {"snopt": {"Major feasibility tolerance": 1e-9}}
-"""The homotopy's stages run at our default SNOPT tolerance: at 1e-12 the stages near λ = 0 ended in
-SNOPT info 3 ("requested accuracy could not be achieved") and the step in λ collapsed (measured)."""
-"""Costs a few more major iterations than 1e-9 for the same optimum (measured 160 → 172 while the rotor was
-a cylinder)."""
+"""The homotopy's stages run at our default SNOPT tolerance: at 1e-12 the stages near λ = 0 end in SNOPT info 3
+("requested accuracy could not be achieved") and the step in λ collapses (measured: docs/homotopy.md)."""
 HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
 """A stage that SNOPT ends with info 3 at a feasible point is solved once more from there at an optimality
-tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end: the
-last stage (λ = 0) stalls with info 3 at 1e-6 at a feasible point that 1e-5 accepts, where the path
-passes over a ridge between the terrain's prisms at 0.500 m clearance. Measured: in the default chain
-λ = 0.1875 → 0 takes 272 iterations in all to cost 389.854; from a λ = 0.047 stage, 373 iterations at
-1e-6 stalled at cost 389.83, which 1e-5 accepts, and IPOPT ran 3000 iterations there at the same cost.
-Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375."""
+tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end, where the
+last stage (λ = 0) stalls so at 1e-6 over a ridge between the terrain's prisms; every stage at 1e-5 instead
+would change the chain's path and break it (measured: docs/homotopy.md)."""
 
 
 def add_arguments(parser):

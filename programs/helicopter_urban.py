@@ -25,9 +25,9 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 GOAL_RADIUS = 3.0
 GOAL_HEIGHT = (1.0, 7.0)
 CONNECT_RADIUS = 25.0
-"""Goal connections are tried from nodes within this distance of the goal cylinder only: on 10 seeds the
-median time to the first path fell from 1.76 s to 1.13 s (same trees; less time spent on connections
-from across the city that the greedy sequencing cannot complete)."""
+"""Goal connections are tried from nodes within this distance (m) of the goal cylinder only: connections from
+across the city, which the greedy sequencing cannot complete, cost time and find nothing (measured:
+docs/planning.md, `helicopter-urban`)."""
 
 
 def add_arguments(parser):

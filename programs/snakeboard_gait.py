@@ -12,11 +12,8 @@ twist into forward motion (the thesis' "building up velocity without pushing off
 initial guess is a sinusoidal rotor/steering gait that drifts a little; the solver shapes it into a
 maneuver that ends on the goal at rest. The solution is re-checked by stepping the snakeboard's
 LeafSystem update from the start with the returned torques (and, in the tests, by the continuous
-reduced equations under the same held torques: they end 2 mm and 1.2 mrad from the goal at h = 0.2 s).
-
-Measured (default problem, N = 30): SNOPT 106 major iterations, 1.4 s; IPOPT 145 iterations, 4.3 s
-(stops at an acceptable point), both at cost 0.029695. The steering bound |φ| ≤ 1.2 rad matters: without
-it SNOPT wandered to a worse local optimum (cost 0.0395, 356 iterations) and IPOPT failed.
+reduced equations under the same held torques). The steering bound |φ| ≤ `STEERING_LIMIT` keeps the
+solvers off a worse local optimum (measured: docs/cli.md, `snakeboard-gait`).
 """
 
 import numpy as np

@@ -128,11 +128,8 @@ def _direct(goal, N, solver_options=None, **options):
 
 ACCURACY_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-11}
 """The sweep solves the Galerkin rule and DirectCollocation to this feasibility, so that their re-simulated
-errors are closer to the discretisations' than to the solvers' stopping points: at SNOPT's 1e-9 (ours)
-and 1e-7 (DirCol's `DIRCOL_SNOPT_OPTIONS`) both stopped 1e-8 to 1e-7 off at N = 256. At 1e-11
-DirectCollocation reaches its discretisation error (5e-11 at N = 256, no lower at 1e-13), and the
-Galerkin rule 1e-10 to 1e-9 for N ≥ 32: its own error is far below (1e-13 at N = 256 when solved to
-1e-13, where SNOPT may end with info 41). Solve times were the same within noise (docs/cli.md)."""
+errors are closer to the discretisations' than to the solvers' stopping points, at no measurable cost in
+time (measured: docs/cli.md, "The sweep's tolerance")."""
 
 
 def _galerkin(goal, N):

@@ -20,20 +20,10 @@ degrees of freedom corresponding to f_j (j > c), keeping the boundary conditions
   (`solve_by_continuation`, adaptive steps).
 
 The thesis prints the deformed system as q̇ = (1 − λ)Σ_{i≤c} v^i f_i + λ Σ_{i≤n} v̄^i f_i, with v̄ the
-fixed holonomic solution. We tried that form, and it cannot leave λ = 1 from rest: there the path is
-v̄'s whatever v does, so the first stage's optimum is v = 0. At v = 0 the linearisation of the unicycle
-has no sideways direction, so SNOPT reported infeasibility (info 13) at every λ < 1, measured. We also
-tried the sideways velocity scaled by λ (ξ = (v_turn, v_forward, λ v_side)). It stalled at λ ≈ 0.06
-with v_side at its bound: that branch never trades the sidestep for a manoeuvre. The penalty does.
-
-Measured (N = 30, default sidestep; `dgmc run unicycle-homotopy [--solver ipopt]`):
-- SNOPT follows the chain in 5 stages (λ = 1, 0.8, 0.5, 0.05, 0; 76 iterations, 0.6 s in all) to cost
-  1.373. Its direct solve from the same guess takes 47 iterations (0.3 s) to a worse local optimum,
-  1.508. So with SNOPT the homotopy finds the better manoeuvre, at twice the time.
-- IPOPT follows the chain in 5 stages (1.0 s) to cost 1.31; its direct solve reaches the same optimum.
-- The reconstruction states four independent equations per step (module code): with all six entries
-  of the 2×3 block, two of them repeated, SNOPT's chain stalled at λ ≈ 0.78 (info 3) and its direct
-  solve took 670 iterations.
+fixed holonomic solution. That form cannot leave λ = 1 from rest: there the path is v̄'s whatever v does,
+so the first stage's optimum is v = 0, where the unicycle's linearisation has no sideways direction. The
+sideways velocity scaled by λ (ξ = (v_turn, v_forward, λ v_side)) never trades the sidestep for a
+manoeuvre. The penalty does (what was tried, and the measured chains: docs/homotopy.md).
 
 For comparison, the unicycle problem (λ = 0) is solved directly from the same geodesic guess. The
 result (the λ = 0 solution) is re-checked by replaying the unicycle's own velocities independently of
@@ -98,7 +88,7 @@ class UnicycleProgram:
                 step = SE2.unchecked.tau("cay").tau(h * self.body_velocity(i))
                 # (cos θ, sin θ, x, y) of g_{i+1} = g_i cay(h ξ_i): the rotation's first column and the
                 # translation. Its second column (−sin θ, cos θ) repeats the first; stated too, the rows
-                # are linearly dependent and SNOPT's chain stalled (info 3 at λ ≈ 0.78, measured).
+                # are linearly dependent and SNOPT's chain stalls (measured: docs/homotopy.md).
                 residual = current - previous @ step
                 prog.AddConstraint(
                     eq(np.array([residual[0, 0], residual[1, 0], residual[0, 2], residual[1, 2]]), np.zeros(4))

@@ -22,9 +22,9 @@ the nodes), and at every node the momentum match μ⁻_k = μ⁺_{k−1} of
     W_k = h Σ_i w_i Ad_{τ(θ_i)⁻¹}ᵀ F_i    (the work of moving the whole segment with g_k),
 
 the same structure as (2.7) with 𝕀ξ_k replaced by P_k. For s = 1 (θ linear) this is a second-order
-scheme close to, but not the same as, the midpoint one. Measured on the rigid body J = diag(1, 2, 3)
-under a smooth torque (terminal orientation error against a tight continuous reference under the same
-first-order-hold torque; tests/test_galerkin.py): s = 2 falls 16x and s = 3 64x per halving of h.
+scheme close to, but not the same as, the midpoint one. The order is tested on the rigid body under a
+smooth torque, against a tight continuous reference under the same first-order-hold torque
+(tests/test_galerkin.py; the measured rates: docs/optimization.md, "The Galerkin rule").
 
 Scalar types: the terms take floats, AutoDiffXd, Drake symbolic expressions and, for τ = cay (all
 maps rational), complex numbers, which is how `DmocProblem(force_rule="galerkin")` takes their

@@ -29,8 +29,8 @@ method solves it, globalised Levenberg–Marquardt style: the full Newton step w
 (or, as a watchdog, keeps it within 10x of the best so far, four times at most before returning to the
 best point), a damped step (JᵀJ + μI)⁻¹JᵀR otherwise, so convergence is quadratic near a root. We use our
 own iteration rather than `scipy.optimize.root` because we have the exact Jacobian and want its
-iteration count and step control (MINPACK's hybrid method failed from the default SO(3) guess at
-N = 64 where this converges; scipy's "lm" converges but takes several times more evaluations).
+iteration count and step control, and scipy's methods converge less often or take more evaluations
+(measured: docs/optimization.md, "The indirect method").
 """
 
 import time as _time
@@ -244,9 +244,9 @@ class FullyActuatedIndirect:
     def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50):
         """Newton's method from ``initial_guess`` ("quadratic", "geodesic", a `DiscreteTrajectory` or ξ
         (N, n)). Converged when |R|∞ ≤ tolerance · max(1, |η|∞, |f̃|∞) for the dynamics rows and
-        |REC|∞ ≤ tolerance. (The Jacobian's condition number grows to ~1e6 at N = 100, so the attainable
-        residual is ~1e-10 and some goals stall just above 1e-9: hence the default 1e-8. One more Newton
-        step then polishes the converged point, kept if it lowers the residual.)"""
+        |REC|∞ ≤ tolerance. (The default 1e-8 stays above the residual that the Jacobian's conditioning lets
+        Newton reach at large N: docs/optimization.md, "The indirect method". One more Newton step then
+        polishes the converged point, kept if it lowers the residual.)"""
         if isinstance(initial_guess, str):
             initial_guess = kinematic_guess(self, initial_guess)[1]
         xi = np.array(initial_guess.xi if isinstance(initial_guess, DiscreteTrajectory) else initial_guess, dtype=float)
@@ -434,8 +434,8 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     gain (2.43), the stationarity in φ: Σ_i ⟨f^i(φ_k), ζ_k⟩ Df^i(φ_k)ᵀζ_k = 0, one per parameter per
     node. Tested: the direct nodal helicopter optimum (ζ from Drake's duals) satisfies these to the
     direct solver's accuracy, and Newton polishes it to the same cost. From the interpolated guess,
-    Newton converged on one flight to a different stationary point, 21 % costlier: these are necessary
-    conditions only.
+    Newton converged on one flight to a different, costlier stationary point (docs/optimization.md):
+    these are necessary conditions only.
 
     Unknowns: ξ_{0:N−1} and the multipliers ζ_{0:N} of the node equations; u_k = Bᵀζ_k. Equations,
     from the stationarity of Σ (h/2)|u_k|² + ⟨DEP_k − hBu_k − h f_ext(g_k), ζ_k⟩ + ⟨λ, REC⟩ (our

@@ -16,9 +16,8 @@ SNOPT_DEFAULTS = {"Major feasibility tolerance": 1e-9}
 """Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten."""
 
 IPOPT_DEFAULTS = {"spral_scaling": "none"}
-"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we
-measured (the snakeboard gait: 6.6 s of 8.3 s in factorisation over 40 iterations; without scaling
-0.25 s of 1.0 s, and the same iterates)."""
+"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we measured;
+without it the iterates are the same (measured: docs/optimization.md, "Solver defaults")."""
 
 
 def options_for(solver, options=None):

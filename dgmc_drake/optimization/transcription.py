@@ -871,7 +871,7 @@ class DmocProblem:
         return solution.trajectory.endpoint_error(self.vehicle, self.start[1], self.goal)
 
     def record(self, solution, program):
-        """The result-file record of a solution of this problem (docs/results.md)."""
+        """A solution of this problem as its result-file record (docs/results.md, "The result file")."""
         trajectory = solution.trajectory
         controls = trajectory.controls
         record = {

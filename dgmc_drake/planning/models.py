@@ -480,12 +480,12 @@ class HelicopterModel(PlanningModel):
         problem.prog.AddLinearEqualityConstraint(np.eye(2), g1[2, :2], np.array([last[2, 0], last[2, 1]]))
         if start.name in self._straight and end.name in self._straight:
             # between trims that do not turn, keep the heading: R_N[1, 0] = sin ψ cos θ = 0. Left free, the
-            # effort optimum yaws by up to 0.8 rad while stopping (measured), which makes the primitive
-            # hard to sequence; held, it costs < 1 % more effort.
+            # effort optimum yaws while stopping, which makes the primitive hard to sequence; held, it costs
+            # little more effort (measured: docs/planning.md, "Primitives and the library").
             problem.prog.AddLinearEqualityConstraint(np.ones((1, 1)), np.zeros(1), np.array([last[1, 0]]))
         # The effort is ~g² per second whatever the attitude does, so on its own it leaves the body rates
-        # nearly free and the optima swing the yaw back and forth (measured: −1 rad/s on the way into a
-        # left turn). A small rate penalty Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
+        # nearly free and the optima swing the yaw back and forth (docs/planning.md). A small rate penalty
+        # Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
         for k in range(N):
             problem.prog.AddQuadraticCost(
                 2 * self.h * self.rate_weight * np.eye(3), np.zeros(3), problem.xi[k, :3], is_convex=True

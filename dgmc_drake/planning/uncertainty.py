@@ -59,10 +59,8 @@ so the count leans low by contacts of that kind. The truth
   attitude): the check of the propagation itself.
 
 Both draw the same random numbers in the same order, so runs with one seed differ only by the truth
-model. Along a straight path at the default disturbance the helicopter's position variances exceed the
-linear model's by up to ≈ 17 % horizontally (the attitude loop's lag and the rotor's tilt force) and
-agree within 1 % vertically, with a mean height offset of ≈ +0.1 m (a second-order effect the linear
-model lacks); the tests bound these.
+model; the tests bound how far the helicopter's position spread departs from the linear model's (the
+attitude loop's lag, the rotor's tilt force; measured: docs/planning.md, `helicopter-uncertainty`).
 """
 
 from dataclasses import dataclass, field
