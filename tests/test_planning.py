@@ -635,3 +635,47 @@ def test_a_parallel_library_build_equals_the_serial_one():
         assert a.info == b.info
     with pytest.raises(ValueError, match="workers"):
         build_library(model, seeds=1, coasting_levels=1, progress=False, workers=0)
+
+
+def test_the_planners_share_one_interface_with_a_typed_history(point_mass_library):
+    """`Planner`, `CoveragePlanner` and `TargetSearchPlanner` are `AnytimePlanner`s: one `run` signature,
+    keyword-only stops, typed improvements whose times and sizes never decrease."""
+    import inspect
+
+    from dgmc_drake.planning import AnytimePlanner, CoverageImprovement, Improvement, SearchImprovement
+    from dgmc_drake.planning.coverage import CoveragePlanner, footprints
+    from dgmc_drake.planning.search import TargetSearchPlanner, northward_particles
+
+    library, _ = point_mass_library
+    model = library.model
+    scene = load_scene("coverage")
+    world = SceneWorld(scene)
+    start = model.element(scene.start.configuration[:2, 2])
+    particles = northward_particles(
+        footprints(scene), (17.0, 1.0), count=20, duration=40.0, bounds=(scene.lower, scene.upper), seed=0
+    )
+    bug = load_scene("bugtrap")
+    planners = {
+        Improvement: _bugtrap_planner(library, SceneWorld(bug), bug, seed=1),
+        CoverageImprovement: CoveragePlanner(library, world, start, sensor_radius=3.0, horizon=20.0, margin=0.05),
+        SearchImprovement: TargetSearchPlanner(
+            library, world, [start], particles, sensor_radius=4.0, horizon=40.0, margin=0.05
+        ),
+    }
+    signature = inspect.signature(AnytimePlanner.run)
+    for kind, planner in planners.items():
+        assert isinstance(planner, AnytimePlanner) and inspect.signature(type(planner).run) == signature
+        with pytest.raises(TypeError):
+            planner.run(1.0, 10)  # the stops other than the time budget are keyword-only
+        seen = []
+        iterations = 400 if kind is Improvement else 60  # the bug trap's first path takes a few hundred
+        result = planner.run(max_iterations=iterations, callback=lambda p: seen.append(len(p.history)))
+        assert type(result) is type(planner.result()) and planner.elapsed_s > 0
+        assert planner.history and all(type(entry) is kind for entry in planner.history), kind.__name__
+        times, sizes = [e.time_s for e in planner.history], [e.nodes for e in planner.history]
+        assert times == sorted(times) and sizes == sorted(sizes) and times[-1] <= planner.elapsed_s
+        assert seen == sorted(seen) and (not seen or seen[-1] == len(planner.history))
+    roadmap = planners[Improvement]
+    assert roadmap.best_cost() == roadmap.history[-1].cost == roadmap.best.cost
+    cover = planners[CoverageImprovement]
+    assert cover.best_cost() == -cover.history[-1].area == -cover.best_area

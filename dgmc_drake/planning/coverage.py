@@ -18,12 +18,12 @@ towards samples from the nearest live node (exploration), or, with probability `
 node with the largest optimistic bound.
 """
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from dgmc_drake import checks
+from dgmc_drake.planning.anytime import AnytimePlanner, CoverageImprovement
 
 
 def footprints(scene):
@@ -110,7 +110,7 @@ class CoverageNode:
     alive: bool = True
 
 
-class CoveragePlanner:
+class CoveragePlanner(AnytimePlanner):
     """Maximum coverage within a horizon over a `PrimitiveLibrary` in a planar `SceneWorld` (module
     docstring).
 
@@ -184,9 +184,8 @@ class CoveragePlanner:
         covered = self._view([self.model.position(start)])
         self.nodes = [CoverageNode(start, start_trim, 0.0, covered, float(covered.area))]
         self.best = 0
-        self.history = [(0.0, self.nodes[0].area, 1)]
+        self.history = [CoverageImprovement(0.0, self.nodes[0].area, 1)]
         self.iterations = 0
-        self._elapsed = 0.0
 
     # ---------------------------------------------------------------- pieces
     def _view(self, positions):
@@ -275,7 +274,7 @@ class CoveragePlanner:
         new = len(self.nodes) - 1
         if self.nodes[new].area > self.nodes[self.best].area:
             self.best = new
-            self.history.append((self._clock(), self.nodes[new].area, len(self.nodes)))
+            self.history.append(CoverageImprovement(self._clock(), self.nodes[new].area, len(self.nodes)))
             bound = self.nodes[new].area
             for n in self.nodes:
                 if self._bound(n) <= bound and n is not self.nodes[new]:
@@ -283,24 +282,12 @@ class CoveragePlanner:
             return True
         return False
 
-    def _clock(self):
-        return time.perf_counter() - self._started
-
-    def run(self, time_budget=None, max_nodes=None, max_iterations=None):
-        """Iterates until ``time_budget`` s, ``max_nodes`` or ``max_iterations`` (one must be given);
-        returns the best `Plan` (the path to the node with the largest covered area)."""
-        from dgmc_drake.planning.roadmap import iterate
-
-        if time_budget is None and max_nodes is None and max_iterations is None:
-            raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
-        self._started = time.perf_counter() - self._elapsed
-        iterate(self.step, lambda: len(self.nodes), time_budget, max_nodes, max_iterations)
-        self._elapsed = self._clock()
+    def result(self):
+        """The best `Plan`: the path to the node with the largest covered area."""
         return self.plan()
 
-    @property
-    def elapsed_s(self):
-        return self._elapsed
+    def best_cost(self):
+        return -self.nodes[self.best].area
 
     def plan(self, index=None):
         """The `Plan` to a node (default the best); its ``cost`` is minus the covered area."""

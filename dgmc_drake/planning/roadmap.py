@@ -42,12 +42,12 @@ target, a node limit or an iteration limit. With a node or iteration limit the r
 seed alone (a time budget cuts it wherever the clock says).
 """
 
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from dgmc_drake import checks
+from dgmc_drake.planning.anytime import AnytimePlanner, Improvement
 from dgmc_drake.planning.models import Trim
 
 MODES = ("rrt", "prm", "hybrid")
@@ -266,7 +266,7 @@ class Plan:
         return worst, jump
 
 
-class Planner:
+class Planner(AnytimePlanner):
     """RRT / incremental roadmap over a `PrimitiveLibrary` in a `SceneWorld` (module docstring).
 
     Args:
@@ -428,8 +428,6 @@ class Planner:
         self.best_node = None
         self.history = []
         self.iterations = 0
-        self._started = None
-        self._elapsed = 0.0
 
     # ---------------------------------------------------------------- pieces
     def edge_cost(self, node, sequence, cost, last_steps=None):
@@ -752,64 +750,21 @@ class Planner:
                         last_steps=last_steps,
                         belief=goal_belief,
                     )
-                    self._elapsed = time.perf_counter() - self._started if self._started else 0.0
+                    self._elapsed = self._clock()
                     self.best_node = final
                     self.best = self._plan(final)
-                    self.history.append((self._elapsed, self.best.cost, len(self.nodes)))
+                    self.history.append(Improvement(self._elapsed, self.best.cost, len(self.nodes)))
                     self._prune()
                     return True
             return False
         return False
 
-    def run(self, time_budget=None, cost_target=None, max_nodes=None, max_iterations=None, callback=None):
-        """Iterates until a stop: ``time_budget`` seconds (of this call), best cost ≤ ``cost_target``,
-        ``max_nodes`` nodes or ``max_iterations`` iterations (at least one must be given). ``callback``
-        (planner) runs after every improvement. Returns the best `Plan` (None if none yet)."""
-        if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
-            raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
-        reached = (
-            (lambda: False)
-            if cost_target is None
-            else (lambda: self.best is not None and self.best.cost <= cost_target)
-        )
-        self._started = time.perf_counter() - self._elapsed
-        iterate(
-            self.step,
-            lambda: len(self.nodes),
-            time_budget,
-            max_nodes,
-            max_iterations,
-            reached,
-            None if callback is None else (lambda: callback(self)),
-        )
-        self._elapsed = time.perf_counter() - self._started
+    def result(self):
+        """The best `Plan` (None if none yet)."""
         return self.best
 
-    @property
-    def elapsed_s(self):
-        return self._elapsed
-
-
-def iterate(step, count_nodes, time_budget=None, max_nodes=None, max_iterations=None, finished=None, improved=None):
-    """The planners' loop: calls ``step()`` (True when it improved the best) until ``time_budget``
-    seconds have passed, ``count_nodes()`` reaches ``max_nodes``, ``max_iterations`` steps are done or
-    ``finished()``; ``improved()`` runs after every improving step."""
-    if time_budget is not None and not time_budget > 0:
-        raise ValueError(f"time_budget must be positive, got {time_budget!r}")
-    began, count = time.perf_counter(), 0
-    while not (
-        time_budget is not None
-        and time.perf_counter() - began >= time_budget
-        or max_nodes is not None
-        and count_nodes() >= max_nodes
-        or max_iterations is not None
-        and count >= max_iterations
-        or finished is not None
-        and finished()
-    ):
-        count += 1
-        if step() and improved is not None:
-            improved()
+    def best_cost(self):
+        return self.best.cost if self.best is not None else float("inf")
 
 
 def edge_segments(library, pose, edge, last_steps=None):

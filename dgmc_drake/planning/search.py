@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from dgmc_drake import checks
+from dgmc_drake.planning.anytime import AnytimePlanner, SearchImprovement
 
 
 @dataclass(frozen=True)
@@ -124,7 +125,7 @@ class SearchNode:
         return float(self.detected.mean())
 
 
-class TargetSearchPlanner:
+class TargetSearchPlanner(AnytimePlanner):
     """RRT over joint nodes of several vehicles searching for a target (module docstring).
 
     Args:
@@ -212,9 +213,8 @@ class TargetSearchPlanner:
         self._measure(root, 0.0, np.array(here))
         self.nodes = [root]
         self.best = 0
-        self.history = [(0.0, root.probability, root.time, 1)]
+        self.history = [SearchImprovement(0.0, root.probability, root.time, 1)]
         self.iterations = 0
-        self.elapsed_s = 0.0
 
     # ---------------------------------------------------------------- filters
     def _measure(self, node, t, vehicle_positions):
@@ -319,35 +319,20 @@ class TargetSearchPlanner:
         best = self.nodes[self.best]
         if (child.probability, -child.time) > (best.probability, -best.time):
             self.best = new
-            self.history.append((self._clock(), child.probability, child.time, len(self.nodes)))
+            self.history.append(SearchImprovement(self._clock(), child.probability, child.time, len(self.nodes)))
             return True
         return False
 
-    def _clock(self):
-        import time
-
-        return time.perf_counter() - self._started
-
-    def run(self, time_budget=None, max_iterations=None, max_nodes=None):
-        """Iterates until ``time_budget`` s, ``max_iterations``, ``max_nodes`` (one must be given) or a
-        node that sees every particle; returns the best node."""
-        import time
-
-        from dgmc_drake.planning.roadmap import iterate
-
-        if time_budget is None and max_iterations is None and max_nodes is None:
-            raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
-        self._started = time.perf_counter() - self.elapsed_s
-        iterate(
-            self.step,
-            lambda: len(self.nodes),
-            time_budget,
-            max_nodes,
-            max_iterations,
-            finished=lambda: self.nodes[self.best].probability >= 1.0,
-        )
-        self.elapsed_s = self._clock()
+    def result(self):
+        """The best node: the largest probability of detection, then the earliest."""
         return self.nodes[self.best]
+
+    def best_cost(self):
+        return -self.nodes[self.best].probability
+
+    def finished(self):
+        """True once a node sees every particle."""
+        return self.nodes[self.best].probability >= 1.0
 
     def plans(self, index=None):
         """One `Plan` per vehicle to a node (default the best)."""
