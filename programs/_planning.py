@@ -267,7 +267,7 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
 
 
 def refine(program, options, planner, world, result):
-    """With ``--refine N``: the best path refined by DMOC (`dgmc_drake.planning.refine.refine_plan`) with
+    """With ``--refine N``: the best path refined by DMOC (`dgmc_drake.planning.path_optimization.refine_plan`) with
     the same clearance margin along its whole path (`_scenes.BETWEEN_KNOTS` samples per segment), recorded
     under "refined" (cost in the library's units, solver figures, clearance at the knots and between them
     along the τ-curves, re-sampled: "clear_between_knots" says whether the curve keeps the margin, and the
@@ -275,7 +275,7 @@ def refine(program, options, planner, world, result):
     A failed refinement is reported there; the roadmap's path stands either way."""
     if not options.refine or planner.best is None:
         return None
-    from dgmc_drake.planning.refine import refine_plan
+    from dgmc_drake.planning.path_optimization import refine_plan
 
     check_options(options)
     print(f"{program}: refining the path with DMOC at N = {options.refine} ({options.solver}) ...", flush=True)

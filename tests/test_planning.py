@@ -501,7 +501,7 @@ def test_first_collision_along_the_path_catches_a_corner_the_knots_miss():
 
 
 def test_refining_a_plan_with_dmoc_lowers_its_cost_and_keeps_clearance(point_mass_library, bugtrap):
-    from dgmc_drake.planning.refine import refine_plan
+    from dgmc_drake.planning.path_optimization import refine_plan
 
     library, _ = point_mass_library
     scene, world = bugtrap
@@ -679,3 +679,15 @@ def test_the_planners_share_one_interface_with_a_typed_history(point_mass_librar
     assert roadmap.best_cost() == roadmap.history[-1].cost == roadmap.best.cost
     cover = planners[CoverageImprovement]
     assert cover.best_cost() == -cover.history[-1].area == -cover.best_area
+
+
+def test_the_former_module_of_refine_plan_still_imports_and_warns():
+    import importlib
+    import sys
+
+    sys.modules.pop("dgmc_drake.planning.refine", None)
+    with pytest.warns(DeprecationWarning, match="path_optimization"):
+        former = importlib.import_module("dgmc_drake.planning.refine")
+    from dgmc_drake.planning import path_optimization
+
+    assert former.refine_plan is path_optimization.refine_plan and former.plan_guess is path_optimization.plan_guess

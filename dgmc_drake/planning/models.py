@@ -109,7 +109,7 @@ class PlanningModel:
         return {t.name: ("spin", 0.0) for t in self.trims()}
 
     def bounds(self):
-        """(velocity_bounds, control_bounds) for a DMOC problem of this vehicle (`refine.refine_plan`):
+        """(velocity_bounds, control_bounds) for a DMOC problem of this vehicle (`path_optimization.refine_plan`):
         the limits its primitives respect."""
         return None, None
 
