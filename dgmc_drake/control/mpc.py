@@ -49,7 +49,7 @@ from pydrake.systems.framework import LeafSystem
 
 from dgmc_drake import checks
 from dgmc_drake.control.disturbances import step_index
-from dgmc_drake.control.lqr import riccati_recursion
+from dgmc_drake.control.lqr import TangentLqr, Tvlqr, riccati_recursion
 from dgmc_drake.optimization.solvers import SOLVERS
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, steps_at
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, free_entries
@@ -176,7 +176,7 @@ class DmocMpc(LeafSystem):
                 f"DmocMpc takes a midpoint-rule problem at a fixed h, got force_rule={problem.force_rule!r}"
                 f"{' with a free final time' if problem.free_time else ''}"
             )
-        if not all(hasattr(tracker, name) for name in ("nominal", "weight", "cost_to_go", "control")):
+        if not isinstance(tracker, (Tvlqr, TangentLqr)):
             raise TypeError(f"tracker must be a Tvlqr or a TangentLqr, got {type(tracker).__name__}")
         self.vehicle, self.problem, self.tracker = problem.vehicle, problem, tracker
         self.h, self.H = float(problem.h), problem.N

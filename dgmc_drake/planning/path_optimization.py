@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+from dgmc_drake.vehicles import LieGroupVehicle
 
 __all__ = ["Refinement", "plan_guess", "refine_plan"]
 
@@ -70,7 +71,7 @@ def refine_plan(
 
     model = plan.model
     vehicle = model.vehicle
-    if not hasattr(vehicle, "integrator"):
+    if not isinstance(vehicle, LieGroupVehicle):
         raise ValueError(f"refine_plan needs a Lie-group vehicle (DmocProblem); {vehicle.get_name()!r} is not one")
     low, high = (float(v) for v in duration)
     if not 0 < low <= 1 <= high:

@@ -49,6 +49,7 @@ import numpy as np
 from dgmc_drake import checks
 from dgmc_drake.planning.anytime import AnytimePlanner, Improvement
 from dgmc_drake.planning.models import Trim
+from dgmc_drake.vehicles import NonholonomicVehicle
 
 MODES = ("rrt", "prm", "hybrid")
 OBJECTIVES = ("library", "time", "length")
@@ -136,7 +137,7 @@ def rest_trims(library, tolerance=1e-9):
     names = []
     for name, trim in library.trims.items():
         velocity = [vehicle.velocity(trim.state)] + (
-            [vehicle.shape_velocity(trim.state)] if hasattr(vehicle, "shape_velocity") else []
+            [vehicle.shape_velocity(trim.state)] if isinstance(vehicle, NonholonomicVehicle) else []
         )
         if np.abs(np.concatenate(velocity)).max() <= tolerance:
             names.append(name)
