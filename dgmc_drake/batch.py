@@ -84,22 +84,19 @@ one write, then fsync'ed, so a batch that is killed loses at most the runs that 
 last line without its newline (a write cut short) is ignored on resume and cut from the file before
 new records are appended.
 
-Every other line is checked before it is trusted, by `read_stream` and by ``resume``: UTF-8 JSON
-without NaN or Infinity, at most `MAX_LINE_BYTES` long (a record whose line would be longer is
-recorded as an ``"error"`` of type ``ResultTooLarge``, without its result); the header has exactly
-`HEADER_FIELDS` and its hash is that of its own name, function and parameters (an edited header is
-refused); a record has exactly `RECORD_FIELDS`, of their types (``key`` a string, ``index`` an
-integer ≥ 0, ``status`` one of `STATUSES`, ``attempts`` an integer ≥ 1, ``elapsed_s`` a number ≥ 0
-or null, ``worker`` a string or null), with ``error`` null when ``status`` is ``"ok"``, else
-``result`` null and ``error`` {"type", "message", "traceback"}, and ``digest`` that of its other fields
-in this stream: a record edited after it was written (its result, status, key, anything) or moved
-from another stream is refused (``the record was changed after it was written, or comes from another
-stream``), so ``resume`` never uses a result the batch did not produce. A stream written by an
-earlier version of dgmc_drake, whose records have no digest, is refused with that reason: start a
-new stream. A line that fails is a `ValueError`
-naming the file, the line number and the field, never the line's content. The file as a whole has no
-size limit (a stream holds as many records as the batch has runs). `read_stream` loads a stream with
-`json` only (no pickle, no code runs).
+Every other line is checked before it is trusted, by `read_stream` and by ``resume``: UTF-8 JSON without NaN or
+Infinity, at most `MAX_LINE_BYTES` long (a record whose line would be longer is recorded as an ``"error"`` of type
+``ResultTooLarge``, without its result); the header has exactly `HEADER_FIELDS` and its hash is that of its own
+name, function and parameters (an edited header is refused); a record has exactly `RECORD_FIELDS`, of their types
+(``key`` a string, ``index`` an integer ≥ 0, ``status`` one of `STATUSES`, ``attempts`` an integer ≥ 1,
+``elapsed_s`` a number ≥ 0 or null, ``worker`` a string or null), with ``error`` null when ``status`` is ``"ok"``,
+else ``result`` null and ``error`` {"type", "message", "traceback"}, and ``digest`` that of its other fields in
+this stream: a record edited after it was written (its result, status, key, anything) or moved from another stream
+is refused (``the record was changed after it was written, or comes from another stream``), so ``resume`` never
+uses a result the batch did not produce. A stream written by an earlier version of dgmc_drake, whose records have
+no digest, is refused with that reason: start a new stream. A line that fails is a `ValueError` naming the file,
+the line number and the field, never the line's content. The file as a whole has no size limit (a stream holds as
+many records as the batch has runs). `read_stream` loads a stream with `json` only (no pickle, no code runs).
 
 The local process pool (``executor=None``). A `concurrent.futures.ProcessPoolExecutor` of
 ``workers`` processes, started by forkserver (spawn where there is none), with up to two runs per

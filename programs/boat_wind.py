@@ -16,15 +16,14 @@ ours are:
   5 s. The record compares the station error of the first plan executed to the end in the stronger
   current with that of the re-planned one.
 
-Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys``
-lies across scenario 1's way), kept at least ``--safety-distance`` from the hull along its whole path
-through SceneGraph clearance constraints (`dgmc_drake.geometry`; ``--between-knots M`` samples per segment,
-0: at the knots only). The buoys are spheres, whose distance to the hull's box SceneGraph computes exactly;
-against polygon prisms FCL's GJK misjudges near-parallel faces, which the sampled rest-like poses meet often
-enough to stall SNOPT (docs/geometry.md, "Shapes"). The guess goes through the scene's guide points when it has
-them,
-and the result adds min_clearance (knots) and min_clearance_path. The start, goal, wind and duration stay the
-scenario's: a scene's own start and goal states are not used here.
+Obstacle field (scenarios 1 and 2): ``--scene`` adds a planar scene's obstacles (the built-in ``buoys`` lies across
+scenario 1's way), kept at least ``--safety-distance`` from the hull along its whole path through SceneGraph
+clearance constraints (`dgmc_drake.geometry`; ``--between-knots M`` samples per segment, 0: at the knots only). The
+buoys are spheres, whose distance to the hull's box SceneGraph computes exactly; against polygon prisms FCL's GJK
+misjudges near-parallel faces, which the sampled rest-like poses meet often enough to stall SNOPT
+(docs/geometry.md, "Shapes"). The guess goes through the scene's guide points when it has them, and the result adds
+min_clearance (knots) and min_clearance_path. The start, goal, wind and duration stay the scenario's: a scene's own
+start and goal states are not used here.
 
 The thesis calls N = 32 "real-time": the status line reports solve time against the trajectory's
 duration (``realtime_factor`` = duration / solve time).

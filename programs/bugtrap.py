@@ -3,17 +3,16 @@
     dgmc run bugtrap [--vehicle point-mass|car] [--time-budget 10] [--mode hybrid|rrt|prm]
                      [--seed S] [--margin 0.05] [--knots-only] [--refine N] [--out F.json] [--html F.html] [--meshcat]
 
-The vehicle (a planar point mass by default, or the car) starts at rest in the lower-left corner and
-must come to rest inside the trap's goal disk (radius 0.6 m), whose only opening faces away. The planner
-(`dgmc_drake.planning.Planner`, hybrid mode) sequences the library's primitives: constant-velocity trims
-with coasting times τ_min·2^i and DMOC maneuvers between them (`PointMassModel`: rest and 8 headings at
-1 m/s; `CarModel`). Cost: control effort plus 1 per second (Σ h(|u|² + 1)). The result adds the cost
-history and the best cost after 1, 5 and 20 s; success needs the path to pass the re-checks of
-`_planning.record` (segments re-simulated, clearance re-queried at the knots and along the path between
-them, the end at rest in the goal). The margin holds along the whole path: the planner certifies the
-vehicle's segments between the primitives' states (`SceneWorld.first_collision` with ``path``);
-``--knots-only`` checks the states alone.
-``--refine N`` (point mass) refines the path with DMOC (`_planning.refine`).
+The vehicle (a planar point mass by default, or the car) starts at rest in the lower-left corner and must come to
+rest inside the trap's goal disk (radius 0.6 m), whose only opening faces away. The planner
+(`dgmc_drake.planning.Planner`, hybrid mode) sequences the library's primitives: constant-velocity trims with
+coasting times τ_min·2^i and DMOC maneuvers between them (`PointMassModel`: rest and 8 headings at 1 m/s;
+`CarModel`). Cost: control effort plus 1 per second (Σ h(|u|² + 1)). The result adds the cost history and the best
+cost after 1, 5 and 20 s; success needs the path to pass the re-checks of `_planning.record` (segments
+re-simulated, clearance re-queried at the knots and along the path between them, the end at rest in the goal). The
+margin holds along the whole path: the planner certifies the vehicle's segments between the primitives' states
+(`SceneWorld.first_collision` with ``path``); ``--knots-only`` checks the states alone. ``--refine N`` (point mass)
+refines the path with DMOC (`_planning.refine`).
 """
 
 import numpy as np

@@ -4,14 +4,13 @@
                                [--duration-bounds 4 20] [--safety-distance 0.5] [--between-knots 4] [--max-rate 1]
                                [--homotopy] [--out canyon.json] [--html canyon.html] [--meshcat]
 
-The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll)
-flies between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|²,
-a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain along
-its whole path g_k τ(s h ξ_k), s ∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` =
-``--between-knots`` samples per segment; 0: at the knots only): SceneGraph signed distances between the
-helicopter's fuselage box and rotor disk and the terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess
-flies through the scene's guide
-point (the northern passage round the mountain) with matching forces; the solver then shapes it.
+The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll) flies
+between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|², a free final time T
+within the bounds (h is a variable), and stays at least d_s from the terrain along its whole path g_k τ(s h ξ_k), s
+∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` = ``--between-knots`` samples per segment; 0: at the
+knots only): SceneGraph signed distances between the helicopter's fuselage box and rotor disk and the terrain's
+1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide point (the northern
+passage round the mountain) with matching forces; the solver then shapes it.
 
 ``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
 through the mountain, with every clearance constraint blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ for q₁
@@ -21,12 +20,11 @@ each stage warm-started from the last (`solve_by_continuation`).
 Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the body with the tail
 rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
 
-Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator
-reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph
-clearance at every knot
-(and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
-min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and
-the per-evaluation cost (ms) of the clearance constraints against the rest of the program.
+Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator reach the
+goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph clearance
+at every knot (and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
+min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and the
+per-evaluation cost (ms) of the clearance constraints against the rest of the program.
 """
 
 import numpy as np

@@ -5,16 +5,15 @@
                                [--duration-bounds 4 20] [--safety-distance 0.5] [--between-knots 4] [--max-rate 1]
                                [--out forest.json] [--html forest.html] [--meshcat]
 
-The world is the built-in ``scenes/forest.sdf`` (21 trees, trunks cylinders and capsules, crowns
-ellipsoids and spheres, on a ground box: 43 collision geometries) read through Drake's `Parser` by
-`scene_from_model_file`, or any SDFormat/URDF/MJCF file given with ``--model``. The helicopter of
-Sec. 2.10.2 flies between two hover states with minimum control effort, a free final time within the
-bounds, and stays at least d_s from every collision geometry along its whole path (`add_clearance_constraints`
-with ``between_knots``, on SceneGraph signed distances between its fuselage box and 16-gon rotor disk and the
-trees; ``--between-knots 0``: at the knots only). The
-straight line from the default start to the default goal runs through three trunks; the initial guess
-weaves through `FOREST_GUIDE` between them (with ``--model`` or a moved start or goal, or with
-``--straight-guess``, the guess is straight).
+The world is the built-in ``scenes/forest.sdf`` (21 trees, trunks cylinders and capsules, crowns ellipsoids and
+spheres, on a ground box: 43 collision geometries) read through Drake's `Parser` by `scene_from_model_file`, or any
+SDFormat/URDF/MJCF file given with ``--model``. The helicopter of Sec. 2.10.2 flies between two hover states with
+minimum control effort, a free final time within the bounds, and stays at least d_s from every collision geometry
+along its whole path (`add_clearance_constraints` with ``between_knots``, on SceneGraph signed distances between
+its fuselage box and 16-gon rotor disk and the trees; ``--between-knots 0``: at the knots only). The straight line
+from the default start to the default goal runs through three trunks; the initial guess weaves through
+`FOREST_GUIDE` between them (with ``--model`` or a moved start or goal, or with ``--straight-guess``, the guess is
+straight).
 
 Bounds, re-simulation check and result fields as `helicopter-canyon`; the result adds the model file's
 name and its collision geometry count.

@@ -3,15 +3,14 @@
     dgmc run helicopter-urban [--time-budget 20] [--mode hybrid|rrt|prm] [--seed S] [--margin 0.3] [--knots-only]
                               [--refine N [--solver snopt|ipopt]] [--out F.json] [--html F.html] [--meshcat]
 
-The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 and 6 m/s, turns at
-±0.5 rad/s, climb and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC
-maneuvers between them, each the best of 3 seeds) starts hovering at the scene's start and must come to
-a hover inside the goal cylinder (radius 3 m, height 1–7 m above the ground), keeping ``--margin`` from
-the buildings and the ground along its whole path (``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|²
-over collective and yaw inputs. The result reports
-the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks
-of `_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and
-records the refined trajectory under "refined" (`_planning.refine`).
+The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 and 6 m/s, turns at ±0.5 rad/s, climb
+and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC maneuvers between them, each
+the best of 3 seeds) starts hovering at the scene's start and must come to a hover inside the goal cylinder (radius
+3 m, height 1–7 m above the ground), keeping ``--margin`` from the buildings and the ground along its whole path
+(``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|² over collective and yaw inputs. The result
+reports the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks of
+`_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and records the
+refined trajectory under "refined" (`_planning.refine`).
 """
 
 import numpy as np

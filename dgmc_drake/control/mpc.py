@@ -68,9 +68,9 @@ RESIMULATION_TOLERANCE = 1e-6
 @dataclasses.dataclass(frozen=True)
 class MpcSolve:
     """One update of `DmocMpc`: ``time`` (s) and nominal ``step`` k, the solver's ``success`` and ``status``,
-    ``iterations``, ``solve_time_s`` (the whole update's wall time: the estimate, costs, guess, solve,
-    checks and a fallback's construction),
-    ``cost``, ``deadline_missed``, ``used`` (the plan is applied), ``reason`` (why not, else "") and
+    ``iterations``, ``solve_time_s`` (the whole update's wall time: the estimate, costs, guess, solve, checks and a
+    fallback's construction), ``cost``, ``deadline_missed``, ``used`` (the plan is applied), ``reason`` (why not,
+    else "") and
     ``disturbance`` (the estimate planned with, or None)."""
 
     time: float

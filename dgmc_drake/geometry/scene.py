@@ -1,15 +1,14 @@
 """Scene files: a small YAML format for worlds, vehicle geometry and boundary states.
 
-A scene file is read with PyYAML's safe loader only (no tags, no code; at most
-`limits.MAX_YAML_DEPTH` levels of nesting, `limits.MAX_YAML_ALIASES` aliases and `limits.MAX_YAML_NODES`
-nodes once the aliases are expanded; no mapping may repeat a key). Every key is checked; a malformed scene raises one
-`SceneError`
-naming the file and the key, e.g. ``canyon.yaml: obstacles[2].size: ...``; messages never quote data read
-from a file (they give its type or shape, or a short number). File references (meshes, height grids) are
-relative to the scene file's folder and must stay inside it (or inside a folder ``load_scene`` is
-given in ``allowed_folders``), and every file read, the scene included, is a regular file of at most
-`limits.MAX_FILE_BYTES`. A scene holds at most `limits.MAX_OBSTACLES` obstacles, a heightmap at most
-`limits.MAX_HEIGHTMAP_CELLS` heights, and no number beyond `limits.MAX_MAGNITUDE` in magnitude.
+A scene file is read with PyYAML's safe loader only (no tags, no code; at most `limits.MAX_YAML_DEPTH` levels of
+nesting, `limits.MAX_YAML_ALIASES` aliases and `limits.MAX_YAML_NODES` nodes once the aliases are expanded; no
+mapping may repeat a key). Every key is checked; a malformed scene raises one `SceneError` naming the file and the
+key, e.g. ``canyon.yaml: obstacles[2].size: ...``; messages never quote data read from a file (they give its type
+or shape, or a short number). File references (meshes, height grids) are relative to the scene file's folder and
+must stay inside it (or inside a folder ``load_scene`` is given in ``allowed_folders``), and every file read, the
+scene included, is a regular file of at most `limits.MAX_FILE_BYTES`. A scene holds at most `limits.MAX_OBSTACLES`
+obstacles, a heightmap at most `limits.MAX_HEIGHTMAP_CELLS` heights, and no number beyond `limits.MAX_MAGNITUDE` in
+magnitude.
 
 Format (SI units, z up; every key but ``obstacles`` is optional)::
 

@@ -1,8 +1,7 @@
 """Lie groups of the thesis (Ch. 2, Sec. 2.6): SO(3), SE(2), SE(3) and general matrix subgroups.
 
-``SO3``, ``SE2``, ``SE3`` are ready instances, ``Translations(d)`` is Rᵈ; ``MatrixGroup(basis)`` builds any other. All
-share the
-interface of `LieGroup` (hat, vee, exp, log, cay, cay_inv, dexp, dexp_inv, dcay, dcay_inv,
+``SO3``, ``SE2``, ``SE3`` are ready instances, ``Translations(d)`` is Rᵈ; ``MatrixGroup(basis)`` builds any other.
+All share the interface of `LieGroup` (hat, vee, exp, log, cay, cay_inv, dexp, dexp_inv, dcay, dcay_inv,
 D_dexp_inv, D_dcay_inv, Ad, ad, ad_star, the truncated series, and ``tau("cay"|"exp")``); see
 `dgmc_drake.lie.group` for conventions and which scalar types each map accepts.
 """

@@ -445,12 +445,11 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         (dτ⁻¹_{hξ_k})ᵀ η_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ η_{k−1} = 0,  k = 1..N−1,  REC = 0          (2.40), (2.41)
         η_k = L'(ξ_k)ᵀ ζ_k − P'(ξ_k)ᵀ ζ_{k+1} − h² dτ_{hξ_k}ᵀ Σ_{j>k} Ad_{(τ_k⋯τ_{j−1})⁻¹}ᵀ (D_g f_ext(g_j))ᵀ ζ_j
 
-    with D_g f_ext the derivative along left perturbations g·exp(δ) (the vehicle's ``dF_dg``): one h from
-    the impulse h f_ext, one from g_j's change h Ad dτ δ under ξ_k → ξ_k + δ. The sum is the third line of
-    (2.44), computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal
-    problem's node constraints (tested). (2N+1)·n equations in as many
-    unknowns, plus (N+1)·p with p control parameters; u_k = B(φ_k)ᵀζ_k then. The Jacobian is exact: AutoDiffXd through
-    these formulas, with the REC rows of Lemma 2.
+    with D_g f_ext the derivative along left perturbations g·exp(δ) (the vehicle's ``dF_dg``): one h from the
+    impulse h f_ext, one from g_j's change h Ad dτ δ under ξ_k → ξ_k + δ. The sum is the third line of (2.44),
+    computed by a backward recursion; ζ is the negative of Drake's dual of the direct nodal problem's node
+    constraints (tested). (2N+1)·n equations in as many unknowns, plus (N+1)·p with p control parameters; u_k =
+    B(φ_k)ᵀζ_k then. The Jacobian is exact: AutoDiffXd through these formulas, with the REC rows of Lemma 2.
 
     Prop. 4, the sub-Riemannian case (``velocity_subspace=X``, orthonormal columns spanning 𝔥, m of
     them): ξ_k = X s_k, momenta P𝕀ξ (P = XXᵀ, (2.50)), the node equations along 𝔥 (Xᵀ·(2.42), m

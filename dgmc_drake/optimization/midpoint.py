@@ -8,11 +8,10 @@ split f⁻_k = f⁺_k = (h/2)F_k. This is exactly `LieGroupIntegrator`'s rule, s
 re-simulates a solution from its controls (held per segment) to rounding, the independent check the
 tests make. With N+1 node equations and N segment forces the problem is well-posed and LICQ holds.
 
-Nodal rule ("force_rule": "nodal", the rule of the indirect method's Prop. 2–3): controls c_0..c_N at the
-nodes, node k receiving the impulse h F(g_k, c_k):
-(dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k), with the boundary momenta at the ends,
-and effort Σ_{k=0}^{N} (h/2) u_kᵀWu_k. A node has no one velocity, so this rule refuses vehicles whose
-forces depend on it (the boat's damping).
+Nodal rule ("force_rule": "nodal", the rule of the indirect method's Prop. 2–3): controls c_0..c_N at the nodes,
+node k receiving the impulse h F(g_k, c_k): (dτ⁻¹_{hξ_k})ᵀ𝕀ξ_k − (dτ⁻¹_{−hξ_{k−1}})ᵀ𝕀ξ_{k−1} = h F(g_k, c_k), with
+the boundary momenta at the ends, and effort Σ_{k=0}^{N} (h/2) u_kᵀWu_k. A node has no one velocity, so this rule
+refuses vehicles whose forces depend on it (the boat's damping).
 
 Both evaluate the node equations and the reconstruction of a block of knots in one numpy pass, with the
 analytic derivatives of `dgmc_drake.mechanics.euler_poincare` (the momenta) and of the vehicle's

@@ -676,8 +676,7 @@ class Planner(AnytimePlanner):
 
     def _cell(self, pose, trim, belief=None):
         """The node's cell: its trim, its position on a grid of d_min/2, its heading in 1/32 turns (and
-        `belief_key`).
-        A new node is kept only if it is cheaper than every earlier node of its cell (without this,
+        `belief_key`). A new node is kept only if it is cheaper than every earlier node of its cell (without this,
         turning on the spot piles up copies of one node)."""
         position = np.floor(self.model.position(pose) / (self.d_min / 2)).astype(int)
         heading = int(np.floor(float(self.model.heading(pose)) / (2 * np.pi / 32)))

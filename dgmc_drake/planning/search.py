@@ -9,16 +9,15 @@ particle j: it measures the target's relative position (Gaussian noise σ) whene
 R of some vehicle. A filter's covariance depends only on when measurements happen, not on their values,
 so the expected covariance over the particles is computed without simulating measurement noise.
 
-Planning (`TargetSearchPlanner`) is RRT exploration (Fig. 4.2) over the joint nodes. The vehicles'
-paths are sequences of library primitives of different durations, so a joint node's time is the
-earliest of its vehicles' path ends: every extension moves the vehicle that lags (greedy sequencing
-towards a sample) and the filters advance to the new joint time at the measurement interval. A
-fraction ``particle_samples`` of the samples are drawn from the particle set itself: a particle j, the
-node whose lagging vehicle is nearest to where j is at that vehicle's time, and as the target where j
-will be when the vehicle could get there (its distance over the top speed later). Nodes are compared by the metric
-`cost` = time + w · mean_j √tr(P_j) (time and the
-expected estimate spread); the best node is the one with the highest probability of detection (the
-fraction of particles seen at least once), ties going to the earlier one.
+Planning (`TargetSearchPlanner`) is RRT exploration (Fig. 4.2) over the joint nodes. The vehicles' paths are
+sequences of library primitives of different durations, so a joint node's time is the earliest of its vehicles'
+path ends: every extension moves the vehicle that lags (greedy sequencing towards a sample) and the filters advance
+to the new joint time at the measurement interval. A fraction ``particle_samples`` of the samples are drawn from
+the particle set itself: a particle j, the node whose lagging vehicle is nearest to where j is at that vehicle's
+time, and as the target where j will be when the vehicle could get there (its distance over the top speed later).
+Nodes are compared by the metric `cost` = time + w · mean_j √tr(P_j) (time and the expected estimate spread); the
+best node is the one with the highest probability of detection (the fraction of particles seen at least once), ties
+going to the earlier one.
 """
 
 from dataclasses import dataclass, field

@@ -8,14 +8,13 @@ tables, as PNG.
     plot_table(bench["table"], "budget_s",                            # a benchmark table against the budget
                [("covered area [m²]", [("median_area", "p25_area", "p75_area", "median")])], "coverage_bench.png")
 
-Configurations are drawn at the nodes t_k; velocities ξ_k and controls c_k belong to the segments
-[t_k, t_{k+1}) and are drawn as steps held over them (the zero-order hold the vehicles apply); under
-the Galerkin rule ("force_rule": "galerkin") the controls are node values under a first-order hold and
-are drawn as lines through them. For
-SE(2) the configuration is (θ, x, y); for SE(3) the position and the roll–pitch–yaw angles; for SO(3)
-roll–pitch–yaw; for the point mass's R² and R³ (homogeneous matrices) the position. A record without
-controls (an interpolation) has no controls panel. Uses matplotlib's object API (no pyplot state, no
-display needed). Every PNG is written atomically (`save_png`).
+Configurations are drawn at the nodes t_k; velocities ξ_k and controls c_k belong to the segments [t_k, t_{k+1})
+and are drawn as steps held over them (the zero-order hold the vehicles apply); under the Galerkin rule
+("force_rule": "galerkin") the controls are node values under a first-order hold and are drawn as lines through
+them. For SE(2) the configuration is (θ, x, y); for SE(3) the position and the roll–pitch–yaw angles; for SO(3)
+roll–pitch–yaw; for the point mass's R² and R³ (homogeneous matrices) the position. A record without controls (an
+interpolation) has no controls panel. Uses matplotlib's object API (no pyplot state, no display needed). Every PNG
+is written atomically (`save_png`).
 """
 
 import io
