@@ -4,14 +4,13 @@
                                [--duration-bounds 4 20] [--safety-distance 0.5] [--between-knots 4] [--max-rate 1]
                                [--homotopy] [--out canyon.json] [--html canyon.html] [--meshcat]
 
-The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll)
-flies between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|²,
-a free final time T within the bounds (h is a variable), and stays at least d_s from the terrain along
-its whole path g_k τ(s h ξ_k), s ∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` =
-``--between-knots`` samples per segment; 0: at the knots only): SceneGraph signed distances between the
-helicopter's fuselage box and rotor disk and the terrain's 1440 convex prisms (`dgmc_drake.geometry`). The initial guess
-flies through the scene's guide
-point (the northern passage round the mountain) with matching forces; the solver then shapes it.
+The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll) flies
+between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|², a free final time T
+within the bounds (h is a variable), and stays at least d_s from the terrain along its whole path g_k τ(s h ξ_k), s
+∈ [0, 1] (`add_clearance_constraints` with ``between_knots`` = ``--between-knots`` samples per segment; 0: at the
+knots only): SceneGraph signed distances between the helicopter's fuselage box and rotor disk and the terrain's
+1440 convex prisms (`dgmc_drake.geometry`). The initial guess flies through the scene's guide point (the northern
+passage round the mountain) with matching forces; the solver then shapes it.
 
 ``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
 through the mountain, with every clearance constraint blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ for q₁
@@ -21,12 +20,11 @@ each stage warm-started from the last (`solve_by_continuation`).
 Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the body with the tail
 rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
 
-Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator
-reach the goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph
-clearance at every knot
-(and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
-min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and
-the per-evaluation cost (ms) of the clearance constraints against the rest of the program.
+Checks folded into success: the returned controls re-simulated open loop by the helicopter's integrator reach the
+goal hover within `GOAL_TOLERANCE` (`_dmoc.record`; this flight is sensitive, see there), and SceneGraph clearance
+at every knot (and, with ``--between-knots``, at 20 samples per segment) is ≥ d_s. The result file adds
+min_clearance (knots), min_clearance_path (the sampled path), between_knots, the distance-query count, and the
+per-evaluation cost (ms) of the clearance constraints against the rest of the program.
 """
 
 import numpy as np
@@ -35,33 +33,29 @@ from dgmc_drake.geometry import add_clearance_constraints
 from dgmc_drake.homotopy import mountain_centre
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
+from dgmc_drake.optimization.solvers import print_progress
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
 from dgmc_drake.vehicles import Helicopter
+from dgmc_drake.vehicles.helicopter import CONTROL_BOUNDS
 
 SUMMARY = "the helicopter through the canyon with minimum effort, free final time and terrain clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
-CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
 GOAL_TOLERANCE = 1e-4
-"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s). Open loop this flight amplifies the
-solution's defects about 2× per step (10⁵ over the 30 steps): with SNOPT's feasibility tolerance at our
-default 1e-9 the first step is 1.3e-10 off and the goal 4e-5; with `SNOPT_OPTIONS` (violation 4e-11)
-it is 1e-7 to 6e-6 depending on the run (IPOPT: 1e-9). The 1e-6 of the stable programs would reject
-correct solutions."""
+"""The re-simulated endpoint's allowed miss (m, and m/s, rad/s): open loop this flight amplifies the solution's
+defects about 2× per step, so the 1e-6 of the stable programs would reject correct solutions (measured:
+docs/geometry.md, "Sensitivity")."""
 SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-12}
+"""Tighter than our default 1e-9, so that the amplified defects stay well within `GOAL_TOLERANCE`; it costs a
+few more major iterations for the same optimum (measured: docs/geometry.md, "Sensitivity")."""
 HOMOTOPY_OPTIONS = {"snopt": {"Major feasibility tolerance": 1e-9}}
-"""The homotopy's stages run at our default SNOPT tolerance: at 1e-12 the stages near λ = 0 ended in
-SNOPT info 3 ("requested accuracy could not be achieved") and the step in λ collapsed (measured)."""
-"""Costs a few more major iterations than 1e-9 for the same optimum (measured 160 → 172 while the rotor was
-a cylinder)."""
+"""The homotopy's stages run at our default SNOPT tolerance: at 1e-12 the stages near λ = 0 end in SNOPT info 3
+("requested accuracy could not be achieved") and the step in λ collapses (measured: docs/homotopy.md)."""
 HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
 """A stage that SNOPT ends with info 3 at a feasible point is solved once more from there at an optimality
-tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end: the
-last stage (λ = 0) stalls with info 3 at 1e-6 at a feasible point that 1e-5 accepts, where the path
-passes over a ridge between the terrain's prisms at 0.500 m clearance. Measured: in the default chain
-λ = 0.1875 → 0 takes 272 iterations in all to cost 389.854; from a λ = 0.047 stage, 373 iterations at
-1e-6 stalled at cost 389.83, which 1e-5 accepts, and IPOPT ran 3000 iterations there at the same cost.
-Every stage at 1e-5 instead changes the chain's path and breaks it at λ = 0.375."""
+tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end, where the
+last stage (λ = 0) stalls so at 1e-6 over a ridge between the terrain's prisms; every stage at 1e-5 instead
+would change the chain's path and break it (measured: docs/homotopy.md)."""
 
 
 def add_arguments(parser):
@@ -144,9 +138,7 @@ def run(options):
         + f"its knots' clearance {world.min_clearance(guess.g, guess.time):.2f} m"
     )
     print(f"{program}: solving with {options.solver} ...", flush=True)
-    _scenes.progress_log(
-        program, problem, world, lambda x: float(np.sum(problem.prog.EvalBindings(problem.prog.GetAllCosts(), x)))
-    )
+    print_progress(problem.prog)
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     stages = None
     if homotopy:

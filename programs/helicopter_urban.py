@@ -3,15 +3,14 @@
     dgmc run helicopter-urban [--time-budget 20] [--mode hybrid|rrt|prm] [--seed S] [--margin 0.3] [--knots-only]
                               [--refine N [--solver snopt|ipopt]] [--out F.json] [--html F.html] [--meshcat]
 
-The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 and 6 m/s, turns at
-±0.5 rad/s, climb and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC
-maneuvers between them, each the best of 3 seeds) starts hovering at the scene's start and must come to
-a hover inside the goal cylinder (radius 3 m, height 1–7 m above the ground), keeping ``--margin`` from
-the buildings and the ground along its whole path (``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|²
-over collective and yaw inputs. The result reports
-the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks
-of `_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and
-records the refined trajectory under "refined" (`_planning.refine`).
+The helicopter (`HelicopterModel`: discrete-exact trims — hover, forward at 3 and 6 m/s, turns at ±0.5 rad/s, climb
+and descent at ±1.5 m/s, turning on the spot, vertical ascent and descent — and DMOC maneuvers between them, each
+the best of 3 seeds) starts hovering at the scene's start and must come to a hover inside the goal cylinder (radius
+3 m, height 1–7 m above the ground), keeping ``--margin`` from the buildings and the ground along its whole path
+(``--knots-only``: at the primitives' states). Cost: the fuel Σ h|u|² over collective and yaw inputs. The result
+reports the best cost after 1, 5 and 20 s (the thesis shows its roadmap after 1 s); success needs the re-checks of
+`_planning.record`. ``--refine N`` hands the best path to DMOC as its initial guess (Sec. 2.10.2) and records the
+refined trajectory under "refined" (`_planning.refine`).
 """
 
 import numpy as np
@@ -25,9 +24,9 @@ COMMON_OPTIONS = ("seed", "out", "html", "meshcat")
 GOAL_RADIUS = 3.0
 GOAL_HEIGHT = (1.0, 7.0)
 CONNECT_RADIUS = 25.0
-"""Goal connections are tried from nodes within this distance of the goal cylinder only: on 10 seeds the
-median time to the first path fell from 1.76 s to 1.13 s (same trees; less time spent on connections
-from across the city that the greedy sequencing cannot complete)."""
+"""Goal connections are tried from nodes within this distance (m) of the goal cylinder only: connections from
+across the city, which the greedy sequencing cannot complete, cost time and find nothing (measured:
+docs/planning.md, `helicopter-urban`)."""
 
 
 def add_arguments(parser):

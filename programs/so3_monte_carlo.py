@@ -66,7 +66,6 @@ from scipy.spatial.transform import Rotation
 from dgmc_drake import batch
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.optimization import solve_indirect_with_refinement, solve_with_refinement
-from dgmc_drake.programs import _dmoc
 from dgmc_drake.programs import _so3_peers as peers
 from dgmc_drake.programs._options import bounded_int, count, nonnegative_int, number_list, require_measured
 from dgmc_drake.vehicles import RigidBody
@@ -114,7 +113,7 @@ def _direct(goal, N, solver_options=None, **options):
         problem.set_goal((goal, np.zeros(3)))
     build = time.perf_counter() - began
     solution = problem.solve("snopt", solver_options=solver_options)
-    miss = _dmoc.resimulation_error(problem, solution)
+    miss = problem.resimulation_error(solution)
     return {
         "success": bool(solution.success and miss <= GOAL_TOLERANCE),
         "time_s": solution.solve_time_s,
@@ -129,11 +128,8 @@ def _direct(goal, N, solver_options=None, **options):
 
 ACCURACY_SNOPT_OPTIONS = {"Major feasibility tolerance": 1e-11}
 """The sweep solves the Galerkin rule and DirectCollocation to this feasibility, so that their re-simulated
-errors are closer to the discretisations' than to the solvers' stopping points: at SNOPT's 1e-9 (ours)
-and 1e-7 (DirCol's `DIRCOL_SNOPT_OPTIONS`) both stopped 1e-8 to 1e-7 off at N = 256. At 1e-11
-DirectCollocation reaches its discretisation error (5e-11 at N = 256, no lower at 1e-13), and the
-Galerkin rule 1e-10 to 1e-9 for N ≥ 32: its own error is far below (1e-13 at N = 256 when solved to
-1e-13, where SNOPT may end with info 41). Solve times were the same within noise (docs/cli.md)."""
+errors are closer to the discretisations' than to the solvers' stopping points, at no measurable cost in
+time (measured: docs/cli.md, "The sweep's tolerance")."""
 
 
 def _galerkin(goal, N):
@@ -148,7 +144,7 @@ def _refined(goal, N):
         lambda n: peers.dmoc_problem(INERTIA, goal, n, DURATION), N, coarsest=8, solver="snopt"
     )
     total = time.perf_counter() - began
-    miss = _dmoc.resimulation_error(final.problem, final)
+    miss = final.problem.resimulation_error(final)
     solve = float(sum(s.solve_time_s for s in stages))
     return {
         "success": bool(final.success and miss <= GOAL_TOLERANCE),
@@ -173,7 +169,7 @@ def _indirect(goal, N, seed_with_direct=False):
         coarsest=max(8, N // 8),
         seed_with_direct=seed_with_direct,
     )
-    miss = _dmoc.endpoint_error(final.trajectory, body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
+    miss = final.trajectory.endpoint_error(body, np.zeros(3), (goal, np.zeros(3))) if final.success else np.inf
     return {
         "success": bool(final.success and miss <= GOAL_TOLERANCE),
         "time_s": float(sum(s.solve_time_s for s in stages)),

@@ -5,17 +5,28 @@ stepped from the start with the returned controls, and the LeafSystem in a Drake
 controls as a zero-order hold; the optimiser only ever sees its constraints.
 """
 
+import re
+
 import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import TrajectorySource
+from vehicle_contract import check_force_structure
 
 from dgmc_drake.lie import SE2, SO3
-from dgmc_drake.optimization import DmocProblem, initial_guess, resample, resolutions, solve_with_refinement
+from dgmc_drake.optimization import (
+    RESIMULATION_TOLERANCE,
+    DiscreteUpdateProblem,
+    DmocProblem,
+    initial_guess,
+    resample,
+    resolutions,
+    solve_with_refinement,
+)
 from dgmc_drake.optimization.initialization import fit_controls, kinematic_guess, matching_forces
 from dgmc_drake.results import RESULT_KEYS
-from dgmc_drake.vehicles import Boat, Helicopter, RigidBody
+from dgmc_drake.vehicles import Boat, Car, Helicopter, PointMass, RigidBody
 
 GOAL = SO3.exp(np.array([1.0, -0.5, 2.0]))
 
@@ -51,6 +62,22 @@ def check_solution(problem, solution, tolerance=1e-6):
     assert solution.cost == pytest.approx(recomputed, rel=1e-9, abs=1e-12)
     assert solution.max_constraint_violation <= 1e-6
     assert solution.iterations > 0 and solution.solve_time_s > 0
+
+
+def test_the_resimulation_error_is_the_replayed_goal_miss():
+    """`DmocProblem.resimulation_error` and `DiscreteTrajectory.endpoint_error` against the miss computed
+    from `resimulate` by hand; a free goal entry is not compared."""
+    problem = so3_problem()
+    solution = problem.solve("snopt")
+    g, nu = solution.trajectory.resimulate(problem.vehicle, problem.start[1])
+    by_hand = max(np.abs(g[-1] - GOAL).max(), np.abs(nu[-1]).max())
+    assert problem.resimulation_error(solution) == by_hand < RESIMULATION_TOLERANCE
+    shifted = np.full(3, 0.25)
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (GOAL, shifted)) == pytest.approx(
+        np.abs(nu[-1] - shifted).max(), abs=0
+    )
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, shifted)) > 0.24
+    assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, None)) == 0.0
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
@@ -424,6 +451,32 @@ def test_discrete_update_problem_checks_its_arguments():
         DiscreteUpdateProblem(board, 4, start, state_bounds={13: (1.0, -1.0)})
     with pytest.raises(ValueError, match="goal_configuration"):
         DiscreteUpdateProblem(board, 4, start, goal_configuration=2 * np.eye(3))
+    with pytest.raises(ValueError, match="has no state entry 'steering'"):
+        DiscreteUpdateProblem(board, 4, start, goal_entries={"steering": 0.0})
+
+
+def test_discrete_update_problem_takes_state_entries_by_name():
+    """Named entries (`vehicle.state_index`) pose the same problem as their indices."""
+    car = Car(h=0.1)
+    start, goal = car.initial_state(), SE2.exp(np.array([0.0, 0.3, 0.0]))
+    by_name = DiscreteUpdateProblem(
+        car,
+        6,
+        start,
+        goal_configuration=goal,
+        goal_entries={"steering": 0.0, "wheel_rate": 0.0},
+        state_bounds={"steering": (-1.0, 1.0)},
+    )
+    by_index = DiscreteUpdateProblem(
+        car, 6, start, goal_configuration=goal, goal_entries={13: 0.0, 14: 0.0}, state_bounds={13: (-1.0, 1.0)}
+    )
+    assert by_name.goal_entries == by_index.goal_entries == {13: 0.0, 14: 0.0}
+    pairs = list(zip(by_name.prog.GetAllConstraints(), by_index.prog.GetAllConstraints()))
+    assert len(pairs) == len(by_index.prog.GetAllConstraints()) > 0
+    for a, b in pairs:
+        assert [v.get_name() for v in a.variables()] == [v.get_name() for v in b.variables()]
+        assert np.array_equal(a.evaluator().lower_bound(), b.evaluator().lower_bound())
+        assert np.array_equal(a.evaluator().upper_bound(), b.evaluator().upper_bound())
 
 
 # ---------------------------------------------------------------------- sub-Riemannian (Sec. 2.8)
@@ -519,16 +572,34 @@ def test_prop3_with_full_actuation_is_prop2():
 
 
 def test_prop3_refuses_what_it_does_not_cover():
-    from dgmc_drake.optimization import UnderactuatedIndirect
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
 
     ends = ((np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3)))
     with pytest.raises(ValueError, match="damping"):
         UnderactuatedIndirect(Boat(), 8, *ends)
-    goal = np.eye(4)
+    undeclared = RigidBody()  # the constructors read the declaration
+    undeclared.force_is_control = False
+    with pytest.raises(ValueError, match="Prop. 2 needs the control to be the body force"):
+        FullyActuatedIndirect(undeclared, 8, (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3)))
+    with pytest.raises(TypeError, match="needs a Lie-group vehicle"):
+        UnderactuatedIndirect(Car(), 8, *ends)
+
+
+def test_the_vehicles_force_structure_is_what_they_declare():
+    """The constructors trust the declared flags (no probing); the probes are here, for every Lie-group
+    vehicle, and they catch a vehicle that breaks its declaration."""
+    vehicles = [RigidBody(), PointMass(), PointMass(dimension=3), Boat(), Boat(damping=np.zeros((3, 3)))]
+    vehicles += [Helicopter(), Helicopter(wind=(0.3, -0.2, 0.1))]
+    for vehicle in vehicles:
+        check_force_structure(vehicle)
     broken = Helicopter()  # covector derivatives that are not the covectors' derivatives
     broken.control_covector_derivatives = lambda p, r: np.zeros((6, 2, 2))
-    with pytest.raises(ValueError, match="disagrees"):
-        UnderactuatedIndirect(broken, 8, (np.eye(4), np.zeros(6)), (goal, np.zeros(6)), duration=1.0)
+    with pytest.raises(AssertionError, match="disagrees"):
+        check_force_structure(broken)
+    lying = Helicopter()  # gravity, declared away
+    lying.force_depends_on_configuration = False
+    with pytest.raises(AssertionError, match="force_depends_on_configuration is False"):
+        check_force_structure(lying)
 
 
 def _helicopter_problems(N=12, T=3.0):
@@ -634,3 +705,32 @@ def test_refinement_helpers_check_their_arguments():
     trajectory = initial_guess(so3_problem(N=8))
     with pytest.raises(ValueError, match="N"):
         resample(trajectory, SO3, "cay", 0)
+
+
+def test_print_progress_prints_the_total_cost_during_a_solve(capsys):
+    from dgmc_drake.optimization.solvers import print_progress
+
+    problem = so3_problem()
+    print_progress(problem.prog, every_s=0.0)
+    solution = problem.solve("snopt")
+    costs = [float(c) for c in re.findall(r"^ +\d+\.\d s: cost (\S+)$", capsys.readouterr().out, flags=re.M)]
+    assert len(costs) >= 2 and costs[-1] == pytest.approx(solution.cost, rel=1e-4)
+
+
+def test_the_direct_and_indirect_problems_provide_what_the_guesses_read():
+    from dgmc_drake.optimization import FullyActuatedIndirect, UnderactuatedIndirect
+    from dgmc_drake.optimization.initialization import GuessProblem
+
+    body = RigidBody(inertia=np.diag([1.0, 2.0, 3.0]), h=0.1)
+    ends = (np.eye(3), np.zeros(3)), (GOAL, np.zeros(3))
+    boat = Boat(damping=np.zeros((3, 3)), h=0.5)
+    boat_ends = (np.eye(3), np.zeros(3)), (boat_goal(), np.zeros(3))
+    for problem in (
+        so3_problem(N=8),
+        boat_problem(N=8),
+        FullyActuatedIndirect(body, 8, *ends),
+        UnderactuatedIndirect(boat, 8, *boat_ends),
+    ):
+        assert isinstance(problem, GuessProblem), type(problem).__name__
+        assert initial_guess(problem).N == 8
+    assert not isinstance(object(), GuessProblem)

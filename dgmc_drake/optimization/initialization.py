@@ -14,14 +14,37 @@ per-segment steps go through cay⁻¹, so goals near a half turn (where cay⁻¹
 a regular guess (`dgmc_drake.lie.quadratic`).
 """
 
+from typing import Protocol, runtime_checkable
+
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
 
-from dgmc_drake.lie import _checks, geodesic, quadratic
+from dgmc_drake import checks
+from dgmc_drake.lie import geodesic, quadratic
 from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
 
 METHODS = ("quadratic", "geodesic")
+
+
+@runtime_checkable
+class GuessProblem(Protocol):
+    """What the initial guesses read from a problem: `DmocProblem` and the indirect problems provide it."""
+
+    vehicle: object
+    group: object
+    map: str
+    N: int
+    start: tuple
+    goal: tuple
+    h: float
+    h_bounds: tuple
+    free_time: bool
+    nodal: bool
+    force_rule: str
+    inertia: np.ndarray
+    control_size: int
+    control_bounds: tuple
 
 
 def _guess_h(problem):
@@ -229,7 +252,7 @@ def resample(trajectory, group, tau, N):
     controls from the old hold at each new segment's midpoint (interpolated between nodes under the
     nodal rule). Doubling N reproduces every old node."""
     tau_map = group.tau(tau)
-    N = _checks.segments(N, "N", minimum=1)
+    N = checks.segments(N, "N", minimum=1)
     old_h, old_N = trajectory.h, trajectory.N
     h = trajectory.duration / N
     times = h * np.arange(N + 1)

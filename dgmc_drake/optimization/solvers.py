@@ -16,9 +16,8 @@ SNOPT_DEFAULTS = {"Major feasibility tolerance": 1e-9}
 """Drake's default (1e-6) leaves re-simulated endpoints ~1e-6 off; the solutions are cheap to tighten."""
 
 IPOPT_DEFAULTS = {"spral_scaling": "none"}
-"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we
-measured (the snakeboard gait: 6.6 s of 8.3 s in factorisation over 40 iterations; without scaling
-0.25 s of 1.0 s, and the same iterates)."""
+"""Drake's IPOPT factorises with SPRAL, whose default matching-based scaling dominated every solve we measured;
+without it the iterates are the same (measured: docs/optimization.md, "Solver defaults")."""
 
 
 def options_for(solver, options=None):
@@ -32,6 +31,22 @@ def options_for(solver, options=None):
     for key, value in {**defaults, **(options or {})}.items():
         result.SetOption(engine.id(), key, value)
     return result
+
+
+def print_progress(prog, every_s=2.0):
+    """Adds a visualization callback to ``prog`` that prints, at most every ``every_s`` seconds of a solve,
+    the elapsed time and the total cost at the current iterate."""
+    began = [_time.perf_counter(), _time.perf_counter()]
+
+    def callback(x):
+        now = _time.perf_counter()
+        if now - began[1] < every_s:
+            return
+        began[1] = now
+        cost = float(np.sum(prog.EvalBindings(prog.GetAllCosts(), x)))
+        print(f"  {now - began[0]:5.1f} s: cost {cost:.5g}", flush=True)
+
+    prog.AddVisualizationCallback(callback, prog.decision_variables())
 
 
 def run_solver(prog, solver, solver_options=None, tolerance=1e-6):

@@ -26,7 +26,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
+from dgmc_drake.vehicles.helicopter import CONTROL_BOUNDS as HELICOPTER_CONTROL_BOUNDS
 
 
 @dataclass(frozen=True)
@@ -62,9 +63,7 @@ class PlanningModel:
     def __init__(self, vehicle, time_weight=0.0):
         self.vehicle = vehicle
         self.h = vehicle.h
-        self.time_weight = float(time_weight)
-        if not (np.isfinite(self.time_weight) and self.time_weight >= 0):
-            raise ValueError(f"time_weight must be finite and non-negative, got {time_weight!r}")
+        self.time_weight = checks.nonnegative(time_weight, "time_weight")
         names = list(vehicle.control_names)
         self.input_indices = np.array(
             [i for i, n in enumerate(names) if n not in vehicle.control_parameter_names], dtype=int
@@ -110,7 +109,7 @@ class PlanningModel:
         return {t.name: ("spin", 0.0) for t in self.trims()}
 
     def bounds(self):
-        """(velocity_bounds, control_bounds) for a DMOC problem of this vehicle (`refine.refine_plan`):
+        """(velocity_bounds, control_bounds) for a DMOC problem of this vehicle (`path_optimization.refine_plan`):
         the limits its primitives respect."""
         return None, None
 
@@ -168,11 +167,11 @@ class PointMassModel(PlanningModel):
                 f"PointMassModel plans in the plane: give a PointMass(dimension=2), got dimension {vehicle.group.dim}"
             )
         super().__init__(vehicle, time_weight)
-        self.speeds = tuple(_checks.positive(s, "speeds") for s in speeds)
+        self.speeds = tuple(checks.positive(s, "speeds") for s in speeds)
         if max(self.speeds) > vehicle.max_speed:
             raise ValueError(f"speeds {self.speeds} exceed the vehicle's max_speed {vehicle.max_speed}")
-        self.directions = _checks.positive_integer(directions, "directions")
-        self.max_force = _checks.positive(max_force, "max_force")
+        self.directions = checks.positive_integer(directions, "directions")
+        self.max_force = checks.positive(max_force, "max_force")
 
     def settings(self):
         return {"speeds": list(self.speeds), "directions": self.directions, "max_force": self.max_force}
@@ -256,10 +255,10 @@ class CarModel(PlanningModel):
 
         vehicle = Car(h=0.05) if vehicle is None else vehicle
         super().__init__(vehicle, time_weight)
-        self.speed = _checks.positive(speed, "speed")
-        self.steering = _checks.positive(steering, "steering")
-        self.max_torque = _checks.positive(max_torque, "max_torque")
-        self.max_steering_rate = _checks.positive(max_steering_rate, "max_steering_rate")
+        self.speed = checks.positive(speed, "speed")
+        self.steering = checks.positive(steering, "steering")
+        self.max_torque = checks.positive(max_torque, "max_torque")
+        self.max_steering_rate = checks.positive(max_steering_rate, "max_steering_rate")
 
     def settings(self):
         return {
@@ -316,7 +315,9 @@ class CarModel(PlanningModel):
         from dgmc_drake.optimization import DiscreteUpdateProblem
 
         N = max(2, int(round(duration / self.h)))
-        goal = {13: end.state[13], 14: end.state[14], 15: 0.0}
+        vehicle = self.vehicle
+        steering, wheel_rate = vehicle.state_index("steering"), vehicle.state_index("wheel_rate")
+        goal = {"steering": end.state[steering], "wheel_rate": end.state[wheel_rate], "steering_rate": 0.0}
         problem = DiscreteUpdateProblem(
             self.vehicle,
             N,
@@ -326,9 +327,9 @@ class CarModel(PlanningModel):
         )
         # guess: the steering ramp and the torque ramp the ends ask for, spread evenly, plus seeded noise
         guess = np.zeros((N, 2))
-        guess[:, 1] = (end.state[13] - start.state[13]) / (N * self.h)
+        guess[:, 1] = (end.state[steering] - start.state[steering]) / (N * self.h)
         inertia = self.vehicle.wheel_inertia + self.vehicle.wheel_radius**2 * self.vehicle.mass
-        guess[:, 0] = inertia * (end.state[14] - start.state[14]) / (N * self.h)
+        guess[:, 0] = inertia * (end.state[wheel_rate] - start.state[wheel_rate]) / (N * self.h)
         guess += _guess_noise(seed, guess.shape, 0.1) * np.array([self.max_torque, self.max_steering_rate])
         solution = problem.solve(
             solver,
@@ -339,9 +340,6 @@ class CarModel(PlanningModel):
             ),
         )
         return solution.trajectory.controls, solution.success, solution.status
-
-
-HELICOPTER_CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
 
 
 class HelicopterModel(PlanningModel):
@@ -372,14 +370,12 @@ class HelicopterModel(PlanningModel):
 
         vehicle = Helicopter(h=0.1) if vehicle is None else vehicle
         super().__init__(vehicle, time_weight)
-        self.speeds = tuple(_checks.positive(s, "speeds") for s in speeds)
-        self.yaw_rate = _checks.positive(yaw_rate, "yaw_rate")
-        self.climb = _checks.positive(climb, "climb")
-        self.vertical = _checks.positive(vertical, "vertical")
-        self.max_rate = _checks.positive(max_rate, "max_rate")
-        self.rate_weight = float(rate_weight)
-        if not (np.isfinite(self.rate_weight) and self.rate_weight >= 0):
-            raise ValueError(f"rate_weight must be finite and non-negative, got {rate_weight!r}")
+        self.speeds = tuple(checks.positive(s, "speeds") for s in speeds)
+        self.yaw_rate = checks.positive(yaw_rate, "yaw_rate")
+        self.climb = checks.positive(climb, "climb")
+        self.vertical = checks.positive(vertical, "vertical")
+        self.max_rate = checks.positive(max_rate, "max_rate")
+        self.rate_weight = checks.nonnegative(rate_weight, "rate_weight")
         self._trims = None
 
     def settings(self):
@@ -484,12 +480,12 @@ class HelicopterModel(PlanningModel):
         problem.prog.AddLinearEqualityConstraint(np.eye(2), g1[2, :2], np.array([last[2, 0], last[2, 1]]))
         if start.name in self._straight and end.name in self._straight:
             # between trims that do not turn, keep the heading: R_N[1, 0] = sin ψ cos θ = 0. Left free, the
-            # effort optimum yaws by up to 0.8 rad while stopping (measured), which makes the primitive
-            # hard to sequence; held, it costs < 1 % more effort.
+            # effort optimum yaws while stopping, which makes the primitive hard to sequence; held, it costs
+            # little more effort (measured: docs/planning.md, "Primitives and the library").
             problem.prog.AddLinearEqualityConstraint(np.ones((1, 1)), np.zeros(1), np.array([last[1, 0]]))
         # The effort is ~g² per second whatever the attitude does, so on its own it leaves the body rates
-        # nearly free and the optima swing the yaw back and forth (measured: −1 rad/s on the way into a
-        # left turn). A small rate penalty Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
+        # nearly free and the optima swing the yaw back and forth (docs/planning.md). A small rate penalty
+        # Σ h w|ω|² picks the smooth one; the primitive's cost stays the effort.
         for k in range(N):
             problem.prog.AddQuadraticCost(
                 2 * self.h * self.rate_weight * np.eye(3), np.zeros(3), problem.xi[k, :3], is_convex=True

@@ -42,13 +42,14 @@ target, a node limit or an iteration limit. With a node or iteration limit the r
 seed alone (a time budget cuts it wherever the clock says).
 """
 
-import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
+from dgmc_drake.planning.anytime import AnytimePlanner, Improvement
 from dgmc_drake.planning.models import Trim
+from dgmc_drake.vehicles import NonholonomicVehicle
 
 MODES = ("rrt", "prm", "hybrid")
 OBJECTIVES = ("library", "time", "length")
@@ -75,7 +76,7 @@ class GoalRegion:
 
     def __post_init__(self):
         object.__setattr__(self, "position", np.asarray(self.position, dtype=float))
-        _checks.positive(self.radius, "goal radius")
+        checks.positive(self.radius, "goal radius")
         if self.trims is not None:
             object.__setattr__(self, "trims", trim_names(self.trims, "GoalRegion trims"))
 
@@ -136,7 +137,7 @@ def rest_trims(library, tolerance=1e-9):
     names = []
     for name, trim in library.trims.items():
         velocity = [vehicle.velocity(trim.state)] + (
-            [vehicle.shape_velocity(trim.state)] if hasattr(vehicle, "shape_velocity") else []
+            [vehicle.shape_velocity(trim.state)] if isinstance(vehicle, NonholonomicVehicle) else []
         )
         if np.abs(np.concatenate(velocity)).max() <= tolerance:
             names.append(name)
@@ -266,7 +267,7 @@ class Plan:
         return worst, jump
 
 
-class Planner:
+class Planner(AnytimePlanner):
     """RRT / incremental roadmap over a `PrimitiveLibrary` in a `SceneWorld` (module docstring).
 
     Args:
@@ -324,9 +325,7 @@ class Planner:
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         self.mode = mode
-        self.margin = float(margin)
-        if not (np.isfinite(self.margin) and self.margin >= 0):
-            raise ValueError(f"margin must be finite and non-negative, got {margin!r}")
+        self.margin = checks.nonnegative(margin, "margin")
         if not isinstance(between_knots, (bool, np.bool_)):
             raise ValueError(f"between_knots must be True or False, got {between_knots!r}")
         self.between_knots = bool(between_knots)
@@ -337,12 +336,12 @@ class Planner:
         start_trim = goal.trims[0] if start_trim is None else start_trim
         if start_trim not in library.trims:
             raise ValueError(f"start_trim {start_trim!r} is not a trim of the library; it has {sorted(library.trims)}")
-        self.goal_bias = _checks.fraction(goal_bias, "goal_bias")
-        self.explore_fraction = _checks.fraction(explore_fraction, "explore_fraction")
+        self.goal_bias = checks.fraction(goal_bias, "goal_bias")
+        self.explore_fraction = checks.fraction(explore_fraction, "explore_fraction")
         self.nearest = nearest
-        self.connect_radius = None if connect_radius is None else _checks.positive(connect_radius, "connect_radius")
-        self.max_sequence = _checks.positive_integer(max_sequence, "max_sequence")
-        self.extend_tries = _checks.positive_integer(extend_tries, "extend_tries")
+        self.connect_radius = None if connect_radius is None else checks.positive(connect_radius, "connect_radius")
+        self.max_sequence = checks.positive_integer(max_sequence, "max_sequence")
+        self.extend_tries = checks.positive_integer(extend_tries, "extend_tries")
         scene = world.scene
         if bounds is None:
             if scene.lower is None:
@@ -430,8 +429,6 @@ class Planner:
         self.best_node = None
         self.history = []
         self.iterations = 0
-        self._started = None
-        self._elapsed = 0.0
 
     # ---------------------------------------------------------------- pieces
     def edge_cost(self, node, sequence, cost, last_steps=None):
@@ -679,8 +676,7 @@ class Planner:
 
     def _cell(self, pose, trim, belief=None):
         """The node's cell: its trim, its position on a grid of d_min/2, its heading in 1/32 turns (and
-        `belief_key`).
-        A new node is kept only if it is cheaper than every earlier node of its cell (without this,
+        `belief_key`). A new node is kept only if it is cheaper than every earlier node of its cell (without this,
         turning on the spot piles up copies of one node)."""
         position = np.floor(self.model.position(pose) / (self.d_min / 2)).astype(int)
         heading = int(np.floor(float(self.model.heading(pose)) / (2 * np.pi / 32)))
@@ -754,64 +750,21 @@ class Planner:
                         last_steps=last_steps,
                         belief=goal_belief,
                     )
-                    self._elapsed = time.perf_counter() - self._started if self._started else 0.0
+                    self._elapsed = self._clock()
                     self.best_node = final
                     self.best = self._plan(final)
-                    self.history.append((self._elapsed, self.best.cost, len(self.nodes)))
+                    self.history.append(Improvement(self._elapsed, self.best.cost, len(self.nodes)))
                     self._prune()
                     return True
             return False
         return False
 
-    def run(self, time_budget=None, cost_target=None, max_nodes=None, max_iterations=None, callback=None):
-        """Iterates until a stop: ``time_budget`` seconds (of this call), best cost ≤ ``cost_target``,
-        ``max_nodes`` nodes or ``max_iterations`` iterations (at least one must be given). ``callback``
-        (planner) runs after every improvement. Returns the best `Plan` (None if none yet)."""
-        if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
-            raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
-        reached = (
-            (lambda: False)
-            if cost_target is None
-            else (lambda: self.best is not None and self.best.cost <= cost_target)
-        )
-        self._started = time.perf_counter() - self._elapsed
-        iterate(
-            self.step,
-            lambda: len(self.nodes),
-            time_budget,
-            max_nodes,
-            max_iterations,
-            reached,
-            None if callback is None else (lambda: callback(self)),
-        )
-        self._elapsed = time.perf_counter() - self._started
+    def result(self):
+        """The best `Plan` (None if none yet)."""
         return self.best
 
-    @property
-    def elapsed_s(self):
-        return self._elapsed
-
-
-def iterate(step, count_nodes, time_budget=None, max_nodes=None, max_iterations=None, finished=None, improved=None):
-    """The planners' loop: calls ``step()`` (True when it improved the best) until ``time_budget``
-    seconds have passed, ``count_nodes()`` reaches ``max_nodes``, ``max_iterations`` steps are done or
-    ``finished()``; ``improved()`` runs after every improving step."""
-    if time_budget is not None and not time_budget > 0:
-        raise ValueError(f"time_budget must be positive, got {time_budget!r}")
-    began, count = time.perf_counter(), 0
-    while not (
-        time_budget is not None
-        and time.perf_counter() - began >= time_budget
-        or max_nodes is not None
-        and count_nodes() >= max_nodes
-        or max_iterations is not None
-        and count >= max_iterations
-        or finished is not None
-        and finished()
-    ):
-        count += 1
-        if step() and improved is not None:
-            improved()
+    def best_cost(self):
+        return self.best.cost if self.best is not None else float("inf")
 
 
 def edge_segments(library, pose, edge, last_steps=None):

@@ -9,23 +9,23 @@ particle j: it measures the target's relative position (Gaussian noise σ) whene
 R of some vehicle. A filter's covariance depends only on when measurements happen, not on their values,
 so the expected covariance over the particles is computed without simulating measurement noise.
 
-Planning (`TargetSearchPlanner`) is RRT exploration (Fig. 4.2) over the joint nodes. The vehicles'
-paths are sequences of library primitives of different durations, so a joint node's time is the
-earliest of its vehicles' path ends: every extension moves the vehicle that lags (greedy sequencing
-towards a sample) and the filters advance to the new joint time at the measurement interval. A
-fraction ``particle_samples`` of the samples are drawn from the particle set itself: a particle j, the
-node whose lagging vehicle is nearest to where j is at that vehicle's time, and as the target where j
-will be when the vehicle could get there (its distance over the top speed later). Nodes are compared by the metric
-`cost` = time + w · mean_j √tr(P_j) (time and the
-expected estimate spread); the best node is the one with the highest probability of detection (the
-fraction of particles seen at least once), ties going to the earlier one.
+Planning (`TargetSearchPlanner`) is RRT exploration (Fig. 4.2) over the joint nodes. The vehicles' paths are
+sequences of library primitives of different durations, so a joint node's time is the earliest of its vehicles'
+path ends: every extension moves the vehicle that lags (greedy sequencing towards a sample) and the filters advance
+to the new joint time at the measurement interval. A fraction ``particle_samples`` of the samples are drawn from
+the particle set itself: a particle j, the node whose lagging vehicle is nearest to where j is at that vehicle's
+time, and as the target where j will be when the vehicle could get there (its distance over the top speed later).
+Nodes are compared by the metric `cost` = time + w · mean_j √tr(P_j) (time and the expected estimate spread); the
+best node is the one with the highest probability of detection (the fraction of particles seen at least once), ties
+going to the earlier one.
 """
 
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from dgmc_drake.lie import _checks
+from dgmc_drake import checks
+from dgmc_drake.planning.anytime import AnytimePlanner, SearchImprovement
 
 
 @dataclass(frozen=True)
@@ -65,10 +65,10 @@ def northward_particles(
     from shapely.geometry import Point
     from shapely.prepared import prep
 
-    count = _checks.positive_integer(count, "particle count")
+    count = checks.positive_integer(count, "particle count")
     rng = np.random.default_rng(seed)
     blocked = [prep(o.buffer(0.3)) for o in obstacles]
-    duration = _checks.positive(duration, "duration")
+    duration = checks.positive(duration, "duration")
     times = np.arange(0.0, duration + dt / 2, dt)
     if len(times) < 2:
         times = np.array([0.0, duration])
@@ -124,7 +124,7 @@ class SearchNode:
         return float(self.detected.mean())
 
 
-class TargetSearchPlanner:
+class TargetSearchPlanner(AnytimePlanner):
     """RRT over joint nodes of several vehicles searching for a target (module docstring).
 
     Args:
@@ -165,14 +165,14 @@ class TargetSearchPlanner:
         starts = [np.asarray(s, float) for s in starts]
         if not starts:
             raise ValueError("give at least one vehicle start")
-        self.sensor_radius = _checks.positive(sensor_radius, "sensor_radius")
-        self.noise = _checks.positive(noise, "noise")
-        self.dt = _checks.positive(measurement_interval, "measurement_interval")
+        self.sensor_radius = checks.positive(sensor_radius, "sensor_radius")
+        self.noise = checks.positive(noise, "noise")
+        self.dt = checks.positive(measurement_interval, "measurement_interval")
         self.horizon = float(particles.times[-1] if horizon is None else horizon)
         shortest = min(p.duration for p in library.primitives)
         if not self.horizon >= shortest:
             raise ValueError(f"horizon {self.horizon:g} s is shorter than the shortest primitive ({shortest:g} s)")
-        self.particle_samples = _checks.fraction(particle_samples, "particle_samples")
+        self.particle_samples = checks.fraction(particle_samples, "particle_samples")
         self.covariance_weight = float(covariance_weight)
         self.particles = particles
         self.library, self.world, self.model = library, world, library.model
@@ -193,7 +193,7 @@ class TargetSearchPlanner:
             for k, s in enumerate(starts)
         ]
         self.rng = np.random.default_rng(seed)
-        self.F, self.Q = _cv_matrices(self.dt, _checks.positive(acceleration_noise, "acceleration_noise"))
+        self.F, self.Q = _cv_matrices(self.dt, checks.positive(acceleration_noise, "acceleration_noise"))
         self.R = self.noise**2 * np.eye(2)
         self.H = np.eye(2, 4)
         sp, sv = initial_spread
@@ -212,9 +212,8 @@ class TargetSearchPlanner:
         self._measure(root, 0.0, np.array(here))
         self.nodes = [root]
         self.best = 0
-        self.history = [(0.0, root.probability, root.time, 1)]
+        self.history = [SearchImprovement(0.0, root.probability, root.time, 1)]
         self.iterations = 0
-        self.elapsed_s = 0.0
 
     # ---------------------------------------------------------------- filters
     def _measure(self, node, t, vehicle_positions):
@@ -319,35 +318,20 @@ class TargetSearchPlanner:
         best = self.nodes[self.best]
         if (child.probability, -child.time) > (best.probability, -best.time):
             self.best = new
-            self.history.append((self._clock(), child.probability, child.time, len(self.nodes)))
+            self.history.append(SearchImprovement(self._clock(), child.probability, child.time, len(self.nodes)))
             return True
         return False
 
-    def _clock(self):
-        import time
-
-        return time.perf_counter() - self._started
-
-    def run(self, time_budget=None, max_iterations=None, max_nodes=None):
-        """Iterates until ``time_budget`` s, ``max_iterations``, ``max_nodes`` (one must be given) or a
-        node that sees every particle; returns the best node."""
-        import time
-
-        from dgmc_drake.planning.roadmap import iterate
-
-        if time_budget is None and max_iterations is None and max_nodes is None:
-            raise ValueError("give a stop: time_budget, max_nodes or max_iterations")
-        self._started = time.perf_counter() - self.elapsed_s
-        iterate(
-            self.step,
-            lambda: len(self.nodes),
-            time_budget,
-            max_nodes,
-            max_iterations,
-            finished=lambda: self.nodes[self.best].probability >= 1.0,
-        )
-        self.elapsed_s = self._clock()
+    def result(self):
+        """The best node: the largest probability of detection, then the earliest."""
         return self.nodes[self.best]
+
+    def best_cost(self):
+        return -self.nodes[self.best].probability
+
+    def finished(self):
+        """True once a node sees every particle."""
+        return self.nodes[self.best].probability >= 1.0
 
     def plans(self, index=None):
         """One `Plan` per vehicle to a node (default the best)."""
