@@ -19,7 +19,8 @@ import pytest
 from pydrake.geometry import Meshcat, MeshcatParams
 
 from dgmc_drake.cli import TUTORIALS_DIR, tutorials
-from dgmc_drake.programs import _dmoc, boat_wind
+from dgmc_drake.optimization import RESIMULATION_TOLERANCE
+from dgmc_drake.programs import boat_wind
 from dgmc_drake.tutorials.make_data import TUNNEL_SETTINGS
 from dgmc_drake.viz.interactive import Controls
 
@@ -97,7 +98,7 @@ def check_integrators(out):
 def check_dmoc(out):
     info, error = number(rf"SO\(3\), N = 32: SNOPT info (\d+):.* to the goal within ({F})", out)
     assert info in SNOPT_SUCCESS, f"SNOPT info {info:g} on the reorientation, success is {SNOPT_SUCCESS}"
-    assert error <= ROUNDING * _dmoc.GOAL_TOLERANCE, f"the reorientation re-simulates {error} from its goal"
+    assert error <= ROUNDING * RESIMULATION_TOLERANCE, f"the reorientation re-simulates {error} from its goal"
     ratios = numbers(rf"refinement: the cost changes shrink by ({LIST}) per doubling of N \(second order: 4\)", out)
     assert ratios and all(abs(r - 4) < 1 for r in ratios), f"second order in N: every ratio 4 ± 1, got {ratios}"
     info, thrust, miss = number(
@@ -105,7 +106,7 @@ def check_dmoc(out):
     )
     assert info in SNOPT_SUCCESS, f"SNOPT info {info:g} on the boat, success is {SNOPT_SUCCESS}"
     assert thrust <= boat_wind.THRUST_LIMIT + 0.005, f"largest thrust {thrust} N > {boat_wind.THRUST_LIMIT} N"
-    assert miss <= ROUNDING * _dmoc.GOAL_TOLERANCE, f"the boat re-simulates {miss} m from its goal"
+    assert miss <= ROUNDING * RESIMULATION_TOLERANCE, f"the boat re-simulates {miss} m from its goal"
     match(r"dmoc: reorientation re-solved 2 times, the boat 2 times", out)  # the scripted re-solves
 
 
@@ -132,7 +133,7 @@ def check_helicopter_canyon(out):
     assert count >= 2 and len(lams) == count, f"{count:g} stages, λ = {lams}"
     assert lams[0] == 1 and lams[-1] == 0 and all(a > b for a, b in zip(lams, lams[1:])), f"λ = {lams}"
     assert iterations >= 1, f"{iterations:g} iterations in all"
-    assert miss <= ROUNDING * _dmoc.GOAL_TOLERANCE, f"the car's last stage ends {miss} from the goal"
+    assert miss <= ROUNDING * RESIMULATION_TOLERANCE, f"the car's last stage ends {miss} from the goal"
     assert clearance >= TUNNEL_SETTINGS["safety_distance"] - 1e-4, f"{clearance} m from the real obstacles"
     replayed = number(r"homotopy replayed over (\d+) stages, stages shown \[[\d, ]*\]", out)
     shown = numbers(r"homotopy replayed over \d+ stages, stages shown \[([\d, ]*)\]", out)
