@@ -157,32 +157,10 @@ def solve(options, program, path):
         f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
     )
     solved = Solved(states, car.h)
-    result = {
-        "vehicle": "car",
-        "group": "SE2",
-        "map": "exp",
-        "force_rule": "alpha-quadrature",
-        "solver": options.solver,
-        "success": success,
-        "status": status,
-        "iterations": solution.iterations,
-        "solve_time_s": solution.solve_time_s,
-        "N": N,
-        "time": solved.time,
-        "configurations": states[:, car.state_index("configuration")],
-        "velocities": states[:, car.state_index("velocity")],
-        "shape": states[:, car.state_index("shape")],
-        "shape_velocities": states[:, car.state_index("shape_velocity")],
-        "controls": solution.trajectory.controls,
-        "cost": solution.cost,
-        "max_constraint_violation": solution.max_constraint_violation,
-        "min_clearance": None,
-        "parameters": car.parameters(),
-        "scene": scene.name,
-        "resimulation_error": miss,
-        "control_names": list(car.control_names),
-        "goal_tolerance": _dmoc.GOAL_TOLERANCE,
-    }
+    result = problem.record(solution, program)
+    result.update(
+        success=success, status=status, scene=scene.name, resimulation_error=miss, goal_tolerance=_dmoc.GOAL_TOLERANCE
+    )
     if stages is not None:
         result.update(stages)
     result = _scenes.clearance_check(result, world, solved, constraints, maps=SE2.unchecked.tau("exp"))

@@ -87,29 +87,11 @@ def run(options):
         f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
     )
     _dmoc.show(options, solution.trajectory, board, "/snakeboard_gait", states=states)
-    return {
-        "vehicle": "snakeboard",
-        "group": "SE2",
-        "map": "exp",
-        "force_rule": "alpha-quadrature",
-        "solver": options.solver,
-        "success": success,
-        "status": status,
-        "iterations": solution.iterations,
-        "solve_time_s": solution.solve_time_s,
-        "N": N,
-        "time": board.h * np.arange(N + 1),
-        "configurations": states[:, board.state_index("configuration")],
-        "velocities": states[:, board.state_index("velocity")],
-        "shape": states[:, board.state_index("shape")],
-        "shape_velocities": states[:, board.state_index("shape_velocity")],
-        "controls": solution.trajectory.controls,
-        "cost": solution.cost,
-        "max_constraint_violation": solution.max_constraint_violation,
-        "min_clearance": None,
-        "parameters": board.parameters(),
-        "scene": None,
-        "resimulation_error": miss,
-        "control_names": list(board.control_names),
-        "goal": [options.distance, options.lateral, options.heading],
-    }
+    result = problem.record(solution, "snakeboard-gait")
+    result.update(
+        success=success,
+        status=status,
+        resimulation_error=miss,
+        goal=[options.distance, options.lateral, options.heading],
+    )
+    return result

@@ -734,3 +734,24 @@ def test_the_direct_and_indirect_problems_provide_what_the_guesses_read():
         assert isinstance(problem, GuessProblem), type(problem).__name__
         assert initial_guess(problem).N == 8
     assert not isinstance(object(), GuessProblem)
+
+
+def test_discrete_update_record_splits_the_states_by_name(tmp_path):
+    """`DiscreteUpdateProblem.record`: the result-file keys, the states split by `state_index`."""
+    from dgmc_drake.results import read_result, write_result
+
+    car = Car(h=0.1)
+    problem = DiscreteUpdateProblem(car, 6, car.initial_state(), goal_configuration=SE2.exp([0.0, 0.2, 0.0]))
+    solution = problem.solve("snopt", initial_guess=np.full((6, 2), [0.05, 0.0]))
+    record = problem.record(solution, "test")
+    assert set(RESULT_KEYS) <= set(record) and record["force_rule"] == "alpha-quadrature" and record["map"] == "exp"
+    states = solution.states
+    assert np.array_equal(record["configurations"], states[:, :9]) and np.array_equal(
+        record["velocities"], states[:, 9:12]
+    )
+    assert np.array_equal(record["shape"], states[:, 12:14]) and np.array_equal(
+        record["shape_velocities"], states[:, 14:]
+    )
+    assert np.allclose(record["time"], 0.1 * np.arange(7)) and record["vehicle"] == "car"
+    write_result(tmp_path / "car.json", record)
+    assert read_result(tmp_path / "car.json")["shape"] == record["shape"].tolist()

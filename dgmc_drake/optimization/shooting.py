@@ -213,3 +213,35 @@ class DiscreteUpdateProblem:
             problem=self,
             states=states,
         )
+
+    def record(self, solution, program):
+        """A solution of this problem as its result-file record (docs/results.md): the states split into
+        the vehicle's named parts, the controls per step, the solver's figures; programs add the re-checks."""
+        vehicle, states = self.vehicle, solution.states
+        record = {
+            "program": program,
+            "vehicle": vehicle.get_name(),
+            "group": self.group.name,
+            "map": vehicle.map,
+            "force_rule": vehicle.force_rule,
+            "solver": solution.solver,
+            "success": solution.success,
+            "status": solution.status,
+            "iterations": solution.iterations,
+            "solve_time_s": solution.solve_time_s,
+            "N": self.N,
+            "time": self.h * np.arange(self.N + 1),
+            "controls": solution.trajectory.controls,
+            "cost": solution.cost,
+            "max_constraint_violation": solution.max_constraint_violation,
+            "min_clearance": None,
+            "parameters": vehicle.parameters(),
+            "scene": None,
+            "control_names": list(vehicle.control_names),
+        }
+        names = {"configuration": "configurations", "velocity": "velocities", "shape": "shape"}
+        names["shape_velocity"] = "shape_velocities"
+        for part, key in names.items():
+            if part in vehicle.state_slices():
+                record[key] = states[:, vehicle.state_index(part)]
+        return record

@@ -80,6 +80,8 @@ def LieGroupVehicle_(T):
 
         symbolic_reason = "the discrete update is implicit (Newton iterations) and has no symbolic form"
 
+        force_rule = "midpoint"
+        """How `step` applies the controls: held over the step, at its midpoint (2.7)."""
         force_depends_on_velocity = False
         """Whether F depends on ξ (damping): the nodal force rule refuses such vehicles."""
         force_depends_on_configuration = True

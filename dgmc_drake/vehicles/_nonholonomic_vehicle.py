@@ -54,6 +54,8 @@ def NonholonomicVehicle_(T):
         """The body-velocity coordinates the constraints leave free (in `retract`'s δ after δ_g)."""
         map = "exp"
         """The τ of the update's segments g_{k+1} = g_k exp(hξ_k): exponential arcs (3.39)."""
+        force_rule = "alpha-quadrature"
+        """How `step` applies the controls: at the quadrature point t_k + αh of each step (3.39)."""
         symbolic_reason = (
             "the explicit update branches on values (the exponential arc's small-turn case, float fast "
             "paths), so it has no symbolic form"
