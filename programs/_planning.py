@@ -6,6 +6,7 @@ import time
 import numpy as np
 
 from dgmc_drake.geometry import segment_twists
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.lie import SE2, SE3
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.planning.libraries import standard_library
@@ -268,7 +269,7 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
 
 def refine(program, options, planner, world, result):
     """With ``--refine N``: the best path refined by DMOC (`dgmc_drake.planning.path_optimization.refine_plan`) with
-    the same clearance margin along its whole path (`_scenes.BETWEEN_KNOTS` samples per segment), recorded
+    the same clearance margin along its whole path (`BETWEEN_KNOTS` samples per segment), recorded
     under "refined" (cost in the library's units, solver figures, clearance at the knots and between them
     along the τ-curves, re-sampled: "clear_between_knots" says whether the curve keeps the margin, and the
     trajectory).
@@ -285,7 +286,7 @@ def refine(program, options, planner, world, result):
         N=options.refine,
         margin=options.margin,
         solver=options.solver,
-        between_knots=_scenes.BETWEEN_KNOTS,
+        between_knots=BETWEEN_KNOTS,
     )
     solution, trajectory = refined.solution, refined.solution.trajectory
     between = _scenes.path_min_clearance(

@@ -32,6 +32,7 @@ duration (``realtime_factor`` = duration / solve time).
 import numpy as np
 
 from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.programs import _dmoc, _scenes
@@ -56,7 +57,7 @@ STATION = {
 def add_arguments(parser):
     _dmoc.add_dmoc_arguments(parser, N=32)
     parser.add_argument("--scenario", choices=("1", "2", "station"), default="1", help="which problem (default 1)")
-    _scenes.add_scene_arguments(parser, None, safety_distance=0.3, between_knots=_scenes.BETWEEN_KNOTS)
+    _scenes.add_scene_arguments(parser, None, safety_distance=0.3, between_knots=BETWEEN_KNOTS)
 
 
 def pose(theta, x, y):

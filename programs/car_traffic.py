@@ -11,6 +11,7 @@ queries with the moving cars' frames set to their waypoint positions at t_k), so
 its way: when to overtake, when to let the crossing car pass. The replay animates all the cars.
 """
 
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.programs import _scenes, car_tunnel
 from dgmc_drake.programs._options import positive_float
 
@@ -19,7 +20,7 @@ COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "traffic", safety_distance=0.1, between_knots=_scenes.BETWEEN_KNOTS)
+    _scenes.add_scene_arguments(parser, "traffic", safety_distance=0.1, between_knots=BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
 
 

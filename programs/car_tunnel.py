@@ -25,6 +25,7 @@ every re-simulated knot and at 20 samples along every arc (min_clearance, min_cl
 import numpy as np
 
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, segment_twists
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.homotopy import shrunk
 from dgmc_drake.lie import SE2
 from dgmc_drake.optimization import DiscreteUpdateProblem
@@ -41,7 +42,7 @@ CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1, between_knots=_scenes.BETWEEN_KNOTS)
+    _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1, between_knots=BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
     parser.add_argument(
         "--homotopy",

@@ -51,6 +51,7 @@ from pydrake.systems.primitives import TrajectorySource
 
 from dgmc_drake.control import DmocMpc, OrnsteinUhlenbeckForce, Tvlqr
 from dgmc_drake.geometry import add_clearance_constraints, segment_twists
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.lie import SE3
 from dgmc_drake.mechanics.lie_group import ConvergenceError
 from dgmc_drake.optimization import DmocProblem
@@ -168,7 +169,7 @@ def canyon_nominal(quick):
         xi = segment_twists(SE3, vehicle.map, g) / h
         return scene, world, DiscreteTrajectory(g, xi, controls, h), vehicle, float(stored["cost"])
     problem = helicopter_canyon.make_problem(scene, 30, (4.0, 20.0), 1.0)
-    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
+    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=BETWEEN_KNOTS)
     solution = problem.solve(
         "snopt", initial_guess=through_points(problem, scene.guide), solver_options=helicopter_canyon.SNOPT_OPTIONS
     )
@@ -208,7 +209,7 @@ def canyon_mpc_problem(vehicle, trajectory, world, horizon):
         velocity_bounds=helicopter_canyon.rate_bounds(1.0),
         control_bounds=helicopter_canyon.CONTROL_BOUNDS,
     )
-    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=_scenes.BETWEEN_KNOTS)
+    add_clearance_constraints(problem, world, SAFETY_DISTANCE, between_knots=BETWEEN_KNOTS)
     return problem
 
 

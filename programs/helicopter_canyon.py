@@ -30,6 +30,7 @@ per-evaluation cost (ms) of the clearance constraints against the rest of the pr
 import numpy as np
 
 from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.homotopy import mountain_centre
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
@@ -59,7 +60,7 @@ would change the chain's path and break it (measured: docs/homotopy.md)."""
 
 
 def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=_scenes.BETWEEN_KNOTS)
+    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=BETWEEN_KNOTS)
     parser.add_argument(
         "--duration-bounds",
         type=positive_float,

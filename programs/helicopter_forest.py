@@ -24,6 +24,7 @@ import time
 import numpy as np
 
 from dgmc_drake.geometry import SceneWorld, Shape, add_clearance_constraints, scene_from_model_file
+from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
 from dgmc_drake.geometry.scene import scenes_folder
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.optimization.solvers import print_progress
@@ -94,7 +95,7 @@ def add_arguments(parser):
         default=None,
         help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))",
     )
-    _scenes.add_between_knots_argument(parser, _scenes.BETWEEN_KNOTS)
+    _scenes.add_between_knots_argument(parser, BETWEEN_KNOTS)
     parser.add_argument(
         "--duration-bounds",
         type=positive_float,
