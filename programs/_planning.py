@@ -89,6 +89,47 @@ def library(program, model, options):
     return lib
 
 
+def no_path():
+    """The result-file fields of a planning run that found no path (a new dict)."""
+    return {
+        "success": False,
+        "status": "no path found within the limits",
+        "N": 0,
+        "time": [],
+        "configurations": [],
+        "velocities": [],
+        "controls": [],
+        "cost": None,
+        "max_constraint_violation": None,
+        "min_clearance": None,
+    }
+
+
+def run(planner, options, callback=None):
+    """Runs a roadmap planner to the stops of `add_planning_arguments` (time budget, cost target, nodes,
+    iterations), ``callback(planner)`` after every improvement."""
+    return planner.run(
+        time_budget=options.time_budget,
+        cost_target=options.cost_target,
+        max_nodes=options.max_nodes,
+        max_iterations=options.max_iterations,
+        callback=callback,
+    )
+
+
+def planar_point_mass(program, options):
+    """(scene, world, point-mass library, start pose) of a planning program on a planar scene with a start
+    state (``options.scene``), after `check_options`."""
+    from dgmc_drake.planning import PointMassModel
+
+    check_options(options)
+    scene, world = _scenes.load_world(program, options.scene)
+    if not scene.planar or scene.start is None:
+        raise ValueError(f"scene {scene.name!r} must be planar with a start state")
+    model = PointMassModel()
+    return scene, world, library(program, model, options), model.element(scene.start.configuration[:2, 2])
+
+
 def plan(program, library, world, start, goal, options, **planner_options):
     """Runs the planner with a progress line per improvement; returns (planner, costs at CHECKPOINTS)."""
     planner = Planner(
@@ -109,13 +150,7 @@ def plan(program, library, world, start, goal, options, **planner_options):
             flush=True,
         )
 
-    planner.run(
-        time_budget=options.time_budget,
-        cost_target=options.cost_target,
-        max_nodes=options.max_nodes,
-        max_iterations=options.max_iterations,
-        callback=improved,
-    )
+    run(planner, options, improved)
     return planner, checkpoint_costs(planner.history, options.time_budget)
 
 
@@ -225,18 +260,7 @@ def record(program, scene, world, planner, cost_at, margin, extra=None):
         "control_names": list(vehicle.control_names),
     }
     if best is None:
-        out.update(
-            success=False,
-            status="no path found within the limits",
-            N=0,
-            time=[],
-            configurations=[],
-            velocities=[],
-            controls=[],
-            cost=None,
-            max_constraint_violation=None,
-            min_clearance=None,
-        )
+        out.update(no_path())
         return {**out, **(extra or {})}
     states = best.states
     checked = recheck(best, world, planner.goal, library, margin, planner.between_knots)

@@ -36,7 +36,7 @@ from dgmc_drake.vehicles import Car
 
 SUMMARY = "the car through the tunnel of disks and polygons, on its nonholonomic integrator (Fig. 5.1)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
-REST = {14: 0.0}  # state entry 14: the wheel rate ψ̇ (ξ = 0 with it)
+REST = {"wheel_rate": 0.0}  # at rest: ψ̇ = 0 (ξ = 0 with it)
 STEERING = 1.0  # |σ| = |tan(steering angle)| ≤ this
 CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
 
@@ -105,7 +105,7 @@ def pose_problem(scene, world, N, duration, safety_distance, influence_distance=
         scene.goal.configuration,
         REST,
         control_bounds=CONTROL_BOUNDS,
-        state_bounds={13: (-STEERING, STEERING)},
+        state_bounds={"steering": (-STEERING, STEERING)},
     )
     constraints = add_clearance_constraints(
         problem, world, safety_distance, influence_distance, between_knots=between_knots

@@ -18,9 +18,8 @@ import time
 
 import numpy as np
 
-from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.coverage import CoveragePlanner
-from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs import _planning
 from dgmc_drake.programs._options import positive_float
 
 SUMMARY = "cover the most area with a circular, occluded sensor within a time horizon: roadmap (Fig. 4.8)"
@@ -38,13 +37,7 @@ def add_arguments(parser):
 
 
 def _setup(options):
-    _planning.check_options(options)
-    scene, world = _scenes.load_world("coverage", options.scene)
-    if not scene.planar or scene.start is None:
-        raise ValueError(f"scene {scene.name!r} must be planar with a start state")
-    model = PointMassModel()
-    library = _planning.library("coverage", model, options)
-    return scene, world, library, model.element(scene.start.configuration[:2, 2])
+    return _planning.planar_point_mass("coverage", options)
 
 
 def _planner(library, world, start, options, seed):

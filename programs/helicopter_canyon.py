@@ -59,8 +59,8 @@ last stage (λ = 0) stalls so at 1e-6 over a ridge between the terrain's prisms;
 would change the chain's path and break it (measured: docs/homotopy.md)."""
 
 
-def add_arguments(parser):
-    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=BETWEEN_KNOTS)
+def add_flight_arguments(parser):
+    """The flight's options: the free final time's bounds, the body-rate bound and τ (also the forest's)."""
     parser.add_argument(
         "--duration-bounds",
         type=positive_float,
@@ -73,6 +73,11 @@ def add_arguments(parser):
         "--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)"
     )
     parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
+
+
+def add_arguments(parser):
+    _scenes.add_scene_arguments(parser, "canyon", safety_distance=0.5, between_knots=BETWEEN_KNOTS)
+    add_flight_arguments(parser)
     parser.add_argument(
         "--homotopy",
         action="store_true",

@@ -30,7 +30,7 @@ from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.optimization.solvers import print_progress
 from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import finite_float, nonnegative_float, positive_float
-from dgmc_drake.programs.helicopter_canyon import GOAL_TOLERANCE, make_problem
+from dgmc_drake.programs.helicopter_canyon import GOAL_TOLERANCE, add_flight_arguments, make_problem
 
 SUMMARY = "the helicopter through a forest loaded from an SDFormat file, minimum effort and clearance (Sec. 2.10.2)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
@@ -96,18 +96,7 @@ def add_arguments(parser):
         help="obstacles farther than this are ignored by the constraint, m (default d_s + max(d_s, 1))",
     )
     _scenes.add_between_knots_argument(parser, BETWEEN_KNOTS)
-    parser.add_argument(
-        "--duration-bounds",
-        type=positive_float,
-        nargs=2,
-        default=(4.0, 20.0),
-        metavar=("T_MIN", "T_MAX"),
-        help="bounds of the free final time, s (default 4 20)",
-    )
-    parser.add_argument(
-        "--max-rate", type=positive_float, default=1.0, help="bound on each body rate |ω_i|, rad/s (default 1)"
-    )
-    parser.add_argument("--map", choices=("cay", "exp"), default="cay", help="τ (default cay)")
+    add_flight_arguments(parser)
 
 
 def load_forest(program, model=None, start=START, goal=GOAL, straight=False):

@@ -263,18 +263,7 @@ def run(options):
         "control_names": list(vehicle.control_names),
     }
     if shortest.best is None or chosen is None:
-        out.update(
-            success=False,
-            status="no path found within the limits",
-            N=0,
-            time=[],
-            configurations=[],
-            velocities=[],
-            controls=[],
-            cost=None,
-            max_constraint_violation=None,
-            min_clearance=None,
-        )
+        out.update(_planning.no_path())
         print("helicopter-uncertainty: no path found")
         return out
     paths = {}

@@ -25,13 +25,11 @@ import time
 
 import numpy as np
 
-from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, heightmap_height, load_scene
+from dgmc_drake.geometry import SceneWorld, heightmap_height, load_scene
 from dgmc_drake.geometry.terrain import rough_terrain_heights
 from dgmc_drake.homotopy import HomotopyFailure, shrunk, smoothed, solve_by_continuation
-from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.programs import _dmoc, car_tunnel, quadruped_terrain
 from dgmc_drake.programs._options import count
-from dgmc_drake.vehicles import Car
 from dgmc_drake.vehicles.quadruped import Quadruped
 
 SUMMARY = "DMOC with and without homotopy continuation over random tunnels and rough terrains (Ch. 5)"
@@ -84,19 +82,7 @@ def random_tunnel(seed):
 def solve_tunnel(scene, solver, homotopy, N=40, duration=12.0, d_s=0.1):
     """(success, seconds, iterations, cost) of one car-tunnel instance."""
     world = SceneWorld(scene)
-    car = Car(h=duration / N)
-    start = car.initial_state(scene.start.configuration)
-    problem = DiscreteUpdateProblem(
-        car,
-        N,
-        start,
-        scene.goal.configuration,
-        car_tunnel.REST,
-        control_bounds=car_tunnel.CONTROL_BOUNDS,
-        state_bounds={13: (-car_tunnel.STEERING, car_tunnel.STEERING)},
-    )
-    constraints = add_clearance_constraints(problem, world, d_s)
-    guess = car_tunnel.straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
+    car, start, problem, constraints, guess = car_tunnel.pose_problem(scene, world, N, duration, d_s)
     names = [o.name for o in scene.colliding if o.shape.type == "polygon"]
     deform = (lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names)))) if homotopy else None
     solution, elapsed, iterations = _timed_solve(problem, solver, guess, deform)

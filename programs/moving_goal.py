@@ -68,13 +68,7 @@ def run(options):
     def improved(p):
         print(f"  {p.elapsed_s:6.2f} s: t_f = {p.best.cost:.2f} s ({len(p.nodes)} nodes)", flush=True)
 
-    planner.run(
-        time_budget=options.time_budget,
-        cost_target=options.cost_target,
-        max_nodes=options.max_nodes,
-        max_iterations=options.max_iterations,
-        callback=improved,
-    )
+    _planning.run(planner, options, improved)
     at = _planning.checkpoint_costs(planner.history, options.time_budget)
     result = _planning.record("moving-goal", scene, world, planner, at, options.margin, {"goal_radius": options.radius})
     if planner.best is not None:

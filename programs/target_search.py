@@ -20,10 +20,9 @@ import time
 
 import numpy as np
 
-from dgmc_drake.planning import PointMassModel
 from dgmc_drake.planning.coverage import footprints
 from dgmc_drake.planning.search import TargetSearchPlanner, northward_particles
-from dgmc_drake.programs import _planning, _scenes
+from dgmc_drake.programs import _planning
 from dgmc_drake.programs._options import MAX_COUNT, bounded_int, count, finite_float, nonnegative_int, positive_float
 
 SUMMARY = (
@@ -61,12 +60,8 @@ def add_arguments(parser):
 
 
 def _setup(options):
-    _planning.check_options(options)
-    scene, world = _scenes.load_world("target-search", options.scene)
-    if not scene.planar or scene.start is None:
-        raise ValueError(f"scene {scene.name!r} must be planar with a start state")
-    model = PointMassModel()
-    library = _planning.library("target-search", model, options)
+    scene, world, library, start = _planning.planar_point_mass("target-search", options)
+    model = library.model
     particles = northward_particles(
         footprints(scene),
         options.target_start,
@@ -75,7 +70,7 @@ def _setup(options):
         bounds=(scene.lower, scene.upper),
         seed=options.particle_seed,
     )
-    first = scene.start.configuration[:2, 2]
+    first = model.position(start)
     starts = [model.element(first + np.array([2.0 * k, 0.0])) for k in range(options.vehicles)]
     return scene, world, library, starts, particles
 
