@@ -181,13 +181,7 @@ def stage_record(stage):
     """A homotopy stage in a result file: λ, verdict, iterations, time, status; for an accepted stage also
     its cost and trajectory (configurations, velocities, the full control vectors, h), so the chain can be
     replayed or a stage re-solved from the file."""
-    out = {
-        "lambda": stage.lam,
-        "success": stage.success,
-        "iterations": stage.iterations,
-        "solve_time_s": stage.solve_time_s,
-        "status": stage.status,
-    }
+    out = stage.record()
     trajectory = getattr(stage.solution, "trajectory", None)
     if stage.success and trajectory is not None:
         out.update(

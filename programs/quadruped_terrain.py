@@ -346,16 +346,7 @@ def run(options):
             "cost": direct.cost,
             **direct_check,
         },
-        "homotopy": [
-            {
-                "lambda": s.lam,
-                "success": s.success,
-                "iterations": s.iterations,
-                "solve_time_s": s.solve_time_s,
-                "status": s.status,
-            }
-            for s in stages
-        ],
+        "homotopy": [s.record() for s in stages],
     }
     _show(options, scene, robot, bodies, feet)
     return result

@@ -247,16 +247,7 @@ def run(options):
         "resimulation_error": miss,
         "goal_tolerance": _dmoc.GOAL_TOLERANCE,
         "holonomic_configurations": g_bar.reshape(N + 1, 9),
-        "homotopy": [
-            {
-                "lambda": s.lam,
-                "success": s.success,
-                "iterations": s.iterations,
-                "solve_time_s": s.solve_time_s,
-                "status": s.status,
-            }
-            for s in stages
-        ],
+        "homotopy": [s.record() for s in stages],
         "direct": {
             "success": bool(direct.success and direct_miss <= _dmoc.GOAL_TOLERANCE),
             "status": direct.status,

@@ -473,3 +473,16 @@ def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():
     assert len(calls) >= 3 and calls[0] == "guess"
     assert sum(issubclass(w.category, GuessPenetrationWarning) for w in caught) == 1
     assert chain.stages[-1].lam == 0.0
+
+
+def test_a_stage_record_is_its_result_file_entry():
+    from dgmc_drake.homotopy.embedding import Stage
+
+    stage = Stage(0.5, True, 12, 0.25, "solved", solution=object())
+    assert stage.record() == {
+        "lambda": 0.5,
+        "success": True,
+        "iterations": 12,
+        "solve_time_s": 0.25,
+        "status": "solved",
+    }

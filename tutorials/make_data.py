@@ -4,7 +4,7 @@
 
 - ``canyon.json``: the result file of ``dgmc run helicopter-canyon`` (N = 30, SNOPT; about 40 s);
 - ``canyon_homotopy.json``: the result file of ``dgmc run helicopter-canyon --homotopy`` (about 80 s),
-  every accepted stage with its trajectory (`programs._scenes.stage_record`): tutorial 4 replays it,
+  every accepted stage with its trajectory (`Stage.record` and the trajectory): tutorial 4 replays it,
   and a test re-solves its last stage from the one before;
 - ``tunnel_homotopy.json``: the stages of ``car-tunnel --homotopy`` (N = 40, SNOPT; about 20 s): for
   each stage its λ, the solver's verdict and figures, and the controls, from which the car's integrator
@@ -54,16 +54,7 @@ def chain_record(chain):
         **TUNNEL_SETTINGS,
         "program": "car-tunnel --homotopy",
         "stages": [
-            {
-                "lambda": s.lam,
-                "success": s.success,
-                "iterations": s.iterations,
-                "solve_time_s": s.solve_time_s,
-                "status": s.status,
-                "cost": s.solution.cost,
-                "controls": s.solution.trajectory.controls,
-            }
-            for s in chain.stages
+            {**s.record(), "cost": s.solution.cost, "controls": s.solution.trajectory.controls} for s in chain.stages
         ],
     }
 

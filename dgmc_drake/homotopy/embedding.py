@@ -38,6 +38,16 @@ class Stage:
     status: str
     solution: object = field(repr=False, default=None)
 
+    def record(self):
+        """The stage in a result file: λ, verdict, iterations, solve time and status."""
+        return {
+            "lambda": self.lam,
+            "success": self.success,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s,
+            "status": self.status,
+        }
+
 
 @dataclass
 class Chain:
