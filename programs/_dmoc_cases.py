@@ -19,6 +19,16 @@ DURATION = 1.0
 CANYON = {"duration_bounds": (4.0, 20.0), "max_rate": 1.0, "safety_distance": 0.5}
 
 
+def _resimulation_error(problem, solution):
+    """The goal the solution's controls miss when re-simulated: `DmocProblem.resimulation_error`, or in a
+    tree older than it, `programs._dmoc.resimulation_error`."""
+    if hasattr(problem, "resimulation_error"):
+        return problem.resimulation_error(solution)
+    from dgmc_drake.programs import _dmoc
+
+    return _dmoc.resimulation_error(problem, solution)
+
+
 def snopt_split(prog, options):
     """Where SNOPT's time goes: the program solved once more from its initial guess with SNOPT's timers
     on (``Timing level 3``): its own time against that of the function evaluations (Drake's evaluation of
@@ -73,7 +83,7 @@ def so3(goal, N, split=False):
     built = time.perf_counter()
     solution = problem.solve("snopt")
     solved = time.perf_counter()
-    error = problem.resimulation_error(solution)
+    error = _resimulation_error(problem, solution)
     result = {
         "build_ms": 1e3 * (built - began),
         "solve_ms": 1e3 * (solved - built),
@@ -141,7 +151,7 @@ def canyon(N=30, split=False):
     guess = through_points(problem, scene.guide)
     solution = problem.solve("snopt", initial_guess=guess, solver_options=helicopter_canyon.SNOPT_OPTIONS)
     solved = time.perf_counter()
-    error = problem.resimulation_error(solution)
+    error = _resimulation_error(problem, solution)
     clearance = world.min_clearance(solution.trajectory.g, solution.trajectory.time)
     return {
         "build_ms": 1e3 * (built - began),
