@@ -15,7 +15,14 @@ s), so both branches agree to rounding. The direct branch is evaluated at a safe
 branch divides by zero and the functions stay differentiable under `AutoDiffXd`.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 SMALL = 1.0
 TERMS = 12
@@ -196,27 +203,27 @@ def _cot_half(t):
     return np.cos(t / 2) / np.sin(t / 2)
 
 
-def sinc(s):
+def sinc(s: ArrayLike) -> np.ndarray:
     """A(s) = sin θ / θ."""
     return _branch(s, _A, lambda t: np.sin(t) / t)
 
 
-def one_minus_cos(s):
+def one_minus_cos(s: ArrayLike) -> np.ndarray:
     """B(s) = (1 − cos θ)/θ², written as 2 sin²(θ/2)/θ² to avoid cancellation."""
     return _branch(s, _B, lambda t: 2 * np.sin(t / 2) ** 2 / t**2)
 
 
-def theta_minus_sin(s):
+def theta_minus_sin(s: ArrayLike) -> np.ndarray:
     """C(s) = (θ − sin θ)/θ³."""
     return _branch(s, _C, lambda t: (t - np.sin(t)) / t**3)
 
 
-def dexp_inv_coefficient(s):
+def dexp_inv_coefficient(s: ArrayLike) -> np.ndarray:
     """D(s) = (1 − (θ/2) cot(θ/2))/θ², the ad² coefficient of dexp⁻¹ (three-term groups)."""
     return _branch(s, _D, lambda t: (1 - t / 2 * _cot_half(t)) / t**2)
 
 
-def dexp_inv_coefficient_ds(s):
+def dexp_inv_coefficient_ds(s: ArrayLike) -> np.ndarray:
     """dD/ds."""
     return _branch(
         s,
@@ -225,7 +232,7 @@ def dexp_inv_coefficient_ds(s):
     )
 
 
-def se3_dexp_coefficients(s):
+def se3_dexp_coefficients(s: ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(a₁, a₂, a₃, a₄)(s) of dexp = I + Σ aⱼ adʲ on se(3)."""
     return (
         _branch(s, _A1, lambda t: (4 - t * np.sin(t) - 4 * np.cos(t)) / (2 * t**2)),
@@ -269,12 +276,12 @@ def _se3_c4_ds(t):
     return numerator / (8 * t**6 * (c - 1) ** 2)
 
 
-def se3_dexp_inv_coefficients(s):
+def se3_dexp_inv_coefficients(s: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(c₂, c₄)(s) of dexp⁻¹ = I − ad/2 + c₂ ad² + c₄ ad⁴ on se(3)."""
     return _branch(s, _C2, _se3_c2), _branch(s, _C4, _se3_c4)
 
 
-def se3_dexp_inv_coefficients_ds(s):
+def se3_dexp_inv_coefficients_ds(s: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(dc₂/ds, dc₄/ds)."""
     return _branch(s, _derivative(_C2), _se3_c2_ds), _branch(s, _derivative(_C4), _se3_c4_ds)
 
@@ -284,17 +291,17 @@ def _coefficient(c):
     return np.asarray(c)[..., None, None]
 
 
-def three_term_dexp(ad, s):
+def three_term_dexp(ad: np.ndarray, s: ArrayLike) -> np.ndarray:
     """dexp = I + B(s) ad + C(s) ad² for groups with ad³ = −s·ad (SO(3), SE(2)); sums (2.13) exactly."""
     return np.eye(ad.shape[-1]) + _coefficient(one_minus_cos(s)) * ad + _coefficient(theta_minus_sin(s)) * (ad @ ad)
 
 
-def three_term_dexp_inv(ad, s):
+def three_term_dexp_inv(ad: np.ndarray, s: ArrayLike) -> np.ndarray:
     """dexp⁻¹ = I − ad/2 + D(s) ad² for groups with ad³ = −s·ad; sums (2.13) exactly."""
     return np.eye(ad.shape[-1]) - ad / 2 + _coefficient(dexp_inv_coefficient(s)) * (ad @ ad)
 
 
-def three_term_D_dexp_inv(ad, ad_d, s, ds):
+def three_term_D_dexp_inv(ad: np.ndarray, ad_d: np.ndarray, s: ArrayLike, ds: ArrayLike) -> np.ndarray:
     """Directional derivative of `three_term_dexp_inv` along δ: ad_d = ad_δ, ds = Ds·δ."""
     return (
         -ad_d / 2
@@ -303,21 +310,21 @@ def three_term_D_dexp_inv(ad, ad_d, s, ds):
     )
 
 
-def five_term_dexp(ad, s):
+def five_term_dexp(ad: np.ndarray, s: ArrayLike) -> np.ndarray:
     """dexp = I + Σⱼ aⱼ(s) adʲ on se(3), where ad(ad² + s)² = 0."""
     a1, a2, a3, a4 = (_coefficient(a) for a in se3_dexp_coefficients(s))
     ad2 = ad @ ad
     return np.eye(ad.shape[-1]) + a1 * ad + a2 * ad2 + a3 * (ad2 @ ad) + a4 * (ad2 @ ad2)
 
 
-def five_term_dexp_inv(ad, s):
+def five_term_dexp_inv(ad: np.ndarray, s: ArrayLike) -> np.ndarray:
     """dexp⁻¹ = I − ad/2 + c₂(s) ad² + c₄(s) ad⁴ on se(3) (z/(eᶻ − 1) + z/2 is even)."""
     c2, c4 = (_coefficient(c) for c in se3_dexp_inv_coefficients(s))
     ad2 = ad @ ad
     return np.eye(ad.shape[-1]) - ad / 2 + c2 * ad2 + c4 * (ad2 @ ad2)
 
 
-def five_term_D_dexp_inv(ad, ad_d, s, ds):
+def five_term_D_dexp_inv(ad: np.ndarray, ad_d: np.ndarray, s: ArrayLike, ds: ArrayLike) -> np.ndarray:
     """Directional derivative of `five_term_dexp_inv` along δ: ad_d = ad_δ, ds = Ds·δ."""
     c2, c4 = se3_dexp_inv_coefficients(s)
     c2_ds, c4_ds = se3_dexp_inv_coefficients_ds(s)

@@ -3,6 +3,10 @@
 SE(2) elements map to planar `RigidTransform`s: rotation about z by θ, translation (x, y, 0).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.math import RigidTransform, RotationMatrix
 
@@ -10,8 +14,13 @@ from dgmc_drake.lie.se2 import SE2
 from dgmc_drake.lie.se3 import SE3
 from dgmc_drake.lie.so3 import SO3
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def to_rotation_matrix(R):
+    from dgmc_drake.lie.group import LieGroup
+
+
+def to_rotation_matrix(R: ArrayLike) -> RotationMatrix | list[RotationMatrix]:
     """A 3×3 rotation (numpy) as a Drake `RotationMatrix`; a batch gives a list."""
     R = SO3.checked_element(R, "R")
     if R.ndim > 2:
@@ -19,14 +28,14 @@ def to_rotation_matrix(R):
     return RotationMatrix(np.array(R, dtype=float))
 
 
-def from_rotation_matrix(rotation):
+def from_rotation_matrix(rotation: RotationMatrix) -> np.ndarray:
     """A Drake `RotationMatrix` as a 3×3 numpy array."""
     if not isinstance(rotation, RotationMatrix):
         raise ValueError(f"rotation must be a pydrake RotationMatrix, got {type(rotation).__name__}")
     return rotation.matrix().copy()
 
 
-def to_rigid_transform(g):
+def to_rigid_transform(g: ArrayLike) -> RigidTransform | list[RigidTransform]:
     """An SE(3) element (4×4) or SE(2) element (3×3) as a Drake `RigidTransform`; a batch gives a list."""
     g = np.asarray(g)
     if g.ndim >= 2 and g.shape[-2:] == (4, 4):
@@ -43,7 +52,7 @@ def to_rigid_transform(g):
     raise ValueError(f"g must have shape (..., 4, 4) for SE3 or (..., 3, 3) for SE2, got shape {g.shape}")
 
 
-def from_rigid_transform(transform, group=SE3, tolerance=1e-9):
+def from_rigid_transform(transform: RigidTransform, group: LieGroup = SE3, tolerance: float = 1e-9) -> np.ndarray:
     """A Drake `RigidTransform` as a 4×4 SE(3) element, or as a 3×3 SE(2) element if `group` is SE2.
 
     For SE2 the transform must be planar (rotation about z, zero z translation) to `tolerance`.

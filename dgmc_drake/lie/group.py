@@ -21,14 +21,22 @@ The generic `MatrixGroup` evaluates with numpy/scipy linear algebra and takes fl
 for its polynomial maps (hat, vee, ad, ad_star, dcay_inv, D_dcay_inv and the series).
 """
 
+from __future__ import annotations
+
 import functools
 from fractions import Fraction
 from math import comb, factorial
+from typing import TYPE_CHECKING
 
 import numpy as np
 import scipy.linalg
 
 from dgmc_drake import checks
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from numpy.typing import ArrayLike
 
 MEMBERSHIP_TOLERANCE = 1e-6
 """Largest entry of the membership residual (e.g. |RᵀR − I|) accepted for a group element."""
@@ -60,17 +68,17 @@ class UncheckedTau:
     the same formulas, scalar types and batching as the checked maps, for inner loops whose arguments
     are known to be well formed."""
 
-    def __init__(self, group, name):
+    def __init__(self, group: LieGroup, name: str) -> None:
         self.name = name
         self.tau, self.inv, self.d, self.d_inv, self.D_d_inv = (getattr(group, f"_{n}") for n in _TAU_NAMES[name])
         self._ad = group._ad
 
-    def d_inv_both(self, x):
+    def d_inv_both(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(dτ⁻¹_x, dτ⁻¹_{−x}). For cay, y ↦ y − [x, y]/2 − xyx/4 (2.14) gives dcay⁻¹_{−x} = dcay⁻¹_x + ad_x."""
         A = self.d_inv(x)
         return (A, A + self._ad(x)) if self.name == "cay" else (A, self.d_inv(-x))
 
-    def D_d_inv_both(self, x, d):
+    def D_d_inv_both(self, x: np.ndarray, d: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(D dτ⁻¹_x·d, D dτ⁻¹_{−x}·d). For cay, differentiating dcay⁻¹_{−x} = dcay⁻¹_x + ad_x along −d
         gives D dcay⁻¹_{−x}·d = −D dcay⁻¹_x·d − ad_d."""
         D = self.D_d_inv(x, d)
@@ -81,7 +89,7 @@ class UncheckedMaps:
     """A group's algebra and group maps without argument checks (``group.unchecked``): hat, vee,
     inverse, ad, Ad and ``tau(name)`` (an `UncheckedTau`); same formulas as the checked maps."""
 
-    def __init__(self, group):
+    def __init__(self, group: LieGroup) -> None:
         self.hat, self.vee, self.inverse, self.ad, self.Ad = (
             group._hat,
             group._vee,
@@ -92,7 +100,7 @@ class UncheckedMaps:
         self.left_derivative = group._left_derivative
         self._taus = {name: UncheckedTau(group, name) for name in TAU_MAPS}
 
-    def tau(self, name):
+    def tau(self, name: str) -> UncheckedTau:
         """The `UncheckedTau` of "cay" or "exp"."""
         return self._taus[name]
 
@@ -105,7 +113,7 @@ class TauMap:
     argument checks (`UncheckedTau`).
     """
 
-    def __init__(self, group, name):
+    def __init__(self, group: LieGroup, name: str) -> None:
         if name not in TAU_MAPS:
             raise ValueError(f"tau: map name must be one of {TAU_MAPS}, got {name!r}")
         self.group = group
@@ -116,23 +124,23 @@ class TauMap:
     def __repr__(self):
         return f"{self.group.name}.tau({self.name!r})"
 
-    def __call__(self, x):
+    def __call__(self, x: ArrayLike) -> np.ndarray:
         """τ(ξ)."""
         return getattr(self.group, self._names[0])(x)
 
-    def inv(self, g):
+    def inv(self, g: ArrayLike) -> np.ndarray:
         """τ⁻¹(g)."""
         return getattr(self.group, self._names[1])(g)
 
-    def d(self, x):
+    def d(self, x: ArrayLike) -> np.ndarray:
         """[dτ_ξ], the right-trivialised tangent (2.10)."""
         return getattr(self.group, self._names[2])(x)
 
-    def d_inv(self, x):
+    def d_inv(self, x: ArrayLike) -> np.ndarray:
         """[dτ_ξ⁻¹]."""
         return getattr(self.group, self._names[3])(x)
 
-    def D_d_inv(self, x, d):
+    def D_d_inv(self, x: ArrayLike, d: ArrayLike) -> np.ndarray:
         """[D dτ⁻¹_ξ · δ], the derivative of dτ⁻¹ at ξ along δ (Sec. 2.5)."""
         return getattr(self.group, self._names[4])(x, d)
 
@@ -148,7 +156,7 @@ class LieGroup:
 
     name = "G"
 
-    def __init__(self, basis):
+    def __init__(self, basis: ArrayLike) -> None:
         basis = np.asarray(basis, dtype=float)
         self.basis = basis
         self.dim, self.n = basis.shape[0], basis.shape[1]
@@ -160,12 +168,12 @@ class LieGroup:
         return f"{self.name} (dim {self.dim}, {self.n}x{self.n} matrices)"
 
     @functools.cached_property
-    def unchecked(self):
+    def unchecked(self) -> UncheckedMaps:
         """The maps without argument checks, for inner loops (`UncheckedMaps`)."""
         return UncheckedMaps(self)
 
     # ------------------------------------------------------------------ argument checks
-    def checked_algebra(self, x, name="x"):
+    def checked_algebra(self, x: ArrayLike, name: str = "x") -> np.ndarray:
         """`x` as an array of algebra coordinates (..., k); a `ValueError` naming `name` otherwise."""
         return checks.vector(x, name, self.dim)
 
@@ -179,7 +187,7 @@ class LieGroup:
             ) from None
         return x, d
 
-    def checked_element(self, g, name="g"):
+    def checked_element(self, g: ArrayLike, name: str = "g") -> np.ndarray:
         """`g` as an array of group elements (..., n, n); a `ValueError` naming `name` if it is not one."""
         g = checks.square(g, name, self.n)
         values = checks.numeric_values(g)  # AutoDiffXd entries are checked by their values
@@ -215,109 +223,109 @@ class LieGroup:
         return value
 
     # ------------------------------------------------------------------ public maps
-    def hat(self, x):
+    def hat(self, x: ArrayLike) -> np.ndarray:
         """The algebra element ξ^α E_α as an n×n matrix ((2.31) for SO(3))."""
         return self._hat(self.checked_algebra(x, "x"))
 
-    def vee(self, X):
+    def vee(self, X: ArrayLike) -> np.ndarray:
         """Coordinates of an algebra matrix in the basis (inverse of `hat`); a `ValueError` if X is not in
         the algebra (`checks.in_algebra`; ``unchecked.vee`` projects without checking)."""
         X = checks.square(X, "X", self.n)
         return self._vee(checks.in_algebra(X, "X", self._hat, self._vee, self.name))
 
-    def identity(self, shape=()):
+    def identity(self, shape: Iterable[int] = ()) -> np.ndarray:
         """The identity element, broadcast to batch `shape`."""
         return np.broadcast_to(np.eye(self.n), tuple(shape) + (self.n, self.n)).copy()
 
-    def is_element(self, g, tolerance=MEMBERSHIP_TOLERANCE):
+    def is_element(self, g: ArrayLike, tolerance: float = MEMBERSHIP_TOLERANCE) -> np.ndarray:
         """True where g (float array) satisfies the group's defining equations to `tolerance`."""
         g = checks.square(g, "g", self.n)
         checks.float_only(g, "g", f"{self.name}.is_element")
         flat = g.reshape((-1, self.n, self.n))
         return np.array([self._membership_residual(m) <= tolerance for m in flat]).reshape(g.shape[:-2])
 
-    def inverse(self, g):
+    def inverse(self, g: ArrayLike) -> np.ndarray:
         """g⁻¹."""
         return self._inverse(self.checked_element(g, "g"))
 
-    def compose(self, g, h):
+    def compose(self, g: ArrayLike, h: ArrayLike) -> np.ndarray:
         """g·h."""
         return self.checked_element(g, "g") @ self.checked_element(h, "h")
 
-    def exp(self, x):
+    def exp(self, x: ArrayLike) -> np.ndarray:
         """exp(ξ) = expm(hat ξ) (Sec. 2.2.2)."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "exp")
         return self._defined(lambda: self._exp(x), x, "x", "the angle is too large to evaluate (|ξ|² overflows)")
 
-    def log(self, g):
+    def log(self, g: ArrayLike) -> np.ndarray:
         """exp⁻¹(g): the coordinates ξ with exp(ξ) = g and rotation angle in [0, π] (floats only)."""
         g = self.checked_element(g, "g")
         checks.float_only(g, "g", f"{self.name}.log")
         return self._log(g)
 
-    def cay(self, x):
+    def cay(self, x: ArrayLike) -> np.ndarray:
         """cay(ξ) = (I − ξ/2)⁻¹(I + ξ/2) (Sec. 2.2.2)."""
         return self._cay(self.checked_algebra(x, "x"))
 
-    def cay_inv(self, g):
+    def cay_inv(self, g: ArrayLike) -> np.ndarray:
         """cay⁻¹(g) = −2(I + g)⁻¹(I − g) (2.60); undefined at rotations by π."""
         g = self.checked_element(g, "g")
         return self._defined(
             lambda: self._cay_inv(g), g, "g", "cay⁻¹ is undefined at rotations by π (it grows like 1/(π − θ) near them)"
         )
 
-    def dexp(self, x):
+    def dexp(self, x: ArrayLike) -> np.ndarray:
         """[dexp_ξ] = Σ adʲ/(j+1)! (2.13), summed in closed form."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp")
         return self._defined(lambda: self._dexp(x), x, "x", "the angle is too large to evaluate (|ξ|² overflows)")
 
-    def dexp_inv(self, x):
+    def dexp_inv(self, x: ArrayLike) -> np.ndarray:
         """[dexp⁻¹_ξ] = Σ Bⱼ adʲ/j! (2.13), summed in closed form."""
         x = self.checked_algebra(x, "x")
         self._numeric(x, "x", "dexp_inv")
         return self._defined(lambda: self._dexp_inv(x), x, "x", _DEXP_INV_POLES)
 
-    def dcay(self, x):
+    def dcay(self, x: ArrayLike) -> np.ndarray:
         """[dcay_ξ]: y ↦ (I − ξ/2)⁻¹ y (I + ξ/2)⁻¹ (2.14)."""
         return self._dcay(self.checked_algebra(x, "x"))
 
-    def dcay_inv(self, x):
+    def dcay_inv(self, x: ArrayLike) -> np.ndarray:
         """[dcay⁻¹_ξ]: y ↦ (I − ξ/2) y (I + ξ/2) = y − [ξ, y]/2 − ξyξ/4 (2.14)."""
         return self._dcay_inv(self.checked_algebra(x, "x"))
 
-    def D_dexp_inv(self, x, d):
+    def D_dexp_inv(self, x: ArrayLike, d: ArrayLike) -> np.ndarray:
         """[D dexp⁻¹_ξ · δ]: the derivative of ξ ↦ dexp⁻¹_ξ along δ, as a matrix acting on y (Sec. 2.5)."""
         x, d = self._pair(x, d)
         self._numeric(x, "x", "D_dexp_inv")
         self._numeric(d, "d", "D_dexp_inv")
         return self._defined(lambda: self._D_dexp_inv(x, d), x, "x", _DEXP_INV_POLES)
 
-    def D_dcay_inv(self, x, d):
+    def D_dcay_inv(self, x: ArrayLike, d: ArrayLike) -> np.ndarray:
         """[D dcay⁻¹_ξ · δ]: y ↦ −[δ, y]/2 − (ξyδ + δyξ)/4 (Sec. 2.5, (2.34) for SO(3))."""
         x, d = self._pair(x, d)
         return self._D_dcay_inv(x, d)
 
-    def Ad(self, g):
+    def Ad(self, g: ArrayLike) -> np.ndarray:
         """[Ad_g]: ξ ↦ vee(g hat(ξ) g⁻¹)."""
         return self._Ad(self.checked_element(g, "g"))
 
-    def ad(self, x):
+    def ad(self, x: ArrayLike) -> np.ndarray:
         """[ad_ξ]: η ↦ [ξ, η] = vee(hat ξ hat η − hat η hat ξ)."""
         return self._ad(self.checked_algebra(x, "x"))
 
-    def ad_star(self, x):
+    def ad_star(self, x: ArrayLike) -> np.ndarray:
         """[ad*_ξ] = [ad_ξ]ᵀ: ⟨ad*_ξ μ, η⟩ = ⟨μ, ad_ξ η⟩ (footnote 2, Sec. 2.3)."""
         return np.swapaxes(self.ad(x), -1, -2)
 
-    def dexp_series(self, x, order):
+    def dexp_series(self, x: ArrayLike, order: int) -> np.ndarray:
         """(2.13) truncated after ad^order: error O(|ad_ξ|^(order+1)/(order+2)!)."""
         x = self.checked_algebra(x, "x")
         ad = self._ad(x)
         return self._ad_series(ad, [Fraction(1, factorial(j + 1)) for j in range(self._order(order) + 1)])
 
-    def dexp_inv_series(self, x, order):
+    def dexp_inv_series(self, x: ArrayLike, order: int) -> np.ndarray:
         """(2.13) truncated after ad^order: Σ_{j≤order} Bⱼ adʲ/j!; (2.36) is order 2.
 
         The series converges for angles below 2π; its truncation error is of the size of the first
@@ -327,7 +335,7 @@ class LieGroup:
         ad = self._ad(x)
         return self._ad_series(ad, [_BERNOULLI[j] / factorial(j) for j in range(self._order(order) + 1)])
 
-    def D_dexp_inv_series(self, x, d, order):
+    def D_dexp_inv_series(self, x: ArrayLike, d: ArrayLike, order: int) -> np.ndarray:
         """Derivative of `dexp_inv_series` along δ: Σ Bⱼ/j! Σᵢ adⁱ ad_δ ad^(j−1−i)."""
         x, d = self._pair(x, d)
         ad, ad_d = self._ad(x), self._ad(d)
@@ -343,7 +351,7 @@ class LieGroup:
             total = total + float(_BERNOULLI[j] / factorial(j)) * term
         return total
 
-    def tau(self, name):
+    def tau(self, name: str) -> TauMap:
         """The map τ named "cay" or "exp" with its tangents, as a `TauMap`."""
         return TauMap(self, name)
 

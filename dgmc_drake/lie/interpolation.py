@@ -14,10 +14,21 @@ With τ = cay every step must turn by less than π (cay⁻¹ grows like 1/(π �
 turn apart use N ≥ 4, so that no single middle step is itself a half turn.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake import checks
 from dgmc_drake.limits import MAX_SEGMENTS
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.lie.group import LieGroup
 
 
 def _states(group, g_initial, xi_initial, g_final, xi_final):
@@ -72,7 +83,16 @@ def _reconstruct(g_initial, xi, h, tau_map):
     return np.array(g)
 
 
-def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
+def geodesic(
+    group: LieGroup,
+    g_initial: ArrayLike,
+    xi_initial: ArrayLike,
+    g_final: ArrayLike,
+    xi_final: ArrayLike,
+    N: int,
+    h: float,
+    tau: str = "exp",
+) -> tuple[np.ndarray, np.ndarray]:
     """Constant velocity between the boundary segments (Sec. 2.9.1.1).
 
     Returns (g, xi) with g of shape (N+1, n, n) and xi of shape (N, k).
@@ -92,7 +112,15 @@ def geodesic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp"):
     return _reconstruct(g_i, xi, h, tau_map), xi
 
 
-def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp"):
+def quadratic_curve(
+    group: LieGroup,
+    g_initial: ArrayLike,
+    xi_initial: ArrayLike,
+    g_final: ArrayLike,
+    xi_final: ArrayLike,
+    T: float,
+    tau: str = "exp",
+) -> Callable[[ArrayLike], tuple[np.ndarray, np.ndarray]]:
     """The continuous interpolant of Prop. 5: t ↦ (g(t), ξ(t)) on [0, T].
 
     g(t) = g_i τ(r(t)), r(t) = ξ_i t + c₁t²/2 + c₂t³/3 and ξ(t) = dτ_{−r(t)} ṙ(t). With
@@ -120,7 +148,17 @@ def quadratic_curve(group, g_initial, xi_initial, g_final, xi_final, T, tau="exp
     return curve
 
 
-def quadratic(group, g_initial, xi_initial, g_final, xi_final, N, h, tau="exp", curve_map="exp"):
+def quadratic(
+    group: LieGroup,
+    g_initial: ArrayLike,
+    xi_initial: ArrayLike,
+    g_final: ArrayLike,
+    xi_final: ArrayLike,
+    N: int,
+    h: float,
+    tau: str = "exp",
+    curve_map: str = "exp",
+) -> tuple[np.ndarray, np.ndarray]:
     """Lie-algebra quadratic interpolation (Sec. 2.9.1.2), discretised for the map `tau`.
 
     The middle segments follow `quadratic_curve` (built with `curve_map`) from (g_1, ξ_i) to

@@ -1,9 +1,16 @@
 """General real matrix subgroups given by a basis of their algebra (thesis Sec. 2.6.4)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake import checks
 from dgmc_drake.lie.group import LieGroup
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 class MatrixGroup(LieGroup):
@@ -21,7 +28,7 @@ class MatrixGroup(LieGroup):
         name: used in messages.
     """
 
-    def __init__(self, basis, trace_pairing=None, name="G"):
+    def __init__(self, basis: ArrayLike, trace_pairing: ArrayLike | None = None, name: str = "G") -> None:
         basis = checks.as_array(basis, "basis")
         if basis.dtype == object or basis.ndim != 3 or basis.shape[1] != basis.shape[2] or basis.shape[0] < 1:
             raise ValueError(f"basis must be a float array of shape (k, n, n), got shape {basis.shape}")
@@ -65,17 +72,17 @@ class MatrixGroup(LieGroup):
             )
         return K
 
-    def covector_matrix(self, mu):
+    def covector_matrix(self, mu: ArrayLike) -> np.ndarray:
         """μ_α E_αᵀ, the matrix form of a covector (Sec. 2.6.4)."""
         mu = self.checked_algebra(mu, "mu")
         return np.einsum("...a,aji->...ij", mu, self.basis)
 
-    def pairing(self, mu, x):
+    def pairing(self, mu: ArrayLike, x: ArrayLike) -> np.ndarray:
         """⟨μ, ξ⟩ = tr(K μ ξ) with μ, ξ given by coordinates."""
         mu, x = self._pair(mu, x, ("mu", "x"))
         return np.trace(self.trace_pairing @ self.covector_matrix(mu) @ self._hat(x), axis1=-2, axis2=-1)
 
-    def inertia(self, kinetic_tensor):
+    def inertia(self, kinetic_tensor: ArrayLike) -> np.ndarray:
         """The k×k matrix of 𝕀 with ⟨𝕀(ξ), η⟩ = tr(K I_d ξᵀ η) (Sec. 2.6.4), for I_d (n, n)."""
         I_d = checks.square(kinetic_tensor, "kinetic_tensor", self.n)
         if I_d.ndim != 2 or not np.allclose(I_d, I_d.T):

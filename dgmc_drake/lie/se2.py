@@ -4,6 +4,8 @@ g = [[cos θ, −sin θ, x], [sin θ, cos θ, y], [0, 0, 1]] (2.35) and
 hat(ω, v_x, v_y) = [[0, −ω, v_x], [ω, 0, v_y], [0, 0, 0]].
 """
 
+from __future__ import annotations
+
 import numpy as np
 
 from dgmc_drake.lie import _coefficients as co
@@ -28,7 +30,7 @@ class SpecialEuclidean2(LieGroup):
     trace_pairing = np.diag([0.5, 0.5, 1.0])
     """K with tr(K E_αᵀ E_β) = δ_αβ (Sec. 2.6.4)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         basis = np.zeros((3, 3, 3))
         basis[0, 0, 1], basis[0, 1, 0] = -1.0, 1.0
         basis[1, 0, 2] = 1.0

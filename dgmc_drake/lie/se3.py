@@ -3,6 +3,8 @@
 g = [[R, x], [0, 1]], hat(ω, v) = [[ω̂, v], [0, 0]], ad_ξ = [[ω̂, 0], [v̂, ω̂]], Ad_g = [[R, 0], [x̂R, R]].
 """
 
+from __future__ import annotations
+
 import numpy as np
 
 from dgmc_drake.lie import _coefficients as co
@@ -36,7 +38,7 @@ class SpecialEuclidean3(LieGroup):
     trace_pairing = np.diag([0.5, 0.5, 0.5, 1.0])
     """K with tr(K E_αᵀ E_β) = δ_αβ (Sec. 2.6.4)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         basis = np.zeros((6, 4, 4))
         basis[:3, :3, :3] = skew(np.eye(3))
         for i in range(3):

@@ -1,27 +1,34 @@
 """SO(3), the rotation group, with body angular velocity ω ∈ R³ (thesis Sec. 2.6.1)."""
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake.lie import _coefficients as co
 from dgmc_drake.lie.group import LieGroup
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 # Entry (i, j) of ω̂ is _SKEW_SIGN[i, j] · ω[_SKEW_INDEX[i, j]]: one gather instead of nine stacks.
 _SKEW_INDEX = np.array([0, 2, 1, 2, 0, 0, 1, 0, 0])
 _SKEW_SIGN = np.array([0.0, -1.0, 1.0, 1.0, 0.0, -1.0, -1.0, 1.0, 0.0])
 
 
-def skew(w):
+def skew(w: np.ndarray) -> np.ndarray:
     """(2.31) with its typo fixed: [[0, −w₃, w₂], [w₃, 0, −w₁], [−w₂, w₁, 0]], batched."""
     return (w[..., _SKEW_INDEX] * _SKEW_SIGN).reshape(w.shape[:-1] + (3, 3))
 
 
-def unskew(W):
+def unskew(W: np.ndarray) -> np.ndarray:
     """Coordinates of the skew part of W (the orthogonal projection onto so(3))."""
     flat = W.reshape(W.shape[:-2] + (9,))
     return (flat[..., [7, 2, 3]] - flat[..., [5, 6, 1]]) / 2
 
 
-def rotation_residual(R):
+def rotation_residual(R: np.ndarray) -> float:
     """max |RᵀR − I|, or 2 + that for a reflection (det R < 0)."""
     residual = float(np.max(np.abs(np.swapaxes(R, -1, -2) @ R - np.eye(R.shape[-1])), initial=0.0))
     if np.any(np.linalg.det(R) <= 0):
@@ -48,7 +55,7 @@ class SpecialOrthogonal3(LieGroup):
     trace_pairing = np.diag([0.5, 0.5, 0.5])
     """K with tr(K E_αᵀ E_β) = δ_αβ (Sec. 2.6.4)."""
 
-    def __init__(self):
+    def __init__(self) -> None:
         super().__init__(skew(np.eye(3)))
 
     _membership_description = "orthogonality |RᵀR − I| (or det R > 0)"
@@ -124,7 +131,7 @@ class SpecialOrthogonal3(LieGroup):
         return co.three_term_D_dexp_inv(skew(x), skew(d), _squared_norm(x), 2 * np.sum(x * d, axis=-1))
 
 
-def rotation_to_quaternion(R):
+def rotation_to_quaternion(R: ArrayLike) -> np.ndarray:
     """Unit quaternions (w, x, y, z) with w ≥ 0 of rotation matrices (..., 3, 3) (floats)."""
     R = np.asarray(R, dtype=float)
     m00, m11, m22 = R[..., 0, 0], R[..., 1, 1], R[..., 2, 2]

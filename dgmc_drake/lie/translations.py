@@ -4,6 +4,8 @@ Every map is exact and trivial: exp = cay = I + hat, dτ = dτ⁻¹ = I, ad = 0,
 point-mass vehicles of Ch. 4 through the same integrator and systems as the rigid groups.
 """
 
+from __future__ import annotations
+
 import numpy as np
 
 from dgmc_drake.lie.group import LieGroup
@@ -12,7 +14,7 @@ from dgmc_drake.lie.group import LieGroup
 class Translations(LieGroup):
     """Rᵈ under addition, in homogeneous coordinates."""
 
-    def __init__(self, d):
+    def __init__(self, d: int) -> None:
         if isinstance(d, bool) or not isinstance(d, (int, np.integer)) or d < 1:
             raise ValueError(f"d must be a positive integer, got {d!r}")
         basis = np.zeros((d, d + 1, d + 1))

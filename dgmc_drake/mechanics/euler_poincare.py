@@ -15,9 +15,16 @@ rule, the indirect method and the helicopter's trims evaluate these functions; e
 axes and returns the analytic derivatives on request.
 """
 
-from typing import NamedTuple
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, NamedTuple
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.lie.group import UncheckedTau
 
 
 class Momenta(NamedTuple):
@@ -32,7 +39,9 @@ class Momenta(NamedTuple):
     arriving_h: np.ndarray = None
 
 
-def legendre(tau, momentum_matrix, h, xi, derivatives=False):
+def legendre(
+    tau: UncheckedTau, momentum_matrix: np.ndarray, h: float, xi: ArrayLike, derivatives: bool = False
+) -> Momenta:
     """(L, P) = ((dτ⁻¹_{hξ})ᵀMξ, (dτ⁻¹_{−hξ})ᵀMξ) for segment velocities ξ (..., k) and a step h, as
     `Momenta`; ``tau`` is an `UncheckedTau`. With ``derivatives``: ∂L/∂ξ_j = (dτ⁻¹_{hξ})ᵀMe_j +
     h (D dτ⁻¹_{hξ}·e_j)ᵀMξ and ∂L/∂h = (D dτ⁻¹_{hξ}·ξ)ᵀMξ; for P the same at −hξ, with the chain rule's signs."""
@@ -67,21 +76,31 @@ class MidpointGeometry(NamedTuple):
     tangent: np.ndarray
 
 
-def midpoint(tau, g, h, xi):
+def midpoint(tau: UncheckedTau, g: ArrayLike, h: float, xi: ArrayLike) -> MidpointGeometry:
     """The `MidpointGeometry` of segments from g (..., n, n) with velocities ξ (..., k) and step h."""
     x = h * np.asarray(xi) / 2
     half = tau.tau(x)
     return MidpointGeometry(np.asarray(g) @ half, half, tau.d(-x))
 
 
-def force_along_segment(tangent, h, xi, dF_dmid, dF_dxi):
+def force_along_segment(
+    tangent: np.ndarray, h: float, xi: ArrayLike, dF_dmid: np.ndarray, dF_dxi: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
     """(dF/dξ, dF/dh) of F(g τ(hξ/2), ξ) from its derivatives along g_mid·exp(δ) and in ξ: the midpoint
     moves by (h/2) dτ_{−hξ/2} dξ and by (1/2) dτ_{−hξ/2} ξ dh."""
     moved = dF_dmid @ tangent
     return dF_dxi + h / 2 * moved, np.einsum("...ab,...b->...a", moved, np.asarray(xi)) / 2
 
 
-def midpoint_momenta(tau, momentum_matrix, h, xi, force, force_xi=None, force_h=None):
+def midpoint_momenta(
+    tau: UncheckedTau,
+    momentum_matrix: np.ndarray,
+    h: float,
+    xi: ArrayLike,
+    force: np.ndarray,
+    force_xi: np.ndarray | None = None,
+    force_h: np.ndarray | None = None,
+) -> Momenta:
     """μ⁻ = L(ξ) − (h/2)F and μ⁺ = P(ξ) + (h/2)F (2.7 under the midpoint rule of Sec. 2.4.2) as `Momenta`,
     for segment forces F (..., k); with ``force_xi`` (dF/dξ through the midpoint, `force_along_segment`)
     also their ξ-derivatives, and with ``force_h`` their h-derivatives."""

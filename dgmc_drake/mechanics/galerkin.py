@@ -31,18 +31,32 @@ maps rational), complex numbers, which is how `DmocProblem(force_rule="galerkin"
 Jacobian by complex steps.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake import checks
 from dgmc_drake.mechanics.lie_group import ConvergenceError, _newton_step, require_finite
 
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.lie.group import LieGroup
+
+    StageForce = Callable[[int, np.ndarray, np.ndarray], ArrayLike]
+    """A stage force model ``force(i, g_i, xi_i) -> F_i`` (`hold_force`)."""
+
 
 class GalerkinScheme:
     """The tableau of an s-stage Galerkin discrete Lagrangian: θ nodes, Gauss–Legendre nodes and weights
     on [0, 1], and the Lagrange basis of the θ nodes (values and derivatives) at the Gauss nodes."""
 
-    def __init__(self, stages=3):
+    def __init__(self, stages: int = 3) -> None:
         self.stages = s = checks.positive_integer(stages, "stages")
         self.nodes = np.linspace(0.0, 1.0, s + 1)
         c, w = np.polynomial.legendre.leggauss(s)
@@ -56,12 +70,12 @@ class GalerkinScheme:
             self.basis_rate[:, j] = poly.deriv()(self.times)
 
     @property
-    def order(self):
+    def order(self) -> int:
         """2s, the order of accuracy."""
         return 2 * self.stages
 
     @property
-    def internal_count(self):
+    def internal_count(self) -> int:
         """s − 1, the internal node vectors β_j per segment."""
         return self.stages - 1
 
@@ -69,7 +83,17 @@ class GalerkinScheme:
         return f"GalerkinScheme(stages={self.stages})"
 
 
-def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
+def segment_terms(
+    group: LieGroup,
+    tau: str,
+    inertia: np.ndarray,
+    force: StageForce | None,
+    g: ArrayLike,
+    xi: ArrayLike,
+    internal: ArrayLike,
+    h: ArrayLike,
+    scheme: GalerkinScheme,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """(internal residuals (s−1, k), μ⁻, μ⁺, stage configurations, stage velocities) of one segment:
     `segment_terms_batch` on a batch of one.
 
@@ -88,7 +112,17 @@ def segment_terms(group, tau, inertia, force, g, xi, internal, h, scheme):
     return residuals[0], leaving[0], arriving[0], [x[0] for x in stage_g], [x[0] for x in stage_xi]
 
 
-def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
+def segment_terms_batch(
+    group: LieGroup,
+    tau: str,
+    inertia: np.ndarray,
+    force: StageForce | None,
+    g: np.ndarray,
+    xi: np.ndarray,
+    internal: ArrayLike,
+    h: ArrayLike,
+    scheme: GalerkinScheme,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[np.ndarray], list[np.ndarray]]:
     """The Galerkin terms of a batch of B segments (module docstring), on floats, complex numbers (for
     complex-step derivatives) or Drake scalars (object arrays): g (B, n, n), xi (B, k), internal
     (B, s−1, k), h a scalar or (B,); ``force(i, g_i, ξ_i)`` takes and returns batches, (B, n, n), (B, k)
@@ -139,7 +173,12 @@ def segment_terms_batch(group, tau, inertia, force, g, xi, internal, h, scheme):
     return residuals, leaving, arriving, stage_g, stage_xi
 
 
-def hold_force(body_force, scheme, c0, c1):
+def hold_force(
+    body_force: Callable[[np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, ...]],
+    scheme: GalerkinScheme,
+    c0: np.ndarray,
+    c1: np.ndarray,
+) -> StageForce:
     """The stage force model of a vehicle force ``body_force(g, ξ, c)`` under the first-order hold
     between the node controls c0 and c1: stage i sees c = (1 − c_i) c0 + c_i c1."""
 
@@ -162,7 +201,16 @@ class GalerkinIntegrator:
         tolerance, max_iterations: Newton's stopping rule (relative to the momentum scale) and cap.
     """
 
-    def __init__(self, group, inertia, h, stages=3, tau="cay", tolerance=1e-13, max_iterations=30):
+    def __init__(
+        self,
+        group: LieGroup,
+        inertia: ArrayLike,
+        h: float,
+        stages: int = 3,
+        tau: str = "cay",
+        tolerance: float = 1e-13,
+        max_iterations: int = 30,
+    ) -> None:
         self.group = group
         self.tau = group.tau(tau)
         self.inertia = checks.inertia(inertia, group.dim)
@@ -180,7 +228,9 @@ class GalerkinIntegrator:
         internal, xi = z[: (s - 1) * dim], z[(s - 1) * dim :]
         return segment_terms(self.group, self.tau.name, self.inertia, force, g, xi, internal, self.h, self.scheme)
 
-    def step(self, g, nu, force=None):
+    def step(
+        self, g: ArrayLike, nu: ArrayLike, force: StageForce | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(g_{k+1}, ν_{k+1}, ξ_k, β (s−1, k)) from (g_k, ν_k) under the stage force model ``force(i, g_i,
         ξ_i) -> F_i`` (see `hold_force`; None: no force). Floats only."""
         g = self.group.checked_element(g, "g")

@@ -19,17 +19,33 @@ forces, velocity-dependent dissipation (Sec. 2.7, 2.10.3). A force model is a ca
 ``force(g, xi) -> (F, dF_dg, dF_dxi)`` with dF_dg the derivative along left perturbations g·exp(δ).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake import checks
 from dgmc_drake.mechanics.euler_poincare import force_along_segment, midpoint, midpoint_momenta
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+    from typing import TypeVar
+
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.lie.group import LieGroup
+
+    ForceModel = Callable[[np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]
+    """A force model ``force(g, xi) -> (F, dF_dg, dF_dxi)`` (module docstring)."""
+    _Values = TypeVar("_Values")
 
 
 class ConvergenceError(RuntimeError):
     """Newton's method did not solve the implicit momentum equation: no state is returned."""
 
 
-def require_finite(values, what, source):
+def require_finite(values: _Values, what: str, source: object) -> _Values:
     """Raises `ConvergenceError` if the floats (or AutoDiffXd values) ``values`` hold NaN or ±inf: an
     integrator never returns, nor iterates on, a non-finite state. ``what`` names the quantity and
     ``source`` the integrator or vehicle in the message."""
@@ -55,7 +71,7 @@ def _newton_step(jacobian, residual, source):
         ) from None
 
 
-def no_force(dim):
+def no_force(dim: int) -> ForceModel:
     """The zero force model."""
     zero, zeros = np.zeros(dim), np.zeros((dim, dim))
     return lambda g, xi: (zero, zeros, zeros)
@@ -73,7 +89,15 @@ class LieGroupIntegrator:
         max_iterations: Newton iteration cap; beyond it a `ConvergenceError` is raised.
     """
 
-    def __init__(self, group, inertia, h, tau="cay", tolerance=1e-14, max_iterations=30):
+    def __init__(
+        self,
+        group: LieGroup,
+        inertia: ArrayLike,
+        h: float,
+        tau: str = "cay",
+        tolerance: float = 1e-14,
+        max_iterations: int = 30,
+    ) -> None:
         self.group = group
         self.tau = group.tau(tau)
         self.inertia = checks.inertia(inertia, group.dim)
@@ -86,7 +110,9 @@ class LieGroupIntegrator:
     def __repr__(self):
         return f"LieGroupIntegrator({self.group.name}, tau={self.tau.name!r}, h={self.h})"
 
-    def step(self, g, nu, force=None):
+    def step(
+        self, g: ArrayLike, nu: ArrayLike, force: ForceModel | None = None
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Returns (g_{k+1}, ν_{k+1}, ξ_k) from (g_k, ν_k) under the segment force model `force`.
 
         On AutoDiffXd object arrays (g, ν, and whatever the force model closes over) Newton runs on the
@@ -169,16 +195,18 @@ class LieGroupIntegrator:
             "reduce h or check the forces"
         )
 
-    def energy(self, nu):
+    def energy(self, nu: np.ndarray) -> float:
         """½ νᵀ𝕀ν, the kinetic energy at a node."""
         return 0.5 * nu @ self.inertia @ nu
 
-    def spatial_momentum(self, g, nu):
+    def spatial_momentum(self, g: ArrayLike, nu: ArrayLike) -> np.ndarray:
         """Ad*_{g⁻¹} 𝕀ν = Ad_{g⁻¹}ᵀ 𝕀ν: conserved without forces (discrete Noether)."""
         return self.group.Ad(self.group.inverse(g)).T @ (self.inertia @ nu)
 
 
-def step_batch(integrator, g, nu, force):
+def step_batch(
+    integrator: LieGroupIntegrator, g: ArrayLike, nu: ArrayLike, force: ForceModel
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """`LieGroupIntegrator.step` for a batch of independent states, vectorised over the batch (floats).
 
     ``g`` (m, n, n) and ``nu`` (m, k) are m states; ``force(g, xi)`` is a batched force model returning

@@ -25,6 +25,10 @@ The discrete momentum map (Dfn. 8) is J^loc_k = (dτ⁻¹_{hξ_k})ᵀμ_k with c
 `momentum_map` returns them, and Prop. 6 (their change) follows from the momentum equations.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
@@ -34,6 +38,9 @@ from dgmc_drake.mechanics.lie_group import (
     _newton_step,
     require_finite,
 )
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
 
 class NonholonomicModel:
@@ -49,20 +56,20 @@ class NonholonomicModel:
     symmetry_dim = 0
     kinematic = ()
 
-    def mass_matrix(self, r):
+    def mass_matrix(self, r: np.ndarray) -> np.ndarray:
         """𝕄(r), (m + n) × (m + n), for z = (u, ξ)."""
         raise NotImplementedError
 
-    def mass_matrix_derivative(self, r):
+    def mass_matrix_derivative(self, r: np.ndarray) -> np.ndarray:
         """∂𝕄/∂r_i stacked as (m, m + n, m + n); zeros by default (𝕄 constant)."""
         size = self.shape_dim + self.group.dim
         return np.zeros((self.shape_dim, size, size))
 
-    def connection(self, r):
+    def connection(self, r: np.ndarray) -> np.ndarray:
         """𝒜(r) as an n × m matrix."""
         raise NotImplementedError
 
-    def symmetry_basis(self, r):
+    def symmetry_basis(self, r: np.ndarray) -> np.ndarray:
         """e_b(r) as the columns of an n × s matrix."""
         raise NotImplementedError
 
@@ -94,7 +101,15 @@ class NonholonomicIntegrator:
     `node_state` builds it from velocities and `node_velocities` reads the velocities back.
     """
 
-    def __init__(self, model, h, tau="exp", alpha=0.5, tolerance=1e-13, max_iterations=30):
+    def __init__(
+        self,
+        model: NonholonomicModel,
+        h: float,
+        tau: str = "exp",
+        alpha: float = 0.5,
+        tolerance: float = 1e-13,
+        max_iterations: int = 30,
+    ) -> None:
         self.model = model
         self.group = model.group
         self.tau = self.group.tau(tau)
@@ -124,18 +139,22 @@ class NonholonomicIntegrator:
         dl_dr = np.array([0.5 * z @ (dM[i] @ z) for i in range(m)], dtype=z.dtype) if m else np.zeros(0)
         return Mz[:m], Mz[m:], dl_dr
 
-    def body_velocity(self, r, u, w):
+    def body_velocity(self, r: np.ndarray, u: ArrayLike, w: ArrayLike) -> np.ndarray:
         """ξ = Σ_b w^b e_b(r) − 𝒜(r)u."""
         return self.model.symmetry_basis(r) @ w - self.model.connection(r) @ u
 
     # ------------------------------------------------------------------ node state
-    def node_state(self, g, r, u, w):
+    def node_state(
+        self, g: ArrayLike, r: ArrayLike, u: ArrayLike, w: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(g, r, π, ρ) at a first node with shape velocity u and symmetry velocity w: the continuous momenta."""
         r, u, w = (np.asarray(v, dtype=float) for v in (r, u, w))
         dl_du, dl_dxi, _ = self._split(r, u, self.body_velocity(r, u, w))
         return np.asarray(g, dtype=float), r, dl_dxi, dl_du
 
-    def node_velocities(self, r, pi, rho, kinematic_rate):
+    def node_velocities(
+        self, r: np.ndarray, pi: ArrayLike, rho: ArrayLike, kinematic_rate: ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(u, w, ξ) at a node whose momenta are π, ρ: the inverse of `node_state`'s Legendre map, with
         the kinematic rates given. Solves the projections ⟨π, e_b(r)⟩ and (ρ − 𝒜(r)ᵀπ) on dynamic rows."""
         E, A = self.model.symmetry_basis(r), self.model.connection(r)
@@ -160,7 +179,15 @@ class NonholonomicIntegrator:
         return u, unknowns[len(self.dynamic) :]
 
     # ------------------------------------------------------------------ one step
-    def step(self, g, r, pi, rho, shape_force, kinematic_rate=()):
+    def step(
+        self,
+        g: ArrayLike,
+        r: np.ndarray,
+        pi: ArrayLike,
+        rho: ArrayLike,
+        shape_force: ArrayLike,
+        kinematic_rate: ArrayLike = (),
+    ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray], tuple[np.ndarray, np.ndarray, np.ndarray]]:
         """(g, r, π, ρ) at node k+1, and (u_k, w_k, ξ_k), from node k under the segment's shape force
         (m, on the dynamic rows; kinematic rows ignored) and kinematic rates."""
         h, a = self.h, self.alpha
@@ -216,6 +243,6 @@ class NonholonomicIntegrator:
             f"(residual {np.abs(r).max():.3g}); reduce h or keep the shape away from singular points"
         )
 
-    def momentum_map(self, r, xi, mu):
+    def momentum_map(self, r: np.ndarray, xi: np.ndarray, mu: ArrayLike) -> np.ndarray:
         """Components ⟨J^loc, e_b(r)⟩ of the discrete momentum map J^loc = (dτ⁻¹_{hξ})ᵀμ (Dfn. 8)."""
         return self.model.symmetry_basis(r).T @ (self._d_inv(self.h * xi).T @ mu)

@@ -17,6 +17,10 @@ numpy batch (all maps are rational for τ = cay and the vehicle's `force_terms` 
 for τ = exp on AutoDiffXd), the reconstruction's analytically.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake.mechanics.galerkin import GalerkinScheme, segment_terms, segment_terms_batch
@@ -32,6 +36,14 @@ from dgmc_drake.optimization.transcription import (
     row_jacobians,
 )
 
+if TYPE_CHECKING:
+    from typing import Any, NoReturn
+
+    from pydrake.solvers import MathematicalProgramResult
+
+    from dgmc_drake.optimization.trajectory import DiscreteTrajectory
+    from dgmc_drake.optimization.transcription import DmocSolution
+
 
 @register("galerkin")
 class GalerkinProblem(DmocProblem):
@@ -44,7 +56,7 @@ class GalerkinProblem(DmocProblem):
             raise ValueError("force_rule='galerkin' does not take a velocity_subspace; use 'midpoint'")
         self.scheme = GalerkinScheme(3 if stages is None else stages)
 
-    def variables(self, kind, j=0):
+    def variables(self, kind: str, j: int = 0) -> np.ndarray:
         if kind == "beta":
             return self.internal[j]
         if kind == "m":
@@ -213,7 +225,7 @@ class GalerkinProblem(DmocProblem):
             for w, t, gi, xii in zip(self.scheme.weights, times, stage_g, stage_xi)
         )
 
-    def set_initial_guess(self, trajectory):
+    def set_initial_guess(self, trajectory: DiscreteTrajectory) -> None:
         super().set_initial_guess(trajectory)
         internal = trajectory.internal
         if internal is None or internal.shape[1] != self.scheme.internal_count:
@@ -222,7 +234,7 @@ class GalerkinProblem(DmocProblem):
             self.prog.SetInitialGuess(self.internal, internal.reshape(self.N, -1))
         self.prog.SetInitialGuess(self.node_momenta, self.galerkin_node_momenta(trajectory, internal))
 
-    def galerkin_node_momenta(self, trajectory, internal=None):
+    def galerkin_node_momenta(self, trajectory: DiscreteTrajectory, internal: np.ndarray | None = None) -> np.ndarray:
         """m_0..m_N of a Galerkin-rule trajectory: each segment's μ⁻ at its first node, the last μ⁺ at node N."""
         internal = straight_internal(self.scheme, trajectory.xi) if internal is None else internal
         h = trajectory.h
@@ -242,7 +254,7 @@ class GalerkinProblem(DmocProblem):
         leaving, arriving = terms[:, inner : inner + dim], terms[:, inner + dim :]
         return np.concatenate([leaving, arriving[-1:]])
 
-    def trajectory_from(self, result):
+    def trajectory_from(self, result: MathematicalProgramResult) -> DiscreteTrajectory:
         trajectory = super().trajectory_from(result)
         s, dim = self.scheme, self.group.dim
         trajectory.internal = (
@@ -252,10 +264,10 @@ class GalerkinProblem(DmocProblem):
         )
         return trajectory
 
-    def replay(self, trajectory):
+    def replay(self, trajectory: DiscreteTrajectory) -> NoReturn:
         raise ValueError("replay covers the midpoint rule; use trajectory.resimulate for the galerkin rule")
 
-    def record(self, solution, program):
+    def record(self, solution: DmocSolution, program: str) -> dict[str, Any]:
         record = super().record(solution, program)
         record["galerkin_stages"] = self.scheme.stages
         return record

@@ -33,8 +33,11 @@ iteration count and step control, and scipy's methods converge less often or tak
 (measured: docs/optimization.md, "The indirect method").
 """
 
+from __future__ import annotations
+
 import time as _time
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -46,6 +49,13 @@ from dgmc_drake.optimization.refinement import resolutions
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 from dgmc_drake.optimization.transcription import checked_state, velocity_subspace_basis
 from dgmc_drake.vehicles import LieGroupVehicle
+
+if TYPE_CHECKING:
+    from collections.abc import Callable
+
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.optimization.transcription import DmocSolution
 
 
 @dataclass
@@ -67,7 +77,7 @@ class IndirectSolution:
     control_parameters: np.ndarray = None
 
     @property
-    def N(self):
+    def N(self) -> int:
         """The number of segments solved."""
         return self.trajectory.N
 
@@ -79,7 +89,16 @@ class FullyActuatedIndirect:
     fixed duration (default ``vehicle.h``).
     """
 
-    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None):
+    def __init__(
+        self,
+        vehicle: LieGroupVehicle,
+        N: int,
+        start: tuple[ArrayLike, ArrayLike],
+        goal: tuple[ArrayLike, ArrayLike],
+        *,
+        h: float | None = None,
+        duration: float | None = None,
+    ) -> None:
         if not isinstance(vehicle, LieGroupVehicle):
             raise TypeError(f"the indirect method needs a Lie-group vehicle (float), got {type(vehicle).__name__}")
         if type(self) is FullyActuatedIndirect:
@@ -177,13 +196,13 @@ class FullyActuatedIndirect:
         value = np.einsum("kab,ka->kb", derivative, v)  # (L'ᵀ v)_b = Σ_a L'_{ab} v_a
         return np.array([[entry.derivatives() for entry in row] for row in value]).reshape(K, n, n)
 
-    def forces(self, xi):
+    def forces(self, xi: np.ndarray) -> np.ndarray:
         """f̃_0..f̃_N (N+1, n) of (2.26)–(2.28)."""
         I = self.inertia
         terms = legendre(self.maps, I, self.h, xi)
         return node_imbalances(terms.leaving, terms.arriving, I @ self.xi0, I @ self.xiT)
 
-    def reconstruction(self, xi):
+    def reconstruction(self, xi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(REC, the products G_0..G_N) with G_k = τ(hξ_0)⋯τ(hξ_{k−1})."""
         steps = self._tau(self.h * xi)
         G = [self.group.identity()]
@@ -191,11 +210,11 @@ class FullyActuatedIndirect:
             G.append(G[-1] @ step)
         return self._tau_inv(G[-1] @ self.delta_inv), np.array(G)
 
-    def residual(self, xi):
+    def residual(self, xi: ArrayLike) -> np.ndarray:
         """R(ξ): the (N−1)·n conditions (2.22), then the n conditions (2.23)."""
         return self._evaluate(xi, jacobian=False)[0]
 
-    def jacobian(self, xi):
+    def jacobian(self, xi: ArrayLike) -> np.ndarray:
         """dR/dξ, (N·n, N·n)."""
         return self._evaluate(xi, jacobian=True)[1]
 
@@ -241,7 +260,12 @@ class FullyActuatedIndirect:
         return R, J, eta, f
 
     # ------------------------------------------------------------------ solving
-    def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50):
+    def solve(
+        self,
+        initial_guess: str | DiscreteTrajectory | ArrayLike = "quadratic",
+        tolerance: float = 1e-8,
+        max_iterations: int = 50,
+    ) -> IndirectSolution:
         """Newton's method from ``initial_guess`` ("quadratic", "geodesic", a `DiscreteTrajectory` or ξ
         (N, n)). Converged when |R|∞ ≤ tolerance · max(1, |η|∞, |f̃|∞) for the dynamics rows and
         |REC|∞ ≤ tolerance. (The default 1e-8 stays above the residual that the Jacobian's conditioning lets
@@ -280,7 +304,12 @@ class FullyActuatedIndirect:
         return max(float(np.abs(R[:-n]).max(initial=0.0)) / scale, float(np.abs(R[-n:]).max()))
 
 
-def newton(evaluate, x, tolerance, max_iterations):
+def newton(
+    evaluate: Callable[[np.ndarray, bool], tuple[np.ndarray, np.ndarray | None, float]],
+    x: np.ndarray,
+    tolerance: float,
+    max_iterations: int,
+) -> tuple[np.ndarray, bool, str, int]:
     """Newton's method on R(x) = 0, globalised Levenberg–Marquardt style (module docstring).
 
     ``evaluate(x, jacobian)`` returns (R, dR/dx or None, the scaled residual the tolerance applies to).
@@ -347,18 +376,18 @@ def newton(evaluate, x, tolerance, max_iterations):
 
 
 def solve_indirect_with_refinement(
-    vehicle,
-    N,
-    start,
-    goal,
-    duration,
-    coarsest=16,
-    seed_with_direct=False,
-    full_resolution_first=True,
-    first_iterations=12,
-    stage_iterations=None,
+    vehicle: LieGroupVehicle,
+    N: int,
+    start: tuple[ArrayLike, ArrayLike],
+    goal: tuple[ArrayLike, ArrayLike],
+    duration: float,
+    coarsest: int = 16,
+    seed_with_direct: bool = False,
+    full_resolution_first: bool = True,
+    first_iterations: int = 12,
+    stage_iterations: int | None = None,
     **solve_options,
-):
+) -> tuple[IndirectSolution, list[IndirectSolution]]:
     """Prop. 2 solved at each of `resolutions(N, coarsest)`, each from the previous solution resampled on
     the group (Sec. 2.9.2): Newton's radius of convergence is small, and a coarse solution puts it
     inside. With ``full_resolution_first`` (default) Newton first tries N itself from the guess, for at
@@ -458,7 +487,17 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
     (2.55), so the per-segment unknowns are (s_k, ρ_k) ∈ Rⁿ: N·n + (N+1)·m equations and unknowns.
     """
 
-    def __init__(self, vehicle, N, start, goal, *, h=None, duration=None, velocity_subspace=None):
+    def __init__(
+        self,
+        vehicle: LieGroupVehicle,
+        N: int,
+        start: tuple[ArrayLike, ArrayLike],
+        goal: tuple[ArrayLike, ArrayLike],
+        *,
+        h: float | None = None,
+        duration: float | None = None,
+        velocity_subspace: ArrayLike | None = None,
+    ) -> None:
         if not isinstance(vehicle, LieGroupVehicle):
             raise TypeError(f"the indirect method needs a Lie-group vehicle (float), got {type(vehicle).__name__}")
         self._check_underactuated(vehicle)
@@ -587,13 +626,13 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         scalar = lambda a: np.vectorize(lambda v: v.value() if isinstance(v, AutoDiffXd) else float(v))(a)
         return np.concatenate([values, rec]), J, (scalar(dep), scalar(eta))
 
-    def residual(self, z):
+    def residual(self, z: ArrayLike) -> np.ndarray:
         return self._evaluate_z(z, False)[0]
 
-    def jacobian(self, z):
+    def jacobian(self, z: ArrayLike) -> np.ndarray:
         return self._evaluate_z(z, True)[1]
 
-    def initial_unknowns(self, method="quadratic"):
+    def initial_unknowns(self, method: str = "quadratic") -> np.ndarray:
         """(ξ, ζ) from the direct nodal guess: its ξ, and ζ_k = B(BᵀB)⁻¹u_k for its matched controls."""
         from dgmc_drake.optimization.initialization import with_matching_controls
 
@@ -617,7 +656,7 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
                 zeta_tilde = controls @ np.linalg.pinv(self.B)
         return np.concatenate([w.ravel(), (zeta_tilde @ self.subspace).ravel(), phi.ravel()])
 
-    def unknowns_from_direct(self, solver="snopt"):
+    def unknowns_from_direct(self, solver: str = "snopt") -> tuple[np.ndarray, DmocSolution]:
         """(ξ, ζ) from the direct nodal problem's solution: its ξ, and ζ = ∓ the duals of its node
         constraints (the sign that makes the residual smaller: solvers differ in their convention)."""
         from dgmc_drake.optimization.direct import DmocProblem
@@ -636,7 +675,13 @@ class UnderactuatedIndirect(FullyActuatedIndirect):
         # ρ (sub-Riemannian) is not among Drake's duals: it starts at 0 and Newton finds it.
         return min(candidates, key=lambda z: np.abs(self.residual(z)).max()), solution
 
-    def solve(self, initial_guess="quadratic", tolerance=1e-8, max_iterations=50, seed_with_direct=False):
+    def solve(
+        self,
+        initial_guess: str | ArrayLike = "quadratic",
+        tolerance: float = 1e-8,
+        max_iterations: int = 50,
+        seed_with_direct: bool = False,
+    ) -> IndirectSolution:
         """Newton (`newton`) from ``initial_guess``: "quadratic", "geodesic" or the unknowns z = (ξ, ζ).
         With ``seed_with_direct``, a failed Newton solve is retried from `unknowns_from_direct` (the
         direct solver call's time counts, and ``seeded_by_direct`` says so)."""

@@ -14,7 +14,9 @@ per-segment steps go through cay⁻¹, so goals near a half turn (where cay⁻¹
 a regular guess (`dgmc_drake.lie.quadratic`).
 """
 
-from typing import Protocol, runtime_checkable
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -23,6 +25,12 @@ from dgmc_drake import checks
 from dgmc_drake.lie import geodesic, quadratic
 from dgmc_drake.mechanics.euler_poincare import legendre
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, _integrator
+
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
+    from dgmc_drake.lie.group import LieGroup
+    from dgmc_drake.optimization.galerkin import GalerkinProblem
 
 METHODS = ("quadratic", "geodesic")
 
@@ -53,7 +61,9 @@ def _guess_h(problem):
     return problem.h
 
 
-def kinematic_guess(problem, method="quadratic", h=None):
+def kinematic_guess(
+    problem: GuessProblem, method: str = "quadratic", h: float | None = None
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(g (N+1, n, n), ξ (N, k), h): the interpolated configurations and velocities."""
     if method not in METHODS:
         raise ValueError(f"initial-guess method must be one of {METHODS}, got {method!r}")
@@ -80,7 +90,9 @@ def kinematic_guess(problem, method="quadratic", h=None):
     return g, xi, h
 
 
-def node_imbalances(leaving, arriving, start_momentum, goal_momentum=None):
+def node_imbalances(
+    leaving: np.ndarray, arriving: np.ndarray, start_momentum: ArrayLike, goal_momentum: ArrayLike | None = None
+) -> np.ndarray:
     """DEP_0..DEP_N of (2.26)–(2.28): L(ξ_0) − μ(0), L(ξ_k) − P(ξ_{k−1}), μ(T) − P(ξ_{N−1}), from the
     segments' unforced momenta L and P (`dgmc_drake.mechanics.euler_poincare.legendre`, batches (N, k)).
     Without ``goal_momentum`` the last row is left out. Any scalar type."""
@@ -90,7 +102,7 @@ def node_imbalances(leaving, arriving, start_momentum, goal_momentum=None):
     return np.concatenate(rows)
 
 
-def matching_forces(problem, g, xi, h):
+def matching_forces(problem: GuessProblem, g: np.ndarray, xi: np.ndarray, h: float) -> tuple[np.ndarray, float]:
     """Forces that best satisfy the node equations for the given ξ, and the residual of those equations
     (zero when they are exactly satisfiable): segment forces F_{0:N−1} (N, k) under the midpoint rule;
     node forces F_{0:N} (N+1, k), always exact, under the nodal rule (F_N = 0 when the goal velocity is
@@ -113,7 +125,14 @@ def matching_forces(problem, g, xi, h):
     return F, float(np.abs(B @ F - D).max())
 
 
-def fit_controls(problem, g_mid, xi, F, start=None, iterations=20):
+def fit_controls(
+    problem: GuessProblem,
+    g_mid: np.ndarray,
+    xi: ArrayLike,
+    F: np.ndarray,
+    start: ArrayLike | None = None,
+    iterations: int = 20,
+) -> np.ndarray:
     """The control vector c with body_force(g_mid, ξ, c) ≈ F in least squares (damped Gauss–Newton on
     the AutoDiffXd Jacobian of the vehicle's own force model)."""
     vehicle = problem.vehicle
@@ -133,7 +152,9 @@ def fit_controls(problem, g_mid, xi, F, start=None, iterations=20):
     return np.clip(c, *problem.control_bounds)
 
 
-def with_matching_controls(problem, g, xi, h, start=None):
+def with_matching_controls(
+    problem: GuessProblem, g: np.ndarray, xi: np.ndarray, h: float, start: ArrayLike | None = None
+) -> DiscreteTrajectory:
     """A `DiscreteTrajectory` with the kinematics (g, ξ, h) and the controls that match them best
     (`matching_forces`, then `fit_controls` per segment, each from ``start[k]`` or the previous fit)."""
     if getattr(problem, "galerkin", False):
@@ -180,7 +201,9 @@ def _matching_terms(problem, g, xi, h, internal, F):
     return row_jacobians(terms, np.concatenate([internal, F[:-1], F[1:]], axis=1), complex_step=problem.map == "cay")
 
 
-def galerkin_matching(problem, g, xi, h, iterations=12):
+def galerkin_matching(
+    problem: GalerkinProblem, g: np.ndarray, xi: np.ndarray, h: float, iterations: int = 12
+) -> tuple[np.ndarray, np.ndarray, float]:
     """(internal nodes β (N, s−1, k), node forces F_{0:N} (N+1, k), largest residual) that satisfy the
     Galerkin rule's internal and node equations for the kinematics (g, ξ), the stage forces being the
     first-order hold of the node forces (exact for a vehicle whose control is the body force). With
@@ -241,12 +264,12 @@ def _galerkin_matching_controls(problem, g, xi, h, start=None):
     return DiscreteTrajectory(g, xi, np.array(controls), h, "galerkin", internal)
 
 
-def initial_guess(problem, method="quadratic"):
+def initial_guess(problem: GuessProblem, method: str = "quadratic") -> DiscreteTrajectory:
     """A `DiscreteTrajectory` for ``problem``: interpolated kinematics, matching forces and controls."""
     return with_matching_controls(problem, *kinematic_guess(problem, method))
 
 
-def resample(trajectory, group, tau, N):
+def resample(trajectory: DiscreteTrajectory, group: LieGroup, tau: str, N: int) -> DiscreteTrajectory:
     """The trajectory resampled to N segments over the same duration (Sec. 2.9.2): configurations at the
     new nodes along each old segment's flow g_k τ(s h ξ_k), velocities ξ'_j = τ⁻¹(g'_j⁻¹ g'_{j+1})/h',
     controls from the old hold at each new segment's midpoint (interpolated between nodes under the
@@ -269,7 +292,7 @@ def resample(trajectory, group, tau, N):
     return DiscreteTrajectory(g, xi, controls, h, trajectory.force_rule)
 
 
-def through_points(problem, points, h=None):
+def through_points(problem: GuessProblem, points: ArrayLike, h: float | None = None) -> DiscreteTrajectory:
     """A `DiscreteTrajectory` guess for an SE(2) or SE(3) problem at rest at both ends whose positions
     pass through ``points`` (via points (P, 2) or (P, 3), e.g. a scene's ``guide``) on the way from the
     start to the goal: a cubic spline through start, points and goal in chord length, traversed with

@@ -19,11 +19,20 @@ analytic derivatives of `dgmc_drake.mechanics.euler_poincare` (the momenta) and 
 `force_terms`.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
 
 from dgmc_drake.mechanics.euler_poincare import force_along_segment, legendre, midpoint, midpoint_momenta
 from dgmc_drake.optimization.transcription import BlockConstraint, DmocProblem, Layout, Scatter, blocks, register
+
+if TYPE_CHECKING:
+    from pydrake.solvers import MathematicalProgramResult
+
+    from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 
 
 class LiftedKnots(DmocProblem):
@@ -59,7 +68,7 @@ class LiftedKnots(DmocProblem):
         """Xᵀ·blocks (B, k, c) on a velocity subspace (the node equations along 𝔥, (2.48)); else blocks."""
         return blocks if self.subspace is None else self.subspace.T @ blocks
 
-    def node_duals(self, result):
+    def node_duals(self, result: MathematicalProgramResult) -> np.ndarray:
         """The duals of the node equations at a `MathematicalProgramResult`: (nodes, rows), row k for node k."""
         rows = self._node_rows
         return np.concatenate(
@@ -89,7 +98,7 @@ class LiftedKnots(DmocProblem):
             difference -= forces
         return self._along(difference).ravel()
 
-    def replay(self, trajectory):
+    def replay(self, trajectory: DiscreteTrajectory) -> tuple[np.ndarray, np.ndarray]:
         """(g, node covectors) from stepping the discrete dynamics forward from the start with the
         trajectory's controls (midpoint rule): each step solves its node equation for ξ_k by Newton's
         method (an AutoDiffXd Jacobian), in 𝔥 for the sub-Riemannian problem. The re-check for problems

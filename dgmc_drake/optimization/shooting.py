@@ -18,7 +18,10 @@ vee((E − E⁻¹)/2) = 0, E = g_goal⁻¹ g_N (n equations), and chosen final s
 since ξ = c (tan φ/l, −1, 0) has one free entry). Cost: Σ (h/2) u_kᵀWu_k.
 """
 
+from __future__ import annotations
+
 import warnings
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -28,6 +31,15 @@ from dgmc_drake import checks
 from dgmc_drake.optimization.direct import DmocSolution, goal_error, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory
 from dgmc_drake.optimization.transcription import GuessPenetrationWarning, guess_penetration
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.solvers import SolverOptions
+
+    from dgmc_drake.vehicles import VehicleSystem
 
 
 class DiscreteUpdateProblem:
@@ -47,16 +59,16 @@ class DiscreteUpdateProblem:
 
     def __init__(
         self,
-        vehicle,
-        N,
-        start,
-        goal_configuration=None,
-        goal_entries=None,
+        vehicle: VehicleSystem,
+        N: int,
+        start: ArrayLike,
+        goal_configuration: ArrayLike | None = None,
+        goal_entries: Mapping[str | int, float] | None = None,
         *,
-        effort_weight=1.0,
-        control_bounds=None,
-        state_bounds=None,
-    ):
+        effort_weight: ArrayLike = 1.0,
+        control_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        state_bounds: Mapping[str | int, tuple[float, float]] | None = None,
+    ) -> None:
         self.N = N = checks.segments(N, "N")
         self.vehicle = vehicle
         self.autodiff = vehicle.ToAutoDiffXd()
@@ -167,18 +179,24 @@ class DiscreteUpdateProblem:
         n = self.group.n
         return goal_error(self.group, self.goal_configuration, entries.reshape(n, n))
 
-    def rollout(self, controls):
+    def rollout(self, controls: ArrayLike) -> np.ndarray:
         """The states x_0..x_N from the start under ``controls`` (N, m): the vehicle's `simulate`."""
         return self.vehicle.simulate(self.start, controls)
 
-    def set_initial_guess(self, controls, states=None):
+    def set_initial_guess(self, controls: ArrayLike, states: ArrayLike | None = None) -> None:
         """Controls (N, m) and, by default, their rollout as the states."""
         controls = np.asarray(controls, dtype=float)
         states = self.rollout(controls) if states is None else np.asarray(states, dtype=float)
         self.prog.SetInitialGuess(self.controls, controls)
         self.prog.SetInitialGuess(self.states, states[1:])
 
-    def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
+    def solve(
+        self,
+        solver: str = "snopt",
+        initial_guess: ArrayLike | None = None,
+        solver_options: Mapping[str, Any] | SolverOptions | None = None,
+        tolerance: float = 1e-6,
+    ) -> DmocSolution:
         """Solves from ``initial_guess`` (controls (N, m), rolled out for the states; default zero).
         Returns a `DmocSolution` whose trajectory's g are the node configurations, xi the node body
         velocities, controls the per-step controls; ``states`` (N+1, size) is set on it too. A guess

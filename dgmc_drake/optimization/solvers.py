@@ -1,14 +1,24 @@
 """The solver harness of every program in the toolkit: SNOPT or IPOPT with our defaults, the iteration
 count read from the solver's log, and an independent re-check of every constraint at the returned point."""
 
+from __future__ import annotations
+
 import copy
 import os
 import re
 import tempfile
 import time as _time
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.solvers import CommonSolverOption, IpoptSolver, SnoptSolver, SolverOptions
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.solvers import MathematicalProgram, MathematicalProgramResult
 
 SOLVERS = ("snopt", "ipopt")
 
@@ -20,7 +30,7 @@ IPOPT_DEFAULTS = {"spral_scaling": "none"}
 without it the iterates are the same (measured: docs/optimization.md, "Solver defaults")."""
 
 
-def options_for(solver, options=None):
+def options_for(solver: str, options: Mapping[str, Any] | None = None) -> SolverOptions:
     """A pydrake `SolverOptions` for "snopt" or "ipopt": our defaults (`SNOPT_DEFAULTS`,
     `IPOPT_DEFAULTS`), then ``options`` ({name: value}, overriding them)."""
     if solver not in SOLVERS:
@@ -33,7 +43,7 @@ def options_for(solver, options=None):
     return result
 
 
-def print_progress(prog, every_s=2.0):
+def print_progress(prog: MathematicalProgram, every_s: float = 2.0) -> None:
     """Adds a visualization callback to ``prog`` that prints, at most every ``every_s`` seconds of a solve,
     the elapsed time and the total cost at the current iterate."""
     began = [_time.perf_counter(), _time.perf_counter()]
@@ -49,7 +59,12 @@ def print_progress(prog, every_s=2.0):
     prog.AddVisualizationCallback(callback, prog.decision_variables())
 
 
-def run_solver(prog, solver, solver_options=None, tolerance=1e-6):
+def run_solver(
+    prog: MathematicalProgram,
+    solver: str,
+    solver_options: Mapping[str, Any] | SolverOptions | None = None,
+    tolerance: float = 1e-6,
+) -> tuple[MathematicalProgramResult, float, int, float, bool, str]:
     """Solves ``prog`` with "snopt" or "ipopt", reading the iteration count from the solver's log and
     re-checking every constraint ourselves. ``solver_options`` is a {name: value} dict (our defaults,
     then it: `options_for`) or a pydrake `SolverOptions`, used as given. Either way only output options
@@ -102,7 +117,7 @@ class SolverAborted(RuntimeError):
     """The solver stopped with an exception from a cost or constraint (its message says which)."""
 
 
-def max_violation(prog, x):
+def max_violation(prog: MathematicalProgram, x: ArrayLike) -> float:
     """The largest bound violation of any constraint of ``prog`` at the decision-variable values x."""
     worst = 0.0
     for binding in prog.GetAllConstraints():
@@ -112,12 +127,12 @@ def max_violation(prog, x):
     return worst
 
 
-def snopt_status(result):
+def snopt_status(result: MathematicalProgramResult) -> tuple[bool, str]:
     """(SNOPT reported an optimum, "SNOPT info N: meaning") for a `MathematicalProgramResult`."""
     return _status("snopt", result)
 
 
-def snopt_iterations(log):
+def snopt_iterations(log: str) -> int:
     """Major iterations from a SNOPT print file's text (-1 when absent)."""
     return _iterations("snopt", log)
 

@@ -28,13 +28,26 @@ trajectory from its controls. `resimulate` always steps at the trajectory's h; f
 vehicle at that step (`vehicle_at_step`, or `DmocSolution.vehicle`), or check it (`check_vehicle`).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 
 from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.mechanics.galerkin import GalerkinIntegrator, hold_force
+
+if TYPE_CHECKING:
+    from collections.abc import Mapping, Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.math import RigidTransform
+
+    from dgmc_drake.mechanics.galerkin import GalerkinScheme
+    from dgmc_drake.vehicles import LieGroupVehicle, VehicleSystem
 
 RESIMULATION_TOLERANCE = 1e-6
 """Largest `DiscreteTrajectory.endpoint_error` a solution counts as reaching its goal with, by default."""
@@ -56,30 +69,30 @@ class DiscreteTrajectory:
     internal: np.ndarray = None
 
     @property
-    def stages(self):
+    def stages(self) -> int | None:
         """The Galerkin rule's s (from ``internal``), None under the other rules."""
         return None if self.internal is None else self.internal.shape[1] + 1
 
     @property
-    def N(self):
+    def N(self) -> int:
         return len(self.xi)
 
     @property
-    def time(self):
+    def time(self) -> np.ndarray:
         """t_0..t_N."""
         return self.h * np.arange(self.N + 1)
 
     @property
-    def duration(self):
+    def duration(self) -> float:
         return self.h * self.N
 
-    def vehicle_at_step(self, vehicle):
+    def vehicle_at_step(self, vehicle: VehicleSystem) -> VehicleSystem:
         """``vehicle`` itself if it steps at this trajectory's h, else a new vehicle of the same model
         (`parameters()`) and name stepping at h, whose `simulate` and LeafSystem reproduce a midpoint-rule
         trajectory from its controls (`resimulate` covers the other rules)."""
         return vehicle if steps_at(vehicle, self.h) else rebuilt_vehicle(vehicle, self.h)
 
-    def check_vehicle(self, vehicle):
+    def check_vehicle(self, vehicle: VehicleSystem) -> VehicleSystem:
         """Raises `StepMismatchError` if ``vehicle.h`` is not this trajectory's h (the controls would be
         held over steps of another length); returns ``vehicle`` otherwise."""
         if not steps_at(vehicle, self.h):
@@ -89,7 +102,7 @@ class DiscreteTrajectory:
             )
         return vehicle
 
-    def resimulate(self, vehicle, initial_velocity):
+    def resimulate(self, vehicle: LieGroupVehicle, initial_velocity: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """(g, ν) at the nodes from stepping ``vehicle``'s integrator from (g_0, ν_0) with the controls
         (held per segment, or as node impulses under the nodal rule): an independent check of a
         solution, the optimiser never calls it. It steps at the trajectory's h, whatever ``vehicle.h``.
@@ -138,7 +151,9 @@ class DiscreteTrajectory:
             )
         return np.array(g), np.array(nu)
 
-    def endpoint_error(self, vehicle, initial_velocity, goal):
+    def endpoint_error(
+        self, vehicle: LieGroupVehicle, initial_velocity: ArrayLike, goal: Sequence[ArrayLike | None]
+    ) -> float:
         """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after `resimulate`: the goal missed when the vehicle's own
         integrator replays the controls, a check independent of the optimiser's constraints. Either entry
         of ``goal`` = (g(T), ξ(T)) may be None (free)."""
@@ -150,15 +165,15 @@ class DiscreteTrajectory:
             errors.append(float(np.abs(nu[-1] - goal[1]).max()))
         return max(errors)
 
-    def poses(self, vehicle):
+    def poses(self, vehicle: VehicleSystem) -> list[RigidTransform]:
         """The node configurations as Drake `RigidTransform`s (SE(2) in the plane z = 0)."""
         return [vehicle.pose(g) for g in self.g]
 
-    def to_piecewise_pose(self, vehicle):
+    def to_piecewise_pose(self, vehicle: VehicleSystem) -> PiecewisePose:
         """A Drake `PiecewisePose` through the node poses (linear in position, geodesic in rotation)."""
         return PiecewisePose.MakeLinear(list(self.time), self.poses(vehicle))
 
-    def controls_piecewise(self, vehicle=None):
+    def controls_piecewise(self, vehicle: VehicleSystem | None = None) -> PiecewisePolynomial:
         """The impulse-preserving hold of the controls as a Drake `PiecewisePolynomial` (see the module
         docstring): c_k on [t_k, t_{k+1}) (midpoint rule), the half-shifted hold (nodal rule), or the
         first-order hold through the node controls (Galerkin rule). A vehicle's LeafSystem reproduces the
@@ -181,12 +196,12 @@ class StepMismatchError(ValueError):
     """A vehicle stepping at another h than the trajectory it is to reproduce."""
 
 
-def steps_at(vehicle, h):
+def steps_at(vehicle: VehicleSystem, h: float) -> bool:
     """Whether ``vehicle.h`` is the step h (to rounding: T/N computed twice)."""
     return abs(float(vehicle.h) - float(h)) <= 1e-12 * max(abs(float(h)), 1e-300)
 
 
-def rebuilt_vehicle(vehicle, h, parameters=None):
+def rebuilt_vehicle(vehicle: VehicleSystem, h: float, parameters: Mapping[str, Any] | None = None) -> VehicleSystem:
     """A new vehicle of ``vehicle``'s class and name from ``parameters`` (default its `parameters()`, the
     constructor's keywords) with the time step h."""
     parameters = vehicle.parameters() if parameters is None else parameters
@@ -199,7 +214,7 @@ def rebuilt_vehicle(vehicle, h, parameters=None):
     return fresh
 
 
-def straight_internal(scheme, xi):
+def straight_internal(scheme: GalerkinScheme, xi: ArrayLike) -> np.ndarray:
     """Internal node vectors β (N, s − 1, k) of the straight chart curve θ(t) = t ξ_k: β_j = (j/s) ξ_k."""
     xi = np.asarray(xi, dtype=float)
     return scheme.nodes[1:-1][None, :, None] * xi[:, None, :]

@@ -8,10 +8,13 @@ analytic Jacobians and their sparsity declared to the solver (`add_numpy_constra
 per block and solver evaluation, every knot of the block in one batched numpy pass.
 """
 
+from __future__ import annotations
+
 import copy
 import re
 import warnings
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, ExtractValue, InitializeAutoDiff
@@ -24,6 +27,16 @@ from dgmc_drake.optimization.solvers import SOLVERS, options_for, run_solver
 from dgmc_drake.optimization.trajectory import DiscreteTrajectory, rebuilt_vehicle, steps_at
 from dgmc_drake.vehicles import LieGroupVehicle
 
+if TYPE_CHECKING:
+    from collections.abc import Callable, Iterable, Mapping, Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.solvers import Binding, Constraint, Cost, MathematicalProgramResult
+
+    from dgmc_drake.lie.group import LieGroup
+    from dgmc_drake.vehicles import VehicleSystem
+
 FORCE_RULES = ("midpoint", "nodal", "galerkin")
 KNOTS_PER_CONSTRAINT = 8
 """Knots per numpy constraint: one Python call per block amortises numpy's per-call cost over its knots,
@@ -33,7 +46,7 @@ _RULES = {}
 """force rule name → its problem class, filled by the rule modules."""
 
 
-def register(name):
+def register(name: str) -> Callable[[type], type]:
     """Class decorator: the `DmocProblem` subclass for ``force_rule=name``."""
 
     def decorate(cls):
@@ -50,11 +63,11 @@ class NumpyConstraint:
     ``jacobian=False`` and (value, ∂value/∂x (rows, len(x))) otherwise. On AutoDiffXd input the Jacobian
     is chained with the input's gradient (skipped when that is the identity, as solvers pass it)."""
 
-    def __init__(self, evaluate):
+    def __init__(self, evaluate: Callable[[np.ndarray, bool], Any]) -> None:
         self.evaluate = evaluate
         self._eye = None
 
-    def __call__(self, z):
+    def __call__(self, z: np.ndarray) -> np.ndarray:
         if z.dtype != object:
             return self.evaluate(np.asarray(z, dtype=float), False)
         value, jacobian = self.evaluate(ExtractValue(z).reshape(-1), True)
@@ -66,7 +79,15 @@ class NumpyConstraint:
         return InitializeAutoDiff(value, jacobian).reshape(-1)
 
 
-def add_numpy_constraint(prog, evaluate, variables, lower, upper, sparsity=None, description=None):
+def add_numpy_constraint(
+    prog: MathematicalProgram,
+    evaluate: Callable[[np.ndarray, bool], Any],
+    variables: np.ndarray,
+    lower: ArrayLike,
+    upper: ArrayLike,
+    sparsity: np.ndarray | None = None,
+    description: str | None = None,
+) -> Binding[Constraint]:
     """Adds lower ≤ evaluate(x) ≤ upper over ``variables`` (`NumpyConstraint`), with the nonzeros of its
     Jacobian declared as ``sparsity`` (a boolean (rows, len(variables)) array; None: dense)."""
     binding = prog.AddConstraint(
@@ -80,7 +101,7 @@ def add_numpy_constraint(prog, evaluate, variables, lower, upper, sparsity=None,
     return binding
 
 
-def blocks(count, size=KNOTS_PER_CONSTRAINT):
+def blocks(count: int, size: int = KNOTS_PER_CONSTRAINT) -> list[range]:
     """[range] of consecutive indices 0..count−1 in blocks of at most ``size``."""
     return [range(start, min(start + size, count)) for start in range(0, count, size)]
 
@@ -90,7 +111,7 @@ _new_variable = np.frompyfunc(Variable, 1, 1)
 """Variable(name) over an array of names (continuous, Variable's default type)."""
 
 
-def named_variables(prog, names):
+def named_variables(prog: MathematicalProgram, names: ArrayLike) -> np.ndarray:
     """Continuous decision variables named ``names`` (an array of str; the result has its shape), added
     to ``prog`` in column-major order, the order of ``NewContinuousVariables``: the solvers see the same
     program as with Drake's own names."""
@@ -101,7 +122,7 @@ def named_variables(prog, names):
     return variables
 
 
-def configuration_blocks(group):
+def configuration_blocks(group: LieGroup) -> tuple[int | None, int | None]:
     """(r, d): g's rotation block is g[:r, :r] and its position g[:d, n−1]; either None when the group
     has none (SE(2): (2, 2), SE(3): (3, 3), SO(3): (3, None), Rᵈ: (None, d), other groups (None, None))."""
     n = group.n
@@ -114,7 +135,7 @@ def configuration_blocks(group):
     return None, None
 
 
-def configuration_entry_name(group, k, entry):
+def configuration_entry_name(group: LieGroup, k: int, entry: int) -> str:
     """The name of g_k's flat entry ``entry`` (row-major): 'g{k}_R(a,b)' in the rotation block,
     'g{k}_p(a)' in the position column, 'g{k}(a,b)' otherwise."""
     n = group.n
@@ -128,7 +149,7 @@ def configuration_entry_name(group, k, entry):
 
 
 # ---------------------------------------------------------------------- checks shared by the rules
-def velocity_subspace_basis(basis, dim):
+def velocity_subspace_basis(basis: ArrayLike | None, dim: int) -> tuple[np.ndarray, np.ndarray] | tuple[None, None]:
     """(orthonormal basis of 𝔥 (k, m), of 𝔥⊥ (k, k−m)) from the columns of ``basis``, or (None, None)."""
     if basis is None:
         return None, None
@@ -144,7 +165,7 @@ def velocity_subspace_basis(basis, dim):
     return Q[:, :m], Q[:, m:]
 
 
-def free_entries(group):
+def free_entries(group: LieGroup) -> np.ndarray:
     """Mask of the entries of a group element that vary: the nonzero pattern of the algebra's basis closed
     under products (exp is a power series), e.g. all but the constant last row of SE(n)."""
     pattern = np.any(group.basis != 0, axis=0)
@@ -155,7 +176,9 @@ def free_entries(group):
         pattern = grown
 
 
-def bounds_pair(value, size, name, default):
+def bounds_pair(
+    value: tuple[ArrayLike, ArrayLike] | None, size: int, name: str, default: float
+) -> tuple[np.ndarray, np.ndarray]:
     """(lower, upper) arrays of length `size` from None, a pair of scalars or a pair of arrays."""
     if value is None:
         return np.full(size, -default), np.full(size, default)
@@ -175,7 +198,7 @@ def bounds_pair(value, size, name, default):
     return lower, upper
 
 
-def goal_error(group, goal, g):
+def goal_error(group: LieGroup, goal: np.ndarray, g: np.ndarray) -> np.ndarray:
     """vee((E − E⁻¹)/2) with E = goal⁻¹ g: n equations, zero at g = goal (and only at rotations by π
     otherwise, far from any guess); any scalar type, complex included."""
     maps = group.unchecked
@@ -183,7 +206,9 @@ def goal_error(group, goal, g):
     return maps.vee((E - maps.inverse(E)) / 2)
 
 
-def checked_state(group, state, name, allow_free):
+def checked_state(
+    group: LieGroup, state: tuple[ArrayLike | None, ArrayLike | None], name: str, allow_free: bool
+) -> tuple[np.ndarray | None, np.ndarray | None]:
     """(g, ξ) of floats from a (configuration, velocity) pair, either None where ``allow_free``; a
     `ValueError` naming ``name`` otherwise."""
     try:
@@ -209,7 +234,9 @@ _COMPLEX_STEP = 1e-30
 """The imaginary step of complex-step derivatives: f'(x) = Im f(x + iε)/ε to rounding for any tiny ε."""
 
 
-def row_jacobians(function, V, complex_step=True):
+def row_jacobians(
+    function: Callable[[np.ndarray, np.ndarray], np.ndarray], V: np.ndarray, complex_step: bool = True
+) -> tuple[np.ndarray, np.ndarray]:
     """(f (B, r), ∂f_b/∂V_b (B, r, q)) of a function applied row by row to a batch V (B, q).
     ``function(X, rows)`` maps samples X (S, q) to (S, r), sample s belonging to row ``rows[s]`` (so the
     function can pick that row's own data). By complex steps, every direction of every row in one batch
@@ -241,7 +268,7 @@ class GuessPenetration:
     constrained: int
 
     @property
-    def message(self):
+    def message(self) -> str:
         """The warning's text: where, how deep, and the remedies."""
         return (
             f"the initial guess penetrates obstacles at {_places(self.where)} ({len(self.where)} of {self.constrained} "
@@ -249,14 +276,14 @@ class GuessPenetration:
         )
 
     @property
-    def failure_note(self):
+    def failure_note(self) -> str:
         """What the status of a solve that failed at an infeasible point adds."""
         return (
             f"the initial guess penetrated obstacles (deepest {self.deepest:.3g} m at {self.deepest_at}): {self.hint}"
         )
 
     @property
-    def hint(self):
+    def hint(self) -> str:
         """The remedies, for a failed solve's status."""
         return (
             "a guess through an obstacle often ends infeasible (SNOPT) or in long IPOPT runs; start around the "
@@ -287,7 +314,7 @@ def _places(where):
     return "; ".join(parts + other)
 
 
-def guess_penetration(prog, x):
+def guess_penetration(prog: MathematicalProgram, x: np.ndarray) -> GuessPenetration | None:
     """A `GuessPenetration` if the program's clearance constraints (bindings whose description starts
     with "clearance") are negative at the values x somewhere, else None (also without such
     constraints; bindings whose variables have no finite values in x are skipped)."""
@@ -346,7 +373,7 @@ class DmocSolution:
         if self.h is None and self.trajectory is not None:
             self.h = self.trajectory.h
 
-    def vehicle(self):
+    def vehicle(self) -> VehicleSystem:
         """A new vehicle of the solved model (the parameters at solve time) stepping at the solution's
         ``h``: its `simulate` and its LeafSystem reproduce a midpoint-rule trajectory from the controls,
         where the problem's vehicle, stepping at its own h, may not (`trajectory.resimulate` covers every
@@ -357,7 +384,7 @@ class DmocSolution:
             return self.source_vehicle
         return rebuilt_vehicle(self.source_vehicle, self.h, self.vehicle_parameters)
 
-    def check_vehicle(self, vehicle):
+    def check_vehicle(self, vehicle: VehicleSystem) -> VehicleSystem:
         """Raises `StepMismatchError` if ``vehicle`` steps at another h than the solution (see
         `DiscreteTrajectory.check_vehicle`); returns ``vehicle`` otherwise."""
         return self.trajectory.check_vehicle(vehicle)
@@ -413,21 +440,21 @@ class DmocProblem:
 
     def __init__(
         self,
-        vehicle,
-        N,
-        start,
-        goal=None,
+        vehicle: LieGroupVehicle,
+        N: int,
+        start: tuple[ArrayLike, ArrayLike],
+        goal: tuple[ArrayLike | None, ArrayLike | None] | None = None,
         *,
-        h=None,
-        duration=None,
-        effort_weight=1.0,
-        time_weight=0.0,
-        velocity_bounds=None,
-        control_bounds=None,
-        force_rule=None,
-        velocity_subspace=None,
-        stages=None,
-    ):
+        h: float | None = None,
+        duration: float | tuple[float, float] | None = None,
+        effort_weight: ArrayLike = 1.0,
+        time_weight: float = 0.0,
+        velocity_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        control_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        force_rule: str | None = None,
+        velocity_subspace: ArrayLike | None = None,
+        stages: int | None = None,
+    ) -> None:
         if force_rule not in (None, self.force_rule):
             raise ValueError(
                 f"{type(self).__name__} poses force_rule={self.force_rule!r}, got force_rule={force_rule!r}"
@@ -527,19 +554,19 @@ class DmocProblem:
             raise IndexError(f"{what}: k must be a {kind} 0..{count - 1} (or -{count}..-1), got {k}")
         return int(k) % count
 
-    def configuration(self, k, what="configuration"):
+    def configuration(self, k: int, what: str = "configuration") -> np.ndarray:
         """g_k (n, n) at knot k = 0..N: entries are decision variables where the group varies, floats
         where it is constant; at k = 0 the fixed start (floats). ``what`` names the caller in errors."""
         return np.array(self.g[self._checked_index(k, self.N + 1, what, "knot")], copy=True)
 
-    def position(self, k):
+    def position(self, k: int) -> np.ndarray:
         """The position of g_k (knot k = 0..N): g[:d, n−1], d = 2 (SE(2), R²) or 3 (SE(3), R³)."""
         _, d = configuration_blocks(self.group)
         if d is None:
             raise ValueError(f"position: {self.group.name} configurations have no position (use configuration(k))")
         return self.configuration(k, "position")[:d, self.group.n - 1]
 
-    def rotation(self, k):
+    def rotation(self, k: int) -> np.ndarray:
         """The rotation of g_k (knot k = 0..N): the (2, 2) heading rotation of SE(2), the (3, 3) of SE(3)
         and SO(3)."""
         r, _ = configuration_blocks(self.group)
@@ -547,17 +574,17 @@ class DmocProblem:
             raise ValueError(f"rotation: {self.group.name} configurations have no rotation (use configuration(k))")
         return self.configuration(k, "rotation")[:r, :r]
 
-    def velocity(self, k):
+    def velocity(self, k: int) -> np.ndarray:
         """ξ_k (dim,), the body velocity of segment k = 0..N−1 (g_{k+1} = g_k τ(hξ_k))."""
         return self.xi[self._checked_index(k, self.N, "velocity", "segment")]
 
-    def control(self, k):
+    def control(self, k: int) -> np.ndarray:
         """c_k (m,), the full control vector (``vehicle.control_names``) of segment k = 0..N−1, or of node
         k = 0..N under the nodal and Galerkin rules."""
         kind = "node" if self.controls_at_nodes else "segment"
         return self.controls[self._checked_index(k, self.control_knots, "control", kind)]
 
-    def time_step(self):
+    def time_step(self) -> float | Variable:
         """h: the decision variable for a free final time, else the fixed step (a float, T/N for a given
         duration, which need not be ``vehicle.h``)."""
         return self.h
@@ -567,11 +594,11 @@ class DmocProblem:
     """Whether the rule's controls sit at the N + 1 nodes (nodal, Galerkin) rather than on the N segments."""
 
     @property
-    def control_knots(self):
+    def control_knots(self) -> int:
         """Number of control vectors: N, or N + 1 for controls at the nodes."""
         return self.N + self.controls_at_nodes
 
-    def variables(self, kind, j=0):
+    def variables(self, kind: str, j: int = 0) -> np.ndarray:
         """The decision variables of one kind at knot or segment j: "g" (g_j's free entries, j ≥ 1), "xi",
         "c" (controls), "h" (free time); the rules add their own."""
         if kind == "g":
@@ -608,7 +635,7 @@ class DmocProblem:
         raise NotImplementedError
 
     # ------------------------------------------------------------------ configurations and the goal
-    def configurations(self, entries):
+    def configurations(self, entries: ArrayLike) -> np.ndarray:
         """Group elements (..., n, n) from the free entries (..., p) of `g_variables` (any scalar type,
         decision variables included)."""
         entries = np.asarray(entries)
@@ -626,11 +653,11 @@ class DmocProblem:
         value, derivative = row_jacobians(function, x[None])
         return value[0], derivative[0]
 
-    def terminal_error(self, g_N):
+    def terminal_error(self, g_N: np.ndarray) -> np.ndarray:
         """`goal_error` of g_N against the goal configuration."""
         return goal_error(self.group, self.goal[0], g_N)
 
-    def momentum(self, xi):
+    def momentum(self, xi: ArrayLike) -> np.ndarray:
         """𝕀ξ, or P𝕀ξ in the sub-Riemannian case (2.50)."""
         return self.momentum_matrix @ xi
 
@@ -677,7 +704,7 @@ class DmocProblem:
         return value.ravel(), parts
 
     # ------------------------------------------------------------------ building once, solving many
-    def set_start(self, start):
+    def set_start(self, start: tuple[ArrayLike, ArrayLike]) -> None:
         """A new start (g(0), ξ(0)) for the program as built. The initial guess is cleared, so that `solve`
         interpolates a new one unless given one."""
         self.start = checked_state(self.group, start, "start", allow_free=False)
@@ -685,7 +712,7 @@ class DmocProblem:
         self.g[0] = self.start[0]
         self._boundary_changed()
 
-    def set_goal(self, goal):
+    def set_goal(self, goal: tuple[ArrayLike | None, ArrayLike | None] | None) -> None:
         """A new goal (g(T), ξ(T)): each entry fixed or free as when the problem was built. The initial
         guess is cleared, as by `set_start`."""
         new = checked_state(self.group, (None, None) if goal is None else goal, "goal", allow_free=True)
@@ -708,14 +735,14 @@ class DmocProblem:
         update it here too."""
         self.prog.SetInitialGuessForAllVariables(np.full(self.prog.num_vars(), np.nan))
 
-    def set_velocity_bounds(self, bounds):
+    def set_velocity_bounds(self, bounds: tuple[ArrayLike, ArrayLike] | None) -> None:
         """New bounds (lower, upper) on every ξ_k."""
         self.velocity_bounds = bounds_pair(bounds, self.group.dim, "velocity_bounds", np.inf)
         self._velocity_box.evaluator().set_bounds(
             np.tile(self.velocity_bounds[0], self.N), np.tile(self.velocity_bounds[1], self.N)
         )
 
-    def set_control_bounds(self, bounds):
+    def set_control_bounds(self, bounds: tuple[ArrayLike, ArrayLike] | None) -> None:
         """New bounds (lower, upper) on every control vector."""
         self.control_bounds = bounds_pair(bounds, self.control_size, "control_bounds", np.inf)
         knots = self.control_knots
@@ -742,7 +769,7 @@ class DmocProblem:
             else:
                 self.prog.AddQuadraticCost(self.h * Q, np.zeros(len(variables)), variables, is_convex=True)
 
-    def add_running_cost(self, cost):
+    def add_running_cost(self, cost: Callable[[np.ndarray, np.ndarray, np.ndarray], Any]) -> list[Binding[Cost]]:
         """Adds Σ_k h · cost(g, ξ, c) over the segments, at the rule's quadrature points (the segment
         midpoint; the Galerkin rule's Gauss stages). ``cost`` maps (g (n, n), ξ (k,), c (m,)) to a scalar
         and must accept AutoDiffXd entries (numpy arithmetic does)."""
@@ -753,13 +780,13 @@ class DmocProblem:
             ]
 
     # ------------------------------------------------------------------ guesses, evaluation, solving
-    def initial_guess(self, method="quadratic"):
+    def initial_guess(self, method: str = "quadratic") -> DiscreteTrajectory:
         """A dynamically consistent guess (Sec. 2.9.1); see `dgmc_drake.optimization.initial_guess`."""
         from dgmc_drake.optimization.initialization import initial_guess
 
         return initial_guess(self, method)
 
-    def set_initial_guess(self, trajectory):
+    def set_initial_guess(self, trajectory: DiscreteTrajectory) -> None:
         """Writes a `DiscreteTrajectory` (N segments) into the program's initial guess."""
         if trajectory.N != self.N:
             raise ValueError(f"initial guess has N = {trajectory.N} segments, the problem has N = {self.N}")
@@ -773,7 +800,7 @@ class DmocProblem:
         if self.free_time:
             self.prog.SetInitialGuess(self.h, float(np.clip(trajectory.h, *self.h_bounds)))
 
-    def trajectory_from(self, result):
+    def trajectory_from(self, result: MathematicalProgramResult) -> DiscreteTrajectory:
         """The `DiscreteTrajectory` at a `MathematicalProgramResult`. Its configurations are rebuilt from
         the returned velocities by the reconstruction equation, so they are group elements to rounding
         (the lifted configuration variables satisfy it only to the solver's feasibility tolerance)."""
@@ -784,14 +811,14 @@ class DmocProblem:
             g.append(g[-1] @ step)
         return DiscreteTrajectory(np.array(g), xi, result.GetSolution(self.controls), h, self.force_rule)
 
-    def max_constraint_violation(self, x):
+    def max_constraint_violation(self, x: ArrayLike) -> float:
         """max over every constraint of the program of its bound violation at the decision-variable
         values x (e.g. ``result.get_x_val()``), evaluated here rather than taken from the solver."""
         from dgmc_drake.optimization.solvers import max_violation
 
         return max_violation(self.prog, x)
 
-    def solver_options(self, solver="snopt", options=None):
+    def solver_options(self, solver: str = "snopt", options: Mapping[str, Any] | None = None) -> SolverOptions:
         """The pydrake `SolverOptions` that `solve` runs ``solver`` ("snopt" or "ipopt") with: our defaults
         (`SNOPT_DEFAULTS`, `IPOPT_DEFAULTS`), this problem's own (SNOPT "Hessian updates": 100 for a
         vehicle with control parameters), then ``options`` ({name: value}). `solve` adds only output
@@ -806,12 +833,18 @@ class DmocProblem:
             own["Hessian updates"] = 100
         return options_for(solver, {**own, **(options or {})})
 
-    def guess_penetration(self):
+    def guess_penetration(self) -> GuessPenetration | None:
         """The `GuessPenetration` of the program's current initial guess (its clearance constraints,
         bindings described "clearance …", negative somewhere), or None."""
         return guess_penetration(self.prog, self.prog.initial_guess())
 
-    def solve(self, solver="snopt", initial_guess=None, solver_options=None, tolerance=1e-6):
+    def solve(
+        self,
+        solver: str = "snopt",
+        initial_guess: DiscreteTrajectory | str | None = None,
+        solver_options: Mapping[str, Any] | SolverOptions | None = None,
+        tolerance: float = 1e-6,
+    ) -> DmocSolution:
         """Solves the program and returns a `DmocSolution`.
 
         Args:
@@ -865,12 +898,12 @@ class DmocProblem:
             problem=self,
         )
 
-    def resimulation_error(self, solution):
+    def resimulation_error(self, solution: DmocSolution) -> float:
         """The `DiscreteTrajectory.endpoint_error` of a solution of this problem: its controls replayed by
         the vehicle's integrator from the start, against the goal."""
         return solution.trajectory.endpoint_error(self.vehicle, self.start[1], self.goal)
 
-    def record(self, solution, program):
+    def record(self, solution: DmocSolution, program: str) -> dict[str, Any]:
         """A solution of this problem as its result-file record (docs/results.md, "The result file")."""
         trajectory = solution.trajectory
         controls = trajectory.controls
@@ -911,7 +944,7 @@ class Layout:
     of `DmocProblem.variables`' kinds ("g" for g_j, none for the start g_0; "xi", "c", "h" and the rule's
     own), each taken once; ``columns[(kind, j)]`` are its positions."""
 
-    def __init__(self, problem, keys):
+    def __init__(self, problem: DmocProblem, keys: Iterable[tuple[str, int]]) -> None:
         self.columns, parts, at = {}, [], 0
         for key in keys:
             if key in self.columns or key == ("g", 0):
@@ -937,21 +970,21 @@ class Layout:
             index = self._indices[key] = np.array(rows, dtype=int).reshape(len(knots), -1)
         return index
 
-    def entries(self, problem, x, knots):
+    def entries(self, problem: DmocProblem, x: np.ndarray, knots: Sequence[int]) -> np.ndarray:
         """The free entries (B, p) of g_j at the values x for the knots j (g_0: the start's)."""
         if 0 in knots:
             x = np.concatenate([x, problem.start[0].ravel()[problem._mask_index]])
         return x[self._index("g", knots)]
 
-    def configurations(self, problem, x, knots):
+    def configurations(self, problem: DmocProblem, x: np.ndarray, knots: Sequence[int]) -> np.ndarray:
         """g_j (B, n, n) at the values x for the knots j (g_0 is the start)."""
         return problem.configurations(self.entries(problem, x, knots))
 
-    def values(self, x, kind, knots):
+    def values(self, x: np.ndarray, kind: str, knots: Sequence[int]) -> np.ndarray:
         """The values (B, size) of one kind of variable at the knots j."""
         return x[self._index(kind, knots)]
 
-    def step(self, problem, x):
+    def step(self, problem: DmocProblem, x: np.ndarray) -> float:
         """h: its value in x, or the fixed step."""
         return float(x[self.columns[("h", 0)][0]]) if problem.free_time else problem.h
 
@@ -961,7 +994,13 @@ class Scatter:
     variable ``keys[i]`` of a `Layout`; blocks whose key is not a variable (the start g_0) are dropped.
     ``structure`` (r, c), when given, marks the blocks' structural nonzeros (default: all)."""
 
-    def __init__(self, layout, rows, keys, structure=None):
+    def __init__(
+        self,
+        layout: Layout,
+        rows: Sequence[ArrayLike],
+        keys: Sequence[tuple[str, int]],
+        structure: np.ndarray | None = None,
+    ) -> None:
         present = [i for i, key in enumerate(keys) if key in layout.columns]
         self.selection = np.array(present, dtype=int)
         self.structure = structure
@@ -969,12 +1008,12 @@ class Scatter:
             self.rows = np.array([rows[i] for i in present], dtype=int)[:, :, None]
             self.columns = np.array([layout.columns[keys[i]] for i in present], dtype=int)[:, None, :]
 
-    def add(self, matrix, blocks):
+    def add(self, matrix: np.ndarray, blocks: np.ndarray) -> None:
         """matrix[rows, columns] += blocks (B, r, c) (the selected ones)."""
         if len(self.selection):
             matrix[self.rows, self.columns] += blocks[self.selection]
 
-    def mark(self, touched):
+    def mark(self, touched: np.ndarray) -> None:
         if len(self.selection):
             touched[self.rows, self.columns] |= True if self.structure is None else self.structure
 
@@ -985,13 +1024,19 @@ class BlockConstraint:
     `Scatter`)] that place them. The solver sees `__call__`; `sparsity` is the union of the scatters'
     structure."""
 
-    def __init__(self, layout, rows, evaluate, scatters):
+    def __init__(
+        self,
+        layout: Layout,
+        rows: int,
+        evaluate: Callable[[np.ndarray, bool], Any],
+        scatters: Iterable[tuple[str, Scatter]],
+    ) -> None:
         self.layout, self.rows, self._evaluate = layout, rows, evaluate
         self.scatters = {}
         for name, scatter in scatters:
             self.scatters.setdefault(name, []).append(scatter)
 
-    def __call__(self, x, jacobian):
+    def __call__(self, x: np.ndarray, jacobian: bool) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
         if not jacobian:
             return self._evaluate(x, False)
         value, parts = self._evaluate(x, True)
@@ -1002,14 +1047,14 @@ class BlockConstraint:
         return value, matrix
 
     @property
-    def sparsity(self):
+    def sparsity(self) -> np.ndarray:
         touched = np.zeros((self.rows, self.layout.size), dtype=bool)
         for scatters in self.scatters.values():
             for scatter in scatters:
                 scatter.mark(touched)
         return touched
 
-    def add_to(self, prog, description):
+    def add_to(self, prog: MathematicalProgram, description: str) -> Binding[Constraint]:
         """Adds the constraint value = 0 to ``prog`` with its sparsity; returns the binding."""
         zeros = np.zeros(self.rows)
         return add_numpy_constraint(
@@ -1018,7 +1063,9 @@ class BlockConstraint:
 
 
 # ---------------------------------------------------------------------- the lifted reconstruction (2.9)
-def reconstruction_terms(problem, g, xi, h, g_next):
+def reconstruction_terms(
+    problem: DmocProblem, g: np.ndarray, xi: np.ndarray, h: float, g_next: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """(g_{j+1} − g_j τ(hξ_j))[free entries] for a batch of segments, with its derivatives in g_j's free
     entries, in ξ_j and in h (the reconstruction (2.9), lifted; in g_{j+1} it is the identity): along ξ,
     τ(hξ) moves as (h dτ_{hξ} δ)^ τ(hξ) (right-trivialised)."""

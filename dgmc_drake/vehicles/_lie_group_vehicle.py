@@ -6,7 +6,10 @@ the Drake system come from here and `VehicleSystem`, so the LeafSystem, DMOC con
 all use that one force model.
 """
 
+from __future__ import annotations
+
 from functools import cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -14,13 +17,19 @@ from pydrake.autodiffutils import AutoDiffXd
 from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
+    from dgmc_drake.mechanics.lie_group import ForceModel
+
 SCALARS = (float, AutoDiffXd)
 """Scalar types of the Lie-group vehicles: the Newton solve is numeric (no symbolic), and AutoDiffXd
 derivatives come from the implicit function theorem (`LieGroupIntegrator.step`)."""
 
 
 @cache
-def LieGroupVehicle_(T):
+def LieGroupVehicle_(T: type) -> type:
     """The Lie-group vehicle base class for the scalar type T (float or AutoDiffXd)."""
 
     class LieGroupVehicle(VehicleSystem_(T)):
@@ -40,7 +49,9 @@ def LieGroupVehicle_(T):
         """Length of the optional ``disturbance`` input port: a world-frame force held over each step
         (`world_force_model`); 0: the vehicle has none."""
 
-        def __init__(self, inertia, h, map, name, converter=None):
+        def __init__(
+            self, inertia: ArrayLike, h: float, map: str, name: str, converter: SystemScalarConverter | None = None
+        ) -> None:
             self.integrator = LieGroupIntegrator(self.group, inertia, h, map)
             self.map = map
             VehicleSystem_(T).__init__(self, h, name, converter)
@@ -50,7 +61,7 @@ def LieGroupVehicle_(T):
         wind_description = None
         """What the constant ``wind`` is (subclasses with one: a world-frame force of ``disturbance_size``)."""
 
-        def set_wind(self, wind):
+        def set_wind(self, wind: ArrayLike) -> None:
             """Changes the constant world-frame wind (``wind_description``): for this system and for every program
             built on it, which read the force model at each evaluation (e.g. `DmocMpc`'s disturbance estimate)."""
             if self.wind_description is None:
@@ -63,7 +74,7 @@ def LieGroupVehicle_(T):
                 raise ValueError(f"wind must be a finite {self.wind_description}, got {wind!r}")
             self.wind = value
 
-        def world_force_model(self, world_force):
+        def world_force_model(self, world_force: ArrayLike) -> ForceModel:
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a world-frame force held over a step, for
             `step`'s ``external`` (subclasses with a ``disturbance`` port)."""
             raise NotImplementedError(f"{self.get_name()} takes no world-frame disturbance")
@@ -90,7 +101,7 @@ def LieGroupVehicle_(T):
         """Whether F(g, ξ, c) = Σ_i u_i f^i(φ) + f_ext(g, ξ) with control directions f^i that depend on the
         control parameters φ only, and f_ext on neither u nor φ (Sec. 2.7; Props. 3–4): `control_covectors`."""
 
-        def control_covectors(self, *parameters):
+        def control_covectors(self, *parameters) -> np.ndarray:
             """The control directions f^i(φ) as the columns of a (k, inputs) matrix (Sec. 2.7), for a
             `control_affine` vehicle; without control parameters they are constant, F(e, 0, u) − F(e, 0, 0).
             A vehicle with control parameters defines it, and ``control_covector_derivatives`` (2.43)."""
@@ -103,31 +114,37 @@ def LieGroupVehicle_(T):
             unforced = self.body_force(identity, rest, zero)[0]
             return np.stack([self.body_force(identity, rest, e)[0] - unforced for e in np.eye(len(zero))], -1)
 
-        def control_covector_derivatives(self, *parameters):
+        def control_covector_derivatives(self, *parameters) -> np.ndarray:
             """∂f^i/∂φ_j as a (k, inputs, parameters) array [entry, covector i, parameter j] (2.43)."""
             raise NotImplementedError(f"{self.get_name()} has no control parameters")
 
-        def force_terms(self, g, xi, control):
+        def force_terms(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             """(F (..., k), ∂F/∂g (..., k, n, n), ∂F/∂ξ (..., k, k), ∂F/∂c (..., k, m)): the body force
             (Sec. 2.7) at configurations g, velocities ξ and control vectors c, and its derivatives with
             respect to the entries of g, to ξ and to c. Leading batch axes broadcast; floats, complex
             numbers (complex-step derivatives) and AutoDiffXd entries (subclasses)."""
             raise NotImplementedError
 
-        def body_force(self, g, xi, control):
+        def body_force(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
             """(F, dF/dδ, dF/dξ): the body force and its derivatives along g·exp(δ) and in ξ, from
             `force_terms` (the force model of the integrator, `LieGroupIntegrator.step`)."""
             F, dF_dg, dF_dxi, _ = self.force_terms(np.asarray(g), np.asarray(xi), np.asarray(control))
             return F, self.group.unchecked.left_derivative(np.asarray(g), dF_dg), dF_dxi
 
-        def continuous_dynamics(self, g, xi, control):
+        def continuous_dynamics(self, g: ArrayLike, xi: ArrayLike, control: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
             """(ġ, ξ̇) of the forced Euler–Poincaré equations (2.3), ġ = g ξ̂ and 𝕀ξ̇ = ad_ξᵀ 𝕀ξ + F(g, ξ, u),
             with this vehicle's force model: the continuous reference for its discrete update."""
             force, _, _ = self.body_force(g, xi, control)
             I = self.integrator.inertia
             return g @ self.group.hat(xi), self.integrator.inertia_inv @ (self.group.ad(xi).T @ (I @ xi) + force)
 
-        def initial_state(self, configuration=None, velocity=None):
+        def initial_state(
+            self, configuration: ArrayLike | None = None, velocity: ArrayLike | None = None
+        ) -> np.ndarray:
             """The state vector for configuration g (default identity) and body velocity ν (default 0)."""
             g = (
                 self.group.identity()
@@ -141,11 +158,11 @@ def LieGroupVehicle_(T):
 
         # ------------------------------------------------------------------ local coordinates
         @property
-        def tangent_size(self):
+        def tangent_size(self) -> int:
             """2k: the length of δ = (δ_g, δ_ν) in `retract` and `local` (k = group.dim)."""
             return 2 * self.group.dim
 
-        def retract(self, state, delta, map=None):
+        def retract(self, state: ArrayLike, delta: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊕ δ = (g·τ(δ_g), ν + δ_ν), δ = (δ_g, δ_ν) ∈ R^{2k}, with τ the vehicle's map (or ``map``,
             "cay" or "exp"; Sec. 2.2.2): a state on the group for any δ (floats or AutoDiffXd)."""
             state, g = self._element_of(state, "state")
@@ -153,7 +170,7 @@ def LieGroupVehicle_(T):
             moved = g @ self._chart(map, self.map)(delta[:k])
             return np.concatenate([_entries(moved.ravel()), _entries(self.velocity(state) + delta[k:])])
 
-        def local(self, state, reference, map=None):
+        def local(self, state: ArrayLike, reference: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊖ reference = (τ⁻¹(g_ref⁻¹ g), ν − ν_ref): the δ with ``retract(reference, δ) == state``,
             the inverse of `retract` while the relative rotation stays below a half turn (τ⁻¹ = cay⁻¹ takes
             floats and AutoDiffXd; exp⁻¹ = log floats only)."""
@@ -167,7 +184,9 @@ def LieGroupVehicle_(T):
                 ]
             )
 
-        def step(self, state, control=None, external=None):
+        def step(
+            self, state: ArrayLike, control: ArrayLike | None = None, external: ForceModel | None = None
+        ) -> np.ndarray:
             """One step of the discrete dynamics outside a Diagram: the next state vector. The state's
             configuration must be a group element to `lie.MEMBERSHIP_TOLERANCE` (perturb it with `retract`).
 
@@ -179,7 +198,7 @@ def LieGroupVehicle_(T):
             g_next, nu_next, _ = self.integrator.step(self.configuration(state), self.velocity(state), force)
             return np.concatenate([g_next.ravel(), nu_next])
 
-        def force_model(self, control, external=None):
+        def force_model(self, control: ArrayLike, external: ForceModel | None = None) -> ForceModel:
             """The integrator's force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` under the held ``control`` (one
             vector, or one per state of a batch): `body_force`, plus ``external`` (a force model of the same
             kind) when given."""
@@ -197,7 +216,9 @@ def LieGroupVehicle_(T):
 LieGroupVehicle = LieGroupVehicle_(float)
 
 
-def applied_force_terms(g, xi, control, n):
+def applied_force_terms(
+    g: ArrayLike, xi: ArrayLike, control: ArrayLike, n: int
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """`force_terms` of a vehicle whose control is its body force, F = c (every direction actuated, no other
     force), on a group of n×n matrices."""
     k = np.shape(control)[-1]
@@ -206,7 +227,9 @@ def applied_force_terms(g, xi, control, n):
     return np.broadcast_to(control, batch + (k,)).astype(dtype), dF_dg, dF_dxi, dF_dc
 
 
-def force_arrays(g, xi, control, k, n, m):
+def force_arrays(
+    g: ArrayLike, xi: ArrayLike, control: ArrayLike, k: int, n: int, m: int
+) -> tuple[tuple[int, ...], np.dtype, np.ndarray, np.ndarray, np.ndarray]:
     """(batch shape, scalar type, zero ∂F/∂g, zero ∂F/∂ξ, zero ∂F/∂c) for `force_terms` of a vehicle on a
     k-dimensional group of n×n matrices with m controls, at the broadcast of the arguments."""
     batch = np.broadcast_shapes(np.shape(g)[:-2], np.shape(xi)[:-1], np.shape(control)[:-1])

@@ -11,9 +11,12 @@ added, and ξ is recomputed from the constraints. `step` refuses a configuration
 `lie.MEMBERSHIP_TOLERANCE` = 1e-6.
 """
 
+from __future__ import annotations
+
 import math
 import warnings
 from functools import cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -21,13 +24,26 @@ from dgmc_drake import checks
 from dgmc_drake.lie import SE2
 from dgmc_drake.vehicles._vehicle_system import VehicleSystem_, _entries
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from types import ModuleType
 
-def scalar_math(x):
+    from numpy.typing import ArrayLike
+    from pydrake.autodiffutils import AutoDiffXd
+    from pydrake.systems.framework import SystemScalarConverter
+
+    Scalar = float | AutoDiffXd
+    """A scalar of the nonholonomic steps: a float or an AutoDiffXd."""
+
+
+def scalar_math(x: object) -> ModuleType:
     """`math` for floats (fast), numpy for Drake scalars (AutoDiffXd): the steps run on either."""
     return math if isinstance(x, float) else np
 
 
-def advance_pose(c, s, x, y, turn, length, trig):
+def advance_pose(
+    c: Scalar, s: Scalar, x: Scalar, y: Scalar, turn: Scalar, length: Scalar, trig: ModuleType
+) -> tuple[Scalar, Scalar, Scalar, Scalar]:
     """(cos θ, sin θ, x, y) moved along the SE(2) exponential arc with body displacement (hω, hv, 0) =
     (turn, length, 0) (Sec. 2.6.2): in the body frame (sin t, 1 − cos t)·hv/t, with 1 − cos t written
     sin²t/(1 + cos t) so that nothing cancels as t → 0; one sine and one cosine per step."""
@@ -40,7 +56,7 @@ def advance_pose(c, s, x, y, turn, length, trig):
 
 
 @cache
-def NonholonomicVehicle_(T):
+def NonholonomicVehicle_(T: type) -> type:
     """The nonholonomic vehicle base class for the scalar type T (float or AutoDiffXd)."""
 
     class NonholonomicVehicle(VehicleSystem_(T)):
@@ -59,11 +75,11 @@ def NonholonomicVehicle_(T):
             "paths), so it has no symbolic form"
         )
 
-        def __init__(self, h, alpha, name, converter=None):
+        def __init__(self, h: float, alpha: float, name: str, converter: SystemScalarConverter | None = None) -> None:
             self.alpha = checks.fraction(alpha, "alpha")
             VehicleSystem_(T).__init__(self, h, name, converter)
 
-        def state_slices(self):
+        def state_slices(self) -> dict[str, slice | int]:
             """`VehicleSystem.state_slices` with the shape r (entries 12–13), its rates u (14–15) and each of
             ``shape_names`` and ``shape_velocity_names`` by name."""
             slices = VehicleSystem_(T).state_slices(self)
@@ -72,11 +88,15 @@ def NonholonomicVehicle_(T):
             slices.update({name: 14 + i for i, name in enumerate(self.shape_velocity_names)})
             return slices
 
-        def reduced_dynamics(self, y, control):
+        def reduced_dynamics(
+            self, y: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """ẏ of the reduced continuous equations in the vehicle's coordinates y (a tuple; see the vehicle)."""
             raise NotImplementedError
 
-        def continuous_dynamics(self, y, control):
+        def continuous_dynamics(
+            self, y: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """Deprecated: the former name of `reduced_dynamics` (the Lie-group vehicles'
             ``continuous_dynamics(g, xi, control)`` is another function)."""
             warnings.warn(
@@ -86,29 +106,29 @@ def NonholonomicVehicle_(T):
             )
             return self.reduced_dynamics(y, control)
 
-        def shape(self, state):
+        def shape(self, state: ArrayLike) -> np.ndarray:
             """r from a state vector."""
             return _entries(state[12:14])
 
-        def shape_velocity(self, state):
+        def shape_velocity(self, state: ArrayLike) -> np.ndarray:
             """u from a state vector."""
             return _entries(state[14:16])
 
         # ------------------------------------------------------------------ local coordinates
         @property
-        def tangent_size(self):
+        def tangent_size(self) -> int:
             """Length of δ in `retract` and `local`: 3 + the free velocity coordinates + 4 (module docstring)."""
             return 7 + len(self.free_velocity_names)
 
-        def free_velocity(self, state):
+        def free_velocity(self, state: ArrayLike) -> np.ndarray:
             """The free body-velocity coordinates of a state (`free_velocity_names`; subclasses)."""
             return _entries(np.zeros(0))
 
-        def constrained_velocity(self, shape, shape_velocity, free):
+        def constrained_velocity(self, shape: ArrayLike, shape_velocity: ArrayLike, free: ArrayLike) -> np.ndarray:
             """ξ from the shape r, the shape velocity u and the free coordinates (subclasses)."""
             raise NotImplementedError
 
-        def retract(self, state, delta, map=None):
+        def retract(self, state: ArrayLike, delta: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊕ δ: g·τ(δ_g) (τ = exp, or ``map``), the free velocity, r and u moved by their parts of
             δ (module docstring), and ξ recomputed from the constraints: a consistent state for any δ."""
             state, g = self._element_of(state, "state")
@@ -118,7 +138,7 @@ def NonholonomicVehicle_(T):
             r, u = self.shape(state) + delta[3 + f : 5 + f], self.shape_velocity(state) + delta[5 + f :]
             return self._pack(moved, _entries(self.constrained_velocity(r, u, free)), _entries(r), _entries(u))
 
-        def local(self, state, reference, map=None):
+        def local(self, state: ArrayLike, reference: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊖ reference = (τ⁻¹(g_ref⁻¹ g), the differences of the free velocity, r and u): the δ
             with ``retract(reference, δ) == state`` for states whose ξ satisfies the constraints (as every
             state `initial_state` and `step` make does), while the relative turn stays below a half turn."""

@@ -15,8 +15,11 @@ the residual, e.g. max |RᵀR − I|), so adding 1e-6 to a rotation entry makes 
 Perturb states on the group with `retract` (and measure differences with `local`, its inverse) instead.
 """
 
+from __future__ import annotations
+
 import sys
 from functools import cache
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
@@ -37,6 +40,15 @@ from dgmc_drake import checks
 from dgmc_drake.lie import to_rigid_transform
 from dgmc_drake.mechanics.lie_group import require_finite
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.autodiffutils import AutoDiffXd
+    from pydrake.geometry import FrameId, GeometryId, SceneGraph, SourceId
+    from pydrake.systems.framework import DiagramBuilder, SystemScalarConverter
+
 
 class SymbolicNotSupported(TypeError, RuntimeError):
     """A vehicle was asked for a symbolic form (symbolic entries in `step`, or `ToSymbolic`): a `TypeError`,
@@ -44,7 +56,7 @@ class SymbolicNotSupported(TypeError, RuntimeError):
 
 
 @cache
-def VehicleSystem_(T):
+def VehicleSystem_(T: type) -> type:
     """The vehicle base class for the scalar type T (float or AutoDiffXd)."""
 
     class VehicleSystem(LeafSystem_[T]):
@@ -74,7 +86,7 @@ def VehicleSystem_(T):
         """The entries of the control vector that are control parameters φ (Sec. 2.7: they set the control
         directions and carry no effort cost), e.g. the helicopter's blade angles; the rest are inputs u."""
 
-        def __init__(self, h, name, converter=None):
+        def __init__(self, h: float, name: str, converter: SystemScalarConverter | None = None) -> None:
             if converter is None:
                 LeafSystem_[T].__init__(self)
             else:
@@ -110,15 +122,15 @@ def VehicleSystem_(T):
             self.ToSymbolic = self._refuse_to_symbolic
 
         # ------------------------------------------------------------------ the model (subclasses)
-        def initial_state(self, *args, **kwargs):
+        def initial_state(self, *args, **kwargs) -> np.ndarray:
             """A state vector (subclasses document their arguments)."""
             raise NotImplementedError
 
-        def step(self, state, control=None):
+        def step(self, state: ArrayLike, control: ArrayLike | None = None) -> np.ndarray:
             """One step of the discrete dynamics outside a Diagram: the next state vector."""
             raise NotImplementedError
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             """The model parameters as a JSON-ready dict: the keyword arguments of the constructor."""
             raise NotImplementedError
 
@@ -144,18 +156,18 @@ def VehicleSystem_(T):
 
         # ------------------------------------------------------------------ state vectors
         @property
-        def state_size(self):
+        def state_size(self) -> int:
             """Length of the state vector."""
             return self._state_size
 
-        def state_slices(self):
+        def state_slices(self) -> dict[str, slice | int]:
             """{name: slice or index} of the state vector's named parts: "configuration" (g row-major) and
             "velocity" (ξ); nonholonomic vehicles add "shape", "shape_velocity" and each shape coordinate
             and its rate by name (e.g. the car's "steering" and "steering_rate")."""
             n2 = self.group.n**2
             return {"configuration": slice(0, n2), "velocity": slice(n2, n2 + self.group.dim)}
 
-        def state_index(self, name):
+        def state_index(self, name: str) -> slice | int:
             """The slice or index of the named part of the state vector (`state_slices`), or a `ValueError`
             listing the names."""
             slices = self.state_slices()
@@ -163,12 +175,12 @@ def VehicleSystem_(T):
                 raise ValueError(f"{self.get_name()} has no state entry {name!r}; its names: {', '.join(slices)}")
             return slices[name]
 
-        def configuration(self, state):
+        def configuration(self, state: ArrayLike) -> np.ndarray:
             """g from a state vector."""
             n = self.group.n
             return _entries(state[: n * n]).reshape(n, n)
 
-        def velocity(self, state):
+        def velocity(self, state: ArrayLike) -> np.ndarray:
             """ξ from a state vector."""
             start = self.group.n**2
             return _entries(state[start : start + self.group.dim])
@@ -209,19 +221,19 @@ def VehicleSystem_(T):
 
         # ------------------------------------------------------------------ local coordinates
         @property
-        def tangent_size(self):
+        def tangent_size(self) -> int:
             """Length of the local coordinates δ of `retract` and `local` (subclasses)."""
             raise NotImplementedError
 
-        def retract(self, state, delta, map=None):
+        def retract(self, state: ArrayLike, delta: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊕ δ: the state moved in local coordinates δ (subclasses document the layout)."""
             raise NotImplementedError
 
-        def local(self, state, reference, map=None):
+        def local(self, state: ArrayLike, reference: ArrayLike, map: str | None = None) -> np.ndarray:
             """state ⊖ reference: the δ with ``retract(reference, δ) == state`` (subclasses)."""
             raise NotImplementedError
 
-        def linearize(self, state, control):
+        def linearize(self, state: ArrayLike, control: ArrayLike | None) -> tuple[np.ndarray, np.ndarray]:
             """(A, B): the step in local coordinates about a state x̄ and control ū, δ⁺ = A δ + B δu to first
             order, δ⁺ = local(step(retract(x̄, δ), ū + δu), step(x̄, ū)); A is tangent_size × tangent_size, B
             tangent_size × len(control). Exact, through AutoDiffXd (the implicit Lie-group steps by the implicit
@@ -252,12 +264,12 @@ def VehicleSystem_(T):
                 raise ValueError(f"delta must be a vector of shape ({self.tangent_size},), got shape {d.shape}")
             return d
 
-        def checked_state(self, state, name="state"):
+        def checked_state(self, state: ArrayLike, name: str = "state") -> np.ndarray:
             """One state vector, checked: its length, finite and moderate entries, its configuration on the group
             (to `lie.MEMBERSHIP_TOLERANCE`); a `ValueError` naming ``name`` otherwise."""
             return self._element_of(state, name)[0]
 
-        def checked_control(self, control):
+        def checked_control(self, control: ArrayLike | None) -> np.ndarray:
             """One control vector, checked: its length, finite and moderate entries (None: zeros)."""
             return self._control(control)
 
@@ -274,7 +286,7 @@ def VehicleSystem_(T):
             """The state a step returns, or `ConvergenceError` if it is not finite (a diverged step)."""
             return require_finite(state, "the next state", self.get_name())
 
-        def simulate(self, state, controls):
+        def simulate(self, state: ArrayLike, controls: ArrayLike) -> np.ndarray:
             """States x_0..x_K for the controls u_0..u_{K−1} (array (K, m)): repeated `step`."""
             states = [_entries(state)]
             for u in np.asarray(controls):
@@ -299,7 +311,7 @@ def VehicleSystem_(T):
         def _state(self, context):
             return context.get_discrete_state_vector().CopyToVector()
 
-        def pose(self, configuration):
+        def pose(self, configuration: ArrayLike) -> RigidTransform | RigidTransform_[AutoDiffXd]:
             """The configuration as a Drake `RigidTransform` (`RigidTransform_[T]` for Drake scalars)."""
             g = self.group.checked_element(configuration, "configuration")
             if T is float:
@@ -328,11 +340,17 @@ def VehicleSystem_(T):
             output.set_value(poses)
 
         # ------------------------------------------------------------------ SceneGraph
-        def default_shape(self):
+        def default_shape(self) -> Shape:
             """The shape drawn for the body (subclasses override)."""
             raise NotImplementedError
 
-        def register_geometry(self, scene_graph, shape=None, rgba=(0.8, 0.5, 0.2, 1.0), proximity=True):
+        def register_geometry(
+            self,
+            scene_graph: SceneGraph,
+            shape: Shape | Sequence[Any] | None = None,
+            rgba: Sequence[float] = (0.8, 0.5, 0.2, 1.0),
+            proximity: bool | ProximityProperties | None = True,
+        ) -> SourceId:
             """Registers the body with `scene_graph`: a frame and its shapes, with the illustration role
             and (``proximity``, default True) the proximity role, so the user's own SceneGraph queries
             (distances, contacts against obstacles registered in the same SceneGraph) see the vehicle.
@@ -370,16 +388,23 @@ def VehicleSystem_(T):
             return self._source_id
 
         @property
-        def geometry_ids(self):
+        def geometry_ids(self) -> list[GeometryId]:
             """The `GeometryId`s `register_geometry` registered, in the order of its shapes (empty before)."""
             return list(getattr(self, "_geometry_ids", ()))
 
         @property
-        def frame_id(self):
+        def frame_id(self) -> FrameId | None:
             """The body's `FrameId` in the SceneGraph (None before `register_geometry`)."""
             return self._frame_id
 
-        def connect_geometry(self, builder, scene_graph, shape=None, rgba=(0.8, 0.5, 0.2, 1.0), proximity=True):
+        def connect_geometry(
+            self,
+            builder: DiagramBuilder,
+            scene_graph: SceneGraph,
+            shape: Shape | Sequence[Any] | None = None,
+            rgba: Sequence[float] = (0.8, 0.5, 0.2, 1.0),
+            proximity: bool | ProximityProperties | None = True,
+        ) -> SourceId:
             """`register_geometry` and the connection of geometry_pose to the scene graph, in `builder`."""
             source_id = self.register_geometry(scene_graph, shape, rgba, proximity)
             builder.Connect(self.GetOutputPort("geometry_pose"), scene_graph.get_source_pose_port(source_id))

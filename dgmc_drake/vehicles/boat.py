@@ -5,6 +5,10 @@ sway), u = (u_l, u_r) the thruster forces, B = [[−c, c], [1, 1], [0, 0]] (thru
 axis), R the damping and f_wind the body-frame image of a constant world-frame wind force.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -13,9 +17,17 @@ from dgmc_drake import checks
 from dgmc_drake.lie import SE2
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
+if TYPE_CHECKING:
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
+    from dgmc_drake.mechanics.lie_group import ForceModel
+
 
 @TemplateSystem.define("Boat_", T_list=SCALARS)
-def Boat_(T):
+def Boat_(T: type) -> type:
     class Impl(LieGroupVehicle_(T)):
         """Boat on SE(2).
 
@@ -35,14 +47,14 @@ def Boat_(T):
 
         def _construct(
             self,
-            mass_matrix=np.diag([3.0, 1.0, 5.0]),
-            damping=np.diag([1.0, 0.5, 10.0]),
-            thruster_offset=0.5,
-            wind=(0.0, 0.0),
-            h=0.05,
-            map="cay",
-            converter=None,
-        ):
+            mass_matrix: ArrayLike = np.diag([3.0, 1.0, 5.0]),
+            damping: ArrayLike = np.diag([1.0, 0.5, 10.0]),
+            thruster_offset: float = 0.5,
+            wind: ArrayLike = (0.0, 0.0),
+            h: float = 0.05,
+            map: str = "cay",
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             zero = np.asarray(damping, dtype=float)
             # All zeros means no damping (the setting of Prop. 3, whose forces may not depend on ξ).
             self.damping = (
@@ -67,10 +79,12 @@ def Boat_(T):
             )
 
         @property
-        def force_depends_on_velocity(self):
+        def force_depends_on_velocity(self) -> bool:
             return bool(np.any(self.damping))
 
-        def force_terms(self, g, xi, control):
+        def force_terms(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             """F = B u − R ξ + (0, Rᵀw): thrust, damping and the body image of the wind."""
             batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 3, 3, 2)
             g, xi, control = np.asarray(g), np.asarray(xi), np.asarray(control)
@@ -88,7 +102,7 @@ def Boat_(T):
         """The ``disturbance`` input: a world-frame force (F_x, F_y), N, held over each step (e.g. a gusty
         current), beside the constant ``wind``: `world_force_model`."""
 
-        def world_force_model(self, world_force):
+        def world_force_model(self, world_force: ArrayLike) -> ForceModel:
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a world-frame force w (N, (F_x, F_y)) for
             `step`'s ``external``: F = (0, Rᵀw), as the wind; for g·exp(δ) its image turns by −δ_θ."""
             w = np.asarray(world_force, dtype=float)
@@ -106,7 +120,7 @@ def Boat_(T):
 
         wind_description = "a world-frame force (F_x, F_y), N"
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {
                 "mass_matrix": self.integrator.inertia,
                 "damping": self.damping,
@@ -116,7 +130,7 @@ def Boat_(T):
                 "map": self.map,
             }
 
-        def default_shape(self):
+        def default_shape(self) -> Box:
             return Box(1.2, 0.5, 0.2)
 
     return Impl

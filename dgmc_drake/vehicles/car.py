@@ -19,6 +19,10 @@ as the boundary conditions (2.11) treat the first node. The constraints hold exa
 segment (each is an exponential arc with no side velocity).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -29,9 +33,18 @@ from dgmc_drake.mechanics import NonholonomicModel
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle_, advance_pose, scalar_math
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
+    from dgmc_drake.vehicles._nonholonomic_vehicle import Scalar
+
 
 @TemplateSystem.define("Car_", T_list=SCALARS)
-def Car_(T):
+def Car_(T: type) -> type:
     class Impl(NonholonomicVehicle_(T)):
         """Car with simple dynamics (Sec. 3.4.1).
 
@@ -51,15 +64,15 @@ def Car_(T):
 
         def _construct(
             self,
-            mass=1.0,
-            wheel_inertia=0.05,
-            rotational_inertia=0.3,
-            wheel_radius=0.1,
-            axle_distance=0.5,
-            h=0.05,
-            alpha=0.5,
-            converter=None,
-        ):
+            mass: float = 1.0,
+            wheel_inertia: float = 0.05,
+            rotational_inertia: float = 0.3,
+            wheel_radius: float = 0.1,
+            axle_distance: float = 0.5,
+            h: float = 0.05,
+            alpha: float = 0.5,
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             self.mass = checks.positive(mass, "mass")
             self.wheel_inertia = checks.positive(wheel_inertia, "wheel_inertia")
             self.rotational_inertia = checks.positive(rotational_inertia, "rotational_inertia")
@@ -86,22 +99,27 @@ def Car_(T):
                 converter=converter,
             )
 
-        def body_velocity(self, shape, shape_velocity):
+        def body_velocity(self, shape: ArrayLike, shape_velocity: ArrayLike) -> np.ndarray:
             """ξ = −𝒜(r)u = ((ρ/l)σψ̇, ρψ̇, 0) (3.41)."""
             rho, l = self.wheel_radius, self.axle_distance
             return np.array([rho / l * shape[1] * shape_velocity[0], rho * shape_velocity[0], 0.0])
 
-        def constrained_velocity(self, shape, shape_velocity, free):
+        def constrained_velocity(self, shape: ArrayLike, shape_velocity: ArrayLike, free: ArrayLike) -> np.ndarray:
             """ξ = −𝒜(r)u (3.41): the car's constraints leave no velocity free."""
             return self.body_velocity(shape, shape_velocity)
 
-        def initial_state(self, configuration=None, shape=None, shape_velocity=None):
+        def initial_state(
+            self,
+            configuration: ArrayLike | None = None,
+            shape: ArrayLike | None = None,
+            shape_velocity: ArrayLike | None = None,
+        ) -> np.ndarray:
             """The state for pose g (default identity), shape (ψ, σ) and shape velocity (ψ̇, σ̇) (default 0)."""
             g = self._configuration_argument(configuration)
             r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
             return self._pack(g, self.body_velocity(r, u), r, u)
 
-        def step(self, state, control=None):
+        def step(self, state: ArrayLike, control: ArrayLike | None = None) -> np.ndarray:
             """One explicit step of the car integrator (module docstring)."""
             state = self._state_argument(state)
             torque, steering_rate = self._control(control)
@@ -117,7 +135,9 @@ def Car_(T):
             r_next, u_next = np.array([psi, sigma]), np.array([psi_dot, steering_rate])
             return self._next_state(self._pack(g_next, self.body_velocity(r_next, u_next), r_next, u_next))
 
-        def advance(self, reduced, control):
+        def advance(
+            self, reduced: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """The step on scalars (3.39): ``reduced`` = (cos θ, sin θ, x, y, ψ, σ, ψ̇) at node k to node k+1
             under ``control`` = (f^ψ, u^σ), as a tuple. This is the integrator itself; `step` wraps it for
             state vectors."""
@@ -135,7 +155,9 @@ def Car_(T):
             momentum = (base + coupling * sigma_next * sigma_mid) * wheel_rate + h_arrive * torque
             return c, s, x, y, psi + h * wheel_rate, sigma_next, momentum / (base + coupling * sigma_next * sigma_next)
 
-        def reduced_dynamics(self, y, control):
+        def reduced_dynamics(
+            self, y: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """ẏ for y = (θ, x, y, ψ, σ, ψ̇) under control (f^ψ, u^σ): the continuous equations above (a tuple)."""
             theta, _, _, _, sigma, psi_dot = y
             torque, steering_rate = control
@@ -144,12 +166,12 @@ def Car_(T):
             v, trig = rho * psi_dot, scalar_math(theta)
             return (rho_l * sigma * psi_dot, v * trig.cos(theta), v * trig.sin(theta), psi_dot, steering_rate, psi_ddot)
 
-        def model(self):
+        def model(self) -> NonholonomicModel:
             """The car as a `NonholonomicModel` (z = (u_ψ, u_σ, ξ), 𝕄 = diag(I, 0, K, m, m), σ kinematic), for
             the generic integrator of `dgmc_drake.mechanics` (3.36)/(3.40)."""
             return _CarModel(self)
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {
                 "mass": self.mass,
                 "wheel_inertia": self.wheel_inertia,
@@ -160,7 +182,7 @@ def Car_(T):
                 "alpha": self.alpha,
             }
 
-        def default_shape(self):
+        def default_shape(self) -> Box:
             return Box(self.axle_distance * 1.4, self.axle_distance * 0.6, 0.15)
 
     return Impl

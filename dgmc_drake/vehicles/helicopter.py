@@ -18,7 +18,10 @@ Controls are per unit mass (accelerations, m/s²), as in the trim numbers of Sec
 (u_c = 5.89 for v = 15 m/s, ω_z = 30°/s).
 """
 
+from __future__ import annotations
+
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from pydrake.geometry import Box
@@ -29,6 +32,14 @@ from dgmc_drake.lie import SE3
 from dgmc_drake.lie.so3 import skew
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, force_arrays
 
+if TYPE_CHECKING:
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
+    from dgmc_drake.mechanics.lie_group import ForceModel
+
 GRAVITY = 9.81
 
 CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
@@ -36,7 +47,7 @@ CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0
 
 
 @TemplateSystem.define("Helicopter_", T_list=SCALARS)
-def Helicopter_(T):
+def Helicopter_(T: type) -> type:
     class Impl(LieGroupVehicle_(T)):
         """Helicopter on SE(3) with control parameters (blade angles).
 
@@ -60,16 +71,16 @@ def Helicopter_(T):
 
         def _construct(
             self,
-            mass=1.0,
-            inertia=np.diag([0.1, 0.15, 0.08]),
-            rotor_height=0.2,
-            tail_arm=0.6,
-            gravity=GRAVITY,
-            h=0.02,
-            map="cay",
-            wind=(0.0, 0.0, 0.0),
-            converter=None,
-        ):
+            mass: float = 1.0,
+            inertia: ArrayLike = np.diag([0.1, 0.15, 0.08]),
+            rotor_height: float = 0.2,
+            tail_arm: float = 0.6,
+            gravity: float = GRAVITY,
+            h: float = 0.02,
+            map: str = "cay",
+            wind: ArrayLike = (0.0, 0.0, 0.0),
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             self.mass = checks.positive(mass, "mass")
             self.rotational_inertia = checks.inertia(inertia, 3, "inertia")
             self.rotor_height = checks.positive(rotor_height, "rotor_height")
@@ -95,7 +106,7 @@ def Helicopter_(T):
                 converter=converter,
             )
 
-        def control_covectors(self, blade_pitch, blade_roll):
+        def control_covectors(self, blade_pitch: ArrayLike, blade_roll: ArrayLike) -> np.ndarray:
             """(f¹(φ), f²) as the columns of a (..., 6, 2) matrix (leading axes: those of the blade angles)."""
             sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
             d_t, d_r = self.rotor_height, self.tail_arm
@@ -104,7 +115,7 @@ def Helicopter_(T):
             tail = np.stack([zero, zero, d_r * one, zero, -one, zero], -1)
             return self.mass * np.stack([main, tail], -1)
 
-        def control_covector_derivatives(self, blade_pitch, blade_roll):
+        def control_covector_derivatives(self, blade_pitch: ArrayLike, blade_roll: ArrayLike) -> np.ndarray:
             """∂f^i/∂φ_j as a (..., 6, 2, 2) array [entry, covector i, parameter j] (the tail rotor's is zero)."""
             sp, cp, sr, cr = np.sin(blade_pitch), np.cos(blade_pitch), np.sin(blade_roll), np.cos(blade_roll)
             d_t = self.rotor_height
@@ -114,7 +125,9 @@ def Helicopter_(T):
             main = np.stack([d_pitch, d_roll], -1)  # (..., 6, 2): ∂f¹/∂φ_j
             return self.mass * np.stack([main, np.zeros_like(main)], -2)
 
-        def force_terms(self, g, xi, control):
+        def force_terms(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             """F = u_c f¹(φ) + u_ψ f² + (0, Rᵀ m((0, 0, −g) + w)): the rotors, gravity and the wind w."""
             batch, dtype, dF_dg, dF_dxi, dF_dc = force_arrays(g, xi, control, 6, 4, 4)
             g, control = np.asarray(g), np.asarray(control)
@@ -136,7 +149,7 @@ def Helicopter_(T):
         disturbance_size = 3
         """The ``disturbance`` input: a world-frame force per unit mass (m/s², e.g. a gust), `world_force_model`."""
 
-        def world_force_model(self, world_force):
+        def world_force_model(self, world_force: ArrayLike) -> ForceModel:
             """The force model ``(g, xi) -> (F, dF/dδ, dF/dξ)`` of a constant world-frame force per unit mass
             ``world_force`` (m/s², a 3-vector, e.g. wind, or one per state of a batch), for `step`'s
             ``external``: F = (0, Rᵀ m w) at the segment midpoint, like gravity."""
@@ -151,7 +164,13 @@ def Helicopter_(T):
 
             return force
 
-        def step_batch(self, configurations, velocities, controls, world_force=None):
+        def step_batch(
+            self,
+            configurations: ArrayLike,
+            velocities: ArrayLike,
+            controls: ArrayLike,
+            world_force: ArrayLike | None = None,
+        ) -> tuple[np.ndarray, np.ndarray]:
             """`step` for m states at once, vectorised (floats): configurations (m, 4, 4), node velocities
             (m, 6), controls (m, 4) and optional world forces per unit mass (m, 3) held over the step (as
             `world_force_model`). Returns the next (configurations, velocities)."""
@@ -165,7 +184,7 @@ def Helicopter_(T):
 
         wind_description = "a world-frame force per unit mass (w_x, w_y, w_z), m/s²"
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {
                 "mass": self.mass,
                 "inertia": self.rotational_inertia,
@@ -177,10 +196,10 @@ def Helicopter_(T):
                 "wind": self.wind,
             }
 
-        def default_shape(self):
+        def default_shape(self) -> Box:
             return Box(0.8, 0.25, 0.3)
 
-        def trim(self, v, omega_z, model="thesis"):
+        def trim(self, v: ArrayLike, omega_z: float, model: str = "thesis") -> HelicopterTrim:
             """The trim (steady motion) with body linear velocity ``v`` (m/s, a 3-vector) turning at ``omega_z``
             (rad/s), as a `HelicopterTrim`.
 
@@ -238,21 +257,21 @@ class HelicopterTrim:
     node_velocity: np.ndarray
 
     @property
-    def controls(self):
+    def controls(self) -> np.ndarray:
         """The control vector (u_c, u_ψ, φ_p, φ_r), held constant along the trim."""
         return np.array([self.collective, self.yaw_input, self.blade_pitch, self.blade_roll])
 
-    def rotation(self, heading=0.0):
+    def rotation(self, heading: float = 0.0) -> np.ndarray:
         """R_z(heading) R_y(pitch) R_x(roll)."""
         return _rz(heading) @ _ry(self.pitch) @ _rx(self.roll)
 
-    def configuration(self, heading=0.0, position=(0.0, 0.0, 0.0)):
+    def configuration(self, heading: float = 0.0, position: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
         """The 4×4 configuration of the trim's attitude at a heading (rad) and position (m)."""
         g = np.eye(4)
         g[:3, :3], g[:3, 3] = self.rotation(heading), np.asarray(position, float)
         return g
 
-    def state(self, heading=0.0, position=(0.0, 0.0, 0.0)):
+    def state(self, heading: float = 0.0, position: ArrayLike = (0.0, 0.0, 0.0)) -> np.ndarray:
         """The vehicle state vector (g, ν) at the trim."""
         return np.concatenate([self.configuration(heading, position).ravel(), self.node_velocity])
 
@@ -272,7 +291,7 @@ def _rz(a):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
-def helicopter_trim(helicopter, v, omega_z, model="thesis"):
+def helicopter_trim(helicopter: Helicopter, v: ArrayLike, omega_z: float, model: str = "thesis") -> HelicopterTrim:
     """`Helicopter.trim` (see there)."""
     v = np.asarray(v, dtype=float)
     if v.shape != (3,) or not np.all(np.isfinite(v)):

@@ -32,13 +32,22 @@ so the undisturbed closed loop reproduces the nominal path. The attitude and ang
 as measured (an attitude reference); the translational state enters only through Δa.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake import checks
 from dgmc_drake.lie.so3 import skew, unskew
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
 
-def rotor_wrench(helicopter, controls):
+    from dgmc_drake.vehicles.helicopter import Helicopter
+
+
+def rotor_wrench(helicopter: Helicopter, controls: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
     """(T (m,), M (m, 3)): the rotor force along the body z-axis (N) and the body moment (N·m) of
     controls (m, 4) = (u_c, u_ψ, φ_p, φ_r) (module docstring)."""
     u = np.atleast_2d(np.asarray(controls, float))
@@ -47,7 +56,7 @@ def rotor_wrench(helicopter, controls):
     return m * u_c * cp * cr, m * np.stack([d_t * u_c * sr, d_t * u_c * sp * cr, d_r * u_psi], -1)
 
 
-def rotor_controls(helicopter, thrust, moment):
+def rotor_controls(helicopter: Helicopter, thrust: ArrayLike, moment: ArrayLike) -> np.ndarray:
     """The controls (m, 4) whose rotor force along body z is ``thrust`` (m,) N and whose body moment is
     ``moment`` (m, 3) N·m: the closed-form inverse of `rotor_wrench` (module docstring)."""
     thrust = np.atleast_1d(np.asarray(thrust, float))
@@ -78,12 +87,12 @@ class HelicopterTracker:
         attitude_damping: ζ (default 0.7).
     """
 
-    def __init__(self, helicopter, attitude_frequency=10.0, attitude_damping=0.7):
+    def __init__(self, helicopter: Helicopter, attitude_frequency: float = 10.0, attitude_damping: float = 0.7) -> None:
         self.helicopter = helicopter
         self.attitude_frequency = checks.positive(attitude_frequency, "attitude_frequency")
         self.attitude_damping = checks.positive(attitude_damping, "attitude_damping")
 
-    def nominal_force(self, configurations, controls):
+    def nominal_force(self, configurations: ArrayLike, controls: ArrayLike) -> np.ndarray:
         """The rotor force per unit mass in the world frame (m, 3) of controls (m, 4) at configurations (m, 4, 4)."""
         u = np.atleast_2d(np.asarray(controls, float))
         sp, cp, sr, cr = np.sin(u[:, 2]), np.cos(u[:, 2]), np.sin(u[:, 3]), np.cos(u[:, 3])
@@ -91,8 +100,14 @@ class HelicopterTracker:
         return np.einsum("mij,mj->mi", np.asarray(configurations, float)[:, :3, :3], body)
 
     def controls(
-        self, configurations, velocities, nominal_configurations, nominal_velocities, nominal_controls, correction
-    ):
+        self,
+        configurations: ArrayLike,
+        velocities: ArrayLike,
+        nominal_configurations: ArrayLike,
+        nominal_velocities: ArrayLike,
+        nominal_controls: ArrayLike,
+        correction: ArrayLike,
+    ) -> np.ndarray:
         """The controls (m, 4) at states (configurations (m, 4, 4), node velocities (m, 6)) tracking the
         nominal ones (broadcast against m) with nominal controls and a world acceleration correction
         Δa (m, 3) (module docstring)."""

@@ -7,6 +7,10 @@ and node velocities are scaled back onto the limit (|ξ_k|, |ν_{k+1}| ≤ max_s
 departure from the variational update.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.geometry import Sphere
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -15,9 +19,15 @@ from dgmc_drake import checks
 from dgmc_drake.lie import Translations
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms
 
+if TYPE_CHECKING:
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
 
 @TemplateSystem.define("PointMass_", T_list=SCALARS)
-def PointMass_(T):
+def PointMass_(T: type) -> type:
     class Impl(LieGroupVehicle_(T)):
         """Point mass on Rᵈ (d = 2 or 3) driven by a force, with a speed limit.
 
@@ -30,7 +40,14 @@ def PointMass_(T):
         Control: the force (d), N.
         """
 
-        def _construct(self, dimension=2, mass=1.0, max_speed=2.0, h=0.05, converter=None):
+        def _construct(
+            self,
+            dimension: int = 2,
+            mass: float = 1.0,
+            max_speed: float = 2.0,
+            h: float = 0.05,
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             if dimension not in (2, 3):
                 raise ValueError(f"dimension must be 2 or 3, got {dimension!r}")
             self.group = Translations(dimension)
@@ -45,7 +62,9 @@ def PointMass_(T):
         force_depends_on_configuration = False
         force_is_control = control_affine = True
 
-        def force_terms(self, g, xi, control):
+        def force_terms(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             """F = the force."""
             return applied_force_terms(g, xi, control, self.group.n)
 
@@ -53,7 +72,7 @@ def PointMass_(T):
             speed = np.linalg.norm(velocity)
             return velocity if speed <= self.max_speed else velocity * (self.max_speed / speed)
 
-        def step(self, state, control=None):
+        def step(self, state: ArrayLike, control: ArrayLike | None = None) -> np.ndarray:
             """One step: velocity Verlet with the speed governor (see the module docstring)."""
             next_state = super().step(state, control)
             nu = self.velocity(state)
@@ -67,18 +86,18 @@ def PointMass_(T):
             g_next = g @ self.group.exp(self.h * xi)
             return np.concatenate([g_next.ravel(), self._limit(nu_next)])
 
-        def position(self, state):
+        def position(self, state: ArrayLike) -> np.ndarray:
             """x from a state vector."""
             return self.configuration(state)[: self.group.dim, self.group.dim].copy()
 
-        def continuous_dynamics(self, g, xi, control):
+        def continuous_dynamics(self, g: ArrayLike, xi: ArrayLike, control: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
             """(ġ, ξ̇) below the speed limit: ẋ = v, m v̇ = F."""
             return g @ self.group.hat(xi), np.asarray(control, dtype=float) / self.mass
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {"dimension": self.group.dim, "mass": self.mass, "max_speed": self.max_speed, "h": self.h}
 
-        def default_shape(self):
+        def default_shape(self) -> Sphere:
             return Sphere(0.2)
 
     return Impl

@@ -19,9 +19,18 @@ Defaults (roughly LittleDog's): hip_x = 0.10 m, hip_y = 0.045 m, l₁ = 0.075 m,
 margin 0.01 m.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 
 from dgmc_drake import checks
+
+if TYPE_CHECKING:
+    from typing import Any
+
+    from numpy.typing import ArrayLike
 
 LEGS = ("left_front", "right_front", "left_hind", "right_hind")
 CRAWL = (2, 0, 3, 1)
@@ -37,7 +46,14 @@ class Quadruped:
     Args: hip_x, hip_y (m), thigh l₁, shank l₂ (m), reach_margin (m).
     """
 
-    def __init__(self, hip_x=0.10, hip_y=0.045, thigh=0.075, shank=0.085, reach_margin=0.01):
+    def __init__(
+        self,
+        hip_x: float = 0.10,
+        hip_y: float = 0.045,
+        thigh: float = 0.075,
+        shank: float = 0.085,
+        reach_margin: float = 0.01,
+    ) -> None:
         self.hip_x = checks.positive(hip_x, "hip_x")
         self.hip_y = checks.positive(hip_y, "hip_y")
         self.thigh = checks.positive(thigh, "thigh")
@@ -51,7 +67,7 @@ class Quadruped:
             [[hip_x, hip_y, 0.0], [hip_x, -hip_y, 0.0], [-hip_x, hip_y, 0.0], [-hip_x, -hip_y, 0.0]]
         )
 
-    def parameters(self):
+    def parameters(self) -> dict[str, float]:
         return {
             "hip_x": self.hip_x,
             "hip_y": self.hip_y,
@@ -60,14 +76,14 @@ class Quadruped:
             "reach_margin": self.reach_margin,
         }
 
-    def hips(self, body):
+    def hips(self, body: ArrayLike) -> np.ndarray:
         """(4, 3) hip positions in the world for a body pose (x, y, z, ψ); any scalar type."""
         x, y, z, psi = body
         c, s = np.cos(psi), np.sin(psi)
         o = self.hip_offsets
         return np.array([[x + c * o[i, 0] - s * o[i, 1], y + s * o[i, 0] + c * o[i, 1], z + o[i, 2]] for i in range(4)])
 
-    def nominal_feet(self, body, height=None):
+    def nominal_feet(self, body: ArrayLike, height: float | None = None) -> np.ndarray:
         """(4, 3) feet below the hips, spread outwards by a quarter of hip_y (z at the body's height minus
         ``height``, default 0.8 r_max)."""
         x, y, z, psi = body
@@ -85,7 +101,9 @@ class Quadruped:
         feet[:, 2] = z - (0.8 * self.r_max if height is None else height)
         return feet
 
-    def leg_angles(self, body, foot, leg, tolerance=1e-6):
+    def leg_angles(
+        self, body: ArrayLike, foot: ArrayLike, leg: int, tolerance: float = 1e-6
+    ) -> tuple[float, float, float]:
         """(abduction, hip flexion, knee) of one leg reaching a world-frame foot position (knee bent
         backwards). Raises ValueError when the foot is out of reach by more than ``tolerance`` (m)."""
         hip = self.hips(body)[leg]
@@ -105,7 +123,7 @@ class Quadruped:
         flexion = np.arctan2(d[0], down) + np.arctan2(self.shank * np.sin(knee), self.thigh + self.shank * np.cos(knee))
         return float(abduction), float(flexion), float(knee)
 
-    def forward(self, body, leg, angles):
+    def forward(self, body: ArrayLike, leg: int, angles: ArrayLike) -> np.ndarray:
         """World foot position of one leg at (abduction, flexion, knee): the inverse of `leg_angles`."""
         abduction, flexion, knee = angles
         forward = self.thigh * np.sin(flexion) + self.shank * np.sin(flexion - knee)
@@ -116,7 +134,7 @@ class Quadruped:
         return self.hips(body)[leg] + np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]]) @ d
 
 
-def support_margin(com_xy, feet_xy):
+def support_margin(com_xy: ArrayLike, feet_xy: np.ndarray) -> list[Any]:
     """The smallest signed distance from a point to the edges of a triangle of feet (positive inside,
     vertices counter-clockwise): the static stability margin. Any scalar type."""
     margins = []

@@ -3,6 +3,10 @@
 Continuous model (2.3): 𝕀ω̇ = (𝕀ω) × ω + u, Ṙ = R ω̂, with u ∈ R³ the body torque.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.geometry import Ellipsoid
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -10,9 +14,15 @@ from pydrake.systems.scalar_conversion import TemplateSystem
 from dgmc_drake.lie import SO3
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS, LieGroupVehicle_, applied_force_terms
 
+if TYPE_CHECKING:
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
 
 @TemplateSystem.define("RigidBody_", T_list=SCALARS)
-def RigidBody_(T):
+def RigidBody_(T: type) -> type:
     class Impl(LieGroupVehicle_(T)):
         """Rigid body on SO(3) driven by body torques.
 
@@ -30,25 +40,33 @@ def RigidBody_(T):
         force_depends_on_configuration = False
         force_is_control = control_affine = True
 
-        def _construct(self, inertia=np.diag([1.0, 2.0, 3.0]), h=0.01, map="cay", converter=None):
+        def _construct(
+            self,
+            inertia: ArrayLike = np.diag([1.0, 2.0, 3.0]),
+            h: float = 0.01,
+            map: str = "cay",
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             LieGroupVehicle_(T).__init__(self, inertia, h, map, "rigid_body", converter)
 
         def _construct_copy(self, other, converter=None):
             Impl._construct(self, other.integrator.inertia, other.h, other.map, converter=converter)
 
-        def force_terms(self, g, xi, control):
+        def force_terms(
+            self, g: ArrayLike, xi: ArrayLike, control: ArrayLike
+        ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
             """F = u, the body torque."""
             return applied_force_terms(g, xi, control, 3)
 
-        def continuous_dynamics(self, g, xi, control):
+        def continuous_dynamics(self, g: ArrayLike, xi: ArrayLike, control: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
             """(ġ, ξ̇) of (2.3), for reference integrators."""
             I = self.integrator.inertia
             return g @ SO3.hat(xi), self.integrator.inertia_inv @ (np.cross(I @ xi, xi) + control)
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {"inertia": self.integrator.inertia, "h": self.h, "map": self.map}
 
-        def default_shape(self):
+        def default_shape(self) -> Ellipsoid:
             # The uniform ellipsoid with these principal moments, I₁ ∝ b² + c², …: semi-axes ∝
             # √(I₂ + I₃ − I₁), …, scaled so the longest is 0.5 m and none thinner than 2 cm (the default
             # diag(1, 2, 3) is a lamina, I₃ = I₁ + I₂), drawn in the body axes.

@@ -24,6 +24,10 @@ with ∂ℓ/∂u = (I(u_ψ + ξ¹), 2J u_φ). Each step is explicit: u_φ first,
 conserved exactly, as it is in the continuous system (3.44).
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
+
 import numpy as np
 from pydrake.geometry import Box
 from pydrake.systems.scalar_conversion import TemplateSystem
@@ -34,9 +38,18 @@ from dgmc_drake.mechanics import NonholonomicModel
 from dgmc_drake.vehicles._lie_group_vehicle import SCALARS
 from dgmc_drake.vehicles._nonholonomic_vehicle import NonholonomicVehicle_, advance_pose, scalar_math
 
+if TYPE_CHECKING:
+    from collections.abc import Sequence
+    from typing import Any
+
+    from numpy.typing import ArrayLike
+    from pydrake.systems.framework import SystemScalarConverter
+
+    from dgmc_drake.vehicles._nonholonomic_vehicle import Scalar
+
 
 @TemplateSystem.define("Snakeboard_", T_list=SCALARS)
-def Snakeboard_(T):
+def Snakeboard_(T: type) -> type:
     class Impl(NonholonomicVehicle_(T)):
         """Snakeboard (Sec. 3.4.2).
 
@@ -58,8 +71,15 @@ def Snakeboard_(T):
         free_velocity_names = ("speed",)
 
         def _construct(
-            self, mass=1.0, half_length=0.5, rotor_inertia=0.1, steering_inertia=0.05, h=0.05, alpha=0.5, converter=None
-        ):
+            self,
+            mass: float = 1.0,
+            half_length: float = 0.5,
+            rotor_inertia: float = 0.1,
+            steering_inertia: float = 0.05,
+            h: float = 0.05,
+            alpha: float = 0.5,
+            converter: SystemScalarConverter | None = None,
+        ) -> None:
             self.mass = checks.positive(mass, "mass")
             self.half_length = checks.positive(half_length, "half_length")
             self.rotor_inertia = checks.positive(rotor_inertia, "rotor_inertia")
@@ -84,15 +104,15 @@ def Snakeboard_(T):
             )
 
         # ------------------------------------------------------------------ model pieces
-        def direction(self, steering):
+        def direction(self, steering: Scalar) -> np.ndarray:
             """(tan φ/l, −1, 0): the body velocity per unit c."""
             return np.array([np.tan(steering) / self.half_length, -1.0, 0.0])
 
-        def symmetry_direction(self, steering):
+        def symmetry_direction(self, steering: Scalar) -> np.ndarray:
             """e₁(r) = 2l cos²φ (tan φ/l, −1, 0) = (sin 2φ, −2l cos²φ, 0) (3.42)."""
             return np.array([np.sin(2 * steering), -2 * self.half_length * np.cos(steering) ** 2, 0.0])
 
-        def group_momentum(self, rotor_rate, c, steering):
+        def group_momentum(self, rotor_rate: Scalar, c: Scalar, steering: Scalar) -> np.ndarray:
             """∂ℓ/∂ξ = (I u_ψ + ml²ξ¹, mξ², mξ³) at ξ = c (tan φ/l, −1, 0)."""
             m, l, I = self.mass, self.half_length, self.rotor_inertia
             return np.array([I * rotor_rate + m * l * c * np.tan(steering), -m * c, 0.0])
@@ -111,23 +131,29 @@ def Snakeboard_(T):
                 (a11 * rotor_momentum - a21 * momentum) / determinant,
             )
 
-        def free_velocity(self, state):
+        def free_velocity(self, state: ArrayLike) -> np.ndarray:
             """(c,): the speed along the allowed direction, ξ = c (tan φ/l, −1, 0), so c = −v_x."""
             return -self.velocity(state)[1:2]
 
-        def constrained_velocity(self, shape, shape_velocity, free):
+        def constrained_velocity(self, shape: ArrayLike, shape_velocity: ArrayLike, free: ArrayLike) -> np.ndarray:
             """ξ = c (tan φ/l, −1, 0) for the steering φ = r[1] and the free speed c = free[0] (3.42)."""
             phi, c = shape[1], free[0]
             return np.array([c * scalar_math(phi).tan(phi) / self.half_length, -c, 0.0 * c])
 
-        def momentum(self, state):
+        def momentum(self, state: ArrayLike) -> Scalar:
             """μ₁ = ⟨∂ℓ/∂ξ, e₁(r)⟩ at the node of `state`."""
             state = self._state_argument(state)
             steering, c = self.shape(state)[1], -self.velocity(state)[1]
             rotor_rate = self.shape_velocity(state)[0]
             return self.group_momentum(rotor_rate, c, steering) @ self.symmetry_direction(steering)
 
-        def initial_state(self, configuration=None, shape=None, shape_velocity=None, momentum=0.0):
+        def initial_state(
+            self,
+            configuration: ArrayLike | None = None,
+            shape: ArrayLike | None = None,
+            shape_velocity: ArrayLike | None = None,
+            momentum: float = 0.0,
+        ) -> np.ndarray:
             """The state for pose g, shape (ψ, φ), shape velocity (ψ̇, φ̇) and momentum μ₁ (defaults 0)."""
             g = self._configuration_argument(configuration)
             r, u = self._pair(shape, "shape"), self._pair(shape_velocity, "shape_velocity")
@@ -135,13 +161,13 @@ def Snakeboard_(T):
                 raise ValueError(f"shape: the steering angle must stay away from ±π/2, got {r[1]!r}")
             return self._pack(g, self.speed(float(momentum), r[1], u[0]) * self.direction(r[1]), r, u)
 
-        def speed(self, momentum, steering, rotor_rate):
+        def speed(self, momentum: Scalar, steering: Scalar, rotor_rate: Scalar) -> Scalar:
             """c (ξ = c (tan φ/l, −1, 0)) from μ₁ = I sin 2φ ψ̇ + 2ml c."""
             return (momentum - self.rotor_inertia * scalar_math(steering).sin(2 * steering) * rotor_rate) / (
                 2 * self.mass * self.half_length
             )
 
-        def step(self, state, control=None):
+        def step(self, state: ArrayLike, control: ArrayLike | None = None) -> np.ndarray:
             """One step of the snakeboard integrator (module docstring)."""
             state = self._state_argument(state)
             f_psi, f_phi = self._control(control)
@@ -158,7 +184,9 @@ def Snakeboard_(T):
                 self._pack(g_next, c * self.direction(phi), np.array([psi, phi]), np.array([psi_dot, phi_dot]))
             )
 
-        def advance(self, reduced, control):
+        def advance(
+            self, reduced: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """The step on scalars: ``reduced`` = (cos θ, sin θ, x, y, ψ, φ, ψ̇, φ̇, c), the pose, the shape and
             the node velocities at node k, to node k+1 under ``control`` = (f_ψ, f_φ), as a tuple. This is the
             integrator itself; `step` wraps it for state vectors."""
@@ -198,7 +226,9 @@ def Snakeboard_(T):
                 c_next,
             )
 
-        def reduced_dynamics(self, y, control):
+        def reduced_dynamics(
+            self, y: Sequence[Scalar] | np.ndarray, control: Sequence[Scalar] | np.ndarray
+        ) -> tuple[Scalar, ...]:
             """ẏ (a tuple) for y = (x, y, θ, ψ, φ, μ₁, ψ̇, φ̇) from the thesis' reduced equations (3.43)–(3.46):
 
                 (ẋ, ẏ, θ̇) = (R(θ) (v_x, 0), ω) with (v_x, ω) = c (−1, tan φ/l), c = (μ₁ − I sin 2φ ψ̇)/(2ml),
@@ -230,12 +260,12 @@ def Snakeboard_(T):
                 f_phi / (2 * J),
             )
 
-        def model(self):
+        def model(self) -> NonholonomicModel:
             """The snakeboard as a `NonholonomicModel` (z = (u_ψ, u_φ, ξ), 𝕄 as above, 𝔰 = span e₁(r),
             𝒜(r) = [[(I/ml²) sin²φ, 0], [−(I/2ml) sin 2φ, 0], [0, 0]]), for the generic integrator."""
             return _SnakeboardModel(self)
 
-        def parameters(self):
+        def parameters(self) -> dict[str, Any]:
             return {
                 "mass": self.mass,
                 "half_length": self.half_length,
@@ -245,7 +275,7 @@ def Snakeboard_(T):
                 "alpha": self.alpha,
             }
 
-        def default_shape(self):
+        def default_shape(self) -> Box:
             return Box(2 * self.half_length, 0.3 * self.half_length, 0.05)
 
     return Impl
