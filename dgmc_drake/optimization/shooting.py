@@ -21,7 +21,7 @@ since ξ = c (tan φ/l, −1, 0) has one free entry). Cost: Σ (h/2) u_kᵀWu_k.
 from __future__ import annotations
 
 import warnings
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from pydrake.autodiffutils import AutoDiffXd
@@ -34,7 +34,6 @@ from dgmc_drake.optimization.transcription import GuessPenetrationWarning, guess
 
 if TYPE_CHECKING:
     from collections.abc import Mapping
-    from typing import Any
 
     from numpy.typing import ArrayLike
     from pydrake.solvers import SolverOptions
@@ -232,7 +231,7 @@ class DiscreteUpdateProblem:
             states=states,
         )
 
-    def record(self, solution, program):
+    def record(self, solution: DmocSolution, program: str) -> dict[str, Any]:
         """A solution of this problem as its result-file record (docs/results.md): the states split into
         the vehicle's named parts, the controls per step, the solver's figures; programs add the re-checks."""
         vehicle, states = self.vehicle, solution.states
