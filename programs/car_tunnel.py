@@ -147,7 +147,7 @@ def solve(options, program, path):
     end = states[-1]
     miss = max(
         float(np.abs(car.configuration(end) - scene.goal.configuration).max()),
-        *(abs(end[i] - v) for i, v in REST.items()),
+        *(abs(end[car.state_index(name)] - v) for name, v in REST.items()),
     )
     success = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE)
     status = solution.status + (
@@ -158,7 +158,7 @@ def solve(options, program, path):
         f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
     )
     solved = Solved(states, car.h)
-    result = problem.record(solution, program)
+    result = problem.record(solution, program, states=states)
     result.update(
         success=success, status=status, scene=scene.name, resimulation_error=miss, goal_tolerance=_dmoc.GOAL_TOLERANCE
     )

@@ -87,7 +87,7 @@ def run(options):
         f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
     )
     _dmoc.show(options, solution.trajectory, board, "/snakeboard_gait", states=states)
-    result = problem.record(solution, "snakeboard-gait")
+    result = problem.record(solution, "snakeboard-gait", states=states)
     result.update(
         success=success,
         status=status,

@@ -65,3 +65,13 @@ def test_the_constructors_share_the_checks():
         _distances(-0.5, None)
     with pytest.raises(ValueError, match=r"^time_weight must be finite and non-negative"):
         PointMassModel(time_weight=math.inf)
+
+
+def test_the_former_names_in_mechanics_warn_and_forward():
+    import dgmc_drake.mechanics as mechanics
+
+    for former, now in (("check_positive", checks.positive), ("check_inertia", checks.inertia)):
+        with pytest.warns(DeprecationWarning, match="dgmc_drake.checks"):
+            assert getattr(mechanics, former) is now
+    with pytest.raises(AttributeError):
+        mechanics.check_nothing  # noqa: B018

@@ -753,5 +753,7 @@ def test_discrete_update_record_splits_the_states_by_name(tmp_path):
         record["shape_velocities"], states[:, 14:]
     )
     assert np.allclose(record["time"], 0.1 * np.arange(7)) and record["vehicle"] == "car"
+    resimulated = car.simulate(car.initial_state(), solution.trajectory.controls)
+    assert np.array_equal(problem.record(solution, "test", states=resimulated)["shape"], resimulated[:, 12:14])
     write_result(tmp_path / "car.json", record)
     assert read_result(tmp_path / "car.json")["shape"] == record["shape"].tolist()

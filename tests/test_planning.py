@@ -675,6 +675,9 @@ def test_the_planners_share_one_interface_with_a_typed_history(point_mass_librar
         times, sizes = [e.time_s for e in planner.history], [e.nodes for e in planner.history]
         assert times == sorted(times) and sizes == sorted(sizes) and times[-1] <= planner.elapsed_s
         assert seen == sorted(seen) and (not seen or seen[-1] == len(planner.history))
+    for kind in (CoverageImprovement, SearchImprovement):  # their best_cost is minus an area or a probability
+        with pytest.raises(ValueError, match="takes no cost_target"):
+            planners[kind].run(max_iterations=1, cost_target=50.0)
     roadmap = planners[Improvement]
     assert roadmap.best_cost() == roadmap.history[-1].cost == roadmap.best.cost
     cover = planners[CoverageImprovement]

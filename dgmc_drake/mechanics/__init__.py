@@ -15,3 +15,24 @@ __all__ = [
     "NonholonomicModel",
     "no_force",
 ]
+
+_MOVED = {
+    "check_positive": "positive",
+    "check_positive_integer": "positive_integer",
+    "check_fraction": "fraction",
+    "check_inertia": "inertia",
+}
+
+
+def __getattr__(name):
+    """The argument checks' former names here, now in `dgmc_drake.checks` (a `DeprecationWarning`)."""
+    if name in _MOVED:
+        import warnings
+
+        from dgmc_drake import checks
+
+        warnings.warn(
+            f"dgmc_drake.mechanics.{name} is now dgmc_drake.checks.{_MOVED[name]}", DeprecationWarning, stacklevel=2
+        )
+        return getattr(checks, _MOVED[name])
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -231,10 +231,12 @@ class DiscreteUpdateProblem:
             states=states,
         )
 
-    def record(self, solution: DmocSolution, program: str) -> dict[str, Any]:
-        """A solution of this problem as its result-file record (docs/results.md): the states split into
-        the vehicle's named parts, the controls per step, the solver's figures; programs add the re-checks."""
-        vehicle, states = self.vehicle, solution.states
+    def record(self, solution: DmocSolution, program: str, states: ArrayLike | None = None) -> dict[str, Any]:
+        """A solution of this problem as its result-file record (docs/results.md): ``states`` (default the
+        solution's; programs pass the controls re-simulated by the vehicle, the independent re-check) split
+        into the vehicle's named parts, the controls per step, the solver's figures."""
+        vehicle = self.vehicle
+        states = solution.states if states is None else np.asarray(states, dtype=float)
         record = {
             "program": program,
             "vehicle": vehicle.get_name(),

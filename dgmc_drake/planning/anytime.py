@@ -63,6 +63,9 @@ class AnytimePlanner:
 
     _elapsed = 0.0
     _started = None
+    takes_cost_target = True
+    """Whether `run` takes ``cost_target`` (the roadmaps: a path cost to reach; not coverage or search, whose
+    `best_cost` is minus an area or a probability)."""
 
     def step(self):
         """One iteration; True when it improved the best."""
@@ -82,8 +85,10 @@ class AnytimePlanner:
 
     def run(self, time_budget=None, *, max_nodes=None, max_iterations=None, cost_target=None, callback=None):
         """Iterates until a stop: ``time_budget`` seconds (of this call), ``max_nodes`` nodes,
-        ``max_iterations`` iterations or a best cost ≤ ``cost_target`` (at least one must be given), or
-        `finished`. ``callback(planner)`` runs after every improvement. Returns `result()`."""
+        ``max_iterations`` iterations or a best path cost ≤ ``cost_target`` (roadmaps only; at least one must
+        be given), or `finished`. ``callback(planner)`` runs after every improvement. Returns `result()`."""
+        if cost_target is not None and not self.takes_cost_target:
+            raise ValueError(f"{type(self).__name__}.run takes no cost_target; stop it by time, nodes or iterations")
         if time_budget is None and cost_target is None and max_nodes is None and max_iterations is None:
             raise ValueError("give a stop: time_budget, cost_target, max_nodes or max_iterations")
 

@@ -123,6 +123,8 @@ class CoveragePlanner(AnytimePlanner):
         promising node rather than the nearest. max_sequence: primitives per extension.
     """
 
+    takes_cost_target = False
+
     def __init__(
         self,
         library,

@@ -805,3 +805,19 @@ def _arc_to_point(x, y, r):
         alpha = np.mod(np.arctan2(below, x) - gamma + np.pi / 2, 2 * np.pi)
         alpha = np.where(alpha > 2 * np.pi - 1e-12, 0.0, alpha)
         return np.where(dc >= r, r * alpha + tangent, np.inf)
+
+
+def __getattr__(name):
+    """``iterate``'s former home (now `dgmc_drake.planning.anytime.iterate`, a `DeprecationWarning`)."""
+    if name == "iterate":
+        import warnings
+
+        from dgmc_drake.planning import anytime
+
+        warnings.warn(
+            "dgmc_drake.planning.roadmap.iterate is now dgmc_drake.planning.anytime.iterate",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        return anytime.iterate
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -137,6 +137,8 @@ class TargetSearchPlanner(AnytimePlanner):
         the particles. covariance_weight: w of the metric. seed, margin, bounds: as `Planner`.
     """
 
+    takes_cost_target = False
+
     def __init__(
         self,
         library,

@@ -95,7 +95,7 @@ class UncertaintyModel:
         sigma = np.asarray(self.force_sigma, dtype=float)
         if sigma.shape not in ((), (1,), (3,)):
             raise ValueError(f"force_sigma must be one standard deviation or three (x, y, z), got {self.force_sigma!r}")
-        sigma = checks.nonnegative(sigma, "force_sigma", (3,))
+        sigma = checks.nonnegative(self.force_sigma, "force_sigma", (3,))
         object.__setattr__(self, "force_sigma", tuple(sigma.tolist()))
         checks.positive(self.kp, "kp")
         checks.positive(self.kd, "kd")

@@ -43,6 +43,8 @@ if TYPE_CHECKING:
 GRAVITY = 9.81
 
 CONTROL_BOUNDS = (np.array([0.0, -5.0, -0.5, -0.5]), np.array([25.0, 5.0, 0.5, 0.5]))
+for _bound in CONTROL_BOUNDS:
+    _bound.setflags(write=False)  # shared by the planning model and the programs
 """(lower, upper) of (collective N, yaw N·m, blade pitch rad, blade roll rad): the flights' control box."""
 
 
