@@ -84,7 +84,10 @@ class DiscreteUpdateProblem:
             if isinstance(index, str):  # a named scalar entry (`vehicle.state_index`)
                 index = vehicle.state_index(index)
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size):
-                raise ValueError(f"goal_entries: index must be an integer in [0, {vehicle.state_size}), got {index!r}")
+                raise ValueError(
+                    f"goal_entries: index must be an integer in [0, {vehicle.state_size}) or a state name, "
+                    f"got {index!r}"
+                )
             if index < n * n:
                 raise ValueError(f"goal_entries: index {index} is a configuration entry; use goal_configuration")
             value = float(value)
@@ -108,7 +111,9 @@ class DiscreteUpdateProblem:
             if isinstance(index, str):
                 index = vehicle.state_index(index)
             if not (isinstance(index, (int, np.integer)) and 0 <= index < vehicle.state_size) or not lower <= upper:
-                raise ValueError(f"state_bounds: {index!r}: ({lower!r}, {upper!r}) is not an index with lower <= upper")
+                raise ValueError(
+                    f"state_bounds: {index!r}: ({lower!r}, {upper!r}) is not an index (or name) with lower <= upper"
+                )
             prog.AddBoundingBoxConstraint(float(lower), float(upper), self.states[:, index])
         size = vehicle.state_size
         for k in range(N):

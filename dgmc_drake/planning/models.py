@@ -229,8 +229,8 @@ class PointMassModel(PlanningModel):
         problem = DmocProblem(
             self.vehicle,
             N,
-            (g0, start.state[9:]),
-            (None, end.state[9:]),
+            (g0, self.vehicle.velocity(start.state)),
+            (None, self.vehicle.velocity(end.state)),
             h=self.h,
             control_bounds=(-self.max_force, self.max_force),
         )
@@ -469,8 +469,8 @@ class HelicopterModel(PlanningModel):
         problem = DmocProblem(
             self.vehicle,
             N,
-            (g0, start.state[16:]),
-            (None, end.state[16:]),
+            (g0, self.vehicle.velocity(start.state)),
+            (None, self.vehicle.velocity(end.state)),
             h=self.h,
             velocity_bounds=(-rate, rate),
             control_bounds=HELICOPTER_CONTROL_BOUNDS,
