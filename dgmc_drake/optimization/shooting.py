@@ -41,6 +41,15 @@ if TYPE_CHECKING:
     from dgmc_drake.vehicles import VehicleSystem
 
 
+RECORD_PARTS = {
+    "configuration": "configurations",
+    "velocity": "velocities",
+    "shape": "shape",
+    "shape_velocity": "shape_velocities",
+}
+"""The named state parts (`VehicleSystem.state_slices`) a record holds, and their result-file keys."""
+
+
 class DiscreteUpdateProblem:
     """Minimum-effort control of ``vehicle`` over N steps of its own discrete update (module docstring).
 
@@ -248,24 +257,17 @@ class DiscreteUpdateProblem:
             "group": self.group.name,
             "map": vehicle.map,
             "force_rule": vehicle.force_rule,
-            "solver": solution.solver,
-            "success": solution.success,
-            "status": solution.status,
-            "iterations": solution.iterations,
-            "solve_time_s": solution.solve_time_s,
+            **solution.solver_fields(),
             "N": self.N,
             "time": self.h * np.arange(self.N + 1),
             "controls": solution.trajectory.controls,
-            "cost": solution.cost,
-            "max_constraint_violation": solution.max_constraint_violation,
             "min_clearance": None,
             "parameters": vehicle.parameters(),
             "scene": None,
             "control_names": list(vehicle.control_names),
         }
-        names = {"configuration": "configurations", "velocity": "velocities", "shape": "shape"}
-        names["shape_velocity"] = "shape_velocities"
-        for part, key in names.items():
-            if part in vehicle.state_slices():
-                record[key] = states[:, vehicle.state_index(part)]
+        slices = vehicle.state_slices()
+        for part, key in RECORD_PARTS.items():
+            if part in slices:
+                record[key] = states[:, slices[part]]
         return record

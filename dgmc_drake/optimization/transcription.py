@@ -384,6 +384,18 @@ class DmocSolution:
             return self.source_vehicle
         return rebuilt_vehicle(self.source_vehicle, self.h, self.vehicle_parameters)
 
+    def solver_fields(self) -> dict[str, Any]:
+        """The solver's figures as result-file fields (docs/results.md), shared by the problems' records."""
+        return {
+            "solver": self.solver,
+            "success": self.success,
+            "status": self.status,
+            "iterations": self.iterations,
+            "solve_time_s": self.solve_time_s,
+            "cost": self.cost,
+            "max_constraint_violation": self.max_constraint_violation,
+        }
+
     def check_vehicle(self, vehicle: VehicleSystem) -> VehicleSystem:
         """Raises `StepMismatchError` if ``vehicle`` steps at another h than the solution (see
         `DiscreteTrajectory.check_vehicle`); returns ``vehicle`` otherwise."""
@@ -913,18 +925,12 @@ class DmocProblem:
             "group": self.group.name,
             "map": self.map,
             "force_rule": self.force_rule,
-            "solver": solution.solver,
-            "success": solution.success,
-            "status": solution.status,
-            "iterations": solution.iterations,
-            "solve_time_s": solution.solve_time_s,
+            **solution.solver_fields(),
             "N": self.N,
             "time": trajectory.time,
             "configurations": trajectory.g.reshape(self.N + 1, -1),
             "velocities": trajectory.xi,
             "controls": controls[:, self.input_indices],
-            "cost": solution.cost,
-            "max_constraint_violation": solution.max_constraint_violation,
             "min_clearance": None,
             "parameters": self.vehicle.parameters(),
             "scene": None,
