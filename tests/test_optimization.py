@@ -78,6 +78,10 @@ def test_the_resimulation_error_is_the_replayed_goal_miss():
     )
     assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, shifted)) > 0.24
     assert solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (None, None)) == 0.0
+    with pytest.raises(ValueError, match=r"goal must be a \(configuration, velocity\) pair"):
+        solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), GOAL)
+    with pytest.raises(ValueError, match=r"goal velocity must have shape \(\.\.\., 3\), got shape \(2,\)"):
+        solution.trajectory.endpoint_error(problem.vehicle, np.zeros(3), (GOAL, np.zeros(2)))
 
 
 @pytest.mark.parametrize("solver", ["snopt", "ipopt"])
@@ -711,6 +715,8 @@ def test_print_progress_prints_the_total_cost_during_a_solve(capsys):
     from dgmc_drake.optimization.solvers import print_progress
 
     problem = so3_problem()
+    with pytest.raises(ValueError, match="every_s must be finite and non-negative"):
+        print_progress(problem.prog, every_s=-1.0)
     print_progress(problem.prog, every_s=0.0)
     solution = problem.solve("snopt")
     costs = [float(c) for c in re.findall(r"^ +\d+\.\d s: cost (\S+)$", capsys.readouterr().out, flags=re.M)]
@@ -755,5 +761,7 @@ def test_discrete_update_record_splits_the_states_by_name(tmp_path):
     assert np.allclose(record["time"], 0.1 * np.arange(7)) and record["vehicle"] == "car"
     resimulated = car.simulate(car.initial_state(), solution.trajectory.controls)
     assert np.array_equal(problem.record(solution, "test", states=resimulated)["shape"], resimulated[:, 12:14])
+    with pytest.raises(ValueError, match=r"states must have shape \(7, 16\), got shape \(6, 16\)"):
+        problem.record(solution, "test", states=resimulated[1:])
     write_result(tmp_path / "car.json", record)
     assert read_result(tmp_path / "car.json")["shape"] == record["shape"].tolist()

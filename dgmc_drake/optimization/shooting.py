@@ -250,7 +250,9 @@ class DiscreteUpdateProblem:
         solution's; programs pass the controls re-simulated by the vehicle, the independent re-check) split
         into the vehicle's named parts, the controls per step, the solver's figures."""
         vehicle = self.vehicle
-        states = solution.states if states is None else np.asarray(states, dtype=float)
+        states = solution.states if states is None else checks.as_array(states, "states")
+        if states.shape != (self.N + 1, vehicle.state_size):
+            raise ValueError(f"states must have shape ({self.N + 1}, {vehicle.state_size}), got shape {states.shape}")
         record = {
             "program": program,
             "vehicle": vehicle.get_name(),

@@ -13,6 +13,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydrake.solvers import CommonSolverOption, IpoptSolver, SnoptSolver, SolverOptions
 
+from dgmc_drake import checks
+
 if TYPE_CHECKING:
     from collections.abc import Mapping
     from typing import Any
@@ -46,6 +48,7 @@ def options_for(solver: str, options: Mapping[str, Any] | None = None) -> Solver
 def print_progress(prog: MathematicalProgram, every_s: float = 2.0) -> None:
     """Adds a visualization callback to ``prog`` that prints, at most every ``every_s`` seconds of a solve,
     the elapsed time and the total cost at the current iterate."""
+    every_s = checks.nonnegative(every_s, "every_s")
     began = [_time.perf_counter(), _time.perf_counter()]
 
     def callback(x):

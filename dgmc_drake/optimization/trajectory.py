@@ -36,6 +36,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 from pydrake.trajectories import PiecewisePolynomial, PiecewisePose
 
+from dgmc_drake import checks
 from dgmc_drake.mechanics import LieGroupIntegrator
 from dgmc_drake.mechanics.galerkin import GalerkinIntegrator, hold_force
 
@@ -157,12 +158,17 @@ class DiscreteTrajectory:
         """max(|g_N − g_goal|∞, |ν_N − ξ(T)|∞) after `resimulate`: the goal missed when the vehicle's own
         integrator replays the controls, a check independent of the optimiser's constraints. Either entry
         of ``goal`` = (g(T), ξ(T)) may be None (free)."""
+        if isinstance(goal, (str, bytes)) or len(goal) != 2:
+            raise ValueError(f"goal must be a (configuration, velocity) pair, got {str(goal)[:40]}")
+        group = vehicle.group
+        g_goal = None if goal[0] is None else checks.square(goal[0], "goal configuration", group.n)
+        xi_goal = None if goal[1] is None else checks.vector(goal[1], "goal velocity", group.dim)
         g, nu = self.resimulate(vehicle, initial_velocity)
         errors = [0.0]
-        if goal[0] is not None:
-            errors.append(float(np.abs(g[-1] - goal[0]).max()))
-        if goal[1] is not None:
-            errors.append(float(np.abs(nu[-1] - goal[1]).max()))
+        if g_goal is not None:
+            errors.append(float(np.abs(g[-1] - g_goal).max()))
+        if xi_goal is not None:
+            errors.append(float(np.abs(nu[-1] - xi_goal).max()))
         return max(errors)
 
     def poses(self, vehicle: VehicleSystem) -> list[RigidTransform]:
