@@ -57,6 +57,81 @@ def test_embedding_fails_clearly_with_its_stages():
         embed(_reach(1.0), step=0.0)
 
 
+def test_embedding_tries_the_direct_solve_first_and_embeds_only_when_it_fails():
+    calls = []
+
+    def solve(lam, warm):
+        calls.append((lam, warm))
+        return StageOutcome(True, lam, iterations=2, status="ok")
+
+    chain = embed(solve, direct_first=True)
+    assert calls == [(0.0, None)] and [s.kind for s in chain.stages] == ["direct"] and chain.solution == 0.0
+
+    calls.clear()
+    reach = _reach(0.3)
+    chain = embed(lambda lam, warm: (calls.append((lam, warm)), reach(lam, warm))[1], direct_first=True, step=0.25)
+    assert calls[0] == (0.0, None) and calls[1] == (1.0, None)  # the direct solve failed: the embedding from λ = 1
+    assert chain.stages[0].kind == "direct" and not chain.stages[0].success
+    assert chain.solution == 0.0 and all(s.kind == "solve" for s in chain.stages[1:])
+
+
+def test_embedding_keeps_a_solution_that_stays_feasible_without_solving():
+    solved = []
+
+    def solve(lam, warm):
+        solved.append(lam)
+        return StageOutcome(True, lam, iterations=5, status="ok")
+
+    chain = embed(solve, step=0.25, grow=1.0, feasible=lambda lam, warm: lam >= 0.5)
+    assert solved == [1.0, 0.25, 0.0]  # 0.75 and 0.5 were kept
+    kept = [s for s in chain.stages if s.kind == "kept"]
+    assert [s.lam for s in kept] == [0.75, 0.5] and all(s.success and s.iterations == 0 for s in kept)
+    assert kept[0].solution == 1.0  # the λ = 1 solution carries over
+    assert [s.lam for s in chain.accepted] == [1.0, 0.75, 0.5, 0.25, 0.0]
+
+
+def test_continuation_starts_each_stage_from_the_secant_prediction():
+    """From the third stage on, the start is the line through the last two accepted solutions, evaluated
+    at the new λ (np.polyfit of degree 1 through them, an independent computation)."""
+    from types import SimpleNamespace
+
+    from dgmc_drake.homotopy import solve_by_continuation
+
+    path = lambda lam: np.array([lam, lam**2, np.sin(lam)])
+    state = {"lam": None, "x": None}
+    starts = {}
+
+    class Curve:
+        prog = SimpleNamespace(SetInitialGuessForAllVariables=lambda x: state.update(x=np.array(x)))
+
+        def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+            starts[state["lam"]] = state["x"]
+            x = path(state["lam"])
+            return SimpleNamespace(
+                success=True,
+                status="ok",
+                iterations=1,
+                max_constraint_violation=0.0,
+                solve_time_s=0.0,
+                result=SimpleNamespace(get_x_val=lambda: x),
+            )
+
+    chain = solve_by_continuation(Curve(), lambda lam: state.update(lam=lam), step=0.25, grow=1.0)
+    lams = [s.lam for s in chain.stages]
+    assert lams == [1.0, 0.75, 0.5, 0.25, 0.0]
+    assert np.array_equal(starts[0.75], path(1.0))  # one accepted solution: start from it
+    for before, last, new in zip(lams, lams[1:], lams[2:]):
+        line = np.polyfit([before, last], np.array([path(before), path(last)]), 1)
+        assert np.allclose(starts[new], line[0] * new + line[1], atol=1e-12)
+    plain = {}
+    starts.clear()
+    solve_by_continuation(Curve(), lambda lam: state.update(lam=lam), step=0.25, grow=1.0, predictor=None)
+    plain.update(starts)
+    assert np.array_equal(plain[0.5], path(0.75))
+    with pytest.raises(ValueError, match="predictor"):
+        solve_by_continuation(Curve(), lambda lam: None, predictor="tangent")
+
+
 def _fold(x, lam):
     """x³ − 3x = 8(λ − ½): λ(x) has a minimum 0.25 at x = 1 and a maximum 0.75 at x = −1. Refuses λ
     outside [0, 1], as the scene deformations do."""
@@ -485,4 +560,5 @@ def test_a_stage_record_is_its_result_file_entry():
         "iterations": 12,
         "solve_time_s": 0.25,
         "status": "solved",
+        "kind": "solve",
     }

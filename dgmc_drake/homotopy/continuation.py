@@ -1,18 +1,29 @@
 """Continuation of a DMOC program: the embedding method (5.1) over a deformation of its constraints.
 
-    chain = solve_by_continuation(problem, deform, solver="snopt", initial_guess=guess)
+    chain = solve_by_continuation(problem, deform, solver="snopt", initial_guess=guess, direct_first=True)
 
 ``deform(λ)`` changes the program in place for the stage at λ — e.g. points its clearance constraints at
 a shrunk scene (`ClearanceConstraints.set_world(SceneWorld(shrunk(scene, λ)))`) or blends them with the
-distance to a centre (`ClearanceConstraints.set_blend(λ, centres)`). The first stage (λ = 1) starts from
-``initial_guess``; every later one from the decision variables of the last accepted stage. Each stage's
+distance to a centre (`ClearanceConstraints.set_blend(λ, centres)`). The one program is re-solved at
+every stage, never rebuilt. The first stage (λ = 1) starts from ``initial_guess``; every later one from
+a prediction of the solution at its λ (the tangent predictor of (5.2), approximated by the secant
+through the last two accepted solutions; the last solution itself after the first stage). Each stage's
 `Stage.solution` is its `DmocSolution`; the chain's last stage is the undeformed problem (λ = 0).
+
+``direct_first`` solves the undeformed problem from ``initial_guess`` first and embeds only when that
+fails, so the chain never loses to the direct solve. ``nested`` declares that the deformation's feasible
+sets are nested (each λ's inside the one before: obstacles grown about an interior point, `shrunk`);
+a stage whose predecessor's solution is feasible is then kept without a solve (`embed`).
 """
 
 import warnings
 
+import numpy as np
+
 from dgmc_drake.homotopy.embedding import StageOutcome, embed
 from dgmc_drake.optimization import GuessPenetrationWarning
+
+PREDICTORS = ("secant", None)
 
 
 def solve_by_continuation(
@@ -24,18 +35,32 @@ def solve_by_continuation(
     tolerance=1e-6,
     progress=None,
     polish_options=None,
+    predictor="secant",
+    nested=False,
     **embed_options,
 ):
     """Runs `embed` over the program's deformation (module docstring) and returns the `Chain`.
 
-    ``embed_options`` go to `embed` (start, end, step, min_step, grow, quick_iterations, max_stages);
-    ``progress(stage)`` is called after every attempt.
+    ``embed_options`` go to `embed` (start, end, step, min_step, grow, quick_iterations, max_stages,
+    direct_first); ``progress(stage)`` is called after every attempt. ``predictor``: "secant" (the
+    default) or None (every stage starts from the last accepted solution).
 
     ``polish_options``: a stage that SNOPT ends with info 3 ("requested accuracy could not be achieved":
     a feasible point whose optimality measure stays above its tolerance) at a point that passes the
     feasibility re-check is solved once more from that point with ``solver_options`` updated by these
     (e.g. ``{"Major optimality tolerance": 1e-5}``); the stage is then what that solve says, its
     iterations and time the sum of both, its status naming both. None: such a stage fails."""
+    if predictor not in PREDICTORS:
+        raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
+    accepted = []  # (λ, decision variables) of the accepted stages, for the predictor
+
+    def start_point(lam, warm):
+        x = warm.result.get_x_val()
+        if predictor == "secant" and len(accepted) >= 2:
+            (lam0, x0), (lam1, x1) = accepted[-2:]
+            if lam1 != lam0 and x1.shape == x.shape:
+                return x + (lam - lam1) / (lam1 - lam0) * (x1 - x0)
+        return x
 
     def solve(lam, warm):
         deform(lam)
@@ -44,7 +69,7 @@ def solve_by_continuation(
                 solver, initial_guess=initial_guess, solver_options=solver_options, tolerance=tolerance
             )
         else:  # the last stage's optimum meets the grown obstacles by design: no GuessPenetrationWarning for it
-            problem.prog.SetInitialGuessForAllVariables(warm.result.get_x_val())
+            problem.prog.SetInitialGuessForAllVariables(start_point(lam, warm))
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", GuessPenetrationWarning)
                 solution = problem.solve(solver, initial_guess=None, solver_options=solver_options, tolerance=tolerance)
@@ -65,6 +90,19 @@ def solve_by_continuation(
             polished.iterations = max(solution.iterations, 0) + max(polished.iterations, 0)
             polished.solve_time_s += solution.solve_time_s
             solution = polished
+        if solution.success:
+            _accept(lam, solution)
         return StageOutcome(solution.success, solution, solution.iterations, solution.status)
 
-    return embed(solve, progress=progress, **embed_options)
+    def _accept(lam, solution):
+        accepted.append((lam, np.asarray(solution.result.get_x_val(), float).copy()))
+
+    def feasible(lam, warm):
+        deform(lam)
+        prog = problem.prog
+        if not prog.CheckSatisfied(prog.GetAllConstraints(), warm.result.get_x_val(), tolerance):
+            return False
+        _accept(lam, warm)
+        return True
+
+    return embed(solve, progress=progress, feasible=feasible if nested else None, **embed_options)

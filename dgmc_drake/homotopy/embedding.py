@@ -9,6 +9,16 @@ success (no more than ``quick_iterations``) the step grows by ``grow``. A step b
 chain with `HomotopyFailure`, which carries every stage so far. Every attempt, failed or not, is
 recorded as a `Stage` (λ, success, iterations, solve time, status, the solution) so a test can inspect
 the chain and a tutorial can replay the deformation.
+
+Two options make a chain that never loses to the direct solve and does no work the deformation does not
+need:
+
+- ``direct_first``: the undeformed problem (λ = end) is tried first, from the initial guess; the
+  embedding runs only when it fails. The chain then holds that one stage.
+- ``feasible(λ, warm)``: for deformations whose feasible sets are nested (each stage's inside the one
+  before, as obstacles growing about an interior point): when the last accepted solution is feasible at
+  the next λ it is that stage's optimum too (a local minimum over a set stays one over any subset that
+  holds it), so the stage is accepted without a solve.
 """
 
 import time
@@ -37,15 +47,19 @@ class Stage:
     solve_time_s: float
     status: str
     solution: object = field(repr=False, default=None)
+    kind: str = "solve"
+    """How the stage was decided: "direct" (the undeformed problem from the initial guess, before the
+    embedding), "solve" (a stage of the embedding), or "kept" (the last solution, feasible here)."""
 
     def record(self):
-        """The stage in a result file: λ, verdict, iterations, solve time and status."""
+        """The stage in a result file: λ, verdict, iterations, solve time, status and kind."""
         return {
             "lambda": self.lam,
             "success": self.success,
             "iterations": self.iterations,
             "solve_time_s": self.solve_time_s,
             "status": self.status,
+            "kind": self.kind,
         }
 
 
@@ -79,7 +93,17 @@ class HomotopyFailure(RuntimeError):
 
 
 def embed(
-    solve, start=1.0, end=0.0, step=0.25, min_step=1e-3, grow=1.5, quick_iterations=None, max_stages=200, progress=None
+    solve,
+    start=1.0,
+    end=0.0,
+    step=0.25,
+    min_step=1e-3,
+    grow=1.5,
+    quick_iterations=None,
+    max_stages=200,
+    progress=None,
+    direct_first=False,
+    feasible=None,
 ):
     """Runs the embedding from λ = start to λ = end (either direction) and returns a `Chain`.
 
@@ -90,6 +114,9 @@ def embed(
             iterations than this is quick (default: every success is).
         max_stages: a cap on attempted stages (the chain fails beyond it).
         progress: optional callable(stage) after every attempt (for logs).
+        direct_first: solve λ = end from None first, and embed only if that fails (module docstring).
+        feasible: optional (λ, warm) ↦ bool for nested deformations: a stage whose warm start it accepts is
+            kept without a solve (module docstring).
     """
     for name, value in (("step", step), ("min_step", min_step)):
         if not (np.isfinite(value) and value > 0):
@@ -101,6 +128,10 @@ def embed(
         raise ValueError(f"grow must be at least 1, got {grow!r}")
     direction = -1.0 if end < start else 1.0
     stages, warm, lam = [], None, float(start)
+    if direct_first:
+        outcome = _attempt(solve, float(end), None, stages, progress, kind="direct")
+        if outcome.success:
+            return Chain(stages, outcome.solution)
     outcome = _attempt(solve, lam, warm, stages, progress)
     if not outcome.success:
         raise HomotopyFailure(f"the first stage (λ = {lam:g}) failed: {outcome.status}", stages)
@@ -110,6 +141,9 @@ def embed(
             raise HomotopyFailure(f"gave up after {max_stages} stages at λ = {lam:g}", stages)
         step = min(step, abs(end - lam))  # the last step lands on the end; a failure halves from there
         target = float(end) if step == abs(end - lam) else lam + direction * step
+        if feasible is not None and _keep(feasible, target, warm, stages, progress):
+            lam, step = target, step * grow
+            continue
         outcome = _attempt(solve, target, warm, stages, progress)
         if outcome.success:
             lam, warm = target, outcome.solution
@@ -124,7 +158,21 @@ def embed(
     return Chain(stages, warm)
 
 
-def _attempt(solve, lam, warm, stages, progress):
+def _keep(feasible, lam, warm, stages, progress):
+    """Accepts the last solution as the stage at λ when it is feasible there (a nested deformation)."""
+    began = time.perf_counter()
+    if not feasible(lam, warm):
+        return False
+    stage = Stage(
+        lam, True, 0, time.perf_counter() - began, "the last solution is feasible here: kept", warm, kind="kept"
+    )
+    stages.append(stage)
+    if progress is not None:
+        progress(stage)
+    return True
+
+
+def _attempt(solve, lam, warm, stages, progress, kind="solve"):
     began = time.perf_counter()
     outcome = solve(lam, warm)
     if not isinstance(outcome, StageOutcome):
@@ -136,6 +184,7 @@ def _attempt(solve, lam, warm, stages, progress):
         time.perf_counter() - began,
         outcome.status,
         outcome.solution,
+        kind=kind,
     )
     stages.append(stage)
     if progress is not None:
