@@ -15,7 +15,8 @@ then full braking) runs through three obstacles; the solver weaves the path roun
 
 ``--homotopy`` (thesis Fig. 5.1): the disks and polygons start as points (1 % of their size) and grow
 back as λ goes from 1 to 0 (`dgmc_drake.homotopy.shrunk`), each stage warm-started from the last, with
-an adaptive step in λ (`solve_by_continuation`); the walls stay. The result adds the stages.
+an adaptive step in λ (`solve_by_continuation` with `HOMOTOPY`); the walls stay. The result adds the
+stages.
 
 Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
 the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
@@ -39,6 +40,11 @@ COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 REST = {"wheel_rate": 0.0}  # at rest: ψ̇ = 0 (ξ = 0 with it)
 STEERING = 1.0  # |σ| = |tan(steering angle)| ≤ this
 CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
+HOMOTOPY = {"nested": True, "step": 1.0}
+"""The chain's `solve_by_continuation` options. Growing convex obstacles about their centroids nest the
+feasible sets, so a solution still clear of the grown obstacles is kept without a solve. The first step
+goes straight from λ = 1 to 0 and is halved on failure: every stage costs about a fresh solve, since the
+solver rebuilds its curvature estimate from a warm primal start (measured: docs/homotopy.md)."""
 
 
 def add_arguments(parser):
@@ -138,7 +144,7 @@ def solve(options, program, path):
     stages = None
     if getattr(options, "homotopy", False):
         solution, stages = _scenes.continuation(
-            program, problem, growing_obstacles(scene, constraints), options.solver, guess
+            program, problem, growing_obstacles(scene, constraints), options.solver, guess, **HOMOTOPY
         )
         constraints.set_world(world)
     else:

@@ -2,22 +2,31 @@
 
     dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain] [--out FILE.json] [--quick]
 
-Two families of randomised instances, each solved twice from the same guess: directly on the
-undeformed problem, and by continuation from λ = 1 to 0 (`solve_by_continuation`).
+Families of randomised instances, each solved three ways from the same guess (`METHODS`):
 
-- tunnel: the `car-tunnel` problem with its three disks and two polygons moved and resized at random
-  (seeded). Continuation grows them from points (`shrunk`). A solve succeeds when the solver reports
-  an optimum, the car's own update re-simulates the controls to the goal, and SceneGraph clearance at
-  every knot is ≥ d_s.
+- direct: the undeformed problem;
+- continuation: the embedding from λ = 1 to 0 (`solve_by_continuation`);
+- direct-first: the direct solve, then the continuation only if it fails (``direct_first=True``): what
+  a user should run. Its direct stage is solved afresh, not copied from the direct row.
+
+The families:
+
+- tunnel: the `car-tunnel` problem with its disks and polygons moved and resized at random (seeded).
+  Continuation grows them from points as `car-tunnel --homotopy` does (`car_tunnel.growing_obstacles`
+  and `car_tunnel.HOMOTOPY`: a nested deformation, first step 1). A solve succeeds when the solver
+  reports an optimum, the car's own update re-simulates the controls to the goal, and SceneGraph
+  clearance at every knot is ≥ d_s.
 - terrain: the `quadruped-terrain` problem on a random rough patch (`rough_terrain_heights(seed)`).
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
-continuation), and median iterations, with the ratio continuation/direct. Instances where exactly one
-method succeeds are counted both ways. The thesis claims increased efficiency, and convergence where
-the direct approach fails.
+continuation), and median iterations; against the direct solve, the instances only one of the two
+solves, and the median time ratio where both do. Each instance also records its difficulty (for the
+tunnel: how deep and at how many knots the straight guess penetrates the obstacles) and the direct
+solve's status, so the distribution of difficulty can be read off. The thesis claims increased
+efficiency, and convergence where the direct approach fails.
 """
 
 import dataclasses
@@ -27,9 +36,10 @@ import numpy as np
 
 from dgmc_drake.geometry import SceneWorld, heightmap_height, load_scene
 from dgmc_drake.geometry.terrain import rough_terrain_heights
-from dgmc_drake.homotopy import HomotopyFailure, shrunk, smoothed, solve_by_continuation
+from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.programs import _dmoc, car_tunnel, quadruped_terrain
 from dgmc_drake.programs._options import count
+from dgmc_drake.vehicles import Car
 from dgmc_drake.vehicles.quadruped import Quadruped
 
 SUMMARY = "DMOC with and without homotopy continuation over random tunnels and rough terrains (Ch. 5)"
@@ -47,18 +57,23 @@ def add_arguments(parser):
     )
 
 
-def _timed_solve(problem, solver, guess, deform=None, **embed_options):
-    """(solution, seconds, iterations): the direct solve, or with ``deform`` the continuation (all its
-    stages counted); the solution is None when the chain breaks."""
+METHODS = ("direct", "continuation", "direct-first")
+
+
+def _timed_solve(problem, solver, guess, method, deform, **embed_options):
+    """(solution, seconds, iterations, stages) of one `METHODS` entry (all stages counted); the solution is
+    None when the chain breaks."""
     began = time.perf_counter()
-    if deform is None:
+    if method == "direct":  # the program is posed undeformed
         solution = problem.solve(solver, initial_guess=guess)
-        return solution, time.perf_counter() - began, solution.iterations
+        return solution, time.perf_counter() - began, solution.iterations, []
     try:
-        chain = solve_by_continuation(problem, deform, solver, initial_guess=guess, **embed_options)
+        chain = solve_by_continuation(
+            problem, deform, solver, initial_guess=guess, direct_first=method == "direct-first", **embed_options
+        )
     except HomotopyFailure as error:
-        return None, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages)
-    return chain.solution, time.perf_counter() - began, chain.iterations
+        return None, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages), error.stages
+    return chain.solution, time.perf_counter() - began, chain.iterations, chain.stages
 
 
 def random_tunnel(seed):
@@ -79,20 +94,51 @@ def random_tunnel(seed):
     return dataclasses.replace(scene, obstacles=tuple(obstacles))
 
 
-def solve_tunnel(scene, solver, homotopy, N=40, duration=12.0, d_s=0.1):
-    """(success, seconds, iterations, cost) of one car-tunnel instance."""
+def solve_tunnel(scene, solver, method, N=40, duration=12.0, d_s=0.1):
+    """The `_outcome` of one car-tunnel instance solved by ``method`` (one of `METHODS`)."""
     world = SceneWorld(scene)
     car, start, problem, constraints, guess = car_tunnel.pose_problem(scene, world, N, duration, d_s)
-    names = [o.name for o in scene.colliding if o.shape.type == "polygon"]
-    deform = (lambda lam: constraints.set_world(SceneWorld(shrunk(scene, lam, names)))) if homotopy else None
-    solution, elapsed, iterations = _timed_solve(problem, solver, guess, deform)
+    deform = car_tunnel.growing_obstacles(scene, constraints)
+    solution, elapsed, iterations, stages = _timed_solve(problem, solver, guess, method, deform, **car_tunnel.HOMOTOPY)
     if solution is None:
-        return False, elapsed, iterations, np.nan
+        return _outcome(False, elapsed, iterations, np.nan, stages)
     states = car.simulate(start, solution.trajectory.controls)
     miss = float(np.abs(car.configuration(states[-1]) - scene.goal.configuration).max())
     clearance = world.min_clearance(states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1))
     ok = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE and clearance >= d_s - 1e-6)
-    return ok, elapsed, iterations, solution.cost
+    return _outcome(ok, elapsed, iterations, solution.cost, stages, solution.status)
+
+
+def tunnel_difficulty(scene, N=40, duration=12.0):
+    """How the straight guess meets the instance's obstacles: its deepest penetration (m, ≥ 0) and the
+    number of knots inside an obstacle."""
+    world = SceneWorld(scene)
+    car = Car(h=duration / N)
+    start = car.initial_state(scene.start.configuration)
+    states = car.simulate(start, car_tunnel.straight_guess(car, N, scene.start.configuration, scene.goal.configuration))
+    distances = np.array([world.min_clearance(g[None]) for g in states[:, :9].reshape(-1, 3, 3)])
+    return {"guess_penetration_m": float(max(0.0, -distances.min())), "penetrating_knots": int((distances < 0).sum())}
+
+
+def _outcome(success, seconds, iterations, cost, stages, status=""):
+    """One solve's entry in the bench record."""
+    return {
+        "success": bool(success),
+        "solve_time_s": float(seconds),
+        "iterations": int(iterations),
+        "cost": float(cost),
+        "status": status if stages == [] or not stages else f"{status} ({_stage_line(stages)})",
+    }
+
+
+def _stage_line(stages):
+    """λ, verdict and iterations of every stage, e.g. "direct 0- 1+116 0.5k 0+80"."""
+    marks = {"direct": "direct ", "kept": "", "solve": ""}
+    return " ".join(
+        f"{marks[s.kind]}{s.lam:.3g}{'k' if s.kind == 'kept' else ('+' if s.success else '-')}"
+        + ("" if s.kind == "kept" else str(s.iterations))
+        for s in stages
+    )
 
 
 def random_terrain(seed):
@@ -104,8 +150,8 @@ def random_terrain(seed):
     return dataclasses.replace(scene, obstacles=(obstacle,))
 
 
-def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.0), margin=0.01, sigma=0.3):
-    """(success, seconds, iterations, cost) of one quadruped-terrain instance."""
+def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0), margin=0.01, sigma=0.3):
+    """The `_outcome` of one quadruped-terrain instance solved by ``method`` (one of `METHODS`)."""
     original = scene.obstacle("terrain").shape.params
     robot = Quadruped()
     start, goal, height = np.array(start), np.array(goal), 0.11
@@ -119,9 +165,9 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
     def deform(lam):
         terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
 
-    solution, elapsed, iterations = _timed_solve(program, solver, guess, deform if homotopy else None, step=0.25)
+    solution, elapsed, iterations, stages = _timed_solve(program, solver, guess, method, deform, step=0.25)
     if solution is None:
-        return False, elapsed, iterations, np.nan
+        return _outcome(False, elapsed, iterations, np.nan, stages)
     bodies = solution.result.GetSolution(program.body)
     feet = program.feet_values(solution.result)
     height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet)
@@ -132,54 +178,72 @@ def solve_terrain(scene, solver, homotopy, K=36, start=(0.9, 0.0), goal=(1.9, 0.
         "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
     }
     ok = bool(solution.success and quadruped_terrain.passes(summary, margin))
-    return ok, elapsed, iterations, solution.cost
+    return _outcome(ok, elapsed, iterations, solution.cost, stages, solution.status)
 
 
-FAMILIES = {"tunnel": (random_tunnel, solve_tunnel), "terrain": (random_terrain, solve_terrain)}
+def terrain_difficulty(scene):
+    """How rough the patch is: its height range (m) and steepest slope between neighbouring cells."""
+    params = scene.obstacle("terrain").shape.params
+    Z, r = params["heights"], params["resolution"]
+    slope = max(np.abs(np.diff(Z, axis=0)).max(), np.abs(np.diff(Z, axis=1)).max()) / r
+    return {"height_range_m": float(Z.max() - Z.min()), "max_slope": float(slope)}
+
+
+FAMILIES = {
+    "tunnel": (random_tunnel, solve_tunnel, tunnel_difficulty),
+    "terrain": (random_terrain, solve_terrain, terrain_difficulty),
+}
 
 
 def bench(options):
     runs = 1 if options.quick else options.runs
     table = {"solver": options.solver, "runs": runs, "families": {}}
     for family in options.families:
-        make, solve = FAMILIES[family]
-        rows = {"direct": [], "continuation": []}
+        make, solve, difficulty = FAMILIES[family]
+        rows = {method: [] for method in METHODS}
+        difficulties = []
         for seed in range(1, runs + 1):
             scene = make(seed)
-            for method in rows:
-                ok, seconds, iterations, cost = solve(scene, options.solver, method == "continuation")
-                rows[method].append(
-                    {"seed": seed, "success": ok, "solve_time_s": seconds, "iterations": iterations, "cost": cost}
-                )
-            d, c = rows["direct"][-1], rows["continuation"][-1]
+            difficulties.append({"seed": seed, **difficulty(scene)})
+            for method in METHODS:
+                rows[method].append({"seed": seed, **solve(scene, options.solver, method)})
             print(
-                f"  {family} {seed:3d}: direct {'ok' if d['success'] else '--'} {d['solve_time_s']:6.2f} s | "
-                f"continuation {'ok' if c['success'] else '--'} {c['solve_time_s']:6.2f} s",
+                f"  {family} {seed:3d}: "
+                + " | ".join(
+                    f"{m} {'ok' if rows[m][-1]['success'] else '--'} {rows[m][-1]['solve_time_s']:6.2f} s"
+                    for m in METHODS
+                ),
                 flush=True,
             )
-        table["families"][family] = _summarise(rows)
+        table["families"][family] = {**_summarise(rows), "difficulty": difficulties}
     _print(table)
     return table
 
 
 def _summarise(rows):
+    """Per method: success and times; against the direct solve: instances won and lost, the median time
+    ratio and the lower optima where both succeed."""
     out = {"instances": rows}
+    direct = rows["direct"]
     for method, entries in rows.items():
         good = [e for e in entries if e["success"]]
-        out[method] = {
+        summary = {
             "success_rate": len(good) / len(entries),
             "median_time_s": float(np.median([e["solve_time_s"] for e in good])) if good else None,
             "mean_time_s": float(np.mean([e["solve_time_s"] for e in good])) if good else None,
             "median_iterations": float(np.median([e["iterations"] for e in good])) if good else None,
         }
-    d, c = rows["direct"], rows["continuation"]
-    out["only_continuation"] = sum(1 for a, b in zip(d, c) if b["success"] and not a["success"])
-    out["only_direct"] = sum(1 for a, b in zip(d, c) if a["success"] and not b["success"])
-    both = [(a, b) for a, b in zip(d, c) if a["success"] and b["success"]]
-    out["median_time_ratio_on_both"] = (
-        float(np.median([b["solve_time_s"] / a["solve_time_s"] for a, b in both])) if both else None
-    )
-    out["better_cost_by_continuation"] = sum(1 for a, b in both if b["cost"] < a["cost"] - 1e-9)
+        if method != "direct":
+            both = [(a, b) for a, b in zip(direct, entries) if a["success"] and b["success"]]
+            summary.update(
+                only_this=sum(1 for a, b in zip(direct, entries) if b["success"] and not a["success"]),
+                only_direct=sum(1 for a, b in zip(direct, entries) if a["success"] and not b["success"]),
+                median_time_ratio_on_both=(
+                    float(np.median([b["solve_time_s"] / a["solve_time_s"] for a, b in both])) if both else None
+                ),
+                lower_cost=sum(1 for a, b in both if b["cost"] < a["cost"] - 1e-6 * max(1.0, abs(a["cost"]))),
+            )
+        out[method] = summary
     return out
 
 
@@ -187,25 +251,26 @@ def _print(table):
     print(f"homotopy bench ({table['solver']}, {table['runs']} instances per family)")
     print("| family | method | success | median time | mean time | median iterations |")
     print("|---|---|---|---|---|---|")
+    fmt = lambda v, u="": "—" if v is None else f"{v:.3g}{u}"
     for family, summary in table["families"].items():
-        for method in ("direct", "continuation"):
+        for method in METHODS:
             s = summary[method]
-            fmt = lambda v, u="": "—" if v is None else f"{v:.3g}{u}"
             print(
                 f"| {family} | {method} | {s['success_rate']:.0%} | {fmt(s['median_time_s'], ' s')} | "
                 f"{fmt(s['mean_time_s'], ' s')} | {fmt(s['median_iterations'])} |"
             )
-        print(
-            f"  {family}: only continuation succeeded on {summary['only_continuation']}, only direct on "
-            f"{summary['only_direct']}; median time ratio continuation/direct where both did: "
-            f"{summary['median_time_ratio_on_both']}; continuation found a lower cost on "
-            f"{summary['better_cost_by_continuation']}"
-        )
+        for method in METHODS[1:]:
+            s = summary[method]
+            print(
+                f"  {family} {method}: solved {s['only_this']} that direct did not, lost {s['only_direct']} that "
+                f"direct solved; median time ratio to direct where both did {fmt(s['median_time_ratio_on_both'])}; "
+                f"a lower cost on {s['lower_cost']}"
+            )
 
 
 def plot(record, directory):
-    """Per family: the success rate of each method, and each instance's solve time direct against
-    continuation (filled: the method succeeded)."""
+    """Per family: the success rate of each method, and each instance's solve time by each method
+    (filled: the method succeeded)."""
     from pathlib import Path
 
     from matplotlib.figure import Figure
@@ -217,11 +282,12 @@ def plot(record, directory):
     axes = figure.subplots(2, len(families), squeeze=False)
     for column, (family, summary) in enumerate(families.items()):
         rates, times = axes[0, column], axes[1, column]
-        methods = ("direct", "continuation")
-        rates.bar(methods, [summary[m]["success_rate"] for m in methods], color=("tab:blue", "tab:orange"))
+        methods = METHODS
+        colours = ("tab:blue", "tab:orange", "tab:green")
+        rates.bar(methods, [summary[m]["success_rate"] for m in methods], color=colours)
         instances = f"{record['runs']} instance{'s' if record['runs'] != 1 else ''}"
         rates.set(ylim=(0, 1.05), ylabel="success rate", title=f"{family} ({instances}, {record['solver']})")
-        for method, colour in zip(methods, ("tab:blue", "tab:orange")):
+        for method, colour in zip(methods, colours):
             entries = summary["instances"][method]
             seeds = [e["seed"] for e in entries]
             seconds = [e["solve_time_s"] for e in entries]

@@ -511,9 +511,17 @@ def test_homotopy_benchmark_quick(tmp_path, capsys):
     table = json.loads(out.read_text())
     assert set(table["families"]) == {"tunnel", "terrain"}
     for family in table["families"].values():
-        assert len(family["instances"]["direct"]) == len(family["instances"]["continuation"]) == 1
+        instances = family["instances"]
+        assert len(instances["direct"]) == len(instances["continuation"]) == len(instances["direct-first"]) == 1
         assert 0 <= family["direct"]["success_rate"] <= 1
-    assert "| terrain | continuation |" in capsys.readouterr().out
+        direct, first = instances["direct"][0], instances["direct-first"][0]
+        if direct["success"]:  # the direct-first chain is the direct solve, run afresh: the same optimum
+            assert first["success"] and first["status"].endswith("(direct 0+%d)" % direct["iterations"])
+            assert first["cost"] == pytest.approx(direct["cost"], rel=1e-9)
+        assert family["direct-first"]["only_direct"] == 0
+        assert len(family["difficulty"]) == 1
+    assert table["families"]["tunnel"]["difficulty"][0]["guess_penetration_m"] > 0  # the straight guess hits
+    assert "| terrain | direct-first |" in capsys.readouterr().out
 
 
 def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():

@@ -42,7 +42,12 @@ def tunnel_chain(progress=None):
         scene, world, settings["N"], settings["duration"], settings["safety_distance"]
     )
     chain = solve_by_continuation(
-        problem, car_tunnel.growing_obstacles(scene, constraints), "snopt", initial_guess=guess, progress=progress
+        problem,
+        car_tunnel.growing_obstacles(scene, constraints),
+        "snopt",
+        initial_guess=guess,
+        progress=progress,
+        **car_tunnel.HOMOTOPY,
     )
     constraints.set_world(world)
     return scene, world, car, start, problem, constraints, chain
