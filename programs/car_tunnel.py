@@ -2,7 +2,8 @@
 integrator.
 
     dgmc run car-tunnel [--N 40] [--duration 12] [--safety-distance 0.1] [--between-knots 4]
-                        [--solver snopt|ipopt] [--scene tunnel] [--homotopy] [--out FILE] [--html FILE] [--meshcat]
+                        [--solver snopt|ipopt] [--scene tunnel] [--homotopy | --relax-no-slip]
+                        [--out FILE] [--html FILE] [--meshcat]
 
 The car with simple dynamics of Sec. 3.4.1 (`Car`: rear-wheel torque and steering rate) drives from
 rest at the tunnel's entrance to rest at its exit with minimum effort Σ (h/2)|u_k|², its discrete
@@ -18,10 +19,21 @@ back as λ goes from 1 to 0 (`dgmc_drake.homotopy.shrunk`), each stage warm-star
 an adaptive step in λ (`solve_by_continuation` with `HOMOTOPY`); the walls stay. The result adds the
 stages.
 
+``--relax-no-slip`` (the nonholonomic relaxation, thesis Sec. 5.3.2): the car may also slide sideways.
+`SlippingCar` steps the car's own update and then moves the pose sideways by h v⊥_k, v⊥_k a third control
+held over the step (|v⊥| ≤ `SIDE_SPEED`); `NoSlipRelaxation` prices it by w(λ) Σ (h/2) (v⊥_k)², w = (1 − λ)/λ,
+and pins v⊥ = 0 at λ = 0, which is the car (the penalty form of `unicycle-homotopy`, whose docstring says
+why not the printed one). λ changes only that cost's coefficients and the bounds, so one program serves the
+whole chain from λ = 1 (sliding free) to 0. The result adds the stages and the largest |v⊥| of the end.
+
 Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
 the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
 every re-simulated knot and at 20 samples along every arc (min_clearance, min_clearance_path).
 """
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -35,6 +47,9 @@ from dgmc_drake.programs import _dmoc, _scenes
 from dgmc_drake.programs._options import positive_float
 from dgmc_drake.vehicles import Car
 
+if TYPE_CHECKING:
+    from numpy.typing import ArrayLike
+
 SUMMARY = "the car through the tunnel of disks and polygons, on its nonholonomic integrator (Fig. 5.1)"
 COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 REST = {"wheel_rate": 0.0}  # at rest: ψ̇ = 0 (ξ = 0 with it)
@@ -45,15 +60,24 @@ HOMOTOPY = {"nested": True, "step": 1.0}
 feasible sets, so a solution still clear of the grown obstacles is kept without a solve. The first step
 goes straight from λ = 1 to 0 and is halved on failure: every stage costs about a fresh solve, since the
 solver rebuilds its curvature estimate from a warm primal start (measured: docs/homotopy.md)."""
+SIDE_SPEED = 1.0
+"""|v⊥| ≤ this, m/s, while --relax-no-slip relaxes the no-slip constraint (λ > 0)."""
 
 
 def add_arguments(parser):
     _scenes.add_scene_arguments(parser, "tunnel", safety_distance=0.1, between_knots=BETWEEN_KNOTS)
     parser.add_argument("--duration", type=positive_float, default=12.0, help="final time T, s (default 12)")
-    parser.add_argument(
+    methods = parser.add_mutually_exclusive_group()
+    methods.add_argument(
         "--homotopy",
         action="store_true",
         help="grow the disks and polygons from points (thesis Fig. 5.1) instead of solving at once",
+    )
+    methods.add_argument(
+        "--relax-no-slip",
+        action="store_true",
+        help="let the car slide sideways at a price (1 - λ)/λ and restore its no-slip constraint as λ goes to 0 "
+        "(thesis Sec. 5.3.2) instead of solving at once",
     )
 
 
@@ -91,38 +115,116 @@ def straight_guess(car, N, start, goal):
     return u
 
 
+class SlippingCar:
+    """The car with its no-slip constraint relaxed (thesis Sec. 5.3.2), as `DiscreteUpdateProblem` steps it.
+
+    Controls (f^ψ, u^σ, v⊥): the car's two and a sideways velocity v⊥ (m/s) held over the step. One step is
+    the car's own `step` under (f^ψ, u^σ), then the pose slid sideways, g_{k+1} = g'_{k+1} exp(h (0, 0, v⊥_k))
+    with g'_{k+1} the car's: to first order in h the body velocity gains the sideways component v⊥, and at
+    v⊥ = 0 the step is the car's exactly. The state is the car's (its ξ the constrained ((ρ/l)σψ̇, ρψ̇, 0));
+    everything but `control_names`, `step`, `simulate` and `ToAutoDiffXd` is the car's."""
+
+    def __init__(self, car: Car) -> None:
+        self.car = car
+        self.control_names = (*car.control_names, "side_velocity")
+
+    def __getattr__(self, name: str) -> object:
+        return getattr(self.car, name)
+
+    def step(self, state: ArrayLike, control: ArrayLike) -> np.ndarray:
+        """The car's step under the first two controls, then the sideways slide by h v⊥ (class docstring)."""
+        control = np.asarray(control)
+        following = np.array(self.car.step(state, control[:2]))
+        slide = self.car.h * control[2]
+        c, s = following[0], following[3]  # g row-major: the rotation's first column (cos θ, sin θ)
+        following[2] = following[2] - s * slide
+        following[5] = following[5] + c * slide
+        return following
+
+    def simulate(self, state: ArrayLike, controls: ArrayLike) -> np.ndarray:
+        """States x_0..x_K for the controls (K, 3): repeated `step`."""
+        states = [np.asarray(state)]
+        for u in np.asarray(controls):
+            states.append(self.step(states[-1], u))
+        return np.array(states)
+
+    def ToAutoDiffXd(self) -> SlippingCar:
+        """The relaxed car over the car's AutoDiffXd twin (the problem's Jacobians)."""
+        return SlippingCar(self.car.ToAutoDiffXd())
+
+
+class NoSlipRelaxation:
+    """``deform(λ)`` of the no-slip relaxation homotopy (thesis Sec. 5.3.2) on a `SlippingCar` problem: the
+    cost w(λ) Σ (h/2) (v⊥_k)², w = (1 − λ)/λ, and |v⊥_k| ≤ `SIDE_SPEED` for λ > 0; v⊥ = 0 at λ = 0 (the car).
+    Made at λ = 0. Changes the program in place: one cost's coefficients and one bound."""
+
+    def __init__(self, problem: DiscreteUpdateProblem, limit: float = SIDE_SPEED) -> None:
+        if len(problem.vehicle.control_names) != 3 or problem.vehicle.control_names[2] != "side_velocity":
+            raise ValueError("NoSlipRelaxation takes a problem over a SlippingCar (pose_problem(relax_no_slip=True))")
+        N = problem.N
+        self.side = problem.controls[:, 2]
+        self.h, self.limit = problem.h, float(limit)
+        self.bound = problem.prog.AddBoundingBoxConstraint(np.zeros(N), np.zeros(N), self.side)
+        self.cost = problem.prog.AddQuadraticCost(np.zeros((N, N)), np.zeros(N), self.side, is_convex=True)
+        self.cost.evaluator().set_description("no-slip relaxation penalty")
+        self(0.0)
+
+    def __call__(self, lam: float) -> None:
+        """The stage at λ ∈ [0, 1]: penalty weight (1 − λ)/λ on v⊥ (λ > 0), or v⊥ pinned to 0 (λ = 0)."""
+        if not 0.0 <= lam <= 1.0:
+            raise ValueError(f"λ must lie in [0, 1], got {lam!r}")
+        self.lam = float(lam)
+        weight = 0.0 if lam == 0 else (1 - lam) / lam
+        limit = 0.0 if lam == 0 else self.limit
+        N = len(self.side)
+        self.cost.evaluator().UpdateCoefficients(self.h * weight * np.eye(N), np.zeros(N), 0.0, True)
+        self.bound.evaluator().set_bounds(np.full(N, -limit), np.full(N, limit))
+
+
 def run(options):
     return solve(options, "car-tunnel", "/car")
 
 
-def pose_problem(scene, world, N, duration, safety_distance, influence_distance=None, between_knots=None):
+def pose_problem(
+    scene, world, N, duration, safety_distance, influence_distance=None, between_knots=None, relax_no_slip=False
+):
     """(car, start state, problem, clearance constraints, straight-guess controls): the minimum-effort drive
     from the scene's start to its goal at rest in ``duration`` s over N steps, clear of ``world`` by
     ``safety_distance`` at every knot, or along every arc with ``between_knots`` samples per segment.
-    car-tunnel, car-traffic and the homotopy tutorial all pose it here."""
+    car-tunnel, car-traffic and the homotopy tutorial all pose it here. With ``relax_no_slip`` the problem is
+    over the `SlippingCar` (a third, unpriced and unbounded control v⊥, zero in the guess) for a
+    `NoSlipRelaxation` to price and bound (Sec. 5.3.2)."""
     if not scene.planar or scene.start is None or scene.goal is None:
         raise ValueError(f"scene {scene.name!r} must be planar with start and goal states for the car")
     car = Car(h=duration / N)
     start = car.initial_state(scene.start.configuration)
+    vehicle, bounds, weight = car, CONTROL_BOUNDS, 1.0
+    if relax_no_slip:
+        vehicle, weight = SlippingCar(car), np.array([1.0, 1.0, 0.0])
+        bounds = tuple(np.append(b, v) for b, v in zip(CONTROL_BOUNDS, (-np.inf, np.inf)))
     problem = DiscreteUpdateProblem(
-        car,
+        vehicle,
         N,
         start,
         scene.goal.configuration,
         REST,
-        control_bounds=CONTROL_BOUNDS,
+        effort_weight=weight,
+        control_bounds=bounds,
         state_bounds={"steering": (-STEERING, STEERING)},
     )
     constraints = add_clearance_constraints(
         problem, world, safety_distance, influence_distance, between_knots=between_knots
     )
     guess = straight_guess(car, N, scene.start.configuration, scene.goal.configuration)
+    if relax_no_slip:
+        guess = np.column_stack([guess, np.zeros(N)])
     return car, start, problem, constraints, guess
 
 
 def solve(options, program, path):
     """The car's minimum-effort drive through ``options.scene`` (car-tunnel and car-traffic)."""
     N = options.N or 40
+    relax = getattr(options, "relax_no_slip", False)
     scene, world = _scenes.load_world(program, options.scene)
     car, start, problem, constraints, guess = pose_problem(
         scene,
@@ -132,8 +234,9 @@ def solve(options, program, path):
         options.safety_distance,
         options.influence_distance,
         options.between_knots or None,
+        relax_no_slip=relax,
     )
-    guess_states = car.simulate(start, guess)
+    guess_states = car.simulate(start, guess[:, :2])
     print(
         f"{program}: N={N}, T = {options.duration:g} s, d_s = {constraints.safety_distance:g} m; straight guess, "
         "its knots' clearance "
@@ -147,9 +250,12 @@ def solve(options, program, path):
             program, problem, growing_obstacles(scene, constraints), options.solver, guess, **HOMOTOPY
         )
         constraints.set_world(world)
+    elif relax:
+        solution, stages = _scenes.continuation(program, problem, NoSlipRelaxation(problem), options.solver, guess)
     else:
         solution = problem.solve(options.solver, initial_guess=guess)
-    states = car.simulate(start, solution.trajectory.controls)  # the independent re-check
+    controls = solution.trajectory.controls[:, :2]  # the car's (without the relaxation's v⊥)
+    states = car.simulate(start, controls)  # the independent re-check
     end = states[-1]
     miss = max(
         float(np.abs(car.configuration(end) - scene.goal.configuration).max()),
@@ -159,6 +265,9 @@ def solve(options, program, path):
     status = solution.status + (
         "" if success or not solution.success else f"; re-simulation misses the goal by {miss:.3g}"
     )
+    side_speed = float(np.abs(solution.trajectory.controls[:, 2]).max()) if relax else None
+    if success and side_speed:  # the λ = 0 stage pins v⊥ = 0: anything else is not the car's solution
+        success, status = False, f"{status}; the car slides sideways at up to {side_speed:.3g} m/s"
     print(
         f"{program}: N={N} {options.solver}: {status}; iterations {solution.iterations}, solve "
         f"{solution.solve_time_s:.2f} s, cost {solution.cost:.6g}, re-simulated goal error {miss:.2e}"
@@ -170,6 +279,12 @@ def solve(options, program, path):
     )
     if stages is not None:
         result.update(stages)
+    if relax:
+        result.update(
+            controls=controls,
+            control_names=list(car.control_names),
+            no_slip_relaxation={"side_speed_limit": SIDE_SPEED, "max_side_speed": side_speed},
+        )
     result = _scenes.clearance_check(result, world, solved, constraints, maps=SE2.unchecked.tau("exp"))
     result["evaluation_ms"] = _scenes.evaluation_costs(problem.prog, solution.result.get_x_val())
     _scenes.show(options, scene, world, solved, path, car, states=states)

@@ -1,13 +1,17 @@
 """Benchmark: DMOC with and without homotopy continuation, side by side (thesis Ch. 5).
 
-    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain] [--out FILE.json] [--quick]
+    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain] [--no-slip]
+                        [--out FILE.json] [--quick]
 
 Families of randomised instances, each solved three ways from the same guess (`METHODS`):
 
 - direct: the undeformed problem;
 - continuation: the embedding from λ = 1 to 0 (`solve_by_continuation`);
 - direct-first: the direct solve, then the continuation only if it fails (``direct_first=True``): what
-  a user should run. Its direct stage is solved afresh, not copied from the direct row.
+  a user should run. Its direct stage is solved afresh, not copied from the direct row;
+- with ``--no-slip``, on the tunnels also no-slip: the car's no-slip relaxation (thesis Sec. 5.3.2,
+  `car_tunnel.NoSlipRelaxation`), the car free to slide sideways at λ = 1 and held to rolling at λ = 0,
+  with the obstacles at full size throughout.
 
 The families:
 
@@ -55,6 +59,11 @@ def add_arguments(parser):
         default=("tunnel", "terrain"),
         help="which families to run (default both)",
     )
+    parser.add_argument(
+        "--no-slip",
+        action="store_true",
+        help="also solve the tunnels by the car's no-slip relaxation (thesis Sec. 5.3.2; the tunnel family only)",
+    )
 
 
 METHODS = ("direct", "continuation", "direct-first")
@@ -95,17 +104,31 @@ def random_tunnel(seed):
 
 
 def solve_tunnel(scene, solver, method, N=40, duration=12.0, d_s=0.1):
-    """The `_outcome` of one car-tunnel instance solved by ``method`` (one of `METHODS`)."""
+    """The `_outcome` of one car-tunnel instance solved by ``method``: one of `METHODS`, or ``"no-slip"``,
+    the no-slip relaxation chain (`car_tunnel.NoSlipRelaxation`, Sec. 5.3.2), whose success also needs
+    the sideways velocity to end at 0."""
     world = SceneWorld(scene)
-    car, start, problem, constraints, guess = car_tunnel.pose_problem(scene, world, N, duration, d_s)
-    deform = car_tunnel.growing_obstacles(scene, constraints)
-    solution, elapsed, iterations, stages = _timed_solve(problem, solver, guess, method, deform, **car_tunnel.HOMOTOPY)
+    relax = method == "no-slip"
+    car, start, problem, constraints, guess = car_tunnel.pose_problem(
+        scene, world, N, duration, d_s, relax_no_slip=relax
+    )
+    if relax:
+        solution, elapsed, iterations, stages = _timed_solve(
+            problem, solver, guess, "continuation", car_tunnel.NoSlipRelaxation(problem)
+        )
+    else:
+        deform = car_tunnel.growing_obstacles(scene, constraints)
+        solution, elapsed, iterations, stages = _timed_solve(
+            problem, solver, guess, method, deform, **car_tunnel.HOMOTOPY
+        )
     if solution is None:
         return _outcome(False, elapsed, iterations, np.nan, stages)
-    states = car.simulate(start, solution.trajectory.controls)
+    controls = solution.trajectory.controls
+    states = car.simulate(start, controls[:, :2])  # the car's own update, without any sideways slide
     miss = float(np.abs(car.configuration(states[-1]) - scene.goal.configuration).max())
     clearance = world.min_clearance(states[:, :9].reshape(-1, 3, 3), car.h * np.arange(N + 1))
     ok = bool(solution.success and miss <= _dmoc.GOAL_TOLERANCE and clearance >= d_s - 1e-6)
+    ok = ok and not (relax and np.any(controls[:, 2]))
     return _outcome(ok, elapsed, iterations, solution.cost, stages, solution.status)
 
 
@@ -200,18 +223,19 @@ def bench(options):
     table = {"solver": options.solver, "runs": runs, "families": {}}
     for family in options.families:
         make, solve, difficulty = FAMILIES[family]
-        rows = {method: [] for method in METHODS}
+        methods = METHODS + (("no-slip",) if family == "tunnel" and options.no_slip else ())
+        rows = {method: [] for method in methods}
         difficulties = []
         for seed in range(1, runs + 1):
             scene = make(seed)
             difficulties.append({"seed": seed, **difficulty(scene)})
-            for method in METHODS:
+            for method in methods:
                 rows[method].append({"seed": seed, **solve(scene, options.solver, method)})
             print(
                 f"  {family} {seed:3d}: "
                 + " | ".join(
                     f"{m} {'ok' if rows[m][-1]['success'] else '--'} {rows[m][-1]['solve_time_s']:6.2f} s"
-                    for m in METHODS
+                    for m in methods
                 ),
                 flush=True,
             )
@@ -253,13 +277,14 @@ def _print(table):
     print("|---|---|---|---|---|---|")
     fmt = lambda v, u="": "—" if v is None else f"{v:.3g}{u}"
     for family, summary in table["families"].items():
-        for method in METHODS:
+        methods = list(summary["instances"])
+        for method in methods:
             s = summary[method]
             print(
                 f"| {family} | {method} | {s['success_rate']:.0%} | {fmt(s['median_time_s'], ' s')} | "
                 f"{fmt(s['mean_time_s'], ' s')} | {fmt(s['median_iterations'])} |"
             )
-        for method in METHODS[1:]:
+        for method in methods[1:]:
             s = summary[method]
             print(
                 f"  {family} {method}: solved {s['only_this']} that direct did not, lost {s['only_direct']} that "
@@ -282,8 +307,8 @@ def plot(record, directory):
     axes = figure.subplots(2, len(families), squeeze=False)
     for column, (family, summary) in enumerate(families.items()):
         rates, times = axes[0, column], axes[1, column]
-        methods = METHODS
-        colours = ("tab:blue", "tab:orange", "tab:green")
+        methods = list(summary["instances"])
+        colours = ("tab:blue", "tab:orange", "tab:green", "tab:red")[: len(methods)]
         rates.bar(methods, [summary[m]["success_rate"] for m in methods], color=colours)
         instances = f"{record['runs']} instance{'s' if record['runs'] != 1 else ''}"
         rates.set(ylim=(0, 1.05), ylabel="success rate", title=f"{family} ({instances}, {record['solver']})")

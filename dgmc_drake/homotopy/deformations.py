@@ -71,6 +71,8 @@ def shrunk(scene, lam, names=None, floor=0.01):
         if name not in known:
             raise ValueError(f"scene {scene.name!r} has no obstacle named {name!r}; it has {known}")
     factor = max(1.0 - lam, floor)
+    if factor == 1.0:  # λ = 0 is the scene itself, to the last bit (centre + 1·(P − centre) rounds)
+        return scene
     obstacles = tuple(
         dataclasses.replace(o, shape=_shrink_shape(o.shape, factor, scene.planar)) if o.name in names else o
         for o in scene.obstacles
