@@ -24,7 +24,9 @@ stages.
 held over the step (|v⊥| ≤ `SIDE_SPEED`); `NoSlipRelaxation` prices it by w(λ) Σ (h/2) (v⊥_k)², w = (1 − λ)/λ,
 and pins v⊥ = 0 at λ = 0, which is the car (the penalty form of `unicycle-homotopy`, whose docstring says
 why not the printed one). λ changes only that cost's coefficients and the bounds, so one program serves the
-whole chain from λ = 1 (sliding free) to 0. The result adds the stages and the largest |v⊥| of the end.
+whole chain from λ = 1 (sliding free) to 0. The result's controls are the car's two (v⊥ is 0 at the end;
+the stages keep all three), and it adds the stages and ``no_slip_relaxation`` (the bound and the largest
+|v⊥| at the end).
 
 Bounds: |f^ψ| ≤ 1 N·m, |u^σ| ≤ 2 /s, |σ| = |tan(steering)| ≤ 1. The solution is re-checked by stepping
 the car's LeafSystem update from the start with the returned controls, and by SceneGraph clearance at
@@ -39,7 +41,7 @@ import numpy as np
 
 from dgmc_drake.geometry import SceneWorld, add_clearance_constraints, segment_twists
 from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
-from dgmc_drake.homotopy import shrunk
+from dgmc_drake.homotopy import relaxation_weight, shrunk
 from dgmc_drake.lie import SE2
 from dgmc_drake.optimization import DiscreteUpdateProblem
 from dgmc_drake.optimization.solvers import print_progress
@@ -129,6 +131,8 @@ class SlippingCar:
         self.control_names = (*car.control_names, "side_velocity")
 
     def __getattr__(self, name: str) -> object:
+        if name == "car":  # not set yet (copy, pickle): no recursion through self.car
+            raise AttributeError(name)
         return getattr(self.car, name)
 
     def step(self, state: ArrayLike, control: ArrayLike) -> np.ndarray:
@@ -159,7 +163,7 @@ class NoSlipRelaxation:
     Made at λ = 0. Changes the program in place: one cost's coefficients and one bound."""
 
     def __init__(self, problem: DiscreteUpdateProblem, limit: float = SIDE_SPEED) -> None:
-        if len(problem.vehicle.control_names) != 3 or problem.vehicle.control_names[2] != "side_velocity":
+        if not isinstance(problem.vehicle, SlippingCar):
             raise ValueError("NoSlipRelaxation takes a problem over a SlippingCar (pose_problem(relax_no_slip=True))")
         N = problem.N
         self.side = problem.controls[:, 2]
@@ -171,10 +175,7 @@ class NoSlipRelaxation:
 
     def __call__(self, lam: float) -> None:
         """The stage at λ ∈ [0, 1]: penalty weight (1 − λ)/λ on v⊥ (λ > 0), or v⊥ pinned to 0 (λ = 0)."""
-        if not 0.0 <= lam <= 1.0:
-            raise ValueError(f"λ must lie in [0, 1], got {lam!r}")
-        self.lam = float(lam)
-        weight = 0.0 if lam == 0 else (1 - lam) / lam
+        weight = relaxation_weight(lam)  # and λ ∈ [0, 1]
         limit = 0.0 if lam == 0 else self.limit
         N = len(self.side)
         self.cost.evaluator().UpdateCoefficients(self.h * weight * np.eye(N), np.zeros(N), 0.0, True)

@@ -150,12 +150,12 @@ def _outcome(success, seconds, iterations, cost, stages, status=""):
         "solve_time_s": float(seconds),
         "iterations": int(iterations),
         "cost": float(cost),
-        "status": status if stages == [] or not stages else f"{status} ({_stage_line(stages)})",
+        "status": status if not stages else f"{status} ({_stage_line(stages)})",
     }
 
 
 def _stage_line(stages):
-    """λ, verdict and iterations of every stage, e.g. "direct 0- 1+116 0.5k 0+80"."""
+    """λ, verdict and iterations of every stage, e.g. "direct 0-4 1+116 0.5k 0+80"."""
     marks = {"direct": "direct ", "kept": "", "solve": ""}
     return " ".join(
         f"{marks[s.kind]}{s.lam:.3g}{'k' if s.kind == 'kept' else ('+' if s.success else '-')}"

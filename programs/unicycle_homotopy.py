@@ -35,7 +35,7 @@ import numpy as np
 from pydrake.math import eq
 from pydrake.solvers import MathematicalProgram
 
-from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
+from dgmc_drake.homotopy import HomotopyFailure, relaxation_weight, solve_by_continuation
 from dgmc_drake.lie import SE2, geodesic
 from dgmc_drake.optimization.direct import run_solver
 from dgmc_drake.programs import _dmoc, _scenes
@@ -108,7 +108,7 @@ class UnicycleProgram:
     def set_lambda(self, lam):
         """The stage at λ: penalty w = (1 − λ)/λ on v_side (λ > 0), or v_side pinned to 0 (λ = 0)."""
         self.lam_bound.evaluator().set_bounds([lam], [lam])
-        weight = 0.0 if lam == 0 else (1 - lam) / lam
+        weight = relaxation_weight(lam)
         limit = 0.0 if lam == 0 else SPEED_LIMIT
         for cost, bound in zip(self.side_costs, self.side_bounds):
             cost.evaluator().UpdateCoefficients(np.array([[self.h * weight]]), np.zeros(1))

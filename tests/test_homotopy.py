@@ -90,6 +90,26 @@ def test_embedding_keeps_a_solution_that_stays_feasible_without_solving():
     assert [s.lam for s in chain.accepted] == [1.0, 0.75, 0.5, 0.25, 0.0]
 
 
+def test_embedding_does_not_retry_a_failed_target_from_the_same_solution():
+    """λ = 1 solved, λ = 0 failed, λ = 0.5 kept: the warm solution is unchanged, so λ = 0 would fail
+    again; the step halves to λ = 0.25 instead, and λ = 0 is tried again only from that new solution."""
+    solved = []
+
+    def solve(lam, warm):
+        solved.append((lam, warm))
+        return StageOutcome(lam != 0.0 or warm == 0.25, lam, iterations=5, status="ok")
+
+    chain = embed(solve, step=1.0, grow=1.5, feasible=lambda lam, warm: lam == 0.5)
+    assert solved == [(1.0, None), (0.0, 1.0), (0.25, 1.0), (0.0, 0.25)]
+    assert [(s.lam, s.kind, s.success) for s in chain.stages] == [
+        (1.0, "solve", True),
+        (0.0, "solve", False),
+        (0.5, "kept", True),
+        (0.25, "solve", True),
+        (0.0, "solve", True),
+    ]
+
+
 def test_continuation_starts_each_stage_from_the_secant_prediction():
     """From the third stage on, the start is the line through the last two accepted solutions, evaluated
     at the new λ (np.polyfit of degree 1 through them, an independent computation)."""

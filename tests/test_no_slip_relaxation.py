@@ -44,9 +44,11 @@ def test_relaxation_prices_and_pins_the_side_velocity():
         cost = relaxation.cost.evaluator().Eval(side)[0]
         assert cost == pytest.approx(weight * 20 * problem.h / 2 * 0.25)
         assert np.all(relaxation.bound.evaluator().upper_bound() == car_tunnel.SIDE_SPEED)
+        assert np.all(relaxation.bound.evaluator().lower_bound() == -car_tunnel.SIDE_SPEED)
     relaxation(0.0)
-    assert np.all(relaxation.bound.evaluator().upper_bound() == 0) and relaxation.cost.evaluator().Eval(side)[0] == 0
-    with pytest.raises(ValueError, match="λ must lie in"):
+    assert np.all(relaxation.bound.evaluator().upper_bound() == 0)
+    assert np.all(relaxation.bound.evaluator().lower_bound() == 0) and relaxation.cost.evaluator().Eval(side)[0] == 0
+    with pytest.raises(ValueError, match="must lie in"):
         relaxation(1.5)
     with pytest.raises(ValueError, match="SlippingCar"):
         car_tunnel.NoSlipRelaxation(car_tunnel.pose_problem(world.scene, world, 20, 12.0, 0.1)[2])

@@ -12,8 +12,9 @@ through the last two accepted solutions; the last solution itself after the firs
 
 ``direct_first`` solves the undeformed problem from ``initial_guess`` first and embeds only when that
 fails, so the chain never loses to the direct solve. ``nested`` declares that the deformation's feasible
-sets are nested (each λ's inside the one before: obstacles grown about an interior point, `shrunk`);
-a stage whose predecessor's solution is feasible is then kept without a solve (`embed`).
+sets are nested (each λ's inside the one before: obstacles grown about an interior point, `shrunk`) and
+that it leaves the cost alone; a stage whose predecessor's solution is feasible is then kept without a
+solve (`embed`). A deformation that changes the cost (the no-slip relaxation's penalty) is not nested.
 """
 
 import warnings
@@ -58,12 +59,18 @@ def solve_by_continuation(
         x = warm.result.get_x_val()
         if predictor == "secant" and len(accepted) >= 2:
             (lam0, x0), (lam1, x1) = accepted[-2:]
-            if lam1 != lam0 and x1.shape == x.shape:
-                return x + (lam - lam1) / (lam1 - lam0) * (x1 - x0)
+            return x + (lam - lam1) / (lam1 - lam0) * (x1 - x0)
         return x
 
+    deformed = []  # the λ the program is deformed to: a keep check that failed has deformed it already
+
+    def apply(lam):
+        if deformed != [lam]:
+            deform(lam)
+            deformed[:] = [lam]
+
     def solve(lam, warm):
-        deform(lam)
+        apply(lam)
         if warm is None:
             solution = problem.solve(
                 solver, initial_guess=initial_guess, solver_options=solver_options, tolerance=tolerance
@@ -98,7 +105,7 @@ def solve_by_continuation(
         accepted.append((lam, np.asarray(solution.result.get_x_val(), float).copy()))
 
     def feasible(lam, warm):
-        deform(lam)
+        apply(lam)
         prog = problem.prog
         if not prog.CheckSatisfied(prog.GetAllConstraints(), warm.result.get_x_val(), tolerance):
             return False

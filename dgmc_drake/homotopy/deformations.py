@@ -121,3 +121,10 @@ def mountain_centre(scene, name=None):
     X, Y, Z = heightmap_grid(maps[0].shape.params)
     i, j = np.unravel_index(np.argmax(Z), Z.shape)
     return np.array([X[i, j], Y[i, j], Z[i, j] / 2])
+
+
+def relaxation_weight(lam):
+    """w(λ) = (1 − λ)/λ, the price of the relaxed nonholonomic constraint's violation (Sec. 5.3.2): free
+    at λ = 1, infinite at λ = 0, where the constraint is imposed instead (this returns 0 there)."""
+    lam = _check_lambda(lam)
+    return 0.0 if lam == 0 else (1 - lam) / lam

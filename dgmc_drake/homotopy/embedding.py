@@ -16,9 +16,11 @@ need:
 - ``direct_first``: the undeformed problem (λ = end) is tried first, from the initial guess; the
   embedding runs only when it fails. The chain then holds that one stage.
 - ``feasible(λ, warm)``: for deformations whose feasible sets are nested (each stage's inside the one
-  before, as obstacles growing about an interior point): when the last accepted solution is feasible at
-  the next λ it is that stage's optimum too (a local minimum over a set stays one over any subset that
-  holds it), so the stage is accepted without a solve.
+  before, as obstacles growing about an interior point) and whose cost does not change with λ: when the
+  last accepted solution is feasible at the next λ it is that stage's optimum too (a local minimum over
+  a set stays one over any subset that holds it), so the stage is accepted without a solve. A kept
+  stage leaves the warm solution as it was, so a target that failed from it is not tried from it again:
+  the step halves instead.
 """
 
 import time
@@ -136,20 +138,27 @@ def embed(
     if not outcome.success:
         raise HomotopyFailure(f"the first stage (λ = {lam:g}) failed: {outcome.status}", stages)
     warm = outcome.solution
+    failed = set()  # the targets that failed from the present warm solution: not tried from it again
     while lam != end:
         if len(stages) >= max_stages:
             raise HomotopyFailure(f"gave up after {max_stages} stages at λ = {lam:g}", stages)
         step = min(step, abs(end - lam))  # the last step lands on the end; a failure halves from there
         target = float(end) if step == abs(end - lam) else lam + direction * step
-        if feasible is not None and _keep(feasible, target, warm, stages, progress):
-            lam, step = target, step * grow
-            continue
-        outcome = _attempt(solve, target, warm, stages, progress)
-        if outcome.success:
-            lam, warm = target, outcome.solution
-            if quick_iterations is None or 0 <= outcome.iterations <= quick_iterations:
-                step *= grow
-            continue
+        checked = 0.0  # the time of a keep check that failed, charged to the solve that follows it
+        if target not in failed and feasible is not None:
+            kept, checked = _keep(feasible, target, warm, stages, progress)
+            if kept:
+                lam, step = target, step * grow
+                continue
+        if target not in failed:
+            outcome = _attempt(solve, target, warm, stages, progress, checked=checked)
+            if outcome.success:
+                lam, warm = target, outcome.solution
+                failed.clear()
+                if quick_iterations is None or 0 <= outcome.iterations <= quick_iterations:
+                    step *= grow
+                continue
+            failed.add(target)
         step /= 2
         if step < min_step:
             raise HomotopyFailure(
@@ -159,20 +168,21 @@ def embed(
 
 
 def _keep(feasible, lam, warm, stages, progress):
-    """Accepts the last solution as the stage at λ when it is feasible there (a nested deformation)."""
+    """Accepts the last solution as the stage at λ when it is feasible there (a nested deformation):
+    (kept, seconds the check took)."""
     began = time.perf_counter()
     if not feasible(lam, warm):
-        return False
+        return False, time.perf_counter() - began
     stage = Stage(
         lam, True, 0, time.perf_counter() - began, "the last solution is feasible here: kept", warm, kind="kept"
     )
     stages.append(stage)
     if progress is not None:
         progress(stage)
-    return True
+    return True, stage.solve_time_s
 
 
-def _attempt(solve, lam, warm, stages, progress, kind="solve"):
+def _attempt(solve, lam, warm, stages, progress, kind="solve", checked=0.0):
     began = time.perf_counter()
     outcome = solve(lam, warm)
     if not isinstance(outcome, StageOutcome):
@@ -181,7 +191,7 @@ def _attempt(solve, lam, warm, stages, progress, kind="solve"):
         lam,
         bool(outcome.success),
         int(outcome.iterations),
-        time.perf_counter() - began,
+        checked + time.perf_counter() - began,
         outcome.status,
         outcome.solution,
         kind=kind,
