@@ -1,6 +1,6 @@
 """Benchmark: DMOC with and without homotopy continuation, side by side (thesis Ch. 5).
 
-    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain] [--no-slip]
+    dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain rough] [--no-slip]
                         [--out FILE.json] [--quick]
 
 Families of randomised instances, each solved three ways from the same guess (`METHODS`):
@@ -24,6 +24,9 @@ The families:
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
+- rough: the terrain family at twice the roughness (`ROUGH`: rocks and step twice as high, height
+  ranges of about 0.24–0.34 m against the body's 0.11 m), where the direct solve often runs out of
+  iterations.
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
 continuation), and median iterations; against the direct solve, the instances only one of the two
@@ -55,9 +58,9 @@ def add_arguments(parser):
     parser.add_argument(
         "--families",
         nargs="+",
-        choices=("tunnel", "terrain"),
-        default=("tunnel", "terrain"),
-        help="which families to run (default both)",
+        choices=("tunnel", "terrain", "rough"),
+        default=("tunnel", "terrain", "rough"),
+        help="which families to run (default all)",
     )
     parser.add_argument(
         "--no-slip",
@@ -164,10 +167,15 @@ def _stage_line(stages):
     )
 
 
-def random_terrain(seed):
+ROUGH = 2.0
+"""The rough family's `rough_terrain_heights` roughness: twice the terrain family's heights and slopes."""
+
+
+def random_terrain(seed, roughness=1.0):
+    """`rough-terrain` with the random patch of ``seed`` at ``roughness`` (`rough_terrain_heights`)."""
     scene = load_scene("rough-terrain")
     terrain = scene.obstacle("terrain")
-    params = {**terrain.shape.params, "heights": rough_terrain_heights(seed)}
+    params = {**terrain.shape.params, "heights": rough_terrain_heights(seed, roughness)}
     params["base"] = min(params["base"], float(params["heights"].min()) - 0.01)
     obstacle = dataclasses.replace(terrain, shape=dataclasses.replace(terrain.shape, params=params))
     return dataclasses.replace(scene, obstacles=(obstacle,))
@@ -215,6 +223,7 @@ def terrain_difficulty(scene):
 FAMILIES = {
     "tunnel": (random_tunnel, solve_tunnel, tunnel_difficulty),
     "terrain": (random_terrain, solve_terrain, terrain_difficulty),
+    "rough": (lambda seed: random_terrain(seed, ROUGH), solve_terrain, terrain_difficulty),
 }
 
 

@@ -527,7 +527,8 @@ def test_quadruped_crosses_the_rough_terrain_by_homotopy(tmp_path):
 
 def test_homotopy_benchmark_quick(tmp_path, capsys):
     out = tmp_path / "bench.json"
-    assert main(["bench", "homotopy", "--quick", "--out", str(out), "--plots", str(tmp_path)]) == 0
+    quick = ["bench", "homotopy", "--quick", "--families", "tunnel", "terrain"]  # rough: minutes per instance
+    assert main([*quick, "--out", str(out), "--plots", str(tmp_path)]) == 0
     import json
 
     from png_check import assert_plot_png

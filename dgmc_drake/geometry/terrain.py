@@ -57,9 +57,12 @@ def beacon_heights():
     return np.round(z, 3)
 
 
-def rough_terrain_heights(seed=5):
-    """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm. Seed 5 is
-    the shipped `rough-terrain`; other seeds give other patches of the same kind (benchmarks)."""
+def rough_terrain_heights(seed=5, roughness=1.0):
+    """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm, all scaled
+    by ``roughness``. Seed 5 at roughness 1 is the shipped `rough-terrain`; other seeds give other patches
+    of the same kind (benchmarks), and roughness 2 patches the direct solve often fails on."""
+    if not (np.isfinite(roughness) and roughness > 0):
+        raise ValueError(f"roughness must be positive and finite, got {roughness!r}")
     r, (x0, y0), shape = ROUGH["resolution"], ROUGH["origin"], ROUGH["shape"]
     X, Y = np.meshgrid(x0 + r * np.arange(shape[0]), y0 + r * np.arange(shape[1]), indexing="ij")
     rng = np.random.default_rng(seed)
@@ -70,7 +73,7 @@ def rough_terrain_heights(seed=5):
         z += height * np.exp(-((X - cx) ** 2 + (Y - cy) ** 2) / (2 * width**2))
     z += 0.03 / (1 + np.exp(-(X - 1.5) / 0.04))  # a step up half way
     z += 0.004 * rng.standard_normal(shape)
-    return np.round(z, 4)
+    return np.round(roughness * z, 4)
 
 
 def write_builtin(folder=None):
