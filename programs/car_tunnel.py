@@ -57,11 +57,13 @@ COMMON_OPTIONS = ("solver", "N", "out", "html", "meshcat")
 REST = {"wheel_rate": 0.0}  # at rest: ψ̇ = 0 (ξ = 0 with it)
 STEERING = 1.0  # |σ| = |tan(steering angle)| ≤ this
 CONTROL_BOUNDS = (np.array([-1.0, -2.0]), np.array([1.0, 2.0]))
-HOMOTOPY = {"nested": True, "step": 1.0}
+HOMOTOPY = {"nested": True, "step": 1.0, "feasible_stages": True}
 """The chain's `solve_by_continuation` options. Growing convex obstacles about their centroids nest the
 feasible sets, so a solution still clear of the grown obstacles is kept without a solve. The first step
 goes straight from λ = 1 to 0 and is halved on failure: every stage costs about a fresh solve, since the
-solver rebuilds its curvature estimate from a warm primal start (measured: docs/homotopy.md)."""
+solver rebuilds its curvature estimate from a warm primal start. A stage before λ = 0 that ends feasible
+but uncertified (SNOPT info 3) still starts the next one: at λ = 1 the points the obstacles shrank to can
+sit on the straight guess's path (measured: docs/homotopy.md)."""
 SIDE_SPEED = 1.0
 """|v⊥| ≤ this, m/s, while --relax-no-slip relaxes the no-slip constraint (λ > 0)."""
 

@@ -147,7 +147,9 @@ def tunnel_difficulty(scene, N=40, duration=12.0):
 
 
 def _outcome(success, seconds, iterations, cost, stages, status=""):
-    """One solve's entry in the bench record."""
+    """One solve's entry in the bench record; a broken chain's status is its last stage's."""
+    if not status and stages:
+        status = stages[-1].status
     return {
         "success": bool(success),
         "solve_time_s": float(seconds),

@@ -152,6 +152,44 @@ def test_continuation_starts_each_stage_from_the_secant_prediction():
         solve_by_continuation(Curve(), lambda lam: None, predictor="tangent")
 
 
+def test_continuation_accepts_feasible_uncertified_stages_only_before_the_last():
+    """feasible_stages: an intermediate stage ending in SNOPT info 3 at a feasible point starts the next;
+    infeasible ones and the last stage (λ = 0) are not accepted so."""
+    from types import SimpleNamespace
+
+    from dgmc_drake.homotopy import HomotopyFailure, solve_by_continuation
+
+    def curve(verdicts):
+        state = {"lam": None}
+
+        class Curve:
+            prog = SimpleNamespace(SetInitialGuessForAllVariables=lambda x: None)
+
+            def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+                status, violation = verdicts.get(state["lam"], ("SNOPT info 1: optimal", 0.0))
+                return SimpleNamespace(
+                    success=status.startswith("SNOPT info 1"),
+                    status=status,
+                    iterations=3,
+                    max_constraint_violation=violation,
+                    solve_time_s=0.0,
+                    result=SimpleNamespace(get_x_val=lambda: np.zeros(2)),
+                )
+
+        return Curve(), lambda lam: state.update(lam=lam)
+
+    stalled = ("SNOPT info 3: requested accuracy could not be achieved", 1e-9)
+    chain = solve_by_continuation(*curve({1.0: stalled}), step=1.0, feasible_stages=True)
+    assert [(s.lam, s.success) for s in chain.stages] == [(1.0, True), (0.0, True)]
+    assert chain.stages[0].status.endswith("feasible: accepted as a stage")
+    with pytest.raises(HomotopyFailure, match="first stage"):  # off by default
+        solve_by_continuation(*curve({1.0: stalled}), step=1.0)
+    with pytest.raises(HomotopyFailure, match="first stage"):  # infeasible: not a stage
+        solve_by_continuation(*curve({1.0: (stalled[0], 1e-3)}), step=1.0, feasible_stages=True)
+    with pytest.raises(HomotopyFailure):  # the last stage must be an optimum
+        solve_by_continuation(*curve({0.0: stalled}), step=1.0, min_step=0.4, feasible_stages=True)
+
+
 def _fold(x, lam):
     """x³ − 3x = 8(λ − ½): λ(x) has a minimum 0.25 at x = 1 and a maximum 0.75 at x = −1. Refuses λ
     outside [0, 1], as the scene deformations do."""

@@ -38,6 +38,7 @@ def solve_by_continuation(
     polish_options=None,
     predictor="secant",
     nested=False,
+    feasible_stages=False,
     **embed_options,
 ):
     """Runs `embed` over the program's deformation (module docstring) and returns the `Chain`.
@@ -50,7 +51,12 @@ def solve_by_continuation(
     a feasible point whose optimality measure stays above its tolerance) at a point that passes the
     feasibility re-check is solved once more from that point with ``solver_options`` updated by these
     (e.g. ``{"Major optimality tolerance": 1e-5}``); the stage is then what that solve says, its
-    iterations and time the sum of both, its status naming both. None: such a stage fails."""
+    iterations and time the sum of both, its status naming both. None: such a stage fails.
+
+    ``feasible_stages``: a stage before the last that SNOPT ends with info 3 at a feasible point is
+    accepted as it is: it only has to start the next stage, not be certified optimal. The last stage
+    (λ = end) must still be an optimum."""
+    end = embed_options.get("end", 0.0)
     if predictor not in PREDICTORS:
         raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
     accepted = []  # (λ, decision variables) of the accepted stages, for the predictor
@@ -97,9 +103,16 @@ def solve_by_continuation(
             polished.iterations = max(solution.iterations, 0) + max(polished.iterations, 0)
             polished.solve_time_s += solution.solve_time_s
             solution = polished
-        if solution.success:
+        success = solution.success or (
+            feasible_stages
+            and lam != end
+            and solution.status.startswith("SNOPT info 3:")
+            and solution.max_constraint_violation <= tolerance
+        )
+        if success:
             _accept(lam, solution)
-        return StageOutcome(solution.success, solution, solution.iterations, solution.status)
+        status = solution.status if success == solution.success else f"{solution.status}; feasible: accepted as a stage"
+        return StageOutcome(success, solution, solution.iterations, status)
 
     def _accept(lam, solution):
         accepted.append((lam, np.asarray(solution.result.get_x_val(), float).copy()))
