@@ -2,7 +2,8 @@
 
     dgmc run helicopter-canyon [--N 30] [--solver snopt|ipopt] [--scene canyon]
                                [--duration-bounds 4 20] [--safety-distance 0.5] [--between-knots 4] [--max-rate 1]
-                               [--homotopy] [--out canyon.json] [--html canyon.html] [--meshcat]
+                               [--homotopy [--smooth-terrain SIGMA]] [--out canyon.json] [--html canyon.html]
+                               [--meshcat]
 
 The simple helicopter of Sec. 2.10.2 (`Helicopter`: collective and yaw controls, blade pitch and roll) flies
 between two hover states of the scene (at rest) with minimum control effort Σ (h/2)|u_k|², a free final time T
@@ -15,7 +16,9 @@ passage round the mountain) with matching forces; the solver then shapes it.
 ``--homotopy`` (thesis Sec. 5.3.1.1, how Fig. 2.5 was computed): no guide point; the straight guess
 through the mountain, with every clearance constraint blended into ρ^λ = λ|q − q₁| + (1 − λ)ρ for q₁
 at the mountain's centre (`mountain_centre`), λ from 1 (stay d_s from q₁) to 0 (the terrain itself),
-each stage warm-started from the last (`solve_by_continuation`).
+each stage warm-started from the last (`solve_by_continuation`). ``--smooth-terrain SIGMA`` deforms the
+terrain instead by the Gaussian filter of (5.3) at standard deviation λ·SIGMA (`smoothed`; `SMOOTHING`
+is the σ to pick).
 
 Bounds: |ω_i| ≤ --max-rate (the effort-optimal flight otherwise wobbles the body with the tail
 rotor, one of many local minima), 0 ≤ u_c ≤ 25, |u_ψ| ≤ 5 (m/s² per unit mass), |φ_p|, |φ_r| ≤ 0.5 rad.
@@ -29,9 +32,9 @@ per-evaluation cost (ms) of the clearance constraints against the rest of the pr
 
 import numpy as np
 
-from dgmc_drake.geometry import add_clearance_constraints
+from dgmc_drake.geometry import SceneWorld, add_clearance_constraints
 from dgmc_drake.geometry.constraints import BETWEEN_KNOTS
-from dgmc_drake.homotopy import mountain_centre
+from dgmc_drake.homotopy import mountain_centre, smoothed
 from dgmc_drake.optimization import DmocProblem
 from dgmc_drake.optimization.initialization import through_points
 from dgmc_drake.optimization.solvers import print_progress
@@ -57,6 +60,10 @@ HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
 tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end, where the
 last stage (λ = 0) stalls so at 1e-6 over a ridge between the terrain's prisms; every stage at 1e-5 instead
 would change the chain's path and break it (measured: docs/homotopy.md)."""
+SMOOTHING = 10.0
+"""σ (m) for ``--smooth-terrain``: the filter keeps the terrain's local mean, so no σ lowers the mountain
+below the straight guess; about 10 m brings it closest (the guess 1.06 m inside it, against 6.75 m at
+4 m and 3.56 m at 20 m), and that chain reaches λ = 0 (measured: docs/homotopy.md)."""
 
 
 def add_flight_arguments(parser):
@@ -83,6 +90,13 @@ def add_arguments(parser):
         action="store_true",
         help="start from the straight guess with the terrain convexified round the mountain "
         "(ρ^λ = λ|q − q₁| + (1 − λ)ρ, Sec. 5.3.1.1) and restore it",
+    )
+    parser.add_argument(
+        "--smooth-terrain",
+        type=positive_float,
+        metavar="SIGMA",
+        help=f"with --homotopy: smooth the terrain by the Gaussian filter (5.3) at standard deviation λ·SIGMA m "
+        f"instead (suggested: {SMOOTHING:g})",
     )
 
 
@@ -129,6 +143,9 @@ def run(options):
         problem, world, options.safety_distance, options.influence_distance, between_knots=options.between_knots or None
     )
     homotopy = getattr(options, "homotopy", False)
+    sigma = getattr(options, "smooth_terrain", None)
+    if sigma is not None and not homotopy:
+        raise ValueError(f"--smooth-terrain {sigma:g}: it deforms the --homotopy chain; add --homotopy")
     guess = (
         through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
     )
@@ -148,19 +165,28 @@ def run(options):
     solver_options = SNOPT_OPTIONS if options.solver == "snopt" else None
     stages = None
     if homotopy:
-        centre = mountain_centre(scene)
-        terrain = [o.name for o in world.obstacles if o.shape.type == "heightmap"]
-        print(f"{program}: homotopy: the straight guess, terrain convexified round q₁ = {np.round(centre, 2).tolist()}")
+        if sigma is None:
+            centre = mountain_centre(scene)
+            terrain = [o.name for o in world.obstacles if o.shape.type == "heightmap"]
+            q1 = np.round(centre, 2).tolist()
+            print(f"{program}: homotopy: the straight guess, terrain convexified round q₁ = {q1}")
+            deform = lambda lam: constraints.set_blend(lam, {n: centre for n in terrain})  # noqa: E731
+        else:
+            print(f"{program}: homotopy: the straight guess, terrain smoothed at σ = λ·{sigma:g} m (5.3)")
+            deform = lambda lam: constraints.set_world(SceneWorld(smoothed(scene, lam, sigma)))  # noqa: E731
         solution, stages = _scenes.continuation(
             program,
             problem,
-            lambda lam: constraints.set_blend(lam, {n: centre for n in terrain}),
+            deform,
             options.solver,
             guess,
             HOMOTOPY_OPTIONS.get(options.solver),
             polish_options=HOMOTOPY_POLISH.get(options.solver),
         )
-        constraints.set_blend(0.0, {})
+        if sigma is None:
+            constraints.set_blend(0.0, {})
+        else:
+            constraints.set_world(world)
     else:
         solution = problem.solve(options.solver, initial_guess=guess, solver_options=solver_options)
     result = _dmoc.record(program, problem, solution, goal_tolerance=GOAL_TOLERANCE)

@@ -635,3 +635,19 @@ def test_a_stage_record_is_its_result_file_entry():
         "status": "solved",
         "kind": "solve",
     }
+
+
+def test_canyon_smoothing_keeps_the_mountain_over_the_straight_guess(capsys):
+    """`helicopter_canyon.SMOOTHING`: the Gaussian filter keeps the terrain's local mean, so the straight
+    guess stays inside the smoothed mountain for every σ; about 10 m brings it closest. And
+    --smooth-terrain without --homotopy is refused in one line, exit 2."""
+    from dgmc_drake.programs import helicopter_canyon
+
+    canyon = load_scene("canyon")
+    guess = helicopter_canyon.make_problem(canyon, 30, (4.0, 20.0), 1.0).initial_guess()
+    depth = {s: SceneWorld(smoothed(canyon, 1.0, s)).min_clearance(guess.g, guess.time) for s in (4.0, 10.0, 20.0)}
+    assert all(d < 0 for d in depth.values())
+    assert depth[helicopter_canyon.SMOOTHING] == max(depth.values()) and -1.2 < depth[10.0] < -0.9
+    assert main(["run", "helicopter-canyon", "--smooth-terrain", "10"]) == 2
+    error = capsys.readouterr().err.strip().splitlines()[-1]
+    assert "--smooth-terrain 10" in error and "--homotopy" in error
