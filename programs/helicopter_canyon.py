@@ -57,9 +57,9 @@ HOMOTOPY_OPTIONS = {"snopt": {"Major feasibility tolerance": 1e-9}}
 ("requested accuracy could not be achieved") and the step in λ collapses (measured: docs/homotopy.md)."""
 HOMOTOPY_POLISH = {"snopt": {"Major optimality tolerance": 1e-5}}
 """A stage that SNOPT ends with info 3 at a feasible point is solved once more from there at an optimality
-tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``). The chain needs it at its end, where the
-last stage (λ = 0) stalls so at 1e-6 over a ridge between the terrain's prisms; every stage at 1e-5 instead
-would change the chain's path and break it (measured: docs/homotopy.md)."""
+tolerance of 1e-5 (`solve_by_continuation`'s ``polish_options``): a safeguard for a last stage that stalls
+over a ridge between the terrain's prisms. The default chains end every stage at info 1 and never use it;
+every stage at 1e-5 instead would change the chain's path (measured: docs/homotopy.md)."""
 SMOOTHING = 10.0
 """σ (m) for ``--smooth-terrain``: the filter keeps the terrain's local mean, so no σ lowers the mountain
 below the straight guess; about 10 m brings it closest (the guess 1.06 m inside it, against 6.75 m at

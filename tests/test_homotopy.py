@@ -110,6 +110,20 @@ def test_embedding_does_not_retry_a_failed_target_from_the_same_solution():
     ]
 
 
+def _solved(x, success=True, status="ok", iterations=1, violation=0.0):
+    """A stand-in for a DmocSolution with decision variables ``x`` (the fake programs below)."""
+    from types import SimpleNamespace
+
+    return SimpleNamespace(
+        success=success,
+        status=status,
+        iterations=iterations,
+        max_constraint_violation=violation,
+        solve_time_s=0.0,
+        result=SimpleNamespace(get_x_val=lambda: x),
+    )
+
+
 def test_continuation_starts_each_stage_from_the_secant_prediction():
     """From the third stage on, the start is the line through the last two accepted solutions, evaluated
     at the new λ (np.polyfit of degree 1 through them, an independent computation)."""
@@ -126,15 +140,7 @@ def test_continuation_starts_each_stage_from_the_secant_prediction():
 
         def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
             starts[state["lam"]] = state["x"]
-            x = path(state["lam"])
-            return SimpleNamespace(
-                success=True,
-                status="ok",
-                iterations=1,
-                max_constraint_violation=0.0,
-                solve_time_s=0.0,
-                result=SimpleNamespace(get_x_val=lambda: x),
-            )
+            return _solved(path(state["lam"]))
 
     chain = solve_by_continuation(Curve(), lambda lam: state.update(lam=lam), step=0.25, grow=1.0)
     lams = [s.lam for s in chain.stages]
@@ -167,14 +173,7 @@ def test_continuation_accepts_feasible_uncertified_stages_only_before_the_last()
 
             def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
                 status, violation = verdicts.get(state["lam"], ("SNOPT info 1: optimal", 0.0))
-                return SimpleNamespace(
-                    success=status.startswith("SNOPT info 1"),
-                    status=status,
-                    iterations=3,
-                    max_constraint_violation=violation,
-                    solve_time_s=0.0,
-                    result=SimpleNamespace(get_x_val=lambda: np.zeros(2)),
-                )
+                return _solved(np.zeros(2), status.startswith("SNOPT info 1"), status, 3, violation)
 
         return Curve(), lambda lam: state.update(lam=lam)
 
@@ -606,14 +605,7 @@ def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():
         def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
             calls.append(initial_guess)
             warnings.warn("the initial guess penetrates obstacles", GuessPenetrationWarning, stacklevel=2)
-            return SimpleNamespace(
-                success=True,
-                status="ok",
-                iterations=1,
-                max_constraint_violation=0.0,
-                solve_time_s=0.0,
-                result=SimpleNamespace(get_x_val=lambda: np.zeros(1)),
-            )
+            return _solved(np.zeros(1))
 
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
