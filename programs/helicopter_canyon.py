@@ -136,16 +136,18 @@ def run(options):
             "--duration-bounds: T_MIN must be at most T_MAX, "
             f"got {options.duration_bounds[0]:g} {options.duration_bounds[1]:g}"
         )
-    N = options.N or 30
-    scene, world = _scenes.load_world(program, options.scene)
-    problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
-    constraints = add_clearance_constraints(
-        problem, world, options.safety_distance, options.influence_distance, between_knots=options.between_knots or None
-    )
     homotopy = getattr(options, "homotopy", False)
     sigma = getattr(options, "smooth_terrain", None)
     if sigma is not None and not homotopy:
         raise ValueError(f"--smooth-terrain {sigma:g}: it deforms the --homotopy chain; add --homotopy")
+    N = options.N or 30
+    scene, world = _scenes.load_world(program, options.scene)
+    if sigma is not None and not any(o.shape.type == "heightmap" for o in world.obstacles):
+        raise ValueError(f"--smooth-terrain {sigma:g}: scene {scene.name!r} has no heightmap to smooth")
+    problem = make_problem(scene, N, options.duration_bounds, options.max_rate, options.map)
+    constraints = add_clearance_constraints(
+        problem, world, options.safety_distance, options.influence_distance, between_knots=options.between_knots or None
+    )
     guess = (
         through_points(problem, scene.guide) if scene.guide is not None and not homotopy else problem.initial_guess()
     )

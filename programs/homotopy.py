@@ -25,7 +25,7 @@ The families:
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
 - rough: the terrain family at twice the roughness (`ROUGH`: rocks and step twice as high, height
-  ranges of about 0.24–0.34 m against the body's 0.11 m), where the direct solve often runs out of
+  ranges of 0.24–0.34 m on seeds 1–3 against the body's 0.11 m), where the direct solve can run out of
   iterations.
 
 Reported per family and method: success rate, median and mean solve time (all stages for the

@@ -57,7 +57,6 @@ def test_shipped_height_grids_are_the_generators_output(canyon):
     assert np.array_equal(canyon.obstacle("terrain").shape.params["heights"], canyon_heights())
     rough = load_scene("rough-terrain").obstacle("terrain").shape.params
     assert np.array_equal(rough["heights"], rough_terrain_heights())
-    assert np.array_equal(rough_terrain_heights(5, 1.0), rough["heights"])  # roughness 1 is the shipped patch
     doubled = rough_terrain_heights(5, 2.0)  # twice the unrounded heights, rounded once: within a rounding step
     assert np.abs(doubled - 2 * rough["heights"]).max() <= 1e-4 + 1e-12
     with pytest.raises(ValueError, match="roughness"):

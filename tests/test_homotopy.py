@@ -185,8 +185,14 @@ def test_continuation_accepts_feasible_uncertified_stages_only_before_the_last()
         solve_by_continuation(*curve({1.0: stalled}), step=1.0)
     with pytest.raises(HomotopyFailure, match="first stage"):  # infeasible: not a stage
         solve_by_continuation(*curve({1.0: (stalled[0], 1e-3)}), step=1.0, feasible_stages=True)
-    with pytest.raises(HomotopyFailure):  # the last stage must be an optimum
+    with pytest.raises(HomotopyFailure, match="fell below"):  # the last stage must be an optimum
         solve_by_continuation(*curve({0.0: stalled}), step=1.0, min_step=0.4, feasible_stages=True)
+    # nested: an uncertified stage still feasible at λ = 0 is not kept as the end; λ = 0 is solved
+    program, deform = curve({1.0: stalled})
+    program.prog.CheckSatisfied = lambda constraints, x, tolerance: True
+    program.prog.GetAllConstraints = lambda: []
+    chain = solve_by_continuation(program, deform, step=1.0, feasible_stages=True, nested=True)
+    assert [(s.lam, s.kind) for s in chain.stages] == [(1.0, "solve"), (0.0, "solve")] and chain.solution.success
 
 
 def _fold(x, lam):
@@ -643,3 +649,13 @@ def test_canyon_smoothing_keeps_the_mountain_over_the_straight_guess(capsys):
     assert main(["run", "helicopter-canyon", "--smooth-terrain", "10"]) == 2
     error = capsys.readouterr().err.strip().splitlines()[-1]
     assert "--smooth-terrain 10" in error and "--homotopy" in error
+
+
+def test_rough_family_is_the_terrain_family_at_twice_the_roughness():
+    from dgmc_drake.geometry.terrain import rough_terrain_heights
+    from dgmc_drake.programs.homotopy import FAMILIES, ROUGH
+
+    make_rough, make_terrain = FAMILIES["rough"][0], FAMILIES["terrain"][0]
+    rough, gentle = (make(1).obstacle("terrain").shape.params["heights"] for make in (make_rough, make_terrain))
+    assert ROUGH == 2.0 and np.array_equal(rough, rough_terrain_heights(1, 2.0))
+    assert np.ptp(rough) > 1.9 * np.ptp(gentle)

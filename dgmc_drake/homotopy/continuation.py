@@ -118,6 +118,8 @@ def solve_by_continuation(
         accepted.append((lam, np.asarray(solution.result.get_x_val(), float).copy()))
 
     def feasible(lam, warm):
+        if lam == end and not warm.success:  # an uncertified stage (feasible_stages) is no optimum to keep
+            return False
         apply(lam)
         prog = problem.prog
         if not prog.CheckSatisfied(prog.GetAllConstraints(), warm.result.get_x_val(), tolerance):

@@ -19,8 +19,9 @@ need:
   before, as obstacles growing about an interior point) and whose cost does not change with λ: when the
   last accepted solution is feasible at the next λ it is that stage's optimum too (a local minimum over
   a set stays one over any subset that holds it), so the stage is accepted without a solve. A kept
-  stage leaves the warm solution as it was, so a target that failed from it is not tried from it again:
-  the step halves instead.
+  stage leaves the warm solution as it was, so a target that failed from it is not tried from it again
+  (it would start from the same point, or from a secant through two copies of it): the step halves
+  instead.
 """
 
 import time
