@@ -89,19 +89,28 @@ def _timed_solve(problem, solver, guess, method, deform, **embed_options):
 
 
 def random_tunnel(seed):
-    """The tunnel with its disks and polygons moved (±0.3 m along, ±0.45 m across) and resized (×0.7–1.3)."""
+    """The tunnel with its disks and polygons moved (±0.3 m along, ±0.45 m across) and resized (×0.7–1.3),
+    clipped to the corridor (|y| ≤ 1.6)."""
     scene = load_scene("tunnel")
     rng = np.random.default_rng(seed)
     obstacles = []
     for o in scene.obstacles:
-        if o.shape.type == "polygon":
-            P = o.shape.params["vertices"]
-            centre = P.mean(axis=0)
+        if o.shape.type in ("polygon", "sphere"):
             shift = np.array([rng.uniform(-0.3, 0.3), rng.uniform(-0.45, 0.45)])
             scale = rng.uniform(0.7, 1.3)
-            moved = centre + shift + scale * (P - centre)
-            moved[:, 1] = np.clip(moved[:, 1], -1.6, 1.6)
-            o = dataclasses.replace(o, shape=dataclasses.replace(o.shape, params={**o.shape.params, "vertices": moved}))
+            if o.shape.type == "polygon":
+                P = o.shape.params["vertices"]
+                centre = P.mean(axis=0)
+                moved = centre + shift + scale * (P - centre)
+                moved[:, 1] = np.clip(moved[:, 1], -1.6, 1.6)
+                shape = dataclasses.replace(o.shape, params={**o.shape.params, "vertices": moved})
+            else:
+                radius = scale * o.shape.params["radius"]
+                position = o.shape.position.copy()
+                position[:2] += shift
+                position[1] = np.clip(position[1], radius - 1.6, 1.6 - radius)
+                shape = dataclasses.replace(o.shape, params={**o.shape.params, "radius": radius}, position=position)
+            o = dataclasses.replace(o, shape=shape)
         obstacles.append(o)
     return dataclasses.replace(scene, obstacles=tuple(obstacles))
 

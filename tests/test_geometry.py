@@ -218,7 +218,7 @@ def test_clearance_gradient_matches_central_differences_in_3d(canyon, canyon_wor
 
 
 def test_clearance_gradient_matches_central_differences_in_the_plane():
-    """The car's box against walls (box), disks (24-gon prisms) and polygons (convex prisms), SE(2)."""
+    """The car's box against walls (box), disks (spheres on the plane) and polygons (convex prisms), SE(2)."""
     scene = load_scene("tunnel")
     world = SceneWorld(scene)
     evaluator = ClearanceEvaluator(world, np.eye(9), np.zeros(9), 3.0)
@@ -236,10 +236,10 @@ def test_clearance_gradient_matches_central_differences_in_the_plane():
 
 
 def test_curved_shapes_get_approximate_distances_and_polytopes_exact_ones(tmp_path):
-    """Why the built-in scenes draw disks and rotors as polygons: against the analytic distances, the
-    48-gon's is exact to rounding, while the cylinder's and the capsule's are GJK approximations
-    (here 2.8e-7 and 1.9e-6 off; elsewhere the cylinder's also wobbles at ~1e-6 from one pose to the next,
-    which stalled SNOPT on the tunnel)."""
+    """Why the planar scenes draw disks as spheres on the plane, and rotors as polygons: against the
+    analytic distances, the sphere's and the 48-gon's are exact to rounding, while the cylinder's and the
+    capsule's are GJK approximations (here 2.8e-7 and 1.9e-6 off; elsewhere the cylinder's also wobbles at
+    ~1e-6 from one pose to the next, which stalled SNOPT on the tunnel)."""
     text = """
         planar: true
         obstacles: [%s]
@@ -252,6 +252,7 @@ def test_curved_shapes_get_approximate_distances_and_polytopes_exact_ones(tmp_pa
         "cylinder": "{type: cylinder, radius: 0.4, length: 2.0}",
         "capsule": "{type: capsule, radius: 0.4, length: 2.0}",
         "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % gon,
+        "sphere": "{type: sphere, radius: 0.4}",
     }
     R = SE2.exp([0.4, 0, 0])
     errors, wobble = {}, {}
@@ -275,7 +276,46 @@ def test_curved_shapes_get_approximate_distances_and_polytopes_exact_ones(tmp_pa
             exact = np.linalg.norm(centre - np.clip(centre, [-0.35, -0.15], [0.35, 0.15])) - r
         errors[kind] = abs(d[10] - exact)
     assert wobble["polygon"] < 1e-12 and errors["polygon"] < 1e-12
+    assert wobble["sphere"] < 1e-12 and errors["sphere"] < 1e-12
     assert errors["cylinder"] < 1e-5 and errors["capsule"] < 1e-5
+
+
+def test_a_disk_as_a_polygon_has_a_kink_where_the_car_lies_along_an_edge_and_as_a_sphere_none(tmp_path):
+    """The tunnel's disks are spheres: a 24-gon's distance to the car's box, as a function of the car's
+    heading, has a kink where the box's side lies parallel to an edge (the closest vertex changes), which
+    is where an optimum skirting the disk comes to rest and SNOPT then cannot certify it. The sphere's
+    one-sided derivatives agree, and its value is the disk–rectangle distance."""
+    text = """
+        planar: true
+        obstacles: [%s]
+        vehicle: {geometry: [{type: box, size: [0.7, 0.3, 0.15], position: [0.25, 0, 0]}]}
+    """
+    r = 0.4
+    angles = 2 * np.pi * np.arange(24) / 24
+    gon = ", ".join(f"[{r * np.cos(a):.17g}, {r * np.sin(a):.17g}]" for a in angles)
+    normal = np.pi / 24  # the outward normal of the edge between the vertices at 0 and 15 degrees
+    apothem = r * np.cos(normal)
+    heading = normal + np.pi / 2  # the box's right side (y = -0.15) faces the disk along that normal
+    centre = (apothem + 0.1 + 0.15) * np.array([np.cos(normal), np.sin(normal)])
+
+    def clearance(world, turn):
+        g = SE2.exp([heading + turn, 0, 0])
+        g[:2, 2] = centre - g[:2, :2] @ [0.25, 0.0]  # turned about the box's centre
+        return world.clearance(g)
+
+    e = 1e-5
+    jumps = {}
+    for kind, entry in {
+        "polygon": "{type: polygon, vertices: [%s], z: [-1, 1]}" % gon,
+        "sphere": "{type: sphere, radius: 0.4}",
+    }.items():
+        world = SceneWorld(load_scene(_write(tmp_path, text % entry, f"{kind}.yaml")))
+        d0 = clearance(world, 0.0)
+        jumps[kind] = (clearance(world, e) - d0) / e - (d0 - clearance(world, -e)) / e
+        exact = {"polygon": 0.1, "sphere": 0.1 + apothem - r}[kind]
+        assert abs(d0 - exact) < 1e-12
+    assert jumps["polygon"] < -0.05  # a concave kink: the distance is largest along the edge
+    assert abs(jumps["sphere"]) < 1e-4
 
 
 def _point_polygon_distance(points, polygon):

@@ -371,16 +371,17 @@ def test_shrinking_scales_obstacles_about_their_centroids():
     )
     centre = before.mean(axis=0)  # a triangle's area centroid is its vertex mean
     assert np.allclose(triangle, centre + 0.25 * (before - centre))
-    disk = small.obstacle("disk_2").shape.params["vertices"]
-    assert np.allclose(np.linalg.norm(disk - disk.mean(axis=0), axis=1), 0.25 * 0.4, rtol=2e-4)  # 4-decimal vertices
+    disk = small.obstacle("disk_2").shape  # a sphere on the plane: its radius shrinks, its centre stays
+    assert disk.params["radius"] == pytest.approx(0.25 * 0.4) and np.array_equal(
+        disk.position, tunnel.obstacle("disk_2").shape.position
+    )
     assert small.obstacle("wall_south") == tunnel.obstacle("wall_south")
     assert np.ptp(shrunk(tunnel, 1.0).obstacle("quad").shape.params["vertices"], axis=0).max() < 0.02
     # λ = 0 is the scene to the last bit, so that a chain's last stage (and direct_first) solves the user's
     # problem itself: centre + 1·(P − centre) is not P in floating point, and SNOPT's path can differ by it
-    disk = tunnel.obstacle("disk_1").shape.params["vertices"]
-    centre = disk.mean(axis=0)
-    assert not np.array_equal(centre + 1.0 * (disk - centre), disk)
-    assert np.array_equal(shrunk(tunnel, 0.0).obstacle("disk_1").shape.params["vertices"], disk)
+    centre = before.mean(axis=0)
+    assert not np.array_equal(centre + 1.0 * (before - centre), before)
+    assert shrunk(tunnel, 0.0) is tunnel
     with pytest.raises(ValueError, match="no obstacle named"):
         shrunk(tunnel, 0.5, names=["tree"])
     centre = mountain_centre(load_scene("canyon"))
