@@ -89,8 +89,7 @@ def _timed_solve(problem, solver, guess, method, deform, **embed_options):
 
 
 def random_tunnel(seed):
-    """The tunnel with its disks and polygons moved (±0.3 m along, ±0.45 m across) and resized (×0.7–1.3),
-    clipped to the corridor (|y| ≤ 1.6)."""
+    """The tunnel with its disks and polygons moved (±0.3 m along, ±0.45 m across) and resized (×0.7–1.3)."""
     scene = load_scene("tunnel")
     rng = np.random.default_rng(seed)
     obstacles = []

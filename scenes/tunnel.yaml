@@ -3,8 +3,8 @@
 # spheres centred on that plane: SceneGraph's sphere–box distance is exact (a point against a box), so
 # the car's clearance is the disk–rectangle distance in the plane, and smooth. As 24-gon prisms their
 # box–polygon distance has a kink wherever the car's side lies parallel to an edge, which is where an
-# optimum skirting a disk comes to rest, and SNOPT then ends uncertified (info 3, 41); as cylinders
-# GJK leaves ~1e-6 noise (measured, tests/test_geometry.py; docs/homotopy.md).
+# optimum skirting a disk comes to rest and SNOPT cannot certify it; as cylinders their distance is a
+# GJK approximation (tests/test_geometry.py; docs/homotopy.md).
 name: tunnel
 description: a car drives through a tunnel past disk and polygon obstacles (thesis Fig. 5.1)
 planar: true

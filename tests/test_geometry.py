@@ -295,7 +295,7 @@ def test_a_disk_as_a_polygon_has_a_kink_where_the_car_lies_along_an_edge_and_as_
     gon = ", ".join(f"[{r * np.cos(a):.17g}, {r * np.sin(a):.17g}]" for a in angles)
     normal = np.pi / 24  # the outward normal of the edge between the vertices at 0 and 15 degrees
     apothem = r * np.cos(normal)
-    heading = normal + np.pi / 2  # the box's right side (y = -0.15) faces the disk along that normal
+    heading = normal + np.pi / 2  # the body's y axis points at the disk: its left side (y = 0.15) faces it
     centre = (apothem + 0.1 + 0.15) * np.array([np.cos(normal), np.sin(normal)])
 
     def clearance(world, turn):
@@ -316,6 +316,30 @@ def test_a_disk_as_a_polygon_has_a_kink_where_the_car_lies_along_an_edge_and_as_
         assert abs(d0 - exact) < 1e-12
     assert jumps["polygon"] < -0.05  # a concave kink: the distance is largest along the edge
     assert abs(jumps["sphere"]) < 1e-4
+
+
+def test_a_disk_inside_the_tunnel_car_is_pushed_out_sideways_not_through_the_roof(tmp_path):
+    """A sphere's signed distance inside a box is to the box's nearest face. The tunnel's car box is taller
+    than wide, so a disk whose centre lies inside its outline is resolved in the plane (a distance that
+    changes as the car moves sideways); 0.15 m tall, the roof was nearer and the distance flat."""
+    text = """
+        planar: true
+        plane_height: 0.1
+        obstacles: [{type: sphere, radius: 0.05, position: [0, 0, 0.1]}]
+        vehicle: {geometry: [{type: box, size: [0.7, 0.3, %s], position: [0.25, 0, 0]}]}
+    """
+    assert load_scene("tunnel").vehicle_geometry[0].params["size"][2] == 0.4
+
+    def clearance(world, y):
+        g = np.eye(3)
+        g[:2, 2] = [-0.25, -y]  # the disk's centre at (0, y) from the box's centre
+        return world.clearance(g)
+
+    e = 1e-6
+    for height, exact, slope in ((0.4, -(0.05 + 0.10), 1.0), (0.15, -(0.05 + 0.075), 0.0)):
+        world = SceneWorld(load_scene(_write(tmp_path, text % height, f"car{height}.yaml")))
+        assert clearance(world, 0.05) == pytest.approx(exact, abs=1e-12)
+        assert (clearance(world, 0.05 + e) - clearance(world, 0.05 - e)) / (2 * e) == pytest.approx(slope, abs=1e-6)
 
 
 def _point_polygon_distance(points, polygon):
