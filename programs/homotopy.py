@@ -24,9 +24,8 @@ The families:
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
-- rough: the terrain family at twice the roughness (`ROUGH`: rocks and step twice as high, height
-  ranges of 0.24–0.34 m on seeds 1–3 against the body's 0.11 m), where the direct solve can run out of
-  iterations.
+- rough: the terrain family at twice the roughness (`ROUGH`: rocks and step twice as high), where the
+  direct solve often fails (docs/homotopy.md).
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
 continuation), and median iterations; against the direct solve, the instances only one of the two
