@@ -147,12 +147,7 @@ class SlippingCar:
         following[5] = following[5] + c * slide
         return following
 
-    def simulate(self, state: ArrayLike, controls: ArrayLike) -> np.ndarray:
-        """States x_0..x_K for the controls (K, 3): repeated `step`."""
-        states = [np.asarray(state)]
-        for u in np.asarray(controls):
-            states.append(self.step(states[-1], u))
-        return np.array(states)
+    simulate = Car.simulate  # every vehicle's repeated `step`, here this class's
 
     def ToAutoDiffXd(self) -> SlippingCar:
         """The relaxed car over the car's AutoDiffXd twin (the problem's Jacobians)."""

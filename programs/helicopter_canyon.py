@@ -62,8 +62,7 @@ over a ridge between the terrain's prisms. The default chains end every stage at
 every stage at 1e-5 instead would change the chain's path (measured: docs/homotopy.md)."""
 SMOOTHING = 10.0
 """σ (m) for ``--smooth-terrain``: the filter keeps the terrain's local mean, so no σ lowers the mountain
-below the straight guess; about 10 m brings it closest (the guess 1.06 m inside it, against 6.75 m at
-4 m and 3.56 m at 20 m), and that chain reaches λ = 0 (measured: docs/homotopy.md)."""
+below the straight guess; this one brings it closest, and its chain reaches λ = 0 (docs/homotopy.md)."""
 
 
 def add_flight_arguments(parser):

@@ -58,9 +58,9 @@ def test_relaxation_prices_and_pins_the_side_velocity():
 def test_relaxed_chain_ends_on_the_car():
     """The chain on the tunnel from the straight guess ends at λ = 0 with v⊥ = 0, and the car's own update,
     stepped from the start with the solution's two car controls, reaches the goal within `GOAL_TOLERANCE`, at
-    rest, through the program's states and clear of the obstacles by d_s. N = 24: at N = 20 the guess's knot
-    10 sits deeper in a disk than the car is tall, where the distance's gradient is vertical and the first
-    stage (as the direct solve) fails."""
+    rest, through the program's states and clear of the obstacles by d_s. N = 24: at N = 20, when the disks
+    were 24-gons and the car's box 0.15 m tall, the guess's knot 10 sat deeper in a disk than the car was
+    tall, where the distance's gradient is vertical, and the first stage (as the direct solve) failed."""
     N, d_s = 24, 0.1
     scene = load_scene("tunnel")
     world = SceneWorld(scene)

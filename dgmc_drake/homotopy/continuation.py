@@ -70,6 +70,10 @@ def solve_by_continuation(
 
     deformed = []  # the λ the program is deformed to: a keep check that failed has deformed it already
 
+    def feasible_but_uncertified(solution):
+        """SNOPT info 3 ("requested accuracy could not be achieved") at a point within the tolerance."""
+        return solution.status.startswith("SNOPT info 3:") and solution.max_constraint_violation <= tolerance
+
     def apply(lam):
         if deformed != [lam]:
             deform(lam)
@@ -86,12 +90,7 @@ def solve_by_continuation(
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", GuessPenetrationWarning)
                 solution = problem.solve(solver, initial_guess=None, solver_options=solver_options, tolerance=tolerance)
-        if (
-            polish_options
-            and not solution.success
-            and solution.status.startswith("SNOPT info 3:")
-            and solution.max_constraint_violation <= tolerance
-        ):
+        if polish_options and not solution.success and feasible_but_uncertified(solution):
             problem.prog.SetInitialGuessForAllVariables(solution.result.get_x_val())
             polished = problem.solve(
                 solver,
@@ -103,12 +102,7 @@ def solve_by_continuation(
             polished.iterations = max(solution.iterations, 0) + max(polished.iterations, 0)
             polished.solve_time_s += solution.solve_time_s
             solution = polished
-        success = solution.success or (
-            feasible_stages
-            and lam != end
-            and solution.status.startswith("SNOPT info 3:")
-            and solution.max_constraint_violation <= tolerance
-        )
+        success = solution.success or (feasible_stages and lam != end and feasible_but_uncertified(solution))
         if success:
             _accept(lam, solution)
         status = solution.status if success == solution.success else f"{solution.status}; feasible: accepted as a stage"

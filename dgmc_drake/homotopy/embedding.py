@@ -145,13 +145,13 @@ def embed(
             raise HomotopyFailure(f"gave up after {max_stages} stages at λ = {lam:g}", stages)
         step = min(step, abs(end - lam))  # the last step lands on the end; a failure halves from there
         target = float(end) if step == abs(end - lam) else lam + direction * step
-        checked = 0.0  # the time of a keep check that failed, charged to the solve that follows it
-        if target not in failed and feasible is not None:
-            kept, checked = _keep(feasible, target, warm, stages, progress)
-            if kept:
-                lam, step = target, step * grow
-                continue
         if target not in failed:
+            checked = 0.0  # the time of a keep check that failed, charged to the solve that follows it
+            if feasible is not None:
+                kept, checked = _keep(feasible, target, warm, stages, progress)
+                if kept:
+                    lam, step = target, step * grow
+                    continue
             outcome = _attempt(solve, target, warm, stages, progress, checked=checked)
             if outcome.success:
                 lam, warm = target, outcome.solution
@@ -177,9 +177,7 @@ def _keep(feasible, lam, warm, stages, progress):
     stage = Stage(
         lam, True, 0, time.perf_counter() - began, "the last solution is feasible here: kept", warm, kind="kept"
     )
-    stages.append(stage)
-    if progress is not None:
-        progress(stage)
+    _record(stage, stages, progress)
     return True, stage.solve_time_s
 
 
@@ -197,7 +195,12 @@ def _attempt(solve, lam, warm, stages, progress, kind="solve", checked=0.0):
         outcome.solution,
         kind=kind,
     )
+    _record(stage, stages, progress)
+    return outcome
+
+
+def _record(stage, stages, progress):
+    """Appends an attempted stage to the chain and reports it."""
     stages.append(stage)
     if progress is not None:
         progress(stage)
-    return outcome
