@@ -19,6 +19,7 @@ from dgmc_drake.geometry import (
     load_scene,
 )
 from dgmc_drake.geometry.constraints import ClearanceEvaluator
+from dgmc_drake.geometry.meshes import heightmap_grid, heightmap_normal
 from dgmc_drake.geometry.scene import Shape
 from dgmc_drake.geometry.terrain import canyon_heights, rough_terrain_heights
 from dgmc_drake.lie import SE2, SE3
@@ -111,6 +112,7 @@ def _write(tmp_path, text, name="scene.yaml"):
             "vehicle.geometry[0].type",
         ),
         ("obstacles: [{type: heightmap, heights: strings.npy, resolution: 1}]", "obstacles[0].heights"),
+        ("obstacles: [{type: heightmap, heights: [[0, 1], [0, 1]], resolution: 1, surface: spline}]", "surface"),
     ],
 )
 def test_malformed_scenes_name_the_file_and_the_key(tmp_path, text, key):
@@ -141,6 +143,77 @@ def test_heightmap_height_is_the_triangulated_grid(canyon):
         top[ray] = max(top[ray], point[2])
     assert np.abs(top - z).max() < 1e-9
     assert np.isnan(heightmap_height(params, -1.0, 0.0))
+
+
+def _cubic(params):
+    return {**params, "surface": "cubic"}
+
+
+def test_cubic_surface_is_the_interpolating_spline():
+    """Not-a-knot cubic splines reproduce cubics: a tensor-product cubic sampled on the grid comes back
+    exactly between the vertices, with its gradient."""
+    rng = np.random.default_rng(3)
+    a, b = rng.normal(size=4), rng.normal(size=4)
+    params = {"resolution": 0.5, "origin": np.array([1.0, -2.0]), "base": -50.0, "surface": "cubic"}
+    X, Y = np.meshgrid(1.0 + 0.5 * np.arange(9), -2.0 + 0.5 * np.arange(7), indexing="ij")
+    params["heights"] = np.polyval(a, X) * np.polyval(b, Y)
+    x, y = rng.uniform(1.0, 5.0, 300), rng.uniform(-2.0, 1.0, 300)
+    assert np.abs(heightmap_height(params, x, y) - np.polyval(a, x) * np.polyval(b, y)).max() < 1e-9
+    gradient = np.column_stack(
+        [np.polyval(np.polyder(a), x) * np.polyval(b, y), np.polyval(a, x) * np.polyval(np.polyder(b), y)]
+    )
+    expected = np.column_stack([-gradient, np.ones(300)])
+    expected /= np.linalg.norm(expected, axis=1, keepdims=True)
+    assert np.abs(heightmap_normal(params, x, y) - expected).max() < 1e-9
+    assert np.isnan(heightmap_height(params, 0.9, 0.0)) and np.isnan(heightmap_normal(params, 3.0, 1.1)).all()
+
+
+def test_cubic_surface_meets_the_vertices_with_a_continuous_slope():
+    params = _cubic(load_scene("rough-terrain").obstacle("terrain").shape.params)
+    X, Y, Z = heightmap_grid(params)
+    assert np.abs(heightmap_height(params, X.ravel(), Y.ravel()) - Z.ravel()).max() < 1e-12
+    # across the cell edge x = x_i the slope has no jump; the triangulation's does
+    r, e = params["resolution"], 1e-7
+    x, y = X[20:50, 10], Y[20:50, 10] + 0.3 * r
+
+    def slope(surface, side):
+        n = heightmap_normal({**params, "surface": surface}, x + side * e, y)
+        return -n[:, 0] / n[:, 2]
+
+    assert np.abs(slope("cubic", 1) - slope("cubic", -1)).max() < 1e-5
+    assert np.abs(slope("linear", 1) - slope("linear", -1)).max() > 0.1
+    # the normal is the height's central-difference gradient
+    rng = np.random.default_rng(4)
+    x, y, h = rng.uniform(0.1, 2.9, 100), rng.uniform(-0.5, 0.5, 100), 1e-6
+    dz_dx = (heightmap_height(params, x + h, y) - heightmap_height(params, x - h, y)) / (2 * h)
+    dz_dy = (heightmap_height(params, x, y + h) - heightmap_height(params, x, y - h)) / (2 * h)
+    n = heightmap_normal(params, x, y)
+    assert np.abs(-n[:, 0] / n[:, 2] - dz_dx).max() < 1e-6 and np.abs(-n[:, 1] / n[:, 2] - dz_dy).max() < 1e-6
+    # and it is the not-a-knot tensor spline built one axis at a time
+    from scipy.interpolate import make_interp_spline
+
+    along_x = make_interp_spline(X[:, 0], Z, k=3, axis=0)(x)  # (points, ny): the x-splines at each point's x
+    other = [make_interp_spline(Y[0], row, k=3)(v) for row, v in zip(along_x, y)]
+    assert np.abs(heightmap_height(params, x, y) - other).max() < 1e-12
+
+
+def test_cubic_surface_follows_its_grid_when_changed_in_place():
+    params = _cubic(load_scene("rough-terrain").obstacle("terrain").shape.params)
+    params["heights"] = params["heights"].copy()
+    before = float(heightmap_height(params, 1.23, 0.11))
+    params["heights"] += 0.5
+    assert float(heightmap_height(params, 1.23, 0.11)) == pytest.approx(before + 0.5, abs=1e-12)
+
+
+def test_scenegraph_holds_the_triangulation_of_a_cubic_surface(tmp_path):
+    text = "obstacles: [{name: ground, type: heightmap, heights: [[0, 0.4, 0], [0.3, -0.2, 0.5], [0, 0.6, 0.1]], "
+    text += "resolution: 1, surface: %s}]\nvehicle: {geometry: [{type: sphere, radius: 0.1}]}\n"
+    worlds = {s: SceneWorld(load_scene(_write(tmp_path, text % s, f"{s}.yaml"))) for s in ("linear", "cubic")}
+    assert worlds["cubic"].obstacles[0].shape.params["surface"] == "cubic"
+    for point in ([0.7, 0.6, 0.9], [1.2, 1.3, 0.1], [0.5, 1.5, -0.1]):  # above, near and below the surface
+        configuration = np.eye(4)
+        configuration[:3, 3] = point
+        assert worlds["cubic"].clearance(configuration) == worlds["linear"].clearance(configuration)
 
 
 def test_terrain_distance_is_exact_for_non_convex_terrain(canyon):

@@ -7,7 +7,15 @@ surface, so for a vehicle clear of the terrain SceneGraph's distance to the unio
 exact distance to the solid. (Inside the solid it is not: each prism measures depth to its internal
 walls; `SceneWorld` replaces such values, see there. The tests' independent check triangulates the
 raw grid itself.)
+
+A heightmap's ``surface`` says what z(x, y) is between the grid's vertices: ``linear`` (the default), that
+same triangulation; ``cubic``, the C² bicubic interpolating spline through the vertices (not-a-knot ends),
+for programs that need a smooth ground (a quadruped's feet). SceneGraph and Meshcat always get the
+triangulation, which a cubic surface meets exactly at the vertices.
 """
+
+import collections
+import hashlib
 
 import numpy as np
 
@@ -35,31 +43,84 @@ def _surface_cell(params, x, y):
     """Where points (x, y) fall on the heightmap's triangulation: (inside the grid, cell fractions s
     and t, in the lower triangle (a, b, c) where s ≥ t, else (a, c, d), the corner heights a, b, c, d)."""
     Z = params["heights"]
-    r, (x0, y0) = params["resolution"], params["origin"]
-    u, v = (np.asarray(x, float) - x0) / r, (np.asarray(y, float) - y0) / r
-    inside = (u >= 0) & (v >= 0) & (u <= Z.shape[0] - 1) & (v <= Z.shape[1] - 1)
+    inside, u, v = _grid_coordinates(params, x, y)
     i = np.clip(np.floor(u).astype(int), 0, Z.shape[0] - 2)
     j = np.clip(np.floor(v).astype(int), 0, Z.shape[1] - 2)
     s, t = u - i, v - j
     return inside, s, t, s >= t, (Z[i, j], Z[i + 1, j], Z[i + 1, j + 1], Z[i, j + 1])
 
 
+SURFACES = ("linear", "cubic")
+"""The values of a heightmap's ``surface`` (module docstring)."""
+
+
 def heightmap_height(params, x, y):
-    """The terrain height z(x, y) of the piecewise-linear surface (NaN outside the grid)."""
+    """The terrain height z(x, y) of the heightmap's surface (NaN outside the grid)."""
+    if params.get("surface", "linear") == "cubic":
+        inside, u, v = _grid_coordinates(params, x, y)
+        return np.where(inside, _spline(params).ev(u, v), np.nan)
+    return triangulated_height(params, x, y)
+
+
+def heightmap_normal(params, x, y):
+    """(N, 3) upward unit normals of the heightmap's surface at the points (x, y) (NaN outside)."""
+    if params.get("surface", "linear") == "cubic":
+        inside, u, v = _grid_coordinates(params, x, y)
+        spline, r = _spline(params), params["resolution"]
+        return _unit_normals(inside, spline.ev(u, v, dx=1) / r, spline.ev(u, v, dy=1) / r)
+    return triangulated_normal(params, x, y)
+
+
+def triangulated_height(params, x, y):
+    """z(x, y) of the heightmap's triangulation, the surface SceneGraph holds (NaN outside the grid)."""
     inside, s, t, lower, (za, zb, zc, zd) = _surface_cell(params, x, y)
     z = np.where(lower, za + s * (zb - za) + t * (zc - zb), za + t * (zd - za) + s * (zc - zd))
     return np.where(inside, z, np.nan)
 
 
-def heightmap_normal(params, x, y):
-    """(N, 3) upward unit normals of the surface triangles under the points (x, y) (NaN outside)."""
+def triangulated_normal(params, x, y):
+    """(N, 3) upward unit normals of the triangles under the points (x, y) (NaN outside)."""
     inside, _, _, lower, (za, zb, zc, zd) = _surface_cell(params, x, y)
     r = params["resolution"]
-    dz_dx = np.where(lower, zb - za, zc - zd) / r
-    dz_dy = np.where(lower, zc - zb, zd - za) / r
+    return _unit_normals(inside, np.where(lower, zb - za, zc - zd) / r, np.where(lower, zc - zb, zd - za) / r)
+
+
+def _unit_normals(inside, dz_dx, dz_dy):
     n = np.stack([-dz_dx, -dz_dy, np.ones_like(dz_dx)], -1)
     n = n / np.linalg.norm(n, axis=-1, keepdims=True)
-    return np.where(inside[..., None], n, np.nan)
+    return np.where(np.asarray(inside)[..., None], n, np.nan)
+
+
+def _grid_coordinates(params, x, y):
+    """(inside the grid, u, v): the points in grid units from the origin."""
+    Z = params["heights"]
+    r, (x0, y0) = params["resolution"], params["origin"]
+    u, v = (np.asarray(x, float) - x0) / r, (np.asarray(y, float) - y0) / r
+    inside = (u >= 0) & (v >= 0) & (u <= Z.shape[0] - 1) & (v <= Z.shape[1] - 1)
+    return inside, np.clip(u, 0, Z.shape[0] - 1), np.clip(v, 0, Z.shape[1] - 1)
+
+
+_SPLINES = collections.OrderedDict()
+_SPLINE_CACHE = 16
+
+
+def _spline(params):
+    """The interpolating bicubic spline of a grid in grid units, built once per grid (keyed by its
+    contents, so a grid changed in place is never answered from a stale spline)."""
+    from scipy.interpolate import RectBivariateSpline
+
+    Z = np.ascontiguousarray(params["heights"], float)
+    key = hashlib.blake2b(Z.tobytes(), digest_size=16, key=repr(Z.shape).encode()).digest()
+    spline = _SPLINES.get(key)
+    if spline is None:
+        nx, ny = Z.shape
+        spline = RectBivariateSpline(np.arange(nx), np.arange(ny), Z, kx=min(3, nx - 1), ky=min(3, ny - 1), s=0)
+        _SPLINES[key] = spline
+        if len(_SPLINES) > _SPLINE_CACHE:
+            _SPLINES.popitem(last=False)
+    else:
+        _SPLINES.move_to_end(key)
+    return spline
 
 
 def prism(triangle, base):

@@ -33,7 +33,9 @@ Format (SI units, z up; every key but ``obstacles`` is optional)::
         heights: canyon_heights.csv   #   heightmap: a grid z[i][j] at (x0 + i·resolution, y0 + j·resolution),
         resolution: 2.0               #     inline as a list of rows or a .csv / .npy file,
         origin: [x0, y0]              #     with its corner and
-        base: -2.0                    #     the floor of the solid (below every height)
+        base: -2.0                    #     the floor of the solid (below every height) and
+        surface: linear               #     z between vertices: linear (the triangulation) or cubic (the C²
+                                      #     bicubic spline through them; SceneGraph gets the triangulation)
         position: [x, y, z]           # pose of box/sphere/cylinder/capsule/ellipsoid/mesh (default origin)
         rpy: [roll, pitch, yaw]       # radians (default 0)
         color: [r, g, b, a]           # display colour, each in [0, 1]
@@ -68,6 +70,7 @@ import numpy as np
 import yaml
 
 from dgmc_drake import limits
+from dgmc_drake.geometry.meshes import SURFACES
 
 OBSTACLE_TYPES = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "polygon", "mesh", "heightmap")
 SHAPE_KEYS = {
@@ -88,7 +91,7 @@ OPTIONAL_KEYS = {
     "ellipsoid": set(),
     "polygon": set(),
     "mesh": {"scale", "convex"},
-    "heightmap": {"origin", "base"},
+    "heightmap": {"origin", "base", "surface"},
 }
 POSED = ("box", "sphere", "cylinder", "capsule", "ellipsoid", "mesh")
 COMMON_KEYS = {"name", "type", "color", "collide", "waypoints"}
@@ -829,7 +832,10 @@ class _Parser:
         base = self.number(entry.get("base", float(Z.min()) - 1.0), f"{key}.base")
         if not base < Z.min():
             self.fail(f"{key}.base", f"must lie below the lowest height {Z.min():g}, got {base:g}")
-        return {"heights": Z, "resolution": resolution, "origin": origin, "base": base}
+        surface = entry.get("surface", "linear")
+        if surface not in SURFACES:
+            self.fail(f"{key}.surface", f"must be one of {', '.join(SURFACES)}, got {_found(surface)}")
+        return {"heights": Z, "resolution": resolution, "origin": origin, "base": base, "surface": surface}
 
     def height_file(self, path, key):
         """The grid of a .npy file (real numbers) or a .csv file (comma-separated rows), refused unread when

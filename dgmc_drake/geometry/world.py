@@ -45,7 +45,7 @@ from pydrake.math import RigidTransform, RotationMatrix
 from pydrake.systems.framework import DiagramBuilder
 
 from dgmc_drake import limits
-from dgmc_drake.geometry.meshes import convex_pieces, heightmap_height, heightmap_normal, obj_text, shape_mesh
+from dgmc_drake.geometry.meshes import convex_pieces, obj_text, shape_mesh, triangulated_height, triangulated_normal
 from dgmc_drake.geometry.scene import SceneError
 from dgmc_drake.lie import SE2, SE3
 
@@ -285,8 +285,8 @@ class SceneWorld:
         """The deepest vehicle vertex's signed distance to the surface plane under it (None when every
         vertex is above the surface or off the grid: then SceneGraph's answer stands)."""
         V = self._vertices @ np.asarray(R, float).T + np.asarray(p, float)
-        z = heightmap_height(params, V[:, 0], V[:, 1])
-        n = heightmap_normal(params, V[:, 0], V[:, 1])
+        z = triangulated_height(params, V[:, 0], V[:, 1])
+        n = triangulated_normal(params, V[:, 0], V[:, 1])
         depth = n[:, 2] * (V[:, 2] - z)
         if not np.any(depth < 0):
             return None
