@@ -15,7 +15,6 @@ triangulation, which a cubic surface meets exactly at the vertices.
 """
 
 import collections
-import hashlib
 
 import numpy as np
 
@@ -105,21 +104,22 @@ _SPLINE_CACHE = 16
 
 
 def _spline(params):
-    """The interpolating bicubic spline of a grid in grid units, built once per grid (keyed by its
-    contents, so a grid changed in place is never answered from a stale spline)."""
+    """The interpolating bicubic spline of a grid in grid units, built once per grid array (and again
+    when its contents change, so a grid changed in place is never answered from a stale spline)."""
     from scipy.interpolate import RectBivariateSpline
 
-    Z = np.ascontiguousarray(params["heights"], float)
-    key = hashlib.blake2b(Z.tobytes(), digest_size=16, key=repr(Z.shape).encode()).digest()
-    spline = _SPLINES.get(key)
-    if spline is None:
-        nx, ny = Z.shape
-        spline = RectBivariateSpline(np.arange(nx), np.arange(ny), Z, kx=min(3, nx - 1), ky=min(3, ny - 1), s=0)
-        _SPLINES[key] = spline
-        if len(_SPLINES) > _SPLINE_CACHE:
-            _SPLINES.popitem(last=False)
-    else:
-        _SPLINES.move_to_end(key)
+    Z = params["heights"]
+    cached = _SPLINES.get(id(Z))
+    if cached is not None and cached[0] is Z and np.array_equal(cached[1], Z):
+        _SPLINES.move_to_end(id(Z))
+        return cached[2]
+    nx, ny = Z.shape
+    grid = np.array(Z, float)
+    spline = RectBivariateSpline(np.arange(nx), np.arange(ny), grid, kx=min(3, nx - 1), ky=min(3, ny - 1), s=0)
+    _SPLINES[id(Z)] = (Z, grid, spline)  # Z held, so its id is not reused while cached
+    _SPLINES.move_to_end(id(Z))
+    if len(_SPLINES) > _SPLINE_CACHE:
+        _SPLINES.popitem(last=False)
     return spline
 
 
