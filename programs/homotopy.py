@@ -1,7 +1,7 @@
 """Benchmark: DMOC with and without homotopy continuation, side by side (thesis Ch. 5).
 
     dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain rough] [--no-slip]
-                        [--out FILE.json] [--quick]
+                        [--workers 1] [--out FILE.json] [--quick]
 
 Families of randomised instances, each solved three ways from the same guess (`METHODS`):
 
@@ -24,8 +24,13 @@ The families:
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
-- rough: the terrain family at twice the roughness (`ROUGH`: rocks and step twice as high), where the
-  direct solve often fails (docs/homotopy.md).
+- rough: the terrain family three times as rough (`ROUGH`: rocks and step three times as high) on the
+  C² bicubic surface through the grid (``surface: cubic``), where the direct solve often fails
+  (docs/homotopy.md).
+
+With ``--workers N`` the instances run N at a time in worker processes (`dgmc_drake.batch.run_batch`),
+each instance's solves one after another in one process; the times are then those of a machine running N
+solves at once.
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
 continuation), and median iterations; against the direct solve, the instances only one of the two
@@ -44,7 +49,7 @@ from dgmc_drake.geometry import SceneWorld, heightmap_height, load_scene
 from dgmc_drake.geometry.terrain import rough_terrain_heights
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.programs import _dmoc, car_tunnel, quadruped_terrain
-from dgmc_drake.programs._options import count
+from dgmc_drake.programs._options import count, workers
 from dgmc_drake.vehicles import Car
 from dgmc_drake.vehicles.quadruped import Quadruped
 
@@ -65,6 +70,9 @@ def add_arguments(parser):
         "--no-slip",
         action="store_true",
         help="also solve the tunnels by the car's no-slip relaxation (thesis Sec. 5.3.2; the tunnel family only)",
+    )
+    parser.add_argument(
+        "--workers", type=workers, default=1, help="instances solved at once, in worker processes (default 1)"
     )
 
 
@@ -167,8 +175,9 @@ def _outcome(success, seconds, iterations, cost, stages, status=""):
 
 
 def _stage_line(stages):
-    """λ, verdict and iterations of every stage, e.g. "direct 0-4 1+116 0.5k 0+80"."""
-    marks = {"direct": "direct ", "kept": "", "solve": ""}
+    """λ, verdict and iterations of every stage, e.g. "direct 0-4 1+116 0.5k 0+80" ("jump 0+299": the
+    end from the last accepted stage after the step collapsed)."""
+    marks = {"direct": "direct ", "kept": "", "solve": "", "jump": "jump "}
     return " ".join(
         f"{marks[s.kind]}{s.lam:.3g}{'k' if s.kind == 'kept' else ('+' if s.success else '-')}"
         + ("" if s.kind == "kept" else str(s.iterations))
@@ -176,15 +185,16 @@ def _stage_line(stages):
     )
 
 
-ROUGH = 2.0
-"""The rough family's `rough_terrain_heights` roughness: twice the terrain family's heights and slopes."""
+ROUGH = 3.0
+"""The rough family's `rough_terrain_heights` roughness: three times the terrain family's heights and slopes."""
 
 
-def random_terrain(seed, roughness=1.0):
-    """`rough-terrain` with the random patch of ``seed`` at ``roughness`` (`rough_terrain_heights`)."""
+def random_terrain(seed, roughness=1.0, surface="linear"):
+    """`rough-terrain` with the random patch of ``seed`` at ``roughness`` (`rough_terrain_heights`) and
+    the heightmap ``surface`` between its vertices ("linear" or "cubic")."""
     scene = load_scene("rough-terrain")
     terrain = scene.obstacle("terrain")
-    params = {**terrain.shape.params, "heights": rough_terrain_heights(seed, roughness)}
+    params = {**terrain.shape.params, "heights": rough_terrain_heights(seed, roughness), "surface": surface}
     params["base"] = min(params["base"], float(params["heights"].min()) - 0.01)
     obstacle = dataclasses.replace(terrain, shape=dataclasses.replace(terrain.shape, params=params))
     return dataclasses.replace(scene, obstacles=(obstacle,))
@@ -205,20 +215,13 @@ def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0)
     def deform(lam):
         terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
 
-    solution, elapsed, iterations, stages = _timed_solve(program, solver, guess, method, deform, step=0.25)
+    task = quadruped_terrain.task_check(robot, original, program, goal, margin)
+    solution, elapsed, iterations, stages = _timed_solve(program, solver, guess, method, deform, step=0.25, accept=task)
     if solution is None:
         return _outcome(False, elapsed, iterations, np.nan, stages)
-    bodies = solution.result.GetSolution(program.body)
-    feet = program.feet_values(solution.result)
-    height_error, worst_margin, reach = quadruped_terrain.check(robot, original, bodies, feet)
-    summary = {
-        "foot_height_error": height_error,
-        "stability_margin": worst_margin,
-        "unreachable_feet": reach,
-        "goal_distance": float(np.linalg.norm(bodies[-1, :2] - goal)),
-    }
-    ok = bool(solution.success and quadruped_terrain.passes(summary, margin))
-    return _outcome(ok, elapsed, iterations, solution.cost, stages, solution.status)
+    return _outcome(
+        bool(solution.success and task(solution)), elapsed, iterations, solution.cost, stages, solution.status
+    )
 
 
 def terrain_difficulty(scene):
@@ -232,7 +235,7 @@ def terrain_difficulty(scene):
 FAMILIES = {
     "tunnel": (random_tunnel, solve_tunnel, tunnel_difficulty),
     "terrain": (random_terrain, solve_terrain, terrain_difficulty),
-    "rough": (lambda seed: random_terrain(seed, ROUGH), solve_terrain, terrain_difficulty),
+    "rough": (lambda seed: random_terrain(seed, ROUGH, "cubic"), solve_terrain, terrain_difficulty),
 }
 
 
@@ -240,26 +243,59 @@ def bench(options):
     runs = 1 if options.quick else options.runs
     table = {"solver": options.solver, "runs": runs, "families": {}}
     for family in options.families:
-        make, solve, difficulty = FAMILIES[family]
         methods = METHODS + (("no-slip",) if family == "tunnel" and options.no_slip else ())
-        rows = {method: [] for method in methods}
-        difficulties = []
-        for seed in range(1, runs + 1):
-            scene = make(seed)
-            difficulties.append({"seed": seed, **difficulty(scene)})
-            for method in methods:
-                rows[method].append({"seed": seed, **solve(scene, options.solver, method)})
-            print(
-                f"  {family} {seed:3d}: "
-                + " | ".join(
-                    f"{m} {'ok' if rows[m][-1]['success'] else '--'} {rows[m][-1]['solve_time_s']:6.2f} s"
-                    for m in methods
-                ),
-                flush=True,
-            )
+        items = [
+            {"family": family, "seed": seed, "solver": options.solver, "methods": methods}
+            for seed in range(1, runs + 1)
+        ]
+        if options.workers == 1:
+            outcomes = []
+            for item in items:
+                outcomes.append(solve_instance(item))
+                _report(item, outcomes[-1])
+        else:
+            outcomes = _in_workers(items, options.workers)
+        rows = {m: [{"seed": item["seed"], **o["rows"][m]} for item, o in zip(items, outcomes)] for m in methods}
+        difficulties = [{"seed": item["seed"], **o["difficulty"]} for item, o in zip(items, outcomes)]
         table["families"][family] = {**_summarise(rows), "difficulty": difficulties}
     _print(table)
     return table
+
+
+def solve_instance(item):
+    """One instance ({"family", "seed", "solver", "methods"}) solved by each method in turn:
+    {"difficulty": ..., "rows": {method: `_outcome`}} (a batch task: module-level, JSON in and out)."""
+    make, solve, difficulty = FAMILIES[item["family"]]
+    scene = make(item["seed"])
+    return {
+        "difficulty": difficulty(scene),
+        "rows": {method: solve(scene, item["solver"], method) for method in item["methods"]},
+    }
+
+
+def _report(item, outcome):
+    rows = outcome["rows"]
+    line = " | ".join(
+        f"{m} {'ok' if rows[m]['success'] else '--'} {rows[m]['solve_time_s']:6.2f} s" for m in item["methods"]
+    )
+    print(f"  {item['family']} {item['seed']:3d}: {line}", flush=True)
+
+
+def _in_workers(items, count):
+    from dgmc_drake.batch import run_batch
+
+    keys = [f"{item['family']}/{item['seed']}" for item in items]
+
+    def finished(record):
+        if record["status"] == "ok":
+            _report(items[record["index"]], record["result"])
+
+    records = run_batch(solve_instance, items, keys=keys, workers=count, progress=False, on_record=finished)
+    for record in records:
+        if record["status"] != "ok":
+            error = record["error"] or {}
+            raise RuntimeError(f"instance {record['key']}: {record['status']}: {error.get('message', '')}")
+    return [record["result"] for record in records]
 
 
 def _summarise(rows):

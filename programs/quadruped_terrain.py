@@ -2,7 +2,8 @@
 Fig. 5.3–5.4), solved by the terrain homotopy (5.3).
 
     dgmc run quadruped-terrain [--poses 36] [--start 0.9 0] [--goal 1.9 0] [--margin 0.01]
-                               [--sigma 0.3] [--no-homotopy] [--solver snopt|ipopt] [--out FILE] [--html FILE]
+                               [--sigma 0.3] [--surface linear|cubic] [--no-homotopy] [--solver snopt|ipopt]
+                               [--out FILE] [--html FILE]
 
 The `Quadruped` (`dgmc_drake.vehicles.quadruped`) walks with the crawl gait. Poses k = 0..K each have a
 body pose B_k = (x, y, z, ψ) and four feet F_k on the ground; between pose k and k+1 the swing leg
@@ -15,15 +16,17 @@ s_k = CRAWL[k mod 4] moves, and the other three feet stay put. Constraints at ea
 - reach: every foot within [r_min, r_max] of its hip, at least r_min below it, at B_k; the swing foot's
   new place is reachable from B_k too (it lands before the body moves on);
 - every foot and the body over the map (the body r_max inside its edges);
-- feet on the terrain surface: z = z(x, y) for every new foot, the scene's piecewise-linear heightmap
-  (its gradient from the triangle under the foot);
+- feet on the terrain surface: z = z(x, y) for every new foot and for the start stance's four (their
+  x–y fixed), on the heightmap's surface (`heightmap_height`: its triangulation, or the bicubic spline
+  of a heightmap with ``surface: cubic``);
 - the body between 0.07 and 0.15 m above the terrain under it; steps of at most 0.12 m.
 
 Objective: |B_K,xy − goal|² plus a small smoothness term Σ|B_{k+1} − B_k|².
 
 The homotopy (thesis (5.3)): the terrain is smoothed by a Gaussian of standard deviation λσ,
 `dgmc_drake.homotopy.smoothed`. At λ = 1 the surface is almost flat; it is sharpened back to the
-original as λ → 0, each stage warm-started from the last. ``--no-homotopy`` solves on the original
+original as λ → 0, each stage warm-started from the last; the start stance stands on each stage's
+ground. ``--no-homotopy`` solves on the original
 terrain from the same flat guess. The result reports both: the thesis' claim is that the direct solve
 fails "because of the high irregularity of the terrain" where the homotopy succeeds.
 
@@ -33,12 +36,14 @@ Re-check, independent of the program: every foot's height against the original h
 `GOAL_TOLERANCE` of the goal.
 """
 
+import dataclasses
+
 import numpy as np
 from pydrake.autodiffutils import ExtractGradient, InitializeAutoDiff
-from pydrake.solvers import MathematicalProgram, QuadraticConstraint
+from pydrake.solvers import MathematicalProgram, QuadraticConstraint, SolverOptions
 
 from dgmc_drake.geometry import heightmap_height, load_scene
-from dgmc_drake.geometry.meshes import heightmap_normal
+from dgmc_drake.geometry.meshes import SURFACES, heightmap_normal
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.limits import MAX_SEGMENTS
 from dgmc_drake.optimization.direct import run_solver
@@ -51,6 +56,9 @@ COMMON_OPTIONS = ("solver", "out", "html", "meshcat")
 BODY_HEIGHT = (0.07, 0.15)
 STEP = 0.12
 FOOT_TOLERANCE = 1e-6
+SNOPT_OPTIONS = {"Iterations limit": 1_000_000}
+"""On rough ground SNOPT's QP subproblems can take thousands of minor iterations each; its default total
+then stops the solve within a few major iterations (info 31), which says nothing of the problem."""
 
 
 def add_arguments(parser):
@@ -68,6 +76,12 @@ def add_arguments(parser):
         "--margin", type=nonnegative_float, default=0.01, help="static stability margin, m (default 0.01)"
     )
     parser.add_argument("--sigma", type=positive_float, default=0.3, help="σ of the terrain homotopy, m (default 0.3)")
+    parser.add_argument(
+        "--surface",
+        choices=SURFACES,
+        help="the heightmap's surface between its vertices: linear (the triangulation) or cubic (the C² spline "
+        "through them); default: the scene's",
+    )
     parser.add_argument("--no-homotopy", action="store_true", help="solve on the original terrain only")
 
 
@@ -118,8 +132,15 @@ class QuadrupedProgram:
         for row in self.body:  # the body (and so every foot, within reach) stays over the map
             prog.AddBoundingBoxConstraint(self.lower + robot.r_max, self.upper - robot.r_max, row[:2])
         self.start_feet = np.asarray(start_feet, float)
-        feet = self.feet_expressions()
+        # the start stance: its feet stand at the given places on the (deformed) terrain, so that a
+        # homotopy stage's start is on that stage's ground, not the original's
+        self.stance = prog.NewContinuousVariables(4, 3, "F0")
+        prog.SetInitialGuess(self.stance, self.start_feet)
         self.terrain_bindings = []
+        for place, foot in zip(self.start_feet, self.stance):
+            prog.AddBoundingBoxConstraint(place[:2], place[:2], foot[:2])
+            self.terrain_bindings.append(prog.AddConstraint(terrain, [0.0], [0.0], foot))
+        feet = self.feet_expressions()
         with np.errstate(invalid="ignore"):
             for k in range(K + 1):
                 B = self.body[k]
@@ -153,7 +174,7 @@ class QuadrupedProgram:
 
     def feet_expressions(self):
         """F_k (K+1, 4, 3): the start feet, each replaced by its swing's landing place as the gait goes."""
-        current = [np.array(f, dtype=object) for f in self.start_feet]
+        current = list(self.stance)
         feet = [list(current)]
         for k in range(self.K):
             current = list(current)
@@ -163,7 +184,7 @@ class QuadrupedProgram:
 
     def feet_values(self, result):
         moves = result.GetSolution(self.moves)
-        current = self.start_feet.copy()
+        current = result.GetSolution(self.stance)
         feet = [current.copy()]
         for k in range(self.K):
             current[CRAWL[k % 4]] = moves[k]
@@ -175,6 +196,8 @@ class QuadrupedProgram:
             bodies, moves = initial_guess
             self.prog.SetInitialGuess(self.body, bodies)
             self.prog.SetInitialGuess(self.moves, moves)
+        if solver == "snopt" and not isinstance(solver_options, SolverOptions):
+            solver_options = {**SNOPT_OPTIONS, **(solver_options or {})}
         result, elapsed, iterations, violation, success, status = run_solver(
             self.prog, solver, solver_options, tolerance
         )
@@ -241,6 +264,11 @@ def run(options):
     maps = [o for o in scene.colliding if o.shape.type == "heightmap"]
     if not maps:
         raise ValueError(f"scene {scene.name!r} has no heightmap for the quadruped to walk on")
+    if options.surface:
+        ground = maps[0]
+        params = {**ground.shape.params, "surface": options.surface}
+        maps[0] = dataclasses.replace(ground, shape=dataclasses.replace(ground.shape, params=params))
+        scene = dataclasses.replace(scene, obstacles=tuple(maps[0] if o is ground else o for o in scene.obstacles))
     original = maps[0].shape.params
     robot = Quadruped()
     start, goal = np.array(options.start, float), np.array(options.goal, float)
@@ -289,7 +317,13 @@ def run(options):
 
         try:
             chain = solve_by_continuation(
-                quadruped, deform, options.solver, initial_guess=guess, progress=_scenes.log_stage, step=0.25
+                quadruped,
+                deform,
+                options.solver,
+                initial_guess=guess,
+                progress=_scenes.log_stage,
+                step=0.25,
+                accept=task_check(robot, original, quadruped, goal, options.margin),
             )
             stages, chosen = chain.stages, chain.solution
         except HomotopyFailure as error:
@@ -364,6 +398,13 @@ def passes(summary, margin):
         and summary["unreachable_feet"] == 0
         and summary["goal_distance"] <= GOAL_TOLERANCE
     )
+
+
+def task_check(robot, params, program, goal, margin):
+    """solution ↦ whether its poses pass the independent re-check on the heightmap ``params`` (`passes`):
+    the goal is held only by the cost, so an optimum may stop short of it (`solve_by_continuation`'s
+    ``accept``)."""
+    return lambda solution: passes(_summary(robot, params, program, solution, goal), margin)
 
 
 def _summary(robot, params, program, solution, goal):

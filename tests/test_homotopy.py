@@ -57,6 +57,36 @@ def test_embedding_fails_clearly_with_its_stages():
         embed(_reach(1.0), step=0.0)
 
 
+def test_embedding_jumps_to_the_end_once_its_step_collapses_at_a_fold():
+    """Stage optima exist only for λ ≥ 0.4 on the branch the chain follows; the end is reachable from
+    any point of it (not from the first stage). The chain collapses near 0.4, then solves the end from
+    its last accepted solution; without ``jump`` it fails there."""
+    calls = []
+
+    def solve(lam, warm):
+        calls.append((lam, warm))
+        ok = lam >= 0.4 or (lam == 0.0 and warm is not None and warm < 0.5)
+        return StageOutcome(ok, lam if ok else None, iterations=3, status="ok" if ok else "no")
+
+    chain = embed(solve, step=0.25, min_step=0.01)
+    last = chain.stages[-1]
+    assert last.kind == "jump" and last.success and last.lam == 0.0 and chain.solution == 0.0
+    assert calls[-1][1] == min(s.lam for s in chain.stages[:-1] if s.success)  # the last accepted solution,
+    assert 0.4 <= calls[-1][1] < 0.41  # the closest point the chain came to
+    assert sum(s.kind == "jump" for s in chain.stages) == 1
+    with pytest.raises(HomotopyFailure, match="below 0.01") as error:
+        embed(solve, step=0.25, min_step=0.01, jump=False)
+    assert all(s.kind == "solve" for s in error.value.stages)
+    # an end that fails from the last solution too: one jump, then the failure
+    with pytest.raises(HomotopyFailure, match="below 0.01") as error:
+        embed(lambda lam, warm: StageOutcome(lam >= 0.4, lam, 3), step=0.25, min_step=0.01)
+    assert [s.kind for s in error.value.stages].count("jump") == 1 and not error.value.stages[-1].success
+    # no jump from a solution the end has already failed from
+    with pytest.raises(HomotopyFailure) as error:
+        embed(lambda lam, warm: StageOutcome(lam == 1.0, lam, 3), step=1.0, min_step=0.3)
+    assert [s.kind for s in error.value.stages] == ["solve"] * 3 and error.value.stages[1].lam == 0.0
+
+
 def test_embedding_tries_the_direct_solve_first_and_embeds_only_when_it_fails():
     calls = []
 
@@ -149,6 +179,21 @@ def test_continuation_starts_each_stage_from_the_secant_prediction():
     for before, last, new in zip(lams, lams[1:], lams[2:]):
         line = np.polyfit([before, last], np.array([path(before), path(last)]), 1)
         assert np.allclose(starts[new], line[0] * new + line[1], atol=1e-12)
+    # a step beyond SECANT_REACH times the secant's own starts from the last solution (the jump)
+    from dgmc_drake.homotopy.continuation import SECANT_REACH
+
+    class Fold(Curve):
+        def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+            lam = state["lam"]
+            starts[lam] = state["x"]
+            return _solved(path(lam), success=lam >= 0.6 or lam == 0.0, status="ok")
+
+    starts.clear()
+    chain = solve_by_continuation(Fold(), lambda lam: state.update(lam=lam), step=0.25, min_step=0.01)
+    assert chain.stages[-1].kind == "jump" and chain.stages[-1].success
+    nearest = min(s.lam for s in chain.stages if s.success and s.lam > 0)
+    assert nearest / (chain.accepted[-3].lam - nearest) > SECANT_REACH
+    assert np.array_equal(starts[0.0], path(nearest))
     plain = {}
     starts.clear()
     solve_by_continuation(Curve(), lambda lam: state.update(lam=lam), step=0.25, grow=1.0, predictor=None)
@@ -156,6 +201,37 @@ def test_continuation_starts_each_stage_from_the_secant_prediction():
     assert np.array_equal(plain[0.5], path(0.75))
     with pytest.raises(ValueError, match="predictor"):
         solve_by_continuation(Curve(), lambda lam: None, predictor="tangent")
+
+
+def test_continuation_embeds_after_a_direct_optimum_the_task_refuses():
+    """``accept`` judges every undeformed (λ = 0) optimum: a refused direct solve is a failed stage, so
+    direct-first embeds; intermediate stages are not asked."""
+    from types import SimpleNamespace
+
+    from dgmc_drake.homotopy import solve_by_continuation
+
+    state, asked = {"lam": None, "calls": 0}, []
+
+    class Problem:
+        prog = SimpleNamespace(SetInitialGuessForAllVariables=lambda x: None)
+
+        def solve(self, solver, initial_guess=None, solver_options=None, tolerance=1e-6):
+            state["calls"] += 1
+            return _solved(np.array([state["lam"], state["calls"]], float))
+
+    def accept(solution):
+        asked.append(solution.result.get_x_val()[0])
+        return solution.result.get_x_val()[1] > 1  # the first solve (the direct one) stops short
+
+    chain = solve_by_continuation(
+        Problem(), lambda lam: state.update(lam=lam), direct_first=True, step=0.5, accept=accept
+    )
+    first = chain.stages[0]
+    assert first.kind == "direct" and not first.success and "refused by the task's check" in first.status
+    assert [s.lam for s in chain.accepted] == [1.0, 0.5, 0.0] and asked == [0.0, 0.0]
+    state["calls"] = 0
+    direct = solve_by_continuation(Problem(), lambda lam: state.update(lam=lam), direct_first=True)
+    assert [s.kind for s in direct.stages] == ["direct"] and direct.stages[0].success  # no check: kept
 
 
 def test_continuation_accepts_feasible_uncertified_stages_only_before_the_last():
@@ -530,6 +606,39 @@ def test_quadruped_inverse_kinematics_round_trip():
         robot.leg_angles(np.zeros(4), [1.0, 0.0, -0.1], 0)
 
 
+def test_quadruped_start_stance_stands_on_each_stages_ground():
+    """The start feet keep their x–y and follow the deformed terrain's height, so a smoothed stage does not
+    start on the original rocks."""
+    from dgmc_drake.geometry import heightmap_height
+    from dgmc_drake.programs import quadruped_terrain
+    from dgmc_drake.vehicles.quadruped import Quadruped
+
+    scene = load_scene("rough-terrain")
+    original = scene.obstacle("terrain").shape.params
+    flat = smoothed(scene, 1.0, 0.3).obstacle("terrain").shape.params
+    robot = Quadruped()
+    body = np.array([0.9, 0.0, float(heightmap_height(original, 0.9, 0.0)) + 0.11, 0.0])
+    feet = robot.nominal_feet(body, 0.11)
+    terrain = quadruped_terrain.Terrain(original)
+    program = quadruped_terrain.QuadrupedProgram(robot, 4, body, feet, (1.0, 0.0), 0.01, terrain)
+    prog, stance = program.prog, program.stance
+    ids = {v.get_id() for v in stance.ravel()}
+    boxes = [b for b in prog.bounding_box_constraints() if {v.get_id() for v in b.variables()} <= ids]
+    assert len(boxes) == 4
+    for params, other in ((original, flat), (flat, original)):
+        terrain.params = params
+        for ground, holds in ((params, True), (other, False)):
+            x = prog.GetInitialGuess(prog.decision_variables())
+            on = feet.copy()
+            on[:, 2] = heightmap_height(ground, feet[:, 0], feet[:, 1])
+            prog.SetDecisionVariableValueInVector(stance, on, x)
+            assert prog.CheckSatisfied(program.terrain_bindings[:4], x, 1e-9) == holds
+            assert prog.CheckSatisfied(boxes, x, 1e-12)
+            on[0, 0] += 0.01  # the stance's x–y is fixed
+            prog.SetDecisionVariableValueInVector(stance, on, x)
+            assert not prog.CheckSatisfied(boxes, x, 1e-12)
+
+
 def _triangle_margin(point, a, b, c):
     """Inradius-style margin from the point to the triangle's edges (positive inside), orientation-free."""
     area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
@@ -593,6 +702,15 @@ def test_homotopy_benchmark_quick(tmp_path, capsys):
         assert len(family["difficulty"]) == 1
     assert table["families"]["tunnel"]["difficulty"][0]["guess_penetration_m"] > 0  # the straight guess hits
     assert "| terrain | direct-first |" in capsys.readouterr().out
+    # in worker processes: the same solves, step for step
+    pooled = tmp_path / "pooled.json"
+    assert main(["bench", "homotopy", "--quick", "--families", "terrain", "--workers", "2", "--out", str(pooled)]) == 0
+    again = json.loads(pooled.read_text())["families"]["terrain"]
+    for method, rows in again["instances"].items():
+        here = table["families"]["terrain"]["instances"][method][0]
+        assert (rows[0]["iterations"], rows[0]["status"]) == (here["iterations"], here["status"])
+        assert rows[0]["cost"] == pytest.approx(here["cost"], rel=1e-12)
+    assert again["difficulty"] == table["families"]["terrain"]["difficulty"]
 
 
 def test_continuation_warns_of_a_penetrating_guess_only_at_its_first_stage():
@@ -652,11 +770,13 @@ def test_canyon_smoothing_keeps_the_mountain_over_the_straight_guess(capsys):
     assert "--smooth-terrain 10" in error and "--homotopy" in error
 
 
-def test_rough_family_is_the_terrain_family_at_twice_the_roughness():
+def test_rough_family_is_the_terrain_family_three_times_as_rough_on_a_smooth_surface():
     from dgmc_drake.geometry.terrain import rough_terrain_heights
     from dgmc_drake.programs.homotopy import FAMILIES, ROUGH
 
     make_rough, make_terrain = FAMILIES["rough"][0], FAMILIES["terrain"][0]
-    rough, gentle = (make(1).obstacle("terrain").shape.params["heights"] for make in (make_rough, make_terrain))
-    assert ROUGH == 2.0 and np.array_equal(rough, rough_terrain_heights(1, 2.0))
-    assert np.ptp(rough) > 1.9 * np.ptp(gentle)
+    rough, gentle = (make(1).obstacle("terrain").shape.params for make in (make_rough, make_terrain))
+    assert ROUGH == 3.0 and np.array_equal(rough["heights"], rough_terrain_heights(1, 3.0))
+    assert np.ptp(rough["heights"]) > 2.9 * np.ptp(gentle["heights"])
+    assert rough["surface"] == "cubic" and gentle["surface"] == "linear"
+    assert rough["base"] < rough["heights"].min()

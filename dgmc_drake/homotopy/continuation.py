@@ -7,7 +7,9 @@ a shrunk scene (`ClearanceConstraints.set_world(SceneWorld(shrunk(scene, λ)))`)
 distance to a centre (`ClearanceConstraints.set_blend(λ, centres)`). The one program is re-solved at
 every stage, never rebuilt. The first stage (λ = 1) starts from ``initial_guess``; every later one from
 a prediction of the solution at its λ (the tangent predictor of (5.2), approximated by the secant
-through the last two accepted solutions; the last solution itself after the first stage). Each stage's
+through the last two accepted solutions; the last solution itself after the first stage, and for a
+step more than `SECANT_REACH` times the one the secant was measured over, as the jump to the end
+after a collapsed step). Each stage's
 `Stage.solution` is its `DmocSolution`; the chain's last stage is the undeformed problem (λ = 0).
 
 ``direct_first`` solves the undeformed problem from ``initial_guess`` first and embeds only when that
@@ -25,6 +27,9 @@ from dgmc_drake.homotopy.embedding import StageOutcome, embed
 from dgmc_drake.optimization import GuessPenetrationWarning
 
 PREDICTORS = ("secant", None)
+SECANT_REACH = 2.0
+"""The farthest the secant predictor extrapolates, in units of the step it was measured over (`embed`'s
+steps grow by at most its ``grow``, 1.5 by default, between accepted stages)."""
 
 
 def solve_by_continuation(
@@ -39,12 +44,13 @@ def solve_by_continuation(
     predictor="secant",
     nested=False,
     feasible_stages=False,
+    accept=None,
     **embed_options,
 ):
     """Runs `embed` over the program's deformation (module docstring) and returns the `Chain`.
 
     ``embed_options`` go to `embed` (start, end, step, min_step, grow, quick_iterations, max_stages,
-    direct_first); ``progress(stage)`` is called after every attempt. ``predictor``: "secant" (the
+    direct_first, jump); ``progress(stage)`` is called after every attempt. ``predictor``: "secant" (the
     default) or None (every stage starts from the last accepted solution).
 
     ``polish_options``: a stage that SNOPT ends with info 3 ("requested accuracy could not be achieved":
@@ -55,7 +61,12 @@ def solve_by_continuation(
 
     ``feasible_stages``: a stage before the last that SNOPT ends with info 3 at a feasible point is
     accepted as it is: it only has to start the next stage, not be certified optimal. The last stage
-    (λ = end) must still be an optimum."""
+    (λ = end) must still be an optimum.
+
+    ``accept(solution)``: the task's own test of a solution of the undeformed problem, beyond the
+    solver's verdict (e.g. an independent re-check that a goal held only by the cost is reached). A stage
+    at λ = end (the direct solve of ``direct_first``, a jump, the last stage) whose optimum it refuses
+    fails, so ``direct_first`` embeds after a direct optimum the task cannot use."""
     end = embed_options.get("end", 0.0)
     if predictor not in PREDICTORS:
         raise ValueError(f"predictor must be one of {PREDICTORS}, got {predictor!r}")
@@ -65,7 +76,9 @@ def solve_by_continuation(
         x = warm.result.get_x_val()
         if predictor == "secant" and len(accepted) >= 2:
             (lam0, x0), (lam1, x1) = accepted[-2:]
-            return x + (lam - lam1) / (lam1 - lam0) * (x1 - x0)
+            reach = (lam - lam1) / (lam1 - lam0)
+            if abs(reach) <= SECANT_REACH:
+                return x + reach * (x1 - x0)
         return x
 
     deformed = []  # the λ the program is deformed to: a keep check that failed has deformed it already
@@ -103,9 +116,11 @@ def solve_by_continuation(
             polished.solve_time_s += solution.solve_time_s
             solution = polished
         success = solution.success or (feasible_stages and lam != end and feasible_but_uncertified(solution))
+        status = solution.status if success == solution.success else f"{solution.status}; feasible: accepted as a stage"
+        if success and lam == end and accept is not None and not accept(solution):
+            success, status = False, f"{solution.status}; refused by the task's check"
         if success:
             _accept(lam, solution)
-        status = solution.status if success == solution.success else f"{solution.status}; feasible: accepted as a stage"
         return StageOutcome(success, solution, solution.iterations, status)
 
     def _accept(lam, solution):
@@ -113,6 +128,8 @@ def solve_by_continuation(
 
     def feasible(lam, warm):
         if lam == end and not warm.success:  # an uncertified stage (feasible_stages) is no optimum to keep
+            return False
+        if lam == end and accept is not None and not accept(warm):
             return False
         apply(lam)
         prog = problem.prog

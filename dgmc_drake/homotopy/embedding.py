@@ -5,8 +5,12 @@
 ``solve(λ, warm)`` solves the deformed problem at λ from ``warm`` (the solution of the last accepted
 stage, or None at the first) and returns a `StageOutcome`. λ runs from ``start`` to ``end``; after a
 failed stage the step is halved and the stage retried from the last accepted solution; after a quick
-success (no more than ``quick_iterations``) the step grows by ``grow``. A step below ``min_step`` ends the
-chain with `HomotopyFailure`, which carries every stage so far. Every attempt, failed or not, is
+success (no more than ``quick_iterations``) the step grows by ``grow``. When the step falls below
+``min_step``, the end is tried once more, from the last accepted solution (``jump``: a stage of kind
+"jump"); if that fails too, the chain ends with `HomotopyFailure`, which carries every stage so far.
+A step that collapses marks a fold: the branch of stage optima the chain follows ends there, so no
+nearer λ can be reached from it, but the end problem may still be solved from the closest point the
+chain came to. Every attempt, failed or not, is
 recorded as a `Stage` (λ, success, iterations, solve time, status, the solution) so a test can inspect
 the chain and a tutorial can replay the deformation.
 
@@ -52,7 +56,8 @@ class Stage:
     solution: object = field(repr=False, default=None)
     kind: str = "solve"
     """How the stage was decided: "direct" (the undeformed problem from the initial guess, before the
-    embedding), "solve" (a stage of the embedding), or "kept" (the last solution, feasible here)."""
+    embedding), "solve" (a stage of the embedding), "kept" (the last solution, feasible here) or "jump"
+    (the undeformed problem from the last accepted solution, once the step collapsed)."""
 
     def record(self):
         """The stage in a result file: λ, verdict, iterations, solve time, status and kind."""
@@ -107,6 +112,7 @@ def embed(
     progress=None,
     direct_first=False,
     feasible=None,
+    jump=True,
 ):
     """Runs the embedding from λ = start to λ = end (either direction) and returns a `Chain`.
 
@@ -120,6 +126,8 @@ def embed(
         direct_first: solve λ = end from None first, and embed only if that fails (module docstring).
         feasible: optional (λ, warm) ↦ bool for nested deformations: a stage whose warm start it accepts is
             kept without a solve (module docstring).
+        jump: when the step collapses, try the end from the last accepted solution before failing
+            (unless it has failed from that solution already).
     """
     for name, value in (("step", step), ("min_step", min_step)):
         if not (np.isfinite(value) and value > 0):
@@ -162,6 +170,10 @@ def embed(
             failed.add(target)
         step /= 2
         if step < min_step:
+            if jump and float(end) not in failed:
+                jumped = _attempt(solve, float(end), warm, stages, progress, kind="jump")
+                if jumped.success:
+                    return Chain(stages, jumped.solution)
             raise HomotopyFailure(
                 f"step in λ fell below {min_step:g} at λ = {lam:g} (stage λ = {target:g}: {outcome.status})", stages
             )
