@@ -45,7 +45,7 @@ import time
 
 import numpy as np
 
-from dgmc_drake.geometry import SceneWorld, heightmap_height, load_scene
+from dgmc_drake.geometry import SceneWorld, load_scene
 from dgmc_drake.geometry.terrain import rough_terrain_heights
 from dgmc_drake.homotopy import HomotopyFailure, smoothed, solve_by_continuation
 from dgmc_drake.programs import _dmoc, car_tunnel, quadruped_terrain
@@ -204,13 +204,11 @@ def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0)
     """The `_outcome` of one quadruped-terrain instance solved by ``method`` (one of `METHODS`)."""
     original = scene.obstacle("terrain").shape.params
     robot = Quadruped()
-    start, goal, height = np.array(start), np.array(goal), 0.11
-    start_body = np.array([*start, float(heightmap_height(original, *start)) + height, 0.0])
-    start_feet = robot.nominal_feet(start_body, height)
-    start_feet[:, 2] = [float(heightmap_height(original, f[0], f[1])) for f in start_feet]
+    start, goal = np.array(start), np.array(goal)
+    start_body, start_feet = quadruped_terrain.start_stance(robot, original, start)
     terrain = quadruped_terrain.Terrain(original)
     program = quadruped_terrain.QuadrupedProgram(robot, K, start_body, start_feet, goal, margin, terrain)
-    guess = quadruped_terrain.straight_guess(robot, K, start, goal, height)
+    guess = quadruped_terrain.straight_guess(robot, K, start, goal, quadruped_terrain.STANCE_HEIGHT)
 
     def deform(lam):
         terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
@@ -224,12 +222,21 @@ def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0)
     )
 
 
-def terrain_difficulty(scene):
-    """How rough the patch is: its height range (m) and steepest slope between neighbouring cells."""
+def terrain_difficulty(scene, start=(0.9, 0.0)):
+    """How rough the patch is: its height range (m), steepest slope between neighbouring cells, and the
+    height spread of the start stance's feet (m), with whether a body can stand on them at all
+    (`quadruped_terrain.stance_reachable`: an instance whose start it cannot is infeasible)."""
     params = scene.obstacle("terrain").shape.params
     Z, r = params["heights"], params["resolution"]
     slope = max(np.abs(np.diff(Z, axis=0)).max(), np.abs(np.diff(Z, axis=1)).max()) / r
-    return {"height_range_m": float(Z.max() - Z.min()), "max_slope": float(slope)}
+    robot = Quadruped()
+    _, feet = quadruped_terrain.start_stance(robot, params, np.array(start))
+    return {
+        "height_range_m": float(Z.max() - Z.min()),
+        "max_slope": float(slope),
+        "start_feet_spread_m": float(np.ptp(feet[:, 2])),
+        "start_reachable": quadruped_terrain.stance_reachable(robot, feet),
+    }
 
 
 FAMILIES = {

@@ -56,6 +56,8 @@ COMMON_OPTIONS = ("solver", "out", "html", "meshcat")
 BODY_HEIGHT = (0.07, 0.15)
 STEP = 0.12
 FOOT_TOLERANCE = 1e-6
+STANCE_HEIGHT = 0.11
+"""The hips' height above the ground of the nominal stance (m): the start and the straight guess."""
 SNOPT_OPTIONS = {"Iterations limit": 1_000_000}
 """On rough ground SNOPT's QP subproblems can take thousands of minor iterations each; its default total
 then stops the solve within a few major iterations (info 31), which says nothing of the problem."""
@@ -108,6 +110,23 @@ class Terrain:
         if not np.isfinite(z):
             return 0.0, np.zeros(2)
         return z, np.array([-n[0] / n[2], -n[1] / n[2]])
+
+
+def start_stance(robot, params, start, height=None):
+    """(start body pose, start feet (4, 3)): the nominal stance at ``height`` (default `STANCE_HEIGHT`)
+    above the ground at ``start``, its feet on the heightmap ``params``."""
+    height = STANCE_HEIGHT if height is None else height
+    body = np.array([*start, float(heightmap_height(params, *start)) + height, 0.0])
+    feet = robot.nominal_feet(body, height)
+    feet[:, 2] = heightmap_height(params, feet[:, 0], feet[:, 1])
+    return body, feet
+
+
+def stance_reachable(robot, feet):
+    """Whether a body pose can stand on four feet at all: the hips are level (the body has no roll or
+    pitch), so one hip height must have every foot at least r_min below it and at most r_max from it,
+    which needs the feet's height spread ≤ r_max − r_min."""
+    return bool(np.ptp(np.asarray(feet, float)[:, 2]) <= robot.r_max - robot.r_min)
 
 
 def map_extent(params, inset=0.0):
@@ -272,8 +291,7 @@ def run(options):
     original = maps[0].shape.params
     robot = Quadruped()
     start, goal = np.array(options.start, float), np.array(options.goal, float)
-    height = 0.11
-    start_z = float(heightmap_height(original, *start))
+    height = STANCE_HEIGHT
     lower, upper = map_extent(original)
     for name, point in (("--start", start), ("--goal", goal)):
         if not (
@@ -285,9 +303,13 @@ def run(options):
                 f"{name} {point.tolist()} must lie on the map, at least {2 * robot.r_max:g} m inside its edges "
                 f"{lower.tolist()}–{upper.tolist()}"
             )
-    start_body = np.array([*start, start_z + height, 0.0])
-    start_feet = robot.nominal_feet(start_body, height)
-    start_feet[:, 2] = [float(heightmap_height(original, f[0], f[1])) for f in start_feet]
+    start_body, start_feet = start_stance(robot, original, start, height)
+    spread = float(np.ptp(start_feet[:, 2]))
+    if not stance_reachable(robot, start_feet):
+        raise ValueError(
+            f"--start {start.tolist()}: the start stance's feet span {spread:.3g} m in height, more than the legs' "
+            f"{robot.r_max - robot.r_min:g} m (r_max − r_min): no body pose stands on them"
+        )
     terrain = Terrain(original)
     guess = straight_guess(robot, K, start, goal, height)
     print(

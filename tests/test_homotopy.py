@@ -639,6 +639,53 @@ def test_quadruped_start_stance_stands_on_each_stages_ground():
             assert not prog.CheckSatisfied(boxes, x, 1e-12)
 
 
+def test_a_start_stance_no_body_can_stand_on_is_refused(tmp_path, capsys):
+    """The feet's height spread beyond r_max − r_min: checked against the legs' inverse kinematics over a
+    grid of body poses (none reaches all four feet), and refused by the program with exit 2."""
+    from dgmc_drake.programs import quadruped_terrain
+    from dgmc_drake.vehicles.quadruped import Quadruped
+
+    robot = Quadruped()
+    heights = np.zeros((40, 20))
+    params = {"heights": heights, "resolution": 0.05, "origin": np.array([0.0, -0.5]), "base": -1.0}
+    start = np.array([1.0, 0.0])
+    _, feet = quadruped_terrain.start_stance(robot, params, start)
+    assert quadruped_terrain.stance_reachable(robot, feet)
+    rocky = heights.copy()
+    rocky[22:, 10:] = robot.r_max - robot.r_min + 0.01  # a block under the front left foot only
+    params["heights"] = rocky
+    _, feet = quadruped_terrain.start_stance(robot, params, start)
+    assert np.ptp(feet[:, 2]) > robot.r_max - robot.r_min and not quadruped_terrain.stance_reachable(robot, feet)
+
+    def stands(body):
+        try:
+            for i in range(4):
+                robot.leg_angles(body, feet[i], i)
+        except ValueError:
+            return False
+        return True
+
+    poses = [
+        (start[0] + dx, start[1] + dy, z, psi)
+        for dx in (-0.05, 0.0, 0.05)
+        for dy in (-0.05, 0.0, 0.05)
+        for z in np.linspace(0.0, 0.4, 81)
+        for psi in np.linspace(-0.6, 0.6, 7)
+    ]
+    assert not any(stands(b) for b in poses)
+    params["heights"] = heights
+    _, feet = quadruped_terrain.start_stance(robot, params, start)
+    assert any(stands(b) for b in poses)  # the flat ground's stance passes the same search
+
+    scene = tmp_path / "block.yaml"
+    rows = ", ".join("[" + ", ".join(f"{v:g}" for v in row) + "]" for row in rocky)
+    scene.write_text(
+        f"obstacles: [{{name: terrain, type: heightmap, resolution: 0.05, origin: [0, -0.5], heights: [{rows}]}}]\n"
+    )
+    code = main(["run", "quadruped-terrain", "--scene", str(scene), "--start", "1", "0", "--goal", "1.3", "0"])
+    assert code == 2 and "--start [1.0, 0.0]: the start stance's feet span" in capsys.readouterr().err
+
+
 def _triangle_margin(point, a, b, c):
     """Inradius-style margin from the point to the triangle's edges (positive inside), orientation-free."""
     area = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
