@@ -200,7 +200,9 @@ def random_terrain(seed, roughness=1.0, surface="linear"):
     return dataclasses.replace(scene, obstacles=(obstacle,))
 
 
-def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0), margin=0.01, sigma=0.3):
+def solve_terrain(
+    scene, solver, method, K=36, start=quadruped_terrain.START, goal=quadruped_terrain.GOAL, margin=0.01, sigma=0.3
+):
     """The `_outcome` of one quadruped-terrain instance solved by ``method`` (one of `METHODS`)."""
     original = scene.obstacle("terrain").shape.params
     robot = Quadruped()
@@ -222,7 +224,7 @@ def solve_terrain(scene, solver, method, K=36, start=(0.9, 0.0), goal=(1.9, 0.0)
     )
 
 
-def terrain_difficulty(scene, start=(0.9, 0.0)):
+def terrain_difficulty(scene, start=quadruped_terrain.START):
     """How rough the patch is: its height range (m), steepest slope between neighbouring cells, and the
     height spread of the start stance's feet (m), with whether a body can stand on them at all
     (`quadruped_terrain.stance_reachable`: an instance whose start it cannot is infeasible)."""

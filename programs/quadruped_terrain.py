@@ -56,6 +56,8 @@ COMMON_OPTIONS = ("solver", "out", "html", "meshcat")
 BODY_HEIGHT = (0.07, 0.15)
 STEP = 0.12
 FOOT_TOLERANCE = 1e-6
+START, GOAL = (0.9, 0.0), (1.9, 0.0)
+"""The default start and goal (x, y) on the map (m)."""
 STANCE_HEIGHT = 0.11
 """The hips' height above the ground of the nominal stance (m): the start and the straight guess."""
 SNOPT_OPTIONS = {"Iterations limit": 1_000_000}
@@ -69,10 +71,10 @@ def add_arguments(parser):
         "--poses", type=bounded_int(4, MAX_SEGMENTS), default=36, help="number of pose transitions K (default 36)"
     )
     parser.add_argument(
-        "--start", type=finite_float, nargs=2, default=(0.9, 0.0), metavar=("X", "Y"), help="start (default 0.9 0)"
+        "--start", type=finite_float, nargs=2, default=START, metavar=("X", "Y"), help="start (default 0.9 0)"
     )
     parser.add_argument(
-        "--goal", type=finite_float, nargs=2, default=(1.9, 0.0), metavar=("X", "Y"), help="goal (default 1.9 0)"
+        "--goal", type=finite_float, nargs=2, default=GOAL, metavar=("X", "Y"), help="goal (default 1.9 0)"
     )
     parser.add_argument(
         "--margin", type=nonnegative_float, default=0.01, help="static stability margin, m (default 0.01)"
