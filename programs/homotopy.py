@@ -1,7 +1,7 @@
 """Benchmark: DMOC with and without homotopy continuation, side by side (thesis Ch. 5).
 
     dgmc bench homotopy [--runs 50] [--solver snopt|ipopt] [--families tunnel terrain rough] [--no-slip]
-                        [--workers 1] [--out FILE.json] [--quick]
+                        [--workers 1] [--iteration-limit N] [--out FILE.json] [--quick]
 
 Families of randomised instances, each solved three ways from the same guess (`METHODS`):
 
@@ -20,17 +20,22 @@ The families:
   and `car_tunnel.HOMOTOPY`: a nested deformation, first step 1). A solve succeeds when the solver
   reports an optimum, the car's own update re-simulates the controls to the goal, and SceneGraph
   clearance at every knot is ≥ d_s.
-- terrain: the `quadruped-terrain` problem on a random rough patch (`rough_terrain_heights(seed)`).
+- terrain: the `quadruped-terrain` problem on a random rough patch (`rough_terrain_heights`; instance k is
+  the k-th generator seed whose start stance a body can stand on, `terrain_instance`).
   Continuation smooths and sharpens the terrain (`smoothed`, σ = 0.3 m). A solve succeeds when the
   solver reports an optimum and the poses pass the independent re-check (feet on the heightmap,
   stability margin, reach, the goal within 2 cm).
-- rough: the terrain family three times as rough (`ROUGH`: rocks and step three times as high) on the
+- rough: the terrain family four times as rough (`ROUGH`: rocks and step four times as high) on the
   C² bicubic surface through the grid (``surface: cubic``), where the direct solve often fails
-  (docs/homotopy.md).
+  (docs/homotopy.md). About half the generator's seeds at this roughness put the start stance on feet
+  no level body can reach; `terrain_instance` skips them, so every instance is feasible by construction
+  and the difficulty records the generator seed.
 
 With ``--workers N`` the instances run N at a time in worker processes (`dgmc_drake.batch.run_batch`),
 each instance's solves one after another in one process; the times are then those of a machine running N
-solves at once.
+solves at once. ``--iteration-limit N`` sets the solver's iteration limit (SNOPT's major iterations, IPOPT's
+``max_iter``) for every solve of every method, each continuation stage included; by default each solver
+keeps its own (SNOPT: max(1000, constraints); IPOPT: 3000).
 
 Reported per family and method: success rate, median and mean solve time (all stages for the
 continuation), and median iterations; against the direct solve, the instances only one of the two
@@ -41,6 +46,7 @@ efficiency, and convergence where the direct approach fails.
 """
 
 import dataclasses
+import itertools
 import time
 
 import numpy as np
@@ -74,21 +80,41 @@ def add_arguments(parser):
     parser.add_argument(
         "--workers", type=workers, default=1, help="instances solved at once, in worker processes (default 1)"
     )
+    parser.add_argument(
+        "--iteration-limit",
+        type=count,
+        default=None,
+        help="the solver's iteration limit for every solve and stage (SNOPT major iterations, IPOPT max_iter; "
+        "default the solver's own)",
+    )
 
 
 METHODS = ("direct", "continuation", "direct-first")
 
 
-def _timed_solve(problem, solver, guess, method, deform, **embed_options):
+def iteration_options(solver, limit):
+    """The solver options setting its iteration limit to ``limit`` (None: the solver's own)."""
+    if limit is None:
+        return None
+    return {"Major iterations limit": int(limit)} if solver == "snopt" else {"max_iter": int(limit)}
+
+
+def _timed_solve(problem, solver, guess, method, deform, solver_options=None, **embed_options):
     """(solution, seconds, iterations, stages) of one `METHODS` entry (all stages counted); the solution is
     None when the chain breaks."""
     began = time.perf_counter()
     if method == "direct":  # the program is posed undeformed
-        solution = problem.solve(solver, initial_guess=guess)
+        solution = problem.solve(solver, initial_guess=guess, solver_options=solver_options)
         return solution, time.perf_counter() - began, solution.iterations, []
     try:
         chain = solve_by_continuation(
-            problem, deform, solver, initial_guess=guess, direct_first=method == "direct-first", **embed_options
+            problem,
+            deform,
+            solver,
+            initial_guess=guess,
+            solver_options=solver_options,
+            direct_first=method == "direct-first",
+            **embed_options,
         )
     except HomotopyFailure as error:
         return None, time.perf_counter() - began, sum(max(s.iterations, 0) for s in error.stages), error.stages
@@ -121,7 +147,7 @@ def random_tunnel(seed):
     return dataclasses.replace(scene, obstacles=tuple(obstacles))
 
 
-def solve_tunnel(scene, solver, method, N=40, duration=12.0, d_s=0.1):
+def solve_tunnel(scene, solver, method, N=40, duration=12.0, d_s=0.1, solver_options=None):
     """The `_outcome` of one car-tunnel instance solved by ``method``: one of `METHODS`, or ``"no-slip"``,
     the no-slip relaxation chain (`car_tunnel.NoSlipRelaxation`, Sec. 5.3.2), whose success also needs
     the sideways velocity to end at 0."""
@@ -132,12 +158,12 @@ def solve_tunnel(scene, solver, method, N=40, duration=12.0, d_s=0.1):
     )
     if relax:
         solution, elapsed, iterations, stages = _timed_solve(
-            problem, solver, guess, "continuation", car_tunnel.NoSlipRelaxation(problem)
+            problem, solver, guess, "continuation", car_tunnel.NoSlipRelaxation(problem), solver_options
         )
     else:
         deform = car_tunnel.growing_obstacles(scene, constraints)
         solution, elapsed, iterations, stages = _timed_solve(
-            problem, solver, guess, method, deform, **car_tunnel.HOMOTOPY
+            problem, solver, guess, method, deform, solver_options, **car_tunnel.HOMOTOPY
         )
     if solution is None:
         return _outcome(False, elapsed, iterations, np.nan, stages)
@@ -185,8 +211,8 @@ def _stage_line(stages):
     )
 
 
-ROUGH = 3.0
-"""The rough family's `rough_terrain_heights` roughness: three times the terrain family's heights and slopes."""
+ROUGH = 4.0
+"""The rough family's `rough_terrain_heights` roughness: four times the terrain family's heights and slopes."""
 
 
 def random_terrain(seed, roughness=1.0, surface="linear"):
@@ -200,8 +226,29 @@ def random_terrain(seed, roughness=1.0, surface="linear"):
     return dataclasses.replace(scene, obstacles=(obstacle,))
 
 
+def terrain_instance(instance, roughness=1.0, surface="linear", start=quadruped_terrain.START):
+    """(scene, generator seed) of terrain instance ``instance`` (1, 2, ...): `random_terrain` of the
+    instance-th seed whose start stance a level body can stand on (`quadruped_terrain.stance_reachable`),
+    so that no instance is infeasible by construction."""
+    found = 0
+    for seed in itertools.count(1):
+        scene = random_terrain(seed, roughness, surface)
+        if terrain_difficulty(scene, start)["start_reachable"]:
+            found += 1
+            if found == instance:
+                return scene, seed
+
+
 def solve_terrain(
-    scene, solver, method, K=36, start=quadruped_terrain.START, goal=quadruped_terrain.GOAL, margin=0.01, sigma=0.3
+    scene,
+    solver,
+    method,
+    K=36,
+    start=quadruped_terrain.START,
+    goal=quadruped_terrain.GOAL,
+    margin=0.01,
+    sigma=0.3,
+    solver_options=None,
 ):
     """The `_outcome` of one quadruped-terrain instance solved by ``method`` (one of `METHODS`)."""
     original = scene.obstacle("terrain").shape.params
@@ -216,7 +263,9 @@ def solve_terrain(
         terrain.params = smoothed(scene, lam, sigma).obstacle("terrain").shape.params
 
     task = quadruped_terrain.task_check(robot, original, program, goal, margin)
-    solution, elapsed, iterations, stages = _timed_solve(program, solver, guess, method, deform, step=0.25, accept=task)
+    solution, elapsed, iterations, stages = _timed_solve(
+        program, solver, guess, method, deform, solver_options, step=0.25, accept=task
+    )
     if solution is None:
         return _outcome(False, elapsed, iterations, np.nan, stages)
     return _outcome(
@@ -242,19 +291,26 @@ def terrain_difficulty(scene, start=quadruped_terrain.START):
 
 
 FAMILIES = {
-    "tunnel": (random_tunnel, solve_tunnel, tunnel_difficulty),
-    "terrain": (random_terrain, solve_terrain, terrain_difficulty),
-    "rough": (lambda seed: random_terrain(seed, ROUGH, "cubic"), solve_terrain, terrain_difficulty),
+    "tunnel": (lambda instance: (random_tunnel(instance), instance), solve_tunnel, tunnel_difficulty),
+    "terrain": (terrain_instance, solve_terrain, terrain_difficulty),
+    "rough": (lambda instance: terrain_instance(instance, ROUGH, "cubic"), solve_terrain, terrain_difficulty),
 }
+"""Per family: (make: instance number -> (scene, generator seed), solve, difficulty)."""
 
 
 def bench(options):
     runs = 1 if options.quick else options.runs
-    table = {"solver": options.solver, "runs": runs, "families": {}}
+    table = {"solver": options.solver, "runs": runs, "iteration_limit": options.iteration_limit, "families": {}}
     for family in options.families:
         methods = METHODS + (("no-slip",) if family == "tunnel" and options.no_slip else ())
         items = [
-            {"family": family, "seed": seed, "solver": options.solver, "methods": methods}
+            {
+                "family": family,
+                "seed": seed,
+                "solver": options.solver,
+                "methods": methods,
+                "iteration_limit": options.iteration_limit,
+            }
             for seed in range(1, runs + 1)
         ]
         if options.workers == 1:
@@ -272,13 +328,14 @@ def bench(options):
 
 
 def solve_instance(item):
-    """One instance ({"family", "seed", "solver", "methods"}) solved by each method in turn:
-    {"difficulty": ..., "rows": {method: `_outcome`}} (a batch task: module-level, JSON in and out)."""
+    """One instance ({"family", "seed", "solver", "methods", "iteration_limit"}) solved by each method in
+    turn: {"difficulty": ..., "rows": {method: `_outcome`}} (a batch task: module-level, JSON in and out)."""
     make, solve, difficulty = FAMILIES[item["family"]]
-    scene = make(item["seed"])
+    scene, generator_seed = make(item["seed"])
+    options = iteration_options(item["solver"], item.get("iteration_limit"))
     return {
-        "difficulty": difficulty(scene),
-        "rows": {method: solve(scene, item["solver"], method) for method in item["methods"]},
+        "difficulty": {"generator_seed": generator_seed, **difficulty(scene)},
+        "rows": {method: solve(scene, item["solver"], method, solver_options=options) for method in item["methods"]},
     }
 
 
@@ -335,7 +392,9 @@ def _summarise(rows):
 
 
 def _print(table):
-    print(f"homotopy bench ({table['solver']}, {table['runs']} instances per family)")
+    limit = table.get("iteration_limit")
+    limit = f", iteration limit {limit}" if limit else ""
+    print(f"homotopy bench ({table['solver']}{limit}, {table['runs']} instances per family)")
     print("| family | method | success | median time | mean time | median iterations |")
     print("|---|---|---|---|---|---|")
     fmt = lambda v, u="": "—" if v is None else f"{v:.3g}{u}"

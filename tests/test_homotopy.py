@@ -817,13 +817,33 @@ def test_canyon_smoothing_keeps_the_mountain_over_the_straight_guess(capsys):
     assert "--smooth-terrain 10" in error and "--homotopy" in error
 
 
-def test_rough_family_is_the_terrain_family_three_times_as_rough_on_a_smooth_surface():
+def test_rough_family_is_the_terrain_family_four_times_as_rough_on_a_smooth_surface_and_feasible():
+    """Instance k of a terrain family is the k-th generator seed whose start stance a level body can
+    reach: the rough family skips the seeds that are not (seeds 1, 2, 4 at roughness 4), the gentle
+    family none."""
     from dgmc_drake.geometry.terrain import rough_terrain_heights
-    from dgmc_drake.programs.homotopy import FAMILIES, ROUGH
+    from dgmc_drake.programs.homotopy import FAMILIES, ROUGH, random_terrain, terrain_difficulty
 
     make_rough, make_terrain = FAMILIES["rough"][0], FAMILIES["terrain"][0]
-    rough, gentle = (make(1).obstacle("terrain").shape.params for make in (make_rough, make_terrain))
-    assert ROUGH == 3.0 and np.array_equal(rough["heights"], rough_terrain_heights(1, 3.0))
-    assert np.ptp(rough["heights"]) > 2.9 * np.ptp(gentle["heights"])
+    (rough_scene, rough_seed), (gentle_scene, gentle_seed) = make_rough(1), make_terrain(1)
+    rough, gentle = (scene.obstacle("terrain").shape.params for scene in (rough_scene, gentle_scene))
+    assert ROUGH == 4.0 and (rough_seed, gentle_seed) == (3, 1) and make_rough(2)[1] == 5
+    assert np.array_equal(rough["heights"], rough_terrain_heights(3, 4.0))
+    skipped = [terrain_difficulty(random_terrain(seed, ROUGH, "cubic")) for seed in (1, 2, 4)]
+    assert not any(d["start_reachable"] for d in skipped)
+    assert all(d["start_feet_spread_m"] > 0.13 for d in skipped)
+    assert terrain_difficulty(rough_scene)["start_reachable"]
+    assert np.ptp(rough["heights"]) > 3.9 * np.ptp(rough_terrain_heights(3, 1.0))
     assert rough["surface"] == "cubic" and gentle["surface"] == "linear"
     assert rough["base"] < rough["heights"].min()
+
+
+def test_homotopy_bench_iteration_limit_binds_every_solve():
+    """``--iteration-limit``: the solver's own limit for each solve (SNOPT info 32 when it binds)."""
+    from dgmc_drake.programs.homotopy import iteration_options, solve_instance
+
+    assert iteration_options("snopt", None) is None
+    assert iteration_options("ipopt", 7) == {"max_iter": 7}
+    item = {"family": "terrain", "seed": 1, "solver": "snopt", "methods": ("direct",), "iteration_limit": 5}
+    row = solve_instance(item)["rows"]["direct"]
+    assert not row["success"] and row["iterations"] == 5 and "info 32" in row["status"]

@@ -60,7 +60,7 @@ def beacon_heights():
 def rough_terrain_heights(seed=5, roughness=1.0):
     """(76, 31) heights of a rough patch: a few rocks and steps on a bumpy floor, up to ~6 cm, all scaled
     by ``roughness``. Seed 5 at roughness 1 is the shipped `rough-terrain`; other seeds give other patches
-    of the same kind (benchmarks); the bench's rough family is roughness 3 (docs/homotopy.md)."""
+    of the same kind (benchmarks); the bench's rough family is roughness 4 (docs/homotopy.md)."""
     if not (np.isfinite(roughness) and roughness > 0):
         raise ValueError(f"roughness must be positive and finite, got {roughness!r}")
     r, (x0, y0), shape = ROUGH["resolution"], ROUGH["origin"], ROUGH["shape"]
