@@ -1,7 +1,8 @@
 """Benchmark: our roadmap planner against OMPL's control-based planners, cost versus time, side by side.
 
     dgmc bench planning [--scenes bugtrap,car-parking,helicopter-urban] [--seeds 20] [--budgets 1,5,20]
-                        [--planners ours,rrt,kpiece,est] [--no-restarts] [--rest-speed 0.1] [--plots DIR]
+                        [--planners ours,rrt,kpiece,est[,rrt-native,sst-native,rrtconnect-native]]
+                        [--no-restarts] [--rest-speed 0.1] [--plots DIR]
                         [--out FILE.json] [--quick]
                         [--workers N] [--scheduler ADDRESS|local] [--stream FILE.jsonl] [--resume] [--timeout S]
 
@@ -27,6 +28,14 @@ seed, so a change of machine load affects all alike:
   restarts (default) the planner is cleared and solved again in the time left, so OMPL's cost at budget
   b is the best of the solutions found within b of solve time, and its first-solution cost is what a
   single solve returns. Both are reported.
+- ``rrt-native``, ``sst-native``, ``rrtconnect-native`` (not in the default set; the bug trap's point
+  mass only): OMPL in C++ (`programs/_ompl_native.py`), as a user would run it: control::RRT with
+  restarts, control::SST, and geometric RRTConnect with OMPL's path simplification, timed rest to rest
+  under the point mass' limits. The binary reproduces `PointMass.step` and the clearance to the walls
+  (tests/test_ompl_native.py); it is built on first use against Debian's OMPL, and without it the bench
+  says which packages to install and stops (it never falls back to the Python peer). The Python-bindings
+  peer above pays a Python callback for every propagation step and validity check: it measures Python,
+  not OMPL.
 
 Every path reported at a budget, and the first path, is re-checked independently (`_ompl_peer.recheck_*`:
 re-simulated with the vehicle's integrator, clearance ≥ margin − 1e-9 at every knot by
@@ -57,6 +66,7 @@ from dgmc_drake import batch
 from dgmc_drake.planning import CarModel, HelicopterModel, PointMassModel
 from dgmc_drake.planning.libraries import standard_library
 from dgmc_drake.planning.roadmap import GoalRegion, Planner
+from dgmc_drake.programs import _ompl_native as native
 from dgmc_drake.programs import _ompl_peer as peer
 from dgmc_drake.programs import _scenes
 from dgmc_drake.programs._options import (
@@ -72,9 +82,18 @@ SUMMARY = "our roadmap planner vs OMPL's control planners (RRT, KPIECE1, EST): c
 SCENES = ("bugtrap", "car-parking", "helicopter-urban")
 QUICK_SCENES = ("bugtrap", "car-parking")
 PLANNERS = ("ours", "rrt", "kpiece", "est")
+"""The default planners: ours and the Python-bindings peer (`_ompl_peer`)."""
+KNOWN_PLANNERS = PLANNERS + tuple(native.PLANNERS)
+"""Every planner ``--planners`` takes: the defaults and the native peer (`_ompl_native`, the point mass only)."""
 QUICK_BUDGETS = (0.25, 1.0)
 QUICK_SEEDS = 2
-LABELS = {"ours": "ours (roadmap)", "rrt": "OMPL RRT", "kpiece": "OMPL KPIECE1", "est": "OMPL EST"}
+LABELS = {
+    "ours": "ours (roadmap)",
+    "rrt": "OMPL RRT (Python callbacks)",
+    "kpiece": "OMPL KPIECE1 (Python callbacks)",
+    "est": "OMPL EST (Python callbacks)",
+    **native.LABELS,
+}
 
 
 def add_arguments(parser):
@@ -87,7 +106,10 @@ def add_arguments(parser):
         "--budgets", type=number_list(positive_float), default="1,5,20", help="time budgets, s (default 1,5,20)"
     )
     parser.add_argument(
-        "--planners", default=",".join(PLANNERS), help=f"comma-separated planners (default {','.join(PLANNERS)})"
+        "--planners",
+        default=",".join(PLANNERS),
+        help=f"comma-separated planners of {','.join(KNOWN_PLANNERS)} (default {','.join(PLANNERS)}; "
+        "the -native ones: OMPL in C++, the bug trap only)",
     )
     parser.add_argument(
         "--restarts",
@@ -171,6 +193,8 @@ def run_one(task):
     budgets = task["budgets"]
     if task["planner"] == "ours":
         candidates, info, check = _ours(prob, task["seed"], budgets[-1])
+    elif task["planner"] in native.PLANNERS:
+        candidates, info, check = native.solve(prob, task["planner"], task["seed"], budgets[-1], task["restarts"])
     else:
         peer.load_ompl()
         candidates, info, check = _ompl(prob, task["planner"], task["seed"], budgets[-1], task["restarts"])
@@ -469,9 +493,9 @@ def bench(options):
     scenes = _parse_list(options.scenes, "--scenes")
     planners = _parse_list(options.planners, "--planners")
     for p in planners:
-        if p not in PLANNERS:
-            raise ValueError(f"--planners: unknown planner {p!r}; known: {', '.join(PLANNERS)}")
-    planners = [p for p in PLANNERS if p in planners]
+        if p not in KNOWN_PLANNERS:
+            raise ValueError(f"--planners: unknown planner {p!r}; known: {', '.join(KNOWN_PLANNERS)}")
+    planners = [p for p in KNOWN_PLANNERS if p in planners]
     budgets = sorted(set(options.budgets))
     seeds = options.seeds
     if options.quick:
@@ -480,8 +504,17 @@ def bench(options):
     for s in scenes:
         if s not in SCENES:
             raise ValueError(f"--scenes: unknown scene {s!r}; known: {', '.join(SCENES)}")
-    if any(p != "ours" for p in planners):
+    python_peer = [p for p in planners if p in peer.PLANNERS]
+    if python_peer:
         peer.load_ompl()
+    native_version = None
+    if any(p in native.PLANNERS for p in planners):
+        try:
+            native_version = native.ompl_version()  # and the peer built once here, before any worker asks for it
+        except native.NativeUnavailable as error:
+            from dgmc_drake.cli import Failure
+
+            raise Failure(f"bench planning: {error} (or leave the -native planners out of --planners)") from None
     seed_list = list(range(options.first_seed, options.first_seed + seeds))
     budget = budgets[-1]
     print(
@@ -496,6 +529,7 @@ def bench(options):
         "planners": planners,
         "restarts": bool(options.restarts),
         "ompl_version": peer.ompl_version(),
+        "ompl_native_version": native_version,
         "cpu_count": os.cpu_count(),
         "load_average_start": os.getloadavg()[0],
         "goal_rest_tolerance": {
@@ -533,8 +567,13 @@ def bench(options):
             },
             "planners": {p: {"runs": []} for p in planners},
         }
-        if any(p != "ours" for p in planners):
-            scene_record["ompl_setup"] = peer.OmplPeer(prob, next(p for p in planners if p != "ours")).settings()
+        if python_peer:
+            scene_record["ompl_setup"] = peer.OmplPeer(prob, python_peer[0]).settings()
+        if native_version is not None:
+            try:
+                native.problem_json(prob)
+            except ValueError as error:
+                raise ValueError(f"--planners -native with --scenes {name}: {error}") from None
         print(
             f"{name}: {library}; built offline in {library.build_time_s:.1f} s (not counted), loaded in {load_s:.1f} s"
         )
@@ -575,6 +614,7 @@ def bench(options):
         "restarts": bool(options.restarts),
         "rest_speed": options.rest_speed,
         "ompl_version": peer.ompl_version(),
+        "ompl_native_version": native_version,
         "libraries": {n: r["library"]["key"] for n, r in scene_records.items()},
     }
     entries = batch.run_batch(

@@ -26,6 +26,8 @@ def test_every_package_is_listed():
     assert shipped == {".json"} and shipped <= {
         p.lstrip("*") for p in config["package-data"]["dgmc_drake.planning.libraries"]
     }
+    native = {path.suffix for path in (ROOT / "programs" / "native").iterdir() if path.is_file()}
+    assert native == {".cpp"} and "native/*.cpp" in config["package-data"]["dgmc_drake.programs"]
 
 
 def test_shipped_primitive_libraries_match_the_default_models():

@@ -27,10 +27,14 @@ SETTINGS = {"coasting_steps": 2, "coasting_levels": 5, "seeds": 3, "solver": "sn
 FOLDER = Path(__file__).resolve().parent
 
 
+def cache_root():
+    """The user cache of built artefacts: $DGMC_CACHE_DIR or ~/.cache/dgmc_drake."""
+    return Path(os.environ.get("DGMC_CACHE_DIR") or (Path.home() / ".cache" / "dgmc_drake"))
+
+
 def cache_folder():
-    """Where built libraries are kept: $DGMC_CACHE_DIR or ~/.cache/dgmc_drake, then libraries/."""
-    root = os.environ.get("DGMC_CACHE_DIR") or (Path.home() / ".cache" / "dgmc_drake")
-    return Path(root) / "libraries"
+    """Where built libraries are kept: `cache_root`, then libraries/."""
+    return cache_root() / "libraries"
 
 
 def standard_library(model, progress=True, rebuild=False, workers=1, scheduler=None, **settings):

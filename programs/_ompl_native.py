@@ -1,0 +1,244 @@
+"""The native OMPL peer of `dgmc bench planning`: OMPL's planners in C++ (`native/ompl_peer.cpp`), as a user
+would run them, on the same problem as the Python-bindings peer (`_ompl_peer`) and our roadmap.
+
+So far the planar point mass (the bug trap) only. Planners (``PLANNERS``):
+
+- ``rrt-native``: control::RRT, restarted in the time left after each solution (as `_ompl_peer` does);
+- ``sst-native``: control::SST, which improves its own solution (the cost so far rides in a state entry
+  that distances ignore, since OMPL's SST prices a motion by its end states);
+- ``rrtconnect-native``: geometric RRTConnect on (x, y), the path shortened by OMPL's `PathSimplifier`
+  (reduce vertices, shortcut, collapse close vertices; no B-spline smoothing, each vertex being a stop),
+  then timed rest to rest along each segment under the point mass' limits, with per-step forces solved
+  so that the discrete update lands exactly at rest on each vertex. Segments are certified along their
+  whole length (the clearance is 1-Lipschitz). The baseline a user of a fully actuated vehicle would try.
+
+The binary propagates by `PointMass.step` (velocity Verlet with the speed governor) and checks validity by
+the 2-D distance between the axis-aligned vehicle box and the wall boxes; `problem_json` writes every
+number from the project's own objects and refuses what the binary cannot represent (rotated or non-box
+obstacles, moving ones, another vehicle). tests/test_ompl_native.py checks both against `PointMass.step`
+and `SceneWorld.clearance`. Every returned path is re-checked by `_ompl_peer.recheck_controls` (our
+integrator re-simulates its per-step controls, SceneWorld's clearance at every knot, the goal at rest within
+the peer's tolerance) and its cost recomputed by `PlanningModel.effort`.
+
+`binary()` builds the peer on first use with one compiler process, against Debian's OMPL, into the user
+cache (``$DGMC_CACHE_DIR`` or ``~/.cache/dgmc_drake``, ``native/ompl_peer-<key>``, the key hashing the
+source, the compiler flags and OMPL's version). Without the tools it raises `NativeUnavailable`, naming
+the packages (`PACKAGES`); it never falls back to the Python peer.
+"""
+
+import hashlib
+import json
+import os
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from dgmc_drake.planning.libraries import cache_root
+from dgmc_drake.programs import _ompl_peer as peer
+
+SOURCE = Path(__file__).resolve().parent / "native" / "ompl_peer.cpp"
+PACKAGES = (
+    "libompl-dev",
+    "nlohmann-json3-dev",
+    "pkg-config",
+    # Debian's ompl.pc names these libraries' files, and libompl-dev does not pull in their -dev packages
+    "libboost-serialization-dev",
+    "libboost-filesystem-dev",
+    "libboost-system-dev",
+)
+PLANNERS = {"rrt-native": "rrt", "sst-native": "sst", "rrtconnect-native": "rrtconnect"}
+LABELS = {
+    "rrt-native": "OMPL RRT (C++)",
+    "sst-native": "OMPL SST (C++)",
+    "rrtconnect-native": "OMPL RRTConnect + timing (C++)",
+}
+FLAGS = ("-O2", "-std=c++17")
+
+
+class NativeUnavailable(Exception):
+    """The native peer cannot be built here (a tool or library is missing)."""
+
+
+def cache_folder():
+    """Where the built peer is kept: the user cache (`libraries.cache_root`), then native/."""
+    return cache_root() / "native"
+
+
+def _missing(what):
+    return NativeUnavailable(
+        f"native OMPL peer: {what}; install Debian's packages: apt-get install {' '.join(PACKAGES)}"
+    )
+
+
+def _ompl_flags():
+    """(OMPL version, compile and link flags) from pkg-config."""
+    if shutil.which("pkg-config") is None:
+        raise _missing("pkg-config is not installed")
+    if shutil.which("g++") is None:
+        raise _missing("g++ is not installed")
+
+    def ask(*args):
+        done = subprocess.run(["pkg-config", *args, "ompl"], capture_output=True, text=True)
+        if done.returncode:
+            raise _missing("pkg-config does not know OMPL")
+        return done.stdout.split()
+
+    version = ask("--modversion")[0]
+    # Debian's ompl.pc lists a CMake placeholder directory that does not exist; it is dropped
+    flags = [f for f in ask("--cflags", "--libs") if not f.endswith("-NOTFOUND")]
+    return version, flags
+
+
+def binary():
+    """The path of the built native peer: from the cache, or compiled now (module docstring)."""
+    version, flags = _ompl_flags()
+    source = SOURCE.read_bytes()
+    key = hashlib.sha256(source + repr((version, FLAGS, flags)).encode()).hexdigest()[:16]
+    target = cache_folder() / f"ompl_peer-{key}"
+    if target.exists():
+        return target
+    try:
+        target.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise ValueError(
+            f"DGMC_CACHE_DIR: cannot keep the native OMPL peer in {str(target.parent)[:80]!r} "
+            f"({error.strerror or type(error).__name__})"
+        ) from None
+    with tempfile.TemporaryDirectory(dir=target.parent) as work:
+        built = Path(work) / "ompl_peer"
+        done = subprocess.run(["g++", *FLAGS, "-o", str(built), str(SOURCE), *flags], capture_output=True, text=True)
+        if done.returncode:
+            last = (done.stderr.strip().splitlines() or ["no message"])[-1]
+            if "nlohmann/json.hpp" in done.stderr:
+                raise _missing("nlohmann/json.hpp is missing")
+            raise _missing(f"the build failed ({last})")
+        os.replace(built, target)  # atomic: a concurrent build leaves one complete binary
+    return target
+
+
+def ompl_version():
+    """The version of the OMPL the native peer is built against; builds it if needed (`binary`)."""
+    binary()
+    return _ompl_flags()[0]
+
+
+def available():
+    """None when the native peer builds here, else the reason (one line)."""
+    try:
+        binary()
+    except NativeUnavailable as error:
+        return str(error)
+    return None
+
+
+# ------------------------------------------------------------------------------------------- the problem
+def _box(shape, what):
+    if shape.type != "box":
+        raise ValueError(f"{what}: the native peer takes boxes only, got {shape.type!r}")
+    if np.abs(np.asarray(shape.rotation, float) - np.eye(3)).max() > 1e-12:
+        raise ValueError(f"{what}: the native peer takes axis-aligned boxes only")
+    return {"center": [float(v) for v in shape.position], "half": [float(v) / 2 for v in shape.params["size"]]}
+
+
+def problem_json(problem):
+    """The `_ompl_peer.Problem` (point mass) as the binary's JSON, every number read from the project's
+    objects; what the binary cannot represent is refused (ValueError)."""
+    model = problem.model
+    if model.name != "point_mass":
+        raise ValueError(f"the native peer plans for the point mass only, got {model.name!r}")
+    scene, world, vehicle = problem.scene, problem.world, model.vehicle
+    if not scene.planar:
+        raise ValueError("the native peer needs a planar scene")
+    walls = []
+    for obstacle in world.obstacles:  # the colliding obstacles, as SceneWorld registers them
+        if obstacle.moving:
+            raise ValueError(f"obstacle {obstacle.name!r} moves: the native peer takes static walls only")
+        walls.append(_box(obstacle.shape, f"obstacle {obstacle.name!r}"))
+    low, high = peer.control_bounds(model)
+    if not (np.all(low == -model.max_force) and np.all(high == model.max_force)):
+        raise ValueError(f"control bounds {low}, {high} are not ±max_force")
+    goal = problem.goal
+    if goal.heading is not None or tuple(goal.trims) != ("rest",):
+        raise ValueError("the native peer's goal is a disk at rest, without heading")
+    x = np.asarray(problem.start_state, float)
+    return {
+        "vehicle": {"h": float(model.h), "mass": float(vehicle.mass), "max_speed": float(vehicle.max_speed)},
+        "world": {
+            "plane_height": float(scene.plane_height),
+            "walls": walls,
+            "vehicle": [_box(g, "vehicle geometry") for g in world.vehicle_geometry],
+        },
+        "max_force": float(model.max_force),
+        "time_weight": float(model.time_weight),
+        "margin": float(problem.margin),
+        "lower": [float(v) for v in problem.lower],
+        "upper": [float(v) for v in problem.upper],
+        "speed_bound": float(peer.velocity_bounds(problem.library)["speed_per_axis"]),
+        "start": [float(x[2]), float(x[5]), float(x[9]), float(x[10])],
+        "goal": {
+            "center": [float(v) for v in goal.position[:2]],
+            "radius": float(goal.radius),
+            "rest_speed": float(problem.rest_speed),
+            "tolerance": float(peer.GOAL_TOLERANCE),
+        },
+        "min_steps": int(peer.MIN_STEPS),
+        "max_steps": int(max(peer.MIN_STEPS, round(peer.MAX_DURATION_S / model.h))),
+    }
+
+
+def run(payload):
+    """The binary's JSON answer to ``payload`` (RuntimeError with its message when it refuses)."""
+    done = subprocess.run([str(binary())], input=json.dumps(payload), capture_output=True, text=True)
+    try:
+        out = json.loads(done.stdout) if done.stdout.strip() else {}
+    except json.JSONDecodeError:
+        out = {}
+    if done.returncode or "error" in out or not out:
+        raise RuntimeError(f"native OMPL peer failed (exit {done.returncode}): {out.get('error', 'no answer')}")
+    return out
+
+
+def state(s):
+    """The point mass' full state (11 entries, as `_ompl_peer`'s encoding reads it) of (x, y, v_x, v_y)."""
+    return np.array([1.0, 0.0, s[0], 0.0, 1.0, s[1], 0.0, 0.0, 1.0, s[2], s[3]])
+
+
+def controls(runs):
+    """Per-step controls (K, 2) of the binary's run-length list [[u_x, u_y, steps], ...]."""
+    rows = [np.repeat([[u[0], u[1]]], int(u[2]), axis=0) for u in runs]
+    return np.concatenate(rows) if rows else np.zeros((0, 2))
+
+
+def solve(problem, planner, seed, budget, restarts=True):
+    """(candidates, info, check) of one native run, as `planning.run_one` takes them: the candidates in
+    the order found, each with its time, per-step controls, claimed states and cost by `effort`; ``check``
+    re-checks one by `_ompl_peer.recheck_controls`. RRTConnect reports only the paths cheaper than all
+    before it (it finds thousands), the control planners every path."""
+    name = PLANNERS[planner]
+    payload = problem_json(problem) | {
+        "mode": "plan",
+        "planner": name,
+        "seed": int(seed),
+        "budget": float(budget),
+        "restarts": bool(restarts),
+        "report": "improving" if name == "rrtconnect" else "all",
+    }
+    out = run(payload)
+    candidates = []
+    for s in out["solutions"]:
+        u = controls(s["controls"])
+        candidates.append(
+            {
+                "time_s": float(s["time_s"]),
+                "controls": u,
+                "states": np.array([state(x) for x in s["states"]]),
+                "steps": s["steps"],
+                "cost": problem.model.effort(u),
+                "native_cost": float(s["cost"]),
+            }
+        )
+    info = {k: out[k] for k in ("found", "attempts", "solve_s", "validity_checks") if k in out}
+    return candidates, info, lambda c: peer.recheck_controls(problem, c["controls"], c["states"], c["steps"])

@@ -1,0 +1,817 @@
+// A native OMPL peer for dgmc_drake's planning benchmark: the planar point mass in the bug trap.
+//
+// Reads one JSON problem (a file named on the command line, or stdin) and writes one JSON result to stdout.
+// Modes ("mode"):
+//   "propagate": "cases" [[x, y, vx, vy, ux, uy], ...] -> "states" [[x, y, vx, vy], ...]: one PointMass.step each.
+//   "clearance": "positions" [[x, y], ...] -> "clearance" [c, ...]: the vehicle's signed distance to the walls.
+//   "plan": "planner" "rrt" | "sst" | "rrtconnect", "seed", "budget" (s), "restarts", "report" "all" | "improving"
+//           -> "solutions" [{time_s, cost, controls [[ux, uy, steps], ...], states, steps, ...}], counters.
+// The problem's numbers (vehicle, bounds, walls, start, goal, margin) come from the project (programs/_ompl_native.py
+// writes them).
+//
+// Dynamics: PointMass.step of dgmc_drake/vehicles/point_mass.py (velocity Verlet on R^2, the speed governor).
+// Validity: inside the state bounds and clearance >= margin; the clearance is the 2-D signed distance between
+// the axis-aligned vehicle box(es) and the axis-aligned wall boxes (every box overlaps every other in height,
+// checked at load, so the 3-D distance is the 2-D one wherever it is positive).
+
+#include <ompl/base/Goal.h>
+#include <ompl/base/MotionValidator.h>
+#include <ompl/base/OptimizationObjective.h>
+#include <ompl/base/goals/GoalSampleableRegion.h>
+#include <ompl/base/spaces/RealVectorStateSpace.h>
+#include <ompl/control/SimpleSetup.h>
+#include <ompl/control/planners/rrt/RRT.h>
+#include <ompl/control/planners/sst/SST.h>
+#include <ompl/control/spaces/RealVectorControlSpace.h>
+#include <ompl/geometric/PathSimplifier.h>
+#include <ompl/geometric/SimpleSetup.h>
+#include <ompl/geometric/planners/rrt/RRTConnect.h>
+#include <ompl/util/Console.h>
+#include <ompl/util/RandomNumbers.h>
+
+#include <nlohmann/json.hpp>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <fstream>
+#include <iostream>
+#include <limits>
+#include <memory>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace ob = ompl::base;
+namespace oc = ompl::control;
+namespace og = ompl::geometric;
+using json = nlohmann::json;
+
+// ------------------------------------------------------------------------------------------- vehicle
+struct PointMass
+{
+    double h = 0.1, mass = 1.0, max_speed = 2.0;
+
+    // PointMass.step: the integrator's velocity Verlet (xi = nu + h/2 F/m, x' = x + h xi, nu' = (m xi + h/2 F)/m),
+    // then the governor: where |(nu + nu')/2| or |nu'| exceeds max_speed, both are scaled back onto the limit
+    // and x' = x + h * limited((nu + nu')/2).
+    void step(const double *s, const double *u, double *out) const
+    {
+        const double half = h / 2, inv = 1.0 / mass;
+        double xi[2], nn[2];
+        for (int i = 0; i < 2; ++i)
+        {
+            xi[i] = s[2 + i] + half * (inv * u[i]);
+            nn[i] = inv * (mass * xi[i] + half * u[i]);
+        }
+        double mean[2] = {(s[2] + nn[0]) / 2, (s[3] + nn[1]) / 2};
+        double sm = std::sqrt(mean[0] * mean[0] + mean[1] * mean[1]);
+        double sn = std::sqrt(nn[0] * nn[0] + nn[1] * nn[1]);
+        if (sm <= max_speed && sn <= max_speed)
+        {
+            out[0] = s[0] + h * xi[0];
+            out[1] = s[1] + h * xi[1];
+            out[2] = nn[0];
+            out[3] = nn[1];
+            return;
+        }
+        if (sm > max_speed)
+            for (double &v : mean)
+                v = v * (max_speed / sm);
+        if (sn > max_speed)
+            for (double &v : nn)
+                v = v * (max_speed / sn);
+        out[0] = s[0] + h * mean[0];
+        out[1] = s[1] + h * mean[1];
+        out[2] = nn[0];
+        out[3] = nn[1];
+    }
+};
+
+// ------------------------------------------------------------------------------------------- world
+struct Box
+{
+    double c[3], half[3];
+};
+
+static Box read_box(const json &j)
+{
+    Box b{};
+    for (int i = 0; i < 3; ++i)
+    {
+        b.c[i] = j.at("center").at(i).get<double>();
+        b.half[i] = j.at("half").at(i).get<double>();
+        if (!(b.half[i] > 0))
+            throw std::runtime_error("a box needs positive half sizes");
+    }
+    return b;
+}
+
+struct World
+{
+    std::vector<Box> walls;    // world frame
+    std::vector<Box> vehicle;  // body frame, the body origin at (x, y, plane_height), never rotated
+    double plane_height = 0.0;
+    mutable unsigned long long queries = 0;
+
+    void check_heights() const
+    {
+        for (const Box &v : vehicle)
+        {
+            double lo = plane_height + v.c[2] - v.half[2], hi = plane_height + v.c[2] + v.half[2];
+            for (const Box &w : walls)
+                if (!(std::min(hi, w.c[2] + w.half[2]) > std::max(lo, w.c[2] - w.half[2])))
+                    throw std::runtime_error("a wall does not overlap the vehicle in height: the 2-D distance "
+                                             "would not be the 3-D one");
+        }
+    }
+
+    // The smallest signed distance between the vehicle at (x, y) and any wall (2-D: boxes overlap in height).
+    double clearance(double x, double y) const
+    {
+        ++queries;
+        double best = std::numeric_limits<double>::infinity();
+        for (const Box &v : vehicle)
+        {
+            double vx = x + v.c[0], vy = y + v.c[1];
+            for (const Box &w : walls)
+            {
+                double dx = std::fabs(vx - w.c[0]) - (v.half[0] + w.half[0]);
+                double dy = std::fabs(vy - w.c[1]) - (v.half[1] + w.half[1]);
+                double d;
+                if (dx > 0 || dy > 0)
+                {
+                    double px = std::max(dx, 0.0), py = std::max(dy, 0.0);
+                    d = std::sqrt(px * px + py * py);
+                }
+                else
+                    d = std::max(dx, dy);  // penetration: minus the smaller overlap
+                best = std::min(best, d);
+            }
+        }
+        return best;
+    }
+};
+
+// ------------------------------------------------------------------------------------------- problem
+struct Problem
+{
+    PointMass vehicle;
+    World world;
+    double max_force = 4.0, time_weight = 1.0, margin = 0.05;
+    double lower[2] = {0, 0}, upper[2] = {20, 20}, speed_bound = 2.0;
+    double start[4] = {0, 0, 0, 0};
+    double goal[2] = {0, 0}, goal_radius = 0.6, rest_speed = 0.1, goal_tolerance = 1e-9;
+    unsigned min_steps = 1, max_steps = 10;
+};
+
+static Problem read_problem(const json &j)
+{
+    Problem p;
+    const json &v = j.at("vehicle");
+    p.vehicle.h = v.at("h").get<double>();
+    p.vehicle.mass = v.at("mass").get<double>();
+    p.vehicle.max_speed = v.at("max_speed").get<double>();
+    if (j.contains("world"))
+    {
+        const json &w = j.at("world");
+        p.world.plane_height = w.at("plane_height").get<double>();
+        for (const json &b : w.at("walls"))
+            p.world.walls.push_back(read_box(b));
+        for (const json &b : w.at("vehicle"))
+            p.world.vehicle.push_back(read_box(b));
+        if (p.world.vehicle.empty())
+            throw std::runtime_error("world.vehicle: no vehicle box");
+        p.world.check_heights();
+    }
+    if (j.contains("max_force"))
+    {
+        p.max_force = j.at("max_force").get<double>();
+        p.time_weight = j.at("time_weight").get<double>();
+        p.margin = j.at("margin").get<double>();
+        for (int i = 0; i < 2; ++i)
+        {
+            p.lower[i] = j.at("lower").at(i).get<double>();
+            p.upper[i] = j.at("upper").at(i).get<double>();
+            p.goal[i] = j.at("goal").at("center").at(i).get<double>();
+        }
+        for (int i = 0; i < 4; ++i)
+            p.start[i] = j.at("start").at(i).get<double>();
+        p.speed_bound = j.at("speed_bound").get<double>();
+        p.goal_radius = j.at("goal").at("radius").get<double>();
+        p.rest_speed = j.at("goal").at("rest_speed").get<double>();
+        p.goal_tolerance = j.at("goal").value("tolerance", 1e-9);
+        p.min_steps = j.at("min_steps").get<unsigned>();
+        p.max_steps = j.at("max_steps").get<unsigned>();
+    }
+    return p;
+}
+
+using Clock = std::chrono::steady_clock;
+static double seconds_since(Clock::time_point t0)
+{
+    return std::chrono::duration<double>(Clock::now() - t0).count();
+}
+
+struct Counters
+{
+    unsigned long long propagations = 0, steps = 0, validity_checks = 0;
+};
+
+// ------------------------------------------------------------------------------------------- control planners
+// The state space: (x, y, vx, vy) as the Python peer's RealVector(4). For SST a fifth entry carries the cost so far
+// (the effort objective reads it; 1.5's SST prices a motion by its two states only); distances ignore it.
+class CostCarryingSpace : public ob::RealVectorStateSpace
+{
+public:
+    CostCarryingSpace() : ob::RealVectorStateSpace(5)
+    {
+    }
+    double distance(const ob::State *a, const ob::State *b) const override
+    {
+        const double *x = a->as<StateType>()->values, *y = b->as<StateType>()->values;
+        double s = 0;
+        for (int i = 0; i < 4; ++i)
+            s += (x[i] - y[i]) * (x[i] - y[i]);
+        return std::sqrt(s);
+    }
+    double getMaximumExtent() const override
+    {
+        double s = 0;
+        for (int i = 0; i < 4; ++i)
+            s += (bounds_.high[i] - bounds_.low[i]) * (bounds_.high[i] - bounds_.low[i]);
+        return std::sqrt(s);
+    }
+    bool equalStates(const ob::State *a, const ob::State *b) const override
+    {
+        return distance(a, b) == 0.0;
+    }
+};
+
+// SST's objective: the effort sum h(|u|^2 + w) carried in the state's fifth entry. isSatisfied answers true when
+// `stop_on_improvement`: SST then returns after each better solution (with its controls), and is called again.
+class EffortObjective : public ob::OptimizationObjective
+{
+public:
+    explicit EffortObjective(const ob::SpaceInformationPtr &si) : ob::OptimizationObjective(si)
+    {
+        description_ = "effort sum h(|u|^2 + w), carried in the state";
+    }
+    ob::Cost stateCost(const ob::State *) const override
+    {
+        return identityCost();
+    }
+    ob::Cost motionCost(const ob::State *a, const ob::State *b) const override
+    {
+        const auto *x = a->as<ob::RealVectorStateSpace::StateType>(), *y = b->as<ob::RealVectorStateSpace::StateType>();
+        return ob::Cost(y->values[4] - x->values[4]);
+    }
+    bool isSatisfied(ob::Cost c) const override
+    {
+        return stop_on_improvement && std::isfinite(c.value());
+    }
+    bool stop_on_improvement = true;
+};
+
+class RestGoal : public ob::GoalSampleableRegion
+{
+public:
+    RestGoal(const ob::SpaceInformationPtr &si, const Problem &p, int dims, bool rest)
+      : ob::GoalSampleableRegion(si), p_(p), dims_(dims), rest_(rest)
+    {
+        setThreshold(p.goal_tolerance);
+    }
+    // The Python peer's goal_excess: the disk's distance plus the speed beyond the rest tolerance.
+    double distanceGoal(const ob::State *st) const override
+    {
+        const double *s = st->as<ob::RealVectorStateSpace::StateType>()->values;
+        double dx = s[0] - p_.goal[0], dy = s[1] - p_.goal[1];
+        double d = std::max(std::sqrt(dx * dx + dy * dy) - p_.goal_radius, 0.0);
+        if (rest_)
+            d += std::max(std::sqrt(s[2] * s[2] + s[3] * s[3]) - p_.rest_speed, 0.0);
+        return d;
+    }
+    // Uniform in the disk, at rest (as the Python peer's sampler).
+    void sampleGoal(ob::State *st) const override
+    {
+        double *s = st->as<ob::RealVectorStateSpace::StateType>()->values;
+        double r = p_.goal_radius * std::sqrt(rng_.uniform01());
+        double a = rng_.uniformReal(-M_PI, M_PI);
+        s[0] = p_.goal[0] + r * std::cos(a);
+        s[1] = p_.goal[1] + r * std::sin(a);
+        for (int i = 2; i < dims_; ++i)
+            s[i] = 0.0;
+    }
+    unsigned int maxSampleCount() const override
+    {
+        return 1u << 30;
+    }
+
+private:
+    const Problem &p_;
+    int dims_;
+    bool rest_;
+    mutable ompl::RNG rng_;
+};
+
+static json run_control(const Problem &p, const std::string &name, double budget, bool restarts, bool all,
+                        bool stop_on_improvement)
+{
+    const bool sst = name == "sst";
+    const int dims = sst ? 5 : 4;
+    ob::StateSpacePtr space;
+    if (sst)
+        space = std::make_shared<CostCarryingSpace>();
+    else
+        space = std::make_shared<ob::RealVectorStateSpace>(4);
+    ob::RealVectorBounds bounds(dims);
+    double v = p.speed_bound;
+    double lo[5] = {p.lower[0], p.lower[1], -v, -v, 0.0}, hi[5] = {p.upper[0], p.upper[1], v, v, 1e12};
+    for (int i = 0; i < dims; ++i)
+    {
+        bounds.setLow(i, lo[i]);
+        bounds.setHigh(i, hi[i]);
+    }
+    space->as<ob::RealVectorStateSpace>()->setBounds(bounds);
+    auto controls = std::make_shared<oc::RealVectorControlSpace>(space, 2);
+    ob::RealVectorBounds cb(2);
+    cb.setLow(-p.max_force);
+    cb.setHigh(p.max_force);
+    controls->setBounds(cb);
+    oc::SimpleSetup ss(controls);
+    oc::SpaceInformationPtr si = ss.getSpaceInformation();
+    Counters counters;
+    const double h = p.vehicle.h, w = p.time_weight;
+    ss.setStatePropagator(
+        [&](const ob::State *start, const oc::Control *control, const double duration, ob::State *result) {
+            ++counters.propagations;
+            const double *s = start->as<ob::RealVectorStateSpace::StateType>()->values;
+            const double *u = control->as<oc::RealVectorControlSpace::ControlType>()->values;
+            double *r = result->as<ob::RealVectorStateSpace::StateType>()->values;
+            int n = std::max(1, (int)std::lround(duration / h));
+            double x[4] = {s[0], s[1], s[2], s[3]}, y[4];
+            for (int k = 0; k < n; ++k)
+            {
+                p.vehicle.step(x, u, y);
+                std::copy(y, y + 4, x);
+            }
+            ++counters.steps;
+            std::copy(x, x + 4, r);
+            if (sst)
+                r[4] = s[4] + n * h * (u[0] * u[0] + u[1] * u[1] + w);
+        });
+    ss.setStateValidityChecker([&](const ob::State *st) {
+        ++counters.validity_checks;
+        if (!si->satisfiesBounds(st))
+            return false;
+        const double *s = st->as<ob::RealVectorStateSpace::StateType>()->values;
+        return p.world.clearance(s[0], s[1]) >= p.margin;
+    });
+    si->setPropagationStepSize(h);
+    si->setMinMaxControlDuration(p.min_steps, p.max_steps);
+    ob::ScopedState<> start(space);
+    for (int i = 0; i < 4; ++i)
+        start[i] = p.start[i];
+    if (sst)
+        start[4] = 0.0;
+    ss.setStartState(start);
+    auto goal = std::make_shared<RestGoal>(si, p, dims, true);
+    ss.setGoal(goal);
+    std::shared_ptr<EffortObjective> objective;
+    if (sst)
+    {
+        objective = std::make_shared<EffortObjective>(si);
+        objective->stop_on_improvement = stop_on_improvement;
+        ss.setOptimizationObjective(objective);
+        ss.setPlanner(std::make_shared<oc::SST>(si));
+    }
+    else
+        ss.setPlanner(std::make_shared<oc::RRT>(si));
+
+    json solutions = json::array();
+    double spent = 0.0, best = std::numeric_limits<double>::infinity();
+    unsigned attempts = 0, found = 0;
+    while (spent < budget)
+    {
+        if (attempts && !sst)
+            ss.clear();
+        ss.getProblemDefinition()->clearSolutionPaths();
+        ++attempts;
+        auto t0 = Clock::now();
+        ob::PlannerStatus status = ss.solve(budget - spent);
+        spent += seconds_since(t0);
+        if (status != ob::PlannerStatus::EXACT_SOLUTION)
+        {
+            if (sst && stop_on_improvement && spent < budget)
+                continue;  // SST returns an approximate solution only when the time is up
+            break;
+        }
+        ++found;
+        oc::PathControl &path = ss.getSolutionPath();
+        json runs = json::array(), states = json::array(), steps = json::array();
+        const double *s0 = path.getState(0)->as<ob::RealVectorStateSpace::StateType>()->values;
+        states.push_back({s0[0], s0[1], s0[2], s0[3]});
+        steps.push_back(0);
+        unsigned k = 0;
+        double cost = 0.0;
+        for (std::size_t i = 0; i < path.getControlCount(); ++i)
+        {
+            int n = (int)std::lround(path.getControlDuration(i) / h);
+            const double *u = path.getControl(i)->as<oc::RealVectorControlSpace::ControlType>()->values;
+            runs.push_back({u[0], u[1], n});
+            k += n;
+            cost += n * h * (u[0] * u[0] + u[1] * u[1] + w);
+            const double *s = path.getState(i + 1)->as<ob::RealVectorStateSpace::StateType>()->values;
+            states.push_back({s[0], s[1], s[2], s[3]});
+            steps.push_back(k);
+        }
+        bool improves = cost < best;
+        best = std::min(best, cost);
+        if (all || improves)
+            solutions.push_back({{"time_s", spent}, {"cost", cost}, {"controls", runs}, {"states", states},
+                                 {"steps", steps}, {"attempt", attempts}});
+        if ((!restarts && !sst) || (sst && !stop_on_improvement))
+            break;
+    }
+    return {{"solutions", solutions},
+            {"found", found},
+            {"attempts", attempts},
+            {"solve_s", spent},
+            {"propagations", counters.propagations},
+            {"validity_checks", counters.validity_checks},
+            {"clearance_queries", p.world.queries}};
+}
+
+// ------------------------------------------------------------------------------------------- geometric baseline
+// A motion (x, y) -> (x', y') is valid when the vehicle keeps the margin along the whole straight segment: the
+// clearance is 1-Lipschitz in the translation, so on [s0, s1] of length l with end clearances c0, c1 it is at least
+// (c0 + c1 - l)/2; intervals whose bound is below the margin are bisected (at most `depth` deep, else invalid:
+// never a false "free").
+class SegmentValidator : public ob::MotionValidator
+{
+public:
+    SegmentValidator(const ob::SpaceInformationPtr &si, const Problem &p, Counters &c)
+      : ob::MotionValidator(si), p_(p), c_(c)
+    {
+    }
+    bool valid(double x, double y) const
+    {
+        ++c_.validity_checks;
+        return x >= p_.lower[0] && x <= p_.upper[0] && y >= p_.lower[1] && y <= p_.upper[1] &&
+               p_.world.clearance(x, y) >= p_.margin;
+    }
+    bool checkMotion(const ob::State *a, const ob::State *b) const override
+    {
+        const double *x = a->as<ob::RealVectorStateSpace::StateType>()->values;
+        const double *y = b->as<ob::RealVectorStateSpace::StateType>()->values;
+        return segment_free(x[0], x[1], y[0], y[1]);
+    }
+    bool checkMotion(const ob::State *a, const ob::State *b, std::pair<ob::State *, double> &last) const override
+    {
+        if (checkMotion(a, b))
+            return true;
+        // the last valid point on a fine grid (only some planners ask; RRTConnect and the simplifier do not)
+        const double *x = a->as<ob::RealVectorStateSpace::StateType>()->values;
+        const double *y = b->as<ob::RealVectorStateSpace::StateType>()->values;
+        double l = std::hypot(y[0] - x[0], y[1] - x[1]);
+        int n = std::max(2, (int)std::ceil(l / 1e-3));
+        double t = 0.0;
+        for (int i = 1; i <= n; ++i)
+        {
+            double s = (double)i / n;
+            if (!segment_free(x[0], x[1], x[0] + s * (y[0] - x[0]), x[1] + s * (y[1] - x[1])))
+                break;
+            t = s;
+        }
+        if (last.first)
+            si_->getStateSpace()->interpolate(a, b, t, last.first);
+        last.second = t;
+        ++invalid_;
+        return false;
+    }
+    bool segment_free(double x0, double y0, double x1, double y1) const
+    {
+        if (!valid(x0, y0) || !valid(x1, y1))
+            return false;
+        double l = std::hypot(x1 - x0, y1 - y0), m = p_.margin;
+        struct Item
+        {
+            double s0, s1, c0, c1;
+            int depth;
+        };
+        std::vector<Item> stack{{0.0, 1.0, p_.world.clearance(x0, y0), p_.world.clearance(x1, y1), 0}};
+        while (!stack.empty())
+        {
+            Item it = stack.back();
+            stack.pop_back();
+            if (it.c0 + it.c1 - (it.s1 - it.s0) * l >= 2 * m)
+                continue;
+            if (it.depth >= 40)
+                return false;
+            double s = 0.5 * (it.s0 + it.s1);
+            double x = x0 + s * (x1 - x0), y = y0 + s * (y1 - y0);
+            ++c_.validity_checks;
+            double c = p_.world.clearance(x, y);
+            if (c < m)
+                return false;
+            stack.push_back({it.s0, s, it.c0, c, it.depth + 1});
+            stack.push_back({s, it.s1, c, it.c1, it.depth + 1});
+        }
+        ++valid_;
+        return true;
+    }
+
+private:
+    const Problem &p_;
+    Counters &c_;
+};
+
+// A rest-to-rest move of length L along one direction in N = 2 n1 + n2 steps: force a*s_j for j < n1 (the shape s:
+// constant, or linear falling to zero), none for n2 steps, then the mirror image -a*s_{n1-1-i}. The discrete update
+// from rest gives, per unit a, the speed gain G = (h/m) sum s_j and the displacement 2X + n2 h G with
+// X = (h^2/m) sum s_j (n1 - j - 1/2); so a = L / (2X + n2 h G) lands exactly at rest at the end. Among the shapes and
+// (n1, n2) within the force and speed limits, the one of least cost h (2 a^2 sum s_j^2 + N w) is taken.
+struct Profile
+{
+    int shape = -1, n1 = 0, n2 = 0;
+    double a = 0, cost = std::numeric_limits<double>::infinity();
+};
+
+static double shape_value(int shape, int n1, int j)
+{
+    if (shape == 0)
+        return 1.0;
+    if (shape == 1)
+        return (n1 - j - 0.5) / n1;
+    return (double)(n1 - j) / n1;
+}
+
+static Profile best_profile(double L, double force_limit, double speed_limit, const Problem &p)
+{
+    const double h = p.vehicle.h, m = p.vehicle.mass, w = p.time_weight;
+    Profile best;
+    const int max_n1 = 400, max_n2 = 2000;
+    for (int shape = 0; shape < 3; ++shape)
+        for (int n1 = 1; n1 <= max_n1; ++n1)
+        {
+            double S1 = 0, S2 = 0, X = 0, smax = 0;
+            for (int j = 0; j < n1; ++j)
+            {
+                double s = shape_value(shape, n1, j);
+                S1 += s;
+                S2 += s * s;
+                X += s * (n1 - j - 0.5);
+                smax = std::max(smax, s);
+            }
+            X *= h * h / m;
+            double G = h / m * S1;
+            double previous = std::numeric_limits<double>::infinity();
+            for (int n2 = 0; n2 <= max_n2; ++n2)
+            {
+                double a = L / (2 * X + n2 * h * G);
+                if (a * smax > force_limit || a * G > speed_limit)
+                    continue;
+                double cost = h * (2 * a * a * S2 + (2 * n1 + n2) * w);
+                if (cost < best.cost)
+                    best = {shape, n1, n2, a, cost};
+                if (cost > previous)
+                    break;  // convex in n2 once feasible
+                previous = cost;
+            }
+        }
+    return best;
+}
+
+// The per-step controls that take the point mass from rest at each vertex to rest at the next; the discrete
+// update is simulated as it goes and each segment aims from where the simulation is (rounding does not pile up).
+static bool time_path(const Problem &p, const std::vector<std::array<double, 2>> &vertices,
+                      std::vector<std::array<double, 2>> &controls, std::vector<std::array<double, 4>> &states)
+{
+    double x[4] = {vertices[0][0], vertices[0][1], 0.0, 0.0}, y[4];
+    states.push_back({x[0], x[1], x[2], x[3]});
+    const double speed_limit = p.vehicle.max_speed * (1 - 1e-6);
+    for (std::size_t i = 1; i < vertices.size(); ++i)
+    {
+        double dx = vertices[i][0] - x[0], dy = vertices[i][1] - x[1];
+        double L = std::hypot(dx, dy);
+        if (L < 1e-12)
+            continue;
+        double d[2] = {dx / L, dy / L};
+        double force_limit = p.max_force * (1 - 1e-9) / std::max(std::fabs(d[0]), std::fabs(d[1]));
+        Profile pr = best_profile(L, force_limit, std::min(speed_limit, p.speed_bound * (1 - 1e-6)), p);
+        if (pr.shape < 0)
+            return false;
+        std::vector<double> f;
+        for (int j = 0; j < pr.n1; ++j)
+            f.push_back(pr.a * shape_value(pr.shape, pr.n1, j));
+        for (int j = 0; j < pr.n2; ++j)
+            f.push_back(0.0);
+        for (int j = pr.n1 - 1; j >= 0; --j)
+            f.push_back(-pr.a * shape_value(pr.shape, pr.n1, j));
+        for (double fj : f)
+        {
+            double u[2] = {fj * d[0], fj * d[1]};
+            controls.push_back({u[0], u[1]});
+            p.vehicle.step(x, u, y);
+            std::copy(y, y + 4, x);
+            states.push_back({x[0], x[1], x[2], x[3]});
+        }
+    }
+    return true;
+}
+
+static json run_geometric(const Problem &p, double budget, bool restarts, bool all)
+{
+    auto space = std::make_shared<ob::RealVectorStateSpace>(2);
+    ob::RealVectorBounds bounds(2);
+    for (int i = 0; i < 2; ++i)
+    {
+        bounds.setLow(i, p.lower[i]);
+        bounds.setHigh(i, p.upper[i]);
+    }
+    space->setBounds(bounds);
+    og::SimpleSetup ss(space);
+    ob::SpaceInformationPtr si = ss.getSpaceInformation();
+    Counters counters;
+    auto validator = std::make_shared<SegmentValidator>(si, p, counters);
+    ss.setStateValidityChecker([&](const ob::State *st) {
+        const double *s = st->as<ob::RealVectorStateSpace::StateType>()->values;
+        return validator->valid(s[0], s[1]);
+    });
+    si->setMotionValidator(validator);
+    ob::ScopedState<> start(space);
+    start[0] = p.start[0];
+    start[1] = p.start[1];
+    ss.setStartState(start);
+    auto goal = std::make_shared<RestGoal>(si, p, 2, false);
+    ss.setGoal(goal);
+    ss.setPlanner(std::make_shared<og::RRTConnect>(si));
+    json solutions = json::array();
+    double spent = 0.0, best = std::numeric_limits<double>::infinity();
+    unsigned attempts = 0, found = 0;
+    const double h = p.vehicle.h, w = p.time_weight;
+    while (spent < budget)
+    {
+        if (attempts)
+            ss.clear();
+        ++attempts;
+        auto t0 = Clock::now();
+        ob::PlannerStatus status = ss.solve(budget - spent);
+        if (status != ob::PlannerStatus::EXACT_SOLUTION)
+        {
+            spent += seconds_since(t0);
+            break;
+        }
+        og::PathGeometric path = ss.getSolutionPath();
+        std::size_t raw = path.getStateCount();
+        // PathSimplifier's vertex-removing passes; no B-spline smoothing (every vertex is a stop for the timing)
+        og::PathSimplifier simplifier(si, ss.getGoal());
+        for (int round = 0; round < 10; ++round)
+        {
+            bool changed = simplifier.reduceVertices(path);
+            changed |= simplifier.shortcutPath(path);
+            changed |= simplifier.collapseCloseVertices(path);
+            changed |= simplifier.findBetterGoal(path, 0.005);
+            if (!changed)
+                break;
+        }
+        std::vector<std::array<double, 2>> vertices;
+        for (std::size_t i = 0; i < path.getStateCount(); ++i)
+        {
+            const double *s = path.getState(i)->as<ob::RealVectorStateSpace::StateType>()->values;
+            vertices.push_back({s[0], s[1]});
+        }
+        std::vector<std::array<double, 2>> controls;
+        std::vector<std::array<double, 4>> states;
+        bool timed = time_path(p, vertices, controls, states);
+        spent += seconds_since(t0);
+        ++found;
+        if (!timed)
+            continue;
+        // the native re-check of the timed path: clearance and bounds at every knot, the end at rest in the disk
+        double min_clearance = std::numeric_limits<double>::infinity(), cost = 0.0;
+        bool knots_ok = true;
+        for (const auto &s : states)
+        {
+            min_clearance = std::min(min_clearance, p.world.clearance(s[0], s[1]));
+            knots_ok = knots_ok && s[0] >= p.lower[0] && s[0] <= p.upper[0] && s[1] >= p.lower[1] && s[1] <= p.upper[1];
+        }
+        for (const auto &u : controls)
+            cost += h * (u[0] * u[0] + u[1] * u[1] + w);
+        const auto &e = states.back();
+        double gx = e[0] - p.goal[0], gy = e[1] - p.goal[1];
+        double goal_distance = std::max(std::hypot(gx, gy) - p.goal_radius, 0.0);
+        json runs = json::array(), claimed = json::array(), steps = json::array();
+        claimed.push_back({states[0][0], states[0][1], states[0][2], states[0][3]});
+        steps.push_back(0);
+        for (std::size_t k = 0; k < controls.size(); ++k)
+        {
+            const auto &u = controls[k];
+            if (!runs.empty() && runs.back()[0].get<double>() == u[0] && runs.back()[1].get<double>() == u[1])
+                runs.back()[2] = runs.back()[2].get<int>() + 1;
+            else
+                runs.push_back({u[0], u[1], 1});
+            const auto &s = states[k + 1];
+            claimed.push_back({s[0], s[1], s[2], s[3]});
+            steps.push_back(k + 1);
+        }
+        json vj = json::array();
+        for (const auto &v : vertices)
+            vj.push_back({v[0], v[1]});
+        bool improves = cost < best;
+        best = std::min(best, cost);
+        if (all || improves)
+            solutions.push_back({{"time_s", spent},
+                                 {"cost", cost},
+                                 {"controls", runs},
+                                 {"states", claimed},
+                                 {"steps", steps},
+                                 {"attempt", attempts},
+                                 {"vertices", vj},
+                                 {"raw_vertices", raw},
+                                 {"native_min_clearance", min_clearance},
+                                 {"native_knots_in_bounds", knots_ok},
+                                 {"native_goal_distance", goal_distance},
+                                 {"native_end_speed", std::hypot(e[2], e[3])}});
+        if (!restarts)
+            break;
+    }
+    return {{"solutions", solutions},  {"found", found},
+            {"attempts", attempts},    {"solve_s", spent},
+            {"propagations", 0},       {"validity_checks", counters.validity_checks},
+            {"clearance_queries", p.world.queries}};
+}
+
+// ------------------------------------------------------------------------------------------- main
+int main(int argc, char **argv)
+{
+    try
+    {
+        json in;
+        if (argc > 1 && std::string(argv[1]) != "-")
+        {
+            std::ifstream f(argv[1]);
+            if (!f)
+                throw std::runtime_error(std::string("cannot read ") + argv[1]);
+            in = json::parse(f);
+        }
+        else
+            in = json::parse(std::cin);
+        Problem p = read_problem(in);
+        std::string mode = in.value("mode", "plan");
+        json out;
+        if (mode == "propagate")
+        {
+            json states = json::array();
+            for (const json &c : in.at("cases"))
+            {
+                double s[4], u[2], r[4];
+                for (int i = 0; i < 4; ++i)
+                    s[i] = c.at(i).get<double>();
+                for (int i = 0; i < 2; ++i)
+                    u[i] = c.at(4 + i).get<double>();
+                p.vehicle.step(s, u, r);
+                states.push_back({r[0], r[1], r[2], r[3]});
+            }
+            out = {{"states", states}};
+        }
+        else if (mode == "clearance")
+        {
+            json c = json::array();
+            for (const json &q : in.at("positions"))
+                c.push_back(p.world.clearance(q.at(0).get<double>(), q.at(1).get<double>()));
+            out = {{"clearance", c}};
+        }
+        else if (mode == "plan")
+        {
+            ompl::msg::setLogLevel(ompl::msg::LOG_NONE);
+            unsigned seed = in.at("seed").get<unsigned>();
+            ompl::RNG::setSeed(seed + 1);  // OMPL refuses seed 0; the Python peer seeds seed + 1 too
+            std::string planner = in.at("planner").get<std::string>();
+            double budget = in.at("budget").get<double>();
+            bool restarts = in.value("restarts", true);
+            bool all = in.value("report", std::string("all")) == "all";
+            if (planner == "rrt" || planner == "sst")
+                out = run_control(p, planner, budget, restarts, all, in.value("sst_stop_on_improvement", true));
+            else if (planner == "rrtconnect")
+                out = run_geometric(p, budget, restarts, all);
+            else
+                throw std::runtime_error("planner must be rrt, sst or rrtconnect, got " + planner);
+            out["planner"] = planner;
+            out["seed"] = seed;
+            out["budget"] = budget;
+            out["ompl_seed"] = ompl::RNG::getSeed();
+        }
+        else
+            throw std::runtime_error("mode must be plan, propagate or clearance, got " + mode);
+        std::cout << out.dump() << "\n";
+        return 0;
+    }
+    catch (const std::exception &e)
+    {
+        std::cout << json({{"error", e.what()}}).dump() << "\n";
+        std::cerr << "ompl_peer: " << e.what() << "\n";
+        return 2;
+    }
+}

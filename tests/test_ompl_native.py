@@ -1,0 +1,108 @@
+"""The native OMPL peer (`programs/_ompl_native.py`, `programs/native/ompl_peer.cpp`): its propagator is
+`PointMass.step`, its clearance `SceneWorld.clearance`, and every path it returns passes our re-check.
+
+It needs Debian's OMPL (`_ompl_native.PACKAGES`). `.ci/run` installs the packages and sets
+DGMC_REQUIRE_NATIVE_OMPL=1, so in CI a peer that does not build fails these tests. Elsewhere they are
+skipped with the reason.
+"""
+
+import os
+
+import numpy as np
+import pytest
+
+from dgmc_drake.cli import main
+from dgmc_drake.programs import _ompl_native as native
+from dgmc_drake.programs import _ompl_peer as peer
+from dgmc_drake.programs import planning
+
+
+@pytest.fixture(scope="module")
+def bugtrap():
+    reason = native.available()
+    if reason is not None:
+        if os.environ.get("DGMC_REQUIRE_NATIVE_OMPL"):
+            pytest.fail(reason + ", and DGMC_REQUIRE_NATIVE_OMPL is set (CI installs it)")
+        pytest.skip(reason)
+    return planning.problem("bugtrap")[0]
+
+
+def test_native_step_is_the_point_mass_step_governor_included(bugtrap):
+    vehicle = bugtrap.model.vehicle
+    rng = np.random.default_rng(3)
+    cases = np.column_stack(
+        [rng.uniform(0, 20, (600, 2)), rng.uniform(-2.2, 2.2, (600, 2)), rng.uniform(-4, 4, (600, 2))]
+    )
+    out = native.run(native.problem_json(bugtrap) | {"mode": "propagate", "cases": cases.tolist()})
+    ours = np.array([vehicle.step(native.state(c[:4]), c[4:]) for c in cases])
+    theirs = np.array([native.state(s) for s in out["states"]])
+    governed = np.linalg.norm(ours[:, 9:11], axis=1) >= vehicle.max_speed - 1e-12
+    assert governed.sum() > 50  # the speed limit acted on many of them
+    assert np.abs(theirs - ours).max() <= 1e-9
+
+
+def test_native_clearance_is_scene_worlds_where_it_decides_validity(bugtrap):
+    world, margin = bugtrap.world, bugtrap.margin
+    rng = np.random.default_rng(4)
+    wall = np.array([8.25, 12.0])  # the trap's back wall: many positions near and inside it
+    positions = np.vstack([rng.uniform(0, 20, (300, 2)), wall + rng.normal(0, 0.6, (300, 2))])
+    out = native.run(native.problem_json(bugtrap) | {"mode": "clearance", "positions": positions.tolist()})
+    theirs = np.array(out["clearance"])
+    ours = np.array([world.clearance(bugtrap.model.element(p)) for p in positions])
+    assert (ours < margin).sum() > 30 and (ours >= margin).sum() > 30
+    positive = ours > 0
+    assert np.abs(theirs[positive] - ours[positive]).max() <= 1e-9
+    assert np.array_equal(theirs >= margin, ours >= margin)
+
+
+@pytest.mark.parametrize("planner", sorted(native.PLANNERS))
+def test_native_paths_pass_our_recheck(bugtrap, planner):
+    """Each planner finds a path in the bug trap within 2 s, and every path it returns passes
+    `_ompl_peer.recheck_controls`: re-simulated by our integrator (its claimed states to 1e-6), clear at
+    every knot by SceneWorld, in the goal at rest within the peer's tolerance."""
+    candidates, info, check = native.solve(bugtrap, planner, seed=1, budget=2.0)
+    assert candidates and info["solve_s"] <= 2.5
+    for c in candidates:
+        verdict = check(c)
+        assert verdict["ok"], verdict["failed"]
+        assert c["cost"] == pytest.approx(c["native_cost"], rel=1e-9)
+    assert all(a["time_s"] <= b["time_s"] for a, b in zip(candidates, candidates[1:]))
+
+
+def test_native_peer_refuses_what_it_cannot_represent(bugtrap, capsys):
+    car = planning.problem("car-parking")[0]
+    with pytest.raises(ValueError, match="point mass only"):
+        native.problem_json(car)
+    assert main(["bench", "planning", "--scenes", "car-parking", "--planners", "rrt-native", "--seeds", "1"]) == 2
+    assert "car-parking" in capsys.readouterr().err
+
+
+def test_bench_planning_runs_the_native_planners(bugtrap, tmp_path):
+    import json
+
+    out = tmp_path / "planning.json"
+    args = ["bench", "planning", "--scenes", "bugtrap", "--planners", "ours,rrt-native,rrtconnect-native"]
+    assert main([*args, "--seeds", "1", "--budgets", "0.5,1", "--workers", "1", "--out", str(out)]) == 0
+    record = json.loads(out.read_text())
+    assert record["ompl_native_version"]
+    runs = record["scenes"]["bugtrap"]["planners"]
+    for name in ("rrt-native", "rrtconnect-native"):
+        (run,) = runs[name]["runs"]
+        assert run["first_solution_s"] is not None and run["recheck_failures"] == []
+    assert peer.REST_SPEED == record["goal_rest_tolerance"]["speed_m_s"]
+
+
+def test_native_peer_says_what_is_missing(monkeypatch, tmp_path):
+    """Without the tools the peer names the packages to install (it never falls back to the Python
+    peer); an unusable cache folder is named by its variable."""
+    monkeypatch.setattr(native.shutil, "which", lambda name: None)
+    with pytest.raises(native.NativeUnavailable, match="apt-get install libompl-dev"):
+        native.binary()
+    assert "pkg-config is not installed" in native.available()
+    monkeypatch.undo()
+    if native.available() is None:
+        cache = tmp_path / "a-file"
+        cache.write_text("")
+        monkeypatch.setenv("DGMC_CACHE_DIR", str(cache))
+        with pytest.raises(ValueError, match="DGMC_CACHE_DIR: cannot keep the native OMPL peer"):
+            native.binary()
