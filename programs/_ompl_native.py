@@ -26,6 +26,7 @@ source, the compiler flags and OMPL's version). Without the tools it raises `Nat
 the packages (`PACKAGES`); it never falls back to the Python peer.
 """
 
+import functools
 import hashlib
 import json
 import os
@@ -163,7 +164,7 @@ def problem_json(problem):
     goal = problem.goal
     if goal.heading is not None or tuple(goal.trims) != ("rest",):
         raise ValueError("the native peer's goal is a disk at rest, without heading")
-    x = np.asarray(problem.start_state, float)
+    fewest, most = peer.control_duration_steps(model.h)
     return {
         "vehicle": {"h": float(model.h), "mass": float(vehicle.mass), "max_speed": float(vehicle.max_speed)},
         "world": {
@@ -177,21 +178,27 @@ def problem_json(problem):
         "lower": [float(v) for v in problem.lower],
         "upper": [float(v) for v in problem.upper],
         "speed_bound": float(peer.velocity_bounds(problem.library)["speed_per_axis"]),
-        "start": [float(x[2]), float(x[5]), float(x[9]), float(x[10])],
+        "start": list(peer.point_mass_coordinates(problem.start_state)),
         "goal": {
             "center": [float(v) for v in goal.position[:2]],
             "radius": float(goal.radius),
             "rest_speed": float(problem.rest_speed),
             "tolerance": float(peer.GOAL_TOLERANCE),
         },
-        "min_steps": int(peer.MIN_STEPS),
-        "max_steps": int(max(peer.MIN_STEPS, round(peer.MAX_DURATION_S / model.h))),
+        "min_steps": fewest,
+        "max_steps": most,
     }
+
+
+@functools.cache
+def _built():
+    """`binary()`, once per process."""
+    return binary()
 
 
 def run(payload):
     """The binary's JSON answer to ``payload`` (RuntimeError with its message when it refuses)."""
-    done = subprocess.run([str(binary())], input=json.dumps(payload), capture_output=True, text=True)
+    done = subprocess.run([str(_built())], input=json.dumps(payload), capture_output=True, text=True)
     try:
         out = json.loads(done.stdout) if done.stdout.strip() else {}
     except json.JSONDecodeError:
@@ -199,11 +206,6 @@ def run(payload):
     if done.returncode or "error" in out or not out:
         raise RuntimeError(f"native OMPL peer failed (exit {done.returncode}): {out.get('error', 'no answer')}")
     return out
-
-
-def state(s):
-    """The point mass' full state (11 entries, as `_ompl_peer`'s encoding reads it) of (x, y, v_x, v_y)."""
-    return np.array([1.0, 0.0, s[0], 0.0, 1.0, s[1], 0.0, 0.0, 1.0, s[2], s[3]])
 
 
 def controls(runs):
@@ -234,7 +236,7 @@ def solve(problem, planner, seed, budget, restarts=True):
             {
                 "time_s": float(s["time_s"]),
                 "controls": u,
-                "states": np.array([state(x) for x in s["states"]]),
+                "states": np.array([peer.point_mass_state(x) for x in s["states"]]),
                 "steps": s["steps"],
                 "cost": problem.model.effort(u),
                 "native_cost": float(s["cost"]),

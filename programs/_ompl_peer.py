@@ -302,6 +302,21 @@ def _bounds(ob, low, high):
     return bounds
 
 
+def point_mass_state(s):
+    """The point mass' full vehicle state (11 entries) of OMPL's (x, y, v_x, v_y)."""
+    return np.array([1.0, 0.0, s[0], 0.0, 1.0, s[1], 0.0, 0.0, 1.0, s[2], s[3]])
+
+
+def point_mass_coordinates(x):
+    """OMPL's (x, y, v_x, v_y) of the point mass' full vehicle state."""
+    return float(x[2]), float(x[5]), float(x[9]), float(x[10])
+
+
+def control_duration_steps(h):
+    """(fewest, most) steps of h one control is held for (`MIN_STEPS`, `MAX_DURATION_S`)."""
+    return MIN_STEPS, max(MIN_STEPS, int(round(MAX_DURATION_S / h)))
+
+
 class _PointMass:
     def __init__(self, ob, problem, limits):
         self.space = ob.RealVectorStateSpace(4)
@@ -310,10 +325,10 @@ class _PointMass:
         self.description = "RealVector(4): x, y, v_x, v_y"
 
     def read(self, s):
-        return np.array([1.0, 0.0, s[0], 0.0, 1.0, s[1], 0.0, 0.0, 1.0, s[2], s[3]])
+        return point_mass_state(s)
 
     def write(self, x, s):
-        s[0], s[1], s[2], s[3] = float(x[2]), float(x[5]), float(x[9]), float(x[10])
+        s[0], s[1], s[2], s[3] = point_mass_coordinates(x)
 
     def position(self, s):
         return (s[0], s[1])
@@ -433,7 +448,7 @@ class OmplPeer:
         ss.setStatePropagator(propagate)
         ss.setStateValidityChecker(valid)
         si.setPropagationStepSize(h)
-        self.max_steps = max(MIN_STEPS, int(round(MAX_DURATION_S / h)))
+        self.max_steps = control_duration_steps(h)[1]
         si.setMinMaxControlDuration(MIN_STEPS, self.max_steps)
         start = space.allocState()
         write(problem.start_state, start)

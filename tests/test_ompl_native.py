@@ -34,8 +34,8 @@ def test_native_step_is_the_point_mass_step_governor_included(bugtrap):
         [rng.uniform(0, 20, (600, 2)), rng.uniform(-2.2, 2.2, (600, 2)), rng.uniform(-4, 4, (600, 2))]
     )
     out = native.run(native.problem_json(bugtrap) | {"mode": "propagate", "cases": cases.tolist()})
-    ours = np.array([vehicle.step(native.state(c[:4]), c[4:]) for c in cases])
-    theirs = np.array([native.state(s) for s in out["states"]])
+    ours = np.array([vehicle.step(peer.point_mass_state(c[:4]), c[4:]) for c in cases])
+    theirs = np.array([peer.point_mass_state(s) for s in out["states"]])
     governed = np.linalg.norm(ours[:, 9:11], axis=1) >= vehicle.max_speed - 1e-12
     assert governed.sum() > 50  # the speed limit acted on many of them
     assert np.abs(theirs - ours).max() <= 1e-9
